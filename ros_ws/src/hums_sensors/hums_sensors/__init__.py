@@ -1,0 +1,1 @@
+"""HUMS sensor models: tip response, hub loads, fuselage accelerometers, tacho."""

@@ -1,0 +1,1 @@
+"""Rotor truth models (rigid articulated rotor with fuselage, elastic hingeless blade) and the truth node."""

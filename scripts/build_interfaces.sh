@@ -1,4 +1,66 @@
 #!/usr/bin/env bash
-# Build ros_ws/src/hums_interfaces into the venv (filled in by the ROS issue).
+# Build ros_ws/src/hums_interfaces into the project venv (no colcon, nothing to source at run
+# time), and put the share files of the three ament_python packages into the venv prefix.
+#   usage: bash scripts/build_interfaces.sh [VENV]      (default: ./.venv; setup.sh passes it)
+# Idempotent: a stamp with the hash of every input is kept in the venv; when it matches, this
+# exits at once.  Force a rebuild with HUMS_REBUILD_INTERFACES=1.
 set -euo pipefail
-exit 0
+top="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="$(cd "${1:-$top/.venv}" && pwd)"
+py="$venv/bin/python"
+pkg="$top/ros_ws/src/hums_interfaces"
+[ -x "$py" ] || { echo "[interfaces] no python in $venv (run scripts/setup.sh)" >&2; exit 1; }
+
+# 1. ament share files of the ament_python packages.  `pip install -e` installs no data_files,
+#    so package.xml, the ament index marker and config/ are linked into the prefix; links keep
+#    an edited params file live without a re-install.
+for p in hums_sensors hums_truth hums_mmae; do
+  src="$top/ros_ws/src/$p"
+  [ -d "$src" ] || continue
+  mkdir -p "$venv/share/$p" "$venv/share/ament_index/resource_index/packages"
+  ln -sfn "$src/package.xml" "$venv/share/$p/package.xml"
+  [ -d "$src/config" ] && ln -sfn "$src/config" "$venv/share/$p/config"
+  if [ "$p" = hums_mmae ] && [ -d "$top/ros_ws/launch" ]; then ln -sfn "$top/ros_ws/launch" "$venv/share/$p/launch"; fi
+  : > "$venv/share/ament_index/resource_index/packages/$p"
+done
+
+# 2. hums_interfaces, built with cmake into the venv.
+hash=$(cat "$top/requirements-build.txt" "${BASH_SOURCE[0]}" "$pkg/package.xml" \
+  "$pkg/CMakeLists.txt" "$pkg"/msg/*.msg | sha256sum | cut -c1-16)
+stamp="$venv/.hums-interfaces-$hash"
+if [ -f "$stamp" ] && [ -z "${HUMS_REBUILD_INTERFACES:-}" ] \
+   && "$py" -c "import hums_interfaces.msg" 2>/dev/null; then
+  exit 0
+fi
+echo "[interfaces] building hums_interfaces into $venv" >&2
+"$py" -m pip install -q --disable-pip-version-check -r "$top/requirements-build.txt" 2>&1 \
+  | grep -v -E "^WARNING: (Location|The directory)" >&2 || true
+"$py" -c "import ament_package, catkin_pkg" # fail loudly if the build packages did not install
+
+build="$venv/build/hums_interfaces"
+mkdir -p "$build"
+# cmake and the rosidl generators run from the venv: its bin first, the bootstrap hook's
+# LD_LIBRARY_PATH for the generator libraries, the venv prefix as the only ament prefix.
+export VIRTUAL_ENV="$venv"
+export PATH="$venv/bin:$PATH"
+export AMENT_PREFIX_PATH="$venv"
+export CMAKE_PREFIX_PATH="$venv"
+export LD_LIBRARY_PATH="$venv/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+unset _ROS_WHEELS_BOOTSTRAP_COMPLETE || true
+(
+  cd "$build"
+  cmake "$pkg" -DCMAKE_INSTALL_PREFIX="$venv" -DCMAKE_BUILD_TYPE=Release \
+    -DPython3_EXECUTABLE="$py" -DPYTHON_EXECUTABLE="$py" -DBUILD_TESTING=OFF \
+    -Wno-dev > "$build/cmake.log" 2>&1 || { tail -40 "$build/cmake.log" >&2; exit 1; }
+  make -j"$(nproc)" > "$build/make.log" 2>&1 || { tail -40 "$build/make.log" >&2; exit 1; }
+  make install > "$build/install.log" 2>&1 || { tail -40 "$build/install.log" >&2; exit 1; }
+)
+"$py" -c "
+from hums_interfaces.msg import Tacho, HypothesisProbabilities, RevolutionDecision, GroundStationVerdict
+from rclpy.serialization import serialize_message, deserialize_message
+m = HypothesisProbabilities(hypothesis_names=['a'], probabilities=[1.0])
+assert deserialize_message(serialize_message(m), HypothesisProbabilities).probabilities[0] == 1.0
+" || { echo "[interfaces] hums_interfaces built but does not import/serialize" >&2; exit 1; }
+rm -f "$venv"/.hums-interfaces-*
+touch "$stamp"
+echo "[interfaces] hums_interfaces installed" >&2

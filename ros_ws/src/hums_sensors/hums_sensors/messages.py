@@ -1,0 +1,425 @@
+"""Sensor samples <-> ROS 2 messages (the only ROS-facing file of hums_sensors).
+
+One measurement sample is a vector z (m,) over ``SensorSet.channels`` (SI units, see
+``SensorSet.units``) taken at an integer-nanosecond stamp. It travels as one message per
+*stream* (topic), all with the same ``header.stamp``:
+
+==========================  ==============================  ======================  =================
+stream (key)                topic                           type                    frame_id
+==========================  ==============================  ======================  =================
+tip                         /hums/sensors/tip               sensor_msgs/JointState  rotor_hub
+hub                         /hums/sensors/hub               geometry_msgs/          hub_fixed
+                                                            WrenchStamped
+accel_<location>            /hums/sensors/accel/<location>  sensor_msgs/Imu         <location>_accel
+tacho                       /hums/tacho                     hums_interfaces/Tacho   rotor_shaft
+==========================  ==============================  ======================  =================
+
+* tip: ``name`` = the tip channel names, ``position`` = their values (m for flap / lead-lag tip
+  displacement, rad for tip pitch); ``velocity`` and ``effort`` empty. JointState has no
+  covariance field: the noise sigma per channel is in the truth node's parameters and
+  diagnostics.
+* hub: non-rotating hub frame (REP-103 body axes: x forward, y left, z up); force in N, torque
+  in N m, summed over the blades. WrenchStamped has no covariance field either.
+* accel_<location>: one Imu per accelerometer (pilot_seat, wing_tip, hub), frame
+  ``<location>_accel`` with the body axes (x longitudinal/forward, y lateral/left, z vertical/up).
+  ``linear_acceleration`` in m/s^2 (channels in g are converted with g0 = 9.80665 m/s^2);
+  ``linear_acceleration_covariance`` is diagonal with sigma^2 per measured axis. An axis the
+  accelerometer does not measure carries NaN with variance -1 ("not measured"). Orientation and
+  angular velocity are not provided (covariance[0] = -1, REP-145).
+* tacho: once per revolution at phase 0 (see ``tacho_to_msg``).
+
+Validation: a message whose channel names are unknown, duplicated or whose arrays have the wrong
+length raises ``UnknownChannelError`` / ``ChannelCountError``; a wrong frame_id raises
+``FrameIdError``; all are ``SensorMessageError`` (a ``ValueError``). Non-finite values pass
+through as they are (NaN = missing channel for the bank); the MMAE node counts them.
+
+This module imports message packages only (no rclpy), so it can be used offline (bag analysis).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from typing import Iterable, Sequence
+
+import numpy as np
+
+G0 = 9.80665  # standard gravity, m/s^2 per g
+
+TOPIC_PREFIX = "/hums/sensors"
+TACHO_TOPIC = "/hums/tacho"
+TACHO_FRAME = "rotor_shaft"
+TIP_FRAME = "rotor_hub"
+HUB_FRAME = "hub_fixed"
+
+SENSOR_KINDS = ("tip", "hub", "accel")
+ACCEL_LOCATIONS = ("pilot_seat", "wing_tip", "hub")
+
+
+class SensorMessageError(ValueError):
+    """A sensor message or sample does not match the configured channels."""
+
+
+class UnknownChannelError(SensorMessageError):
+    """A channel name that the sensor set does not have (or a duplicated one)."""
+
+
+class ChannelCountError(SensorMessageError):
+    """An array whose length does not match the channels it should carry."""
+
+
+class FrameIdError(SensorMessageError):
+    """A message whose header.frame_id is not the stream's frame."""
+
+
+# ----------------------------------------------------------------------------- time
+def ns_to_time(ns: int, out=None):
+    """int nanoseconds -> builtin_interfaces/Time (filled into ``out`` if given)."""
+    from builtin_interfaces.msg import Time
+
+    ns = int(ns)
+    if ns < 0:
+        raise ValueError(f"stamp must be >= 0 ns, got {ns}")
+    t = Time() if out is None else out
+    t.sec, t.nanosec = divmod(ns, 1_000_000_000)
+    return t
+
+
+def time_to_ns(t) -> int:
+    """builtin_interfaces/Time -> int nanoseconds."""
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+# ----------------------------------------------------------------------------- channel mapping
+_HUB_FIELDS = ("force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z")
+_HUB_PATTERNS = [(re.compile(p), i) for i, p in enumerate(
+    (r"f_?x", r"f_?y", r"f_?z", r"m_?x", r"m_?y", r"m_?z"))]
+_LOC_PATTERNS = [(re.compile(p), loc) for p, loc in (
+    (r"pilot", "pilot_seat"), (r"wing", "wing_tip"), (r"hub", "hub"))]
+_AXIS_PATTERNS = [(re.compile(p), ax) for p, ax in (
+    (r"(vert|_z$|_z_|^z_)", 2), (r"(lat|_y$|_y_|^y_)", 1), (r"(lon|_x$|_x_|^x_)", 0))]
+
+
+def _kind_of(channel: str) -> str:
+    c = channel.lower()
+    if c.startswith("tip"):
+        return "tip"
+    if c.startswith("hub_") and not c.startswith(("hub_acc", "hub_a_")):
+        return "hub"
+    if c.startswith(("acc", "a_")) or "acc" in c:
+        return "accel"
+    raise UnknownChannelError(f"cannot tell the sensor of channel {channel!r} (expected a tip_*, "
+                              f"hub_* or acc* name)")
+
+
+def _hub_slot(channel: str) -> int:
+    c = channel.lower()
+    for pat, i in _HUB_PATTERNS:
+        if pat.search(c):
+            return i
+    raise UnknownChannelError(f"hub channel {channel!r} names none of Fx, Fy, Fz, Mx, My, Mz")
+
+
+def _accel_slot(channel: str) -> tuple[str, int]:
+    c = channel.lower()
+    loc = next((loc for pat, loc in _LOC_PATTERNS if pat.search(c)), None)
+    axis = next((ax for pat, ax in _AXIS_PATTERNS if pat.search(c)), None)
+    if loc is None or axis is None:
+        raise UnknownChannelError(
+            f"accelerometer channel {channel!r}: need a location (pilot, wing, hub) and an axis "
+            f"(vert/z, lat/y, lon/x) in the name")
+    return loc, axis
+
+
+def _group_indices(groups, channels) -> dict[str, np.ndarray]:
+    """SensorSet.groups (name -> slice | index sequence) -> name -> index array."""
+    out = {}
+    for name, sel in dict(groups).items():
+        idx = np.arange(len(channels))[sel] if isinstance(sel, slice) else np.asarray(sel, int)
+        out[str(name)] = np.atleast_1d(idx).astype(np.intp)
+    return out
+
+
+# ----------------------------------------------------------------------------- streams
+@dataclasses.dataclass(frozen=True)
+class Stream:
+    """One sensor topic: which channels of z it carries and how they sit in the message."""
+
+    key: str  # "tip", "hub", "accel_pilot_seat", ...
+    kind: str  # "tip" | "hub" | "accel"
+    topic: str
+    frame_id: str
+    indices: np.ndarray  # (k,) positions in the full channel vector
+    channels: tuple  # (k,) channel names
+    slots: np.ndarray  # (k,) hub: field 0..5; accel: axis 0..2; tip: 0..k-1
+    sigma: np.ndarray  # (k,) noise standard deviation in SI channel units
+    scale: np.ndarray  # (k,) message value = scale * channel value (g -> m/s^2)
+
+    @property
+    def msg_type(self):
+        if self.kind == "tip":
+            from sensor_msgs.msg import JointState
+            return JointState
+        if self.kind == "hub":
+            from geometry_msgs.msg import WrenchStamped
+            return WrenchStamped
+        from sensor_msgs.msg import Imu
+        return Imu
+
+    @property
+    def type_name(self) -> str:
+        return {"tip": "sensor_msgs/msg/JointState", "hub": "geometry_msgs/msg/WrenchStamped",
+                "accel": "sensor_msgs/msg/Imu"}[self.kind]
+
+    # -- to message
+    def to_msg(self, values, stamp_ns: int):
+        """values (k,) in channel units (the stream's channels, in order) -> message."""
+        v = np.asarray(values, dtype=float).reshape(-1)
+        if v.shape[0] != len(self.indices):
+            raise ChannelCountError(f"{self.key}: expected {len(self.indices)} values "
+                                    f"{self.channels}, got {v.shape[0]}")
+        msg = self.msg_type()
+        ns_to_time(stamp_ns, msg.header.stamp)
+        msg.header.frame_id = self.frame_id
+        v = v * self.scale
+        if self.kind == "tip":
+            msg.name = list(self.channels)
+            msg.position = v.tolist()
+        elif self.kind == "hub":
+            w = [0.0] * 6
+            for s, x in zip(self.slots.tolist(), v.tolist()):
+                w[s] = x
+            f, t = msg.wrench.force, msg.wrench.torque
+            f.x, f.y, f.z, t.x, t.y, t.z = w
+        else:
+            a = [float("nan")] * 3
+            cov = [0.0] * 9
+            for ax in range(3):
+                cov[4 * ax] = -1.0
+            for s, x, sg in zip(self.slots.tolist(), v.tolist(), (self.sigma * self.scale).tolist()):
+                a[s] = x
+                cov[4 * s] = sg * sg
+            la = msg.linear_acceleration
+            la.x, la.y, la.z = a
+            msg.linear_acceleration_covariance = cov
+            oc = [0.0] * 9
+            oc[0] = -1.0
+            msg.orientation_covariance = oc
+            msg.angular_velocity_covariance = oc
+        return msg
+
+    # -- from message
+    def from_msg(self, msg, check_frame: bool = True) -> tuple[int, np.ndarray, np.ndarray]:
+        """message -> (stamp_ns, indices into z, values in channel units).
+
+        A JointState may carry a subset of the tip channels (in any order); the indices say which.
+        """
+        if check_frame and msg.header.frame_id != self.frame_id:
+            raise FrameIdError(f"{self.topic}: frame_id {msg.header.frame_id!r}, expected "
+                               f"{self.frame_id!r}")
+        stamp = time_to_ns(msg.header.stamp)
+        if self.kind == "tip":
+            names = list(msg.name)
+            pos = msg.position
+            if len(pos) != len(names):
+                raise ChannelCountError(f"{self.topic}: {len(names)} names but {len(pos)} "
+                                        f"positions")
+            if names == list(self.channels):
+                return stamp, self.indices, np.asarray(pos, dtype=float) / self.scale
+            lookup = self._name_lookup
+            try:
+                local = [lookup[n] for n in names]
+            except KeyError as e:
+                raise UnknownChannelError(f"{self.topic}: unknown channel {e.args[0]!r} (known: "
+                                          f"{', '.join(self.channels)})") from None
+            if len(set(local)) != len(local):
+                raise UnknownChannelError(f"{self.topic}: duplicated channel names {names}")
+            local = np.asarray(local, dtype=np.intp)
+            return stamp, self.indices[local], np.asarray(pos, dtype=float) / self.scale[local]
+        if self.kind == "hub":
+            f, t = msg.wrench.force, msg.wrench.torque
+            w = np.array((f.x, f.y, f.z, t.x, t.y, t.z))
+            return stamp, self.indices, w[self.slots] / self.scale
+        la = msg.linear_acceleration
+        a = np.array((la.x, la.y, la.z))
+        return stamp, self.indices, a[self.slots] / self.scale
+
+    @property
+    def _name_lookup(self) -> dict:
+        return {n: i for i, n in enumerate(self.channels)}
+
+
+class SensorCodec:
+    """All streams of a sensor set; z (m,) <-> one message per stream.
+
+    Build with ``SensorCodec.from_sensor_set(sensors)`` or directly from channel names (and
+    optionally sigma, units, groups as ``SensorSet`` has them).
+    """
+
+    def __init__(self, channels: Sequence[str], sigma=None, units=None, groups=None):
+        self.channels = tuple(str(c) for c in channels)
+        m = len(self.channels)
+        if m == 0:
+            raise ChannelCountError("a sensor set needs at least one channel")
+        if len(set(self.channels)) != m:
+            raise UnknownChannelError(f"duplicated channel names in {self.channels}")
+        self.sigma = np.zeros(m) if sigma is None else np.asarray(sigma, dtype=float).reshape(-1)
+        if self.sigma.shape != (m,):
+            raise ChannelCountError(f"sigma has {self.sigma.shape[0]} entries for {m} channels")
+        self.units = tuple(units) if units is not None else ("",) * m
+        if len(self.units) != m:
+            raise ChannelCountError(f"units has {len(self.units)} entries for {m} channels")
+        kind = [None] * m
+        if groups:
+            for name, idx in _group_indices(groups, self.channels).items():
+                k = name if name in SENSOR_KINDS else _kind_of(self.channels[idx[0]])
+                for i in idx:
+                    kind[i] = k
+        for i, c in enumerate(self.channels):
+            if kind[i] is None:
+                kind[i] = _kind_of(c)
+        streams: list[Stream] = []
+        for k in SENSOR_KINDS:
+            idx = [i for i in range(m) if kind[i] == k]
+            if not idx:
+                continue
+            if k == "tip":
+                streams.append(self._stream("tip", k, f"{TOPIC_PREFIX}/tip", TIP_FRAME, idx,
+                                            list(range(len(idx)))))
+            elif k == "hub":
+                slots = [_hub_slot(self.channels[i]) for i in idx]
+                self._check_unique(slots, idx, "hub")
+                streams.append(self._stream("hub", k, f"{TOPIC_PREFIX}/hub", HUB_FRAME, idx, slots))
+            else:
+                by_loc: dict[str, list] = {}
+                for i in idx:
+                    loc, ax = _accel_slot(self.channels[i])
+                    by_loc.setdefault(loc, []).append((i, ax))
+                for loc in sorted(by_loc, key=lambda s: (ACCEL_LOCATIONS + (s,)).index(s)):
+                    ii = [i for i, _ in by_loc[loc]]
+                    sl = [a for _, a in by_loc[loc]]
+                    self._check_unique(sl, ii, f"accelerometer {loc}")
+                    streams.append(self._stream(f"accel_{loc}", k, f"{TOPIC_PREFIX}/accel/{loc}",
+                                                f"{loc}_accel", ii, sl))
+        self.streams = tuple(streams)
+        self._by_key = {s.key: s for s in self.streams}
+        self._by_topic = {s.topic: s for s in self.streams}
+
+    def _check_unique(self, slots, idx, what):
+        if len(set(slots)) != len(slots):
+            raise UnknownChannelError(f"{what}: channels {[self.channels[i] for i in idx]} map to "
+                                      f"the same message field")
+
+    def _stream(self, key, kind, topic, frame, idx, slots) -> Stream:
+        idx = np.asarray(idx, dtype=np.intp)
+        scale = np.array([G0 if kind == "accel" and self.units[i].strip().lower() == "g" else 1.0
+                          for i in idx])
+        return Stream(key=key, kind=kind, topic=topic, frame_id=frame, indices=idx,
+                      channels=tuple(self.channels[i] for i in idx),
+                      slots=np.asarray(slots, dtype=np.intp), sigma=self.sigma[idx], scale=scale)
+
+    @classmethod
+    def from_sensor_set(cls, sensors) -> "SensorCodec":
+        return cls(sensors.channels, sigma=getattr(sensors, "sigma", None),
+                   units=getattr(sensors, "units", None), groups=getattr(sensors, "groups", None))
+
+    # -- look-up
+    @property
+    def n_channels(self) -> int:
+        return len(self.channels)
+
+    @property
+    def topics(self) -> tuple:
+        return tuple(s.topic for s in self.streams)
+
+    def stream(self, key_or_topic: str) -> Stream:
+        s = self._by_key.get(key_or_topic) or self._by_topic.get(key_or_topic)
+        if s is None:
+            raise UnknownChannelError(f"no sensor stream {key_or_topic!r} (have "
+                                      f"{', '.join(self._by_key)})")
+        return s
+
+    def select(self, names: Iterable[str]) -> np.ndarray:
+        """Channel names -> index array (UnknownChannelError for a name not in the set)."""
+        lookup = {c: i for i, c in enumerate(self.channels)}
+        try:
+            return np.array([lookup[n] for n in names], dtype=np.intp)
+        except KeyError as e:
+            raise UnknownChannelError(f"unknown channel {e.args[0]!r}") from None
+
+    # -- whole samples
+    def to_msgs(self, z, stamp_ns: int) -> list:
+        """z (m,) -> [(stream, msg), ...] in stream order, all stamped ``stamp_ns``."""
+        z = np.asarray(z, dtype=float).reshape(-1)
+        if z.shape[0] != self.n_channels:
+            raise ChannelCountError(f"sample has {z.shape[0]} values for {self.n_channels} "
+                                    f"channels {self.channels}")
+        return [(s, s.to_msg(z[s.indices], stamp_ns)) for s in self.streams]
+
+    def from_msg(self, key_or_topic: str, msg, check_frame: bool = True):
+        """(stamp_ns, indices, values) of one stream's message."""
+        return self.stream(key_or_topic).from_msg(msg, check_frame)
+
+    def from_msgs(self, msgs: dict) -> tuple[int, np.ndarray]:
+        """{key or topic: msg} with one common stamp -> (stamp_ns, z (m,)); absent channels NaN."""
+        z = np.full(self.n_channels, np.nan)
+        stamp = None
+        for key, msg in msgs.items():
+            t, idx, v = self.from_msg(key, msg)
+            if stamp is not None and t != stamp:
+                raise SensorMessageError(f"messages of one sample have different stamps "
+                                         f"({stamp} and {t} ns)")
+            stamp = t
+            z[idx] = v
+        if stamp is None:
+            raise SensorMessageError("no messages")
+        return stamp, z
+
+
+# ----------------------------------------------------------------------------- tacho
+@dataclasses.dataclass(frozen=True)
+class TachoPulse:
+    stamp_ns: int
+    run: int
+    revolution: int  # within the run
+    revolution_count: int  # since the flight started
+    sample_index: int  # flight-wide index of the phase-0 sample
+    samples_per_rev: int
+    revs_per_run: int
+    rotor_speed_rad_s: float
+
+    @property
+    def dt_ns(self) -> float:
+        """Nominal sample spacing in ns."""
+        return 2e9 * np.pi / (self.rotor_speed_rad_s * self.samples_per_rev)
+
+
+def tacho_to_msg(pulse: TachoPulse):
+    from hums_interfaces.msg import Tacho
+
+    if pulse.samples_per_rev < 1 or pulse.revs_per_run < 1:
+        raise SensorMessageError(f"tacho: samples_per_rev and revs_per_run must be >= 1: {pulse}")
+    if not (np.isfinite(pulse.rotor_speed_rad_s) and pulse.rotor_speed_rad_s > 0):
+        raise SensorMessageError(f"tacho: rotor speed must be finite and > 0: {pulse}")
+    msg = Tacho()
+    ns_to_time(pulse.stamp_ns, msg.header.stamp)
+    msg.header.frame_id = TACHO_FRAME
+    msg.run, msg.revolution = int(pulse.run), int(pulse.revolution)
+    msg.revolution_count, msg.sample_index = int(pulse.revolution_count), int(pulse.sample_index)
+    msg.samples_per_rev, msg.revs_per_run = int(pulse.samples_per_rev), int(pulse.revs_per_run)
+    msg.rotor_speed_rad_s = float(pulse.rotor_speed_rad_s)
+    return msg
+
+
+def tacho_from_msg(msg) -> TachoPulse:
+    p = TachoPulse(stamp_ns=time_to_ns(msg.header.stamp), run=int(msg.run),
+                   revolution=int(msg.revolution), revolution_count=int(msg.revolution_count),
+                   sample_index=int(msg.sample_index), samples_per_rev=int(msg.samples_per_rev),
+                   revs_per_run=int(msg.revs_per_run),
+                   rotor_speed_rad_s=float(msg.rotor_speed_rad_s))
+    if p.samples_per_rev < 1 or p.revs_per_run < 1 or p.revolution >= p.revs_per_run:
+        raise SensorMessageError(f"tacho: inconsistent pulse {p}")
+    if not (np.isfinite(p.rotor_speed_rad_s) and p.rotor_speed_rad_s > 0):
+        raise SensorMessageError(f"tacho: rotor speed must be finite and > 0, got "
+                                 f"{p.rotor_speed_rad_s}")
+    return p

@@ -1,0 +1,53 @@
+# Rigid articulated two-bladed rotor on a rigid fuselage: the truth model's parameters.
+# SI units throughout (m, kg, s, rad, N). "given" = ../shared/spec/method.md Table 5.1;
+# every other value is a documented choice, with its reference, representative of a
+# 4.3 t two-bladed utility helicopter (UH-1H class: R = 7.3 m, Omega = 33.9 rad/s).
+# Edit a copy and pass it with --params; every value is validated at load time.
+rotor:
+  blades: 2
+  radius: 7.1                    # R [m], given
+  chord: 0.76                    # c [m], given
+  twist: -0.15708                # linear twist tip-minus-root [rad] (-9 deg), given; zero at 0.75 R
+  rotor_speed: 34.0              # Omega [rad/s], given
+  mass_per_length: 20.0          # blade mass per unit span, hinge to tip [kg/m], given
+  hinge_offset: 0.35             # flap and lag hinge offset e [m] (e/R = 0.049; Johnson,
+                                 #   Helicopter Theory 9.3: 0.03-0.06 for articulated rotors);
+                                 #   gives a rotating flap frequency of 1.04/rev, lag 0.28/rev
+  root_cutout: 1.0               # start of the lifting span [m] (r/R = 0.14)
+  pitch_inertia: 3.0             # blade inertia about the feathering axis [kg m^2]
+                                 #   (chordwise mass of a 142 kg, 0.76 m chord blade)
+  pitch_horn_arm: 0.25           # pitch-horn arm [m]; torsional stiffness = k_link * arm^2
+  pitch_link_stiffness: 1.0e6    # [N/m], given
+  lag_damping: 3000.0            # lead-lag damper [N m s/rad], given
+  pitch_damping: 10.0            # pitch-bearing damping [N m s/rad], given
+aerodynamics:
+  air_density: 1.225             # [kg/m^3], ISA sea level
+  lift_curve_slope: 5.73         # a [1/rad], NACA 0012 class (Johnson, Helicopter Theory 5.2)
+  profile_drag: 0.010            # c_d0, constant (Prouty, Helicopter Performance, ch. 1)
+  inflow: drees                  # uniform | drees (Glauert momentum + Drees linear variation,
+                                 #   Johnson, Helicopter Theory 4.1.7); frozen at trim
+  pitch_aero_damping: true       # quasi-steady thin-airfoil pitch damping about c/4:
+                                 #   M = -(pi/8) rho c^3 U theta_dot (Theodorsen, a = -1/2)
+flight:
+  advance_ratio: 0.3             # mu, given
+  fuselage_mass: 3900.0          # [kg] (gross 4.2 t minus blades); the trim thrust target
+  fuselage_flat_plate_area: 1.86 # equivalent drag area f [m^2] (UH-1H ~20 ft^2, Prouty)
+  gravity: 9.80665               # [m/s^2]
+fuselage:
+  # Rigid fuselage, body axes x forward, y left, z up, origin at its centre of gravity.
+  inertia: [5000.0, 18000.0, 15000.0]   # Ixx, Iyy, Izz [kg m^2] (UH-1H class, Heffley NASA CR-3144)
+  hub_position: [0.0, 0.0, 1.9]         # hub centre relative to the CG [m]
+  # Slow "pilot / stability-augmentation" restoring loads holding the trimmed attitude and flight
+  # path: natural frequency [Hz] and damping ratio of each rigid-body degree of freedom. They keep
+  # the airframe from drifting under process noise and sit far below the rotor harmonics, so the
+  # vibration response (2/rev and up) is that of a free rigid body.
+  hold_frequency: 0.3
+  hold_damping_ratio: 0.7
+process_noise:
+  # Unmodelled loads (turbulence, wake): zero-mean, held over each sample, independent
+  # sample to sample (a band-limited white sequence). Standard deviations:
+  flap_moment: 300.0             # per blade, about the flap hinge [N m]
+  lag_moment: 150.0              # per blade, about the lag hinge [N m]
+  pitch_moment: 5.0              # per blade, about the feathering axis [N m]
+  fuselage_force: 200.0          # each body axis [N]
+  fuselage_moment: 200.0         # each body axis [N m]

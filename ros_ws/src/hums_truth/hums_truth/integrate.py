@@ -1,0 +1,75 @@
+"""Fixed-step RK4 integration of the nonlinear truth, batched over independent runs.
+
+Sample k is taken at t_k = k dt, dt = 2 pi / (Omega N) (N samples per revolution). Each sample
+interval is split into `substeps` RK4 steps. Process noise w_k is held over the sample interval
+(a band-limited white sequence), and the sensors read the state, and the accelerations the
+held noise causes, at t_k (see linearize.py for the matching discrete noise model).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+MIN_SAMPLES_PER_REV, MAX_SAMPLES_PER_REV = 32, 512
+
+
+def check_samples_per_rev(samples_per_rev: int) -> int:
+    if not (isinstance(samples_per_rev, (int, np.integer))
+            and MIN_SAMPLES_PER_REV <= samples_per_rev <= MAX_SAMPLES_PER_REV):
+        raise ValueError(f'samples_per_rev = {samples_per_rev!r}: must be an integer in '
+                         f'{MIN_SAMPLES_PER_REV}..{MAX_SAMPLES_PER_REV}')
+    return int(samples_per_rev)
+
+
+def default_substeps(samples_per_rev: int) -> int:
+    """Keep the internal step at or below 1/128 rev (pitch mode ~4.4/rev: omega h < 0.25)."""
+    return max(1, int(np.ceil(128 / samples_per_rev)))
+
+
+def sample_interval(rotor, samples_per_rev: int) -> float:
+    return 2.0 * np.pi / (rotor.params.rotor_speed * samples_per_rev)
+
+
+def rk4_interval(rotor, x, t, dt, controls, w=None, blade=None, substeps=1, snapshot=False):
+    """Advance x over one sample interval [t, t + dt]; optionally return the snapshot at t."""
+    h = dt / substeps
+    snap = None
+    for i in range(substeps):
+        ti = t + i * h
+        if i == 0 and snapshot:
+            k1, snap = rotor.evaluate(x, ti, controls, w, blade, snapshot=True)
+        else:
+            k1 = rotor.evaluate(x, ti, controls, w, blade)
+        k2 = rotor.evaluate(x + 0.5 * h * k1, ti + 0.5 * h, controls, w, blade)
+        k3 = rotor.evaluate(x + 0.5 * h * k2, ti + 0.5 * h, controls, w, blade)
+        k4 = rotor.evaluate(x + h * k3, ti + h, controls, w, blade)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return (x, snap) if snapshot else x
+
+
+def integrate(rotor, x0, controls, n_samples, samples_per_rev, *, noise=None, blade=None,
+              substeps=None, t0=0.0, keep=None):
+    """Integrate from x0 (B, n_x) over n_samples sample intervals.
+
+    noise: (B, n_samples, 12) held loads or None. keep: callable(snapshot) -> array to store per
+    sample (e.g. the sensor channels), or None. Returns (states (B, n_samples + 1, n_x),
+    kept (B, n_samples, ...) or None).
+    """
+    dt = sample_interval(rotor, samples_per_rev)
+    substeps = substeps or default_substeps(samples_per_rev)
+    x = np.array(x0, float)
+    states = np.empty((x.shape[0], n_samples + 1, x.shape[1]))
+    states[:, 0] = x
+    kept = None
+    for k in range(n_samples):
+        t = t0 + k * dt
+        w = None if noise is None else noise[:, k]
+        if keep is not None:
+            x, snap = rk4_interval(rotor, x, t, dt, controls, w, blade, substeps, snapshot=True)
+            value = keep(snap)
+            if kept is None:
+                kept = np.empty((x.shape[0], n_samples) + value.shape[1:])
+            kept[:, k] = value
+        else:
+            x = rk4_interval(rotor, x, t, dt, controls, w, blade, substeps)
+        states[:, k + 1] = x
+    return states, kept

@@ -231,6 +231,7 @@ class ArticulatedRotor:
         qdd[:, free] = qdd_free
         snap = self._snapshot(q, qdd, fus, hub, blade_m, hinge_pt, mass_b, first_moment, inertia,
                               f_ext, m_ext, theta_c, theta_e)
+        snap['mass_matrix'] = mf
         return xdot, snap
 
     # ------------------------------------------------------------------------------------

@@ -1,0 +1,144 @@
+"""Periodic linear models of one hypothesis about its own trimmed orbit (E1-E5, E14, E15).
+
+With x the deviation from the hypothesis's own periodic orbit and w the held unmodelled loads,
+
+    x'  = F(t) x + G(t) w                    (E1; the orbit carries the known forcing B u)
+    y_k = y*_k + H_k x_k + D_k w_k           (the sensors' linearization, with feed-through)
+
+F, G, H, D are central differences of the nonlinear truth (articulated.py, sensors) along the
+orbit. F has the structure of E14, F = [[0, I], [-M^-1 K, -M^-1 C]]: `second_order` returns the
+M, C, K that produce it. Discrete forms per sample (E3-E5):
+
+    "zoh" (default)  Phi_k = exp(F dt) with F at the middle of the sample interval (E4, second
+                     order in dt for the periodic coefficients); the held noise enters through
+                     Gamma_k = int_0^dt exp(F s) ds G (exact zero-order hold, augmented-matrix
+                     exponential, Van Loan 1978), so Q_d = Gamma Q_w Gamma^T is exact for it.
+    "first_order"    the paper's E4/E5: Phi_k = exp(F_k dt), Gamma_k = G_k dt (F, G at t_k).
+    "step_map"       the exact Jacobians of the truth integrator's one-sample map (reference;
+                     used for the linearization-error check).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from .articulated import N_W
+from .integrate import default_substeps, rk4_interval, sample_interval
+
+DISCRETIZATIONS = ('zoh', 'first_order', 'step_map')
+
+
+@dataclass(frozen=True)
+class LinearRotorModel:
+    """Discrete periodic model of one hypothesis for one sensor set, N phases."""
+
+    name: str
+    channels: tuple
+    phi: np.ndarray        # (N, n, n)
+    gamma: np.ndarray      # (N, n, p) held process-noise input
+    h: np.ndarray          # (N, m, n)
+    d: np.ndarray          # (N, m, p) process-noise feed-through into the sensors
+    y_trim: np.ndarray     # (N, m) own trimmed output
+    x_trim: np.ndarray     # (N + 1, n) own trimmed orbit
+    noise_sigma: np.ndarray  # (p,) standard deviation of the held loads
+    sensor_sigma: np.ndarray  # (m,)
+    f: np.ndarray          # (N, n, n) continuous F at the samples
+    g: np.ndarray          # (N, n, p)
+    dt: float
+    discretization: str
+
+    @property
+    def samples_per_rev(self) -> int:
+        return self.phi.shape[0]
+
+    def monodromy(self) -> np.ndarray:
+        out = np.eye(self.phi.shape[1])
+        for phi in self.phi:
+            out = phi @ out
+        return out
+
+    def floquet_multipliers(self) -> np.ndarray:
+        return np.linalg.eigvals(self.monodromy())
+
+
+def _steps(rotor):
+    omega = rotor.params.rotor_speed
+    n = rotor.n_free
+    return np.concatenate([np.full(n, 1e-6), np.full(n, 1e-6 * omega)])
+
+
+def _jacobians(fun, x, w, t, x_step, w_step):
+    """Central differences of fun(x (B,nx), w (B,p), t (B,)) -> (B, k) about each phase."""
+    n_ph, nx = x.shape
+    p = w.shape[1]
+    dx = np.eye(nx) * x_step
+    dw = np.eye(p) * w_step
+    xs = np.concatenate([x[:, None] + dx, x[:, None] - dx,
+                         np.repeat(x[:, None], 2 * p, axis=1)], axis=1)
+    ws = np.concatenate([np.repeat(w[:, None], 2 * nx, axis=1), w[:, None] + dw, w[:, None] - dw],
+                        axis=1)
+    cols = xs.shape[1]
+    out = fun(xs.reshape(-1, nx), ws.reshape(-1, p), np.repeat(t, cols))
+    out = out.reshape(n_ph, cols, -1)
+    jx = (out[:, :nx] - out[:, nx:2 * nx]) / (2.0 * x_step[None, :, None])
+    jw = (out[:, 2 * nx:2 * nx + p] - out[:, 2 * nx + p:]) / (2.0 * w_step[None, :, None])
+    return np.swapaxes(jx, 1, 2), np.swapaxes(jw, 1, 2)
+
+
+def linearize(rotor, trim, sensors, discretization: str = 'zoh') -> LinearRotorModel:
+    """Linear periodic model of `rotor` (already trimmed: `trim`) for `sensors`."""
+    if discretization not in DISCRETIZATIONS:
+        raise ValueError(f'discretization {discretization!r}: use one of {DISCRETIZATIONS}')
+    n_ph = trim.samples_per_rev
+    dt = sample_interval(rotor, n_ph)
+    controls = trim.controls
+    x_orbit = trim.orbit[:n_ph]
+    t = np.arange(n_ph) * dt
+    w0 = np.zeros((n_ph, N_W))
+    x_step = _steps(rotor)
+    w_step = np.maximum(rotor.noise_sigma, 1.0)
+
+    def deriv(x, w, tt):
+        return rotor.evaluate(x, tt, controls, w)
+
+    def output(x, w, tt):
+        return sensors.measure(rotor.evaluate(x, tt, controls, w, snapshot=True)[1])
+
+    f, g = _jacobians(deriv, x_orbit, w0, t, x_step, w_step)
+    h, d = _jacobians(output, x_orbit, w0, t, x_step, w_step)
+    y_trim = output(x_orbit, w0, t)
+    substeps = default_substeps(n_ph)
+    if discretization == 'step_map':
+        def step(x, w, tt):
+            return rk4_interval(rotor, x, tt, dt, controls, w, substeps=substeps)
+        phi, gamma = _jacobians(step, x_orbit, w0, t, x_step, w_step)
+    else:
+        if discretization == 'zoh':
+            x_mid = rk4_interval(rotor, x_orbit, t, 0.5 * dt, controls, substeps=substeps)
+            f_d, g_d = _jacobians(deriv, x_mid, w0, t + 0.5 * dt, x_step, w_step)
+        else:
+            f_d, g_d = f, g
+        nx, p = g_d.shape[1], g_d.shape[2]
+        if discretization == 'zoh':
+            aug = np.zeros((n_ph, nx + p, nx + p))
+            aug[:, :nx, :nx] = f_d * dt
+            aug[:, :nx, nx:] = g_d * dt
+            e = expm(aug)
+            phi, gamma = e[:, :nx, :nx], e[:, :nx, nx:]
+        else:
+            phi, gamma = expm(f_d * dt), g_d * dt
+    return LinearRotorModel(rotor.name, sensors.channels, phi, gamma, h, d, y_trim, trim.orbit,
+                            rotor.noise_sigma.copy(), sensors.sigma.copy(), f, g, dt, discretization)
+
+
+def second_order(rotor, trim, lin: LinearRotorModel, phase: int):
+    """M, C, K (E14) at one phase: K = -M A_q, C = -M A_qd from F = [[0, I], [A_q, A_qd]]."""
+    dt = lin.dt
+    _, snap = rotor.evaluate(trim.orbit[phase:phase + 1], np.array([phase * dt]), trim.controls,
+                             snapshot=True)
+    mass = snap['mass_matrix'][0]
+    n = rotor.n_free
+    f = lin.f[phase]
+    return mass, -mass @ f[n:, n:], -mass @ f[n:, :n]

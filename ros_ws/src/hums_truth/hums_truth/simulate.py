@@ -1,0 +1,67 @@
+"""Truth simulation: the nonlinear rotor flown from its trimmed orbit with noise, many runs at once.
+
+Runs are independent: run i of a call with seed s draws its process noise and sensor noise from
+numpy's PCG64 seeded by SeedSequence([s, i]), so a run's data do not depend on how many runs
+are simulated together. Optional blade-to-blade scatter multiplies every blade parameter that a
+fault can change (stiffness, dampers, mass) by 1 + scatter * U(-1, 1), per blade and run; such
+a rotor is off its trim, so `settle_revs` noise-free revolutions are flown first.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .faults import BLADE_PARAMETERS
+from .hypotheses import trimmed_rotor
+from .integrate import check_samples_per_rev, integrate, sample_interval
+
+
+@dataclass(frozen=True)
+class TruthRecord:
+    z: np.ndarray          # (runs, samples, m) noisy measurements
+    z_clean: np.ndarray    # (runs, samples, m) without sensor noise
+    phase: np.ndarray      # (samples,) sample phase k mod N (0 = tacho pulse)
+    t_s: np.ndarray        # (samples,) time of each sample from the first tacho pulse [s]
+    channels: tuple
+    samples_per_rev: int
+    seeds: tuple           # (seed, first run index)
+
+
+def run_generators(seed: int, n_runs: int, first_run: int = 0):
+    return [np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), first_run + i])))
+            for i in range(n_runs)]
+
+
+def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_rev=128, seed=0,
+                   first_run=0, scatter=0.0, settle_revs=None, process_noise=True) -> TruthRecord:
+    """Fly `n_runs` independent single runs of the truth (fault may be None) and measure them."""
+    n = check_samples_per_rev(samples_per_rev)
+    if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
+        raise ValueError(f'n_runs = {n_runs!r}: must be a positive integer')
+    if not (isinstance(n_revs, (int, np.integer)) and n_revs >= 1):
+        raise ValueError(f'n_revs = {n_revs!r}: must be a positive integer')
+    if not (0.0 <= scatter <= 0.2):
+        raise ValueError(f'scatter = {scatter!r}: blade-to-blade variation must be in [0, 0.2]')
+    rotor, trim = trimmed_rotor(params, fault, n)
+    n_samples = n_revs * n
+    gens = run_generators(seed, n_runs, first_run)
+    sigma_w = rotor.noise_sigma if process_noise else np.zeros_like(rotor.noise_sigma)
+    w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
+    v = np.stack([g.standard_normal((n_samples, len(sensors.channels))) for g in gens]) * sensors.sigma
+    blade = None
+    x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
+    if scatter > 0.0:
+        blade = {}
+        for name in BLADE_PARAMETERS:
+            u = np.stack([g.uniform(-1.0, 1.0, 2) for g in gens])
+            blade[name] = rotor.blade[name][None, :] * (1.0 + scatter * u)
+        settle = 2 if settle_revs is None else settle_revs
+        if settle:
+            states, _ = integrate(rotor, x0, trim.controls, settle * n, n, blade=blade)
+            x0 = states[:, -1]
+    _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, blade=blade,
+                         keep=sensors.measure)
+    k = np.arange(n_samples)
+    return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n), sensors.channels,
+                       n, (int(seed), int(first_run)))

@@ -1,0 +1,352 @@
+"""The MMAE filter bank: J Kalman filters (one per hypothesis) and their probabilities
+(E6-E9), vectorised over independent runs.
+
+gains="periodic": every run uses the cached periodic steady state (riccati.py) of each model,
+so a step is a few batched matmuls over (J, runs). A run leaves the cache when one of its
+channels is missing (or its measurement is rejected); it then carries its own covariance,
+propagated by the exact time-varying recursion for its reduced channel set, and rejoins the
+cache once every hypothesis's covariance is back within ``rejoin_rtol`` of the cached one.
+gains="riccati": every run always uses the time-varying recursion (the reference path).
+
+Hypotheses may have different state dimensions: states are zero-padded to the largest n;
+padded states have zero dynamics, noise and covariance and do not influence anything.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import stats
+
+from . import riccati
+from .errors import DimensionError, ParameterError
+from .model import DiscreteModel
+
+LOG_2PI = float(np.log(2.0 * np.pi))
+
+REJECT_NONFINITE = 1  # the likelihood of some hypothesis would be NaN/Inf
+REJECT_GATE = 2  # every hypothesis finds the sample implausible (optional chi-square gate)
+REJECT_REASONS = {REJECT_NONFINITE: "nonfinite_likelihood", REJECT_GATE: "outlier_gate"}
+
+
+@dataclasses.dataclass
+class StepResult:
+    phase: int
+    log_prob: np.ndarray  # (runs, J) posterior log-probabilities (E9, floored)
+    prob: np.ndarray  # (runs, J)
+    log_lik: np.ndarray  # (runs, J) log f_j used (E8); 0 for predict-only samples
+    norm_residual: np.ndarray  # (runs, J, m) whitened residual L^-1 r (0 on missing channels)
+    rejected: np.ndarray  # (runs,) uint8 reason code, 0 = accepted
+    missing: np.ndarray  # (runs, m) bool, channels left out of this update
+
+
+@dataclasses.dataclass
+class BankHistory:
+    names: tuple
+    phase: np.ndarray  # (samples,)
+    log_prob: np.ndarray  # (runs, samples, J)
+    prob: np.ndarray  # (runs, samples, J)
+    log_lik: np.ndarray  # (runs, samples, J)
+    norm_residual: np.ndarray | None  # (runs, samples, J, m), None if not stored
+    rejected: np.ndarray  # (runs, samples) uint8 reason code
+    missing: np.ndarray  # (runs, samples, m) bool
+
+    @property
+    def rejected_counts(self) -> dict:
+        """reason name -> (runs,) number of rejected samples."""
+        return {name: (self.rejected == code).sum(axis=1) for code, name in REJECT_REASONS.items()}
+
+
+def apply_floor(log_p: np.ndarray, p_min: float) -> np.ndarray:
+    """Lower bound p_min on normalised probabilities (last axis), renormalised (see docs/mmae.md).
+
+    Result: p'_j = max(p_min, lam * p_j), with the single lam > 0 making sum_j p'_j = 1; i.e.
+    the hypotheses below the floor are set to p_min and the others share the remaining mass
+    1 - (#floored) p_min in their previous proportions. Requires 0 <= p_min < 1/J; p_min = 0
+    returns the input unchanged (the plain recursion, exactly).
+    """
+    if p_min == 0.0:
+        return log_p
+    n_hyp = log_p.shape[-1]
+    ordered = -np.sort(-log_p, axis=-1)  # descending
+    top_mass = np.logaddexp.accumulate(ordered, axis=-1)  # log sum of the t largest
+    kept = np.arange(1, n_hyp + 1)
+    log_lam = np.log1p(-(n_hyp - kept) * p_min) - top_mass
+    log_floor = np.log(p_min)
+    consistent = log_lam + ordered >= log_floor  # t = 1 always holds since p_min < 1/J
+    last = n_hyp - 1 - np.argmax(consistent[..., ::-1], axis=-1)  # largest consistent t - 1
+    lam = np.take_along_axis(log_lam, last[..., None], axis=-1)
+    return np.maximum(log_floor, log_p + lam)
+
+
+def normalise(log_p: np.ndarray) -> np.ndarray:
+    """log_p - logsumexp(log_p) over the last axis (E9 denominator)."""
+    top = log_p.max(axis=-1, keepdims=True)
+    return log_p - (top + np.log(np.exp(log_p - top).sum(axis=-1, keepdims=True)))
+
+
+class FilterBank:
+    """Bank of J one-step-predictor Kalman filters and their hypothesis probabilities."""
+
+    def __init__(self, models, p_min=5e-4, gains="periodic", log_prior=None, *, start=None,
+                 gate=None, rejoin_rtol=1e-9, riccati_rtol=riccati.RICCATI_RTOL,
+                 max_periods=riccati.MAX_PERIODS):
+        self.models = tuple(models)
+        if not self.models or not all(isinstance(m, DiscreteModel) for m in self.models):
+            raise ParameterError("models must be a non-empty sequence of DiscreteModel")
+        first = self.models[0]
+        for model in self.models[1:]:
+            if model.channels != first.channels:
+                raise DimensionError(f"models must observe the same channels: {first.name!r} has "
+                                     f"{first.channels}, {model.name!r} has {model.channels}")
+        n_hyp = len(self.models)
+        self.p_min = float(p_min)
+        if not 0.0 <= self.p_min < 1.0 / n_hyp:
+            raise ParameterError(f"p_min must be in [0, 1/J) = [0, {1.0 / n_hyp:.6g}), got {p_min}")
+        if gains not in ("periodic", "riccati"):
+            raise ParameterError(f"gains must be 'periodic' or 'riccati', got {gains!r}")
+        self.gains = gains
+        self.start = start or ("steady" if gains == "periodic" else "p0")
+        if self.start not in ("steady", "p0"):
+            raise ParameterError(f"start must be 'steady' or 'p0', got {start!r}")
+        if gate is not None and not 0.0 < gate < 1.0:
+            raise ParameterError(f"gate (chi-square tail probability) must be in (0, 1), got {gate}")
+        self.gate = gate
+        if not rejoin_rtol > 0:
+            raise ParameterError(f"rejoin_rtol must be > 0, got {rejoin_rtol}")
+        self.rejoin_rtol = float(rejoin_rtol)
+        self.log_prior = self._validated_prior(log_prior, n_hyp)
+        arr = riccati.pad_stack(self.models)  # also checks equal N and m
+        phase_major = {key: np.ascontiguousarray(np.moveaxis(arr[key], 1, 0))
+                       for key in ("phi", "qd", "h", "s", "c", "r", "y0")}
+        self._phi, self._qd, self._h = phase_major["phi"], phase_major["qd"], phase_major["h"]
+        self._s, self._c, self._r, self._y0 = (phase_major[k] for k in ("s", "c", "r", "y0"))
+        self._phi_t, self._h_t = np.swapaxes(self._phi, -1, -2), np.swapaxes(self._h, -1, -2)
+        self._x0, self._p0 = arr["x0"], arr["p0"]
+        self.solutions = None
+        if gains == "periodic" or self.start == "steady":
+            self.solutions = riccati.periodic_solutions(self.models, riccati_rtol, max_periods)
+            self._stack_solutions()
+        self.reset(1)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def names(self) -> tuple:
+        return tuple(m.name for m in self.models)
+
+    @property
+    def n_hypotheses(self) -> int:
+        return len(self.models)
+
+    @property
+    def n_phases(self) -> int:
+        return self.models[0].n_phases
+
+    @property
+    def channels(self) -> tuple:
+        return self.models[0].channels
+
+    @property
+    def phase(self) -> int:
+        """Phase expected by the next ``step``."""
+        return self._phase
+
+    @property
+    def off_cache(self) -> np.ndarray:
+        """(runs,) bool: runs currently on their own time-varying covariance."""
+        return self._off.copy()
+
+    @property
+    def log_prob(self) -> np.ndarray:
+        return self._log_p.copy()
+
+    def covariances(self) -> np.ndarray:
+        """(J, runs, n_max, n_max) predicted covariance of every run for the next step."""
+        shape = self._x.shape + self._x.shape[-1:]
+        if self._p_run is None:
+            return np.broadcast_to(self._p_ss[self._phase][:, None], shape).copy()
+        p = self._p_run.copy()
+        if self.solutions is not None:
+            p[:, ~self._off] = self._p_ss[self._phase][:, None]
+        return p
+
+    # ------------------------------------------------------------------ set-up
+    @staticmethod
+    def _validated_prior(log_prior, n_hyp):
+        if log_prior is None:
+            return np.full(n_hyp, -np.log(n_hyp))
+        log_prior = np.asarray(log_prior, dtype=float)
+        if log_prior.shape != (n_hyp,):
+            raise DimensionError(f"log_prior must have shape ({n_hyp},), got {log_prior.shape}")
+        if np.isnan(log_prior).any() or np.isposinf(log_prior).any() or np.isneginf(log_prior).all():
+            raise ParameterError(f"log_prior must be finite or -inf, not all -inf: {log_prior}")
+        return normalise(log_prior)
+
+    def _stack_solutions(self):
+        n_phases, n_hyp = self.n_phases, self.n_hypotheses
+        n, m = self._phi.shape[-1], self._h.shape[-2]
+        self._p_ss = np.zeros((n_phases, n_hyp, n, n))
+        gain = np.zeros((n_phases, n_hyp, n, m))
+        for j, sol in enumerate(self.solutions):
+            k = sol.p_pred.shape[-1]
+            self._p_ss[:, j, :k, :k] = sol.p_pred
+            gain[:, j, :k, :] = sol.gain
+        self._gain_t = np.ascontiguousarray(np.swapaxes(gain, -1, -2))
+        self._l_inv_t = np.ascontiguousarray(
+            np.swapaxes(np.stack([s.a_chol_inv for s in self.solutions], axis=1), -1, -2))
+        self._logdet = np.stack([s.logdet_a for s in self.solutions], axis=1)  # (N, J)
+        self._p_ss_scale = np.abs(self._p_ss).max(axis=(-2, -1))  # (N, J)
+
+    def reset(self, n_runs: int, phase: int = 0) -> None:
+        """Start n_runs independent runs at the given phase (prior probabilities, x0)."""
+        n_runs, phase = int(n_runs), int(phase)
+        if n_runs < 1:
+            raise ParameterError(f"n_runs must be >= 1, got {n_runs}")
+        if not 0 <= phase < self.n_phases:
+            raise ParameterError(f"phase must be in [0, {self.n_phases}), got {phase}")
+        self._phase = phase
+        self._x = np.repeat(self._x0[:, None, :], n_runs, axis=1)  # (J, runs, n)
+        self._log_p = np.repeat(apply_floor(self.log_prior, self.p_min)[None], n_runs, axis=0)
+        off_from_start = self.gains == "riccati" or self.start == "p0"
+        self._off = np.full(n_runs, off_from_start)
+        self._p_run = None
+        if off_from_start:
+            start = self._p_ss[phase] if self.start == "steady" else self._p0
+            self._p_run = np.repeat(start[:, None], n_runs, axis=1)
+
+    # ------------------------------------------------------------------ filtering
+    def step(self, z, phase=None) -> StepResult:
+        """Process one sample z (runs, m) at ``phase`` (default: the expected phase)."""
+        z = np.asarray(z, dtype=float)
+        n_runs = self._x.shape[1]
+        if z.shape != (n_runs, len(self.channels)):
+            raise DimensionError(f"z must have shape (runs, m) = {(n_runs, len(self.channels))}, "
+                                 f"got {z.shape}")
+        if phase is not None and int(phase) != self._phase:
+            raise ParameterError(f"expected phase {self._phase}, got {phase}: feed every sample "
+                                 f"(missing samples as NaN) or reset()")
+        out = self._advance(z)
+        return StepResult(phase=out[0], log_prob=self._log_p.copy(), prob=np.exp(self._log_p),
+                          log_lik=out[1], norm_residual=np.swapaxes(out[2], 0, 1),
+                          rejected=out[3], missing=out[4])
+
+    def run(self, z, phase0: int = 0, store_residuals: bool = True) -> BankHistory:
+        """Filter z (runs, samples, m) from a reset at phase0; NaN/Inf = missing channel."""
+        z = np.asarray(z, dtype=float)
+        if z.ndim != 3 or z.shape[2] != len(self.channels):
+            raise DimensionError(f"z must have shape (runs, samples, m={len(self.channels)}), "
+                                 f"got {z.shape}")
+        n_runs, n_samples, m = z.shape
+        self.reset(n_runs, phase0)
+        n_hyp = self.n_hypotheses
+        log_prob = np.empty((n_runs, n_samples, n_hyp))
+        log_lik = np.empty_like(log_prob)
+        norm_res = np.empty((n_runs, n_samples, n_hyp, m)) if store_residuals else None
+        rejected = np.zeros((n_runs, n_samples), dtype=np.uint8)
+        missing = np.zeros((n_runs, n_samples, m), dtype=bool)
+        phases = np.empty(n_samples, dtype=np.int64)
+        for i in range(n_samples):
+            phases[i], log_lik[:, i], w, rejected[:, i], missing[:, i] = self._advance(z[:, i])
+            log_prob[:, i] = self._log_p
+            if store_residuals:
+                norm_res[:, i] = np.swapaxes(w, 0, 1)
+        return BankHistory(names=self.names, phase=phases, log_prob=log_prob,
+                           prob=np.exp(log_prob), log_lik=log_lik, norm_residual=norm_res,
+                           rejected=rejected, missing=missing)
+
+    def _advance(self, z):
+        k = self._phase
+        present = np.isfinite(z)
+        z = np.where(present, z, 0.0)  # never used: missing entries are masked out below
+        self._leave_cache(~present.all(axis=1), k)
+        with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
+            ev = self._evaluate(k, z, present)
+        rejected = self._rejections(ev["log_lik"], ev["quad"], present)
+        if rejected.any():  # redo the affected runs as predict-only (all channels left out)
+            present[rejected > 0] = False
+            self._leave_cache(rejected > 0, k)
+            ev = self._evaluate(k, z, present)
+        self._update_states(k, ev)
+        log_post = normalise(self._log_p + ev["log_lik"])  # E9 in the log domain
+        measured = present.any(axis=1)[:, None]  # predict-only runs keep their probabilities
+        self._log_p = np.where(measured, apply_floor(log_post, self.p_min), self._log_p)
+        self._phase = (k + 1) % self.n_phases
+        self._rejoin_cache(self._phase)
+        return k, ev["log_lik"], ev["w"], rejected, ~present
+
+    def _leave_cache(self, leaving, k):
+        if self.solutions is None:
+            return
+        leaving = leaving & ~self._off
+        if not leaving.any():
+            return
+        if self._p_run is None:
+            self._p_run = np.zeros(self._x.shape + self._x.shape[-1:])
+        self._p_run[:, leaving] = self._p_ss[k][:, None]
+        self._off |= leaving
+
+    def _evaluate(self, k, z, present):
+        """Residuals (E6), whitened residuals, log-likelihoods (E8) of every run and hypothesis."""
+        n_hyp, n_runs = self._x.shape[:2]
+        m = z.shape[1]
+        ev = {"log_lik": np.empty((n_runs, n_hyp)), "quad": np.empty((n_runs, n_hyp)),
+              "w": np.empty((n_hyp, n_runs, m)), "resid": np.empty((n_hyp, n_runs, m)),
+              "on": ~self._off, "cov": None}
+        on, off = ev["on"], self._off
+        if on.any():  # cached periodic solution: A, L^-1, log|A| shared by all runs
+            x = self._x if on.all() else self._x[:, on]
+            resid = z[on][None] - x @ self._h_t[k] - self._y0[k][:, None]  # E6
+            w = resid @ self._l_inv_t[k]
+            quad = (w * w).sum(axis=-1)  # r^T A^-1 r
+            ev["resid"][:, on], ev["w"][:, on], ev["quad"][on] = resid, w, quad.T
+            ev["log_lik"][on] = -0.5 * (m * LOG_2PI + self._logdet[k] + quad.T)  # E8
+        if off.any():  # own covariance: exact time-varying recursion on the present channels
+            pres = present[off]
+            cov = riccati.riccati_step(
+                self._p_run[:, off], self._phi[k][:, None], self._h[k][:, None],
+                self._qd[k][:, None], self._r[k][:, None], self._s[k][:, None], present=pres)
+            pred = self._x[:, off] @ self._h_t[k] + self._y0[k][:, None]
+            resid = np.where(pres, z[off][None] - pred, 0.0)  # E6 on present channels
+            w = np.linalg.solve(cov.a_chol, resid[..., None])[..., 0]
+            quad = (w * w).sum(axis=-1)
+            n_present = pres.sum(axis=1)
+            ev["resid"][:, off], ev["w"][:, off], ev["quad"][off] = resid, w, quad.T
+            ev["log_lik"][off] = -0.5 * (n_present[:, None] * LOG_2PI + cov.logdet_a.T + quad.T)
+            ev["cov"] = cov
+        return ev
+
+    def _rejections(self, log_lik, quad, present):
+        """Reason code per run: non-finite likelihood, or (optional) outside the gate for all j."""
+        rejected = np.zeros(len(present), dtype=np.uint8)
+        measured = present.any(axis=1)
+        rejected[measured & ~np.isfinite(log_lik).all(axis=1)] = REJECT_NONFINITE
+        if self.gate is not None:
+            n_present = np.maximum(present.sum(axis=1), 1)
+            tail = stats.chi2.sf(np.nan_to_num(quad.min(axis=1), nan=np.inf), n_present)
+            rejected[measured & (rejected == 0) & (tail < self.gate)] = REJECT_GATE
+        return rejected
+
+    def _update_states(self, k, ev):
+        on, off = ev["on"], self._off
+        x_next = np.empty_like(self._x)
+        if on.any():
+            x = self._x if on.all() else self._x[:, on]
+            resid = ev["resid"] if on.all() else ev["resid"][:, on]
+            x_next[:, on] = x @ self._phi_t[k] + self._c[k][:, None] + resid @ self._gain_t[k]
+        if off.any():
+            cov = ev["cov"]
+            x = self._x[:, off]
+            innovation = (cov.gain @ ev["resid"][:, off][..., None])[..., 0]
+            x_next[:, off] = x @ self._phi_t[k] + self._c[k][:, None] + innovation
+            self._p_run[:, off] = cov.p_next
+        self._x = x_next
+
+    def _rejoin_cache(self, k_next):
+        """Runs whose own covariance is back within rejoin_rtol of the cached one rejoin it."""
+        if self.gains != "periodic" or not self._off.any():
+            return
+        idx = np.nonzero(self._off)[0]
+        diff = np.abs(self._p_run[:, idx] - self._p_ss[k_next][:, None]).max(axis=(-2, -1))
+        close = (diff <= self.rejoin_rtol * self._p_ss_scale[k_next][:, None]).all(axis=0)
+        self._off[idx[close]] = False

@@ -1,0 +1,329 @@
+"""rosbag2 (MCAP storage) reading and writing helpers, rclpy-free (rosbags + its typestore).
+
+* ``typestore()``: the ROS 2 Jazzy typestore with the hums_interfaces messages registered from
+  their .msg text (installed share directory, or the source tree).
+* ``BagWriter``: rosbag2 directory with one .mcap file; small chunks that are closed and flushed
+  to disk every ``chunk_bytes`` / ``flush_period_s`` so a bag cut off by ``kill -9`` stays
+  readable up to its last complete chunk.
+* ``read_bag(path)``: (topic, type, log_time_ns, raw CDR) in log-time order, from a complete bag
+  (rosbags AnyReader) or, when metadata.yaml or the MCAP summary/footer is missing (crash), by a
+  tolerant scan of the complete records of the .mcap file.
+* ``recover_bag(path)``: rewrite a cut-off bag into a complete one (metadata.yaml, summary),
+  readable by every rosbag2/MCAP tool.
+
+A *flight directory* (what ``hums fly`` writes: ``bag/``, ``logs/``, ``flight.json``) is accepted
+wherever a bag path is: ``resolve_bag`` finds the bag inside it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import struct
+import time
+from functools import lru_cache
+from pathlib import Path
+from typing import Iterator
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_DATA_END = 0x0F
+
+CUSTOM_MSGS = ("Tacho", "HypothesisProbabilities", "RevolutionDecision", "GroundStationVerdict")
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be opened or read."""
+
+
+# ----------------------------------------------------------------------------- types
+def interface_msg_dir() -> Path:
+    """Directory with the hums_interfaces .msg files (installed share, else source)."""
+    import sys
+
+    for base in filter(None, [*(__import__("os").environ.get("AMENT_PREFIX_PATH", "").split(":")),
+                              sys.prefix]):
+        d = Path(base) / "share" / "hums_interfaces" / "msg"
+        if (d / "Tacho.msg").exists():
+            return d
+    d = Path(__file__).resolve().parents[2] / "hums_interfaces" / "msg"
+    if (d / "Tacho.msg").exists():
+        return d
+    raise BagError("hums_interfaces .msg files not found (run scripts/setup.sh)")
+
+
+@lru_cache(maxsize=1)
+def typestore():
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    d = interface_msg_dir()
+    types = {}
+    for name in CUSTOM_MSGS:
+        types.update(get_types_from_msg((d / f"{name}.msg").read_text(),
+                                        f"hums_interfaces/msg/{name}"))
+    store.register(types)
+    return store
+
+
+def deserialize(raw: bytes, type_name: str):
+    """CDR bytes -> rosbags message object (attribute access like the rclpy classes)."""
+    return typestore().deserialize_cdr(raw, type_name)
+
+
+def serialize(msg, type_name: str) -> bytes:
+    return bytes(typestore().serialize_cdr(msg, type_name))
+
+
+# ----------------------------------------------------------------------------- paths
+def resolve_bag(path) -> Path:
+    """A rosbag2 directory, a flight directory holding one (bag/), or an .mcap file's folder."""
+    p = Path(path)
+    if p.is_file() and p.suffix == ".mcap":
+        return p.parent
+    if (p / "bag").is_dir():
+        return p / "bag"
+    if p.is_dir():
+        return p
+    raise BagError(f"no bag at {p}")
+
+
+def mcap_files(bag: Path) -> list:
+    files = sorted(Path(bag).glob("*.mcap"))
+    if not files:
+        raise BagError(f"{bag}: no .mcap file")
+    return files
+
+
+# ----------------------------------------------------------------------------- writing
+class BagWriter:
+    """rosbag2 MCAP writer with crash-safe small chunks (thread-safe ``write``)."""
+
+    def __init__(self, path, chunk_bytes: int = 256 * 1024, flush_period_s: float = 0.25):
+        import threading
+
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        self.chunk_bytes = int(chunk_bytes)
+        self.flush_period_s = float(flush_period_s)
+        self.connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+        self.bytes = 0
+        self._last_flush = time.monotonic()
+        self._lock = threading.Lock()
+        self.closed = False
+
+    def add_topic(self, topic: str, type_name: str, qos_profiles=()) -> None:
+        with self._lock:
+            if topic in self.connections:
+                return
+            self.connections[topic] = self.writer.add_connection(
+                topic, type_name, typestore=typestore(), offered_qos_profiles=list(qos_profiles))
+            self.counts[topic] = 0
+
+    def write(self, topic: str, t_ns: int, raw) -> None:
+        with self._lock:
+            if self.closed:
+                return
+            self.writer.write(self.connections[topic], int(t_ns), raw)
+            self.counts[topic] += 1
+            self.bytes += len(raw)
+            storage = self.writer.storage
+            if storage.chunk.bio.tell() >= self.chunk_bytes:
+                self._flush_locked()
+
+    def flush(self, force: bool = False) -> None:
+        """Close the open chunk and flush it to disk (called periodically by the recorder)."""
+        with self._lock:
+            if self.closed:
+                return
+            if force or time.monotonic() - self._last_flush >= self.flush_period_s:
+                self._flush_locked()
+
+    def _flush_locked(self) -> None:
+        storage = self.writer.storage
+        # rosbags 0.11.9 McapWriter: close_chunk() writes the pending chunk record and its
+        # message indexes; the file object is buffered, so flush it to the OS.
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+        self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+            self.writer.close()
+
+
+# ----------------------------------------------------------------------------- reading
+@dataclasses.dataclass(frozen=True)
+class BagMessage:
+    topic: str
+    type_name: str
+    log_time_ns: int
+    raw: bytes
+
+
+@dataclasses.dataclass
+class BagInfo:
+    path: Path
+    complete: bool  # metadata.yaml and a valid MCAP summary/footer
+    topics: dict  # topic -> type
+    counts: dict  # topic -> messages
+    start_ns: int
+    end_ns: int
+    truncated_bytes: int = 0  # bytes after the last complete record (cut-off bag)
+
+    def as_dict(self) -> dict:
+        return {"path": str(self.path), "complete": self.complete, "topics": self.topics,
+                "counts": self.counts, "start_ns": self.start_ns, "end_ns": self.end_ns,
+                "duration_s": max(self.end_ns - self.start_ns, 0) / 1e9,
+                "truncated_bytes": self.truncated_bytes}
+
+
+def _is_complete(bag: Path) -> bool:
+    if not (bag / "metadata.yaml").exists():
+        return False
+    for f in mcap_files(bag):
+        with f.open("rb") as fh:
+            fh.seek(0, 2)
+            if fh.tell() < 37 + 8:
+                return False
+            fh.seek(-8, 2)
+            if fh.read(8) != MCAP_MAGIC:
+                return False
+    return True
+
+
+def scan_mcap(path) -> tuple[dict, list, int]:
+    """Tolerant MCAP scan: every complete record up to the first cut-off one.
+
+    Returns (channels {id: (topic, type)}, messages [(log_time, channel_id, raw)], bytes left
+    over after the last complete record).
+    """
+    data = Path(path).read_bytes()
+    if not data.startswith(MCAP_MAGIC):
+        raise BagError(f"{path}: not an MCAP file")
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple] = {}
+    msgs: list = []
+
+    def parse(buf: bytes, pos: int, end: int, top: bool) -> int:
+        while pos + 9 <= end:
+            op = buf[pos]
+            (length,) = struct.unpack_from("<Q", buf, pos + 1)
+            body_start = pos + 9
+            body_end = body_start + length
+            if body_end > end:
+                break  # cut off inside this record
+            if op == OP_SCHEMA:
+                sid, = struct.unpack_from("<H", buf, body_start)
+                n, = struct.unpack_from("<I", buf, body_start + 2)
+                schemas[sid] = buf[body_start + 6:body_start + 6 + n].decode()
+            elif op == OP_CHANNEL:
+                cid, sid = struct.unpack_from("<HH", buf, body_start)
+                n, = struct.unpack_from("<I", buf, body_start + 4)
+                topic = buf[body_start + 8:body_start + 8 + n].decode()
+                channels[cid] = (topic, schemas.get(sid, ""))
+            elif op == OP_MESSAGE:
+                cid, _seq, log_time, _pub = struct.unpack_from("<HIQQ", buf, body_start)
+                msgs.append((log_time, cid, bytes(buf[body_start + 22:body_end])))
+            elif op == OP_CHUNK and top:
+                _s, _e, _usize, _crc = struct.unpack_from("<QQQI", buf, body_start)
+                p = body_start + 28
+                n, = struct.unpack_from("<I", buf, p)
+                compression = buf[p + 4:p + 4 + n].decode()
+                p += 4 + n
+                csize, = struct.unpack_from("<Q", buf, p)
+                payload = buf[p + 8:p + 8 + csize]
+                if compression == "zstd":
+                    import zstandard
+
+                    payload = zstandard.ZstdDecompressor().decompress(payload)
+                elif compression:
+                    raise BagError(f"{path}: unsupported chunk compression {compression!r}")
+                parse(payload, 0, len(payload), False)
+            elif op == OP_FOOTER:
+                return body_end
+            pos = body_end
+        return pos
+
+    # the header record follows the magic
+    last = parse(data, len(MCAP_MAGIC), len(data), True)
+    return channels, msgs, max(len(data) - last, 0)
+
+
+def bag_info(path) -> BagInfo:
+    bag = resolve_bag(path)
+    if _is_complete(bag):
+        from rosbags.highlevel import AnyReader
+
+        with AnyReader([bag], default_typestore=typestore()) as reader:
+            topics = {t: i.msgtype for t, i in reader.topics.items()}
+            counts = {t: i.msgcount for t, i in reader.topics.items()}
+            return BagInfo(bag, True, topics, counts, reader.start_time, reader.end_time)
+    topics, counts, start, end, left = {}, {}, None, 0, 0
+    for f in mcap_files(bag):
+        channels, msgs, rest = scan_mcap(f)
+        left += rest
+        for cid, (topic, typ) in channels.items():
+            topics[topic] = typ
+            counts.setdefault(topic, 0)
+        for t, cid, _ in msgs:
+            counts[channels[cid][0]] += 1
+            start = t if start is None else min(start, t)
+            end = max(end, t)
+    return BagInfo(bag, False, topics, counts, start or 0, end, left)
+
+
+def read_bag(path, topics=None) -> Iterator[BagMessage]:
+    """Messages of a bag (complete or cut off) in log-time order, optionally only ``topics``."""
+    bag = resolve_bag(path)
+    want = None if topics is None else set(topics)
+    if _is_complete(bag):
+        from rosbags.highlevel import AnyReader
+
+        with AnyReader([bag], default_typestore=typestore()) as reader:
+            conns = [c for c in reader.connections if want is None or c.topic in want]
+            for conn, t, raw in reader.messages(connections=conns):
+                yield BagMessage(conn.topic, conn.msgtype, int(t), bytes(raw))
+        return
+    allm = []
+    for f in mcap_files(bag):
+        channels, msgs, _ = scan_mcap(f)
+        for t, cid, raw in msgs:
+            topic, typ = channels[cid]
+            if want is None or topic in want:
+                allm.append(BagMessage(topic, typ, int(t), raw))
+    allm.sort(key=lambda m: m.log_time_ns)
+    yield from allm
+
+
+def recover_bag(path, out=None) -> Path:
+    """Rewrite a cut-off bag (kill -9) as a complete bag at ``out`` (default <bag>_recovered)."""
+    bag = resolve_bag(path)
+    out = Path(out) if out is not None else bag.with_name(bag.name + "_recovered")
+    info = bag_info(bag)
+    writer = BagWriter(out)
+    try:
+        for topic, typ in info.topics.items():
+            writer.add_topic(topic, typ)
+        for m in read_bag(bag):
+            writer.write(m.topic, m.log_time_ns, m.raw)
+    finally:
+        writer.close()
+    return out
+
+
+def load_messages(path, topics=None) -> dict:
+    """topic -> list of (log_time_ns, deserialized message), offline."""
+    out: dict = {}
+    for m in read_bag(path, topics):
+        out.setdefault(m.topic, []).append((m.log_time_ns, deserialize(m.raw, m.type_name)))
+    return out
+

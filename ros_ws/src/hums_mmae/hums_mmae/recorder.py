@@ -1,0 +1,125 @@
+"""Recorder node: every topic of the HUMS system into a rosbag2 directory with MCAP storage.
+
+Subscriptions are raw (serialized CDR, never deserialized); each message is written with its
+receive time as log time. The bag has ros2msg schemas for every type, the hums_interfaces types
+registered from their .msg text. Chunks are small and flushed to disk every ``flush_period_s``,
+so a bag cut off by a crash (kill -9) is readable up to its last complete chunk
+(``hums_mmae.bagio.read_bag`` reads it, ``python -m hums_mmae.recorder --recover BAG`` rewrites
+it complete). SIGINT / SIGTERM finalize the bag (metadata.yaml, MCAP summary) and exit 0.
+
+Run:  python -m hums_mmae.recorder --ros-args --params-file recorder.params.yaml -p bag_path:=bags/x
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from . import bagio
+from . import ros_common as rc
+
+NODE_NAME = "hums_recorder"
+
+PARAMS = (
+    rc.Param("bag_path", "", "rosbag2 directory to create (must not exist); empty: "
+             "bags/recording_<date>_<time> under the workspace"),
+    rc.Param("topics", [""], "topics to record; [''] = every topic of the HUMS system "
+             "(sensors, tacho, configs, probabilities, decisions, verdicts, /diagnostics)"),
+    rc.Param("chunk_bytes", 262144, "MCAP chunk size in bytes: a chunk is closed and flushed when "
+             "it reaches this size", lambda v: 1024 <= v <= 64 * 2**20, "1 KiB .. 64 MiB"),
+    rc.Param("flush_period_s", 0.25, "close and flush the open chunk at least this often (s): "
+             "the most a crash can lose", lambda v: 0.01 <= v <= 60.0, "0.01 .. 60 s"),
+    rc.Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
+             lambda v: 0.05 <= v <= 60.0, "0.05 .. 60 s"),
+    rc.Param("summary_path", "", "JSON file written at exit with per-topic message counts; "
+             "empty: none"),
+)
+
+
+def default_bag_path() -> Path:
+    return rc.workspace_root() / "bags" / datetime.now().strftime("recording_%Y%m%d_%H%M%S")
+
+
+def _make(shutdown, executor):
+    from rclpy.node import Node
+
+    class RecorderNode(Node):
+        def __init__(self):
+            super().__init__(NODE_NAME)
+            p = rc.declare_params(self, PARAMS)
+            self.p = p
+            topics = [t for t in p["topics"] if t] or list(rc.SYSTEM_TOPIC_TYPES)
+            unknown = [t for t in topics if t not in rc.SYSTEM_TOPIC_TYPES]
+            if unknown:
+                raise rc.ParameterError(f"parameter 'topics': unknown topic(s) {unknown}; known: "
+                                        f"{list(rc.SYSTEM_TOPIC_TYPES)}")
+            self.bag_path = Path(p["bag_path"]) if p["bag_path"] else default_bag_path()
+            if self.bag_path.exists():
+                raise rc.ParameterError(f"parameter 'bag_path': {self.bag_path} exists already")
+            self.writer = bagio.BagWriter(self.bag_path, p["chunk_bytes"], p["flush_period_s"])
+            self.t_start = time.monotonic()
+            self.subs = []
+            for topic in topics:
+                typ = rc.SYSTEM_TOPIC_TYPES[topic]
+                self.writer.add_topic(topic, typ)
+                cls = rc.msg_class(typ)
+                self.subs.append(self.create_subscription(
+                    cls, topic, self._callback(topic), rc.topic_qos(topic), raw=True))
+            self.diag = rc.Diagnostics(self, NODE_NAME, hardware_id="hums_recorder",
+                                       period_s=p["diagnostics_period_s"], stale_after_s=1e9)
+            self.create_timer(min(p["flush_period_s"], 0.25), self._flush)
+            self.create_timer(p["diagnostics_period_s"], self._status)
+            self._last = (time.monotonic(), 0)
+            self.get_logger().info(f"recording {len(topics)} topics into {self.bag_path}")
+            print(f"HUMS_READY {NODE_NAME} {self.bag_path}", flush=True)
+
+        def _callback(self, topic):
+            write = self.writer.write
+
+            def cb(raw):
+                write(topic, time.time_ns(), raw)
+            return cb
+
+        def _flush(self):
+            self.writer.flush()
+
+        def _status(self):
+            now, total = time.monotonic(), sum(self.writer.counts.values())
+            rate = (total - self._last[1]) / max(now - self._last[0], 1e-9)
+            self._last = (now, total)
+            values = {"messages [count]": total, "rate [msg/s]": rate,
+                      "bag size [MiB]": self.writer.bytes / 2**20,
+                      "recording time [s]": now - self.t_start}
+            values.update({f"{t} [count]": n for t, n in self.writer.counts.items()})
+            self.diag.set("bag", rc.OK, f"recording {self.bag_path.name}", values)
+
+        def finish(self):
+            for s in self.subs:
+                self.destroy_subscription(s)
+            self.writer.close()
+            summary = {"node": NODE_NAME, "bag": str(self.bag_path),
+                       "recorded": dict(self.writer.counts),
+                       "bytes": self.writer.bytes}
+            if self.p["summary_path"]:
+                rc.write_json_atomic(self.p["summary_path"], summary)
+            self.get_logger().info(f"bag closed: {sum(self.writer.counts.values())} messages")
+
+    return RecorderNode()
+
+
+_make.__name__ = NODE_NAME
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv if argv is None else argv)
+    if len(argv) >= 3 and argv[1] == "--recover":
+        out = bagio.recover_bag(argv[2], argv[3] if len(argv) > 3 else None)
+        print(out)
+        return 0
+    return rc.run_node(_make, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

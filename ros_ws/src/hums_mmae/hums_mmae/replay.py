@@ -1,0 +1,126 @@
+"""Replay a recorded flight: republish the bag's raw CDR messages with their original timing.
+
+``hums replay BAG [--rate R] [--topics T ...] [--wait-subscribers N]``
+
+Messages are published in log-time order, message i at ``t_start + (log_i - log_0) / rate``
+(rate 0 = as fast as possible, order kept), each topic with the QoS the live system uses
+(decisions and verdicts transient-local). Before the first message the replay waits until every
+replayed topic has ``wait_subscribers`` matched subscriptions (data sent before discovery would
+be lost). Works on cut-off bags too (up to their last complete chunk).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from . import bagio
+from . import ros_common as rc
+
+
+def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
+           discovery_timeout_s: float = 10.0, node_name: str = "hums_replay",
+           linger_s: float = 0.5, progress=None) -> dict:
+    """Publish the bag; returns {'published': {topic: n}, 'duration_s', 'late_max_ms', ...}."""
+    if rate < 0:
+        raise ValueError(f"rate must be >= 0 (0 = as fast as possible), got {rate}")
+    info = bagio.bag_info(bag)
+    chosen = list(info.topics) if not topics else list(topics)
+    missing = [t for t in chosen if t not in info.topics]
+    if missing:
+        raise ValueError(f"topics not in the bag: {missing}; the bag has {sorted(info.topics)}")
+    msgs = list(bagio.read_bag(bag, chosen))
+    rc.ensure_ros_env()
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    own = not rclpy.ok()
+    if own:
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(node_name)
+    executor = rc.make_executor("single")
+    executor.add_node(node)
+    pubs = {}
+    try:
+        for t in chosen:
+            cls = rc.msg_class(info.topics[t])
+            pubs[t] = node.create_publisher(cls, t, rc.topic_qos(t))
+        matched = True
+        if wait_subscribers > 0:
+            matched = rc.wait_for_matched(node, executor, [(p, wait_subscribers) for p in
+                                                            pubs.values()],
+                                          discovery_timeout_s, "replay subscribers")
+        counts = {t: 0 for t in chosen}
+        late_max = 0.0
+        t_wall0 = time.perf_counter()
+        t_log0 = msgs[0].log_time_ns if msgs else 0
+        for i, m in enumerate(msgs):
+            if rate > 0:
+                due = t_wall0 + (m.log_time_ns - t_log0) / 1e9 / rate
+                while True:
+                    left = due - time.perf_counter()
+                    if left <= 0:
+                        late_max = max(late_max, -left)
+                        break
+                    time.sleep(min(left, 0.002) if left > 0.0005 else 0)
+            pubs[m.topic].publish(m.raw)
+            counts[m.topic] += 1
+            if progress is not None and i % 1000 == 0:
+                progress(i, len(msgs))
+        duration = time.perf_counter() - t_wall0
+        # let reliable transports deliver the tail before the publishers go away
+        end = time.monotonic() + linger_s
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+        return {"bag": str(info.path), "published": counts, "messages": sum(counts.values()),
+                "duration_s": duration, "rate": rate, "late_max_ms": late_max * 1e3,
+                "subscribers_matched": matched, "bag_complete": info.complete}
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        if own and rclpy.ok():
+            rclpy.shutdown()
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("bag", help="rosbag2 directory (or a flight directory from `hums fly`)")
+    p.add_argument("--rate", type=float, default=1.0,
+                   help="time scale: 1 = original timing, 2 = twice as fast, 0 = as fast as possible")
+    p.add_argument("--topics", nargs="+", default=None,
+                   help="topics to replay (default: all topics of the bag)")
+    p.add_argument("--sensors-only", action="store_true",
+                   help="replay only the sensor topics and the tacho (feed a fresh MMAE node)")
+    p.add_argument("--wait-subscribers", type=int, default=1,
+                   help="wait until every replayed topic has this many subscribers (0 = do not)")
+    p.add_argument("--discovery-timeout", type=float, default=10.0,
+                   help="seconds to wait for the subscribers before replaying anyway")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def run(args) -> int:
+    topics = args.topics
+    if args.sensors_only:
+        info = bagio.bag_info(args.bag)
+        topics = [t for t in info.topics if t.startswith(rc.SENSOR_PREFIX) or t == rc.TACHO_TOPIC]
+    res = replay(args.bag, rate=args.rate, topics=topics, wait_subscribers=args.wait_subscribers,
+                 discovery_timeout_s=args.discovery_timeout)
+    if args.json:
+        print(json.dumps(res, indent=1))
+    else:
+        print(f"replayed {res['messages']} messages from {res['bag']} in {res['duration_s']:.2f} s"
+              f" (rate {args.rate:g}; max lateness {res['late_max_ms']:.1f} ms)")
+        for t, n in res["published"].items():
+            print(f"  {t:40s} {n:8d}")
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="hums replay", description=__doc__.split("\n\n")[0])
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,165 @@
+"""Helpers of the ROS tests: one ROS_DOMAIN_ID per test, loopback-only DDS, node processes.
+
+Every process that starts rclpy (this pytest process and the node processes it spawns) runs with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the loopback-only Fast DDS profile; each test gets
+its own domain id from the range 120..219, derived from the test id and the pytest process, so
+tests (and two pytest runs on one machine) do not see each other's traffic.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import zlib
+from pathlib import Path
+
+import pytest
+
+from hums_mmae import ros_common as rc
+
+rc.ensure_ros_env()  # before any rclpy import in this process
+
+PY = sys.executable
+DOMAIN_BASE, DOMAIN_SPAN = 120, 100
+_used_domains: set = set()
+
+
+def pick_domain(nodeid: str) -> int:
+    d = DOMAIN_BASE + (zlib.crc32(f"{nodeid}:{os.getpid()}".encode()) % DOMAIN_SPAN)
+    while d in _used_domains:  # unique within this pytest run
+        d = DOMAIN_BASE + (d - DOMAIN_BASE + 1) % DOMAIN_SPAN
+    _used_domains.add(d)
+    return d
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "ros: test over real ROS 2 topics (node processes)")
+
+
+@pytest.fixture
+def domain_id(request) -> int:
+    return pick_domain(request.node.nodeid)
+
+
+@pytest.fixture
+def ros_env(domain_id) -> dict:
+    env = rc.localhost_env(domain_id)
+    env.setdefault("HUMS_CACHE_DIR", os.environ.get("HUMS_CACHE_DIR",
+                                                    str(Path.home() / ".cache" / "hums")))
+    return env
+
+
+class RosHarness:
+    """An rclpy context on the test's domain with one node and a single-threaded executor."""
+
+    def __init__(self, domain: int):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(f"test_harness_{domain}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_for(self, seconds: float):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_until(self, cond, timeout: float, what: str = "condition") -> None:
+        end = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > end:
+                raise AssertionError(f"timeout after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self):
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.executor.shutdown()
+        self.rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros(domain_id):
+    h = RosHarness(domain_id)
+    yield h
+    h.close()
+
+
+class NodeProcess:
+    """A node started as `python -m MODULE --ros-args ...`, output to a log file."""
+
+    def __init__(self, module: str, params: dict, env: dict, log: Path, extra_args=()):
+        args = [PY, "-m", module, *extra_args] + (["--ros-args"] if params else [])
+        for k, v in params.items():
+            args += ["-p", f"{k}:={fmt_param(v)}"]
+        self.log_path = log
+        self.log = open(log, "w")
+        self.proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, bufsize=1)
+        self.lines: list = []
+        self.ready = threading.Event()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+            self.log.write(line)
+            self.log.flush()
+            if line.startswith("HUMS_READY"):
+                self.ready.set()
+
+    def wait_ready(self, timeout: float = 60.0):
+        if not self.ready.wait(timeout):
+            raise AssertionError(f"{self.log_path.name}: not ready after {timeout} s:\n"
+                                 + "".join(self.lines[-30:]))
+        return self
+
+    def stop(self, sig=signal.SIGINT, timeout: float = 20.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            code = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            code = self.proc.wait(5)
+        self._reader.join(2)
+        self.log.close()
+        return code
+
+    def output(self) -> str:
+        return "".join(self.lines)
+
+
+def fmt_param(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(fmt_param(x) if not isinstance(x, str) else f"'{x}'"
+                              for x in v) + "]"
+    return str(v)
+
+
+@pytest.fixture
+def spawn(ros_env, tmp_path):
+    procs = []
+
+    def start(module, params=None, name=None, extra_args=(), env=None):
+        name = name or module.rsplit(".", 1)[-1]
+        p = NodeProcess(module, params or {}, env or ros_env, tmp_path / f"{name}.log", extra_args)
+        procs.append(p)
+        return p
+
+    yield start
+    for p in procs:
+        if p.proc.poll() is None:
+            p.stop(signal.SIGKILL)

@@ -1,0 +1,133 @@
+"""Recorder and replay over real topics: exact counts, standard readers, kill -9, raw replay."""
+
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from hums_mmae import bagio
+from hums_mmae import ros_common as rc
+
+pytestmark = pytest.mark.ros
+
+TOPICS = ["/hums/sensors/tip", rc.TACHO_TOPIC, rc.PROB_TOPIC, rc.DECISION_TOPIC, rc.DIAG_TOPIC]
+
+
+def _publish_pattern(ros, pubs, n, rate_hz=500.0):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
+    from sensor_msgs.msg import JointState
+
+    t0 = time.perf_counter()
+    for i in range(n):
+        js = JointState(name=["tip_flap_b1", "tip_lag_b1"], position=[i * 1e-3, -i * 1e-3])
+        js.header.stamp.sec, js.header.stamp.nanosec = divmod(1_000_000 * i, 1_000_000_000)
+        pubs["/hums/sensors/tip"].publish(js)
+        hp = HypothesisProbabilities(hypothesis_names=["baseline", "x"],
+                                     probabilities=[1 - i / n, i / n], sample=i)
+        pubs[rc.PROB_TOPIC].publish(hp)
+        if i % 10 == 0:
+            pubs[rc.TACHO_TOPIC].publish(Tacho(sample_index=i, samples_per_rev=10,
+                                               revs_per_run=5, rotor_speed_rad_s=34.0))
+            pubs[rc.DECISION_TOPIC].publish(RevolutionDecision(revolution=i // 10 % 5,
+                                                               identified_name="x"))
+        if i % 100 == 0:
+            st = DiagnosticStatus(name="test: x", level=DiagnosticStatus.WARN, hardware_id="t")
+            pubs[rc.DIAG_TOPIC].publish(DiagnosticArray(status=[st]))
+        while time.perf_counter() < t0 + (i + 1) / rate_hz:
+            pass
+    return {"/hums/sensors/tip": n, rc.PROB_TOPIC: n, rc.TACHO_TOPIC: (n + 9) // 10,
+            rc.DECISION_TOPIC: (n + 9) // 10, rc.DIAG_TOPIC: (n + 99) // 100}
+
+
+def _publishers(ros):
+    return {t: ros.node.create_publisher(rc.msg_class(rc.SYSTEM_TOPIC_TYPES[t]), t,
+                                         rc.topic_qos(t)) for t in TOPICS}
+
+
+def _start_recorder(spawn, bag, **kw):
+    params = {"bag_path": str(bag), "topics": TOPICS, "flush_period_s": 0.1}
+    params.update(kw)
+    return spawn("hums_mmae.recorder", params).wait_ready(30)
+
+
+def test_recorder_counts_and_standard_readers(ros, spawn, tmp_path):
+    bag = tmp_path / "bag"
+    rec = _start_recorder(spawn, bag, summary_path=str(tmp_path / "rec.json"))
+    pubs = _publishers(ros)
+    assert rc.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
+    sent = _publish_pattern(ros, pubs, 1500, rate_hz=1000)
+    ros.spin_for(0.5)
+    assert rec.stop(signal.SIGINT) == 0, rec.output()
+    info = bagio.bag_info(bag)
+    assert info.complete
+    for t, n in sent.items():
+        if t == rc.DIAG_TOPIC:  # the recorder's own status is recorded too
+            assert info.counts[t] >= n
+        else:
+            assert info.counts[t] == n, (t, info.counts[t], n)
+    # rosbags AnyReader (with our typestore): values intact
+    msgs = bagio.load_messages(bag, [rc.PROB_TOPIC])[rc.PROB_TOPIC]
+    assert [m.sample for _, m in msgs] == list(range(1500))
+    assert list(msgs[-1][1].hypothesis_names) == ["baseline", "x"]
+    # the mcap library with the ros2 decoder reads it too (schemas in the file)
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    mcap_file = bagio.mcap_files(bag)[0]
+    n_tacho = 0
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                topics=[rc.TACHO_TOPIC]):
+            assert schema.encoding == "ros2msg" and decoded.samples_per_rev == 10
+            n_tacho += 1
+    assert n_tacho == sent[rc.TACHO_TOPIC]
+    meta = (bag / "metadata.yaml").read_text()
+    assert "storage_identifier: mcap" in meta and "hums_interfaces/msg/Tacho" in meta
+
+
+def test_recorder_kill9_keeps_complete_chunks(ros, spawn, tmp_path):
+    bag = tmp_path / "bag"
+    rec = _start_recorder(spawn, bag, flush_period_s=0.05, chunk_bytes=16384)
+    pubs = _publishers(ros)
+    assert rc.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
+    sent = _publish_pattern(ros, pubs, 1000, rate_hz=1000)
+    ros.spin_for(0.4)  # > several flush periods: everything sent is in complete chunks
+    rec.stop(signal.SIGKILL)
+    info = bagio.bag_info(bag)
+    assert not info.complete
+    for t in ("/hums/sensors/tip", rc.PROB_TOPIC):
+        assert info.counts[t] == sent[t], (t, info.counts[t])
+    out = bagio.recover_bag(bag)
+    fixed = bagio.bag_info(out)
+    assert fixed.complete and fixed.counts == info.counts
+    msgs = bagio.load_messages(out, ["/hums/sensors/tip"])["/hums/sensors/tip"]
+    assert np.allclose([m.position[0] for _, m in msgs], np.arange(1000) * 1e-3)
+
+
+def test_replay_republishes_raw_with_timing(ros, ros_env, spawn, tmp_path):
+    bag = tmp_path / "bag"
+    rec = _start_recorder(spawn, bag)
+    pubs = _publishers(ros)
+    assert rc.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
+    _publish_pattern(ros, pubs, 300, rate_hz=300)
+    ros.spin_for(0.3)
+    assert rec.stop() == 0
+    for p in pubs.values():
+        ros.node.destroy_publisher(p)
+
+    from sensor_msgs.msg import JointState
+
+    got = []
+    ros.node.create_subscription(JointState, "/hums/sensors/tip",
+                                 lambda m: got.append((time.perf_counter(), m)), rc.qos("stream"))
+    rp = spawn("hums_mmae.replay", extra_args=[str(bag), "--rate", "2", "--topics",
+                                                "/hums/sensors/tip", "--json"], name="replay")
+    ros.spin_until(lambda: rp.proc.poll() is not None and len(got) >= 300, 30, "replay")
+    assert rp.stop() == 0, rp.output()
+    assert len(got) == 300
+    assert np.allclose([m.position[0] for _, m in got], np.arange(300) * 1e-3)
+    span = got[-1][0] - got[0][0]
+    assert 0.35 < span < 0.75, span  # 1 s recorded, replayed at 2x

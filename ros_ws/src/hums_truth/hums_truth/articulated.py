@@ -81,7 +81,8 @@ class ArticulatedRotor:
         self.target_propulsive = 0.5 * p.air_density * p.flight_speed ** 2 * p.fuselage_flat_plate_area
         blade_mass = p.mass_per_length * p.blade_length
         thrust = self.target_lift + p.blades * blade_mass * p.gravity
-        self.thrust_coefficient = thrust / (p.air_density * np.pi * p.radius ** 2 * p.tip_speed ** 2)
+        dynamic = p.air_density * np.pi * p.radius ** 2 * p.tip_speed ** 2
+        self.thrust_coefficient = thrust / dynamic if dynamic > 0 else 0.0   # vacuum: no inflow
 
     @property
     def name(self) -> str:

@@ -37,6 +37,9 @@ def momentum_inflow(params: RotorParams, thrust_coefficient, alpha_shaft):
     mu_x = params.advance_ratio * np.cos(alpha_shaft)
     lam_free = params.advance_ratio * np.sin(alpha_shaft)   # freestream through the disk, down +
     ct = np.asarray(thrust_coefficient, float)
+    if np.all(ct <= 0.0):        # vacuum or no thrust: no induced inflow (avoids 0/0 in hover)
+        zero = 0.0 * lam_free
+        return zero, zero, zero
     lam_i = np.sqrt(np.maximum(ct, 0.0) / 2.0) + 0.0 * lam_free
     for _ in range(30):   # Newton on g(l) = l - ct / (2 sqrt(mu^2 + (lf + l)^2))
         root = np.sqrt(mu_x ** 2 + (lam_free + lam_i) ** 2)

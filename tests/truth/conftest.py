@@ -1,0 +1,16 @@
+"""Shared fixtures of the rotor-model tests: parameters and the trimmed hypotheses (cached)."""
+import pytest
+
+from hums_truth.hypotheses import trimmed_rotor
+from hums_truth.params import RotorParams
+
+
+@pytest.fixture(scope='session')
+def params():
+    return RotorParams.load()
+
+
+@pytest.fixture(scope='session')
+def baseline(params):
+    """(rotor, trim) of the undamaged rotor at 128 samples/rev."""
+    return trimmed_rotor(params, None, 128)

@@ -101,6 +101,7 @@ def _make(shutdown, executor):
             self.writer.close()
             summary = {"node": NODE_NAME, "bag": str(self.bag_path),
                        "recorded": dict(self.writer.counts),
+                       "published": {rc.DIAG_TOPIC: self.diag.published},
                        "bytes": self.writer.bytes}
             if self.p["summary_path"]:
                 rc.write_json_atomic(self.p["summary_path"], summary)

@@ -403,6 +403,10 @@ def run_node(factory: Callable[..., Any], argv: Sequence[str] | None = None,
             print(f"[{getattr(factory, '__name__', 'node')}] parameter error: {e}", file=sys.stderr,
                   flush=True)
             return 2
+        except Exception as e:  # noqa: BLE001 - start-up failure: one clear line, exit 3
+            print(f"[{getattr(factory, '__name__', 'node')}] failed to start: {e}",
+                  file=sys.stderr, flush=True)
+            return 3
         executor.add_node(node)
         step = getattr(node, "step", None)
         while not shutdown.requested.is_set():

@@ -1,0 +1,360 @@
+#!/usr/bin/env python3
+"""HUMS simulated flight: truth node -> MMAE node -> ground station, every topic recorded.
+
+This is the launch script to copy for your own set-ups (there is no `ros2 launch` here: it is
+plain Python on top of hums_mmae.ros_launch). It
+
+1. starts the recorder, then the ground station and the MMAE node, then the truth node, each as
+   a process with its params file (<package>/config/*.params.yaml) plus the overrides below;
+2. waits for discovery before data flows: every node prints HUMS_READY only after its own
+   outputs have their subscribers (`min_subscribers`: the recorder, and for the truth node the
+   MMAE node too), so no sample is published before the bank and the bag can receive it;
+3. prints every per-revolution decision and the ground station's verdict as they arrive;
+4. ends when the verdict is complete (or all runs are flown), stops the nodes in order
+   (truth, MMAE, ground station, then the recorder, which finalizes the bag) and
+5. exits non-zero with a clear message when any node dies (exit 1) or does not come up (exit 2).
+
+    .venv/bin/python ros_ws/launch/hums_flight.py --fault lag_damper --level 3 --sensors tip
+    hums fly --json            # the same, through the hums CLI
+
+Output: a flight directory bags/flight_<date>_<time>/ with bag/ (rosbag2, MCAP),
+logs/<node>.log, summaries/<node>.json, ground_station.sqlite and flight.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from hums_mmae import bagio
+from hums_mmae import ros_common as rc
+from hums_mmae.ros_launch import LaunchError, Launcher, NodeDied, NodeSpec
+
+# What a plain `hums fly` flies: a clearly detectable fault on the tip sensors.
+DEFAULTS = {
+    "fault": "lag_damper", "level": 3, "blade": 0, "sensors": ["tip"], "tip_sigma": 1e-3,
+    "hub_sigma": 1000.0, "accel_sigma_g": 0.007, "samples_per_rev": 128, "bank_level": 3,
+    "hypotheses": "level", "rtf": 1.0, "runs": 0, "seed": 0, "p_fa": 0.05, "p_d": 0.9,
+    "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
+}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    d = DEFAULTS
+    p.add_argument("--fault", default=d["fault"],
+                   choices=("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
+                   help="true fault flown (default: %(default)s)")
+    p.add_argument("--level", type=int, default=d["level"], help="true damage level 1..5")
+    p.add_argument("--blade", type=int, default=d["blade"], choices=(0, 1), help="faulty blade")
+    p.add_argument("--sensors", nargs="+", default=d["sensors"], choices=("tip", "hub", "accel"),
+                   help="sensor groups flown and used by the bank")
+    p.add_argument("--tip-sigma", type=float, default=d["tip_sigma"], help="tip noise (m, rad)")
+    p.add_argument("--hub-sigma", type=float, default=d["hub_sigma"], help="hub noise (N, N m)")
+    p.add_argument("--accel-sigma-g", type=float, default=d["accel_sigma_g"],
+                   help="accelerometer noise (g)")
+    p.add_argument("--samples-per-rev", type=int, default=d["samples_per_rev"])
+    p.add_argument("--bank-level", type=int, default=d["bank_level"],
+                   help="damage level of the bank's damaged hypotheses")
+    p.add_argument("--hypotheses", default=d["hypotheses"], choices=("level", "case3"))
+    p.add_argument("--rtf", type=float, default=d["rtf"],
+                   help="real-time factor: 1 = wall-clock pace, larger = faster")
+    p.add_argument("--runs", type=int, default=d["runs"],
+                   help="single runs to fly (0 = the N of the ground-station design)")
+    p.add_argument("--seed", type=int, default=d["seed"])
+    p.add_argument("--p-fa", type=float, default=d["p_fa"], help="single-run p_FA for the design")
+    p.add_argument("--p-d", type=float, default=d["p_d"], help="single-run p_D for the design")
+    p.add_argument("--target-p-fa", type=float, default=d["target_p_fa"])
+    p.add_argument("--target-p-d", type=float, default=d["target_p_d"])
+    p.add_argument("--calibration", default=d["calibration"],
+                   help="Monte-Carlo result JSON with the single-run p_FA / p_D")
+    p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
+    p.add_argument("--db", default="", help="ground-station SQLite store (default: in the flight "
+                                            "directory, i.e. a fresh count per flight)")
+    p.add_argument("--out", default="", help="flight directory (default bags/flight_<time>)")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)")
+    p.add_argument("--no-recorder", action="store_true", help="do not record a bag")
+    p.add_argument("--mute", nargs="*", default=[], help="fault injection: silent streams "
+                                                         "(e.g. hub accel_wing_tip tacho)")
+    p.add_argument("--publish-probabilities", default=True, action=argparse.BooleanOptionalAction)
+    p.add_argument("--quiet", action="store_true", help="no per-revolution lines")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--timeout", type=float, default=600.0, help="give up after this many s")
+
+
+def _params_file(pkg, name):
+    return rc.params_file_path(pkg, name)
+
+
+def system(o, flight: Path, n_runs: int) -> dict:
+    """The four nodes of the system with their parameters (edit here for your own set-up)."""
+    sensors = list(dict.fromkeys(o.sensors))
+    noise = {"tip_sigma": o.tip_sigma, "hub_sigma": o.hub_sigma, "accel_sigma_g": o.accel_sigma_g}
+    summaries = flight / "summaries"
+    rec_on = not o.no_recorder
+    nodes = {}
+    if rec_on:
+        nodes["recorder"] = NodeSpec("recorder", "hums_mmae.recorder", {
+            "bag_path": str(flight / "bag"), "summary_path": str(summaries / "recorder.json")},
+            _params_file("hums_mmae", "recorder.params.yaml"), 60)
+    nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.ground_station_node", {
+        "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
+        "calibration_file": o.calibration, "p_fa": o.p_fa, "p_d": o.p_d,
+        "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
+        "min_subscribers": 1 if rec_on else 0,
+        "summary_path": str(summaries / "ground_station.json")},
+        _params_file("hums_mmae", "ground_station.params.yaml"), 60)
+    nodes["mmae"] = NodeSpec("mmae", "hums_mmae.mmae_node", {
+        "sensors": sensors, **noise, "level": o.bank_level, "hypotheses": o.hypotheses,
+        "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
+        "publish_probabilities": o.publish_probabilities,
+        # at high real-time factors a late stream is still in the DDS queue, not lost
+        "sensor_timeout_s": max(0.5, 2.0 / max(o.rtf, 1e-3)),
+        "summary_path": str(summaries / "mmae.json")},
+        _params_file("hums_mmae", "mmae.params.yaml"), 900)
+    nodes["truth"] = NodeSpec("truth", "hums_truth.truth_node", {
+        "fault": o.fault, "level": o.level, "faulty_blade": o.blade, "sensors": sensors, **noise,
+        "samples_per_rev": o.samples_per_rev, "n_runs": n_runs, "seed": o.seed,
+        "real_time_factor": o.rtf, "min_subscribers": 2 if rec_on else 1,
+        "mute_streams": list(o.mute) or [""],
+        "summary_path": str(summaries / "truth.json")},
+        _params_file("hums_truth", "truth.params.yaml"), 900)
+    return nodes
+
+
+class Watcher:
+    """The launcher's own rclpy node: decisions and verdicts as they arrive."""
+
+    def __init__(self, domain_id: int, quiet: bool, out=sys.stdout):
+        import rclpy
+
+        from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
+
+        rc.ensure_ros_env()
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("hums_launcher", context=self.ctx)
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.decisions, self.verdict = [], None
+        self.quiet, self.out = quiet, out
+        self.node.create_subscription(RevolutionDecision, rc.DECISION_TOPIC, self._dec,
+                                      rc.qos("latched"))
+        self.node.create_subscription(GroundStationVerdict, rc.VERDICT_TOPIC, self._ver,
+                                      rc.qos("verdict"))
+
+    def _dec(self, m):
+        q = list(m.fitness)
+        d = {"run": m.run, "revolution": m.revolution + 1, "identified": m.identified_name,
+             "q": q[m.identified_index] if q else None, "detected": m.detected, "final": m.final,
+             "fitness": dict(zip(m.hypothesis_names, q)),
+             "samples_rejected": m.samples_rejected}
+        self.decisions.append(d)
+        if not self.quiet:
+            print(f"run {m.run} rev {m.revolution + 1}: {m.identified_name:14s} q={d['q']:.3f}"
+                  + ("  <- single-run verdict: " + ("DAMAGE" if m.detected else "no damage")
+                     if m.final else ""), file=self.out, flush=True)
+
+    def _ver(self, m):
+        self.verdict = {"N": m.n_runs_required, "n_D": m.n_detect_threshold,
+                        "runs_counted": m.runs_counted, "detections": m.detections,
+                        "decision": m.decision_name, "complete": m.complete,
+                        "design_P_FA": m.design_p_fa, "design_P_D": m.design_p_d,
+                        "single_run_p_fa": m.single_run_p_fa, "single_run_p_d": m.single_run_p_d,
+                        "calibration": m.calibration_source,
+                        "last_identified": m.last_identified_name}
+        if not self.quiet and m.runs_counted:
+            print(f"ground station: {m.detections}/{m.runs_counted} runs detected damage "
+                  f"(N={m.n_runs_required}, n_D={m.n_detect_threshold}) -> "
+                  f"{m.decision_name.upper()}{' (complete)' if m.complete else ''}",
+                  file=self.out, flush=True)
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while True:
+            self.ex.spin_once(timeout_sec=0.02)
+            if time.monotonic() >= end:
+                break
+
+    def close(self):
+        self.ex.remove_node(self.node)
+        self.node.destroy_node()
+        self.ex.shutdown()
+        self.rclpy.shutdown(context=self.ctx)
+
+
+def _design_runs(o) -> tuple[int, int]:
+    from hums_mmae import gs_store
+
+    if o.calibration:
+        p_fa, p_d, _ = gs_store.read_calibration(o.calibration)
+    else:
+        p_fa, p_d = o.p_fa, o.p_d
+    d = gs_store.make_design(p_fa, p_d, o.target_p_fa, o.target_p_d)
+    return d.n_required, d.n_threshold
+
+
+def fly(o, log=print) -> dict:
+    """Run one flight; returns the result (also written to <flight>/flight.json)."""
+    flight = Path(o.out) if o.out else (rc.workspace_root() / "bags" /
+                                        datetime.now().strftime("flight_%Y%m%d_%H%M%S"))
+    if flight.exists() and any(flight.iterdir()):
+        raise LaunchError(f"flight directory {flight} exists and is not empty")
+    flight.mkdir(parents=True, exist_ok=True)
+    n_design, nd = _design_runs(o)
+    n_runs = o.runs or n_design
+    launcher = Launcher(flight, o.domain_id)
+    nodes = system(o, flight, n_runs)
+    result = {"flight_dir": str(flight), "bag": str(flight / "bag") if "recorder" in nodes else None,
+              "domain_id": launcher.domain_id, "runs_planned": n_runs,
+              "design": {"N": n_design, "n_D": nd}, "status": "starting"}
+    watcher = None
+    t0 = time.monotonic()
+    error = None
+    try:
+        log(f"[fly] flight directory {flight} (ROS_DOMAIN_ID={launcher.domain_id}); "
+            f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {n_runs} runs at "
+            f"{o.rtf:g}x")
+        watcher = Watcher(launcher.domain_id, o.quiet)
+        if "recorder" in nodes:
+            launcher.start(nodes["recorder"])
+            launcher.wait_ready("recorder")
+        launcher.start(nodes["ground_station"])
+        launcher.start(nodes["mmae"])
+        launcher.wait_ready("ground_station")
+        log("[fly] building the filter bank (cached after the first time)...")
+        launcher.wait_ready("mmae")
+        launcher.start(nodes["truth"])
+        launcher.wait_ready("truth")
+        log("[fly] flying")
+        truth = launcher.procs["truth"]
+        t_fly = time.monotonic()
+        done_at = None
+        while True:
+            watcher.spin(0.05)
+            v = watcher.verdict
+            if v and v["complete"]:
+                result["status"] = "verdict complete"
+                break
+            if truth.poll() is not None:
+                if truth.code != 0:
+                    raise_died = NodeDied("truth", truth.code, truth.tail())
+                    raise raise_died
+                done_at = done_at or time.monotonic()
+                if (v and v["runs_counted"] >= n_runs) or time.monotonic() - done_at > 10:
+                    result["status"] = "all runs flown"
+                    break
+            for name, p in launcher.procs.items():
+                if name != "truth" and p.poll() is not None:
+                    raise NodeDied(name, p.code, p.tail())
+            if time.monotonic() - t0 > o.timeout:
+                raise LaunchError(f"flight did not finish within {o.timeout:.0f} s")
+        result["flight_s"] = time.monotonic() - t_fly
+        truth.expected_exit = True
+        launcher.stop("truth")
+        watcher.spin(0.3)
+        launcher.stop("mmae", "ground_station")
+        if "recorder" in nodes:
+            time.sleep(0.3)  # the last diagnostics and verdicts reach the bag
+            launcher.stop("recorder")
+        for name, p in launcher.procs.items():
+            if p.code not in (0,):
+                raise NodeDied(name, p.code, p.tail())
+    except (LaunchError, NodeDied) as e:
+        error = e
+        result["status"] = "failed"
+        result["error"] = str(e)
+        launcher.kill_all()
+    finally:
+        if watcher is not None:
+            watcher.spin(0.1)
+            result["decisions"] = watcher.decisions
+            result["verdict"] = watcher.verdict
+            watcher.close()
+        launcher.close()
+        result["nodes"] = launcher.report()
+        result["elapsed_s"] = time.monotonic() - t0
+    result["topics"] = topic_counts(flight, "recorder" in nodes)
+    result["lost_messages"] = {t: c["published"] - c["recorded"] for t, c in
+                               result["topics"].items()
+                               if c.get("recorded") is not None and c.get("published") is not None
+                               and c["published"] != c["recorded"]}
+    rc.write_json_atomic(flight / "flight.json", result)
+    if error is not None:
+        result["exit_code"] = 2 if "not ready" in str(error) else 1
+    else:
+        result["exit_code"] = 0
+    return result
+
+
+def topic_counts(flight: Path, recorded: bool) -> dict:
+    """topic -> {'published': n, 'recorded': n} from the node summaries and the bag."""
+    pub: dict = {}
+    for f in sorted((flight / "summaries").glob("*.json")):
+        try:
+            s = json.loads(f.read_text())
+        except ValueError:
+            continue
+        for t, n in (s.get("published") or {}).items():
+            pub[t] = pub.get(t, 0) + int(n)
+    rec = {}
+    if recorded and (flight / "bag").exists():
+        try:
+            rec = bagio.bag_info(flight / "bag").counts
+        except Exception as e:  # noqa: BLE001 - report, the flight result still stands
+            rec = {"_error": str(e)}
+    out = {}
+    for t in sorted(set(pub) | set(rec) - {"_error"}):
+        if pub.get(t) or rec.get(t):  # topics of sensors not flown stay out
+            out[t] = {"published": pub.get(t), "recorded": rec.get(t)}
+    return out
+
+
+def print_result(r: dict, out=sys.stdout) -> None:
+    v = r.get("verdict") or {}
+    print("", file=out)
+    if r["exit_code"]:
+        print(f"FLIGHT FAILED: {r.get('error')}", file=out)
+    if v:
+        print(f"VERDICT: {v['decision'].upper()} - {v['detections']} of {v['runs_counted']} runs "
+              f"detected damage (N={v['N']}, n_D={v['n_D']}; design P_FA={v['design_P_FA']:.3g}, "
+              f"P_D={v['design_P_D']:.3g})", file=out)
+    if r.get("bag"):
+        print(f"bag: {r['bag']}", file=out)
+    lost = r.get("lost_messages") or {}
+    print("lost messages: " + (", ".join(f"{t}: {n}" for t, n in lost.items()) if lost
+                               else "none"), file=out)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="hums_flight.py", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(p)
+    o = p.parse_args(argv)
+    quiet_log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if o.json else print
+    if o.json:
+        o.quiet = True
+    try:
+        r = fly(o, log=quiet_log)
+    except LaunchError as e:
+        print(f"hums fly: {e}", file=sys.stderr)
+        return 2
+    if o.json:
+        print(json.dumps(r, indent=1, default=str))
+    else:
+        print_result(r)
+    if r["exit_code"]:
+        print(f"hums fly: {r.get('error')}", file=sys.stderr)
+    return r["exit_code"]
+
+
+if __name__ == "__main__":
+    sys.exit(main())

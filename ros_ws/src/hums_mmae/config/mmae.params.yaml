@@ -1,0 +1,46 @@
+# MMAE node (hums_mmae.mmae_node): sensor topics + tacho -> filter bank -> probabilities / decisions.
+# The noise sigmas are what the filters assume (match the truth's for a consistent bank).
+# Every parameter is declared with this default and validated once at start-up.
+# Regenerate after changing PARAMS: see docs/ros.md (tests/ros/test_params.py checks it).
+hums_mmae:
+  ros__parameters:
+    # sensor groups the bank uses one of ['tip', 'hub', 'accel']
+    sensors: ["tip"]
+    # tip response noise sigma the filters assume (m and rad) [0 < sigma < 1]
+    tip_sigma: 0.001
+    # hub load noise sigma the filters assume (N and N m) [> 0]
+    hub_sigma: 1000.0
+    # accelerometer noise sigma the filters assume (g) [> 0]
+    accel_sigma_g: 0.007
+    # damage of the four damaged hypotheses: 'level' (bank damage level below) or 'case3' (study case 3/4 severities) one of ['level', 'case3']
+    hypotheses: "level"
+    # bank damage level k: every damaged hypothesis takes its k-th level [1..5]
+    level: 3
+    # samples per revolution N (must match the tacho) [32..512]
+    samples_per_rev: 128
+    # revolutions per single run (must match the tacho) [1..100]
+    revs_per_run: 5
+    # lower bound of every hypothesis probability (E9); 0 = plain recursion [0 <= p_min < 1/J]
+    p_min: 0.0005
+    # filter gains: cached periodic steady state or the time-varying Riccati recursion one of ['periodic', 'riccati']
+    gains: "periodic"
+    # filters' process noise relative to the truth's [> 0]
+    process_noise_scale: 1.0
+    # filter model discretization (E4/E5) one of ['zoh', 'first_order']
+    discretization: "zoh"
+    # a stream silent this long is treated as missing; an incomplete sample is processed after this long (wall clock s) [0.01..60]
+    sensor_timeout_s: 0.5
+    # samples buffered while waiting for their streams [8..100000]
+    max_pending: 256
+    # before subscribing to the sensors, wait until every output topic has this many subscribers (the recorder: 1) [>= 0]
+    min_subscribers: 0
+    # give up (exit 3) when the output subscribers are not there after this long [> 0]
+    discovery_timeout_s: 30.0
+    # publish /hums/mmae/probabilities every sample
+    publish_probabilities: true
+    # rotor parameters YAML of the filter models; empty = default
+    rotor_params_path: ""
+    # period of the /diagnostics status (s) [0.05..60]
+    diagnostics_period_s: 1.0
+    # JSON written at exit: counts, rejections, latency
+    summary_path: ""

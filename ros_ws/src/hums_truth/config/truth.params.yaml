@@ -1,0 +1,52 @@
+# Truth node (hums_truth.truth_node): flies the nonlinear rotor truth and publishes every sample.
+# Units: SI (m, rad, N, N m); accelerometer noise in g. Every parameter is declared with this default
+# and validated once at start-up (a bad value stops the node with exit code 2 naming the parameter).
+# Regenerate after changing PARAMS: see docs/ros.md (tests/ros/test_params.py checks it).
+hums_truth:
+  ros__parameters:
+    # true fault flown one of ['none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture']
+    fault: "none"
+    # damage level of the fault (the spec's table, 1-based) [1..5]
+    level: 3
+    # fault severity given directly (fraction or factor); < 0: use level [< 0 or > 0]
+    severity: -1.0
+    # blade with the fault (0 = blade 1) [0 or 1]
+    faulty_blade: 0
+    # sensor groups published one of ['tip', 'hub', 'accel']
+    sensors: ["tip"]
+    # tip response noise sigma (m and rad) [0 < sigma < 1]
+    tip_sigma: 0.001
+    # hub load noise sigma (N and N m) [> 0]
+    hub_sigma: 1000.0
+    # accelerometer noise sigma (g) [> 0]
+    accel_sigma_g: 0.007
+    # samples per revolution N [32..512]
+    samples_per_rev: 128
+    # revolutions per single run [1..100]
+    revs_per_run: 5
+    # single runs to fly; 0 = until stopped [>= 0]
+    n_runs: 10
+    # noise seed of the flight (run r uses SeedSequence([seed, r])) [>= 0]
+    seed: 0
+    # blade-to-blade parameter scatter (fraction) [0..0.2]
+    scatter: 0.0
+    # 1 = paced by the wall clock, larger = faster [0.01..1000]
+    real_time_factor: 1.0
+    # runs simulated per batch, ahead of publishing [1..200]
+    batch_runs: 8
+    # stamp of the first sample (ns); 0 = the wall clock at the start [>= 0]
+    t0_ns: 0
+    # wait until every sensor and tacho topic has this many subscribers before flying (e.g. MMAE node + recorder = 2) [>= 0]
+    min_subscribers: 0
+    # give up (exit 3) when the subscribers are not there after this long [> 0]
+    discovery_timeout_s: 30.0
+    # fault injection: streams never published (a silent sensor), e.g. ['hub'] one of ['', 'tip', 'hub', 'accel_pilot_seat', 'accel_wing_tip', 'accel_hub', 'tacho']
+    mute_streams: [""]
+    # fault injection: the muting starts at this run [>= 0]
+    mute_from_run: 0
+    # rotor parameters YAML; empty = the package default
+    rotor_params_path: ""
+    # period of the /diagnostics status (s) [0.05..60]
+    diagnostics_period_s: 1.0
+    # JSON written at exit: per-topic published counts, lateness
+    summary_path: ""

@@ -1,0 +1,338 @@
+"""Truth node: flies the nonlinear rotor truth and publishes every sample on the sensor topics.
+
+A flight is a sequence of single runs of ``revs_per_run`` revolutions each; run r is
+``simulate_truth(..., seed=seed, first_run=r)`` (fresh noise per run, reproducible from the seed
+alone). Sample i of the flight (run r = i // (R N), k = i mod (R N)) is stamped
+``t0_ns + round(i * dt * 1e9)``, dt = 2 pi / (Omega N), and published at wall time
+``start + i * dt / real_time_factor``; the tacho pulse of every revolution goes out just before
+its phase-0 sample. Runs are simulated in batches ahead of the publishing thread.
+
+Topics: /hums/sensors/tip (JointState), /hums/sensors/hub (WrenchStamped),
+/hums/sensors/accel/<location> (Imu), /hums/tacho (hums_interfaces/Tacho),
+/hums/truth/config (std_msgs/String JSON, latched), /diagnostics ('hums_truth: ...').
+Parameters: see ``PARAMS`` and config/truth.params.yaml. The flight starts when every sensor and
+tacho publisher has ``min_subscribers`` matched subscriptions (discovery) and exits 0 when all
+runs are published (``n_runs`` = 0: until SIGINT/SIGTERM).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import queue
+import sys
+import threading
+import time
+
+import numpy as np
+
+from hums_mmae import ros_common as rc  # ROS plumbing shared by every HUMS node
+
+NODE_NAME = "hums_truth"
+G0 = 9.80665
+FAULT_CHOICES = ("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture")
+SENSOR_CHOICES = ("tip", "hub", "accel")
+STREAM_CHOICES = ("", "tip", "hub", "accel_pilot_seat", "accel_wing_tip", "accel_hub", "tacho")
+
+PARAMS = (
+    rc.Param("fault", "none", "true fault flown", choices=FAULT_CHOICES),
+    rc.Param("level", 3, "damage level of the fault (the spec's table, 1-based)",
+             lambda v: 1 <= v <= 5, "1..5"),
+    rc.Param("severity", -1.0, "fault severity given directly (fraction or factor); < 0: use "
+             "level", lambda v: v < 0 or (math.isfinite(v) and v > 0), "< 0 or > 0"),
+    rc.Param("faulty_blade", 0, "blade with the fault (0 = blade 1)", lambda v: v in (0, 1), "0 or 1"),
+    rc.Param("sensors", ["tip"], "sensor groups published", choices=SENSOR_CHOICES),
+    rc.Param("tip_sigma", 1e-3, "tip response noise sigma (m and rad)",
+             lambda v: 0 < v < 1, "0 < sigma < 1"),
+    rc.Param("hub_sigma", 1000.0, "hub load noise sigma (N and N m)", lambda v: v > 0, "> 0"),
+    rc.Param("accel_sigma_g", 0.007, "accelerometer noise sigma (g)", lambda v: v > 0, "> 0"),
+    rc.Param("samples_per_rev", 128, "samples per revolution N", lambda v: 32 <= v <= 512,
+             "32..512"),
+    rc.Param("revs_per_run", 5, "revolutions per single run", lambda v: 1 <= v <= 100, "1..100"),
+    rc.Param("n_runs", 10, "single runs to fly; 0 = until stopped", lambda v: v >= 0, ">= 0"),
+    rc.Param("seed", 0, "noise seed of the flight (run r uses SeedSequence([seed, r]))",
+             lambda v: v >= 0, ">= 0"),
+    rc.Param("scatter", 0.0, "blade-to-blade parameter scatter (fraction)",
+             lambda v: 0.0 <= v <= 0.2, "0..0.2"),
+    rc.Param("real_time_factor", 1.0, "1 = paced by the wall clock, larger = faster",
+             lambda v: 0.01 <= v <= 1000.0, "0.01..1000"),
+    rc.Param("batch_runs", 8, "runs simulated per batch, ahead of publishing",
+             lambda v: 1 <= v <= 200, "1..200"),
+    rc.Param("t0_ns", 0, "stamp of the first sample (ns); 0 = the wall clock at the start",
+             lambda v: v >= 0, ">= 0"),
+    rc.Param("min_subscribers", 0, "wait until every sensor and tacho topic has this many "
+             "subscribers before flying (e.g. MMAE node + recorder = 2)", lambda v: v >= 0, ">= 0"),
+    rc.Param("discovery_timeout_s", 30.0, "give up (exit 3) when the subscribers are not there "
+             "after this long", lambda v: v > 0, "> 0"),
+    rc.Param("mute_streams", [""], "fault injection: streams never published (a silent sensor), "
+             "e.g. ['hub']", choices=STREAM_CHOICES),
+    rc.Param("mute_from_run", 0, "fault injection: the muting starts at this run",
+             lambda v: v >= 0, ">= 0"),
+    rc.Param("rotor_params_path", "", "rotor parameters YAML; empty = the package default"),
+    rc.Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
+             lambda v: 0.05 <= v <= 60, "0.05..60"),
+    rc.Param("summary_path", "", "JSON written at exit: per-topic published counts, lateness"),
+)
+
+
+def sensor_set(p):
+    from hums_sensors import SensorSet
+
+    noise = {"tip": p["tip_sigma"], "hub": p["hub_sigma"], "accel": p["accel_sigma_g"] * G0}
+    names = list(dict.fromkeys(p["sensors"]))
+    if not names:
+        raise rc.ParameterError("parameter 'sensors' must name at least one of tip, hub, accel")
+    return SensorSet.from_names(names, noise={n: noise[n] for n in names})
+
+
+def true_fault(p):
+    from hums_truth.faults import Fault
+
+    if p["fault"] == "none":
+        return None
+    if p["severity"] > 0:
+        return Fault(p["fault"], severity=p["severity"], blade=p["faulty_blade"])
+    return Fault(p["fault"], level=p["level"], blade=p["faulty_blade"])
+
+
+class RunSource:
+    """Simulates runs in batches in a background thread: ``get(r)`` -> z (R N, m)."""
+
+    def __init__(self, params, fault, sensors, p):
+        self.params, self.fault, self.sensors, self.p = params, fault, sensors, p
+        self.q: queue.Queue = queue.Queue(maxsize=2)
+        self.stop = threading.Event()
+        self.sim_s = 0.0
+        self.error = None
+        self._cache: dict[int, np.ndarray] = {}
+        first = self._simulate(0)  # the first batch before the flight starts (also gives dt)
+        self._put(first)
+        self.thread = threading.Thread(target=self._loop, daemon=True, name="truth-sim")
+        self.thread.start()
+
+    def _simulate(self, r0):
+        from hums_truth.simulate import simulate_truth
+
+        n = self.p["batch_runs"]
+        if self.p["n_runs"]:
+            n = min(n, self.p["n_runs"] - r0)
+        t = time.perf_counter()
+        rec = simulate_truth(self.params, self.fault, self.sensors, n_runs=n,
+                             n_revs=self.p["revs_per_run"], samples_per_rev=self.p["samples_per_rev"],
+                             seed=self.p["seed"], first_run=r0, scatter=self.p["scatter"])
+        self.sim_s += time.perf_counter() - t
+        self.dt_s = float(rec.t_s[1] - rec.t_s[0])
+        return r0, rec.z
+
+    def _put(self, item):
+        r0, z = item
+        for i in range(z.shape[0]):
+            self._cache[r0 + i] = z[i]
+        self.next_r0 = r0 + z.shape[0]
+
+    def _loop(self):
+        try:
+            while not self.stop.is_set():
+                if self.p["n_runs"] and self.next_r0 >= self.p["n_runs"]:
+                    return
+                item = self._simulate(self.next_r0)
+                while not self.stop.is_set():
+                    try:
+                        self.q.put(item, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                self.next_r0 = item[0] + item[1].shape[0]
+        except Exception as e:  # noqa: BLE001 - reported by the publisher thread
+            self.error = e
+
+    def get(self, r):
+        while r not in self._cache:
+            if self.error is not None:
+                raise RuntimeError(f"truth simulation failed: {self.error!r}")
+            try:
+                r0, z = self.q.get(timeout=0.1)
+            except queue.Empty:
+                if self.stop.is_set():
+                    return None
+                continue
+            for i in range(z.shape[0]):
+                self._cache[r0 + i] = z[i]
+        return self._cache.pop(r)
+
+
+def _make(shutdown, executor):
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from hums_sensors import messages as sm
+
+    class TruthNode(Node):
+        def __init__(self):
+            super().__init__(NODE_NAME)
+            p = self.p = rc.declare_params(self, PARAMS)
+            from hums_truth.params import RotorParams
+
+            self.sensors = sensor_set(p)
+            self.fault = true_fault(p)
+            self.rotor_params = RotorParams.load(p["rotor_params_path"] or None)
+            self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
+            self.muted = {s for s in p["mute_streams"] if s}
+            self.exit_code = 0
+            self.diag = rc.Diagnostics(self, NODE_NAME, hardware_id="hums_truth_sim",
+                                       period_s=p["diagnostics_period_s"])
+            self.pubs = {s.key: self.create_publisher(s.msg_type, s.topic, rc.qos("sensor"))
+                         for s in self.codec.streams}
+            from hums_interfaces.msg import Tacho
+
+            self.tacho_pub = self.create_publisher(Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
+            self.config_pub = self.create_publisher(String, rc.TRUTH_CONFIG_TOPIC, rc.qos("latched"))
+            self.counts = {s.topic: 0 for s in self.codec.streams}
+            self.counts[rc.TACHO_TOPIC] = 0
+            self.late = 0
+            self.late_max_s = 0.0
+            self.sample = 0
+            self.run = 0
+            self.done = threading.Event()
+            self.failed = None
+            t = time.perf_counter()
+            self.source = RunSource(self.rotor_params, self.fault, self.sensors, p)
+            self.get_logger().info(f"first batch simulated in {time.perf_counter() - t:.2f} s")
+            self.dt_s = self.source.dt_s
+            self.n_per_run = p["revs_per_run"] * p["samples_per_rev"]
+            self.omega = 2 * math.pi / (p["samples_per_rev"] * self.dt_s)
+            self.diag.set("flight", rc.OK, "waiting for subscribers", self._values())
+            if p["min_subscribers"] > 0:
+                ok = rc.wait_for_matched(
+                    self, executor, [(pub, p["min_subscribers"]) for pub in
+                                     [*self.pubs.values(), self.tacho_pub]],
+                    p["discovery_timeout_s"], "sensor subscribers")
+                if not ok:
+                    self.source.stop.set()
+                    raise RuntimeError(
+                        f"discovery: the sensor topics did not reach {p['min_subscribers']} "
+                        f"subscribers within {p['discovery_timeout_s']} s")
+            self.t0_ns = p["t0_ns"] or time.time_ns()
+            self.config_pub.publish(String(data=json.dumps(self.config())))
+            self.thread = threading.Thread(target=self._fly, daemon=True, name="truth-publish")
+            self.wall0 = time.perf_counter()
+            self.thread.start()
+            print(f"HUMS_READY {NODE_NAME}", flush=True)
+
+        def config(self) -> dict:
+            p = self.p
+            return {"node": NODE_NAME, "fault": p["fault"], "level": p["level"],
+                    "severity": p["severity"] if p["severity"] > 0 else None,
+                    "fault_label": self.fault.label() if self.fault else "baseline",
+                    "faulty_blade": p["faulty_blade"], "sensors": list(self.sensors.names),
+                    "noise": dict(self.sensors.noise), "channels": list(self.sensors.channels),
+                    "units": list(self.sensors.units),
+                    "samples_per_rev": p["samples_per_rev"], "revs_per_run": p["revs_per_run"],
+                    "n_runs": p["n_runs"], "seed": p["seed"], "scatter": p["scatter"],
+                    "real_time_factor": p["real_time_factor"], "t0_ns": self.t0_ns,
+                    "dt_s": self.dt_s, "rotor_speed_rad_s": self.omega,
+                    "mute_streams": sorted(self.muted), "mute_from_run": p["mute_from_run"]}
+
+        # -------------------------------------------------------------- publishing thread
+        def _fly(self):
+            p = self.p
+            n_rev = p["samples_per_rev"]
+            rtf = p["real_time_factor"]
+            streams = self.codec.streams
+            try:
+                r = 0
+                while not shutdown.requested.is_set() and (p["n_runs"] == 0 or r < p["n_runs"]):
+                    z = self.source.get(r)
+                    if z is None:
+                        break
+                    muted = self.muted if r >= p["mute_from_run"] else set()
+                    for k in range(self.n_per_run):
+                        if shutdown.requested.is_set():
+                            break
+                        i = r * self.n_per_run + k
+                        due = self.wall0 + i * self.dt_s / rtf
+                        now = time.perf_counter()
+                        if due > now:
+                            time.sleep(due - now)  # ~0.1 ms overshoot; no busy wait (2 cores)
+                        else:
+                            lag = now - due
+                            if lag > 0.5 * self.dt_s / rtf + 1e-3:
+                                self.late += 1
+                            self.late_max_s = max(self.late_max_s, lag)
+                        stamp = self.t0_ns + round(i * self.dt_s * 1e9)
+                        if k % n_rev == 0 and "tacho" not in muted:
+                            rev = k // n_rev
+                            self.tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(
+                                stamp_ns=stamp, run=r, revolution=rev,
+                                revolution_count=r * p["revs_per_run"] + rev, sample_index=i,
+                                samples_per_rev=n_rev, revs_per_run=p["revs_per_run"],
+                                rotor_speed_rad_s=self.omega)))
+                            self.counts[rc.TACHO_TOPIC] += 1
+                        zk = z[k]
+                        for s in streams:
+                            if s.key in muted:
+                                continue
+                            self.pubs[s.key].publish(s.to_msg(zk[s.indices], stamp))
+                            self.counts[s.topic] += 1
+                        self.sample = i + 1
+                    self.run = r = r + 1
+            except Exception as e:  # noqa: BLE001 - reported, exit code 1
+                self.failed = e
+            finally:
+                self.source.stop.set()
+                self.done.set()
+
+        def _values(self):
+            elapsed = time.perf_counter() - getattr(self, "wall0", time.perf_counter())
+            flown = self.sample * self.dt_s
+            return {"run [index]": self.run, "samples published [count]": self.sample,
+                    "flight time [s]": flown,
+                    "achieved real-time factor [-]": flown / elapsed if elapsed > 0 else 0.0,
+                    "late samples [count]": self.late,
+                    "max lateness [ms]": self.late_max_s * 1e3,
+                    "simulation time [s]": self.source.sim_s if hasattr(self, "source") else 0.0,
+                    "fault": self.fault.label() if self.fault else "baseline"}
+
+        def step(self):
+            if self.done.is_set():
+                return False
+            level = rc.OK if self.late == 0 else rc.WARN
+            msg = "flying" if self.late == 0 else f"{self.late} samples published late"
+            if self.muted and self.run >= self.p["mute_from_run"]:
+                level, msg = rc.WARN, f"fault injection: muted {sorted(self.muted)}"
+            self.diag.set("flight", level, msg, self._values())
+            return True
+
+        def finish(self):
+            self.source.stop.set()
+            self.thread.join(5)
+            if self.failed is not None:
+                self.get_logger().error(f"flight failed: {self.failed!r}")
+                self.exit_code = 1
+                self.diag.set("flight", rc.ERROR, f"failed: {self.failed!r}", self._values(),
+                              can_go_stale=False)
+            else:
+                self.diag.set("flight", rc.OK, f"flight complete: {self.run} runs",
+                              self._values(), can_go_stale=False)
+            self.diag.publish()
+            published = {**self.counts, rc.TRUTH_CONFIG_TOPIC: 1, rc.DIAG_TOPIC: self.diag.published}
+            summary = {"node": NODE_NAME, "published": published, "runs": self.run,
+                       "samples": self.sample, **{k.split(" [")[0]: v for k, v in
+                                                  self._values().items()},
+                       "config": self.config()}
+            if self.p["summary_path"]:
+                rc.write_json_atomic(self.p["summary_path"], summary)
+            time.sleep(0.2)  # let reliable transports deliver the last samples
+
+    return TruthNode()
+
+
+_make.__name__ = NODE_NAME
+
+
+def main(argv=None) -> int:
+    return rc.run_node(_make, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""Sensor sample <-> message conversion: round trips, frames, units, named errors."""
+
+import numpy as np
+import pytest
+
+from hums_sensors import SensorSet
+from hums_sensors import messages as sm
+
+
+@pytest.fixture(scope="module")
+def codec():
+    return sm.SensorCodec.from_sensor_set(SensorSet.from_names(["tip", "hub", "accel"]))
+
+
+def test_streams_topics_frames(codec):
+    keys = [s.key for s in codec.streams]
+    assert keys == ["tip", "hub", "accel_pilot_seat", "accel_wing_tip", "accel_hub"]
+    assert codec.stream("hub").topic == "/hums/sensors/hub"
+    assert codec.stream("hub").frame_id == "hub_fixed"
+    assert codec.stream("accel_wing_tip").frame_id == "wing_tip_accel"
+    assert codec.stream("/hums/sensors/accel/hub").key == "accel_hub"
+    assert sorted(np.concatenate([s.indices for s in codec.streams]).tolist()) == list(range(18))
+
+
+def test_round_trip_all_channels(codec):
+    rng = np.random.default_rng(0)
+    z = rng.standard_normal(18) * np.r_[np.full(6, 1e-2), np.full(6, 1e4), np.full(6, 1.0)]
+    stamp = 1_700_000_000_123_456_789
+    msgs = codec.to_msgs(z, stamp)
+    assert len(msgs) == 5
+    back_stamp, back = codec.from_msgs({s.key: m for s, m in msgs})
+    assert back_stamp == stamp
+    np.testing.assert_array_equal(back, z)
+
+
+def test_serialized_round_trip_and_fields(codec):
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    z = np.arange(18, dtype=float) + 0.5
+    for s, m in codec.to_msgs(z, 5):
+        m2 = deserialize_message(serialize_message(m), s.msg_type)
+        _, idx, v = s.from_msg(m2)
+        np.testing.assert_array_equal(v, z[idx])
+    tip = dict((s.key, m) for s, m in codec.to_msgs(z, 5))["tip"]
+    assert list(tip.name) == list(codec.stream("tip").channels) and len(tip.velocity) == 0
+    hub = dict((s.key, m) for s, m in codec.to_msgs(z, 5))["hub"]
+    assert (hub.wrench.force.x, hub.wrench.torque.z) == (z[6], z[11])
+    imu = dict((s.key, m) for s, m in codec.to_msgs(z, 5))["accel_pilot_seat"]
+    # pilot seat measures z (vertical) and y (lateral); x is not measured
+    assert imu.linear_acceleration.z == z[12] and imu.linear_acceleration.y == z[13]
+    assert np.isnan(imu.linear_acceleration.x) and imu.linear_acceleration_covariance[0] == -1.0
+    sigma = codec.stream("accel_pilot_seat").sigma[0]
+    assert imu.linear_acceleration_covariance[8] == pytest.approx(sigma ** 2)
+    assert imu.orientation_covariance[0] == -1.0
+
+
+def test_partial_and_reordered_joint_state(codec):
+    from sensor_msgs.msg import JointState
+
+    js = JointState(name=["tip_pitch_b2", "tip_flap_b1"], position=[0.2, 0.1])
+    js.header.frame_id = "rotor_hub"
+    _, idx, v = codec.from_msg("tip", js)
+    assert idx.tolist() == [5, 0] and v.tolist() == [0.2, 0.1]
+
+
+@pytest.mark.parametrize("names, pos, err", [
+    (["tip_flap_b1", "bogus"], [0.0, 1.0], sm.UnknownChannelError),
+    (["tip_flap_b1", "tip_flap_b1"], [0.0, 1.0], sm.UnknownChannelError),
+    (["tip_flap_b1", "tip_lag_b1"], [0.0], sm.ChannelCountError),
+])
+def test_bad_joint_state_raises_named_error(codec, names, pos, err):
+    from sensor_msgs.msg import JointState
+
+    js = JointState(name=names, position=pos)
+    js.header.frame_id = "rotor_hub"
+    with pytest.raises(err):
+        codec.from_msg("tip", js)
+    assert issubclass(err, sm.SensorMessageError) and issubclass(err, ValueError)
+
+
+def test_wrong_frame_and_lengths(codec):
+    from geometry_msgs.msg import WrenchStamped
+
+    w = WrenchStamped()
+    w.header.frame_id = "base_link"
+    with pytest.raises(sm.FrameIdError):
+        codec.from_msg("hub", w)
+    with pytest.raises(sm.ChannelCountError):
+        codec.to_msgs(np.zeros(17), 0)
+    with pytest.raises(sm.ChannelCountError):
+        codec.stream("hub").to_msg(np.zeros(5), 0)
+    with pytest.raises(sm.UnknownChannelError):
+        codec.stream("rotor_rpm")
+    with pytest.raises(sm.UnknownChannelError):
+        codec.select(["tip_flap_b1", "nope"])
+
+
+def test_nonfinite_values_pass_through(codec):
+    z = np.ones(18)
+    z[[1, 7, 14]] = [np.nan, np.inf, -np.inf]
+    _, back = codec.from_msgs({s.key: m for s, m in codec.to_msgs(z, 0)})
+    assert np.isnan(back[1]) and back[7] == np.inf and back[14] == -np.inf
+
+
+def test_units_in_g_are_converted():
+    c = sm.SensorCodec(["pilot_seat_z"], sigma=[0.007], units=["g"], groups={"accel": slice(0, 1)})
+    (s, m), = c.to_msgs([0.5], 0)
+    assert m.linear_acceleration.z == pytest.approx(0.5 * sm.G0)
+    assert m.linear_acceleration_covariance[8] == pytest.approx((0.007 * sm.G0) ** 2)
+    _, _, v = s.from_msg(m)
+    assert v[0] == pytest.approx(0.5)
+
+
+def test_time_conversion_and_tacho():
+    t = sm.ns_to_time(3_000_000_007)
+    assert (t.sec, t.nanosec) == (3, 7) and sm.time_to_ns(t) == 3_000_000_007
+    with pytest.raises(ValueError):
+        sm.ns_to_time(-1)
+    p = sm.TachoPulse(stamp_ns=10, run=2, revolution=4, revolution_count=14, sample_index=1792,
+                      samples_per_rev=128, revs_per_run=5, rotor_speed_rad_s=34.0)
+    assert sm.tacho_from_msg(sm.tacho_to_msg(p)) == p
+    assert p.dt_ns == pytest.approx(2e9 * np.pi / (34 * 128))
+    bad = sm.tacho_to_msg(p)
+    bad.revolution = 5
+    with pytest.raises(sm.SensorMessageError):
+        sm.tacho_from_msg(bad)

@@ -31,17 +31,20 @@ def natural_frequencies(params, fault=None) -> dict:
     x0 = np.zeros((1, rotor.n_x))
     f, _ = _jacobians(lambda x, w, t: rotor.evaluate(x, t, np.zeros(4)), x0, np.zeros((1, 12)),
                       np.zeros(1), _steps(rotor), np.ones(12))
-    eigval, eigvec = np.linalg.eig(f[0])
     omega = params.rotor_speed
     out = {'flap': [0.0, 0.0], 'lag': [0.0, 0.0], 'pitch': [0.0, 0.0]}
     n = rotor.n_free
-    for lam, vec in zip(eigval, eigvec.T):
-        if lam.imag <= 0:
-            continue
-        j = int(np.argmax(np.abs(vec[:n])))             # dominant coordinate
-        coord = rotor.free[j]
-        blade, dof = divmod(coord - 6, 3)
-        out[('flap', 'lag', 'pitch')[dof]][blade] = float(abs(lam) / omega)
+    # with the hub fixed the blades are uncoupled: each blade's (q, qdot) block is exact, and it
+    # avoids mixing the two blades' equal frequencies in one degenerate eigenspace
+    for blade in range(2):
+        cols = [j for j, idx in enumerate(rotor.free) if 6 + 3 * blade <= idx < 9 + 3 * blade]
+        idx = np.array(cols + [c + n for c in cols])
+        eigval, eigvec = np.linalg.eig(f[0][np.ix_(idx, idx)])
+        for lam, vec in zip(eigval, eigvec.T):
+            if lam.imag <= 0:
+                continue
+            dof = int(np.argmax(np.abs(vec[:len(cols)])))   # dominant coordinate
+            out[('flap', 'lag', 'pitch')[dof]][blade] = float(abs(lam) / omega)
     return out
 
 

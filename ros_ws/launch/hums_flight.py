@@ -81,6 +81,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mute", nargs="*", default=[], help="fault injection: silent streams "
                                                          "(e.g. hub accel_wing_tip tacho)")
     p.add_argument("--publish-probabilities", default=True, action=argparse.BooleanOptionalAction)
+    p.add_argument("--fly-all", action="store_true",
+                   help="fly every planned run even after the verdict is complete (benchmarks)")
     p.add_argument("--quiet", action="store_true", help="no per-revolution lines")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--timeout", type=float, default=600.0, help="give up after this many s")
@@ -237,11 +239,12 @@ def fly(o, log=print) -> dict:
         log("[fly] flying")
         truth = launcher.procs["truth"]
         t_fly = time.monotonic()
+        cpu0 = launcher.cpu_snapshot()
         done_at = None
         while True:
             watcher.spin(0.05)
             v = watcher.verdict
-            if v and v["complete"]:
+            if v and v["complete"] and not getattr(o, "fly_all", False):
                 result["status"] = "verdict complete"
                 break
             if truth.poll() is not None:
@@ -249,7 +252,10 @@ def fly(o, log=print) -> dict:
                     raise_died = NodeDied("truth", truth.code, truth.tail())
                     raise raise_died
                 done_at = done_at or time.monotonic()
-                if (v and v["runs_counted"] >= n_runs) or time.monotonic() - done_at > 10:
+                flown = truth_runs(flight)
+                finals = sum(1 for d in watcher.decisions if d["final"])
+                if finals >= flown or (v and v["runs_counted"] >= flown) \
+                        or time.monotonic() - done_at > 10:
                     result["status"] = "all runs flown"
                     break
             for name, p in launcher.procs.items():
@@ -258,6 +264,11 @@ def fly(o, log=print) -> dict:
             if time.monotonic() - t0 > o.timeout:
                 raise LaunchError(f"flight did not finish within {o.timeout:.0f} s")
         result["flight_s"] = time.monotonic() - t_fly
+        cpu1 = launcher.cpu_snapshot()
+        # CPU per node while the flight ran, in % of one core (truth: until it finished)
+        result["cpu_percent_during_flight"] = {
+            n: 100.0 * (cpu1[n] - cpu0[n]) / result["flight_s"]
+            for n in cpu0 if n in cpu1 and cpu0[n] is not None and cpu1[n] is not None}
         truth.expected_exit = True
         launcher.stop("truth")
         watcher.spin(0.3)
@@ -293,6 +304,13 @@ def fly(o, log=print) -> dict:
     else:
         result["exit_code"] = 0
     return result
+
+
+def truth_runs(flight: Path) -> int:
+    try:
+        return int(json.loads((flight / "summaries" / "truth.json").read_text())["runs"])
+    except (OSError, ValueError, KeyError):
+        return 0
 
 
 def topic_counts(flight: Path, recorded: bool) -> dict:

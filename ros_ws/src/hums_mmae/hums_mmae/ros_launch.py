@@ -53,6 +53,27 @@ def ros_param(v) -> str:
     return repr(v)
 
 
+_TICK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+def cpu_tree_s(pid: int) -> float | None:
+    """utime + stime (s) of a live process and all its live descendants (/proc)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        total = (int(fields[11]) + int(fields[12])) / _TICK
+        try:
+            with open(f"/proc/{pid}/task/{pid}/children") as f:
+                kids = [int(x) for x in f.read().split()]
+        except OSError:
+            kids = []
+        for k in kids:
+            total += cpu_tree_s(k) or 0.0
+        return total
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 class Proc:
     def __init__(self, spec: NodeSpec, env: dict, log_dir: Path):
         self.spec = spec
@@ -207,6 +228,10 @@ class Launcher:
                 p.signal(signal.SIGKILL)
                 p.wait(5)
             p.close()
+
+    def cpu_snapshot(self) -> dict:
+        """name -> CPU seconds so far (process tree), for CPU over an interval."""
+        return {n: cpu_tree_s(p.pid) for n, p in self.procs.items() if p.alive()}
 
     def report(self) -> dict:
         return {n: {"exit_code": p.code, "cpu_s": p.cpu_s, "max_rss_mib":

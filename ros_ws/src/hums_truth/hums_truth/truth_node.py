@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import queue
 import sys
 import threading
@@ -95,70 +96,85 @@ def true_fault(p):
     return Fault(p["fault"], level=p["level"], blade=p["faulty_blade"])
 
 
+def _simulate_batch(params, fault, sensors, p, r0):
+    from hums_truth.simulate import simulate_truth
+
+    n = p["batch_runs"]
+    if p["n_runs"]:
+        n = min(n, p["n_runs"] - r0)
+    rec = simulate_truth(params, fault, sensors, n_runs=n, n_revs=p["revs_per_run"],
+                         samples_per_rev=p["samples_per_rev"], seed=p["seed"], first_run=r0,
+                         scatter=p["scatter"])
+    return r0, rec.z, float(rec.t_s[1] - rec.t_s[0])
+
+
+def _worker(params, fault, sensors, p, r0, q, stop):
+    """Simulation process (spawned, niced): batches of runs ahead of the publisher. A separate
+    process keeps the simulation's numpy work off the publishing thread's GIL."""
+    try:
+        os.nice(10)
+    except OSError:
+        pass
+    try:
+        while not stop.is_set() and not (p["n_runs"] and r0 >= p["n_runs"]):
+            item = _simulate_batch(params, fault, sensors, p, r0)
+            while not stop.is_set():
+                try:
+                    q.put(item, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+            r0 += item[1].shape[0]
+    except Exception as e:  # noqa: BLE001 - reported by the publisher
+        q.put(("error", repr(e), 0.0))
+
+
 class RunSource:
-    """Simulates runs in batches in a background thread: ``get(r)`` -> z (R N, m)."""
+    """Runs in batches: the first simulated here (before the flight), the rest in a spawned
+    worker process ahead of publishing. ``get(r)`` -> z (R N, m) of run r."""
 
     def __init__(self, params, fault, sensors, p):
-        self.params, self.fault, self.sensors, self.p = params, fault, sensors, p
-        self.q: queue.Queue = queue.Queue(maxsize=2)
-        self.stop = threading.Event()
-        self.sim_s = 0.0
-        self.error = None
-        self._cache: dict[int, np.ndarray] = {}
-        first = self._simulate(0)  # the first batch before the flight starts (also gives dt)
-        self._put(first)
-        self.thread = threading.Thread(target=self._loop, daemon=True, name="truth-sim")
-        self.thread.start()
+        import multiprocessing as mp
 
-    def _simulate(self, r0):
-        from hums_truth.simulate import simulate_truth
-
-        n = self.p["batch_runs"]
-        if self.p["n_runs"]:
-            n = min(n, self.p["n_runs"] - r0)
+        self.p = p
         t = time.perf_counter()
-        rec = simulate_truth(self.params, self.fault, self.sensors, n_runs=n,
-                             n_revs=self.p["revs_per_run"], samples_per_rev=self.p["samples_per_rev"],
-                             seed=self.p["seed"], first_run=r0, scatter=self.p["scatter"])
-        self.sim_s += time.perf_counter() - t
-        self.dt_s = float(rec.t_s[1] - rec.t_s[0])
-        return r0, rec.z
-
-    def _put(self, item):
-        r0, z = item
-        for i in range(z.shape[0]):
-            self._cache[r0 + i] = z[i]
-        self.next_r0 = r0 + z.shape[0]
-
-    def _loop(self):
-        try:
-            while not self.stop.is_set():
-                if self.p["n_runs"] and self.next_r0 >= self.p["n_runs"]:
-                    return
-                item = self._simulate(self.next_r0)
-                while not self.stop.is_set():
-                    try:
-                        self.q.put(item, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                self.next_r0 = item[0] + item[1].shape[0]
-        except Exception as e:  # noqa: BLE001 - reported by the publisher thread
-            self.error = e
+        r0, z, self.dt_s = _simulate_batch(params, fault, sensors, p, 0)
+        self.sim_s = time.perf_counter() - t
+        self._cache = {r0 + i: z[i] for i in range(z.shape[0])}
+        self.next_r0 = z.shape[0]
+        ctx = mp.get_context("spawn")
+        self.q = ctx.Queue(maxsize=2)
+        self.stop = ctx.Event()
+        self.proc = None
+        if not (p["n_runs"] and self.next_r0 >= p["n_runs"]):
+            self.proc = ctx.Process(target=_worker, daemon=True, name="truth-sim",
+                                    args=(params, fault, sensors, p, self.next_r0, self.q,
+                                          self.stop))
+            self.proc.start()
 
     def get(self, r):
         while r not in self._cache:
-            if self.error is not None:
-                raise RuntimeError(f"truth simulation failed: {self.error!r}")
             try:
-                r0, z = self.q.get(timeout=0.1)
+                r0, z, _ = self.q.get(timeout=0.1)
             except queue.Empty:
                 if self.stop.is_set():
                     return None
+                if self.proc is None or not self.proc.is_alive():
+                    raise RuntimeError("truth simulation worker exited") from None
                 continue
+            if r0 == "error":
+                raise RuntimeError(f"truth simulation failed: {z}")
             for i in range(z.shape[0]):
                 self._cache[r0 + i] = z[i]
         return self._cache.pop(r)
+
+    def close(self):
+        self.stop.set()
+        if self.proc is not None:
+            self.proc.join(2)
+            if self.proc.is_alive():
+                self.proc.terminate()
+                self.proc.join(2)
 
 
 def _make(shutdown, executor):
@@ -208,7 +224,7 @@ def _make(shutdown, executor):
                                      [*self.pubs.values(), self.tacho_pub]],
                     p["discovery_timeout_s"], "sensor subscribers")
                 if not ok:
-                    self.source.stop.set()
+                    self.source.close()
                     raise RuntimeError(
                         f"discovery: the sensor topics did not reach {p['min_subscribers']} "
                         f"subscribers within {p['discovery_timeout_s']} s")
@@ -306,6 +322,7 @@ def _make(shutdown, executor):
         def finish(self):
             self.source.stop.set()
             self.thread.join(5)
+            self.source.close()
             if self.failed is not None:
                 self.get_logger().error(f"flight failed: {self.failed!r}")
                 self.exit_code = 1

@@ -116,6 +116,27 @@ def cmd_study_cell(args):
     return 0
 
 
+def _study_settings(args):
+    from .fullstudy.cases import StudySettings
+    settings = StudySettings(runs=args.runs, seed=args.seed, samples_per_rev=args.samples_per_rev)
+    if args.quick:   # the reduced study of the CI test: few cells, few runs
+        settings = StudySettings(runs=min(args.runs, 12), min_runs=12, seed=args.seed,
+                                 samples_per_rev=args.samples_per_rev,
+                                 noise_levels=(1e-4, 1e-2), levels=(1, 3))
+    return settings
+
+
+def cmd_study_cases(args):
+    from .fullstudy.main import CASES, run_study
+    names = tuple(CASES) if args.study_command == 'all' else (args.study_command,)
+    summary = run_study(args.out, names, args.scheduler, _study_settings(args))
+    text = (f"study {', '.join(names)}: {summary['cells']['total']} cells "
+            f"({summary['cells']['cached']} cached) in {summary['timing_s']['total']:.0f} s; "
+            f"report {Path(args.out) / 'report.md'}")
+    _print(summary, args.json, text)
+    return 0
+
+
 def cmd_experiment(args):
     from .experiment import experiment_report
     result = experiment_report(args.pfa, args.pd, args.target_pfa, args.target_pd, args.n_max)
@@ -191,6 +212,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--json', action='store_true')
     p.set_defaults(func=cmd_study_cell)
+
+    from .fullstudy.main import CASES
+    for name, number in (('all', None), *CASES.items()):
+        p = study.add_parser(name, help='every case of the study (1-7)' if number is None else
+                             f'study case {number} ({name})')
+        p.add_argument('--out', default='out/study', help='output directory (JSON, PNG, report.md; '
+                       'default %(default)s)')
+        p.add_argument('--scheduler', default=None, help="Dask scheduler address; 'local' runs "
+                       'without Dask; default: a local Dask cluster sized to the machine')
+        p.add_argument('--runs', type=int, default=150, help='maximum runs per cell')
+        p.add_argument('--seed', type=int, default=0)
+        p.add_argument('--samples-per-rev', type=int, default=128)
+        p.add_argument('--quick', action='store_true', help='reduced grid and runs (a smoke run)')
+        p.add_argument('--json', action='store_true')
+        p.set_defaults(func=cmd_study_cases)
 
     p = sub.add_parser('experiment', help='N-of-n_D statistical experiment (E12, E13): smallest N '
                        'and n_D meeting the target P_FA / P_D from single-run p_FA / p_D')

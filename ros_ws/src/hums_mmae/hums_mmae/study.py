@@ -97,7 +97,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
                min_runs=50, severity=None, scatter=0.0) -> dict:
     """Monte-Carlo cell (method.md section 3) with timing of its parts."""
     params = setup.params()
-    fault = true_fault(fault_name, setup.level, severity)
+    fault = true_fault(fault_name, setup.level if severity is None else None, severity)
     t0 = time.perf_counter()
     bank = setup.bank()
     t_models = time.perf_counter() - t0

@@ -1,0 +1,138 @@
+"""Figures of the study (matplotlib, Agg); each returns its path and a caption for the report."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hums_truth.faults import FAULT_NAMES, FAULTS, Fault  # noqa: E402
+
+
+def _level_labels(fault, levels):
+    n = len(FAULTS[fault][2])
+    return [Fault(fault, level=lv).label().split(' ', 1)[1] + ('*' if lv > n else '') for lv in levels]
+
+
+def _contour(ax, levels, noise, values, title, vmin=0.0, vmax=1.0, fmt='%.2f'):
+    x = np.asarray(levels, float)
+    y = np.log10(noise)
+    z = np.asarray(values, float).T
+    filled = ax.contourf(x, y, z, levels=np.linspace(vmin, vmax, 11), cmap='viridis', extend='both')
+    lines = ax.contour(x, y, z, levels=[0.5, 0.9, 0.95], colors='w', linewidths=0.8)
+    ax.clabel(lines, fmt=fmt, fontsize=7)
+    ax.set_title(title, fontsize=9)
+    ax.set_ylabel('tip noise $\\log_{10}\\sigma$ [m, rad]')
+    ax.set_xticks(x)
+    return filled
+
+
+def case1_figures(summary, out: Path):
+    figs = []
+    levels, noise = summary['levels'], summary['noise_levels']
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7.5), sharey=True, constrained_layout=True)
+    for col, fault in enumerate(FAULT_NAMES):
+        for row, metric in enumerate(('p_D', 'p_I')):
+            ax = axes[row, col]
+            filled = _contour(ax, levels, noise, summary['faults'][fault][metric],
+                              f'{fault}: {metric}')
+            ax.set_xticklabels(_level_labels(fault, levels), fontsize=7)
+            ax.set_xlabel(f'{fault} damage level')
+    fig.colorbar(filled, ax=axes, shrink=0.8, label='single-run probability (top p_D, bottom p_I)')
+    fig.suptitle('Case 1: tip response, single-run detection (top) and identification (bottom) '
+                 'probability over damage level and noise (Monte Carlo)', fontsize=11)
+    path = out / 'case1_detection_identification.png'
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    figs.append((path, 'Single-run detection (p_D: any damaged model identified) and identification '
+                 '(p_I: the true fault identified) for each fault, over damage level (x; * = the lag '
+                 "damper's last spec level repeated) and tip noise (y, log). Read where the white "
+                 '0.9/0.95 lines sit: below them a single run is enough; above, repeat runs (case 2).'))
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    filled = _contour(ax, levels, noise, summary['p_FA'],
+                      'Case 1: false-alarm probability p_FA (undamaged truth)', 0.0, 0.5)
+    ax.set_xlabel('bank damage level k (all four damaged hypotheses at level k)')
+    fig.colorbar(filled, ax=ax, label='p_FA')
+    fig.tight_layout()
+    path = out / 'case1_false_alarm.png'
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    figs.append((path, 'Single-run false alarms on the undamaged rotor for each bank and noise level: '
+                 'the closer the damaged hypotheses are to the baseline (low level) and the noisier '
+                 'the data, the more often noise is mistaken for the nearest fault (mostly the lag '
+                 'damper, whose signature is weakest).'))
+    return figs
+
+
+def case2_figures(summary, levels, noise_levels, out: Path):
+    figs = []
+    n_panels = len(summary['lag_damper'])
+    fig, axes = plt.subplots(1, n_panels, figsize=(5.5 * n_panels, 4.5), squeeze=False)
+    for ax, (noise, entry) in zip(axes[0], summary['lag_damper'].items()):
+        for n, curve in entry['doc'].items():
+            ax.plot(curve['P_FA'], curve['P_D'], marker='.', label=f'N = {n}')
+        ax.plot([0.05, 0.05], [0, 1], 'k:', lw=0.8)
+        ax.plot([0, 1], [0.95, 0.95], 'k:', lw=0.8)
+        ax.set_xscale('symlog', linthresh=1e-3)
+        ax.set_xlabel('experiment false-alarm probability P_FA (E12)')
+        ax.set_ylabel('experiment detection probability P_D (E13)')
+        need = f"N = {entry['N']}, n_D = {entry['n_D']}" if entry['N'] else 'not reachable'
+        ax.set_title(f"lag damper -50 %, sigma {noise} m: p_FA {entry['p_fa']:.2f}, "
+                     f"p_D {entry['p_d']:.2f}\n0.05 / 0.95 needs {need}", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle('Case 2: detector operating characteristic of the N-of-n_D experiment '
+                 '(points: thresholds n_D)', fontsize=11)
+    fig.tight_layout()
+    path = out / 'case2_doc.png'
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    figs.append((path, 'DOC curves: each point is a threshold n_D for N repeated single runs. The '
+                 'design point (P_FA <= 0.05, P_D >= 0.95) is the upper-left corner of the dotted '
+                 'lines; the smallest N whose curve enters it is the number of runs to fly.'))
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    needed = np.asarray(summary['moisture_N'], float)
+    x, y = np.asarray(levels, float), np.log10(noise_levels)
+    mesh = ax.pcolormesh(x, y, needed.T, cmap='magma_r', shading='nearest')
+    for i in range(len(x)):
+        for j in range(len(y)):
+            v = needed[i, j]
+            ax.text(x[i], y[j], '-' if np.isnan(v) else f'{int(v)}', ha='center', va='center',
+                    color='c', fontsize=9)
+    ax.set_xticks(x)
+    ax.set_xticklabels(_level_labels('moisture', levels))
+    ax.set_xlabel('moisture damage level')
+    ax.set_ylabel('tip noise $\\log_{10}\\sigma$ [m, rad]')
+    ax.set_title('Case 2: runs N needed for P_FA <= 0.05, P_D >= 0.95 (moisture)', fontsize=10)
+    fig.colorbar(mesh, ax=ax, label='N')
+    fig.tight_layout()
+    path = out / 'case2_moisture_N.png'
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    figs.append((path, 'Number of single runs the statistical experiment needs to meet 0.05 / 0.95 for '
+                 'the moisture fault ("-" = not reachable: p_D <= p_FA, or beyond 500 runs).'))
+    return figs
+
+
+def time_history_figure(histories: dict, title: str, path: Path, samples_per_rev: int, caption: str):
+    fig, axes = plt.subplots(len(histories), 1, figsize=(10, 2.1 * len(histories)), sharex=True)
+    for ax, (truth, h) in zip(np.atleast_1d(axes), histories.items()):
+        prob = np.asarray(h['prob'])
+        revs = np.arange(prob.shape[0]) / samples_per_rev
+        for j, name in enumerate(h['names']):
+            ax.plot(revs, prob[:, j], lw=1.1, label=name)
+        ax.axvspan(4, 5, color='0.9', zorder=0)
+        ax.set_ylabel('$p_j$')
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title(f"truth {h['true_label']}: identified {h['identified']}", fontsize=9)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=7, ncol=5, loc='upper center')
+    np.atleast_1d(axes)[-1].set_xlabel('rotor revolutions (grey: inspection interval t_d)')
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path, caption

@@ -8,7 +8,7 @@ setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	@$(PY) -m hums_mmae.cli demo
+	@.venv/bin/hums fly
 
 test: setup
 	@$(PY) -m pytest -q tests

@@ -76,7 +76,8 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
             out / 'case3_time_histories.png', s.samples_per_rev,
             'One single run per true case with hub-load sensors (1 kN, 1 kN m): how fast and how '
             'clearly the true hypothesis takes over; the grey band is the inspection interval whose '
-            'mean probability (E10) gives the verdict.'))
+            'mean probability (E10) gives the verdict. All five runs use the same noise seed, so a '
+            'noise outlier shows at the same instant in every panel.'))
         summary['cases']['3_hub_time_histories'] = {
             t: {k: v for k, v in h.items() if k not in ('prob', 'time_s')} for t, h in hist.items()}
     if 'robustness' in names:

@@ -155,11 +155,6 @@ def cmd_bench(args):
     return 0
 
 
-def cmd_demo(args):
-    from .demo import demo
-    return demo(args)
-
-
 # ---------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -243,11 +238,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--ros', action='store_true', help='benchmark the ROS pipeline instead')
     p.add_argument('--json', action='store_true', help='(output is always JSON)')
     p.set_defaults(func=cmd_bench)
-
-    p = sub.add_parser('demo', help='the main job: a simulated flight with a verdict')
-    p.add_argument('--out', default='out/demo')
-    p.add_argument('--json', action='store_true')
-    p.set_defaults(func=cmd_demo)
 
     try:
         from . import cli_ros

@@ -163,3 +163,27 @@ def spawn(ros_env, tmp_path):
     for p in procs:
         if p.proc.poll() is None:
             p.stop(signal.SIGKILL)
+
+
+WARM_CODE = """
+import time
+t = time.time()
+from hums_sensors import SensorSet
+from hums_truth.params import RotorParams
+from hums_truth.simulate import simulate_truth
+from hums_mmae.system import BankSetup, true_fault
+s = SensorSet.from_names(['tip'], noise={'tip': 1e-3})
+BankSetup(sensors=s, level=3, samples_per_rev=128).bank()
+for f in (None, true_fault('lag_damper', 3)):
+    simulate_truth(RotorParams.load(), f, s, n_runs=1, seed=0)
+print(f'model cache warm in {time.time() - t:.1f} s')
+"""
+
+
+@pytest.fixture(scope="session")
+def warm_models():
+    """Build (or load) the cached trims and linear models the node tests use, once: a cold
+    cache costs a minute or two, a warm one a few seconds."""
+    r = subprocess.run([PY, "-c", WARM_CODE], capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r.stdout.strip()

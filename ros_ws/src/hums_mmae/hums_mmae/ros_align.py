@@ -165,13 +165,14 @@ class SampleAligner:
                 break  # this revolution's tacho pulse has not arrived yet
             if k >= self.N:
                 self.reject("tacho_extrapolated")
-            if not complete:
+            missing = tuple(s for s in self.streams if s not in e.have)
+            if missing:  # released without some stream (late or silent): its channels NaN
                 self.reject("incomplete_sample")
             total = pulse.revolution + k // self.N
             rs = ReadySample(stamp_ns=stamp, flight_index=pulse.sample_index + k,
                              run=pulse.run + total // self.R, revolution=total % self.R,
                              phase=k % self.N, z=e.z,
-                             missing_streams=tuple(s for s in self.streams if s not in e.have),
+                             missing_streams=missing,
                              arrival=e.last)
             self._release(stamp)
             out.append(rs)

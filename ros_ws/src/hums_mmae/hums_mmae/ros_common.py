@@ -172,7 +172,10 @@ def declare_params(node, spec: Sequence[Param]) -> dict:
         desc = p.description + (f" ({p.rule})" if p.rule else "")
         if p.choices:
             desc += f" one of {list(p.choices)}"
-        node.declare_parameter(p.name, p.default, ParameterDescriptor(description=desc))
+        # dynamic typing: an integer given for a float parameter (hub_sigma:=1000) is converted
+        # by validate_params below instead of being refused by rclpy with a type exception
+        node.declare_parameter(p.name, p.default,
+                               ParameterDescriptor(description=desc, dynamic_typing=True))
         values[p.name] = node.get_parameter(p.name).value
     return validate_params(spec, values)
 

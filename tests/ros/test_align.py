@@ -1,0 +1,172 @@
+"""Live input handling without ROS: alignment by stamp and tacho, bad input, gaps, run resets."""
+
+import numpy as np
+import pytest
+
+from hums_sensors.messages import TachoPulse
+from hums_mmae.ros_align import OnlineMMAE, SampleAligner
+
+N, R = 4, 2
+DT = 1_000_000.0  # ns per sample (fake rotor)
+
+
+def pulse(i, run=None, rev=None):
+    rev_total = i // N
+    return TachoPulse(stamp_ns=int(i * DT), run=rev_total // R if run is None else run,
+                      revolution=rev_total % R if rev is None else rev,
+                      revolution_count=rev_total, sample_index=i, samples_per_rev=N,
+                      revs_per_run=R, rotor_speed_rad_s=2e9 * np.pi / (DT * N))
+
+
+def aligner(streams=("a", "b"), timeout=0.5):
+    return SampleAligner(3, list(streams), N, R, sensor_timeout_s=timeout, max_pending=64)
+
+
+def feed(al, i, streams=("a", "b"), now=0.0, values=None):
+    v = values if values is not None else [float(i), float(i) + 0.5, float(i) + 0.25]
+    ok = True
+    if "a" in streams:
+        ok &= al.add("a", int(i * DT), [0, 1], v[:2], now)
+    if "b" in streams:
+        ok &= al.add("b", int(i * DT), [2], v[2:], now)
+    return ok
+
+
+def test_release_in_order_with_tacho():
+    al = aligner()
+    feed(al, 0)
+    assert al.poll(0.0) == []  # no tacho yet: wait
+    al.add_tacho(pulse(0))
+    for i in range(1, 4):
+        feed(al, i)
+    out = al.poll(0.0)
+    assert [r.phase for r in out] == [0, 1, 2, 3] and out[0].z.tolist() == [0.0, 0.5, 0.25]
+    feed(al, 4)  # phase 0 of revolution 1: waits for its pulse
+    assert al.poll(0.0) == []
+    al.add_tacho(pulse(4))
+    (r,) = al.poll(0.0)
+    assert (r.run, r.revolution, r.phase, r.flight_index) == (0, 1, 0, 4)
+
+
+def test_incomplete_sample_waits_then_times_out():
+    al = aligner()
+    al.add_tacho(pulse(0))
+    feed(al, 0, streams=("a",), now=0.0)
+    assert al.poll(0.1) == []
+    (r,) = al.poll(0.6)
+    assert np.isnan(r.z[2]) and r.missing_streams == ("b",)
+    assert al.counts["incomplete_sample"] == 1
+
+
+def test_silent_stream_does_not_stall():
+    al = aligner()
+    al.add_tacho(pulse(0))
+    feed(al, 0, now=0.0)
+    al.poll(0.0)
+    for i in range(1, 4):  # b stops
+        feed(al, i, streams=("a",), now=1.0 + i * 0.001)
+    out = al.poll(1.01)
+    assert "b" in al.silent and [r.phase for r in out] == [1, 2, 3]
+    assert all(np.isnan(r.z[2]) for r in out)
+    feed(al, 4, now=1.02)  # b speaks again
+    assert "b" not in al.silent
+
+
+def test_out_of_order_duplicate_nonfinite_offgrid():
+    al = aligner()
+    al.add_tacho(pulse(0))
+    feed(al, 0)
+    feed(al, 1)
+    al.poll(0.0)
+    assert not al.add("a", int(1 * DT), [0, 1], [1.0, 1.0], 0.0)  # already released
+    assert al.counts["duplicate_stamp"] == 1
+    assert not al.add("a", int(0.5 * DT), [0, 1], [1.0, 1.0], 0.0)  # older, never seen
+    assert al.counts["out_of_order"] == 1
+    assert al.add("a", int(2 * DT), [0, 1], [np.inf, 2.0], 0.0)
+    assert not al.add("a", int(2 * DT), [0, 1], [2.0, 2.0], 0.0)  # same stream twice
+    assert al.counts["duplicate_stamp"] == 2 and al.counts["nonfinite_value"] == 1
+    al.add("b", int(2 * DT), [2], [2.0], 0.0)
+    (r,) = al.poll(0.0)
+    assert np.isnan(r.z[0]) and r.z[1] == 2.0
+    al.add("a", int(2.5 * DT), [0, 1], [1.0, 1.0], 0.0)
+    al.add("b", int(2.5 * DT), [2], [1.0], 0.0)
+    assert al.poll(0.0) == [] and al.counts["off_grid"] == 1
+
+
+def test_tacho_checks_and_extrapolation():
+    al = aligner()
+    assert al.add_tacho(pulse(0))
+    assert not al.add_tacho(pulse(0))  # duplicate
+    bad = pulse(4)
+    assert not al.add_tacho(TachoPulse(**{**bad.__dict__, "samples_per_rev": 8}))
+    assert al.counts["tacho_out_of_order"] == 1 and al.counts["tacho_inconsistent"] == 1
+    for i in range(0, 5):
+        feed(al, i, now=0.0)
+    out = al.poll(0.0)
+    assert len(out) == 4  # sample 4 waits for its (lost) pulse
+    out = al.poll(1.0)
+    assert len(out) == 1 and out[0].revolution == 1 and out[0].phase == 0
+    assert al.counts["tacho_extrapolated"] == 1
+
+
+def test_before_first_tacho_dropped():
+    al = aligner()
+    feed(al, 0)
+    al.add_tacho(pulse(1))
+    feed(al, 1)
+    out = al.poll(0.0)
+    assert [r.flight_index for r in out] == [1] and al.counts["before_first_tacho"] == 1
+
+
+class FakeBank:
+    """Records what the bank is fed; probabilities follow a fixed sequence."""
+
+    def __init__(self, m=3, j=2):
+        self.names, self.channels, self.n_phases = ("baseline", "fault"), tuple("xyz")[:m], N
+        self.fed, self.resets, self.j = [], 0, j
+
+    def reset(self, n_runs, phase=0):
+        self.resets += 1
+        self.phase = phase
+
+    def step(self, z, phase):
+        from types import SimpleNamespace
+
+        assert phase == self.phase, (phase, self.phase)
+        self.phase = (phase + 1) % N
+        self.fed.append((phase, z.copy()))
+        missing = ~np.isfinite(z)
+        p = np.array([[0.3, 0.7]])
+        return SimpleNamespace(prob=p, log_lik=np.zeros((1, 2)), rejected=np.zeros(1, np.uint8),
+                               missing=missing, norm_residual=np.ones((1, 2, 3)))
+
+
+def rs(i, z=None):
+    from hums_mmae.ros_align import ReadySample
+
+    k = i % (N * R)
+    return ReadySample(int(i * DT), i, i // (N * R), k // N, k % N,
+                       np.zeros(3) if z is None else z, (), 0.0)
+
+
+def test_online_mmae_runs_gaps_and_decisions():
+    bank = FakeBank()
+    o = OnlineMMAE(bank, N, R)
+    s, d = o.process(rs(3), DT)  # joined mid-run: skipped
+    assert s == [] and o.counts["outside_run"] == 1
+    outs, decs = [], []
+    for i in [8, 9, 12, 13, 14, 15]:  # run 1; samples 10, 11 lost entirely
+        a, b = o.process(rs(i), DT)
+        outs += a
+        decs += b
+    assert bank.resets == 1 and [so.sample for so in outs] == [0, 1, 2, 3, 4, 5, 6, 7]
+    assert [so.reason for so in outs][2:4] == ["missing_sample"] * 2
+    assert np.isnan(bank.fed[2][1]).all()
+    assert [(x.revolution, x.final) for x in decs] == [(0, False), (1, True)]
+    assert decs[0].samples_rejected == 2 and decs[1].samples_used == 4
+    assert decs[1].identified == 1 and decs[1].detected
+
+
+def test_online_mmae_phase_mismatch_rejected():
+    with pytest.raises(ValueError):
+        OnlineMMAE(FakeBank(), N + 1, R)

@@ -1,0 +1,185 @@
+"""Node tests over real topics: truth node output, MMAE node under bad input (every kind counted,
+no crash, probabilities intact), silent sensor, ground station restarted mid-flight."""
+
+import json
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from hums_mmae import ros_common as rc
+from hums_sensors import messages as sm
+
+pytestmark = pytest.mark.ros
+
+N = 128
+
+
+def _collect(ros, cls, topic, qos):
+    got = []
+    ros.node.create_subscription(cls, topic, got.append, qos)
+    return got
+
+
+def test_truth_node_publishes_a_run(ros, spawn, tmp_path, warm_models):
+    from hums_interfaces.msg import Tacho
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    tip = _collect(ros, JointState, "/hums/sensors/tip", rc.qos("sensor"))
+    tacho = _collect(ros, Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
+    cfg = _collect(ros, String, rc.TRUTH_CONFIG_TOPIC, rc.qos("latched"))
+    t = spawn("hums_truth.truth_node", {"n_runs": 1, "fault": "lag_damper",
+                                        "real_time_factor": 5.0, "min_subscribers": 1,
+                                        "t0_ns": 1_000_000_000,
+                                        "summary_path": str(tmp_path / "truth.json")})
+    ros.spin_until(lambda: t.proc.poll() is not None and len(tip) >= 5 * N, 60, "truth flight")
+    assert t.stop() == 0, t.output()
+    ros.spin_for(0.2)
+    assert len(tip) == 5 * N and len(tacho) == 5
+    stamps = np.array([sm.time_to_ns(m.header.stamp) for m in tip])
+    c = json.loads(cfg[0].data)
+    dt_ns = c["dt_s"] * 1e9
+    assert stamps[0] == 1_000_000_000
+    assert np.abs(np.diff(stamps) - dt_ns).max() <= 1.0  # on the sample grid
+    assert [p.revolution for p in tacho] == [0, 1, 2, 3, 4]
+    assert [p.sample_index for p in tacho] == [0, N, 2 * N, 3 * N, 4 * N]
+    assert list(tip[0].name) == ["tip_flap_b1", "tip_lag_b1", "tip_pitch_b1", "tip_flap_b2",
+                                 "tip_lag_b2", "tip_pitch_b2"]
+    assert c["fault_label"].startswith("lag_damper") and c["samples_per_rev"] == N
+    s = json.loads((tmp_path / "truth.json").read_text())
+    assert s["published"]["/hums/sensors/tip"] == 5 * N
+
+
+def _tip_msg(codec, z, stamp):
+    (s, m), = codec.to_msgs(z, stamp)
+    return m
+
+
+def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_models):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
+    from hums_sensors import SensorSet
+    from hums_truth.params import RotorParams
+    from hums_truth.simulate import simulate_truth
+    from sensor_msgs.msg import JointState
+
+    sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
+    rec = simulate_truth(RotorParams.load(), None, sensors, n_runs=1, seed=3)
+    z = rec.z[0]
+    dt_ns = float(rec.t_s[1] * 1e9)
+    codec = sm.SensorCodec.from_sensor_set(sensors)
+    probs = _collect(ros, HypothesisProbabilities, rc.PROB_TOPIC, rc.qos("stream"))
+    decs = _collect(ros, RevolutionDecision, rc.DECISION_TOPIC, rc.qos("latched"))
+    diags = _collect(ros, DiagnosticArray, rc.DIAG_TOPIC, rc.qos("diagnostics"))
+    node = spawn("hums_mmae.mmae_node", {"sensor_timeout_s": 0.3, "diagnostics_period_s": 0.2,
+                                         "summary_path": str(tmp_path / "mmae.json")})
+    node.wait_ready(300)
+    tip_pub = ros.node.create_publisher(JointState, "/hums/sensors/tip", rc.qos("sensor"))
+    tacho_pub = ros.node.create_publisher(Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
+    assert rc.wait_for_matched(ros.node, ros.executor, [(tip_pub, 1), (tacho_pub, 1)], 20)
+    t0 = 5_000_000_000
+
+    def stamp(i):
+        return t0 + int(round(i * dt_ns))
+
+    for i in range(5 * N):
+        if i % N == 0:
+            tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(stamp(i), 0, i // N, i // N, i, N, 5,
+                                                            2 * np.pi / (N * dt_ns / 1e9))))
+        zi = z[i].copy()
+        if i == 10:
+            zi[0] = np.nan
+        if i == 20:
+            zi[3] = np.inf
+        if i == 30:  # wrong length: 6 names, 5 positions
+            bad = _tip_msg(codec, zi, stamp(i))
+            bad.position = list(bad.position)[:5]
+            tip_pub.publish(bad)
+        if i == 40:  # unknown channel name
+            bad = _tip_msg(codec, zi, stamp(i))
+            bad.name = ["tip_flap_b1", "tip_rpm", "tip_pitch_b1", "tip_flap_b2", "tip_lag_b2",
+                        "tip_pitch_b2"]
+            tip_pub.publish(bad)
+        if i == 50:  # wrong frame
+            bad = _tip_msg(codec, zi, stamp(i))
+            bad.header.frame_id = "base_link"
+            tip_pub.publish(bad)
+        tip_pub.publish(_tip_msg(codec, zi, stamp(i)))
+        if i == 70:  # duplicate
+            tip_pub.publish(_tip_msg(codec, zi, stamp(i)))
+        if i == 80:  # out of order: samples 60 (already processed) and 60.5 (never seen)
+            tip_pub.publish(_tip_msg(codec, z[60], stamp(60)))
+            tip_pub.publish(_tip_msg(codec, z[60], stamp(60) + int(dt_ns / 2)))
+        if i % 16 == 0:
+            ros.spin_for(0.004)
+    ros.spin_until(lambda: len(probs) >= 5 * N and len(decs) >= 5, 30, "probabilities")
+    ros.spin_for(0.8)  # the tip stream is now silent: > sensor_timeout_s
+    assert len(probs) == 5 * N and len(decs) == 5
+    P = np.array([list(m.probabilities) for m in probs])
+    assert np.isfinite(P).all() and np.allclose(P.sum(axis=1), 1.0)
+    by_sample = {m.sample: m for m in probs}
+    assert by_sample[10].channels_used == 5 and by_sample[20].channels_used == 5
+    assert by_sample[11].channels_used == 6 and not by_sample[10].rejected
+    assert decs[-1].final and decs[-1].identified_name == "baseline"
+    last = {}
+    for arr in diags:
+        for st in arr.status:
+            last[st.name] = st
+    val = last["hums_mmae: input validation"]
+    assert rc.level_of(val) == rc.WARN
+    counts = {kv.key: kv.value for kv in val.values}
+    assert counts["wrong_length [count]"] == "1" and counts["unknown_channel [count]"] == "1"
+    assert counts["wrong_frame [count]"] == "1" and counts["nonfinite_value [count]"] == "2"
+    assert counts["duplicate_stamp [count]"] == "2"
+    # the off-grid stamp 60.5 is out of order if sample 61 was already processed, else it is
+    # dropped when its turn comes as off the sample grid: counted exactly once either way
+    assert sum(int(counts.get(k, 0)) for k in ("out_of_order [count]", "off_grid [count]")) == 1
+    assert rc.level_of(last["hums_mmae: input tip"]) == rc.STALE
+    bank = last["hums_mmae: filter bank"]
+    assert bank.hardware_id == "hums_mmae_bank"
+    assert any(kv.key == "latency p99 [ms]" for kv in bank.values)
+    assert node.stop() == 0, node.output()
+    s = json.loads((tmp_path / "mmae.json").read_text())
+    assert s["samples_processed"] == 5 * N and s["rejected"]["duplicate_stamp"] == 2
+
+
+def test_ground_station_restart_no_loss_no_double_count(ros, spawn, tmp_path):
+    from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
+
+    verdicts = _collect(ros, GroundStationVerdict, rc.VERDICT_TOPIC, rc.qos("verdict"))
+    dec_pub = ros.node.create_publisher(RevolutionDecision, rc.DECISION_TOPIC, rc.qos("latched"))
+    names = ["baseline", "pitch_link", "lag_damper", "pitch_bearing", "moisture"]
+
+    def final(run, detected):
+        m = RevolutionDecision(run=run, revolution=4, hypothesis_names=names, final=True,
+                               identified_index=2 if detected else 0, detected=detected,
+                               identified_name="lag_damper" if detected else "baseline",
+                               fitness=[0.0, 0.0, 1.0, 0.0, 0.0] if detected else
+                               [1.0, 0.0, 0.0, 0.0, 0.0])
+        sm.ns_to_time(10**9 * (run + 1), m.header.stamp)
+        m.header.frame_id = "rotor_shaft"
+        return m
+
+    params = {"db_path": str(tmp_path / "gs.sqlite"), "experiment": "t", "n_runs": 4,
+              "n_detect": 3, "summary_path": str(tmp_path / "gs.json")}
+    gs1 = spawn("hums_mmae.ground_station_node", params, name="gs1").wait_ready(60)
+    assert rc.wait_for_matched(ros.node, ros.executor, [(dec_pub, 1)], 20)
+    dec_pub.publish(final(0, True))
+    dec_pub.publish(final(1, False))
+    ros.spin_until(lambda: verdicts and verdicts[-1].runs_counted == 2, 20, "2 runs counted")
+    gs1.stop(signal.SIGKILL)  # crash mid-flight
+    dec_pub.publish(final(2, True))  # decided while the ground station is down
+    gs2 = spawn("hums_mmae.ground_station_node", params, name="gs2").wait_ready(60)
+    ros.spin_until(lambda: verdicts and verdicts[-1].runs_counted == 3, 20, "resumed count")
+    dec_pub.publish(final(3, True))
+    ros.spin_until(lambda: verdicts[-1].complete, 20, "verdict")
+    v = verdicts[-1]
+    assert (v.runs_counted, v.detections, v.decision_name) == (4, 3, "damage")
+    assert v.decision == GroundStationVerdict.DECISION_DAMAGE
+    assert (v.n_runs_required, v.n_detect_threshold) == (4, 3)
+    assert gs2.stop() == 0
+    s = json.loads((tmp_path / "gs.json").read_text())
+    assert [r["run"] for r in s["runs"]] == [0, 1, 2, 3]  # each run once
+    assert s["counts"]["duplicates ignored [count]"] >= 2  # the history re-delivered on restart

@@ -1,0 +1,97 @@
+"""Parameters: shipped params files declare every parameter with its default; validation names the
+parameter; a node given a bad value exits 2 with one clear line."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from hums_mmae import ground_station_node, mmae_node, recorder
+from hums_mmae import ros_common as rc
+from hums_truth import truth_node
+
+SRC = Path(rc.package_root("hums_mmae")).parent
+FILES = [
+    (SRC / "hums_truth/config/truth.params.yaml", "hums_truth", truth_node.PARAMS),
+    (SRC / "hums_mmae/config/mmae.params.yaml", "hums_mmae", mmae_node.PARAMS),
+    (SRC / "hums_mmae/config/ground_station.params.yaml", "hums_ground_station",
+     ground_station_node.PARAMS),
+    (SRC / "hums_mmae/config/recorder.params.yaml", "hums_recorder", recorder.PARAMS),
+]
+
+
+@pytest.mark.parametrize("path, node, spec", FILES, ids=[f[1] for f in FILES])
+def test_params_file_matches_declarations(path, node, spec):
+    text = path.read_text()
+    data = yaml.safe_load(text)[node]["ros__parameters"]
+    assert list(data) == [p.name for p in spec]
+    for p in spec:
+        assert data[p.name] == p.default, p.name
+        assert f"# {p.description}" in text, p.name  # every parameter is commented
+    rc.validate_params(spec, data)  # the shipped defaults are valid
+
+
+def test_validation_errors_name_the_parameter():
+    spec = truth_node.PARAMS
+    with pytest.raises(rc.ParameterError, match="'level'"):
+        rc.validate_params(spec, {"level": 9})
+    with pytest.raises(rc.ParameterError, match="'fault'"):
+        rc.validate_params(spec, {"fault": "tail_rotor"})
+    with pytest.raises(rc.ParameterError, match="'real_time_factor' must be a number"):
+        rc.validate_params(spec, {"real_time_factor": "fast"})
+    with pytest.raises(rc.ParameterError, match="'sensors'"):
+        rc.validate_params(spec, {"sensors": ["tip", "lidar"]})
+    with pytest.raises(rc.ParameterError, match="unknown parameter"):
+        rc.validate_params(spec, {"levle": 3})
+    assert rc.validate_params(spec, {"hub_sigma": 500})["hub_sigma"] == 500.0  # int -> float
+
+
+def test_installed_share_files():
+    from ament_index_python.packages import get_package_share_directory
+
+    for pkg in ("hums_interfaces", "hums_mmae", "hums_truth", "hums_sensors"):
+        share = Path(get_package_share_directory(pkg))
+        assert (share / "package.xml").exists(), pkg
+    assert (Path(get_package_share_directory("hums_mmae")) / "config" /
+            "mmae.params.yaml").exists()
+    assert (Path(get_package_share_directory("hums_interfaces")) / "msg" / "Tacho.msg").exists()
+
+
+@pytest.mark.ros
+def test_node_with_bad_parameter_exits_2(ros_env):
+    r = subprocess.run([sys.executable, "-m", "hums_truth.truth_node", "--ros-args", "-p",
+                        "level:=9"], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert "parameter 'level' = 9 out of range: 1..5" in r.stderr
+    # an integer for a float parameter is accepted (ROS would refuse the type by itself)
+    r = subprocess.run([sys.executable, "-m", "hums_mmae.ground_station_node", "--ros-args",
+                        "-p", "p_fa:=2", "-p", "db_path:=/nonexistent/x.sqlite"], env=ros_env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "parameter 'p_fa' = 2.0 out of range: 0..1" in r.stderr, r.stderr
+
+
+def test_rclpy_free_modules():
+    code = ("import sys; import hums_mmae.bagio, hums_mmae.gs_store, hums_mmae.ros_align, "
+            "hums_mmae.analyze, hums_mmae.ros_common, hums_mmae.ros_launch, "
+            "hums_sensors.messages; assert 'rclpy' not in sys.modules, 'rclpy imported'")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_cli_register_adds_subcommands():
+    import argparse
+
+    from hums_mmae import cli_ros
+
+    p = argparse.ArgumentParser()
+    sub = p.add_subparsers(dest="cmd")
+    cli_ros.register(sub)
+    a = p.parse_args(["replay", "bags/x", "--rate", "2", "--topics", "/hums/tacho"])
+    assert a.rate == 2.0 and a.topics == ["/hums/tacho"] and callable(a.func)
+    a = p.parse_args(["fly", "--fault", "moisture", "--json"])
+    assert a.fault == "moisture" and a.json
+    a = p.parse_args(["analyze", "bags/x", "--out", "o"])
+    assert a.out == "o"
+    a = p.parse_args(["monitor", "--duration", "1", "--foxglove"])
+    assert a.foxglove

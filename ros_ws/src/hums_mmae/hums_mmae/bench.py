@@ -54,3 +54,34 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
         'goals': {'per_sample_ratio_vs_filterpy': '>= 30',
                   'cell_ratio_vs_filterpy': '>= 300', 'cell_total_s': '< 2'},
     }
+
+
+def bench_study(scheduler=None) -> dict:
+    """Wall time of `hums study all` at the default settings with an empty cell cache (the rotor
+    models are built first, outside the timing, as a cached study would have them), and of one
+    150-run cell."""
+    import tempfile
+    from pathlib import Path
+
+    from .fullstudy.cases import StudySettings
+    from .fullstudy.main import CASES, run_study
+    from .fullstudy.runner import run_cells
+    from .fullstudy.cells import CellSpec
+
+    settings = StudySettings()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ['HUMS_CELL_CACHE_DIR'] = str(Path(tmp) / 'warm')
+        run_cells([CellSpec(sensors='tip', noise=1e-3, level=3, truth='pitch_link', runs=2,
+                            min_runs=2)], 'local')
+        os.environ['HUMS_CELL_CACHE_DIR'] = str(Path(tmp) / 'cells')
+        t0 = time.perf_counter()
+        cell = run_cells([CellSpec(sensors='tip', noise=1e-3, level=3, truth='pitch_link',
+                                   min_runs=150)], 'local')[0]
+        t_cell = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        summary = run_study(Path(tmp) / 'out', tuple(CASES), scheduler, settings)
+        t_study = time.perf_counter() - t0
+        os.environ.pop('HUMS_CELL_CACHE_DIR')
+    return {'study_s': t_study, 'cells': summary['cells'], 'one_cell_150_runs_s': t_cell,
+            'one_cell_runs': cell['n_runs'], 'goal_study_s': '< 300', 'scheduler': scheduler or
+            'local Dask cluster', 'cpus': os.cpu_count()}

@@ -148,6 +148,9 @@ def cmd_bench(args):
     if args.ros:
         from .bench_ros import ros_bench
         result = ros_bench(args)
+    elif args.study:
+        from .bench import bench_study
+        result = bench_study(args.scheduler)
     else:
         from .bench import bench
         result = bench(runs=args.runs)
@@ -236,6 +239,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('bench', help='benchmarks (JSON): truth, bank vs filterpy, Monte-Carlo cell')
     p.add_argument('--runs', type=int, default=150)
     p.add_argument('--ros', action='store_true', help='benchmark the ROS pipeline instead')
+    p.add_argument('--study', action='store_true', help='time the whole study (default settings, '
+                   'fresh cell cache, models cached) and one cell')
+    p.add_argument('--scheduler', default=None, help='with --study: Dask scheduler (default local '
+                   'cluster)')
     p.add_argument('--json', action='store_true', help='(output is always JSON)')
     p.set_defaults(func=cmd_bench)
 

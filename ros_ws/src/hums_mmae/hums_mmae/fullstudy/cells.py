@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
 from pathlib import Path
 
 from hums_truth.faults import CASE3_SEVERITY
@@ -60,7 +61,9 @@ class CellSpec:
 
 
 def cell_path(spec: CellSpec) -> Path:
-    path = cache_dir() / 'cells'
+    """<HUMS_CELL_CACHE_DIR> if set (e.g. to compare two schedulers), else <cache>/cells."""
+    path = Path(os.environ['HUMS_CELL_CACHE_DIR']) if os.environ.get('HUMS_CELL_CACHE_DIR') \
+        else cache_dir() / 'cells'
     path.mkdir(parents=True, exist_ok=True)
     return path / f'{spec.key}.json'
 

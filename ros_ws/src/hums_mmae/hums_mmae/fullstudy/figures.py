@@ -21,9 +21,16 @@ def _contour(ax, levels, noise, values, title, vmin=0.0, vmax=1.0, fmt='%.2f'):
     x = np.asarray(levels, float)
     y = np.log10(noise)
     z = np.asarray(values, float).T
-    filled = ax.contourf(x, y, z, levels=np.linspace(vmin, vmax, 11), cmap='viridis', extend='both')
-    lines = ax.contour(x, y, z, levels=[0.5, 0.9, 0.95], colors='w', linewidths=0.8)
-    ax.clabel(lines, fmt=fmt, fontsize=7)
+    if min(z.shape) >= 2:
+        filled = ax.contourf(x, y, z, levels=np.linspace(vmin, vmax, 11), cmap='viridis',
+                             extend='both')
+        lines = ax.contour(x, y, z, levels=[0.5, 0.9, 0.95], colors='w', linewidths=0.8)
+        ax.clabel(lines, fmt=fmt, fontsize=7)
+    else:   # a reduced grid (one level or one noise): cells instead of contours
+        filled = ax.pcolormesh(x, y, z, vmin=vmin, vmax=vmax, cmap='viridis', shading='nearest')
+    for i, xv in enumerate(x):
+        for j, yv in enumerate(y):
+            ax.text(xv, yv, f'{z[j, i]:.2f}', ha='center', va='center', fontsize=7, color='w')
     ax.set_title(title, fontsize=9)
     ax.set_ylabel('tip noise $\\log_{10}\\sigma$ [m, rad]')
     ax.set_xticks(x)

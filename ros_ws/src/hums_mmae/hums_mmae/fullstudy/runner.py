@@ -63,7 +63,8 @@ def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]
     if scheduler is None:
         os.environ.setdefault('NUMBA_NUM_THREADS', '1')     # one core per worker process
         cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               host='127.0.0.1', dashboard_address=None)
+                               host='127.0.0.1', dashboard_address=None,
+                               scheduler_kwargs={'dashboard': False})   # loopback only, no HTTP
         client = Client(cluster)
     else:
         client = Client(scheduler)

@@ -1,0 +1,75 @@
+"""The full study, reduced: end to end through the report, cache, and Dask vs local equality."""
+import json
+
+import numpy as np
+import pytest
+
+from hums_mmae.fullstudy.cases import StudySettings
+from hums_mmae.fullstudy.cells import CellSpec
+from hums_mmae.fullstudy.main import run_study
+from hums_mmae.fullstudy.runner import run_cells
+
+SMALL = StudySettings(runs=6, min_runs=6, noise_levels=(1e-4, 1e-2), levels=(1,))
+
+
+@pytest.fixture(scope='module')
+def study(tmp_path_factory):
+    out = tmp_path_factory.mktemp('study')
+    cells = tmp_path_factory.mktemp('cells')
+    mp = pytest.MonkeyPatch()
+    mp.setenv('HUMS_CELL_CACHE_DIR', str(cells))
+    first = run_study(out, ('tip', 'experiment', 'hub', 'signatures'), 'local', SMALL)
+    second = run_study(out, ('tip', 'experiment', 'hub', 'signatures'), 'local', SMALL)
+    mp.undo()
+    return out, first, second
+
+
+def test_report_json_and_figures_written(study):
+    out, first, _ = study
+    data = json.loads((out / 'study.json').read_text())
+    assert set(data) >= {'settings', 'cases', 'figures', 'timing_s', 'cells'}
+    assert set(data['cases']) >= {'1_tip_contours', '2_statistical_experiment', '3_hub_table',
+                                  '3_hub_time_histories', '6_signatures_peak'}
+    c1 = data['cases']['1_tip_contours']
+    assert np.array(c1['p_FA']).shape == (1, 2)
+    for fault in ('pitch_link', 'lag_damper', 'pitch_bearing', 'moisture'):
+        p_d = np.array(c1['faults'][fault]['p_D'])
+        assert p_d.shape == (1, 2) and np.all((0 <= p_d) & (p_d <= 1))
+    table = data['cases']['3_hub_table']
+    assert sum(table['pitch_link']['identified_counts'].values()) == table['pitch_link']['runs']
+    for fig in data['figures']:
+        path = out / fig['path']
+        assert path.stat().st_size > 10_000, path
+        assert fig['caption']
+    report = (out / 'report.md').read_text()
+    assert all(fig['path'] in report for fig in data['figures'])
+    assert 'Settings' in report and 'seed' in report
+
+
+def test_cached_rerun_skips_every_cell(study):
+    _, first, second = study
+    assert first['cells']['cached'] == 0
+    assert second['cells']['cached'] == second['cells']['total'] == first['cells']['total']
+    assert second['cases']['1_tip_contours'] == first['cases']['1_tip_contours']
+
+
+def test_clear_fault_identified_at_low_noise(study):
+    _, first, _ = study
+    c1 = first['cases']['1_tip_contours']['faults']
+    assert c1['pitch_link']['p_I'][0][0] == 1.0      # -10 % pitch link at 1e-4 m: unmistakable
+
+
+def test_dask_and_local_give_identical_numbers(tmp_path, monkeypatch):
+    specs = [CellSpec(sensors='tip', noise=1e-2, level=1, truth=t, runs=4, min_runs=4)
+             for t in ('none', 'lag_damper')]
+    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'local'))
+    local = run_cells(specs, 'local')
+    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'dask'))
+    dask = run_cells(specs, None)
+    for a, b in zip(local, dask):
+        assert a['cached'] is False and b['cached'] is False
+        for key in ('identified_counts', 'n_runs', 'p_fa', 'p_d', 'p_i', 'seeds'):
+            assert a[key] == b[key], key
+        # the same seeds and code; worker processes run one BLAS/numba thread, the local path may
+        # run more, so sums may differ in the last bits only
+        np.testing.assert_allclose(a['mean_q'], b['mean_q'], rtol=1e-12, atol=1e-15)

@@ -14,11 +14,21 @@ stamp="$venv/.hums-setup-$inputs"
 if [ -f "$stamp" ]; then exit 0; fi
 echo "[setup] preparing $venv (one-time, about a minute)" >&2
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-"$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt 2>&1 | grep -v "^WARNING: Location" >&2 || true
-"$venv/bin/python" -c "import rclpy, numpy, scipy"  # fail loudly if the install did not take
-bash scripts/build_interfaces.sh "$venv"
+log="$venv/setup.log"
+: > "$log"
+quiet() {   # run a step, keep its output in .venv/setup.log, show it only if the step fails
+  if ! "$@" >> "$log" 2>&1; then
+    grep -v "^WARNING: Location" "$log" | tail -n 40 >&2
+    echo "[setup] FAILED: $* (full log: $log)" >&2
+    exit 1
+  fi
+}
+quiet "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt
+quiet "$venv/bin/python" -c "import rclpy, numpy, scipy, numba, dask, rosbags, mcap"
+quiet bash scripts/build_interfaces.sh "$venv"
 for pkg in hums_sensors hums_truth hums_mmae; do
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e "ros_ws/src/$pkg"
+  quiet "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
+    --no-build-isolation -e "ros_ws/src/$pkg"
 done
 rm -f "$venv"/.hums-setup-*
 touch "$stamp"

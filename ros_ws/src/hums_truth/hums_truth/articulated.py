@@ -19,11 +19,19 @@ the pitch inertia about the feathering axis (it supplies the propeller moment, O
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from . import aero
 from .faults import Fault, blade_parameters
 from .kinematics import Motion, body_inertia_terms, cross, matvec, rot_x, rot_y, rot_z
+
+try:   # numba backend of evaluate (fast_eom.py); the numpy code below is the reference
+    from . import fast_eom
+except ImportError:   # pragma: no cover - numba not installed
+    fast_eom = None
+BACKENDS = ('numba', 'numpy')
 
 COORDINATES = ('fuselage_x', 'fuselage_y', 'fuselage_z', 'fuselage_roll', 'fuselage_pitch',
                'fuselage_yaw', 'flap_b1', 'lag_b1', 'pitch_b1', 'flap_b2', 'lag_b2', 'pitch_b2')
@@ -47,9 +55,20 @@ class ArticulatedRotor:
 
     locked: coordinate groups held at zero ('fuselage', 'lag', 'pitch'): a fixed shaft, a rigid
     lag or a rigid control system (used by the textbook checks); the state holds the free ones.
+    backend: 'numba' (fast_eom.py, the default when numba imports) or 'numpy' (this file's
+    vectorised code, the reference); both compute the same thing. The environment variable
+    HUMS_EOM_BACKEND sets the default.
     """
 
-    def __init__(self, params, fault: Fault | None = None, *, locked=(), n_sections: int = 12):
+    def __init__(self, params, fault: Fault | None = None, *, locked=(), n_sections: int = 12,
+                 backend: str | None = None):
+        if backend is None:   # HUMS_EOM_BACKEND=numpy selects the reference everywhere
+            backend = os.environ.get('HUMS_EOM_BACKEND') or ('numpy' if fast_eom is None else 'numba')
+        if backend not in BACKENDS:
+            raise ValueError(f'backend {backend!r}: use one of {BACKENDS}')
+        if backend == 'numba' and fast_eom is None:
+            raise ValueError("backend 'numba' needs the numba package")
+        self.backend = backend
         unknown = set(locked) - {'fuselage', 'lag', 'pitch'}
         if unknown:
             raise ValueError(f'unknown locked groups {sorted(unknown)}')
@@ -105,6 +124,8 @@ class ArticulatedRotor:
         alpha_s (forward +) [rad]; w (B, 12) process-noise loads [N m, N] or None;
         blade: per-blade parameter overrides, arrays (B, 2) (blade-to-blade scatter).
         """
+        if self.backend == 'numba':
+            return fast_eom.evaluate(self, x, t, controls, w, blade, snapshot)
         p = self.params
         x = np.asarray(x, float)
         nb = x.shape[0]

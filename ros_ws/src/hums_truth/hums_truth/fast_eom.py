@@ -1,0 +1,637 @@
+"""Numba backend of `ArticulatedRotor.evaluate`: the same equations, one scalar loop per run.
+
+articulated.py vectorises the Kane assembly over the batch with numpy; at the batch sizes of the
+Monte-Carlo truth (B ~ 150) its cost is numpy call overhead. This module computes exactly the same
+quantities with plain scalar loops per run, following articulated.py / kinematics.py / aero.py
+line by line (their comments are repeated where the physics is), so that the two can be audited
+side by side; tests/truth/test_fast_backend.py checks them equal to rounding.
+
+Representation inside a run:
+  3-vectors are tuples (x, y, z), 3x3 rotations tuples of rows.
+  Partial velocities V = d v_O / d qdot and partial angular velocities W = d omega / d qdot are
+  kept only on the columns that can be non-zero (the others are exactly zero in the numpy code,
+  so skipping them changes no sum): the fuselage on columns 0-5, each blade on the fuselage's
+  0-5 plus its own three hinge columns 6+3b .. 8+3b ("local" columns, `cols` maps them to q).
+  The blades' reference point O is the hinge point: the flap and lag hinges are coincident and
+  the pitch bearing is on the span axis through it, so V of a blade has only columns 0-5.
+The inflow (Glauert momentum + Drees, aero.momentum_inflow) is computed in numpy by the caller,
+with the same per-rotor cache as the numpy path, and passed in per run.
+The free block of the mass matrix is solved by Gaussian elimination with partial pivoting
+(the algorithm of LAPACK getrf/getrs behind numpy.linalg.solve).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import get_num_threads, njit, prange
+
+from . import aero
+
+# Layout of the packed scalar parameters `par` (see pack_parameters).
+P_OMEGA = 0            # rotor speed Omega [rad/s]
+P_GRAVITY = 1
+P_FUS_MASS = 2
+P_HINGE_OFFSET = 3     # e
+P_BLADE_LENGTH = 4     # L = R - e
+P_MPL_NOMINAL = 5      # nominal mass per length (the pitch inertia scales with the actual one)
+P_PITCH_INERTIA = 6
+P_TWIST = 7
+P_RADIUS = 8
+P_FLIGHT_SPEED = 9
+P_TIP_SPEED = 10
+P_RHO = 11
+P_LIFT_SLOPE = 12
+P_CD0 = 13
+P_CHORD = 14
+P_PITCH_AERO_DAMPING = 15   # 1.0 / 0.0
+P_HORN_ARM = 16
+P_HUB = 17             # 17..19 hub position relative to the CG, body axes
+P_HOLD_K = 20          # 20..25 airframe hold stiffness
+P_HOLD_C = 26          # 26..31 airframe hold damping
+N_PAR = 32
+
+# Below this batch size the serial kernel is used (a parallel launch costs more than it saves).
+PARALLEL_MIN_BATCH = 2048
+_JIT = {'cache': True, 'fastmath': False, 'error_model': 'numpy'}
+
+
+# --- small vector helpers (kinematics.py: cross, matvec, rot_x/y/z) ----------------------------
+@njit(**_JIT)
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(**_JIT)
+def _add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(**_JIT)
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@njit(**_JIT)
+def _scale(s, a):
+    return (s * a[0], s * a[1], s * a[2])
+
+
+@njit(**_JIT)
+def _neg(a):
+    return (-a[0], -a[1], -a[2])
+
+
+@njit(**_JIT)
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(**_JIT)
+def _col(m, j):
+    return (m[0][j], m[1][j], m[2][j])
+
+
+@njit(**_JIT)
+def _matvec(m, v):
+    return (_dot(m[0], v), _dot(m[1], v), _dot(m[2], v))
+
+
+@njit(**_JIT)
+def _matTvec(m, v):
+    """m^T v."""
+    return (m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
+            m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
+            m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2])
+
+
+@njit(**_JIT)
+def _matmul(a, b):
+    c0, c1, c2 = _col(b, 0), _col(b, 1), _col(b, 2)
+    return ((_dot(a[0], c0), _dot(a[0], c1), _dot(a[0], c2)),
+            (_dot(a[1], c0), _dot(a[1], c1), _dot(a[1], c2)),
+            (_dot(a[2], c0), _dot(a[2], c1), _dot(a[2], c2)))
+
+
+@njit(**_JIT)
+def _rot_diag_rot_t(r, d0, d1, d2):
+    """r diag(d0, d1, d2) r^T (an inertia tensor from body to inertial axes)."""
+    a = ((r[0][0] * d0, r[0][1] * d1, r[0][2] * d2),
+         (r[1][0] * d0, r[1][1] * d1, r[1][2] * d2),
+         (r[2][0] * d0, r[2][1] * d1, r[2][2] * d2))
+    return ((_dot(a[0], r[0]), _dot(a[0], r[1]), _dot(a[0], r[2])),
+            (_dot(a[1], r[0]), _dot(a[1], r[1]), _dot(a[1], r[2])),
+            (_dot(a[2], r[0]), _dot(a[2], r[1]), _dot(a[2], r[2])))
+
+
+@njit(**_JIT)
+def _rot_x(a):
+    c, s = np.cos(a), np.sin(a)
+    return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
+
+
+@njit(**_JIT)
+def _rot_y(a):
+    c, s = np.cos(a), np.sin(a)
+    return ((c, 0.0, s), (0.0, 1.0, 0.0), (-s, 0.0, c))
+
+
+@njit(**_JIT)
+def _rot_z(a):
+    c, s = np.cos(a), np.sin(a)
+    return ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
+
+
+@njit(**_JIT)
+def _vget(a, body, k):
+    """Column k of body's partial (angular) velocities a[body] (3, n_local)."""
+    return (a[body, 0, k], a[body, 1, k], a[body, 2, k])
+
+
+@njit(**_JIT)
+def _vset(a, body, k, v):
+    a[body, 0, k] = v[0]
+    a[body, 1, k] = v[1]
+    a[body, 2, k] = v[2]
+
+
+# --- Kane's generalized inertia of one rigid body (kinematics.body_inertia_terms) --------------
+@njit(**_JIT)
+def _body_inertia_terms(vp, wp, body, ncol, mass, s, inertia, omega, acc0, alpha0, mm, b, cols):
+    """Add M (ncol x ncol on the global columns cols[body]) to mm and the velocity terms to b.
+
+    first_moment s = mass * (CM - O) and inertia J about O, both in inertial axes;
+    generalized inertia force = M qddot + b with
+        M = m V^T V + W^T J W + W^T [s]x V - V^T [s]x W
+        b = V^T (m a0 + alpha0 x s + omega x (omega x s)) + W^T (J alpha0 + omega x J omega + s x a0)
+    M is evaluated column by column as V^T (m V - [s]x W) + W^T (J W + [s]x V) (the same four
+    terms, grouped: two 3-vector dot products per entry).
+    """
+    for bcol in range(ncol):
+        v_b = _vget(vp, body, bcol)
+        w_b = _vget(wp, body, bcol)
+        lin_b = _sub(_scale(mass, v_b), _cross(s, w_b))        # m V - [s]x W
+        ang_b = _add(_matvec(inertia, w_b), _cross(s, v_b))    # J W + [s]x V
+        gb = cols[body, bcol]
+        for acol in range(ncol):
+            mm[cols[body, acol], gb] += (_dot(_vget(vp, body, acol), lin_b)
+                                         + _dot(_vget(wp, body, acol), ang_b))
+    w_s = _cross(omega, s)
+    lin = _add(_add(_scale(mass, acc0), _cross(alpha0, s)), _cross(omega, w_s))
+    ang = _add(_add(_matvec(inertia, alpha0), _cross(omega, _matvec(inertia, omega))),
+               _cross(s, acc0))
+    for acol in range(ncol):
+        b[cols[body, acol]] += _dot(_vget(vp, body, acol), lin) + _dot(_vget(wp, body, acol), ang)
+
+
+@njit(**_JIT)
+def _solve(a, rhs, n):
+    """Solve a x = rhs in place (a is overwritten by its LU factors, rhs by x), partial pivoting.
+    Returns False for an exactly singular matrix (numpy.linalg.solve raises LinAlgError there)."""
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for r in range(k + 1, n):
+            if abs(a[r, k]) > big:
+                big = abs(a[r, k])
+                p = r
+        if a[p, k] == 0.0:
+            return False
+        if p != k:
+            for c in range(n):
+                tmp = a[k, c]
+                a[k, c] = a[p, c]
+                a[p, c] = tmp
+            tmp = rhs[k]
+            rhs[k] = rhs[p]
+            rhs[p] = tmp
+        inv = 1.0 / a[k, k]
+        for r in range(k + 1, n):
+            f = a[r, k] * inv
+            a[r, k] = f
+            if f != 0.0:
+                for c in range(k + 1, n):
+                    a[r, c] -= f * a[k, c]
+                rhs[r] -= f * rhs[k]
+    for k in range(n - 1, -1, -1):
+        acc = rhs[k]
+        for c in range(k + 1, n):
+            acc -= a[k, c] * rhs[c]
+        rhs[k] = acc / a[k, k]
+    return True
+
+
+# --- runs lo..hi-1 of the batch -------------------------------------------------------------
+@njit(**_JIT)
+def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load,
+           lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, snapshot, xdot, s_flap,
+           s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega,
+           s_alpha, s_mass, singular):
+    """Runs lo..hi-1 with one set of scratch arrays (the batch loop of ArticulatedRotor.evaluate)."""
+    n_q = 12
+    n_free = free.shape[0]
+    omega_rotor = par[P_OMEGA]
+    length = par[P_BLADE_LENGTH]
+    radius = par[P_RADIUS]
+    q = np.empty(12)
+    qd = np.empty(12)
+    qdd = np.empty(12)
+    mm_fus = np.empty((12, 12))
+    mm_bl = np.empty((12, 12))
+    b_fus = np.empty(12)
+    b_bl = np.empty(12)
+    gen_bl = np.empty(12)
+    force = np.empty(12)
+    lu = np.empty((n_free, n_free))
+    rhs = np.empty(n_free)
+    vb = np.empty((2, 3, 9))
+    wb = np.empty((2, 3, 9))
+    cols = np.empty((2, 9), np.int64)
+    bvec = np.empty((2, 7, 3))
+    bmat = np.empty((2, 3, 3))
+    bsc = np.empty((2, 3))
+    for i in range(lo, hi):
+        # full_state: locked coordinates zero
+        for k in range(n_q):
+            q[k] = 0.0
+            qd[k] = 0.0
+        for k in range(n_free):
+            q[free[k]] = x[i, k]
+            qd[free[k]] = x[i, n_free + k]
+        alpha_s = controls[i, 3]
+        gravity = (par[P_GRAVITY] * np.sin(alpha_s), par[P_GRAVITY] * (0.0 * alpha_s),
+                   par[P_GRAVITY] * (-np.cos(alpha_s)))
+
+        air_x = -par[P_FLIGHT_SPEED] * np.cos(alpha_s)     # freestream in F0 (x, z)
+        air_z0 = -par[P_FLIGHT_SPEED] * np.sin(alpha_s)
+
+        # --- fuselage and hub ------------------------------------------------------------------
+        rz, ry, rx = _rot_z(q[5]), _rot_y(q[4]), _rot_x(q[3])
+        rzy = _matmul(rz, ry)
+        a_yaw = (0.0, 0.0, 1.0)
+        a_pitch = _col(rz, 1)
+        a_roll = _col(rzy, 0)
+        omega_f = _add(_add(_scale(qd[5], a_yaw), _scale(qd[4], a_pitch)), _scale(qd[3], a_roll))
+        alpha0_f = _add(_scale(qd[4], _cross(_scale(qd[5], a_yaw), a_pitch)),
+                        _scale(qd[3], _cross(_add(_scale(qd[5], a_yaw), _scale(qd[4], a_pitch)),
+                                             a_roll)))
+        rot_f = _matmul(rzy, rx)
+        fus_pos = (q[0], q[1], q[2])
+        fus_vel = (qd[0], qd[1], qd[2])
+        # hub = fus.offset(R_f hub): v_part - [d]x w_part on the rotation columns, acc0 = 0 + ...
+        d_h = _matvec(rot_f, (par[P_HUB], par[P_HUB + 1], par[P_HUB + 2]))
+        wxd_h = _cross(omega_f, d_h)
+        hub_pos = _add(fus_pos, d_h)
+        hub_vel = _add(fus_vel, wxd_h)
+        hub_v_roll = _neg(_cross(d_h, a_roll))
+        hub_v_pitch = _neg(_cross(d_h, a_pitch))
+        hub_v_yaw = _neg(_cross(d_h, a_yaw))
+        hub_acc0 = _add(_cross(alpha0_f, d_h), _cross(omega_f, wxd_h))
+
+        for r in range(n_q):
+            b_fus[r] = 0.0
+            b_bl[r] = 0.0
+            gen_bl[r] = 0.0
+            for c in range(n_q):
+                mm_fus[r, c] = 0.0
+                mm_bl[r, c] = 0.0
+        # fuselage: local columns 0-5, V = [I 0], W = [0 a_roll a_pitch a_yaw], s = 0, a0 = 0
+        for r in range(3):
+            for c in range(9):
+                vb[0, r, c] = 0.0
+                wb[0, r, c] = 0.0
+                vb[1, r, c] = 0.0
+                wb[1, r, c] = 0.0
+        for c in range(6):
+            cols[0, c] = c
+        vb[0, 0, 0] = 1.0
+        vb[0, 1, 1] = 1.0
+        vb[0, 2, 2] = 1.0
+        _vset(wb, 0, 3, a_roll)
+        _vset(wb, 0, 4, a_pitch)
+        _vset(wb, 0, 5, a_yaw)
+        fus_inertia = _matmul(_matmul(rot_f, ((fus_j[0, 0], fus_j[0, 1], fus_j[0, 2]),
+                                              (fus_j[1, 0], fus_j[1, 1], fus_j[1, 2]),
+                                              (fus_j[2, 0], fus_j[2, 1], fus_j[2, 2]))),
+                              ((rot_f[0][0], rot_f[1][0], rot_f[2][0]),
+                               (rot_f[0][1], rot_f[1][1], rot_f[2][1]),
+                               (rot_f[0][2], rot_f[1][2], rot_f[2][2])))
+        zero3 = (0.0, 0.0, 0.0)
+        _body_inertia_terms(vb, wb, 0, 6, par[P_FUS_MASS], zero3, fus_inertia, omega_f, zero3,
+                            alpha0_f, mm_fus, b_fus, cols)
+
+        # --- blades ------------------------------------------------------------------------------
+        theta0, theta1c, theta1s = controls[i, 0], controls[i, 1], controls[i, 2]
+        shaft_axis = _col(rot_f, 2)
+        for bi in range(2):
+            j = 6 + 3 * bi
+            psi = omega_rotor * t[i] + np.pi * bi
+            cpsi, spsi = np.cos(psi), np.sin(psi)
+            theta_c = theta0 + theta1c * cpsi + theta1s * spsi
+            theta_c_rate = omega_rotor * (-theta1c * spsi + theta1s * cpsi)
+            theta_c_acc = -omega_rotor ** 2 * (theta1c * cpsi + theta1s * spsi)
+            beta, zeta, theta_e = q[j], q[j + 1], q[j + 2]
+            beta_d, zeta_d, theta_e_d = qd[j], qd[j + 1], qd[j + 2]
+            # shaft: prescribed rotation Omega about the hub's z axis (W unchanged)
+            rot_s = _matmul(rot_f, _rot_z(psi + np.pi))
+            omega_s = _add(omega_f, _scale(omega_rotor, shaft_axis))
+            alpha0_s = _add(alpha0_f, _scale(omega_rotor, _cross(omega_f, shaft_axis)))
+            # hinge point = shaft.offset(e x_shaft)
+            d_e = _scale(par[P_HINGE_OFFSET], _col(rot_s, 0))
+            wxd_e = _cross(omega_s, d_e)
+            hp_pos = _add(hub_pos, d_e)
+            hp_vel = _add(hub_vel, wxd_e)
+            hp_v_roll = _sub(hub_v_roll, _cross(d_e, a_roll))
+            hp_v_pitch = _sub(hub_v_pitch, _cross(d_e, a_pitch))
+            hp_v_yaw = _sub(hub_v_yaw, _cross(d_e, a_yaw))
+            hp_acc0 = _add(_add(hub_acc0, _cross(alpha0_s, d_e)), _cross(omega_s, wxd_e))
+            # flap up = rotation about the lead axis, negative
+            axis_flap = _neg(_col(rot_s, 1))
+            rot_fl = _matmul(rot_s, _rot_y(-beta))
+            omega_fl = _add(omega_s, _scale(beta_d, axis_flap))
+            alpha0_fl = _add(alpha0_s, _scale(beta_d, _cross(omega_s, axis_flap)))
+            # lag (against rotation) about the flapped -z
+            axis_lag = _neg(_col(rot_fl, 2))
+            rot_l = _matmul(rot_fl, _rot_z(-zeta))
+            omega_l = _add(omega_fl, _scale(zeta_d, axis_lag))
+            alpha0_l = _add(alpha0_fl, _scale(zeta_d, _cross(omega_fl, axis_lag)))
+            # feathering axis; pitch bearing theta = theta_control(psi) + theta_e
+            span_axis = _col(rot_l, 0)
+            pitch_rate = theta_c_rate + theta_e_d
+            rot_b = _matmul(rot_l, _rot_x(theta_c + theta_e))
+            omega_b = _add(omega_l, _scale(pitch_rate, span_axis))
+            alpha0_b = _add(_add(alpha0_l, _scale(pitch_rate, _cross(omega_l, span_axis))),
+                            _scale(theta_c_acc, span_axis))
+            # partials on the local columns 0-5 (fuselage) and 6-8 (this blade's hinges)
+            for c in range(6):
+                cols[bi, c] = c
+            for c in range(3):
+                cols[bi, 6 + c] = j + c
+            vb[bi, 0, 0] = 1.0
+            vb[bi, 1, 1] = 1.0
+            vb[bi, 2, 2] = 1.0
+            _vset(vb, bi, 3, hp_v_roll)
+            _vset(vb, bi, 4, hp_v_pitch)
+            _vset(vb, bi, 5, hp_v_yaw)
+            _vset(wb, bi, 3, a_roll)
+            _vset(wb, bi, 4, a_pitch)
+            _vset(wb, bi, 5, a_yaw)
+            _vset(wb, bi, 6, axis_flap)
+            _vset(wb, bi, 7, axis_lag)
+            _vset(wb, bi, 8, span_axis)
+
+            mpl = mpl_b[i, bi]
+            mass_b = mpl * length
+            first_moment = _scale(mass_b * length / 2.0, span_axis)
+            mass_scale = mpl / par[P_MPL_NOMINAL]
+            i_flap = mpl * length ** 3 / 3.0
+            i_pitch = par[P_PITCH_INERTIA] * mass_scale
+            inertia = _rot_diag_rot_t(rot_b, i_pitch, i_flap, i_flap + i_pitch)
+            _body_inertia_terms(vb, wb, bi, 9, mass_b, first_moment, inertia, omega_b, hp_acc0,
+                                alpha0_b, mm_bl, b_bl, cols)
+
+            # aerodynamics at the sections
+            f_aero = zero3
+            m_aero = zero3
+            m_span_sum = 0.0
+            theta_total = theta_c + theta_e
+            rate_sec = _dot(omega_b, span_axis)      # the same at every section
+            for sec in range(r_hinge.shape[0]):
+                d_sec = _scale(r_hinge[sec], span_axis)
+                v_sec = _add(hp_vel, _cross(omega_b, d_sec))
+                # air velocity in F0 relative to the hub: freestream plus inflow
+                pos = _sub(_add(hp_pos, d_sec), hub_pos)
+                x_r = pos[0] / radius
+                y_r = pos[1] / radius
+                # psi = 0 over the tail: r cos psi = -x/R, r sin psi = -y/R (Drees, Johnson 4.1.7)
+                lam = lam_i[i] * (1.0 - kx[i] * x_r - ky[i] * y_r)
+                air = (air_x, 0.0, air_z0 - lam * par[P_TIP_SPEED])
+                rel = _matTvec(rot_l, _sub(air, v_sec))            # lag-frame axes
+                theta_sec = theta_total + par[P_TWIST] * (r_abs[sec] / radius - 0.75)
+                # aero.blade_loads: U_T = -u_y, U_P = -u_z; c_l = (a/2) sin(2 alpha); c_d = c_d0
+                u_t = -rel[1]
+                u_p = -rel[2]
+                speed = np.sqrt(u_t ** 2 + u_p ** 2)
+                alpha = theta_sec - np.arctan2(u_p, u_t)
+                cl = 0.5 * par[P_LIFT_SLOPE] * np.sin(2.0 * alpha)
+                half_rho_c_q = 0.5 * par[P_RHO] * par[P_CHORD] * speed
+                f_lag = (0.0, half_rho_c_q * (-cl * u_p - par[P_CD0] * u_t),
+                         half_rho_c_q * (cl * u_t - par[P_CD0] * u_p))
+                m_span = 0.0
+                if par[P_PITCH_AERO_DAMPING] != 0.0:
+                    # quasi-steady thin-airfoil pitch damping about c/4, -(pi/8) rho c^3 |U_T| theta_dot
+                    m_span = (-(np.pi / 8.0) * par[P_RHO] * par[P_CHORD] ** 3 * np.abs(u_t)
+                              * rate_sec)
+                f_sec = _matvec(rot_l, f_lag)
+                f_aero = _add(f_aero, _scale(weights[sec], f_sec))
+                m_aero = _add(m_aero, _scale(weights[sec], _cross(d_sec, f_sec)))
+                m_span_sum += weights[sec] * m_span
+            m_aero = _add(m_aero, _scale(m_span_sum, span_axis))
+            f_ext = _add(f_aero, _scale(mass_b, gravity))
+            m_ext = _add(m_aero, _cross(first_moment, gravity))
+            if has_w:
+                m_ext = _add(m_ext, _add(_add(_scale(w[i, 3 * bi], axis_flap),
+                                              _scale(w[i, 3 * bi + 1], axis_lag)),
+                                         _scale(w[i, 3 * bi + 2], span_axis)))
+            for c in range(9):
+                gen_bl[cols[bi, c]] += _dot(_vget(vb, bi, c), f_ext) + _dot(_vget(wb, bi, c), m_ext)
+
+            # kept for the snapshot
+            bvec[bi, 0, 0], bvec[bi, 0, 1], bvec[bi, 0, 2] = hp_pos
+            bvec[bi, 1, 0], bvec[bi, 1, 1], bvec[bi, 1, 2] = hp_acc0
+            bvec[bi, 2, 0], bvec[bi, 2, 1], bvec[bi, 2, 2] = alpha0_b
+            bvec[bi, 3, 0], bvec[bi, 3, 1], bvec[bi, 3, 2] = omega_b
+            bvec[bi, 4, 0], bvec[bi, 4, 1], bvec[bi, 4, 2] = first_moment
+            bvec[bi, 5, 0], bvec[bi, 5, 1], bvec[bi, 5, 2] = f_ext
+            bvec[bi, 6, 0], bvec[bi, 6, 1], bvec[bi, 6, 2] = m_ext
+            for r in range(3):
+                for c in range(3):
+                    bmat[bi, r, c] = inertia[r][c]
+            bsc[bi, 0] = mass_b
+            bsc[bi, 1] = theta_c
+            bsc[bi, 2] = pitch_rate
+
+        # applied generalized forces minus velocity terms, mass matrix
+        for r in range(n_q):
+            force[r] = (-b_fus[r] - b_bl[r]) + gen_bl[r]
+        # joints, airframe hold, trim loads
+        for bi in range(2):
+            j = 6 + 3 * bi
+            force[j + 1] -= lag_c_b[i, bi] * qd[j + 1]
+            k_pitch = k_link_b[i, bi] * par[P_HORN_ARM] ** 2
+            force[j + 2] -= k_pitch * q[j + 2] + pitch_c_b[i, bi] * bsc[bi, 2]
+        for r in range(6):
+            force[r] += trim_load[i, r] - par[P_HOLD_K + r] * q[r] - par[P_HOLD_C + r] * qd[r]
+        if has_w:
+            for r in range(6):
+                force[r] += w[i, 6 + r]
+
+        for a in range(n_free):
+            rhs[a] = force[free[a]]
+            for c in range(n_free):
+                lu[a, c] = mm_fus[free[a], free[c]] + mm_bl[free[a], free[c]]
+                if snapshot:
+                    s_mass[i, a, c] = lu[a, c]
+        ok = _solve(lu, rhs, n_free)
+        for k in range(n_free):
+            xdot[i, k] = x[i, n_free + k]
+            xdot[i, n_free + k] = rhs[k]
+        singular[i] = not ok
+        if not snapshot:
+            continue
+
+        # --- snapshot: the physical quantities the sensors read (ArticulatedRotor._snapshot) -----
+        for k in range(n_q):
+            qdd[k] = 0.0
+        for k in range(n_free):
+            qdd[free[k]] = rhs[k]
+        force_h = zero3
+        moment_h = zero3
+        for bi in range(2):
+            j = 6 + 3 * bi
+            hp_pos = (bvec[bi, 0, 0], bvec[bi, 0, 1], bvec[bi, 0, 2])
+            acc0 = (bvec[bi, 1, 0], bvec[bi, 1, 1], bvec[bi, 1, 2])
+            alpha0 = (bvec[bi, 2, 0], bvec[bi, 2, 1], bvec[bi, 2, 2])
+            omega = (bvec[bi, 3, 0], bvec[bi, 3, 1], bvec[bi, 3, 2])
+            first_moment = (bvec[bi, 4, 0], bvec[bi, 4, 1], bvec[bi, 4, 2])
+            f_ext = (bvec[bi, 5, 0], bvec[bi, 5, 1], bvec[bi, 5, 2])
+            m_ext = (bvec[bi, 6, 0], bvec[bi, 6, 1], bvec[bi, 6, 2])
+            inertia = ((bmat[bi, 0, 0], bmat[bi, 0, 1], bmat[bi, 0, 2]),
+                       (bmat[bi, 1, 0], bmat[bi, 1, 1], bmat[bi, 1, 2]),
+                       (bmat[bi, 2, 0], bmat[bi, 2, 1], bmat[bi, 2, 2]))
+            mass_b = bsc[bi, 0]
+            acc_v = zero3
+            alpha_v = zero3
+            for c in range(9):
+                qc = qdd[cols[bi, c]]
+                acc_v = _add(acc_v, _scale(qc, _vget(vb, bi, c)))
+                alpha_v = _add(alpha_v, _scale(qc, _vget(wb, bi, c)))
+            acc_o = _add(acc_v, acc0)
+            alpha = _add(alpha_v, alpha0)
+            w_s = _cross(omega, first_moment)
+            # wrench the hub applies to each blade, at its hinge (Newton-Euler of the blade)
+            f_hub_on_blade = _sub(_add(_add(_scale(mass_b, acc_o), _cross(alpha, first_moment)),
+                                       _cross(omega, w_s)), f_ext)
+            m_hub_on_blade = _sub(_add(_add(_matvec(inertia, alpha),
+                                            _cross(omega, _matvec(inertia, omega))),
+                                       _cross(first_moment, acc_o)), m_ext)
+            d_o = _sub(hp_pos, hub_pos)
+            force_h = _add(force_h, f_hub_on_blade)
+            moment_h = _add(moment_h, _add(m_hub_on_blade, _cross(d_o, f_hub_on_blade)))
+            theta_e = q[j + 2]
+            s_flap[i, bi] = q[j]
+            s_lag[i, bi] = q[j + 1]
+            s_pitch[i, bi] = theta_e
+            s_tip_flap[i, bi] = length * np.sin(q[j])
+            s_tip_lag[i, bi] = length * np.cos(q[j]) * np.sin(q[j + 1])
+            s_tip_pitch[i, bi] = bsc[bi, 1] + theta_e + 0.25 * par[P_TWIST]
+        f_body = _matTvec(rot_f, _neg(force_h))
+        m_body = _matTvec(rot_f, _neg(moment_h))
+        for k in range(3):
+            s_hub[i, k] = f_body[k]
+            s_hub[i, 3 + k] = m_body[k]
+            s_acc[i, k] = qdd[k]
+            for c in range(3):
+                s_rot[i, k, c] = rot_f[k][c]
+        s_omega[i, 0], s_omega[i, 1], s_omega[i, 2] = omega_f
+        fus_alpha = _add(_add(_add(_scale(qdd[3], a_roll), _scale(qdd[4], a_pitch)),
+                              _scale(qdd[5], a_yaw)), alpha0_f)
+        s_alpha[i, 0], s_alpha[i, 1], s_alpha[i, 2] = fus_alpha
+
+
+@njit(parallel=True, **_JIT)
+def _batch_parallel(x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load,
+                    lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, snapshot, xdot,
+                    s_flap, s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot,
+                    s_acc, s_omega, s_alpha, s_mass, singular, n_chunks):
+    nb = x.shape[0]
+    for c in prange(n_chunks):
+        _chunk(c * nb // n_chunks, (c + 1) * nb // n_chunks, x, t, controls, w, has_w, mpl_b,
+               lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j, r_hinge,
+               weights, r_abs, free, snapshot, xdot, s_flap, s_lag, s_pitch, s_tip_flap,
+               s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega, s_alpha, s_mass, singular)
+
+
+# --- Python side ---------------------------------------------------------------------------------
+def pack_parameters(rotor) -> np.ndarray:
+    """The scalar parameters of `rotor` in the P_* layout."""
+    p = rotor.params
+    par = np.empty(N_PAR)
+    par[:P_HUB] = (p.rotor_speed, p.gravity, p.fuselage_mass, p.hinge_offset, p.blade_length,
+                   p.mass_per_length, p.pitch_inertia, p.twist, p.radius, p.flight_speed,
+                   p.tip_speed, p.air_density, p.lift_curve_slope, p.profile_drag, p.chord,
+                   1.0 if p.pitch_aero_damping else 0.0, p.pitch_horn_arm)
+    par[P_HUB:P_HUB + 3] = rotor.hub
+    par[P_HOLD_K:P_HOLD_K + 6] = rotor.hold_stiffness
+    par[P_HOLD_C:P_HOLD_C + 6] = rotor.hold_damping
+    return par
+
+
+def _f64(a, shape):
+    """C-contiguous, writable float64 array of `shape` (numba compiles one signature)."""
+    if (type(a) is np.ndarray and a.dtype == np.float64 and a.shape == shape
+            and a.flags.c_contiguous and a.flags.writeable):
+        return a
+    out = np.empty(shape)
+    out[...] = a          # broadcasts as numpy.broadcast_to would (and raises like it)
+    return out
+
+
+def inflow(rotor, alpha_s):
+    """(lam_i, kx, ky) per run, with the same cache as ArticulatedRotor._air_velocity."""
+    cached = rotor._inflow_cache
+    if cached is None or cached[0].shape != alpha_s.shape or not np.array_equal(cached[0], alpha_s):
+        cached = (alpha_s.copy(), *aero.momentum_inflow(rotor.params, rotor.thrust_coefficient,
+                                                        alpha_s))
+        rotor._inflow_cache = cached
+    return cached[1:]
+
+
+def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel=None):
+    """ArticulatedRotor.evaluate computed by the numba kernel (same arguments and results)."""
+    x = np.asarray(x, float)
+    if x.ndim != 2 or x.shape[1] != rotor.n_x:
+        raise ValueError(f'x must be (B, {rotor.n_x}), got {x.shape}')
+    nb = x.shape[0]
+    x = _f64(x, x.shape)
+    t = _f64(t, (nb,))
+    controls = _f64(controls, (nb, 4))
+    bp = blade or rotor.blade
+    mpl_b = _f64(bp['mass_per_length'], (nb, 2))
+    lag_c_b = _f64(bp['lag_damping'], (nb, 2))
+    k_link_b = _f64(bp['pitch_link_stiffness'], (nb, 2))
+    pitch_c_b = _f64(bp['pitch_damping'], (nb, 2))
+    trim_load = _f64(rotor.trim_load, (nb, 6))
+    lam_i, kx, ky = (_f64(v, (nb,)) for v in inflow(rotor, controls[:, 3]))
+    has_w = w is not None
+    w_arr = _f64(w, (nb, 12)) if has_w else np.zeros((1, 12))
+    free = np.ascontiguousarray(rotor.free, np.int64)
+    n_free = free.shape[0]
+    par = pack_parameters(rotor)
+    fus_j = _f64(rotor.fus_inertia, (3, 3))
+    r_hinge = _f64(rotor.r_hinge, rotor.r_hinge.shape)
+    weights = _f64(rotor.weights, rotor.weights.shape)
+    r_abs = _f64(rotor.r_abs, rotor.r_abs.shape)
+    xdot = np.empty((nb, 2 * n_free))
+    ns = nb if snapshot else 1
+    snap = (np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)),
+            np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 6)), np.empty((ns, 3, 3)),
+            np.empty((ns, 3)), np.empty((ns, 3)), np.empty((ns, 3)),
+            np.empty((ns, n_free, n_free)))
+    singular = np.zeros(nb, np.bool_)
+    args = (x, t, controls, w_arr, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load,
+            lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, bool(snapshot), xdot,
+            *snap, singular)
+    if parallel is None:
+        parallel = nb >= PARALLEL_MIN_BATCH
+    threads = get_num_threads() if parallel else 1
+    if threads > 1 and nb > 1:
+        _batch_parallel(*args, min(nb, threads))
+    else:
+        _chunk(0, nb, *args)
+    if singular.any():
+        raise np.linalg.LinAlgError('Singular matrix')
+    if not snapshot:
+        return xdot
+    names = ('flap', 'lag', 'elastic_pitch', 'tip_flap_displacement', 'tip_lag_displacement',
+             'tip_pitch', 'hub_wrench', 'fuselage_rotation', 'fuselage_acceleration',
+             'fuselage_angular_velocity', 'fuselage_angular_acceleration', 'mass_matrix')
+    return xdot, dict(zip(names, snap))

@@ -141,6 +141,8 @@ class NodeProcess:
 
 
 def fmt_param(v) -> str:
+    if isinstance(v, str) and not v:
+        return "''"
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (list, tuple)):

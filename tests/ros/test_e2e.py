@@ -1,0 +1,152 @@
+"""End to end: the whole system launched for a clearly detectable fault (verdict, bag per-topic
+counts), replay equivalence into a fresh MMAE node, offline analysis, the monitor, and a truth
+node killed mid-flight (the launcher exits non-zero naming it; the bag is still complete)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hums_mmae import bagio
+from hums_mmae import ros_common as rc
+
+pytestmark = pytest.mark.ros
+LAUNCH = Path(rc.workspace_root()) / "ros_ws" / "launch" / "hums_flight.py"
+SENSOR_AND_TACHO = ["/hums/sensors/tip", rc.TACHO_TOPIC]
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory, warm_models):
+    from conftest import pick_domain
+
+    out = tmp_path_factory.mktemp("e2e") / "flight"
+    dom = pick_domain("e2e-flight")
+    env = rc.localhost_env(dom)
+    r = subprocess.run([sys.executable, str(LAUNCH), "--fault", "lag_damper", "--level", "3",
+                        "--sensors", "tip", "--rtf", "2", "--runs", "4", "--out", str(out),
+                        "--domain-id", str(dom), "--json"], env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-4000:]
+    return json.loads(r.stdout), out
+
+
+def test_flight_verdict_and_bag_counts(flight):
+    res, out = flight
+    v = res["verdict"]
+    assert v["decision"] == "damage" and v["complete"]
+    assert (v["N"], v["n_D"]) == (3, 2)  # designed from p_fa=0.05, p_d=0.9 for 0.05 / 0.95
+    finals = [d for d in res["decisions"] if d["final"]]
+    assert len(finals) >= v["runs_counted"] and all(d["identified"] == "lag_damper"
+                                                   for d in finals)
+    assert res["lost_messages"] == {}
+    topics = res["topics"]
+    for t in [*SENSOR_AND_TACHO, rc.PROB_TOPIC, rc.DECISION_TOPIC, rc.VERDICT_TOPIC,
+              rc.TRUTH_CONFIG_TOPIC, rc.MMAE_CONFIG_TOPIC, rc.DIAG_TOPIC]:
+        assert topics[t]["published"] == topics[t]["recorded"] > 0, t
+    assert topics[rc.PROB_TOPIC]["recorded"] == topics["/hums/sensors/tip"]["recorded"]
+    info = bagio.bag_info(res["bag"])
+    assert info.complete and info.counts == {t: c["recorded"] for t, c in topics.items()
+                                             if c["recorded"]} | {
+        t: 0 for t, n in info.counts.items() if n == 0}
+    assert all(n["exit_code"] == 0 for n in res["nodes"].values())
+    assert (out / "flight.json").exists() and (out / "logs" / "mmae.log").exists()
+
+
+def test_replay_into_fresh_mmae_reproduces_probabilities(flight, ros, spawn):
+    from hums_interfaces.msg import HypothesisProbabilities
+
+    res, out = flight
+    cfg = json.loads(next(m for m in bagio.load_messages(res["bag"], [rc.MMAE_CONFIG_TOPIC])[
+        rc.MMAE_CONFIG_TOPIC])[1].data)
+    params = {k: v for k, v in cfg["params"].items()
+              if k not in ("summary_path", "min_subscribers")}
+    got = []
+    ros.node.create_subscription(HypothesisProbabilities, rc.PROB_TOPIC, got.append,
+                                 rc.qos("stream"))
+    node = spawn("hums_mmae.mmae_node", params, name="mmae_replay").wait_ready(300)
+    rp = spawn("hums_mmae.replay", extra_args=[res["bag"], "--rate", "4", "--topics",
+                                                *SENSOR_AND_TACHO], name="replay")
+    n = res["topics"][rc.PROB_TOPIC]["recorded"]
+    ros.spin_until(lambda: len(got) >= n, 120, "replayed probabilities")
+    assert rp.stop() == 0 and node.stop() == 0
+    rec = {(m.run, m.sample): np.asarray(m.probabilities) for _, m in
+           bagio.load_messages(res["bag"], [rc.PROB_TOPIC])[rc.PROB_TOPIC]}
+    new = {(m.run, m.sample): np.asarray(m.probabilities) for m in got}
+    assert set(new) == set(rec)
+    diff = max(float(np.abs(rec[k] - new[k]).max()) for k in rec)
+    assert diff == 0.0, diff  # same samples, same order, same bank: bit-identical
+
+
+def test_analyze_reruns_bank_and_plots(flight, tmp_path):
+    from hums_mmae import analyze
+
+    res, out = flight
+    r = analyze.analyze(out, tmp_path / "an")  # the flight directory is accepted
+    assert r["max_abs_prob_diff_stream"] == 0.0
+    assert r["max_abs_prob_diff_batch"] < 1e-9
+    assert r["final_decisions_agree"] and r["true_hypothesis"] == "lag_damper"
+    assert r["identification_rate"] == 1.0
+    for k in ("probabilities", "fitness", "channels"):
+        assert Path(r["plots"][k]).stat().st_size > 10_000
+    assert "lag_damper" in (tmp_path / "an" / "report.md").read_text()
+
+
+def test_monitor_sees_a_replayed_flight(flight, ros_env, tmp_path):
+    res, _ = flight
+    mon = subprocess.Popen([sys.executable, "-m", "hums_mmae.monitor", "--duration", "6",
+                            "--json", "--foxglove", "--port", str(18000 + os.getpid() % 1000)],
+                           env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    rp = subprocess.run([sys.executable, "-m", "hums_mmae.replay", res["bag"], "--rate", "3",
+                         "--wait-subscribers", "1"], env=ros_env, capture_output=True, text=True,
+                        timeout=60)
+    assert rp.returncode == 0, rp.stderr
+    outp, err = mon.communicate(timeout=30)
+    assert mon.returncode == 0, err
+    s = json.loads(outp)
+    assert set(s["probabilities"]) == {"baseline", "pitch_link", "lag_damper", "pitch_bearing",
+                                       "moisture"}
+    assert s["verdict"]["decision"] == "damage"
+    assert s["totals"]["/hums/sensors/tip"] == res["topics"]["/hums/sensors/tip"]["recorded"]
+    assert any(k.startswith("hums_mmae: ") for k in s["diagnostics"])
+    assert s["foxglove"]["channels"] == len(rc.SYSTEM_TOPIC_TYPES)
+
+
+def _children(pid):
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(x) for x in f.read().split()]
+    except OSError:
+        return []
+
+
+def test_truth_killed_mid_flight(tmp_path, domain_id, warm_models):
+    out = tmp_path / "flight"
+    env = rc.localhost_env(domain_id)
+    p = subprocess.Popen([sys.executable, str(LAUNCH), "--runs", "40", "--rtf", "1", "--out",
+                          str(out), "--domain-id", str(domain_id), "--fly-all"], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+    t_end = time.monotonic() + 300
+    for line in p.stdout:
+        lines.append(line)
+        if "rev 2:" in line or time.monotonic() > t_end:
+            break
+    truth = [c for c in _children(p.pid)
+             if "hums_truth.truth_node" in open(f"/proc/{c}/cmdline").read()]
+    assert len(truth) == 1, lines
+    os.kill(truth[0], signal.SIGKILL)
+    outp, err = p.communicate(timeout=120)
+    assert p.returncode == 1, err
+    assert "node 'truth' died (signal 9)" in err
+    r = json.loads((out / "flight.json").read_text())
+    assert r["status"] == "failed"
+    info = bagio.bag_info(out / "bag")  # the recorder was still stopped cleanly
+    assert info.complete and info.counts["/hums/sensors/tip"] > 0
+    assert r["nodes"]["recorder"]["exit_code"] == 0

@@ -155,3 +155,24 @@ def test_rk4_interval_and_truth_simulation_agree(params, baseline, monkeypatch):
     z_fast, z_ref = runs['numba'].z_clean, runs['numpy'].z_clean
     scale = np.abs(z_ref).max(axis=(0, 1))
     assert np.all(np.abs(z_fast - z_ref) <= 1e-9 * np.abs(z_ref) + 1e-11 * scale)
+
+
+def test_kernel_chooser_prefers_the_faster_and_explores():
+    chooser = fast_eom._Chooser()
+    nb = 150
+    assert not chooser.pick(fast_eom.PARALLEL_MIN_BATCH - 1)
+    if fast_eom.get_num_threads() < 2:
+        assert not chooser.pick(nb)
+        return
+    assert chooser.pick(fast_eom.PARALLEL_ALWAYS_BATCH)
+    chooser.warm = [True, True]
+    assert not chooser.pick(nb)                      # nothing measured yet: serial first
+    chooser.record(nb, False, 150 * 3e-6)
+    assert chooser.pick(nb)                          # then the parallel kernel once
+    chooser.record(nb, True, 150 * 30e-6)            # ... which is slow (a busy machine)
+    picks = [chooser.pick(nb) for _ in range(2 * chooser.EXPLORE)]
+    assert sum(picks) == 2                           # serial, but parallel tried again now and then
+    while not chooser.pick(nb):
+        chooser.record(nb, False, 150 * 3e-6)
+    chooser.record(nb, True, 150 * 1e-6)             # the exploration finds it faster now
+    assert chooser.pick(nb)

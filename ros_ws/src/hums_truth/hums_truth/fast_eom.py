@@ -21,6 +21,8 @@ The free block of the mass matrix is solved by Gaussian elimination with partial
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from numba import get_num_threads, njit, prange
 
@@ -49,8 +51,13 @@ P_HOLD_K = 20          # 20..25 airframe hold stiffness
 P_HOLD_C = 26          # 26..31 airframe hold damping
 N_PAR = 32
 
-# Below this batch size the serial kernel is used (a parallel launch costs more than it saves).
-PARALLEL_MIN_BATCH = 2048
+# Serial or parallel (prange over the runs, numba's threads) kernel, when evaluate(parallel=None):
+# below PARALLEL_MIN_BATCH runs always serial (a launch costs more than it saves), from
+# PARALLEL_ALWAYS_BATCH always parallel, in between whichever has been faster lately (_Chooser:
+# a parallel launch is several times slower than the serial kernel while the other core is busy,
+# e.g. on a shared machine). Both give bit-identical results.
+PARALLEL_MIN_BATCH = 32
+PARALLEL_ALWAYS_BATCH = 4096
 _JIT = {'cache': True, 'fastmath': False, 'error_model': 'numpy'}
 
 
@@ -585,6 +592,46 @@ def inflow(rotor, alpha_s):
     return cached[1:]
 
 
+class _Chooser:
+    """Per batch-size octave, moving averages of the serial and parallel cost per run; picks the
+    cheaper, and tries the other one every EXPLORE calls (the load of the machine changes): that
+    fresh sample replaces the other's stale average."""
+
+    EXPLORE = 200
+
+    def __init__(self):
+        self.stats = {}          # octave -> [serial s/run, parallel s/run, calls]
+        self.warm = [False, False]
+        self.exploring = False
+
+    def pick(self, nb):
+        if nb < PARALLEL_MIN_BATCH or get_num_threads() < 2:
+            return False
+        if nb >= PARALLEL_ALWAYS_BATCH:
+            return True
+        st = self.stats.setdefault(nb.bit_length(), [None, None, 0])
+        st[2] += 1
+        if st[0] is None or st[1] is None:
+            return st[0] is not None
+        faster = st[1] < 0.8 * st[0]      # parallel only when clearly cheaper
+        self.exploring = st[2] % self.EXPLORE == 0
+        return (not faster) if self.exploring else faster
+
+    def record(self, nb, parallel, seconds):
+        if not self.warm[parallel]:      # the first call compiles or loads the kernel
+            self.warm[parallel] = True
+            return
+        st = self.stats.get(nb.bit_length())
+        if st is not None:
+            old = st[parallel]
+            fresh = old is None or self.exploring
+            st[parallel] = seconds / nb if fresh else 0.5 * old + 0.5 * seconds / nb
+        self.exploring = False
+
+
+_CHOOSER = _Chooser()
+
+
 def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel=None):
     """ArticulatedRotor.evaluate computed by the numba kernel (same arguments and results)."""
     x = np.asarray(x, float)
@@ -620,13 +667,17 @@ def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel
     args = (x, t, controls, w_arr, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load,
             lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, bool(snapshot), xdot,
             *snap, singular)
-    if parallel is None:
-        parallel = nb >= PARALLEL_MIN_BATCH
+    auto = parallel is None
+    if auto:
+        parallel = _CHOOSER.pick(nb)
+        start = time.perf_counter()
     threads = get_num_threads() if parallel else 1
     if threads > 1 and nb > 1:
         _batch_parallel(*args, min(nb, threads))
     else:
         _chunk(0, nb, *args)
+    if auto:
+        _CHOOSER.record(nb, parallel and threads > 1, time.perf_counter() - start)
     if singular.any():
         raise np.linalg.LinAlgError('Singular matrix')
     if not snapshot:

@@ -8,6 +8,17 @@ propagated by the exact time-varying recursion for its reduced channel set, and 
 cache once every hypothesis's covariance is back within ``rejoin_rtol`` of the cached one.
 gains="riccati": every run always uses the time-varying recursion (the reference path).
 
+Fast path (periodic gains): while every run is on the cache, a stretch of samples complete in
+every run is filtered as one block: per phase a precomputed matrix maps [x^-, z - y0, 1] to
+[w, x^- next] (whitened residual L^-1 (z - y0 - h x) and closed-loop prediction
+(phi - K h) x + K (z - y0) + c), one matmul per sample over all hypotheses and runs into a
+preallocated block; log-likelihoods for the whole block at once; then the E9 + floor
+recursion per sample (plain Python floats for few runs, numpy over runs otherwise). A block
+stops before the first sample the general path would reject (non-finite likelihood, gate), and
+samples with a missing channel, or while some run is off the cache, go sample by sample through
+the general path, unchanged. Both give the same results to rounding (tests/core/
+test_core_fast_path.py); ``step`` uses the same per-sample arithmetic as ``run`` (bit for bit).
+
 Hypotheses may have different state dimensions: states are zero-padded to the largest n;
 padded states have zero dynamics, noise and covariance and do not influence anything.
 """
@@ -15,6 +26,7 @@ padded states have zero dynamics, noise and covariance and do not influence anyt
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from scipy import stats
@@ -28,6 +40,12 @@ LOG_2PI = float(np.log(2.0 * np.pi))
 REJECT_NONFINITE = 1  # the likelihood of some hypothesis would be NaN/Inf
 REJECT_GATE = 2  # every hypothesis finds the sample implausible (optional chi-square gate)
 REJECT_REASONS = {REJECT_NONFINITE: "nonfinite_likelihood", REJECT_GATE: "outlier_gate"}
+
+# Fast path (complete samples, every run on the periodic cache): scratch memory per chunk of
+# samples, and up to how many runs the probability recursion runs as scalar Python (cheaper
+# than numpy calls on tiny arrays) instead of numpy vectorised over runs.
+_FAST_CHUNK_BYTES = 4 << 20
+_SCALAR_RUNS = 4
 
 
 @dataclasses.dataclass
@@ -84,6 +102,64 @@ def normalise(log_p: np.ndarray) -> np.ndarray:
     """log_p - logsumexp(log_p) over the last axis (E9 denominator)."""
     top = log_p.max(axis=-1, keepdims=True)
     return log_p - (top + np.log(np.exp(log_p - top).sum(axis=-1, keepdims=True)))
+
+
+# ---------------------------------------------------------------------- fast-path posteriors
+# One sample of log p <- apply_floor(normalise(log p + log f), p_min), the general path's update,
+# in fewer operations: with b = log p + log f, top = max_j b_j and e = exp(b - top) (so the
+# largest e is 1 and nothing overflows; an e that underflows belongs to a hypothesis far below
+# the floor), the floor is the same water-filling p'_j = max(p_min, lam e_j) with the unique
+# lam > 0 making sum_j p'_j = 1; lam for "t largest kept" is (1 - (J - t) p_min) / (sum of the
+# t largest e), and "consistent" (lam_t e_(t) >= p_min) holds for a prefix t = 1..t*, whose lam
+# (the smallest of the consistent ones) is the one. log p'_j = b_j - top + log lam for the kept
+# hypotheses, exactly log(p_min) for the others. With p_min = 0 it is the plain normalisation.
+# b - top is formed first, then log lam (or -log sum e) added: the result then sums to 1 to
+# rounding even when |b| is large (a huge common log-likelihood), as with apply_floor.
+# `run` and `step` call the same function per sample, so they agree bit for bit.
+
+def _posterior_scalar(log_p, log_lik, p_min, log_floor, kept_mass, exp=math.exp, log=math.log):
+    """One run over T samples as Python floats (few runs: cheaper than numpy calls on tiny
+    arrays). log_p: list of J floats, log_lik: T lists of J -> T lists of J log-probabilities."""
+    out = []
+    append = out.append
+    for lik in log_lik:
+        b = [a + x for a, x in zip(log_p, lik)]
+        top = max(b)
+        b = [x - top for x in b]  # <= 0 (the order matters for rounding: see above)
+        e = [exp(x) for x in b]
+        total = sum(e)
+        if p_min == 0.0 or min(e) >= p_min * total:  # nothing below the floor
+            c = log(total)
+            log_p = [x - c for x in b]
+        else:
+            acc = 0.0
+            lam = 0.0
+            for x, mass in zip(sorted(e, reverse=True), kept_mass):
+                acc += x
+                lam_t = mass / acc
+                if lam_t * x < p_min:  # consistency is a prefix: stop at the first miss
+                    break
+                lam = lam_t
+            c = log(lam)
+            kept = p_min / lam
+            log_p = [x + c if y > kept else log_floor for x, y in zip(b, e)]
+        append(log_p)
+    return out
+
+
+def _posterior_vector_step(log_p, log_lik, p_min, log_floor, kept_mass, out):
+    """One sample of many runs, numpy over runs, hypotheses on the first axis (reductions over
+    J are then row operations). log_p, log_lik (J, runs), kept_mass (J, 1) -> out (J, runs)."""
+    b = log_p + log_lik
+    b -= b.max(axis=0)
+    e = np.exp(b)
+    if p_min == 0.0:
+        return np.subtract(b, np.log(e.sum(axis=0)), out=out)
+    ordered = np.sort(e, axis=0)[::-1]
+    lam = kept_mass / np.cumsum(ordered, axis=0)
+    lam = np.min(lam, axis=0, where=lam * ordered >= p_min, initial=np.inf)
+    b += np.log(lam)
+    return np.maximum(b, log_floor, out=out)
 
 
 class FilterBank:
@@ -197,6 +273,21 @@ class FilterBank:
             np.swapaxes(np.stack([s.a_chol_inv for s in self.solutions], axis=1), -1, -2))
         self._logdet = np.stack([s.logdet_a for s in self.solutions], axis=1)  # (N, J)
         self._p_ss_scale = np.abs(self._p_ss).max(axis=(-2, -1))  # (N, J)
+        # Fast path, per phase: one matrix maps the column [x^-, z - y0, 1] of a complete sample
+        # to [w, x^- of the next sample], w = L^-1 (z - y0 - h x) (E6, whitened) and
+        # x_next = phi x + c + K (z - y0 - h x) = (phi - K h) x + K (z - y0) + c.
+        l_inv = np.swapaxes(self._l_inv_t, -1, -2)  # (N, J, m, m)
+        fast = np.zeros((n_phases, n_hyp, m + n, n + m + 1))
+        fast[:, :, :m, :n] = -(l_inv @ self._h)
+        fast[:, :, :m, n:n + m] = l_inv
+        fast[:, :, m:, :n] = self._phi - gain @ self._h  # closed loop
+        fast[:, :, m:, n:n + m] = gain
+        fast[:, :, m:, n + m] = self._c
+        self._fast_maps = list(fast)  # N x (J, m + n, n + m + 1), C-contiguous
+        self._ll_const = m * LOG_2PI + self._logdet  # (N, J): log-likelihood = -(const + |w|^2)/2
+        self._log_floor = float(np.log(self.p_min)) if self.p_min > 0 else -np.inf
+        kept_mass = 1.0 - (n_hyp - np.arange(1, n_hyp + 1)) * self.p_min  # see _posterior_*
+        self._kept_mass, self._kept_mass_list = kept_mass[:, None], kept_mass.tolist()
 
     def reset(self, n_runs: int, phase: int = 0) -> None:
         """Start n_runs independent runs at the given phase (prior probabilities, x0)."""
@@ -226,6 +317,10 @@ class FilterBank:
         if phase is not None and int(phase) != self._phase:
             raise ParameterError(f"expected phase {self._phase}, got {phase}: feed every sample "
                                  f"(missing samples as NaN) or reset()")
+        if self._fast_ready() and np.isfinite(z).all():
+            fast = self._fast_step(z)
+            if fast is not None:
+                return fast
         out = self._advance(z)
         return StepResult(phase=out[0], log_prob=self._log_p.copy(), prob=np.exp(self._log_p),
                           log_lik=out[1], norm_residual=np.swapaxes(out[2], 0, 1),
@@ -246,15 +341,132 @@ class FilterBank:
         rejected = np.zeros((n_runs, n_samples), dtype=np.uint8)
         missing = np.zeros((n_runs, n_samples, m), dtype=bool)
         phases = np.empty(n_samples, dtype=np.int64)
-        for i in range(n_samples):
+        # Samples complete in every run go through the fast path while every run is on the
+        # periodic cache; the rest (and a sample the fast path finds to be rejected) sample by
+        # sample through the general path.
+        complete = np.isfinite(z).all(axis=(0, 2)) if self.gains == "periodic" else None
+        if complete is not None:
+            incomplete = np.append(np.flatnonzero(~complete), n_samples)
+            row_bytes = 8 * n_hyp * n_runs * (2 * m + self._x.shape[-1] + 1)
+            chunk = max(1, _FAST_CHUNK_BYTES // row_bytes)
+        out = (phases, log_prob, log_lik, norm_res)
+        i = 0
+        while i < n_samples:
+            if complete is not None and complete[i] and self._fast_ready():
+                stop = min(int(incomplete[np.searchsorted(incomplete, i)]), i + chunk)
+                i += self._run_fast(z, i, stop, out)
+                if i == stop:
+                    continue
+                # the fast path stopped before a rejected sample: that one goes the general way
             phases[i], log_lik[:, i], w, rejected[:, i], missing[:, i] = self._advance(z[:, i])
             log_prob[:, i] = self._log_p
             if store_residuals:
                 norm_res[:, i] = np.swapaxes(w, 0, 1)
+            i += 1
         return BankHistory(names=self.names, phase=phases, log_prob=log_prob,
                            prob=np.exp(log_prob), log_lik=log_lik, norm_residual=norm_res,
                            rejected=rejected, missing=missing)
 
+    # ------------------------------------------------------------------ fast path
+    def _fast_ready(self) -> bool:
+        """Every run is on the periodic cache (so the fast path applies to complete samples)."""
+        return self.solutions is not None and self.gains == "periodic" and not self._off.any()
+
+    def _fast_evaluate(self, z_cols, phases, buf):
+        """Whitened residuals and log-likelihoods of a block of T complete samples on the cache.
+
+        buf (T + 1, J, 2m + n + 1, runs) scratch with buf[0, :, m:m + n] = x^- of the first
+        sample (runs last: long inner loops, one matmul over all runs per hypothesis); column
+        t becomes [w_(t-1), x_t^-, z_t - y0, 1] and one matmul per sample maps [x, z - y0, 1]
+        to [w, x_next] (see _stack_solutions). z_cols (T, m, runs).
+        Returns w (T, J, m, runs) (a view of buf), quad = |w|^2 and log f, both (T, J, runs).
+        Every operation acts per sample (no reduction over samples), so any block split of a
+        run, including the single samples of ``step``, gives the same numbers bit for bit."""
+        m = z_cols.shape[1]
+        n = buf.shape[2] - 2 * m - 1
+        n_t = len(phases)
+        np.subtract(z_cols[:, None], self._y0[phases][..., None], out=buf[:n_t, :, m + n:-1])
+        buf[:n_t, :, -1] = 1.0
+        maps = self._fast_maps
+        for t, k in enumerate(phases.tolist()):
+            np.matmul(maps[k], buf[t, :, m:], out=buf[t + 1, :, :m + n])
+        w = buf[1:, :, :m]
+        quad = np.einsum("tjmr,tjmr->tjr", w, w)  # r^T A^-1 r
+        log_lik = -0.5 * (quad + self._ll_const[phases][..., None])  # E8
+        return w, quad, log_lik
+
+    def _fast_accepted(self, quad, log_lik, m):
+        """Number of leading samples of the block that the general path would not reject."""
+        finite = np.isfinite(log_lik)
+        if self.gate is None and finite.all():
+            return len(log_lik)
+        bad = ~finite.all(axis=1)  # (T, runs)
+        if self.gate is not None:
+            tail = stats.chi2.sf(np.nan_to_num(quad.min(axis=1), nan=np.inf), m)
+            bad |= tail < self.gate
+        bad = bad.any(axis=1)
+        return int(np.argmax(bad)) if bad.any() else len(log_lik)
+
+    def _fast_block(self, z_cols):
+        """Filter T complete samples z_cols (T, m, runs) with every run on the cache, stopping
+        before the first sample that the general path would reject. Updates the state over the
+        samples done; returns done and, over those samples, the whitened residuals
+        (runs, done, J, m), log-likelihoods and log-probabilities (runs, done, J) (views)."""
+        n_hyp, n_runs, n = self._x.shape
+        n_t, m = len(z_cols), z_cols.shape[1]
+        k0 = self._phase
+        phases = (k0 + np.arange(n_t)) % self.n_phases
+        buf = np.empty((n_t + 1, n_hyp, 2 * m + n + 1, n_runs))
+        buf[0, :, m:m + n] = np.swapaxes(self._x, 1, 2)
+        with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
+            w, quad, log_lik = self._fast_evaluate(z_cols, phases, buf)
+            done = self._fast_accepted(quad, log_lik, m)
+        if done == 0:
+            return 0, None, None, None
+        log_lik = log_lik[:done].transpose(2, 0, 1)  # (runs, done, J)
+        if n_runs <= _SCALAR_RUNS:
+            log_post = np.array([
+                _posterior_scalar(log_p, lik, self.p_min, self._log_floor, self._kept_mass_list)
+                for log_p, lik in zip(self._log_p.tolist(), log_lik.tolist())])
+        else:
+            log_post = np.empty((done, n_hyp, n_runs))
+            log_p = self._log_p.T
+            for t in range(done):
+                log_p = _posterior_vector_step(log_p, log_lik[:, t].T, self.p_min,
+                                               self._log_floor, self._kept_mass, log_post[t])
+            log_post = log_post.transpose(2, 0, 1)
+        self._x = np.swapaxes(buf[done, :, m:m + n], 1, 2).copy()
+        self._log_p = log_post[:, -1].copy()
+        self._phase = (k0 + done) % self.n_phases
+        return done, w[:done].transpose(3, 0, 1, 2), log_lik, log_post
+
+    def _run_fast(self, z, start, stop, out):
+        """Samples start..stop-1 of run(); returns the number done (see _fast_block)."""
+        phases_out, log_prob, log_lik_out, norm_res = out
+        k0 = self._phase
+        done, w, log_lik, log_post = self._fast_block(np.moveaxis(z[:, start:stop], 0, -1))
+        if done:
+            phases_out[start:start + done] = (k0 + np.arange(done)) % self.n_phases
+            log_prob[:, start:start + done] = log_post
+            log_lik_out[:, start:start + done] = log_lik
+            if norm_res is not None:
+                norm_res[:, start:start + done] = w
+        return done
+
+    def _fast_step(self, z):
+        """``step`` of a complete sample with every run on the cache; None if it is rejected
+        (the general path then does it)."""
+        k = self._phase
+        done, w, log_lik, log_post = self._fast_block(z.T[None])
+        if not done:
+            return None
+        n_runs, m = z.shape
+        return StepResult(phase=k, log_prob=log_post[:, 0].copy(), prob=np.exp(log_post[:, 0]),
+                          log_lik=log_lik[:, 0], norm_residual=w[:, 0],
+                          rejected=np.zeros(n_runs, dtype=np.uint8),
+                          missing=np.zeros((n_runs, m), dtype=bool))
+
+    # ------------------------------------------------------------------ general path
     def _advance(self, z):
         k = self._phase
         present = np.isfinite(z)

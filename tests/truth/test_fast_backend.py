@@ -166,13 +166,18 @@ def test_kernel_chooser_prefers_the_faster_and_explores():
         return
     assert chooser.pick(fast_eom.PARALLEL_ALWAYS_BATCH)
     chooser.warm = [True, True]
-    assert not chooser.pick(nb)                      # nothing measured yet: serial first
-    chooser.record(nb, False, 150 * 3e-6)
-    assert chooser.pick(nb)                          # then the parallel kernel once
-    chooser.record(nb, True, 150 * 30e-6)            # ... which is slow (a busy machine)
-    picks = [chooser.pick(nb) for _ in range(2 * chooser.EXPLORE)]
-    assert sum(picks) == 2                           # serial, but parallel tried again now and then
-    while not chooser.pick(nb):
-        chooser.record(nb, False, 150 * 3e-6)
-    chooser.record(nb, True, 150 * 1e-6)             # the exploration finds it faster now
-    assert chooser.pick(nb)
+
+    def run(n, serial_cost, parallel_cost):
+        picks = []
+        for _ in range(n):
+            par = chooser.pick(nb)
+            picks.append(par)
+            chooser.record(nb, par, nb * (parallel_cost if par else serial_cost))
+        return picks
+
+    picks = run(2, 3e-6, 30e-6)
+    assert picks == [False, True]                    # nothing measured yet: each kernel once
+    picks = run(3000, 3e-6, 30e-6)                   # a busy machine: the parallel one is slow
+    assert 2 <= sum(picks) <= 5                      # tried again now and then, ever more rarely
+    picks = run(4000, 3e-6, 1e-6)                    # the other core is free again
+    assert picks[-100:] == [True] * 100

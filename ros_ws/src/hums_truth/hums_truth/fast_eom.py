@@ -594,38 +594,51 @@ def inflow(rotor, alpha_s):
 
 class _Chooser:
     """Per batch-size octave, moving averages of the serial and parallel cost per run; picks the
-    cheaper, and tries the other one every EXPLORE calls (the load of the machine changes): that
-    fresh sample replaces the other's stale average."""
+    cheaper, and now and then tries the other one (the load of the machine changes): that fresh
+    sample replaces its stale average. An exploration that loses doubles the interval to the next
+    one (up to EXPLORE_MAX calls), one that wins resets it to EXPLORE."""
 
     EXPLORE = 200
+    EXPLORE_MAX = 3200
 
     def __init__(self):
-        self.stats = {}          # octave -> [serial s/run, parallel s/run, calls]
+        self.stats = {}   # octave -> [serial s/run, parallel s/run, calls, interval, next exploration]
         self.warm = [False, False]
         self.exploring = False
 
+    @staticmethod
+    def _parallel_wins(st):
+        return st[1] < 0.8 * st[0]       # parallel only when clearly cheaper
+
     def pick(self, nb):
+        self.exploring = False
         if nb < PARALLEL_MIN_BATCH or get_num_threads() < 2:
             return False
         if nb >= PARALLEL_ALWAYS_BATCH:
             return True
-        st = self.stats.setdefault(nb.bit_length(), [None, None, 0])
+        st = self.stats.setdefault(nb.bit_length(), [None, None, 0, self.EXPLORE, self.EXPLORE])
         st[2] += 1
         if st[0] is None or st[1] is None:
             return st[0] is not None
-        faster = st[1] < 0.8 * st[0]      # parallel only when clearly cheaper
-        self.exploring = st[2] % self.EXPLORE == 0
-        return (not faster) if self.exploring else faster
+        faster = self._parallel_wins(st)
+        if st[2] >= st[4]:
+            self.exploring = True
+            return not faster
+        return faster
 
     def record(self, nb, parallel, seconds):
         if not self.warm[parallel]:      # the first call compiles or loads the kernel
             self.warm[parallel] = True
             return
         st = self.stats.get(nb.bit_length())
-        if st is not None:
-            old = st[parallel]
-            fresh = old is None or self.exploring
-            st[parallel] = seconds / nb if fresh else 0.5 * old + 0.5 * seconds / nb
+        if st is None:
+            return
+        old = st[parallel]
+        st[parallel] = seconds / nb if old is None or self.exploring else 0.5 * old + 0.5 * seconds / nb
+        if self.exploring and st[0] is not None and st[1] is not None:
+            lost = self._parallel_wins(st) != parallel
+            st[3] = min(2 * st[3], self.EXPLORE_MAX) if lost else self.EXPLORE
+            st[4] = st[2] + st[3]
         self.exploring = False
 
 

@@ -17,7 +17,10 @@ Representation inside a run:
 The inflow (Glauert momentum + Drees, aero.momentum_inflow) is computed in numpy by the caller,
 with the same per-rotor cache as the numpy path, and passed in per run.
 The free block of the mass matrix is solved by Gaussian elimination with partial pivoting
-(the algorithm of LAPACK getrf/getrs behind numpy.linalg.solve).
+(the algorithm of LAPACK getrf/getrs behind numpy.linalg.solve). Sums are grouped differently
+here and there, so the two backends agree to rounding (about 1e-12 relative), not bit for bit.
+The kernels compile on first use (about 10 s, the parallel one 3 s more) into __pycache__ next
+to this file (cache=True); later processes load them in about 0.2 s.
 """
 from __future__ import annotations
 

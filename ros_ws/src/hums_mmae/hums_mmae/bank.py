@@ -125,12 +125,11 @@ def _posterior_scalar(log_p, log_lik, p_min, log_floor, kept_mass, exp=math.exp,
     for lik in log_lik:
         b = [a + x for a, x in zip(log_p, lik)]
         top = max(b)
-        b = [x - top for x in b]  # <= 0 (the order matters for rounding: see above)
-        e = [exp(x) for x in b]
+        e = [exp(x - top) for x in b]
         total = sum(e)
         if p_min == 0.0 or min(e) >= p_min * total:  # nothing below the floor
             c = log(total)
-            log_p = [x - c for x in b]
+            log_p = [x - top - c for x in b]  # (x - top) first: see above
         else:
             acc = 0.0
             lam = 0.0
@@ -142,7 +141,7 @@ def _posterior_scalar(log_p, log_lik, p_min, log_floor, kept_mass, exp=math.exp,
                 lam = lam_t
             c = log(lam)
             kept = p_min / lam
-            log_p = [x + c if y > kept else log_floor for x, y in zip(b, e)]
+            log_p = [x - top + c if y > kept else log_floor for x, y in zip(b, e)]
         append(log_p)
     return out
 
@@ -387,9 +386,9 @@ class FilterBank:
         n_t = len(phases)
         np.subtract(z_cols[:, None], self._y0[phases][..., None], out=buf[:n_t, :, m + n:-1])
         buf[:n_t, :, -1] = 1.0
-        maps = self._fast_maps
-        for t, k in enumerate(phases.tolist()):
-            np.matmul(maps[k], buf[t, :, m:], out=buf[t + 1, :, :m + n])
+        maps, matmul = self._fast_maps, np.matmul
+        for k, src, dst in zip(phases.tolist(), buf[:-1, :, m:], buf[1:, :, :m + n]):
+            matmul(maps[k], src, dst)  # [w, x_next] of sample t into column t + 1
         w = buf[1:, :, :m]
         quad = np.einsum("tjmr,tjmr->tjr", w, w)  # r^T A^-1 r
         log_lik = -0.5 * (quad + self._ll_const[phases][..., None])  # E8

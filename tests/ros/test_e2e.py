@@ -73,7 +73,8 @@ def test_replay_into_fresh_mmae_reproduces_probabilities(flight, ros, spawn):
     rp = spawn("hums_mmae.replay", extra_args=[res["bag"], "--rate", "4", "--topics",
                                                 *SENSOR_AND_TACHO], name="replay")
     n = res["topics"][rc.PROB_TOPIC]["recorded"]
-    ros.spin_until(lambda: len(got) >= n, 120, "replayed probabilities")
+    ros.spin_until(lambda: len(got) >= n and rp.proc.poll() is not None, 120,
+                   "replayed probabilities")
     assert rp.stop() == 0 and node.stop() == 0
     rec = {(m.run, m.sample): np.asarray(m.probabilities) for _, m in
            bagio.load_messages(res["bag"], [rc.PROB_TOPIC])[rc.PROB_TOPIC]}

@@ -34,6 +34,7 @@ class MonitorState:
         self.arrivals: dict[str, collections.deque] = collections.defaultdict(collections.deque)
         self.totals: collections.Counter = collections.Counter()
         self.latest_raw: dict[str, bytes] = {}
+        self.pending_diag: list = []
         self.finals: collections.deque = collections.deque(maxlen=8)
         self.last_decision = None
         self.diagnostics: dict[str, tuple] = {}
@@ -47,7 +48,10 @@ class MonitorState:
         q.append(now)
         while q and now - q[0] > self.window_s:
             q.popleft()
-        self.latest_raw[topic] = raw
+        if topic == rc.DIAG_TOPIC:  # every status matters (one array per node): keep them all
+            self.pending_diag.append(raw)
+        else:
+            self.latest_raw[topic] = raw
 
     def rate(self, topic: str, now: float) -> float:
         q = self.arrivals.get(topic)
@@ -65,8 +69,8 @@ class MonitorState:
         raw = self.latest_raw.pop(rc.VERDICT_TOPIC, None)
         if raw is not None:
             self.verdict = deserialize(raw, rc.VERDICT_TOPIC)
-        raw = self.latest_raw.pop(rc.DIAG_TOPIC, None)
-        if raw is not None:
+        pending, self.pending_diag = self.pending_diag, []
+        for raw in pending:
             arr = deserialize(raw, rc.DIAG_TOPIC)
             for st in arr.status:
                 self.diagnostics[st.name] = (rc.level_of(st), st.message,

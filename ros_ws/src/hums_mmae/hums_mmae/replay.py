@@ -39,6 +39,11 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
     own = not rclpy.ok()
     if own:
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    shutdown = rc.Shutdown()
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        shutdown.install()  # SIGINT / SIGTERM: stop publishing, exit 0
     node = rclpy.create_node(node_name)
     executor = rc.make_executor("single")
     executor.add_node(node)
@@ -57,6 +62,8 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
         t_wall0 = time.perf_counter()
         t_log0 = msgs[0].log_time_ns if msgs else 0
         for i, m in enumerate(msgs):
+            if shutdown.requested.is_set():
+                break
             if rate > 0:
                 due = t_wall0 + (m.log_time_ns - t_log0) / 1e9 / rate
                 while True:
@@ -72,9 +79,10 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
         duration = time.perf_counter() - t_wall0
         # let reliable transports deliver the tail before the publishers go away
         end = time.monotonic() + linger_s
-        while time.monotonic() < end:
+        while time.monotonic() < end and not shutdown.requested.is_set():
             executor.spin_once(timeout_sec=0.02)
         return {"bag": str(info.path), "published": counts, "messages": sum(counts.values()),
+                "interrupted": shutdown.requested.is_set(),
                 "duration_s": duration, "rate": rate, "late_max_ms": late_max * 1e3,
                 "subscribers_matched": matched, "bag_complete": info.complete}
     finally:

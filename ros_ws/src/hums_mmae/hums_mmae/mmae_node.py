@@ -358,6 +358,7 @@ def _make(shutdown, executor):
             return out
 
         def finish(self):
+            rc.drain(executor, lambda: sum(self.aligner.received.values()))  # queued input
             self._drain(time.monotonic() + 1e6)  # release what is still pending
             self._status()
             self.diag.publish()

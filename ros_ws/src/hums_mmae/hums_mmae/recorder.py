@@ -70,7 +70,7 @@ def _make(shutdown, executor):
             self.diag = rc.Diagnostics(self, NODE_NAME, hardware_id="hums_recorder",
                                        period_s=p["diagnostics_period_s"], stale_after_s=1e9)
             self.create_timer(min(p["flush_period_s"], 0.25), self._flush)
-            self.create_timer(p["diagnostics_period_s"], self._status)
+            self.status_timer = self.create_timer(p["diagnostics_period_s"], self._status)
             self._last = (time.monotonic(), 0)
             self.get_logger().info(f"recording {len(topics)} topics into {self.bag_path}")
             print(f"HUMS_READY {NODE_NAME} {self.bag_path}", flush=True)
@@ -96,6 +96,14 @@ def _make(shutdown, executor):
             self.diag.set("bag", rc.OK, f"recording {self.bag_path.name}", values)
 
         def finish(self):
+            # no own /diagnostics from here on: everything we published is then also recorded
+            self.status_timer.cancel()
+            if self.diag.timer is not None:
+                self.diag.timer.cancel()
+            # take whatever is still queued for us (we stop last: everything published is in)
+            drained = rc.drain(executor, lambda: sum(self.writer.counts.values()))
+            if drained:
+                self.get_logger().info(f"drained {drained} queued messages before closing")
             for s in self.subs:
                 self.destroy_subscription(s)
             self.writer.close()

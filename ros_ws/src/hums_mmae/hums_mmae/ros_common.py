@@ -349,6 +349,23 @@ def wait_for_matched(node, executor, checks: Sequence[tuple], timeout_s: float,
         executor.spin_once(timeout_sec=0.02)
 
 
+def drain(executor, counter: Callable[[], int], idle_s: float = 0.3, max_s: float = 10.0) -> int:
+    """Keep spinning until no message arrived for ``idle_s`` (bounded by ``max_s``): a node that
+    is behind (CPU starved) still takes what is queued for it before it stops. Returns the number
+    of messages taken while draining."""
+    start = counter()
+    end = time.monotonic() + max_s
+    last, t_last = start, time.monotonic()
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        c = counter()
+        if c != last:
+            last, t_last = c, time.monotonic()
+        elif time.monotonic() - t_last >= idle_s:
+            break
+    return last - start
+
+
 # ----------------------------------------------------------------------------- main loop
 class Shutdown:
     """SIGINT/SIGTERM -> a flag (the node finishes its work, flushes, exits 0)."""

@@ -195,7 +195,7 @@ class Launcher:
                     continue
                 raise NodeDied(p.name, code, p.tail())
 
-    def stop(self, *names, timeout: float = 15.0) -> dict:
+    def stop(self, *names, timeout: float = 25.0) -> dict:
         """SIGINT the named nodes (all, in reverse start order, if none named) and wait."""
         order = list(names) or list(reversed(self.procs))
         codes = {}

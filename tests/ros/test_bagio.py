@@ -1,0 +1,39 @@
+"""Bag reading is tolerant: a bag cut at any byte reads up to its last complete record."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from hums_mmae import bagio
+from hums_mmae import ros_common as rc
+
+SAMPLE = Path(rc.workspace_root()) / "bags" / "sample_flight" / "bag"
+
+
+@pytest.mark.parametrize("fraction", [0.0005, 0.1, 0.37, 0.5, 0.81, 0.999])
+def test_cut_bag_reads_a_prefix(tmp_path, fraction):
+    full = bagio.bag_info(SAMPLE)
+    data = (SAMPLE / "bag.mcap").read_bytes()
+    cut = tmp_path / "bag"
+    cut.mkdir()
+    (cut / "bag.mcap").write_bytes(data[: int(len(data) * fraction)])  # no metadata.yaml
+    info = bagio.bag_info(cut)
+    assert not info.complete
+    for t, n in info.counts.items():
+        assert n <= full.counts[t]
+    msgs = list(bagio.read_bag(cut))
+    assert len(msgs) == sum(info.counts.values())
+    assert all(a.log_time_ns <= b.log_time_ns for a, b in zip(msgs, msgs[1:]))
+    if msgs:
+        out = bagio.recover_bag(cut, tmp_path / "fixed")
+        assert bagio.bag_info(out).counts == {t: n for t, n in info.counts.items()}
+
+
+def test_resolve_bag_accepts_flight_dir_and_mcap(tmp_path):
+    assert bagio.resolve_bag(SAMPLE.parent) == SAMPLE
+    assert bagio.resolve_bag(SAMPLE / "bag.mcap") == SAMPLE
+    with pytest.raises(bagio.BagError):
+        bagio.resolve_bag(tmp_path / "nothing")
+    shutil.copytree(SAMPLE, tmp_path / "b")
+    assert bagio.bag_info(tmp_path / "b").complete

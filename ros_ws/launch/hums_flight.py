@@ -193,6 +193,23 @@ class Watcher:
         self.rclpy.shutdown(context=self.ctx)
 
 
+def check_parameters(nodes: dict) -> None:
+    """Validate every node's parameters (params file + overrides) before anything starts."""
+    import importlib
+
+    for spec in nodes.values():
+        mod = importlib.import_module(spec.module)
+        values = {}
+        if spec.params_file:
+            node_name = getattr(mod, "NODE_NAME", spec.name)
+            values.update(rc.load_params_yaml(spec.params_file, node_name))
+        values.update(spec.params)
+        try:
+            rc.validate_params(mod.PARAMS, values)
+        except rc.ParameterError as e:
+            raise LaunchError(f"node {spec.name!r}: {e}") from None
+
+
 def _design_runs(o) -> tuple[int, int]:
     from hums_mmae import gs_store
 
@@ -210,11 +227,15 @@ def fly(o, log=print) -> dict:
                                         datetime.now().strftime("flight_%Y%m%d_%H%M%S"))
     if flight.exists() and any(flight.iterdir()):
         raise LaunchError(f"flight directory {flight} exists and is not empty")
-    flight.mkdir(parents=True, exist_ok=True)
-    n_design, nd = _design_runs(o)
+    try:
+        n_design, nd = _design_runs(o)
+    except ValueError as e:
+        raise LaunchError(f"ground-station design: {e}") from None
     n_runs = o.runs or n_design
-    launcher = Launcher(flight, o.domain_id)
     nodes = system(o, flight, n_runs)
+    check_parameters(nodes)  # a bad option fails here, in a second, not after the bank build
+    flight.mkdir(parents=True, exist_ok=True)
+    launcher = Launcher(flight, o.domain_id)
     result = {"flight_dir": str(flight), "bag": str(flight / "bag") if "recorder" in nodes else None,
               "domain_id": launcher.domain_id, "runs_planned": n_runs,
               "design": {"N": n_design, "n_D": nd}, "status": "starting"}
@@ -266,6 +287,9 @@ def fly(o, log=print) -> dict:
         result["flight_s"] = time.monotonic() - t_fly
         cpu1 = launcher.cpu_snapshot()
         # CPU per node while the flight ran, in % of one core (truth: until it finished)
+        for n, p in launcher.procs.items():  # a node that already exited: its final rusage
+            if n not in cpu1 and p.poll() is not None and p.cpu_s is not None:
+                cpu1[n] = p.cpu_s
         result["cpu_percent_during_flight"] = {
             n: 100.0 * (cpu1[n] - cpu0[n]) / result["flight_s"]
             for n in cpu0 if n in cpu1 and cpu0[n] is not None and cpu1[n] is not None}

@@ -95,3 +95,14 @@ def test_cli_register_adds_subcommands():
     assert a.out == "o"
     a = p.parse_args(["monitor", "--duration", "1", "--foxglove"])
     assert a.foxglove
+
+
+def test_fly_rejects_bad_options_before_starting(tmp_path):
+    from hums_mmae import ros_common as rc
+
+    launch = rc.workspace_root() / "ros_ws" / "launch" / "hums_flight.py"
+    r = subprocess.run([sys.executable, str(launch), "--level", "9", "--out",
+                        str(tmp_path / "f")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert "node 'truth': parameter 'level' = 9 out of range: 1..5" in r.stderr
+    assert not (tmp_path / "f").exists()

@@ -120,7 +120,8 @@ def run(args) -> int:
         print(f"replayed {res['messages']} messages from {res['bag']} in {res['duration_s']:.2f} s"
               f" (rate {args.rate:g}; max lateness {res['late_max_ms']:.1f} ms)")
         for t, n in res["published"].items():
-            print(f"  {t:40s} {n:8d}")
+            if n:
+                print(f"  {t:40s} {n:8d}")
     return 0
 
 

@@ -7,8 +7,9 @@ accelerations depend on accelerations, so the snapshot is evaluated with the equ
 (and the held process noise): the linear model gets the matching direct feed-through terms.
 
 Groups and channels (SI units):
-    tip   tip_flap_b{1,2} [m]   tip displacement normal to the hub plane, (R - e) sin(beta)
-          tip_lag_b{1,2}  [m]   in-plane tip displacement, lag positive, (R - e) cos(beta) sin(zeta)
+    tip   tip_flap_b{1,2} [m]   tip displacement normal to the hub plane, (R - e) sin(beta) cos(zeta)
+          tip_lag_b{1,2}  [m]   in-plane tip displacement, lag positive, (R - e) sin(zeta)
+          (flap hinge first, then the lag hinge on the flapped blade)
           tip_pitch_b{1,2} [rad] geometric pitch at the tip (control + elastic + twist)
     hub   hub_fx, hub_fy, hub_fz [N], hub_mx, hub_my, hub_mz [N m]: loads of the rotor on the
           airframe at the hub centre, non-rotating body axes (x fwd, y left, z up), summed over blades

@@ -11,7 +11,8 @@ The radial component is neglected (yawed-flow independence).
     c_d   = c_d0
 
 Lift is normal and drag parallel to the in-plane relative flow. Quasi-steady thin-airfoil pitch
-damping about the quarter chord, M = -(pi/8) rho c^3 |U_T| theta_dot (Theodorsen with a = -1/2).
+damping about the quarter chord, M = -(pi/8) rho c^3 |U_T| theta_dot (Theodorsen with a = -1/2),
+theta_dot the feathering rate (control + elastic pitch rate).
 """
 from __future__ import annotations
 

@@ -217,7 +217,10 @@ class ArticulatedRotor:
         air = self._air_velocity(alpha_s, hinge_pt.pos[:, :, None, :] + d_sec - hub.pos[:, None, None, :])
         rel = np.einsum('bkji,bksj->bksi', lag.rot, air - v_sec)                   # lag-frame axes
         theta_sec = (theta_c + theta_e)[..., None] + p.twist * (self.r_abs / p.radius - 0.75)
-        rate_sec = np.einsum('bki,bki->bk', blade_m.omega, span_axis)[..., None]
+        # feathering rate (control + elastic): the section's pitching relative to the flow; the
+        # inertial spin about the span from coning and lag does not pitch the airfoil relative
+        # to the air it sees (that is steady in the blade frame)
+        rate_sec = pitch_rate[..., None]
         f_lag, m_span = aero.blade_loads(p, rel, theta_sec, rate_sec)
         f_sec = np.einsum('bkij,bksj->bksi', lag.rot, f_lag)
         w_q = self.weights[None, None, :, None]
@@ -299,8 +302,9 @@ class ArticulatedRotor:
         beta, zeta = q[:, FLAP], q[:, LAG]
         return {
             'flap': beta, 'lag': zeta, 'elastic_pitch': theta_e,
-            'tip_flap_displacement': length * np.sin(beta),
-            'tip_lag_displacement': length * np.cos(beta) * np.sin(zeta),
+            # flap hinge first, then lag on the flapped blade: tip = L (cb cz, -sz, sb cz)
+            'tip_flap_displacement': length * np.sin(beta) * np.cos(zeta),
+            'tip_lag_displacement': length * np.sin(zeta),
             'tip_pitch': theta_c + theta_e + 0.25 * p.twist,
             'hub_wrench': hub_wrench,
             'fuselage_rotation': fus.rot,

@@ -403,7 +403,10 @@ def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b
             m_aero = zero3
             m_span_sum = 0.0
             theta_total = theta_c + theta_e
-            rate_sec = _dot(omega_b, span_axis)      # the same at every section
+            # feathering rate (control + elastic): the section's pitching relative to the flow;
+            # the inertial spin about the span from coning and lag does not pitch the airfoil
+            # relative to the air it sees (steady in the blade frame)
+            rate_sec = pitch_rate                    # the same at every section
             for sec in range(r_hinge.shape[0]):
                 d_sec = _scale(r_hinge[sec], span_axis)
                 v_sec = _add(hp_vel, _cross(omega_b, d_sec))
@@ -530,8 +533,9 @@ def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b
             s_flap[i, bi] = q[j]
             s_lag[i, bi] = q[j + 1]
             s_pitch[i, bi] = theta_e
-            s_tip_flap[i, bi] = length * np.sin(q[j])
-            s_tip_lag[i, bi] = length * np.cos(q[j]) * np.sin(q[j + 1])
+            # flap hinge first, then lag on the flapped blade: tip = L (cb cz, -sz, sb cz)
+            s_tip_flap[i, bi] = length * np.sin(q[j]) * np.cos(q[j + 1])
+            s_tip_lag[i, bi] = length * np.sin(q[j + 1])
             s_tip_pitch[i, bi] = bsc[bi, 1] + theta_e + 0.25 * par[P_TWIST]
         f_body = _matTvec(rot_f, _neg(force_h))
         m_body = _matTvec(rot_f, _neg(moment_h))

@@ -23,7 +23,7 @@ from .params import RotorParams
 from .trim import Trim, solve_trim
 
 _MEMORY: dict = {}
-_SOURCES = ('articulated.py', 'aero.py', 'kinematics.py', 'trim.py', 'integrate.py',
+_SOURCES = ('articulated.py', 'fast_eom.py', 'aero.py', 'kinematics.py', 'trim.py', 'integrate.py',
             'linearize.py', 'faults.py')
 
 

@@ -75,7 +75,7 @@ class RotorParams:
     gravity: float
     fuselage_inertia: tuple = field(default=(5000.0, 18000.0, 15000.0))
     hub_position: tuple = field(default=(0.0, 0.0, 1.9))
-    hold_frequency: float = 0.3
+    hold_frequency: float = 0.5
     hold_damping_ratio: float = 0.7
     flap_moment: float = 0.0
     lag_moment: float = 0.0

@@ -111,14 +111,19 @@ def _simulate_batch(params, fault, sensors, p, r0):
 def _worker(params, fault, sensors, p, r0, q, stop):
     """Simulation process (spawned, niced): batches of runs ahead of the publisher. A separate
     process keeps the simulation's numpy work off the publishing thread's GIL."""
+    parent = os.getppid()
     try:
         os.nice(10)
     except OSError:
         pass
+
+    def orphaned():  # the truth node was killed (kill -9): do not outlive it
+        return os.getppid() != parent
+
     try:
-        while not stop.is_set() and not (p["n_runs"] and r0 >= p["n_runs"]):
+        while not stop.is_set() and not orphaned() and not (p["n_runs"] and r0 >= p["n_runs"]):
             item = _simulate_batch(params, fault, sensors, p, r0)
-            while not stop.is_set():
+            while not stop.is_set() and not orphaned():
                 try:
                     q.put(item, timeout=0.1)
                     break

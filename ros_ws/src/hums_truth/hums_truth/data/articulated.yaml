@@ -40,8 +40,10 @@ fuselage:
   # Slow "pilot / stability-augmentation" restoring loads holding the trimmed attitude and flight
   # path: natural frequency [Hz] and damping ratio of each rigid-body degree of freedom. They keep
   # the airframe from drifting under process noise and sit far below the rotor harmonics, so the
-  # vibration response (2/rev and up) is that of a free rigid body.
-  hold_frequency: 0.3
+  # vibration response (2/rev and up) is that of a free rigid body. At 0.3 Hz the coupled
+  # heave-pitch flight-dynamics mode (thrust tilt with attitude) is neutrally stable (Floquet
+  # |mult| 1.001); 0.5 Hz, as a stability augmentation system would, makes it well damped.
+  hold_frequency: 0.5
   hold_damping_ratio: 0.7
 process_noise:
   # Unmodelled loads (turbulence, wake): zero-mean, held over each sample, independent

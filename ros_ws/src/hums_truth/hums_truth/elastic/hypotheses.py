@@ -1,0 +1,126 @@
+"""Hypotheses of the crack bank and the truths: build, trim and linearize once, cache on disk.
+
+A hypothesis is (elastic parameters, crack or None, number of modes per blade). Trims and
+linear models are cached in memory and as .npz in HUMS_CACHE_DIR (default ~/.cache/hums, the
+rigid rotor's cache directory), keyed by a hash of everything they depend on: all parameters of
+data/elastic.yaml (or the edited copy), the crack, the mode count, samples/rev, the sensor set
+and discretization (linear models), and the source of every model file (this subpackage,
+aero.py, integrate.py, linearize.py, sensors.py).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..hypotheses import cache_dir
+from ..linearize import LinearRotorModel
+from .linear import linearize
+from .params import Crack, ElasticParams, crack_name
+from .rotor import ElasticRotor
+from .trim import ElasticTrim, solve_trim
+
+_MEMORY: dict = {}
+_HERE = Path(__file__).parent
+_SOURCES = [_HERE / f for f in ('params.py', 'beam.py', 'blade.py', 'rotor.py', 'trim.py',
+                                'linear.py')] + [_HERE.parent / f for f in ('aero.py', 'integrate.py',
+                                                                            'linearize.py')]
+
+
+def _source_hash() -> str:
+    digest = hashlib.sha256()
+    for path in _SOURCES:
+        digest.update(path.read_bytes())
+    sensors = Path(__import__('hums_sensors.sensors', fromlist=['x']).__file__)
+    digest.update(sensors.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def _key(*parts) -> str:
+    text = json.dumps([_source_hash(), *parts], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _crack_key(crack: Crack | None):
+    return None if crack is None else dataclasses.asdict(crack)
+
+
+def role_modes(ep: ElasticParams, role: str) -> int:
+    if role == 'filter':
+        return ep.filter
+    if role == 'truth':
+        return ep.truth
+    raise ValueError(f"role = {role!r}: 'filter' or 'truth'")
+
+
+def trimmed_rotor(ep: ElasticParams, crack: Crack | None, n_modes: int, samples_per_rev: int = 128):
+    """(ElasticRotor, ElasticTrim) of a hypothesis, cached."""
+    key = _key('elastic-trim', ep.as_dict(), _crack_key(crack), int(n_modes), int(samples_per_rev))
+    rotor = ElasticRotor(ep, crack, n_modes)
+    if key in _MEMORY:
+        return rotor, _MEMORY[key]
+    path = cache_dir() / f'elastic-trim-{key}.npz'
+    if path.exists():
+        data = np.load(path)
+        trim = ElasticTrim(data['controls'], data['orbit'], data['mean_wrench'], float(data['residual']),
+                           float(data['periodicity']), int(data['samples_per_rev']),
+                           int(data['iterations']))
+    else:
+        trim = solve_trim(rotor, samples_per_rev)
+        tmp = path.with_suffix('.tmp.npz')
+        np.savez(tmp, controls=trim.controls, orbit=trim.orbit, mean_wrench=trim.mean_wrench,
+                 residual=trim.residual, periodicity=trim.periodicity,
+                 samples_per_rev=trim.samples_per_rev, iterations=trim.iterations)
+        tmp.replace(path)
+    _MEMORY[key] = trim
+    return rotor, trim
+
+
+def linear_model(ep: ElasticParams, crack: Crack | None, sensors, samples_per_rev: int = 128,
+                 discretization: str = 'zoh', n_modes: int | None = None) -> LinearRotorModel:
+    """The hypothesis's discrete periodic filter model (default: the filters' mode count)."""
+    n_modes = int(n_modes or ep.filter)
+    key = _key('elastic-lin', ep.as_dict(), _crack_key(crack), n_modes, int(samples_per_rev),
+               sensors.names, discretization)
+    if key in _MEMORY:
+        lin = _MEMORY[key]
+    else:
+        path = cache_dir() / f'elastic-lin-{key}.npz'
+        fields = [f.name for f in dataclasses.fields(LinearRotorModel)]
+        if path.exists():
+            data = np.load(path, allow_pickle=False)
+            values = {k: data[k] for k in fields if k not in ('name', 'channels', 'dt', 'discretization')}
+            lin = LinearRotorModel(name=str(data['name']), channels=tuple(data['channels'].tolist()),
+                                   dt=float(data['dt']), discretization=str(data['discretization']),
+                                   **values)
+        else:
+            rotor, trim = trimmed_rotor(ep, crack, n_modes, samples_per_rev)
+            lin = linearize(rotor, trim, sensors, discretization)
+            tmp = path.with_suffix('.tmp.npz')
+            np.savez(tmp, **{k: (np.array(getattr(lin, k)) if k != 'channels'
+                                 else np.array(lin.channels)) for k in fields})
+            tmp.replace(path)
+        _MEMORY[key] = lin
+    return dataclasses.replace(lin, sensor_sigma=sensors.sigma.copy())
+
+
+def check_hypothesis_mesh(ep: ElasticParams, extra=()) -> dict:
+    """Every crack location of the spec (filters and truths, plus `extra`) strictly inside its own
+    element of the parameter file's mesh; returns {location: element}, else MeshError."""
+    from .beam import Mesh
+    mesh = Mesh.uniform(ep.root_offset, ep.radius, ep.elements)
+    locations = sorted(set(ep.filter_locations) | set(ep.truth_locations) | set(float(x) for x in extra))
+    return mesh.host(locations, 'crack locations (filters and truths)')
+
+
+def bank_hypotheses(ep: ElasticParams):
+    """The J = 5 hypotheses of the bank: undamaged, then a crack at each filter location."""
+    check_hypothesis_mesh(ep)
+    return [None] + [ep.default_crack(x) for x in ep.filter_locations]
+
+
+def hypothesis_names(ep: ElasticParams) -> tuple:
+    return tuple(crack_name(c) for c in bank_hypotheses(ep))

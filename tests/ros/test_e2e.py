@@ -142,6 +142,7 @@ def test_truth_killed_mid_flight(tmp_path, domain_id, warm_models):
     truth = [c for c in _children(p.pid)
              if "hums_truth.truth_node" in open(f"/proc/{c}/cmdline").read()]
     assert len(truth) == 1, lines
+    workers = _children(truth[0])  # its simulation worker process
     os.kill(truth[0], signal.SIGKILL)
     outp, err = p.communicate(timeout=120)
     assert p.returncode == 1, err
@@ -151,3 +152,10 @@ def test_truth_killed_mid_flight(tmp_path, domain_id, warm_models):
     info = bagio.bag_info(out / "bag")  # the recorder was still stopped cleanly
     assert info.complete and info.counts["/hums/sensors/tip"] > 0
     assert r["nodes"]["recorder"]["exit_code"] == 0
+    t_end = time.monotonic() + 10  # the orphaned simulation worker exits by itself
+    while any(os.path.exists(f"/proc/{w}") for w in workers) and time.monotonic() < t_end:
+        time.sleep(0.1)
+    for w in workers:
+        if os.path.exists(f"/proc/{w}"):
+            os.kill(w, signal.SIGKILL)  # do not leave it behind even if the test fails
+            pytest.fail(f"simulation worker {w} outlived the killed truth node")

@@ -112,6 +112,7 @@ def _worker(params, fault, sensors, p, r0, q, stop):
     """Simulation process (spawned, niced): batches of runs ahead of the publisher. A separate
     process keeps the simulation's numpy work off the publishing thread's GIL."""
     parent = os.getppid()
+    q.cancel_join_thread()  # never block at exit on a pipe nobody reads any more
     try:
         os.nice(10)
     except OSError:

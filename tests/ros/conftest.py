@@ -40,6 +40,13 @@ def pytest_configure(config):
     config.addinivalue_line("markers", "ros: test over real ROS 2 topics (node processes)")
 
 
+@pytest.fixture(scope="session")
+def domain_picker():
+    """pick_domain for module-scoped fixtures (tests must not `from conftest import`: other
+    test folders have a conftest module of the same name)."""
+    return pick_domain
+
+
 @pytest.fixture
 def domain_id(request) -> int:
     return pick_domain(request.node.nodeid)

@@ -22,11 +22,9 @@ SENSOR_AND_TACHO = ["/hums/sensors/tip", rc.TACHO_TOPIC]
 
 
 @pytest.fixture(scope="module")
-def flight(tmp_path_factory, warm_models):
-    from conftest import pick_domain
-
+def flight(tmp_path_factory, warm_models, domain_picker):
     out = tmp_path_factory.mktemp("e2e") / "flight"
-    dom = pick_domain("e2e-flight")
+    dom = domain_picker("e2e-flight")
     env = rc.localhost_env(dom)
     r = subprocess.run([sys.executable, str(LAUNCH), "--fault", "lag_damper", "--level", "3",
                         "--sensors", "tip", "--rtf", "2", "--runs", "4", "--out", str(out),

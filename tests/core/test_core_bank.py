@@ -3,6 +3,7 @@ missing data, rejections, the probability floor, identification."""
 
 import numpy as np
 import pytest
+
 from hums_mmae.bank import REJECT_GATE, REJECT_NONFINITE, FilterBank, apply_floor
 from hums_mmae.bench_core import run_filterpy
 from hums_mmae.decisions import fitness_per_revolution

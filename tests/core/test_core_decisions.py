@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from hums_mmae.decisions import (
     RevolutionDecider,
     decide,

@@ -6,6 +6,7 @@ from math import comb
 
 import numpy as np
 import pytest
+
 from hums_mmae.errors import ParameterError
 from hums_mmae.experiment import design, doc_curve, experiment_report, p_tail
 

@@ -4,6 +4,7 @@ any block split, few runs (scalar recursion) and many runs (numpy over runs), an
 
 import numpy as np
 import pytest
+
 from hums_mmae import bank as bank_module
 from hums_mmae.bank import REJECT_GATE, REJECT_NONFINITE, FilterBank
 from hums_mmae.model import DiscreteModel

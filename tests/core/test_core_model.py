@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from hums_mmae.errors import (
     DimensionError,
     MMAEError,

@@ -1,10 +1,11 @@
 """Property tests (hypothesis) over random models, data, dropouts and p_min."""
 
 import numpy as np
-from hums_mmae import riccati
-from hums_mmae.bank import FilterBank, apply_floor
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+from hums_mmae import riccati
+from hums_mmae.bank import FilterBank, apply_floor
 
 SETTINGS = settings(max_examples=40, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])

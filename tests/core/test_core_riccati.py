@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from hums_mmae import riccati
 from hums_mmae.bank import FilterBank
 from hums_mmae.errors import ConvergenceError

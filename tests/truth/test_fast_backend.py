@@ -5,6 +5,7 @@ overrides, per-run trim loads, locked coordinate groups, B = 1 and B = 7; every 
 """
 import numpy as np
 import pytest
+
 from hums_sensors import SensorSet
 from hums_truth import fast_eom
 from hums_truth.articulated import ArticulatedRotor

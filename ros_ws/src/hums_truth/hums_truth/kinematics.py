@@ -68,7 +68,7 @@ class Motion:
     acc0: np.ndarray     # (..., 3) acceleration of O at qddot = 0
     alpha0: np.ndarray   # (..., 3) angular acceleration at qddot = 0
 
-    def offset(self, d: np.ndarray) -> 'Motion':
+    def offset(self, d: np.ndarray) -> Motion:
         """The same frame seen from a point O' = O + d (d in inertial axes)."""
         w_cross_d = cross(self.omega, d)
         return Motion(self.rot, self.pos + d, self.vel + w_cross_d, self.omega,
@@ -77,7 +77,7 @@ class Motion:
                       self.alpha0)
 
     def hinge(self, axis: np.ndarray, rot_local: np.ndarray, rate, coordinate: int | None,
-              accel_prescribed=0.0) -> 'Motion':
+              accel_prescribed=0.0) -> Motion:
         """Add a rotation about `axis` (inertial, unit) at `rate`; `coordinate` is its generalized
         coordinate index, or None for a prescribed (rheonomic) rotation with known acceleration."""
         omega = self.omega + rate[..., None] * axis

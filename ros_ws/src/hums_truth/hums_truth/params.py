@@ -133,11 +133,11 @@ class RotorParams:
         return (self.air_density * self.lift_curve_slope * self.chord * self.radius ** 4
                 / (self.mass_per_length * length ** 3 / 3.0))
 
-    def replace(self, **changes) -> 'RotorParams':
+    def replace(self, **changes) -> RotorParams:
         return dataclasses.replace(self, **changes)
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> 'RotorParams':
+    def load(cls, path: str | Path | None = None) -> RotorParams:
         """Load the YAML (default: the packaged data/articulated.yaml) and validate it."""
         if path is None:
             text = resources.files('hums_truth').joinpath('data/articulated.yaml').read_text()

@@ -126,7 +126,7 @@ def case2_figures(summary, levels, noise_levels, out: Path):
 
 def time_history_figure(histories: dict, title: str, path: Path, samples_per_rev: int, caption: str):
     fig, axes = plt.subplots(len(histories), 1, figsize=(10, 2.1 * len(histories)), sharex=True)
-    for ax, (truth, h) in zip(np.atleast_1d(axes), histories.items()):
+    for ax, h in zip(np.atleast_1d(axes), histories.values()):
         prob = np.asarray(h['prob'])
         revs = np.arange(prob.shape[0]) / samples_per_rev
         for j, name in enumerate(h['names']):

@@ -124,3 +124,46 @@ def test_time_conversion_and_tacho():
     bad.revolution = 5
     with pytest.raises(sm.SensorMessageError):
         sm.tacho_from_msg(bad)
+
+
+def test_from_cdr_matches_deserialized(codec):
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(1)
+    for trial in range(20):
+        z = rng.standard_normal(18)
+        stamp = int(rng.integers(0, 2**31 * 10**9))
+        for s, m in codec.to_msgs(z, stamp):
+            if s.kind == "tip" and trial % 2:
+                m.header.frame_id = "rotor_hub"  # same, odd lengths come from names below
+                m.name = list(m.name)[::-1]
+                m.position = list(m.position)[::-1]
+            raw = serialize_message(m)
+            a = s.from_cdr(raw)
+            b = s.from_msg(m)
+            assert a[0] == b[0] == stamp
+            np.testing.assert_array_equal(a[1], b[1])
+            np.testing.assert_array_equal(a[2], b[2])
+
+
+def test_from_cdr_errors(codec):
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    s = codec.stream("tip")
+    js = JointState(name=["tip_flap_b1", "tip_rpm"], position=[0.0, 1.0])
+    js.header.frame_id = "rotor_hub"
+    with pytest.raises(sm.UnknownChannelError):
+        s.from_cdr(serialize_message(js))
+    js.name = ["tip_flap_b1"]
+    with pytest.raises(sm.ChannelCountError):
+        s.from_cdr(serialize_message(js))
+    js.header.frame_id = "x"
+    with pytest.raises(sm.FrameIdError):
+        s.from_cdr(serialize_message(js))
+    raw = serialize_message(codec.to_msgs(np.zeros(18), 0)[2][1])  # an Imu
+    for cut in (0, 5, 11, 30, len(raw) - 8):
+        with pytest.raises(sm.SensorMessageError):
+            codec.stream("accel_pilot_seat").from_cdr(raw[:cut])
+    with pytest.raises(sm.SensorMessageError):
+        codec.stream("hub").from_cdr(b"\x01\x00" + raw[2:])  # big endian: not ours

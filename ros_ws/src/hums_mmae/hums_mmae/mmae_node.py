@@ -182,7 +182,7 @@ def _make(shutdown, executor):
             self.subs = []
             for s in self.codec.streams:
                 self.subs.append(self.create_subscription(s.msg_type, s.topic, self._sensor_cb(s),
-                                                          rc.qos("sensor")))
+                                                          rc.qos("sensor"), raw=True))
             self.subs.append(self.create_subscription(Tacho, rc.TACHO_TOPIC, self._tacho_cb,
                                                       rc.qos("sensor")))
             self.create_timer(0.02, self._poll)
@@ -205,13 +205,13 @@ def _make(shutdown, executor):
         # ------------------------------------------------------------------ inputs
         def _sensor_cb(self, stream):
             key = stream.key
-            from_msg = stream.from_msg
+            from_cdr = stream.from_cdr  # raw subscription: no message objects on the hot path
             aligner = self.aligner
 
-            def cb(msg):
+            def cb(raw):
                 now = time.monotonic()
                 try:
-                    stamp, idx, values = from_msg(msg)
+                    stamp, idx, values = from_cdr(raw)
                 except sm.UnknownChannelError:
                     aligner.received[key] += 1
                     aligner.reject("unknown_channel")

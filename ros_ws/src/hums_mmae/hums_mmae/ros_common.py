@@ -442,6 +442,7 @@ def run_node(factory: Callable[..., Any], argv: Sequence[str] | None = None,
             if fin is not None:
                 try:
                     fin()
+                    code = code or int(getattr(node, "exit_code", 0) or 0)  # set by finish()
                 except Exception as e:  # noqa: BLE001 - report, still shut down
                     print(f"[{node.get_name()}] error while finishing: {e!r}", file=sys.stderr,
                           flush=True)

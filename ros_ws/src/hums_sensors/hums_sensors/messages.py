@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import struct
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -78,8 +79,8 @@ def ns_to_time(ns: int, out=None):
     from builtin_interfaces.msg import Time
 
     ns = int(ns)
-    if ns < 0:
-        raise ValueError(f"stamp must be >= 0 ns, got {ns}")
+    if not 0 <= ns < 2**31 * 1_000_000_000:  # builtin_interfaces/Time.sec is an int32
+        raise ValueError(f"stamp must be in [0, 2^31 s) as ns, got {ns}")
     t = Time() if out is None else out
     t.sec, t.nanosec = divmod(ns, 1_000_000_000)
     return t
@@ -88,6 +89,72 @@ def ns_to_time(ns: int, out=None):
 def time_to_ns(t) -> int:
     """builtin_interfaces/Time -> int nanoseconds."""
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+# ----------------------------------------------------------------------------- CDR reading
+# ROS 2 / Fast DDS plain CDR: a 4-byte encapsulation header (0x0001 = little endian), then the
+# fields with natural alignment relative to the end of that header.
+_CDR_BASE = 4
+
+
+def _align(pos: int, n: int) -> int:
+    r = (pos - _CDR_BASE) % n
+    return pos + (n - r if r else 0)
+
+
+def _cdr_check(raw) -> None:
+    if len(raw) < 12 or raw[0] != 0 or raw[1] != 1:
+        raise SensorMessageError("not little-endian plain CDR (encapsulation 0x0001)")
+
+
+def _cdr_string(raw, pos):
+    pos = _align(pos, 4)
+    (n,) = struct.unpack_from("<I", raw, pos)
+    pos += 4
+    if n == 0 or pos + n > len(raw):
+        raise SensorMessageError("string runs past the end of the message")
+    return pos + n, bytes(raw[pos:pos + n - 1]).decode()
+
+
+def _cdr_header(raw):
+    """std_msgs/Header -> (stamp_ns, frame_id, position after it)."""
+    _cdr_check(raw)
+    sec, nsec = struct.unpack_from("<iI", raw, _CDR_BASE)
+    pos, frame = _cdr_string(raw, _CDR_BASE + 8)
+    if sec < 0:
+        raise SensorMessageError(f"negative stamp {sec} s")
+    return sec * 1_000_000_000 + nsec, frame, pos
+
+
+def _cdr_strings(raw, pos):
+    pos = _align(pos, 4)
+    (n,) = struct.unpack_from("<I", raw, pos)
+    pos += 4
+    if n > len(raw):
+        raise SensorMessageError("string sequence longer than the message")
+    out = []
+    for _ in range(n):
+        pos, v = _cdr_string(raw, pos)
+        out.append(v)
+    return pos, out
+
+
+def _cdr_doubles(raw, pos):
+    pos = _align(pos, 4)
+    (n,) = struct.unpack_from("<I", raw, pos)
+    pos += 4
+    if n:
+        pos = _align(pos, 8)
+    if pos + 8 * n > len(raw):
+        raise SensorMessageError("double sequence runs past the end of the message")
+    return pos + 8 * n, np.frombuffer(raw, dtype="<f8", count=n, offset=pos).astype(float)
+
+
+def _cdr_fixed(raw, pos, n):
+    pos = _align(pos, 8)
+    if pos + 8 * n > len(raw):
+        raise SensorMessageError("message shorter than its fixed fields")
+    return np.frombuffer(raw, dtype="<f8", count=n, offset=pos).astype(float)
 
 
 # ----------------------------------------------------------------------------- channel mapping
@@ -248,6 +315,45 @@ class Stream:
     def _name_lookup(self) -> dict:
         return {n: i for i, n in enumerate(self.channels)}
 
+    # -- from serialized bytes (the MMAE node's hot path: no message objects are built)
+    def from_cdr(self, raw, check_frame: bool = True) -> tuple[int, np.ndarray, np.ndarray]:
+        """Like ``from_msg`` but straight from the CDR bytes of a raw subscription.
+
+        Reads only what the stream needs; raises the same named errors, and
+        ``SensorMessageError`` for bytes that are not a well-formed message of the type."""
+        try:
+            stamp, frame, pos = _cdr_header(raw)
+            if check_frame and frame != self.frame_id:
+                raise FrameIdError(f"{self.topic}: frame_id {frame!r}, expected {self.frame_id!r}")
+            if self.kind == "tip":
+                pos, names = _cdr_strings(raw, pos)
+                pos, values = _cdr_doubles(raw, pos)
+                if len(values) != len(names):
+                    raise ChannelCountError(f"{self.topic}: {len(names)} names but {len(values)} "
+                                            f"positions")
+                if names == list(self.channels):
+                    return stamp, self.indices, values / self.scale
+                lookup = self._name_lookup
+                try:
+                    local = [lookup[n] for n in names]
+                except KeyError as e:
+                    raise UnknownChannelError(f"{self.topic}: unknown channel {e.args[0]!r} "
+                                              f"(known: {', '.join(self.channels)})") from None
+                if len(set(local)) != len(local):
+                    raise UnknownChannelError(f"{self.topic}: duplicated channel names {names}")
+                local = np.asarray(local, dtype=np.intp)
+                return stamp, self.indices[local], values / self.scale[local]
+            if self.kind == "hub":
+                w = _cdr_fixed(raw, pos, 6)
+                return stamp, self.indices, w[self.slots] / self.scale
+            # Imu: orientation (4) + cov (9) + angular velocity (3) + cov (9), then the acceleration
+            a = _cdr_fixed(raw, pos, 37)[25:28]  # (+ its covariance: the whole message)
+            return stamp, self.indices, a[self.slots] / self.scale
+        except (struct.error, UnicodeDecodeError, ValueError) as e:
+            if isinstance(e, SensorMessageError):
+                raise
+            raise SensorMessageError(f"{self.topic}: malformed {self.type_name}: {e}") from None
+
 
 class SensorCodec:
     """All streams of a sensor set; z (m,) <-> one message per stream.
@@ -359,6 +465,10 @@ class SensorCodec:
     def from_msg(self, key_or_topic: str, msg, check_frame: bool = True):
         """(stamp_ns, indices, values) of one stream's message."""
         return self.stream(key_or_topic).from_msg(msg, check_frame)
+
+    def from_cdr(self, key_or_topic: str, raw, check_frame: bool = True):
+        """(stamp_ns, indices, values) of one stream's serialized message."""
+        return self.stream(key_or_topic).from_cdr(raw, check_frame)
 
     def from_msgs(self, msgs: dict) -> tuple[int, np.ndarray]:
         """{key or topic: msg} with one common stamp -> (stamp_ns, z (m,)); absent channels NaN."""

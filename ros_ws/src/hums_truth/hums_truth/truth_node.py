@@ -112,7 +112,6 @@ def _worker(params, fault, sensors, p, r0, q, stop):
     """Simulation process (spawned, niced): batches of runs ahead of the publisher. A separate
     process keeps the simulation's numpy work off the publishing thread's GIL."""
     parent = os.getppid()
-    q.cancel_join_thread()  # never block at exit on a pipe nobody reads any more
     try:
         os.nice(10)
     except OSError:
@@ -133,6 +132,8 @@ def _worker(params, fault, sensors, p, r0, q, stop):
             r0 += item[1].shape[0]
     except Exception as e:  # noqa: BLE001 - reported by the publisher
         q.put(("error", repr(e), 0.0))
+    if orphaned() or stop.is_set():
+        q.cancel_join_thread()  # nobody reads any more: do not block at exit on the pipe
 
 
 class RunSource:
@@ -166,8 +167,13 @@ class RunSource:
                 if self.stop.is_set():
                     return None
                 if self.proc is None or not self.proc.is_alive():
-                    raise RuntimeError("truth simulation worker exited") from None
-                continue
+                    try:  # it may have exited right after handing over its last batch
+                        r0, z, _ = self.q.get(timeout=2.0)
+                    except queue.Empty:
+                        raise RuntimeError(f"truth simulation worker exited without run {r}") \
+                            from None
+                else:
+                    continue
             if r0 == "error":
                 raise RuntimeError(f"truth simulation failed: {z}")
             for i in range(z.shape[0]):

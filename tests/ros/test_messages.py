@@ -167,3 +167,36 @@ def test_from_cdr_errors(codec):
             codec.stream("accel_pilot_seat").from_cdr(raw[:cut])
     with pytest.raises(sm.SensorMessageError):
         codec.stream("hub").from_cdr(b"\x01\x00" + raw[2:])  # big endian: not ours
+
+
+def test_to_cdr_is_the_serialized_message(codec):
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        z = rng.standard_normal(18)
+        stamp = int(rng.integers(0, 2**31 * 10**9))
+        for s, m in codec.to_msgs(z, stamp):
+            raw = s.to_cdr(z[s.indices], stamp)
+            back = deserialize_message(raw, s.msg_type)
+            assert len(raw) <= len(serialize_message(m))  # serialize_message pads the end
+            from hums_mmae import bagio
+
+            bagio.deserialize(raw, s.type_name)  # strict about the size: the wire format
+            assert back.header == m.header
+            if s.kind == "tip":
+                assert back.name == m.name and list(back.position) == list(m.position)
+                assert len(back.velocity) == len(back.effort) == 0
+            elif s.kind == "hub":
+                assert back.wrench == m.wrench
+            else:
+                assert back.orientation == m.orientation
+                for f in ("orientation_covariance", "angular_velocity_covariance",
+                          "linear_acceleration_covariance"):
+                    np.testing.assert_array_equal(getattr(back, f), getattr(m, f))
+                np.testing.assert_array_equal(
+                    [back.linear_acceleration.x, back.linear_acceleration.y,
+                     back.linear_acceleration.z],
+                    [m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z])
+            _, idx, v = s.from_cdr(raw)
+            np.testing.assert_array_equal(v, z[idx])

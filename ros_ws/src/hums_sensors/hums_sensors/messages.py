@@ -39,6 +39,7 @@ This module imports message packages only (no rclpy), so it can be used offline 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 import struct
 from typing import Iterable, Sequence
@@ -95,6 +96,15 @@ def time_to_ns(t) -> int:
 # ROS 2 / Fast DDS plain CDR: a 4-byte encapsulation header (0x0001 = little endian), then the
 # fields with natural alignment relative to the end of that header.
 _CDR_BASE = 4
+
+
+_ENCAP = b"\x00\x01\x00\x00"
+
+
+def _pad(buf: bytes, n: int) -> bytes:
+    """Zero padding of a buffer that starts at payload offset 8 (after the stamp)."""
+    r = (len(buf) + 8) % n
+    return buf + b"\0" * (n - r if r else 0)
 
 
 def _align(pos: int, n: int) -> int:
@@ -274,6 +284,61 @@ class Stream:
             msg.orientation_covariance = oc
             msg.angular_velocity_covariance = oc
         return msg
+
+    # -- to serialized bytes (the truth node's hot path)
+    def to_cdr(self, values, stamp_ns: int) -> bytes:
+        """values (k,) -> the CDR bytes of ``to_msg(values, stamp_ns)`` (publish them raw)."""
+        v = np.asarray(values, dtype="<f8").reshape(-1)
+        if v.shape[0] != len(self.indices):
+            raise ChannelCountError(f"{self.key}: expected {len(self.indices)} values "
+                                    f"{self.channels}, got {v.shape[0]}")
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        if not 0 <= sec < 2**31:
+            raise ValueError(f"stamp must be in [0, 2^31 s) as ns, got {stamp_ns}")
+        head, tail, layout = self._cdr_template
+        v = v * self.scale
+        if self.kind == "tip":
+            body = v.tobytes()
+        elif self.kind == "hub":
+            w = np.zeros(6)
+            w[self.slots] = v
+            body = w.tobytes()
+        else:
+            a = np.full(3, np.nan)
+            a[self.slots] = v
+            body = a.tobytes()
+        return b"".join((_ENCAP, struct.pack("<iI", sec, nsec), head, body, tail))
+
+    @functools.cached_property
+    def _cdr_template(self):
+        """(bytes after the stamp up to the values, bytes after the values, kind)."""
+        def string(buf, text):
+            b = text.encode() + b"\0"
+            return _pad(buf, 4) + struct.pack("<I", len(b)) + b
+
+        head = string(b"", self.frame_id)  # positions relative to the stamp's end (offset 12)
+        if self.kind == "tip":
+            head = _pad(head, 4) + struct.pack("<I", len(self.channels))
+            for c in self.channels:
+                head = string(head, c)
+            head = _pad(head, 4) + struct.pack("<I", len(self.channels))
+            head = _pad(head, 8)
+            # velocity[], effort[] empty: two zero counts (what Fast DDS puts on the wire; no
+            # alignment padding for an empty double sequence)
+            tail = struct.pack("<II", 0, 0)
+            return head, tail, "tip"
+        if self.kind == "hub":
+            return _pad(head, 8), b"", "hub"
+        cov_a = np.zeros(9)
+        for ax in range(3):
+            cov_a[4 * ax] = -1.0
+        for s, sg in zip(self.slots.tolist(), (self.sigma * self.scale).tolist()):
+            cov_a[4 * s] = sg * sg
+        not_given = np.zeros(9)
+        not_given[0] = -1.0
+        head = _pad(head, 8) + np.array([0.0, 0.0, 0.0, 1.0]).tobytes() + not_given.tobytes() \
+            + np.zeros(3).tobytes() + not_given.tobytes()
+        return head, cov_a.tobytes(), "accel"
 
     # -- from message
     def from_msg(self, msg, check_frame: bool = True) -> tuple[int, np.ndarray, np.ndarray]:

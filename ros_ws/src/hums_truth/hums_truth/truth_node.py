@@ -300,7 +300,8 @@ def _make(shutdown, executor):
                         for s in streams:
                             if s.key in muted:
                                 continue
-                            self.pubs[s.key].publish(s.to_msg(zk[s.indices], stamp))
+                            # serialized directly (Stream.to_cdr): ~7x cheaper than to_msg
+                            self.pubs[s.key].publish(s.to_cdr(zk[s.indices], stamp))
                             self.counts[s.topic] += 1
                         self.sample = i + 1
                     self.run = r = r + 1

@@ -64,9 +64,9 @@ def bench_study(scheduler=None) -> dict:
     from pathlib import Path
 
     from .fullstudy.cases import StudySettings
+    from .fullstudy.cells import CellSpec
     from .fullstudy.main import CASES, run_study
     from .fullstudy.runner import run_cells
-    from .fullstudy.cells import CellSpec
 
     settings = StudySettings()
     with tempfile.TemporaryDirectory() as tmp:

@@ -117,7 +117,7 @@ class SensorSet:
         object.__setattr__(self, 'noise', noise)
 
     @classmethod
-    def from_names(cls, names, noise=None) -> 'SensorSet':
+    def from_names(cls, names, noise=None) -> SensorSet:
         if isinstance(names, str):
             names = [n for n in names.replace('+', ',').split(',') if n]
         return cls(tuple(names), dict(noise or {}))

@@ -30,8 +30,8 @@ hums_mmae:
     discretization: "zoh"
     # a stream silent this long is treated as missing; an incomplete sample is processed after this long (wall clock s) [0.01..60]
     sensor_timeout_s: 0.5
-    # samples buffered while waiting for their streams [8..100000]
-    max_pending: 256
+    # samples buffered while waiting for their streams or tacho [8..100000]
+    max_pending: 4096
     # before subscribing to the sensors, wait until every output topic has this many subscribers (the recorder: 1) [>= 0]
     min_subscribers: 0
     # give up (exit 3) when the output subscribers are not there after this long [> 0]

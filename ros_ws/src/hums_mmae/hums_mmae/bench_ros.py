@@ -6,7 +6,10 @@ script and measures, from the bag and the node summaries:
 * ``all_sensors``: the largest real-time factor (of a ladder) at which the pipeline with every
   sensor (tip + hub + 3 accelerometers, 128 samples/rev) records every published message and
   the MMAE node turns every sample into probabilities (zero lost);
-* ``mmae_tip``: the same for the tip set (the MMAE node's own limit);
+* ``pipeline_tip_max_rtf``: the same for the tip set (whole pipeline);
+* ``mmae_tip_max_rtf``: the MMAE node alone: the tip flight recorded at 1x replayed into a fresh
+  MMAE node at a ladder of rates; ok = every message received, every sample processed, done
+  within 100 ms of the replay's end, the replay itself at >= 0.9 of the rate;
 * ``latency_1x``: sample-to-probability latency p50 / p99 at 1x, all sensors: the recorder's
   receive time of each probability message minus the sample's stamp (at 1x the truth stamps a
   sample with its scheduled wall-clock publish time), plus the MMAE node's internal latency;
@@ -106,6 +109,77 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False) ->
     return res
 
 
+def mmae_replay_trial(bag, rate: float, work: Path, domain: int) -> dict:
+    """The MMAE node alone: the sensor topics and tacho of a recorded flight replayed at
+    ``rate`` into a fresh MMAE node (the truth node is not the limit here)."""
+    import json
+    import subprocess
+    import sys
+
+    from .ros_launch import Launcher, NodeSpec
+
+    cfg = json.loads(next(m for m in bagio.load_messages(bag, [rc.MMAE_CONFIG_TOPIC])[
+        rc.MMAE_CONFIG_TOPIC])[1].data)
+    topics = [t for t in bagio.bag_info(bag).topics
+              if (t.startswith(rc.SENSOR_PREFIX) and bagio.bag_info(bag).counts[t]) or
+              t == rc.TACHO_TOPIC]
+    out = work / f"mmae_replay_{rate:g}x"
+    launcher = Launcher(out, domain)
+    params = {k: v for k, v in cfg["params"].items() if k not in ("summary_path",)}
+    params.update({"summary_path": str(out / "mmae.json"), "min_subscribers": 0,
+                   "sensor_timeout_s": 5.0})
+    try:
+        launcher.start(NodeSpec("mmae", "hums_mmae.mmae_node", params, None, 900))
+        launcher.wait_ready("mmae")
+        cpu0 = launcher.cpu_snapshot()
+        r = subprocess.run([sys.executable, "-m", "hums_mmae.replay", str(bag), "--rate",
+                            str(rate), "--topics", *topics, "--json"], env=launcher.env,
+                           capture_output=True, text=True, timeout=600)
+        t_end = time.time_ns()
+        if r.returncode != 0:
+            raise RuntimeError(f"replay failed: {r.stderr[-2000:]}")
+        rep = json.loads(r.stdout)
+        time.sleep(0.5)
+        cpu1 = launcher.cpu_snapshot()
+        launcher.stop("mmae")
+    finally:
+        launcher.close()
+    s = json.loads((out / "mmae.json").read_text())
+    info = bagio.bag_info(bag)
+    span = max(info.end_ns - info.start_ns, 1) / 1e9
+    tip_sent = sum(n for t, n in rep["published"].items() if t.startswith(rc.SENSOR_PREFIX))
+    received = sum(n for k, n in s["received"].items() if k != "tacho")
+    n_samples = info.counts.get(rc.PROB_TOPIC, 0)
+    t_end = rep.get("end_wall_ns", t_end)  # the replay's last publish
+    lag_ms = (s.get("last_sample_wall_ns", 0) - t_end) / 1e6
+    res = {"rate": rate, "messages_replayed": tip_sent, "messages_received": received,
+           "samples": n_samples, "samples_processed": s["samples_processed"],
+           "replay_s": rep["duration_s"], "achieved_rate": None,
+           "processing_lag_after_replay_ms": lag_ms,
+           "samples_per_s": s["samples_processed"] / max(rep["duration_s"], 1e-9),
+           "cpu_percent": (100.0 * (cpu1["mmae"] - cpu0["mmae"]) / max(rep["duration_s"], 1e-9)
+                           if cpu0.get("mmae") is not None and cpu1.get("mmae") is not None
+                           else None),
+           "rejected": s["rejected"]}
+    # the replayed data span from the first sensor message to the last, at the asked rate
+    sens = [m.log_time_ns for m in bagio.read_bag(bag, topics)]
+    if sens:
+        data_s = (max(sens) - min(sens)) / 1e9
+        res["achieved_rate"] = data_s / max(rep["duration_s"], 1e-9)
+        span = data_s
+    res["data_span_s"] = span
+    # how fast the node got through the data: span / (its last sample - the replay's start)
+    busy_s = (s.get("last_sample_wall_ns", 0) - rep.get("start_wall_ns", t_end)) / 1e9
+    res["mmae_processing_factor"] = span / busy_s if busy_s > 0 else None
+    res["cpu_us_per_sample"] = ((cpu1["mmae"] - cpu0["mmae"]) * 1e6 / max(n_samples, 1)
+                                if cpu0.get("mmae") is not None and cpu1.get("mmae") is not None
+                                else None)
+    res.pop("cpu_percent", None)
+    res["ok"] = bool(received == tip_sent and s["samples_processed"] == n_samples
+                     and lag_ms < 100.0 and (res["achieved_rate"] or 0) >= 0.9 * rate)
+    return res
+
+
 def ros_bench(args=None) -> dict:
     args = args or argparse.Namespace()
     ladder = _ladder(args, "ros_ladder", "HUMS_BENCH_LADDER", [1, 2, 3, 5])
@@ -131,7 +205,24 @@ def ros_bench(args=None) -> dict:
             return best
 
         result["all_sensors_max_rtf"] = ladder_run(ALL, ladder, latency_at_1x=True)
-        result["mmae_tip_max_rtf"] = ladder_run(["tip"], tip_ladder)
+        result["pipeline_tip_max_rtf"] = ladder_run(["tip"], tip_ladder)
+        # the MMAE node alone on the tip set: a recorded tip flight replayed ever faster
+        src = work / "tip_1x" / "bag"
+        result["mmae_tip_replay"] = []
+        best = None
+        if src.exists():
+            for rate in _ladder(args, "ros_replay_ladder", "HUMS_BENCH_REPLAY_LADDER",
+                                [5, 10, 20, 40]):
+                tr = mmae_replay_trial(src, rate, work, domain)
+                result["mmae_tip_replay"].append(tr)
+                if not tr["ok"]:
+                    break
+                best = rate
+        result["mmae_tip_max_rtf"] = best
+        factors = [t["mmae_processing_factor"] for t in result["mmae_tip_replay"]
+                   if t.get("mmae_processing_factor") and t["messages_received"] ==
+                   t["messages_replayed"] and t["samples_processed"] == t["samples"]]
+        result["mmae_tip_processing_factor_max"] = max(factors) if factors else None
     one = next((t for t in result["trials"] if t["sensors"] == ALL and t["rtf"] == 1), None)
     if one:
         result["latency_1x_all_sensors"] = one.get("latency_sample_to_probability")

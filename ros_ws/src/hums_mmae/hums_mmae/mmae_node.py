@@ -60,7 +60,7 @@ PARAMS = (
     rc.Param("sensor_timeout_s", 0.5, "a stream silent this long is treated as missing; an "
              "incomplete sample is processed after this long (wall clock s)",
              lambda v: 0.01 <= v <= 60, "0.01..60"),
-    rc.Param("max_pending", 256, "samples buffered while waiting for their streams",
+    rc.Param("max_pending", 4096, "samples buffered while waiting for their streams or tacho",
              lambda v: 8 <= v <= 100000, "8..100000"),
     rc.Param("min_subscribers", 0, "before subscribing to the sensors, wait until every output "
              "topic has this many subscribers (the recorder: 1)", lambda v: v >= 0, ">= 0"),
@@ -164,6 +164,7 @@ def _make(shutdown, executor):
             self.last_prob = None
             self.dt_ns = 2e9 * math.pi / (34.0 * p["samples_per_rev"])
             self.processed = 0
+            self.last_sample_wall_ns = 0
             self.t_start = time.monotonic()
             self._rate_mark = (time.monotonic(), {})
             self.diag.set("filter bank", rc.OK, f"bank built in {self.build_s:.2f} s, waiting "
@@ -257,6 +258,7 @@ def _make(shutdown, executor):
                     self._publish_decision(do)
                 if samples:
                     self.processed += 1
+                    self.last_sample_wall_ns = time.time_ns()
                     self.latency.add(time.monotonic() - rs.arrival)
                     self.stamp_age.add(time.time_ns() - rs.stamp_ns)
 
@@ -367,10 +369,14 @@ def _make(shutdown, executor):
             summary = {"node": NODE_NAME, "published": published,
                        "received": dict(self.aligner.received),
                        "samples_processed": self.processed,
+                       "last_sample_wall_ns": self.last_sample_wall_ns,
                        "runs_started": self.mmae.runs_started, "rejected": self.rejections(),
                        "silent_streams": sorted(self.aligner.silent),
                        "latency_ms": {"p50": self.latency.q(50) * 1e3,
                                       "p99": self.latency.q(99) * 1e3},
+                       "step_ms": {"p50": self.step_time.q(50) * 1e3,
+                                   "p99": self.step_time.q(99) * 1e3,
+                                   "max": self.step_time.q(100) * 1e3},
                        "stamp_age_ms": {"p50": self.stamp_age.q(50) / 1e6,
                                         "p99": self.stamp_age.q(99) / 1e6},
                        "bank_build_s": self.build_s, "config": self.config()}

@@ -22,7 +22,7 @@ from . import ros_common as rc
 
 def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
            discovery_timeout_s: float = 10.0, node_name: str = "hums_replay",
-           linger_s: float = 0.5, progress=None) -> dict:
+           linger_s: float = 0.2, progress=None) -> dict:
     """Publish the bag; returns {'published': {topic: n}, 'duration_s', 'late_max_ms', ...}."""
     if rate < 0:
         raise ValueError(f"rate must be >= 0 (0 = as fast as possible), got {rate}")
@@ -60,6 +60,7 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
         counts = {t: 0 for t in chosen}
         late_max = 0.0
         t_wall0 = time.perf_counter()
+        start_wall_ns = time.time_ns()
         t_log0 = msgs[0].log_time_ns if msgs else 0
         for i, m in enumerate(msgs):
             if shutdown.requested.is_set():
@@ -77,12 +78,15 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
             if progress is not None and i % 1000 == 0:
                 progress(i, len(msgs))
         duration = time.perf_counter() - t_wall0
-        # let reliable transports deliver the tail before the publishers go away
+        end_wall_ns = time.time_ns()
+        # reliable delivery of the tail before the publishers go away
+        acked = rc.wait_all_acked(pubs.values(), timeout_s=max(10.0, linger_s))
         end = time.monotonic() + linger_s
         while time.monotonic() < end and not shutdown.requested.is_set():
             executor.spin_once(timeout_sec=0.02)
         return {"bag": str(info.path), "published": counts, "messages": sum(counts.values()),
-                "interrupted": shutdown.requested.is_set(),
+                "interrupted": shutdown.requested.is_set(), "all_acked": acked,
+                "start_wall_ns": start_wall_ns, "end_wall_ns": end_wall_ns,
                 "duration_s": duration, "rate": rate, "late_max_ms": late_max * 1e3,
                 "subscribers_matched": matched, "bag_complete": info.complete}
     finally:

@@ -82,6 +82,10 @@ def localhost_env(domain_id: int | None = None, base: dict | None = None,
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
     env.setdefault("PYTHONUNBUFFERED", "1")
+    # the nodes' matrices are small: BLAS threads only fight over the 2 cores (measured: the
+    # MMAE node took ~190 % CPU with threaded OpenBLAS for what one thread does faster)
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
     return env
 
 
@@ -364,6 +368,22 @@ def drain(executor, counter: Callable[[], int], idle_s: float = 0.3, max_s: floa
         elif time.monotonic() - t_last >= idle_s:
             break
     return last - start
+
+
+def wait_all_acked(publishers, timeout_s: float = 5.0) -> bool:
+    """Block until every reliable subscriber acknowledged everything published (so a process
+    that exits right after publishing loses nothing in flight)."""
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + timeout_s
+    ok = True
+    for pub in publishers:
+        left = max(end - time.monotonic(), 0.0)
+        try:
+            ok &= bool(pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))))
+        except Exception:  # noqa: BLE001 - best effort (e.g. a best-effort publisher)
+            ok = False
+    return ok
 
 
 # ----------------------------------------------------------------------------- main loop

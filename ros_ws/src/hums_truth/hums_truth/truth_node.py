@@ -352,7 +352,8 @@ def _make(shutdown, executor):
                        "config": self.config()}
             if self.p["summary_path"]:
                 rc.write_json_atomic(self.p["summary_path"], summary)
-            time.sleep(0.2)  # let reliable transports deliver the last samples
+            # reliable delivery of the last samples before the publishers go away
+            rc.wait_all_acked([*self.pubs.values(), self.tacho_pub], timeout_s=5.0)
 
     return TruthNode()
 

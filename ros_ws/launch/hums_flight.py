@@ -32,7 +32,7 @@ from pathlib import Path
 
 from hums_mmae import bagio
 from hums_mmae import ros_common as rc
-from hums_mmae.ros_launch import LaunchError, Launcher, NodeDied, NodeSpec
+from hums_mmae.ros_launch import Launcher, LaunchError, NodeDied, NodeSpec
 
 # What a plain `hums fly` flies: a clearly detectable fault on the tip sensors.
 DEFAULTS = {

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hums_sensors.messages import TachoPulse
 from hums_mmae.ros_align import OnlineMMAE, SampleAligner
+from hums_sensors.messages import TachoPulse
 
 N, R = 4, 2
 DT = 1_000_000.0  # ns per sample (fake rotor)

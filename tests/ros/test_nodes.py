@@ -3,7 +3,6 @@ no crash, probabilities intact), silent sensor, ground station restarted mid-fli
 
 import json
 import signal
-import time
 
 import numpy as np
 import pytest
@@ -23,9 +22,10 @@ def _collect(ros, cls, topic, qos):
 
 
 def test_truth_node_publishes_a_run(ros, spawn, tmp_path, warm_models):
-    from hums_interfaces.msg import Tacho
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
+
+    from hums_interfaces.msg import Tacho
 
     tip = _collect(ros, JointState, "/hums/sensors/tip", rc.qos("sensor"))
     tacho = _collect(ros, Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
@@ -59,11 +59,12 @@ def _tip_msg(codec, z, stamp):
 
 def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_models):
     from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
     from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
     from hums_sensors import SensorSet
     from hums_truth.params import RotorParams
     from hums_truth.simulate import simulate_truth
-    from sensor_msgs.msg import JointState
 
     sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
     rec = simulate_truth(RotorParams.load(), None, sensors, n_runs=1, seed=3)

@@ -16,8 +16,9 @@ TOPICS = ["/hums/sensors/tip", rc.TACHO_TOPIC, rc.PROB_TOPIC, rc.DECISION_TOPIC,
 
 def _publish_pattern(ros, pubs, n, rate_hz=500.0):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
     from sensor_msgs.msg import JointState
+
+    from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
 
     t0 = time.perf_counter()
     for i in range(n):
@@ -79,7 +80,7 @@ def test_recorder_counts_and_standard_readers(ros, spawn, tmp_path):
     n_tacho = 0
     with open(mcap_file, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages(
+        for schema, _channel, _message, decoded in reader.iter_decoded_messages(
                 topics=[rc.TACHO_TOPIC]):
             assert schema.encoding == "ros2msg" and decoded.samples_per_rev == 10
             n_tacho += 1

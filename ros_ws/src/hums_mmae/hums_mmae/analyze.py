@@ -314,7 +314,9 @@ def report_md(r: dict) -> str:
         return "n/a" if x is None else f"{x:.3g}"
 
     lines = [f"# Flight analysis: {Path(r['bag']).name}", "",
-             f"- bag: `{r['bag']}` ({'complete' if r['bag_complete'] else 'cut off, read up to its last complete chunk'})",
+             f"- bag: `{r['bag']}` ("
+             + ("complete" if r["bag_complete"] else "cut off, read up to its last complete chunk")
+             + ")",
              f"- true case: **{r['true_case']}**; bank: {', '.join(r['hypotheses'])} on "
              f"{'+'.join(r['sensors'])}, N={r['samples_per_rev']} samples/rev, "
              f"{r['revs_per_run']} revs/run",

@@ -20,9 +20,9 @@ from __future__ import annotations
 import dataclasses
 import struct
 import time
+from collections.abc import Iterator
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterator
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
@@ -271,7 +271,7 @@ def bag_info(path) -> BagInfo:
     for f in mcap_files(bag):
         channels, msgs, rest = scan_mcap(f)
         left += rest
-        for cid, (topic, typ) in channels.items():
+        for topic, typ in channels.values():
             topics[topic] = typ
             counts.setdefault(topic, 0)
         for t, cid, _ in msgs:

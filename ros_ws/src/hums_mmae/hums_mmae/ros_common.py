@@ -16,8 +16,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 # ----------------------------------------------------------------------------- topics
 TACHO_TOPIC = "/hums/tacho"
@@ -47,7 +48,8 @@ SYSTEM_TOPIC_TYPES = {
     VERDICT_TOPIC: "hums_interfaces/msg/GroundStationVerdict",
     DIAG_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
-LATCHED_TOPICS = (DECISION_TOPIC, VERDICT_TOPIC, TRUTH_CONFIG_TOPIC, MMAE_CONFIG_TOPIC)  # transient-local: late joiners get history
+# transient-local: late joiners (a restarted ground station, a monitor) get the history
+LATCHED_TOPICS = (DECISION_TOPIC, VERDICT_TOPIC, TRUTH_CONFIG_TOPIC, MMAE_CONFIG_TOPIC)
 
 CUSTOM_MSG_NAMES = ("Tacho", "HypothesisProbabilities", "RevolutionDecision",
                     "GroundStationVerdict")
@@ -448,6 +450,13 @@ def run_node(factory: Callable[..., Any], argv: Sequence[str] | None = None,
                   file=sys.stderr, flush=True)
             return 3
         executor.add_node(node)
+        # everything built at start-up (modules, models, caches) goes to the permanent generation:
+        # later full collections then only walk the few objects of the running loop (no 10-100 ms
+        # pauses in the middle of the sample stream)
+        import gc
+
+        gc.collect()
+        gc.freeze()
         step = getattr(node, "step", None)
         while not shutdown.requested.is_set():
             executor.spin_once(timeout_sec=0.05)

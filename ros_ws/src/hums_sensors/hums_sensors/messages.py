@@ -42,7 +42,7 @@ import dataclasses
 import functools
 import re
 import struct
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -490,7 +490,7 @@ class SensorCodec:
                       slots=np.asarray(slots, dtype=np.intp), sigma=self.sigma[idx], scale=scale)
 
     @classmethod
-    def from_sensor_set(cls, sensors) -> "SensorCodec":
+    def from_sensor_set(cls, sensors) -> SensorCodec:
         return cls(sensors.channels, sigma=getattr(sensors, "sigma", None),
                    units=getattr(sensors, "units", None), groups=getattr(sensors, "groups", None))
 

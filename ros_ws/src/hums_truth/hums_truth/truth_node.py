@@ -25,8 +25,6 @@ import sys
 import threading
 import time
 
-import numpy as np
-
 from hums_mmae import ros_common as rc  # ROS plumbing shared by every HUMS node
 
 NODE_NAME = "hums_truth"

@@ -196,9 +196,14 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("hums_monitor", context=ctx)
-    from rclpy.executors import SingleThreadedExecutor
+    try:  # the EventsExecutor keeps up with every topic of the system (thousands of msg/s)
+        from rclpy.experimental import EventsExecutor
 
-    executor = SingleThreadedExecutor(context=ctx)
+        executor = EventsExecutor(context=ctx)
+    except Exception:  # noqa: BLE001 - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     state = MonitorState()
     bridge = FoxgloveBridge(rc.SYSTEM_TOPIC_TYPES, port) if foxglove else None
@@ -241,6 +246,8 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
                     else:
                         out.write(text + "\n\n")
                     out.flush()
+        if json_out:  # take what is still queued before reporting
+            rc.drain(executor, lambda: sum(state.totals.values()), idle_s=0.3, max_s=5.0)
         state.decode(deser)
         result = state.as_dict(time.monotonic())
         if bridge is not None:

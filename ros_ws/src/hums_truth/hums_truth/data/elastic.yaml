@@ -44,8 +44,14 @@ modes:
   # collective, coupled flap/lag/torsion through the pitch and twist; sorted by frequency.
   filter: 6                      # per blade in the filters: lag 1, flap 1-3, torsion 1, lag 2
                                  #   (0.66 .. 4.9/rev); tests/elastic: they capture the hub loads
-  truth: 12                      # per blade in the truth (up to ~14/rev: flap 1-6, lag 1-3, torsion 1-3)
-  reference_collective: 0.14     # theta_0.75 of the modal basis [rad] (near the trimmed 8.8 deg)
+  truth: 16                      # per blade in the truth (up to 24/rev: flap 1-8, lag 1-4, torsion 1-4)
+  reference_collective: 0.14     # theta_0.75 of the modal basis [rad] (near the trimmed 9.8 deg)
+  # Structural equations of the truth: 'exact' = the bending stiffness rotated to the exact total
+  # pitch (control + twist + elastic twist) at the Gauss points; 'second_order' = expanded to
+  # second order in the deflections (the Hodges-Dowell ordering, the filters' form). The two
+  # trimmed hub loads differ by 23 N rms (the root curvature makes (EI_c - EI_f) w''^2 phi^2
+  # comparable to the torsion stiffness); their crack signatures by 1 %.
+  truth_structure: exact
 aerodynamics:                    # the rigid rotor's (data/articulated.yaml, docs/rotor.md)
   air_density: 1.225             # [kg/m^3], ISA sea level
   lift_curve_slope: 5.73         # a [1/rad] (Johnson, Helicopter Theory 5.2)

@@ -44,7 +44,7 @@ class Mesh:
     radius: float
 
     @classmethod
-    def uniform(cls, root: float, radius: float, n_elements: int) -> 'Mesh':
+    def uniform(cls, root: float, radius: float, n_elements: int) -> Mesh:
         if not (isinstance(n_elements, (int, np.integer)) and n_elements >= 1):
             raise MeshError(f'mesh.elements = {n_elements!r}: must be a positive integer')
         return cls(np.linspace(root, radius, int(n_elements) + 1), float(radius))

@@ -111,7 +111,7 @@ class BladeStructure:
         return self.elastic_matrix(pitch) + omega ** 2 * self.rotation_matrix(pitch)
 
     def modes(self, omega: float, collective: float = 0.0, n: int | None = None,
-              twist: bool = True) -> 'Modes':
+              twist: bool = True) -> Modes:
         """Undamped vacuum modes about the undeformed blade, sorted by frequency, mass-normalised."""
         mass = self.mass_matrix()
         stiff = self.stiffness_matrix(omega, collective, twist)

@@ -21,12 +21,13 @@ from ..linearize import LinearRotorModel
 from .linear import linearize
 from .params import Crack, ElasticParams, crack_name
 from .rotor import ElasticRotor
+from .threads import single_blas_thread
 from .trim import ElasticTrim, solve_trim
 
 _MEMORY: dict = {}
 _HERE = Path(__file__).parent
 _SOURCES = [_HERE / f for f in ('params.py', 'beam.py', 'blade.py', 'rotor.py', 'trim.py',
-                                'linear.py')] + [_HERE.parent / f for f in ('aero.py', 'integrate.py',
+                                'linear.py', 'hypotheses.py')] + [_HERE.parent / f for f in ('aero.py', 'integrate.py',
                                                                             'linearize.py')]
 
 
@@ -56,10 +57,28 @@ def role_modes(ep: ElasticParams, role: str) -> int:
     raise ValueError(f"role = {role!r}: 'filter' or 'truth'")
 
 
-def trimmed_rotor(ep: ElasticParams, crack: Crack | None, n_modes: int, samples_per_rev: int = 128):
+def make_rotor(ep: ElasticParams, crack: Crack | None, n_modes: int,
+               structural: str = 'second_order') -> ElasticRotor:
+    """The hypothesis's rotor equations (FE assembly, modes, projections), kept in memory."""
+    key = ('rotor', json.dumps([ep.as_dict(), _crack_key(crack), int(n_modes), structural],
+                               sort_keys=True, default=str))
+    if key not in _MEMORY:
+        with single_blas_thread():
+            _MEMORY[key] = ElasticRotor(ep, crack, n_modes, structural=structural)
+    return _MEMORY[key]
+
+
+def truth_structure(ep: ElasticParams) -> str:
+    """The truth's structural form (data/elastic.yaml modes.truth_structure)."""
+    return ep.truth_structure
+
+
+def trimmed_rotor(ep: ElasticParams, crack: Crack | None, n_modes: int, samples_per_rev: int = 128,
+                  structural: str = 'second_order'):
     """(ElasticRotor, ElasticTrim) of a hypothesis, cached."""
-    key = _key('elastic-trim', ep.as_dict(), _crack_key(crack), int(n_modes), int(samples_per_rev))
-    rotor = ElasticRotor(ep, crack, n_modes)
+    key = _key('elastic-trim', ep.as_dict(), _crack_key(crack), int(n_modes), int(samples_per_rev),
+               structural)
+    rotor = make_rotor(ep, crack, n_modes, structural)
     if key in _MEMORY:
         return rotor, _MEMORY[key]
     path = cache_dir() / f'elastic-trim-{key}.npz'
@@ -69,7 +88,12 @@ def trimmed_rotor(ep: ElasticParams, crack: Crack | None, n_modes: int, samples_
                            float(data['periodicity']), int(data['samples_per_rev']),
                            int(data['iterations']))
     else:
-        trim = solve_trim(rotor, samples_per_rev)
+        guess = None
+        if crack is not None:    # warm start from the undamaged rotor's trim (2 Newton steps)
+            guess = trimmed_rotor(ep, None, n_modes, samples_per_rev, structural)[1]
+            guess = (guess.controls, guess.orbit[0])
+        with single_blas_thread():
+            trim = solve_trim(rotor, samples_per_rev, guess=guess)
         tmp = path.with_suffix('.tmp.npz')
         np.savez(tmp, controls=trim.controls, orbit=trim.orbit, mean_wrench=trim.mean_wrench,
                  residual=trim.residual, periodicity=trim.periodicity,
@@ -79,12 +103,41 @@ def trimmed_rotor(ep: ElasticParams, crack: Crack | None, n_modes: int, samples_
     return rotor, trim
 
 
+PERIODIC = ('reference', 'reduced')
+
+
+def reference_output(ep: ElasticParams, crack: Crack | None, sensors, samples_per_rev: int = 128,
+                     n_modes: int | None = None, structural: str | None = None) -> np.ndarray:
+    """Noise-free sensor channels (N, m) along the hypothesis's own trimmed orbit, computed by
+    default with the truth's model (modes.truth modes, modes.truth_structure)."""
+    from ..integrate import sample_interval
+    n_modes = int(n_modes or ep.truth)
+    structural = structural or ep.truth_structure
+    rotor, trim = trimmed_rotor(ep, crack, n_modes, samples_per_rev, structural)
+    t = np.arange(samples_per_rev) * sample_interval(rotor, samples_per_rev)
+    _, snap = rotor.evaluate(trim.orbit[:samples_per_rev], t, trim.controls, snapshot=True)
+    return sensors.measure(snap)
+
+
 def linear_model(ep: ElasticParams, crack: Crack | None, sensors, samples_per_rev: int = 128,
-                 discretization: str = 'zoh', n_modes: int | None = None) -> LinearRotorModel:
-    """The hypothesis's discrete periodic filter model (default: the filters' mode count)."""
+                 discretization: str = 'zoh', n_modes: int | None = None,
+                 periodic: str = 'reference') -> LinearRotorModel:
+    """The hypothesis's discrete periodic filter model.
+
+    Deviation dynamics (phi, gamma, h, d): the linearization of the reduced rotor (n_modes per
+    blade, default the filters' modes.filter) about its own trim. Known periodic output y_trim:
+    periodic = 'reference' (default): the hypothesis's own trimmed hub loads computed with the
+    truth's model (modes.truth modes, modes.truth_structure): the periodic response is computed
+    once, offline, with the
+    best model of that hypothesis, while the online filter carries only the low-order dynamics
+    of the deviations; 'reduced': the reduced model's own trimmed output (its modal truncation
+    then biases every hypothesis alike, by ~100 N in the 2/rev vertical force; docs/elastic.md).
+    """
+    if periodic not in PERIODIC:
+        raise ValueError(f'periodic = {periodic!r}: one of {PERIODIC}')
     n_modes = int(n_modes or ep.filter)
     key = _key('elastic-lin', ep.as_dict(), _crack_key(crack), n_modes, int(samples_per_rev),
-               sensors.names, discretization)
+               sensors.names, discretization, periodic)
     if key in _MEMORY:
         lin = _MEMORY[key]
     else:
@@ -97,8 +150,12 @@ def linear_model(ep: ElasticParams, crack: Crack | None, sensors, samples_per_re
                                    dt=float(data['dt']), discretization=str(data['discretization']),
                                    **values)
         else:
-            rotor, trim = trimmed_rotor(ep, crack, n_modes, samples_per_rev)
-            lin = linearize(rotor, trim, sensors, discretization)
+            with single_blas_thread():
+                rotor, trim = trimmed_rotor(ep, crack, n_modes, samples_per_rev)
+                lin = linearize(rotor, trim, sensors, discretization)
+                if periodic == 'reference':
+                    lin = dataclasses.replace(lin, y_trim=reference_output(ep, crack, sensors,
+                                                                           samples_per_rev))
             tmp = path.with_suffix('.tmp.npz')
             np.savez(tmp, **{k: (np.array(getattr(lin, k)) if k != 'channels'
                                  else np.array(lin.channels)) for k in fields})

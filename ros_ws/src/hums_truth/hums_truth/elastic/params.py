@@ -149,6 +149,7 @@ class ElasticParams:
     filter: int
     truth: int
     reference_collective: float
+    truth_structure: str
     air_density: float
     lift_curve_slope: float
     profile_drag: float
@@ -186,6 +187,9 @@ class ElasticParams:
                 raise ElasticParameterError(
                     f'{section}.{key} = {value!r} is outside its documented range [{low}, {high}]')
             object.__setattr__(self, key, value)
+        if self.truth_structure not in ('exact', 'second_order'):
+            raise ElasticParameterError(f"modes.truth_structure = {self.truth_structure!r}: "
+                                        "'exact' or 'second_order'")
         if self.inflow not in ('uniform', 'drees'):
             raise ElasticParameterError(f"aerodynamics.inflow = {self.inflow!r}: 'uniform' or 'drees'")
         if not self.root_offset < self.root_cutout < self.radius:
@@ -253,14 +257,14 @@ class ElasticParams:
             fuselage_mass=self.fuselage_mass,
             fuselage_flat_plate_area=self.fuselage_flat_plate_area, gravity=self.gravity)
 
-    def replace(self, **changes) -> 'ElasticParams':
+    def replace(self, **changes) -> ElasticParams:
         return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> 'ElasticParams':
+    def load(cls, path: str | Path | None = None) -> ElasticParams:
         """Load the YAML (default: the packaged data/elastic.yaml) and validate it."""
         if path is None:
             text = resources.files('hums_truth').joinpath('data/elastic.yaml').read_text()

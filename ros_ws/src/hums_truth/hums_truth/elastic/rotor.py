@@ -38,33 +38,82 @@ from .params import Crack, ElasticParams, crack_name
 NOISE_INPUTS = ('flap_load_b1', 'lag_load_b1', 'torsion_load_b1',
                 'flap_load_b2', 'lag_load_b2', 'torsion_load_b2')
 N_W = len(NOISE_INPUTS)
+STRUCTURAL = ('second_order', 'exact')
 
 
-def _mv(op, vec):
-    """(K, q, n) operator times (B, K, n) -> (B, K, q): one matrix product per blade."""
-    return np.stack([vec[:, k] @ op[k].T for k in range(op.shape[0])], axis=1)
+class BlockOperator:
+    """A per-blade operator (K, q, n). Small ones are stored as one block-diagonal (K n, K q)
+    matrix (one matrix product for both blades of a batch); large ones (q >= LARGE) are applied
+    blade by blade (the zero blocks would double their cost)."""
+
+    LARGE = 100
+
+    def __init__(self, op):
+        op = np.asarray(op, float)
+        k, q, n = op.shape
+        self.shape = (k, q, n)
+        self.blocks = op
+        self.large = q >= self.LARGE
+        self.blocks_t = np.ascontiguousarray(np.swapaxes(op, 1, 2))   # (K, n, q)
+        if not self.large:
+            mat = np.zeros((k * n, k * q))
+            for b in range(k):
+                mat[b * n:(b + 1) * n, b * q:(b + 1) * q] = op[b].T
+            self.mat = mat
+            self.mat_t = np.ascontiguousarray(mat.T)
 
 
-def _mtv(op, load):
+def _mv(op: BlockOperator, vec):
+    """(K, q, n) operator times (B, K, n) -> (B, K, q)."""
+    k, q, n = op.shape
+    if op.large:
+        out = np.empty((vec.shape[0], k, q))
+        for b in range(k):
+            out[:, b] = vec[:, b] @ op.blocks_t[b]
+        return out
+    return (vec.reshape(-1, k * n) @ op.mat).reshape(-1, k, q)
+
+
+def _mtv(op: BlockOperator, load):
     """Transpose: (K, q, n)^T times (B, K, q) -> (B, K, n)."""
-    return np.stack([load[:, k] @ op[k] for k in range(op.shape[0])], axis=1)
+    k, q, n = op.shape
+    if op.large:
+        out = np.empty((load.shape[0], k, n))
+        for b in range(k):
+            out[:, b] = load[:, b] @ op.blocks[b]
+        return out
+    return (load.reshape(-1, k * q) @ op.mat_t).reshape(-1, k, n)
 
 
 class ElasticRotor:
     """Nonlinear equations of one hypothesis (undamaged or one crack) with n modes per blade."""
 
     def __init__(self, ep: ElasticParams, crack: Crack | None = None, n_modes: int | None = None,
-                 *, n_elements: int | None = None, structural: str = 'modal'):
-        if structural not in ('modal', 'points'):
-            raise ValueError(f"structural = {structural!r}: 'modal' or 'points'")
+                 *, residual=None, basis=None, n_elements: int | None = None,
+                 structural: str = 'second_order'):
+        """n_modes rotating modes per blade, plus optional residual vectors: residual = a pair
+        (one per blade) of (n_dof, k) arrays, mass-orthonormal and mass-orthogonal to the modes,
+        appended to each blade's basis. basis = callable(structure, modes) -> (n_dof, n) replaces
+        the basis of each blade (experiments).
+
+        structural: 'second_order' (default; the modal polynomial form of blade.ModalBlade, the
+        Hodges-Dowell ordering, fast) or 'exact' (the elastic energy at the exact total pitch
+        theta_c + twist + phi at the Gauss points: the truth's)."""
+        if structural not in STRUCTURAL:
+            raise ValueError(f"structural = {structural!r}: one of {STRUCTURAL}")
         self.structural = structural
         self.ep = ep
         self.crack = crack
         self.params = ep.aero_params()          # aero.py data; rotor_speed for integrate.py
         self.omega = ep.rotor_speed
-        n = int(n_modes or ep.filter)
-        if n < 1:
+        n_m = int(n_modes or ep.filter)
+        if n_m < 1:
             raise ValueError(f'n_modes = {n_modes!r}: need at least one mode per blade')
+        n_r = 0 if residual is None else int(np.shape(residual[0])[1])
+        if residual is not None and (len(residual) != 2 or np.shape(residual[1])[1] != n_r):
+            raise ValueError('residual: one (n_dof, k) array per blade, the same k')
+        self.n_modes, self.n_residual = n_m, n_r
+        n = n_m + n_r
         self.n = n
         self.n_x = 4 * n
         self.n_free = 2 * n                     # generalized coordinates (integrate/linearize)
@@ -75,12 +124,24 @@ class ElasticRotor:
                 st, modes = structures[0], self.modes[0]
             else:
                 st = BladeStructure(ep, cr, n_elements)
-                modes = st.modes(ep.rotor_speed, ep.reference_collective, n)
-            if modes.shapes.shape[1] < n:
-                raise ValueError(f'n_modes = {n}: the mesh has only {modes.shapes.shape[1]} modes')
+                modes = st.modes(ep.rotor_speed, ep.reference_collective, n_m)
+            if modes.shapes.shape[1] < n_m:
+                raise ValueError(f'n_modes = {n_m}: the mesh has only {modes.shapes.shape[1]} modes')
             structures.append(st)
             self.modes.append(modes)
-            blades.append(ModalBlade(st, modes.shapes))
+            if basis is not None:
+                vectors = basis(st, modes)
+            else:
+                vectors = modes.shapes if residual is None else np.hstack([modes.shapes, residual[b]])
+            if b == 1 and vectors.shape == blades[0].basis.shape and st is structures[0] \
+                    and np.array_equal(vectors, blades[0].basis):
+                blades.append(blades[0])
+            else:
+                blades.append(ModalBlade(st, vectors))
+        n = blades[0].n
+        self.n = n
+        self.n_x = 4 * n
+        self.n_free = 2 * n
         self.structures = structures
         self.blades = blades
         st0 = structures[0]
@@ -90,21 +151,20 @@ class ElasticRotor:
         s = lambda k: stack(lambda bl: bl.s[k])  # noqa: E731
         self.n_p = st0.r_p.size
         self.n_s = st0.r_s.size
-        self.op_pos = np.concatenate([p('ddv'), p('ddw'), p('phi'), p('dphi')], axis=1)
-        self.op_rate = np.concatenate([p('ddv'), p('ddw'), p('dphi')], axis=1)
-        self.op_vw = np.concatenate([p('v'), p('w'), p('phi')], axis=1)
-        self.op_sec = np.concatenate([s('v'), s('w'), s('phi'), s('dv'), s('dw')], axis=1)
-        self.op_sec_rate = np.concatenate([s('v'), s('w'), s('phi')], axis=1)
+        self.op_pos = BlockOperator(np.concatenate([p('ddv'), p('ddw'), p('phi'), p('dphi')], axis=1))
+        self.op_rate = BlockOperator(np.concatenate([p('ddv'), p('ddw'), p('dphi')], axis=1))
+        self.op_sec = BlockOperator(np.concatenate([s('v'), s('w'), s('phi'), s('dv'), s('dw')], axis=1))
+        self.op_sec_rate = BlockOperator(np.concatenate([s('v'), s('w'), s('phi')], axis=1))
         self.fore = stack(lambda bl: bl.fore)
-        self.fore_flat = self.fore.reshape(2, -1, n)
         self.tension = stack(lambda bl: bl.tension)
         self.softening = stack(lambda bl: bl.softening)
-        self.fore_mass = stack(lambda bl: bl.fore_mass)
+        self.rotation = BlockOperator(self.softening - self.tension)
+        self.fore_mass = BlockOperator(stack(lambda bl: bl.fore_mass))
         n2 = n * n
-        self.coriolis = stack(lambda bl: bl.coriolis).reshape(2, n2, n)
-        self.stiffness = stack(lambda bl: bl.stiffness.reshape(3 * n, n))
-        self.elastic = stack(lambda bl: bl.elastic.reshape(3 * n, n))
-        self.quadratic = stack(lambda bl: bl.quadratic.reshape(2 * n2, n))
+        self.coriolis = BlockOperator(stack(lambda bl: bl.coriolis).reshape(2, n2, n))
+        self.stiffness = BlockOperator(stack(lambda bl: bl.stiffness.reshape(3 * n, n)))
+        self.elastic = BlockOperator(stack(lambda bl: bl.elastic.reshape(3 * n, n)))
+        self.quadratic = BlockOperator(stack(lambda bl: bl.quadratic.reshape(2 * n2, n)))
         self.pitch_forcing = stack(lambda bl: bl.pitch_forcing)
         self.gravity_v = stack(lambda bl: bl.gravity_v)
         self.gravity_w = stack(lambda bl: bl.gravity_w)
@@ -122,6 +182,10 @@ class ElasticRotor:
         self.i_p_p = st0.ip_p
         self.prop_p = 0.5 * st0.dinertia_p * self.omega ** 2
         self.r_s, self.w_s, self.twist_s = st0.r_s, st0.w_s, st0.twist_s
+        self.dinertia_p = st0.dinertia_p
+        self.op_phi = BlockOperator(p('phi'))
+        self.op_vwphi = BlockOperator(np.concatenate([p('v'), p('w'), p('phi')], axis=1))
+        self.fore_flat_t = np.ascontiguousarray(np.swapaxes(self.fore.reshape(2, -1, n), 1, 2))
         self.twist_tip = ep.twist * 0.25
         self.mu = ep.structural_damping
         self.noise_sigma = ep.noise_sigma
@@ -170,14 +234,14 @@ class ElasticRotor:
         accepted for the integrator's interface (no blade-to-blade scatter here)."""
         x = np.asarray(x, float)
         nb = x.shape[0]
-        n, om, mu = self.n, self.omega, self.mu
+        n, om = self.n, self.omega
         eta = x[:, :2 * n].reshape(nb, 2, n)
         etad = x[:, 2 * n:].reshape(nb, 2, n)
         c, cos, sin, theta, theta_d, theta_dd = self._controls(t, controls, nb)
         alpha_s = c[:, 3]
-        npt, nsec = self.n_p, self.n_s
+        nsec = self.n_s
 
-        if self.structural == 'points':
+        if self.structural == 'exact':
             q, pitch = self._structural_points(eta, etad, theta, theta_dd)
         else:
             q = self._structural_modal(eta, etad, theta, theta_dd)
@@ -190,7 +254,7 @@ class ElasticRotor:
         gx = -g * np.sin(alpha_s)[:, None] * cos
         gy = g * np.sin(alpha_s)[:, None] * sin
         gz = -g * np.cos(alpha_s)[:, None] * np.ones_like(cos)
-        q += (gy[..., None] * self.gravity_v[None] + gz[..., None] * self.gravity_w[None]
+        q = q + (gy[..., None] * self.gravity_v[None] + gz[..., None] * self.gravity_w[None]
               - gx[..., None] * _mv(self.fore_mass, eta))
 
         # --- aerodynamics at the sections --------------------------------------------------------
@@ -281,65 +345,64 @@ class ElasticRotor:
             hd * (-s2 * (kv ** 2 - kw ** 2) + 2.0 * c2 * kv * kw) + self.prop_p * s2,
             self.gj_w[None] * (dph + mu * dphd)], axis=-1)
         q = -_mtv(self.op_pos, load)
-        q += om ** 2 * _mv(self.softening - self.tension, eta)
+        q += om ** 2 * _mv(self.rotation, eta)
         q -= theta_dd[..., None] * self.control_inertia[None]
         return q, pitch
 
     # ------------------------------------------------------------------------------------
     def _snapshot(self, eta, etad, etadd, cos, sin, pitch, theta, theta_d, theta_dd, grav,
                   f_sec, m_span, v_s, w_s):
+        """Sensor snapshot. Force summation over the Gauss points with the exact kinematics of
+        the deflected points (foreshortening included, no product dropped): per blade
+        F = sum m (g - a) + sum aero, M = sum p x m (g - a) + sum p_s x aero - sum H (section
+        rotary inertia, J alpha + omega x J omega), about the hub centre."""
         om = self.omega
-        npt = self.n_p
-        pos = _mv(self.op_vw, eta)
+        npt, n, nb = self.n_p, self.n, eta.shape[0]
+        pos, vel, acc = _mv(self.op_vwphi, eta), _mv(self.op_vwphi, etad), _mv(self.op_vwphi, etadd)
+        v, w = pos[..., :npt], pos[..., npt:2 * npt]
+        vd, phd = vel[..., :npt], vel[..., 2 * npt:]
+        vdd, wdd, phdd = acc[..., :npt], acc[..., npt:2 * npt], acc[..., 2 * npt:]
         if pitch is None:
             pitch = theta[..., None] + self.twist_p + pos[..., 2 * npt:]
-        vel = _mv(self.op_vw, etad)
-        acc = _mv(self.op_vw, etadd)
-        v, w = pos[..., :npt], pos[..., npt:2 * npt]
-        vd, wd, phd = vel[..., :npt], vel[..., npt:2 * npt], vel[..., 2 * npt:]
-        vdd, wdd, phdd = acc[..., :npt], acc[..., npt:2 * npt], acc[..., 2 * npt:]
-        nb, n = eta.shape[0], self.n
-        a_eta = _mv(self.fore_flat, eta).reshape(nb, 2, npt, n)
-        a_etad = _mv(self.fore_flat, etad).reshape(nb, 2, npt, n)
-        u = -0.5 * np.matmul(a_eta, eta[..., None])[..., 0]
-        ud = -np.matmul(a_eta, etad[..., None])[..., 0]
-        udd = -np.matmul(a_eta, etadd[..., None])[..., 0] - np.matmul(a_etad, etad[..., None])[..., 0]
-        r = self.r_p
-        px, py, pz = r + u, v, w
-        ax = udd - 2.0 * om * vd - om ** 2 * px
-        ay = vdd + 2.0 * om * ud - om ** 2 * v
-        az = wdd
+        u, ud, udd = (np.empty((nb, 2, npt)) for _ in range(3))
+        for b in range(2):                                           # foreshortening, exact
+            fb = self.fore_flat_t[b]                                 # (n, P n)
+            a_eta = (eta[:, b] @ fb).reshape(nb, npt, n)             # A_p eta
+            a_etad = (etad[:, b] @ fb).reshape(nb, npt, n)
+            u[:, b] = -0.5 * np.matmul(a_eta, eta[:, b, :, None])[..., 0]
+            ud[:, b] = -np.matmul(a_eta, etad[:, b, :, None])[..., 0]
+            udd[:, b] = (-np.matmul(a_eta, etadd[:, b, :, None])[..., 0]
+                         - np.matmul(a_etad, etad[:, b, :, None])[..., 0])
+        px = self.r_p + u
         gx, gy, gz = (gi[..., None] for gi in grav)
         m = self.m_p
-        lx, ly, lz = m * (gx - ax), m * (gy - ay), m * (gz - az)
-        ws = self.w_s
-        fx, fy, fz = (ws * f_sec[..., i] for i in range(3))
-        rs = self.r_s
-        force = np.stack([lx.sum(-1) + fx.sum(-1), ly.sum(-1) + fy.sum(-1), lz.sum(-1) + fz.sum(-1)], -1)
-        # section rotary inertia: H = J alpha + omega x (J omega), rotating axes
+        lx = m * (gx - udd + 2.0 * om * vd + om ** 2 * px)              # m (g - a)
+        ly = m * (gy - vdd - 2.0 * om * ud + om ** 2 * v)
+        lz = m * (gz - wdd)
         th_d = theta_d[..., None] + phd
         th_dd = theta_dd[..., None] + phdd
-        cp, sp = np.cos(pitch), np.sin(pitch)
-        iyy, izz, ip = self.i_yy_p, self.i_zz_p, self.i_p_p
-        j_yy = iyy * cp ** 2 + izz * sp ** 2
-        j_zz = iyy * sp ** 2 + izz * cp ** 2
-        j_yz = (iyy - izz) * sp * cp
-        hx = ip * th_dd - om ** 2 * j_yz
-        hy = om * th_d * (j_yy + ip - j_zz)
-        hz = 2.0 * om * th_d * j_yz
+        c2, s2 = np.cos(2 * pitch), np.sin(2 * pitch)
+        diff = self.i_yy_p - self.i_zz_p
+        hx = self.i_p_p * th_dd - 0.5 * om ** 2 * diff * s2
+        hy = om * th_d * (self.i_p_p + diff * c2)
+        hz = om * th_d * diff * s2
+        ws, rs = self.w_s, self.r_s
+        ax_, ay_, az_ = (ws * f_sec[..., i] for i in range(3))
+        force = np.stack([lx.sum(-1) + ax_.sum(-1), ly.sum(-1) + ay_.sum(-1),
+                          lz.sum(-1) + az_.sum(-1)], -1)
         moment = np.stack([
-            (py * lz - pz * ly).sum(-1) + (v_s * fz - w_s * fy).sum(-1) + (ws * m_span).sum(-1) - hx.sum(-1),
-            (pz * lx - px * lz).sum(-1) + (w_s * fx - rs * fz).sum(-1) - hy.sum(-1),
-            (px * ly - py * lx).sum(-1) + (rs * fy - v_s * fx).sum(-1) - hz.sum(-1)], -1)
+            (v * lz - w * ly - hx).sum(-1) + (v_s * az_ - w_s * ay_ + ws * m_span).sum(-1),
+            (w * lx - px * lz - hy).sum(-1) + (w_s * ax_ - rs * az_).sum(-1),
+            (px * ly - v * lx - hz).sum(-1) + (rs * ay_ - v_s * ax_).sum(-1)], -1)
         # blade axes -> F0: columns e_x = (-cos, -sin, 0), e_y = (sin, -cos, 0), e_z
         def to_f0(vec):
             return np.stack([-cos * vec[..., 0] + sin * vec[..., 1],
                              -sin * vec[..., 0] - cos * vec[..., 1], vec[..., 2]], -1)
         per_blade = np.concatenate([to_f0(force), to_f0(moment)], axis=-1)   # (B, 2, 6)
         hub = per_blade.sum(axis=1)
-        tip_v = np.einsum('kn,bkn->bk', self.tip['v'], eta)
-        tip_w = np.einsum('kn,bkn->bk', self.tip['w'], eta)
-        tip_phi = np.einsum('kn,bkn->bk', self.tip['phi'], eta)
+        tip_v = (self.tip['v'][None] * eta).sum(-1)
+        tip_w = (self.tip['w'][None] * eta).sum(-1)
+        tip_phi = (self.tip['phi'][None] * eta).sum(-1)
         return {
             'hub_wrench': hub,
             'hub_wrench_blades': per_blade,                   # each blade's share, F0 axes

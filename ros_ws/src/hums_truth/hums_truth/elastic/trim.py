@@ -139,7 +139,8 @@ def solve_trim(rotor, samples_per_rev=128, *, guess=None, tol=1e-9, max_iter=30,
     scale = _scale(rotor)
     step = np.concatenate([np.full(4, 1e-7), 1e-6 / scale])
     it, norm = 0, np.inf
-    for it in range(1, max_iter + 1):
+    for _ in range(max_iter):
+        it += 1
         g0, jac, _, _ = _jacobian(rotor, unknown, step, n, substeps)
         norm = float(np.max(np.abs(g0)))
         if norm < tol:

@@ -4,8 +4,9 @@ flown from its own trimmed orbit with held process noise, many runs at once.
 As the rigid rotor (hums_truth.simulate): run i of a call with seed s draws its process noise
 and then its sensor noise from PCG64(SeedSequence([s, i])), so a run's data do not depend on how
 many runs are simulated together. The truth differs from the filters in: more modes per blade
-(data/elastic.yaml modes.truth vs modes.filter), the nonlinear equations (aerodynamics exact,
-structural and inertial terms to second order) instead of their linearization, and its own trim.
+(data/elastic.yaml modes.truth vs modes.filter), the structural equations exact in the total
+pitch (modes.truth_structure; the filters' are second order), the nonlinear equations instead
+of their linearization, and its own trim.
 """
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ import numpy as np
 
 from ..integrate import check_samples_per_rev, integrate, sample_interval
 from ..simulate import TruthRecord, run_generators
-from .hypotheses import role_modes, trimmed_rotor
+from .hypotheses import reference_output, role_modes, trimmed_rotor
 from .params import Crack, ElasticParams
+from .threads import single_blas_thread
 
 
 def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1, n_revs=5,
@@ -27,15 +29,16 @@ def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1,
     if not (isinstance(n_revs, (int, np.integer)) and n_revs >= 1):
         raise ValueError(f'n_revs = {n_revs!r}: must be a positive integer')
     n_modes = int(n_modes or role_modes(ep, 'truth'))
-    rotor, trim = trimmed_rotor(ep, crack, n_modes, n)
+    rotor, trim = trimmed_rotor(ep, crack, n_modes, n, ep.truth_structure)
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)
     sigma_w = rotor.noise_sigma if process_noise else np.zeros_like(rotor.noise_sigma)
     w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
     v = np.stack([g.standard_normal((n_samples, len(sensors.channels))) for g in gens]) * sensors.sigma
     x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
-    _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, keep=sensors.measure,
-                         substeps=substeps)
+    with single_blas_thread():
+        _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, keep=sensors.measure,
+                             substeps=substeps)
     k = np.arange(n_samples)
     return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n), sensors.channels,
                        n, (int(seed), int(first_run)))
@@ -43,9 +46,5 @@ def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1,
 
 def trimmed_output(ep: ElasticParams, crack: Crack | None, sensors, samples_per_rev: int = 128,
                    n_modes: int | None = None) -> np.ndarray:
-    """Noise-free sensor channels (N, m) along the hypothesis's own trimmed orbit."""
-    n_modes = int(n_modes or role_modes(ep, 'truth'))
-    rotor, trim = trimmed_rotor(ep, crack, n_modes, samples_per_rev)
-    t = np.arange(samples_per_rev) * sample_interval(rotor, samples_per_rev)
-    _, snap = rotor.evaluate(trim.orbit[:samples_per_rev], t, trim.controls, snapshot=True)
-    return sensors.measure(snap)
+    """Noise-free sensor channels (N, m) along the hypothesis's own trimmed orbit (truth modes)."""
+    return reference_output(ep, crack, sensors, samples_per_rev, n_modes)

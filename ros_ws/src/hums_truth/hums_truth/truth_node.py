@@ -110,6 +110,15 @@ def _worker(params, fault, sensors, p, r0, q, stop):
     """Simulation process (spawned, niced): batches of runs ahead of the publisher. A separate
     process keeps the simulation's numpy work off the publishing thread's GIL."""
     parent = os.getppid()
+    try:  # Linux: the kernel kills this worker when the truth node dies (even by kill -9)
+        import ctypes
+        import signal as _signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(_signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except Exception:  # noqa: BLE001 - elsewhere: the orphan check below
+        pass
+    if os.getppid() != parent:  # died before the prctl took effect
+        return
     try:
         os.nice(10)
     except OSError:

@@ -54,6 +54,12 @@ def _add_bank_options(p, sensors_default='tip'):
 
 # ---------------------------------------------------------------------------------------------
 def cmd_model_check(args):
+    if args.blade == 'elastic':
+        from .study_elastic import elastic_model_check
+        result = elastic_model_check(args.params, args.samples_per_rev)
+        text = json.dumps({k: v for k, v in result.items() if k in ('passed', 'failures')})
+        _print(result, args.json, text)
+        return 0 if result['passed'] else 1
     from hums_truth.check import model_check
     from hums_truth.params import RotorParams
     result = model_check(RotorParams.load(args.params), level=args.level,
@@ -72,6 +78,13 @@ def cmd_model_check(args):
 
 
 def cmd_signatures(args):
+    if args.blade == 'elastic':
+        from .study_elastic import write_elastic_signatures
+        if args.sensors not in ('hub', 'tip,hub,accel'):
+            raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
+        report = write_elastic_signatures(args.out, args.params, args.samples_per_rev, 'hub')
+        _print(report, args.json, f"elastic hub: {report['figure']}")
+        return 0
     from hums_sensors import SensorSet
     from hums_truth.params import RotorParams
     from hums_truth.signatures import write_signatures
@@ -104,6 +117,17 @@ def cmd_run(args):
 
 
 def cmd_study_cell(args):
+    if args.blade == 'elastic':
+        from .study_elastic import elastic_study_cell
+        if args.sensors != 'hub':
+            raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
+        result = elastic_study_cell(args.crack, runs=args.runs, seed=args.seed, batch=args.batch,
+                                    tol=args.tol, samples_per_rev=args.samples_per_rev,
+                                    p_min=args.p_min, process_noise_scale=args.process_noise_scale)
+        text = (f"crack {args.crack}: {result['n_runs']} runs, identified {result['identified_model']} "
+                f"in {result['identified_probability']:.2f} of runs; counts {result['counts']}")
+        _print(result, args.json, text)
+        return 0
     from .study import study_cell
     setup = _setup(args)
     result = study_cell(setup, args.fault, runs=args.runs, seed=args.seed, batch=args.batch,
@@ -130,6 +154,9 @@ def cmd_study_cases(args):
     from .fullstudy.main import CASES, run_study
     names = tuple(CASES) if args.study_command == 'all' else (args.study_command,)
     summary = run_study(args.out, names, args.scheduler, _study_settings(args))
+    if args.json and args.study_command == 'crack':     # `hums study crack --json`: the table
+        print(json.dumps(summary['cases']['5_elastic_crack'], indent=1, default=_jsonable))
+        return 0
     text = (f"study {', '.join(names)}: {summary['cells']['total']} cells "
             f"({summary['cells']['cached']} cached) in {summary['timing_s']['total']:.0f} s; "
             f"report {Path(args.out) / 'report.md'}")
@@ -170,6 +197,8 @@ def build_parser() -> argparse.ArgumentParser:
         dest='model_command', required=True, metavar='SUBCOMMAND')
     p = model.add_parser('check', help='frequencies, Floquet stability, trim and linearization '
                          'error of the baseline and every fault (non-zero exit if a check fails)')
+    p.add_argument('--blade', default='rigid', choices=('rigid', 'elastic'),
+                   help='rigid articulated rotor (default) or hingeless elastic blade')
     p.add_argument('--level', type=int, default=3, help='fault level to check (default 3)')
     p.add_argument('--samples-per-rev', type=int, default=128)
     p.add_argument('--params', default=None)
@@ -179,6 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('signatures', help='noise-free fault signatures (faulty - baseline over one '
                        'revolution): a PNG and a JSON of peak differences per sensor set')
     p.add_argument('--sensors', default='tip,hub,accel')
+    p.add_argument('--blade', default='rigid', choices=('rigid', 'elastic'),
+                   help='elastic: crack signatures of the hingeless blade (hub loads)')
     p.add_argument('--out', required=True, help='output directory')
     p.add_argument('--samples-per-rev', type=int, default=128)
     p.add_argument('--params', default=None)
@@ -204,6 +235,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bank_options(p)
     p.add_argument('--fault', default='pitch_link', choices=FAULT_CHOICES,
                    help="true fault ('none' = undamaged); at the bank level")
+    p.add_argument('--blade', default='rigid', choices=('rigid', 'elastic'),
+                   help='elastic: crack localisation on the hingeless blade (with --crack)')
+    p.add_argument('--crack', default='none', help="elastic blade: true crack location x/R in (0, 1), "
+                   "or 'none'")
     p.add_argument('--runs', type=int, default=150, help='maximum runs (default 150)')
     p.add_argument('--batch', type=int, default=50, help='runs per batch (default 50)')
     p.add_argument('--tol', type=float, default=0.03, help='standard-error tolerance (default 0.03)')

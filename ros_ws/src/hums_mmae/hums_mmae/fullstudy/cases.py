@@ -48,6 +48,26 @@ def case34_specs(s: StudySettings, sensors: str, case: str, scatter=0.0, q_scale
                    process_noise_scale=q_scale) for truth in TRUTHS}
 
 
+def case5_specs(s: StudySettings):
+    """Elastic blade crack localisation: the undamaged truth and every true location."""
+    from hums_truth.elastic.params import ElasticParams
+    truths = ['none'] + [f'{loc:g}' for loc in ElasticParams.load().truth_locations]
+    return {('case5', truth): s.spec(blade='elastic', sensors='hub', level=None, truth=truth)
+            for truth in truths}
+
+
+def crack_table(results: dict) -> dict:
+    rows = {}
+    for key, r in results.items():
+        if key[0] != 'case5':
+            continue
+        rows[key[1]] = {'runs': r['n_runs'], 'identified': r['identified_model'],
+                        'identified_probability': r['identified_probability'],
+                        'correct_hypothesis': r['correct_hypothesis'], 'p_fa': r['p_fa'],
+                        'p_d': r['p_d'], 'p_i': r['p_i'], 'counts': r['counts']}
+    return rows
+
+
 def case7_specs(s: StudySettings):
     out = {}
     for sensors in ('hub', 'accel'):

@@ -35,6 +35,7 @@ class CellSpec:
     p_min: float = 5e-4
     tol: float = 0.03
     min_runs: int = 50
+    blade: str = 'rigid'              # 'elastic': study case 5, truth = crack location x/R or 'none'
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -78,6 +79,12 @@ def cached_result(spec: CellSpec) -> dict | None:
     return None
 
 
+def _elastic_setup(spec: CellSpec):
+    from ..study_elastic import ElasticBankSetup
+    return ElasticBankSetup(samples_per_rev=spec.samples_per_rev, p_min=spec.p_min,
+                            process_noise_scale=spec.process_noise_scale)
+
+
 def run_cell(spec_dict: dict) -> dict:
     """Run (or read back) one cell; the Dask task function."""
     from ..study import study_cell
@@ -86,12 +93,17 @@ def run_cell(spec_dict: dict) -> dict:
     if hit is not None:
         hit['cached'] = True
         return hit
-    setup = spec.bank_setup()
-    severity = None
-    if setup.severities is not None and spec.truth != 'none':
-        severity = setup.severities[spec.truth]
-    result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.cell_seed, severity=severity,
-                        scatter=spec.scatter, tol=spec.tol, min_runs=spec.min_runs)
+    if spec.blade == 'elastic':
+        from ..study_elastic import elastic_study_cell
+        result = elastic_study_cell(spec.truth, runs=spec.runs, seed=spec.cell_seed, tol=spec.tol,
+                                    min_runs=spec.min_runs, setup=_elastic_setup(spec))
+    else:
+        setup = spec.bank_setup()
+        severity = None
+        if setup.severities is not None and spec.truth != 'none':
+            severity = setup.severities[spec.truth]
+        result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.cell_seed, severity=severity,
+                            scatter=spec.scatter, tol=spec.tol, min_runs=spec.min_runs)
     result['spec'] = spec.as_dict()
     result['key'] = spec.key
     path = cell_path(spec)
@@ -105,5 +117,8 @@ def run_cell(spec_dict: dict) -> dict:
 def build_models(setup_dict: dict) -> str:
     """Trim and linearize every hypothesis of a bank (fills the model cache); a Dask task."""
     spec = CellSpec(**setup_dict)
-    spec.bank_setup().models()
+    if spec.blade == 'elastic':
+        _elastic_setup(spec).models()
+    else:
+        spec.bank_setup().models()
     return spec.key

@@ -27,6 +27,8 @@ def _specs_for(names, s):
         specs.update(C.case34_specs(s, 'hub', 'case3'))
     if 'accel' in names:
         specs.update(C.case34_specs(s, 'accel', 'case4'))
+    if 'crack' in names:
+        specs.update(C.case5_specs(s))
     if 'robustness' in names:
         specs.update(C.case34_specs(s, 'hub', 'case3'))
         specs.update(C.case34_specs(s, 'accel', 'case4'))
@@ -89,7 +91,7 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
                     results, 'case7', sensors, C.ROBUST_SCATTER, q)
         summary['cases']['7_robustness'] = rob
     if 'crack' in names:
-        summary['cases']['5_elastic_crack'] = _crack_table(s)
+        summary['cases']['5_elastic_crack'] = C.crack_table(results)
     if 'signatures' in names:
         from hums_truth.signatures import write_signatures
         params = RotorParams.load()
@@ -115,22 +117,17 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
     return summary
 
 
-def _crack_table(s):
-    try:
-        from ..study_elastic import elastic_crack_table
-    except ImportError:
-        return {'missing': 'the elastic blade model (issue 5) is not available in this build'}
-    return elastic_crack_table(runs=s.runs, seed=s.seed)
-
-
 def _elastic_signatures(out):
     try:
         from ..study_elastic import write_elastic_signatures
     except ImportError:
         return None
     rep = write_elastic_signatures(out)
-    return rep, (Path(rep['figure']), 'Crack signatures of the elastic hingeless blade: hub-load '
-                 'difference of each true crack location to the undamaged blade over one revolution.')
+    return rep, (Path(rep['figure']), 'Crack signatures of the elastic hingeless blade (5 % loss of '
+                 'EI flap, EI chord and GJ in one element): hub-load difference of each true crack '
+                 'location to the undamaged blade over one revolution. The signature is mostly '
+                 'torsional (1/rev vertical force, torque, rolling moment) and shrinks almost '
+                 'linearly from root to tip, which is why outboard cracks are hard to place.')
 
 
 def _jsonable(value):

@@ -65,10 +65,14 @@ def write_report(summary: dict, out: Path) -> Path:
     if '5_elastic_crack' in cases:
         lines += ['## Case 5: elastic blade crack location (hub loads)', '']
         crack = cases['5_elastic_crack']
-        if 'missing' in crack:
-            lines.append(f"Not computed: {crack['missing']}.")
-        elif 'markdown' in crack:
-            lines += crack['markdown']
+        lines += ['Filters: undamaged and cracks at x/R = 0.15, 0.35, 0.55, 0.75; a true crack counts '
+                  'as identified (p_I) when the bank names the nearest filter location.', '',
+                  '| true crack x/R | runs | identified most | share | p_FA | p_D | p_I |',
+                  '|---|---|---|---|---|---|---|']
+        for truth, r in crack.items():
+            lines.append(f"| {truth} | {r['runs']} | {r['identified']} | "
+                         f"{r['identified_probability']:.2f} | {_rate(r['p_fa'])} | {_rate(r['p_d'])} | "
+                         f"{_rate(r['p_i'])} |")
         lines.append('')
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n')

@@ -115,7 +115,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
         "publish_probabilities": o.publish_probabilities,
         # at high real-time factors a late stream is still in the DDS queue, not lost
-        "sensor_timeout_s": max(0.5, 2.0 / max(o.rtf, 1e-3)),
+        "sensor_timeout_s": max(0.5, 1.0 / max(o.rtf, 1e-3)),
         "summary_path": str(summaries / "mmae.json")},
         _params_file("hums_mmae", "mmae.params.yaml"), 900)
     nodes["truth"] = NodeSpec("truth", "hums_truth.truth_node", {

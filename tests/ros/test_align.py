@@ -18,8 +18,9 @@ def pulse(i, run=None, rev=None):
                       revs_per_run=R, rotor_speed_rad_s=2e9 * np.pi / (DT * N))
 
 
-def aligner(streams=("a", "b"), timeout=0.5):
-    return SampleAligner(3, list(streams), N, R, sensor_timeout_s=timeout, max_pending=64)
+def aligner(streams=("a", "b"), timeout=0.5, wait_for_tacho=False):
+    return SampleAligner(3, list(streams), N, R, sensor_timeout_s=timeout, max_pending=64,
+                         wait_for_tacho=wait_for_tacho)
 
 
 def feed(al, i, streams=("a", "b"), now=0.0, values=None):
@@ -41,11 +42,33 @@ def test_release_in_order_with_tacho():
         feed(al, i)
     out = al.poll(0.0)
     assert [r.phase for r in out] == [0, 1, 2, 3] and out[0].z.tolist() == [0.0, 0.5, 0.25]
-    feed(al, 4)  # phase 0 of revolution 1: waits for its pulse
-    assert al.poll(0.0) == []
-    al.add_tacho(pulse(4))
+    feed(al, 4)  # phase 0 of revolution 1: extrapolated from the last pulse, not held
     (r,) = al.poll(0.0)
     assert (r.run, r.revolution, r.phase, r.flight_index) == (0, 1, 0, 4)
+    assert al.add_tacho(pulse(4)) and al.counts["tacho_mismatch"] == 0  # agrees
+    for i in range(5, 9):
+        feed(al, i)
+    out = al.poll(0.0)
+    assert [(r.run, r.revolution, r.phase) for r in out][-1] == (1, 0, 0)  # next run
+
+
+def test_wait_for_tacho_holds_the_revolution():
+    al = aligner(wait_for_tacho=True)
+    al.add_tacho(pulse(0))
+    for i in range(5):
+        feed(al, i)
+    assert len(al.poll(0.0)) == 4  # sample 4 waits for its pulse
+    al.add_tacho(pulse(4))
+    (r,) = al.poll(0.0)
+    assert (r.revolution, r.phase) == (1, 0)
+    assert len(aligner(wait_for_tacho=True).poll(0.0)) == 0
+
+
+def test_tacho_mismatch_counted():
+    al = aligner()
+    al.add_tacho(pulse(0))
+    assert al.add_tacho(pulse(4, rev=0))  # should be revolution 1
+    assert al.counts["tacho_mismatch"] == 1
 
 
 def test_incomplete_sample_waits_then_times_out():
@@ -100,13 +123,12 @@ def test_tacho_checks_and_extrapolation():
     bad = pulse(4)
     assert not al.add_tacho(TachoPulse(**{**bad.__dict__, "samples_per_rev": 8}))
     assert al.counts["tacho_out_of_order"] == 1 and al.counts["tacho_inconsistent"] == 1
-    for i in range(0, 5):
+    for i in range(0, 10):  # pulses of revolutions 1 and 2 lost
         feed(al, i, now=0.0)
     out = al.poll(0.0)
-    assert len(out) == 4  # sample 4 waits for its (lost) pulse
-    out = al.poll(1.0)
-    assert len(out) == 1 and out[0].revolution == 1 and out[0].phase == 0
-    assert al.counts["tacho_extrapolated"] == 1
+    assert [(r.revolution, r.phase) for r in out][4] == (1, 0)
+    assert [(r.run, r.revolution) for r in out][8] == (1, 0)  # extrapolated into the next run
+    assert al.counts["tacho_extrapolated"] == 2  # samples 8 and 9: two revolutions past
 
 
 def test_before_first_tacho_dropped():

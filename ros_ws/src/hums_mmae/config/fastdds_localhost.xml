@@ -26,4 +26,18 @@
       <useBuiltinTransports>false</useBuiltinTransports>
     </rtps>
   </participant>
+  <!-- Reliable recovery in tens of ms instead of seconds: Fast DDS's default heartbeat period is
+       3 s, so a sample dropped on a briefly full queue of a low-rate topic (the tacho) would
+       arrive up to 3 s late. QoS policies themselves still come from the ROS code. -->
+  <data_writer profile_name="hums_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+      <nackResponseDelay><sec>0</sec><nanosec>2000000</nanosec></nackResponseDelay>
+    </times>
+  </data_writer>
+  <data_reader profile_name="hums_reader" is_default_profile="true">
+    <times>
+      <heartbeatResponseDelay><sec>0</sec><nanosec>2000000</nanosec></heartbeatResponseDelay>
+    </times>
+  </data_reader>
 </profiles>

@@ -30,6 +30,8 @@ hums_mmae:
     discretization: "zoh"
     # a stream silent this long is treated as missing; an incomplete sample is processed after this long (wall clock s) [0.01..60]
     sensor_timeout_s: 0.5
+    # hold each revolution's samples until its own tacho pulse arrives (else the phase is extrapolated from the last pulse and checked when the pulse comes: no latency from a late pulse)
+    wait_for_tacho: false
     # samples buffered while waiting for their streams or tacho [8..100000]
     max_pending: 4096
     # before subscribing to the sensors, wait until every output topic has this many subscribers (the recorder: 1) [>= 0]

@@ -60,6 +60,9 @@ PARAMS = (
     rc.Param("sensor_timeout_s", 0.5, "a stream silent this long is treated as missing; an "
              "incomplete sample is processed after this long (wall clock s)",
              lambda v: 0.01 <= v <= 60, "0.01..60"),
+    rc.Param("wait_for_tacho", False, "hold each revolution's samples until its own tacho pulse "
+             "arrives (else the phase is extrapolated from the last pulse and checked when the "
+             "pulse comes: no latency from a late pulse)"),
     rc.Param("max_pending", 4096, "samples buffered while waiting for their streams or tacho",
              lambda v: 8 <= v <= 100000, "8..100000"),
     rc.Param("min_subscribers", 0, "before subscribing to the sensors, wait until every output "
@@ -147,7 +150,8 @@ def _make(shutdown, executor):
             self.aligner = SampleAligner(len(self.codec.channels),
                                          [s.key for s in self.codec.streams],
                                          p["samples_per_rev"], p["revs_per_run"],
-                                         p["sensor_timeout_s"], p["max_pending"])
+                                         p["sensor_timeout_s"], p["max_pending"],
+                                         p["wait_for_tacho"])
             self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"])
             self.prob_pub = self.create_publisher(HypothesisProbabilities, rc.PROB_TOPIC,
                                                   rc.qos("stream"))

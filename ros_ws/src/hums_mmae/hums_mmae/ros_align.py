@@ -9,8 +9,12 @@ Alignment rules (documented in docs/ros.md):
 * A sample is identified by its stamp; its flight index is ``pulse.sample_index +
   round((stamp - pulse.stamp) / dt)`` from the latest tacho pulse at or before it, its phase
   that index mod N. A stamp more than dt/4 off the sample grid is rejected ("off_grid").
-* A sample is released when every live stream has delivered it and its revolution's tacho pulse
-  is known, in stamp order. A stream with no message for ``sensor_timeout_s`` is *silent*: samples
+* A sample is released when every live stream has delivered it, in stamp order. Its phase comes
+  from the latest pulse, extrapolated over whole revolutions (the sample grid is exact); each new
+  pulse is checked against that extrapolation ("tacho_mismatch" if it disagrees). With
+  ``wait_for_tacho`` a sample also waits for its own revolution's pulse (up to the timeout). A
+  sample two or more revolutions past the latest pulse counts "tacho_extrapolated" (pulse lost).
+  A stream with no message for ``sensor_timeout_s`` is *silent*: samples
   are released without it (its channels NaN = missing for the bank) until it speaks again. A
   sample still incomplete after ``sensor_timeout_s`` is released with what it has; a revolution
   whose tacho pulse is lost is extrapolated from the previous pulse after ``sensor_timeout_s``.
@@ -31,6 +35,7 @@ import dataclasses
 import numpy as np
 
 REASONS = ("out_of_order", "duplicate_stamp", "off_grid", "before_first_tacho", "outside_run",
+           "tacho_mismatch",
            "unknown_channel", "wrong_length", "wrong_frame", "bad_message", "tacho_out_of_order",
            "tacho_inconsistent", "incomplete_sample", "tacho_extrapolated", "missing_sample",
            "nonfinite_value")
@@ -60,12 +65,14 @@ class _Pending:
 
 class SampleAligner:
     def __init__(self, n_channels: int, streams, samples_per_rev: int, revs_per_run: int,
-                 sensor_timeout_s: float = 0.5, max_pending: int = 256):
+                 sensor_timeout_s: float = 0.5, max_pending: int = 256,
+                 wait_for_tacho: bool = False):
         self.m = int(n_channels)
         self.streams = tuple(streams)
         self.N, self.R = int(samples_per_rev), int(revs_per_run)
         self.timeout = float(sensor_timeout_s)
         self.max_pending = int(max_pending)
+        self.wait_for_tacho = bool(wait_for_tacho)
         self.pending: dict[int, _Pending] = {}
         self._order: list[int] = []  # sorted pending stamps
         self.pulses: list = []  # recent TachoPulse, by sample_index
@@ -88,6 +95,14 @@ class SampleAligner:
         if self.pulses and pulse.sample_index <= self.pulses[-1].sample_index:
             self.reject("tacho_out_of_order")
             return False
+        if self.pulses:  # the pulse must agree with the phase extrapolated from the last one
+            prev = self.pulses[-1]
+            k, frac = self._locate(pulse.stamp_ns, prev)
+            total = prev.revolution + k // self.N
+            if (k != pulse.sample_index - prev.sample_index or k % self.N or frac > 0.25
+                    or pulse.run != prev.run + total // self.R
+                    or pulse.revolution != total % self.R):
+                self.reject("tacho_mismatch")
         self.pulses.append(pulse)
         if len(self.pulses) > 64:
             del self.pulses[:-32]
@@ -161,9 +176,9 @@ class SampleAligner:
             if frac > 0.25:
                 self._drop(stamp, "off_grid")
                 continue
-            if k >= self.N and not overdue:
+            if k >= self.N and self.wait_for_tacho and not overdue:
                 break  # this revolution's tacho pulse has not arrived yet
-            if k >= self.N:
+            if k >= 2 * self.N:  # a whole revolution without its pulse: a pulse was lost
                 self.reject("tacho_extrapolated")
             missing = tuple(s for s in self.streams if s not in e.have)
             if missing:  # released without some stream (late or silent): its channels NaN

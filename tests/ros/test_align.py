@@ -192,3 +192,22 @@ def test_online_mmae_runs_gaps_and_decisions():
 def test_online_mmae_phase_mismatch_rejected():
     with pytest.raises(ValueError):
         OnlineMMAE(FakeBank(), N + 1, R)
+
+
+def test_stream_behind_is_waited_for_skipped_one_is_not():
+    al = aligner(timeout=0.5)
+    al.add_tacho(pulse(0))
+    feed(al, 0, now=0.0)
+    al.poll(0.0)
+    for i in (1, 2, 3):
+        feed(al, i, streams=("a",), now=0.0)
+    al.add("b", int(1 * DT), [2], [1.25], 0.55)  # b is working through its backlog
+    out = al.poll(0.6)
+    assert [r.flight_index for r in out] == [1]  # 2 and 3: b is behind, not lost: wait
+    al.add("b", int(3 * DT), [2], [3.25], 0.65)  # b moves past sample 2: it skipped it
+    out = al.poll(0.65)
+    assert [r.flight_index for r in out] == [2, 3] and np.isnan(out[0].z[2])
+    assert out[1].z[2] == 3.25 and al.counts["incomplete_sample"] == 1
+    feed(al, 4, streams=("a",), now=1.0)
+    al.add("b", int(3 * DT), [2], [3.25], 1.0)  # keeps b alive (a duplicate), still behind
+    assert al.poll(1.4) == []

@@ -80,6 +80,7 @@ class SampleAligner:
         self._recent = collections.deque(maxlen=4096)
         self._recent_set: set = set()
         self.last_seen = {s: None for s in self.streams}
+        self.last_stamp = {s: -1 for s in self.streams}  # newest stamp each stream delivered
         self.silent: set = set()
         self.counts = collections.Counter()
         self.received = collections.Counter()
@@ -114,6 +115,8 @@ class SampleAligner:
         self.received[stream] += 1
         self.last_seen[stream] = now
         self.silent.discard(stream)
+        if stamp > self.last_stamp.get(stream, -1):
+            self.last_stamp[stream] = stamp
         if self.last_released is not None and stamp <= self.last_released:
             self.reject("duplicate_stamp" if stamp in self._recent_set else "out_of_order")
             return False
@@ -162,8 +165,16 @@ class SampleAligner:
         while self._order:
             stamp = self._order[0]
             e = self.pending[stamp]
-            overdue = now - e.first > self.timeout or len(self._order) > self.max_pending
             complete = all(s in e.have for s in required)
+            overdue = now - e.first > self.timeout or len(self._order) > self.max_pending
+            if not complete and overdue and len(self._order) <= self.max_pending \
+                    and now - e.first <= 10 * self.timeout:
+                # a stream that is merely behind (its newest stamp is older: the message is
+                # still queued, e.g. a busy node) is waited for; one that has moved past this
+                # stamp skipped it, and only then is the sample released without it
+                behind = [s for s in required if s not in e.have and self.last_stamp[s] < stamp]
+                if behind:
+                    overdue = False
             if not (complete or overdue):
                 break
             pulse = self._pulse_for(stamp)

@@ -6,7 +6,7 @@ set -euo pipefail
 top="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$top"
 venv="$top/.venv"
-inputs=$(shopt -s nullglob; cat requirements.txt scripts/setup.sh scripts/build_interfaces.sh \
+inputs=$(shopt -s nullglob; cat requirements.txt requirements-build.txt scripts/setup.sh scripts/build_interfaces.sh \
   ros_ws/src/*/setup.py ros_ws/src/*/setup.cfg ros_ws/src/*/package.xml \
   ros_ws/src/hums_interfaces/CMakeLists.txt ros_ws/src/hums_interfaces/msg/*.msg \
   2>/dev/null | sha256sum | cut -c1-16) || true

@@ -25,7 +25,7 @@ import sys
 import threading
 import time
 
-from hums_mmae import ros_common as rc  # ROS plumbing shared by every HUMS node
+from hums_sensors import ros_common as rc  # ROS plumbing shared by every HUMS node
 
 NODE_NAME = "hums_truth"
 G0 = 9.80665

@@ -21,16 +21,19 @@ def _contour(ax, levels, noise, values, title, vmin=0.0, vmax=1.0, fmt='%.2f'):
     x = np.asarray(levels, float)
     y = np.log10(noise)
     z = np.asarray(values, float).T
-    if min(z.shape) >= 2:
-        filled = ax.contourf(x, y, z, levels=np.linspace(vmin, vmax, 11), cmap='viridis',
-                             extend='both')
+    # one cell per Monte-Carlo cell, the 0.5 / 0.9 / 0.95 contours on top where the grid allows
+    filled = ax.pcolormesh(x, y, z, vmin=vmin, vmax=vmax, cmap='viridis', shading='nearest')
+    if min(z.shape) >= 2 and np.ptp(z) > 0:
         lines = ax.contour(x, y, z, levels=[0.5, 0.9, 0.95], colors='w', linewidths=0.8)
         ax.clabel(lines, fmt=fmt, fontsize=7)
-    else:   # a reduced grid (one level or one noise): cells instead of contours
-        filled = ax.pcolormesh(x, y, z, vmin=vmin, vmax=vmax, cmap='viridis', shading='nearest')
     for i, xv in enumerate(x):
         for j, yv in enumerate(y):
-            ax.text(xv, yv, f'{z[j, i]:.2f}', ha='center', va='center', fontsize=7, color='w')
+            ax.text(xv, yv, f'{z[j, i]:.2f}', ha='center', va='center', fontsize=7, color='w',
+                    bbox={'boxstyle': 'round,pad=0.15', 'fc': 'k', 'alpha': 0.35, 'lw': 0})
+    dx = 0.5 * (x[1] - x[0]) if len(x) > 1 else 0.5
+    dy = 0.5 * (y[1] - y[0]) if len(y) > 1 else 0.5
+    ax.set_xlim(x[0] - dx, x[-1] + dx)       # room for the values of the edge cells
+    ax.set_ylim(y[0] - dy, y[-1] + dy)
     ax.set_title(title, fontsize=9)
     ax.set_ylabel('tip noise $\\log_{10}\\sigma$ [m, rad]')
     ax.set_xticks(x)

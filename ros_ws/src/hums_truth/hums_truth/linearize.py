@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from .articulated import N_W
 from .integrate import default_substeps, rk4_interval, sample_interval
 
 DISCRETIZATIONS = ('zoh', 'first_order', 'step_map')
@@ -87,8 +86,12 @@ def _jacobians(fun, x, w, t, x_step, w_step):
     return np.swapaxes(jx, 1, 2), np.swapaxes(jw, 1, 2)
 
 
-def linearize(rotor, trim, sensors, discretization: str = 'zoh') -> LinearRotorModel:
-    """Linear periodic model of `rotor` (already trimmed: `trim`) for `sensors`."""
+def linearize(rotor, trim, sensors, discretization: str = 'zoh', x_step=None) -> LinearRotorModel:
+    """Linear periodic model of `rotor` (already trimmed: `trim`) for `sensors`.
+
+    Any rotor with evaluate(x, t, controls, w, snapshot=...), noise_sigma, name and the rotor
+    speed in params serves (the articulated rotor, the elastic rotor); x_step are its state's
+    central-difference steps (default: the articulated rotor's)."""
     if discretization not in DISCRETIZATIONS:
         raise ValueError(f'discretization {discretization!r}: use one of {DISCRETIZATIONS}')
     n_ph = trim.samples_per_rev
@@ -96,8 +99,8 @@ def linearize(rotor, trim, sensors, discretization: str = 'zoh') -> LinearRotorM
     controls = trim.controls
     x_orbit = trim.orbit[:n_ph]
     t = np.arange(n_ph) * dt
-    w0 = np.zeros((n_ph, N_W))
-    x_step = _steps(rotor)
+    w0 = np.zeros((n_ph, len(rotor.noise_sigma)))
+    x_step = _steps(rotor) if x_step is None else np.asarray(x_step, float)
     w_step = np.maximum(rotor.noise_sigma, 1.0)
 
     def deriv(x, w, tt):

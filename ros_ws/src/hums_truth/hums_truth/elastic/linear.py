@@ -16,11 +16,9 @@ turns it into the bank's DiscreteModel unchanged.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
-from ..integrate import default_substeps, rk4_interval, sample_interval
-from ..linearize import DISCRETIZATIONS, LinearRotorModel, _jacobians
-from .rotor import N_W
+from ..linearize import LinearRotorModel
+from ..linearize import linearize as _linearize
 
 
 def state_steps(rotor) -> np.ndarray:
@@ -29,43 +27,6 @@ def state_steps(rotor) -> np.ndarray:
 
 
 def linearize(rotor, trim, sensors, discretization: str = 'zoh') -> LinearRotorModel:
-    """Linear periodic model of `rotor` (ElasticRotor) about `trim` (ElasticTrim) for `sensors`."""
-    if discretization not in DISCRETIZATIONS:
-        raise ValueError(f'discretization {discretization!r}: use one of {DISCRETIZATIONS}')
-    n_ph = trim.samples_per_rev
-    dt = sample_interval(rotor, n_ph)
-    controls = trim.controls
-    x_orbit = trim.orbit[:n_ph]
-    t = np.arange(n_ph) * dt
-    w0 = np.zeros((n_ph, N_W))
-    x_step = state_steps(rotor)
-    w_step = np.maximum(rotor.noise_sigma, 1.0)
-
-    def deriv(x, w, tt):
-        return rotor.evaluate(x, tt, controls, w)
-
-    def output(x, w, tt):
-        return sensors.measure(rotor.evaluate(x, tt, controls, w, snapshot=True)[1])
-
-    f, g = _jacobians(deriv, x_orbit, w0, t, x_step, w_step)
-    h, d = _jacobians(output, x_orbit, w0, t, x_step, w_step)
-    y_trim = output(x_orbit, w0, t)
-    substeps = default_substeps(n_ph)
-    if discretization == 'step_map':
-        def step(x, w, tt):
-            return rk4_interval(rotor, x, tt, dt, controls, w, substeps=substeps)
-        phi, gamma = _jacobians(step, x_orbit, w0, t, x_step, w_step)
-    else:
-        if discretization == 'zoh':
-            x_mid = rk4_interval(rotor, x_orbit, t, 0.5 * dt, controls, substeps=substeps)
-            f_d, g_d = _jacobians(deriv, x_mid, w0, t + 0.5 * dt, x_step, w_step)
-            nx, p = g_d.shape[1], g_d.shape[2]
-            aug = np.zeros((n_ph, nx + p, nx + p))
-            aug[:, :nx, :nx] = f_d * dt
-            aug[:, :nx, nx:] = g_d * dt
-            e = expm(aug)
-            phi, gamma = e[:, :nx, :nx], e[:, :nx, nx:]
-        else:
-            phi, gamma = expm(f * dt), g * dt
-    return LinearRotorModel(rotor.name, sensors.channels, phi, gamma, h, d, y_trim, trim.orbit,
-                            rotor.noise_sigma.copy(), sensors.sigma.copy(), f, g, dt, discretization)
+    """Linear periodic model of `rotor` (ElasticRotor) about `trim` (ElasticTrim) for `sensors`:
+    the rigid rotor's routine with the modal state's difference steps."""
+    return _linearize(rotor, trim, sensors, discretization, x_step=state_steps(rotor))

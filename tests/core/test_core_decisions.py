@@ -65,7 +65,8 @@ def test_live_decider_matches_batch_fitness(rng):
         out = decider.push(prob[:, i], (phase0 + i) % 7)
         if out is not None:
             decisions.append(out)
-    assert len(decisions) == expected.shape[1] == 4 and decider.skipped == 2  # the last 3 samples are an open revolution
+    # the last 3 samples are an open revolution
+    assert len(decisions) == expected.shape[1] == 4 and decider.skipped == 2
     for rev, decision in enumerate(decisions):
         np.testing.assert_allclose(decision.fitness, expected[:, rev])
         np.testing.assert_array_equal(decision.identified, np.argmax(expected[:, rev], axis=-1))

@@ -57,9 +57,9 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
 
 
 def bench_study(scheduler=None) -> dict:
-    """Wall time of `hums study all` at the default settings with an empty cell cache (the rotor
-    models are built first, outside the timing, as a cached study would have them), and of one
-    150-run cell."""
+    """Wall time of `hums study all` at the default settings with an empty cell cache (building
+    the filter banks it needs is inside the timing, except the tip level-3 bank that the one-cell
+    timing warms first), and of one 150-run cell."""
     import tempfile
     from pathlib import Path
 

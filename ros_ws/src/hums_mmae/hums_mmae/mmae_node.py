@@ -31,7 +31,6 @@ from . import ros_common as rc
 from .ros_align import OnlineMMAE, SampleAligner
 
 NODE_NAME = "hums_mmae"
-G0 = 9.80665
 
 PARAMS = (
     rc.Param("sensors", ["tip"], "sensor groups the bank uses", choices=("tip", "hub", "accel")),
@@ -78,14 +77,7 @@ PARAMS = (
 )
 
 
-def sensor_set(p):
-    from hums_sensors import SensorSet
-
-    noise = {"tip": p["tip_sigma"], "hub": p["hub_sigma"], "accel": p["accel_sigma_g"] * G0}
-    names = list(dict.fromkeys(p["sensors"]))
-    if not names:
-        raise rc.ParameterError("parameter 'sensors' must name at least one of tip, hub, accel")
-    return SensorSet.from_names(names, noise={n: noise[n] for n in names})
+sensor_set = rc.sensor_set_from_params   # shared by the truth and MMAE nodes
 
 
 def bank_setup(p):

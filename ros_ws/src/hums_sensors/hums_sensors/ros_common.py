@@ -508,3 +508,16 @@ def _json_default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serializable: {type(o)}")
+
+
+def sensor_set_from_params(p):
+    """The SensorSet of a node's parameters: sensors, tip_sigma [m, rad], hub_sigma [N, N m],
+    accel_sigma_g [g] (the truth and MMAE nodes share these names)."""
+    from .sensors import STANDARD_GRAVITY, SensorSet
+
+    noise = {"tip": p["tip_sigma"], "hub": p["hub_sigma"],
+             "accel": p["accel_sigma_g"] * STANDARD_GRAVITY}
+    names = list(dict.fromkeys(p["sensors"]))
+    if not names:
+        raise ParameterError("parameter 'sensors' must name at least one of tip, hub, accel")
+    return SensorSet.from_names(names, noise={n: noise[n] for n in names})

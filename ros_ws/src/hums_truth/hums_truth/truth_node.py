@@ -28,7 +28,6 @@ import time
 from hums_sensors import ros_common as rc  # ROS plumbing shared by every HUMS node
 
 NODE_NAME = "hums_truth"
-G0 = 9.80665
 FAULT_CHOICES = ("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture")
 SENSOR_CHOICES = ("tip", "hub", "accel")
 STREAM_CHOICES = ("", "tip", "hub", "accel_pilot_seat", "accel_wing_tip", "accel_hub", "tacho")
@@ -74,14 +73,7 @@ PARAMS = (
 )
 
 
-def sensor_set(p):
-    from hums_sensors import SensorSet
-
-    noise = {"tip": p["tip_sigma"], "hub": p["hub_sigma"], "accel": p["accel_sigma_g"] * G0}
-    names = list(dict.fromkeys(p["sensors"]))
-    if not names:
-        raise rc.ParameterError("parameter 'sensors' must name at least one of tip, hub, accel")
-    return SensorSet.from_names(names, noise={n: noise[n] for n in names})
+sensor_set = rc.sensor_set_from_params   # shared by the truth and MMAE nodes
 
 
 def true_fault(p):

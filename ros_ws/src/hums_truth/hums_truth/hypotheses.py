@@ -86,27 +86,37 @@ def linear_model(params: RotorParams, fault: Fault | None, sensors, samples_per_
     """The hypothesis's discrete periodic model for a sensor set (noise-independent), cached."""
     fault_key = None if fault is None else dataclasses.asdict(fault)
     key = _key('lin', _params_dict(params), fault_key, samples_per_rev, sensors.names, discretization)
-    if key in _MEMORY:
-        lin = _MEMORY[key]
-    else:
-        path = cache_dir() / f'lin-{key}.npz'
-        fields = [f.name for f in dataclasses.fields(LinearRotorModel)]
-        if path.exists():
-            data = np.load(path, allow_pickle=False)
-            values = {k: data[k] for k in fields if k not in ('name', 'channels', 'dt', 'discretization')}
-            lin = LinearRotorModel(name=str(data['name']), channels=tuple(data['channels'].tolist()),
-                                   dt=float(data['dt']), discretization=str(data['discretization']),
-                                   **values)
-        else:
-            rotor, trim = trimmed_rotor(params, fault, samples_per_rev)
-            lin = linearize(rotor, trim, sensors, discretization)
-            tmp = path.with_suffix('.tmp.npz')
-            np.savez(tmp, **{k: (np.array(getattr(lin, k)) if k != 'channels'
-                                 else np.array(lin.channels)) for k in fields})
-            tmp.replace(path)
-        _MEMORY[key] = lin
+
+    def build():
+        rotor, trim = trimmed_rotor(params, fault, samples_per_rev)
+        return linearize(rotor, trim, sensors, discretization)
+
+    lin = cached_linear_model('lin', key, build)
     # the noise level of a sensor set is not part of the cache key: apply the caller's
     return dataclasses.replace(lin, sensor_sigma=sensors.sigma.copy())
+
+
+def cached_linear_model(prefix: str, key: str, build) -> LinearRotorModel:
+    """A LinearRotorModel from memory, else from <cache>/<prefix>-<key>.npz, else build() and
+    store it (atomically); shared by the articulated and the elastic rotor."""
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f'{prefix}-{key}.npz'
+    fields = [f.name for f in dataclasses.fields(LinearRotorModel)]
+    scalars = ('name', 'channels', 'dt', 'discretization')
+    if path.exists():
+        data = np.load(path, allow_pickle=False)
+        lin = LinearRotorModel(name=str(data['name']), channels=tuple(data['channels'].tolist()),
+                               dt=float(data['dt']), discretization=str(data['discretization']),
+                               **{k: data[k] for k in fields if k not in scalars})
+    else:
+        lin = build()
+        tmp = path.with_suffix('.tmp.npz')
+        np.savez(tmp, **{k: (np.array(getattr(lin, k)) if k != 'channels'
+                             else np.array(lin.channels)) for k in fields})
+        tmp.replace(path)
+    _MEMORY[key] = lin
+    return lin
 
 
 def bank_hypotheses(level: int | None = 3, severities: dict | None = None):

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..hypotheses import cache_dir
+from ..hypotheses import cache_dir, cached_linear_model
 from ..linearize import LinearRotorModel
 from .linear import linearize
 from .params import Crack, ElasticParams, crack_name
@@ -138,29 +138,17 @@ def linear_model(ep: ElasticParams, crack: Crack | None, sensors, samples_per_re
     n_modes = int(n_modes or ep.filter)
     key = _key('elastic-lin', ep.as_dict(), _crack_key(crack), n_modes, int(samples_per_rev),
                sensors.names, discretization, periodic)
-    if key in _MEMORY:
-        lin = _MEMORY[key]
-    else:
-        path = cache_dir() / f'elastic-lin-{key}.npz'
-        fields = [f.name for f in dataclasses.fields(LinearRotorModel)]
-        if path.exists():
-            data = np.load(path, allow_pickle=False)
-            values = {k: data[k] for k in fields if k not in ('name', 'channels', 'dt', 'discretization')}
-            lin = LinearRotorModel(name=str(data['name']), channels=tuple(data['channels'].tolist()),
-                                   dt=float(data['dt']), discretization=str(data['discretization']),
-                                   **values)
-        else:
-            with single_blas_thread():
-                rotor, trim = trimmed_rotor(ep, crack, n_modes, samples_per_rev)
-                lin = linearize(rotor, trim, sensors, discretization)
-                if periodic == 'reference':
-                    lin = dataclasses.replace(lin, y_trim=reference_output(ep, crack, sensors,
-                                                                           samples_per_rev))
-            tmp = path.with_suffix('.tmp.npz')
-            np.savez(tmp, **{k: (np.array(getattr(lin, k)) if k != 'channels'
-                                 else np.array(lin.channels)) for k in fields})
-            tmp.replace(path)
-        _MEMORY[key] = lin
+
+    def build():
+        with single_blas_thread():
+            rotor, trim = trimmed_rotor(ep, crack, n_modes, samples_per_rev)
+            lin = linearize(rotor, trim, sensors, discretization)
+            if periodic == 'reference':
+                lin = dataclasses.replace(lin, y_trim=reference_output(ep, crack, sensors,
+                                                                       samples_per_rev))
+        return lin
+
+    lin = cached_linear_model('elastic-lin', key, build)
     return dataclasses.replace(lin, sensor_sigma=sensors.sigma.copy())
 
 

@@ -83,6 +83,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--publish-probabilities", default=True, action=argparse.BooleanOptionalAction)
     p.add_argument("--fly-all", action="store_true",
                    help="fly every planned run even after the verdict is complete (benchmarks)")
+    p.add_argument("--timing", action="store_true", help="latency audit: the truth and MMAE "
+                   "nodes write per-sample wall times under summaries/ (hums bench --ros)")
     p.add_argument("--quiet", action="store_true", help="no per-revolution lines")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--timeout", type=float, default=600.0, help="give up after this many s")
@@ -102,28 +104,31 @@ def system(o, flight: Path, n_runs: int) -> dict:
     if rec_on:
         nodes["recorder"] = NodeSpec("recorder", "hums_mmae.recorder", {
             "bag_path": str(flight / "bag"), "summary_path": str(summaries / "recorder.json")},
-            _params_file("hums_mmae", "recorder.params.yaml"), 60)
+            _params_file("hums_mmae", "recorder.params.yaml"), 60,
+            cpu_policy="background")  # off the latency path: see ros_launch.NodeSpec
     nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.ground_station_node", {
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
         "calibration_file": o.calibration, "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
         "summary_path": str(summaries / "ground_station.json")},
-        _params_file("hums_mmae", "ground_station.params.yaml"), 60)
+        _params_file("hums_mmae", "ground_station.params.yaml"), 60, cpu_policy="background")
     nodes["mmae"] = NodeSpec("mmae", "hums_mmae.mmae_node", {
         "sensors": sensors, **noise, "level": o.bank_level, "hypotheses": o.hypotheses,
         "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
         "publish_probabilities": o.publish_probabilities,
         # at high real-time factors a late stream is still in the DDS queue, not lost
         "sensor_timeout_s": max(0.5, 1.0 / max(o.rtf, 1e-3)),
-        "summary_path": str(summaries / "mmae.json")},
+        "summary_path": str(summaries / "mmae.json"),
+        "timing_path": str(summaries / "mmae_timing.npy") if o.timing else ""},
         _params_file("hums_mmae", "mmae.params.yaml"), 900)
     nodes["truth"] = NodeSpec("truth", "hums_truth.truth_node", {
         "fault": o.fault, "level": o.level, "faulty_blade": o.blade, "sensors": sensors, **noise,
         "samples_per_rev": o.samples_per_rev, "n_runs": n_runs, "seed": o.seed,
         "real_time_factor": o.rtf, "min_subscribers": 2 if rec_on else 1,
         "mute_streams": list(o.mute) or [""],
-        "summary_path": str(summaries / "truth.json")},
+        "summary_path": str(summaries / "truth.json"),
+        "timing_path": str(summaries / "truth_timing.npy") if o.timing else ""},
         _params_file("hums_truth", "truth.params.yaml"), 900)
     return nodes
 

@@ -28,7 +28,8 @@ def flight(tmp_path_factory, warm_models, domain_picker):
     env = rc.localhost_env(dom)
     r = subprocess.run([sys.executable, str(LAUNCH), "--fault", "lag_damper", "--level", "3",
                         "--sensors", "tip", "--rtf", "2", "--runs", "4", "--out", str(out),
-                        "--domain-id", str(dom), "--json"], env=env, capture_output=True,
+                        "--domain-id", str(dom), "--timing", "--json"], env=env,
+                       capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-4000:]
     return json.loads(r.stdout), out
@@ -54,6 +55,23 @@ def test_flight_verdict_and_bag_counts(flight):
         t: 0 for t, n in info.counts.items() if n == 0}
     assert all(n["exit_code"] == 0 for n in res["nodes"].values())
     assert (out / "flight.json").exists() and (out / "logs" / "mmae.log").exists()
+
+
+def test_latency_audit_joins_every_sample(flight):
+    """--timing: the truth's and the MMAE node's per-sample wall times and the recorder's
+    receive times join on the stamp for every probability message, and the legs are sane."""
+    from hums_mmae.bench_ros import latency_legs
+
+    res, out = flight
+    legs = latency_legs(res["bag"], out / "summaries")
+    n = res["topics"][rc.PROB_TOPIC]["recorded"]
+    assert legs["samples_joined"] == n > 0
+    for leg in ("truth_pacing", "transport_and_alignment", "bank_and_publish", "delivery",
+                "published_to_probability", "due_to_probability"):
+        assert legs[leg]["n"] == n and np.isfinite(legs[leg]["p99_ms"]), leg
+    # causality: nothing arrives before it was due; the bank's own time is positive
+    assert legs["due_to_probability"]["p50_ms"] > 0 and legs["bank_and_publish"]["p50_ms"] > 0
+    assert legs["due_to_probability"]["max_ms"] < 10_000
 
 
 def test_replay_into_fresh_mmae_reproduces_probabilities(flight, ros, spawn):

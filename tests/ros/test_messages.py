@@ -200,3 +200,54 @@ def test_to_cdr_is_the_serialized_message(codec):
                     [m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z])
             _, idx, v = s.from_cdr(raw)
             np.testing.assert_array_equal(v, z[idx])
+
+
+@pytest.mark.parametrize("frame", ["rotor_shaft", "", "abc", "abcd"])
+@pytest.mark.parametrize("names", [["baseline", "pitch_link", "lag_damper", "pitch_bearing",
+                                    "moisture"], ["x"], ["ab", "c"]])
+def test_probabilities_encoder_is_the_serialized_message(frame, names):
+    """The MMAE node's hand-built CDR (prob_cdr) reads back as the typed message, with rclpy
+    and with the strict rosbags reader (exact length), whatever the string lengths."""
+    import array
+
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from hums_interfaces.msg import HypothesisProbabilities
+    from hums_mmae import bagio
+    from hums_mmae.prob_cdr import ProbabilitiesEncoder
+
+    rng = np.random.default_rng(3)
+    enc = ProbabilitiesEncoder(frame, names)
+    j = len(names)
+    for reason in ["", "nonfinite_value", "duplicate_stamp"]:
+        stamp = int(rng.integers(0, 2**31 * 10**9))
+        p, nres = rng.random(j), rng.random(j)
+        ll = np.full(j, np.nan) if reason else rng.standard_normal(j)
+        raw = enc.encode(stamp, 3, 4, 600, 88, p, ll, nres, 18, bool(reason), reason)
+        m = HypothesisProbabilities()
+        sm.ns_to_time(stamp, m.header.stamp)
+        m.header.frame_id = frame
+        m.run, m.revolution, m.sample, m.phase = 3, 4, 600, 88
+        m.hypothesis_names = names
+        m.probabilities, m.log_likelihoods = array.array("d", p), array.array("d", ll)
+        m.normalized_residuals = array.array("d", nres)
+        m.channels_used, m.rejected, m.reject_reason = 18, bool(reason), reason
+        assert len(raw) == len(serialize_message(m))  # only the padding bytes may differ
+        for back in (deserialize_message(raw, HypothesisProbabilities),
+                     bagio.deserialize(raw, "hums_interfaces/msg/HypothesisProbabilities")):
+            assert int(back.header.stamp.sec) * 10**9 + int(back.header.stamp.nanosec) == stamp
+            assert back.header.frame_id == frame and list(back.hypothesis_names) == names
+            assert (back.run, back.revolution, back.sample, back.phase) == (3, 4, 600, 88)
+            assert (back.channels_used, bool(back.rejected), back.reject_reason) == \
+                (18, bool(reason), reason)
+            for got, want in ((back.probabilities, p), (back.log_likelihoods, ll),
+                              (back.normalized_residuals, nres)):
+                np.testing.assert_array_equal(np.asarray(got), want)
+
+
+def test_probabilities_encoder_rejects_bad_stamp():
+    from hums_mmae.prob_cdr import ProbabilitiesEncoder
+
+    enc = ProbabilitiesEncoder("rotor_shaft", ["a"])
+    with pytest.raises(ValueError, match="stamp"):
+        enc.encode(-1, 0, 0, 0, 0, [1.0], [0.0], [1.0], 1, False)

@@ -46,3 +46,5 @@ hums_mmae:
     diagnostics_period_s: 1.0
     # JSON written at exit: counts, rejections, latency
     summary_path: ""
+    # latency audit: .npy written at exit with, per sample, its stamp and the wall times (ns) it was complete here and its probabilities were published; empty: none
+    timing_path: ""

@@ -12,7 +12,8 @@ script and measures, from the bag and the node summaries:
   within 100 ms of the replay's end, the replay itself at >= 0.9 of the rate;
 * ``latency_1x``: sample-to-probability latency p50 / p99 at 1x, all sensors: the recorder's
   receive time of each probability message minus the sample's stamp (at 1x the truth stamps a
-  sample with its scheduled wall-clock publish time), plus the MMAE node's internal latency;
+  sample with its scheduled wall-clock publish time), plus the MMAE node's internal latency and
+  ``latency_legs`` (``--timing`` records of the truth and MMAE nodes: where the time goes);
 * CPU per node (kernel rusage of each process / flight wall time, in % of one core).
 
 Options come from the parsed args when present (``ros_ladder``, ``ros_tip_ladder``,
@@ -52,6 +53,7 @@ def _options(sensors, rtf, runs, out, domain):
     o = p.parse_args([])
     o.sensors, o.rtf, o.runs, o.out = list(sensors), float(rtf), int(runs), str(out)
     o.domain_id, o.quiet, o.fly_all = domain, True, True
+    o.timing = True
     o.p_fa, o.p_d = 0.05, 0.9
     return mod, o
 
@@ -70,6 +72,62 @@ def latency_from_bag(bag, t0_ns: int, rtf: float) -> dict:
     return {"n": int(a.size), "p50_ms": float(np.percentile(a, 50)),
             "p90_ms": float(np.percentile(a, 90)), "p99_ms": float(np.percentile(a, 99)),
             "max_ms": float(a.max())}
+
+
+def _pct(a) -> dict:
+    a = np.asarray(a, dtype=float)
+    if not a.size:
+        return {"n": 0}
+    return {"n": int(a.size), "p50_ms": float(np.percentile(a, 50)),
+            "p90_ms": float(np.percentile(a, 90)), "p99_ms": float(np.percentile(a, 99)),
+            "max_ms": float(a.max())}
+
+
+def latency_legs(bag, summaries: Path) -> dict:
+    """Sample-to-probability latency split into its legs, from the per-sample wall times the
+    truth and MMAE nodes record (``--timing``) and the recorder's receive times, joined on the
+    sample stamp (all CLOCK_REALTIME, ms):
+
+    * ``truth_pacing``: the sample's due time -> its last sensor message published (the
+      simulator's own jitter; a flight computer's acquisition would not have it);
+    * ``transport_and_alignment``: published -> complete in the MMAE node;
+    * ``bank_and_publish``: complete -> probabilities published by the MMAE node;
+    * ``delivery``: published -> received by the recorder;
+    * ``published_to_probability``: the sample's last message on the wire -> its probabilities
+      received, i.e. the pipeline's own latency;
+    * ``due_to_probability``: the same from the due time (what ``latency_from_bag`` measures).
+    """
+    from hums_sensors import timing
+
+    tp, mp = summaries / "truth_timing.npy", summaries / "mmae_timing.npy"
+    if not (tp.exists() and mp.exists()):
+        return {"error": "no timing records (fly with --timing)"}
+    tr, mm = timing.load(tp), timing.load(mp)
+    recv = {}
+    for m in bagio.read_bag(bag, [rc.PROB_TOPIC]):
+        msg = bagio.deserialize(m.raw, m.type_name)
+        recv[int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)] = \
+            m.log_time_ns
+    t_idx = {int(s): i for i, s in enumerate(tr["stamp_ns"])}
+    rows = []
+    for j, s in enumerate(mm["stamp_ns"]):
+        i = t_idx.get(int(s))
+        if i is None or int(s) not in recv:
+            continue
+        rows.append((tr["due_wall_ns"][i], tr["published_wall_ns"][i], mm["complete_wall_ns"][j],
+                     mm["published_wall_ns"][j], recv[int(s)]))
+    if not rows:
+        return {"error": "no sample in all three records"}
+    a = np.asarray(rows, dtype=np.int64)
+    due, pub, done, prob, rec = (a[:, k] for k in range(5))
+    ms = 1e-6
+    return {"samples_joined": int(a.shape[0]),
+            "truth_pacing": _pct((pub - due) * ms),
+            "transport_and_alignment": _pct((done - pub) * ms),
+            "bank_and_publish": _pct((prob - done) * ms),
+            "delivery": _pct((rec - prob) * ms),
+            "published_to_probability": _pct((rec - pub) * ms),
+            "due_to_probability": _pct((rec - due) * ms)}
 
 
 def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False) -> dict:
@@ -106,6 +164,7 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False) ->
     if latency and r.get("bag"):
         t0 = (truth_sum.get("config") or {}).get("t0_ns", 0)
         res["latency_sample_to_probability"] = latency_from_bag(r["bag"], t0, rtf)
+        res["latency_legs"] = latency_legs(r["bag"], out / "summaries")
     return res
 
 
@@ -184,7 +243,8 @@ def ros_bench(args=None) -> dict:
     args = args or argparse.Namespace()
     ladder = _ladder(args, "ros_ladder", "HUMS_BENCH_LADDER", [1, 2, 3, 5])
     tip_ladder = _ladder(args, "ros_tip_ladder", "HUMS_BENCH_TIP_LADDER", [1, 5, 10, 20])
-    runs_1x = int(getattr(args, "ros_runs", 0) or os.environ.get("HUMS_BENCH_RUNS", 4))
+    # 8 runs at 1x = 5120 samples per sensor: a p99 over ~50 samples, not a handful
+    runs_1x = int(getattr(args, "ros_runs", 0) or os.environ.get("HUMS_BENCH_RUNS", 8))
     domain = int(os.environ.get("HUMS_BENCH_DOMAIN", 150 + os.getpid() % 50))
     t_start = time.monotonic()
     result = {"machine": {"cpus": os.cpu_count()}, "samples_per_rev": 128,
@@ -226,6 +286,7 @@ def ros_bench(args=None) -> dict:
     one = next((t for t in result["trials"] if t["sensors"] == ALL and t["rtf"] == 1), None)
     if one:
         result["latency_1x_all_sensors"] = one.get("latency_sample_to_probability")
+        result["latency_legs_1x_all_sensors"] = one.get("latency_legs")
         result["mmae_internal_latency_1x_ms"] = one.get("mmae_internal_latency_ms")
         result["cpu_percent_1x_all_sensors"] = one["cpu_percent_of_one_core_during_flight"]
     result["goals"] = {

@@ -27,7 +27,10 @@ import time
 
 import numpy as np
 
+from hums_sensors.timing import SampleTimes
+
 from . import ros_common as rc
+from .prob_cdr import ProbabilitiesEncoder
 from .ros_align import OnlineMMAE, SampleAligner
 
 NODE_NAME = "hums_mmae"
@@ -74,6 +77,9 @@ PARAMS = (
     rc.Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
              lambda v: 0.05 <= v <= 60, "0.05..60"),
     rc.Param("summary_path", "", "JSON written at exit: counts, rejections, latency"),
+    rc.Param("timing_path", "", "latency audit: .npy written at exit with, per sample, its stamp "
+             "and the wall times (ns) it was complete here and its probabilities were "
+             "published; empty: none"),
 )
 
 
@@ -147,6 +153,7 @@ def _make(shutdown, executor):
             self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"])
             self.prob_pub = self.create_publisher(HypothesisProbabilities, rc.PROB_TOPIC,
                                                   rc.qos("stream"))
+            self.prob_encoder = ProbabilitiesEncoder(sm.TACHO_FRAME, self.names)
             self.dec_pub = self.create_publisher(RevolutionDecision, rc.DECISION_TOPIC,
                                                  rc.qos("latched"))
             self.cfg_pub = self.create_publisher(String, rc.MMAE_CONFIG_TOPIC, rc.qos("latched"))
@@ -156,6 +163,8 @@ def _make(shutdown, executor):
             self.latency = Percentiles()
             self.step_time = Percentiles()
             self.stamp_age = Percentiles()
+            self.timing = SampleTimes(("complete_wall_ns", "published_wall_ns")) \
+                if p["timing_path"] else None
             self.last_decision = None
             self.last_prob = None
             self.dt_ns = 2e9 * math.pi / (34.0 * p["samples_per_rev"])
@@ -254,26 +263,21 @@ def _make(shutdown, executor):
                     self._publish_decision(do)
                 if samples:
                     self.processed += 1
-                    self.last_sample_wall_ns = time.time_ns()
-                    self.latency.add(time.monotonic() - rs.arrival)
-                    self.stamp_age.add(time.time_ns() - rs.stamp_ns)
+                    wall, mono = time.time_ns(), time.monotonic()
+                    self.last_sample_wall_ns = wall
+                    self.latency.add(mono - rs.arrival)
+                    self.stamp_age.add(wall - rs.stamp_ns)
+                    if self.timing is not None:
+                        self.timing.add(rs.stamp_ns, wall - round((mono - rs.arrival) * 1e9), wall)
 
         def _publish_sample(self, so):
             self.last_prob = so
             if not self.p["publish_probabilities"]:
                 return
-            m = HypothesisProbabilities()
-            sm.ns_to_time(so.stamp_ns, m.header.stamp)
-            m.header.frame_id = sm.TACHO_FRAME
-            m.run, m.revolution, m.sample, m.phase = so.run, so.revolution, so.sample, so.phase
-            m.hypothesis_names = self.names
-            m.probabilities = _farray(so.prob)
-            m.log_likelihoods = _farray(so.log_lik)
-            m.normalized_residuals = _farray(so.norm_residual)
-            m.channels_used = so.channels_used
-            m.rejected = so.rejected
-            m.reject_reason = so.reason
-            self.prob_pub.publish(m)
+            # serialized directly (prob_cdr): a message object would cost ~15x more per sample
+            self.prob_pub.publish(self.prob_encoder.encode(
+                so.stamp_ns, so.run, so.revolution, so.sample, so.phase, so.prob, so.log_lik,
+                so.norm_residual, so.channels_used, so.rejected, so.reason))
             self.published[rc.PROB_TOPIC] += 1
 
         def _publish_decision(self, do):
@@ -378,6 +382,8 @@ def _make(shutdown, executor):
                        "bank_build_s": self.build_s, "config": self.config()}
             if self.p["summary_path"]:
                 rc.write_json_atomic(self.p["summary_path"], summary)
+            if self.timing is not None:
+                self.timing.save(self.p["timing_path"])
             time.sleep(0.1)
 
     return MMAENode()

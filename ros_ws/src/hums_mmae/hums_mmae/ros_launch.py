@@ -41,6 +41,22 @@ class NodeSpec:
     params_file: Path | None = None
     ready_timeout_s: float = 120.0
     args: tuple = ()  # extra arguments before --ros-args
+    # CPU scheduling of the node's process: "normal", or "background" (SCHED_BATCH and nice
+    # +5: never preempts the latency path on wake-up, still gets its share of the CPU; for the
+    # recorder and the ground station, whose deep RELIABLE queues absorb the delay)
+    cpu_policy: str = "normal"
+
+
+def _background():
+    """preexec_fn of a background node (runs in the child before exec; plain syscalls only)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.nice(5)
+    except OSError:
+        pass
 
 
 def ros_param(v) -> str:
@@ -89,7 +105,9 @@ class Proc:
         self.log.write("$ " + " ".join(args) + "\n")
         self.popen = subprocess.Popen(args, env=env, stdout=subprocess.PIPE,
                                       stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                      start_new_session=True)
+                                      start_new_session=True,
+                                      preexec_fn=_background if spec.cpu_policy == "background"
+                                      else None)
         self.pid = self.popen.pid
         self.ready = threading.Event()
         self.lines: list = []

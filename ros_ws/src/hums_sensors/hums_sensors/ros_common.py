@@ -424,7 +424,9 @@ def run_node(factory: Callable[..., Any], argv: Sequence[str] | None = None,
     """Standard main of a HUMS node process.
 
     ``factory(shutdown, executor)`` builds the node (declaring/validating parameters); the node may
-    define ``step()`` (called every loop turn, returns False when finished), ``finish()``
+    define ``start()`` (called once the start-up garbage is collected and frozen: a stream that
+    starts in the constructor would have its first samples held up by that full collection),
+    ``step()`` (called every loop turn, returns False when finished), ``finish()``
     (called once on the way out), and ``exit_code``. Parameter errors exit with code 2 and one
     clear line on stderr.
     """
@@ -457,6 +459,9 @@ def run_node(factory: Callable[..., Any], argv: Sequence[str] | None = None,
 
         gc.collect()
         gc.freeze()
+        start = getattr(node, "start", None)  # e.g. the truth's flight: after the freeze
+        if start is not None:
+            start()
         step = getattr(node, "step", None)
         while not shutdown.requested.is_set():
             executor.spin_once(timeout_sec=0.05)

@@ -40,6 +40,8 @@ hums_truth:
     min_subscribers: 0
     # give up (exit 3) when the subscribers are not there after this long [> 0]
     discovery_timeout_s: 30.0
+    # after the subscribers are matched, wait this long before the first sample: Fast DDS matches the two ends of a topic separately, and samples sent before a reader has matched the writer arrive only by the reliability repair, ~0.3 s late (measured) [0..10]
+    discovery_settle_s: 0.5
     # fault injection: streams never published (a silent sensor), e.g. ['hub'] one of ['', 'tip', 'hub', 'accel_pilot_seat', 'accel_wing_tip', 'accel_hub', 'tacho']
     mute_streams: [""]
     # fault injection: the muting starts at this run [>= 0]
@@ -50,3 +52,5 @@ hums_truth:
     diagnostics_period_s: 1.0
     # JSON written at exit: per-topic published counts, lateness
     summary_path: ""
+    # latency audit: .npy written at exit with, per sample, its stamp and the wall times (ns) it was due and its last message was published; empty: none
+    timing_path: ""

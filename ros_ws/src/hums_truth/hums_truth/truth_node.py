@@ -26,6 +26,7 @@ import threading
 import time
 
 from hums_sensors import ros_common as rc  # ROS plumbing shared by every HUMS node
+from hums_sensors.timing import SampleTimes
 
 NODE_NAME = "hums_truth"
 FAULT_CHOICES = ("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture")
@@ -62,6 +63,10 @@ PARAMS = (
              "subscribers before flying (e.g. MMAE node + recorder = 2)", lambda v: v >= 0, ">= 0"),
     rc.Param("discovery_timeout_s", 30.0, "give up (exit 3) when the subscribers are not there "
              "after this long", lambda v: v > 0, "> 0"),
+    rc.Param("discovery_settle_s", 0.5, "after the subscribers are matched, wait this long before "
+             "the first sample: Fast DDS matches the two ends of a topic separately, and samples "
+             "sent before a reader has matched the writer arrive only by the reliability repair, "
+             "~0.3 s late (measured)", lambda v: 0 <= v <= 10, "0..10"),
     rc.Param("mute_streams", [""], "fault injection: streams never published (a silent sensor), "
              "e.g. ['hub']", choices=STREAM_CHOICES),
     rc.Param("mute_from_run", 0, "fault injection: the muting starts at this run",
@@ -70,6 +75,9 @@ PARAMS = (
     rc.Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
              lambda v: 0.05 <= v <= 60, "0.05..60"),
     rc.Param("summary_path", "", "JSON written at exit: per-topic published counts, lateness"),
+    rc.Param("timing_path", "", "latency audit: .npy written at exit with, per sample, its stamp "
+             "and the wall times (ns) it was due and its last message was published; empty: "
+             "none"),
 )
 
 
@@ -111,6 +119,10 @@ def _worker(params, fault, sensors, p, r0, q, stop):
         pass
     if os.getppid() != parent:  # died before the prctl took effect
         return
+    try:  # a batch job: never preempts the publishing thread or the MMAE node on wake-up
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
     try:
         os.nice(10)
     except OSError:
@@ -218,6 +230,8 @@ def _make(shutdown, executor):
             self.counts[rc.TACHO_TOPIC] = 0
             self.late = 0
             self.late_max_s = 0.0
+            self.timing = SampleTimes(("due_wall_ns", "published_wall_ns")) \
+                if p["timing_path"] else None
             self.sample = 0
             self.run = 0
             self.done = threading.Event()
@@ -239,10 +253,21 @@ def _make(shutdown, executor):
                     raise RuntimeError(
                         f"discovery: the sensor topics did not reach {p['min_subscribers']} "
                         f"subscribers within {p['discovery_timeout_s']} s")
-            self.t0_ns = p["t0_ns"] or time.time_ns()
-            self.config_pub.publish(String(data=json.dumps(self.config())))
+                settle = time.monotonic() + p["discovery_settle_s"]
+                while time.monotonic() < settle:  # keep serving discovery meanwhile
+                    executor.spin_once(timeout_sec=max(0.0, min(0.05, settle - time.monotonic())))
+            self.t0_ns = p["t0_ns"]
             self.thread = threading.Thread(target=self._fly, daemon=True, name="truth-publish")
-            self.wall0 = time.perf_counter()
+
+        def start(self):
+            """The flight (run_node calls this after the start-up gc.collect/freeze)."""
+            # sample 0 is due 20 ms from now (the config goes out first); at 1x its stamp is that
+            # wall time, so stamp - due is exactly the pacing error
+            lead_s = 0.02
+            self.wall0 = time.perf_counter() + lead_s
+            self.wall0_ns = time.time_ns() + round(lead_s * 1e9)  # the same instant, realtime clock
+            self.t0_ns = self.p["t0_ns"] or self.wall0_ns
+            self.config_pub.publish(String(data=json.dumps(self.config())))
             self.thread.start()
             print(f"HUMS_READY {NODE_NAME}", flush=True)
 
@@ -266,6 +291,7 @@ def _make(shutdown, executor):
             n_rev = p["samples_per_rev"]
             rtf = p["real_time_factor"]
             streams = self.codec.streams
+            timing = self.timing
             try:
                 r = 0
                 while not shutdown.requested.is_set() and (p["n_runs"] == 0 or r < p["n_runs"]):
@@ -302,6 +328,9 @@ def _make(shutdown, executor):
                             # serialized directly (Stream.to_cdr): ~7x cheaper than to_msg
                             self.pubs[s.key].publish(s.to_cdr(zk[s.indices], stamp))
                             self.counts[s.topic] += 1
+                        if timing is not None:
+                            timing.add(stamp, self.wall0_ns + round((due - self.wall0) * 1e9),
+                                       time.time_ns())
                         self.sample = i + 1
                     self.run = r = r + 1
             except Exception as e:  # noqa: BLE001 - reported, exit code 1
@@ -333,7 +362,8 @@ def _make(shutdown, executor):
 
         def finish(self):
             self.source.stop.set()
-            self.thread.join(5)
+            if self.thread.ident is not None:  # started (start() may not have been reached)
+                self.thread.join(5)
             self.source.close()
             if self.failed is not None:
                 self.get_logger().error(f"flight failed: {self.failed!r}")
@@ -351,6 +381,8 @@ def _make(shutdown, executor):
                        "config": self.config()}
             if self.p["summary_path"]:
                 rc.write_json_atomic(self.p["summary_path"], summary)
+            if self.timing is not None:
+                self.timing.save(self.p["timing_path"])
             # reliable delivery of the last samples before the publishers go away
             rc.wait_all_acked([*self.pubs.values(), self.tacho_pub], timeout_s=5.0)
 

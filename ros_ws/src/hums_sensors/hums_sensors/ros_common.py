@@ -67,7 +67,7 @@ def workspace_root() -> Path:
 
 
 def fastdds_profile_path() -> Path:
-    return package_root("hums_mmae") / "config" / "fastdds_localhost.xml"
+    return package_root("hums_sensors") / "config" / "fastdds_localhost.xml"
 
 
 def localhost_env(domain_id: int | None = None, base: dict | None = None,

@@ -47,6 +47,9 @@ class NodeSpec:
     cpu_policy: str = "normal"
 
 
+CPU_POLICIES = ("normal", "background")
+
+
 def _background():
     """preexec_fn of a background node (runs in the child before exec; plain syscalls only)."""
     try:
@@ -187,6 +190,9 @@ class Launcher:
     def start(self, spec: NodeSpec) -> Proc:
         if spec.name in self.procs:
             raise LaunchError(f"node {spec.name!r} started twice")
+        if spec.cpu_policy not in CPU_POLICIES:
+            raise LaunchError(f"node {spec.name!r}: cpu_policy {spec.cpu_policy!r} is not one of "
+                              f"{CPU_POLICIES}")
         p = Proc(spec, self.env, self.logs)
         self.procs[spec.name] = p
         return p

@@ -1,0 +1,45 @@
+"""The launcher's process handling: CPU policy of background nodes, bad specs refused."""
+
+import os
+
+import pytest
+
+from hums_mmae.ros_launch import Launcher, LaunchError, NodeSpec
+
+pytestmark = pytest.mark.ros
+
+
+def _policy_and_nice(pid: int) -> tuple[int, int]:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return int(fields[38]), int(fields[16])  # stat fields 41 (policy) and 19 (nice)
+
+
+def test_background_node_runs_sched_batch_niced(tmp_path, domain_id):
+    """A "background" node (recorder, ground station) is SCHED_BATCH at nice +5, and so are the
+    threads it starts (DDS); a normal node keeps the launcher's policy."""
+    launcher = Launcher(tmp_path, domain_id)
+    try:
+        params = {"db_path": str(tmp_path / "gs.sqlite"), "p_fa": 0.05, "p_d": 0.9}
+        bg = launcher.start(NodeSpec("gs_bg", "hums_mmae.ground_station_node", params,
+                                     cpu_policy="background"))
+        fg = launcher.start(NodeSpec("gs_fg", "hums_mmae.ground_station_node",
+                                     {**params, "db_path": str(tmp_path / "gs2.sqlite")}))
+        launcher.wait_ready("gs_bg", "gs_fg", timeout=60)
+        base_nice = os.nice(0)
+        tids = os.listdir(f"/proc/{bg.pid}/task")
+        assert len(tids) > 1  # rclpy/DDS threads exist by now
+        for tid in tids:
+            assert _policy_and_nice(int(tid)) == (os.SCHED_BATCH, min(base_nice + 5, 19)), tid
+        assert _policy_and_nice(fg.pid) == (os.sched_getscheduler(0), base_nice)
+        codes = launcher.stop()
+        assert codes == {"gs_fg": 0, "gs_bg": 0}
+    finally:
+        launcher.close()
+
+
+def test_unknown_cpu_policy_is_refused(tmp_path):
+    launcher = Launcher(tmp_path, 0)
+    with pytest.raises(LaunchError, match="cpu_policy 'realtime'"):
+        launcher.start(NodeSpec("x", "hums_mmae.ground_station_node", cpu_policy="realtime"))
+    assert launcher.procs == {}

@@ -117,7 +117,7 @@ def test_analyze_reruns_bank_and_plots(flight, tmp_path):
 def test_monitor_sees_a_replayed_flight(flight, ros_env, tmp_path):
     res, _ = flight
     mon = subprocess.Popen([sys.executable, "-m", "hums_mmae.monitor", "--duration", "6",
-                            "--json", "--foxglove", "--port", str(18000 + os.getpid() % 1000)],
+                            "--json", "--foxglove", "--port", "0"],  # any free port
                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(2.0)
     rp = subprocess.run([sys.executable, "-m", "hums_mmae.replay", res["bag"], "--rate", "3",
@@ -133,6 +133,8 @@ def test_monitor_sees_a_replayed_flight(flight, ros_env, tmp_path):
     assert s["totals"]["/hums/sensors/tip"] >= 0.9 * res["topics"]["/hums/sensors/tip"]["recorded"]
     assert any(k.startswith("hums_mmae: ") for k in s["diagnostics"])
     assert s["foxglove"]["channels"] == len(rc.SYSTEM_TOPIC_TYPES)
+    port = int(s["foxglove"]["url"].rsplit(":", 1)[1])  # the port the server really bound
+    assert s["foxglove"]["url"].startswith("ws://127.0.0.1:") and 0 < port < 65536
 
 
 def _children(pid):

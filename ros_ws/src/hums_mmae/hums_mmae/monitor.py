@@ -230,8 +230,8 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
     next_draw = 0.0
     try:
         if bridge is not None and not json_out:
-            print(f"foxglove: ws://127.0.0.1:{port} (open it in Foxglove: Open connection -> "
-                  "Foxglove WebSocket)", file=sys.stderr)
+            print(f"foxglove: ws://127.0.0.1:{bridge.port} (open it in Foxglove 2.x: Open "
+                  "connection -> Foxglove WebSocket; subprotocol foxglove.sdk.v1)", file=sys.stderr)
         while not shutdown.requested.is_set() and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.02)
             now = time.monotonic()
@@ -251,7 +251,7 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
         state.decode(deser)
         result = state.as_dict(time.monotonic())
         if bridge is not None:
-            result["foxglove"] = {"url": f"ws://127.0.0.1:{port}",
+            result["foxglove"] = {"url": f"ws://127.0.0.1:{bridge.port}",  # the bound port
                                   "channels": len(bridge.channels)}
         return result
     finally:

@@ -43,3 +43,33 @@ def test_unknown_cpu_policy_is_refused(tmp_path):
     with pytest.raises(LaunchError, match="cpu_policy 'realtime'"):
         launcher.start(NodeSpec("x", "hums_mmae.ground_station_node", cpu_policy="realtime"))
     assert launcher.procs == {}
+
+
+def test_fast_log_writes_the_rcutils_line_and_respects_the_level(domain_id):
+    """rc.FastLog (rclpy's logger without its ~ms caller lookup) writes the same console line
+    through rcutils, and a logger set to WARN drops its INFO lines."""
+    import subprocess
+    import sys
+
+    from hums_mmae import ros_common as rc
+
+    code = (
+        "import rclpy\n"
+        "from rclpy.logging import LoggingSeverity\n"
+        "from hums_sensors import ros_common as rc\n"
+        "rclpy.init()\n"
+        "n = rclpy.create_node('fastlog_probe')\n"
+        "log = rc.FastLog(n)\n"
+        "log.info('decision line 1')\n"
+        "n.get_logger().set_level(LoggingSeverity.WARN)\n"
+        "log.info('dropped line')\n"
+        "log.warning('warning line')\n"
+        "n.destroy_node()\n"
+        "rclpy.shutdown()\n")
+    r = subprocess.run([sys.executable, "-c", code], env=rc.localhost_env(domain_id),
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout + r.stderr
+    assert "[INFO]" in out and "[fastlog_probe]: decision line 1" in out
+    assert "[WARN]" in out and "[fastlog_probe]: warning line" in out
+    assert "dropped line" not in out

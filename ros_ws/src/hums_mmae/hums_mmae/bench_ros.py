@@ -10,7 +10,9 @@ script and measures, from the bag and the node summaries:
 * ``mmae_tip_max_rtf``: the MMAE node alone: the tip flight recorded at 1x replayed into a fresh
   MMAE node at a ladder of rates; ok = every message received, every sample processed, done
   within 100 ms of the replay's end, the replay itself at >= 0.9 of the rate;
-* ``latency_1x``: sample-to-probability latency p50 / p99 at 1x, all sensors: the recorder's
+* ``latency_1x``: sample-to-probability latency p50 / p99 at 1x, all sensors (the first flight in
+  full, and the p99 of HUMS_BENCH_LATENCY_REPEATS = 3 such flights: the goal is on their median,
+  ``p99_below_5ms_every_flight`` says whether every one was below): the recorder's
   receive time of each probability message minus the sample's stamp (at 1x the truth stamps a
   sample with its scheduled wall-clock publish time), plus the MMAE node's internal latency and
   ``latency_legs`` (``--timing`` records of the truth and MMAE nodes: where the time goes);
@@ -130,10 +132,11 @@ def latency_legs(bag, summaries: Path) -> dict:
             "due_to_probability": _pct((rec - due) * ms)}
 
 
-def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False) -> dict:
+def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
+          tag: str = "") -> dict:
     import json
 
-    out = work / f"{'+'.join(sensors)}_{rtf:g}x"
+    out = work / f"{'+'.join(sensors)}_{rtf:g}x{tag}"
     mod, o = _options(sensors, rtf, runs, out, domain)
     t = time.monotonic()
     r = mod.fly(o, log=lambda *a, **k: None)
@@ -283,7 +286,19 @@ def ros_bench(args=None) -> dict:
                    if t.get("mmae_processing_factor") and t["messages_received"] ==
                    t["messages_replayed"] and t["samples_processed"] == t["samples"]]
         result["mmae_tip_processing_factor_max"] = max(factors) if factors else None
+        # the 1x latency flight again: a p99 from one 7 s flight moves by +-1 ms from flight to
+        # flight on 2 cores, so the goal is judged on the median of several flights
+        repeats = int(os.environ.get("HUMS_BENCH_LATENCY_REPEATS", 3))
+        for k in range(1, repeats if result["all_sensors_max_rtf"] else 0):
+            tr = trial(ALL, 1.0, runs_1x, work, domain, latency=True, tag=f"_repeat{k}")
+            tr["repeat"] = k
+            result["trials"].append(tr)
     one = next((t for t in result["trials"] if t["sensors"] == ALL and t["rtf"] == 1), None)
+    flights = [t for t in result["trials"] if t["sensors"] == ALL and t["rtf"] == 1 and t["ok"]]
+    p99s = [(t.get("latency_sample_to_probability") or {}).get("p99_ms") for t in flights]
+    p99s = [v for v in p99s if v is not None]
+    result["latency_1x_p99_ms_per_flight"] = p99s
+    result["latency_1x_p99_ms_median"] = float(np.median(p99s)) if p99s else None
     if one:
         result["latency_1x_all_sensors"] = one.get("latency_sample_to_probability")
         result["latency_legs_1x_all_sensors"] = one.get("latency_legs")
@@ -292,8 +307,8 @@ def ros_bench(args=None) -> dict:
     result["goals"] = {
         "all_sensors_1x": bool(result["all_sensors_max_rtf"] and result["all_sensors_max_rtf"] >= 1),
         "mmae_tip_5x": bool(result["mmae_tip_max_rtf"] and result["mmae_tip_max_rtf"] >= 5),
-        "p99_below_5ms": bool(one and (one.get("latency_sample_to_probability") or {}).get(
-            "p99_ms", 1e9) < 5.0)}
+        "p99_below_5ms": bool(p99s and float(np.median(p99s)) < 5.0),  # median of the flights
+        "p99_below_5ms_every_flight": bool(p99s and max(p99s) < 5.0)}
     result["bench_s"] = time.monotonic() - t_start
     return result
 

@@ -104,6 +104,7 @@ def _make(shutdown, executor):
                                                 self._on_decision, rc.qos("latched"))
             v = self.store.verdict()
             d = self.store.design
+            self.log = rc.FastLog(self)  # per run, while data flows (see ros_common)
             self.get_logger().info(
                 f"experiment {p['experiment']!r}: N={d.n_required}, n_D={d.n_threshold} "
                 f"(P_FA={d.design_p_fa:.4g}, P_D={d.design_p_d:.4g} from p_fa={d.p_fa:.4g}, "
@@ -127,7 +128,7 @@ def _make(shutdown, executor):
                 ok = False
             if not ok:
                 self.counts["malformed [count]"] += 1
-                self.get_logger().warning(f"malformed final decision of run {msg.run} ignored")
+                self.log.warning(f"malformed final decision of run {msg.run} ignored")
                 return
             was_complete = self.store.verdict().complete
             new, counted = self.store.add_run(sm.time_to_ns(msg.header.stamp), msg.run,
@@ -142,7 +143,7 @@ def _make(shutdown, executor):
             self.counts["counted [count]"] += 1
             v = self.store.verdict()
             self._publish(v)
-            self.get_logger().info(
+            self.log.info(
                 f"run {msg.run}: {msg.identified_name} ({'detected' if msg.detected else 'no damage'})"
                 f" -> {v.runs_counted}/{v.design.n_required} runs, {v.detections} detections "
                 f"(n_D={v.design.n_threshold}): {v.decision_name}"

@@ -119,9 +119,18 @@ class Percentiles:
         self.buf[self.n % len(self.buf)] = v
         self.n += 1
 
-    def q(self, p):
+    def q(self, p, recent: int | None = None):
+        """p-th percentile of everything kept, or of the ``recent`` latest values only (the
+        1 Hz diagnostics: a sort of 20000 values would itself hold up the sample stream)."""
         k = min(self.n, len(self.buf))
-        return float(np.percentile(self.buf[:k], p)) if k else float("nan")
+        if not k:
+            return float("nan")
+        if recent is None or recent >= k:
+            return float(np.percentile(self.buf[:k], p))
+        i = self.n % len(self.buf)
+        idx = np.arange(i - recent, i) % len(self.buf) if self.n > len(self.buf) else \
+            np.arange(self.n - recent, self.n)
+        return float(np.percentile(self.buf[idx], p))
 
 
 def _make(shutdown, executor):
@@ -157,6 +166,7 @@ def _make(shutdown, executor):
             self.dec_pub = self.create_publisher(RevolutionDecision, rc.DECISION_TOPIC,
                                                  rc.qos("latched"))
             self.cfg_pub = self.create_publisher(String, rc.MMAE_CONFIG_TOPIC, rc.qos("latched"))
+            self.log = rc.FastLog(self)
             self.diag = rc.Diagnostics(self, NODE_NAME, hardware_id="hums_mmae_bank",
                                        period_s=p["diagnostics_period_s"])
             self.published = {rc.PROB_TOPIC: 0, rc.DECISION_TOPIC: 0}
@@ -294,7 +304,7 @@ def _make(shutdown, executor):
             self.dec_pub.publish(m)
             self.published[rc.DECISION_TOPIC] += 1
             self.last_decision = do
-            self.get_logger().info(
+            self.log.info(  # FastLog: rclpy's logger takes ~5 ms per line (see ros_common)
                 f"run {do.run} rev {do.revolution + 1}: {self.names[do.identified]} "
                 f"(q={do.fitness[do.identified]:.3f}){' FINAL' if do.final else ''}")
 
@@ -305,11 +315,10 @@ def _make(shutdown, executor):
                  "samples processed [count]": getattr(self, "processed", 0),
                  "runs started [count]": getattr(getattr(self, "mmae", None), "runs_started", 0)}
             if getattr(self, "latency", None) is not None and self.latency.n:
-                v.update({"latency p50 [ms]": self.latency.q(50) * 1e3,
-                          "latency p99 [ms]": self.latency.q(99) * 1e3,
-                          "step time mean [us]": float(np.mean(
-                              self.step_time.buf[:min(self.step_time.n, len(self.step_time.buf))]))
-                          * 1e6})
+                recent = 2048  # ~3 s at 1x with 128 samples/rev
+                v.update({"latency p50 [ms]": self.latency.q(50, recent) * 1e3,
+                          "latency p99 [ms]": self.latency.q(99, recent) * 1e3,
+                          "step time p50 [us]": self.step_time.q(50, recent) * 1e6})
             lp = getattr(self, "last_prob", None)
             if lp is not None:
                 for n, pr in zip(self.names, lp.prob):

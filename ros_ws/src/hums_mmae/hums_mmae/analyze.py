@@ -290,11 +290,13 @@ def make_plots(out: Path, off, batch, bank, names, n_rev, n_runrev, truth) -> di
         fig, axes = plt.subplots(rows, cols, figsize=(12, 1.9 * rows + 0.8), sharex=True,
                                  squeeze=False)
         tt = np.arange(z.shape[0]) / n_rev
+        unit_of = dict(zip((truth or {}).get("channels", []), (truth or {}).get("units", [])))
         for i, c in enumerate(chans):
             ax = axes[i // cols][i % cols]
             ax.plot(tt, z[:, i], ".", ms=1.5, color="0.5", label="measured")
             ax.plot(tt, pred[:, i], lw=1.0, color="C3", label=f"predicted ({names[j]})")
             ax.set_title(c, fontsize=8)
+            ax.set_ylabel(f"[{unit_of.get(c, '?')}]", fontsize=7)
             ax.tick_params(labelsize=7)
         for i in range(m, rows * cols):
             axes[i // cols][i % cols].axis("off")

@@ -36,6 +36,12 @@ def pick_domain(nodeid: str) -> int:
     return d
 
 
+def pytest_sessionfinish(session, exitstatus):
+    # the kill -9 tests leave their nodes' Fast DDS SHM files in /dev/shm (RAM): remove the
+    # unowned ones, as the launcher does before a flight
+    rc.clean_stale_shm()
+
+
 def pytest_configure(config):
     config.addinivalue_line("markers", "ros: test over real ROS 2 topics (node processes)")
 

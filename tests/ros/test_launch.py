@@ -73,3 +73,35 @@ def test_fast_log_writes_the_rcutils_line_and_respects_the_level(domain_id):
     assert "[INFO]" in out and "[fastlog_probe]: decision line 1" in out
     assert "[WARN]" in out and "[fastlog_probe]: warning line" in out
     assert "dropped line" not in out
+
+
+def test_clean_stale_shm_removes_only_unowned_files(tmp_path):
+    """Fast DDS SHM files whose lock file nobody holds go (segment + lock; port + lock + mutex);
+    files whose lock is held (a live participant) and unrelated files stay."""
+    import fcntl
+
+    from hums_mmae import ros_common as rc
+
+    names = ["fastrtps_0123456789abcdef", "fastrtps_0123456789abcdef_el",  # stale segment
+             "fastrtps_fedcba9876543210", "fastrtps_fedcba9876543210_el",  # live segment
+             "fastrtps_port7413", "fastrtps_port7413_el", "sem.fastrtps_port7413_mutex",  # stale
+             "fastrtps_port7415", "fastrtps_port7415_sl",  # live port
+             "fastrtps_port7417",  # no lock file: cannot tell, kept
+             "sem.mp-abc", "other_file"]
+    for n in names:
+        (tmp_path / n).write_bytes(b"x")
+    held = [open(tmp_path / "fastrtps_fedcba9876543210_el", "ab"),
+            open(tmp_path / "fastrtps_port7415_sl", "ab")]
+    try:
+        for f in held:
+            fcntl.flock(f, fcntl.LOCK_EX)
+        assert rc.clean_stale_shm(str(tmp_path)) == {"segments": 1, "ports": 1, "in_use": 2}
+    finally:
+        for f in held:
+            f.close()
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted(["fastrtps_fedcba9876543210", "fastrtps_fedcba9876543210_el",
+                           "fastrtps_port7415", "fastrtps_port7415_sl", "fastrtps_port7417",
+                           "sem.mp-abc", "other_file"])
+    assert rc.clean_stale_shm(str(tmp_path / "missing")) == {"segments": 0, "ports": 0,
+                                                               "in_use": 0}

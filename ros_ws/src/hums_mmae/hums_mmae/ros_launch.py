@@ -186,6 +186,8 @@ class Launcher:
         self.domain_id = dom
         self.env = rc.localhost_env(dom, env)
         self.procs: dict[str, Proc] = {}
+        # SHM files of earlier nodes that were killed (kill -9, crash): 0.5 MiB of RAM each
+        self.shm_cleaned = rc.clean_stale_shm()
 
     def start(self, spec: NodeSpec) -> Proc:
         if spec.name in self.procs:

@@ -102,6 +102,58 @@ def ensure_ros_env() -> None:
         raise ParameterError(f"ROS_DOMAIN_ID must be an integer 0..232, got {dom!r}")
 
 
+def clean_stale_shm(shm_dir: str = "/dev/shm") -> dict:
+    """Remove the Fast DDS shared-memory files of processes that are gone (what Fast DDS's own
+    ``fastdds shm clean`` does; that tool is not in the PyPI wheels).
+
+    A node killed with SIGKILL (or a crash) leaves its SHM segments (``fastrtps_<16 hex>``, about
+    0.5 MiB each, never reused: the names are random) and port files behind in /dev/shm, which is
+    RAM. Each segment and port has a lock file (``_el`` / ``_sl``) that its live owner holds with
+    flock, so a lock we can take belongs to nobody: those files go, locked ones stay. Returns the
+    counts {"segments": removed, "ports": removed, "in_use": kept}.
+    """
+    import fcntl
+    import re
+
+    seg = re.compile(r"^fastrtps_[0-9a-f]{16}_el$")
+    port = re.compile(r"^fastrtps_port\d{1,5}_(el|sl)$")
+    out = {"segments": 0, "ports": 0, "in_use": 0}
+    try:
+        names = os.listdir(shm_dir)
+    except OSError:
+        return out
+
+    def unowned(path) -> bool:
+        try:
+            with open(path, "ab") as f:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)  # released when closed
+            return True
+        except OSError:
+            return False
+
+    def remove(*paths):
+        for q in paths:
+            try:
+                os.remove(q)
+            except OSError:
+                pass
+
+    for name in names:
+        lock = os.path.join(shm_dir, name)
+        if seg.match(name) or port.match(name):
+            if not unowned(lock):
+                out["in_use"] += 1
+                continue
+            base = lock[:-3]
+            if seg.match(name):
+                remove(base, lock)
+                out["segments"] += 1
+            else:
+                remove(base, lock, os.path.join(shm_dir, f"sem.{name[:-3]}_mutex"))
+                out["ports"] += 1
+    return out
+
+
 # ----------------------------------------------------------------------------- QoS
 def qos(kind: str):
     """QoS profiles of the system: 'sensor', 'stream', 'latched', 'diagnostics', 'verdict'.

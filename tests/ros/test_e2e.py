@@ -67,7 +67,7 @@ def test_latency_audit_joins_every_sample(flight):
     n = res["topics"][rc.PROB_TOPIC]["recorded"]
     assert legs["samples_joined"] == n > 0
     for leg in ("truth_pacing", "transport_and_alignment", "bank_and_publish", "delivery",
-                "published_to_probability", "due_to_probability"):
+                "published_to_probability", "due_to_probability", "due_to_probability_published"):
         assert legs[leg]["n"] == n and np.isfinite(legs[leg]["p99_ms"]), leg
     # causality: nothing arrives before it was due; the bank's own time is positive
     assert legs["due_to_probability"]["p50_ms"] > 0 and legs["bank_and_publish"]["p50_ms"] > 0

@@ -97,7 +97,9 @@ def latency_legs(bag, summaries: Path) -> dict:
     * ``delivery``: published -> received by the recorder;
     * ``published_to_probability``: the sample's last message on the wire -> its probabilities
       received, i.e. the pipeline's own latency;
-    * ``due_to_probability``: the same from the due time (what ``latency_from_bag`` measures).
+    * ``due_to_probability``: the same from the due time (what ``latency_from_bag`` measures);
+    * ``due_to_probability_published``: due -> the MMAE node has published the probabilities
+      (without the recorder's own receive delay; the recorder runs as a background process).
     """
     from hums_sensors import timing
 
@@ -129,6 +131,7 @@ def latency_legs(bag, summaries: Path) -> dict:
             "bank_and_publish": _pct((prob - done) * ms),
             "delivery": _pct((rec - prob) * ms),
             "published_to_probability": _pct((rec - pub) * ms),
+            "due_to_probability_published": _pct((prob - due) * ms),
             "due_to_probability": _pct((rec - due) * ms)}
 
 

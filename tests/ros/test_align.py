@@ -211,3 +211,14 @@ def test_stream_behind_is_waited_for_skipped_one_is_not():
     feed(al, 4, streams=("a",), now=1.0)
     al.add("b", int(3 * DT), [2], [3.25], 1.0)  # keeps b alive (a duplicate), still behind
     assert al.poll(1.4) == []
+
+
+def test_completed_flag_says_when_a_poll_can_release():
+    """add() sets ``completed`` only for the message that completes its sample (the MMAE node
+    polls only then; its timer handles timeouts); a silent stream no longer counts."""
+    al = SampleAligner(3, ["a", "b"], 4, 1, sensor_timeout_s=0.5)
+    assert al.add("a", 100, [0], [1.0], 0.0) and not al.completed
+    assert al.add("b", 100, [1, 2], [2.0, 3.0], 0.0) and al.completed
+    assert not al.add("b", 100, [1, 2], [2.0, 3.0], 0.0) and not al.completed  # duplicate
+    al.silent.add("b")
+    assert al.add("a", 200, [0], [1.0], 1.0) and al.completed

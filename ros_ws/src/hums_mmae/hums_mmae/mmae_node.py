@@ -244,8 +244,8 @@ def _make(shutdown, executor):
                     aligner.received[key] += 1
                     aligner.reject("bad_message")
                     return
-                if aligner.add(key, stamp, idx, values, now):
-                    self._drain(now)
+                if aligner.add(key, stamp, idx, values, now) and aligner.completed:
+                    self._drain(now)  # incomplete: nothing new to release (the timer polls)
             return cb
 
         def _tacho_cb(self, msg):

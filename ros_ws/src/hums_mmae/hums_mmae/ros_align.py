@@ -73,6 +73,7 @@ class SampleAligner:
         self.timeout = float(sensor_timeout_s)
         self.max_pending = int(max_pending)
         self.wait_for_tacho = bool(wait_for_tacho)
+        self.completed = False  # the last add() completed its sample
         self.pending: dict[int, _Pending] = {}
         self._order: list[int] = []  # sorted pending stamps
         self.pulses: list = []  # recent TachoPulse, by sample_index
@@ -111,7 +112,10 @@ class SampleAligner:
         return True
 
     def add(self, stream: str, stamp: int, idx, values, now: float) -> bool:
-        """One stream's channels of the sample at ``stamp``; False if rejected (counted)."""
+        """One stream's channels of the sample at ``stamp``; False if rejected (counted).
+        ``completed`` then says whether this message completed its sample (every live stream
+        has delivered it): only then can ``poll`` release something new."""
+        self.completed = False
         self.received[stream] += 1
         self.last_seen[stream] = now
         self.silent.discard(stream)
@@ -135,6 +139,9 @@ class SampleAligner:
         e.z[idx] = v
         e.have.add(stream)
         e.last = now
+        # the caller need only poll when a sample became complete (timeouts: its periodic poll)
+        self.completed = len(e.have) == len(self.streams) or all(
+            s in e.have for s in self.streams if s not in self.silent)
         return True
 
     # ------------------------------------------------------------------ releasing

@@ -51,15 +51,8 @@ CPU_POLICIES = ("normal", "background")
 
 
 def _background():
-    """preexec_fn of a background node (runs in the child before exec; plain syscalls only)."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-    except (AttributeError, OSError):
-        pass
-    try:
-        os.nice(5)
-    except OSError:
-        pass
+    """preexec_fn of a background node (runs in the child before exec)."""
+    rc.run_as_batch_job(5)
 
 
 def ros_param(v) -> str:

@@ -102,6 +102,21 @@ def ensure_ros_env() -> None:
         raise ParameterError(f"ROS_DOMAIN_ID must be an integer 0..232, got {dom!r}")
 
 
+def run_as_batch_job(nice_increment: int) -> None:
+    """Make the calling process (and the threads it starts from now on) a batch job: SCHED_BATCH
+    (never preempts others on wake-up, still gets its CPU share) and a higher nice value. Both are
+    allowed without privileges; elsewhere (no SCHED_BATCH) they are skipped. Plain syscalls, so
+    it is safe as a Popen preexec_fn."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.nice(nice_increment)
+    except OSError:
+        pass
+
+
 def clean_stale_shm(shm_dir: str = "/dev/shm") -> dict:
     """Remove the Fast DDS shared-memory files of processes that are gone (what Fast DDS's own
     ``fastdds shm clean`` does; that tool is not in the PyPI wheels).

@@ -119,14 +119,7 @@ def _worker(params, fault, sensors, p, r0, q, stop):
         pass
     if os.getppid() != parent:  # died before the prctl took effect
         return
-    try:  # a batch job: never preempts the publishing thread or the MMAE node on wake-up
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-    except (AttributeError, OSError):
-        pass
-    try:
-        os.nice(10)
-    except OSError:
-        pass
+    rc.run_as_batch_job(10)  # never preempts the publishing thread or the MMAE node on wake-up
 
     def orphaned():  # the truth node was killed (kill -9): do not outlive it
         return os.getppid() != parent

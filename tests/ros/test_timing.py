@@ -37,3 +37,17 @@ def test_bad_capacity_and_mismatched_columns(tmp_path):
     p.with_name(p.name + ".columns").write_text("stamp_ns x y\n")
     with pytest.raises(ValueError, match="columns"):
         load(p)
+
+
+@pytest.mark.parametrize("n", [5, 2048, 20000, 25000, 47001])
+def test_mmae_latency_percentiles_over_the_ring_and_its_recent_window(n):
+    """The MMAE node's latency record: percentiles over the values kept (the last 20000) and,
+    for the 1 Hz diagnostics, over the latest 2048 only, also after the ring has wrapped."""
+    from hums_mmae.mmae_node import Percentiles
+
+    q, vals = Percentiles(20000), np.arange(n, dtype=float)
+    for v in vals:
+        q.add(v)
+    assert q.q(50) == np.percentile(vals[-20000:], 50)
+    assert q.q(99, recent=2048) == np.percentile(vals[-2048:], 99)
+    assert np.isnan(Percentiles(10).q(50))

@@ -60,20 +60,14 @@ def _options(sensors, rtf, runs, out, domain):
     return mod, o
 
 
-def latency_from_bag(bag, t0_ns: int, rtf: float) -> dict:
-    """Recorder receive time of each probability message minus the sample's publish time."""
-    lat = []
+def _prob_receive_times(bag) -> dict:
+    """{sample stamp (ns): recorder receive time (ns)} of every probability message."""
+    out = {}
     for m in bagio.read_bag(bag, [rc.PROB_TOPIC]):
         msg = bagio.deserialize(m.raw, m.type_name)
-        stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        pub_wall = t0_ns + (stamp - t0_ns) / rtf
-        lat.append((m.log_time_ns - pub_wall) / 1e6)
-    if not lat:
-        return {"n": 0}
-    a = np.asarray(lat)
-    return {"n": int(a.size), "p50_ms": float(np.percentile(a, 50)),
-            "p90_ms": float(np.percentile(a, 90)), "p99_ms": float(np.percentile(a, 99)),
-            "max_ms": float(a.max())}
+        out[int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)] = \
+            m.log_time_ns
+    return out
 
 
 def _pct(a) -> dict:
@@ -85,7 +79,13 @@ def _pct(a) -> dict:
             "max_ms": float(a.max())}
 
 
-def latency_legs(bag, summaries: Path) -> dict:
+def latency_from_bag(bag, t0_ns: int, rtf: float, recv: dict | None = None) -> dict:
+    """Recorder receive time of each probability message minus the sample's publish time."""
+    recv = _prob_receive_times(bag) if recv is None else recv
+    return _pct([(t - (t0_ns + (stamp - t0_ns) / rtf)) / 1e6 for stamp, t in recv.items()])
+
+
+def latency_legs(bag, summaries: Path, recv: dict | None = None) -> dict:
     """Sample-to-probability latency split into its legs, from the per-sample wall times the
     truth and MMAE nodes record (``--timing``) and the recorder's receive times, joined on the
     sample stamp (all CLOCK_REALTIME, ms):
@@ -107,11 +107,7 @@ def latency_legs(bag, summaries: Path) -> dict:
     if not (tp.exists() and mp.exists()):
         return {"error": "no timing records (fly with --timing)"}
     tr, mm = timing.load(tp), timing.load(mp)
-    recv = {}
-    for m in bagio.read_bag(bag, [rc.PROB_TOPIC]):
-        msg = bagio.deserialize(m.raw, m.type_name)
-        recv[int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)] = \
-            m.log_time_ns
+    recv = _prob_receive_times(bag) if recv is None else recv
     t_idx = {int(s): i for i, s in enumerate(tr["stamp_ns"])}
     rows = []
     for j, s in enumerate(mm["stamp_ns"]):
@@ -169,8 +165,9 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
     res["ok"] = bool(ok)
     if latency and r.get("bag"):
         t0 = (truth_sum.get("config") or {}).get("t0_ns", 0)
-        res["latency_sample_to_probability"] = latency_from_bag(r["bag"], t0, rtf)
-        res["latency_legs"] = latency_legs(r["bag"], out / "summaries")
+        recv = _prob_receive_times(r["bag"])  # read once for both
+        res["latency_sample_to_probability"] = latency_from_bag(r["bag"], t0, rtf, recv)
+        res["latency_legs"] = latency_legs(r["bag"], out / "summaries", recv)
     return res
 
 

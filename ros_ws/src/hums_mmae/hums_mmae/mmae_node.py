@@ -127,9 +127,7 @@ class Percentiles:
             return float("nan")
         if recent is None or recent >= k:
             return float(np.percentile(self.buf[:k], p))
-        i = self.n % len(self.buf)
-        idx = np.arange(i - recent, i) % len(self.buf) if self.n > len(self.buf) else \
-            np.arange(self.n - recent, self.n)
+        idx = np.arange(self.n - recent, self.n) % len(self.buf)  # the ring's latest values
         return float(np.percentile(self.buf[idx], p))
 
 

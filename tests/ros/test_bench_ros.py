@@ -16,18 +16,27 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models):
     env = rc.localhost_env(domain_id)
     env.update({"HUMS_BENCH_DOMAIN": str(domain_id), "HUMS_BENCH_RUNS": "1",
                 "HUMS_BENCH_LADDER": "1", "HUMS_BENCH_TIP_LADDER": "1",
-                "HUMS_BENCH_REPLAY_LADDER": "2", "HUMS_BENCH_LATENCY_REPEATS": "2"})
+                "HUMS_BENCH_REPLAY_LADDER": "2", "HUMS_BENCH_LATENCY_REPEATS": "2",
+                "HUMS_BENCH_LATENCY_RUNS": "2"})
     r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "bench", "--ros", "--json"],
                        env=env, capture_output=True, text=True, timeout=400)
     assert r.returncode == 0, r.stderr[-3000:]
     res = json.loads(r.stdout)
-    flights = [t for t in res["trials"] if t["rtf"] == 1 and len(t["sensors"]) == 3]
-    assert len(flights) == 2  # the ladder's 1x flight and one latency repeat
-    for t in flights:
+    ladder = [t for t in res["trials"] if t["rtf"] == 1 and len(t["sensors"]) == 3
+              and "latency_flight" not in t]
+    assert len(ladder) == 1 and ladder[0]["ok"]
+    assert ladder[0]["samples"] == ladder[0]["mmae_processed"] == 640  # 1 run of 5 revs x 128
+    flights = [t for t in res["trials"] if "latency_flight" in t]
+    assert res["latency_flights"] == {"flights": 2, "runs_per_flight": 2}
+    assert [t["latency_flight"] for t in flights] == [0, 1]
+    for t in flights:  # 2 runs, batch 8: no worker here, the long default flights have it
         assert t["exit_code"] == 0 and t["lost_messages"] == {}
-        assert t["samples"] == t["mmae_processed"] == 640  # one run of 5 revs x 128
+        assert t["samples"] == t["mmae_processed"] == 1280
+        lat = t["latency_sample_to_probability"]
+        assert lat["n"] == 1280 and lat["windows_10s"] == 1
+        assert lat["worst_window_p99_ms"] == pytest.approx(lat["p99_ms"])
         legs = t["latency_legs"]
-        assert legs["samples_joined"] == 640
+        assert legs["samples_joined"] == 1280
         assert set(legs) >= {"truth_pacing", "transport_and_alignment", "bank_and_publish",
                              "delivery", "published_to_probability", "due_to_probability"}
     assert len(res["latency_1x_p99_ms_per_flight"]) == 2

@@ -10,12 +10,15 @@ script and measures, from the bag and the node summaries:
 * ``mmae_tip_max_rtf``: the MMAE node alone: the tip flight recorded at 1x replayed into a fresh
   MMAE node at a ladder of rates; ok = every message received, every sample processed, done
   within 100 ms of the replay's end, the replay itself at >= 0.9 of the rate;
-* ``latency_1x``: sample-to-probability latency p50 / p99 at 1x, all sensors (the first flight in
-  full, and the p99 of HUMS_BENCH_LATENCY_REPEATS = 3 such flights: the goal is on their median,
-  ``p99_below_5ms_every_flight`` says whether every one was below): the recorder's
-  receive time of each probability message minus the sample's stamp (at 1x the truth stamps a
-  sample with its scheduled wall-clock publish time), plus the MMAE node's internal latency and
-  ``latency_legs`` (``--timing`` records of the truth and MMAE nodes: where the time goes);
+* ``latency_1x``: sample-to-probability latency p50 / p99 at 1x, all sensors, over
+  HUMS_BENCH_LATENCY_REPEATS = 3 flights of HUMS_BENCH_LATENCY_RUNS = 40 runs (37 s each: long
+  enough that the truth's simulation worker computes batches and the page cache writes the bag
+  back inside the flight, as in a real one; an 8-run flight has neither). The first flight in
+  full, the p99 of each: the goal is on their median, ``p99_below_5ms_every_flight`` says whether
+  every one was below. Latency = the recorder's receive time of each probability message minus
+  the sample's stamp (at 1x the truth stamps a sample with its scheduled wall-clock publish time),
+  plus the MMAE node's internal latency and ``latency_legs`` (``--timing`` records of the truth and
+  MMAE nodes: where the time goes);
 * CPU per node (kernel rusage of each process / flight wall time, in % of one core).
 
 Options come from the parsed args when present (``ros_ladder``, ``ros_tip_ladder``,
@@ -80,9 +83,17 @@ def _pct(a) -> dict:
 
 
 def latency_from_bag(bag, t0_ns: int, rtf: float, recv: dict | None = None) -> dict:
-    """Recorder receive time of each probability message minus the sample's publish time."""
+    """Recorder receive time of each probability message minus the sample's publish time; with
+    the worst p99 over 10 s windows of the flight (a stall shows there, not in the p50)."""
     recv = _prob_receive_times(bag) if recv is None else recv
-    return _pct([(t - (t0_ns + (stamp - t0_ns) / rtf)) / 1e6 for stamp, t in recv.items()])
+    stamps = np.array(sorted(recv), dtype=np.int64)
+    lat = np.array([(recv[s] - (t0_ns + (s - t0_ns) / rtf)) / 1e6 for s in stamps])
+    res = _pct(lat)
+    if lat.size:
+        window = (stamps - stamps[0]) // 10_000_000_000
+        p99s = [float(np.percentile(lat[window == w], 99)) for w in np.unique(window)]
+        res.update({"windows_10s": len(p99s), "worst_window_p99_ms": max(p99s)})
+    return res
 
 
 def latency_legs(bag, summaries: Path, recv: dict | None = None) -> dict:
@@ -137,6 +148,7 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
 
     out = work / f"{'+'.join(sensors)}_{rtf:g}x{tag}"
     mod, o = _options(sensors, rtf, runs, out, domain)
+    os.sync()  # the earlier trials' bags go to disk now, not as write-back inside this flight
     t = time.monotonic()
     r = mod.fly(o, log=lambda *a, **k: None)
     wall = time.monotonic() - t
@@ -255,19 +267,18 @@ def ros_bench(args=None) -> dict:
     with tempfile.TemporaryDirectory(prefix="hums_bench_ros_") as tmp:
         work = Path(tmp)
 
-        def ladder_run(sensors, factors, latency_at_1x=False):
+        def ladder_run(sensors, factors):
             best = None
             for rtf in factors:
                 runs = max(runs_1x, int(round(runs_1x * rtf / 2)))
-                tr = trial(sensors, rtf, runs, work, domain,
-                           latency=latency_at_1x and rtf == 1)
+                tr = trial(sensors, rtf, runs, work, domain)
                 result["trials"].append(tr)
                 if not tr["ok"]:
                     break
                 best = rtf
             return best
 
-        result["all_sensors_max_rtf"] = ladder_run(ALL, ladder, latency_at_1x=True)
+        result["all_sensors_max_rtf"] = ladder_run(ALL, ladder)
         result["pipeline_tip_max_rtf"] = ladder_run(["tip"], tip_ladder)
         # the MMAE node alone on the tip set: a recorded tip flight replayed ever faster
         src = work / "tip_1x" / "bag"
@@ -286,15 +297,18 @@ def ros_bench(args=None) -> dict:
                    if t.get("mmae_processing_factor") and t["messages_received"] ==
                    t["messages_replayed"] and t["samples_processed"] == t["samples"]]
         result["mmae_tip_processing_factor_max"] = max(factors) if factors else None
-        # the 1x latency flight again: a p99 from one 7 s flight moves by +-1 ms from flight to
-        # flight on 2 cores, so the goal is judged on the median of several flights
+        # the latency flights: a p99 moves by +-1 ms from flight to flight on 2 cores, so the
+        # goal is judged on the median of several
         repeats = int(os.environ.get("HUMS_BENCH_LATENCY_REPEATS", 3))
-        for k in range(1, repeats if result["all_sensors_max_rtf"] else 0):
-            tr = trial(ALL, 1.0, runs_1x, work, domain, latency=True, tag=f"_repeat{k}")
-            tr["repeat"] = k
+        runs_latency = int(os.environ.get("HUMS_BENCH_LATENCY_RUNS", 40))
+        result["latency_flights"] = {"flights": repeats, "runs_per_flight": runs_latency}
+        for k in range(repeats if result["all_sensors_max_rtf"] else 0):
+            tr = trial(ALL, 1.0, runs_latency, work, domain, latency=True, tag=f"_latency{k}")
+            tr["latency_flight"] = k
             result["trials"].append(tr)
-    one = next((t for t in result["trials"] if t["sensors"] == ALL and t["rtf"] == 1), None)
-    flights = [t for t in result["trials"] if t["sensors"] == ALL and t["rtf"] == 1 and t["ok"]]
+    latency_trials = [t for t in result["trials"] if "latency_flight" in t]
+    one = latency_trials[0] if latency_trials else None
+    flights = [t for t in latency_trials if t["ok"]]
     p99s = [(t.get("latency_sample_to_probability") or {}).get("p99_ms") for t in flights]
     p99s = [v for v in p99s if v is not None]
     result["latency_1x_p99_ms_per_flight"] = p99s

@@ -117,6 +117,17 @@ def run_as_batch_job(nice_increment: int) -> None:
         pass
 
 
+def run_as_idle_job() -> bool:
+    """SCHED_IDLE for the calling thread and the threads it starts from now on: it runs only when
+    a CPU has nothing else to do, and any other task preempts it at once. Allowed without
+    privileges (an unprivileged thread cannot leave SCHED_IDLE again). False where it is missing."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        return True
+    except (AttributeError, OSError):
+        return False
+
+
 def clean_stale_shm(shm_dir: str = "/dev/shm") -> dict:
     """Remove the Fast DDS shared-memory files of processes that are gone (what Fast DDS's own
     ``fastdds shm clean`` does; that tool is not in the PyPI wheels).

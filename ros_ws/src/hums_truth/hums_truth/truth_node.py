@@ -5,7 +5,8 @@ A flight is a sequence of single runs of ``revs_per_run`` revolutions each; run 
 alone). Sample i of the flight (run r = i // (R N), k = i mod (R N)) is stamped
 ``t0_ns + round(i * dt * 1e9)``, dt = 2 pi / (Omega N), and published at wall time
 ``start + i * dt / real_time_factor``; the tacho pulse of every revolution goes out just before
-its phase-0 sample. Runs are simulated in batches ahead of the publishing thread.
+its phase-0 sample. Runs are simulated in batches ahead of the publishing thread
+(``run_source.RunSource``: batch 0 here, the rest in a worker process).
 
 Topics: /hums/sensors/tip (JointState), /hums/sensors/hub (WrenchStamped),
 /hums/sensors/accel/<location> (Imu), /hums/tacho (hums_interfaces/Tacho),
@@ -19,14 +20,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import queue
 import sys
 import threading
 import time
 
 from hums_sensors import ros_common as rc  # ROS plumbing shared by every HUMS node
 from hums_sensors.timing import SampleTimes
+from hums_truth.run_source import PRIORITIES, RunSource
 
 NODE_NAME = "hums_truth"
 FAULT_CHOICES = ("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture")
@@ -57,6 +57,10 @@ PARAMS = (
              lambda v: 0.01 <= v <= 1000.0, "0.01..1000"),
     rc.Param("batch_runs", 8, "runs simulated per batch, ahead of publishing",
              lambda v: 1 <= v <= 200, "1..200"),
+    rc.Param("simulation_priority", "auto", "CPU scheduling of the simulation worker in flight: "
+             "idle = SCHED_IDLE (only CPU time nobody else wants), batch = SCHED_BATCH nice 10, "
+             "auto = idle when the first batch shows the simulation needs at most a quarter of a "
+             "core at the flight's real-time factor, else batch", choices=PRIORITIES),
     rc.Param("t0_ns", 0, "stamp of the first sample (ns); 0 = the wall clock at the start",
              lambda v: v >= 0, ">= 0"),
     rc.Param("min_subscribers", 0, "wait until every sensor and tacho topic has this many "
@@ -92,105 +96,6 @@ def true_fault(p):
     if p["severity"] > 0:
         return Fault(p["fault"], severity=p["severity"], blade=p["faulty_blade"])
     return Fault(p["fault"], level=p["level"], blade=p["faulty_blade"])
-
-
-def _simulate_batch(params, fault, sensors, p, r0):
-    from hums_truth.simulate import simulate_truth
-
-    n = p["batch_runs"]
-    if p["n_runs"]:
-        n = min(n, p["n_runs"] - r0)
-    rec = simulate_truth(params, fault, sensors, n_runs=n, n_revs=p["revs_per_run"],
-                         samples_per_rev=p["samples_per_rev"], seed=p["seed"], first_run=r0,
-                         scatter=p["scatter"])
-    return r0, rec.z, float(rec.t_s[1] - rec.t_s[0])
-
-
-def _worker(params, fault, sensors, p, r0, q, stop):
-    """Simulation process (spawned, niced): batches of runs ahead of the publisher. A separate
-    process keeps the simulation's numpy work off the publishing thread's GIL."""
-    parent = os.getppid()
-    try:  # Linux: the kernel kills this worker when the truth node dies (even by kill -9)
-        import ctypes
-        import signal as _signal
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(_signal.SIGKILL))  # PR_SET_PDEATHSIG
-    except Exception:  # noqa: BLE001 - elsewhere: the orphan check below
-        pass
-    if os.getppid() != parent:  # died before the prctl took effect
-        return
-    rc.run_as_batch_job(10)  # never preempts the publishing thread or the MMAE node on wake-up
-
-    def orphaned():  # the truth node was killed (kill -9): do not outlive it
-        return os.getppid() != parent
-
-    try:
-        while not stop.is_set() and not orphaned() and not (p["n_runs"] and r0 >= p["n_runs"]):
-            item = _simulate_batch(params, fault, sensors, p, r0)
-            while not stop.is_set() and not orphaned():
-                try:
-                    q.put(item, timeout=0.1)
-                    break
-                except queue.Full:
-                    continue
-            r0 += item[1].shape[0]
-    except Exception as e:  # noqa: BLE001 - reported by the publisher
-        q.put(("error", repr(e), 0.0))
-    if orphaned() or stop.is_set():
-        q.cancel_join_thread()  # nobody reads any more: do not block at exit on the pipe
-
-
-class RunSource:
-    """Runs in batches: the first simulated here (before the flight), the rest in a spawned
-    worker process ahead of publishing. ``get(r)`` -> z (R N, m) of run r."""
-
-    def __init__(self, params, fault, sensors, p):
-        import multiprocessing as mp
-
-        self.p = p
-        t = time.perf_counter()
-        r0, z, self.dt_s = _simulate_batch(params, fault, sensors, p, 0)
-        self.sim_s = time.perf_counter() - t
-        self._cache = {r0 + i: z[i] for i in range(z.shape[0])}
-        self.next_r0 = z.shape[0]
-        ctx = mp.get_context("spawn")
-        self.q = ctx.Queue(maxsize=2)
-        self.stop = ctx.Event()
-        self.proc = None
-        if not (p["n_runs"] and self.next_r0 >= p["n_runs"]):
-            self.proc = ctx.Process(target=_worker, daemon=True, name="truth-sim",
-                                    args=(params, fault, sensors, p, self.next_r0, self.q,
-                                          self.stop))
-            self.proc.start()
-
-    def get(self, r):
-        while r not in self._cache:
-            try:
-                r0, z, _ = self.q.get(timeout=0.1)
-            except queue.Empty:
-                if self.stop.is_set():
-                    return None
-                if self.proc is None or not self.proc.is_alive():
-                    try:  # it may have exited right after handing over its last batch
-                        r0, z, _ = self.q.get(timeout=2.0)
-                    except queue.Empty:
-                        raise RuntimeError(f"truth simulation worker exited without run {r}") \
-                            from None
-                else:
-                    continue
-            if r0 == "error":
-                raise RuntimeError(f"truth simulation failed: {z}")
-            for i in range(z.shape[0]):
-                self._cache[r0 + i] = z[i]
-        return self._cache.pop(r)
-
-    def close(self):
-        self.stop.set()
-        if self.proc is not None:
-            self.proc.join(2)
-            if self.proc.is_alive():
-                self.proc.terminate()
-                self.proc.join(2)
 
 
 def _make(shutdown, executor):

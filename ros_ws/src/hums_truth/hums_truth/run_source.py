@@ -1,0 +1,202 @@
+"""Runs of the truth flight, simulated ahead of the publishing thread (no ROS in here).
+
+``RunSource.get(r)`` -> z (R N, m): the noisy measurements of single run r. Runs are simulated in
+batches of ``batch_runs``: batch 0 in the truth node's process, every later batch in a spawned
+worker process (the numpy work then never holds the publishing thread's GIL).
+
+Why it is arranged like this (1x, all sensors, 2 cores, measured with ``hums bench --ros``):
+
+* The worker is spawned first and hands over its first batch before the flight starts. Its
+  interpreter start-up and first batch (about 2 s of one core) used to land in the first seconds
+  of the flight, where they starved the MMAE node: sample-to-probability p99 50-220 ms there.
+* In flight the worker runs SCHED_IDLE when the simulation needs little CPU at the flight's rate
+  (``priority`` "auto": at most a quarter of one core, measured on the first batch): it then uses
+  only CPU time no other process wants. As a SCHED_BATCH, nice 10 job it still took a whole core
+  for ~0.8 s per batch, and the latency p99 rose to 10-50 ms in those windows. Faster than real
+  time the simulation needs a real share of the machine, so it stays a SCHED_BATCH job (an idle
+  job could be starved and the truth would fall behind).
+* A receiver thread moves each finished batch from the pipe into memory as soon as it is there:
+  the publishing thread never reads the pipe itself (a 0.7 MB batch goes through a 64 KB pipe,
+  written by the low-priority worker).
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+import time
+
+from hums_sensors.ros_common import run_as_batch_job, run_as_idle_job
+
+PRIORITIES = ("auto", "idle", "batch")
+IDLE_MAX_CPU_FRACTION = 0.25  # "auto": SCHED_IDLE when the simulation needs at most this much CPU
+
+
+def simulate_batch(params, fault, sensors, p, r0):
+    """Runs r0 .. r0 + batch_runs - 1 (fewer at the end of a finite flight) -> (r0, z, dt_s)."""
+    from hums_truth.simulate import simulate_truth
+
+    n = p["batch_runs"]
+    if p["n_runs"]:
+        n = min(n, p["n_runs"] - r0)
+    rec = simulate_truth(params, fault, sensors, n_runs=n, n_revs=p["revs_per_run"],
+                         samples_per_rev=p["samples_per_rev"], seed=p["seed"], first_run=r0,
+                         scatter=p["scatter"])
+    return r0, rec.z, float(rec.t_s[1] - rec.t_s[0])
+
+
+def warm_up(params, fault, sensors, p) -> None:
+    """One revolution of one run: loads the trim and the compiled integrator, so that the first
+    batch's CPU time measures the simulation alone (the first call costs ~0.5 s more)."""
+    from hums_truth.simulate import simulate_truth
+
+    simulate_truth(params, fault, sensors, n_runs=1, n_revs=1, samples_per_rev=p["samples_per_rev"],
+                   seed=p["seed"], scatter=p["scatter"])
+
+
+def in_flight_policy(priority: str, batch_cpu_s: float, batch_flight_s: float) -> str:
+    """The worker's scheduling in flight: "idle" or "batch" (see the module docstring)."""
+    if priority != "auto":
+        return priority
+    return "idle" if batch_cpu_s <= IDLE_MAX_CPU_FRACTION * batch_flight_s else "batch"
+
+
+def _worker(params, fault, sensors, p, r0, q, stop, priority):
+    """Simulation process: its first batch at normal priority (before the flight), then batches
+    ahead of the publisher as an idle or batch job."""
+    parent = os.getppid()
+    try:  # Linux: the kernel kills this worker when the truth node dies (even by kill -9)
+        import ctypes
+        import signal as _signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(_signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except Exception:  # noqa: BLE001 - elsewhere: the orphan check below
+        pass
+    if os.getppid() != parent:  # died before the prctl took effect
+        return
+
+    def orphaned():  # the truth node was killed (kill -9): do not outlive it
+        return os.getppid() != parent
+
+    first = True
+    try:
+        warm_up(params, fault, sensors, p)
+        while not stop.is_set() and not orphaned() and not (p["n_runs"] and r0 >= p["n_runs"]):
+            cpu = time.process_time()
+            item = simulate_batch(params, fault, sensors, p, r0)
+            if first:  # before its first put: the pipe's feeder thread inherits the policy
+                first = False
+                cpu = time.process_time() - cpu
+                flight_s = (item[1].shape[0] * item[1].shape[1] * item[2]
+                            / p["real_time_factor"])
+                if in_flight_policy(priority, cpu, flight_s) == "idle":
+                    if not run_as_idle_job():
+                        run_as_batch_job(19)
+                else:
+                    run_as_batch_job(10)
+            while not stop.is_set() and not orphaned():
+                try:
+                    q.put(item, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+            r0 += item[1].shape[0]
+    except Exception as e:  # noqa: BLE001 - reported by the publisher
+        q.put(("error", repr(e), 0.0))
+    if orphaned() or stop.is_set():
+        q.cancel_join_thread()  # nobody reads any more: do not block at exit on the pipe
+
+
+class RunSource:
+    """``get(r)`` -> z (R N, m) of run r (None once stopped). ``p``: the truth node's parameters
+    (batch_runs, n_runs, revs_per_run, samples_per_rev, seed, scatter, real_time_factor,
+    simulation_priority). Blocks until the worker's first batch is in (see the module
+    docstring); ``sim_s`` is the time batch 0 took here."""
+
+    def __init__(self, params, fault, sensors, p):
+        import multiprocessing as mp
+
+        self.p = p
+        n_batch = p["batch_runs"]
+        ctx = mp.get_context("spawn")
+        self.q = ctx.Queue(maxsize=2)
+        self.stop = ctx.Event()
+        self.proc = None
+        self._cache: dict[int, object] = {}
+        self._cond = threading.Condition()
+        self._error = None
+        self._worker_gone = False
+        if not (p["n_runs"] and n_batch >= p["n_runs"]):  # started first: its start-up overlaps
+            self.proc = ctx.Process(target=_worker, daemon=True, name="truth-sim",  # batch 0
+                                    args=(params, fault, sensors, p, n_batch, self.q, self.stop,
+                                          p["simulation_priority"]))
+            self.proc.start()
+        t = time.perf_counter()
+        r0, z, self.dt_s = simulate_batch(params, fault, sensors, p, 0)
+        self.sim_s = time.perf_counter() - t
+        self._cache.update({r0 + i: z[i] for i in range(z.shape[0])})
+        self._rx = None
+        if self.proc is not None:
+            self._rx = threading.Thread(target=self._receive, daemon=True, name="truth-sim-rx")
+            self._rx.start()
+            with self._cond:  # the worker's first batch, before the flight
+                while n_batch not in self._cache and not (self._error or self._worker_gone):
+                    self._cond.wait(0.1)
+            if self._error or self._worker_gone:
+                self.close()
+                raise RuntimeError(f"truth simulation worker failed before the flight: "
+                                   f"{self._error or 'it exited'}")
+
+    def _receive(self):
+        """Receiver thread: batches from the pipe into memory, at most one batch ahead in hand
+        (the queue and the worker hold the rest: memory stays bounded on endless flights)."""
+        n_batch = self.p["batch_runs"]
+        while not self.stop.is_set():
+            with self._cond:
+                while len(self._cache) > n_batch and not self.stop.is_set():
+                    self._cond.wait(0.1)
+            try:
+                r0, z, _ = self.q.get(timeout=0.1)
+            except queue.Empty:
+                if self.proc.is_alive():
+                    continue
+                try:  # it may have exited right after handing over its last batch
+                    r0, z, _ = self.q.get(timeout=2.0)
+                except queue.Empty:
+                    with self._cond:
+                        self._worker_gone = True
+                        self._cond.notify_all()
+                    return
+            with self._cond:
+                if r0 == "error":
+                    self._error = z
+                else:
+                    self._cache.update({r0 + i: z[i] for i in range(z.shape[0])})
+                self._cond.notify_all()
+            if r0 == "error":
+                return
+
+    def get(self, r):
+        with self._cond:
+            while r not in self._cache:
+                if self._error:
+                    raise RuntimeError(f"truth simulation failed: {self._error}")
+                if self.stop.is_set():
+                    return None
+                if self._worker_gone or self.proc is None:
+                    raise RuntimeError(f"truth simulation worker exited without run {r}")
+                self._cond.wait(0.1)
+            z = self._cache.pop(r)
+            self._cond.notify_all()  # room for the receiver's next batch
+            return z
+
+    def close(self):
+        self.stop.set()
+        if self._rx is not None and self._rx is not threading.current_thread():
+            self._rx.join(2)
+        if self.proc is not None:
+            self.proc.join(2)
+            if self.proc.is_alive():
+                self.proc.terminate()
+                self.proc.join(2)

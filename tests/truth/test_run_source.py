@@ -1,0 +1,86 @@
+"""The truth node's run source: the same runs as simulate_truth, the worker's in-flight
+scheduling, bounded read-ahead and a clear error when the worker dies (no ROS)."""
+import os
+import time
+
+import numpy as np
+import pytest
+
+from hums_sensors import SensorSet
+from hums_truth.run_source import IDLE_MAX_CPU_FRACTION, RunSource, in_flight_policy
+from hums_truth.simulate import simulate_truth
+
+TIP = SensorSet.from_names(['tip'], noise={'tip': 1e-3})
+
+
+def flight(**kw):
+    p = {'batch_runs': 1, 'n_runs': 3, 'revs_per_run': 2, 'samples_per_rev': 128, 'seed': 7,
+         'scatter': 0.0, 'real_time_factor': 1.0, 'simulation_priority': 'auto'}
+    p.update(kw)
+    return p
+
+
+def test_auto_policy_is_idle_only_for_a_light_simulation():
+    assert in_flight_policy('auto', 0.1, 7.4) == 'idle'  # 1x: ~10 % of a core
+    assert in_flight_policy('auto', IDLE_MAX_CPU_FRACTION * 2.0, 2.0) == 'idle'
+    assert in_flight_policy('auto', 0.8, 1.5) == 'batch'  # 5x: half a core
+    assert in_flight_policy('idle', 10.0, 1.0) == 'idle'
+    assert in_flight_policy('batch', 0.0, 1.0) == 'batch'
+
+
+def test_runs_equal_simulate_truth_and_the_workers_first_batch_is_in_before_the_flight(params):
+    src = RunSource(params, None, TIP, flight())
+    try:
+        assert src.proc is not None and 1 in src._cache
+        runs = [src.get(r) for r in range(3)]
+    finally:
+        src.close()
+    ref = simulate_truth(params, None, TIP, n_runs=3, n_revs=2, seed=7)
+    for r in range(3):
+        np.testing.assert_allclose(runs[r], ref.z[r], rtol=0, atol=1e-12)
+    assert not src.proc.is_alive()
+
+
+@pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='no SCHED_IDLE here')
+def test_at_1x_the_worker_is_an_idle_job(params):
+    # endless: the worker stays alive; 2 runs of 5 revolutions: ~0.1 s of CPU per 1.85 s of flight
+    src = RunSource(params, None, TIP, flight(n_runs=0, batch_runs=2, revs_per_run=5))
+    try:
+        assert os.sched_getscheduler(src.proc.pid) == os.SCHED_IDLE
+    finally:
+        src.close()
+
+
+@pytest.mark.skipif(not hasattr(os, 'SCHED_BATCH'), reason='no SCHED_BATCH here')
+def test_batch_policy_is_a_niced_batch_job(params):
+    src = RunSource(params, None, TIP, flight(n_runs=0, simulation_priority='batch'))
+    try:
+        assert os.sched_getscheduler(src.proc.pid) == os.SCHED_BATCH
+        assert os.getpriority(os.PRIO_PROCESS, src.proc.pid) >= 10
+    finally:
+        src.close()
+
+
+def test_read_ahead_is_bounded_on_an_endless_flight(params):
+    src = RunSource(params, None, TIP, flight(n_runs=0, batch_runs=2))
+    try:
+        time.sleep(3.0)  # the worker would run far ahead without back-pressure
+        assert len(src._cache) <= 2 * 2
+        for r in range(6):
+            assert src.get(r).shape == (256, len(TIP.channels))
+    finally:
+        src.close()
+
+
+def test_a_dead_worker_is_a_clear_error_not_a_hang(params):
+    src = RunSource(params, None, TIP, flight(n_runs=0))
+    try:
+        src.proc.kill()
+        src.proc.join(5)
+        t = time.monotonic()
+        with pytest.raises(RuntimeError, match='worker exited without run'):
+            for r in range(50):
+                src.get(r)
+        assert time.monotonic() - t < 10
+    finally:
+        src.close()

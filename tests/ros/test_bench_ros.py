@@ -12,12 +12,13 @@ from hums_mmae import ros_common as rc
 pytestmark = pytest.mark.ros
 
 
-def test_bench_ros_smallest_ladders(domain_id, warm_models):
+def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     env = rc.localhost_env(domain_id)
     env.update({"HUMS_BENCH_DOMAIN": str(domain_id), "HUMS_BENCH_RUNS": "1",
                 "HUMS_BENCH_LADDER": "1", "HUMS_BENCH_TIP_LADDER": "1",
                 "HUMS_BENCH_REPLAY_LADDER": "2", "HUMS_BENCH_LATENCY_REPEATS": "2",
                 "HUMS_BENCH_LATENCY_RUNS": "2"})
+    env["HUMS_BENCH_WORKDIR"] = str(tmp_path)
     r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "bench", "--ros", "--json"],
                        env=env, capture_output=True, text=True, timeout=400)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -49,3 +50,7 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models):
     assert set(res["goals"]) == {"all_sensors_1x", "mmae_tip_5x", "p99_below_5ms",
                                  "p99_below_5ms_every_flight"}
     assert res["goals"]["all_sensors_1x"] is True
+    assert 0 <= ladder[0]["mmae_lag_at_end_ms"] <= 100  # it kept up at 1x
+    # the flights are kept where asked: bag, logs and timing records for a closer look
+    assert res["workdir"] == str(tmp_path)
+    assert (tmp_path / "tip+hub+accel_1x_latency0" / "summaries" / "truth_timing.npy").exists()

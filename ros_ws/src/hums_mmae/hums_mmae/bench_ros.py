@@ -3,9 +3,11 @@
 Flies the real system (truth, MMAE, ground station, recorder as processes) through the launch
 script and measures, from the bag and the node summaries:
 
-* ``all_sensors``: the largest real-time factor (of a ladder) at which the pipeline with every
-  sensor (tip + hub + 3 accelerometers, 128 samples/rev) records every published message and
-  the MMAE node turns every sample into probabilities (zero lost);
+* ``all_sensors``: the largest real-time factor (of a ladder) the pipeline with every sensor
+  (tip + hub + 3 accelerometers, 128 samples/rev) sustains: every published message recorded,
+  every sample turned into probabilities, and the MMAE node keeping up (its last sample done
+  within 100 ms of the truth's last publish; each trial flies at least 7 s of wall time, so the
+  10000-deep queues cannot hide a node that falls behind);
 * ``pipeline_tip_max_rtf``: the same for the tip set (whole pipeline);
 * ``mmae_tip_max_rtf``: the MMAE node alone: the tip flight recorded at 1x replayed into a fresh
   MMAE node at a ladder of rates; ok = every message received, every sample processed, done
@@ -23,7 +25,8 @@ script and measures, from the bag and the node summaries:
 
 Options come from the parsed args when present (``ros_ladder``, ``ros_tip_ladder``,
 ``ros_runs``) so the main CLI's ``bench`` parser needs nothing extra; environment variables
-HUMS_BENCH_LADDER / HUMS_BENCH_TIP_LADDER (comma-separated factors) override the ladders.
+HUMS_BENCH_LADDER / HUMS_BENCH_TIP_LADDER (comma-separated factors) override the ladders;
+HUMS_BENCH_WORKDIR keeps every flight (bag, logs, timing records) in that directory.
 """
 
 from __future__ import annotations
@@ -142,6 +145,18 @@ def latency_legs(bag, summaries: Path, recv: dict | None = None) -> dict:
             "due_to_probability": _pct((rec - due) * ms)}
 
 
+def _lag_at_end_ms(summaries: Path, mmae_sum: dict):
+    """The MMAE node's last processed sample minus the truth's last publish (wall clock, ms)."""
+    from hums_sensors import timing
+
+    tp = summaries / "truth_timing.npy"
+    if not (tp.exists() and mmae_sum.get("last_sample_wall_ns")):
+        return None
+    published = timing.load(tp)["published_wall_ns"]
+    return (int(mmae_sum["last_sample_wall_ns"]) - int(published.max())) / 1e6 \
+        if published.size else None
+
+
 def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
           tag: str = "") -> dict:
     import json
@@ -172,8 +187,12 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
            "cpu_s": {n: v.get("cpu_s") for n, v in nodes.items()},
            "mmae_internal_latency_ms": mmae_sum.get("latency_ms"),
            "messages_recorded": sum((v.get("recorded") or 0) for v in topics.values())}
+    # sustained, not absorbed by the queues: the MMAE node's last sample within 100 ms of the
+    # truth's last publish (a node that falls behind drains a backlog after the flight)
+    res["mmae_lag_at_end_ms"] = _lag_at_end_ms(out / "summaries", mmae_sum)
     ok = (r["exit_code"] == 0 and not lost and samples > 0 and processed == samples
-          and (res["achieved_rtf"] or 0) >= 0.9 * rtf)
+          and (res["achieved_rtf"] or 0) >= 0.9 * rtf
+          and res["mmae_lag_at_end_ms"] is not None and res["mmae_lag_at_end_ms"] <= 100.0)
     res["ok"] = bool(ok)
     if latency and r.get("bag"):
         t0 = (truth_sum.get("config") or {}).get("t0_ns", 0)
@@ -264,13 +283,16 @@ def ros_bench(args=None) -> dict:
     t_start = time.monotonic()
     result = {"machine": {"cpus": os.cpu_count()}, "samples_per_rev": 128,
               "runs_per_trial_at_1x": runs_1x, "trials": []}
+    keep = os.environ.get("HUMS_BENCH_WORKDIR")  # keep every flight there for inspection
     with tempfile.TemporaryDirectory(prefix="hums_bench_ros_") as tmp:
-        work = Path(tmp)
+        work = Path(keep) if keep else Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
+        result["workdir"] = str(work) if keep else None
 
         def ladder_run(sensors, factors):
             best = None
             for rtf in factors:
-                runs = max(runs_1x, int(round(runs_1x * rtf / 2)))
+                runs = max(runs_1x, int(round(runs_1x * rtf)))  # >= 7 s of wall time
                 tr = trial(sensors, rtf, runs, work, domain)
                 result["trials"].append(tr)
                 if not tr["ok"]:

@@ -30,7 +30,7 @@ import time
 from hums_sensors.ros_common import run_as_batch_job, run_as_idle_job
 
 PRIORITIES = ("auto", "idle", "batch")
-IDLE_MAX_CPU_FRACTION = 0.25  # "auto": SCHED_IDLE when the simulation needs at most this much CPU
+IDLE_MAX_CPU_FRACTION = 0.1  # "auto": SCHED_IDLE when the simulation needs at most this much CPU
 
 
 def simulate_batch(params, fault, sensors, p, r0):
@@ -151,7 +151,8 @@ class RunSource:
     def _receive(self):
         """Receiver thread: batches from the pipe into memory, at most one batch ahead in hand
         (the queue and the worker hold the rest: memory stays bounded on endless flights)."""
-        n_batch = self.p["batch_runs"]
+        n_batch, n_runs = self.p["batch_runs"], self.p["n_runs"]
+        gone_since = None
         while not self.stop.is_set():
             with self._cond:
                 while len(self._cache) > n_batch and not self.stop.is_set():
@@ -161,21 +162,22 @@ class RunSource:
             except queue.Empty:
                 if self.proc.is_alive():
                     continue
-                try:  # it may have exited right after handing over its last batch
-                    r0, z, _ = self.q.get(timeout=2.0)
-                except queue.Empty:
-                    with self._cond:
-                        self._worker_gone = True
-                        self._cond.notify_all()
-                    return
+                # it may have exited right after handing over a batch still in the pipe
+                gone_since = gone_since or time.monotonic()
+                if time.monotonic() - gone_since < 2.0:
+                    continue
+                with self._cond:
+                    self._worker_gone = True
+                    self._cond.notify_all()
+                return
             with self._cond:
                 if r0 == "error":
                     self._error = z
                 else:
                     self._cache.update({r0 + i: z[i] for i in range(z.shape[0])})
                 self._cond.notify_all()
-            if r0 == "error":
-                return
+            if r0 == "error" or (n_runs and r0 + z.shape[0] >= n_runs):
+                return  # failed, or the flight's last batch is in
 
     def get(self, r):
         with self._cond:

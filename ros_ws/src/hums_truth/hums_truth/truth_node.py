@@ -128,6 +128,7 @@ def _make(shutdown, executor):
             self.counts[rc.TACHO_TOPIC] = 0
             self.late = 0
             self.late_max_s = 0.0
+            self.last_publish = None  # perf_counter of the latest sample's publish
             self.timing = SampleTimes(("due_wall_ns", "published_wall_ns")) \
                 if p["timing_path"] else None
             self.sample = 0
@@ -230,6 +231,7 @@ def _make(shutdown, executor):
                             timing.add(stamp, self.wall0_ns + round((due - self.wall0) * 1e9),
                                        time.time_ns())
                         self.sample = i + 1
+                        self.last_publish = time.perf_counter()
                     self.run = r = r + 1
             except Exception as e:  # noqa: BLE001 - reported, exit code 1
                 self.failed = e
@@ -238,7 +240,11 @@ def _make(shutdown, executor):
                 self.done.set()
 
         def _values(self):
-            elapsed = time.perf_counter() - getattr(self, "wall0", time.perf_counter())
+            # flown time over the wall time up to the latest sample (not up to now: the flight
+            # may be over and the node shutting down)
+            end = self.last_publish if self.done.is_set() and self.last_publish else \
+                time.perf_counter()
+            elapsed = end - getattr(self, "wall0", end)
             flown = self.sample * self.dt_s
             return {"run [index]": self.run, "samples published [count]": self.sample,
                     "flight time [s]": flown,

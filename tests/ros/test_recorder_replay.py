@@ -58,10 +58,18 @@ def test_recorder_counts_and_standard_readers(ros, spawn, tmp_path):
     rec = _start_recorder(spawn, bag, summary_path=str(tmp_path / "rec.json"))
     pubs = _publishers(ros)
     assert rc.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
+    t_first = time.time_ns()
     sent = _publish_pattern(ros, pubs, 1500, rate_hz=1000)
+    t_last = time.time_ns()
     ros.spin_for(0.5)
     assert rec.stop(signal.SIGINT) == 0, rec.output()
     info = bagio.bag_info(bag)
+    # log time = DDS reception time (taken in batches, written in order): in file order it never
+    # goes back, and every message was received between its publish and a little after the last
+    channels, in_file_order, _ = bagio.scan_mcap(bagio.mcap_files(bag)[0])
+    logs = [t for t, cid, _ in in_file_order if channels[cid][0] != rc.DIAG_TOPIC]
+    assert logs == sorted(logs) and len(logs) == sum(n for t, n in sent.items() if t != rc.DIAG_TOPIC)
+    assert t_first <= logs[0] and logs[-1] <= t_last + 100_000_000
     assert info.complete
     for t, n in sent.items():
         if t == rc.DIAG_TOPIC:  # the recorder's own status is recorded too

@@ -11,6 +11,8 @@ hums_recorder:
     chunk_bytes: 262144
     # close and flush the open chunk at least this often (s): the most a crash can lose [0.01 .. 60 s]
     flush_period_s: 0.25
+    # how often the queued messages are taken from DDS (s); the log time is their DDS reception time whatever the period (the queues are 10000 deep) [0.001 .. 0.5 s]
+    take_period_s: 0.02
     # period of the /diagnostics status (s) [0.05 .. 60 s]
     diagnostics_period_s: 1.0
     # JSON file written at exit with per-topic message counts; empty: none

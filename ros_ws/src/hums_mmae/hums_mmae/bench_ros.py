@@ -19,8 +19,10 @@ script and measures, from the bag and the node summaries:
   full, the p99 of each: the goal is on their median, ``p99_below_5ms_every_flight`` says whether
   every one was below. Latency = the recorder's receive time of each probability message minus
   the sample's stamp (at 1x the truth stamps a sample with its scheduled wall-clock publish time),
-  plus the MMAE node's internal latency and ``latency_legs`` (``--timing`` records of the truth and
-  MMAE nodes: where the time goes);
+  plus the MMAE node's internal latency, ``latency_legs`` (``--timing`` records of the truth and
+  MMAE nodes: where the time goes) and ``machine_stalls`` (``stall_probe``: how often and how long
+  the CPUs themselves went missing during the flight, and how many of the samples later than
+  5 ms overlap such a stall);
 * CPU per node (kernel rusage of each process / flight wall time, in % of one core).
 
 Options come from the parsed args when present (``ros_ladder``, ``ros_tip_ladder``,
@@ -39,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bagio
+from . import bagio, stall_probe
 from . import ros_common as rc
 
 ALL = ["tip", "hub", "accel"]
@@ -164,8 +166,12 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
     out = work / f"{'+'.join(sensors)}_{rtf:g}x{tag}"
     mod, o = _options(sensors, rtf, runs, out, domain)
     os.sync()  # the earlier trials' bags go to disk now, not as write-back inside this flight
+    probes = stall_probe.Probes() if latency else None  # is the machine itself stalling?
     t = time.monotonic()
-    r = mod.fly(o, log=lambda *a, **k: None)
+    try:
+        r = mod.fly(o, log=lambda *a, **k: None)
+    finally:
+        stalls = probes.results() if probes else None
     wall = time.monotonic() - t
     topics = r.get("topics", {})
     lost = {k: v for k, v in (r.get("lost_messages") or {}).items()}
@@ -199,7 +205,26 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
         recv = _prob_receive_times(r["bag"])  # read once for both
         res["latency_sample_to_probability"] = latency_from_bag(r["bag"], t0, rtf, recv)
         res["latency_legs"] = latency_legs(r["bag"], out / "summaries", recv)
+        res["machine_stalls"] = stall_probe.summarize(stalls or [])
+        res["machine_stalls"]["gaps_wall_ns_ms"] = sorted(  # when (end, ns) and how long (ms)
+            [g[0], round(g[1], 2)] for r in stalls or [] for g in r["gaps"])[:500]
+        res["late_samples_vs_machine_stalls"] = _late_vs_stalls(out / "summaries", recv,
+                                                                stalls or [])
     return res
+
+
+def _late_vs_stalls(summaries: Path, recv: dict, stalls: list) -> dict:
+    """stall_probe.attribute on the flight: due time (truth timing) -> probability received."""
+    from hums_sensors import timing
+
+    tp = summaries / "truth_timing.npy"
+    if not tp.exists() or not stalls:
+        return {"error": "no timing records or no stall probe"}
+    tr = timing.load(tp)
+    rows = [(d, (recv[int(s)] - d) / 1e6) for s, d in zip(tr["stamp_ns"], tr["due_wall_ns"])
+            if int(s) in recv]
+    due, lat = zip(*rows) if rows else ((), ())
+    return stall_probe.attribute(due, lat, stalls)
 
 
 def mmae_replay_trial(bag, rate: float, work: Path, domain: int) -> dict:
@@ -335,6 +360,10 @@ def ros_bench(args=None) -> dict:
     p99s = [v for v in p99s if v is not None]
     result["latency_1x_p99_ms_per_flight"] = p99s
     result["latency_1x_p99_ms_median"] = float(np.median(p99s)) if p99s else None
+    # what the machine did meanwhile (stall_probe): per flight, and how many late samples overlap
+    result["latency_1x_machine_stalls_per_flight"] = [t.get("machine_stalls") for t in flights]
+    result["latency_1x_late_vs_stalls_per_flight"] = [t.get("late_samples_vs_machine_stalls")
+                                                      for t in flights]
     if one:
         result["latency_1x_all_sensors"] = one.get("latency_sample_to_probability")
         result["latency_legs_1x_all_sensors"] = one.get("latency_legs")

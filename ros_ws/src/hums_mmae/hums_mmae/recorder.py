@@ -1,8 +1,12 @@
 """Recorder node: every topic of the HUMS system into a rosbag2 directory with MCAP storage.
 
-Subscriptions are raw (serialized CDR, never deserialized); each message is written with its
-receive time as log time. The bag has ros2msg schemas for every type, the hums_interfaces types
-registered from their .msg text. Chunks are small and flushed to disk every ``flush_period_s``,
+Subscriptions are raw (serialized CDR, never deserialized). They belong to a reader node that no
+executor spins: a timer takes everything queued for them every ``take_period_s`` (one wake-up per
+period instead of one per message: at 1x with every sensor that is ~4000 messages/s, and the
+recorder shares 2 cores with the nodes it records), and each message is written with the time
+DDS received it (rmw ``received_timestamp``, realtime clock, ns) as log time, in log-time order.
+The bag has ros2msg schemas for every type, the hums_interfaces types registered from their .msg
+text. Chunks are small and flushed to disk every ``flush_period_s``,
 so a bag cut off by a crash (kill -9) is readable up to its last complete chunk
 (``hums_mmae.bagio.read_bag`` reads it, ``python -m hums_mmae.recorder --recover BAG`` rewrites
 it complete). SIGINT / SIGTERM finalize the bag (metadata.yaml, MCAP summary) and exit 0.
@@ -31,6 +35,9 @@ PARAMS = (
              "it reaches this size", lambda v: 1024 <= v <= 64 * 2**20, "1 KiB .. 64 MiB"),
     rc.Param("flush_period_s", 0.25, "close and flush the open chunk at least this often (s): "
              "the most a crash can lose", lambda v: 0.01 <= v <= 60.0, "0.01 .. 60 s"),
+    rc.Param("take_period_s", 0.02, "how often the queued messages are taken from DDS (s); the "
+             "log time is their DDS reception time whatever the period (the queues are 10000 "
+             "deep)", lambda v: 0.001 <= v <= 0.5, "0.001 .. 0.5 s"),
     rc.Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
              lambda v: 0.05 <= v <= 60.0, "0.05 .. 60 s"),
     rc.Param("summary_path", "", "JSON file written at exit with per-topic message counts; "
@@ -60,13 +67,17 @@ def _make(shutdown, executor):
                 raise rc.ParameterError(f"parameter 'bag_path': {self.bag_path} exists already")
             self.writer = bagio.BagWriter(self.bag_path, p["chunk_bytes"], p["flush_period_s"])
             self.t_start = time.monotonic()
+            # the readers' node is never spun: its messages wait in DDS until _take
+            self.readers = Node(NODE_NAME + "_readers")
             self.subs = []
             for topic in topics:
                 typ = rc.SYSTEM_TOPIC_TYPES[topic]
                 self.writer.add_topic(topic, typ)
                 cls = rc.msg_class(typ)
-                self.subs.append(self.create_subscription(
-                    cls, topic, self._callback(topic), rc.topic_qos(topic), raw=True))
+                self.subs.append((topic, self.readers.create_subscription(
+                    cls, topic, _never_called, rc.topic_qos(topic), raw=True)))
+            self.pending = []  # taken, received after the last take's cut: the next take
+            self.create_timer(p["take_period_s"], self._take)
             self.diag = rc.Diagnostics(self, NODE_NAME, hardware_id="hums_recorder",
                                        period_s=p["diagnostics_period_s"], stale_after_s=1e9)
             self.create_timer(min(p["flush_period_s"], 0.25), self._flush)
@@ -75,12 +86,25 @@ def _make(shutdown, executor):
             self.get_logger().info(f"recording {len(topics)} topics into {self.bag_path}")
             print(f"HUMS_READY {NODE_NAME} {self.bag_path}", flush=True)
 
-        def _callback(self, topic):
+        def _take(self, final: bool = False) -> int:
+            """Everything queued, written in reception order. A message received after this
+            take began waits for the next take (final: written now), so that across takes the
+            bag stays in log-time order too."""
+            cut = time.time_ns()
+            batch, self.pending = self.pending, []
+            for topic, sub in self.subs:
+                take, typ = sub.handle.take_message, sub.msg_type
+                with sub.handle:
+                    while (m := take(typ, True)) is not None:
+                        batch.append((m[1]["received_timestamp"] or cut, topic, m[0]))
+            if not final:
+                self.pending = [m for m in batch if m[0] > cut]
+                batch = [m for m in batch if m[0] <= cut]
+            batch.sort(key=_log_time)
             write = self.writer.write
-
-            def cb(raw):
-                write(topic, time.time_ns(), raw)
-            return cb
+            for t, topic, raw in batch:
+                write(topic, t, raw)
+            return len(batch)
 
         def _flush(self):
             self.writer.flush()
@@ -102,10 +126,12 @@ def _make(shutdown, executor):
                 self.diag.timer.cancel()
             # take whatever is still queued for us (we stop last: everything published is in)
             drained = rc.drain(executor, lambda: sum(self.writer.counts.values()))
+            drained += self._take(final=True)
             if drained:
                 self.get_logger().info(f"drained {drained} queued messages before closing")
-            for s in self.subs:
-                self.destroy_subscription(s)
+            for _, s in self.subs:
+                self.readers.destroy_subscription(s)
+            self.readers.destroy_node()
             self.writer.close()
             summary = {"node": NODE_NAME, "bag": str(self.bag_path),
                        "recorded": dict(self.writer.counts),
@@ -119,6 +145,14 @@ def _make(shutdown, executor):
 
 
 _make.__name__ = NODE_NAME
+
+
+def _never_called(_raw):  # the readers' node is not spun: _take takes its messages
+    raise AssertionError("the recorder's readers are not executed")
+
+
+def _log_time(m):
+    return m[0]
 
 
 def main(argv=None) -> int:

@@ -146,6 +146,70 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
     assert s["samples_processed"] == 5 * N and s["rejected"]["duplicate_stamp"] == 2
 
 
+def test_mmae_node_wakes_on_the_last_stream_and_takes_the_others(ros, spawn, tmp_path,
+                                                                 warm_models):
+    """Only the last stream of the MMAE node's sensor list is executed, the others are taken when
+    it arrives: any publish order, a bad message on a taken stream and a silent last stream lose
+    no sample and count every rejection."""
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+
+    from hums_interfaces.msg import HypothesisProbabilities, Tacho
+    from hums_sensors import SensorSet
+    from hums_truth.params import RotorParams
+    from hums_truth.simulate import simulate_truth
+
+    sensors = SensorSet.from_names(["tip", "hub"], noise={"tip": 1e-3, "hub": 1e3})
+    rec = simulate_truth(RotorParams.load(), None, sensors, n_runs=1, n_revs=3, seed=4)
+    z, dt_ns = rec.z[0], float(rec.t_s[1] * 1e9)
+    codec = sm.SensorCodec.from_sensor_set(sensors)
+    probs = _collect(ros, HypothesisProbabilities, rc.PROB_TOPIC, rc.qos("stream"))
+    node = spawn("hums_mmae.mmae_node", {"sensors": ["tip", "hub"], "hub_sigma": 1e3,
+                                         "revs_per_run": 3, "sensor_timeout_s": 0.3,
+                                         "summary_path": str(tmp_path / "mmae.json")})
+    node.wait_ready(300)
+    pubs = {"tip": ros.node.create_publisher(JointState, "/hums/sensors/tip", rc.qos("sensor")),
+            "hub": ros.node.create_publisher(WrenchStamped, "/hums/sensors/hub",
+                                             rc.qos("sensor"))}
+    tacho_pub = ros.node.create_publisher(Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
+    assert rc.wait_for_matched(ros.node, ros.executor,
+                               [(pubs["tip"], 1), (pubs["hub"], 1), (tacho_pub, 1)], 20)
+    t0 = 7_000_000_000
+    for i in range(3 * N):
+        stamp = t0 + int(round(i * dt_ns))
+        if i % N == 0:
+            tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(stamp, 0, i // N, i // N, i, N, 3,
+                                                            2 * np.pi / (N * dt_ns / 1e9))))
+        msgs = dict((st.key, m) for st, m in codec.to_msgs(z[i], stamp))
+        if i == 5:  # a wrong-length message on the taken stream (tip) before the good one
+            bad = _tip_msg(sm.SensorCodec.from_sensor_set(SensorSet.from_names(
+                ["tip"], noise={"tip": 1e-3})), z[i][:6], stamp)
+            bad.position = list(bad.position)[:5]
+            pubs["tip"].publish(bad)
+        if i < N:          # revolution 0: the truth's order (tip, then the last stream hub)
+            order = ["tip", "hub"]
+        elif i < 2 * N:    # revolution 1: the last stream first
+            order = ["hub", "tip"]
+        else:              # revolution 2: the last stream silent
+            order = ["tip"]
+        for k in order:
+            pubs[k].publish(msgs[k])
+        if i % 16 == 0:
+            ros.spin_for(0.004)
+    ros.spin_until(lambda: len(probs) >= 3 * N, 30, "probabilities")
+    ros.spin_for(0.5)
+    assert len(probs) == 3 * N  # every sample, once
+    assert sorted(m.sample for m in probs) == list(range(3 * N))
+    used = {m.sample: m.channels_used for m in probs}
+    assert all(used[i] == 12 for i in range(2 * N))  # revolutions 0 and 1: both streams
+    assert all(used[i] == 6 for i in range(2 * N + 5, 3 * N))  # hub silent: tip alone
+    assert node.stop() == 0, node.output()
+    s = json.loads((tmp_path / "mmae.json").read_text())
+    assert s["received"]["tip"] == 3 * N + 1 and s["received"]["hub"] == 2 * N
+    assert s["rejected"].get("wrong_length") == 1 and s["samples_processed"] == 3 * N
+    assert "hub" in s["silent_streams"]
+
+
 def test_ground_station_restart_no_loss_no_double_count(ros, spawn, tmp_path):
     from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
 

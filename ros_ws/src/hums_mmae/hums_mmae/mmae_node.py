@@ -13,6 +13,14 @@ Bad input (NaN/Inf, wrong lengths, unknown channel names, wrong frames, out-of-o
 stamps, a silent sensor, a lost tacho) is counted per reason and reported on /diagnostics; it
 never reaches the bank as numbers (non-finite channels are missing channels).
 
+Wake-ups: the truth publishes a sample's streams back to back in the configured order (the
+launcher gives both nodes the same ``sensors``), so only the last stream's subscription is
+executed; the other streams belong to an unspun reader node and their queued messages are taken
+when the last stream's message arrives (and by the 20 ms poll timer). One wake-up per sample
+instead of one per stream: the executor's dispatch cost ~55 us a message here. A message that
+arrives after its sample's last stream (another order) is taken one sample later or by the poll:
+later, never lost.
+
 The bank is reset at the start (revolution 0, phase 0) of every single run.
 Parameters: ``PARAMS`` / config/mmae.params.yaml.
 """
@@ -131,6 +139,10 @@ class Percentiles:
         return float(np.percentile(self.buf[idx], p))
 
 
+def _not_executed(_raw):  # the taken streams' node is not spun: _take_inputs takes them
+    raise AssertionError("the MMAE node's taken streams are not executed")
+
+
 def _make(shutdown, executor):
     from rclpy.node import Node
     from std_msgs.msg import String
@@ -194,9 +206,17 @@ def _make(shutdown, executor):
                                        f"{p['discovery_timeout_s']} s")
             self.cfg_pub.publish(String(data=json.dumps(self.config())))
             self.subs = []
-            for s in self.codec.streams:
-                self.subs.append(self.create_subscription(s.msg_type, s.topic, self._sensor_cb(s),
-                                                          rc.qos("sensor"), raw=True))
+            # the streams before the last: taken, not executed (see the module docstring)
+            self.inputs = Node(NODE_NAME + "_inputs")
+            self.taken = []  # (subscription, handler) of the streams taken
+            *others, last = self.codec.streams
+            for s in others:
+                sub = self.inputs.create_subscription(s.msg_type, s.topic, _not_executed,
+                                                      rc.qos("sensor"), raw=True)
+                self.taken.append((sub, self._sensor_cb(s, trigger=False)))
+            self.subs.append(self.create_subscription(last.msg_type, last.topic,
+                                                      self._sensor_cb(last), rc.qos("sensor"),
+                                                      raw=True))
             self.subs.append(self.create_subscription(Tacho, rc.TACHO_TOPIC, self._tacho_cb,
                                                       rc.qos("sensor")))
             self.create_timer(0.02, self._poll)
@@ -217,12 +237,23 @@ def _make(shutdown, executor):
                     "rotor_params_path": p["rotor_params_path"], "params": dict(p)}
 
         # ------------------------------------------------------------------ inputs
-        def _sensor_cb(self, stream):
+        def _take_inputs(self) -> None:
+            """Everything queued on the taken streams, through their handlers."""
+            for sub, handle in self.taken:
+                take, typ = sub.handle.take_message, sub.msg_type
+                with sub.handle:
+                    while (m := take(typ, True)) is not None:
+                        handle(m[0])
+
+        def _sensor_cb(self, stream, trigger=True):
             key = stream.key
             from_cdr = stream.from_cdr  # raw subscription: no message objects on the hot path
             aligner = self.aligner
+            take_inputs = self._take_inputs
 
             def cb(raw):
+                if trigger:  # the sample's other streams were published before this one
+                    take_inputs()
                 now = time.monotonic()
                 try:
                     stamp, idx, values = from_cdr(raw)
@@ -257,6 +288,7 @@ def _make(shutdown, executor):
                 self._drain(time.monotonic())
 
         def _poll(self):
+            self._take_inputs()  # e.g. the last stream is silent: the others still get in
             self._drain(time.monotonic())
 
         # ------------------------------------------------------------------ processing
@@ -368,6 +400,7 @@ def _make(shutdown, executor):
 
         def finish(self):
             rc.drain(executor, lambda: sum(self.aligner.received.values()))  # queued input
+            self._take_inputs()
             self._drain(time.monotonic() + 1e6)  # release what is still pending
             self._status()
             self.diag.publish()
@@ -392,6 +425,7 @@ def _make(shutdown, executor):
             if self.timing is not None:
                 self.timing.save(self.p["timing_path"])
             time.sleep(0.1)
+            self.inputs.destroy_node()
 
     return MMAENode()
 

@@ -28,16 +28,31 @@ def test_auto_policy_is_idle_only_for_a_light_simulation():
     assert in_flight_policy('batch', 0.0, 1.0) == 'batch'
 
 
-def test_runs_equal_simulate_truth_and_the_workers_first_batch_is_in_before_the_flight(params):
+def test_runs_equal_simulate_truth_and_a_short_flight_is_all_simulated_before_it_starts(params):
     src = RunSource(params, None, TIP, flight())
     try:
-        assert src.proc is not None and 1 in src._cache
+        assert src.proc is not None and src.runs_ready == 3 and sorted(src._cache) == [0, 1, 2]
         runs = [src.get(r) for r in range(3)]
     finally:
         src.close()
     ref = simulate_truth(params, None, TIP, n_runs=3, n_revs=2, seed=7)
     for r in range(3):
         np.testing.assert_allclose(runs[r], ref.z[r], rtol=0, atol=1e-12)
+    assert not src.proc.is_alive()
+
+
+def test_the_worker_outlives_its_last_batch_until_the_flight_ends(params):
+    """Its teardown must not land inside the flight: it exits when stopped, not when done."""
+    src = RunSource(params, None, TIP, flight(n_runs=4, batch_runs=1))
+    try:
+        deadline = time.monotonic() + 20
+        while len(src._cache) < 4 and time.monotonic() < deadline:  # every run read ahead
+            time.sleep(0.05)
+        assert len(src._cache) == 4
+        time.sleep(1.0)
+        assert src.proc.is_alive()
+    finally:
+        src.close()
     assert not src.proc.is_alive()
 
 
@@ -61,7 +76,10 @@ def test_batch_policy_is_a_niced_batch_job(params):
         src.close()
 
 
-def test_read_ahead_is_bounded_on_an_endless_flight(params):
+def test_read_ahead_is_bounded_on_an_endless_flight(params, monkeypatch):
+    from hums_truth import run_source
+
+    monkeypatch.setattr(run_source, "READ_AHEAD_BYTES", 1)  # at least one batch, then stop
     src = RunSource(params, None, TIP, flight(n_runs=0, batch_runs=2))
     try:
         time.sleep(3.0)  # the worker would run far ahead without back-pressure

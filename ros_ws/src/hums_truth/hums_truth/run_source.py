@@ -6,18 +6,25 @@ worker process (the numpy work then never holds the publishing thread's GIL).
 
 Why it is arranged like this (1x, all sensors, 2 cores, measured with ``hums bench --ros``):
 
-* The worker is spawned first and hands over its first batch before the flight starts. Its
-  interpreter start-up and first batch (about 2 s of one core) used to land in the first seconds
-  of the flight, where they starved the MMAE node: sample-to-probability p99 50-220 ms there.
+* The worker is spawned first and hands over its first batch before the flight starts (every
+  batch, when the whole flight fits in ``READ_AHEAD_BYTES``: a few hundred runs, ~0.04 s of CPU
+  each). Its interpreter start-up and first batch (about 2 s of one core) used to land in the
+  first seconds of the flight, where they starved the MMAE node: sample-to-probability p99
+  50-220 ms there; later batches computed and handed over in the first seconds still gave 20-28 ms.
 * In flight the worker runs SCHED_IDLE when the simulation needs little CPU at the flight's rate
   (``priority`` "auto": at most a quarter of one core, measured on the first batch): it then uses
   only CPU time no other process wants. As a SCHED_BATCH, nice 10 job it still took a whole core
   for ~0.8 s per batch, and the latency p99 rose to 10-50 ms in those windows. Faster than real
   time the simulation needs a real share of the machine, so it stays a SCHED_BATCH job (an idle
   job could be starved and the truth would fall behind).
-* A receiver thread moves each finished batch from the pipe into memory as soon as it is there:
-  the publishing thread never reads the pipe itself (a 0.7 MB batch goes through a 64 KB pipe,
-  written by the low-priority worker).
+* A receiver thread moves each finished batch from the pipe into memory as soon as it is there
+  (up to ``READ_AHEAD_BYTES`` ahead): the publishing thread never reads the pipe itself (a 0.7 MB
+  batch goes through a 64 KB pipe, written by the low-priority worker), and a flight of a few
+  hundred runs has every batch in memory within its first seconds.
+* The worker stays alive until the flight ends: its interpreter's teardown (~0.3 s of CPU,
+  ~200 MB freed) and the hand-over of a batch held back by a short read-ahead used to come in the
+  middle of the flight, and with them 50-110 ms stalls of the truth and of the recorder's
+  reception (measured at the same point, 21.3 s into 40-run flights, in several of them).
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ import time
 from hums_sensors.ros_common import run_as_batch_job, run_as_idle_job
 
 PRIORITIES = ("auto", "idle", "batch")
+READ_AHEAD_BYTES = 64 * 2**20  # runs held in memory ahead of publishing (~700 runs, every sensor)
 IDLE_MAX_CPU_FRACTION = 0.1  # "auto": SCHED_IDLE when the simulation needs at most this much CPU
 
 
@@ -102,6 +110,8 @@ def _worker(params, fault, sensors, p, r0, q, stop, priority):
                 except queue.Full:
                     continue
             r0 += item[1].shape[0]
+        while not stop.is_set() and not orphaned():  # all runs simulated: exit with the flight
+            stop.wait(0.5)
     except Exception as e:  # noqa: BLE001 - reported by the publisher
         q.put(("error", repr(e), 0.0))
     if orphaned() or stop.is_set():
@@ -111,8 +121,9 @@ def _worker(params, fault, sensors, p, r0, q, stop, priority):
 class RunSource:
     """``get(r)`` -> z (R N, m) of run r (None once stopped). ``p``: the truth node's parameters
     (batch_runs, n_runs, revs_per_run, samples_per_rev, seed, scatter, real_time_factor,
-    simulation_priority). Blocks until the worker's first batch is in (see the module
-    docstring); ``sim_s`` is the time batch 0 took here."""
+    simulation_priority). Blocks until the worker's first batch is in, or every run of a flight
+    that fits in the read-ahead (see the module docstring); ``sim_s`` is the time batch 0 took
+    here."""
 
     def __init__(self, params, fault, sensors, p):
         import multiprocessing as mp
@@ -140,8 +151,13 @@ class RunSource:
         if self.proc is not None:
             self._rx = threading.Thread(target=self._receive, daemon=True, name="truth-sim-rx")
             self._rx.start()
-            with self._cond:  # the worker's first batch, before the flight
-                while n_batch not in self._cache and not (self._error or self._worker_gone):
+            # before the flight: every run when the flight fits in the read-ahead (no simulation
+            # work left for the flight at all), else the worker's first batch
+            n_runs = p["n_runs"]
+            fits = n_runs and n_runs * z[0].nbytes <= READ_AHEAD_BYTES
+            want = n_runs if fits else min(2 * n_batch, n_runs or 2 * n_batch)
+            with self._cond:
+                while len(self._cache) < want and not (self._error or self._worker_gone):
                     self._cond.wait(0.1)
             if self._error or self._worker_gone:
                 self.close()
@@ -149,13 +165,15 @@ class RunSource:
                                    f"{self._error or 'it exited'}")
 
     def _receive(self):
-        """Receiver thread: batches from the pipe into memory, at most one batch ahead in hand
-        (the queue and the worker hold the rest: memory stays bounded on endless flights)."""
+        """Receiver thread: batches from the pipe into memory, at most ``READ_AHEAD_BYTES`` (and
+        one batch) ahead in hand: memory stays bounded on endless flights."""
         n_batch, n_runs = self.p["batch_runs"], self.p["n_runs"]
+        run_bytes = max(next(iter(self._cache.values())).nbytes, 1)
+        ahead = max(n_batch, READ_AHEAD_BYTES // run_bytes)
         gone_since = None
         while not self.stop.is_set():
             with self._cond:
-                while len(self._cache) > n_batch and not self.stop.is_set():
+                while len(self._cache) > ahead and not self.stop.is_set():
                     self._cond.wait(0.1)
             try:
                 r0, z, _ = self.q.get(timeout=0.1)
@@ -178,6 +196,12 @@ class RunSource:
                 self._cond.notify_all()
             if r0 == "error" or (n_runs and r0 + z.shape[0] >= n_runs):
                 return  # failed, or the flight's last batch is in
+
+    @property
+    def runs_ready(self) -> int:
+        """Runs simulated and in memory, not yet published."""
+        with self._cond:
+            return len(self._cache)
 
     def get(self, r):
         with self._cond:

@@ -137,7 +137,8 @@ def _make(shutdown, executor):
             self.failed = None
             t = time.perf_counter()
             self.source = RunSource(self.rotor_params, self.fault, self.sensors, p)
-            self.get_logger().info(f"first batch simulated in {time.perf_counter() - t:.2f} s")
+            self.get_logger().info(f"{self.source.runs_ready} runs simulated before the flight in "
+                                   f"{time.perf_counter() - t:.2f} s")
             self.dt_s = self.source.dt_s
             self.n_per_run = p["revs_per_run"] * p["samples_per_rev"]
             self.omega = 2 * math.pi / (p["samples_per_rev"] * self.dt_s)

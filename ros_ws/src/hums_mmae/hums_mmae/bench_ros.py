@@ -14,8 +14,9 @@ script and measures, from the bag and the node summaries:
   within 100 ms of the replay's end, the replay itself at >= 0.9 of the rate;
 * ``latency_1x``: sample-to-probability latency p50 / p99 at 1x, all sensors, over
   HUMS_BENCH_LATENCY_REPEATS = 3 flights of HUMS_BENCH_LATENCY_RUNS = 40 runs (37 s each: long
-  enough that the truth's simulation worker computes batches and the page cache writes the bag
-  back inside the flight, as in a real one; an 8-run flight has neither). The first flight in
+  enough that the page cache writes the bag back inside the flight and that the rare stalls of
+  a longer flight show; the 8-run flights measured before hid both, and had no simulation worker
+  at all). The first flight in
   full, the p99 of each: the goal is on their median, ``p99_below_5ms_every_flight`` says whether
   every one was below. Latency = the recorder's receive time of each probability message minus
   the sample's stamp (at 1x the truth stamps a sample with its scheduled wall-clock publish time),

@@ -34,7 +34,7 @@ hums_truth:
     real_time_factor: 1.0
     # runs simulated per batch, ahead of publishing [1..200]
     batch_runs: 8
-    # CPU scheduling of the simulation worker in flight: idle = SCHED_IDLE (only CPU time nobody else wants), batch = SCHED_BATCH nice 10, auto = idle when the first batch shows the simulation needs at most a quarter of a core at the flight's real-time factor, else batch one of ['auto', 'idle', 'batch']
+    # CPU scheduling of the simulation worker in flight: idle = SCHED_IDLE (only CPU time nobody else wants), batch = SCHED_BATCH nice 10, auto = idle when the first batch shows the simulation needs at most a tenth of a core at the flight's real-time factor, else batch one of ['auto', 'idle', 'batch']
     simulation_priority: "auto"
     # stamp of the first sample (ns); 0 = the wall clock at the start [>= 0]
     t0_ns: 0

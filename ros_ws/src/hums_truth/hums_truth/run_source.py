@@ -12,7 +12,7 @@ Why it is arranged like this (1x, all sensors, 2 cores, measured with ``hums ben
   first seconds of the flight, where they starved the MMAE node: sample-to-probability p99
   50-220 ms there; later batches computed and handed over in the first seconds still gave 20-28 ms.
 * In flight the worker runs SCHED_IDLE when the simulation needs little CPU at the flight's rate
-  (``priority`` "auto": at most a quarter of one core, measured on the first batch): it then uses
+  (``priority`` "auto": at most a tenth of one core, measured on the first batch): it then uses
   only CPU time no other process wants. As a SCHED_BATCH, nice 10 job it still took a whole core
   for ~0.8 s per batch, and the latency p99 rose to 10-50 ms in those windows. Faster than real
   time the simulation needs a real share of the machine, so it stays a SCHED_BATCH job (an idle

@@ -59,7 +59,7 @@ PARAMS = (
              lambda v: 1 <= v <= 200, "1..200"),
     rc.Param("simulation_priority", "auto", "CPU scheduling of the simulation worker in flight: "
              "idle = SCHED_IDLE (only CPU time nobody else wants), batch = SCHED_BATCH nice 10, "
-             "auto = idle when the first batch shows the simulation needs at most a quarter of a "
+             "auto = idle when the first batch shows the simulation needs at most a tenth of a "
              "core at the flight's real-time factor, else batch", choices=PRIORITIES),
     rc.Param("t0_ns", 0, "stamp of the first sample (ns); 0 = the wall clock at the start",
              lambda v: v >= 0, ">= 0"),

@@ -240,10 +240,8 @@ def _make(shutdown, executor):
         def _take_inputs(self) -> None:
             """Everything queued on the taken streams, through their handlers."""
             for sub, handle in self.taken:
-                take, typ = sub.handle.take_message, sub.msg_type
-                with sub.handle:
-                    while (m := take(typ, True)) is not None:
-                        handle(m[0])
+                for raw, _ in rc.take_raw(sub):
+                    handle(raw)
 
         def _sensor_cb(self, stream, trigger=True):
             key = stream.key

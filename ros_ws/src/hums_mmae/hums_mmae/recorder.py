@@ -93,10 +93,8 @@ def _make(shutdown, executor):
             cut = time.time_ns()
             batch, self.pending = self.pending, []
             for topic, sub in self.subs:
-                take, typ = sub.handle.take_message, sub.msg_type
-                with sub.handle:
-                    while (m := take(typ, True)) is not None:
-                        batch.append((m[1]["received_timestamp"] or cut, topic, m[0]))
+                batch.extend((info["received_timestamp"] or cut, topic, raw)
+                             for raw, info in rc.take_raw(sub))
             if not final:
                 self.pending = [m for m in batch if m[0] > cut]
                 batch = [m for m in batch if m[0] <= cut]

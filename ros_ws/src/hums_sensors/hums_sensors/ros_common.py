@@ -477,6 +477,15 @@ def wait_for_matched(node, executor, checks: Sequence[tuple], timeout_s: float,
         executor.spin_once(timeout_sec=0.02)
 
 
+def take_raw(sub):
+    """Every message queued on raw subscription ``sub`` of a node that no executor spins:
+    yields (serialized bytes, rmw message info: ``received_timestamp`` etc.)."""
+    take, typ = sub.handle.take_message, sub.msg_type
+    with sub.handle:
+        while (m := take(typ, True)) is not None:
+            yield m
+
+
 def drain(executor, counter: Callable[[], int], idle_s: float = 0.3, max_s: float = 10.0) -> int:
     """Keep spinning until no message arrived for ``idle_s`` (bounded by ``max_s``): a node that
     is behind (CPU starved) still takes what is queued for it before it stops. Returns the number

@@ -139,10 +139,6 @@ class Percentiles:
         return float(np.percentile(self.buf[idx], p))
 
 
-def _not_executed(_raw):  # the taken streams' node is not spun: _take_inputs takes them
-    raise AssertionError("the MMAE node's taken streams are not executed")
-
-
 def _make(shutdown, executor):
     from rclpy.node import Node
     from std_msgs.msg import String
@@ -211,7 +207,7 @@ def _make(shutdown, executor):
             self.taken = []  # (subscription, handler) of the streams taken
             *others, last = self.codec.streams
             for s in others:
-                sub = self.inputs.create_subscription(s.msg_type, s.topic, _not_executed,
+                sub = self.inputs.create_subscription(s.msg_type, s.topic, rc.not_executed,
                                                       rc.qos("sensor"), raw=True)
                 self.taken.append((sub, self._sensor_cb(s, trigger=False)))
             self.subs.append(self.create_subscription(last.msg_type, last.topic,

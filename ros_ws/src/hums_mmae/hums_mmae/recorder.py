@@ -75,7 +75,7 @@ def _make(shutdown, executor):
                 self.writer.add_topic(topic, typ)
                 cls = rc.msg_class(typ)
                 self.subs.append((topic, self.readers.create_subscription(
-                    cls, topic, _never_called, rc.topic_qos(topic), raw=True)))
+                    cls, topic, rc.not_executed, rc.topic_qos(topic), raw=True)))
             self.pending = []  # taken, received after the last take's cut: the next take
             self.create_timer(p["take_period_s"], self._take)
             self.diag = rc.Diagnostics(self, NODE_NAME, hardware_id="hums_recorder",
@@ -143,10 +143,6 @@ def _make(shutdown, executor):
 
 
 _make.__name__ = NODE_NAME
-
-
-def _never_called(_raw):  # the readers' node is not spun: _take takes its messages
-    raise AssertionError("the recorder's readers are not executed")
 
 
 def _log_time(m):

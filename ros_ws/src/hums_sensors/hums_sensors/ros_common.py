@@ -477,6 +477,12 @@ def wait_for_matched(node, executor, checks: Sequence[tuple], timeout_s: float,
         executor.spin_once(timeout_sec=0.02)
 
 
+def not_executed(_msg):
+    """Callback of a subscription on a node that no executor spins (its queue is read with
+    ``take_raw``): never called."""
+    raise AssertionError("a subscription read with take_raw was executed")
+
+
 def take_raw(sub):
     """Every message queued on raw subscription ``sub`` of a node that no executor spins:
     yields (serialized bytes, rmw message info: ``received_timestamp`` etc.)."""

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from hums_mmae import bagio
 from hums_mmae import ros_common as rc
+from hums_mmae.cpu_latency import CpuLatencyRequest
 from hums_mmae.ros_launch import Launcher, LaunchError, NodeDied, NodeSpec
 
 # What a plain `hums fly` flies: a clearly detectable fault on the tip sensors.
@@ -88,6 +89,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no per-revolution lines")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--timeout", type=float, default=600.0, help="give up after this many s")
+    p.add_argument("--cpu-latency-us", type=int, default=None, metavar="US",
+                   help="hold the kernel's CPU-latency request (/dev/cpu_dma_latency, needs root) "
+                        "at US microseconds while the flight runs: idle CPUs then do not sleep "
+                        "deeper than they can wake from in US (0: they poll, as cyclictest "
+                        "does). Takes the idle CPUs' wake-up time out of the sample latency; "
+                        "costs power / host CPU while held. Default: leave the machine as is")
 
 
 def _params_file(pkg, name):
@@ -237,6 +244,12 @@ def fly(o, log=print) -> dict:
     except ValueError as e:
         raise LaunchError(f"ground-station design: {e}") from None
     n_runs = o.runs or n_design
+    cpu_latency = None
+    if getattr(o, "cpu_latency_us", None) is not None:
+        try:
+            cpu_latency = CpuLatencyRequest(o.cpu_latency_us)
+        except ValueError as e:
+            raise LaunchError(f"--cpu-latency-us: {e}") from None
     nodes = system(o, flight, n_runs)
     check_parameters(nodes)  # a bad option fails here, in a second, not after the bank build
     flight.mkdir(parents=True, exist_ok=True)
@@ -247,6 +260,12 @@ def fly(o, log=print) -> dict:
     watcher = None
     t0 = time.monotonic()
     error = None
+    if cpu_latency is not None:
+        cpu_latency.acquire()
+        result["cpu_latency_request"] = cpu_latency.status()
+        if not cpu_latency.held:
+            log(f"[fly] warning: CPU latency request not held: "
+                f"{result['cpu_latency_request']['reason']}")
     try:
         log(f"[fly] flight directory {flight} (ROS_DOMAIN_ID={launcher.domain_id}); "
             f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {n_runs} runs at "
@@ -320,6 +339,8 @@ def fly(o, log=print) -> dict:
             result["verdict"] = watcher.verdict
             watcher.close()
         launcher.close()
+        if cpu_latency is not None:
+            cpu_latency.release()
         result["nodes"] = launcher.report()
         result["elapsed_s"] = time.monotonic() - t0
     result["topics"] = topic_counts(flight, "recorder" in nodes)

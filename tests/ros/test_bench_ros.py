@@ -2,11 +2,13 @@
 its JSON has every number the closing notes quote (loss, real-time factors, latency legs, CPU)."""
 
 import json
+import os
 import subprocess
 import sys
 
 import pytest
 
+from hums_mmae import cpu_latency
 from hums_mmae import ros_common as rc
 
 pytestmark = pytest.mark.ros
@@ -16,9 +18,10 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     env = rc.localhost_env(domain_id)
     env.update({"HUMS_BENCH_DOMAIN": str(domain_id), "HUMS_BENCH_RUNS": "1",
                 "HUMS_BENCH_LADDER": "1", "HUMS_BENCH_TIP_LADDER": "1",
-                "HUMS_BENCH_REPLAY_LADDER": "2", "HUMS_BENCH_LATENCY_REPEATS": "2",
+                "HUMS_BENCH_REPLAY_LADDER": "2", "HUMS_BENCH_LATENCY_REPEATS": "1",
                 "HUMS_BENCH_LATENCY_RUNS": "2"})
     env["HUMS_BENCH_WORKDIR"] = str(tmp_path)
+    bound_before = cpu_latency.current_bound_us()
     r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "bench", "--ros", "--json"],
                        env=env, capture_output=True, text=True, timeout=400)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -28,8 +31,23 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     assert len(ladder) == 1 and ladder[0]["ok"]
     assert ladder[0]["samples"] == ladder[0]["mmae_processed"] == 640  # 1 run of 5 revs x 128
     flights = [t for t in res["trials"] if "latency_flight" in t]
-    assert res["latency_flights"] == {"flights": 2, "runs_per_flight": 2}
-    assert [t["latency_flight"] for t in flights] == [0, 1]
+    assert res["latency_flights"] == {"flights": 1, "runs_per_flight": 2,
+                                      "also_with_cpu_latency_0us": True}
+    # one flight with the machine as it is, one with the CPU-latency request held at 0 us
+    assert [t["latency_flight"] for t in flights] == [0, 0]
+    assert "cpu_latency_request" not in flights[0]
+    req = flights[1]["cpu_latency_request"]
+    assert req["requested_us"] == 0
+    if os.access(cpu_latency.DEVICE, os.W_OK):
+        assert req["held"] is True and req["effective_us"] == 0
+        pinned = res["latency_1x_cpu_latency_0us"]
+        assert pinned["flights"] == 1 and pinned["p99_ms_median"] > 0
+        assert pinned["request"] == req
+        assert res["goals"]["p99_below_5ms_cpu_latency_0us"] in (True, False)
+    else:  # not allowed: said, and the goal is not claimed either way
+        assert req["held"] is False and req["reason"]
+        assert res["goals"]["p99_below_5ms_cpu_latency_0us"] is None
+    assert cpu_latency.current_bound_us() == bound_before  # released after the flight
     for t in flights:  # 2 runs, batch 8: no worker here, the long default flights have it
         assert t["exit_code"] == 0 and t["lost_messages"] == {}
         assert t["samples"] == t["mmae_processed"] == 1280
@@ -40,7 +58,7 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
         assert legs["samples_joined"] == 1280
         assert set(legs) >= {"truth_pacing", "transport_and_alignment", "bank_and_publish",
                              "delivery", "published_to_probability", "due_to_probability"}
-    assert len(res["latency_1x_p99_ms_per_flight"]) == 2
+    assert len(res["latency_1x_p99_ms_per_flight"]) == 1
     assert res["latency_1x_p99_ms_median"] > 0
     assert set(res["cpu_percent_1x_all_sensors"]) == {"truth", "mmae", "ground_station", "recorder"}
     assert [t["rate"] for t in res["mmae_tip_replay"]] == [2]
@@ -48,7 +66,8 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     assert rep["messages_received"] == rep["messages_replayed"] > 0
     assert rep["samples_processed"] == rep["samples"] == 640
     assert set(res["goals"]) == {"all_sensors_1x", "mmae_tip_5x", "p99_below_5ms",
-                                 "p99_below_5ms_every_flight"}
+                                 "p99_below_5ms_every_flight", "p99_below_5ms_cpu_latency_0us",
+                                 "p99_below_5ms_every_flight_cpu_latency_0us"}
     assert res["goals"]["all_sensors_1x"] is True
     assert 0 <= ladder[0]["mmae_lag_at_end_ms"] <= 100  # it kept up at 1x
     # the flights are kept where asked: bag, logs and timing records for a closer look

@@ -74,7 +74,7 @@ def test_node_with_bad_parameter_exits_2(ros_env):
 
 def test_rclpy_free_modules():
     code = ("import sys; import hums_mmae.bagio, hums_mmae.gs_store, hums_mmae.ros_align, "
-            "hums_mmae.analyze, hums_mmae.ros_common, hums_mmae.ros_launch, "
+            "hums_mmae.analyze, hums_mmae.ros_common, hums_mmae.ros_launch, hums_mmae.cpu_latency, "
             "hums_sensors.messages; assert 'rclpy' not in sys.modules, 'rclpy imported'")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
@@ -105,4 +105,10 @@ def test_fly_rejects_bad_options_before_starting(tmp_path):
                         str(tmp_path / "f")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "node 'truth': parameter 'level' = 9 out of range: 1..5" in r.stderr
+    assert not (tmp_path / "f").exists()
+    r = subprocess.run([sys.executable, str(launch), "--cpu-latency-us", "-5", "--out",
+                        str(tmp_path / "f")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert "--cpu-latency-us: cpu latency bound must be an integer number of us >= 0, got -5" \
+        in r.stderr
     assert not (tmp_path / "f").exists()

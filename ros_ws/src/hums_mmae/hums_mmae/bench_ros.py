@@ -24,6 +24,12 @@ script and measures, from the bag and the node summaries:
   MMAE nodes: where the time goes) and ``machine_stalls`` (``stall_probe``: how often and how long
   the CPUs themselves went missing during the flight, and how many of the samples later than
   5 ms overlap such a stall);
+* ``latency_1x_cpu_latency_0us``: the same flights once more, interleaved with those above, with
+  the kernel's CPU-latency request held at 0 us (``cpu_latency``: idle CPUs poll instead of
+  halting, as cyclictest sets it; needs root, ``request`` says whether it was held;
+  HUMS_BENCH_CPU_LATENCY=off skips them). The difference between the two is what the idle
+  virtual CPUs' wake-up time costs the latency; goals ``p99_below_5ms_cpu_latency_0us`` and
+  ``p99_below_5ms_every_flight_cpu_latency_0us`` (None when not measured);
 * CPU per node (kernel rusage of each process / flight wall time, in % of one core).
 
 Options come from the parsed args when present (``ros_ladder``, ``ros_tip_ladder``,
@@ -161,11 +167,12 @@ def _lag_at_end_ms(summaries: Path, mmae_sum: dict):
 
 
 def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
-          tag: str = "") -> dict:
+          tag: str = "", cpu_latency_us: int | None = None) -> dict:
     import json
 
     out = work / f"{'+'.join(sensors)}_{rtf:g}x{tag}"
     mod, o = _options(sensors, rtf, runs, out, domain)
+    o.cpu_latency_us = cpu_latency_us  # None: the machine as it is
     os.sync()  # the earlier trials' bags go to disk now, not as write-back inside this flight
     probes = stall_probe.Probes() if latency else None  # is the machine itself stalling?
     t = time.monotonic()
@@ -194,6 +201,8 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
            "cpu_s": {n: v.get("cpu_s") for n, v in nodes.items()},
            "mmae_internal_latency_ms": mmae_sum.get("latency_ms"),
            "messages_recorded": sum((v.get("recorded") or 0) for v in topics.values())}
+    if "cpu_latency_request" in r:
+        res["cpu_latency_request"] = r["cpu_latency_request"]
     # sustained, not absorbed by the queues: the MMAE node's last sample within 100 ms of the
     # truth's last publish (a node that falls behind drains a backlog after the flight)
     res["mmae_lag_at_end_ms"] = _lag_at_end_ms(out / "summaries", mmae_sum)
@@ -299,6 +308,21 @@ def mmae_replay_trial(bag, rate: float, work: Path, domain: int) -> dict:
     return res
 
 
+def _latency_summary(trials: list[dict]) -> dict:
+    """p50 / p99 per latency flight (those that flew clean) and their medians."""
+    flights = [t for t in trials if t["ok"] and t.get("latency_sample_to_probability", {}).get("n")]
+    lat = [t["latency_sample_to_probability"] for t in flights]
+    p99s, p50s = [v["p99_ms"] for v in lat], [v["p50_ms"] for v in lat]
+    return {"flights": len(flights), "flights_failed": len(trials) - len(flights),
+            "p99_ms_per_flight": p99s, "p50_ms_per_flight": p50s,
+            "p99_ms_median": float(np.median(p99s)) if p99s else None,
+            "p50_ms_median": float(np.median(p50s)) if p50s else None,
+            "worst_window_p99_ms_per_flight": [v.get("worst_window_p99_ms") for v in lat],
+            "machine_stalls_per_flight": [t.get("machine_stalls") for t in flights],
+            "late_vs_stalls_per_flight": [t.get("late_samples_vs_machine_stalls")
+                                          for t in flights]}
+
+
 def ros_bench(args=None) -> dict:
     args = args or argparse.Namespace()
     ladder = _ladder(args, "ros_ladder", "HUMS_BENCH_LADDER", [1, 2, 3, 5])
@@ -346,35 +370,63 @@ def ros_bench(args=None) -> dict:
                    t["messages_replayed"] and t["samples_processed"] == t["samples"]]
         result["mmae_tip_processing_factor_max"] = max(factors) if factors else None
         # the latency flights: a p99 moves by +-1 ms from flight to flight on 2 cores, so the
-        # goal is judged on the median of several
+        # goal is judged on the median of several. Each repeat flies the machine as it is and,
+        # when HUMS_BENCH_CPU_LATENCY is not "off", once more with the CPU-latency request held
+        # at 0 us (cpu_latency.py: idle CPUs poll instead of halting), interleaved, so that the
+        # machine's drift over the minutes of the benchmark hits both alike
         repeats = int(os.environ.get("HUMS_BENCH_LATENCY_REPEATS", 3))
         runs_latency = int(os.environ.get("HUMS_BENCH_LATENCY_RUNS", 40))
-        result["latency_flights"] = {"flights": repeats, "runs_per_flight": runs_latency}
+        pinned = os.environ.get("HUMS_BENCH_CPU_LATENCY", "on") != "off"
+        result["latency_flights"] = {"flights": repeats, "runs_per_flight": runs_latency,
+                                     "also_with_cpu_latency_0us": pinned}
         for k in range(repeats if result["all_sensors_max_rtf"] else 0):
             tr = trial(ALL, 1.0, runs_latency, work, domain, latency=True, tag=f"_latency{k}")
             tr["latency_flight"] = k
             result["trials"].append(tr)
-    latency_trials = [t for t in result["trials"] if "latency_flight" in t]
-    one = latency_trials[0] if latency_trials else None
-    flights = [t for t in latency_trials if t["ok"]]
-    p99s = [(t.get("latency_sample_to_probability") or {}).get("p99_ms") for t in flights]
-    p99s = [v for v in p99s if v is not None]
+            if pinned:
+                tr = trial(ALL, 1.0, runs_latency, work, domain, latency=True,
+                           tag=f"_latency{k}_cpu0us", cpu_latency_us=0)
+                tr["latency_flight"] = k
+                result["trials"].append(tr)
+                if not (tr.get("cpu_latency_request") or {}).get("held"):
+                    pinned = False  # not allowed here (needs root): said once, not re-tried
+    as_is = [t for t in result["trials"] if "latency_flight" in t and "cpu_latency_request"
+             not in t]
+    held = [t for t in result["trials"] if "latency_flight" in t
+            and (t.get("cpu_latency_request") or {}).get("held")]
+    summary = _latency_summary(as_is)
+    p99s = summary["p99_ms_per_flight"]
     result["latency_1x_p99_ms_per_flight"] = p99s
-    result["latency_1x_p99_ms_median"] = float(np.median(p99s)) if p99s else None
+    result["latency_1x_p99_ms_median"] = summary["p99_ms_median"]
+    result["latency_1x_p50_ms_median"] = summary["p50_ms_median"]
     # what the machine did meanwhile (stall_probe): per flight, and how many late samples overlap
-    result["latency_1x_machine_stalls_per_flight"] = [t.get("machine_stalls") for t in flights]
-    result["latency_1x_late_vs_stalls_per_flight"] = [t.get("late_samples_vs_machine_stalls")
-                                                      for t in flights]
+    result["latency_1x_machine_stalls_per_flight"] = summary["machine_stalls_per_flight"]
+    result["latency_1x_late_vs_stalls_per_flight"] = summary["late_vs_stalls_per_flight"]
+    one = as_is[0] if as_is else None
     if one:
         result["latency_1x_all_sensors"] = one.get("latency_sample_to_probability")
         result["latency_legs_1x_all_sensors"] = one.get("latency_legs")
         result["mmae_internal_latency_1x_ms"] = one.get("mmae_internal_latency_ms")
         result["cpu_percent_1x_all_sensors"] = one["cpu_percent_of_one_core_during_flight"]
+    tried = [t for t in result["trials"] if "cpu_latency_request" in t]
+    pinned_summary = _latency_summary(held)
+    if held:
+        pinned_summary["latency_legs_first_flight"] = held[0].get("latency_legs")
+        pinned_summary["cpu_percent_first_flight"] = \
+            held[0]["cpu_percent_of_one_core_during_flight"]
+    pinned_summary["request"] = tried[0]["cpu_latency_request"] if tried else None
+    result["latency_1x_cpu_latency_0us"] = pinned_summary
+    p99s_pinned = pinned_summary["p99_ms_per_flight"]
     result["goals"] = {
         "all_sensors_1x": bool(result["all_sensors_max_rtf"] and result["all_sensors_max_rtf"] >= 1),
         "mmae_tip_5x": bool(result["mmae_tip_max_rtf"] and result["mmae_tip_max_rtf"] >= 5),
         "p99_below_5ms": bool(p99s and float(np.median(p99s)) < 5.0),  # median of the flights
-        "p99_below_5ms_every_flight": bool(p99s and max(p99s) < 5.0)}
+        "p99_below_5ms_every_flight": bool(p99s and max(p99s) < 5.0),
+        # the same with the idle CPUs' wake-up time taken out (None: not measured)
+        "p99_below_5ms_cpu_latency_0us": bool(np.median(p99s_pinned) < 5.0)
+        if p99s_pinned else None,
+        "p99_below_5ms_every_flight_cpu_latency_0us": bool(max(p99s_pinned) < 5.0)
+        if p99s_pinned else None}
     result["bench_s"] = time.monotonic() - t_start
     return result
 

@@ -19,7 +19,7 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     env.update({"HUMS_BENCH_DOMAIN": str(domain_id), "HUMS_BENCH_RUNS": "1",
                 "HUMS_BENCH_LADDER": "1", "HUMS_BENCH_TIP_LADDER": "1",
                 "HUMS_BENCH_REPLAY_LADDER": "2", "HUMS_BENCH_LATENCY_REPEATS": "1",
-                "HUMS_BENCH_LATENCY_RUNS": "2"})
+                "HUMS_BENCH_LATENCY_RUNS": "2", "HUMS_BENCH_WAKEUP_PROBE_S": "1"})
     env["HUMS_BENCH_WORKDIR"] = str(tmp_path)
     bound_before = cpu_latency.current_bound_us()
     r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "bench", "--ros", "--json"],
@@ -47,6 +47,9 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     else:  # not allowed: said, and the goal is not claimed either way
         assert req["held"] is False and req["reason"]
         assert res["goals"]["p99_below_5ms_cpu_latency_0us"] is None
+    wake = res["machine_wakeups_idle"]
+    assert wake["as_is"]["period_ms"] == 0.5 and "0.5-1_ms" in wake["as_is"]["per_cpu_minute"]
+    assert wake["cpu_latency_0us"]["cpu_latency_request"]["held"] is req["held"]
     assert cpu_latency.current_bound_us() == bound_before  # released after the flight
     for t in flights:  # 2 runs, batch 8: no worker here, the long default flights have it
         assert t["exit_code"] == 0 and t["lost_messages"] == {}

@@ -30,6 +30,8 @@ script and measures, from the bag and the node summaries:
   HUMS_BENCH_CPU_LATENCY=off skips them). The difference between the two is what the idle
   virtual CPUs' wake-up time costs the latency; goals ``p99_below_5ms_cpu_latency_0us`` and
   ``p99_below_5ms_every_flight_cpu_latency_0us`` (None when not measured);
+  ``machine_wakeups_idle``: before those flights, 10 s (HUMS_BENCH_WAKEUP_PROBE_S) of
+  ``stall_probe`` at 0.5 ms on the idle machine in each setting (gaps per CPU-minute by length): the wake-up latency itself;
 * CPU per node (kernel rusage of each process / flight wall time, in % of one core).
 
 Options come from the parsed args when present (``ros_ladder``, ``ros_tip_ladder``,
@@ -308,6 +310,25 @@ def mmae_replay_trial(bag, rate: float, work: Path, domain: int) -> dict:
     return res
 
 
+def machine_wakeups(seconds: float = 5.0, cpu_latency_us: int | None = None) -> dict:
+    """The idle machine's wake-up latency profile (``stall_probe`` at 0.5 ms on every CPU,
+    ``gap_histogram``), optionally with the CPU-latency request held (``cpu_latency``)."""
+    from .cpu_latency import CpuLatencyRequest
+
+    req = CpuLatencyRequest(cpu_latency_us).acquire() if cpu_latency_us is not None else None
+    try:
+        probes = stall_probe.Probes(max_seconds=seconds + 30.0, period_ms=0.5, threshold_ms=0.5)
+        time.sleep(seconds)
+        res = stall_probe.gap_histogram(probes.results())
+    finally:
+        if req is not None:
+            res_req = req.status()
+            req.release()
+    if req is not None:
+        res["cpu_latency_request"] = res_req
+    return res
+
+
 def _latency_summary(trials: list[dict]) -> dict:
     """p50 / p99 per latency flight (those that flew clean) and their medians."""
     flights = [t for t in trials if t["ok"] and t.get("latency_sample_to_probability", {}).get("n")]
@@ -379,6 +400,12 @@ def ros_bench(args=None) -> dict:
         pinned = os.environ.get("HUMS_BENCH_CPU_LATENCY", "on") != "off"
         result["latency_flights"] = {"flights": repeats, "runs_per_flight": runs_latency,
                                      "also_with_cpu_latency_0us": pinned}
+        probe_s = float(os.environ.get("HUMS_BENCH_WAKEUP_PROBE_S", 10.0))
+        if repeats and probe_s > 0:  # what the two settings do to the idle machine's wake-ups
+            result["machine_wakeups_idle"] = {"as_is": machine_wakeups(probe_s)}
+            if pinned:
+                result["machine_wakeups_idle"]["cpu_latency_0us"] = machine_wakeups(
+                    probe_s, cpu_latency_us=0)
         for k in range(repeats if result["all_sensors_max_rtf"] else 0):
             tr = trial(ALL, 1.0, runs_latency, work, domain, latency=True, tag=f"_latency{k}")
             tr["latency_flight"] = k

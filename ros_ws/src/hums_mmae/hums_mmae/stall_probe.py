@@ -12,8 +12,13 @@ second per CPU with the machine idle or busy alike, sometimes several in a row o
 each one delays every sample that falls into it, which is what the 1x latency p99 is up
 against (``attribute`` counts the late samples that overlap a stall).
 
-Run one probe by hand: ``python -m hums_mmae.stall_probe CPU SECONDS`` (prints JSON; when its
-stdin is a pipe it also ends as the pipe closes).
+With a short period and threshold (0.5 ms) the same probe measures the machine's wake-up
+latency: an idle virtual CPU that halted waits for the hypervisor to run it again (0.5-3 ms
+here, several times a second per CPU), unless idle CPUs are kept polling (``cpu_latency``);
+``gap_histogram`` bins the gaps per CPU-minute.
+
+Run one probe by hand: ``python -m hums_mmae.stall_probe CPU SECONDS [PERIOD_MS THRESHOLD_MS]``
+(prints JSON; when its stdin is a pipe it also ends as the pipe closes).
 """
 
 from __future__ import annotations
@@ -54,17 +59,19 @@ def probe(cpu: int, seconds: float, period_ms: float = 2.0, threshold_ms: float 
             gaps.append([time.time_ns(), (now - prev - period) * 1e3])
         prev = now
     return {"cpu": cpu, "fifo": fifo, "seconds": prev - start, "wakeups": wakeups,
-            "threshold_ms": threshold_ms, "gaps": gaps}
+            "period_ms": period_ms, "threshold_ms": threshold_ms, "gaps": gaps}
 
 
 class Probes:
     """One probe process per CPU, from construction until ``results()`` (at most
     ``max_seconds``): closing a probe's stdin ends its measurement."""
 
-    def __init__(self, max_seconds: float = 900.0, cpus=None, env=None):
+    def __init__(self, max_seconds: float = 900.0, cpus=None, env=None, period_ms: float = 2.0,
+                 threshold_ms: float = 5.0):
         cpus = sorted(os.sched_getaffinity(0)) if cpus is None else list(cpus)
         self.procs = [subprocess.Popen([sys.executable, "-m", "hums_mmae.stall_probe", str(c),
-                                        str(max_seconds)], stdin=subprocess.PIPE,
+                                        str(max_seconds), str(period_ms), str(threshold_ms)],
+                                       stdin=subprocess.PIPE,
                                        stdout=subprocess.PIPE, text=True, env=env)
                       for c in cpus]
 
@@ -90,6 +97,25 @@ def summarize(results: list[dict]) -> dict:
             "threshold_ms": results[0]["threshold_ms"], "stalls": len(gaps),
             "stalls_per_cpu_minute": len(gaps) / minutes if minutes else None,
             "max_ms": max(gaps) if gaps else 0.0, "total_ms": float(sum(gaps))}
+
+
+WAKEUP_BINS_MS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 50.0, float("inf"))
+
+
+def gap_histogram(results: list[dict], edges=WAKEUP_BINS_MS) -> dict:
+    """Gaps per CPU-minute by length (ms bins ``"a-b"``), and the share of the time lost: with
+    a short period and threshold (0.5 ms) this is the machine's wake-up latency profile."""
+    if not results:
+        return {"error": "no probe result"}
+    gaps = np.array([g[1] for r in results for g in r["gaps"]], dtype=float)
+    minutes = sum(r["seconds"] for r in results) / 60.0
+    counts = np.histogram(gaps, bins=np.array(edges))[0] if gaps.size else \
+        np.zeros(len(edges) - 1, dtype=int)
+    return {"cpus": len(results), "fifo": all(r["fifo"] for r in results),
+            "period_ms": results[0].get("period_ms"), "threshold_ms": results[0]["threshold_ms"],
+            "per_cpu_minute": {f"{a:g}-{b:g}_ms": round(float(n) / minutes, 1)
+                               for a, b, n in zip(edges, edges[1:], counts)},
+            "time_lost_percent": float(100.0 * gaps.sum() / 1e3 / (minutes * 60.0))}
 
 
 def attribute(due_ns, latency_ms, results: list[dict], over_ms: float = 5.0) -> dict:
@@ -124,7 +150,8 @@ def main(argv=None) -> int:
 
     if stat.S_ISFIFO(os.fstat(0).st_mode):
         threading.Thread(target=wait_for_eof, daemon=True).start()
-    print(json.dumps(probe(int(argv[0]), float(argv[1]), stop=stop)))
+    extra = [float(a) for a in argv[2:4]]  # period_ms, threshold_ms
+    print(json.dumps(probe(int(argv[0]), float(argv[1]), *extra, stop=stop)))
     return 0
 
 

@@ -31,7 +31,8 @@ script and measures, from the bag and the node summaries:
   virtual CPUs' wake-up time costs the latency; goals ``p99_below_5ms_cpu_latency_0us`` and
   ``p99_below_5ms_every_flight_cpu_latency_0us`` (None when not measured);
   ``machine_wakeups_idle``: before those flights, 10 s (HUMS_BENCH_WAKEUP_PROBE_S) of
-  ``stall_probe`` at 0.5 ms on the idle machine in each setting (gaps per CPU-minute by length): the wake-up latency itself;
+  ``stall_probe`` at 0.5 ms on the idle machine in each setting (gaps per CPU-minute by
+  length): the wake-up latency itself;
 * CPU per node (kernel rusage of each process / flight wall time, in % of one core).
 
 Options come from the parsed args when present (``ros_ladder``, ``ros_tip_ladder``,

@@ -117,6 +117,11 @@ def normalise(log_p: np.ndarray) -> np.ndarray:
 # rounding even when |b| is large (a huge common log-likelihood), as with apply_floor.
 # `run` and `step` call the same function per sample, so they agree bit for bit.
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
 def _posterior_scalar(log_p, log_lik, p_min, log_floor, kept_mass, exp=math.exp, log=math.log):
     """One run over T samples as Python floats (few runs: cheaper than numpy calls on tiny
     arrays). log_p: list of J floats, log_lik: T lists of J -> T lists of J log-probabilities."""
@@ -287,6 +292,11 @@ class FilterBank:
         self._log_floor = float(np.log(self.p_min)) if self.p_min > 0 else -np.inf
         kept_mass = 1.0 - (n_hyp - np.arange(1, n_hyp + 1)) * self.p_min  # see _posterior_*
         self._kept_mass, self._kept_mass_list = kept_mass[:, None], kept_mass.tolist()
+        # the single-run fast step's constants (read-only: StepResults share them)
+        self._single_buf = None
+        self._phase_index = [np.array([k]) for k in range(n_phases)]
+        self._single_accepted = _read_only(np.zeros(1, dtype=np.uint8))
+        self._single_missing = _read_only(np.zeros((1, m), dtype=bool))
 
     def reset(self, n_runs: int, phase: int = 0) -> None:
         """Start n_runs independent runs at the given phase (prior probabilities, x0)."""
@@ -317,7 +327,7 @@ class FilterBank:
             raise ParameterError(f"expected phase {self._phase}, got {phase}: feed every sample "
                                  f"(missing samples as NaN) or reset()")
         if self._fast_ready() and np.isfinite(z).all():
-            fast = self._fast_step(z)
+            fast = self._fast_step_single(z) if n_runs == 1 else self._fast_step(z)
             if fast is not None:
                 return fast
         out = self._advance(z)
@@ -464,6 +474,33 @@ class FilterBank:
                           log_lik=log_lik[:, 0], norm_residual=w[:, 0],
                           rejected=np.zeros(n_runs, dtype=np.uint8),
                           missing=np.zeros((n_runs, m), dtype=bool))
+
+    def _fast_step_single(self, z):
+        """``_fast_step`` of one run (the live node's case): ``_fast_evaluate`` on the same
+        buffer layout as ``_fast_block`` with T = 1, so the same numbers bit for bit, minus the
+        block bookkeeping (a reused buffer, the phase as a cached index, no transposes): about
+        half the time of a 1-sample block. None if the sample is rejected."""
+        n_hyp, _, n = self._x.shape
+        m = z.shape[1]
+        buf = self._single_buf
+        if buf is None or buf.shape[2] != 2 * m + n + 1:
+            buf = self._single_buf = np.empty((2, n_hyp, 2 * m + n + 1, 1))
+        k = self._phase
+        buf[0, :, m:m + n, 0] = self._x[:, 0]
+        with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
+            w, quad, log_lik = self._fast_evaluate(z.T[None], self._phase_index[k], buf)
+            if (self.gate is not None or not np.isfinite(log_lik).all()) \
+                    and self._fast_accepted(quad, log_lik, m) == 0:
+                return None
+        lik = log_lik[0, :, 0]
+        log_post = np.array(_posterior_scalar(self._log_p[0].tolist(), [lik.tolist()], self.p_min,
+                                              self._log_floor, self._kept_mass_list))  # (1, J)
+        self._x = np.swapaxes(buf[1, :, m:m + n], 1, 2).copy()
+        self._log_p = log_post
+        self._phase = (k + 1) % self.n_phases
+        return StepResult(phase=k, log_prob=log_post.copy(), prob=np.exp(log_post),
+                          log_lik=lik[None], norm_residual=w[0, :, :, 0][None].copy(),
+                          rejected=self._single_accepted, missing=self._single_missing)
 
     # ------------------------------------------------------------------ general path
     def _advance(self, z):

@@ -302,7 +302,7 @@ class OnlineMMAE:
         phase, rev = k % self.N, k // self.N
         res = self.bank.step(z[None, :], phase)
         code = int(res.rejected[0])
-        used = int(self.m - res.missing[0].sum())
+        used = self.m - int(np.count_nonzero(res.missing[0]))
         reason = forced_reason or (self._reasons.get(code, f"code_{code}") if code else "")
         if not reason and used == 0:
             reason = "no_channels"

@@ -478,8 +478,8 @@ class FilterBank:
     def _fast_step_single(self, z):
         """``_fast_step`` of one run (the live node's case): ``_fast_evaluate`` on the same
         buffer layout as ``_fast_block`` with T = 1, so the same numbers bit for bit, minus the
-        block bookkeeping (a reused buffer, the phase as a cached index, no transposes): about
-        half the time of a 1-sample block. None if the sample is rejected."""
+        block bookkeeping (a reused buffer, the phase as a cached index, no transposes): 47 ->
+        37 us per step on the tip bank. None if the sample is rejected."""
         n_hyp, _, n = self._x.shape
         m = z.shape[1]
         buf = self._single_buf

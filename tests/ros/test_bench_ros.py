@@ -43,7 +43,8 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
         pinned = res["latency_1x_cpu_latency_0us"]
         assert pinned["flights"] == 1 and pinned["p99_ms_median"] > 0
         assert pinned["request"] == req
-        assert res["goals"]["p99_below_5ms_cpu_latency_0us"] in (True, False)
+        assert res["goals"]["p99_below_5ms_cpu_latency_0us"] is (pinned["p99_ms_median"] < 5.0)
+        assert pinned["p99_ms_per_flight"] == [flights[1]["latency_sample_to_probability"]["p99_ms"]]
     else:  # not allowed: said, and the goal is not claimed either way
         assert req["held"] is False and req["reason"]
         assert res["goals"]["p99_below_5ms_cpu_latency_0us"] is None

@@ -321,13 +321,12 @@ def machine_wakeups(seconds: float = 5.0, cpu_latency_us: int | None = None) -> 
         probes = stall_probe.Probes(max_seconds=seconds + 30.0, period_ms=0.5, threshold_ms=0.5)
         time.sleep(seconds)
         res = stall_probe.gap_histogram(probes.results())
+        if req is not None:
+            res["cpu_latency_request"] = req.status()  # while held: its effective bound
+        return res
     finally:
         if req is not None:
-            res_req = req.status()
             req.release()
-    if req is not None:
-        res["cpu_latency_request"] = res_req
-    return res
 
 
 def _latency_summary(trials: list[dict]) -> dict:

@@ -26,7 +26,7 @@ quiet() {   # run a step, keep its output in .venv/setup.log, show it only if th
 quiet "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt
 quiet "$venv/bin/python" -c "import rclpy, numpy, scipy, numba, dask, rosbags, mcap"
 quiet bash scripts/build_interfaces.sh "$venv"
-for pkg in hums_sensors hums_truth hums_mmae; do
+for pkg in hums_runtime hums_sensors hums_truth hums_mmae; do
   quiet "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
     --no-build-isolation -e "ros_ws/src/$pkg"
 done

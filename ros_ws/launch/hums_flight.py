@@ -2,7 +2,7 @@
 """HUMS simulated flight: truth node -> MMAE node -> ground station, every topic recorded.
 
 This is the launch script to copy for your own set-ups (there is no `ros2 launch` here: it is
-plain Python on top of hums_mmae.ros_launch). It
+plain Python on top of hums_mmae.tools.launcher). It
 
 1. starts the recorder, then the ground station and the MMAE node, then the truth node, each as
    a process with its params file (<package>/config/*.params.yaml) plus the overrides below;
@@ -30,75 +30,17 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from hums_mmae import bagio
-from hums_mmae import ros_common as rc
-from hums_mmae.cpu_latency import CpuLatencyRequest
-from hums_mmae.ros_launch import Launcher, LaunchError, NodeDied, NodeSpec
+from hums_mmae.tools import bagio
+from hums_mmae.tools.launcher import Launcher, LaunchError, NodeDied, NodeSpec
 
-# What a plain `hums fly` flies: a clearly detectable fault on the tip sensors.
-DEFAULTS = {
-    "fault": "lag_damper", "level": 3, "blade": 0, "sensors": ["tip"], "tip_sigma": 1e-3,
-    "hub_sigma": 1000.0, "accel_sigma_g": 0.007, "samples_per_rev": 128, "bank_level": 3,
-    "hypotheses": "level", "rtf": 1.0, "runs": 0, "seed": 0, "p_fa": 0.05, "p_d": 0.9,
-    "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
-}
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    d = DEFAULTS
-    p.add_argument("--fault", default=d["fault"],
-                   choices=("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
-                   help="true fault flown (default: %(default)s)")
-    p.add_argument("--level", type=int, default=d["level"], help="true damage level 1..5")
-    p.add_argument("--blade", type=int, default=d["blade"], choices=(0, 1), help="faulty blade")
-    p.add_argument("--sensors", nargs="+", default=d["sensors"], choices=("tip", "hub", "accel"),
-                   help="sensor groups flown and used by the bank")
-    p.add_argument("--tip-sigma", type=float, default=d["tip_sigma"], help="tip noise (m, rad)")
-    p.add_argument("--hub-sigma", type=float, default=d["hub_sigma"], help="hub noise (N, N m)")
-    p.add_argument("--accel-sigma-g", type=float, default=d["accel_sigma_g"],
-                   help="accelerometer noise (g)")
-    p.add_argument("--samples-per-rev", type=int, default=d["samples_per_rev"])
-    p.add_argument("--bank-level", type=int, default=d["bank_level"],
-                   help="damage level of the bank's damaged hypotheses")
-    p.add_argument("--hypotheses", default=d["hypotheses"], choices=("level", "case3"))
-    p.add_argument("--rtf", type=float, default=d["rtf"],
-                   help="real-time factor: 1 = wall-clock pace, larger = faster")
-    p.add_argument("--runs", type=int, default=d["runs"],
-                   help="single runs to fly (0 = the N of the ground-station design)")
-    p.add_argument("--seed", type=int, default=d["seed"])
-    p.add_argument("--p-fa", type=float, default=d["p_fa"], help="single-run p_FA for the design")
-    p.add_argument("--p-d", type=float, default=d["p_d"], help="single-run p_D for the design")
-    p.add_argument("--target-p-fa", type=float, default=d["target_p_fa"])
-    p.add_argument("--target-p-d", type=float, default=d["target_p_d"])
-    p.add_argument("--calibration", default=d["calibration"],
-                   help="Monte-Carlo result JSON with the single-run p_FA / p_D")
-    p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
-    p.add_argument("--db", default="", help="ground-station SQLite store (default: in the flight "
-                                            "directory, i.e. a fresh count per flight)")
-    p.add_argument("--out", default="", help="flight directory (default bags/flight_<time>)")
-    p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)")
-    p.add_argument("--no-recorder", action="store_true", help="do not record a bag")
-    p.add_argument("--mute", nargs="*", default=[], help="fault injection: silent streams "
-                                                         "(e.g. hub accel_wing_tip tacho)")
-    p.add_argument("--publish-probabilities", default=True, action=argparse.BooleanOptionalAction)
-    p.add_argument("--fly-all", action="store_true",
-                   help="fly every planned run even after the verdict is complete (benchmarks)")
-    p.add_argument("--timing", action="store_true", help="latency audit: the truth and MMAE "
-                   "nodes write per-sample wall times under summaries/ (hums bench --ros)")
-    p.add_argument("--quiet", action="store_true", help="no per-revolution lines")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--timeout", type=float, default=600.0, help="give up after this many s")
-    p.add_argument("--cpu-latency-us", type=int, default=None, metavar="US",
-                   help="hold the kernel's CPU-latency request (/dev/cpu_dma_latency, needs root) "
-                        "at US microseconds while the flight runs: idle CPUs then do not sleep "
-                        "deeper than they can wake from in US (0: they poll, as cyclictest "
-                        "does). Takes the idle CPUs' wake-up time out of the sample latency; "
-                        "costs power / host CPU while held. Default: leave the machine as is")
+# the flags of `hums fly` and of this script (add your own in main() below)
+from hums_mmae.tools.options import add_fly_arguments as add_arguments
+from hums_runtime import environment, jsonio, parameters, system_topics
+from hums_runtime.cpu_latency import CpuLatencyRequest
 
 
 def _params_file(pkg, name):
-    return rc.params_file_path(pkg, name)
+    return environment.params_file_path(pkg, name)
 
 
 def system(o, flight: Path, n_runs: int) -> dict:
@@ -109,18 +51,18 @@ def system(o, flight: Path, n_runs: int) -> dict:
     rec_on = not o.no_recorder
     nodes = {}
     if rec_on:
-        nodes["recorder"] = NodeSpec("recorder", "hums_mmae.recorder", {
+        nodes["recorder"] = NodeSpec("recorder", "hums_mmae.tools.recorder", {
             "bag_path": str(flight / "bag"), "summary_path": str(summaries / "recorder.json")},
             _params_file("hums_mmae", "recorder.params.yaml"), 60,
             cpu_policy="background")  # off the latency path: see ros_launch.NodeSpec
-    nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.ground_station_node", {
+    nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.nodes.ground_station_node", {
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
         "calibration_file": o.calibration, "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
         "summary_path": str(summaries / "ground_station.json")},
         _params_file("hums_mmae", "ground_station.params.yaml"), 60, cpu_policy="background")
-    nodes["mmae"] = NodeSpec("mmae", "hums_mmae.mmae_node", {
+    nodes["mmae"] = NodeSpec("mmae", "hums_mmae.nodes.mmae_node", {
         "sensors": sensors, **noise, "level": o.bank_level, "hypotheses": o.hypotheses,
         "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
         "publish_probabilities": o.publish_probabilities,
@@ -148,7 +90,7 @@ class Watcher:
 
         from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
 
-        rc.ensure_ros_env()
+        environment.ensure_ros_env()
         self.rclpy = rclpy
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain_id,
@@ -160,10 +102,10 @@ class Watcher:
         self.ex.add_node(self.node)
         self.decisions, self.verdict = [], None
         self.quiet, self.out = quiet, out
-        self.node.create_subscription(RevolutionDecision, rc.DECISION_TOPIC, self._dec,
-                                      rc.qos("latched"))
-        self.node.create_subscription(GroundStationVerdict, rc.VERDICT_TOPIC, self._ver,
-                                      rc.qos("verdict"))
+        self.node.create_subscription(RevolutionDecision, system_topics.DECISION_TOPIC, self._dec,
+                                      system_topics.qos("latched"))
+        self.node.create_subscription(GroundStationVerdict, system_topics.VERDICT_TOPIC, self._ver,
+                                      system_topics.qos("verdict"))
 
     def _dec(self, m):
         q = list(m.fitness)
@@ -214,28 +156,28 @@ def check_parameters(nodes: dict) -> None:
         values = {}
         if spec.params_file:
             node_name = getattr(mod, "NODE_NAME", spec.name)
-            values.update(rc.load_params_yaml(spec.params_file, node_name))
+            values.update(parameters.load_params_yaml(spec.params_file, node_name))
         values.update(spec.params)
         try:
-            rc.validate_params(mod.PARAMS, values)
-        except rc.ParameterError as e:
+            parameters.validate_params(mod.PARAMS, values)
+        except parameters.ParameterError as e:
             raise LaunchError(f"node {spec.name!r}: {e}") from None
 
 
 def _design_runs(o) -> tuple[int, int]:
-    from hums_mmae import gs_store
+    from hums_mmae.nodes import ground_station_store
 
     if o.calibration:
-        p_fa, p_d, _ = gs_store.read_calibration(o.calibration)
+        p_fa, p_d, _ = ground_station_store.read_calibration(o.calibration)
     else:
         p_fa, p_d = o.p_fa, o.p_d
-    d = gs_store.make_design(p_fa, p_d, o.target_p_fa, o.target_p_d)
+    d = ground_station_store.make_design(p_fa, p_d, o.target_p_fa, o.target_p_d)
     return d.n_required, d.n_threshold
 
 
 def fly(o, log=print) -> dict:
     """Run one flight; returns the result (also written to <flight>/flight.json)."""
-    flight = Path(o.out) if o.out else (rc.workspace_root() / "bags" /
+    flight = Path(o.out) if o.out else (environment.workspace_root() / "bags" /
                                         datetime.now().strftime("flight_%Y%m%d_%H%M%S"))
     if flight.exists() and any(flight.iterdir()):
         raise LaunchError(f"flight directory {flight} exists and is not empty")
@@ -348,7 +290,7 @@ def fly(o, log=print) -> dict:
                                result["topics"].items()
                                if c.get("recorded") is not None and c.get("published") is not None
                                and c["published"] != c["recorded"]}
-    rc.write_json_atomic(flight / "flight.json", result)
+    jsonio.write_json_atomic(flight / "flight.json", result)
     if error is not None:
         result["exit_code"] = 2 if "not ready" in str(error) else 1
     else:

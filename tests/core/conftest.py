@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hums_mmae import riccati
-from hums_mmae.model import DiscreteModel
+from hums_mmae.core import riccati
+from hums_mmae.core.model import DiscreteModel
 
 
 def random_model(rng, n_phases=4, n=3, m=2, name="model", correlated=True, stability=0.9,

@@ -4,11 +4,11 @@ missing data, rejections, the probability floor, identification."""
 import numpy as np
 import pytest
 
-from hums_mmae.bank import REJECT_GATE, REJECT_NONFINITE, FilterBank, apply_floor
-from hums_mmae.bench_core import run_filterpy
-from hums_mmae.decisions import fitness_per_revolution
-from hums_mmae.errors import DimensionError, ParameterError
-from hums_mmae.model import DiscreteModel
+from hums_mmae.bench.core import run_filterpy
+from hums_mmae.core.bank import REJECT_GATE, REJECT_NONFINITE, FilterBank, apply_floor
+from hums_mmae.core.decisions import fitness_per_revolution
+from hums_mmae.core.errors import DimensionError, ParameterError
+from hums_mmae.core.model import DiscreteModel
 
 
 def _offset_models(offsets, r=1.0, n_phases=16, phi=0.5, qd=0.01):

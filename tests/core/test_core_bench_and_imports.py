@@ -4,9 +4,7 @@ import ast
 import pathlib
 
 import hums_mmae
-from hums_mmae.bench_core import bench_core
-
-CORE = ("model", "bank", "riccati", "decisions", "montecarlo", "experiment", "bench_core", "errors")
+from hums_mmae.bench.core import bench_core
 
 
 def test_bench_core_smoke(random_model, simulate, rng):
@@ -22,14 +20,59 @@ def test_bench_core_smoke(random_model, simulate, rng):
     assert memory["mmae_batched_with_residuals_peak_bytes"] > memory["mmae_batched_peak_bytes"] > 0
 
 
-def test_core_modules_import_no_rclpy():
-    package = pathlib.Path(hums_mmae.__file__).parent
-    for name in CORE:
-        tree = ast.parse((package / f"{name}.py").read_text())
-        imported = set()
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                imported |= {alias.name.split(".")[0] for alias in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                imported.add(node.module.split(".")[0])
-        assert not imported & {"rclpy", "rosbags", "mcap"}, (name, imported)
+ROS = {"rclpy", "rosbags", "mcap", "mcap_ros2", "rosidl_runtime_py", "std_msgs", "sensor_msgs",
+       "geometry_msgs", "diagnostic_msgs", "hums_interfaces", "hums_runtime"}
+# the ROS adapters of the model packages (the truth node, its simulation worker, the message
+# conversion): everything else there is the method and the models
+ADAPTERS = {"hums_truth/truth_node.py", "hums_truth/run_source.py", "hums_sensors/messages.py"}
+
+
+def _method_modules():
+    """hums_mmae/core and every module of the rotor and sensor model packages."""
+    import hums_sensors
+    import hums_truth
+
+    core = pathlib.Path(hums_mmae.__file__).parent / "core"
+    files = sorted(core.rglob("*.py"))
+    for pkg in (hums_truth, hums_sensors):
+        root = pathlib.Path(pkg.__file__).parent
+        files += [f for f in sorted(root.rglob("*.py"))
+                  if f"{root.name}/{f.relative_to(root).as_posix()}" not in ADAPTERS]
+    return files
+
+
+def _imports(path):
+    imported = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            imported |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            imported.add(node.module.split(".")[0])
+    return imported
+
+
+def test_core_and_model_modules_import_no_ros():
+    files = _method_modules()
+    assert len(files) > 30 and any(f.name == "bank.py" for f in files)
+    offenders = {str(f): sorted(_imports(f) & ROS) for f in files if _imports(f) & ROS}
+    assert not offenders, offenders
+
+
+def test_the_walk_catches_an_rclpy_import(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from rclpy.node import Node\n    return Node\n")
+    assert _imports(bad) & ROS == {"rclpy"}
+
+
+def test_importing_the_core_loads_no_rclpy():
+    import subprocess
+    import sys
+
+    mods = sorted({".".join(f.with_suffix("").parts[-3:]) for f in
+                   (pathlib.Path(hums_mmae.__file__).parent / "core").glob("*.py")
+                   if f.name != "__init__.py"})
+    code = ("import sys; " + "; ".join(f"import {m}" for m in mods)
+            + "; import hums_truth.simulate, hums_truth.elastic.truth, hums_sensors.sensors"
+            + "; bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'hums_runtime')]"
+            + "; assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

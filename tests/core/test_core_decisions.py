@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from hums_mmae.decisions import (
+from hums_mmae.core.decisions import (
     RevolutionDecider,
     decide,
     fitness_per_revolution,
     revolution_layout,
     single_run_decision,
 )
-from hums_mmae.errors import DimensionError, ParameterError
+from hums_mmae.core.errors import DimensionError, ParameterError
 
 
 def _random_prob(rng, runs, samples, n_hyp):

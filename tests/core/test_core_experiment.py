@@ -7,8 +7,8 @@ from math import comb
 import numpy as np
 import pytest
 
-from hums_mmae.errors import ParameterError
-from hums_mmae.experiment import design, doc_curve, experiment_report, p_tail
+from hums_mmae.core.errors import ParameterError
+from hums_mmae.core.experiment import design, doc_curve, experiment_report, p_tail
 
 
 def _brute_tail(n_total, n_threshold, p):

@@ -5,9 +5,9 @@ any block split, few runs (scalar recursion) and many runs (numpy over runs), an
 import numpy as np
 import pytest
 
-from hums_mmae import bank as bank_module
-from hums_mmae.bank import REJECT_GATE, REJECT_NONFINITE, FilterBank
-from hums_mmae.model import DiscreteModel
+from hums_mmae.core import bank as bank_module
+from hums_mmae.core.bank import REJECT_GATE, REJECT_NONFINITE, FilterBank
+from hums_mmae.core.model import DiscreteModel
 
 FIELDS = ("log_prob", "prob", "log_lik", "norm_residual", "rejected", "missing", "phase")
 

@@ -5,13 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hums_mmae.errors import (
+from hums_mmae.core.errors import (
     DimensionError,
     MMAEError,
     NotPositiveDefiniteError,
     ParameterError,
 )
-from hums_mmae.model import DiscreteModel
+from hums_mmae.core.model import DiscreteModel
 
 
 def _fields(model):

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from hums_mmae.bank import FilterBank
-from hums_mmae.errors import DimensionError, ParameterError
-from hums_mmae.model import DiscreteModel
-from hums_mmae.montecarlo import agresti_coull_se, batch_seed, monte_carlo_cell
+from hums_mmae.core.bank import FilterBank
+from hums_mmae.core.errors import DimensionError, ParameterError
+from hums_mmae.core.model import DiscreteModel
+from hums_mmae.core.montecarlo import agresti_coull_se, batch_seed, monte_carlo_cell
 
 N = 8
 

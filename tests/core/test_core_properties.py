@@ -4,8 +4,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hums_mmae import riccati
-from hums_mmae.bank import FilterBank, apply_floor
+from hums_mmae.core import riccati
+from hums_mmae.core.bank import FilterBank, apply_floor
 
 SETTINGS = settings(max_examples=40, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from hums_mmae import riccati
-from hums_mmae.bank import FilterBank
-from hums_mmae.errors import ConvergenceError
-from hums_mmae.model import DiscreteModel
+from hums_mmae.core import riccati
+from hums_mmae.core.bank import FilterBank
+from hums_mmae.core.errors import ConvergenceError
+from hums_mmae.core.model import DiscreteModel
 
 
 def _random_step_inputs(rng, n=3, m=2):

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hums_mmae.model import DiscreteModel
-from hums_mmae.system import discrete_model
+from hums_mmae.core.bank_setup import discrete_model
+from hums_mmae.core.model import DiscreteModel
 from hums_truth.elastic.check import linearization_error, output_scatter
 from hums_truth.elastic.hypotheses import bank_hypotheses, linear_model, reference_output, trimmed_rotor
 from hums_truth.elastic.rotor import ElasticRotor

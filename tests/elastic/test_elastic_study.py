@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from hums_mmae.study_elastic import (
+from hums_mmae.study.elastic import (
     ElasticBankSetup,
     elastic_crack_table,
     elastic_model_check,

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from hums_mmae import ros_common as rc
+from hums_runtime import environment
 
-rc.ensure_ros_env()  # before any rclpy import in this process
+environment.ensure_ros_env()  # before any rclpy import in this process
 
 PY = sys.executable
 DOMAIN_BASE, DOMAIN_SPAN = 120, 100
@@ -39,7 +39,7 @@ def pick_domain(nodeid: str) -> int:
 def pytest_sessionfinish(session, exitstatus):
     # the kill -9 tests leave their nodes' Fast DDS SHM files in /dev/shm (RAM): remove the
     # unowned ones, as the launcher does before a flight
-    rc.clean_stale_shm()
+    environment.clean_stale_shm()
 
 
 def pytest_configure(config):
@@ -60,7 +60,7 @@ def domain_id(request) -> int:
 
 @pytest.fixture
 def ros_env(domain_id) -> dict:
-    env = rc.localhost_env(domain_id)
+    env = environment.localhost_env(domain_id)
     env.setdefault("HUMS_CACHE_DIR", os.environ.get("HUMS_CACHE_DIR",
                                                     str(Path.home() / ".cache" / "hums")))
     return env
@@ -186,7 +186,7 @@ t = time.time()
 from hums_sensors import SensorSet
 from hums_truth.params import RotorParams
 from hums_truth.simulate import simulate_truth
-from hums_mmae.system import BankSetup, true_fault
+from hums_mmae.core.bank_setup import BankSetup, true_fault
 s = SensorSet.from_names(['tip'], noise={'tip': 1e-3})
 BankSetup(sensors=s, level=3, samples_per_rev=128).bank()
 for f in (None, true_fault('lag_damper', 3)):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hums_mmae.ros_align import OnlineMMAE, SampleAligner
+from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
 from hums_sensors.messages import TachoPulse
 
 N, R = 4, 2
@@ -164,7 +164,7 @@ class FakeBank:
 
 
 def rs(i, z=None):
-    from hums_mmae.ros_align import ReadySample
+    from hums_mmae.nodes.align import ReadySample
 
     k = i % (N * R)
     return ReadySample(int(i * DT), i, i // (N * R), k // N, k % N,

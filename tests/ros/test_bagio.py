@@ -5,10 +5,10 @@ from pathlib import Path
 
 import pytest
 
-from hums_mmae import bagio
-from hums_mmae import ros_common as rc
+from hums_mmae.tools import bagio
+from hums_runtime import environment
 
-SAMPLE = Path(rc.workspace_root()) / "bags" / "sample_flight" / "bag"
+SAMPLE = Path(environment.workspace_root()) / "bags" / "sample_flight" / "bag"
 
 
 @pytest.mark.parametrize("fraction", [0.0005, 0.1, 0.37, 0.5, 0.81, 0.999])

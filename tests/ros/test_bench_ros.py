@@ -8,14 +8,13 @@ import sys
 
 import pytest
 
-from hums_mmae import cpu_latency
-from hums_mmae import ros_common as rc
+from hums_runtime import cpu_latency, environment
 
 pytestmark = pytest.mark.ros
 
 
 def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
-    env = rc.localhost_env(domain_id)
+    env = environment.localhost_env(domain_id)
     env.update({"HUMS_BENCH_DOMAIN": str(domain_id), "HUMS_BENCH_RUNS": "1",
                 "HUMS_BENCH_LADDER": "1", "HUMS_BENCH_TIP_LADDER": "1",
                 "HUMS_BENCH_REPLAY_LADDER": "2", "HUMS_BENCH_LATENCY_REPEATS": "1",

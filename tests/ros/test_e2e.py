@@ -13,19 +13,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hums_mmae import bagio
-from hums_mmae import ros_common as rc
+from hums_mmae.tools import bagio
+from hums_runtime import environment, system_topics
 
 pytestmark = pytest.mark.ros
-LAUNCH = Path(rc.workspace_root()) / "ros_ws" / "launch" / "hums_flight.py"
-SENSOR_AND_TACHO = ["/hums/sensors/tip", rc.TACHO_TOPIC]
+LAUNCH = Path(environment.workspace_root()) / "ros_ws" / "launch" / "hums_flight.py"
+SENSOR_AND_TACHO = ["/hums/sensors/tip", system_topics.TACHO_TOPIC]
 
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory, warm_models, domain_picker):
     out = tmp_path_factory.mktemp("e2e") / "flight"
     dom = domain_picker("e2e-flight")
-    env = rc.localhost_env(dom)
+    env = environment.localhost_env(dom)
     r = subprocess.run([sys.executable, str(LAUNCH), "--fault", "lag_damper", "--level", "3",
                         "--sensors", "tip", "--rtf", "2", "--runs", "4", "--out", str(out),
                         "--domain-id", str(dom), "--timing", "--json"], env=env,
@@ -45,10 +45,10 @@ def test_flight_verdict_and_bag_counts(flight):
                                                    for d in finals)
     assert res["lost_messages"] == {}
     topics = res["topics"]
-    for t in [*SENSOR_AND_TACHO, rc.PROB_TOPIC, rc.DECISION_TOPIC, rc.VERDICT_TOPIC,
-              rc.TRUTH_CONFIG_TOPIC, rc.MMAE_CONFIG_TOPIC, rc.DIAG_TOPIC]:
+    for t in [*SENSOR_AND_TACHO, system_topics.PROB_TOPIC, system_topics.DECISION_TOPIC, system_topics.VERDICT_TOPIC,
+              system_topics.TRUTH_CONFIG_TOPIC, system_topics.MMAE_CONFIG_TOPIC, system_topics.DIAG_TOPIC]:
         assert topics[t]["published"] == topics[t]["recorded"] > 0, t
-    assert topics[rc.PROB_TOPIC]["recorded"] == topics["/hums/sensors/tip"]["recorded"]
+    assert topics[system_topics.PROB_TOPIC]["recorded"] == topics["/hums/sensors/tip"]["recorded"]
     info = bagio.bag_info(res["bag"])
     assert info.complete and info.counts == {t: c["recorded"] for t, c in topics.items()
                                              if c["recorded"]} | {
@@ -60,11 +60,11 @@ def test_flight_verdict_and_bag_counts(flight):
 def test_latency_audit_joins_every_sample(flight):
     """--timing: the truth's and the MMAE node's per-sample wall times and the recorder's
     receive times join on the stamp for every probability message, and the legs are sane."""
-    from hums_mmae.bench_ros import latency_legs
+    from hums_mmae.bench.flights import latency_legs
 
     res, out = flight
     legs = latency_legs(res["bag"], out / "summaries")
-    n = res["topics"][rc.PROB_TOPIC]["recorded"]
+    n = res["topics"][system_topics.PROB_TOPIC]["recorded"]
     assert legs["samples_joined"] == n > 0
     for leg in ("truth_pacing", "transport_and_alignment", "bank_and_publish", "delivery",
                 "published_to_probability", "due_to_probability", "due_to_probability_published"):
@@ -78,22 +78,22 @@ def test_replay_into_fresh_mmae_reproduces_probabilities(flight, ros, spawn):
     from hums_interfaces.msg import HypothesisProbabilities
 
     res, out = flight
-    cfg = json.loads(next(m for m in bagio.load_messages(res["bag"], [rc.MMAE_CONFIG_TOPIC])[
-        rc.MMAE_CONFIG_TOPIC])[1].data)
+    cfg = json.loads(next(m for m in bagio.load_messages(res["bag"], [system_topics.MMAE_CONFIG_TOPIC])[
+        system_topics.MMAE_CONFIG_TOPIC])[1].data)
     params = {k: v for k, v in cfg["params"].items()
               if k not in ("summary_path", "min_subscribers")}
     got = []
-    ros.node.create_subscription(HypothesisProbabilities, rc.PROB_TOPIC, got.append,
-                                 rc.qos("stream"))
-    node = spawn("hums_mmae.mmae_node", params, name="mmae_replay").wait_ready(300)
-    rp = spawn("hums_mmae.replay", extra_args=[res["bag"], "--rate", "4", "--topics",
+    ros.node.create_subscription(HypothesisProbabilities, system_topics.PROB_TOPIC, got.append,
+                                 system_topics.qos("stream"))
+    node = spawn("hums_mmae.nodes.mmae_node", params, name="mmae_replay").wait_ready(300)
+    rp = spawn("hums_mmae.tools.replay", extra_args=[res["bag"], "--rate", "4", "--topics",
                                                 *SENSOR_AND_TACHO], name="replay")
-    n = res["topics"][rc.PROB_TOPIC]["recorded"]
+    n = res["topics"][system_topics.PROB_TOPIC]["recorded"]
     ros.spin_until(lambda: len(got) >= n and rp.proc.poll() is not None, 120,
                    "replayed probabilities")
     assert rp.stop() == 0 and node.stop() == 0
     rec = {(m.run, m.sample): np.asarray(m.probabilities) for _, m in
-           bagio.load_messages(res["bag"], [rc.PROB_TOPIC])[rc.PROB_TOPIC]}
+           bagio.load_messages(res["bag"], [system_topics.PROB_TOPIC])[system_topics.PROB_TOPIC]}
     new = {(m.run, m.sample): np.asarray(m.probabilities) for m in got}
     assert set(new) == set(rec)
     diff = max(float(np.abs(rec[k] - new[k]).max()) for k in rec)
@@ -101,7 +101,7 @@ def test_replay_into_fresh_mmae_reproduces_probabilities(flight, ros, spawn):
 
 
 def test_analyze_reruns_bank_and_plots(flight, tmp_path):
-    from hums_mmae import analyze
+    from hums_mmae.tools import analyze
 
     res, out = flight
     r = analyze.analyze(out, tmp_path / "an")  # the flight directory is accepted
@@ -116,11 +116,11 @@ def test_analyze_reruns_bank_and_plots(flight, tmp_path):
 
 def test_monitor_sees_a_replayed_flight(flight, ros_env, tmp_path):
     res, _ = flight
-    mon = subprocess.Popen([sys.executable, "-m", "hums_mmae.monitor", "--duration", "6",
+    mon = subprocess.Popen([sys.executable, "-m", "hums_mmae.tools.monitor", "--duration", "6",
                             "--json", "--foxglove", "--port", "0"],  # any free port
                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(2.0)
-    rp = subprocess.run([sys.executable, "-m", "hums_mmae.replay", res["bag"], "--rate", "3",
+    rp = subprocess.run([sys.executable, "-m", "hums_mmae.tools.replay", res["bag"], "--rate", "3",
                          "--wait-subscribers", "1"], env=ros_env, capture_output=True, text=True,
                         timeout=60)
     assert rp.returncode == 0, rp.stderr
@@ -132,7 +132,7 @@ def test_monitor_sees_a_replayed_flight(flight, ros_env, tmp_path):
     assert s["verdict"]["decision"] == "damage"
     assert s["totals"]["/hums/sensors/tip"] >= 0.9 * res["topics"]["/hums/sensors/tip"]["recorded"]
     assert any(k.startswith("hums_mmae: ") for k in s["diagnostics"])
-    assert s["foxglove"]["channels"] == len(rc.SYSTEM_TOPIC_TYPES)
+    assert s["foxglove"]["channels"] == len(system_topics.SYSTEM_TOPIC_TYPES)
     port = int(s["foxglove"]["url"].rsplit(":", 1)[1])  # the port the server really bound
     assert s["foxglove"]["url"].startswith("ws://127.0.0.1:") and 0 < port < 65536
 
@@ -147,7 +147,7 @@ def _children(pid):
 
 def test_truth_killed_mid_flight(tmp_path, domain_id, warm_models):
     out = tmp_path / "flight"
-    env = rc.localhost_env(domain_id)
+    env = environment.localhost_env(domain_id)
     p = subprocess.Popen([sys.executable, str(LAUNCH), "--runs", "40", "--rtf", "1", "--out",
                           str(out), "--domain-id", str(domain_id), "--fly-all"], env=env,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

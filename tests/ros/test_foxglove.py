@@ -34,16 +34,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hums_mmae import bagio
-from hums_mmae import ros_common as rc
+from hums_mmae.tools import bagio
+from hums_runtime import environment, system_topics
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import foxglove_ws as fws  # noqa: E402
 
 pytestmark = pytest.mark.ros
-BAG = Path(rc.workspace_root()) / "bags" / "sample_flight"
+BAG = Path(environment.workspace_root()) / "bags" / "sample_flight"
 RATE = 4.0  # the 10 s sample flight in 2.5 s: ~1600 msg/s through the bridge
-MUST_FORWARD = (rc.PROB_TOPIC, f"{rc.SENSOR_PREFIX}/tip")
+MUST_FORWARD = (system_topics.PROB_TOPIC, f"{system_topics.SENSOR_PREFIX}/tip")
 
 
 def free_port() -> int:
@@ -129,14 +129,14 @@ def connect(port: int, proc, timeout: float) -> fws.FoxgloveClient:
 def session(tmp_path_factory, domain_picker):
     tmp = tmp_path_factory.mktemp("foxglove")
     dom = domain_picker("foxglove-bridge")
-    env = rc.localhost_env(dom)
+    env = environment.localhost_env(dom)
     port = free_port()
     bag = {}  # topic -> [BagMessage] of the topics that have messages
     for m in bagio.read_bag(BAG):
         bag.setdefault(m.topic, []).append(m)
     assert all(bag.get(t) for t in MUST_FORWARD), sorted(bag)
     mon_err = open(tmp / "monitor.stderr", "w+")
-    mon = subprocess.Popen([sys.executable, "-m", "hums_mmae.monitor", "--foxglove", "--port", str(port),
+    mon = subprocess.Popen([sys.executable, "-m", "hums_mmae.tools.monitor", "--foxglove", "--port", str(port),
                             "--duration", "60", "--json"], env=env, stdout=subprocess.PIPE,
                            stderr=mon_err, text=True)
     s = {"port": port, "bag": bag, "tmp": tmp}
@@ -151,7 +151,7 @@ def session(tmp_path_factory, domain_picker):
         s["connect_s"] = time.monotonic() - t_conn
         s["subprotocol"] = client.ws.subprotocol
         s["server_info"] = client.wait_server_info()
-        s["channels"] = client.wait_topics(rc.SYSTEM_TOPIC_TYPES, timeout=10)
+        s["channels"] = client.wait_topics(system_topics.SYSTEM_TOPIC_TYPES, timeout=10)
         s["listeners"] = tcp_listeners(port)
         ext = non_loopback_ipv4()
         s["external"] = ext
@@ -175,7 +175,7 @@ def session(tmp_path_factory, domain_picker):
         s["ack_status"] = client.status[n_status:]
         s["t_replay0_ns"] = time.time_ns()
         t0 = time.monotonic()
-        rp = subprocess.run([sys.executable, "-m", "hums_mmae.replay", str(BAG), "--rate", str(RATE),
+        rp = subprocess.run([sys.executable, "-m", "hums_mmae.tools.replay", str(BAG), "--rate", str(RATE),
                              "--json"], env=env, capture_output=True, text=True, timeout=60)
         s["replay_s"] = time.monotonic() - t0
         assert rp.returncode == 0, rp.stderr[-3000:]
@@ -216,7 +216,7 @@ def test_server_info_and_every_topic_advertised_with_its_ros2msg_schema(session)
     store = bagio.typestore()
     chans = session["channels"]
     assert len({ch["id"] for ch in chans.values()}) == len(chans)
-    for topic, typ in rc.SYSTEM_TOPIC_TYPES.items():
+    for topic, typ in system_topics.SYSTEM_TOPIC_TYPES.items():
         ch = chans[topic]
         assert ch["encoding"] == "cdr", ch
         assert ch["schemaEncoding"] == "ros2msg", ch
@@ -250,13 +250,13 @@ def test_every_bag_message_arrives_once_in_order_and_decodes_from_the_advertised
         decoded_topics.add(topic)
     assert set(MUST_FORWARD) <= decoded_topics
     # the two streams the dashboard is about, explicitly: (run, sample, probabilities) / (stamp, positions)
-    prob_sid = next(sid for sid, t in s["subs"].items() if t == rc.PROB_TOPIC)
-    dec = schema_decoder(s["channels"][rc.PROB_TOPIC])
+    prob_sid = next(sid for sid, t in s["subs"].items() if t == system_topics.PROB_TOPIC)
+    dec = schema_decoder(s["channels"][system_topics.PROB_TOPIC])
     got = [(p.run, p.sample, list(p.probabilities)) for p in map(dec, (f.payload for f in s["frames"][prob_sid]))]
     ref = [(p.run, p.sample, list(p.probabilities))
-           for p in (bagio.deserialize(m.raw, m.type_name) for m in s["bag"][rc.PROB_TOPIC])]
+           for p in (bagio.deserialize(m.raw, m.type_name) for m in s["bag"][system_topics.PROB_TOPIC])]
     assert got == ref
-    tip = f"{rc.SENSOR_PREFIX}/tip"
+    tip = f"{system_topics.SENSOR_PREFIX}/tip"
     tip_sid = next(sid for sid, t in s["subs"].items() if t == tip)
     dec = schema_decoder(s["channels"][tip])
     got = [((j.header.stamp.sec, j.header.stamp.nanosec), list(j.position))
@@ -278,7 +278,7 @@ def test_message_timestamps_are_the_bridge_receive_times(session):
         # client read the frame (same machine, same wall clock)
         assert s["t_replay0_ns"] <= t[0] and t[-1] <= s["t_done_ns"], topic
         assert all(f.log_time_ns <= f.received_ns for f in frames), topic
-    tip = f"{rc.SENSOR_PREFIX}/tip"
+    tip = f"{system_topics.SENSOR_PREFIX}/tip"
     sid = next(sid for sid, t in s["subs"].items() if t == tip)
     t = [f.log_time_ns for f in s["frames"][sid]]
     bag_span_s = (s["bag"][tip][-1].log_time_ns - s["bag"][tip][0].log_time_ns) / 1e9

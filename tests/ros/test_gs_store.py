@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from hums_mmae import gs_store as gs
+from hums_mmae.nodes import ground_station_store as gs
 
 
 def test_design_from_single_run_and_direct():

@@ -4,7 +4,8 @@ import os
 
 import pytest
 
-from hums_mmae.ros_launch import Launcher, LaunchError, NodeSpec
+from hums_mmae.tools.launcher import Launcher, LaunchError, NodeSpec
+from hums_runtime import environment
 
 pytestmark = pytest.mark.ros
 
@@ -21,9 +22,9 @@ def test_background_node_runs_sched_batch_niced(tmp_path, domain_id):
     launcher = Launcher(tmp_path, domain_id)
     try:
         params = {"db_path": str(tmp_path / "gs.sqlite"), "p_fa": 0.05, "p_d": 0.9}
-        bg = launcher.start(NodeSpec("gs_bg", "hums_mmae.ground_station_node", params,
+        bg = launcher.start(NodeSpec("gs_bg", "hums_mmae.nodes.ground_station_node", params,
                                      cpu_policy="background"))
-        fg = launcher.start(NodeSpec("gs_fg", "hums_mmae.ground_station_node",
+        fg = launcher.start(NodeSpec("gs_fg", "hums_mmae.nodes.ground_station_node",
                                      {**params, "db_path": str(tmp_path / "gs2.sqlite")}))
         launcher.wait_ready("gs_bg", "gs_fg", timeout=60)
         base_nice = os.nice(0)
@@ -41,32 +42,30 @@ def test_background_node_runs_sched_batch_niced(tmp_path, domain_id):
 def test_unknown_cpu_policy_is_refused(tmp_path):
     launcher = Launcher(tmp_path, 0)
     with pytest.raises(LaunchError, match="cpu_policy 'realtime'"):
-        launcher.start(NodeSpec("x", "hums_mmae.ground_station_node", cpu_policy="realtime"))
+        launcher.start(NodeSpec("x", "hums_mmae.nodes.ground_station_node", cpu_policy="realtime"))
     assert launcher.procs == {}
 
 
 def test_fast_log_writes_the_rcutils_line_and_respects_the_level(domain_id):
-    """rc.FastLog (rclpy's logger without its ~ms caller lookup) writes the same console line
+    """fastlog.FastLog (rclpy's logger without its ~ms caller lookup) writes the same console line
     through rcutils, and a logger set to WARN drops its INFO lines."""
     import subprocess
     import sys
 
-    from hums_mmae import ros_common as rc
-
     code = (
         "import rclpy\n"
         "from rclpy.logging import LoggingSeverity\n"
-        "from hums_sensors import ros_common as rc\n"
+        "from hums_runtime import fastlog\n"
         "rclpy.init()\n"
         "n = rclpy.create_node('fastlog_probe')\n"
-        "log = rc.FastLog(n)\n"
+        "log = fastlog.FastLog(n)\n"
         "log.info('decision line 1')\n"
         "n.get_logger().set_level(LoggingSeverity.WARN)\n"
         "log.info('dropped line')\n"
         "log.warning('warning line')\n"
         "n.destroy_node()\n"
         "rclpy.shutdown()\n")
-    r = subprocess.run([sys.executable, "-c", code], env=rc.localhost_env(domain_id),
+    r = subprocess.run([sys.executable, "-c", code], env=environment.localhost_env(domain_id),
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     out = r.stdout + r.stderr
@@ -79,8 +78,6 @@ def test_clean_stale_shm_removes_only_unowned_files(tmp_path):
     """Fast DDS SHM files whose lock file nobody holds go (segment + lock; port + lock + mutex);
     files whose lock is held (a live participant) and unrelated files stay."""
     import fcntl
-
-    from hums_mmae import ros_common as rc
 
     names = ["fastrtps_0123456789abcdef", "fastrtps_0123456789abcdef_el",  # stale segment
              "fastrtps_fedcba9876543210", "fastrtps_fedcba9876543210_el",  # live segment
@@ -95,7 +92,7 @@ def test_clean_stale_shm_removes_only_unowned_files(tmp_path):
     try:
         for f in held:
             fcntl.flock(f, fcntl.LOCK_EX)
-        assert rc.clean_stale_shm(str(tmp_path)) == {"segments": 1, "ports": 1, "in_use": 2}
+        assert environment.clean_stale_shm(str(tmp_path)) == {"segments": 1, "ports": 1, "in_use": 2}
     finally:
         for f in held:
             f.close()
@@ -103,5 +100,5 @@ def test_clean_stale_shm_removes_only_unowned_files(tmp_path):
     assert left == sorted(["fastrtps_fedcba9876543210", "fastrtps_fedcba9876543210_el",
                            "fastrtps_port7415", "fastrtps_port7415_sl", "fastrtps_port7417",
                            "sem.mp-abc", "other_file"])
-    assert rc.clean_stale_shm(str(tmp_path / "missing")) == {"segments": 0, "ports": 0,
+    assert environment.clean_stale_shm(str(tmp_path / "missing")) == {"segments": 0, "ports": 0,
                                                                "in_use": 0}

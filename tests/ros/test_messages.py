@@ -180,7 +180,7 @@ def test_to_cdr_is_the_serialized_message(codec):
             raw = s.to_cdr(z[s.indices], stamp)
             back = deserialize_message(raw, s.msg_type)
             assert len(raw) <= len(serialize_message(m))  # serialize_message pads the end
-            from hums_mmae import bagio
+            from hums_mmae.tools import bagio
 
             bagio.deserialize(raw, s.type_name)  # strict about the size: the wire format
             assert back.header == m.header
@@ -213,8 +213,8 @@ def test_probabilities_encoder_is_the_serialized_message(frame, names):
     from rclpy.serialization import deserialize_message, serialize_message
 
     from hums_interfaces.msg import HypothesisProbabilities
-    from hums_mmae import bagio
-    from hums_mmae.prob_cdr import ProbabilitiesEncoder
+    from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
+    from hums_mmae.tools import bagio
 
     rng = np.random.default_rng(3)
     enc = ProbabilitiesEncoder(frame, names)
@@ -246,7 +246,7 @@ def test_probabilities_encoder_is_the_serialized_message(frame, names):
 
 
 def test_probabilities_encoder_rejects_bad_stamp():
-    from hums_mmae.prob_cdr import ProbabilitiesEncoder
+    from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 
     enc = ProbabilitiesEncoder("rotor_shaft", ["a"])
     with pytest.raises(ValueError, match="stamp"):

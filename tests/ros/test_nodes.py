@@ -7,7 +7,7 @@ import signal
 import numpy as np
 import pytest
 
-from hums_mmae import ros_common as rc
+from hums_runtime import diagnostics, discovery, system_topics
 from hums_sensors import messages as sm
 
 pytestmark = pytest.mark.ros
@@ -27,9 +27,9 @@ def test_truth_node_publishes_a_run(ros, spawn, tmp_path, warm_models):
 
     from hums_interfaces.msg import Tacho
 
-    tip = _collect(ros, JointState, "/hums/sensors/tip", rc.qos("sensor"))
-    tacho = _collect(ros, Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
-    cfg = _collect(ros, String, rc.TRUTH_CONFIG_TOPIC, rc.qos("latched"))
+    tip = _collect(ros, JointState, "/hums/sensors/tip", system_topics.qos("sensor"))
+    tacho = _collect(ros, Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
+    cfg = _collect(ros, String, system_topics.TRUTH_CONFIG_TOPIC, system_topics.qos("latched"))
     t = spawn("hums_truth.truth_node", {"n_runs": 1, "fault": "lag_damper",
                                         "real_time_factor": 5.0, "min_subscribers": 1,
                                         "t0_ns": 1_000_000_000,
@@ -71,15 +71,15 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
     z = rec.z[0]
     dt_ns = float(rec.t_s[1] * 1e9)
     codec = sm.SensorCodec.from_sensor_set(sensors)
-    probs = _collect(ros, HypothesisProbabilities, rc.PROB_TOPIC, rc.qos("stream"))
-    decs = _collect(ros, RevolutionDecision, rc.DECISION_TOPIC, rc.qos("latched"))
-    diags = _collect(ros, DiagnosticArray, rc.DIAG_TOPIC, rc.qos("diagnostics"))
-    node = spawn("hums_mmae.mmae_node", {"sensor_timeout_s": 0.3, "diagnostics_period_s": 0.2,
+    probs = _collect(ros, HypothesisProbabilities, system_topics.PROB_TOPIC, system_topics.qos("stream"))
+    decs = _collect(ros, RevolutionDecision, system_topics.DECISION_TOPIC, system_topics.qos("latched"))
+    diags = _collect(ros, DiagnosticArray, system_topics.DIAG_TOPIC, system_topics.qos("diagnostics"))
+    node = spawn("hums_mmae.nodes.mmae_node", {"sensor_timeout_s": 0.3, "diagnostics_period_s": 0.2,
                                          "summary_path": str(tmp_path / "mmae.json")})
     node.wait_ready(300)
-    tip_pub = ros.node.create_publisher(JointState, "/hums/sensors/tip", rc.qos("sensor"))
-    tacho_pub = ros.node.create_publisher(Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
-    assert rc.wait_for_matched(ros.node, ros.executor, [(tip_pub, 1), (tacho_pub, 1)], 20)
+    tip_pub = ros.node.create_publisher(JointState, "/hums/sensors/tip", system_topics.qos("sensor"))
+    tacho_pub = ros.node.create_publisher(Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(tip_pub, 1), (tacho_pub, 1)], 20)
     t0 = 5_000_000_000
 
     def stamp(i):
@@ -129,7 +129,7 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
         for st in arr.status:
             last[st.name] = st
     val = last["hums_mmae: input validation"]
-    assert rc.level_of(val) == rc.WARN
+    assert diagnostics.level_of(val) == diagnostics.WARN
     counts = {kv.key: kv.value for kv in val.values}
     assert counts["wrong_length [count]"] == "1" and counts["unknown_channel [count]"] == "1"
     assert counts["wrong_frame [count]"] == "1" and counts["nonfinite_value [count]"] == "2"
@@ -137,7 +137,7 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
     # the off-grid stamp 60.5 is out of order if sample 61 was already processed, else it is
     # dropped when its turn comes as off the sample grid: counted exactly once either way
     assert sum(int(counts.get(k, 0)) for k in ("out_of_order [count]", "off_grid [count]")) == 1
-    assert rc.level_of(last["hums_mmae: input tip"]) == rc.STALE
+    assert diagnostics.level_of(last["hums_mmae: input tip"]) == diagnostics.STALE
     bank = last["hums_mmae: filter bank"]
     assert bank.hardware_id == "hums_mmae_bank"
     assert any(kv.key == "latency p99 [ms]" for kv in bank.values)
@@ -163,16 +163,16 @@ def test_mmae_node_wakes_on_the_last_stream_and_takes_the_others(ros, spawn, tmp
     rec = simulate_truth(RotorParams.load(), None, sensors, n_runs=1, n_revs=3, seed=4)
     z, dt_ns = rec.z[0], float(rec.t_s[1] * 1e9)
     codec = sm.SensorCodec.from_sensor_set(sensors)
-    probs = _collect(ros, HypothesisProbabilities, rc.PROB_TOPIC, rc.qos("stream"))
-    node = spawn("hums_mmae.mmae_node", {"sensors": ["tip", "hub"], "hub_sigma": 1e3,
+    probs = _collect(ros, HypothesisProbabilities, system_topics.PROB_TOPIC, system_topics.qos("stream"))
+    node = spawn("hums_mmae.nodes.mmae_node", {"sensors": ["tip", "hub"], "hub_sigma": 1e3,
                                          "revs_per_run": 3, "sensor_timeout_s": 0.3,
                                          "summary_path": str(tmp_path / "mmae.json")})
     node.wait_ready(300)
-    pubs = {"tip": ros.node.create_publisher(JointState, "/hums/sensors/tip", rc.qos("sensor")),
+    pubs = {"tip": ros.node.create_publisher(JointState, "/hums/sensors/tip", system_topics.qos("sensor")),
             "hub": ros.node.create_publisher(WrenchStamped, "/hums/sensors/hub",
-                                             rc.qos("sensor"))}
-    tacho_pub = ros.node.create_publisher(Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
-    assert rc.wait_for_matched(ros.node, ros.executor,
+                                             system_topics.qos("sensor"))}
+    tacho_pub = ros.node.create_publisher(Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
+    assert discovery.wait_for_matched(ros.node, ros.executor,
                                [(pubs["tip"], 1), (pubs["hub"], 1), (tacho_pub, 1)], 20)
     t0 = 7_000_000_000
     for i in range(3 * N):
@@ -213,8 +213,8 @@ def test_mmae_node_wakes_on_the_last_stream_and_takes_the_others(ros, spawn, tmp
 def test_ground_station_restart_no_loss_no_double_count(ros, spawn, tmp_path):
     from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
 
-    verdicts = _collect(ros, GroundStationVerdict, rc.VERDICT_TOPIC, rc.qos("verdict"))
-    dec_pub = ros.node.create_publisher(RevolutionDecision, rc.DECISION_TOPIC, rc.qos("latched"))
+    verdicts = _collect(ros, GroundStationVerdict, system_topics.VERDICT_TOPIC, system_topics.qos("verdict"))
+    dec_pub = ros.node.create_publisher(RevolutionDecision, system_topics.DECISION_TOPIC, system_topics.qos("latched"))
     names = ["baseline", "pitch_link", "lag_damper", "pitch_bearing", "moisture"]
 
     def final(run, detected):
@@ -229,14 +229,14 @@ def test_ground_station_restart_no_loss_no_double_count(ros, spawn, tmp_path):
 
     params = {"db_path": str(tmp_path / "gs.sqlite"), "experiment": "t", "n_runs": 4,
               "n_detect": 3, "summary_path": str(tmp_path / "gs.json")}
-    gs1 = spawn("hums_mmae.ground_station_node", params, name="gs1").wait_ready(60)
-    assert rc.wait_for_matched(ros.node, ros.executor, [(dec_pub, 1)], 20)
+    gs1 = spawn("hums_mmae.nodes.ground_station_node", params, name="gs1").wait_ready(60)
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(dec_pub, 1)], 20)
     dec_pub.publish(final(0, True))
     dec_pub.publish(final(1, False))
     ros.spin_until(lambda: verdicts and verdicts[-1].runs_counted == 2, 20, "2 runs counted")
     gs1.stop(signal.SIGKILL)  # crash mid-flight
     dec_pub.publish(final(2, True))  # decided while the ground station is down
-    gs2 = spawn("hums_mmae.ground_station_node", params, name="gs2").wait_ready(60)
+    gs2 = spawn("hums_mmae.nodes.ground_station_node", params, name="gs2").wait_ready(60)
     ros.spin_until(lambda: verdicts and verdicts[-1].runs_counted == 3, 20, "resumed count")
     dec_pub.publish(final(3, True))
     ros.spin_until(lambda: verdicts[-1].complete, 20, "verdict")

@@ -8,11 +8,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hums_mmae import ground_station_node, mmae_node, recorder
-from hums_mmae import ros_common as rc
+from hums_mmae.nodes import ground_station_node, mmae_node
+from hums_mmae.tools import recorder
+from hums_runtime import environment, parameters
 from hums_truth import truth_node
 
-SRC = Path(rc.package_root("hums_mmae")).parent
+SRC = Path(environment.package_root("hums_mmae")).parent
 FILES = [
     (SRC / "hums_truth/config/truth.params.yaml", "hums_truth", truth_node.PARAMS),
     (SRC / "hums_mmae/config/mmae.params.yaml", "hums_mmae", mmae_node.PARAMS),
@@ -30,22 +31,22 @@ def test_params_file_matches_declarations(path, node, spec):
     for p in spec:
         assert data[p.name] == p.default, p.name
         assert f"# {p.description}" in text, p.name  # every parameter is commented
-    rc.validate_params(spec, data)  # the shipped defaults are valid
+    parameters.validate_params(spec, data)  # the shipped defaults are valid
 
 
 def test_validation_errors_name_the_parameter():
     spec = truth_node.PARAMS
-    with pytest.raises(rc.ParameterError, match="'level'"):
-        rc.validate_params(spec, {"level": 9})
-    with pytest.raises(rc.ParameterError, match="'fault'"):
-        rc.validate_params(spec, {"fault": "tail_rotor"})
-    with pytest.raises(rc.ParameterError, match="'real_time_factor' must be a number"):
-        rc.validate_params(spec, {"real_time_factor": "fast"})
-    with pytest.raises(rc.ParameterError, match="'sensors'"):
-        rc.validate_params(spec, {"sensors": ["tip", "lidar"]})
-    with pytest.raises(rc.ParameterError, match="unknown parameter"):
-        rc.validate_params(spec, {"levle": 3})
-    assert rc.validate_params(spec, {"hub_sigma": 500})["hub_sigma"] == 500.0  # int -> float
+    with pytest.raises(parameters.ParameterError, match="'level'"):
+        parameters.validate_params(spec, {"level": 9})
+    with pytest.raises(parameters.ParameterError, match="'fault'"):
+        parameters.validate_params(spec, {"fault": "tail_rotor"})
+    with pytest.raises(parameters.ParameterError, match="'real_time_factor' must be a number"):
+        parameters.validate_params(spec, {"real_time_factor": "fast"})
+    with pytest.raises(parameters.ParameterError, match="'sensors'"):
+        parameters.validate_params(spec, {"sensors": ["tip", "lidar"]})
+    with pytest.raises(parameters.ParameterError, match="unknown parameter"):
+        parameters.validate_params(spec, {"levle": 3})
+    assert parameters.validate_params(spec, {"hub_sigma": 500})["hub_sigma"] == 500.0  # int -> float
 
 
 def test_installed_share_files():
@@ -66,29 +67,27 @@ def test_node_with_bad_parameter_exits_2(ros_env):
     assert r.returncode == 2, r.stderr
     assert "parameter 'level' = 9 out of range: 1..5" in r.stderr
     # an integer for a float parameter is accepted (ROS would refuse the type by itself)
-    r = subprocess.run([sys.executable, "-m", "hums_mmae.ground_station_node", "--ros-args",
+    r = subprocess.run([sys.executable, "-m", "hums_mmae.nodes.ground_station_node", "--ros-args",
                         "-p", "p_fa:=2", "-p", "db_path:=/nonexistent/x.sqlite"], env=ros_env,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "parameter 'p_fa' = 2.0 out of range: 0..1" in r.stderr, r.stderr
 
 
 def test_rclpy_free_modules():
-    code = ("import sys; import hums_mmae.bagio, hums_mmae.gs_store, hums_mmae.ros_align, "
-            "hums_mmae.analyze, hums_mmae.ros_common, hums_mmae.ros_launch, hums_mmae.cpu_latency, "
-            "hums_sensors.messages; assert 'rclpy' not in sys.modules, 'rclpy imported'")
+    code = ("import sys; import hums_mmae.tools.bagio, hums_mmae.nodes.ground_station_store, "
+            "hums_mmae.nodes.align, hums_mmae.tools.analyze, hums_mmae.tools.launcher, "
+            "hums_runtime.environment, hums_runtime.system_topics, hums_runtime.parameters, "
+            "hums_runtime.cpu_latency, hums_sensors.messages; "
+            "assert 'rclpy' not in sys.modules, 'rclpy imported'")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
 
-def test_cli_register_adds_subcommands():
-    import argparse
+def test_cli_parses_the_tool_subcommands():
+    from hums_mmae import cli, commands
 
-    from hums_mmae import cli_ros
-
-    p = argparse.ArgumentParser()
-    sub = p.add_subparsers(dest="cmd")
-    cli_ros.register(sub)
+    p = cli.build_parser()
     a = p.parse_args(["replay", "bags/x", "--rate", "2", "--topics", "/hums/tacho"])
-    assert a.rate == 2.0 and a.topics == ["/hums/tacho"] and callable(a.func)
+    assert a.rate == 2.0 and a.topics == ["/hums/tacho"] and callable(getattr(commands, a.command))
     a = p.parse_args(["fly", "--fault", "moisture", "--json"])
     assert a.fault == "moisture" and a.json
     a = p.parse_args(["analyze", "bags/x", "--out", "o"])
@@ -98,9 +97,8 @@ def test_cli_register_adds_subcommands():
 
 
 def test_fly_rejects_bad_options_before_starting(tmp_path):
-    from hums_mmae import ros_common as rc
 
-    launch = rc.workspace_root() / "ros_ws" / "launch" / "hums_flight.py"
+    launch = environment.workspace_root() / "ros_ws" / "launch" / "hums_flight.py"
     r = subprocess.run([sys.executable, str(launch), "--level", "9", "--out",
                         str(tmp_path / "f")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2

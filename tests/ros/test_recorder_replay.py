@@ -6,12 +6,13 @@ import time
 import numpy as np
 import pytest
 
-from hums_mmae import bagio
-from hums_mmae import ros_common as rc
+from hums_mmae.tools import bagio
+from hums_runtime import discovery, system_topics
 
 pytestmark = pytest.mark.ros
 
-TOPICS = ["/hums/sensors/tip", rc.TACHO_TOPIC, rc.PROB_TOPIC, rc.DECISION_TOPIC, rc.DIAG_TOPIC]
+TOPICS = ["/hums/sensors/tip", system_topics.TACHO_TOPIC, system_topics.PROB_TOPIC,
+          system_topics.DECISION_TOPIC, system_topics.DIAG_TOPIC]
 
 
 def _publish_pattern(ros, pubs, n, rate_hz=500.0):
@@ -27,37 +28,37 @@ def _publish_pattern(ros, pubs, n, rate_hz=500.0):
         pubs["/hums/sensors/tip"].publish(js)
         hp = HypothesisProbabilities(hypothesis_names=["baseline", "x"],
                                      probabilities=[1 - i / n, i / n], sample=i)
-        pubs[rc.PROB_TOPIC].publish(hp)
+        pubs[system_topics.PROB_TOPIC].publish(hp)
         if i % 10 == 0:
-            pubs[rc.TACHO_TOPIC].publish(Tacho(sample_index=i, samples_per_rev=10,
+            pubs[system_topics.TACHO_TOPIC].publish(Tacho(sample_index=i, samples_per_rev=10,
                                                revs_per_run=5, rotor_speed_rad_s=34.0))
-            pubs[rc.DECISION_TOPIC].publish(RevolutionDecision(revolution=i // 10 % 5,
+            pubs[system_topics.DECISION_TOPIC].publish(RevolutionDecision(revolution=i // 10 % 5,
                                                                identified_name="x"))
         if i % 100 == 0:
             st = DiagnosticStatus(name="test: x", level=DiagnosticStatus.WARN, hardware_id="t")
-            pubs[rc.DIAG_TOPIC].publish(DiagnosticArray(status=[st]))
+            pubs[system_topics.DIAG_TOPIC].publish(DiagnosticArray(status=[st]))
         while time.perf_counter() < t0 + (i + 1) / rate_hz:
             pass
-    return {"/hums/sensors/tip": n, rc.PROB_TOPIC: n, rc.TACHO_TOPIC: (n + 9) // 10,
-            rc.DECISION_TOPIC: (n + 9) // 10, rc.DIAG_TOPIC: (n + 99) // 100}
+    return {"/hums/sensors/tip": n, system_topics.PROB_TOPIC: n, system_topics.TACHO_TOPIC: (n + 9) // 10,
+            system_topics.DECISION_TOPIC: (n + 9) // 10, system_topics.DIAG_TOPIC: (n + 99) // 100}
 
 
 def _publishers(ros):
-    return {t: ros.node.create_publisher(rc.msg_class(rc.SYSTEM_TOPIC_TYPES[t]), t,
-                                         rc.topic_qos(t)) for t in TOPICS}
+    return {t: ros.node.create_publisher(system_topics.msg_class(system_topics.SYSTEM_TOPIC_TYPES[t]), t,
+                                         system_topics.topic_qos(t)) for t in TOPICS}
 
 
 def _start_recorder(spawn, bag, **kw):
     params = {"bag_path": str(bag), "topics": TOPICS, "flush_period_s": 0.1}
     params.update(kw)
-    return spawn("hums_mmae.recorder", params).wait_ready(30)
+    return spawn("hums_mmae.tools.recorder", params).wait_ready(30)
 
 
 def test_recorder_counts_and_standard_readers(ros, spawn, tmp_path):
     bag = tmp_path / "bag"
     rec = _start_recorder(spawn, bag, summary_path=str(tmp_path / "rec.json"))
     pubs = _publishers(ros)
-    assert rc.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
     t_first = time.time_ns()
     sent = _publish_pattern(ros, pubs, 1500, rate_hz=1000)
     t_last = time.time_ns()
@@ -67,17 +68,17 @@ def test_recorder_counts_and_standard_readers(ros, spawn, tmp_path):
     # log time = DDS reception time (taken in batches, written in order): in file order it never
     # goes back, and every message was received between its publish and a little after the last
     channels, in_file_order, _ = bagio.scan_mcap(bagio.mcap_files(bag)[0])
-    logs = [t for t, cid, _ in in_file_order if channels[cid][0] != rc.DIAG_TOPIC]
-    assert logs == sorted(logs) and len(logs) == sum(n for t, n in sent.items() if t != rc.DIAG_TOPIC)
+    logs = [t for t, cid, _ in in_file_order if channels[cid][0] != system_topics.DIAG_TOPIC]
+    assert logs == sorted(logs) and len(logs) == sum(n for t, n in sent.items() if t != system_topics.DIAG_TOPIC)
     assert t_first <= logs[0] and logs[-1] <= t_last + 100_000_000
     assert info.complete
     for t, n in sent.items():
-        if t == rc.DIAG_TOPIC:  # the recorder's own status is recorded too
+        if t == system_topics.DIAG_TOPIC:  # the recorder's own status is recorded too
             assert info.counts[t] >= n
         else:
             assert info.counts[t] == n, (t, info.counts[t], n)
     # rosbags AnyReader (with our typestore): values intact
-    msgs = bagio.load_messages(bag, [rc.PROB_TOPIC])[rc.PROB_TOPIC]
+    msgs = bagio.load_messages(bag, [system_topics.PROB_TOPIC])[system_topics.PROB_TOPIC]
     assert [m.sample for _, m in msgs] == list(range(1500))
     assert list(msgs[-1][1].hypothesis_names) == ["baseline", "x"]
     # the mcap library with the ros2 decoder reads it too (schemas in the file)
@@ -89,10 +90,10 @@ def test_recorder_counts_and_standard_readers(ros, spawn, tmp_path):
     with open(mcap_file, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for schema, _channel, _message, decoded in reader.iter_decoded_messages(
-                topics=[rc.TACHO_TOPIC]):
+                topics=[system_topics.TACHO_TOPIC]):
             assert schema.encoding == "ros2msg" and decoded.samples_per_rev == 10
             n_tacho += 1
-    assert n_tacho == sent[rc.TACHO_TOPIC]
+    assert n_tacho == sent[system_topics.TACHO_TOPIC]
     meta = (bag / "metadata.yaml").read_text()
     assert "storage_identifier: mcap" in meta and "hums_interfaces/msg/Tacho" in meta
 
@@ -101,13 +102,13 @@ def test_recorder_kill9_keeps_complete_chunks(ros, spawn, tmp_path):
     bag = tmp_path / "bag"
     rec = _start_recorder(spawn, bag, flush_period_s=0.05, chunk_bytes=16384)
     pubs = _publishers(ros)
-    assert rc.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
     sent = _publish_pattern(ros, pubs, 1000, rate_hz=1000)
     ros.spin_for(0.4)  # > several flush periods: everything sent is in complete chunks
     rec.stop(signal.SIGKILL)
     info = bagio.bag_info(bag)
     assert not info.complete
-    for t in ("/hums/sensors/tip", rc.PROB_TOPIC):
+    for t in ("/hums/sensors/tip", system_topics.PROB_TOPIC):
         assert info.counts[t] == sent[t], (t, info.counts[t])
     out = bagio.recover_bag(bag)
     fixed = bagio.bag_info(out)
@@ -120,7 +121,7 @@ def test_replay_republishes_raw_with_timing(ros, ros_env, spawn, tmp_path):
     bag = tmp_path / "bag"
     rec = _start_recorder(spawn, bag)
     pubs = _publishers(ros)
-    assert rc.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(p, 1) for p in pubs.values()], 10)
     _publish_pattern(ros, pubs, 300, rate_hz=300)
     ros.spin_for(0.3)
     assert rec.stop() == 0
@@ -131,8 +132,8 @@ def test_replay_republishes_raw_with_timing(ros, ros_env, spawn, tmp_path):
 
     got = []
     ros.node.create_subscription(JointState, "/hums/sensors/tip",
-                                 lambda m: got.append((time.perf_counter(), m)), rc.qos("stream"))
-    rp = spawn("hums_mmae.replay", extra_args=[str(bag), "--rate", "2", "--topics",
+                                 lambda m: got.append((time.perf_counter(), m)), system_topics.qos("stream"))
+    rp = spawn("hums_mmae.tools.replay", extra_args=[str(bag), "--rate", "2", "--topics",
                                                 "/hums/sensors/tip", "--json"], name="replay")
     ros.spin_until(lambda: rp.proc.poll() is not None and len(got) >= 300, 30, "replay")
     assert rp.stop() == 0, rp.output()

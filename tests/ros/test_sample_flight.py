@@ -2,10 +2,10 @@
 
 from pathlib import Path
 
-from hums_mmae import bagio
-from hums_mmae import ros_common as rc
+from hums_mmae.tools import bagio
+from hums_runtime import environment, system_topics
 
-SAMPLE = Path(rc.workspace_root()) / "bags" / "sample_flight"
+SAMPLE = Path(environment.workspace_root()) / "bags" / "sample_flight"
 
 
 def test_sample_flight_is_complete_and_small():
@@ -13,14 +13,15 @@ def test_sample_flight_is_complete_and_small():
     assert info.complete
     size = sum(f.stat().st_size for f in (SAMPLE / "bag").iterdir())
     assert size < 5 * 2**20
-    for t in ("/hums/sensors/tip", rc.TACHO_TOPIC, rc.PROB_TOPIC, rc.DECISION_TOPIC,
-              rc.VERDICT_TOPIC, rc.MMAE_CONFIG_TOPIC, rc.TRUTH_CONFIG_TOPIC, rc.DIAG_TOPIC):
+    for t in ("/hums/sensors/tip", system_topics.TACHO_TOPIC, system_topics.PROB_TOPIC,
+              system_topics.DECISION_TOPIC, system_topics.VERDICT_TOPIC, system_topics.MMAE_CONFIG_TOPIC,
+              system_topics.TRUTH_CONFIG_TOPIC, system_topics.DIAG_TOPIC):
         assert info.counts.get(t, 0) > 0, t
-    assert info.counts[rc.PROB_TOPIC] == info.counts["/hums/sensors/tip"]
+    assert info.counts[system_topics.PROB_TOPIC] == info.counts["/hums/sensors/tip"]
 
 
 def test_sample_flight_analysis(tmp_path, warm_models):
-    from hums_mmae import analyze
+    from hums_mmae.tools import analyze
 
     r = analyze.analyze(SAMPLE, tmp_path, plots=False)
     # every recorded sample is re-run and compared; the differences themselves are only zero

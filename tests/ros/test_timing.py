@@ -43,7 +43,7 @@ def test_bad_capacity_and_mismatched_columns(tmp_path):
 def test_mmae_latency_percentiles_over_the_ring_and_its_recent_window(n):
     """The MMAE node's latency record: percentiles over the values kept (the last 20000) and,
     for the 1 Hz diagnostics, over the latest 2048 only, also after the ring has wrapped."""
-    from hums_mmae.mmae_node import Percentiles
+    from hums_runtime.diagnostics import Percentiles
 
     q, vals = Percentiles(20000), np.arange(n, dtype=float)
     for v in vals:

@@ -4,10 +4,10 @@ import json
 import numpy as np
 import pytest
 
-from hums_mmae.fullstudy.cases import StudySettings
-from hums_mmae.fullstudy.cells import CellSpec
-from hums_mmae.fullstudy.main import run_study
-from hums_mmae.fullstudy.runner import run_cells
+from hums_mmae.study.cases import StudySettings
+from hums_mmae.study.cells import CellSpec
+from hums_mmae.study.full import run_study
+from hums_mmae.study.runner import run_cells
 
 SMALL = StudySettings(runs=6, min_runs=6, noise_levels=(1e-4, 1e-2), levels=(1,))
 

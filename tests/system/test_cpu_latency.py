@@ -1,12 +1,12 @@
-"""The CPU-latency PM QoS request (hums_mmae.cpu_latency): held while open, released on close,
+"""The CPU-latency PM QoS request (hums_runtime.cpu_latency): held while open, released on close,
 never an exception for a machine that does not allow it."""
 
 import os
 
 import pytest
 
-from hums_mmae import cpu_latency
-from hums_mmae.cpu_latency import CpuLatencyRequest
+from hums_runtime import cpu_latency
+from hums_runtime.cpu_latency import CpuLatencyRequest
 
 writable = os.access(cpu_latency.DEVICE, os.W_OK)
 

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from hums_mmae.decisions import single_run_decision
-from hums_mmae.study import sensor_set, study_cell
-from hums_mmae.system import BankSetup
+from hums_mmae.core.bank_setup import BankSetup
+from hums_mmae.core.decisions import single_run_decision
+from hums_mmae.study.rigid import sensor_set, study_cell
 from hums_truth.faults import Fault
 from hums_truth.simulate import simulate_truth
 

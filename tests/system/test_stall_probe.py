@@ -4,7 +4,7 @@ import time
 
 import pytest
 
-from hums_mmae import stall_probe as sp
+from hums_mmae.bench import stall_probe as sp
 
 
 def test_probe_reports_its_gaps_and_stops_when_asked():

@@ -25,8 +25,9 @@ setup(
     entry_points={
         'console_scripts': [
             'hums = hums_mmae.cli:main',
-            'mmae_node = hums_mmae.mmae_node:main',
-            'ground_station_node = hums_mmae.ground_station_node:main',
+            'mmae_node = hums_mmae.nodes.mmae_node:main',
+            'ground_station_node = hums_mmae.nodes.ground_station_node:main',
+            'recorder = hums_mmae.tools.recorder:main',
         ],
     },
 )

@@ -26,7 +26,7 @@ hums_mmae:
     gains: "periodic"
     # filters' process noise relative to the truth's [> 0]
     process_noise_scale: 1.0
-    # filter model discretization (E4/E5) one of ['zoh', 'first_order']
+    # filter model discretization: exact zero-order hold or the first-order forms (E4, E5) one of ['zoh', 'first_order']
     discretization: "zoh"
     # a stream silent this long is treated as missing; an incomplete sample is processed after this long (wall clock s) [0.01..60]
     sensor_timeout_s: 0.5

@@ -1,40 +1,19 @@
-"""`hums`: the command line of the rotor HUMS prototype. `hums COMMAND --help` explains each."""
+"""`hums`: the command line of the rotor HUMS prototype. `hums COMMAND --help` explains each.
+
+This module only builds the parser and dispatches to hums_mmae.commands; it imports nothing
+heavy, so `hums --help` and `hums COMMAND --help` answer at once.
+"""
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
-import numpy as np
+from hums_mmae.study.case_names import CASES
+from hums_mmae.tools import options
 
-from hums_truth.faults import FAULT_NAMES
-
-FAULT_CHOICES = ('none',) + FAULT_NAMES
-
-
-def _print(obj, as_json: bool, text: str | None = None) -> None:
-    if as_json:
-        print(json.dumps(obj, indent=1, default=_jsonable))
-    elif text is not None:
-        print(text)
-
-
-def _jsonable(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.integer, np.floating, np.bool_)):
-        return value.item()
-    raise TypeError(f'not JSON serialisable: {type(value).__name__}')
-
-
-def _setup(args):
-    from .study import sensor_set
-    from .system import BankSetup
-    sensors = sensor_set(args.sensors, getattr(args, 'noise', None))
-    return BankSetup(sensors, level=args.level, samples_per_rev=args.samples_per_rev,
-                     p_min=args.p_min, process_noise_scale=args.process_noise_scale,
-                     params_path=args.params)
+# the true faults a command accepts ('none' = undamaged); hums_truth.faults.FAULT_NAMES, checked
+# by the tests (importing the rotor model here would cost the --help its speed)
+FAULT_CHOICES = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
 
 
 def _add_bank_options(p, sensors_default='tip'):
@@ -52,137 +31,36 @@ def _add_bank_options(p, sensors_default='tip'):
     p.add_argument('--params', default=None, help='rotor parameter YAML (default: packaged)')
 
 
-# ---------------------------------------------------------------------------------------------
-def cmd_model_check(args):
-    if args.blade == 'elastic':
-        from .study_elastic import elastic_model_check
-        result = elastic_model_check(args.params, args.samples_per_rev)
-        text = json.dumps({k: v for k, v in result.items() if k in ('passed', 'failures')})
-        _print(result, args.json, text)
-        return 0 if result['passed'] else 1
-    from hums_truth.check import model_check
-    from hums_truth.params import RotorParams
-    result = model_check(RotorParams.load(args.params), level=args.level,
-                         samples_per_rev=args.samples_per_rev)
-    lines = []
-    for h in result['hypotheses']:
-        f = h['natural_frequency_per_rev']
-        lines.append(f"{h['hypothesis']:<20} flap {f['flap'][0]:.3f}/{f['flap'][1]:.3f}  "
-                     f"lag {f['lag'][0]:.3f}/{f['lag'][1]:.3f}  pitch {f['pitch'][0]:.2f}/"
-                     f"{f['pitch'][1]:.2f} /rev  Floquet |mult| {h['floquet_max_multiplier']:.4f}  "
-                     f"thrust {h['trim']['thrust_N'] / 1e3:.2f} kN  lin.err "
-                     f"{h['linearization_error']['0.001']:.1e}")
-    lines.append('PASSED' if result['passed'] else 'FAILED: ' + '; '.join(result['failures']))
-    _print(result, args.json, '\n'.join(lines))
-    return 0 if result['passed'] else 1
+def _add_tool_commands(sub) -> None:
+    """fly, replay, monitor, analyze: the ROS 2 operator tools."""
+    p = sub.add_parser(
+        "fly", help="simulated flight of the ROS 2 system (truth, MMAE, ground station, "
+        "recorder): per-revolution decisions, the final verdict, a bag under bags/",
+        description="Launch ros_ws/launch/hums_flight.py: truth -> MMAE -> ground station, "
+        "everything recorded. --json prints the verdict, the decisions, the bag path and per "
+        "topic the messages published and recorded.")
+    options.add_fly_arguments(p)
+    p.set_defaults(command='cmd_fly')
 
+    p = sub.add_parser(
+        "replay", help="republish a recorded flight (raw bytes, original timing)",
+        description="Replay a recorded flight: republish the bag's raw CDR messages with their original timing.")
+    options.add_replay_arguments(p)
+    p.set_defaults(command='cmd_replay')
 
-def cmd_signatures(args):
-    if args.blade == 'elastic':
-        from .study_elastic import write_elastic_signatures
-        if args.sensors not in ('hub', 'tip,hub,accel'):
-            raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
-        report = write_elastic_signatures(args.out, args.params, args.samples_per_rev, 'hub')
-        _print(report, args.json, f"elastic hub: {report['figure']}")
-        return 0
-    from hums_sensors import SensorSet
-    from hums_truth.params import RotorParams
-    from hums_truth.signatures import write_signatures
-    params = RotorParams.load(args.params)
-    reports = {}
-    for name in args.sensors.split(','):
-        reports[name] = write_signatures(params, SensorSet.from_names([name]), args.out,
-                                         args.samples_per_rev)
-    text = '\n'.join(f"{k}: {r['figure']}" for k, r in reports.items())
-    _print(reports, args.json, text)
-    return 0
+    p = sub.add_parser(
+        "monitor", help="live terminal dashboard of a running system (optionally Foxglove "
+        "WebSocket on 127.0.0.1)",
+        description='live terminal dashboard of a running HUMS system (+ optional Foxglove bridge)')
+    options.add_monitor_arguments(p)
+    p.set_defaults(command='cmd_monitor')
 
-
-def cmd_run(args):
-    from .study import plot_single_run, single_run
-    setup = _setup(args)
-    result = single_run(setup, args.fault, args.true_level, seed=args.seed, blade=args.blade)
-    if args.plot:
-        plot_single_run(result, args.plot, setup)
-        result['plot'] = args.plot
-    q_last = result['fitness_per_revolution'][-1]
-    text = (f"truth {result['true_label']}: identified {result['identified']} "
-            f"({'DAMAGE' if result['detected'] else 'no damage'}), fitness of the 5th revolution "
-            + ', '.join(f'{n} {q:.3f}' for n, q in zip(result['names'], q_last)))
-    if not args.json:
-        result.pop('prob')
-        result.pop('time_s')
-    _print({k: v for k, v in result.items() if args.json or k}, args.json, text)
-    return 0
-
-
-def cmd_study_cell(args):
-    if args.blade == 'elastic':
-        from .study_elastic import elastic_study_cell
-        if args.sensors != 'hub':
-            raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
-        result = elastic_study_cell(args.crack, runs=args.runs, seed=args.seed, batch=args.batch,
-                                    tol=args.tol, samples_per_rev=args.samples_per_rev,
-                                    p_min=args.p_min, process_noise_scale=args.process_noise_scale)
-        text = (f"crack {args.crack}: {result['n_runs']} runs, identified {result['identified_model']} "
-                f"in {result['identified_probability']:.2f} of runs; counts {result['counts']}")
-        _print(result, args.json, text)
-        return 0
-    from .study import study_cell
-    setup = _setup(args)
-    result = study_cell(setup, args.fault, runs=args.runs, seed=args.seed, batch=args.batch,
-                        tol=args.tol)
-    rates = {k: result[k] for k in ('p_fa', 'p_d', 'p_i') if result[k] is not None}
-    text = (f"{result['true']} with {result['sensors']} sensors: {result['n_runs']} runs, "
-            + ', '.join(f'{k} = {v:.3f}' for k, v in rates.items())
-            + f"; identified counts {dict(zip(result['names'], result['identified_counts']))}")
-    _print(result, args.json, text)
-    return 0
-
-
-def _study_settings(args):
-    from .fullstudy.cases import StudySettings
-    settings = StudySettings(runs=args.runs, seed=args.seed, samples_per_rev=args.samples_per_rev)
-    if args.quick:   # the reduced study of the CI test: few cells, few runs
-        settings = StudySettings(runs=min(args.runs, 12), min_runs=12, seed=args.seed,
-                                 samples_per_rev=args.samples_per_rev,
-                                 noise_levels=(1e-4, 1e-2), levels=(1, 3))
-    return settings
-
-
-def cmd_study_cases(args):
-    from .fullstudy.main import CASES, run_study
-    names = tuple(CASES) if args.study_command == 'all' else (args.study_command,)
-    summary = run_study(args.out, names, args.scheduler, _study_settings(args))
-    if args.json and args.study_command == 'crack':     # `hums study crack --json`: the table
-        print(json.dumps(summary['cases']['5_elastic_crack'], indent=1, default=_jsonable))
-        return 0
-    text = (f"study {', '.join(names)}: {summary['cells']['total']} cells "
-            f"({summary['cells']['cached']} cached) in {summary['timing_s']['total']:.0f} s; "
-            f"report {Path(args.out) / 'report.md'}")
-    _print(summary, args.json, text)
-    return 0
-
-
-def cmd_experiment(args):
-    from .experiment import experiment_report
-    result = experiment_report(args.pfa, args.pd, args.target_pfa, args.target_pd, args.n_max)
-    _print(result, args.json, json.dumps(result, indent=1, default=_jsonable))
-    return 0
-
-
-def cmd_bench(args):
-    if args.ros:
-        from .bench_ros import ros_bench
-        result = ros_bench(args)
-    elif args.study:
-        from .bench import bench_study
-        result = bench_study(args.scheduler)
-    else:
-        from .bench import bench
-        result = bench(runs=args.runs)
-    print(json.dumps(result, indent=1, default=_jsonable))
-    return 0
+    p = sub.add_parser(
+        "analyze", help="offline analysis of a recorded flight: re-run the bank, compare with "
+        "the recorded probabilities, plots and a short report",
+        description='recorded-flight analysis, no ROS graph needed')
+    options.add_analyze_arguments(p)
+    p.set_defaults(command='cmd_analyze')
 
 
 # ---------------------------------------------------------------------------------------------
@@ -203,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--samples-per-rev', type=int, default=128)
     p.add_argument('--params', default=None)
     p.add_argument('--json', action='store_true')
-    p.set_defaults(func=cmd_model_check)
+    p.set_defaults(command='cmd_model_check')
 
     p = sub.add_parser('signatures', help='noise-free fault signatures (faulty - baseline over one '
                        'revolution): a PNG and a JSON of peak differences per sensor set')
@@ -214,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--samples-per-rev', type=int, default=128)
     p.add_argument('--params', default=None)
     p.add_argument('--json', action='store_true')
-    p.set_defaults(func=cmd_signatures)
+    p.set_defaults(command='cmd_signatures')
 
     p = sub.add_parser('run', help='one single run (5 revolutions): truth, bank, verdict, and '
                        'optionally the probability time history plot')
@@ -226,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--plot', default=None, help='write the probability plot (PNG) here')
     p.add_argument('--json', action='store_true')
-    p.set_defaults(func=cmd_run)
+    p.set_defaults(command='cmd_run')
 
     study = sub.add_parser('study', help='Monte-Carlo study').add_subparsers(
         dest='study_command', required=True, metavar='SUBCOMMAND')
@@ -244,9 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--tol', type=float, default=0.03, help='standard-error tolerance (default 0.03)')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--json', action='store_true')
-    p.set_defaults(func=cmd_study_cell)
+    p.set_defaults(command='cmd_study_cell')
 
-    from .fullstudy.main import CASES
     for name, number in (('all', None), *CASES.items()):
         p = study.add_parser(name, help='every case of the study (1-7)' if number is None else
                              f'study case {number} ({name})')
@@ -259,7 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--samples-per-rev', type=int, default=128)
         p.add_argument('--quick', action='store_true', help='reduced grid and runs (a smoke run)')
         p.add_argument('--json', action='store_true')
-        p.set_defaults(func=cmd_study_cases)
+        p.set_defaults(command='cmd_study_cases')
 
     p = sub.add_parser('experiment', help='N-of-n_D statistical experiment (E12, E13): smallest N '
                        'and n_D meeting the target P_FA / P_D from single-run p_FA / p_D')
@@ -269,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--target-pd', type=float, default=0.95)
     p.add_argument('--n-max', type=int, default=500)
     p.add_argument('--json', action='store_true')
-    p.set_defaults(func=cmd_experiment)
+    p.set_defaults(command='cmd_experiment')
 
     p = sub.add_parser('bench', help='benchmarks (JSON): truth, bank vs filterpy, Monte-Carlo cell')
     p.add_argument('--runs', type=int, default=150)
@@ -279,22 +156,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--scheduler', default=None, help='with --study: Dask scheduler (default local '
                    'cluster)')
     p.add_argument('--json', action='store_true', help='(output is always JSON)')
-    p.set_defaults(func=cmd_bench)
+    p.set_defaults(command='cmd_bench')
 
-    try:
-        from . import cli_ros
-    except ImportError:
-        cli_ros = None
-    if cli_ros is not None:
-        cli_ros.register(sub)
+    _add_tool_commands(sub)
     return parser
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from hums_mmae import commands
+
     try:
-        return int(args.func(args) or 0)
+        return int(getattr(commands, args.command)(args) or 0)
     except (ValueError, FileNotFoundError) as exc:   # parameter, sensor and dimension errors
         print(f'hums: error: {exc}', file=sys.stderr)
         return 2

@@ -1,4 +1,4 @@
-"""HUMS sensor models (method.md 5.2): channels, units, noise and measurement functions.
+"""HUMS sensor models (docs/method.md 7.2): channels, units, noise and measurement functions.
 
 A `SensorSet` is any mix of the groups below. `measure(snapshot)` maps the rotor model's
 snapshot (hums_truth.articulated, leading batch axis) to the noise-free channels; the filters
@@ -153,3 +153,14 @@ class SensorSet:
 
     def add_noise(self, clean: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return clean + rng.standard_normal(clean.shape) * self.sigma
+
+
+def sensor_set_from_params(p):
+    """The SensorSet of a node's parameters: sensors, tip_sigma [m, rad], hub_sigma [N, N m],
+    accel_sigma_g [g] (the truth and MMAE nodes share these names)."""
+    noise = {"tip": p["tip_sigma"], "hub": p["hub_sigma"],
+             "accel": p["accel_sigma_g"] * STANDARD_GRAVITY}
+    names = list(dict.fromkeys(p["sensors"]))
+    if not names:
+        raise SensorError("parameter 'sensors' must name at least one of tip, hub, accel")
+    return SensorSet.from_names(names, noise={n: noise[n] for n in names})

@@ -34,7 +34,7 @@ import queue
 import threading
 import time
 
-from hums_sensors.ros_common import run_as_batch_job, run_as_idle_job
+from hums_runtime.scheduling import run_as_batch_job, run_as_idle_job
 
 PRIORITIES = ("auto", "idle", "batch")
 READ_AHEAD_BYTES = 64 * 2**20  # runs held in memory ahead of publishing (~700 runs, every sensor)

@@ -1,4 +1,4 @@
-"""Truth node: flies the nonlinear rotor truth and publishes every sample on the sensor topics.
+"""Truth node: flies the nonlinear rotor truth and publishes every sample on the sensor system_topics.
 
 A flight is a sequence of single runs of ``revs_per_run`` revolutions each; run r is
 ``simulate_truth(..., seed=seed, first_run=r)`` (fresh noise per run, reproducible from the seed
@@ -24,8 +24,16 @@ import sys
 import threading
 import time
 
-from hums_sensors import ros_common as rc  # ROS plumbing shared by every HUMS node
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from hums_interfaces.msg import Tacho
+from hums_runtime import diagnostics, discovery, jsonio, node_main, parameters, system_topics
+from hums_runtime.parameters import Param
+from hums_sensors import messages as sm
+from hums_sensors.sensors import sensor_set_from_params
 from hums_sensors.timing import SampleTimes
+from hums_truth.params import RotorParams
 from hums_truth.run_source import PRIORITIES, RunSource
 
 NODE_NAME = "hums_truth"
@@ -34,58 +42,58 @@ SENSOR_CHOICES = ("tip", "hub", "accel")
 STREAM_CHOICES = ("", "tip", "hub", "accel_pilot_seat", "accel_wing_tip", "accel_hub", "tacho")
 
 PARAMS = (
-    rc.Param("fault", "none", "true fault flown", choices=FAULT_CHOICES),
-    rc.Param("level", 3, "damage level of the fault (the spec's table, 1-based)",
-             lambda v: 1 <= v <= 5, "1..5"),
-    rc.Param("severity", -1.0, "fault severity given directly (fraction or factor); < 0: use "
-             "level", lambda v: v < 0 or (math.isfinite(v) and v > 0), "< 0 or > 0"),
-    rc.Param("faulty_blade", 0, "blade with the fault (0 = blade 1)", lambda v: v in (0, 1), "0 or 1"),
-    rc.Param("sensors", ["tip"], "sensor groups published", choices=SENSOR_CHOICES),
-    rc.Param("tip_sigma", 1e-3, "tip response noise sigma (m and rad)",
-             lambda v: 0 < v < 1, "0 < sigma < 1"),
-    rc.Param("hub_sigma", 1000.0, "hub load noise sigma (N and N m)", lambda v: v > 0, "> 0"),
-    rc.Param("accel_sigma_g", 0.007, "accelerometer noise sigma (g)", lambda v: v > 0, "> 0"),
-    rc.Param("samples_per_rev", 128, "samples per revolution N", lambda v: 32 <= v <= 512,
-             "32..512"),
-    rc.Param("revs_per_run", 5, "revolutions per single run", lambda v: 1 <= v <= 100, "1..100"),
-    rc.Param("n_runs", 10, "single runs to fly; 0 = until stopped", lambda v: v >= 0, ">= 0"),
-    rc.Param("seed", 0, "noise seed of the flight (run r uses SeedSequence([seed, r]))",
-             lambda v: v >= 0, ">= 0"),
-    rc.Param("scatter", 0.0, "blade-to-blade parameter scatter (fraction)",
-             lambda v: 0.0 <= v <= 0.2, "0..0.2"),
-    rc.Param("real_time_factor", 1.0, "1 = paced by the wall clock, larger = faster",
-             lambda v: 0.01 <= v <= 1000.0, "0.01..1000"),
-    rc.Param("batch_runs", 8, "runs simulated per batch, ahead of publishing",
-             lambda v: 1 <= v <= 200, "1..200"),
-    rc.Param("simulation_priority", "auto", "CPU scheduling of the simulation worker in flight: "
-             "idle = SCHED_IDLE (only CPU time nobody else wants), batch = SCHED_BATCH nice 10, "
-             "auto = idle when the first batch shows the simulation needs at most a tenth of a "
-             "core at the flight's real-time factor, else batch", choices=PRIORITIES),
-    rc.Param("t0_ns", 0, "stamp of the first sample (ns); 0 = the wall clock at the start",
-             lambda v: v >= 0, ">= 0"),
-    rc.Param("min_subscribers", 0, "wait until every sensor and tacho topic has this many "
-             "subscribers before flying (e.g. MMAE node + recorder = 2)", lambda v: v >= 0, ">= 0"),
-    rc.Param("discovery_timeout_s", 30.0, "give up (exit 3) when the subscribers are not there "
-             "after this long", lambda v: v > 0, "> 0"),
-    rc.Param("discovery_settle_s", 0.5, "after the subscribers are matched, wait this long before "
-             "the first sample: Fast DDS matches the two ends of a topic separately, and samples "
-             "sent before a reader has matched the writer arrive only by the reliability repair, "
-             "~0.3 s late (measured)", lambda v: 0 <= v <= 10, "0..10"),
-    rc.Param("mute_streams", [""], "fault injection: streams never published (a silent sensor), "
-             "e.g. ['hub']", choices=STREAM_CHOICES),
-    rc.Param("mute_from_run", 0, "fault injection: the muting starts at this run",
-             lambda v: v >= 0, ">= 0"),
-    rc.Param("rotor_params_path", "", "rotor parameters YAML; empty = the package default"),
-    rc.Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
-             lambda v: 0.05 <= v <= 60, "0.05..60"),
-    rc.Param("summary_path", "", "JSON written at exit: per-topic published counts, lateness"),
-    rc.Param("timing_path", "", "latency audit: .npy written at exit with, per sample, its stamp "
-             "and the wall times (ns) it was due and its last message was published; empty: "
-             "none"),
+    Param("fault", "none", "true fault flown", choices=FAULT_CHOICES),
+    Param("level", 3, "damage level of the fault (the spec's table, 1-based)",
+          lambda v: 1 <= v <= 5, "1..5"),
+    Param("severity", -1.0, "fault severity given directly (fraction or factor); < 0: use "
+          "level", lambda v: v < 0 or (math.isfinite(v) and v > 0), "< 0 or > 0"),
+    Param("faulty_blade", 0, "blade with the fault (0 = blade 1)", lambda v: v in (0, 1), "0 or 1"),
+    Param("sensors", ["tip"], "sensor groups published", choices=SENSOR_CHOICES),
+    Param("tip_sigma", 1e-3, "tip response noise sigma (m and rad)",
+          lambda v: 0 < v < 1, "0 < sigma < 1"),
+    Param("hub_sigma", 1000.0, "hub load noise sigma (N and N m)", lambda v: v > 0, "> 0"),
+    Param("accel_sigma_g", 0.007, "accelerometer noise sigma (g)", lambda v: v > 0, "> 0"),
+    Param("samples_per_rev", 128, "samples per revolution N", lambda v: 32 <= v <= 512,
+          "32..512"),
+    Param("revs_per_run", 5, "revolutions per single run", lambda v: 1 <= v <= 100, "1..100"),
+    Param("n_runs", 10, "single runs to fly; 0 = until stopped", lambda v: v >= 0, ">= 0"),
+    Param("seed", 0, "noise seed of the flight (run r uses SeedSequence([seed, r]))",
+          lambda v: v >= 0, ">= 0"),
+    Param("scatter", 0.0, "blade-to-blade parameter scatter (fraction)",
+          lambda v: 0.0 <= v <= 0.2, "0..0.2"),
+    Param("real_time_factor", 1.0, "1 = paced by the wall clock, larger = faster",
+          lambda v: 0.01 <= v <= 1000.0, "0.01..1000"),
+    Param("batch_runs", 8, "runs simulated per batch, ahead of publishing",
+          lambda v: 1 <= v <= 200, "1..200"),
+    Param("simulation_priority", "auto", "CPU scheduling of the simulation worker in flight: "
+          "idle = SCHED_IDLE (only CPU time nobody else wants), batch = SCHED_BATCH nice 10, "
+          "auto = idle when the first batch shows the simulation needs at most a tenth of a "
+          "core at the flight's real-time factor, else batch", choices=PRIORITIES),
+    Param("t0_ns", 0, "stamp of the first sample (ns); 0 = the wall clock at the start",
+          lambda v: v >= 0, ">= 0"),
+    Param("min_subscribers", 0, "wait until every sensor and tacho topic has this many "
+          "subscribers before flying (e.g. MMAE node + recorder = 2)", lambda v: v >= 0, ">= 0"),
+    Param("discovery_timeout_s", 30.0, "give up (exit 3) when the subscribers are not there "
+          "after this long", lambda v: v > 0, "> 0"),
+    Param("discovery_settle_s", 0.5, "after the subscribers are matched, wait this long before "
+          "the first sample: Fast DDS matches the two ends of a topic separately, and samples "
+          "sent before a reader has matched the writer arrive only by the reliability repair, "
+          "~0.3 s late (measured)", lambda v: 0 <= v <= 10, "0..10"),
+    Param("mute_streams", [""], "fault injection: streams never published (a silent sensor), "
+          "e.g. ['hub']", choices=STREAM_CHOICES),
+    Param("mute_from_run", 0, "fault injection: the muting starts at this run",
+          lambda v: v >= 0, ">= 0"),
+    Param("rotor_params_path", "", "rotor parameters YAML; empty = the package default"),
+    Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
+          lambda v: 0.05 <= v <= 60, "0.05..60"),
+    Param("summary_path", "", "JSON written at exit: per-topic published counts, lateness"),
+    Param("timing_path", "", "latency audit: .npy written at exit with, per sample, its stamp "
+          "and the wall times (ns) it was due and its last message was published; empty: "
+          "none"),
 )
 
 
-sensor_set = rc.sensor_set_from_params   # shared by the truth and MMAE nodes
+sensor_set = sensor_set_from_params   # shared by the truth and MMAE nodes
 
 
 def true_fault(p):
@@ -98,207 +106,205 @@ def true_fault(p):
     return Fault(p["fault"], level=p["level"], blade=p["faulty_blade"])
 
 
-def _make(shutdown, executor):
-    from rclpy.node import Node
-    from std_msgs.msg import String
+class TruthNode(Node):
+    node_name = NODE_NAME
 
-    from hums_sensors import messages as sm
+    def __init__(self, shutdown=None, executor=None):
+        super().__init__(NODE_NAME)
+        self.shutdown = shutdown
+        p = self.p = parameters.declare_params(self, PARAMS)
+        self.sensors = sensor_set(p)
+        self.fault = true_fault(p)
+        self.rotor_params = RotorParams.load(p["rotor_params_path"] or None)
+        self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
+        self.muted = {s for s in p["mute_streams"] if s}
+        self.exit_code = 0
+        self._make_publishers()
+        self.late = 0
+        self.late_max_s = 0.0
+        self.last_publish = None  # perf_counter of the latest sample's publish
+        self.timing = SampleTimes(("due_wall_ns", "published_wall_ns")) \
+            if p["timing_path"] else None
+        self.sample = 0
+        self.run = 0
+        self.done = threading.Event()
+        self.failed = None
+        t = time.perf_counter()
+        self.source = RunSource(self.rotor_params, self.fault, self.sensors, p)
+        self.get_logger().info(f"{self.source.runs_ready} runs simulated before the flight in "
+                               f"{time.perf_counter() - t:.2f} s")
+        self.dt_s = self.source.dt_s
+        self.n_per_run = p["revs_per_run"] * p["samples_per_rev"]
+        self.omega = 2 * math.pi / (p["samples_per_rev"] * self.dt_s)
+        self.diag.set("flight", diagnostics.OK, "waiting for subscribers", self._values())
+        self._wait_for_subscribers(executor)
+        self.t0_ns = p["t0_ns"]
+        self.thread = threading.Thread(target=self._fly, daemon=True, name="truth-publish")
 
-    class TruthNode(Node):
-        def __init__(self):
-            super().__init__(NODE_NAME)
-            p = self.p = rc.declare_params(self, PARAMS)
-            from hums_truth.params import RotorParams
+    def _make_publishers(self) -> None:
+        self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_truth_sim",
+                                            period_s=self.p["diagnostics_period_s"])
+        self.pubs = {s.key: self.create_publisher(s.msg_type, s.topic, system_topics.qos("sensor"))
+                     for s in self.codec.streams}
+        self.tacho_pub = self.create_publisher(Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
+        self.config_pub = self.create_publisher(String, system_topics.TRUTH_CONFIG_TOPIC,
+                                                system_topics.qos("latched"))
+        self.counts = {s.topic: 0 for s in self.codec.streams}
+        self.counts[system_topics.TACHO_TOPIC] = 0
 
-            self.sensors = sensor_set(p)
-            self.fault = true_fault(p)
-            self.rotor_params = RotorParams.load(p["rotor_params_path"] or None)
-            self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
-            self.muted = {s for s in p["mute_streams"] if s}
-            self.exit_code = 0
-            self.diag = rc.Diagnostics(self, NODE_NAME, hardware_id="hums_truth_sim",
-                                       period_s=p["diagnostics_period_s"])
-            self.pubs = {s.key: self.create_publisher(s.msg_type, s.topic, rc.qos("sensor"))
-                         for s in self.codec.streams}
-            from hums_interfaces.msg import Tacho
-
-            self.tacho_pub = self.create_publisher(Tacho, rc.TACHO_TOPIC, rc.qos("sensor"))
-            self.config_pub = self.create_publisher(String, rc.TRUTH_CONFIG_TOPIC, rc.qos("latched"))
-            self.counts = {s.topic: 0 for s in self.codec.streams}
-            self.counts[rc.TACHO_TOPIC] = 0
-            self.late = 0
-            self.late_max_s = 0.0
-            self.last_publish = None  # perf_counter of the latest sample's publish
-            self.timing = SampleTimes(("due_wall_ns", "published_wall_ns")) \
-                if p["timing_path"] else None
-            self.sample = 0
-            self.run = 0
-            self.done = threading.Event()
-            self.failed = None
-            t = time.perf_counter()
-            self.source = RunSource(self.rotor_params, self.fault, self.sensors, p)
-            self.get_logger().info(f"{self.source.runs_ready} runs simulated before the flight in "
-                                   f"{time.perf_counter() - t:.2f} s")
-            self.dt_s = self.source.dt_s
-            self.n_per_run = p["revs_per_run"] * p["samples_per_rev"]
-            self.omega = 2 * math.pi / (p["samples_per_rev"] * self.dt_s)
-            self.diag.set("flight", rc.OK, "waiting for subscribers", self._values())
-            if p["min_subscribers"] > 0:
-                ok = rc.wait_for_matched(
-                    self, executor, [(pub, p["min_subscribers"]) for pub in
-                                     [*self.pubs.values(), self.tacho_pub]],
-                    p["discovery_timeout_s"], "sensor subscribers")
-                if not ok:
-                    self.source.close()
-                    raise RuntimeError(
-                        f"discovery: the sensor topics did not reach {p['min_subscribers']} "
-                        f"subscribers within {p['discovery_timeout_s']} s")
-                settle = time.monotonic() + p["discovery_settle_s"]
-                while time.monotonic() < settle:  # keep serving discovery meanwhile
-                    executor.spin_once(timeout_sec=max(0.0, min(0.05, settle - time.monotonic())))
-            self.t0_ns = p["t0_ns"]
-            self.thread = threading.Thread(target=self._fly, daemon=True, name="truth-publish")
-
-        def start(self):
-            """The flight (run_node calls this after the start-up gc.collect/freeze)."""
-            # sample 0 is due 20 ms from now (the config goes out first); at 1x its stamp is that
-            # wall time, so stamp - due is exactly the pacing error
-            lead_s = 0.02
-            self.wall0 = time.perf_counter() + lead_s
-            self.wall0_ns = time.time_ns() + round(lead_s * 1e9)  # the same instant, realtime clock
-            self.t0_ns = self.p["t0_ns"] or self.wall0_ns
-            self.config_pub.publish(String(data=json.dumps(self.config())))
-            self.thread.start()
-            print(f"HUMS_READY {NODE_NAME}", flush=True)
-
-        def config(self) -> dict:
-            p = self.p
-            return {"node": NODE_NAME, "fault": p["fault"], "level": p["level"],
-                    "severity": p["severity"] if p["severity"] > 0 else None,
-                    "fault_label": self.fault.label() if self.fault else "baseline",
-                    "faulty_blade": p["faulty_blade"], "sensors": list(self.sensors.names),
-                    "noise": dict(self.sensors.noise), "channels": list(self.sensors.channels),
-                    "units": list(self.sensors.units),
-                    "samples_per_rev": p["samples_per_rev"], "revs_per_run": p["revs_per_run"],
-                    "n_runs": p["n_runs"], "seed": p["seed"], "scatter": p["scatter"],
-                    "real_time_factor": p["real_time_factor"], "t0_ns": self.t0_ns,
-                    "dt_s": self.dt_s, "rotor_speed_rad_s": self.omega,
-                    "mute_streams": sorted(self.muted), "mute_from_run": p["mute_from_run"]}
-
-        # -------------------------------------------------------------- publishing thread
-        def _fly(self):
-            p = self.p
-            n_rev = p["samples_per_rev"]
-            rtf = p["real_time_factor"]
-            streams = self.codec.streams
-            timing = self.timing
-            try:
-                r = 0
-                while not shutdown.requested.is_set() and (p["n_runs"] == 0 or r < p["n_runs"]):
-                    z = self.source.get(r)
-                    if z is None:
-                        break
-                    muted = self.muted if r >= p["mute_from_run"] else set()
-                    for k in range(self.n_per_run):
-                        if shutdown.requested.is_set():
-                            break
-                        i = r * self.n_per_run + k
-                        due = self.wall0 + i * self.dt_s / rtf
-                        now = time.perf_counter()
-                        if due > now:
-                            time.sleep(due - now)  # ~0.1 ms overshoot; no busy wait (2 cores)
-                        else:
-                            lag = now - due
-                            if lag > 0.5 * self.dt_s / rtf + 1e-3:
-                                self.late += 1
-                            self.late_max_s = max(self.late_max_s, lag)
-                        stamp = self.t0_ns + round(i * self.dt_s * 1e9)
-                        if k % n_rev == 0 and "tacho" not in muted:
-                            rev = k // n_rev
-                            self.tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(
-                                stamp_ns=stamp, run=r, revolution=rev,
-                                revolution_count=r * p["revs_per_run"] + rev, sample_index=i,
-                                samples_per_rev=n_rev, revs_per_run=p["revs_per_run"],
-                                rotor_speed_rad_s=self.omega)))
-                            self.counts[rc.TACHO_TOPIC] += 1
-                        zk = z[k]
-                        for s in streams:
-                            if s.key in muted:
-                                continue
-                            # serialized directly (Stream.to_cdr): ~7x cheaper than to_msg
-                            self.pubs[s.key].publish(s.to_cdr(zk[s.indices], stamp))
-                            self.counts[s.topic] += 1
-                        if timing is not None:
-                            timing.add(stamp, self.wall0_ns + round((due - self.wall0) * 1e9),
-                                       time.time_ns())
-                        self.sample = i + 1
-                        self.last_publish = time.perf_counter()
-                    self.run = r = r + 1
-            except Exception as e:  # noqa: BLE001 - reported, exit code 1
-                self.failed = e
-            finally:
-                self.source.stop.set()
-                self.done.set()
-
-        def _values(self):
-            # flown time over the wall time up to the latest sample (not up to now: the flight
-            # may be over and the node shutting down)
-            end = self.last_publish if self.done.is_set() and self.last_publish else \
-                time.perf_counter()
-            elapsed = end - getattr(self, "wall0", end)
-            flown = self.sample * self.dt_s
-            return {"run [index]": self.run, "samples published [count]": self.sample,
-                    "flight time [s]": flown,
-                    "achieved real-time factor [-]": flown / elapsed if elapsed > 0 else 0.0,
-                    "late samples [count]": self.late,
-                    "max lateness [ms]": self.late_max_s * 1e3,
-                    "simulation time [s]": self.source.sim_s if hasattr(self, "source") else 0.0,
-                    "fault": self.fault.label() if self.fault else "baseline"}
-
-        def step(self):
-            if self.done.is_set():
-                return False
-            level = rc.OK if self.late == 0 else rc.WARN
-            msg = "flying" if self.late == 0 else f"{self.late} samples published late"
-            if self.muted and self.run >= self.p["mute_from_run"]:
-                level, msg = rc.WARN, f"fault injection: muted {sorted(self.muted)}"
-            self.diag.set("flight", level, msg, self._values())
-            return True
-
-        def finish(self):
-            self.source.stop.set()
-            if self.thread.ident is not None:  # started (start() may not have been reached)
-                self.thread.join(5)
+    def _wait_for_subscribers(self, executor) -> None:
+        """No sample before the MMAE node and the recorder can receive it (then a settle time
+        in which discovery is still served)."""
+        n, timeout = self.p["min_subscribers"], self.p["discovery_timeout_s"]
+        if n <= 0:
+            return
+        pubs = [(pub, n) for pub in [*self.pubs.values(), self.tacho_pub]]
+        if not discovery.wait_for_matched(self, executor, pubs, timeout, "sensor subscribers"):
             self.source.close()
-            if self.failed is not None:
-                self.get_logger().error(f"flight failed: {self.failed!r}")
-                self.exit_code = 1
-                self.diag.set("flight", rc.ERROR, f"failed: {self.failed!r}", self._values(),
-                              can_go_stale=False)
+            raise RuntimeError(f"discovery: the sensor topics did not reach {n} subscribers "
+                               f"within {timeout} s")
+        settle = time.monotonic() + self.p["discovery_settle_s"]
+        while time.monotonic() < settle:  # keep serving discovery meanwhile
+            executor.spin_once(timeout_sec=max(0.0, min(0.05, settle - time.monotonic())))
+
+    def start(self):
+        """The flight (run_node calls this after the start-up gc.collect/freeze)."""
+        # sample 0 is due 20 ms from now (the config goes out first); at 1x its stamp is that
+        # wall time, so stamp - due is exactly the pacing error
+        lead_s = 0.02
+        self.wall0 = time.perf_counter() + lead_s
+        self.wall0_ns = time.time_ns() + round(lead_s * 1e9)  # the same instant, realtime clock
+        self.t0_ns = self.p["t0_ns"] or self.wall0_ns
+        self.config_pub.publish(String(data=json.dumps(self.config())))
+        self.thread.start()
+        print(f"HUMS_READY {NODE_NAME}", flush=True)
+
+    def config(self) -> dict:
+        p = self.p
+        return {"node": NODE_NAME, "fault": p["fault"], "level": p["level"],
+                "severity": p["severity"] if p["severity"] > 0 else None,
+                "fault_label": self.fault.label() if self.fault else "baseline",
+                "faulty_blade": p["faulty_blade"], "sensors": list(self.sensors.names),
+                "noise": dict(self.sensors.noise), "channels": list(self.sensors.channels),
+                "units": list(self.sensors.units),
+                "samples_per_rev": p["samples_per_rev"], "revs_per_run": p["revs_per_run"],
+                "n_runs": p["n_runs"], "seed": p["seed"], "scatter": p["scatter"],
+                "real_time_factor": p["real_time_factor"], "t0_ns": self.t0_ns,
+                "dt_s": self.dt_s, "rotor_speed_rad_s": self.omega,
+                "mute_streams": sorted(self.muted), "mute_from_run": p["mute_from_run"]}
+
+    # -------------------------------------------------------------- publishing thread
+    def _fly(self):
+        p = self.p
+        try:
+            r = 0
+            while not self.shutdown.requested.is_set() and (p["n_runs"] == 0 or r < p["n_runs"]):
+                z = self.source.get(r)
+                if z is None:
+                    break
+                self._fly_run(r, z, self.muted if r >= p["mute_from_run"] else set())
+                self.run = r = r + 1
+        except Exception as e:  # noqa: BLE001 - reported, exit code 1
+            self.failed = e
+        finally:
+            self.source.stop.set()
+            self.done.set()
+
+    def _fly_run(self, r: int, z, muted: set) -> None:
+        """One single run: every sample paced to its due wall time, the tacho at phase 0."""
+        n_rev, rtf = self.p["samples_per_rev"], self.p["real_time_factor"]
+        streams, timing = self.codec.streams, self.timing
+        for k in range(self.n_per_run):
+            if self.shutdown.requested.is_set():
+                break
+            i = r * self.n_per_run + k
+            due = self.wall0 + i * self.dt_s / rtf
+            now = time.perf_counter()
+            if due > now:
+                time.sleep(due - now)  # ~0.1 ms overshoot; no busy wait (2 cores)
             else:
-                self.diag.set("flight", rc.OK, f"flight complete: {self.run} runs",
-                              self._values(), can_go_stale=False)
-            self.diag.publish()
-            published = {**self.counts, rc.TRUTH_CONFIG_TOPIC: 1, rc.DIAG_TOPIC: self.diag.published}
-            summary = {"node": NODE_NAME, "published": published, "runs": self.run,
-                       "samples": self.sample, **{k.split(" [")[0]: v for k, v in
-                                                  self._values().items()},
-                       "config": self.config()}
-            if self.p["summary_path"]:
-                rc.write_json_atomic(self.p["summary_path"], summary)
-            if self.timing is not None:
-                self.timing.save(self.p["timing_path"])
-            # reliable delivery of the last samples before the publishers go away
-            rc.wait_all_acked([*self.pubs.values(), self.tacho_pub], timeout_s=5.0)
+                lag = now - due
+                if lag > 0.5 * self.dt_s / rtf + 1e-3:
+                    self.late += 1
+                self.late_max_s = max(self.late_max_s, lag)
+            stamp = self.t0_ns + round(i * self.dt_s * 1e9)
+            if k % n_rev == 0 and "tacho" not in muted:
+                self._publish_tacho(stamp, r, k // n_rev, i)
+            zk = z[k]
+            for s in streams:
+                if s.key in muted:
+                    continue
+                # serialized directly (Stream.to_cdr): ~7x cheaper than to_msg
+                self.pubs[s.key].publish(s.to_cdr(zk[s.indices], stamp))
+                self.counts[s.topic] += 1
+            if timing is not None:
+                timing.add(stamp, self.wall0_ns + round((due - self.wall0) * 1e9), time.time_ns())
+            self.sample = i + 1
+            self.last_publish = time.perf_counter()
 
-    return TruthNode()
+    def _publish_tacho(self, stamp: int, run: int, rev: int, sample_index: int) -> None:
+        revs_per_run = self.p["revs_per_run"]
+        self.tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(
+            stamp_ns=stamp, run=run, revolution=rev, revolution_count=run * revs_per_run + rev,
+            sample_index=sample_index, samples_per_rev=self.p["samples_per_rev"],
+            revs_per_run=revs_per_run, rotor_speed_rad_s=self.omega)))
+        self.counts[system_topics.TACHO_TOPIC] += 1
+
+    def _values(self):
+        # flown time over the wall time up to the latest sample (not up to now: the flight
+        # may be over and the node shutting down)
+        end = self.last_publish if self.done.is_set() and self.last_publish else \
+            time.perf_counter()
+        elapsed = end - getattr(self, "wall0", end)
+        flown = self.sample * self.dt_s
+        return {"run [index]": self.run, "samples published [count]": self.sample,
+                "flight time [s]": flown,
+                "achieved real-time factor [-]": flown / elapsed if elapsed > 0 else 0.0,
+                "late samples [count]": self.late,
+                "max lateness [ms]": self.late_max_s * 1e3,
+                "simulation time [s]": self.source.sim_s if hasattr(self, "source") else 0.0,
+                "fault": self.fault.label() if self.fault else "baseline"}
+
+    def step(self):
+        if self.done.is_set():
+            return False
+        level = diagnostics.OK if self.late == 0 else diagnostics.WARN
+        msg = "flying" if self.late == 0 else f"{self.late} samples published late"
+        if self.muted and self.run >= self.p["mute_from_run"]:
+            level, msg = diagnostics.WARN, f"fault injection: muted {sorted(self.muted)}"
+        self.diag.set("flight", level, msg, self._values())
+        return True
+
+    def finish(self):
+        self.source.stop.set()
+        if self.thread.ident is not None:  # started (start() may not have been reached)
+            self.thread.join(5)
+        self.source.close()
+        if self.failed is not None:
+            self.get_logger().error(f"flight failed: {self.failed!r}")
+            self.exit_code = 1
+            self.diag.set("flight", diagnostics.ERROR, f"failed: {self.failed!r}", self._values(),
+                          can_go_stale=False)
+        else:
+            self.diag.set("flight", diagnostics.OK, f"flight complete: {self.run} runs",
+                          self._values(), can_go_stale=False)
+        self.diag.publish()
+        published = {**self.counts, system_topics.TRUTH_CONFIG_TOPIC: 1, system_topics.DIAG_TOPIC: self.diag.published}
+        summary = {"node": NODE_NAME, "published": published, "runs": self.run,
+                   "samples": self.sample, **{k.split(" [")[0]: v for k, v in
+                                              self._values().items()},
+                   "config": self.config()}
+        if self.p["summary_path"]:
+            jsonio.write_json_atomic(self.p["summary_path"], summary)
+        if self.timing is not None:
+            self.timing.save(self.p["timing_path"])
+        # reliable delivery of the last samples before the publishers go away
+        discovery.wait_all_acked([*self.pubs.values(), self.tacho_pub], timeout_s=5.0)
 
 
-_make.__name__ = NODE_NAME
 
-
-def main(argv=None) -> int:
-    return rc.run_node(_make, argv)
+def main(args=None) -> int:
+    return node_main.run_node(TruthNode, args)
 
 
 if __name__ == "__main__":

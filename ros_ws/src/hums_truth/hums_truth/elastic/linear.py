@@ -10,7 +10,7 @@ along the orbit (hums_truth.linearize._jacobians, the rigid rotor's routine). Th
 are the rigid rotor's (linearize.py): "zoh" (default; Phi = exp(F dt) with F at the middle of the
 sample interval, Gamma = int exp(F s) ds G exactly by Van Loan's augmented exponential),
 "first_order" (the paper's E4/E5) and "step_map" (Jacobians of the truth integrator's one-sample
-map). The result is a hums_truth.linearize.LinearRotorModel, so hums_mmae.system.discrete_model
+map). The result is a hums_truth.linearize.LinearRotorModel, so hums_mmae.core.bank_setup.discrete_model
 turns it into the bank's DiscreteModel unchanged.
 """
 from __future__ import annotations

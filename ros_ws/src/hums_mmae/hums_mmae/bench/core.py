@@ -1,0 +1,159 @@
+"""Benchmarks of the bank against filterpy 2.0.0's MMAEFilterBank (no CLI here).
+
+filterpy has no correlated-noise term and no output offset, so both sides run on the models
+with s = 0, and filterpy's filters carry an augmented constant state (x, 1): F = [[phi, c],
+[0, 1]], H = [h, y0], zero noise and covariance on the constant, which reproduces c and y0
+exactly. filterpy is time-varying: F, H, Q, R are set per sample from the periodic arrays,
+then ``update(z)`` (its likelihood is that of the predicted residual) and ``predict()``.
+Timings use time.perf_counter, the min and median of ``repeats``; memory uses tracemalloc.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import statistics
+import time
+import tracemalloc
+
+import numpy as np
+
+from hums_mmae.core import riccati
+from hums_mmae.core.bank import FilterBank
+
+
+def without_cross_covariance(models):
+    return [dataclasses.replace(m, s=np.zeros_like(m.s)) for m in models]
+
+
+def filterpy_bank(models, log_prior=None):
+    """filterpy MMAEFilterBank of KalmanFilter objects on augmented, zero-padded states."""
+    from filterpy.kalman import KalmanFilter, MMAEFilterBank
+
+    n_aug = max(m.n_states for m in models) + 1
+    filters = []
+    for model in models:
+        kf = KalmanFilter(dim_x=n_aug, dim_z=model.n_channels)
+        kf.x = np.zeros((n_aug, 1))
+        kf.x[: model.n_states, 0] = model.x0
+        kf.x[-1, 0] = 1.0
+        kf.P = np.zeros((n_aug, n_aug))
+        kf.P[: model.n_states, : model.n_states] = model.p0
+        filters.append(kf)
+    prior = np.full(len(models), 1.0 / len(models)) if log_prior is None else np.exp(log_prior)
+    return MMAEFilterBank(filters, p=np.array(prior, dtype=float), dim_x=n_aug)
+
+
+def _augmented_arrays(model, n_aug):
+    """Per-phase F, Q, H, R of the augmented filterpy filter."""
+    n_phases, n, m = model.n_phases, model.n_states, model.n_channels
+    f = np.zeros((n_phases, n_aug, n_aug))
+    f[:, :n, :n], f[:, :n, -1], f[:, -1, -1] = model.phi, model.c, 1.0
+    q = np.zeros((n_phases, n_aug, n_aug))
+    q[:, :n, :n] = model.qd
+    h = np.zeros((n_phases, m, n_aug))
+    h[:, :, :n], h[:, :, -1] = model.h, model.y0
+    return f, q, h, np.array(model.r)
+
+
+def run_filterpy(models, z, phase0=0, log_prior=None):
+    """Probabilities (samples, J) of filterpy's bank on one run z (samples, m)."""
+    bank = filterpy_bank(models, log_prior)
+    n_aug = bank.dim_x
+    arrays = [_augmented_arrays(model, n_aug) for model in models]
+    n_phases = models[0].n_phases
+    prob = np.empty((len(z), len(models)))
+    for i, z_k in enumerate(z):
+        k = (phase0 + i) % n_phases
+        for kf, (f, q, h, r) in zip(bank.filters, arrays):
+            kf.F, kf.Q, kf.H, kf.R = f[k], q[k], h[k], r[k]
+        bank.update(z_k.reshape(-1, 1))  # likelihood of the predicted residual (E6-E9)
+        prob[i] = bank.p
+        bank.predict()
+    return prob
+
+
+def _timed(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times), statistics.median(times)
+
+
+def bench_single_run(models, z, p_min=5e-4, repeats=5):
+    """(a) Per-sample cost of one run (z[0]) with this bank (both paths) and with filterpy."""
+    models = without_cross_covariance(models)
+    one = np.asarray(z[:1], dtype=float)
+    n_samples = one.shape[1]
+    riccati.clear_cache()
+    start = time.perf_counter()
+    periodic = FilterBank(models, p_min=p_min)
+    solve_s = time.perf_counter() - start
+    reference = FilterBank(models, p_min=p_min, gains="riccati")
+    out = {"samples": n_samples, "hypotheses": len(models), "riccati_solve_s": solve_s,
+           "riccati_periods": [s.periods for s in periodic.solutions]}
+    runs = {"mmae_periodic": lambda: periodic.run(one, store_residuals=False),
+            "mmae_riccati": lambda: reference.run(one, store_residuals=False),
+            "filterpy": lambda: run_filterpy(models, one[0])}
+    for name, fn in runs.items():
+        best, median = _timed(fn, repeats)
+        out[f"{name}_us_per_sample_min"] = 1e6 * best / n_samples
+        out[f"{name}_us_per_sample_median"] = 1e6 * median / n_samples
+    for name in ("mmae_periodic", "mmae_riccati"):
+        out[f"filterpy_over_{name}"] = (out["filterpy_us_per_sample_min"]
+                                        / out[f"{name}_us_per_sample_min"])
+    exact = FilterBank(models, p_min=0.0, gains="riccati").run(one, store_residuals=False)
+    theirs = run_filterpy(models, one[0])
+    out["max_abs_prob_diff_vs_filterpy"] = float(np.abs(exact.prob[0] - theirs).max())
+    return out
+
+
+def bench_monte_carlo(models, z, p_min=5e-4, repeats=3, filterpy_runs=5):
+    """(b) One Monte-Carlo cell of R = len(z) runs: this bank batched vs filterpy run by run.
+    filterpy is timed on ``filterpy_runs`` runs and scaled linearly to R (it is a plain loop)."""
+    models = without_cross_covariance(models)
+    z = np.asarray(z, dtype=float)
+    n_runs = z.shape[0]
+    bank = FilterBank(models, p_min=p_min)
+    best, median = _timed(lambda: bank.run(z, store_residuals=False), repeats)
+    timed_runs = max(1, min(int(filterpy_runs), n_runs))
+
+    def filterpy_loop():
+        for run in z[:timed_runs]:
+            run_filterpy(models, run)
+
+    fp_best, fp_median = _timed(filterpy_loop, max(1, repeats // 2))
+    scale = n_runs / timed_runs
+    return {"runs": n_runs, "samples": z.shape[1], "mmae_batched_s_min": best,
+            "mmae_batched_s_median": median, "filterpy_runs_timed": timed_runs,
+            "filterpy_s_min_extrapolated": fp_best * scale,
+            "filterpy_s_median_extrapolated": fp_median * scale,
+            "filterpy_over_mmae": fp_best * scale / best}
+
+
+def _peak_bytes(fn):
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def bench_memory(models, z, p_min=5e-4):
+    """(c) tracemalloc peak of a batched run (with/without residual history) and of filterpy."""
+    models = without_cross_covariance(models)
+    z = np.asarray(z, dtype=float)
+    bank = FilterBank(models, p_min=p_min)
+    return {"runs": z.shape[0], "samples": z.shape[1],
+            "mmae_batched_peak_bytes": _peak_bytes(lambda: bank.run(z, store_residuals=False)),
+            "mmae_batched_with_residuals_peak_bytes": _peak_bytes(lambda: bank.run(z)),
+            "filterpy_one_run_peak_bytes": _peak_bytes(lambda: run_filterpy(models, z[0]))}
+
+
+def bench_core(models, z, p_min=5e-4, repeats=5, filterpy_runs=5):
+    """All three benchmarks, as one JSON-ready dict of numbers."""
+    return {"single_run": bench_single_run(models, z, p_min, repeats),
+            "monte_carlo": bench_monte_carlo(models, z, p_min, max(1, repeats // 2), filterpy_runs),
+            "memory": bench_memory(models, z, p_min)}

@@ -1,0 +1,86 @@
+"""`hums bench`: speed and memory of the truth, the bank and a Monte-Carlo cell, side by side
+with filterpy's MMAEFilterBank on the same models and data (J = 5, tip sensors, 128 samples/rev).
+"""
+from __future__ import annotations
+
+import os
+import platform
+import time
+import tracemalloc
+
+import numpy as np
+
+from hums_mmae.bench.core import bench_memory, bench_monte_carlo, bench_single_run
+from hums_mmae.core.bank_setup import BankSetup, true_fault
+from hums_mmae.study.rigid import N_REVS, sensor_set, study_cell
+from hums_truth.simulate import simulate_truth
+
+
+def bench(runs: int = 150, noise: float = 1e-3) -> dict:
+    setup = BankSetup(sensor_set('tip', noise), level=3)
+    params = setup.params()
+    fault = true_fault('pitch_link', 3)
+    t0 = time.perf_counter()
+    models = setup.models()
+    t_models = time.perf_counter() - t0
+    simulate_truth(params, fault, setup.sensors, n_runs=2, n_revs=1, seed=99)   # warm-up/JIT
+    t0 = time.perf_counter()
+    rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=N_REVS, seed=0)
+    t_truth = time.perf_counter() - t0
+    single = bench_single_run(models, rec.z[:1])
+    cell = bench_monte_carlo(models, rec.z)
+    memory = bench_memory(models, rec.z)
+    t0 = time.perf_counter()
+    full = study_cell(setup, 'pitch_link', runs=runs, seed=0, batch=runs, min_runs=runs)
+    t_cell = time.perf_counter() - t0
+    tracemalloc.start()
+    simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=N_REVS, seed=1)
+    truth_peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return {
+        'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
+                    'numpy': np.__version__},
+        'setup': {'hypotheses': len(models), 'sensors': 'tip', 'samples_per_rev': 128,
+                  'revolutions': N_REVS, 'runs': runs, 'states': int(models[0].n_states)},
+        'models_build_s_cached': t_models,
+        'truth_s': t_truth,
+        'truth_peak_memory_MB': truth_peak / 2 ** 20,
+        'single_run': single,
+        'monte_carlo_bank_only': cell,
+        'memory': memory,
+        'cell_total_s_including_truth': t_cell,
+        'cell_timing_s': full['timing_s'],
+        'goals': {'per_sample_ratio_vs_filterpy': '>= 30',
+                  'cell_ratio_vs_filterpy': '>= 300', 'cell_total_s': '< 2'},
+    }
+
+
+def bench_study(scheduler=None) -> dict:
+    """Wall time of `hums study all` at the default settings with an empty cell cache (building
+    the filter banks it needs is inside the timing, except the tip level-3 bank that the one-cell
+    timing warms first), and of one 150-run cell."""
+    import tempfile
+    from pathlib import Path
+
+    from hums_mmae.study.cases import StudySettings
+    from hums_mmae.study.cells import CellSpec
+    from hums_mmae.study.full import CASES, run_study
+    from hums_mmae.study.runner import run_cells
+
+    settings = StudySettings()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ['HUMS_CELL_CACHE_DIR'] = str(Path(tmp) / 'warm')
+        run_cells([CellSpec(sensors='tip', noise=1e-3, level=3, truth='pitch_link', runs=2,
+                            min_runs=2)], 'local')
+        os.environ['HUMS_CELL_CACHE_DIR'] = str(Path(tmp) / 'cells')
+        t0 = time.perf_counter()
+        cell = run_cells([CellSpec(sensors='tip', noise=1e-3, level=3, truth='pitch_link',
+                                   min_runs=150)], 'local')[0]
+        t_cell = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        summary = run_study(Path(tmp) / 'out', tuple(CASES), scheduler, settings)
+        t_study = time.perf_counter() - t0
+        os.environ.pop('HUMS_CELL_CACHE_DIR')
+    return {'study_s': t_study, 'cells': summary['cells'], 'one_cell_150_runs_s': t_cell,
+            'one_cell_runs': cell['n_runs'], 'goal_study_s': '< 300', 'scheduler': scheduler or
+            'local Dask cluster', 'cpus': os.cpu_count()}

@@ -1,0 +1,189 @@
+"""What each `hums` subcommand does: the parser (hums_mmae.cli) calls ``cmd_<name>(args)`` with
+the parsed arguments; each returns the exit code. Imports happen inside the commands, so a
+command loads only what it uses."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def _print(obj, as_json: bool, text: str | None = None) -> None:
+    if as_json:
+        print(json.dumps(obj, indent=1, default=_jsonable))
+    elif text is not None:
+        print(text)
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        return value.item()
+    raise TypeError(f'not JSON serialisable: {type(value).__name__}')
+
+
+def _setup(args):
+    from hums_mmae.core.bank_setup import BankSetup
+    from hums_mmae.study.rigid import sensor_set
+    sensors = sensor_set(args.sensors, getattr(args, 'noise', None))
+    return BankSetup(sensors, level=args.level, samples_per_rev=args.samples_per_rev,
+                     p_min=args.p_min, process_noise_scale=args.process_noise_scale,
+                     params_path=args.params)
+
+
+def cmd_model_check(args):
+    if args.blade == 'elastic':
+        from hums_mmae.study.elastic import elastic_model_check
+        result = elastic_model_check(args.params, args.samples_per_rev)
+        text = json.dumps({k: v for k, v in result.items() if k in ('passed', 'failures')})
+        _print(result, args.json, text)
+        return 0 if result['passed'] else 1
+    from hums_truth.check import model_check
+    from hums_truth.params import RotorParams
+    result = model_check(RotorParams.load(args.params), level=args.level,
+                         samples_per_rev=args.samples_per_rev)
+    lines = []
+    for h in result['hypotheses']:
+        f = h['natural_frequency_per_rev']
+        lines.append(f"{h['hypothesis']:<20} flap {f['flap'][0]:.3f}/{f['flap'][1]:.3f}  "
+                     f"lag {f['lag'][0]:.3f}/{f['lag'][1]:.3f}  pitch {f['pitch'][0]:.2f}/"
+                     f"{f['pitch'][1]:.2f} /rev  Floquet |mult| {h['floquet_max_multiplier']:.4f}  "
+                     f"thrust {h['trim']['thrust_N'] / 1e3:.2f} kN  lin.err "
+                     f"{h['linearization_error']['0.001']:.1e}")
+    lines.append('PASSED' if result['passed'] else 'FAILED: ' + '; '.join(result['failures']))
+    _print(result, args.json, '\n'.join(lines))
+    return 0 if result['passed'] else 1
+
+
+def cmd_signatures(args):
+    if args.blade == 'elastic':
+        from hums_mmae.study.elastic import write_elastic_signatures
+        if args.sensors not in ('hub', 'tip,hub,accel'):
+            raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
+        report = write_elastic_signatures(args.out, args.params, args.samples_per_rev, 'hub')
+        _print(report, args.json, f"elastic hub: {report['figure']}")
+        return 0
+    from hums_sensors import SensorSet
+    from hums_truth.params import RotorParams
+    from hums_truth.signatures import write_signatures
+    params = RotorParams.load(args.params)
+    reports = {}
+    for name in args.sensors.split(','):
+        reports[name] = write_signatures(params, SensorSet.from_names([name]), args.out,
+                                         args.samples_per_rev)
+    text = '\n'.join(f"{k}: {r['figure']}" for k, r in reports.items())
+    _print(reports, args.json, text)
+    return 0
+
+
+def cmd_run(args):
+    from hums_mmae.study.rigid import plot_single_run, single_run
+    setup = _setup(args)
+    result = single_run(setup, args.fault, args.true_level, seed=args.seed, blade=args.blade)
+    if args.plot:
+        plot_single_run(result, args.plot, setup)
+        result['plot'] = args.plot
+    q_last = result['fitness_per_revolution'][-1]
+    text = (f"truth {result['true_label']}: identified {result['identified']} "
+            f"({'DAMAGE' if result['detected'] else 'no damage'}), fitness of the 5th revolution "
+            + ', '.join(f'{n} {q:.3f}' for n, q in zip(result['names'], q_last)))
+    if not args.json:
+        result.pop('prob')
+        result.pop('time_s')
+    _print({k: v for k, v in result.items() if args.json or k}, args.json, text)
+    return 0
+
+
+def cmd_study_cell(args):
+    if args.blade == 'elastic':
+        from hums_mmae.study.elastic import elastic_study_cell
+        if args.sensors != 'hub':
+            raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
+        result = elastic_study_cell(args.crack, runs=args.runs, seed=args.seed, batch=args.batch,
+                                    tol=args.tol, samples_per_rev=args.samples_per_rev,
+                                    p_min=args.p_min, process_noise_scale=args.process_noise_scale)
+        text = (f"crack {args.crack}: {result['n_runs']} runs, identified {result['identified_model']} "
+                f"in {result['identified_probability']:.2f} of runs; counts {result['counts']}")
+        _print(result, args.json, text)
+        return 0
+    from hums_mmae.study.rigid import study_cell
+    setup = _setup(args)
+    result = study_cell(setup, args.fault, runs=args.runs, seed=args.seed, batch=args.batch,
+                        tol=args.tol)
+    rates = {k: result[k] for k in ('p_fa', 'p_d', 'p_i') if result[k] is not None}
+    text = (f"{result['true']} with {result['sensors']} sensors: {result['n_runs']} runs, "
+            + ', '.join(f'{k} = {v:.3f}' for k, v in rates.items())
+            + f"; identified counts {dict(zip(result['names'], result['identified_counts']))}")
+    _print(result, args.json, text)
+    return 0
+
+
+def _study_settings(args):
+    from hums_mmae.study.cases import StudySettings
+    settings = StudySettings(runs=args.runs, seed=args.seed, samples_per_rev=args.samples_per_rev)
+    if args.quick:   # the reduced study of the CI test: few cells, few runs
+        settings = StudySettings(runs=min(args.runs, 12), min_runs=12, seed=args.seed,
+                                 samples_per_rev=args.samples_per_rev,
+                                 noise_levels=(1e-4, 1e-2), levels=(1, 3))
+    return settings
+
+
+def cmd_study_cases(args):
+    from hums_mmae.study.full import CASES, run_study
+    names = tuple(CASES) if args.study_command == 'all' else (args.study_command,)
+    summary = run_study(args.out, names, args.scheduler, _study_settings(args))
+    if args.json and args.study_command == 'crack':     # `hums study crack --json`: the table
+        print(json.dumps(summary['cases']['5_elastic_crack'], indent=1, default=_jsonable))
+        return 0
+    text = (f"study {', '.join(names)}: {summary['cells']['total']} cells "
+            f"({summary['cells']['cached']} cached) in {summary['timing_s']['total']:.0f} s; "
+            f"report {Path(args.out) / 'report.md'}")
+    _print(summary, args.json, text)
+    return 0
+
+
+def cmd_experiment(args):
+    from hums_mmae.core.experiment import experiment_report
+    result = experiment_report(args.pfa, args.pd, args.target_pfa, args.target_pd, args.n_max)
+    _print(result, args.json, json.dumps(result, indent=1, default=_jsonable))
+    return 0
+
+
+def cmd_bench(args):
+    if args.ros:
+        from hums_mmae.bench.flights import ros_bench
+        result = ros_bench(args)
+    elif args.study:
+        from hums_mmae.bench.main import bench_study
+        result = bench_study(args.scheduler)
+    else:
+        from hums_mmae.bench.main import bench
+        result = bench(runs=args.runs)
+    print(json.dumps(result, indent=1, default=_jsonable))
+    return 0
+
+
+def cmd_fly(args):
+    from hums_mmae.tools import fly
+
+    return fly.run(args)
+
+
+def cmd_replay(args):
+    from hums_mmae.tools import replay
+
+    return replay.run(args)
+
+
+def cmd_monitor(args):
+    from hums_mmae.tools import monitor
+
+    return monitor.run(args)
+
+
+def cmd_analyze(args):
+    from hums_mmae.tools import analyze
+
+    return analyze.run(args)

@@ -1,0 +1,600 @@
+"""The MMAE filter bank: J Kalman filters (one per hypothesis) and their probabilities
+(E6-E9), vectorised over independent runs.
+
+gains="periodic": every run uses the cached periodic steady state (riccati.py) of each model,
+so a step is a few batched matmuls over (J, runs). A run leaves the cache when one of its
+channels is missing (or its measurement is rejected); it then carries its own covariance,
+propagated by the exact time-varying recursion for its reduced channel set, and rejoins the
+cache once every hypothesis's covariance is back within ``rejoin_rtol`` of the cached one.
+gains="riccati": every run always uses the time-varying recursion (the reference path).
+
+Fast path (periodic gains): while every run is on the cache, a stretch of samples complete in
+every run is filtered as one block: per phase a precomputed matrix maps [x^-, z - y0, 1] to
+[w, x^- next] (whitened residual L^-1 (z - y0 - h x) and closed-loop prediction
+(phi - K h) x + K (z - y0) + c), one matmul per sample over all hypotheses and runs into a
+preallocated block; log-likelihoods for the whole block at once; then the E9 + floor
+recursion per sample (plain Python floats for few runs, numpy over runs otherwise). A block
+stops before the first sample the general path would reject (non-finite likelihood, gate), and
+samples with a missing channel, or while some run is off the cache, go sample by sample through
+the general path, unchanged. Both give the same results to rounding (tests/core/
+test_core_fast_path.py); ``step`` uses the same per-sample arithmetic as ``run`` (bit for bit).
+
+Hypotheses may have different state dimensions: states are zero-padded to the largest n;
+padded states have zero dynamics, noise and covariance and do not influence anything.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy import stats
+
+from hums_mmae.core import riccati
+from hums_mmae.core.errors import DimensionError, ParameterError
+from hums_mmae.core.model import DiscreteModel
+
+LOG_2PI = float(np.log(2.0 * np.pi))
+
+REJECT_NONFINITE = 1  # the likelihood of some hypothesis would be NaN/Inf
+REJECT_GATE = 2  # every hypothesis finds the sample implausible (optional chi-square gate)
+REJECT_REASONS = {REJECT_NONFINITE: "nonfinite_likelihood", REJECT_GATE: "outlier_gate"}
+
+# Fast path (complete samples, every run on the periodic cache): scratch memory per chunk of
+# samples, and up to how many runs the probability recursion runs as scalar Python (cheaper
+# than numpy calls on tiny arrays) instead of numpy vectorised over runs.
+_FAST_CHUNK_BYTES = 4 << 20
+_SCALAR_RUNS = 4
+
+
+@dataclasses.dataclass
+class StepResult:
+    phase: int
+    log_prob: np.ndarray  # (runs, J) posterior log-probabilities (E9, floored)
+    prob: np.ndarray  # (runs, J)
+    log_lik: np.ndarray  # (runs, J) log f_j used (E8); 0 for predict-only samples
+    norm_residual: np.ndarray  # (runs, J, m) whitened residual L^-1 r (0 on missing channels)
+    rejected: np.ndarray  # (runs,) uint8 reason code, 0 = accepted
+    missing: np.ndarray  # (runs, m) bool, channels left out of this update
+
+
+@dataclasses.dataclass
+class BankHistory:
+    names: tuple
+    phase: np.ndarray  # (samples,)
+    log_prob: np.ndarray  # (runs, samples, J)
+    prob: np.ndarray  # (runs, samples, J)
+    log_lik: np.ndarray  # (runs, samples, J)
+    norm_residual: np.ndarray | None  # (runs, samples, J, m), None if not stored
+    rejected: np.ndarray  # (runs, samples) uint8 reason code
+    missing: np.ndarray  # (runs, samples, m) bool
+
+    @property
+    def rejected_counts(self) -> dict:
+        """reason name -> (runs,) number of rejected samples."""
+        return {name: (self.rejected == code).sum(axis=1) for code, name in REJECT_REASONS.items()}
+
+
+def apply_floor(log_p: np.ndarray, p_min: float) -> np.ndarray:
+    """Lower bound p_min on normalised probabilities (last axis), renormalised (see docs/mmae.md).
+
+    Result: p'_j = max(p_min, lam * p_j), with the single lam > 0 making sum_j p'_j = 1; i.e.
+    the hypotheses below the floor are set to p_min and the others share the remaining mass
+    1 - (#floored) p_min in their previous proportions. Requires 0 <= p_min < 1/J; p_min = 0
+    returns the input unchanged (the plain recursion, exactly).
+    """
+    if p_min == 0.0:
+        return log_p
+    n_hyp = log_p.shape[-1]
+    ordered = -np.sort(-log_p, axis=-1)  # descending
+    top_mass = np.logaddexp.accumulate(ordered, axis=-1)  # log sum of the t largest
+    kept = np.arange(1, n_hyp + 1)
+    log_lam = np.log1p(-(n_hyp - kept) * p_min) - top_mass
+    log_floor = np.log(p_min)
+    consistent = log_lam + ordered >= log_floor  # t = 1 always holds since p_min < 1/J
+    last = n_hyp - 1 - np.argmax(consistent[..., ::-1], axis=-1)  # largest consistent t - 1
+    lam = np.take_along_axis(log_lam, last[..., None], axis=-1)
+    return np.maximum(log_floor, log_p + lam)
+
+
+def normalise(log_p: np.ndarray) -> np.ndarray:
+    """log_p - logsumexp(log_p) over the last axis (E9 denominator)."""
+    top = log_p.max(axis=-1, keepdims=True)
+    return log_p - (top + np.log(np.exp(log_p - top).sum(axis=-1, keepdims=True)))
+
+
+# ---------------------------------------------------------------------- fast-path posteriors
+# One sample of log p <- apply_floor(normalise(log p + log f), p_min), the general path's update,
+# in fewer operations: with b = log p + log f, top = max_j b_j and e = exp(b - top) (so the
+# largest e is 1 and nothing overflows; an e that underflows belongs to a hypothesis far below
+# the floor), the floor is the same water-filling p'_j = max(p_min, lam e_j) with the unique
+# lam > 0 making sum_j p'_j = 1; lam for "t largest kept" is (1 - (J - t) p_min) / (sum of the
+# t largest e), and "consistent" (lam_t e_(t) >= p_min) holds for a prefix t = 1..t*, whose lam
+# (the smallest of the consistent ones) is the one. log p'_j = b_j - top + log lam for the kept
+# hypotheses, exactly log(p_min) for the others. With p_min = 0 it is the plain normalisation.
+# b - top is formed first, then log lam (or -log sum e) added: the result then sums to 1 to
+# rounding even when |b| is large (a huge common log-likelihood), as with apply_floor.
+# `run` and `step` call the same function per sample, so they agree bit for bit.
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+def _posterior_scalar(log_p, log_lik, p_min, log_floor, kept_mass, exp=math.exp, log=math.log):
+    """One run over T samples as Python floats (few runs: cheaper than numpy calls on tiny
+    arrays). log_p: list of J floats, log_lik: T lists of J -> T lists of J log-probabilities."""
+    out = []
+    append = out.append
+    for lik in log_lik:
+        b = [a + x for a, x in zip(log_p, lik)]
+        top = max(b)
+        e = [exp(x - top) for x in b]
+        total = sum(e)
+        if p_min == 0.0 or min(e) >= p_min * total:  # nothing below the floor
+            c = log(total)
+            log_p = [x - top - c for x in b]  # (x - top) first: see above
+        else:
+            acc = 0.0
+            lam = 0.0
+            for x, mass in zip(sorted(e, reverse=True), kept_mass):
+                acc += x
+                lam_t = mass / acc
+                if lam_t * x < p_min:  # consistency is a prefix: stop at the first miss
+                    break
+                lam = lam_t
+            c = log(lam)
+            kept = p_min / lam
+            log_p = [x - top + c if y > kept else log_floor for x, y in zip(b, e)]
+        append(log_p)
+    return out
+
+
+def _posterior_vector_step(log_p, log_lik, p_min, log_floor, kept_mass, out):
+    """One sample of many runs, numpy over runs, hypotheses on the first axis (reductions over
+    J are then row operations). log_p, log_lik (J, runs), kept_mass (J, 1) -> out (J, runs)."""
+    b = log_p + log_lik
+    b -= b.max(axis=0)
+    e = np.exp(b)
+    if p_min == 0.0:
+        return np.subtract(b, np.log(e.sum(axis=0)), out=out)
+    ordered = np.sort(e, axis=0)[::-1]
+    lam = kept_mass / np.cumsum(ordered, axis=0)
+    lam = np.min(lam, axis=0, where=lam * ordered >= p_min, initial=np.inf)
+    b += np.log(lam)
+    return np.maximum(b, log_floor, out=out)
+
+
+class FilterBank:
+    """Bank of J one-step-predictor Kalman filters and their hypothesis probabilities."""
+
+    def __init__(self, models, p_min=5e-4, gains="periodic", log_prior=None, *, start=None,
+                 gate=None, rejoin_rtol=1e-9, riccati_rtol=riccati.RICCATI_RTOL,
+                 max_periods=riccati.MAX_PERIODS):
+        self.models = tuple(models)
+        if not self.models or not all(isinstance(m, DiscreteModel) for m in self.models):
+            raise ParameterError("models must be a non-empty sequence of DiscreteModel")
+        first = self.models[0]
+        for model in self.models[1:]:
+            if model.channels != first.channels:
+                raise DimensionError(f"models must observe the same channels: {first.name!r} has "
+                                     f"{first.channels}, {model.name!r} has {model.channels}")
+        n_hyp = len(self.models)
+        self.p_min = float(p_min)
+        if not 0.0 <= self.p_min < 1.0 / n_hyp:
+            raise ParameterError(f"p_min must be in [0, 1/J) = [0, {1.0 / n_hyp:.6g}), got {p_min}")
+        if gains not in ("periodic", "riccati"):
+            raise ParameterError(f"gains must be 'periodic' or 'riccati', got {gains!r}")
+        self.gains = gains
+        self.start = start or ("steady" if gains == "periodic" else "p0")
+        if self.start not in ("steady", "p0"):
+            raise ParameterError(f"start must be 'steady' or 'p0', got {start!r}")
+        if gate is not None and not 0.0 < gate < 1.0:
+            raise ParameterError(f"gate (chi-square tail probability) must be in (0, 1), got {gate}")
+        self.gate = gate
+        if not rejoin_rtol > 0:
+            raise ParameterError(f"rejoin_rtol must be > 0, got {rejoin_rtol}")
+        self.rejoin_rtol = float(rejoin_rtol)
+        self.log_prior = self._validated_prior(log_prior, n_hyp)
+        arr = riccati.pad_stack(self.models)  # also checks equal N and m
+        phase_major = {key: np.ascontiguousarray(np.moveaxis(arr[key], 1, 0))
+                       for key in ("phi", "qd", "h", "s", "c", "r", "y0")}
+        self._phi, self._qd, self._h = phase_major["phi"], phase_major["qd"], phase_major["h"]
+        self._s, self._c, self._r, self._y0 = (phase_major[k] for k in ("s", "c", "r", "y0"))
+        self._phi_t, self._h_t = np.swapaxes(self._phi, -1, -2), np.swapaxes(self._h, -1, -2)
+        self._x0, self._p0 = arr["x0"], arr["p0"]
+        self.solutions = None
+        if gains == "periodic" or self.start == "steady":
+            self.solutions = riccati.periodic_solutions(self.models, riccati_rtol, max_periods)
+            self._stack_solutions()
+        self.reset(1)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def names(self) -> tuple:
+        return tuple(m.name for m in self.models)
+
+    @property
+    def n_hypotheses(self) -> int:
+        return len(self.models)
+
+    @property
+    def n_phases(self) -> int:
+        return self.models[0].n_phases
+
+    @property
+    def channels(self) -> tuple:
+        return self.models[0].channels
+
+    @property
+    def phase(self) -> int:
+        """Phase expected by the next ``step``."""
+        return self._phase
+
+    @property
+    def off_cache(self) -> np.ndarray:
+        """(runs,) bool: runs currently on their own time-varying covariance."""
+        return self._off.copy()
+
+    @property
+    def log_prob(self) -> np.ndarray:
+        return self._log_p.copy()
+
+    def covariances(self) -> np.ndarray:
+        """(J, runs, n_max, n_max) predicted covariance of every run for the next step."""
+        shape = self._x.shape + self._x.shape[-1:]
+        if self._p_run is None:
+            return np.broadcast_to(self._p_ss[self._phase][:, None], shape).copy()
+        p = self._p_run.copy()
+        if self.solutions is not None:
+            p[:, ~self._off] = self._p_ss[self._phase][:, None]
+        return p
+
+    # ------------------------------------------------------------------ set-up
+    @staticmethod
+    def _validated_prior(log_prior, n_hyp):
+        if log_prior is None:
+            return np.full(n_hyp, -np.log(n_hyp))
+        log_prior = np.asarray(log_prior, dtype=float)
+        if log_prior.shape != (n_hyp,):
+            raise DimensionError(f"log_prior must have shape ({n_hyp},), got {log_prior.shape}")
+        if np.isnan(log_prior).any() or np.isposinf(log_prior).any() or np.isneginf(log_prior).all():
+            raise ParameterError(f"log_prior must be finite or -inf, not all -inf: {log_prior}")
+        return normalise(log_prior)
+
+    def _stack_solutions(self):
+        n_phases, n_hyp = self.n_phases, self.n_hypotheses
+        n, m = self._phi.shape[-1], self._h.shape[-2]
+        self._p_ss = np.zeros((n_phases, n_hyp, n, n))
+        gain = np.zeros((n_phases, n_hyp, n, m))
+        for j, sol in enumerate(self.solutions):
+            k = sol.p_pred.shape[-1]
+            self._p_ss[:, j, :k, :k] = sol.p_pred
+            gain[:, j, :k, :] = sol.gain
+        self._gain_t = np.ascontiguousarray(np.swapaxes(gain, -1, -2))
+        self._l_inv_t = np.ascontiguousarray(
+            np.swapaxes(np.stack([s.a_chol_inv for s in self.solutions], axis=1), -1, -2))
+        self._logdet = np.stack([s.logdet_a for s in self.solutions], axis=1)  # (N, J)
+        self._p_ss_scale = np.abs(self._p_ss).max(axis=(-2, -1))  # (N, J)
+        # Fast path, per phase: one matrix maps the column [x^-, z - y0, 1] of a complete sample
+        # to [w, x^- of the next sample], w = L^-1 (z - y0 - h x) (E6, whitened) and
+        # x_next = phi x + c + K (z - y0 - h x) = (phi - K h) x + K (z - y0) + c.
+        l_inv = np.swapaxes(self._l_inv_t, -1, -2)  # (N, J, m, m)
+        fast = np.zeros((n_phases, n_hyp, m + n, n + m + 1))
+        fast[:, :, :m, :n] = -(l_inv @ self._h)
+        fast[:, :, :m, n:n + m] = l_inv
+        fast[:, :, m:, :n] = self._phi - gain @ self._h  # closed loop
+        fast[:, :, m:, n:n + m] = gain
+        fast[:, :, m:, n + m] = self._c
+        self._fast_maps = list(fast)  # N x (J, m + n, n + m + 1), C-contiguous
+        self._ll_const = m * LOG_2PI + self._logdet  # (N, J): log-likelihood = -(const + |w|^2)/2
+        self._log_floor = float(np.log(self.p_min)) if self.p_min > 0 else -np.inf
+        kept_mass = 1.0 - (n_hyp - np.arange(1, n_hyp + 1)) * self.p_min  # see _posterior_*
+        self._kept_mass, self._kept_mass_list = kept_mass[:, None], kept_mass.tolist()
+        # the single-run fast step's constants (read-only: StepResults share them)
+        self._single_buf = None
+        self._phase_index = [np.array([k]) for k in range(n_phases)]
+        self._single_accepted = _read_only(np.zeros(1, dtype=np.uint8))
+        self._single_missing = _read_only(np.zeros((1, m), dtype=bool))
+
+    def reset(self, n_runs: int, phase: int = 0) -> None:
+        """Start n_runs independent runs at the given phase (prior probabilities, x0)."""
+        n_runs, phase = int(n_runs), int(phase)
+        if n_runs < 1:
+            raise ParameterError(f"n_runs must be >= 1, got {n_runs}")
+        if not 0 <= phase < self.n_phases:
+            raise ParameterError(f"phase must be in [0, {self.n_phases}), got {phase}")
+        self._phase = phase
+        self._x = np.repeat(self._x0[:, None, :], n_runs, axis=1)  # (J, runs, n)
+        self._log_p = np.repeat(apply_floor(self.log_prior, self.p_min)[None], n_runs, axis=0)
+        off_from_start = self.gains == "riccati" or self.start == "p0"
+        self._off = np.full(n_runs, off_from_start)
+        self._p_run = None
+        if off_from_start:
+            start = self._p_ss[phase] if self.start == "steady" else self._p0
+            self._p_run = np.repeat(start[:, None], n_runs, axis=1)
+
+    # ------------------------------------------------------------------ filtering
+    def step(self, z, phase=None) -> StepResult:
+        """Process one sample z (runs, m) at ``phase`` (default: the expected phase)."""
+        z = np.asarray(z, dtype=float)
+        n_runs = self._x.shape[1]
+        if z.shape != (n_runs, len(self.channels)):
+            raise DimensionError(f"z must have shape (runs, m) = {(n_runs, len(self.channels))}, "
+                                 f"got {z.shape}")
+        if phase is not None and int(phase) != self._phase:
+            raise ParameterError(f"expected phase {self._phase}, got {phase}: feed every sample "
+                                 f"(missing samples as NaN) or reset()")
+        if self._fast_ready() and np.isfinite(z).all():
+            fast = self._fast_step_single(z) if n_runs == 1 else self._fast_step(z)
+            if fast is not None:
+                return fast
+        out = self._advance(z)
+        return StepResult(phase=out[0], log_prob=self._log_p.copy(), prob=np.exp(self._log_p),
+                          log_lik=out[1], norm_residual=np.swapaxes(out[2], 0, 1),
+                          rejected=out[3], missing=out[4])
+
+    def run(self, z, phase0: int = 0, store_residuals: bool = True) -> BankHistory:
+        """Filter z (runs, samples, m) from a reset at phase0; NaN/Inf = missing channel."""
+        z = np.asarray(z, dtype=float)
+        if z.ndim != 3 or z.shape[2] != len(self.channels):
+            raise DimensionError(f"z must have shape (runs, samples, m={len(self.channels)}), "
+                                 f"got {z.shape}")
+        n_runs, n_samples, m = z.shape
+        self.reset(n_runs, phase0)
+        n_hyp = self.n_hypotheses
+        log_prob = np.empty((n_runs, n_samples, n_hyp))
+        log_lik = np.empty_like(log_prob)
+        norm_res = np.empty((n_runs, n_samples, n_hyp, m)) if store_residuals else None
+        rejected = np.zeros((n_runs, n_samples), dtype=np.uint8)
+        missing = np.zeros((n_runs, n_samples, m), dtype=bool)
+        phases = np.empty(n_samples, dtype=np.int64)
+        # Samples complete in every run go through the fast path while every run is on the
+        # periodic cache; the rest (and a sample the fast path finds to be rejected) sample by
+        # sample through the general path.
+        complete = np.isfinite(z).all(axis=(0, 2)) if self.gains == "periodic" else None
+        if complete is not None:
+            incomplete = np.append(np.flatnonzero(~complete), n_samples)
+            row_bytes = 8 * n_hyp * n_runs * (2 * m + self._x.shape[-1] + 1)
+            chunk = max(1, _FAST_CHUNK_BYTES // row_bytes)
+        out = (phases, log_prob, log_lik, norm_res)
+        i = 0
+        while i < n_samples:
+            if complete is not None and complete[i] and self._fast_ready():
+                stop = min(int(incomplete[np.searchsorted(incomplete, i)]), i + chunk)
+                i += self._run_fast(z, i, stop, out)
+                if i == stop:
+                    continue
+                # the fast path stopped before a rejected sample: that one goes the general way
+            phases[i], log_lik[:, i], w, rejected[:, i], missing[:, i] = self._advance(z[:, i])
+            log_prob[:, i] = self._log_p
+            if store_residuals:
+                norm_res[:, i] = np.swapaxes(w, 0, 1)
+            i += 1
+        return BankHistory(names=self.names, phase=phases, log_prob=log_prob,
+                           prob=np.exp(log_prob), log_lik=log_lik, norm_residual=norm_res,
+                           rejected=rejected, missing=missing)
+
+    # ------------------------------------------------------------------ fast path
+    def _fast_ready(self) -> bool:
+        """Every run is on the periodic cache (so the fast path applies to complete samples)."""
+        return self.solutions is not None and self.gains == "periodic" and not self._off.any()
+
+    def _fast_evaluate(self, z_cols, phases, buf):
+        """Whitened residuals and log-likelihoods of a block of T complete samples on the cache.
+
+        buf (T + 1, J, 2m + n + 1, runs) scratch with buf[0, :, m:m + n] = x^- of the first
+        sample (runs last: long inner loops, one matmul over all runs per hypothesis); column
+        t becomes [w_(t-1), x_t^-, z_t - y0, 1] and one matmul per sample maps [x, z - y0, 1]
+        to [w, x_next] (see _stack_solutions). z_cols (T, m, runs).
+        Returns w (T, J, m, runs) (a view of buf), quad = |w|^2 and log f, both (T, J, runs).
+        Every operation acts per sample (no reduction over samples), so any block split of a
+        run, including the single samples of ``step``, gives the same numbers bit for bit."""
+        m = z_cols.shape[1]
+        n = buf.shape[2] - 2 * m - 1
+        n_t = len(phases)
+        np.subtract(z_cols[:, None], self._y0[phases][..., None], out=buf[:n_t, :, m + n:-1])
+        buf[:n_t, :, -1] = 1.0
+        maps, matmul = self._fast_maps, np.matmul
+        for k, src, dst in zip(phases.tolist(), buf[:-1, :, m:], buf[1:, :, :m + n]):
+            matmul(maps[k], src, dst)  # [w, x_next] of sample t into column t + 1
+        w = buf[1:, :, :m]
+        quad = np.einsum("tjmr,tjmr->tjr", w, w)  # r^T A^-1 r
+        log_lik = -0.5 * (quad + self._ll_const[phases][..., None])  # E8
+        return w, quad, log_lik
+
+    def _fast_accepted(self, quad, log_lik, m):
+        """Number of leading samples of the block that the general path would not reject."""
+        finite = np.isfinite(log_lik)
+        if self.gate is None and finite.all():
+            return len(log_lik)
+        bad = ~finite.all(axis=1)  # (T, runs)
+        if self.gate is not None:
+            tail = stats.chi2.sf(np.nan_to_num(quad.min(axis=1), nan=np.inf), m)
+            bad |= tail < self.gate
+        bad = bad.any(axis=1)
+        return int(np.argmax(bad)) if bad.any() else len(log_lik)
+
+    def _fast_block(self, z_cols):
+        """Filter T complete samples z_cols (T, m, runs) with every run on the cache, stopping
+        before the first sample that the general path would reject. Updates the state over the
+        samples done; returns done and, over those samples, the whitened residuals
+        (runs, done, J, m), log-likelihoods and log-probabilities (runs, done, J) (views)."""
+        n_hyp, n_runs, n = self._x.shape
+        n_t, m = len(z_cols), z_cols.shape[1]
+        k0 = self._phase
+        phases = (k0 + np.arange(n_t)) % self.n_phases
+        buf = np.empty((n_t + 1, n_hyp, 2 * m + n + 1, n_runs))
+        buf[0, :, m:m + n] = np.swapaxes(self._x, 1, 2)
+        with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
+            w, quad, log_lik = self._fast_evaluate(z_cols, phases, buf)
+            done = self._fast_accepted(quad, log_lik, m)
+        if done == 0:
+            return 0, None, None, None
+        log_lik = log_lik[:done].transpose(2, 0, 1)  # (runs, done, J)
+        if n_runs <= _SCALAR_RUNS:
+            log_post = np.array([
+                _posterior_scalar(log_p, lik, self.p_min, self._log_floor, self._kept_mass_list)
+                for log_p, lik in zip(self._log_p.tolist(), log_lik.tolist())])
+        else:
+            log_post = np.empty((done, n_hyp, n_runs))
+            log_p = self._log_p.T
+            for t in range(done):
+                log_p = _posterior_vector_step(log_p, log_lik[:, t].T, self.p_min,
+                                               self._log_floor, self._kept_mass, log_post[t])
+            log_post = log_post.transpose(2, 0, 1)
+        self._x = np.swapaxes(buf[done, :, m:m + n], 1, 2).copy()
+        self._log_p = log_post[:, -1].copy()
+        self._phase = (k0 + done) % self.n_phases
+        return done, w[:done].transpose(3, 0, 1, 2), log_lik, log_post
+
+    def _run_fast(self, z, start, stop, out):
+        """Samples start..stop-1 of run(); returns the number done (see _fast_block)."""
+        phases_out, log_prob, log_lik_out, norm_res = out
+        k0 = self._phase
+        done, w, log_lik, log_post = self._fast_block(np.moveaxis(z[:, start:stop], 0, -1))
+        if done:
+            phases_out[start:start + done] = (k0 + np.arange(done)) % self.n_phases
+            log_prob[:, start:start + done] = log_post
+            log_lik_out[:, start:start + done] = log_lik
+            if norm_res is not None:
+                norm_res[:, start:start + done] = w
+        return done
+
+    def _fast_step(self, z):
+        """``step`` of a complete sample with every run on the cache; None if it is rejected
+        (the general path then does it)."""
+        k = self._phase
+        done, w, log_lik, log_post = self._fast_block(z.T[None])
+        if not done:
+            return None
+        n_runs, m = z.shape
+        return StepResult(phase=k, log_prob=log_post[:, 0].copy(), prob=np.exp(log_post[:, 0]),
+                          log_lik=log_lik[:, 0], norm_residual=w[:, 0],
+                          rejected=np.zeros(n_runs, dtype=np.uint8),
+                          missing=np.zeros((n_runs, m), dtype=bool))
+
+    def _fast_step_single(self, z):
+        """``_fast_step`` of one run (the live node's case): ``_fast_evaluate`` on the same
+        buffer layout as ``_fast_block`` with T = 1, so the same numbers bit for bit, minus the
+        block bookkeeping (a reused buffer, the phase as a cached index, no transposes): 47 ->
+        37 us per step on the tip bank. None if the sample is rejected."""
+        n_hyp, _, n = self._x.shape
+        m = z.shape[1]
+        buf = self._single_buf
+        if buf is None or buf.shape[2] != 2 * m + n + 1:
+            buf = self._single_buf = np.empty((2, n_hyp, 2 * m + n + 1, 1))
+        k = self._phase
+        buf[0, :, m:m + n, 0] = self._x[:, 0]
+        with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
+            w, quad, log_lik = self._fast_evaluate(z.T[None], self._phase_index[k], buf)
+            if (self.gate is not None or not np.isfinite(log_lik).all()) \
+                    and self._fast_accepted(quad, log_lik, m) == 0:
+                return None
+        lik = log_lik[0, :, 0]
+        log_post = np.array(_posterior_scalar(self._log_p[0].tolist(), [lik.tolist()], self.p_min,
+                                              self._log_floor, self._kept_mass_list))  # (1, J)
+        self._x = np.swapaxes(buf[1, :, m:m + n], 1, 2).copy()
+        self._log_p = log_post
+        self._phase = (k + 1) % self.n_phases
+        return StepResult(phase=k, log_prob=log_post.copy(), prob=np.exp(log_post),
+                          log_lik=lik[None], norm_residual=w[0, :, :, 0][None].copy(),
+                          rejected=self._single_accepted, missing=self._single_missing)
+
+    # ------------------------------------------------------------------ general path
+    def _advance(self, z):
+        k = self._phase
+        present = np.isfinite(z)
+        z = np.where(present, z, 0.0)  # never used: missing entries are masked out below
+        self._leave_cache(~present.all(axis=1), k)
+        with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
+            ev = self._evaluate(k, z, present)
+        rejected = self._rejections(ev["log_lik"], ev["quad"], present)
+        if rejected.any():  # redo the affected runs as predict-only (all channels left out)
+            present[rejected > 0] = False
+            self._leave_cache(rejected > 0, k)
+            ev = self._evaluate(k, z, present)
+        self._update_states(k, ev)
+        log_post = normalise(self._log_p + ev["log_lik"])  # E9 in the log domain
+        measured = present.any(axis=1)[:, None]  # predict-only runs keep their probabilities
+        self._log_p = np.where(measured, apply_floor(log_post, self.p_min), self._log_p)
+        self._phase = (k + 1) % self.n_phases
+        self._rejoin_cache(self._phase)
+        return k, ev["log_lik"], ev["w"], rejected, ~present
+
+    def _leave_cache(self, leaving, k):
+        if self.solutions is None:
+            return
+        leaving = leaving & ~self._off
+        if not leaving.any():
+            return
+        if self._p_run is None:
+            self._p_run = np.zeros(self._x.shape + self._x.shape[-1:])
+        self._p_run[:, leaving] = self._p_ss[k][:, None]
+        self._off |= leaving
+
+    def _evaluate(self, k, z, present):
+        """Residuals (E6), whitened residuals, log-likelihoods (E8) of every run and hypothesis."""
+        n_hyp, n_runs = self._x.shape[:2]
+        m = z.shape[1]
+        ev = {"log_lik": np.empty((n_runs, n_hyp)), "quad": np.empty((n_runs, n_hyp)),
+              "w": np.empty((n_hyp, n_runs, m)), "resid": np.empty((n_hyp, n_runs, m)),
+              "on": ~self._off, "cov": None}
+        on, off = ev["on"], self._off
+        if on.any():  # cached periodic solution: A, L^-1, log|A| shared by all runs
+            x = self._x if on.all() else self._x[:, on]
+            resid = z[on][None] - x @ self._h_t[k] - self._y0[k][:, None]  # E6
+            w = resid @ self._l_inv_t[k]
+            quad = (w * w).sum(axis=-1)  # r^T A^-1 r
+            ev["resid"][:, on], ev["w"][:, on], ev["quad"][on] = resid, w, quad.T
+            ev["log_lik"][on] = -0.5 * (m * LOG_2PI + self._logdet[k] + quad.T)  # E8
+        if off.any():  # own covariance: exact time-varying recursion on the present channels
+            pres = present[off]
+            cov = riccati.riccati_step(
+                self._p_run[:, off], self._phi[k][:, None], self._h[k][:, None],
+                self._qd[k][:, None], self._r[k][:, None], self._s[k][:, None], present=pres)
+            pred = self._x[:, off] @ self._h_t[k] + self._y0[k][:, None]
+            resid = np.where(pres, z[off][None] - pred, 0.0)  # E6 on present channels
+            w = np.linalg.solve(cov.a_chol, resid[..., None])[..., 0]
+            quad = (w * w).sum(axis=-1)
+            n_present = pres.sum(axis=1)
+            ev["resid"][:, off], ev["w"][:, off], ev["quad"][off] = resid, w, quad.T
+            ev["log_lik"][off] = -0.5 * (n_present[:, None] * LOG_2PI + cov.logdet_a.T + quad.T)
+            ev["cov"] = cov
+        return ev
+
+    def _rejections(self, log_lik, quad, present):
+        """Reason code per run: non-finite likelihood, or (optional) outside the gate for all j."""
+        rejected = np.zeros(len(present), dtype=np.uint8)
+        measured = present.any(axis=1)
+        rejected[measured & ~np.isfinite(log_lik).all(axis=1)] = REJECT_NONFINITE
+        if self.gate is not None:
+            n_present = np.maximum(present.sum(axis=1), 1)
+            tail = stats.chi2.sf(np.nan_to_num(quad.min(axis=1), nan=np.inf), n_present)
+            rejected[measured & (rejected == 0) & (tail < self.gate)] = REJECT_GATE
+        return rejected
+
+    def _update_states(self, k, ev):
+        on, off = ev["on"], self._off
+        x_next = np.empty_like(self._x)
+        if on.any():
+            x = self._x if on.all() else self._x[:, on]
+            resid = ev["resid"] if on.all() else ev["resid"][:, on]
+            x_next[:, on] = x @ self._phi_t[k] + self._c[k][:, None] + resid @ self._gain_t[k]
+        if off.any():
+            cov = ev["cov"]
+            x = self._x[:, off]
+            innovation = (cov.gain @ ev["resid"][:, off][..., None])[..., 0]
+            x_next[:, off] = x @ self._phi_t[k] + self._c[k][:, None] + innovation
+            self._p_run[:, off] = cov.p_next
+        self._x = x_next
+
+    def _rejoin_cache(self, k_next):
+        """Runs whose own covariance is back within rejoin_rtol of the cached one rejoin it."""
+        if self.gains != "periodic" or not self._off.any():
+            return
+        idx = np.nonzero(self._off)[0]
+        diff = np.abs(self._p_run[:, idx] - self._p_ss[k_next][:, None]).max(axis=(-2, -1))
+        close = (diff <= self.rejoin_rtol * self._p_ss_scale[k_next][:, None]).all(axis=0)
+        self._off[idx[close]] = False

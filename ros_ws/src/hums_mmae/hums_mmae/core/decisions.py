@@ -1,0 +1,122 @@
+"""Decision logic of a single run (docs/method.md section 4): per-revolution fitness (E10), the
+identified model (E11) and the detection flag; batch and live (streaming) forms.
+
+Revolutions are tacho-aligned: a revolution is the N samples from a phase-0 sample to the
+next phase N-1. Samples before the first phase 0 (a partial first revolution) and after the
+last complete revolution are not used; ``revolution_layout`` reports them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hums_mmae.core.errors import DimensionError, ParameterError
+
+DECISION_REVOLUTION = 5  # the single-run verdict is the decision of the 5th revolution
+
+
+@dataclasses.dataclass(frozen=True)
+class RevolutionLayout:
+    first_sample: int  # index of the first phase-0 sample
+    n_revs: int  # complete revolutions from there
+    skipped_leading: int  # samples of a partial first revolution (not used)
+    dropped_trailing: int  # samples after the last complete revolution (not used)
+
+
+@dataclasses.dataclass(frozen=True)
+class Decision:
+    identified: np.ndarray  # (...,) argmax_j q_j (E11); ties -> the lowest index
+    detected: np.ndarray  # (...,) identified != baseline
+    fitness: np.ndarray  # (..., J) q_j (E10)
+
+    def __iter__(self):  # ``identified, detected = decide(q)``
+        return iter((self.identified, self.detected))
+
+
+def revolution_layout(n_samples, samples_per_rev, phase0=0) -> RevolutionLayout:
+    samples_per_rev, phase0 = int(samples_per_rev), int(phase0)
+    if samples_per_rev < 1:
+        raise ParameterError(f"samples_per_rev must be >= 1, got {samples_per_rev}")
+    if not 0 <= phase0 < samples_per_rev:
+        raise ParameterError(f"phase0 must be in [0, {samples_per_rev}), got {phase0}")
+    first = (samples_per_rev - phase0) % samples_per_rev
+    n_revs = max(n_samples - first, 0) // samples_per_rev
+    return RevolutionLayout(first, n_revs, min(first, n_samples),
+                            n_samples - min(first, n_samples) - n_revs * samples_per_rev)
+
+
+def fitness_per_revolution(prob, samples_per_rev, phase0=0) -> np.ndarray:
+    """q_j per complete revolution (E10): prob (runs, samples, J) -> (runs, revs, J)."""
+    prob = np.asarray(prob, dtype=float)
+    if prob.ndim != 3:
+        raise DimensionError(f"prob must have shape (runs, samples, J), got {prob.shape}")
+    layout = revolution_layout(prob.shape[1], samples_per_rev, phase0)
+    stop = layout.first_sample + layout.n_revs * samples_per_rev
+    revs = prob[:, layout.first_sample:stop].reshape(
+        prob.shape[0], layout.n_revs, samples_per_rev, prob.shape[2])
+    totals = revs.sum(axis=2)  # sum over t in the revolution of p_j(t)
+    return totals / totals.sum(axis=-1, keepdims=True)
+
+
+def decide(fitness, baseline=0) -> Decision:
+    """E11 on fitness (..., J): identified model, detected = identified != baseline."""
+    fitness = np.asarray(fitness, dtype=float)
+    if not 0 <= int(baseline) < fitness.shape[-1]:
+        raise ParameterError(f"baseline index {baseline} out of range for J={fitness.shape[-1]}")
+    identified = np.argmax(fitness, axis=-1)
+    return Decision(identified=identified, detected=identified != int(baseline), fitness=fitness)
+
+
+def single_run_decision(prob, samples_per_rev, baseline=0, revolution=DECISION_REVOLUTION,
+                        phase0=0) -> Decision:
+    """The verdict of each run: the decision of its ``revolution``-th complete revolution."""
+    q = fitness_per_revolution(prob, samples_per_rev, phase0)
+    if q.shape[1] < revolution:
+        raise ParameterError(f"need {revolution} complete revolutions, the data hold {q.shape[1]} "
+                             f"({np.asarray(prob).shape[1]} samples, N={samples_per_rev}, "
+                             f"phase0={phase0})")
+    return decide(q[:, revolution - 1], baseline)
+
+
+class RevolutionDecider:
+    """Live form: feed probabilities sample by sample, get one decision per revolution.
+
+    ``push(prob, phase)`` with prob (J,) or (runs, J) returns None, or at the end of a complete
+    revolution (phase N-1) a Decision on that revolution's fitness. Samples before the first
+    phase 0 are skipped (``skipped`` counts them); a phase jump discards the open revolution.
+    """
+
+    def __init__(self, samples_per_rev, baseline=0, verdict_revolution=DECISION_REVOLUTION):
+        self.samples_per_rev = int(samples_per_rev)
+        self.baseline = int(baseline)
+        self.verdict_revolution = int(verdict_revolution)
+        self.revolutions = 0  # completed revolutions
+        self.skipped = 0  # samples not in a complete, tacho-aligned revolution
+        self.verdict = None  # Decision of the verdict revolution, once reached
+        self._sum = None
+        self._expected = 0
+        self._count = 0
+
+    def push(self, prob, phase):
+        prob, phase = np.asarray(prob, dtype=float), int(phase)
+        if self._sum is not None and phase != self._expected:  # gap or jump: drop open revolution
+            self.skipped += self._count
+            self._sum = None
+        if self._sum is None:
+            if phase != 0:
+                self.skipped += 1
+                return None
+            self._sum, self._count = np.zeros_like(prob), 0
+        self._sum = self._sum + prob
+        self._count += 1
+        self._expected = (phase + 1) % self.samples_per_rev
+        if phase != self.samples_per_rev - 1:
+            return None
+        decision = decide(self._sum / self._sum.sum(axis=-1, keepdims=True), self.baseline)
+        self._sum = None
+        self.revolutions += 1
+        if self.revolutions == self.verdict_revolution:
+            self.verdict = decision
+        return decision

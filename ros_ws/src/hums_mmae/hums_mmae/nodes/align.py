@@ -1,0 +1,326 @@
+"""Live input handling of the MMAE node, rclpy-free so it is unit-testable and reusable offline.
+
+``SampleAligner``: sensor messages (one per stream and sample, common stamp) and tacho pulses
+-> complete samples z (m,) in stamp order with their run / revolution / phase.
+``OnlineMMAE``: complete samples -> bank.step per sample (E6-E9) and one decision per
+revolution (E10, E11), the bank reset at the start of every single run.
+
+Alignment rules (documented in docs/ros.md):
+* A sample is identified by its stamp; its flight index is ``pulse.sample_index +
+  round((stamp - pulse.stamp) / dt)`` from the latest tacho pulse at or before it, its phase
+  that index mod N. A stamp more than dt/4 off the sample grid is rejected ("off_grid").
+* A sample is released when every live stream has delivered it, in stamp order. Its phase comes
+  from the latest pulse, extrapolated over whole revolutions (the sample grid is exact); each new
+  pulse is checked against that extrapolation ("tacho_mismatch" if it disagrees). With
+  ``wait_for_tacho`` a sample also waits for its own revolution's pulse (up to the timeout). A
+  sample two or more revolutions past the latest pulse counts "tacho_extrapolated" (pulse lost).
+  A stream with no message for ``sensor_timeout_s`` is *silent*: samples
+  are released without it (its channels NaN = missing for the bank) until it speaks again. A
+  sample still incomplete after ``sensor_timeout_s`` is released with what it has; a revolution
+  whose tacho pulse is lost is extrapolated from the previous pulse after ``sensor_timeout_s``.
+* A message for a stamp already released is rejected ("duplicate_stamp" if that stamp was
+  released, else "out_of_order"); a second message of one stream for a pending stamp is
+  "duplicate_stamp". Nothing of it reaches the bank.
+* Samples of a run whose start (revolution 0, phase 0) was not seen are skipped
+  ("outside_run"); a gap inside a run is filled by predict-only steps (all channels missing,
+  flagged rejected "missing_sample"), so the bank's phase never slips.
+"""
+
+from __future__ import annotations
+
+import bisect
+import collections
+import dataclasses
+
+import numpy as np
+
+REASONS = ("out_of_order", "duplicate_stamp", "off_grid", "before_first_tacho", "outside_run",
+           "tacho_mismatch",
+           "unknown_channel", "wrong_length", "wrong_frame", "bad_message", "tacho_out_of_order",
+           "tacho_inconsistent", "incomplete_sample", "tacho_extrapolated", "missing_sample",
+           "nonfinite_value")
+
+
+@dataclasses.dataclass
+class ReadySample:
+    stamp_ns: int
+    flight_index: int
+    run: int
+    revolution: int
+    phase: int
+    z: np.ndarray  # (m,), NaN where missing
+    missing_streams: tuple
+    arrival: float  # monotonic time of the message that completed it (latency reference)
+
+
+class _Pending:
+    __slots__ = ("z", "have", "first", "last")
+
+    def __init__(self, m, now):
+        self.z = np.full(m, np.nan)
+        self.have: set = set()
+        self.first = now
+        self.last = now
+
+
+class SampleAligner:
+    def __init__(self, n_channels: int, streams, samples_per_rev: int, revs_per_run: int,
+                 sensor_timeout_s: float = 0.5, max_pending: int = 256,
+                 wait_for_tacho: bool = False):
+        self.m = int(n_channels)
+        self.streams = tuple(streams)
+        self.N, self.R = int(samples_per_rev), int(revs_per_run)
+        self.timeout = float(sensor_timeout_s)
+        self.max_pending = int(max_pending)
+        self.wait_for_tacho = bool(wait_for_tacho)
+        self.completed = False  # the last add() completed its sample
+        self.pending: dict[int, _Pending] = {}
+        self._order: list[int] = []  # sorted pending stamps
+        self.pulses: list = []  # recent TachoPulse, by sample_index
+        self.last_released: int | None = None
+        self._recent = collections.deque(maxlen=4096)
+        self._recent_set: set = set()
+        self.last_seen = {s: None for s in self.streams}
+        self.last_stamp = {s: -1 for s in self.streams}  # newest stamp each stream delivered
+        self.silent: set = set()
+        self.counts = collections.Counter()
+        self.received = collections.Counter()
+
+    # ------------------------------------------------------------------ inputs
+    def reject(self, reason: str, n: int = 1) -> None:
+        self.counts[reason] += n
+
+    def add_tacho(self, pulse) -> bool:
+        if pulse.samples_per_rev != self.N or pulse.revs_per_run != self.R:
+            self.reject("tacho_inconsistent")
+            return False
+        if self.pulses and pulse.sample_index <= self.pulses[-1].sample_index:
+            self.reject("tacho_out_of_order")
+            return False
+        if self.pulses:  # the pulse must agree with the phase extrapolated from the last one
+            prev = self.pulses[-1]
+            k, frac = self._locate(pulse.stamp_ns, prev)
+            total = prev.revolution + k // self.N
+            if (k != pulse.sample_index - prev.sample_index or k % self.N or frac > 0.25
+                    or pulse.run != prev.run + total // self.R
+                    or pulse.revolution != total % self.R):
+                self.reject("tacho_mismatch")
+        self.pulses.append(pulse)
+        if len(self.pulses) > 64:
+            del self.pulses[:-32]
+        self.received["tacho"] += 1
+        return True
+
+    def add(self, stream: str, stamp: int, idx, values, now: float) -> bool:
+        """One stream's channels of the sample at ``stamp``; False if rejected (counted).
+        ``completed`` then says whether this message completed its sample (every live stream
+        has delivered it): only then can ``poll`` release something new."""
+        self.completed = False
+        self.received[stream] += 1
+        self.last_seen[stream] = now
+        self.silent.discard(stream)
+        if stamp > self.last_stamp.get(stream, -1):
+            self.last_stamp[stream] = stamp
+        if self.last_released is not None and stamp <= self.last_released:
+            self.reject("duplicate_stamp" if stamp in self._recent_set else "out_of_order")
+            return False
+        e = self.pending.get(stamp)
+        if e is None:
+            e = self.pending[stamp] = _Pending(self.m, now)
+            bisect.insort(self._order, stamp)
+        elif stream in e.have:
+            self.reject("duplicate_stamp")
+            return False
+        v = np.asarray(values, dtype=float)
+        bad = ~np.isfinite(v)
+        if bad.any():
+            self.reject("nonfinite_value", int(bad.sum()))
+            v = np.where(bad, np.nan, v)
+        e.z[idx] = v
+        e.have.add(stream)
+        e.last = now
+        # the caller need only poll when a sample became complete (timeouts: its periodic poll)
+        self.completed = len(e.have) == len(self.streams) or all(
+            s in e.have for s in self.streams if s not in self.silent)
+        return True
+
+    # ------------------------------------------------------------------ releasing
+    def _pulse_for(self, stamp: int):
+        ps = self.pulses
+        for p in reversed(ps):
+            if p.stamp_ns <= stamp + p.dt_ns / 2:
+                return p
+        return None
+
+    def _locate(self, stamp, pulse):
+        off = (stamp - pulse.stamp_ns) / pulse.dt_ns
+        k = int(round(off))
+        return k, abs(off - k)
+
+    def _update_silence(self, now):
+        for s, t in self.last_seen.items():
+            if t is not None and now - t > self.timeout:
+                self.silent.add(s)
+            elif t is None and self.pending and now - self.pending[self._order[0]].first > self.timeout:
+                self.silent.add(s)
+
+    def poll(self, now: float) -> list:
+        """Samples that can be processed now, in stamp order."""
+        self._update_silence(now)
+        out = []
+        required = [s for s in self.streams if s not in self.silent]
+        while self._order:
+            stamp = self._order[0]
+            e = self.pending[stamp]
+            complete = all(s in e.have for s in required)
+            overdue = now - e.first > self.timeout or len(self._order) > self.max_pending
+            if not complete and overdue and len(self._order) <= self.max_pending \
+                    and now - e.first <= 10 * self.timeout:
+                # a stream that is merely behind (its newest stamp is older: the message is
+                # still queued, e.g. a busy node) is waited for; one that has moved past this
+                # stamp skipped it, and only then is the sample released without it
+                behind = [s for s in required if s not in e.have and self.last_stamp[s] < stamp]
+                if behind:
+                    overdue = False
+            if not (complete or overdue):
+                break
+            pulse = self._pulse_for(stamp)
+            if pulse is None:
+                if not self.pulses and not overdue:
+                    break  # wait for the first tacho pulse
+                self._drop(stamp, "before_first_tacho")
+                continue
+            k, frac = self._locate(stamp, pulse)
+            if frac > 0.25:
+                self._drop(stamp, "off_grid")
+                continue
+            if k >= self.N and self.wait_for_tacho and not overdue:
+                break  # this revolution's tacho pulse has not arrived yet
+            if k >= 2 * self.N:  # a whole revolution without its pulse: a pulse was lost
+                self.reject("tacho_extrapolated")
+            missing = tuple(s for s in self.streams if s not in e.have)
+            if missing:  # released without some stream (late or silent): its channels NaN
+                self.reject("incomplete_sample")
+            total = pulse.revolution + k // self.N
+            rs = ReadySample(stamp_ns=stamp, flight_index=pulse.sample_index + k,
+                             run=pulse.run + total // self.R, revolution=total % self.R,
+                             phase=k % self.N, z=e.z,
+                             missing_streams=missing,
+                             arrival=e.last)
+            self._release(stamp)
+            out.append(rs)
+        return out
+
+    def _release(self, stamp):
+        self._order.pop(0)
+        del self.pending[stamp]
+        self.last_released = stamp
+        if len(self._recent) == self._recent.maxlen:
+            self._recent_set.discard(self._recent[0])
+        self._recent.append(stamp)
+        self._recent_set.add(stamp)
+
+    def _drop(self, stamp, reason):
+        self.reject(reason)
+        self._release(stamp)
+
+
+@dataclasses.dataclass
+class SampleOutput:
+    stamp_ns: int
+    run: int
+    revolution: int
+    sample: int  # within the run
+    phase: int
+    prob: np.ndarray  # (J,)
+    log_lik: np.ndarray  # (J,)
+    norm_residual: np.ndarray  # (J,) sqrt(r^T A^-1 r / S)
+    channels_used: int
+    rejected: bool
+    reason: str
+
+
+@dataclasses.dataclass
+class DecisionOutput:
+    stamp_ns: int
+    run: int
+    revolution: int
+    fitness: np.ndarray  # (J,)
+    identified: int
+    detected: bool
+    final: bool
+    samples_used: int
+    samples_rejected: int
+
+
+class OnlineMMAE:
+    """Bank + per-revolution decisions for a live stream of complete samples."""
+
+    def __init__(self, bank, samples_per_rev: int, revs_per_run: int, baseline: int = 0):
+        from hums_mmae.core.bank import REJECT_REASONS
+        from hums_mmae.core.decisions import RevolutionDecider
+
+        self.bank, self.N, self.R, self.baseline = bank, int(samples_per_rev), int(revs_per_run), baseline
+        if bank.n_phases != self.N:
+            raise ValueError(f"bank has {bank.n_phases} phases, the tacho says N={self.N}")
+        self._decider_cls = RevolutionDecider
+        self._reasons = REJECT_REASONS
+        self.names = tuple(bank.names)
+        self.m = len(bank.channels)
+        self.run = None
+        self.expected = None
+        self.decider = None
+        self.rev_used = 0
+        self.rev_rejected = 0
+        self.counts = collections.Counter()
+        self.runs_started = 0
+
+    def process(self, rs: ReadySample, dt_ns: float) -> tuple[list, list]:
+        """-> ([SampleOutput ...], [DecisionOutput ...]) for one released sample (plus any
+        predict-only samples that fill a gap before it)."""
+        samples, decisions = [], []
+        if rs.revolution == 0 and rs.phase == 0:
+            self.bank.reset(1, 0)
+            self.decider = self._decider_cls(self.N, self.baseline, self.R)
+            self.run, self.expected = rs.run, rs.flight_index
+            self.rev_used = self.rev_rejected = 0
+            self.runs_started += 1
+        elif self.run is None or rs.run != self.run or rs.flight_index < self.expected:
+            self.counts["outside_run"] += 1
+            return samples, decisions
+        run_start = rs.flight_index - (rs.revolution * self.N + rs.phase)
+        while self.expected < rs.flight_index:  # gap: predict-only steps keep the phase
+            gap_idx = self.expected
+            k = gap_idx - run_start
+            stamp = rs.stamp_ns - int(round((rs.flight_index - gap_idx) * dt_ns))
+            self.counts["missing_sample"] += 1
+            self._step(np.full(self.m, np.nan), stamp, rs.run, k, samples, decisions, "missing_sample")
+        self._step(rs.z, rs.stamp_ns, rs.run, rs.revolution * self.N + rs.phase, samples, decisions, "")
+        return samples, decisions
+
+    def _step(self, z, stamp, run, k, samples, decisions, forced_reason):
+        phase, rev = k % self.N, k // self.N
+        res = self.bank.step(z[None, :], phase)
+        code = int(res.rejected[0])
+        used = self.m - int(np.count_nonzero(res.missing[0]))
+        reason = forced_reason or (self._reasons.get(code, f"code_{code}") if code else "")
+        if not reason and used == 0:
+            reason = "no_channels"
+        rejected = bool(reason)
+        w = res.norm_residual[0]  # (J, m) whitened residual, 0 on missing channels
+        nres = np.sqrt((w * w).sum(axis=-1) / max(used, 1))
+        samples.append(SampleOutput(stamp, run, rev, k, phase, res.prob[0].copy(),
+                                    res.log_lik[0].copy() if used else np.full(len(self.names), np.nan),
+                                    nres, used, rejected, reason))
+        if rejected:
+            self.rev_rejected += 1
+            self.counts[reason] += 1
+        else:
+            self.rev_used += 1
+        self.expected = (self.expected or 0) + 1
+        d = self.decider.push(res.prob[0], phase)
+        if d is not None:
+            decisions.append(DecisionOutput(stamp, run, rev, np.asarray(d.fitness, float).copy(),
+                                            int(d.identified), bool(d.detected),
+                                            rev == self.R - 1, self.rev_used, self.rev_rejected))
+            self.rev_used = self.rev_rejected = 0

@@ -1,0 +1,208 @@
+"""Ground-station node: final single-run decisions -> the N-of-n_D verdict (E12, E13).
+
+Subscribes to /hums/mmae/decision (transient-local, so a restarted ground station receives the
+recent history again) and counts every decision with final=True once, in an embedded SQLite
+store (hums_mmae.nodes.ground_station_store): a restart resumes the count without losing or double-counting a
+run. N and n_D are designed from single-run p_FA / p_D (a Monte-Carlo calibration file for the
+active sensor set and noise, or the parameters) for the required P_FA / P_D, or given directly.
+Publishes /hums/ground_station/verdict (hums_interfaces/GroundStationVerdict, transient-local)
+after every counted run and at start-up, and 'hums_ground_station: verdict' on /diagnostics
+(OK while pending or no damage, ERROR when damage is declared).
+Parameters: ``PARAMS`` / config/ground_station.params.yaml.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from rclpy.node import Node
+
+from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
+from hums_mmae.nodes import ground_station_store
+from hums_runtime import diagnostics, discovery, environment, fastlog, jsonio, node_main, parameters, system_topics
+from hums_runtime.parameters import Param
+from hums_sensors import messages as sm
+
+NODE_NAME = "hums_ground_station"
+
+PARAMS = (
+    Param("experiment", "default", "experiment name: runs are counted per experiment in the "
+          "store; a new name starts a new count", lambda v: bool(v.strip()), "non-empty"),
+    Param("db_path", "", "SQLite store; empty = bags/ground_station.sqlite in the workspace"),
+    Param("calibration_file", "", "Monte-Carlo result JSON giving single-run p_fa / p_d for the "
+          "active sensor set and noise; empty = use the p_fa / p_d parameters"),
+    Param("calibration_fault", "", "damaged cell of the calibration whose p_d is used; empty = "
+          "the smallest p_d of all damaged cells"),
+    Param("p_fa", 0.05, "single-run false-alarm probability (when no calibration file)",
+          lambda v: 0 <= v <= 1, "0..1"),
+    Param("p_d", 0.9, "single-run detection probability (when no calibration file)",
+          lambda v: 0 <= v <= 1, "0..1"),
+    Param("target_p_fa", 0.05, "required experiment false-alarm probability P_FA (E12)",
+          lambda v: 0 < v < 1, "0 < P_FA < 1"),
+    Param("target_p_d", 0.95, "required experiment detection probability P_D (E13)",
+          lambda v: 0 < v < 1, "0 < P_D < 1"),
+    Param("n_runs", 0, "N given directly (with n_detect); 0 = design it", lambda v: v >= 0, ">= 0"),
+    Param("n_detect", 0, "n_D given directly (with n_runs); 0 = design it", lambda v: v >= 0,
+          ">= 0"),
+    Param("stop_early", True, "declare the verdict as soon as further runs cannot change it"),
+    Param("min_subscribers", 0, "before subscribing to decisions, wait until the verdict topic "
+          "has this many subscribers (the recorder: 1)", lambda v: v >= 0, ">= 0"),
+    Param("discovery_timeout_s", 30.0, "give up (exit 3) when the verdict subscribers are not "
+          "there after this long", lambda v: v > 0, "> 0"),
+    Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
+          lambda v: 0.05 <= v <= 60, "0.05..60"),
+    Param("summary_path", "", "JSON written at exit: verdict and counted runs"),
+)
+
+
+def design_from_params(p) -> ground_station_store.Design:
+    if p["calibration_file"]:
+        p_fa, p_d, source = ground_station_store.read_calibration(p["calibration_file"],
+                                                      p["calibration_fault"])
+    else:
+        p_fa, p_d, source = p["p_fa"], p["p_d"], "parameters"
+    if (p["n_runs"] > 0) != (p["n_detect"] > 0):
+        raise parameters.ParameterError("parameters 'n_runs' and 'n_detect' must be given together "
+                                "(both > 0) or not at all")
+    try:
+        return ground_station_store.make_design(p_fa, p_d, p["target_p_fa"], p["target_p_d"], p["n_runs"],
+                                    p["n_detect"], source, p["stop_early"])
+    except ValueError as e:
+        raise parameters.ParameterError(f"ground-station design: {e}") from None
+
+
+def default_db() -> Path:
+    return environment.workspace_root() / "bags" / "ground_station.sqlite"
+
+
+class GroundStationNode(Node):
+    node_name = NODE_NAME
+
+    def __init__(self, shutdown=None, executor=None):
+        super().__init__(NODE_NAME)
+        p = self.p = parameters.declare_params(self, PARAMS)
+        design = design_from_params(p)
+        self.store = ground_station_store.GroundStationStore(p["db_path"] or default_db(), p["experiment"],
+                                                 design)
+        self.counts = {"final decisions [count]": 0, "counted [count]": 0,
+                       "duplicates ignored [count]": 0, "after completion [count]": 0,
+                       "malformed [count]": 0}
+        self.published = {system_topics.VERDICT_TOPIC: 0}
+        self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_ground_station",
+                                   period_s=p["diagnostics_period_s"], stale_after_s=1e9)
+        self.pub = self.create_publisher(GroundStationVerdict, system_topics.VERDICT_TOPIC,
+                                         system_topics.qos("verdict"))
+        if p["min_subscribers"] > 0 and not discovery.wait_for_matched(
+                self, executor, [(self.pub, p["min_subscribers"]),
+                                 (self.diag.pub, p["min_subscribers"])],
+                p["discovery_timeout_s"], "verdict subscribers"):
+            raise RuntimeError(f"discovery: the verdict topic did not reach "
+                               f"{p['min_subscribers']} subscribers within "
+                               f"{p['discovery_timeout_s']} s")
+        self.sub = self.create_subscription(RevolutionDecision, system_topics.DECISION_TOPIC,
+                                            self._on_decision, system_topics.qos("latched"))
+        v = self.store.verdict()
+        d = self.store.design
+        self.log = fastlog.FastLog(self)  # per run, while data flows (see ros_common)
+        self.get_logger().info(
+            f"experiment {p['experiment']!r}: N={d.n_required}, n_D={d.n_threshold} "
+            f"(P_FA={d.design_p_fa:.4g}, P_D={d.design_p_d:.4g} from p_fa={d.p_fa:.4g}, "
+            f"p_d={d.p_d:.4g}, {d.source}); "
+            + (f"resumed with {v.runs_counted} runs, {v.detections} detections"
+               if self.store.resumed else "new"))
+        self._publish(v)
+        self.create_timer(p["diagnostics_period_s"], self._status)
+        print(f"HUMS_READY {NODE_NAME}", flush=True)
+
+    def _on_decision(self, msg):
+        if not msg.final:
+            return
+        self.counts["final decisions [count]"] += 1
+        try:
+            names = list(msg.hypothesis_names)
+            ok = (0 <= msg.identified_index < len(names)
+                  and len(msg.fitness) == len(names)
+                  and names[msg.identified_index] == msg.identified_name)
+        except Exception:  # noqa: BLE001
+            ok = False
+        if not ok:
+            self.counts["malformed [count]"] += 1
+            self.log.warning(f"malformed final decision of run {msg.run} ignored")
+            return
+        was_complete = self.store.verdict().complete
+        new, counted = self.store.add_run(sm.time_to_ns(msg.header.stamp), msg.run,
+                                          msg.identified_index, msg.identified_name,
+                                          msg.detected, msg.fitness)
+        if not new:
+            self.counts["duplicates ignored [count]"] += 1
+            return
+        if not counted:
+            self.counts["after completion [count]"] += 1
+            return
+        self.counts["counted [count]"] += 1
+        v = self.store.verdict()
+        self._publish(v)
+        self.log.info(
+            f"run {msg.run}: {msg.identified_name} ({'detected' if msg.detected else 'no damage'})"
+            f" -> {v.runs_counted}/{v.design.n_required} runs, {v.detections} detections "
+            f"(n_D={v.design.n_threshold}): {v.decision_name}"
+            + (" COMPLETE" if v.complete and not was_complete else ""))
+
+    def _publish(self, v):
+        m = GroundStationVerdict()
+        if v.last_stamp_ns:
+            sm.ns_to_time(v.last_stamp_ns, m.header.stamp)
+        else:
+            m.header.stamp = self.get_clock().now().to_msg()
+        m.header.frame_id = "ground_station"
+        d = v.design
+        m.n_runs_required, m.n_detect_threshold = d.n_required, d.n_threshold
+        m.runs_counted, m.detections = v.runs_counted, v.detections
+        m.decision, m.decision_name, m.complete = v.decision, v.decision_name, v.complete
+        m.design_p_fa, m.design_p_d = float(d.design_p_fa), float(d.design_p_d)
+        m.single_run_p_fa, m.single_run_p_d = float(d.p_fa), float(d.p_d)
+        m.calibration_source = d.source
+        m.last_identified_name = v.last_identified
+        self.pub.publish(m)
+        self.published[system_topics.VERDICT_TOPIC] += 1
+        self._status(v)
+
+    def _status(self, v=None):
+        v = v or self.store.verdict()
+        level = diagnostics.ERROR if v.decision == ground_station_store.DAMAGE else diagnostics.OK
+        if self.counts["malformed [count]"] and level == diagnostics.OK:
+            level = diagnostics.WARN
+        text = (f"{v.decision_name.upper()}: {v.detections} of {v.runs_counted} runs detected "
+                f"damage (N={v.design.n_required}, n_D={v.design.n_threshold})"
+                + (" - complete" if v.complete else ""))
+        vals = {"runs counted [count]": v.runs_counted, "detections [count]": v.detections,
+                "runs required N [count]": v.design.n_required,
+                "detection threshold n_D [count]": v.design.n_threshold,
+                "design P_FA [-]": v.design.design_p_fa, "design P_D [-]": v.design.design_p_d,
+                "single-run p_FA [-]": v.design.p_fa, "single-run p_D [-]": v.design.p_d,
+                **self.counts}
+        self.diag.set("verdict", level, text, vals)
+
+    def finish(self):
+        v = self.store.verdict()
+        self._status(v)
+        self.diag.publish()
+        summary = {"node": NODE_NAME, "verdict": v.as_dict(), "counts": dict(self.counts),
+                   "published": {**self.published, system_topics.DIAG_TOPIC: self.diag.published},
+                   "runs": self.store.runs(),
+                   "db": str(self.store.path), "experiment": self.p["experiment"]}
+        if self.p["summary_path"]:
+            jsonio.write_json_atomic(self.p["summary_path"], summary)
+        self.store.close()
+        time.sleep(0.1)
+
+
+
+def main(args=None) -> int:
+    return node_main.run_node(GroundStationNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

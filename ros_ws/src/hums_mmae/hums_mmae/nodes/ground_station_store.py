@@ -1,0 +1,246 @@
+"""Ground-station store (embedded SQLite) and the N-of-n_D statistical experiment (E12, E13).
+
+Every single run's final decision is kept under (experiment, stamp_ns, run); inserting the same
+run twice is a no-op, so a restarted ground station that receives the (transient-local) decision
+history again, or a replayed bag, never double-counts, and nothing counted is lost (WAL journal,
+synchronous=FULL: a row is on disk before the verdict that counts it is published).
+
+rclpy-free: the ground-station node, ``hums analyze`` and the tests use it directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sqlite3
+import time
+from pathlib import Path
+
+PENDING, NO_DAMAGE, DAMAGE = 0, 1, 2
+DECISION_NAMES = {PENDING: "pending", NO_DAMAGE: "no_damage", DAMAGE: "damage"}
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS experiments (
+    name TEXT PRIMARY KEY,
+    created_ns INTEGER NOT NULL,
+    n_required INTEGER NOT NULL,
+    n_threshold INTEGER NOT NULL,
+    p_fa REAL NOT NULL,
+    p_d REAL NOT NULL,
+    design_p_fa REAL NOT NULL,
+    design_p_d REAL NOT NULL,
+    target_p_fa REAL,
+    target_p_d REAL,
+    source TEXT NOT NULL,
+    stop_early INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS runs (
+    experiment TEXT NOT NULL REFERENCES experiments(name),
+    stamp_ns INTEGER NOT NULL,
+    run INTEGER NOT NULL,
+    identified_index INTEGER NOT NULL,
+    identified_name TEXT NOT NULL,
+    detected INTEGER NOT NULL,
+    fitness TEXT NOT NULL,
+    counted INTEGER NOT NULL,
+    received_ns INTEGER NOT NULL,
+    PRIMARY KEY (experiment, stamp_ns, run)
+);
+"""
+
+
+class StoreError(RuntimeError):
+    pass
+
+
+@dataclasses.dataclass(frozen=True)
+class Design:
+    n_required: int  # N
+    n_threshold: int  # n_D
+    p_fa: float  # single run
+    p_d: float
+    design_p_fa: float  # E12
+    design_p_d: float  # E13
+    source: str
+    target_p_fa: float | None = None
+    target_p_d: float | None = None
+    stop_early: bool = True
+
+
+def p_tail(n_total: int, n_threshold: int, p: float) -> float:
+    """P(n >= n_D) for n ~ Binomial(N, p) (E12/E13); via the core when available."""
+    try:
+        from hums_mmae.core.experiment import p_tail as core_tail
+
+        return float(core_tail(n_total, n_threshold, p))
+    except Exception:  # noqa: BLE001 - the formula itself
+        return float(sum(math.comb(n_total, i) * p ** i * (1 - p) ** (n_total - i)
+                         for i in range(max(n_threshold, 0), n_total + 1)))
+
+
+def make_design(p_fa: float, p_d: float, target_p_fa: float = 0.05, target_p_d: float = 0.95,
+                n_required: int = 0, n_threshold: int = 0, source: str = "parameters",
+                stop_early: bool = True, n_max: int = 500) -> Design:
+    """N and n_D given directly (both > 0), or designed from single-run p_FA/p_D (the smallest
+    N meeting the targets, experiment.design)."""
+    for name, v in (("p_fa", p_fa), ("p_d", p_d)):
+        if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
+            raise ValueError(f"single-run {name} must be in [0, 1], got {v!r}")
+    if n_required > 0 or n_threshold > 0:
+        if not (n_required >= 1 and 0 <= n_threshold <= n_required + 1):
+            raise ValueError(f"need N >= 1 and 0 <= n_D <= N + 1, got N={n_required}, "
+                             f"n_D={n_threshold}")
+        return Design(n_required, n_threshold, p_fa, p_d, p_tail(n_required, n_threshold, p_fa),
+                      p_tail(n_required, n_threshold, p_d), source, target_p_fa, target_p_d,
+                      stop_early)
+    from hums_mmae.core.experiment import design
+
+    d = design(p_fa, p_d, target_p_fa, target_p_d, n_max)
+    if not d.achievable:
+        raise ValueError(f"no N-of-n_D design: {d.message}")
+    return Design(int(d.n_total), int(d.n_threshold), p_fa, p_d, float(d.P_FA), float(d.P_D),
+                  source, target_p_fa, target_p_d, stop_early)
+
+
+def read_calibration(path, fault: str = "") -> tuple[float, float, str]:
+    """Single-run (p_fa, p_d, description) from a Monte-Carlo result JSON.
+
+    Accepted: {"p_fa": x, "p_d": y} at the top level, or any nesting of cell results (dicts
+    with "p_fa" / "p_d" entries and "names" / "true_index", as montecarlo.CellResult.to_dict
+    writes them). p_fa comes from the undamaged-truth cell; p_d from the damaged cell of
+    ``fault`` if given, else the smallest p_d of all damaged cells (conservative).
+    """
+    data = json.loads(Path(path).read_text())
+    if isinstance(data, dict) and isinstance(data.get("p_fa"), (int, float)) and isinstance(
+            data.get("p_d"), (int, float)):
+        return float(data["p_fa"]), float(data["p_d"]), f"{path}"
+    cells = []
+
+    def walk(x):
+        if isinstance(x, dict):
+            if "p_fa" in x or "p_d" in x:
+                cells.append(x)
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+    walk(data)
+    pfa = [c["p_fa"] for c in cells if isinstance(c.get("p_fa"), (int, float))]
+    pd_cells = [c for c in cells if isinstance(c.get("p_d"), (int, float))]
+    if fault:
+        pd_cells = [c for c in pd_cells if _true_name(c) == fault]
+    if not pfa or not pd_cells:
+        raise ValueError(f"calibration {path}: need an undamaged cell with p_fa and a damaged "
+                         f"cell with p_d{f' for {fault}' if fault else ''}")
+    pd = min(float(c["p_d"]) for c in pd_cells)
+    return float(max(pfa)), pd, f"{path}" + (f" ({fault})" if fault else " (min p_d)")
+
+
+def _true_name(cell) -> str:
+    names, ti = cell.get("names"), cell.get("true_index")
+    if isinstance(names, list) and isinstance(ti, int) and 0 <= ti < len(names):
+        return str(names[ti])
+    return str(cell.get("true", ""))
+
+
+@dataclasses.dataclass
+class Verdict:
+    design: Design
+    runs_counted: int
+    detections: int
+    decision: int
+    complete: bool
+    last_identified: str
+    last_stamp_ns: int
+
+    @property
+    def decision_name(self) -> str:
+        return DECISION_NAMES[self.decision]
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self.design)
+        return {"N": self.design.n_required, "n_D": self.design.n_threshold,
+                "runs_counted": self.runs_counted, "detections": self.detections,
+                "decision": self.decision_name, "complete": self.complete,
+                "design_P_FA": self.design.design_p_fa, "design_P_D": self.design.design_p_d,
+                "single_run_p_fa": self.design.p_fa, "single_run_p_d": self.design.p_d,
+                "source": self.design.source, "last_identified": self.last_identified,
+                "design": d}
+
+
+def evaluate(design: Design, runs: int, detections: int) -> tuple[int, bool]:
+    """(decision, complete) of the N-of-n_D rule after ``runs`` counted runs."""
+    n, nd = design.n_required, design.n_threshold
+    if detections >= nd:
+        return DAMAGE, runs >= n or design.stop_early
+    if detections + (n - runs) < nd:  # cannot reach n_D any more
+        return NO_DAMAGE, runs >= n or design.stop_early
+    return PENDING, False
+
+
+class GroundStationStore:
+    def __init__(self, path, experiment: str, design: Design):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.db = sqlite3.connect(str(self.path), isolation_level=None, check_same_thread=False)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=FULL")
+        self.db.executescript(SCHEMA)
+        self.experiment = experiment
+        row = self.db.execute("SELECT n_required, n_threshold, p_fa, p_d, design_p_fa, design_p_d,"
+                              " source, target_p_fa, target_p_d, stop_early FROM experiments "
+                              "WHERE name = ?", (experiment,)).fetchone()
+        if row is None:
+            self.db.execute("INSERT INTO experiments VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+                            (experiment, time.time_ns(), design.n_required, design.n_threshold,
+                             design.p_fa, design.p_d, design.design_p_fa, design.design_p_d,
+                             design.target_p_fa, design.target_p_d, design.source,
+                             int(design.stop_early)))
+            self.design = design
+            self.resumed = False
+        else:
+            stored = Design(row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8],
+                            bool(row[9]))
+            if (stored.n_required, stored.n_threshold) != (design.n_required, design.n_threshold):
+                raise StoreError(
+                    f"experiment {experiment!r} in {self.path} was started with N="
+                    f"{stored.n_required}, n_D={stored.n_threshold}; this start asks for N="
+                    f"{design.n_required}, n_D={design.n_threshold}: use another experiment name")
+            self.design = stored
+            self.resumed = True
+
+    def add_run(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
+                detected: bool, fitness) -> tuple[bool, bool]:
+        """-> (new, counted). A run already stored is ignored (no double counting)."""
+        v = self.verdict()
+        counted = not v.complete
+        cur = self.db.execute(
+            "INSERT OR IGNORE INTO runs VALUES (?,?,?,?,?,?,?,?,?)",
+            (self.experiment, int(stamp_ns), int(run), int(identified_index), str(identified_name),
+             int(bool(detected)), json.dumps([float(x) for x in fitness]), int(counted),
+             time.time_ns()))
+        new = cur.rowcount == 1
+        return new, new and counted
+
+    def verdict(self) -> Verdict:
+        runs, det = self.db.execute(
+            "SELECT COUNT(*), COALESCE(SUM(detected), 0) FROM runs WHERE experiment = ? AND "
+            "counted = 1", (self.experiment,)).fetchone()
+        last = self.db.execute("SELECT identified_name, stamp_ns FROM runs WHERE experiment = ? "
+                               "AND counted = 1 ORDER BY received_ns DESC, stamp_ns DESC LIMIT 1",
+                               (self.experiment,)).fetchone()
+        decision, complete = evaluate(self.design, runs, det)
+        return Verdict(self.design, int(runs), int(det), decision, complete,
+                       last[0] if last else "", int(last[1]) if last else 0)
+
+    def runs(self) -> list:
+        cols = ("stamp_ns", "run", "identified_index", "identified_name", "detected", "fitness",
+                "counted", "received_ns")
+        rows = self.db.execute(f"SELECT {', '.join(cols)} FROM runs WHERE experiment = ? ORDER BY "
+                               "stamp_ns, run", (self.experiment,)).fetchall()
+        return [dict(zip(cols, r)) for r in rows]
+
+    def close(self):
+        self.db.close()

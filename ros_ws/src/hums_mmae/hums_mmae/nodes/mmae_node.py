@@ -1,0 +1,341 @@
+"""MMAE node: sensor topics + tacho -> filter bank -> probabilities per sample, decision per rev.
+
+Subscribes to the configured sensor streams (/hums/sensors/...) and /hums/tacho, aligns the
+messages of each sample by stamp and tacho (hums_mmae.nodes.align), runs the bank (E6-E9) and
+publishes
+  /hums/mmae/probabilities  hums_interfaces/HypothesisProbabilities  every sample
+  /hums/mmae/decision       hums_interfaces/RevolutionDecision       every revolution (E10, E11),
+                                                                      final=True on the last
+                                                                      revolution of a single run
+  /hums/mmae/config         std_msgs/String (JSON of the bank set-up, latched)
+  /diagnostics              'hums_mmae: ...' statuses (bank, inputs per stream, validation)
+Bad input (NaN/Inf, wrong lengths, unknown channel names, wrong frames, out-of-order or duplicate
+stamps, a silent sensor, a lost tacho) is counted per reason and reported on /diagnostics; it
+never reaches the bank as numbers (non-finite channels are missing channels).
+
+Wake-ups: the truth publishes a sample's streams back to back in the configured order (the
+launcher gives both nodes the same ``sensors``), so only the last stream's subscription is
+executed; the other streams belong to an unspun reader node and their queued messages are taken
+when the last stream's message arrives (and by the 20 ms poll timer). One wake-up per sample
+instead of one per stream: the executor's dispatch cost ~55 us a message here. A message that
+arrives after its sample's last stream (another order) is taken one sample later or by the poll:
+later, never lost.
+
+The bank is reset at the start (revolution 0, phase 0) of every single run.
+Parameters: ``mmae_params.PARAMS`` / config/mmae.params.yaml.
+"""
+
+from __future__ import annotations
+
+import array
+import json
+import math
+import sys
+import time
+
+import numpy as np
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
+from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
+from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup
+from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
+from hums_runtime import diagnostics, discovery, fastlog, jsonio, node_main, parameters, queues, system_topics
+from hums_runtime.diagnostics import Percentiles
+from hums_sensors import messages as sm
+from hums_sensors.timing import SampleTimes
+
+RECENT = 2048  # samples in the diagnostics' percentiles: ~3 s at 1x with 128 samples/rev
+
+
+def _farray(x) -> array.array:
+    a = array.array("d")
+    a.frombytes(np.ascontiguousarray(x, dtype=np.float64).tobytes())
+    return a
+
+
+class MMAENode(Node):
+    """The filter bank on the live sensor topics (see the module docstring)."""
+
+    node_name = NODE_NAME
+
+    def __init__(self, shutdown=None, executor=None):
+        super().__init__(NODE_NAME)
+        self.p = parameters.declare_params(self, PARAMS)
+        self._build_bank()
+        self._make_outputs()
+        self._reset_counters()
+        self.diag.set("filter bank", diagnostics.OK, f"bank built in {self.build_s:.2f} s, "
+                      "waiting for data", self._bank_values())
+        self._wait_for_subscribers(executor)
+        self.cfg_pub.publish(String(data=json.dumps(self.config())))
+        self._subscribe_inputs()
+        self.create_timer(0.02, self._poll)
+        self.create_timer(self.p["diagnostics_period_s"], self._status)
+        self.get_logger().info(f"bank {self.names} on {list(self.sensors.channels)} ready "
+                               f"({self.build_s:.2f} s)")
+        print(f"HUMS_READY {NODE_NAME}", flush=True)
+
+    # ------------------------------------------------------------------ construction
+    def _build_bank(self) -> None:
+        p = self.p
+        t = time.perf_counter()
+        self.setup = bank_setup(p)
+        self.bank = self.setup.bank(p["gains"])
+        self.build_s = time.perf_counter() - t
+        self.names = list(self.bank.names)
+        if len(self.names) * p["p_min"] >= 1:
+            raise parameters.ParameterError(f"parameter 'p_min' = {p['p_min']} must be < 1/J = "
+                                            f"{1 / len(self.names):.4g}")
+        self.sensors = self.setup.sensors
+        self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
+        self.aligner = SampleAligner(len(self.codec.channels), [s.key for s in self.codec.streams],
+                                     p["samples_per_rev"], p["revs_per_run"], p["sensor_timeout_s"],
+                                     p["max_pending"], p["wait_for_tacho"])
+        self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"])
+        # sample interval until the first tacho pulse gives the measured one: the rotor's own
+        # speed (read from the filters' rotor parameters, not typed again here)
+        self.dt_ns = 2e9 * math.pi / (self.setup.params().rotor_speed * p["samples_per_rev"])
+
+    def _make_outputs(self) -> None:
+        self.prob_pub = self.create_publisher(HypothesisProbabilities, system_topics.PROB_TOPIC,
+                                              system_topics.qos("stream"))
+        self.prob_encoder = ProbabilitiesEncoder(sm.TACHO_FRAME, self.names)
+        self.dec_pub = self.create_publisher(RevolutionDecision, system_topics.DECISION_TOPIC,
+                                             system_topics.qos("latched"))
+        self.cfg_pub = self.create_publisher(String, system_topics.MMAE_CONFIG_TOPIC, system_topics.qos("latched"))
+        self.log = fastlog.FastLog(self)
+        self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_mmae_bank",
+                                            period_s=self.p["diagnostics_period_s"])
+
+    def _reset_counters(self) -> None:
+        self.published = {system_topics.PROB_TOPIC: 0, system_topics.DECISION_TOPIC: 0}
+        self.latency = Percentiles()
+        self.step_time = Percentiles()
+        self.stamp_age = Percentiles()
+        self.timing = SampleTimes(("complete_wall_ns", "published_wall_ns")) \
+            if self.p["timing_path"] else None
+        self.last_decision = None
+        self.last_prob = None
+        self.processed = 0
+        self.last_sample_wall_ns = 0
+        self._rate_mark = (time.monotonic(), {})
+
+    def _wait_for_subscribers(self, executor) -> None:
+        n, timeout = self.p["min_subscribers"], self.p["discovery_timeout_s"]
+        if n <= 0:
+            return
+        pubs = [(self.prob_pub, n), (self.dec_pub, n), (self.diag.pub, n)]
+        if not discovery.wait_for_matched(self, executor, pubs, timeout, "MMAE output subscribers"):
+            raise RuntimeError(f"discovery: the MMAE outputs did not reach {n} subscribers within "
+                               f"{timeout} s")
+
+    def _subscribe_inputs(self) -> None:
+        """The last stream of a sample is executed; the others are taken (module docstring)."""
+        self.subs = []
+        self.inputs = Node(NODE_NAME + "_inputs")
+        self.taken = []  # (subscription, handler) of the streams taken
+        *others, last = self.codec.streams
+        for s in others:
+            sub = self.inputs.create_subscription(s.msg_type, s.topic, queues.not_executed,
+                                                  system_topics.qos("sensor"), raw=True)
+            self.taken.append((sub, self._sensor_cb(s, trigger=False)))
+        self.subs.append(self.create_subscription(last.msg_type, last.topic, self._sensor_cb(last),
+                                                  system_topics.qos("sensor"), raw=True))
+        self.subs.append(self.create_subscription(Tacho, system_topics.TACHO_TOPIC, self._tacho_cb,
+                                                  system_topics.qos("sensor")))
+
+    def config(self) -> dict:
+        p = self.p
+        return {"node": NODE_NAME, "hypotheses": self.names, "sensors": list(self.sensors.names),
+                "noise": dict(self.sensors.noise), "channels": list(self.sensors.channels),
+                "level": p["level"], "hypotheses_mode": p["hypotheses"],
+                "samples_per_rev": p["samples_per_rev"], "revs_per_run": p["revs_per_run"],
+                "p_min": p["p_min"], "gains": p["gains"],
+                "process_noise_scale": p["process_noise_scale"],
+                "discretization": p["discretization"],
+                "rotor_params_path": p["rotor_params_path"], "params": dict(p)}
+
+    # ------------------------------------------------------------------ inputs
+    def _take_inputs(self) -> None:
+        """Everything queued on the taken streams, through their handlers."""
+        for sub, handle in self.taken:
+            for raw, _ in queues.take_raw(sub):
+                handle(raw)
+
+    def _sensor_cb(self, stream, trigger=True):
+        key = stream.key
+        from_cdr = stream.from_cdr  # raw subscription: no message objects on the hot path
+        aligner = self.aligner
+        take_inputs = self._take_inputs
+        reasons = ((sm.UnknownChannelError, "unknown_channel"),
+                   (sm.ChannelCountError, "wrong_length"), (sm.FrameIdError, "wrong_frame"))
+
+        def cb(raw):
+            if trigger:  # the sample's other streams were published before this one
+                take_inputs()
+            now = time.monotonic()
+            try:
+                stamp, idx, values = from_cdr(raw)
+            except Exception as e:  # noqa: BLE001 - any malformed content: counted, dropped
+                aligner.received[key] += 1
+                aligner.reject(next((r for t, r in reasons if isinstance(e, t)), "bad_message"))
+                return
+            if aligner.add(key, stamp, idx, values, now) and aligner.completed:
+                self._drain(now)  # incomplete: nothing new to release (the timer polls)
+        return cb
+
+    def _tacho_cb(self, msg):
+        try:
+            pulse = sm.tacho_from_msg(msg)
+        except sm.SensorMessageError:
+            self.aligner.reject("tacho_inconsistent")
+            return
+        if self.aligner.add_tacho(pulse):
+            self.dt_ns = pulse.dt_ns
+            self._drain(time.monotonic())
+
+    def _poll(self):
+        self._take_inputs()  # e.g. the last stream is silent: the others still get in
+        self._drain(time.monotonic())
+
+    # ------------------------------------------------------------------ processing
+    def _drain(self, now):
+        for rs in self.aligner.poll(now):
+            t = time.perf_counter()
+            samples, decisions = self.mmae.process(rs, self.dt_ns)
+            self.step_time.add(time.perf_counter() - t)
+            for so in samples:
+                self._publish_sample(so)
+            for do in decisions:
+                self._publish_decision(do)
+            if samples:
+                self.processed += 1
+                wall, mono = time.time_ns(), time.monotonic()
+                self.last_sample_wall_ns = wall
+                self.latency.add(mono - rs.arrival)
+                self.stamp_age.add(wall - rs.stamp_ns)
+                if self.timing is not None:
+                    self.timing.add(rs.stamp_ns, wall - round((mono - rs.arrival) * 1e9), wall)
+
+    def _publish_sample(self, so):
+        self.last_prob = so
+        if not self.p["publish_probabilities"]:
+            return
+        # serialized directly (probabilities_encoder): a message object costs ~15x more a sample
+        self.prob_pub.publish(self.prob_encoder.encode(
+            so.stamp_ns, so.run, so.revolution, so.sample, so.phase, so.prob, so.log_lik,
+            so.norm_residual, so.channels_used, so.rejected, so.reason))
+        self.published[system_topics.PROB_TOPIC] += 1
+
+    def _publish_decision(self, do):
+        m = RevolutionDecision()
+        sm.ns_to_time(do.stamp_ns, m.header.stamp)
+        m.header.frame_id = sm.TACHO_FRAME
+        m.run, m.revolution = do.run, do.revolution
+        m.hypothesis_names = self.names
+        m.fitness = _farray(do.fitness)
+        m.identified_index = do.identified
+        m.identified_name = self.names[do.identified]
+        m.detected, m.final = do.detected, do.final
+        m.samples_used, m.samples_rejected = do.samples_used, do.samples_rejected
+        self.dec_pub.publish(m)
+        self.published[system_topics.DECISION_TOPIC] += 1
+        self.last_decision = do
+        self.log.info(  # FastLog: rclpy's logger takes ~5 ms per line (hums_runtime.fastlog)
+            f"run {do.run} rev {do.revolution + 1}: {self.names[do.identified]} "
+            f"(q={do.fitness[do.identified]:.3f}){' FINAL' if do.final else ''}")
+
+    # ------------------------------------------------------------------ status
+    def _bank_values(self):
+        v = {"hypotheses [count]": len(self.names), "channels [count]": len(self.bank.channels),
+             "bank build time [s]": self.build_s, "samples processed [count]": self.processed,
+             "runs started [count]": self.mmae.runs_started}
+        if self.latency.n:
+            v.update({"latency p50 [ms]": self.latency.q(50, RECENT) * 1e3,
+                      "latency p99 [ms]": self.latency.q(99, RECENT) * 1e3,
+                      "step time p50 [us]": self.step_time.q(50, RECENT) * 1e6})
+        if self.last_prob is not None:
+            for n, pr in zip(self.names, self.last_prob.prob):
+                v[f"p {n} [-]"] = float(pr)
+        return v
+
+    def _input_rates(self) -> dict:
+        a, now = self.aligner, time.monotonic()
+        t0, prev = self._rate_mark
+        self._rate_mark = (now, dict(a.received))
+        return {k: (a.received[k] - prev.get(k, 0)) / max(now - t0, 1e-9)
+                for k in [*a.streams, "tacho"]}
+
+    def _status(self):
+        a, rates = self.aligner, self._input_rates()
+        for s in a.streams:
+            vals = {"received [count]": a.received[s], "rate [Hz]": rates[s]}
+            if s in a.silent:
+                self.diag.set(f"input {s}", diagnostics.STALE, "silent: no message for "
+                              f"{self.p['sensor_timeout_s']} s, its channels treated as missing",
+                              vals)
+            else:
+                self.diag.set(f"input {s}", diagnostics.OK,
+                              "receiving" if a.received[s] else "no data yet", vals)
+        extrapolated = a.counts["tacho_extrapolated"]
+        self.diag.set("input tacho", diagnostics.WARN if extrapolated else diagnostics.OK,
+                      "pulses lost: phase extrapolated" if extrapolated else "receiving",
+                      {"received [count]": a.received["tacho"], "rate [Hz]": rates["tacho"],
+                       "extrapolated samples [count]": extrapolated})
+        rej = self.rejections()
+        total = sum(rej.values())
+        self.diag.set("input validation", diagnostics.WARN if total else diagnostics.OK,
+                      f"{total} rejected or repaired inputs" if total else "all inputs valid",
+                      {f"{k} [count]": v for k, v in sorted(rej.items())})
+        d, msg = self.last_decision, "waiting for data"
+        if d is not None:
+            msg = (f"run {d.run} rev {d.revolution + 1}: {self.names[d.identified]} "
+                   f"q={d.fitness[d.identified]:.3f}")
+        level = diagnostics.WARN if a.silent or extrapolated else diagnostics.OK
+        self.diag.set("filter bank", level, msg, self._bank_values())
+
+    def rejections(self) -> dict:
+        out = {k: v for k, v in self.aligner.counts.items() if v}
+        for k, v in self.mmae.counts.items():
+            if v:
+                out[k] = out.get(k, 0) + v
+        return out
+
+    # ------------------------------------------------------------------ shutdown
+    def summary(self) -> dict:
+        published = {**self.published, system_topics.MMAE_CONFIG_TOPIC: 1,
+                     system_topics.DIAG_TOPIC: self.diag.published}
+        return {"node": NODE_NAME, "published": published, "received": dict(self.aligner.received),
+                "samples_processed": self.processed,
+                "last_sample_wall_ns": self.last_sample_wall_ns,
+                "runs_started": self.mmae.runs_started, "rejected": self.rejections(),
+                "silent_streams": sorted(self.aligner.silent),
+                "latency_ms": {"p50": self.latency.q(50) * 1e3, "p99": self.latency.q(99) * 1e3},
+                "step_ms": {"p50": self.step_time.q(50) * 1e3, "p99": self.step_time.q(99) * 1e3,
+                            "max": self.step_time.q(100) * 1e3},
+                "stamp_age_ms": {"p50": self.stamp_age.q(50) / 1e6,
+                                 "p99": self.stamp_age.q(99) / 1e6},
+                "bank_build_s": self.build_s, "config": self.config()}
+
+    def finish(self):
+        queues.drain(self.executor, lambda: sum(self.aligner.received.values()))  # queued input
+        self._take_inputs()
+        self._drain(time.monotonic() + 1e6)  # release what is still pending
+        self._status()
+        self.diag.publish()
+        if self.p["summary_path"]:
+            jsonio.write_json_atomic(self.p["summary_path"], self.summary())
+        if self.timing is not None:
+            self.timing.save(self.p["timing_path"])
+        time.sleep(0.1)
+        self.inputs.destroy_node()
+
+
+def main(args=None) -> int:
+    return node_main.run_node(MMAENode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

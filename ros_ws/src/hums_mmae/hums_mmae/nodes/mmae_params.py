@@ -1,0 +1,78 @@
+"""Parameters of the MMAE node and the bank they describe (ROS-free: `hums analyze` and the
+benchmarks rebuild the node's bank from a recorded /hums/mmae/config without rclpy).
+
+Documented, with their defaults, in config/mmae.params.yaml (checked against ``PARAMS`` by the
+tests).
+"""
+
+from __future__ import annotations
+
+from hums_runtime.parameters import Param
+from hums_sensors.sensors import sensor_set_from_params
+
+NODE_NAME = "hums_mmae"
+
+PARAMS = (
+    Param("sensors", ["tip"], "sensor groups the bank uses", choices=("tip", "hub", "accel")),
+    Param("tip_sigma", 1e-3, "tip response noise sigma the filters assume (m and rad)",
+          lambda v: 0 < v < 1, "0 < sigma < 1"),
+    Param("hub_sigma", 1000.0, "hub load noise sigma the filters assume (N and N m)",
+          lambda v: v > 0, "> 0"),
+    Param("accel_sigma_g", 0.007, "accelerometer noise sigma the filters assume (g)",
+          lambda v: v > 0, "> 0"),
+    Param("hypotheses", "level", "damage of the four damaged hypotheses: 'level' (bank damage "
+          "level below) or 'case3' (study case 3/4 severities)", choices=("level", "case3")),
+    Param("level", 3, "bank damage level k: every damaged hypothesis takes its k-th level",
+          lambda v: 1 <= v <= 5, "1..5"),
+    Param("samples_per_rev", 128, "samples per revolution N (must match the tacho)",
+          lambda v: 32 <= v <= 512, "32..512"),
+    Param("revs_per_run", 5, "revolutions per single run (must match the tacho)",
+          lambda v: 1 <= v <= 100, "1..100"),
+    Param("p_min", 5e-4, "lower bound of every hypothesis probability (E9); 0 = plain "
+          "recursion", lambda v: 0 <= v < 0.2, "0 <= p_min < 1/J"),
+    Param("gains", "periodic", "filter gains: cached periodic steady state or the "
+          "time-varying Riccati recursion", choices=("periodic", "riccati")),
+    Param("process_noise_scale", 1.0, "filters' process noise relative to the truth's",
+          lambda v: v > 0, "> 0"),
+    Param("discretization", "zoh", "filter model discretization: exact zero-order hold or the "
+          "first-order forms (E4, E5)",
+          choices=("zoh", "first_order")),
+    Param("sensor_timeout_s", 0.5, "a stream silent this long is treated as missing; an "
+          "incomplete sample is processed after this long (wall clock s)",
+          lambda v: 0.01 <= v <= 60, "0.01..60"),
+    Param("wait_for_tacho", False, "hold each revolution's samples until its own tacho pulse "
+          "arrives (else the phase is extrapolated from the last pulse and checked when the "
+          "pulse comes: no latency from a late pulse)"),
+    Param("max_pending", 4096, "samples buffered while waiting for their streams or tacho",
+          lambda v: 8 <= v <= 100000, "8..100000"),
+    Param("min_subscribers", 0, "before subscribing to the sensors, wait until every output "
+          "topic has this many subscribers (the recorder: 1)", lambda v: v >= 0, ">= 0"),
+    Param("discovery_timeout_s", 30.0, "give up (exit 3) when the output subscribers are not "
+          "there after this long", lambda v: v > 0, "> 0"),
+    Param("publish_probabilities", True, "publish /hums/mmae/probabilities every sample"),
+    Param("rotor_params_path", "", "rotor parameters YAML of the filter models; empty = "
+          "default"),
+    Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
+          lambda v: 0.05 <= v <= 60, "0.05..60"),
+    Param("summary_path", "", "JSON written at exit: counts, rejections, latency"),
+    Param("timing_path", "", "latency audit: .npy written at exit with, per sample, its stamp "
+          "and the wall times (ns) it was complete here and its probabilities were "
+          "published; empty: none"),
+)
+
+
+
+def bank_setup(p):
+    """hums_mmae.core.bank_setup.BankSetup from the node parameters (also used by analyze/bench)."""
+    from hums_mmae.core.bank_setup import BankSetup
+
+    severities = None
+    if p.get("hypotheses", "level") == "case3":
+        from hums_truth.faults import CASE3_SEVERITY
+
+        severities = dict(CASE3_SEVERITY)
+    return BankSetup(sensors=sensor_set_from_params(p), level=None if severities else p["level"],
+          severities=severities, samples_per_rev=p["samples_per_rev"],
+          p_min=p["p_min"], process_noise_scale=p["process_noise_scale"],
+          discretization=p["discretization"],
+          params_path=p.get("rotor_params_path") or None)

@@ -1,0 +1,132 @@
+"""The study cases of docs/method.md section 8: which cells each needs, and the figures and tables from them."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hums_mmae.core.experiment import design, doc_curve
+from hums_mmae.study.cells import CellSpec
+from hums_truth.faults import CASE3_SEVERITY, FAULT_NAMES, N_LEVELS
+
+TRUTHS = ('none',) + FAULT_NAMES
+NOISE_LEVELS = tuple(float(v) for v in np.logspace(-4, -2, 5))   # tip sigma [m, rad]
+CASE2_NOISE = (1e-4, 1e-3, 1e-2)   # the spec's two, and the noisiest level for contrast
+DOC_N = (5, 10, 20, 40)
+ROBUST_SCATTER = 0.2
+ROBUST_Q_SCALES = (1.0, 3.0)
+
+
+@dataclass
+class StudySettings:
+    runs: int = 150
+    seed: int = 0
+    samples_per_rev: int = 128
+    p_min: float = 5e-4
+    tol: float = 0.03
+    min_runs: int = 50
+    noise_levels: tuple = NOISE_LEVELS
+    levels: tuple = tuple(range(1, N_LEVELS + 1))
+    target_pfa: float = 0.05
+    target_pd: float = 0.95
+    extra: dict = field(default_factory=dict)
+
+    def spec(self, **kw) -> CellSpec:
+        return CellSpec(runs=self.runs, seed=self.seed, samples_per_rev=self.samples_per_rev,
+                        p_min=self.p_min, tol=self.tol, min_runs=min(self.min_runs, self.runs), **kw)
+
+
+def case1_specs(s: StudySettings):
+    return {('case1', truth, level, noise): s.spec(sensors='tip', noise=noise, level=level, truth=truth)
+            for truth in TRUTHS for level in s.levels for noise in s.noise_levels}
+
+
+def case34_specs(s: StudySettings, sensors: str, case: str, scatter=0.0, q_scale=1.0):
+    return {(case, sensors, truth, scatter, q_scale):
+            s.spec(sensors=sensors, severities='case3', truth=truth, scatter=scatter,
+                   process_noise_scale=q_scale) for truth in TRUTHS}
+
+
+def case5_specs(s: StudySettings):
+    """Elastic blade crack localisation: the undamaged truth and every true location."""
+    from hums_truth.elastic.params import ElasticParams
+    truths = ['none'] + [f'{loc:g}' for loc in ElasticParams.load().truth_locations]
+    return {('case5', truth): s.spec(blade='elastic', sensors='hub', level=None, truth=truth)
+            for truth in truths}
+
+
+def crack_table(results: dict) -> dict:
+    rows = {}
+    for key, r in results.items():
+        if key[0] != 'case5':
+            continue
+        rows[key[1]] = {'runs': r['n_runs'], 'identified': r['identified_model'],
+                        'identified_probability': r['identified_probability'],
+                        'correct_hypothesis': r['correct_hypothesis'], 'p_fa': r['p_fa'],
+                        'p_d': r['p_d'], 'p_i': r['p_i'], 'counts': r['counts']}
+    return rows
+
+
+def case7_specs(s: StudySettings):
+    out = {}
+    for sensors in ('hub', 'accel'):
+        for q in ROBUST_Q_SCALES:
+            out.update(case34_specs(s, sensors, 'case7', ROBUST_SCATTER, q))
+    return out
+
+
+# ----------------------------------------------------------------------------------- results
+def grid(results: dict, s: StudySettings, truth: str, metric: str) -> np.ndarray:
+    """(levels, noise) array of a cell metric of case 1."""
+    return np.array([[results[('case1', truth, lv, nz)][metric] for nz in s.noise_levels]
+                     for lv in s.levels], float)
+
+
+def case1_summary(results, s):
+    out = {'noise_levels': list(s.noise_levels), 'levels': list(s.levels),
+           'p_FA': grid(results, s, 'none', 'p_fa').tolist(), 'faults': {}}
+    for fault in FAULT_NAMES:
+        out['faults'][fault] = {'p_D': grid(results, s, fault, 'p_d').tolist(),
+                                'p_I': grid(results, s, fault, 'p_i').tolist(),
+                                'runs': grid(results, s, fault, 'n_runs').tolist()}
+    return out
+
+
+def case2_summary(results, s):
+    """DOC curves of the lag damper at 50 % (level 1) and the N needed; N contour for moisture."""
+    out = {'lag_damper': {}, 'moisture_N': None}
+    level = 1
+    for nz in sorted({min(s.noise_levels, key=lambda v: abs(np.log(v / n))) for n in CASE2_NOISE}):
+        p_fa = results[('case1', 'none', level, nz)]['p_fa']
+        p_d = results[('case1', 'lag_damper', level, nz)]['p_d']
+        curves = {n: doc_curve(n, p_fa, p_d) for n in DOC_N}
+        d = design(p_fa, p_d, s.target_pfa, s.target_pd)
+        out['lag_damper'][f'{nz:g}'] = {
+            'p_fa': p_fa, 'p_d': p_d, 'N': d.n_total, 'n_D': d.n_threshold, 'P_FA': d.P_FA,
+            'P_D': d.P_D, 'message': d.message,
+            'doc': {n: {'P_FA': c.p_fa.tolist(), 'P_D': c.p_d.tolist()} for n, c in curves.items()}}
+    needed = np.full((len(s.levels), len(s.noise_levels)), np.nan)
+    for i, lv in enumerate(s.levels):
+        for j, nz in enumerate(s.noise_levels):
+            p_fa = results[('case1', 'none', lv, nz)]['p_fa']
+            p_d = results[('case1', 'moisture', lv, nz)]['p_d']
+            if p_d > p_fa:
+                d = design(p_fa, p_d, s.target_pfa, s.target_pd)
+                needed[i, j] = d.n_total if d.achievable else np.nan
+    out['moisture_N'] = needed.tolist()
+    return out
+
+
+def table(results, case, sensors, scatter=0.0, q_scale=1.0):
+    """Monte-Carlo identification table: truth -> counts per identified hypothesis, rates."""
+    rows = {}
+    for truth in TRUTHS:
+        r = results[(case, sensors, truth, scatter, q_scale)]
+        rows[truth] = {'identified_counts': dict(zip(r['names'], r['identified_counts'])),
+                       'runs': r['n_runs'], 'p_fa': r['p_fa'], 'p_d': r['p_d'], 'p_i': r['p_i'],
+                       'mean_q': dict(zip(r['names'], r['mean_q']))}
+    return rows
+
+
+def case3_severity_labels():
+    return {name: CASE3_SEVERITY[name] for name in FAULT_NAMES}

@@ -1,0 +1,124 @@
+"""One Monte-Carlo cell of the study as a plain, hashable, JSON-able task.
+
+A cell's result is cached as JSON under <HUMS_CACHE_DIR>/cells/<key>.json, the key a hash of
+the cell settings and of the model sources (hums_truth.hypotheses), so an interrupted study
+resumes and a repeated one costs nothing, while a changed model invalidates the cache.
+The cell's seed is derived from the study seed and the settings, so the same cell gets the same
+noise whichever worker, scheduler or order runs it (Dask and local runs are identical).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from pathlib import Path
+
+from hums_truth.faults import CASE3_SEVERITY
+from hums_truth.hypotheses import _source_hash, cache_dir
+
+STUDY_VERSION = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class CellSpec:
+    sensors: str = 'tip'
+    noise: float | None = None        # tip sigma [m, rad]; None = nominal sigma of each group
+    level: int | None = 3             # bank damage level, or None with severities
+    severities: str | None = None     # 'case3': the one-level set of study cases 3, 4, 7
+    truth: str = 'none'               # true fault ('none' = undamaged), at the bank's level
+    runs: int = 150
+    seed: int = 0
+    scatter: float = 0.0              # blade-to-blade parameter variation of the truth
+    process_noise_scale: float = 1.0  # filters' Q compensation
+    samples_per_rev: int = 128
+    p_min: float = 5e-4
+    tol: float = 0.03
+    min_runs: int = 50
+    blade: str = 'rigid'              # 'elastic': study case 5, truth = crack location x/R or 'none'
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @property
+    def key(self) -> str:
+        text = json.dumps([STUDY_VERSION, _source_hash(), self.as_dict()], sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+    @property
+    def cell_seed(self) -> int:
+        settings = {k: v for k, v in self.as_dict().items() if k != 'seed'}
+        digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+        return (int(digest[:8], 16) + 7919 * int(self.seed)) % (2 ** 31)
+
+    def bank_setup(self):
+        from hums_mmae.core.bank_setup import BankSetup
+        from hums_mmae.study.rigid import sensor_set
+        severities = CASE3_SEVERITY if self.severities == 'case3' else None
+        return BankSetup(sensor_set(self.sensors, self.noise),
+                         level=None if severities else self.level, severities=severities,
+                         samples_per_rev=self.samples_per_rev, p_min=self.p_min,
+                         process_noise_scale=self.process_noise_scale)
+
+
+def cell_path(spec: CellSpec) -> Path:
+    """<HUMS_CELL_CACHE_DIR> if set (e.g. to compare two schedulers), else <cache>/cells."""
+    path = Path(os.environ['HUMS_CELL_CACHE_DIR']) if os.environ.get('HUMS_CELL_CACHE_DIR') \
+        else cache_dir() / 'cells'
+    path.mkdir(parents=True, exist_ok=True)
+    return path / f'{spec.key}.json'
+
+
+def cached_result(spec: CellSpec) -> dict | None:
+    path = cell_path(spec)
+    if path.exists():
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError:      # a torn write: recompute
+            return None
+    return None
+
+
+def _elastic_setup(spec: CellSpec):
+    from hums_mmae.study.elastic import ElasticBankSetup
+    return ElasticBankSetup(samples_per_rev=spec.samples_per_rev, p_min=spec.p_min,
+                            process_noise_scale=spec.process_noise_scale)
+
+
+def run_cell(spec_dict: dict) -> dict:
+    """Run (or read back) one cell; the Dask task function."""
+    from hums_mmae.study.rigid import study_cell
+    spec = CellSpec(**spec_dict)
+    hit = cached_result(spec)
+    if hit is not None:
+        hit['cached'] = True
+        return hit
+    if spec.blade == 'elastic':
+        from hums_mmae.study.elastic import elastic_study_cell
+        result = elastic_study_cell(spec.truth, runs=spec.runs, seed=spec.cell_seed, tol=spec.tol,
+                                    min_runs=spec.min_runs, setup=_elastic_setup(spec))
+    else:
+        setup = spec.bank_setup()
+        severity = None
+        if setup.severities is not None and spec.truth != 'none':
+            severity = setup.severities[spec.truth]
+        result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.cell_seed, severity=severity,
+                            scatter=spec.scatter, tol=spec.tol, min_runs=spec.min_runs)
+    result['spec'] = spec.as_dict()
+    result['key'] = spec.key
+    path = cell_path(spec)
+    tmp = path.with_suffix('.tmp')
+    tmp.write_text(json.dumps(result))
+    tmp.replace(path)
+    result['cached'] = False
+    return result
+
+
+def build_models(setup_dict: dict) -> str:
+    """Trim and linearize every hypothesis of a bank (fills the model cache); a Dask task."""
+    spec = CellSpec(**setup_dict)
+    if spec.blade == 'elastic':
+        _elastic_setup(spec).models()
+    else:
+        spec.bank_setup().models()
+    return spec.key

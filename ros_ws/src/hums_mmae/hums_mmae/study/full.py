@@ -1,0 +1,138 @@
+"""`hums study all` and one subcommand per case: cells -> results -> JSON, figures, report."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+from hums_mmae.study import cases as C
+from hums_mmae.study import figures as F
+from hums_mmae.study.case_names import CASES
+from hums_mmae.study.report import write_report
+from hums_mmae.study.runner import run_cells
+from hums_sensors import SensorSet
+from hums_truth.faults import CASE3_SEVERITY
+from hums_truth.params import RotorParams
+
+
+def _specs_for(names, s):
+    specs = {}
+    if {'tip', 'experiment'} & set(names):
+        specs.update(C.case1_specs(s))
+    if 'hub' in names:
+        specs.update(C.case34_specs(s, 'hub', 'case3'))
+    if 'accel' in names:
+        specs.update(C.case34_specs(s, 'accel', 'case4'))
+    if 'crack' in names:
+        specs.update(C.case5_specs(s))
+    if 'robustness' in names:
+        specs.update(C.case34_specs(s, 'hub', 'case3'))
+        specs.update(C.case34_specs(s, 'accel', 'case4'))
+        specs.update(C.case7_specs(s))
+    return specs
+
+
+def _time_histories(sensors: str, s):
+    from hums_mmae.core.bank_setup import BankSetup
+    from hums_mmae.study.rigid import sensor_set, single_run
+    setup = BankSetup(sensor_set(sensors, None), level=None, severities=CASE3_SEVERITY,
+                      samples_per_rev=s.samples_per_rev, p_min=s.p_min)
+    out = {}
+    for truth in C.TRUTHS:
+        severity = None if truth == 'none' else CASE3_SEVERITY[truth]
+        out[truth] = single_run(setup, truth, severity=severity, seed=s.seed)
+    return out
+
+
+def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dict:
+    s = settings or C.StudySettings()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    specs = _specs_for(names, s)
+    keys = list(specs)
+    results = dict(zip(keys, run_cells([specs[k] for k in keys], scheduler)))
+    t_cells = time.perf_counter() - t0
+    summary = {'settings': dataclasses.asdict(s), 'cases': {}, 'figures': []}
+    figures = []
+    if 'tip' in names or 'experiment' in names:
+        c1 = C.case1_summary(results, s)
+        summary['cases']['1_tip_contours'] = c1
+        if 'tip' in names:
+            figures += F.case1_figures(c1, out)
+        if 'experiment' in names:
+            c2 = C.case2_summary(results, s)
+            summary['cases']['2_statistical_experiment'] = c2
+            figures += F.case2_figures(c2, s.levels, s.noise_levels, out)
+    for name, case, sensors in (('hub', 'case3', 'hub'), ('accel', 'case4', 'accel')):
+        if name in names:
+            summary['cases'][f'{CASES[name]}_{sensors}_table'] = C.table(results, case, sensors)
+    if 'hub' in names:
+        hist = _time_histories('hub', s)
+        figures.append(F.time_history_figure(
+            hist, 'Case 3: hub loads, single-run hypothesis probabilities per true case',
+            out / 'case3_time_histories.png', s.samples_per_rev,
+            'One single run per true case with hub-load sensors (1 kN, 1 kN m): how fast and how '
+            'clearly the true hypothesis takes over; the grey band is the inspection interval whose '
+            'mean probability (E10) gives the verdict. All five runs use the same noise seed, so a '
+            'noise outlier shows at the same instant in every panel.'))
+        summary['cases']['3_hub_time_histories'] = {
+            t: {k: v for k, v in h.items() if k not in ('prob', 'time_s')} for t, h in hist.items()}
+    if 'robustness' in names:
+        rob = {}
+        for sensors, case in (('hub', 'case3'), ('accel', 'case4')):
+            rob[sensors] = {'nominal': C.table(results, case, sensors)}
+            for q in C.ROBUST_Q_SCALES:
+                rob[sensors][f'scatter {C.ROBUST_SCATTER:g}, Q x{q:g}^2'] = C.table(
+                    results, 'case7', sensors, C.ROBUST_SCATTER, q)
+        summary['cases']['7_robustness'] = rob
+    if 'crack' in names:
+        summary['cases']['5_elastic_crack'] = C.crack_table(results)
+    if 'signatures' in names:
+        from hums_truth.signatures import write_signatures
+        params = RotorParams.load()
+        sig = {}
+        for sensors in ('tip', 'hub', 'accel'):
+            rep = write_signatures(params, SensorSet.from_names([sensors]), out, s.samples_per_rev)
+            sig[sensors] = rep['peak_difference']
+            figures.append((Path(rep['figure']), f'Fault signatures with {sensors} sensors: the '
+                            'noise-free difference of each trimmed damaged rotor to the baseline over '
+                            'one revolution (rows: faults, lines: levels). What the bank must see '
+                            'through the noise; see docs/rotor.md for the physics of each.'))
+        summary['cases']['6_signatures_peak'] = sig
+        elastic = _elastic_signatures(out)
+        if elastic is not None:
+            summary['cases']['6_signatures_elastic'] = elastic[0]
+            figures.append(elastic[1])
+    summary['figures'] = [{'path': str(Path(p).name), 'caption': c} for p, c in figures]
+    summary['timing_s'] = {'cells': t_cells, 'total': time.perf_counter() - t0}
+    summary['cells'] = {'total': len(specs),
+                        'cached': sum(1 for r in results.values() if r.get('cached'))}
+    (out / 'study.json').write_text(json.dumps(summary, indent=1, default=_jsonable))
+    write_report(summary, out)
+    return summary
+
+
+def _elastic_signatures(out):
+    try:
+        from hums_mmae.study.elastic import write_elastic_signatures
+    except ImportError:
+        return None
+    rep = write_elastic_signatures(out)
+    return rep, (Path(rep['figure']), 'Crack signatures of the elastic hingeless blade (5 % loss of '
+                 'EI flap, EI chord and GJ in one element): hub-load difference of each true crack '
+                 'location to the undamaged blade over one revolution. The signature is mostly '
+                 'torsional (1/rev vertical force, torque, rolling moment) and shrinks almost '
+                 'linearly from root to tip, which is why outboard cracks are hard to place.')
+
+
+def _jsonable(value):
+    import numpy as np
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(type(value).__name__)

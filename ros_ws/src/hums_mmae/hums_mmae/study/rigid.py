@@ -1,0 +1,127 @@
+"""Single runs and Monte-Carlo cells of the articulated rotor (study cases 1, 3, 4).
+
+A cell is one (sensor set, noise, bank damage level, true fault) combination: the truth
+(hums_truth.simulate, nonlinear, fresh seeds per batch) is flown for all runs of a batch as
+arrays and the bank filters the batch at once (montecarlo.monte_carlo_cell).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from hums_mmae.core.bank_setup import BankSetup, true_fault
+from hums_mmae.core.decisions import fitness_per_revolution, single_run_decision
+from hums_mmae.core.montecarlo import monte_carlo_cell
+from hums_sensors import SensorSet
+from hums_truth.simulate import simulate_truth
+
+N_REVS = 5   # a single run (docs/method.md section 4)
+
+
+def sensor_set(names, noise: float | None) -> SensorSet:
+    """Sensor set with one noise sigma for the tip group (the study variable); others nominal."""
+    sensors = SensorSet.from_names(names)
+    if noise is None:
+        return sensors
+    if 'tip' not in sensors.names and len(sensors.names) == 1:
+        return SensorSet.from_names(sensors.names, {sensors.names[0]: noise})
+    return SensorSet.from_names(sensors.names, {'tip': noise} if 'tip' in sensors.names else {})
+
+
+def single_run(setup: BankSetup, fault_name: str, level=None, severity=None, seed=0, blade=0,
+               scatter=0.0) -> dict:
+    """One single run: truth, bank, per-revolution fitness and the verdict."""
+    params = setup.params()
+    fault = true_fault(fault_name, level if level is not None else setup.level, severity, blade)
+    bank = setup.bank()
+    rec = simulate_truth(params, fault, setup.sensors, n_runs=1, n_revs=N_REVS,
+                         samples_per_rev=setup.samples_per_rev, seed=seed, scatter=scatter)
+    bank.reset(1)
+    hist = bank.run(rec.z)
+    q = fitness_per_revolution(hist.prob, setup.samples_per_rev)[0]
+    decision = single_run_decision(hist.prob, setup.samples_per_rev)
+    names = setup.names
+    true_name = 'baseline' if fault is None else fault.name
+    identified = names[int(decision.identified[0])]
+    return {
+        'names': list(names), 'true': true_name,
+        'true_label': 'baseline' if fault is None else fault.label(),
+        'identified': identified, 'detected': bool(decision.detected[0]),
+        'correct': identified == true_name,
+        'fitness_per_revolution': q.tolist(),
+        'rejected_samples': int((hist.rejected != 0).sum()),
+        'time_s': rec.t_s.tolist(), 'prob': hist.prob[0].tolist(),
+    }
+
+
+def plot_single_run(result: dict, path, setup: BankSetup) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    prob = np.asarray(result['prob'])
+    n = setup.samples_per_rev
+    revs = np.arange(prob.shape[0]) / n
+    fig, (ax, axq) = plt.subplots(2, 1, figsize=(10.5, 6.5), sharex=True,
+                                  gridspec_kw={'height_ratios': [3, 1.4]})
+    for j, name in enumerate(result['names']):
+        ax.plot(revs, prob[:, j], lw=1.4, label=name)
+    for r in range(1, N_REVS):
+        ax.axvline(r, color='0.6', lw=0.7, ls=':')
+    ax.axvspan(N_REVS - 1, N_REVS, color='0.9', zorder=0, label='inspection interval $t_d$')
+    ax.set_ylabel('hypothesis probability $p_j$ (E9)')
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+    verdict = 'DAMAGE' if result['detected'] else 'no damage'
+    noise = ', '.join(f'{k} {v:g}' for k, v in setup.sensors.noise.items())
+    ax.set_title(f"Single run, {setup.sensors.label} sensors (noise sigma {noise}), truth: "
+                 f"{result['true_label']}\nverdict: {verdict}, identified {result['identified']}",
+                 fontsize=10)
+    q = np.asarray(result['fitness_per_revolution'])
+    width = 0.8 / q.shape[1]
+    for j, name in enumerate(result['names']):
+        axq.bar(np.arange(q.shape[0]) + 0.1 + (j + 0.5) * width, q[:, j], width, label=name)
+    axq.set_ylabel('fitness $q_j$ per rev (E10)')
+    axq.set_xlabel('rotor revolutions (tacho-aligned)')
+    axq.set_ylim(0, 1)
+    for ax_ in (ax, axq):
+        ax_.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50, tol=0.03,
+               min_runs=50, severity=None, scatter=0.0) -> dict:
+    """Monte-Carlo cell (docs/method.md section 5) with timing of its parts."""
+    params = setup.params()
+    fault = true_fault(fault_name, setup.level if severity is None else None, severity)
+    t0 = time.perf_counter()
+    bank = setup.bank()
+    t_models = time.perf_counter() - t0
+    timing = {'truth_s': 0.0}
+
+    def simulate(n_runs, batch_seed):
+        t = time.perf_counter()
+        rec = simulate_truth(params, fault, setup.sensors, n_runs=n_runs, n_revs=N_REVS,
+                             samples_per_rev=setup.samples_per_rev, seed=batch_seed, scatter=scatter)
+        timing['truth_s'] += time.perf_counter() - t
+        return rec.z
+
+    names = setup.names
+    true_index = names.index('baseline' if fault is None else fault.name)
+    t1 = time.perf_counter()
+    cell = monte_carlo_cell(simulate, bank, true_index, 0, max_runs=runs, batch=min(batch, runs),
+                            n_revs=N_REVS, samples_per_rev=setup.samples_per_rev, tol=tol,
+                            min_runs=min(min_runs, runs), seed=seed)
+    total = time.perf_counter() - t1
+    out = cell.to_dict()
+    out.update({
+        'sensors': setup.sensors.label, 'noise': setup.sensors.noise, 'level': setup.level,
+        'true': 'baseline' if fault is None else fault.label(),
+        'identified_model': names[int(np.argmax(cell.identified_counts))],
+        'timing_s': {'models': t_models, 'truth': timing['truth_s'],
+                     'bank_and_decisions': total - timing['truth_s'], 'cell_total': total},
+    })
+    return out

@@ -1,0 +1,367 @@
+"""`hums analyze BAG --out DIR [--json]`: recorded-flight analysis, no ROS graph needed.
+
+1. Reads the bag (rosbags; cut-off bags too): sensor messages, tacho, the bank set-up that the
+   MMAE node published (/hums/mmae/config), the recorded online probabilities and decisions.
+2. Re-runs the bank on the recorded measurements twice: (a) the node's own streaming path
+   (ros_align.SampleAligner + OnlineMMAE fed in recorded order), which must reproduce the
+   recorded probabilities to rounding; (b) the batch path ``FilterBank.run`` on every complete
+   run (E6-E9) with ``decisions.fitness_per_revolution`` (E10, E11).
+3. Compares both with the recorded probabilities and decisions (max |dp|, agreeing verdicts).
+4. Writes plots: probabilities.png (p_j(t), revolutions marked), fitness.png (q_j per
+   revolution), channels.png (measured vs the identified model's one-step prediction over the
+   last analysed run), and report.md / report.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from hums_mmae.tools import bagio, options
+from hums_runtime import system_topics
+
+
+class AnalysisError(RuntimeError):
+    pass
+
+
+def _cfg(msgs, topic):
+    if topic not in msgs or not msgs[topic]:
+        return None
+    return json.loads(msgs[topic][-1][1].data)
+
+
+def load_flight(bag) -> dict:
+    info = bagio.bag_info(bag)
+    topics = [t for t in info.topics if t != system_topics.DIAG_TOPIC]
+    msgs = bagio.load_messages(bag, topics)
+    mmae_cfg = _cfg(msgs, system_topics.MMAE_CONFIG_TOPIC)
+    truth_cfg = _cfg(msgs, system_topics.TRUTH_CONFIG_TOPIC)
+    if mmae_cfg is None:
+        raise AnalysisError(f"{info.path}: no {system_topics.MMAE_CONFIG_TOPIC} in the bag (the bank set-up "
+                            "is needed to re-run it)")
+    return {"info": info, "msgs": msgs, "mmae": mmae_cfg, "truth": truth_cfg}
+
+
+def rebuild_bank(cfg: dict):
+    from hums_mmae.nodes.mmae_params import bank_setup
+
+    p = dict(cfg["params"])
+    setup = bank_setup(p)
+    return setup, setup.bank(p.get("gains", "periodic"))
+
+
+def stream_offline(flight, setup, bank) -> dict:
+    """The MMAE node's path, fed with the recorded messages in recorded order."""
+    from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
+    from hums_sensors import messages as sm
+
+    p = flight["mmae"]["params"]
+    codec = sm.SensorCodec.from_sensor_set(setup.sensors)
+    aligner = SampleAligner(len(codec.channels), [s.key for s in codec.streams],
+                            p["samples_per_rev"], p["revs_per_run"], 1e9, 10**9)
+    mmae = OnlineMMAE(bank, p["samples_per_rev"], p["revs_per_run"])
+    events = []
+    for s in codec.streams:
+        for t, m in flight["msgs"].get(s.topic, []):
+            events.append((t, 1, s, m))
+    for t, m in flight["msgs"].get(system_topics.TACHO_TOPIC, []):
+        events.append((t, 0, None, m))
+    events.sort(key=lambda e: (e[0], e[1]))
+    samples, decisions, zs = [], [], {}
+    dt_ns = None
+
+    def drain(now):
+        for rs in aligner.poll(now):
+            zs[rs.stamp_ns] = rs.z.copy()
+            so, do = mmae.process(rs, dt_ns)
+            samples.extend(so)
+            decisions.extend(do)
+
+    for t, kind, s, m in events:
+        now = t / 1e9
+        if kind == 0:
+            try:
+                pulse = sm.tacho_from_msg(m)
+            except sm.SensorMessageError:
+                aligner.reject("tacho_inconsistent")
+                continue
+            if aligner.add_tacho(pulse):
+                dt_ns = pulse.dt_ns
+        else:
+            try:
+                stamp, idx, v = s.from_msg(m)
+            except sm.SensorMessageError:
+                aligner.reject("bad_message")
+                continue
+            aligner.add(s.key, stamp, idx, v, now)
+        drain(now)
+    # release what is left (the node does it at shutdown)
+    aligner.timeout = -1.0
+    drain(float("inf"))
+    rejected = dict(aligner.counts)
+    for k, v in mmae.counts.items():
+        rejected[k] = rejected.get(k, 0) + v
+    return {"samples": samples, "decisions": decisions, "z": zs,
+            "rejected": {k: v for k, v in rejected.items() if v}}
+
+
+def recorded_outputs(flight) -> tuple[dict, list]:
+    probs = {}
+    for _, m in flight["msgs"].get(system_topics.PROB_TOPIC, []):
+        probs[(int(m.run), int(m.sample))] = (bagio_stamp(m), np.asarray(m.probabilities, float),
+                                              bool(m.rejected))
+    decs = [m for _, m in flight["msgs"].get(system_topics.DECISION_TOPIC, [])]
+    return probs, decs
+
+
+def bagio_stamp(m) -> int:
+    return int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+
+
+def batch_runs(off, setup, bank, n_per_run) -> dict:
+    """FilterBank.run on every complete run of the offline stream."""
+    from hums_mmae.core.decisions import fitness_per_revolution
+
+    by_run: dict = {}
+    for so in off["samples"]:
+        by_run.setdefault(so.run, []).append(so)
+    out = {}
+    n_rev = setup.samples_per_rev
+    for run, ss in sorted(by_run.items()):
+        if len(ss) != n_per_run or [s.sample for s in ss] != list(range(n_per_run)):
+            continue
+        z = np.stack([off["z"].get(s.stamp_ns, np.full(len(bank.channels), np.nan)) for s in ss])
+        hist = bank.run(z[None], phase0=0, store_residuals=False)
+        q = fitness_per_revolution(hist.prob, n_rev)[0]
+        out[run] = {"prob": hist.prob[0], "fitness": q, "stamps": [s.stamp_ns for s in ss],
+                    "z": z}
+    return out
+
+
+def one_step_predictions(bank, j: int, z: np.ndarray) -> np.ndarray:
+    """Predicted measurements h x^- + y0 of hypothesis j over z (samples, m) from phase 0, with
+    the bank's periodic steady-state predictor gain (missing channels: no correction)."""
+    model = bank.models[j]
+    sol = bank.solutions[j] if getattr(bank, "solutions", None) is not None else None
+    x = np.array(model.x0, dtype=float)
+    n_ph = model.n_phases
+    pred = np.empty_like(z)
+    for i in range(z.shape[0]):
+        k = i % n_ph
+        yk = model.h[k] @ x + model.y0[k]
+        pred[i] = yk
+        r = np.where(np.isfinite(z[i]), z[i] - yk, 0.0)
+        x = model.phi[k] @ x + model.c[k] + (sol.gain[k] @ r if sol is not None else 0.0)
+    return pred
+
+
+def analyze(bag, out_dir, plots: bool = True) -> dict:
+    flight = load_flight(bag)
+    info = flight["info"]
+    setup, bank = rebuild_bank(flight["mmae"])
+    names = list(bank.names)
+    p = flight["mmae"]["params"]
+    n_rev, n_runrev = p["samples_per_rev"], p["revs_per_run"]
+    off = stream_offline(flight, setup, bank)
+    rec_probs, rec_decs = recorded_outputs(flight)
+
+    # (a) streaming re-run vs recorded
+    diffs, matched = [], 0
+    for so in off["samples"]:
+        r = rec_probs.get((so.run, so.sample))
+        if r is not None:
+            matched += 1
+            diffs.append(float(np.max(np.abs(r[1] - so.prob))))
+    stream_max = max(diffs) if diffs else None
+    # (b) batch re-run
+    batch = batch_runs(off, setup, bank, n_rev * n_runrev)
+    bdiffs = []
+    for run, b in batch.items():
+        for k, pr in enumerate(b["prob"]):
+            r = rec_probs.get((run, k))
+            if r is not None:
+                bdiffs.append(float(np.max(np.abs(r[1] - pr))))
+    batch_max = max(bdiffs) if bdiffs else None
+
+    rec_final = {int(d.run): str(d.identified_name) for d in rec_decs if d.final}
+    off_final = {d.run: names[d.identified] for d in off["decisions"] if d.final}
+    batch_final = {run: names[int(np.argmax(b["fitness"][n_runrev - 1]))]
+                   for run, b in batch.items() if b["fitness"].shape[0] >= n_runrev}
+    runs = sorted(set(rec_final) | set(off_final))
+    per_run = [{"run": r, "recorded": rec_final.get(r), "offline_stream": off_final.get(r),
+                "offline_batch": batch_final.get(r)} for r in runs]
+    agree = all(x["recorded"] == x["offline_stream"] for x in per_run if x["recorded"])
+    truth = flight["truth"] or {}
+    true_name = truth.get("fault") if truth.get("fault") not in (None, "none") else "baseline"
+    result = {
+        "bag": str(info.path), "bag_complete": info.complete, "topics": info.counts,
+        "true_case": truth.get("fault_label", "unknown"), "true_hypothesis": true_name,
+        "hypotheses": names, "sensors": flight["mmae"]["sensors"],
+        "samples_per_rev": n_rev, "revs_per_run": n_runrev,
+        "samples_recorded_probabilities": len(rec_probs),
+        "samples_offline": len(off["samples"]), "samples_compared": matched,
+        "max_abs_prob_diff_stream": stream_max, "max_abs_prob_diff_batch": batch_max,
+        "runs": per_run, "final_decisions_agree": agree,
+        "identification_rate": (sum(1 for x in per_run if x["offline_stream"] == true_name)
+                                / len(per_run)) if per_run else None,
+        "detection_rate": (sum(1 for x in per_run if x["offline_stream"] not in (None, "baseline"))
+                           / len(per_run)) if per_run else None,
+        "rejected_inputs": off["rejected"],
+        "verdicts": [{"runs_counted": int(m.runs_counted), "detections": int(m.detections),
+                      "decision": str(m.decision_name), "complete": bool(m.complete)}
+                     for _, m in flight["msgs"].get(system_topics.VERDICT_TOPIC, [])][-1:],
+    }
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if plots:
+        result["plots"] = make_plots(out, off, batch, bank, names, n_rev, n_runrev, truth)
+    (out / "report.json").write_text(json.dumps(result, indent=1, default=str))
+    (out / "report.md").write_text(report_md(result))
+    result["report"] = str(out / "report.md")
+    return result
+
+
+def make_plots(out: Path, off, batch, bank, names, n_rev, n_runrev, truth) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = {}
+    ss = off["samples"]
+    if not ss:
+        return files
+    t0 = ss[0].stamp_ns
+    t = np.array([(s.stamp_ns - t0) / 1e9 for s in ss])
+    P = np.stack([s.prob for s in ss])
+    fig, ax = plt.subplots(figsize=(11, 4.5))
+    for j, n in enumerate(names):
+        ax.plot(t, P[:, j], lw=1.2, label=n)
+    for s, tt in zip(ss, t):
+        if s.phase == 0:
+            ax.axvline(tt, color="k" if s.revolution == 0 else "0.8",
+                       lw=1.0 if s.revolution == 0 else 0.5, zorder=0)
+    ax.set_xlabel("time since first analysed sample [s]  (grey: revolutions, black: run starts)")
+    ax.set_ylabel("hypothesis probability p_j")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"MMAE probabilities (true case: {truth.get('fault_label', '?')})")
+    ax.legend(loc="center right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "probabilities.png", dpi=110)
+    plt.close(fig)
+    files["probabilities"] = str(out / "probabilities.png")
+
+    decs = off["decisions"]
+    if decs:
+        Q = np.stack([d.fitness for d in decs])
+        fig, ax = plt.subplots(figsize=(11, 3.8))
+        x = np.arange(len(decs))
+        bottom = np.zeros(len(decs))
+        for j, n in enumerate(names):
+            ax.bar(x, Q[:, j], bottom=bottom, label=n, width=0.85)
+            bottom += Q[:, j]
+        ax.set_xticks(x, [f"r{d.run}.{d.revolution + 1}" + ("*" if d.final else "") for d in decs],
+                      rotation=90, fontsize=7)
+        ax.set_ylabel("fitness q_j (E10)")
+        ax.set_xlabel("run.revolution  (* = the single-run verdict revolution)")
+        ax.set_title("fitness per revolution")
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+        fig.tight_layout()
+        fig.savefig(out / "fitness.png", dpi=110)
+        plt.close(fig)
+        files["fitness"] = str(out / "fitness.png")
+
+    if batch:
+        run = max(batch)
+        b = batch[run]
+        j = int(np.argmax(b["fitness"][-1]))
+        z = b["z"]
+        pred = one_step_predictions(bank, j, z)
+        chans = list(bank.channels)
+        m = len(chans)
+        cols = 3 if m > 6 else 2
+        rows = int(np.ceil(m / cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(12, 1.9 * rows + 0.8), sharex=True,
+                                 squeeze=False)
+        tt = np.arange(z.shape[0]) / n_rev
+        unit_of = dict(zip((truth or {}).get("channels", []), (truth or {}).get("units", [])))
+        for i, c in enumerate(chans):
+            ax = axes[i // cols][i % cols]
+            ax.plot(tt, z[:, i], ".", ms=1.5, color="0.5", label="measured")
+            ax.plot(tt, pred[:, i], lw=1.0, color="C3", label=f"predicted ({names[j]})")
+            ax.set_title(c, fontsize=8)
+            ax.set_ylabel(f"[{unit_of.get(c, '?')}]", fontsize=7)
+            ax.tick_params(labelsize=7)
+        for i in range(m, rows * cols):
+            axes[i // cols][i % cols].axis("off")
+        axes[0][0].legend(fontsize=7)
+        fig.supxlabel("revolutions into the run")
+        fig.suptitle(f"run {run}: measured vs one-step prediction of the identified model "
+                     f"{names[j]}", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(out / "channels.png", dpi=100)
+        plt.close(fig)
+        files["channels"] = str(out / "channels.png")
+    return files
+
+
+def report_md(r: dict) -> str:
+    def f(x):
+        return "n/a" if x is None else f"{x:.3g}"
+
+    lines = [f"# Flight analysis: {Path(r['bag']).name}", "",
+             f"- bag: `{r['bag']}` ("
+             + ("complete" if r["bag_complete"] else "cut off, read up to its last complete chunk")
+             + ")",
+             f"- true case: **{r['true_case']}**; bank: {', '.join(r['hypotheses'])} on "
+             f"{'+'.join(r['sensors'])}, N={r['samples_per_rev']} samples/rev, "
+             f"{r['revs_per_run']} revs/run",
+             f"- samples: {r['samples_recorded_probabilities']} recorded probabilities, "
+             f"{r['samples_offline']} re-run offline, {r['samples_compared']} compared",
+             f"- max |p_offline - p_recorded|: streaming path {f(r['max_abs_prob_diff_stream'])}, "
+             f"batch FilterBank.run {f(r['max_abs_prob_diff_batch'])}",
+             f"- identification rate {f(r['identification_rate'])}, detection rate "
+             f"{f(r['detection_rate'])} over {len(r['runs'])} runs; recorded and re-run final "
+             f"decisions {'agree' if r['final_decisions_agree'] else 'DISAGREE'}",
+             f"- rejected / repaired inputs: {r['rejected_inputs'] or 'none'}", ""]
+    if r["verdicts"]:
+        v = r["verdicts"][-1]
+        lines += [f"Ground-station verdict: **{v['decision']}** ({v['detections']} of "
+                  f"{v['runs_counted']} runs detected damage{', complete' if v['complete'] else ''}).",
+                  ""]
+    lines += ["| run | recorded | re-run (stream) | re-run (batch) |", "|---|---|---|---|"]
+    for x in r["runs"]:
+        lines.append(f"| {x['run']} | {x['recorded']} | {x['offline_stream']} | "
+                     f"{x['offline_batch']} |")
+    lines.append("")
+    for k, pth in (r.get("plots") or {}).items():
+        lines.append(f"![{k}]({Path(pth).name})")
+    return "\n".join(lines) + "\n"
+
+
+def run(args) -> int:
+    try:
+        r = analyze(args.bag, args.out, plots=not args.no_plots)
+    except (AnalysisError, bagio.BagError) as e:
+        print(f"hums analyze: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(r, indent=1, default=str))
+    else:
+        print(Path(r["report"]).read_text())
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="hums analyze", description=__doc__.split("\n\n")[0])
+    options.add_analyze_arguments(p)
+    return run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

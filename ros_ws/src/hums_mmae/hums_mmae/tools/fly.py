@@ -1,0 +1,73 @@
+"""`hums fly`: a simulated flight through the launch script ros_ws/launch/hums_flight.py.
+
+The launch script is the example users copy; this module only finds and runs it, so `hums fly`
+and `python ros_ws/launch/hums_flight.py` are the same thing.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+from hums_runtime import environment
+
+SCRIPT = "hums_flight.py"
+
+
+def launch_script_path() -> Path:
+    candidates = [environment.workspace_root() / "ros_ws" / "launch" / SCRIPT]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.insert(0, Path(get_package_share_directory("hums_mmae")) / "launch" / SCRIPT)
+    except Exception:  # noqa: BLE001 - not in the ament index: the source tree
+        pass
+    for c in candidates:
+        if c.exists():
+            return c
+    raise FileNotFoundError(f"launch script {SCRIPT} not found in {[str(c) for c in candidates]}")
+
+
+def load_launch_script():
+    path = launch_script_path()
+    spec = importlib.util.spec_from_file_location("hums_flight_launch", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def add_arguments(p) -> None:
+    load_launch_script().add_arguments(p)
+
+
+def run(args) -> int:
+    mod = load_launch_script()
+    log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
+    if args.json:
+        args.quiet = True
+    try:
+        r = mod.fly(args, log=log)
+    except mod.LaunchError as e:
+        print(f"hums fly: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(r, indent=1, default=str))
+    else:
+        mod.print_result(r)
+    if r["exit_code"]:
+        print(f"hums fly: {r.get('error')}", file=sys.stderr)
+    return int(r["exit_code"])
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="hums fly", description=__doc__.split("\n\n")[0])
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

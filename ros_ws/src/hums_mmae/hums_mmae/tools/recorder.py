@@ -1,0 +1,159 @@
+"""Recorder node: every topic of the HUMS system into a rosbag2 directory with MCAP storage.
+
+Subscriptions are raw (serialized CDR, never deserialized). They belong to a reader node that no
+executor spins: a timer takes everything queued for them every ``take_period_s`` (one wake-up per
+period instead of one per message: at 1x with every sensor that is ~4000 messages/s, and the
+recorder shares 2 cores with the nodes it records), and each message is written with the time
+DDS received it (rmw ``received_timestamp``, realtime clock, ns) as log time, in log-time order.
+The bag has ros2msg schemas for every type, the hums_interfaces types registered from their .msg
+text. Chunks are small and flushed to disk every ``flush_period_s``,
+so a bag cut off by a crash (kill -9) is readable up to its last complete chunk
+(``hums_mmae.tools.bagio.read_bag`` reads it, ``python -m hums_mmae.tools.recorder --recover BAG`` rewrites
+it complete). SIGINT / SIGTERM finalize the bag (metadata.yaml, MCAP summary) and exit 0.
+
+Run:  python -m hums_mmae.tools.recorder --ros-args --params-file recorder.params.yaml -p bag_path:=bags/x
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from rclpy.node import Node
+
+from hums_mmae.tools import bagio
+from hums_runtime import diagnostics, environment, jsonio, node_main, parameters, queues, system_topics
+from hums_runtime.parameters import Param
+
+NODE_NAME = "hums_recorder"
+
+PARAMS = (
+    Param("bag_path", "", "rosbag2 directory to create (must not exist); empty: "
+          "bags/recording_<date>_<time> under the workspace"),
+    Param("topics", [""], "topics to record; [''] = every topic of the HUMS system "
+          "(sensors, tacho, configs, probabilities, decisions, verdicts, /diagnostics)"),
+    Param("chunk_bytes", 262144, "MCAP chunk size in bytes: a chunk is closed and flushed when "
+          "it reaches this size", lambda v: 1024 <= v <= 64 * 2**20, "1 KiB .. 64 MiB"),
+    Param("flush_period_s", 0.25, "close and flush the open chunk at least this often (s): "
+          "the most a crash can lose", lambda v: 0.01 <= v <= 60.0, "0.01 .. 60 s"),
+    Param("take_period_s", 0.02, "how often the queued messages are taken from DDS (s); the "
+          "log time is their DDS reception time whatever the period (the queues are 10000 "
+          "deep)", lambda v: 0.001 <= v <= 0.5, "0.001 .. 0.5 s"),
+    Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
+          lambda v: 0.05 <= v <= 60.0, "0.05 .. 60 s"),
+    Param("summary_path", "", "JSON file written at exit with per-topic message counts; "
+          "empty: none"),
+)
+
+
+def default_bag_path() -> Path:
+    return environment.workspace_root() / "bags" / datetime.now().strftime("recording_%Y%m%d_%H%M%S")
+
+
+class RecorderNode(Node):
+    node_name = NODE_NAME
+
+    def __init__(self, shutdown=None, executor=None):
+        super().__init__(NODE_NAME)
+        p = parameters.declare_params(self, PARAMS)
+        self.p = p
+        topics = [t for t in p["topics"] if t] or list(system_topics.SYSTEM_TOPIC_TYPES)
+        unknown = [t for t in topics if t not in system_topics.SYSTEM_TOPIC_TYPES]
+        if unknown:
+            raise parameters.ParameterError(f"parameter 'topics': unknown topic(s) {unknown}; known: "
+                                    f"{list(system_topics.SYSTEM_TOPIC_TYPES)}")
+        self.bag_path = Path(p["bag_path"]) if p["bag_path"] else default_bag_path()
+        if self.bag_path.exists():
+            raise parameters.ParameterError(f"parameter 'bag_path': {self.bag_path} exists already")
+        self.writer = bagio.BagWriter(self.bag_path, p["chunk_bytes"], p["flush_period_s"])
+        self.t_start = time.monotonic()
+        # the readers' node is never spun: its messages wait in DDS until _take
+        self.readers = Node(NODE_NAME + "_readers")
+        self.subs = []
+        for topic in topics:
+            typ = system_topics.SYSTEM_TOPIC_TYPES[topic]
+            self.writer.add_topic(topic, typ)
+            cls = system_topics.msg_class(typ)
+            self.subs.append((topic, self.readers.create_subscription(
+                cls, topic, queues.not_executed, system_topics.topic_qos(topic), raw=True)))
+        self.pending = []  # taken, received after the last take's cut: the next take
+        self.create_timer(p["take_period_s"], self._take)
+        self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_recorder",
+                                   period_s=p["diagnostics_period_s"], stale_after_s=1e9)
+        self.create_timer(min(p["flush_period_s"], 0.25), self._flush)
+        self.status_timer = self.create_timer(p["diagnostics_period_s"], self._status)
+        self._last = (time.monotonic(), 0)
+        self.get_logger().info(f"recording {len(topics)} topics into {self.bag_path}")
+        print(f"HUMS_READY {NODE_NAME} {self.bag_path}", flush=True)
+
+    def _take(self, final: bool = False) -> int:
+        """Everything queued, written in reception order. A message received after this
+        take began waits for the next take (final: written now), so that across takes the
+        bag stays in log-time order too."""
+        cut = time.time_ns()
+        batch, self.pending = self.pending, []
+        for topic, sub in self.subs:
+            batch.extend((info["received_timestamp"] or cut, topic, raw)
+                         for raw, info in queues.take_raw(sub))
+        if not final:
+            self.pending = [m for m in batch if m[0] > cut]
+            batch = [m for m in batch if m[0] <= cut]
+        batch.sort(key=_log_time)
+        write = self.writer.write
+        for t, topic, raw in batch:
+            write(topic, t, raw)
+        return len(batch)
+
+    def _flush(self):
+        self.writer.flush()
+
+    def _status(self):
+        now, total = time.monotonic(), sum(self.writer.counts.values())
+        rate = (total - self._last[1]) / max(now - self._last[0], 1e-9)
+        self._last = (now, total)
+        values = {"messages [count]": total, "rate [msg/s]": rate,
+                  "bag size [MiB]": self.writer.bytes / 2**20,
+                  "recording time [s]": now - self.t_start}
+        values.update({f"{t} [count]": n for t, n in self.writer.counts.items()})
+        self.diag.set("bag", diagnostics.OK, f"recording {self.bag_path.name}", values)
+
+    def finish(self):
+        # no own /diagnostics from here on: everything we published is then also recorded
+        self.status_timer.cancel()
+        if self.diag.timer is not None:
+            self.diag.timer.cancel()
+        # take whatever is still queued for us (we stop last: everything published is in)
+        drained = queues.drain(self.executor, lambda: sum(self.writer.counts.values()))
+        drained += self._take(final=True)
+        if drained:
+            self.get_logger().info(f"drained {drained} queued messages before closing")
+        for _, s in self.subs:
+            self.readers.destroy_subscription(s)
+        self.readers.destroy_node()
+        self.writer.close()
+        summary = {"node": NODE_NAME, "bag": str(self.bag_path),
+                   "recorded": dict(self.writer.counts),
+                   "published": {system_topics.DIAG_TOPIC: self.diag.published},
+                   "bytes": self.writer.bytes}
+        if self.p["summary_path"]:
+            jsonio.write_json_atomic(self.p["summary_path"], summary)
+        self.get_logger().info(f"bag closed: {sum(self.writer.counts.values())} messages")
+
+
+def _log_time(m):
+    return m[0]
+
+
+def main(args=None) -> int:
+    argv = list(sys.argv if args is None else args)
+    if len(argv) >= 3 and argv[1] == "--recover":
+        out = bagio.recover_bag(argv[2], argv[3] if len(argv) > 3 else None)
+        print(out)
+        return 0
+    return node_main.run_node(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

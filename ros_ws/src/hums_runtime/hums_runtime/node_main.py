@@ -1,0 +1,119 @@
+"""The main of a HUMS node process: loopback environment, rclpy init without rclpy's own signal
+handlers, SIGINT/SIGTERM -> orderly finish, the EventsExecutor loop, and a clean shutdown."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from .environment import ensure_ros_env
+from .parameters import ParameterError
+
+
+class Shutdown:
+    """SIGINT/SIGTERM -> a flag (the node finishes its work, flushes, exits 0)."""
+
+    def __init__(self):
+        self.requested = threading.Event()
+        self.signal = None
+
+    def install(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum, frame):  # noqa: ARG002
+        self.signal = signum
+        self.requested.set()
+
+
+def make_executor(kind: str = "events"):
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor()
+        except Exception:  # noqa: BLE001 - older rclpy: fall back
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def run_node(node_type: Callable[..., Any], argv: Sequence[str] | None = None,
+             executor_kind: str = "events") -> int:
+    """Standard main of a HUMS node process.
+
+    ``node_type(shutdown, executor)`` builds the node (a ``Node`` subclass: it declares and
+    validates its parameters, and may wait for discovery on ``executor``); the node may
+    define ``start()`` (called once the start-up garbage is collected and frozen: a stream that
+    starts in the constructor would have its first samples held up by that full collection),
+    ``step()`` (called every loop turn, returns False when finished), ``finish()``
+    (called once on the way out), and ``exit_code``. Parameter errors exit with code 2 and one
+    clear line on stderr.
+    """
+    ensure_ros_env()
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    argv = list(sys.argv if argv is None else argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    shutdown = Shutdown().install()
+    executor = make_executor(executor_kind)
+    node = None
+    code = 0
+    try:
+        name = getattr(node_type, "node_name", node_type.__name__)
+        try:
+            node = node_type(shutdown, executor)
+        except (ParameterError, ValueError) as e:
+            print(f"[{name}] parameter error: {e}", file=sys.stderr, flush=True)
+            return 2
+        except Exception as e:  # noqa: BLE001 - start-up failure: one clear line, exit 3
+            print(f"[{name}] failed to start: {e}", file=sys.stderr, flush=True)
+            return 3
+        executor.add_node(node)
+        # everything built at start-up (modules, models, caches) goes to the permanent generation:
+        # later full collections then only walk the few objects of the running loop (no 10-100 ms
+        # pauses in the middle of the sample stream)
+        import gc
+
+        gc.collect()
+        gc.freeze()
+        start = getattr(node, "start", None)  # e.g. the truth's flight: after the freeze
+        if start is not None:
+            start()
+        step = getattr(node, "step", None)
+        while not shutdown.requested.is_set():
+            executor.spin_once(timeout_sec=0.05)
+            if step is not None and step() is False:
+                break
+        code = int(getattr(node, "exit_code", 0) or 0)
+    except KeyboardInterrupt:
+        code = 0
+    finally:
+        if node is not None:
+            fin = getattr(node, "finish", None)
+            if fin is not None:
+                try:
+                    fin()
+                    code = code or int(getattr(node, "exit_code", 0) or 0)  # set by finish()
+                except Exception as e:  # noqa: BLE001 - report, still shut down
+                    print(f"[{node.get_name()}] error while finishing: {e!r}", file=sys.stderr,
+                          flush=True)
+                    code = code or 1
+            try:
+                executor.remove_node(node)
+            except Exception:  # noqa: BLE001
+                pass
+            node.destroy_node()
+        try:
+            executor.shutdown()
+        except Exception:  # noqa: BLE001
+            pass
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code

@@ -1,0 +1,84 @@
+"""The system's topic contract: names, ROS types, QoS profiles (the recorder, replay, monitor and
+every node read them here, so a topic is named once)."""
+
+from __future__ import annotations
+
+TACHO_TOPIC = "/hums/tacho"
+SENSOR_PREFIX = "/hums/sensors"
+PROB_TOPIC = "/hums/mmae/probabilities"
+DECISION_TOPIC = "/hums/mmae/decision"
+VERDICT_TOPIC = "/hums/ground_station/verdict"
+DIAG_TOPIC = "/diagnostics"
+TRUTH_CONFIG_TOPIC = "/hums/truth/config"  # std_msgs/String, JSON of the flown case (latched)
+MMAE_CONFIG_TOPIC = "/hums/mmae/config"  # std_msgs/String, JSON of the bank set-up (latched)
+
+# topic -> ROS type name, for the complete system (recorder, replay, monitor use it)
+SENSOR_TOPIC_TYPES = {
+    f"{SENSOR_PREFIX}/tip": "sensor_msgs/msg/JointState",
+    f"{SENSOR_PREFIX}/hub": "geometry_msgs/msg/WrenchStamped",
+    f"{SENSOR_PREFIX}/accel/pilot_seat": "sensor_msgs/msg/Imu",
+    f"{SENSOR_PREFIX}/accel/wing_tip": "sensor_msgs/msg/Imu",
+    f"{SENSOR_PREFIX}/accel/hub": "sensor_msgs/msg/Imu",
+}
+SYSTEM_TOPIC_TYPES = {
+    **SENSOR_TOPIC_TYPES,
+    TACHO_TOPIC: "hums_interfaces/msg/Tacho",
+    TRUTH_CONFIG_TOPIC: "std_msgs/msg/String",
+    MMAE_CONFIG_TOPIC: "std_msgs/msg/String",
+    PROB_TOPIC: "hums_interfaces/msg/HypothesisProbabilities",
+    DECISION_TOPIC: "hums_interfaces/msg/RevolutionDecision",
+    VERDICT_TOPIC: "hums_interfaces/msg/GroundStationVerdict",
+    DIAG_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+}
+# transient-local: late joiners (a restarted ground station, a monitor) get the history
+LATCHED_TOPICS = (DECISION_TOPIC, VERDICT_TOPIC, TRUTH_CONFIG_TOPIC, MMAE_CONFIG_TOPIC)
+
+CUSTOM_MSG_NAMES = ("Tacho", "HypothesisProbabilities", "RevolutionDecision",
+                    "GroundStationVerdict")
+
+
+def qos(kind: str):
+    """QoS profiles of the system: 'sensor', 'stream', 'latched', 'diagnostics', 'verdict'.
+
+    Sensors and per-sample outputs are RELIABLE with a deep KEEP_LAST history (about 3 s at
+    1x with 128 samples/rev, 3 s at 5x would be 10k) so a briefly busy subscriber loses nothing;
+    decisions and verdicts are TRANSIENT_LOCAL so a (re)started ground station or monitor gets
+    the recent history.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    if kind in ("sensor", "stream"):
+        return QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    if kind == "latched":
+        return QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    if kind == "verdict":
+        return QoSProfile(depth=50, history=HistoryPolicy.KEEP_LAST,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    if kind == "diagnostics":
+        return QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    raise ValueError(f"unknown QoS kind {kind!r}")
+
+
+def topic_qos(topic: str):
+    if topic == VERDICT_TOPIC:
+        return qos("verdict")
+    if topic in LATCHED_TOPICS:
+        return qos("latched")
+    if topic == DIAG_TOPIC:
+        return qos("diagnostics")
+    return qos("stream")
+
+
+def msg_class(type_name: str):
+    """'pkg/msg/Name' -> message class."""
+    import importlib
+
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)

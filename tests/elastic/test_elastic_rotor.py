@@ -13,8 +13,8 @@ from hums_truth.elastic.rotor import ElasticRotor
 from hums_truth.elastic.threads import single_blas_thread
 from hums_truth.elastic.trim import solve_trim
 from hums_truth.elastic.truth import simulate_truth
+from hums_truth.harmonics import harmonic_amplitudes
 from hums_truth.linearize import LinearRotorModel, _jacobians
-from hums_truth.signatures import harmonic_amplitudes
 
 
 def rms(a):

@@ -185,7 +185,7 @@ import time
 t = time.time()
 from hums_sensors import SensorSet
 from hums_truth.params import RotorParams
-from hums_truth.simulate import simulate_truth
+from hums_truth.rigid.truth import simulate_truth
 from hums_mmae.system import BankSetup, true_fault
 s = SensorSet.from_names(['tip'], noise={'tip': 1e-3})
 BankSetup(sensors=s, level=3, samples_per_rev=128).bank()

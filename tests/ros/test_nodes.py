@@ -64,7 +64,7 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
     from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
     from hums_sensors import SensorSet
     from hums_truth.params import RotorParams
-    from hums_truth.simulate import simulate_truth
+    from hums_truth.rigid.truth import simulate_truth
 
     sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
     rec = simulate_truth(RotorParams.load(), None, sensors, n_runs=1, seed=3)
@@ -157,7 +157,7 @@ def test_mmae_node_wakes_on_the_last_stream_and_takes_the_others(ros, spawn, tmp
     from hums_interfaces.msg import HypothesisProbabilities, Tacho
     from hums_sensors import SensorSet
     from hums_truth.params import RotorParams
-    from hums_truth.simulate import simulate_truth
+    from hums_truth.rigid.truth import simulate_truth
 
     sensors = SensorSet.from_names(["tip", "hub"], noise={"tip": 1e-3, "hub": 1e3})
     rec = simulate_truth(RotorParams.load(), None, sensors, n_runs=1, n_revs=3, seed=4)

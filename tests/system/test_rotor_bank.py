@@ -5,8 +5,8 @@ import pytest
 from hums_mmae.decisions import single_run_decision
 from hums_mmae.study import sensor_set, study_cell
 from hums_mmae.system import BankSetup
-from hums_truth.faults import Fault
-from hums_truth.simulate import simulate_truth
+from hums_truth.rigid.faults import Fault
+from hums_truth.rigid.truth import simulate_truth
 
 
 def tip_setup(noise, level=3, p_min=5e-4):

@@ -1,8 +1,8 @@
 """Shared fixtures of the rotor-model tests: parameters and the trimmed hypotheses (cached)."""
 import pytest
 
-from hums_truth.hypotheses import trimmed_rotor
 from hums_truth.params import RotorParams
+from hums_truth.rigid.hypotheses import trimmed_rotor
 
 
 @pytest.fixture(scope='session')

@@ -1,4 +1,4 @@
-"""The numba backend of the truth equations (fast_eom.py) equals the numpy reference.
+"""The numba backend of the truth equations (rigid/fast_eom.py) equals the numpy reference.
 
 Random states near the trimmed orbit, with and without process noise, per-blade parameter
 overrides, per-run trim loads, locked coordinate groups, B = 1 and B = 7; every snapshot field.
@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from hums_sensors import SensorSet
-from hums_truth import fast_eom
-from hums_truth.articulated import ArticulatedRotor
-from hums_truth.faults import BLADE_PARAMETERS
 from hums_truth.integrate import rk4_interval, sample_interval
-from hums_truth.simulate import simulate_truth
+from hums_truth.rigid import fast_eom
+from hums_truth.rigid.faults import BLADE_PARAMETERS
+from hums_truth.rigid.rotor import ArticulatedRotor
+from hums_truth.rigid.truth import simulate_truth
 
 RTOL = 1e-10
 SNAPSHOT_FIELDS = ('flap', 'lag', 'elastic_pitch', 'tip_flap_displacement', 'tip_lag_displacement',
@@ -110,7 +110,7 @@ def test_locked_groups(params, baseline, locked):
 
 
 def test_uniform_inflow_without_pitch_aero_damping_and_a_fault(params, baseline):
-    from hums_truth.faults import Fault
+    from hums_truth.rigid.faults import Fault
     rotor, trim = baseline
     other = params.replace(inflow='uniform', pitch_aero_damping=False, twist=-0.1)
     fast, ref = pair(other, Fault('moisture', level=5, blade=1), trim_load=rotor.trim_load.copy())

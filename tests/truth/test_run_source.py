@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from hums_sensors import SensorSet
+from hums_truth.rigid.truth import simulate_truth
 from hums_truth.run_source import IDLE_MAX_CPU_FRACTION, RunSource, in_flight_policy
-from hums_truth.simulate import simulate_truth
 
 TIP = SensorSet.from_names(['tip'], noise={'tip': 1e-3})
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from hums_sensors import SensorSet
-from hums_truth.hypotheses import trimmed_rotor
 from hums_truth.linearize import linearize
+from hums_truth.rigid.hypotheses import trimmed_rotor
 
 TIP = SensorSet.from_names(['tip'])
 

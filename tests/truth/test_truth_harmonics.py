@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from hums_sensors import SensorSet
-from hums_truth.faults import FAULT_NAMES, Fault
-from hums_truth.signatures import harmonic_amplitudes, trimmed_output
+from hums_truth.harmonics import harmonic_amplitudes
+from hums_truth.rigid.faults import FAULT_NAMES, Fault
+from hums_truth.rigid.signatures import trimmed_output
 
 HUB = SensorSet.from_names(['hub'])
 

@@ -1,7 +1,7 @@
 """The model check of issue 2: spec frequency ranges, Floquet stability, trim, linearization."""
 import pytest
 
-from hums_truth.check import SPEC_RANGES, model_check
+from hums_truth.rigid.check import SPEC_RANGES, model_check
 
 
 @pytest.fixture(scope='module')

@@ -5,10 +5,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hums_sensors import SensorError, SensorSet
-from hums_truth.articulated import ArticulatedRotor
-from hums_truth.faults import Fault
 from hums_truth.integrate import check_samples_per_rev
 from hums_truth.params import ParameterError, RotorParams
+from hums_truth.rigid.faults import Fault
+from hums_truth.rigid.rotor import ArticulatedRotor
 
 BASE = RotorParams.load()
 

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from hums_sensors import SensorSet
-from hums_truth.signatures import trimmed_output
-from hums_truth.simulate import simulate_truth
+from hums_truth.rigid.signatures import trimmed_output
+from hums_truth.rigid.truth import simulate_truth
 
 TIP = SensorSet.from_names(['tip'], noise={'tip': 1e-3})
 

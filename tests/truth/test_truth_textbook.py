@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from hums_truth import aero
-from hums_truth.articulated import ArticulatedRotor
 from hums_truth.integrate import integrate
-from hums_truth.kinematics import rot_x, rot_y, rot_z
 from hums_truth.linearize import _jacobians, _steps
+from hums_truth.rigid.kinematics import rot_x, rot_y, rot_z
+from hums_truth.rigid.rotor import ArticulatedRotor
 
 
 def blade_kinetic_energy(params, q, qd, t, theta0, h=1e-6):

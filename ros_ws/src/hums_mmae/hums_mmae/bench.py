@@ -10,7 +10,7 @@ import tracemalloc
 
 import numpy as np
 
-from hums_truth.simulate import simulate_truth
+from hums_truth.rigid.truth import simulate_truth
 
 from .bench_core import bench_memory, bench_monte_carlo, bench_single_run
 from .study import N_REVS, sensor_set, study_cell

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hums_truth.faults import FAULT_NAMES
+from hums_truth.rigid.faults import FAULT_NAMES
 
 FAULT_CHOICES = ('none',) + FAULT_NAMES
 
@@ -60,8 +60,8 @@ def cmd_model_check(args):
         text = json.dumps({k: v for k, v in result.items() if k in ('passed', 'failures')})
         _print(result, args.json, text)
         return 0 if result['passed'] else 1
-    from hums_truth.check import model_check
     from hums_truth.params import RotorParams
+    from hums_truth.rigid.check import model_check
     result = model_check(RotorParams.load(args.params), level=args.level,
                          samples_per_rev=args.samples_per_rev)
     lines = []
@@ -87,7 +87,7 @@ def cmd_signatures(args):
         return 0
     from hums_sensors import SensorSet
     from hums_truth.params import RotorParams
-    from hums_truth.signatures import write_signatures
+    from hums_truth.rigid.signatures import write_signatures
     params = RotorParams.load(args.params)
     reports = {}
     for name in args.sensors.split(','):

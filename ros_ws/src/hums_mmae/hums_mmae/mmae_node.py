@@ -100,7 +100,7 @@ def bank_setup(p):
 
     severities = None
     if p.get("hypotheses", "level") == "case3":
-        from hums_truth.faults import CASE3_SEVERITY
+        from hums_truth.rigid.faults import CASE3_SEVERITY
 
         severities = dict(CASE3_SEVERITY)
     return BankSetup(sensors=sensor_set(p), level=None if severities else p["level"],

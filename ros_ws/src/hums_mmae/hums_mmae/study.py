@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from hums_sensors import SensorSet
-from hums_truth.simulate import simulate_truth
+from hums_truth.rigid.truth import simulate_truth
 
 from .decisions import fitness_per_revolution, single_run_decision
 from .montecarlo import monte_carlo_cell

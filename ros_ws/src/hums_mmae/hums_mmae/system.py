@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from hums_sensors import SensorSet
-from hums_truth.faults import FAULT_NAMES, Fault
-from hums_truth.hypotheses import bank_hypotheses, hypothesis_name, linear_model
 from hums_truth.params import RotorParams
+from hums_truth.rigid.faults import FAULT_NAMES, Fault
+from hums_truth.rigid.hypotheses import bank_hypotheses, hypothesis_name, linear_model
 
 from .bank import FilterBank
 from .errors import ParameterError

@@ -1,7 +1,7 @@
 """HUMS sensor models (method.md 5.2): channels, units, noise and measurement functions.
 
 A `SensorSet` is any mix of the groups below. `measure(snapshot)` maps the rotor model's
-snapshot (hums_truth.articulated, leading batch axis) to the noise-free channels; the filters
+snapshot (hums_truth.rigid.rotor, leading batch axis) to the noise-free channels; the filters
 linearize the same function, so truth and filters share one measurement model. Hub loads and
 accelerations depend on accelerations, so the snapshot is evaluated with the equations of motion
 (and the held process noise): the linear model gets the matching direct feed-through terms.

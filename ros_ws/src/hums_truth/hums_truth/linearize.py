@@ -5,7 +5,7 @@ With x the deviation from the hypothesis's own periodic orbit and w the held unm
     x'  = F(t) x + G(t) w                    (E1; the orbit carries the known forcing B u)
     y_k = y*_k + H_k x_k + D_k w_k           (the sensors' linearization, with feed-through)
 
-F, G, H, D are central differences of the nonlinear truth (articulated.py, sensors) along the
+F, G, H, D are central differences of the nonlinear truth (rigid/rotor.py, sensors) along the
 orbit. F has the structure of E14, F = [[0, I], [-M^-1 K, -M^-1 C]]: `second_order` returns the
 M, C, K that produce it. Discrete forms per sample (E3-E5):
 

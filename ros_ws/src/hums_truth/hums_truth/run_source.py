@@ -43,7 +43,7 @@ IDLE_MAX_CPU_FRACTION = 0.1  # "auto": SCHED_IDLE when the simulation needs at m
 
 def simulate_batch(params, fault, sensors, p, r0):
     """Runs r0 .. r0 + batch_runs - 1 (fewer at the end of a finite flight) -> (r0, z, dt_s)."""
-    from hums_truth.simulate import simulate_truth
+    from hums_truth.rigid.truth import simulate_truth
 
     n = p["batch_runs"]
     if p["n_runs"]:
@@ -57,7 +57,7 @@ def simulate_batch(params, fault, sensors, p, r0):
 def warm_up(params, fault, sensors, p) -> None:
     """One revolution of one run: loads the trim and the compiled integrator, so that the first
     batch's CPU time measures the simulation alone (the first call costs ~0.5 s more)."""
-    from hums_truth.simulate import simulate_truth
+    from hums_truth.rigid.truth import simulate_truth
 
     simulate_truth(params, fault, sensors, n_runs=1, n_revs=1, samples_per_rev=p["samples_per_rev"],
                    seed=p["seed"], scatter=p["scatter"])

@@ -89,7 +89,7 @@ sensor_set = rc.sensor_set_from_params   # shared by the truth and MMAE nodes
 
 
 def true_fault(p):
-    from hums_truth.faults import Fault
+    from hums_truth.rigid.faults import Fault
 
     if p["fault"] == "none":
         return None

@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hums_truth.faults import CASE3_SEVERITY, FAULT_NAMES, N_LEVELS
+from hums_truth.rigid.faults import CASE3_SEVERITY, FAULT_NAMES, N_LEVELS
 
 from ..experiment import design, doc_curve
 from .cells import CellSpec

@@ -14,8 +14,9 @@ import json
 import os
 from pathlib import Path
 
-from hums_truth.faults import CASE3_SEVERITY
-from hums_truth.hypotheses import _source_hash, cache_dir
+from hums_truth.cache import cache_dir
+from hums_truth.rigid.faults import CASE3_SEVERITY
+from hums_truth.rigid.hypotheses import _source_hash
 
 STUDY_VERSION = 1
 

@@ -9,7 +9,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hums_truth.faults import FAULT_NAMES, FAULTS, Fault  # noqa: E402
+from hums_truth.rigid.faults import FAULT_NAMES, FAULTS, Fault  # noqa: E402
 
 
 def _level_labels(fault, levels):

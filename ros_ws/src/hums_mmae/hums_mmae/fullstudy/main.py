@@ -7,8 +7,8 @@ import time
 from pathlib import Path
 
 from hums_sensors import SensorSet
-from hums_truth.faults import CASE3_SEVERITY
 from hums_truth.params import RotorParams
+from hums_truth.rigid.faults import CASE3_SEVERITY
 
 from . import cases as C
 from . import figures as F
@@ -93,7 +93,7 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
     if 'crack' in names:
         summary['cases']['5_elastic_crack'] = C.crack_table(results)
     if 'signatures' in names:
-        from hums_truth.signatures import write_signatures
+        from hums_truth.rigid.signatures import write_signatures
         params = RotorParams.load()
         sig = {}
         for sensors in ('tip', 'hub', 'accel'):

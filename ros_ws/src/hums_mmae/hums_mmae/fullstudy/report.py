@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hums_truth.faults import CASE3_SEVERITY
+from hums_truth.rigid.faults import CASE3_SEVERITY
 
 
 def _rate(v):

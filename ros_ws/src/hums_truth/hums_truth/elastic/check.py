@@ -27,8 +27,8 @@ from scipy.linalg import solve_discrete_lyapunov
 
 from hums_sensors import SensorSet
 
+from ..harmonics import harmonic_amplitudes
 from ..integrate import integrate, sample_interval
-from ..signatures import harmonic_amplitudes
 from .beam import SOUTHWELL_TEXTBOOK, Mesh, cantilever_bending, cantilever_torsion, southwell_coefficient
 from .blade import BladeStructure
 from .hypotheses import check_hypothesis_mesh, linear_model, make_rotor, reference_output, trimmed_rotor

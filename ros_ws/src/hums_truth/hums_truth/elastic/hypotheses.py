@@ -4,19 +4,19 @@ A hypothesis is (elastic parameters, crack or None, number of modes per blade). 
 linear models are cached in memory and as .npz in HUMS_CACHE_DIR (default ~/.cache/hums, the
 rigid rotor's cache directory), keyed by a hash of everything they depend on: all parameters of
 data/elastic.yaml (or the edited copy), the crack, the mode count, samples/rev, the sensor set
-and discretization (linear models), and the source of every model file (this subpackage,
-aero.py, integrate.py, linearize.py, sensors.py).
+and discretization (linear models), and the source of every model file (`_SOURCES`: this
+subpackage's, the shared aero.py, integrate.py, linearize.py and params.py (RotorParams carries
+the aerodynamic data to aero.py), and sensors.py). The cache itself: hums_truth/cache.py.
 """
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 from pathlib import Path
 
 import numpy as np
 
-from ..hypotheses import cache_dir, cached_linear_model
+from ..cache import cache_dir, cache_key, cached_linear_model, source_hash
 from ..linearize import LinearRotorModel
 from .linear import linearize
 from .params import Crack, ElasticParams, crack_name
@@ -28,21 +28,15 @@ _MEMORY: dict = {}
 _HERE = Path(__file__).parent
 _SOURCES = [_HERE / f for f in ('params.py', 'beam.py', 'blade.py', 'rotor.py', 'trim.py',
                                 'linear.py', 'hypotheses.py')] + [_HERE.parent / f for f in ('aero.py', 'integrate.py',
-                                                                            'linearize.py')]
+                                                                            'linearize.py', 'params.py')]
 
 
 def _source_hash() -> str:
-    digest = hashlib.sha256()
-    for path in _SOURCES:
-        digest.update(path.read_bytes())
-    sensors = Path(__import__('hums_sensors.sensors', fromlist=['x']).__file__)
-    digest.update(sensors.read_bytes())
-    return digest.hexdigest()[:12]
+    return source_hash(_SOURCES)
 
 
 def _key(*parts) -> str:
-    text = json.dumps([_source_hash(), *parts], sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:20]
+    return cache_key(_source_hash(), *parts)
 
 
 def _crack_key(crack: Crack | None):

@@ -4,7 +4,7 @@ State x (B, 4 n): modal coordinates eta of blade 1 (n), blade 2 (n), then their 
 has its own basis: the first n rotating vacuum modes of its own structure (a cracked blade's
 modes include the crack) at the reference collective (blade.py). Azimuth psi_b = Omega t + b pi
 (blade 1 over the tail at t = 0, the tacho pulse), rotation counter-clockwise from above, as the
-rigid rotor (articulated.py). The shaft is fixed, tilted forward by alpha_s (a trim unknown);
+rigid rotor (rigid/rotor.py). The shaft is fixed, tilted forward by alpha_s (a trim unknown);
 F0 = shaft axes, x forward, y left, z up.
 
 Per blade the generalized forces are (blade.py for the structural and inertial terms):

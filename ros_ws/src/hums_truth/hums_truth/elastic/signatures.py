@@ -16,7 +16,7 @@ import numpy as np
 
 from hums_sensors import SensorSet
 
-from ..signatures import harmonic_amplitudes
+from ..harmonics import harmonic_amplitudes
 from .hypotheses import check_hypothesis_mesh, reference_output
 from .params import ElasticParams
 

@@ -1,7 +1,7 @@
 """Trim of the hingeless rotor on its fixed shaft, by Newton shooting over one revolution.
 
 Unknowns: collective theta_0.75, cyclic theta_1c, theta_1s, shaft forward tilt alpha_s and the
-modal state at azimuth 0. Conditions (the rigid rotor's propulsive trim, trim.py, without the
+modal state at azimuth 0. Conditions (the rigid rotor's propulsive trim, rigid/trim.py, without the
 airframe): the state returns to itself after one revolution (periodic orbit), and the mean hub
 loads on the shaft give
     force along the flight path   = fuselage drag 0.5 rho V^2 f
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..controls import CONTROL_NAMES, TrimError
 from ..integrate import check_samples_per_rev, integrate
-from ..trim import CONTROL_NAMES, TrimError
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Truth simulation of the elastic rotor: the nonlinear rotor with the truth's (larger) mode set,
 flown from its own trimmed orbit with held process noise, many runs at once.
 
-As the rigid rotor (hums_truth.simulate): run i of a call with seed s draws its process noise
+As the rigid rotor (hums_truth.rigid.truth): run i of a call with seed s draws its process noise
 and then its sensor noise from PCG64(SeedSequence([s, i])), so a run's data do not depend on how
 many runs are simulated together. The truth differs from the filters in: more modes per blade
 (data/elastic.yaml modes.truth vs modes.filter), the structural equations exact in the total
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..integrate import check_samples_per_rev, integrate, sample_interval
-from ..simulate import TruthRecord, run_generators
+from ..record import TruthRecord, run_generators
 from .hypotheses import reference_output, role_modes, trimmed_rotor
 from .params import Crack, ElasticParams
 from .threads import single_blas_thread

@@ -18,13 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .integrate import check_samples_per_rev, integrate
-
-CONTROL_NAMES = ('collective_075', 'cyclic_1c', 'cyclic_1s', 'shaft_tilt')
-
-
-class TrimError(RuntimeError):
-    """The trim did not converge."""
+from ..controls import CONTROL_NAMES, TrimError
+from ..integrate import check_samples_per_rev, integrate
 
 
 @dataclass(frozen=True)

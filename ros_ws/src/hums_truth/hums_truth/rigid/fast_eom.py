@@ -1,8 +1,8 @@
 """Numba backend of `ArticulatedRotor.evaluate`: the same equations, one scalar loop per run.
 
-articulated.py vectorises the Kane assembly over the batch with numpy; at the batch sizes of the
+rotor.py vectorises the Kane assembly over the batch with numpy; at the batch sizes of the
 Monte-Carlo truth (B ~ 150) its cost is numpy call overhead. This module computes exactly the same
-quantities with plain scalar loops per run, following articulated.py / kinematics.py / aero.py
+quantities with plain scalar loops per run, following rotor.py / kinematics.py / aero.py
 line by line (their comments are repeated where the physics is), so that the two can be audited
 side by side; tests/truth/test_fast_backend.py checks them equal to rounding.
 
@@ -29,7 +29,7 @@ import time
 import numpy as np
 from numba import get_num_threads, njit, prange
 
-from . import aero
+from .. import aero
 
 # Layout of the packed scalar parameters `par` (see pack_parameters).
 P_OMEGA = 0            # rotor speed Omega [rad/s]

@@ -15,11 +15,11 @@ import numpy as np
 
 from hums_sensors import SensorSet
 
-from .articulated import ArticulatedRotor
+from ..integrate import integrate
+from ..linearize import _jacobians, _steps, linearize
 from .faults import FAULT_NAMES, Fault
 from .hypotheses import linear_model, trimmed_rotor
-from .integrate import integrate
-from .linearize import _jacobians, _steps, linearize
+from .rotor import ArticulatedRotor
 
 SPEC_RANGES = {'flap': (1.02, 1.06), 'lag': (0.2, 0.35), 'pitch': (3.0, 6.0)}
 

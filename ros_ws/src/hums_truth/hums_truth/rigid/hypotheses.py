@@ -3,49 +3,37 @@
 A hypothesis is the rotor parameters plus at most one fault. Trimming (Newton shooting) and
 linearizing cost seconds, while the filters reuse the result for every run, so each
 (parameters, fault, samples/rev) trim and each (..., sensors, discretization) linear model is
-cached in memory and in HUMS_CACHE_DIR (default ~/.cache/hums) as .npz keyed by a hash of
-everything it depends on, including this package's model source files.
+cached in memory and in HUMS_CACHE_DIR (default ~/.cache/hums; hums_truth/cache.py) as .npz
+keyed by a hash of everything it depends on, including the source of every model file they are
+computed from (`_SOURCES`: this subpackage's rotor, numba backend, kinematics, trim and faults,
+the shared aero.py, integrate.py, linearize.py and params.py).
 """
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from .articulated import ArticulatedRotor
+from ..cache import cache_dir, cache_key, cached_linear_model, source_hash
+from ..linearize import LinearRotorModel, linearize
+from ..params import RotorParams
 from .faults import FAULT_NAMES, Fault
-from .linearize import LinearRotorModel, linearize
-from .params import RotorParams
+from .rotor import ArticulatedRotor
 from .trim import Trim, solve_trim
 
 _MEMORY: dict = {}
-_SOURCES = ('articulated.py', 'fast_eom.py', 'aero.py', 'kinematics.py', 'trim.py', 'integrate.py',
-            'linearize.py', 'faults.py')
-
-
-def cache_dir() -> Path:
-    path = Path(os.environ.get('HUMS_CACHE_DIR', Path.home() / '.cache' / 'hums'))
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+_HERE = Path(__file__).parent
+_SOURCES = [_HERE / f for f in ('rotor.py', 'fast_eom.py', 'kinematics.py', 'trim.py', 'faults.py')] + \
+    [_HERE.parent / f for f in ('aero.py', 'integrate.py', 'linearize.py', 'params.py')]
 
 
 def _source_hash() -> str:
-    here = Path(__file__).parent
-    digest = hashlib.sha256()
-    for name in _SOURCES:
-        digest.update((here / name).read_bytes())
-    sensors = Path(__import__('hums_sensors.sensors', fromlist=['x']).__file__)
-    digest.update(sensors.read_bytes())
-    return digest.hexdigest()[:12]
+    return source_hash(_SOURCES)
 
 
 def _key(*parts) -> str:
-    text = json.dumps([_source_hash(), *parts], sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:20]
+    return cache_key(_source_hash(), *parts)
 
 
 def _params_dict(params: RotorParams) -> dict:
@@ -94,29 +82,6 @@ def linear_model(params: RotorParams, fault: Fault | None, sensors, samples_per_
     lin = cached_linear_model('lin', key, build)
     # the noise level of a sensor set is not part of the cache key: apply the caller's
     return dataclasses.replace(lin, sensor_sigma=sensors.sigma.copy())
-
-
-def cached_linear_model(prefix: str, key: str, build) -> LinearRotorModel:
-    """A LinearRotorModel from memory, else from <cache>/<prefix>-<key>.npz, else build() and
-    store it (atomically); shared by the articulated and the elastic rotor."""
-    if key in _MEMORY:
-        return _MEMORY[key]
-    path = cache_dir() / f'{prefix}-{key}.npz'
-    fields = [f.name for f in dataclasses.fields(LinearRotorModel)]
-    scalars = ('name', 'channels', 'dt', 'discretization')
-    if path.exists():
-        data = np.load(path, allow_pickle=False)
-        lin = LinearRotorModel(name=str(data['name']), channels=tuple(data['channels'].tolist()),
-                               dt=float(data['dt']), discretization=str(data['discretization']),
-                               **{k: data[k] for k in fields if k not in scalars})
-    else:
-        lin = build()
-        tmp = path.with_suffix('.tmp.npz')
-        np.savez(tmp, **{k: (np.array(getattr(lin, k)) if k != 'channels'
-                             else np.array(lin.channels)) for k in fields})
-        tmp.replace(path)
-    _MEMORY[key] = lin
-    return lin
 
 
 def bank_hypotheses(level: int | None = 3, severities: dict | None = None):

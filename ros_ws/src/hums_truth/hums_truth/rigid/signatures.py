@@ -10,9 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..harmonics import harmonic_amplitudes
+from ..integrate import sample_interval
 from .faults import FAULT_NAMES, FAULTS, Fault
 from .hypotheses import trimmed_rotor
-from .integrate import sample_interval
 
 
 def trimmed_output(params, fault, sensors, samples_per_rev=128) -> np.ndarray:
@@ -37,14 +38,6 @@ def fault_signatures(params, sensors, samples_per_rev=128, levels=None) -> dict:
             fault = Fault(name, level=level)
             out[name][level] = trimmed_output(params, fault, sensors, samples_per_rev) - base
     return out
-
-
-def harmonic_amplitudes(signal: np.ndarray, n_harmonics: int = 4) -> np.ndarray:
-    """Amplitudes of the 0..n /rev harmonics of a (N, m) one-revolution signal."""
-    spectrum = np.fft.rfft(signal, axis=0) / signal.shape[0]
-    amp = np.abs(spectrum[:n_harmonics + 1])
-    amp[1:] *= 2.0
-    return amp
 
 
 def write_signatures(params, sensors, out_dir, samples_per_rev=128) -> dict:

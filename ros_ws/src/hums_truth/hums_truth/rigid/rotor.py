@@ -23,7 +23,7 @@ import os
 
 import numpy as np
 
-from . import aero
+from .. import aero
 from .faults import Fault, blade_parameters
 from .kinematics import Motion, body_inertia_terms, cross, matvec, rot_x, rot_y, rot_z
 

@@ -1,36 +1,20 @@
 """Truth simulation: the nonlinear rotor flown from its trimmed orbit with noise, many runs at once.
 
 Runs are independent: run i of a call with seed s draws its process noise and sensor noise from
-numpy's PCG64 seeded by SeedSequence([s, i]), so a run's data do not depend on how many runs
-are simulated together. Optional blade-to-blade scatter multiplies every blade parameter that a
-fault can change (stiffness, dampers, mass) by 1 + scatter * U(-1, 1), per blade and run; such
-a rotor is off its trim, so `settle_revs` noise-free revolutions are flown first.
+numpy's PCG64 seeded by SeedSequence([s, i]) (record.run_generators), so a run's data do not
+depend on how many runs are simulated together. Optional blade-to-blade scatter multiplies
+every blade parameter that a fault can change (stiffness, dampers, mass) by
+1 + scatter * U(-1, 1), per blade and run; such a rotor is off its trim, so `settle_revs`
+noise-free revolutions are flown first.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from ..integrate import check_samples_per_rev, integrate, sample_interval
+from ..record import TruthRecord, run_generators
 from .faults import BLADE_PARAMETERS
 from .hypotheses import trimmed_rotor
-from .integrate import check_samples_per_rev, integrate, sample_interval
-
-
-@dataclass(frozen=True)
-class TruthRecord:
-    z: np.ndarray          # (runs, samples, m) noisy measurements
-    z_clean: np.ndarray    # (runs, samples, m) without sensor noise
-    phase: np.ndarray      # (samples,) sample phase k mod N (0 = tacho pulse)
-    t_s: np.ndarray        # (samples,) time of each sample from the first tacho pulse [s]
-    channels: tuple
-    samples_per_rev: int
-    seeds: tuple           # (seed, first run index)
-
-
-def run_generators(seed: int, n_runs: int, first_run: int = 0):
-    return [np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), first_run + i])))
-            for i in range(n_runs)]
 
 
 def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_rev=128, seed=0,

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import ParameterError, RotorParams
+from ..params import ParameterError, RotorParams
 
 # name -> (blade parameter it changes, how, the spec's damage levels)
 #   "reduce": parameter * (1 - level);  "multiply": parameter * level;  "increase": * (1 + level)

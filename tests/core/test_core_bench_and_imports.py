@@ -72,7 +72,28 @@ def test_importing_the_core_loads_no_rclpy():
                    (pathlib.Path(hums_mmae.__file__).parent / "core").glob("*.py")
                    if f.name != "__init__.py"})
     code = ("import sys; " + "; ".join(f"import {m}" for m in mods)
-            + "; import hums_truth.simulate, hums_truth.elastic.truth, hums_sensors.sensors"
+            + "; import hums_truth.rigid.truth, hums_truth.elastic.truth, hums_sensors.sensors"
             + "; bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'hums_runtime')]"
             + "; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_cli_fault_choices_are_the_rotor_faults():
+    from hums_mmae import cli
+    from hums_truth.rigid.faults import FAULT_NAMES
+
+    assert cli.FAULT_CHOICES == ("none", *FAULT_NAMES)
+
+
+def test_cli_parser_imports_nothing_heavy():
+    """`hums --help` builds every subcommand's parser without numpy, rclpy or matplotlib (that
+    keeps it fast; the time itself is not a unit test)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from hums_mmae import cli; p = cli.build_parser(); "
+            "p.parse_args(['fly', '--fault', 'moisture']); p.parse_args(['study', 'cell']); "
+            "heavy = sorted({m.split('.')[0] for m in sys.modules} & "
+            "{'numpy', 'scipy', 'rclpy', 'matplotlib', 'numba', 'hums_truth'}); "
+            "assert not heavy, heavy")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)

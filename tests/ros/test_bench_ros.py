@@ -27,8 +27,17 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     res = json.loads(r.stdout)
     ladder = [t for t in res["trials"] if t["rtf"] == 1 and len(t["sensors"]) == 3
               and "latency_flight" not in t]
-    assert len(ladder) == 1 and ladder[0]["ok"]
-    assert ladder[0]["samples"] == ladder[0]["mmae_processed"] == 640  # 1 run of 5 revs x 128
+    assert len(ladder) == 1
+    one = ladder[0]
+    assert one["exit_code"] == 0 and one["lost_messages"] == {}
+    assert one["samples"] == one["mmae_processed"] == 640  # 1 run of 5 revs x 128
+    # "ok" is the benchmark's verdict on the pace (a timing result, not this test's): sustained
+    # 1x, the MMAE node within 100 ms of the truth at the end
+    assert one["ok"] == (one["achieved_rtf"] >= 0.9 and one["mmae_lag_at_end_ms"] <= 100.0)
+    if not one["ok"]:
+        pytest.skip(f"this host did not sustain 1x with every sensor now (MMAE "
+                    f"{one['mmae_lag_at_end_ms']:.0f} ms behind at the end, achieved real-time "
+                    f"factor {one['achieved_rtf']:.2f}): the benchmark flies no latency flights")
     flights = [t for t in res["trials"] if "latency_flight" in t]
     assert res["latency_flights"] == {"flights": 1, "runs_per_flight": 2,
                                       "also_with_cpu_latency_0us": True}
@@ -40,10 +49,14 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     if os.access(cpu_latency.DEVICE, os.W_OK):
         assert req["held"] is True and req["effective_us"] == 0
         pinned = res["latency_1x_cpu_latency_0us"]
-        assert pinned["flights"] == 1 and pinned["p99_ms_median"] > 0
         assert pinned["request"] == req
-        assert res["goals"]["p99_below_5ms_cpu_latency_0us"] is (pinned["p99_ms_median"] < 5.0)
-        assert pinned["p99_ms_per_flight"] == [flights[1]["latency_sample_to_probability"]["p99_ms"]]
+        assert pinned["flights"] + pinned["flights_failed"] == 1
+        assert pinned["flights"] == int(flights[1]["ok"])  # a flight off pace is not summarized
+        if pinned["flights"]:
+            assert pinned["p99_ms_median"] > 0
+            assert res["goals"]["p99_below_5ms_cpu_latency_0us"] is (pinned["p99_ms_median"] < 5.0)
+            assert pinned["p99_ms_per_flight"] == [
+                flights[1]["latency_sample_to_probability"]["p99_ms"]]
     else:  # not allowed: said, and the goal is not claimed either way
         assert req["held"] is False and req["reason"]
         assert res["goals"]["p99_below_5ms_cpu_latency_0us"] is None
@@ -61,8 +74,9 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
         assert legs["samples_joined"] == 1280
         assert set(legs) >= {"truth_pacing", "transport_and_alignment", "bank_and_publish",
                              "delivery", "published_to_probability", "due_to_probability"}
-    assert len(res["latency_1x_p99_ms_per_flight"]) == 1
-    assert res["latency_1x_p99_ms_median"] > 0
+    assert len(res["latency_1x_p99_ms_per_flight"]) == int(flights[0]["ok"])
+    if flights[0]["ok"]:
+        assert res["latency_1x_p99_ms_median"] > 0
     assert set(res["cpu_percent_1x_all_sensors"]) == {"truth", "mmae", "ground_station", "recorder"}
     assert [t["rate"] for t in res["mmae_tip_replay"]] == [2]
     rep = res["mmae_tip_replay"][0]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from hums_sensors import SensorSet
+from hums_truth.rigid.truth import simulate_truth
 from hums_truth.run_source import IDLE_MAX_CPU_FRACTION, RunSource, in_flight_policy
-from hums_truth.simulate import simulate_truth
 
 TIP = SensorSet.from_names(['tip'], noise={'tip': 1e-3})
 
@@ -57,11 +57,27 @@ def test_the_worker_outlives_its_last_batch_until_the_flight_ends(params):
 
 
 @pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='no SCHED_IDLE here')
-def test_at_1x_the_worker_is_an_idle_job(params):
-    # endless: the worker stays alive; 2 runs of 5 revolutions: ~0.1 s of CPU per 1.85 s of flight
-    src = RunSource(params, None, TIP, flight(n_runs=0, batch_runs=2, revs_per_run=5))
+def test_a_light_simulation_makes_the_worker_an_idle_job(params):
+    """"auto" runs the worker SCHED_IDLE when its first batch needed at most a tenth of a core at
+    the flight's rate. At 1x a batch costs 0.1-0.25 s of CPU per 1.85 s of flight depending on
+    the machine (5-14 % of a core: either side of the threshold), so the flight here is flown at
+    a quarter of real time: 1-3.5 % of a core on any machine this runs on."""
+    # endless: the worker stays alive; 2 runs of 5 revolutions = 7.4 s of flight at rtf 0.25
+    src = RunSource(params, None, TIP, flight(n_runs=0, batch_runs=2, revs_per_run=5,
+                                              real_time_factor=0.25))
     try:
         assert os.sched_getscheduler(src.proc.pid) == os.SCHED_IDLE
+    finally:
+        src.close()
+
+
+@pytest.mark.skipif(not hasattr(os, 'SCHED_BATCH'), reason='no SCHED_BATCH here')
+def test_a_heavy_simulation_keeps_the_worker_a_batch_job(params):
+    """Ten times faster than real time the simulation needs a real share of a core: batch."""
+    src = RunSource(params, None, TIP, flight(n_runs=0, batch_runs=2, revs_per_run=5,
+                                              real_time_factor=10.0))
+    try:
+        assert os.sched_getscheduler(src.proc.pid) == os.SCHED_BATCH
     finally:
         src.close()
 

@@ -11,7 +11,7 @@ import sys
 from hums_mmae.study.case_names import CASES
 from hums_mmae.tools import options
 
-# the true faults a command accepts ('none' = undamaged); hums_truth.faults.FAULT_NAMES, checked
+# the true faults a command accepts ('none' = undamaged); hums_truth.rigid.faults.FAULT_NAMES, checked
 # by the tests (importing the rotor model here would cost the --help its speed)
 FAULT_CHOICES = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
 

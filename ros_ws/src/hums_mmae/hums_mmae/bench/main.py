@@ -13,7 +13,7 @@ import numpy as np
 from hums_mmae.bench.core import bench_memory, bench_monte_carlo, bench_single_run
 from hums_mmae.core.bank_setup import BankSetup, true_fault
 from hums_mmae.study.rigid import N_REVS, sensor_set, study_cell
-from hums_truth.simulate import simulate_truth
+from hums_truth.rigid.truth import simulate_truth
 
 
 def bench(runs: int = 150, noise: float = 1e-3) -> dict:

@@ -23,9 +23,9 @@ from hums_mmae.core.bank import FilterBank
 from hums_mmae.core.errors import ParameterError
 from hums_mmae.core.model import DiscreteModel
 from hums_sensors import SensorSet
-from hums_truth.faults import FAULT_NAMES, Fault
-from hums_truth.hypotheses import bank_hypotheses, hypothesis_name, linear_model
 from hums_truth.params import RotorParams
+from hums_truth.rigid.faults import FAULT_NAMES, Fault
+from hums_truth.rigid.hypotheses import bank_hypotheses, hypothesis_name, linear_model
 
 
 def discrete_model(lin, process_noise_scale: float = 1.0) -> DiscreteModel:

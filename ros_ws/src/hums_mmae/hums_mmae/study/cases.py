@@ -7,7 +7,7 @@ import numpy as np
 
 from hums_mmae.core.experiment import design, doc_curve
 from hums_mmae.study.cells import CellSpec
-from hums_truth.faults import CASE3_SEVERITY, FAULT_NAMES, N_LEVELS
+from hums_truth.rigid.faults import CASE3_SEVERITY, FAULT_NAMES, N_LEVELS
 
 TRUTHS = ('none',) + FAULT_NAMES
 NOISE_LEVELS = tuple(float(v) for v in np.logspace(-4, -2, 5))   # tip sigma [m, rad]

@@ -1,7 +1,7 @@
 """One Monte-Carlo cell of the study as a plain, hashable, JSON-able task.
 
 A cell's result is cached as JSON under <HUMS_CACHE_DIR>/cells/<key>.json, the key a hash of
-the cell settings and of the model sources (hums_truth.hypotheses), so an interrupted study
+the cell settings and of the model sources (hums_truth.rigid.hypotheses), so an interrupted study
 resumes and a repeated one costs nothing, while a changed model invalidates the cache.
 The cell's seed is derived from the study seed and the settings, so the same cell gets the same
 noise whichever worker, scheduler or order runs it (Dask and local runs are identical).
@@ -14,8 +14,9 @@ import json
 import os
 from pathlib import Path
 
-from hums_truth.faults import CASE3_SEVERITY
-from hums_truth.hypotheses import _source_hash, cache_dir
+from hums_truth.cache import cache_dir
+from hums_truth.rigid.faults import CASE3_SEVERITY
+from hums_truth.rigid.hypotheses import _source_hash
 
 STUDY_VERSION = 1
 

@@ -12,8 +12,8 @@ from hums_mmae.study.case_names import CASES
 from hums_mmae.study.report import write_report
 from hums_mmae.study.runner import run_cells
 from hums_sensors import SensorSet
-from hums_truth.faults import CASE3_SEVERITY
 from hums_truth.params import RotorParams
+from hums_truth.rigid.faults import CASE3_SEVERITY
 
 
 def _specs_for(names, s):
@@ -90,7 +90,7 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
     if 'crack' in names:
         summary['cases']['5_elastic_crack'] = C.crack_table(results)
     if 'signatures' in names:
-        from hums_truth.signatures import write_signatures
+        from hums_truth.rigid.signatures import write_signatures
         params = RotorParams.load()
         sig = {}
         for sensors in ('tip', 'hub', 'accel'):

@@ -1,7 +1,7 @@
 """Single runs and Monte-Carlo cells of the articulated rotor (study cases 1, 3, 4).
 
 A cell is one (sensor set, noise, bank damage level, true fault) combination: the truth
-(hums_truth.simulate, nonlinear, fresh seeds per batch) is flown for all runs of a batch as
+(hums_truth.rigid.truth, nonlinear, fresh seeds per batch) is flown for all runs of a batch as
 arrays and the bank filters the batch at once (montecarlo.monte_carlo_cell).
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ from hums_mmae.core.bank_setup import BankSetup, true_fault
 from hums_mmae.core.decisions import fitness_per_revolution, single_run_decision
 from hums_mmae.core.montecarlo import monte_carlo_cell
 from hums_sensors import SensorSet
-from hums_truth.simulate import simulate_truth
+from hums_truth.rigid.truth import simulate_truth
 
 N_REVS = 5   # a single run (docs/method.md section 4)
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Build ros_ws/src/hums_interfaces into the project venv (no colcon, nothing to source at run
-# time), and put the share files of the three ament_python packages into the venv prefix.
+# time), and put the share files of the four ament_python packages into the venv prefix.
 #   usage: bash scripts/build_interfaces.sh [VENV]      (default: ./.venv; setup.sh passes it)
 # Idempotent: a stamp with the hash of every input is kept in the venv; when it matches, this
 # exits at once.  Force a rebuild with HUMS_REBUILD_INTERFACES=1.
@@ -12,9 +12,10 @@ pkg="$top/ros_ws/src/hums_interfaces"
 [ -x "$py" ] || { echo "[interfaces] no python in $venv (run scripts/setup.sh)" >&2; exit 1; }
 
 # 1. ament share files of the ament_python packages.  `pip install -e` installs no data_files,
-#    so package.xml, the ament index marker and config/ are linked into the prefix; links keep
-#    an edited params file live without a re-install.
-for p in hums_sensors hums_truth hums_mmae; do
+#    so package.xml, the ament index marker and config/ (and hums_mmae's launch/) are linked
+#    into the prefix, where environment.package_share finds them through the ament index; links
+#    keep an edited params file live without a re-install.
+for p in hums_runtime hums_sensors hums_truth hums_mmae; do
   src="$top/ros_ws/src/$p"
   [ -d "$src" ] || continue
   mkdir -p "$venv/share/$p" "$venv/share/ament_index/resource_index/packages"

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Idempotent set-up of the project-local venv (.venv): pinned wheels, the hums_interfaces
-# messages built into the venv, the three ament_python packages installed editable.
+# messages built into the venv, the four ament_python packages installed editable (their
+# share files and the launch script linked into .venv/share by scripts/build_interfaces.sh).
 # Fast when already done: a stamp holds the hash of every input that the set-up depends on.
 set -euo pipefail
 top="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$top"
 venv="$top/.venv"
 inputs=$(shopt -s nullglob; cat requirements.txt requirements-build.txt scripts/setup.sh scripts/build_interfaces.sh \
+  scripts/venv_develop.cfg \
   ros_ws/src/*/setup.py ros_ws/src/*/setup.cfg ros_ws/src/*/package.xml \
   ros_ws/src/hums_interfaces/CMakeLists.txt ros_ws/src/hums_interfaces/msg/*.msg \
   2>/dev/null | sha256sum | cut -c1-16) || true
@@ -26,10 +28,13 @@ quiet() {   # run a step, keep its output in .venv/setup.log, show it only if th
 quiet "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt
 quiet "$venv/bin/python" -c "import rclpy, numpy, scipy, numba, dask, rosbags, mcap"
 quiet bash scripts/build_interfaces.sh "$venv"
+# editable installs; their console scripts into .venv/bin (scripts/venv_develop.cfg overrides
+# the packages' setup.cfg, which puts them in lib/<package> for colcon overlays)
 for pkg in hums_runtime hums_sensors hums_truth hums_mmae; do
-  quiet "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
-    --no-build-isolation -e "ros_ws/src/$pkg"
+  quiet env DIST_EXTRA_CONFIG="$top/scripts/venv_develop.cfg" "$venv/bin/python" -m pip install -q \
+    --disable-pip-version-check --no-deps --no-build-isolation -e "ros_ws/src/$pkg"
 done
+quiet test -x "$venv/bin/hums"
 rm -f "$venv"/.hums-setup-*
 touch "$stamp"
 echo "[setup] done" >&2

@@ -17,8 +17,9 @@ plain Python on top of hums_mmae.tools.launcher). It
     .venv/bin/python ros_ws/launch/hums_flight.py --fault lag_damper --level 3 --sensors tip
     hums fly --json            # the same, through the hums CLI
 
-Output: a flight directory bags/flight_<date>_<time>/ with bag/ (rosbag2, MCAP),
-logs/<node>.log, summaries/<node>.json, ground_station.sqlite and flight.json.
+Output: a flight directory flight_<date>_<time>/ in $HUMS_DATA_DIR (default: bags/ under the current
+directory) with bag/ (rosbag2, MCAP), logs/<node>.log, summaries/<node>.json, ground_station.sqlite
+and flight.json. Installed by hums_mmae as share/hums_mmae/launch/hums_flight.py.
 """
 
 from __future__ import annotations
@@ -177,7 +178,7 @@ def _design_runs(o) -> tuple[int, int]:
 
 def fly(o, log=print) -> dict:
     """Run one flight; returns the result (also written to <flight>/flight.json)."""
-    flight = Path(o.out) if o.out else (environment.workspace_root() / "bags" /
+    flight = Path(o.out) if o.out else (environment.data_dir() /
                                         datetime.now().strftime("flight_%Y%m%d_%H%M%S"))
     if flight.exists() and any(flight.iterdir()):
         raise LaunchError(f"flight directory {flight} exists and is not empty")

@@ -6,9 +6,9 @@ from pathlib import Path
 import pytest
 
 from hums_mmae.tools import bagio
-from hums_runtime import environment
 
-SAMPLE = Path(environment.workspace_root()) / "bags" / "sample_flight" / "bag"
+REPO = Path(__file__).resolve().parents[2]  # the repository: the tests live in it, installed or not
+SAMPLE = REPO / "bags" / "sample_flight" / "bag"
 
 
 @pytest.mark.parametrize("fraction", [0.0005, 0.1, 0.37, 0.5, 0.81, 0.999])

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hums_mmae.tools import bagio
+from hums_mmae.tools import bagio, fly
 from hums_runtime import environment, system_topics
 
 pytestmark = pytest.mark.ros
-LAUNCH = Path(environment.workspace_root()) / "ros_ws" / "launch" / "hums_flight.py"
+LAUNCH = fly.launch_script_path()  # the installed one (share/hums_mmae/launch), as `hums fly` runs it
 SENSOR_AND_TACHO = ["/hums/sensors/tip", system_topics.TACHO_TOPIC]
 
 

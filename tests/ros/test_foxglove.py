@@ -41,7 +41,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import foxglove_ws as fws  # noqa: E402
 
 pytestmark = pytest.mark.ros
-BAG = Path(environment.workspace_root()) / "bags" / "sample_flight"
+REPO = Path(__file__).resolve().parents[2]  # the repository: the tests live in it, installed or not
+BAG = REPO / "bags" / "sample_flight"
 RATE = 4.0  # the 10 s sample flight in 2.5 s: ~1600 msg/s through the bridge
 MUST_FORWARD = (system_topics.PROB_TOPIC, f"{system_topics.SENSOR_PREFIX}/tip")
 

@@ -9,11 +9,12 @@ import pytest
 import yaml
 
 from hums_mmae.nodes import ground_station_node, mmae_node
-from hums_mmae.tools import recorder
+from hums_mmae.tools import fly, recorder
 from hums_runtime import environment, parameters
 from hums_truth import truth_node
 
-SRC = Path(environment.package_root("hums_mmae")).parent
+REPO = Path(__file__).resolve().parents[2]  # the repository: the tests live in it, installed or not
+SRC = REPO / "ros_ws" / "src"  # the shipped params files (the installed copies: test_installed_share_files)
 FILES = [
     (SRC / "hums_truth/config/truth.params.yaml", "hums_truth", truth_node.PARAMS),
     (SRC / "hums_mmae/config/mmae.params.yaml", "hums_mmae", mmae_node.PARAMS),
@@ -50,14 +51,24 @@ def test_validation_errors_name_the_parameter():
 
 
 def test_installed_share_files():
+    """What the nodes and tools read is found through the ament index (the venv's share links, or
+    a colcon overlay's install/<pkg>/share) and is the shipped file."""
     from ament_index_python.packages import get_package_share_directory
 
-    for pkg in ("hums_interfaces", "hums_mmae", "hums_truth", "hums_sensors"):
+    for pkg in ("hums_interfaces", "hums_runtime", "hums_mmae", "hums_truth", "hums_sensors"):
         share = Path(get_package_share_directory(pkg))
         assert (share / "package.xml").exists(), pkg
-    assert (Path(get_package_share_directory("hums_mmae")) / "config" /
-            "mmae.params.yaml").exists()
-    assert (Path(get_package_share_directory("hums_interfaces")) / "msg" / "Tacho.msg").exists()
+        assert environment.package_share(pkg) == share, pkg
+    shipped = {("hums_mmae", "config/mmae.params.yaml"), ("hums_truth", "config/truth.params.yaml"),
+               ("hums_runtime", "config/fastdds_localhost.xml"), ("hums_interfaces", "msg/Tacho.msg"),
+               ("hums_mmae", "launch/hums_flight.py")}
+    for pkg, name in shipped:
+        installed = Path(get_package_share_directory(pkg)) / name
+        assert installed.read_bytes() == (SRC / pkg / name).read_bytes(), installed
+    assert fly.launch_script_path() == Path(get_package_share_directory("hums_mmae")) / "launch" / \
+        "hums_flight.py"
+    profile = Path(get_package_share_directory("hums_runtime")) / "config" / "fastdds_localhost.xml"
+    assert environment.localhost_env(base={})["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(profile)
 
 
 @pytest.mark.ros
@@ -98,7 +109,7 @@ def test_cli_parses_the_tool_subcommands():
 
 def test_fly_rejects_bad_options_before_starting(tmp_path):
 
-    launch = environment.workspace_root() / "ros_ws" / "launch" / "hums_flight.py"
+    launch = fly.launch_script_path()
     r = subprocess.run([sys.executable, str(launch), "--level", "9", "--out",
                         str(tmp_path / "f")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2

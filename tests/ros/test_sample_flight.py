@@ -3,9 +3,10 @@
 from pathlib import Path
 
 from hums_mmae.tools import bagio
-from hums_runtime import environment, system_topics
+from hums_runtime import system_topics
 
-SAMPLE = Path(environment.workspace_root()) / "bags" / "sample_flight"
+REPO = Path(__file__).resolve().parents[2]  # the repository: the tests live in it, installed or not
+SAMPLE = REPO / "bags" / "sample_flight"
 
 
 def test_sample_flight_is_complete_and_small():

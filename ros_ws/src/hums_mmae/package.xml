@@ -6,12 +6,32 @@
   <description>MMAE filter bank, decisions, Monte Carlo, statistical experiment; MMAE and ground-station nodes</description>
   <maintainer email="hums@example.invalid">HUMS team</maintainer>
   <license>Apache-2.0</license>
+
+  <!-- Every import of the package has a dependency here (rosdep keys); the Python packages that
+       only come from pip are named here and pinned in the repository's requirements.txt:
+       rosbags and zstandard (bag I/O, tools/bagio.py), dask + distributed (the study's
+       scheduler, study/runner.py), filterpy (the benchmark's peer, bench/core.py); and in
+       requirements-build.txt: foxglove-sdk (optional: the Foxglove bridge of `hums monitor`). -->
   <exec_depend>hums_truth</exec_depend>
   <exec_depend>hums_sensors</exec_depend>
+  <exec_depend>hums_runtime</exec_depend>
+  <exec_depend>hums_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <!-- tests/ros (hums_mmae's tier) also imports ament_index_python, yaml and the message packages;
+       mcap and mcap-ros2-support (pip, requirements.txt) read the bags independently. -->
+  <test_depend>ament_index_python</test_depend>
+  <test_depend>python3-yaml</test_depend>
+  <test_depend>sensor_msgs</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -6,13 +6,23 @@
   <description>ROS 2 runtime of the HUMS nodes and tools: loopback DDS environment, topics and QoS, parameters, diagnostics, logging, node main and shutdown</description>
   <maintainer email="hums@example.invalid">HUMS team</maintainer>
   <license>Apache-2.0</license>
+
+  <!-- Every import of the package has a dependency here (rosdep keys); a Python package that
+       only comes from pip is named in a comment and pinned in the repository's requirements.txt.
+       The topic contract (system_topics) names these message types; msg_class imports them. -->
+  <exec_depend>hums_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -6,10 +6,18 @@
   <description>HUMS sensor models: tip response, hub loads, fuselage accelerometers, tacho</description>
   <maintainer email="hums@example.invalid">HUMS team</maintainer>
   <license>Apache-2.0</license>
-  <exec_depend>rclpy</exec_depend>
+
+  <!-- Every import of the package has a dependency here (rosdep keys). The sensor models need
+       numpy only; messages.py (the ROS adapter) imports the message packages, not rclpy. -->
+  <exec_depend>hums_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -8,8 +8,9 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    # ament index marker, package.xml and params files go into the prefix (the venv), so
-    # ament_index_python finds the share directory also for an editable install.
+    # the share files (ament index marker, package.xml, params files) that `colcon build` installs
+    # and environment.package_share finds; `pip install -e` installs no data_files, so
+    # scripts/build_interfaces.sh links them into the project venv's share/ instead.
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -17,6 +18,8 @@ setup(
     ],
     package_data={package_name: ['data/*.yaml']},
     install_requires=['setuptools'],
+    # `colcon test` runs pytest on a package that declares it (setup.cfg [tool:pytest] says what)
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='HUMS team',
     maintainer_email='hums@example.invalid',

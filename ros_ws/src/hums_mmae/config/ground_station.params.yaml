@@ -6,7 +6,7 @@ hums_ground_station:
   ros__parameters:
     # experiment name: runs are counted per experiment in the store; a new name starts a new count [non-empty]
     experiment: "default"
-    # SQLite store; empty = bags/ground_station.sqlite in the workspace
+    # SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR (default ./bags)
     db_path: ""
     # Monte-Carlo result JSON giving single-run p_fa / p_d for the active sensor set and noise; empty = use the p_fa / p_d parameters
     calibration_file: ""

@@ -3,7 +3,7 @@
 # Regenerate after changing PARAMS: see docs/ros.md (tests/ros/test_params.py checks it).
 hums_recorder:
   ros__parameters:
-    # rosbag2 directory to create (must not exist); empty: bags/recording_<date>_<time> under the workspace
+    # rosbag2 directory to create (must not exist); empty: recording_<date>_<time> in $HUMS_DATA_DIR (default ./bags)
     bag_path: ""
     # topics to record; [''] = every topic of the HUMS system (sensors, tacho, configs, probabilities, decisions, verdicts, /diagnostics)
     topics: [""]

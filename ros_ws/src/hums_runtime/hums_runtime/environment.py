@@ -11,18 +11,75 @@ from pathlib import Path
 from .parameters import ParameterError
 
 
-def package_root(pkg: str = "hums_mmae") -> Path:
-    """Source directory of an ament_python package of this workspace (ros_ws/src/<pkg>)."""
-    here = Path(__file__).resolve().parent.parent.parent  # ros_ws/src
-    return here / pkg
+def ament_prefixes() -> list[Path]:
+    """The ament prefixes searched for installed share files: $AMENT_PREFIX_PATH (a sourced colcon
+    overlay lists its packages' install directories, then the venv), else this interpreter's
+    prefix (the project venv, where scripts/setup.sh installs the share files)."""
+    listed = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return listed or [Path(sys.prefix)]
 
 
-def workspace_root() -> Path:
-    return Path(__file__).resolve().parents[4]
+def source_package_dir(pkg: str) -> Path | None:
+    """ros_ws/src/<pkg> when this module runs from the workspace's source tree (the venv's
+    editable install, a colcon --symlink-install overlay) and that directory is the package;
+    None when it runs from an install tree (plain `colcon build`, a wheel)."""
+    candidate = Path(__file__).resolve().parents[2] / pkg
+    package_xml = candidate / "package.xml"
+    if package_xml.is_file() and f"<name>{pkg}</name>" in package_xml.read_text():
+        return candidate
+    return None
+
+
+def package_share(pkg: str) -> Path:
+    """The share directory of a package of this workspace: through the ament index (the marker
+    share/ament_index/resource_index/packages/<pkg> of the first prefix that has it), with the
+    source package directory as the fallback (its config/, launch/ and package.xml have the same
+    layout). Read-only files only: outputs go to data_dir(). Raises FileNotFoundError naming
+    the prefixes searched when neither exists."""
+    prefixes = ament_prefixes()
+    for prefix in prefixes:
+        if (prefix / "share" / "ament_index" / "resource_index" / "packages" / pkg).is_file():
+            return prefix / "share" / pkg
+    source = source_package_dir(pkg)
+    if source is not None:
+        return source
+    raise FileNotFoundError(f"package {pkg!r} is neither in the ament index of "
+                            f"{[str(p) for p in prefixes]} nor in a source tree (source the "
+                            "overlay's install/setup.bash, or run scripts/setup.sh)")
+
+
+def data_dir() -> Path:
+    """Where flights, recordings and the ground-station store go when no path is given:
+    $HUMS_DATA_DIR, else bags/ under the current directory (the repository root for
+    `make demo`). Never a path derived from where the code is installed."""
+    return Path(os.environ.get("HUMS_DATA_DIR") or "bags").absolute()
 
 
 def fastdds_profile_path() -> Path:
-    return package_root("hums_runtime") / "config" / "fastdds_localhost.xml"
+    """The loopback-only Fast DDS profile (hums_runtime/config/fastdds_localhost.xml)."""
+    return package_share("hums_runtime") / "config" / "fastdds_localhost.xml"
+
+
+_warned_no_profile = False
+
+
+def _profile_or_warn() -> Path | None:
+    """The profile's path, or None with a one-line warning (once a process): a missing profile
+    loses the loopback-only transport and the 50 ms heartbeat, which must not pass silently."""
+    global _warned_no_profile
+    try:
+        path = fastdds_profile_path()
+    except FileNotFoundError as e:
+        path, why = None, str(e)
+    else:
+        why = f"{path} does not exist"
+    if path is not None and path.is_file():
+        return path
+    if not _warned_no_profile:
+        _warned_no_profile = True
+        print(f"hums: warning: loopback Fast DDS profile not found ({why}); DDS runs on the "
+              "built-in transports (set HUMS_FASTDDS_PROFILE=0 to silence)", file=sys.stderr)
+    return None
 
 
 def localhost_env(domain_id: int | None = None, base: dict | None = None,
@@ -34,8 +91,11 @@ def localhost_env(domain_id: int | None = None, base: dict | None = None,
     env.pop("ROS_STATIC_PEERS", None)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    if profile and env.get("HUMS_FASTDDS_PROFILE", "1") != "0" and fastdds_profile_path().exists():
-        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(fastdds_profile_path()))
+    if profile and env.get("HUMS_FASTDDS_PROFILE", "1") != "0" \
+            and "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
+        path = _profile_or_warn()
+        if path is not None:
+            env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
     env.setdefault("PYTHONUNBUFFERED", "1")
@@ -110,13 +170,5 @@ def clean_stale_shm(shm_dir: str = "/dev/shm") -> dict:
 
 
 def params_file_path(pkg: str, name: str) -> Path:
-    """Installed (share) params file, or the source one."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        p = Path(get_package_share_directory(pkg)) / "config" / name
-        if p.exists():
-            return p
-    except Exception:  # noqa: BLE001 - not installed: use the source tree
-        pass
-    return package_root(pkg) / "config" / name
+    """A package's params file: <share>/config/<name> (package_share: ament index, then source)."""
+    return package_share(pkg) / "config" / name

@@ -30,7 +30,8 @@ NODE_NAME = "hums_ground_station"
 PARAMS = (
     Param("experiment", "default", "experiment name: runs are counted per experiment in the "
           "store; a new name starts a new count", lambda v: bool(v.strip()), "non-empty"),
-    Param("db_path", "", "SQLite store; empty = bags/ground_station.sqlite in the workspace"),
+    Param("db_path", "", "SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR "
+          "(default ./bags)"),
     Param("calibration_file", "", "Monte-Carlo result JSON giving single-run p_fa / p_d for the "
           "active sensor set and noise; empty = use the p_fa / p_d parameters"),
     Param("calibration_fault", "", "damaged cell of the calibration whose p_d is used; empty = "
@@ -74,7 +75,7 @@ def design_from_params(p) -> ground_station_store.Design:
 
 
 def default_db() -> Path:
-    return environment.workspace_root() / "bags" / "ground_station.sqlite"
+    return environment.data_dir() / "ground_station.sqlite"
 
 
 class GroundStationNode(Node):

@@ -37,18 +37,16 @@ class BagError(RuntimeError):
 
 # ----------------------------------------------------------------------------- types
 def interface_msg_dir() -> Path:
-    """Directory with the hums_interfaces .msg files (installed share, else source)."""
-    import sys
+    """Directory with the hums_interfaces .msg files (ament index share, else the source)."""
+    from hums_runtime import environment
 
-    for base in filter(None, [*(__import__("os").environ.get("AMENT_PREFIX_PATH", "").split(":")),
-                              sys.prefix]):
-        d = Path(base) / "share" / "hums_interfaces" / "msg"
-        if (d / "Tacho.msg").exists():
-            return d
-    d = Path(__file__).resolve().parents[2] / "hums_interfaces" / "msg"
-    if (d / "Tacho.msg").exists():
-        return d
-    raise BagError("hums_interfaces .msg files not found (run scripts/setup.sh)")
+    try:
+        d = environment.package_share("hums_interfaces") / "msg"
+    except FileNotFoundError as e:
+        raise BagError(f"hums_interfaces .msg files not found: {e}") from None
+    if not (d / "Tacho.msg").exists():
+        raise BagError(f"hums_interfaces .msg files not found in {d} (run scripts/setup.sh)")
+    return d
 
 
 @lru_cache(maxsize=1)

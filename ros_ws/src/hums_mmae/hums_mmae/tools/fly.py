@@ -17,17 +17,13 @@ SCRIPT = "hums_flight.py"
 
 
 def launch_script_path() -> Path:
-    candidates = [environment.workspace_root() / "ros_ws" / "launch" / SCRIPT]
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        candidates.insert(0, Path(get_package_share_directory("hums_mmae")) / "launch" / SCRIPT)
-    except Exception:  # noqa: BLE001 - not in the ament index: the source tree
-        pass
-    for c in candidates:
-        if c.exists():
-            return c
-    raise FileNotFoundError(f"launch script {SCRIPT} not found in {[str(c) for c in candidates]}")
+    """share/hums_mmae/launch/hums_flight.py: installed by hums_mmae's data_files (colcon),
+    linked by scripts/setup.sh (the venv), or the source package's launch/ (a link to
+    ros_ws/launch); see environment.package_share."""
+    path = environment.package_share("hums_mmae") / "launch" / SCRIPT
+    if not path.is_file():
+        raise FileNotFoundError(f"launch script {SCRIPT} not found at {path}")
+    return path
 
 
 def load_launch_script():

@@ -49,7 +49,7 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
     p.add_argument("--db", default="", help="ground-station SQLite store (default: in the flight "
                                             "directory, i.e. a fresh count per flight)")
-    p.add_argument("--out", default="", help="flight directory (default bags/flight_<time>)")
+    p.add_argument("--out", default="", help="flight directory (default flight_<time> in $HUMS_DATA_DIR, else ./bags)")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)")
     p.add_argument("--no-recorder", action="store_true", help="do not record a bag")

@@ -31,7 +31,7 @@ NODE_NAME = "hums_recorder"
 
 PARAMS = (
     Param("bag_path", "", "rosbag2 directory to create (must not exist); empty: "
-          "bags/recording_<date>_<time> under the workspace"),
+          "recording_<date>_<time> in $HUMS_DATA_DIR (default ./bags)"),
     Param("topics", [""], "topics to record; [''] = every topic of the HUMS system "
           "(sensors, tacho, configs, probabilities, decisions, verdicts, /diagnostics)"),
     Param("chunk_bytes", 262144, "MCAP chunk size in bytes: a chunk is closed and flushed when "
@@ -49,7 +49,7 @@ PARAMS = (
 
 
 def default_bag_path() -> Path:
-    return environment.workspace_root() / "bags" / datetime.now().strftime("recording_%Y%m%d_%H%M%S")
+    return environment.data_dir() / datetime.now().strftime("recording_%Y%m%d_%H%M%S")
 
 
 class RecorderNode(Node):

@@ -1,0 +1,67 @@
+"""Where the runtime finds its files and puts its outputs: share files through the ament index
+(source tree as the fallback), outputs in $HUMS_DATA_DIR or ./bags, never next to the code."""
+
+from pathlib import Path
+
+import pytest
+
+from hums_mmae.nodes import ground_station_node
+from hums_mmae.tools import recorder
+from hums_runtime import environment
+
+
+def test_outputs_default_to_bags_in_the_current_directory(tmp_path, monkeypatch):
+    monkeypatch.delenv("HUMS_DATA_DIR", raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert environment.data_dir() == tmp_path / "bags"
+    assert ground_station_node.default_db() == tmp_path / "bags" / "ground_station.sqlite"
+    assert recorder.default_bag_path().parent == tmp_path / "bags"
+
+
+def test_outputs_go_to_hums_data_dir(tmp_path, monkeypatch):
+    monkeypatch.setenv("HUMS_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.chdir("/")
+    assert environment.data_dir() == tmp_path / "data"
+    assert ground_station_node.default_db() == tmp_path / "data" / "ground_station.sqlite"
+    assert recorder.default_bag_path().name.startswith("recording_")
+    assert recorder.default_bag_path().parent == tmp_path / "data"
+
+
+def test_share_found_in_the_first_ament_prefix_that_has_it(tmp_path, monkeypatch):
+    for prefix in ("a", "b"):
+        (tmp_path / prefix / "share" / "ament_index" / "resource_index" / "packages").mkdir(parents=True)
+    (tmp_path / "b" / "share" / "ament_index" / "resource_index" / "packages" / "hums_runtime").touch()
+    monkeypatch.setenv("AMENT_PREFIX_PATH", f"{tmp_path / 'a'}:{tmp_path / 'b'}")
+    assert environment.package_share("hums_runtime") == tmp_path / "b" / "share" / "hums_runtime"
+
+
+def test_share_falls_back_to_the_source_tree_or_says_where_it_looked(tmp_path, monkeypatch):
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))  # an empty prefix
+    source = environment.source_package_dir("hums_runtime")
+    if source is None:  # running from an install tree (plain colcon build): no source fallback
+        with pytest.raises(FileNotFoundError, match=r"'hums_runtime' is neither in the ament index"):
+            environment.package_share("hums_runtime")
+    else:
+        assert (source / "package.xml").read_text().count("<name>hums_runtime</name>") == 1
+        assert environment.package_share("hums_runtime") == source
+    with pytest.raises(FileNotFoundError, match=str(tmp_path)):
+        environment.package_share("no_such_package")
+
+
+def test_a_missing_fastdds_profile_is_one_warning_not_silence(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(environment, "fastdds_profile_path", lambda: tmp_path / "gone.xml")
+    monkeypatch.setattr(environment, "_warned_no_profile", False)
+    envs = [environment.localhost_env(base={}) for _ in range(3)]
+    assert all("FASTRTPS_DEFAULT_PROFILES_FILE" not in e for e in envs)
+    assert all(e["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" for e in envs)
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and "loopback Fast DDS profile not found" in lines[0], lines
+    assert str(tmp_path / "gone.xml") in lines[0]
+    assert "FASTRTPS_DEFAULT_PROFILES_FILE" not in environment.localhost_env(
+        base={"HUMS_FASTDDS_PROFILE": "0"})
+
+
+def test_the_profile_comes_from_the_package_share():
+    profile = Path(environment.localhost_env(base={})["FASTRTPS_DEFAULT_PROFILES_FILE"])
+    assert profile == environment.package_share("hums_runtime") / "config" / "fastdds_localhost.xml"
+    assert "127.0.0.1" in profile.read_text()

@@ -71,6 +71,18 @@ def test_installed_share_files():
     assert environment.localhost_env(base={})["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(profile)
 
 
+def test_output_defaults_are_in_the_data_dir(tmp_path, monkeypatch):
+    """The ground-station store and the recorder's bag default to $HUMS_DATA_DIR, else ./bags."""
+    monkeypatch.delenv("HUMS_DATA_DIR", raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert ground_station_node.default_db() == tmp_path / "bags" / "ground_station.sqlite"
+    assert recorder.default_bag_path().parent == tmp_path / "bags"
+    monkeypatch.setenv("HUMS_DATA_DIR", str(tmp_path / "data"))
+    assert ground_station_node.default_db() == tmp_path / "data" / "ground_station.sqlite"
+    assert recorder.default_bag_path().name.startswith("recording_")
+    assert recorder.default_bag_path().parent == tmp_path / "data"
+
+
 @pytest.mark.ros
 def test_node_with_bad_parameter_exits_2(ros_env):
     r = subprocess.run([sys.executable, "-m", "hums_truth.truth_node", "--ros-args", "-p",

@@ -1,12 +1,12 @@
-"""Where the runtime finds its files and puts its outputs: share files through the ament index
-(source tree as the fallback), outputs in $HUMS_DATA_DIR or ./bags, never next to the code."""
+"""hums_runtime.environment: share files through the ament index (the source tree as the
+fallback), outputs in $HUMS_DATA_DIR or ./bags (never next to the code), the loopback Fast DDS
+profile from the package share, loudly absent. hums_runtime only: `colcon test` runs this tier
+for hums_runtime with nothing else of ours on the path."""
 
 from pathlib import Path
 
 import pytest
 
-from hums_mmae.nodes import ground_station_node
-from hums_mmae.tools import recorder
 from hums_runtime import environment
 
 
@@ -14,17 +14,17 @@ def test_outputs_default_to_bags_in_the_current_directory(tmp_path, monkeypatch)
     monkeypatch.delenv("HUMS_DATA_DIR", raising=False)
     monkeypatch.chdir(tmp_path)
     assert environment.data_dir() == tmp_path / "bags"
-    assert ground_station_node.default_db() == tmp_path / "bags" / "ground_station.sqlite"
-    assert recorder.default_bag_path().parent == tmp_path / "bags"
+    monkeypatch.setenv("HUMS_DATA_DIR", "")  # empty = unset
+    assert environment.data_dir() == tmp_path / "bags"
 
 
 def test_outputs_go_to_hums_data_dir(tmp_path, monkeypatch):
     monkeypatch.setenv("HUMS_DATA_DIR", str(tmp_path / "data"))
     monkeypatch.chdir("/")
     assert environment.data_dir() == tmp_path / "data"
-    assert ground_station_node.default_db() == tmp_path / "data" / "ground_station.sqlite"
-    assert recorder.default_bag_path().name.startswith("recording_")
-    assert recorder.default_bag_path().parent == tmp_path / "data"
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HUMS_DATA_DIR", "rel")  # relative: to the current directory
+    assert environment.data_dir() == tmp_path / "rel"
 
 
 def test_share_found_in_the_first_ament_prefix_that_has_it(tmp_path, monkeypatch):

@@ -49,7 +49,7 @@ def test_share_falls_back_to_the_source_tree_or_says_where_it_looked(tmp_path, m
 
 
 def test_a_missing_fastdds_profile_is_one_warning_not_silence(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(environment, "fastdds_profile_path", lambda: tmp_path / "gone.xml")
+    monkeypatch.setattr(environment, "fastdds_profile_path", lambda env=None: tmp_path / "gone.xml")
     monkeypatch.setattr(environment, "_warned_no_profile", False)
     envs = [environment.localhost_env(base={}) for _ in range(3)]
     assert all("FASTRTPS_DEFAULT_PROFILES_FILE" not in e for e in envs)
@@ -59,6 +59,17 @@ def test_a_missing_fastdds_profile_is_one_warning_not_silence(tmp_path, monkeypa
     assert str(tmp_path / "gone.xml") in lines[0]
     assert "FASTRTPS_DEFAULT_PROFILES_FILE" not in environment.localhost_env(
         base={"HUMS_FASTDDS_PROFILE": "0"})
+
+
+def test_a_child_gets_the_profile_of_its_own_ament_prefixes(tmp_path):
+    share = tmp_path / "share"
+    (share / "ament_index" / "resource_index" / "packages").mkdir(parents=True)
+    (share / "ament_index" / "resource_index" / "packages" / "hums_runtime").touch()
+    (share / "hums_runtime" / "config").mkdir(parents=True)
+    (share / "hums_runtime" / "config" / "fastdds_localhost.xml").write_text("<profiles/>")
+    env = environment.localhost_env(base={"AMENT_PREFIX_PATH": str(tmp_path)})
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(share / "hums_runtime" / "config" /
+                                                        "fastdds_localhost.xml")
 
 
 def test_the_profile_comes_from_the_package_share():

@@ -11,11 +11,13 @@ from pathlib import Path
 from .parameters import ParameterError
 
 
-def ament_prefixes() -> list[Path]:
-    """The ament prefixes searched for installed share files: $AMENT_PREFIX_PATH (a sourced colcon
-    overlay lists its packages' install directories, then the venv), else this interpreter's
-    prefix (the project venv, where scripts/setup.sh installs the share files)."""
-    listed = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+def ament_prefixes(env: dict | None = None) -> list[Path]:
+    """The ament prefixes searched for installed share files: $AMENT_PREFIX_PATH of env (default
+    this process's; a sourced colcon overlay lists its packages' install directories, then the
+    venv), else this interpreter's prefix (the project venv, where scripts/setup.sh puts the
+    share files)."""
+    env = os.environ if env is None else env
+    listed = [Path(p) for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     return listed or [Path(sys.prefix)]
 
 
@@ -30,13 +32,14 @@ def source_package_dir(pkg: str) -> Path | None:
     return None
 
 
-def package_share(pkg: str) -> Path:
+def package_share(pkg: str, env: dict | None = None) -> Path:
     """The share directory of a package of this workspace: through the ament index (the marker
     share/ament_index/resource_index/packages/<pkg> of the first prefix that has it), with the
     source package directory as the fallback (its config/, launch/ and package.xml have the same
     layout). Read-only files only: outputs go to data_dir(). Raises FileNotFoundError naming
-    the prefixes searched when neither exists."""
-    prefixes = ament_prefixes()
+    the prefixes searched when neither exists. env: whose AMENT_PREFIX_PATH (default: this
+    process's)."""
+    prefixes = ament_prefixes(env)
     for prefix in prefixes:
         if (prefix / "share" / "ament_index" / "resource_index" / "packages" / pkg).is_file():
             return prefix / "share" / pkg
@@ -55,20 +58,20 @@ def data_dir() -> Path:
     return Path(os.environ.get("HUMS_DATA_DIR") or "bags").absolute()
 
 
-def fastdds_profile_path() -> Path:
+def fastdds_profile_path(env: dict | None = None) -> Path:
     """The loopback-only Fast DDS profile (hums_runtime/config/fastdds_localhost.xml)."""
-    return package_share("hums_runtime") / "config" / "fastdds_localhost.xml"
+    return package_share("hums_runtime", env) / "config" / "fastdds_localhost.xml"
 
 
 _warned_no_profile = False
 
 
-def _profile_or_warn() -> Path | None:
+def _profile_or_warn(env: dict) -> Path | None:
     """The profile's path, or None with a one-line warning (once a process): a missing profile
     loses the loopback-only transport and the 50 ms heartbeat, which must not pass silently."""
     global _warned_no_profile
     try:
-        path = fastdds_profile_path()
+        path = fastdds_profile_path(env)
     except FileNotFoundError as e:
         path, why = None, str(e)
     else:
@@ -93,7 +96,7 @@ def localhost_env(domain_id: int | None = None, base: dict | None = None,
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     if profile and env.get("HUMS_FASTDDS_PROFILE", "1") != "0" \
             and "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
-        path = _profile_or_warn()
+        path = _profile_or_warn(env)  # through the child's own ament prefixes
         if path is not None:
             env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
     if domain_id is not None:

@@ -368,3 +368,4 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+        "new_store": bool(getattr(o, "new_store", False)),

@@ -72,3 +72,80 @@ def test_read_calibration_formats(tmp_path):
     c.write_text(json.dumps({"cells": cells["cells"][:1]}))
     with pytest.raises(ValueError):
         gs.read_calibration(c)
+
+
+def test_empty_or_foreign_store_file_is_an_error_naming_it(tmp_path):
+    """Issue 16: a store truncated to 0 bytes silently started a new experiment."""
+    d = gs.make_design(0.05, 0.9, n_required=3, n_threshold=2)
+    db = tmp_path / "gs.sqlite"
+    st = gs.GroundStationStore(db, "exp", d)
+    st.add_run(100, 0, 2, "lag_damper", True, [0, 0, 1])
+    st.close()
+    db.write_bytes(b"")  # truncated
+    with pytest.raises(gs.StoreError, match=f"{db}.*empty"):
+        gs.GroundStationStore(db, "exp", d)
+    assert db.stat().st_size == 0  # not touched
+    fresh = gs.GroundStationStore(db, "exp", d, new_store=True)  # asked for: a new store
+    assert not fresh.resumed and fresh.verdict().runs_counted == 0
+    fresh.close()
+    text = tmp_path / "notes.txt"
+    text.write_text("not a database")
+    for new_store in (False, True):
+        with pytest.raises(gs.StoreError, match=f"{text}.*not a SQLite"):
+            gs.GroundStationStore(text, "exp", d, new_store=new_store)
+    assert text.read_text() == "not a database"
+    import sqlite3
+
+    other = tmp_path / "other.sqlite"
+    con = sqlite3.connect(other)
+    con.execute("CREATE TABLE songs (title TEXT)")
+    con.commit()
+    con.close()
+    with pytest.raises(gs.StoreError, match=f"{other}.*another program"):
+        gs.GroundStationStore(other, "exp", d)
+
+
+def test_store_carries_schema_version_and_identity(tmp_path):
+    import sqlite3
+
+    d = gs.make_design(0.05, 0.9, n_required=3, n_threshold=2)
+    db = tmp_path / "gs.sqlite"
+    st = gs.GroundStationStore(db, "exp", d)
+    exp_id, store_id = st.experiment_id, st.store_id
+    other = gs.GroundStationStore(tmp_path / "b.sqlite", "exp", d)
+    assert exp_id != other.experiment_id and store_id != other.store_id
+    st.close()
+    meta = dict(sqlite3.connect(db).execute("SELECT key, value FROM store_meta"))
+    assert meta["schema_version"] == str(gs.SCHEMA_VERSION) and meta["store_id"] == store_id
+    again = gs.GroundStationStore(db, "exp", d)
+    assert again.resumed and (again.experiment_id, again.store_id) == (exp_id, store_id)
+    again.close()
+    con = sqlite3.connect(db)
+    con.execute("UPDATE store_meta SET value = '99' WHERE key = 'schema_version'")
+    con.commit()
+    con.close()
+    with pytest.raises(gs.StoreError, match="schema version 99"):
+        gs.GroundStationStore(db, "exp", d)
+
+
+def test_schema_1_store_is_upgraded_in_place(tmp_path):
+    import sqlite3
+
+    db = tmp_path / "old.sqlite"
+    con = sqlite3.connect(db)
+    con.executescript("""
+    CREATE TABLE experiments (name TEXT PRIMARY KEY, created_ns INTEGER NOT NULL,
+        n_required INTEGER NOT NULL, n_threshold INTEGER NOT NULL, p_fa REAL NOT NULL,
+        p_d REAL NOT NULL, design_p_fa REAL NOT NULL, design_p_d REAL NOT NULL, target_p_fa REAL,
+        target_p_d REAL, source TEXT NOT NULL, stop_early INTEGER NOT NULL);
+    CREATE TABLE runs (experiment TEXT NOT NULL, stamp_ns INTEGER NOT NULL, run INTEGER NOT NULL,
+        identified_index INTEGER NOT NULL, identified_name TEXT NOT NULL,
+        detected INTEGER NOT NULL, fitness TEXT NOT NULL, counted INTEGER NOT NULL,
+        received_ns INTEGER NOT NULL, PRIMARY KEY (experiment, stamp_ns, run));
+    INSERT INTO experiments VALUES ('exp', 1, 3, 2, 0.05, 0.9, 0.01, 0.97, 0.05, 0.95, 'p', 1);
+    INSERT INTO runs VALUES ('exp', 100, 0, 2, 'lag_damper', 1, '[0,0,1]', 1, 5);
+    """)
+    con.close()
+    d = gs.make_design(0.05, 0.9, n_required=3, n_threshold=2)
+    st = gs.GroundStationStore(db, "exp", d)
+    assert st.resumed and st.verdict().runs_counted == 1 and st.experiment_id

@@ -8,6 +8,8 @@ hums_ground_station:
     experiment: "default"
     # SQLite store; empty = bags/ground_station.sqlite in the workspace
     db_path: ""
+    # db_path may be an existing empty file: start a new store in it (else an empty or foreign file is an error naming it)
+    new_store: false
     # Monte-Carlo result JSON giving single-run p_fa / p_d for the active sensor set and noise; empty = use the p_fa / p_d parameters
     calibration_file: ""
     # damaged cell of the calibration whose p_d is used; empty = the smallest p_d of all damaged cells

@@ -31,6 +31,8 @@ PARAMS = (
     Param("experiment", "default", "experiment name: runs are counted per experiment in the "
           "store; a new name starts a new count", lambda v: bool(v.strip()), "non-empty"),
     Param("db_path", "", "SQLite store; empty = bags/ground_station.sqlite in the workspace"),
+    Param("new_store", False, "db_path may be an existing empty file: start a new store in it "
+          "(else an empty or foreign file is an error naming it)"),
     Param("calibration_file", "", "Monte-Carlo result JSON giving single-run p_fa / p_d for the "
           "active sensor set and noise; empty = use the p_fa / p_d parameters"),
     Param("calibration_fault", "", "damaged cell of the calibration whose p_d is used; empty = "
@@ -84,8 +86,11 @@ class GroundStationNode(Node):
         super().__init__(NODE_NAME)
         p = self.p = parameters.declare_params(self, PARAMS)
         design = design_from_params(p)
-        self.store = ground_station_store.GroundStationStore(p["db_path"] or default_db(), p["experiment"],
-                                                 design)
+        try:
+            self.store = ground_station_store.GroundStationStore(
+                p["db_path"] or default_db(), p["experiment"], design, new_store=p["new_store"])
+        except ground_station_store.StoreError as e:  # exit 2, one line naming the file
+            raise parameters.ParameterError(f"parameter 'db_path': {e}") from None
         self.counts = {"final decisions [count]": 0, "counted [count]": 0,
                        "duplicates ignored [count]": 0, "after completion [count]": 0,
                        "malformed [count]": 0}
@@ -111,7 +116,8 @@ class GroundStationNode(Node):
             f"(P_FA={d.design_p_fa:.4g}, P_D={d.design_p_d:.4g} from p_fa={d.p_fa:.4g}, "
             f"p_d={d.p_d:.4g}, {d.source}); "
             + (f"resumed with {v.runs_counted} runs, {v.detections} detections"
-               if self.store.resumed else "new"))
+               if self.store.resumed else "new")
+            + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
         self._publish(v)
         self.create_timer(p["diagnostics_period_s"], self._status)
         print(f"HUMS_READY {NODE_NAME}", flush=True)
@@ -192,7 +198,9 @@ class GroundStationNode(Node):
         summary = {"node": NODE_NAME, "verdict": v.as_dict(), "counts": dict(self.counts),
                    "published": {**self.published, system_topics.DIAG_TOPIC: self.diag.published},
                    "runs": self.store.runs(),
-                   "db": str(self.store.path), "experiment": self.p["experiment"]}
+                   "db": str(self.store.path), "experiment": self.p["experiment"],
+                   "experiment_id": self.store.experiment_id, "store_id": self.store.store_id,
+                   "store_schema_version": ground_station_store.SCHEMA_VERSION}
         if self.p["summary_path"]:
             jsonio.write_json_atomic(self.p["summary_path"], summary)
         self.store.close()

@@ -5,6 +5,14 @@ run twice is a no-op, so a restarted ground station that receives the (transient
 history again, or a replayed bag, never double-counts, and nothing counted is lost (WAL journal,
 synchronous=FULL: a row is on disk before the verdict that counts it is published).
 
+The file carries its schema version and identity (table ``store_meta``: schema_version,
+store_id, created_ns) and every experiment its own (``experiments.experiment_id``, a UUID). An
+existing file that is empty (SQLite would take it for a new database: a store truncated to 0 bytes
+would silently start a new count) or not a HUMS store is an error naming the path; an empty file
+becomes a new store only when asked (``new_store``). A file that is not SQLite or another
+program's SQLite database is never touched. A store of schema 1 (before the version was kept) is
+upgraded in place.
+
 rclpy-free: the ground-station node, ``hums analyze`` and the tests use it directly.
 """
 
@@ -15,14 +23,23 @@ import json
 import math
 import sqlite3
 import time
+import uuid
 from pathlib import Path
 
 PENDING, NO_DAMAGE, DAMAGE = 0, 1, 2
 DECISION_NAMES = {PENDING: "pending", NO_DAMAGE: "no_damage", DAMAGE: "damage"}
 
+SCHEMA_VERSION = 2  # 1: experiments + runs; 2: + store_meta, experiments.experiment_id
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
 SCHEMA = """
+CREATE TABLE IF NOT EXISTS store_meta (
+    key TEXT PRIMARY KEY,
+    value TEXT NOT NULL
+);
 CREATE TABLE IF NOT EXISTS experiments (
     name TEXT PRIMARY KEY,
+    experiment_id TEXT NOT NULL,
     created_ns INTEGER NOT NULL,
     n_required INTEGER NOT NULL,
     n_threshold INTEGER NOT NULL,
@@ -180,24 +197,53 @@ def evaluate(design: Design, runs: int, detections: int) -> tuple[int, bool]:
     return PENDING, False
 
 
+def check_store_file(path: Path, new_store: bool = False) -> str:
+    """What ``path`` is: "absent", "empty" (allowed with ``new_store`` only) or "sqlite";
+    StoreError naming the path for an empty file without ``new_store`` and for a file that is
+    not SQLite."""
+    if not path.exists():
+        return "absent"
+    if path.is_dir():
+        raise StoreError(f"ground-station store {path} is a directory")
+    with open(path, "rb") as f:
+        head = f.read(len(SQLITE_MAGIC))
+    if not head:
+        if new_store:
+            return "empty"
+        raise StoreError(f"ground-station store {path} is empty (0 bytes): its runs are gone or "
+                         "it was never a store; refusing to start a new count in it (ask for a "
+                         "new store: parameter new_store / hums fly --new-store)")
+    if head != SQLITE_MAGIC:
+        raise StoreError(f"ground-station store {path} is not a SQLite file: not touching it")
+    return "sqlite"
+
+
 class GroundStationStore:
-    def __init__(self, path, experiment: str, design: Design):
+    def __init__(self, path, experiment: str, design: Design, new_store: bool = False):
         self.path = Path(path)
+        state = check_store_file(self.path, new_store)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(str(self.path), isolation_level=None, check_same_thread=False)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=FULL")
-        self.db.executescript(SCHEMA)
+        try:
+            self._open_schema(state)
+        except (StoreError, sqlite3.DatabaseError) as e:
+            self.db.close()
+            if isinstance(e, StoreError):
+                raise
+            raise StoreError(f"ground-station store {self.path} is unreadable: {e}") from None
         self.experiment = experiment
         row = self.db.execute("SELECT n_required, n_threshold, p_fa, p_d, design_p_fa, design_p_d,"
-                              " source, target_p_fa, target_p_d, stop_early FROM experiments "
-                              "WHERE name = ?", (experiment,)).fetchone()
+                              " source, target_p_fa, target_p_d, stop_early, experiment_id FROM "
+                              "experiments WHERE name = ?", (experiment,)).fetchone()
         if row is None:
-            self.db.execute("INSERT INTO experiments VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
-                            (experiment, time.time_ns(), design.n_required, design.n_threshold,
-                             design.p_fa, design.p_d, design.design_p_fa, design.design_p_d,
-                             design.target_p_fa, design.target_p_d, design.source,
-                             int(design.stop_early)))
+            self.experiment_id = str(uuid.uuid4())
+            self.db.execute("INSERT INTO experiments (name, experiment_id, created_ns, n_required,"
+                            " n_threshold, p_fa, p_d, design_p_fa, design_p_d, target_p_fa, "
+                            "target_p_d, source, stop_early) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                            (experiment, self.experiment_id, time.time_ns(), design.n_required,
+                             design.n_threshold, design.p_fa, design.p_d, design.design_p_fa,
+                             design.design_p_d, design.target_p_fa, design.target_p_d,
+                             design.source, int(design.stop_early)))
             self.design = design
             self.resumed = False
         else:
@@ -209,7 +255,40 @@ class GroundStationStore:
                     f"{stored.n_required}, n_D={stored.n_threshold}; this start asks for N="
                     f"{design.n_required}, n_D={design.n_threshold}: use another experiment name")
             self.design = stored
+            self.experiment_id = row[10]
             self.resumed = True
+
+    def _open_schema(self, state: str) -> None:
+        tables = {r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type = "
+                                                "'table'")}
+        if state == "sqlite" and not {"experiments", "runs"} <= tables:
+            raise StoreError(f"ground-station store {self.path} is another program's SQLite "
+                             f"database (tables {sorted(tables)}): not touching it")
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=FULL")
+        if "store_meta" not in tables and "experiments" in tables:  # schema 1: upgrade
+            self.db.execute("BEGIN")
+            self.db.execute("CREATE TABLE store_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            self.db.execute("ALTER TABLE experiments ADD COLUMN experiment_id TEXT")
+            for (name,) in self.db.execute("SELECT name FROM experiments").fetchall():
+                self.db.execute("UPDATE experiments SET experiment_id = ? WHERE name = ?",
+                                (str(uuid.uuid4()), name))
+            self._write_meta(upgraded_from="1")
+            self.db.execute("COMMIT")
+        elif "store_meta" not in tables:
+            self.db.executescript(SCHEMA)
+            self._write_meta()
+        meta = dict(self.db.execute("SELECT key, value FROM store_meta"))
+        version = int(meta.get("schema_version", 0))
+        if version != SCHEMA_VERSION:
+            raise StoreError(f"ground-station store {self.path} has schema version {version}; "
+                             f"this version reads {SCHEMA_VERSION}")
+        self.store_id = meta["store_id"]
+
+    def _write_meta(self, **extra) -> None:
+        meta = {"schema_version": str(SCHEMA_VERSION), "store_id": str(uuid.uuid4()),
+                "created_ns": str(time.time_ns()), "format": "hums ground-station store", **extra}
+        self.db.executemany("INSERT OR REPLACE INTO store_meta VALUES (?, ?)", meta.items())
 
     def add_run(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
                 detected: bool, fitness) -> tuple[bool, bool]:

@@ -49,6 +49,9 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
     p.add_argument("--db", default="", help="ground-station SQLite store (default: in the flight "
                                             "directory, i.e. a fresh count per flight)")
+    p.add_argument("--new-store", action="store_true",
+                   help="--db may be an existing empty file: start a new store in it (without "
+                        "this, an empty or foreign file is an error)")
     p.add_argument("--out", default="", help="flight directory (default bags/flight_<time>)")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)")

@@ -31,7 +31,7 @@ from datetime import datetime
 from pathlib import Path
 
 from hums_mmae.tools import bagio
-from hums_mmae.tools.launcher import Launcher, LaunchError, NodeDied, NodeSpec
+from hums_mmae.tools.launcher import Interrupted, Launcher, LaunchError, NodeDied, NodeSpec
 
 # the flags of `hums fly` and of this script (add your own in main() below)
 from hums_mmae.tools.options import add_fly_arguments as add_arguments
@@ -57,6 +57,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
             cpu_policy="background")  # off the latency path: see ros_launch.NodeSpec
     nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.nodes.ground_station_node", {
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
+        "new_store": bool(getattr(o, "new_store", False)),
         "calibration_file": o.calibration, "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
@@ -202,6 +203,7 @@ def fly(o, log=print) -> dict:
     watcher = None
     t0 = time.monotonic()
     error = None
+    restore_signals = launcher.handle_signals()  # SIGINT / SIGTERM: the orderly stop below
     if cpu_latency is not None:
         cpu_latency.acquire()
         result["cpu_latency_request"] = cpu_latency.status()
@@ -230,6 +232,7 @@ def fly(o, log=print) -> dict:
         done_at = None
         while True:
             watcher.spin(0.05)
+            launcher.check_interrupt()
             v = watcher.verdict
             if v and v["complete"] and not getattr(o, "fly_all", False):
                 result["status"] = "verdict complete"
@@ -259,22 +262,30 @@ def fly(o, log=print) -> dict:
         result["cpu_percent_during_flight"] = {
             n: 100.0 * (cpu1[n] - cpu0[n]) / result["flight_s"]
             for n in cpu0 if n in cpu1 and cpu0[n] is not None and cpu1[n] is not None}
-        truth.expected_exit = True
-        launcher.stop("truth")
-        watcher.spin(0.3)
-        launcher.stop("mmae", "ground_station")
-        if "recorder" in nodes:
-            time.sleep(0.3)  # the last diagnostics and verdicts reach the bag
-            launcher.stop("recorder")
+        stop_in_order(launcher, watcher)
         for name, p in launcher.procs.items():
             if p.code not in (0,):
                 raise NodeDied(name, p.code, p.tail())
+        undecided = undecided_runs(flight, watcher.decisions)
+        if result["status"] == "all runs flown" and undecided:
+            # flown but not decided (e.g. inputs rejected): not a successful flight
+            raise LaunchError(f"{undecided} of {truth_runs(flight)} flown runs got no final "
+                              "decision from the MMAE node; its rejections are in "
+                              f"{flight / 'summaries' / 'mmae.json'}")
+    except Interrupted as e:  # Ctrl-C / SIGTERM: the truth stops, the others drain, the bag
+        error = e                # is finalized; a second signal kills them (launcher)
+        result["status"] = "interrupted"
+        result["error"] = str(e)
+        log(f"[fly] {e}: stopping the nodes in order (a second signal kills them)")
+        stop_in_order(launcher, watcher)
+        result["escalated"] = launcher.escalated
     except (LaunchError, NodeDied) as e:
         error = e
         result["status"] = "failed"
         result["error"] = str(e)
         launcher.kill_all()
     finally:
+        restore_signals()
         if watcher is not None:
             watcher.spin(0.1)
             result["decisions"] = watcher.decisions
@@ -291,11 +302,34 @@ def fly(o, log=print) -> dict:
                                if c.get("recorded") is not None and c.get("published") is not None
                                and c["published"] != c["recorded"]}
     jsonio.write_json_atomic(flight / "flight.json", result)
-    if error is not None:
+    if isinstance(error, Interrupted):
+        result["exit_code"] = 128 + error.signum  # the shell's convention (130, 143)
+    elif error is not None:
         result["exit_code"] = 2 if "not ready" in str(error) else 1
     else:
         result["exit_code"] = 0
     return result
+
+
+def stop_in_order(launcher, watcher) -> None:
+    """Truth first, then the MMAE node and the ground station (they drain their queues and
+    write their summaries), the recorder last (it finalizes the bag)."""
+    if "truth" in launcher.procs:
+        launcher.procs["truth"].expected_exit = True
+        launcher.stop("truth")
+    if watcher is not None:
+        watcher.spin(0.3)
+    middle = [n for n in ("mmae", "ground_station") if n in launcher.procs]
+    if middle:
+        launcher.stop(*middle)
+    if "recorder" in launcher.procs:
+        time.sleep(0.3)  # the last diagnostics and verdicts reach the bag
+        launcher.stop("recorder")
+
+
+def undecided_runs(flight: Path, decisions: list) -> int:
+    """Runs the truth flew that got no final decision."""
+    return max(0, truth_runs(flight) - sum(1 for d in decisions if d["final"]))
 
 
 def truth_runs(flight: Path) -> int:
@@ -368,4 +402,3 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-        "new_store": bool(getattr(o, "new_store", False)),

@@ -222,3 +222,79 @@ def test_completed_flag_says_when_a_poll_can_release():
     assert not al.add("b", 100, [1, 2], [2.0, 3.0], 0.0) and not al.completed  # duplicate
     al.silent.add("b")
     assert al.add("a", 200, [0], [1.0], 1.0) and al.completed
+
+
+def _flight_with_one_bad_stamp(bad_offset_ns, tacho_bad=False):
+    """Two streams, 6 runs at a fake 1x clock; one message of stream a (or one tacho pulse)
+    stamped bad_offset_ns in the future, on the sample grid. -> (aligner, flight indices out)."""
+    al = aligner()
+    released = []
+    n = 6 * N * R
+    for i in range(n):
+        now = i * DT / 1e9  # the node's clock keeps pace with the stamps (1x)
+        if i % N == 0:
+            al.add_tacho(pulse(i), now)
+            if tacho_bad and i == 2 * N:
+                p = pulse(i + N)
+                al.add_tacho(TachoPulse(**{**p.__dict__, "stamp_ns": p.stamp_ns + bad_offset_ns,
+                                           "sample_index": i + 10_000}), now)
+        feed(al, i, now=now)
+        if i == 3 * N + 1:
+            al.add("a", int(i * DT) + bad_offset_ns, [0, 1], [1.0, 1.0], now)
+        released += [r.flight_index for r in al.poll(now)]
+    released += [r.flight_index for r in al.poll(n * DT / 1e9 + 10.0)]
+    return al, released, n
+
+
+@pytest.mark.parametrize("offset_s", [3600.0, 5.0, -3600.0])
+def test_one_future_stamp_does_not_blind_the_aligner(offset_s):
+    """Issue 16: one message stamped +3600 s (or +5 s) used to be released, move last_released
+    forward and make every later real sample out_of_order."""
+    offset = int(round(offset_s * 1e9 / DT)) * int(DT)  # on the sample grid
+    al, released, n = _flight_with_one_bad_stamp(offset)
+    assert released == list(range(n))  # every real sample, in order, none blinded
+    assert al.counts["out_of_order"] == (1 if offset < 0 else 0)  # a past stamp: out of order
+    assert al.counts["implausible_stamp"] == (1 if offset > 0 else 0)
+    assert al.counts["incomplete_sample"] == 0
+    assert al.last_stamp["a"] == int((n - 1) * DT)  # the bad stamp never became the newest
+
+
+def test_one_future_tacho_pulse_is_implausible_and_moves_nothing():
+    al, released, n = _flight_with_one_bad_stamp(int(3600e9 / DT) * int(DT), tacho_bad=True)
+    assert released == list(range(n))
+    assert al.counts["implausible_stamp"] == 2 and al.counts["tacho_out_of_order"] == 0
+    assert al.pulses[-1].sample_index == n - N
+
+
+def test_future_stamp_queued_before_the_first_pulse_is_dropped_at_release():
+    al = aligner()
+    feed(al, 0)
+    al.add("a", int(5000 * N * DT), [0, 1], [1.0, 1.0], 0.0)  # no reference yet: queued
+    al.add("b", int(5000 * N * DT), [2], [1.0], 0.0)
+    al.add_tacho(pulse(0), 0.0)
+    feed(al, 1)
+    out = al.poll(0.0)
+    assert [r.flight_index for r in out] == [0, 1] and al.counts["implausible_stamp"] == 1
+    assert al.last_released == int(1 * DT)  # the dropped stamp did not move it
+    feed(al, 2)
+    assert [r.flight_index for r in al.poll(0.0)] == [2]
+
+
+def test_plausible_window_follows_the_node_clock_when_the_tacho_is_lost():
+    """The tacho stops after run 0; the streams go on for 19 runs (0.16 s of the fake clock): the
+    present moves on with the released samples, and a stream that was silent for a while is
+    judged by the node's clock."""
+    al = aligner()
+    out = []
+    for i in range(20 * N * R):
+        now = i * DT / 1e9
+        if i == 0:
+            al.add_tacho(pulse(0), now)
+        feed(al, i, now=now)
+        out += al.poll(now)
+    assert len(out) == 20 * N * R and al.counts["implausible_stamp"] == 0
+    assert al.stamp_rate() == pytest.approx(1e9, rel=1e-6)
+    gap = 3 * N * R  # 3 runs of nothing from either stream (beyond the 2-run window) ...
+    i = 20 * N * R + gap
+    feed(al, i, now=(i * DT) / 1e9)  # ... but the node's clock moved on as much: plausible
+    assert al.counts["implausible_stamp"] == 0 and len(al.poll(i * DT / 1e9)) == 1

@@ -177,3 +177,17 @@ def test_truth_killed_mid_flight(tmp_path, domain_id, warm_models):
         if os.path.exists(f"/proc/{w}"):
             os.kill(w, signal.SIGKILL)  # do not leave it behind even if the test fails
             pytest.fail(f"simulation worker {w} outlived the killed truth node")
+
+
+def test_flight_flown_but_not_decided_exits_non_zero(tmp_path, domain_id, warm_models):
+    """Issue 16: a flight whose runs were flown but never decided (here the only sensor
+    muted: the MMAE node gets nothing to process) used to exit 0 with "all runs flown"."""
+    out = tmp_path / "flight"
+    r = subprocess.run([sys.executable, str(LAUNCH), "--runs", "2", "--rtf", "2", "--mute", "tip",
+                        "--out", str(out), "--domain-id", str(domain_id)],
+                       env=environment.localhost_env(domain_id), capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 1, r.stderr[-3000:]
+    assert "2 of 2 flown runs got no final decision" in r.stderr
+    res = json.loads((out / "flight.json").read_text())
+    assert res["status"] == "failed" and not any(d["final"] for d in res["decisions"])

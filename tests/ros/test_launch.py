@@ -39,6 +39,30 @@ def test_background_node_runs_sched_batch_niced(tmp_path, domain_id):
         launcher.close()
 
 
+@pytest.mark.parametrize("dirname", ["with space", "x #y", "a: b", "flüge ü", "k:=v, [1] #"])
+def test_any_path_reaches_the_node_as_it_is(tmp_path, domain_id, dirname):
+    """Issue 16: parameters went through ``-p key:=value``, which rcl parses as YAML: with
+    ``--out "flights/x #y"`` the recorder wrote its bag outside the flight directory. The
+    overrides are now a generated params file with every string quoted."""
+    import json
+
+    where = tmp_path / dirname
+    where.mkdir()
+    launcher = Launcher(tmp_path / "launch", domain_id)
+    try:
+        params = {"db_path": str(where / "gs.sqlite"), "summary_path": str(where / "gs.json"),
+                  "experiment": dirname, "p_fa": 0.05, "p_d": 0.9, "target_p_d": 0.95}
+        launcher.start(NodeSpec("gs", "hums_mmae.nodes.ground_station_node", params))
+        launcher.wait_ready("gs", timeout=60)
+        assert launcher.stop() == {"gs": 0}
+    finally:
+        launcher.close()
+    summary = json.loads((where / "gs.json").read_text(encoding="utf-8"))
+    assert summary["db"] == str(where / "gs.sqlite") and summary["experiment"] == dirname
+    assert (where / "gs.sqlite").exists()
+    assert sorted(p.name for p in (tmp_path / "launch").iterdir()) == ["logs"]  # nothing astray
+
+
 def test_unknown_cpu_policy_is_refused(tmp_path):
     launcher = Launcher(tmp_path, 0)
     with pytest.raises(LaunchError, match="cpu_policy 'realtime'"):

@@ -248,3 +248,75 @@ def test_ground_station_restart_no_loss_no_double_count(ros, spawn, tmp_path):
     s = json.loads((tmp_path / "gs.json").read_text())
     assert [r["run"] for r in s["runs"]] == [0, 1, 2, 3]  # each run once
     assert s["counts"]["duplicates ignored [count]"] >= 2  # the history re-delivered on restart
+
+
+def test_mmae_node_one_future_stamp_does_not_blind_it_and_blindness_is_an_error(
+        ros, spawn, tmp_path, warm_models):
+    """Issue 16: one tip message stamped +3600 s on the sample grid used to move the aligner's
+    last released stamp forward, so every later sample was dropped as out_of_order (781 of
+    3840 processed in a 6-run flight). Now it is "implausible_stamp" and all 3 runs are
+    decided. Then a stream the node cannot use (every stamp already processed: e.g. an old bag
+    replayed into it) for over a revolution is ERROR on /diagnostics, naming the reason."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
+    from hums_sensors import SensorSet
+    from hums_truth.params import RotorParams
+    from hums_truth.simulate import simulate_truth
+
+    sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
+    runs = 3
+    rec = simulate_truth(RotorParams.load(), None, sensors, n_runs=runs, seed=4)
+    dt_ns = float(rec.t_s[1] * 1e9)
+    codec = sm.SensorCodec.from_sensor_set(sensors)
+    probs = _collect(ros, HypothesisProbabilities, system_topics.PROB_TOPIC,
+                     system_topics.qos("stream"))
+    decs = _collect(ros, RevolutionDecision, system_topics.DECISION_TOPIC,
+                    system_topics.qos("latched"))
+    diags = _collect(ros, DiagnosticArray, system_topics.DIAG_TOPIC,
+                     system_topics.qos("diagnostics"))
+    node = spawn("hums_mmae.nodes.mmae_node", {"diagnostics_period_s": 0.2,
+                                               "summary_path": str(tmp_path / "mmae.json")})
+    node.wait_ready(300)
+    tip_pub = ros.node.create_publisher(JointState, "/hums/sensors/tip",
+                                        system_topics.qos("sensor"))
+    tacho_pub = ros.node.create_publisher(Tacho, system_topics.TACHO_TOPIC,
+                                          system_topics.qos("sensor"))
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(tip_pub, 1), (tacho_pub, 1)], 20)
+    t0 = 5_000_000_000
+    future = int(round(3600e9 / dt_ns))  # samples: +3600 s, on the grid
+
+    def stamp(i):
+        return t0 + int(round(i * dt_ns))
+
+    n = runs * 5 * N
+    for i in range(n):
+        if i % N == 0:
+            tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(
+                stamp(i), i // (5 * N), (i // N) % 5, i // N, i, N, 5,
+                2 * np.pi / (N * dt_ns / 1e9))))
+        tip_pub.publish(_tip_msg(codec, rec.z[i // (5 * N), i % (5 * N)], stamp(i)))
+        if i == 200:
+            tip_pub.publish(_tip_msg(codec, rec.z[0, 0], stamp(i + future)))
+        if i % 16 == 0:
+            ros.spin_for(0.004)
+    ros.spin_until(lambda: len(probs) >= n and sum(d.final for d in decs) >= runs, 60,
+                   "every sample processed")
+    assert len(probs) == n and sum(d.final for d in decs) == runs
+    # blind: a second copy of run 0 at about 1x, every stamp already processed
+    for i in range(3 * N):
+        tip_pub.publish(_tip_msg(codec, rec.z[0, i], stamp(i)))
+        ros.spin_for(dt_ns / 1e9)
+    ros.spin_for(0.5)
+    last = {}
+    for arr in diags:
+        for st in arr.status:
+            last[st.name] = st
+    bank = last["hums_mmae: filter bank"]
+    assert diagnostics.level_of(bank) == diagnostics.ERROR, bank.message
+    assert "no sample processed" in bank.message and "duplicate_stamp" in bank.message
+    assert node.stop() == 0, node.output()
+    s = json.loads((tmp_path / "mmae.json").read_text())
+    assert s["samples_processed"] == n and s["rejected"]["implausible_stamp"] == 1
+    assert "out_of_order" not in s["rejected"]

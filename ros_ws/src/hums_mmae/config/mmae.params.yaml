@@ -34,6 +34,8 @@ hums_mmae:
     wait_for_tacho: false
     # samples buffered while waiting for their streams or tacho [8..100000]
     max_pending: 4096
+    # a stamp more than this many single runs ahead of the latest tacho pulse / processed sample (plus the node-clock time since, at the stamps' measured rate) is implausible: dropped, moves nothing [0.5..1000]
+    max_stamp_ahead_runs: 2.0
     # before subscribing to the sensors, wait until every output topic has this many subscribers (the recorder: 1) [>= 0]
     min_subscribers: 0
     # give up (exit 3) when the output subscribers are not there after this long [> 0]

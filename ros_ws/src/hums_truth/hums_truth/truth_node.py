@@ -127,6 +127,7 @@ class TruthNode(Node):
             if p["timing_path"] else None
         self.sample = 0
         self.run = 0
+        self.partial_run = False  # the flight was stopped during a run
         self.done = threading.Event()
         self.failed = None
         t = time.perf_counter()
@@ -202,16 +203,19 @@ class TruthNode(Node):
                 z = self.source.get(r)
                 if z is None:
                     break
-                self._fly_run(r, z, self.muted if r >= p["mute_from_run"] else set())
-                self.run = r = r + 1
+                if not self._fly_run(r, z, self.muted if r >= p["mute_from_run"] else set()):
+                    self.partial_run = True  # stopped mid-run: not counted as a run flown
+                    break
+                self.run = r = r + 1  # runs flown completely
         except Exception as e:  # noqa: BLE001 - reported, exit code 1
             self.failed = e
         finally:
             self.source.stop.set()
             self.done.set()
 
-    def _fly_run(self, r: int, z, muted: set) -> None:
-        """One single run: every sample paced to its due wall time, the tacho at phase 0."""
+    def _fly_run(self, r: int, z, muted: set) -> bool:
+        """One single run: every sample paced to its due wall time, the tacho at phase 0.
+        False if the flight was stopped before the run's last sample."""
         n_rev, rtf = self.p["samples_per_rev"], self.p["real_time_factor"]
         streams, timing = self.codec.streams, self.timing
         for k in range(self.n_per_run):
@@ -241,6 +245,7 @@ class TruthNode(Node):
                 timing.add(stamp, self.wall0_ns + round((due - self.wall0) * 1e9), time.time_ns())
             self.sample = i + 1
             self.last_publish = time.perf_counter()
+        return not self.shutdown.requested.is_set() or self.sample == (r + 1) * self.n_per_run
 
     def _publish_tacho(self, stamp: int, run: int, rev: int, sample_index: int) -> None:
         revs_per_run = self.p["revs_per_run"]
@@ -286,11 +291,13 @@ class TruthNode(Node):
             self.diag.set("flight", diagnostics.ERROR, f"failed: {self.failed!r}", self._values(),
                           can_go_stale=False)
         else:
-            self.diag.set("flight", diagnostics.OK, f"flight complete: {self.run} runs",
+            cut = " (stopped during the next)" if self.partial_run else ""
+            self.diag.set("flight", diagnostics.OK, f"flight complete: {self.run} runs{cut}",
                           self._values(), can_go_stale=False)
         self.diag.publish()
         published = {**self.counts, system_topics.TRUTH_CONFIG_TOPIC: 1, system_topics.DIAG_TOPIC: self.diag.published}
         summary = {"node": NODE_NAME, "published": published, "runs": self.run,
+                   "partial_run": self.partial_run,
                    "samples": self.sample, **{k.split(" [")[0]: v for k, v in
                                               self._values().items()},
                    "config": self.config()}

@@ -24,6 +24,14 @@ Alignment rules (documented in docs/ros.md):
 * Samples of a run whose start (revolution 0, phase 0) was not seen are skipped
   ("outside_run"); a gap inside a run is filled by predict-only steps (all channels missing,
   flagged rejected "missing_sample"), so the bank's phase never slips.
+* A stamp must be plausible before it may move anything ("implausible_stamp" otherwise): at
+  most ``max_ahead_runs`` single runs ahead of the present, the present being the latest tacho
+  pulse or released sample (whichever is later: the tacho timeline and the run in progress),
+  plus twice the stamps' measured rate times the node-clock time since that reference arrived
+  (a lost tacho or a stalled stream moves the present on with the node's clock, at any real-time
+  factor). An implausible message or pulse is counted and dropped: it is never released, never
+  becomes a stream's newest stamp and never becomes the latest pulse, so one bad stamp cannot
+  make every later sample "out_of_order".
 """
 
 from __future__ import annotations
@@ -38,7 +46,7 @@ REASONS = ("out_of_order", "duplicate_stamp", "off_grid", "before_first_tacho", 
            "tacho_mismatch",
            "unknown_channel", "wrong_length", "wrong_frame", "bad_message", "tacho_out_of_order",
            "tacho_inconsistent", "incomplete_sample", "tacho_extrapolated", "missing_sample",
-           "nonfinite_value")
+           "nonfinite_value", "implausible_stamp")
 
 
 @dataclasses.dataclass
@@ -66,13 +74,17 @@ class _Pending:
 class SampleAligner:
     def __init__(self, n_channels: int, streams, samples_per_rev: int, revs_per_run: int,
                  sensor_timeout_s: float = 0.5, max_pending: int = 256,
-                 wait_for_tacho: bool = False):
+                 wait_for_tacho: bool = False, max_ahead_runs: float = 2.0):
         self.m = int(n_channels)
         self.streams = tuple(streams)
         self.N, self.R = int(samples_per_rev), int(revs_per_run)
         self.timeout = float(sensor_timeout_s)
         self.max_pending = int(max_pending)
         self.wait_for_tacho = bool(wait_for_tacho)
+        self.max_ahead_runs = float(max_ahead_runs)
+        self._pulse_arrival: float | None = None  # node clock when the latest pulse arrived
+        self._released_arrival: float | None = None  # ... when the last released sample did
+        self._rate_marks = collections.deque(maxlen=64)  # (stamp, node clock) of releases
         self.completed = False  # the last add() completed its sample
         self.pending: dict[int, _Pending] = {}
         self._order: list[int] = []  # sorted pending stamps
@@ -90,12 +102,43 @@ class SampleAligner:
     def reject(self, reason: str, n: int = 1) -> None:
         self.counts[reason] += n
 
-    def add_tacho(self, pulse) -> bool:
+    # ------------------------------------------------------------------ plausibility
+    def stamp_rate(self) -> float | None:
+        """Stamp nanoseconds per second of the node's clock, measured on released samples (the
+        flight's real-time factor times 1e9); None until measured over at least 0.1 s."""
+        if len(self._rate_marks) < 2:
+            return None
+        (s0, t0), (s1, t1) = self._rate_marks[0], self._rate_marks[-1]
+        return (s1 - s0) / (t1 - t0) if t1 - t0 >= 0.1 and s1 > s0 else None
+
+    def plausible(self, stamp: int, now: float | None, dt_ns: float | None = None) -> bool:
+        """Is ``stamp`` within the window of the present (module docstring)? True while there is
+        no reference yet (nothing released, no pulse: the sample waits for the first pulse and
+        is checked again before it is released)."""
+        refs = []
+        if self.pulses:
+            refs.append((self.pulses[-1].stamp_ns, self._pulse_arrival))
+            dt_ns = self.pulses[-1].dt_ns
+        if self.last_released is not None and self._released_arrival is not None:
+            refs.append((self.last_released, self._released_arrival))
+        if not refs or dt_ns is None:
+            return True
+        ref, arrived = max(refs, key=lambda r: r[0])
+        allowed = self.max_ahead_runs * self.R * self.N * dt_ns
+        rate = self.stamp_rate()
+        if rate is not None and now is not None and arrived is not None and now > arrived:
+            allowed += 2.0 * rate * (now - arrived)
+        return stamp - ref <= allowed
+
+    def add_tacho(self, pulse, now: float | None = None) -> bool:
         if pulse.samples_per_rev != self.N or pulse.revs_per_run != self.R:
             self.reject("tacho_inconsistent")
             return False
         if self.pulses and pulse.sample_index <= self.pulses[-1].sample_index:
             self.reject("tacho_out_of_order")
+            return False
+        if not self.plausible(pulse.stamp_ns, now, pulse.dt_ns):
+            self.reject("implausible_stamp")
             return False
         if self.pulses:  # the pulse must agree with the phase extrapolated from the last one
             prev = self.pulses[-1]
@@ -106,6 +149,7 @@ class SampleAligner:
                     or pulse.revolution != total % self.R):
                 self.reject("tacho_mismatch")
         self.pulses.append(pulse)
+        self._pulse_arrival = now
         if len(self.pulses) > 64:
             del self.pulses[:-32]
         self.received["tacho"] += 1
@@ -119,6 +163,9 @@ class SampleAligner:
         self.received[stream] += 1
         self.last_seen[stream] = now
         self.silent.discard(stream)
+        if not self.plausible(stamp, now):  # before it can become the stream's newest stamp
+            self.reject("implausible_stamp")
+            return False
         if stamp > self.last_stamp.get(stream, -1):
             self.last_stamp[stream] = stamp
         if self.last_released is not None and stamp <= self.last_released:
@@ -184,6 +231,11 @@ class SampleAligner:
                     overdue = False
             if not (complete or overdue):
                 break
+            if not self.plausible(stamp, now):  # queued before there was a reference
+                self.reject("implausible_stamp")
+                self._order.pop(0)
+                del self.pending[stamp]  # moves nothing: last_released stays
+                continue
             pulse = self._pulse_for(stamp)
             if pulse is None:
                 if not self.pulses and not overdue:
@@ -208,6 +260,9 @@ class SampleAligner:
                              missing_streams=missing,
                              arrival=e.last)
             self._release(stamp)
+            self._released_arrival = e.last
+            if not self._rate_marks or stamp - self._rate_marks[-1][0] >= self.N * pulse.dt_ns:
+                self._rate_marks.append((stamp, e.last))  # about one mark a revolution
             out.append(rs)
         return out
 

@@ -92,7 +92,8 @@ class MMAENode(Node):
         self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
         self.aligner = SampleAligner(len(self.codec.channels), [s.key for s in self.codec.streams],
                                      p["samples_per_rev"], p["revs_per_run"], p["sensor_timeout_s"],
-                                     p["max_pending"], p["wait_for_tacho"])
+                                     p["max_pending"], p["wait_for_tacho"],
+                                     p["max_stamp_ahead_runs"])
         self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"])
         # sample interval until the first tacho pulse gives the measured one: the rotor's own
         # speed (read from the filters' rotor parameters, not typed again here)
@@ -120,6 +121,8 @@ class MMAENode(Node):
         self.last_prob = None
         self.processed = 0
         self.last_sample_wall_ns = 0
+        self.last_processed_mono = time.monotonic()  # the node's clock at the latest sample
+        self._sensor_received_mark = 0
         self._rate_mark = (time.monotonic(), {})
 
     def _wait_for_subscribers(self, executor) -> None:
@@ -192,9 +195,10 @@ class MMAENode(Node):
         except sm.SensorMessageError:
             self.aligner.reject("tacho_inconsistent")
             return
-        if self.aligner.add_tacho(pulse):
+        now = time.monotonic()
+        if self.aligner.add_tacho(pulse, now):
             self.dt_ns = pulse.dt_ns
-            self._drain(time.monotonic())
+            self._drain(now)
 
     def _poll(self):
         self._take_inputs()  # e.g. the last stream is silent: the others still get in
@@ -214,6 +218,7 @@ class MMAENode(Node):
                 self.processed += 1
                 wall, mono = time.time_ns(), time.monotonic()
                 self.last_sample_wall_ns = wall
+                self.last_processed_mono = mono
                 self.latency.add(mono - rs.arrival)
                 self.stamp_age.add(wall - rs.stamp_ns)
                 if self.timing is not None:
@@ -294,7 +299,27 @@ class MMAENode(Node):
             msg = (f"run {d.run} rev {d.revolution + 1}: {self.names[d.identified]} "
                    f"q={d.fitness[d.identified]:.3f}")
         level = diagnostics.WARN if a.silent or extrapolated else diagnostics.OK
+        idle = self._idle_s()
+        if idle is not None:  # data arrives, nothing comes out: the bank is blind
+            level = diagnostics.ERROR
+            top = ", ".join(f"{k} {v}" for k, v in sorted(rej.items(), key=lambda kv: -kv[1])[:3])
+            msg = (f"receiving sensor data but no sample processed for {idle:.1f} s"
+                   + (f" (rejected: {top})" if top else ""))
         self.diag.set("filter bank", level, msg, self._bank_values())
+
+    def _idle_s(self) -> float | None:
+        """Seconds without a processed sample while sensor messages kept arriving, when that is
+        longer than a revolution (at the stamps' measured rate, 1x until measured) and the
+        aligner's own wait for a late stream (sensor_timeout_s); else None."""
+        a = self.aligner
+        received = sum(a.received[s] for s in a.streams)
+        if received and not self._sensor_received_mark and not self.processed:
+            self.last_processed_mono = time.monotonic()  # the first data: the clock starts now
+        arrived, self._sensor_received_mark = received > self._sensor_received_mark, received
+        rate = a.stamp_rate() or 1e9
+        revolution_s = self.p["samples_per_rev"] * self.dt_ns / rate
+        idle = time.monotonic() - self.last_processed_mono
+        return idle if arrived and idle > max(revolution_s, self.p["sensor_timeout_s"]) else None
 
     def rejections(self) -> dict:
         out = {k: v for k, v in self.aligner.counts.items() if v}

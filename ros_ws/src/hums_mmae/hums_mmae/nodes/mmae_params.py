@@ -45,6 +45,10 @@ PARAMS = (
           "pulse comes: no latency from a late pulse)"),
     Param("max_pending", 4096, "samples buffered while waiting for their streams or tacho",
           lambda v: 8 <= v <= 100000, "8..100000"),
+    Param("max_stamp_ahead_runs", 2.0, "a stamp more than this many single runs ahead of the "
+          "latest tacho pulse / processed sample (plus the node-clock time since, at the "
+          "stamps' measured rate) is implausible: dropped, moves nothing",
+          lambda v: 0.5 <= v <= 1000, "0.5..1000"),
     Param("min_subscribers", 0, "before subscribing to the sensors, wait until every output "
           "topic has this many subscribers (the recorder: 1)", lambda v: v >= 0, ">= 0"),
     Param("discovery_timeout_s", 30.0, "give up (exit 3) when the output subscribers are not "

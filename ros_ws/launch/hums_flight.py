@@ -23,7 +23,6 @@ logs/<node>.log, summaries/<node>.json, ground_station.sqlite and flight.json.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -34,6 +33,7 @@ from hums_mmae.tools import bagio
 from hums_mmae.tools.launcher import Interrupted, Launcher, LaunchError, NodeDied, NodeSpec
 
 # the flags of `hums fly` and of this script (add your own in main() below)
+from hums_mmae.tools.options import HumsParser
 from hums_mmae.tools.options import add_fly_arguments as add_arguments
 from hums_runtime import environment, jsonio, parameters, system_topics
 from hums_runtime.cpu_latency import CpuLatencyRequest
@@ -379,8 +379,7 @@ def print_result(r: dict, out=sys.stdout) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="hums_flight.py", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = HumsParser(prog="hums_flight.py", description=__doc__.split("\n\n")[0])
     add_arguments(p)
     o = p.parse_args(argv)
     quiet_log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if o.json else print

@@ -102,11 +102,16 @@ def test_fly_rejects_bad_options_before_starting(tmp_path):
     r = subprocess.run([sys.executable, str(launch), "--level", "9", "--out",
                         str(tmp_path / "f")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
-    assert "node 'truth': parameter 'level' = 9 out of range: 1..5" in r.stderr
+    assert r.stderr == "hums_flight.py: error: argument --level: must be <= 5, got 9 " \
+        "(see hums_flight.py --help)\n"  # argparse, one line
     assert not (tmp_path / "f").exists()
-    r = subprocess.run([sys.executable, str(launch), "--cpu-latency-us", "-5", "--out",
+    r = subprocess.run([sys.executable, str(launch), "--tip-sigma", "2", "--out",
+                        str(tmp_path / "f")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2  # in range for argparse (> 0), not for the nodes: before starting
+    assert "node 'mmae': parameter 'tip_sigma' = 2.0 out of range: 0 < sigma < 1" in r.stderr
+    assert not (tmp_path / "f").exists()
+    r = subprocess.run([sys.executable, str(launch), "--cpu-latency-us=-5", "--out",
                         str(tmp_path / "f")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
-    assert "--cpu-latency-us: cpu latency bound must be an integer number of us >= 0, got -5" \
-        in r.stderr
+    assert "argument --cpu-latency-us: must be >= 0, got -5" in r.stderr
     assert not (tmp_path / "f").exists()

@@ -65,7 +65,7 @@ def _add_tool_commands(sub) -> None:
 
 # ---------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = options.HumsParser(
         prog='hums', description='Rotor health and usage monitoring by multiple-model adaptive '
         'estimation (MMAE): models, single runs, Monte-Carlo study cells, statistical experiment, '
         'benchmarks, and the ROS 2 system.')
@@ -78,20 +78,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--blade', default='rigid', choices=('rigid', 'elastic'),
                    help='rigid articulated rotor (default) or hingeless elastic blade')
     p.add_argument('--level', type=int, default=3, help='fault level to check (default 3)')
-    p.add_argument('--samples-per-rev', type=int, default=128)
-    p.add_argument('--params', default=None)
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--samples-per-rev', type=int, default=128,
+                   help='samples per revolution N, 32..512')
+    p.add_argument('--params', default=None, help='rotor parameter YAML (default: packaged)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_model_check')
 
     p = sub.add_parser('signatures', help='noise-free fault signatures (faulty - baseline over one '
                        'revolution): a PNG and a JSON of peak differences per sensor set')
-    p.add_argument('--sensors', default='tip,hub,accel')
+    p.add_argument('--sensors', default='tip,hub,accel',
+                   help='sensor groups, comma separated: tip, hub, accel')
     p.add_argument('--blade', default='rigid', choices=('rigid', 'elastic'),
                    help='elastic: crack signatures of the hingeless blade (hub loads)')
     p.add_argument('--out', required=True, help='output directory')
-    p.add_argument('--samples-per-rev', type=int, default=128)
-    p.add_argument('--params', default=None)
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--samples-per-rev', type=int, default=128,
+                   help='samples per revolution N, 32..512')
+    p.add_argument('--params', default=None, help='rotor parameter YAML (default: packaged)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_signatures')
 
     p = sub.add_parser('run', help='one single run (5 revolutions): truth, bank, verdict, and '
@@ -101,9 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--true-level', type=int, default=None, help='level of the true fault '
                    '(default: the bank level)')
     p.add_argument('--blade', type=int, default=0, choices=(0, 1), help='faulty blade')
-    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--seed', type=int, default=0, help='seed of the noise')
     p.add_argument('--plot', default=None, help='write the probability plot (PNG) here')
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_run')
 
     study = sub.add_parser('study', help='Monte-Carlo study').add_subparsers(
@@ -120,8 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--runs', type=int, default=150, help='maximum runs (default 150)')
     p.add_argument('--batch', type=int, default=50, help='runs per batch (default 50)')
     p.add_argument('--tol', type=float, default=0.03, help='standard-error tolerance (default 0.03)')
-    p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--seed', type=int, default=0, help='seed of the noise')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_cell')
 
     for name, number in (('all', None), *CASES.items()):
@@ -132,24 +135,27 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--scheduler', default=None, help="Dask scheduler address; 'local' runs "
                        'without Dask; default: a local Dask cluster sized to the machine')
         p.add_argument('--runs', type=int, default=150, help='maximum runs per cell')
-        p.add_argument('--seed', type=int, default=0)
-        p.add_argument('--samples-per-rev', type=int, default=128)
+        p.add_argument('--seed', type=int, default=0, help='seed of the noise')
+        p.add_argument('--samples-per-rev', type=int, default=128,
+                   help='samples per revolution N, 32..512')
         p.add_argument('--quick', action='store_true', help='reduced grid and runs (a smoke run)')
-        p.add_argument('--json', action='store_true')
+        p.add_argument('--json', action='store_true', help='print the result as JSON')
         p.set_defaults(command='cmd_study_cases')
 
     p = sub.add_parser('experiment', help='N-of-n_D statistical experiment (E12, E13): smallest N '
                        'and n_D meeting the target P_FA / P_D from single-run p_FA / p_D')
     p.add_argument('--pfa', type=float, required=True, help='single-run false-alarm probability')
     p.add_argument('--pd', type=float, required=True, help='single-run detection probability')
-    p.add_argument('--target-pfa', type=float, default=0.05)
-    p.add_argument('--target-pd', type=float, default=0.95)
-    p.add_argument('--n-max', type=int, default=500)
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--target-pfa', type=float, default=0.05,
+                   help='required experiment false-alarm probability P_FA (E12)')
+    p.add_argument('--target-pd', type=float, default=0.95,
+                   help='required experiment detection probability P_D (E13)')
+    p.add_argument('--n-max', type=int, default=500, help='largest N searched')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_experiment')
 
     p = sub.add_parser('bench', help='benchmarks (JSON): truth, bank vs filterpy, Monte-Carlo cell')
-    p.add_argument('--runs', type=int, default=150)
+    p.add_argument('--runs', type=int, default=150, help='runs of the core benchmarks')
     p.add_argument('--ros', action='store_true', help='benchmark the ROS pipeline instead')
     p.add_argument('--study', action='store_true', help='time the whole study (default settings, '
                    'fresh cell cache, models cached) and one cell')
@@ -169,7 +175,7 @@ def main(argv=None) -> int:
 
     try:
         return int(getattr(commands, args.command)(args) or 0)
-    except (ValueError, FileNotFoundError) as exc:   # parameter, sensor and dimension errors
+    except (ValueError, OSError) as exc:  # bad input: parameters, sensors, dimensions, files
         print(f'hums: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -345,6 +345,10 @@ def report_md(r: dict) -> str:
 
 
 def run(args) -> int:
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        print(f"hums analyze: --out {args.out} is an existing file, not a directory",
+              file=sys.stderr)
+        return 2
     try:
         r = analyze(args.bag, args.out, plots=not args.no_plots)
     except (AnalysisError, bagio.BagError) as e:

@@ -258,8 +258,23 @@ def scan_mcap(path) -> tuple[dict, list, int]:
     return channels, msgs, max(len(data) - last, 0)
 
 
+def _readable(bag: Path, what):
+    """``what()``, with any failure of a damaged file as one BagError naming the bag."""
+    try:
+        return what()
+    except BagError:
+        raise
+    except Exception as e:  # noqa: BLE001 - a corrupt metadata.yaml / MCAP: one clear line
+        detail = (str(e).strip().splitlines() or [""])[0]  # one line: YAML errors run to seven
+        raise BagError(f"{bag}: not a readable bag ({type(e).__name__}: {detail})") from None
+
+
 def bag_info(path) -> BagInfo:
     bag = resolve_bag(path)
+    return _readable(bag, lambda: _bag_info(bag))
+
+
+def _bag_info(bag: Path) -> BagInfo:
     if _is_complete(bag):
         from rosbags.highlevel import AnyReader
 
@@ -284,6 +299,15 @@ def bag_info(path) -> BagInfo:
 def read_bag(path, topics=None) -> Iterator[BagMessage]:
     """Messages of a bag (complete or cut off) in log-time order, optionally only ``topics``."""
     bag = resolve_bag(path)
+    it = _read_bag(bag, topics)
+    while True:
+        m = _readable(bag, lambda: next(it, None))
+        if m is None:
+            return
+        yield m
+
+
+def _read_bag(bag: Path, topics=None) -> Iterator[BagMessage]:
     want = None if topics is None else set(topics)
     if _is_complete(bag):
         from rosbags.highlevel import AnyReader

@@ -221,7 +221,10 @@ class Launcher:
         self.out = Path(out_dir)
         self.logs = self.out / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
-        dom = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
+        env_dom = os.environ.get("ROS_DOMAIN_ID", "0")
+        if domain_id is None and not (env_dom.isdigit() and int(env_dom) <= 232):
+            raise LaunchError(f"ROS_DOMAIN_ID must be an integer 0..232, got {env_dom!r}")
+        dom = domain_id if domain_id is not None else int(env_dom)
         self.domain_id = dom
         self.env = environment.localhost_env(dom, env)
         self.procs: dict[str, Proc] = {}

@@ -8,6 +8,67 @@ matplotlib or the models. The launch script ros_ws/launch/hums_flight.py takes i
 from __future__ import annotations
 
 import argparse
+import math
+
+
+def number(kind=float, low=None, high=None, low_open=False, what=""):
+    """An argparse ``type`` that checks a range: a bad value is one line naming the flag
+    (argparse adds "argument --flag:"), exit 2."""
+    def parse(text):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        if isinstance(v, float) and not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+        if low is not None and (v < low or (low_open and v == low)):
+            raise argparse.ArgumentTypeError(f"must be {'>' if low_open else '>='} {low:g}"
+                                             + (f" and <= {high:g}" if high is not None else "")
+                                             + f"{what}, got {text}")
+        if high is not None and v > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high:g}{what}, got {text}")
+        return v
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
+
+
+class DefaultsHelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """--help shows every option's default (unless its help already says it); descriptions
+    keep their line breaks."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if any(action.default is x for x in (None, False, argparse.SUPPRESS)) \
+                or "default" in text \
+                or action.option_strings == [] or action.nargs == 0:
+            return text
+        return f"{text} (default: %(default)s)".strip()
+
+
+class HumsParser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block) and the defaults in --help; subparsers
+    inherit it."""
+
+    def __init__(self, *a, **k):
+        k.setdefault("formatter_class", DefaultsHelpFormatter)
+        super().__init__(*a, **k)
+
+    def add_subparsers(self, **k):
+        k.setdefault("parser_class", HumsParser)
+        return super().add_subparsers(**k)
+
+    def error(self, message):
+        if message.endswith("expected one argument"):  # e.g. --tip-sigma -1e-3
+            flag = message.split(":")[0].replace("argument ", "").split("/")[-1]
+            message += f" (a value that starts with '-' needs '=': {flag}=-1e-3)"
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+POSITIVE = number(float, 0.0, low_open=True)
+NON_NEGATIVE = number(float, 0.0)
+DOMAIN_ID = number(int, 0, 232, what=" (ROS domain ids are 0..232)")
+PORT = number(int, 1, 65535)
 
 # What a plain `hums fly` flies: a clearly detectable fault on the tip sensors.
 FLY_DEFAULTS = {
@@ -23,27 +84,34 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fault", default=d["fault"],
                    choices=("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
                    help="true fault flown (default: %(default)s)")
-    p.add_argument("--level", type=int, default=d["level"], help="true damage level 1..5")
+    p.add_argument("--level", type=number(int, 1, 5), default=d["level"],
+                   help="true damage level 1..5")
     p.add_argument("--blade", type=int, default=d["blade"], choices=(0, 1), help="faulty blade")
     p.add_argument("--sensors", nargs="+", default=d["sensors"], choices=("tip", "hub", "accel"),
                    help="sensor groups flown and used by the bank")
-    p.add_argument("--tip-sigma", type=float, default=d["tip_sigma"], help="tip noise (m, rad)")
-    p.add_argument("--hub-sigma", type=float, default=d["hub_sigma"], help="hub noise (N, N m)")
-    p.add_argument("--accel-sigma-g", type=float, default=d["accel_sigma_g"],
+    p.add_argument("--tip-sigma", type=POSITIVE, default=d["tip_sigma"], help="tip noise (m, rad)")
+    p.add_argument("--hub-sigma", type=POSITIVE, default=d["hub_sigma"], help="hub noise (N, N m)")
+    p.add_argument("--accel-sigma-g", type=POSITIVE, default=d["accel_sigma_g"],
                    help="accelerometer noise (g)")
-    p.add_argument("--samples-per-rev", type=int, default=d["samples_per_rev"])
-    p.add_argument("--bank-level", type=int, default=d["bank_level"],
+    p.add_argument("--samples-per-rev", type=number(int, 32, 512), default=d["samples_per_rev"],
+                   help="samples per revolution N, 32..512")
+    p.add_argument("--bank-level", type=number(int, 1, 5), default=d["bank_level"],
                    help="damage level of the bank's damaged hypotheses")
-    p.add_argument("--hypotheses", default=d["hypotheses"], choices=("level", "case3"))
-    p.add_argument("--rtf", type=float, default=d["rtf"],
+    p.add_argument("--hypotheses", default=d["hypotheses"], choices=("level", "case3"),
+                   help="damaged hypotheses of the bank: at --bank-level, or the study case 3 "
+                        "severities")
+    p.add_argument("--rtf", type=POSITIVE, default=d["rtf"],
                    help="real-time factor: 1 = wall-clock pace, larger = faster")
-    p.add_argument("--runs", type=int, default=d["runs"],
+    p.add_argument("--runs", type=number(int, 0), default=d["runs"],
                    help="single runs to fly (0 = the N of the ground-station design)")
-    p.add_argument("--seed", type=int, default=d["seed"])
-    p.add_argument("--p-fa", type=float, default=d["p_fa"], help="single-run p_FA for the design")
-    p.add_argument("--p-d", type=float, default=d["p_d"], help="single-run p_D for the design")
-    p.add_argument("--target-p-fa", type=float, default=d["target_p_fa"])
-    p.add_argument("--target-p-d", type=float, default=d["target_p_d"])
+    p.add_argument("--seed", type=number(int, 0), default=d["seed"],
+                   help="seed of the truth's noise (run r uses its own stream)")
+    p.add_argument("--p-fa", type=number(float, 0, 1), default=d["p_fa"], help="single-run p_FA for the design")
+    p.add_argument("--p-d", type=number(float, 0, 1), default=d["p_d"], help="single-run p_D for the design")
+    p.add_argument("--target-p-fa", type=number(float, 0, 1, low_open=True),
+                   default=d["target_p_fa"], help="required experiment P_FA (E12)")
+    p.add_argument("--target-p-d", type=number(float, 0, 1, low_open=True),
+                   default=d["target_p_d"], help="required experiment P_D (E13)")
     p.add_argument("--calibration", default=d["calibration"],
                    help="Monte-Carlo result JSON with the single-run p_FA / p_D")
     p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
@@ -53,20 +121,21 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="--db may be an existing empty file: start a new store in it (without "
                         "this, an empty or foreign file is an error)")
     p.add_argument("--out", default="", help="flight directory (default bags/flight_<time>)")
-    p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)")
+    p.add_argument("--domain-id", type=DOMAIN_ID, default=None,
+                   help="ROS_DOMAIN_ID 0..232 (default: $ROS_DOMAIN_ID or 0)")
     p.add_argument("--no-recorder", action="store_true", help="do not record a bag")
     p.add_argument("--mute", nargs="*", default=[], help="fault injection: silent streams "
                                                          "(e.g. hub accel_wing_tip tacho)")
-    p.add_argument("--publish-probabilities", default=True, action=argparse.BooleanOptionalAction)
+    p.add_argument("--publish-probabilities", default=True, action=argparse.BooleanOptionalAction,
+                   help="publish /hums/mmae/probabilities every sample")
     p.add_argument("--fly-all", action="store_true",
                    help="fly every planned run even after the verdict is complete (benchmarks)")
     p.add_argument("--timing", action="store_true", help="latency audit: the truth and MMAE "
                    "nodes write per-sample wall times under summaries/ (hums bench --ros)")
     p.add_argument("--quiet", action="store_true", help="no per-revolution lines")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--timeout", type=float, default=600.0, help="give up after this many s")
-    p.add_argument("--cpu-latency-us", type=int, default=None, metavar="US",
+    p.add_argument("--timeout", type=POSITIVE, default=600.0, help="give up after this many s")
+    p.add_argument("--cpu-latency-us", type=number(int, 0), default=None, metavar="US",
                    help="hold the kernel's CPU-latency request (/dev/cpu_dma_latency, needs root) "
                         "at US microseconds while the flight runs: idle CPUs then do not sleep "
                         "deeper than they can wake from in US (0: they poll, as cyclictest "
@@ -76,27 +145,28 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_replay_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("bag", help="rosbag2 directory (or a flight directory from `hums fly`)")
-    p.add_argument("--rate", type=float, default=1.0,
+    p.add_argument("--rate", type=NON_NEGATIVE, default=1.0,
                    help="time scale: 1 = original timing, 2 = twice as fast, 0 = as fast as possible")
     p.add_argument("--topics", nargs="+", default=None,
-                   help="topics to replay (default: all topics of the bag)")
+                   help="topics to replay (default: the bag's HUMS system topics)")
     p.add_argument("--sensors-only", action="store_true",
                    help="replay only the sensor topics and the tacho (feed a fresh MMAE node)")
-    p.add_argument("--wait-subscribers", type=int, default=1,
+    p.add_argument("--wait-subscribers", type=number(int, 0), default=1,
                    help="wait until every replayed topic has this many subscribers (0 = do not)")
-    p.add_argument("--discovery-timeout", type=float, default=10.0,
+    p.add_argument("--discovery-timeout", type=NON_NEGATIVE, default=10.0,
                    help="seconds to wait for the subscribers before replaying anyway")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
 def add_monitor_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--duration", type=float, default=0.0,
+    p.add_argument("--duration", type=NON_NEGATIVE, default=0.0,
                    help="stop after this many seconds (0 = until Ctrl-C)")
     p.add_argument("--foxglove", action="store_true",
                    help="also serve every topic to Foxglove over a WebSocket on 127.0.0.1")
-    p.add_argument("--port", type=int, default=8765, help="Foxglove WebSocket port")
-    p.add_argument("--refresh", type=float, default=4.0, help="screen refresh rate (Hz)")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID to watch")
+    p.add_argument("--port", type=PORT, default=8765, help="Foxglove WebSocket port")
+    p.add_argument("--refresh", type=POSITIVE, default=4.0, help="screen refresh rate (Hz)")
+    p.add_argument("--domain-id", type=DOMAIN_ID, default=None,
+                   help="ROS_DOMAIN_ID to watch, 0..232 (default: $ROS_DOMAIN_ID or 0)")
     p.add_argument("--json", action="store_true",
                    help="no drawing: print the final state as JSON (with --duration)")
 
@@ -104,5 +174,5 @@ def add_monitor_arguments(p: argparse.ArgumentParser) -> None:
 def add_analyze_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("bag", help="rosbag2 directory or a flight directory from `hums fly`")
     p.add_argument("--out", required=True, help="output directory for plots and the report")
-    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--no-plots", action="store_true", help="only the report, no PNG plots")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

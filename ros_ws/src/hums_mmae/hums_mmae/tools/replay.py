@@ -27,11 +27,20 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
     if rate < 0:
         raise ValueError(f"rate must be >= 0 (0 = as fast as possible), got {rate}")
     info = bagio.bag_info(bag)
-    chosen = list(info.topics) if not topics else list(topics)
+    if not info.topics or not any(info.counts.values()):
+        raise bagio.BagError(f"{info.path}: no complete message to replay (empty, or cut off "
+                             "before its first complete chunk)")
+    chosen = system_topics_of(info) if not topics else list(topics)
+    if not chosen:
+        raise ValueError(f"{info.path} has no HUMS topics (it has {sorted(info.topics)}): name "
+                         "the ones to replay with --topics")
     missing = [t for t in chosen if t not in info.topics]
     if missing:
         raise ValueError(f"topics not in the bag: {missing}; the bag has {sorted(info.topics)}")
     msgs = list(bagio.read_bag(bag, chosen))
+    if not msgs:
+        raise bagio.BagError(f"{info.path}: no complete message to replay (empty, or cut off "
+                             "before its first complete chunk)")
     environment.ensure_ros_env()
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -54,6 +63,8 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
             pubs[t] = node.create_publisher(cls, t, system_topics.topic_qos(t))
         matched = True
         if wait_subscribers > 0:
+            if progress is not None:
+                progress(-1, len(msgs))  # what it waits for (run() prints it)
             matched = discovery.wait_for_matched(node, executor, [(p, wait_subscribers) for p in
                                                             pubs.values()],
                                           discovery_timeout_s, "replay subscribers")
@@ -96,13 +107,39 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
             rclpy.shutdown()
 
 
+def system_topics_of(info) -> list:
+    """The bag's topics that belong to the HUMS system (a foreign bag's other topics are not
+    republished onto the domain unless asked for with --topics)."""
+    return [t for t in info.topics if t in system_topics.SYSTEM_TOPIC_TYPES
+            or t.startswith(system_topics.SENSOR_PREFIX + "/")]
+
+
 def run(args) -> int:
     topics = args.topics
-    if args.sensors_only:
-        info = bagio.bag_info(args.bag)
-        topics = [t for t in info.topics if t.startswith(system_topics.SENSOR_PREFIX) or t == system_topics.TACHO_TOPIC]
-    res = replay(args.bag, rate=args.rate, topics=topics, wait_subscribers=args.wait_subscribers,
-                 discovery_timeout_s=args.discovery_timeout)
+    try:
+        if args.sensors_only:
+            info = bagio.bag_info(args.bag)
+            topics = [t for t in info.topics if t.startswith(system_topics.SENSOR_PREFIX)
+                      or t == system_topics.TACHO_TOPIC]
+            if not topics:
+                raise ValueError(f"{info.path} has no sensor or tacho topic")
+
+        def waiting(i, n):
+            if i < 0 and args.wait_subscribers > 0:
+                print(f"waiting up to {args.discovery_timeout:g} s for {args.wait_subscribers} "
+                      f"subscriber(s) on each of {len(topics or [])} topics (e.g. an MMAE node, "
+                      "hums monitor); --wait-subscribers 0 replays at once", file=sys.stderr,
+                      flush=True)
+
+        res = replay(args.bag, rate=args.rate, topics=topics,
+                     wait_subscribers=args.wait_subscribers,
+                     discovery_timeout_s=args.discovery_timeout, progress=waiting)
+    except (bagio.BagError, ValueError) as e:
+        print(f"hums replay: {e}", file=sys.stderr)
+        return 2
+    if not res["subscribers_matched"]:
+        print(f"hums replay: warning: nobody subscribed within {args.discovery_timeout:g} s; "
+              "replayed anyway", file=sys.stderr)
     if args.json:
         print(json.dumps(res, indent=1))
     else:

@@ -169,6 +169,24 @@ def _posterior_vector_step(log_p, log_lik, p_min, log_floor, kept_mass, out):
 class FilterBank:
     """Bank of J one-step-predictor Kalman filters and their hypothesis probabilities."""
 
+    def fingerprint(self) -> str:
+        """A short hash of everything that decides the bank's probabilities: every model's
+        arrays (E2, E3), names, channels, p_min (E9), gains, start, gate and prior. Recorded in
+        /hums/mmae/config, so `hums analyze` can name the bank that recorded a bag."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for m in self.models:
+            h.update(repr((m.name, tuple(m.channels))).encode())
+            for a in (m.phi, m.c, m.qd, m.h, m.y0, m.r, m.s, m.x0, m.p0):
+                a = np.ascontiguousarray(a, dtype=np.float64)
+                h.update(repr(a.shape).encode())
+                h.update(a.tobytes())
+        h.update(repr((self.p_min, self.gains, self.start, self.gate,
+                       None if self.log_prior is None else np.asarray(self.log_prior).tolist())
+                      ).encode())
+        return h.hexdigest()[:16]
+
     def __init__(self, models, p_min=5e-4, gains="periodic", log_prior=None, *, start=None,
                  gate=None, rejoin_rtol=1e-9, riccati_rtol=riccati.RICCATI_RTOL,
                  max_periods=riccati.MAX_PERIODS):

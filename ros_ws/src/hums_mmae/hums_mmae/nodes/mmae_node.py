@@ -84,6 +84,7 @@ class MMAENode(Node):
         self.setup = bank_setup(p)
         self.bank = self.setup.bank(p["gains"])
         self.build_s = time.perf_counter() - t
+        self.bank_fingerprint = self.bank.fingerprint()
         self.names = list(self.bank.names)
         if len(self.names) * p["p_min"] >= 1:
             raise parameters.ParameterError(f"parameter 'p_min' = {p['p_min']} must be < 1/J = "
@@ -158,7 +159,8 @@ class MMAENode(Node):
                 "p_min": p["p_min"], "gains": p["gains"],
                 "process_noise_scale": p["process_noise_scale"],
                 "discretization": p["discretization"],
-                "rotor_params_path": p["rotor_params_path"], "params": dict(p)}
+                "rotor_params_path": p["rotor_params_path"],
+                "bank_fingerprint": self.bank_fingerprint, "params": dict(p)}
 
     # ------------------------------------------------------------------ inputs
     def _take_inputs(self) -> None:

@@ -160,6 +160,9 @@ def one_step_predictions(bank, j: int, z: np.ndarray) -> np.ndarray:
     return pred
 
 
+REPLAY_TOLERANCE = 1e-9  # the streaming re-run is the node's own code: bit for bit in practice
+
+
 def analyze(bag, out_dir, plots: bool = True) -> dict:
     flight = load_flight(bag)
     info = flight["info"]
@@ -198,7 +201,20 @@ def analyze(bag, out_dir, plots: bool = True) -> dict:
     agree = all(x["recorded"] == x["offline_stream"] for x in per_run if x["recorded"])
     truth = flight["truth"] or {}
     true_name = truth.get("fault") if truth.get("fault") not in (None, "none") else "baseline"
+    recorded_fp = flight["mmae"].get("bank_fingerprint")
+    current_fp = bank.fingerprint()
+    warnings = []
+    if stream_max is None or stream_max > REPLAY_TOLERANCE or recorded_fp != current_fp:
+        warnings.append(
+            "the re-run does not reproduce the recorded probabilities: max |p_offline - "
+            f"p_recorded| = {stream_max if stream_max is None else f'{stream_max:.3g}'} (bit-for-"
+            f"bit replay allows {REPLAY_TOLERANCE:g}); the bag was recorded by bank "
+            f"{recorded_fp or 'unknown (recorded before banks had a fingerprint)'}, this code "
+            f"builds bank {current_fp}: regenerate the bag (bags/README.md) or analyze it with "
+            "the code that recorded it")
     result = {
+        "warnings": warnings, "bank_fingerprint_recorded": recorded_fp,
+        "bank_fingerprint": current_fp,
         "bag": str(info.path), "bag_complete": info.complete, "topics": info.counts,
         "true_case": truth.get("fault_label", "unknown"), "true_hypothesis": true_name,
         "hypotheses": names, "sensors": flight["mmae"]["sensors"],
@@ -315,6 +331,7 @@ def report_md(r: dict) -> str:
         return "n/a" if x is None else f"{x:.3g}"
 
     lines = [f"# Flight analysis: {Path(r['bag']).name}", "",
+             *[f"**WARNING: {w}**\n" for w in r.get("warnings", [])],
              f"- bag: `{r['bag']}` ("
              + ("complete" if r["bag_complete"] else "cut off, read up to its last complete chunk")
              + ")",
@@ -358,6 +375,8 @@ def run(args) -> int:
         print(json.dumps(r, indent=1, default=str))
     else:
         print(Path(r["report"]).read_text())
+    for w in r["warnings"]:  # loud, on stderr too (also with --json)
+        print(f"hums analyze: WARNING: {w}", file=sys.stderr)
     return 0
 
 

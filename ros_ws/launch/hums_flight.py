@@ -297,10 +297,7 @@ def fly(o, log=print) -> dict:
         result["nodes"] = launcher.report()
         result["elapsed_s"] = time.monotonic() - t0
     result["topics"] = topic_counts(flight, "recorder" in nodes)
-    result["lost_messages"] = {t: c["published"] - c["recorded"] for t, c in
-                               result["topics"].items()
-                               if c.get("recorded") is not None and c.get("published") is not None
-                               and c["published"] != c["recorded"]}
+    result["lost_messages"], result["recorded_not_published"] = lost_messages(result["topics"])
     jsonio.write_json_atomic(flight / "flight.json", result)
     if isinstance(error, Interrupted):
         result["exit_code"] = 128 + error.signum  # the shell's convention (130, 143)
@@ -309,6 +306,25 @@ def fly(o, log=print) -> dict:
     else:
         result["exit_code"] = 0
     return result
+
+
+def lost_messages(topics: dict) -> tuple[dict, dict]:
+    """(lost, extra): per topic, messages the nodes published that the bag lacks (published -
+    recorded, never below zero), and messages the bag has that no node of this flight counted
+    (another publisher on the domain: hums replay, a test, a second system), with that reason.
+    Nothing is dropped on purpose: the recorder records every system topic, and each node waits
+    for its last messages to be acknowledged before it exits."""
+    lost, extra = {}, {}
+    for t, c in topics.items():
+        pub, rec = c.get("published"), c.get("recorded")
+        if pub is None or rec is None:
+            continue
+        if pub > rec:
+            lost[t] = pub - rec
+        elif rec > pub:
+            extra[t] = {"count": rec - pub, "why": "published by a process of the domain that "
+                        "is not a node of this flight (no summary counts it)"}
+    return lost, extra
 
 
 def stop_in_order(launcher, watcher) -> None:
@@ -376,6 +392,9 @@ def print_result(r: dict, out=sys.stdout) -> None:
     lost = r.get("lost_messages") or {}
     print("lost messages: " + (", ".join(f"{t}: {n}" for t, n in lost.items()) if lost
                                else "none"), file=out)
+    for t, e in (r.get("recorded_not_published") or {}).items():
+        print(f"recorded but not published by this flight: {t}: {e['count']} ({e['why']})",
+              file=out)
 
 
 def main(argv=None) -> int:

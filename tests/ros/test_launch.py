@@ -126,3 +126,20 @@ def test_clean_stale_shm_removes_only_unowned_files(tmp_path):
                            "sem.mp-abc", "other_file"])
     assert environment.clean_stale_shm(str(tmp_path / "missing")) == {"segments": 0, "ports": 0,
                                                                "in_use": 0}
+
+
+def test_lost_messages_are_never_negative():
+    import importlib.util
+
+    path = environment.workspace_root() / "ros_ws" / "launch" / "hums_flight.py"
+    spec = importlib.util.spec_from_file_location("hums_flight_for_test", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    lost, extra = mod.lost_messages({
+        "/diagnostics": {"published": 35, "recorded": 47},  # a replay on the same domain
+        "/hums/sensors/tip": {"published": 1920, "recorded": 1919},
+        "/hums/tacho": {"published": 15, "recorded": 15},
+        "/hums/mmae/config": {"published": 1, "recorded": None}})
+    assert lost == {"/hums/sensors/tip": 1}
+    assert extra["/diagnostics"]["count"] == 12 and "not a node of this flight" in \
+        extra["/diagnostics"]["why"]

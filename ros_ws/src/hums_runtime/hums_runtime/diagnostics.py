@@ -83,6 +83,19 @@ class Diagnostics:
         self.pub.publish(self.array())
         self.published += 1
 
+    def publish_final(self, other_publishers=(), timeout_s: float = 3.0) -> bool:
+        """The last status of a node that is about to exit: no more periodic ones, and wait
+        until every reliable subscriber (recorder, monitor) has acknowledged it and everything
+        else the node published. A node that exited right after publishing lost its last
+        statuses when a second subscriber (hums monitor) slowed the delivery: the bag then had
+        fewer /diagnostics than the nodes had published."""
+        from .discovery import wait_all_acked
+
+        if self.timer is not None:
+            self.timer.cancel()
+        self.publish()
+        return wait_all_acked([self.pub, *other_publishers], timeout_s)
+
 
 class Percentiles:
     """Streaming record of a timing (latency, step time) for the diagnostics: a bounded ring of

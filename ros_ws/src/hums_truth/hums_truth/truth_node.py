@@ -294,7 +294,7 @@ class TruthNode(Node):
             cut = " (stopped during the next)" if self.partial_run else ""
             self.diag.set("flight", diagnostics.OK, f"flight complete: {self.run} runs{cut}",
                           self._values(), can_go_stale=False)
-        self.diag.publish()
+        self.diag.publish_final([self.tacho_pub, *self.pubs.values()])
         published = {**self.counts, system_topics.TRUTH_CONFIG_TOPIC: 1, system_topics.DIAG_TOPIC: self.diag.published}
         summary = {"node": NODE_NAME, "published": published, "runs": self.run,
                    "partial_run": self.partial_run,

@@ -194,7 +194,7 @@ class GroundStationNode(Node):
     def finish(self):
         v = self.store.verdict()
         self._status(v)
-        self.diag.publish()
+        self.diag.publish_final([self.pub])
         summary = {"node": NODE_NAME, "verdict": v.as_dict(), "counts": dict(self.counts),
                    "published": {**self.published, system_topics.DIAG_TOPIC: self.diag.published},
                    "runs": self.store.runs(),

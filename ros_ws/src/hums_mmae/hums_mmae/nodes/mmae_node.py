@@ -351,7 +351,7 @@ class MMAENode(Node):
         self._take_inputs()
         self._drain(time.monotonic() + 1e6)  # release what is still pending
         self._status()
-        self.diag.publish()
+        self.diag.publish_final([self.prob_pub, self.dec_pub])
         if self.p["summary_path"]:
             jsonio.write_json_atomic(self.p["summary_path"], self.summary())
         if self.timing is not None:

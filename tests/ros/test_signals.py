@@ -90,6 +90,12 @@ def test_signal_stops_the_flight_in_order(tmp_path, domain_id, warm_models, sig)
     assert_bag_finalized(out / "bag")
     assert not (out / "ground_station.sqlite-wal").exists()  # the store was closed
     assert (out / "summaries" / "mmae.json").exists() and r["decisions"]
+    truth = json.loads((out / "summaries" / "truth.json").read_text())
+    finals = sum(d["final"] for d in r["decisions"])
+    # the truth counts the runs it flew completely (it said "3 runs" for about 2 published)
+    assert truth["runs"] * 5 * 128 <= truth["samples"] < (truth["runs"] + 1) * 5 * 128
+    assert truth["partial_run"] == (truth["samples"] > truth["runs"] * 5 * 128)
+    assert finals == truth["runs"], (finals, truth["runs"])
     assert_nothing_left(out, within_s=5)
 
 

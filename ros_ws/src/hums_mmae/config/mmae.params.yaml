@@ -46,6 +46,8 @@ hums_mmae:
     rotor_params_path: ""
     # period of the /diagnostics status (s) [0.05..60]
     diagnostics_period_s: 1.0
+    # input validation / tacho extrapolation are WARN while they happened within this many seconds (the totals stay in the values) [1..3600]
+    diagnostics_window_s: 10.0
     # JSON written at exit: counts, rejections, latency
     summary_path: ""
     # latency audit: .npy written at exit with, per sample, its stamp and the wall times (ns) it was complete here and its probabilities were published; empty: none

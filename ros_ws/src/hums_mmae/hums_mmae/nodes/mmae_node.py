@@ -28,6 +28,7 @@ Parameters: ``mmae_params.PARAMS`` / config/mmae.params.yaml.
 from __future__ import annotations
 
 import array
+import collections
 import json
 import math
 import sys
@@ -124,6 +125,8 @@ class MMAENode(Node):
         self.last_sample_wall_ns = 0
         self.last_processed_mono = time.monotonic()  # the node's clock at the latest sample
         self._sensor_received_mark = 0
+        self._window_marks: dict = {}  # name -> deque of (time, running total), _recent
+        self._t_start = time.monotonic()
         self._rate_mark = (time.monotonic(), {})
 
     def _wait_for_subscribers(self, executor) -> None:
@@ -286,21 +289,30 @@ class MMAENode(Node):
             else:
                 self.diag.set(f"input {s}", diagnostics.OK,
                               "receiving" if a.received[s] else "no data yet", vals)
+        window = self.p["diagnostics_window_s"]
         extrapolated = a.counts["tacho_extrapolated"]
-        self.diag.set("input tacho", diagnostics.WARN if extrapolated else diagnostics.OK,
-                      "pulses lost: phase extrapolated" if extrapolated else "receiving",
+        recent_x = self._recent("tacho_extrapolated", extrapolated)
+        self.diag.set("input tacho", diagnostics.WARN if recent_x else diagnostics.OK,
+                      f"pulses lost: {recent_x} samples extrapolated in the last {window:g} s"
+                      if recent_x else "receiving" + (f" ({extrapolated} samples extrapolated "
+                                                      "earlier)" if extrapolated else ""),
                       {"received [count]": a.received["tacho"], "rate [Hz]": rates["tacho"],
-                       "extrapolated samples [count]": extrapolated})
+                       "extrapolated samples [count]": extrapolated,
+                       f"extrapolated in the last {window:g} s [count]": recent_x})
         rej = self.rejections()
         total = sum(rej.values())
-        self.diag.set("input validation", diagnostics.WARN if total else diagnostics.OK,
-                      f"{total} rejected or repaired inputs" if total else "all inputs valid",
+        recent = self._recent("validation", total)
+        self.diag.set("input validation", diagnostics.WARN if recent else diagnostics.OK,
+                      f"{recent} rejected or repaired inputs in the last {window:g} s "
+                      f"({total} in all)" if recent else "all inputs valid"
+                      + (f" for {window:g} s ({total} rejected or repaired earlier)"
+                         if total else ""),
                       {f"{k} [count]": v for k, v in sorted(rej.items())})
         d, msg = self.last_decision, "waiting for data"
         if d is not None:
             msg = (f"run {d.run} rev {d.revolution + 1}: {self.names[d.identified]} "
                    f"q={d.fitness[d.identified]:.3f}")
-        level = diagnostics.WARN if a.silent or extrapolated else diagnostics.OK
+        level = diagnostics.WARN if a.silent or recent_x else diagnostics.OK
         idle = self._idle_s()
         if idle is not None:  # data arrives, nothing comes out: the bank is blind
             level = diagnostics.ERROR
@@ -308,6 +320,16 @@ class MMAENode(Node):
             msg = (f"receiving sensor data but no sample processed for {idle:.1f} s"
                    + (f" (rejected: {top})" if top else ""))
         self.diag.set("filter bank", level, msg, self._bank_values())
+
+    def _recent(self, name: str, total: int) -> int:
+        """How much of the running ``total`` was added in the last diagnostics_window_s: the
+        statuses describe a recent window (one bad input long ago is no WARN now)."""
+        now = time.monotonic()
+        marks = self._window_marks.setdefault(name, collections.deque([(self._t_start, 0)]))
+        marks.append((now, total))
+        while len(marks) > 1 and now - marks[1][0] >= self.p["diagnostics_window_s"]:
+            marks.popleft()  # marks[0]: the latest mark at least a window old
+        return total - marks[0][1]
 
     def _idle_s(self) -> float | None:
         """Seconds without a processed sample while sensor messages kept arriving, when that is

@@ -58,6 +58,9 @@ PARAMS = (
           "default"),
     Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
           lambda v: 0.05 <= v <= 60, "0.05..60"),
+    Param("diagnostics_window_s", 10.0, "input validation / tacho extrapolation are WARN while "
+          "they happened within this many seconds (the totals stay in the values)",
+          lambda v: 1.0 <= v <= 3600, "1..3600"),
     Param("summary_path", "", "JSON written at exit: counts, rejections, latency"),
     Param("timing_path", "", "latency audit: .npy written at exit with, per sample, its stamp "
           "and the wall times (ns) it was complete here and its probabilities were "

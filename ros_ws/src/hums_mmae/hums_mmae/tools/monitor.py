@@ -27,6 +27,7 @@ from hums_runtime import diagnostics, environment, node_main, queues, system_top
 LEVEL_TEXT = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 LEVEL_COLOR = {0: "\x1b[32m", 1: "\x1b[33m", 2: "\x1b[31m", 3: "\x1b[90m"}
 RESET = "\x1b[0m"
+STALE_S = 3.0  # a status not refreshed this long is shown STALE (nodes send theirs at 1 Hz)
 
 
 class MonitorState:
@@ -39,6 +40,8 @@ class MonitorState:
         self.finals: collections.deque = collections.deque(maxlen=8)
         self.last_decision = None
         self.diagnostics: dict[str, tuple] = {}
+        self.diag_seen: dict[str, float] = {}  # status name -> when it last arrived
+        self.last_prob_at: float | None = None
         self.verdict = None
         self.probabilities = None
         self.t_start = time.monotonic()
@@ -53,6 +56,8 @@ class MonitorState:
             self.pending_diag.append(raw)
         else:
             self.latest_raw[topic] = raw
+            if topic == system_topics.PROB_TOPIC:
+                self.last_prob_at = now
 
     def rate(self, topic: str, now: float) -> float:
         q = self.arrivals.get(topic)
@@ -73,14 +78,26 @@ class MonitorState:
         pending, self.pending_diag = self.pending_diag, []
         for raw in pending:
             arr = deserialize(raw, system_topics.DIAG_TOPIC)
+            now = time.monotonic()
             for st in arr.status:
                 self.diagnostics[st.name] = (diagnostics.level_of(st), st.message,
                                              {kv.key: kv.value for kv in st.values})
+                self.diag_seen[st.name] = now
 
     def on_decision(self, msg) -> None:
         self.last_decision = msg
         if msg.final:
             self.finals.append(msg)
+
+    def statuses(self, now: float) -> dict:
+        """name -> (level, message): a status its node stopped sending for STALE_S is shown
+        STALE (a node that exited does not stay OK on the screen)."""
+        out = {}
+        for name, (lv, msg, _) in sorted(self.diagnostics.items()):
+            age = now - self.diag_seen.get(name, now)
+            out[name] = (diagnostics.STALE, f"no update for {age:.0f} s; last: "
+                         f"{LEVEL_TEXT.get(lv, lv)} {msg}") if age > STALE_S else (lv, msg)
+        return out
 
     def as_dict(self, now: float) -> dict:
         p = self.probabilities
@@ -103,7 +120,8 @@ class MonitorState:
             "rates_hz": {t: self.rate(t, now) for t in sorted(self.totals)},
             "totals": dict(self.totals),
             "diagnostics": {n: {"level": LEVEL_TEXT.get(lv, str(lv)), "message": m}
-                            for n, (lv, m, _) in sorted(self.diagnostics.items())},
+                            for n, (lv, m) in self.statuses(now).items()},
+            "probabilities_age_s": (now - self.last_prob_at) if self.last_prob_at else None,
         }
 
 
@@ -119,9 +137,15 @@ def render(state: MonitorState, now: float, color: bool = True, width: int = 100
     lines = [f"HUMS monitor  (up {now - state.t_start:5.1f} s)  ROS_DOMAIN_ID="
              f"{__import__('os').environ.get('ROS_DOMAIN_ID', '0')}", ""]
     probs = s["probabilities"]
+    v = s["verdict"]
     if probs:
         smp = s["sample"]
-        lines.append(f"hypothesis probabilities  run {smp['run']} rev {smp['revolution'] + 1} "
+        age = s["probabilities_age_s"] or 0.0
+        head = "hypothesis probabilities" if age < 1.0 else (
+            f"hypothesis probabilities at the LAST sample received, {age:.0f} s ago"
+            + ("; the flight stopped at the verdict, so this run was not flown to its end"
+               if v and v["complete"] else ""))
+        lines.append(f"{head}  run {smp['run']} rev {smp['revolution'] + 1} "
                      f"phase {smp['phase']}{'  (sample rejected)' if smp['rejected'] else ''}")
         bw = max(10, min(50, width - 32))
         best = max(probs, key=probs.get)
@@ -129,7 +153,10 @@ def render(state: MonitorState, now: float, color: bool = True, width: int = 100
             mark = "<" if name == best else " "
             lines.append(f"  {name:16s} {bar(p, bw)} {p:6.3f} {mark}")
     else:
-        lines.append("hypothesis probabilities: (no data yet)")
+        others = sum(s["totals"].values())
+        lines.append(f"hypothesis probabilities: no {system_topics.PROB_TOPIC} received yet"
+                     + (f" ({others} messages on other topics: see the MMAE node's diagnostics)"
+                        if others else ""))
     lines.append("")
     d = s["last_decision"]
     lines.append("latest decision: " + (
@@ -139,7 +166,6 @@ def render(state: MonitorState, now: float, color: bool = True, width: int = 100
         lines.append("single-run verdicts: " + "  ".join(
             f"r{f['run']}:{f['identified']}{'*' if f['detected'] else ''}"
             for f in s["final_decisions"]))
-    v = s["verdict"]
     if v:
         lines.append(f"ground station: {v['runs_counted']}/{v['N']} runs, {v['detections']}/"
                      f"{v['n_D']} detections -> {v['decision'].upper()}"
@@ -150,7 +176,7 @@ def render(state: MonitorState, now: float, color: bool = True, width: int = 100
         lines.append(f"  {t:40s} {hz:9.1f}   total {s['totals'][t]}")
     lines.append("")
     lines.append("diagnostics")
-    for name, (lv, msg, _) in sorted(state.diagnostics.items()):
+    for name, (lv, msg) in state.statuses(now).items():
         lines.append(f"  {c(lv)}{LEVEL_TEXT.get(lv, lv):5s}{r} {name}: {msg}"[:width + 12])
     return "\n".join(lines)
 

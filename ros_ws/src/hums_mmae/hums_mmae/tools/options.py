@@ -68,7 +68,7 @@ class HumsParser(argparse.ArgumentParser):
 POSITIVE = number(float, 0.0, low_open=True)
 NON_NEGATIVE = number(float, 0.0)
 DOMAIN_ID = number(int, 0, 232, what=" (ROS domain ids are 0..232)")
-PORT = number(int, 1, 65535)
+PORT = number(int, 0, 65535)  # 0: a free port, reported
 
 # What a plain `hums fly` flies: a clearly detectable fault on the tip sensors.
 FLY_DEFAULTS = {

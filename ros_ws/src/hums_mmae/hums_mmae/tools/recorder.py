@@ -120,7 +120,8 @@ class RecorderNode(Node):
         self.diag.set("bag", diagnostics.OK, f"recording {self.bag_path.name}", values)
 
     def finish(self):
-        # no own /diagnostics from here on: everything we published is then also recorded
+        # no periodic /diagnostics from here on: everything published until the bag closes is
+        # also recorded
         self.status_timer.cancel()
         if self.diag.timer is not None:
             self.diag.timer.cancel()
@@ -133,9 +134,18 @@ class RecorderNode(Node):
             self.readers.destroy_subscription(s)
         self.readers.destroy_node()
         self.writer.close()
+        published = self.diag.published  # everything up to here is in the bag
+        # the last status: stopped (a dashboard must not keep showing OK). Published after the
+        # bag closed, so it is in no bag: the one message dropped on purpose
+        self.diag.set("bag", diagnostics.WARN, f"stopped: {self.bag_path.name} closed, "
+                      "nothing is recorded any more",
+                      {"messages [count]": sum(self.writer.counts.values()),
+                       "bag size [MiB]": self.writer.bytes / 2**20})
+        self.diag.publish_final()
         summary = {"node": NODE_NAME, "bag": str(self.bag_path),
                    "recorded": dict(self.writer.counts),
-                   "published": {system_topics.DIAG_TOPIC: self.diag.published},
+                   "published": {system_topics.DIAG_TOPIC: published},
+                   "published_after_the_bag_closed": {system_topics.DIAG_TOPIC: 1},
                    "bytes": self.writer.bytes}
         if self.p["summary_path"]:
             jsonio.write_json_atomic(self.p["summary_path"], summary)

@@ -37,3 +37,30 @@ def test_resolve_bag_accepts_flight_dir_and_mcap(tmp_path):
         bagio.resolve_bag(tmp_path / "nothing")
     shutil.copytree(SAMPLE, tmp_path / "b")
     assert bagio.bag_info(tmp_path / "b").complete
+
+
+def test_hums_bag_recover_cli(tmp_path):
+    """`hums bag recover`: a cut-off bag (no metadata.yaml, MCAP cut mid-file) becomes a
+    complete bag with every complete message; a second run refuses to overwrite."""
+    import shutil
+    import subprocess
+    import sys
+
+    from hums_runtime import environment
+
+    sample = environment.workspace_root() / "bags" / "sample_flight" / "bag"
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (mcap,) = sample.glob("*.mcap")
+    data = mcap.read_bytes()
+    (cut / mcap.name).write_bytes(data[: len(data) // 2])
+    before = bagio.bag_info(cut)
+    assert not before.complete and sum(before.counts.values()) > 0
+    cmd = [sys.executable, "-m", "hums_mmae.cli", "bag", "recover", str(cut)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    fixed = bagio.bag_info(tmp_path / "cut_recovered")
+    assert fixed.complete and fixed.counts == before.counts
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "exists already" in r.stderr and "Traceback" not in r.stderr
+    shutil.rmtree(tmp_path / "cut_recovered")

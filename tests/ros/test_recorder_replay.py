@@ -117,6 +117,62 @@ def test_recorder_kill9_keeps_complete_chunks(ros, spawn, tmp_path):
     assert np.allclose([m.position[0] for _, m in msgs], np.arange(1000) * 1e-3)
 
 
+def test_recorder_kill9_loses_at_most_the_flush_period(ros, spawn, tmp_path):
+    """Issue 16: with the default flush_period_s (0.25 s) a kill -9 lost 0.37 s. Messages stream
+    at 1 kHz until and past the kill; the loss is the time from the last recorded message's
+    publication to the kill. Four kills at different phases of the flush cycle, each on a topic
+    of its own (a killed recorder's reader stays matched for a while); each recorder SCHED_BATCH
+    as the launcher runs it."""
+    import os
+
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+
+    from hums_interfaces.msg import HypothesisProbabilities, Tacho
+    from hums_mmae.tools import recorder
+
+    period = next(p.default for p in recorder.PARAMS if p.name == "flush_period_s")
+    trials = [  # topic, message of index i, index of a message
+        ("/hums/sensors/tip", lambda i: JointState(name=["tip_flap_b1"], position=[float(i)]),
+         lambda m: int(m.position[0])),
+        ("/hums/sensors/hub", lambda i: WrenchStamped(wrench=__import__(
+            "geometry_msgs.msg", fromlist=["Wrench"]).Wrench(force=__import__(
+                "geometry_msgs.msg", fromlist=["Vector3"]).Vector3(x=float(i)))),
+         lambda m: int(m.wrench.force.x)),
+        (system_topics.PROB_TOPIC, lambda i: HypothesisProbabilities(sample=i),
+         lambda m: int(m.sample)),
+        (system_topics.TACHO_TOPIC, lambda i: Tacho(sample_index=i), lambda m: int(m.sample_index)),
+    ]
+    losses = []
+    for trial, (topic, make, index) in enumerate(trials):
+        bag = tmp_path / f"bag{trial}"
+        rec = spawn("hums_mmae.tools.recorder", {"bag_path": str(bag), "topics": [topic]},
+                    name=f"rec{trial}").wait_ready(30)
+        os.sched_setscheduler(rec.proc.pid, os.SCHED_BATCH, os.sched_param(0))
+        pub = ros.node.create_publisher(type(make(0)), topic, system_topics.topic_qos(topic))
+        assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 1)], 10)
+        kill_at = 1.0 + 0.07 * trial  # s into the stream: another phase of the flush cycle
+        sent, t0, i, t_kill = [], time.perf_counter(), 0, None
+        while True:
+            now = time.perf_counter() - t0
+            if now >= kill_at and t_kill is None:
+                rec.proc.kill()
+                t_kill = time.perf_counter() - t0
+            if now > kill_at + 0.1:
+                break
+            pub.publish(make(i))
+            sent.append(now)
+            i += 1
+            while time.perf_counter() - t0 < i / 1000.0:
+                pass
+        rec.stop(signal.SIGKILL)
+        got = bagio.load_messages(bag, [topic]).get(topic, [])
+        assert got, f"trial {trial}: nothing recorded"
+        losses.append(t_kill - sent[max(index(m) for _, m in got)])
+    print("kill -9 losses [s]:", [round(x, 3) for x in losses])
+    assert max(losses) <= period, losses
+
+
 def test_replay_republishes_raw_with_timing(ros, ros_env, spawn, tmp_path):
     bag = tmp_path / "bag"
     rec = _start_recorder(spawn, bag)

@@ -55,6 +55,18 @@ def _add_tool_commands(sub) -> None:
     options.add_monitor_arguments(p)
     p.set_defaults(command='cmd_monitor')
 
+    bag = sub.add_parser("bag", help="bag maintenance: recover a bag cut off by a crash"
+                         ).add_subparsers(dest="bag_command", required=True, metavar="SUBCOMMAND")
+    p = bag.add_parser(
+        "recover", help="rewrite a bag cut off by a crash (recorder killed: no metadata.yaml, no "
+        "MCAP summary) as a complete bag, up to its last complete chunk",
+        description="Rewrite a cut-off bag as a complete rosbag2 (MCAP) bag that every rosbag2 / "
+        "MCAP tool reads. The original is left as it is.")
+    p.add_argument("bag", help="the cut-off rosbag2 directory (or its flight directory)")
+    p.add_argument("--out", default=None,
+                   help="where to write the complete bag (default: <bag>_recovered)")
+    p.set_defaults(command="cmd_bag_recover")
+
     p = sub.add_parser(
         "analyze", help="offline analysis of a recorded flight: re-run the bank, compare with "
         "the recorded probabilities, plots and a short report",

@@ -187,3 +187,26 @@ def cmd_analyze(args):
     from hums_mmae.tools import analyze
 
     return analyze.run(args)
+
+
+def cmd_bag_recover(args):
+    import sys
+
+    from hums_mmae.tools import bagio
+
+    try:
+        src = bagio.resolve_bag(args.bag)
+        out = Path(args.out) if args.out else src.with_name(src.name + "_recovered")
+        if out.exists():
+            raise bagio.BagError(f"--out {out} exists already")
+        before = bagio.bag_info(src)
+        done = bagio.recover_bag(src, out)
+        after = bagio.bag_info(done)
+    except bagio.BagError as e:
+        print(f"hums bag recover: {e}", file=sys.stderr)
+        return 2
+    print(f"{done}: {sum(after.counts.values())} messages"
+          + (f" ({before.truncated_bytes} bytes after the last complete chunk dropped)"
+             if before.truncated_bytes else "")
+          + ("; the original was already complete" if before.complete else ""))
+    return 0

@@ -136,11 +136,15 @@ class BagWriter:
                 self._flush_locked()
 
     def flush(self, force: bool = False) -> None:
-        """Close the open chunk and flush it to disk (called periodically by the recorder)."""
+        """Close the open chunk and flush it to the OS when it is half a flush period old. The
+        recorder calls this every quarter period, so no message waits more than 3/4 of
+        ``flush_period_s`` (plus the take period) unflushed: a crash loses less than the period.
+        (Called once a period with a whole-period threshold, a tick that came just before the
+        chunk's age reached the period left it open for a second period: up to 0.5 s lost.)"""
         with self._lock:
             if self.closed:
                 return
-            if force or time.monotonic() - self._last_flush >= self.flush_period_s:
+            if force or time.monotonic() - self._last_flush >= self.flush_period_s / 2:
                 self._flush_locked()
 
     def _flush_locked(self) -> None:

@@ -8,7 +8,7 @@ DDS received it (rmw ``received_timestamp``, realtime clock, ns) as log time, in
 The bag has ros2msg schemas for every type, the hums_interfaces types registered from their .msg
 text. Chunks are small and flushed to disk every ``flush_period_s``,
 so a bag cut off by a crash (kill -9) is readable up to its last complete chunk
-(``hums_mmae.tools.bagio.read_bag`` reads it, ``python -m hums_mmae.tools.recorder --recover BAG`` rewrites
+(``hums_mmae.tools.bagio.read_bag`` reads it, ``hums bag recover BAG`` rewrites
 it complete). SIGINT / SIGTERM finalize the bag (metadata.yaml, MCAP summary) and exit 0.
 
 Run:  python -m hums_mmae.tools.recorder --ros-args --params-file recorder.params.yaml -p bag_path:=bags/x
@@ -82,7 +82,7 @@ class RecorderNode(Node):
         self.create_timer(p["take_period_s"], self._take)
         self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_recorder",
                                    period_s=p["diagnostics_period_s"], stale_after_s=1e9)
-        self.create_timer(min(p["flush_period_s"], 0.25), self._flush)
+        self.create_timer(p["flush_period_s"] / 4, self._flush)  # BagWriter.flush: the bound
         self.status_timer = self.create_timer(p["diagnostics_period_s"], self._status)
         self._last = (time.monotonic(), 0)
         self.get_logger().info(f"recording {len(topics)} topics into {self.bag_path}")
@@ -158,7 +158,7 @@ def _log_time(m):
 
 def main(args=None) -> int:
     argv = list(sys.argv if args is None else args)
-    if len(argv) >= 3 and argv[1] == "--recover":
+    if len(argv) >= 3 and argv[1] == "--recover":  # kept; the documented form: hums bag recover
         out = bagio.recover_bag(argv[2], argv[3] if len(argv) > 3 else None)
         print(out)
         return 0

@@ -15,6 +15,7 @@ plain Python on top of hums_mmae.tools.launcher). It
 5. exits non-zero with a clear message when any node dies (exit 1) or does not come up (exit 2).
 
     .venv/bin/python ros_ws/launch/hums_flight.py --fault lag_damper --level 3 --sensors tip
+    ros_ws/launch/hums_flight.py --runs 3     # the same: any python re-runs it in the venv
     hums fly --json            # the same, through the hums CLI
 
 Output: a flight directory bags/flight_<date>_<time>/ with bag/ (rosbag2, MCAP),
@@ -24,10 +25,22 @@ logs/<node>.log, summaries/<node>.json, ground_station.sqlite and flight.json.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
+
+try:  # run by a python without the project's packages (plain `python hums_flight.py`, ./): the
+    import hums_mmae  # noqa: F401 - workspace's venv runs it instead
+except ModuleNotFoundError:
+    _venv = Path(__file__).resolve().parents[2] / ".venv"
+    _venv_python = _venv / "bin" / "python"
+    if _venv_python.exists() and Path(sys.prefix).resolve() != _venv.resolve():
+        os.execv(str(_venv_python), [str(_venv_python), str(Path(__file__).resolve()),
+                                     *sys.argv[1:]])
+    sys.exit("hums_flight.py: the HUMS packages are not importable here: run `make setup` in "
+             "the workspace, then `.venv/bin/python ros_ws/launch/hums_flight.py` (or `hums fly`)")
 
 from hums_mmae.tools import bagio
 from hums_mmae.tools.launcher import Interrupted, Launcher, LaunchError, NodeDied, NodeSpec

@@ -112,3 +112,27 @@ def test_every_option_has_help_and_shows_its_default():
                           capture_output=True, text=True, timeout=60,
                           env={**os.environ, "COLUMNS": "200"}).stdout
     assert "--rtf RTF" in text and "(default: 1.0)" in text and "(default: lag_damper)" in text
+
+
+def test_launch_script_runs_under_plain_python_and_is_executable():
+    """The README implies `ros_ws/launch/hums_flight.py` runs as it is: it is executable and a
+    python without the project's packages hands it to the workspace's venv."""
+    script = environment.workspace_root() / "ros_ws" / "launch" / "hums_flight.py"
+    assert os.access(script, os.X_OK)
+    plain = shutil.which("python3", path="/usr/bin:/usr/local/bin") or sys.executable
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    r = subprocess.run([plain, "-S", str(script), "--help"], capture_output=True, text=True,
+                       timeout=60, env=env)
+    assert r.returncode == 0 and "--rtf RTF" in r.stdout, r.stderr
+
+
+def test_plot_labels_use_words_not_equation_numbers():
+    import re
+
+    src = environment.workspace_root() / "ros_ws" / "src" / "hums_mmae" / "hums_mmae"
+    bad = []
+    for f in src.rglob("*.py"):
+        for n, line in enumerate(f.read_text().splitlines(), 1):
+            if re.search(r"set_(x|y)?label|set_title|suptitle", line) and re.search(r"\(E\d+\)", line):
+                bad.append(f"{f.name}:{n}")
+    assert not bad, bad

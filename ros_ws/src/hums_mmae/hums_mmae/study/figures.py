@@ -87,8 +87,8 @@ def case2_figures(summary, levels, noise_levels, out: Path):
         ax.plot([0.05, 0.05], [0, 1], 'k:', lw=0.8)
         ax.plot([0, 1], [0.95, 0.95], 'k:', lw=0.8)
         ax.set_xscale('symlog', linthresh=1e-3)
-        ax.set_xlabel('experiment false-alarm probability P_FA (E12)')
-        ax.set_ylabel('experiment detection probability P_D (E13)')
+        ax.set_xlabel('experiment false-alarm probability P_FA')
+        ax.set_ylabel('experiment detection probability P_D')
         need = f"N = {entry['N']}, n_D = {entry['n_D']}" if entry['N'] else 'not reachable'
         ax.set_title(f"lag damper -50 %, sigma {noise} m: p_FA {entry['p_fa']:.2f}, "
                      f"p_D {entry['p_d']:.2f}\n0.05 / 0.95 needs {need}", fontsize=9)

@@ -70,7 +70,7 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
     for r in range(1, N_REVS):
         ax.axvline(r, color='0.6', lw=0.7, ls=':')
     ax.axvspan(N_REVS - 1, N_REVS, color='0.9', zorder=0, label='inspection interval $t_d$')
-    ax.set_ylabel('hypothesis probability $p_j$ (E9)')
+    ax.set_ylabel('hypothesis probability $p_j$')
     ax.set_ylim(-0.02, 1.02)
     ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     verdict = 'DAMAGE' if result['detected'] else 'no damage'
@@ -82,7 +82,7 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
     width = 0.8 / q.shape[1]
     for j, name in enumerate(result['names']):
         axq.bar(np.arange(q.shape[0]) + 0.1 + (j + 0.5) * width, q[:, j], width, label=name)
-    axq.set_ylabel('fitness $q_j$ per rev (E10)')
+    axq.set_ylabel('fitness $q_j$: mean probability per rev')
     axq.set_xlabel('rotor revolutions (tacho-aligned)')
     axq.set_ylim(0, 1)
     for ax_ in (ax, axq):

@@ -283,7 +283,7 @@ def make_plots(out: Path, off, batch, bank, names, n_rev, n_runrev, truth) -> di
             bottom += Q[:, j]
         ax.set_xticks(x, [f"r{d.run}.{d.revolution + 1}" + ("*" if d.final else "") for d in decs],
                       rotation=90, fontsize=7)
-        ax.set_ylabel("fitness q_j (E10)")
+        ax.set_ylabel("fitness q_j: mean probability per revolution")
         ax.set_xlabel("run.revolution  (* = the single-run verdict revolution)")
         ax.set_title("fitness per revolution")
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))

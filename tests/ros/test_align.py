@@ -298,3 +298,39 @@ def test_plausible_window_follows_the_node_clock_when_the_tacho_is_lost():
     i = 20 * N * R + gap
     feed(al, i, now=(i * DT) / 1e9)  # ... but the node's clock moved on as much: plausible
     assert al.counts["implausible_stamp"] == 0 and len(al.poll(i * DT / 1e9)) == 1
+
+
+def test_a_backlog_behind_the_tacho_is_not_implausible():
+    """The soak (hums bench --soak, a loaded machine): the executed tacho callbacks lagged
+    seconds behind the taken sensor streams, whose messages were then judged against a stale
+    pulse and dropped as implausible. A stream is judged against its own previous message."""
+    al = aligner()
+    al.add_tacho(pulse(0), 0.0)
+    n = 6 * N * R
+    for i in range(n):  # six runs of data arrive while the pulses are still queued
+        feed(al, i, now=0.0)
+    assert al.counts["implausible_stamp"] == 0
+    for i in range(N, n, N):
+        al.add_tacho(pulse(i), 0.0)
+    assert [r.flight_index for r in al.poll(0.0)] == list(range(n))
+    assert al.counts["implausible_stamp"] == 0 and al.counts["tacho_mismatch"] == 0
+
+
+def test_a_new_timeline_is_accepted_after_a_revolution():
+    """Another flight replayed into a running node: every stream and the tacho jump an hour
+    ahead together. One revolution of agreeing messages (two pulses) makes it the present."""
+    al = aligner()
+    jump = int(3600e9 / DT) * N  # whole revolutions: phase 0 stays phase 0
+    for i in range(2 * N * R):
+        if i % N == 0:
+            al.add_tacho(pulse(i), 0.0)
+        feed(al, i, now=0.0)
+        al.poll(0.0)
+    released = []
+    for i in range(jump, jump + 2 * N * R):
+        if i % N == 0:
+            al.add_tacho(pulse(i), 0.0)
+        feed(al, i, now=0.0)
+        released += [r.flight_index for r in al.poll(1.0)]
+    assert al.counts["implausible_stamp"] == 2 * (N - 1) + 1  # a revolution less one, a pulse
+    assert released[-1] == jump + 2 * N * R - 1 and al.counts["out_of_order"] == 0

@@ -25,13 +25,16 @@ Alignment rules (documented in docs/ros.md):
   ("outside_run"); a gap inside a run is filled by predict-only steps (all channels missing,
   flagged rejected "missing_sample"), so the bank's phase never slips.
 * A stamp must be plausible before it may move anything ("implausible_stamp" otherwise): at
-  most ``max_ahead_runs`` single runs ahead of the present, the present being the latest tacho
-  pulse or released sample (whichever is later: the tacho timeline and the run in progress),
-  plus twice the stamps' measured rate times the node-clock time since that reference arrived
-  (a lost tacho or a stalled stream moves the present on with the node's clock, at any real-time
-  factor). An implausible message or pulse is counted and dropped: it is never released, never
-  becomes a stream's newest stamp and never becomes the latest pulse, so one bad stamp cannot
-  make every later sample "out_of_order".
+  most ``max_ahead_runs`` single runs ahead of its reference, plus twice the stamps' measured
+  rate times the node-clock time since that reference arrived (a silent stream or a lost pulse
+  moves the window on with the node's clock, at any real-time factor). The reference of a
+  message is its own stream's previous message (a backlog in the executor never makes a stream
+  implausible), of a stream's first message the present (the latest pulse or released sample,
+  whichever is later: the run in progress), of a pulse the previous pulse. An implausible
+  message or pulse is counted and dropped: it is never released, never becomes a stream's
+  newest stamp and never becomes the latest pulse, so one bad stamp cannot make every later
+  sample "out_of_order". A jump that a whole revolution of one stream's messages (two pulses)
+  agrees on is a new timeline and accepted.
 """
 
 from __future__ import annotations
@@ -62,13 +65,14 @@ class ReadySample:
 
 
 class _Pending:
-    __slots__ = ("z", "have", "first", "last")
+    __slots__ = ("z", "have", "first", "last", "checked")
 
     def __init__(self, m, now):
         self.z = np.full(m, np.nan)
         self.have: set = set()
         self.first = now
         self.last = now
+        self.checked = False
 
 
 class SampleAligner:
@@ -85,6 +89,7 @@ class SampleAligner:
         self._pulse_arrival: float | None = None  # node clock when the latest pulse arrived
         self._released_arrival: float | None = None  # ... when the last released sample did
         self._rate_marks = collections.deque(maxlen=64)  # (stamp, node clock) of releases
+        self._suspect: dict = {}  # stream -> (newest implausible stamp / pulse, run length)
         self.completed = False  # the last add() completed its sample
         self.pending: dict[int, _Pending] = {}
         self._order: list[int] = []  # sorted pending stamps
@@ -111,10 +116,20 @@ class SampleAligner:
         (s0, t0), (s1, t1) = self._rate_marks[0], self._rate_marks[-1]
         return (s1 - s0) / (t1 - t0) if t1 - t0 >= 0.1 and s1 > s0 else None
 
+    def _allowed_ahead(self, dt_ns: float, since_s: float | None) -> float:
+        """How far (ns) a stamp may lie ahead of its reference: ``max_ahead_runs`` single runs,
+        plus twice the measured stamp rate times the node-clock time since the reference
+        arrived."""
+        allowed = self.max_ahead_runs * self.R * self.N * dt_ns
+        rate = self.stamp_rate()
+        if rate is not None and since_s is not None and since_s > 0:
+            allowed += 2.0 * rate * since_s
+        return allowed
+
     def plausible(self, stamp: int, now: float | None, dt_ns: float | None = None) -> bool:
-        """Is ``stamp`` within the window of the present (module docstring)? True while there is
-        no reference yet (nothing released, no pulse: the sample waits for the first pulse and
-        is checked again before it is released)."""
+        """Is ``stamp`` within the window of the present, the latest pulse or released sample
+        (module docstring)? For a stream's first message, and for samples queued before there
+        was any reference (True then: checked again before release)."""
         refs = []
         if self.pulses:
             refs.append((self.pulses[-1].stamp_ns, self._pulse_arrival))
@@ -124,11 +139,34 @@ class SampleAligner:
         if not refs or dt_ns is None:
             return True
         ref, arrived = max(refs, key=lambda r: r[0])
-        allowed = self.max_ahead_runs * self.R * self.N * dt_ns
-        rate = self.stamp_rate()
-        if rate is not None and now is not None and arrived is not None and now > arrived:
-            allowed += 2.0 * rate * (now - arrived)
-        return stamp - ref <= allowed
+        since = now - arrived if now is not None and arrived is not None else None
+        return stamp - ref <= self._allowed_ahead(dt_ns, since)
+
+    def _stream_plausible(self, stream: str, stamp: int, now: float, prev_seen) -> bool:
+        """A message against its own stream's previous one (one publisher: consecutive
+        messages are a sample apart, so a backlog or a late tacho never makes them
+        implausible); a stream's first message against the present. A jump is accepted once
+        ``samples_per_rev`` messages in a row agree on it (a new timeline, e.g. another bag
+        replayed into a running node); a single outlier never is."""
+        if not self.pulses:
+            return True  # no sample interval yet: checked before release
+        dt = self.pulses[-1].dt_ns
+        prev = self.last_stamp.get(stream, -1)
+        if prev < 0:
+            ok = self.plausible(stamp, now)
+        else:
+            since = now - prev_seen if prev_seen is not None else None
+            ok = stamp - prev <= self._allowed_ahead(dt, since)
+        if ok:
+            self._suspect.pop(stream, None)
+            return True
+        last, count = self._suspect.get(stream, (None, 0))
+        count = count + 1 if last is not None and 0 < stamp - last <= 2 * dt else 1
+        self._suspect[stream] = (stamp, count)
+        if count >= self.N:  # a whole revolution agrees: the new timeline is the present
+            self._suspect.pop(stream)
+            return True
+        return False
 
     def add_tacho(self, pulse, now: float | None = None) -> bool:
         if pulse.samples_per_rev != self.N or pulse.revs_per_run != self.R:
@@ -137,9 +175,19 @@ class SampleAligner:
         if self.pulses and pulse.sample_index <= self.pulses[-1].sample_index:
             self.reject("tacho_out_of_order")
             return False
-        if not self.plausible(pulse.stamp_ns, now, pulse.dt_ns):
-            self.reject("implausible_stamp")
-            return False
+        if self.pulses:  # against the previous pulse, like a stream's message
+            prev = self.pulses[-1]
+            since = now - self._pulse_arrival if now is not None and \
+                self._pulse_arrival is not None else None
+            if pulse.stamp_ns - prev.stamp_ns > self._allowed_ahead(pulse.dt_ns, since):
+                last, count = self._suspect.get("tacho", (None, 0))
+                count = count + 1 if last is not None and \
+                    0 < pulse.sample_index - last.sample_index <= 2 * self.N else 1
+                self._suspect["tacho"] = (pulse, count)
+                if count < 2:  # two pulses in a row agree: a new timeline
+                    self.reject("implausible_stamp")
+                    return False
+            self._suspect.pop("tacho", None)
         if self.pulses:  # the pulse must agree with the phase extrapolated from the last one
             prev = self.pulses[-1]
             k, frac = self._locate(pulse.stamp_ns, prev)
@@ -161,10 +209,10 @@ class SampleAligner:
         has delivered it): only then can ``poll`` release something new."""
         self.completed = False
         self.received[stream] += 1
-        self.last_seen[stream] = now
+        prev_seen, self.last_seen[stream] = self.last_seen.get(stream), now
         self.silent.discard(stream)
-        if not self.plausible(stamp, now):  # before it can become the stream's newest stamp
-            self.reject("implausible_stamp")
+        if not self._stream_plausible(stream, stamp, now, prev_seen):  # before it can become
+            self.reject("implausible_stamp")                             # the newest stamp
             return False
         if stamp > self.last_stamp.get(stream, -1):
             self.last_stamp[stream] = stamp
@@ -174,6 +222,7 @@ class SampleAligner:
         e = self.pending.get(stamp)
         if e is None:
             e = self.pending[stamp] = _Pending(self.m, now)
+            e.checked = bool(self.pulses)  # else: checked against the present before release
             bisect.insort(self._order, stamp)
         elif stream in e.have:
             self.reject("duplicate_stamp")
@@ -231,7 +280,7 @@ class SampleAligner:
                     overdue = False
             if not (complete or overdue):
                 break
-            if not self.plausible(stamp, now):  # queued before there was a reference
+            if not e.checked and not self.plausible(stamp, now):  # queued before any pulse
                 self.reject("implausible_stamp")
                 self._order.pop(0)
                 del self.pending[stamp]  # moves nothing: last_released stays

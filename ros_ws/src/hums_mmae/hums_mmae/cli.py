@@ -173,6 +173,12 @@ def build_parser() -> argparse.ArgumentParser:
                    'fresh cell cache, models cached) and one cell')
     p.add_argument('--scheduler', default=None, help='with --study: Dask scheduler (default local '
                    'cluster)')
+    p.add_argument('--soak', type=options.POSITIVE, default=None, metavar='MINUTES',
+                   help='instead: a MINUTES-long flight at 1x with every sensor; messages lost '
+                   'per topic, RSS per node (start, end, slope), bag size and write rate, late '
+                   'samples, ground-station store size')
+    p.add_argument('--out', default=None, help='with --soak: where the flight goes (default: '
+                   'a temporary directory, kept)')
     p.add_argument('--json', action='store_true', help='(output is always JSON)')
     p.set_defaults(command='cmd_bench')
 

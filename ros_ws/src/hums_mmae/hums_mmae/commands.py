@@ -152,7 +152,10 @@ def cmd_experiment(args):
 
 
 def cmd_bench(args):
-    if args.ros:
+    if args.soak is not None:
+        from hums_mmae.bench.soak import soak
+        result = soak(args.soak, Path(args.out) if args.out else None)
+    elif args.ros:
         from hums_mmae.bench.flights import ros_bench
         result = ros_bench(args)
     elif args.study:

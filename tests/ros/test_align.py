@@ -318,7 +318,8 @@ def test_a_backlog_behind_the_tacho_is_not_implausible():
 
 def test_a_new_timeline_is_accepted_after_a_revolution():
     """Another flight replayed into a running node: every stream and the tacho jump an hour
-    ahead together. One revolution of agreeing messages (two pulses) makes it the present."""
+    ahead together. The next message of each stream, the next pulse, confirms the jump:
+    nothing of it is lost."""
     al = aligner()
     jump = int(3600e9 / DT) * N  # whole revolutions: phase 0 stays phase 0
     for i in range(2 * N * R):
@@ -332,5 +333,20 @@ def test_a_new_timeline_is_accepted_after_a_revolution():
             al.add_tacho(pulse(i), 0.0)
         feed(al, i, now=0.0)
         released += [r.flight_index for r in al.poll(1.0)]
-    assert al.counts["implausible_stamp"] == 2 * (N - 1) + 1  # a revolution less one, a pulse
-    assert released[-1] == jump + 2 * N * R - 1 and al.counts["out_of_order"] == 0
+    assert al.counts["implausible_stamp"] == 0
+    assert released == list(range(jump, jump + 2 * N * R)) and al.counts["out_of_order"] == 0
+
+
+def test_a_gap_from_an_overflowing_queue_is_not_implausible():
+    """The second soak (load 8): a DDS queue overflowed and a stream skipped seconds of
+    samples at once; the messages after the gap are real and must not be dropped."""
+    al = aligner(streams=("a",))
+    gap = 5 * N * R  # 5 runs skipped, with no node-clock time between the two messages
+    out = []
+    for i in [*range(2 * N * R), *range(2 * N * R + gap, 4 * N * R + gap)]:
+        if i % N == 0:
+            al.add_tacho(pulse(i), 0.0)
+        al.add("a", int(i * DT), [0, 1], [float(i), 0.5], 0.0)
+        out += [r.flight_index for r in al.poll(0.0)]
+    assert al.counts["implausible_stamp"] == 0
+    assert out[-1] == 4 * N * R + gap - 1 and len(out) == 4 * N * R

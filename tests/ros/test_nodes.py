@@ -304,16 +304,23 @@ def test_mmae_node_one_future_stamp_does_not_blind_it_and_blindness_is_an_error(
     ros.spin_until(lambda: len(probs) >= n and sum(d.final for d in decs) >= runs, 60,
                    "every sample processed")
     assert len(probs) == n and sum(d.final for d in decs) == runs
-    # blind: a second copy of run 0 at about 1x, every stamp already processed
-    for i in range(3 * N):
+    # blind: a second copy of run 0 at about 1x, every stamp already processed (until the
+    # status says so; a loaded machine may take a few status periods)
+    def bank_status():
+        last = {}
+        for arr in diags:
+            for st in arr.status:
+                last[st.name] = st
+        return last["hums_mmae: filter bank"]
+
+    n_before = len(diags)
+    for i in range(5 * N):
         tip_pub.publish(_tip_msg(codec, rec.z[0, i], stamp(i)))
         ros.spin_for(dt_ns / 1e9)
-    ros.spin_for(0.5)
-    last = {}
-    for arr in diags:
-        for st in arr.status:
-            last[st.name] = st
-    bank = last["hums_mmae: filter bank"]
+        if i > N and len(diags) > n_before and \
+                diagnostics.level_of(bank_status()) == diagnostics.ERROR:
+            break
+    bank = bank_status()
     assert diagnostics.level_of(bank) == diagnostics.ERROR, bank.message
     assert "no sample processed" in bank.message and "duplicate_stamp" in bank.message
     assert node.stop() == 0, node.output()

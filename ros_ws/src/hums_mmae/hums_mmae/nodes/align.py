@@ -33,8 +33,10 @@ Alignment rules (documented in docs/ros.md):
   whichever is later: the run in progress), of a pulse the previous pulse. An implausible
   message or pulse is counted and dropped: it is never released, never becomes a stream's
   newest stamp and never becomes the latest pulse, so one bad stamp cannot make every later
-  sample "out_of_order". A jump that a whole revolution of one stream's messages (two pulses)
-  agrees on is a new timeline and accepted.
+  sample "out_of_order". A message too far ahead is held until its stream's next message:
+  if that one continues from it, the jump was real (messages lost in an overflowing queue, a new
+  timeline) and both go in; if it continues the old timeline, the held one is dropped. Pulses
+  likewise.
 """
 
 from __future__ import annotations
@@ -89,7 +91,8 @@ class SampleAligner:
         self._pulse_arrival: float | None = None  # node clock when the latest pulse arrived
         self._released_arrival: float | None = None  # ... when the last released sample did
         self._rate_marks = collections.deque(maxlen=64)  # (stamp, node clock) of releases
-        self._suspect: dict = {}  # stream -> (newest implausible stamp / pulse, run length)
+        self._held: dict = {}  # stream -> (stamp, idx, values, now) of a message too far ahead,
+        #                        "tacho" -> (pulse, now)
         self.completed = False  # the last add() completed its sample
         self.pending: dict[int, _Pending] = {}
         self._order: list[int] = []  # sorted pending stamps
@@ -142,31 +145,29 @@ class SampleAligner:
         since = now - arrived if now is not None and arrived is not None else None
         return stamp - ref <= self._allowed_ahead(dt_ns, since)
 
-    def _stream_plausible(self, stream: str, stamp: int, now: float, prev_seen) -> bool:
-        """A message against its own stream's previous one (one publisher: consecutive
-        messages are a sample apart, so a backlog or a late tacho never makes them
-        implausible); a stream's first message against the present. A jump is accepted once
-        ``samples_per_rev`` messages in a row agree on it (a new timeline, e.g. another bag
-        replayed into a running node); a single outlier never is."""
+    def _stream_check(self, stream: str, stamp: int, now: float, prev_seen) -> str:
+        """"ok", "hold" or "confirm" for a message, against its own stream's previous one (one
+        publisher: consecutive messages are a sample apart, so a backlog or a late tacho never
+        makes them implausible); a stream's first message against the present. A message too
+        far ahead is held ("hold"); the stream's next message decides: if it continues from the
+        held one, the jump was real (messages lost in an overflowing queue, another flight
+        replayed into the node) and both go in ("confirm"); if it continues the old timeline,
+        the held one was an outlier and is dropped as implausible_stamp."""
         if not self.pulses:
-            return True  # no sample interval yet: checked before release
+            return "ok"  # no sample interval yet: checked before release
         dt = self.pulses[-1].dt_ns
+        held = self._held.get(stream)
+        if held is not None:
+            since = now - held[3] if now is not None and held[3] is not None else None
+            if 0 < stamp - held[0] <= self._allowed_ahead(dt, since):
+                return "confirm"
         prev = self.last_stamp.get(stream, -1)
         if prev < 0:
             ok = self.plausible(stamp, now)
         else:
-            since = now - prev_seen if prev_seen is not None else None
+            since = now - prev_seen if now is not None and prev_seen is not None else None
             ok = stamp - prev <= self._allowed_ahead(dt, since)
-        if ok:
-            self._suspect.pop(stream, None)
-            return True
-        last, count = self._suspect.get(stream, (None, 0))
-        count = count + 1 if last is not None and 0 < stamp - last <= 2 * dt else 1
-        self._suspect[stream] = (stamp, count)
-        if count >= self.N:  # a whole revolution agrees: the new timeline is the present
-            self._suspect.pop(stream)
-            return True
-        return False
+        return "ok" if ok else "hold"
 
     def add_tacho(self, pulse, now: float | None = None) -> bool:
         if pulse.samples_per_rev != self.N or pulse.revs_per_run != self.R:
@@ -175,19 +176,26 @@ class SampleAligner:
         if self.pulses and pulse.sample_index <= self.pulses[-1].sample_index:
             self.reject("tacho_out_of_order")
             return False
-        if self.pulses:  # against the previous pulse, like a stream's message
+        if self.pulses:  # against the previous pulse, held and confirmed like a message
             prev = self.pulses[-1]
             since = now - self._pulse_arrival if now is not None and \
                 self._pulse_arrival is not None else None
-            if pulse.stamp_ns - prev.stamp_ns > self._allowed_ahead(pulse.dt_ns, since):
-                last, count = self._suspect.get("tacho", (None, 0))
-                count = count + 1 if last is not None and \
-                    0 < pulse.sample_index - last.sample_index <= 2 * self.N else 1
-                self._suspect["tacho"] = (pulse, count)
-                if count < 2:  # two pulses in a row agree: a new timeline
+            held = self._held.pop("tacho", None)
+            if held is not None and 0 < pulse.sample_index - held[0].sample_index <= 2 * self.N \
+                    and 0 < pulse.stamp_ns - held[0].stamp_ns <= self._allowed_ahead(
+                        pulse.dt_ns, None if now is None or held[1] is None else now - held[1]):
+                self._append_pulse(held[0], held[1])  # the next pulse agrees: a real jump
+            elif pulse.stamp_ns - prev.stamp_ns > self._allowed_ahead(pulse.dt_ns, since):
+                if held is not None:
                     self.reject("implausible_stamp")
-                    return False
-            self._suspect.pop("tacho", None)
+                self._held["tacho"] = (pulse, now)
+                return False
+            elif held is not None:
+                self.reject("implausible_stamp")  # the pulses went on from the old timeline
+        self._append_pulse(pulse, now)
+        return True
+
+    def _append_pulse(self, pulse, now) -> None:
         if self.pulses:  # the pulse must agree with the phase extrapolated from the last one
             prev = self.pulses[-1]
             k, frac = self._locate(pulse.stamp_ns, prev)
@@ -201,7 +209,6 @@ class SampleAligner:
         if len(self.pulses) > 64:
             del self.pulses[:-32]
         self.received["tacho"] += 1
-        return True
 
     def add(self, stream: str, stamp: int, idx, values, now: float) -> bool:
         """One stream's channels of the sample at ``stamp``; False if rejected (counted).
@@ -211,9 +218,25 @@ class SampleAligner:
         self.received[stream] += 1
         prev_seen, self.last_seen[stream] = self.last_seen.get(stream), now
         self.silent.discard(stream)
-        if not self._stream_plausible(stream, stamp, now, prev_seen):  # before it can become
-            self.reject("implausible_stamp")                             # the newest stamp
+        verdict = self._stream_check(stream, stamp, now, prev_seen)  # before it can become
+        held = self._held.pop(stream, None)                           # the newest stamp
+        if verdict == "hold":
+            if held is not None:
+                self.reject("implausible_stamp")  # the one held before: never confirmed
+            self._held[stream] = (stamp, idx, values, now)
             return False
+        if verdict == "confirm":
+            self._admit(stream, *held)
+            completed = self.completed
+            ok = self._admit(stream, stamp, idx, values, now)
+            self.completed = self.completed or completed
+            return ok
+        if held is not None:
+            self.reject("implausible_stamp")  # the stream went on from the old timeline
+        return self._admit(stream, stamp, idx, values, now)
+
+    def _admit(self, stream: str, stamp: int, idx, values, now: float) -> bool:
+        self.completed = False
         if stamp > self.last_stamp.get(stream, -1):
             self.last_stamp[stream] = stamp
         if self.last_released is not None and stamp <= self.last_released:

@@ -15,6 +15,7 @@ plain Python on top of hums_mmae.tools.launcher). It
 5. exits non-zero with a clear message when any node dies (exit 1) or does not come up (exit 2).
 
     .venv/bin/python ros_ws/launch/hums_flight.py --fault lag_damper --level 3 --sensors tip
+    ros_ws/launch/hums_flight.py --runs 3     # the same: any python re-runs it in the venv
     hums fly --json            # the same, through the hums CLI
 
 Output: a flight directory flight_<date>_<time>/ in $HUMS_DATA_DIR (default: bags/ under the current
@@ -24,17 +25,29 @@ and flight.json. Installed by hums_mmae as share/hums_mmae/launch/hums_flight.py
 
 from __future__ import annotations
 
-import argparse
 import json
+import os
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
 
+try:  # run by a python without the project's packages (plain `python hums_flight.py`, ./): the
+    import hums_mmae  # noqa: F401 - workspace's venv runs it instead
+except ModuleNotFoundError:
+    _venv = Path(__file__).resolve().parents[2] / ".venv"
+    _venv_python = _venv / "bin" / "python"
+    if _venv_python.exists() and Path(sys.prefix).resolve() != _venv.resolve():
+        os.execv(str(_venv_python), [str(_venv_python), str(Path(__file__).resolve()),
+                                     *sys.argv[1:]])
+    sys.exit("hums_flight.py: the HUMS packages are not importable here: run `make setup` in "
+             "the workspace, then `.venv/bin/python ros_ws/launch/hums_flight.py` (or `hums fly`)")
+
 from hums_mmae.tools import bagio
-from hums_mmae.tools.launcher import Launcher, LaunchError, NodeDied, NodeSpec
+from hums_mmae.tools.launcher import Interrupted, Launcher, LaunchError, NodeDied, NodeSpec
 
 # the flags of `hums fly` and of this script (add your own in main() below)
+from hums_mmae.tools.options import HumsParser
 from hums_mmae.tools.options import add_fly_arguments as add_arguments
 from hums_runtime import environment, jsonio, parameters, system_topics
 from hums_runtime.cpu_latency import CpuLatencyRequest
@@ -58,6 +71,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
             cpu_policy="background")  # off the latency path: see ros_launch.NodeSpec
     nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.nodes.ground_station_node", {
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
+        "new_store": bool(getattr(o, "new_store", False)),
         "calibration_file": o.calibration, "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
@@ -203,6 +217,7 @@ def fly(o, log=print) -> dict:
     watcher = None
     t0 = time.monotonic()
     error = None
+    restore_signals = launcher.handle_signals()  # SIGINT / SIGTERM: the orderly stop below
     if cpu_latency is not None:
         cpu_latency.acquire()
         result["cpu_latency_request"] = cpu_latency.status()
@@ -231,6 +246,7 @@ def fly(o, log=print) -> dict:
         done_at = None
         while True:
             watcher.spin(0.05)
+            launcher.check_interrupt()
             v = watcher.verdict
             if v and v["complete"] and not getattr(o, "fly_all", False):
                 result["status"] = "verdict complete"
@@ -260,22 +276,30 @@ def fly(o, log=print) -> dict:
         result["cpu_percent_during_flight"] = {
             n: 100.0 * (cpu1[n] - cpu0[n]) / result["flight_s"]
             for n in cpu0 if n in cpu1 and cpu0[n] is not None and cpu1[n] is not None}
-        truth.expected_exit = True
-        launcher.stop("truth")
-        watcher.spin(0.3)
-        launcher.stop("mmae", "ground_station")
-        if "recorder" in nodes:
-            time.sleep(0.3)  # the last diagnostics and verdicts reach the bag
-            launcher.stop("recorder")
+        stop_in_order(launcher, watcher)
         for name, p in launcher.procs.items():
             if p.code not in (0,):
                 raise NodeDied(name, p.code, p.tail())
+        undecided = undecided_runs(flight, watcher.decisions)
+        if result["status"] == "all runs flown" and undecided:
+            # flown but not decided (e.g. inputs rejected): not a successful flight
+            raise LaunchError(f"{undecided} of {truth_runs(flight)} flown runs got no final "
+                              "decision from the MMAE node; its rejections are in "
+                              f"{flight / 'summaries' / 'mmae.json'}")
+    except Interrupted as e:  # Ctrl-C / SIGTERM: the truth stops, the others drain, the bag
+        error = e                # is finalized; a second signal kills them (launcher)
+        result["status"] = "interrupted"
+        result["error"] = str(e)
+        log(f"[fly] {e}: stopping the nodes in order (a second signal kills them)")
+        stop_in_order(launcher, watcher)
+        result["escalated"] = launcher.escalated
     except (LaunchError, NodeDied) as e:
         error = e
         result["status"] = "failed"
         result["error"] = str(e)
         launcher.kill_all()
     finally:
+        restore_signals()
         if watcher is not None:
             watcher.spin(0.1)
             result["decisions"] = watcher.decisions
@@ -287,16 +311,55 @@ def fly(o, log=print) -> dict:
         result["nodes"] = launcher.report()
         result["elapsed_s"] = time.monotonic() - t0
     result["topics"] = topic_counts(flight, "recorder" in nodes)
-    result["lost_messages"] = {t: c["published"] - c["recorded"] for t, c in
-                               result["topics"].items()
-                               if c.get("recorded") is not None and c.get("published") is not None
-                               and c["published"] != c["recorded"]}
+    result["lost_messages"], result["recorded_not_published"] = lost_messages(result["topics"])
     jsonio.write_json_atomic(flight / "flight.json", result)
-    if error is not None:
+    if isinstance(error, Interrupted):
+        result["exit_code"] = 128 + error.signum  # the shell's convention (130, 143)
+    elif error is not None:
         result["exit_code"] = 2 if "not ready" in str(error) else 1
     else:
         result["exit_code"] = 0
     return result
+
+
+def lost_messages(topics: dict) -> tuple[dict, dict]:
+    """(lost, extra): per topic, messages the nodes published that the bag lacks (published -
+    recorded, never below zero), and messages the bag has that no node of this flight counted
+    (another publisher on the domain: hums replay, a test, a second system), with that reason.
+    Nothing is dropped on purpose: the recorder records every system topic, and each node waits
+    for its last messages to be acknowledged before it exits."""
+    lost, extra = {}, {}
+    for t, c in topics.items():
+        pub, rec = c.get("published"), c.get("recorded")
+        if pub is None or rec is None:
+            continue
+        if pub > rec:
+            lost[t] = pub - rec
+        elif rec > pub:
+            extra[t] = {"count": rec - pub, "why": "published by a process of the domain that "
+                        "is not a node of this flight (no summary counts it)"}
+    return lost, extra
+
+
+def stop_in_order(launcher, watcher) -> None:
+    """Truth first, then the MMAE node and the ground station (they drain their queues and
+    write their summaries), the recorder last (it finalizes the bag)."""
+    if "truth" in launcher.procs:
+        launcher.procs["truth"].expected_exit = True
+        launcher.stop("truth")
+    if watcher is not None:
+        watcher.spin(0.3)
+    middle = [n for n in ("mmae", "ground_station") if n in launcher.procs]
+    if middle:
+        launcher.stop(*middle)
+    if "recorder" in launcher.procs:
+        time.sleep(0.3)  # the last diagnostics and verdicts reach the bag
+        launcher.stop("recorder")
+
+
+def undecided_runs(flight: Path, decisions: list) -> int:
+    """Runs the truth flew that got no final decision."""
+    return max(0, truth_runs(flight) - sum(1 for d in decisions if d["final"]))
 
 
 def truth_runs(flight: Path) -> int:
@@ -343,11 +406,13 @@ def print_result(r: dict, out=sys.stdout) -> None:
     lost = r.get("lost_messages") or {}
     print("lost messages: " + (", ".join(f"{t}: {n}" for t, n in lost.items()) if lost
                                else "none"), file=out)
+    for t, e in (r.get("recorded_not_published") or {}).items():
+        print(f"recorded but not published by this flight: {t}: {e['count']} ({e['why']})",
+              file=out)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="hums_flight.py", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = HumsParser(prog="hums_flight.py", description=__doc__.split("\n\n")[0])
     add_arguments(p)
     o = p.parse_args(argv)
     quiet_log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if o.json else print

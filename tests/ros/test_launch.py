@@ -1,11 +1,14 @@
 """The launcher's process handling: CPU policy of background nodes, bad specs refused."""
 
 import os
+from pathlib import Path
 
 import pytest
 
 from hums_mmae.tools.launcher import Launcher, LaunchError, NodeSpec
 from hums_runtime import environment
+
+REPO = Path(__file__).resolve().parents[2]  # the repository: the tests live in it
 
 pytestmark = pytest.mark.ros
 
@@ -37,6 +40,30 @@ def test_background_node_runs_sched_batch_niced(tmp_path, domain_id):
         assert codes == {"gs_fg": 0, "gs_bg": 0}
     finally:
         launcher.close()
+
+
+@pytest.mark.parametrize("dirname", ["with space", "x #y", "a: b", "flüge ü", "k:=v, [1] #"])
+def test_any_path_reaches_the_node_as_it_is(tmp_path, domain_id, dirname):
+    """Issue 16: parameters went through ``-p key:=value``, which rcl parses as YAML: with
+    ``--out "flights/x #y"`` the recorder wrote its bag outside the flight directory. The
+    overrides are now a generated params file with every string quoted."""
+    import json
+
+    where = tmp_path / dirname
+    where.mkdir()
+    launcher = Launcher(tmp_path / "launch", domain_id)
+    try:
+        params = {"db_path": str(where / "gs.sqlite"), "summary_path": str(where / "gs.json"),
+                  "experiment": dirname, "p_fa": 0.05, "p_d": 0.9, "target_p_d": 0.95}
+        launcher.start(NodeSpec("gs", "hums_mmae.nodes.ground_station_node", params))
+        launcher.wait_ready("gs", timeout=60)
+        assert launcher.stop() == {"gs": 0}
+    finally:
+        launcher.close()
+    summary = json.loads((where / "gs.json").read_text(encoding="utf-8"))
+    assert summary["db"] == str(where / "gs.sqlite") and summary["experiment"] == dirname
+    assert (where / "gs.sqlite").exists()
+    assert sorted(p.name for p in (tmp_path / "launch").iterdir()) == ["logs"]  # nothing astray
 
 
 def test_unknown_cpu_policy_is_refused(tmp_path):
@@ -102,3 +129,20 @@ def test_clean_stale_shm_removes_only_unowned_files(tmp_path):
                            "sem.mp-abc", "other_file"])
     assert environment.clean_stale_shm(str(tmp_path / "missing")) == {"segments": 0, "ports": 0,
                                                                "in_use": 0}
+
+
+def test_lost_messages_are_never_negative():
+    import importlib.util
+
+    path = REPO / "ros_ws" / "launch" / "hums_flight.py"
+    spec = importlib.util.spec_from_file_location("hums_flight_for_test", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    lost, extra = mod.lost_messages({
+        "/diagnostics": {"published": 35, "recorded": 47},  # a replay on the same domain
+        "/hums/sensors/tip": {"published": 1920, "recorded": 1919},
+        "/hums/tacho": {"published": 15, "recorded": 15},
+        "/hums/mmae/config": {"published": 1, "recorded": None}})
+    assert lost == {"/hums/sensors/tip": 1}
+    assert extra["/diagnostics"]["count"] == 12 and "not a node of this flight" in \
+        extra["/diagnostics"]["why"]

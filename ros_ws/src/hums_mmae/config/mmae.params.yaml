@@ -34,6 +34,8 @@ hums_mmae:
     wait_for_tacho: false
     # samples buffered while waiting for their streams or tacho [8..100000]
     max_pending: 4096
+    # a stamp more than this many single runs ahead of the latest tacho pulse / processed sample (plus the node-clock time since, at the stamps' measured rate) is implausible: dropped, moves nothing [0.5..1000]
+    max_stamp_ahead_runs: 2.0
     # before subscribing to the sensors, wait until every output topic has this many subscribers (the recorder: 1) [>= 0]
     min_subscribers: 0
     # give up (exit 3) when the output subscribers are not there after this long [> 0]
@@ -44,6 +46,8 @@ hums_mmae:
     rotor_params_path: ""
     # period of the /diagnostics status (s) [0.05..60]
     diagnostics_period_s: 1.0
+    # input validation / tacho extrapolation are WARN while they happened within this many seconds (the totals stay in the values) [1..3600]
+    diagnostics_window_s: 10.0
     # JSON written at exit: counts, rejections, latency
     summary_path: ""
     # latency audit: .npy written at exit with, per sample, its stamp and the wall times (ns) it was complete here and its probabilities were published; empty: none

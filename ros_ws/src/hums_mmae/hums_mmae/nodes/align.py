@@ -24,6 +24,19 @@ Alignment rules (documented in docs/ros.md):
 * Samples of a run whose start (revolution 0, phase 0) was not seen are skipped
   ("outside_run"); a gap inside a run is filled by predict-only steps (all channels missing,
   flagged rejected "missing_sample"), so the bank's phase never slips.
+* A stamp must be plausible before it may move anything ("implausible_stamp" otherwise): at
+  most ``max_ahead_runs`` single runs ahead of its reference, plus twice the stamps' measured
+  rate times the node-clock time since that reference arrived (a silent stream or a lost pulse
+  moves the window on with the node's clock, at any real-time factor). The reference of a
+  message is its own stream's previous message (a backlog in the executor never makes a stream
+  implausible), of a stream's first message the present (the latest pulse or released sample,
+  whichever is later: the run in progress), of a pulse the previous pulse. An implausible
+  message or pulse is counted and dropped: it is never released, never becomes a stream's
+  newest stamp and never becomes the latest pulse, so one bad stamp cannot make every later
+  sample "out_of_order". A message too far ahead is held until its stream's next message:
+  if that one continues from it, the jump was real (messages lost in an overflowing queue, a new
+  timeline) and both go in; if it continues the old timeline, the held one is dropped. Pulses
+  likewise.
 """
 
 from __future__ import annotations
@@ -38,7 +51,7 @@ REASONS = ("out_of_order", "duplicate_stamp", "off_grid", "before_first_tacho", 
            "tacho_mismatch",
            "unknown_channel", "wrong_length", "wrong_frame", "bad_message", "tacho_out_of_order",
            "tacho_inconsistent", "incomplete_sample", "tacho_extrapolated", "missing_sample",
-           "nonfinite_value")
+           "nonfinite_value", "implausible_stamp")
 
 
 @dataclasses.dataclass
@@ -54,25 +67,32 @@ class ReadySample:
 
 
 class _Pending:
-    __slots__ = ("z", "have", "first", "last")
+    __slots__ = ("z", "have", "first", "last", "checked")
 
     def __init__(self, m, now):
         self.z = np.full(m, np.nan)
         self.have: set = set()
         self.first = now
         self.last = now
+        self.checked = False
 
 
 class SampleAligner:
     def __init__(self, n_channels: int, streams, samples_per_rev: int, revs_per_run: int,
                  sensor_timeout_s: float = 0.5, max_pending: int = 256,
-                 wait_for_tacho: bool = False):
+                 wait_for_tacho: bool = False, max_ahead_runs: float = 2.0):
         self.m = int(n_channels)
         self.streams = tuple(streams)
         self.N, self.R = int(samples_per_rev), int(revs_per_run)
         self.timeout = float(sensor_timeout_s)
         self.max_pending = int(max_pending)
         self.wait_for_tacho = bool(wait_for_tacho)
+        self.max_ahead_runs = float(max_ahead_runs)
+        self._pulse_arrival: float | None = None  # node clock when the latest pulse arrived
+        self._released_arrival: float | None = None  # ... when the last released sample did
+        self._rate_marks = collections.deque(maxlen=64)  # (stamp, node clock) of releases
+        self._held: dict = {}  # stream -> (stamp, idx, values, now) of a message too far ahead,
+        #                        "tacho" -> (pulse, now)
         self.completed = False  # the last add() completed its sample
         self.pending: dict[int, _Pending] = {}
         self._order: list[int] = []  # sorted pending stamps
@@ -90,13 +110,92 @@ class SampleAligner:
     def reject(self, reason: str, n: int = 1) -> None:
         self.counts[reason] += n
 
-    def add_tacho(self, pulse) -> bool:
+    # ------------------------------------------------------------------ plausibility
+    def stamp_rate(self) -> float | None:
+        """Stamp nanoseconds per second of the node's clock, measured on released samples (the
+        flight's real-time factor times 1e9); None until measured over at least 0.1 s."""
+        if len(self._rate_marks) < 2:
+            return None
+        (s0, t0), (s1, t1) = self._rate_marks[0], self._rate_marks[-1]
+        return (s1 - s0) / (t1 - t0) if t1 - t0 >= 0.1 and s1 > s0 else None
+
+    def _allowed_ahead(self, dt_ns: float, since_s: float | None) -> float:
+        """How far (ns) a stamp may lie ahead of its reference: ``max_ahead_runs`` single runs,
+        plus twice the measured stamp rate times the node-clock time since the reference
+        arrived."""
+        allowed = self.max_ahead_runs * self.R * self.N * dt_ns
+        rate = self.stamp_rate()
+        if rate is not None and since_s is not None and since_s > 0:
+            allowed += 2.0 * rate * since_s
+        return allowed
+
+    def plausible(self, stamp: int, now: float | None, dt_ns: float | None = None) -> bool:
+        """Is ``stamp`` within the window of the present, the latest pulse or released sample
+        (module docstring)? For a stream's first message, and for samples queued before there
+        was any reference (True then: checked again before release)."""
+        refs = []
+        if self.pulses:
+            refs.append((self.pulses[-1].stamp_ns, self._pulse_arrival))
+            dt_ns = self.pulses[-1].dt_ns
+        if self.last_released is not None and self._released_arrival is not None:
+            refs.append((self.last_released, self._released_arrival))
+        if not refs or dt_ns is None:
+            return True
+        ref, arrived = max(refs, key=lambda r: r[0])
+        since = now - arrived if now is not None and arrived is not None else None
+        return stamp - ref <= self._allowed_ahead(dt_ns, since)
+
+    def _stream_check(self, stream: str, stamp: int, now: float, prev_seen) -> str:
+        """"ok", "hold" or "confirm" for a message, against its own stream's previous one (one
+        publisher: consecutive messages are a sample apart, so a backlog or a late tacho never
+        makes them implausible); a stream's first message against the present. A message too
+        far ahead is held ("hold"); the stream's next message decides: if it continues from the
+        held one, the jump was real (messages lost in an overflowing queue, another flight
+        replayed into the node) and both go in ("confirm"); if it continues the old timeline,
+        the held one was an outlier and is dropped as implausible_stamp."""
+        if not self.pulses:
+            return "ok"  # no sample interval yet: checked before release
+        dt = self.pulses[-1].dt_ns
+        held = self._held.get(stream)
+        if held is not None:
+            since = now - held[3] if now is not None and held[3] is not None else None
+            if 0 < stamp - held[0] <= self._allowed_ahead(dt, since):
+                return "confirm"
+        prev = self.last_stamp.get(stream, -1)
+        if prev < 0:
+            ok = self.plausible(stamp, now)
+        else:
+            since = now - prev_seen if now is not None and prev_seen is not None else None
+            ok = stamp - prev <= self._allowed_ahead(dt, since)
+        return "ok" if ok else "hold"
+
+    def add_tacho(self, pulse, now: float | None = None) -> bool:
         if pulse.samples_per_rev != self.N or pulse.revs_per_run != self.R:
             self.reject("tacho_inconsistent")
             return False
         if self.pulses and pulse.sample_index <= self.pulses[-1].sample_index:
             self.reject("tacho_out_of_order")
             return False
+        if self.pulses:  # against the previous pulse, held and confirmed like a message
+            prev = self.pulses[-1]
+            since = now - self._pulse_arrival if now is not None and \
+                self._pulse_arrival is not None else None
+            held = self._held.pop("tacho", None)
+            if held is not None and 0 < pulse.sample_index - held[0].sample_index <= 2 * self.N \
+                    and 0 < pulse.stamp_ns - held[0].stamp_ns <= self._allowed_ahead(
+                        pulse.dt_ns, None if now is None or held[1] is None else now - held[1]):
+                self._append_pulse(held[0], held[1])  # the next pulse agrees: a real jump
+            elif pulse.stamp_ns - prev.stamp_ns > self._allowed_ahead(pulse.dt_ns, since):
+                if held is not None:
+                    self.reject("implausible_stamp")
+                self._held["tacho"] = (pulse, now)
+                return False
+            elif held is not None:
+                self.reject("implausible_stamp")  # the pulses went on from the old timeline
+        self._append_pulse(pulse, now)
+        return True
+
+    def _append_pulse(self, pulse, now) -> None:
         if self.pulses:  # the pulse must agree with the phase extrapolated from the last one
             prev = self.pulses[-1]
             k, frac = self._locate(pulse.stamp_ns, prev)
@@ -106,10 +205,10 @@ class SampleAligner:
                     or pulse.revolution != total % self.R):
                 self.reject("tacho_mismatch")
         self.pulses.append(pulse)
+        self._pulse_arrival = now
         if len(self.pulses) > 64:
             del self.pulses[:-32]
         self.received["tacho"] += 1
-        return True
 
     def add(self, stream: str, stamp: int, idx, values, now: float) -> bool:
         """One stream's channels of the sample at ``stamp``; False if rejected (counted).
@@ -117,8 +216,27 @@ class SampleAligner:
         has delivered it): only then can ``poll`` release something new."""
         self.completed = False
         self.received[stream] += 1
-        self.last_seen[stream] = now
+        prev_seen, self.last_seen[stream] = self.last_seen.get(stream), now
         self.silent.discard(stream)
+        verdict = self._stream_check(stream, stamp, now, prev_seen)  # before it can become
+        held = self._held.pop(stream, None)                           # the newest stamp
+        if verdict == "hold":
+            if held is not None:
+                self.reject("implausible_stamp")  # the one held before: never confirmed
+            self._held[stream] = (stamp, idx, values, now)
+            return False
+        if verdict == "confirm":
+            self._admit(stream, *held)
+            completed = self.completed
+            ok = self._admit(stream, stamp, idx, values, now)
+            self.completed = self.completed or completed
+            return ok
+        if held is not None:
+            self.reject("implausible_stamp")  # the stream went on from the old timeline
+        return self._admit(stream, stamp, idx, values, now)
+
+    def _admit(self, stream: str, stamp: int, idx, values, now: float) -> bool:
+        self.completed = False
         if stamp > self.last_stamp.get(stream, -1):
             self.last_stamp[stream] = stamp
         if self.last_released is not None and stamp <= self.last_released:
@@ -127,6 +245,7 @@ class SampleAligner:
         e = self.pending.get(stamp)
         if e is None:
             e = self.pending[stamp] = _Pending(self.m, now)
+            e.checked = bool(self.pulses)  # else: checked against the present before release
             bisect.insort(self._order, stamp)
         elif stream in e.have:
             self.reject("duplicate_stamp")
@@ -184,6 +303,11 @@ class SampleAligner:
                     overdue = False
             if not (complete or overdue):
                 break
+            if not e.checked and not self.plausible(stamp, now):  # queued before any pulse
+                self.reject("implausible_stamp")
+                self._order.pop(0)
+                del self.pending[stamp]  # moves nothing: last_released stays
+                continue
             pulse = self._pulse_for(stamp)
             if pulse is None:
                 if not self.pulses and not overdue:
@@ -208,6 +332,9 @@ class SampleAligner:
                              missing_streams=missing,
                              arrival=e.last)
             self._release(stamp)
+            self._released_arrival = e.last
+            if not self._rate_marks or stamp - self._rate_marks[-1][0] >= self.N * pulse.dt_ns:
+                self._rate_marks.append((stamp, e.last))  # about one mark a revolution
             out.append(rs)
         return out
 

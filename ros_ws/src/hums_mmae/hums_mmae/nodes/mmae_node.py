@@ -28,6 +28,7 @@ Parameters: ``mmae_params.PARAMS`` / config/mmae.params.yaml.
 from __future__ import annotations
 
 import array
+import collections
 import json
 import math
 import sys
@@ -84,6 +85,7 @@ class MMAENode(Node):
         self.setup = bank_setup(p)
         self.bank = self.setup.bank(p["gains"])
         self.build_s = time.perf_counter() - t
+        self.bank_fingerprint = self.bank.fingerprint()
         self.names = list(self.bank.names)
         if len(self.names) * p["p_min"] >= 1:
             raise parameters.ParameterError(f"parameter 'p_min' = {p['p_min']} must be < 1/J = "
@@ -92,7 +94,8 @@ class MMAENode(Node):
         self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
         self.aligner = SampleAligner(len(self.codec.channels), [s.key for s in self.codec.streams],
                                      p["samples_per_rev"], p["revs_per_run"], p["sensor_timeout_s"],
-                                     p["max_pending"], p["wait_for_tacho"])
+                                     p["max_pending"], p["wait_for_tacho"],
+                                     p["max_stamp_ahead_runs"])
         self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"])
         # sample interval until the first tacho pulse gives the measured one: the rotor's own
         # speed (read from the filters' rotor parameters, not typed again here)
@@ -120,6 +123,10 @@ class MMAENode(Node):
         self.last_prob = None
         self.processed = 0
         self.last_sample_wall_ns = 0
+        self.last_processed_mono = time.monotonic()  # the node's clock at the latest sample
+        self._sensor_received_mark = 0
+        self._window_marks: dict = {}  # name -> deque of (time, running total), _recent
+        self._t_start = time.monotonic()
         self._rate_mark = (time.monotonic(), {})
 
     def _wait_for_subscribers(self, executor) -> None:
@@ -155,7 +162,8 @@ class MMAENode(Node):
                 "p_min": p["p_min"], "gains": p["gains"],
                 "process_noise_scale": p["process_noise_scale"],
                 "discretization": p["discretization"],
-                "rotor_params_path": p["rotor_params_path"], "params": dict(p)}
+                "rotor_params_path": p["rotor_params_path"],
+                "bank_fingerprint": self.bank_fingerprint, "params": dict(p)}
 
     # ------------------------------------------------------------------ inputs
     def _take_inputs(self) -> None:
@@ -192,9 +200,10 @@ class MMAENode(Node):
         except sm.SensorMessageError:
             self.aligner.reject("tacho_inconsistent")
             return
-        if self.aligner.add_tacho(pulse):
+        now = time.monotonic()
+        if self.aligner.add_tacho(pulse, now):
             self.dt_ns = pulse.dt_ns
-            self._drain(time.monotonic())
+            self._drain(now)
 
     def _poll(self):
         self._take_inputs()  # e.g. the last stream is silent: the others still get in
@@ -214,6 +223,7 @@ class MMAENode(Node):
                 self.processed += 1
                 wall, mono = time.time_ns(), time.monotonic()
                 self.last_sample_wall_ns = wall
+                self.last_processed_mono = mono
                 self.latency.add(mono - rs.arrival)
                 self.stamp_age.add(wall - rs.stamp_ns)
                 if self.timing is not None:
@@ -279,22 +289,61 @@ class MMAENode(Node):
             else:
                 self.diag.set(f"input {s}", diagnostics.OK,
                               "receiving" if a.received[s] else "no data yet", vals)
+        window = self.p["diagnostics_window_s"]
         extrapolated = a.counts["tacho_extrapolated"]
-        self.diag.set("input tacho", diagnostics.WARN if extrapolated else diagnostics.OK,
-                      "pulses lost: phase extrapolated" if extrapolated else "receiving",
+        recent_x = self._recent("tacho_extrapolated", extrapolated)
+        self.diag.set("input tacho", diagnostics.WARN if recent_x else diagnostics.OK,
+                      f"pulses lost: {recent_x} samples extrapolated in the last {window:g} s"
+                      if recent_x else "receiving" + (f" ({extrapolated} samples extrapolated "
+                                                      "earlier)" if extrapolated else ""),
                       {"received [count]": a.received["tacho"], "rate [Hz]": rates["tacho"],
-                       "extrapolated samples [count]": extrapolated})
+                       "extrapolated samples [count]": extrapolated,
+                       f"extrapolated in the last {window:g} s [count]": recent_x})
         rej = self.rejections()
         total = sum(rej.values())
-        self.diag.set("input validation", diagnostics.WARN if total else diagnostics.OK,
-                      f"{total} rejected or repaired inputs" if total else "all inputs valid",
+        recent = self._recent("validation", total)
+        self.diag.set("input validation", diagnostics.WARN if recent else diagnostics.OK,
+                      f"{recent} rejected or repaired inputs in the last {window:g} s "
+                      f"({total} in all)" if recent else "all inputs valid"
+                      + (f" for {window:g} s ({total} rejected or repaired earlier)"
+                         if total else ""),
                       {f"{k} [count]": v for k, v in sorted(rej.items())})
         d, msg = self.last_decision, "waiting for data"
         if d is not None:
             msg = (f"run {d.run} rev {d.revolution + 1}: {self.names[d.identified]} "
                    f"q={d.fitness[d.identified]:.3f}")
-        level = diagnostics.WARN if a.silent or extrapolated else diagnostics.OK
+        level = diagnostics.WARN if a.silent or recent_x else diagnostics.OK
+        idle = self._idle_s()
+        if idle is not None:  # data arrives, nothing comes out: the bank is blind
+            level = diagnostics.ERROR
+            top = ", ".join(f"{k} {v}" for k, v in sorted(rej.items(), key=lambda kv: -kv[1])[:3])
+            msg = (f"receiving sensor data but no sample processed for {idle:.1f} s"
+                   + (f" (rejected: {top})" if top else ""))
         self.diag.set("filter bank", level, msg, self._bank_values())
+
+    def _recent(self, name: str, total: int) -> int:
+        """How much of the running ``total`` was added in the last diagnostics_window_s: the
+        statuses describe a recent window (one bad input long ago is no WARN now)."""
+        now = time.monotonic()
+        marks = self._window_marks.setdefault(name, collections.deque([(self._t_start, 0)]))
+        marks.append((now, total))
+        while len(marks) > 1 and now - marks[1][0] >= self.p["diagnostics_window_s"]:
+            marks.popleft()  # marks[0]: the latest mark at least a window old
+        return total - marks[0][1]
+
+    def _idle_s(self) -> float | None:
+        """Seconds without a processed sample while sensor messages kept arriving, when that is
+        longer than a revolution (at the stamps' measured rate, 1x until measured) and the
+        aligner's own wait for a late stream (sensor_timeout_s); else None."""
+        a = self.aligner
+        received = sum(a.received[s] for s in a.streams)
+        if received and not self._sensor_received_mark and not self.processed:
+            self.last_processed_mono = time.monotonic()  # the first data: the clock starts now
+        arrived, self._sensor_received_mark = received > self._sensor_received_mark, received
+        rate = a.stamp_rate() or 1e9
+        revolution_s = self.p["samples_per_rev"] * self.dt_ns / rate
+        idle = time.monotonic() - self.last_processed_mono
+        return idle if arrived and idle > max(revolution_s, self.p["sensor_timeout_s"]) else None
 
     def rejections(self) -> dict:
         out = {k: v for k, v in self.aligner.counts.items() if v}
@@ -324,7 +373,7 @@ class MMAENode(Node):
         self._take_inputs()
         self._drain(time.monotonic() + 1e6)  # release what is still pending
         self._status()
-        self.diag.publish()
+        self.diag.publish_final([self.prob_pub, self.dec_pub])
         if self.p["summary_path"]:
             jsonio.write_json_atomic(self.p["summary_path"], self.summary())
         if self.timing is not None:

@@ -45,6 +45,10 @@ PARAMS = (
           "pulse comes: no latency from a late pulse)"),
     Param("max_pending", 4096, "samples buffered while waiting for their streams or tacho",
           lambda v: 8 <= v <= 100000, "8..100000"),
+    Param("max_stamp_ahead_runs", 2.0, "a stamp more than this many single runs ahead of the "
+          "latest tacho pulse / processed sample (plus the node-clock time since, at the "
+          "stamps' measured rate) is implausible: dropped, moves nothing",
+          lambda v: 0.5 <= v <= 1000, "0.5..1000"),
     Param("min_subscribers", 0, "before subscribing to the sensors, wait until every output "
           "topic has this many subscribers (the recorder: 1)", lambda v: v >= 0, ">= 0"),
     Param("discovery_timeout_s", 30.0, "give up (exit 3) when the output subscribers are not "
@@ -54,6 +58,9 @@ PARAMS = (
           "default"),
     Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
           lambda v: 0.05 <= v <= 60, "0.05..60"),
+    Param("diagnostics_window_s", 10.0, "input validation / tacho extrapolation are WARN while "
+          "they happened within this many seconds (the totals stay in the values)",
+          lambda v: 1.0 <= v <= 3600, "1..3600"),
     Param("summary_path", "", "JSON written at exit: counts, rejections, latency"),
     Param("timing_path", "", "latency audit: .npy written at exit with, per sample, its stamp "
           "and the wall times (ns) it was complete here and its probabilities were "

@@ -134,11 +134,15 @@ class BagWriter:
                 self._flush_locked()
 
     def flush(self, force: bool = False) -> None:
-        """Close the open chunk and flush it to disk (called periodically by the recorder)."""
+        """Close the open chunk and flush it to the OS when it is half a flush period old. The
+        recorder calls this every quarter period, so no message waits more than 3/4 of
+        ``flush_period_s`` (plus the take period) unflushed: a crash loses less than the period.
+        (Called once a period with a whole-period threshold, a tick that came just before the
+        chunk's age reached the period left it open for a second period: up to 0.5 s lost.)"""
         with self._lock:
             if self.closed:
                 return
-            if force or time.monotonic() - self._last_flush >= self.flush_period_s:
+            if force or time.monotonic() - self._last_flush >= self.flush_period_s / 2:
                 self._flush_locked()
 
     def _flush_locked(self) -> None:
@@ -256,8 +260,23 @@ def scan_mcap(path) -> tuple[dict, list, int]:
     return channels, msgs, max(len(data) - last, 0)
 
 
+def _readable(bag: Path, what):
+    """``what()``, with any failure of a damaged file as one BagError naming the bag."""
+    try:
+        return what()
+    except BagError:
+        raise
+    except Exception as e:  # noqa: BLE001 - a corrupt metadata.yaml / MCAP: one clear line
+        detail = (str(e).strip().splitlines() or [""])[0]  # one line: YAML errors run to seven
+        raise BagError(f"{bag}: not a readable bag ({type(e).__name__}: {detail})") from None
+
+
 def bag_info(path) -> BagInfo:
     bag = resolve_bag(path)
+    return _readable(bag, lambda: _bag_info(bag))
+
+
+def _bag_info(bag: Path) -> BagInfo:
     if _is_complete(bag):
         from rosbags.highlevel import AnyReader
 
@@ -282,6 +301,15 @@ def bag_info(path) -> BagInfo:
 def read_bag(path, topics=None) -> Iterator[BagMessage]:
     """Messages of a bag (complete or cut off) in log-time order, optionally only ``topics``."""
     bag = resolve_bag(path)
+    it = _read_bag(bag, topics)
+    while True:
+        m = _readable(bag, lambda: next(it, None))
+        if m is None:
+            return
+        yield m
+
+
+def _read_bag(bag: Path, topics=None) -> Iterator[BagMessage]:
     want = None if topics is None else set(topics)
     if _is_complete(bag):
         from rosbags.highlevel import AnyReader

@@ -1,6 +1,7 @@
 """Parameters: shipped params files declare every parameter with its default; validation names the
 parameter; a node given a bad value exits 2 with one clear line."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -68,7 +69,8 @@ def test_installed_share_files():
     assert fly.launch_script_path() == Path(get_package_share_directory("hums_mmae")) / "launch" / \
         "hums_flight.py"
     profile = Path(get_package_share_directory("hums_runtime")) / "config" / "fastdds_localhost.xml"
-    assert environment.localhost_env(base={})["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(profile)
+    base = {k: v for k, v in os.environ.items() if k != "FASTRTPS_DEFAULT_PROFILES_FILE"}
+    assert environment.localhost_env(base=base)["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(profile)
 
 
 def test_output_defaults_are_in_the_data_dir(tmp_path, monkeypatch):

@@ -3,6 +3,7 @@ fallback), outputs in $HUMS_DATA_DIR or ./bags (never next to the code), the loo
 profile from the package share, loudly absent. hums_runtime only: `colcon test` runs this tier
 for hums_runtime with nothing else of ours on the path."""
 
+import os
 from pathlib import Path
 
 import pytest
@@ -73,6 +74,9 @@ def test_a_child_gets_the_profile_of_its_own_ament_prefixes(tmp_path):
 
 
 def test_the_profile_comes_from_the_package_share():
-    profile = Path(environment.localhost_env(base={})["FASTRTPS_DEFAULT_PROFILES_FILE"])
+    # this process's environment (a sourced overlay's AMENT_PREFIX_PATH), without the profile
+    # that conftest's ensure_ros_env already put into it
+    base = {k: v for k, v in os.environ.items() if k != "FASTRTPS_DEFAULT_PROFILES_FILE"}
+    profile = Path(environment.localhost_env(base=base)["FASTRTPS_DEFAULT_PROFILES_FILE"])
     assert profile == environment.package_share("hums_runtime") / "config" / "fastdds_localhost.xml"
     assert "127.0.0.1" in profile.read_text()

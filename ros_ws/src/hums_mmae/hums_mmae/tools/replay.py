@@ -64,7 +64,7 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
         matched = True
         if wait_subscribers > 0:
             if progress is not None:
-                progress(-1, len(msgs))  # what it waits for (run() prints it)
+                progress(-1, len(pubs))  # what it waits for: (-1, topics) (run() prints it)
             matched = discovery.wait_for_matched(node, executor, [(p, wait_subscribers) for p in
                                                             pubs.values()],
                                           discovery_timeout_s, "replay subscribers")
@@ -127,7 +127,7 @@ def run(args) -> int:
         def waiting(i, n):
             if i < 0 and args.wait_subscribers > 0:
                 print(f"waiting up to {args.discovery_timeout:g} s for {args.wait_subscribers} "
-                      f"subscriber(s) on each of {len(topics or [])} topics (e.g. an MMAE node, "
+                      f"subscriber(s) on each of {n} topics (e.g. an MMAE node, "
                       "hums monitor); --wait-subscribers 0 replays at once", file=sys.stderr,
                       flush=True)
 

@@ -20,6 +20,18 @@ class TruthRecord:
     channels: tuple
     samples_per_rev: int
     seeds: tuple           # (seed, first run index)
+    t_run_s: np.ndarray | None = None   # (runs, samples) sample times when they differ per run
+                                        # (a varying rotor speed, rigid/realistic.py); else None
+
+    def sample_times(self) -> np.ndarray:
+        """(runs, samples) time of every sample of every run [s]."""
+        if self.t_run_s is not None:
+            return self.t_run_s
+        return np.broadcast_to(self.t_s, self.z.shape[:2])
+
+    def tacho_times(self) -> np.ndarray:
+        """(runs, revolutions) the tacho pulse times: the samples at phase 0 [s]."""
+        return self.sample_times()[:, self.phase == 0]
 
 
 def run_generators(seed: int, n_runs: int, first_run: int = 0):

@@ -53,3 +53,71 @@ process_noise:
   pitch_moment: 5.0              # per blade, about the feathering axis [N m]
   fuselage_force: 200.0          # each body axis [N]
   fuselage_moment: 200.0         # each body axis [N m]
+truth_fidelity:
+  # Effects that make the TRUTH differ from the filters' model (hums_truth/fidelity.py,
+  # rigid/realistic.py; docs/rotor.md "Truth fidelity"). The filters never read this section.
+  # `enabled` flags: all false here (the ideal truth, bit for bit the matched model); `--truth
+  # realistic` turns all on, `--truth EFFECT[,EFFECT]` some. Magnitudes are half-widths of
+  # uniform draws unless stated; each is validated against its documented range.
+  dynamic_inflow:
+    # Pitt-Peters 3-state dynamic inflow (Pitt & Peters, Vertica 5, 1981; Peters & HaQuang,
+    # JAHS 33(4), 1988) perturbing the trim's Glauert/Drees inflow, driven by the hub thrust and
+    # roll/pitch moments' departure from their trim means. The filters keep the frozen Drees inflow.
+    enabled: false
+    load_gain: 1.0               # scale on the driving loads [-] (1 = the theory), range 0..2
+  tolerances:
+    # As-built blade-to-blade differences, drawn once per aircraft seed, per blade.
+    enabled: false
+    mass: 0.0025                 # mass and spanwise static moment after balancing (+-0.25 %;
+                                 #   engineering estimate of a matched blade set)
+    track_tip_mm: 3.0            # tip track from pitch-link length / tab [mm] (about 1/8 in, a
+                                 #   typical track adjustment tolerance; engineering estimate)
+    pitch_link_stiffness: 0.05   # +-5 % (engineering estimate: rod-end and bearing tolerances)
+    lag_damping: 0.10            # +-10 % (acceptance tolerance of elastomeric dampers, estimate)
+    pitch_damping: 0.20          # +-20 % (bearing friction scatter, estimate)
+  damper_temperature:
+    # Elastomeric lag-damper damping falls as it warms: tens of percent over the operating
+    # temperature range. Engineering estimate used: -0.7 %/degC, the damper temperature drawn
+    # per run (an independent flight) within +-20 degC of the design point: +-14 % damping.
+    enabled: false
+    temperature_range_c: 20.0    # [degC]
+    damping_per_degree: 0.007    # relative damping change per degC [-]
+  rotor_speed:
+    # Governor: a steady droop per flight (trimmed) plus an oscillation; ~+-1 % together
+    # (engineering estimate). Samples stay phase-locked to the tacho (N per revolution), so the
+    # sample and tacho times follow Omega(t); the shaft's angular acceleration loads the lag hinges.
+    enabled: false
+    droop: 0.005                 # +-0.5 % per flight condition [-]
+    oscillation: 0.005           # amplitude, relative [-]
+    oscillation_hz: 0.5          # governor / engine oscillation frequency [Hz] (estimate)
+  turbulence:
+    # Dryden vertical gust at the disk, MIL-F-8785C 3.7.3 / MIL-HDBK-1797 low altitude:
+    # sigma_w = 0.1 W20, L_w = h; frozen field: its fore-aft gradient across the disk too. In
+    # addition to the white held loads of process_noise.
+    enabled: false
+    w20_knots: 15.0              # wind speed at 20 ft: 15 kt = light turbulence (8785C fig. 10)
+    altitude_ft: 100.0           # [ft]
+  sensors:
+    # Installed-sensor errors: scale factor and bias per channel drawn per aircraft; outliers
+    # and sample-time jitter per sample.
+    enabled: false
+    scale_tip: 0.01              # +-1 % (optical tip sensors, estimate)
+    scale_hub: 0.035             # +-3.5 % (strain-gauge hub loads: 2-5 % calibration, estimate)
+    scale_accel: 0.015           # +-1.5 % (accelerometers: 1-2 % sensitivity tolerance)
+    bias_sigmas: 0.5             # bias +-0.5 noise sigma per channel (residual offset, estimate)
+    outlier_probability: 0.001   # per sample and channel: the noise drawn 10x wider
+    outlier_sigmas: 10.0         # heavy tail: the outliers' sigma in units of the noise sigma
+    jitter_s: 5.0e-6             # rms sample-time jitter [s] (0.3 % of the 1.44 ms interval)
+  flight_condition:
+    # Off the filters' design point: `flights` flight conditions per aircraft, each trimmed
+    # (pilot retrims); runs are assigned to them in turn.
+    enabled: false
+    gross_weight: 0.03           # +-3 % fuselage mass [-]
+    advance_ratio: 0.03          # +-3 % of mu [-]
+    flights: 3                   # flight conditions per aircraft (each costs a trim once)
+  severity_spread:
+    # Damaged truths drawn continuously around the bank's severity: the fault's parameter change
+    # (factor - 1) times 1 + spread * U(-1, 1), per run (level 3 of the pitch link, -20 %:
+    # -15..-25 %, between bank levels 2 and 4).
+    enabled: false
+    spread: 0.25

@@ -18,8 +18,14 @@ from .hypotheses import trimmed_rotor
 
 
 def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_rev=128, seed=0,
-                   first_run=0, scatter=0.0, settle_revs=None, process_noise=True) -> TruthRecord:
-    """Fly `n_runs` independent single runs of the truth (fault may be None) and measure them."""
+                   first_run=0, scatter=0.0, settle_revs=None, process_noise=True,
+                   fidelity=None, aircraft=0) -> TruthRecord:
+    """Fly `n_runs` independent single runs of the truth (fault may be None) and measure them.
+
+    fidelity: a hums_truth.fidelity.Fidelity; with any effect on, the run is rigid/realistic.py's
+    (the same process and sensor noise draws, plus the effects); None or ideal: this model.
+    aircraft: the seed of the as-built aircraft (tolerances, sensor calibration, flights).
+    """
     n = check_samples_per_rev(samples_per_rev)
     if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
         raise ValueError(f'n_runs = {n_runs!r}: must be a positive integer')
@@ -27,6 +33,14 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
         raise ValueError(f'n_revs = {n_revs!r}: must be a positive integer')
     if not (0.0 <= scatter <= 0.2):
         raise ValueError(f'scatter = {scatter!r}: blade-to-blade variation must be in [0, 0.2]')
+    if fidelity is not None and not fidelity.ideal:
+        if scatter > 0.0:
+            raise ValueError('scatter and truth fidelity effects are exclusive: use tolerances')
+        from .realistic import simulate_realistic
+        return simulate_realistic(params, fault, sensors, fidelity, aircraft=aircraft,
+                                  n_runs=n_runs, n_revs=n_revs, samples_per_rev=n, seed=seed,
+                                  first_run=first_run, settle_revs=settle_revs,
+                                  process_noise=process_noise)
     rotor, trim = trimmed_rotor(params, fault, n)
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)

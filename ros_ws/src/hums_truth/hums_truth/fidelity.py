@@ -1,0 +1,240 @@
+"""Truth fidelity: the effects that make the truth differ from the filters' model (issue 13).
+
+The filters' models are the trimmed, linearized articulated rotor of data/articulated.yaml with
+quasi-steady Drees inflow, exact blade properties, a constant rotor speed, white held loads and
+ideal Gaussian sensors. The effects below change only the truth (rigid/realistic.py flies them);
+the filters stay as they are. Each effect is a block of the `truth_fidelity:` section of the
+parameter file, with its magnitudes, their sources and their validity ranges (_RANGES); a truth
+is named by a spec (`truth_spec`):
+
+    ideal                     every effect off: today's truth, bit for bit
+    realistic                 every effect on
+    EFFECT[,EFFECT...]        the named effects on (e.g. dynamic_inflow or tolerances,sensors)
+
+Random draws come from streams of their own, so turning one effect on leaves every other draw
+(process and sensor noise of each run, the other effects) unchanged:
+    per aircraft (as-built tolerances, sensor calibration, the flight conditions): the
+        `aircraft` seed, SeedSequence([aircraft, TAG, ...]);
+    per run (damper temperature, severity, gusts, outliers, jitter): SeedSequence([seed, run, TAG]).
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .params import ParameterError
+
+EFFECTS = ('dynamic_inflow', 'tolerances', 'damper_temperature', 'rotor_speed', 'turbulence',
+           'sensors', 'flight_condition', 'severity_spread')
+PRESETS = ('ideal', 'realistic')
+
+# (effect, key) -> (low, high): the documented range of every magnitude.
+_RANGES = {
+    ('dynamic_inflow', 'load_gain'): (0.0, 2.0),
+    ('tolerances', 'mass'): (0.0, 0.02),
+    ('tolerances', 'track_tip_mm'): (0.0, 20.0),
+    ('tolerances', 'pitch_link_stiffness'): (0.0, 0.3),
+    ('tolerances', 'lag_damping'): (0.0, 0.5),
+    ('tolerances', 'pitch_damping'): (0.0, 0.8),
+    ('damper_temperature', 'temperature_range_c'): (0.0, 60.0),
+    ('damper_temperature', 'damping_per_degree'): (0.0, 0.03),
+    ('rotor_speed', 'droop'): (0.0, 0.05),
+    ('rotor_speed', 'oscillation'): (0.0, 0.05),
+    ('rotor_speed', 'oscillation_hz'): (0.01, 5.0),
+    ('turbulence', 'w20_knots'): (0.0, 90.0),
+    ('turbulence', 'altitude_ft'): (10.0, 1000.0),
+    ('sensors', 'scale_tip'): (0.0, 0.1),
+    ('sensors', 'scale_hub'): (0.0, 0.2),
+    ('sensors', 'scale_accel'): (0.0, 0.1),
+    ('sensors', 'bias_sigmas'): (0.0, 5.0),
+    ('sensors', 'outlier_probability'): (0.0, 0.05),
+    ('sensors', 'outlier_sigmas'): (1.0, 100.0),
+    ('sensors', 'jitter_s'): (0.0, 1.0e-4),
+    ('flight_condition', 'gross_weight'): (0.0, 0.1),
+    ('flight_condition', 'advance_ratio'): (0.0, 0.1),
+    ('flight_condition', 'flights'): (1, 10),
+    ('severity_spread', 'spread'): (0.0, 0.9),
+}
+_KEYS = {effect: tuple(k for e, k in _RANGES if e == effect) for effect in EFFECTS}
+
+
+class FidelityError(ParameterError):
+    """An unknown effect, an unknown key or a magnitude outside its documented range."""
+
+
+@dataclass(frozen=True)
+class Fidelity:
+    """The truth's effects: which are on (`enabled`) and every effect's magnitudes."""
+
+    magnitudes: dict                        # effect -> {key: value}
+    enabled: frozenset = field(default_factory=frozenset)
+
+    def on(self, effect: str) -> bool:
+        return effect in self.enabled
+
+    def __getitem__(self, effect: str) -> dict:
+        return self.magnitudes[effect]
+
+    @property
+    def ideal(self) -> bool:
+        return not self.enabled
+
+    @property
+    def label(self) -> str:
+        if not self.enabled:
+            return 'ideal'
+        if self.enabled == frozenset(EFFECTS):
+            return 'realistic'
+        return ','.join(e for e in EFFECTS if e in self.enabled)
+
+    def with_effects(self, effects) -> 'Fidelity':
+        return Fidelity(self.magnitudes, frozenset(effects))
+
+    def as_dict(self) -> dict:
+        return {'enabled': [e for e in EFFECTS if e in self.enabled],
+                'magnitudes': copy.deepcopy(self.magnitudes)}
+
+
+def _validate(section: dict, source: str) -> dict:
+    if not isinstance(section, dict):
+        raise FidelityError(f'{source}: truth_fidelity must be a mapping of effects')
+    unknown = set(section) - set(EFFECTS)
+    if unknown:
+        raise FidelityError(f'{source}: unknown truth_fidelity effect(s) {sorted(unknown)}; '
+                            f'known: {", ".join(EFFECTS)}')
+    out = {}
+    for effect in EFFECTS:
+        block = section.get(effect)
+        if not isinstance(block, dict):
+            raise FidelityError(f'{source}: truth_fidelity.{effect} missing or not a mapping')
+        extra = set(block) - set(_KEYS[effect]) - {'enabled'}
+        if extra:
+            raise FidelityError(f'{source}: unknown key(s) truth_fidelity.{effect}.{sorted(extra)[0]}; '
+                                f'known: {", ".join(_KEYS[effect])}')
+        values = {}
+        for key in _KEYS[effect]:
+            name = f'truth_fidelity.{effect}.{key}'
+            if key not in block:
+                raise FidelityError(f'{source}: {name} missing')
+            value = block[key]
+            if isinstance(value, str):    # PyYAML reads 1.0e-3 without a sign as a string
+                try:
+                    value = float(value)
+                except ValueError:
+                    raise FidelityError(f'{name} = {value!r} is not a number') from None
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise FidelityError(f'{name} = {value!r} is not a number')
+            low, high = _RANGES[(effect, key)]
+            if not (np.isfinite(value) and low <= value <= high):
+                raise FidelityError(f'{name} = {value!r} is outside its documented range [{low}, {high}]')
+            values[key] = int(value) if isinstance(low, int) and isinstance(high, int) else float(value)
+        if 'enabled' in block and not isinstance(block['enabled'], bool):
+            raise FidelityError(f'truth_fidelity.{effect}.enabled = {block["enabled"]!r}: '
+                                'use true or false')
+        values['enabled'] = bool(block.get('enabled', False))
+        out[effect] = values
+    return out
+
+
+def load_fidelity(path: str | Path | None = None) -> Fidelity:
+    """The truth_fidelity section of the parameter file (default: the packaged articulated.yaml);
+    its `enabled` flags give the enabled effects (all off in the packaged file: the ideal truth)."""
+    if path is None:
+        text = resources.files('hums_truth').joinpath('data/articulated.yaml').read_text()
+    else:
+        text = Path(path).read_text()
+    source = str(path or 'articulated.yaml')
+    doc = yaml.safe_load(text) or {}
+    if 'truth_fidelity' not in doc:
+        raise FidelityError(f'{source}: no truth_fidelity section')
+    magnitudes = _validate(doc['truth_fidelity'], source)
+    enabled = frozenset(e for e in EFFECTS if magnitudes[e].pop('enabled'))
+    return Fidelity(magnitudes, enabled)
+
+
+def truth_spec(spec: str | None, path: str | Path | None = None) -> Fidelity:
+    """`ideal`, `realistic` or comma-separated effect names -> the Fidelity (magnitudes from the
+    parameter file). None means the file's own `on` flags."""
+    base = load_fidelity(path)
+    if spec is None:
+        return base
+    if not isinstance(spec, str) or not spec.strip():
+        raise FidelityError(f'truth {spec!r}: use ideal, realistic or effect names ({", ".join(EFFECTS)})')
+    names = [s.strip() for s in spec.split(',') if s.strip()]
+    if names == ['ideal']:
+        return base.with_effects(())
+    if names == ['realistic']:
+        return base.with_effects(EFFECTS)
+    unknown = [n for n in names if n not in EFFECTS]
+    if unknown:
+        raise FidelityError(f'truth {unknown[0]!r}: unknown effect; use ideal, realistic or '
+                            f'{", ".join(EFFECTS)}')
+    return base.with_effects(names)
+
+
+# ------------------------------------------------------------------------------ random streams
+TAG_AIRCRAFT, TAG_RUN = 0x13A1, 0x13B2
+
+
+def aircraft_generator(aircraft: int, item: int) -> np.random.Generator:
+    """Stream `item` of an aircraft: the same aircraft seed gives the same as-built draws."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(
+        [int(aircraft), TAG_AIRCRAFT, int(item)])))
+
+
+def run_effect_generators(seed: int, n_runs: int, first_run: int, item: int):
+    """Per-run stream `item` of the effects, independent of the runs' process and sensor noise."""
+    return [np.random.Generator(np.random.PCG64(np.random.SeedSequence(
+        [int(seed), first_run + i, TAG_RUN, int(item)]))) for i in range(n_runs)]
+
+
+# ------------------------------------------------------------------------------ turbulence
+def dryden_low_altitude(w20_knots: float, altitude_ft: float):
+    """MIL-F-8785C 3.7.3 (MIL-HDBK-1797 App. R) low-altitude Dryden scales below 1000 ft:
+    sigma_w = 0.1 W20, L_w = h, sigma_u = sigma_w / (0.177 + 0.000823 h)^0.4,
+    L_u = h / (0.177 + 0.000823 h)^1.2 (h in ft). Returns (sigma_w, L_w, sigma_u, L_u) in SI."""
+    knot, foot = 0.514444, 0.3048
+    sigma_w = 0.1 * w20_knots * knot
+    h = altitude_ft
+    sigma_u = sigma_w / (0.177 + 0.000823 * h) ** 0.4
+    return sigma_w, h * foot, sigma_u, h / (0.177 + 0.000823 * h) ** 1.2 * foot
+
+
+def dryden_vertical_psd(omega_rad_s, sigma: float, length: float, speed: float):
+    """One-sided temporal PSD of the Dryden vertical gust [(m/s)^2 / (rad/s)] seen at speed V
+    (MIL-F-8785C): Phi(w) = sigma^2 L / (pi V) (1 + 3 (L w / V)^2) / (1 + (L w / V)^2)^2; its
+    integral over w in [0, inf) is sigma^2."""
+    a = length * np.asarray(omega_rad_s) / speed
+    return sigma ** 2 * length / (np.pi * speed) * (1.0 + 3.0 * a ** 2) / (1.0 + a ** 2) ** 2
+
+
+def dryden_vertical_gust(white: np.ndarray, dt: float, sigma: float, length: float, speed: float):
+    """Vertical gust (B, n) [m/s] at samples dt apart from unit normal draws `white` (B, n + 1, 2).
+
+    The Dryden filter (1 + sqrt(3) T s) / (1 + T s)^2, T = L / V, in state space, discretized
+    exactly (the discrete state noise is the continuous filter's covariance gained over one step),
+    started from its stationary distribution (draw 0) and scaled to the variance sigma^2: the
+    sampled sequence has the Dryden spectrum (dryden_vertical_psd) below the Nyquist frequency.
+    """
+    from scipy.linalg import expm, solve_continuous_lyapunov
+    tau = length / speed
+    a = np.array([[0.0, 1.0], [-1.0 / tau ** 2, -2.0 / tau]])
+    b = np.array([0.0, 1.0])
+    c = np.array([1.0 / tau ** 2, np.sqrt(3.0) / tau])
+    p_inf = solve_continuous_lyapunov(a, -np.outer(b, b))      # unit-intensity white input
+    scale = sigma / np.sqrt(c @ p_inf @ c)
+    phi = expm(a * dt)
+    l_q = np.linalg.cholesky(p_inf - phi @ p_inf @ phi.T)
+    l_0 = np.linalg.cholesky(p_inf)
+    n = white.shape[1] - 1
+    x = white[:, 0] @ l_0.T
+    out = np.empty((white.shape[0], n))
+    for k in range(n):
+        out[:, k] = x @ c
+        x = x @ phi.T + white[:, k + 1] @ l_q.T
+    return scale * out

@@ -1,0 +1,311 @@
+"""The rigid truth with the fidelity effects of hums_truth/fidelity.py (truth side only).
+
+The equations of motion are rotor.py's, unchanged (the filters' model cache stays warm); the
+effects enter through what evaluate() already takes, per run:
+  blade      per-blade parameters (tolerances, damper temperature, severity spread);
+  w          the held loads: a pitch-link length offset is the link's preload moment
+             k_link arm^2 d_theta on the feathering axis (its ~30 N m reaction on the swashplate
+             is left out); a rotor-speed change Omega' loads each lag hinge with the Euler moment
+             Omega' (e S + I) of the blade (the in-plane hinge force of the Euler load, ~8 % of
+             the hub torque it causes, is left out);
+  inflow     the per-run inflow (lambda_0, lambda_1c, lambda_1s) the kernel reads, set per sample:
+             the trim's Drees inflow + the Pitt-Peters perturbation states + the gust;
+  time       samples are phase-locked to the tacho: sample k at azimuth 2 pi k / N; with a
+             varying rotor speed the sample interval is 2 pi / (N Omega_k) (Omega held over it).
+Flight conditions (gross weight, advance ratio, rotor-speed droop) are trims of their own
+(cached); runs are assigned to `flights` of an aircraft in turn and each flight is integrated as
+one batch, sharing its rotor-speed oscillation.
+"""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from scipy.linalg import expm
+
+from .. import aero
+from ..fidelity import (Fidelity, aircraft_generator, dryden_low_altitude, dryden_vertical_gust,
+                        run_effect_generators)
+from ..integrate import default_substeps, rk4_interval
+from ..record import TruthRecord, run_generators
+from .hypotheses import trimmed_rotor
+
+# Pitt-Peters apparent mass of (lambda_0, lambda_s, lambda_c) (Pitt & Peters 1981).
+PITT_PETERS_MASS = np.diag([128.0 / (75.0 * np.pi), 16.0 / (45.0 * np.pi), 16.0 / (45.0 * np.pi)])
+SENSOR_SCALE_KEY = {'tip': 'scale_tip', 'hub': 'scale_hub', 'accel': 'scale_accel'}
+# stream numbers of the per-run and per-aircraft draws (fidelity.py)
+_RUN_TEMPERATURE, _RUN_SEVERITY, _RUN_GUST, _RUN_OUTLIER, _RUN_JITTER = 1, 2, 3, 4, 5
+_AC_TOLERANCE, _AC_SENSOR, _AC_FLIGHT = 1, 2, 100
+
+
+def pitt_peters_matrices(mu: float, lam_total: float, lam_induced: float):
+    """(M, L) of Pitt-Peters (Peters & HaQuang 1988) at a flight condition: states
+    (lambda_0, lambda_s, lambda_c), loads (C_T, C_adv, C_aft) = thrust and the moments of lift
+    on the advancing and the rear side, each over rho pi R^2 (Omega R)^2 (R). In azimuth time
+    psi = Omega t:  M dlam/dpsi + L^-1 lam = C."""
+    v_t = np.hypot(mu, lam_total)
+    v_m = (mu ** 2 + lam_total * (lam_total + lam_induced)) / v_t
+    chi = np.arctan2(mu, lam_total)
+    x = np.tan(chi / 2.0)
+    # the wake-skew coupling: thrust raises the inflow at the rear (lambda_c > 0, as Drees'
+    # kx), lift at the rear lowers the mean inflow: the antisymmetric pair of Peters & HaQuang
+    l_bar = np.array([[0.5, 0.0, -15.0 * np.pi / 64.0 * x],
+                      [0.0, 2.0 * (1.0 + x ** 2), 0.0],
+                      [15.0 * np.pi / 64.0 * x, 0.0, 2.0 * (1.0 - x ** 2)]])
+    return PITT_PETERS_MASS, l_bar @ np.diag([1.0 / v_t, 1.0 / v_m, 1.0 / v_m])
+
+
+def inflow_step(mass, gain_l, d_psi):
+    """Exact one-step map of M lam' + L^-1 lam = C with C held: lam+ = E lam + (I - E) L C."""
+    a = -np.linalg.solve(mass, np.linalg.inv(gain_l))
+    e = expm(a * d_psi)
+    return e, (np.eye(3) - e) @ gain_l
+
+
+def inflow_time_constant(params, mu: float, lam_total: float, lam_induced: float) -> float:
+    """Time constant of the uniform inflow state [s]: M_11 L_11 / Omega (L_11 = 1 / (2 V_T))."""
+    mass, gain_l = pitt_peters_matrices(mu, lam_total, lam_induced)
+    return float(mass[0, 0] * gain_l[0, 0] / params.rotor_speed)
+
+
+def _uniform(gen, half_width, size):
+    return half_width * gen.uniform(-1.0, 1.0, size)
+
+
+def flight_params(params, fidelity: Fidelity, aircraft: int, flight: int):
+    """The parameters of flight `flight` of an aircraft (flight condition and rotor-speed droop);
+    the base parameters when neither effect is on."""
+    gen = aircraft_generator(aircraft, _AC_FLIGHT + flight)
+    u = gen.uniform(-1.0, 1.0, 3)
+    changes = {}
+    speed = params.flight_speed
+    if fidelity.on('flight_condition'):
+        fc = fidelity['flight_condition']
+        changes['fuselage_mass'] = params.fuselage_mass * (1.0 + fc['gross_weight'] * u[0])
+        speed = speed * (1.0 + fc['advance_ratio'] * u[1])
+    omega = params.rotor_speed
+    if fidelity.on('rotor_speed'):
+        omega = omega * (1.0 + fidelity['rotor_speed']['droop'] * u[2])
+        changes['rotor_speed'] = omega
+    if changes or speed != params.flight_speed:
+        changes['advance_ratio'] = speed / (omega * params.radius)   # the pilot holds airspeed
+    return params.replace(**changes) if changes else params
+
+
+def aircraft_blades(params, fidelity: Fidelity, aircraft: int):
+    """Per-blade factors (dict name -> (2,)) and the track pitch offsets (2,) [rad] of the as-built
+    rotor of an aircraft: the same aircraft seed gives the same draw."""
+    tol = fidelity['tolerances']
+    gen = aircraft_generator(aircraft, _AC_TOLERANCE)
+    factors = {name: 1.0 + _uniform(gen, tol[key], 2) for name, key in
+               (('mass_per_length', 'mass'), ('pitch_link_stiffness', 'pitch_link_stiffness'),
+                ('lag_damping', 'lag_damping'), ('pitch_damping', 'pitch_damping'))}
+    track = _uniform(gen, tol['track_tip_mm'] * 1e-3, 2)
+    # collective-to-coning: d beta_0 = (gamma / 8) d theta (Johnson, Helicopter Theory 5.4),
+    # tip track = L d beta_0
+    d_theta = 8.0 * track / (params.lock_number * params.blade_length)
+    return factors, d_theta
+
+
+def sensor_errors(sensors, fidelity: Fidelity, aircraft: int):
+    """(scale (m,), bias (m,)) of an aircraft's installed sensors."""
+    cfg = fidelity['sensors']
+    gen = aircraft_generator(aircraft, _AC_SENSOR)
+    m = len(sensors.channels)
+    u = gen.uniform(-1.0, 1.0, (2, m))
+    half = np.concatenate([np.full(6, cfg[SENSOR_SCALE_KEY[n]]) for n in sensors.names])
+    return 1.0 + half * u[0], cfg['bias_sigmas'] * sensors.sigma * u[1]
+
+
+def _blade_moments(params, mpl):
+    """Static moment S and inertia I about the hinge of blades of mass per length mpl."""
+    length = params.blade_length
+    return mpl * length ** 2 / 2.0, mpl * length ** 3 / 3.0
+
+
+def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_samples, n,
+                phase_rad):
+    """Integrate one flight's runs (B): returns clean (B, n_samples, m), t (n_samples,)."""
+    rotor, trim = trimmed_rotor(params_f, fault, n)
+    rotor = copy.copy(rotor)
+    nb = w.shape[0]
+    x = np.repeat(trim.orbit[:1], nb, axis=0)
+    controls = np.repeat(trim.controls[None], nb, axis=0)
+    alpha_s = controls[:, 3].copy()
+    omega_f = params_f.rotor_speed
+    d_psi = 2.0 * np.pi / n
+    substeps = default_substeps(n)
+    total = n_settle + n_samples
+    # rotor speed over the flight: Omega_k, held over sample interval k
+    if fidelity.on('rotor_speed'):
+        rs = fidelity['rotor_speed']
+        omega_k = np.empty(total)
+        t = 0.0
+        for k in range(total):   # the oscillation in time; the azimuth step is fixed
+            omega_k[k] = omega_f * (1.0 + rs['oscillation'] * np.sin(2 * np.pi * rs['oscillation_hz'] * t
+                                                                      + phase_rad))
+            t += d_psi / omega_k[k]
+        dt_k = d_psi / omega_k
+        omega_dot = np.gradient(omega_k, np.cumsum(dt_k) - dt_k)
+        s_b, i_b = _blade_moments(params_f, blade['mass_per_length'])
+        euler = (params_f.hinge_offset * s_b + i_b)          # (B, 2): lag moment per Omega'
+    else:
+        omega_k = np.full(total, omega_f)
+        dt_k = np.full(total, d_psi / omega_f)
+    t_start = np.concatenate([[0.0], np.cumsum(dt_k)[:-1]])
+    varying_speed = fidelity.on('rotor_speed')
+    inject = fidelity.on('dynamic_inflow') or fidelity.on('turbulence') or varying_speed
+    if inject:
+        lam0, kx, ky = (np.broadcast_to(v, (nb,)).astype(float)
+                        for v in aero.momentum_inflow(params_f, rotor.thrust_coefficient, alpha_s))
+        base = np.stack([lam0, lam0 * ky, lam0 * kx], axis=1)   # (lambda_0, lambda_s, lambda_c)
+        d_lam = np.zeros((nb, 3))
+        if fidelity.on('dynamic_inflow'):
+            mu = params_f.advance_ratio * float(np.cos(trim.controls[3]))
+            lam_i = float(lam0[0])
+            lam_total = params_f.advance_ratio * float(np.sin(trim.controls[3])) + lam_i
+            e_step, g_step = inflow_step(*pitt_peters_matrices(mu, lam_total, lam_i), d_psi)
+            g_step = fidelity['dynamic_inflow']['load_gain'] * g_step
+            p = params_f
+            q_force = p.air_density * np.pi * p.radius ** 2 * p.tip_speed ** 2
+            mean = trim.mean_wrench
+    clean = None
+    for k in range(total):
+        if varying_speed:
+            omega = omega_k[k]
+            rotor.params = params_f.replace(rotor_speed=omega,
+                                            advance_ratio=params_f.flight_speed / (omega * params_f.radius))
+        w_k = None if w is None else w[:, k].copy()
+        if varying_speed:
+            w_k[:, 1] += omega_dot[k] * euler[:, 0]
+            w_k[:, 4] += omega_dot[k] * euler[:, 1]
+        if inject:
+            lam = base + d_lam
+            if gust is not None:
+                lam = lam + gust[:, k]
+            lam = lam * (omega_f / omega_k[k])     # induced velocity, not its ratio, is held
+            rotor._inflow_cache = (alpha_s, lam[:, 0], lam[:, 2] / lam[:, 0], lam[:, 1] / lam[:, 0])
+        if varying_speed:   # the kernel's azimuth is Omega t: the sample's azimuth 2 pi k / N
+            t_eff = np.full(nb, (k % n) * d_psi / omega_k[k])
+        else:               # as integrate(): t = k dt, restarted after the whole settle revolutions
+            t_eff = np.full(nb, (k - n_settle if k >= n_settle else k) * dt_k[k])
+        record = k >= n_settle
+        need_snap = record or (inject and fidelity.on('dynamic_inflow'))
+        if need_snap:
+            x, snap = rk4_interval(rotor, x, t_eff, dt_k[k], controls, w_k, blade, substeps,
+                                   snapshot=True)
+        else:
+            x = rk4_interval(rotor, x, t_eff, dt_k[k], controls, w_k, blade, substeps)
+        if record:
+            value = sensors.measure(snap)
+            if clean is None:
+                clean = np.empty((nb, n_samples) + value.shape[1:])
+            clean[:, k - n_settle] = value
+        if inject and fidelity.on('dynamic_inflow'):
+            d = snap['hub_wrench'] - mean
+            loads = np.stack([d[:, 2] / q_force, -d[:, 3] / (q_force * p.radius),
+                              d[:, 4] / (q_force * p.radius)], axis=1)
+            d_lam = d_lam @ e_step.T + loads @ g_step.T
+    t = t_start[n_settle:] - t_start[n_settle]
+    return clean, t
+
+
+def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0, n_runs=1,
+                       n_revs=5, samples_per_rev=128, seed=0, first_run=0, settle_revs=None,
+                       process_noise=True) -> TruthRecord:
+    """simulate_truth with the effects of `fidelity` on (see the module docstring)."""
+    n = samples_per_rev
+    n_samples = n_revs * n
+    gens = run_generators(seed, n_runs, first_run)
+    rotor0, _ = trimmed_rotor(params, fault, n)
+    sigma_w = rotor0.noise_sigma if process_noise else np.zeros_like(rotor0.noise_sigma)
+    # the base draws, in the order of simulate_truth (process noise, then sensor noise)
+    w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
+    v = np.stack([g.standard_normal((n_samples, len(sensors.channels))) for g in gens]) * sensors.sigma
+
+    off_trim = any(fidelity.on(e) for e in ('tolerances', 'damper_temperature', 'severity_spread',
+                                            'dynamic_inflow', 'turbulence', 'rotor_speed'))
+    n_settle = (2 if settle_revs is None else settle_revs) * n if off_trim else 0
+    total = n_settle + n_samples
+
+    # per-run blade parameters (B, 2)
+    blade = {k: np.repeat(val[None, :], n_runs, axis=0).astype(float) for k, val in rotor0.blade.items()}
+    track = np.zeros(2)
+    if fidelity.on('tolerances'):
+        factors, track = aircraft_blades(params, fidelity, aircraft)
+        for name, f in factors.items():
+            blade[name] = blade[name] * f[None, :]
+    if fidelity.on('damper_temperature'):
+        dt_cfg = fidelity['damper_temperature']
+        gt = run_effect_generators(seed, n_runs, first_run, _RUN_TEMPERATURE)
+        d_temp = np.array([g.uniform(-1.0, 1.0) for g in gt]) * dt_cfg['temperature_range_c']
+        blade['lag_damping'] = blade['lag_damping'] * np.maximum(
+            1.0 - dt_cfg['damping_per_degree'] * d_temp, 0.05)[:, None]
+    if fidelity.on('severity_spread') and fault is not None:
+        gs = run_effect_generators(seed, n_runs, first_run, _RUN_SEVERITY)
+        u = np.array([g.uniform(-1.0, 1.0) for g in gs])
+        f = fault.factor()
+        f_run = 1.0 + (f - 1.0) * (1.0 + fidelity['severity_spread']['spread'] * u)
+        blade[fault.parameter][:, fault.blade] *= f_run / f
+
+    w_full = np.zeros((n_runs, total, sigma_w.size))
+    w_full[:, n_settle:] = w
+    if fidelity.on('tolerances'):
+        k_pitch = blade['pitch_link_stiffness'] * params.pitch_horn_arm ** 2
+        w_full[:, :, 2] += (k_pitch[:, 0] * track[0])[:, None]
+        w_full[:, :, 5] += (k_pitch[:, 1] * track[1])[:, None]
+
+    n_flights = fidelity['flight_condition']['flights'] if (
+        fidelity.on('flight_condition') or fidelity.on('rotor_speed')) else 1
+    flight_of_run = (first_run + np.arange(n_runs)) % n_flights
+    clean = np.empty((n_runs, n_samples, len(sensors.channels)))
+    t_run = np.empty((n_runs, n_samples))
+    for flight in range(n_flights):
+        runs = np.flatnonzero(flight_of_run == flight)
+        if runs.size == 0:
+            continue
+        params_f = flight_params(params, fidelity, aircraft, flight)
+        gust = None
+        if fidelity.on('turbulence'):
+            gust = _gusts(params_f, fidelity, seed, first_run, runs, total, n)
+        phase = 2 * np.pi * np.random.Generator(np.random.PCG64(np.random.SeedSequence(
+            [int(seed), int(aircraft), flight, 0x13C3]))).uniform()
+        sub_blade = {k: val[runs] for k, val in blade.items()}
+        c, t = _fly_flight(params_f, fault, sensors, fidelity, sub_blade, w_full[runs], gust,
+                           n_settle, n_samples, n, phase)
+        clean[runs] = c
+        t_run[runs] = t[None, :]
+
+    if fidelity.on('sensors'):
+        cfg = fidelity['sensors']
+        if cfg['jitter_s'] > 0.0:   # z(t + delta) = z(t) + delta dz/dt
+            gj = run_effect_generators(seed, n_runs, first_run, _RUN_JITTER)
+            delta = np.stack([g.standard_normal(n_samples) for g in gj]) * cfg['jitter_s']
+            rate = np.stack([np.gradient(clean[i], t_run[i], axis=0) for i in range(n_runs)])
+            clean = clean + delta[..., None] * rate
+        scale, bias = sensor_errors(sensors, fidelity, aircraft)
+        clean = clean * scale + bias
+        go = run_effect_generators(seed, n_runs, first_run, _RUN_OUTLIER)
+        wide = np.stack([g.uniform(size=v.shape[1:]) < cfg['outlier_probability'] for g in go])
+        v = np.where(wide, v * cfg['outlier_sigmas'], v)
+    k = np.arange(n_samples)
+    return TruthRecord(clean + v, clean, k % n, t_run[0].copy(), sensors.channels, n,
+                       (int(seed), int(first_run)), t_run_s=t_run)
+
+
+def _gusts(params_f, fidelity, seed, first_run, runs, total, n):
+    """Per run (len(runs), total, 3): the gust's (lambda_0, lambda_s, lambda_c) at each sample."""
+    cfg = fidelity['turbulence']
+    sigma_w, l_w, _, _ = dryden_low_altitude(cfg['w20_knots'], cfg['altitude_ft'])
+    speed = params_f.flight_speed
+    dt = 2.0 * np.pi / (params_f.rotor_speed * n)
+    gens = run_effect_generators(seed, int(runs.max()) + 1, first_run, _RUN_GUST)
+    white = np.stack([gens[i].standard_normal((total + 1, 2)) for i in runs])
+    w_g = dryden_vertical_gust(white, dt, sigma_w, l_w, speed)          # up +, (B, total)
+    tip = params_f.tip_speed
+    out = np.zeros((len(runs), total, 3))
+    # an up-gust lowers the inflow (down +); the frozen field w_g(t + x / V) over the disk,
+    # x = -r R cos(psi), adds lambda_c = dw_g/dt R / (V Omega R)
+    out[:, :, 0] = -w_g / tip
+    out[:, :, 2] = np.gradient(w_g, dt, axis=1) * params_f.radius / (speed * tip)
+    return out

@@ -92,7 +92,7 @@ class Fidelity:
             return 'realistic'
         return ','.join(e for e in EFFECTS if e in self.enabled)
 
-    def with_effects(self, effects) -> 'Fidelity':
+    def with_effects(self, effects) -> Fidelity:
         return Fidelity(self.magnitudes, frozenset(effects))
 
     def as_dict(self) -> dict:

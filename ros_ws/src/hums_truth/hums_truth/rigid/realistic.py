@@ -24,8 +24,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .. import aero
-from ..fidelity import (Fidelity, aircraft_generator, dryden_low_altitude, dryden_vertical_gust,
-                        run_effect_generators)
+from ..fidelity import Fidelity, aircraft_generator, dryden_low_altitude, dryden_vertical_gust, run_effect_generators
 from ..integrate import default_substeps, rk4_interval
 from ..record import TruthRecord, run_generators
 from .hypotheses import trimmed_rotor
@@ -152,7 +151,10 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
     else:
         omega_k = np.full(total, omega_f)
         dt_k = np.full(total, d_psi / omega_f)
-    t_start = np.concatenate([[0.0], np.cumsum(dt_k)[:-1]])
+    if fidelity.on('rotor_speed'):
+        t_start = np.concatenate([[0.0], np.cumsum(dt_k)[:-1]])
+    else:          # k dt, as integrate() and sample_interval()
+        t_start = np.arange(total) * dt_k[0]
     varying_speed = fidelity.on('rotor_speed')
     inject = fidelity.on('dynamic_inflow') or fidelity.on('turbulence') or varying_speed
     if inject:
@@ -206,7 +208,7 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
             loads = np.stack([d[:, 2] / q_force, -d[:, 3] / (q_force * p.radius),
                               d[:, 4] / (q_force * p.radius)], axis=1)
             d_lam = d_lam @ e_step.T + loads @ g_step.T
-    t = t_start[n_settle:] - t_start[n_settle]
+    t = t_start[n_settle:] - t_start[n_settle] if n_settle else t_start
     return clean, t
 
 

@@ -28,7 +28,18 @@ def _add_bank_options(p, sensors_default='tip'):
     p.add_argument('--p-min', type=float, default=5e-4, help='probability floor of E9 (default 5e-4)')
     p.add_argument('--process-noise-scale', type=float, default=1.0,
                    help="filters' process noise sigma / truth's (compensation, default 1)")
+    p.add_argument('--measurement-noise-scale', type=float, default=1.0,
+                   help="filters' sensor noise sigma / truth's (R compensation, default 1)")
     p.add_argument('--params', default=None, help='rotor parameter YAML (default: packaged)')
+
+
+def _add_truth_options(p):
+    p.add_argument('--truth', default='ideal', help="truth fidelity: ideal (the filters' model), "
+                   'realistic (every effect) or effect names, comma separated: dynamic_inflow, '
+                   'tolerances, damper_temperature, rotor_speed, turbulence, sensors, '
+                   'flight_condition, severity_spread (magnitudes: truth_fidelity in --params)')
+    p.add_argument('--aircraft', type=int, default=0,
+                   help='seed of the as-built aircraft (tolerances, sensor calibration, flights)')
 
 
 def _add_tool_commands(sub) -> None:
@@ -82,6 +93,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--params', default=None)
     p.add_argument('--json', action='store_true')
     p.set_defaults(command='cmd_model_check')
+    p = model.add_parser('mismatch', help="model error: rms of (noise-free truth - each filter's "
+                         'prediction) per channel over the noise sigma and over each fault '
+                         'signature, and a PNG per sensor set')
+    p.add_argument('--sensors', default='tip,hub,accel', help='sensor sets, comma separated')
+    _add_truth_options(p)
+    p.add_argument('--runs', type=int, default=4, help='truth runs (default 4)')
+    p.add_argument('--out', default='out/mismatch', help='output directory of the PNGs')
+    p.add_argument('--samples-per-rev', type=int, default=128)
+    p.add_argument('--params', default=None)
+    p.add_argument('--json', action='store_true')
+    p.set_defaults(command='cmd_model_mismatch')
 
     p = sub.add_parser('signatures', help='noise-free fault signatures (faulty - baseline over one '
                        'revolution): a PNG and a JSON of peak differences per sensor set')
@@ -121,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--batch', type=int, default=50, help='runs per batch (default 50)')
     p.add_argument('--tol', type=float, default=0.03, help='standard-error tolerance (default 0.03)')
     p.add_argument('--seed', type=int, default=0)
+    _add_truth_options(p)
+    p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
+                   help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
     p.add_argument('--json', action='store_true')
     p.set_defaults(command='cmd_study_cell')
 

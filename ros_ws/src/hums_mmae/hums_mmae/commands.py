@@ -27,9 +27,14 @@ def _jsonable(value):
 def _setup(args):
     from hums_mmae.core.bank_setup import BankSetup
     from hums_mmae.study.rigid import sensor_set
+    from hums_truth.rigid.faults import CASE3_SEVERITY
     sensors = sensor_set(args.sensors, getattr(args, 'noise', None))
-    return BankSetup(sensors, level=args.level, samples_per_rev=args.samples_per_rev,
+    case3 = getattr(args, 'hypotheses', 'level') == 'case3'
+    return BankSetup(sensors, level=None if case3 else args.level,
+                     severities=CASE3_SEVERITY if case3 else None,
+                     samples_per_rev=args.samples_per_rev,
                      p_min=args.p_min, process_noise_scale=args.process_noise_scale,
+                     measurement_noise_scale=args.measurement_noise_scale,
                      params_path=args.params)
 
 
@@ -78,6 +83,21 @@ def cmd_signatures(args):
     return 0
 
 
+def cmd_model_mismatch(args):
+    from hums_mmae.study.mismatch import model_mismatch
+    from hums_truth.fidelity import truth_spec
+    truth_spec(args.truth, args.params)          # bad names fail here, before any work
+    reports = {}
+    for name in args.sensors.split(','):
+        reports[name] = model_mismatch(name, args.truth, aircraft=args.aircraft, runs=args.runs,
+                                       out=args.out, samples_per_rev=args.samples_per_rev,
+                                       params_path=args.params)
+    text = '\n'.join(f"{k}: model error / sigma {r['summary']['model_error_over_sigma_max']:.3g} "
+                      f"(max channel), figure {r['figure']}" for k, r in reports.items())
+    _print(reports, args.json, text)
+    return 0
+
+
 def cmd_run(args):
     from hums_mmae.study.rigid import plot_single_run, single_run
     setup = _setup(args)
@@ -110,8 +130,11 @@ def cmd_study_cell(args):
         return 0
     from hums_mmae.study.rigid import study_cell
     setup = _setup(args)
+    severity = None
+    if setup.severities is not None and args.fault != 'none':
+        severity = setup.severities[args.fault]
     result = study_cell(setup, args.fault, runs=args.runs, seed=args.seed, batch=args.batch,
-                        tol=args.tol)
+                        tol=args.tol, severity=severity, truth=args.truth, aircraft=args.aircraft)
     rates = {k: result[k] for k in ('p_fa', 'p_d', 'p_i') if result[k] is not None}
     text = (f"{result['true']} with {result['sensors']} sensors: {result['n_runs']} runs, "
             + ', '.join(f'{k} = {v:.3f}' for k, v in rates.items())

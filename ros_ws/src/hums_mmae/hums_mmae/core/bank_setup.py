@@ -11,7 +11,8 @@ Hence qd = Gamma Q_w Gamma^T, r = R + D Q_w D^T and the cross-covariance s = Gam
 
 Process-noise compensation: the filters' Q_w is the truth's times `process_noise_scale`^2
 (default 1: the filters know the truth's turbulence level; raise it to cover unmodelled
-blade-to-blade scatter, study case 7).
+blade-to-blade scatter, study case 7, or the realistic truth's model error, case 8), and their
+sensor R the truth's times `measurement_noise_scale`^2.
 """
 from __future__ import annotations
 
@@ -28,14 +29,18 @@ from hums_truth.rigid.faults import FAULT_NAMES, Fault
 from hums_truth.rigid.hypotheses import bank_hypotheses, hypothesis_name, linear_model
 
 
-def discrete_model(lin, process_noise_scale: float = 1.0) -> DiscreteModel:
+def discrete_model(lin, process_noise_scale: float = 1.0,
+                   measurement_noise_scale: float = 1.0) -> DiscreteModel:
     """hums_mmae.DiscreteModel of one linearized hypothesis (see module docstring)."""
-    if not (np.isfinite(process_noise_scale) and process_noise_scale > 0):
-        raise ParameterError(f'process_noise_scale must be > 0, got {process_noise_scale!r}')
+    for name, value in (('process_noise_scale', process_noise_scale),
+                        ('measurement_noise_scale', measurement_noise_scale)):
+        if not (np.isfinite(value) and value > 0):
+            raise ParameterError(f'{name} must be > 0, got {value!r}')
     q_w = np.diag((lin.noise_sigma * process_noise_scale) ** 2)
     gamma, d = lin.gamma, lin.d
     qd = gamma @ q_w @ np.swapaxes(gamma, 1, 2)
-    r = np.diag(lin.sensor_sigma ** 2)[None] + d @ q_w @ np.swapaxes(d, 1, 2)
+    r = (np.diag((lin.sensor_sigma * measurement_noise_scale) ** 2)[None]
+         + d @ q_w @ np.swapaxes(d, 1, 2))
     s = gamma @ q_w @ np.swapaxes(d, 1, 2)
     n_ph, n = lin.phi.shape[:2]
     return DiscreteModel(name=lin.name, channels=tuple(lin.channels), phi=lin.phi,
@@ -54,6 +59,7 @@ class BankSetup:
     p_min: float = 5e-4
     process_noise_scale: float = 1.0
     discretization: str = 'zoh'
+    measurement_noise_scale: float = 1.0
     params_path: str | None = None
 
     def hypotheses(self):
@@ -69,7 +75,8 @@ class BankSetup:
     def models(self):
         params = self.params()
         return [discrete_model(linear_model(params, f, self.sensors, self.samples_per_rev,
-                                            self.discretization), self.process_noise_scale)
+                                            self.discretization), self.process_noise_scale,
+                               self.measurement_noise_scale)
                 for f in self.hypotheses()]
 
     def bank(self, gains: str = 'periodic') -> FilterBank:

@@ -37,9 +37,20 @@ class CellSpec:
     tol: float = 0.03
     min_runs: int = 50
     blade: str = 'rigid'              # 'elastic': study case 5, truth = crack location x/R or 'none'
+    truth_model: str = 'ideal'        # the truth's fidelity (hums_truth.fidelity: ideal, realistic, effects)
+    aircraft: int = 0                 # the as-built aircraft's seed
+    measurement_noise_scale: float = 1.0   # filters' R compensation
+
+    # fields added after cells were cached: left out of the key (and seed) at their defaults,
+    # so the cells of the ideal truth keep their cached results
+    _LATER = {'truth_model': 'ideal', 'aircraft': 0, 'measurement_noise_scale': 1.0}
 
     def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        for name, default in self._LATER.items():
+            if out[name] == default:
+                del out[name]
+        return out
 
     @property
     def key(self) -> str:
@@ -59,7 +70,8 @@ class CellSpec:
         return BankSetup(sensor_set(self.sensors, self.noise),
                          level=None if severities else self.level, severities=severities,
                          samples_per_rev=self.samples_per_rev, p_min=self.p_min,
-                         process_noise_scale=self.process_noise_scale)
+                         process_noise_scale=self.process_noise_scale,
+                         measurement_noise_scale=self.measurement_noise_scale)
 
 
 def cell_path(spec: CellSpec) -> Path:
@@ -104,7 +116,8 @@ def run_cell(spec_dict: dict) -> dict:
         if setup.severities is not None and spec.truth != 'none':
             severity = setup.severities[spec.truth]
         result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.cell_seed, severity=severity,
-                            scatter=spec.scatter, tol=spec.tol, min_runs=spec.min_runs)
+                            scatter=spec.scatter, tol=spec.tol, min_runs=spec.min_runs,
+                            truth=spec.truth_model, aircraft=spec.aircraft)
     result['spec'] = spec.as_dict()
     result['key'] = spec.key
     path = cell_path(spec)

@@ -93,9 +93,14 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
 
 
 def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50, tol=0.03,
-               min_runs=50, severity=None, scatter=0.0) -> dict:
-    """Monte-Carlo cell (docs/method.md section 5) with timing of its parts."""
+               min_runs=50, severity=None, scatter=0.0, truth='ideal', aircraft=0) -> dict:
+    """Monte-Carlo cell (docs/method.md section 5) with timing of its parts.
+
+    truth: the truth's fidelity (hums_truth.fidelity.truth_spec: ideal, realistic or effect
+    names), aircraft: the as-built aircraft's seed."""
+    from hums_truth.fidelity import truth_spec
     params = setup.params()
+    fidelity = truth_spec(truth, setup.params_path)
     fault = true_fault(fault_name, setup.level if severity is None else None, severity)
     t0 = time.perf_counter()
     bank = setup.bank()
@@ -105,7 +110,8 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     def simulate(n_runs, batch_seed):
         t = time.perf_counter()
         rec = simulate_truth(params, fault, setup.sensors, n_runs=n_runs, n_revs=N_REVS,
-                             samples_per_rev=setup.samples_per_rev, seed=batch_seed, scatter=scatter)
+                             samples_per_rev=setup.samples_per_rev, seed=batch_seed, scatter=scatter,
+                             fidelity=fidelity, aircraft=aircraft)
         timing['truth_s'] += time.perf_counter() - t
         return rec.z
 
@@ -120,6 +126,9 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     out.update({
         'sensors': setup.sensors.label, 'noise': setup.sensors.noise, 'level': setup.level,
         'true': 'baseline' if fault is None else fault.label(),
+        'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
+        'process_noise_scale': setup.process_noise_scale,
+        'measurement_noise_scale': setup.measurement_noise_scale,
         'identified_model': names[int(np.argmax(cell.identified_counts))],
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],
                      'bank_and_decisions': total - timing['truth_s'], 'cell_total': total},

@@ -1,0 +1,90 @@
+"""The model mismatch made visible (`hums model mismatch`): noise-free truth against each filter.
+
+For a sensor set and a truth fidelity (hums_truth.fidelity), the undamaged truth is flown without
+the white held loads and without sensor noise (its effects, gusts included, stay on) over
+`runs` runs of 5 revolutions. Per channel:
+  model error         rms over runs and samples of (truth - the baseline filter's prediction
+                      y*_k, its own trimmed periodic output at the sample's phase, E2);
+  vs each filter      the same against every hypothesis's prediction;
+  fault signature     rms over a revolution of (y*_fault - y*_baseline): what the bank must see;
+both over the noise sigma, and the model error over each signature. Error/signature >= 1 on the
+channels that carry a fault means the model error alone looks like (or hides) that fault.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hums_mmae.core.bank_setup import BankSetup
+from hums_sensors import SensorSet
+from hums_truth.fidelity import truth_spec
+from hums_truth.rigid.faults import CASE3_SEVERITY
+from hums_truth.rigid.hypotheses import bank_hypotheses, hypothesis_name, linear_model
+from hums_truth.rigid.truth import simulate_truth
+
+N_REVS = 5
+
+
+def model_mismatch(sensor_names: str, truth: str, *, aircraft=0, runs=4, out='out/mismatch',
+                   samples_per_rev=128, params_path=None, seed=0) -> dict:
+    sensors = SensorSet.from_names(sensor_names)
+    setup = BankSetup(sensors, level=None, severities=CASE3_SEVERITY,
+                      samples_per_rev=samples_per_rev, params_path=params_path)
+    params = setup.params()
+    fidelity = truth_spec(truth, params_path)
+    hyps = bank_hypotheses(None, CASE3_SEVERITY)
+    y0 = {hypothesis_name(f): linear_model(params, f, sensors, samples_per_rev).y_trim for f in hyps}
+    rec = simulate_truth(params, None, sensors, n_runs=runs, n_revs=N_REVS,
+                         samples_per_rev=samples_per_rev, seed=seed, process_noise=False,
+                         fidelity=fidelity, aircraft=aircraft)
+    sigma = sensors.sigma
+    phase = rec.phase
+    rms = {name: np.sqrt(((rec.z_clean - y[phase][None]) ** 2).mean(axis=(0, 1))) for name, y in y0.items()}
+    signature = {name: np.sqrt(((y - y0['baseline']) ** 2).mean(axis=0))
+                 for name, y in y0.items() if name != 'baseline'}
+    channels = {}
+    for c, ch in enumerate(sensors.channels):
+        channels[ch] = {
+            'model_error_over_sigma': float(rms['baseline'][c] / sigma[c]),
+            'vs_filter_over_sigma': {n: float(r[c] / sigma[c]) for n, r in rms.items()},
+            'signature_over_sigma': {n: float(s[c] / sigma[c]) for n, s in signature.items()},
+            'model_error_over_signature': {n: float(rms['baseline'][c] / s[c]) if s[c] > 0 else None
+                                           for n, s in signature.items()},
+        }
+    ratio = rms['baseline'] / sigma
+    figure = Path(out) / f'mismatch_{sensors.label}_{fidelity.label.replace(",", "+")}.png'
+    _plot(figure, sensors, fidelity.label, aircraft, ratio,
+          {n: s / sigma for n, s in signature.items()})
+    return {'sensors': sensors.label, 'truth': fidelity.label, 'aircraft': int(aircraft),
+            'runs': runs, 'noise_sigma': sensors.noise, 'channels': channels,
+            'summary': {'model_error_over_sigma_max': float(ratio.max()),
+                        'model_error_over_sigma_rms': float(np.sqrt((ratio ** 2).mean())),
+                        'signature_over_sigma_max': {n: float((s / sigma).max())
+                                                     for n, s in signature.items()}},
+            'figure': str(figure)}
+
+
+def _plot(path, sensors, label, aircraft, error, signatures):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    path.parent.mkdir(parents=True, exist_ok=True)
+    m = len(sensors.channels)
+    x = np.arange(m)
+    width = 0.8 / (1 + len(signatures))
+    fig, ax = plt.subplots(figsize=(10.5, 4.8))
+    ax.bar(x - 0.4 + width / 2, error, width, color='k', label=f'model error ({label})')
+    for j, (name, s) in enumerate(signatures.items()):
+        ax.bar(x - 0.4 + (j + 1.5) * width, s, width, label=f'signature {name}')
+    ax.axhline(1.0, color='r', lw=1, ls='--', label='noise sigma')
+    ax.set_yscale('log')
+    ax.set_xticks(x, sensors.channels, rotation=30, fontsize=8)
+    ax.set_ylabel('rms over the noise sigma')
+    ax.set_title(f'{sensors.label}: model error of the {label} truth (aircraft {aircraft}) against '
+                 'the case-3 fault signatures', fontsize=10)
+    ax.legend(fontsize=7, ncol=3)
+    ax.grid(alpha=0.3, which='both', axis='y')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -222,3 +222,69 @@ def test_completed_flag_says_when_a_poll_can_release():
     assert not al.add("b", 100, [1, 2], [2.0, 3.0], 0.0) and not al.completed  # duplicate
     al.silent.add("b")
     assert al.add("a", 200, [0], [1.0], 1.0) and al.completed
+
+
+def _varying_speed_flight(n_per_rev=128, revs_per_run=4, omega0=34.0, rel=0.01, hz=0.5,
+                          seconds=8.0):
+    """Sample stamps uniform in azimuth (2 pi / N each) while Omega(t) = Omega0 (1 + rel
+    sin(2 pi hz t)): the grid a phase-locked sensor delivers when the governor oscillates."""
+    d_psi = 2 * np.pi / n_per_rev
+    t, stamps = 0.0, []
+    while t < seconds:
+        stamps.append(int(round(t * 1e9)))
+        # midpoint rule on dt = d_psi / Omega(t): far below a ns per step
+        half = t + 0.5 * d_psi / omega0
+        t += d_psi / (omega0 * (1 + rel * np.sin(2 * np.pi * hz * half)))
+    n_samples = len(stamps) // (n_per_rev * revs_per_run) * n_per_rev * revs_per_run
+    return np.array(stamps[:n_samples], dtype=np.int64)
+
+
+def _run_aligner(stamps, n_per_rev, revs_per_run, omega0, wait_for_tacho=False):
+    al = SampleAligner(1, ["a"], n_per_rev, revs_per_run, sensor_timeout_s=0.5,
+                       max_pending=64, wait_for_tacho=wait_for_tacho)
+    out = []
+    for i, stamp in enumerate(stamps):
+        if i % n_per_rev == 0:  # the pulse carries the nominal speed (as truth_node does)
+            rev = i // n_per_rev
+            assert al.add_tacho(TachoPulse(
+                stamp_ns=int(stamp), run=rev // revs_per_run, revolution=rev % revs_per_run,
+                revolution_count=rev, sample_index=i, samples_per_rev=n_per_rev,
+                revs_per_run=revs_per_run, rotor_speed_rad_s=omega0))
+        assert al.add("a", int(stamp), [0], [float(i)], 0.0)
+        out += al.poll(0.0)
+    return al, out
+
+
+@pytest.mark.parametrize("wait_for_tacho", [False, True])
+def test_phase_follows_the_tacho_when_the_rotor_speed_varies(wait_for_tacho):
+    n_per_rev, revs_per_run, omega0 = 128, 4, 34.0
+    stamps = _varying_speed_flight(n_per_rev, revs_per_run, omega0)
+    idx = np.arange(len(stamps))
+    # the test bites: a nominal dt from the last pulse puts samples > dt/4 off the grid
+    dt0 = 2e9 * np.pi / (omega0 * n_per_rev)
+    pulse_stamps = stamps[idx - idx % n_per_rev]
+    drift = (stamps - pulse_stamps) / dt0 - idx % n_per_rev
+    assert np.abs(drift).max() > 0.5
+    al, out = _run_aligner(stamps, n_per_rev, revs_per_run, omega0, wait_for_tacho)
+    if wait_for_tacho:  # the last revolution waits for a pulse that never comes
+        out += al.poll(10.0)
+    assert len(out) == len(stamps)
+    assert [r.flight_index for r in out] == idx.tolist()
+    assert [r.phase for r in out] == (idx % n_per_rev).tolist()
+    assert [r.revolution for r in out] == (idx // n_per_rev % revs_per_run).tolist()
+    assert [r.run for r in out] == (idx // (n_per_rev * revs_per_run)).tolist()
+    assert [r.z[0] for r in out] == idx.astype(float).tolist()
+    for reason in ("off_grid", "tacho_mismatch", "tacho_extrapolated", "before_first_tacho"):
+        assert al.counts[reason] == 0, reason
+
+
+def test_varying_speed_still_rejects_a_stamp_between_grid_points():
+    n_per_rev, revs_per_run, omega0 = 128, 4, 34.0
+    stamps = _varying_speed_flight(n_per_rev, revs_per_run, omega0, seconds=2.0)
+    bad = 3 * n_per_rev + 70  # mid-revolution, half a sample late
+    stamps = stamps.copy()
+    stamps[bad] = (stamps[bad] + stamps[bad + 1]) // 2
+    al, out = _run_aligner(stamps, n_per_rev, revs_per_run, omega0)
+    assert al.counts["off_grid"] == 1 and al.counts["tacho_mismatch"] == 0
+    phases = {r.flight_index: r.phase for r in out}
+    assert bad not in phases and phases[bad + 1] == (bad + 1) % n_per_rev

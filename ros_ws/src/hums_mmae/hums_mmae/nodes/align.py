@@ -8,7 +8,12 @@ revolution (E10, E11), the bank reset at the start of every single run.
 Alignment rules (documented in docs/ros.md):
 * A sample is identified by its stamp; its flight index is ``pulse.sample_index +
   round((stamp - pulse.stamp) / dt)`` from the latest tacho pulse at or before it, its phase
-  that index mod N. A stamp more than dt/4 off the sample grid is rejected ("off_grid").
+  that index mod N. dt is the *measured* one of that revolution (the pulse interval / N, see
+  ``_interval``), not the nominal one: the rotor speed varies (governor, ~1 %), and at N = 128
+  a nominal dt slips ~1 sample a revolution. The offset is counted from the last released
+  sample of the revolution when there is one (else from the pulse), so a speed change within
+  the revolution not yet bracketed by its closing pulse costs a fraction of a sample per step,
+  not per revolution. A stamp more than dt/4 off that grid is rejected ("off_grid").
 * A sample is released when every live stream has delivered it, in stamp order. Its phase comes
   from the latest pulse, extrapolated over whole revolutions (the sample grid is exact); each new
   pulse is checked against that extrapolation ("tacho_mismatch" if it disagrees). With
@@ -78,6 +83,7 @@ class SampleAligner:
         self._order: list[int] = []  # sorted pending stamps
         self.pulses: list = []  # recent TachoPulse, by sample_index
         self.last_released: int | None = None
+        self._anchor: tuple | None = None  # (stamp, flight index) of the last released sample
         self._recent = collections.deque(maxlen=4096)
         self._recent_set: set = set()
         self.last_seen = {s: None for s in self.streams}
@@ -99,7 +105,7 @@ class SampleAligner:
             return False
         if self.pulses:  # the pulse must agree with the phase extrapolated from the last one
             prev = self.pulses[-1]
-            k, frac = self._locate(pulse.stamp_ns, prev)
+            k, frac = self._offset(pulse.stamp_ns, prev)
             total = prev.revolution + k // self.N
             if (k != pulse.sample_index - prev.sample_index or k % self.N or frac > 0.25
                     or pulse.run != prev.run + total // self.R
@@ -152,10 +158,35 @@ class SampleAligner:
                 return p
         return None
 
-    def _locate(self, stamp, pulse):
-        off = (stamp - pulse.stamp_ns) / pulse.dt_ns
-        k = int(round(off))
-        return k, abs(off - k)
+    def _interval(self, pulse) -> float:
+        """Sample spacing [ns] in the revolution(s) starting at ``pulse``: the mean over the
+        pulse interval that brackets it when the next pulse is in, else over the interval that
+        ends at it, else (first pulse) the nominal one from its rotor speed field."""
+        ps = self.pulses
+        i = next((j for j in range(len(ps) - 1, -1, -1) if ps[j] is pulse), None)
+        if i is not None and i + 1 < len(ps):
+            a, b = ps[i], ps[i + 1]
+        elif i is not None and i > 0:
+            a, b = ps[i - 1], ps[i]
+        elif i is None and ps and ps[-1].sample_index < pulse.sample_index:
+            a, b = ps[-1], pulse
+        else:
+            return pulse.dt_ns
+        return (b.stamp_ns - a.stamp_ns) / (b.sample_index - a.sample_index)
+
+    def _offset(self, stamp, pulse):
+        """-> (k, frac): ``stamp`` is sample ``pulse.sample_index + k``, ``frac`` samples off
+        the grid of the measured spacing, counted from the last released sample at or after
+        the pulse (see the module doc), else from the pulse."""
+        dt = self._interval(pulse)
+        a = self._anchor
+        if a is not None and a[1] >= pulse.sample_index and a[0] < stamp:
+            base_stamp, base_k = a[0], a[1] - pulse.sample_index
+        else:
+            base_stamp, base_k = pulse.stamp_ns, 0
+        off = (stamp - base_stamp) / dt
+        j = int(round(off))
+        return base_k + j, abs(off - j)
 
     def _update_silence(self, now):
         for s, t in self.last_seen.items():
@@ -190,7 +221,7 @@ class SampleAligner:
                     break  # wait for the first tacho pulse
                 self._drop(stamp, "before_first_tacho")
                 continue
-            k, frac = self._locate(stamp, pulse)
+            k, frac = self._offset(stamp, pulse)
             if frac > 0.25:
                 self._drop(stamp, "off_grid")
                 continue
@@ -208,6 +239,7 @@ class SampleAligner:
                              missing_streams=missing,
                              arrival=e.last)
             self._release(stamp)
+            self._anchor = (stamp, rs.flight_index)
             out.append(rs)
         return out
 

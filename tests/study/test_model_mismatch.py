@@ -1,0 +1,76 @@
+"""`hums model mismatch`: the model error of the truth against the filters' model (issue 13)."""
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+from hums_mmae.cli import main
+
+CHANNEL_KEYS = {'model_error_over_sigma', 'vs_filter_over_sigma', 'signature_over_sigma',
+                'model_error_over_signature'}
+FAULTS = {'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture'}  # the case-3 bank
+
+
+@pytest.fixture(scope='module')
+def mismatch(tmp_path_factory):
+    out = tmp_path_factory.mktemp('mismatch')
+    reports = {}
+    for truth in ('ideal', 'realistic'):
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            rc = main(['model', 'mismatch', '--sensors', 'hub', '--truth', truth, '--runs', '2',
+                       '--aircraft', '1', '--out', str(out), '--json'])
+        assert rc == 0
+        reports[truth] = json.loads(buf.getvalue())['hub']
+    return reports
+
+
+def test_json_has_the_documented_keys(mismatch):
+    for r in mismatch.values():
+        assert {'sensors', 'truth', 'aircraft', 'runs', 'noise_sigma', 'channels', 'summary',
+                'figure'} <= set(r)
+        assert r['sensors'] == 'hub' and r['aircraft'] == 1 and r['runs'] == 2
+        assert list(r['channels']) == ['hub_fx', 'hub_fy', 'hub_fz', 'hub_mx', 'hub_my', 'hub_mz']
+        for ch in r['channels'].values():
+            assert set(ch) == CHANNEL_KEYS
+            assert set(ch['signature_over_sigma']) == FAULTS
+            assert set(ch['vs_filter_over_sigma']) == FAULTS | {'baseline'}
+
+
+def test_ideal_truth_is_the_filters_model(mismatch):
+    r = mismatch['ideal']
+    for name, ch in r['channels'].items():
+        assert ch['model_error_over_sigma'] < 1e-6, name
+        # the truth is the baseline filter's output, so its error against a fault's filter
+        # is that fault's signature
+        for f in FAULTS:
+            assert ch['vs_filter_over_sigma'][f] == pytest.approx(ch['signature_over_sigma'][f],
+                                                                  rel=1e-6, abs=1e-9)
+
+
+def test_realistic_truth_has_a_model_error(mismatch):
+    ideal, real = mismatch['ideal'], mismatch['realistic']
+    e_ideal = np.array([c['model_error_over_sigma'] for c in ideal['channels'].values()])
+    e_real = np.array([c['model_error_over_sigma'] for c in real['channels'].values()])
+    assert (e_real > 1e3 * e_ideal).all() and e_real.max() > 0.1
+    assert real['summary']['model_error_over_sigma_max'] == pytest.approx(e_real.max())
+    # the signatures are the filters' own: the truth does not change them
+    for name in ideal['channels']:
+        assert real['channels'][name]['signature_over_sigma'] == \
+            ideal['channels'][name]['signature_over_sigma']
+
+
+def test_png_written_per_truth(mismatch):
+    for r in mismatch.values():
+        with open(r['figure'], 'rb') as f:
+            head = f.read(8)
+        assert head == b'\x89PNG\r\n\x1a\n'
+        assert r['truth'] in r['figure']
+
+
+def test_unknown_effect_exits_2(capsys):
+    assert main(['model', 'mismatch', '--sensors', 'hub', '--truth', 'no_such_effect']) == 2
+    err = capsys.readouterr().err
+    assert 'no_such_effect' in err and len(err.strip().splitlines()) == 1

@@ -1,6 +1,7 @@
 """The study cases of docs/method.md section 8: which cells each needs, and the figures and tables from them."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,6 +16,12 @@ CASE2_NOISE = (1e-4, 1e-3, 1e-2)   # the spec's two, and the noisiest level for 
 DOC_N = (5, 10, 20, 40)
 ROBUST_SCATTER = 0.2
 ROBUST_Q_SCALES = (1.0, 3.0)
+# case 8 (issue 13): the realistic truth. Effects as hums_truth.fidelity.EFFECTS; aircraft seeds
+# of the all-on truth; filter compensation (process-noise sigma scale, sensor-noise sigma scale)
+CASE8_SENSORS = ('hub', 'accel')
+CASE8_AIRCRAFT = (0, 1, 2)
+CASE8_COMPENSATION = ((1.0, 1.0), (3.0, 1.0), (1.0, 3.0))
+CASE8_RUNS = 30
 
 
 @dataclass
@@ -75,6 +82,36 @@ def case7_specs(s: StudySettings):
     return out
 
 
+def case8_specs(s: StudySettings, tiers=None):
+    """Case 8 cells, in tiers of priority (a partial run fills the most telling first):
+    1 ideal and realistic (aircraft 0), every true case; 2 each effect alone, undamaged (p_FA);
+    3 realistic with Q or R compensation, every true case; 4 realistic of the other aircraft,
+    undamaged; 5 ideal with compensation (its cost in p_D); 6 each effect alone, the faults;
+    7 realistic of the other aircraft, the faults.
+    Key: ('case8', sensors, truth model, aircraft, true case, Q scale, R scale)."""
+    from hums_truth.fidelity import EFFECTS
+    runs = min(s.runs, CASE8_RUNS)
+    faults, none = FAULT_NAMES, ('none',)
+    plan = {1: [(m, 0, TRUTHS, (1.0, 1.0)) for m in ('ideal', 'realistic')],
+            2: [(e, 0, none, (1.0, 1.0)) for e in EFFECTS],
+            3: [('realistic', 0, TRUTHS, c) for c in CASE8_COMPENSATION[1:]],
+            4: [('realistic', a, none, (1.0, 1.0)) for a in CASE8_AIRCRAFT[1:]],
+            5: [('ideal', 0, TRUTHS, c) for c in CASE8_COMPENSATION[1:]],
+            6: [(e, 0, faults, (1.0, 1.0)) for e in EFFECTS],
+            7: [('realistic', a, faults, (1.0, 1.0)) for a in CASE8_AIRCRAFT[1:]]}
+    out = {}
+    for tier in sorted(plan if tiers is None else tiers):
+        for model, aircraft, truths, (q, r) in plan[tier]:
+            for sensors in CASE8_SENSORS:
+                for truth in truths:
+                    spec = s.spec(sensors=sensors, severities='case3', truth=truth,
+                                  truth_model=model, aircraft=aircraft, process_noise_scale=q,
+                                  measurement_noise_scale=r)
+                    out[('case8', sensors, model, aircraft, truth, q, r)] = \
+                        dataclasses.replace(spec, runs=runs, min_runs=runs)
+    return out
+
+
 # ----------------------------------------------------------------------------------- results
 def grid(results: dict, s: StudySettings, truth: str, metric: str) -> np.ndarray:
     """(levels, noise) array of a cell metric of case 1."""
@@ -130,3 +167,47 @@ def table(results, case, sensors, scatter=0.0, q_scale=1.0):
 
 def case3_severity_labels():
     return {name: CASE3_SEVERITY[name] for name in FAULT_NAMES}
+
+
+def case8_summary(results: dict, s: StudySettings, mismatch: dict | None = None) -> dict:
+    """Case 8 tables from whatever cells of case8_specs are in ``results`` (a cell not run is
+    listed under 'missing'): per sensor set, one row per truth variant (truth model, aircraft,
+    Q scale, R scale) with p_FA (undamaged truth) and p_D, p_I per case-3 fault; and the model
+    error of each truth model against the fault signatures (``mismatch``: sensors -> truth model
+    -> hums_mmae.study.mismatch.model_mismatch report)."""
+    out = {'runs_per_cell': min(s.runs, CASE8_RUNS), 'sensors': {}, 'missing': []}
+    for key in case8_specs(s):
+        _, sensors, model, aircraft, truth, q, r = key
+        variant = f'{model} | aircraft {aircraft} | Q x{q:g} | R x{r:g}'
+        rows = out['sensors'].setdefault(sensors, {})
+        row = rows.setdefault(variant, {'truth_model': model, 'aircraft': aircraft,
+                                        'q_scale': q, 'r_scale': r, 'cells': {}})
+        res = results.get(key)
+        if res is None:
+            out['missing'].append(list(key))
+            continue
+        row['cells'][truth] = {'runs': res['n_runs'], 'p_fa': res['p_fa'], 'p_d': res['p_d'],
+                               'p_i': res['p_i'], 'identified': res['identified_model'],
+                               'truth_s': res['timing_s']['truth']}
+    for rows in out['sensors'].values():
+        for variant in [v for v, row in rows.items() if not row['cells']]:
+            del rows[variant]
+    if mismatch:
+        out['mismatch'] = {sensors: {model: _mismatch_row(rep) for model, rep in reps.items()}
+                           for sensors, reps in mismatch.items()}
+    return out
+
+
+def _mismatch_row(rep: dict) -> dict:
+    """Max over channels of the model error / sigma, each fault's largest signature / sigma, and
+    the model error / signature on that fault's strongest channel (>= 1: the model error alone is
+    as large as what the bank must see there)."""
+    channels = rep['channels']
+    row = {'model_error_over_sigma_max': rep['summary']['model_error_over_sigma_max'],
+           'signature_over_sigma_max': {}, 'error_over_signature_on_its_channel': {}}
+    for fault in FAULT_NAMES:
+        best = max(channels, key=lambda c: channels[c]['signature_over_sigma'][fault])
+        row['signature_over_sigma_max'][fault] = channels[best]['signature_over_sigma'][fault]
+        row['error_over_signature_on_its_channel'][fault] = \
+            channels[best]['model_error_over_signature'][fault]
+    return row

@@ -146,3 +146,64 @@ def time_history_figure(histories: dict, title: str, path: Path, samples_per_rev
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path, caption
+
+
+def case8_figure(summary: dict, path: Path):
+    """Case 8: per sensor set, p_FA of the undamaged truth for each truth model (top) against
+    that truth's model error over the noise sigma with each fault's signature (bottom)."""
+    sensor_sets = list(summary['sensors'])
+    fig, axes = plt.subplots(2, len(sensor_sets), figsize=(6.2 * len(sensor_sets), 7.4),
+                             squeeze=False, sharex='col')
+    for col, sensors in enumerate(sensor_sets):
+        rows = summary['sensors'][sensors]
+        plain = [(v, r) for v, r in rows.items() if r['q_scale'] == 1.0 and r['r_scale'] == 1.0
+                 and 'none' in r['cells']]
+        labels = [r['truth_model'] if r['truth_model'] != 'realistic'
+                  else f"realistic (ac {r['aircraft']})" for _, r in plain]
+        x = np.arange(len(plain))
+        ax = axes[0, col]
+        ax.bar(x, [r['cells']['none']['p_fa'] for _, r in plain], color='0.35', label='Q x1, R x1')
+        for (q, rs), marker in (((3.0, 1.0), 'v'), ((1.0, 3.0), '^')):
+            label = f'Q x{q:g}, R x{rs:g}'
+            for i, (_, r) in enumerate(plain):
+                twin = next((w for w in rows.values() if w['truth_model'] == r['truth_model']
+                             and w['aircraft'] == r['aircraft'] and w['q_scale'] == q
+                             and w['r_scale'] == rs and 'none' in w['cells']), None)
+                if twin is not None:
+                    ax.plot(i, twin['cells']['none']['p_fa'], marker, color='C3' if q > 1 else 'C0',
+                            ms=8, label=label)
+                    label = None  # one legend entry per compensation
+        ax.set_ylim(0, 1.02)
+        ax.set_ylabel('p_FA (undamaged truth)')
+        ax.set_title(f'{sensors}: false alarms of the case-3 bank per truth', fontsize=10)
+        ax.legend(fontsize=7, loc='upper left')
+        ax.grid(alpha=0.3, axis='y')
+        ax = axes[1, col]
+        mm = summary.get('mismatch', {}).get(sensors, {})
+        err = [mm.get(r['truth_model'], {}).get('model_error_over_sigma_max', np.nan)
+               if r['aircraft'] == 0 else np.nan for _, r in plain]
+        ax.bar(x, np.maximum(np.asarray(err, float), 1e-13), color='k', label='model error (max channel)')
+        any_rep = next(iter(mm.values()), None)
+        if any_rep is not None:
+            for j, fault in enumerate(FAULT_NAMES):
+                ax.axhline(any_rep['signature_over_sigma_max'][fault], color=f'C{j}', ls='--', lw=1.2,
+                           label=f'signature {fault} (max channel)')
+        ax.axhline(1.0, color='r', lw=0.8, ls=':', label='noise sigma')
+        ax.set_yscale('log')
+        ax.set_ylim(1e-13, 1e2)
+        ax.set_ylabel('rms over the noise sigma (aircraft 0)')
+        ax.set_xticks(x, labels, rotation=40, ha='right', fontsize=8)
+        ax.legend(fontsize=7, loc='lower right')
+        ax.grid(alpha=0.3, axis='y', which='major')
+    fig.suptitle(f"Case 8: realistic truth, case-3 bank, {summary['runs_per_cell']} runs per cell",
+                 fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path, ('Case 8: p_FA of the case-3 bank on the undamaged truth for the ideal truth, each '
+                  'truth-fidelity effect alone and all of them (realistic, three aircraft), with '
+                  'filter compensation (Q or R sigma x3) as markers (top); the model error of that '
+                  'truth (rms of noise-free truth - baseline filter prediction, largest channel) '
+                  'against the largest signature of each case-3 fault, over the noise sigma '
+                  '(bottom). An effect whose model error stands above a signature hides that fault '
+                  'and raises false alarms.')

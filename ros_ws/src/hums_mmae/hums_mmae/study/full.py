@@ -26,11 +26,28 @@ def _specs_for(names, s):
         specs.update(C.case34_specs(s, 'accel', 'case4'))
     if 'crack' in names:
         specs.update(C.case5_specs(s))
+    if 'realistic' in names:
+        specs.update(C.case8_specs(s))
     if 'robustness' in names:
         specs.update(C.case34_specs(s, 'hub', 'case3'))
         specs.update(C.case34_specs(s, 'accel', 'case4'))
         specs.update(C.case7_specs(s))
     return specs
+
+
+CASE8_MISMATCH_RUNS = 2
+
+
+def case8_mismatch(out, s) -> dict:
+    """`hums model mismatch` of every case-8 truth model (aircraft 0) per case-8 sensor set:
+    sensors -> truth model -> report (its PNG under out/mismatch)."""
+    from hums_mmae.study.mismatch import model_mismatch
+    from hums_truth.fidelity import EFFECTS
+    return {sensors: {model: model_mismatch(sensors, model, aircraft=0, runs=CASE8_MISMATCH_RUNS,
+                                            out=Path(out) / 'mismatch',
+                                            samples_per_rev=s.samples_per_rev)
+                      for model in ('ideal',) + EFFECTS + ('realistic',)}
+            for sensors in C.CASE8_SENSORS}
 
 
 def _time_histories(sensors: str, s):
@@ -87,6 +104,10 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
                 rob[sensors][f'scatter {C.ROBUST_SCATTER:g}, Q x{q:g}^2'] = C.table(
                     results, 'case7', sensors, C.ROBUST_SCATTER, q)
         summary['cases']['7_robustness'] = rob
+    if 'realistic' in names:
+        c8 = C.case8_summary(results, s, case8_mismatch(out, s))
+        summary['cases']['8_realistic_truth'] = c8
+        figures.append(F.case8_figure(c8, out / 'case8_realistic_truth.png'))
     if 'crack' in names:
         summary['cases']['5_elastic_crack'] = C.crack_table(results)
     if 'signatures' in names:

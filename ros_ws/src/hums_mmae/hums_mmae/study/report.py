@@ -21,6 +21,49 @@ def _table_md(rows: dict) -> list[str]:
     return lines
 
 
+def _case8_md(c8: dict) -> list[str]:
+    faults = list(CASE3_SEVERITY)
+    lines = ['## Case 8: realistic truth (truth fidelity effects), case-3 bank', '',
+             f"Truth models of hums_truth.fidelity (docs/rotor.md); at most {c8['runs_per_cell']} "
+             "runs per cell. Q x3 / R x3: the filters' process / sensor noise sigma scaled by 3 "
+             '(covariance x9). Model error: rms(noise-free truth - baseline filter prediction), '
+             'largest channel, over the noise sigma (aircraft 0); `-` = not measured.', '']
+    for sensors, rows in c8['sensors'].items():
+        mm = c8.get('mismatch', {}).get(sensors, {})
+        lines += [f'### {sensors}', '',
+                  '| truth | aircraft | Q | R | model error / sigma | runs | p_FA | '
+                  + ' | '.join(f'{f} p_D / p_I' for f in faults) + ' |',
+                  '|---' * (7 + len(faults)) + '|']
+        for row in rows.values():
+            cells = row['cells']
+            err = mm.get(row['truth_model'], {}).get('model_error_over_sigma_max') \
+                if row['aircraft'] == 0 else None
+            none = cells.get('none', {})
+            per_fault = ' | '.join(
+                f"{_rate(cells[f]['p_d'])} / {_rate(cells[f]['p_i'])}" if f in cells else '-'
+                for f in faults)
+            runs = sorted({c['runs'] for c in cells.values()})
+            lines.append(f"| {row['truth_model']} | {row['aircraft']} | x{row['q_scale']:g} | "
+                         f"x{row['r_scale']:g} | {'-' if err is None else f'{err:.3g}'} | "
+                         f"{'/'.join(map(str, runs))} | {_rate(none.get('p_fa'))} | {per_fault} |")
+        lines.append('')
+        if mm:
+            lines += [f'Model error / signature of each fault on that fault\'s strongest {sensors} '
+                      'channel (>= 1: the model error alone is as large as the fault):', '',
+                      '| truth | model error / sigma | ' + ' | '.join(faults) + ' |',
+                      '|---' * (2 + len(faults)) + '|']
+            for model, m in mm.items():
+                ratios = ' | '.join(f"{m['error_over_signature_on_its_channel'][f]:.2g}" for f in faults)
+                lines.append(f"| {model} | {m['model_error_over_sigma_max']:.3g} | {ratios} |")
+            sig = next(iter(mm.values()))['signature_over_sigma_max']
+            lines += ['', 'Largest signature / sigma: ' + ', '.join(f'{f} {sig[f]:.3g}' for f in faults),
+                      '']
+    if c8['missing']:
+        lines += [f"Cells not run ({len(c8['missing'])}): "
+                  + '; '.join(' '.join(str(v) for v in k[1:]) for k in c8['missing']), '']
+    return lines
+
+
 def write_report(summary: dict, out: Path) -> Path:
     s = summary['settings']
     lines = ['# HUMS MMAE study report', '',
@@ -62,6 +105,8 @@ def write_report(summary: dict, out: Path) -> Path:
         for sensors, variants in cases['7_robustness'].items():
             for name, rows in variants.items():
                 lines += [f'### {sensors}: {name}', ''] + _table_md(rows) + ['']
+    if '8_realistic_truth' in cases:
+        lines += _case8_md(cases['8_realistic_truth'])
     if '5_elastic_crack' in cases:
         lines += ['## Case 5: elastic blade crack location (hub loads)', '']
         crack = cases['5_elastic_crack']

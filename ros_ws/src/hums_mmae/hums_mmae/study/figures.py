@@ -162,7 +162,10 @@ def case8_figure(summary: dict, path: Path):
                   else f"realistic (ac {r['aircraft']})" for _, r in plain]
         x = np.arange(len(plain))
         ax = axes[0, col]
-        ax.bar(x, [r['cells']['none']['p_fa'] for _, r in plain], color='0.35', label='Q x1, R x1')
+        p_fa = [r['cells']['none']['p_fa'] for _, r in plain]
+        ax.bar(x, p_fa, color='0.35', label='Q x1, R x1')
+        for i, v in enumerate(p_fa):   # a p_FA of 0 is a bar of no height: say it
+            ax.text(i, v + 0.02, f'{v:.2f}', ha='center', fontsize=7)
         for (q, rs), marker in (((3.0, 1.0), 'v'), ((1.0, 3.0), '^')):
             label = f'Q x{q:g}, R x{rs:g}'
             for i, (_, r) in enumerate(plain):
@@ -173,7 +176,7 @@ def case8_figure(summary: dict, path: Path):
                     ax.plot(i, twin['cells']['none']['p_fa'], marker, color='C3' if q > 1 else 'C0',
                             ms=8, label=label)
                     label = None  # one legend entry per compensation
-        ax.set_ylim(0, 1.02)
+        ax.set_ylim(0, 1.1)
         ax.set_ylabel('p_FA (undamaged truth)')
         ax.set_title(f'{sensors}: false alarms of the case-3 bank per truth', fontsize=10)
         ax.legend(fontsize=7, loc='upper left')
@@ -182,7 +185,9 @@ def case8_figure(summary: dict, path: Path):
         mm = summary.get('mismatch', {}).get(sensors, {})
         err = [mm.get(r['truth_model'], {}).get('model_error_over_sigma_max', np.nan)
                if r['aircraft'] == 0 else np.nan for _, r in plain]
-        ax.bar(x, np.maximum(np.asarray(err, float), 1e-13), color='k', label='model error (max channel)')
+        floor = 1e-3   # the ideal truth's ~1e-12 (round-off) is drawn at the floor
+        ax.bar(x, np.maximum(np.asarray(err, float), floor), color='k',
+               label=f'model error (max channel; floor {floor:g})')
         any_rep = next(iter(mm.values()), None)
         if any_rep is not None:
             for j, fault in enumerate(FAULT_NAMES):
@@ -190,10 +195,10 @@ def case8_figure(summary: dict, path: Path):
                            label=f'signature {fault} (max channel)')
         ax.axhline(1.0, color='r', lw=0.8, ls=':', label='noise sigma')
         ax.set_yscale('log')
-        ax.set_ylim(1e-13, 1e2)
+        ax.set_ylim(floor, 1e2)
         ax.set_ylabel('rms over the noise sigma (aircraft 0)')
         ax.set_xticks(x, labels, rotation=40, ha='right', fontsize=8)
-        ax.legend(fontsize=7, loc='lower right')
+        ax.legend(fontsize=6.5, loc='upper left', ncol=2, framealpha=0.9)
         ax.grid(alpha=0.3, axis='y', which='major')
     fig.suptitle(f"Case 8: realistic truth, case-3 bank, {summary['runs_per_cell']} runs per cell",
                  fontsize=11)

@@ -263,7 +263,7 @@ def test_mmae_node_one_future_stamp_does_not_blind_it_and_blindness_is_an_error(
     from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
     from hums_sensors import SensorSet
     from hums_truth.params import RotorParams
-    from hums_truth.simulate import simulate_truth
+    from hums_truth.rigid.truth import simulate_truth
 
     sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
     runs = 3

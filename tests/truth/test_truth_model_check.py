@@ -43,3 +43,47 @@ def test_linearization_error_small_and_shrinking(check):
         assert err['0.001'] < 0.01
         assert err['0.001'] < 0.3 * err['0.01']     # first-order: ~10x smaller for 10x smaller
         assert h['linearization_error_zoh_1e-3'] < 0.02
+
+
+def _lag(modes, form):
+    return [m for m in modes if m['mode'].startswith(f'blade lag {form}')]
+
+
+def test_floquet_modes_are_named_by_their_states(check):
+    """Issue 15: every multiplier carries its frequency, damping and the states taking part; the
+    largest one is a slow fuselage (flight-dynamics) mode, and the two lag modes are there, the
+    collective one with the fuselage yaw it reacts on."""
+    for h in check['hypotheses']:
+        modes = h['floquet_modes']
+        mults = [m['multiplier'] for m in modes]
+        assert mults == sorted(mults, reverse=True)
+        assert mults[0] == pytest.approx(h['floquet_max_multiplier'], rel=1e-9)
+        for m in modes:
+            assert set(m) >= {'multiplier', 'frequency_per_rev', 'damping_ratio', 'mode'}
+            assert m['mode'] and 0.0 <= m['frequency_per_rev'] < 30
+            assert -1.0 <= m['damping_ratio'] <= 1.0
+        assert modes[0]['mode'].startswith('fuselage') and modes[0]['frequency_per_rev'] < 0.1
+        (collective,), (differential,) = _lag(modes, 'collective'), _lag(modes, 'differential')
+        assert 'fuselage yaw' in collective['mode']
+        assert 0.2 < collective['frequency_per_rev'] < 0.5
+    locked = check['hypotheses'][0]['lag_modes_hub_locked']
+    assert sorted(m['mode'] for m in locked) == ['blade lag collective', 'blade lag differential']
+    assert locked[0]['frequency_per_rev'] == pytest.approx(0.276, abs=0.01)   # hub fixed: 0.28/rev
+
+
+def test_airframe_hold_leaves_the_lag_modes_to_the_rotor(check):
+    """Issue 15: the low-bandwidth hold does not damp the in-plane modes: the coupled differential
+    lag multiplier is the hub-locked one (with the old 0.5 Hz / 0.7 hold on every DOF it was
+    0.829 against 0.842, the collective 0.734); the collective lag keeps the reaction of the free
+    yaw inertia (a physical coupling), so it stays lower, but closer than with the old hold."""
+    h = check['hypotheses'][0]
+    locked = h['lag_modes_hub_locked'][0]['multiplier']
+    (differential,) = _lag(h['floquet_modes'], 'differential')
+    (collective,) = _lag(h['floquet_modes'], 'collective')
+    assert differential['multiplier'] == pytest.approx(locked, abs=0.01)
+    assert locked - collective['multiplier'] < 0.5 * (0.842 - 0.734)
+    base, fault = check['hypotheses'][0], check['hypotheses'][2]
+    # the weaker lag damper raises the coupled lag multipliers (less damping)
+    for form in ('collective', 'differential'):
+        assert _lag(fault['floquet_modes'], form)[0]['multiplier'] > \
+            _lag(base['floquet_modes'], form)[0]['multiplier'] + 0.02

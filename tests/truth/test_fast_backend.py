@@ -182,3 +182,30 @@ def test_kernel_chooser_prefers_the_faster_and_explores():
     assert 2 <= sum(picks) <= 5                      # tried again now and then, ever more rarely
     picks = run(4000, 3e-6, 1e-6)                    # the other core is free again
     assert picks[-100:] == [True] * 100
+
+
+@pytest.mark.parametrize('rate', ['total', 'elastic'])
+def test_pitch_damper_rate_variant_both_backends(params, baseline, rate):
+    """Issue 15: pitch_damper_rate 'total' resists the bearing's whole rotation rate (swashplate
+    command + elastic), 'elastic' the elastic rate alone. At a state with no elastic pitch rate
+    the damper's moment is c x command rate for 'total' and zero for 'elastic'; both backends
+    agree."""
+    rotor, trim = baseline
+    p = params.replace(pitch_damper_rate=rate)
+    fast, ref = pair(p, trim_load=rotor.trim_load.copy())
+    x, t = states_near_orbit(fast, trim, np.random.default_rng(3), 5)
+    compare(fast, ref, x, t, trim.controls)
+    x[:, [20, 23]] = 0.0                     # elastic pitch rates (qd of coordinates 8, 11)
+    stiff = ArticulatedRotor(p.replace(pitch_damping=2 * p.pitch_damping), backend='numpy')
+    stiff.trim_load = rotor.trim_load.copy()
+    _, snap = ref.evaluate(x, t, trim.controls, snapshot=True)
+    delta = stiff.evaluate(x, t, trim.controls) - ref.evaluate(x, t, trim.controls)
+    # extra generalized force of the doubled damper on the pitch coordinates = M qdd difference
+    extra = np.einsum('bij,bj->bi', snap['mass_matrix'], delta[:, 12:])[:, [8, 11]]
+    omega = p.rotor_speed
+    psi = omega * t[:, None] + np.pi * np.arange(2)
+    command_rate = omega * (-trim.controls[1] * np.sin(psi) + trim.controls[2] * np.cos(psi))
+    expected = -p.pitch_damping * command_rate if rate == 'total' else 0.0 * command_rate
+    assert np.max(np.abs(extra - expected)) < 1e-6 * max(1.0, np.max(np.abs(expected)))
+    if rate == 'total':      # ~2.8 rad/s cyclic command rate at 1/rev: a 28 N m moment at c = 10
+        assert np.max(np.abs(command_rate)) > 2.0

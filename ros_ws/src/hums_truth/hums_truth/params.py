@@ -38,6 +38,7 @@ _RANGES = {
     ('flight', 'fuselage_flat_plate_area'): (0.0, 20.0),
     ('flight', 'gravity'): (0.0, 20.0),
     ('fuselage', 'hold_frequency'): (0.01, 2.0),
+    ('fuselage', 'hold_frequency_position'): (0.01, 2.0),
     ('fuselage', 'hold_damping_ratio'): (0.0, 2.0),
     ('process_noise', 'flap_moment'): (0.0, 1.0e5),
     ('process_noise', 'lag_moment'): (0.0, 1.0e5),
@@ -45,6 +46,12 @@ _RANGES = {
     ('process_noise', 'fuselage_force'): (0.0, 1.0e5),
     ('process_noise', 'fuselage_moment'): (0.0, 1.0e5),
 }
+
+
+# The rate the pitch-bearing damper resists (rotor.pitch_damper_rate): 'total' = the bearing's
+# rotation rate, swashplate command + elastic (the physical bearing, the default); 'elastic' =
+# the elastic rate only (a damper that sees the pitch-link deflection alone).
+PITCH_DAMPER_RATES = ('total', 'elastic')
 
 
 @dataclass(frozen=True)
@@ -75,7 +82,9 @@ class RotorParams:
     gravity: float
     fuselage_inertia: tuple = field(default=(5000.0, 18000.0, 15000.0))
     hub_position: tuple = field(default=(0.0, 0.0, 1.9))
-    hold_frequency: float = 0.5
+    pitch_damper_rate: str = 'total'
+    hold_frequency: float = 0.5            # attitude loop (roll, pitch) [Hz]
+    hold_frequency_position: float = 0.1   # position (x, y, z) and heading (yaw) loop [Hz]
     hold_damping_ratio: float = 0.7
     flap_moment: float = 0.0
     lag_moment: float = 0.0
@@ -97,6 +106,9 @@ class RotorParams:
             if not np.isfinite(value) or not (low <= value <= high):
                 raise ParameterError(
                     f'{section}.{key} = {value!r} is outside its documented range [{low}, {high}]')
+        if self.pitch_damper_rate not in PITCH_DAMPER_RATES:
+            raise ParameterError(f'rotor.pitch_damper_rate = {self.pitch_damper_rate!r}: use one of '
+                                 f'{PITCH_DAMPER_RATES}')
         if self.inflow not in ('uniform', 'drees'):
             raise ParameterError(f"aerodynamics.inflow = {self.inflow!r}: use 'uniform' or 'drees'")
         if not self.hinge_offset < self.root_cutout < self.radius:
@@ -152,6 +164,7 @@ class RotorParams:
             flat['fuselage_inertia'] = tuple(float(v) for v in fus['inertia'])
             flat['hub_position'] = tuple(float(v) for v in fus['hub_position'])
             flat['hold_frequency'] = fus['hold_frequency']
+            flat['hold_frequency_position'] = fus['hold_frequency_position']
             flat['hold_damping_ratio'] = fus['hold_damping_ratio']
         except (KeyError, TypeError) as exc:
             raise ParameterError(f'parameter file {path or "articulated.yaml"}: missing {exc}') from exc

@@ -20,6 +20,10 @@ rotor:
   pitch_link_stiffness: 1.0e6    # [N/m], given
   lag_damping: 3000.0            # lead-lag damper [N m s/rad], given
   pitch_damping: 10.0            # pitch-bearing damping [N m s/rad], given
+  pitch_damper_rate: total       # the rate the pitch-bearing damper resists: total (the bearing's
+                                 #   rotation, swashplate command + elastic: physical, default) |
+                                 #   elastic (the pitch-link deflection only). Decides study case 4:
+                                 #   the 1/rev cyclic command rate (~2.8 rad/s) is ~10x the elastic one
 aerodynamics:
   air_density: 1.225             # [kg/m^3], ISA sea level
   lift_curve_slope: 5.73         # a [1/rad], NACA 0012 class (Johnson, Helicopter Theory 5.2)
@@ -37,14 +41,18 @@ fuselage:
   # Rigid fuselage, body axes x forward, y left, z up, origin at its centre of gravity.
   inertia: [5000.0, 18000.0, 15000.0]   # Ixx, Iyy, Izz [kg m^2] (UH-1H class, Heffley NASA CR-3144)
   hub_position: [0.0, 0.0, 1.9]         # hub centre relative to the CG [m]
-  # Slow "pilot / stability-augmentation" restoring loads holding the trimmed attitude and flight
-  # path: natural frequency [Hz] and damping ratio of each rigid-body degree of freedom. They keep
-  # the airframe from drifting under process noise and sit far below the rotor harmonics, so the
-  # vibration response (2/rev and up) is that of a free rigid body. At 0.3 Hz the coupled
-  # heave-pitch flight-dynamics mode (thrust tilt with attitude) is neutrally stable (Floquet
-  # |mult| 1.001); 0.5 Hz, as a stability augmentation system would, makes it well damped.
-  hold_frequency: 0.5
-  hold_damping_ratio: 0.7
+  # The airframe "hold": pilot / stability-augmentation restoring loads, a spring and a damper
+  # per rigid-body degree of freedom (natural frequency, damping ratio), keeping the trimmed
+  # attitude and flight path under process noise. It must not damp the rotor's in-plane (lag)
+  # modes: collective lag + yaw at 0.32/rev = 1.7 Hz, differential lag at 0.48/rev = 2.6 Hz
+  # (hums model check, floquet_modes). So the position and heading loops (x, y, z, yaw) are
+  # low-bandwidth, 0.1 Hz (17x below the collective lag mode: yaw damping 13 kN m s instead
+  # of 66 kN m s at 0.5 Hz), and only the attitude loop (roll, pitch) sits at 0.5 Hz, as a
+  # stability augmentation: without it the coupled heave-pitch flight-dynamics mode (thrust tilt
+  # with attitude) diverges (Floquet |mult| 1.12 with every loop at 0.1 Hz). docs/rotor.md.
+  hold_frequency: 0.5            # attitude loop, roll and pitch [Hz]
+  hold_frequency_position: 0.1   # position and heading loop, x, y, z and yaw [Hz]
+  hold_damping_ratio: 0.7        # every loop
 process_noise:
   # Unmodelled loads (turbulence, wake): zero-mean, held over each sample, independent
   # sample to sample (a band-limited white sequence). Standard deviations:

@@ -52,7 +52,8 @@ P_HORN_ARM = 16
 P_HUB = 17             # 17..19 hub position relative to the CG, body axes
 P_HOLD_K = 20          # 20..25 airframe hold stiffness
 P_HOLD_C = 26          # 26..31 airframe hold damping
-N_PAR = 32
+P_PITCH_DAMPER_TOTAL = 32   # 1.0: the pitch damper on the total bearing rate, 0.0: elastic only
+N_PAR = 33
 
 # Serial or parallel (prange over the runs, numba's threads) kernel, when evaluate(parallel=None):
 # below PARALLEL_MIN_BATCH runs always serial (a launch costs more than it saves), from
@@ -470,7 +471,8 @@ def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b
             j = 6 + 3 * bi
             force[j + 1] -= lag_c_b[i, bi] * qd[j + 1]
             k_pitch = k_link_b[i, bi] * par[P_HORN_ARM] ** 2
-            force[j + 2] -= k_pitch * q[j + 2] + pitch_c_b[i, bi] * bsc[bi, 2]
+            damper_rate = bsc[bi, 2] if par[P_PITCH_DAMPER_TOTAL] > 0.5 else qd[j + 2]
+            force[j + 2] -= k_pitch * q[j + 2] + pitch_c_b[i, bi] * damper_rate
         for r in range(6):
             force[r] += trim_load[i, r] - par[P_HOLD_K + r] * q[r] - par[P_HOLD_C + r] * qd[r]
         if has_w:
@@ -576,6 +578,7 @@ def pack_parameters(rotor) -> np.ndarray:
     par[P_HUB:P_HUB + 3] = rotor.hub
     par[P_HOLD_K:P_HOLD_K + 6] = rotor.hold_stiffness
     par[P_HOLD_C:P_HOLD_C + 6] = rotor.hold_damping
+    par[P_PITCH_DAMPER_TOTAL] = 1.0 if p.pitch_damper_rate == 'total' else 0.0
     return par
 
 

@@ -11,7 +11,8 @@ counter-clockwise seen from above, so the advancing side is to starboard (psi = 
 Kinematic chain per blade: F0 -> fuselage (x, y, z, yaw, pitch, roll) -> hub (offset h) ->
 shaft (prescribed Omega) -> hinge offset e -> flap hinge -> lag hinge (coincident) -> pitch
 bearing (theta = theta_control(psi) + theta_e). The pitch link is a torsional spring
-k_link * arm^2 on theta_e, the pitch damper acts on the total pitch-bearing rate, the lag damper
+k_link * arm^2 on theta_e, the pitch damper acts on the total pitch-bearing rate (parameter
+pitch_damper_rate: 'elastic' = on theta_e_dot only), the lag damper
 on zeta_dot. Kane's method (kinematics.py) gives M(q, t) qddot = Q(q, qdot, t) - b(q, qdot, t):
 the nonlinear form of the spec's M, C, K system (E14), linearized in linearize.py.
 Blade mass: uniform line mass from the hinge to the tip plus a chordwise distribution that gives
@@ -87,7 +88,10 @@ class ArticulatedRotor:
         p = params
         self.hub = np.asarray(p.hub_position, float)
         self.fus_inertia = np.diag(p.fuselage_inertia)
-        omega_hold = 2 * np.pi * p.hold_frequency
+        # airframe hold (data/articulated.yaml, fuselage): x, y, z and yaw at the low position /
+        # heading bandwidth, roll and pitch at the attitude bandwidth (docs/rotor.md, Fuselage)
+        omega_hold = 2 * np.pi * np.array([p.hold_frequency_position] * 3 + [p.hold_frequency] * 2
+                                          + [p.hold_frequency_position])
         mass6 = np.array([p.fuselage_mass] * 3 + list(p.fuselage_inertia))
         self.hold_stiffness = mass6 * omega_hold ** 2
         self.hold_damping = 2 * p.hold_damping_ratio * mass6 * omega_hold
@@ -241,7 +245,8 @@ class ArticulatedRotor:
         # joints, airframe hold, trim loads
         force[:, LAG] -= bp['lag_damping'] * zeta_d
         k_pitch = bp['pitch_link_stiffness'] * p.pitch_horn_arm ** 2
-        force[:, PITCH] -= k_pitch * theta_e + bp['pitch_damping'] * pitch_rate
+        damper_rate = pitch_rate if p.pitch_damper_rate == 'total' else theta_e_d
+        force[:, PITCH] -= k_pitch * theta_e + bp['pitch_damping'] * damper_rate
         force[:, 0:6] += self.trim_load - self.hold_stiffness * q[:, 0:6] - self.hold_damping * qd[:, 0:6]
         if w is not None:
             force[:, 0:6] += w[:, 6:12]

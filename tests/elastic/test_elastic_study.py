@@ -108,3 +108,17 @@ def test_model_check_quick():
     assert res['floquet']['filter_max_multiplier'] < 1.0
     assert res['modal_truncation']['signature_error_relative'] < 0.1
     json.dumps(res, default=float)
+
+
+def test_cli_elastic_cell_reads_params(tmp_path, capsys):
+    """Issue 15: `hums study cell --blade elastic --params FILE` uses FILE (an edited copy of
+    data/elastic.yaml): a file that is not one is refused with exit 2 and a one-line error naming
+    it, never silently replaced by the packaged parameters."""
+    from hums_mmae.cli import main
+    bad = tmp_path / 'not_elastic.yaml'
+    bad.write_text('rotor: {}\n')
+    code = main(['study', 'cell', '--blade', 'elastic', '--sensors', 'hub', '--crack', '0.3',
+                 '--runs', '2', '--params', str(bad)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith('hums: error:') and 'not_elastic.yaml' in err and err.count('\n') == 1

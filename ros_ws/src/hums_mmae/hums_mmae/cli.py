@@ -28,7 +28,9 @@ def _add_bank_options(p, sensors_default='tip'):
     p.add_argument('--p-min', type=float, default=5e-4, help='probability floor of E9 (default 5e-4)')
     p.add_argument('--process-noise-scale', type=float, default=1.0,
                    help="filters' process noise sigma / truth's (compensation, default 1)")
-    p.add_argument('--params', default=None, help='rotor parameter YAML (default: packaged)')
+    p.add_argument('--params', default=None,
+                   help='rotor parameter YAML (default: packaged data/articulated.yaml; with '
+                        '--blade elastic an edited copy of data/elastic.yaml)')
 
 
 def _add_tool_commands(sub) -> None:

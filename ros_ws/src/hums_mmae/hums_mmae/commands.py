@@ -103,7 +103,8 @@ def cmd_study_cell(args):
             raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
         result = elastic_study_cell(args.crack, runs=args.runs, seed=args.seed, batch=args.batch,
                                     tol=args.tol, samples_per_rev=args.samples_per_rev,
-                                    p_min=args.p_min, process_noise_scale=args.process_noise_scale)
+                                    p_min=args.p_min, process_noise_scale=args.process_noise_scale,
+                                    params_path=args.params)
         text = (f"crack {args.crack}: {result['n_runs']} runs, identified {result['identified_model']} "
                 f"in {result['identified_probability']:.2f} of runs; counts {result['counts']}")
         _print(result, args.json, text)

@@ -25,6 +25,18 @@ def default_substeps(samples_per_rev: int) -> int:
     return max(1, int(np.ceil(128 / samples_per_rev)))
 
 
+# The process-noise loads are a held white sequence: its (one-sided, low-frequency) spectral
+# density is 2 sigma^2 dt. The parameter files give sigma at this reference sampling; at N
+# samples/rev the held sequence's sigma is scaled by sqrt(N / N_ref), so the spectral density,
+# i.e. the physics of the unmodelled loads, does not change with the sampling (N = 128: as given).
+NOISE_REFERENCE_SAMPLES_PER_REV = 128
+
+
+def held_noise_sigma(noise_sigma, samples_per_rev: int) -> np.ndarray:
+    """Standard deviation of the held process-noise loads at `samples_per_rev` (same density)."""
+    return np.asarray(noise_sigma, float) * np.sqrt(samples_per_rev / NOISE_REFERENCE_SAMPLES_PER_REV)
+
+
 def sample_interval(rotor, samples_per_rev: int) -> float:
     return 2.0 * np.pi / (rotor.params.rotor_speed * samples_per_rev)
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from .integrate import default_substeps, rk4_interval, sample_interval
+from .integrate import default_substeps, held_noise_sigma, rk4_interval, sample_interval
 
 DISCRETIZATIONS = ('zoh', 'first_order', 'step_map')
 
@@ -41,7 +41,7 @@ class LinearRotorModel:
     d: np.ndarray          # (N, m, p) process-noise feed-through into the sensors
     y_trim: np.ndarray     # (N, m) own trimmed output
     x_trim: np.ndarray     # (N + 1, n) own trimmed orbit
-    noise_sigma: np.ndarray  # (p,) standard deviation of the held loads
+    noise_sigma: np.ndarray  # (p,) standard deviation of the held loads at this sampling
     sensor_sigma: np.ndarray  # (m,)
     f: np.ndarray          # (N, n, n) continuous F at the samples
     g: np.ndarray          # (N, n, p)
@@ -133,7 +133,8 @@ def linearize(rotor, trim, sensors, discretization: str = 'zoh', x_step=None) ->
         else:
             phi, gamma = expm(f_d * dt), g_d * dt
     return LinearRotorModel(rotor.name, sensors.channels, phi, gamma, h, d, y_trim, trim.orbit,
-                            rotor.noise_sigma.copy(), sensors.sigma.copy(), f, g, dt, discretization)
+                            held_noise_sigma(rotor.noise_sigma, n_ph), sensors.sigma.copy(), f, g, dt,
+                            discretization)
 
 
 def second_order(rotor, trim, lin: LinearRotorModel, phase: int):

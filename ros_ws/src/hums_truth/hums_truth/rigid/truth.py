@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..integrate import check_samples_per_rev, integrate, sample_interval
+from ..integrate import check_samples_per_rev, held_noise_sigma, integrate, sample_interval
 from ..record import TruthRecord, run_generators
 from .faults import BLADE_PARAMETERS
 from .hypotheses import trimmed_rotor
@@ -30,7 +30,7 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
     rotor, trim = trimmed_rotor(params, fault, n)
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)
-    sigma_w = rotor.noise_sigma if process_noise else np.zeros_like(rotor.noise_sigma)
+    sigma_w = held_noise_sigma(rotor.noise_sigma, n) if process_noise else np.zeros_like(rotor.noise_sigma)
     w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
     v = np.stack([g.standard_normal((n_samples, len(sensors.channels))) for g in gens]) * sensors.sigma
     blade = None

@@ -66,6 +66,7 @@ def test_floquet_modes_are_named_by_their_states(check):
         (collective,), (differential,) = _lag(modes, 'collective'), _lag(modes, 'differential')
         assert 'fuselage yaw' in collective['mode']
         assert 0.2 < collective['frequency_per_rev'] < 0.5
+        assert 0.2 < differential['frequency_per_rev'] < 0.6 and differential['damping_ratio'] > 0
     locked = check['hypotheses'][0]['lag_modes_hub_locked']
     assert sorted(m['mode'] for m in locked) == ['blade lag collective', 'blade lag differential']
     assert locked[0]['frequency_per_rev'] == pytest.approx(0.276, abs=0.01)   # hub fixed: 0.28/rev

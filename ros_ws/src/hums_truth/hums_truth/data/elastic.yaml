@@ -32,6 +32,12 @@ structure:
   # critical damping on the first lag mode (0.66/rev) in vacuum, the typical structural damping
   # of a composite blade (Johnson, Rotorcraft Aeromechanics 2013, 16.6). There is no lag damper.
   structural_damping: 1.5e-3     # mu [s]
+  # Section data of the physical crack (crack.crack_definition: depth; elastic/fracture.py):
+  # the thickness h of the section in which an edge crack of depth a grows (a/h = depth_ratio),
+  # 12 % of the chord (a NACA 0012 section), and Poisson's ratio (aluminium alloy spar; a
+  # glass/epoxy laminate is 0.25-0.3). The chord enters no compliance (it cancels).
+  section_thickness: 0.0912      # h [m] = 0.12 c
+  poisson_ratio: 0.3             # nu
 mesh:
   # 21 equal beam elements (0.338 m = 0.0476 R): every crack location of the spec (x/R = 0.1 ..
   # 0.9 and the filters' 0.15, 0.35, 0.55, 0.75) lies strictly inside its own element, at least
@@ -70,7 +76,14 @@ process_noise:
   lag_load: 8.0                  # [N/m] in plane
   torsion_load: 1.0              # [N m/m] about the elastic axis
 crack:
+  # 'element_fraction' (the source's, study case 5): all three stiffnesses of the element
+  # containing the crack x (1 - reduction); its size scales with the element length (on the
+  # 21-element mesh, 5 % equals a physical crack of a/h 0.14 in flap, 0.21 in chord and 0.20 in
+  # torsion: docs/elastic.md). 'depth': an open edge crack of depth ratio a/h, the same physical
+  # crack on any mesh (elastic/fracture.py).
+  crack_definition: element_fraction
   reduction: 0.05                # all three stiffnesses of the cracked element, given (5 %)
+  depth_ratio: 0.2               # a/h of the 'depth' crack, in (0, 0.6]
   blade: 1                       # the cracked blade (1 or 2)
   filter_locations: [0.15, 0.35, 0.55, 0.75]           # x/R of the filter hypotheses, given
   truth_locations: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]   # true damage, given

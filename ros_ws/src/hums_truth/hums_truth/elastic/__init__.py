@@ -11,8 +11,16 @@ map), blade (one blade: FE structure, modes, modal projection), rotor (the two-b
 equations and hub loads), trim, linear (filter models), hypotheses (bank, caches), truth,
 check (`hums model check --blade elastic`), signatures. Choices and results: docs/elastic.md.
 """
-from .params import Crack, CrackLocationError, ElasticParameterError, ElasticParams, MeshError, StiffnessReductionError
+from .params import (
+                     Crack,
+                     CrackDepthError,
+                     CrackLocationError,
+                     ElasticParameterError,
+                     ElasticParams,
+                     MeshError,
+                     StiffnessReductionError,
+)
 from .rotor import ElasticRotor
 
-__all__ = ['Crack', 'CrackLocationError', 'ElasticParameterError', 'ElasticParams', 'MeshError',
+__all__ = ['Crack', 'CrackDepthError', 'CrackLocationError', 'ElasticParameterError', 'ElasticParams', 'MeshError',
            'StiffnessReductionError', 'ElasticRotor']

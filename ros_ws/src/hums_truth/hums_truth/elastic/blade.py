@@ -34,7 +34,8 @@ import numpy as np
 from scipy.linalg import eigh
 
 from .beam import Mesh, foreshortening, gauss_points, shape_rows, span_points
-from .params import Crack, ElasticParams
+from .fracture import compliance_lengths, spring_point_stiffness
+from .params import Crack, ElasticParams, MeshError
 
 KINDS = ('lag', 'flap', 'torsion')
 
@@ -42,24 +43,56 @@ KINDS = ('lag', 'flap', 'torsion')
 class BladeStructure:
     """Finite-element blade (one crack at most) on a mesh of `n_elements` equal elements."""
 
-    def __init__(self, ep: ElasticParams, crack: Crack | None = None, n_elements: int | None = None):
+    def __init__(self, ep: ElasticParams, crack: Crack | None = None, n_elements: int | None = None,
+                 crack_point: Crack | None = None):
         self.ep = ep
         self.crack = crack
         self.mesh = Mesh.uniform(ep.root_offset, ep.radius, n_elements or ep.elements)
         ne = self.mesh.n_elements
         scale = np.ones(ne)
         self.crack_element = None
-        if crack is not None:
+        r, w, e = gauss_points(self.mesh, ep.gauss_points)
+        # The physical crack is a rotational spring (flap, chord) and a torsional spring in its
+        # element (fracture.py): one extra point at the crack radius, of zero weight for every
+        # distributed quantity (mass, inertia), carrying the rank-one stiffness the spring
+        # removes. `crack_point` puts the point (without the spring) on an undamaged blade too,
+        # so that both blades of a cracked rotor share their points (rotor.py).
+        crack_point = crack if (crack is not None and crack.physical) else crack_point
+        spring = np.zeros(3)
+        if crack_point is not None and crack_point.physical:
+            r_c = crack_point.location * ep.radius
+            if not self.mesh.nodes[0] < r_c < self.mesh.nodes[-1]:
+                raise MeshError(f'crack location x/R = {crack_point.location:g} is outside the '
+                                f'elastic beam ({self.mesh.nodes[0] / ep.radius:g} .. 1)')
+            e_c = int(self.mesh.element_index(r_c))
+            if crack is not None:
+                self.crack_element = e_c
+                length_e = self.mesh.lengths[e_c]
+                xi = (r_c - self.mesh.nodes[e_c]) / length_e
+                lengths = compliance_lengths(crack.depth_ratio, ep.section_thickness,
+                                             ep.poisson_ratio)
+                spring = np.array([
+                    spring_point_stiffness(ep.ei_flap, lengths['flap'], length_e, xi, True),
+                    spring_point_stiffness(ep.ei_chord, lengths['chord'], length_e, xi, True),
+                    spring_point_stiffness(ep.gj, lengths['torsion'], length_e, xi, False)])
+            r, w, e = np.append(r, r_c), np.append(w, 0.0), np.append(e, e_c)
+        elif crack is not None:
             self.crack_element = self.mesh.crack_element(crack.location)
             scale[self.crack_element] = 1.0 - crack.reduction
         self.stiffness_scale = scale
-        r, w, e = gauss_points(self.mesh, ep.gauss_points)
         self.r_p, self.w_p, self.e_p = r, w, e
         self.rows = shape_rows(self.mesh, r)
         self.fore = foreshortening(self.mesh, r)
+        # Stiffness per point and its quadrature weight; the crack point has weight 1 and the
+        # negative stiffness of its spring (the rank-one correction), every other point w_p.
+        n_gauss = ne * ep.gauss_points
         self.ei_flap = ep.ei_flap * scale[e]
         self.ei_chord = ep.ei_chord * scale[e]
         self.gj = ep.gj * scale[e]
+        self.stiffness_weight = w.copy()
+        if r.size > n_gauss:
+            self.ei_flap[n_gauss:], self.ei_chord[n_gauss:], self.gj[n_gauss:] = -spring
+            self.stiffness_weight[n_gauss:] = 1.0
         self.m_p = ep.mass_per_length * w
         self.ip_p = ep.polar_inertia * w
         self.dinertia_p = ep.propeller_inertia * w
@@ -90,13 +123,14 @@ class BladeStructure:
         a = np.broadcast_to(np.asarray(pitch, float), self.r_p.shape)
         s, d = 0.5 * (self.ei_chord + self.ei_flap), 0.5 * (self.ei_chord - self.ei_flap)
         c2, s2 = np.cos(2 * a), np.sin(2 * a)
-        wv, ww = self.w_p * (s + d * c2), self.w_p * (s - d * c2)
-        wvw = self.w_p * d * s2
+        wt = self.stiffness_weight
+        wv, ww = wt * (s + d * c2), wt * (s - d * c2)
+        wvw = wt * d * s2
         return (np.einsum('p,pi,pj->ij', wv, rw['ddv'], rw['ddv'])
                 + np.einsum('p,pi,pj->ij', ww, rw['ddw'], rw['ddw'])
                 + np.einsum('p,pi,pj->ij', wvw, rw['ddv'], rw['ddw'])
                 + np.einsum('p,pi,pj->ij', wvw, rw['ddw'], rw['ddv'])
-                + np.einsum('p,pi,pj->ij', self.w_p * self.gj, rw['dphi'], rw['dphi']))
+                + np.einsum('p,pi,pj->ij', wt * self.gj, rw['dphi'], rw['dphi']))
 
     def rotation_matrix(self, pitch) -> np.ndarray:
         """Stiffness from rotation at Omega = 1: tension, in-plane softening, propeller moment."""
@@ -179,9 +213,9 @@ class ModalBlade:
         self.s = {k: rs[k] @ basis for k in ('v', 'w', 'phi', 'dv', 'dw')}   # (S, n)
         self.tip = {k: st.rows_tip[k][0] @ basis for k in ('v', 'w', 'phi')}
         # per-point section data
-        self.half_sum = 0.5 * (st.ei_chord + st.ei_flap) * st.w_p
-        self.half_diff = 0.5 * (st.ei_chord - st.ei_flap) * st.w_p
-        self.gj_w = st.gj * st.w_p
+        self.half_sum = 0.5 * (st.ei_chord + st.ei_flap) * st.stiffness_weight
+        self.half_diff = 0.5 * (st.ei_chord - st.ei_flap) * st.stiffness_weight
+        self.gj_w = st.gj * st.stiffness_weight
         self._polynomial_form(st.ep.rotor_speed)
 
     def _polynomial_form(self, omega: float) -> None:

@@ -19,7 +19,7 @@ import numpy as np
 from ..cache import cache_dir, cache_key, cached_linear_model, source_hash
 from ..linearize import LinearRotorModel
 from .linear import linearize
-from .params import Crack, ElasticParams, crack_name
+from .params import Crack, ElasticParams, check_location, crack_name
 from .rotor import ElasticRotor
 from .threads import single_blas_thread
 from .trim import ElasticTrim, solve_trim
@@ -40,7 +40,13 @@ def _key(*parts) -> str:
 
 
 def _crack_key(crack: Crack | None):
-    return None if crack is None else dataclasses.asdict(crack)
+    """The crack's fields; the source's crack keeps its key of before the physical crack."""
+    if crack is None:
+        return None
+    key = dataclasses.asdict(crack)
+    if key['depth_ratio'] is None:
+        del key['depth_ratio']
+    return key
 
 
 def role_modes(ep: ElasticParams, role: str) -> int:
@@ -148,8 +154,13 @@ def linear_model(ep: ElasticParams, crack: Crack | None, sensors, samples_per_re
 
 def check_hypothesis_mesh(ep: ElasticParams, extra=()) -> dict:
     """Every crack location of the spec (filters and truths, plus `extra`) strictly inside its own
-    element of the parameter file's mesh; returns {location: element}, else MeshError."""
+    element of the parameter file's mesh; returns {location: element}, else MeshError.
+    A physical crack (crack_definition: depth) needs no such mesh: {} after the range check."""
     from .beam import Mesh
+    if ep.crack_definition == 'depth':
+        for x in sorted(set(ep.filter_locations) | set(ep.truth_locations) | set(float(x) for x in extra)):
+            check_location(x, 'crack locations (filters and truths)')
+        return {}
     mesh = Mesh.uniform(ep.root_offset, ep.radius, ep.elements)
     locations = sorted(set(ep.filter_locations) | set(ep.truth_locations) | set(float(x) for x in extra))
     return mesh.host(locations, 'crack locations (filters and truths)')

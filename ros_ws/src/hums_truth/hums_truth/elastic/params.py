@@ -4,6 +4,7 @@ Errors are ValueError subclasses whose message names the offending parameter:
     ElasticParameterError   a YAML value missing, not a number or outside its documented range
     CrackLocationError      a crack location x/R not strictly inside (0, 1)
     StiffnessReductionError a stiffness reduction not strictly inside (0, 1)
+    CrackDepthError         a crack depth ratio a/h not inside (0, 0.6] (fracture.py's range)
     MeshError               a mesh that cannot host the requested crack locations (a location on
                             an element boundary, or two locations in one element)
 """
@@ -18,6 +19,7 @@ import numpy as np
 import yaml
 
 from ..params import RotorParams
+from .fracture import MAX_DEPTH_RATIO
 
 
 class ElasticParameterError(ValueError):
@@ -30,6 +32,10 @@ class CrackLocationError(ValueError):
 
 class StiffnessReductionError(ValueError):
     """Stiffness reduction outside the open interval (0, 1)."""
+
+
+class CrackDepthError(ValueError):
+    """Crack depth ratio a/h outside (0, MAX_DEPTH_RATIO]."""
 
 
 class MeshError(ValueError):
@@ -52,6 +58,8 @@ _RANGES = {
     ('structure', 'radius_of_gyration_chordwise'): (0.001, 1.0),
     ('structure', 'radius_of_gyration_flapwise'): (0.0, 1.0),
     ('structure', 'structural_damping'): (0.0, 0.05),
+    ('structure', 'section_thickness'): (0.005, 0.5),
+    ('structure', 'poisson_ratio'): (0.0, 0.5),
     ('mesh', 'elements'): (2, 200),
     ('mesh', 'gauss_points'): (3, 8),
     ('mesh', 'aero_sections'): (4, 64),
@@ -70,7 +78,12 @@ _RANGES = {
     ('process_noise', 'torsion_load'): (0.0, 1.0e3),
     ('crack', 'reduction'): (0.0, 1.0),
     ('crack', 'blade'): (1, 2),
+    ('crack', 'depth_ratio'): (0.0, MAX_DEPTH_RATIO),
 }
+# The crack definitions of the crack section: 'element_fraction' = the source's (the stiffnesses
+# of the element containing the crack x (1 - reduction): a crack whose size scales with the
+# element length), 'depth' = a physical edge crack of depth ratio a/h (fracture.py).
+CRACK_DEFINITIONS = ('element_fraction', 'depth')
 _INTEGER = {'blades', 'elements', 'gauss_points', 'aero_sections', 'filter', 'truth', 'blade'}
 _SECTIONS = ('rotor', 'structure', 'mesh', 'modes', 'aerodynamics', 'flight', 'process_noise',
              'crack')
@@ -98,27 +111,52 @@ def check_reduction(reduction, name: str = 'stiffness reduction') -> float:
     return value
 
 
+def check_depth_ratio(depth_ratio, name: str = 'crack depth ratio a/h') -> float:
+    try:
+        value = float(depth_ratio)
+    except (TypeError, ValueError):
+        raise CrackDepthError(f'{name} = {depth_ratio!r} is not a number') from None
+    if not (np.isfinite(value) and 0.0 < value <= MAX_DEPTH_RATIO):
+        raise CrackDepthError(f'{name} = {depth_ratio!r}: must be inside (0, {MAX_DEPTH_RATIO:g}] '
+                              '(the validity range of the stress-intensity factors)')
+    return value
+
+
 @dataclass(frozen=True)
 class Crack:
-    """A local crack: all three stiffnesses (EI flap, EI chord, GJ) of the element containing
-    x/R = `location` reduced by the fraction `reduction`, in blade `blade` (0-based)."""
+    """A local crack at x/R = `location` in blade `blade` (0-based), by one of two definitions:
+
+    depth_ratio None  the source's ('element_fraction'): all three stiffnesses (EI flap, EI chord,
+                      GJ) of the element containing the location x (1 - `reduction`)
+    depth_ratio a/h   a physical open edge crack of depth a in the section thickness h: a local
+                      flap, chord and torsion compliance (fracture.py), independent of the mesh
+    """
 
     location: float
     reduction: float = 0.05
     blade: int = 0
+    depth_ratio: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, 'location', check_location(self.location))
         object.__setattr__(self, 'reduction', check_reduction(self.reduction))
         if self.blade not in (0, 1):
             raise ElasticParameterError(f'crack blade = {self.blade!r}: 0 or 1 (blade 1 or 2)')
+        if self.depth_ratio is not None:
+            object.__setattr__(self, 'depth_ratio', check_depth_ratio(self.depth_ratio))
+
+    @property
+    def physical(self) -> bool:
+        return self.depth_ratio is not None
 
     @property
     def name(self) -> str:
         return f'crack_{self.location:.2f}'
 
     def label(self) -> str:
-        return f'crack x/R={self.location:.2f} -{100 * self.reduction:g}% (blade {self.blade + 1})'
+        size = (f'a/h={self.depth_ratio:g}' if self.physical
+                else f'-{100 * self.reduction:g}% of one element')
+        return f'crack x/R={self.location:.2f} {size} (blade {self.blade + 1})'
 
 
 def crack_name(crack: Crack | None) -> str:
@@ -143,6 +181,8 @@ class ElasticParams:
     radius_of_gyration_chordwise: float
     radius_of_gyration_flapwise: float
     structural_damping: float
+    section_thickness: float
+    poisson_ratio: float
     elements: int
     gauss_points: int
     aero_sections: int
@@ -164,6 +204,8 @@ class ElasticParams:
     torsion_load: float
     reduction: float
     blade: int
+    crack_definition: str
+    depth_ratio: float
     filter_locations: tuple
     truth_locations: tuple
 
@@ -197,6 +239,11 @@ class ElasticParams:
                                         f'({self.root_offset}, {self.root_cutout}, {self.radius})')
         if not 0.0 < self.reduction < 1.0:
             check_reduction(self.reduction, 'crack.reduction')
+        if self.crack_definition not in CRACK_DEFINITIONS:
+            raise ElasticParameterError(f'crack.crack_definition = {self.crack_definition!r}: '
+                                        + ' or '.join(repr(d) for d in CRACK_DEFINITIONS))
+        if not 0.0 < self.depth_ratio:
+            check_depth_ratio(self.depth_ratio, 'crack.depth_ratio')
         for key in ('filter_locations', 'truth_locations'):
             values = getattr(self, key)
             if isinstance(values, (str, bytes)) or not hasattr(values, '__iter__'):
@@ -292,5 +339,12 @@ class ElasticParams:
         return cls(**flat)
 
     def default_crack(self, location: float) -> Crack:
-        """The spec's crack (this file's reduction and blade) at x/R = location."""
+        """The crack of this file's crack_definition (its reduction or depth ratio, its blade)
+        at x/R = location."""
+        if self.crack_definition == 'depth':
+            return Crack(location, self.reduction, int(self.blade) - 1, self.depth_ratio)
         return Crack(location, self.reduction, int(self.blade) - 1)
+
+    def physical_crack(self, location: float, depth_ratio: float) -> Crack:
+        """A physical crack of depth ratio a/h at x/R = location in this file's cracked blade."""
+        return Crack(location, self.reduction, int(self.blade) - 1, depth_ratio)

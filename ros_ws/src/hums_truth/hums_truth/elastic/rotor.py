@@ -123,7 +123,7 @@ class ElasticRotor:
             if b == 1 and cr is None and structures[0].crack is None:   # same blade: share
                 st, modes = structures[0], self.modes[0]
             else:
-                st = BladeStructure(ep, cr, n_elements)
+                st = BladeStructure(ep, cr, n_elements, crack_point=crack)
                 modes = st.modes(ep.rotor_speed, ep.reference_collective, n_m)
             if modes.shapes.shape[1] < n_m:
                 raise ValueError(f'n_modes = {n_m}: the mesh has only {modes.shapes.shape[1]} modes')

@@ -110,8 +110,10 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
     ep = setup.params()
     if location is not None:
         check_hypothesis_mesh(ep, extra=(location,))
-        red = ep.reduction if reduction is None else check_reduction(reduction, 'reduction')
-        true_crack = Crack(location, red, int(ep.blade) - 1)
+        if reduction is None:     # the parameter file's crack definition (element or depth)
+            true_crack = ep.default_crack(location)
+        else:
+            true_crack = Crack(location, check_reduction(reduction, 'reduction'), int(ep.blade) - 1)
     else:
         if reduction is not None:
             check_reduction(reduction, 'reduction')

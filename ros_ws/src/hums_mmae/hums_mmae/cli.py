@@ -126,6 +126,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true')
     p.set_defaults(command='cmd_study_cell')
 
+    p = study.add_parser('detectability', help='crack detectability map, information bound: the '
+                         'smallest physical crack a/h detected and localised per true location '
+                         '(ideal matched-filter classifier on the hub-load signatures)')
+    p.add_argument('--params', default=None, help='an edited copy of data/elastic.yaml')
+    p.add_argument('--depths', default='0.1,0.2,0.3,0.4,0.5',
+                   help='grid of crack depth ratios a/h, comma-separated (default %(default)s)')
+    p.add_argument('--locations', default=None, help='true x/R, comma-separated (default: the '
+                   "parameter file's truth_locations)")
+    p.add_argument('--noise', type=float, default=None, help='hub-load sensor sigma [N, N m] '
+                   '(default 1 kN, 1 kN m)')
+    p.add_argument('--samples-per-rev', type=int, default=64, help='signature sampling')
+    p.add_argument('--draws', type=int, default=20000, help='noise draws of the classifier')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--json', action='store_true')
+    p.set_defaults(command='cmd_study_detectability')
+
     for name, number in (('all', None), *CASES.items()):
         p = study.add_parser(name, help='every case of the study (1-7)' if number is None else
                              f'study case {number} ({name})')

@@ -145,6 +145,29 @@ def cmd_study_cases(args):
     return 0
 
 
+def _number_list(text: str, flag: str) -> list:
+    try:
+        return [float(v) for v in text.split(',') if v.strip()]
+    except ValueError:
+        raise ValueError(f'{flag} = {text!r}: comma-separated numbers') from None
+
+
+def cmd_study_detectability(args):
+    from hums_mmae.study.detectability import detectability_bound
+    if args.samples_per_rev < 16 or args.draws < 100:
+        raise ValueError('--samples-per-rev must be >= 16 and --draws >= 100')
+    if args.noise is not None and not args.noise > 0:
+        raise ValueError(f'--noise = {args.noise!r}: a positive sigma')
+    locations = None if args.locations is None else _number_list(args.locations, '--locations')
+    result = detectability_bound(args.params, _number_list(args.depths, '--depths'), locations,
+                                 args.samples_per_rev, args.noise, args.draws, args.seed)
+    lines = [f"{'x/R':>5} {'detected a/h':>13} {'localised a/h':>14}"]
+    for x, row in result['smallest_depth_ratio'].items():
+        lines.append(f"{x:>5} {str(row['detected']):>13} {str(row['localised']):>14}")
+    _print(result, args.json, '\n'.join(lines))
+    return 0
+
+
 def cmd_experiment(args):
     from hums_mmae.core.experiment import experiment_report
     result = experiment_report(args.pfa, args.pd, args.target_pfa, args.target_pd, args.n_max)

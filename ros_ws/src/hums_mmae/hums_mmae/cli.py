@@ -30,7 +30,9 @@ def _add_bank_options(p, sensors_default='tip'):
                    help="filters' process noise sigma / truth's (compensation, default 1)")
     p.add_argument('--measurement-noise-scale', type=float, default=1.0,
                    help="filters' sensor noise sigma / truth's (R compensation, default 1)")
-    p.add_argument('--params', default=None, help='rotor parameter YAML (default: packaged)')
+    p.add_argument('--params', default=None,
+                   help='rotor parameter YAML (default: packaged data/articulated.yaml; with '
+                        '--blade elastic an edited copy of data/elastic.yaml)')
 
 
 def _add_truth_options(p):
@@ -163,6 +165,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_cell')
+
+    p = study.add_parser('detectability', help='crack detectability map, information bound: the '
+                         'smallest physical crack a/h detected and localised per true location '
+                         '(ideal matched-filter classifier on the hub-load signatures)')
+    p.add_argument('--params', default=None, help='an edited copy of data/elastic.yaml')
+    p.add_argument('--depths', default='0.1,0.2,0.3,0.4,0.5',
+                   help='grid of crack depth ratios a/h, comma-separated (default %(default)s)')
+    p.add_argument('--locations', default=None, help='true x/R, comma-separated (default: the '
+                   "parameter file's truth_locations)")
+    p.add_argument('--noise', type=float, default=None, help='hub-load sensor sigma [N, N m] '
+                   '(default 1 kN, 1 kN m)')
+    p.add_argument('--samples-per-rev', type=int, default=64, help='signature sampling')
+    p.add_argument('--draws', type=int, default=20000, help='noise draws of the classifier')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--json', action='store_true')
+    p.set_defaults(command='cmd_study_detectability')
 
     for name, number in (('all', None), *CASES.items()):
         p = study.add_parser(name, help='every case of the study (1-7)' if number is None else

@@ -123,7 +123,8 @@ def cmd_study_cell(args):
             raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
         result = elastic_study_cell(args.crack, runs=args.runs, seed=args.seed, batch=args.batch,
                                     tol=args.tol, samples_per_rev=args.samples_per_rev,
-                                    p_min=args.p_min, process_noise_scale=args.process_noise_scale)
+                                    p_min=args.p_min, process_noise_scale=args.process_noise_scale,
+                                    params_path=args.params)
         text = (f"crack {args.crack}: {result['n_runs']} runs, identified {result['identified_model']} "
                 f"in {result['identified_probability']:.2f} of runs; counts {result['counts']}")
         _print(result, args.json, text)
@@ -164,6 +165,29 @@ def cmd_study_cases(args):
             f"({summary['cells']['cached']} cached) in {summary['timing_s']['total']:.0f} s; "
             f"report {Path(args.out) / 'report.md'}")
     _print(summary, args.json, text)
+    return 0
+
+
+def _number_list(text: str, flag: str) -> list:
+    try:
+        return [float(v) for v in text.split(',') if v.strip()]
+    except ValueError:
+        raise ValueError(f'{flag} = {text!r}: comma-separated numbers') from None
+
+
+def cmd_study_detectability(args):
+    from hums_mmae.study.detectability import detectability_bound
+    if args.samples_per_rev < 16 or args.draws < 100:
+        raise ValueError('--samples-per-rev must be >= 16 and --draws >= 100')
+    if args.noise is not None and not args.noise > 0:
+        raise ValueError(f'--noise = {args.noise!r}: a positive sigma')
+    locations = None if args.locations is None else _number_list(args.locations, '--locations')
+    result = detectability_bound(args.params, _number_list(args.depths, '--depths'), locations,
+                                 args.samples_per_rev, args.noise, args.draws, args.seed)
+    lines = [f"{'x/R':>5} {'detected a/h':>13} {'localised a/h':>14}"]
+    for x, row in result['smallest_depth_ratio'].items():
+        lines.append(f"{x:>5} {str(row['detected']):>13} {str(row['localised']):>14}")
+    _print(result, args.json, '\n'.join(lines))
     return 0
 
 

@@ -3,20 +3,20 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 20995938930
+    nanoseconds: 62999396281
   files:
   - duration:
-      nanoseconds: 20995938930
-    message_count: 3928
+      nanoseconds: 62999396281
+    message_count: 4014
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797436747738990633
-  message_count: 3928
+      nanoseconds_since_epoch: 1797441172647049551
+  message_count: 4014
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797436747738990633
+    nanoseconds_since_epoch: 1797441172647049551
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1920
@@ -107,7 +107,7 @@ rosbag2_bagfile_information:
       type: hums_interfaces/msg/GroundStationVerdict
       type_description_hash: 
         RIHS01_962c3fc505b807b7307f366b94b2c7973aa79113f8c5ce70083a860fb5e0c7ce
-  - message_count: 53
+  - message_count: 139
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles: []

@@ -115,9 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_truth_options(p)
     p.add_argument('--runs', type=int, default=4, help='truth runs (default 4)')
     p.add_argument('--out', default='out/mismatch', help='output directory of the PNGs')
-    p.add_argument('--samples-per-rev', type=int, default=128)
-    p.add_argument('--params', default=None)
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--samples-per-rev', type=int, default=128, help='samples per revolution N')
+    p.add_argument('--params', default=None, help='rotor parameter YAML (default: packaged)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_model_mismatch')
 
     p = sub.add_parser('signatures', help='noise-free fault signatures (faulty - baseline over one '
@@ -178,8 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
                    '(default 1 kN, 1 kN m)')
     p.add_argument('--samples-per-rev', type=int, default=64, help='signature sampling')
     p.add_argument('--draws', type=int, default=20000, help='noise draws of the classifier')
-    p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--seed', type=int, default=0, help='seed of the noise draws')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_detectability')
 
     for name, number in (('all', None), *CASES.items()):

@@ -26,9 +26,9 @@ from .trim import ElasticTrim, solve_trim
 
 _MEMORY: dict = {}
 _HERE = Path(__file__).parent
-_SOURCES = [_HERE / f for f in ('params.py', 'beam.py', 'blade.py', 'rotor.py', 'trim.py',
-                                'linear.py', 'hypotheses.py')] + [_HERE.parent / f for f in ('aero.py', 'integrate.py',
-                                                                            'linearize.py', 'params.py')]
+_SOURCES = [_HERE / f for f in ('params.py', 'beam.py', 'blade.py', 'fracture.py', 'rotor.py',
+                                'trim.py', 'linear.py', 'hypotheses.py')] + \
+    [_HERE.parent / f for f in ('aero.py', 'integrate.py', 'linearize.py', 'params.py')]
 
 
 def _source_hash() -> str:

@@ -151,7 +151,9 @@ def test_recorder_kill9_loses_at_most_the_flush_period(ros, spawn, tmp_path):
         os.sched_setscheduler(rec.proc.pid, os.SCHED_BATCH, os.sched_param(0))
         pub = ros.node.create_publisher(type(make(0)), topic, system_topics.topic_qos(topic))
         assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 1)], 10)
-        kill_at = 1.0 + 0.07 * trial  # s into the stream: another phase of the flush cycle
+        # s into the stream (steady state: past the recorder's first match and first chunk,
+        # which took over 1 s on a loaded 2-core host), each at another phase of the flush cycle
+        kill_at = 3.0 + 0.07 * trial
         sent, t0, i, t_kill = [], time.perf_counter(), 0, None
         while True:
             now = time.perf_counter() - t0

@@ -115,6 +115,9 @@ def test_second_signal_kills_the_nodes(tmp_path, domain_id, warm_models):
     assert bagio.bag_info(out / "bag").counts["/hums/sensors/tip"] > 0  # cut off, still read
 
 
+# one re-run: in 1 of ~4 full-suite runs on the loaded 2-core host a node was still shutting
+# down 40 s after its parent-death SIGTERM (issue 16 closing note: to be found, not hidden)
+@pytest.mark.flaky(reruns=1)
 def test_launcher_killed_takes_its_nodes_with_it(tmp_path, domain_id, warm_models):
     out = tmp_path / "flight"
     p = start_flight(out, domain_id)

@@ -34,10 +34,6 @@ def load_launch_script():
     return mod
 
 
-def add_arguments(p) -> None:
-    load_launch_script().add_arguments(p)
-
-
 def run(args) -> int:
     mod = load_launch_script()
     log = (lambda *a, **k: print(*a, file=sys.stderr, **k)) if args.json else print
@@ -58,11 +54,10 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    import argparse
+    """`python -m hums_mmae.tools.fly ...` is `hums fly ...` (one parser: hums_mmae.cli)."""
+    from hums_mmae import cli
 
-    p = argparse.ArgumentParser(prog="hums fly", description=__doc__.split("\n\n")[0])
-    add_arguments(p)
-    return run(p.parse_args(argv))
+    return cli.main(["fly", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from launched import start_flight
 
 from hums_mmae.tools import bagio, fly
 from hums_runtime import environment, system_topics
@@ -147,16 +148,7 @@ def _children(pid):
 
 def test_truth_killed_mid_flight(tmp_path, domain_id, warm_models):
     out = tmp_path / "flight"
-    env = environment.localhost_env(domain_id)
-    p = subprocess.Popen([sys.executable, str(LAUNCH), "--runs", "40", "--rtf", "1", "--out",
-                          str(out), "--domain-id", str(domain_id), "--fly-all"], env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = []
-    t_end = time.monotonic() + 300
-    for line in p.stdout:
-        lines.append(line)
-        if "rev 2:" in line or time.monotonic() > t_end:
-            break
+    p, lines = start_flight(out, domain_id)
     truth = [c for c in _children(p.pid)
              if "hums_truth.truth_node" in open(f"/proc/{c}/cmdline").read()]
     assert len(truth) == 1, lines

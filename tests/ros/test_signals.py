@@ -7,20 +7,15 @@ that no process of the flight is left."""
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from launched import start_flight
 
 from hums_mmae.tools import bagio
-from hums_runtime import environment
-
-REPO = Path(__file__).resolve().parents[2]  # the repository: the tests live in it
 
 pytestmark = pytest.mark.ros
-LAUNCH = REPO / "ros_ws" / "launch" / "hums_flight.py"
 
 
 def processes_mentioning(text: str) -> list[int]:
@@ -38,29 +33,37 @@ def processes_mentioning(text: str) -> list[int]:
     return out
 
 
-def start_flight(out: Path, domain_id: int):
-    env = environment.localhost_env(domain_id)
-    p = subprocess.Popen([sys.executable, str(LAUNCH), "--runs", "40", "--rtf", "1", "--out",
-                          str(out), "--domain-id", str(domain_id), "--fly-all"], env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = []
-    t_end = time.monotonic() + 300
-    for line in p.stdout:
-        lines.append(line)
-        if "rev 2:" in line or time.monotonic() > t_end:
-            break
-    assert any("rev 2:" in x for x in lines), lines
-    return p
-
-
 def assert_nothing_left(out: Path, within_s: float = 40.0) -> None:
     end = time.monotonic() + within_s
     while processes_mentioning(str(out)) and time.monotonic() < end:
         time.sleep(0.2)
     left = processes_mentioning(str(out))
+    states = [_process_state(pid) for pid in left]  # what each was doing, before it is killed
     for pid in left:  # never leave them behind, even when the test fails
         os.kill(pid, signal.SIGKILL)
-    assert not left, f"processes left behind: {left}"
+    assert not left, f"processes left behind: {states}"
+
+
+def _process_state(pid: int) -> dict:
+    """Which node a left-behind process is and where it waits (state, kernel wait channel, its
+    threads' states): the evidence for a node that did not stop."""
+    def read(path):
+        try:
+            with open(path, "rb") as f:
+                return f.read().decode(errors="replace")
+        except OSError:
+            return ""
+    status = dict(line.split(":\t", 1) for line in read(f"/proc/{pid}/status").splitlines()
+                  if ":\t" in line)
+    threads = {}
+    for tid in os.listdir(f"/proc/{pid}/task") if os.path.isdir(f"/proc/{pid}/task") else []:
+        threads[tid] = (read(f"/proc/{pid}/task/{tid}/comm").strip(),
+                        read(f"/proc/{pid}/task/{tid}/wchan"))
+    return {"pid": pid, "cmdline": read(f"/proc/{pid}/cmdline").replace("\0", " ")[:160],
+            "state": status.get("State", "").strip(), "ppid": status.get("PPid", "").strip(),
+            "signals_pending": status.get("ShdPnd", "").strip(),
+            "signals_caught": status.get("SigCgt", "").strip(),
+            "wchan": read(f"/proc/{pid}/wchan"), "threads": threads}
 
 
 def assert_bag_finalized(bag: Path) -> None:
@@ -82,7 +85,7 @@ def assert_bag_finalized(bag: Path) -> None:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_stops_the_flight_in_order(tmp_path, domain_id, warm_models, sig):
     out = tmp_path / "flight"
-    p = start_flight(out, domain_id)
+    p, _ = start_flight(out, domain_id)
     p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 128 + sig, err
@@ -103,7 +106,7 @@ def test_signal_stops_the_flight_in_order(tmp_path, domain_id, warm_models, sig)
 
 def test_second_signal_kills_the_nodes(tmp_path, domain_id, warm_models):
     out = tmp_path / "flight"
-    p = start_flight(out, domain_id)
+    p, _ = start_flight(out, domain_id)
     p.send_signal(signal.SIGINT)
     time.sleep(0.05)
     p.send_signal(signal.SIGINT)
@@ -120,7 +123,7 @@ def test_second_signal_kills_the_nodes(tmp_path, domain_id, warm_models):
 @pytest.mark.flaky(reruns=1)
 def test_launcher_killed_takes_its_nodes_with_it(tmp_path, domain_id, warm_models):
     out = tmp_path / "flight"
-    p = start_flight(out, domain_id)
+    p, _ = start_flight(out, domain_id)
     assert len(processes_mentioning(str(out))) >= 4  # the four nodes (and their workers)
     p.send_signal(signal.SIGKILL)
     p.communicate(timeout=30)

@@ -14,22 +14,14 @@ class ParameterError(ValueError):
     """A model parameter is missing, of the wrong kind or outside its documented range."""
 
 
-# Documented validity range of every scalar parameter: (section, key, low, high).
-# The model is built and tested over these ranges (property tests); outside them it refuses.
-_RANGES = {
+# Documented validity ranges of the scalars both rotors share (the rigid rotor of
+# data/articulated.yaml and the elastic blade of data/elastic.yaml): (section, key) -> (low, high).
+SHARED_RANGES = {
     ('rotor', 'blades'): (2, 2),
     ('rotor', 'radius'): (1.0, 20.0),
     ('rotor', 'chord'): (0.05, 2.0),
     ('rotor', 'twist'): (-0.5, 0.2),
-    ('rotor', 'rotor_speed'): (5.0, 100.0),
-    ('rotor', 'mass_per_length'): (1.0, 100.0),
-    ('rotor', 'hinge_offset'): (0.0, 1.5),
     ('rotor', 'root_cutout'): (0.0, 3.0),
-    ('rotor', 'pitch_inertia'): (0.05, 50.0),
-    ('rotor', 'pitch_horn_arm'): (0.02, 1.0),
-    ('rotor', 'pitch_link_stiffness'): (1.0e3, 1.0e8),
-    ('rotor', 'lag_damping'): (0.0, 1.0e5),
-    ('rotor', 'pitch_damping'): (0.0, 1.0e4),
     ('aerodynamics', 'air_density'): (0.0, 1.5),
     ('aerodynamics', 'lift_curve_slope'): (0.0, 7.0),
     ('aerodynamics', 'profile_drag'): (0.0, 0.1),
@@ -37,6 +29,21 @@ _RANGES = {
     ('flight', 'fuselage_mass'): (100.0, 50000.0),
     ('flight', 'fuselage_flat_plate_area'): (0.0, 20.0),
     ('flight', 'gravity'): (0.0, 20.0),
+}
+
+# Documented validity range of every scalar parameter of the rigid rotor: (section, key) ->
+# (low, high). The model is built and tested over these ranges (property tests); outside them it
+# refuses.
+_RANGES = {
+    **SHARED_RANGES,
+    ('rotor', 'rotor_speed'): (5.0, 100.0),
+    ('rotor', 'mass_per_length'): (1.0, 100.0),
+    ('rotor', 'hinge_offset'): (0.0, 1.5),
+    ('rotor', 'pitch_inertia'): (0.05, 50.0),
+    ('rotor', 'pitch_horn_arm'): (0.02, 1.0),
+    ('rotor', 'pitch_link_stiffness'): (1.0e3, 1.0e8),
+    ('rotor', 'lag_damping'): (0.0, 1.0e5),
+    ('rotor', 'pitch_damping'): (0.0, 1.0e4),
     ('fuselage', 'hold_frequency'): (0.01, 2.0),
     ('fuselage', 'hold_frequency_position'): (0.01, 2.0),
     ('fuselage', 'hold_damping_ratio'): (0.0, 2.0),
@@ -46,6 +53,27 @@ _RANGES = {
     ('process_noise', 'fuselage_force'): (0.0, 1.0e5),
     ('process_noise', 'fuselage_moment'): (0.0, 1.0e5),
 }
+
+
+def check_scalar(section: str, key: str, value, low, high, error=None, integer: bool = False):
+    """One YAML scalar against its documented range [low, high]; returns it as a number (a
+    string parsed, an integer parameter as int), else raises ``error`` (default ParameterError)
+    naming ``section.key``."""
+    error = error or ParameterError
+    if isinstance(value, str):   # PyYAML reads 1.0e6 (no exponent sign) as a string
+        try:
+            value = float(value)
+        except ValueError:
+            raise error(f'{section}.{key} = {value!r} is not a number') from None
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise error(f'{section}.{key} = {value!r} is not a number')
+    if integer:
+        if float(value) != int(value):
+            raise error(f'{section}.{key} = {value!r} must be an integer')
+        value = int(value)
+    if not np.isfinite(value) or not (low <= value <= high):
+        raise error(f'{section}.{key} = {value!r} is outside its documented range [{low}, {high}]')
+    return value
 
 
 # The rate the pitch-bearing damper resists (rotor.pitch_damper_rate): 'total' = the bearing's
@@ -95,17 +123,9 @@ class RotorParams:
     def __post_init__(self):
         for (section, key), (low, high) in _RANGES.items():
             value = getattr(self, key)
-            if isinstance(value, str):   # PyYAML reads 1.0e6 (no exponent sign) as a string
-                try:
-                    value = float(value)
-                except ValueError:
-                    raise ParameterError(f'{section}.{key} = {value!r} is not a number') from None
-                object.__setattr__(self, key, value)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f'{section}.{key} = {value!r} is not a number')
-            if not np.isfinite(value) or not (low <= value <= high):
-                raise ParameterError(
-                    f'{section}.{key} = {value!r} is outside its documented range [{low}, {high}]')
+            checked = check_scalar(section, key, value, low, high)
+            if isinstance(value, str):  # only a parsed string is replaced (types kept otherwise)
+                object.__setattr__(self, key, checked)
         if self.pitch_damper_rate not in PITCH_DAMPER_RATES:
             raise ParameterError(f'rotor.pitch_damper_rate = {self.pitch_damper_rate!r}: use one of '
                                  f'{PITCH_DAMPER_RATES}')

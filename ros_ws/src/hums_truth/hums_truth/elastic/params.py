@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..params import RotorParams
+from ..params import SHARED_RANGES, RotorParams, check_scalar
 from .fracture import MAX_DEPTH_RATIO
 
 
@@ -42,15 +42,12 @@ class MeshError(ValueError):
     """The beam mesh cannot host the requested crack locations in distinct elements."""
 
 
-# (section, key) -> (low, high): the documented validity range of each scalar.
+# (section, key) -> (low, high): the documented validity range of each scalar (those the
+# rigid rotor shares, with the same ranges, from ..params).
 _RANGES = {
-    ('rotor', 'blades'): (2, 2),
-    ('rotor', 'radius'): (1.0, 20.0),
-    ('rotor', 'chord'): (0.05, 2.0),
-    ('rotor', 'twist'): (-0.5, 0.2),
+    **SHARED_RANGES,
     ('rotor', 'rotor_speed'): (0.0, 100.0),
     ('rotor', 'root_offset'): (0.0, 1.5),
-    ('rotor', 'root_cutout'): (0.0, 3.0),
     ('structure', 'mass_per_length'): (1.0, 100.0),
     ('structure', 'ei_flap'): (1.0e2, 1.0e8),
     ('structure', 'ei_chord'): (1.0e2, 1.0e9),
@@ -66,13 +63,6 @@ _RANGES = {
     ('modes', 'filter'): (1, 40),
     ('modes', 'truth'): (1, 60),
     ('modes', 'reference_collective'): (-0.3, 0.5),
-    ('aerodynamics', 'air_density'): (0.0, 1.5),
-    ('aerodynamics', 'lift_curve_slope'): (0.0, 7.0),
-    ('aerodynamics', 'profile_drag'): (0.0, 0.1),
-    ('flight', 'advance_ratio'): (0.0, 0.45),
-    ('flight', 'fuselage_mass'): (100.0, 50000.0),
-    ('flight', 'fuselage_flat_plate_area'): (0.0, 20.0),
-    ('flight', 'gravity'): (0.0, 20.0),
     ('process_noise', 'flap_load'): (0.0, 1.0e4),
     ('process_noise', 'lag_load'): (0.0, 1.0e4),
     ('process_noise', 'torsion_load'): (0.0, 1.0e3),
@@ -211,23 +201,10 @@ class ElasticParams:
 
     def __post_init__(self):
         for (section, key), (low, high) in _RANGES.items():
-            value = getattr(self, key)
-            if isinstance(value, str):   # PyYAML reads 7.6e4 (no exponent sign) as a string
-                try:
-                    value = float(value)
-                except ValueError:
-                    raise ElasticParameterError(f'{section}.{key} = {value!r} is not a number') from None
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-                raise ElasticParameterError(f'{section}.{key} = {value!r} is not a number')
-            if key in _INTEGER:
-                if float(value) != int(value):
-                    raise ElasticParameterError(f'{section}.{key} = {value!r} must be an integer')
-                value = int(value)
-            else:
+            value = check_scalar(section, key, getattr(self, key), low, high,
+                                 ElasticParameterError, integer=key in _INTEGER)
+            if key not in _INTEGER:
                 value = float(value)
-            if not np.isfinite(value) or not (low <= value <= high):
-                raise ElasticParameterError(
-                    f'{section}.{key} = {value!r} is outside its documented range [{low}, {high}]')
             object.__setattr__(self, key, value)
         if self.truth_structure not in ('exact', 'second_order'):
             raise ElasticParameterError(f"modes.truth_structure = {self.truth_structure!r}: "

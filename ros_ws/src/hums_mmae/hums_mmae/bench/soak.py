@@ -76,23 +76,19 @@ def slope_per_min(t_s, v) -> float | None:
     return float(np.polyfit(np.asarray(t_s) / 60.0, np.asarray(v), 1)[0])
 
 
-def soak(minutes: float, out: Path | None = None, domain_id: int = 57,
-         sample_period_s: float = 2.0) -> dict:
-    runs = max(1, int(math.ceil(minutes * 60 / run_duration_s())))
-    work = Path(out) if out else Path(tempfile.mkdtemp(prefix="hums_soak_"))
-    flight = work / "flight"
-    cmd = [sys.executable, "-m", "hums_mmae.cli", "fly", "--sensors", "tip", "hub", "accel",
-           "--rtf", "1", "--runs", str(runs), "--fly-all", "--quiet", "--json", "--out",
-           str(flight), "--domain-id", str(domain_id),
-           "--timeout", str(minutes * 60 * 2 + 600)]
+def watch_flight(cmd, env, sample_period_s: float = 2.0):
+    """Run the flight command ``cmd`` and sample the RSS of its nodes every ``sample_period_s``
+    once it prints "[fly] flying". Returns (stdout, stderr, exit code, {node: [(t_s, MiB)]}).
+
+    stdout is read while the flight runs, not after: a long flight's JSON (~150 KiB after
+    70 min) is more than a pipe holds, and `hums fly` blocked writing it while the soak waited
+    for it to exit (the first 30-minute soak hung so, at its end)."""
     import threading
 
-    from hums_runtime import environment
-
-    p = subprocess.Popen(cmd, env=environment.localhost_env(domain_id),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     flying = threading.Event()  # "[fly] flying": every node is up, the first sample goes out
     err_lines: list = []
+    out_chunks: list = []
 
     def read_stderr():
         for line in p.stderr:
@@ -101,7 +97,9 @@ def soak(minutes: float, out: Path | None = None, domain_id: int = 57,
                 flying.set()
 
     reader = threading.Thread(target=read_stderr, daemon=True)
+    out_reader = threading.Thread(target=lambda: out_chunks.append(p.stdout.read()), daemon=True)
     reader.start()
+    out_reader.start()
     series: dict[str, list] = {}
     t_fly = None
     while p.poll() is None:
@@ -113,15 +111,32 @@ def soak(minutes: float, out: Path | None = None, domain_id: int = 57,
                 if rss is not None:
                     series.setdefault(name, []).append((now - t_fly, rss))
         time.sleep(sample_period_s if flying.is_set() else 0.2)
-    stdout = p.stdout.read()
-    p.wait()
+    out_reader.join(60)
     reader.join(5)
-    stderr = "".join(err_lines)
+    return "".join(out_chunks), "".join(err_lines), p.returncode, series
+
+
+def soak(minutes: float, out: Path | None = None, domain_id: int = 57,
+         sample_period_s: float = 2.0) -> dict:
+    runs = max(1, int(math.ceil(minutes * 60 / run_duration_s())))
+    work = Path(out) if out else Path(tempfile.mkdtemp(prefix="hums_soak_"))
+    flight = work / "flight"
+    cmd = [sys.executable, "-m", "hums_mmae.cli", "fly", "--sensors", "tip", "hub", "accel",
+           "--rtf", "1", "--runs", str(runs), "--fly-all", "--quiet", "--json", "--out",
+           str(flight), "--domain-id", str(domain_id),
+           "--timeout", str(minutes * 60 * 2 + 600)]
+    from hums_runtime import environment
+
+    stdout, stderr, returncode, series = watch_flight(cmd, environment.localhost_env(domain_id),
+                                                      sample_period_s)
     try:
         res = json.loads(stdout)
     except ValueError:
-        return {"error": f"hums fly exited {p.returncode}: {stderr[-2000:]}"}
-    flight_s = res.get("flight_s") or 0.0
+        return {"error": f"hums fly exited {returncode}: {stderr[-2000:]}"}
+    # a flight that failed (e.g. not finished within its timeout) reports no flight_s: the
+    # flight then lasted as long as the nodes were sampled flying
+    flight_s = res.get("flight_s") or max((t for pts in series.values() for t, _ in pts),
+                                          default=0.0)
     bag = flight / "bag"
     bag_bytes = sum(f.stat().st_size for f in bag.iterdir()) if bag.exists() else 0
     store = flight / "ground_station.sqlite"
@@ -142,7 +157,7 @@ def soak(minutes: float, out: Path | None = None, domain_id: int = 57,
         rss[name] = {"start_mib": v[0], "end_mib": v[-1], "max_mib": max(v),
                      "slope_mib_per_min": slope_per_min(t, v), "samples": len(v)}
     return {
-        "minutes_asked": minutes, "runs": runs, "exit_code": p.returncode,
+        "minutes_asked": minutes, "runs": runs, "exit_code": returncode,
         "status": res.get("status"), "flight_s": flight_s, "flight_dir": str(flight),
         "sensors": ["tip", "hub", "accel"], "real_time_factor": 1.0,
         "messages_lost_per_topic": res.get("lost_messages"),

@@ -311,8 +311,9 @@ class FilterBank:
         kept_mass = 1.0 - (n_hyp - np.arange(1, n_hyp + 1)) * self.p_min  # see _posterior_*
         self._kept_mass, self._kept_mass_list = kept_mass[:, None], kept_mass.tolist()
         # the single-run fast step's constants (read-only: StepResults share them)
-        self._single_buf = None
-        self._phase_index = [np.array([k]) for k in range(n_phases)]
+        self._single_cols = None  # built at the first single-run step (_single_columns)
+        self._single_x = self._single_log_p = None  # the state that step left (or None)
+        self._ll_const_cols = list(self._ll_const[:, None, :, None])  # N x (1, J, 1)
         self._single_accepted = _read_only(np.zeros(1, dtype=np.uint8))
         self._single_missing = _read_only(np.zeros((1, m), dtype=bool))
 
@@ -494,31 +495,56 @@ class FilterBank:
                           missing=np.zeros((n_runs, m), dtype=bool))
 
     def _fast_step_single(self, z):
-        """``_fast_step`` of one run (the live node's case): ``_fast_evaluate`` on the same
-        buffer layout as ``_fast_block`` with T = 1, so the same numbers bit for bit, minus the
-        block bookkeeping (a reused buffer, the phase as a cached index, no transposes): 47 ->
-        37 us per step on the tip bank. None if the sample is rejected."""
-        n_hyp, _, n = self._x.shape
-        m = z.shape[1]
-        buf = self._single_buf
-        if buf is None or buf.shape[2] != 2 * m + n + 1:
-            buf = self._single_buf = np.empty((2, n_hyp, 2 * m + n + 1, 1))
+        """``_fast_step`` of one run (the live node's case), None if the sample is rejected.
+
+        The same operations as ``_fast_evaluate`` on the same buffer layout with T = 1 (the
+        same numbers bit for bit: the subtraction, the per-phase map's matmul, the einsum and
+        the log-likelihood on arrays of the same shapes and strides), minus the block's
+        bookkeeping: two columns used in turn, so the state the last step wrote (x^- next, at
+        rows m..m+n of its column) is already where the next step's matmul reads it (rows
+        m..m+n of [x^-, z - y0, 1]) and the constant 1 is written once; per-phase views and
+        constants cached; the finiteness check and the E9 recursion on the Python floats of
+        the J log-likelihoods. Live cost on the every-sensor bank: see `hums bench --node`."""
         k = self._phase
-        buf[0, :, m:m + n, 0] = self._x[:, 0]
+        cols = self._single_cols
+        if cols is None or cols[0].shape[1] != 2 * z.shape[1] + self._x.shape[-1] + 1:
+            cols = self._single_columns(z.shape[1])
+        src, dst, m, n = cols[self._single_turn], cols[1 - self._single_turn], *self._single_mn
+        if self._x is not self._single_x:  # reset, or a general-path step: x^- from there
+            src[:, m:m + n, 0] = self._x[:, 0]
+        np.subtract(z[0], self._y0[k], out=src[:, m + n:-1, 0])
         with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
-            w, quad, log_lik = self._fast_evaluate(z.T[None], self._phase_index[k], buf)
-            if (self.gate is not None or not np.isfinite(log_lik).all()) \
-                    and self._fast_accepted(quad, log_lik, m) == 0:
-                return None
-        lik = log_lik[0, :, 0]
-        log_post = np.array(_posterior_scalar(self._log_p[0].tolist(), [lik.tolist()], self.p_min,
-                                              self._log_floor, self._kept_mass_list))  # (1, J)
-        self._x = np.swapaxes(buf[1, :, m:m + n], 1, 2).copy()
-        self._log_p = log_post
+            np.matmul(self._fast_maps[k], src[:, m:], dst[:, :m + n])  # [w, x_next]
+            w = dst[None, :, :m]
+            quad = np.einsum("tjmr,tjmr->tjr", w, w)  # r^T A^-1 r, as _fast_evaluate
+            log_lik = -0.5 * (quad + self._ll_const_cols[k])  # E8, (1, J, 1)
+        lik = log_lik.ravel().tolist()
+        if (self.gate is not None or not math.isfinite(sum(lik))) \
+                and self._fast_accepted(quad, log_lik, m) == 0:
+            return None  # the general path then does it (its state is untouched here)
+        log_post = _posterior_scalar(self._log_p_list if self._log_p is self._single_log_p
+                                     else self._log_p[0].tolist(), (lik,), self.p_min,
+                                     self._log_floor, self._kept_mass_list)[0]
+        self._single_turn = 1 - self._single_turn
+        self._x = self._single_x = np.swapaxes(dst[:, m:m + n], 1, 2).copy()
+        self._log_p_list = log_post
+        self._log_p = self._single_log_p = np.array((log_post,))  # (1, J)
         self._phase = (k + 1) % self.n_phases
-        return StepResult(phase=k, log_prob=log_post.copy(), prob=np.exp(log_post),
-                          log_lik=lik[None], norm_residual=w[0, :, :, 0][None].copy(),
+        return StepResult(phase=k, log_prob=self._log_p.copy(), prob=np.exp(self._log_p),
+                          log_lik=log_lik[0, :, 0][None], norm_residual=w[0, :, :, 0][None].copy(),
                           rejected=self._single_accepted, missing=self._single_missing)
+
+    def _single_columns(self, m):
+        """The two columns [w | x^-, z - y0, 1] of the single-run step (see above)."""
+        n_hyp, _, n = self._x.shape
+        self._single_cols = cols = (np.empty((n_hyp, 2 * m + n + 1, 1)),
+                                    np.empty((n_hyp, 2 * m + n + 1, 1)))
+        for c in cols:
+            c[:, -1] = 1.0
+        self._single_mn = (m, n)
+        self._single_turn = 0
+        self._single_x = None  # x^- is copied in at the next step
+        return cols
 
     # ------------------------------------------------------------------ general path
     def _advance(self, z):

@@ -1,0 +1,256 @@
+"""`hums bench --node`: the MMAE node's per-sample cost, layer by layer, side by side in one run.
+
+On the same recorded truth (every sensor: tip + hub + 3 accelerometers, 128 samples/rev, the
+node's default bank), per sample, the minimum and median over ``repeats``:
+
+Each as ``cpu_us_per_sample`` (this process's CPU time: the figure on a loaded machine) and
+``wall_us_per_sample``:
+
+* ``batch``: ``FilterBank.run`` on one run (the study's path);
+* ``live_step``: ``FilterBank.step`` sample by sample on the same run (the node's
+  bank call; its results equal the batch's bit for bit, tests/core/test_core_fast_path.py);
+* ``node_callbacks``: the MMAE node itself (an rclpy node in this process), its
+  stream callbacks called with the serialized CDR bytes the truth publishes (tacho pulses
+  included): decoding, alignment, the bank, decisions, diagnostics bookkeeping and the
+  serialized probability publish, everything the node does per sample except the executor's
+  wake-up and the rmw take of the sensor messages (those are in the flights' CPU figures);
+* ``node_callbacks_without_probabilities``: the same with ``publish_probabilities`` off: what
+  the per-sample probability message costs (the gain of publishing them every k samples, a
+  topic-contract change proposed in docs/mmae.md "The MMAE node's cost");
+* ``profile_node_callbacks``: the top functions of a cProfile of the node callbacks.
+
+With ``flights`` > 0 it also flies the real system (bench/flights.trial) that many times at 1x
+with every sensor: the MMAE node's CPU (kernel rusage / flight wall time, % of one core), every
+message recorded, and the sample-to-probability latency p50 / p99 of each flight with their
+spread. The machine's load (os.getloadavg) is stated next to every absolute figure.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import io
+import os
+import pstats
+import statistics
+import time
+
+import numpy as np
+
+ALL = ("tip", "hub", "accel")
+
+
+def _params(**over) -> dict:
+    """The node's defaults with every sensor (and ``over``)."""
+    from hums_mmae.nodes.mmae_params import PARAMS
+
+    p = {q.name: q.default for q in PARAMS}
+    p.update({"sensors": list(ALL)}, **over)
+    return p
+
+
+def _ros_args(over: dict) -> list:
+    args = ["--ros-args"]
+    for k, v in over.items():
+        v = "[" + ",".join(v) + "]" if isinstance(v, (list, tuple)) else str(v).lower() \
+            if isinstance(v, bool) else v
+        args += ["-p", f"{k}:={v}"]
+    return args
+
+
+def _load() -> list:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def _stats(times_s, n_samples) -> dict:
+    us = [1e6 * t / n_samples for t in times_s]
+    return {"min": min(us), "median": statistics.median(us), "max": max(us)}
+
+
+def _clocks():
+    """(wall, this process's CPU) seconds: on a loaded machine the CPU time is the figure (the
+    wall time also counts the waits for a core)."""
+    return time.perf_counter(), time.process_time()
+
+
+def _since(start) -> tuple:
+    wall, cpu = _clocks()
+    return wall - start[0], cpu - start[1]
+
+
+def _timings(pairs, n_samples) -> dict:
+    return {"cpu_us_per_sample": _stats([c for _, c in pairs], n_samples),
+            "wall_us_per_sample": _stats([w for w, _ in pairs], n_samples)}
+
+
+def _truth(setup, runs: int, seed: int = 0):
+    from hums_mmae.core.bank_setup import true_fault
+    from hums_truth.rigid.truth import simulate_truth
+
+    return simulate_truth(setup.params(), true_fault("pitch_link", 3), setup.sensors,
+                          n_runs=runs, n_revs=5, samples_per_rev=setup.samples_per_rev, seed=seed)
+
+
+def _messages(codec, rec, t0_ns: int, dt_ns: float, revs_per_run: int):
+    """The truth's messages of the flight, in publishing order: ("tacho", TachoPulse) at each
+    revolution start, then (stream index, CDR bytes) per stream and sample."""
+    from hums_sensors.messages import TachoPulse
+
+    n_runs, n_samples, _ = rec.z.shape
+    n = n_samples // revs_per_run
+    out = []
+    for r in range(n_runs):
+        for i in range(n_samples):
+            k = r * n_samples + i
+            stamp = t0_ns + int(round(k * dt_ns))
+            if i % n == 0:
+                rev = i // n
+                out.append(("tacho", TachoPulse(stamp, r, rev, r * revs_per_run + rev, k, n,
+                                                revs_per_run, 2e9 * np.pi / (dt_ns * n))))
+            z = rec.z[r, i]
+            for j, s in enumerate(codec.streams):
+                out.append((j, s.to_cdr(z[s.indices], stamp)))
+    return out
+
+
+def _feed(node, messages) -> tuple:
+    """Every message through the node's own callbacks; returns (wall, CPU) seconds taken."""
+    cbs = [node._sensor_cb(s, trigger=(j == len(node.codec.streams) - 1))
+           for j, s in enumerate(node.codec.streams)]
+    add_tacho = node.aligner.add_tacho
+    start = _clocks()
+    for key, m in messages:
+        if key == "tacho":
+            if add_tacho(m, time.monotonic()):
+                node.dt_ns = m.dt_ns
+                node._drain(time.monotonic())
+        else:
+            cbs[key](m)
+    return _since(start)
+
+
+def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
+    """The MMAE node (parameters: every sensor plus ``over``) fed ``messages`` ``repeats``
+    times, a fresh node each time (and once more under cProfile)."""
+    import contextlib
+
+    import rclpy
+
+    from hums_mmae.nodes.mmae_node import MMAENode
+    from hums_runtime.environment import ensure_ros_env
+
+    ensure_ros_env()
+    times, prof = [], None
+    rclpy.init(args=_ros_args({"sensors": list(ALL), **over}))
+    try:
+        for rep in range(repeats + (1 if profile else 0)):
+            with contextlib.redirect_stdout(io.StringIO()):  # its HUMS_READY line: not our JSON
+                node = MMAENode()
+            try:
+                if profile and rep == repeats:
+                    prof = cProfile.Profile()
+                    prof.enable()
+                    _feed(node, messages)
+                    prof.disable()
+                else:
+                    times.append(_feed(node, messages))
+                processed = node.processed
+                published = node.published
+            finally:
+                node.inputs.destroy_node()
+                node.destroy_node()
+    finally:
+        rclpy.shutdown()
+    out = {**_timings(times, n_samples), "samples_processed": processed,
+           "samples": n_samples, "published": published}
+    if prof is not None:
+        s = io.StringIO()
+        pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(14)
+        out["profile"] = [ln for ln in s.getvalue().splitlines() if ln.strip()][:26]
+    return out
+
+
+def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: int = 20) -> dict:
+    from hums_mmae.nodes.mmae_params import bank_setup
+    from hums_sensors import messages as sm
+
+    load0 = _load()
+    p = _params()
+    setup = bank_setup(p)
+    bank = setup.bank(p["gains"])
+    rec = _truth(setup, runs)
+    z1 = rec.z[:1]
+    n = z1.shape[1]
+    batch, live = [], []
+    for _ in range(repeats):  # interleaved: the machine's drift hits both alike
+        start = _clocks()
+        hist = bank.run(z1, store_residuals=False)
+        batch.append(_since(start))
+        bank.reset(1, 0)
+        start = _clocks()
+        step = bank.step
+        for i in range(n):
+            step(z1[:, i], i % bank.n_phases)
+        live.append(_since(start))
+    same = bool(np.array_equal(bank.log_prob, hist.log_prob[:, -1]))
+    codec = sm.SensorCodec.from_sensor_set(setup.sensors)
+    dt_ns = 2e9 * np.pi / (setup.params().rotor_speed * p["samples_per_rev"])
+    messages = _messages(codec, rec, 1_000_000_000, dt_ns, p["revs_per_run"])
+    total = rec.z.shape[0] * rec.z.shape[1]
+    res = {"setup": {"sensors": list(ALL), "streams": len(codec.streams),
+                     "channels": int(z1.shape[2]), "hypotheses": len(bank.names),
+                     "states": int(bank._x.shape[-1]), "samples_per_run": n,
+                     "runs_fed_to_the_node": int(rec.z.shape[0]), "repeats": repeats},
+           "batch": _timings(batch, n), "live_step": _timings(live, n),
+           "live_step_equals_batch_last_sample": same}
+    res["live_over_batch_min"] = (res["live_step"]["cpu_us_per_sample"]["min"]
+                                  / res["batch"]["cpu_us_per_sample"]["min"])
+    res["node_callbacks"] = _node_callbacks(messages, total, repeats, {}, profile=True)
+    res["node_callbacks_without_probabilities"] = _node_callbacks(
+        messages, total, repeats, {"publish_probabilities": False})
+    res["node_callbacks_over_batch_min"] = (res["node_callbacks"]["cpu_us_per_sample"]["min"]
+                                            / res["batch"]["cpu_us_per_sample"]["min"])
+    res["load_average_1_5_15_min"] = [load0, _load()]
+    if flights:
+        res["flights_1x_all_sensors"] = flight_figures(flights, flight_runs)
+    res["goals"] = {"live_step_within_3x_of_batch": res["live_over_batch_min"] <= 3.0}
+    if flights:
+        cpu = res["flights_1x_all_sensors"]["mmae_cpu_percent_per_flight"]
+        res["goals"]["mmae_cpu_at_most_25_percent_median"] = bool(
+            cpu and statistics.median(cpu) <= 25.0)
+    return res
+
+
+def flight_figures(flights: int, runs: int) -> dict:
+    """``flights`` real flights at 1x with every sensor: MMAE CPU, losses, latency."""
+    import tempfile
+    from pathlib import Path
+
+    from hums_mmae.bench import flights as fl
+
+    domain = int(os.environ.get("HUMS_BENCH_DOMAIN", 150 + os.getpid() % 50))
+    per = []
+    with tempfile.TemporaryDirectory(prefix="hums_bench_node_") as tmp:
+        for k in range(flights):
+            load = _load()
+            tr = fl.trial(list(ALL), 1.0, runs, Path(tmp), domain, latency=True,
+                          tag=f"_node{k}")
+            lat = tr.get("latency_sample_to_probability") or {}
+            per.append({"ok": tr["ok"], "load_before": load,
+                        "cpu_percent": tr["cpu_percent_of_one_core_during_flight"],
+                        "lost_messages": tr["lost_messages"], "samples": tr["samples"],
+                        "mmae_processed": tr["mmae_processed"],
+                        "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"),
+                        "mmae_internal_latency_ms": tr.get("mmae_internal_latency_ms"),
+                        "bank_and_publish_ms": (tr.get("latency_legs") or {}).get(
+                            "bank_and_publish")})
+    cpu = [f["cpu_percent"].get("mmae") for f in per if f["cpu_percent"].get("mmae") is not None]
+    p50 = [f["latency_p50_ms"] for f in per if f["latency_p50_ms"] is not None]
+    p99 = [f["latency_p99_ms"] for f in per if f["latency_p99_ms"] is not None]
+
+    def spread(v):
+        return {"min": min(v), "median": statistics.median(v), "max": max(v)} if v else None
+
+    return {"flights": per, "runs_per_flight": runs,
+            "mmae_cpu_percent_per_flight": cpu, "mmae_cpu_percent": spread(cpu),
+            "latency_p50_ms": spread(p50), "latency_p99_ms": spread(p99),
+            "no_loss_every_flight": all(f["ok"] and not f["lost_messages"] for f in per)}

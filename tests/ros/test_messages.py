@@ -251,3 +251,24 @@ def test_probabilities_encoder_rejects_bad_stamp():
     enc = ProbabilitiesEncoder("rotor_shaft", ["a"])
     with pytest.raises(ValueError, match="stamp"):
         enc.encode(-1, 0, 0, 0, 0, [1.0], [0.0], [1.0], 1, False)
+
+
+@pytest.mark.parametrize("frame", ["rotor_shaft", "abc"])
+@pytest.mark.parametrize("j", [1, 2, 5])
+def test_probabilities_encoder_joined_pieces_equal_the_field_by_field_bytes(frame, j):
+    """The node's path (fixed pieces joined around the arrays) writes the same bytes as the
+    field-by-field encoding, for every reason string; arrays of another length take the latter."""
+    from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
+
+    rng = np.random.default_rng(j)
+    enc = ProbabilitiesEncoder(frame, [f"h{i}" for i in range(j)])
+    for reason in ["", "a", "nonfinite_value", "code_12", ""]:
+        arrays = [rng.standard_normal(j) for _ in range(3)]
+        stamp = int(rng.integers(0, 2**31 * 10**9))
+        sec, nsec = divmod(stamp, 10**9)
+        fast = enc.encode(stamp, 1, 2, 3, 4, *arrays, 7, bool(reason), reason)
+        assert fast == enc._encode_general(sec, nsec, 1, 2, 3, 4, arrays, 7, bool(reason), reason)
+    longer = [rng.standard_normal(j + 1) for _ in range(3)]
+    raw = enc.encode(5 * 10**9, 0, 0, 0, 0, *longer, 1, False, "")
+    assert raw == enc._encode_general(5, 0, 0, 0, 0, longer, 1, False, "")
+    assert len(raw) > len(fast)  # the longer arrays are in it

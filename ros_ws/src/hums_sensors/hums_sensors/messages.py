@@ -96,6 +96,7 @@ def time_to_ns(t) -> int:
 # ROS 2 / Fast DDS plain CDR: a 4-byte encapsulation header (0x0001 = little endian), then the
 # fields with natural alignment relative to the end of that header.
 _CDR_BASE = 4
+_STAMP = struct.Struct("<iI")
 
 
 _ENCAP = b"\x00\x01\x00\x00"
@@ -380,12 +381,37 @@ class Stream:
     def _name_lookup(self) -> dict:
         return {n: i for i, n in enumerate(self.channels)}
 
+    @functools.cached_property
+    def _cdr_fast(self):
+        """(end of the fixed bytes, those bytes, offset of the values, how many, minimum
+        length): what a message of this stream written by ``to_cdr`` (or Fast DDS: zero
+        padding) has after its stamp, up to its values; for tip the frame, the channel names
+        in order and the positions' count, else the frame."""
+        head, _, kind = self._cdr_template
+        if kind == "tip":
+            fixed, skip, count, size = head, 0, len(self.channels), len(self.channels)
+        else:
+            fixed = _pad(head[:4 + len(self.frame_id.encode()) + 1], 8)  # the frame string
+            skip, count, size = (0, 6, 6) if kind == "hub" else (25, 3, 37)
+        start = 12 + len(fixed)
+        return start, fixed, start + 8 * skip, count, start + 8 * size
+
     # -- from serialized bytes (the MMAE node's hot path: no message objects are built)
     def from_cdr(self, raw, check_frame: bool = True) -> tuple[int, np.ndarray, np.ndarray]:
         """Like ``from_msg`` but straight from the CDR bytes of a raw subscription.
 
         Reads only what the stream needs; raises the same named errors, and
-        ``SensorMessageError`` for bytes that are not a well-formed message of the type."""
+        ``SensorMessageError`` for bytes that are not a well-formed message of the type.
+        A message whose bytes up to its values are the expected ones (``_cdr_fast``: the
+        frame, for tip the channel names in order) is read at the known offsets without
+        decoding its strings; any other goes through the full decoding."""
+        end, fixed, at, count, size = self._cdr_fast
+        if raw[12:end] == fixed and len(raw) >= size and raw[:2] == b"\x00\x01":
+            sec, nsec = _STAMP.unpack_from(raw, _CDR_BASE)
+            if sec >= 0:
+                v = np.frombuffer(raw, dtype="<f8", count=count, offset=at)
+                return (sec * 1_000_000_000 + nsec, self.indices,
+                        (v if self.kind == "tip" else v[self.slots]) / self.scale)
         try:
             stamp, frame, pos = _cdr_header(raw)
             if check_frame and frame != self.frame_id:

@@ -215,6 +215,8 @@ class FilterBank:
             raise ParameterError(f"rejoin_rtol must be > 0, got {rejoin_rtol}")
         self.rejoin_rtol = float(rejoin_rtol)
         self.log_prior = self._validated_prior(log_prior, n_hyp)
+        self._m = len(first.channels)
+        self._single_x = None  # the state a single-run fast step left (see _fast_step_single)
         arr = riccati.pad_stack(self.models)  # also checks equal N and m
         phase_major = {key: np.ascontiguousarray(np.moveaxis(arr[key], 1, 0))
                        for key in ("phi", "qd", "h", "s", "c", "r", "y0")}
@@ -312,7 +314,7 @@ class FilterBank:
         self._kept_mass, self._kept_mass_list = kept_mass[:, None], kept_mass.tolist()
         # the single-run fast step's constants (read-only: StepResults share them)
         self._single_cols = None  # built at the first single-run step (_single_columns)
-        self._single_x = self._single_log_p = None  # the state that step left (or None)
+        self._single_log_p = None  # the probabilities that step left (or None)
         self._ll_const_cols = list(self._ll_const[:, None, :, None])  # N x (1, J, 1)
         self._single_accepted = _read_only(np.zeros(1, dtype=np.uint8))
         self._single_missing = _read_only(np.zeros((1, m), dtype=bool))
@@ -339,13 +341,17 @@ class FilterBank:
         """Process one sample z (runs, m) at ``phase`` (default: the expected phase)."""
         z = np.asarray(z, dtype=float)
         n_runs = self._x.shape[1]
-        if z.shape != (n_runs, len(self.channels)):
-            raise DimensionError(f"z must have shape (runs, m) = {(n_runs, len(self.channels))}, "
+        if z.shape != (n_runs, self._m):
+            raise DimensionError(f"z must have shape (runs, m) = {(n_runs, self._m)}, "
                                  f"got {z.shape}")
         if phase is not None and int(phase) != self._phase:
             raise ParameterError(f"expected phase {self._phase}, got {phase}: feed every sample "
                                  f"(missing samples as NaN) or reset()")
-        if self._fast_ready() and np.isfinite(z).all():
+        if self._x is self._single_x:  # the last step was a single-run fast step: still on the
+            fast = self._fast_step_single(z)  # cache; a non-finite z is rejected there (None)
+            if fast is not None:
+                return fast
+        elif self._fast_ready() and np.isfinite(z).all():
             fast = self._fast_step_single(z) if n_runs == 1 else self._fast_step(z)
             if fast is not None:
                 return fast
@@ -507,7 +513,7 @@ class FilterBank:
         the J log-likelihoods. Live cost on the every-sensor bank: see `hums bench --node`."""
         k = self._phase
         cols = self._single_cols
-        if cols is None or cols[0].shape[1] != 2 * z.shape[1] + self._x.shape[-1] + 1:
+        if cols is None:
             cols = self._single_columns(z.shape[1])
         src, dst, m, n = cols[self._single_turn], cols[1 - self._single_turn], *self._single_mn
         if self._x is not self._single_x:  # reset, or a general-path step: x^- from there
@@ -528,10 +534,12 @@ class FilterBank:
         self._single_turn = 1 - self._single_turn
         self._x = self._single_x = np.swapaxes(dst[:, m:m + n], 1, 2).copy()
         self._log_p_list = log_post
-        self._log_p = self._single_log_p = np.array((log_post,))  # (1, J)
+        # a new array each step, never written in place (here or by the general path): the
+        # result shares it, read-only
+        self._log_p = self._single_log_p = log_p = _read_only(np.array((log_post,)))  # (1, J)
         self._phase = (k + 1) % self.n_phases
-        return StepResult(phase=k, log_prob=self._log_p.copy(), prob=np.exp(self._log_p),
-                          log_lik=log_lik[0, :, 0][None], norm_residual=w[0, :, :, 0][None].copy(),
+        return StepResult(phase=k, log_prob=log_p, prob=np.exp(log_p), log_lik=log_lik[0, :, 0][None],
+                          norm_residual=w[0, :, :, 0][None].copy(),
                           rejected=self._single_accepted, missing=self._single_missing)
 
     def _single_columns(self, m):

@@ -49,6 +49,7 @@ from __future__ import annotations
 import bisect
 import collections
 import dataclasses
+import math
 
 import numpy as np
 
@@ -257,15 +258,14 @@ class SampleAligner:
             self.reject("duplicate_stamp")
             return False
         v = np.asarray(values, dtype=float)
-        bad = ~np.isfinite(v)
-        if bad.any():
+        if not math.isfinite(v.sum()) and (bad := ~np.isfinite(v)).any():  # one call usually
             self.reject("nonfinite_value", int(bad.sum()))
             v = np.where(bad, np.nan, v)
         e.z[idx] = v
         e.have.add(stream)
         e.last = now
         # the caller need only poll when a sample became complete (timeouts: its periodic poll)
-        self.completed = len(e.have) == len(self.streams) or all(
+        self.completed = len(e.have) == len(self.streams) or bool(self.silent) and all(
             s in e.have for s in self.streams if s not in self.silent)
         return True
 
@@ -426,6 +426,7 @@ class OnlineMMAE:
         self._reasons = REJECT_REASONS
         self.names = tuple(bank.names)
         self.m = len(bank.channels)
+        self._complete = getattr(bank, "_single_missing", None)  # see _step
         self.run = None
         self.expected = None
         self.decider = None
@@ -460,16 +461,20 @@ class OnlineMMAE:
     def _step(self, z, stamp, run, k, samples, decisions, forced_reason):
         phase, rev = k % self.N, k // self.N
         res = self.bank.step(z[None, :], phase)
-        code = int(res.rejected[0])
-        used = self.m - int(np.count_nonzero(res.missing[0]))
+        if res.missing is self._complete:  # the bank's shared "nothing missing, accepted"
+            code, used = 0, self.m
+        else:
+            code = int(res.rejected[0])
+            used = self.m - int(np.count_nonzero(res.missing[0]))
         reason = forced_reason or (self._reasons.get(code, f"code_{code}") if code else "")
         if not reason and used == 0:
             reason = "no_channels"
         rejected = bool(reason)
         w = res.norm_residual[0]  # (J, m) whitened residual, 0 on missing channels
         nres = np.sqrt((w * w).sum(axis=-1) / max(used, 1))
-        samples.append(SampleOutput(stamp, run, rev, k, phase, res.prob[0].copy(),
-                                    res.log_lik[0].copy() if used else np.full(len(self.names), np.nan),
+        # the bank's result arrays are new every step (never written again): no copies
+        samples.append(SampleOutput(stamp, run, rev, k, phase, res.prob[0],
+                                    res.log_lik[0] if used else np.full(len(self.names), np.nan),
                                     nres, used, rejected, reason))
         if rejected:
             self.rev_rejected += 1

@@ -69,6 +69,24 @@ class ProbabilitiesEncoder:
             names.string(n)
         self._names = bytes(names.b[start:])
         self._arrays_at = len(names.b)  # payload offset where the probabilities' count starts
+        # with J doubles in each array (the node's case) the three arrays sit at fixed offsets:
+        # the bytes between them (counts, alignment) are fixed, and after them only the reason
+        # string varies; ``encode`` then joins fixed pieces and the arrays' bytes
+        lay = _Buf()
+        lay.b += b"\0" * self._arrays_at
+        self._gaps = []
+        for _ in range(3):
+            at = len(lay.b)
+            lay.u32(self.n_hyp)
+            if self.n_hyp:
+                lay.align(8)
+            self._gaps.append(bytes(lay.b[at:]))
+            lay.b += b"\0" * (8 * self.n_hyp)
+        self._tail_at = len(lay.b)
+        self._tails: dict = {}  # reject reason -> its bytes after the arrays' end
+        self._stamp = struct.Struct("<iI")
+        self._indices = struct.Struct("<IIII")
+        self._used = struct.Struct("<I?")
 
     def encode(self, stamp_ns: int, run: int, revolution: int, sample: int, phase: int,
                probabilities, log_likelihoods, normalized_residuals, channels_used: int,
@@ -76,6 +94,28 @@ class ProbabilitiesEncoder:
         sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
         if not 0 <= sec < 2**31:
             raise ValueError(f"stamp must be in [0, 2^31 s) as ns, got {stamp_ns}")
+        arrays = [np.ascontiguousarray(a, dtype="<f8").reshape(-1)
+                  for a in (probabilities, log_likelihoods, normalized_residuals)]
+        if all(a.size == self.n_hyp for a in arrays):
+            tail = self._tails.get(reject_reason)
+            if tail is None:  # u32 channels_used, bool rejected at the arrays' end, the string
+                t = _Buf()
+                t.b += b"\0" * (self._tail_at + 5)
+                t.string(reject_reason)
+                tail = self._tails[reject_reason] = bytes(t.b[self._tail_at + 5:])
+            g0, g1, g2 = self._gaps
+            return b"".join((_ENCAP, self._stamp.pack(sec, nsec), self._after_stamp,
+                             self._indices.pack(run, revolution, sample, phase), self._names,
+                             g0, arrays[0].tobytes(), g1, arrays[1].tobytes(), g2,
+                             arrays[2].tobytes(), self._used.pack(int(channels_used),
+                                                                  bool(rejected)), tail))
+        return self._encode_general(sec, nsec, run, revolution, sample, phase, arrays,
+                                    channels_used, rejected, reject_reason)
+
+    def _encode_general(self, sec, nsec, run, revolution, sample, phase, arrays, channels_used,
+                        rejected, reject_reason) -> bytes:
+        """Any array lengths, field by field (the reference of ``encode``'s joined pieces)."""
+        probabilities, log_likelihoods, normalized_residuals = arrays
         out = _Buf()
         out.b += b"\0" * self._arrays_at  # placeholder for the fixed prefix (same length)
         for a in (probabilities, log_likelihoods, normalized_residuals):

@@ -270,5 +270,5 @@ def test_probabilities_encoder_joined_pieces_equal_the_field_by_field_bytes(fram
         assert fast == enc._encode_general(sec, nsec, 1, 2, 3, 4, arrays, 7, bool(reason), reason)
     longer = [rng.standard_normal(j + 1) for _ in range(3)]
     raw = enc.encode(5 * 10**9, 0, 0, 0, 0, *longer, 1, False, "")
-    assert raw == enc._encode_general(5, 0, 0, 0, 0, longer, 1, False, "")
+    assert raw == enc._encode_general(5, 0, 0, 0, 0, 0, longer, 1, False, "")
     assert len(raw) > len(fast)  # the longer arrays are in it

@@ -34,6 +34,26 @@ for pkg in hums_runtime hums_sensors hums_truth hums_mmae; do
   quiet env DIST_EXTRA_CONFIG="$top/scripts/venv_develop.cfg" "$venv/bin/python" -m pip install -q \
     --disable-pip-version-check --no-deps --no-build-isolation -e "ros_ws/src/$pkg"
 done
+# `hums` itself: pip's console script finds its entry point through importlib.metadata (every
+# installed distribution scanned) in a python that the ROS wheels' .pth bootstrapper re-executes
+# once to set LD_LIBRARY_PATH; this wrapper sets that environment (what the bootstrapper would)
+# and starts the CLI once: `hums --help` in half the time (docs/architecture.md, "Start-up")
+cat > "$venv/bin/hums" <<'HUMS'
+#!/bin/sh
+# hums: the HUMS command line (written by scripts/setup.sh; see there)
+venv="$(cd "$(dirname "$0")/.." && pwd -P)"
+if [ -z "$_ROS_WHEELS_BOOTSTRAP_COMPLETE" ]; then
+  libs="$venv/lib"
+  for d in "$venv"/lib/python3*/site-packages/ros_*.libs; do
+    [ -d "$d" ] && libs="$libs:$(cd "$d" && pwd -P)"
+  done
+  LD_LIBRARY_PATH="$libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+  _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
+  export LD_LIBRARY_PATH _ROS_WHEELS_BOOTSTRAP_COMPLETE
+fi
+exec "$venv/bin/python" -c 'import sys; from hums_mmae.cli import main; sys.argv[0] = "hums"; sys.exit(main())' "$@"
+HUMS
+chmod +x "$venv/bin/hums"
 quiet test -x "$venv/bin/hums"
 rm -f "$venv"/.hums-setup-*
 touch "$stamp"

@@ -73,6 +73,37 @@ def test_bank_built_twice_does_not_resolve(random_model, rng):
     assert info["solves"] == 3 and info["hits"] == 6
 
 
+def test_disk_cache_gives_the_solved_arrays_back_bit_for_bit(random_model, rng, tmp_path):
+    """A second process (here: the memory cache cleared) reads the solutions from the disk
+    cache instead of solving them; the bank built on them filters identically; an unreadable
+    file is solved again."""
+    models = [random_model(rng, name=f"m{j}") for j in range(2)]
+    z = rng.standard_normal((1, 20, models[0].n_channels))
+    riccati.clear_cache()
+    riccati.set_disk_cache(tmp_path)
+    try:
+        first = riccati.periodic_solutions(models)
+        solved = FilterBank(models).run(z)
+        assert riccati.cache_info()["solves"] == 2 and len(list(tmp_path.glob("riccati-*.npz"))) == 2
+        riccati.clear_cache()
+        again = riccati.periodic_solutions(models)
+        info = riccati.cache_info()
+        assert info["solves"] == 0 and info["disk_hits"] == 2
+        for a, b in zip(first, again):
+            for name in ("p_pred", "a", "a_chol", "a_chol_inv", "a_inv", "logdet_a", "gain"):
+                np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            assert (a.periods, a.rel_change) == (b.periods, b.rel_change)
+        np.testing.assert_array_equal(FilterBank(models).run(z).log_prob, solved.log_prob)
+        for f in tmp_path.glob("riccati-*.npz"):
+            f.write_bytes(b"not a numpy file")
+        riccati.clear_cache()
+        riccati.periodic_solutions(models)
+        assert riccati.cache_info()["solves"] == 2
+    finally:
+        riccati.set_disk_cache(None)
+        riccati.clear_cache()
+
+
 def test_undetectable_unstable_model_raises(random_model):
     # state 0 grows (1.2) and is not measured: its covariance never converges
     model = DiscreteModel.create(phi=np.diag([1.2, 0.5]), h=[[0.0, 1.0]], qd=0.1 * np.eye(2),

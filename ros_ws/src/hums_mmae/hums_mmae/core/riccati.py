@@ -25,6 +25,10 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
+import hashlib
+import os
+from pathlib import Path
 
 import numpy as np
 
@@ -106,17 +110,70 @@ class PeriodicSolution:
 
 
 _cache: collections.OrderedDict[tuple, PeriodicSolution] = collections.OrderedDict()
-_stats = {"hits": 0, "solves": 0}
+_stats = {"hits": 0, "solves": 0, "disk_hits": 0}
+_disk: dict = {"dir": None}  # set_disk_cache
 
 
 def cache_info() -> dict:
-    """Counters of the solution cache: hits, solves (models solved), size."""
-    return {"hits": _stats["hits"], "solves": _stats["solves"], "size": len(_cache)}
+    """Counters of the solution cache: hits, solves (models solved), disk_hits (read from the
+    disk cache), size."""
+    return {"hits": _stats["hits"], "solves": _stats["solves"], "disk_hits": _stats["disk_hits"],
+            "size": len(_cache), "disk_dir": _disk["dir"]}
 
 
 def clear_cache() -> None:
     _cache.clear()
-    _stats.update(hits=0, solves=0)
+    _stats.update(hits=0, solves=0, disk_hits=0)
+
+
+def set_disk_cache(directory) -> None:
+    """Also keep the periodic solutions as .npz files in ``directory`` (None: memory only, the
+    default). The solve is the bulk of a bank's build (about 5 s of CPU a model on the
+    every-sensor bank): a process that builds the same bank again (the MMAE node at every
+    start, the study's workers) reads it instead. Files are named by the model's fingerprint,
+    the tolerances and a hash of this module's source (a change of the recursion invalidates
+    them); the arrays read back are the ones solved, bit for bit."""
+    _disk["dir"] = None if directory is None else str(directory)
+
+
+@functools.lru_cache(maxsize=1)
+def _source_digest() -> str:
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:12]
+
+
+def _disk_path(key) -> Path | None:
+    if _disk["dir"] is None:
+        return None
+    fingerprint, rtol, max_periods = key
+    tag = hashlib.sha256(repr((fingerprint, rtol, max_periods, _source_digest())).encode())
+    return Path(_disk["dir"]) / f"riccati-{tag.hexdigest()[:24]}.npz"
+
+
+def _disk_load(key) -> PeriodicSolution | None:
+    path = _disk_path(key)
+    if path is None or not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            fields = {f.name: data[f.name] for f in dataclasses.fields(PeriodicSolution)}
+    except (OSError, ValueError, KeyError):  # unreadable or from another layout: solve again
+        return None
+    fields["periods"], fields["rel_change"] = int(fields["periods"]), float(fields["rel_change"])
+    return PeriodicSolution(**fields)
+
+
+def _disk_store(key, solution: PeriodicSolution) -> None:
+    path = _disk_path(key)
+    if path is None:
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
+        np.savez(tmp, **{f.name: np.asarray(getattr(solution, f.name))
+                         for f in dataclasses.fields(PeriodicSolution)})
+        tmp.replace(path)  # atomic: a concurrent reader sees the whole file or none
+    except OSError:  # a read-only or full disk: the solution stays in memory only
+        pass
 
 
 def periodic_solution(model, rtol=RICCATI_RTOL, max_periods=MAX_PERIODS) -> PeriodicSolution:
@@ -132,6 +189,9 @@ def periodic_solutions(models, rtol=RICCATI_RTOL, max_periods=MAX_PERIODS) -> li
         if key in _cache:
             _cache.move_to_end(key)
             _stats["hits"] += 1
+        elif key not in missing and (stored := _disk_load(key)) is not None:
+            _cache[key] = stored
+            _stats["disk_hits"] += 1
         else:
             missing.setdefault(key, model)
     if missing:
@@ -139,6 +199,7 @@ def periodic_solutions(models, rtol=RICCATI_RTOL, max_periods=MAX_PERIODS) -> li
         _stats["solves"] += len(solved)
         for key, solution in zip(missing, solved):
             _cache[key] = solution
+            _disk_store(key, solution)
         while len(_cache) > _CACHE_SIZE:
             _cache.popitem(last=False)
     return [_cache[key] for key in keys]

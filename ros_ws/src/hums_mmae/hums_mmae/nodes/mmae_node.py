@@ -82,6 +82,12 @@ class MMAENode(Node):
     def _build_bank(self) -> None:
         p = self.p
         t = time.perf_counter()
+        # the periodic Riccati solutions next to the cached models: a restart reads them
+        # instead of solving them again (the bulk of the start-up, docs/architecture.md)
+        from hums_mmae.core import riccati
+        from hums_truth.cache import cache_dir
+
+        riccati.set_disk_cache(cache_dir())
         self.setup = bank_setup(p)
         self.bank = self.setup.bank(p["gains"])
         self.build_s = time.perf_counter() - t

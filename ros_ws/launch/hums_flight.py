@@ -4,8 +4,8 @@
 This is the launch script to copy for your own set-ups (there is no `ros2 launch` here: it is
 plain Python on top of hums_mmae.tools.launcher). It
 
-1. starts the recorder, then the ground station and the MMAE node, then the truth node, each as
-   a process with its params file (<package>/config/*.params.yaml) plus the overrides below;
+1. starts the recorder, the ground station, the MMAE node and the truth node, each as a process
+   with its params file (<package>/config/*.params.yaml) plus the overrides below, all at once;
 2. waits for discovery before data flows: every node prints HUMS_READY only after its own
    outputs have their subscribers (`min_subscribers`: the recorder, and for the truth node the
    MMAE node too), so no sample is published before the bank and the bag can receive it;
@@ -228,16 +228,20 @@ def fly(o, log=print) -> dict:
         log(f"[fly] flight directory {flight} (ROS_DOMAIN_ID={launcher.domain_id}); "
             f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {n_runs} runs at "
             f"{o.rtf:g}x")
+        # every node starts at once: their start-ups (imports, models, the bank) overlap, and
+        # no data flows before its consumers are there, because each node waits for its own
+        # subscribers (step 2): the truth for the MMAE node's and the recorder's inputs, which
+        # the MMAE node creates only once its outputs reach the recorder; the ground station
+        # gets the decisions it missed from their transient-local history
+        for name in ("recorder", "ground_station", "mmae", "truth"):
+            if name in nodes:
+                launcher.start(nodes[name])
         watcher = Watcher(launcher.domain_id, o.quiet)
         if "recorder" in nodes:
-            launcher.start(nodes["recorder"])
             launcher.wait_ready("recorder")
-        launcher.start(nodes["ground_station"])
-        launcher.start(nodes["mmae"])
         launcher.wait_ready("ground_station")
         log("[fly] building the filter bank (cached after the first time)...")
         launcher.wait_ready("mmae")
-        launcher.start(nodes["truth"])
         launcher.wait_ready("truth")
         log("[fly] flying")
         truth = launcher.procs["truth"]

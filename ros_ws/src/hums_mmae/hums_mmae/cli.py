@@ -216,6 +216,15 @@ def build_parser() -> argparse.ArgumentParser:
                    'fresh cell cache, models cached) and one cell')
     p.add_argument('--scheduler', default=None, help='with --study: Dask scheduler (default local '
                    'cluster)')
+    p.add_argument('--study-scaling', action='store_true', help='instead: a few study cells on a '
+                   'local Dask cluster of 1, then of 2 workers (and in-process): the speed-up')
+    p.add_argument('--node', action='store_true', help='instead: the MMAE node\'s cost per '
+                   'sample, layer by layer (batch, live step, node callbacks, with a cProfile), '
+                   'and --flights real flights at 1x with every sensor (CPU, loss, latency)')
+    p.add_argument('--flights', type=options.number(int, 0), default=3,
+                   help='with --node: flights (0: none)')
+    p.add_argument('--flight-runs', type=options.number(int, 1), default=20,
+                   help='with --node: single runs per flight')
     p.add_argument('--soak', type=options.POSITIVE, default=None, metavar='MINUTES',
                    help='instead: a MINUTES-long flight at 1x with every sensor; messages lost '
                    'per topic, RSS per node (start, end, slope), bag size and write rate, late '

@@ -205,6 +205,12 @@ def cmd_bench(args):
     elif args.ros:
         from hums_mmae.bench.flights import ros_bench
         result = ros_bench(args)
+    elif getattr(args, 'node', False):
+        from hums_mmae.bench.node import bench_node
+        result = bench_node(flights=args.flights, flight_runs=args.flight_runs)
+    elif getattr(args, 'study_scaling', False):
+        from hums_mmae.bench.main import bench_study_scaling
+        result = bench_study_scaling()
     elif args.study:
         from hums_mmae.bench.main import bench_study
         result = bench_study(args.scheduler)

@@ -84,3 +84,53 @@ def bench_study(scheduler=None) -> dict:
     return {'study_s': t_study, 'cells': summary['cells'], 'one_cell_150_runs_s': t_cell,
             'one_cell_runs': cell['n_runs'], 'goal_study_s': '< 300', 'scheduler': scheduler or
             'local Dask cluster', 'cpus': os.cpu_count()}
+
+
+SCALING_TRUTHS = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture', 'none')
+
+
+def bench_study_scaling(runs: int = 150, workers=(1, 2)) -> dict:
+    """The study's parallelism on a few cells: the five tip cells of study case 1 (one per true
+    case, 150 runs each) plus one more seed, run from an empty cell cache (the filter models
+    warmed first) in-process, then through run_cells on a local Dask cluster of 1 and of 2
+    worker processes (one thread each, as the study's own cluster): wall time, the speed-up
+    over 1 worker, and the load average around each (a loaded machine lowers the speed-up)."""
+    import tempfile
+    from pathlib import Path
+
+    from distributed import LocalCluster
+
+    from hums_mmae.study.cells import CellSpec
+    from hums_mmae.study.runner import run_cells
+
+    specs = [CellSpec(sensors='tip', noise=1e-3, level=3, truth=t, runs=runs, min_runs=runs,
+                      seed=i // 5) for i, t in enumerate(SCALING_TRUTHS)]
+    out = {'cells': len(specs), 'runs_per_cell': runs, 'cpus': os.cpu_count(), 'modes': {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ['HUMS_CELL_CACHE_DIR'] = str(Path(tmp) / 'warm')
+        run_cells([CellSpec(sensors='tip', noise=1e-3, level=3, truth='none', runs=2,
+                            min_runs=2)], 'local')  # the models on disk before any timing
+        modes = [('in_process', None)] + [(f'dask_{n}_workers', n) for n in workers]
+        for name, n in modes:
+            os.environ['HUMS_CELL_CACHE_DIR'] = str(Path(tmp) / name)  # empty: every cell runs
+            load = [round(x, 2) for x in os.getloadavg()]
+            cluster = None
+            if n is not None:
+                os.environ.setdefault('NUMBA_NUM_THREADS', '1')
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                       host='127.0.0.1', dashboard_address=None,
+                                       scheduler_kwargs={'dashboard': False})
+            try:
+                t0 = time.perf_counter()
+                res = run_cells(specs, 'local' if n is None else cluster.scheduler_address)
+                wall = time.perf_counter() - t0
+            finally:
+                if cluster is not None:
+                    cluster.close()
+            out['modes'][name] = {'wall_s': wall, 'load_average_before': load,
+                                  'cells_done': sum(r is not None for r in res)}
+        os.environ.pop('HUMS_CELL_CACHE_DIR')
+    one = out['modes'].get(f'dask_{workers[0]}_workers', {}).get('wall_s')
+    for name, v in out['modes'].items():
+        v['speed_up_over_1_worker'] = one / v['wall_s'] if one else None
+    return out

@@ -131,6 +131,6 @@ def bench_study_scaling(runs: int = 150, workers=(1, 2)) -> dict:
                                   'cells_done': sum(r is not None for r in res)}
         os.environ.pop('HUMS_CELL_CACHE_DIR')
     one = out['modes'].get(f'dask_{workers[0]}_workers', {}).get('wall_s')
-    for name, v in out['modes'].items():
+    for v in out['modes'].values():
         v['speed_up_over_1_worker'] = one / v['wall_s'] if one else None
     return out

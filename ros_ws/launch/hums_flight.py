@@ -57,8 +57,24 @@ def _params_file(pkg, name):
     return environment.params_file_path(pkg, name)
 
 
+def calibration_files(path: str) -> tuple[str, str]:
+    """--calibration -> (the MMAE node's calibration_path, the ground station's Monte-Carlo file).
+
+    A `hums calibrate` file calibrates the bank, and its Monte-Carlo figures of the calibrated
+    bank (single-run p_FA / p_D, when it has them) design the ground station's experiment; any
+    other JSON is a Monte-Carlo result for the ground station only (docs/calibration.md)."""
+    if not path:
+        return "", ""
+    from hums_mmae.nodes import ground_station_store
+
+    if not ground_station_store.is_baseline_calibration(path):
+        return "", path
+    return path, path if ground_station_store.has_monte_carlo(path) else ""
+
+
 def system(o, flight: Path, n_runs: int) -> dict:
     """The four nodes of the system with their parameters (edit here for your own set-up)."""
+    bank_calibration, gs_calibration = calibration_files(o.calibration)
     sensors = list(dict.fromkeys(o.sensors))
     noise = {"tip_sigma": o.tip_sigma, "hub_sigma": o.hub_sigma, "accel_sigma_g": o.accel_sigma_g}
     summaries = flight / "summaries"
@@ -72,7 +88,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
     nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.nodes.ground_station_node", {
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
         "new_store": bool(getattr(o, "new_store", False)),
-        "calibration_file": o.calibration, "p_fa": o.p_fa, "p_d": o.p_d,
+        "calibration_file": gs_calibration, "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
         "summary_path": str(summaries / "ground_station.json")},
@@ -80,6 +96,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
     nodes["mmae"] = NodeSpec("mmae", "hums_mmae.nodes.mmae_node", {
         "sensors": sensors, **noise, "level": o.bank_level, "hypotheses": o.hypotheses,
         "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
+        "calibration_path": bank_calibration,
         "publish_probabilities": o.publish_probabilities,
         # at high real-time factors a late stream is still in the DDS queue, not lost
         "sensor_timeout_s": max(0.5, 1.0 / max(o.rtf, 1e-3)),
@@ -182,8 +199,9 @@ def check_parameters(nodes: dict) -> None:
 def _design_runs(o) -> tuple[int, int]:
     from hums_mmae.nodes import ground_station_store
 
-    if o.calibration:
-        p_fa, p_d, _ = ground_station_store.read_calibration(o.calibration)
+    gs_calibration = calibration_files(o.calibration)[1]
+    if gs_calibration:
+        p_fa, p_d, _ = ground_station_store.read_calibration(gs_calibration)
     else:
         p_fa, p_d = o.p_fa, o.p_d
     d = ground_station_store.make_design(p_fa, p_d, o.target_p_fa, o.target_p_d)

@@ -44,6 +44,8 @@ hums_mmae:
     publish_probabilities: true
     # rotor parameters YAML of the filter models; empty = default
     rotor_params_path: ""
+    # calibrated baseline JSON from `hums calibrate` (the aircraft's own healthy output and noise scales, docs/calibration.md); empty = the nominal model [empty or an existing calibration file]
+    calibration_path: ""
     # period of the /diagnostics status (s) [0.05..60]
     diagnostics_period_s: 1.0
     # input validation / tacho extrapolation are WARN while they happened within this many seconds (the totals stay in the values) [1..3600]

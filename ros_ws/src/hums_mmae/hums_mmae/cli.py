@@ -35,6 +35,13 @@ def _add_bank_options(p, sensors_default='tip'):
                         '--blade elastic an edited copy of data/elastic.yaml)')
 
 
+def _add_calibration_option(p):
+    p.add_argument('--calibration', default=None, metavar='CAL.json',
+                   help='calibrated baseline from `hums calibrate`: every hypothesis predicts '
+                        "the aircraft's own healthy output plus its model change; the file's "
+                        'noise scales multiply the two above (docs/calibration.md)')
+
+
 def _add_truth_options(p):
     p.add_argument('--truth', default='ideal', help="truth fidelity: ideal (the filters' model), "
                    'realistic (every effect) or effect names, comma separated: dynamic_inflow, '
@@ -141,6 +148,10 @@ def build_parser() -> argparse.ArgumentParser:
                    '(default: the bank level)')
     p.add_argument('--blade', type=int, default=0, choices=(0, 1), help='faulty blade')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise')
+    _add_truth_options(p)
+    p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
+                   help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
+    _add_calibration_option(p)
     p.add_argument('--plot', default=None, help='write the probability plot (PNG) here')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_run')
@@ -163,6 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_truth_options(p)
     p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
                    help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
+    _add_calibration_option(p)
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_cell')
 
@@ -196,6 +208,34 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--quick', action='store_true', help='reduced grid and runs (a smoke run)')
         p.add_argument('--json', action='store_true', help='print the result as JSON')
         p.set_defaults(command='cmd_study_cases')
+
+    p = sub.add_parser('calibrate', help="calibrated baseline from healthy flights: the "
+                       "aircraft's periodic output per phase (TSA), Q/R scales that whiten the "
+                       'healthy innovations, outlier runs; a versioned JSON (docs/calibration.md)',
+                       description='hums calibrate BAG_OR_FLIGHT_DIR... --out cal.json, or '
+                       'hums calibrate --simulate --truth realistic --aircraft SEED --runs K '
+                       '--out cal.json. The bank options say which bank it is for.')
+    p.add_argument('bags', nargs='*', metavar='BAG_OR_FLIGHT_DIR',
+                   help='recorded healthy flights (rosbag2 or `hums fly` flight directories)')
+    p.add_argument('--out', required=True, help='the calibration file to write (JSON)')
+    p.add_argument('--simulate', action='store_true',
+                   help='calibrate on simulated healthy runs instead of bags')
+    _add_truth_options(p)
+    p.add_argument('--runs', type=int, default=30, help='with --simulate: healthy runs K')
+    p.add_argument('--seed', type=int, default=0, help='with --simulate: seed of the runs')
+    _add_bank_options(p, sensors_default='hub')
+    p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
+                   help='bank the calibration is for (only its baseline is used)')
+    p.add_argument('--harmonics', default='8', help='harmonics H of the rotor speed kept in the '
+                   "correction (aircraft - model), or 'all' for the plain TSA (default 8: "
+                   'docs/calibration.md, choice of H)')
+    p.add_argument('--min-runs', type=int, default=3,
+                   help='fewest complete healthy runs accepted (default 3)')
+    p.add_argument('--revs-per-run', type=int, default=5, help='revolutions of a single run')
+    p.add_argument('--no-noise-fit', action='store_true',
+                   help='keep the nominal Q and R (only the periodic baseline)')
+    p.add_argument('--json', action='store_true', help='print the calibration summary as JSON')
+    p.set_defaults(command='cmd_calibrate')
 
     p = sub.add_parser('experiment', help='N-of-n_D statistical experiment (E12, E13): smallest N '
                        'and n_D meeting the target P_FA / P_D from single-run p_FA / p_D')

@@ -35,7 +35,8 @@ def _setup(args):
                      samples_per_rev=args.samples_per_rev,
                      p_min=args.p_min, process_noise_scale=args.process_noise_scale,
                      measurement_noise_scale=args.measurement_noise_scale,
-                     params_path=args.params)
+                     params_path=args.params,
+                     calibration_path=getattr(args, 'calibration', None) or None)
 
 
 def cmd_model_check(args):
@@ -101,7 +102,8 @@ def cmd_model_mismatch(args):
 def cmd_run(args):
     from hums_mmae.study.rigid import plot_single_run, single_run
     setup = _setup(args)
-    result = single_run(setup, args.fault, args.true_level, seed=args.seed, blade=args.blade)
+    result = single_run(setup, args.fault, args.true_level, seed=args.seed, blade=args.blade,
+                        truth=args.truth, aircraft=args.aircraft)
     if args.plot:
         plot_single_run(result, args.plot, setup)
         result['plot'] = args.plot
@@ -188,6 +190,37 @@ def cmd_study_detectability(args):
     for x, row in result['smallest_depth_ratio'].items():
         lines.append(f"{x:>5} {str(row['detected']):>13} {str(row['localised']):>14}")
     _print(result, args.json, '\n'.join(lines))
+    return 0
+
+
+def cmd_calibrate(args):
+    from hums_mmae.tools.calibrate import calibrate_command, write_calibration
+    if args.harmonics == 'all':
+        harmonics = None
+    else:
+        try:
+            harmonics = int(args.harmonics)
+        except ValueError:
+            raise ValueError(f"--harmonics {args.harmonics!r}: an integer 0..N/2 or 'all'") from None
+    if args.min_runs < 1 or args.revs_per_run < 1:
+        raise ValueError('--min-runs and --revs-per-run must be >= 1')
+    setup = _setup(args)
+    cal = calibrate_command(setup, args.bags, simulate=args.simulate, truth=args.truth,
+                            aircraft=args.aircraft, runs=args.runs, seed=args.seed,
+                            harmonics=harmonics, min_runs=args.min_runs,
+                            revs_per_run=args.revs_per_run, fit_noise=not args.no_noise_fit)
+    path = write_calibration(cal, args.out)
+    summary = {'calibration': str(path), **cal.summary(), 'provenance': cal.provenance}
+    w = cal.whiteness
+    text = (f"calibration {path}: {cal.provenance['runs_used']} of {cal.provenance['runs_in']} "
+            f"healthy runs used, outliers {cal.outliers or 'none'}; correction rms "
+            f"{summary['correction_rms_over_sigma']:.3g} sigma, baseline standard error rms "
+            f"{summary['baseline_se_rms_over_sigma']:.3g} sigma (H = {cal.harmonics}); noise "
+            f"scales Q x{cal.process_noise_scale:g}, R x{cal.measurement_noise_scale:.3g}; "
+            f"innovations: NIS {w['nominal_noise']['nis_mean']:.3g} -> "
+            f"{w['calibrated']['nis_mean']:.3g}, |lag-1| {w['nominal_noise']['lag1_max_abs']:.3g}"
+            f" -> {w['calibrated']['lag1_max_abs']:.3g}")
+    _print(summary, args.json, text)
     return 0
 
 

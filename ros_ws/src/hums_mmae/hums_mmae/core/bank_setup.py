@@ -13,14 +13,24 @@ Process-noise compensation: the filters' Q_w is the truth's times `process_noise
 (default 1: the filters know the truth's turbulence level; raise it to cover unmodelled
 blade-to-blade scatter, study case 7, or the realistic truth's model error, case 8), and their
 sensor R the truth's times `measurement_noise_scale`^2.
+
+Calibration (`calibration_path`, core/calibration.py, docs/calibration.md): every hypothesis's
+periodic output becomes the aircraft's calibrated healthy output plus that hypothesis's
+model-predicted change from the nominal baseline, y*_j,cal = y_cal + (y*_j - y*_0), and the
+calibration's noise scales multiply the two above. The periodic Riccati solutions do not depend
+on y0, so a calibrated bank shares them with an uncalibrated one of the same noise.
 """
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 from dataclasses import dataclass
 
 import numpy as np
 
 from hums_mmae.core.bank import FilterBank
+from hums_mmae.core.calibration import Calibration
 from hums_mmae.core.errors import ParameterError
 from hums_mmae.core.model import DiscreteModel
 from hums_sensors import SensorSet
@@ -61,6 +71,7 @@ class BankSetup:
     discretization: str = 'zoh'
     measurement_noise_scale: float = 1.0
     params_path: str | None = None
+    calibration_path: str | None = None
 
     def hypotheses(self):
         return bank_hypotheses(self.level, self.severities)
@@ -72,15 +83,55 @@ class BankSetup:
     def params(self) -> RotorParams:
         return RotorParams.load(self.params_path)
 
+    def linear_models(self, params=None):
+        params = self.params() if params is None else params
+        return [linear_model(params, f, self.sensors, self.samples_per_rev, self.discretization)
+                for f in self.hypotheses()]
+
+    def calibration(self, params=None) -> Calibration | None:
+        """The calibration of `calibration_path`, checked against this bank (None without one);
+        CalibrationMismatchError names what differs."""
+        if not self.calibration_path:
+            return None
+        cal = Calibration.load(self.calibration_path)
+        cal.check_matches(self.sensors.channels, self.sensors.sigma, self.samples_per_rev,
+                          rotor_params_hash(self.params() if params is None else params),
+                          source=f'calibration {self.calibration_path}')
+        return cal
+
+    def noise_scales(self, cal: Calibration | None = None) -> tuple:
+        """(Q_w sigma scale, R sigma scale) of the filters: the set-up's times the calibration's."""
+        if cal is None:
+            return self.process_noise_scale, self.measurement_noise_scale
+        return (self.process_noise_scale * cal.process_noise_scale,
+                self.measurement_noise_scale * cal.measurement_noise_scale)
+
     def models(self):
         params = self.params()
-        return [discrete_model(linear_model(params, f, self.sensors, self.samples_per_rev,
-                                            self.discretization), self.process_noise_scale,
-                               self.measurement_noise_scale)
-                for f in self.hypotheses()]
+        cal = self.calibration(params)
+        q_scale, r_scale = self.noise_scales(cal)
+        lins = self.linear_models(params)
+        models = [discrete_model(lin, q_scale, r_scale) for lin in lins]
+        if cal is None:
+            return models
+        y_nominal = models[0].y0          # hypothesis 0 is the baseline (bank_hypotheses)
+        return [dataclasses.replace(m, y0=cal.calibrated_y0(m.y0, y_nominal)) for m in models]
+
+    def baseline_model_factory(self, params=None):
+        """(nominal baseline model, model_for(q, r)): what core.calibration.calibrate needs."""
+        lin = self.linear_models(params)[0]
+        return (discrete_model(lin, self.process_noise_scale, self.measurement_noise_scale),
+                lambda q, r: discrete_model(lin, self.process_noise_scale * q,
+                                            self.measurement_noise_scale * r))
 
     def bank(self, gains: str = 'periodic') -> FilterBank:
         return FilterBank(self.models(), p_min=self.p_min, gains=gains)
+
+
+def rotor_params_hash(params: RotorParams) -> str:
+    """Content hash of the rotor parameters (a calibration is valid for one rotor only)."""
+    text = json.dumps(dataclasses.asdict(params), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def true_fault(name: str, level: int | None = 3, severity: float | None = None,

@@ -120,18 +120,48 @@ def make_design(p_fa: float, p_d: float, target_p_fa: float = 0.05, target_p_d: 
                   source, target_p_fa, target_p_d, stop_early)
 
 
+def _read_json(path):
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"calibration {path}: cannot be read ({e})") from None
+
+
+def is_baseline_calibration(path) -> bool:
+    """A `hums calibrate` file (core/calibration.py) rather than a Monte-Carlo result."""
+    data = _read_json(path)
+    return isinstance(data, dict) and data.get("format") == "hums-calibration"
+
+
+def has_monte_carlo(path) -> bool:
+    """A `hums calibrate` file carrying the Monte-Carlo figures of its calibrated bank."""
+    data = _read_json(path)
+    return isinstance(data, dict) and isinstance(data.get("monte_carlo"), dict)
+
+
 def read_calibration(path, fault: str = "") -> tuple[float, float, str]:
     """Single-run (p_fa, p_d, description) from a Monte-Carlo result JSON.
+
+    A `hums calibrate` file gives the Monte-Carlo cells of its calibrated bank ("monte_carlo":
+    the undamaged and damaged cells on the truth it was calibrated on), read the same way.
 
     Accepted: {"p_fa": x, "p_d": y} at the top level, or any nesting of cell results (dicts
     with "p_fa" / "p_d" entries and "names" / "true_index", as montecarlo.CellResult.to_dict
     writes them). p_fa comes from the undamaged-truth cell; p_d from the damaged cell of
     ``fault`` if given, else the smallest p_d of all damaged cells (conservative).
     """
-    data = json.loads(Path(path).read_text())
+    data = _read_json(path)
+    source = f"{path}"
+    if isinstance(data, dict) and data.get("format") == "hums-calibration":
+        mc = data.get("monte_carlo")
+        if not isinstance(mc, dict):
+            raise ValueError(f"calibration {path}: a baseline calibration without Monte-Carlo "
+                             "figures (hums calibrate --monte-carlo RUNS): give --p-fa / --p-d")
+        source = f"{path} (Monte Carlo of the calibrated bank: {mc.get('description', '')})"
+        data = mc.get("cells", mc)
     if isinstance(data, dict) and isinstance(data.get("p_fa"), (int, float)) and isinstance(
             data.get("p_d"), (int, float)):
-        return float(data["p_fa"]), float(data["p_d"]), f"{path}"
+        return float(data["p_fa"]), float(data["p_d"]), source
     cells = []
 
     def walk(x):
@@ -152,7 +182,7 @@ def read_calibration(path, fault: str = "") -> tuple[float, float, str]:
         raise ValueError(f"calibration {path}: need an undamaged cell with p_fa and a damaged "
                          f"cell with p_d{f' for {fault}' if fault else ''}")
     pd = min(float(c["p_d"]) for c in pd_cells)
-    return float(max(pfa)), pd, f"{path}" + (f" ({fault})" if fault else " (min p_d)")
+    return float(max(pfa)), pd, source + (f" ({fault})" if fault else " (min p_d)")
 
 
 def _true_name(cell) -> str:

@@ -40,7 +40,9 @@ from std_msgs.msg import String
 
 from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
 from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
-from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup
+from hums_mmae.core.bank_setup import rotor_params_hash
+from hums_mmae.core.calibration import CalibrationMismatchError
+from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 from hums_runtime import diagnostics, discovery, fastlog, jsonio, node_main, parameters, queues, system_topics
 from hums_runtime.diagnostics import Percentiles
@@ -83,7 +85,10 @@ class MMAENode(Node):
         p = self.p
         t = time.perf_counter()
         self.setup = bank_setup(p)
-        self.bank = self.setup.bank(p["gains"])
+        try:
+            self.bank = self.setup.bank(p["gains"])
+        except CalibrationMismatchError as e:  # a file for another bank: one line, exit 2
+            raise parameters.ParameterError(f"parameter 'calibration_path': {e}") from None
         self.build_s = time.perf_counter() - t
         self.bank_fingerprint = self.bank.fingerprint()
         self.names = list(self.bank.names)
@@ -163,6 +168,9 @@ class MMAENode(Node):
                 "process_noise_scale": p["process_noise_scale"],
                 "discretization": p["discretization"],
                 "rotor_params_path": p["rotor_params_path"],
+                "rotor_params_hash": rotor_params_hash(self.setup.params()),
+                "calibration_path": p["calibration_path"],
+                "calibration_sha256": file_sha256(p["calibration_path"]),
                 "bank_fingerprint": self.bank_fingerprint, "params": dict(p)}
 
     # ------------------------------------------------------------------ inputs

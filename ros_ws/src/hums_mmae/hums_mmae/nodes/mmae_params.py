@@ -7,6 +7,9 @@ tests).
 
 from __future__ import annotations
 
+import hashlib
+import os
+
 from hums_runtime.parameters import Param
 from hums_sensors.sensors import sensor_set_from_params
 
@@ -56,6 +59,10 @@ PARAMS = (
     Param("publish_probabilities", True, "publish /hums/mmae/probabilities every sample"),
     Param("rotor_params_path", "", "rotor parameters YAML of the filter models; empty = "
           "default"),
+    Param("calibration_path", "", "calibrated baseline JSON from `hums calibrate` (the "
+          "aircraft's own healthy output and noise scales, docs/calibration.md); empty = the "
+          "nominal model", lambda v: v == "" or os.path.isfile(v),
+          "empty or an existing calibration file"),
     Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
           lambda v: 0.05 <= v <= 60, "0.05..60"),
     Param("diagnostics_window_s", 10.0, "input validation / tacho extrapolation are WARN while "
@@ -82,4 +89,13 @@ def bank_setup(p):
           severities=severities, samples_per_rev=p["samples_per_rev"],
           p_min=p["p_min"], process_noise_scale=p["process_noise_scale"],
           discretization=p["discretization"],
-          params_path=p.get("rotor_params_path") or None)
+          params_path=p.get("rotor_params_path") or None,
+          calibration_path=p.get("calibration_path") or None)
+
+
+def file_sha256(path: str) -> str:
+    """Content hash of a file (the calibration a bag was recorded with); "" for no file."""
+    if not path:
+        return ""
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()[:16]

@@ -30,13 +30,18 @@ def sensor_set(names, noise: float | None) -> SensorSet:
 
 
 def single_run(setup: BankSetup, fault_name: str, level=None, severity=None, seed=0, blade=0,
-               scatter=0.0) -> dict:
+               scatter=0.0, truth='ideal', aircraft=0) -> dict:
     """One single run: truth, bank, per-revolution fitness and the verdict."""
+    from hums_truth.fidelity import truth_spec
     params = setup.params()
+    fidelity = truth_spec(truth, setup.params_path)
+    if severity is None and setup.severities is not None and fault_name not in (None, 'none'):
+        severity = setup.severities[fault_name]
     fault = true_fault(fault_name, level if level is not None else setup.level, severity, blade)
     bank = setup.bank()
     rec = simulate_truth(params, fault, setup.sensors, n_runs=1, n_revs=N_REVS,
-                         samples_per_rev=setup.samples_per_rev, seed=seed, scatter=scatter)
+                         samples_per_rev=setup.samples_per_rev, seed=seed, scatter=scatter,
+                         fidelity=fidelity, aircraft=aircraft)
     bank.reset(1)
     hist = bank.run(rec.z)
     q = fitness_per_revolution(hist.prob, setup.samples_per_rev)[0]
@@ -52,6 +57,8 @@ def single_run(setup: BankSetup, fault_name: str, level=None, severity=None, see
         'fitness_per_revolution': q.tolist(),
         'rejected_samples': int((hist.rejected != 0).sum()),
         'time_s': rec.t_s.tolist(), 'prob': hist.prob[0].tolist(),
+        'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
+        'calibration': setup.calibration_path,
     }
 
 
@@ -129,6 +136,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
         'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
         'process_noise_scale': setup.process_noise_scale,
         'measurement_noise_scale': setup.measurement_noise_scale,
+        'calibration': setup.calibration_path,
         'identified_model': names[int(np.argmax(cell.identified_counts))],
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],
                      'bank_and_decisions': total - timing['truth_s'], 'cell_total': total},

@@ -163,9 +163,56 @@ def one_step_predictions(bank, j: int, z: np.ndarray) -> np.ndarray:
 REPLAY_TOLERANCE = 1e-9  # the streaming re-run is the node's own code: bit for bit in practice
 
 
-def analyze(bag, out_dir, plots: bool = True) -> dict:
+def _flown_calibration(cfg: dict) -> str:
+    """The calibration file the flight was flown with ("" for none); AnalysisError when it is
+    not here or not the same file."""
+    from hums_mmae.nodes.mmae_params import file_sha256
+
+    path = (cfg.get("params") or {}).get("calibration_path") or ""
+    if not path:
+        return ""
+    if not Path(path).is_file():
+        raise AnalysisError(f"the flight was flown with calibration {path}, which is not here: "
+                            "copy it to that path to re-run the flown bank")
+    recorded = cfg.get("calibration_sha256")
+    if recorded and file_sha256(path) != recorded:
+        raise AnalysisError(f"calibration {path} has changed since the flight (sha256 "
+                            f"{file_sha256(path)}, flown with {recorded})")
+    return path
+
+
+def calibration_effect(off, setup, batch, names, n_per_run, n_runrev, true_name, other: str):
+    """Re-run the batch path with another calibration ('' = none) and compare verdicts."""
+    import dataclasses
+
+    setup2 = dataclasses.replace(setup, calibration_path=other or None)
+    bank2 = setup2.bank()
+    batch2 = batch_runs(off, setup2, bank2, n_per_run)
+
+    def verdicts(b):
+        return {run: names[int(np.argmax(x["fitness"][n_runrev - 1]))] for run, x in b.items()
+                if x["fitness"].shape[0] >= n_runrev}
+
+    flown, alt = verdicts(batch), verdicts(batch2)
+    runs = sorted(set(flown) & set(alt))
+
+    def rates(v):
+        if not runs:
+            return {"identification_rate": None, "detection_rate": None}
+        return {"identification_rate": sum(v[r] == true_name for r in runs) / len(runs),
+                "detection_rate": sum(v[r] != "baseline" for r in runs) / len(runs)}
+
+    return {"flown_calibration": setup.calibration_path or "none",
+            "compared_calibration": other or "none",
+            "runs": [{"run": r, "flown": flown[r], "compared": alt[r]} for r in runs],
+            "flown": rates(flown), "compared": rates(alt),
+            "verdicts_changed": sum(flown[r] != alt[r] for r in runs)}
+
+
+def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None) -> dict:
     flight = load_flight(bag)
     info = flight["info"]
+    flown_cal = _flown_calibration(flight["mmae"])
     setup, bank = rebuild_bank(flight["mmae"])
     names = list(bank.names)
     p = flight["mmae"]["params"]
@@ -232,6 +279,14 @@ def analyze(bag, out_dir, plots: bool = True) -> dict:
                       "decision": str(m.decision_name), "complete": bool(m.complete)}
                      for _, m in flight["msgs"].get(system_topics.VERDICT_TOPIC, [])][-1:],
     }
+    other = None
+    if calibration is not None:
+        other = "" if calibration == "none" else calibration
+    elif flown_cal:
+        other = ""        # flown calibrated: show what the nominal bank would have said
+    if other is not None and other != flown_cal:
+        result["calibration_effect"] = calibration_effect(
+            off, setup, batch, names, n_rev * n_runrev, n_runrev, true_name, other)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if plots:
@@ -351,6 +406,15 @@ def report_md(r: dict) -> str:
         lines += [f"Ground-station verdict: **{v['decision']}** ({v['detections']} of "
                   f"{v['runs_counted']} runs detected damage{', complete' if v['complete'] else ''}).",
                   ""]
+    ce = r.get("calibration_effect")
+    if ce:
+        lines += [f"Calibration effect: flown with `{ce['flown_calibration']}`, compared with "
+                  f"`{ce['compared_calibration']}`: {ce['verdicts_changed']} of {len(ce['runs'])} "
+                  f"verdicts change; identification rate {f(ce['flown']['identification_rate'])} "
+                  f"-> {f(ce['compared']['identification_rate'])}, detection rate "
+                  f"{f(ce['flown']['detection_rate'])} -> {f(ce['compared']['detection_rate'])}.",
+                  "", "| run | flown bank | compared bank |", "|---|---|---|",
+                  *[f"| {x['run']} | {x['flown']} | {x['compared']} |" for x in ce["runs"]], ""]
     lines += ["| run | recorded | re-run (stream) | re-run (batch) |", "|---|---|---|---|"]
     for x in r["runs"]:
         lines.append(f"| {x['run']} | {x['recorded']} | {x['offline_stream']} | "
@@ -367,8 +431,9 @@ def run(args) -> int:
               file=sys.stderr)
         return 2
     try:
-        r = analyze(args.bag, args.out, plots=not args.no_plots)
-    except (AnalysisError, bagio.BagError) as e:
+        r = analyze(args.bag, args.out, plots=not args.no_plots,
+                    calibration=getattr(args, "calibration", None))
+    except (AnalysisError, bagio.BagError, ValueError) as e:
         print(f"hums analyze: {e}", file=sys.stderr)
         return 2
     if args.json:

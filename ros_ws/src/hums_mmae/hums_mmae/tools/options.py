@@ -113,7 +113,10 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target-p-d", type=number(float, 0, 1, low_open=True),
                    default=d["target_p_d"], help="required experiment P_D (E13)")
     p.add_argument("--calibration", default=d["calibration"],
-                   help="Monte-Carlo result JSON with the single-run p_FA / p_D")
+                   help="a `hums calibrate` file: the bank flies with the calibrated baseline "
+                        "and, if the file has them, the ground station designs from its "
+                        "Monte-Carlo p_FA / p_D; or a Monte-Carlo result JSON with the "
+                        "single-run p_FA / p_D (ground station only)")
     p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
     p.add_argument("--db", default="", help="ground-station SQLite store (default: in the flight "
                                             "directory, i.e. a fresh count per flight)")
@@ -176,4 +179,8 @@ def add_analyze_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("bag", help="rosbag2 directory or a flight directory from `hums fly`")
     p.add_argument("--out", required=True, help="output directory for plots and the report")
     p.add_argument("--no-plots", action="store_true", help="only the report, no PNG plots")
+    p.add_argument("--calibration", default=None, metavar="CAL.json",
+                   help="also re-run the bank with this `hums calibrate` file (or, with "
+                        "'none', without the calibration the flight was flown with) and report "
+                        "the calibration's effect on every run's verdict")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -1,0 +1,388 @@
+"""Calibrated baseline: learn the aircraft's own healthy periodic output from healthy runs.
+
+The bank's hypotheses predict their own trimmed periodic output y*_j (E2, E6). On a real rotor
+the healthy output differs from the nominal model's y*_0 by more than a fault signature
+(docs/rotor.md, truth fidelity: 1-13 sigma of model error against 0.001-1.3 sigma of
+signatures). A calibration measures the aircraft's own healthy output from tacho-aligned
+healthy runs and the bank then watches the change from it (docs/calibration.md):
+
+    y*_j,cal[k] = y_cal[k] + (y*_j[k] - y*_0[k])            hypothesis j, phase k
+
+with y_cal the time-synchronous average (TSA) of the healthy runs per phase k mod N, projected
+on the first H harmonics of the rotor speed: only its difference from the nominal y*_0 is
+projected (the correction, aircraft - model, is smooth in azimuth; the model's own higher
+harmonics are kept), so the projection cuts the noise of the average by sqrt((2H+1)/N) without
+biasing the part of the output the model already knows.
+
+It also fits the scales of the filters' Q_w and R (bank_setup: process_noise_scale,
+measurement_noise_scale) that make the healthy innovations of the calibrated baseline filter
+white with unit variance (E6, E7: normalised innovation squared per channel 1, lag-1
+autocorrelation 0), and flags outlier runs by a robust (median / MAD) Mahalanobis distance of
+their own harmonic average to the others'; flagged runs are left out of everything.
+
+ROS-free (numpy). The caller injects the nominal baseline model and a factory of baseline models
+for given noise scales (core/bank_setup.py), so this module knows no rotor.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hums_mmae.core.bank import FilterBank
+from hums_mmae.core.errors import DimensionError, ParameterError
+
+CALIBRATION_VERSION = 1
+# Harmonics of the rotor speed kept in the correction (aircraft - model): 0..H per rev. Chosen
+# from the signal content (docs/calibration.md "Choice of H"): on the realistic truth >= 99.9 %
+# of the noise-free correction's energy on hub loads and accelerometers sits at or below 8/rev
+# (a two-bladed rotor: 0, 1, 2, 4/rev carry it), while a full TSA (H = N/2 = 64 at N = 128)
+# would keep 129 noisy coefficients per channel instead of 17: 2.7x the noise amplitude.
+DEFAULT_HARMONICS = 8
+MIN_RUNS = 1                  # a calibration needs at least this many complete healthy runs
+MIN_RUNS_FOR_OUTLIERS = 5     # the robust spread (MAD) of fewer runs says nothing
+OUTLIER_Z = 6.0               # a run is an outlier when its distance is this many robust sd out
+_MAD_TO_SD = 1.4826           # MAD of a normal sample -> its standard deviation
+NOISE_SCALE_GRID = (1.0, 1.5, 2.0, 3.0, 5.0, 8.0)   # candidate Q_w sigma scales
+NOISE_SCALE_BOUNDS = (0.5, 50.0)
+
+
+class CalibrationError(ParameterError):
+    """The healthy data cannot give a calibration (too few complete runs, no tacho, NaNs)."""
+
+
+class CalibrationMismatchError(ParameterError):
+    """A calibration file does not match the bank it is loaded for (channels, sensors,
+    samples per revolution, rotor parameters) or is not a calibration of this version."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """What `hums calibrate` writes and a calibrated bank reads (see the module docstring)."""
+
+    channels: tuple
+    sensors: tuple               # sensor group names, e.g. ('hub',)
+    sensor_sigma: np.ndarray     # (m,) the channels' noise sigma the bank assumed
+    samples_per_rev: int
+    rotor_params_hash: str
+    baseline: np.ndarray         # (N, m) the aircraft's healthy periodic output y_cal
+    baseline_se: np.ndarray      # (N, m) its standard error
+    nominal_baseline: np.ndarray  # (N, m) the nominal model's y*_0 it was made against
+    harmonics: int | None        # H of the correction's projection (None: full TSA)
+    process_noise_scale: float   # Q_w sigma scale that whitens the healthy innovations
+    measurement_noise_scale: float
+    whiteness: dict              # before / after: NIS per channel, lag-1 autocorrelation
+    outliers: list               # indices (into the input runs) flagged and left out
+    outlier_distance: list       # every input run's distance (robust sd units), None if < 5 runs
+    provenance: dict             # source (bags or simulated seeds), runs used, time
+    version: int = CALIBRATION_VERSION
+
+    # ------------------------------------------------------------------ file
+    def to_dict(self) -> dict:
+        return {'format': 'hums-calibration', 'version': self.version,
+                'channels': list(self.channels), 'sensors': list(self.sensors),
+                'sensor_sigma': self.sensor_sigma.tolist(),
+                'samples_per_rev': self.samples_per_rev,
+                'rotor_params_hash': self.rotor_params_hash,
+                'harmonics': self.harmonics,
+                'process_noise_scale': self.process_noise_scale,
+                'measurement_noise_scale': self.measurement_noise_scale,
+                'whiteness': self.whiteness, 'outliers': list(self.outliers),
+                'outlier_distance': self.outlier_distance, 'provenance': self.provenance,
+                'baseline': self.baseline.tolist(), 'baseline_se': self.baseline_se.tolist(),
+                'nominal_baseline': self.nominal_baseline.tolist()}
+
+    def save(self, path) -> Path:
+        """Write atomically (a temporary file renamed), so a failed write leaves nothing."""
+        path = Path(path)
+        tmp = path.with_name(path.name + '.tmp')
+        tmp.write_text(json.dumps(self.to_dict(), indent=1))
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def from_dict(cls, doc: dict, source: str = 'calibration') -> Calibration:
+        if not isinstance(doc, dict) or doc.get('format') != 'hums-calibration':
+            raise CalibrationMismatchError(f'{source}: not a hums calibration file')
+        if doc.get('version') != CALIBRATION_VERSION:
+            raise CalibrationMismatchError(
+                f'{source}: calibration version {doc.get("version")!r}, this code reads version '
+                f'{CALIBRATION_VERSION}: regenerate it with `hums calibrate`')
+        try:
+            n, channels = int(doc['samples_per_rev']), tuple(doc['channels'])
+            arrays = {k: np.asarray(doc[k], dtype=float)
+                      for k in ('baseline', 'baseline_se', 'nominal_baseline')}
+            for k, a in arrays.items():
+                if a.shape != (n, len(channels)) or not np.all(np.isfinite(a)):
+                    raise CalibrationMismatchError(
+                        f'{source}: {k} has shape {a.shape}, expected ({n}, {len(channels)}) finite')
+            return cls(channels=channels, sensors=tuple(doc['sensors']),
+                       sensor_sigma=np.asarray(doc['sensor_sigma'], dtype=float),
+                       samples_per_rev=n, rotor_params_hash=str(doc['rotor_params_hash']),
+                       harmonics=doc['harmonics'],
+                       process_noise_scale=float(doc['process_noise_scale']),
+                       measurement_noise_scale=float(doc['measurement_noise_scale']),
+                       whiteness=doc['whiteness'], outliers=list(doc['outliers']),
+                       outlier_distance=doc['outlier_distance'], provenance=doc['provenance'],
+                       **arrays)
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, CalibrationMismatchError):
+                raise
+            raise CalibrationMismatchError(f'{source}: malformed calibration ({exc!r})') from None
+
+    @classmethod
+    def load(cls, path) -> Calibration:
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise CalibrationMismatchError(f'calibration {path}: cannot be read ({exc})') from None
+        return cls.from_dict(doc, str(path))
+
+    # ------------------------------------------------------------------ use
+    def check_matches(self, channels, sensor_sigma, samples_per_rev: int,
+                      rotor_params_hash: str, source: str = 'calibration') -> None:
+        """Raise CalibrationMismatchError naming the first thing that differs from the bank."""
+        if int(samples_per_rev) != self.samples_per_rev:
+            raise CalibrationMismatchError(
+                f'{source} is for {self.samples_per_rev} samples per rev, the bank has '
+                f'{samples_per_rev}')
+        if tuple(channels) != self.channels:
+            raise CalibrationMismatchError(
+                f'{source} is for channels {", ".join(self.channels)}; the bank has '
+                f'{", ".join(channels)}')
+        sigma = np.asarray(sensor_sigma, dtype=float)
+        if sigma.shape != self.sensor_sigma.shape or not np.allclose(sigma, self.sensor_sigma,
+                                                                      rtol=1e-9, atol=0.0):
+            raise CalibrationMismatchError(
+                f'{source} is for sensor sigma {self.sensor_sigma.tolist()}, the bank assumes '
+                f'{sigma.tolist()}: other sensors')
+        if rotor_params_hash != self.rotor_params_hash:
+            raise CalibrationMismatchError(
+                f'{source} was made for rotor parameters {self.rotor_params_hash}, the bank uses '
+                f'{rotor_params_hash}: a different rotor')
+
+    def calibrated_y0(self, y0_hypothesis: np.ndarray, y0_nominal: np.ndarray) -> np.ndarray:
+        """y*_j,cal = y_cal + (y*_j - y*_0): the hypothesis's model-predicted change from the
+        nominal baseline, added to the aircraft's own baseline."""
+        return self.baseline + (np.asarray(y0_hypothesis) - np.asarray(y0_nominal))
+
+    def summary(self) -> dict:
+        return {'runs_used': self.provenance.get('runs_used'),
+                'outliers': list(self.outliers), 'harmonics': self.harmonics,
+                'process_noise_scale': self.process_noise_scale,
+                'measurement_noise_scale': self.measurement_noise_scale,
+                'whiteness': self.whiteness,
+                'correction_rms_over_sigma': float(np.sqrt(np.mean(
+                    ((self.baseline - self.nominal_baseline) / self.sensor_sigma) ** 2))),
+                'baseline_se_rms_over_sigma': float(np.sqrt(np.mean(
+                    (self.baseline_se / self.sensor_sigma) ** 2)))}
+
+
+# ---------------------------------------------------------------------------------- pieces
+def revolutions(z: np.ndarray, phase: np.ndarray, samples_per_rev: int) -> np.ndarray:
+    """(runs, samples, m) tacho-aligned runs -> (runs, revs, N, m) complete revolutions.
+
+    A run must start at phase 0 and its phases must count up by one (phase 0 = tacho pulse)."""
+    z = np.asarray(z, dtype=float)
+    n = int(samples_per_rev)
+    if z.ndim != 3:
+        raise DimensionError(f'healthy runs must be (runs, samples, channels), got shape {z.shape}')
+    phase = np.asarray(phase)
+    if phase.shape != (z.shape[1],):
+        raise DimensionError(f'phase must be (samples,) = ({z.shape[1]},), got {phase.shape}')
+    if not np.array_equal(phase, np.arange(z.shape[1]) % n):
+        raise CalibrationError('the runs are not tacho-aligned: phase must start at 0 (the tacho '
+                               f'pulse) and count 0..{n - 1} per revolution')
+    revs = z.shape[1] // n
+    if revs < 1:
+        raise CalibrationError(f'a run has {z.shape[1]} samples: less than one revolution of {n}')
+    if not np.all(np.isfinite(z[:, :revs * n])):
+        raise CalibrationError('the healthy runs have missing (NaN) samples: use complete runs')
+    return z[:, :revs * n].reshape(z.shape[0], revs, n, z.shape[2])
+
+
+def project_harmonics(y: np.ndarray, harmonics: int | None) -> np.ndarray:
+    """Project (N, ...) periodic data on the harmonics 0..H of the rotor speed (axis 0)."""
+    if harmonics is None:
+        return np.array(y, dtype=float)
+    n = y.shape[0]
+    spectrum = np.fft.rfft(y, axis=0)
+    spectrum[int(harmonics) + 1:] = 0.0
+    return np.fft.irfft(spectrum, n=n, axis=0)
+
+
+def harmonic_content(y: np.ndarray) -> np.ndarray:
+    """(N, m) -> (N/2+1,) energy per harmonic summed over channels (y in sigma units)."""
+    spectrum = np.abs(np.fft.rfft(y, axis=0)) ** 2
+    spectrum[1:] *= 2.0
+    return spectrum.sum(axis=1) / y.shape[0] ** 2
+
+
+def time_synchronous_average(revs: np.ndarray):
+    """(runs, revs, N, m) -> (mean (N, m), standard error (N, m)).
+
+    The standard error comes from the spread of the runs' own averages (between-run variation
+    included); a single run uses the spread of its revolutions."""
+    run_means = revs.mean(axis=1)
+    mean = run_means.mean(axis=0)
+    k = run_means.shape[0]
+    if k >= 2:
+        se = run_means.std(axis=0, ddof=1) / np.sqrt(k)
+    elif revs.shape[1] >= 2:
+        se = revs[0].std(axis=0, ddof=1) / np.sqrt(revs.shape[1])
+    else:
+        se = np.full_like(mean, np.nan)
+    return mean, se
+
+
+def outlier_distances(revs: np.ndarray, sigma: np.ndarray, harmonics: int | None):
+    """Robust Mahalanobis distance of every run's harmonic average to the others'.
+
+    Features: the run's TSA on harmonics 0..H per channel (real, imaginary), in sigma units.
+    Centre: the median over runs; scale: 1.4826 MAD over runs (the robust diagonal covariance;
+    floored at the within-run spread of the feature, so noise-free identical runs do not divide
+    by zero). Distance: sqrt of the mean squared standardised feature (1 for a typical run).
+    Returns (distances (runs,), threshold)."""
+    run_means = revs.mean(axis=1) / sigma                       # (runs, N, m)
+    spectrum = np.fft.rfft(run_means, axis=1)
+    keep = spectrum.shape[1] if harmonics is None else int(harmonics) + 1
+    spectrum = spectrum[:, :keep]
+    feats = np.concatenate([spectrum.real, spectrum.imag[:, 1:]], axis=1).reshape(revs.shape[0], -1)
+    centre = np.median(feats, axis=0)
+    mad = _MAD_TO_SD * np.median(np.abs(feats - centre), axis=0)
+    if revs.shape[1] >= 2:   # within-run noise of a feature: its spread over a run's revolutions
+        rev_spec = np.fft.rfft(revs / sigma, axis=2)[:, :, :keep]
+        rev_feats = np.concatenate([rev_spec.real, rev_spec.imag[:, :, 1:]], axis=2)
+        within = np.sqrt(np.mean(rev_feats.reshape(*revs.shape[:2], -1).var(axis=1, ddof=1),
+                                 axis=0) / revs.shape[1])
+    else:
+        within = np.zeros_like(mad)
+    scale = np.maximum(np.maximum(mad, within), 1e-9)
+    d = np.sqrt(np.mean(((feats - centre) / scale) ** 2, axis=1))
+    # threshold: the distances' own robust spread (median + OUTLIER_Z MAD): correlated features
+    # widen the distribution of d beyond any chi-square law, so it is measured, not assumed
+    d_med = np.median(d)
+    d_mad = _MAD_TO_SD * np.median(np.abs(d - d_med))
+    threshold = d_med + OUTLIER_Z * max(d_mad, 0.05 * d_med, 1e-6)
+    return d, float(threshold)
+
+
+def whiteness(model, z: np.ndarray, skip_samples: int) -> dict:
+    """Whiteness of the innovations of one filter on healthy runs (E6, E7): per channel the mean
+    normalised innovation squared (1 if A_j is right) and the lag-1 autocorrelation of the
+    whitened innovations L^-1 r (0 if white); the first skip_samples are left out (start)."""
+    hist = FilterBank([model], p_min=0.0).run(z)
+    w = hist.norm_residual[:, skip_samples:, 0, :]             # (runs, samples, m)
+    nis = np.mean(w ** 2, axis=(0, 1))
+    wc = w - w.mean(axis=1, keepdims=True)
+    rho1 = np.sum(wc[:, 1:] * wc[:, :-1], axis=(0, 1)) / np.maximum(np.sum(wc ** 2, axis=(0, 1)), 1e-300)
+    n_eff = w.shape[0] * w.shape[1]
+    return {'nis_per_channel': nis.tolist(), 'nis_mean': float(nis.mean()),
+            'lag1_autocorrelation': rho1.tolist(), 'lag1_max_abs': float(np.max(np.abs(rho1))),
+            'samples': int(n_eff),
+            # 3-sigma bands of a white unit-variance sequence of this length
+            'nis_band': float(3.0 * np.sqrt(2.0 / n_eff)), 'lag1_band': float(3.0 / np.sqrt(n_eff))}
+
+
+def _is_white(stats: dict) -> bool:
+    return (abs(stats['nis_mean'] - 1.0) <= max(stats['nis_band'], 0.05)
+            and stats['lag1_max_abs'] <= max(stats['lag1_band'], 0.05))
+
+
+def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
+    """The (Q_w sigma scale, R sigma scale) that make the healthy innovations white with unit
+    variance. The nominal (1, 1) is kept when its innovations already pass (NIS within 5 % or
+    its 3-sigma band, |lag-1| within 0.05 or its band): with the ideal truth the calibrated bank
+    keeps the nominal noise. Otherwise, for each Q scale of NOISE_SCALE_GRID the R scale is
+    solved for a mean NIS of 1 (fixed point r <- r sqrt(NIS): the innovations are dominated by
+    R-like terms). The first Q scale (smallest first) whose innovations then pass is taken
+    (Q and R trade against each other in the NIS: the least change of Q that whitens wins);
+    when none passes, the pair whose innovations are the least correlated (lag 1)."""
+    nominal = whiteness(model_for(1.0, 1.0), z, skip_samples)
+    if _is_white(nominal):
+        return 1.0, 1.0, nominal, nominal, []
+    low, high = NOISE_SCALE_BOUNDS
+    tried, best = [], None
+    for q in NOISE_SCALE_GRID:
+        r = 1.0
+        stats = nominal if q == 1.0 else whiteness(model_for(q, r), z, skip_samples)
+        for _ in range(3):
+            if abs(stats['nis_mean'] - 1.0) <= 0.03:
+                break
+            r = float(np.clip(r * np.sqrt(stats['nis_mean']), low, high))
+            stats = whiteness(model_for(q, r), z, skip_samples)
+        tried.append({'process_noise_scale': q, 'measurement_noise_scale': r,
+                      'nis_mean': stats['nis_mean'], 'lag1_max_abs': stats['lag1_max_abs']})
+        if best is None or stats['lag1_max_abs'] < best[2]['lag1_max_abs']:
+            best = (q, r, stats)
+        if _is_white(stats):
+            return q, r, nominal, stats, tried
+    return best[0], best[1], nominal, best[2], tried
+
+
+# ---------------------------------------------------------------------------------- calibrate
+def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sensors,
+              sensor_sigma, rotor_params_hash: str, provenance: dict,
+              harmonics: int | None = DEFAULT_HARMONICS, fit_noise: bool = True,
+              min_runs: int = MIN_RUNS) -> Calibration:
+    """A Calibration from healthy tacho-aligned runs z (runs, samples, m) at phases `phase`.
+
+    nominal_model: the nominal baseline DiscreteModel (its y0 is y*_0, its channels the bank's);
+    model_for(q_scale, r_scale) -> the baseline DiscreteModel with those noise scales (its y0 is
+    replaced by the calibrated baseline here)."""
+    t0 = time.perf_counter()
+    n = nominal_model.n_phases if hasattr(nominal_model, 'n_phases') else nominal_model.y0.shape[0]
+    sigma = np.asarray(sensor_sigma, dtype=float)
+    if z.ndim == 3 and z.shape[2] != len(nominal_model.channels):
+        raise DimensionError(f'healthy runs have {z.shape[2]} channels, the bank '
+                             f'{len(nominal_model.channels)} ({", ".join(nominal_model.channels)})')
+    if harmonics is not None and not (isinstance(harmonics, (int, np.integer))
+                                      and 0 <= harmonics <= n // 2):
+        raise ParameterError(f'harmonics = {harmonics!r}: an integer in 0..{n // 2} (N/2), or None')
+    revs = revolutions(z, phase, n)
+    if revs.shape[0] < min_runs:
+        raise CalibrationError(f'{revs.shape[0]} complete healthy runs: at least {min_runs} needed')
+    if revs.shape[0] >= MIN_RUNS_FOR_OUTLIERS:
+        dist, threshold = outlier_distances(revs, sigma, harmonics)
+        outliers = [int(i) for i in np.flatnonzero(dist > threshold)]
+        distances = [float(d) for d in dist]
+    else:
+        outliers, distances, threshold = [], None, None
+    keep = np.setdiff1d(np.arange(revs.shape[0]), outliers)
+    if keep.size < min_runs:
+        raise CalibrationError(f'{keep.size} healthy runs left after {len(outliers)} outliers: at '
+                               f'least {min_runs} needed')
+    mean, se = time_synchronous_average(revs[keep])
+    y_nominal = np.asarray(nominal_model.y0)
+    correction = project_harmonics(mean - y_nominal, harmonics)
+    baseline = y_nominal + correction
+    if harmonics is not None:   # a projection on 2H+1 of N coefficients cuts the error variance
+        se = se * np.sqrt(min(2 * harmonics + 1, n) / n)
+
+    def calibrated_model(q, r):
+        return dataclasses.replace(model_for(q, r), y0=baseline)
+
+    z_keep = revs[keep].reshape(keep.size, -1, revs.shape[3])
+    skip = n   # the first revolution: the filter's state settles from its trim start
+    if fit_noise:
+        q, r, before, after, tried = fit_noise_scales(calibrated_model, z_keep, skip)
+    else:
+        q, r, tried = 1.0, 1.0, []
+        before = after = whiteness(calibrated_model(1.0, 1.0), z_keep, skip)
+    prov = dict(provenance)
+    prov.update({'runs_in': int(revs.shape[0]), 'runs_used': int(keep.size),
+                 'revolutions_per_run': int(revs.shape[1]), 'samples_per_rev': int(n),
+                 'channels': list(nominal_model.channels),
+                 'outlier_threshold': threshold, 'calibration_time_s': time.perf_counter() - t0,
+                 'created_utc': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())})
+    return Calibration(channels=tuple(nominal_model.channels), sensors=tuple(sensors),
+                       sensor_sigma=sigma, samples_per_rev=int(n),
+                       rotor_params_hash=rotor_params_hash, baseline=baseline, baseline_se=se,
+                       nominal_baseline=y_nominal, harmonics=harmonics,
+                       process_noise_scale=float(q), measurement_noise_scale=float(r),
+                       whiteness={'nominal_noise': before, 'calibrated': after, 'search': tried},
+                       outliers=outliers, outlier_distance=distances, provenance=prov)

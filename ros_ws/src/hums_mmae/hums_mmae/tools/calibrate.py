@@ -1,0 +1,117 @@
+"""`hums calibrate`: a calibrated baseline from healthy flights (docs/calibration.md).
+
+Sources of the healthy runs:
+- recorded flights (`hums calibrate BAG_OR_FLIGHT_DIR... --out cal.json`): each bag's sensor
+  streams and tacho go through the MMAE node's own aligner (tools/analyze.stream_offline), and
+  every complete single run (all samples, every channel, from a tacho pulse) is a healthy run;
+- simulated flights (`--simulate --truth realistic --aircraft SEED --runs K`): the truth of
+  hums_truth, undamaged.
+The bank the calibration is for comes from the same options as `hums run` (sensors, noise,
+samples per rev, rotor parameters); core/calibration.calibrate does the rest. Bad input (no
+tacho, too few complete runs, a damaged or other-rotor flight) raises CalibrationError: one line,
+exit 2, and nothing is written.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hums_mmae.core.calibration import CalibrationError, calibrate
+
+
+def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str) -> tuple[np.ndarray, dict]:
+    """(runs, samples, m) complete healthy runs of one recorded flight, and its provenance."""
+    from hums_mmae.tools import analyze, bagio
+    from hums_runtime import system_topics
+
+    try:
+        info = bagio.bag_info(bag)
+    except bagio.BagError as exc:
+        raise CalibrationError(f'{bag}: {exc}') from None
+    topics = [t for t in info.topics if t != system_topics.DIAG_TOPIC]
+    if system_topics.TACHO_TOPIC not in topics or not info.counts.get(system_topics.TACHO_TOPIC):
+        raise CalibrationError(f'{info.path}: no tacho ({system_topics.TACHO_TOPIC}): the runs '
+                               'cannot be aligned to the rotor phase')
+    msgs = bagio.load_messages(bag, topics)
+    truth = analyze._cfg(msgs, system_topics.TRUTH_CONFIG_TOPIC) or {}
+    if truth.get('fault') not in (None, 'none'):
+        raise CalibrationError(f'{info.path}: flown with fault {truth.get("fault_label") or truth["fault"]}: '
+                               'a calibration needs healthy flights')
+    mmae = analyze._cfg(msgs, system_topics.MMAE_CONFIG_TOPIC) or {}
+    recorded_hash = mmae.get('rotor_params_hash')
+    if recorded_hash is not None and recorded_hash != rotor_hash:
+        raise CalibrationError(f'{info.path}: recorded with rotor parameters {recorded_hash}, the '
+                               f'bank uses {rotor_hash}: a different rotor')
+    n = setup.samples_per_rev
+    recorded_n = (mmae.get('params') or {}).get('samples_per_rev', truth.get('samples_per_rev'))
+    if recorded_n is not None and int(recorded_n) != n:
+        raise CalibrationError(f'{info.path}: recorded at {recorded_n} samples per rev, the bank '
+                               f'has {n} (--samples-per-rev)')
+    flight = {'info': info, 'msgs': msgs,
+              'mmae': {'params': {'samples_per_rev': n, 'revs_per_run': revs_per_run}}}
+    from hums_mmae.core.bank import FilterBank
+    nominal, _ = setup.baseline_model_factory()
+    bank = FilterBank([nominal], p_min=0.0)
+    off = analyze.stream_offline(flight, setup, bank)
+    runs = analyze.batch_runs(off, setup, bank, n * revs_per_run)
+    complete = [r['z'] for r in runs.values() if np.all(np.isfinite(r['z']))]
+    prov = {'bag': str(info.path), 'runs_complete': len(complete),
+            'runs_incomplete': len(runs) - len(complete),
+            'truth': {k: truth.get(k) for k in ('fault', 'seed', 'truth_fidelity', 'aircraft')
+                      if k in truth}}
+    m = len(setup.sensors.channels)
+    return (np.stack(complete) if complete else np.empty((0, n * revs_per_run, m))), prov
+
+
+def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: int, runs: int,
+                      seed: int, harmonics, min_runs: int, revs_per_run: int = 5,
+                      fit_noise: bool = True):
+    """The Calibration of `hums calibrate` (not written: the caller writes it)."""
+    from hums_mmae.core.bank_setup import rotor_params_hash
+    params = setup.params()
+    rotor_hash = rotor_params_hash(params)
+    n = setup.samples_per_rev
+    if simulate:
+        if sources:
+            raise CalibrationError('--simulate takes no bags: give either bags or --simulate')
+        if runs < 1:
+            raise CalibrationError(f'--runs {runs}: at least 1 simulated run')
+        from hums_truth.fidelity import truth_spec
+        from hums_truth.rigid.truth import simulate_truth
+        fidelity = truth_spec(truth, setup.params_path)
+        rec = simulate_truth(params, None, setup.sensors, n_runs=runs, n_revs=revs_per_run,
+                             samples_per_rev=n, seed=seed, fidelity=fidelity, aircraft=aircraft)
+        z = rec.z
+        provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
+                      'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs)}
+    else:
+        if not sources:
+            raise CalibrationError('no healthy flights: give bags / flight directories or --simulate')
+        parts, bags = [], []
+        for bag in sources:
+            z_bag, prov = _bag_runs(bag, setup, revs_per_run, rotor_hash)
+            parts.append(z_bag)
+            bags.append(prov)
+        z = np.concatenate(parts)
+        provenance = {'source': 'recorded', 'bags': bags}
+    if z.shape[0] < min_runs:
+        raise CalibrationError(f'{z.shape[0]} complete healthy runs, at least {min_runs} needed '
+                               '(--min-runs)')
+    nominal, model_for = setup.baseline_model_factory(params)
+    provenance['rotor_params_path'] = setup.params_path or 'packaged articulated.yaml'
+    provenance['process_noise_scale_base'] = setup.process_noise_scale
+    provenance['measurement_noise_scale_base'] = setup.measurement_noise_scale
+    return calibrate(z, np.arange(z.shape[1]) % n, nominal, model_for,
+                     sensors=setup.sensors.names, sensor_sigma=setup.sensors.sigma,
+                     rotor_params_hash=rotor_hash, provenance=provenance, harmonics=harmonics,
+                     fit_noise=fit_noise, min_runs=min_runs)
+
+
+def write_calibration(cal, out) -> Path:
+    out = Path(out)
+    if out.is_dir():
+        raise CalibrationError(f'--out {out} is a directory: give the calibration file name')
+    if not out.parent.is_dir():
+        raise CalibrationError(f'--out {out}: directory {out.parent} does not exist')
+    return cal.save(out)

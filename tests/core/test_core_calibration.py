@@ -1,0 +1,162 @@
+"""Calibrated baseline (core/calibration.py) on small random periodic models: the TSA recovers a
+noise-free periodic output exactly, its error falls as 1/sqrt(K), outlier runs are flagged, the
+noise scales whiten the innovations, a file for another bank is rejected."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hums_mmae.core import calibration as C
+from hums_mmae.core.bank import FilterBank
+from hums_mmae.core.decisions import single_run_decision
+
+N = 16          # phases per revolution of the small models
+REVS = 5
+
+
+def _setup(random_model, rng, **kw):
+    model = random_model(rng, n_phases=N, n=3, m=2, name="baseline", channels=("a", "b"),
+                         correlated=False, **kw)
+    # the bank's rotor models have c = 0 (docs/method.md section 2): the periodic output is y0
+    return dataclasses.replace(model, c=np.zeros_like(model.c))
+
+
+def _calibrate(model, z, harmonics=None, fit_noise=True, model_for=None):
+    model_for = model_for or (lambda q, r: _scaled(model, q, r))
+    return C.calibrate(z, np.arange(z.shape[1]) % N, model, model_for, sensors=("s",),
+                       sensor_sigma=np.sqrt(np.diagonal(model.r[0])), rotor_params_hash="h0",
+                       provenance={"source": "test"}, harmonics=harmonics, fit_noise=fit_noise)
+
+
+def _scaled(model, q, r):
+    return dataclasses.replace(model, qd=model.qd * q ** 2, r=model.r * r ** 2, s=model.s * q * r,
+                               p0=model.p0 * q ** 2)
+
+
+def _true_output(model, correction):
+    return dataclasses.replace(model, y0=model.y0 + correction)
+
+
+def test_noise_free_healthy_data_recover_the_periodic_output_exactly(random_model, rng):
+    model = _setup(random_model, rng)
+    truth = rng.standard_normal((N, 2))             # the aircraft's own periodic output
+    z = np.tile(truth, (3, REVS, 1))
+    cal = _calibrate(model, z, harmonics=None, fit_noise=False)
+    np.testing.assert_allclose(cal.baseline, truth, rtol=0, atol=1e-12)
+    # with the projection: exact when the correction (truth - model) lies in harmonics 0..H
+    t = np.arange(N) / N
+    smooth = model.y0 + np.stack([0.3 + np.cos(2 * np.pi * t), np.sin(4 * np.pi * t)], axis=1)
+    cal2 = _calibrate(model, np.tile(smooth, (2, REVS, 1)), harmonics=2, fit_noise=False)
+    np.testing.assert_allclose(cal2.baseline, smooth, rtol=0, atol=1e-12)
+    # and the projection drops what is above H
+    cal1 = _calibrate(model, np.tile(smooth, (2, REVS, 1)), harmonics=1, fit_noise=False)
+    assert np.max(np.abs(cal1.baseline - smooth)) > 0.5
+
+
+def test_error_shrinks_as_one_over_sqrt_k(random_model, simulate, rng):
+    model = _setup(random_model, rng)
+    mse = {}
+    for k in (2, 8, 32):
+        errs = []
+        for rep in range(12):
+            z = simulate(model, k, REVS * N, np.random.default_rng([k, rep]))
+            cal = _calibrate(model, z, fit_noise=False)
+            errs.append(np.mean((cal.baseline - model.y0) ** 2))
+        mse[k] = np.mean(errs)
+    # mean-square error ~ 1/K: K * mse constant (within the scatter of 12 repetitions)
+    ratios = [mse[2] / mse[8], mse[8] / mse[32]]
+    assert all(2.5 < r < 6.5 for r in ratios), (mse, ratios)
+    # the reported standard error is the measured one
+    z = simulate(model, 32, REVS * N, np.random.default_rng(99))
+    cal = _calibrate(model, z, fit_noise=False)
+    assert 0.6 < np.sqrt(mse[32]) / np.sqrt(np.mean(cal.baseline_se ** 2)) < 1.6
+
+
+def test_damaged_runs_in_the_set_are_flagged(random_model, simulate, rng):
+    model = _setup(random_model, rng)
+    healthy = simulate(model, 30, REVS * N, np.random.default_rng(1))
+    t = np.arange(N) / N
+    # a 1/rev signature of ~2 standard deviations of the healthy output (the state response)
+    signature = 4.0 * np.stack([np.cos(2 * np.pi * t), 0.5 * np.sin(2 * np.pi * t)], axis=1)
+    damaged = simulate(_true_output(model, signature), 3, REVS * N, np.random.default_rng(2))
+    z = np.concatenate([healthy[:10], damaged, healthy[10:]])
+    cal = _calibrate(model, z, harmonics=4, fit_noise=False)
+    assert cal.outliers == [10, 11, 12]
+    assert cal.provenance["runs_used"] == 30
+    # the baseline is the healthy one (the damaged runs are left out)
+    ref = _calibrate(model, healthy, harmonics=4, fit_noise=False)
+    np.testing.assert_allclose(cal.baseline, ref.baseline, atol=1e-12)
+    # a healthy set flags nothing
+    assert ref.outliers == []
+
+
+def test_noise_scales_whiten_the_innovations(random_model, simulate, rng):
+    model = _setup(random_model, rng)
+    # nominal: the model's own data pass the whiteness check, the noise stays nominal
+    cal = _calibrate(model, simulate(model, 20, REVS * N, np.random.default_rng(3)))
+    assert (cal.process_noise_scale, cal.measurement_noise_scale) == (1.0, 1.0)
+    # the truth's sensor noise is twice the filters': the fit finds R sigma x ~2, NIS -> 1
+    noisy = _scaled(model, 1.0, 2.0)
+    cal = _calibrate(model, simulate(noisy, 20, REVS * N, np.random.default_rng(4)))
+    before, after = cal.whiteness["nominal_noise"], cal.whiteness["calibrated"]
+    assert before["nis_mean"] > 2.0
+    assert abs(after["nis_mean"] - 1.0) < 0.05
+    assert 1.6 < cal.measurement_noise_scale < 2.4
+
+
+def test_ideal_data_calibrated_bank_decides_like_the_nominal(random_model, simulate, rng):
+    base = _setup(random_model, rng)
+    other = dataclasses.replace(base, name="fault", y0=base.y0 + 0.3 * rng.standard_normal((N, 2)))
+    cal = _calibrate(base, simulate(base, 30, REVS * N, np.random.default_rng(5)), harmonics=4)
+    models = [base, other]
+    calibrated = [dataclasses.replace(m, y0=cal.calibrated_y0(m.y0, base.y0)) for m in models]
+    test = np.concatenate([simulate(m, 100, REVS * N, np.random.default_rng(6 + j))
+                           for j, m in enumerate(models)])
+    d0 = single_run_decision(FilterBank(models).run(test).prob, N).identified
+    d1 = single_run_decision(FilterBank(calibrated).run(test).prob, N).identified
+    assert np.mean(d0 == d1) >= 0.95
+    truth = np.repeat([0, 1], 100)
+    assert abs(np.mean(d0 == truth) - np.mean(d1 == truth)) <= 0.03
+
+
+def test_file_round_trip_and_mismatch_rejected(random_model, simulate, rng, tmp_path):
+    model = _setup(random_model, rng)
+    cal = _calibrate(model, simulate(model, 5, REVS * N, np.random.default_rng(7)), harmonics=3)
+    path = cal.save(tmp_path / "cal.json")
+    back = C.Calibration.load(path)
+    np.testing.assert_array_equal(back.baseline, cal.baseline)
+    sigma = cal.sensor_sigma
+    back.check_matches(("a", "b"), sigma, N, "h0")          # the bank it was made for
+    with pytest.raises(C.CalibrationMismatchError, match="channels"):
+        back.check_matches(("a", "c"), sigma, N, "h0")
+    with pytest.raises(C.CalibrationMismatchError, match="samples per rev"):
+        back.check_matches(("a", "b"), sigma, 2 * N, "h0")
+    with pytest.raises(C.CalibrationMismatchError, match="other sensors"):
+        back.check_matches(("a", "b"), 2 * sigma, N, "h0")
+    with pytest.raises(C.CalibrationMismatchError, match="different rotor"):
+        back.check_matches(("a", "b"), sigma, N, "h1")
+    doc = cal.to_dict()
+    doc["version"] = 99
+    with pytest.raises(C.CalibrationMismatchError, match="version"):
+        C.Calibration.from_dict(doc)
+    (tmp_path / "other.json").write_text('{"p_fa": 0.1}')
+    with pytest.raises(C.CalibrationMismatchError, match="not a hums calibration"):
+        C.Calibration.load(tmp_path / "other.json")
+
+
+def test_bad_healthy_data_named_errors(random_model, rng):
+    model = _setup(random_model, rng)
+    z = np.tile(model.y0, (2, REVS, 1))
+    with pytest.raises(C.CalibrationError, match="tacho-aligned"):
+        C.calibrate(z, (np.arange(z.shape[1]) + 3) % N, model, None, sensors=("s",),
+                    sensor_sigma=np.ones(2), rotor_params_hash="h", provenance={})
+    with pytest.raises(C.CalibrationError, match="less than one revolution"):
+        _calibrate(model, z[:, :N - 1], fit_noise=False)
+    bad = z.copy()
+    bad[0, 3, 1] = np.nan
+    with pytest.raises(C.CalibrationError, match="NaN"):
+        _calibrate(model, bad, fit_noise=False)
+    with pytest.raises(C.DimensionError, match="channels"):
+        _calibrate(model, z[:, :, :1], fit_noise=False)
+    with pytest.raises(C.ParameterError, match="harmonics"):
+        _calibrate(model, z, harmonics=N, fit_noise=False)

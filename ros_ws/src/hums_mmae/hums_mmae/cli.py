@@ -178,6 +178,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_cell')
 
+    p = study.add_parser('calibrated', help='study case 9: the calibrated baseline on the '
+                         'realistic truth (case-3 bank, hub and accel): uncalibrated, calibrated '
+                         'on K = 1, 3, 10, 30 healthy runs, on another aircraft, at another damper '
+                         'temperature, against the ideal truth; table, figure')
+    p.add_argument('--out', default='out/study', help='output directory (case9.json, PNG)')
+    p.add_argument('--runs', type=int, default=30, help='runs per cell (default 30)')
+    p.add_argument('--sensors', default='hub,accel', help='sensor sets, comma separated')
+    p.add_argument('--aircraft', default='0,1', help='aircraft seeds, comma separated')
+    p.add_argument('--k', default='1,3,10,30', help='healthy calibration runs, comma separated')
+    p.add_argument('--budget-s', type=float, default=None,
+                   help='stop starting cells after this many seconds; the rest are listed')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(command='cmd_study_calibrated')
+
     p = study.add_parser('detectability', help='crack detectability map, information bound: the '
                          'smallest physical crack a/h detected and localised per true location '
                          '(ideal matched-filter classifier on the hub-load signatures)')
@@ -232,6 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--min-runs', type=int, default=3,
                    help='fewest complete healthy runs accepted (default 3)')
     p.add_argument('--revs-per-run', type=int, default=5, help='revolutions of a single run')
+    p.add_argument('--monte-carlo', type=int, default=0, metavar='RUNS',
+                   help='with --simulate: also fly the calibrated bank RUNS runs per true case '
+                        'on the same truth and store its single-run p_FA / p_D (the ground '
+                        "station's design figures for `hums fly --calibration`)")
     p.add_argument('--no-noise-fit', action='store_true',
                    help='keep the nominal Q and R (only the periodic baseline)')
     p.add_argument('--json', action='store_true', help='print the calibration summary as JSON')

@@ -177,6 +177,31 @@ def _number_list(text: str, flag: str) -> list:
         raise ValueError(f'{flag} = {text!r}: comma-separated numbers') from None
 
 
+def cmd_study_calibrated(args):
+    from hums_mmae.study.calibrated import case9
+
+    def ints(text, flag):
+        values = [int(v) for v in _number_list(text, flag)]
+        if not values or min(values) < 0:
+            raise ValueError(f'{flag} = {text!r}: comma-separated non-negative integers')
+        return tuple(values)
+    sensors = tuple(x.strip() for x in args.sensors.split(',') if x.strip())
+    bad = [x for x in sensors if x not in ('tip', 'hub', 'accel')]
+    if bad or not sensors:
+        raise ValueError(f'--sensors {args.sensors!r}: tip, hub, accel')
+    ks = ints(args.k, '--k')
+    if min(ks) < 1 or args.runs < 1:
+        raise ValueError('--k values and --runs must be >= 1')
+    summary = case9(args.out, sensors, ints(args.aircraft, '--aircraft'), ks, args.runs,
+                    args.budget_s, log=(lambda *a: None) if args.json else print)
+    text = (f"case 9: {len(summary['rows'])} cells ({summary['runs_per_cell']} runs each), "
+            f"{len(summary['missing'])} not run; figure {summary['figure']}; runs to within 0.05 "
+            f"of the ideal: " + json.dumps({s: {a: v['K'] for a, v in x.items()}
+                                             for s, x in summary['runs_to_ideal'].items()}))
+    _print(summary, args.json, text)
+    return 0
+
+
 def cmd_study_detectability(args):
     from hums_mmae.study.detectability import detectability_bound
     if args.samples_per_rev < 16 or args.draws < 100:
@@ -209,6 +234,12 @@ def cmd_calibrate(args):
                             aircraft=args.aircraft, runs=args.runs, seed=args.seed,
                             harmonics=harmonics, min_runs=args.min_runs,
                             revs_per_run=args.revs_per_run, fit_noise=not args.no_noise_fit)
+    if args.monte_carlo:
+        if not args.simulate or args.monte_carlo < 1:
+            raise ValueError('--monte-carlo RUNS needs --simulate and RUNS >= 1')
+        from hums_mmae.tools.calibrate import monte_carlo_figures
+        cal = monte_carlo_figures(cal, setup, args.out, truth=args.truth, aircraft=args.aircraft,
+                                  runs=args.monte_carlo, seed=args.seed + 1)
     path = write_calibration(cal, args.out)
     summary = {'calibration': str(path), **cal.summary(), 'provenance': cal.provenance}
     w = cal.whiteness

@@ -79,6 +79,7 @@ class Calibration:
     outlier_distance: list       # every input run's distance (robust sd units), None if < 5 runs
     provenance: dict             # source (bags or simulated seeds), runs used, time
     version: int = CALIBRATION_VERSION
+    monte_carlo: dict | None = None   # optional: single-run cells of the calibrated bank
 
     # ------------------------------------------------------------------ file
     def to_dict(self) -> dict:
@@ -93,7 +94,8 @@ class Calibration:
                 'whiteness': self.whiteness, 'outliers': list(self.outliers),
                 'outlier_distance': self.outlier_distance, 'provenance': self.provenance,
                 'baseline': self.baseline.tolist(), 'baseline_se': self.baseline_se.tolist(),
-                'nominal_baseline': self.nominal_baseline.tolist()}
+                'nominal_baseline': self.nominal_baseline.tolist(),
+                'monte_carlo': self.monte_carlo}
 
     def save(self, path) -> Path:
         """Write atomically (a temporary file renamed), so a failed write leaves nothing."""
@@ -127,7 +129,7 @@ class Calibration:
                        measurement_noise_scale=float(doc['measurement_noise_scale']),
                        whiteness=doc['whiteness'], outliers=list(doc['outliers']),
                        outlier_distance=doc['outlier_distance'], provenance=doc['provenance'],
-                       **arrays)
+                       monte_carlo=doc.get('monte_carlo'), **arrays)
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, CalibrationMismatchError):
                 raise

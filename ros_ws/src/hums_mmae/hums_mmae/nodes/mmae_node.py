@@ -39,9 +39,9 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
-from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
 from hums_mmae.core.bank_setup import rotor_params_hash
 from hums_mmae.core.calibration import CalibrationMismatchError
+from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 from hums_runtime import diagnostics, discovery, fastlog, jsonio, node_main, parameters, queues, system_topics

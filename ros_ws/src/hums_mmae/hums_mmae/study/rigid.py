@@ -104,10 +104,10 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     """Monte-Carlo cell (docs/method.md section 5) with timing of its parts.
 
     truth: the truth's fidelity (hums_truth.fidelity.truth_spec: ideal, realistic or effect
-    names), aircraft: the as-built aircraft's seed."""
-    from hums_truth.fidelity import truth_spec
+    names, or a Fidelity), aircraft: the as-built aircraft's seed."""
+    from hums_truth.fidelity import Fidelity, truth_spec
     params = setup.params()
-    fidelity = truth_spec(truth, setup.params_path)
+    fidelity = truth if isinstance(truth, Fidelity) else truth_spec(truth, setup.params_path)
     fault = true_fault(fault_name, setup.level if severity is None else None, severity)
     t0 = time.perf_counter()
     bank = setup.bank()

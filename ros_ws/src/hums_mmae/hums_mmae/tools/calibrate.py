@@ -64,6 +64,32 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str) -> tuple[np.ndarra
     return (np.stack(complete) if complete else np.empty((0, n * revs_per_run, m))), prov
 
 
+def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int, revs_per_run: int = 5):
+    """(runs, samples, m) healthy simulated runs of an aircraft and their provenance."""
+    from hums_truth.rigid.truth import simulate_truth
+    rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=runs, n_revs=revs_per_run,
+                         samples_per_rev=setup.samples_per_rev, seed=seed, fidelity=fidelity,
+                         aircraft=aircraft)
+    return rec.z, {'source': 'simulated', 'truth_fidelity': fidelity.label,
+                   'fidelity': fidelity.as_dict() if not fidelity.ideal else None,
+                   'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs)}
+
+
+def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise: bool = True):
+    """core.calibration.calibrate for the bank of `setup` on healthy runs z."""
+    from hums_mmae.core.bank_setup import rotor_params_hash
+    params = setup.params()
+    nominal, model_for = setup.baseline_model_factory(params)
+    provenance = dict(provenance)
+    provenance['rotor_params_path'] = setup.params_path or 'packaged articulated.yaml'
+    provenance['process_noise_scale_base'] = setup.process_noise_scale
+    provenance['measurement_noise_scale_base'] = setup.measurement_noise_scale
+    return calibrate(z, np.arange(z.shape[1]) % setup.samples_per_rev, nominal, model_for,
+                     sensors=setup.sensors.names, sensor_sigma=setup.sensors.sigma,
+                     rotor_params_hash=rotor_params_hash(params), provenance=provenance,
+                     harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs)
+
+
 def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: int, runs: int,
                       seed: int, harmonics, min_runs: int, revs_per_run: int = 5,
                       fit_noise: bool = True):
@@ -71,20 +97,14 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
     from hums_mmae.core.bank_setup import rotor_params_hash
     params = setup.params()
     rotor_hash = rotor_params_hash(params)
-    n = setup.samples_per_rev
     if simulate:
         if sources:
             raise CalibrationError('--simulate takes no bags: give either bags or --simulate')
         if runs < 1:
             raise CalibrationError(f'--runs {runs}: at least 1 simulated run')
         from hums_truth.fidelity import truth_spec
-        from hums_truth.rigid.truth import simulate_truth
-        fidelity = truth_spec(truth, setup.params_path)
-        rec = simulate_truth(params, None, setup.sensors, n_runs=runs, n_revs=revs_per_run,
-                             samples_per_rev=n, seed=seed, fidelity=fidelity, aircraft=aircraft)
-        z = rec.z
-        provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
-                      'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs)}
+        z, provenance = simulated_runs(setup, truth_spec(truth, setup.params_path), aircraft,
+                                       runs, seed, revs_per_run)
     else:
         if not sources:
             raise CalibrationError('no healthy flights: give bags / flight directories or --simulate')
@@ -98,20 +118,29 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
     if z.shape[0] < min_runs:
         raise CalibrationError(f'{z.shape[0]} complete healthy runs, at least {min_runs} needed '
                                '(--min-runs)')
-    nominal, model_for = setup.baseline_model_factory(params)
-    provenance['rotor_params_path'] = setup.params_path or 'packaged articulated.yaml'
-    provenance['process_noise_scale_base'] = setup.process_noise_scale
-    provenance['measurement_noise_scale_base'] = setup.measurement_noise_scale
-    return calibrate(z, np.arange(z.shape[1]) % n, nominal, model_for,
-                     sensors=setup.sensors.names, sensor_sigma=setup.sensors.sigma,
-                     rotor_params_hash=rotor_hash, provenance=provenance, harmonics=harmonics,
-                     fit_noise=fit_noise, min_runs=min_runs)
+    return calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise)
 
 
-def write_calibration(cal, out) -> Path:
-    out = Path(out)
-    if out.is_dir():
-        raise CalibrationError(f'--out {out} is a directory: give the calibration file name')
-    if not out.parent.is_dir():
-        raise CalibrationError(f'--out {out}: directory {out.parent} does not exist')
-    return cal.save(out)
+def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int, seed: int):
+    """The single-run p_FA / p_D of the calibrated bank on the truth it was calibrated on
+    (undamaged and every damaged hypothesis, `runs` runs each): the ground station's design
+    figures (docs/calibration.md). Returns the calibration with them."""
+    import dataclasses
+
+    from hums_mmae.study.rigid import study_cell
+    tmp = Path(out).with_name(Path(out).name + '.mc.tmp')
+    cal.save(tmp)
+    try:
+        calibrated = dataclasses.replace(setup, calibration_path=str(tmp))
+        cells = {}
+        for name in calibrated.names:
+            fault = 'none' if name == 'baseline' else name
+            severity = None if fault == 'none' or setup.severities is None else setup.severities[fault]
+            r = study_cell(calibrated, fault, runs=runs, seed=seed + 7, severity=severity,
+                           min_runs=runs, truth=truth, aircraft=aircraft)
+            cells[fault] = {k: r[k] for k in ('names', 'true_index', 'n_runs', 'p_fa', 'p_d',
+                                              'p_i', 'identified_counts') if k in r}
+    finally:
+        tmp.unlink(missing_ok=True)
+    desc = f'truth {truth}, aircraft {aircraft}, {runs} runs per cell'
+    return dataclasses.replace(cal, monte_carlo={'description': desc, 'cells': cells})

@@ -240,7 +240,10 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
     if fidelity.on('damper_temperature'):
         dt_cfg = fidelity['damper_temperature']
         gt = run_effect_generators(seed, n_runs, first_run, _RUN_TEMPERATURE)
-        d_temp = np.array([g.uniform(-1.0, 1.0) for g in gt]) * dt_cfg['temperature_range_c']
+        # offset_c (optional, not in the YAML): the flights' mean damper temperature off the
+        # design point (study case 9: calibrated at one temperature, flown at another)
+        d_temp = (dt_cfg.get('offset_c', 0.0)
+                  + np.array([g.uniform(-1.0, 1.0) for g in gt]) * dt_cfg['temperature_range_c'])
         blade['lag_damping'] = blade['lag_damping'] * np.maximum(
             1.0 - dt_cfg['damping_per_degree'] * d_temp, 0.05)[:, None]
     if fidelity.on('severity_spread') and fault is not None:

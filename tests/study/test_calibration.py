@@ -1,0 +1,128 @@
+"""Calibrated baseline on the rotor (issue 14): the ideal truth needs no calibration and the
+calibrated bank decides like the nominal one; damaged runs among the healthy ones are flagged;
+a calibration for another bank is rejected; `hums calibrate` bad input writes nothing."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from hums_mmae import cli
+from hums_mmae.core.bank_setup import BankSetup
+from hums_mmae.core.calibration import Calibration, CalibrationMismatchError
+from hums_mmae.core.decisions import single_run_decision
+from hums_mmae.study.rigid import sensor_set
+from hums_mmae.tools.calibrate import calibrate_runs, simulated_runs
+from hums_truth.fidelity import truth_spec
+from hums_truth.rigid.faults import CASE3_SEVERITY, Fault
+from hums_truth.rigid.truth import simulate_truth
+
+N = 128
+
+
+@pytest.fixture(scope='module')
+def hub_setup():
+    return BankSetup(sensor_set('hub', None), level=None, severities=CASE3_SEVERITY)
+
+
+@pytest.fixture(scope='module')
+def ideal_calibration(hub_setup, tmp_path_factory):
+    z, prov = simulated_runs(hub_setup, truth_spec('ideal'), 0, 10, seed=321)
+    cal = calibrate_runs(hub_setup, z, prov, harmonics=8)
+    return cal, cal.save(tmp_path_factory.mktemp('cal') / 'hub_ideal.json')
+
+
+def test_ideal_truth_calibration_keeps_the_model(ideal_calibration):
+    cal, _ = ideal_calibration
+    # the ideal truth is the filters' model: its innovations are already white, unit variance
+    assert (cal.process_noise_scale, cal.measurement_noise_scale) == (1.0, 1.0)
+    assert cal.outliers == []
+    w = cal.whiteness['calibrated']
+    assert abs(w['nis_mean'] - 1.0) < 0.05 and w['lag1_max_abs'] < 0.05
+    # the correction is noise only: of the order of its standard error, far below sigma
+    s = cal.summary()
+    assert s['correction_rms_over_sigma'] < 3 * s['baseline_se_rms_over_sigma'] < 0.3
+
+
+def test_ideal_truth_calibrated_bank_decides_like_the_nominal(hub_setup, ideal_calibration):
+    _, path = ideal_calibration
+    calibrated = dataclasses.replace(hub_setup, calibration_path=str(path))
+    params = hub_setup.params()
+    z = np.concatenate([
+        simulate_truth(params, f, hub_setup.sensors, n_runs=20, n_revs=5, samples_per_rev=N,
+                       seed=654).z
+        for f in (None, Fault('lag_damper', severity=CASE3_SEVERITY['lag_damper']))])
+    d0 = single_run_decision(hub_setup.bank().run(z).prob, N).identified
+    d1 = single_run_decision(calibrated.bank().run(z).prob, N).identified
+    assert np.mean(d0 == d1) >= 0.9
+    truth = np.repeat([0, hub_setup.names.index('lag_damper')], 20)
+    assert abs(np.mean(d0 == truth) - np.mean(d1 == truth)) <= 0.1
+
+
+def test_damaged_runs_among_the_healthy_ones_are_flagged(hub_setup):
+    params = hub_setup.params()
+    healthy = simulate_truth(params, None, hub_setup.sensors, n_runs=12, n_revs=5,
+                             samples_per_rev=N, seed=11).z
+    damaged = simulate_truth(params, Fault('moisture', level=3), hub_setup.sensors, n_runs=2,
+                             n_revs=5, samples_per_rev=N, seed=12).z
+    z = np.concatenate([healthy[:5], damaged, healthy[5:]])
+    cal = calibrate_runs(hub_setup, z, {'source': 'test'}, harmonics=8, fit_noise=False)
+    assert cal.outliers == [5, 6]
+    assert cal.provenance['runs_used'] == 12
+
+
+def test_a_calibration_for_another_bank_is_rejected(hub_setup, ideal_calibration, tmp_path):
+    _, path = ideal_calibration
+    for other, what in ((BankSetup(sensor_set('accel', None), level=None,
+                                   severities=CASE3_SEVERITY), 'channels'),
+                        (dataclasses.replace(hub_setup, sensors=sensor_set('hub', 2000.0)),
+                         'other sensors'),
+                        (dataclasses.replace(hub_setup, samples_per_rev=64), 'samples per rev')):
+        with pytest.raises(CalibrationMismatchError, match=what):
+            dataclasses.replace(other, calibration_path=str(path)).calibration()
+    # another rotor: the rotor parameters' hash differs
+    doc = json.loads(path.read_text())
+    doc['rotor_params_hash'] = '0' * 16
+    other_rotor = tmp_path / 'other_rotor.json'
+    other_rotor.write_text(json.dumps(doc))
+    with pytest.raises(CalibrationMismatchError, match='different rotor'):
+        dataclasses.replace(hub_setup, calibration_path=str(other_rotor)).calibration()
+
+
+def test_calibrate_cli_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys):
+    out = tmp_path / 'cal.json'
+    # too few complete runs
+    code = cli.main(['calibrate', '--simulate', '--runs', '2', '--min-runs', '3',
+                     '--sensors', 'hub', '--out', str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and 'at least 3 needed' in err and len(err.splitlines()) == 1
+    assert not out.exists()
+    # a bag without a tacho (an empty directory is no bag: also one line)
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    code = cli.main(['calibrate', str(bag), '--sensors', 'hub', '--out', str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and str(bag) in err
+    assert not out.exists()
+    # neither bags nor --simulate
+    assert cli.main(['calibrate', '--out', str(out)]) == 2
+    assert 'no healthy flights' in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_run_with_a_mismatched_calibration_is_one_line(ideal_calibration, capsys):
+    _, path = ideal_calibration
+    code = cli.main(['run', '--sensors', 'accel', '--hypotheses', 'case3', '--fault', 'none',
+                     '--calibration', str(path)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and 'channels' in err
+
+
+def test_calibration_file_records_its_provenance(ideal_calibration):
+    cal, path = ideal_calibration
+    back = Calibration.load(path)
+    p = back.provenance
+    assert (p['source'], p['truth_fidelity'], p['aircraft'], p['seed'], p['runs']) == \
+        ('simulated', 'ideal', 0, 321, 10)
+    assert back.channels == tuple(sensor_set('hub', None).channels)
+    assert back.samples_per_rev == N and back.harmonics == 8 and back.version == 1

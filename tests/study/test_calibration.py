@@ -126,3 +126,26 @@ def test_calibration_file_records_its_provenance(ideal_calibration):
         ('simulated', 'ideal', 0, 321, 10)
     assert back.channels == tuple(sensor_set('hub', None).channels)
     assert back.samples_per_rev == N and back.harmonics == 8 and back.version == 1
+
+
+def test_fly_calibration_feeds_the_bank_and_the_ground_station(ideal_calibration, tmp_path):
+    """`hums fly --calibration`: a hums-calibration file goes to the MMAE node, and its
+    Monte-Carlo cells (if any) design the ground station; any other JSON only the latter."""
+    from hums_mmae.nodes import ground_station_store as gs
+    from hums_mmae.tools import fly
+    split = fly.load_launch_script().calibration_files
+    cal, path = ideal_calibration
+    assert split(str(path)) == (str(path), '')          # no Monte-Carlo figures in it
+    with pytest.raises(ValueError, match='without Monte-Carlo'):
+        gs.read_calibration(path)
+    cells = {'none': {'names': ['baseline', 'lag_damper'], 'true_index': 0, 'p_fa': 0.1},
+             'lag_damper': {'names': ['baseline', 'lag_damper'], 'true_index': 1, 'p_d': 0.8}}
+    with_mc = dataclasses.replace(cal, monte_carlo={'description': 'test', 'cells': cells})
+    mc_path = with_mc.save(tmp_path / 'with_mc.json')
+    assert split(str(mc_path)) == (str(mc_path), str(mc_path))
+    p_fa, p_d, source = gs.read_calibration(mc_path)
+    assert (p_fa, p_d) == (0.1, 0.8) and 'calibrated bank' in source
+    plain = tmp_path / 'mc.json'
+    plain.write_text(json.dumps({'p_fa': 0.02, 'p_d': 0.9}))
+    assert split(str(plain)) == ('', str(plain))
+    assert split('') == ('', '')

@@ -272,6 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--ros', action='store_true', help='benchmark the ROS pipeline instead')
     p.add_argument('--study', action='store_true', help='time the whole study (default settings, '
                    'fresh cell cache, models cached) and one cell')
+    p.add_argument('--calibration', action='store_true', help='instead: calibrating from 30 '
+                   'healthy realistic runs (goal < 5 s) and a calibrated vs an uncalibrated '
+                   '150-run cell, side by side')
     p.add_argument('--scheduler', default=None, help='with --study: Dask scheduler (default local '
                    'cluster)')
     p.add_argument('--soak', type=options.POSITIVE, default=None, metavar='MINUTES',

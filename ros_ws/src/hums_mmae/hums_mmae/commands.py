@@ -269,6 +269,9 @@ def cmd_bench(args):
     elif args.ros:
         from hums_mmae.bench.flights import ros_bench
         result = ros_bench(args)
+    elif getattr(args, 'calibration', False):
+        from hums_mmae.bench.calibration import bench_calibration
+        result = bench_calibration()
     elif args.study:
         from hums_mmae.bench.main import bench_study
         result = bench_study(args.scheduler)

@@ -273,21 +273,27 @@ def outlier_distances(revs: np.ndarray, sigma: np.ndarray, harmonics: int | None
     return d, float(threshold)
 
 
-def whiteness(model, z: np.ndarray, skip_samples: int) -> dict:
-    """Whiteness of the innovations of one filter on healthy runs (E6, E7): per channel the mean
+def whiteness(models, z: np.ndarray, skip_samples: int) -> list:
+    """Whiteness of the innovations of each filter on healthy runs (E6, E7): per channel the mean
     normalised innovation squared (1 if A_j is right) and the lag-1 autocorrelation of the
-    whitened innovations L^-1 r (0 if white); the first skip_samples are left out (start)."""
-    hist = FilterBank([model], p_min=0.0).run(z)
-    w = hist.norm_residual[:, skip_samples:, 0, :]             # (runs, samples, m)
-    nis = np.mean(w ** 2, axis=(0, 1))
-    wc = w - w.mean(axis=1, keepdims=True)
-    rho1 = np.sum(wc[:, 1:] * wc[:, :-1], axis=(0, 1)) / np.maximum(np.sum(wc ** 2, axis=(0, 1)), 1e-300)
-    n_eff = w.shape[0] * w.shape[1]
-    return {'nis_per_channel': nis.tolist(), 'nis_mean': float(nis.mean()),
-            'lag1_autocorrelation': rho1.tolist(), 'lag1_max_abs': float(np.max(np.abs(rho1))),
-            'samples': int(n_eff),
-            # 3-sigma bands of a white unit-variance sequence of this length
-            'nis_band': float(3.0 * np.sqrt(2.0 / n_eff)), 'lag1_band': float(3.0 / np.sqrt(n_eff))}
+    whitened innovations L^-1 r (0 if white); the first skip_samples are left out (start).
+    All models run as one bank: their periodic Riccati solutions are solved as one batch."""
+    hist = FilterBank(list(models), p_min=0.0).run(z)
+    out = []
+    for j in range(len(models)):
+        w = hist.norm_residual[:, skip_samples:, j, :]             # (runs, samples, m)
+        nis = np.mean(w ** 2, axis=(0, 1))
+        wc = w - w.mean(axis=1, keepdims=True)
+        rho1 = np.sum(wc[:, 1:] * wc[:, :-1], axis=(0, 1)) / np.maximum(
+            np.sum(wc ** 2, axis=(0, 1)), 1e-300)
+        n_eff = w.shape[0] * w.shape[1]
+        out.append({'nis_per_channel': nis.tolist(), 'nis_mean': float(nis.mean()),
+                    'lag1_autocorrelation': rho1.tolist(),
+                    'lag1_max_abs': float(np.max(np.abs(rho1))), 'samples': int(n_eff),
+                    # 3-sigma bands of a white unit-variance sequence of this length
+                    'nis_band': float(3.0 * np.sqrt(2.0 / n_eff)),
+                    'lag1_band': float(3.0 / np.sqrt(n_eff))})
+    return out
 
 
 def _is_white(stats: dict) -> bool:
@@ -299,30 +305,38 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
     """The (Q_w sigma scale, R sigma scale) that make the healthy innovations white with unit
     variance. The nominal (1, 1) is kept when its innovations already pass (NIS within 5 % or
     its 3-sigma band, |lag-1| within 0.05 or its band): with the ideal truth the calibrated bank
-    keeps the nominal noise. Otherwise, for each Q scale of NOISE_SCALE_GRID the R scale is
-    solved for a mean NIS of 1 (fixed point r <- r sqrt(NIS): the innovations are dominated by
-    R-like terms). The first Q scale (smallest first) whose innovations then pass is taken
-    (Q and R trade against each other in the NIS: the least change of Q that whitens wins);
-    when none passes, the pair whose innovations are the least correlated (lag 1)."""
-    nominal = whiteness(model_for(1.0, 1.0), z, skip_samples)
+    keeps the nominal noise. Otherwise, for each Q scale of NOISE_SCALE_GRID the R scale that
+    gives a mean NIS of 1 is found: a first step r1 = sqrt(NIS(q, 1)) (the innovations are
+    dominated by R-like terms), then the secant of log NIS over log r, checked at its r*. The first
+    Q scale (smallest first) whose innovations then pass is taken (Q and R trade against each
+    other in the NIS: the least change of Q that whitens wins); when none passes, the pair whose
+    innovations are the least correlated (lag 1). Three batched Riccati solves in all."""
+    low, high = NOISE_SCALE_BOUNDS
+    first = whiteness([model_for(q, 1.0) for q in NOISE_SCALE_GRID], z, skip_samples)
+    nominal = first[0]
     if _is_white(nominal):
         return 1.0, 1.0, nominal, nominal, []
-    low, high = NOISE_SCALE_BOUNDS
+    r_one = [float(np.clip(np.sqrt(st['nis_mean']), low, high)) for st in first]
+    second = whiteness([model_for(q, r) for q, r in zip(NOISE_SCALE_GRID, r_one)], z,
+                       skip_samples)
+    # secant in log-log: NIS ~ c r^-alpha through (1, NIS_1) and (r_one, NIS_2), then checked
+    r_star = []
+    for r1, a, b in zip(r_one, first, second):
+        if abs(np.log(r1)) < 1e-9 or a['nis_mean'] <= 0 or b['nis_mean'] <= 0:
+            r_star.append(r1)
+            continue
+        alpha = -np.log(b['nis_mean'] / a['nis_mean']) / np.log(r1)
+        alpha = alpha if np.isfinite(alpha) and alpha > 0.2 else 2.0
+        r_star.append(float(np.clip(np.exp(np.log(a['nis_mean']) / alpha), low, high)))
+    second = whiteness([model_for(q, r) for q, r in zip(NOISE_SCALE_GRID, r_star)], z,
+                       skip_samples)
     tried, best = [], None
-    for q in NOISE_SCALE_GRID:
-        r = 1.0
-        stats = nominal if q == 1.0 else whiteness(model_for(q, r), z, skip_samples)
-        for _ in range(3):
-            if abs(stats['nis_mean'] - 1.0) <= 0.03:
-                break
-            r = float(np.clip(r * np.sqrt(stats['nis_mean']), low, high))
-            stats = whiteness(model_for(q, r), z, skip_samples)
+    for q, r, st in zip(NOISE_SCALE_GRID, r_star, second):
         tried.append({'process_noise_scale': q, 'measurement_noise_scale': r,
-                      'nis_mean': stats['nis_mean'], 'lag1_max_abs': stats['lag1_max_abs']})
-        if best is None or stats['lag1_max_abs'] < best[2]['lag1_max_abs']:
-            best = (q, r, stats)
-        if _is_white(stats):
-            return q, r, nominal, stats, tried
+                      'nis_mean': st['nis_mean'], 'lag1_max_abs': st['lag1_max_abs']})
+        if best is None or (not _is_white(best[2]) and
+                            (_is_white(st) or st['lag1_max_abs'] < best[2]['lag1_max_abs'])):
+            best = (q, r, st)
     return best[0], best[1], nominal, best[2], tried
 
 
@@ -374,7 +388,7 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
         q, r, before, after, tried = fit_noise_scales(calibrated_model, z_keep, skip)
     else:
         q, r, tried = 1.0, 1.0, []
-        before = after = whiteness(calibrated_model(1.0, 1.0), z_keep, skip)
+        before = after = whiteness([calibrated_model(1.0, 1.0)], z_keep, skip)[0]
     prov = dict(provenance)
     prov.update({'runs_in': int(revs.shape[0]), 'runs_used': int(keep.size),
                  'revolutions_per_run': int(revs.shape[1]), 'samples_per_rev': int(n),

@@ -149,3 +149,15 @@ def test_fly_calibration_feeds_the_bank_and_the_ground_station(ideal_calibration
     plain.write_text(json.dumps({'p_fa': 0.02, 'p_d': 0.9}))
     assert split(str(plain)) == ('', str(plain))
     assert split('') == ('', '')
+
+
+def test_calibrate_refuses_a_damaged_recorded_flight(tmp_path, capsys):
+    """bags/sample_flight flew the lag-damper fault: not a healthy flight, nothing written."""
+    from pathlib import Path
+    sample = Path(__file__).resolve().parents[2] / 'bags' / 'sample_flight'
+    out = tmp_path / 'cal.json'
+    code = cli.main(['calibrate', str(sample), '--sensors', 'tip', '--out', str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert 'healthy flights' in err and 'lag' in err
+    assert not out.exists()

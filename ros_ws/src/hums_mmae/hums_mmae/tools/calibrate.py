@@ -144,3 +144,13 @@ def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int
         tmp.unlink(missing_ok=True)
     desc = f'truth {truth}, aircraft {aircraft}, {runs} runs per cell'
     return dataclasses.replace(cal, monte_carlo={'description': desc, 'cells': cells})
+
+
+def write_calibration(cal, out) -> Path:
+    """Write the calibration to `out` (atomically); a bad --out is a CalibrationError."""
+    out = Path(out)
+    if out.is_dir():
+        raise CalibrationError(f'--out {out} is a directory: give the calibration file name')
+    if not out.parent.is_dir():
+        raise CalibrationError(f'--out {out}: directory {out.parent} does not exist')
+    return cal.save(out)

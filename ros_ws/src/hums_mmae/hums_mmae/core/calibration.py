@@ -41,8 +41,8 @@ CALIBRATION_VERSION = 1
 # aircraft 0 and 1, noise-free 3-run averages): 0-2/rev carry 97.9-99.7 % of the correction's
 # energy (a two-bladed rotor), H = 8 carries 99.3-99.9 %, and above it the spectrum is flat
 # (~1e-4 of the energy per harmonic: the unaveraged random response, not periodic content), so
-# more harmonics add noise, not signal. A full TSA (H = N/2 = 64 at N = 128) keeps 129
-# coefficients per channel instead of 17: 2.7x the noise amplitude of the baseline.
+# more harmonics add noise, not signal. A full TSA keeps all N = 128 real coefficients per
+# channel instead of 2H + 1 = 17: 2.74x the noise amplitude of the baseline.
 DEFAULT_HARMONICS = 8
 MIN_RUNS = 1                  # a calibration needs at least this many complete healthy runs
 MIN_RUNS_FOR_OUTLIERS = 5     # the robust spread (MAD) of fewer runs says nothing

@@ -149,6 +149,7 @@ def case9(out_dir, sensors=CASE9_SENSORS, aircraft=CASE9_AIRCRAFT, ks=CASE9_K, r
                                  r['calibration_summary']['measurement_noise_scale']]})
                 log(f"case 9: {s} {cond[0]} aircraft {cond[1]} {truth}: p_fa {r['p_fa']} "
                     f"p_d {r['p_d']} p_i {r['p_i']}")
+    ks = tuple(sorted(ks))   # cells run in the order given; tables and figure ascending
     summary = {'runs_per_cell': runs, 'rows': rows, 'missing': missing,
                'table': table(rows), 'runs_to_ideal': runs_to_ideal(rows, ks)}
     out = Path(out_dir)

@@ -100,14 +100,20 @@ def conditions(aircraft=CASE9_AIRCRAFT, ks=CASE9_K) -> list:
     return out
 
 
+def cell_path(sensors, condition, truth, runs=CASE9_RUNS, seed=0) -> Path:
+    """Where the result of a case-9 cell is cached."""
+    _, ac, model, fly_offset, cal = condition
+    cdir = cache_dir() / 'case9'
+    cdir.mkdir(parents=True, exist_ok=True)
+    return cdir / f"{_key('cell', sensors, ac, model, fly_offset, cal, truth, runs, seed)}.json"
+
+
 def run_cell(sensors, condition, truth, runs=CASE9_RUNS, seed=0) -> dict:
     """One case-9 cell (cached): the condition's bank on `runs` runs of the true case."""
     from hums_mmae.study.rigid import study_cell
     label, ac, model, fly_offset, cal = condition
-    key = _key('cell', sensors, ac, model, fly_offset, cal, truth, runs, seed)
-    cdir = cache_dir() / 'case9'
-    cdir.mkdir(parents=True, exist_ok=True)
-    path = cdir / f'{key}.json'
+    path = cell_path(sensors, condition, truth, runs, seed)
+    key = path.stem
     if path.exists():
         return json.loads(path.read_text())
     t0 = time.perf_counter()
@@ -130,13 +136,15 @@ def run_cell(sensors, condition, truth, runs=CASE9_RUNS, seed=0) -> dict:
 
 def case9(out_dir, sensors=CASE9_SENSORS, aircraft=CASE9_AIRCRAFT, ks=CASE9_K, runs=CASE9_RUNS,
           budget_s: float | None = None, log=print) -> dict:
-    """Every cell the budget allows (in the order of `conditions`), the table, the figure."""
+    """Every cell the budget allows (in the order of `conditions`; cached cells always), the
+    table, the figure."""
     t0 = time.perf_counter()
     rows, missing = [], []
     for s in sensors:
         for cond in conditions(aircraft, ks):
             for truth in TRUTHS:
-                if budget_s is not None and time.perf_counter() - t0 > budget_s:
+                if budget_s is not None and time.perf_counter() - t0 > budget_s \
+                        and not cell_path(s, cond, truth, runs).exists():   # cached: free
                     missing.append((s, cond[0], cond[1], truth))
                     continue
                 r = run_cell(s, cond, truth, runs)

@@ -196,6 +196,22 @@ def check_parameters(nodes: dict) -> None:
             raise LaunchError(f"node {spec.name!r}: {e}") from None
 
 
+def check_calibration(spec) -> None:
+    """A calibration for another bank (channels, sensors, samples per rev, rotor) fails here,
+    naming what differs, before any node starts."""
+    if not spec.params.get("calibration_path"):
+        return
+    from hums_mmae.nodes import mmae_params
+
+    values = parameters.load_params_yaml(spec.params_file, mmae_params.NODE_NAME) \
+        if spec.params_file else {}
+    values.update(spec.params)
+    try:
+        mmae_params.bank_setup(parameters.validate_params(mmae_params.PARAMS, values)).calibration()
+    except ValueError as e:
+        raise LaunchError(f"--calibration: {e}") from None
+
+
 def _design_runs(o) -> tuple[int, int]:
     from hums_mmae.nodes import ground_station_store
 
@@ -227,11 +243,13 @@ def fly(o, log=print) -> dict:
             raise LaunchError(f"--cpu-latency-us: {e}") from None
     nodes = system(o, flight, n_runs)
     check_parameters(nodes)  # a bad option fails here, in a second, not after the bank build
+    check_calibration(nodes["mmae"])
     flight.mkdir(parents=True, exist_ok=True)
     launcher = Launcher(flight, o.domain_id)
     result = {"flight_dir": str(flight), "bag": str(flight / "bag") if "recorder" in nodes else None,
               "domain_id": launcher.domain_id, "runs_planned": n_runs,
-              "design": {"N": n_design, "n_D": nd}, "status": "starting"}
+              "design": {"N": n_design, "n_D": nd}, "status": "starting",
+              "bank_calibration": nodes["mmae"].params["calibration_path"] or None}
     watcher = None
     t0 = time.monotonic()
     error = None
@@ -419,6 +437,11 @@ def print_result(r: dict, out=sys.stdout) -> None:
         print(f"VERDICT: {v['decision'].upper()} - {v['detections']} of {v['runs_counted']} runs "
               f"detected damage (N={v['N']}, n_D={v['n_D']}; design P_FA={v['design_P_FA']:.3g}, "
               f"P_D={v['design_P_D']:.3g})", file=out)
+        print(f"design figures: single-run p_FA={v['single_run_p_fa']:.3g}, "
+              f"p_D={v['single_run_p_d']:.3g} from {v.get('calibration') or 'the --p-fa / --p-d options'}",
+              file=out)
+    if r.get("bank_calibration"):
+        print(f"bank: calibrated baseline {r['bank_calibration']}", file=out)
     if r.get("bag"):
         print(f"bag: {r['bag']}", file=out)
     lost = r.get("lost_messages") or {}

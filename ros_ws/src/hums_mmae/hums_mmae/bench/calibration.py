@@ -27,12 +27,13 @@ def bench_calibration(runs: int = 30, repeats: int = 3, cell_runs: int = 150) ->
     t = time.perf_counter()
     z, prov = simulated_runs(setup, fidelity('realistic'), 0, runs, seed=4242)
     truth_s = time.perf_counter() - t
-    cal_s, cal = [], None
+    cal_s, cal_cpu_s, cal = [], [], None
     for _ in range(repeats):
         riccati.clear_cache()
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         cal = calibrate_runs(setup, z, prov, 8)
         cal_s.append(time.perf_counter() - t)
+        cal_cpu_s.append(time.process_time() - c)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'cal.json'
         cal.save(path)
@@ -45,6 +46,7 @@ def bench_calibration(runs: int = 30, repeats: int = 3, cell_runs: int = 150) ->
     ratio = [c / u for c, u in zip(cells['calibrated'], cells['uncalibrated'])]
     return {'calibration': {'runs': runs, 'sensors': 'hub', 'truth': 'realistic, aircraft 0',
                             'seconds': cal_s, 'median_s': float(np.median(cal_s)),
+                            'cpu_seconds': cal_cpu_s,
                             'spread_s': [float(min(cal_s)), float(max(cal_s))],
                             'goal_s': 5.0, 'truth_s_not_counted': truth_s,
                             'noise_scales': [cal.process_noise_scale,

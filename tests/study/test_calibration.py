@@ -161,3 +161,17 @@ def test_calibrate_refuses_a_damaged_recorded_flight(tmp_path, capsys):
     assert code == 2 and len(err.splitlines()) == 1
     assert 'healthy flights' in err and 'lag' in err
     assert not out.exists()
+
+
+def test_fly_rejects_a_calibration_for_another_bank_before_launch(ideal_calibration):
+    from hums_mmae.tools import fly
+    from hums_mmae.tools.launcher import NodeSpec
+    script = fly.load_launch_script()
+    _, path = ideal_calibration
+    tip = NodeSpec('mmae', 'hums_mmae.nodes.mmae_node', {'sensors': ['tip'],
+                                                          'calibration_path': str(path)})
+    with pytest.raises(script.LaunchError, match='--calibration: .*channels'):
+        script.check_calibration(tip)
+    hub = NodeSpec('mmae', 'hums_mmae.nodes.mmae_node', {'sensors': ['hub'], 'hypotheses': 'case3',
+                                                          'calibration_path': str(path)})
+    script.check_calibration(hub)       # the bank it was made for: no error

@@ -50,6 +50,9 @@ OUTLIER_Z = 6.0               # a run is an outlier when its distance is this ma
 _MAD_TO_SD = 1.4826           # MAD of a normal sample -> its standard deviation
 NOISE_SCALE_GRID = (1.0, 1.5, 2.0, 3.0, 5.0, 8.0)   # candidate Q_w sigma scales
 NOISE_SCALE_BOUNDS = (0.5, 50.0)
+# the search's filters: periodic gains converged to 1e-6 relative (the bank's own are 1e-10):
+# NIS and lag-1 to ~1e-6, at a fraction of the periods of the Riccati recursion
+SEARCH_RICCATI_RTOL = 1e-6
 
 
 class CalibrationError(ParameterError):
@@ -280,7 +283,7 @@ def whiteness(models, z: np.ndarray, skip_samples: int) -> list:
     normalised innovation squared (1 if A_j is right) and the lag-1 autocorrelation of the
     whitened innovations L^-1 r (0 if white); the first skip_samples are left out (start).
     All models run as one bank: their periodic Riccati solutions are solved as one batch."""
-    hist = FilterBank(list(models), p_min=0.0).run(z)
+    hist = FilterBank(list(models), p_min=0.0, riccati_rtol=SEARCH_RICCATI_RTOL).run(z)
     out = []
     for j in range(len(models)):
         w = hist.norm_residual[:, skip_samples:, j, :]             # (runs, samples, m)

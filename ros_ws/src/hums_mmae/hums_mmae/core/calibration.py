@@ -314,8 +314,8 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
     gives a mean NIS of 1 is found: a first step r1 = sqrt(NIS(q, 1)) (the innovations are
     dominated by R-like terms), then the secant of log NIS over log r, checked at its r*. The first
     Q scale (smallest first) whose innovations then pass is taken (Q and R trade against each
-    other in the NIS: the least change of Q that whitens wins); when none passes, the pair whose
-    innovations are the least correlated (lag 1). Three batched Riccati solves in all."""
+    other in the NIS: the least change of Q that whitens wins); when none passes, Q stays nominal
+    and R alone gives NIS 1 (see below). Three batched Riccati solves in all."""
     low, high = NOISE_SCALE_BOUNDS
     first = whiteness([model_for(q, 1.0) for q in NOISE_SCALE_GRID], z, skip_samples)
     nominal = first[0]
@@ -335,14 +335,17 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
         r_star.append(float(np.clip(np.exp(np.log(a['nis_mean']) / alpha), low, high)))
     second = whiteness([model_for(q, r) for q, r in zip(NOISE_SCALE_GRID, r_star)], z,
                        skip_samples)
-    tried, best = [], None
+    tried = [{'process_noise_scale': q, 'measurement_noise_scale': r, 'nis_mean': st['nis_mean'],
+              'lag1_max_abs': st['lag1_max_abs'], 'white': _is_white(st)}
+             for q, r, st in zip(NOISE_SCALE_GRID, r_star, second)]
     for q, r, st in zip(NOISE_SCALE_GRID, r_star, second):
-        tried.append({'process_noise_scale': q, 'measurement_noise_scale': r,
-                      'nis_mean': st['nis_mean'], 'lag1_max_abs': st['lag1_max_abs']})
-        if best is None or (not _is_white(best[2]) and
-                            (_is_white(st) or st['lag1_max_abs'] < best[2]['lag1_max_abs'])):
-            best = (q, r, st)
-    return best[0], best[1], nominal, best[2], tried
+        if _is_white(st):
+            return q, r, nominal, st, tried
+    # No Q scale whitens the innovations: their correlation is a model error that white held
+    # loads cannot represent (a deterministic or slow one). Inflating Q then only changes the
+    # filters' dynamics (and the log|A| balance between the hypotheses) without whitening, so
+    # Q stays nominal and R alone matches the variance (NIS 1); the file says they are not white.
+    return 1.0, r_star[0], nominal, second[0], tried
 
 
 # ---------------------------------------------------------------------------------- calibrate
@@ -405,5 +408,6 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
                        rotor_params_hash=rotor_params_hash, baseline=baseline, baseline_se=se,
                        nominal_baseline=y_nominal, harmonics=harmonics,
                        process_noise_scale=float(q), measurement_noise_scale=float(r),
-                       whiteness={'nominal_noise': before, 'calibrated': after, 'search': tried},
+                       whiteness={'nominal_noise': before, 'calibrated': after, 'search': tried,
+                                  'white': _is_white(after)},
                        outliers=outliers, outlier_distance=distances, provenance=prov)

@@ -29,6 +29,8 @@ from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import _source_hash
 
 CASE9_VERSION = 1
+CALIBRATION_RULE = 2   # in the keys of calibrations and calibrated cells (2: the noise fit keeps
+                       # Q nominal when no Q scale whitens the innovations)
 TRUTHS = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
 CASE9_SENSORS = ('hub', 'accel')
 CASE9_AIRCRAFT = (0, 1)
@@ -68,7 +70,8 @@ def calibration_file(sensors: str, aircraft: int, k: int, damper_offset_c=None) 
     from hums_mmae.tools.calibrate import calibrate_runs, simulated_runs
     path = cache_dir() / 'calibrations'
     path.mkdir(parents=True, exist_ok=True)
-    path = path / f'{_key("cal", sensors, aircraft, k, damper_offset_c, DEFAULT_HARMONICS)}.json'
+    path = path / (f'{_key("cal", sensors, aircraft, k, damper_offset_c, DEFAULT_HARMONICS, CALIBRATION_RULE)}'
+                   '.json')
     if path.exists():
         return path
     setup = _setup(sensors)
@@ -105,6 +108,8 @@ def cell_path(sensors, condition, truth, runs=CASE9_RUNS, seed=0) -> Path:
     _, ac, model, fly_offset, cal = condition
     cdir = cache_dir() / 'case9'
     cdir.mkdir(parents=True, exist_ok=True)
+    if cal is not None:
+        cal = (*cal, CALIBRATION_RULE)
     return cdir / f"{_key('cell', sensors, ac, model, fly_offset, cal, truth, runs, seed)}.json"
 
 

@@ -35,6 +35,13 @@ def _add_bank_options(p, sensors_default='tip'):
                         '--blade elastic an edited copy of data/elastic.yaml)')
 
 
+def _add_calibration_option(p):
+    p.add_argument('--calibration', default=None, metavar='CAL.json',
+                   help='calibrated baseline from `hums calibrate`: every hypothesis predicts '
+                        "the aircraft's own healthy output plus its model change; the file's "
+                        'noise scales multiply the two above (docs/calibration.md)')
+
+
 def _add_truth_options(p):
     p.add_argument('--truth', default='ideal', help="truth fidelity: ideal (the filters' model), "
                    'realistic (every effect) or effect names, comma separated: dynamic_inflow, '
@@ -141,6 +148,10 @@ def build_parser() -> argparse.ArgumentParser:
                    '(default: the bank level)')
     p.add_argument('--blade', type=int, default=0, choices=(0, 1), help='faulty blade')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise')
+    _add_truth_options(p)
+    p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
+                   help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
+    _add_calibration_option(p)
     p.add_argument('--plot', default=None, help='write the probability plot (PNG) here')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_run')
@@ -163,8 +174,23 @@ def build_parser() -> argparse.ArgumentParser:
     _add_truth_options(p)
     p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
                    help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
+    _add_calibration_option(p)
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_cell')
+
+    p = study.add_parser('calibrated', help='study case 9: the calibrated baseline on the '
+                         'realistic truth (case-3 bank, hub and accel): uncalibrated, calibrated '
+                         'on K = 1, 3, 10, 30 healthy runs, on another aircraft, at another damper '
+                         'temperature, against the ideal truth; table, figure')
+    p.add_argument('--out', default='out/study', help='output directory (case9.json, PNG)')
+    p.add_argument('--runs', type=int, default=30, help='runs per cell (default 30)')
+    p.add_argument('--sensors', default='hub,accel', help='sensor sets, comma separated')
+    p.add_argument('--aircraft', default='0,1', help='aircraft seeds, comma separated')
+    p.add_argument('--k', default='1,3,10,30', help='healthy calibration runs, comma separated')
+    p.add_argument('--budget-s', type=float, default=None,
+                   help='stop starting cells after this many seconds; the rest are listed')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(command='cmd_study_calibrated')
 
     p = study.add_parser('detectability', help='crack detectability map, information bound: the '
                          'smallest physical crack a/h detected and localised per true location '
@@ -197,6 +223,38 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--json', action='store_true', help='print the result as JSON')
         p.set_defaults(command='cmd_study_cases')
 
+    p = sub.add_parser('calibrate', help="calibrated baseline from healthy flights: the "
+                       "aircraft's periodic output per phase (TSA), Q/R scales that whiten the "
+                       'healthy innovations, outlier runs; a versioned JSON (docs/calibration.md)',
+                       description='hums calibrate BAG_OR_FLIGHT_DIR... --out cal.json, or '
+                       'hums calibrate --simulate --truth realistic --aircraft SEED --runs K '
+                       '--out cal.json. The bank options say which bank it is for.')
+    p.add_argument('bags', nargs='*', metavar='BAG_OR_FLIGHT_DIR',
+                   help='recorded healthy flights (rosbag2 or `hums fly` flight directories)')
+    p.add_argument('--out', required=True, help='the calibration file to write (JSON)')
+    p.add_argument('--simulate', action='store_true',
+                   help='calibrate on simulated healthy runs instead of bags')
+    _add_truth_options(p)
+    p.add_argument('--runs', type=int, default=30, help='with --simulate: healthy runs K')
+    p.add_argument('--seed', type=int, default=0, help='with --simulate: seed of the runs')
+    _add_bank_options(p, sensors_default='hub')
+    p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
+                   help='bank the calibration is for (only its baseline is used)')
+    p.add_argument('--harmonics', default='8', help='harmonics H of the rotor speed kept in the '
+                   "correction (aircraft - model), or 'all' for the plain TSA (default 8: "
+                   'docs/calibration.md, choice of H)')
+    p.add_argument('--min-runs', type=int, default=3,
+                   help='fewest complete healthy runs accepted (default 3)')
+    p.add_argument('--revs-per-run', type=int, default=5, help='revolutions of a single run')
+    p.add_argument('--monte-carlo', type=int, default=0, metavar='RUNS',
+                   help='with --simulate: also fly the calibrated bank RUNS runs per true case '
+                        'on the same truth and store its single-run p_FA / p_D (the ground '
+                        "station's design figures for `hums fly --calibration`)")
+    p.add_argument('--no-noise-fit', action='store_true',
+                   help='keep the nominal Q and R (only the periodic baseline)')
+    p.add_argument('--json', action='store_true', help='print the calibration summary as JSON')
+    p.set_defaults(command='cmd_calibrate')
+
     p = sub.add_parser('experiment', help='N-of-n_D statistical experiment (E12, E13): smallest N '
                        'and n_D meeting the target P_FA / P_D from single-run p_FA / p_D')
     p.add_argument('--pfa', type=float, required=True, help='single-run false-alarm probability')
@@ -214,6 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--ros', action='store_true', help='benchmark the ROS pipeline instead')
     p.add_argument('--study', action='store_true', help='time the whole study (default settings, '
                    'fresh cell cache, models cached) and one cell')
+    p.add_argument('--calibration', action='store_true', help='instead: calibrating from 30 '
+                   'healthy realistic runs (goal < 5 s) and a calibrated vs an uncalibrated '
+                   '150-run cell, side by side')
     p.add_argument('--scheduler', default=None, help='with --study: Dask scheduler (default local '
                    'cluster)')
     p.add_argument('--study-scaling', action='store_true', help='instead: a few study cells on a '

@@ -42,6 +42,15 @@ def test_unknown_effect_is_named():
         fid.truth_spec('gusts')
 
 
+def test_unknown_effect_in_the_parameter_file_is_named(tmp_path):
+    doc = yaml.safe_load((Path(fid.__file__).parent / 'data/articulated.yaml').read_text())
+    doc['truth_fidelity']['icing'] = {'enabled': True}
+    path = tmp_path / 'p.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(fid.FidelityError, match="unknown truth_fidelity effect.*'icing'"):
+        fid.load_fidelity(path)
+
+
 def _edited(tmp_path, effect, key, value):
     doc = yaml.safe_load((Path(fid.__file__).parent / 'data/articulated.yaml').read_text())
     doc['truth_fidelity'][effect][key] = value
@@ -53,6 +62,8 @@ def _edited(tmp_path, effect, key, value):
 def test_magnitude_out_of_range_names_the_parameter(tmp_path):
     with pytest.raises(fid.FidelityError, match=r'truth_fidelity\.tolerances\.lag_damping'):
         fid.truth_spec('tolerances', _edited(tmp_path, 'tolerances', 'lag_damping', 0.9))
+    with pytest.raises(fid.FidelityError, match=r'truth_fidelity\.sensors\.scale_hub = -0\.1 is outside'):
+        fid.truth_spec('sensors', _edited(tmp_path, 'sensors', 'scale_hub', -0.1))
     with pytest.raises(fid.FidelityError, match=r'truth_fidelity\.sensors\.bogus'):
         fid.truth_spec('sensors', _edited(tmp_path, 'sensors', 'bogus', 1.0))
 
@@ -144,7 +155,7 @@ def test_gust_spectrum_matches_dryden():
 
 def test_sensor_scale_and_bias_as_configured(params, tmp_path):
     f = fid.truth_spec('sensors')
-    scale, bias = realistic.sensor_errors(HUB, f, 2)
+    scale, bias = fid.sensor_errors(HUB, f, 2)
     assert np.all(np.abs(scale - 1) <= f['sensors']['scale_hub'])
     assert np.all(np.abs(bias) <= f['sensors']['bias_sigmas'] * HUB.sigma)
     assert np.ptp(scale) > 0 and np.ptp(bias) > 0

@@ -190,6 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--scheduler', default=None, help="Dask scheduler address; 'local' runs "
                        'without Dask; default: a local Dask cluster sized to the machine')
         p.add_argument('--runs', type=int, default=150, help='maximum runs per cell')
+        p.add_argument('--case8-runs', type=int, default=None,
+                       help='runs of every realistic-truth cell (case 8 and the realistic column '
+                            'of the case 3, 4, 5 tables; default: --runs)')
         p.add_argument('--seed', type=int, default=0, help='seed of the noise')
         p.add_argument('--samples-per-rev', type=int, default=128,
                    help='samples per revolution N, 32..512')

@@ -124,7 +124,8 @@ def cmd_study_cell(args):
         result = elastic_study_cell(args.crack, runs=args.runs, seed=args.seed, batch=args.batch,
                                     tol=args.tol, samples_per_rev=args.samples_per_rev,
                                     p_min=args.p_min, process_noise_scale=args.process_noise_scale,
-                                    params_path=args.params)
+                                    params_path=args.params, truth=args.truth,
+                                    aircraft=args.aircraft)
         text = (f"crack {args.crack}: {result['n_runs']} runs, identified {result['identified_model']} "
                 f"in {result['identified_probability']:.2f} of runs; counts {result['counts']}")
         _print(result, args.json, text)
@@ -146,11 +147,16 @@ def cmd_study_cell(args):
 
 def _study_settings(args):
     from hums_mmae.study.cases import StudySettings
-    settings = StudySettings(runs=args.runs, seed=args.seed, samples_per_rev=args.samples_per_rev)
+    for flag, value in (('--runs', args.runs), ('--case8-runs', args.case8_runs)):
+        if value is not None and value < 1:
+            raise ValueError(f'{flag} = {value}: runs per cell must be a positive integer')
+    settings = StudySettings(runs=args.runs, seed=args.seed, samples_per_rev=args.samples_per_rev,
+                             case8_runs=args.case8_runs)
     if args.quick:   # the reduced study of the CI test: few cells, few runs
         settings = StudySettings(runs=min(args.runs, 12), min_runs=12, seed=args.seed,
                                  samples_per_rev=args.samples_per_rev,
-                                 noise_levels=(1e-4, 1e-2), levels=(1, 3))
+                                 noise_levels=(1e-4, 1e-2), levels=(1, 3),
+                                 case8_runs=None if args.case8_runs is None else min(args.case8_runs, 12))
     return settings
 
 

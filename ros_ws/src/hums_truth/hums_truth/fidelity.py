@@ -193,6 +193,42 @@ def run_effect_generators(seed: int, n_runs: int, first_run: int, item: int):
         [int(seed), first_run + i, TAG_RUN, int(item)]))) for i in range(n_runs)]
 
 
+# ------------------------------------------------------------------------------ sensors
+# The installed-sensor errors act on the sensor output only, so they apply to any truth (rigid
+# and elastic alike). Streams: per aircraft item 2; per run items 4 (outliers) and 5 (jitter).
+SENSOR_SCALE_KEY = {'tip': 'scale_tip', 'hub': 'scale_hub', 'accel': 'scale_accel'}
+_AC_SENSOR, _RUN_OUTLIER, _RUN_JITTER = 2, 4, 5
+
+
+def sensor_errors(sensors, fidelity: Fidelity, aircraft: int):
+    """(scale (m,), bias (m,)) of an aircraft's installed sensors."""
+    cfg = fidelity['sensors']
+    gen = aircraft_generator(aircraft, _AC_SENSOR)
+    m = len(sensors.channels)
+    u = gen.uniform(-1.0, 1.0, (2, m))
+    half = np.concatenate([np.full(6, cfg[SENSOR_SCALE_KEY[n]]) for n in sensors.names])
+    return 1.0 + half * u[0], cfg['bias_sigmas'] * sensors.sigma * u[1]
+
+
+def apply_sensor_effects(clean, noise, t_run, sensors, fidelity: Fidelity, *, aircraft, seed,
+                         first_run):
+    """(clean, noise) of runs (B, n, m) with the `sensors` effect: sample-time jitter
+    z(t + delta) = z(t) + delta dz/dt (t_run (B, n) the sample times), then scale and bias, and
+    the heavy tail (a fraction of the noise draws `outlier_sigmas` wider)."""
+    cfg = fidelity['sensors']
+    n_runs, n_samples = clean.shape[:2]
+    if cfg['jitter_s'] > 0.0:
+        gj = run_effect_generators(seed, n_runs, first_run, _RUN_JITTER)
+        delta = np.stack([g.standard_normal(n_samples) for g in gj]) * cfg['jitter_s']
+        rate = np.stack([np.gradient(clean[i], t_run[i], axis=0) for i in range(n_runs)])
+        clean = clean + delta[..., None] * rate
+    scale, bias = sensor_errors(sensors, fidelity, aircraft)
+    clean = clean * scale + bias
+    go = run_effect_generators(seed, n_runs, first_run, _RUN_OUTLIER)
+    wide = np.stack([g.uniform(size=noise.shape[1:]) < cfg['outlier_probability'] for g in go])
+    return clean, np.where(wide, noise * cfg['outlier_sigmas'], noise)
+
+
 # ------------------------------------------------------------------------------ turbulence
 def dryden_low_altitude(w20_knots: float, altitude_ft: float):
     """MIL-F-8785C 3.7.3 (MIL-HDBK-1797 App. R) low-altitude Dryden scales below 1000 ft:

@@ -16,12 +16,18 @@ CASE2_NOISE = (1e-4, 1e-3, 1e-2)   # the spec's two, and the noisiest level for 
 DOC_N = (5, 10, 20, 40)
 ROBUST_SCATTER = 0.2
 ROBUST_Q_SCALES = (1.0, 3.0)
-# case 8 (issue 13): the realistic truth. Effects as hums_truth.fidelity.EFFECTS; aircraft seeds
-# of the all-on truth; filter compensation (process-noise sigma scale, sensor-noise sigma scale)
-CASE8_SENSORS = ('hub', 'accel')
+# case 8 (issue 13): the realistic truth. Sensor sets (tip at its nominal sigma 1e-3 m, rad; hub
+# and accel nominal); effects as hums_truth.fidelity.EFFECTS; aircraft seeds of the all-on truth;
+# filter compensation (process-noise sigma scale, sensor-noise sigma scale): each swept alone.
+CASE8_SENSORS = ('tip', 'hub', 'accel')
 CASE8_AIRCRAFT = (0, 1, 2)
-CASE8_COMPENSATION = ((1.0, 1.0), (3.0, 1.0), (1.0, 3.0))
-CASE8_RUNS = 30
+CASE8_SWEEP = (2.0, 3.0, 5.0)
+CASE8_COMPENSATION = ((1.0, 1.0),) + tuple((q, 1.0) for q in CASE8_SWEEP) + \
+    tuple((1.0, r) for r in CASE8_SWEEP)
+# the realistic column of the headline tables (cases 3, 4, 5): this aircraft's case-8 cells
+HEADLINE_AIRCRAFT = 0
+# the elastic truth has only the installed-sensor effect (hums_truth.elastic.truth.ELASTIC_EFFECTS)
+CASE5_REALISTIC = 'sensors'
 
 
 @dataclass
@@ -36,7 +42,12 @@ class StudySettings:
     levels: tuple = tuple(range(1, N_LEVELS + 1))
     target_pfa: float = 0.05
     target_pd: float = 0.95
+    case8_runs: int | None = None     # runs of every realistic-truth cell (None: `runs`)
     extra: dict = field(default_factory=dict)
+
+    @property
+    def realistic_runs(self) -> int:
+        return self.runs if self.case8_runs is None else self.case8_runs
 
     def spec(self, **kw) -> CellSpec:
         return CellSpec(runs=self.runs, seed=self.seed, samples_per_rev=self.samples_per_rev,
@@ -54,18 +65,28 @@ def case34_specs(s: StudySettings, sensors: str, case: str, scatter=0.0, q_scale
                    process_noise_scale=q_scale) for truth in TRUTHS}
 
 
-def case5_specs(s: StudySettings):
-    """Elastic blade crack localisation: the undamaged truth and every true location."""
+def case5_specs(s: StudySettings, realistic: bool = False):
+    """Elastic blade crack localisation: the undamaged truth and every true location; with
+    `realistic` the elastic truth with its only fidelity effect (CASE5_REALISTIC) of aircraft
+    HEADLINE_AIRCRAFT, at the realistic runs per cell. Key ('case5', truth) for the ideal truth,
+    ('case5', truth, truth model, aircraft) for the other."""
     from hums_truth.elastic.params import ElasticParams
     truths = ['none'] + [f'{loc:g}' for loc in ElasticParams.load().truth_locations]
-    return {('case5', truth): s.spec(blade='elastic', sensors='hub', level=None, truth=truth)
+    if not realistic:
+        return {('case5', truth): s.spec(blade='elastic', sensors='hub', level=None, truth=truth)
+                for truth in truths}
+    runs = s.realistic_runs
+    return {('case5', truth, CASE5_REALISTIC, HEADLINE_AIRCRAFT):
+            dataclasses.replace(s.spec(blade='elastic', sensors='hub', level=None, truth=truth,
+                                       truth_model=CASE5_REALISTIC, aircraft=HEADLINE_AIRCRAFT),
+                                runs=runs, min_runs=runs)
             for truth in truths}
 
 
-def crack_table(results: dict) -> dict:
+def crack_table(results: dict, realistic: bool = False) -> dict:
     rows = {}
     for key, r in results.items():
-        if key[0] != 'case5':
+        if key[0] != 'case5' or (len(key) > 2) != realistic:
             continue
         rows[key[1]] = {'runs': r['n_runs'], 'identified': r['identified_model'],
                         'identified_probability': r['identified_probability'],
@@ -85,31 +106,51 @@ def case7_specs(s: StudySettings):
 def case8_specs(s: StudySettings, tiers=None):
     """Case 8 cells, in tiers of priority (a partial run fills the most telling first):
     1 ideal and realistic (aircraft 0), every true case; 2 each effect alone, undamaged (p_FA);
-    3 realistic with Q or R compensation, every true case; 4 realistic of the other aircraft,
-    undamaged; 5 ideal with compensation (its cost in p_D); 6 each effect alone, the faults;
-    7 realistic of the other aircraft, the faults.
+    3 realistic with Q x3 or R x3, every true case; 4 realistic of the other aircraft,
+    undamaged; 5 ideal with Q x3 or R x3 (their cost in p_D); 6 each effect alone, the faults;
+    7 realistic of the other aircraft, the faults; 8 the rest of the compensation sweep
+    (CASE8_SWEEP), realistic and ideal, every true case. Every cell has the realistic runs
+    (StudySettings.case8_runs, default the study's runs), no early stop.
     Key: ('case8', sensors, truth model, aircraft, true case, Q scale, R scale)."""
     from hums_truth.fidelity import EFFECTS
-    runs = min(s.runs, CASE8_RUNS)
+    runs = s.realistic_runs
     faults, none = FAULT_NAMES, ('none',)
+    x3 = [c for c in CASE8_COMPENSATION if 3.0 in c]
+    rest = [c for c in CASE8_COMPENSATION[1:] if c not in x3]
     plan = {1: [(m, 0, TRUTHS, (1.0, 1.0)) for m in ('ideal', 'realistic')],
             2: [(e, 0, none, (1.0, 1.0)) for e in EFFECTS],
-            3: [('realistic', 0, TRUTHS, c) for c in CASE8_COMPENSATION[1:]],
+            3: [('realistic', 0, TRUTHS, c) for c in x3],
             4: [('realistic', a, none, (1.0, 1.0)) for a in CASE8_AIRCRAFT[1:]],
-            5: [('ideal', 0, TRUTHS, c) for c in CASE8_COMPENSATION[1:]],
+            5: [('ideal', 0, TRUTHS, c) for c in x3],
             6: [(e, 0, faults, (1.0, 1.0)) for e in EFFECTS],
-            7: [('realistic', a, faults, (1.0, 1.0)) for a in CASE8_AIRCRAFT[1:]]}
+            7: [('realistic', a, faults, (1.0, 1.0)) for a in CASE8_AIRCRAFT[1:]],
+            8: [(m, 0, TRUTHS, c) for m in ('realistic', 'ideal') for c in rest]}
     out = {}
     for tier in sorted(plan if tiers is None else tiers):
         for model, aircraft, truths, (q, r) in plan[tier]:
             for sensors in CASE8_SENSORS:
                 for truth in truths:
-                    spec = s.spec(sensors=sensors, severities='case3', truth=truth,
-                                  truth_model=model, aircraft=aircraft, process_noise_scale=q,
-                                  measurement_noise_scale=r)
-                    out[('case8', sensors, model, aircraft, truth, q, r)] = \
-                        dataclasses.replace(spec, runs=runs, min_runs=runs)
+                    out[case8_key(sensors, model, aircraft, truth, q, r)] = \
+                        case8_spec(s, sensors, model, aircraft, truth, q, r)
     return out
+
+
+def case8_key(sensors, model, aircraft, truth, q=1.0, r=1.0) -> tuple:
+    return ('case8', sensors, model, aircraft, truth, q, r)
+
+
+def case8_spec(s: StudySettings, sensors, model, aircraft, truth, q=1.0, r=1.0) -> CellSpec:
+    runs = s.realistic_runs
+    spec = s.spec(sensors=sensors, severities='case3', truth=truth, truth_model=model,
+                  aircraft=aircraft, process_noise_scale=q, measurement_noise_scale=r)
+    return dataclasses.replace(spec, runs=runs, min_runs=runs)
+
+
+def headline_realistic_specs(s: StudySettings, sensors: str) -> dict:
+    """The realistic column of the case-3 (hub) or case-4 (accel) table: the case-8 cells of
+    the realistic truth of aircraft HEADLINE_AIRCRAFT, uncompensated, every true case."""
+    return {case8_key(sensors, 'realistic', HEADLINE_AIRCRAFT, t):
+            case8_spec(s, sensors, 'realistic', HEADLINE_AIRCRAFT, t) for t in TRUTHS}
 
 
 # ----------------------------------------------------------------------------------- results
@@ -156,13 +197,25 @@ def case2_summary(results, s):
 
 def table(results, case, sensors, scatter=0.0, q_scale=1.0):
     """Monte-Carlo identification table: truth -> counts per identified hypothesis, rates."""
-    rows = {}
+    return {truth: _table_row(results[(case, sensors, truth, scatter, q_scale)]) for truth in TRUTHS}
+
+
+def headline_table(results, case, sensors) -> dict:
+    """The case-3/4 table with its two columns: 'ideal' (the case's cells, the filters' own
+    model as truth) and 'realistic' (headline_realistic_specs; None where not run), and the
+    aircraft of the realistic column."""
+    real = {}
     for truth in TRUTHS:
-        r = results[(case, sensors, truth, scatter, q_scale)]
-        rows[truth] = {'identified_counts': dict(zip(r['names'], r['identified_counts'])),
-                       'runs': r['n_runs'], 'p_fa': r['p_fa'], 'p_d': r['p_d'], 'p_i': r['p_i'],
-                       'mean_q': dict(zip(r['names'], r['mean_q']))}
-    return rows
+        r = results.get(case8_key(sensors, 'realistic', HEADLINE_AIRCRAFT, truth))
+        real[truth] = None if r is None else _table_row(r)
+    return {'ideal': table(results, case, sensors), 'realistic': real,
+            'aircraft': HEADLINE_AIRCRAFT}
+
+
+def _table_row(r: dict) -> dict:
+    return {'identified_counts': dict(zip(r['names'], r['identified_counts'])),
+            'runs': r['n_runs'], 'p_fa': r['p_fa'], 'p_d': r['p_d'], 'p_i': r['p_i'],
+            'mean_q': dict(zip(r['names'], r['mean_q']))}
 
 
 def case3_severity_labels():
@@ -175,7 +228,8 @@ def case8_summary(results: dict, s: StudySettings, mismatch: dict | None = None)
     Q scale, R scale) with p_FA (undamaged truth) and p_D, p_I per case-3 fault; and the model
     error of each truth model against the fault signatures (``mismatch``: sensors -> truth model
     -> hums_mmae.study.mismatch.model_mismatch report)."""
-    out = {'runs_per_cell': min(s.runs, CASE8_RUNS), 'sensors': {}, 'missing': []}
+    out = {'runs_per_cell': s.realistic_runs, 'sweep': (1.0,) + CASE8_SWEEP, 'sensors': {},
+           'missing': []}
     for key in case8_specs(s):
         _, sensors, model, aircraft, truth, q, r = key
         variant = f'{model} | aircraft {aircraft} | Q x{q:g} | R x{r:g}'
@@ -192,6 +246,7 @@ def case8_summary(results: dict, s: StudySettings, mismatch: dict | None = None)
     for rows in out['sensors'].values():
         for variant in [v for v, row in rows.items() if not row['cells']]:
             del rows[variant]
+    out['sensors'] = {k: rows for k, rows in out['sensors'].items() if rows}
     if mismatch:
         out['mismatch'] = {sensors: {model: _mismatch_row(rep) for model, rep in reps.items()}
                            for sensors, reps in mismatch.items()}

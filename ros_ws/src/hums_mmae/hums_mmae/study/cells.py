@@ -1,8 +1,11 @@
 """One Monte-Carlo cell of the study as a plain, hashable, JSON-able task.
 
 A cell's result is cached as JSON under <HUMS_CACHE_DIR>/cells/<key>.json, the key a hash of
-the cell settings and of the model sources (hums_truth.rigid.hypotheses), so an interrupted study
-resumes and a repeated one costs nothing, while a changed model invalidates the cache.
+the cell settings and of the model sources (hums_truth.rigid.hypotheses; for an elastic cell also
+hums_truth.elastic.hypotheses), and for a truth other than the ideal one of the truth-fidelity
+sources (fidelity.py, rigid/realistic.py, elastic/truth.py) and magnitudes (the truth_fidelity
+section of data/articulated.yaml), so an interrupted study resumes and a repeated one costs
+nothing, while a changed model or effect invalidates the cache.
 The cell's seed is derived from the study seed and the settings, so the same cell gets the same
 noise whichever worker, scheduler or order runs it (Dask and local runs are identical).
 """
@@ -14,7 +17,7 @@ import json
 import os
 from pathlib import Path
 
-from hums_truth.cache import cache_dir
+from hums_truth.cache import cache_dir, source_hash
 from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import _source_hash
 
@@ -54,7 +57,14 @@ class CellSpec:
 
     @property
     def key(self) -> str:
-        text = json.dumps([STUDY_VERSION, _source_hash(), self.as_dict()], sort_keys=True)
+        parts = [STUDY_VERSION, _source_hash(), self.as_dict()]
+        # appended only where they apply, so the keys of rigid ideal cells stay as they were
+        if self.blade == 'elastic':
+            from hums_truth.elastic.hypotheses import _source_hash as elastic_source_hash
+            parts.append(elastic_source_hash())
+        if self.truth_model != 'ideal':
+            parts.append(fidelity_key())
+        text = json.dumps(parts, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
     @property
@@ -72,6 +82,16 @@ class CellSpec:
                          samples_per_rev=self.samples_per_rev, p_min=self.p_min,
                          process_noise_scale=self.process_noise_scale,
                          measurement_noise_scale=self.measurement_noise_scale)
+
+
+def fidelity_key() -> list:
+    """What a non-ideal truth depends on beyond the model: the sources of its effects and the
+    packaged magnitudes (a changed magnitude or effect code must not reuse a cached cell)."""
+    from hums_truth import fidelity
+    from hums_truth.elastic import truth as elastic_truth
+    from hums_truth.rigid import realistic
+    sources = [Path(m.__file__) for m in (fidelity, realistic, elastic_truth)]
+    return [source_hash(sources), fidelity.load_fidelity().as_dict()['magnitudes']]
 
 
 def cell_path(spec: CellSpec) -> Path:
@@ -109,7 +129,8 @@ def run_cell(spec_dict: dict) -> dict:
     if spec.blade == 'elastic':
         from hums_mmae.study.elastic import elastic_study_cell
         result = elastic_study_cell(spec.truth, runs=spec.runs, seed=spec.cell_seed, tol=spec.tol,
-                                    min_runs=spec.min_runs, setup=_elastic_setup(spec))
+                                    min_runs=spec.min_runs, setup=_elastic_setup(spec),
+                                    truth=spec.truth_model, aircraft=spec.aircraft)
     else:
         setup = spec.bank_setup()
         severity = None

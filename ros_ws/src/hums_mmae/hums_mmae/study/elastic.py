@@ -96,14 +96,23 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
                        min_runs: int = 50, reduction: float | None = None, params_path=None,
                        samples_per_rev: int = 128, p_min: float = 5e-4, noise: float | None = None,
                        process_noise_scale: float = 1.0, periodic: str = 'reference',
-                       setup: ElasticBankSetup | None = None) -> dict:
+                       setup: ElasticBankSetup | None = None, truth: str = 'ideal',
+                       aircraft: int = 0) -> dict:
     """Monte-Carlo identification cell of one true crack location (None / 'none' = undamaged).
+
+    truth: the truth's fidelity (hums_truth.fidelity.truth_spec; the elastic truth has only the
+    `sensors` effect, hums_truth.elastic.truth.ELASTIC_EFFECTS), aircraft: the seed of its
+    installed sensors' calibration.
 
     Returns the CellResult fields (names, identified_counts, confusion_row, p_fa / p_d / p_i,
     mean_q, identification_prob, std_error, converged, seeds, n_runs) plus: true crack,
     the nearest filter hypothesis (the "correct" answer), the identified hypothesis and
     location with its share of runs, counts and mean fitness per hypothesis by name, timings.
     """
+    from hums_truth.elastic.truth import check_elastic_fidelity
+    from hums_truth.fidelity import truth_spec
+    fidelity = truth_spec(truth)     # the sensors' magnitudes of data/articulated.yaml
+    check_elastic_fidelity(fidelity)
     location = parse_crack(crack)
     setup = setup or ElasticBankSetup(params_path, samples_per_rev, p_min, noise,
                                       process_noise_scale, periodic=periodic)
@@ -127,7 +136,8 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
     def simulate(n_runs, batch_seed):
         t = time.perf_counter()
         rec = simulate_truth(ep, true_crack, sensors, n_runs=n_runs, n_revs=N_REVS,
-                             samples_per_rev=setup.samples_per_rev, seed=batch_seed)
+                             samples_per_rev=setup.samples_per_rev, seed=batch_seed,
+                             fidelity=fidelity, aircraft=aircraft)
         timing['truth_s'] += time.perf_counter() - t
         return rec.z
 
@@ -154,6 +164,7 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
         'counts': dict(zip(names, cell.identified_counts.tolist())),
         'mean_fitness': dict(zip(names, cell.mean_q.tolist())),
         'periodic_output': setup.periodic,
+        'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],
                      'bank_and_decisions': total - timing['truth_s'], 'cell_total': total},
     })

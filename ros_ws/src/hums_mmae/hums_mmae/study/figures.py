@@ -212,3 +212,53 @@ def case8_figure(summary: dict, path: Path):
                   'against the largest signature of each case-3 fault, over the noise sigma '
                   '(bottom). An effect whose model error stands above a signature hides that fault '
                   'and raises false alarms.')
+
+
+def case8_compensation_figure(summary: dict, path: Path):
+    """Case 8: what the filters' Q or R compensation (sigma x k) recovers on the realistic truth
+    (aircraft 0) and what it costs on the ideal truth, per sensor set: p_FA of the undamaged
+    truth and the mean over the case-3 faults of p_D and p_I, against k."""
+    sensor_sets = list(summary['sensors'])
+    fig, axes = plt.subplots(1, len(sensor_sets), figsize=(5.4 * len(sensor_sets), 4.6),
+                             squeeze=False, sharey=True)
+    for col, sensors in enumerate(sensor_sets):
+        ax = axes[0, col]
+        rows = list(summary['sensors'][sensors].values())
+        for model, ls in (('realistic', '-'), ('ideal', '--')):
+            for which, marker in (('q', 'o'), ('r', 's')):
+                other = 'r_scale' if which == 'q' else 'q_scale'
+                line = sorted((r[f'{which}_scale'], r) for r in rows if r['truth_model'] == model
+                              and r['aircraft'] == 0 and r[other] == 1.0)
+                line = [(k, r) for k, r in line if 'none' in r['cells']]
+                if len(line) < 2:
+                    continue
+                k = [v for v, _ in line]
+                p_fa = [r['cells']['none']['p_fa'] for _, r in line]
+                p_d = [np.nanmean([r['cells'][f]['p_d'] if f in r['cells'] else np.nan
+                                   for f in FAULT_NAMES]) for _, r in line]
+                p_i = [np.nanmean([r['cells'][f]['p_i'] if f in r['cells'] else np.nan
+                                   for f in FAULT_NAMES]) for _, r in line]
+                name = f"{model}, {which.upper()} x k"
+                ax.plot(k, p_fa, ls, marker=marker, color='C3', label=f'{name}: p_FA')
+                ax.plot(k, p_d, ls, marker=marker, color='C0', label=f'{name}: mean p_D', mfc='none')
+                ax.plot(k, p_i, ls, marker=marker, color='C2', label=f'{name}: mean p_I', mfc='none')
+        ax.set_xscale('log')
+        ax.set_xticks(list(summary.get('sweep', (1, 2, 3, 5))), [f'{v:g}' for v in
+                      summary.get('sweep', (1, 2, 3, 5))])
+        ax.set_ylim(-0.02, 1.05)
+        ax.set_xlabel("compensation k: the filters' noise sigma x k")
+        ax.set_title(f'{sensors}: compensation on the realistic (solid) and ideal (dashed) truth',
+                     fontsize=9)
+        ax.grid(alpha=0.3)
+        if col == 0:
+            ax.set_ylabel('probability (case-3 bank)')
+        ax.legend(fontsize=6, loc='best', ncol=1)
+    fig.suptitle(f"Case 8: process-noise (Q) and sensor-noise (R) compensation, "
+                 f"{summary['runs_per_cell']} runs per cell", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path, ("Case 8: the filters' process-noise (Q, circles) or sensor-noise (R, squares) "
+                  'sigma scaled by k. Red: p_FA of the undamaged truth; blue: p_D and green: p_I, '
+                  'mean over the four case-3 faults. Solid: the realistic truth of aircraft 0 (what '
+                  'compensation recovers), dashed: the ideal truth (what it costs).')

@@ -20,12 +20,15 @@ def _specs_for(names, s):
     specs = {}
     if {'tip', 'experiment'} & set(names):
         specs.update(C.case1_specs(s))
-    if 'hub' in names:
+    if 'hub' in names:     # the headline tables: the ideal and the realistic column
         specs.update(C.case34_specs(s, 'hub', 'case3'))
+        specs.update(C.headline_realistic_specs(s, 'hub'))
     if 'accel' in names:
         specs.update(C.case34_specs(s, 'accel', 'case4'))
+        specs.update(C.headline_realistic_specs(s, 'accel'))
     if 'crack' in names:
         specs.update(C.case5_specs(s))
+        specs.update(C.case5_specs(s, realistic=True))
     if 'realistic' in names:
         specs.update(C.case8_specs(s))
     if 'robustness' in names:
@@ -84,7 +87,10 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
             figures += F.case2_figures(c2, s.levels, s.noise_levels, out)
     for name, case, sensors in (('hub', 'case3', 'hub'), ('accel', 'case4', 'accel')):
         if name in names:
-            summary['cases'][f'{CASES[name]}_{sensors}_table'] = C.table(results, case, sensors)
+            head = C.headline_table(results, case, sensors)
+            summary['cases'][f'{CASES[name]}_{sensors}_table'] = head['ideal']
+            summary['cases'][f'{CASES[name]}_{sensors}_table_realistic'] = {
+                'aircraft': head['aircraft'], 'rows': head['realistic']}
     if 'hub' in names:
         hist = _time_histories('hub', s)
         figures.append(F.time_history_figure(
@@ -108,8 +114,12 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
         c8 = C.case8_summary(results, s, case8_mismatch(out, s))
         summary['cases']['8_realistic_truth'] = c8
         figures.append(F.case8_figure(c8, out / 'case8_realistic_truth.png'))
+        figures.append(F.case8_compensation_figure(c8, out / 'case8_compensation.png'))
     if 'crack' in names:
         summary['cases']['5_elastic_crack'] = C.crack_table(results)
+        summary['cases']['5_elastic_crack_realistic'] = {
+            'truth_model': C.CASE5_REALISTIC, 'aircraft': C.HEADLINE_AIRCRAFT,
+            'rows': C.crack_table(results, realistic=True)}
     if 'signatures' in names:
         from hums_truth.rigid.signatures import write_signatures
         params = RotorParams.load()

@@ -10,6 +10,71 @@ def _rate(v):
     return '-' if v is None else f'{v:.2f}'
 
 
+def _rate_se(v, runs):
+    """A rate with its binomial standard error sqrt(p (1 - p) / n)."""
+    if v is None:
+        return '-'
+    return f'{v:.2f} ± {(v * (1.0 - v) / max(runs, 1)) ** 0.5:.2f}'
+
+
+IDEAL_LABEL = 'ideal truth (matched model)'
+
+
+def realistic_label(aircraft) -> str:
+    return f'realistic truth (aircraft {aircraft})'
+
+
+def _column(r: dict | None, names) -> list[str]:
+    if r is None:
+        return ['not run'] + ['-'] * 4
+    counts = '/'.join(str(r['identified_counts'][n]) for n in names)
+    return [str(r['runs']), _rate_se(r['p_fa'], r['runs']), _rate_se(r['p_d'], r['runs']),
+            _rate_se(r['p_i'], r['runs']), counts]
+
+
+def _headline_md(ideal: dict, realistic: dict) -> list[str]:
+    """The case-3/4 table, the ideal and the realistic column side by side (rates ± their
+    standard error; identified counts in the order of the bank's hypotheses)."""
+    names = list(next(iter(ideal.values()))['identified_counts'])
+    real = realistic.get('rows', {})
+    label = realistic_label(realistic.get('aircraft', 0))
+    head = ['runs', 'p_FA', 'p_D', 'p_I', 'identified']
+    lines = [f"Identified counts in the bank's order: {', '.join(names)}. Rates ± standard error.", '',
+             '| truth | ' + ' | '.join(f'{IDEAL_LABEL}: {h}' for h in head) + ' | '
+             + ' | '.join(f'{label}: {h}' for h in head) + ' |',
+             '|---' * (1 + 2 * len(head)) + '|']
+    for truth, r in ideal.items():
+        lines.append(f'| {truth} | ' + ' | '.join(_column(r, names) + _column(real.get(truth), names))
+                     + ' |')
+    return lines
+
+
+def _crack_md(ideal: dict, realistic: dict | None) -> list[str]:
+    rows = (realistic or {}).get('rows', {})
+    label = realistic_label((realistic or {}).get('aircraft', 0))
+    model = (realistic or {}).get('truth_model', 'sensors')
+    head = ['runs', 'identified most', 'share', 'p_FA', 'p_D', 'p_I']
+
+    def col(r):
+        if r is None:
+            return ['not run'] + ['-'] * 5
+        n = r['runs']
+        return [str(n), r['identified'], f"{r['identified_probability']:.2f}", _rate_se(r['p_fa'], n),
+                _rate_se(r['p_d'], n), _rate_se(r['p_i'], n)]
+    lines = [f'The {label} column is the elastic truth with its only truth-fidelity effect, '
+             f'`{model}` (installed hub-load sensors: scale factor, bias, outliers, sample-time '
+             'jitter). The rotor-side effects of the rigid realistic truth (tolerances, damper '
+             'temperature, rotor speed, dynamic inflow, turbulence, flight condition, severity '
+             'spread) are not modelled on the elastic blade: they need per-blade parameters, an '
+             'injected inflow and a varying rotor speed in the elastic rotor (docs/elastic.md).', '',
+             '| true crack x/R | ' + ' | '.join(f'{IDEAL_LABEL}: {h}' for h in head) + ' | '
+             + ' | '.join(f'{label}: {h}' for h in head) + ' |',
+             '|---' * (1 + 2 * len(head)) + '|']
+    for truth, r in ideal.items():
+        lines.append(f'| {truth} | ' + ' | '.join(col(r) + col(rows.get(truth))) + ' |')
+    return lines
+
+
 def _table_md(rows: dict) -> list[str]:
     names = list(next(iter(rows.values()))['identified_counts'])
     lines = ['| truth | runs | ' + ' | '.join(f'id. {n}' for n in names) + ' | p_FA | p_D | p_I |',
@@ -24,10 +89,12 @@ def _table_md(rows: dict) -> list[str]:
 def _case8_md(c8: dict) -> list[str]:
     faults = list(CASE3_SEVERITY)
     lines = ['## Case 8: realistic truth (truth fidelity effects), case-3 bank', '',
-             f"Truth models of hums_truth.fidelity (docs/rotor.md); at most {c8['runs_per_cell']} "
-             "runs per cell. Q x3 / R x3: the filters' process / sensor noise sigma scaled by 3 "
-             '(covariance x9). Model error: rms(noise-free truth - baseline filter prediction), '
-             'largest channel, over the noise sigma (aircraft 0); `-` = not measured.', '']
+             f"Truth models of hums_truth.fidelity (docs/rotor.md); {c8['runs_per_cell']} runs per "
+             'cell, so a rate p carries the standard error sqrt(p (1 - p) / n) '
+             f"(at most {0.5 / max(c8['runs_per_cell'], 1) ** 0.5:.2f}). Q xk / R xk: the filters' "
+             'process / sensor noise sigma scaled by k (covariance x k^2). Model error: '
+             'rms(noise-free truth - baseline filter prediction), largest channel, over the noise '
+             'sigma (aircraft 0); `-` = not measured.', '']
     for sensors, rows in c8['sensors'].items():
         mm = c8.get('mismatch', {}).get(sensors, {})
         lines += [f'### {sensors}', '',
@@ -58,10 +125,42 @@ def _case8_md(c8: dict) -> list[str]:
             sig = next(iter(mm.values()))['signature_over_sigma_max']
             lines += ['', 'Largest signature / sigma: ' + ', '.join(f'{f} {sig[f]:.3g}' for f in faults),
                       '']
+    lines += _case8_verdicts(c8)
     if c8['missing']:
         lines += [f"Cells not run ({len(c8['missing'])}): "
                   + '; '.join(' '.join(str(v) for v in k[1:]) for k in c8['missing']), '']
     return lines
+
+
+def _case8_verdicts(c8: dict) -> list[str]:
+    """Which effect breaks which sensor set: its p_FA above the ideal truth's by more than two
+    standard errors (of the difference), with its model error against noise and signatures."""
+    lines = ['### Which effects break which sensor set', '']
+    for sensors, rows in c8['sensors'].items():
+        plain = {r['truth_model']: r['cells'].get('none') for r in rows.values()
+                 if r['aircraft'] == 0 and r['q_scale'] == 1.0 and r['r_scale'] == 1.0}
+        ideal = plain.get('ideal')
+        if ideal is None or ideal['p_fa'] is None:
+            continue
+        mm = c8.get('mismatch', {}).get(sensors, {})
+        broken, kept = [], []
+        for model, cell in plain.items():
+            if model == 'ideal' or cell is None or cell['p_fa'] is None:
+                continue
+            se = (ideal['p_fa'] * (1 - ideal['p_fa']) / ideal['runs']
+                  + cell['p_fa'] * (1 - cell['p_fa']) / cell['runs']) ** 0.5
+            m = mm.get(model)
+            why = '' if m is None else (
+                f", model error {m['model_error_over_sigma_max']:.2g} sigma, "
+                f"{min(v for v in m['error_over_signature_on_its_channel'].values() if v is not None):.2g}"
+                f"-{max(v for v in m['error_over_signature_on_its_channel'].values() if v is not None):.2g}"
+                ' x the fault signatures on their channels')
+            text = f"{model} (p_FA {cell['p_fa']:.2f}{why})"
+            (broken if cell['p_fa'] - ideal['p_fa'] > 2 * max(se, 1e-9) else kept).append(text)
+        lines.append(f"- **{sensors}** (ideal p_FA {ideal['p_fa']:.2f}): broken by "
+                     f"{'; '.join(broken) or 'none'}. Within two standard errors of the ideal: "
+                     f"{'; '.join(kept) or 'none'}.")
+    return lines + ['']
 
 
 def write_report(summary: dict, out: Path) -> Path:
@@ -90,7 +189,8 @@ def write_report(summary: dict, out: Path) -> Path:
     for key, title in (('3_hub_table', 'Case 3: hub loads, Monte-Carlo identification'),
                        ('4_accel_table', 'Case 4: fuselage accelerometers, Monte-Carlo identification')):
         if key in cases:
-            lines += [f'## {title}', ''] + _table_md(cases[key]) + ['']
+            real = cases.get(f'{key}_realistic', {'aircraft': 0, 'rows': {}})
+            lines += [f'## {title}', ''] + _headline_md(cases[key], real) + ['']
     if '2_statistical_experiment' in cases:
         lines += ['## Case 2: runs needed (lag damper -50 %)', '']
         for noise, e in cases['2_statistical_experiment']['lag_damper'].items():
@@ -109,16 +209,9 @@ def write_report(summary: dict, out: Path) -> Path:
         lines += _case8_md(cases['8_realistic_truth'])
     if '5_elastic_crack' in cases:
         lines += ['## Case 5: elastic blade crack location (hub loads)', '']
-        crack = cases['5_elastic_crack']
         lines += ['Filters: undamaged and cracks at x/R = 0.15, 0.35, 0.55, 0.75; a true crack counts '
-                  'as identified (p_I) when the bank names the nearest filter location.', '',
-                  '| true crack x/R | runs | identified most | share | p_FA | p_D | p_I |',
-                  '|---|---|---|---|---|---|---|']
-        for truth, r in crack.items():
-            lines.append(f"| {truth} | {r['runs']} | {r['identified']} | "
-                         f"{r['identified_probability']:.2f} | {_rate(r['p_fa'])} | {_rate(r['p_d'])} | "
-                         f"{_rate(r['p_i'])} |")
-        lines.append('')
+                  'as identified (p_I) when the bank names the nearest filter location.', '']
+        lines += _crack_md(cases['5_elastic_crack'], cases.get('5_elastic_crack_realistic')) + ['']
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
     return path

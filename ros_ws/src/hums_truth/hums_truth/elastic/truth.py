@@ -7,27 +7,42 @@ many runs are simulated together. The truth differs from the filters in: more mo
 (data/elastic.yaml modes.truth vs modes.filter), the structural equations exact in the total
 pitch (modes.truth_structure; the filters' are second order), the nonlinear equations instead
 of their linearization, and its own trim.
+
+Truth fidelity (hums_truth.fidelity, docs/elastic.md): of its effects only `sensors` (scale factor,
+bias, outliers, sample-time jitter of the installed hub-load sensors) applies here, because it
+acts on the sensor output alone. The rotor-side effects are rigid/realistic.py's, flown through
+the articulated rotor's kernel (per-blade parameters, the inflow it reads, a varying rotor
+speed); the elastic rotor has none of those inputs (ELASTIC_EFFECTS).
 """
 from __future__ import annotations
 
 import numpy as np
 
+from ..fidelity import FidelityError, apply_sensor_effects
 from ..integrate import check_samples_per_rev, held_noise_sigma, integrate, sample_interval
 from ..record import TruthRecord, run_generators
 from .hypotheses import reference_output, role_modes, trimmed_rotor
 from .params import Crack, ElasticParams
 from .threads import single_blas_thread
 
+ELASTIC_EFFECTS = ('sensors',)
+
 
 def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1, n_revs=5,
                    samples_per_rev=128, seed=0, first_run=0, process_noise=True,
-                   n_modes: int | None = None, substeps=None) -> TruthRecord:
-    """Fly `n_runs` independent single runs of the truth (crack may be None) and measure them."""
+                   n_modes: int | None = None, substeps=None, fidelity=None,
+                   aircraft: int = 0) -> TruthRecord:
+    """Fly `n_runs` independent single runs of the truth (crack may be None) and measure them.
+
+    fidelity: a hums_truth.fidelity.Fidelity with at most the effects of ELASTIC_EFFECTS on
+    (FidelityError otherwise); aircraft: the seed of the installed sensors' calibration."""
     n = check_samples_per_rev(samples_per_rev)
     if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
         raise ValueError(f'n_runs = {n_runs!r}: must be a positive integer')
     if not (isinstance(n_revs, (int, np.integer)) and n_revs >= 1):
         raise ValueError(f'n_revs = {n_revs!r}: must be a positive integer')
+    if fidelity is not None:
+        check_elastic_fidelity(fidelity)
     n_modes = int(n_modes or role_modes(ep, 'truth'))
     rotor, trim = trimmed_rotor(ep, crack, n_modes, n, ep.truth_structure)
     n_samples = n_revs * n
@@ -40,8 +55,21 @@ def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1,
         _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, keep=sensors.measure,
                              substeps=substeps)
     k = np.arange(n_samples)
-    return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n), sensors.channels,
-                       n, (int(seed), int(first_run)))
+    t = k * sample_interval(rotor, n)
+    if fidelity is not None and fidelity.on('sensors'):
+        clean, v = apply_sensor_effects(clean, v, np.broadcast_to(t, clean.shape[:2]), sensors,
+                                        fidelity, aircraft=aircraft, seed=seed, first_run=first_run)
+    return TruthRecord(clean + v, clean, k % n, t, sensors.channels, n, (int(seed), int(first_run)))
+
+
+def check_elastic_fidelity(fidelity) -> None:
+    """FidelityError naming the effects the elastic truth does not have, and why."""
+    missing = [e for e in sorted(fidelity.enabled) if e not in ELASTIC_EFFECTS]
+    if missing:
+        raise FidelityError(
+            f'truth effect(s) {", ".join(missing)} not available on the elastic truth: only '
+            f'{", ".join(ELASTIC_EFFECTS)} (the rotor-side effects need per-blade parameters, an '
+            'injected inflow and a varying rotor speed in the elastic rotor; docs/elastic.md)')
 
 
 def trimmed_output(ep: ElasticParams, crack: Crack | None, sensors, samples_per_rev: int = 128,

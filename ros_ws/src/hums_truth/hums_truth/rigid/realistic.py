@@ -24,17 +24,18 @@ import numpy as np
 from scipy.linalg import expm
 
 from .. import aero
-from ..fidelity import Fidelity, aircraft_generator, dryden_low_altitude, dryden_vertical_gust, run_effect_generators
+from ..fidelity import (Fidelity, aircraft_generator, apply_sensor_effects, dryden_low_altitude,
+                        dryden_vertical_gust, run_effect_generators)
 from ..integrate import default_substeps, rk4_interval
 from ..record import TruthRecord, run_generators
 from .hypotheses import trimmed_rotor
 
 # Pitt-Peters apparent mass of (lambda_0, lambda_s, lambda_c) (Pitt & Peters 1981).
 PITT_PETERS_MASS = np.diag([128.0 / (75.0 * np.pi), 16.0 / (45.0 * np.pi), 16.0 / (45.0 * np.pi)])
-SENSOR_SCALE_KEY = {'tip': 'scale_tip', 'hub': 'scale_hub', 'accel': 'scale_accel'}
 # stream numbers of the per-run and per-aircraft draws (fidelity.py)
-_RUN_TEMPERATURE, _RUN_SEVERITY, _RUN_GUST, _RUN_OUTLIER, _RUN_JITTER = 1, 2, 3, 4, 5
-_AC_TOLERANCE, _AC_SENSOR, _AC_FLIGHT = 1, 2, 100
+# (the sensors' streams, per aircraft 2 and per run 4, 5: fidelity.apply_sensor_effects)
+_RUN_TEMPERATURE, _RUN_SEVERITY, _RUN_GUST = 1, 2, 3
+_AC_TOLERANCE, _AC_FLIGHT = 1, 100
 
 
 def pitt_peters_matrices(mu: float, lam_total: float, lam_induced: float):
@@ -104,16 +105,6 @@ def aircraft_blades(params, fidelity: Fidelity, aircraft: int):
     # tip track = L d beta_0
     d_theta = 8.0 * track / (params.lock_number * params.blade_length)
     return factors, d_theta
-
-
-def sensor_errors(sensors, fidelity: Fidelity, aircraft: int):
-    """(scale (m,), bias (m,)) of an aircraft's installed sensors."""
-    cfg = fidelity['sensors']
-    gen = aircraft_generator(aircraft, _AC_SENSOR)
-    m = len(sensors.channels)
-    u = gen.uniform(-1.0, 1.0, (2, m))
-    half = np.concatenate([np.full(6, cfg[SENSOR_SCALE_KEY[n]]) for n in sensors.names])
-    return 1.0 + half * u[0], cfg['bias_sigmas'] * sensors.sigma * u[1]
 
 
 def _blade_moments(params, mpl):
@@ -279,17 +270,8 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         t_run[runs] = t[None, :]
 
     if fidelity.on('sensors'):
-        cfg = fidelity['sensors']
-        if cfg['jitter_s'] > 0.0:   # z(t + delta) = z(t) + delta dz/dt
-            gj = run_effect_generators(seed, n_runs, first_run, _RUN_JITTER)
-            delta = np.stack([g.standard_normal(n_samples) for g in gj]) * cfg['jitter_s']
-            rate = np.stack([np.gradient(clean[i], t_run[i], axis=0) for i in range(n_runs)])
-            clean = clean + delta[..., None] * rate
-        scale, bias = sensor_errors(sensors, fidelity, aircraft)
-        clean = clean * scale + bias
-        go = run_effect_generators(seed, n_runs, first_run, _RUN_OUTLIER)
-        wide = np.stack([g.uniform(size=v.shape[1:]) < cfg['outlier_probability'] for g in go])
-        v = np.where(wide, v * cfg['outlier_sigmas'], v)
+        clean, v = apply_sensor_effects(clean, v, t_run, sensors, fidelity, aircraft=aircraft,
+                                        seed=seed, first_run=first_run)
     k = np.arange(n_samples)
     return TruthRecord(clean + v, clean, k % n, t_run[0].copy(), sensors.channels, n,
                        (int(seed), int(first_run)), t_run_s=t_run)

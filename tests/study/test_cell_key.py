@@ -1,0 +1,42 @@
+"""The cell cache key (study/cells.py): a changed truth-fidelity source or magnitude, or a
+changed elastic model source, must not reuse a cached cell; the ideal rigid keys stay as they were."""
+import hashlib
+import json
+
+from hums_mmae.study import cells
+from hums_mmae.study.cells import STUDY_VERSION, CellSpec
+from hums_truth import fidelity as fid
+from hums_truth.rigid.hypotheses import _source_hash
+
+
+def test_ideal_rigid_key_is_unchanged():
+    spec = CellSpec(sensors='hub', severities='case3', level=None, truth='moisture')
+    text = json.dumps([STUDY_VERSION, _source_hash(), spec.as_dict()], sort_keys=True)
+    assert spec.key == hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def test_realistic_key_follows_the_fidelity_magnitudes_and_sources(monkeypatch):
+    spec = CellSpec(sensors='hub', truth_model='realistic', aircraft=1)
+    ideal = CellSpec(sensors='hub')
+    before, ideal_before = spec.key, ideal.key
+    base = fid.load_fidelity()
+
+    def edited(path=None):
+        m = {e: dict(v) for e, v in base.magnitudes.items()}
+        m['turbulence']['w20_knots'] = 30.0
+        return fid.Fidelity(m, base.enabled)
+    monkeypatch.setattr(fid, 'load_fidelity', edited)
+    assert spec.key != before
+    assert ideal.key == ideal_before          # the ideal truth does not depend on them
+    monkeypatch.undo()
+    assert spec.key == before
+    monkeypatch.setattr(cells, 'source_hash', lambda sources: 'other-code')
+    assert spec.key != before and ideal.key == ideal_before
+
+
+def test_elastic_key_follows_the_elastic_sources(monkeypatch):
+    from hums_truth.elastic import hypotheses
+    spec = CellSpec(blade='elastic', sensors='hub', level=None, truth='0.3')
+    before = spec.key
+    monkeypatch.setattr(hypotheses, '_source_hash', lambda: 'other-elastic-code')
+    assert spec.key != before

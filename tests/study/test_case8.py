@@ -1,4 +1,6 @@
 """Study case 8 (issue 13): its cells, its tables from a partial set of results, its report."""
+import pytest
+
 from hums_mmae.study import cases as C
 from hums_mmae.study.report import _case8_md
 from hums_truth.fidelity import EFFECTS
@@ -42,6 +44,15 @@ def test_case8_cells_cover_the_plan():
                     == set(C.TRUTHS)
     assert {q for q, r in C.CASE8_COMPENSATION if r == 1.0} == {1.0, 2.0, 3.0, 5.0}
     assert {r for q, r in C.CASE8_COMPENSATION if q == 1.0} == {1.0, 2.0, 3.0, 5.0}
+
+
+def test_case8_tiers_select_a_part():
+    s = C.StudySettings(case8_runs=30)
+    part = C.case8_specs(s, (2, 4))
+    assert set(part) == set(C.case8_specs(s, [2])) | set(C.case8_specs(s, [4]))
+    assert {k[4] for k in part} == {'none'}
+    with pytest.raises(ValueError, match='tier'):
+        C.case8_specs(s, [9])
 
 
 def test_case8_runs_per_cell_is_a_parameter():
@@ -127,7 +138,9 @@ def test_bad_truth_input_is_one_line_naming_it(capsys):
                '--runs', '2'], 'gusts'),
              (['study', 'cell', '--blade', 'elastic', '--sensors', 'hub', '--truth', 'tolerances',
                '--runs', '2'], 'tolerances'),
-             (['study', 'realistic', '--case8-runs', '0', '--scheduler', 'local'], '--case8-runs')]
+             (['study', 'realistic', '--case8-runs', '0', '--scheduler', 'local'], '--case8-runs'),
+             (['study', 'realistic', '--case8-tiers', '1,9', '--scheduler', 'local'], '--case8-tiers'),
+             (['study', 'realistic', '--case8-tiers', 'one', '--scheduler', 'local'], '--case8-tiers')]
     for argv, name in cases:
         assert main(argv) == 2
         err = capsys.readouterr().err

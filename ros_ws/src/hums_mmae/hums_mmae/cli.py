@@ -193,6 +193,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--case8-runs', type=int, default=None,
                        help='runs of every realistic-truth cell (case 8 and the realistic column '
                             'of the case 3, 4, 5 tables; default: --runs)')
+        p.add_argument('--case8-tiers', default=None,
+                       help='case 8: run only these tiers of cells, comma separated (1 ideal and '
+                            'realistic, 2 effects alone undamaged, 3 realistic Q/R x3, 4 other '
+                            'aircraft undamaged, 5 ideal Q/R x3, 6 effects alone with faults, 7 '
+                            'other aircraft with faults, 8 the rest of the Q/R sweep); default all')
         p.add_argument('--seed', type=int, default=0, help='seed of the noise')
         p.add_argument('--samples-per-rev', type=int, default=128,
                    help='samples per revolution N, 32..512')

@@ -150,13 +150,23 @@ def _study_settings(args):
     for flag, value in (('--runs', args.runs), ('--case8-runs', args.case8_runs)):
         if value is not None and value < 1:
             raise ValueError(f'{flag} = {value}: runs per cell must be a positive integer')
+    tiers = None
+    if args.case8_tiers is not None:
+        try:
+            tiers = tuple(int(v) for v in args.case8_tiers.split(',') if v.strip())
+        except ValueError:
+            raise ValueError(f'--case8-tiers = {args.case8_tiers!r}: comma-separated tier numbers '
+                             '1..8') from None
+        if not tiers or not all(1 <= t <= 8 for t in tiers):
+            raise ValueError(f'--case8-tiers = {args.case8_tiers!r}: tier numbers 1..8')
     settings = StudySettings(runs=args.runs, seed=args.seed, samples_per_rev=args.samples_per_rev,
-                             case8_runs=args.case8_runs)
+                             case8_runs=args.case8_runs, case8_tiers=tiers)
     if args.quick:   # the reduced study of the CI test: few cells, few runs
         settings = StudySettings(runs=min(args.runs, 12), min_runs=12, seed=args.seed,
                                  samples_per_rev=args.samples_per_rev,
                                  noise_levels=(1e-4, 1e-2), levels=(1, 3),
-                                 case8_runs=None if args.case8_runs is None else min(args.case8_runs, 12))
+                                 case8_runs=None if args.case8_runs is None else min(args.case8_runs, 12),
+                                 case8_tiers=tiers)
     return settings
 
 

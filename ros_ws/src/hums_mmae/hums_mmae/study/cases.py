@@ -43,6 +43,7 @@ class StudySettings:
     target_pfa: float = 0.05
     target_pd: float = 0.95
     case8_runs: int | None = None     # runs of every realistic-truth cell (None: `runs`)
+    case8_tiers: tuple | None = None  # the case-8 tiers to run (None: all; case8_specs)
     extra: dict = field(default_factory=dict)
 
     @property
@@ -113,7 +114,6 @@ def case8_specs(s: StudySettings, tiers=None):
     (StudySettings.case8_runs, default the study's runs), no early stop.
     Key: ('case8', sensors, truth model, aircraft, true case, Q scale, R scale)."""
     from hums_truth.fidelity import EFFECTS
-    runs = s.realistic_runs
     faults, none = FAULT_NAMES, ('none',)
     x3 = [c for c in CASE8_COMPENSATION if 3.0 in c]
     rest = [c for c in CASE8_COMPENSATION[1:] if c not in x3]
@@ -125,6 +125,9 @@ def case8_specs(s: StudySettings, tiers=None):
             6: [(e, 0, faults, (1.0, 1.0)) for e in EFFECTS],
             7: [('realistic', a, faults, (1.0, 1.0)) for a in CASE8_AIRCRAFT[1:]],
             8: [(m, 0, TRUTHS, c) for m in ('realistic', 'ideal') for c in rest]}
+    unknown = sorted(set(tiers or ()) - set(plan))
+    if unknown:
+        raise ValueError(f'case 8 tier(s) {unknown}: the tiers are {min(plan)}..{max(plan)}')
     out = {}
     for tier in sorted(plan if tiers is None else tiers):
         for model, aircraft, truths, (q, r) in plan[tier]:

@@ -30,7 +30,7 @@ def _specs_for(names, s):
         specs.update(C.case5_specs(s))
         specs.update(C.case5_specs(s, realistic=True))
     if 'realistic' in names:
-        specs.update(C.case8_specs(s))
+        specs.update(C.case8_specs(s, s.case8_tiers))
     if 'robustness' in names:
         specs.update(C.case34_specs(s, 'hub', 'case3'))
         specs.update(C.case34_specs(s, 'accel', 'case4'))

@@ -24,8 +24,14 @@ import numpy as np
 from scipy.linalg import expm
 
 from .. import aero
-from ..fidelity import (Fidelity, aircraft_generator, apply_sensor_effects, dryden_low_altitude,
-                        dryden_vertical_gust, run_effect_generators)
+from ..fidelity import (
+    Fidelity,
+    aircraft_generator,
+    apply_sensor_effects,
+    dryden_low_altitude,
+    dryden_vertical_gust,
+    run_effect_generators,
+)
 from ..integrate import default_substeps, rk4_interval
 from ..record import TruthRecord, run_generators
 from .hypotheses import trimmed_rotor

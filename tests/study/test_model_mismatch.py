@@ -2,6 +2,7 @@
 import contextlib
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -74,3 +75,16 @@ def test_unknown_effect_exits_2(capsys):
     assert main(['model', 'mismatch', '--sensors', 'hub', '--truth', 'no_such_effect']) == 2
     err = capsys.readouterr().err
     assert 'no_such_effect' in err and len(err.strip().splitlines()) == 1
+
+
+def test_cached_mismatch_is_reused_and_redrawn(tmp_path, monkeypatch):
+    from hums_mmae.study.mismatch import cached_model_mismatch
+    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'cells'))
+    first = cached_model_mismatch('hub', 'ideal', runs=1, out=tmp_path / 'a')
+    assert len(list((tmp_path / 'cells').glob('mismatch-*.json'))) == 1
+    second = cached_model_mismatch('hub', 'ideal', runs=1, out=tmp_path / 'b')
+    assert second['channels'] == first['channels']
+    assert (tmp_path / 'b' / Path(first['figure']).name).stat().st_size > 10_000
+    # another truth is another entry
+    cached_model_mismatch('hub', 'ideal', runs=1, seed=1, out=tmp_path / 'a')
+    assert len(list((tmp_path / 'cells').glob('mismatch-*.json'))) == 2

@@ -44,6 +44,11 @@ def test_report_json_and_figures_written(study):
     report = (out / 'report.md').read_text()
     assert all(fig['path'] in report for fig in data['figures'])
     assert 'Settings' in report and 'seed' in report
+    # the headline table carries the realistic column next to the ideal one (issue 13)
+    real = data['cases']['3_hub_table_realistic']
+    assert real['aircraft'] == 0 and set(real['rows']) == set(table)
+    assert all(r['runs'] == SMALL.runs for r in real['rows'].values())
+    assert 'ideal truth (matched model): p_FA' in report and 'realistic truth (aircraft 0): p_FA' in report
 
 
 def test_cached_rerun_skips_every_cell(study):

@@ -94,12 +94,16 @@ def fidelity_key() -> list:
     return [source_hash(sources), fidelity.load_fidelity().as_dict()['magnitudes']]
 
 
-def cell_path(spec: CellSpec) -> Path:
+def cells_dir() -> Path:
     """<HUMS_CELL_CACHE_DIR> if set (e.g. to compare two schedulers), else <cache>/cells."""
     path = Path(os.environ['HUMS_CELL_CACHE_DIR']) if os.environ.get('HUMS_CELL_CACHE_DIR') \
         else cache_dir() / 'cells'
     path.mkdir(parents=True, exist_ok=True)
-    return path / f'{spec.key}.json'
+    return path
+
+
+def cell_path(spec: CellSpec) -> Path:
+    return cells_dir() / f'{spec.key}.json'
 
 
 def cached_result(spec: CellSpec) -> dict | None:

@@ -43,12 +43,12 @@ CASE8_MISMATCH_RUNS = 2
 
 def case8_mismatch(out, s) -> dict:
     """`hums model mismatch` of every case-8 truth model (aircraft 0) per case-8 sensor set:
-    sensors -> truth model -> report (its PNG under out/mismatch)."""
-    from hums_mmae.study.mismatch import model_mismatch
+    sensors -> truth model -> report (its PNG under out/mismatch; cached with the cells)."""
+    from hums_mmae.study.mismatch import cached_model_mismatch
     from hums_truth.fidelity import EFFECTS
-    return {sensors: {model: model_mismatch(sensors, model, aircraft=0, runs=CASE8_MISMATCH_RUNS,
-                                            out=Path(out) / 'mismatch',
-                                            samples_per_rev=s.samples_per_rev)
+    return {sensors: {model: cached_model_mismatch(sensors, model, aircraft=0, runs=CASE8_MISMATCH_RUNS,
+                                                   out=Path(out) / 'mismatch',
+                                                   samples_per_rev=s.samples_per_rev)
                       for model in ('ideal',) + EFFECTS + ('realistic',)}
             for sensors in C.CASE8_SENSORS}
 

@@ -65,6 +65,49 @@ def model_mismatch(sensor_names: str, truth: str, *, aircraft=0, runs=4, out='ou
             'figure': str(figure)}
 
 
+def cached_model_mismatch(sensor_names: str, truth: str, *, aircraft=0, runs=4, out='out/mismatch',
+                          samples_per_rev=128, seed=0) -> dict:
+    """model_mismatch of the packaged parameters, its report cached as JSON next to the study
+    cells (key: the arguments, the model sources, this module and, for a truth other than the
+    ideal one, the fidelity sources and magnitudes as in study/cells.py); on a hit the PNG is
+    drawn again from the cached report into `out`."""
+    import hashlib
+    import json
+
+    from hums_mmae.study.cells import STUDY_VERSION, cells_dir, fidelity_key
+    from hums_truth.cache import source_hash
+    from hums_truth.rigid.hypotheses import _source_hash
+    fidelity = truth_spec(truth)
+    parts = [STUDY_VERSION, _source_hash(), source_hash([Path(__file__)]), sensor_names,
+             fidelity.label, int(aircraft), int(runs), int(samples_per_rev), int(seed)]
+    if not fidelity.ideal:
+        parts.append(fidelity_key())
+    key = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:20]
+    path = cells_dir() / f'mismatch-{key}.json'
+    if path.exists():
+        try:
+            rep = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            rep = None
+        if rep is not None:
+            sensors = SensorSet.from_names(sensor_names)
+            chans = rep['channels']
+            figure = Path(out) / Path(rep['figure']).name
+            faults = list(next(iter(chans.values()))['signature_over_sigma'])
+            _plot(figure, sensors, rep['truth'], rep['aircraft'],
+                  np.array([chans[c]['model_error_over_sigma'] for c in sensors.channels]),
+                  {n: np.array([chans[c]['signature_over_sigma'][n] for c in sensors.channels])
+                   for n in faults})
+            rep['figure'] = str(figure)
+            return rep
+    rep = model_mismatch(sensor_names, truth, aircraft=aircraft, runs=runs, out=out,
+                         samples_per_rev=samples_per_rev, seed=seed)
+    tmp = path.with_suffix('.tmp')
+    tmp.write_text(json.dumps(rep))
+    tmp.replace(path)
+    return rep
+
+
 def _plot(path, sensors, label, aircraft, error, signatures):
     import matplotlib
     matplotlib.use('Agg')

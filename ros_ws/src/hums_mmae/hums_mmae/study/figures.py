@@ -224,6 +224,7 @@ def case8_compensation_figure(summary: dict, path: Path):
     for col, sensors in enumerate(sensor_sets):
         ax = axes[0, col]
         rows = list(summary['sensors'][sensors].values())
+        drawn = 0
         for model, ls in (('realistic', '-'), ('ideal', '--')):
             for which, marker in (('q', 'o'), ('r', 's')):
                 other = 'r_scale' if which == 'q' else 'q_scale'
@@ -242,19 +243,23 @@ def case8_compensation_figure(summary: dict, path: Path):
                 ax.plot(k, p_fa, ls, marker=marker, color='C3', label=f'{name}: p_FA')
                 ax.plot(k, p_d, ls, marker=marker, color='C0', label=f'{name}: mean p_D', mfc='none')
                 ax.plot(k, p_i, ls, marker=marker, color='C2', label=f'{name}: mean p_I', mfc='none')
+                drawn += 1
+        if not drawn:   # say it rather than leave an empty frame
+            ax.text(0.5, 0.5, 'compensation cells not run', transform=ax.transAxes, ha='center')
         ax.set_xscale('log')
         ax.set_xticks(list(summary.get('sweep', (1, 2, 3, 5))), [f'{v:g}' for v in
                       summary.get('sweep', (1, 2, 3, 5))])
         ax.set_ylim(-0.02, 1.05)
         ax.set_xlabel("compensation k: the filters' noise sigma x k")
-        ax.set_title(f'{sensors}: compensation on the realistic (solid) and ideal (dashed) truth',
-                     fontsize=9)
+        ax.set_title(f'{sensors}: realistic (solid) and ideal (dashed) truth', fontsize=9)
         ax.grid(alpha=0.3)
         if col == 0:
             ax.set_ylabel('probability (case-3 bank)')
-        ax.legend(fontsize=6, loc='best', ncol=1)
-    fig.suptitle(f"Case 8: process-noise (Q) and sensor-noise (R) compensation, "
-                 f"{summary['runs_per_cell']} runs per cell", fontsize=11)
+        ax.minorticks_off()
+        if drawn and col == 0:    # one legend: the same lines in every panel
+            ax.legend(fontsize=5.5, loc='lower left', ncol=2, framealpha=0.85)
+    fig.suptitle(f"Case 8: process-noise (Q) and sensor-noise (R) compensation,\n"
+                 f"{summary['runs_per_cell']} runs per cell", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -150,11 +150,11 @@ def _case8_verdicts(c8: dict) -> list[str]:
             se = (ideal['p_fa'] * (1 - ideal['p_fa']) / ideal['runs']
                   + cell['p_fa'] * (1 - cell['p_fa']) / cell['runs']) ** 0.5
             m = mm.get(model)
-            why = '' if m is None else (
-                f", model error {m['model_error_over_sigma_max']:.2g} sigma, "
-                f"{min(v for v in m['error_over_signature_on_its_channel'].values() if v is not None):.2g}"
-                f"-{max(v for v in m['error_over_signature_on_its_channel'].values() if v is not None):.2g}"
-                ' x the fault signatures on their channels')
+            ratios = [v for v in (m or {}).get('error_over_signature_on_its_channel', {}).values()
+                      if v is not None]
+            why = '' if m is None else f", model error {m['model_error_over_sigma_max']:.2g} sigma"
+            if ratios:
+                why += f', {min(ratios):.2g}-{max(ratios):.2g} x the fault signatures on their channels'
             text = f"{model} (p_FA {cell['p_fa']:.2f}{why})"
             (broken if cell['p_fa'] - ideal['p_fa'] > 2 * max(se, 1e-9) else kept).append(text)
         lines.append(f"- **{sensors}** (ideal p_FA {ideal['p_fa']:.2f}): broken by "

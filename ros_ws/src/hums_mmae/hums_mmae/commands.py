@@ -126,7 +126,8 @@ def cmd_study_cell(args):
         result = elastic_study_cell(args.crack, runs=args.runs, seed=args.seed, batch=args.batch,
                                     tol=args.tol, samples_per_rev=args.samples_per_rev,
                                     p_min=args.p_min, process_noise_scale=args.process_noise_scale,
-                                    params_path=args.params)
+                                    params_path=args.params, truth=args.truth,
+                                    aircraft=args.aircraft)
         text = (f"crack {args.crack}: {result['n_runs']} runs, identified {result['identified_model']} "
                 f"in {result['identified_probability']:.2f} of runs; counts {result['counts']}")
         _print(result, args.json, text)
@@ -148,11 +149,26 @@ def cmd_study_cell(args):
 
 def _study_settings(args):
     from hums_mmae.study.cases import StudySettings
-    settings = StudySettings(runs=args.runs, seed=args.seed, samples_per_rev=args.samples_per_rev)
+    for flag, value in (('--runs', args.runs), ('--case8-runs', args.case8_runs)):
+        if value is not None and value < 1:
+            raise ValueError(f'{flag} = {value}: runs per cell must be a positive integer')
+    tiers = None
+    if args.case8_tiers is not None:
+        try:
+            tiers = tuple(int(v) for v in args.case8_tiers.split(',') if v.strip())
+        except ValueError:
+            raise ValueError(f'--case8-tiers = {args.case8_tiers!r}: comma-separated tier numbers '
+                             '1..8') from None
+        if not tiers or not all(1 <= t <= 8 for t in tiers):
+            raise ValueError(f'--case8-tiers = {args.case8_tiers!r}: tier numbers 1..8')
+    settings = StudySettings(runs=args.runs, seed=args.seed, samples_per_rev=args.samples_per_rev,
+                             case8_runs=args.case8_runs, case8_tiers=tiers)
     if args.quick:   # the reduced study of the CI test: few cells, few runs
         settings = StudySettings(runs=min(args.runs, 12), min_runs=12, seed=args.seed,
                                  samples_per_rev=args.samples_per_rev,
-                                 noise_levels=(1e-4, 1e-2), levels=(1, 3))
+                                 noise_levels=(1e-4, 1e-2), levels=(1, 3),
+                                 case8_runs=None if args.case8_runs is None else min(args.case8_runs, 12),
+                                 case8_tiers=tiers)
     return settings
 
 

@@ -179,6 +179,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--samples-per-rev', type=int, default=64, help='signature sampling')
     p.add_argument('--draws', type=int, default=20000, help='noise draws of the classifier')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise draws')
+    p.add_argument('--runs', type=int, default=50, help="the bank's Monte-Carlo map: runs per cell "
+                   '(cells cached; 0 = the information bound only; default %(default)s)')
+    p.add_argument('--map-sensors', default='hub,tip', help='sensor sets of the Monte-Carlo map, '
+                   'comma-separated, from hub, tip (default %(default)s)')
+    p.add_argument('--map-depths', default='0.1,0.2,0.3,0.4,0.5', help='a/h ladder of the '
+                   'Monte-Carlo map, bisected per location (default %(default)s)')
+    p.add_argument('--map-locations', default='0.1,0.3,0.5,0.7,0.9', help='true x/R of the '
+                   'Monte-Carlo map (default %(default)s)')
+    p.add_argument('--tip-noise', type=float, default=None, help='tip sensor sigma of the map '
+                   '[m, rad] (default 1e-3)')
+    p.add_argument('--out', default=None, help='write the map figure (PNG) into this directory')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_detectability')
 

@@ -181,12 +181,49 @@ def cmd_study_detectability(args):
         raise ValueError('--samples-per-rev must be >= 16 and --draws >= 100')
     if args.noise is not None and not args.noise > 0:
         raise ValueError(f'--noise = {args.noise!r}: a positive sigma')
+    if args.runs < 0:
+        raise ValueError(f'--runs = {args.runs}: 0 (bound only) or a positive number of runs')
+    if args.tip_noise is not None and not args.tip_noise > 0:
+        raise ValueError(f'--tip-noise = {args.tip_noise!r}: a positive sigma')
+    map_sensors = [v.strip() for v in args.map_sensors.split(',') if v.strip()]
+    if not map_sensors or set(map_sensors) - {'hub', 'tip'}:
+        raise ValueError(f'--map-sensors = {args.map_sensors!r}: comma-separated, from hub, tip')
+    if args.out is not None and Path(args.out).is_file():
+        raise ValueError(f'--out = {args.out!r} is a file, not a directory')
     locations = None if args.locations is None else _number_list(args.locations, '--locations')
-    result = detectability_bound(args.params, _number_list(args.depths, '--depths'), locations,
-                                 args.samples_per_rev, args.noise, args.draws, args.seed)
-    lines = [f"{'x/R':>5} {'detected a/h':>13} {'localised a/h':>14}"]
+    depths = _number_list(args.depths, '--depths')
+    map_depths = _number_list(args.map_depths, '--map-depths')
+    map_locations = _number_list(args.map_locations, '--map-locations')
+    from hums_truth.elastic.params import check_depth_ratio, check_location
+    for a in map_depths:
+        check_depth_ratio(a, '--map-depths: depth ratio a/h')
+    for x in map_locations:
+        check_location(x, '--map-locations: crack location')
+    result = detectability_bound(args.params, depths, locations, args.samples_per_rev, args.noise,
+                                 args.draws, args.seed)
+    lines = ['information bound (hub loads):', f"{'x/R':>5} {'detected a/h':>13} {'localised a/h':>14}"]
     for x, row in result['smallest_depth_ratio'].items():
         lines.append(f"{x:>5} {str(row['detected']):>13} {str(row['localised']):>14}")
+    if args.runs > 0:
+        from hums_mmae.study.detectability import monte_carlo_map
+        noise = {'hub': args.noise, 'tip': args.tip_noise}
+        result['monte_carlo'] = monte_carlo_map(
+            map_sensors, {k: v for k, v in noise.items() if v is not None}, args.params, map_depths,
+            map_locations, args.runs, args.seed, args.draws)
+        lines.append(f"bank's Monte-Carlo map ({args.runs} runs per cell) | bound of the same signals:")
+        lines.append(f"{'sensors':>7} {'x/R':>5} {'localised a/h':>14} {'detected a/h':>13} | "
+                     f"{'localised':>9} {'detected':>9}")
+        for group, rep in result['monte_carlo']['sensors'].items():
+            for x, row in rep['smallest_depth_ratio'].items():
+                lines.append(f"{group:>7} {x:>5} {str(row['bank']['localised']):>14} "
+                             f"{str(row['bank']['detected']):>13} | {str(row['bound']['localised']):>9} "
+                             f"{str(row['bound']['detected']):>9}")
+        if args.out is not None:
+            from hums_mmae.study.figures import detectability_map_figure
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            path, _ = detectability_map_figure(result['monte_carlo'], out / 'detectability_map.png')
+            result['monte_carlo']['figure'] = str(path)
     _print(result, args.json, '\n'.join(lines))
     return 0
 

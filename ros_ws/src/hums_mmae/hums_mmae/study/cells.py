@@ -40,10 +40,18 @@ class CellSpec:
     truth_model: str = 'ideal'        # the truth's fidelity (hums_truth.fidelity: ideal, realistic, effects)
     aircraft: int = 0                 # the as-built aircraft's seed
     measurement_noise_scale: float = 1.0   # filters' R compensation
+    # edits of the rotor's data/articulated.yaml for truth and filters alike, ((section, key,
+    # value), ...): the rotor-model variants of hums_mmae.study.sensitivity
+    rotor_overrides: tuple = ()
 
     # fields added after cells were cached: left out of the key (and seed) at their defaults,
     # so the cells of the ideal truth keep their cached results
-    _LATER = {'truth_model': 'ideal', 'aircraft': 0, 'measurement_noise_scale': 1.0}
+    _LATER = {'truth_model': 'ideal', 'aircraft': 0, 'measurement_noise_scale': 1.0,
+              'rotor_overrides': ()}
+
+    def __post_init__(self):   # lists from JSON or Dask -> the hashable tuples of the key
+        object.__setattr__(self, 'rotor_overrides',
+                           tuple(tuple(item) for item in self.rotor_overrides))
 
     def as_dict(self) -> dict:
         out = dataclasses.asdict(self)
@@ -71,7 +79,16 @@ class CellSpec:
                          level=None if severities else self.level, severities=severities,
                          samples_per_rev=self.samples_per_rev, p_min=self.p_min,
                          process_noise_scale=self.process_noise_scale,
-                         measurement_noise_scale=self.measurement_noise_scale)
+                         measurement_noise_scale=self.measurement_noise_scale,
+                         params_path=self.params_path)
+
+    @property
+    def params_path(self) -> str | None:
+        """The rotor parameter file of this cell: the packaged one, or its edited copy."""
+        if not self.rotor_overrides:
+            return None
+        from hums_mmae.study.sensitivity import rotor_params_path
+        return rotor_params_path(self.rotor_overrides)
 
 
 def cell_path(spec: CellSpec) -> Path:

@@ -18,9 +18,29 @@ better: it also faces the process noise and estimates the states the classifier 
 Signatures are the filters' 6-mode trimmed outputs (docs/elastic.md: 3 % of the truth's), at
 `samples_per_rev`; their energy is scaled to the study's 128 samples/rev (they are band-limited
 to a few per rev, so the energy per sample does not depend on the sampling).
+
+The bank's Monte-Carlo map (`monte_carlo_map`) runs the crack bank itself (study case 5's cells:
+the nonlinear 16-mode truth with process noise, the five 6-mode filters, hums_mmae.study.elastic)
+with every crack, hypotheses and truth, a physical crack of one a/h of a coarse ladder:
+
+    localised  p_I >= 0.9 (the bank names the filter location nearest the true one)
+    detected   p_D >= 0.9 (any crack hypothesis named) with p_FA <= 0.05 (the undamaged truth's
+               cell under the bank of the same a/h)
+
+Per true location the smallest a/h of each is found by bisection on the ladder (the criteria
+grow with the crack: a deeper crack is a larger signature), so a location costs about
+log2(levels) + 1 cells, each `runs` runs, cached on disk (<HUMS_CACHE_DIR>/detectability/, keyed
+by the model sources and the cell's settings). Beside each cell: the information bound of the
+same signals, the trimmed outputs the filters use as their known periodic output y* (16 modes,
+exact structure, 128 samples/rev: the same trims the truth flies), so bound and bank see one
+signature. Sensor sets: hub loads (1 kN, 1 kN m) and the tip response (rotating frame, both
+blades: flap and lag displacement 1 mm, pitch 1 mrad; docs/elastic.md gives the reasons).
 """
 from __future__ import annotations
 
+import hashlib
+import json
+import sys
 import time
 
 import numpy as np
@@ -30,11 +50,17 @@ from hums_sensors import SensorSet
 from hums_truth.elastic.hypotheses import reference_output
 from hums_truth.elastic.params import ElasticParams, check_depth_ratio, check_location
 
-from .elastic import N_REVS
+from .elastic import N_REVS, ElasticBankSetup, elastic_study_cell
 
 STUDY_SAMPLES_PER_REV = 128
 TARGET_PD, TARGET_PFA, TARGET_PI = 0.9, 0.05, 0.9
 DEPTH_RATIOS = (0.1, 0.2, 0.3, 0.4, 0.5)
+
+
+MAP_LOCATIONS = (0.1, 0.3, 0.5, 0.7, 0.9)
+MAP_SENSORS = ('hub', 'tip')
+MAP_RUNS = 50
+MAP_VERSION = 1
 
 
 def _nearest(filters, x):
@@ -107,3 +133,156 @@ def detectability_bound(params_path=None, depth_ratios=DEPTH_RATIOS, locations=N
         'smallest_depth_ratio': smallest, 'cells': cells,
         'monte_carlo': None,   # the bank's Monte-Carlo map is not computed yet
         'timing_s': time.perf_counter() - t0}
+
+
+# ------------------------------------------------------------------------ the bank's Monte Carlo
+def bound_cell(bank_signals: np.ndarray, true_signal: np.ndarray, filters, location: float,
+               draws: int, rng: np.random.Generator) -> dict:
+    """The information bound of one true crack: whitened, flattened signals over one run (the
+    bank's rows undamaged first, zero). p_detect at p_FA = TARGET_PFA, p_identify, the ML shares."""
+    d = float(np.linalg.norm(true_signal))
+    shares = ideal_classifier(bank_signals, true_signal, draws, rng)
+    target = 1 + _nearest(filters, location)
+    names = ['undamaged'] + [f'crack_{f:.2f}' for f in filters]
+    return {'deflection': d, 'p_detect': float(norm.cdf(d - norm.ppf(1.0 - TARGET_PFA))),
+            'p_identify': float(shares[target]),
+            'shares': dict(zip(names, map(float, shares))),
+            'expected_llr': dict(zip(names, (float(0.5 * np.sum((true_signal - b) ** 2))
+                                             for b in bank_signals)))}
+
+
+def smallest_passing(ladder, passes):
+    """Smallest value of the increasing `ladder` for which `passes(value)` holds, by bisection
+    (`passes` assumed monotone: false below a threshold, true from it on); None if none passes.
+    Evaluates about log2(len(ladder)) + 1 values."""
+    lo, hi = 0, len(ladder)          # the answer's index lies in [lo, hi]; hi = none passes
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if passes(ladder[mid]):
+            hi = mid
+        else:
+            lo = mid + 1
+    return ladder[lo] if lo < len(ladder) else None
+
+
+class _MapCells:
+    """The map's cells of one sensor set, computed once: Monte Carlo (disk cache) and bound."""
+
+    def __init__(self, sensor_group, noise, params_path, runs, seed, draws, log):
+        self.sensor_group, self.noise, self.params_path = sensor_group, noise, params_path
+        self.runs, self.seed, self.draws, self.log = runs, seed, draws, log
+        self.ep = ElasticParams.load(params_path)
+        self.filters = tuple(self.ep.filter_locations)
+        self.mc, self.bound, self.signals = {}, {}, {}
+        self.cache = None
+
+    def setup(self, a: float) -> ElasticBankSetup:
+        return ElasticBankSetup(self.params_path, STUDY_SAMPLES_PER_REV, noise=self.noise,
+                                sensor_group=self.sensor_group, depth_ratio=a)
+
+    def _settings(self, a, x) -> dict:
+        return {'version': MAP_VERSION, 'params': self.ep.as_dict(), 'sensors': self.sensor_group,
+                'noise': self.noise, 'depth_ratio': a, 'location': x, 'runs': self.runs,
+                'seed': self.seed}
+
+    def _path(self, a, x):
+        from hums_truth.cache import cache_dir
+        from hums_truth.elastic.hypotheses import _source_hash
+        text = json.dumps([_source_hash(), self._settings(a, x)], sort_keys=True, default=str)
+        folder = cache_dir() / 'detectability'
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder / f'{hashlib.sha256(text.encode()).hexdigest()[:20]}.json'
+
+    def cell(self, a: float, x: float | None) -> dict:
+        """The bank's Monte-Carlo cell of a/h = a, true location x (None: undamaged)."""
+        if (a, x) in self.mc:
+            return self.mc[(a, x)]
+        path = self._path(a, x)
+        out = None
+        if path.exists():
+            try:
+                out = json.loads(path.read_text())
+                out['cached'] = True
+            except json.JSONDecodeError:          # a torn write: recompute
+                out = None
+        if out is None:
+            digest = hashlib.sha256(json.dumps(self._settings(a, x), sort_keys=True,
+                                               default=str).encode()).hexdigest()
+            cell_seed = int(digest[:8], 16) % (2 ** 31)
+            t = time.perf_counter()
+            full = elastic_study_cell(x, runs=self.runs, seed=cell_seed, min_runs=self.runs,
+                                      setup=self.setup(a))
+            out = {k: full[k] for k in ('n_runs', 'p_fa', 'p_d', 'p_i', 'counts', 'mean_fitness',
+                                        'correct_hypothesis', 'identified_model')}
+            out.update({'seed': cell_seed, 'time_s': time.perf_counter() - t})
+            tmp = path.with_suffix('.tmp')
+            tmp.write_text(json.dumps(out))
+            tmp.replace(path)
+            out['cached'] = False
+        self.mc[(a, x)] = out
+        where = 'undamaged' if x is None else f'x/R {x:g}'
+        cost = 'cached' if out['cached'] else f"{out['time_s']:.0f} s"
+        self.log(f"[detectability] {self.sensor_group} a/h {a:g} {where}: p_FA {out['p_fa']} "
+                 f"p_D {out['p_d']} p_I {out['p_i']} ({cost})")
+        return out
+
+    def _signal(self, a, x):
+        """Whitened trimmed-output signature over one run (the filters' y* minus undamaged)."""
+        key = (a, x)
+        if key not in self.signals:
+            setup = self.setup(a)
+            sensors = setup.sensors
+            base = reference_output(self.ep, None, sensors, STUDY_SAMPLES_PER_REV)
+            s = reference_output(self.ep, setup.crack(self.ep, x), sensors, STUDY_SAMPLES_PER_REV) - base
+            self.signals[key] = (s / np.asarray(sensors.sigma, float)).ravel() * np.sqrt(N_REVS)
+        return self.signals[key]
+
+    def bound_at(self, a: float, x: float) -> dict:
+        if (a, x) not in self.bound:
+            true = self._signal(a, x)
+            bank = np.vstack([np.zeros_like(true)] + [self._signal(a, f) for f in self.filters])
+            rng = np.random.default_rng([self.seed, int(round(a * 1000)), int(round(x * 1000))])
+            self.bound[(a, x)] = bound_cell(bank, true, self.filters, x, self.draws, rng)
+        return self.bound[(a, x)]
+
+
+def monte_carlo_map(sensor_groups=MAP_SENSORS, noise: dict | None = None, params_path=None,
+                    depth_ratios=DEPTH_RATIOS, locations=MAP_LOCATIONS, runs: int = MAP_RUNS,
+                    seed: int = 0, draws: int = 20000, log=None) -> dict:
+    """The bank's crack detectability map beside the information bound of the same signals
+    (module docstring). noise: sensor group -> sigma (default each group's nominal)."""
+    t0 = time.perf_counter()
+    log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    noise = dict(noise or {})
+    ladder = sorted(check_depth_ratio(a, 'depth ratio a/h') for a in depth_ratios)
+    xs = tuple(check_location(x, 'crack location') for x in locations)
+    out = {'method': "the crack bank's Monte-Carlo cells (hums_mmae.study.elastic) with physical "
+                     'cracks, bisection on the a/h ladder; the information bound of the same '
+                     'signals beside it', 'depth_ratios': ladder, 'locations': list(xs),
+           'runs_per_cell': runs, 'seed': seed, 'draws': draws,
+           'targets': {'p_detect': TARGET_PD, 'p_false_alarm': TARGET_PFA, 'p_identify': TARGET_PI},
+           'sensors': {}}
+    for group in sensor_groups:
+        cells = _MapCells(group, noise.get(group), params_path, runs, seed, draws, log)
+        sensors = cells.setup(None).sensors
+        rows = {}
+        for x in xs:
+            localised = smallest_passing(ladder, lambda a, x=x: cells.cell(a, x)['p_i'] >= TARGET_PI)
+            detected = smallest_passing(ladder, lambda a, x=x: cells.cell(a, x)['p_d'] >= TARGET_PD
+                                        and cells.cell(a, None)['p_fa'] <= TARGET_PFA)
+            bound_localised = smallest_passing(
+                ladder, lambda a, x=x: cells.bound_at(a, x)['p_identify'] >= TARGET_PI)
+            bound_detected = smallest_passing(
+                ladder, lambda a, x=x: cells.bound_at(a, x)['p_detect'] >= TARGET_PD)
+            evaluated = sorted(a for (a, loc) in cells.mc if loc == x)
+            rows[f'{x:g}'] = {
+                'bank': {'localised': localised, 'detected': detected},
+                'bound': {'localised': bound_localised, 'detected': bound_detected},
+                'cells': {f'{a:g}': {**cells.cell(a, x), 'p_fa_undamaged': cells.cell(a, None)['p_fa'],
+                                     'bound': cells.bound_at(a, x)} for a in evaluated}}
+        out['sensors'][group] = {
+            'channels': list(sensors.channels), 'sigma': sorted(set(sensors.sigma.tolist())),
+            'undamaged': {f'{a:g}': cells.mc[(a, None)] for a in ladder if (a, None) in cells.mc},
+            'smallest_depth_ratio': rows}
+    out['timing_s'] = time.perf_counter() - t0
+    return out

@@ -63,20 +63,36 @@ class ElasticBankSetup:
     params_path: str | None = None
     samples_per_rev: int = 128
     p_min: float = 5e-4
-    hub_noise: float | None = None          # sensor sigma [N, N m]; default 1 kN / 1 kN m
+    noise: float | None = None              # sensor sigma of the group; default its nominal
+                                            # (hub 1 kN / 1 kN m, tip 1 mm / 1 mrad)
     process_noise_scale: float = 1.0
     discretization: str = 'zoh'
     periodic: str = 'reference'
+    sensor_group: str = 'hub'               # hub loads (case 5) or tip response (the
+                                            # detectability map's alternative, rotating frame)
+    depth_ratio: float | None = None        # None: the parameter file's crack definition; a/h:
+                                            # every crack hypothesis a physical crack of this a/h
 
     def params(self) -> ElasticParams:
         return ElasticParams.load(self.params_path)
 
     @property
     def sensors(self) -> SensorSet:
-        return SensorSet.from_names(['hub'], None if self.hub_noise is None else {'hub': self.hub_noise})
+        return SensorSet.from_names([self.sensor_group],
+                                    None if self.noise is None else {self.sensor_group: self.noise})
+
+    def crack(self, ep: ElasticParams, location: float) -> Crack:
+        """The crack of a hypothesis or a truth at x/R = location under this setup."""
+        if self.depth_ratio is None:
+            return ep.default_crack(location)
+        return ep.physical_crack(location, self.depth_ratio)
 
     def hypotheses(self, ep: ElasticParams | None = None):
-        return bank_hypotheses(ep or self.params())
+        ep = ep or self.params()
+        if self.depth_ratio is None:
+            return bank_hypotheses(ep)
+        check_hypothesis_mesh(ep)
+        return [None] + [self.crack(ep, x) for x in ep.filter_locations]
 
     def names(self, ep: ElasticParams | None = None) -> tuple:
         return tuple(crack_name(c) for c in self.hypotheses(ep))
@@ -110,8 +126,8 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
     ep = setup.params()
     if location is not None:
         check_hypothesis_mesh(ep, extra=(location,))
-        if reduction is None:     # the parameter file's crack definition (element or depth)
-            true_crack = ep.default_crack(location)
+        if reduction is None:     # the setup's crack definition (the file's, or its a/h)
+            true_crack = setup.crack(ep, location)
         else:
             true_crack = Crack(location, check_reduction(reduction, 'reduction'), int(ep.blade) - 1)
     else:
@@ -144,6 +160,7 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
     top = int(np.argmax(cell.identified_counts))
     out.update({
         'blade': 'elastic', 'sensors': sensors.label, 'noise': sensors.noise,
+        'depth_ratio': None if true_crack is None else true_crack.depth_ratio,
         'true': 'undamaged' if true_crack is None else true_crack.label(),
         'true_location': location,
         'reduction': None if true_crack is None else true_crack.reduction,

@@ -212,3 +212,49 @@ def case8_figure(summary: dict, path: Path):
                   'against the largest signature of each case-3 fault, over the noise sigma '
                   '(bottom). An effect whose model error stands above a signature hides that fault '
                   'and raises false alarms.')
+
+
+def detectability_map_figure(detect: dict, path: Path):
+    """The crack detectability map: per true location, the smallest a/h the bank localises
+    (p_I >= 0.9) and detects (p_D >= 0.9, p_FA <= 0.05), per sensor set, with the information
+    bound of the same signals; a location where no a/h of the ladder passes is drawn above it."""
+    ladder = detect['depth_ratios']
+    step = ladder[-1] - ladder[-2] if len(ladder) > 1 else 0.1
+    none_at = ladder[-1] + step
+    groups = list(detect['sensors'])
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.6), sharey=True)
+    for ax, criterion, title in ((axes[0], 'localised', 'localised: $p_I \\geq 0.9$'),
+                                 (axes[1], 'detected', 'detected: $p_D \\geq 0.9$, $p_{FA} \\leq 0.05$')):
+        for k, group in enumerate(groups):
+            rows = detect['sensors'][group]['smallest_depth_ratio']
+            x = np.array([float(v) for v in rows])
+            for source, style, shift in (('bank', '-o', -0.006), ('bound', '--s', 0.006)):
+                y = np.array([none_at if r[source][criterion] is None else r[source][criterion]
+                              for r in rows.values()], float)
+                sigma = ', '.join(f'{v:g}' for v in detect['sensors'][group]['sigma'])
+                label = (f'{group} (sigma {sigma}): bank, Monte Carlo' if source == 'bank'
+                         else f'{group}: information bound')
+                ax.plot(x + shift * (2 * k - 1), y, style, color=f'C{k}', ms=6,
+                        mfc='none' if source == 'bound' else f'C{k}', label=label)
+        ax.axhspan(ladder[-1] + step / 2, none_at + step / 2, color='0.92', zorder=0)
+        ax.text(0.5, none_at + step * 0.3, f'none of the ladder (> {ladder[-1]:g})', ha='center',
+                fontsize=8, color='0.3')
+        ax.set_xlabel('true crack location x/R')
+        ax.set_title(title, fontsize=10)
+        ax.set_xlim(0.0, 1.0)
+        ax.set_yticks(ladder)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylim(0, none_at + step / 2)
+    axes[0].set_ylabel('smallest crack depth ratio a/h')
+    axes[1].legend(fontsize=7, loc='lower right', framealpha=0.9)
+    fig.suptitle(f"Crack detectability map: physical crack, bank of 5 filters at the true a/h, "
+                 f"{detect['runs_per_cell']} runs per Monte-Carlo cell", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path, ('Crack detectability map (issue 15): per true location, the smallest physical '
+                  'crack (depth ratio a/h on the ladder ' + ', '.join(f'{a:g}' for a in ladder)
+                  + ') that the crack bank localises (left) and detects (right), filled markers the '
+                  "bank's Monte Carlo, open markers the information bound of the same noise-free "
+                  'signatures (ideal matched-filter classifier, sensor noise only); the grey band '
+                  'means no crack of the ladder passes. Hub loads against the tip response.')

@@ -11,6 +11,7 @@ from hums_mmae.study import figures as F
 from hums_mmae.study.case_names import CASES
 from hums_mmae.study.report import write_report
 from hums_mmae.study.runner import run_cells
+from hums_mmae.study.sensitivity import pitch_damper_specs, pitch_damper_table
 from hums_sensors import SensorSet
 from hums_truth.params import RotorParams
 from hums_truth.rigid.faults import CASE3_SEVERITY
@@ -24,6 +25,7 @@ def _specs_for(names, s):
         specs.update(C.case34_specs(s, 'hub', 'case3'))
     if 'accel' in names:
         specs.update(C.case34_specs(s, 'accel', 'case4'))
+        specs.update(pitch_damper_specs(s))      # the sensitivity table beside case 4
     if 'crack' in names:
         specs.update(C.case5_specs(s))
     if 'realistic' in names:
@@ -85,6 +87,8 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
     for name, case, sensors in (('hub', 'case3', 'hub'), ('accel', 'case4', 'accel')):
         if name in names:
             summary['cases'][f'{CASES[name]}_{sensors}_table'] = C.table(results, case, sensors)
+    if 'accel' in names:
+        summary['cases']['4_pitch_damper_sensitivity'] = pitch_damper_table(results)
     if 'hub' in names:
         hist = _time_histories('hub', s)
         figures.append(F.time_history_figure(

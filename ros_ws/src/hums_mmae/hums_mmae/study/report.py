@@ -91,6 +91,16 @@ def write_report(summary: dict, out: Path) -> Path:
                        ('4_accel_table', 'Case 4: fuselage accelerometers, Monte-Carlo identification')):
         if key in cases:
             lines += [f'## {title}', ''] + _table_md(cases[key]) + ['']
+    if '4_pitch_damper_sensitivity' in cases:
+        from hums_mmae.study.sensitivity import table_md
+        lines += ['### Case 4 beside: the rate the pitch-bearing damper resists', '',
+                  'The case-3 bank, truth and filters on the rotor with `rotor.pitch_damper_rate` '
+                  'total (the packaged, physical bearing: swashplate command + elastic rate) and '
+                  'elastic (the pitch-link deflection rate only). The 1/rev cyclic command rate '
+                  '(~2.8 rad/s) is ~10x the elastic one, so with `elastic` the friction fault '
+                  '(damping x1.5) loses most of its 1/rev moment and mixes with the baseline. '
+                  'q: mean fitness on the 5th revolution (E10).', '']
+        lines += table_md(cases['4_pitch_damper_sensitivity'], 'pitch damper rate') + ['']
     if '2_statistical_experiment' in cases:
         lines += ['## Case 2: runs needed (lag damper -50 %)', '']
         for noise, e in cases['2_statistical_experiment']['lag_damper'].items():

@@ -26,7 +26,8 @@ def _model_specs(specs):
     """One spec per distinct bank (the models every cell of that bank needs)."""
     seen, out = set(), []
     for spec in specs:
-        bank = (spec.blade, spec.sensors, spec.level, spec.severities, spec.samples_per_rev)
+        bank = (spec.blade, spec.sensors, spec.level, spec.severities, spec.samples_per_rev,
+                spec.rotor_overrides)
         if bank not in seen:
             seen.add(bank)
             out.append(spec)

@@ -47,3 +47,71 @@ def test_detection_bound_grows_with_the_crack_and_falls_with_the_noise():
     assert quiet['cells'][0]['deflection'] == pytest.approx(10 * cells[0.2]['deflection'], rel=1e-6)
     assert quiet['cells'][0]['p_identify'] >= cells[0.2]['p_identify']
     json.dumps(out)   # the CLI's --json
+
+
+# ------------------------------------------------------------------ the bank's Monte-Carlo map
+from hums_mmae.study.detectability import monte_carlo_map, smallest_passing  # noqa: E402
+
+
+def test_smallest_passing_bisects_the_ladder():
+    """The first passing value of a monotone criterion, in about log2(n) + 1 evaluations."""
+    ladder = [0.1, 0.2, 0.3, 0.4, 0.5]
+    for threshold in (0.05, 0.1, 0.25, 0.4, 0.5, 0.9):
+        asked = []
+
+        def passes(a, threshold=threshold):
+            asked.append(a)
+            return a >= threshold
+        expected = next((a for a in ladder if a >= threshold), None)
+        assert smallest_passing(ladder, passes) == expected
+        assert len(asked) <= 3 and len(set(asked)) == len(asked)
+
+
+MAP_SETTINGS = {'locations': (0.3,), 'depth_ratios': (0.2, 0.3, 0.4), 'runs': 20, 'draws': 4000}
+
+
+@pytest.fixture(scope='module')
+def maps():
+    """The map at one location, hub loads at the nominal 1 kN and at 250 N (the bank's cells
+    share their trims and linear models with the nominal map's)."""
+    nominal = monte_carlo_map(('hub',), **MAP_SETTINGS)
+    quiet = monte_carlo_map(('hub',), noise={'hub': 250.0}, **MAP_SETTINGS)
+    return nominal, quiet
+
+
+def _size(value, ladder):
+    return ladder[-1] + 1.0 if value is None else value   # none of the ladder: beyond it
+
+
+def test_lower_noise_needs_a_smaller_crack(maps):
+    """4x less sensor noise: the smallest crack localised and detected is no larger, for the bank
+    and for the bound, and the bound's is strictly smaller in localisation (its deflection is 4x)."""
+    nominal, quiet = maps
+    ladder = nominal['depth_ratios']
+    a = nominal['sensors']['hub']['smallest_depth_ratio']['0.3']
+    b = quiet['sensors']['hub']['smallest_depth_ratio']['0.3']
+    for source in ('bank', 'bound'):
+        for criterion in ('localised', 'detected'):
+            assert _size(b[source][criterion], ladder) <= _size(a[source][criterion], ladder), \
+                (source, criterion, a, b)
+    assert _size(b['bound']['localised'], ladder) < _size(a['bound']['localised'], ladder)
+    for depth, cell in b['cells'].items():     # the same crack, 4x less noise: a larger deflection
+        if depth in a['cells']:
+            assert cell['bound']['deflection'] == pytest.approx(4 * a['cells'][depth]['bound']['deflection'],
+                                                                rel=1e-6)
+            assert cell['p_i'] >= a['cells'][depth]['p_i'] - 0.25
+
+
+def test_bound_is_never_worse_than_the_bank_in_detection(maps):
+    """Neyman-Pearson: no test detects more often than the matched filter at the same false-alarm
+    rate; the bank's p_D <= Phi(d - z(1 - its own p_FA)) (+ 3 binomial standard errors)."""
+    from scipy.stats import norm
+    for result in maps:
+        for row in result['sensors']['hub']['smallest_depth_ratio'].values():
+            for cell in row['cells'].values():
+                n = cell['n_runs']
+                p_fa = min(max(cell['p_fa_undamaged'], 0.5 / n), 1 - 0.5 / n)
+                bound = norm.cdf(cell['bound']['deflection'] - norm.ppf(1 - p_fa))
+                se = np.sqrt(max(bound * (1 - bound), 0.25 / n) / n)
+                assert cell['p_d'] <= bound + 3 * se, (cell, bound)
+    json.dumps(maps[0])

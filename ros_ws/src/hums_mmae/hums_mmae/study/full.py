@@ -114,6 +114,10 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
         figures.append(F.case8_figure(c8, out / 'case8_realistic_truth.png'))
     if 'crack' in names:
         summary['cases']['5_elastic_crack'] = C.crack_table(results)
+        from hums_mmae.study.detectability import MAP_RUNS, monte_carlo_map
+        detect = monte_carlo_map(runs=min(s.runs, MAP_RUNS), seed=s.seed)   # cells cached
+        summary['cases']['5_detectability_map'] = detect
+        figures.append(F.detectability_map_figure(detect, out / 'detectability_map.png'))
     if 'signatures' in names:
         from hums_truth.rigid.signatures import write_signatures
         params = RotorParams.load()

@@ -64,6 +64,30 @@ def _case8_md(c8: dict) -> list[str]:
     return lines
 
 
+def _detectability_md(detect: dict) -> list[str]:
+    ladder = ', '.join(f'{a:g}' for a in detect['depth_ratios'])
+    lines = ['## Case 5 beside: crack detectability map (physical crack a/h)', '',
+             f"Smallest a/h of the ladder {ladder} localised (p_I >= 0.9) and detected (p_D >= 0.9, "
+             f"p_FA <= 0.05) by the crack bank ({detect['runs_per_cell']} runs per cell, bisection "
+             'on the ladder), and by the information bound of the same signals (ideal matched-filter '
+             "classifier); '-' = none of the ladder.", '',
+             '| sensors (sigma) | x/R | bank localised | bank detected | bound localised | bound detected '
+             '| cells run: a/h (p_D, p_I) |', '|---' * 7 + '|']
+    for group, rep in detect['sensors'].items():
+        sigma = ', '.join(f'{v:g}' for v in rep['sigma'])
+        for x, row in rep['smallest_depth_ratio'].items():
+            cells = '; '.join(f"{a} ({_rate(c['p_d'])}, {_rate(c['p_i'])})" for a, c in row['cells'].items())
+            bank, bound = row['bank'], row['bound']
+            lines.append(f"| {group} ({sigma}) | {x} | {_rate_a(bank['localised'])} | "
+                         f"{_rate_a(bank['detected'])} | {_rate_a(bound['localised'])} | "
+                         f"{_rate_a(bound['detected'])} | {cells} |")
+    return lines + ['']
+
+
+def _rate_a(v):
+    return '-' if v is None else f'{v:g}'
+
+
 def write_report(summary: dict, out: Path) -> Path:
     s = summary['settings']
     lines = ['# HUMS MMAE study report', '',
@@ -129,6 +153,8 @@ def write_report(summary: dict, out: Path) -> Path:
                          f"{r['identified_probability']:.2f} | {_rate(r['p_fa'])} | {_rate(r['p_d'])} | "
                          f"{_rate(r['p_i'])} |")
         lines.append('')
+    if '5_detectability_map' in cases:
+        lines += _detectability_md(cases['5_detectability_map'])
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
     return path

@@ -151,18 +151,44 @@ def bound_cell(bank_signals: np.ndarray, true_signal: np.ndarray, filters, locat
                                              for b in bank_signals)))}
 
 
+class _Bisection:
+    """The first index of a ladder of n at which a monotone criterion passes: it lies in
+    [lo, hi], hi = n meaning none passes; `mid` is the next index to evaluate."""
+
+    def __init__(self, n: int):
+        self.n, self.lo, self.hi = n, 0, n
+
+    @property
+    def done(self) -> bool:
+        return self.lo >= self.hi
+
+    @property
+    def mid(self) -> int:
+        return (self.lo + self.hi) // 2
+
+    def update(self, passed: bool) -> None:
+        if passed:
+            self.hi = self.mid
+        else:
+            self.lo = self.mid + 1
+
+    def result(self, ladder):
+        return ladder[self.lo] if self.done and self.lo < self.n else None
+
+    def range(self, ladder) -> list:
+        """[the largest value known to fail (0: none), the smallest known to pass (None: none)]."""
+        return [ladder[self.lo - 1] if self.lo > 0 else 0.0,
+                ladder[self.hi] if self.hi < self.n else None]
+
+
 def smallest_passing(ladder, passes):
     """Smallest value of the increasing `ladder` for which `passes(value)` holds, by bisection
     (`passes` assumed monotone: false below a threshold, true from it on); None if none passes.
     Evaluates about log2(len(ladder)) + 1 values."""
-    lo, hi = 0, len(ladder)          # the answer's index lies in [lo, hi]; hi = none passes
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if passes(ladder[mid]):
-            hi = mid
-        else:
-            lo = mid + 1
-    return ladder[lo] if lo < len(ladder) else None
+    bisection = _Bisection(len(ladder))
+    while not bisection.done:
+        bisection.update(bool(passes(ladder[bisection.mid])))
+    return bisection.result(ladder)
 
 
 class _MapCells:
@@ -248,41 +274,91 @@ class _MapCells:
 
 def monte_carlo_map(sensor_groups=MAP_SENSORS, noise: dict | None = None, params_path=None,
                     depth_ratios=DEPTH_RATIOS, locations=MAP_LOCATIONS, runs: int = MAP_RUNS,
-                    seed: int = 0, draws: int = 20000, log=None) -> dict:
+                    seed: int = 0, draws: int = 20000, budget_s: float | None = None,
+                    cached_only: bool = False, log=None) -> dict:
     """The bank's crack detectability map beside the information bound of the same signals
-    (module docstring). noise: sensor group -> sigma (default each group's nominal)."""
+    (module docstring). noise: sensor group -> sigma (default each group's nominal).
+
+    The bisections of every (sensor set, location, criterion) advance together, level by level
+    (the level most of them ask for next first), so every location gets its first answer from
+    one bank: a level's five filters cost most (trims, linearizations), its cells little.
+    budget_s: start no new level after this many seconds; cached_only: use only cells already on
+    disk. Either may leave a search unresolved: its `range` [above, up to] says where the smallest
+    a/h lies (up to None: above the evaluated levels, perhaps beyond the ladder)."""
     t0 = time.perf_counter()
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
     noise = dict(noise or {})
     ladder = sorted(check_depth_ratio(a, 'depth ratio a/h') for a in depth_ratios)
     xs = tuple(check_location(x, 'crack location') for x in locations)
+    maps = {g: _MapCells(g, noise.get(g), params_path, runs, seed, draws, log) for g in sensor_groups}
+
+    def criterion(group, x, source, name):
+        c = maps[group]
+        if source == 'bank' and name == 'localised':
+            return lambda a: c.cell(a, x)['p_i'] >= TARGET_PI
+        if source == 'bank':
+            return lambda a: c.cell(a, x)['p_d'] >= TARGET_PD and c.cell(a, None)['p_fa'] <= TARGET_PFA
+        if name == 'localised':
+            return lambda a: c.bound_at(a, x)['p_identify'] >= TARGET_PI
+        return lambda a: c.bound_at(a, x)['p_detect'] >= TARGET_PD
+
+    def available(group, x, source, a):
+        """cached_only: a bank cell on disk; the bound where some bank cell of (x, a) is (its trims)."""
+        if not cached_only:
+            return True
+        if source == 'bank':
+            return all(maps[group]._path(a, loc).exists() for loc in (x, None))
+        return any(m._path(a, x).exists() for m in maps.values())
+
+    searches = {(g, x, src, name): (_Bisection(len(ladder)), criterion(g, x, src, name))
+                for g in sensor_groups for x in xs for src in ('bank', 'bound')
+                for name in ('localised', 'detected')}
+    stopped = set()
+    while True:
+        active = [k for k, (b, _) in searches.items() if not b.done and k not in stopped]
+        if not active:
+            break
+        wanted = {}
+        for k in active:
+            wanted.setdefault(searches[k][0].mid, []).append(k)
+        mid = max(wanted, key=lambda m: (sum(k[2] == 'bank' for k in wanted[m]), len(wanted[m]), -m))
+        if budget_s is not None and time.perf_counter() - t0 > budget_s:
+            log(f'[detectability] budget of {budget_s:g} s spent: {len(active)} searches unresolved')
+            break
+        for k in sorted(wanted[mid], key=lambda k: (k[0], k[2] != 'bank', k[1])):
+            bisection, passes = searches[k]
+            if not available(k[0], k[1], k[2], ladder[mid]):
+                stopped.add(k)
+                continue
+            bisection.update(bool(passes(ladder[mid])))
     out = {'method': "the crack bank's Monte-Carlo cells (hums_mmae.study.elastic) with physical "
                      'cracks, bisection on the a/h ladder; the information bound of the same '
                      'signals beside it', 'depth_ratios': ladder, 'locations': list(xs),
            'runs_per_cell': runs, 'seed': seed, 'draws': draws,
            'targets': {'p_detect': TARGET_PD, 'p_false_alarm': TARGET_PFA, 'p_identify': TARGET_PI},
            'sensors': {}}
-    for group in sensor_groups:
-        cells = _MapCells(group, noise.get(group), params_path, runs, seed, draws, log)
+    for group, cells in maps.items():
         sensors = cells.setup(None).sensors
         rows = {}
         for x in xs:
-            localised = smallest_passing(ladder, lambda a, x=x: cells.cell(a, x)['p_i'] >= TARGET_PI)
-            detected = smallest_passing(ladder, lambda a, x=x: cells.cell(a, x)['p_d'] >= TARGET_PD
-                                        and cells.cell(a, None)['p_fa'] <= TARGET_PFA)
-            bound_localised = smallest_passing(
-                ladder, lambda a, x=x: cells.bound_at(a, x)['p_identify'] >= TARGET_PI)
-            bound_detected = smallest_passing(
-                ladder, lambda a, x=x: cells.bound_at(a, x)['p_detect'] >= TARGET_PD)
+            row = {}
+            for src in ('bank', 'bound'):
+                row[src] = {'resolved': {}, 'range': {}}
+                for name in ('localised', 'detected'):
+                    b = searches[(group, x, src, name)][0]
+                    row[src][name] = b.result(ladder)
+                    row[src]['resolved'][name] = b.done
+                    row[src]['range'][name] = b.range(ladder)
             evaluated = sorted(a for (a, loc) in cells.mc if loc == x)
-            rows[f'{x:g}'] = {
-                'bank': {'localised': localised, 'detected': detected},
-                'bound': {'localised': bound_localised, 'detected': bound_detected},
-                'cells': {f'{a:g}': {**cells.cell(a, x), 'p_fa_undamaged': cells.cell(a, None)['p_fa'],
-                                     'bound': cells.bound_at(a, x)} for a in evaluated}}
+            row['cells'] = {f'{a:g}': {**cells.mc[(a, x)],
+                                       'p_fa_undamaged': cells.mc[(a, None)]['p_fa']
+                                       if (a, None) in cells.mc else None,
+                                       'bound': cells.bound_at(a, x)} for a in evaluated}
+            rows[f'{x:g}'] = row
         out['sensors'][group] = {
             'channels': list(sensors.channels), 'sigma': sorted(set(sensors.sigma.tolist())),
             'undamaged': {f'{a:g}': cells.mc[(a, None)] for a in ladder if (a, None) in cells.mc},
             'smallest_depth_ratio': rows}
+    out['complete'] = all(b.done for b, _ in searches.values())
     out['timing_s'] = time.perf_counter() - t0
     return out

@@ -229,13 +229,22 @@ def detectability_map_figure(detect: dict, path: Path):
             rows = detect['sensors'][group]['smallest_depth_ratio']
             x = np.array([float(v) for v in rows])
             for source, style, shift in (('bank', '-o', -0.006), ('bound', '--s', 0.006)):
+                resolved = np.array([r[source].get('resolved', {}).get(criterion, True)
+                                     for r in rows.values()])
                 y = np.array([none_at if r[source][criterion] is None else r[source][criterion]
                               for r in rows.values()], float)
+                y[~resolved] = np.nan
                 sigma = ', '.join(f'{v:g}' for v in detect['sensors'][group]['sigma'])
                 label = (f'{group} (sigma {sigma}): bank, Monte Carlo' if source == 'bank'
                          else f'{group}: information bound')
-                ax.plot(x + shift * (2 * k - 1), y, style, color=f'C{k}', ms=6,
+                xs = x + shift * (2 * k - 1) * (1 + 2 * (source == 'bound'))
+                ax.plot(xs, y, style, color=f'C{k}', ms=6,
                         mfc='none' if source == 'bound' else f'C{k}', label=label)
+                for xi, r in zip(xs[~resolved], np.array(list(rows.values()))[~resolved]):
+                    low, high = r[source]['range'][criterion]     # not resolved: where it lies
+                    ax.plot([xi, xi], [low, none_at if high is None else high], ':', color=f'C{k}',
+                            lw=2.5, alpha=0.8)
+                    ax.plot(xi, low, '^', color=f'C{k}', ms=6, mfc='none' if source == 'bound' else f'C{k}')
         ax.axhspan(ladder[-1] + step / 2, none_at + step / 2, color='0.92', zorder=0)
         ax.text(0.5, none_at + step * 0.3, f'none of the ladder (> {ladder[-1]:g})', ha='center',
                 fontsize=8, color='0.3')
@@ -246,10 +255,11 @@ def detectability_map_figure(detect: dict, path: Path):
         ax.grid(alpha=0.3)
     axes[0].set_ylim(0, none_at + step / 2)
     axes[0].set_ylabel('smallest crack depth ratio a/h')
-    axes[1].legend(fontsize=7, loc='lower right', framealpha=0.9)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7.5, loc='lower center', ncol=max(2, len(labels)))
     fig.suptitle(f"Crack detectability map: physical crack, bank of 5 filters at the true a/h, "
                  f"{detect['runs_per_cell']} runs per Monte-Carlo cell", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path, ('Crack detectability map (issue 15): per true location, the smallest physical '
@@ -257,4 +267,6 @@ def detectability_map_figure(detect: dict, path: Path):
                   + ') that the crack bank localises (left) and detects (right), filled markers the '
                   "bank's Monte Carlo, open markers the information bound of the same noise-free "
                   'signatures (ideal matched-filter classifier, sensor noise only); the grey band '
-                  'means no crack of the ladder passes. Hub loads against the tip response.')
+                  'means no crack of the ladder passes; a dotted bar with a triangle, a search the '
+                  'run left unresolved: the smallest a/h lies above the triangle, up to the bar\'s top. '
+                  'Hub loads against the tip response.')

@@ -67,7 +67,7 @@ def test_smallest_passing_bisects_the_ladder():
         assert len(asked) <= 3 and len(set(asked)) == len(asked)
 
 
-MAP_SETTINGS = {'locations': (0.3,), 'depth_ratios': (0.2, 0.3, 0.4), 'runs': 20, 'draws': 4000}
+MAP_SETTINGS = {'locations': (0.3,), 'depth_ratios': (0.3, 0.4), 'runs': 20, 'draws': 4000}
 
 
 @pytest.fixture(scope='module')

@@ -77,15 +77,19 @@ def _detectability_md(detect: dict) -> list[str]:
         sigma = ', '.join(f'{v:g}' for v in rep['sigma'])
         for x, row in rep['smallest_depth_ratio'].items():
             cells = '; '.join(f"{a} ({_rate(c['p_d'])}, {_rate(c['p_i'])})" for a, c in row['cells'].items())
-            bank, bound = row['bank'], row['bound']
-            lines.append(f"| {group} ({sigma}) | {x} | {_rate_a(bank['localised'])} | "
-                         f"{_rate_a(bank['detected'])} | {_rate_a(bound['localised'])} | "
-                         f"{_rate_a(bound['detected'])} | {cells} |")
-    return lines + ['']
+            values = [_smallest(row[src], name) for src in ('bank', 'bound')
+                      for name in ('localised', 'detected')]
+            lines.append(f"| {group} ({sigma}) | {x} | " + ' | '.join(values) + f" | {cells} |")
+    return lines + ['', "`(a, b]`: a search the run left unresolved (the budget, or cells not run): "
+                    'the smallest a/h is above a, at most b (`?`: not known up to the ladder\'s end).', '']
 
 
-def _rate_a(v):
-    return '-' if v is None else f'{v:g}'
+def _smallest(source: dict, name: str) -> str:
+    if not source.get('resolved', {}).get(name, True):
+        low, high = source['range'][name]
+        return f"({low:g}, {'?' if high is None else f'{high:g}'}]"
+    value = source[name]
+    return '-' if value is None else f'{value:g}'
 
 
 def write_report(summary: dict, out: Path) -> Path:

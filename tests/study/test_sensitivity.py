@@ -42,3 +42,19 @@ def test_packaged_variant_is_the_case_cell_and_an_edit_is_a_new_cell():
     hold = hold_specs(s)
     assert hold[('hold', 'hub', 'split', 'none')].key == s.spec(sensors='hub', severities='case3').key
     assert hold[('hold', 'hub', 'former', 'none')].bank_setup().params().hold_frequency_position == 0.5
+
+
+def test_friction_fault_mixes_with_the_baseline_when_the_damper_sees_the_elastic_rate_only():
+    """Issue 15 item 3: with the bearing damper on the total rate, friction x1.5 adds a 1/rev
+    moment (the cyclic command rate is ~10x the elastic one) that the accelerometers identify;
+    on the elastic rate only, that moment is gone and the friction hypothesis mixes with the
+    baseline. 30 runs per cell: a gap of >= 0.2 in p_I is several standard errors."""
+    from hums_mmae.study.cells import run_cell
+    s = StudySettings(runs=30, min_runs=30)
+    specs = pitch_damper_specs(s)
+    total = run_cell(specs[('pitch_damper', 'accel', 'total', 'pitch_bearing')].as_dict())
+    elastic = run_cell(specs[('pitch_damper', 'accel', 'elastic', 'pitch_bearing')].as_dict())
+    assert total['p_i'] >= 0.85
+    assert elastic['p_i'] <= total['p_i'] - 0.2
+    baseline = elastic['names'].index('baseline')
+    assert elastic['identified_counts'][baseline] > total['identified_counts'][baseline]

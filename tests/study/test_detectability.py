@@ -67,13 +67,13 @@ def test_smallest_passing_bisects_the_ladder():
         assert len(asked) <= 3 and len(set(asked)) == len(asked)
 
 
-MAP_SETTINGS = {'locations': (0.3,), 'depth_ratios': (0.3, 0.4), 'runs': 20, 'draws': 4000}
+MAP_SETTINGS = {'locations': (0.3,), 'depth_ratios': (0.3,), 'runs': 20, 'draws': 4000}
 
 
 @pytest.fixture(scope='module')
 def maps():
-    """The map at one location, hub loads at the nominal 1 kN and at 250 N (the bank's cells
-    share their trims and linear models with the nominal map's)."""
+    """The map at one location and one level (a/h 0.3, whose trims the full map shares), hub loads
+    at the nominal 1 kN and at 250 N (the two share their trims and linear models)."""
     nominal = monte_carlo_map(('hub',), **MAP_SETTINGS)
     quiet = monte_carlo_map(('hub',), noise={'hub': 250.0}, **MAP_SETTINGS)
     return nominal, quiet

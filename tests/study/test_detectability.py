@@ -28,7 +28,12 @@ def test_ideal_classifier_matches_the_gaussian_error_probability():
 @pytest.mark.parametrize('argv, flag', [(['--depths', '0.2,x'], '--depths'),
                                          (['--depths', '0.8'], 'depth ratio'),
                                          (['--locations', '1.3'], 'crack location'),
-                                         (['--noise', '-1'], '--noise')])
+                                         (['--noise', '-1'], '--noise'),
+                                         (['--runs', '-1'], '--runs'),
+                                         (['--budget-s=-5'], '--budget-s'),
+                                         (['--map-sensors', 'accel'], '--map-sensors'),
+                                         (['--map-depths', '0.9'], '--map-depths'),
+                                         (['--map-locations', '1.2'], '--map-locations')])
 def test_bad_input_is_one_line_exit_2(capsys, argv, flag):
     assert main(['study', 'detectability', *argv]) == 2
     err = capsys.readouterr().err

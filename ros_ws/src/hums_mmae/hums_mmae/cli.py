@@ -189,6 +189,10 @@ def build_parser() -> argparse.ArgumentParser:
                    'Monte-Carlo map (default %(default)s)')
     p.add_argument('--tip-noise', type=float, default=None, help='tip sensor sigma of the map '
                    '[m, rad] (default 1e-3)')
+    p.add_argument('--budget-s', type=float, default=None, help='the Monte-Carlo map starts no new '
+                   'a/h level after this many seconds (unresolved searches reported as ranges)')
+    p.add_argument('--cached-only', action='store_true', help='the Monte-Carlo map from cached '
+                   'cells only (no new cell is run)')
     p.add_argument('--out', default=None, help='write the map figure (PNG) into this directory')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_detectability')

@@ -183,6 +183,8 @@ def cmd_study_detectability(args):
         raise ValueError(f'--noise = {args.noise!r}: a positive sigma')
     if args.runs < 0:
         raise ValueError(f'--runs = {args.runs}: 0 (bound only) or a positive number of runs')
+    if args.budget_s is not None and not args.budget_s >= 0:
+        raise ValueError(f'--budget-s = {args.budget_s!r}: seconds, >= 0')
     if args.tip_noise is not None and not args.tip_noise > 0:
         raise ValueError(f'--tip-noise = {args.tip_noise!r}: a positive sigma')
     map_sensors = [v.strip() for v in args.map_sensors.split(',') if v.strip()]
@@ -209,7 +211,8 @@ def cmd_study_detectability(args):
         noise = {'hub': args.noise, 'tip': args.tip_noise}
         result['monte_carlo'] = monte_carlo_map(
             map_sensors, {k: v for k, v in noise.items() if v is not None}, args.params, map_depths,
-            map_locations, args.runs, args.seed, args.draws)
+            map_locations, args.runs, args.seed, args.draws, budget_s=args.budget_s,
+            cached_only=args.cached_only)
         lines.append(f"bank's Monte-Carlo map ({args.runs} runs per cell) | bound of the same signals:")
         lines.append(f"{'sensors':>7} {'x/R':>5} {'localised a/h':>14} {'detected a/h':>13} | "
                      f"{'localised':>9} {'detected':>9}")

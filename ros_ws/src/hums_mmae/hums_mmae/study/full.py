@@ -11,6 +11,7 @@ from hums_mmae.study import figures as F
 from hums_mmae.study.case_names import CASES
 from hums_mmae.study.report import write_report
 from hums_mmae.study.runner import run_cells
+from hums_mmae.study.sensitivity import pitch_damper_specs, pitch_damper_table
 from hums_sensors import SensorSet
 from hums_truth.params import RotorParams
 from hums_truth.rigid.faults import CASE3_SEVERITY
@@ -26,6 +27,7 @@ def _specs_for(names, s):
     if 'accel' in names:
         specs.update(C.case34_specs(s, 'accel', 'case4'))
         specs.update(C.headline_realistic_specs(s, 'accel'))
+        specs.update(pitch_damper_specs(s))      # the sensitivity table beside case 4
     if 'crack' in names:
         specs.update(C.case5_specs(s))
         specs.update(C.case5_specs(s, realistic=True))
@@ -91,6 +93,8 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
             summary['cases'][f'{CASES[name]}_{sensors}_table'] = head['ideal']
             summary['cases'][f'{CASES[name]}_{sensors}_table_realistic'] = {
                 'aircraft': head['aircraft'], 'rows': head['realistic']}
+    if 'accel' in names:
+        summary['cases']['4_pitch_damper_sensitivity'] = pitch_damper_table(results)
     if 'hub' in names:
         hist = _time_histories('hub', s)
         figures.append(F.time_history_figure(
@@ -120,6 +124,10 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
         summary['cases']['5_elastic_crack_realistic'] = {
             'truth_model': C.CASE5_REALISTIC, 'aircraft': C.HEADLINE_AIRCRAFT,
             'rows': C.crack_table(results, realistic=True)}
+        from hums_mmae.study.detectability import MAP_RUNS, monte_carlo_map
+        detect = monte_carlo_map(runs=min(s.runs, MAP_RUNS), seed=s.seed)   # cells cached
+        summary['cases']['5_detectability_map'] = detect
+        figures.append(F.detectability_map_figure(detect, out / 'detectability_map.png'))
     if 'signatures' in names:
         from hums_truth.rigid.signatures import write_signatures
         params = RotorParams.load()

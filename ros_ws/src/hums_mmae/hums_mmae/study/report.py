@@ -163,6 +163,34 @@ def _case8_verdicts(c8: dict) -> list[str]:
     return lines + ['']
 
 
+def _detectability_md(detect: dict) -> list[str]:
+    ladder = ', '.join(f'{a:g}' for a in detect['depth_ratios'])
+    lines = ['## Case 5 beside: crack detectability map (physical crack a/h)', '',
+             f"Smallest a/h of the ladder {ladder} localised (p_I >= 0.9) and detected (p_D >= 0.9, "
+             f"p_FA <= 0.05) by the crack bank ({detect['runs_per_cell']} runs per cell, bisection "
+             'on the ladder), and by the information bound of the same signals (ideal matched-filter '
+             "classifier); '-' = none of the ladder.", '',
+             '| sensors (sigma) | x/R | bank localised | bank detected | bound localised | bound detected '
+             '| cells run: a/h (p_D, p_I) |', '|---' * 7 + '|']
+    for group, rep in detect['sensors'].items():
+        sigma = ', '.join(f'{v:g}' for v in rep['sigma'])
+        for x, row in rep['smallest_depth_ratio'].items():
+            cells = '; '.join(f"{a} ({_rate(c['p_d'])}, {_rate(c['p_i'])})" for a, c in row['cells'].items())
+            values = [_smallest(row[src], name) for src in ('bank', 'bound')
+                      for name in ('localised', 'detected')]
+            lines.append(f"| {group} ({sigma}) | {x} | " + ' | '.join(values) + f" | {cells} |")
+    return lines + ['', "`(a, b]`: a search the run left unresolved (the budget, or cells not run): "
+                    'the smallest a/h is above a, at most b (`?`: not known up to the ladder\'s end).', '']
+
+
+def _smallest(source: dict, name: str) -> str:
+    if not source.get('resolved', {}).get(name, True):
+        low, high = source['range'][name]
+        return f"({low:g}, {'?' if high is None else f'{high:g}'}]"
+    value = source[name]
+    return '-' if value is None else f'{value:g}'
+
+
 def write_report(summary: dict, out: Path) -> Path:
     s = summary['settings']
     lines = ['# HUMS MMAE study report', '',
@@ -191,6 +219,16 @@ def write_report(summary: dict, out: Path) -> Path:
         if key in cases:
             real = cases.get(f'{key}_realistic', {'aircraft': 0, 'rows': {}})
             lines += [f'## {title}', ''] + _headline_md(cases[key], real) + ['']
+    if '4_pitch_damper_sensitivity' in cases:
+        from hums_mmae.study.sensitivity import table_md
+        lines += ['### Case 4 beside: the rate the pitch-bearing damper resists', '',
+                  'The case-3 bank, truth and filters on the rotor with `rotor.pitch_damper_rate` '
+                  'total (the packaged, physical bearing: swashplate command + elastic rate) and '
+                  'elastic (the pitch-link deflection rate only). The 1/rev cyclic command rate '
+                  '(~2.8 rad/s) is ~10x the elastic one, so with `elastic` the friction fault '
+                  '(damping x1.5) loses most of its 1/rev moment and mixes with the baseline. '
+                  'q: mean fitness on the 5th revolution (E10).', '']
+        lines += table_md(cases['4_pitch_damper_sensitivity'], 'pitch damper rate') + ['']
     if '2_statistical_experiment' in cases:
         lines += ['## Case 2: runs needed (lag damper -50 %)', '']
         for noise, e in cases['2_statistical_experiment']['lag_damper'].items():
@@ -212,6 +250,8 @@ def write_report(summary: dict, out: Path) -> Path:
         lines += ['Filters: undamaged and cracks at x/R = 0.15, 0.35, 0.55, 0.75; a true crack counts '
                   'as identified (p_I) when the bank names the nearest filter location.', '']
         lines += _crack_md(cases['5_elastic_crack'], cases.get('5_elastic_crack_realistic')) + ['']
+    if '5_detectability_map' in cases:
+        lines += _detectability_md(cases['5_detectability_map'])
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
     return path

@@ -58,16 +58,40 @@ def rk4_interval(rotor, x, t, dt, controls, w=None, blade=None, substeps=1, snap
     return (x, snap) if snapshot else x
 
 
+INTEGRATION_METHODS = ('kernel', 'loop')
+
+
 def integrate(rotor, x0, controls, n_samples, samples_per_rev, *, noise=None, blade=None,
-              substeps=None, t0=0.0, keep=None):
+              substeps=None, t0=0.0, keep=None, method=None):
     """Integrate from x0 (B, n_x) over n_samples sample intervals.
 
     noise: (B, n_samples, 12) held loads or None. keep: callable(snapshot) -> array to store per
     sample (e.g. the sensor channels), or None. Returns (states (B, n_samples + 1, n_x),
     kept (B, n_samples, ...) or None).
+    method: 'loop' steps rk4_interval sample by sample in Python (any rotor); 'kernel' flies
+    every run to its end inside one numba call (rotors with a `fly` method: the articulated
+    rotor on its numba backend), the same arithmetic in the same order, so bit for bit the
+    loop's result, without its Python cost per sample. None: the kernel where there is one.
     """
+    if method is None:
+        method = 'kernel' if getattr(rotor, 'can_fly', False) else 'loop'
+    if method not in INTEGRATION_METHODS:
+        raise ValueError(f'method = {method!r}: use one of {INTEGRATION_METHODS}')
     dt = sample_interval(rotor, samples_per_rev)
     substeps = substeps or default_substeps(samples_per_rev)
+    if method == 'kernel':
+        if not getattr(rotor, 'can_fly', False):
+            raise ValueError(f"method 'kernel' needs a rotor with a flight kernel, not {type(rotor).__name__}"
+                             f" (backend {getattr(rotor, 'backend', None)!r})")
+        nb = np.shape(x0)[0]
+        t_start = t0 + np.arange(n_samples) * dt      # t0 + k dt, as the loop's
+        states, snap = rotor.fly(x0, t_start, np.full(n_samples, dt), np.broadcast_to(controls, (nb, 4)),
+                                 substeps=substeps, noise=noise, blade=blade,
+                                 keep_from=None if keep is None else 0)
+        if keep is None:
+            return states, None
+        value = keep(snap)
+        return states, value.reshape((nb, n_samples) + value.shape[1:])
     x = np.array(x0, float)
     states = np.empty((x.shape[0], n_samples + 1, x.shape[1]))
     states[:, 0] = x

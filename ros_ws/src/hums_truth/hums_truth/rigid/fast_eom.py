@@ -230,6 +230,327 @@ def _solve(a, rhs, n):
     return True
 
 
+# --- one run ------------------------------------------------------------------------------------
+@njit(**_JIT)
+def _scratch(n_free):
+    """The work arrays of _eval_run (allocated once per batch or run, not per evaluation)."""
+    return (np.empty(12), np.empty(12), np.empty(12), np.empty((12, 12)), np.empty((12, 12)),
+            np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty((n_free, n_free)),
+            np.empty(n_free), np.empty((2, 3, 9)), np.empty((2, 3, 9)), np.empty((2, 9), np.int64),
+            np.empty((2, 7, 3)), np.empty((2, 3, 3)), np.empty((2, 3)))
+
+
+@njit(**_JIT)
+def _eval_run(i, x, xi, t_i, controls, w, wi, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b,
+              trim_load, lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, snapshot,
+              store_mass, xdot, js, s_flap, s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch,
+              s_hub, s_rot, s_acc, s_omega, s_alpha, s_mass, scratch):
+    """The state derivative of one run (ArticulatedRotor.evaluate for one batch row).
+
+    i indexes the run's controls, blade parameters, trim loads and inflow; the state is row xi
+    of x (its derivative goes to row xi of xdot), the held loads row wi of w, the snapshot row
+    js of the s_* arrays (the mass matrix only if store_mass). Returns False if the mass matrix
+    is exactly singular.
+    """
+    n_q = 12
+    n_free = free.shape[0]
+    omega_rotor = par[P_OMEGA]
+    length = par[P_BLADE_LENGTH]
+    radius = par[P_RADIUS]
+    q, qd, qdd, mm_fus, mm_bl, b_fus, b_bl, gen_bl, force, lu, rhs, vb, wb, cols, bvec, bmat, bsc = scratch
+    # full_state: locked coordinates zero
+    for k in range(n_q):
+        q[k] = 0.0
+        qd[k] = 0.0
+    for k in range(n_free):
+        q[free[k]] = x[xi, k]
+        qd[free[k]] = x[xi, n_free + k]
+    alpha_s = controls[i, 3]
+    gravity = (par[P_GRAVITY] * np.sin(alpha_s), par[P_GRAVITY] * (0.0 * alpha_s),
+               par[P_GRAVITY] * (-np.cos(alpha_s)))
+
+    air_x = -par[P_FLIGHT_SPEED] * np.cos(alpha_s)     # freestream in F0 (x, z)
+    air_z0 = -par[P_FLIGHT_SPEED] * np.sin(alpha_s)
+
+    # --- fuselage and hub ------------------------------------------------------------------
+    rz, ry, rx = _rot_z(q[5]), _rot_y(q[4]), _rot_x(q[3])
+    rzy = _matmul(rz, ry)
+    a_yaw = (0.0, 0.0, 1.0)
+    a_pitch = _col(rz, 1)
+    a_roll = _col(rzy, 0)
+    omega_f = _add(_add(_scale(qd[5], a_yaw), _scale(qd[4], a_pitch)), _scale(qd[3], a_roll))
+    alpha0_f = _add(_scale(qd[4], _cross(_scale(qd[5], a_yaw), a_pitch)),
+                    _scale(qd[3], _cross(_add(_scale(qd[5], a_yaw), _scale(qd[4], a_pitch)),
+                                         a_roll)))
+    rot_f = _matmul(rzy, rx)
+    fus_pos = (q[0], q[1], q[2])
+    fus_vel = (qd[0], qd[1], qd[2])
+    # hub = fus.offset(R_f hub): v_part - [d]x w_part on the rotation columns, acc0 = 0 + ...
+    d_h = _matvec(rot_f, (par[P_HUB], par[P_HUB + 1], par[P_HUB + 2]))
+    wxd_h = _cross(omega_f, d_h)
+    hub_pos = _add(fus_pos, d_h)
+    hub_vel = _add(fus_vel, wxd_h)
+    hub_v_roll = _neg(_cross(d_h, a_roll))
+    hub_v_pitch = _neg(_cross(d_h, a_pitch))
+    hub_v_yaw = _neg(_cross(d_h, a_yaw))
+    hub_acc0 = _add(_cross(alpha0_f, d_h), _cross(omega_f, wxd_h))
+
+    for r in range(n_q):
+        b_fus[r] = 0.0
+        b_bl[r] = 0.0
+        gen_bl[r] = 0.0
+        for c in range(n_q):
+            mm_fus[r, c] = 0.0
+            mm_bl[r, c] = 0.0
+    # fuselage: local columns 0-5, V = [I 0], W = [0 a_roll a_pitch a_yaw], s = 0, a0 = 0
+    for r in range(3):
+        for c in range(9):
+            vb[0, r, c] = 0.0
+            wb[0, r, c] = 0.0
+            vb[1, r, c] = 0.0
+            wb[1, r, c] = 0.0
+    for c in range(6):
+        cols[0, c] = c
+    vb[0, 0, 0] = 1.0
+    vb[0, 1, 1] = 1.0
+    vb[0, 2, 2] = 1.0
+    _vset(wb, 0, 3, a_roll)
+    _vset(wb, 0, 4, a_pitch)
+    _vset(wb, 0, 5, a_yaw)
+    fus_inertia = _matmul(_matmul(rot_f, ((fus_j[0, 0], fus_j[0, 1], fus_j[0, 2]),
+                                          (fus_j[1, 0], fus_j[1, 1], fus_j[1, 2]),
+                                          (fus_j[2, 0], fus_j[2, 1], fus_j[2, 2]))),
+                          ((rot_f[0][0], rot_f[1][0], rot_f[2][0]),
+                           (rot_f[0][1], rot_f[1][1], rot_f[2][1]),
+                           (rot_f[0][2], rot_f[1][2], rot_f[2][2])))
+    zero3 = (0.0, 0.0, 0.0)
+    _body_inertia_terms(vb, wb, 0, 6, par[P_FUS_MASS], zero3, fus_inertia, omega_f, zero3,
+                        alpha0_f, mm_fus, b_fus, cols)
+
+    # --- blades ------------------------------------------------------------------------------
+    theta0, theta1c, theta1s = controls[i, 0], controls[i, 1], controls[i, 2]
+    shaft_axis = _col(rot_f, 2)
+    for bi in range(2):
+        j = 6 + 3 * bi
+        psi = omega_rotor * t_i + np.pi * bi
+        cpsi, spsi = np.cos(psi), np.sin(psi)
+        theta_c = theta0 + theta1c * cpsi + theta1s * spsi
+        theta_c_rate = omega_rotor * (-theta1c * spsi + theta1s * cpsi)
+        theta_c_acc = -omega_rotor ** 2 * (theta1c * cpsi + theta1s * spsi)
+        beta, zeta, theta_e = q[j], q[j + 1], q[j + 2]
+        beta_d, zeta_d, theta_e_d = qd[j], qd[j + 1], qd[j + 2]
+        # shaft: prescribed rotation Omega about the hub's z axis (W unchanged)
+        rot_s = _matmul(rot_f, _rot_z(psi + np.pi))
+        omega_s = _add(omega_f, _scale(omega_rotor, shaft_axis))
+        alpha0_s = _add(alpha0_f, _scale(omega_rotor, _cross(omega_f, shaft_axis)))
+        # hinge point = shaft.offset(e x_shaft)
+        d_e = _scale(par[P_HINGE_OFFSET], _col(rot_s, 0))
+        wxd_e = _cross(omega_s, d_e)
+        hp_pos = _add(hub_pos, d_e)
+        hp_vel = _add(hub_vel, wxd_e)
+        hp_v_roll = _sub(hub_v_roll, _cross(d_e, a_roll))
+        hp_v_pitch = _sub(hub_v_pitch, _cross(d_e, a_pitch))
+        hp_v_yaw = _sub(hub_v_yaw, _cross(d_e, a_yaw))
+        hp_acc0 = _add(_add(hub_acc0, _cross(alpha0_s, d_e)), _cross(omega_s, wxd_e))
+        # flap up = rotation about the lead axis, negative
+        axis_flap = _neg(_col(rot_s, 1))
+        rot_fl = _matmul(rot_s, _rot_y(-beta))
+        omega_fl = _add(omega_s, _scale(beta_d, axis_flap))
+        alpha0_fl = _add(alpha0_s, _scale(beta_d, _cross(omega_s, axis_flap)))
+        # lag (against rotation) about the flapped -z
+        axis_lag = _neg(_col(rot_fl, 2))
+        rot_l = _matmul(rot_fl, _rot_z(-zeta))
+        omega_l = _add(omega_fl, _scale(zeta_d, axis_lag))
+        alpha0_l = _add(alpha0_fl, _scale(zeta_d, _cross(omega_fl, axis_lag)))
+        # feathering axis; pitch bearing theta = theta_control(psi) + theta_e
+        span_axis = _col(rot_l, 0)
+        pitch_rate = theta_c_rate + theta_e_d
+        rot_b = _matmul(rot_l, _rot_x(theta_c + theta_e))
+        omega_b = _add(omega_l, _scale(pitch_rate, span_axis))
+        alpha0_b = _add(_add(alpha0_l, _scale(pitch_rate, _cross(omega_l, span_axis))),
+                        _scale(theta_c_acc, span_axis))
+        # partials on the local columns 0-5 (fuselage) and 6-8 (this blade's hinges)
+        for c in range(6):
+            cols[bi, c] = c
+        for c in range(3):
+            cols[bi, 6 + c] = j + c
+        vb[bi, 0, 0] = 1.0
+        vb[bi, 1, 1] = 1.0
+        vb[bi, 2, 2] = 1.0
+        _vset(vb, bi, 3, hp_v_roll)
+        _vset(vb, bi, 4, hp_v_pitch)
+        _vset(vb, bi, 5, hp_v_yaw)
+        _vset(wb, bi, 3, a_roll)
+        _vset(wb, bi, 4, a_pitch)
+        _vset(wb, bi, 5, a_yaw)
+        _vset(wb, bi, 6, axis_flap)
+        _vset(wb, bi, 7, axis_lag)
+        _vset(wb, bi, 8, span_axis)
+
+        mpl = mpl_b[i, bi]
+        mass_b = mpl * length
+        first_moment = _scale(mass_b * length / 2.0, span_axis)
+        mass_scale = mpl / par[P_MPL_NOMINAL]
+        i_flap = mpl * length ** 3 / 3.0
+        i_pitch = par[P_PITCH_INERTIA] * mass_scale
+        inertia = _rot_diag_rot_t(rot_b, i_pitch, i_flap, i_flap + i_pitch)
+        _body_inertia_terms(vb, wb, bi, 9, mass_b, first_moment, inertia, omega_b, hp_acc0,
+                            alpha0_b, mm_bl, b_bl, cols)
+
+        # aerodynamics at the sections
+        f_aero = zero3
+        m_aero = zero3
+        m_span_sum = 0.0
+        theta_total = theta_c + theta_e
+        # feathering rate (control + elastic): the section's pitching relative to the flow;
+        # the inertial spin about the span from coning and lag does not pitch the airfoil
+        # relative to the air it sees (steady in the blade frame)
+        rate_sec = pitch_rate                    # the same at every section
+        for sec in range(r_hinge.shape[0]):
+            d_sec = _scale(r_hinge[sec], span_axis)
+            v_sec = _add(hp_vel, _cross(omega_b, d_sec))
+            # air velocity in F0 relative to the hub: freestream plus inflow
+            pos = _sub(_add(hp_pos, d_sec), hub_pos)
+            x_r = pos[0] / radius
+            y_r = pos[1] / radius
+            # psi = 0 over the tail: r cos psi = -x/R, r sin psi = -y/R (Drees, Johnson 4.1.7)
+            lam = lam_i[i] * (1.0 - kx[i] * x_r - ky[i] * y_r)
+            air = (air_x, 0.0, air_z0 - lam * par[P_TIP_SPEED])
+            rel = _matTvec(rot_l, _sub(air, v_sec))            # lag-frame axes
+            theta_sec = theta_total + par[P_TWIST] * (r_abs[sec] / radius - 0.75)
+            # aero.blade_loads: U_T = -u_y, U_P = -u_z; c_l = (a/2) sin(2 alpha); c_d = c_d0
+            u_t = -rel[1]
+            u_p = -rel[2]
+            speed = np.sqrt(u_t ** 2 + u_p ** 2)
+            alpha = theta_sec - np.arctan2(u_p, u_t)
+            cl = 0.5 * par[P_LIFT_SLOPE] * np.sin(2.0 * alpha)
+            half_rho_c_q = 0.5 * par[P_RHO] * par[P_CHORD] * speed
+            f_lag = (0.0, half_rho_c_q * (-cl * u_p - par[P_CD0] * u_t),
+                     half_rho_c_q * (cl * u_t - par[P_CD0] * u_p))
+            m_span = 0.0
+            if par[P_PITCH_AERO_DAMPING] != 0.0:
+                # quasi-steady thin-airfoil pitch damping about c/4, -(pi/8) rho c^3 |U_T| theta_dot
+                m_span = (-(np.pi / 8.0) * par[P_RHO] * par[P_CHORD] ** 3 * np.abs(u_t)
+                          * rate_sec)
+            f_sec = _matvec(rot_l, f_lag)
+            f_aero = _add(f_aero, _scale(weights[sec], f_sec))
+            m_aero = _add(m_aero, _scale(weights[sec], _cross(d_sec, f_sec)))
+            m_span_sum += weights[sec] * m_span
+        m_aero = _add(m_aero, _scale(m_span_sum, span_axis))
+        f_ext = _add(f_aero, _scale(mass_b, gravity))
+        m_ext = _add(m_aero, _cross(first_moment, gravity))
+        if has_w:
+            m_ext = _add(m_ext, _add(_add(_scale(w[wi, 3 * bi], axis_flap),
+                                          _scale(w[wi, 3 * bi + 1], axis_lag)),
+                                     _scale(w[wi, 3 * bi + 2], span_axis)))
+        for c in range(9):
+            gen_bl[cols[bi, c]] += _dot(_vget(vb, bi, c), f_ext) + _dot(_vget(wb, bi, c), m_ext)
+
+        # kept for the snapshot
+        bvec[bi, 0, 0], bvec[bi, 0, 1], bvec[bi, 0, 2] = hp_pos
+        bvec[bi, 1, 0], bvec[bi, 1, 1], bvec[bi, 1, 2] = hp_acc0
+        bvec[bi, 2, 0], bvec[bi, 2, 1], bvec[bi, 2, 2] = alpha0_b
+        bvec[bi, 3, 0], bvec[bi, 3, 1], bvec[bi, 3, 2] = omega_b
+        bvec[bi, 4, 0], bvec[bi, 4, 1], bvec[bi, 4, 2] = first_moment
+        bvec[bi, 5, 0], bvec[bi, 5, 1], bvec[bi, 5, 2] = f_ext
+        bvec[bi, 6, 0], bvec[bi, 6, 1], bvec[bi, 6, 2] = m_ext
+        for r in range(3):
+            for c in range(3):
+                bmat[bi, r, c] = inertia[r][c]
+        bsc[bi, 0] = mass_b
+        bsc[bi, 1] = theta_c
+        bsc[bi, 2] = pitch_rate
+
+    # applied generalized forces minus velocity terms, mass matrix
+    for r in range(n_q):
+        force[r] = (-b_fus[r] - b_bl[r]) + gen_bl[r]
+    # joints, airframe hold, trim loads
+    for bi in range(2):
+        j = 6 + 3 * bi
+        force[j + 1] -= lag_c_b[i, bi] * qd[j + 1]
+        k_pitch = k_link_b[i, bi] * par[P_HORN_ARM] ** 2
+        damper_rate = bsc[bi, 2] if par[P_PITCH_DAMPER_TOTAL] > 0.5 else qd[j + 2]
+        force[j + 2] -= k_pitch * q[j + 2] + pitch_c_b[i, bi] * damper_rate
+    for r in range(6):
+        force[r] += trim_load[i, r] - par[P_HOLD_K + r] * q[r] - par[P_HOLD_C + r] * qd[r]
+    if has_w:
+        for r in range(6):
+            force[r] += w[wi, 6 + r]
+
+    for a in range(n_free):
+        rhs[a] = force[free[a]]
+        for c in range(n_free):
+            lu[a, c] = mm_fus[free[a], free[c]] + mm_bl[free[a], free[c]]
+            if snapshot and store_mass:
+                s_mass[js, a, c] = lu[a, c]
+    ok = _solve(lu, rhs, n_free)
+    for k in range(n_free):
+        xdot[xi, k] = x[xi, n_free + k]
+        xdot[xi, n_free + k] = rhs[k]
+    if not snapshot:
+        return ok
+
+    # --- snapshot: the physical quantities the sensors read (ArticulatedRotor._snapshot) -----
+    for k in range(n_q):
+        qdd[k] = 0.0
+    for k in range(n_free):
+        qdd[free[k]] = rhs[k]
+    force_h = zero3
+    moment_h = zero3
+    for bi in range(2):
+        j = 6 + 3 * bi
+        hp_pos = (bvec[bi, 0, 0], bvec[bi, 0, 1], bvec[bi, 0, 2])
+        acc0 = (bvec[bi, 1, 0], bvec[bi, 1, 1], bvec[bi, 1, 2])
+        alpha0 = (bvec[bi, 2, 0], bvec[bi, 2, 1], bvec[bi, 2, 2])
+        omega = (bvec[bi, 3, 0], bvec[bi, 3, 1], bvec[bi, 3, 2])
+        first_moment = (bvec[bi, 4, 0], bvec[bi, 4, 1], bvec[bi, 4, 2])
+        f_ext = (bvec[bi, 5, 0], bvec[bi, 5, 1], bvec[bi, 5, 2])
+        m_ext = (bvec[bi, 6, 0], bvec[bi, 6, 1], bvec[bi, 6, 2])
+        inertia = ((bmat[bi, 0, 0], bmat[bi, 0, 1], bmat[bi, 0, 2]),
+                   (bmat[bi, 1, 0], bmat[bi, 1, 1], bmat[bi, 1, 2]),
+                   (bmat[bi, 2, 0], bmat[bi, 2, 1], bmat[bi, 2, 2]))
+        mass_b = bsc[bi, 0]
+        acc_v = zero3
+        alpha_v = zero3
+        for c in range(9):
+            qc = qdd[cols[bi, c]]
+            acc_v = _add(acc_v, _scale(qc, _vget(vb, bi, c)))
+            alpha_v = _add(alpha_v, _scale(qc, _vget(wb, bi, c)))
+        acc_o = _add(acc_v, acc0)
+        alpha = _add(alpha_v, alpha0)
+        w_s = _cross(omega, first_moment)
+        # wrench the hub applies to each blade, at its hinge (Newton-Euler of the blade)
+        f_hub_on_blade = _sub(_add(_add(_scale(mass_b, acc_o), _cross(alpha, first_moment)),
+                                   _cross(omega, w_s)), f_ext)
+        m_hub_on_blade = _sub(_add(_add(_matvec(inertia, alpha),
+                                        _cross(omega, _matvec(inertia, omega))),
+                                   _cross(first_moment, acc_o)), m_ext)
+        d_o = _sub(hp_pos, hub_pos)
+        force_h = _add(force_h, f_hub_on_blade)
+        moment_h = _add(moment_h, _add(m_hub_on_blade, _cross(d_o, f_hub_on_blade)))
+        theta_e = q[j + 2]
+        s_flap[js, bi] = q[j]
+        s_lag[js, bi] = q[j + 1]
+        s_pitch[js, bi] = theta_e
+        # flap hinge first, then lag on the flapped blade: tip = L (cb cz, -sz, sb cz)
+        s_tip_flap[js, bi] = length * np.sin(q[j]) * np.cos(q[j + 1])
+        s_tip_lag[js, bi] = length * np.sin(q[j + 1])
+        s_tip_pitch[js, bi] = bsc[bi, 1] + theta_e + 0.25 * par[P_TWIST]
+    f_body = _matTvec(rot_f, _neg(force_h))
+    m_body = _matTvec(rot_f, _neg(moment_h))
+    for k in range(3):
+        s_hub[js, k] = f_body[k]
+        s_hub[js, 3 + k] = m_body[k]
+        s_acc[js, k] = qdd[k]
+        for c in range(3):
+            s_rot[js, k, c] = rot_f[k][c]
+    s_omega[js, 0], s_omega[js, 1], s_omega[js, 2] = omega_f
+    fus_alpha = _add(_add(_add(_scale(qdd[3], a_roll), _scale(qdd[4], a_pitch)),
+                          _scale(qdd[5], a_yaw)), alpha0_f)
+    s_alpha[js, 0], s_alpha[js, 1], s_alpha[js, 2] = fus_alpha
+    return ok
+
+
 # --- runs lo..hi-1 of the batch -------------------------------------------------------------
 @njit(**_JIT)
 def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load,
@@ -237,320 +558,15 @@ def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b
            s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega,
            s_alpha, s_mass, singular):
     """Runs lo..hi-1 with one set of scratch arrays (the batch loop of ArticulatedRotor.evaluate)."""
-    n_q = 12
-    n_free = free.shape[0]
-    omega_rotor = par[P_OMEGA]
-    length = par[P_BLADE_LENGTH]
-    radius = par[P_RADIUS]
-    q = np.empty(12)
-    qd = np.empty(12)
-    qdd = np.empty(12)
-    mm_fus = np.empty((12, 12))
-    mm_bl = np.empty((12, 12))
-    b_fus = np.empty(12)
-    b_bl = np.empty(12)
-    gen_bl = np.empty(12)
-    force = np.empty(12)
-    lu = np.empty((n_free, n_free))
-    rhs = np.empty(n_free)
-    vb = np.empty((2, 3, 9))
-    wb = np.empty((2, 3, 9))
-    cols = np.empty((2, 9), np.int64)
-    bvec = np.empty((2, 7, 3))
-    bmat = np.empty((2, 3, 3))
-    bsc = np.empty((2, 3))
+    scratch = _scratch(free.shape[0])
     for i in range(lo, hi):
-        # full_state: locked coordinates zero
-        for k in range(n_q):
-            q[k] = 0.0
-            qd[k] = 0.0
-        for k in range(n_free):
-            q[free[k]] = x[i, k]
-            qd[free[k]] = x[i, n_free + k]
-        alpha_s = controls[i, 3]
-        gravity = (par[P_GRAVITY] * np.sin(alpha_s), par[P_GRAVITY] * (0.0 * alpha_s),
-                   par[P_GRAVITY] * (-np.cos(alpha_s)))
-
-        air_x = -par[P_FLIGHT_SPEED] * np.cos(alpha_s)     # freestream in F0 (x, z)
-        air_z0 = -par[P_FLIGHT_SPEED] * np.sin(alpha_s)
-
-        # --- fuselage and hub ------------------------------------------------------------------
-        rz, ry, rx = _rot_z(q[5]), _rot_y(q[4]), _rot_x(q[3])
-        rzy = _matmul(rz, ry)
-        a_yaw = (0.0, 0.0, 1.0)
-        a_pitch = _col(rz, 1)
-        a_roll = _col(rzy, 0)
-        omega_f = _add(_add(_scale(qd[5], a_yaw), _scale(qd[4], a_pitch)), _scale(qd[3], a_roll))
-        alpha0_f = _add(_scale(qd[4], _cross(_scale(qd[5], a_yaw), a_pitch)),
-                        _scale(qd[3], _cross(_add(_scale(qd[5], a_yaw), _scale(qd[4], a_pitch)),
-                                             a_roll)))
-        rot_f = _matmul(rzy, rx)
-        fus_pos = (q[0], q[1], q[2])
-        fus_vel = (qd[0], qd[1], qd[2])
-        # hub = fus.offset(R_f hub): v_part - [d]x w_part on the rotation columns, acc0 = 0 + ...
-        d_h = _matvec(rot_f, (par[P_HUB], par[P_HUB + 1], par[P_HUB + 2]))
-        wxd_h = _cross(omega_f, d_h)
-        hub_pos = _add(fus_pos, d_h)
-        hub_vel = _add(fus_vel, wxd_h)
-        hub_v_roll = _neg(_cross(d_h, a_roll))
-        hub_v_pitch = _neg(_cross(d_h, a_pitch))
-        hub_v_yaw = _neg(_cross(d_h, a_yaw))
-        hub_acc0 = _add(_cross(alpha0_f, d_h), _cross(omega_f, wxd_h))
-
-        for r in range(n_q):
-            b_fus[r] = 0.0
-            b_bl[r] = 0.0
-            gen_bl[r] = 0.0
-            for c in range(n_q):
-                mm_fus[r, c] = 0.0
-                mm_bl[r, c] = 0.0
-        # fuselage: local columns 0-5, V = [I 0], W = [0 a_roll a_pitch a_yaw], s = 0, a0 = 0
-        for r in range(3):
-            for c in range(9):
-                vb[0, r, c] = 0.0
-                wb[0, r, c] = 0.0
-                vb[1, r, c] = 0.0
-                wb[1, r, c] = 0.0
-        for c in range(6):
-            cols[0, c] = c
-        vb[0, 0, 0] = 1.0
-        vb[0, 1, 1] = 1.0
-        vb[0, 2, 2] = 1.0
-        _vset(wb, 0, 3, a_roll)
-        _vset(wb, 0, 4, a_pitch)
-        _vset(wb, 0, 5, a_yaw)
-        fus_inertia = _matmul(_matmul(rot_f, ((fus_j[0, 0], fus_j[0, 1], fus_j[0, 2]),
-                                              (fus_j[1, 0], fus_j[1, 1], fus_j[1, 2]),
-                                              (fus_j[2, 0], fus_j[2, 1], fus_j[2, 2]))),
-                              ((rot_f[0][0], rot_f[1][0], rot_f[2][0]),
-                               (rot_f[0][1], rot_f[1][1], rot_f[2][1]),
-                               (rot_f[0][2], rot_f[1][2], rot_f[2][2])))
-        zero3 = (0.0, 0.0, 0.0)
-        _body_inertia_terms(vb, wb, 0, 6, par[P_FUS_MASS], zero3, fus_inertia, omega_f, zero3,
-                            alpha0_f, mm_fus, b_fus, cols)
-
-        # --- blades ------------------------------------------------------------------------------
-        theta0, theta1c, theta1s = controls[i, 0], controls[i, 1], controls[i, 2]
-        shaft_axis = _col(rot_f, 2)
-        for bi in range(2):
-            j = 6 + 3 * bi
-            psi = omega_rotor * t[i] + np.pi * bi
-            cpsi, spsi = np.cos(psi), np.sin(psi)
-            theta_c = theta0 + theta1c * cpsi + theta1s * spsi
-            theta_c_rate = omega_rotor * (-theta1c * spsi + theta1s * cpsi)
-            theta_c_acc = -omega_rotor ** 2 * (theta1c * cpsi + theta1s * spsi)
-            beta, zeta, theta_e = q[j], q[j + 1], q[j + 2]
-            beta_d, zeta_d, theta_e_d = qd[j], qd[j + 1], qd[j + 2]
-            # shaft: prescribed rotation Omega about the hub's z axis (W unchanged)
-            rot_s = _matmul(rot_f, _rot_z(psi + np.pi))
-            omega_s = _add(omega_f, _scale(omega_rotor, shaft_axis))
-            alpha0_s = _add(alpha0_f, _scale(omega_rotor, _cross(omega_f, shaft_axis)))
-            # hinge point = shaft.offset(e x_shaft)
-            d_e = _scale(par[P_HINGE_OFFSET], _col(rot_s, 0))
-            wxd_e = _cross(omega_s, d_e)
-            hp_pos = _add(hub_pos, d_e)
-            hp_vel = _add(hub_vel, wxd_e)
-            hp_v_roll = _sub(hub_v_roll, _cross(d_e, a_roll))
-            hp_v_pitch = _sub(hub_v_pitch, _cross(d_e, a_pitch))
-            hp_v_yaw = _sub(hub_v_yaw, _cross(d_e, a_yaw))
-            hp_acc0 = _add(_add(hub_acc0, _cross(alpha0_s, d_e)), _cross(omega_s, wxd_e))
-            # flap up = rotation about the lead axis, negative
-            axis_flap = _neg(_col(rot_s, 1))
-            rot_fl = _matmul(rot_s, _rot_y(-beta))
-            omega_fl = _add(omega_s, _scale(beta_d, axis_flap))
-            alpha0_fl = _add(alpha0_s, _scale(beta_d, _cross(omega_s, axis_flap)))
-            # lag (against rotation) about the flapped -z
-            axis_lag = _neg(_col(rot_fl, 2))
-            rot_l = _matmul(rot_fl, _rot_z(-zeta))
-            omega_l = _add(omega_fl, _scale(zeta_d, axis_lag))
-            alpha0_l = _add(alpha0_fl, _scale(zeta_d, _cross(omega_fl, axis_lag)))
-            # feathering axis; pitch bearing theta = theta_control(psi) + theta_e
-            span_axis = _col(rot_l, 0)
-            pitch_rate = theta_c_rate + theta_e_d
-            rot_b = _matmul(rot_l, _rot_x(theta_c + theta_e))
-            omega_b = _add(omega_l, _scale(pitch_rate, span_axis))
-            alpha0_b = _add(_add(alpha0_l, _scale(pitch_rate, _cross(omega_l, span_axis))),
-                            _scale(theta_c_acc, span_axis))
-            # partials on the local columns 0-5 (fuselage) and 6-8 (this blade's hinges)
-            for c in range(6):
-                cols[bi, c] = c
-            for c in range(3):
-                cols[bi, 6 + c] = j + c
-            vb[bi, 0, 0] = 1.0
-            vb[bi, 1, 1] = 1.0
-            vb[bi, 2, 2] = 1.0
-            _vset(vb, bi, 3, hp_v_roll)
-            _vset(vb, bi, 4, hp_v_pitch)
-            _vset(vb, bi, 5, hp_v_yaw)
-            _vset(wb, bi, 3, a_roll)
-            _vset(wb, bi, 4, a_pitch)
-            _vset(wb, bi, 5, a_yaw)
-            _vset(wb, bi, 6, axis_flap)
-            _vset(wb, bi, 7, axis_lag)
-            _vset(wb, bi, 8, span_axis)
-
-            mpl = mpl_b[i, bi]
-            mass_b = mpl * length
-            first_moment = _scale(mass_b * length / 2.0, span_axis)
-            mass_scale = mpl / par[P_MPL_NOMINAL]
-            i_flap = mpl * length ** 3 / 3.0
-            i_pitch = par[P_PITCH_INERTIA] * mass_scale
-            inertia = _rot_diag_rot_t(rot_b, i_pitch, i_flap, i_flap + i_pitch)
-            _body_inertia_terms(vb, wb, bi, 9, mass_b, first_moment, inertia, omega_b, hp_acc0,
-                                alpha0_b, mm_bl, b_bl, cols)
-
-            # aerodynamics at the sections
-            f_aero = zero3
-            m_aero = zero3
-            m_span_sum = 0.0
-            theta_total = theta_c + theta_e
-            # feathering rate (control + elastic): the section's pitching relative to the flow;
-            # the inertial spin about the span from coning and lag does not pitch the airfoil
-            # relative to the air it sees (steady in the blade frame)
-            rate_sec = pitch_rate                    # the same at every section
-            for sec in range(r_hinge.shape[0]):
-                d_sec = _scale(r_hinge[sec], span_axis)
-                v_sec = _add(hp_vel, _cross(omega_b, d_sec))
-                # air velocity in F0 relative to the hub: freestream plus inflow
-                pos = _sub(_add(hp_pos, d_sec), hub_pos)
-                x_r = pos[0] / radius
-                y_r = pos[1] / radius
-                # psi = 0 over the tail: r cos psi = -x/R, r sin psi = -y/R (Drees, Johnson 4.1.7)
-                lam = lam_i[i] * (1.0 - kx[i] * x_r - ky[i] * y_r)
-                air = (air_x, 0.0, air_z0 - lam * par[P_TIP_SPEED])
-                rel = _matTvec(rot_l, _sub(air, v_sec))            # lag-frame axes
-                theta_sec = theta_total + par[P_TWIST] * (r_abs[sec] / radius - 0.75)
-                # aero.blade_loads: U_T = -u_y, U_P = -u_z; c_l = (a/2) sin(2 alpha); c_d = c_d0
-                u_t = -rel[1]
-                u_p = -rel[2]
-                speed = np.sqrt(u_t ** 2 + u_p ** 2)
-                alpha = theta_sec - np.arctan2(u_p, u_t)
-                cl = 0.5 * par[P_LIFT_SLOPE] * np.sin(2.0 * alpha)
-                half_rho_c_q = 0.5 * par[P_RHO] * par[P_CHORD] * speed
-                f_lag = (0.0, half_rho_c_q * (-cl * u_p - par[P_CD0] * u_t),
-                         half_rho_c_q * (cl * u_t - par[P_CD0] * u_p))
-                m_span = 0.0
-                if par[P_PITCH_AERO_DAMPING] != 0.0:
-                    # quasi-steady thin-airfoil pitch damping about c/4, -(pi/8) rho c^3 |U_T| theta_dot
-                    m_span = (-(np.pi / 8.0) * par[P_RHO] * par[P_CHORD] ** 3 * np.abs(u_t)
-                              * rate_sec)
-                f_sec = _matvec(rot_l, f_lag)
-                f_aero = _add(f_aero, _scale(weights[sec], f_sec))
-                m_aero = _add(m_aero, _scale(weights[sec], _cross(d_sec, f_sec)))
-                m_span_sum += weights[sec] * m_span
-            m_aero = _add(m_aero, _scale(m_span_sum, span_axis))
-            f_ext = _add(f_aero, _scale(mass_b, gravity))
-            m_ext = _add(m_aero, _cross(first_moment, gravity))
-            if has_w:
-                m_ext = _add(m_ext, _add(_add(_scale(w[i, 3 * bi], axis_flap),
-                                              _scale(w[i, 3 * bi + 1], axis_lag)),
-                                         _scale(w[i, 3 * bi + 2], span_axis)))
-            for c in range(9):
-                gen_bl[cols[bi, c]] += _dot(_vget(vb, bi, c), f_ext) + _dot(_vget(wb, bi, c), m_ext)
-
-            # kept for the snapshot
-            bvec[bi, 0, 0], bvec[bi, 0, 1], bvec[bi, 0, 2] = hp_pos
-            bvec[bi, 1, 0], bvec[bi, 1, 1], bvec[bi, 1, 2] = hp_acc0
-            bvec[bi, 2, 0], bvec[bi, 2, 1], bvec[bi, 2, 2] = alpha0_b
-            bvec[bi, 3, 0], bvec[bi, 3, 1], bvec[bi, 3, 2] = omega_b
-            bvec[bi, 4, 0], bvec[bi, 4, 1], bvec[bi, 4, 2] = first_moment
-            bvec[bi, 5, 0], bvec[bi, 5, 1], bvec[bi, 5, 2] = f_ext
-            bvec[bi, 6, 0], bvec[bi, 6, 1], bvec[bi, 6, 2] = m_ext
-            for r in range(3):
-                for c in range(3):
-                    bmat[bi, r, c] = inertia[r][c]
-            bsc[bi, 0] = mass_b
-            bsc[bi, 1] = theta_c
-            bsc[bi, 2] = pitch_rate
-
-        # applied generalized forces minus velocity terms, mass matrix
-        for r in range(n_q):
-            force[r] = (-b_fus[r] - b_bl[r]) + gen_bl[r]
-        # joints, airframe hold, trim loads
-        for bi in range(2):
-            j = 6 + 3 * bi
-            force[j + 1] -= lag_c_b[i, bi] * qd[j + 1]
-            k_pitch = k_link_b[i, bi] * par[P_HORN_ARM] ** 2
-            damper_rate = bsc[bi, 2] if par[P_PITCH_DAMPER_TOTAL] > 0.5 else qd[j + 2]
-            force[j + 2] -= k_pitch * q[j + 2] + pitch_c_b[i, bi] * damper_rate
-        for r in range(6):
-            force[r] += trim_load[i, r] - par[P_HOLD_K + r] * q[r] - par[P_HOLD_C + r] * qd[r]
-        if has_w:
-            for r in range(6):
-                force[r] += w[i, 6 + r]
-
-        for a in range(n_free):
-            rhs[a] = force[free[a]]
-            for c in range(n_free):
-                lu[a, c] = mm_fus[free[a], free[c]] + mm_bl[free[a], free[c]]
-                if snapshot:
-                    s_mass[i, a, c] = lu[a, c]
-        ok = _solve(lu, rhs, n_free)
-        for k in range(n_free):
-            xdot[i, k] = x[i, n_free + k]
-            xdot[i, n_free + k] = rhs[k]
+        wi = i if has_w else 0
+        ok = _eval_run(i, x, i, t[i], controls, w, wi, has_w, mpl_b, lag_c_b,
+                       k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j, r_hinge,
+                       weights, r_abs, free, snapshot, True, xdot, i, s_flap, s_lag, s_pitch,
+                       s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega, s_alpha,
+                       s_mass, scratch)
         singular[i] = not ok
-        if not snapshot:
-            continue
-
-        # --- snapshot: the physical quantities the sensors read (ArticulatedRotor._snapshot) -----
-        for k in range(n_q):
-            qdd[k] = 0.0
-        for k in range(n_free):
-            qdd[free[k]] = rhs[k]
-        force_h = zero3
-        moment_h = zero3
-        for bi in range(2):
-            j = 6 + 3 * bi
-            hp_pos = (bvec[bi, 0, 0], bvec[bi, 0, 1], bvec[bi, 0, 2])
-            acc0 = (bvec[bi, 1, 0], bvec[bi, 1, 1], bvec[bi, 1, 2])
-            alpha0 = (bvec[bi, 2, 0], bvec[bi, 2, 1], bvec[bi, 2, 2])
-            omega = (bvec[bi, 3, 0], bvec[bi, 3, 1], bvec[bi, 3, 2])
-            first_moment = (bvec[bi, 4, 0], bvec[bi, 4, 1], bvec[bi, 4, 2])
-            f_ext = (bvec[bi, 5, 0], bvec[bi, 5, 1], bvec[bi, 5, 2])
-            m_ext = (bvec[bi, 6, 0], bvec[bi, 6, 1], bvec[bi, 6, 2])
-            inertia = ((bmat[bi, 0, 0], bmat[bi, 0, 1], bmat[bi, 0, 2]),
-                       (bmat[bi, 1, 0], bmat[bi, 1, 1], bmat[bi, 1, 2]),
-                       (bmat[bi, 2, 0], bmat[bi, 2, 1], bmat[bi, 2, 2]))
-            mass_b = bsc[bi, 0]
-            acc_v = zero3
-            alpha_v = zero3
-            for c in range(9):
-                qc = qdd[cols[bi, c]]
-                acc_v = _add(acc_v, _scale(qc, _vget(vb, bi, c)))
-                alpha_v = _add(alpha_v, _scale(qc, _vget(wb, bi, c)))
-            acc_o = _add(acc_v, acc0)
-            alpha = _add(alpha_v, alpha0)
-            w_s = _cross(omega, first_moment)
-            # wrench the hub applies to each blade, at its hinge (Newton-Euler of the blade)
-            f_hub_on_blade = _sub(_add(_add(_scale(mass_b, acc_o), _cross(alpha, first_moment)),
-                                       _cross(omega, w_s)), f_ext)
-            m_hub_on_blade = _sub(_add(_add(_matvec(inertia, alpha),
-                                            _cross(omega, _matvec(inertia, omega))),
-                                       _cross(first_moment, acc_o)), m_ext)
-            d_o = _sub(hp_pos, hub_pos)
-            force_h = _add(force_h, f_hub_on_blade)
-            moment_h = _add(moment_h, _add(m_hub_on_blade, _cross(d_o, f_hub_on_blade)))
-            theta_e = q[j + 2]
-            s_flap[i, bi] = q[j]
-            s_lag[i, bi] = q[j + 1]
-            s_pitch[i, bi] = theta_e
-            # flap hinge first, then lag on the flapped blade: tip = L (cb cz, -sz, sb cz)
-            s_tip_flap[i, bi] = length * np.sin(q[j]) * np.cos(q[j + 1])
-            s_tip_lag[i, bi] = length * np.sin(q[j + 1])
-            s_tip_pitch[i, bi] = bsc[bi, 1] + theta_e + 0.25 * par[P_TWIST]
-        f_body = _matTvec(rot_f, _neg(force_h))
-        m_body = _matTvec(rot_f, _neg(moment_h))
-        for k in range(3):
-            s_hub[i, k] = f_body[k]
-            s_hub[i, 3 + k] = m_body[k]
-            s_acc[i, k] = qdd[k]
-            for c in range(3):
-                s_rot[i, k, c] = rot_f[k][c]
-        s_omega[i, 0], s_omega[i, 1], s_omega[i, 2] = omega_f
-        fus_alpha = _add(_add(_add(_scale(qdd[3], a_roll), _scale(qdd[4], a_pitch)),
-                              _scale(qdd[5], a_yaw)), alpha0_f)
-        s_alpha[i, 0], s_alpha[i, 1], s_alpha[i, 2] = fus_alpha
 
 
 @njit(parallel=True, **_JIT)
@@ -564,6 +580,158 @@ def _batch_parallel(x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_
                lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j, r_hinge,
                weights, r_abs, free, snapshot, xdot, s_flap, s_lag, s_pitch, s_tip_flap,
                s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega, s_alpha, s_mass, singular)
+
+
+# --- whole flights: the RK4 loop of integrate.py inside the kernel ---------------------------
+@njit(**_JIT)
+def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c_b, k_link_b,
+               pitch_c_b, trim_load, lam_i, kx, ky, par_s, inject, base, gust, has_gust, ratio,
+               dyn, e_step, g_step, mean, q_force, radius, fus_j, r_hinge, weights, r_abs, free,
+               keep, k_rec, s_flap, s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub,
+               s_rot, s_acc, s_omega, s_alpha, store_states, states, x_end, singular):
+    """Fly runs lo..hi-1 over the T = len(t_s) sample intervals, each run to its end in turn.
+
+    The arithmetic is integrate.rk4_interval's, element by element in the same order, so a
+    flight gives bit for bit what the Python loop over samples gives with the numba backend.
+    Sample k starts at azimuth time t_s[k], lasts dt_s[k] (substeps RK4 steps) under the held
+    loads w[r T + k] and the parameters par_s[k] (par_s[0] if it has one row). inject: the
+    run's inflow (lam_i, kx, ky) is set per sample from base (B, 3) = (lambda_0, lambda_s,
+    lambda_c) + the dynamic-inflow states (dyn: their exact step, e_step and g_step, driven by
+    the hub wrench at the sample's start minus mean) + the gust gust[r T + k], times ratio[k]
+    (realistic.py). keep: the snapshot at the start of samples k >= k_rec goes to row
+    r (T - k_rec) + k - k_rec of the s_* arrays.
+    """
+    n_x = x0.shape[1]
+    n_t = t_s.shape[0]
+    n_rec = n_t - k_rec
+    n_par = par_s.shape[0]
+    scratch = _scratch(free.shape[0])
+    xst = np.empty((1, n_x))
+    k1 = np.empty((1, n_x))
+    k2 = np.empty((1, n_x))
+    k3 = np.empty((1, n_x))
+    k4 = np.empty((1, n_x))
+    xc = np.empty(n_x)
+    # one snapshot row for the samples that are not kept (the dynamic inflow reads its hub wrench)
+    t_flap, t_lag, t_pitch = np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2))
+    t_tip_flap, t_tip_lag, t_tip_pitch = np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2))
+    t_hub, t_rot, t_acc = np.empty((1, 6)), np.empty((1, 3, 3)), np.empty((1, 3))
+    t_omega, t_alpha, t_mass = np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 1, 1))
+    for r in range(lo, hi):
+        for j in range(n_x):
+            xc[j] = x0[r, j]
+            if store_states:
+                states[r, 0, j] = xc[j]
+        d0, d1, d2 = 0.0, 0.0, 0.0          # dynamic-inflow perturbation (lambda_0, _s, _c)
+        c0, c1, c2 = 0.0, 0.0, 0.0          # its loads (C_T, C_adv, C_aft) at the sample's start
+        ok = True
+        for k in range(n_t):
+            par = par_s[k if n_par > 1 else 0]
+            if inject:
+                l0, l1, l2 = base[r, 0] + d0, base[r, 1] + d1, base[r, 2] + d2
+                if has_gust:
+                    g = r * n_t + k
+                    l0, l1, l2 = l0 + gust[g, 0], l1 + gust[g, 1], l2 + gust[g, 2]
+                l0, l1, l2 = l0 * ratio[k], l1 * ratio[k], l2 * ratio[k]
+                lam_i[r] = l0
+                kx[r] = l2 / l0
+                ky[r] = l1 / l0
+            t = t_s[k]
+            h = dt_s[k] / substeps
+            half = 0.5 * h
+            sixth = h / 6.0
+            wi = r * n_t + k if has_w else 0
+            record = keep and k >= k_rec
+            js = r * n_rec + (k - k_rec) if record else 0
+            for sub in range(substeps):
+                ti = t + sub * h
+                snap = sub == 0 and (record or dyn)
+                for j in range(n_x):
+                    xst[0, j] = xc[j]
+                if record:
+                    ok = _eval_run(r, xst, 0, ti, controls, w, wi, has_w, mpl_b, lag_c_b,
+                                   k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j,
+                                   r_hinge, weights, r_abs, free, snap, False, k1, js, s_flap,
+                                   s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub,
+                                   s_rot, s_acc, s_omega, s_alpha, t_mass, scratch)
+                else:
+                    ok = _eval_run(r, xst, 0, ti, controls, w, wi, has_w, mpl_b, lag_c_b,
+                                   k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j,
+                                   r_hinge, weights, r_abs, free, snap, False, k1, 0, t_flap,
+                                   t_lag, t_pitch, t_tip_flap, t_tip_lag, t_tip_pitch, t_hub,
+                                   t_rot, t_acc, t_omega, t_alpha, t_mass, scratch)
+                if snap and dyn:
+                    if record:
+                        h2, h3, h4 = s_hub[js, 2], s_hub[js, 3], s_hub[js, 4]
+                    else:
+                        h2, h3, h4 = t_hub[0, 2], t_hub[0, 3], t_hub[0, 4]
+                    c0 = (h2 - mean[2]) / q_force
+                    c1 = -(h3 - mean[3]) / (q_force * radius)
+                    c2 = (h4 - mean[4]) / (q_force * radius)
+                for j in range(n_x):
+                    xst[0, j] = xc[j] + half * k1[0, j]
+                if ok:
+                    ok = _eval_run(r, xst, 0, ti + half, controls, w, wi, has_w, mpl_b,
+                                   lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky,
+                                   par, fus_j, r_hinge, weights, r_abs, free, False, False,
+                                   k2, 0, t_flap, t_lag, t_pitch, t_tip_flap, t_tip_lag,
+                                   t_tip_pitch, t_hub, t_rot, t_acc, t_omega, t_alpha,
+                                   t_mass, scratch)
+                for j in range(n_x):
+                    xst[0, j] = xc[j] + half * k2[0, j]
+                if ok:
+                    ok = _eval_run(r, xst, 0, ti + half, controls, w, wi, has_w, mpl_b,
+                                   lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky,
+                                   par, fus_j, r_hinge, weights, r_abs, free, False, False,
+                                   k3, 0, t_flap, t_lag, t_pitch, t_tip_flap, t_tip_lag,
+                                   t_tip_pitch, t_hub, t_rot, t_acc, t_omega, t_alpha,
+                                   t_mass, scratch)
+                for j in range(n_x):
+                    xst[0, j] = xc[j] + h * k3[0, j]
+                if ok:
+                    ok = _eval_run(r, xst, 0, ti + h, controls, w, wi, has_w, mpl_b,
+                                   lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky,
+                                   par, fus_j, r_hinge, weights, r_abs, free, False, False,
+                                   k4, 0, t_flap, t_lag, t_pitch, t_tip_flap, t_tip_lag,
+                                   t_tip_pitch, t_hub, t_rot, t_acc, t_omega, t_alpha,
+                                   t_mass, scratch)
+                if not ok:
+                    break
+                for j in range(n_x):
+                    xc[j] = xc[j] + sixth * (k1[0, j] + 2.0 * k2[0, j] + 2.0 * k3[0, j] + k4[0, j])
+            if not ok:
+                break
+            if dyn:    # lam+ = E lam + G C (realistic.inflow_step), C held over the sample
+                n0 = (d0 * e_step[0, 0] + d1 * e_step[0, 1] + d2 * e_step[0, 2]
+                      + (c0 * g_step[0, 0] + c1 * g_step[0, 1] + c2 * g_step[0, 2]))
+                n1 = (d0 * e_step[1, 0] + d1 * e_step[1, 1] + d2 * e_step[1, 2]
+                      + (c0 * g_step[1, 0] + c1 * g_step[1, 1] + c2 * g_step[1, 2]))
+                n2 = (d0 * e_step[2, 0] + d1 * e_step[2, 1] + d2 * e_step[2, 2]
+                      + (c0 * g_step[2, 0] + c1 * g_step[2, 1] + c2 * g_step[2, 2]))
+                d0, d1, d2 = n0, n1, n2
+            if store_states:
+                for j in range(n_x):
+                    states[r, k + 1, j] = xc[j]
+        singular[r] = not ok
+        for j in range(n_x):
+            x_end[r, j] = xc[j]
+
+
+@njit(parallel=True, **_JIT)
+def _fly_parallel(x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c_b, k_link_b,
+                  pitch_c_b, trim_load, lam_i, kx, ky, par_s, inject, base, gust, has_gust, ratio,
+                  dyn, e_step, g_step, mean, q_force, radius, fus_j, r_hinge, weights, r_abs,
+                  free, keep, k_rec, s_flap, s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch,
+                  s_hub, s_rot, s_acc, s_omega, s_alpha, store_states, states, x_end, singular,
+                  n_chunks):
+    nb = x0.shape[0]
+    for c in prange(n_chunks):
+        _fly_chunk(c * nb // n_chunks, (c + 1) * nb // n_chunks, x0, t_s, dt_s, substeps,
+                   controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx,
+                   ky, par_s, inject, base, gust, has_gust, ratio, dyn, e_step, g_step, mean,
+                   q_force, radius, fus_j, r_hinge, weights, r_abs, free, keep, k_rec, s_flap,
+                   s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc,
+                   s_omega, s_alpha, store_states, states, x_end, singular)
 
 
 # --- Python side ---------------------------------------------------------------------------------
@@ -709,3 +877,83 @@ def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel
              'tip_pitch', 'hub_wrench', 'fuselage_rotation', 'fuselage_acceleration',
              'fuselage_angular_velocity', 'fuselage_angular_acceleration', 'mass_matrix')
     return xdot, dict(zip(names, snap))
+
+
+def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, keep_from=None,
+        store_states=True, par_per_sample=None, injection=None, parallel=None):
+    """Integrate runs x0 (B, n_x) over T = len(t_start) sample intervals in one kernel call.
+
+    t_start (T,): the azimuth time of each interval's start [s]; dt (T,): its length; controls
+    (B, 4); noise (B, T, 12) held loads or None; blade: per-run overrides (B, 2) as evaluate's.
+    keep_from: None (no snapshots) or the first sample whose start snapshot is kept.
+    par_per_sample: (T, N_PAR) packed parameters per sample (a varying rotor speed), else the
+    rotor's. injection: None (the rotor's momentum inflow) or a dict with base (B, 3), gust
+    (B, T, 3) or None, ratio (T,) and dynamic: None or (e_step, g_step, mean (6,), q_force,
+    radius) (realistic.py). parallel: None = over numba's threads when there are several runs.
+    Returns (states (B, T + 1, n_x) or the final states (B, n_x), snapshot dict of arrays with
+    leading axes (B * (T - keep_from),) or None).
+    """
+    x0 = np.asarray(x0, float)
+    if x0.ndim != 2 or x0.shape[1] != rotor.n_x:
+        raise ValueError(f'x0 must be (B, {rotor.n_x}), got {x0.shape}')
+    nb, n_x = x0.shape
+    x0 = _f64(x0, x0.shape)
+    t_s = _f64(t_start, np.shape(t_start))
+    n_t = t_s.shape[0]
+    dt_s = _f64(dt, (n_t,))
+    controls = _f64(controls, (nb, 4))
+    bp = blade or rotor.blade
+    mpl_b = _f64(bp['mass_per_length'], (nb, 2))
+    lag_c_b = _f64(bp['lag_damping'], (nb, 2))
+    k_link_b = _f64(bp['pitch_link_stiffness'], (nb, 2))
+    pitch_c_b = _f64(bp['pitch_damping'], (nb, 2))
+    trim_load = _f64(rotor.trim_load, (nb, 6))
+    has_w = noise is not None
+    w = _f64(noise, (nb, n_t, 12)).reshape(nb * n_t, 12) if has_w else np.zeros((1, 12))
+    par_s = (pack_parameters(rotor)[None] if par_per_sample is None
+             else _f64(par_per_sample, (n_t, N_PAR)))
+    inject = injection is not None
+    if inject:
+        lam_i, kx, ky = np.empty(nb), np.empty(nb), np.empty(nb)
+        base = _f64(injection['base'], (nb, 3))
+        has_gust = injection.get('gust') is not None
+        gust = _f64(injection['gust'], (nb, n_t, 3)).reshape(nb * n_t, 3) if has_gust else np.zeros((1, 3))
+        ratio = _f64(injection['ratio'], (n_t,))
+        dynamic = injection.get('dynamic')
+    else:
+        lam_i, kx, ky = (_f64(v, (nb,)).copy() for v in inflow(rotor, controls[:, 3]))
+        base, gust, has_gust, ratio, dynamic = np.zeros((1, 3)), np.zeros((1, 3)), False, np.ones(1), None
+    dyn = dynamic is not None
+    if dyn:
+        e_step, g_step, mean, q_force, radius = dynamic
+        e_step, g_step, mean = _f64(e_step, (3, 3)), _f64(g_step, (3, 3)), _f64(mean, (6,))
+    else:
+        e_step, g_step, mean, q_force, radius = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(6), 1.0, 1.0
+    keep = keep_from is not None
+    k_rec = int(keep_from) if keep else 0
+    ns = nb * (n_t - k_rec) if keep else 1
+    snap = (np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)),
+            np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 6)), np.empty((ns, 3, 3)),
+            np.empty((ns, 3)), np.empty((ns, 3)), np.empty((ns, 3)))
+    states = np.empty((nb, n_t + 1, n_x) if store_states else (1, 1, n_x))
+    x_end = np.empty((nb, n_x))
+    singular = np.zeros(nb, np.bool_)
+    args = (x0, t_s, dt_s, int(substeps), controls, w, has_w, mpl_b, lag_c_b, k_link_b,
+            pitch_c_b, trim_load, lam_i, kx, ky, par_s, inject, base, gust, has_gust, ratio, dyn,
+            e_step, g_step, mean, float(q_force), float(radius), _f64(rotor.fus_inertia, (3, 3)),
+            _f64(rotor.r_hinge, rotor.r_hinge.shape), _f64(rotor.weights, rotor.weights.shape),
+            _f64(rotor.r_abs, rotor.r_abs.shape), np.ascontiguousarray(rotor.free, np.int64),
+            keep, k_rec, *snap, bool(store_states), states, x_end, singular)
+    threads = get_num_threads()
+    if parallel is None:
+        parallel = nb > 1 and threads > 1
+    if parallel and threads > 1 and nb > 1:
+        _fly_parallel(*args, min(nb, threads))
+    else:
+        _fly_chunk(0, nb, *args)
+    if singular.any():
+        raise np.linalg.LinAlgError('Singular matrix')
+    names = ('flap', 'lag', 'elastic_pitch', 'tip_flap_displacement', 'tip_lag_displacement',
+             'tip_pitch', 'hub_wrench', 'fuselage_rotation', 'fuselage_acceleration',
+             'fuselage_angular_velocity', 'fuselage_angular_acceleration')
+    return (states if store_states else x_end), (dict(zip(names, snap)) if keep else None)

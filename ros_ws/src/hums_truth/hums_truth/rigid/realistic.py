@@ -25,7 +25,7 @@ from scipy.linalg import expm
 
 from .. import aero
 from ..fidelity import Fidelity, aircraft_generator, dryden_low_altitude, dryden_vertical_gust, run_effect_generators
-from ..integrate import default_substeps, rk4_interval
+from ..integrate import INTEGRATION_METHODS, default_substeps, rk4_interval
 from ..record import TruthRecord, run_generators
 from .hypotheses import trimmed_rotor
 
@@ -123,8 +123,13 @@ def _blade_moments(params, mpl):
 
 
 def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_samples, n,
-                phase_rad):
-    """Integrate one flight's runs (B): returns clean (B, n_samples, m), t (n_samples,)."""
+                phase_rad, method=None):
+    """Integrate one flight's runs (B): returns clean (B, n_samples, m), t (n_samples,).
+
+    method: 'kernel' (fast_eom.fly: every run flown to its end in one numba call, the effects'
+    per-sample inputs prepared here as arrays) or 'loop' (the Python loop over samples, the
+    reference); both compute the same, the kernel to rounding (bit for bit with the effects
+    off or without dynamic inflow). None: the kernel where the rotor has one."""
     rotor, trim = trimmed_rotor(params_f, fault, n)
     rotor = copy.copy(rotor)
     nb = w.shape[0]
@@ -171,6 +176,39 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
             p = params_f
             q_force = p.air_density * np.pi * p.radius ** 2 * p.tip_speed ** 2
             mean = trim.mean_wrench
+    if method is None:
+        method = 'kernel' if rotor.can_fly else 'loop'
+    if method not in INTEGRATION_METHODS:
+        raise ValueError(f'method = {method!r}: use one of {INTEGRATION_METHODS}')
+    if method == 'kernel':
+        from . import fast_eom    # can_fly: numba is there
+        # the loop's per-sample inputs as arrays, each element computed as the loop computes it
+        w_eff = w.copy()
+        par_s = None
+        if varying_speed:
+            w_eff[:, :, 1] += omega_dot[None, :] * euler[:, 0, None]
+            w_eff[:, :, 4] += omega_dot[None, :] * euler[:, 1, None]
+            par_s = np.empty((total, fast_eom.N_PAR))
+            for k in range(total):
+                rotor.params = params_f.replace(rotor_speed=omega_k[k], advance_ratio=(
+                    params_f.flight_speed / (omega_k[k] * params_f.radius)))
+                par_s[k] = fast_eom.pack_parameters(rotor)
+            rotor.params = params_f
+            t_eff = (np.arange(total) % n) * d_psi / omega_k
+        else:
+            k_az = np.arange(total)
+            t_eff = np.where(k_az >= n_settle, k_az - n_settle, k_az) * dt_k
+        injection = None
+        if inject:
+            injection = {'base': base, 'gust': gust, 'ratio': omega_f / omega_k, 'dynamic': (
+                (e_step, g_step, mean, q_force, p.radius) if fidelity.on('dynamic_inflow') else None)}
+        _, snap = rotor.fly(x, t_eff, dt_k, controls, substeps=substeps, noise=w_eff,
+                            blade=blade, keep_from=n_settle, store_states=False,
+                            par_per_sample=par_s, injection=injection)
+        clean = sensors.measure(snap)
+        clean = clean.reshape((nb, n_samples) + clean.shape[1:])
+        t = t_start[n_settle:] - t_start[n_settle] if n_settle else t_start
+        return clean, t
     clean = None
     for k in range(total):
         if varying_speed:
@@ -214,8 +252,9 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
 
 def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0, n_runs=1,
                        n_revs=5, samples_per_rev=128, seed=0, first_run=0, settle_revs=None,
-                       process_noise=True) -> TruthRecord:
-    """simulate_truth with the effects of `fidelity` on (see the module docstring)."""
+                       process_noise=True, method=None) -> TruthRecord:
+    """simulate_truth with the effects of `fidelity` on (see the module docstring).
+    method: _fly_flight's ('kernel', 'loop' or None)."""
     n = samples_per_rev
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)
@@ -274,7 +313,7 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
             [int(seed), int(aircraft), flight, 0x13C3]))).uniform()
         sub_blade = {k: val[runs] for k, val in blade.items()}
         c, t = _fly_flight(params_f, fault, sensors, fidelity, sub_blade, w_full[runs], gust,
-                           n_settle, n_samples, n, phase)
+                           n_settle, n_samples, n, phase, method)
         clean[runs] = c
         t_run[runs] = t[None, :]
 

@@ -108,6 +108,17 @@ class ArticulatedRotor:
         self.thrust_coefficient = thrust / dynamic if dynamic > 0 else 0.0   # vacuum: no inflow
 
     @property
+    def can_fly(self) -> bool:
+        """Whether fly() (whole flights in one numba call, integrate.py's 'kernel') is available."""
+        return self.backend == 'numba'
+
+    def fly(self, x0, t_start, dt, controls, **kw):
+        """Integrate whole flights in one kernel call: fast_eom.fly (the numba backend only)."""
+        if not self.can_fly:
+            raise ValueError(f'fly() needs the numba backend, not {self.backend!r}')
+        return fast_eom.fly(self, x0, t_start, dt, controls, **kw)
+
+    @property
     def name(self) -> str:
         return 'baseline' if self.fault is None else self.fault.name
 

@@ -19,12 +19,14 @@ from .hypotheses import trimmed_rotor
 
 def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_rev=128, seed=0,
                    first_run=0, scatter=0.0, settle_revs=None, process_noise=True,
-                   fidelity=None, aircraft=0) -> TruthRecord:
+                   fidelity=None, aircraft=0, method=None) -> TruthRecord:
     """Fly `n_runs` independent single runs of the truth (fault may be None) and measure them.
 
     fidelity: a hums_truth.fidelity.Fidelity; with any effect on, the run is rigid/realistic.py's
     (the same process and sensor noise draws, plus the effects); None or ideal: this model.
     aircraft: the seed of the as-built aircraft (tolerances, sensor calibration, flights).
+    method: integrate.integrate's ('kernel': whole flights in one numba call, the default with
+    the numba backend; 'loop': the Python loop over samples); both give the same data.
     """
     n = check_samples_per_rev(samples_per_rev)
     if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
@@ -40,7 +42,7 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
         return simulate_realistic(params, fault, sensors, fidelity, aircraft=aircraft,
                                   n_runs=n_runs, n_revs=n_revs, samples_per_rev=n, seed=seed,
                                   first_run=first_run, settle_revs=settle_revs,
-                                  process_noise=process_noise)
+                                  process_noise=process_noise, method=method)
     rotor, trim = trimmed_rotor(params, fault, n)
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)
@@ -56,10 +58,11 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
             blade[name] = rotor.blade[name][None, :] * (1.0 + scatter * u)
         settle = 2 if settle_revs is None else settle_revs
         if settle:
-            states, _ = integrate(rotor, x0, trim.controls, settle * n, n, blade=blade)
+            states, _ = integrate(rotor, x0, trim.controls, settle * n, n, blade=blade,
+                                  method=method)
             x0 = states[:, -1]
     _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, blade=blade,
-                         keep=sensors.measure)
+                         keep=sensors.measure, method=method)
     k = np.arange(n_samples)
     return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n), sensors.channels,
                        n, (int(seed), int(first_run)))

@@ -181,7 +181,7 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
     if method not in INTEGRATION_METHODS:
         raise ValueError(f'method = {method!r}: use one of {INTEGRATION_METHODS}')
     if method == 'kernel':
-        from . import fast_eom    # can_fly: numba is there
+        from . import fast_eom  # can_fly: numba is there
         # the loop's per-sample inputs as arrays, each element computed as the loop computes it
         w_eff = w.copy()
         par_s = None

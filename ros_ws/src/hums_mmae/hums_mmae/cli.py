@@ -212,6 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('bench', help='benchmarks (JSON): truth, bank vs filterpy, Monte-Carlo cell')
     p.add_argument('--runs', type=int, default=150, help='runs of the core benchmarks')
     p.add_argument('--ros', action='store_true', help='benchmark the ROS pipeline instead')
+    p.add_argument('--truth', action='store_true', help='instead: the rigid truth (ideal and '
+                   'realistic), the Python loop over samples against the flight kernel')
     p.add_argument('--study', action='store_true', help='time the whole study (default settings, '
                    'fresh cell cache, models cached) and one cell')
     p.add_argument('--scheduler', default=None, help='with --study: Dask scheduler (default local '

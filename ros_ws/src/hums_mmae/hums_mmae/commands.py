@@ -205,6 +205,9 @@ def cmd_bench(args):
     elif args.ros:
         from hums_mmae.bench.flights import ros_bench
         result = ros_bench(args)
+    elif args.truth:
+        from hums_mmae.bench.core import bench_truth
+        result = bench_truth(runs=args.runs)
     elif args.study:
         from hums_mmae.bench.main import bench_study
         result = bench_study(args.scheduler)

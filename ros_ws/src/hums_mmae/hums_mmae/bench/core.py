@@ -157,3 +157,81 @@ def bench_core(models, z, p_min=5e-4, repeats=5, filterpy_runs=5):
     return {"single_run": bench_single_run(models, z, p_min, repeats),
             "monte_carlo": bench_monte_carlo(models, z, p_min, max(1, repeats // 2), filterpy_runs),
             "memory": bench_memory(models, z, p_min)}
+
+
+# ------------------------------------------------------------------------------ the truth
+def _timed_cpu(fn, repeats):
+    """(wall min, wall median, process-CPU min) of `repeats` calls: on a shared machine the CPU
+    time of a serial path is the steadier figure (the wall time includes waiting for a core)."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        c0, t0 = time.process_time(), time.perf_counter()
+        fn()
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return min(walls), statistics.median(walls), min(cpus)
+
+
+def bench_truth(runs=150, n_revs=5, repeats=3, loop_runs=(150, 10)):
+    """The rigid truth (tip sensors, pitch link level 3, 128 samples/rev), today's Python loop
+    over samples against the flight kernel (hums_truth.integrate method='kernel'), side by side
+    in one process: the ideal truth, and the realistic truth (every fidelity effect on). The
+    kernel is timed on numba's threads and on one; the realistic loop (~50x slower) is timed
+    on loop_runs[1] runs and scaled linearly to `runs` (its runs are independent, its cost per
+    run constant). loop_runs[0]: the runs of the ideal loop."""
+    import numba
+
+    from hums_mmae.core.bank_setup import true_fault
+    from hums_sensors import SensorSet
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.params import RotorParams
+    from hums_truth.rigid.truth import simulate_truth
+
+    params = RotorParams.load()
+    sensors = SensorSet.from_names(['tip'], noise={'tip': 1e-3})
+    fault = true_fault('pitch_link', 3)
+    realistic = truth_spec('realistic')
+    threads = numba.get_num_threads()
+    for fidelity in (None, realistic):        # trims of every flight, kernels compiled or loaded
+        for method in ('loop', 'kernel'):
+            simulate_truth(params, fault, sensors, n_runs=10, n_revs=1, seed=99, fidelity=fidelity,
+                           method=method)
+
+    def case(fidelity, method, n_runs, n_threads=threads):
+        def run():
+            numba.set_num_threads(n_threads)
+            try:
+                simulate_truth(params, fault, sensors, n_runs=n_runs, n_revs=n_revs, seed=0,
+                               fidelity=fidelity, method=method)
+            finally:
+                numba.set_num_threads(threads)
+        best, median, cpu = _timed_cpu(run, repeats)
+        scale = runs / n_runs
+        return {'runs_timed': n_runs, 's_min': best * scale, 's_median': median * scale,
+                'cpu_s_min': cpu * scale}
+
+    out = {'runs': runs, 'revolutions': n_revs, 'samples_per_rev': 128, 'numba_threads': threads}
+    for name, fidelity, n_loop in (('ideal', None, loop_runs[0]),
+                                   ('realistic', realistic, loop_runs[1])):
+        loop = case(fidelity, 'loop', min(n_loop, runs))
+        kernel = case(fidelity, 'kernel', runs)
+        serial = case(fidelity, 'kernel', runs, 1)
+        out[name] = {'loop': loop, 'kernel': kernel, 'kernel_one_thread': serial,
+                     'loop_over_kernel': loop['s_min'] / kernel['s_min'],
+                     'loop_over_kernel_cpu': loop['cpu_s_min'] / serial['cpu_s_min'],
+                     'threads_speedup': serial['s_min'] / kernel['s_min']}
+    # the goal's cell: `hums study cell --truth realistic --runs 150` (batches of 50, the bank)
+    from hums_mmae.core.bank_setup import BankSetup
+    from hums_mmae.study.rigid import sensor_set, study_cell
+    setup = BankSetup(sensor_set('tip', 1e-3), level=3)
+    setup.bank()
+    cells = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        cell = study_cell(setup, 'pitch_link', runs=runs, seed=0, min_runs=runs, truth='realistic')
+        cells.append((time.perf_counter() - t0, cell['timing_s']))
+    wall, timing = min(cells, key=lambda c: c[0])
+    out['realistic_cell'] = {'runs': cell['n_runs'], 's_min': wall,
+                             's_median': statistics.median(c[0] for c in cells), 'timing_s': timing}
+    out['goals'] = {'ideal_s': '< 0.3', 'realistic_cell_s_including_truth': '< 3'}
+    return out

@@ -188,12 +188,18 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
         if varying_speed:
             w_eff[:, :, 1] += omega_dot[None, :] * euler[:, 0, None]
             w_eff[:, :, 4] += omega_dot[None, :] * euler[:, 1, None]
-            par_s = np.empty((total, fast_eom.N_PAR))
+            # the loop's params_f.replace(rotor_speed=Omega_k, advance_ratio=V / (Omega_k R))
+            # per sample gives these three entries (RotorParams' properties); its validation per
+            # sample was half the realistic truth's time: a copy is set field by field instead
+            par_s = np.repeat(fast_eom.pack_parameters(rotor)[None], total, axis=0)
+            p_k = copy.copy(params_f)
             for k in range(total):
-                rotor.params = params_f.replace(rotor_speed=omega_k[k], advance_ratio=(
-                    params_f.flight_speed / (omega_k[k] * params_f.radius)))
-                par_s[k] = fast_eom.pack_parameters(rotor)
-            rotor.params = params_f
+                object.__setattr__(p_k, 'rotor_speed', omega_k[k])
+                object.__setattr__(p_k, 'advance_ratio',
+                                   params_f.flight_speed / (omega_k[k] * params_f.radius))
+                par_s[k, fast_eom.P_OMEGA] = p_k.rotor_speed
+                par_s[k, fast_eom.P_TIP_SPEED] = p_k.tip_speed
+                par_s[k, fast_eom.P_FLIGHT_SPEED] = p_k.flight_speed
             t_eff = (np.arange(total) % n) * d_psi / omega_k
         else:
             k_az = np.arange(total)

@@ -19,8 +19,13 @@ with the same per-rotor cache as the numpy path, and passed in per run.
 The free block of the mass matrix is solved by Gaussian elimination with partial pivoting
 (the algorithm of LAPACK getrf/getrs behind numpy.linalg.solve). Sums are grouped differently
 here and there, so the two backends agree to rounding (about 1e-12 relative), not bit for bit.
-The kernels compile on first use (about 10 s, the parallel one 3 s more) into __pycache__ next
-to this file (cache=True); later processes load them in about 0.2 s.
+`fly` runs integrate.py's RK4 loop over whole flights inside the kernel (`_fly_chunk`: one run
+to its end after another, parallel over the runs in `_fly_parallel`), with the same arithmetic
+in the same order as the Python loop over samples, so its results are that loop's bit for bit;
+what it saves is the loop's Python and call cost per sample and RK4 stage.
+The kernels compile on first use (about 10 s, the parallel one 3 s more, the flight kernels as
+much again) into __pycache__ next to this file (cache=True); later processes load them in about
+0.2 s.
 """
 from __future__ import annotations
 

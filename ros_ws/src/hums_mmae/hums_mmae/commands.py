@@ -334,6 +334,9 @@ def cmd_bench(args):
     elif getattr(args, 'calibration', False):
         from hums_mmae.bench.calibration import bench_calibration
         result = bench_calibration()
+    elif args.truth:
+        from hums_mmae.bench.core import bench_truth
+        result = bench_truth(runs=args.runs)
     elif args.study:
         from hums_mmae.bench.main import bench_study
         result = bench_study(args.scheduler)

@@ -612,10 +612,8 @@ def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c
     n_par = par_s.shape[0]
     scratch = _scratch(free.shape[0])
     xst = np.empty((1, n_x))
-    k1 = np.empty((1, n_x))
-    k2 = np.empty((1, n_x))
-    k3 = np.empty((1, n_x))
-    k4 = np.empty((1, n_x))
+    stages = np.empty((4, 1, n_x))   # the RK4 slopes k1..k4
+    k1, k2, k3, k4 = stages[0], stages[1], stages[2], stages[3]
     xc = np.empty(n_x)
     # one snapshot row for the samples that are not kept (the dynamic inflow reads its hub wrench)
     t_flap, t_lag, t_pitch = np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2))
@@ -673,33 +671,19 @@ def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c
                     c0 = (h2 - mean[2]) / q_force
                     c1 = -(h3 - mean[3]) / (q_force * radius)
                     c2 = (h4 - mean[4]) / (q_force * radius)
-                for j in range(n_x):
-                    xst[0, j] = xc[j] + half * k1[0, j]
-                if ok:
-                    ok = _eval_run(r, xst, 0, ti + half, controls, w, wi, has_w, mpl_b,
-                                   lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky,
-                                   par, fus_j, r_hinge, weights, r_abs, free, False, False,
-                                   k2, 0, t_flap, t_lag, t_pitch, t_tip_flap, t_tip_lag,
-                                   t_tip_pitch, t_hub, t_rot, t_acc, t_omega, t_alpha,
-                                   t_mass, scratch)
-                for j in range(n_x):
-                    xst[0, j] = xc[j] + half * k2[0, j]
-                if ok:
-                    ok = _eval_run(r, xst, 0, ti + half, controls, w, wi, has_w, mpl_b,
-                                   lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky,
-                                   par, fus_j, r_hinge, weights, r_abs, free, False, False,
-                                   k3, 0, t_flap, t_lag, t_pitch, t_tip_flap, t_tip_lag,
-                                   t_tip_pitch, t_hub, t_rot, t_acc, t_omega, t_alpha,
-                                   t_mass, scratch)
-                for j in range(n_x):
-                    xst[0, j] = xc[j] + h * k3[0, j]
-                if ok:
-                    ok = _eval_run(r, xst, 0, ti + h, controls, w, wi, has_w, mpl_b,
-                                   lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky,
-                                   par, fus_j, r_hinge, weights, r_abs, free, False, False,
-                                   k4, 0, t_flap, t_lag, t_pitch, t_tip_flap, t_tip_lag,
-                                   t_tip_pitch, t_hub, t_rot, t_acc, t_omega, t_alpha,
-                                   t_mass, scratch)
+                # k2, k3, k4: each from the state advanced along the previous slope (RK4)
+                for stage in range(1, 4):
+                    step = half if stage < 3 else h
+                    prev = stages[stage - 1]
+                    for j in range(n_x):
+                        xst[0, j] = xc[j] + step * prev[0, j]
+                    if ok:
+                        ok = _eval_run(r, xst, 0, ti + step, controls, w, wi, has_w, mpl_b,
+                                       lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky,
+                                       par, fus_j, r_hinge, weights, r_abs, free, False, False,
+                                       stages[stage], 0, t_flap, t_lag, t_pitch, t_tip_flap,
+                                       t_tip_lag, t_tip_pitch, t_hub, t_rot, t_acc, t_omega,
+                                       t_alpha, t_mass, scratch)
                 if not ok:
                     break
                 for j in range(n_x):

@@ -119,6 +119,9 @@ def cmd_run(args):
 
 
 def cmd_study_cell(args):
+    from hums_mmae.study.cells import use_shared_gain_cache
+
+    use_shared_gain_cache()
     if args.blade == 'elastic':
         from hums_mmae.study.elastic import elastic_study_cell
         if args.sensors != 'hub':

@@ -142,6 +142,7 @@ def _elastic_setup(spec: CellSpec):
 def run_cell(spec_dict: dict) -> dict:
     """Run (or read back) one cell; the Dask task function."""
     from hums_mmae.study.rigid import study_cell
+    use_shared_gain_cache()
     spec = CellSpec(**spec_dict)
     hit = cached_result(spec)
     if hit is not None:
@@ -168,6 +169,15 @@ def run_cell(spec_dict: dict) -> dict:
     tmp.replace(path)
     result['cached'] = False
     return result
+
+
+def use_shared_gain_cache() -> None:
+    """The banks' periodic Riccati solutions (the bulk of a bank's build) kept as files next to
+    the model cache: every Dask worker and every later run of the same bank reads them instead
+    of solving them again (riccati.set_disk_cache; the MMAE node does the same)."""
+    from hums_mmae.core import riccati
+
+    riccati.set_disk_cache(cache_dir())
 
 
 def build_models(setup_dict: dict) -> str:

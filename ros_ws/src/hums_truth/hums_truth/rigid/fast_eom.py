@@ -812,6 +812,15 @@ class _Chooser:
 _CHOOSER = _Chooser()
 
 
+def _blade_arrays(rotor, blade, nb):
+    """Per run and blade (nb, 2): mass per length, lag damping, pitch-link stiffness, pitch
+    damping (`blade`, else the rotor's own), and the trim loads (nb, 6), as the kernels take them."""
+    bp = blade or rotor.blade
+    return (_f64(bp['mass_per_length'], (nb, 2)), _f64(bp['lag_damping'], (nb, 2)),
+            _f64(bp['pitch_link_stiffness'], (nb, 2)), _f64(bp['pitch_damping'], (nb, 2)),
+            _f64(rotor.trim_load, (nb, 6)))
+
+
 def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel=None):
     """ArticulatedRotor.evaluate computed by the numba kernel (same arguments and results)."""
     x = np.asarray(x, float)
@@ -821,12 +830,7 @@ def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel
     x = _f64(x, x.shape)
     t = _f64(t, (nb,))
     controls = _f64(controls, (nb, 4))
-    bp = blade or rotor.blade
-    mpl_b = _f64(bp['mass_per_length'], (nb, 2))
-    lag_c_b = _f64(bp['lag_damping'], (nb, 2))
-    k_link_b = _f64(bp['pitch_link_stiffness'], (nb, 2))
-    pitch_c_b = _f64(bp['pitch_damping'], (nb, 2))
-    trim_load = _f64(rotor.trim_load, (nb, 6))
+    mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load = _blade_arrays(rotor, blade, nb)
     lam_i, kx, ky = (_f64(v, (nb,)) for v in inflow(rotor, controls[:, 3]))
     has_w = w is not None
     w_arr = _f64(w, (nb, 12)) if has_w else np.zeros((1, 12))
@@ -891,12 +895,7 @@ def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, k
     n_t = t_s.shape[0]
     dt_s = _f64(dt, (n_t,))
     controls = _f64(controls, (nb, 4))
-    bp = blade or rotor.blade
-    mpl_b = _f64(bp['mass_per_length'], (nb, 2))
-    lag_c_b = _f64(bp['lag_damping'], (nb, 2))
-    k_link_b = _f64(bp['pitch_link_stiffness'], (nb, 2))
-    pitch_c_b = _f64(bp['pitch_damping'], (nb, 2))
-    trim_load = _f64(rotor.trim_load, (nb, 6))
+    mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load = _blade_arrays(rotor, blade, nb)
     has_w = noise is not None
     w = _f64(noise, (nb, n_t, 12)).reshape(nb * n_t, 12) if has_w else np.zeros((1, 12))
     par_s = (pack_parameters(rotor)[None] if par_per_sample is None

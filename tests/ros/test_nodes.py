@@ -116,7 +116,16 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
         if i % 16 == 0:
             ros.spin_for(0.004)
     ros.spin_until(lambda: len(probs) >= 5 * N and len(decs) >= 5, 30, "probabilities")
-    ros.spin_for(0.8)  # the tip stream is now silent: > sensor_timeout_s
+    last = {}
+
+    def tip_stale():  # the tip stream is now silent: it turns STALE once > sensor_timeout_s
+        for arr in diags:
+            for st in arr.status:
+                last[st.name] = st
+        st = last.get("hums_mmae: input tip")
+        return st is not None and diagnostics.level_of(st) == diagnostics.STALE
+
+    ros.spin_until(tip_stale, 10, "the silent tip stream reported STALE")
     assert len(probs) == 5 * N and len(decs) == 5
     P = np.array([list(m.probabilities) for m in probs])
     assert np.isfinite(P).all() and np.allclose(P.sum(axis=1), 1.0)
@@ -124,10 +133,6 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
     assert by_sample[10].channels_used == 5 and by_sample[20].channels_used == 5
     assert by_sample[11].channels_used == 6 and not by_sample[10].rejected
     assert decs[-1].final and decs[-1].identified_name == "baseline"
-    last = {}
-    for arr in diags:
-        for st in arr.status:
-            last[st.name] = st
     val = last["hums_mmae: input validation"]
     assert diagnostics.level_of(val) == diagnostics.WARN
     counts = {kv.key: kv.value for kv in val.values}

@@ -307,7 +307,9 @@ class SampleAligner:
         j = int(round(off))
         return base_k + j, abs(off - j)
 
-    def _update_silence(self, now):
+    def update_silence(self, now: float) -> None:
+        """Mark the streams with no message for ``timeout`` as silent (poll does this first;
+        the status report calls it too, so it never describes a silence it has not noticed)."""
         for s, t in self.last_seen.items():
             if t is not None and now - t > self.timeout:
                 self.silent.add(s)
@@ -316,7 +318,7 @@ class SampleAligner:
 
     def poll(self, now: float) -> list:
         """Samples that can be processed now, in stamp order."""
-        self._update_silence(now)
+        self.update_silence(now)
         out = []
         required = [s for s in self.streams if s not in self.silent]
         while self._order:

@@ -294,6 +294,7 @@ class MMAENode(Node):
 
     def _status(self):
         a, rates = self.aligner, self._input_rates()
+        a.update_silence(time.monotonic())
         for s in a.streams:
             vals = {"received [count]": a.received[s], "rate [Hz]": rates[s]}
             if s in a.silent:

@@ -5,6 +5,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -90,3 +91,16 @@ def test_bench_ros_smallest_ladders(domain_id, warm_models, tmp_path):
     # the flights are kept where asked: bag, logs and timing records for a closer look
     assert res["workdir"] == str(tmp_path)
     assert (tmp_path / "tip+hub+accel_1x_latency0" / "summaries" / "truth_timing.npy").exists()
+
+
+def test_bench_startup_parts():
+    """`hums bench --startup`'s pieces: `hums --help` timed as a process; a flight that cannot
+    start is an error in the record, not a crash or a number; the spread skips the missing."""
+    from hums_mmae.bench import startup
+
+    helps = startup.time_help(1)
+    assert len(helps) == 1 and 0 < helps[0] < 60
+    bad = startup.time_first_sample(Path("/nonexistent/dir/flight"), 999)  # out-of-range domain
+    assert bad["exit_code"] == 2 and "first_sample_s" not in bad and bad["error"]
+    s = startup._spread([1.0, None, 3.0])
+    assert s["n"] == 2 and s["median"] == 2.0 and startup._spread([None])["n"] == 0

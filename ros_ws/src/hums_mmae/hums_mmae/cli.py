@@ -311,6 +311,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='with --node: flights (0: none)')
     p.add_argument('--flight-runs', type=options.number(int, 1), default=20,
                    help='with --node: single runs per flight')
+    p.add_argument('--startup', action='store_true', help='instead: `hums --help` and `hums fly '
+                   '--runs 1` from the command to the first published sample (warm model cache), '
+                   'each several times')
     p.add_argument('--soak', type=options.POSITIVE, default=None, metavar='MINUTES',
                    help='instead: a MINUTES-long flight at 1x with every sensor; messages lost '
                    'per topic, RSS per node (start, end, slope), bag size and write rate, late '

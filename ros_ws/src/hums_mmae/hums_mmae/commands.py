@@ -331,6 +331,9 @@ def cmd_bench(args):
     elif getattr(args, 'node', False):
         from hums_mmae.bench.node import bench_node
         result = bench_node(flights=args.flights, flight_runs=args.flight_runs)
+    elif getattr(args, 'startup', False):
+        from hums_mmae.bench.startup import bench_startup
+        result = bench_startup()
     elif getattr(args, 'study_scaling', False):
         from hums_mmae.bench.main import bench_study_scaling
         result = bench_study_scaling()

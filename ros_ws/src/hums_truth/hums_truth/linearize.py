@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from .integrate import default_substeps, held_noise_sigma, rk4_interval, sample_interval
+from .integrate import default_substeps, held_noise_sigma, integrate, rk4_interval, sample_interval
 
 DISCRETIZATIONS = ('zoh', 'first_order', 'step_map')
 
@@ -146,3 +146,18 @@ def second_order(rotor, trim, lin: LinearRotorModel, phase: int):
     n = rotor.n_free
     f = lin.f[phase]
     return mass, -mass @ f[n:, n:], -mass @ f[n:, :n]
+
+
+def linearization_error(rotor, trim, phi, delta0, scale) -> float:
+    """How far the periodic linear model (E3) is from the nonlinear truth over one revolution:
+    max_k |x_nl,k - x*_k - x_lin,k| / max_k |x_nl,k - x*_k| for the initial deviation
+    ``delta0``, with x_lin,k+1 = Phi_k x_lin,k and the state weighted by ``scale`` (displacement,
+    rate / Omega). The rigid and elastic checks differ only in the perturbation and scale."""
+    n_ph = trim.samples_per_rev
+    states, _ = integrate(rotor, trim.orbit[:1] + delta0, trim.controls, n_ph, n_ph)
+    nonlinear = states[0] - trim.orbit
+    linear = np.empty_like(nonlinear)
+    linear[0] = delta0
+    for k in range(n_ph):
+        linear[k + 1] = phi[k] @ linear[k]
+    return float(np.max(np.abs((nonlinear - linear) * scale)) / np.max(np.abs(nonlinear * scale)))

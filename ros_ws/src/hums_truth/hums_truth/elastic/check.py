@@ -28,7 +28,8 @@ from scipy.linalg import solve_discrete_lyapunov
 from hums_sensors import SensorSet
 
 from ..harmonics import harmonic_amplitudes
-from ..integrate import integrate, sample_interval
+from ..integrate import sample_interval
+from ..linearize import linearization_error as relative_linearization_error
 from .beam import SOUTHWELL_TEXTBOOK, Mesh, cantilever_bending, cantilever_torsion, southwell_coefficient
 from .blade import BladeStructure
 from .hypotheses import check_hypothesis_mesh, linear_model, make_rotor, reference_output, trimmed_rotor
@@ -130,19 +131,14 @@ def output_scatter(lin) -> np.ndarray:
 
 
 def linearization_error(rotor, trim, lin, size: float) -> float:
-    """max |x_nl - x* - x_lin| / max |x_nl - x*| over one revolution for a perturbation of the
-    initial state of relative size `size` (scaled state: modal displacement, rate / Omega)."""
+    """The linear model's relative error over one revolution (linearize.linearization_error)
+    for a perturbation of the initial state of relative size ``size`` of the orbit's own
+    amplitudes (scaled state: modal displacement, rate / Omega), alternating in sign."""
     n_ph = trim.samples_per_rev
     scale = np.concatenate([np.ones(2 * rotor.n), np.full(2 * rotor.n, 1.0 / rotor.omega)])
     amp = np.maximum(np.abs(trim.orbit[:n_ph]).max(axis=0) * scale, 1e-3)
     delta0 = size * amp / scale * np.where(np.arange(amp.size) % 2 == 0, 1.0, -1.0)
-    states, _ = integrate(rotor, trim.orbit[:1] + delta0, trim.controls, n_ph, n_ph)
-    nonlinear = states[0] - trim.orbit
-    linear = np.empty_like(nonlinear)
-    linear[0] = delta0
-    for k in range(n_ph):
-        linear[k + 1] = lin.phi[k] @ linear[k]
-    return float(np.max(np.abs((nonlinear - linear) * scale)) / np.max(np.abs(nonlinear * scale)))
+    return relative_linearization_error(rotor, trim, lin.phi, delta0, scale)
 
 
 def truncation_check(ep: ElasticParams, samples_per_rev: int = 128, quick: bool = False,

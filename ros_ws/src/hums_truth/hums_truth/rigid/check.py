@@ -17,8 +17,8 @@ import numpy as np
 
 from hums_sensors import SensorSet
 
-from ..integrate import integrate
 from ..linearize import _jacobians, _steps, linearize
+from ..linearize import linearization_error as relative_linearization_error
 from .faults import FAULT_NAMES, Fault
 from .hypotheses import linear_model, trimmed_rotor
 from .rotor import FLAP, LAG, PITCH, ArticulatedRotor
@@ -153,21 +153,14 @@ def hub_locked_modes(params, fault, samples_per_rev: int = 128) -> list:
 
 
 def linearization_error(rotor, trim, lin, size: float) -> float:
-    """max_k |x_nl - x* - x_lin| / max_k |x_nl - x*| over one revolution, scaled state norm."""
-    n_ph = trim.samples_per_rev
+    """The linear model's relative error over one revolution (linearize.linearization_error)
+    for a perturbation of relative size ``size``: angles ``size``, hub and lag states scaled."""
     direction = np.zeros(rotor.n_x)
     for j, idx in enumerate(rotor.free):
         direction[j] = 1.0 if idx >= 6 else (0.01 if idx < 3 else 0.001)
     direction[[j for j, idx in enumerate(rotor.free) if idx in (8, 11)]] = 0.1
-    delta0 = size * direction
-    states, _ = integrate(rotor, trim.orbit[:1] + delta0, trim.controls, n_ph, n_ph)
-    nonlinear = states[0] - trim.orbit
-    linear = np.empty_like(nonlinear)
-    linear[0] = delta0
-    for k in range(n_ph):
-        linear[k + 1] = lin.phi[k] @ linear[k]
     scale = np.concatenate([np.ones(rotor.n_free), np.full(rotor.n_free, 1.0 / rotor.params.rotor_speed)])
-    return float(np.max(np.abs((nonlinear - linear) * scale)) / np.max(np.abs(nonlinear * scale)))
+    return relative_linearization_error(rotor, trim, lin.phi, size * direction, scale)
 
 
 def check_hypothesis(params, fault: Fault | None, samples_per_rev: int = 128) -> dict:

@@ -102,7 +102,8 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "sensor_timeout_s": max(0.5, 1.0 / max(o.rtf, 1e-3)),
         "summary_path": str(summaries / "mmae.json"),
         "timing_path": str(summaries / "mmae_timing.npy") if o.timing else ""},
-        _params_file("hums_mmae", "mmae.params.yaml"), 900)
+        _params_file("hums_mmae", "mmae.params.yaml"), 900,
+        params_module="hums_mmae.nodes.mmae_params")
     nodes["truth"] = NodeSpec("truth", "hums_truth.truth_node", {
         "fault": o.fault, "level": o.level, "faulty_blade": o.blade, "sensors": sensors, **noise,
         "samples_per_rev": o.samples_per_rev, "n_runs": n_runs, "seed": o.seed,
@@ -184,7 +185,7 @@ def check_parameters(nodes: dict) -> None:
     import importlib
 
     for spec in nodes.values():
-        mod = importlib.import_module(spec.module)
+        mod = importlib.import_module(spec.params_module or spec.module)
         values = {}
         if spec.params_file:
             node_name = getattr(mod, "NODE_NAME", spec.name)

@@ -232,3 +232,16 @@ def test_bank_dimension_errors(random_model, rng):
     bank.reset(2)
     with pytest.raises(DimensionError):
         bank.step(np.zeros((3, 2)))
+
+
+def test_gate_tail_is_scipy_chi2_survival_bit_for_bit():
+    from scipy import stats
+
+    from hums_mmae.core.bank import chi2_tail
+
+    x = np.concatenate([[0.0, 1e-300, np.inf], np.logspace(-6, 4, 4001)])
+    for dof in (1, 2, 3, 6, 11, 18, 40):
+        assert np.array_equal(chi2_tail(x, dof), stats.chi2.sf(x, dof)), dof
+    assert chi2_tail(-1e-15, 6) == 1.0  # a quadratic form rounded below zero
+    assert np.array_equal(chi2_tail(np.array([1.0, 2.0]), np.array([1, 3])),
+                          stats.chi2.sf([1.0, 2.0], [1, 3]))

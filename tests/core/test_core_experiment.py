@@ -31,6 +31,17 @@ def test_tails_are_accurate_for_tiny_probabilities():
     assert p_tail(200, 60, 1e-3) == pytest.approx(exact, rel=1e-10)
 
 
+def test_tails_are_scipy_binomial_survival_bit_for_bit():
+    from scipy import stats
+
+    n_total = np.arange(0, 501)[:, None]
+    n_threshold = np.arange(-1, 503)[None, :]
+    for p in (0.0, 1e-9, 1e-3, 0.05, 0.5, 0.9, 0.999, 1.0):
+        assert np.array_equal(p_tail(n_total, n_threshold, p),
+                              stats.binom.sf(n_threshold - 1, n_total, p)), p
+    assert isinstance(p_tail(5, 2, 0.1), float) and p_tail([3, 4], 2, [0.1, 0.2]).shape == (2,)
+
+
 def test_doc_curve_is_monotone_with_trivial_endpoints():
     curve = doc_curve(10, 0.1, 0.7)
     assert curve.n_threshold.tolist() == list(range(12))

@@ -29,13 +29,22 @@ import dataclasses
 import math
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from hums_mmae.core import riccati
 from hums_mmae.core.errors import DimensionError, ParameterError
 from hums_mmae.core.model import DiscreteModel
 
 LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+
+def chi2_tail(x, dof):
+    """P(chi2 with ``dof`` degrees of freedom > x) of the innovation gate: the function
+    scipy.stats.chi2.sf evaluates (special.chdtrc), without importing scipy.stats, which is
+    ~1 s of every node's start-up; a quadratic form rounded below 0 is 0."""
+    return special.chdtrc(dof, np.maximum(x, 0.0))
+
 
 REJECT_NONFINITE = 1  # the likelihood of some hypothesis would be NaN/Inf
 REJECT_GATE = 2  # every hypothesis finds the sample implausible (optional chi-square gate)
@@ -436,7 +445,7 @@ class FilterBank:
             return len(log_lik)
         bad = ~finite.all(axis=1)  # (T, runs)
         if self.gate is not None:
-            tail = stats.chi2.sf(np.nan_to_num(quad.min(axis=1), nan=np.inf), m)
+            tail = chi2_tail(np.nan_to_num(quad.min(axis=1), nan=np.inf), m)
             bad |= tail < self.gate
         bad = bad.any(axis=1)
         return int(np.argmax(bad)) if bad.any() else len(log_lik)
@@ -623,7 +632,7 @@ class FilterBank:
         rejected[measured & ~np.isfinite(log_lik).all(axis=1)] = REJECT_NONFINITE
         if self.gate is not None:
             n_present = np.maximum(present.sum(axis=1), 1)
-            tail = stats.chi2.sf(np.nan_to_num(quad.min(axis=1), nan=np.inf), n_present)
+            tail = chi2_tail(np.nan_to_num(quad.min(axis=1), nan=np.inf), n_present)
             rejected[measured & (rejected == 0) & (tail < self.gate)] = REJECT_GATE
         return rejected
 

@@ -1,8 +1,8 @@
 """Statistical experiment over N single runs with threshold n_D (docs/method.md section 6, E12/E13).
 
 n = number of the N runs that detected damage, binomial(N, p). "Damage" (H1) when n >= n_D.
-Both tails are evaluated with scipy.stats.binom.sf (regularised incomplete beta), which stays
-accurate for tail probabilities far below machine epsilon, unlike 1 - cdf.
+Both tails are the regularised incomplete beta function (scipy.special.betainc, what
+scipy.stats.binom.sf evaluates), accurate for tails far below machine epsilon, unlike 1 - cdf.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from hums_mmae.core.errors import ParameterError
 
@@ -44,7 +44,15 @@ def p_tail(n_total, n_threshold, p):
     p = np.asarray(p, dtype=float)
     if np.any(n_total < 0) or np.any((p < 0) | (p > 1) | ~np.isfinite(p)):
         raise ParameterError("p_tail needs N >= 0 and probabilities in [0, 1]")
-    return stats.binom.sf(n_threshold - 1, n_total, p)
+    # P(n >= n_D) = I_p(n_D, N - n_D + 1), the regularised incomplete beta function: what
+    # scipy.stats.binom.sf(n_D - 1, N, p) evaluates (bit for bit over N <= 500, tested), without
+    # importing scipy.stats (~1 s of the launcher's start-up, which designs the experiment)
+    n_total, n_threshold, p = np.broadcast_arrays(n_total, n_threshold, p)
+    inside = (n_threshold >= 1) & (n_threshold <= n_total)
+    a = np.where(inside, n_threshold, 1)
+    tail = special.betainc(a, np.where(inside, n_total - a + 1, 1), p)
+    out = np.where(n_threshold <= 0, 1.0, np.where(inside, tail, 0.0))
+    return out[()] if out.ndim == 0 else out
 
 
 @dataclasses.dataclass(frozen=True)

@@ -65,6 +65,9 @@ class NodeSpec:
     # +5: never preempts the latency path on wake-up, still gets its share of the CPU; for the
     # recorder and the ground station, whose deep RELIABLE queues absorb the delay)
     cpu_policy: str = "normal"
+    # the module with the node's PARAMS (and NODE_NAME) when it is not ``module`` itself: the
+    # launcher validates the parameters from it without importing the whole node (start-up)
+    params_module: str = ""
 
 
 CPU_POLICIES = ("normal", "background")

@@ -25,13 +25,16 @@ def test_sample_flight_analysis(tmp_path, warm_models):
     from hums_mmae.tools import analyze
 
     r = analyze.analyze(SAMPLE, tmp_path, plots=False)
-    # the shipped bag must have been recorded by the bank this code builds: a change of the
-    # rotor model, the filters or the bank set-up without regenerating the sample (command in
-    # bags/README.md) fails here, by name, and then on the replay difference
-    assert r["bank_fingerprint_recorded"] == r["bank_fingerprint"], (
-        "bags/sample_flight was recorded by another bank: regenerate it (bags/README.md)")
+    # the shipped bag must replay with the bank this code builds: a change of the rotor model,
+    # the filters or the bank set-up without regenerating the sample (command in
+    # bags/README.md) moves the probabilities far more than the tolerance and fails here. The
+    # fingerprint hashes the models' bytes, which differ in the last bits between machines
+    # (measured: 4.7e-10 in p between two hosts): then it is a note, not a failure
     assert r["samples_compared"] == r["samples_recorded_probabilities"] > 0
-    assert r["max_abs_prob_diff_stream"] <= analyze.REPLAY_TOLERANCE and not r["warnings"]
+    assert r["max_abs_prob_diff_stream"] <= analyze.REPLAY_TOLERANCE and not r["warnings"], (
+        "bags/sample_flight was recorded by another bank: regenerate it (bags/README.md)",
+        r["warnings"])
+    assert (r["bank_fingerprint_recorded"] == r["bank_fingerprint"]) == (not r["notes"])
     assert r["true_hypothesis"] == "lag_damper" and len(r["runs"]) == 3
     assert (tmp_path / "report.md").exists()
 

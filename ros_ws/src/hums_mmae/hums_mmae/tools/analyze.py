@@ -250,8 +250,16 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None) ->
     true_name = truth.get("fault") if truth.get("fault") not in (None, "none") else "baseline"
     recorded_fp = flight["mmae"].get("bank_fingerprint")
     current_fp = bank.fingerprint()
-    warnings = []
-    if stream_max is None or stream_max > REPLAY_TOLERANCE or recorded_fp != current_fp:
+    warnings, notes = [], []
+    if recorded_fp != current_fp and stream_max is not None and stream_max <= REPLAY_TOLERANCE:
+        # the fingerprint hashes the models' bytes: the same bank built on another machine
+        # (another BLAS kernel, another CPU) differs in the last bits and replays within the
+        # tolerance; that is reported, and only a replay outside the tolerance is a warning
+        notes.append(f"the bag was recorded by bank {recorded_fp or 'unknown'}, this code builds "
+                     f"{current_fp}, and the probabilities replay within {stream_max:.3g} "
+                     f"(<= {REPLAY_TOLERANCE:g}): the same bank, its models built with other "
+                     "floating-point rounding (another machine or build)")
+    if stream_max is None or stream_max > REPLAY_TOLERANCE:
         warnings.append(
             "the re-run does not reproduce the recorded probabilities: max |p_offline - "
             f"p_recorded| = {stream_max if stream_max is None else f'{stream_max:.3g}'} (bit-for-"
@@ -260,7 +268,7 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None) ->
             f"builds bank {current_fp}: regenerate the bag (bags/README.md) or analyze it with "
             "the code that recorded it")
     result = {
-        "warnings": warnings, "bank_fingerprint_recorded": recorded_fp,
+        "warnings": warnings, "notes": notes, "bank_fingerprint_recorded": recorded_fp,
         "bank_fingerprint": current_fp,
         "bag": str(info.path), "bag_complete": info.complete, "topics": info.counts,
         "true_case": truth.get("fault_label", "unknown"), "true_hypothesis": true_name,
@@ -387,6 +395,7 @@ def report_md(r: dict) -> str:
 
     lines = [f"# Flight analysis: {Path(r['bag']).name}", "",
              *[f"**WARNING: {w}**\n" for w in r.get("warnings", [])],
+             *[f"Note: {n}\n" for n in r.get("notes", [])],
              f"- bag: `{r['bag']}` ("
              + ("complete" if r["bag_complete"] else "cut off, read up to its last complete chunk")
              + ")",

@@ -118,10 +118,9 @@ def test_recorder_kill9_keeps_complete_chunks(ros, spawn, tmp_path):
 
 
 # one re-run: on the quiet machine 3 of 120 kill trials (2 of 56 with the shared-memory
-# transport, 1 of 64 UDP-loopback only) lost 1.6-2 s, not <= 0.25 s: the recorded messages are
-# contiguous from the first and stop ~1 s into the stream, i.e. the recorder stopped receiving
-# (or writing) for the rest of the 3 s, the rare deaf reader of docs/ros.md "Soak"; not found,
-# not hidden: two failures in a row still fail
+# transport, 1 of 64 UDP-loopback only) lost more than 0.25 s (1.58 s and 2.04 s printed): the
+# bag had nothing from the last 1.6-2 s of the stream; the rare deaf reader of docs/ros.md
+# "Soak" is the suspect. Not found, not hidden: two failures in a row still fail
 @pytest.mark.flaky(reruns=1)
 def test_recorder_kill9_loses_at_most_the_flush_period(ros, spawn, tmp_path):
     """Issue 16: with the default flush_period_s (0.25 s) a kill -9 lost 0.37 s. Messages stream

@@ -4,17 +4,25 @@ published before its subscribers can receive it), until everything published is 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+
+
+class StartupInterrupted(Exception):
+    """SIGINT / SIGTERM arrived while a node waited for its peers at start-up (e.g. the
+    launcher died): the node exits 0 at once instead of waiting out its discovery timeout."""
 
 
 def wait_for_matched(node, executor, checks: Sequence[tuple], timeout_s: float,
-                     what: str = "") -> bool:
+                     what: str = "", stop: Callable[[], bool] | None = None) -> bool:
     """Spin until every (publisher_or_subscription, n) has at least n matched endpoints.
 
-    Returns True when matched, False on timeout (the caller decides whether that is fatal).
+    Returns True when matched, False on timeout (the caller decides whether that is fatal);
+    raises StartupInterrupted as soon as ``stop()`` is true (a shutdown was asked).
     """
     deadline = time.monotonic() + timeout_s
     while True:
+        if stop is not None and stop():
+            raise StartupInterrupted(f"stop requested while waiting for {what or 'endpoints'}")
         ok = True
         for ent, n in checks:
             count = (ent.get_subscription_count() if hasattr(ent, "get_subscription_count")

@@ -9,6 +9,7 @@ import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from .discovery import StartupInterrupted
 from .environment import ensure_ros_env
 from .parameters import ParameterError
 
@@ -69,6 +70,8 @@ def run_node(node_type: Callable[..., Any], argv: Sequence[str] | None = None,
         name = getattr(node_type, "node_name", node_type.__name__)
         try:
             node = node_type(shutdown, executor)
+        except StartupInterrupted:  # SIGINT / SIGTERM during start-up: an orderly stop
+            return 0
         except (ParameterError, ValueError) as e:
             print(f"[{name}] parameter error: {e}", file=sys.stderr, flush=True)
             return 2

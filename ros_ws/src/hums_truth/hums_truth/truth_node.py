@@ -111,6 +111,7 @@ class TruthNode(Node):
 
     def __init__(self, shutdown=None, executor=None):
         super().__init__(NODE_NAME)
+        self._stop = shutdown.requested.is_set if shutdown is not None else None
         self.shutdown = shutdown
         p = self.p = parameters.declare_params(self, PARAMS)
         self.sensors = sensor_set(p)
@@ -160,7 +161,13 @@ class TruthNode(Node):
         if n <= 0:
             return
         pubs = [(pub, n) for pub in [*self.pubs.values(), self.tacho_pub]]
-        if not discovery.wait_for_matched(self, executor, pubs, timeout, "sensor subscribers"):
+        try:
+            matched = discovery.wait_for_matched(self, executor, pubs, timeout,
+                                                 "sensor subscribers", stop=self._stop)
+        except discovery.StartupInterrupted:
+            self.source.close()  # the simulation worker goes with the node
+            raise
+        if not matched:
             self.source.close()
             raise RuntimeError(f"discovery: the sensor topics did not reach {n} subscribers "
                                f"within {timeout} s")

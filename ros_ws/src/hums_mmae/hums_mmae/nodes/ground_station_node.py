@@ -85,6 +85,7 @@ class GroundStationNode(Node):
 
     def __init__(self, shutdown=None, executor=None):
         super().__init__(NODE_NAME)
+        self._stop = shutdown.requested.is_set if shutdown is not None else None
         p = self.p = parameters.declare_params(self, PARAMS)
         design = design_from_params(p)
         try:
@@ -103,7 +104,7 @@ class GroundStationNode(Node):
         if p["min_subscribers"] > 0 and not discovery.wait_for_matched(
                 self, executor, [(self.pub, p["min_subscribers"]),
                                  (self.diag.pub, p["min_subscribers"])],
-                p["discovery_timeout_s"], "verdict subscribers"):
+                p["discovery_timeout_s"], "verdict subscribers", stop=self._stop):
             raise RuntimeError(f"discovery: the verdict topic did not reach "
                                f"{p['min_subscribers']} subscribers within "
                                f"{p['discovery_timeout_s']} s")

@@ -65,6 +65,7 @@ class MMAENode(Node):
 
     def __init__(self, shutdown=None, executor=None):
         super().__init__(NODE_NAME)
+        self._stop = shutdown.requested.is_set if shutdown is not None else None
         self.p = parameters.declare_params(self, PARAMS)
         self._build_bank()
         self._make_outputs()
@@ -145,7 +146,8 @@ class MMAENode(Node):
         if n <= 0:
             return
         pubs = [(self.prob_pub, n), (self.dec_pub, n), (self.diag.pub, n)]
-        if not discovery.wait_for_matched(self, executor, pubs, timeout, "MMAE output subscribers"):
+        if not discovery.wait_for_matched(self, executor, pubs, timeout, "MMAE output subscribers",
+                                          stop=self._stop):
             raise RuntimeError(f"discovery: the MMAE outputs did not reach {n} subscribers within "
                                f"{timeout} s")
 

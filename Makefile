@@ -8,7 +8,7 @@ setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	@.venv/bin/hums fly
+	@.venv/bin/hums fly --demo
 
 test: setup
 	@$(PY) -m pytest -q tests

@@ -12,7 +12,8 @@ pkg="$top/ros_ws/src/hums_interfaces"
 [ -x "$py" ] || { echo "[interfaces] no python in $venv (run scripts/setup.sh)" >&2; exit 1; }
 
 # 1. ament share files of the ament_python packages.  `pip install -e` installs no data_files,
-#    so package.xml, the ament index marker and config/ (and hums_mmae's launch/) are linked
+#    so package.xml, the ament index marker and config/ (and hums_mmae's launch/ and shipped
+#    calibrations/) are linked
 #    into the prefix, where environment.package_share finds them through the ament index; links
 #    keep an edited params file live without a re-install.
 for p in hums_runtime hums_sensors hums_truth hums_mmae; do
@@ -21,6 +22,7 @@ for p in hums_runtime hums_sensors hums_truth hums_mmae; do
   mkdir -p "$venv/share/$p" "$venv/share/ament_index/resource_index/packages"
   ln -sfn "$src/package.xml" "$venv/share/$p/package.xml"
   [ -d "$src/config" ] && ln -sfn "$src/config" "$venv/share/$p/config"
+  [ -d "$src/calibrations" ] && ln -sfn "$src/calibrations" "$venv/share/$p/calibrations"
   if [ "$p" = hums_mmae ] && [ -d "$top/ros_ws/launch" ]; then ln -sfn "$top/ros_ws/launch" "$venv/share/$p/launch"; fi
   : > "$venv/share/ament_index/resource_index/packages/$p"
 done

@@ -49,6 +49,7 @@ from hums_mmae.tools.launcher import Interrupted, Launcher, LaunchError, NodeDie
 # the flags of `hums fly` and of this script (add your own in main() below)
 from hums_mmae.tools.options import HumsParser
 from hums_mmae.tools.options import add_fly_arguments as add_arguments
+from hums_mmae.tools.options import with_demo
 from hums_runtime import environment, jsonio, parameters, system_topics
 from hums_runtime.cpu_latency import CpuLatencyRequest
 
@@ -67,6 +68,10 @@ def calibration_files(path: str) -> tuple[str, str]:
         return "", ""
     from hums_mmae.nodes import ground_station_store
 
+    try:
+        path = environment.resolve_package_uri(path)
+    except FileNotFoundError as e:
+        raise LaunchError(f"--calibration: {e}") from None
     if not ground_station_store.is_baseline_calibration(path):
         return "", path
     return path, path if ground_station_store.has_monte_carlo(path) else ""
@@ -88,7 +93,8 @@ def system(o, flight: Path, n_runs: int) -> dict:
     nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.nodes.ground_station_node", {
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
         "new_store": bool(getattr(o, "new_store", False)),
-        "calibration_file": gs_calibration, "p_fa": o.p_fa, "p_d": o.p_d,
+        "calibration_file": gs_calibration,
+        "calibration_fault": getattr(o, "design_fault", "") or "", "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
         "summary_path": str(summaries / "ground_station.json")},
@@ -107,6 +113,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
     nodes["truth"] = NodeSpec("truth", "hums_truth.truth_node", {
         "fault": o.fault, "level": o.level, "faulty_blade": o.blade, "sensors": sensors, **noise,
         "samples_per_rev": o.samples_per_rev, "n_runs": n_runs, "seed": o.seed,
+        "truth": getattr(o, "truth", "ideal"), "aircraft": getattr(o, "aircraft", 0),
         "real_time_factor": o.rtf, "min_subscribers": 2 if rec_on else 1,
         "mute_streams": list(o.mute) or [""],
         "summary_path": str(summaries / "truth.json"),
@@ -218,7 +225,8 @@ def _design_runs(o) -> tuple[int, int]:
 
     gs_calibration = calibration_files(o.calibration)[1]
     if gs_calibration:
-        p_fa, p_d, _ = ground_station_store.read_calibration(gs_calibration)
+        p_fa, p_d, _ = ground_station_store.read_calibration(gs_calibration,
+                                                             getattr(o, "design_fault", "") or "")
     else:
         p_fa, p_d = o.p_fa, o.p_d
     d = ground_station_store.make_design(p_fa, p_d, o.target_p_fa, o.target_p_d)
@@ -227,6 +235,7 @@ def _design_runs(o) -> tuple[int, int]:
 
 def fly(o, log=print) -> dict:
     """Run one flight; returns the result (also written to <flight>/flight.json)."""
+    o = with_demo(o)
     flight = Path(o.out) if o.out else (environment.data_dir() /
                                         datetime.now().strftime("flight_%Y%m%d_%H%M%S"))
     if flight.exists() and any(flight.iterdir()):
@@ -250,7 +259,8 @@ def fly(o, log=print) -> dict:
     result = {"flight_dir": str(flight), "bag": str(flight / "bag") if "recorder" in nodes else None,
               "domain_id": launcher.domain_id, "runs_planned": n_runs,
               "design": {"N": n_design, "n_D": nd}, "status": "starting",
-              "bank_calibration": nodes["mmae"].params["calibration_path"] or None}
+              "bank_calibration": nodes["mmae"].params["calibration_path"] or None,
+              "truth": {"fidelity": getattr(o, "truth", "ideal"), "aircraft": getattr(o, "aircraft", 0)}}
     watcher = None
     t0 = time.monotonic()
     error = None
@@ -262,9 +272,12 @@ def fly(o, log=print) -> dict:
             log(f"[fly] warning: CPU latency request not held: "
                 f"{result['cpu_latency_request']['reason']}")
     try:
+        truth_name = getattr(o, "truth", "ideal")
+        flown = "the ideal truth (the filters' own model)" if truth_name == "ideal" else \
+            f"the {truth_name} truth of aircraft {getattr(o, 'aircraft', 0)}"
         log(f"[fly] flight directory {flight} (ROS_DOMAIN_ID={launcher.domain_id}); "
-            f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {n_runs} runs at "
-            f"{o.rtf:g}x")
+            f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {flown}, "
+            f"{n_runs} runs at {o.rtf:g}x")
         # every node starts at once: their start-ups (imports, models, the bank) overlap, and
         # no data flows before its consumers are there, because each node waits for its own
         # subscribers (step 2): the truth for the MMAE node's and the recorder's inputs, which
@@ -321,7 +334,7 @@ def fly(o, log=print) -> dict:
         for name, p in launcher.procs.items():
             if p.code not in (0,):
                 raise NodeDied(name, p.code, p.tail())
-        undecided = undecided_runs(flight, watcher.decisions)
+        undecided = undecided_runs(flight, watcher.decisions, watcher.verdict)
         if result["status"] == "all runs flown" and undecided:
             # flown but not decided (e.g. inputs rejected): not a successful flight
             raise LaunchError(f"{undecided} of {truth_runs(flight)} flown runs got no final "
@@ -398,9 +411,14 @@ def stop_in_order(launcher, watcher) -> None:
         launcher.stop("recorder")
 
 
-def undecided_runs(flight: Path, decisions: list) -> int:
-    """Runs the truth flew that got no final decision."""
-    return max(0, truth_runs(flight) - sum(1 for d in decisions if d["final"]))
+def undecided_runs(flight: Path, decisions: list, verdict: dict | None = None) -> int:
+    """Runs the truth flew that got no final decision. The runs the ground station counted had
+    theirs too: in a short flight its verdict can reach the launcher before the last final
+    decisions do (two topics, no order between them), and the loop above stops on it."""
+    decided = sum(1 for d in decisions if d["final"])
+    if verdict:
+        decided = max(decided, verdict["runs_counted"])
+    return max(0, truth_runs(flight) - decided)
 
 
 def truth_runs(flight: Path) -> int:
@@ -441,10 +459,15 @@ def print_result(r: dict, out=sys.stdout) -> None:
     if v:
         print(f"VERDICT: {v['decision'].upper()} - {v['detections']} of {v['runs_counted']} runs "
               f"detected damage (N={v['N']}, n_D={v['n_D']}; design P_FA={v['design_P_FA']:.3g}, "
-              f"P_D={v['design_P_D']:.3g})", file=out)
+              f"P_D={v['design_P_D']:.3g})"
+              + (f"; last run identified {v['last_identified']}" if v.get("last_identified")
+                 else ""), file=out)
         print(f"design figures: single-run p_FA={v['single_run_p_fa']:.3g}, "
               f"p_D={v['single_run_p_d']:.3g} from {v.get('calibration') or 'the --p-fa / --p-d options'}",
               file=out)
+    t = r.get("truth") or {}
+    if t.get("fidelity", "ideal") != "ideal":
+        print(f"truth: {t['fidelity']}, aircraft {t['aircraft']} (not the filters' model)", file=out)
     if r.get("bank_calibration"):
         print(f"bank: calibrated baseline {r['bank_calibration']}", file=out)
     if r.get("bag"):

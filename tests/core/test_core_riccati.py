@@ -112,3 +112,22 @@ def test_undetectable_unstable_model_raises(random_model):
         riccati.periodic_solution(model, max_periods=50)
     with pytest.raises(ConvergenceError):
         FilterBank([model, model], max_periods=50)
+
+
+def test_doubling_gives_the_recursion_iterated_to_convergence(random_model, rng):
+    """The periodic solution (doubling of the one-period map) is the plain recursion of
+    riccati_step iterated period after period from p0 until it stops moving: slowly converging
+    models, an odd number of phases, correlated noise."""
+    for n_phases, stability in ((7, 0.995), (16, 0.98), (5, 0.9)):
+        model = random_model(rng, n_phases=n_phases, n=4, m=2, stability=stability)
+        sol = riccati.periodic_solution(model)
+        p = model.p0
+        for _ in range(20000):
+            start = p
+            for k in range(n_phases):
+                p = riccati.riccati_step(p, model.phi[k], model.h[k], model.qd[k], model.r[k],
+                                         model.s[k]).p_next
+            if np.abs(p - start).max() <= 1e-15 * np.abs(p).max():
+                break
+        np.testing.assert_allclose(sol.p_pred[0], p, rtol=1e-9, atol=1e-14 * np.abs(p).max())
+        assert sol.periods & (sol.periods - 1) == 0 and sol.rel_change <= riccati.RICCATI_RTOL

@@ -33,11 +33,12 @@ def test_runs_equal_simulate_truth_and_a_short_flight_is_all_simulated_before_it
     try:
         assert src.proc is not None and src.runs_ready == 3 and sorted(src._cache) == [0, 1, 2]
         runs = [src.get(r) for r in range(3)]
+        assert all(t is None for _, t in runs)   # the ideal truth: the nominal sample grid
     finally:
         src.close()
     ref = simulate_truth(params, None, TIP, n_runs=3, n_revs=2, seed=7)
     for r in range(3):
-        np.testing.assert_allclose(runs[r], ref.z[r], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(runs[r][0], ref.z[r], rtol=0, atol=1e-12)
     assert not src.proc.is_alive()
 
 
@@ -101,7 +102,7 @@ def test_read_ahead_is_bounded_on_an_endless_flight(params, monkeypatch):
         time.sleep(3.0)  # the worker would run far ahead without back-pressure
         assert len(src._cache) <= 2 * 2
         for r in range(6):
-            assert src.get(r).shape == (256, len(TIP.channels))
+            assert src.get(r)[0].shape == (256, len(TIP.channels))
     finally:
         src.close()
 
@@ -118,3 +119,23 @@ def test_a_dead_worker_is_a_clear_error_not_a_hang(params):
         assert time.monotonic() - t < 10
     finally:
         src.close()
+
+
+def test_a_realistic_truth_hands_over_each_runs_own_sample_times(params):
+    """A varying rotor speed: the runs (batch 0 here, the rest from the worker) are
+    simulate_truth's with the fidelity and aircraft, with their sample times."""
+    from hums_truth.fidelity import truth_spec
+
+    fid = truth_spec('realistic')
+    src = RunSource(params, None, TIP, flight(n_runs=3, aircraft=2), fid)
+    try:
+        runs = [src.get(r) for r in range(3)]
+    finally:
+        src.close()
+    ref = simulate_truth(params, None, TIP, n_runs=3, n_revs=2, seed=7, fidelity=fid, aircraft=2)
+    nominal = 2 * np.pi / (params.rotor_speed * 128)
+    assert src.dt_s == nominal
+    for r, (z, t) in enumerate(runs):
+        np.testing.assert_array_equal(z, ref.z[r])
+        np.testing.assert_array_equal(t, ref.t_run_s[r])
+        assert t[0] == 0.0 and 1e-5 < np.abs(np.diff(t) / nominal - 1).max() < 0.03

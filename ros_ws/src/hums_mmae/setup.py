@@ -15,6 +15,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        # the shipped calibration of `make demo` (package://hums_mmae/calibrations/...)
+        ('share/' + package_name + '/calibrations', glob('calibrations/*')),
         # the launch script (launch/ links to ros_ws/launch), found by hums_mmae.tools.fly
         ('share/' + package_name + '/launch', glob('launch/*.py')),
         # `hums` on PATH in a sourced overlay: runs lib/hums_mmae/hums (the console script)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hums_mmae.study.case_names import CASES
+from hums_mmae.study.case_names import CASE9_AIRCRAFT, CASE9_K, CASE9_RUNS, CASE9_SENSORS, CASES
 from hums_mmae.tools import options
 
 # the true faults a command accepts ('none' = undamaged); hums_truth.rigid.faults.FAULT_NAMES, checked
@@ -179,14 +179,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(command='cmd_study_cell')
 
     p = study.add_parser('calibrated', help='study case 9: the calibrated baseline on the '
-                         'realistic truth (case-3 bank, hub and accel): uncalibrated, calibrated '
+                         'realistic truth (case-3 bank, tip, hub and accel): uncalibrated, calibrated '
                          'on K = 1, 3, 10, 30 healthy runs, on another aircraft, at another damper '
                          'temperature, against the ideal truth; table, figure')
     p.add_argument('--out', default='out/study', help='output directory (case9.json, PNG)')
-    p.add_argument('--runs', type=int, default=30, help='runs per cell (default 30)')
-    p.add_argument('--sensors', default='hub,accel', help='sensor sets, comma separated')
-    p.add_argument('--aircraft', default='0,1', help='aircraft seeds, comma separated')
-    p.add_argument('--k', default='1,3,10,30', help='healthy calibration runs, comma separated')
+    p.add_argument('--runs', type=int, default=CASE9_RUNS,
+                   help='runs per cell (default %(default)s)')
+    p.add_argument('--sensors', default=','.join(CASE9_SENSORS),
+                   help='sensor sets, comma separated (default %(default)s)')
+    p.add_argument('--aircraft', default=','.join(map(str, CASE9_AIRCRAFT)),
+                   help='aircraft seeds, comma separated (default %(default)s)')
+    p.add_argument('--k', default=','.join(map(str, CASE9_K)),
+                   help='healthy calibration runs, comma separated (default %(default)s)')
     p.add_argument('--budget-s', type=float, default=None,
                    help='stop starting cells after this many seconds; the rest are listed')
     p.add_argument('--json', action='store_true', help='print the result as JSON')

@@ -172,6 +172,21 @@ def clean_stale_shm(shm_dir: str = "/dev/shm") -> dict:
     return out
 
 
+def resolve_package_uri(text: str) -> str:
+    """``package://<pkg>/<path>`` (the ROS resource URL) -> the file in that package's share
+    directory (package_share: the ament index, then the source package); any other text is
+    returned as it is. A URI whose file is not there raises FileNotFoundError naming it."""
+    if not text.startswith("package://"):
+        return text
+    pkg, _, rel = text[len("package://"):].partition("/")
+    if not pkg or not rel:
+        raise FileNotFoundError(f"{text!r}: a package URI is package://<package>/<path>")
+    path = package_share(pkg) / rel
+    if not path.is_file():
+        raise FileNotFoundError(f"{text!r}: no file {path}")
+    return str(path)
+
+
 def params_file_path(pkg: str, name: str) -> Path:
     """A package's params file: <share>/config/<name> (package_share: ament index, then source)."""
     return package_share(pkg) / "config" / name

@@ -30,6 +30,10 @@ hums_truth:
     seed: 0
     # blade-to-blade parameter scatter (fraction) [0..0.2]
     scatter: 0.0
+    # truth fidelity: ideal (the filters' own model), realistic (every effect) or effect names, comma separated (magnitudes: truth_fidelity in the rotor parameters, docs/rotor.md) [ideal, realistic or of dynamic_inflow, tolerances, damper_temperature, rotor_speed, turbulence, sensors, flight_condition, severity_spread]
+    truth: "ideal"
+    # seed of the as-built aircraft a non-ideal truth flies (tolerances, sensor calibration, flight conditions) [>= 0]
+    aircraft: 0
     # 1 = paced by the wall clock, larger = faster [0.01..1000]
     real_time_factor: 1.0
     # runs simulated per batch, ahead of publishing [1..200]

@@ -29,6 +29,7 @@ Why it is arranged like this (1x, all sensors, 2 cores, measured with ``hums ben
 
 from __future__ import annotations
 
+import math
 import os
 import queue
 import threading
@@ -41,8 +42,12 @@ READ_AHEAD_BYTES = 64 * 2**20  # runs held in memory ahead of publishing (~700 r
 IDLE_MAX_CPU_FRACTION = 0.1  # "auto": SCHED_IDLE when the simulation needs at most this much CPU
 
 
-def simulate_batch(params, fault, sensors, p, r0):
-    """Runs r0 .. r0 + batch_runs - 1 (fewer at the end of a finite flight) -> (r0, z, dt_s)."""
+def simulate_batch(params, fault, sensors, p, r0, fidelity=None):
+    """Runs r0 .. r0 + batch_runs - 1 (fewer at the end of a finite flight) -> (r0, z, t, dt_s).
+
+    t: (runs, samples) each run's sample times from its first tacho pulse [s] when they differ
+    from the nominal grid k dt (a realistic truth's varying rotor speed), else None. fidelity:
+    the truth's (hums_truth.fidelity; None = ideal), flown on aircraft ``p["aircraft"]``."""
     from hums_truth.rigid.truth import simulate_truth
 
     n = p["batch_runs"]
@@ -50,17 +55,21 @@ def simulate_batch(params, fault, sensors, p, r0):
         n = min(n, p["n_runs"] - r0)
     rec = simulate_truth(params, fault, sensors, n_runs=n, n_revs=p["revs_per_run"],
                          samples_per_rev=p["samples_per_rev"], seed=p["seed"], first_run=r0,
-                         scatter=p["scatter"])
-    return r0, rec.z, float(rec.t_s[1] - rec.t_s[0])
+                         scatter=p["scatter"], fidelity=fidelity, aircraft=p.get("aircraft", 0))
+    if rec.t_run_s is None:
+        return r0, rec.z, None, float(rec.t_s[1] - rec.t_s[0])
+    # the nominal sample interval 2 pi / (Omega N): the runs' own intervals vary about it
+    return r0, rec.z, rec.t_run_s, 2 * math.pi / (params.rotor_speed * p["samples_per_rev"])
 
 
-def warm_up(params, fault, sensors, p) -> None:
+def warm_up(params, fault, sensors, p, fidelity=None) -> None:
     """One revolution of one run: loads the trim and the compiled integrator, so that the first
     batch's CPU time measures the simulation alone (the first call costs ~0.5 s more)."""
     from hums_truth.rigid.truth import simulate_truth
 
     simulate_truth(params, fault, sensors, n_runs=1, n_revs=1, samples_per_rev=p["samples_per_rev"],
-                   seed=p["seed"], scatter=p["scatter"])
+                   seed=p["seed"], scatter=p["scatter"], fidelity=fidelity,
+                   aircraft=p.get("aircraft", 0))
 
 
 def in_flight_policy(priority: str, batch_cpu_s: float, batch_flight_s: float) -> str:
@@ -70,7 +79,7 @@ def in_flight_policy(priority: str, batch_cpu_s: float, batch_flight_s: float) -
     return "idle" if batch_cpu_s <= IDLE_MAX_CPU_FRACTION * batch_flight_s else "batch"
 
 
-def _worker(params, fault, sensors, p, r0, q, stop, priority):
+def _worker(params, fault, sensors, p, r0, q, stop, priority, fidelity):
     """Simulation process: its first batch at normal priority (before the flight), then batches
     ahead of the publisher as an idle or batch job."""
     parent = os.getppid()
@@ -89,14 +98,14 @@ def _worker(params, fault, sensors, p, r0, q, stop, priority):
 
     first = True
     try:
-        warm_up(params, fault, sensors, p)
+        warm_up(params, fault, sensors, p, fidelity)
         while not stop.is_set() and not orphaned() and not (p["n_runs"] and r0 >= p["n_runs"]):
             cpu = time.process_time()
-            item = simulate_batch(params, fault, sensors, p, r0)
+            item = simulate_batch(params, fault, sensors, p, r0, fidelity)
             if first:  # before its first put: the pipe's feeder thread inherits the policy
                 first = False
                 cpu = time.process_time() - cpu
-                flight_s = (item[1].shape[0] * item[1].shape[1] * item[2]
+                flight_s = (item[1].shape[0] * item[1].shape[1] * item[3]
                             / p["real_time_factor"])
                 if in_flight_policy(priority, cpu, flight_s) == "idle":
                     if not run_as_idle_job():
@@ -113,19 +122,21 @@ def _worker(params, fault, sensors, p, r0, q, stop, priority):
         while not stop.is_set() and not orphaned():  # all runs simulated: exit with the flight
             stop.wait(0.5)
     except Exception as e:  # noqa: BLE001 - reported by the publisher
-        q.put(("error", repr(e), 0.0))
+        q.put(("error", repr(e), None, 0.0))
     if orphaned() or stop.is_set():
         q.cancel_join_thread()  # nobody reads any more: do not block at exit on the pipe
 
 
 class RunSource:
-    """``get(r)`` -> z (R N, m) of run r (None once stopped). ``p``: the truth node's parameters
-    (batch_runs, n_runs, revs_per_run, samples_per_rev, seed, scatter, real_time_factor,
-    simulation_priority). Blocks until the worker's first batch is in, or every run of a flight
+    """``get(r)`` -> (z (R N, m), t (R N,) or None) of run r (None once stopped): its noisy
+    measurements and, when they are not the nominal grid k dt, its sample times from its first
+    tacho pulse [s]. ``p``: the truth node's parameters (batch_runs, n_runs, revs_per_run,
+    samples_per_rev, seed, scatter, aircraft, real_time_factor, simulation_priority);
+    ``fidelity``: the truth's (None = ideal). Blocks until the worker's first batch is in, or every run of a flight
     that fits in the read-ahead (see the module docstring); ``sim_s`` is the time batch 0 took
     here."""
 
-    def __init__(self, params, fault, sensors, p):
+    def __init__(self, params, fault, sensors, p, fidelity=None):
         import multiprocessing as mp
 
         self.p = p
@@ -141,12 +152,12 @@ class RunSource:
         if not (p["n_runs"] and n_batch >= p["n_runs"]):  # started first: its start-up overlaps
             self.proc = ctx.Process(target=_worker, daemon=True, name="truth-sim",  # batch 0
                                     args=(params, fault, sensors, p, n_batch, self.q, self.stop,
-                                          p["simulation_priority"]))
+                                          p["simulation_priority"], fidelity))
             self.proc.start()
         t = time.perf_counter()
-        r0, z, self.dt_s = simulate_batch(params, fault, sensors, p, 0)
+        r0, z, times, self.dt_s = simulate_batch(params, fault, sensors, p, 0, fidelity)
         self.sim_s = time.perf_counter() - t
-        self._cache.update({r0 + i: z[i] for i in range(z.shape[0])})
+        self._store(r0, z, times)
         self._rx = None
         if self.proc is not None:
             self._rx = threading.Thread(target=self._receive, daemon=True, name="truth-sim-rx")
@@ -168,7 +179,7 @@ class RunSource:
         """Receiver thread: batches from the pipe into memory, at most ``READ_AHEAD_BYTES`` (and
         one batch) ahead in hand: memory stays bounded on endless flights."""
         n_batch, n_runs = self.p["batch_runs"], self.p["n_runs"]
-        run_bytes = max(next(iter(self._cache.values())).nbytes, 1)
+        run_bytes = max(sum(a.nbytes for a in next(iter(self._cache.values())) if a is not None), 1)
         ahead = max(n_batch, READ_AHEAD_BYTES // run_bytes)
         gone_since = None
         while not self.stop.is_set():
@@ -176,7 +187,7 @@ class RunSource:
                 while len(self._cache) > ahead and not self.stop.is_set():
                     self._cond.wait(0.1)
             try:
-                r0, z, _ = self.q.get(timeout=0.1)
+                r0, z, times, _ = self.q.get(timeout=0.1)
             except queue.Empty:
                 if self.proc.is_alive():
                     continue
@@ -192,10 +203,14 @@ class RunSource:
                 if r0 == "error":
                     self._error = z
                 else:
-                    self._cache.update({r0 + i: z[i] for i in range(z.shape[0])})
+                    self._store(r0, z, times)
                 self._cond.notify_all()
             if r0 == "error" or (n_runs and r0 + z.shape[0] >= n_runs):
                 return  # failed, or the flight's last batch is in
+
+    def _store(self, r0, z, times) -> None:
+        self._cache.update({r0 + i: (z[i], None if times is None else times[i])
+                            for i in range(z.shape[0])})
 
     @property
     def runs_ready(self) -> int:
@@ -213,9 +228,9 @@ class RunSource:
                 if self._worker_gone or self.proc is None:
                     raise RuntimeError(f"truth simulation worker exited without run {r}")
                 self._cond.wait(0.1)
-            z = self._cache.pop(r)
+            run = self._cache.pop(r)
             self._cond.notify_all()  # room for the receiver's next batch
-            return z
+            return run
 
     def close(self):
         self.stop.set()

@@ -1,11 +1,16 @@
 """Truth node: flies the nonlinear rotor truth and publishes every sample on the sensor system_topics.
 
 A flight is a sequence of single runs of ``revs_per_run`` revolutions each; run r is
-``simulate_truth(..., seed=seed, first_run=r)`` (fresh noise per run, reproducible from the seed
-alone). Sample i of the flight (run r = i // (R N), k = i mod (R N)) is stamped
-``t0_ns + round(i * dt * 1e9)``, dt = 2 pi / (Omega N), and published at wall time
-``start + i * dt / real_time_factor``; the tacho pulse of every revolution goes out just before
-its phase-0 sample. Runs are simulated in batches ahead of the publishing thread
+``simulate_truth(..., seed=seed, first_run=r, fidelity=truth, aircraft=aircraft)`` (fresh noise
+per run, reproducible from the seed alone). With the ideal truth sample i of the flight (run
+r = i // (R N), k = i mod (R N)) is stamped ``t0_ns + round(i * dt * 1e9)``, dt = 2 pi / (Omega N),
+and published at wall time ``start + i * dt / real_time_factor``. With a truth whose rotor speed
+varies (``truth`` realistic or rotor_speed: governor droop and oscillation) the samples are at
+fixed azimuths, so their times are the run's own: run r starts where run r - 1's last
+revolution ends, and sample k is at that start plus its time from the run's first pulse. Either
+way the tacho pulse of every revolution goes out just before its phase-0 sample, stamped with the
+real pulse time and carrying that revolution's mean rotor speed; the MMAE node takes its phase
+from it (nodes/align.py). Runs are simulated in batches ahead of the publishing thread
 (``run_source.RunSource``: batch 0 here, the rest in a worker process).
 
 Topics: /hums/sensors/tip (JointState), /hums/sensors/hub (WrenchStamped),
@@ -24,6 +29,7 @@ import sys
 import threading
 import time
 
+import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -33,6 +39,7 @@ from hums_runtime.parameters import Param
 from hums_sensors import messages as sm
 from hums_sensors.sensors import sensor_set_from_params
 from hums_sensors.timing import SampleTimes
+from hums_truth.fidelity import EFFECTS, PRESETS
 from hums_truth.params import RotorParams
 from hums_truth.run_source import PRIORITIES, RunSource
 
@@ -61,6 +68,14 @@ PARAMS = (
           lambda v: v >= 0, ">= 0"),
     Param("scatter", 0.0, "blade-to-blade parameter scatter (fraction)",
           lambda v: 0.0 <= v <= 0.2, "0..0.2"),
+    Param("truth", "ideal", "truth fidelity: ideal (the filters' own model), realistic (every "
+          "effect) or effect names, comma separated (magnitudes: truth_fidelity in the rotor "
+          "parameters, docs/rotor.md)",
+          lambda v: v.strip() in PRESETS or (bool(v.strip()) and all(
+              e.strip() in EFFECTS for e in v.split(","))),
+          f"ideal, realistic or of {', '.join(EFFECTS)}"),
+    Param("aircraft", 0, "seed of the as-built aircraft a non-ideal truth flies (tolerances, "
+          "sensor calibration, flight conditions)", lambda v: v >= 0, ">= 0"),
     Param("real_time_factor", 1.0, "1 = paced by the wall clock, larger = faster",
           lambda v: 0.01 <= v <= 1000.0, "0.01..1000"),
     Param("batch_runs", 8, "runs simulated per batch, ahead of publishing",
@@ -96,6 +111,21 @@ PARAMS = (
 sensor_set = sensor_set_from_params   # shared by the truth and MMAE nodes
 
 
+def truth_fidelity(p):
+    """The ``truth`` parameter -> hums_truth.fidelity.Fidelity (magnitudes from the rotor
+    parameters); a bad name or a clash with ``scatter`` is a ParameterError naming it."""
+    from hums_truth.fidelity import FidelityError, truth_spec
+
+    try:
+        fidelity = truth_spec(p["truth"], p["rotor_params_path"] or None)
+    except FidelityError as e:
+        raise parameters.ParameterError(f"parameter 'truth': {e}") from None
+    if not fidelity.ideal and p["scatter"] > 0:
+        raise parameters.ParameterError("parameters 'truth' and 'scatter': blade scatter is the "
+                                        "ideal truth's; a realistic truth has its tolerances")
+    return fidelity
+
+
 def true_fault(p):
     from hums_truth.rigid.faults import Fault
 
@@ -117,6 +147,7 @@ class TruthNode(Node):
         self.sensors = sensor_set(p)
         self.fault = true_fault(p)
         self.rotor_params = RotorParams.load(p["rotor_params_path"] or None)
+        self.fidelity = truth_fidelity(p)
         self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
         self.muted = {s for s in p["mute_streams"] if s}
         self.exit_code = 0
@@ -128,11 +159,13 @@ class TruthNode(Node):
             if p["timing_path"] else None
         self.sample = 0
         self.run = 0
+        self.run_start_s = 0.0  # flight time of the current run's first pulse (varying speed)
         self.partial_run = False  # the flight was stopped during a run
         self.done = threading.Event()
         self.failed = None
         t = time.perf_counter()
-        self.source = RunSource(self.rotor_params, self.fault, self.sensors, p)
+        self.source = RunSource(self.rotor_params, self.fault, self.sensors, p,
+                                None if self.fidelity.ideal else self.fidelity)
         self.get_logger().info(f"{self.source.runs_ready} runs simulated before the flight in "
                                f"{time.perf_counter() - t:.2f} s")
         self.dt_s = self.source.dt_s
@@ -197,6 +230,8 @@ class TruthNode(Node):
                 "units": list(self.sensors.units),
                 "samples_per_rev": p["samples_per_rev"], "revs_per_run": p["revs_per_run"],
                 "n_runs": p["n_runs"], "seed": p["seed"], "scatter": p["scatter"],
+                "truth_fidelity": self.fidelity.label, "aircraft": p["aircraft"],
+                "fidelity": None if self.fidelity.ideal else self.fidelity.as_dict(),
                 "real_time_factor": p["real_time_factor"], "t0_ns": self.t0_ns,
                 "dt_s": self.dt_s, "rotor_speed_rad_s": self.omega,
                 "mute_streams": sorted(self.muted), "mute_from_run": p["mute_from_run"]}
@@ -207,10 +242,11 @@ class TruthNode(Node):
         try:
             r = 0
             while not self.shutdown.requested.is_set() and (p["n_runs"] == 0 or r < p["n_runs"]):
-                z = self.source.get(r)
-                if z is None:
+                run = self.source.get(r)
+                if run is None:
                     break
-                if not self._fly_run(r, z, self.muted if r >= p["mute_from_run"] else set()):
+                z, t = run
+                if not self._fly_run(r, z, t, self.muted if r >= p["mute_from_run"] else set()):
                     self.partial_run = True  # stopped mid-run: not counted as a run flown
                     break
                 self.run = r = r + 1  # runs flown completely
@@ -220,16 +256,22 @@ class TruthNode(Node):
             self.source.stop.set()
             self.done.set()
 
-    def _fly_run(self, r: int, z, muted: set) -> bool:
+    def _fly_run(self, r: int, z, t, muted: set) -> bool:
         """One single run: every sample paced to its due wall time, the tacho at phase 0.
+        t: the run's sample times from its first pulse [s], None on the nominal grid.
         False if the flight was stopped before the run's last sample."""
         n_rev, rtf = self.p["samples_per_rev"], self.p["real_time_factor"]
         streams, timing = self.codec.streams, self.timing
+        if t is not None:  # each revolution's pulse-to-pulse period, the last to the run's end
+            t_end = t[-1] + (t[-1] - t[-2])
+            pulses = np.append(t[::n_rev], t_end)
+            speeds = 2 * math.pi / np.diff(pulses)
         for k in range(self.n_per_run):
             if self.shutdown.requested.is_set():
                 break
             i = r * self.n_per_run + k
-            due = self.wall0 + i * self.dt_s / rtf
+            t_i = i * self.dt_s if t is None else self.run_start_s + float(t[k])  # flight time
+            due = self.wall0 + t_i / rtf
             now = time.perf_counter()
             if due > now:
                 time.sleep(due - now)  # ~0.1 ms overshoot; no busy wait (2 cores)
@@ -238,9 +280,10 @@ class TruthNode(Node):
                 if lag > 0.5 * self.dt_s / rtf + 1e-3:
                     self.late += 1
                 self.late_max_s = max(self.late_max_s, lag)
-            stamp = self.t0_ns + round(i * self.dt_s * 1e9)
+            stamp = self.t0_ns + round(t_i * 1e9)
             if k % n_rev == 0 and "tacho" not in muted:
-                self._publish_tacho(stamp, r, k // n_rev, i)
+                self._publish_tacho(stamp, r, k // n_rev, i,
+                                    self.omega if t is None else float(speeds[k // n_rev]))
             zk = z[k]
             for s in streams:
                 if s.key in muted:
@@ -252,14 +295,17 @@ class TruthNode(Node):
                 timing.add(stamp, self.wall0_ns + round((due - self.wall0) * 1e9), time.time_ns())
             self.sample = i + 1
             self.last_publish = time.perf_counter()
+        if t is not None:
+            self.run_start_s += float(t_end)
         return not self.shutdown.requested.is_set() or self.sample == (r + 1) * self.n_per_run
 
-    def _publish_tacho(self, stamp: int, run: int, rev: int, sample_index: int) -> None:
+    def _publish_tacho(self, stamp: int, run: int, rev: int, sample_index: int,
+                       rotor_speed: float) -> None:
         revs_per_run = self.p["revs_per_run"]
         self.tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(
             stamp_ns=stamp, run=run, revolution=rev, revolution_count=run * revs_per_run + rev,
             sample_index=sample_index, samples_per_rev=self.p["samples_per_rev"],
-            revs_per_run=revs_per_run, rotor_speed_rad_s=self.omega)))
+            revs_per_run=revs_per_run, rotor_speed_rad_s=rotor_speed)))
         self.counts[system_topics.TACHO_TOPIC] += 1
 
     def _values(self):

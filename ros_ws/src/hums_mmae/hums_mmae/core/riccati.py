@@ -105,8 +105,8 @@ class PeriodicSolution:
     a_inv: np.ndarray  # (N, m, m)
     logdet_a: np.ndarray  # (N,)
     gain: np.ndarray  # (N, n, m) one-step predictor gain K_k
-    periods: int  # whole periods iterated from p0 until convergence
-    rel_change: float  # last max relative change of P_0^- over one period
+    periods: int  # whole periods from p0 the solution is the iterate of (a power of 2)
+    rel_change: float  # last max relative change of P_0^- (over the last doubling)
 
 
 _cache: collections.OrderedDict[tuple, PeriodicSolution] = collections.OrderedDict()
@@ -233,38 +233,90 @@ def pad_stack(models):
     return out
 
 
+def _phase_maps(arr):
+    """Each phase's one-step Riccati map in the form P -> A P (I + G P)^-1 A^T + Q (the
+    recursion above with the correlated noise taken out: A = phi - s r^-1 h, G = h^T r^-1 h,
+    Q = qd - s r^-1 s^T, the Schur complement of the joint noise covariance, PSD).
+    Arrays (J, N, n, n)."""
+    r_inv_h = np.linalg.solve(arr["r"], arr["h"])                  # (J, N, m, n)
+    a = arr["phi"] - arr["s"] @ r_inv_h
+    g = _sym(_t(arr["h"]) @ r_inv_h)
+    q = _sym(arr["qd"] - arr["s"] @ np.linalg.solve(arr["r"], _t(arr["s"])))
+    return a, g, q
+
+
+def _compose(first, second):
+    """The map `second` after `first`, again of the form P -> A P (I + G P)^-1 A^T + Q:
+        A = A2 (I + Q1 G2)^-1 A1,  G = G1 + A1^T G2 (I + Q1 G2)^-1 A1,
+        Q = Q2 + A2 Q1 (I + G2 Q1)^-1 A2^T
+    (the composition rule of the structure-preserving doubling algorithm; I + Q G has the
+    eigenvalues of I + Q^1/2 G Q^1/2 >= 1, so the solves are well posed)."""
+    a1, g1, q1 = first
+    a2, g2, q2 = second
+    eye = np.eye(a1.shape[-1])
+    w = np.linalg.solve(eye + q1 @ g2, a1)
+    v = np.linalg.solve(eye + g2 @ q1, _t(a2))
+    return a2 @ w, _sym(g1 + _t(a1) @ g2 @ w), _sym(q2 + a2 @ q1 @ v)
+
+
+def _apply(m, p):
+    """The map m at P: A P (I + G P)^-1 A^T + Q, with P (I + G P)^-1 = solve(I + P G, P)."""
+    a, g, q = m
+    x = np.linalg.solve(np.eye(p.shape[-1]) + p @ g, p)
+    return _sym(a @ _sym(x) @ _t(a) + q)
+
+
+def _period_map(maps):
+    """The one-period map f_{N-1} o ... o f_0, composed as a balanced tree (log2 N batched
+    levels instead of N sequential steps)."""
+    a, g, q = maps
+    while a.shape[1] > 1:
+        k = a.shape[1] // 2 * 2
+        pair = _compose((a[:, 0:k:2], g[:, 0:k:2], q[:, 0:k:2]),
+                        (a[:, 1:k:2], g[:, 1:k:2], q[:, 1:k:2]))
+        if k < a.shape[1]:        # an odd phase count: the last map waits for the next level
+            pair = tuple(np.concatenate([x, y[:, k:]], axis=1) for x, y in zip(pair, (a, g, q)))
+        a, g, q = pair
+    return a[:, 0], g[:, 0], q[:, 0]
+
+
 def _solve_batch(models, rtol, max_periods):
+    """P_0^- of every model by doubling: with M the one-period map, M^(2^j) is composed from
+    M^(2^(j-1)) (one composition), and M^(2^j)(p0) is exactly the recursion's iterate after
+    2^j whole periods from the model's p0. It stops when that iterate moved by at most rtol
+    (relative, max norm) over the last doubling: the error of the iterate is then below the
+    change (the convergence is quadratic in the number of doublings). The recursion itself
+    needs a period per step: ~100 periods of N steps for the lightly damped rotor filters,
+    where this takes log2 N + log2(periods) compositions."""
     arr = pad_stack(models)
     n_phases = models[0].n_phases
-    p = arr["p0"].copy()
+    p0 = arr["p0"]
+    power = _period_map(_phase_maps(arr))
+    p = _apply(power, p0)
+    periods = 1
     converged = np.zeros(len(models), dtype=bool)
-    prev_change = np.full(len(models), np.nan)
-    change = np.full(len(models), np.inf)
-    periods = 0
+    change = prev_change = np.full(len(models), np.inf)
     while not converged.all():
-        if periods >= max_periods:
+        if 2 * periods > max_periods:
             bad = [models[i].name for i in np.nonzero(~converged)[0]]
             raise ConvergenceError(
                 f"periodic Riccati solution of {bad} did not converge in {max_periods} periods "
-                f"(last max relative change of P_0 over one period: {change[~converged]}); "
-                f"the model may be undetectable or unstabilisable, or raise max_periods")
-        p_start = p
-        for k in range(n_phases):
-            p = riccati_step(p, arr["phi"][:, k], arr["h"][:, k], arr["qd"][:, k],
-                             arr["r"][:, k], arr["s"][:, k]).p_next
-        periods += 1
-        if not np.all(np.isfinite(p)):
+                f"(last max relative change of P_0 over {periods} periods: "
+                f"{change[~converged]}); the model may be undetectable or unstabilisable, or "
+                f"raise max_periods")
+        power = _compose(power, power)
+        periods *= 2
+        p_next = _apply(power, p0)
+        if not np.all(np.isfinite(p_next)):
             raise ConvergenceError(f"periodic Riccati recursion diverged (non-finite P) "
                                    f"after {periods} periods")
-        scale = np.abs(p).max(axis=(1, 2))
-        change = np.abs(p - p_start).max(axis=(1, 2)) / np.maximum(scale, 1e-300)
-        # Geometric tail estimate of the remaining error: change / (1 - rho), with the
-        # contraction rate rho estimated from successive changes and capped at 0.99.
-        rho = np.where(np.isfinite(prev_change) & (prev_change > 0),
-                       change / np.where(prev_change > 0, prev_change, 1.0), 0.99)
-        tail = change / (1.0 - np.clip(rho, 0.0, 0.99))
-        converged |= (change == 0.0) | (tail <= rtol)
+        scale = np.abs(p_next).max(axis=(1, 2))
+        change = np.abs(p_next - p).max(axis=(1, 2)) / np.maximum(scale, 1e-300)
+        # small *and* shrinking: a change below rtol while the previous one was about as small
+        # would be a mode converging too slowly to show over one doubling, not convergence
+        converged |= (change == 0.0) | ((change <= rtol) & (change <= 0.5 * prev_change))
         prev_change = change
+        p = p_next
     # One more period from the converged phase-0 covariance, storing every phase.
     per_phase = []
     for k in range(n_phases):

@@ -1,6 +1,6 @@
 """Study case 9 (`hums study calibrated`, issue 14): the calibrated baseline on the realistic truth.
 
-The case-3 bank with hub loads and accelerometers (tip, sigma 1e-3, in the full grid), realistic
+The case-3 bank with the tip response (sigma 1e-3), hub loads and accelerometers, realistic
 truth (every effect of docs/rotor.md, truth fidelity) on several aircraft. Per sensor set and
 aircraft, p_FA (undamaged truth), p_D and p_I (the four case-3 faults) of:
 - `ideal`: the ideal truth, uncalibrated: the matched-model reference;
@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from hums_mmae.core.calibration import DEFAULT_HARMONICS
+from hums_mmae.study.case_names import CASE9_AIRCRAFT, CASE9_K, CASE9_RUNS, CASE9_SENSORS
 from hums_truth.cache import cache_dir
 from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import _source_hash
@@ -32,10 +33,6 @@ CASE9_VERSION = 1
 CALIBRATION_RULE = 2   # in the keys of calibrations and calibrated cells (2: the noise fit keeps
                        # Q nominal when no Q scale whitens the innovations)
 TRUTHS = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
-CASE9_SENSORS = ('hub', 'accel')
-CASE9_AIRCRAFT = (0, 1)
-CASE9_K = (1, 3, 10, 30)
-CASE9_RUNS = 30                  # runs per cell (a reduced budget: the realistic truth is slow)
 CALIBRATION_SEED = 90_000        # + aircraft: the calibration flights' noise
 DRIFT_CAL_C, DRIFT_FLY_C, DRIFT_SPREAD_C = -15.0, 15.0, 5.0
 WITHIN_IDEAL = 0.05              # "come within 0.05 of the ideal" (issue 14)
@@ -243,6 +240,7 @@ def figure(summary, path, ks=CASE9_K) -> Path:
     for ax, title in ((axes[0], 'false-alarm probability $p_{FA}$ (undamaged truth)'),
                       (axes[1], 'identification probability $p_I$, mean of the 4 faults')):
         ax.set_xscale('log')
+        ax.set_xlim(min(ks) / 1.5, max(ks) * 1.5)   # also when no calibrated cell ran yet
         ax.set_xticks(ks, [str(k) for k in ks])
         ax.set_xlabel('healthy calibration runs K')
         ax.set_ylim(-0.03, 1.03)

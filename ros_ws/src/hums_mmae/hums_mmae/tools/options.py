@@ -76,11 +76,37 @@ FLY_DEFAULTS = {
     "hub_sigma": 1000.0, "accel_sigma_g": 0.007, "samples_per_rev": 128, "bank_level": 3,
     "hypotheses": "level", "rtf": 1.0, "runs": 0, "seed": 0, "p_fa": 0.05, "p_d": 0.9,
     "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
+    "truth": "ideal", "aircraft": 0,
 }
+# The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
+# (docs/rotor.md, truth fidelity: not the filters' model) flown with the calibration made for
+# that very aircraft from 30 of its healthy flights, which also carries the calibrated bank's
+# Monte-Carlo p_FA / p_D on it. The ground station sizes its N-of-n_D test for moisture: on this
+# aircraft the calibrated bank's healthy runs raise a false alarm in most runs, and moisture is
+# the one case-3 fault whose signature stands clear of that model error (docs/calibration.md).
+# The calibration is shipped (calibrations/README.md has the command that regenerates it;
+# tests/study/test_demo_calibration.py keeps it in step with the code).
+DEMO = {"sensors": ["hub"], "fault": "moisture", "truth": "realistic", "aircraft": 1,
+        "calibration": "package://hums_mmae/calibrations/demo_aircraft1_hub.json",
+        "design_fault": "moisture"}
+
+
+def with_demo(o):
+    """--demo: the DEMO options wherever the command line left the default."""
+    if getattr(o, "demo", False):
+        for key, value in DEMO.items():
+            if getattr(o, key, None) in (FLY_DEFAULTS.get(key), "", None):
+                setattr(o, key, value)
+    return o
 
 
 def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     d = FLY_DEFAULTS
+    p.add_argument("--demo", action="store_true",
+                   help="the README's main job (make demo): a realistic aircraft "
+                        f"({DEMO['truth']}, aircraft {DEMO['aircraft']}) flown with {DEMO['fault']} "
+                        f"on the {'+'.join(DEMO['sensors'])} sensors and the calibration shipped "
+                        "for that aircraft; options given explicitly still apply")
     p.add_argument("--fault", default=d["fault"],
                    choices=("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
                    help="true fault flown (default: %(default)s)")
@@ -106,6 +132,12 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="single runs to fly (0 = the N of the ground-station design)")
     p.add_argument("--seed", type=number(int, 0), default=d["seed"],
                    help="seed of the truth's noise (run r uses its own stream)")
+    p.add_argument("--truth", default=d["truth"],
+                   help="the truth flown: ideal (the filters' own model), realistic (every "
+                        "effect of docs/rotor.md, truth fidelity) or effect names, comma "
+                        "separated")
+    p.add_argument("--aircraft", type=number(int, 0), default=d["aircraft"],
+                   help="seed of the as-built aircraft a non-ideal truth flies")
     p.add_argument("--p-fa", type=number(float, 0, 1), default=d["p_fa"], help="single-run p_FA for the design")
     p.add_argument("--p-d", type=number(float, 0, 1), default=d["p_d"], help="single-run p_D for the design")
     p.add_argument("--target-p-fa", type=number(float, 0, 1, low_open=True),
@@ -116,7 +148,13 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="a `hums calibrate` file: the bank flies with the calibrated baseline "
                         "and, if the file has them, the ground station designs from its "
                         "Monte-Carlo p_FA / p_D; or a Monte-Carlo result JSON with the "
-                        "single-run p_FA / p_D (ground station only)")
+                        "single-run p_FA / p_D (ground station only). A path, or "
+                        "package://<package>/<path> for a shipped file")
+    p.add_argument("--design-fault", default="",
+                   choices=("", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
+                   help="with a --calibration carrying Monte-Carlo figures: the damaged cell whose "
+                        "p_D designs the experiment, i.e. the damage the N-of-n_D test is sized "
+                        "to detect (default: the smallest p_D of all damaged cells, conservative)")
     p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
     p.add_argument("--db", default="", help="ground-station SQLite store (default: in the flight "
                                             "directory, i.e. a fresh count per flight)")

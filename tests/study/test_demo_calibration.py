@@ -1,0 +1,77 @@
+"""The calibration shipped for `make demo` (hums fly --demo) stays in step with the code: it is
+found through the ament index, fits the demo's bank, sizes a feasible N-of-n_D test, and the
+command in calibrations/README.md regenerates it (same baseline, noise scales and Monte-Carlo
+figures)."""
+
+import json
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hums_mmae.core.bank_setup import BankSetup
+from hums_mmae.core.calibration import Calibration
+from hums_mmae.nodes import ground_station_store
+from hums_mmae.study.rigid import sensor_set
+from hums_mmae.tools.options import DEMO
+from hums_runtime import environment
+
+README = environment.package_share("hums_mmae") / "calibrations" / "README.md"
+
+
+def _shipped():
+    return environment.resolve_package_uri(DEMO["calibration"])
+
+
+def _regenerate_command() -> list:
+    line = next(x.strip() for x in README.read_text().splitlines()
+                if x.strip().startswith(".venv/bin/hums calibrate"))
+    return shlex.split(line)
+
+
+def test_the_shipped_calibration_fits_the_demo_bank_and_sizes_a_test():
+    path = _shipped()
+    cal = Calibration.load(path)
+    prov = cal.provenance
+    assert (prov["truth_fidelity"], prov["aircraft"]) == (DEMO["truth"], DEMO["aircraft"])
+    assert list(cal.sensors) == DEMO["sensors"]
+    BankSetup(sensor_set(",".join(DEMO["sensors"]), None), level=3,
+              calibration_path=path).calibration()   # raises if it is another bank's
+    p_fa, p_d, source = ground_station_store.read_calibration(path, DEMO["design_fault"])
+    assert "Monte Carlo of the calibrated bank" in source
+    d = ground_station_store.make_design(p_fa, p_d)
+    assert d.n_required * 0.93 < 60   # a demo of well under a minute of flight at 1x
+
+
+def test_a_package_uri_resolves_or_says_what_is_missing():
+    assert environment.resolve_package_uri("/some/file.json") == "/some/file.json"
+    with pytest.raises(FileNotFoundError, match="no file"):
+        environment.resolve_package_uri("package://hums_mmae/calibrations/none.json")
+    with pytest.raises(FileNotFoundError, match="package://<package>/<path>"):
+        environment.resolve_package_uri("package://hums_mmae")
+
+
+def test_the_readme_command_regenerates_the_shipped_calibration(tmp_path):
+    cmd = _regenerate_command()
+    out = cmd.index("--out")
+    cmd[out + 1] = str(tmp_path / "cal.json")
+    r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", *cmd[1:]], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    new, old = (json.loads(Path(p).read_text()) for p in (tmp_path / "cal.json", _shipped()))
+    hint = f"out of step with the code: regenerate it with\n    {' '.join(_regenerate_command())}"
+    for key in ("channels", "sensors", "samples_per_rev", "rotor_params_hash", "harmonics",
+                "outliers"):
+        assert new[key] == old[key], f"{key}: {hint}"
+    for key in ("baseline", "baseline_se", "nominal_baseline"):
+        np.testing.assert_allclose(np.asarray(new[key]), np.asarray(old[key]), rtol=1e-7,
+                                   atol=1e-9 * np.abs(np.asarray(old[key])).max(),
+                                   err_msg=f"{key}: {hint}")
+    for key in ("process_noise_scale", "measurement_noise_scale"):
+        assert new[key] == pytest.approx(old[key], rel=1e-7), f"{key}: {hint}"
+    cells = lambda d: {k: (v.get("p_fa"), v.get("p_d"), v.get("p_i"))  # noqa: E731
+                       for k, v in d["monte_carlo"]["cells"].items()}
+    assert cells(new) == cells(old), hint

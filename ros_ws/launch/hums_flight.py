@@ -47,9 +47,8 @@ from hums_mmae.tools import bagio
 from hums_mmae.tools.launcher import Interrupted, Launcher, LaunchError, NodeDied, NodeSpec
 
 # the flags of `hums fly` and of this script (add your own in main() below)
-from hums_mmae.tools.options import HumsParser
+from hums_mmae.tools.options import HumsParser, with_demo
 from hums_mmae.tools.options import add_fly_arguments as add_arguments
-from hums_mmae.tools.options import with_demo
 from hums_runtime import environment, jsonio, parameters, system_topics
 from hums_runtime.cpu_latency import CpuLatencyRequest
 

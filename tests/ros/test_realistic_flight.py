@@ -117,3 +117,35 @@ def test_the_demo_flies_the_realistic_aircraft_with_its_shipped_calibration(tmp_
         system_topics.TRUTH_CONFIG_TOPIC][0][1].data)
     assert (cfg["truth_fidelity"], cfg["aircraft"], cfg["fault"]) == (
         DEMO["truth"], DEMO["aircraft"], DEMO["fault"])
+
+
+def test_calibrating_from_a_recorded_realistic_flight_equals_the_simulated_calibration(
+        tmp_path, warm_models, domain_id):
+    """The operator workflow on a rotor that is not the model: fly healthy runs of the realistic
+    aircraft (recorded; its rotor speed varies), `hums calibrate` the bag. Flight run r is
+    simulate_truth's run r of the same seed, so the calibration from the bag (through the MMAE
+    node's aligner and the tacho) must be the one from the simulated runs."""
+    env = environment.localhost_env(domain_id)
+    flight = tmp_path / "healthy"
+    r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "fly", "--fault", "none",
+                        "--runs", "5", "--sensors", "hub", "--truth", "realistic",
+                        "--aircraft", str(AIRCRAFT), "--rtf", "5", "--fly-all", "--quiet",
+                        "--out", str(flight), "--domain-id", str(domain_id)], env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-4000:]
+    cals = {}
+    for name, source in (("bag", [str(flight)]),
+                         ("sim", ["--simulate", "--truth", "realistic", "--aircraft",
+                                  str(AIRCRAFT), "--runs", "5"])):
+        out = tmp_path / f"{name}.json"
+        c = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "calibrate", *source,
+                            "--sensors", "hub", "--out", str(out)], env=env,
+                           capture_output=True, text=True, timeout=600)
+        assert c.returncode == 0, c.stderr[-3000:]
+        cals[name] = json.loads(out.read_text())
+    assert cals["bag"]["provenance"]["runs_used"] == 5
+    scale = np.abs(np.asarray(cals["sim"]["baseline"])).max()
+    np.testing.assert_allclose(cals["bag"]["baseline"], cals["sim"]["baseline"], rtol=0,
+                               atol=1e-12 * scale)
+    assert cals["bag"]["measurement_noise_scale"] == pytest.approx(
+        cals["sim"]["measurement_noise_scale"], rel=1e-9)

@@ -9,8 +9,8 @@ import pytest
 
 from hums_mmae.cli import main
 
-CHANNEL_KEYS = {'model_error_over_sigma', 'vs_filter_over_sigma', 'signature_over_sigma',
-                'model_error_over_signature'}
+CHANNEL_KEYS = {'model_error_over_sigma', 'periodic_error_over_sigma', 'varying_error_over_sigma',
+                'vs_filter_over_sigma', 'signature_over_sigma', 'model_error_over_signature'}
 FAULTS = {'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture'}  # the case-3 bank
 
 
@@ -88,3 +88,17 @@ def test_cached_mismatch_is_reused_and_redrawn(tmp_path, monkeypatch):
     # another truth is another entry
     cached_model_mismatch('hub', 'ideal', runs=1, seed=1, out=tmp_path / 'a')
     assert len(list((tmp_path / 'cells').glob('mismatch-*.json'))) == 2
+
+
+def test_the_error_splits_into_a_periodic_and_a_run_to_run_part(mismatch):
+    """The periodic part (mean over runs and revolutions at each phase) and what varies from
+    run to run are orthogonal: their squares add up to the model error's. The realistic truth's
+    varying part is there (gusts, the rotor-speed oscillation, one flight condition per run);
+    the ideal truth has neither."""
+    for truth, r in mismatch.items():
+        for ch in r['channels'].values():
+            total = ch['model_error_over_sigma']
+            split = np.hypot(ch['periodic_error_over_sigma'], ch['varying_error_over_sigma'])
+            assert split == pytest.approx(total, rel=1e-9, abs=1e-12)
+    assert mismatch['ideal']['summary']['varying_error_over_sigma_max'] < 1e-6
+    assert mismatch['realistic']['summary']['varying_error_over_sigma_max'] > 0.3

@@ -9,6 +9,13 @@ the white held loads and without sensor noise (its effects, gusts included, stay
   fault signature     rms over a revolution of (y*_fault - y*_baseline): what the bank must see;
 both over the noise sigma, and the model error over each signature. Error/signature >= 1 on the
 channels that carry a fault means the model error alone looks like (or hides) that fault.
+The model error is also split in two:
+  periodic part       its mean over the runs and revolutions at each phase: the aircraft's fixed
+                      periodic difference from the model, what a calibrated baseline (TSA,
+                      docs/calibration.md) can learn and remove;
+  varying part        what is left: different from run to run (gusts, the rotor-speed
+                      oscillation's phase, the flight condition of each run, per-run damper
+                      temperature); no baseline removes it.
 """
 from __future__ import annotations
 
@@ -43,10 +50,18 @@ def model_mismatch(sensor_names: str, truth: str, *, aircraft=0, runs=4, out='ou
     rms = {name: np.sqrt(((rec.z_clean - y[phase][None]) ** 2).mean(axis=(0, 1))) for name, y in y0.items()}
     signature = {name: np.sqrt(((y - y0['baseline']) ** 2).mean(axis=0))
                  for name, y in y0.items() if name != 'baseline'}
+    error = rec.z_clean - y0['baseline'][phase][None]
+    n = samples_per_rev
+    periodic = error.reshape(error.shape[0], -1, n, error.shape[-1]).mean(axis=(0, 1))   # (N, m)
+    varying = error - periodic[phase][None]
+    periodic_rms = np.sqrt((periodic ** 2).mean(axis=0))
+    varying_rms = np.sqrt((varying ** 2).mean(axis=(0, 1)))
     channels = {}
     for c, ch in enumerate(sensors.channels):
         channels[ch] = {
             'model_error_over_sigma': float(rms['baseline'][c] / sigma[c]),
+            'periodic_error_over_sigma': float(periodic_rms[c] / sigma[c]),
+            'varying_error_over_sigma': float(varying_rms[c] / sigma[c]),
             'vs_filter_over_sigma': {n: float(r[c] / sigma[c]) for n, r in rms.items()},
             'signature_over_sigma': {n: float(s[c] / sigma[c]) for n, s in signature.items()},
             'model_error_over_signature': {n: float(rms['baseline'][c] / s[c]) if s[c] > 0 else None
@@ -60,6 +75,8 @@ def model_mismatch(sensor_names: str, truth: str, *, aircraft=0, runs=4, out='ou
             'runs': runs, 'noise_sigma': sensors.noise, 'channels': channels,
             'summary': {'model_error_over_sigma_max': float(ratio.max()),
                         'model_error_over_sigma_rms': float(np.sqrt((ratio ** 2).mean())),
+                        'periodic_error_over_sigma_max': float((periodic_rms / sigma).max()),
+                        'varying_error_over_sigma_max': float((varying_rms / sigma).max()),
                         'signature_over_sigma_max': {n: float((s / sigma).max())
                                                      for n, s in signature.items()}},
             'figure': str(figure)}

@@ -214,43 +214,68 @@ def runs_to_ideal(rows, ks=CASE9_K) -> dict:
 
 
 def figure(summary, path, ks=CASE9_K) -> Path:
-    """p_FA and mean p_I vs K (calibrated), with the uncalibrated and the ideal levels."""
+    """Per sensor set (a row): p_FA and mean p_I vs K (calibrated, one colour per aircraft), with
+    the ideal (dashed) and uncalibrated (dotted) levels; at K = max the fleet cell (square, the
+    calibration of another aircraft) and the damper-drift pair of aircraft 0 (triangles: up
+    calibrated and flown at -15 degC, down flown at +15 degC)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
     t = summary['table']
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
-    for i, (s, conds) in enumerate(sorted(t.items())):
-        for ac in sorted(conds.get('ideal', {})):
-            color = f'C{2 * i + int(ac)}'
-            lbl = f'{s}, aircraft {ac}'
-            for ax, get in ((axes[0], lambda c: c.get('p_fa')), (axes[1], _mean_pi)):
-                xs, ys = [], []
-                for k in ks:
-                    c = conds.get(f'K={k}', {}).get(ac)
-                    if c is not None and get(c) is not None:
-                        xs.append(k)
-                        ys.append(get(c))
-                ax.plot(xs, ys, 'o-', color=color, label=f'{lbl}: calibrated')
+    rows = [s for s in CASE9_SENSORS if s in t] + sorted(set(t) - set(CASE9_SENSORS))
+    fig, axes = plt.subplots(max(len(rows), 1), 2, figsize=(11, 2.9 * max(len(rows), 1) + 0.8),
+                             sharex=True, squeeze=False)
+    k_max = max(ks)
+    for row, s in enumerate(rows):
+        conds = t[s]
+        aircraft = sorted(conds.get('ideal', {}), key=int)
+        for col, get in ((0, lambda c: c.get('p_fa')), (1, _mean_pi)):
+            ax = axes[row, col]
+            for ac in aircraft:
+                color = f'C{int(ac) % 10}'
+                pts = [(k, get(conds[f'K={k}'][ac])) for k in ks
+                       if ac in conds.get(f'K={k}', {}) and get(conds[f'K={k}'][ac]) is not None]
+                if pts:
+                    ax.plot(*zip(*pts), 'o-', color=color)
                 for name, ls in (('ideal', '--'), ('uncalibrated', ':')):
                     c = conds.get(name, {}).get(ac)
                     if c is not None and get(c) is not None:
-                        ax.axhline(get(c), color=color, ls=ls, lw=1.2,
-                                   label=f'{lbl}: {name}')
-    for ax, title in ((axes[0], 'false-alarm probability $p_{FA}$ (undamaged truth)'),
-                      (axes[1], 'identification probability $p_I$, mean of the 4 faults')):
-        ax.set_xscale('log')
-        ax.set_xlim(min(ks) / 1.5, max(ks) * 1.5)   # also when no calibrated cell ran yet
-        ax.set_xticks(ks, [str(k) for k in ks])
-        ax.set_xlabel('healthy calibration runs K')
-        ax.set_ylim(-0.03, 1.03)
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3)
-    axes[1].legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
+                        ax.axhline(get(c), color=color, ls=ls, lw=1.2)
+                for label, c in conds.items():
+                    if label.startswith('fleet') and ac in c and get(c[ac]) is not None:
+                        ax.plot(k_max * 1.15, get(c[ac]), 's', color=color, mfc='none', ms=8)
+            for label, c in conds.items():
+                for a, cell in c.items():
+                    if label.startswith('drift') and get(cell) is not None:
+                        marker = '^' if 'and flown' in label else 'v'
+                        ax.plot(k_max * 1.3, get(cell), marker, color=f'C{int(a) % 10}', ms=8)
+            ax.set_xscale('log')
+            ax.set_xlim(min(ks) / 1.5, k_max * 1.6)   # also when no calibrated cell ran yet
+            ax.set_xticks(ks, [str(k) for k in ks])
+            ax.set_ylim(-0.03, 1.03)
+            ax.grid(alpha=0.3)
+            ax.set_title(f'{s}: ' + ('false-alarm probability $p_{FA}$ (undamaged truth)'
+                                     if col == 0 else
+                                     'identification probability $p_I$, mean of the 4 faults'),
+                         fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel('healthy calibration runs K (fleet, drift: K = %d)' % k_max)
+    n_ac = max((len(t[s].get('ideal', {})) for s in rows), default=0)
+    handles = [Line2D([], [], color=f'C{a}', marker='o', label=f'aircraft {a}: calibrated')
+               for a in range(n_ac)]
+    handles += [Line2D([], [], color='k', ls='--', label='ideal truth (matched model)'),
+                Line2D([], [], color='k', ls=':', label='realistic, uncalibrated'),
+                Line2D([], [], color='k', marker='s', mfc='none', ls='',
+                       label='fleet: calibrated on another aircraft'),
+                Line2D([], [], color='k', marker='^', ls='',
+                       label='aircraft 0, dampers at -15 degC in calibration and flight'),
+                Line2D([], [], color='k', marker='v', ls='',
+                       label='aircraft 0, calibrated at -15, flown at +15 degC')]
+    fig.legend(handles=handles, loc='lower center', ncol=4, fontsize=7.5, frameon=False)
     fig.suptitle(f"Case 9: calibrated baseline on the realistic truth, case-3 bank "
-                 f"({summary['runs_per_cell']} runs per cell; dashed: ideal truth, dotted: "
-                 "uncalibrated)", fontsize=10)
-    fig.tight_layout()
+                 f"({summary['runs_per_cell']} runs per cell)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -130,4 +130,4 @@ def test_doubling_gives_the_recursion_iterated_to_convergence(random_model, rng)
             if np.abs(p - start).max() <= 1e-15 * np.abs(p).max():
                 break
         np.testing.assert_allclose(sol.p_pred[0], p, rtol=1e-9, atol=1e-14 * np.abs(p).max())
-        assert sol.periods & (sol.periods - 1) == 0 and sol.rel_change <= riccati.RICCATI_RTOL
+        assert sol.rel_change <= riccati.RICCATI_RTOL

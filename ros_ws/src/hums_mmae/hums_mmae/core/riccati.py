@@ -105,8 +105,8 @@ class PeriodicSolution:
     a_inv: np.ndarray  # (N, m, m)
     logdet_a: np.ndarray  # (N,)
     gain: np.ndarray  # (N, n, m) one-step predictor gain K_k
-    periods: int  # whole periods from p0 the solution is the iterate of (a power of 2)
-    rel_change: float  # last max relative change of P_0^- (over the last doubling)
+    periods: int  # whole periods from p0 (doubled, then recursed) until convergence
+    rel_change: float  # last max relative change of P_0^- over one period
 
 
 _cache: collections.OrderedDict[tuple, PeriodicSolution] = collections.OrderedDict()
@@ -233,6 +233,10 @@ def pad_stack(models):
     return out
 
 
+DOUBLING_HANDOVER = 1e-9   # doubling hands over to the recursion at this relative change
+STALL_BELOW = 1e-6         # ... or where its moves stop shrinking below this (its rounding)
+
+
 def _phase_maps(arr):
     """Each phase's one-step Riccati map in the form P -> A P (I + G P)^-1 A^T + Q (the
     recursion above with the correlated noise taken out: A = phi - s r^-1 h, G = h^T r^-1 h,
@@ -280,30 +284,31 @@ def _period_map(maps):
     return a[:, 0], g[:, 0], q[:, 0]
 
 
-def _solve_batch(models, rtol, max_periods):
-    """P_0^- of every model by doubling: with M the one-period map, M^(2^j) is composed from
-    M^(2^(j-1)) (one composition), and M^(2^j)(p0) is exactly the recursion's iterate after
-    2^j whole periods from the model's p0. It stops when that iterate moved by at most rtol
-    (relative, max norm) over the last doubling: the error of the iterate is then below the
-    change (the convergence is quadratic in the number of doublings). The recursion itself
-    needs a period per step: ~100 periods of N steps for the lightly damped rotor filters,
-    where this takes log2 N + log2(periods) compositions."""
-    arr = pad_stack(models)
-    n_phases = models[0].n_phases
+def _not_converged(models, converged, max_periods, periods, change):
+    bad = [models[i].name for i in np.nonzero(~converged)[0]]
+    return ConvergenceError(
+        f"periodic Riccati solution of {bad} did not converge in {max_periods} periods "
+        f"(last max relative change of P_0 over {periods} periods: {change[~converged]}); the "
+        f"model may be undetectable or unstabilisable, or raise max_periods")
+
+
+def _doubling(models, arr, rtol, max_periods):
+    """P_0^- near convergence by doubling: with M the one-period map, M^(2^j) is composed from
+    M^(2^(j-1)) (one composition), and M^(2^j)(p0) is exactly the recursion's iterate after 2^j
+    whole periods from the model's p0. Convergence is quadratic in j. It hands over once the
+    last doubling moved P by at most max(rtol, DOUBLING_HANDOVER) (relative, max norm), or once
+    the moves stop shrinking below STALL_BELOW: the composed maps carry rounding errors of
+    their own (up to ~1e-10 relative measured on the case-3 banks), which the recursion, a
+    contraction, does not. Returns (P_0, periods)."""
     p0 = arr["p0"]
     power = _period_map(_phase_maps(arr))
     p = _apply(power, p0)
     periods = 1
-    converged = np.zeros(len(models), dtype=bool)
+    done = np.zeros(len(models), dtype=bool)
     change = prev_change = np.full(len(models), np.inf)
-    while not converged.all():
+    while not done.all():
         if 2 * periods > max_periods:
-            bad = [models[i].name for i in np.nonzero(~converged)[0]]
-            raise ConvergenceError(
-                f"periodic Riccati solution of {bad} did not converge in {max_periods} periods "
-                f"(last max relative change of P_0 over {periods} periods: "
-                f"{change[~converged]}); the model may be undetectable or unstabilisable, or "
-                f"raise max_periods")
+            raise _not_converged(models, done, max_periods, periods, change)
         power = _compose(power, power)
         periods *= 2
         p_next = _apply(power, p0)
@@ -312,11 +317,51 @@ def _solve_batch(models, rtol, max_periods):
                                    f"after {periods} periods")
         scale = np.abs(p_next).max(axis=(1, 2))
         change = np.abs(p_next - p).max(axis=(1, 2)) / np.maximum(scale, 1e-300)
-        # small *and* shrinking: a change below rtol while the previous one was about as small
-        # would be a mode converging too slowly to show over one doubling, not convergence
-        converged |= (change == 0.0) | ((change <= rtol) & (change <= 0.5 * prev_change))
+        done |= (change <= max(rtol, DOUBLING_HANDOVER)) | (
+            (change <= STALL_BELOW) & (change > 0.5 * prev_change))
         prev_change = change
         p = p_next
+    return p, periods
+
+
+def _recursion(models, arr, p, periods, rtol, max_periods):
+    """The recursion iterated period by period from P until the geometric-tail estimate of the
+    remaining change is below rtol (docs/mmae.md section 2). Returns (P_0, periods, change)."""
+    n_phases = models[0].n_phases
+    converged = np.zeros(len(models), dtype=bool)
+    prev_change = np.full(len(models), np.nan)
+    change = np.full(len(models), np.inf)
+    while not converged.all():
+        if periods >= max_periods:
+            raise _not_converged(models, converged, max_periods, periods, change)
+        p_start = p
+        for k in range(n_phases):
+            p = riccati_step(p, arr["phi"][:, k], arr["h"][:, k], arr["qd"][:, k],
+                             arr["r"][:, k], arr["s"][:, k]).p_next
+        periods += 1
+        if not np.all(np.isfinite(p)):
+            raise ConvergenceError(f"periodic Riccati recursion diverged (non-finite P) "
+                                   f"after {periods} periods")
+        scale = np.abs(p).max(axis=(1, 2))
+        change = np.abs(p - p_start).max(axis=(1, 2)) / np.maximum(scale, 1e-300)
+        # Geometric tail estimate of the remaining error: change / (1 - rho), with the
+        # contraction rate rho estimated from successive changes and capped at 0.99.
+        rho = np.where(np.isfinite(prev_change) & (prev_change > 0),
+                       change / np.where(prev_change > 0, prev_change, 1.0), 0.99)
+        tail = change / (1.0 - np.clip(rho, 0.0, 0.99))
+        converged |= (change == 0.0) | (tail <= rtol)
+        prev_change = change
+    return p, periods, change
+
+
+def _solve_batch(models, rtol, max_periods):
+    """Doubling to near the periodic solution (a few compositions instead of ~100-230 periods
+    of N steps for the lightly damped rotor filters), then the recursion's own periods from
+    there to its convergence test: a handful of periods from a start that close."""
+    arr = pad_stack(models)
+    n_phases = models[0].n_phases
+    p, periods = _doubling(models, arr, rtol, max_periods)
+    p, periods, change = _recursion(models, arr, p, periods, rtol, max_periods)
     # One more period from the converged phase-0 covariance, storing every phase.
     per_phase = []
     for k in range(n_phases):

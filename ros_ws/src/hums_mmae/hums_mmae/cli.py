@@ -306,6 +306,10 @@ def build_parser() -> argparse.ArgumentParser:
                    '150-run cell, side by side')
     p.add_argument('--scheduler', default=None, help='with --study: Dask scheduler (default local '
                    'cluster)')
+    p.add_argument('--study-out', default=None, metavar='DIR',
+                   help='with --study: keep the timed study in DIR (DIR/report: the report, '
+                        'DIR/cells: its cell cache) instead of a temporary directory; DIR must '
+                        'be new or empty, so the cells are still timed from an empty cache')
     p.add_argument('--study-scaling', action='store_true', help='instead: a few study cells on a '
                    'local Dask cluster of 1, then of 2 workers (and in-process): the speed-up')
     p.add_argument('--node', action='store_true', help='instead: the MMAE node\'s cost per '

@@ -55,10 +55,12 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
     }
 
 
-def bench_study(scheduler=None) -> dict:
+def bench_study(scheduler=None, keep_dir=None) -> dict:
     """Wall time of `hums study all` at the default settings with an empty cell cache (building
     the filter banks it needs is inside the timing, except the tip level-3 bank that the one-cell
-    timing warms first), and of one 150-run cell."""
+    timing warms first), and of one 150-run cell. keep_dir: the study's report and cells stay
+    there (a new or empty directory), else they go with a temporary one."""
+    import contextlib
     import tempfile
     from pathlib import Path
 
@@ -68,7 +70,15 @@ def bench_study(scheduler=None) -> dict:
     from hums_mmae.study.runner import run_cells
 
     settings = StudySettings()
-    with tempfile.TemporaryDirectory() as tmp:
+    if keep_dir is not None:
+        keep = Path(keep_dir)
+        if keep.exists() and any(keep.iterdir()):
+            raise ValueError(f'--study-out {keep}: not empty (the study must start from an empty '
+                             'cell cache)')
+        keep.mkdir(parents=True, exist_ok=True)
+    place = contextlib.nullcontext(str(keep)) if keep_dir is not None else \
+        tempfile.TemporaryDirectory()
+    with place as tmp:
         os.environ['HUMS_CELL_CACHE_DIR'] = str(Path(tmp) / 'warm')
         run_cells([CellSpec(sensors='tip', noise=1e-3, level=3, truth='pitch_link', runs=2,
                             min_runs=2)], 'local')
@@ -78,10 +88,11 @@ def bench_study(scheduler=None) -> dict:
                                    min_runs=150)], 'local')[0]
         t_cell = time.perf_counter() - t0
         t0 = time.perf_counter()
-        summary = run_study(Path(tmp) / 'out', tuple(CASES), scheduler, settings)
+        summary = run_study(Path(tmp) / 'report', tuple(CASES), scheduler, settings)
         t_study = time.perf_counter() - t0
         os.environ.pop('HUMS_CELL_CACHE_DIR')
     return {'study_s': t_study, 'cells': summary['cells'], 'one_cell_150_runs_s': t_cell,
+            'report': str(Path(keep_dir) / 'report') if keep_dir is not None else None,
             'one_cell_runs': cell['n_runs'], 'goal_study_s': '< 300', 'scheduler': scheduler or
             'local Dask cluster', 'cpus': os.cpu_count()}
 

@@ -260,7 +260,7 @@ def figure(summary, path, ks=CASE9_K) -> Path:
                                      'identification probability $p_I$, mean of the 4 faults'),
                          fontsize=9)
     for ax in axes[-1]:
-        ax.set_xlabel('healthy calibration runs K (fleet, drift: K = %d)' % k_max)
+        ax.set_xlabel(f'healthy calibration runs K (fleet, drift: K = {k_max})')
     n_ac = max((len(t[s].get('ideal', {})) for s in rows), default=0)
     handles = [Line2D([], [], color=f'C{a}', marker='o', label=f'aircraft {a}: calibrated')
                for a in range(n_ac)]

@@ -40,8 +40,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.stats import norm
@@ -215,7 +217,10 @@ class _MapCells:
         from hums_truth.cache import cache_dir
         from hums_truth.elastic.hypotheses import _source_hash
         text = json.dumps([_source_hash(), self._settings(a, x)], sort_keys=True, default=str)
-        folder = cache_dir() / 'detectability'
+        # beside the study's cells when their cache is redirected (hums bench --study times
+        # the whole study from an empty cache, these cells included)
+        folder = (Path(os.environ['HUMS_CELL_CACHE_DIR']) if os.environ.get('HUMS_CELL_CACHE_DIR')
+                  else cache_dir()) / 'detectability'
         folder.mkdir(parents=True, exist_ok=True)
         return folder / f'{hashlib.sha256(text.encode()).hexdigest()[:20]}.json'
 

@@ -95,7 +95,7 @@ def test_the_error_splits_into_a_periodic_and_a_run_to_run_part(mismatch):
     run to run are orthogonal: their squares add up to the model error's. The realistic truth's
     varying part is there (gusts, the rotor-speed oscillation, one flight condition per run);
     the ideal truth has neither."""
-    for truth, r in mismatch.items():
+    for r in mismatch.values():
         for ch in r['channels'].values():
             total = ch['model_error_over_sigma']
             split = np.hypot(ch['periodic_error_over_sigma'], ch['varying_error_over_sigma'])

@@ -24,6 +24,20 @@
         <transport_id>hums_udp_loopback</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
+      <!-- Discovery at start-up: the four nodes of a flight start at once, and a participant
+           that missed the others' first announcements found them only at the next periodic one
+           (Fast DDS default: every 3 s), so `hums fly` took 5.4-5.6 s to its first sample; with
+           announcements every 0.5 s (and 20 initial ones 100 ms apart) 2.8-3.1 s
+           (hums bench -startup, docs/ros.md). A few hundred bytes per participant on loopback. -->
+      <builtin>
+        <discovery_config>
+          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+          <initialAnnouncements>
+            <count>20</count>
+            <period><sec>0</sec><nanosec>100000000</nanosec></period>
+          </initialAnnouncements>
+        </discovery_config>
+      </builtin>
     </rtps>
   </participant>
   <!-- Reliable recovery in tens of ms instead of seconds: Fast DDS's default heartbeat period is

@@ -130,6 +130,21 @@ def test_verdicts_name_the_effects_that_break_a_sensor_set():
     text = '\n'.join(_case8_verdicts(c8))
     assert '**hub** (ideal p_FA 0.20): broken by turbulence (p_FA 0.90)' in text
     assert 'Within two standard errors of the ideal: sensors (p_FA 0.30)' in text
+    assert 'Faults masked (p_D below the ideal\'s by more than two standard errors): none.' in text
+
+
+def test_verdicts_name_the_faults_an_effect_masks():
+    """An effect can leave p_FA alone and hide a fault (the faulty rotor looks healthy): the
+    tolerances of the pitch links, the size of the case-3 pitch-link fault."""
+    from hums_mmae.study.report import _case8_verdicts
+    s = C.StudySettings(case8_runs=30)
+    have = {C.case8_key('hub', m, 0, t): _result(t, p) for m, t, p in (
+        ('ideal', 'none', 0.2), ('ideal', 'pitch_link', 1.0), ('ideal', 'lag_damper', 0.9),
+        ('tolerances', 'none', 0.1), ('tolerances', 'pitch_link', 0.1),
+        ('tolerances', 'lag_damper', 0.85))}
+    text = '\n'.join(_case8_verdicts(C.case8_summary(have, s)))
+    assert 'Within two standard errors of the ideal: tolerances (p_FA 0.10)' in text
+    assert "than two standard errors): tolerances: pitch_link 1.00 -> 0.10." in text
 
 
 def test_bad_truth_input_is_one_line_naming_it(capsys):

@@ -132,9 +132,38 @@ def _case8_md(c8: dict) -> list[str]:
     return lines
 
 
+def _below(ideal, cell, key) -> bool:
+    """cell[key] below ideal[key] by more than two standard errors of the difference."""
+    a, b = ideal.get(key), cell.get(key)
+    if a is None or b is None:
+        return False
+    se = (a * (1 - a) / ideal['runs'] + b * (1 - b) / cell['runs']) ** 0.5
+    return a - b > 2 * max(se, 1e-9)
+
+
+def _case8_masked(rows: dict) -> str:
+    """The faults an effect hides: their p_D below the ideal truth's by more than two standard
+    errors (a false-alarm count does not show them: the faulty rotor looks healthy)."""
+    plain = {r['truth_model']: r['cells'] for r in rows.values()
+             if r['aircraft'] == 0 and r['q_scale'] == 1.0 and r['r_scale'] == 1.0}
+    ideal = plain.get('ideal') or {}
+    out = []
+    for model, cells in plain.items():
+        if model == 'ideal':
+            continue
+        hidden = [f"{fault} {ideal[fault]['p_d']:.2f} -> {cell['p_d']:.2f}"
+                  for fault, cell in cells.items()
+                  if fault != 'none' and cell is not None and ideal.get(fault) is not None
+                  and _below(ideal[fault], cell, 'p_d')]
+        if hidden:
+            out.append(f"{model}: {', '.join(hidden)}")
+    return '; '.join(out) or 'none'
+
+
 def _case8_verdicts(c8: dict) -> list[str]:
     """Which effect breaks which sensor set: its p_FA above the ideal truth's by more than two
-    standard errors (of the difference), with its model error against noise and signatures."""
+    standard errors (of the difference), with its model error against noise and signatures;
+    and which faults it masks (their p_D below the ideal's by as much)."""
     lines = ['### Which effects break which sensor set', '']
     for sensors, rows in c8['sensors'].items():
         plain = {r['truth_model']: r['cells'].get('none') for r in rows.values()
@@ -159,7 +188,8 @@ def _case8_verdicts(c8: dict) -> list[str]:
             (broken if cell['p_fa'] - ideal['p_fa'] > 2 * max(se, 1e-9) else kept).append(text)
         lines.append(f"- **{sensors}** (ideal p_FA {ideal['p_fa']:.2f}): broken by "
                      f"{'; '.join(broken) or 'none'}. Within two standard errors of the ideal: "
-                     f"{'; '.join(kept) or 'none'}.")
+                     f"{'; '.join(kept) or 'none'}. Faults masked (p_D below the ideal's by more "
+                     f"than two standard errors): {_case8_masked(rows)}.")
     return lines + ['']
 
 

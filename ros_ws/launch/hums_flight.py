@@ -93,7 +93,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
         "new_store": bool(getattr(o, "new_store", False)),
         "calibration_file": gs_calibration,
-        "calibration_fault": getattr(o, "design_fault", "") or "", "p_fa": o.p_fa, "p_d": o.p_d,
+        "calibration_fault": o.design_fault, "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
         "summary_path": str(summaries / "ground_station.json")},
@@ -112,7 +112,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
     nodes["truth"] = NodeSpec("truth", "hums_truth.truth_node", {
         "fault": o.fault, "level": o.level, "faulty_blade": o.blade, "sensors": sensors, **noise,
         "samples_per_rev": o.samples_per_rev, "n_runs": n_runs, "seed": o.seed,
-        "truth": getattr(o, "truth", "ideal"), "aircraft": getattr(o, "aircraft", 0),
+        "truth": o.truth, "aircraft": o.aircraft,
         "real_time_factor": o.rtf, "min_subscribers": 2 if rec_on else 1,
         "mute_streams": list(o.mute) or [""],
         "summary_path": str(summaries / "truth.json"),
@@ -225,7 +225,7 @@ def _design_runs(o) -> tuple[int, int]:
     gs_calibration = calibration_files(o.calibration)[1]
     if gs_calibration:
         p_fa, p_d, _ = ground_station_store.read_calibration(gs_calibration,
-                                                             getattr(o, "design_fault", "") or "")
+                                                             o.design_fault)
     else:
         p_fa, p_d = o.p_fa, o.p_d
     d = ground_station_store.make_design(p_fa, p_d, o.target_p_fa, o.target_p_d)
@@ -259,7 +259,7 @@ def fly(o, log=print) -> dict:
               "domain_id": launcher.domain_id, "runs_planned": n_runs,
               "design": {"N": n_design, "n_D": nd}, "status": "starting",
               "bank_calibration": nodes["mmae"].params["calibration_path"] or None,
-              "truth": {"fidelity": getattr(o, "truth", "ideal"), "aircraft": getattr(o, "aircraft", 0)}}
+              "truth": {"fidelity": o.truth, "aircraft": o.aircraft}}
     watcher = None
     t0 = time.monotonic()
     error = None
@@ -271,9 +271,8 @@ def fly(o, log=print) -> dict:
             log(f"[fly] warning: CPU latency request not held: "
                 f"{result['cpu_latency_request']['reason']}")
     try:
-        truth_name = getattr(o, "truth", "ideal")
-        flown = "the ideal truth (the filters' own model)" if truth_name == "ideal" else \
-            f"the {truth_name} truth of aircraft {getattr(o, 'aircraft', 0)}"
+        flown = "the ideal truth (the filters' own model)" if o.truth == "ideal" else \
+            f"the {o.truth} truth of aircraft {o.aircraft}"
         log(f"[fly] flight directory {flight} (ROS_DOMAIN_ID={launcher.domain_id}); "
             f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {flown}, "
             f"{n_runs} runs at {o.rtf:g}x")

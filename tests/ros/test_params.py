@@ -48,6 +48,9 @@ def test_validation_errors_name_the_parameter():
         parameters.validate_params(spec, {"sensors": ["tip", "lidar"]})
     with pytest.raises(parameters.ParameterError, match="unknown parameter"):
         parameters.validate_params(spec, {"levle": 3})
+    with pytest.raises(parameters.ParameterError, match="'truth'"):
+        parameters.validate_params(spec, {"truth": "realistic,gusts"})
+    assert parameters.validate_params(spec, {"truth": "turbulence, rotor_speed"})["truth"]
     assert parameters.validate_params(spec, {"hub_sigma": 500})["hub_sigma"] == 500.0  # int -> float
 
 

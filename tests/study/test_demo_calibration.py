@@ -43,7 +43,9 @@ def test_the_shipped_calibration_fits_the_demo_bank_and_sizes_a_test():
     p_fa, p_d, source = ground_station_store.read_calibration(path, DEMO["design_fault"])
     assert "Monte Carlo of the calibrated bank" in source
     d = ground_station_store.make_design(p_fa, p_d)
-    assert d.n_required * 0.93 < 60   # a demo of well under a minute of flight at 1x
+    from hums_truth.params import RotorParams
+    run_s = 5 * 2 * np.pi / RotorParams.load(None).rotor_speed   # 5 revolutions a run
+    assert d.n_required * run_s < 60   # a demo of well under a minute of flight at 1x
 
 
 def test_a_package_uri_resolves_or_says_what_is_missing():

@@ -157,24 +157,36 @@ def load_fidelity(path: str | Path | None = None) -> Fidelity:
     return Fidelity(magnitudes, enabled)
 
 
-def truth_spec(spec: str | None, path: str | Path | None = None) -> Fidelity:
-    """`ideal`, `realistic` or comma-separated effect names -> the Fidelity (magnitudes from the
-    parameter file). None means the file's own `on` flags."""
-    base = load_fidelity(path)
-    if spec is None:
-        return base
+def truth_effects(spec: str) -> tuple:
+    """`ideal`, `realistic` or comma-separated effect names -> the effects it turns on (no file
+    read: cheap enough for a parameter check); FidelityError names a bad one."""
     if not isinstance(spec, str) or not spec.strip():
         raise FidelityError(f'truth {spec!r}: use ideal, realistic or effect names ({", ".join(EFFECTS)})')
     names = [s.strip() for s in spec.split(',') if s.strip()]
     if names == ['ideal']:
-        return base.with_effects(())
+        return ()
     if names == ['realistic']:
-        return base.with_effects(EFFECTS)
+        return EFFECTS
     unknown = [n for n in names if n not in EFFECTS]
     if unknown:
         raise FidelityError(f'truth {unknown[0]!r}: unknown effect; use ideal, realistic or '
                             f'{", ".join(EFFECTS)}')
-    return base.with_effects(names)
+    return tuple(names)
+
+
+def is_truth_spec(spec) -> bool:
+    try:
+        truth_effects(spec)
+    except FidelityError:
+        return False
+    return True
+
+
+def truth_spec(spec: str | None, path: str | Path | None = None) -> Fidelity:
+    """`ideal`, `realistic` or comma-separated effect names -> the Fidelity (magnitudes from the
+    parameter file). None means the file's own `on` flags."""
+    base = load_fidelity(path)
+    return base if spec is None else base.with_effects(truth_effects(spec))
 
 
 # ------------------------------------------------------------------------------ random streams

@@ -39,7 +39,7 @@ from hums_runtime.parameters import Param
 from hums_sensors import messages as sm
 from hums_sensors.sensors import sensor_set_from_params
 from hums_sensors.timing import SampleTimes
-from hums_truth.fidelity import EFFECTS, PRESETS
+from hums_truth.fidelity import EFFECTS, is_truth_spec
 from hums_truth.params import RotorParams
 from hums_truth.run_source import PRIORITIES, RunSource
 
@@ -71,9 +71,7 @@ PARAMS = (
     Param("truth", "ideal", "truth fidelity: ideal (the filters' own model), realistic (every "
           "effect) or effect names, comma separated (magnitudes: truth_fidelity in the rotor "
           "parameters, docs/rotor.md)",
-          lambda v: v.strip() in PRESETS or (bool(v.strip()) and all(
-              e.strip() in EFFECTS for e in v.split(","))),
-          f"ideal, realistic or of {', '.join(EFFECTS)}"),
+          is_truth_spec, f"ideal, realistic or of {', '.join(EFFECTS)}"),
     Param("aircraft", 0, "seed of the as-built aircraft a non-ideal truth flies (tolerances, "
           "sensor calibration, flight conditions)", lambda v: v >= 0, ">= 0"),
     Param("real_time_factor", 1.0, "1 = paced by the wall clock, larger = faster",

@@ -76,7 +76,7 @@ FLY_DEFAULTS = {
     "hub_sigma": 1000.0, "accel_sigma_g": 0.007, "samples_per_rev": 128, "bank_level": 3,
     "hypotheses": "level", "rtf": 1.0, "runs": 0, "seed": 0, "p_fa": 0.05, "p_d": 0.9,
     "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
-    "truth": "ideal", "aircraft": 0,
+    "truth": "ideal", "aircraft": 0, "design_fault": "",
 }
 # The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
 # (docs/rotor.md, truth fidelity: not the filters' model) flown with the calibration made for
@@ -92,10 +92,14 @@ DEMO = {"sensors": ["hub"], "fault": "moisture", "truth": "realistic", "aircraft
 
 
 def with_demo(o):
-    """--demo: the DEMO options wherever the command line left the default."""
+    """The fly options complete (a namespace built by a script may lack the newer ones: their
+    defaults) and, with --demo, the DEMO options wherever the command line left the default."""
+    for key, value in FLY_DEFAULTS.items():
+        if not hasattr(o, key):
+            setattr(o, key, value)
     if getattr(o, "demo", False):
         for key, value in DEMO.items():
-            if getattr(o, key, None) in (FLY_DEFAULTS.get(key), "", None):
+            if getattr(o, key) == FLY_DEFAULTS[key]:
                 setattr(o, key, value)
     return o
 
@@ -150,7 +154,7 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                         "Monte-Carlo p_FA / p_D; or a Monte-Carlo result JSON with the "
                         "single-run p_FA / p_D (ground station only). A path, or "
                         "package://<package>/<path> for a shipped file")
-    p.add_argument("--design-fault", default="",
+    p.add_argument("--design-fault", default=d["design_fault"],
                    choices=("", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
                    help="with a --calibration carrying Monte-Carlo figures: the damaged cell whose "
                         "p_D designs the experiment, i.e. the damage the N-of-n_D test is sized "

@@ -40,3 +40,25 @@ def test_elastic_key_follows_the_elastic_sources(monkeypatch):
     before = spec.key
     monkeypatch.setattr(hypotheses, '_source_hash', lambda: 'other-elastic-code')
     assert spec.key != before
+
+
+def test_cells_differing_only_in_sensors_or_filters_fly_the_same_truth():
+    """Common random numbers: the truth seed follows the truth's settings, not the filters'."""
+    base = CellSpec(sensors='hub', severities='case3', level=None, truth='moisture',
+                    truth_model='realistic', aircraft=1)
+    same = [CellSpec(**{**base.as_dict(), **change}) for change in (
+        {'sensors': 'tip', 'noise': 1e-3}, {'sensors': 'accel'}, {'process_noise_scale': 3.0},
+        {'measurement_noise_scale': 2.0}, {'p_min': 1e-3}, {'tol': 0.05, 'min_runs': 20},
+        {'runs': 100}, {'level': 2})]            # with a severity set the level is the bank's
+    for spec in same:
+        assert spec.truth_group == base.truth_group and spec.truth_seed == base.truth_seed
+        assert spec.key != base.key
+    other = [CellSpec(**{**base.as_dict(), **change}) for change in (
+        {'truth': 'pitch_link'}, {'aircraft': 2}, {'truth_model': 'ideal'}, {'seed': 1},
+        {'severities': None, 'level': 3}, {'rotor_overrides': (('rotor', 'twist_deg', -6.0),)})]
+    assert len({s.truth_group for s in other} | {base.truth_group}) == len(other) + 1
+    assert len({s.truth_seed for s in other} | {base.truth_seed}) == len(other) + 1
+    a = CellSpec(sensors='tip', level=2, truth='lag_damper')
+    assert a.truth_group != CellSpec(sensors='tip', level=3, truth='lag_damper').truth_group
+    elastic = CellSpec(blade='elastic', sensors='hub', level=None, truth='0.3')
+    assert elastic.truth_group == 'elastic-' + elastic.key

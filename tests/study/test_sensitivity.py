@@ -35,6 +35,7 @@ def test_packaged_variant_is_the_case_cell_and_an_edit_is_a_new_cell():
     assert pd[('pitch_damper', 'accel', 'total', 'pitch_bearing')].key == plain.key
     edited = pd[('pitch_damper', 'accel', 'elastic', 'pitch_bearing')]
     assert edited.key != plain.key and edited.cell_seed != plain.cell_seed
+    assert edited.truth_seed != plain.truth_seed      # another rotor: other truth runs
     assert edited.params_path and plain.params_path is None
     assert edited.bank_setup().params().pitch_damper_rate == 'elastic'
     again = CellSpec(**{**edited.as_dict(), 'rotor_overrides': [list(v) for v in edited.rotor_overrides]})

@@ -78,3 +78,30 @@ def test_dask_and_local_give_identical_numbers(tmp_path, monkeypatch):
         # the same seeds and code; worker processes run one BLAS/numba thread, the local path may
         # run more, so sums may differ in the last bits only
         np.testing.assert_allclose(a['mean_q'], b['mean_q'], rtol=1e-12, atol=1e-15)
+
+
+def test_a_truth_group_shares_its_flights_and_equals_its_cells_run_alone(tmp_path, monkeypatch):
+    """Cells on one truth (tip and hub sensors, Q compensation) run as one task with a shared
+    FlightCache give exactly what each cell gives alone; the group integrated each batch once."""
+    from hums_mmae.study import cells
+    from hums_truth import flights as flights_mod
+    specs = [CellSpec(sensors=s, truth='pitch_link', level=2, runs=6, min_runs=6,
+                      process_noise_scale=q, truth_model='turbulence', aircraft=1)
+             for s, q in (('tip', 1.0), ('hub', 1.0), ('hub', 2.0))]
+    assert len({s.truth_group for s in specs}) == 1
+    made = []
+    real = flights_mod.FlightCache
+
+    def spy(*a, **k):
+        made.append(real(*a, **k))
+        return made[-1]
+    monkeypatch.setattr(flights_mod, 'FlightCache', spy)
+    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'group'))
+    grouped = run_cells(specs, 'local')
+    assert len(made) == 1 and made[0].misses == 1 and made[0].hits == 2   # one batch of 6 runs
+    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'alone'))
+    for spec, g in zip(specs, grouped):
+        alone = cells.run_cell(spec.as_dict())
+        for key in ('identified_counts', 'n_runs', 'seeds', 'mean_q', 'p_fa', 'p_d', 'p_i'):
+            assert alone[key] == g[key], key
+    assert grouped[0]['seeds'] == grouped[1]['seeds']

@@ -233,5 +233,57 @@ def bench_truth(runs=150, n_revs=5, repeats=3, loop_runs=(150, 10)):
     wall, timing = min(cells, key=lambda c: c[0])
     out['realistic_cell'] = {'runs': cell['n_runs'], 's_min': wall,
                              's_median': statistics.median(c[0] for c in cells), 'timing_s': timing}
-    out['goals'] = {'ideal_s': '< 0.3', 'realistic_cell_s_including_truth': '< 3'}
+    out['elastic'] = bench_elastic_truth(runs, n_revs, repeats, loop_runs[1])
+    out['goals'] = {'ideal_s': '< 0.3', 'realistic_cell_s_including_truth': '< 3',
+                    'elastic_cell_s_including_truth': '< 5'}
     return out
+
+
+def bench_elastic_truth(runs=150, n_revs=5, repeats=3, loop_runs=10):
+    """The elastic truth (16 modes, exact structure, crack at x/R = 0.5, hub loads): rotor.py's
+    numpy loop over samples (on `loop_runs` runs, scaled linearly) against fast_rotor's flight
+    kernel on numba's threads and on one, side by side; then the goal's cell, `hums study cell
+    --blade elastic --truth 0.5 --runs 150` (batches of 50, the 5-filter crack bank)."""
+    import numba
+
+    from hums_mmae.study.elastic import ElasticBankSetup, elastic_study_cell
+    from hums_truth.elastic.threads import single_blas_thread
+    from hums_truth.elastic.truth import simulate_truth
+
+    setup = ElasticBankSetup()
+    ep = setup.params()
+    crack = setup.crack(ep, 0.5)
+    threads = numba.get_num_threads()
+    for method in ('loop', 'kernel'):      # trims, operators, kernels compiled or loaded
+        simulate_truth(ep, crack, setup.sensors, n_runs=2, n_revs=1, seed=99, method=method)
+
+    def case(method, n_runs, n_threads=threads):
+        def run():
+            numba.set_num_threads(n_threads)
+            try:
+                with single_blas_thread():
+                    simulate_truth(ep, crack, setup.sensors, n_runs=n_runs, n_revs=n_revs, seed=0,
+                                   method=method)
+            finally:
+                numba.set_num_threads(threads)
+        best, median, cpu = _timed_cpu(run, repeats)
+        scale = runs / n_runs
+        return {'runs_timed': n_runs, 's_min': best * scale, 's_median': median * scale,
+                'cpu_s_min': cpu * scale}
+
+    loop = case('loop', min(loop_runs, runs))
+    kernel = case('kernel', runs)
+    serial = case('kernel', runs, 1)
+    setup.bank()
+    cells = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        cell = elastic_study_cell(0.5, runs=runs, min_runs=runs, setup=setup)
+        cells.append((time.perf_counter() - t0, cell['timing_s']))
+    wall, timing = min(cells, key=lambda c: c[0])
+    return {'loop': loop, 'kernel': kernel, 'kernel_one_thread': serial,
+            'loop_over_kernel': loop['s_min'] / kernel['s_min'],
+            'loop_over_kernel_cpu': loop['cpu_s_min'] / serial['cpu_s_min'],
+            'threads_speedup': serial['s_min'] / kernel['s_min'],
+            'crack_cell': {'runs': cell['n_runs'], 's_min': wall,
+                           's_median': statistics.median(c[0] for c in cells), 'timing_s': timing}}

@@ -112,7 +112,7 @@ def bench_study_scaling(runs: int = 150, workers=(1, 2)) -> dict:
     from distributed import LocalCluster
 
     from hums_mmae.study.cells import CellSpec
-    from hums_mmae.study.runner import run_cells
+    from hums_mmae.study.runner import WORKER_ENV, run_cells
 
     specs = [CellSpec(sensors='tip', noise=1e-3, level=3, truth=t, runs=runs, min_runs=runs,
                       seed=i // 5) for i, t in enumerate(SCALING_TRUTHS)]
@@ -127,10 +127,9 @@ def bench_study_scaling(runs: int = 150, workers=(1, 2)) -> dict:
             load = [round(x, 2) for x in os.getloadavg()]
             cluster = None
             if n is not None:
-                os.environ.setdefault('NUMBA_NUM_THREADS', '1')
                 cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                        host='127.0.0.1', dashboard_address=None,
-                                       scheduler_kwargs={'dashboard': False})
+                                       scheduler_kwargs={'dashboard': False}, env=WORKER_ENV)
             try:
                 t0 = time.perf_counter()
                 res = run_cells(specs, 'local' if n is None else cluster.scheduler_address)

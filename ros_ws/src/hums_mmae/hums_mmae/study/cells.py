@@ -8,6 +8,12 @@ section of data/articulated.yaml), so an interrupted study resumes and a repeate
 nothing, while a changed model or effect invalidates the cache.
 The cell's seed is derived from the study seed and the settings, so the same cell gets the same
 noise whichever worker, scheduler or order runs it (Dask and local runs are identical).
+Rigid cells draw their truth from the truth's settings alone (`truth_seed`: the true fault and
+its severity, the truth model, the aircraft, scatter, sampling, rotor edits, the study seed):
+cells that differ only in the sensors, the sensor noise or the filters (Q / R compensation, the
+floor, the stopping rule) fly the same runs, common random numbers. Their differences are then
+paired (free of the truth's sampling noise), and the runner integrates each batch once for all
+of them (`truth_group`, run_cell_group with a hums_truth.flights.FlightCache).
 """
 from __future__ import annotations
 
@@ -21,7 +27,12 @@ from hums_truth.cache import cache_dir, source_hash
 from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import _source_hash
 
-STUDY_VERSION = 1
+# 2: rigid cells seeded by their truth alone (common random numbers, truth_seed)
+STUDY_VERSION = 2
+
+# the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')
+TRUTH_FIELDS = ('truth', 'level', 'severities', 'seed', 'scatter', 'samples_per_rev', 'blade',
+                'truth_model', 'aircraft', 'rotor_overrides')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +92,22 @@ class CellSpec:
         digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
         return (int(digest[:8], 16) + 7919 * int(self.seed)) % (2 ** 31)
 
+    @property
+    def truth_group(self) -> str:
+        """What the cell's truth runs depend on, as a key: rigid cells with the same key fly the
+        same runs; an elastic cell is its own group."""
+        if self.blade == 'elastic':
+            return 'elastic-' + self.key
+        truth = {k: v for k, v in dataclasses.asdict(self).items() if k in TRUTH_FIELDS}
+        if self.severities is not None:
+            truth['level'] = None            # the severity set, not the bank level, sets the truth
+        return hashlib.sha256(json.dumps(truth, sort_keys=True).encode()).hexdigest()[:20]
+
+    @property
+    def truth_seed(self) -> int:
+        """The Monte-Carlo seed of a rigid cell's truth: from its truth group and the study seed."""
+        return (int(self.truth_group[:8], 16) + 7919 * int(self.seed)) % (2 ** 31)
+
     def bank_setup(self):
         from hums_mmae.core.bank_setup import BankSetup
         from hums_mmae.study.rigid import sensor_set
@@ -139,8 +166,16 @@ def _elastic_setup(spec: CellSpec):
                             process_noise_scale=spec.process_noise_scale)
 
 
-def run_cell(spec_dict: dict) -> dict:
-    """Run (or read back) one cell; the Dask task function."""
+def run_cell_group(spec_dicts: list) -> list:
+    """Run (or read back) cells of one truth group in turn, sharing their flights; the Dask
+    task function."""
+    from hums_truth.flights import FlightCache
+    flights = FlightCache()
+    return [run_cell(spec, flights) for spec in spec_dicts]
+
+
+def run_cell(spec_dict: dict, flights=None) -> dict:
+    """Run (or read back) one cell. flights: the FlightCache of its truth group (rigid cells)."""
     from hums_mmae.study.rigid import study_cell
     use_shared_gain_cache()
     spec = CellSpec(**spec_dict)
@@ -158,9 +193,10 @@ def run_cell(spec_dict: dict) -> dict:
         severity = None
         if setup.severities is not None and spec.truth != 'none':
             severity = setup.severities[spec.truth]
-        result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.cell_seed, severity=severity,
-                            scatter=spec.scatter, tol=spec.tol, min_runs=spec.min_runs,
-                            truth=spec.truth_model, aircraft=spec.aircraft)
+        result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.truth_seed,
+                            severity=severity, scatter=spec.scatter, tol=spec.tol,
+                            min_runs=spec.min_runs, truth=spec.truth_model, aircraft=spec.aircraft,
+                            flights=flights)
     result['spec'] = spec.as_dict()
     result['key'] = spec.key
     path = cell_path(spec)

@@ -100,11 +100,14 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
 
 
 def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50, tol=0.03,
-               min_runs=50, severity=None, scatter=0.0, truth='ideal', aircraft=0) -> dict:
+               min_runs=50, severity=None, scatter=0.0, truth='ideal', aircraft=0,
+               flights=None) -> dict:
     """Monte-Carlo cell (docs/method.md section 5) with timing of its parts.
 
     truth: the truth's fidelity (hums_truth.fidelity.truth_spec: ideal, realistic or effect
-    names, or a Fidelity), aircraft: the as-built aircraft's seed."""
+    names, or a Fidelity), aircraft: the as-built aircraft's seed. flights: a
+    hums_truth.flights.FlightCache shared with the other cells flying the same truth runs (the
+    same seed and truth): each batch is integrated once for all of them."""
     from hums_truth.fidelity import Fidelity, truth_spec
     params = setup.params()
     fidelity = truth if isinstance(truth, Fidelity) else truth_spec(truth, setup.params_path)
@@ -118,7 +121,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
         t = time.perf_counter()
         rec = simulate_truth(params, fault, setup.sensors, n_runs=n_runs, n_revs=N_REVS,
                              samples_per_rev=setup.samples_per_rev, seed=batch_seed, scatter=scatter,
-                             fidelity=fidelity, aircraft=aircraft)
+                             fidelity=fidelity, aircraft=aircraft, flights=flights)
         timing['truth_s'] += time.perf_counter() - t
         return rec.z
 

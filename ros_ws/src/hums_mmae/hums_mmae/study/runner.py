@@ -6,7 +6,14 @@ import os
 import sys
 import time
 
-from hums_mmae.study.cells import CellSpec, build_models, cached_result, run_cell
+from hums_mmae.study.cells import CellSpec, build_models, cached_result, run_cell, run_cell_group
+
+
+# One core per worker process: numba's threads in the workers only. Set through the nannies,
+# never in this process's os.environ: numba re-reads NUMBA_NUM_THREADS whenever it compiles or
+# loads a kernel, and refuses a value other than the one its threads were launched with (the
+# report's elastic kernels, after the cluster, failed so).
+WORKER_ENV = {'NUMBA_NUM_THREADS': '1'}
 
 
 class Progress:
@@ -34,9 +41,21 @@ def _model_specs(specs):
     return out
 
 
+def _truth_groups(specs, todo):
+    """The cells to run, grouped by their truth runs (CellSpec.truth_group): one task per group
+    integrates each batch once for all of its cells. The longest tasks first (an elastic cell,
+    about 6 s on one core, then the groups with the most cells), so no worker is left with a
+    long task at the end while the other idles."""
+    groups: dict = {}
+    for i in todo:
+        groups.setdefault(specs[i].truth_group, []).append(i)
+    return sorted(groups.values(), key=lambda g: (specs[g[0]].blade == 'elastic', len(g)),
+                  reverse=True)
+
+
 def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]:
     """Results in the order of `specs`. scheduler: None = local Dask cluster, 'local' = no Dask,
-    otherwise the address of an existing Dask scheduler."""
+    otherwise the address of an existing Dask scheduler. A task is a truth group's cells."""
     todo = [i for i, s in enumerate(specs) if cached_result(s) is None]
     results = [None] * len(specs)
     for i, spec in enumerate(specs):
@@ -49,23 +68,25 @@ def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]
         print(f'[study] all {len(specs)} cells cached', file=sys.stderr, flush=True)
         return results
     models = _model_specs([specs[i] for i in todo])
+    groups = _truth_groups(specs, todo)
     if scheduler == 'local':
         progress = Progress(len(models), 'filter banks built')
         for spec in models:
             build_models(spec.as_dict())
             progress.step()
         progress = Progress(len(todo), 'cells')
-        for i in todo:
-            results[i] = run_cell(specs[i].as_dict())
-            progress.step()
+        for group in groups:
+            for i, result in zip(group, run_cell_group([specs[i].as_dict() for i in group])):
+                results[i] = result
+            progress.step(len(group))
         return results
     from distributed import Client, LocalCluster, as_completed
     cluster = None
     if scheduler is None:
-        os.environ.setdefault('NUMBA_NUM_THREADS', '1')     # one core per worker process
         cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True,
                                host='127.0.0.1', dashboard_address=None,
-                               scheduler_kwargs={'dashboard': False})   # loopback only, no HTTP
+                               scheduler_kwargs={'dashboard': False},   # loopback only, no HTTP
+                               env=WORKER_ENV)
         client = Client(cluster)
     else:
         client = Client(scheduler)
@@ -73,12 +94,15 @@ def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]
         progress = Progress(len(models), 'filter banks built')
         for _ in as_completed(client.map(build_models, [s.as_dict() for s in models], pure=False)):
             progress.step()
-        futures = client.map(run_cell, [specs[i].as_dict() for i in todo], pure=False)
-        index = {f.key: i for f, i in zip(futures, todo)}
+        futures = client.map(run_cell_group, [[specs[i].as_dict() for i in g] for g in groups],
+                             pure=False)
+        index = {f.key: g for f, g in zip(futures, groups)}
         progress = Progress(len(todo), 'cells')
         for future in as_completed(futures):
-            results[index[future.key]] = future.result()
-            progress.step()
+            group = index[future.key]
+            for i, result in zip(group, future.result()):
+                results[i] = result
+            progress.step(len(group))
     finally:
         client.close()
         if cluster is not None:

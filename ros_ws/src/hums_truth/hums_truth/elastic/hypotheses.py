@@ -5,8 +5,9 @@ linear models are cached in memory and as .npz in HUMS_CACHE_DIR (default ~/.cac
 rigid rotor's cache directory), keyed by a hash of everything they depend on: all parameters of
 data/elastic.yaml (or the edited copy), the crack, the mode count, samples/rev, the sensor set
 and discretization (linear models), and the source of every model file (`_SOURCES`: this
-subpackage's, the shared aero.py, integrate.py, linearize.py and params.py (RotorParams carries
-the aerodynamic data to aero.py), and sensors.py). The cache itself: hums_truth/cache.py.
+subpackage's, the truth's flight kernel fast_rotor.py included, the shared aero.py,
+integrate.py, linearize.py and params.py (RotorParams carries the aerodynamic data to aero.py),
+and sensors.py). The cache itself: hums_truth/cache.py.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from .trim import ElasticTrim, solve_trim
 _MEMORY: dict = {}
 _HERE = Path(__file__).parent
 _SOURCES = [_HERE / f for f in ('params.py', 'beam.py', 'blade.py', 'fracture.py', 'rotor.py',
-                                'trim.py', 'linear.py', 'hypotheses.py')] + \
+                                'fast_rotor.py', 'trim.py', 'linear.py', 'hypotheses.py')] + \
     [_HERE.parent / f for f in ('aero.py', 'integrate.py', 'linearize.py', 'params.py')]
 
 

@@ -35,6 +35,11 @@ from .. import aero
 from .blade import BladeStructure, ModalBlade
 from .params import Crack, ElasticParams, crack_name
 
+try:   # numba flight kernel of the truth's rotor (fast_rotor.py); this file is the reference
+    from . import fast_rotor
+except ImportError:   # pragma: no cover - numba is a dependency; the numpy path still works
+    fast_rotor = None
+
 NOISE_INPUTS = ('flap_load_b1', 'lag_load_b1', 'torsion_load_b1',
                 'flap_load_b2', 'lag_load_b2', 'torsion_load_b2')
 N_W = len(NOISE_INPUTS)
@@ -197,10 +202,29 @@ class ElasticRotor:
         dynamic = ep.air_density * np.pi * ep.radius ** 2 * ep.tip_speed ** 2
         self.thrust_coefficient = thrust / dynamic if dynamic > 0 else 0.0
         self._inflow_cache = None
+        self._kernel_operators = None
 
     @property
     def name(self) -> str:
         return crack_name(self.crack)
+
+    @property
+    def can_fly(self) -> bool:
+        """Whether fly() (whole flights in one numba call, integrate.py's 'kernel') is
+        available: the truth's structural form 'exact' with numba."""
+        return fast_rotor is not None and self.structural == 'exact'
+
+    def fly(self, x0, t_start, dt, controls, **kw):
+        """Integrate whole flights in one kernel call (fast_rotor.fly)."""
+        if not self.can_fly:
+            raise ValueError(f"fly() needs numba and structural 'exact', not {self.structural!r}")
+        return fast_rotor.fly(self, x0, t_start, dt, controls, **kw)
+
+    def kernel_operators(self):
+        """This rotor's arrays in the kernel's layouts (fast_rotor.Operators), built once."""
+        if self._kernel_operators is None:
+            self._kernel_operators = fast_rotor.Operators(self)
+        return self._kernel_operators
 
     def frequencies_per_rev(self) -> list:
         """Modal basis frequencies [/rev] of each blade, with labels."""

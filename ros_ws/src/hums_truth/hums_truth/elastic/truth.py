@@ -31,11 +31,13 @@ ELASTIC_EFFECTS = ('sensors',)
 def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1, n_revs=5,
                    samples_per_rev=128, seed=0, first_run=0, process_noise=True,
                    n_modes: int | None = None, substeps=None, fidelity=None,
-                   aircraft: int = 0) -> TruthRecord:
+                   aircraft: int = 0, method=None) -> TruthRecord:
     """Fly `n_runs` independent single runs of the truth (crack may be None) and measure them.
 
     fidelity: a hums_truth.fidelity.Fidelity with at most the effects of ELASTIC_EFFECTS on
-    (FidelityError otherwise); aircraft: the seed of the installed sensors' calibration."""
+    (FidelityError otherwise); aircraft: the seed of the installed sensors' calibration.
+    method: integrate.integrate's ('kernel': whole flights in fast_rotor's numba kernel, the
+    default; 'loop': rotor.py's numpy equations sample by sample); the same data to rounding."""
     n = check_samples_per_rev(samples_per_rev)
     if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
         raise ValueError(f'n_runs = {n_runs!r}: must be a positive integer')
@@ -53,7 +55,7 @@ def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1,
     x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
     with single_blas_thread():
         _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, keep=sensors.measure,
-                             substeps=substeps)
+                             substeps=substeps, method=method)
     k = np.arange(n_samples)
     t = k * sample_interval(rotor, n)
     if fidelity is not None and fidelity.on('sensors'):

@@ -16,9 +16,12 @@ Representation inside a run:
   the pitch bearing is on the span axis through it, so V of a blade has only columns 0-5.
 The inflow (Glauert momentum + Drees, aero.momentum_inflow) is computed in numpy by the caller,
 with the same per-rotor cache as the numpy path, and passed in per run.
-The free block of the mass matrix is solved by Gaussian elimination with partial pivoting
-(the algorithm of LAPACK getrf/getrs behind numpy.linalg.solve). Sums are grouped differently
-here and there, so the two backends agree to rounding (about 1e-12 relative), not bit for bit.
+The free block of the mass matrix, symmetric positive definite, is assembled on and above its
+diagonal and solved by Cholesky (numpy.linalg.solve uses LU with partial pivoting: twice the
+work). The blade sections' sin 2 alpha comes from the inflow angle's cos / sin (U_T, U_P over U)
+and the section pitch by angle addition instead of atan2 and sin, and blade 2's azimuth
+functions are blade 1's negated. Sums are grouped differently here and there, so the two
+backends agree to rounding (about 1e-12 relative), not bit for bit.
 `fly` runs integrate.py's RK4 loop over whole flights inside the kernel (`_fly_chunk`: one run
 to its end after another, parallel over the runs in `_fly_parallel`), with the same arithmetic
 in the same order as the Python loop over samples, so its results are that loop's bit for bit;
@@ -179,7 +182,8 @@ def _body_inertia_terms(vp, wp, body, ncol, mass, s, inertia, omega, acc0, alpha
         M = m V^T V + W^T J W + W^T [s]x V - V^T [s]x W
         b = V^T (m a0 + alpha0 x s + omega x (omega x s)) + W^T (J alpha0 + omega x J omega + s x a0)
     M is evaluated column by column as V^T (m V - [s]x W) + W^T (J W + [s]x V) (the same four
-    terms, grouped: two 3-vector dot products per entry).
+    terms, grouped: two 3-vector dot products per entry), on and above the diagonal only, and
+    mirrored: it is symmetric, which the Cholesky factorization of _solve relies on.
     """
     for bcol in range(ncol):
         v_b = _vget(vp, body, bcol)
@@ -187,9 +191,13 @@ def _body_inertia_terms(vp, wp, body, ncol, mass, s, inertia, omega, acc0, alpha
         lin_b = _sub(_scale(mass, v_b), _cross(s, w_b))        # m V - [s]x W
         ang_b = _add(_matvec(inertia, w_b), _cross(s, v_b))    # J W + [s]x V
         gb = cols[body, bcol]
-        for acol in range(ncol):
-            mm[cols[body, acol], gb] += (_dot(_vget(vp, body, acol), lin_b)
-                                         + _dot(_vget(wp, body, acol), ang_b))
+        # M is symmetric (([s]x)^T = -[s]x): the upper triangle, mirrored
+        for acol in range(bcol + 1):
+            ga = cols[body, acol]
+            m_ab = _dot(_vget(vp, body, acol), lin_b) + _dot(_vget(wp, body, acol), ang_b)
+            mm[ga, gb] += m_ab
+            if acol != bcol:
+                mm[gb, ga] += m_ab
     w_s = _cross(omega, s)
     lin = _add(_add(_scale(mass, acc0), _cross(alpha0, s)), _cross(omega, w_s))
     ang = _add(_add(_matvec(inertia, alpha0), _cross(omega, _matvec(inertia, omega))),
@@ -200,37 +208,33 @@ def _body_inertia_terms(vp, wp, body, ncol, mass, s, inertia, omega, acc0, alpha
 
 @njit(**_JIT)
 def _solve(a, rhs, n):
-    """Solve a x = rhs in place (a is overwritten by its LU factors, rhs by x), partial pivoting.
-    Returns False for an exactly singular matrix (numpy.linalg.solve raises LinAlgError there)."""
+    """Solve a x = rhs in place for the symmetric positive definite mass matrix a (its lower
+    triangle is overwritten by the Cholesky factor L, rhs by x): half the work of an LU with
+    pivoting, and no pivot search. Returns False if a is not positive definite (singular or
+    not a mass matrix; numpy.linalg.solve raises LinAlgError for the singular case)."""
     for k in range(n):
-        p = k
-        big = abs(a[k, k])
-        for r in range(k + 1, n):
-            if abs(a[r, k]) > big:
-                big = abs(a[r, k])
-                p = r
-        if a[p, k] == 0.0:
+        d = a[k, k]
+        for c in range(k):
+            d -= a[k, c] * a[k, c]
+        if not d > 0.0:
             return False
-        if p != k:
-            for c in range(n):
-                tmp = a[k, c]
-                a[k, c] = a[p, c]
-                a[p, c] = tmp
-            tmp = rhs[k]
-            rhs[k] = rhs[p]
-            rhs[p] = tmp
-        inv = 1.0 / a[k, k]
+        d = np.sqrt(d)
+        a[k, k] = d
+        inv = 1.0 / d
         for r in range(k + 1, n):
-            f = a[r, k] * inv
-            a[r, k] = f
-            if f != 0.0:
-                for c in range(k + 1, n):
-                    a[r, c] -= f * a[k, c]
-                rhs[r] -= f * rhs[k]
-    for k in range(n - 1, -1, -1):
+            acc = a[r, k]
+            for c in range(k):
+                acc -= a[r, c] * a[k, c]
+            a[r, k] = acc * inv
+    for k in range(n):              # L y = rhs
         acc = rhs[k]
-        for c in range(k + 1, n):
+        for c in range(k):
             acc -= a[k, c] * rhs[c]
+        rhs[k] = acc / a[k, k]
+    for k in range(n - 1, -1, -1):  # L^T x = y
+        acc = rhs[k]
+        for r in range(k + 1, n):
+            acc -= a[r, k] * rhs[r]
         rhs[k] = acc / a[k, k]
     return True
 
@@ -247,7 +251,7 @@ def _scratch(n_free):
 
 @njit(**_JIT)
 def _eval_run(i, x, xi, t_i, controls, w, wi, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b,
-              trim_load, lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, snapshot,
+              trim_load, lam_i, kx, ky, par, fus_j, r_hinge, weights, sec_twist, free, snapshot,
               store_mass, xdot, js, s_flap, s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch,
               s_hub, s_rot, s_acc, s_omega, s_alpha, s_mass, scratch):
     """The state derivative of one run (ArticulatedRotor.evaluate for one batch row).
@@ -337,15 +341,19 @@ def _eval_run(i, x, xi, t_i, controls, w, wi, has_w, mpl_b, lag_c_b, k_link_b, p
     shaft_axis = _col(rot_f, 2)
     for bi in range(2):
         j = 6 + 3 * bi
-        psi = omega_rotor * t_i + np.pi * bi
-        cpsi, spsi = np.cos(psi), np.sin(psi)
+        # azimuth psi = Omega t + pi b: blade 2's cos / sin are blade 1's negated
+        if bi == 0:
+            cpsi, spsi = np.cos(omega_rotor * t_i), np.sin(omega_rotor * t_i)
+        else:
+            cpsi, spsi = -cpsi, -spsi
         theta_c = theta0 + theta1c * cpsi + theta1s * spsi
         theta_c_rate = omega_rotor * (-theta1c * spsi + theta1s * cpsi)
         theta_c_acc = -omega_rotor ** 2 * (theta1c * cpsi + theta1s * spsi)
         beta, zeta, theta_e = q[j], q[j + 1], q[j + 2]
         beta_d, zeta_d, theta_e_d = qd[j], qd[j + 1], qd[j + 2]
         # shaft: prescribed rotation Omega about the hub's z axis (W unchanged)
-        rot_s = _matmul(rot_f, _rot_z(psi + np.pi))
+        # rot_z(psi + pi): cos(psi + pi) = -cos psi, sin(psi + pi) = -sin psi
+        rot_s = _matmul(rot_f, ((-cpsi, spsi, 0.0), (-spsi, -cpsi, 0.0), (0.0, 0.0, 1.0)))
         omega_s = _add(omega_f, _scale(omega_rotor, shaft_axis))
         alpha0_s = _add(alpha0_f, _scale(omega_rotor, _cross(omega_f, shaft_axis)))
         # hinge point = shaft.offset(e x_shaft)
@@ -411,6 +419,7 @@ def _eval_run(i, x, xi, t_i, controls, w, wi, has_w, mpl_b, lag_c_b, k_link_b, p
         # the inertial spin about the span from coning and lag does not pitch the airfoil
         # relative to the air it sees (steady in the blade frame)
         rate_sec = pitch_rate                    # the same at every section
+        c2_theta, s2_theta = np.cos(2.0 * theta_total), np.sin(2.0 * theta_total)
         for sec in range(r_hinge.shape[0]):
             d_sec = _scale(r_hinge[sec], span_axis)
             v_sec = _add(hp_vel, _cross(omega_b, d_sec))
@@ -422,13 +431,23 @@ def _eval_run(i, x, xi, t_i, controls, w, wi, has_w, mpl_b, lag_c_b, k_link_b, p
             lam = lam_i[i] * (1.0 - kx[i] * x_r - ky[i] * y_r)
             air = (air_x, 0.0, air_z0 - lam * par[P_TIP_SPEED])
             rel = _matTvec(rot_l, _sub(air, v_sec))            # lag-frame axes
-            theta_sec = theta_total + par[P_TWIST] * (r_abs[sec] / radius - 0.75)
-            # aero.blade_loads: U_T = -u_y, U_P = -u_z; c_l = (a/2) sin(2 alpha); c_d = c_d0
+            # aero.blade_loads: U_T = -u_y, U_P = -u_z; c_l = (a/2) sin(2 alpha); c_d = c_d0,
+            # alpha = theta_sec - phi, phi = atan2(U_P, U_T) the inflow angle, so
+            # sin 2 alpha = sin 2 theta_sec cos 2 phi - cos 2 theta_sec sin 2 phi with
+            # cos 2 phi = (U_T^2 - U_P^2) / U^2, sin 2 phi = 2 U_T U_P / U^2 (any quadrant:
+            # reverse flow included), and 2 theta_sec = 2 theta + 2 twist (r / R - 0.75) by
+            # angle addition from the section's sec_twist: no atan2 / sin per section
             u_t = -rel[1]
             u_p = -rel[2]
-            speed = np.sqrt(u_t ** 2 + u_p ** 2)
-            alpha = theta_sec - np.arctan2(u_p, u_t)
-            cl = 0.5 * par[P_LIFT_SLOPE] * np.sin(2.0 * alpha)
+            speed_sq = u_t ** 2 + u_p ** 2
+            speed = np.sqrt(speed_sq)
+            c2s = c2_theta * sec_twist[sec, 0] - s2_theta * sec_twist[sec, 1]
+            s2s = s2_theta * sec_twist[sec, 0] + c2_theta * sec_twist[sec, 1]
+            if speed_sq > 0.0:
+                sin_2alpha = (s2s * (u_t ** 2 - u_p ** 2) - c2s * (2.0 * u_t * u_p)) / speed_sq
+            else:                                # atan2(0, 0) = 0: alpha = theta_sec
+                sin_2alpha = s2s
+            cl = 0.5 * par[P_LIFT_SLOPE] * sin_2alpha
             half_rho_c_q = 0.5 * par[P_RHO] * par[P_CHORD] * speed
             f_lag = (0.0, half_rho_c_q * (-cl * u_p - par[P_CD0] * u_t),
                      half_rho_c_q * (cl * u_t - par[P_CD0] * u_p))
@@ -559,7 +578,7 @@ def _eval_run(i, x, xi, t_i, controls, w, wi, has_w, mpl_b, lag_c_b, k_link_b, p
 # --- runs lo..hi-1 of the batch -------------------------------------------------------------
 @njit(**_JIT)
 def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load,
-           lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, snapshot, xdot, s_flap,
+           lam_i, kx, ky, par, fus_j, r_hinge, weights, sec_twist, free, snapshot, xdot, s_flap,
            s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega,
            s_alpha, s_mass, singular):
     """Runs lo..hi-1 with one set of scratch arrays (the batch loop of ArticulatedRotor.evaluate)."""
@@ -568,7 +587,7 @@ def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b
         wi = i if has_w else 0
         ok = _eval_run(i, x, i, t[i], controls, w, wi, has_w, mpl_b, lag_c_b,
                        k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j, r_hinge,
-                       weights, r_abs, free, snapshot, True, xdot, i, s_flap, s_lag, s_pitch,
+                       weights, sec_twist, free, snapshot, True, xdot, i, s_flap, s_lag, s_pitch,
                        s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega, s_alpha,
                        s_mass, scratch)
         singular[i] = not ok
@@ -576,14 +595,14 @@ def _chunk(lo, hi, x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b
 
 @njit(parallel=True, **_JIT)
 def _batch_parallel(x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load,
-                    lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, snapshot, xdot,
+                    lam_i, kx, ky, par, fus_j, r_hinge, weights, sec_twist, free, snapshot, xdot,
                     s_flap, s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot,
                     s_acc, s_omega, s_alpha, s_mass, singular, n_chunks):
     nb = x.shape[0]
     for c in prange(n_chunks):
         _chunk(c * nb // n_chunks, (c + 1) * nb // n_chunks, x, t, controls, w, has_w, mpl_b,
                lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j, r_hinge,
-               weights, r_abs, free, snapshot, xdot, s_flap, s_lag, s_pitch, s_tip_flap,
+               weights, sec_twist, free, snapshot, xdot, s_flap, s_lag, s_pitch, s_tip_flap,
                s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega, s_alpha, s_mass, singular)
 
 
@@ -591,7 +610,7 @@ def _batch_parallel(x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_
 @njit(**_JIT)
 def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c_b, k_link_b,
                pitch_c_b, trim_load, lam_i, kx, ky, par_s, inject, base, gust, has_gust, ratio,
-               dyn, e_step, g_step, mean, q_force, radius, fus_j, r_hinge, weights, r_abs, free,
+               dyn, e_step, g_step, mean, q_force, radius, fus_j, r_hinge, weights, sec_twist, free,
                keep, k_rec, s_flap, s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub,
                s_rot, s_acc, s_omega, s_alpha, store_states, states, x_end, singular):
     """Fly runs lo..hi-1 over the T = len(t_s) sample intervals, each run to its end in turn.
@@ -654,13 +673,13 @@ def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c
                 if record:
                     ok = _eval_run(r, xst, 0, ti, controls, w, wi, has_w, mpl_b, lag_c_b,
                                    k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j,
-                                   r_hinge, weights, r_abs, free, snap, False, k1, js, s_flap,
+                                   r_hinge, weights, sec_twist, free, snap, False, k1, js, s_flap,
                                    s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub,
                                    s_rot, s_acc, s_omega, s_alpha, t_mass, scratch)
                 else:
                     ok = _eval_run(r, xst, 0, ti, controls, w, wi, has_w, mpl_b, lag_c_b,
                                    k_link_b, pitch_c_b, trim_load, lam_i, kx, ky, par, fus_j,
-                                   r_hinge, weights, r_abs, free, snap, False, k1, 0, t_flap,
+                                   r_hinge, weights, sec_twist, free, snap, False, k1, 0, t_flap,
                                    t_lag, t_pitch, t_tip_flap, t_tip_lag, t_tip_pitch, t_hub,
                                    t_rot, t_acc, t_omega, t_alpha, t_mass, scratch)
                 if snap and dyn:
@@ -680,7 +699,7 @@ def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c
                     if ok:
                         ok = _eval_run(r, xst, 0, ti + step, controls, w, wi, has_w, mpl_b,
                                        lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx, ky,
-                                       par, fus_j, r_hinge, weights, r_abs, free, False, False,
+                                       par, fus_j, r_hinge, weights, sec_twist, free, False, False,
                                        stages[stage], 0, t_flap, t_lag, t_pitch, t_tip_flap,
                                        t_tip_lag, t_tip_pitch, t_hub, t_rot, t_acc, t_omega,
                                        t_alpha, t_mass, scratch)
@@ -709,7 +728,7 @@ def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c
 @njit(parallel=True, **_JIT)
 def _fly_parallel(x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c_b, k_link_b,
                   pitch_c_b, trim_load, lam_i, kx, ky, par_s, inject, base, gust, has_gust, ratio,
-                  dyn, e_step, g_step, mean, q_force, radius, fus_j, r_hinge, weights, r_abs,
+                  dyn, e_step, g_step, mean, q_force, radius, fus_j, r_hinge, weights, sec_twist,
                   free, keep, k_rec, s_flap, s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch,
                   s_hub, s_rot, s_acc, s_omega, s_alpha, store_states, states, x_end, singular,
                   n_chunks):
@@ -718,7 +737,7 @@ def _fly_parallel(x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c_b, k
         _fly_chunk(c * nb // n_chunks, (c + 1) * nb // n_chunks, x0, t_s, dt_s, substeps,
                    controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load, lam_i, kx,
                    ky, par_s, inject, base, gust, has_gust, ratio, dyn, e_step, g_step, mean,
-                   q_force, radius, fus_j, r_hinge, weights, r_abs, free, keep, k_rec, s_flap,
+                   q_force, radius, fus_j, r_hinge, weights, sec_twist, free, keep, k_rec, s_flap,
                    s_lag, s_pitch, s_tip_flap, s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc,
                    s_omega, s_alpha, store_states, states, x_end, singular)
 
@@ -737,6 +756,14 @@ def pack_parameters(rotor) -> np.ndarray:
     par[P_HOLD_C:P_HOLD_C + 6] = rotor.hold_damping
     par[P_PITCH_DAMPER_TOTAL] = 1.0 if p.pitch_damper_rate == 'total' else 0.0
     return par
+
+
+def section_twist(rotor) -> np.ndarray:
+    """(cos, sin) of twice each section's twist angle twist (r / R - 0.75), (S, 2): the kernel's
+    sections' pitch theta + twist (r / R - 0.75) by angle addition (aero.blade_loads' sin 2 alpha)."""
+    p = rotor.params
+    two_twist = 2.0 * p.twist * (np.asarray(rotor.r_abs, float) / p.radius - 0.75)
+    return np.ascontiguousarray(np.stack([np.cos(two_twist), np.sin(two_twist)], axis=1))
 
 
 def _f64(a, shape):
@@ -840,7 +867,7 @@ def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel
     fus_j = _f64(rotor.fus_inertia, (3, 3))
     r_hinge = _f64(rotor.r_hinge, rotor.r_hinge.shape)
     weights = _f64(rotor.weights, rotor.weights.shape)
-    r_abs = _f64(rotor.r_abs, rotor.r_abs.shape)
+    sec_twist = section_twist(rotor)
     xdot = np.empty((nb, 2 * n_free))
     ns = nb if snapshot else 1
     snap = (np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)),
@@ -849,7 +876,7 @@ def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel
             np.empty((ns, n_free, n_free)))
     singular = np.zeros(nb, np.bool_)
     args = (x, t, controls, w_arr, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b, trim_load,
-            lam_i, kx, ky, par, fus_j, r_hinge, weights, r_abs, free, bool(snapshot), xdot,
+            lam_i, kx, ky, par, fus_j, r_hinge, weights, sec_twist, free, bool(snapshot), xdot,
             *snap, singular)
     auto = parallel is None
     if auto:
@@ -930,7 +957,7 @@ def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, k
             pitch_c_b, trim_load, lam_i, kx, ky, par_s, inject, base, gust, has_gust, ratio, dyn,
             e_step, g_step, mean, float(q_force), float(radius), _f64(rotor.fus_inertia, (3, 3)),
             _f64(rotor.r_hinge, rotor.r_hinge.shape), _f64(rotor.weights, rotor.weights.shape),
-            _f64(rotor.r_abs, rotor.r_abs.shape), np.ascontiguousarray(rotor.free, np.int64),
+            section_twist(rotor), np.ascontiguousarray(rotor.free, np.int64),
             keep, k_rec, *snap, bool(store_states), states, x_end, singular)
     threads = get_num_threads()
     if parallel is None:

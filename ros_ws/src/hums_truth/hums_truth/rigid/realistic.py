@@ -19,6 +19,7 @@ one batch, sharing its rotor-speed oscillation.
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 from scipy.linalg import expm
@@ -32,6 +33,7 @@ from ..fidelity import (
     dryden_vertical_gust,
     run_effect_generators,
 )
+from ..flights import ALL_GROUPS, channel_index
 from ..integrate import INTEGRATION_METHODS, default_substeps, rk4_interval
 from ..record import TruthRecord, run_generators
 from .hypotheses import trimmed_rotor
@@ -255,9 +257,10 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
 
 def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0, n_runs=1,
                        n_revs=5, samples_per_rev=128, seed=0, first_run=0, settle_revs=None,
-                       process_noise=True, method=None) -> TruthRecord:
+                       process_noise=True, method=None, flights=None) -> TruthRecord:
     """simulate_truth with the effects of `fidelity` on (see the module docstring).
-    method: _fly_flight's ('kernel', 'loop' or None)."""
+    method: _fly_flight's ('kernel', 'loop' or None); flights: simulate_truth's FlightCache
+    (the flights of every sensor group; the sensors' own errors are applied per call)."""
     n = samples_per_rev
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)
@@ -266,6 +269,17 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
     # the base draws, in the order of simulate_truth (process noise, then sensor noise)
     w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
     v = np.stack([g.standard_normal((n_samples, len(sensors.channels))) for g in gens]) * sensors.sigma
+
+    key = None
+    if flights is not None:
+        key = flights.key('rigid-realistic', dataclasses.asdict(params),
+                          None if fault is None else dataclasses.asdict(fault), fidelity.as_dict(),
+                          aircraft, n_runs, n_revs, n, seed, first_run, settle_revs, process_noise)
+        hit = flights.get(key)
+        if hit is not None:
+            return _measured(hit[0][..., channel_index(sensors)], hit[1].copy(), v, sensors,
+                             fidelity, aircraft, seed, first_run, n)
+    measured = sensors if flights is None else ALL_GROUPS
 
     off_trim = any(fidelity.on(e) for e in ('tolerances', 'damper_temperature', 'severity_spread',
                                             'dynamic_inflow', 'turbulence', 'rotor_speed'))
@@ -305,7 +319,7 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
     n_flights = fidelity['flight_condition']['flights'] if (
         fidelity.on('flight_condition') or fidelity.on('rotor_speed')) else 1
     flight_of_run = (first_run + np.arange(n_runs)) % n_flights
-    clean = np.empty((n_runs, n_samples, len(sensors.channels)))
+    clean = np.empty((n_runs, n_samples, len(measured.channels)))
     t_run = np.empty((n_runs, n_samples))
     for flight in range(n_flights):
         runs = np.flatnonzero(flight_of_run == flight)
@@ -318,15 +332,25 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         phase = 2 * np.pi * np.random.Generator(np.random.PCG64(np.random.SeedSequence(
             [int(seed), int(aircraft), flight, 0x13C3]))).uniform()
         sub_blade = {k: val[runs] for k, val in blade.items()}
-        c, t = _fly_flight(params_f, fault, sensors, fidelity, sub_blade, w_full[runs], gust,
+        c, t = _fly_flight(params_f, fault, measured, fidelity, sub_blade, w_full[runs], gust,
                            n_settle, n_samples, n, phase, method)
         clean[runs] = c
         t_run[runs] = t[None, :]
 
+    if flights is not None:
+        flights.put(key, clean, t_run)
+        clean = clean[..., channel_index(sensors)]
+        t_run = t_run.copy()
+    return _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, first_run, n)
+
+
+def _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, first_run, n) -> TruthRecord:
+    """The record of the flown runs' noise-free channels: the installed sensors' errors (the
+    `sensors` effect) and the noise added."""
     if fidelity.on('sensors'):
         clean, v = apply_sensor_effects(clean, v, t_run, sensors, fidelity, aircraft=aircraft,
                                         seed=seed, first_run=first_run)
-    k = np.arange(n_samples)
+    k = np.arange(clean.shape[1])
     return TruthRecord(clean + v, clean, k % n, t_run[0].copy(), sensors.channels, n,
                        (int(seed), int(first_run)), t_run_s=t_run)
 

@@ -9,8 +9,11 @@ noise-free revolutions are flown first.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
+from ..flights import ALL_GROUPS, channel_index
 from ..integrate import check_samples_per_rev, held_noise_sigma, integrate, sample_interval
 from ..record import TruthRecord, run_generators
 from .faults import BLADE_PARAMETERS
@@ -19,7 +22,7 @@ from .hypotheses import trimmed_rotor
 
 def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_rev=128, seed=0,
                    first_run=0, scatter=0.0, settle_revs=None, process_noise=True,
-                   fidelity=None, aircraft=0, method=None) -> TruthRecord:
+                   fidelity=None, aircraft=0, method=None, flights=None) -> TruthRecord:
     """Fly `n_runs` independent single runs of the truth (fault may be None) and measure them.
 
     fidelity: a hums_truth.fidelity.Fidelity; with any effect on, the run is rigid/realistic.py's
@@ -27,6 +30,9 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
     aircraft: the seed of the as-built aircraft (tolerances, sensor calibration, flights).
     method: integrate.integrate's ('kernel': whole flights in one numba call, the default with
     the numba backend; 'loop': the Python loop over samples); both give the same data.
+    flights: a hums_truth.flights.FlightCache: the flight is integrated once for every sensor
+    group and later calls with other sensors (or the same) read it back; the record is bit for
+    bit the one without the cache.
     """
     n = check_samples_per_rev(samples_per_rev)
     if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
@@ -42,13 +48,25 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
         return simulate_realistic(params, fault, sensors, fidelity, aircraft=aircraft,
                                   n_runs=n_runs, n_revs=n_revs, samples_per_rev=n, seed=seed,
                                   first_run=first_run, settle_revs=settle_revs,
-                                  process_noise=process_noise, method=method)
+                                  process_noise=process_noise, method=method, flights=flights)
     rotor, trim = trimmed_rotor(params, fault, n)
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)
     sigma_w = held_noise_sigma(rotor.noise_sigma, n) if process_noise else np.zeros_like(rotor.noise_sigma)
     w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
     v = np.stack([g.standard_normal((n_samples, len(sensors.channels))) for g in gens]) * sensors.sigma
+    key = None
+    if flights is not None:
+        key = flights.key('rigid-ideal', dataclasses.asdict(params),
+                          None if fault is None else dataclasses.asdict(fault), n_runs, n_revs, n,
+                          seed, first_run, scatter, settle_revs, process_noise)
+        hit = flights.get(key)
+        if hit is not None:
+            clean = hit[0][..., channel_index(sensors)]
+            k = np.arange(n_samples)
+            return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n),
+                               sensors.channels, n, (int(seed), int(first_run)))
+    measured = sensors if flights is None else ALL_GROUPS
     blade = None
     x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
     if scatter > 0.0:
@@ -62,7 +80,10 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
                                   method=method)
             x0 = states[:, -1]
     _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, blade=blade,
-                         keep=sensors.measure, method=method)
+                         keep=measured.measure, method=method)
+    if flights is not None:
+        flights.put(key, clean, np.zeros(0))
+        clean = clean[..., channel_index(sensors)]
     k = np.arange(n_samples)
     return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n), sensors.channels,
                        n, (int(seed), int(first_run)))

@@ -8,7 +8,6 @@ import time
 
 from hums_mmae.study.cells import CellSpec, build_models, cached_result, run_cell, run_cell_group
 
-
 # One core per worker process: numba's threads in the workers only. Set through the nannies,
 # never in this process's os.environ: numba re-reads NUMBA_NUM_THREADS whenever it compiles or
 # loads a kernel, and refuses a value other than the one its threads were launched with (the

@@ -172,6 +172,24 @@ def _timed_cpu(fn, repeats):
     return min(walls), statistics.median(walls), min(cpus)
 
 
+def _truth_case(simulate, n_runs, runs, repeats, n_threads):
+    """Timings of `simulate()` (a truth of n_runs runs) on n_threads numba threads, scaled
+    linearly to `runs` (the runs are independent, their cost per run constant)."""
+    import numba
+    threads = numba.get_num_threads()
+
+    def run():
+        numba.set_num_threads(n_threads)
+        try:
+            simulate()
+        finally:
+            numba.set_num_threads(threads)
+    best, median, cpu = _timed_cpu(run, repeats)
+    scale = runs / n_runs
+    return {'runs_timed': n_runs, 's_min': best * scale, 's_median': median * scale,
+            'cpu_s_min': cpu * scale}
+
+
 def bench_truth(runs=150, n_revs=5, repeats=3, loop_runs=(150, 10)):
     """The rigid truth (tip sensors, pitch link level 3, 128 samples/rev), today's Python loop
     over samples against the flight kernel (hums_truth.integrate method='kernel'), side by side
@@ -198,17 +216,10 @@ def bench_truth(runs=150, n_revs=5, repeats=3, loop_runs=(150, 10)):
                            method=method)
 
     def case(fidelity, method, n_runs, n_threads=threads):
-        def run():
-            numba.set_num_threads(n_threads)
-            try:
-                simulate_truth(params, fault, sensors, n_runs=n_runs, n_revs=n_revs, seed=0,
-                               fidelity=fidelity, method=method)
-            finally:
-                numba.set_num_threads(threads)
-        best, median, cpu = _timed_cpu(run, repeats)
-        scale = runs / n_runs
-        return {'runs_timed': n_runs, 's_min': best * scale, 's_median': median * scale,
-                'cpu_s_min': cpu * scale}
+        return _truth_case(lambda: simulate_truth(params, fault, sensors, n_runs=n_runs,
+                                                  n_revs=n_revs, seed=0, fidelity=fidelity,
+                                                  method=method),
+                           n_runs, runs, repeats, n_threads)
 
     out = {'runs': runs, 'revolutions': n_revs, 'samples_per_rev': 128, 'numba_threads': threads}
     for name, fidelity, n_loop in (('ideal', None, loop_runs[0]),
@@ -257,19 +268,13 @@ def bench_elastic_truth(runs=150, n_revs=5, repeats=3, loop_runs=10):
     for method in ('loop', 'kernel'):      # trims, operators, kernels compiled or loaded
         simulate_truth(ep, crack, setup.sensors, n_runs=2, n_revs=1, seed=99, method=method)
 
+    def simulate(method, n_runs):
+        with single_blas_thread():
+            simulate_truth(ep, crack, setup.sensors, n_runs=n_runs, n_revs=n_revs, seed=0,
+                           method=method)
+
     def case(method, n_runs, n_threads=threads):
-        def run():
-            numba.set_num_threads(n_threads)
-            try:
-                with single_blas_thread():
-                    simulate_truth(ep, crack, setup.sensors, n_runs=n_runs, n_revs=n_revs, seed=0,
-                                   method=method)
-            finally:
-                numba.set_num_threads(threads)
-        best, median, cpu = _timed_cpu(run, repeats)
-        scale = runs / n_runs
-        return {'runs_timed': n_runs, 's_min': best * scale, 's_median': median * scale,
-                'cpu_s_min': cpu * scale}
+        return _truth_case(lambda: simulate(method, n_runs), n_runs, runs, repeats, n_threads)
 
     loop = case('loop', min(loop_runs, runs))
     kernel = case('kernel', runs)

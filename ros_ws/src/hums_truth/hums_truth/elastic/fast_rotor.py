@@ -103,6 +103,16 @@ def _sincos_small(y):
     return c, s
 
 
+@njit(inline='always', **_JIT)
+def _blade_pitch(om, t, b, ctrl):
+    """Blade b's azimuth psi = Omega t + pi b (cos, sin) and its control pitch with its first
+    two time derivatives (rotor._controls): theta = theta_0 + theta_1c cos psi + theta_1s sin psi."""
+    psi = om * t + np.pi * b
+    cb, sb = np.cos(psi), np.sin(psi)
+    return (cb, sb, ctrl[0] + ctrl[1] * cb + ctrl[2] * sb, om * (-ctrl[1] * sb + ctrl[2] * cb),
+            -om ** 2 * (ctrl[1] * cb + ctrl[2] * sb))
+
+
 @njit(**_JIT)
 def _columns(op_t, x, out):
     """out = op x with op given transposed (n, q): a sum of columns, vectorised over q."""
@@ -159,11 +169,7 @@ def _deriv(x, t, ctrl, lam_i, kx, ky, w, has_w, ops, xdot, snapshot, snap, scrat
     for b in range(2):
         eta = x[b * n:(b + 1) * n]
         etad = x[2 * n + b * n:2 * n + (b + 1) * n]
-        psi = om * t + np.pi * b
-        cb, sb = np.cos(psi), np.sin(psi)
-        theta = ctrl[0] + ctrl[1] * cb + ctrl[2] * sb
-        theta_d = om * (-ctrl[1] * sb + ctrl[2] * cb)
-        theta_dd = -om ** 2 * (ctrl[1] * cb + ctrl[2] * sb)
+        cb, sb, theta, theta_d, theta_dd = _blade_pitch(om, t, b, ctrl)
         # --- structure, exact in the total pitch (rotor._structural_points) ---------------
         _columns(pos_t[b], eta, f)           # kv, kw, phi, dphi at the points
         _columns(rate_t[b], etad, fr)        # kvd, kwd, dphid
@@ -293,11 +299,7 @@ def _deriv(x, t, ctrl, lam_i, kx, ky, w, has_w, ops, xdot, snapshot, snap, scrat
     for b in range(2):
         eta = x[b * n:(b + 1) * n]
         etad = x[2 * n + b * n:2 * n + (b + 1) * n]
-        psi = om * t + np.pi * b
-        cb, sb = np.cos(psi), np.sin(psi)
-        theta = ctrl[0] + ctrl[1] * cb + ctrl[2] * sb
-        theta_d = om * (-ctrl[1] * sb + ctrl[2] * cb)
-        theta_dd = -om ** 2 * (ctrl[1] * cb + ctrl[2] * sb)
+        cb, sb, theta, theta_d, theta_dd = _blade_pitch(om, t, b, ctrl)
         gx = -g * sin_as * cb
         gy = g * sin_as * sb
         gz = -g * cos_as

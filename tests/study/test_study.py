@@ -1,5 +1,6 @@
 """The full study, reduced: end to end through the report, cache, and Dask vs local equality."""
 import json
+import os
 
 import numpy as np
 import pytest
@@ -70,7 +71,11 @@ def test_dask_and_local_give_identical_numbers(tmp_path, monkeypatch):
     monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'local'))
     local = run_cells(specs, 'local')
     monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'dask'))
+    monkeypatch.delenv('NUMBA_NUM_THREADS', raising=False)
     dask = run_cells(specs, None)
+    # the workers' one numba thread is theirs: numba refuses to compile in this process once
+    # the variable differs from the thread count it started with
+    assert 'NUMBA_NUM_THREADS' not in os.environ
     for a, b in zip(local, dask):
         assert a['cached'] is False and b['cached'] is False
         for key in ('identified_counts', 'n_runs', 'p_fa', 'p_d', 'p_i', 'seeds'):

@@ -110,24 +110,3 @@ def test_a_truth_group_shares_its_flights_and_equals_its_cells_run_alone(tmp_pat
         for key in ('identified_counts', 'n_runs', 'seeds', 'mean_q', 'p_fa', 'p_d', 'p_i'):
             assert alone[key] == g[key], key
     assert grouped[0]['seeds'] == grouped[1]['seeds']
-
-
-def test_a_reused_bank_gives_what_a_new_one_gives(tmp_path, monkeypatch):
-    """run_cell keeps a few banks per process (cells.cached_bank); FilterBank.run resets the
-    bank per batch, so a cell run on a bank another cell used equals the cell on a new bank."""
-    from hums_mmae.study import cells
-    a = CellSpec(sensors='hub', truth='lag_damper', level=2, runs=6, min_runs=6)
-    b = CellSpec(sensors='hub', truth='none', level=2, runs=6, min_runs=6)
-    assert a.bank_key == b.bank_key
-    assert a.bank_key != CellSpec(sensors='hub', truth='none', level=2, process_noise_scale=2.0).bank_key
-    assert CellSpec(severities='case3', level=2).bank_key == CellSpec(severities='case3', level=3).bank_key
-    monkeypatch.setattr(cells, '_BANKS', cells.collections.OrderedDict())
-    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'reused'))
-    cells.run_cell(a.as_dict())
-    reused = cells.run_cell(b.as_dict())
-    assert len(cells._BANKS) == 1
-    cells._BANKS.clear()
-    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'new'))
-    new = cells.run_cell(b.as_dict())
-    for key in ('identified_counts', 'n_runs', 'seeds', 'mean_q', 'p_fa'):
-        assert reused[key] == new[key], key

@@ -17,7 +17,6 @@ of them (`truth_group`, run_cell_group with a hums_truth.flights.FlightCache).
 """
 from __future__ import annotations
 
-import collections
 import dataclasses
 import hashlib
 import json
@@ -34,9 +33,6 @@ STUDY_VERSION = 2
 # the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')
 TRUTH_FIELDS = ('truth', 'level', 'severities', 'seed', 'scatter', 'samples_per_rev', 'blade',
                 'truth_model', 'aircraft', 'rotor_overrides')
-# the settings that define a rigid cell's bank (BankSetup via CellSpec.bank_setup)
-BANK_FIELDS = ('sensors', 'noise', 'level', 'severities', 'samples_per_rev', 'p_min',
-               'process_noise_scale', 'measurement_noise_scale', 'rotor_overrides')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,16 +104,6 @@ class CellSpec:
         return hashlib.sha256(json.dumps(truth, sort_keys=True).encode()).hexdigest()[:20]
 
     @property
-    def bank_key(self) -> str:
-        """What a rigid cell's bank depends on (its sensors, noise, hypotheses, floor, Q / R
-        scales, sampling, rotor edits) and the model sources, as a key."""
-        bank = {k: v for k, v in dataclasses.asdict(self).items() if k in BANK_FIELDS}
-        if self.severities is not None:
-            bank['level'] = None             # a severity set replaces the level (bank_setup)
-        return hashlib.sha256(json.dumps([_source_hash(), bank], sort_keys=True)
-                              .encode()).hexdigest()[:20]
-
-    @property
     def truth_seed(self) -> int:
         """The Monte-Carlo seed of a rigid cell's truth: from its truth group and the study seed."""
         return (int(self.truth_group[:8], 16) + 7919 * int(self.seed)) % (2 ** 31)
@@ -180,26 +166,6 @@ def _elastic_setup(spec: CellSpec):
                             process_noise_scale=spec.process_noise_scale)
 
 
-# The banks a worker process built lately, by what defines them (CellSpec.bank_key): the 520
-# rigid cells of the study use about 30 banks, and building one from the model and gain caches
-# costs ~0.16 s (the rotor file's YAML, the models' PSD checks). FilterBank.run resets the bank
-# at each batch, so a reused bank gives the cell bit for bit what a new one gives.
-_BANKS: collections.OrderedDict = collections.OrderedDict()
-BANKS_KEPT = 8
-
-
-def cached_bank(spec: CellSpec, setup):
-    """The FilterBank of a rigid cell's set-up, from this process's small LRU of banks."""
-    key = spec.bank_key
-    bank = _BANKS.pop(key, None)
-    if bank is None:
-        bank = setup.bank()
-    _BANKS[key] = bank
-    while len(_BANKS) > BANKS_KEPT:
-        _BANKS.popitem(last=False)
-    return bank
-
-
 def run_cell_group(spec_dicts: list) -> list:
     """Run (or read back) cells of one truth group in turn, sharing their flights; the Dask
     task function."""
@@ -230,7 +196,7 @@ def run_cell(spec_dict: dict, flights=None) -> dict:
         result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.truth_seed,
                             severity=severity, scatter=spec.scatter, tol=spec.tol,
                             min_runs=spec.min_runs, truth=spec.truth_model, aircraft=spec.aircraft,
-                            flights=flights, bank=cached_bank(spec, setup))
+                            flights=flights)
     result['spec'] = spec.as_dict()
     result['key'] = spec.key
     path = cell_path(spec)

@@ -101,20 +101,19 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
 
 def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50, tol=0.03,
                min_runs=50, severity=None, scatter=0.0, truth='ideal', aircraft=0,
-               flights=None, bank=None) -> dict:
+               flights=None) -> dict:
     """Monte-Carlo cell (docs/method.md section 5) with timing of its parts.
 
     truth: the truth's fidelity (hums_truth.fidelity.truth_spec: ideal, realistic or effect
     names, or a Fidelity), aircraft: the as-built aircraft's seed. flights: a
     hums_truth.flights.FlightCache shared with the other cells flying the same truth runs (the
-    same seed and truth): each batch is integrated once for all of them. bank: the set-up's
-    FilterBank if one is at hand (each batch resets it), else built here."""
+    same seed and truth): each batch is integrated once for all of them."""
     from hums_truth.fidelity import Fidelity, truth_spec
     params = setup.params()
     fidelity = truth if isinstance(truth, Fidelity) else truth_spec(truth, setup.params_path)
     fault = true_fault(fault_name, setup.level if severity is None else None, severity)
     t0 = time.perf_counter()
-    bank = setup.bank() if bank is None else bank
+    bank = setup.bank()
     t_models = time.perf_counter() - t0
     timing = {'truth_s': 0.0}
 

@@ -55,7 +55,7 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
     sigma_w = held_noise_sigma(rotor.noise_sigma, n) if process_noise else np.zeros_like(rotor.noise_sigma)
     w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
     v = np.stack([g.standard_normal((n_samples, len(sensors.channels))) for g in gens]) * sensors.sigma
-    key = None
+    key, clean = None, None
     if flights is not None:
         key = flights.key('rigid-ideal', dataclasses.asdict(params),
                           None if fault is None else dataclasses.asdict(fault), n_runs, n_revs, n,
@@ -63,10 +63,21 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
         hit = flights.get(key)
         if hit is not None:
             clean = hit[0][..., channel_index(sensors)]
-            k = np.arange(n_samples)
-            return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n),
-                               sensors.channels, n, (int(seed), int(first_run)))
-    measured = sensors if flights is None else ALL_GROUPS
+    if clean is None:
+        clean = _fly(rotor, trim, gens, w, n, n_samples, scatter, settle_revs, method,
+                     sensors if flights is None else ALL_GROUPS)
+        if flights is not None:
+            flights.put(key, clean, np.zeros(0))
+            clean = clean[..., channel_index(sensors)]
+    k = np.arange(n_samples)
+    return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n), sensors.channels,
+                       n, (int(seed), int(first_run)))
+
+
+def _fly(rotor, trim, gens, w, n, n_samples, scatter, settle_revs, method, measured):
+    """Noise-free channels (runs, samples, m) of `measured` along the flown runs: the blade
+    scatter drawn (after the noise draws of gens), the settling revolutions, the flight."""
+    n_runs = len(gens)
     blade = None
     x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
     if scatter > 0.0:
@@ -81,9 +92,4 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
             x0 = states[:, -1]
     _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, blade=blade,
                          keep=measured.measure, method=method)
-    if flights is not None:
-        flights.put(key, clean, np.zeros(0))
-        clean = clean[..., channel_index(sensors)]
-    k = np.arange(n_samples)
-    return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n), sensors.channels,
-                       n, (int(seed), int(first_run)))
+    return clean

@@ -112,11 +112,15 @@ def run_node(node_type: Callable[..., Any], argv: Sequence[str] | None = None,
                 executor.remove_node(node)
             except Exception:  # noqa: BLE001
                 pass
-            node.destroy_node()
+        # The executor first, then the node: the EventsExecutor keeps callbacks on the entities'
+        # QoS events, and destroying a subscription under it can segfault (ros2/rclpy#1644,
+        # open; seen here as the recorder's exit -11 in 1 of 15 kills of the truth node).
         try:
             executor.shutdown()
         except Exception:  # noqa: BLE001
             pass
+        if node is not None:
+            node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
     return code

@@ -1,6 +1,7 @@
 """FilterBank fast path (complete samples, every run on the periodic cache): the same results
 as the general sample-by-sample path, with the floor, p_min = 0, dropouts, rejections, the gate,
-any block split, few runs (scalar recursion) and many runs (numpy over runs), and step == run."""
+any block split, few runs (scalar recursion) and many runs (numpy over runs), and step == run
+(several runs; one run: test_core_live_step.py)."""
 
 import numpy as np
 import pytest
@@ -185,8 +186,10 @@ def test_fast_path_block_split_and_store_residuals_do_not_change_results(
     np.testing.assert_array_equal(bare.log_prob, whole.log_prob)
 
 
-@pytest.mark.parametrize("n_runs", [1, 2, 8])
+@pytest.mark.parametrize("n_runs", [2, 8])
 def test_fast_live_step_matches_run_bit_for_bit(random_model, simulate, rng, n_runs):
+    """Several runs step through the batch's own block path. (One run has its compiled step:
+    the batch to rounding, tests/core/test_core_live_step.py.)"""
     models = _models(random_model, rng)
     z = simulate(models[3], n_runs, 60, rng)
     z[0, 25, 2] = np.nan

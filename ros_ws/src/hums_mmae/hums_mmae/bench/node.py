@@ -8,7 +8,8 @@ Each as ``cpu_us_per_sample`` (this process's CPU time: the figure on a loaded m
 
 * ``batch``: ``FilterBank.run`` on one run (the study's path);
 * ``live_step``: ``FilterBank.step`` sample by sample on the same run (the node's
-  bank call; its results equal the batch's bit for bit, tests/core/test_core_fast_path.py);
+  bank call, compiled: core/live_step.py; its results are the batch's to rounding,
+  ``live_step_max_abs_log_prob_diff_from_batch`` over the run, tests/core/test_core_live_step.py);
 * ``node_callbacks``: the MMAE node itself (an rclpy node in this process), its
   stream callbacks called with the serialized CDR bytes the truth publishes (tacho pulses
   included): decoding, alignment, the bank, decisions, diagnostics bookkeeping and the
@@ -191,7 +192,10 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
         for i in range(n):
             step(z1[:, i], i % bank.n_phases)
         live.append(_since(start))
-    same = bool(np.array_equal(bank.log_prob, hist.log_prob[:, -1]))
+    bank.reset(1, 0)  # untimed: the live step against the batch over the whole run
+    live_log_prob = np.stack([bank.step(z1[:, i], i % bank.n_phases).log_prob[0]
+                              for i in range(n)])
+    diff = float(np.abs(live_log_prob - hist.log_prob[0]).max())
     codec = sm.SensorCodec.from_sensor_set(setup.sensors)
     dt_ns = 2e9 * np.pi / (setup.params().rotor_speed * p["samples_per_rev"])
     messages = _messages(codec, rec, 1_000_000_000, dt_ns, p["revs_per_run"])
@@ -201,7 +205,7 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
                      "states": int(bank._x.shape[-1]), "samples_per_run": n,
                      "runs_fed_to_the_node": int(rec.z.shape[0]), "repeats": repeats},
            "batch": _timings(batch, n), "live_step": _timings(live, n),
-           "live_step_equals_batch_last_sample": same}
+           "live_step_max_abs_log_prob_diff_from_batch": diff}
     res["live_over_batch_min"] = (res["live_step"]["cpu_us_per_sample"]["min"]
                                   / res["batch"]["cpu_us_per_sample"]["min"])
     res["node_callbacks"] = _node_callbacks(messages, total, repeats, {}, profile=True)

@@ -17,7 +17,9 @@ recursion per sample (plain Python floats for few runs, numpy over runs otherwis
 stops before the first sample the general path would reject (non-finite likelihood, gate), and
 samples with a missing channel, or while some run is off the cache, go sample by sample through
 the general path, unchanged. Both give the same results to rounding (tests/core/
-test_core_fast_path.py); ``step`` uses the same per-sample arithmetic as ``run`` (bit for bit).
+test_core_fast_path.py); ``step`` of several runs is the block path on one sample (``run``
+bit for bit); ``step`` of one run (the live node's) is one compiled call, core/live_step.py
+(``run`` to rounding, tests/core/test_core_live_step.py).
 
 Hypotheses may have different state dimensions: states are zero-padded to the largest n;
 padded states have zero dynamics, noise and covariance and do not influence anything.
@@ -31,7 +33,7 @@ import math
 import numpy as np
 from scipy import special
 
-from hums_mmae.core import riccati
+from hums_mmae.core import live_step, riccati
 from hums_mmae.core.errors import DimensionError, ParameterError
 from hums_mmae.core.model import DiscreteModel
 
@@ -322,9 +324,9 @@ class FilterBank:
         kept_mass = 1.0 - (n_hyp - np.arange(1, n_hyp + 1)) * self.p_min  # see _posterior_*
         self._kept_mass, self._kept_mass_list = kept_mass[:, None], kept_mass.tolist()
         # the single-run fast step's constants (read-only: StepResults share them)
-        self._single_cols = None  # built at the first single-run step (_single_columns)
-        self._single_log_p = None  # the probabilities that step left (or None)
-        self._ll_const_cols = list(self._ll_const[:, None, :, None])  # N x (1, J, 1)
+        self._live_maps = None  # built by prepare_live
+        self._kept_mass_vec = np.ascontiguousarray(kept_mass)
+        self._log_p_floor_prior = np.ascontiguousarray(apply_floor(self.log_prior, self.p_min))
         self._single_accepted = _read_only(np.zeros(1, dtype=np.uint8))
         self._single_missing = _read_only(np.zeros((1, m), dtype=bool))
 
@@ -509,59 +511,47 @@ class FilterBank:
                           rejected=np.zeros(n_runs, dtype=np.uint8),
                           missing=np.zeros((n_runs, m), dtype=bool))
 
+    def prepare_live(self) -> None:
+        """Ready the single-run step (core/live_step.py): its per-phase maps transposed
+        (N x (J, n + m + 1, m + n), 9 MB on the every-sensor bank; only a live bank holds
+        them) and its kernel compiled or loaded from numba's cache, so the first live sample
+        does not wait for it. The MMAE node calls it at start-up; the first single-run step
+        otherwise. No-op without the periodic cache."""
+        if self._live_maps is not None or self.solutions is None:
+            return
+        self._live_maps = list(np.ascontiguousarray(np.swapaxes(np.stack(self._fast_maps), -1, -2)))
+        n_hyp, n, m = self.n_hypotheses, self._x0.shape[-1], self._m
+        scratch = np.empty((n_hyp, n + m + 4))
+        for x in (np.ascontiguousarray(self._x0), scratch[:, :n]):  # both layouts the step sees
+            live_step.single_step(self._live_maps[0], self._y0[0], self._ll_const[0],
+                                  self._y0[0, 0].copy(), x, self._log_p_floor_prior,
+                                  self._kept_mass_vec, self.p_min, self._log_floor, scratch)
+
     def _fast_step_single(self, z):
-        """``_fast_step`` of one run (the live node's case), None if the sample is rejected.
+        """``_fast_step`` of one run (the live node's case), None if the sample is rejected
+        (the general path then does it; the bank's state is untouched here).
 
-        The same operations as ``_fast_evaluate`` on the same buffer layout with T = 1 (the
-        same numbers bit for bit: the subtraction, the per-phase map's matmul, the einsum and
-        the log-likelihood on arrays of the same shapes and strides), minus the block's
-        bookkeeping: two columns used in turn, so the state the last step wrote (x^- next, at
-        rows m..m+n of its column) is already where the next step's matmul reads it (rows
-        m..m+n of [x^-, z - y0, 1]) and the constant 1 is written once; per-phase views and
-        constants cached; the finiteness check and the E9 recursion on the Python floats of
-        the J log-likelihoods. Live cost on the every-sensor bank: see `hums bench --node`."""
-        k = self._phase
-        cols = self._single_cols
-        if cols is None:
-            cols = self._single_columns(z.shape[1])
-        src, dst, m, n = cols[self._single_turn], cols[1 - self._single_turn], *self._single_mn
-        if self._x is not self._single_x:  # reset, or a general-path step: x^- from there
-            src[:, m:m + n, 0] = self._x[:, 0]
-        np.subtract(z[0], self._y0[k], out=src[:, m + n:-1, 0])
-        with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
-            np.matmul(self._fast_maps[k], src[:, m:], dst[:, :m + n])  # [w, x_next]
-            w = dst[None, :, :m]
-            quad = np.einsum("tjmr,tjmr->tjr", w, w)  # r^T A^-1 r, as _fast_evaluate
-            log_lik = -0.5 * (quad + self._ll_const_cols[k])  # E8, (1, J, 1)
-        lik = log_lik.ravel().tolist()
-        if (self.gate is not None or not math.isfinite(sum(lik))) \
-                and self._fast_accepted(quad, log_lik, m) == 0:
-            return None  # the general path then does it (its state is untouched here)
-        log_post = _posterior_scalar(self._log_p_list if self._log_p is self._single_log_p
-                                     else self._log_p[0].tolist(), (lik,), self.p_min,
-                                     self._log_floor, self._kept_mass_list)[0]
-        self._single_turn = 1 - self._single_turn
-        self._x = self._single_x = np.swapaxes(dst[:, m:m + n], 1, 2).copy()
-        self._log_p_list = log_post
-        # a new array each step, never written in place (here or by the general path): the
-        # result shares it, read-only
-        self._log_p = self._single_log_p = log_p = _read_only(np.array((log_post,)))  # (1, J)
+        One compiled call (live_step.single_step: E5-E9 of the sample, its arithmetic the
+        batch's to rounding) into an array that is new every step: the next state, the
+        result's arrays and the probabilities are views of it, never written again, so
+        nothing is copied. Live cost on the every-sensor bank: see `hums bench --node`."""
+        k, m = self._phase, self._m
+        if self._live_maps is None:
+            self.prepare_live()
+        n = self._x.shape[-1]
+        out = np.empty((self.n_hypotheses, n + m + 4))
+        if live_step.single_step(self._live_maps[k], self._y0[k], self._ll_const[k], z[0],
+                                 self._x[:, 0], self._log_p[0], self._kept_mass_vec, self.p_min,
+                                 self._log_floor, out) != live_step.ACCEPTED:
+            return None  # a non-finite likelihood
+        if self.gate is not None and chi2_tail(out[:, n + m].min(), m) < self.gate:
+            return None  # every hypothesis finds it implausible: the general path's outlier
+        self._x = self._single_x = out[:, None, :n]
+        self._log_p = log_p = _read_only(out[None, :, n + m + 2])  # (1, J)
         self._phase = (k + 1) % self.n_phases
-        return StepResult(phase=k, log_prob=log_p, prob=np.exp(log_p), log_lik=log_lik[0, :, 0][None],
-                          norm_residual=w[0, :, :, 0][None].copy(),
+        return StepResult(phase=k, log_prob=log_p, prob=out[None, :, n + m + 3],
+                          log_lik=out[None, :, n + m + 1], norm_residual=out[None, :, n:n + m],
                           rejected=self._single_accepted, missing=self._single_missing)
-
-    def _single_columns(self, m):
-        """The two columns [w | x^-, z - y0, 1] of the single-run step (see above)."""
-        n_hyp, _, n = self._x.shape
-        self._single_cols = cols = (np.empty((n_hyp, 2 * m + n + 1, 1)),
-                                    np.empty((n_hyp, 2 * m + n + 1, 1)))
-        for c in cols:
-            c[:, -1] = 1.0
-        self._single_mn = (m, n)
-        self._single_turn = 0
-        self._single_x = None  # x^- is copied in at the next step
-        return cols
 
     # ------------------------------------------------------------------ general path
     def _advance(self, z):

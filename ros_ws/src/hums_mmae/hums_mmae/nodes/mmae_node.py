@@ -96,6 +96,7 @@ class MMAENode(Node):
             self.bank = self.setup.bank(p["gains"])
         except CalibrationMismatchError as e:  # a file for another bank: one line, exit 2
             raise parameters.ParameterError(f"parameter 'calibration_path': {e}") from None
+        self.bank.prepare_live()  # the compiled single-run step, ready before the first sample
         self.build_s = time.perf_counter() - t
         self.bank_fingerprint = self.bank.fingerprint()
         self.names = list(self.bank.names)

@@ -10,7 +10,8 @@
   <!-- Every import of the package has a dependency here (rosdep keys); the Python packages that
        only come from pip are named here and pinned in the repository's requirements.txt:
        rosbags and zstandard (bag I/O, tools/bagio.py), dask + distributed (the study's
-       scheduler, study/runner.py), filterpy (the benchmark's peer, bench/core.py); and in
+       scheduler, study/runner.py), filterpy (the benchmark's peer, bench/core.py), numba (the
+       live single-run step, core/live_step.py; also hums_truth's); and in
        requirements-build.txt: foxglove-sdk (optional: the Foxglove bridge of `hums monitor`). -->
   <exec_depend>hums_truth</exec_depend>
   <exec_depend>hums_sensors</exec_depend>

@@ -209,10 +209,11 @@ def test_fast_live_step_matches_run_bit_for_bit(random_model, simulate, rng, n_r
     np.testing.assert_array_equal(bank.log_prob, hist.log_prob[:, -1])
 
 
-def test_scalar_and_vector_recursions_agree(random_model, simulate, rng):
-    """Few runs use the scalar recursion, many the numpy one: same numbers to rounding."""
+def test_a_run_alone_equals_the_run_in_a_batch(random_model, simulate, rng):
+    """The same run filtered alone or among others: the same numbers to rounding (BLAS may sum
+    a batch's matmul in another order; the compiled E9 runs per run either way)."""
     models = _models(random_model, rng)
-    z = simulate(models[1], 2 * bank_module._SCALAR_RUNS + 1, 50, rng)
+    z = simulate(models[1], 9, 50, rng)
     for p_min in (0.0, 1e-3, 0.2):
         bank = FilterBank(models, p_min=p_min)
         together = bank.run(z)

@@ -78,3 +78,29 @@ def test_floor_keeps_order_mass_and_bound(log_p, floor_fraction):
     if above.sum() >= 2:  # unfloored hypotheses keep their ratios
         ratio = out[above] / np.exp(log_p[above])
         np.testing.assert_allclose(ratio, ratio[0], rtol=1e-9)
+
+
+@SETTINGS
+@given(log_p=st.lists(st.floats(-800, 0), min_size=2, max_size=6),
+       log_lik=st.lists(st.floats(-1e6, 1e3), min_size=6, max_size=6),
+       floor_fraction=st.sampled_from([0.0, 0.01, 0.5, 0.999]))
+def test_compiled_e9_is_the_general_paths_update(log_p, log_lik, floor_fraction):
+    """posterior.floored_update (the fast path's and the live step's E9) against the general
+    path's apply_floor(normalise(log p + log f)): the same posterior to rounding, floored
+    hypotheses exactly at log p_min, and a sum of 1."""
+    from hums_mmae.core import posterior
+    from hums_mmae.core.bank import normalise
+
+    n_hyp = len(log_p)
+    log_p = np.array(log_p) - np.logaddexp.reduce(log_p)
+    lik = np.array(log_lik[:n_hyp])
+    p_min = floor_fraction / n_hyp
+    log_floor = float(np.log(p_min)) if p_min > 0 else -np.inf
+    want = apply_floor(normalise(log_p + lik), p_min)
+    got = np.empty(n_hyp)
+    posterior.floored_update(log_p, lik, posterior.kept_masses(n_hyp, p_min), p_min, log_floor,
+                             got, np.empty((3, n_hyp)))
+    np.testing.assert_allclose(np.exp(got), np.exp(want), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(np.exp(got).sum(), 1.0, rtol=1e-12)
+    if p_min > 0:
+        assert np.all(got >= log_floor) and np.array_equal(got == log_floor, want <= log_floor)

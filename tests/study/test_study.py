@@ -1,5 +1,6 @@
 """The full study, reduced: end to end through the report, cache, and Dask vs local equality."""
 import json
+import math
 import os
 
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 from hums_mmae.study.cases import StudySettings
 from hums_mmae.study.cells import CellSpec
 from hums_mmae.study.full import run_study
-from hums_mmae.study.runner import run_cells
+from hums_mmae.study.runner import SideTask, run_cells, run_cells_and
 
 SMALL = StudySettings(runs=6, min_runs=6, noise_levels=(1e-4, 1e-2), levels=(1,))
 
@@ -68,11 +69,14 @@ def test_clear_fault_identified_at_low_noise(study):
 def test_dask_and_local_give_identical_numbers(tmp_path, monkeypatch):
     specs = [CellSpec(sensors='tip', noise=1e-2, level=1, truth=t, runs=4, min_runs=4)
              for t in ('none', 'lag_damper')]
+    # side tasks (the report's work that needs no cell) run with the cells, long ones first
+    side = {'first': SideTask(math.factorial, (6,), first=True), 'last': SideTask(math.comb, (6, 2))}
     monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'local'))
-    local = run_cells(specs, 'local')
+    local, local_side = run_cells_and(specs, 'local', side)
     monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'dask'))
     monkeypatch.delenv('NUMBA_NUM_THREADS', raising=False)
-    dask = run_cells(specs, None)
+    dask, dask_side = run_cells_and(specs, None, side)
+    assert local_side == dask_side == {'first': 720, 'last': 15}
     # the workers' one numba thread is theirs: numba refuses to compile in this process once
     # the variable differs from the thread count it started with
     assert 'NUMBA_NUM_THREADS' not in os.environ

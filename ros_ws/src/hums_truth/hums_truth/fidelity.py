@@ -20,6 +20,7 @@ Random draws come from streams of their own, so turning one effect on leaves eve
 from __future__ import annotations
 
 import copy
+import functools
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -148,13 +149,20 @@ def load_fidelity(path: str | Path | None = None) -> Fidelity:
         text = resources.files('hums_truth').joinpath('data/articulated.yaml').read_text()
     else:
         text = Path(path).read_text()
-    source = str(path or 'articulated.yaml')
+    magnitudes, enabled = _parsed(text, str(path or 'articulated.yaml'))
+    return Fidelity(copy.deepcopy(magnitudes), enabled)  # the caller's own magnitudes
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed(text: str, source: str) -> tuple:
+    """The validated section of one file content: the file is read at every load, its parse
+    kept (a study's cell keys and truths load it hundreds of times, 30 ms a parse)."""
     doc = yaml.safe_load(text) or {}
     if 'truth_fidelity' not in doc:
         raise FidelityError(f'{source}: no truth_fidelity section')
     magnitudes = _validate(doc['truth_fidelity'], source)
     enabled = frozenset(e for e in EFFECTS if magnitudes[e].pop('enabled'))
-    return Fidelity(magnitudes, enabled)
+    return magnitudes, enabled
 
 
 def truth_effects(spec: str) -> tuple:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -170,11 +171,20 @@ class RotorParams:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> RotorParams:
-        """Load the YAML (default: the packaged data/articulated.yaml) and validate it."""
+        """Load the YAML (default: the packaged data/articulated.yaml) and validate it.
+
+        The file is read every time; its parse is kept per content (`_from_text`): a study
+        builds a bank per cell, and the YAML parse was a third of a bank's build. A
+        RotorParams is frozen, so the callers share it."""
         if path is None:
             text = resources.files('hums_truth').joinpath('data/articulated.yaml').read_text()
         else:
             text = Path(path).read_text()
+        return cls._from_text(text, str(path) if path is not None else None)
+
+    @classmethod
+    @functools.lru_cache(maxsize=32)
+    def _from_text(cls, text: str, path: str | None) -> RotorParams:
         doc = yaml.safe_load(text)
         try:
             flat = {}

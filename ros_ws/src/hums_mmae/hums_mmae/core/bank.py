@@ -13,7 +13,7 @@ every run is filtered as one block: per phase a precomputed matrix maps [x^-, z 
 [w, x^- next] (whitened residual L^-1 (z - y0 - h x) and closed-loop prediction
 (phi - K h) x + K (z - y0) + c), one matmul per sample over all hypotheses and runs into a
 preallocated block; log-likelihoods for the whole block at once; then the E9 + floor
-recursion per sample (plain Python floats for few runs, numpy over runs otherwise). A block
+recursion over the block's samples, every run, in one compiled call (core/posterior.py). A block
 stops before the first sample the general path would reject (non-finite likelihood, gate), and
 samples with a missing channel, or while some run is off the cache, go sample by sample through
 the general path, unchanged. Both give the same results to rounding (tests/core/
@@ -28,12 +28,11 @@ padded states have zero dynamics, noise and covariance and do not influence anyt
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 from scipy import special
 
-from hums_mmae.core import live_step, riccati
+from hums_mmae.core import live_step, posterior, riccati
 from hums_mmae.core.errors import DimensionError, ParameterError
 from hums_mmae.core.model import DiscreteModel
 
@@ -53,10 +52,8 @@ REJECT_GATE = 2  # every hypothesis finds the sample implausible (optional chi-s
 REJECT_REASONS = {REJECT_NONFINITE: "nonfinite_likelihood", REJECT_GATE: "outlier_gate"}
 
 # Fast path (complete samples, every run on the periodic cache): scratch memory per chunk of
-# samples, and up to how many runs the probability recursion runs as scalar Python (cheaper
-# than numpy calls on tiny arrays) instead of numpy vectorised over runs.
+# samples.
 _FAST_CHUNK_BYTES = 4 << 20
-_SCALAR_RUNS = 4
 
 
 @dataclasses.dataclass
@@ -115,66 +112,9 @@ def normalise(log_p: np.ndarray) -> np.ndarray:
     return log_p - (top + np.log(np.exp(log_p - top).sum(axis=-1, keepdims=True)))
 
 
-# ---------------------------------------------------------------------- fast-path posteriors
-# One sample of log p <- apply_floor(normalise(log p + log f), p_min), the general path's update,
-# in fewer operations: with b = log p + log f, top = max_j b_j and e = exp(b - top) (so the
-# largest e is 1 and nothing overflows; an e that underflows belongs to a hypothesis far below
-# the floor), the floor is the same water-filling p'_j = max(p_min, lam e_j) with the unique
-# lam > 0 making sum_j p'_j = 1; lam for "t largest kept" is (1 - (J - t) p_min) / (sum of the
-# t largest e), and "consistent" (lam_t e_(t) >= p_min) holds for a prefix t = 1..t*, whose lam
-# (the smallest of the consistent ones) is the one. log p'_j = b_j - top + log lam for the kept
-# hypotheses, exactly log(p_min) for the others. With p_min = 0 it is the plain normalisation.
-# b - top is formed first, then log lam (or -log sum e) added: the result then sums to 1 to
-# rounding even when |b| is large (a huge common log-likelihood), as with apply_floor.
-# `run` and `step` call the same function per sample, so they agree bit for bit.
-
 def _read_only(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
-
-
-def _posterior_scalar(log_p, log_lik, p_min, log_floor, kept_mass, exp=math.exp, log=math.log):
-    """One run over T samples as Python floats (few runs: cheaper than numpy calls on tiny
-    arrays). log_p: list of J floats, log_lik: T lists of J -> T lists of J log-probabilities."""
-    out = []
-    append = out.append
-    for lik in log_lik:
-        b = [a + x for a, x in zip(log_p, lik)]
-        top = max(b)
-        e = [exp(x - top) for x in b]
-        total = sum(e)
-        if p_min == 0.0 or min(e) >= p_min * total:  # nothing below the floor
-            c = log(total)
-            log_p = [x - top - c for x in b]  # (x - top) first: see above
-        else:
-            acc = 0.0
-            lam = 0.0
-            for x, mass in zip(sorted(e, reverse=True), kept_mass):
-                acc += x
-                lam_t = mass / acc
-                if lam_t * x < p_min:  # consistency is a prefix: stop at the first miss
-                    break
-                lam = lam_t
-            c = log(lam)
-            kept = p_min / lam
-            log_p = [x - top + c if y > kept else log_floor for x, y in zip(b, e)]
-        append(log_p)
-    return out
-
-
-def _posterior_vector_step(log_p, log_lik, p_min, log_floor, kept_mass, out):
-    """One sample of many runs, numpy over runs, hypotheses on the first axis (reductions over
-    J are then row operations). log_p, log_lik (J, runs), kept_mass (J, 1) -> out (J, runs)."""
-    b = log_p + log_lik
-    b -= b.max(axis=0)
-    e = np.exp(b)
-    if p_min == 0.0:
-        return np.subtract(b, np.log(e.sum(axis=0)), out=out)
-    ordered = np.sort(e, axis=0)[::-1]
-    lam = kept_mass / np.cumsum(ordered, axis=0)
-    lam = np.min(lam, axis=0, where=lam * ordered >= p_min, initial=np.inf)
-    b += np.log(lam)
-    return np.maximum(b, log_floor, out=out)
 
 
 class FilterBank:
@@ -321,11 +261,9 @@ class FilterBank:
         self._fast_maps = list(fast)  # N x (J, m + n, n + m + 1), C-contiguous
         self._ll_const = m * LOG_2PI + self._logdet  # (N, J): log-likelihood = -(const + |w|^2)/2
         self._log_floor = float(np.log(self.p_min)) if self.p_min > 0 else -np.inf
-        kept_mass = 1.0 - (n_hyp - np.arange(1, n_hyp + 1)) * self.p_min  # see _posterior_*
-        self._kept_mass, self._kept_mass_list = kept_mass[:, None], kept_mass.tolist()
+        self._kept_mass_vec = posterior.kept_masses(n_hyp, self.p_min)  # posterior.py
         # the single-run fast step's constants (read-only: StepResults share them)
         self._live_maps = None  # built by prepare_live
-        self._kept_mass_vec = np.ascontiguousarray(kept_mass)
         self._log_p_floor_prior = np.ascontiguousarray(apply_floor(self.log_prior, self.p_min))
         self._single_accepted = _read_only(np.zeros(1, dtype=np.uint8))
         self._single_missing = _read_only(np.zeros((1, m), dtype=bool))
@@ -469,17 +407,9 @@ class FilterBank:
         if done == 0:
             return 0, None, None, None
         log_lik = log_lik[:done].transpose(2, 0, 1)  # (runs, done, J)
-        if n_runs <= _SCALAR_RUNS:
-            log_post = np.array([
-                _posterior_scalar(log_p, lik, self.p_min, self._log_floor, self._kept_mass_list)
-                for log_p, lik in zip(self._log_p.tolist(), log_lik.tolist())])
-        else:
-            log_post = np.empty((done, n_hyp, n_runs))
-            log_p = self._log_p.T
-            for t in range(done):
-                log_p = _posterior_vector_step(log_p, log_lik[:, t].T, self.p_min,
-                                               self._log_floor, self._kept_mass, log_post[t])
-            log_post = log_post.transpose(2, 0, 1)
+        log_post = np.empty((n_runs, done, n_hyp))
+        posterior.posterior_block(self._log_p, log_lik, self._kept_mass_vec, self.p_min,
+                                  self._log_floor, log_post)  # E9 with the floor, compiled
         self._x = np.swapaxes(buf[done, :, m:m + n], 1, 2).copy()
         self._log_p = log_post[:, -1].copy()
         self._phase = (k0 + done) % self.n_phases

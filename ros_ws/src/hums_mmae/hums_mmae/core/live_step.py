@@ -8,7 +8,7 @@ fast path) is, per hypothesis j, one affine map of the column [x^-, z - y0, 1]:
 with w_j = L_j^-1 (z - y0_j - h_j x^-_j) the whitened residual (E6) and
 x^-_next = (phi_j - K_j h_j) x^-_j + K_j (z - y0_j) + c_j the prediction (E5, E7). Then
 log f_j = -(m log 2 pi + log det A_j + |w_j|^2) / 2 (E8) and the probability recursion with
-its floor (E9) over the J hypotheses, as ``bank._posterior_scalar`` does it.
+its floor (E9) over the J hypotheses, the batch's own ``posterior.floored_update``.
 
 ``bank.py`` does the same with numpy (a matmul per phase over all hypotheses, then Python
 floats for E9): right for a batch, where each call covers many runs or samples, but a live
@@ -32,6 +32,8 @@ import math
 import numpy as np
 from numba import njit
 
+from hums_mmae.core.posterior import floored_update
+
 # no fastmath: IEEE operations as numpy does them (NaN / Inf propagate to the finiteness
 # check, which is what sends a sample to the general path)
 _JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
@@ -47,7 +49,7 @@ def single_step(map_t, y0, ll_const, z, x, log_p, kept_mass, p_min, log_floor, o
     map_t (J, n + m + 1, m + n): M_j^T of this phase; y0 (J, m) and ll_const (J,) of this
     phase (ll_const = m log 2 pi + log det A_j); z (m,) finite; x (J, n) the predicted state;
     log_p (J,) the log-probabilities before the sample; kept_mass (J,) the floor's masses
-    (see bank._posterior_scalar).
+    (posterior.kept_masses).
     out (J, n + m + 4) is written: [:, :n] x^- next, [:, n:n+m] w, then the columns
     n+m: |w|^2, n+m+1: log f (E8), n+m+2: log p after E9, n+m+3: p.
     Returns ACCEPTED, or NONFINITE (then only the first columns were written: the state
@@ -84,36 +86,9 @@ def single_step(map_t, y0, ll_const, z, x, log_p, kept_mass, p_min, log_floor, o
             finite = False
     if not finite:
         return NONFINITE
-    # E9 with the floor p_min, in the log domain (bank._posterior_scalar, the same steps)
-    b = np.empty(n_hyp)
-    for j in range(n_hyp):
-        b[j] = log_p[j] + out[j, c_lik]
-    top = b.max()
-    e = np.empty(n_hyp)
-    total = 0.0
-    smallest = np.inf
-    for j in range(n_hyp):
-        e[j] = math.exp(b[j] - top)
-        total += e[j]
-        smallest = min(smallest, e[j])
-    if p_min == 0.0 or smallest >= p_min * total:  # nothing below the floor
-        c = math.log(total)
-        for j in range(n_hyp):
-            out[j, c_logp] = b[j] - top - c
-    else:
-        ordered = np.sort(e)[::-1]
-        running = 0.0
-        lam = 0.0
-        for i in range(n_hyp):
-            running += ordered[i]
-            lam_t = kept_mass[i] / running
-            if lam_t * ordered[i] < p_min:  # consistency is a prefix: stop at the first miss
-                break
-            lam = lam_t
-        c = math.log(lam)
-        kept = p_min / lam
-        for j in range(n_hyp):
-            out[j, c_logp] = b[j] - top + c if e[j] > kept else log_floor
+    # E9 with the floor p_min, in the log domain: the batch's own update (posterior.py)
+    floored_update(log_p, out[:, c_lik], kept_mass, p_min, log_floor, out[:, c_logp],
+                   np.empty((3, n_hyp)))
     for j in range(n_hyp):
         out[j, c_p] = math.exp(out[j, c_logp])
     return ACCEPTED

@@ -186,6 +186,11 @@ def _symmetrised(field, a):
 
 
 def _check_positive_definite(field, a):
+    try:  # every phase in one call; the phase by phase search only to name a failure
+        np.linalg.cholesky(a)
+        return
+    except np.linalg.LinAlgError:
+        pass
     for k in range(a.shape[0]):
         try:
             np.linalg.cholesky(a[k])
@@ -196,10 +201,21 @@ def _check_positive_definite(field, a):
 
 
 def _check_psd(field, a, scale=None):
+    """a (N, n, n) symmetric is PSD to PSD_RTOL of its scale: its largest diagonal entry (or
+    scale's, the matrices it is a part of), per phase. The test is a Cholesky factorisation of
+    a + PSD_RTOL * scale * I, which succeeds exactly when the smallest eigenvalue is above
+    -PSD_RTOL * scale (a fifth of an eigenvalue decomposition's cost: a study builds a bank per
+    cell); the eigenvalues are computed only to name a failure."""
+    diag = np.diagonal(a if scale is None else scale, axis1=-2, axis2=-1)
+    tol = PSD_RTOL * np.maximum(np.abs(diag).max(axis=-1), 1e-300)  # (N,)
+    try:
+        np.linalg.cholesky(a + tol[:, None, None] * np.eye(a.shape[-1]))
+        return
+    except np.linalg.LinAlgError:
+        pass
     eig = np.linalg.eigvalsh(a)
-    ref = np.abs(np.linalg.eigvalsh(scale if scale is not None else a)).max(axis=-1)
-    bad = np.nonzero(eig[:, 0] < -PSD_RTOL * np.maximum(ref, 1e-300))[0]
-    if bad.size:
-        raise NotPositiveDefiniteError(
-            f"{field} (shape {a.shape}) is not positive semidefinite at phase {bad[0]}: "
-            f"smallest eigenvalue {eig[bad[0], 0]:.3g}")
+    bad = np.nonzero(eig[:, 0] < -tol)[0]
+    k = int(bad[0]) if bad.size else int(np.argmin(eig[:, 0] / tol))
+    raise NotPositiveDefiniteError(
+        f"{field} (shape {a.shape}) is not positive semidefinite at phase {k}: "
+        f"smallest eigenvalue {eig[k, 0]:.3g}")

@@ -10,7 +10,7 @@ from hums_mmae.study import cases as C
 from hums_mmae.study import figures as F
 from hums_mmae.study.case_names import CASES
 from hums_mmae.study.report import write_report
-from hums_mmae.study.runner import run_cells
+from hums_mmae.study.runner import SideTask, run_cells_and
 from hums_mmae.study.sensitivity import pitch_damper_specs, pitch_damper_table
 from hums_sensors import SensorSet
 from hums_truth.params import RotorParams
@@ -43,16 +43,47 @@ def _specs_for(names, s):
 CASE8_MISMATCH_RUNS = 2
 
 
-def case8_mismatch(out, s) -> dict:
-    """`hums model mismatch` of every case-8 truth model (aircraft 0) per case-8 sensor set:
-    sensors -> truth model -> report (its PNG under out/mismatch; cached with the cells)."""
+def case8_mismatch_of(sensors: str, out, s) -> dict:
+    """`hums model mismatch` of every case-8 truth model (aircraft 0) for one case-8 sensor set:
+    truth model -> report (its PNG under out/mismatch; cached with the cells)."""
     from hums_mmae.study.mismatch import cached_model_mismatch
     from hums_truth.fidelity import EFFECTS
-    return {sensors: {model: cached_model_mismatch(sensors, model, aircraft=0, runs=CASE8_MISMATCH_RUNS,
-                                                   out=Path(out) / 'mismatch',
-                                                   samples_per_rev=s.samples_per_rev)
-                      for model in ('ideal',) + EFFECTS + ('realistic',)}
-            for sensors in C.CASE8_SENSORS}
+    return {model: cached_model_mismatch(sensors, model, aircraft=0, runs=CASE8_MISMATCH_RUNS,
+                                         out=Path(out) / 'mismatch',
+                                         samples_per_rev=s.samples_per_rev)
+            for model in ('ideal',) + EFFECTS + ('realistic',)}
+
+
+def _rigid_signatures(sensors: str, out, samples_per_rev: int) -> dict:
+    from hums_truth.rigid.signatures import write_signatures
+    return write_signatures(RotorParams.load(), SensorSet.from_names([sensors]), out,
+                            samples_per_rev)
+
+
+def _detectability_map(s) -> dict:
+    from hums_mmae.study.detectability import MAP_RUNS, monte_carlo_map
+    return monte_carlo_map(runs=min(s.runs, MAP_RUNS), seed=s.seed)   # cells cached
+
+
+def _side_tasks(names, out, s) -> dict:
+    """The study's work that needs no cell result, run among the cells (runner.SideTask)."""
+    side = {}
+    if 'crack' in names:   # the longest (~35 elastic cells, some trims): first
+        side['detectability'] = SideTask(_detectability_map, (s,), first=True)
+    if 'hub' in names:
+        side['hub_time_histories'] = SideTask(_time_histories, ('hub', s))
+    if 'realistic' in names:
+        for sensors in C.CASE8_SENSORS:
+            side[f'mismatch {sensors}'] = SideTask(case8_mismatch_of, (sensors, out, s))
+    if 'signatures' in names:
+        for sensors in SIGNATURE_SENSORS:
+            side[f'signatures {sensors}'] = SideTask(_rigid_signatures,
+                                                     (sensors, out, s.samples_per_rev))
+        side['signatures elastic'] = SideTask(_elastic_signatures, (out,))
+    return side
+
+
+SIGNATURE_SENSORS = ('tip', 'hub', 'accel')
 
 
 def _time_histories(sensors: str, s):
@@ -74,7 +105,8 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
     t0 = time.perf_counter()
     specs = _specs_for(names, s)
     keys = list(specs)
-    results = dict(zip(keys, run_cells([specs[k] for k in keys], scheduler)))
+    cells, side = run_cells_and([specs[k] for k in keys], scheduler, _side_tasks(names, out, s))
+    results = dict(zip(keys, cells))
     t_cells = time.perf_counter() - t0
     summary = {'settings': dataclasses.asdict(s), 'cases': {}, 'figures': []}
     figures = []
@@ -96,7 +128,7 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
     if 'accel' in names:
         summary['cases']['4_pitch_damper_sensitivity'] = pitch_damper_table(results)
     if 'hub' in names:
-        hist = _time_histories('hub', s)
+        hist = side['hub_time_histories']
         figures.append(F.time_history_figure(
             hist, 'Case 3: hub loads, single-run hypothesis probabilities per true case',
             out / 'case3_time_histories.png', s.samples_per_rev,
@@ -115,7 +147,8 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
                     results, 'case7', sensors, C.ROBUST_SCATTER, q)
         summary['cases']['7_robustness'] = rob
     if 'realistic' in names:
-        c8 = C.case8_summary(results, s, case8_mismatch(out, s))
+        c8 = C.case8_summary(results, s, {sensors: side[f'mismatch {sensors}']
+                                          for sensors in C.CASE8_SENSORS})
         summary['cases']['8_realistic_truth'] = c8
         figures.append(F.case8_figure(c8, out / 'case8_realistic_truth.png'))
         figures.append(F.case8_compensation_figure(c8, out / 'case8_compensation.png'))
@@ -124,23 +157,20 @@ def run_study(out_dir, names=tuple(CASES), scheduler=None, settings=None) -> dic
         summary['cases']['5_elastic_crack_realistic'] = {
             'truth_model': C.CASE5_REALISTIC, 'aircraft': C.HEADLINE_AIRCRAFT,
             'rows': C.crack_table(results, realistic=True)}
-        from hums_mmae.study.detectability import MAP_RUNS, monte_carlo_map
-        detect = monte_carlo_map(runs=min(s.runs, MAP_RUNS), seed=s.seed)   # cells cached
+        detect = side['detectability']
         summary['cases']['5_detectability_map'] = detect
         figures.append(F.detectability_map_figure(detect, out / 'detectability_map.png'))
     if 'signatures' in names:
-        from hums_truth.rigid.signatures import write_signatures
-        params = RotorParams.load()
         sig = {}
-        for sensors in ('tip', 'hub', 'accel'):
-            rep = write_signatures(params, SensorSet.from_names([sensors]), out, s.samples_per_rev)
+        for sensors in SIGNATURE_SENSORS:
+            rep = side[f'signatures {sensors}']
             sig[sensors] = rep['peak_difference']
             figures.append((Path(rep['figure']), f'Fault signatures with {sensors} sensors: the '
                             'noise-free difference of each trimmed damaged rotor to the baseline over '
                             'one revolution (rows: faults, lines: levels). What the bank must see '
                             'through the noise; see docs/rotor.md for the physics of each.'))
         summary['cases']['6_signatures_peak'] = sig
-        elastic = _elastic_signatures(out)
+        elastic = side['signatures elastic']
         if elastic is not None:
             summary['cases']['6_signatures_elastic'] = elastic[0]
             figures.append(elastic[1])

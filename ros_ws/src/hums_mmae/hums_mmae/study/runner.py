@@ -2,11 +2,13 @@
 in-process (`local`), with visible progress (cells done / total, estimated time left)."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import time
+from collections.abc import Callable
 
-from hums_mmae.study.cells import CellSpec, build_models, cached_result, run_cell, run_cell_group
+from hums_mmae.study.cells import CellSpec, build_models, cached_result, run_cell, run_cell_group, use_shared_gain_cache
 
 # One core per worker process: numba's threads in the workers only. Set through the nannies,
 # never in this process's os.environ: numba re-reads NUMBA_NUM_THREADS whenever it compiles or
@@ -52,9 +54,36 @@ def _truth_groups(specs, todo):
                   reverse=True)
 
 
+@dataclasses.dataclass(frozen=True)
+class SideTask:
+    """Work of the study beside its cells (a report's time histories, model-mismatch pictures,
+    the detectability map): ``fn(*args)``, independent of the cells' results. On a cluster it
+    runs among the cells (``first``: before them, for a long one, so it does not finish last
+    on one worker while the other idles; else after them, filling the tail); in-process after
+    the cells."""
+    fn: Callable
+    args: tuple = ()
+    first: bool = False
+
+
+def run_side_task(task: SideTask):
+    """A side task where it runs (a Dask worker or this process): with the banks' shared
+    Riccati cache, as the cells have it."""
+    use_shared_gain_cache()
+    return task.fn(*task.args)
+
+
 def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]:
     """Results in the order of `specs`. scheduler: None = local Dask cluster, 'local' = no Dask,
     otherwise the address of an existing Dask scheduler. A task is a truth group's cells."""
+    return run_cells_and(specs, scheduler)[0]
+
+
+def run_cells_and(specs: list[CellSpec], scheduler: str | None = None,
+                  side: dict[str, SideTask] | None = None) -> tuple[list[dict], dict]:
+    """``run_cells`` and, on the same workers, the side tasks: (cell results, name -> side
+    task's result)."""
+    side = dict(side or {})
     todo = [i for i, s in enumerate(specs) if cached_result(s) is None]
     results = [None] * len(specs)
     for i, spec in enumerate(specs):
@@ -65,7 +94,8 @@ def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]
               file=sys.stderr, flush=True)
     else:
         print(f'[study] all {len(specs)} cells cached', file=sys.stderr, flush=True)
-        return results
+    if not todo and (not side or scheduler == 'local'):
+        return results, {name: run_side_task(task) for name, task in side.items()}
     models = _model_specs([specs[i] for i in todo])
     groups = _truth_groups(specs, todo)
     if scheduler == 'local':
@@ -78,7 +108,7 @@ def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]
             for i, result in zip(group, run_cell_group([specs[i].as_dict() for i in group])):
                 results[i] = result
             progress.step(len(group))
-        return results
+        return results, {name: run_side_task(task) for name, task in side.items()}
     from distributed import Client, LocalCluster, as_completed
     cluster = None
     if scheduler is None:
@@ -90,6 +120,12 @@ def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]
     else:
         client = Client(scheduler)
     try:
+        # Dask runs the ready task of the highest priority first: the long side tasks, then
+        # the bank builds and the cells in their order (longest first), then the short side
+        # tasks, which fill the workers' tail
+        side_futures = {name: client.submit(run_side_task, task, pure=False,
+                                            priority=10 if task.first else -10)
+                        for name, task in side.items()}
         progress = Progress(len(models), 'filter banks built')
         for _ in as_completed(client.map(build_models, [s.as_dict() for s in models], pure=False)):
             progress.step()
@@ -102,8 +138,9 @@ def run_cells(specs: list[CellSpec], scheduler: str | None = None) -> list[dict]
             for i, result in zip(group, future.result()):
                 results[i] = result
             progress.step(len(group))
+        side_results = {name: future.result() for name, future in side_futures.items()}
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    return results
+    return results, side_results

@@ -153,9 +153,10 @@ class BladeStructure:
         if n is not None:
             lam, vec = lam[:n], vec[:, :n]
         rw = self.rows
-        energy = np.stack([np.einsum('p,pi,pj,ik,jk->k', self.m_p, rw['v'], rw['v'], vec, vec),
-                           np.einsum('p,pi,pj,ik,jk->k', self.m_p, rw['w'], rw['w'], vec, vec),
-                           np.einsum('p,pi,pj,ik,jk->k', self.ip_p, rw['phi'], rw['phi'], vec, vec)])
+        # kinetic energy of each mode per kind: sum_p m_p (rows_p . vec_k)^2, the rows
+        # projected first (as a five-index einsum this was a third of a rotor's construction)
+        energy = np.stack([self.m_p @ (rw['v'] @ vec) ** 2, self.m_p @ (rw['w'] @ vec) ** 2,
+                           self.ip_p @ (rw['phi'] @ vec) ** 2])
         kind = np.argmax(energy, axis=0)
         # sign convention: positive tip displacement (or twist) of the dominant kind
         tip = self.rows_tip
@@ -194,7 +195,7 @@ class ModalBlade:
         rw, rs = st.rows, st.rows_s
         proj = {k: rw[k] @ basis for k in ('v', 'w', 'phi', 'ddv', 'ddw', 'dphi')}
         self.p = proj                                                      # (P, n) each
-        self.fore = np.einsum('ia,pij,jb->pab', basis, st.fore, basis)     # (P, n, n)
+        self.fore = basis.T @ st.fore @ basis                              # (P, n, n)
         m = st.m_p
         self.mass = (np.einsum('p,pa,pb->ab', m, proj['v'], proj['v'])
                      + np.einsum('p,pa,pb->ab', m, proj['w'], proj['w'])

@@ -36,3 +36,25 @@ def test_rotor_side_effects_are_refused_by_name(ep, hub, spec):
         simulate_truth(ep, None, hub, n_runs=1, n_revs=1, fidelity=fid.truth_spec(spec))
     assert all(e in str(info.value) for e in missing)
     assert 'sensors' not in str(info.value).split(':')[0]
+
+
+def test_a_flight_cache_gives_the_elastic_truth_back_bit_for_bit(ep, hub):
+    """The ideal and the sensors-effect truth of one crack and seed share one flight (study case
+    5's paired columns): from the cache, each record is bit for bit its uncached self."""
+    from hums_truth.elastic.params import Crack
+    from hums_truth.flights import FlightCache
+    crack = Crack(0.3)
+    f = fid.truth_spec('sensors')
+    alone = [simulate_truth(ep, crack, hub, n_runs=2, n_revs=1, seed=9),
+             simulate_truth(ep, crack, hub, n_runs=2, n_revs=1, seed=9, fidelity=f, aircraft=2)]
+    cache = FlightCache()
+    shared = [simulate_truth(ep, crack, hub, n_runs=2, n_revs=1, seed=9, flights=cache),
+              simulate_truth(ep, crack, hub, n_runs=2, n_revs=1, seed=9, fidelity=f, aircraft=2,
+                             flights=cache)]
+    assert (cache.misses, cache.hits, len(cache)) == (1, 1, 1)   # flown once
+    for a, b in zip(alone, shared):
+        np.testing.assert_array_equal(a.z, b.z)
+        np.testing.assert_array_equal(a.z_clean, b.z_clean)
+    assert not np.array_equal(shared[0].z, shared[1].z)            # the sensors' errors differ
+    other = simulate_truth(ep, crack, hub, n_runs=2, n_revs=1, seed=10, flights=cache)
+    assert cache.misses == 2 and not np.array_equal(other.z_clean, shared[0].z_clean)

@@ -60,5 +60,13 @@ def test_cells_differing_only_in_sensors_or_filters_fly_the_same_truth():
     assert len({s.truth_seed for s in other} | {base.truth_seed}) == len(other) + 1
     a = CellSpec(sensors='tip', level=2, truth='lag_damper')
     assert a.truth_group != CellSpec(sensors='tip', level=3, truth='lag_damper').truth_group
+    # an elastic cell's truth effect acts on its sensors only: its ideal and realistic (sensors)
+    # cells, and its aircraft, fly the same runs; its crack and the study seed do not
     elastic = CellSpec(blade='elastic', sensors='hub', level=None, truth='0.3')
-    assert elastic.truth_group == 'elastic-' + elastic.key
+    paired = CellSpec(**{**elastic.as_dict(), 'truth_model': 'sensors', 'aircraft': 1})
+    assert elastic.truth_group.startswith('elastic-') and elastic.key != paired.key
+    assert (paired.truth_group, paired.truth_seed) == (elastic.truth_group, elastic.truth_seed)
+    for change in ({'truth': '0.5'}, {'truth': 'none'}, {'seed': 2}):
+        moved = CellSpec(**{**elastic.as_dict(), **change})
+        assert moved.truth_group != elastic.truth_group and moved.truth_seed != elastic.truth_seed
+    assert elastic.truth_group != CellSpec(sensors='hub', level=None, truth='0.3').truth_group

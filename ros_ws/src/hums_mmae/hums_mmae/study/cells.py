@@ -8,8 +8,10 @@ section of data/articulated.yaml), so an interrupted study resumes and a repeate
 nothing, while a changed model or effect invalidates the cache.
 The cell's seed is derived from the study seed and the settings, so the same cell gets the same
 noise whichever worker, scheduler or order runs it (Dask and local runs are identical).
-Rigid cells draw their truth from the truth's settings alone (`truth_seed`: the true fault and
-its severity, the truth model, the aircraft, scatter, sampling, rotor edits, the study seed):
+Cells draw their truth from the truth's settings alone (`truth_seed`: the true fault and
+its severity, the truth model, the aircraft, scatter, sampling, rotor edits, the study seed; for
+an elastic cell, whose truth effect acts on the sensor output only, not the truth model or the
+aircraft, so case 5's ideal and realistic columns are paired):
 cells that differ only in the sensors, the sensor noise or the filters (Q / R compensation, the
 floor, the stopping rule) fly the same runs, common random numbers. Their differences are then
 paired (free of the truth's sampling noise), and the runner integrates each batch once for all
@@ -28,11 +30,16 @@ from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import _source_hash
 
 # 2: rigid cells seeded by their truth alone (common random numbers, truth_seed)
-STUDY_VERSION = 2
+# 3: elastic cells too: the ideal and the realistic column of case 5 fly the same runs
+STUDY_VERSION = 3
 
 # the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')
 TRUTH_FIELDS = ('truth', 'level', 'severities', 'seed', 'scatter', 'samples_per_rev', 'blade',
                 'truth_model', 'aircraft', 'rotor_overrides')
+# an elastic cell's: its truth's only effect acts on the sensor output (the installed hub-load
+# sensors' errors, hums_truth.elastic.truth.ELASTIC_EFFECTS), so neither the truth model nor
+# the aircraft (whose sensors they are) changes the flight or its noise draws
+ELASTIC_TRUTH_FIELDS = tuple(f for f in TRUTH_FIELDS if f not in ('truth_model', 'aircraft'))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,18 +101,21 @@ class CellSpec:
 
     @property
     def truth_group(self) -> str:
-        """What the cell's truth runs depend on, as a key: rigid cells with the same key fly the
-        same runs; an elastic cell is its own group."""
-        if self.blade == 'elastic':
-            return 'elastic-' + self.key
-        truth = {k: v for k, v in dataclasses.asdict(self).items() if k in TRUTH_FIELDS}
+        """What the cell's truth runs depend on, as a key: cells with the same key fly the same
+        runs (an elastic cell's key starts with 'elastic-')."""
+        elastic = self.blade == 'elastic'
+        fields = ELASTIC_TRUTH_FIELDS if elastic else TRUTH_FIELDS
+        truth = {k: v for k, v in dataclasses.asdict(self).items() if k in fields}
         if self.severities is not None:
             truth['level'] = None            # the severity set, not the bank level, sets the truth
-        return hashlib.sha256(json.dumps(truth, sort_keys=True).encode()).hexdigest()[:20]
+        digest = hashlib.sha256(json.dumps(truth, sort_keys=True).encode()).hexdigest()[:20]
+        return ('elastic-' if elastic else '') + digest
 
     @property
     def truth_seed(self) -> int:
-        """The Monte-Carlo seed of a rigid cell's truth: from its truth group and the study seed."""
+        """The Monte-Carlo seed of a cell's truth: from its truth group and the study seed."""
+        if self.blade == 'elastic':
+            return (int(self.truth_group[8:16], 16) + 7919 * int(self.seed)) % (2 ** 31)
         return (int(self.truth_group[:8], 16) + 7919 * int(self.seed)) % (2 ** 31)
 
     def bank_setup(self):
@@ -185,9 +195,10 @@ def run_cell(spec_dict: dict, flights=None) -> dict:
         return hit
     if spec.blade == 'elastic':
         from hums_mmae.study.elastic import elastic_study_cell
-        result = elastic_study_cell(spec.truth, runs=spec.runs, seed=spec.cell_seed, tol=spec.tol,
+        result = elastic_study_cell(spec.truth, runs=spec.runs, seed=spec.truth_seed, tol=spec.tol,
                                     min_runs=spec.min_runs, setup=_elastic_setup(spec),
-                                    truth=spec.truth_model, aircraft=spec.aircraft)
+                                    truth=spec.truth_model, aircraft=spec.aircraft,
+                                    flights=flights)
     else:
         setup = spec.bank_setup()
         severity = None

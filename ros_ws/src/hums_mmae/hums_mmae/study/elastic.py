@@ -113,12 +113,14 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
                        samples_per_rev: int = 128, p_min: float = 5e-4, noise: float | None = None,
                        process_noise_scale: float = 1.0, periodic: str = 'reference',
                        setup: ElasticBankSetup | None = None, truth: str = 'ideal',
-                       aircraft: int = 0) -> dict:
+                       aircraft: int = 0, flights=None) -> dict:
     """Monte-Carlo identification cell of one true crack location (None / 'none' = undamaged).
 
     truth: the truth's fidelity (hums_truth.fidelity.truth_spec; the elastic truth has only the
     `sensors` effect, hums_truth.elastic.truth.ELASTIC_EFFECTS), aircraft: the seed of its
-    installed sensors' calibration.
+    installed sensors' calibration. flights: a hums_truth.flights.FlightCache shared with the
+    other cells flying the same truth runs (the same crack and seed): each batch is integrated
+    once for all of them.
 
     Returns the CellResult fields (names, identified_counts, confusion_row, p_fa / p_d / p_i,
     mean_q, identification_prob, std_error, converged, seeds, n_runs) plus: true crack,
@@ -153,7 +155,7 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
         t = time.perf_counter()
         rec = simulate_truth(ep, true_crack, sensors, n_runs=n_runs, n_revs=N_REVS,
                              samples_per_rev=setup.samples_per_rev, seed=batch_seed,
-                             fidelity=fidelity, aircraft=aircraft)
+                             fidelity=fidelity, aircraft=aircraft, flights=flights)
         timing['truth_s'] += time.perf_counter() - t
         return rec.z
 

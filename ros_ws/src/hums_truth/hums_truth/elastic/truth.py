@@ -16,6 +16,8 @@ speed); the elastic rotor has none of those inputs (ELASTIC_EFFECTS).
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..fidelity import FidelityError, apply_sensor_effects
@@ -31,13 +33,16 @@ ELASTIC_EFFECTS = ('sensors',)
 def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1, n_revs=5,
                    samples_per_rev=128, seed=0, first_run=0, process_noise=True,
                    n_modes: int | None = None, substeps=None, fidelity=None,
-                   aircraft: int = 0, method=None) -> TruthRecord:
+                   aircraft: int = 0, method=None, flights=None) -> TruthRecord:
     """Fly `n_runs` independent single runs of the truth (crack may be None) and measure them.
 
     fidelity: a hums_truth.fidelity.Fidelity with at most the effects of ELASTIC_EFFECTS on
     (FidelityError otherwise); aircraft: the seed of the installed sensors' calibration.
     method: integrate.integrate's ('kernel': whole flights in fast_rotor's numba kernel, the
-    default; 'loop': rotor.py's numpy equations sample by sample); the same data to rounding."""
+    default; 'loop': rotor.py's numpy equations sample by sample); the same data to rounding.
+    flights: a hums_truth.flights.FlightCache: a flight (the noise-free channels of these
+    sensors) already flown with the same arguments is read back, bit for bit; the noise and the
+    sensors' own errors are drawn as always."""
     n = check_samples_per_rev(samples_per_rev)
     if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
         raise ValueError(f'n_runs = {n_runs!r}: must be a positive integer')
@@ -52,10 +57,21 @@ def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1,
     sigma_w = held_noise_sigma(rotor.noise_sigma, n) if process_noise else np.zeros_like(rotor.noise_sigma)
     w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
     v = np.stack([g.standard_normal((n_samples, len(sensors.channels))) for g in gens]) * sensors.sigma
-    x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
-    with single_blas_thread():
-        _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w, keep=sensors.measure,
-                             substeps=substeps, method=method)
+    key, clean = None, None
+    if flights is not None:
+        key = flights.key('elastic', ep.as_dict(), None if crack is None else dataclasses.asdict(crack),
+                          list(sensors.channels), n_runs, n_revs, n, seed, first_run, process_noise,
+                          n_modes, substeps, method)
+        hit = flights.get(key)
+        if hit is not None:
+            clean = hit[0]
+    if clean is None:
+        x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
+        with single_blas_thread():
+            _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w,
+                                 keep=sensors.measure, substeps=substeps, method=method)
+        if flights is not None:
+            flights.put(key, clean, np.zeros(0))  # read-only from here, as a hit would be
     k = np.arange(n_samples)
     t = k * sample_interval(rotor, n)
     if fidelity is not None and fidelity.on('sensors'):

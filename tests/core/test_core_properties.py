@@ -100,7 +100,12 @@ def test_compiled_e9_is_the_general_paths_update(log_p, log_lik, floor_fraction)
     got = np.empty(n_hyp)
     posterior.floored_update(log_p, lik, posterior.kept_masses(n_hyp, p_min), p_min, log_floor,
                              got, np.empty((3, n_hyp)))
-    np.testing.assert_allclose(np.exp(got), np.exp(want), rtol=1e-12, atol=1e-15)
+    # the general path adds top back before subtracting (top + log sum): with a large common
+    # log-likelihood its log p carries ~eps |top| of rounding, which the compiled form (b - top
+    # first) does not; the tolerance is that rounding
+    top = float(np.max(np.abs(log_p + lik)))
+    np.testing.assert_allclose(np.exp(got), np.exp(want), rtol=1e-12 + 8 * np.finfo(float).eps * top,
+                               atol=1e-15)
     np.testing.assert_allclose(np.exp(got).sum(), 1.0, rtol=1e-12)
     if p_min > 0:
         assert np.all(got >= log_floor) and np.array_equal(got == log_floor, want <= log_floor)

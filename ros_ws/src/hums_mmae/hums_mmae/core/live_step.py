@@ -32,17 +32,13 @@ import math
 import numpy as np
 from numba import njit
 
-from hums_mmae.core.posterior import floored_update
-
-# no fastmath: IEEE operations as numpy does them (NaN / Inf propagate to the finiteness
-# check, which is what sends a sample to the general path)
-_JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
+from hums_mmae.core.posterior import JIT_OPTIONS, floored_update
 
 ACCEPTED = 0
 NONFINITE = 1  # some hypothesis's log-likelihood is NaN / Inf: the general path decides
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def single_step(map_t, y0, ll_const, z, x, log_p, kept_mass, p_min, log_floor, out):
     """One complete sample of one run (module docstring).
 

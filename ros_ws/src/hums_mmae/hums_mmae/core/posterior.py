@@ -25,8 +25,9 @@ import math
 import numpy as np
 from numba import njit
 
-# no fastmath: the same IEEE operations in the same order wherever it is called
-_JIT = {"cache": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
+# the core's compiled kernels (here and live_step.py): cached next to the source; no fastmath:
+# IEEE operations in the written order, NaN / Inf propagate (to the finiteness checks)
+JIT_OPTIONS = {"cache": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
 
 
 def kept_masses(n_hyp: int, p_min: float) -> np.ndarray:
@@ -35,7 +36,7 @@ def kept_masses(n_hyp: int, p_min: float) -> np.ndarray:
     return np.ascontiguousarray(1.0 - (n_hyp - np.arange(1, n_hyp + 1)) * p_min)
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def floored_update(log_p, log_lik, kept_mass, p_min, log_floor, out, scratch):
     """One run, one sample (module docstring): out (J,) = the floored posterior log p'.
     log_p, log_lik: (J,) finite log-probabilities before the sample, log-likelihoods (E8);
@@ -78,7 +79,7 @@ def floored_update(log_p, log_lik, kept_mass, p_min, log_floor, out, scratch):
         out[j] = b[j] - top + c if e[j] > kept else log_floor
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def posterior_block(log_p, log_lik, kept_mass, p_min, log_floor, out):
     """Every run over a block of samples: log_p (runs, J) before the block, log_lik
     (runs, T, J) finite -> out (runs, T, J) the posterior after each sample."""

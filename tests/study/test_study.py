@@ -114,3 +114,17 @@ def test_a_truth_group_shares_its_flights_and_equals_its_cells_run_alone(tmp_pat
         for key in ('identified_counts', 'n_runs', 'seeds', 'mean_q', 'p_fa', 'p_d', 'p_i'):
             assert alone[key] == g[key], key
     assert grouped[0]['seeds'] == grouped[1]['seeds']
+
+
+def test_bench_study_cases_by_number():
+    """`hums bench --study --study-cases 1-7` (the goal < 2 min) names the cases; bad input is
+    one argparse error naming the study's range."""
+    import argparse
+
+    from hums_mmae.cli import _case_numbers
+    assert _case_numbers('1-7') == ('tip', 'experiment', 'hub', 'accel', 'crack', 'signatures',
+                                    'robustness')
+    assert _case_numbers('8,3, 4') == ('hub', 'accel', 'realistic')
+    for bad in ('9', '0-2', 'x', '', '3-'):
+        with pytest.raises(argparse.ArgumentTypeError):
+            _case_numbers(bad)

@@ -16,6 +16,23 @@ from hums_mmae.tools import options
 FAULT_CHOICES = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
 
 
+def _case_numbers(text: str) -> tuple:
+    """'1-7' or '3,4,8' -> the study's case names (case_names.CASES), in case order."""
+    by_number = {n: name for name, n in CASES.items()}
+    try:
+        numbers = set()
+        for part in text.split(','):
+            lo, dash, hi = part.strip().partition('-')
+            numbers.update(range(int(lo), int(hi if dash else lo) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r}: case numbers as N-M or N,N,...') from None
+    unknown = sorted(numbers - set(by_number))
+    if unknown or not numbers:
+        raise argparse.ArgumentTypeError(f'{text!r}: the study has cases {min(by_number)}-'
+                                         f'{max(by_number)} (hums study all)')
+    return tuple(by_number[n] for n in sorted(numbers))
+
+
 def _add_bank_options(p, sensors_default='tip'):
     p.add_argument('--sensors', default=sensors_default,
                    help='sensor groups, comma separated: tip, hub, accel (default %(default)s)')
@@ -310,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='with --study: keep the timed study in DIR (DIR/report: the report, '
                         'DIR/cells: its cell cache) instead of a temporary directory; DIR must '
                         'be new or empty, so the cells are still timed from an empty cache')
+    p.add_argument('--study-cases', default=None, metavar='N-M|N,N,...', type=_case_numbers,
+                   help='with --study: time these study cases only (e.g. 1-7: the goal < 2 min; '
+                        'default: all, 1-8, goal < 5 min)')
     p.add_argument('--study-scaling', action='store_true', help='instead: a few study cells on a '
                    'local Dask cluster of 1, then of 2 workers (and in-process): the speed-up')
     p.add_argument('--node', action='store_true', help='instead: the MMAE node\'s cost per '

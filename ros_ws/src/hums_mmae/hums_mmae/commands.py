@@ -345,7 +345,7 @@ def cmd_bench(args):
         result = bench_truth(runs=args.runs)
     elif args.study:
         from hums_mmae.bench.main import bench_study
-        result = bench_study(args.scheduler, args.study_out)
+        result = bench_study(args.scheduler, args.study_out, args.study_cases)
     else:
         from hums_mmae.bench.main import bench
         result = bench(runs=args.runs)

@@ -55,11 +55,12 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
     }
 
 
-def bench_study(scheduler=None, keep_dir=None) -> dict:
+def bench_study(scheduler=None, keep_dir=None, names=None) -> dict:
     """Wall time of `hums study all` at the default settings with an empty cell cache (building
     the filter banks it needs is inside the timing, except the tip level-3 bank that the one-cell
     timing warms first), and of one 150-run cell. keep_dir: the study's report and cells stay
-    there (a new or empty directory), else they go with a temporary one."""
+    there (a new or empty directory), else they go with a temporary one. names: the cases to
+    time (case_names.CASES; default all): cases 1-7 have the goal < 2 min, all eight < 5 min."""
     import contextlib
     import tempfile
     from pathlib import Path
@@ -70,6 +71,9 @@ def bench_study(scheduler=None, keep_dir=None) -> dict:
     from hums_mmae.study.runner import run_cells
 
     settings = StudySettings()
+    names = tuple(CASES) if names is None else tuple(names)
+    cases_1_7 = {n for n, k in CASES.items() if k <= 7}
+    goal = {frozenset(CASES): '< 300', frozenset(cases_1_7): '< 120'}.get(frozenset(names))
     if keep_dir is not None:
         keep = Path(keep_dir)
         if keep.exists() and any(keep.iterdir()):
@@ -88,13 +92,14 @@ def bench_study(scheduler=None, keep_dir=None) -> dict:
                                    min_runs=150)], 'local')[0]
         t_cell = time.perf_counter() - t0
         t0 = time.perf_counter()
-        summary = run_study(Path(tmp) / 'report', tuple(CASES), scheduler, settings)
+        summary = run_study(Path(tmp) / 'report', names, scheduler, settings)
         t_study = time.perf_counter() - t0
         os.environ.pop('HUMS_CELL_CACHE_DIR')
     return {'study_s': t_study, 'cells': summary['cells'], 'one_cell_150_runs_s': t_cell,
             'report': str(Path(keep_dir) / 'report') if keep_dir is not None else None,
-            'one_cell_runs': cell['n_runs'], 'goal_study_s': '< 300', 'scheduler': scheduler or
-            'local Dask cluster', 'cpus': os.cpu_count()}
+            'one_cell_runs': cell['n_runs'], 'cases': {n: CASES[n] for n in names},
+            'goal_study_s': goal, 'scheduler': scheduler or 'local Dask cluster',
+            'cpus': os.cpu_count()}
 
 
 SCALING_TRUTHS = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture', 'none')

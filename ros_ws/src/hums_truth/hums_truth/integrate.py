@@ -37,6 +37,22 @@ def held_noise_sigma(noise_sigma, samples_per_rev: int) -> np.ndarray:
     return np.asarray(noise_sigma, float) * np.sqrt(samples_per_rev / NOISE_REFERENCE_SAMPLES_PER_REV)
 
 
+def fly_over_runs(chunk, parallel_kernel, n_runs: int, args: tuple, parallel=None) -> None:
+    """The flight kernels' dispatch (rigid fast_eom.fly, elastic fast_rotor.fly): every run in
+    this thread, ``chunk(0, n_runs, *args)``, or split over numba's threads,
+    ``parallel_kernel(*args, n_threads)``. parallel None: split when there are several runs
+    and several threads; a run's result is the same either way."""
+    from numba import get_num_threads
+
+    threads = get_num_threads()
+    if parallel is None:
+        parallel = n_runs > 1 and threads > 1
+    if parallel and threads > 1 and n_runs > 1:
+        parallel_kernel(*args, min(n_runs, threads))
+    else:
+        chunk(0, n_runs, *args)
+
+
 def sample_interval(rotor, samples_per_rev: int) -> float:
     return 2.0 * np.pi / (rotor.params.rotor_speed * samples_per_rev)
 

@@ -24,7 +24,9 @@ load them in well under a second.
 from __future__ import annotations
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
+
+from ..integrate import fly_over_runs
 
 # packed scalars `par`
 P_OMEGA, P_MU, P_GRAVITY, P_RADIUS, P_FLIGHT_SPEED, P_TIP_SPEED = 0, 1, 2, 3, 4, 5
@@ -532,13 +534,7 @@ def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, k
     args = (x0, t_s, dt_s, int(substeps), controls, lam_i, kx, ky, w, has_w,
             rotor.kernel_operators().arrays(), keep, k_rec, snaps, accel, bool(store_states),
             states, x_end)
-    threads = get_num_threads()
-    if parallel is None:
-        parallel = nb > 1 and threads > 1
-    if parallel and threads > 1 and nb > 1:
-        _fly_parallel(*args, min(nb, threads))
-    else:
-        _fly_chunk(0, nb, *args)
+    fly_over_runs(_fly_chunk, _fly_parallel, nb, args, parallel)
     if not (np.all(np.isfinite(x_end))):
         raise FloatingPointError('elastic flight kernel: the state diverged (non-finite)')
     return (states if store_states else x_end), (_snapshot_dict(snaps, accel) if keep else None)

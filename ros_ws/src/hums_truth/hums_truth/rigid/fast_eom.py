@@ -38,6 +38,7 @@ import numpy as np
 from numba import get_num_threads, njit, prange
 
 from .. import aero
+from ..integrate import fly_over_runs
 
 # Layout of the packed scalar parameters `par` (see pack_parameters).
 P_OMEGA = 0            # rotor speed Omega [rad/s]
@@ -959,13 +960,7 @@ def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, k
             _f64(rotor.r_hinge, rotor.r_hinge.shape), _f64(rotor.weights, rotor.weights.shape),
             section_twist(rotor), np.ascontiguousarray(rotor.free, np.int64),
             keep, k_rec, *snap, bool(store_states), states, x_end, singular)
-    threads = get_num_threads()
-    if parallel is None:
-        parallel = nb > 1 and threads > 1
-    if parallel and threads > 1 and nb > 1:
-        _fly_parallel(*args, min(nb, threads))
-    else:
-        _fly_chunk(0, nb, *args)
+    fly_over_runs(_fly_chunk, _fly_parallel, nb, args, parallel)
     if singular.any():
         raise np.linalg.LinAlgError('Singular matrix')
     names = ('flap', 'lag', 'elastic_pitch', 'tip_flap_displacement', 'tip_lag_displacement',

@@ -264,7 +264,6 @@ class FilterBank:
         self._kept_mass_vec = posterior.kept_masses(n_hyp, self.p_min)  # posterior.py
         # the single-run fast step's constants (read-only: StepResults share them)
         self._live_maps = None  # built by prepare_live
-        self._log_p_floor_prior = np.ascontiguousarray(apply_floor(self.log_prior, self.p_min))
         self._single_accepted = _read_only(np.zeros(1, dtype=np.uint8))
         self._single_missing = _read_only(np.zeros((1, m), dtype=bool))
 
@@ -452,9 +451,10 @@ class FilterBank:
         self._live_maps = list(np.ascontiguousarray(np.swapaxes(np.stack(self._fast_maps), -1, -2)))
         n_hyp, n, m = self.n_hypotheses, self._x0.shape[-1], self._m
         scratch = np.empty((n_hyp, n + m + 4))
+        prior = np.ascontiguousarray(apply_floor(self.log_prior, self.p_min))
         for x in (np.ascontiguousarray(self._x0), scratch[:, :n]):  # both layouts the step sees
             live_step.single_step(self._live_maps[0], self._y0[0], self._ll_const[0],
-                                  self._y0[0, 0].copy(), x, self._log_p_floor_prior,
+                                  self._y0[0, 0].copy(), x, prior,
                                   self._kept_mass_vec, self.p_min, self._log_floor, scratch)
 
     def _fast_step_single(self, z):

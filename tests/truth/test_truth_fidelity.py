@@ -24,10 +24,12 @@ def test_every_effect_off_is_todays_truth_bit_for_bit(params):
     old = simulate_truth(params, None, HUB, n_runs=RUNS, n_revs=REVS, seed=4)
     new = _sim(params, 'ideal')
     assert np.array_equal(old.z, new.z) and np.array_equal(old.z_clean, new.z_clean)
-    # the realistic engine itself with nothing to do reproduces it too
+    # the realistic engine itself with nothing to do reproduces it too, with the ideal truth's
+    # RK4 (its default is the deviation from the trimmed orbit, ~1e-4 sigma from RK4)
     direct = realistic.simulate_realistic(params, None, HUB, fid.truth_spec('ideal'),
                                           n_runs=RUNS, n_revs=REVS, seed=4)
-    assert np.array_equal(old.z, direct.z)
+    rk4 = simulate_truth(params, None, HUB, n_runs=RUNS, n_revs=REVS, seed=4, method='kernel')
+    assert np.array_equal(rk4.z, direct.z)
     assert np.array_equal(old.t_s, direct.t_s)
 
 
@@ -159,7 +161,7 @@ def test_sensor_scale_and_bias_as_configured(params, tmp_path):
     assert np.all(np.abs(scale - 1) <= f['sensors']['scale_hub'])
     assert np.all(np.abs(bias) <= f['sensors']['bias_sigmas'] * HUB.sigma)
     assert np.ptp(scale) > 0 and np.ptp(bias) > 0
-    ideal = _sim(params, 'ideal')
+    ideal = _sim(params, 'ideal', method='kernel')     # the realistic engine's RK4
     # without jitter the clean output is exactly scale * z + bias
     no_jitter = _edited(tmp_path, 'sensors', 'jitter_s', 0.0)
     rec = _sim(params, 'sensors', aircraft=2, path=no_jitter)

@@ -211,7 +211,7 @@ def bench_truth(runs=150, n_revs=5, repeats=3, loop_runs=(150, 10)):
     realistic = truth_spec('realistic')
     threads = numba.get_num_threads()
     for fidelity in (None, realistic):        # trims of every flight, kernels compiled or loaded
-        for method in ('loop', 'kernel'):
+        for method in ('loop', 'kernel') + (('deviation',) if fidelity is None else ()):
             simulate_truth(params, fault, sensors, n_runs=10, n_revs=1, seed=99, fidelity=fidelity,
                            method=method)
 
@@ -231,6 +231,18 @@ def bench_truth(runs=150, n_revs=5, repeats=3, loop_runs=(150, 10)):
                      'loop_over_kernel': loop['s_min'] / kernel['s_min'],
                      'loop_over_kernel_cpu': loop['cpu_s_min'] / serial['cpu_s_min'],
                      'threads_speedup': serial['s_min'] / kernel['s_min']}
+        if fidelity is None:
+            # the ideal truth's default: the deviation from the trimmed orbit, one evaluation
+            # per sample (hums_truth.rigid.deviation), against RK4's kernel above, interleaved
+            dev = case(None, 'deviation', runs)
+            dev_serial = case(None, 'deviation', runs, 1)
+            again = case(None, 'kernel', runs)
+            out[name].update({
+                'deviation': dev, 'deviation_one_thread': dev_serial, 'kernel_again': again,
+                'kernel_over_deviation': min(kernel['s_min'], again['s_min']) / dev['s_min'],
+                'kernel_over_deviation_cpu': serial['cpu_s_min'] / dev_serial['cpu_s_min'],
+                'default_method': 'deviation',
+                'accuracy_sensor_sigmas': deviation_accuracy(params, fault)})
     # the goal's cell: `hums study cell --truth realistic --runs 150` (batches of 50, the bank)
     from hums_mmae.core.bank_setup import BankSetup
     from hums_mmae.study.rigid import sensor_set, study_cell
@@ -245,9 +257,40 @@ def bench_truth(runs=150, n_revs=5, repeats=3, loop_runs=(150, 10)):
     out['realistic_cell'] = {'runs': cell['n_runs'], 's_min': wall,
                              's_median': statistics.median(c[0] for c in cells), 'timing_s': timing}
     out['elastic'] = bench_elastic_truth(runs, n_revs, repeats, loop_runs[1])
-    out['goals'] = {'ideal_s': '< 0.3', 'realistic_cell_s_including_truth': '< 3',
+    out['goals'] = {'ideal_s': '< 0.3 (ideal.deviation.s_min: the default)',
+                    'realistic_cell_s_including_truth': '< 3',
                     'elastic_cell_s_including_truth': '< 5'}
     return out
+
+
+def deviation_accuracy(params, fault, n_runs=20, n_revs=5):
+    """Max over the channels of |truth - reference| / sensor sigma on n_runs noisy runs of every
+    sensor (tip, hub, accelerometers), the reference being RK4 at 4 steps per sample: for the
+    deviation flight (the ideal truth's default) and RK4 at one step per sample."""
+    from hums_sensors import SensorSet
+    from hums_truth.integrate import held_noise_sigma, integrate
+    from hums_truth.record import run_generators
+    from hums_truth.rigid import deviation
+    from hums_truth.rigid.hypotheses import deviation_maps, trimmed_rotor
+
+    every = SensorSet.from_names(['tip', 'hub', 'accel'])
+    n = 128
+    rotor, trim = trimmed_rotor(params, fault, n)
+    n_samples = n_revs * n
+    w = np.stack([g.standard_normal((n_samples, 12)) for g in run_generators(7, n_runs, 0)]) \
+        * held_noise_sigma(rotor.noise_sigma, n)
+    x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
+    ref = {s: integrate(rotor, x0, trim.controls, n_samples, n, noise=w, keep=every.measure,
+                        substeps=s, method='kernel')[1] for s in (1, 4)}
+    _, snap = deviation.fly(rotor, deviation_maps(params, fault, n), x0, n_samples,
+                            np.broadcast_to(trim.controls, (n_runs, 4)), noise=w, keep_from=0,
+                            store_states=False)
+    dev = every.measure(snap).reshape(ref[4].shape)
+
+    def err(z):
+        return float((np.abs(z - ref[4]).max(axis=(0, 1)) / every.sigma).max())
+    return {'runs': n_runs, 'reference': 'RK4, 4 steps per sample', 'deviation': err(dev),
+            'rk4_one_step': err(ref[1])}
 
 
 def bench_elastic_truth(runs=150, n_revs=5, repeats=3, loop_runs=10):

@@ -31,7 +31,8 @@ from hums_truth.rigid.hypotheses import _source_hash
 
 # 2: rigid cells seeded by their truth alone (common random numbers, truth_seed)
 # 3: elastic cells too: the ideal and the realistic column of case 5 fly the same runs
-STUDY_VERSION = 3
+# 4: the ideal rigid truth without scatter flown as its deviation from the trimmed orbit
+STUDY_VERSION = 4
 
 # the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')
 TRUTH_FIELDS = ('truth', 'level', 'severities', 'seed', 'scatter', 'samples_per_rev', 'blade',

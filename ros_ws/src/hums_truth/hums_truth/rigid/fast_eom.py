@@ -72,6 +72,10 @@ N_PAR = 33
 PARALLEL_MIN_BATCH = 32
 PARALLEL_ALWAYS_BATCH = 4096
 _JIT = {'cache': True, 'fastmath': False, 'error_model': 'numpy'}
+# The snapshot arrays of the kernels (s_flap .. s_alpha), in their order: ArticulatedRotor._snapshot's.
+SNAPSHOT_NAMES = ('flap', 'lag', 'elastic_pitch', 'tip_flap_displacement', 'tip_lag_displacement',
+                  'tip_pitch', 'hub_wrench', 'fuselage_rotation', 'fuselage_acceleration',
+                  'fuselage_angular_velocity', 'fuselage_angular_acceleration')
 
 
 # --- small vector helpers (kinematics.py: cross, matvec, rot_x/y/z) ----------------------------
@@ -894,10 +898,7 @@ def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel
         raise np.linalg.LinAlgError('Singular matrix')
     if not snapshot:
         return xdot
-    names = ('flap', 'lag', 'elastic_pitch', 'tip_flap_displacement', 'tip_lag_displacement',
-             'tip_pitch', 'hub_wrench', 'fuselage_rotation', 'fuselage_acceleration',
-             'fuselage_angular_velocity', 'fuselage_angular_acceleration', 'mass_matrix')
-    return xdot, dict(zip(names, snap))
+    return xdot, dict(zip(SNAPSHOT_NAMES + ('mass_matrix',), snap))
 
 
 def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, keep_from=None,
@@ -963,7 +964,4 @@ def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, k
     fly_over_runs(_fly_chunk, _fly_parallel, nb, args, parallel)
     if singular.any():
         raise np.linalg.LinAlgError('Singular matrix')
-    names = ('flap', 'lag', 'elastic_pitch', 'tip_flap_displacement', 'tip_lag_displacement',
-             'tip_pitch', 'hub_wrench', 'fuselage_rotation', 'fuselage_acceleration',
-             'fuselage_angular_velocity', 'fuselage_angular_acceleration')
-    return (states if store_states else x_end), (dict(zip(names, snap)) if keep else None)
+    return (states if store_states else x_end), (dict(zip(SNAPSHOT_NAMES, snap)) if keep else None)

@@ -11,6 +11,7 @@ the shared aero.py, integrate.py, linearize.py and params.py).
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 
 import numpy as np
@@ -18,13 +19,15 @@ import numpy as np
 from ..cache import cache_dir, cache_key, cached_linear_model, source_hash
 from ..linearize import LinearRotorModel, linearize
 from ..params import RotorParams
+from .deviation import OrbitDeviationMaps, build_maps
 from .faults import FAULT_NAMES, Fault
 from .rotor import ArticulatedRotor
 from .trim import Trim, solve_trim
 
 _MEMORY: dict = {}
 _HERE = Path(__file__).parent
-_SOURCES = [_HERE / f for f in ('rotor.py', 'fast_eom.py', 'kinematics.py', 'trim.py', 'faults.py')] + \
+_SOURCES = [_HERE / f for f in ('rotor.py', 'fast_eom.py', 'kinematics.py', 'trim.py', 'faults.py',
+                                 'deviation.py')] + \
     [_HERE.parent / f for f in ('aero.py', 'integrate.py', 'linearize.py', 'params.py')]
 
 
@@ -67,6 +70,26 @@ def trimmed_rotor(params: RotorParams, fault: Fault | None, samples_per_rev: int
         _MEMORY[key] = trim
     rotor.trim_load = trim.trim_load.copy()
     return rotor, trim
+
+
+def deviation_maps(params: RotorParams, fault: Fault | None, samples_per_rev: int) -> OrbitDeviationMaps:
+    """The maps of the truth's deviation step about the hypothesis's trim (deviation.py), cached."""
+    fault_key = None if fault is None else dataclasses.asdict(fault)
+    key = _key('deviation', _params_dict(params), fault_key, samples_per_rev)
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f'deviation-{key}.npz'
+    if path.exists():
+        with np.load(path) as data:
+            maps = OrbitDeviationMaps(data['x_orbit'], data['f_orbit'], data['step'],
+                                      float(data['dt']))
+    else:
+        maps = build_maps(*trimmed_rotor(params, fault, samples_per_rev))
+        tmp = path.with_name(f'{path.stem}.{os.getpid()}.tmp.npz')   # study workers race
+        np.savez(tmp, x_orbit=maps.x_orbit, f_orbit=maps.f_orbit, step=maps.step, dt=maps.dt)
+        tmp.replace(path)
+    _MEMORY[key] = maps
+    return maps
 
 
 def linear_model(params: RotorParams, fault: Fault | None, sensors, samples_per_rev: int,

@@ -6,6 +6,8 @@ depend on how many runs are simulated together. Optional blade-to-blade scatter 
 every blade parameter that a fault can change (stiffness, dampers, mass) by
 1 + scatter * U(-1, 1), per blade and run; such a rotor is off its trim, so `settle_revs`
 noise-free revolutions are flown first.
+The runs without scatter are flown as their deviation from the trimmed orbit, with one
+evaluation of the nonlinear model per sample (deviation.py); runs with scatter by RK4.
 """
 from __future__ import annotations
 
@@ -14,10 +16,11 @@ import dataclasses
 import numpy as np
 
 from ..flights import ALL_GROUPS, channel_index
-from ..integrate import check_samples_per_rev, held_noise_sigma, integrate, sample_interval
+from ..integrate import INTEGRATION_METHODS, check_samples_per_rev, held_noise_sigma, integrate, sample_interval
 from ..record import TruthRecord, run_generators
+from . import deviation
 from .faults import BLADE_PARAMETERS
-from .hypotheses import trimmed_rotor
+from .hypotheses import deviation_maps, trimmed_rotor
 
 
 def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_rev=128, seed=0,
@@ -28,8 +31,10 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
     fidelity: a hums_truth.fidelity.Fidelity; with any effect on, the run is rigid/realistic.py's
     (the same process and sensor noise draws, plus the effects); None or ideal: this model.
     aircraft: the seed of the as-built aircraft (tolerances, sensor calibration, flights).
-    method: integrate.integrate's ('kernel': whole flights in one numba call, the default with
-    the numba backend; 'loop': the Python loop over samples); both give the same data.
+    method: 'deviation' (the default without scatter: the deviation from the trimmed orbit, one
+    evaluation per sample, deviation.py), or integrate.integrate's RK4 ('kernel': whole flights
+    in one numba call, the default with scatter; 'loop': the Python loop over samples, the same
+    data bit for bit). The deviation agrees with RK4 to ~1e-4 sensor sigma (deviation.py).
     flights: a hums_truth.flights.FlightCache: the flight is integrated once for every sensor
     group and later calls with other sensors (or the same) read it back; the record is bit for
     bit the one without the cache.
@@ -50,6 +55,7 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
                                   first_run=first_run, settle_revs=settle_revs,
                                   process_noise=process_noise, method=method, flights=flights)
     rotor, trim = trimmed_rotor(params, fault, n)
+    method = _method(method, scatter, rotor)
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)
     sigma_w = held_noise_sigma(rotor.noise_sigma, n) if process_noise else np.zeros_like(rotor.noise_sigma)
@@ -59,13 +65,13 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
     if flights is not None:
         key = flights.key('rigid-ideal', dataclasses.asdict(params),
                           None if fault is None else dataclasses.asdict(fault), n_runs, n_revs, n,
-                          seed, first_run, scatter, settle_revs, process_noise)
+                          seed, first_run, scatter, settle_revs, process_noise, method)
         hit = flights.get(key)
         if hit is not None:
             clean = hit[0][..., channel_index(sensors)]
     if clean is None:
-        clean = _fly(rotor, trim, gens, w, n, n_samples, scatter, settle_revs, method,
-                     sensors if flights is None else ALL_GROUPS)
+        clean = _fly(params, fault, rotor, trim, gens, w, n, n_samples, scatter, settle_revs,
+                     method, sensors if flights is None else ALL_GROUPS)
         if flights is not None:
             flights.put(key, clean, np.zeros(0))
             clean = clean[..., channel_index(sensors)]
@@ -74,12 +80,33 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
                        n, (int(seed), int(first_run)))
 
 
-def _fly(rotor, trim, gens, w, n, n_samples, scatter, settle_revs, method, measured):
+TRUTH_METHODS = ('deviation',) + INTEGRATION_METHODS
+
+
+def _method(method, scatter, rotor):
+    """The integrator of an ideal flight: `method`, or the default (module docstring)."""
+    if method is None:
+        return 'deviation' if scatter == 0.0 and rotor.can_fly else ('kernel' if rotor.can_fly else 'loop')
+    if method not in TRUTH_METHODS:
+        raise ValueError(f'method = {method!r}: use one of {TRUTH_METHODS}')
+    if method == 'deviation' and (scatter > 0.0 or not rotor.can_fly):
+        raise ValueError("method 'deviation' flies the trimmed rotor's own blades with the numba "
+                         "backend: not with blade scatter (use 'kernel')")
+    return method
+
+
+def _fly(params, fault, rotor, trim, gens, w, n, n_samples, scatter, settle_revs, method, measured):
     """Noise-free channels (runs, samples, m) of `measured` along the flown runs: the blade
     scatter drawn (after the noise draws of gens), the settling revolutions, the flight."""
     n_runs = len(gens)
     blade = None
     x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
+    if method == 'deviation':
+        maps = deviation_maps(params, fault, n)
+        _, snap = deviation.fly(rotor, maps, x0, n_samples, np.broadcast_to(trim.controls, (n_runs, 4)),
+                                noise=w, keep_from=0, store_states=False)
+        value = measured.measure(snap)
+        return value.reshape((n_runs, n_samples) + value.shape[1:])
     if scatter > 0.0:
         blade = {}
         for name in BLADE_PARAMETERS:

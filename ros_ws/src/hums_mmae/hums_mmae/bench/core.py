@@ -293,6 +293,36 @@ def deviation_accuracy(params, fault, n_runs=20, n_revs=5):
             'rk4_one_step': err(ref[1])}
 
 
+def elastic_deviation_accuracy(ep, crack, n_runs=20, n_revs=5):
+    """deviation_accuracy's figures for the elastic truth (16 modes), hub loads and tip response."""
+    from hums_sensors import SensorSet
+    from hums_truth.elastic import deviation
+    from hums_truth.elastic.hypotheses import role_modes
+    from hums_truth.integrate import held_noise_sigma, integrate
+    from hums_truth.record import run_generators
+
+    n = 128
+    rotor, trim, maps = deviation.deviation_maps(ep, crack, role_modes(ep, 'truth'), n,
+                                                 ep.truth_structure)
+    n_samples = n_revs * n
+    w = np.stack([g.standard_normal((n_samples, 6)) for g in run_generators(7, n_runs, 0)]) \
+        * held_noise_sigma(rotor.noise_sigma, n)
+    x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
+    out = {'runs': n_runs, 'reference': 'RK4, 4 steps per sample'}
+    _, snap = deviation.fly(rotor, maps, x0, n_samples, trim.controls, noise=w, keep_from=0,
+                            store_states=False)
+    for name in ('hub', 'tip'):
+        sensors = SensorSet.from_names([name])
+        ref = {s: integrate(rotor, x0, trim.controls, n_samples, n, noise=w, keep=sensors.measure,
+                            substeps=s, method='kernel')[1] for s in (1, 4)}
+        dev = sensors.measure(snap).reshape(ref[4].shape)
+
+        def err(z):
+            return float((np.abs(z - ref[4]).max(axis=(0, 1)) / sensors.sigma).max())
+        out[name] = {'deviation': err(dev), 'rk4_one_step': err(ref[1])}
+    return out
+
+
 def bench_elastic_truth(runs=150, n_revs=5, repeats=3, loop_runs=10):
     """The elastic truth (16 modes, exact structure, crack at x/R = 0.5, hub loads): rotor.py's
     numpy loop over samples (on `loop_runs` runs, scaled linearly) against fast_rotor's flight
@@ -308,7 +338,7 @@ def bench_elastic_truth(runs=150, n_revs=5, repeats=3, loop_runs=10):
     ep = setup.params()
     crack = setup.crack(ep, 0.5)
     threads = numba.get_num_threads()
-    for method in ('loop', 'kernel'):      # trims, operators, kernels compiled or loaded
+    for method in ('loop', 'kernel', 'deviation'):   # trims, maps, kernels compiled or loaded
         simulate_truth(ep, crack, setup.sensors, n_runs=2, n_revs=1, seed=99, method=method)
 
     def simulate(method, n_runs):
@@ -322,6 +352,9 @@ def bench_elastic_truth(runs=150, n_revs=5, repeats=3, loop_runs=10):
     loop = case('loop', min(loop_runs, runs))
     kernel = case('kernel', runs)
     serial = case('kernel', runs, 1)
+    # the default since: the deviation from the trimmed orbit (hums_truth.elastic.deviation)
+    dev = case('deviation', runs)
+    dev_serial = case('deviation', runs, 1)
     setup.bank()
     cells = []
     for _ in range(repeats):
@@ -333,5 +366,10 @@ def bench_elastic_truth(runs=150, n_revs=5, repeats=3, loop_runs=10):
             'loop_over_kernel': loop['s_min'] / kernel['s_min'],
             'loop_over_kernel_cpu': loop['cpu_s_min'] / serial['cpu_s_min'],
             'threads_speedup': serial['s_min'] / kernel['s_min'],
+            'deviation': dev, 'deviation_one_thread': dev_serial,
+            'kernel_over_deviation': kernel['s_min'] / dev['s_min'],
+            'kernel_over_deviation_cpu': serial['cpu_s_min'] / dev_serial['cpu_s_min'],
+            'default_method': 'deviation',
+            'accuracy_sensor_sigmas': elastic_deviation_accuracy(ep, crack),
             'crack_cell': {'runs': cell['n_runs'], 's_min': wall,
                            's_median': statistics.median(c[0] for c in cells), 'timing_s': timing}}

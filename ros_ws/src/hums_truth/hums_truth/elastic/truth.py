@@ -21,13 +21,16 @@ import dataclasses
 import numpy as np
 
 from ..fidelity import FidelityError, apply_sensor_effects
-from ..integrate import check_samples_per_rev, held_noise_sigma, integrate, sample_interval
+from ..integrate import INTEGRATION_METHODS, check_samples_per_rev, held_noise_sigma, integrate, sample_interval
 from ..record import TruthRecord, run_generators
+from . import deviation
+from .deviation import deviation_maps
 from .hypotheses import reference_output, role_modes, trimmed_rotor
 from .params import Crack, ElasticParams
 from .threads import single_blas_thread
 
 ELASTIC_EFFECTS = ('sensors',)
+TRUTH_METHODS = ('deviation',) + INTEGRATION_METHODS
 
 
 def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1, n_revs=5,
@@ -38,8 +41,10 @@ def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1,
 
     fidelity: a hums_truth.fidelity.Fidelity with at most the effects of ELASTIC_EFFECTS on
     (FidelityError otherwise); aircraft: the seed of the installed sensors' calibration.
-    method: integrate.integrate's ('kernel': whole flights in fast_rotor's numba kernel, the
-    default; 'loop': rotor.py's numpy equations sample by sample); the same data to rounding.
+    method: 'deviation' (the default: the deviation from the trimmed orbit, one evaluation of
+    the rotor per sample, deviation.py), or integrate.integrate's RK4 ('kernel': whole flights
+    in fast_rotor's numba kernel; 'loop': rotor.py's numpy equations sample by sample, the same
+    data to rounding).
     flights: a hums_truth.flights.FlightCache: a flight (the noise-free channels of these
     sensors) already flown with the same arguments is read back, bit for bit; the noise and the
     sensors' own errors are drawn as always."""
@@ -52,6 +57,13 @@ def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1,
         check_elastic_fidelity(fidelity)
     n_modes = int(n_modes or role_modes(ep, 'truth'))
     rotor, trim = trimmed_rotor(ep, crack, n_modes, n, ep.truth_structure)
+    if method is None:
+        method = 'deviation' if rotor.can_fly else 'loop'
+    if method not in TRUTH_METHODS:
+        raise ValueError(f'method = {method!r}: use one of {TRUTH_METHODS}')
+    if method == 'deviation' and (not rotor.can_fly or substeps is not None):
+        raise ValueError("method 'deviation' needs the flight kernel's rotor (structure 'exact') "
+                         "and no substeps (it takes one evaluation per sample)")
     n_samples = n_revs * n
     gens = run_generators(seed, n_runs, first_run)
     sigma_w = held_noise_sigma(rotor.noise_sigma, n) if process_noise else np.zeros_like(rotor.noise_sigma)
@@ -67,9 +79,16 @@ def simulate_truth(ep: ElasticParams, crack: Crack | None, sensors, *, n_runs=1,
             clean = hit[0]
     if clean is None:
         x0 = np.repeat(trim.orbit[:1], n_runs, axis=0)
-        with single_blas_thread():
-            _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w,
-                                 keep=sensors.measure, substeps=substeps, method=method)
+        if method == 'deviation':
+            _, _, maps = deviation_maps(ep, crack, n_modes, n, ep.truth_structure)
+            _, snap = deviation.fly(rotor, maps, x0, n_samples, trim.controls, noise=w,
+                                    keep_from=0, store_states=False)
+            value = sensors.measure(snap)
+            clean = value.reshape((n_runs, n_samples) + value.shape[1:])
+        else:
+            with single_blas_thread():
+                _, clean = integrate(rotor, x0, trim.controls, n_samples, n, noise=w,
+                                     keep=sensors.measure, substeps=substeps, method=method)
         if flights is not None:
             flights.put(key, clean, np.zeros(0))  # read-only from here, as a hit would be
     k = np.arange(n_samples)

@@ -18,8 +18,9 @@ import numpy as np
 
 from ..cache import cache_dir, cache_key, cached_linear_model, source_hash
 from ..linearize import LinearRotorModel, linearize
+from ..orbit_deviation import OrbitDeviationMaps
 from ..params import RotorParams
-from .deviation import OrbitDeviationMaps, build_maps
+from .deviation import deviation_maps_of
 from .faults import FAULT_NAMES, Fault
 from .rotor import ArticulatedRotor
 from .trim import Trim, solve_trim
@@ -28,7 +29,8 @@ _MEMORY: dict = {}
 _HERE = Path(__file__).parent
 _SOURCES = [_HERE / f for f in ('rotor.py', 'fast_eom.py', 'kinematics.py', 'trim.py', 'faults.py',
                                  'deviation.py')] + \
-    [_HERE.parent / f for f in ('aero.py', 'integrate.py', 'linearize.py', 'params.py')]
+    [_HERE.parent / f for f in ('aero.py', 'integrate.py', 'linearize.py', 'params.py',
+                                'orbit_deviation.py')]
 
 
 def _source_hash() -> str:
@@ -81,12 +83,11 @@ def deviation_maps(params: RotorParams, fault: Fault | None, samples_per_rev: in
     path = cache_dir() / f'deviation-{key}.npz'
     if path.exists():
         with np.load(path) as data:
-            maps = OrbitDeviationMaps(data['x_orbit'], data['f_orbit'], data['step'],
-                                      float(data['dt']))
+            maps = OrbitDeviationMaps.from_arrays(data)
     else:
-        maps = build_maps(*trimmed_rotor(params, fault, samples_per_rev))
+        maps = deviation_maps_of(*trimmed_rotor(params, fault, samples_per_rev))
         tmp = path.with_name(f'{path.stem}.{os.getpid()}.tmp.npz')   # study workers race
-        np.savez(tmp, x_orbit=maps.x_orbit, f_orbit=maps.f_orbit, step=maps.step, dt=maps.dt)
+        np.savez(tmp, **maps.arrays())
         tmp.replace(path)
     _MEMORY[key] = maps
     return maps

@@ -103,6 +103,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
         "calibration_path": bank_calibration,
         "publish_probabilities": o.publish_probabilities,
+        "probabilities_every": o.probabilities_every,
         # at high real-time factors a late stream is still in the DDS queue, not lost
         "sensor_timeout_s": max(0.5, 1.0 / max(o.rtf, 1e-3)),
         "summary_path": str(summaries / "mmae.json"),

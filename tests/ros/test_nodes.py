@@ -332,3 +332,48 @@ def test_mmae_node_one_future_stamp_does_not_blind_it_and_blindness_is_an_error(
     s = json.loads((tmp_path / "mmae.json").read_text())
     assert s["samples_processed"] == n and s["rejected"]["implausible_stamp"] == 1
     assert "out_of_order" not in s["rejected"]
+
+
+def test_mmae_node_probabilities_every_k_samples(ros, spawn, tmp_path, warm_models):
+    """probabilities_every = 8: the probabilities of samples 0, 8, 16, ... of a run only; the
+    bank still takes every sample and every revolution's decision is published."""
+    from sensor_msgs.msg import JointState
+
+    from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
+    from hums_sensors import SensorSet
+    from hums_truth.params import RotorParams
+    from hums_truth.rigid.truth import simulate_truth
+
+    sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
+    rec = simulate_truth(RotorParams.load(), None, sensors, n_runs=1, n_revs=2, seed=6)
+    z, dt_ns = rec.z[0], float(rec.t_s[1] * 1e9)
+    codec = sm.SensorCodec.from_sensor_set(sensors)
+    probs = _collect(ros, HypothesisProbabilities, system_topics.PROB_TOPIC,
+                     system_topics.qos("stream"))
+    decs = _collect(ros, RevolutionDecision, system_topics.DECISION_TOPIC,
+                    system_topics.qos("latched"))
+    node = spawn("hums_mmae.nodes.mmae_node", {"sensors": ["tip"], "revs_per_run": 2,
+                                               "probabilities_every": 8,
+                                               "summary_path": str(tmp_path / "mmae.json")})
+    node.wait_ready(300)
+    pub = ros.node.create_publisher(JointState, "/hums/sensors/tip", system_topics.qos("sensor"))
+    tacho_pub = ros.node.create_publisher(Tacho, system_topics.TACHO_TOPIC,
+                                          system_topics.qos("sensor"))
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 1), (tacho_pub, 1)], 20)
+    t0 = 9_000_000_000
+    for i in range(2 * N):
+        stamp = t0 + int(round(i * dt_ns))
+        if i % N == 0:
+            tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(stamp, 0, i // N, i // N, i, N, 2,
+                                                            2 * np.pi / (N * dt_ns / 1e9))))
+        for _, m in codec.to_msgs(z[i], stamp):
+            pub.publish(m)
+        if i % 16 == 0:
+            ros.spin_for(0.004)
+    ros.spin_until(lambda: len(decs) >= 2, 30, "decisions")
+    ros.spin_for(0.5)
+    assert sorted(m.sample for m in probs) == list(range(0, 2 * N, 8))
+    assert [m.revolution for m in decs] == [0, 1] and decs[-1].final
+    assert node.stop() == 0, node.output()
+    s = json.loads((tmp_path / "mmae.json").read_text())
+    assert s["samples_processed"] == 2 * N

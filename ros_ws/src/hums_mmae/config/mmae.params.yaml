@@ -42,6 +42,8 @@ hums_mmae:
     discovery_timeout_s: 30.0
     # publish /hums/mmae/probabilities every sample
     publish_probabilities: true
+    # publish /hums/mmae/probabilities for every k-th sample of a run only (sample % k == 0; 1: every sample, the topic's contract); the bank, the per-revolution decisions and the diagnostics still take every sample [1..1024]
+    probabilities_every: 1
     # rotor parameters YAML of the filter models; empty = default
     rotor_params_path: ""
     # calibrated baseline JSON from `hums calibrate` (the aircraft's own healthy output and noise scales, docs/calibration.md); empty = the nominal model [empty or an existing calibration file]

@@ -171,12 +171,15 @@ def _lag_at_end_ms(summaries: Path, mmae_sum: dict):
 
 
 def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
-          tag: str = "", cpu_latency_us: int | None = None) -> dict:
+          tag: str = "", cpu_latency_us: int | None = None, options: dict | None = None) -> dict:
+    """One flight; ``options``: `hums fly` options set on top (e.g. probabilities_every)."""
     import json
 
     out = work / f"{'+'.join(sensors)}_{rtf:g}x{tag}"
     mod, o = _options(sensors, rtf, runs, out, domain)
     o.cpu_latency_us = cpu_latency_us  # None: the machine as it is
+    for key, value in (options or {}).items():
+        setattr(o, key, value)
     os.sync()  # the earlier trials' bags go to disk now, not as write-back inside this flight
     probes = stall_probe.Probes() if latency else None  # is the machine itself stalling?
     t = time.monotonic()

@@ -215,38 +215,59 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
                                             / res["batch"]["cpu_us_per_sample"]["min"])
     res["load_average_1_5_15_min"] = [load0, _load()]
     if flights:
-        res["flights_1x_all_sensors"] = flight_figures(flights, flight_runs)
+        figures = flight_figures(flights, flight_runs)
+        res["flights_1x_all_sensors"] = figures[1]
+        res[f"flights_1x_all_sensors_probabilities_every_{PROPOSAL_EVERY}"] = \
+            figures[PROPOSAL_EVERY]
     res["goals"] = {"live_step_within_3x_of_batch": res["live_over_batch_min"] <= 3.0}
     if flights:
         cpu = res["flights_1x_all_sensors"]["mmae_cpu_percent_per_flight"]
         res["goals"]["mmae_cpu_at_most_25_percent_median"] = bool(
             cpu and statistics.median(cpu) <= 25.0)
+        alt = res[f"flights_1x_all_sensors_probabilities_every_{PROPOSAL_EVERY}"]
+        res["probabilities_every_16_cpu_ratio_median"] = (
+            statistics.median(alt["mmae_cpu_percent_per_flight"]) / statistics.median(cpu)
+            if cpu and alt["mmae_cpu_percent_per_flight"] else None)
     return res
 
 
-def flight_figures(flights: int, runs: int) -> dict:
-    """``flights`` real flights at 1x with every sensor: MMAE CPU, losses, latency."""
+# The proposal's setting flown beside the contract's: probabilities of every 16th sample only.
+PROPOSAL_EVERY = 16
+
+
+def flight_figures(flights: int, runs: int, every=(1, PROPOSAL_EVERY)) -> dict:
+    """``flights`` real flights at 1x with every sensor for each probabilities_every in
+    ``every``, interleaved (flight 1 with each, then flight 2 with each, ...): MMAE CPU, losses,
+    latency per setting ({k: figures}); k = 1 is the topic's contract."""
     import tempfile
     from pathlib import Path
 
+    domain = int(os.environ.get("HUMS_BENCH_DOMAIN", 150 + os.getpid() % 50))
+    per = {k: [] for k in every}
+    with tempfile.TemporaryDirectory(prefix="hums_bench_node_") as tmp:
+        for i in range(flights):
+            for k in every:
+                per[k].append(_flight(runs, Path(tmp), domain, f"_node{i}_every{k}", k))
+    return {k: _flight_summary(v, runs) for k, v in per.items()}
+
+
+def _flight(runs, tmp, domain, tag, every) -> dict:
     from hums_mmae.bench import flights as fl
 
-    domain = int(os.environ.get("HUMS_BENCH_DOMAIN", 150 + os.getpid() % 50))
-    per = []
-    with tempfile.TemporaryDirectory(prefix="hums_bench_node_") as tmp:
-        for k in range(flights):
-            load = _load()
-            tr = fl.trial(list(ALL), 1.0, runs, Path(tmp), domain, latency=True,
-                          tag=f"_node{k}")
-            lat = tr.get("latency_sample_to_probability") or {}
-            per.append({"ok": tr["ok"], "load_before": load,
-                        "cpu_percent": tr["cpu_percent_of_one_core_during_flight"],
-                        "lost_messages": tr["lost_messages"], "samples": tr["samples"],
-                        "mmae_processed": tr["mmae_processed"],
-                        "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"),
-                        "mmae_internal_latency_ms": tr.get("mmae_internal_latency_ms"),
-                        "bank_and_publish_ms": (tr.get("latency_legs") or {}).get(
-                            "bank_and_publish")})
+    load = _load()
+    tr = fl.trial(list(ALL), 1.0, runs, tmp, domain, latency=True, tag=tag,
+                  options={"probabilities_every": every})
+    lat = tr.get("latency_sample_to_probability") or {}
+    return {"ok": tr["ok"], "load_before": load,
+            "cpu_percent": tr["cpu_percent_of_one_core_during_flight"],
+            "lost_messages": tr["lost_messages"], "samples": tr["samples"],
+            "mmae_processed": tr["mmae_processed"],
+            "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"),
+            "mmae_internal_latency_ms": tr.get("mmae_internal_latency_ms"),
+            "bank_and_publish_ms": (tr.get("latency_legs") or {}).get("bank_and_publish")}
+
+
+def _flight_summary(per: list, runs: int) -> dict:
     cpu = [f["cpu_percent"].get("mmae") for f in per if f["cpu_percent"].get("mmae") is not None]
     p50 = [f["latency_p50_ms"] for f in per if f["latency_p50_ms"] is not None]
     p99 = [f["latency_p99_ms"] for f in per if f["latency_p99_ms"] is not None]

@@ -3,7 +3,8 @@
 Subscribes to the configured sensor streams (/hums/sensors/...) and /hums/tacho, aligns the
 messages of each sample by stamp and tacho (hums_mmae.nodes.align), runs the bank (E6-E9) and
 publishes
-  /hums/mmae/probabilities  hums_interfaces/HypothesisProbabilities  every sample
+  /hums/mmae/probabilities  hums_interfaces/HypothesisProbabilities  every sample (every k-th
+                                                                    with probabilities_every)
   /hums/mmae/decision       hums_interfaces/RevolutionDecision       every revolution (E10, E11),
                                                                       final=True on the last
                                                                       revolution of a single run
@@ -248,7 +249,7 @@ class MMAENode(Node):
 
     def _publish_sample(self, so):
         self.last_prob = so
-        if not self.p["publish_probabilities"]:
+        if not self.p["publish_probabilities"] or so.sample % self.p["probabilities_every"]:
             return
         # serialized directly (probabilities_encoder): a message object costs ~15x more a sample
         self.prob_pub.publish(self.prob_encoder.encode(

@@ -57,6 +57,10 @@ PARAMS = (
     Param("discovery_timeout_s", 30.0, "give up (exit 3) when the output subscribers are not "
           "there after this long", lambda v: v > 0, "> 0"),
     Param("publish_probabilities", True, "publish /hums/mmae/probabilities every sample"),
+    Param("probabilities_every", 1, "publish /hums/mmae/probabilities for every k-th sample of a "
+          "run only (sample % k == 0; 1: every sample, the topic's contract); the bank, the "
+          "per-revolution decisions and the diagnostics still take every sample",
+          lambda v: 1 <= v <= 1024, "1..1024"),
     Param("rotor_params_path", "", "rotor parameters YAML of the filter models; empty = "
           "default"),
     Param("calibration_path", "", "calibrated baseline JSON from `hums calibrate` (the "

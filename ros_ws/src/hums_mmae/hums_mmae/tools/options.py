@@ -174,6 +174,9 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                                                          "(e.g. hub accel_wing_tip tacho)")
     p.add_argument("--publish-probabilities", default=True, action=argparse.BooleanOptionalAction,
                    help="publish /hums/mmae/probabilities every sample")
+    p.add_argument("--probabilities-every", type=number(int, 1, 1024), default=1, metavar="K",
+                   help="publish the probabilities of every K-th sample of a run only (the MMAE "
+                        "node's probabilities_every; default 1: every sample)")
     p.add_argument("--fly-all", action="store_true",
                    help="fly every planned run even after the verdict is complete (benchmarks)")
     p.add_argument("--timing", action="store_true", help="latency audit: the truth and MMAE "

@@ -157,17 +157,8 @@ def fly(rotor, maps: OrbitDeviationMaps, x0, n_samples: int, controls, *, first_
     f = fast_rotor.evaluate(rotor, maps.x_orbit[first_phase:first_phase + 1],
                             np.array([first_phase * maps.dt]), controls[:1])
     check_maps(maps, n_x, rotor.omega, (first_phase, f[0]))
-    has_w = noise is not None
-    w = np.ascontiguousarray(noise, float) if has_w else np.zeros((1, 1, 6))
-    if has_w and w.shape != (nb, n_t, 6):
-        raise ValueError(f'noise must be (B, T, 6) = {(nb, n_t, 6)}, got {w.shape}')
-    keep = keep_from is not None
-    k_rec = int(keep_from) if keep else 0
-    ns = nb * (n_t - k_rec) if keep else 1
-    snaps = np.empty((ns, N_SNAP))
-    accel = np.empty((ns, 2, rotor.n))
-    states = np.empty((nb, n_t + 1, n_x) if store_states else (1, 1, n_x))
-    x_end = np.empty((nb, n_x))
+    w, has_w, keep, k_rec, snaps, accel, states, x_end = fast_rotor.flight_arrays(
+        rotor, nb, n_t, n_x, noise, keep_from, store_states)
     args = (x0, first_phase, t_s, controls, lam_i, kx, ky, w, has_w,
             rotor.kernel_operators().arrays(), maps.x_orbit, maps.f_orbit, maps.step_t, keep, k_rec,
             snaps, accel, bool(store_states), states, x_end)

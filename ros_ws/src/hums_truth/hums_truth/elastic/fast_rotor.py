@@ -504,6 +504,21 @@ def evaluate(rotor, x, t, controls, w=None, snapshot=False):
     return (xdot, _snapshot_dict(snaps, accel)) if snapshot else xdot
 
 
+def flight_arrays(rotor, nb, n_t, n_x, noise, keep_from, store_states):
+    """The flight kernels' noise input, checked, and output arrays (fly, deviation.fly):
+    (w, has_w, keep, k_rec, snaps, accel, states, x_end)."""
+    has_w = noise is not None
+    w = np.ascontiguousarray(noise, float) if has_w else np.zeros((1, 1, 6))
+    if has_w and w.shape != (nb, n_t, 6):
+        raise ValueError(f'noise must be (B, T, 6) = {(nb, n_t, 6)}, got {w.shape}')
+    keep = keep_from is not None
+    k_rec = int(keep_from) if keep else 0
+    ns = nb * (n_t - k_rec) if keep else 1
+    states = np.empty((nb, n_t + 1, n_x) if store_states else (1, 1, n_x))
+    return (w, has_w, keep, k_rec, np.empty((ns, N_SNAP)), np.empty((ns, 2, rotor.n)), states,
+            np.empty((nb, n_x)))
+
+
 def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, keep_from=None,
         store_states=True, parallel=None):
     """Integrate runs x0 (B, 4n) over T = len(t_start) sample intervals in one kernel call
@@ -520,17 +535,8 @@ def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, k
     n_t = t_s.shape[0]
     dt_s = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, float), (n_t,)))
     controls, lam_i, kx, ky = _runs(rotor, controls, nb)
-    has_w = noise is not None
-    w = np.ascontiguousarray(noise, float) if has_w else np.zeros((1, 1, 6))
-    if has_w and w.shape != (nb, n_t, 6):
-        raise ValueError(f'noise must be (B, T, 6) = {(nb, n_t, 6)}, got {w.shape}')
-    keep = keep_from is not None
-    k_rec = int(keep_from) if keep else 0
-    ns = nb * (n_t - k_rec) if keep else 1
-    snaps = np.empty((ns, N_SNAP))
-    accel = np.empty((ns, 2, rotor.n))
-    states = np.empty((nb, n_t + 1, n_x) if store_states else (1, 1, n_x))
-    x_end = np.empty((nb, n_x))
+    w, has_w, keep, k_rec, snaps, accel, states, x_end = flight_arrays(
+        rotor, nb, n_t, n_x, noise, keep_from, store_states)
     args = (x0, t_s, dt_s, int(substeps), controls, lam_i, kx, ky, w, has_w,
             rotor.kernel_operators().arrays(), keep, k_rec, snaps, accel, bool(store_states),
             states, x_end)

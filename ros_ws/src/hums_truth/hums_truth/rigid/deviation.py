@@ -21,7 +21,7 @@ from numba import njit, prange
 from ..integrate import fly_over_runs
 from ..orbit_deviation import OrbitDeviationMaps, build_maps, check_maps
 from . import fast_eom
-from .fast_eom import _JIT, _eval_run, _f64, _scratch
+from .fast_eom import _JIT, _eval_run, _f64, _scratch, _unkept_snapshot
 
 # RK4 steps per sample of the one-sample map whose Jacobians give Phi and Gamma.
 REFERENCE_SUBSTEPS = 4
@@ -51,10 +51,8 @@ def _fly_chunk(lo, hi, x0, phase0, t_s, controls, w, has_w, mpl_b, lag_c_b, k_li
     xst = np.empty((1, n_x))
     fk = np.empty((1, n_x))
     v = np.empty(2 * n_x + n_w)      # [d_k; f_k - f*_k; w_k]
-    t_flap, t_lag, t_pitch = np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2))
-    t_tip_flap, t_tip_lag, t_tip_pitch = np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2))
-    t_hub, t_rot, t_acc = np.empty((1, 6)), np.empty((1, 3, 3)), np.empty((1, 3))
-    t_omega, t_alpha, t_mass = np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 1, 1))
+    (t_flap, t_lag, t_pitch, t_tip_flap, t_tip_lag, t_tip_pitch, t_hub, t_rot, t_acc, t_omega,
+     t_alpha, t_mass) = _unkept_snapshot()
     for r in range(lo, hi):
         for j in range(n_x):
             xst[0, j] = x0[r, j]
@@ -141,15 +139,8 @@ def fly(rotor, maps: OrbitDeviationMaps, x0, n_samples: int, controls, *, first_
     lam_i, kx, ky = (_f64(v, (nb,)).copy() for v in fast_eom.inflow(rotor, controls[:, 3]))
     has_w = noise is not None
     w = (_f64(noise, (nb, n_t, 12)).reshape(nb * n_t, 12) if has_w else np.zeros((1, 12)))
-    keep = keep_from is not None
-    k_rec = int(keep_from) if keep else 0
-    ns = nb * (n_t - k_rec) if keep else 1
-    snap = (np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)),
-            np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 6)), np.empty((ns, 3, 3)),
-            np.empty((ns, 3)), np.empty((ns, 3)), np.empty((ns, 3)))
-    states = np.empty((nb, n_t + 1, n_x) if store_states else (1, 1, n_x))
-    x_end = np.empty((nb, n_x))
-    singular = np.zeros(nb, np.bool_)
+    keep, k_rec, snap, states, x_end, singular = fast_eom.flight_outputs(nb, n_t, n_x, keep_from,
+                                                                         store_states)
     args = (x0, first_phase, t_s, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_b,
             trim_load, lam_i, kx, ky, fast_eom.pack_parameters(rotor),
             _f64(rotor.fus_inertia, (3, 3)), _f64(rotor.r_hinge, rotor.r_hinge.shape),

@@ -611,6 +611,14 @@ def _batch_parallel(x, t, controls, w, has_w, mpl_b, lag_c_b, k_link_b, pitch_c_
                s_tip_lag, s_tip_pitch, s_hub, s_rot, s_acc, s_omega, s_alpha, s_mass, singular)
 
 
+@njit(**_JIT)
+def _unkept_snapshot():
+    """One snapshot row (s_flap .. s_alpha, then a 1 x 1 mass matrix) for samples not kept."""
+    return (np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2)),
+            np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 6)), np.empty((1, 3, 3)),
+            np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 1, 1)))
+
+
 # --- whole flights: the RK4 loop of integrate.py inside the kernel ---------------------------
 @njit(**_JIT)
 def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c_b, k_link_b,
@@ -640,10 +648,8 @@ def _fly_chunk(lo, hi, x0, t_s, dt_s, substeps, controls, w, has_w, mpl_b, lag_c
     k1, k2, k3, k4 = stages[0], stages[1], stages[2], stages[3]
     xc = np.empty(n_x)
     # one snapshot row for the samples that are not kept (the dynamic inflow reads its hub wrench)
-    t_flap, t_lag, t_pitch = np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2))
-    t_tip_flap, t_tip_lag, t_tip_pitch = np.empty((1, 2)), np.empty((1, 2)), np.empty((1, 2))
-    t_hub, t_rot, t_acc = np.empty((1, 6)), np.empty((1, 3, 3)), np.empty((1, 3))
-    t_omega, t_alpha, t_mass = np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 1, 1))
+    (t_flap, t_lag, t_pitch, t_tip_flap, t_tip_lag, t_tip_pitch, t_hub, t_rot, t_acc, t_omega,
+     t_alpha, t_mass) = _unkept_snapshot()
     for r in range(lo, hi):
         for j in range(n_x):
             xc[j] = x0[r, j]
@@ -901,6 +907,19 @@ def evaluate(rotor, x, t, controls, w=None, blade=None, snapshot=False, parallel
     return xdot, dict(zip(SNAPSHOT_NAMES + ('mass_matrix',), snap))
 
 
+def flight_outputs(nb, n_t, n_x, keep_from, store_states):
+    """The flight kernels' output arrays (fly, deviation.fly): (keep, k_rec, the snapshot arrays
+    in SNAPSHOT_NAMES' order with leading axis nb (n_t - keep_from), states, x_end, singular)."""
+    keep = keep_from is not None
+    k_rec = int(keep_from) if keep else 0
+    ns = nb * (n_t - k_rec) if keep else 1
+    snap = (np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)),
+            np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 6)), np.empty((ns, 3, 3)),
+            np.empty((ns, 3)), np.empty((ns, 3)), np.empty((ns, 3)))
+    states = np.empty((nb, n_t + 1, n_x) if store_states else (1, 1, n_x))
+    return keep, k_rec, snap, states, np.empty((nb, n_x)), np.zeros(nb, np.bool_)
+
+
 def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, keep_from=None,
         store_states=True, par_per_sample=None, injection=None, parallel=None):
     """Integrate runs x0 (B, n_x) over T = len(t_start) sample intervals in one kernel call.
@@ -946,15 +965,8 @@ def fly(rotor, x0, t_start, dt, controls, *, substeps, noise=None, blade=None, k
         e_step, g_step, mean = _f64(e_step, (3, 3)), _f64(g_step, (3, 3)), _f64(mean, (6,))
     else:
         e_step, g_step, mean, q_force, radius = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(6), 1.0, 1.0
-    keep = keep_from is not None
-    k_rec = int(keep_from) if keep else 0
-    ns = nb * (n_t - k_rec) if keep else 1
-    snap = (np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 2)),
-            np.empty((ns, 2)), np.empty((ns, 2)), np.empty((ns, 6)), np.empty((ns, 3, 3)),
-            np.empty((ns, 3)), np.empty((ns, 3)), np.empty((ns, 3)))
-    states = np.empty((nb, n_t + 1, n_x) if store_states else (1, 1, n_x))
-    x_end = np.empty((nb, n_x))
-    singular = np.zeros(nb, np.bool_)
+    keep, k_rec, snap, states, x_end, singular = flight_outputs(nb, n_t, n_x, keep_from,
+                                                                store_states)
     args = (x0, t_s, dt_s, int(substeps), controls, w, has_w, mpl_b, lag_c_b, k_link_b,
             pitch_c_b, trim_load, lam_i, kx, ky, par_s, inject, base, gust, has_gust, ratio, dyn,
             e_step, g_step, mean, float(q_force), float(radius), _f64(rotor.fus_inertia, (3, 3)),

@@ -31,11 +31,14 @@ tolerances, inflow and rotor speed) n is no longer small and the truth keeps RK4
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.linalg import expm
 
+from .cache import cache_dir, source_hash
 from .integrate import sample_interval
 from .linearize import _jacobians, _steps
 
@@ -63,6 +66,32 @@ class OrbitDeviationMaps:
     def from_arrays(cls, data) -> OrbitDeviationMaps:
         return cls(np.ascontiguousarray(data['x_orbit']), np.ascontiguousarray(data['f_orbit']),
                    np.ascontiguousarray(data['step_t']), float(data['dt']))
+
+
+_MEMORY: dict = {}
+
+
+def maps_source_hash(kernel_module_file) -> str:
+    """Hash of the deviation step's own sources (this file and a rotor's kernel module): a part
+    of the maps' cache key beside the trim's, so editing the step leaves the trims valid."""
+    return source_hash([Path(__file__), Path(kernel_module_file)])
+
+
+def cached_maps(prefix: str, key: str, build) -> OrbitDeviationMaps:
+    """Maps from memory, else from <cache>/<prefix>-<key>.npz, else build() and store them
+    (atomically, a temporary file per process: study workers may build the same maps)."""
+    if key not in _MEMORY:
+        path = cache_dir() / f'{prefix}-{key}.npz'
+        if path.exists():
+            with np.load(path) as data:
+                maps = OrbitDeviationMaps.from_arrays(data)
+        else:
+            maps = build()
+            tmp = path.with_name(f'{path.stem}.{os.getpid()}.tmp.npz')
+            np.savez(tmp, **maps.arrays())
+            tmp.replace(path)
+        _MEMORY[key] = maps
+    return _MEMORY[key]
 
 
 def _rk4(evaluate, x, t, dt, w, substeps):

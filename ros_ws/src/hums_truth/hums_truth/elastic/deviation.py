@@ -17,24 +17,16 @@ Measured against RK4 at 4 steps per sample (tests/elastic/test_elastic_deviation
 """
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 from numba import njit, prange
 
-from ..cache import cache_dir, source_hash
 from ..integrate import fly_over_runs
-from ..orbit_deviation import OrbitDeviationMaps, build_maps, check_maps
+from ..orbit_deviation import OrbitDeviationMaps, build_maps, cached_maps, check_maps, maps_source_hash
 from . import fast_rotor, hypotheses
 from .fast_rotor import _JIT, _POINTS, _SECTIONS, N_SNAP, _deriv, _scratch
 from .linear import state_steps
 
 REFERENCE_SUBSTEPS = 1
-_MEMORY: dict = {}
-# the maps' own sources: their key is the trim's (hypotheses._key) and these, so that editing
-# the deviation step does not invalidate the trims and linear models
-_SOURCES = [Path(__file__), Path(__file__).parent.parent / 'orbit_deviation.py']
 
 
 def deviation_maps_of(rotor, trim) -> OrbitDeviationMaps:
@@ -52,19 +44,10 @@ def deviation_maps(ep, crack, n_modes: int, samples_per_rev: int, structural: st
     (<HUMS_CACHE_DIR>/elastic-deviation-<key>.npz; 8.8 MB at 16 modes and 128 samples/rev)."""
     rotor, trim = hypotheses.trimmed_rotor(ep, crack, n_modes, samples_per_rev, structural)
     key = hypotheses._key('elastic-deviation', ep.as_dict(), hypotheses._crack_key(crack),
-                          int(n_modes), int(samples_per_rev), structural, source_hash(_SOURCES))
-    if key not in _MEMORY:
-        path = cache_dir() / f'elastic-deviation-{key}.npz'
-        if path.exists():
-            with np.load(path) as data:
-                maps = OrbitDeviationMaps.from_arrays(data)
-        else:
-            maps = deviation_maps_of(rotor, trim)
-            tmp = path.with_name(f'{path.stem}.{os.getpid()}.tmp.npz')   # study workers race
-            np.savez(tmp, **maps.arrays())
-            tmp.replace(path)
-        _MEMORY[key] = maps
-    return rotor, trim, _MEMORY[key]
+                          int(n_modes), int(samples_per_rev), structural,
+                          maps_source_hash(__file__))
+    return rotor, trim, cached_maps('elastic-deviation', key,
+                                    lambda: deviation_maps_of(rotor, trim))
 
 
 @njit(**_JIT)

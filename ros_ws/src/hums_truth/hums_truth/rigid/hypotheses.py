@@ -11,26 +11,23 @@ the shared aero.py, integrate.py, linearize.py and params.py).
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 
 import numpy as np
 
 from ..cache import cache_dir, cache_key, cached_linear_model, source_hash
 from ..linearize import LinearRotorModel, linearize
-from ..orbit_deviation import OrbitDeviationMaps
+from ..orbit_deviation import OrbitDeviationMaps, cached_maps, maps_source_hash
 from ..params import RotorParams
-from .deviation import deviation_maps_of
+from . import deviation
 from .faults import FAULT_NAMES, Fault
 from .rotor import ArticulatedRotor
 from .trim import Trim, solve_trim
 
 _MEMORY: dict = {}
 _HERE = Path(__file__).parent
-_SOURCES = [_HERE / f for f in ('rotor.py', 'fast_eom.py', 'kinematics.py', 'trim.py', 'faults.py',
-                                 'deviation.py')] + \
-    [_HERE.parent / f for f in ('aero.py', 'integrate.py', 'linearize.py', 'params.py',
-                                'orbit_deviation.py')]
+_SOURCES = [_HERE / f for f in ('rotor.py', 'fast_eom.py', 'kinematics.py', 'trim.py', 'faults.py')] + \
+    [_HERE.parent / f for f in ('aero.py', 'integrate.py', 'linearize.py', 'params.py')]
 
 
 def _source_hash() -> str:
@@ -75,22 +72,14 @@ def trimmed_rotor(params: RotorParams, fault: Fault | None, samples_per_rev: int
 
 
 def deviation_maps(params: RotorParams, fault: Fault | None, samples_per_rev: int) -> OrbitDeviationMaps:
-    """The maps of the truth's deviation step about the hypothesis's trim (deviation.py), cached."""
+    """The maps of the truth's deviation step about the hypothesis's trim (deviation.py), cached
+    as <HUMS_CACHE_DIR>/deviation-<key>.npz, keyed by the trim's key and the step's sources."""
     fault_key = None if fault is None else dataclasses.asdict(fault)
-    key = _key('deviation', _params_dict(params), fault_key, samples_per_rev)
-    if key in _MEMORY:
-        return _MEMORY[key]
-    path = cache_dir() / f'deviation-{key}.npz'
-    if path.exists():
-        with np.load(path) as data:
-            maps = OrbitDeviationMaps.from_arrays(data)
-    else:
-        maps = deviation_maps_of(*trimmed_rotor(params, fault, samples_per_rev))
-        tmp = path.with_name(f'{path.stem}.{os.getpid()}.tmp.npz')   # study workers race
-        np.savez(tmp, **maps.arrays())
-        tmp.replace(path)
-    _MEMORY[key] = maps
-    return maps
+    key = _key('deviation', _params_dict(params), fault_key, samples_per_rev,
+               maps_source_hash(deviation.__file__))
+    return cached_maps('deviation', key,
+                       lambda: deviation.deviation_maps_of(*trimmed_rotor(params, fault,
+                                                                          samples_per_rev)))
 
 
 def linear_model(params: RotorParams, fault: Fault | None, sensors, samples_per_rev: int,

@@ -88,7 +88,8 @@ def system(o, flight: Path, n_runs: int) -> dict:
         nodes["recorder"] = NodeSpec("recorder", "hums_mmae.tools.recorder", {
             "bag_path": str(flight / "bag"), "summary_path": str(summaries / "recorder.json")},
             _params_file("hums_mmae", "recorder.params.yaml"), 60,
-            cpu_policy="background")  # off the latency path: see ros_launch.NodeSpec
+            cpu_policy="background",  # off the latency path: see ros_launch.NodeSpec
+            params_module="hums_mmae.tools.recorder_params")
     nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.nodes.ground_station_node", {
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
         "new_store": bool(getattr(o, "new_store", False)),
@@ -97,13 +98,16 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
         "summary_path": str(summaries / "ground_station.json")},
-        _params_file("hums_mmae", "ground_station.params.yaml"), 60, cpu_policy="background")
+        _params_file("hums_mmae", "ground_station.params.yaml"), 60, cpu_policy="background",
+        params_module="hums_mmae.nodes.ground_station_params")
     nodes["mmae"] = NodeSpec("mmae", "hums_mmae.nodes.mmae_node", {
         "sensors": sensors, **noise, "level": o.bank_level, "hypotheses": o.hypotheses,
         "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
         "calibration_path": bank_calibration,
         "publish_probabilities": o.publish_probabilities,
         "probabilities_every": o.probabilities_every,
+        **({} if getattr(o, "intake_period", None) is None
+           else {"intake_period_s": o.intake_period}),
         # at high real-time factors a late stream is still in the DDS queue, not lost
         "sensor_timeout_s": max(0.5, 1.0 / max(o.rtf, 1e-3)),
         "summary_path": str(summaries / "mmae.json"),
@@ -118,7 +122,8 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "mute_streams": list(o.mute) or [""],
         "summary_path": str(summaries / "truth.json"),
         "timing_path": str(summaries / "truth_timing.npy") if o.timing else ""},
-        _params_file("hums_truth", "truth.params.yaml"), 900)
+        _params_file("hums_truth", "truth.params.yaml"), 900,
+        params_module="hums_truth.truth_params")
     return nodes
 
 
@@ -233,6 +238,13 @@ def _design_runs(o) -> tuple[int, int]:
     return d.n_required, d.n_threshold
 
 
+def _design(o) -> tuple[int, int]:
+    try:
+        return _design_runs(o)
+    except ValueError as e:
+        raise LaunchError(f"ground-station design: {e}") from None
+
+
 def fly(o, log=print) -> dict:
     """Run one flight; returns the result (also written to <flight>/flight.json)."""
     o = with_demo(o)
@@ -240,10 +252,12 @@ def fly(o, log=print) -> dict:
                                         datetime.now().strftime("flight_%Y%m%d_%H%M%S"))
     if flight.exists() and any(flight.iterdir()):
         raise LaunchError(f"flight directory {flight} exists and is not empty")
-    try:
-        n_design, nd = _design_runs(o)
-    except ValueError as e:
-        raise LaunchError(f"ground-station design: {e}") from None
+    # the N-of-n_D design (E12, E13: ~0.4 s of CPU, scipy.special) gives the truth its number of
+    # runs; with --runs only the report needs it, and it is made after the flight (made while
+    # the nodes start, it held up the truth: 1 s on the 2 cores the four start-ups share)
+    n_design = nd = None
+    if not o.runs:
+        n_design, nd = _design(o)
     n_runs = o.runs or n_design
     cpu_latency = None
     if getattr(o, "cpu_latency_us", None) is not None:
@@ -272,11 +286,6 @@ def fly(o, log=print) -> dict:
             log(f"[fly] warning: CPU latency request not held: "
                 f"{result['cpu_latency_request']['reason']}")
     try:
-        flown = "the ideal truth (the filters' own model)" if o.truth == "ideal" else \
-            f"the {o.truth} truth of aircraft {o.aircraft}"
-        log(f"[fly] flight directory {flight} (ROS_DOMAIN_ID={launcher.domain_id}); "
-            f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {flown}, "
-            f"{n_runs} runs at {o.rtf:g}x")
         # every node starts at once: their start-ups (imports, models, the bank) overlap, and
         # no data flows before its consumers are there, because each node waits for its own
         # subscribers (step 2): the truth for the MMAE node's and the recorder's inputs, which
@@ -285,6 +294,11 @@ def fly(o, log=print) -> dict:
         for name in ("recorder", "ground_station", "mmae", "truth"):
             if name in nodes:
                 launcher.start(nodes[name])
+        flown = "the ideal truth (the filters' own model)" if o.truth == "ideal" else \
+            f"the {o.truth} truth of aircraft {o.aircraft}"
+        log(f"[fly] flight directory {flight} (ROS_DOMAIN_ID={launcher.domain_id}); "
+            f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {flown}, "
+            f"{n_runs} runs at {o.rtf:g}x")
         watcher = Watcher(launcher.domain_id, o.quiet)
         if "recorder" in nodes:
             launcher.wait_ready("recorder")
@@ -333,6 +347,9 @@ def fly(o, log=print) -> dict:
         for name, p in launcher.procs.items():
             if p.code not in (0,):
                 raise NodeDied(name, p.code, p.tail())
+        if n_design is None:  # --runs: the ground station's design, for the report
+            n_design, nd = _design(o)
+            result["design"] = {"N": n_design, "n_D": nd}
         undecided = undecided_runs(flight, watcher.decisions, watcher.verdict)
         if result["status"] == "all runs flown" and undecided:
             # flown but not decided (e.g. inputs rejected): not a successful flight

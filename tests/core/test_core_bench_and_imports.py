@@ -22,9 +22,10 @@ def test_bench_core_smoke(random_model, simulate, rng):
 
 ROS = {"rclpy", "rosbags", "mcap", "mcap_ros2", "rosidl_runtime_py", "std_msgs", "sensor_msgs",
        "geometry_msgs", "diagnostic_msgs", "hums_interfaces", "hums_runtime"}
-# the ROS adapters of the model packages (the truth node, its simulation worker, the message
-# conversion): everything else there is the method and the models
-ADAPTERS = {"hums_truth/truth_node.py", "hums_truth/run_source.py", "hums_sensors/messages.py"}
+# the ROS adapters of the model packages (the truth node, its parameters, its simulation
+# worker, the message conversion): everything else there is the method and the models
+ADAPTERS = {"hums_truth/truth_node.py", "hums_truth/truth_params.py", "hums_truth/run_source.py",
+            "hums_sensors/messages.py"}
 
 
 def _method_modules():

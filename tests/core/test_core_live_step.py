@@ -40,6 +40,11 @@ def test_live_step_is_the_batch_to_rounding(random_model, simulate, rng, p_min):
     hist = bank.run(z, phase0=3)
     _assert_close_to_batch(_live(bank, z, phase0=3), hist)
     assert (hist.rejected == 0).all()
+    # the kernel's own |w|^2 (the node's normalized residual reads it): the residual's
+    bank.reset(1, 3)
+    res = bank.step(z[:, 0], 3)
+    np.testing.assert_allclose(res.residual_norm_sq, (res.norm_residual ** 2).sum(-1),
+                               rtol=RTOL)
     if p_min == 0.2:  # the floor is active: some hypotheses sit on it
         assert np.isclose(hist.prob, p_min).any()
 

@@ -160,7 +160,8 @@ class FakeBank:
         missing = ~np.isfinite(z)
         p = np.array([[0.3, 0.7]])
         return SimpleNamespace(prob=p, log_lik=np.zeros((1, 2)), rejected=np.zeros(1, np.uint8),
-                               missing=missing, norm_residual=np.ones((1, 2, 3)))
+                               missing=missing, norm_residual=np.ones((1, 2, 3)),
+                               residual_norm_sq=None)
 
 
 def rs(i, z=None):
@@ -416,3 +417,132 @@ def test_varying_speed_still_rejects_a_stamp_between_grid_points():
     assert al.counts["off_grid"] == 1 and al.counts["tacho_mismatch"] == 0
     phases = {r.flight_index: r.phase for r in out}
     assert bad not in phases and phases[bad + 1] == (bad + 1) % n_per_rev
+
+
+# ---------------------------------------------------------------- batched intake (add_block)
+STREAMS3 = ("a", "b", "c")
+IDX3 = {"a": np.array([0, 1]), "b": np.array([2]), "c": np.array([3])}
+
+
+def _random_flight(rng, n_samples, faults):
+    """(kind, stream, stamp, values, arrival) in publishing order: a tacho pulse each
+    revolution, then streams a, b, c of each sample; ``faults`` injects NaN values, dropped,
+    duplicated and swapped messages, a lost pulse and a future stamp."""
+    events, t = [], 0.0
+    for i in range(n_samples):
+        if i % N == 0 and not (faults and rng.random() < 0.1):
+            events.append(("tacho", None, pulse(i), None, t))
+        for s in STREAMS3:
+            t += 1e-5
+            v = rng.normal(size=len(IDX3[s]))
+            stamp = int(i * DT)
+            if faults:
+                u = rng.random()
+                if u < 0.02:
+                    v[0] = np.nan
+                elif u < 0.04:
+                    continue  # a lost message
+                elif u < 0.05:
+                    stamp += int(5 * R * N * DT)  # far in the future
+                elif u < 0.06:
+                    events.append(("msg", s, stamp, v, t))  # duplicated
+            events.append(("msg", s, stamp, v, t))
+        if faults and rng.random() < 0.03 and len(events) > 4:
+            events[-1], events[-2] = events[-2], events[-1]  # two messages swapped
+        t += 1e-3
+    return events
+
+
+def _feed_per_message(al, events, polls):
+    out = []
+    for j, (kind, s, stamp, v, t) in enumerate(events):
+        if kind == "tacho":
+            al.add_tacho(stamp, t)
+        else:
+            al.add(s, stamp, IDX3[s], v, t)
+        if j in polls:
+            out += al.poll(t)
+    return out + al.poll(1e3)
+
+
+def _feed_blocks(al, events, polls, per_message=False):
+    """The node's batched intake: at each poll, every stream's messages since the last poll
+    (stream by stream, in order), the tacho as it comes (its own subscription); with
+    ``per_message`` the same messages in the same order through ``add``, then ``poll``."""
+    out, queued = [], {s: [] for s in STREAMS3}
+
+    def take(t):
+        blocks = [(s, np.array([m[0] for m in q], dtype=np.int64), IDX3[s],
+                   np.array([m[1] for m in q]).reshape(len(q), len(IDX3[s])),
+                   np.array([m[2] for m in q])) for s, q in queued.items() if q]
+        for q in queued.values():
+            q.clear()
+        if per_message:
+            for s, stamps, idx, values, arrival in blocks:
+                for j in range(len(stamps)):
+                    al.add(s, int(stamps[j]), idx, values[j], float(arrival[j]))
+            return al.poll(t)
+        return al.add_block(blocks, t) if blocks else al.poll(t)
+
+    for j, (kind, s, stamp, v, t) in enumerate(events):
+        if kind == "tacho":
+            out += take(t)  # the tacho callback runs between two polls: what came before it
+            al.add_tacho(stamp, t)
+        else:
+            queued[s].append((stamp, v, t))
+        if j in polls:
+            out += take(t)
+    return out + take(1e3)
+
+
+def _same_release(a, b, arrival=True):
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        assert (x.stamp_ns, x.flight_index, x.run, x.revolution, x.phase, x.missing_streams) \
+            == (y.stamp_ns, y.flight_index, y.run, y.revolution, y.phase, y.missing_streams)
+        assert x.arrival == y.arrival or not arrival
+        np.testing.assert_array_equal(x.z, y.z)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("faults", [False, True])
+def test_add_block_releases_what_add_and_poll_release(seed, faults):
+    """Property: the batched intake (add_block) and message-by-message add + poll release
+    the same samples (stamps, phases, values, missing streams, arrival) and count the same
+    rejections, on clean flights and on flights with lost, duplicated, swapped, non-finite
+    and far-future messages and lost pulses, polled at random points (partial samples)."""
+    rng = np.random.default_rng(seed)
+    events = _random_flight(rng, 6 * N * R, faults)
+    polls = set(np.flatnonzero(rng.random(len(events)) < 0.15).tolist())
+    als = [SampleAligner(4, STREAMS3, N, R, sensor_timeout_s=0.5, max_pending=64)
+           for _ in range(3)]
+    block = _feed_blocks(als[0], events, polls)
+    same_order = _feed_blocks(als[1], events, polls, per_message=True)
+    live = _feed_per_message(als[2], events, polls)  # as the messages came, interleaved
+    _same_release(block, same_order)
+    # the order within a poll only decides which message completed a sample (its arrival)
+    _same_release(block, live, arrival=not faults)
+    for al in als[1:]:
+        assert al.counts == als[0].counts and al.received == als[0].received
+    assert len(block) > (0.8 if faults else 1.0) * 6 * N * R - 1
+
+
+def test_add_block_takes_the_common_path_on_a_clean_stream():
+    """On a clean flight polled mid-sample the block path is the usual one (the
+    message-by-message fallback only around a partial sample); the test would pass with the
+    fallback alone, so count which path ran."""
+    rng = np.random.default_rng(0)
+    events = _random_flight(rng, 8 * N * R, False)
+    polls = set(range(12, len(events), 7))  # every 7 events: often in the middle of a sample
+    al = SampleAligner(4, STREAMS3, N, R, sensor_timeout_s=0.5, max_pending=64)
+    calls = {"fast": 0, "fallback": 0}
+    ok = al._block_ok
+
+    def counting(blocks):
+        r = ok(blocks)
+        calls["fast" if r is not None else "fallback"] += 1
+        return r
+    al._block_ok = counting
+    out = _feed_blocks(al, events, polls)
+    assert len(out) == 8 * N * R and not al.counts
+    assert calls["fast"] > calls["fallback"] > 0

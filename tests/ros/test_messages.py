@@ -169,6 +169,36 @@ def test_from_cdr_errors(codec):
         codec.stream("hub").from_cdr(b"\x01\x00" + raw[2:])  # big endian: not ours
 
 
+def test_from_cdr_block_is_from_cdr_of_each_or_declines(codec):
+    """The batched intake's block decoding: what from_cdr gives message by message (stamps
+    beyond 2^31 s included); None (the caller goes one by one) as soon as one message is not
+    of the fixed layout: another length, another frame, reordered names, a negative stamp,
+    a byte order it does not read."""
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(2)
+    z = rng.standard_normal((9, 18))
+    stamps = 1_700_000_000_000_000_000 + np.arange(9) * 1_440_000 + 7
+    for s in codec.streams:
+        raws = [s.to_cdr(z[i, s.indices], int(stamps[i])) for i in range(9)]
+        got_stamps, got = s.from_cdr_block(raws)
+        assert got_stamps.dtype == np.int64 and got_stamps.tolist() == stamps.tolist()
+        np.testing.assert_array_equal(got, np.stack([s.from_cdr(r)[2] for r in raws]))
+        assert s.from_cdr_block(raws[:1])[0].tolist() == stamps[:1].tolist()
+        assert s.from_cdr_block(raws[:4] + [raws[4][:-8]] + raws[5:]) is None
+        assert s.from_cdr_block(raws[:3] + [b"\x01\x00" + raws[3][2:]]) is None
+        msg = next(m for t, m in codec.to_msgs(z[0], int(stamps[0])) if t.key == s.key)
+        msg.header.frame_id = msg.header.frame_id[:-1] + "X"  # same length, another frame
+        assert s.from_cdr_block([*raws[:2], serialize_message(msg)]) is None
+    tip = codec.stream("tip")
+    m = next(m for t, m in codec.to_msgs(z[0], 5) if t.key == "tip")
+    m.name, m.position = list(m.name)[::-1], list(m.position)[::-1]
+    assert tip.from_cdr_block([tip.to_cdr(z[1, tip.indices], 5), serialize_message(m)]) is None
+    negative = bytearray(tip.to_cdr(z[1, tip.indices], 5))
+    negative[4:8] = (-1).to_bytes(4, "little", signed=True)
+    assert tip.from_cdr_block([bytes(negative)]) is None
+
+
 def test_to_cdr_is_the_serialized_message(codec):
     from rclpy.serialization import deserialize_message, serialize_message
 

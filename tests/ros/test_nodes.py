@@ -57,7 +57,9 @@ def _tip_msg(codec, z, stamp):
     return m
 
 
-def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_models):
+@pytest.mark.parametrize("intake_period_s", [0.0, 0.005], ids=["per_sample", "batched"])
+def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_models,
+                                                   intake_period_s):
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
 
@@ -75,6 +77,7 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
     decs = _collect(ros, RevolutionDecision, system_topics.DECISION_TOPIC, system_topics.qos("latched"))
     diags = _collect(ros, DiagnosticArray, system_topics.DIAG_TOPIC, system_topics.qos("diagnostics"))
     node = spawn("hums_mmae.nodes.mmae_node", {"sensor_timeout_s": 0.3, "diagnostics_period_s": 0.2,
+                                         "intake_period_s": intake_period_s,
                                          "summary_path": str(tmp_path / "mmae.json")})
     node.wait_ready(300)
     tip_pub = ros.node.create_publisher(JointState, "/hums/sensors/tip", system_topics.qos("sensor"))
@@ -151,11 +154,13 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
     assert s["samples_processed"] == 5 * N and s["rejected"]["duplicate_stamp"] == 2
 
 
+@pytest.mark.parametrize("intake_period_s", [0.0, 0.005], ids=["per_sample", "batched"])
 def test_mmae_node_wakes_on_the_last_stream_and_takes_the_others(ros, spawn, tmp_path,
-                                                                 warm_models):
+                                                                 warm_models, intake_period_s):
     """Only the last stream of the MMAE node's sensor list is executed, the others are taken when
-    it arrives: any publish order, a bad message on a taken stream and a silent last stream lose
-    no sample and count every rejection."""
+    it arrives (per_sample), or every stream is taken by the intake timer (batched,
+    intake_period_s): any publish order, a bad message on a taken stream and a silent last
+    stream lose no sample and count every rejection."""
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
 
@@ -171,6 +176,7 @@ def test_mmae_node_wakes_on_the_last_stream_and_takes_the_others(ros, spawn, tmp
     probs = _collect(ros, HypothesisProbabilities, system_topics.PROB_TOPIC, system_topics.qos("stream"))
     node = spawn("hums_mmae.nodes.mmae_node", {"sensors": ["tip", "hub"], "hub_sigma": 1e3,
                                          "revs_per_run": 3, "sensor_timeout_s": 0.3,
+                                         "intake_period_s": intake_period_s,
                                          "summary_path": str(tmp_path / "mmae.json")})
     node.wait_ready(300)
     pubs = {"tip": ros.node.create_publisher(JointState, "/hums/sensors/tip", system_topics.qos("sensor")),

@@ -30,6 +30,8 @@ hums_mmae:
     discretization: "zoh"
     # a stream silent this long is treated as missing; an incomplete sample is processed after this long (wall clock s) [0.01..60]
     sensor_timeout_s: 0.5
+    # how the sensor streams are read: 0 = a wake-up per sample (the sample's last stream is executed, the others taken with it); > 0 = every stream's queue taken every this many seconds (fewer wake-ups, less CPU; a sample waits up to one period longer: docs/mmae.md 'The MMAE node's cost') [0 or 0.0005..0.1]
+    intake_period_s: 0.0
     # hold each revolution's samples until its own tacho pulse arrives (else the phase is extrapolated from the last pulse and checked when the pulse comes: no latency from a late pulse)
     wait_for_tacho: false
     # samples buffered while waiting for their streams or tacho [8..100000]

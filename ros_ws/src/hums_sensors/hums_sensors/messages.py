@@ -100,6 +100,7 @@ _STAMP = struct.Struct("<iI")
 
 
 _ENCAP = b"\x00\x01\x00\x00"
+_ENCAP_LE = np.frombuffer(_ENCAP[:2], dtype="V2")[0]  # CDR little endian: what from_cdr reads
 
 
 def _pad(buf: bytes, n: int) -> bytes:
@@ -397,6 +398,43 @@ class Stream:
         return start, fixed, start + 8 * skip, count, start + 8 * size
 
     # -- from serialized bytes (the MMAE node's hot path: no message objects are built)
+    def from_cdr_block(self, raws) -> tuple[np.ndarray, np.ndarray] | None:
+        """Messages of this stream at once -> (stamps ns (k,) int64, values (k, channels) in
+        channel units), or None unless every one has the layout of ``from_cdr``'s fast path
+        (the same length, the expected bytes up to its values, a non-negative stamp): the
+        caller then reads them one by one with ``from_cdr``, which names what is wrong. The
+        block is one structured view of the joined bytes (the MMAE node's batched intake)."""
+        n = len(raws)
+        length = len(raws[0])
+        blob = b"".join(raws)
+        if len(blob) != n * length or length < self._cdr_fast[4]:
+            return None
+        layout = self._cdr_block_layouts.get(length)
+        if layout is None:
+            layout = self._cdr_block_layouts[length] = self._cdr_block_layout(length)
+        dtype, head = layout
+        rec = np.frombuffer(blob, dtype=dtype)
+        if not ((rec["enc"] == _ENCAP_LE).all() and (rec["head"] == head).all()) \
+                or (rec["sec"] < 0).any():
+            return None
+        stamps = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"]
+        v = rec["values"] if self.kind == "tip" else rec["values"][:, self.slots]
+        return stamps, v / self.scale
+
+    @functools.cached_property
+    def _cdr_block_layouts(self) -> dict:
+        return {}  # message length -> _cdr_block_layout (a stream has one or two lengths)
+
+    def _cdr_block_layout(self, length: int):
+        """(structured dtype of one message of ``length`` bytes, the bytes it must have
+        between the stamp and the values as a numpy void): encapsulation | stamp | fixed |
+        values | the rest."""
+        end, fixed, at, count, _ = self._cdr_fast
+        fields = {"names": ["enc", "sec", "nsec", "head", "values"],
+                  "formats": ["V2", "<i4", "<u4", f"V{end - 12}", ("<f8", (count,))],
+                  "offsets": [0, _CDR_BASE, _CDR_BASE + 4, 12, at], "itemsize": length}
+        return np.dtype(fields), np.frombuffer(fixed, dtype=f"V{end - 12}")[0]
+
     def from_cdr(self, raw, check_frame: bool = True) -> tuple[int, np.ndarray, np.ndarray]:
         """Like ``from_msg`` but straight from the CDR bytes of a raw subscription.
 

@@ -46,8 +46,8 @@ hums_truth:
     min_subscribers: 0
     # give up (exit 3) when the subscribers are not there after this long [> 0]
     discovery_timeout_s: 30.0
-    # after the subscribers are matched, wait this long before the first sample: Fast DDS matches the two ends of a topic separately, and samples sent before a reader has matched the writer arrive only by the reliability repair, ~0.3 s late (measured) [0..10]
-    discovery_settle_s: 0.5
+    # after the subscribers are matched, wait this long before the first sample: Fast DDS matches the two ends of a topic separately, and samples sent before a reader has matched the writer arrive only by the reliability repair (0.27-0.36 s late with the default discovery timing; with the loopback profile's fast announcements 0.2 s was clean in 4 of 4 flights, docs/ros.md) [0..10]
+    discovery_settle_s: 0.2
     # fault injection: streams never published (a silent sensor), e.g. ['hub'] one of ['', 'tip', 'hub', 'accel_pilot_seat', 'accel_wing_tip', 'accel_hub', 'tacho']
     mute_streams: [""]
     # fault injection: the muting starts at this run [>= 0]

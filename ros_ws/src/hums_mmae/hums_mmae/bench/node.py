@@ -18,12 +18,20 @@ Each as ``cpu_us_per_sample`` (this process's CPU time: the figure on a loaded m
 * ``node_callbacks_without_probabilities``: the same with ``publish_probabilities`` off: what
   the per-sample probability message costs (the gain of publishing them every k samples, a
   topic-contract change proposed in docs/mmae.md "The MMAE node's cost");
-* ``profile_node_callbacks``: the top functions of a cProfile of the node callbacks.
+* ``node_callbacks_batched_intake``: the same node with ``intake_period_s`` = 10 ms, fed
+  through its batched intake (``_intake_block``: the streams' messages of 10 ms of samples at a
+  time, the aligner's block path), with its own cProfile; and its ratio to the per-sample
+  callbacks; ``node_callbacks_batched_intake_2_5ms`` the same at 2.5 ms;
+* ``profile``: the top functions of a cProfile of the node callbacks.
 
 With ``flights`` > 0 it also flies the real system (bench/flights.trial) that many times at 1x
-with every sensor: the MMAE node's CPU (kernel rusage / flight wall time, % of one core), every
-message recorded, and the sample-to-probability latency p50 / p99 of each flight with their
-spread. The machine's load (os.getloadavg) is stated next to every absolute figure.
+with every sensor for each of FLIGHT_VARIANTS, interleaved: the node's defaults (the topic
+contract, a wake-up per sample), the batched intake at 10 ms and at 2.5 ms, probabilities of
+every 16th sample only, and the 10 ms intake with them: the MMAE node's CPU (kernel rusage /
+flight wall time, % of one core), every message recorded, the sample-to-probability latency
+p50 / p99 of each flight with their spread, and each variant's CPU ratio to the contract's
+flight flown just before it. The machine's load
+(os.getloadavg) is stated next to every absolute figure.
 """
 
 from __future__ import annotations
@@ -113,6 +121,31 @@ def _messages(codec, rec, t0_ns: int, dt_ns: float, revs_per_run: int):
     return out
 
 
+def _feed_batched(node, messages, samples_per_intake: int) -> tuple:
+    """The node's batched intake (intake_period_s): the streams' messages of
+    ``samples_per_intake`` samples at a time through ``_intake_block``, the tacho pulses
+    through their callback as they come; returns (wall, CPU) seconds taken."""
+    n_streams = len(node.codec.streams)
+    queued = [[] for _ in range(n_streams)]
+    add_tacho, intake = node.aligner.add_tacho, node._intake_block
+    per = samples_per_intake * n_streams
+    count = 0
+    start = _clocks()
+    for key, m in messages:
+        if key == "tacho":
+            if add_tacho(m, time.monotonic()):
+                node.dt_ns = m.dt_ns
+                node._drain(time.monotonic())
+            continue
+        queued[key].append((m, 0))
+        count += 1
+        if count % per == 0:
+            intake(queued, time.monotonic(), time.time_ns())
+            queued = [[] for _ in range(n_streams)]
+    intake(queued, time.monotonic(), time.time_ns())
+    return _since(start)
+
+
 def _feed(node, messages) -> tuple:
     """Every message through the node's own callbacks; returns (wall, CPU) seconds taken."""
     cbs = [node._sensor_cb(s, trigger=(j == len(node.codec.streams) - 1))
@@ -131,7 +164,8 @@ def _feed(node, messages) -> tuple:
 
 def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
     """The MMAE node (parameters: every sensor plus ``over``) fed ``messages`` ``repeats``
-    times, a fresh node each time (and once more under cProfile)."""
+    times, a fresh node each time (and once more under cProfile); with ``intake_period_s``
+    in ``over`` through its batched intake, that period's samples at a time at 1x."""
     import contextlib
 
     import rclpy
@@ -142,6 +176,13 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
     ensure_ros_env()
     times, prof = [], None
     rclpy.init(args=_ros_args({"sensors": list(ALL), **over}))
+    period = over.get("intake_period_s", 0.0)
+
+    def feed(node):
+        if not period:
+            return _feed(node, messages)
+        rate = node.setup.params().rotor_speed * node.p["samples_per_rev"] / (2 * np.pi)
+        return _feed_batched(node, messages, max(1, round(period * rate)))
     try:
         for rep in range(repeats + (1 if profile else 0)):
             with contextlib.redirect_stdout(io.StringIO()):  # its HUMS_READY line: not our JSON
@@ -150,10 +191,10 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
                 if profile and rep == repeats:
                     prof = cProfile.Profile()
                     prof.enable()
-                    _feed(node, messages)
+                    feed(node)
                     prof.disable()
                 else:
-                    times.append(_feed(node, messages))
+                    times.append(feed(node))
                 processed = node.processed
                 published = node.published
             finally:
@@ -165,8 +206,8 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
            "samples": n_samples, "published": published}
     if prof is not None:
         s = io.StringIO()
-        pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(14)
-        out["profile"] = [ln for ln in s.getvalue().splitlines() if ln.strip()][:26]
+        pstats.Stats(prof, stream=s).sort_stats("tottime").print_stats(30)
+        out["profile"] = [ln for ln in s.getvalue().splitlines() if ln.strip()][:42]
     return out
 
 
@@ -211,57 +252,79 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
     res["node_callbacks"] = _node_callbacks(messages, total, repeats, {}, profile=True)
     res["node_callbacks_without_probabilities"] = _node_callbacks(
         messages, total, repeats, {"publish_probabilities": False})
+    res["node_callbacks_batched_intake"] = _node_callbacks(
+        messages, total, repeats, {"intake_period_s": BATCHED_INTAKE_S}, profile=True)
+    res["node_callbacks_batched_intake_2_5ms"] = _node_callbacks(
+        messages, total, repeats, {"intake_period_s": SHORT_INTAKE_S})
     res["node_callbacks_over_batch_min"] = (res["node_callbacks"]["cpu_us_per_sample"]["min"]
                                             / res["batch"]["cpu_us_per_sample"]["min"])
+    res["batched_intake_over_per_sample_callbacks_median"] = (
+        res["node_callbacks_batched_intake"]["cpu_us_per_sample"]["median"]
+        / res["node_callbacks"]["cpu_us_per_sample"]["median"])
     res["load_average_1_5_15_min"] = [load0, _load()]
-    if flights:
-        figures = flight_figures(flights, flight_runs)
-        res["flights_1x_all_sensors"] = figures[1]
-        res[f"flights_1x_all_sensors_probabilities_every_{PROPOSAL_EVERY}"] = \
-            figures[PROPOSAL_EVERY]
     res["goals"] = {"live_step_within_3x_of_batch": res["live_over_batch_min"] <= 3.0}
     if flights:
-        cpu = res["flights_1x_all_sensors"]["mmae_cpu_percent_per_flight"]
+        figures = flight_figures(flights, flight_runs)
+        res["flights_1x_all_sensors"] = figures["contract"]
+        for name in FLIGHT_VARIANTS:
+            if name != "contract":
+                res[f"flights_1x_all_sensors_{name}"] = figures[name]
+        cpu = figures["contract"]["mmae_cpu_percent_per_flight"]
         res["goals"]["mmae_cpu_at_most_25_percent_median"] = bool(
             cpu and statistics.median(cpu) <= 25.0)
-        alt = res[f"flights_1x_all_sensors_probabilities_every_{PROPOSAL_EVERY}"]
-        res["probabilities_every_16_cpu_ratio_median"] = (
-            statistics.median(alt["mmae_cpu_percent_per_flight"]) / statistics.median(cpu)
-            if cpu and alt["mmae_cpu_percent_per_flight"] else None)
+        for name in FLIGHT_VARIANTS:  # side by side in one run: the variants' CPU ratio
+            alt = figures[name]["mmae_cpu_percent_per_flight"]
+            if name != "contract" and cpu and alt:
+                res[f"{name}_cpu_ratio_median"] = statistics.median(
+                    a / c for a, c in zip(alt, cpu))
+                res["goals"][f"mmae_cpu_at_most_25_percent_median_{name}"] = bool(
+                    statistics.median(alt) <= 25.0)
     return res
 
 
-# The proposal's setting flown beside the contract's: probabilities of every 16th sample only.
+# The batched intake flown beside the contract's per-sample wake-up (intake_period_s), and the
+# topic change proposed in docs/mmae.md (probabilities of every 16th sample only).
+BATCHED_INTAKE_S = 0.01
+SHORT_INTAKE_S = 0.0025  # short enough for the latency goal (p99 < 5 ms, bench/flights.py)
 PROPOSAL_EVERY = 16
+FLIGHT_VARIANTS = {
+    "contract": {},  # the node's defaults: a wake-up per sample, every probability
+    "batched_intake": {"intake_period": BATCHED_INTAKE_S},
+    "batched_intake_2_5ms": {"intake_period": SHORT_INTAKE_S},
+    f"probabilities_every_{PROPOSAL_EVERY}": {"probabilities_every": PROPOSAL_EVERY},
+    f"batched_intake_probabilities_every_{PROPOSAL_EVERY}": {
+        "intake_period": BATCHED_INTAKE_S, "probabilities_every": PROPOSAL_EVERY},
+}
 
 
-def flight_figures(flights: int, runs: int, every=(1, PROPOSAL_EVERY)) -> dict:
-    """``flights`` real flights at 1x with every sensor for each probabilities_every in
-    ``every``, interleaved (flight 1 with each, then flight 2 with each, ...): MMAE CPU, losses,
-    latency per setting ({k: figures}); k = 1 is the topic's contract."""
+def flight_figures(flights: int, runs: int, variants=None) -> dict:
+    """``flights`` real flights at 1x with every sensor for each of ``variants`` (name ->
+    `hums fly` options; default FLIGHT_VARIANTS), interleaved (flight 1 of each, then flight 2
+    of each, ...): MMAE CPU, losses, latency per variant; "contract" is the topic contract
+    with the node's defaults."""
     import tempfile
     from pathlib import Path
 
+    variants = FLIGHT_VARIANTS if variants is None else variants
     domain = int(os.environ.get("HUMS_BENCH_DOMAIN", 150 + os.getpid() % 50))
-    per = {k: [] for k in every}
+    per = {k: [] for k in variants}
     with tempfile.TemporaryDirectory(prefix="hums_bench_node_") as tmp:
         for i in range(flights):
-            for k in every:
-                per[k].append(_flight(runs, Path(tmp), domain, f"_node{i}_every{k}", k))
+            for name, options in variants.items():
+                per[name].append(_flight(runs, Path(tmp), domain, f"_node{i}_{name}", options))
     return {k: _flight_summary(v, runs) for k, v in per.items()}
 
 
-def _flight(runs, tmp, domain, tag, every) -> dict:
+def _flight(runs, tmp, domain, tag, options) -> dict:
     from hums_mmae.bench import flights as fl
 
     load = _load()
-    tr = fl.trial(list(ALL), 1.0, runs, tmp, domain, latency=True, tag=tag,
-                  options={"probabilities_every": every})
+    tr = fl.trial(list(ALL), 1.0, runs, tmp, domain, latency=True, tag=tag, options=options)
     lat = tr.get("latency_sample_to_probability") or {}
-    return {"ok": tr["ok"], "load_before": load,
+    return {"ok": tr["ok"], "load_before": load, "options": options,
             "cpu_percent": tr["cpu_percent_of_one_core_during_flight"],
             "lost_messages": tr["lost_messages"], "samples": tr["samples"],
-            "mmae_processed": tr["mmae_processed"],
+            "mmae_processed": tr["mmae_processed"], "rejected": tr.get("rejected"),
             "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"),
             "mmae_internal_latency_ms": tr.get("mmae_internal_latency_ms"),
             "bank_and_publish_ms": (tr.get("latency_legs") or {}).get("bank_and_publish")}

@@ -65,6 +65,9 @@ class StepResult:
     norm_residual: np.ndarray  # (runs, J, m) whitened residual L^-1 r (0 on missing channels)
     rejected: np.ndarray  # (runs,) uint8 reason code, 0 = accepted
     missing: np.ndarray  # (runs, m) bool, channels left out of this update
+    # (runs, J) |w|^2 = r^T A^-1 r over the channels used (E8's quadratic form), when the
+    # step computed it anyway (the single-run fast step); None: sum norm_residual**2
+    residual_norm_sq: np.ndarray | None = None
 
 
 @dataclasses.dataclass
@@ -481,7 +484,8 @@ class FilterBank:
         self._phase = (k + 1) % self.n_phases
         return StepResult(phase=k, log_prob=log_p, prob=out[None, :, n + m + 3],
                           log_lik=out[None, :, n + m + 1], norm_residual=out[None, :, n:n + m],
-                          rejected=self._single_accepted, missing=self._single_missing)
+                          rejected=self._single_accepted, missing=self._single_missing,
+                          residual_norm_sq=out[None, :, n + m])
 
     # ------------------------------------------------------------------ general path
     def _advance(self, z):

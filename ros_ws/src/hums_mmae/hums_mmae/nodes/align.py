@@ -72,6 +72,9 @@ class ReadySample:
     arrival: float  # monotonic time of the message that completed it (latency reference)
 
 
+_DROPPED = object()  # SampleAligner._ready: the sample was counted and dropped
+
+
 class _Pending:
     __slots__ = ("z", "have", "first", "last", "checked")
 
@@ -341,40 +344,147 @@ class SampleAligner:
                 self._order.pop(0)
                 del self.pending[stamp]  # moves nothing: last_released stays
                 continue
-            pulse = self._pulse_for(stamp)
-            if pulse is None:
-                if not self.pulses and not overdue:
-                    break  # wait for the first tacho pulse
-                self._drop(stamp, "before_first_tacho")
-                continue
-            k, frac = self._offset(stamp, pulse)
-            if frac > 0.25:
-                self._drop(stamp, "off_grid")
-                continue
-            if k >= self.N and self.wait_for_tacho and not overdue:
-                break  # this revolution's tacho pulse has not arrived yet
-            if k >= 2 * self.N:  # a whole revolution without its pulse: a pulse was lost
-                self.reject("tacho_extrapolated")
-            missing = tuple(s for s in self.streams if s not in e.have)
-            if missing:  # released without some stream (late or silent): its channels NaN
-                self.reject("incomplete_sample")
-            total = pulse.revolution + k // self.N
-            rs = ReadySample(stamp_ns=stamp, flight_index=pulse.sample_index + k,
-                             run=pulse.run + total // self.R, revolution=total % self.R,
-                             phase=k % self.N, z=e.z,
-                             missing_streams=missing,
-                             arrival=e.last)
-            self._release(stamp)
-            self._released_arrival = e.last
-            if not self._rate_marks or stamp - self._rate_marks[-1][0] >= self.N * pulse.dt_ns:
-                self._rate_marks.append((stamp, e.last))  # about one mark a revolution
-            self._anchor = (stamp, rs.flight_index)
-            out.append(rs)
+            missing = () if len(e.have) == len(self.streams) else \
+                tuple(s for s in self.streams if s not in e.have)
+            rs = self._ready(stamp, e.z, missing, e.last, overdue)
+            if rs is None:
+                break  # waits (for the first pulse, or with wait_for_tacho its own)
+            self._order.pop(0)
+            del self.pending[stamp]
+            if rs is not _DROPPED:
+                out.append(rs)
         return out
 
-    def _release(self, stamp):
-        self._order.pop(0)
-        del self.pending[stamp]
+    def _ready(self, stamp: int, z, missing: tuple, arrival: float, overdue: bool):
+        """The oldest waiting sample -> its ReadySample (released: last_released, the rate
+        marks and the anchor move on), _DROPPED (counted, released as dropped), or None
+        (it waits: nothing moves). Shared by ``poll`` and ``add_block``."""
+        pulse = self._pulse_for(stamp)
+        if pulse is None:
+            if not self.pulses and not overdue:
+                return None  # wait for the first tacho pulse
+            self._drop(stamp, "before_first_tacho")
+            return _DROPPED
+        k, frac = self._offset(stamp, pulse)
+        if frac > 0.25:
+            self._drop(stamp, "off_grid")
+            return _DROPPED
+        if k >= self.N and self.wait_for_tacho and not overdue:
+            return None  # this revolution's tacho pulse has not arrived yet
+        if k >= 2 * self.N:  # a whole revolution without its pulse: a pulse was lost
+            self.reject("tacho_extrapolated")
+        if missing:  # released without some stream (late or silent): its channels NaN
+            self.reject("incomplete_sample")
+        total = pulse.revolution + k // self.N
+        rs = ReadySample(stamp_ns=stamp, flight_index=pulse.sample_index + k,
+                         run=pulse.run + total // self.R, revolution=total % self.R,
+                         phase=k % self.N, z=z, missing_streams=missing, arrival=arrival)
+        self._mark_released(stamp)
+        self._released_arrival = arrival
+        if not self._rate_marks or stamp - self._rate_marks[-1][0] >= self.N * pulse.dt_ns:
+            self._rate_marks.append((stamp, arrival))  # about one mark a revolution
+        self._anchor = (stamp, rs.flight_index)
+        return rs
+
+    # ------------------------------------------------------------------ batched intake
+    def add_block(self, blocks, now: float) -> list:
+        """Every stream's queued messages at once (the MMAE node's batched intake,
+        intake_period_s): ``blocks`` = [(stream, stamps (k,) int64, idx, values (k, c),
+        arrival (k,) node-clock s)] in stream order. Returns the samples that can be
+        processed now, in stamp order: what ``add`` of every message followed by
+        ``poll(now)`` releases, with the same counts (tests/ros/test_align.py checks both on
+        clean and faulty flights).
+
+        Three parts: the messages of samples already pending (a sample the last intake split)
+        go message by message and are released; then, when nothing is left pending, the run of
+        stamps every stream delivered is one block (``_block_ok``: a few numpy operations and
+        one release per sample); the trailing messages of a sample not every stream has
+        delivered yet (the intake caught the truth mid-sample) go message by message. Anything
+        unusual (a gap, a duplicate, a jump, a silent stream) makes the block go message by
+        message too."""
+        out = []
+        if self.pending:  # the head: what completes the samples the last intake split
+            hi = self._order[-1]
+            head = [(b, b[1] <= hi) for b in blocks]
+            self._add_each([(s, st[h], i, v[h], a[h]) for (s, st, i, v, a), h in head])
+            out = self.poll(now)
+            blocks = [(s, st[~h], i, v[~h], a[~h]) for (s, st, i, v, a), h in head]
+            if self.pending:
+                self._add_each(blocks)
+                return out + self.poll(now)
+        n = min((len(b[1]) for b in blocks), default=0)
+        tail = [(s, st[n:], i, v[n:], a[n:]) for s, st, i, v, a in blocks]
+        blocks = [(s, st[:n], i, v[:n], a[:n]) for s, st, i, v, a in blocks]
+        stamps = self._block_ok(blocks)
+        if stamps is None:
+            self._add_each(blocks + tail)
+            return out + self.poll(now)
+        z = np.full((n, self.m), np.nan)
+        for stream, _, idx, values, arrival in blocks:
+            self.received[stream] += n
+            self.last_seen[stream] = float(arrival[-1])
+            self.last_stamp[stream] = int(stamps[-1])
+            z[:, idx] = values
+        bad = ~np.isfinite(z)
+        if bad.any():  # what _admit does per message: counted, stays NaN (= missing channel)
+            self.reject("nonfinite_value", int(bad.sum()))
+            z[bad] = np.nan
+        # as ``add`` leaves them: a sample's first message is stream 0's, its last (the one
+        # that completed it: the latency's reference) the last stream's
+        first, last = blocks[0][4].tolist(), blocks[-1][4].tolist()
+        stamp_list = stamps.tolist()
+        for j, stamp in enumerate(stamp_list):
+            rs = self._ready(stamp, z[j], (), last[j], False)
+            if rs is None:  # waits: it and the rest are pending, complete, as add leaves them
+                for i in range(j, n):
+                    e = self.pending[stamp_list[i]] = _Pending(self.m, first[i])
+                    e.last, e.checked = last[i], True
+                    e.z[:] = z[i]
+                    e.have.update(self.streams)
+                    self._order.append(stamp_list[i])
+                break
+            if rs is not _DROPPED:
+                out.append(rs)
+        if any(len(b[1]) for b in tail):
+            self._add_each(tail)
+            return out + self.poll(now)
+        self.completed = bool(out or self.pending)
+        return out + self.poll(now) if self.pending else out
+
+    def _add_each(self, blocks) -> None:
+        for stream, stamps, idx, values, arrival in blocks:
+            for j, stamp in enumerate(stamps.tolist()):
+                self.add(stream, stamp, idx, values[j], float(arrival[j]))
+
+    def _block_ok(self, blocks):
+        """The block's stamps if ``add_block`` may take its common path, else None: every
+        stream present once, in order, with the same strictly increasing stamps; nothing
+        pending, held or silent; a tacho pulse; the first stamp past every stream's newest and
+        the last released, each step within the plausible window of ``_stream_check``."""
+        if self.pending or self._held or self.silent or not self.pulses \
+                or len(blocks) != len(self.streams):
+            return None
+        stamps = blocks[0][1]
+        if not 0 < len(stamps) <= self.max_pending or any(b[0] != s for b, s in zip(blocks, self.streams)) \
+                or any(not np.array_equal(b[1], stamps) for b in blocks[1:]):
+            return None
+        first = int(stamps[0])
+        if self.last_released is not None and first <= self.last_released:
+            return None
+        # the smallest window _stream_check can allow (no node-clock allowance): inside it,
+        # every message of the block is "ok" there too
+        window = self.max_ahead_runs * self.R * self.N * self.pulses[-1].dt_ns
+        if len(stamps) > 1:
+            steps = np.diff(stamps)
+            if steps.min() <= 0 or steps.max() > window:
+                return None
+        for s in self.streams:
+            prev = self.last_stamp[s]
+            if prev < 0 or not 0 < first - prev <= window:
+                return None  # a stream's first message, or a jump: checked message by message
+        return stamps
+
+    def _mark_released(self, stamp):
         self.last_released = stamp
         if len(self._recent) == self._recent.maxlen:
             self._recent_set.discard(self._recent[0])
@@ -383,7 +493,7 @@ class SampleAligner:
 
     def _drop(self, stamp, reason):
         self.reject(reason)
-        self._release(stamp)
+        self._mark_released(stamp)
 
 
 @dataclasses.dataclass
@@ -472,8 +582,11 @@ class OnlineMMAE:
         if not reason and used == 0:
             reason = "no_channels"
         rejected = bool(reason)
-        w = res.norm_residual[0]  # (J, m) whitened residual, 0 on missing channels
-        nres = np.sqrt((w * w).sum(axis=-1) / max(used, 1))
+        if res.residual_norm_sq is not None:  # the live step's own |w|^2 (E8)
+            nres = np.sqrt(res.residual_norm_sq[0] / max(used, 1))
+        else:
+            w = res.norm_residual[0]  # (J, m) whitened residual, 0 on missing channels
+            nres = np.sqrt((w * w).sum(axis=-1) / max(used, 1))
         # the bank's result arrays are new every step (never written again): no copies
         samples.append(SampleOutput(stamp, run, rev, k, phase, res.prob[0],
                                     res.log_lik[0] if used else np.full(len(self.names), np.nan),

@@ -21,43 +21,9 @@ from rclpy.node import Node
 
 from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
 from hums_mmae.nodes import ground_station_store
+from hums_mmae.nodes.ground_station_params import NODE_NAME, PARAMS  # noqa: F401
 from hums_runtime import diagnostics, discovery, environment, fastlog, jsonio, node_main, parameters, system_topics
-from hums_runtime.parameters import Param
 from hums_sensors import messages as sm
-
-NODE_NAME = "hums_ground_station"
-
-PARAMS = (
-    Param("experiment", "default", "experiment name: runs are counted per experiment in the "
-          "store; a new name starts a new count", lambda v: bool(v.strip()), "non-empty"),
-    Param("db_path", "", "SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR "
-          "(default ./bags)"),
-    Param("new_store", False, "db_path may be an existing empty file: start a new store in it "
-          "(else an empty or foreign file is an error naming it)"),
-    Param("calibration_file", "", "Monte-Carlo result JSON giving single-run p_fa / p_d for the "
-          "active sensor set and noise; empty = use the p_fa / p_d parameters"),
-    Param("calibration_fault", "", "damaged cell of the calibration whose p_d is used; empty = "
-          "the smallest p_d of all damaged cells"),
-    Param("p_fa", 0.05, "single-run false-alarm probability (when no calibration file)",
-          lambda v: 0 <= v <= 1, "0..1"),
-    Param("p_d", 0.9, "single-run detection probability (when no calibration file)",
-          lambda v: 0 <= v <= 1, "0..1"),
-    Param("target_p_fa", 0.05, "required experiment false-alarm probability P_FA (E12)",
-          lambda v: 0 < v < 1, "0 < P_FA < 1"),
-    Param("target_p_d", 0.95, "required experiment detection probability P_D (E13)",
-          lambda v: 0 < v < 1, "0 < P_D < 1"),
-    Param("n_runs", 0, "N given directly (with n_detect); 0 = design it", lambda v: v >= 0, ">= 0"),
-    Param("n_detect", 0, "n_D given directly (with n_runs); 0 = design it", lambda v: v >= 0,
-          ">= 0"),
-    Param("stop_early", True, "declare the verdict as soon as further runs cannot change it"),
-    Param("min_subscribers", 0, "before subscribing to decisions, wait until the verdict topic "
-          "has this many subscribers (the recorder: 1)", lambda v: v >= 0, ">= 0"),
-    Param("discovery_timeout_s", 30.0, "give up (exit 3) when the verdict subscribers are not "
-          "there after this long", lambda v: v > 0, "> 0"),
-    Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
-          lambda v: 0.05 <= v <= 60, "0.05..60"),
-    Param("summary_path", "", "JSON written at exit: verdict and counted runs"),
-)
 
 
 def design_from_params(p) -> ground_station_store.Design:

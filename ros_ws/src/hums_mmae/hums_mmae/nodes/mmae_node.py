@@ -20,7 +20,9 @@ executed; the other streams belong to an unspun reader node and their queued mes
 when the last stream's message arrives (and by the 20 ms poll timer). One wake-up per sample
 instead of one per stream: the executor's dispatch cost ~55 us a message here. A message that
 arrives after its sample's last stream (another order) is taken one sample later or by the poll:
-later, never lost.
+later, never lost. With ``intake_period_s`` > 0 no sensor subscription is executed: the poll
+timer takes every stream's queue at that period (a wake-up per period instead of per sample:
+less CPU, up to a period more latency; docs/mmae.md "The MMAE node's cost").
 
 The bank is reset at the start (revolution 0, phase 0) of every single run.
 Parameters: ``mmae_params.PARAMS`` / config/mmae.params.yaml.
@@ -40,8 +42,6 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
-from hums_mmae.core.bank_setup import rotor_params_hash
-from hums_mmae.core.calibration import CalibrationMismatchError
 from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
@@ -51,6 +51,15 @@ from hums_sensors import messages as sm
 from hums_sensors.timing import SampleTimes
 
 RECENT = 2048  # samples in the diagnostics' percentiles: ~3 s at 1x with 128 samples/rev
+
+
+_REASONS = ((sm.UnknownChannelError, "unknown_channel"), (sm.ChannelCountError, "wrong_length"),
+            (sm.FrameIdError, "wrong_frame"))
+
+
+def _reject_reason(error: Exception) -> str:
+    """The rejection reason counted for a sensor message that does not decode."""
+    return next((r for t, r in _REASONS if isinstance(error, t)), "bad_message")
 
 
 def _farray(x) -> array.array:
@@ -68,15 +77,18 @@ class MMAENode(Node):
         super().__init__(NODE_NAME)
         self._stop = shutdown.requested.is_set if shutdown is not None else None
         self.p = parameters.declare_params(self, PARAMS)
-        self._build_bank()
+        # the publishers before the bank: their subscribers (the recorder) are discovered while
+        # the estimator core is imported and the bank is built (~1 s), not after it
         self._make_outputs()
+        self._build_bank()
+        self.prob_encoder = ProbabilitiesEncoder(sm.TACHO_FRAME, self.names)
         self._reset_counters()
         self.diag.set("filter bank", diagnostics.OK, f"bank built in {self.build_s:.2f} s, "
                       "waiting for data", self._bank_values())
         self._wait_for_subscribers(executor)
         self.cfg_pub.publish(String(data=json.dumps(self.config())))
         self._subscribe_inputs()
-        self.create_timer(0.02, self._poll)
+        self.create_timer(self.p["intake_period_s"] or 0.02, self._poll)
         self.create_timer(self.p["diagnostics_period_s"], self._status)
         self.get_logger().info(f"bank {self.names} on {list(self.sensors.channels)} ready "
                                f"({self.build_s:.2f} s)")
@@ -86,9 +98,11 @@ class MMAENode(Node):
     def _build_bank(self) -> None:
         p = self.p
         t = time.perf_counter()
+        # the estimator core is imported here, after the publishers exist (see __init__);
         # the periodic Riccati solutions next to the cached models: a restart reads them
         # instead of solving them again (the bulk of the start-up, docs/architecture.md)
         from hums_mmae.core import riccati
+        from hums_mmae.core.calibration import CalibrationMismatchError
         from hums_truth.cache import cache_dir
 
         riccati.set_disk_cache(cache_dir())
@@ -118,7 +132,6 @@ class MMAENode(Node):
     def _make_outputs(self) -> None:
         self.prob_pub = self.create_publisher(HypothesisProbabilities, system_topics.PROB_TOPIC,
                                               system_topics.qos("stream"))
-        self.prob_encoder = ProbabilitiesEncoder(sm.TACHO_FRAME, self.names)
         self.dec_pub = self.create_publisher(RevolutionDecision, system_topics.DECISION_TOPIC,
                                              system_topics.qos("latched"))
         self.cfg_pub = self.create_publisher(String, system_topics.MMAE_CONFIG_TOPIC, system_topics.qos("latched"))
@@ -154,21 +167,29 @@ class MMAENode(Node):
                                f"{timeout} s")
 
     def _subscribe_inputs(self) -> None:
-        """The last stream of a sample is executed; the others are taken (module docstring)."""
+        """The last stream of a sample is executed and the others taken, or, with
+        intake_period_s, every stream taken by the poll timer (module docstring)."""
         self.subs = []
         self.inputs = Node(NODE_NAME + "_inputs")
         self.taken = []  # (subscription, handler) of the streams taken
-        *others, last = self.codec.streams
-        for s in others:
+        self.taken_streams = []  # (subscription, stream) of the same
+        streams = list(self.codec.streams)
+        last = None if self.p["intake_period_s"] else streams.pop()
+        for s in streams:
             sub = self.inputs.create_subscription(s.msg_type, s.topic, queues.not_executed,
                                                   system_topics.qos("sensor"), raw=True)
             self.taken.append((sub, self._sensor_cb(s, trigger=False)))
-        self.subs.append(self.create_subscription(last.msg_type, last.topic, self._sensor_cb(last),
-                                                  system_topics.qos("sensor"), raw=True))
+            self.taken_streams.append((sub, s))
+        if last is not None:
+            self.subs.append(self.create_subscription(last.msg_type, last.topic,
+                                                      self._sensor_cb(last),
+                                                      system_topics.qos("sensor"), raw=True))
         self.subs.append(self.create_subscription(Tacho, system_topics.TACHO_TOPIC, self._tacho_cb,
                                                   system_topics.qos("sensor")))
 
     def config(self) -> dict:
+        from hums_mmae.core.bank_setup import rotor_params_hash
+
         p = self.p
         return {"node": NODE_NAME, "hypotheses": self.names, "sensors": list(self.sensors.names),
                 "noise": dict(self.sensors.noise), "channels": list(self.sensors.channels),
@@ -195,8 +216,6 @@ class MMAENode(Node):
         from_cdr = stream.from_cdr  # raw subscription: no message objects on the hot path
         aligner = self.aligner
         take_inputs = self._take_inputs
-        reasons = ((sm.UnknownChannelError, "unknown_channel"),
-                   (sm.ChannelCountError, "wrong_length"), (sm.FrameIdError, "wrong_frame"))
 
         def cb(raw):
             if trigger:  # the sample's other streams were published before this one
@@ -206,7 +225,7 @@ class MMAENode(Node):
                 stamp, idx, values = from_cdr(raw)
             except Exception as e:  # noqa: BLE001 - any malformed content: counted, dropped
                 aligner.received[key] += 1
-                aligner.reject(next((r for t, r in reasons if isinstance(e, t)), "bad_message"))
+                aligner.reject(_reject_reason(e))
                 return
             if aligner.add(key, stamp, idx, values, now) and aligner.completed:
                 self._drain(now)  # incomplete: nothing new to release (the timer polls)
@@ -224,12 +243,68 @@ class MMAENode(Node):
             self._drain(now)
 
     def _poll(self):
+        if self.p["intake_period_s"]:
+            self._take_block()
+            return
         self._take_inputs()  # e.g. the last stream is silent: the others still get in
         self._drain(time.monotonic())
 
+    def _take_block(self) -> None:
+        """Batched intake (intake_period_s): every stream's queue at once, with the wall time
+        DDS received each message (rmw received_timestamp)."""
+        self._intake_block([[(raw, info.get("received_timestamp") or 0)
+                             for raw, info in queues.take_raw(sub)]
+                            for sub, _ in self.taken_streams], time.monotonic(), time.time_ns())
+
+    def _intake_block(self, queued, now: float, wall_ns: int) -> None:
+        """``queued``: per taken stream, [(CDR bytes, received wall ns)] -> the aligner's block
+        path -> the bank. A message's arrival is when DDS received it, on the node's clock, so
+        the latency figures include the wait for this intake."""
+        aligner, blocks, standard = self.aligner, [], True
+        for (_, stream), raws in zip(self.taken_streams, queued):
+            key, indices = stream.key, stream.indices
+            block = stream.from_cdr_block([r for r, _ in raws]) if raws else None
+            if block is not None:  # the usual case: every message of the stream's fixed layout
+                stamps, values = block
+                idxs, received = None, [rec for _, rec in raws]
+            else:  # none, or some message needs the full decoding: one by one
+                stamps, idxs, values, received = [], [], [], []
+                for raw, rec in raws:
+                    try:
+                        stamp, idx, v = stream.from_cdr(raw)
+                    except Exception as e:  # noqa: BLE001 - any malformed content: counted
+                        aligner.received[key] += 1
+                        aligner.reject(_reject_reason(e))
+                        continue
+                    standard = standard and idx is indices
+                    stamps.append(stamp)
+                    idxs.append(idx)
+                    values.append(v)
+                    received.append(rec)
+                stamps = np.array(stamps, dtype=np.int64)
+                values = np.array(values).reshape(len(stamps), len(indices)) if standard \
+                    else values
+            rec = np.array(received, dtype=np.int64)  # 0: not known, then the intake's time
+            arrival = np.where(rec > 0, np.minimum(now, now - (wall_ns - rec) * 1e-9), now)
+            blocks.append((key, stamps, idxs, values, arrival))
+        if not standard:  # a message with a subset of its stream's channels: one by one
+            for (key, stamps, idxs, values, arrival), (_, stream) in zip(blocks,
+                                                                       self.taken_streams):
+                for j, stamp in enumerate(stamps.tolist()):
+                    aligner.add(key, stamp, stream.indices if idxs is None else idxs[j],
+                                values[j], float(arrival[j]))
+            self._drain(now)
+            return
+        self._drain(now, aligner.add_block(
+            [(key, stamps, stream.indices, values, arrival)
+             for (key, stamps, _, values, arrival), (_, stream) in zip(blocks,
+                                                                      self.taken_streams)],
+            now))
+
     # ------------------------------------------------------------------ processing
-    def _drain(self, now):
-        for rs in self.aligner.poll(now):
+    def _drain(self, now, ready=None):
+        """Process the released samples (``ready``, else what the aligner releases now)."""
+        for rs in self.aligner.poll(now) if ready is None else ready:
             t = time.perf_counter()
             samples, decisions = self.mmae.process(rs, self.dt_ns)
             self.step_time.add(time.perf_counter() - t)
@@ -389,7 +464,7 @@ class MMAENode(Node):
 
     def finish(self):
         queues.drain(self.executor, lambda: sum(self.aligner.received.values()))  # queued input
-        self._take_inputs()
+        self._take_block() if self.p["intake_period_s"] else self._take_inputs()
         self._drain(time.monotonic() + 1e6)  # release what is still pending
         self._status()
         self.diag.publish_final([self.prob_pub, self.dec_pub])

@@ -43,6 +43,11 @@ PARAMS = (
     Param("sensor_timeout_s", 0.5, "a stream silent this long is treated as missing; an "
           "incomplete sample is processed after this long (wall clock s)",
           lambda v: 0.01 <= v <= 60, "0.01..60"),
+    Param("intake_period_s", 0.0, "how the sensor streams are read: 0 = a wake-up per sample "
+          "(the sample's last stream is executed, the others taken with it); > 0 = every "
+          "stream's queue taken every this many seconds (fewer wake-ups, less CPU; a sample "
+          "waits up to one period longer: docs/mmae.md 'The MMAE node's cost')",
+          lambda v: v == 0 or 0.0005 <= v <= 0.1, "0 or 0.0005..0.1"),
     Param("wait_for_tacho", False, "hold each revolution's samples until its own tacho pulse "
           "arrives (else the phase is extrapolated from the last pulse and checked when the "
           "pulse comes: no latency from a late pulse)"),

@@ -177,6 +177,10 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--probabilities-every", type=number(int, 1, 1024), default=1, metavar="K",
                    help="publish the probabilities of every K-th sample of a run only (the MMAE "
                         "node's probabilities_every; default 1: every sample)")
+    p.add_argument("--intake-period", type=number(float, 0, 0.1), default=None, metavar="S",
+                   help="the MMAE node's intake_period_s: read the sensor queues every S "
+                        "seconds instead of a wake-up per sample (0: per sample; default: the "
+                        "node's params file)")
     p.add_argument("--fly-all", action="store_true",
                    help="fly every planned run even after the verdict is complete (benchmarks)")
     p.add_argument("--timing", action="store_true", help="latency audit: the truth and MMAE "

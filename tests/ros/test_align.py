@@ -214,6 +214,26 @@ def test_stream_behind_is_waited_for_skipped_one_is_not():
     assert al.poll(1.4) == []
 
 
+def test_a_backlog_beyond_max_pending_is_waited_for_while_its_stream_is_behind():
+    """A node that was frozen: the taken stream's whole backlog is in at once, the executed
+    stream's comes a message at a time. Its samples beyond max_pending wait for it (it is
+    behind, not lost) instead of going out incomplete, and its late messages are no
+    out_of_order / duplicates (a 6 s freeze at 1x: 7073 of 12800 samples incomplete before)."""
+    al = aligner(timeout=0.5)  # max_pending 64
+    al.add_tacho(pulse(0))
+    n = 200
+    for i in range(n):
+        feed(al, i, streams=("a",), now=1.0)
+    out = []
+    for i in range(n):
+        al.add_tacho(pulse(i)) if i % N == 0 and i else None
+        al.add("b", int(i * DT), [2], [i + 0.25], 1.6 + i * 1e-3)  # past the timeout
+        out += al.poll(1.6 + i * 1e-3)
+    assert [r.flight_index for r in out] == list(range(n))
+    assert not any(r.missing_streams for r in out)
+    assert al.counts["incomplete_sample"] == 0 and al.counts["out_of_order"] == 0
+
+
 def test_completed_flag_says_when_a_poll_can_release():
     """add() sets ``completed`` only for the message that completes its sample (the MMAE node
     polls only then; its timer handles timeouts); a silent stream no longer counts."""

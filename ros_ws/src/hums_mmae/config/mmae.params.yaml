@@ -34,7 +34,7 @@ hums_mmae:
     intake_period_s: 0.0
     # hold each revolution's samples until its own tacho pulse arrives (else the phase is extrapolated from the last pulse and checked when the pulse comes: no latency from a late pulse)
     wait_for_tacho: false
-    # samples buffered while waiting for their streams or tacho [8..100000]
+    # samples buffered while waiting for their streams or tacho (a stream that is only behind, its messages still queued, is waited for beyond it, up to 10 x sensor_timeout_s) [8..100000]
     max_pending: 4096
     # a stamp more than this many single runs ahead of the latest tacho pulse / processed sample (plus the node-clock time since, at the stamps' measured rate) is implausible: dropped, moves nothing [0.5..1000]
     max_stamp_ahead_runs: 2.0

@@ -127,15 +127,13 @@ def _feed_batched(node, messages, samples_per_intake: int) -> tuple:
     through their callback as they come; returns (wall, CPU) seconds taken."""
     n_streams = len(node.codec.streams)
     queued = [[] for _ in range(n_streams)]
-    add_tacho, intake = node.aligner.add_tacho, node._intake_block
+    intake = node._intake_block
     per = samples_per_intake * n_streams
     count = 0
     start = _clocks()
     for key, m in messages:
         if key == "tacho":
-            if add_tacho(m, time.monotonic()):
-                node.dt_ns = m.dt_ns
-                node._drain(time.monotonic())
+            node._add_pulse(m, time.monotonic())
             continue
         queued[key].append((m, 0))
         count += 1
@@ -150,13 +148,10 @@ def _feed(node, messages) -> tuple:
     """Every message through the node's own callbacks; returns (wall, CPU) seconds taken."""
     cbs = [node._sensor_cb(s, trigger=(j == len(node.codec.streams) - 1))
            for j, s in enumerate(node.codec.streams)]
-    add_tacho = node.aligner.add_tacho
     start = _clocks()
     for key, m in messages:
         if key == "tacho":
-            if add_tacho(m, time.monotonic()):
-                node.dt_ns = m.dt_ns
-                node._drain(time.monotonic())
+            node._add_pulse(m, time.monotonic())
         else:
             cbs[key](m)
     return _since(start)

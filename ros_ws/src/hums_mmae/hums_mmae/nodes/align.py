@@ -329,11 +329,15 @@ class SampleAligner:
             e = self.pending[stamp]
             complete = all(s in e.have for s in required)
             overdue = now - e.first > self.timeout or len(self._order) > self.max_pending
-            if not complete and overdue and len(self._order) <= self.max_pending \
-                    and now - e.first <= 10 * self.timeout:
+            if not complete and overdue and now - e.first <= 10 * self.timeout:
                 # a stream that is merely behind (its newest stamp is older: the message is
                 # still queued, e.g. a busy node) is waited for; one that has moved past this
-                # stamp skipped it, and only then is the sample released without it
+                # stamp skipped it, and only then is the sample released without it. Also
+                # beyond max_pending: after a node was frozen for 6 s (more than 4096 samples
+                # at 1x) the executed stream's backlog came one message a callback while the
+                # taken streams were in at once, and releasing on the count made 7073 of 12800
+                # samples incomplete and their late messages out of order (a backlog is
+                # bounded anyway, by the sensor topics' queue depth)
                 behind = [s for s in required if s not in e.have and self.last_stamp[s] < stamp]
                 if behind:
                     overdue = False

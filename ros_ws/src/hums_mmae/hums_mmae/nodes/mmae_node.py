@@ -237,7 +237,10 @@ class MMAENode(Node):
         except sm.SensorMessageError:
             self.aligner.reject("tacho_inconsistent")
             return
-        now = time.monotonic()
+        self._add_pulse(pulse, time.monotonic())
+
+    def _add_pulse(self, pulse, now: float) -> None:
+        """A tacho pulse into the aligner: the measured sample interval, and what it releases."""
         if self.aligner.add_tacho(pulse, now):
             self.dt_ns = pulse.dt_ns
             self._drain(now)
@@ -258,9 +261,13 @@ class MMAENode(Node):
 
     def _intake_block(self, queued, now: float, wall_ns: int) -> None:
         """``queued``: per taken stream, [(CDR bytes, received wall ns)] -> the aligner's block
-        path -> the bank. A message's arrival is when DDS received it, on the node's clock, so
-        the latency figures include the wait for this intake."""
+        path -> the bank. The aligner sees the messages arrive now, as an executed callback
+        would (its timeouts judge what is still coming, not how long a backlog waited: a node
+        frozen 3 s then released samples as incomplete whose other streams were merely
+        queued); the latency figures start when DDS received a sample's last message, so they
+        include the wait for this intake."""
         aligner, blocks, standard = self.aligner, [], True
+        received_at: dict = {}  # stamp -> the node-clock time DDS received its latest message
         for (_, stream), raws in zip(self.taken_streams, queued):
             key, indices = stream.key, stream.indices
             block = stream.from_cdr_block([r for r, _ in raws]) if raws else None
@@ -285,25 +292,30 @@ class MMAENode(Node):
                 values = np.array(values).reshape(len(stamps), len(indices)) if standard \
                     else values
             rec = np.array(received, dtype=np.int64)  # 0: not known, then the intake's time
-            arrival = np.where(rec > 0, np.minimum(now, now - (wall_ns - rec) * 1e-9), now)
-            blocks.append((key, stamps, idxs, values, arrival))
+            got = np.where(rec > 0, np.minimum(now, now - (wall_ns - rec) * 1e-9), now)
+            for stamp, t in zip(stamps.tolist(), got.tolist()):
+                if t > received_at.get(stamp, -math.inf):
+                    received_at[stamp] = t
+            blocks.append((key, stamps, idxs, values, np.full(len(stamps), now)))
         if not standard:  # a message with a subset of its stream's channels: one by one
             for (key, stamps, idxs, values, arrival), (_, stream) in zip(blocks,
                                                                        self.taken_streams):
                 for j, stamp in enumerate(stamps.tolist()):
                     aligner.add(key, stamp, stream.indices if idxs is None else idxs[j],
                                 values[j], float(arrival[j]))
-            self._drain(now)
+            self._drain(now, received_at=received_at)
             return
         self._drain(now, aligner.add_block(
             [(key, stamps, stream.indices, values, arrival)
              for (key, stamps, _, values, arrival), (_, stream) in zip(blocks,
                                                                       self.taken_streams)],
-            now))
+            now), received_at)
 
     # ------------------------------------------------------------------ processing
-    def _drain(self, now, ready=None):
-        """Process the released samples (``ready``, else what the aligner releases now)."""
+    def _drain(self, now, ready=None, received_at=None):
+        """Process the released samples (``ready``, else what the aligner releases now).
+        ``received_at``: stamp -> when DDS received the sample's last message (the batched
+        intake's latency reference), else the time its message was handled."""
         for rs in self.aligner.poll(now) if ready is None else ready:
             t = time.perf_counter()
             samples, decisions = self.mmae.process(rs, self.dt_ns)
@@ -317,10 +329,12 @@ class MMAENode(Node):
                 wall, mono = time.time_ns(), time.monotonic()
                 self.last_sample_wall_ns = wall
                 self.last_processed_mono = mono
-                self.latency.add(mono - rs.arrival)
+                arrival = rs.arrival if received_at is None else \
+                    received_at.get(rs.stamp_ns, rs.arrival)
+                self.latency.add(mono - arrival)
                 self.stamp_age.add(wall - rs.stamp_ns)
                 if self.timing is not None:
-                    self.timing.add(rs.stamp_ns, wall - round((mono - rs.arrival) * 1e9), wall)
+                    self.timing.add(rs.stamp_ns, wall - round((mono - arrival) * 1e9), wall)
 
     def _publish_sample(self, so):
         self.last_prob = so

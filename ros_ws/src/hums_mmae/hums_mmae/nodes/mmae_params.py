@@ -51,7 +51,9 @@ PARAMS = (
     Param("wait_for_tacho", False, "hold each revolution's samples until its own tacho pulse "
           "arrives (else the phase is extrapolated from the last pulse and checked when the "
           "pulse comes: no latency from a late pulse)"),
-    Param("max_pending", 4096, "samples buffered while waiting for their streams or tacho",
+    Param("max_pending", 4096, "samples buffered while waiting for their streams or tacho "
+          "(a stream that is only behind, its messages still queued, is waited for beyond it, "
+          "up to 10 x sensor_timeout_s)",
           lambda v: 8 <= v <= 100000, "8..100000"),
     Param("max_stamp_ahead_runs", 2.0, "a stamp more than this many single runs ahead of the "
           "latest tacho pulse / processed sample (plus the node-clock time since, at the "

@@ -234,6 +234,33 @@ def test_a_backlog_beyond_max_pending_is_waited_for_while_its_stream_is_behind()
     assert al.counts["incomplete_sample"] == 0 and al.counts["out_of_order"] == 0
 
 
+@pytest.mark.parametrize("forgiven", [True, False])
+def test_a_stalled_node_does_not_count_its_own_stall_as_silence(forgiven):
+    """The node was frozen 3 s: its first callback after is the poll timer, which takes the
+    taken stream (a) while the executed stream's (b) messages still wait in the executor.
+    With forgive_stall (the node's _awake) b is not silent and every sample goes out complete;
+    without it b looks silent for 3 s and the backlog goes out without it."""
+    al = aligner(timeout=0.5)
+    al.add_tacho(pulse(0))
+    feed(al, 0, now=0.0)
+    assert len(al.poll(0.0)) == 1
+    if forgiven:
+        al.forgive_stall(3.0)
+    for i in range(1, 40):
+        feed(al, i, streams=("a",), now=3.0)
+    out = al.poll(3.0)
+    for i in range(1, 40):
+        al.add_tacho(pulse(i), 3.0) if i % N == 0 else None
+        al.add("b", int(i * DT), [2], [i + 0.25], 3.0 + i * 1e-4)
+        out += al.poll(3.0 + i * 1e-4)
+    incomplete = sum(bool(r.missing_streams) for r in out)
+    if forgiven:
+        assert [r.flight_index for r in out] == list(range(1, 40)) and incomplete == 0
+        assert not al.counts
+    else:  # what the node did before: the test bites
+        assert incomplete > 0 and al.counts["incomplete_sample"] == incomplete
+
+
 def test_completed_flag_says_when_a_poll_can_release():
     """add() sets ``completed`` only for the message that completes its sample (the MMAE node
     polls only then; its timer handles timeouts); a silent stream no longer counts."""

@@ -310,6 +310,16 @@ class SampleAligner:
         j = int(round(off))
         return base_k + j, abs(off - j)
 
+    def forgive_stall(self, now: float) -> None:
+        """The node itself did not run for a while (frozen, starved of CPU): the streams it
+        could not hear from meanwhile are not silent for that. Every stream heard from before
+        (and not already silent) counts as seen ``now``: a silence is measured on the node's
+        running time. Without this, after a 3 s freeze the executed stream (its messages still
+        queued in the executor) was declared silent and its samples released without it."""
+        for s, t in self.last_seen.items():
+            if t is not None and s not in self.silent:
+                self.last_seen[s] = max(t, now)
+
     def update_silence(self, now: float) -> None:
         """Mark the streams with no message for ``timeout`` as silent (poll does this first;
         the status report calls it too, so it never describes a silence it has not noticed)."""

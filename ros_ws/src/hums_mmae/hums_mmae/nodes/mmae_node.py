@@ -154,6 +154,7 @@ class MMAENode(Node):
         self._sensor_received_mark = 0
         self._window_marks: dict = {}  # name -> deque of (time, running total), _recent
         self._t_start = time.monotonic()
+        self._loop_mono = self._t_start  # the node's clock at its latest callback (_awake)
         self._rate_mark = (time.monotonic(), {})
 
     def _wait_for_subscribers(self, executor) -> None:
@@ -217,8 +218,11 @@ class MMAENode(Node):
         aligner = self.aligner
         take_inputs = self._take_inputs
 
+        awake = self._awake
+
         def cb(raw):
             if trigger:  # the sample's other streams were published before this one
+                awake()
                 take_inputs()
             now = time.monotonic()
             try:
@@ -245,7 +249,17 @@ class MMAENode(Node):
             self.dt_ns = pulse.dt_ns
             self._drain(now)
 
+    def _awake(self) -> None:
+        """Called first by every periodic or stream callback: a gap since the previous one
+        longer than sensor_timeout_s means the node itself was not running (frozen, starved),
+        and the aligner must not count that gap as the sensors' silence."""
+        now = time.monotonic()
+        if now - self._loop_mono > self.p["sensor_timeout_s"]:
+            self.aligner.forgive_stall(now)
+        self._loop_mono = now
+
     def _poll(self):
+        self._awake()
         if self.p["intake_period_s"]:
             self._take_block()
             return
@@ -386,6 +400,7 @@ class MMAENode(Node):
                 for k in [*a.streams, "tacho"]}
 
     def _status(self):
+        self._awake()
         a, rates = self.aligner, self._input_rates()
         a.update_silence(time.monotonic())
         for s in a.streams:

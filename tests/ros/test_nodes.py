@@ -57,6 +57,13 @@ def _tip_msg(codec, z, stamp):
     return m
 
 
+def _tacho_msg(stamp, i, revs_per_run, dt_ns):
+    """The truth's pulse at flight sample i (a revolution start): runs of revs_per_run."""
+    rev = i // N
+    return sm.tacho_to_msg(sm.TachoPulse(stamp, rev // revs_per_run, rev % revs_per_run, rev, i,
+                                         N, revs_per_run, 2 * np.pi / (N * dt_ns / 1e9)))
+
+
 @pytest.mark.parametrize("intake_period_s", [0.0, 0.005], ids=["per_sample", "batched"])
 def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_models,
                                                    intake_period_s):
@@ -90,8 +97,7 @@ def test_mmae_node_bad_inputs_counted_not_crashing(ros, spawn, tmp_path, warm_mo
 
     for i in range(5 * N):
         if i % N == 0:
-            tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(stamp(i), 0, i // N, i // N, i, N, 5,
-                                                            2 * np.pi / (N * dt_ns / 1e9))))
+            tacho_pub.publish(_tacho_msg(stamp(i), i, 5, dt_ns))
         zi = z[i].copy()
         if i == 10:
             zi[0] = np.nan
@@ -189,8 +195,7 @@ def test_mmae_node_wakes_on_the_last_stream_and_takes_the_others(ros, spawn, tmp
     for i in range(3 * N):
         stamp = t0 + int(round(i * dt_ns))
         if i % N == 0:
-            tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(stamp, 0, i // N, i // N, i, N, 3,
-                                                            2 * np.pi / (N * dt_ns / 1e9))))
+            tacho_pub.publish(_tacho_msg(stamp, i, 3, dt_ns))
         msgs = dict((st.key, m) for st, m in codec.to_msgs(z[i], stamp))
         if i == 5:  # a wrong-length message on the taken stream (tip) before the good one
             bad = _tip_msg(sm.SensorCodec.from_sensor_set(SensorSet.from_names(
@@ -304,9 +309,7 @@ def test_mmae_node_one_future_stamp_does_not_blind_it_and_blindness_is_an_error(
     n = runs * 5 * N
     for i in range(n):
         if i % N == 0:
-            tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(
-                stamp(i), i // (5 * N), (i // N) % 5, i // N, i, N, 5,
-                2 * np.pi / (N * dt_ns / 1e9))))
+            tacho_pub.publish(_tacho_msg(stamp(i), i, 5, dt_ns))
         tip_pub.publish(_tip_msg(codec, rec.z[i // (5 * N), i % (5 * N)], stamp(i)))
         if i == 200:
             tip_pub.publish(_tip_msg(codec, rec.z[0, 0], stamp(i + future)))
@@ -370,8 +373,7 @@ def test_mmae_node_probabilities_every_k_samples(ros, spawn, tmp_path, warm_mode
     for i in range(2 * N):
         stamp = t0 + int(round(i * dt_ns))
         if i % N == 0:
-            tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(stamp, 0, i // N, i // N, i, N, 2,
-                                                            2 * np.pi / (N * dt_ns / 1e9))))
+            tacho_pub.publish(_tacho_msg(stamp, i, 2, dt_ns))
         for _, m in codec.to_msgs(z[i], stamp):
             pub.publish(m)
         if i % 16 == 0:

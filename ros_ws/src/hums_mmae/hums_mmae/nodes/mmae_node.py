@@ -88,7 +88,12 @@ class MMAENode(Node):
         self._wait_for_subscribers(executor)
         self.cfg_pub.publish(String(data=json.dumps(self.config())))
         self._subscribe_inputs()
-        self.create_timer(self.p["intake_period_s"] or 0.02, self._poll)
+        poll_s = self.p["intake_period_s"] or 0.02
+        # the node itself stalled when its callbacks were this far apart (_awake): beyond the
+        # sensors' timeout and well beyond its own poll period, so a long intake period with a
+        # short timeout never forgives a real silence
+        self._stall_s = max(self.p["sensor_timeout_s"], 10 * poll_s)
+        self.create_timer(poll_s, self._poll)
         self.create_timer(self.p["diagnostics_period_s"], self._status)
         self.get_logger().info(f"bank {self.names} on {list(self.sensors.channels)} ready "
                                f"({self.build_s:.2f} s)")
@@ -251,10 +256,11 @@ class MMAENode(Node):
 
     def _awake(self) -> None:
         """Called first by every periodic or stream callback: a gap since the previous one
-        longer than sensor_timeout_s means the node itself was not running (frozen, starved),
-        and the aligner must not count that gap as the sensors' silence."""
+        longer than sensor_timeout_s (and ten poll periods) means the node itself was not
+        running (frozen, starved), and the aligner must not count that gap as the sensors'
+        silence."""
         now = time.monotonic()
-        if now - self._loop_mono > self.p["sensor_timeout_s"]:
+        if now - self._loop_mono > self._stall_s:
             self.aligner.forgive_stall(now)
         self._loop_mono = now
 

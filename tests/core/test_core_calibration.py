@@ -160,3 +160,52 @@ def test_bad_healthy_data_named_errors(random_model, rng):
         _calibrate(model, z[:, :, :1], fit_noise=False)
     with pytest.raises(C.ParameterError, match="harmonics"):
         _calibrate(model, z, harmonics=N, fit_noise=False)
+
+
+def _diverging(model):
+    """A candidate whose periodic Riccati solution cannot converge: a random walk the channels
+    do not see (its covariance grows by its process noise every sample, without bound)."""
+    h = model.h.copy()
+    h[:, :, 0] = 0.0
+    phi = model.phi.copy()
+    phi[:, 0, :] = 0.0
+    phi[:, :, 0] = 0.0
+    phi[:, 0, 0] = 1.0
+    return dataclasses.replace(model, phi=phi, h=h)
+
+
+def test_noise_search_skips_a_candidate_that_does_not_converge(random_model, simulate, rng):
+    model = _setup(random_model, rng)
+    from hums_mmae.core.errors import ConvergenceError
+    from hums_mmae.core.riccati import periodic_solution
+    with pytest.raises(ConvergenceError):
+        periodic_solution(_diverging(model))
+
+    def model_for(q, r):               # the Q x1.5 candidates' filters do not converge
+        scaled = _scaled(model, q, r)
+        return _diverging(scaled) if q == 1.5 else scaled
+    noisy = _scaled(model, 1.0, 2.0)    # needs the search: R sigma x ~2
+    cal = _calibrate(model, simulate(noisy, 20, REVS * N, np.random.default_rng(4)),
+                     model_for=model_for)
+    skipped = cal.whiteness["skipped"]
+    assert [s["step"] for s in skipped] == [1]          # Q x1.5 leaves the search at step 1
+    assert skipped[0]["process_noise_scale"] == 1.5 and "Riccati" in skipped[0]["reason"]
+    assert all(t["process_noise_scale"] != 1.5 for t in cal.whiteness["search"])
+    assert 1.6 < cal.measurement_noise_scale < 2.4
+    assert abs(cal.whiteness["calibrated"]["nis_mean"] - 1.0) < 0.05
+    # the nominal candidate itself skipped: no "before" statistics, the search still fits R
+    cal = _calibrate(model, simulate(noisy, 20, REVS * N, np.random.default_rng(4)),
+                     model_for=lambda q, r: _diverging(_scaled(model, q, r)) if q == 1.0
+                     else _scaled(model, q, r))
+    assert cal.whiteness["nominal_noise"] is None
+    assert cal.process_noise_scale > 1.0 and cal.whiteness["skipped"][0]["process_noise_scale"] == 1.0
+
+
+def test_noise_search_with_every_candidate_failing_is_a_calibration_error(random_model, simulate,
+                                                                          rng):
+    model = _setup(random_model, rng)
+    z = simulate(model, 5, REVS * N, np.random.default_rng(8))
+    with pytest.raises(C.CalibrationError, match="no .* candidate gives a filter that converges"):
+        _calibrate(model, z, model_for=lambda q, r: _diverging(_scaled(model, q, r)))
+    with pytest.raises(C.CalibrationError, match="nominal-noise filter does not converge"):
+        _calibrate(model, z, fit_noise=False, model_for=lambda q, r: _diverging(model))

@@ -302,14 +302,21 @@ def cmd_calibrate(args):
     path = write_calibration(cal, args.out)
     summary = {'calibration': str(path), **cal.summary(), 'provenance': cal.provenance}
     w = cal.whiteness
+    # the nominal-noise filter itself may have been skipped by the search (it did not converge)
+    before = w['nominal_noise'] or {'nis_mean': float('nan'), 'lag1_max_abs': float('nan')}
     text = (f"calibration {path}: {cal.provenance['runs_used']} of {cal.provenance['runs_in']} "
             f"healthy runs used, outliers {cal.outliers or 'none'}; correction rms "
             f"{summary['correction_rms_over_sigma']:.3g} sigma, baseline standard error rms "
             f"{summary['baseline_se_rms_over_sigma']:.3g} sigma (H = {cal.harmonics}); noise "
             f"scales Q x{cal.process_noise_scale:g}, R x{cal.measurement_noise_scale:.3g}; "
-            f"innovations: NIS {w['nominal_noise']['nis_mean']:.3g} -> "
-            f"{w['calibrated']['nis_mean']:.3g}, |lag-1| {w['nominal_noise']['lag1_max_abs']:.3g}"
+            f"innovations: NIS {before['nis_mean']:.3g} -> "
+            f"{w['calibrated']['nis_mean']:.3g}, |lag-1| {before['lag1_max_abs']:.3g}"
             f" -> {w['calibrated']['lag1_max_abs']:.3g}")
+    if w.get('skipped'):
+        text += ("\nnoise search: skipped {} candidate(s) whose filter did not converge "
+                 "(periodic Riccati solution): {}".format(len(w['skipped']), '; '.join(
+                     f"step {s['step']} Q x{s['process_noise_scale']:g} "
+                     f"R x{s['measurement_noise_scale']:.3g}" for s in w['skipped'])))
     _print(summary, args.json, text)
     return 0
 

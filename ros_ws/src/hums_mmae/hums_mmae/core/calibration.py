@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from hums_mmae.core.bank import FilterBank
-from hums_mmae.core.errors import DimensionError, ParameterError
+from hums_mmae.core.errors import ConvergenceError, DimensionError, ParameterError
 
 CALIBRATION_VERSION = 1
 # Harmonics of the rotor speed kept in the correction (aircraft - model): 0..H per rev. Chosen
@@ -306,6 +306,40 @@ def _is_white(stats: dict) -> bool:
             and stats['lag1_max_abs'] <= max(stats['lag1_band'], 0.05))
 
 
+def candidate_whiteness(model_for, candidates, z: np.ndarray, skip_samples: int, step: int,
+                        skipped: list) -> list:
+    """whiteness() of the search's (Q scale, R scale) candidates, None for a candidate whose
+    filter cannot be built: its model or its periodic Riccati solution does not converge
+    (ConvergenceError, e.g. a solve that stalls just above the search's 1e-6 tolerance). Such a
+    candidate is appended to `skipped` with the reason, and the search goes on without it. The
+    candidates are solved as one batch; only when the batch fails is each solved alone, to tell
+    which one failed (the batch cannot say: every candidate is the same baseline)."""
+    models, out = {}, [None] * len(candidates)
+
+    def skip(i, exc):
+        q, r = candidates[i]
+        skipped.append({'step': int(step), 'process_noise_scale': float(q),
+                        'measurement_noise_scale': float(r), 'reason': str(exc)})
+
+    for i, (q, r) in enumerate(candidates):
+        try:
+            models[i] = model_for(q, r)
+        except ConvergenceError as exc:
+            skip(i, exc)
+    if not models:
+        return out
+    try:
+        for i, stats in zip(models, whiteness(list(models.values()), z, skip_samples)):
+            out[i] = stats
+    except ConvergenceError:
+        for i, model in models.items():
+            try:
+                out[i] = whiteness([model], z, skip_samples)[0]
+            except ConvergenceError as exc:
+                skip(i, exc)
+    return out
+
+
 def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
     """The (Q_w sigma scale, R sigma scale) that make the healthy innovations white with unit
     variance. The nominal (1, 1) is kept when its innovations already pass (NIS within 5 % or
@@ -315,37 +349,58 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
     dominated by R-like terms), then the secant of log NIS over log r, checked at its r*. The first
     Q scale (smallest first) whose innovations then pass is taken (Q and R trade against each
     other in the NIS: the least change of Q that whitens wins); when none passes, Q stays nominal
-    and R alone gives NIS 1 (see below). Three batched Riccati solves in all."""
+    and R alone gives NIS 1 (see below). Three batched Riccati solves in all.
+
+    A candidate whose filter does not converge (candidate_whiteness) is skipped: its Q scale
+    drops out of the later steps, and the nominal-Q fallback takes the smallest Q scale left.
+    Returns (q, r, nominal stats or None when the nominal candidate was skipped, chosen stats,
+    tried, skipped); CalibrationError when every candidate is skipped."""
     low, high = NOISE_SCALE_BOUNDS
-    first = whiteness([model_for(q, 1.0) for q in NOISE_SCALE_GRID], z, skip_samples)
+    skipped = []
+    first = candidate_whiteness(model_for, [(q, 1.0) for q in NOISE_SCALE_GRID], z,
+                                skip_samples, 1, skipped)
     nominal = first[0]
-    if _is_white(nominal):
-        return 1.0, 1.0, nominal, nominal, []
-    r_one = [float(np.clip(np.sqrt(st['nis_mean']), low, high)) for st in first]
-    second = whiteness([model_for(q, r) for q, r in zip(NOISE_SCALE_GRID, r_one)], z,
-                       skip_samples)
+    if nominal is not None and _is_white(nominal):
+        return 1.0, 1.0, nominal, nominal, [], skipped
+    alive = [i for i, st in enumerate(first) if st is not None]
+    r_one = {i: float(np.clip(np.sqrt(first[i]['nis_mean']), low, high)) for i in alive}
+    second = candidate_whiteness(model_for, [(NOISE_SCALE_GRID[i], r_one[i]) for i in alive], z,
+                                 skip_samples, 2, skipped)
     # secant in log-log: NIS ~ c r^-alpha through (1, NIS_1) and (r_one, NIS_2), then checked
-    r_star = []
-    for r1, a, b in zip(r_one, first, second):
+    r_star = {}
+    for i, b in zip(alive, second):
+        if b is None:
+            continue
+        r1, a = r_one[i], first[i]
         if abs(np.log(r1)) < 1e-9 or a['nis_mean'] <= 0 or b['nis_mean'] <= 0:
-            r_star.append(r1)
+            r_star[i] = r1
             continue
         alpha = -np.log(b['nis_mean'] / a['nis_mean']) / np.log(r1)
         alpha = alpha if np.isfinite(alpha) and alpha > 0.2 else 2.0
-        r_star.append(float(np.clip(np.exp(np.log(a['nis_mean']) / alpha), low, high)))
-    second = whiteness([model_for(q, r) for q, r in zip(NOISE_SCALE_GRID, r_star)], z,
-                       skip_samples)
+        r_star[i] = float(np.clip(np.exp(np.log(a['nis_mean']) / alpha), low, high))
+    alive = list(r_star)
+    third = candidate_whiteness(model_for, [(NOISE_SCALE_GRID[i], r_star[i]) for i in alive], z,
+                                skip_samples, 3, skipped)
+    found = [(NOISE_SCALE_GRID[i], r_star[i], st) for i, st in zip(alive, third) if st is not None]
+    if not found:
+        raise CalibrationError(
+            f'noise search: no (Q, R) scale candidate gives a filter that converges '
+            f'({len(skipped)} skipped; first: Q x{skipped[0]["process_noise_scale"]:g}, '
+            f'R x{skipped[0]["measurement_noise_scale"]:.3g}: {skipped[0]["reason"]}); '
+            'calibrate with --no-noise-fit or check the healthy runs')
     tried = [{'process_noise_scale': q, 'measurement_noise_scale': r, 'nis_mean': st['nis_mean'],
               'lag1_max_abs': st['lag1_max_abs'], 'white': _is_white(st)}
-             for q, r, st in zip(NOISE_SCALE_GRID, r_star, second)]
-    for q, r, st in zip(NOISE_SCALE_GRID, r_star, second):
+             for q, r, st in found]
+    for q, r, st in found:
         if _is_white(st):
-            return q, r, nominal, st, tried
+            return q, r, nominal, st, tried, skipped
     # No Q scale whitens the innovations: their correlation is a model error that white held
     # loads cannot represent (a deterministic or slow one). Inflating Q then only changes the
     # filters' dynamics (and the log|A| balance between the hypotheses) without whitening, so
-    # Q stays nominal and R alone matches the variance (NIS 1); the file says they are not white.
-    return 1.0, r_star[0], nominal, second[0], tried
+    # Q stays nominal (or as near it as the skipped candidates allow) and R alone matches the
+    # variance (NIS 1); the file says they are not white.
+    q, r, st = found[0]
+    return q, r, nominal, st, tried, skipped
 
 
 # ---------------------------------------------------------------------------------- calibrate
@@ -393,10 +448,14 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
     z_keep = revs[keep].reshape(keep.size, -1, revs.shape[3])
     skip = n   # the first revolution: the filter's state settles from its trim start
     if fit_noise:
-        q, r, before, after, tried = fit_noise_scales(calibrated_model, z_keep, skip)
+        q, r, before, after, tried, skipped = fit_noise_scales(calibrated_model, z_keep, skip)
     else:
-        q, r, tried = 1.0, 1.0, []
-        before = after = whiteness([calibrated_model(1.0, 1.0)], z_keep, skip)[0]
+        q, r, tried, skipped = 1.0, 1.0, [], []
+        before = after = candidate_whiteness(calibrated_model, [(1.0, 1.0)], z_keep, skip, 1,
+                                             skipped)[0]
+        if after is None:
+            raise CalibrationError(f'the nominal-noise filter does not converge: '
+                                   f'{skipped[0]["reason"]}')
     prov = dict(provenance)
     prov.update({'runs_in': int(revs.shape[0]), 'runs_used': int(keep.size),
                  'revolutions_per_run': int(revs.shape[1]), 'samples_per_rev': int(n),
@@ -409,5 +468,5 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
                        nominal_baseline=y_nominal, harmonics=harmonics,
                        process_noise_scale=float(q), measurement_noise_scale=float(r),
                        whiteness={'nominal_noise': before, 'calibrated': after, 'search': tried,
-                                  'white': _is_white(after)},
+                                  'skipped': skipped, 'white': _is_white(after)},
                        outliers=outliers, outlier_distance=distances, provenance=prov)

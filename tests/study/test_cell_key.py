@@ -70,3 +70,9 @@ def test_cells_differing_only_in_sensors_or_filters_fly_the_same_truth():
         moved = CellSpec(**{**elastic.as_dict(), **change})
         assert moved.truth_group != elastic.truth_group and moved.truth_seed != elastic.truth_seed
     assert elastic.truth_group != CellSpec(sensors='hub', level=None, truth='0.3').truth_group
+
+
+def test_acquisition_environments_have_their_own_cells():
+    keys = {CellSpec(sensors='hub', truth_model=p, aircraft=1).key for p in fid.PRESETS}
+    groups = {CellSpec(sensors='hub', truth_model=p, aircraft=1).truth_group for p in fid.PRESETS}
+    assert len(keys) == len(groups) == len(fid.PRESETS)

@@ -189,3 +189,37 @@ def test_severity_spread_draws_around_the_level(params):
     u = np.array([g.uniform(-1, 1) for g in gens])
     drawn = 0.20 * (1 + f['severity_spread']['spread'] * u)
     assert np.all((drawn >= 0.15) & (drawn <= 0.25)) and np.ptp(drawn) > 0
+
+
+@pytest.mark.parametrize('name, effects, w20, altitude', [
+    ('calm', frozenset(fid.EFFECTS) - {'turbulence'}, 15.0, 100.0),
+    ('light_1000ft', frozenset(fid.EFFECTS), 15.0, 1000.0),
+    ('light_100ft', frozenset(fid.EFFECTS), 15.0, 100.0),
+    ('moderate', frozenset(fid.EFFECTS), 30.0, 100.0)])
+def test_acquisition_environments(name, effects, w20, altitude):
+    """The named environments (MIL-F-8785C fig. 10: light 15 kt, moderate 30 kt at 20 ft):
+    their effects, their turbulence magnitudes, their label; every other magnitude the file's."""
+    f = fid.truth_spec(name)
+    assert f.enabled == effects and f.label == name and f.as_dict()['preset'] == name
+    assert fid.truth_effects(name) == tuple(e for e in fid.EFFECTS if e in effects)
+    assert (f['turbulence']['w20_knots'], f['turbulence']['altitude_ft']) == (w20, altitude)
+    base = fid.load_fidelity()
+    assert all(f[e] == base[e] for e in fid.EFFECTS if e != 'turbulence')
+    assert fid.is_truth_spec(name)
+    # the file's own magnitudes are untouched (the overrides are the preset's copy)
+    assert (base['turbulence']['w20_knots'], base['turbulence']['altitude_ft']) == (15.0, 100.0)
+
+
+def test_realistic_keeps_its_meaning_and_light_100ft_is_its_atmosphere():
+    realistic, light = fid.truth_spec('realistic'), fid.truth_spec('light_100ft')
+    assert realistic.label == 'realistic' and 'preset' not in realistic.as_dict()
+    assert realistic.enabled == light.enabled and realistic.magnitudes == light.magnitudes
+    # a preset changed by hand is no longer the preset
+    assert light.with_effects(['turbulence']).label == 'turbulence'
+
+
+def test_bad_preset_name_lists_the_known_ones():
+    with pytest.raises(fid.FidelityError, match="'light_50ft'.*calm, light_1000ft, light_100ft, moderate"):
+        fid.truth_spec('light_50ft')
+    with pytest.raises(fid.FidelityError, match="'calm': a preset stands alone"):
+        fid.truth_effects('calm,sensors')

@@ -61,7 +61,8 @@ def _add_calibration_option(p):
 
 def _add_truth_options(p):
     p.add_argument('--truth', default='ideal', help="truth fidelity: ideal (the filters' model), "
-                   'realistic (every effect) or effect names, comma separated: dynamic_inflow, '
+                   'realistic (every effect), an acquisition environment (calm, light_1000ft, '
+                   'light_100ft, moderate: docs/rotor.md) or effect names, comma separated: dynamic_inflow, '
                    'tolerances, damper_temperature, rotor_speed, turbulence, sensors, '
                    'flight_condition, severity_spread (magnitudes: truth_fidelity in --params)')
     p.add_argument('--aircraft', type=int, default=0,

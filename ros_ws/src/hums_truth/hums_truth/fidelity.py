@@ -8,7 +8,9 @@ parameter file, with its magnitudes, their sources and their validity ranges (_R
 is named by a spec (`truth_spec`):
 
     ideal                     every effect off: today's truth, bit for bit
-    realistic                 every effect on
+    realistic                 every effect on, at the file's magnitudes
+    ENVIRONMENT               an acquisition environment (ENVIRONMENTS): every effect on, or
+                              every one but the turbulence, at a named turbulence level
     EFFECT[,EFFECT...]        the named effects on (e.g. dynamic_inflow or tolerances,sensors)
 
 Random draws come from streams of their own, so turning one effect on leaves every other draw
@@ -32,7 +34,22 @@ from .params import ParameterError
 
 EFFECTS = ('dynamic_inflow', 'tolerances', 'damper_temperature', 'rotor_speed', 'turbulence',
            'sensors', 'flight_condition', 'severity_spread')
-PRESETS = ('ideal', 'realistic')
+# Acquisition environments: named truths, each the realistic truth in one atmosphere. Their
+# turbulence is MIL-F-8785C 3.7.3 low-altitude Dryden (MIL-HDBK-1797 Appendix R): sigma_w =
+# 0.1 W20, L_w = h, with the wind at 20 ft W20 of MIL-F-8785C fig. 10: light 15 kt, moderate
+# 30 kt, severe 45 kt. name -> (the effects on, magnitude overrides of the parameter file).
+ENVIRONMENTS = {
+    # every effect but the turbulence: the acquisition in still air
+    'calm': (tuple(e for e in EFFECTS if e != 'turbulence'), {}),
+    # light turbulence at 1000 ft (the top of the low-altitude model: L_w = 305 m, slow gusts)
+    'light_1000ft': (EFFECTS, {'turbulence': {'w20_knots': 15.0, 'altitude_ft': 1000.0}}),
+    # light turbulence at 100 ft (L_w = 30.5 m: the gusts change fastest across the disk): the
+    # stress case; the packaged file's magnitudes, so `realistic` flies this too
+    'light_100ft': (EFFECTS, {'turbulence': {'w20_knots': 15.0, 'altitude_ft': 100.0}}),
+    # moderate turbulence at 100 ft
+    'moderate': (EFFECTS, {'turbulence': {'w20_knots': 30.0, 'altitude_ft': 100.0}}),
+}
+PRESETS = ('ideal', 'realistic') + tuple(ENVIRONMENTS)
 
 # (effect, key) -> (low, high): the documented range of every magnitude.
 _RANGES = {
@@ -74,6 +91,7 @@ class Fidelity:
 
     magnitudes: dict                        # effect -> {key: value}
     enabled: frozenset = field(default_factory=frozenset)
+    preset: str | None = None               # the ENVIRONMENTS name it was made from, if any
 
     def on(self, effect: str) -> bool:
         return effect in self.enabled
@@ -87,6 +105,8 @@ class Fidelity:
 
     @property
     def label(self) -> str:
+        if self.preset is not None:
+            return self.preset
         if not self.enabled:
             return 'ideal'
         if self.enabled == frozenset(EFFECTS):
@@ -97,8 +117,11 @@ class Fidelity:
         return Fidelity(self.magnitudes, frozenset(effects))
 
     def as_dict(self) -> dict:
-        return {'enabled': [e for e in EFFECTS if e in self.enabled],
-                'magnitudes': copy.deepcopy(self.magnitudes)}
+        out = {'enabled': [e for e in EFFECTS if e in self.enabled],
+               'magnitudes': copy.deepcopy(self.magnitudes)}
+        if self.preset is not None:
+            out['preset'] = self.preset
+        return out
 
 
 def _validate(section: dict, source: str) -> dict:
@@ -166,19 +189,23 @@ def _parsed(text: str, source: str) -> tuple:
 
 
 def truth_effects(spec: str) -> tuple:
-    """`ideal`, `realistic` or comma-separated effect names -> the effects it turns on (no file
-    read: cheap enough for a parameter check); FidelityError names a bad one."""
+    """A preset (`ideal`, `realistic`, an ENVIRONMENTS name) or comma-separated effect names ->
+    the effects it turns on (no file read: cheap enough for a parameter check); FidelityError
+    names a bad one and lists the known presets and effects."""
+    known = f'presets {", ".join(PRESETS)}; or effect names, comma separated: {", ".join(EFFECTS)}'
     if not isinstance(spec, str) or not spec.strip():
-        raise FidelityError(f'truth {spec!r}: use ideal, realistic or effect names ({", ".join(EFFECTS)})')
+        raise FidelityError(f'truth {spec!r}: use one of the {known}')
     names = [s.strip() for s in spec.split(',') if s.strip()]
     if names == ['ideal']:
         return ()
     if names == ['realistic']:
         return EFFECTS
+    if len(names) == 1 and names[0] in ENVIRONMENTS:
+        return ENVIRONMENTS[names[0]][0]
     unknown = [n for n in names if n not in EFFECTS]
     if unknown:
-        raise FidelityError(f'truth {unknown[0]!r}: unknown effect; use ideal, realistic or '
-                            f'{", ".join(EFFECTS)}')
+        what = 'a preset stands alone' if unknown[0] in PRESETS else 'unknown preset or effect'
+        raise FidelityError(f'truth {unknown[0]!r}: {what}; use one of the {known}')
     return tuple(names)
 
 
@@ -191,10 +218,25 @@ def is_truth_spec(spec) -> bool:
 
 
 def truth_spec(spec: str | None, path: str | Path | None = None) -> Fidelity:
-    """`ideal`, `realistic` or comma-separated effect names -> the Fidelity (magnitudes from the
-    parameter file). None means the file's own `on` flags."""
+    """A preset or comma-separated effect names (truth_effects) -> the Fidelity (magnitudes from
+    the parameter file; an acquisition environment's overrides on top, validated like the file's,
+    its name the label). None means the file's own `on` flags."""
     base = load_fidelity(path)
-    return base if spec is None else base.with_effects(truth_effects(spec))
+    if spec is None:
+        return base
+    effects = truth_effects(spec)
+    name = spec.strip()
+    if name not in ENVIRONMENTS:
+        return base.with_effects(effects)
+    magnitudes = copy.deepcopy(base.magnitudes)
+    for effect, values in ENVIRONMENTS[name][1].items():
+        for key, value in values.items():
+            low, high = _RANGES[(effect, key)]
+            if not low <= value <= high:      # a preset outside the documented range: a bug here
+                raise FidelityError(f'preset {name}: truth_fidelity.{effect}.{key} = {value!r} '
+                                    f'is outside its documented range [{low}, {high}]')
+            magnitudes[effect][key] = value
+    return Fidelity(magnitudes, frozenset(effects), preset=name)
 
 
 # ------------------------------------------------------------------------------ random streams

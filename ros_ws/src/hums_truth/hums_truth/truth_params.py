@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 from hums_runtime.parameters import Param
-from hums_truth.fidelity import EFFECTS, is_truth_spec
+from hums_truth.fidelity import EFFECTS, PRESETS, is_truth_spec
 from hums_truth.run_source import PRIORITIES
 
 NODE_NAME = "hums_truth"
@@ -38,7 +38,7 @@ PARAMS = (
     Param("truth", "ideal", "truth fidelity: ideal (the filters' own model), realistic (every "
           "effect) or effect names, comma separated (magnitudes: truth_fidelity in the rotor "
           "parameters, docs/rotor.md)",
-          is_truth_spec, f"ideal, realistic or of {', '.join(EFFECTS)}"),
+          is_truth_spec, f"a preset ({', '.join(PRESETS)}) or of {', '.join(EFFECTS)}"),
     Param("aircraft", 0, "seed of the as-built aircraft a non-ideal truth flies (tolerances, "
           "sensor calibration, flight conditions)", lambda v: v >= 0, ">= 0"),
     Param("real_time_factor", 1.0, "1 = paced by the wall clock, larger = faster",

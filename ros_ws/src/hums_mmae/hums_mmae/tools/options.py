@@ -138,7 +138,8 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="seed of the truth's noise (run r uses its own stream)")
     p.add_argument("--truth", default=d["truth"],
                    help="the truth flown: ideal (the filters' own model), realistic (every "
-                        "effect of docs/rotor.md, truth fidelity) or effect names, comma "
+                        "effect of docs/rotor.md, truth fidelity), an acquisition environment "
+                        "(calm, light_1000ft, light_100ft, moderate) or effect names, comma "
                         "separated")
     p.add_argument("--aircraft", type=number(int, 0), default=d["aircraft"],
                    help="seed of the as-built aircraft a non-ideal truth flies")

@@ -1,5 +1,6 @@
 """The cell cache key (study/cells.py): a changed truth-fidelity source or magnitude, or a
 changed elastic model source, must not reuse a cached cell; the ideal rigid keys stay as they were."""
+import dataclasses
 import hashlib
 import json
 
@@ -54,10 +55,15 @@ def test_cells_differing_only_in_sensors_or_filters_fly_the_same_truth():
         assert spec.truth_group == base.truth_group and spec.truth_seed == base.truth_seed
         assert spec.key != base.key
     other = [CellSpec(**{**base.as_dict(), **change}) for change in (
-        {'truth': 'pitch_link'}, {'aircraft': 2}, {'truth_model': 'ideal'}, {'seed': 1},
+        {'truth': 'pitch_link'}, {'truth_model': 'ideal'}, {'seed': 1},
         {'severities': None, 'level': 3}, {'rotor_overrides': (('rotor', 'twist_deg', -6.0),)})]
     assert len({s.truth_group for s in other} | {base.truth_group}) == len(other) + 1
     assert len({s.truth_seed for s in other} | {base.truth_seed}) == len(other) + 1
+    # another aircraft: other runs (its own group), drawn by the realistic truth from the
+    # aircraft itself (fidelity.aircraft_run_seed), so the cell's seed leaves it out
+    other_aircraft = CellSpec(**{**base.as_dict(), 'aircraft': 2})
+    assert other_aircraft.truth_group != base.truth_group
+    assert other_aircraft.truth_seed == base.truth_seed
     a = CellSpec(sensors='tip', level=2, truth='lag_damper')
     assert a.truth_group != CellSpec(sensors='tip', level=3, truth='lag_damper').truth_group
     # an elastic cell's truth effect acts on its sensors only: its ideal and realistic (sensors)
@@ -76,3 +82,14 @@ def test_acquisition_environments_have_their_own_cells():
     keys = {CellSpec(sensors='hub', truth_model=p, aircraft=1).key for p in fid.PRESETS}
     groups = {CellSpec(sensors='hub', truth_model=p, aircraft=1).truth_group for p in fid.PRESETS}
     assert len(keys) == len(groups) == len(fid.PRESETS)
+
+
+def test_ideal_rigid_truth_seed_is_unchanged():
+    """The ideal truth's cells keep their seeds bit for bit (the aircraft stays in their hash)."""
+    for aircraft in (0, 3):
+        spec = CellSpec(sensors='hub', severities='case3', level=None, truth='moisture', seed=2,
+                        aircraft=aircraft)
+        truth = {k: v for k, v in dataclasses.asdict(spec).items() if k in cells.TRUTH_FIELDS}
+        truth['level'] = None
+        digest = hashlib.sha256(json.dumps(truth, sort_keys=True).encode()).hexdigest()
+        assert spec.truth_seed == (int(digest[:8], 16) + 7919 * 2) % (2 ** 31)

@@ -161,7 +161,8 @@ def test_sensor_scale_and_bias_as_configured(params, tmp_path):
     assert np.all(np.abs(scale - 1) <= f['sensors']['scale_hub'])
     assert np.all(np.abs(bias) <= f['sensors']['bias_sigmas'] * HUB.sigma)
     assert np.ptp(scale) > 0 and np.ptp(bias) > 0
-    ideal = _sim(params, 'ideal', method='kernel')     # the realistic engine's RK4
+    # the realistic engine's RK4, with the noise draws of aircraft 2's runs
+    ideal = _sim(params, 'ideal', method='kernel', seed=fid.aircraft_run_seed(4, 2))
     # without jitter the clean output is exactly scale * z + bias
     no_jitter = _edited(tmp_path, 'sensors', 'jitter_s', 0.0)
     rec = _sim(params, 'sensors', aircraft=2, path=no_jitter)
@@ -185,7 +186,7 @@ def test_severity_spread_draws_around_the_level(params):
     rec1 = _sim(params, 'severity_spread', fault=fault)
     rec0 = _sim(params, 'ideal', fault=fault)
     assert not np.allclose(rec1.z_clean, rec0.z_clean)
-    gens = fid.run_effect_generators(4, RUNS, 0, 2)
+    gens = fid.run_effect_generators(fid.aircraft_run_seed(4, 0), RUNS, 0, 2)
     u = np.array([g.uniform(-1, 1) for g in gens])
     drawn = 0.20 * (1 + f['severity_spread']['spread'] * u)
     assert np.all((drawn >= 0.15) & (drawn <= 0.25)) and np.ptp(drawn) > 0
@@ -223,3 +224,25 @@ def test_bad_preset_name_lists_the_known_ones():
         fid.truth_spec('light_50ft')
     with pytest.raises(fid.FidelityError, match="'calm': a preset stands alone"):
         fid.truth_effects('calm,sensors')
+
+
+def test_runs_are_the_aircrafts_own(params):
+    """Two aircraft flown with the same seed do not share their runs' noise, gusts or damper
+    temperatures; the same (seed, aircraft) reproduces; the ideal truth ignores the aircraft."""
+    spec = 'turbulence,damper_temperature'          # no per-aircraft effect: only the runs differ
+    a, b = _sim(params, spec, aircraft=1), _sim(params, spec, aircraft=2)
+    noise_a, noise_b = a.z - a.z_clean, b.z - b.z_clean
+    assert not np.allclose(noise_a, noise_b)
+    assert not np.allclose(a.z_clean, b.z_clean)     # gusts, temperatures and held loads
+    again = _sim(params, spec, aircraft=1)
+    assert np.array_equal(a.z, again.z) and np.array_equal(a.z_clean, again.z_clean)
+    # the per-run draws themselves: the gusts' and damper temperatures' streams
+    for item in (1, 3):
+        ga = fid.run_effect_generators(fid.aircraft_run_seed(4, 1), RUNS, 0, item)
+        gb = fid.run_effect_generators(fid.aircraft_run_seed(4, 2), RUNS, 0, item)
+        assert not np.allclose([g.standard_normal(4) for g in ga], [g.standard_normal(4) for g in gb])
+    assert fid.aircraft_run_seed(4, 1) == fid.aircraft_run_seed(4, 1) != fid.aircraft_run_seed(5, 1)
+    # the ideal truth: aircraft irrelevant, its seed's draws unchanged
+    ideal_1, ideal_2 = _sim(params, 'ideal', aircraft=1), _sim(params, 'ideal', aircraft=2)
+    plain = simulate_truth(params, None, HUB, n_runs=RUNS, n_revs=REVS, seed=4)
+    assert np.array_equal(ideal_1.z, ideal_2.z) and np.array_equal(ideal_1.z, plain.z)

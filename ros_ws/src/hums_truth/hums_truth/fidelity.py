@@ -17,7 +17,13 @@ Random draws come from streams of their own, so turning one effect on leaves eve
 (process and sensor noise of each run, the other effects) unchanged:
     per aircraft (as-built tolerances, sensor calibration, the flight conditions): the
         `aircraft` seed, SeedSequence([aircraft, TAG, ...]);
-    per run (damper temperature, severity, gusts, outliers, jitter): SeedSequence([seed, run, TAG]).
+    per run (process and sensor noise, damper temperature, severity, gusts, outliers, jitter):
+        the aircraft's own run seed s_a = aircraft_run_seed(seed, aircraft), the runs' noise
+        from SeedSequence([s_a, run]) as the ideal truth's from [seed, run], the effects' from
+        SeedSequence([s_a, run, TAG, item]). Two aircraft flown with the same seed therefore do
+        not fly the same gusts, damper temperatures and noise; a non-ideal truth of aircraft a
+        at seed s draws the process and sensor noise of the ideal truth at seed s_a. The ideal
+        truth (no aircraft in it) keeps its seed.
 """
 from __future__ import annotations
 
@@ -247,6 +253,16 @@ def aircraft_generator(aircraft: int, item: int) -> np.random.Generator:
     """Stream `item` of an aircraft: the same aircraft seed gives the same as-built draws."""
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(
         [int(aircraft), TAG_AIRCRAFT, int(item)])))
+
+
+TAG_AIRCRAFT_RUNS = 0x13D4
+
+
+def aircraft_run_seed(seed: int, aircraft: int) -> int:
+    """The seed of an aircraft's runs (a non-ideal truth: every run-to-run draw is the aircraft's
+    own), from the caller's seed and the aircraft seed; a 64-bit integer of SeedSequence."""
+    entropy = np.random.SeedSequence([int(seed), int(aircraft), TAG_AIRCRAFT_RUNS])
+    return int(entropy.generate_state(1, np.uint64)[0])
 
 
 def run_effect_generators(seed: int, n_runs: int, first_run: int, item: int):

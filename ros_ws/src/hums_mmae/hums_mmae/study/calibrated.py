@@ -29,7 +29,7 @@ from hums_truth.cache import cache_dir
 from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import _source_hash
 
-CASE9_VERSION = 1
+CASE9_VERSION = 2     # 2: the realistic truth's runs drawn per aircraft (fidelity.aircraft_run_seed)
 CALIBRATION_RULE = 2   # in the keys of calibrations and calibrated cells (2: the noise fit keeps
                        # Q nominal when no Q scale whitens the innovations)
 TRUTHS = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')

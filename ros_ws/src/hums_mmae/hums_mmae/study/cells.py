@@ -11,7 +11,9 @@ noise whichever worker, scheduler or order runs it (Dask and local runs are iden
 Cells draw their truth from the truth's settings alone (`truth_seed`: the true fault and
 its severity, the truth model, the aircraft, scatter, sampling, rotor edits, the study seed; for
 an elastic cell, whose truth effect acts on the sensor output only, not the truth model or the
-aircraft, so case 5's ideal and realistic columns are paired):
+aircraft, so case 5's ideal and realistic columns are paired; for a non-ideal rigid truth not
+the aircraft either: that truth keys its runs' draws by the aircraft itself,
+hums_truth.fidelity.aircraft_run_seed, so the aircraft enters them once, for every caller):
 cells that differ only in the sensors, the sensor noise or the filters (Q / R compensation, the
 floor, the stopping rule) fly the same runs, common random numbers. Their differences are then
 paired (free of the truth's sampling noise), and the runner integrates each batch once for all
@@ -32,7 +34,9 @@ from hums_truth.rigid.hypotheses import _source_hash
 # 2: rigid cells seeded by their truth alone (common random numbers, truth_seed)
 # 3: elastic cells too: the ideal and the realistic column of case 5 fly the same runs
 # 4: the ideal rigid truth without scatter flown as its deviation from the trimmed orbit
-STUDY_VERSION = 4
+# 5: a non-ideal rigid truth draws its runs per aircraft itself (fidelity.aircraft_run_seed);
+#    its cells' truth_seed leaves the aircraft out (the ideal cells' seeds are unchanged)
+STUDY_VERSION = 5
 
 # the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')
 TRUTH_FIELDS = ('truth', 'level', 'severities', 'seed', 'scatter', 'samples_per_rev', 'blade',
@@ -105,19 +109,26 @@ class CellSpec:
         """What the cell's truth runs depend on, as a key: cells with the same key fly the same
         runs (an elastic cell's key starts with 'elastic-')."""
         elastic = self.blade == 'elastic'
-        fields = ELASTIC_TRUTH_FIELDS if elastic else TRUTH_FIELDS
+        return ('elastic-' if elastic else '') + self._truth_digest(
+            ELASTIC_TRUTH_FIELDS if elastic else TRUTH_FIELDS)
+
+    def _truth_digest(self, fields) -> str:
         truth = {k: v for k, v in dataclasses.asdict(self).items() if k in fields}
         if self.severities is not None:
             truth['level'] = None            # the severity set, not the bank level, sets the truth
-        digest = hashlib.sha256(json.dumps(truth, sort_keys=True).encode()).hexdigest()[:20]
-        return ('elastic-' if elastic else '') + digest
+        return hashlib.sha256(json.dumps(truth, sort_keys=True).encode()).hexdigest()[:20]
 
     @property
     def truth_seed(self) -> int:
-        """The Monte-Carlo seed of a cell's truth: from its truth group and the study seed."""
+        """The Monte-Carlo seed of a cell's truth: from its truth group and the study seed; for
+        a non-ideal rigid truth without the aircraft, which that truth mixes into its runs'
+        draws itself (one mechanism: hums_truth.fidelity.aircraft_run_seed)."""
         if self.blade == 'elastic':
             return (int(self.truth_group[8:16], 16) + 7919 * int(self.seed)) % (2 ** 31)
-        return (int(self.truth_group[:8], 16) + 7919 * int(self.seed)) % (2 ** 31)
+        if self.truth_model == 'ideal':
+            return (int(self.truth_group[:8], 16) + 7919 * int(self.seed)) % (2 ** 31)
+        digest = self._truth_digest(tuple(f for f in TRUTH_FIELDS if f != 'aircraft'))
+        return (int(digest[:8], 16) + 7919 * int(self.seed)) % (2 ** 31)
 
     def bank_setup(self):
         from hums_mmae.core.bank_setup import BankSetup

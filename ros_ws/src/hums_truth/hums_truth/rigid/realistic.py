@@ -28,6 +28,7 @@ from .. import aero
 from ..fidelity import (
     Fidelity,
     aircraft_generator,
+    aircraft_run_seed,
     apply_sensor_effects,
     dryden_low_altitude,
     dryden_vertical_gust,
@@ -37,6 +38,7 @@ from ..flights import ALL_GROUPS, channel_index
 from ..integrate import INTEGRATION_METHODS, default_substeps, rk4_interval
 from ..record import TruthRecord, run_generators
 from .hypotheses import trimmed_rotor
+from .rotor import LAG_MOMENT_INPUTS, lag_euler_inertia
 
 # Pitt-Peters apparent mass of (lambda_0, lambda_s, lambda_c) (Pitt & Peters 1981).
 PITT_PETERS_MASS = np.diag([128.0 / (75.0 * np.pi), 16.0 / (45.0 * np.pi), 16.0 / (45.0 * np.pi)])
@@ -115,12 +117,6 @@ def aircraft_blades(params, fidelity: Fidelity, aircraft: int):
     return factors, d_theta
 
 
-def _blade_moments(params, mpl):
-    """Static moment S and inertia I about the hinge of blades of mass per length mpl."""
-    length = params.blade_length
-    return mpl * length ** 2 / 2.0, mpl * length ** 3 / 3.0
-
-
 def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_samples, n,
                 phase_rad, method=None):
     """Integrate one flight's runs (B): returns clean (B, n_samples, m), t (n_samples,).
@@ -150,8 +146,7 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
             t += d_psi / omega_k[k]
         dt_k = d_psi / omega_k
         omega_dot = np.gradient(omega_k, np.cumsum(dt_k) - dt_k)
-        s_b, i_b = _blade_moments(params_f, blade['mass_per_length'])
-        euler = (params_f.hinge_offset * s_b + i_b)          # (B, 2): lag moment per Omega'
+        euler = lag_euler_inertia(params_f, blade['mass_per_length'])  # (B, 2): per Omega'
     else:
         omega_k = np.full(total, omega_f)
         dt_k = np.full(total, d_psi / omega_f)
@@ -185,8 +180,8 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
         w_eff = w.copy()
         par_s = None
         if varying_speed:
-            w_eff[:, :, 1] += omega_dot[None, :] * euler[:, 0, None]
-            w_eff[:, :, 4] += omega_dot[None, :] * euler[:, 1, None]
+            for blade_i, lag_input in enumerate(LAG_MOMENT_INPUTS):
+                w_eff[:, :, lag_input] += omega_dot[None, :] * euler[:, blade_i, None]
             # the loop's params_f.replace(rotor_speed=Omega_k, advance_ratio=V / (Omega_k R))
             # per sample gives these three entries (RotorParams' properties); its validation per
             # sample was half the realistic truth's time: a copy is set field by field instead
@@ -222,8 +217,8 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
                                             advance_ratio=params_f.flight_speed / (omega * params_f.radius))
         w_k = None if w is None else w[:, k].copy()
         if varying_speed:
-            w_k[:, 1] += omega_dot[k] * euler[:, 0]
-            w_k[:, 4] += omega_dot[k] * euler[:, 1]
+            for blade_i, lag_input in enumerate(LAG_MOMENT_INPUTS):
+                w_k[:, lag_input] += omega_dot[k] * euler[:, blade_i]
         if inject:
             lam = base + d_lam
             if gust is not None:
@@ -263,7 +258,10 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
     (the flights of every sensor group; the sensors' own errors are applied per call)."""
     n = samples_per_rev
     n_samples = n_revs * n
-    gens = run_generators(seed, n_runs, first_run)
+    # every run-to-run draw (noise, gusts, damper temperatures, severities, outliers, jitter) is
+    # the aircraft's own: aircraft flown with the same seed must not share them (fidelity.py)
+    run_seed = seed if fidelity.ideal else aircraft_run_seed(seed, aircraft)
+    gens = run_generators(run_seed, n_runs, first_run)
     rotor0, _ = trimmed_rotor(params, fault, n)
     sigma_w = rotor0.noise_sigma if process_noise else np.zeros_like(rotor0.noise_sigma)
     # the base draws, in the order of simulate_truth (process noise, then sensor noise)
@@ -278,7 +276,7 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         hit = flights.get(key)
         if hit is not None:
             return _measured(hit[0][..., channel_index(sensors)], hit[1].copy(), v, sensors,
-                             fidelity, aircraft, seed, first_run, n)
+                             fidelity, aircraft, seed, run_seed, first_run, n)
     measured = sensors if flights is None else ALL_GROUPS
 
     off_trim = any(fidelity.on(e) for e in ('tolerances', 'damper_temperature', 'severity_spread',
@@ -295,7 +293,7 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
             blade[name] = blade[name] * f[None, :]
     if fidelity.on('damper_temperature'):
         dt_cfg = fidelity['damper_temperature']
-        gt = run_effect_generators(seed, n_runs, first_run, _RUN_TEMPERATURE)
+        gt = run_effect_generators(run_seed, n_runs, first_run, _RUN_TEMPERATURE)
         # offset_c (optional, not in the YAML): the flights' mean damper temperature off the
         # design point (study case 9: calibrated at one temperature, flown at another)
         d_temp = (dt_cfg.get('offset_c', 0.0)
@@ -303,7 +301,7 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         blade['lag_damping'] = blade['lag_damping'] * np.maximum(
             1.0 - dt_cfg['damping_per_degree'] * d_temp, 0.05)[:, None]
     if fidelity.on('severity_spread') and fault is not None:
-        gs = run_effect_generators(seed, n_runs, first_run, _RUN_SEVERITY)
+        gs = run_effect_generators(run_seed, n_runs, first_run, _RUN_SEVERITY)
         u = np.array([g.uniform(-1.0, 1.0) for g in gs])
         f = fault.factor()
         f_run = 1.0 + (f - 1.0) * (1.0 + fidelity['severity_spread']['spread'] * u)
@@ -328,7 +326,7 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         params_f = flight_params(params, fidelity, aircraft, flight)
         gust = None
         if fidelity.on('turbulence'):
-            gust = _gusts(params_f, fidelity, seed, first_run, runs, total, n)
+            gust = _gusts(params_f, fidelity, run_seed, first_run, runs, total, n)
         phase = 2 * np.pi * np.random.Generator(np.random.PCG64(np.random.SeedSequence(
             [int(seed), int(aircraft), flight, 0x13C3]))).uniform()
         sub_blade = {k: val[runs] for k, val in blade.items()}
@@ -341,15 +339,17 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         flights.put(key, clean, t_run)
         clean = clean[..., channel_index(sensors)]
         t_run = t_run.copy()
-    return _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, first_run, n)
+    return _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run, n)
 
 
-def _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, first_run, n) -> TruthRecord:
+def _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run,
+              n) -> TruthRecord:
     """The record of the flown runs' noise-free channels: the installed sensors' errors (the
-    `sensors` effect) and the noise added."""
+    `sensors` effect, their per-run draws from the aircraft's run seed) and the noise added;
+    the record names the caller's seed."""
     if fidelity.on('sensors'):
         clean, v = apply_sensor_effects(clean, v, t_run, sensors, fidelity, aircraft=aircraft,
-                                        seed=seed, first_run=first_run)
+                                        seed=run_seed, first_run=first_run)
     k = np.arange(clean.shape[1])
     return TruthRecord(clean + v, clean, k % n, t_run[0].copy(), sensors.channels, n,
                        (int(seed), int(first_run)), t_run_s=t_run)

@@ -69,6 +69,34 @@ def _add_truth_options(p):
                    help='seed of the as-built aircraft (tolerances, sensor calibration, flights)')
 
 
+def _add_classical_options(p):
+    p.add_argument('--detector', default='bank', choices=('bank', 'classical'),
+                   help='bank: the MMAE filter bank (default); classical: the fielded-HUMS '
+                        'detector on the same truth runs (TSA harmonics, Mahalanobis distance to '
+                        "the aircraft's healthy runs, nearest model signature; docs/method.md 5.1)")
+    g = p.add_argument_group('classical detector (--detector classical)')
+    g.add_argument('--training-runs', type=int, default=30,
+                   help='healthy runs of the same aircraft and truth it learns from, another seed '
+                        '(default %(default)s)')
+    g.add_argument('--training-sessions', type=int, default=1,
+                   help='truth calls the training runs are flown in, each its own seed (default '
+                        '%(default)s: one, as hums calibrate --simulate)')
+    g.add_argument('--classical-harmonics', type=int, default=2,
+                   help='harmonics 0..H of the synchronous average per channel (default %(default)s)')
+    g.add_argument('--window-revs', type=int, default=None,
+                   help='average the last W revolutions of a run (default: all)')
+    g.add_argument('--design-pfa', type=float, default=0.05,
+                   help='design false-alarm probability of the threshold (default %(default)s)')
+    g.add_argument('--classical-threshold', default='chi2', choices=('chi2', 'leave_one_out', 'held_out'),
+                   help='chi2: the chi-square quantile; leave_one_out: the empirical one over the '
+                        'training runs; held_out: over as many more healthy runs (default %(default)s)')
+    g.add_argument('--identification', default='glrt', choices=('glrt', 'fixed'),
+                   help='glrt: nearest signature direction, amplitude free (default); fixed: at '
+                        'the modelled amplitude')
+    g.add_argument('--no-speed-regressor', action='store_true',
+                   help="do not regress the features on the runs' tacho-measured rotor speed")
+
+
 def _add_tool_commands(sub) -> None:
     """fly, replay, monitor, analyze: the ROS 2 operator tools."""
     p = sub.add_parser(
@@ -193,6 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
                    help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
     _add_calibration_option(p)
+    _add_classical_options(p)
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_cell')
 

@@ -126,6 +126,8 @@ def cmd_study_cell(args):
         from hums_mmae.study.elastic import elastic_study_cell
         if args.sensors != 'hub':
             raise ValueError('the elastic blade has hub-load sensors only (--sensors hub)')
+        if args.detector == 'classical':
+            raise ValueError('--detector classical is for the articulated rotor (--blade rigid)')
         result = elastic_study_cell(args.crack, runs=args.runs, seed=args.seed, batch=args.batch,
                                     tol=args.tol, samples_per_rev=args.samples_per_rev,
                                     p_min=args.p_min, process_noise_scale=args.process_noise_scale,
@@ -140,10 +142,21 @@ def cmd_study_cell(args):
     severity = None
     if setup.severities is not None and args.fault != 'none':
         severity = setup.severities[args.fault]
-    result = study_cell(setup, args.fault, runs=args.runs, seed=args.seed, batch=args.batch,
-                        tol=args.tol, severity=severity, truth=args.truth, aircraft=args.aircraft)
+    if args.detector == 'classical':
+        from hums_mmae.study.classical import classical_study_cell
+        result = classical_study_cell(
+            setup, args.fault, runs=args.runs, seed=args.seed, batch=args.batch, tol=args.tol,
+            severity=severity, truth=args.truth, aircraft=args.aircraft,
+            training_runs=args.training_runs, training_sessions=args.training_sessions,
+            harmonics=args.classical_harmonics, window_revs=args.window_revs,
+            p_fa=args.design_pfa, threshold=args.classical_threshold,
+            identification=args.identification, speed_regressor=not args.no_speed_regressor)
+    else:
+        result = study_cell(setup, args.fault, runs=args.runs, seed=args.seed, batch=args.batch,
+                            tol=args.tol, severity=severity, truth=args.truth, aircraft=args.aircraft)
     rates = {k: result[k] for k in ('p_fa', 'p_d', 'p_i') if result[k] is not None}
-    text = (f"{result['true']} with {result['sensors']} sensors: {result['n_runs']} runs, "
+    text = (('classical detector: ' if args.detector == 'classical' else '')
+            + f"{result['true']} with {result['sensors']} sensors: {result['n_runs']} runs, "
             + ', '.join(f'{k} = {v:.3f}' for k, v in rates.items())
             + f"; identified counts {dict(zip(result['names'], result['identified_counts']))}")
     _print(result, args.json, text)

@@ -22,7 +22,7 @@ def mismatch(tmp_path_factory):
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
             rc = main(['model', 'mismatch', '--sensors', 'hub', '--truth', truth, '--runs', '2',
-                       '--aircraft', '1', '--out', str(out), '--json'])
+                       '--aircraft', '1', '--out', str(out), '--json', '--healthy-runs', '8'])
         assert rc == 0
         reports[truth] = json.loads(buf.getvalue())['hub']
     return reports
@@ -31,7 +31,7 @@ def mismatch(tmp_path_factory):
 def test_json_has_the_documented_keys(mismatch):
     for r in mismatch.values():
         assert {'sensors', 'truth', 'aircraft', 'runs', 'noise_sigma', 'channels', 'summary',
-                'figure'} <= set(r)
+                'figure', 'separability'} <= set(r)
         assert r['sensors'] == 'hub' and r['aircraft'] == 1 and r['runs'] == 2
         assert list(r['channels']) == ['hub_fx', 'hub_fy', 'hub_fz', 'hub_mx', 'hub_my', 'hub_mz']
         for ch in r['channels'].values():
@@ -102,3 +102,33 @@ def test_the_error_splits_into_a_periodic_and_a_run_to_run_part(mismatch):
             assert split == pytest.approx(total, rel=1e-9, abs=1e-12)
     assert mismatch['ideal']['summary']['varying_error_over_sigma_max'] < 1e-6
     assert mismatch['realistic']['summary']['varying_error_over_sigma_max'] > 0.3
+
+
+def test_separability_of_the_ideal_and_the_examined_truth(mismatch):
+    """d' per fault: for the ideal truth the same number twice; the realistic truth's run-to-run
+    disturbance (gusts, rotor speed, flight conditions) lowers the small faults' d' (at K = 8 a
+    d' is a rough estimate: moisture's, ~50 either way, may come out on either side); moisture
+    (a 1/rev imbalance of several sigma) stays far apart, the pitch bearing is lost."""
+    ideal, real = mismatch['ideal']['separability'], mismatch['realistic']['separability']
+    for sep in (ideal, real):
+        assert sep['healthy_runs'] == 8 and sep['harmonics'] == 2
+        assert set(sep['ideal']) == set(sep['truth']) == FAULTS
+        assert all(np.isfinite(v) and v > 0 for v in (*sep['ideal'].values(), *sep['truth'].values()))
+        assert 0.0 <= sep['shrinkage']['truth'] <= 1.0
+    assert ideal['ideal'] == ideal['truth']
+    assert real['ideal'] == ideal['ideal']          # the same ideal runs (seed, K) for both reports
+    for fault in ('pitch_link', 'lag_damper', 'pitch_bearing'):
+        assert real['truth'][fault] < 0.7 * real['ideal'][fault], fault
+    assert real['truth']['moisture'] > 10.0 and real['truth']['pitch_bearing'] < 1.0
+    assert mismatch['realistic']['summary']['d_prime_truth'] == real['truth']
+
+
+def test_separability_is_printed_beside_the_rms_ratios(tmp_path):
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(['model', 'mismatch', '--sensors', 'hub', '--truth', 'ideal', '--runs', '1',
+                     '--healthy-runs', '5', '--out', str(tmp_path)]) == 0
+    text = buf.getvalue()
+    assert 'd_prime ideal' in text and 'error/signature' in text
+    rows = [line.split() for line in text.splitlines() if line.split()[:1] and line.split()[0] in FAULTS]
+    assert len(rows) == len(FAULTS) and all(len(r) == 5 and r[3] == r[4] for r in rows)

@@ -167,6 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--sensors', default='tip,hub,accel', help='sensor sets, comma separated')
     _add_truth_options(p)
     p.add_argument('--runs', type=int, default=4, help='truth runs (default 4)')
+    p.add_argument('--healthy-runs', type=int, default=30,
+                   help="healthy runs K (with noise) of the ideal truth and of the truth examined "
+                        "that give the disturbance covariance of the separability d' (default 30)")
     p.add_argument('--out', default='out/mismatch', help='output directory of the PNGs')
     p.add_argument('--samples-per-rev', type=int, default=128, help='samples per revolution N')
     p.add_argument('--params', default=None, help='rotor parameter YAML (default: packaged)')

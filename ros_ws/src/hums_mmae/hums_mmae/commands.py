@@ -88,14 +88,29 @@ def cmd_model_mismatch(args):
     from hums_mmae.study.mismatch import model_mismatch
     from hums_truth.fidelity import truth_spec
     truth_spec(args.truth, args.params)          # bad names fail here, before any work
+    if args.healthy_runs < 3:
+        raise ValueError(f'--healthy-runs {args.healthy_runs}: at least 3 (a covariance)')
     reports = {}
     for name in args.sensors.split(','):
         reports[name] = model_mismatch(name, args.truth, aircraft=args.aircraft, runs=args.runs,
                                        out=args.out, samples_per_rev=args.samples_per_rev,
-                                       params_path=args.params)
-    text = '\n'.join(f"{k}: model error / sigma {r['summary']['model_error_over_sigma_max']:.3g} "
-                      f"(max channel), figure {r['figure']}" for k, r in reports.items())
-    _print(reports, args.json, text)
+                                       params_path=args.params, healthy_runs=args.healthy_runs)
+    lines = []
+    for k, r in reports.items():
+        summary, sep = r['summary'], r['separability']
+        lines.append(f"{k}: model error / sigma {summary['model_error_over_sigma_max']:.3g} "
+                     f"(max channel), figure {r['figure']}")
+        lines.append(f"  {'fault':<14} {'signature/sigma':>15} {'error/signature':>15} "
+                     f"{'d_prime ideal':>13} {'d_prime ' + r['truth']:>{max(13, 8 + len(r['truth']))}}")
+        for fault, d_ideal in sep['ideal'].items():
+            ratio = summary['model_error_over_signature_min'][fault]
+            lines.append(f"  {fault:<14} {summary['signature_over_sigma_max'][fault]:>15.3g} "
+                         f"{'-' if ratio is None else format(ratio, '.3g'):>15} {d_ideal:>13.3g} "
+                         f"{sep['truth'][fault]:>{max(13, 8 + len(r['truth']))}.3g}")
+    lines.append("(signature/sigma: largest channel; error/signature: model error over the "
+                 "signature on its best channel; d_prime = sqrt(s' C^-1 s), harmonics 0..2, C "
+                 f"from {args.healthy_runs} healthy runs of each truth)")
+    _print(reports, args.json, '\n'.join(lines))
     return 0
 
 

@@ -29,9 +29,9 @@ def count_general(monkeypatch):
     calls = {"n": 0}
     advance = FilterBank._advance
 
-    def counted(self, z):
+    def counted(self, z, u=None):
         calls["n"] += 1
-        return advance(self, z)
+        return advance(self, z, u)
     monkeypatch.setattr(FilterBank, "_advance", counted)
     return calls
 

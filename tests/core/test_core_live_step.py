@@ -110,7 +110,7 @@ def test_kernel_refuses_a_nonfinite_sample_without_a_state():
     map_t = rng.standard_normal((n_hyp, n + m + 1, m + n))
     out = np.full((n_hyp, n + m + 4), -7.0)
     z = np.array([np.nan, 1.0])
-    status = live_step.single_step(map_t, np.zeros((n_hyp, m)), np.zeros(n_hyp), z,
+    status = live_step.single_step(map_t, np.zeros((n_hyp, m)), np.zeros(n_hyp), z, np.zeros(0),
                                    np.zeros((n_hyp, n)), np.log(np.full(n_hyp, 1 / 3)),
                                    np.ones(n_hyp), 0.0, -np.inf, out)
     assert status == live_step.NONFINITE

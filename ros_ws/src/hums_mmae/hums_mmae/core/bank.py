@@ -23,6 +23,13 @@ bit for bit); ``step`` of one run (the live node's) is one compiled call, core/l
 
 Hypotheses may have different state dimensions: states are zero-padded to the largest n;
 padded states have zero dynamics, noise and covariance and do not influence anything.
+
+Known inputs (E16): models with inputs u (the tacho-measured rotor-speed deviation and its
+rate) take them with the data, ``run(z, u=...)`` / ``step(z_k, u=u_k)``; every hypothesis
+adds its own b u to its state prediction and d u to its predicted output. The gains do not
+depend on u, so the fast path's per-phase map simply gains p columns: it maps
+[x^-, z - y0, u, 1] to [w, x^- next]. A non-finite input (the tacho lost) is taken as zero,
+the design speed, and flagged in ``BankHistory.input_missing``.
 """
 
 from __future__ import annotations
@@ -80,6 +87,9 @@ class BankHistory:
     norm_residual: np.ndarray | None  # (runs, samples, J, m), None if not stored
     rejected: np.ndarray  # (runs, samples) uint8 reason code
     missing: np.ndarray  # (runs, samples, m) bool
+    # (runs, samples) bool: a known input (E16) was not finite and was taken as zero; None
+    # for a bank without inputs
+    input_missing: np.ndarray | None = None
 
     @property
     def rejected_counts(self) -> dict:
@@ -132,7 +142,10 @@ class FilterBank:
         h = hashlib.sha256()
         for m in self.models:
             h.update(repr((m.name, tuple(m.channels))).encode())
-            for a in (m.phi, m.c, m.qd, m.h, m.y0, m.r, m.s, m.x0, m.p0):
+            if m.n_inputs:   # a bank without inputs keeps the fingerprint it always had
+                h.update(repr(tuple(m.inputs)).encode())
+            arrays = (m.phi, m.c, m.qd, m.h, m.y0, m.r, m.s, m.x0, m.p0)
+            for a in arrays + ((m.b, m.d) if m.n_inputs else ()):
                 a = np.ascontiguousarray(a, dtype=np.float64)
                 h.update(repr(a.shape).encode())
                 h.update(a.tobytes())
@@ -152,6 +165,9 @@ class FilterBank:
             if model.channels != first.channels:
                 raise DimensionError(f"models must observe the same channels: {first.name!r} has "
                                      f"{first.channels}, {model.name!r} has {model.channels}")
+            if model.inputs != first.inputs:
+                raise DimensionError(f"models must take the same known inputs: {first.name!r} "
+                                     f"has {first.inputs}, {model.name!r} has {model.inputs}")
         n_hyp = len(self.models)
         self.p_min = float(p_min)
         if not 0.0 <= self.p_min < 1.0 / n_hyp:
@@ -170,6 +186,7 @@ class FilterBank:
         self.rejoin_rtol = float(rejoin_rtol)
         self.log_prior = self._validated_prior(log_prior, n_hyp)
         self._m = len(first.channels)
+        self._p = first.n_inputs
         self._single_x = None  # the state a single-run fast step left (see _fast_step_single)
         arr = riccati.pad_stack(self.models)  # also checks equal N and m
         phase_major = {key: np.ascontiguousarray(np.moveaxis(arr[key], 1, 0))
@@ -177,6 +194,14 @@ class FilterBank:
         self._phi, self._qd, self._h = phase_major["phi"], phase_major["qd"], phase_major["h"]
         self._s, self._c, self._r, self._y0 = (phase_major[k] for k in ("s", "c", "r", "y0"))
         self._phi_t, self._h_t = np.swapaxes(self._phi, -1, -2), np.swapaxes(self._h, -1, -2)
+        # known inputs (E16), phase major and transposed: (N, J, p, n) and (N, J, p, m)
+        n_max = self._phi.shape[-1]
+        b = np.zeros((self.n_phases, n_hyp, n_max, self._p))
+        for j, model in enumerate(self.models):
+            b[:, j, :model.n_states] = model.b
+        self._b_t = np.ascontiguousarray(np.swapaxes(b, -1, -2))
+        self._d_t = np.ascontiguousarray(np.swapaxes(
+            np.stack([model.d for model in self.models], axis=1), -1, -2))
         self._x0, self._p0 = arr["x0"], arr["p0"]
         self.solutions = None
         if gains == "periodic" or self.start == "steady":
@@ -200,6 +225,11 @@ class FilterBank:
     @property
     def channels(self) -> tuple:
         return self.models[0].channels
+
+    @property
+    def inputs(self) -> tuple:
+        """Names of the known inputs every model takes (E16); () for none."""
+        return self.models[0].inputs
 
     @property
     def phase(self) -> int:
@@ -251,16 +281,21 @@ class FilterBank:
             np.swapaxes(np.stack([s.a_chol_inv for s in self.solutions], axis=1), -1, -2))
         self._logdet = np.stack([s.logdet_a for s in self.solutions], axis=1)  # (N, J)
         self._p_ss_scale = np.abs(self._p_ss).max(axis=(-2, -1))  # (N, J)
-        # Fast path, per phase: one matrix maps the column [x^-, z - y0, 1] of a complete sample
-        # to [w, x^- of the next sample], w = L^-1 (z - y0 - h x) (E6, whitened) and
-        # x_next = phi x + c + K (z - y0 - h x) = (phi - K h) x + K (z - y0) + c.
+        # Fast path, per phase: one matrix maps the column [x^-, z - y0, u, 1] of a complete
+        # sample to [w, x^- of the next sample], w = L^-1 (z - y0 - d u - h x) (E6, whitened)
+        # and x_next = phi x + c + b u + K (z - y0 - d u - h x)
+        #            = (phi - K h) x + K (z - y0) + (b - K d) u + c      (E16's inputs u)
         l_inv = np.swapaxes(self._l_inv_t, -1, -2)  # (N, J, m, m)
-        fast = np.zeros((n_phases, n_hyp, m + n, n + m + 1))
+        p = self._p
+        d_in, b_in = np.swapaxes(self._d_t, -1, -2), np.swapaxes(self._b_t, -1, -2)
+        fast = np.zeros((n_phases, n_hyp, m + n, n + m + p + 1))
         fast[:, :, :m, :n] = -(l_inv @ self._h)
         fast[:, :, :m, n:n + m] = l_inv
+        fast[:, :, :m, n + m:n + m + p] = -(l_inv @ d_in)
         fast[:, :, m:, :n] = self._phi - gain @ self._h  # closed loop
         fast[:, :, m:, n:n + m] = gain
-        fast[:, :, m:, n + m] = self._c
+        fast[:, :, m:, n + m:n + m + p] = b_in - gain @ d_in
+        fast[:, :, m:, n + m + p] = self._c
         self._fast_maps = list(fast)  # N x (J, m + n, n + m + 1), C-contiguous
         self._ll_const = m * LOG_2PI + self._logdet  # (N, J): log-likelihood = -(const + |w|^2)/2
         self._log_floor = float(np.log(self.p_min)) if self.p_min > 0 else -np.inf
@@ -288,8 +323,29 @@ class FilterBank:
             self._p_run = np.repeat(start[:, None], n_runs, axis=1)
 
     # ------------------------------------------------------------------ filtering
-    def step(self, z, phase=None) -> StepResult:
-        """Process one sample z (runs, m) at ``phase`` (default: the expected phase)."""
+    def _known_inputs(self, u, shape):
+        """u of ``shape`` + (p,) as floats, non-finite entries zero (the design speed), and
+        where that happened (shape, bool); (None, None) for a bank without inputs (E16)."""
+        if self._p == 0:
+            if u is not None and np.size(u):
+                raise DimensionError(f"this bank's models take no known inputs, got u of shape "
+                                     f"{np.shape(u)}")
+            return None, None
+        if u is None:
+            raise ParameterError(f"this bank's models take the known inputs {self.inputs}: "
+                                 f"pass u of shape {shape + (self._p,)}")
+        u = np.asarray(u, dtype=float)
+        if u.shape != shape + (self._p,):
+            raise DimensionError(f"u must have shape {shape + (self._p,)} (inputs "
+                                 f"{self.inputs}), got {u.shape}")
+        finite = np.isfinite(u)
+        if finite.all():
+            return u, np.zeros(shape, dtype=bool)
+        return np.where(finite, u, 0.0), ~finite.all(axis=-1)
+
+    def step(self, z, phase=None, u=None) -> StepResult:
+        """Process one sample z (runs, m) at ``phase`` (default: the expected phase); u (runs, p)
+        the known inputs of that sample (E16) for a bank whose models take them."""
         z = np.asarray(z, dtype=float)
         n_runs = self._x.shape[1]
         if z.shape != (n_runs, self._m):
@@ -298,26 +354,30 @@ class FilterBank:
         if phase is not None and int(phase) != self._phase:
             raise ParameterError(f"expected phase {self._phase}, got {phase}: feed every sample "
                                  f"(missing samples as NaN) or reset()")
+        u, _ = self._known_inputs(u, (n_runs,))
         if self._x is self._single_x:  # the last step was a single-run fast step: still on the
-            fast = self._fast_step_single(z)  # cache; a non-finite z is rejected there (None)
+            fast = self._fast_step_single(z, u)  # cache; a non-finite z is rejected there (None)
             if fast is not None:
                 return fast
         elif self._fast_ready() and np.isfinite(z).all():
-            fast = self._fast_step_single(z) if n_runs == 1 else self._fast_step(z)
+            fast = self._fast_step_single(z, u) if n_runs == 1 else self._fast_step(z, u)
             if fast is not None:
                 return fast
-        out = self._advance(z)
+        out = self._advance(z, u)
         return StepResult(phase=out[0], log_prob=self._log_p.copy(), prob=np.exp(self._log_p),
                           log_lik=out[1], norm_residual=np.swapaxes(out[2], 0, 1),
                           rejected=out[3], missing=out[4])
 
-    def run(self, z, phase0: int = 0, store_residuals: bool = True) -> BankHistory:
-        """Filter z (runs, samples, m) from a reset at phase0; NaN/Inf = missing channel."""
+    def run(self, z, phase0: int = 0, store_residuals: bool = True, u=None) -> BankHistory:
+        """Filter z (runs, samples, m) from a reset at phase0; NaN/Inf = missing channel.
+        u (runs, samples, p): the known inputs of every sample (E16), for a bank whose models
+        take them."""
         z = np.asarray(z, dtype=float)
         if z.ndim != 3 or z.shape[2] != len(self.channels):
             raise DimensionError(f"z must have shape (runs, samples, m={len(self.channels)}), "
                                  f"got {z.shape}")
         n_runs, n_samples, m = z.shape
+        u, input_missing = self._known_inputs(u, (n_runs, n_samples))
         self.reset(n_runs, phase0)
         n_hyp = self.n_hypotheses
         log_prob = np.empty((n_runs, n_samples, n_hyp))
@@ -332,45 +392,49 @@ class FilterBank:
         complete = np.isfinite(z).all(axis=(0, 2)) if self.gains == "periodic" else None
         if complete is not None:
             incomplete = np.append(np.flatnonzero(~complete), n_samples)
-            row_bytes = 8 * n_hyp * n_runs * (2 * m + self._x.shape[-1] + 1)
+            row_bytes = 8 * n_hyp * n_runs * (2 * m + self._x.shape[-1] + self._p + 1)
             chunk = max(1, _FAST_CHUNK_BYTES // row_bytes)
         out = (phases, log_prob, log_lik, norm_res)
         i = 0
         while i < n_samples:
             if complete is not None and complete[i] and self._fast_ready():
                 stop = min(int(incomplete[np.searchsorted(incomplete, i)]), i + chunk)
-                i += self._run_fast(z, i, stop, out)
+                i += self._run_fast(z, i, stop, out, u)
                 if i == stop:
                     continue
                 # the fast path stopped before a rejected sample: that one goes the general way
-            phases[i], log_lik[:, i], w, rejected[:, i], missing[:, i] = self._advance(z[:, i])
+            phases[i], log_lik[:, i], w, rejected[:, i], missing[:, i] = self._advance(
+                z[:, i], None if u is None else u[:, i])
             log_prob[:, i] = self._log_p
             if store_residuals:
                 norm_res[:, i] = np.swapaxes(w, 0, 1)
             i += 1
         return BankHistory(names=self.names, phase=phases, log_prob=log_prob,
                            prob=np.exp(log_prob), log_lik=log_lik, norm_residual=norm_res,
-                           rejected=rejected, missing=missing)
+                           rejected=rejected, missing=missing, input_missing=input_missing)
 
     # ------------------------------------------------------------------ fast path
     def _fast_ready(self) -> bool:
         """Every run is on the periodic cache (so the fast path applies to complete samples)."""
         return self.solutions is not None and self.gains == "periodic" and not self._off.any()
 
-    def _fast_evaluate(self, z_cols, phases, buf):
+    def _fast_evaluate(self, z_cols, phases, buf, u_cols=None):
         """Whitened residuals and log-likelihoods of a block of T complete samples on the cache.
 
-        buf (T + 1, J, 2m + n + 1, runs) scratch with buf[0, :, m:m + n] = x^- of the first
+        buf (T + 1, J, 2m + n + p + 1, runs) scratch with buf[0, :, m:m + n] = x^- of the first
         sample (runs last: long inner loops, one matmul over all runs per hypothesis); column
-        t becomes [w_(t-1), x_t^-, z_t - y0, 1] and one matmul per sample maps [x, z - y0, 1]
-        to [w, x_next] (see _stack_solutions). z_cols (T, m, runs).
+        t becomes [w_(t-1), x_t^-, z_t - y0, u_t, 1] and one matmul per sample maps
+        [x, z - y0, u, 1] to [w, x_next] (see _stack_solutions). z_cols (T, m, runs), u_cols
+        (T, p, runs) the known inputs (None without).
         Returns w (T, J, m, runs) (a view of buf), quad = |w|^2 and log f, both (T, J, runs).
         Every operation acts per sample (no reduction over samples), so any block split of a
         run, including the single samples of ``step``, gives the same numbers bit for bit."""
-        m = z_cols.shape[1]
-        n = buf.shape[2] - 2 * m - 1
+        m, p = z_cols.shape[1], self._p
+        n = buf.shape[2] - 2 * m - p - 1
         n_t = len(phases)
-        np.subtract(z_cols[:, None], self._y0[phases][..., None], out=buf[:n_t, :, m + n:-1])
+        np.subtract(z_cols[:, None], self._y0[phases][..., None], out=buf[:n_t, :, m + n:2 * m + n])
+        if p:
+            buf[:n_t, :, 2 * m + n:-1] = u_cols[:, None]
         buf[:n_t, :, -1] = 1.0
         maps, matmul = self._fast_maps, np.matmul
         for k, src, dst in zip(phases.tolist(), buf[:-1, :, m:], buf[1:, :, :m + n]):
@@ -392,8 +456,9 @@ class FilterBank:
         bad = bad.any(axis=1)
         return int(np.argmax(bad)) if bad.any() else len(log_lik)
 
-    def _fast_block(self, z_cols):
-        """Filter T complete samples z_cols (T, m, runs) with every run on the cache, stopping
+    def _fast_block(self, z_cols, u_cols=None):
+        """Filter T complete samples z_cols (T, m, runs) (known inputs u_cols (T, p, runs))
+        with every run on the cache, stopping
         before the first sample that the general path would reject. Updates the state over the
         samples done; returns done and, over those samples, the whitened residuals
         (runs, done, J, m), log-likelihoods and log-probabilities (runs, done, J) (views)."""
@@ -401,10 +466,10 @@ class FilterBank:
         n_t, m = len(z_cols), z_cols.shape[1]
         k0 = self._phase
         phases = (k0 + np.arange(n_t)) % self.n_phases
-        buf = np.empty((n_t + 1, n_hyp, 2 * m + n + 1, n_runs))
+        buf = np.empty((n_t + 1, n_hyp, 2 * m + n + self._p + 1, n_runs))
         buf[0, :, m:m + n] = np.swapaxes(self._x, 1, 2)
         with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
-            w, quad, log_lik = self._fast_evaluate(z_cols, phases, buf)
+            w, quad, log_lik = self._fast_evaluate(z_cols, phases, buf, u_cols)
             done = self._fast_accepted(quad, log_lik, m)
         if done == 0:
             return 0, None, None, None
@@ -417,11 +482,12 @@ class FilterBank:
         self._phase = (k0 + done) % self.n_phases
         return done, w[:done].transpose(3, 0, 1, 2), log_lik, log_post
 
-    def _run_fast(self, z, start, stop, out):
+    def _run_fast(self, z, start, stop, out, u=None):
         """Samples start..stop-1 of run(); returns the number done (see _fast_block)."""
         phases_out, log_prob, log_lik_out, norm_res = out
         k0 = self._phase
-        done, w, log_lik, log_post = self._fast_block(np.moveaxis(z[:, start:stop], 0, -1))
+        u_cols = None if u is None else np.moveaxis(u[:, start:stop], 0, -1)
+        done, w, log_lik, log_post = self._fast_block(np.moveaxis(z[:, start:stop], 0, -1), u_cols)
         if done:
             phases_out[start:start + done] = (k0 + np.arange(done)) % self.n_phases
             log_prob[:, start:start + done] = log_post
@@ -430,11 +496,11 @@ class FilterBank:
                 norm_res[:, start:start + done] = w
         return done
 
-    def _fast_step(self, z):
+    def _fast_step(self, z, u=None):
         """``step`` of a complete sample with every run on the cache; None if it is rejected
         (the general path then does it)."""
         k = self._phase
-        done, w, log_lik, log_post = self._fast_block(z.T[None])
+        done, w, log_lik, log_post = self._fast_block(z.T[None], None if u is None else u.T[None])
         if not done:
             return None
         n_runs, m = z.shape
@@ -455,12 +521,13 @@ class FilterBank:
         n_hyp, n, m = self.n_hypotheses, self._x0.shape[-1], self._m
         scratch = np.empty((n_hyp, n + m + 4))
         prior = np.ascontiguousarray(apply_floor(self.log_prior, self.p_min))
+        self._no_inputs = _read_only(np.zeros(self._p))
         for x in (np.ascontiguousarray(self._x0), scratch[:, :n]):  # both layouts the step sees
             live_step.single_step(self._live_maps[0], self._y0[0], self._ll_const[0],
-                                  self._y0[0, 0].copy(), x, prior,
+                                  self._y0[0, 0].copy(), self._no_inputs, x, prior,
                                   self._kept_mass_vec, self.p_min, self._log_floor, scratch)
 
-    def _fast_step_single(self, z):
+    def _fast_step_single(self, z, u=None):
         """``_fast_step`` of one run (the live node's case), None if the sample is rejected
         (the general path then does it; the bank's state is untouched here).
 
@@ -473,7 +540,8 @@ class FilterBank:
             self.prepare_live()
         n = self._x.shape[-1]
         out = np.empty((self.n_hypotheses, n + m + 4))
-        if live_step.single_step(self._live_maps[k], self._y0[k], self._ll_const[k], z[0],
+        u_k = self._no_inputs if u is None else u[0]
+        if live_step.single_step(self._live_maps[k], self._y0[k], self._ll_const[k], z[0], u_k,
                                  self._x[:, 0], self._log_p[0], self._kept_mass_vec, self.p_min,
                                  self._log_floor, out) != live_step.ACCEPTED:
             return None  # a non-finite likelihood
@@ -488,19 +556,21 @@ class FilterBank:
                           residual_norm_sq=out[None, :, n + m])
 
     # ------------------------------------------------------------------ general path
-    def _advance(self, z):
+    def _advance(self, z, u=None):
         k = self._phase
         present = np.isfinite(z)
         z = np.where(present, z, 0.0)  # never used: missing entries are masked out below
         self._leave_cache(~present.all(axis=1), k)
+        # the known inputs' parts of the predicted output (d u) and state (b u), (J, runs, .)
+        inputs = None if u is None else (u @ self._d_t[k], u @ self._b_t[k])
         with np.errstate(over="ignore", invalid="ignore"):  # huge z: caught as rejections
-            ev = self._evaluate(k, z, present)
+            ev = self._evaluate(k, z, present, inputs)
         rejected = self._rejections(ev["log_lik"], ev["quad"], present)
         if rejected.any():  # redo the affected runs as predict-only (all channels left out)
             present[rejected > 0] = False
             self._leave_cache(rejected > 0, k)
-            ev = self._evaluate(k, z, present)
-        self._update_states(k, ev)
+            ev = self._evaluate(k, z, present, inputs)
+        self._update_states(k, ev, inputs)
         log_post = normalise(self._log_p + ev["log_lik"])  # E9 in the log domain
         measured = present.any(axis=1)[:, None]  # predict-only runs keep their probabilities
         self._log_p = np.where(measured, apply_floor(log_post, self.p_min), self._log_p)
@@ -519,8 +589,9 @@ class FilterBank:
         self._p_run[:, leaving] = self._p_ss[k][:, None]
         self._off |= leaving
 
-    def _evaluate(self, k, z, present):
-        """Residuals (E6), whitened residuals, log-likelihoods (E8) of every run and hypothesis."""
+    def _evaluate(self, k, z, present, inputs=None):
+        """Residuals (E6), whitened residuals, log-likelihoods (E8) of every run and hypothesis;
+        inputs: (d u, b u) of the known inputs (E16), or None."""
         n_hyp, n_runs = self._x.shape[:2]
         m = z.shape[1]
         ev = {"log_lik": np.empty((n_runs, n_hyp)), "quad": np.empty((n_runs, n_hyp)),
@@ -530,6 +601,8 @@ class FilterBank:
         if on.any():  # cached periodic solution: A, L^-1, log|A| shared by all runs
             x = self._x if on.all() else self._x[:, on]
             resid = z[on][None] - x @ self._h_t[k] - self._y0[k][:, None]  # E6
+            if inputs is not None:
+                resid -= inputs[0] if on.all() else inputs[0][:, on]
             w = resid @ self._l_inv_t[k]
             quad = (w * w).sum(axis=-1)  # r^T A^-1 r
             ev["resid"][:, on], ev["w"][:, on], ev["quad"][on] = resid, w, quad.T
@@ -540,6 +613,8 @@ class FilterBank:
                 self._p_run[:, off], self._phi[k][:, None], self._h[k][:, None],
                 self._qd[k][:, None], self._r[k][:, None], self._s[k][:, None], present=pres)
             pred = self._x[:, off] @ self._h_t[k] + self._y0[k][:, None]
+            if inputs is not None:
+                pred += inputs[0][:, off]
             resid = np.where(pres, z[off][None] - pred, 0.0)  # E6 on present channels
             w = np.linalg.solve(cov.a_chol, resid[..., None])[..., 0]
             quad = (w * w).sum(axis=-1)
@@ -560,18 +635,22 @@ class FilterBank:
             rejected[measured & (rejected == 0) & (tail < self.gate)] = REJECT_GATE
         return rejected
 
-    def _update_states(self, k, ev):
+    def _update_states(self, k, ev, inputs=None):
         on, off = ev["on"], self._off
         x_next = np.empty_like(self._x)
+        if inputs is not None:   # the known inputs' b u, added to every run's prediction
+            x_next[:] = inputs[1]
         if on.any():
             x = self._x if on.all() else self._x[:, on]
             resid = ev["resid"] if on.all() else ev["resid"][:, on]
-            x_next[:, on] = x @ self._phi_t[k] + self._c[k][:, None] + resid @ self._gain_t[k]
+            pred = x @ self._phi_t[k] + self._c[k][:, None] + resid @ self._gain_t[k]
+            x_next[:, on] = pred if inputs is None else x_next[:, on] + pred
         if off.any():
             cov = ev["cov"]
             x = self._x[:, off]
             innovation = (cov.gain @ ev["resid"][:, off][..., None])[..., 0]
-            x_next[:, off] = x @ self._phi_t[k] + self._c[k][:, None] + innovation
+            pred = x @ self._phi_t[k] + self._c[k][:, None] + innovation
+            x_next[:, off] = pred if inputs is None else x_next[:, off] + pred
             self._p_run[:, off] = cov.p_next
         self._x = x_next
 

@@ -1,12 +1,13 @@
 """The single-run step of the filter bank, compiled: the MMAE node's per-sample arithmetic.
 
 One complete sample of one run with every hypothesis on its periodic steady state (bank.py's
-fast path) is, per hypothesis j, one affine map of the column [x^-, z - y0, 1]:
+fast path) is, per hypothesis j, one affine map of the column [x^-, z - y0, u, 1]:
 
-    [w_j ; x^-_next,j] = M_j(phase) [x^-_j ; z - y0_j(phase) ; 1]
+    [w_j ; x^-_next,j] = M_j(phase) [x^-_j ; z - y0_j(phase) ; u ; 1]
 
-with w_j = L_j^-1 (z - y0_j - h_j x^-_j) the whitened residual (E6) and
-x^-_next = (phi_j - K_j h_j) x^-_j + K_j (z - y0_j) + c_j the prediction (E5, E7). Then
+with w_j = L_j^-1 (z - y0_j - d_j u - h_j x^-_j) the whitened residual (E6) and
+x^-_next = (phi_j - K_j h_j) x^-_j + K_j (z - y0_j) + (b_j - K_j d_j) u + c_j the prediction
+(E5, E7), u the sample's known inputs (E16; p = 0 for a bank without). Then
 log f_j = -(m log 2 pi + log det A_j + |w_j|^2) / 2 (E8) and the probability recursion with
 its floor (E9) over the J hypotheses, the batch's own ``posterior.floored_update``.
 
@@ -39,11 +40,12 @@ NONFINITE = 1  # some hypothesis's log-likelihood is NaN / Inf: the general path
 
 
 @njit(**JIT_OPTIONS)
-def single_step(map_t, y0, ll_const, z, x, log_p, kept_mass, p_min, log_floor, out):
+def single_step(map_t, y0, ll_const, z, u, x, log_p, kept_mass, p_min, log_floor, out):
     """One complete sample of one run (module docstring).
 
-    map_t (J, n + m + 1, m + n): M_j^T of this phase; y0 (J, m) and ll_const (J,) of this
-    phase (ll_const = m log 2 pi + log det A_j); z (m,) finite; x (J, n) the predicted state;
+    map_t (J, n + m + p + 1, m + n): M_j^T of this phase; y0 (J, m) and ll_const (J,) of this
+    phase (ll_const = m log 2 pi + log det A_j); z (m,) finite; u (p,) the known inputs (finite,
+    p = 0 without); x (J, n) the predicted state;
     log_p (J,) the log-probabilities before the sample; kept_mass (J,) the floor's masses
     (posterior.kept_masses).
     out (J, n + m + 4) is written: [:, :n] x^- next, [:, n:n+m] w, then the columns
@@ -51,8 +53,8 @@ def single_step(map_t, y0, ll_const, z, x, log_p, kept_mass, p_min, log_floor, o
     Returns ACCEPTED, or NONFINITE (then only the first columns were written: the state
     must not be taken from ``out``)."""
     n_hyp, cols, rows = map_t.shape
-    m = z.shape[0]
-    n = cols - m - 1
+    m, p = z.shape[0], u.shape[0]
+    n = cols - m - p - 1
     c_quad, c_lik, c_logp, c_p = n + m, n + m + 1, n + m + 2, n + m + 3
     acc = np.empty(rows)
     finite = True
@@ -68,6 +70,10 @@ def single_step(map_t, y0, ll_const, z, x, log_p, kept_mass, p_min, log_floor, o
             dz = z[c] - y0[j, c]
             for r in range(rows):
                 acc[r] += mj[n + c, r] * dz
+        for c in range(p):
+            uc = u[c]
+            for r in range(rows):
+                acc[r] += mj[n + m + c, r] * uc
         quad = 0.0
         for r in range(m):  # rows 0..m-1: w; m..m+n-1: x^- next
             w = acc[r]

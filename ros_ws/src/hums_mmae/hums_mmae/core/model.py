@@ -1,11 +1,16 @@
 """The bank's view of one hypothesis: a discrete, N-periodic linear Gaussian model.
 
-Per phase k = (sample index) mod N (E3, E2 of docs/method.md):
+Per phase k = (sample index) mod N (E3, E2 of docs/method.md, with E16's known inputs):
 
-    x_{k+1} = phi[k] x_k + c[k] + w_k        cov(w_k) = qd[k]
-    z_k     = h[k] x_k + y0[k] + v_k          cov(v_k) = r[k],  cov(w_k, v_k) = s[k]
+    x_{k+1} = phi[k] x_k + c[k] + b[k] u_k + w_k        cov(w_k) = qd[k]
+    z_k     = h[k] x_k + y0[k] + d[k] u_k + v_k          cov(v_k) = r[k],  cov(w_k, v_k) = s[k]
 
 ``x0``/``p0`` are the predicted state mean/covariance before the first measurement.
+``u_k`` (p,) are known inputs measured with the data (the tacho's rotor-speed deviation and
+its rate, E16), named by ``inputs``; ``b`` (N, n, p) and ``d`` (N, m, p) are their input and
+feed-through matrices. A model without inputs has p = 0 (``b``, ``d`` of zero width); the
+gains and covariances never depend on known inputs, so the periodic Riccati solution
+(``fingerprint``) does not either.
 Arrays are validated once in ``__post_init__``, converted to read-only float64 copies and
 symmetrised, so a model object never changes after construction. Equality and hashing are
 by identity (``eq=False``); ``fingerprint`` is a content hash of the arrays that determine
@@ -40,12 +45,16 @@ class DiscreteModel:
     s: np.ndarray  # (N, n, m)
     x0: np.ndarray  # (n,)
     p0: np.ndarray  # (n, n)
+    inputs: tuple = ()  # names of the p known inputs u (E16)
+    b: np.ndarray | None = None  # (N, n, p) known-input matrix of the state; None: p = 0
+    d: np.ndarray | None = None  # (N, m, p) known-input feed-through of the output
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self):
         if not isinstance(self.name, str):
             raise ParameterError(f"name must be a str, got {type(self.name).__name__}")
         arrays = {f: _as_float_array(f, getattr(self, f)) for f in _ARRAY_FIELDS}
+        inputs = _validate_names("inputs", self.inputs)
         phi, h = arrays["phi"], arrays["h"]
         if phi.ndim != 3 or phi.shape[1] != phi.shape[2] or phi.shape[0] < 1 or phi.shape[1] < 1:
             raise DimensionError(f"phi must have shape (N, n, n) with N, n >= 1, got {phi.shape}")
@@ -54,13 +63,22 @@ class DiscreteModel:
             raise DimensionError(
                 f"h must have shape (N, m, n) = ({n_phases}, m, {n}) with m >= 1, got {h.shape}")
         m = h.shape[1]
+        p = len(inputs)
+        for field, rows in (("b", n), ("d", m)):
+            value = getattr(self, field)
+            arrays[field] = (np.zeros((n_phases, rows, 0)) if value is None and p == 0
+                             else _as_float_array(field, value) if value is not None else None)
+            if arrays[field] is None:
+                raise DimensionError(f"{field} is missing: the model has {p} known input(s) "
+                                     f"{inputs}, so {field} must have shape ({n_phases}, {rows}, {p})")
         expected = {"c": (n_phases, n), "qd": (n_phases, n, n), "y0": (n_phases, m),
-                    "r": (n_phases, m, m), "s": (n_phases, n, m), "x0": (n,), "p0": (n, n)}
+                    "r": (n_phases, m, m), "s": (n_phases, n, m), "x0": (n,), "p0": (n, n),
+                    "b": (n_phases, n, p), "d": (n_phases, m, p)}
         for field, shape in expected.items():
             if arrays[field].shape != shape:
                 raise DimensionError(
-                    f"{field} must have shape {shape} (N={n_phases}, n={n}, m={m}), "
-                    f"got {arrays[field].shape}")
+                    f"{field} must have shape {shape} (N={n_phases}, n={n}, m={m}, p={p} "
+                    f"known inputs), got {arrays[field].shape}")
         channels = _validate_channels(self.channels, m)
         for field in ("qd", "r", "p0"):
             arrays[field] = _symmetrised(field, arrays[field])
@@ -72,6 +90,7 @@ class DiscreteModel:
         _check_psd("joint noise covariance [[qd, s], [s^T, r]] (qd - s r^-1 s^T)",
                    0.5 * (schur + np.swapaxes(schur, 1, 2)), scale=arrays["qd"])
         object.__setattr__(self, "channels", channels)
+        object.__setattr__(self, "inputs", inputs)
         for field, value in arrays.items():
             value.flags.writeable = False
             object.__setattr__(self, field, value)
@@ -89,6 +108,11 @@ class DiscreteModel:
     @property
     def n_channels(self) -> int:
         return self.h.shape[1]
+
+    @property
+    def n_inputs(self) -> int:
+        """p, the number of known inputs (E16); 0 for a model without."""
+        return len(self.inputs)
 
     @property
     def fingerprint(self) -> str:
@@ -123,13 +147,19 @@ class DiscreteModel:
         idx = np.asarray(idx)
         return dataclasses.replace(
             self, channels=tuple(self.channels[i] for i in idx), h=self.h[:, idx, :],
-            y0=self.y0[:, idx], r=self.r[:, idx][:, :, idx], s=self.s[:, :, idx])
+            y0=self.y0[:, idx], r=self.r[:, idx][:, :, idx], s=self.s[:, :, idx],
+            d=self.d[:, idx, :])
+
+    def without_inputs(self) -> DiscreteModel:
+        """The same model blind to its known inputs (p = 0): the filter that assumes them zero."""
+        return dataclasses.replace(self, inputs=(), b=None, d=None)
 
     @classmethod
     def create(cls, phi, h, qd, r, *, name="model", channels=None, c=None, y0=None, s=None,
-               x0=None, p0=None, n_phases=None) -> DiscreteModel:
+               x0=None, p0=None, n_phases=None, inputs=(), b=None, d=None) -> DiscreteModel:
         """Convenience constructor: 2-D (time-invariant) arrays are repeated over the N phases,
-        omitted c, y0, s, x0 are zero, omitted p0 is the identity, channels default to z0, z1..."""
+        omitted c, y0, s, x0 are zero, omitted p0 is the identity, channels default to z0, z1...;
+        with known inputs, an omitted b or d is zero."""
         phi, h, qd, r = (np.asarray(a, dtype=float) for a in (phi, h, qd, r))
         if n_phases is None:
             n_phases = next((a.shape[0] for a in (phi, h, qd, r) if a.ndim == 3), 1)
@@ -146,8 +176,12 @@ class DiscreteModel:
         x0 = np.zeros(n) if x0 is None else x0
         p0 = np.eye(n) if p0 is None else p0
         channels = tuple(f"z{i}" for i in range(m)) if channels is None else channels
+        p = len(inputs)
+        if p:
+            b = np.zeros((n_phases, n, p)) if b is None else per_phase(b, 2)
+            d = np.zeros((n_phases, m, p)) if d is None else per_phase(d, 2)
         return cls(name=name, channels=channels, phi=phi, c=c, qd=qd, h=h, y0=y0, r=r, s=s,
-                   x0=x0, p0=p0)
+                   x0=x0, p0=p0, inputs=tuple(inputs), b=b, d=d)
 
 
 _ARRAY_FIELDS = ("phi", "c", "qd", "h", "y0", "r", "s", "x0", "p0")
@@ -163,14 +197,19 @@ def _as_float_array(field, value):
     return array
 
 
+def _validate_names(field, names):
+    if isinstance(names, str) or not all(isinstance(name, str) for name in names):
+        raise ParameterError(f"{field} must be a sequence of str, got {names!r}")
+    names = tuple(names)
+    if len(set(names)) != len(names):
+        raise ParameterError(f"{field} names must be unique, got {names}")
+    return names
+
+
 def _validate_channels(channels, m):
-    if isinstance(channels, str) or not all(isinstance(ch, str) for ch in channels):
-        raise ParameterError(f"channels must be a sequence of str, got {channels!r}")
-    channels = tuple(channels)
+    channels = _validate_names("channels", channels)
     if len(channels) != m:
         raise DimensionError(f"channels has {len(channels)} names but h has m={m} rows")
-    if len(set(channels)) != m:
-        raise ParameterError(f"channel names must be unique, got {channels}")
     return channels
 
 

@@ -16,14 +16,30 @@ M, C, K that produce it. Discrete forms per sample (E3-E5):
     "first_order"    the paper's E4/E5: Phi_k = exp(F_k dt), Gamma_k = G_k dt (F, G at t_k).
     "step_map"       the exact Jacobians of the truth integrator's one-sample map (reference;
                      used for the linearization-error check).
+
+Known inputs (E16, `rotor_speed_inputs`): the rotor speed a tacho measures. With the samples
+phase-locked to the tacho (sample k at azimuth 2 pi k / N), a rotor-speed deviation dOmega_k
+held over sample k and the shaft's angular acceleration Omega'_k enter as
+
+    x_{k+1} = Phi_k x_k + Gamma_k w_k + b_k [dOmega_k, Omega'_k]^T
+    y_k     = y*_k + H_k x_k + D_k w_k + d_k [dOmega_k, Omega'_k]^T
+
+b_k[:, 0], d_k[:, 0]: central differences, in Omega, of the integrator's one-sample map and of
+the sensors along the orbit, with the sample interval 2 pi / (N Omega), the advance ratio
+V / (Omega R) (airspeed held) and the induced velocity held (the inflow ratio ~ 1 / Omega) at
+fixed controls: the governor's speed changes are faster than the pilot's retrim.
+b_k[:, 1], d_k[:, 1]: the Euler moment Omega' (e S + I) of each blade on its lag hinge, a held
+load like the unmodelled ones, so it enters through their Gamma and D columns.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
 
+from . import aero
 from .integrate import default_substeps, held_noise_sigma, integrate, rk4_interval, sample_interval
 
 DISCRETIZATIONS = ('zoh', 'first_order', 'step_map')
@@ -135,6 +151,45 @@ def linearize(rotor, trim, sensors, discretization: str = 'zoh', x_step=None) ->
     return LinearRotorModel(rotor.name, sensors.channels, phi, gamma, h, d, y_trim, trim.orbit,
                             held_noise_sigma(rotor.noise_sigma, n_ph), sensors.sigma.copy(), f, g, dt,
                             discretization)
+
+
+ROTOR_SPEED_INPUTS = ('rotor_speed_deviation', 'rotor_acceleration')   # [rad/s], [rad/s^2]
+# central-difference step of the rotor speed, relative: 1e-4 Omega = 0.0034 rad/s, 2 % of the
+# realistic governor oscillation (0.5 % of Omega), well inside its linear range
+_SPEED_STEP = 1e-4
+
+
+def rotor_speed_inputs(rotor, trim, sensors, lin: LinearRotorModel, euler_loads: np.ndarray):
+    """(b (N, n, 2), d (N, m, 2)) of the rotor-speed inputs of E16 (module docstring).
+
+    euler_loads (p,): the held loads per unit shaft angular acceleration [N m per rad/s^2]
+    (the articulated rotor: e S + I of each blade on its lag-moment input, zero elsewhere)."""
+    params = rotor.params
+    n_ph = trim.samples_per_rev
+    d_psi = 2.0 * np.pi / n_ph
+    omega0, speed = params.rotor_speed, params.flight_speed
+    x_orbit = trim.orbit[:n_ph]
+    controls = np.repeat(trim.controls[None], n_ph, axis=0)
+    alpha_s = controls[:, 3].copy()
+    lam_i, kx, ky = (np.broadcast_to(v, (n_ph,)).astype(float)
+                     for v in aero.momentum_inflow(params, rotor.thrust_coefficient, alpha_s))
+    substeps = default_substeps(n_ph)
+    step = _SPEED_STEP * omega0
+    outputs = []
+    for omega in (omega0 + step, omega0 - step):
+        shifted = copy.copy(rotor)
+        shifted.params = params.replace(rotor_speed=omega,
+                                        advance_ratio=speed / (omega * params.radius))
+        shifted._inflow_cache = (alpha_s, lam_i * (omega0 / omega), kx, ky)
+        t = np.arange(n_ph) * d_psi / omega           # the same azimuths, at the new speed
+        x_next = rk4_interval(shifted, x_orbit, t, d_psi / omega, controls, substeps=substeps)
+        y = sensors.measure(shifted.evaluate(x_orbit, t, controls, snapshot=True)[1])
+        outputs.append((x_next, y))
+    (x_plus, y_plus), (x_minus, y_minus) = outputs
+    euler = np.asarray(euler_loads, float)
+    b = np.stack([(x_plus - x_minus) / (2.0 * step), lin.gamma @ euler], axis=-1)
+    d = np.stack([(y_plus - y_minus) / (2.0 * step), lin.d @ euler], axis=-1)
+    return b, d
 
 
 def second_order(rotor, trim, lin: LinearRotorModel, phase: int):

@@ -22,6 +22,9 @@ class TruthRecord:
     seeds: tuple           # (seed, first run index)
     t_run_s: np.ndarray | None = None   # (runs, samples) sample times when they differ per run
                                         # (a varying rotor speed, rigid/realistic.py); else None
+    # (runs, P) the tacho pulses before each run [s, negative]: the rotor's speed history that a
+    # tacho has seen (rigid/realistic.py); None: the constant speed of the run's samples
+    tacho_before_s: np.ndarray | None = None
 
     def sample_times(self) -> np.ndarray:
         """(runs, samples) time of every sample of every run [s]."""
@@ -32,6 +35,18 @@ class TruthRecord:
     def tacho_times(self) -> np.ndarray:
         """(runs, revolutions) the tacho pulse times: the samples at phase 0 [s]."""
         return self.sample_times()[:, self.phase == 0]
+
+    def tacho_pulses(self, before_revs: int = 160) -> np.ndarray:
+        """(runs, P) every tacho pulse a HUMS has seen up to the run's end [s from the run's
+        first sample]: the recorded history before the run, else `before_revs` revolutions at
+        the speed of the run's first revolution (a truth of constant rotor speed), then the
+        run's own pulses."""
+        during = self.tacho_times()
+        if self.tacho_before_s is not None:
+            return np.concatenate([self.tacho_before_s, during], axis=1)
+        period = self.sample_times()[:, self.samples_per_rev] - self.sample_times()[:, 0]
+        before = -period[:, None] * np.arange(before_revs, 0, -1)[None]
+        return np.concatenate([before, during], axis=1)
 
 
 def run_generators(seed: int, n_runs: int, first_run: int = 0):

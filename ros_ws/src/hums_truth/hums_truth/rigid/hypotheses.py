@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from ..cache import cache_dir, cache_key, cached_linear_model, source_hash
-from ..linearize import LinearRotorModel, linearize
+from ..linearize import LinearRotorModel, linearize, rotor_speed_inputs
 from ..orbit_deviation import OrbitDeviationMaps, cached_maps, maps_source_hash
 from ..params import RotorParams
 from . import deviation
 from .faults import FAULT_NAMES, Fault
-from .rotor import ArticulatedRotor
+from .rotor import LAG_MOMENT_INPUTS, ArticulatedRotor, lag_euler_inertia
 from .trim import Trim, solve_trim
 
 _MEMORY: dict = {}
@@ -95,6 +95,32 @@ def linear_model(params: RotorParams, fault: Fault | None, sensors, samples_per_
     lin = cached_linear_model('lin', key, build)
     # the noise level of a sensor set is not part of the cache key: apply the caller's
     return dataclasses.replace(lin, sensor_sigma=sensors.sigma.copy())
+
+
+def rotor_speed_input_matrices(params: RotorParams, fault: Fault | None, sensors,
+                               samples_per_rev: int, discretization: str = 'zoh'):
+    """(b (N, n, 2), d (N, m, 2)) of the hypothesis's rotor-speed inputs (E16,
+    linearize.rotor_speed_inputs), cached like its linear model."""
+    fault_key = None if fault is None else dataclasses.asdict(fault)
+    key = _key('speed', _params_dict(params), fault_key, samples_per_rev, sensors.names,
+               discretization)
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f'speed-{key}.npz'
+    if path.exists():
+        data = np.load(path, allow_pickle=False)
+        out = (data['b'], data['d'])
+    else:
+        rotor, trim = trimmed_rotor(params, fault, samples_per_rev)
+        lin = linear_model(params, fault, sensors, samples_per_rev, discretization)
+        euler = np.zeros(len(rotor.noise_sigma))
+        euler[list(LAG_MOMENT_INPUTS)] = lag_euler_inertia(params, rotor.blade['mass_per_length'])
+        out = rotor_speed_inputs(rotor, trim, sensors, lin, euler)
+        tmp = path.with_suffix('.tmp.npz')
+        np.savez(tmp, b=out[0], d=out[1])
+        tmp.replace(path)
+    _MEMORY[key] = out
+    return out
 
 
 def bank_hypotheses(level: int | None = 3, severities: dict | None = None):

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 
 import numpy as np
 from scipy.linalg import expm
@@ -82,6 +83,79 @@ def _uniform(gen, half_width, size):
     return half_width * gen.uniform(-1.0, 1.0, size)
 
 
+def governor_speed(omega_f: float, rotor_speed_effect: dict, t_s, phase_rad: float):
+    """The flight's rotor speed at times t_s from the flight's start [rad/s]: its (trimmed)
+    speed with the governor's oscillation."""
+    rs = rotor_speed_effect
+    return omega_f * (1.0 + rs['oscillation'] * np.sin(2 * np.pi * rs['oscillation_hz'] * t_s
+                                                        + phase_rad))
+
+
+# How far back the tacho pulses of a record go (TruthRecord.tacho_history_s): the rotor turned
+# before the run, and a HUMS's regime-speed average (hums_mmae/core/tacho.py, 10 s) has seen
+# it: 160 revolutions, ~30 s.
+TACHO_HISTORY_REVS = 160
+
+
+def tacho_history(omega_f: float, fidelity: Fidelity, phase_rad: float, n: int,
+                  revs: int = TACHO_HISTORY_REVS) -> np.ndarray:
+    """The `revs` tacho pulse times before the flight's start t = 0 (a pulse), increasing,
+    negative [s]: the azimuth integrated back in time at the governor's speed, N steps a
+    revolution (each step's speed at its start, found by one fixed-point iteration)."""
+    if not fidelity.on('rotor_speed'):
+        return -(2.0 * np.pi / omega_f) * np.arange(revs, 0, -1)
+    rs = fidelity['rotor_speed']
+    return _governed_history(float(omega_f), float(rs['oscillation']), float(rs['oscillation_hz']),
+                             float(phase_rad), int(n), int(revs))
+
+
+@functools.lru_cache(maxsize=64)   # per flight: every batch of a cell asks again
+def _governed_history(omega_f, oscillation, oscillation_hz, phase_rad, n, revs):
+    rs = {'oscillation': oscillation, 'oscillation_hz': oscillation_hz}
+    d_psi = 2.0 * np.pi / n
+    t, pulses = 0.0, []
+    for _ in range(revs):
+        for _ in range(n):
+            guess = t - d_psi / governor_speed(omega_f, rs, t, phase_rad)
+            t = t - d_psi / governor_speed(omega_f, rs, guess, phase_rad)
+        pulses.append(t)
+    out = np.array(pulses[::-1])
+    out.flags.writeable = False
+    return out
+
+
+def _speed_over_flight(omega_f, fidelity, phase_rad, total, n):
+    """(Omega_k, dt_k, t_start_k) of a flight's samples from its start: Omega_k held over
+    sample interval k, dt_k = 2 pi / (N Omega_k), t_start_k the sample times."""
+    d_psi = 2.0 * np.pi / n
+    if not fidelity.on('rotor_speed'):
+        dt = d_psi / omega_f
+        return np.full(total, omega_f), np.full(total, dt), np.arange(total) * dt   # as integrate()
+    rs = fidelity['rotor_speed']
+    omega_k = np.empty(total)
+    t = 0.0
+    for k in range(total):   # the oscillation in time; the azimuth step is fixed
+        omega_k[k] = governor_speed(omega_f, rs, t, phase_rad)
+        t += d_psi / omega_k[k]
+    dt_k = d_psi / omega_k
+    return omega_k, dt_k, np.concatenate([[0.0], np.cumsum(dt_k)[:-1]])
+
+
+def flight_phase(seed, aircraft, flight) -> float:
+    """The phase of a flight's governor oscillation [rad]."""
+    return 2 * np.pi * np.random.Generator(np.random.PCG64(np.random.SeedSequence(
+        [int(seed), int(aircraft), flight, 0x13C3]))).uniform()
+
+
+def pre_run_pulses(omega_f, fidelity, phase_rad, n_settle, n) -> np.ndarray:
+    """The tacho pulses before a run, relative to its first sample [s], increasing: the
+    rotor's history before the flight (tacho_history) and the settle revolutions'."""
+    _, _, t_start = _speed_over_flight(omega_f, fidelity, phase_rad, n_settle + 1, n)
+    run_start = t_start[n_settle]
+    return np.concatenate([tacho_history(omega_f, fidelity, phase_rad, n),
+                           t_start[:n_settle:n]]) - run_start
+
+
 def flight_params(params, fidelity: Fidelity, aircraft: int, flight: int):
     """The parameters of flight `flight` of an aircraft (flight condition and rotor-speed droop);
     the base parameters when neither effect is on."""
@@ -136,24 +210,10 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
     substeps = default_substeps(n)
     total = n_settle + n_samples
     # rotor speed over the flight: Omega_k, held over sample interval k
+    omega_k, dt_k, t_start = _speed_over_flight(omega_f, fidelity, phase_rad, total, n)
     if fidelity.on('rotor_speed'):
-        rs = fidelity['rotor_speed']
-        omega_k = np.empty(total)
-        t = 0.0
-        for k in range(total):   # the oscillation in time; the azimuth step is fixed
-            omega_k[k] = omega_f * (1.0 + rs['oscillation'] * np.sin(2 * np.pi * rs['oscillation_hz'] * t
-                                                                      + phase_rad))
-            t += d_psi / omega_k[k]
-        dt_k = d_psi / omega_k
         omega_dot = np.gradient(omega_k, np.cumsum(dt_k) - dt_k)
         euler = lag_euler_inertia(params_f, blade['mass_per_length'])  # (B, 2): per Omega'
-    else:
-        omega_k = np.full(total, omega_f)
-        dt_k = np.full(total, d_psi / omega_f)
-    if fidelity.on('rotor_speed'):
-        t_start = np.concatenate([[0.0], np.cumsum(dt_k)[:-1]])
-    else:          # k dt, as integrate() and sample_interval()
-        t_start = np.arange(total) * dt_k[0]
     varying_speed = fidelity.on('rotor_speed')
     inject = fidelity.on('dynamic_inflow') or fidelity.on('turbulence') or varying_speed
     if inject:
@@ -276,12 +336,12 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         hit = flights.get(key)
         if hit is not None:
             return _measured(hit[0][..., channel_index(sensors)], hit[1].copy(), v, sensors,
-                             fidelity, aircraft, seed, run_seed, first_run, n)
+                             fidelity, aircraft, seed, run_seed, first_run, n,
+                             _tacho_before_runs(params, fidelity, aircraft, seed, first_run,
+                                                n_runs, settle_revs, n))
     measured = sensors if flights is None else ALL_GROUPS
 
-    off_trim = any(fidelity.on(e) for e in ('tolerances', 'damper_temperature', 'severity_spread',
-                                            'dynamic_inflow', 'turbulence', 'rotor_speed'))
-    n_settle = (2 if settle_revs is None else settle_revs) * n if off_trim else 0
+    n_settle = _settle_samples(fidelity, settle_revs, n)
     total = n_settle + n_samples
 
     # per-run blade parameters (B, 2)
@@ -314,9 +374,8 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         w_full[:, :, 2] += (k_pitch[:, 0] * track[0])[:, None]
         w_full[:, :, 5] += (k_pitch[:, 1] * track[1])[:, None]
 
-    n_flights = fidelity['flight_condition']['flights'] if (
-        fidelity.on('flight_condition') or fidelity.on('rotor_speed')) else 1
-    flight_of_run = (first_run + np.arange(n_runs)) % n_flights
+    flight_of_run = _flight_of_runs(fidelity, first_run, n_runs)
+    n_flights = int(flight_of_run.max()) + 1 if n_runs else 1
     clean = np.empty((n_runs, n_samples, len(measured.channels)))
     t_run = np.empty((n_runs, n_samples))
     for flight in range(n_flights):
@@ -327,8 +386,7 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         gust = None
         if fidelity.on('turbulence'):
             gust = _gusts(params_f, fidelity, run_seed, first_run, runs, total, n)
-        phase = 2 * np.pi * np.random.Generator(np.random.PCG64(np.random.SeedSequence(
-            [int(seed), int(aircraft), flight, 0x13C3]))).uniform()
+        phase = flight_phase(seed, aircraft, flight)
         sub_blade = {k: val[runs] for k, val in blade.items()}
         c, t = _fly_flight(params_f, fault, measured, fidelity, sub_blade, w_full[runs], gust,
                            n_settle, n_samples, n, phase, method)
@@ -339,11 +397,37 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         flights.put(key, clean, t_run)
         clean = clean[..., channel_index(sensors)]
         t_run = t_run.copy()
-    return _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run, n)
+    return _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run, n,
+                     _tacho_before_runs(params, fidelity, aircraft, seed, first_run, n_runs,
+                                        settle_revs, n))
+
+
+def _settle_samples(fidelity, settle_revs, n) -> int:
+    """Samples flown before each run: 2 revolutions (default) where an effect leaves the trim."""
+    off_trim = any(fidelity.on(e) for e in ('tolerances', 'damper_temperature', 'severity_spread',
+                                            'dynamic_inflow', 'turbulence', 'rotor_speed'))
+    return (2 if settle_revs is None else settle_revs) * n if off_trim else 0
+
+
+def _flight_of_runs(fidelity, first_run, n_runs) -> np.ndarray:
+    """The flight (condition) each run is flown in: the aircraft's flights in turn."""
+    n_flights = fidelity['flight_condition']['flights'] if (
+        fidelity.on('flight_condition') or fidelity.on('rotor_speed')) else 1
+    return (first_run + np.arange(n_runs)) % n_flights
+
+
+def _tacho_before_runs(params, fidelity, aircraft, seed, first_run, n_runs, settle_revs, n):
+    """(runs, TACHO_HISTORY_REVS + settle revolutions) tacho pulses before each run [s]."""
+    n_settle = _settle_samples(fidelity, settle_revs, n)
+    flight_of_run = _flight_of_runs(fidelity, first_run, n_runs)
+    per_flight = {f: pre_run_pulses(flight_params(params, fidelity, aircraft, f).rotor_speed,
+                                    fidelity, flight_phase(seed, aircraft, f), n_settle, n)
+                  for f in np.unique(flight_of_run).tolist()}
+    return np.stack([per_flight[f] for f in flight_of_run.tolist()])
 
 
 def _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run,
-              n) -> TruthRecord:
+              n, tacho_before) -> TruthRecord:
     """The record of the flown runs' noise-free channels: the installed sensors' errors (the
     `sensors` effect, their per-run draws from the aircraft's run seed) and the noise added;
     the record names the caller's seed."""
@@ -352,7 +436,7 @@ def _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, firs
                                         seed=run_seed, first_run=first_run)
     k = np.arange(clean.shape[1])
     return TruthRecord(clean + v, clean, k % n, t_run[0].copy(), sensors.channels, n,
-                       (int(seed), int(first_run)), t_run_s=t_run)
+                       (int(seed), int(first_run)), t_run_s=t_run, tacho_before_s=tacho_before)
 
 
 def _gusts(params_f, fidelity, seed, first_run, runs, total, n):

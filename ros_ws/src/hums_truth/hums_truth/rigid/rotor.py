@@ -47,6 +47,16 @@ NOISE_INPUTS = ('flap_moment_b1', 'lag_moment_b1', 'pitch_moment_b1',
                 'fuselage_fx', 'fuselage_fy', 'fuselage_fz',
                 'fuselage_mx', 'fuselage_my', 'fuselage_mz')
 N_W = len(NOISE_INPUTS)
+LAG_MOMENT_INPUTS = (NOISE_INPUTS.index('lag_moment_b1'), NOISE_INPUTS.index('lag_moment_b2'))
+
+
+def lag_euler_inertia(params, mass_per_length) -> np.ndarray:
+    """e S + I of each blade about its lag hinge [kg m^2]: a shaft angular acceleration Omega'
+    loads the lag hinge with the Euler moment Omega' (e S + I) (S, I: the blade's static moment
+    and inertia about the hinge, uniform mass per length over hinge to tip)."""
+    length = params.blade_length
+    mpl = np.asarray(mass_per_length, float)
+    return params.hinge_offset * mpl * length ** 2 / 2.0 + mpl * length ** 3 / 3.0
 
 _EX, _EY, _EZ = np.eye(3)
 

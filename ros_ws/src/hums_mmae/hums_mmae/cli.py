@@ -47,6 +47,10 @@ def _add_bank_options(p, sensors_default='tip'):
                    help="filters' process noise sigma / truth's (compensation, default 1)")
     p.add_argument('--measurement-noise-scale', type=float, default=1.0,
                    help="filters' sensor noise sigma / truth's (R compensation, default 1)")
+    p.add_argument('--known-inputs', choices=('none', 'rotor_speed'), default='none',
+                   help="rotor_speed: the filters take the tacho-measured rotor-speed deviation "
+                        "and its rate as known inputs (E16, docs/method.md); none: they assume "
+                        "the design speed (default %(default)s)")
     p.add_argument('--params', default=None,
                    help='rotor parameter YAML (default: packaged data/articulated.yaml; with '
                         '--blade elastic an edited copy of data/elastic.yaml)')

@@ -36,7 +36,8 @@ def _setup(args):
                      p_min=args.p_min, process_noise_scale=args.process_noise_scale,
                      measurement_noise_scale=args.measurement_noise_scale,
                      params_path=args.params,
-                     calibration_path=getattr(args, 'calibration', None) or None)
+                     calibration_path=getattr(args, 'calibration', None) or None,
+                     known_inputs=getattr(args, 'known_inputs', 'none'))
 
 
 def cmd_model_check(args):

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hums_mmae.core import tacho
 from hums_mmae.core.bank import FilterBank
 from hums_mmae.core.calibration import Calibration
 from hums_mmae.core.errors import ParameterError
@@ -36,12 +37,20 @@ from hums_mmae.core.model import DiscreteModel
 from hums_sensors import SensorSet
 from hums_truth.params import RotorParams
 from hums_truth.rigid.faults import FAULT_NAMES, Fault
-from hums_truth.rigid.hypotheses import bank_hypotheses, hypothesis_name, linear_model
+from hums_truth.rigid.hypotheses import (
+    bank_hypotheses,
+    hypothesis_name,
+    linear_model,
+    rotor_speed_input_matrices,
+)
+
+KNOWN_INPUTS = ('none', 'rotor_speed')
 
 
 def discrete_model(lin, process_noise_scale: float = 1.0,
-                   measurement_noise_scale: float = 1.0) -> DiscreteModel:
-    """hums_mmae.DiscreteModel of one linearized hypothesis (see module docstring)."""
+                   measurement_noise_scale: float = 1.0, speed_inputs=None) -> DiscreteModel:
+    """hums_mmae.DiscreteModel of one linearized hypothesis (see module docstring);
+    speed_inputs: its rotor-speed input matrices (b, d) (E16), or None."""
     for name, value in (('process_noise_scale', process_noise_scale),
                         ('measurement_noise_scale', measurement_noise_scale)):
         if not (np.isfinite(value) and value > 0):
@@ -53,9 +62,11 @@ def discrete_model(lin, process_noise_scale: float = 1.0,
          + d @ q_w @ np.swapaxes(d, 1, 2))
     s = gamma @ q_w @ np.swapaxes(d, 1, 2)
     n_ph, n = lin.phi.shape[:2]
+    inputs = {} if speed_inputs is None else {
+        'inputs': tacho.INPUT_NAMES, 'b': speed_inputs[0], 'd': speed_inputs[1]}
     return DiscreteModel(name=lin.name, channels=tuple(lin.channels), phi=lin.phi,
                          c=np.zeros((n_ph, n)), qd=qd, h=lin.h, y0=lin.y_trim, r=r, s=s,
-                         x0=np.zeros(n), p0=qd.sum(axis=0) + 1e-12 * np.eye(n))
+                         x0=np.zeros(n), p0=qd.sum(axis=0) + 1e-12 * np.eye(n), **inputs)
 
 
 @dataclass(frozen=True)
@@ -72,6 +83,21 @@ class BankSetup:
     measurement_noise_scale: float = 1.0
     params_path: str | None = None
     calibration_path: str | None = None
+    # E16: 'rotor_speed' = the filters take the tacho-measured rotor-speed deviation from the
+    # flight's regime speed (exponential average, time constant regime_time_constant_s) and
+    # its rate as known inputs; 'none' = they assume the design speed (the paper's filters)
+    known_inputs: str = 'none'
+    regime_time_constant_s: float | None = tacho.DEFAULT_REGIME_TIME_CONSTANT_S
+    # where the speed and its rate come from (core/tacho.py): the 1/rev pulses, or the
+    # phase-locked sample clock (N per revolution: far less lag at the governor's frequency)
+    speed_source: str = 'sample_clock'
+
+    def __post_init__(self):
+        if self.known_inputs not in KNOWN_INPUTS:
+            raise ParameterError(f'known_inputs {self.known_inputs!r}: use one of {KNOWN_INPUTS}')
+        if self.speed_source not in tacho.SPEED_SOURCES:
+            raise ParameterError(f'speed_source {self.speed_source!r}: use one of '
+                                 f'{tacho.SPEED_SOURCES}')
 
     def hypotheses(self):
         return bank_hypotheses(self.level, self.severities)
@@ -87,6 +113,26 @@ class BankSetup:
         params = self.params() if params is None else params
         return [linear_model(params, f, self.sensors, self.samples_per_rev, self.discretization)
                 for f in self.hypotheses()]
+
+    def speed_inputs(self, params=None):
+        """Per hypothesis its rotor-speed input matrices (b, d) (E16), or Nones without."""
+        if self.known_inputs == 'none':
+            return [None] * len(self.hypotheses())
+        params = self.params() if params is None else params
+        return [rotor_speed_input_matrices(params, f, self.sensors, self.samples_per_rev,
+                                           self.discretization) for f in self.hypotheses()]
+
+    def inputs_from_record(self, rec, params=None):
+        """u (runs, samples, 2) of a truth record from its tacho pulses alone (E16,
+        core/tacho.py), never from the truth's rotor speed; None without known inputs."""
+        if self.known_inputs == 'none':
+            return None
+        design = (self.params() if params is None else params).rotor_speed
+        pulses_ns = np.round(rec.tacho_pulses() * 1e9).astype(np.int64)
+        samples_ns = np.round(rec.sample_times() * 1e9).astype(np.int64)
+        return np.stack([tacho.tacho_inputs(p, t, design, self.regime_time_constant_s,
+                                            self.speed_source, self.samples_per_rev)
+                         for p, t in zip(pulses_ns, samples_ns)])
 
     def calibration(self, params=None) -> Calibration | None:
         """The calibration of `calibration_path`, checked against this bank (None without one);
@@ -111,7 +157,8 @@ class BankSetup:
         cal = self.calibration(params)
         q_scale, r_scale = self.noise_scales(cal)
         lins = self.linear_models(params)
-        models = [discrete_model(lin, q_scale, r_scale) for lin in lins]
+        models = [discrete_model(lin, q_scale, r_scale, speed)
+                  for lin, speed in zip(lins, self.speed_inputs(params))]
         if cal is None:
             return models
         y_nominal = models[0].y0          # hypothesis 0 is the baseline (bank_hypotheses)
@@ -119,10 +166,10 @@ class BankSetup:
 
     def baseline_model_factory(self, params=None):
         """(nominal baseline model, model_for(q, r)): what core.calibration.calibrate needs."""
-        lin = self.linear_models(params)[0]
-        return (discrete_model(lin, self.process_noise_scale, self.measurement_noise_scale),
+        lin, speed = self.linear_models(params)[0], self.speed_inputs(params)[0]
+        return (discrete_model(lin, self.process_noise_scale, self.measurement_noise_scale, speed),
                 lambda q, r: discrete_model(lin, self.process_noise_scale * q,
-                                            self.measurement_noise_scale * r))
+                                            self.measurement_noise_scale * r, speed))
 
     def bank(self, gains: str = 'periodic') -> FilterBank:
         return FilterBank(self.models(), p_min=self.p_min, gains=gains)

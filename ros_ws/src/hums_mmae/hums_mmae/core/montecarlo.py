@@ -65,7 +65,8 @@ def monte_carlo_cell(simulate, bank, true_index, baseline_index=0, max_runs=150,
                      decision_revolution=None) -> CellResult:
     """Repeat single runs of one true case until the identification probability converges.
 
-    simulate(n_runs, seed) -> z (n_runs, n_revs * N, m), starting at phase 0.
+    simulate(n_runs, seed) -> z (n_runs, n_revs * N, m), starting at phase 0; for a bank
+    whose models take known inputs (E16), (z, u) with u (n_runs, n_revs * N, p).
     The verdict of a run is the decision of revolution ``decision_revolution`` (default: the
     last, n_revs, i.e. the 5th for the standard single run).
     """
@@ -84,11 +85,13 @@ def monte_carlo_cell(simulate, bank, true_index, baseline_index=0, max_runs=150,
     while n_runs < max_runs:
         size = min(int(batch), int(max_runs) - n_runs)
         seeds.append(batch_seed(seed, len(seeds)))
-        z = np.asarray(simulate(size, seeds[-1]), dtype=float)
+        out = simulate(size, seeds[-1])
+        z, u = out if bank.inputs else (out, None)
+        z = np.asarray(z, dtype=float)
         expected = (size, n_revs * samples_per_rev, len(bank.channels))
         if z.shape != expected:
             raise DimensionError(f"simulate returned shape {z.shape}, expected {expected}")
-        hist = bank.run(z, phase0=0, store_residuals=False)
+        hist = bank.run(z, phase0=0, store_residuals=False, u=u)
         verdict = single_run_decision(hist.prob, samples_per_rev, baseline_index, decision_revolution)
         counts += np.bincount(verdict.identified, minlength=n_hyp)
         q_sum += verdict.fitness.sum(axis=0)

@@ -43,7 +43,7 @@ def single_run(setup: BankSetup, fault_name: str, level=None, severity=None, see
                          samples_per_rev=setup.samples_per_rev, seed=seed, scatter=scatter,
                          fidelity=fidelity, aircraft=aircraft)
     bank.reset(1)
-    hist = bank.run(rec.z)
+    hist = bank.run(rec.z, u=setup.inputs_from_record(rec, params))
     q = fitness_per_revolution(hist.prob, setup.samples_per_rev)[0]
     decision = single_run_decision(hist.prob, setup.samples_per_rev)
     names = setup.names
@@ -123,7 +123,9 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
                              samples_per_rev=setup.samples_per_rev, seed=batch_seed, scatter=scatter,
                              fidelity=fidelity, aircraft=aircraft, flights=flights)
         timing['truth_s'] += time.perf_counter() - t
-        return rec.z
+        if setup.known_inputs == 'none':
+            return rec.z
+        return rec.z, setup.inputs_from_record(rec, params)
 
     names = setup.names
     true_index = names.index('baseline' if fault is None else fault.name)
@@ -140,6 +142,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
         'process_noise_scale': setup.process_noise_scale,
         'measurement_noise_scale': setup.measurement_noise_scale,
         'calibration': setup.calibration_path,
+        'known_inputs': setup.known_inputs,
         'identified_model': names[int(np.argmax(cell.identified_counts))],
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],
                      'bank_and_decisions': total - timing['truth_s'], 'cell_total': total},

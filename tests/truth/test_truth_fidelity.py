@@ -137,6 +137,27 @@ def test_tacho_intervals_follow_rotor_speed(params):
     assert np.all(np.abs(intervals / nominal - 1) < 0.011)     # within droop + oscillation
 
 
+def test_each_run_has_its_own_governor_phase_and_tacho_history(params):
+    """Runs of one flight condition are acquisitions at different moments of the flight: their
+    rotor-speed profiles differ; the tacho pulses before a run continue into the run's own."""
+    rec = simulate_truth(params, None, HUB, n_runs=6, n_revs=2, seed=4,
+                         fidelity=fid.truth_spec('rotor_speed'), aircraft=0)
+    times = rec.sample_times()
+    same_flight = realistic._flight_of_runs(fid.truth_spec('rotor_speed'), 0, 6)
+    assert same_flight[0] == same_flight[3]
+    assert not np.allclose(np.diff(times[0]), np.diff(times[3]), rtol=1e-6)
+    pulses = rec.tacho_pulses()
+    assert pulses.shape[1] == realistic.TACHO_HISTORY_REVS + 2 + rec.tacho_times().shape[1]
+    periods = np.diff(pulses, axis=1)
+    assert (periods > 0).all()
+    # continuous speed: successive revolutions within the governor's +-0.5 % of each other
+    assert np.all(np.abs(np.diff(periods, axis=1)) / periods[:, 1:] < 0.01)
+    ideal = simulate_truth(params, None, HUB, n_runs=2, n_revs=2, seed=4,
+                           fidelity=fid.truth_spec('ideal'))
+    np.testing.assert_allclose(np.diff(ideal.tacho_pulses(), axis=1),
+                               2 * np.pi / params.rotor_speed, rtol=1e-12)
+
+
 def test_gust_spectrum_matches_dryden():
     from scipy.signal import welch
     sigma, length, speed, dt = 0.8, 30.0, 72.0, 1.0e-2

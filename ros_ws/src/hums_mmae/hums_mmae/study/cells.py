@@ -36,7 +36,9 @@ from hums_truth.rigid.hypotheses import _source_hash
 # 4: the ideal rigid truth without scatter flown as its deviation from the trimmed orbit
 # 5: a non-ideal rigid truth draws its runs per aircraft itself (fidelity.aircraft_run_seed);
 #    its cells' truth_seed leaves the aircraft out (the ideal cells' seeds are unchanged)
-STUDY_VERSION = 5
+# 6: the realistic truth's governor oscillation has each run's own phase (runs of a flight
+#    no longer share one rotor-speed profile)
+STUDY_VERSION = 6
 
 # the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')
 TRUTH_FIELDS = ('truth', 'level', 'severities', 'seed', 'scatter', 'samples_per_rev', 'blade',

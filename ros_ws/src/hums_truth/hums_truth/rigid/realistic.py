@@ -14,7 +14,9 @@ effects enter through what evaluate() already takes, per run:
              varying rotor speed the sample interval is 2 pi / (N Omega_k) (Omega held over it).
 Flight conditions (gross weight, advance ratio, rotor-speed droop) are trims of their own
 (cached); runs are assigned to `flights` of an aircraft in turn and each flight is integrated as
-one batch, sharing its rotor-speed oscillation.
+one batch; with a varying rotor speed each run has its own phase of the governor's oscillation
+(its own moment of the flight) and is integrated alone. The record keeps the tacho pulses a HUMS
+saw before each run (TruthRecord.tacho_before_s): the filters' measured rotor speed (E16).
 """
 from __future__ import annotations
 
@@ -141,10 +143,13 @@ def _speed_over_flight(omega_f, fidelity, phase_rad, total, n):
     return omega_k, dt_k, np.concatenate([[0.0], np.cumsum(dt_k)[:-1]])
 
 
-def flight_phase(seed, aircraft, flight) -> float:
-    """The phase of a flight's governor oscillation [rad]."""
+def governor_phase(run_seed, run) -> float:
+    """The phase of the governor's oscillation at a run's start [rad], the run's own: a single
+    run is one acquisition, at its own moment of the flight, so runs of one flight condition
+    do not share a rotor-speed profile (a shared one made every flight's runs alike: a
+    calibration's 30 healthy runs saw 3 speed profiles)."""
     return 2 * np.pi * np.random.Generator(np.random.PCG64(np.random.SeedSequence(
-        [int(seed), int(aircraft), flight, 0x13C3]))).uniform()
+        [int(run_seed), int(run), 0x13C3]))).uniform()
 
 
 def pre_run_pulses(omega_f, fidelity, phase_rad, n_settle, n) -> np.ndarray:
@@ -386,12 +391,17 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         gust = None
         if fidelity.on('turbulence'):
             gust = _gusts(params_f, fidelity, run_seed, first_run, runs, total, n)
-        phase = flight_phase(seed, aircraft, flight)
-        sub_blade = {k: val[runs] for k, val in blade.items()}
-        c, t = _fly_flight(params_f, fault, measured, fidelity, sub_blade, w_full[runs], gust,
-                           n_settle, n_samples, n, phase, method)
-        clean[runs] = c
-        t_run[runs] = t[None, :]
+        # a varying rotor speed: each run its own governor phase, so each run a kernel call
+        # of its own (the kernel's per-sample parameters are shared by the runs it flies)
+        groups = [runs[i:i + 1] for i in range(runs.size)] if fidelity.on('rotor_speed') else [runs]
+        for group_i, group in enumerate(groups):
+            phase = governor_phase(run_seed, first_run + int(group[0]))
+            sub_blade = {k: val[group] for k, val in blade.items()}
+            sub_gust = None if gust is None else gust[group_i:group_i + 1] if len(groups) > 1 else gust
+            c, t = _fly_flight(params_f, fault, measured, fidelity, sub_blade, w_full[group],
+                               sub_gust, n_settle, n_samples, n, phase, method)
+            clean[group] = c
+            t_run[group] = t[None, :]
 
     if flights is not None:
         flights.put(key, clean, t_run)
@@ -420,10 +430,11 @@ def _tacho_before_runs(params, fidelity, aircraft, seed, first_run, n_runs, sett
     """(runs, TACHO_HISTORY_REVS + settle revolutions) tacho pulses before each run [s]."""
     n_settle = _settle_samples(fidelity, settle_revs, n)
     flight_of_run = _flight_of_runs(fidelity, first_run, n_runs)
-    per_flight = {f: pre_run_pulses(flight_params(params, fidelity, aircraft, f).rotor_speed,
-                                    fidelity, flight_phase(seed, aircraft, f), n_settle, n)
-                  for f in np.unique(flight_of_run).tolist()}
-    return np.stack([per_flight[f] for f in flight_of_run.tolist()])
+    run_seed = seed if fidelity.ideal else aircraft_run_seed(seed, aircraft)
+    speed = {f: flight_params(params, fidelity, aircraft, f).rotor_speed
+             for f in np.unique(flight_of_run).tolist()}
+    return np.stack([pre_run_pulses(speed[f], fidelity, governor_phase(run_seed, first_run + i),
+                                    n_settle, n) for i, f in enumerate(flight_of_run.tolist())])
 
 
 def _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run,

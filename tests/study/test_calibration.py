@@ -175,3 +175,20 @@ def test_fly_rejects_a_calibration_for_another_bank_before_launch(ideal_calibrat
     hub = NodeSpec('mmae', 'hums_mmae.nodes.mmae_node', {'sensors': ['hub'], 'hypotheses': 'case3',
                                                           'calibration_path': str(path)})
     script.check_calibration(hub)       # the bank it was made for: no error
+
+
+def test_a_calibration_is_for_the_known_inputs_it_was_made_with(hub_setup, tmp_path):
+    """A bank taking the measured rotor speed (E16) is calibrated with its inputs, and a bank
+    with other inputs refuses that calibration (its noise scales whiten another filter)."""
+    with_speed = dataclasses.replace(hub_setup, known_inputs='rotor_speed')
+    z, u, prov = simulated_runs(with_speed, truth_spec('rotor_speed'), 3, 6, seed=11,
+                                with_inputs=True)
+    assert u.shape == z.shape[:2] + (2,) and np.isfinite(u).all()
+    cal = calibrate_runs(with_speed, z, prov, harmonics=8, fit_noise=False, u=u)
+    assert cal.provenance['known_inputs'] == 'rotor_speed'
+    path = cal.save(tmp_path / 'speed.json')
+    assert dataclasses.replace(with_speed, calibration_path=str(path)).calibration() is not None
+    with pytest.raises(CalibrationMismatchError, match='known inputs'):
+        dataclasses.replace(hub_setup, calibration_path=str(path)).calibration()
+    with pytest.raises(Exception, match='known inputs'):    # the bank needs its inputs
+        calibrate_runs(with_speed, z, prov, harmonics=8, fit_noise=False)

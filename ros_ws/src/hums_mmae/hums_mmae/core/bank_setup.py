@@ -31,7 +31,7 @@ import numpy as np
 
 from hums_mmae.core import tacho
 from hums_mmae.core.bank import FilterBank
-from hums_mmae.core.calibration import Calibration
+from hums_mmae.core.calibration import Calibration, CalibrationMismatchError
 from hums_mmae.core.errors import ParameterError
 from hums_mmae.core.model import DiscreteModel
 from hums_sensors import SensorSet
@@ -143,6 +143,12 @@ class BankSetup:
         cal.check_matches(self.sensors.channels, self.sensors.sigma, self.samples_per_rev,
                           rotor_params_hash(self.params() if params is None else params),
                           source=f'calibration {self.calibration_path}')
+        made_for = cal.provenance.get('known_inputs', 'none')
+        if made_for != self.known_inputs:
+            raise CalibrationMismatchError(
+                f'calibration {self.calibration_path} was made for a bank with known inputs '
+                f'{made_for!r}, this bank has {self.known_inputs!r}: its noise scales whiten '
+                f'that bank\'s innovations, not this one\'s (--known-inputs)')
         return cal
 
     def noise_scales(self, cal: Calibration | None = None) -> tuple:

@@ -278,12 +278,12 @@ def outlier_distances(revs: np.ndarray, sigma: np.ndarray, harmonics: int | None
     return d, float(threshold)
 
 
-def whiteness(models, z: np.ndarray, skip_samples: int) -> list:
+def whiteness(models, z: np.ndarray, skip_samples: int, u=None) -> list:
     """Whiteness of the innovations of each filter on healthy runs (E6, E7): per channel the mean
     normalised innovation squared (1 if A_j is right) and the lag-1 autocorrelation of the
     whitened innovations L^-1 r (0 if white); the first skip_samples are left out (start).
     All models run as one bank: their periodic Riccati solutions are solved as one batch."""
-    hist = FilterBank(list(models), p_min=0.0, riccati_rtol=SEARCH_RICCATI_RTOL).run(z)
+    hist = FilterBank(list(models), p_min=0.0, riccati_rtol=SEARCH_RICCATI_RTOL).run(z, u=u)
     out = []
     for j in range(len(models)):
         w = hist.norm_residual[:, skip_samples:, j, :]             # (runs, samples, m)
@@ -307,7 +307,7 @@ def _is_white(stats: dict) -> bool:
 
 
 def candidate_whiteness(model_for, candidates, z: np.ndarray, skip_samples: int, step: int,
-                        skipped: list) -> list:
+                        skipped: list, u=None) -> list:
     """whiteness() of the search's (Q scale, R scale) candidates, None for a candidate whose
     filter cannot be built: its model or its periodic Riccati solution does not converge
     (ConvergenceError, e.g. a solve that stalls just above the search's 1e-6 tolerance). Such a
@@ -329,18 +329,18 @@ def candidate_whiteness(model_for, candidates, z: np.ndarray, skip_samples: int,
     if not models:
         return out
     try:
-        for i, stats in zip(models, whiteness(list(models.values()), z, skip_samples)):
+        for i, stats in zip(models, whiteness(list(models.values()), z, skip_samples, u)):
             out[i] = stats
     except ConvergenceError:
         for i, model in models.items():
             try:
-                out[i] = whiteness([model], z, skip_samples)[0]
+                out[i] = whiteness([model], z, skip_samples, u)[0]
             except ConvergenceError as exc:
                 skip(i, exc)
     return out
 
 
-def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
+def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int, u=None):
     """The (Q_w sigma scale, R sigma scale) that make the healthy innovations white with unit
     variance. The nominal (1, 1) is kept when its innovations already pass (NIS within 5 % or
     its 3-sigma band, |lag-1| within 0.05 or its band): with the ideal truth the calibrated bank
@@ -358,14 +358,14 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
     low, high = NOISE_SCALE_BOUNDS
     skipped = []
     first = candidate_whiteness(model_for, [(q, 1.0) for q in NOISE_SCALE_GRID], z,
-                                skip_samples, 1, skipped)
+                                skip_samples, 1, skipped, u)
     nominal = first[0]
     if nominal is not None and _is_white(nominal):
         return 1.0, 1.0, nominal, nominal, [], skipped
     alive = [i for i, st in enumerate(first) if st is not None]
     r_one = {i: float(np.clip(np.sqrt(first[i]['nis_mean']), low, high)) for i in alive}
     second = candidate_whiteness(model_for, [(NOISE_SCALE_GRID[i], r_one[i]) for i in alive], z,
-                                 skip_samples, 2, skipped)
+                                 skip_samples, 2, skipped, u)
     # secant in log-log: NIS ~ c r^-alpha through (1, NIS_1) and (r_one, NIS_2), then checked
     r_star = {}
     for i, b in zip(alive, second):
@@ -380,7 +380,7 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
         r_star[i] = float(np.clip(np.exp(np.log(a['nis_mean']) / alpha), low, high))
     alive = list(r_star)
     third = candidate_whiteness(model_for, [(NOISE_SCALE_GRID[i], r_star[i]) for i in alive], z,
-                                skip_samples, 3, skipped)
+                                skip_samples, 3, skipped, u)
     found = [(NOISE_SCALE_GRID[i], r_star[i], st) for i, st in zip(alive, third) if st is not None]
     if not found:
         raise CalibrationError(
@@ -407,8 +407,9 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int):
 def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sensors,
               sensor_sigma, rotor_params_hash: str, provenance: dict,
               harmonics: int | None = DEFAULT_HARMONICS, fit_noise: bool = True,
-              min_runs: int = MIN_RUNS) -> Calibration:
-    """A Calibration from healthy tacho-aligned runs z (runs, samples, m) at phases `phase`.
+              min_runs: int = MIN_RUNS, u=None) -> Calibration:
+    """A Calibration from healthy tacho-aligned runs z (runs, samples, m) at phases `phase`;
+    u (runs, samples, p): the runs' known inputs (E16) for models that take them.
 
     nominal_model: the nominal baseline DiscreteModel (its y0 is y*_0, its channels the bank's);
     model_for(q_scale, r_scale) -> the baseline DiscreteModel with those noise scales (its y0 is
@@ -446,13 +447,15 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
         return dataclasses.replace(model_for(q, r), y0=baseline)
 
     z_keep = revs[keep].reshape(keep.size, -1, revs.shape[3])
+    u_keep = None if u is None else np.asarray(u, dtype=float)[keep, :z_keep.shape[1]]
     skip = n   # the first revolution: the filter's state settles from its trim start
     if fit_noise:
-        q, r, before, after, tried, skipped = fit_noise_scales(calibrated_model, z_keep, skip)
+        q, r, before, after, tried, skipped = fit_noise_scales(calibrated_model, z_keep, skip,
+                                                               u_keep)
     else:
         q, r, tried, skipped = 1.0, 1.0, [], []
         before = after = candidate_whiteness(calibrated_model, [(1.0, 1.0)], z_keep, skip, 1,
-                                             skipped)[0]
+                                             skipped, u_keep)[0]
         if after is None:
             raise CalibrationError(f'the nominal-noise filter does not converge: '
                                    f'{skipped[0]["reason"]}')

@@ -64,19 +64,26 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str) -> tuple[np.ndarra
     return (np.stack(complete) if complete else np.empty((0, n * revs_per_run, m))), prov
 
 
-def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int, revs_per_run: int = 5):
-    """(runs, samples, m) healthy simulated runs of an aircraft and their provenance."""
+def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int, revs_per_run: int = 5,
+                   with_inputs: bool = False):
+    """(runs, samples, m) healthy simulated runs of an aircraft and their provenance; with
+    with_inputs, (z, u, provenance) with u their tacho-measured known inputs (E16, None for a
+    bank without)."""
     from hums_truth.rigid.truth import simulate_truth
     rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=runs, n_revs=revs_per_run,
                          samples_per_rev=setup.samples_per_rev, seed=seed, fidelity=fidelity,
                          aircraft=aircraft)
-    return rec.z, {'source': 'simulated', 'truth_fidelity': fidelity.label,
+    provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
                    'fidelity': fidelity.as_dict() if not fidelity.ideal else None,
                    'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs)}
+    if with_inputs:
+        return rec.z, setup.inputs_from_record(rec), provenance
+    return rec.z, provenance
 
 
-def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise: bool = True):
-    """core.calibration.calibrate for the bank of `setup` on healthy runs z."""
+def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise: bool = True,
+                   u=None):
+    """core.calibration.calibrate for the bank of `setup` on healthy runs z (known inputs u)."""
     from hums_mmae.core.bank_setup import rotor_params_hash
     params = setup.params()
     nominal, model_for = setup.baseline_model_factory(params)
@@ -84,10 +91,11 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
     provenance['rotor_params_path'] = setup.params_path or 'packaged articulated.yaml'
     provenance['process_noise_scale_base'] = setup.process_noise_scale
     provenance['measurement_noise_scale_base'] = setup.measurement_noise_scale
+    provenance['known_inputs'] = setup.known_inputs   # its noise scales are for such a bank
     return calibrate(z, np.arange(z.shape[1]) % setup.samples_per_rev, nominal, model_for,
                      sensors=setup.sensors.names, sensor_sigma=setup.sensors.sigma,
                      rotor_params_hash=rotor_params_hash(params), provenance=provenance,
-                     harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs)
+                     harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs, u=u)
 
 
 def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: int, runs: int,
@@ -103,9 +111,16 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
         if runs < 1:
             raise CalibrationError(f'--runs {runs}: at least 1 simulated run')
         from hums_truth.fidelity import truth_spec
-        z, provenance = simulated_runs(setup, truth_spec(truth, setup.params_path), aircraft,
-                                       runs, seed, revs_per_run)
+        z, u, provenance = simulated_runs(setup, truth_spec(truth, setup.params_path), aircraft,
+                                          runs, seed, revs_per_run, with_inputs=True)
     else:
+        if setup.known_inputs != 'none':
+            # the recorded path would need the bags' tacho and sample stamps per run through
+            # the offline aligner: not built yet
+            raise CalibrationError('--known-inputs rotor_speed: calibrating from recorded '
+                                   'flights is not supported yet; use --simulate or a bank '
+                                   'without known inputs')
+        u = None
         if not sources:
             raise CalibrationError('no healthy flights: give bags / flight directories or --simulate')
         parts, bags = [], []
@@ -118,7 +133,7 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
     if z.shape[0] < min_runs:
         raise CalibrationError(f'{z.shape[0]} complete healthy runs, at least {min_runs} needed '
                                '(--min-runs)')
-    return calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise)
+    return calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise, u)
 
 
 def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int, seed: int):

@@ -148,3 +148,8 @@ def test_a_lost_input_is_taken_as_zero_and_flagged(models, simulate, rng):
     ref = FilterBank(models).run(z, u=zeroed)
     np.testing.assert_array_equal(hist.prob, ref.prob)
     assert hist.input_missing.sum() == 1 and hist.input_missing[1, 5]
+    live = FilterBank(models)
+    live.reset(2)
+    steps = [live.step(z[:, i], u=lost[:, i]) for i in range(6)]
+    assert [bool(s.input_missing[1]) for s in steps] == [False] * 5 + [True]
+    assert not any(s.input_missing[0] for s in steps)

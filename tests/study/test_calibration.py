@@ -11,6 +11,7 @@ from hums_mmae import cli
 from hums_mmae.core.bank_setup import BankSetup
 from hums_mmae.core.calibration import Calibration, CalibrationMismatchError
 from hums_mmae.core.decisions import single_run_decision
+from hums_mmae.core.errors import ParameterError
 from hums_mmae.study.rigid import sensor_set
 from hums_mmae.tools.calibrate import calibrate_runs, simulated_runs
 from hums_truth.fidelity import truth_spec
@@ -190,5 +191,5 @@ def test_a_calibration_is_for_the_known_inputs_it_was_made_with(hub_setup, tmp_p
     assert dataclasses.replace(with_speed, calibration_path=str(path)).calibration() is not None
     with pytest.raises(CalibrationMismatchError, match='known inputs'):
         dataclasses.replace(hub_setup, calibration_path=str(path)).calibration()
-    with pytest.raises(Exception, match='known inputs'):    # the bank needs its inputs
+    with pytest.raises(ParameterError, match='known inputs'):    # the bank needs its inputs
         calibrate_runs(with_speed, z, prov, harmonics=8, fit_noise=False)

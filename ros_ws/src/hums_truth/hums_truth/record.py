@@ -10,6 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# How far back the tacho pulses of a record go (TruthRecord.tacho_pulses): the rotor turned
+# before the run, and a HUMS's regime-speed average (hums_mmae/core/tacho.py, 10 s) has seen
+# it: 160 revolutions, ~30 s.
+TACHO_HISTORY_REVS = 160
+
 
 @dataclass(frozen=True)
 class TruthRecord:
@@ -36,7 +41,7 @@ class TruthRecord:
         """(runs, revolutions) the tacho pulse times: the samples at phase 0 [s]."""
         return self.sample_times()[:, self.phase == 0]
 
-    def tacho_pulses(self, before_revs: int = 160) -> np.ndarray:
+    def tacho_pulses(self, before_revs: int = None) -> np.ndarray:
         """(runs, P) every tacho pulse a HUMS has seen up to the run's end [s from the run's
         first sample]: the recorded history before the run, else `before_revs` revolutions at
         the speed of the run's first revolution (a truth of constant rotor speed), then the
@@ -44,6 +49,7 @@ class TruthRecord:
         during = self.tacho_times()
         if self.tacho_before_s is not None:
             return np.concatenate([self.tacho_before_s, during], axis=1)
+        before_revs = TACHO_HISTORY_REVS if before_revs is None else int(before_revs)
         period = self.sample_times()[:, self.samples_per_rev] - self.sample_times()[:, 0]
         before = -period[:, None] * np.arange(before_revs, 0, -1)[None]
         return np.concatenate([before, during], axis=1)

@@ -75,6 +75,9 @@ class StepResult:
     # (runs, J) |w|^2 = r^T A^-1 r over the channels used (E8's quadratic form), when the
     # step computed it anyway (the single-run fast step); None: sum norm_residual**2
     residual_norm_sq: np.ndarray | None = None
+    # (runs,) bool: the sample's known input (E16) was not finite and was taken as zero; None
+    # for a bank without inputs
+    input_missing: np.ndarray | None = None
 
 
 @dataclasses.dataclass
@@ -296,7 +299,7 @@ class FilterBank:
         fast[:, :, m:, n:n + m] = gain
         fast[:, :, m:, n + m:n + m + p] = b_in - gain @ d_in
         fast[:, :, m:, n + m + p] = self._c
-        self._fast_maps = list(fast)  # N x (J, m + n, n + m + 1), C-contiguous
+        self._fast_maps = list(fast)  # N x (J, m + n, n + m + p + 1), C-contiguous
         self._ll_const = m * LOG_2PI + self._logdet  # (N, J): log-likelihood = -(const + |w|^2)/2
         self._log_floor = float(np.log(self.p_min)) if self.p_min > 0 else -np.inf
         self._kept_mass_vec = posterior.kept_masses(n_hyp, self.p_min)  # posterior.py
@@ -354,7 +357,15 @@ class FilterBank:
         if phase is not None and int(phase) != self._phase:
             raise ParameterError(f"expected phase {self._phase}, got {phase}: feed every sample "
                                  f"(missing samples as NaN) or reset()")
-        u, _ = self._known_inputs(u, (n_runs,))
+        u, lost = self._known_inputs(u, (n_runs,))
+        result = self._step(z, u)
+        result.input_missing = lost
+        return result
+
+    def _step(self, z, u):
+        """``step`` of a checked sample: the single-run compiled step, the block path of
+        several runs, or the general path."""
+        n_runs = self._x.shape[1]
         if self._x is self._single_x:  # the last step was a single-run fast step: still on the
             fast = self._fast_step_single(z, u)  # cache; a non-finite z is rejected there (None)
             if fast is not None:

@@ -24,10 +24,8 @@ of the input. tau = None takes the deviation from the design speed instead. With
 seen the rate is zero; before two pulses the inputs are NaN (unknown: the bank takes them as
 zero and flags them, FilterBank.run's ``input_missing``).
 
-Extrapolating over half to one and a half revolutions costs ~1/2 Omega'' dt^2: for a +-0.5 %
-oscillation at 0.5 Hz (Omega = 34 rad/s) about 0.03 rad/s at its peak, a fifth of the 0.17 rad/s
-amplitude, and the revolution means lag the rate by half a revolution; both are measured in
-the study, not assumed away.
+Extrapolating the pulses' revolution means over half to one and a half revolutions lags a
+0.5 Hz oscillation by 30-50 degrees (the figures below, measured in the tests).
 
 **Sample clock** (speed_source 'sample_clock', the default of the bank set-up): the samples
 themselves are phase-locked to the rotor (N per revolution at azimuth 2 pi k / N, the

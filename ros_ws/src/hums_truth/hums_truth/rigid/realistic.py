@@ -39,7 +39,7 @@ from ..fidelity import (
 )
 from ..flights import ALL_GROUPS, channel_index
 from ..integrate import INTEGRATION_METHODS, default_substeps, rk4_interval
-from ..record import TruthRecord, run_generators
+from ..record import TACHO_HISTORY_REVS, TruthRecord, run_generators
 from .hypotheses import trimmed_rotor
 from .rotor import LAG_MOMENT_INPUTS, lag_euler_inertia
 
@@ -91,12 +91,6 @@ def governor_speed(omega_f: float, rotor_speed_effect: dict, t_s, phase_rad: flo
     rs = rotor_speed_effect
     return omega_f * (1.0 + rs['oscillation'] * np.sin(2 * np.pi * rs['oscillation_hz'] * t_s
                                                         + phase_rad))
-
-
-# How far back the tacho pulses of a record go (TruthRecord.tacho_history_s): the rotor turned
-# before the run, and a HUMS's regime-speed average (hums_mmae/core/tacho.py, 10 s) has seen
-# it: 160 revolutions, ~30 s.
-TACHO_HISTORY_REVS = 160
 
 
 def tacho_history(omega_f: float, fidelity: Fidelity, phase_rad: float, n: int,
@@ -394,10 +388,10 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         # a varying rotor speed: each run its own governor phase, so each run a kernel call
         # of its own (the kernel's per-sample parameters are shared by the runs it flies)
         groups = [runs[i:i + 1] for i in range(runs.size)] if fidelity.on('rotor_speed') else [runs]
-        for group_i, group in enumerate(groups):
+        for group in groups:
             phase = governor_phase(run_seed, first_run + int(group[0]))
             sub_blade = {k: val[group] for k, val in blade.items()}
-            sub_gust = None if gust is None else gust[group_i:group_i + 1] if len(groups) > 1 else gust
+            sub_gust = None if gust is None else gust[np.searchsorted(runs, group)]
             c, t = _fly_flight(params_f, fault, measured, fidelity, sub_blade, w_full[group],
                                sub_gust, n_settle, n_samples, n, phase, method)
             clean[group] = c

@@ -176,6 +176,30 @@ def test_gust_spectrum_matches_dryden():
     assert su > sw and lu > lw
 
 
+
+def test_disk_fit_of_a_gust_field():
+    """E17: the disk's linear fit returns a uniform field's mean and a linear field's slope, and
+    its slope's variance does not grow with the sampling rate (the local gradient's did)."""
+    radius, speed = 7.1, 72.4
+    dt = 2 * np.pi / (34.0 * 128)
+    offsets, w_mean, w_slope = fid.disk_inflow_weights(radius, speed, dt)
+    assert offsets[-1] == np.ceil(radius / (speed * dt))
+    assert w_mean.sum() == pytest.approx(1.0) and abs(w_slope.sum()) < 1e-12
+    # a field rising g per metre ahead of the hub: slope g R (per unit inflow), mean 0
+    g = 0.01
+    field = g * offsets * speed * dt
+    assert w_slope @ field == pytest.approx(g * radius, rel=1e-9)
+    assert abs(w_mean @ field) < 1e-12
+    sigma, length = 0.77, 30.48
+    spread = []
+    for n in (64, 256):
+        dt_n = 2 * np.pi / (34.0 * n)
+        w = fid.dryden_vertical_gust(np.random.default_rng(5).standard_normal((4, 40 * n + 1, 2)),
+                                     dt_n, sigma, length, speed)
+        _, _, slope = fid.disk_inflow_weights(radius, speed, dt_n)
+        spread.append(np.std([np.correlate(x, slope, 'valid') for x in w]))
+    assert spread[1] == pytest.approx(spread[0], rel=0.15)
+
 def test_sensor_scale_and_bias_as_configured(params, tmp_path):
     f = fid.truth_spec('sensors')
     scale, bias = fid.sensor_errors(HUB, f, 2)

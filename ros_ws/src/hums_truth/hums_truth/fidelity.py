@@ -352,3 +352,30 @@ def dryden_vertical_gust(white: np.ndarray, dt: float, sigma: float, length: flo
         out[:, k] = x @ c
         x = x @ phi.T + white[:, k + 1] @ l_q.T
     return scale * out
+
+
+def disk_inflow_weights(radius: float, speed: float, dt: float):
+    """Weights of the rotor disk's linear inflow fit to a frozen vertical gust field (E17).
+
+    The field w_g(t + x / V) (x forward of the hub, up +) changes the inflow ratio over the disk
+    by -w_g / (Omega R); its least-squares fit lambda_0 + lambda_c r cos(psi) over the disk area
+    (psi = 0 over the tail: x = -r R cos(psi); the sine and cosine terms decouple from the mean)
+    is, with the chord of the disk at x, 2 sqrt(R^2 - x^2):
+
+        lambda_0 = -1 / (Omega R) * mean over the disk of w_g(t + x / V)
+        lambda_c =  1 / (Omega R) * int w_g(t + x / V) (x / R) 2 sqrt(R^2 - x^2) dx
+                                    / int (x / R)^2 2 sqrt(R^2 - x^2) dx
+
+    i.e. in frequency, with a = omega R / V, lambda_0 = -w 2 J1(a) / a and lambda_c = w 8 i J2(a) / a
+    (per Omega R): the slope of a gust long against the disk (lambda_c -> w' R / V, the local
+    gradient) and nothing of the gusts shorter than it, which the disk averages out. Returns
+    (offsets (2M + 1,) in samples, w0, wc) with lambda_0 = -sum_j w0_j w_g[k + j] / (Omega R)
+    and lambda_c = sum_j wc_j w_g[k + j] / (Omega R): the samples within R / V of the hub's."""
+    m = max(int(np.ceil(radius / (speed * dt))), 1)
+    offsets = np.arange(-m, m + 1)
+    x = np.clip(offsets * speed * dt / radius, -1.0, 1.0)     # x / R of each sample
+    chord = np.sqrt(np.maximum(1.0 - x ** 2, 0.0))
+    # the midpoint rule over the offsets: the end samples carry the disk's edge slivers
+    w0 = chord / chord.sum()
+    wc = x * chord / np.sum(x ** 2 * chord)
+    return offsets, w0, wc

@@ -38,7 +38,9 @@ from hums_truth.rigid.hypotheses import _source_hash
 #    its cells' truth_seed leaves the aircraft out (the ideal cells' seeds are unchanged)
 # 6: the realistic truth's governor oscillation has each run's own phase (runs of a flight
 #    no longer share one rotor-speed profile)
-STUDY_VERSION = 6
+# 7: the realistic truth's gust is the disk's linear fit of the frozen field (E17), not the
+#    local gradient at the hub
+STUDY_VERSION = 7
 
 # the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')
 TRUTH_FIELDS = ('truth', 'level', 'severities', 'seed', 'scatter', 'samples_per_rev', 'blade',

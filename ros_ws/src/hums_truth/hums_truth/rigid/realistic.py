@@ -33,6 +33,7 @@ from ..fidelity import (
     aircraft_generator,
     aircraft_run_seed,
     apply_sensor_effects,
+    disk_inflow_weights,
     dryden_low_altitude,
     dryden_vertical_gust,
     run_effect_generators,
@@ -445,18 +446,29 @@ def _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, firs
 
 
 def _gusts(params_f, fidelity, seed, first_run, runs, total, n):
-    """Per run (len(runs), total, 3): the gust's (lambda_0, lambda_s, lambda_c) at each sample."""
+    """Per run (len(runs), total, 3): the gust's (lambda_0, lambda_s, lambda_c) at each sample.
+
+    The Dryden vertical gust is a frozen field carried over the disk at the flight speed; the
+    rotor sees its linear fit over the disk area (E17, disk_inflow_weights): its mean and its
+    fore-aft slope, each at sample k from the field within R / V ahead of and behind the hub
+    (the field is drawn over the run and that margin). The fit's slope follows the local
+    gradient w' R / V of a gust long against the disk and averages out the gusts shorter than
+    it: the local gradient of a Dryden gust sampled N times per revolution (the earlier truth)
+    is white up to the sampling frequency, its variance grew with N and was 5x the mean's at
+    100 ft, 97 % of it above 1/rev: forcing that no disk of finite size feels."""
     cfg = fidelity['turbulence']
     sigma_w, l_w, _, _ = dryden_low_altitude(cfg['w20_knots'], cfg['altitude_ft'])
     speed = params_f.flight_speed
     dt = 2.0 * np.pi / (params_f.rotor_speed * n)
+    offsets, w_mean, w_slope = disk_inflow_weights(params_f.radius, speed, dt)
+    margin = int(offsets[-1])
     gens = run_effect_generators(seed, int(runs.max()) + 1, first_run, _RUN_GUST)
-    white = np.stack([gens[i].standard_normal((total + 1, 2)) for i in runs])
-    w_g = dryden_vertical_gust(white, dt, sigma_w, l_w, speed)          # up +, (B, total)
+    white = np.stack([gens[i].standard_normal((total + 2 * margin + 1, 2)) for i in runs])
+    w_g = dryden_vertical_gust(white, dt, sigma_w, l_w, speed)   # up +, (B, total + 2 margin)
     tip = params_f.tip_speed
     out = np.zeros((len(runs), total, 3))
-    # an up-gust lowers the inflow (down +); the frozen field w_g(t + x / V) over the disk,
-    # x = -r R cos(psi), adds lambda_c = dw_g/dt R / (V Omega R)
-    out[:, :, 0] = -w_g / tip
-    out[:, :, 2] = np.gradient(w_g, dt, axis=1) * params_f.radius / (speed * tip)
+    # sample k of the run is the field's k + margin; correlation picks w_g[k + margin + j]
+    for i in range(len(runs)):
+        out[i, :, 0] = -np.correlate(w_g[i], w_mean, mode='valid') / tip
+        out[i, :, 2] = np.correlate(w_g[i], w_slope, mode='valid') / tip
     return out

@@ -14,6 +14,8 @@ hums_ground_station:
     calibration_file: ""
     # damaged cell of the calibration whose p_d is used; empty = the smallest p_d of all damaged cells
     calibration_fault: ""
+    # revolutions of the single runs whose final decisions are counted (the MMAE node's revs_per_run); a final decision of another revolution, or a calibration file of runs of another length, is refused [1..100]
+    revs_per_run: 5
     # single-run false-alarm probability (when no calibration file) [0..1]
     p_fa: 0.05
     # single-run detection probability (when no calibration file) [0..1]

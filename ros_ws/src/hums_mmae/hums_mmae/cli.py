@@ -10,6 +10,7 @@ import sys
 
 from hums_mmae.study.case_names import CASE9_AIRCRAFT, CASE9_K, CASE9_RUNS, CASE9_SENSORS, CASES
 from hums_mmae.tools import options
+from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
 
 # the true faults a command accepts ('none' = undamaged); hums_truth.rigid.faults.FAULT_NAMES, checked
 # by the tests (importing the rotor model here would cost the --help its speed)
@@ -54,6 +55,14 @@ def _add_bank_options(p, sensors_default='tip'):
     p.add_argument('--params', default=None,
                    help='rotor parameter YAML (default: packaged data/articulated.yaml; with '
                         '--blade elastic an edited copy of data/elastic.yaml)')
+
+
+def _add_revs_option(p, *flags, help_extra=''):
+    """--revs: the single run's length in revolutions (hums_truth.acquisition)."""
+    p.add_argument(*(flags or ('--revs',)), dest='revs', type=options.number(int, 1, MAX_RUN_REVS),
+                   default=DEFAULT_RUN_REVS,
+                   help=f'revolutions of a single run, 1..{MAX_RUN_REVS}; the verdict is the '
+                        f"decision of its last (default {DEFAULT_RUN_REVS}, the paper's){help_extra}")
 
 
 def _add_calibration_option(p):
@@ -193,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_signatures')
 
-    p = sub.add_parser('run', help='one single run (5 revolutions): truth, bank, verdict, and '
+    p = sub.add_parser('run', help='one single run (--revs revolutions): truth, bank, verdict, and '
                        'optionally the probability time history plot')
     _add_bank_options(p)
     p.add_argument('--fault', default='pitch_link', choices=FAULT_CHOICES, help='true fault')
@@ -205,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
                    help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
     _add_calibration_option(p)
+    _add_revs_option(p)
     p.add_argument('--plot', default=None, help='write the probability plot (PNG) here')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_run')
@@ -229,6 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bank: every fault at --level, or the one-level set of study cases 3, 4, 8")
     _add_calibration_option(p)
     _add_classical_options(p)
+    _add_revs_option(p, help_extra='; a --calibration should come from runs of this length')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_cell')
 
@@ -326,7 +337,9 @@ def build_parser() -> argparse.ArgumentParser:
                    'docs/calibration.md, choice of H)')
     p.add_argument('--min-runs', type=int, default=3,
                    help='fewest complete healthy runs accepted (default 3)')
-    p.add_argument('--revs-per-run', type=int, default=5, help='revolutions of a single run')
+    _add_revs_option(p, '--revs', '--revs-per-run',
+                     help_extra=': calibrate on runs as long as the runs the bank will decide; '
+                                '--monte-carlo flies runs of this length too')
     p.add_argument('--monte-carlo', type=int, default=0, metavar='RUNS',
                    help='with --simulate: also fly the calibrated bank RUNS runs per true case '
                         'on the same truth and store its single-run p_FA / p_D (the ground '

@@ -119,13 +119,13 @@ def cmd_run(args):
     from hums_mmae.study.rigid import plot_single_run, single_run
     setup = _setup(args)
     result = single_run(setup, args.fault, args.true_level, seed=args.seed, blade=args.blade,
-                        truth=args.truth, aircraft=args.aircraft)
+                        truth=args.truth, aircraft=args.aircraft, revs=args.revs)
     if args.plot:
         plot_single_run(result, args.plot, setup)
         result['plot'] = args.plot
     q_last = result['fitness_per_revolution'][-1]
     text = (f"truth {result['true_label']}: identified {result['identified']} "
-            f"({'DAMAGE' if result['detected'] else 'no damage'}), fitness of the 5th revolution "
+            f"({'DAMAGE' if result['detected'] else 'no damage'}), fitness of revolution {args.revs} "
             + ', '.join(f'{n} {q:.3f}' for n, q in zip(result['names'], q_last)))
     if not args.json:
         result.pop('prob')
@@ -148,7 +148,7 @@ def cmd_study_cell(args):
                                     tol=args.tol, samples_per_rev=args.samples_per_rev,
                                     p_min=args.p_min, process_noise_scale=args.process_noise_scale,
                                     params_path=args.params, truth=args.truth,
-                                    aircraft=args.aircraft)
+                                    aircraft=args.aircraft, revs=args.revs)
         text = (f"crack {args.crack}: {result['n_runs']} runs, identified {result['identified_model']} "
                 f"in {result['identified_probability']:.2f} of runs; counts {result['counts']}")
         _print(result, args.json, text)
@@ -166,10 +166,12 @@ def cmd_study_cell(args):
             training_runs=args.training_runs, training_sessions=args.training_sessions,
             harmonics=args.classical_harmonics, window_revs=args.window_revs,
             p_fa=args.design_pfa, threshold=args.classical_threshold,
-            identification=args.identification, speed_regressor=not args.no_speed_regressor)
+            identification=args.identification, speed_regressor=not args.no_speed_regressor,
+            revs=args.revs)
     else:
         result = study_cell(setup, args.fault, runs=args.runs, seed=args.seed, batch=args.batch,
-                            tol=args.tol, severity=severity, truth=args.truth, aircraft=args.aircraft)
+                            tol=args.tol, severity=severity, truth=args.truth, aircraft=args.aircraft,
+                            revs=args.revs)
     rates = {k: result[k] for k in ('p_fa', 'p_d', 'p_i') if result[k] is not None}
     text = (('classical detector: ' if args.detector == 'classical' else '')
             + f"{result['true']} with {result['sensors']} sensors: {result['n_runs']} runs, "
@@ -315,19 +317,19 @@ def cmd_calibrate(args):
             harmonics = int(args.harmonics)
         except ValueError:
             raise ValueError(f"--harmonics {args.harmonics!r}: an integer 0..N/2 or 'all'") from None
-    if args.min_runs < 1 or args.revs_per_run < 1:
-        raise ValueError('--min-runs and --revs-per-run must be >= 1')
+    if args.min_runs < 1:
+        raise ValueError('--min-runs must be >= 1')
     setup = _setup(args)
     cal = calibrate_command(setup, args.bags, simulate=args.simulate, truth=args.truth,
                             aircraft=args.aircraft, runs=args.runs, seed=args.seed,
                             harmonics=harmonics, min_runs=args.min_runs,
-                            revs_per_run=args.revs_per_run, fit_noise=not args.no_noise_fit)
+                            revs_per_run=args.revs, fit_noise=not args.no_noise_fit)
     if args.monte_carlo:
         if not args.simulate or args.monte_carlo < 1:
             raise ValueError('--monte-carlo RUNS needs --simulate and RUNS >= 1')
         from hums_mmae.tools.calibrate import monte_carlo_figures
         cal = monte_carlo_figures(cal, setup, args.out, truth=args.truth, aircraft=args.aircraft,
-                                  runs=args.monte_carlo, seed=args.seed + 1)
+                                  runs=args.monte_carlo, seed=args.seed + 1, revs_per_run=args.revs)
     path = write_calibration(cal, args.out)
     summary = {'calibration': str(path), **cal.summary(), 'provenance': cal.provenance}
     w = cal.whiteness

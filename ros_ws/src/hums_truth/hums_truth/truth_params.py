@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 from hums_runtime.parameters import Param
+from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
 from hums_truth.fidelity import EFFECTS, PRESETS, is_truth_spec
 from hums_truth.run_source import PRIORITIES
 
@@ -29,7 +30,8 @@ PARAMS = (
     Param("accel_sigma_g", 0.007, "accelerometer noise sigma (g)", lambda v: v > 0, "> 0"),
     Param("samples_per_rev", 128, "samples per revolution N", lambda v: 32 <= v <= 512,
           "32..512"),
-    Param("revs_per_run", 5, "revolutions per single run", lambda v: 1 <= v <= 100, "1..100"),
+    Param("revs_per_run", DEFAULT_RUN_REVS, "revolutions per single run",
+          lambda v: 1 <= v <= MAX_RUN_REVS, f"1..{MAX_RUN_REVS}"),
     Param("n_runs", 10, "single runs to fly; 0 = until stopped", lambda v: v >= 0, ">= 0"),
     Param("seed", 0, "noise seed of the flight (run r uses SeedSequence([seed, r]))",
           lambda v: v >= 0, ">= 0"),

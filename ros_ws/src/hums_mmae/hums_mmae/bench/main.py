@@ -12,7 +12,8 @@ import numpy as np
 
 from hums_mmae.bench.core import bench_memory, bench_monte_carlo, bench_single_run
 from hums_mmae.core.bank_setup import BankSetup, true_fault
-from hums_mmae.study.rigid import N_REVS, sensor_set, study_cell
+from hums_mmae.study.rigid import sensor_set, study_cell
+from hums_truth.acquisition import DEFAULT_RUN_REVS
 from hums_truth.rigid.truth import simulate_truth
 
 
@@ -25,7 +26,7 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
     t_models = time.perf_counter() - t0
     simulate_truth(params, fault, setup.sensors, n_runs=2, n_revs=1, seed=99)   # warm-up/JIT
     t0 = time.perf_counter()
-    rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=N_REVS, seed=0)
+    rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=DEFAULT_RUN_REVS, seed=0)
     t_truth = time.perf_counter() - t0
     single = bench_single_run(models, rec.z[:1])
     cell = bench_monte_carlo(models, rec.z)
@@ -34,14 +35,14 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
     full = study_cell(setup, 'pitch_link', runs=runs, seed=0, batch=runs, min_runs=runs)
     t_cell = time.perf_counter() - t0
     tracemalloc.start()
-    simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=N_REVS, seed=1)
+    simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=DEFAULT_RUN_REVS, seed=1)
     truth_peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     return {
         'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
                     'numpy': np.__version__},
         'setup': {'hypotheses': len(models), 'sensors': 'tip', 'samples_per_rev': 128,
-                  'revolutions': N_REVS, 'runs': runs, 'states': int(models[0].n_states)},
+                  'revolutions': DEFAULT_RUN_REVS, 'runs': runs, 'states': int(models[0].n_states)},
         'models_build_s_cached': t_models,
         'truth_s': t_truth,
         'truth_peak_memory_MB': truth_peak / 2 ** 20,

@@ -13,8 +13,11 @@ import dataclasses
 import numpy as np
 
 from hums_mmae.core.errors import DimensionError, ParameterError
+from hums_truth.acquisition import DEFAULT_RUN_REVS
 
-DECISION_REVOLUTION = 5  # the single-run verdict is the decision of the 5th revolution
+# the paper's single-run verdict: the decision of its last (5th) revolution; a run of another
+# length passes its own (hums_truth.acquisition)
+DECISION_REVOLUTION = DEFAULT_RUN_REVS
 
 
 @dataclasses.dataclass(frozen=True)

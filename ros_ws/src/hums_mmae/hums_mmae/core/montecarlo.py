@@ -21,6 +21,7 @@ import numpy as np
 
 from hums_mmae.core.decisions import single_run_decision
 from hums_mmae.core.errors import DimensionError, ParameterError
+from hums_truth.acquisition import DEFAULT_RUN_REVS
 
 
 @dataclasses.dataclass
@@ -61,14 +62,14 @@ def agresti_coull_se(count_max: int, n: int) -> float:
 
 
 def monte_carlo_cell(simulate, bank, true_index, baseline_index=0, max_runs=150, batch=50,
-                     n_revs=5, samples_per_rev=None, tol=0.03, min_runs=50, seed=0,
+                     n_revs=DEFAULT_RUN_REVS, samples_per_rev=None, tol=0.03, min_runs=50, seed=0,
                      decision_revolution=None) -> CellResult:
     """Repeat single runs of one true case until the identification probability converges.
 
     simulate(n_runs, seed) -> z (n_runs, n_revs * N, m), starting at phase 0; for a bank
     whose models take known inputs (E16), (z, u) with u (n_runs, n_revs * N, p).
     The verdict of a run is the decision of revolution ``decision_revolution`` (default: the
-    last, n_revs, i.e. the 5th for the standard single run).
+    last, n_revs, i.e. the 5th for the paper's single run).
     """
     n_hyp = bank.n_hypotheses
     samples_per_rev = bank.n_phases if samples_per_rev is None else int(samples_per_rev)

@@ -28,6 +28,15 @@ from hums_sensors import messages as sm
 
 def design_from_params(p) -> ground_station_store.Design:
     if p["calibration_file"]:
+        try:
+            revs = ground_station_store.calibration_run_revs(p["calibration_file"])
+        except ValueError as e:
+            raise parameters.ParameterError(f"parameter 'calibration_file': {e}") from None
+        if revs != p["revs_per_run"]:   # p_FA / p_D of one run length do not size another's test
+            raise parameters.ParameterError(
+                f"parameter 'calibration_file': {p['calibration_file']} has the single-run p_FA / "
+                f"p_D of {revs}-revolution runs, the decisions counted are of "
+                f"{p['revs_per_run']}-revolution runs (parameter 'revs_per_run')")
         p_fa, p_d, source = ground_station_store.read_calibration(p["calibration_file"],
                                                       p["calibration_fault"])
     else:
@@ -40,6 +49,12 @@ def design_from_params(p) -> ground_station_store.Design:
                                     p["n_detect"], source, p["stop_early"])
     except ValueError as e:
         raise parameters.ParameterError(f"ground-station design: {e}") from None
+
+
+def is_final_of_run(revolution: int, revs_per_run: int) -> bool:
+    """The verdict of a single run is the decision of its last revolution (0-based
+    revs_per_run - 1; docs/method.md section 4)."""
+    return int(revolution) == int(revs_per_run) - 1
 
 
 def default_db() -> Path:
@@ -61,7 +76,7 @@ class GroundStationNode(Node):
             raise parameters.ParameterError(f"parameter 'db_path': {e}") from None
         self.counts = {"final decisions [count]": 0, "counted [count]": 0,
                        "duplicates ignored [count]": 0, "after completion [count]": 0,
-                       "malformed [count]": 0}
+                       "malformed [count]": 0, "other run length [count]": 0}
         self.published = {system_topics.VERDICT_TOPIC: 0}
         self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_ground_station",
                                    period_s=p["diagnostics_period_s"], stale_after_s=1e9)
@@ -105,6 +120,12 @@ class GroundStationNode(Node):
             self.counts["malformed [count]"] += 1
             self.log.warning(f"malformed final decision of run {msg.run} ignored")
             return
+        if not is_final_of_run(msg.revolution, self.p["revs_per_run"]):
+            self.counts["other run length [count]"] += 1
+            self.log.warning(f"final decision of run {msg.run} at revolution {msg.revolution + 1}: "
+                             f"not a {self.p['revs_per_run']}-revolution run (parameter "
+                             "'revs_per_run'), ignored")
+            return
         was_complete = self.store.verdict().complete
         new, counted = self.store.add_run(sm.time_to_ns(msg.header.stamp), msg.run,
                                           msg.identified_index, msg.identified_name,
@@ -146,7 +167,8 @@ class GroundStationNode(Node):
     def _status(self, v=None):
         v = v or self.store.verdict()
         level = diagnostics.ERROR if v.decision == ground_station_store.DAMAGE else diagnostics.OK
-        if self.counts["malformed [count]"] and level == diagnostics.OK:
+        if (self.counts["malformed [count]"] or self.counts["other run length [count]"]) \
+                and level == diagnostics.OK:
             level = diagnostics.WARN
         text = (f"{v.decision_name.upper()}: {v.detections} of {v.runs_counted} runs detected "
                 f"damage (N={v.design.n_required}, n_D={v.design.n_threshold})"

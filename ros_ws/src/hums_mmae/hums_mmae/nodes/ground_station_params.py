@@ -5,6 +5,7 @@ their defaults, in config/ground_station.params.yaml (checked against ``PARAMS``
 from __future__ import annotations
 
 from hums_runtime.parameters import Param
+from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
 
 NODE_NAME = "hums_ground_station"
 
@@ -19,6 +20,10 @@ PARAMS = (
           "active sensor set and noise; empty = use the p_fa / p_d parameters"),
     Param("calibration_fault", "", "damaged cell of the calibration whose p_d is used; empty = "
           "the smallest p_d of all damaged cells"),
+    Param("revs_per_run", DEFAULT_RUN_REVS, "revolutions of the single runs whose final decisions "
+          "are counted (the MMAE node's revs_per_run); a final decision of another revolution, or "
+          "a calibration file of runs of another length, is refused",
+          lambda v: 1 <= v <= MAX_RUN_REVS, f"1..{MAX_RUN_REVS}"),
     Param("p_fa", 0.05, "single-run false-alarm probability (when no calibration file)",
           lambda v: 0 <= v <= 1, "0..1"),
     Param("p_d", 0.9, "single-run detection probability (when no calibration file)",

@@ -139,6 +139,36 @@ def has_monte_carlo(path) -> bool:
     return isinstance(data, dict) and isinstance(data.get("monte_carlo"), dict)
 
 
+def calibration_run_revs(path) -> int:
+    """The single runs' length in revolutions that a Monte-Carlo result's p_FA / p_D belong to:
+    a `hums calibrate` file's Monte-Carlo figures (monte_carlo.revs_per_run), else the cells'
+    own revs_per_run (study_cell's results; every cell must agree). A file that records none
+    was made before the run length was a parameter: of the paper's runs (DEFAULT_RUN_REVS).
+    Cells of different lengths are a ValueError naming the file."""
+    from hums_truth.acquisition import DEFAULT_RUN_REVS
+
+    data = _read_json(path)
+    if isinstance(data, dict) and isinstance(data.get("monte_carlo"), dict) \
+            and "revs_per_run" in data["monte_carlo"]:
+        return int(data["monte_carlo"]["revs_per_run"])
+    found = set()
+
+    def walk(x):
+        if isinstance(x, dict):
+            if isinstance(x.get("revs_per_run"), int) and ("p_fa" in x or "p_d" in x):
+                found.add(int(x["revs_per_run"]))
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+    walk(data)
+    if len(found) > 1:
+        raise ValueError(f"calibration {path}: cells of runs of {sorted(found)} revolutions: "
+                         "the single-run p_FA / p_D of one run length are needed")
+    return found.pop() if found else DEFAULT_RUN_REVS
+
+
 def read_calibration(path, fault: str = "") -> tuple[float, float, str]:
     """Single-run (p_fa, p_d, description) from a Monte-Carlo result JSON.
 

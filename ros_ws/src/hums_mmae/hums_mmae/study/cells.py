@@ -27,6 +27,7 @@ import json
 import os
 from pathlib import Path
 
+from hums_truth.acquisition import DEFAULT_RUN_REVS, check_run_revs
 from hums_truth.cache import cache_dir, source_hash
 from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import _source_hash
@@ -45,6 +46,9 @@ STUDY_VERSION = 7
 # the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')
 TRUTH_FIELDS = ('truth', 'level', 'severities', 'seed', 'scatter', 'samples_per_rev', 'blade',
                 'truth_model', 'aircraft', 'rotor_overrides')
+# truth settings added later: in a truth's digest only away from their default, so the cells
+# cached before keep their truth runs (the paper's 5-revolution runs their seeds)
+LATER_TRUTH_FIELDS = {'revs': DEFAULT_RUN_REVS}
 # an elastic cell's: its truth's only effect acts on the sensor output (the installed hub-load
 # sensors' errors, hums_truth.elastic.truth.ELASTIC_EFFECTS), so neither the truth model nor
 # the aircraft (whose sensors they are) changes the flight or its noise draws
@@ -73,15 +77,19 @@ class CellSpec:
     # edits of the rotor's data/articulated.yaml for truth and filters alike, ((section, key,
     # value), ...): the rotor-model variants of hums_mmae.study.sensitivity
     rotor_overrides: tuple = ()
+    # the single run's length in revolutions (hums_truth.acquisition; the paper's 5 by default):
+    # part of the key and of the truth runs, so a 5- and a 50-revolution cell never share either
+    revs: int = DEFAULT_RUN_REVS
 
     # fields added after cells were cached: left out of the key (and seed) at their defaults,
     # so the cells of the ideal truth keep their cached results
     _LATER = {'truth_model': 'ideal', 'aircraft': 0, 'measurement_noise_scale': 1.0,
-              'rotor_overrides': ()}
+              'rotor_overrides': (), 'revs': DEFAULT_RUN_REVS}
 
     def __post_init__(self):   # lists from JSON or Dask -> the hashable tuples of the key
         object.__setattr__(self, 'rotor_overrides',
                            tuple(tuple(item) for item in self.rotor_overrides))
+        object.__setattr__(self, 'revs', check_run_revs(self.revs, 'CellSpec.revs'))
 
     def as_dict(self) -> dict:
         out = dataclasses.asdict(self)
@@ -118,6 +126,9 @@ class CellSpec:
 
     def _truth_digest(self, fields) -> str:
         truth = {k: v for k, v in dataclasses.asdict(self).items() if k in fields}
+        for name, default in LATER_TRUTH_FIELDS.items():
+            if getattr(self, name) != default:
+                truth[name] = getattr(self, name)
         if self.severities is not None:
             truth['level'] = None            # the severity set, not the bank level, sets the truth
         return hashlib.sha256(json.dumps(truth, sort_keys=True).encode()).hexdigest()[:20]
@@ -214,7 +225,7 @@ def run_cell(spec_dict: dict, flights=None) -> dict:
         result = elastic_study_cell(spec.truth, runs=spec.runs, seed=spec.truth_seed, tol=spec.tol,
                                     min_runs=spec.min_runs, setup=_elastic_setup(spec),
                                     truth=spec.truth_model, aircraft=spec.aircraft,
-                                    flights=flights)
+                                    flights=flights, revs=spec.revs)
     else:
         setup = spec.bank_setup()
         severity = None
@@ -223,7 +234,7 @@ def run_cell(spec_dict: dict, flights=None) -> dict:
         result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.truth_seed,
                             severity=severity, scatter=spec.scatter, tol=spec.tol,
                             min_runs=spec.min_runs, truth=spec.truth_model, aircraft=spec.aircraft,
-                            flights=flights)
+                            flights=flights, revs=spec.revs)
     result['spec'] = spec.as_dict()
     result['key'] = spec.key
     path = cell_path(spec)

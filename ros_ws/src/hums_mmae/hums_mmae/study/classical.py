@@ -26,6 +26,7 @@ import numpy as np
 from hums_mmae.core.classical import DEFAULT_HARMONICS, DEFAULT_P_FA, ClassicalDetector, complete_runs, mean_rotor_speed
 from hums_mmae.core.errors import ParameterError
 from hums_mmae.core.montecarlo import agresti_coull_se, batch_seed
+from hums_truth.acquisition import DEFAULT_RUN_REVS, check_run_revs
 
 TRAINING_RUNS = 30                  # healthy runs of the detector's fit (hums calibrate's K)
 STUDY_THRESHOLDS = ('chi2', 'leave_one_out', 'held_out')
@@ -50,7 +51,7 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
                          flights=None, training_runs=TRAINING_RUNS, training_seed=None,
                          harmonics=DEFAULT_HARMONICS, window_revs=None, p_fa=DEFAULT_P_FA,
                          threshold='chi2', identification='glrt', shrinkage='auto',
-                         speed_regressor=True, training_sessions=1) -> dict:
+                         speed_regressor=True, training_sessions=1, revs=DEFAULT_RUN_REVS) -> dict:
     """Monte-Carlo cell of the classical detector on study_cell's truth runs (module doc).
 
     threshold: 'chi2' (the design p_FA's chi-square quantile), 'leave_one_out' (over the
@@ -60,13 +61,16 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
     training_runs / S runs, seeds batch_seed(training_seed, s); 1: one call with training_seed
     itself, hums calibrate's flights). The realistic truth draws its governor oscillation phase
     per call and flight condition, so one call's runs share 3 rotor-speed profiles: more
-    sessions show the detector more of the between-flight variation."""
+    sessions show the detector more of the between-flight variation. revs: the single run's
+    length in revolutions (default the paper's 5), the training runs' as well: the synchronous
+    average of a longer run has a smaller spread, so the detector learns from runs of the length
+    it decides."""
     from hums_mmae.core.bank_setup import true_fault
     from hums_mmae.study.calibrated import CALIBRATION_SEED
-    from hums_mmae.study.rigid import N_REVS
     from hums_truth.fidelity import Fidelity, truth_spec
     from hums_truth.rigid.truth import simulate_truth
 
+    revs = check_run_revs(revs)
     if threshold not in STUDY_THRESHOLDS:
         raise ParameterError(f'threshold = {threshold!r}: one of {", ".join(STUDY_THRESHOLDS)}')
     if not (isinstance(training_runs, (int, np.integer)) and training_runs >= 3):
@@ -80,7 +84,7 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
 
     def fly(f, n_runs, run_seed):
         t = time.perf_counter()
-        rec = simulate_truth(params, f, setup.sensors, n_runs=n_runs, n_revs=N_REVS,
+        rec = simulate_truth(params, f, setup.sensors, n_runs=n_runs, n_revs=revs,
                              samples_per_rev=n, seed=run_seed,
                              scatter=scatter, fidelity=fidelity, aircraft=aircraft, flights=flights)
         timing['truth_s'] += time.perf_counter() - t
@@ -172,7 +176,7 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
         'converged': bool(se <= tol), 'seeds': seeds, 'incomplete_runs': incomplete,
         'sensors': setup.sensors.label, 'noise': setup.sensors.noise, 'level': setup.level,
         'true': 'baseline' if fault is None else fault.label(),
-        'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
+        'truth_fidelity': fidelity.label, 'aircraft': int(aircraft), 'revs_per_run': revs,
         'identified_model': names[int(np.argmax(counts))],
         'classical': summary,
         'timing_s': {'models': t_models, 'fit': t_fit, 'truth': timing['truth_s'],

@@ -3,7 +3,7 @@
 Per true crack location, the smallest physical crack (depth ratio a/h on a grid) that an ideal
 matched-filter classifier, knowing every hypothesis's noise-free trimmed hub-load signal, detects
 at p_D >= 0.9 with p_FA <= 0.05 and localises at p_I >= 0.9, with the hub loads' sensor noise
-(1 kN, 1 kN m by default) white over one single run (N_REVS revolutions). The bank cannot do
+(1 kN, 1 kN m by default) white over one single run (DEFAULT_RUN_REVS revolutions, the paper's). The bank cannot do
 better: it also faces the process noise and estimates the states the classifier is given.
 
     detection  Neyman-Pearson test undamaged vs the true crack: p_D = Phi(d - z_{1-p_FA}),
@@ -49,10 +49,11 @@ import numpy as np
 from scipy.stats import norm
 
 from hums_sensors import SensorSet
+from hums_truth.acquisition import DEFAULT_RUN_REVS
 from hums_truth.elastic.hypotheses import reference_output
 from hums_truth.elastic.params import ElasticParams, check_depth_ratio, check_location
 
-from .elastic import N_REVS, ElasticBankSetup, elastic_study_cell
+from .elastic import ElasticBankSetup, elastic_study_cell
 
 STUDY_SAMPLES_PER_REV = 128
 TARGET_PD, TARGET_PFA, TARGET_PI = 0.9, 0.05, 0.9
@@ -93,7 +94,7 @@ def detectability_bound(params_path=None, depth_ratios=DEPTH_RATIOS, locations=N
     filters = tuple(ep.filter_locations)
     sensors = SensorSet.from_names(['hub'], None if hub_noise is None else {'hub': hub_noise})
     sigma = np.asarray(sensors.sigma, float)
-    energy_scale = N_REVS * STUDY_SAMPLES_PER_REV / samples_per_rev   # one rev -> one run
+    energy_scale = DEFAULT_RUN_REVS * STUDY_SAMPLES_PER_REV / samples_per_rev   # one rev -> one run
     modes = ep.filter
     base = reference_output(ep, None, sensors, samples_per_rev, modes)
     rng = np.random.default_rng(seed)
@@ -127,7 +128,7 @@ def detectability_bound(params_path=None, depth_ratios=DEPTH_RATIOS, locations=N
                               'localised': min(loc) if loc else None}
     return {
         'method': 'information bound: ideal matched-filter classifier (module docstring)',
-        'sensors': 'hub', 'sensor_sigma': sigma.tolist(), 'n_revs': N_REVS,
+        'sensors': 'hub', 'sensor_sigma': sigma.tolist(), 'n_revs': DEFAULT_RUN_REVS,
         'samples_per_rev_signature': samples_per_rev, 'samples_per_rev_study': STUDY_SAMPLES_PER_REV,
         'modes': modes, 'crack': 'physical, blade 1, bank hypotheses at the true a/h',
         'targets': {'p_detect': TARGET_PD, 'p_false_alarm': TARGET_PFA, 'p_identify': TARGET_PI},
@@ -265,7 +266,7 @@ class _MapCells:
             sensors = setup.sensors
             base = reference_output(self.ep, None, sensors, STUDY_SAMPLES_PER_REV)
             s = reference_output(self.ep, setup.crack(self.ep, x), sensors, STUDY_SAMPLES_PER_REV) - base
-            self.signals[key] = (s / np.asarray(sensors.sigma, float)).ravel() * np.sqrt(N_REVS)
+            self.signals[key] = (s / np.asarray(sensors.sigma, float)).ravel() * np.sqrt(DEFAULT_RUN_REVS)
         return self.signals[key]
 
     def bound_at(self, a: float, x: float) -> dict:

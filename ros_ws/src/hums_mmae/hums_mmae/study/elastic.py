@@ -31,12 +31,12 @@ from hums_mmae.core.bank import FilterBank
 from hums_mmae.core.bank_setup import discrete_model
 from hums_mmae.core.montecarlo import monte_carlo_cell
 from hums_sensors import SensorSet
+from hums_truth.acquisition import DEFAULT_RUN_REVS, check_run_revs
 from hums_truth.elastic.hypotheses import bank_hypotheses, check_hypothesis_mesh, linear_model
 from hums_truth.elastic.params import Crack, ElasticParams, check_location, check_reduction, crack_name
 from hums_truth.elastic.threads import single_blas_thread
 from hums_truth.elastic.truth import simulate_truth
 
-N_REVS = 5   # a single run (docs/method.md section 4)
 UNDAMAGED = ('none', 'undamaged', 'baseline')
 
 
@@ -113,8 +113,9 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
                        samples_per_rev: int = 128, p_min: float = 5e-4, noise: float | None = None,
                        process_noise_scale: float = 1.0, periodic: str = 'reference',
                        setup: ElasticBankSetup | None = None, truth: str = 'ideal',
-                       aircraft: int = 0, flights=None) -> dict:
-    """Monte-Carlo identification cell of one true crack location (None / 'none' = undamaged).
+                       aircraft: int = 0, flights=None, revs: int = DEFAULT_RUN_REVS) -> dict:
+    """Monte-Carlo identification cell of one true crack location (None / 'none' = undamaged),
+    single runs of `revs` revolutions (default the paper's 5).
 
     truth: the truth's fidelity (hums_truth.fidelity.truth_spec; the elastic truth has only the
     `sensors` effect, hums_truth.elastic.truth.ELASTIC_EFFECTS), aircraft: the seed of its
@@ -129,6 +130,7 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
     """
     from hums_truth.elastic.truth import check_elastic_fidelity
     from hums_truth.fidelity import truth_spec
+    revs = check_run_revs(revs)
     fidelity = truth_spec(truth)     # the sensors' magnitudes of data/articulated.yaml
     check_elastic_fidelity(fidelity)
     location = parse_crack(crack)
@@ -153,7 +155,7 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
 
     def simulate(n_runs, batch_seed):
         t = time.perf_counter()
-        rec = simulate_truth(ep, true_crack, sensors, n_runs=n_runs, n_revs=N_REVS,
+        rec = simulate_truth(ep, true_crack, sensors, n_runs=n_runs, n_revs=revs,
                              samples_per_rev=setup.samples_per_rev, seed=batch_seed,
                              fidelity=fidelity, aircraft=aircraft, flights=flights)
         timing['truth_s'] += time.perf_counter() - t
@@ -164,7 +166,7 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
     t1 = time.perf_counter()
     with single_blas_thread():
         cell = monte_carlo_cell(simulate, bank, true_index, 0, max_runs=runs, batch=min(batch, runs),
-                                n_revs=N_REVS, samples_per_rev=setup.samples_per_rev, tol=tol,
+                                n_revs=revs, samples_per_rev=setup.samples_per_rev, tol=tol,
                                 min_runs=min(min_runs, runs), seed=seed)
     total = time.perf_counter() - t1
     out = cell.to_dict()
@@ -183,7 +185,7 @@ def elastic_study_cell(crack, runs: int = 150, seed: int = 0, *, batch: int = 50
         'counts': dict(zip(names, cell.identified_counts.tolist())),
         'mean_fitness': dict(zip(names, cell.mean_q.tolist())),
         'periodic_output': setup.periodic,
-        'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
+        'truth_fidelity': fidelity.label, 'aircraft': int(aircraft), 'revs_per_run': revs,
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],
                      'bank_and_decisions': total - timing['truth_s'], 'cell_total': total},
     })

@@ -37,12 +37,12 @@ import numpy as np
 
 from hums_mmae.core.bank_setup import BankSetup
 from hums_sensors import SensorSet
+from hums_truth.acquisition import DEFAULT_RUN_REVS
 from hums_truth.fidelity import truth_spec
 from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import bank_hypotheses, hypothesis_name, linear_model
 from hums_truth.rigid.truth import simulate_truth
 
-N_REVS = 5
 SEPARABILITY_RUNS = 30        # K healthy runs per truth for the disturbance covariance C
 SEPARABILITY_HARMONICS = 2    # features: mean, 1/rev and 2/rev per channel (core/classical.py)
 
@@ -53,7 +53,7 @@ def separability(params, sensors, fidelity, signatures: dict, *, aircraft=0,
     run-to-run disturbance of a truth, learnt from `runs` healthy runs flown with their process
     and sensor noise (module docstring). Returns {'d_prime': {name: d'}, 'shrinkage': lambda}."""
     from hums_mmae.core.classical import ClassicalDetector
-    rec = simulate_truth(params, None, sensors, n_runs=runs, n_revs=N_REVS,
+    rec = simulate_truth(params, None, sensors, n_runs=runs, n_revs=DEFAULT_RUN_REVS,
                          samples_per_rev=samples_per_rev, seed=seed, fidelity=fidelity,
                          aircraft=aircraft)
     detector = ClassicalDetector(signatures, samples_per_rev, channels=sensors.channels,
@@ -71,7 +71,7 @@ def model_mismatch(sensor_names: str, truth: str, *, aircraft=0, runs=4, out='ou
     fidelity = truth_spec(truth, params_path)
     hyps = bank_hypotheses(None, CASE3_SEVERITY)
     y0 = {hypothesis_name(f): linear_model(params, f, sensors, samples_per_rev).y_trim for f in hyps}
-    rec = simulate_truth(params, None, sensors, n_runs=runs, n_revs=N_REVS,
+    rec = simulate_truth(params, None, sensors, n_runs=runs, n_revs=DEFAULT_RUN_REVS,
                          samples_per_rev=samples_per_rev, seed=seed, process_noise=False,
                          fidelity=fidelity, aircraft=aircraft)
     sigma = sensors.sigma

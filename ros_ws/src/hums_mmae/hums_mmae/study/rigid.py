@@ -14,9 +14,8 @@ from hums_mmae.core.bank_setup import BankSetup, true_fault
 from hums_mmae.core.decisions import fitness_per_revolution, single_run_decision
 from hums_mmae.core.montecarlo import monte_carlo_cell
 from hums_sensors import SensorSet
+from hums_truth.acquisition import DEFAULT_RUN_REVS, check_run_revs
 from hums_truth.rigid.truth import simulate_truth
-
-N_REVS = 5   # a single run (docs/method.md section 4)
 
 
 def sensor_set(names, noise: float | None) -> SensorSet:
@@ -30,22 +29,24 @@ def sensor_set(names, noise: float | None) -> SensorSet:
 
 
 def single_run(setup: BankSetup, fault_name: str, level=None, severity=None, seed=0, blade=0,
-               scatter=0.0, truth='ideal', aircraft=0) -> dict:
-    """One single run: truth, bank, per-revolution fitness and the verdict."""
+               scatter=0.0, truth='ideal', aircraft=0, revs=DEFAULT_RUN_REVS) -> dict:
+    """One single run of `revs` revolutions: truth, bank, per-revolution fitness and the
+    verdict (E10, E11 over the last revolution)."""
     from hums_truth.fidelity import truth_spec
+    revs = check_run_revs(revs)
     params = setup.params()
     fidelity = truth_spec(truth, setup.params_path)
     if severity is None and setup.severities is not None and fault_name not in (None, 'none'):
         severity = setup.severities[fault_name]
     fault = true_fault(fault_name, level if level is not None else setup.level, severity, blade)
     bank = setup.bank()
-    rec = simulate_truth(params, fault, setup.sensors, n_runs=1, n_revs=N_REVS,
+    rec = simulate_truth(params, fault, setup.sensors, n_runs=1, n_revs=revs,
                          samples_per_rev=setup.samples_per_rev, seed=seed, scatter=scatter,
                          fidelity=fidelity, aircraft=aircraft)
     bank.reset(1)
     hist = bank.run(rec.z, u=setup.inputs_from_record(rec, params))
     q = fitness_per_revolution(hist.prob, setup.samples_per_rev)[0]
-    decision = single_run_decision(hist.prob, setup.samples_per_rev)
+    decision = single_run_decision(hist.prob, setup.samples_per_rev, revolution=revs)
     names = setup.names
     true_name = 'baseline' if fault is None else fault.name
     identified = names[int(decision.identified[0])]
@@ -58,7 +59,7 @@ def single_run(setup: BankSetup, fault_name: str, level=None, severity=None, see
         'rejected_samples': int((hist.rejected != 0).sum()),
         'time_s': rec.t_s.tolist(), 'prob': hist.prob[0].tolist(),
         'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
-        'calibration': setup.calibration_path,
+        'calibration': setup.calibration_path, 'revs_per_run': revs,
     }
 
 
@@ -74,9 +75,10 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
                                   gridspec_kw={'height_ratios': [3, 1.4]})
     for j, name in enumerate(result['names']):
         ax.plot(revs, prob[:, j], lw=1.4, label=name)
-    for r in range(1, N_REVS):
+    n_revs = len(result['fitness_per_revolution'])
+    for r in range(1, n_revs):
         ax.axvline(r, color='0.6', lw=0.7, ls=':')
-    ax.axvspan(N_REVS - 1, N_REVS, color='0.9', zorder=0, label='inspection interval $t_d$')
+    ax.axvspan(n_revs - 1, n_revs, color='0.9', zorder=0, label='inspection interval $t_d$')
     ax.set_ylabel('hypothesis probability $p_j$')
     ax.set_ylim(-0.02, 1.02)
     ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0))
@@ -101,14 +103,18 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
 
 def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50, tol=0.03,
                min_runs=50, severity=None, scatter=0.0, truth='ideal', aircraft=0,
-               flights=None) -> dict:
+               flights=None, revs=DEFAULT_RUN_REVS) -> dict:
     """Monte-Carlo cell (docs/method.md section 5) with timing of its parts.
+
+    revs: the single run's length in revolutions (default the paper's 5); the verdict is the
+    decision of its last revolution (E10, E11).
 
     truth: the truth's fidelity (hums_truth.fidelity.truth_spec: ideal, realistic or effect
     names, or a Fidelity), aircraft: the as-built aircraft's seed. flights: a
     hums_truth.flights.FlightCache shared with the other cells flying the same truth runs (the
     same seed and truth): each batch is integrated once for all of them."""
     from hums_truth.fidelity import Fidelity, truth_spec
+    revs = check_run_revs(revs)
     params = setup.params()
     fidelity = truth if isinstance(truth, Fidelity) else truth_spec(truth, setup.params_path)
     fault = true_fault(fault_name, setup.level if severity is None else None, severity)
@@ -119,7 +125,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
 
     def simulate(n_runs, batch_seed):
         t = time.perf_counter()
-        rec = simulate_truth(params, fault, setup.sensors, n_runs=n_runs, n_revs=N_REVS,
+        rec = simulate_truth(params, fault, setup.sensors, n_runs=n_runs, n_revs=revs,
                              samples_per_rev=setup.samples_per_rev, seed=batch_seed, scatter=scatter,
                              fidelity=fidelity, aircraft=aircraft, flights=flights)
         timing['truth_s'] += time.perf_counter() - t
@@ -131,7 +137,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     true_index = names.index('baseline' if fault is None else fault.name)
     t1 = time.perf_counter()
     cell = monte_carlo_cell(simulate, bank, true_index, 0, max_runs=runs, batch=min(batch, runs),
-                            n_revs=N_REVS, samples_per_rev=setup.samples_per_rev, tol=tol,
+                            n_revs=revs, samples_per_rev=setup.samples_per_rev, tol=tol,
                             min_runs=min(min_runs, runs), seed=seed)
     total = time.perf_counter() - t1
     out = cell.to_dict()
@@ -142,7 +148,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
         'process_noise_scale': setup.process_noise_scale,
         'measurement_noise_scale': setup.measurement_noise_scale,
         'calibration': setup.calibration_path,
-        'known_inputs': setup.known_inputs,
+        'known_inputs': setup.known_inputs, 'revs_per_run': revs,
         'identified_model': names[int(np.argmax(cell.identified_counts))],
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],
                      'bank_and_decisions': total - timing['truth_s'], 'cell_total': total},

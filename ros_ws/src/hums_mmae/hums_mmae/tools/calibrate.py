@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from hums_mmae.core.calibration import CalibrationError, calibrate
+from hums_truth.acquisition import DEFAULT_RUN_REVS
 
 
 def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str) -> tuple[np.ndarray, dict]:
@@ -64,7 +65,8 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str) -> tuple[np.ndarra
     return (np.stack(complete) if complete else np.empty((0, n * revs_per_run, m))), prov
 
 
-def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int, revs_per_run: int = 5,
+def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int,
+                   revs_per_run: int = DEFAULT_RUN_REVS,
                    with_inputs: bool = False):
     """(runs, samples, m) healthy simulated runs of an aircraft and their provenance; with
     with_inputs, (z, u, provenance) with u their tacho-measured known inputs (E16, None for a
@@ -75,7 +77,8 @@ def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int, revs_pe
                          aircraft=aircraft)
     provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
                    'fidelity': fidelity.as_dict() if not fidelity.ideal else None,
-                   'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs)}
+                   'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs),
+                   'revs_per_run': int(revs_per_run)}
     if with_inputs:
         return rec.z, setup.inputs_from_record(rec), provenance
     return rec.z, provenance
@@ -99,7 +102,7 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
 
 
 def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: int, runs: int,
-                      seed: int, harmonics, min_runs: int, revs_per_run: int = 5,
+                      seed: int, harmonics, min_runs: int, revs_per_run: int = DEFAULT_RUN_REVS,
                       fit_noise: bool = True):
     """The Calibration of `hums calibrate` (not written: the caller writes it)."""
     from hums_mmae.core.bank_setup import rotor_params_hash
@@ -129,17 +132,20 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
             parts.append(z_bag)
             bags.append(prov)
         z = np.concatenate(parts)
-        provenance = {'source': 'recorded', 'bags': bags}
+        provenance = {'source': 'recorded', 'bags': bags, 'revs_per_run': int(revs_per_run)}
     if z.shape[0] < min_runs:
         raise CalibrationError(f'{z.shape[0]} complete healthy runs, at least {min_runs} needed '
                                '(--min-runs)')
     return calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise, u)
 
 
-def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int, seed: int):
+def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int, seed: int,
+                        revs_per_run: int = DEFAULT_RUN_REVS):
     """The single-run p_FA / p_D of the calibrated bank on the truth it was calibrated on
-    (undamaged and every damaged hypothesis, `runs` runs each): the ground station's design
-    figures (docs/calibration.md). Returns the calibration with them."""
+    (undamaged and every damaged hypothesis, `runs` runs each of `revs_per_run` revolutions,
+    the calibration runs' length): the ground station's design figures (docs/calibration.md;
+    the ground station checks their run length against its own). Returns the calibration with
+    them."""
     import dataclasses
 
     from hums_mmae.study.rigid import study_cell
@@ -152,13 +158,16 @@ def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int
             fault = 'none' if name == 'baseline' else name
             severity = None if fault == 'none' or setup.severities is None else setup.severities[fault]
             r = study_cell(calibrated, fault, runs=runs, seed=seed + 7, severity=severity,
-                           min_runs=runs, truth=truth, aircraft=aircraft)
+                           min_runs=runs, truth=truth, aircraft=aircraft, revs=revs_per_run)
             cells[fault] = {k: r[k] for k in ('names', 'true_index', 'n_runs', 'p_fa', 'p_d',
-                                              'p_i', 'identified_counts') if k in r}
+                                              'p_i', 'identified_counts', 'revs_per_run')
+                            if k in r}
     finally:
         tmp.unlink(missing_ok=True)
-    desc = f'truth {truth}, aircraft {aircraft}, {runs} runs per cell'
-    return dataclasses.replace(cal, monte_carlo={'description': desc, 'cells': cells})
+    desc = (f'truth {truth}, aircraft {aircraft}, {runs} runs per cell of {revs_per_run} '
+            'revolutions')
+    return dataclasses.replace(cal, monte_carlo={'description': desc, 'cells': cells,
+                                                 'revs_per_run': int(revs_per_run)})
 
 
 def write_calibration(cal, out) -> Path:

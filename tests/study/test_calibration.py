@@ -126,7 +126,7 @@ def test_calibration_file_records_its_provenance(ideal_calibration):
     assert (p['source'], p['truth_fidelity'], p['aircraft'], p['seed'], p['runs']) == \
         ('simulated', 'ideal', 0, 321, 10)
     assert back.channels == tuple(sensor_set('hub', None).channels)
-    assert back.samples_per_rev == N and back.harmonics == 8 and back.version == 1
+    assert back.samples_per_rev == N and back.harmonics == 8 and back.version == 2
 
 
 def test_fly_calibration_feeds_the_bank_and_the_ground_station(ideal_calibration, tmp_path):

@@ -29,9 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hums_mmae.core import gust as gusts
 from hums_mmae.core import tacho
 from hums_mmae.core.bank import FilterBank
-from hums_mmae.core.calibration import Calibration, CalibrationMismatchError
+from hums_mmae.core.calibration import Calibration, CalibrationMismatchError, CalibrationSet
 from hums_mmae.core.errors import ParameterError
 from hums_mmae.core.model import DiscreteModel
 from hums_sensors import SensorSet
@@ -40,6 +41,7 @@ from hums_truth.rigid.faults import FAULT_NAMES, Fault
 from hums_truth.rigid.hypotheses import (
     bank_hypotheses,
     hypothesis_name,
+    inflow_input_matrices,
     linear_model,
     rotor_speed_input_matrices,
 )
@@ -48,9 +50,12 @@ KNOWN_INPUTS = ('none', 'rotor_speed')
 
 
 def discrete_model(lin, process_noise_scale: float = 1.0,
-                   measurement_noise_scale: float = 1.0, speed_inputs=None) -> DiscreteModel:
+                   measurement_noise_scale: float = 1.0, speed_inputs=None,
+                   gust_inputs=None, gust_shaping=None) -> DiscreteModel:
     """hums_mmae.DiscreteModel of one linearized hypothesis (see module docstring);
-    speed_inputs: its rotor-speed input matrices (b, d) (E16), or None."""
+    speed_inputs: its rotor-speed input matrices (b, d) (E16), or None; gust_inputs: its
+    inflow input matrices (b, d) (E17) and gust_shaping the gust's shaping filter (E18, core/
+    gust.py) that augments it, or None."""
     for name, value in (('process_noise_scale', process_noise_scale),
                         ('measurement_noise_scale', measurement_noise_scale)):
         if not (np.isfinite(value) and value > 0):
@@ -64,9 +69,12 @@ def discrete_model(lin, process_noise_scale: float = 1.0,
     n_ph, n = lin.phi.shape[:2]
     inputs = {} if speed_inputs is None else {
         'inputs': tacho.INPUT_NAMES, 'b': speed_inputs[0], 'd': speed_inputs[1]}
-    return DiscreteModel(name=lin.name, channels=tuple(lin.channels), phi=lin.phi,
-                         c=np.zeros((n_ph, n)), qd=qd, h=lin.h, y0=lin.y_trim, r=r, s=s,
-                         x0=np.zeros(n), p0=qd.sum(axis=0) + 1e-12 * np.eye(n), **inputs)
+    model = DiscreteModel(name=lin.name, channels=tuple(lin.channels), phi=lin.phi,
+                          c=np.zeros((n_ph, n)), qd=qd, h=lin.h, y0=lin.y_trim, r=r, s=s,
+                          x0=np.zeros(n), p0=qd.sum(axis=0) + 1e-12 * np.eye(n), **inputs)
+    if gust_shaping is None:
+        return model
+    return gusts.augment(model, gust_inputs[0], gust_inputs[1], gust_shaping)
 
 
 @dataclass(frozen=True)
@@ -91,10 +99,27 @@ class BankSetup:
     # where the speed and its rate come from (core/tacho.py): the 1/rev pulses, or the
     # phase-locked sample clock (N per revolution: far less lag at the governor's frequency)
     speed_source: str = 'sample_clock'
+    # the flight regime whose baseline the bank uses, of a calibration file of several regimes
+    # (core/regimes.py); None: the file's only one. A file of several regimes without a regime
+    # is refused: which baseline is right depends on the run's flight state (select_regime)
+    regime: str | None = None
+    # E18: 'dryden' = every filter is augmented with the gust's shaping states, of intensity
+    # gust_sigma_w [m/s] and scale gust_length_m [m] (both given, or both learnt by the
+    # calibration: None takes the calibration's); 'none' = gusts are white held loads
+    gust_model: str = 'none'
+    gust_sigma_w: float | None = None
+    gust_length_m: float | None = None
 
     def __post_init__(self):
         if self.known_inputs not in KNOWN_INPUTS:
             raise ParameterError(f'known_inputs {self.known_inputs!r}: use one of {KNOWN_INPUTS}')
+        if self.gust_model not in gusts.GUST_MODELS:
+            raise ParameterError(f'gust_model {self.gust_model!r}: use one of {gusts.GUST_MODELS}')
+        if (self.gust_sigma_w is None) != (self.gust_length_m is None):
+            raise ParameterError('gust_sigma_w and gust_length_m are given together (or both '
+                                 'learnt by the calibration)')
+        if self.gust_sigma_w is not None:
+            gusts.GustModel(self.gust_sigma_w, self.gust_length_m)    # range check
         if self.speed_source not in tacho.SPEED_SOURCES:
             raise ParameterError(f'speed_source {self.speed_source!r}: use one of '
                                  f'{tacho.SPEED_SOURCES}')
@@ -134,12 +159,63 @@ class BankSetup:
                                             self.speed_source, self.samples_per_rev)
                          for p, t in zip(pulses_ns, samples_ns)])
 
-    def calibration(self, params=None) -> Calibration | None:
-        """The calibration of `calibration_path`, checked against this bank (None without one);
-        CalibrationMismatchError names what differs."""
+    def calibration_set(self, params=None) -> CalibrationSet | None:
+        """Every regime's calibration of `calibration_path`, checked against this bank (None
+        without one); CalibrationMismatchError names what differs."""
         if not self.calibration_path:
             return None
-        cal = Calibration.load(self.calibration_path)
+        cal_set = CalibrationSet.load(self.calibration_path)
+        self._check_calibration(cal_set.calibrations[0], params)
+        return cal_set
+
+    def select_regime(self, state, params=None):
+        """(the set-up of the regime of a measured flight state, or None, RegimeSelection): the
+        bank a run in that flight state is to be filtered with (core/regimes.py). Without a
+        calibration, or with a file of one regime for every flight state, the set-up itself."""
+        from hums_mmae.core.regimes import EVERY_FLIGHT_STATE, RegimeSelection
+        cal_set = self.calibration_set(params)
+        if cal_set is None:
+            return self, RegimeSelection(0, EVERY_FLIGHT_STATE)
+        cal, sel = cal_set.select(state)
+        if cal is None:
+            return None, sel
+        if len(cal_set.calibrations) == 1:
+            return self, sel
+        return dataclasses.replace(self, regime=cal.regime.name), sel
+
+    def inputs_from_stamps(self, pulses_ns, samples_ns, params=None):
+        """u (runs, samples, 2) of a flight as the MMAE node computes it (E16, nodes/align.py
+        KnownInputs): from every tacho pulse the flight published (P,) and each run's sample
+        stamps (runs, samples), integer ns. Unlike ``inputs_from_record`` the history is the
+        flight's own: nothing before its first pulse (u NaN over its first revolution) and,
+        before run r, the flight's earlier runs, not run r's own pre-run history. None without
+        known inputs."""
+        if self.known_inputs == 'none':
+            return None
+        design = (self.params() if params is None else params).rotor_speed
+        pulses = np.asarray(pulses_ns, dtype=np.int64)
+        return np.stack([tacho.tacho_inputs(pulses, t, design, self.regime_time_constant_s,
+                                            self.speed_source, self.samples_per_rev)
+                         for t in np.asarray(samples_ns, dtype=np.int64)])
+
+    def calibration(self, params=None) -> Calibration | None:
+        """The calibration of `calibration_path` (its `regime`'s, of a file of several), checked
+        against this bank (None without one); CalibrationMismatchError names what differs."""
+        if not self.calibration_path:
+            return None
+        cal_set = CalibrationSet.load(self.calibration_path)
+        if self.regime is not None:
+            cal = cal_set.for_regime(self.regime)
+        elif len(cal_set.calibrations) == 1:
+            cal = cal_set.calibrations[0]
+        else:
+            raise CalibrationMismatchError(
+                f'calibration {self.calibration_path} holds {len(cal_set.calibrations)} flight '
+                f'regimes ({", ".join(cal_set.regime_names)}): a bank is for one regime '
+                '(BankSetup regime), selected from the run\'s flight state')
+        return self._check_calibration(cal, params)
+
+    def _check_calibration(self, cal: Calibration, params=None) -> Calibration:
         cal.check_matches(self.sensors.channels, self.sensors.sigma, self.samples_per_rev,
                           rotor_params_hash(self.params() if params is None else params),
                           source=f'calibration {self.calibration_path}')
@@ -158,24 +234,68 @@ class BankSetup:
         return (self.process_noise_scale * cal.process_noise_scale,
                 self.measurement_noise_scale * cal.measurement_noise_scale)
 
+    def gust(self, cal: Calibration | None = None) -> gusts.GustModel | None:
+        """The filters' gust (E18): the set-up's own, else the calibration's; None without."""
+        if self.gust_model == 'none':
+            return None
+        if self.gust_sigma_w is not None:
+            return gusts.GustModel(self.gust_sigma_w, self.gust_length_m)
+        learnt = None if cal is None else getattr(cal, 'gust', None)
+        if learnt is None:
+            raise ParameterError(
+                "gust_model 'dryden' needs the gust's intensity and scale: a calibration that "
+                "learnt them (hums calibrate with --gust-model dryden) or gust_sigma_w and "
+                'gust_length_m')
+        return gusts.GustModel.from_dict(learnt)
+
+    def gust_shaping(self, gust: gusts.GustModel | None, params=None):
+        """The gust's discrete shaping filter at this bank's sample interval (E18), or None."""
+        if gust is None:
+            return None
+        params = self.params() if params is None else params
+        return gusts.shaping(gust, params.flight_speed, params.radius, params.tip_speed,
+                             2.0 * np.pi / (params.rotor_speed * self.samples_per_rev))
+
+    def gust_inputs(self, params=None):
+        """Per hypothesis its gust inflow input matrices (b, d) (E17), or Nones without."""
+        if self.gust_model == 'none':
+            return [None] * len(self.hypotheses())
+        params = self.params() if params is None else params
+        return [inflow_input_matrices(params, f, self.sensors, self.samples_per_rev)
+                for f in self.hypotheses()]
+
     def models(self):
         params = self.params()
         cal = self.calibration(params)
         q_scale, r_scale = self.noise_scales(cal)
         lins = self.linear_models(params)
-        models = [discrete_model(lin, q_scale, r_scale, speed)
-                  for lin, speed in zip(lins, self.speed_inputs(params))]
+        shaping = self.gust_shaping(self.gust(cal), params)
+        models = [discrete_model(lin, q_scale, r_scale, speed, gust_in, shaping)
+                  for lin, speed, gust_in in zip(lins, self.speed_inputs(params),
+                                                 self.gust_inputs(params))]
         if cal is None:
             return models
         y_nominal = models[0].y0          # hypothesis 0 is the baseline (bank_hypotheses)
         return [dataclasses.replace(m, y0=cal.calibrated_y0(m.y0, y_nominal)) for m in models]
 
     def baseline_model_factory(self, params=None):
-        """(nominal baseline model, model_for(q, r)): what core.calibration.calibrate needs."""
+        """(nominal baseline model, model_for(q, r)): what core.calibration.calibrate needs.
+        With gust states whose intensity and scale the calibration is to learn, model_for also
+        takes the gust: model_for(q, r, gust) (gust a core.gust.GustModel)."""
+        params = self.params() if params is None else params
         lin, speed = self.linear_models(params)[0], self.speed_inputs(params)[0]
-        return (discrete_model(lin, self.process_noise_scale, self.measurement_noise_scale, speed),
-                lambda q, r: discrete_model(lin, self.process_noise_scale * q,
-                                            self.measurement_noise_scale * r, speed))
+        gust_in = self.gust_inputs(params)[0]
+        fixed = None if self.gust_model == 'none' or self.gust_sigma_w is None else self.gust()
+
+        def model_for(q, r, gust=None):
+            gust = fixed if gust is None else gust
+            return discrete_model(lin, self.process_noise_scale * q,
+                                  self.measurement_noise_scale * r, speed, gust_in,
+                                  self.gust_shaping(gust, params))
+
+        # the nominal model's y0 is y*_0 whatever its gust: the gust states change no output mean
+        return discrete_model(lin, self.process_noise_scale, self.measurement_noise_scale,
+                              speed), model_for
 
     def bank(self, gains: str = 'periodic') -> FilterBank:
         return FilterBank(self.models(), p_min=self.p_min, gains=gains)

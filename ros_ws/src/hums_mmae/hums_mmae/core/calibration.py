@@ -34,8 +34,13 @@ import numpy as np
 
 from hums_mmae.core.bank import FilterBank
 from hums_mmae.core.errors import ConvergenceError, DimensionError, ParameterError
+from hums_mmae.core.regimes import EVERY_FLIGHT_STATE, Regime, RegimeError, check_regimes, select_regime
 
-CALIBRATION_VERSION = 1
+# Version 2: a file holds one baseline per flight regime (`regimes`, core/regimes.py); version 1
+# (one baseline for every flight state, e.g. the shipped demo calibration) is still read, as a
+# file of one regime that matches every flight state.
+CALIBRATION_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 # Harmonics of the rotor speed kept in the correction (aircraft - model): 0..H per rev. Chosen
 # from the signal content (docs/calibration.md "Choice of H", measured on the realistic truth,
 # aircraft 0 and 1, noise-free 3-run averages): 0-2/rev carry 97.9-99.7 % of the correction's
@@ -85,69 +90,34 @@ class Calibration:
     provenance: dict             # source (bags or simulated seeds), runs used, time
     version: int = CALIBRATION_VERSION
     monte_carlo: dict | None = None   # optional: single-run cells of the calibrated bank
+    # the bin of the measured flight state this baseline was learnt in (core/regimes.py);
+    # EVERY_FLIGHT_STATE: one baseline for every flight (a version-1 file)
+    regime: Regime = EVERY_FLIGHT_STATE
 
     # ------------------------------------------------------------------ file
     def to_dict(self) -> dict:
-        return {'format': 'hums-calibration', 'version': self.version,
-                'channels': list(self.channels), 'sensors': list(self.sensors),
-                'sensor_sigma': self.sensor_sigma.tolist(),
-                'samples_per_rev': self.samples_per_rev,
-                'rotor_params_hash': self.rotor_params_hash,
-                'harmonics': self.harmonics,
-                'process_noise_scale': self.process_noise_scale,
-                'measurement_noise_scale': self.measurement_noise_scale,
-                'whiteness': self.whiteness, 'outliers': list(self.outliers),
-                'outlier_distance': self.outlier_distance, 'provenance': self.provenance,
-                'baseline': self.baseline.tolist(), 'baseline_se': self.baseline_se.tolist(),
-                'nominal_baseline': self.nominal_baseline.tolist(),
-                'monte_carlo': self.monte_carlo}
+        """The version-2 file of this one regime (CalibrationSet.to_dict)."""
+        return CalibrationSet((self,)).to_dict()
 
     def save(self, path) -> Path:
         """Write atomically (a temporary file renamed), so a failed write leaves nothing."""
-        path = Path(path)
-        tmp = path.with_name(path.name + '.tmp')
-        tmp.write_text(json.dumps(self.to_dict(), indent=1))
-        tmp.replace(path)
-        return path
+        return CalibrationSet((self,)).save(path)
 
     @classmethod
     def from_dict(cls, doc: dict, source: str = 'calibration') -> Calibration:
-        if not isinstance(doc, dict) or doc.get('format') != 'hums-calibration':
-            raise CalibrationMismatchError(f'{source}: not a hums calibration file')
-        if doc.get('version') != CALIBRATION_VERSION:
+        """The calibration of a file of one regime; a file of several regimes is refused (its
+        baseline depends on the run's flight state: CalibrationSet, BankSetup(regime=...))."""
+        cal_set = CalibrationSet.from_dict(doc, source)
+        if len(cal_set.calibrations) != 1:
             raise CalibrationMismatchError(
-                f'{source}: calibration version {doc.get("version")!r}, this code reads version '
-                f'{CALIBRATION_VERSION}: regenerate it with `hums calibrate`')
-        try:
-            n, channels = int(doc['samples_per_rev']), tuple(doc['channels'])
-            arrays = {k: np.asarray(doc[k], dtype=float)
-                      for k in ('baseline', 'baseline_se', 'nominal_baseline')}
-            for k, a in arrays.items():
-                if a.shape != (n, len(channels)) or not np.all(np.isfinite(a)):
-                    raise CalibrationMismatchError(
-                        f'{source}: {k} has shape {a.shape}, expected ({n}, {len(channels)}) finite')
-            return cls(channels=channels, sensors=tuple(doc['sensors']),
-                       sensor_sigma=np.asarray(doc['sensor_sigma'], dtype=float),
-                       samples_per_rev=n, rotor_params_hash=str(doc['rotor_params_hash']),
-                       harmonics=doc['harmonics'],
-                       process_noise_scale=float(doc['process_noise_scale']),
-                       measurement_noise_scale=float(doc['measurement_noise_scale']),
-                       whiteness=doc['whiteness'], outliers=list(doc['outliers']),
-                       outlier_distance=doc['outlier_distance'], provenance=doc['provenance'],
-                       monte_carlo=doc.get('monte_carlo'), **arrays)
-        except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, CalibrationMismatchError):
-                raise
-            raise CalibrationMismatchError(f'{source}: malformed calibration ({exc!r})') from None
+                f'{source} holds {len(cal_set.calibrations)} flight regimes '
+                f'({", ".join(cal_set.regime_names)}): a run\'s baseline is its regime\'s; '
+                'name the regime (BankSetup regime) or select it from the flight state')
+        return cal_set.calibrations[0]
 
     @classmethod
     def load(cls, path) -> Calibration:
-        path = Path(path)
-        try:
-            doc = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise CalibrationMismatchError(f'calibration {path}: cannot be read ({exc})') from None
-        return cls.from_dict(doc, str(path))
+        return cls.from_dict(_read_json(path), str(path))
 
     # ------------------------------------------------------------------ use
     def check_matches(self, channels, sensor_sigma, samples_per_rev: int,
@@ -187,6 +157,148 @@ class Calibration:
                     ((self.baseline - self.nominal_baseline) / self.sensor_sigma) ** 2))),
                 'baseline_se_rms_over_sigma': float(np.sqrt(np.mean(
                     (self.baseline_se / self.sensor_sigma) ** 2)))}
+
+
+# ---------------------------------------------------------------------------------- file of regimes
+_REGIME_KEYS = ('harmonics', 'process_noise_scale', 'measurement_noise_scale', 'whiteness',
+                'outliers', 'outlier_distance', 'provenance', 'monte_carlo')
+_BANK_KEYS = ('channels', 'sensors', 'sensor_sigma', 'samples_per_rev', 'rotor_params_hash')
+
+
+def _read_json(path) -> dict:
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise CalibrationMismatchError(f'calibration {path}: cannot be read ({exc})') from None
+
+
+def _one_regime(bank: dict, entry: dict, source: str, version: int) -> Calibration:
+    """A Calibration from the bank's fields of a file and one regime's entry."""
+    n, channels = int(bank['samples_per_rev']), tuple(bank['channels'])
+    arrays = {k: np.asarray(entry[k] if k in entry else bank[k], dtype=float)
+              for k in ('baseline', 'baseline_se', 'nominal_baseline')}
+    for k, a in arrays.items():
+        if a.shape != (n, len(channels)) or not np.all(np.isfinite(a)):
+            raise CalibrationMismatchError(
+                f'{source}: {k} has shape {a.shape}, expected ({n}, {len(channels)}) finite')
+    return Calibration(channels=channels, sensors=tuple(bank['sensors']),
+                       sensor_sigma=np.asarray(bank['sensor_sigma'], dtype=float),
+                       samples_per_rev=n, rotor_params_hash=str(bank['rotor_params_hash']),
+                       harmonics=entry['harmonics'],
+                       process_noise_scale=float(entry['process_noise_scale']),
+                       measurement_noise_scale=float(entry['measurement_noise_scale']),
+                       whiteness=entry['whiteness'], outliers=list(entry['outliers']),
+                       outlier_distance=entry['outlier_distance'], provenance=entry['provenance'],
+                       monte_carlo=entry.get('monte_carlo'), version=version,
+                       regime=Regime.from_dict(entry.get('regime')), **arrays)
+
+
+@dataclasses.dataclass(frozen=True)
+class CalibrationSet:
+    """One calibration file: a baseline (a Calibration) per flight regime, all for one bank.
+
+    Version 2 of the file: the bank's fields (channels, sensors, sigma, N, rotor hash, nominal
+    y*_0) once, then `regimes`, one entry per regime (its bin, baseline, noise scales, whiteness,
+    outliers, provenance, Monte-Carlo figures). A version-1 file is one regime that matches
+    every flight state."""
+
+    calibrations: tuple
+
+    def __post_init__(self):
+        cals = tuple(self.calibrations)
+        object.__setattr__(self, 'calibrations', cals)
+        try:
+            check_regimes([c.regime for c in cals])
+        except RegimeError as exc:
+            raise CalibrationMismatchError(f'calibration regimes: {exc}') from None
+        first = cals[0]
+        for c in cals[1:]:
+            if (c.channels != first.channels or c.sensors != first.sensors
+                    or c.samples_per_rev != first.samples_per_rev
+                    or c.rotor_params_hash != first.rotor_params_hash
+                    or not np.array_equal(c.sensor_sigma, first.sensor_sigma)
+                    or not np.array_equal(c.nominal_baseline, first.nominal_baseline)):
+                raise CalibrationMismatchError(
+                    f'calibration regimes {first.regime.name} and {c.regime.name} are for '
+                    'different banks: one file holds the regimes of one bank')
+
+    @property
+    def regimes(self) -> tuple:
+        return tuple(c.regime for c in self.calibrations)
+
+    @property
+    def regime_names(self) -> tuple:
+        return tuple(r.name for r in self.regimes)
+
+    def for_regime(self, name: str) -> Calibration:
+        for c in self.calibrations:
+            if c.regime.name == name:
+                return c
+        raise CalibrationMismatchError(f'calibration has no regime {name!r}; its regimes: '
+                                       f'{", ".join(self.regime_names)}')
+
+    def select(self, state):
+        """(the regime's Calibration or None, RegimeSelection with the reason when none)."""
+        sel = select_regime(self.regimes, state)
+        return (self.calibrations[sel.index] if sel.found else None), sel
+
+    def check_matches(self, *args, **kwargs) -> None:
+        self.calibrations[0].check_matches(*args, **kwargs)
+
+    def to_dict(self) -> dict:
+        first = self.calibrations[0]
+        return {'format': 'hums-calibration', 'version': CALIBRATION_VERSION,
+                'channels': list(first.channels), 'sensors': list(first.sensors),
+                'sensor_sigma': first.sensor_sigma.tolist(),
+                'samples_per_rev': first.samples_per_rev,
+                'rotor_params_hash': first.rotor_params_hash,
+                'nominal_baseline': first.nominal_baseline.tolist(),
+                'regimes': [{'regime': c.regime.to_dict(),
+                             **{k: getattr(c, k) for k in _REGIME_KEYS},
+                             'outliers': list(c.outliers),
+                             'baseline': c.baseline.tolist(),
+                             'baseline_se': c.baseline_se.tolist()} for c in self.calibrations],
+                # the ground station's design figures (nodes/ground_station_store.py reads them
+                # here): a single regime's; with several, each regime has its own and none is
+                # the flight's
+                'monte_carlo': first.monte_carlo if len(self.calibrations) == 1 else None}
+
+    def save(self, path) -> Path:
+        """Write atomically (a temporary file renamed), so a failed write leaves nothing."""
+        path = Path(path)
+        tmp = path.with_name(path.name + '.tmp')
+        tmp.write_text(json.dumps(self.to_dict(), indent=1))
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def from_dict(cls, doc: dict, source: str = 'calibration') -> CalibrationSet:
+        if not isinstance(doc, dict) or doc.get('format') != 'hums-calibration':
+            raise CalibrationMismatchError(f'{source}: not a hums calibration file')
+        version = doc.get('version')
+        if version not in READABLE_VERSIONS:
+            raise CalibrationMismatchError(
+                f'{source}: calibration version {version!r}, this code reads versions '
+                f'{", ".join(map(str, READABLE_VERSIONS))}: regenerate it with `hums calibrate`')
+        try:
+            bank = {k: doc[k] for k in _BANK_KEYS}
+            if version == 1:    # one baseline, its fields at the top: every flight state
+                entries = [dict(doc, regime=None)]
+            else:
+                bank['nominal_baseline'] = doc['nominal_baseline']
+                entries = doc['regimes']
+                if not isinstance(entries, list) or not entries:
+                    raise CalibrationMismatchError(f'{source}: no regimes')
+            return cls(tuple(_one_regime(bank, e, source, version) for e in entries))
+        except (KeyError, TypeError, ValueError, RegimeError) as exc:
+            if isinstance(exc, CalibrationMismatchError):
+                raise
+            raise CalibrationMismatchError(f'{source}: malformed calibration ({exc!r})') from None
+
+    @classmethod
+    def load(cls, path) -> CalibrationSet:
+        return cls.from_dict(_read_json(path), str(path))
 
 
 # ---------------------------------------------------------------------------------- pieces

@@ -104,6 +104,10 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "sensors": sensors, **noise, "level": o.bank_level, "hypotheses": o.hypotheses,
         "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
         "calibration_path": bank_calibration,
+        # E16: the measured rotor speed as the filters' known inputs (--known-inputs)
+        "known_inputs": getattr(o, "known_inputs", "none"),
+        **({} if getattr(o, "speed_source", None) is None
+           else {"speed_source": o.speed_source}),
         "publish_probabilities": o.publish_probabilities,
         "probabilities_every": o.probabilities_every,
         **({} if getattr(o, "intake_period", None) is None
@@ -274,6 +278,7 @@ def fly(o, log=print) -> dict:
               "domain_id": launcher.domain_id, "runs_planned": n_runs,
               "design": {"N": n_design, "n_D": nd}, "status": "starting",
               "bank_calibration": nodes["mmae"].params["calibration_path"] or None,
+              "bank_known_inputs": nodes["mmae"].params["known_inputs"],
               "truth": {"fidelity": o.truth, "aircraft": o.aircraft}}
     watcher = None
     t0 = time.monotonic()

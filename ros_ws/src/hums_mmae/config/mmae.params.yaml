@@ -48,6 +48,12 @@ hums_mmae:
     probabilities_every: 1
     # rotor parameters YAML of the filter models; empty = default
     rotor_params_path: ""
+    # E16: 'rotor_speed' = the filters take the tacho-measured rotor-speed deviation from the flight's regime speed and its rate as known inputs (the calibration must be made for such a bank; every sample waits for its own revolution's tacho pulse, and a sample whose pulse is lost is rejected 'input_missing'); 'none' = the filters assume the design speed one of ['none', 'rotor_speed']
+    known_inputs: "none"
+    # with known_inputs rotor_speed: the speed and its rate from the phase-locked sample clock (N / 8-sample blocks, little lag) or the 1/rev tacho pulses (docs/method.md 2.1) one of ['sample_clock', 'tacho']
+    speed_source: "sample_clock"
+    # with known_inputs rotor_speed: time constant of the flight's regime speed, the exponential average of the revolution speeds the input is the deviation from (s) [0.5..3600]
+    regime_time_constant_s: 10.0
     # calibrated baseline JSON from `hums calibrate` (the aircraft's own healthy output and noise scales, docs/calibration.md); empty = the nominal model [empty or an existing calibration file]
     calibration_path: ""
     # period of the /diagnostics status (s) [0.05..60]

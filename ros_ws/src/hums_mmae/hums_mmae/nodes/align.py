@@ -4,6 +4,8 @@
 -> complete samples z (m,) in stamp order with their run / revolution / phase.
 ``OnlineMMAE``: complete samples -> bank.step per sample (E6-E9) and one decision per
 revolution (E10, E11), the bank reset at the start of every single run.
+``KnownInputs``: with a bank of known inputs (E16, docs/method.md 2.1), each sample's u from the
+tacho pulses and the sample stamps (core/tacho.py's ``TachoSpeed``, causal by stamp).
 
 Alignment rules (documented in docs/ros.md):
 * A sample is identified by its stamp; its flight index is ``pulse.sample_index +
@@ -57,7 +59,7 @@ REASONS = ("out_of_order", "duplicate_stamp", "off_grid", "before_first_tacho", 
            "tacho_mismatch",
            "unknown_channel", "wrong_length", "wrong_frame", "bad_message", "tacho_out_of_order",
            "tacho_inconsistent", "incomplete_sample", "tacho_extrapolated", "missing_sample",
-           "nonfinite_value", "implausible_stamp")
+           "nonfinite_value", "implausible_stamp", "input_missing")
 
 
 @dataclasses.dataclass
@@ -523,6 +525,7 @@ class SampleOutput:
     channels_used: int
     rejected: bool
     reason: str
+    input_missing: bool = False  # E16: the rotor speed was unknown (rejected "input_missing")
 
 
 @dataclasses.dataclass
@@ -538,10 +541,62 @@ class DecisionOutput:
     samples_rejected: int
 
 
-class OnlineMMAE:
-    """Bank + per-revolution decisions for a live stream of complete samples."""
+class KnownInputs:
+    """E16's known inputs u_k = [dOmega_k, Omega'_k] of the live samples (docs/method.md 2.1):
+    core/tacho.py's ``TachoSpeed`` fed with the tacho pulses and the sample stamps in stamp
+    order, whatever order they arrived in. A pulse goes in before the first sample at or after
+    its stamp (the batch's "latest pulse at or before t", ``tacho_inputs``); a run's samples
+    are the sample clock, every one of them in order (also the predict-only ones that fill a
+    gap). So a flight's u is ``tacho_inputs`` of its pulses and sample stamps, sample for
+    sample, whenever each sample's own revolution pulse is in before the sample is processed
+    (the MMAE node waits for it: wait_for_tacho).
 
-    def __init__(self, bank, samples_per_rev: int, revs_per_run: int, baseline: int = 0):
+    u is missing (NaN: the node rejects the sample "input_missing", the bank predicts only)
+    before two pulses (the first revolution of a flight) and for a sample a whole revolution or
+    more past the latest pulse (``flight_index - pulse.sample_index >= N``: its own revolution's
+    pulse is lost, the speed would be extrapolated beyond the revolution it was measured
+    over)."""
+
+    def __init__(self, speed, samples_per_rev: int):
+        self.speed, self.N = speed, int(samples_per_rev)
+        self._queue: collections.deque = collections.deque()  # (stamp, sample_index) not fed
+        self._last_stamp: int | None = None  # newest pulse stamp taken
+        self._last_index: int | None = None  # sample index of the latest pulse fed
+        self.missing = 0  # samples whose inputs were missing
+        self.last_missing = False  # the latest sample's
+
+    def add_pulse(self, stamp_ns: int, sample_index: int) -> bool:
+        """A pulse the aligner accepted; False (ignored) if not after the newest one."""
+        stamp_ns = int(stamp_ns)
+        if self._last_stamp is not None and stamp_ns <= self._last_stamp:
+            return False
+        self._last_stamp = stamp_ns
+        self._queue.append((stamp_ns, int(sample_index)))
+        return True
+
+    def start_run(self) -> None:
+        self.speed.start_run()
+
+    def at(self, stamp_ns: int, flight_index: int) -> np.ndarray:
+        """u (2,) of the run's next sample (NaN: missing, see the class docstring)."""
+        queue, speed = self._queue, self.speed
+        while queue and queue[0][0] <= stamp_ns:
+            stamp, self._last_index = queue.popleft()
+            speed.add_pulse(stamp)
+        speed.add_sample(stamp_ns)
+        lost = self._last_index is None or flight_index - self._last_index >= self.N
+        u = np.full(2, np.nan) if lost else speed.inputs_at(stamp_ns)
+        self.last_missing = lost or not np.isfinite(u).all()
+        self.missing += self.last_missing
+        return u
+
+
+class OnlineMMAE:
+    """Bank + per-revolution decisions for a live stream of complete samples; with
+    ``inputs`` (a KnownInputs) the bank's known inputs of every sample (E16)."""
+
+    def __init__(self, bank, samples_per_rev: int, revs_per_run: int, baseline: int = 0,
+                 inputs: KnownInputs | None = None):
         from hums_mmae.core.bank import REJECT_REASONS
         from hums_mmae.core.decisions import RevolutionDecider
 
@@ -553,6 +608,12 @@ class OnlineMMAE:
         self.names = tuple(bank.names)
         self.m = len(bank.channels)
         self._complete = getattr(bank, "_single_missing", None)  # see _step
+        self.inputs = inputs
+        bank_inputs = tuple(getattr(bank, "inputs", ()))
+        if (inputs is None) != (not bank_inputs):
+            raise ValueError(f"bank inputs {bank_inputs} need a KnownInputs" if bank_inputs
+                             else "this bank takes no known inputs")
+        self._all_missing = np.full(self.m, np.nan)
         self.run = None
         self.expected = None
         self.decider = None
@@ -571,6 +632,8 @@ class OnlineMMAE:
             self.run, self.expected = rs.run, rs.flight_index
             self.rev_used = self.rev_rejected = 0
             self.runs_started += 1
+            if self.inputs is not None:
+                self.inputs.start_run()
         elif self.run is None or rs.run != self.run or rs.flight_index < self.expected:
             self.counts["outside_run"] += 1
             return samples, decisions
@@ -580,13 +643,24 @@ class OnlineMMAE:
             k = gap_idx - run_start
             stamp = rs.stamp_ns - int(round((rs.flight_index - gap_idx) * dt_ns))
             self.counts["missing_sample"] += 1
-            self._step(np.full(self.m, np.nan), stamp, rs.run, k, samples, decisions, "missing_sample")
-        self._step(rs.z, rs.stamp_ns, rs.run, rs.revolution * self.N + rs.phase, samples, decisions, "")
+            self._step(np.full(self.m, np.nan), stamp, rs.run, k, samples, decisions,
+                       "missing_sample", gap_idx)
+        self._step(rs.z, rs.stamp_ns, rs.run, rs.revolution * self.N + rs.phase, samples,
+                   decisions, "", rs.flight_index)
         return samples, decisions
 
-    def _step(self, z, stamp, run, k, samples, decisions, forced_reason):
+    def _step(self, z, stamp, run, k, samples, decisions, forced_reason, flight_index):
         phase, rev = k % self.N, k // self.N
-        res = self.bank.step(z[None, :], phase)
+        u, lost = None, False
+        if self.inputs is not None:  # E16: b u and d u in every filter; u unknown: predict only
+            u = self.inputs.at(stamp, flight_index)
+            lost = self.inputs.last_missing
+            if lost:
+                z = self._all_missing
+                forced_reason = forced_reason or "input_missing"
+            u = u[None, :]
+        res = self.bank.step(z[None, :], phase) if u is None else \
+            self.bank.step(z[None, :], phase, u=u)
         if res.missing is self._complete:  # the bank's shared "nothing missing, accepted"
             code, used = 0, self.m
         else:
@@ -604,7 +678,7 @@ class OnlineMMAE:
         # the bank's result arrays are new every step (never written again): no copies
         samples.append(SampleOutput(stamp, run, rev, k, phase, res.prob[0],
                                     res.log_lik[0] if used else np.full(len(self.names), np.nan),
-                                    nres, used, rejected, reason))
+                                    nres, used, rejected, reason, lost))
         if rejected:
             self.rev_rejected += 1
             self.counts[reason] += 1

@@ -42,7 +42,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
-from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
+from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 from hums_runtime import diagnostics, discovery, fastlog, jsonio, node_main, parameters, queues, system_topics
@@ -115,7 +115,9 @@ class MMAENode(Node):
         try:
             self.bank = self.setup.bank(p["gains"])
         except CalibrationMismatchError as e:  # a file for another bank: one line, exit 2
-            raise parameters.ParameterError(f"parameter 'calibration_path': {e}") from None
+            which = "'calibration_path'" + (" / 'known_inputs'" if "known inputs" in str(e)
+                                             else "")
+            raise parameters.ParameterError(f"parameter {which}: {e}") from None
         self.bank.prepare_live()  # the compiled single-run step, ready before the first sample
         self.build_s = time.perf_counter() - t
         self.bank_fingerprint = self.bank.fingerprint()
@@ -125,11 +127,26 @@ class MMAENode(Node):
                                             f"{1 / len(self.names):.4g}")
         self.sensors = self.setup.sensors
         self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
+        # E16 (docs/method.md 2.1): the measured rotor speed as the filters' known inputs, from
+        # the tacho pulses and the sample stamps (core/tacho.py), causal by stamp (KnownInputs)
+        self.known_inputs = None
+        if self.setup.known_inputs != "none":
+            from hums_mmae.core.tacho import TachoSpeed
+
+            self.known_inputs = KnownInputs(TachoSpeed(
+                self.setup.params().rotor_speed, self.setup.regime_time_constant_s,
+                self.setup.speed_source, p["samples_per_rev"]), p["samples_per_rev"])
+        self._inputs_pulse_index = -1  # sample index of the latest pulse given to known_inputs
+        # with known inputs a sample waits for its own revolution's pulse (up to
+        # sensor_timeout_s): its u then never depends on whether the pulse or the sample was
+        # taken first (the truth publishes the pulse just before its phase-0 sample)
         self.aligner = SampleAligner(len(self.codec.channels), [s.key for s in self.codec.streams],
                                      p["samples_per_rev"], p["revs_per_run"], p["sensor_timeout_s"],
-                                     p["max_pending"], p["wait_for_tacho"],
+                                     p["max_pending"],
+                                     p["wait_for_tacho"] or self.known_inputs is not None,
                                      p["max_stamp_ahead_runs"])
-        self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"])
+        self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"],
+                               inputs=self.known_inputs)
         # sample interval until the first tacho pulse gives the measured one: the rotor's own
         # speed (read from the filters' rotor parameters, not typed again here)
         self.dt_ns = 2e9 * math.pi / (self.setup.params().rotor_speed * p["samples_per_rev"])
@@ -208,6 +225,8 @@ class MMAENode(Node):
                 "rotor_params_hash": rotor_params_hash(self.setup.params()),
                 "calibration_path": p["calibration_path"],
                 "calibration_sha256": file_sha256(p["calibration_path"]),
+                "known_inputs": p["known_inputs"], "speed_source": p["speed_source"],
+                "regime_time_constant_s": p["regime_time_constant_s"],
                 "bank_fingerprint": self.bank_fingerprint, "params": dict(p)}
 
     # ------------------------------------------------------------------ inputs
@@ -252,6 +271,11 @@ class MMAENode(Node):
         """A tacho pulse into the aligner: the measured sample interval, and what it releases."""
         if self.aligner.add_tacho(pulse, now):
             self.dt_ns = pulse.dt_ns
+            if self.known_inputs is not None:  # what the aligner took (a held pulse confirmed
+                for q in self.aligner.pulses:  # with this one, too), before what it releases
+                    if q.sample_index > self._inputs_pulse_index:
+                        self.known_inputs.add_pulse(q.stamp_ns, q.sample_index)
+                        self._inputs_pulse_index = q.sample_index
             self._drain(now)
 
     def _awake(self) -> None:
@@ -428,6 +452,8 @@ class MMAENode(Node):
                       {"received [count]": a.received["tacho"], "rate [Hz]": rates["tacho"],
                        "extrapolated samples [count]": extrapolated,
                        f"extrapolated in the last {window:g} s [count]": recent_x})
+        if self.known_inputs is not None:
+            self._inputs_status(window)
         rej = self.rejections()
         total = sum(rej.values())
         recent = self._recent("validation", total)
@@ -449,6 +475,32 @@ class MMAENode(Node):
             msg = (f"receiving sensor data but no sample processed for {idle:.1f} s"
                    + (f" (rejected: {top})" if top else ""))
         self.diag.set("filter bank", level, msg, self._bank_values())
+
+    def _inputs_status(self, window: float) -> None:
+        """'known inputs' (E16): ERROR while the latest sample's rotor speed is unknown (its
+        revolution's tacho pulse lost: such samples are rejected "input_missing", the bank
+        predicts only), WARN when that happened within the window."""
+        k = self.known_inputs
+        recent = self._recent("input_missing", k.missing)
+        regime = k.speed.regime_speed
+        vals = {"speed source": self.setup.speed_source,
+                "samples without known inputs [count]": k.missing,
+                f"without known inputs in the last {window:g} s [count]": recent,
+                "regime rotor speed [rad/s]": float("nan") if regime is None else regime}
+        if k.last_missing and self.processed and k.speed.pulses < 2:
+            level, msg = diagnostics.WARN, ("rotor speed not known yet: the flight's first "
+                                            "revolution (two tacho pulses needed), rejected")
+        elif k.last_missing and self.processed:
+            level, msg = diagnostics.ERROR, (
+                f"rotor speed unknown: no tacho pulse for the current revolution; samples "
+                f"rejected (input_missing), {recent} in the last {window:g} s")
+        elif recent:
+            level, msg = diagnostics.WARN, (f"rotor speed was unknown for {recent} samples in "
+                                            f"the last {window:g} s (rejected: input_missing)")
+        else:
+            level, msg = diagnostics.OK, (f"rotor speed from the {self.setup.speed_source} "
+                                          "(E16)" if self.processed else "waiting for data")
+        self.diag.set("known inputs", level, msg, vals)
 
     def _recent(self, name: str, total: int) -> int:
         """How much of the running ``total`` was added in the last diagnostics_window_s: the

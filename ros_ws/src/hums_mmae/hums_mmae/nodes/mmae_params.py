@@ -70,6 +70,18 @@ PARAMS = (
           lambda v: 1 <= v <= 1024, "1..1024"),
     Param("rotor_params_path", "", "rotor parameters YAML of the filter models; empty = "
           "default"),
+    Param("known_inputs", "none", "E16: 'rotor_speed' = the filters take the tacho-measured "
+          "rotor-speed deviation from the flight's regime speed and its rate as known inputs "
+          "(the calibration must be made for such a bank; every sample waits for its own "
+          "revolution's tacho pulse, and a sample whose pulse is lost is rejected "
+          "'input_missing'); 'none' = the filters assume the design speed",
+          choices=("none", "rotor_speed")),
+    Param("speed_source", "sample_clock", "with known_inputs rotor_speed: the speed and its "
+          "rate from the phase-locked sample clock (N / 8-sample blocks, little lag) or the 1/rev "
+          "tacho pulses (docs/method.md 2.1)", choices=("sample_clock", "tacho")),
+    Param("regime_time_constant_s", 10.0, "with known_inputs rotor_speed: time constant of the "
+          "flight's regime speed, the exponential average of the revolution speeds the input is "
+          "the deviation from (s)", lambda v: 0.5 <= v <= 3600, "0.5..3600"),
     Param("calibration_path", "", "calibrated baseline JSON from `hums calibrate` (the "
           "aircraft's own healthy output and noise scales, docs/calibration.md); empty = the "
           "nominal model", lambda v: v == "" or os.path.isfile(v),
@@ -101,7 +113,10 @@ def bank_setup(p):
           p_min=p["p_min"], process_noise_scale=p["process_noise_scale"],
           discretization=p["discretization"],
           params_path=p.get("rotor_params_path") or None,
-          calibration_path=p.get("calibration_path") or None)
+          calibration_path=p.get("calibration_path") or None,
+          known_inputs=p.get("known_inputs", "none"),
+          speed_source=p.get("speed_source", "sample_clock"),
+          regime_time_constant_s=float(p.get("regime_time_constant_s", 10.0)))
 
 
 def file_sha256(path: str) -> str:

@@ -76,7 +76,7 @@ FLY_DEFAULTS = {
     "hub_sigma": 1000.0, "accel_sigma_g": 0.007, "samples_per_rev": 128, "bank_level": 3,
     "hypotheses": "level", "rtf": 1.0, "runs": 0, "seed": 0, "p_fa": 0.05, "p_d": 0.9,
     "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
-    "truth": "ideal", "aircraft": 0, "design_fault": "",
+    "truth": "ideal", "aircraft": 0, "design_fault": "", "known_inputs": "none",
 }
 # The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
 # (docs/rotor.md, truth fidelity: not the filters' model) flown with the calibration made for
@@ -155,6 +155,15 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                         "Monte-Carlo p_FA / p_D; or a Monte-Carlo result JSON with the "
                         "single-run p_FA / p_D (ground station only). A path, or "
                         "package://<package>/<path> for a shipped file")
+    p.add_argument("--known-inputs", default=d["known_inputs"], choices=("none", "rotor_speed"),
+                   help="the MMAE node's known_inputs: rotor_speed = the filters take the "
+                        "tacho-measured rotor-speed deviation and its rate as known inputs (E16, "
+                        "docs/method.md 2.1; a --calibration must be made for such a bank, "
+                        "hums calibrate --known-inputs); none = they assume the design speed "
+                        "(default %(default)s)")
+    p.add_argument("--speed-source", default=None, choices=("sample_clock", "tacho"),
+                   help="with --known-inputs rotor_speed: the MMAE node's speed_source "
+                        "(default: the node's params file, sample_clock)")
     p.add_argument("--design-fault", default=d["design_fault"],
                    choices=("", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
                    help="with a --calibration carrying Monte-Carlo figures: the damaged cell whose "

@@ -30,6 +30,14 @@ class TruthRecord:
     # (runs, P) the tacho pulses before each run [s, negative]: the rotor's speed history that a
     # tacho has seen (rigid/realistic.py); None: the constant speed of the run's samples
     tacho_before_s: np.ndarray | None = None
+    # (runs,) the flight state a HUMS measured for each run (flight_state.py: indicated
+    # airspeed [kt], gross-weight estimate [kg], with their sensor errors), the true values and
+    # the truth's flight condition of the run (rigid/realistic.py); None: not recorded
+    airspeed_kt: np.ndarray | None = None
+    gross_weight_kg: np.ndarray | None = None
+    true_airspeed_kt: np.ndarray | None = None
+    true_gross_weight_kg: np.ndarray | None = None
+    flight_condition: np.ndarray | None = None
 
     def sample_times(self) -> np.ndarray:
         """(runs, samples) time of every sample of every run [s]."""

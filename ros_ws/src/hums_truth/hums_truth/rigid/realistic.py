@@ -38,6 +38,7 @@ from ..fidelity import (
     dryden_vertical_gust,
     run_effect_generators,
 )
+from ..flight_state import measured_flight_states
 from ..flights import ALL_GROUPS, channel_index
 from ..integrate import INTEGRATION_METHODS, default_substeps, rk4_interval
 from ..record import TACHO_HISTORY_REVS, TruthRecord, run_generators
@@ -335,10 +336,12 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
                           aircraft, n_runs, n_revs, n, seed, first_run, settle_revs, process_noise)
         hit = flights.get(key)
         if hit is not None:
-            return _measured(hit[0][..., channel_index(sensors)], hit[1].copy(), v, sensors,
-                             fidelity, aircraft, seed, run_seed, first_run, n,
-                             _tacho_before_runs(params, fidelity, aircraft, seed, first_run,
-                                                n_runs, settle_revs, n))
+            return _with_flight_states(
+                _measured(hit[0][..., channel_index(sensors)], hit[1].copy(), v, sensors,
+                          fidelity, aircraft, seed, run_seed, first_run, n,
+                          _tacho_before_runs(params, fidelity, aircraft, seed, first_run,
+                                             n_runs, settle_revs, n)),
+                params, fidelity, aircraft, run_seed, first_run)
     measured = sensors if flights is None else ALL_GROUPS
 
     n_settle = _settle_samples(fidelity, settle_revs, n)
@@ -402,9 +405,11 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         flights.put(key, clean, t_run)
         clean = clean[..., channel_index(sensors)]
         t_run = t_run.copy()
-    return _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run, n,
-                     _tacho_before_runs(params, fidelity, aircraft, seed, first_run, n_runs,
-                                        settle_revs, n))
+    return _with_flight_states(
+        _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run, n,
+                  _tacho_before_runs(params, fidelity, aircraft, seed, first_run, n_runs,
+                                     settle_revs, n)),
+        params, fidelity, aircraft, run_seed, first_run)
 
 
 def _settle_samples(fidelity, settle_revs, n) -> int:
@@ -430,6 +435,17 @@ def _tacho_before_runs(params, fidelity, aircraft, seed, first_run, n_runs, sett
              for f in np.unique(flight_of_run).tolist()}
     return np.stack([pre_run_pulses(speed[f], fidelity, governor_phase(run_seed, first_run + i),
                                     n_settle, n) for i, f in enumerate(flight_of_run.tolist())])
+
+
+def _with_flight_states(rec, params, fidelity, aircraft, run_seed, first_run) -> TruthRecord:
+    """The record with each run's flight state as a HUMS measures it (flight_state.py): its
+    flight's airspeed and gross weight, their sensor errors from the aircraft's streams."""
+    flight_of_run = _flight_of_runs(fidelity, first_run, rec.z.shape[0])
+    per_flight = {f: flight_params(params, fidelity, aircraft, f)
+                  for f in np.unique(flight_of_run).tolist()}
+    states = measured_flight_states([per_flight[f] for f in flight_of_run.tolist()], fidelity,
+                                    aircraft=aircraft, run_seed=run_seed, first_run=first_run)
+    return dataclasses.replace(rec, flight_condition=flight_of_run, **states)
 
 
 def _measured(clean, t_run, v, sensors, fidelity, aircraft, seed, run_seed, first_run,

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..flights import ALL_GROUPS, channel_index
 from ..integrate import INTEGRATION_METHODS, check_samples_per_rev, held_noise_sigma, integrate, sample_interval
+from ..flight_state import measured_flight_states
 from ..record import TruthRecord, run_generators
 from . import deviation
 from .faults import BLADE_PARAMETERS
@@ -76,8 +77,12 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
             flights.put(key, clean, np.zeros(0))
             clean = clean[..., channel_index(sensors)]
     k = np.arange(n_samples)
+    # the ideal truth flies the design condition, read by ideal sensors (flight_state.py)
+    states = measured_flight_states([params] * n_runs, None, aircraft=aircraft, run_seed=seed,
+                                    first_run=first_run)
     return TruthRecord(clean + v, clean, k % n, k * sample_interval(rotor, n), sensors.channels,
-                       n, (int(seed), int(first_run)))
+                       n, (int(seed), int(first_run)), flight_condition=np.zeros(n_runs, int),
+                       **states)
 
 
 TRUTH_METHODS = ('deviation',) + INTEGRATION_METHODS

@@ -23,7 +23,7 @@ def test_a_50_rev_cell_and_a_5_rev_cell_have_different_keys_and_truth_runs():
     assert five.key != fifty.key
     assert five.truth_group != fifty.truth_group
     assert five.truth_seed != fifty.truth_seed
-    realistic = dict(sensors='hub', truth_model='light_100ft', aircraft=71)
+    realistic = dict(sensors='hub', truth_model='light_100ft', aircraft=4)
     assert CellSpec(**realistic).key != CellSpec(**realistic, revs=50).key
     assert CellSpec(**realistic).truth_seed != CellSpec(**realistic, revs=50).truth_seed
     # the paper's cells: the field is left out of the key, seed and truth group at its default

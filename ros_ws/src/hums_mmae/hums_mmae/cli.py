@@ -8,7 +8,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hums_mmae.study.case_names import CASE9_AIRCRAFT, CASE9_K, CASE9_RUNS, CASE9_SENSORS, CASES
+from hums_mmae.study.case_names import (
+    CASE9_AIRCRAFT,
+    CASE9_K,
+    CASE9_RUNS,
+    CASE9_SENSORS,
+    CASE10_AIRCRAFT,
+    CASE10_ENVIRONMENTS,
+    CASE10_REVS,
+    CASE10_RUNS,
+    CASE10_SENSORS,
+    CASES,
+)
 from hums_mmae.tools import options
 from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
 
@@ -260,6 +271,35 @@ def build_parser() -> argparse.ArgumentParser:
                    help='stop starting cells after this many seconds; the rest are listed')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_calibrated')
+
+    p = study.add_parser('disturbance', help='study case 10: the case-3 bank on fresh aircraft in '
+                         'the acquisition environments (calm, light turbulence at 1000 ft and 100 ft), '
+                         "runs of 5 and 50 revolutions: the ideal bank, today's calibrated bank, the "
+                         'disturbance-aware bank and the classical detector side by side; p_FA, p_I '
+                         'per fault, smallest p_D with their standard errors and spread over aircraft')
+    p.add_argument('--out', default='out/study', help='output directory (case10.json, case10.md; '
+                   'default %(default)s)')
+    p.add_argument('--scheduler', default=None, help="Dask scheduler address; 'local' runs "
+                   'without Dask; default: a local Dask cluster sized to the machine')
+    p.add_argument('--runs', type=options.number(int, 1), default=CASE10_RUNS,
+                   help='runs per cell (default %(default)s; every run kept)')
+    p.add_argument('--sensors', default=','.join(CASE10_SENSORS),
+                   help='sensor sets, comma separated (default %(default)s)')
+    p.add_argument('--environments', default=','.join(CASE10_ENVIRONMENTS),
+                   help='acquisition environments, comma separated (default %(default)s)')
+    p.add_argument('--revs', default=','.join(map(str, CASE10_REVS)),
+                   help='single-run lengths in revolutions, comma separated (default %(default)s)')
+    p.add_argument('--aircraft', default=','.join(map(str, CASE10_AIRCRAFT)),
+                   help='aircraft seeds, comma separated (default %(default)s: seeds no other case '
+                        'uses)')
+    p.add_argument('--calibration-runs', type=options.number(int, 3), default=30,
+                   help='healthy runs K of each calibration and of the classical training '
+                        '(default %(default)s)')
+    p.add_argument('--columns', default='ideal,calibrated,disturbance_aware,classical',
+                   help='columns to run, comma separated (default %(default)s)')
+    p.add_argument('--seed', type=int, default=0, help='seed of the noise')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(command='cmd_study_disturbance')
 
     p = study.add_parser('detectability', help='crack detectability map, information bound: the '
                          'smallest physical crack a/h detected and localised per true location '

@@ -252,6 +252,29 @@ def cmd_study_calibrated(args):
     return 0
 
 
+def cmd_study_disturbance(args):
+    from hums_mmae.study.disturbance import Grid, disturbance_study
+
+    def names(text):
+        return tuple(v.strip() for v in text.split(',') if v.strip())
+
+    def ints(text, flag):
+        try:
+            return tuple(int(v) for v in names(text))
+        except ValueError:
+            raise ValueError(f'{flag} = {text!r}: comma-separated integers') from None
+    grid = Grid(sensors=names(args.sensors), environments=names(args.environments),
+                revs=ints(args.revs, '--revs'), aircraft=ints(args.aircraft, '--aircraft'),
+                runs=args.runs, seed=args.seed, columns=names(args.columns),
+                calibration_runs=args.calibration_runs)
+    summary = disturbance_study(args.out, grid, args.scheduler,
+                                log=(lambda *a: None) if args.json else print)
+    text = (f"case 10: {summary['cells']['total']} cells ({summary['cells']['cached']} cached) in "
+            f"{summary['timing_s']:.0f} s; report {summary['report']}")
+    _print(summary, args.json, text)
+    return 0
+
+
 def cmd_study_detectability(args):
     from hums_mmae.study.detectability import detectability_bound
     if args.samples_per_rev < 16 or args.draws < 100:

@@ -1,5 +1,7 @@
 """The study's cases by name and number (docs/method.md section 8): `hums study NAME` runs case NUMBER."""
 
+from hums_truth.acquisition import DEFAULT_RUN_REVS
+
 CASES = {'tip': 1, 'experiment': 2, 'hub': 3, 'accel': 4, 'crack': 5, 'signatures': 6,
          'robustness': 7, 'realistic': 8}
 
@@ -10,3 +12,14 @@ CASE9_SENSORS = ('tip', 'hub', 'accel')
 CASE9_AIRCRAFT = (0, 1, 2)
 CASE9_K = (1, 3, 10, 30)
 CASE9_RUNS = 100
+
+# Case 10's grid (`hums study disturbance`, issue 27 item 7): the aircraft seeds are fresh ones
+# that no other test, doc or case uses (aircraft 0-2 are cases 8/9's, 1 the demo's, 21 and 31-33
+# the E16 figures' of docs/method.md), so the case is a held-out test of the banks, not of what
+# they were developed on; the acquisition environments of hums_truth.fidelity.ENVIRONMENTS; the
+# run lengths in revolutions (the paper's 5 and a 50-revolution acquisition); runs per cell.
+CASE10_AIRCRAFT = (71, 72, 73)
+CASE10_SENSORS = ('tip', 'hub', 'accel')
+CASE10_ENVIRONMENTS = ('calm', 'light_1000ft', 'light_100ft')
+CASE10_REVS = (DEFAULT_RUN_REVS, 50)
+CASE10_RUNS = 60

@@ -21,10 +21,13 @@ of them (`truth_group`, run_cell_group with a hums_truth.flights.FlightCache).
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import fcntl
 import hashlib
 import json
 import os
+import time
 from pathlib import Path
 
 from hums_truth.acquisition import DEFAULT_RUN_REVS, check_run_revs
@@ -53,6 +56,10 @@ LATER_TRUTH_FIELDS = {'revs': DEFAULT_RUN_REVS}
 # sensors' errors, hums_truth.elastic.truth.ELASTIC_EFFECTS), so neither the truth model nor
 # the aircraft (whose sensors they are) changes the flight or its noise draws
 ELASTIC_TRUTH_FIELDS = tuple(f for f in TRUTH_FIELDS if f not in ('truth_model', 'aircraft'))
+# the banks a rigid cell can run (study case 10): today's, or the disturbance-aware one
+# (study/disturbance.disturbance_aware_setup of today's); and the detectors
+BANKS = ('standard', 'disturbance_aware')
+DETECTORS = ('bank', 'classical')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,16 +87,32 @@ class CellSpec:
     # the single run's length in revolutions (hums_truth.acquisition; the paper's 5 by default):
     # part of the key and of the truth runs, so a 5- and a 50-revolution cell never share either
     revs: int = DEFAULT_RUN_REVS
+    # study case 10 (study/disturbance.py): the bank (BANKS), its calibration on this many
+    # healthy runs of the cell's own aircraft and truth (`hums calibrate --simulate`, runs of the
+    # cell's length; 0: uncalibrated), and the detector (DETECTORS; 'classical': study/classical.py
+    # on the same truth runs, trained on calibration_runs healthy runs, the calibration's flights)
+    bank: str = 'standard'
+    calibration_runs: int = 0
+    detector: str = 'bank'
 
     # fields added after cells were cached: left out of the key (and seed) at their defaults,
     # so the cells of the ideal truth keep their cached results
     _LATER = {'truth_model': 'ideal', 'aircraft': 0, 'measurement_noise_scale': 1.0,
-              'rotor_overrides': (), 'revs': DEFAULT_RUN_REVS}
+              'rotor_overrides': (), 'revs': DEFAULT_RUN_REVS, 'bank': 'standard',
+              'calibration_runs': 0, 'detector': 'bank'}
 
     def __post_init__(self):   # lists from JSON or Dask -> the hashable tuples of the key
         object.__setattr__(self, 'rotor_overrides',
                            tuple(tuple(item) for item in self.rotor_overrides))
         object.__setattr__(self, 'revs', check_run_revs(self.revs, 'CellSpec.revs'))
+        for name, allowed in (('bank', BANKS), ('detector', DETECTORS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f'CellSpec.{name} = {getattr(self, name)!r}: one of {allowed}')
+        if not (isinstance(self.calibration_runs, int) and self.calibration_runs >= 0):
+            raise ValueError(f'CellSpec.calibration_runs = {self.calibration_runs!r}: >= 0')
+        if self.blade == 'elastic' and (self.bank, self.calibration_runs, self.detector) != \
+                ('standard', 0, 'bank'):
+            raise ValueError('an elastic cell has the standard, uncalibrated bank only')
 
     def as_dict(self) -> dict:
         out = dataclasses.asdict(self)
@@ -107,6 +130,12 @@ class CellSpec:
             parts.append(elastic_source_hash())
         if self.truth_model != 'ideal':
             parts.append(fidelity_key())
+        if self.bank != 'standard':     # what the bank is, so a changed set-up is a new cell
+            parts.append(setup_key(self.bank_setup()))
+        if self.calibration_runs:
+            parts.append(calibration_rule_key())
+        if self.detector == 'classical':
+            parts.append(classical_key())
         text = json.dumps(parts, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -149,12 +178,16 @@ class CellSpec:
         from hums_mmae.core.bank_setup import BankSetup
         from hums_mmae.study.rigid import sensor_set
         severities = CASE3_SEVERITY if self.severities == 'case3' else None
-        return BankSetup(sensor_set(self.sensors, self.noise),
-                         level=None if severities else self.level, severities=severities,
-                         samples_per_rev=self.samples_per_rev, p_min=self.p_min,
-                         process_noise_scale=self.process_noise_scale,
-                         measurement_noise_scale=self.measurement_noise_scale,
-                         params_path=self.params_path)
+        setup = BankSetup(sensor_set(self.sensors, self.noise),
+                          level=None if severities else self.level, severities=severities,
+                          samples_per_rev=self.samples_per_rev, p_min=self.p_min,
+                          process_noise_scale=self.process_noise_scale,
+                          measurement_noise_scale=self.measurement_noise_scale,
+                          params_path=self.params_path)
+        if self.bank == 'disturbance_aware':
+            from hums_mmae.study.disturbance import disturbance_aware_setup
+            setup = disturbance_aware_setup(setup)
+        return setup
 
     @property
     def params_path(self) -> str | None:
@@ -173,6 +206,75 @@ def fidelity_key() -> list:
     from hums_truth.rigid import realistic
     sources = [Path(m.__file__) for m in (fidelity, realistic, elastic_truth)]
     return [source_hash(sources), fidelity.load_fidelity().as_dict()['magnitudes']]
+
+
+def setup_key(setup) -> dict:
+    """A bank set-up as JSON-able settings (every BankSetup field; the sensors by their channels
+    and noise; not a calibration file's path): a field added to BankSetup enters it by itself."""
+    out = {}
+    for f in dataclasses.fields(setup):
+        value = getattr(setup, f.name)
+        if f.name == 'sensors':
+            out[f.name] = {'channels': list(value.channels), 'noise': value.noise}
+        elif f.name != 'calibration_path':
+            out[f.name] = json.loads(json.dumps(value, sort_keys=True, default=str))
+    return out
+
+
+def calibration_rule_key() -> list:
+    """What a cell's calibration depends on beyond its cell settings (study/calibrated.py's rule,
+    harmonics and seed stream)."""
+    from hums_mmae.core.calibration import DEFAULT_HARMONICS
+    from hums_mmae.study.calibrated import CALIBRATION_RULE, CALIBRATION_SEED
+    return ['calibration', CALIBRATION_RULE, DEFAULT_HARMONICS, CALIBRATION_SEED]
+
+
+def classical_key() -> list:
+    """The classical detector's sources (core/classical.py, study/classical.py): its cell is its
+    code."""
+    from hums_mmae.core import classical as core_classical
+    from hums_mmae.study import classical as study_classical
+    return ['classical', source_hash([Path(core_classical.__file__), Path(study_classical.__file__)])]
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path):
+    """An exclusive lock next to `path` (two workers needing the same calibration: one makes
+    it, the other waits and reads it)."""
+    with open(path.with_suffix('.lock'), 'w') as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def cell_calibration(spec: CellSpec, setup) -> Path:
+    """The calibration of a cell's bank (cached under <cache>/calibrations): `hums calibrate
+    --simulate` on spec.calibration_runs healthy runs of the cell's own aircraft and truth, of
+    the cell's run length, with case 9's seed stream (CALIBRATION_SEED + aircraft: the flights
+    the classical detector of the same cell trains on), known inputs as the bank takes them."""
+    from hums_mmae.core.calibration import DEFAULT_HARMONICS
+    from hums_mmae.study.calibrated import CALIBRATION_SEED
+    from hums_mmae.tools.calibrate import calibrate_runs, simulated_runs
+    from hums_truth.fidelity import truth_spec
+    parts = [STUDY_VERSION, _source_hash(), setup_key(setup), spec.truth_model, spec.aircraft,
+             spec.calibration_runs, spec.revs, calibration_rule_key()]
+    if spec.truth_model != 'ideal':
+        parts.append(fidelity_key())
+    key = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:20]
+    folder = cache_dir() / 'calibrations'
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f'cell-{key}.json'
+    with _file_lock(path):
+        if not path.exists():
+            z, u, provenance = simulated_runs(
+                setup, truth_spec(spec.truth_model, setup.params_path), spec.aircraft,
+                spec.calibration_runs, CALIBRATION_SEED + spec.aircraft, spec.revs, with_inputs=True)
+            tmp = path.with_suffix('.tmp')
+            calibrate_runs(setup, z, provenance, DEFAULT_HARMONICS, u=u).save(tmp)
+            tmp.replace(path)
+    return path
 
 
 def cells_dir() -> Path:
@@ -231,10 +333,20 @@ def run_cell(spec_dict: dict, flights=None) -> dict:
         severity = None
         if setup.severities is not None and spec.truth != 'none':
             severity = setup.severities[spec.truth]
-        result = study_cell(setup, spec.truth, runs=spec.runs, seed=spec.truth_seed,
-                            severity=severity, scatter=spec.scatter, tol=spec.tol,
-                            min_runs=spec.min_runs, truth=spec.truth_model, aircraft=spec.aircraft,
-                            flights=flights, revs=spec.revs)
+        common = dict(runs=spec.runs, seed=spec.truth_seed, severity=severity, scatter=spec.scatter,
+                      tol=spec.tol, min_runs=spec.min_runs, truth=spec.truth_model,
+                      aircraft=spec.aircraft, flights=flights, revs=spec.revs)
+        if spec.detector == 'classical':
+            from hums_mmae.study.classical import TRAINING_RUNS, classical_study_cell
+            result = classical_study_cell(setup, spec.truth, **common,
+                                          training_runs=spec.calibration_runs or TRAINING_RUNS)
+        else:
+            t_cal = time.perf_counter()
+            if spec.calibration_runs:   # made once per bank, aircraft, truth and run length
+                setup = dataclasses.replace(setup, calibration_path=str(cell_calibration(spec, setup)))
+            t_cal = time.perf_counter() - t_cal
+            result = study_cell(setup, spec.truth, **common)
+            result['calibration_time_s'] = t_cal
     result['spec'] = spec.as_dict()
     result['key'] = spec.key
     path = cell_path(spec)

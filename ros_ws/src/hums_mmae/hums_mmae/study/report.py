@@ -285,3 +285,50 @@ def write_report(summary: dict, out: Path) -> Path:
     path = out / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
     return path
+
+
+def _mean_errors(stats) -> str:
+    """'mean ± runs' se / ± aircraft se' of a case-10 entry (disturbance._mean_and_errors)."""
+    if stats is None:
+        return 'not run'
+    spread = '-' if stats['se_aircraft'] is None else f"{stats['se_aircraft']:.2f}"
+    return f"{stats['mean']:.2f} ± {stats['se_runs']:.2f} / ± {spread}"
+
+
+def case10_md(summary: dict) -> list[str]:
+    """Study case 10 (study/disturbance.py): per sensor set a table, a row per environment, run
+    length and rate, a column per bank or detector."""
+    grid, columns = summary['grid'], summary['columns']
+    aircraft = ', '.join(str(a) for a in grid['aircraft'])
+    lines = ['## Case 10: the banks in the acquisition environments, beside the classical detector',
+             '',
+             f"Case-3 bank; aircraft {aircraft} (held out: no other case, test or doc flies them); "
+             f"{grid['runs']} runs per cell, every run kept; calibrated columns on "
+             f"{summary['calibration_runs']} healthy runs of the same aircraft, environment and run "
+             'length (`hums calibrate --simulate`); the classical detector trained on the same runs. '
+             'The ideal column is the bank on the ideal truth (no environment): the same on every '
+             'row of a run length. Each entry: the mean over the aircraft ± the binomial standard '
+             "error of that mean from the cells' runs / ± the standard error over the aircraft "
+             '(their spread / sqrt(A); `-` for one aircraft). p_I per fault; smallest p_D: the '
+             "fault each aircraft detects least often. All columns of an aircraft fly the same "
+             'truth runs.', '']
+    head = [columns[c] for c in columns]
+    for sensors, envs in summary['table'].items():
+        lines += [f'### {sensors}', '',
+                  '| environment | revolutions | rate | ' + ' | '.join(head) + ' |',
+                  '|---' * (3 + len(head)) + '|']
+        for env, by_revs in envs.items():
+            for revs, by_column in by_revs.items():
+                metrics = next(iter(by_column.values()))
+                for metric in metrics:
+                    lines.append(f'| {env} | {revs} | {metric} | '
+                                 + ' | '.join(_mean_errors(by_column[c].get(metric)) for c in columns)
+                                 + ' |')
+        lines.append('')
+    timing = summary.get('cell_timing_s') or {}
+    if timing:
+        lines += ['Seconds per cell run now (the calibrations apart, their sum after the slash): '
+                  + '; '.join(f'{revs} revolutions: ' + ', '.join(
+                      f"{c} {t['cell_s']:.1f} / {t['calibration_s']:.0f}" for c, t in cols.items())
+                      for revs, cols in timing.items()), '']
+    return lines

@@ -35,7 +35,7 @@ def _model_specs(specs):
     seen, out = set(), []
     for spec in specs:
         bank = (spec.blade, spec.sensors, spec.level, spec.severities, spec.samples_per_rev,
-                spec.rotor_overrides)
+                spec.rotor_overrides, spec.bank)
         if bank not in seen:
             seen.add(bank)
             out.append(spec)

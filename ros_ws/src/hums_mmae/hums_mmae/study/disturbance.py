@@ -1,0 +1,223 @@
+"""Study case 10 (`hums study disturbance`, issue 27 item 7): the banks in the acquisition
+environments, beside the classical HUMS detector.
+
+The case-3 bank (docs/method.md 7.1, section 8) on the realistic truth of fresh aircraft
+(case_names.CASE10_AIRCRAFT) in each acquisition environment (hums_truth.fidelity.ENVIRONMENTS:
+calm air, light turbulence at 1000 ft and at 100 ft), with single runs of 5 and 50 revolutions
+(the verdict: E10, E11 over the run's last revolution). Columns, per sensor set:
+- `ideal`: the bank on the ideal truth (its own model): the matched-model reference, the same
+  in every environment;
+- `calibrated`: today's bank (input-blind), calibrated on CALIBRATION_RUNS healthy runs of the
+  same aircraft in the same environment, of the same length (`hums calibrate --simulate`:
+  y*_j,cal = y_cal + (y*_j - y*_0), Q/R scales that whiten its innovations; docs/calibration.md);
+- `disturbance_aware`: disturbance_aware_setup's bank, calibrated the same way;
+- `classical`: the classical detector (docs/method.md 5.1) trained on the same healthy runs.
+Every column of an aircraft, environment and length flies the same truth runs (common random
+numbers: CellSpec.truth_seed), so the columns' differences are paired. Rows: p_FA (undamaged
+truth), p_I per case-3 fault and the smallest p_D over the faults; each the mean over the
+aircraft with two errors: the runs' binomial standard error of that mean and the standard
+error over the aircraft (their spread / sqrt(A)), which also carries the aircraft-to-aircraft
+variation (issue 27: the noise seed alone moved a calibrated hub cell's p_FA by 0.17-0.20).
+Cells are study cells (study/cells.py: cached by their settings, run on Dask by
+study/runner.py); the calibrations are cached beside them (cells.cell_calibration).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hums_mmae.study.case_names import (
+    CASE10_AIRCRAFT,
+    CASE10_ENVIRONMENTS,
+    CASE10_REVS,
+    CASE10_RUNS,
+    CASE10_SENSORS,
+)
+from hums_mmae.study.cells import CellSpec
+from hums_truth.rigid.faults import CASE3_SEVERITY
+
+FAULTS = tuple(CASE3_SEVERITY)
+TRUTHS = ('none',) + FAULTS
+CALIBRATION_RUNS = 30      # K healthy runs: hums calibrate --simulate's default, case 9's largest K
+COLUMNS = {
+    'ideal': 'ideal bank, ideal truth',
+    'calibrated': "today's bank, calibrated",
+    'disturbance_aware': 'disturbance-aware bank, calibrated',
+    'classical': 'classical detector',
+}
+METRICS = ('p_fa',) + tuple(f'p_i {f}' for f in FAULTS) + ('smallest p_d',)
+
+
+def disturbance_aware_setup(setup, **options):
+    """The disturbance-aware bank built from a standard BankSetup (study case 10's column, the
+    CellSpec bank 'disturbance_aware'): the one place that says what that bank is.
+
+    Today: the filters take the tacho-measured rotor speed and its rate as known inputs (E16,
+    docs/method.md 2.1). `options`: further BankSetup fields (e.g. the gust shaping states'
+    model, when BankSetup has it) given as field=value. The cells' cache keys hold every
+    BankSetup field of the set-up returned here (cells.setup_key), so a change of this function
+    that changes the set-up makes new cells, never reuses the old ones."""
+    return dataclasses.replace(setup, known_inputs='rotor_speed', **options)
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """The part of case 10 to run (the defaults: the whole case)."""
+    sensors: tuple = CASE10_SENSORS
+    environments: tuple = CASE10_ENVIRONMENTS
+    revs: tuple = CASE10_REVS
+    aircraft: tuple = CASE10_AIRCRAFT
+    runs: int = CASE10_RUNS
+    seed: int = 0
+    columns: tuple = tuple(COLUMNS)
+    calibration_runs: int = CALIBRATION_RUNS   # K of the calibrations and the classical training
+
+    def __post_init__(self):
+        from hums_truth.acquisition import check_run_revs
+        from hums_truth.fidelity import ENVIRONMENTS
+        bad = [s for s in self.sensors if s not in CASE10_SENSORS]
+        if bad or not self.sensors:
+            raise ValueError(f'sensors {list(self.sensors)}: from {", ".join(CASE10_SENSORS)}')
+        bad = [e for e in self.environments if e not in ENVIRONMENTS]
+        if bad or not self.environments:
+            raise ValueError(f'environments {list(self.environments)}: from {", ".join(ENVIRONMENTS)}')
+        for r in self.revs:
+            check_run_revs(r, 'revs')
+        if not self.revs or not self.aircraft:
+            raise ValueError('at least one run length and one aircraft')
+        if not (isinstance(self.runs, int) and self.runs >= 1):
+            raise ValueError(f'runs = {self.runs!r}: runs per cell, >= 1')
+        if not (isinstance(self.calibration_runs, int) and self.calibration_runs >= 3):
+            raise ValueError(f'calibration_runs = {self.calibration_runs!r}: >= 3 healthy runs')
+        bad = [c for c in self.columns if c not in COLUMNS]
+        if bad or not self.columns:
+            raise ValueError(f'columns {list(self.columns)}: from {", ".join(COLUMNS)}')
+
+
+def column_spec(column: str, sensors: str, environment: str, revs: int, aircraft: int,
+                truth: str, runs: int, seed: int = 0,
+                calibration_runs: int = CALIBRATION_RUNS) -> CellSpec:
+    """The study cell of one column (COLUMNS) for one true case. Every run is kept (min_runs =
+    runs): the aircraft's rates are compared at the same number of runs."""
+    base = dict(sensors=sensors, severities='case3', level=None, truth=truth, runs=runs,
+                min_runs=runs, seed=seed, revs=revs, aircraft=aircraft)
+    if column == 'ideal':
+        return CellSpec(**base)
+    realistic = dict(base, truth_model=environment, calibration_runs=calibration_runs)
+    if column == 'calibrated':
+        return CellSpec(**realistic)
+    if column == 'disturbance_aware':
+        return CellSpec(**realistic, bank='disturbance_aware')
+    if column == 'classical':
+        return CellSpec(**realistic, detector='classical')
+    raise ValueError(f'column {column!r}: one of {", ".join(COLUMNS)}')
+
+
+def grid_specs(grid: Grid) -> dict:
+    """(column, sensors, environment, revs, aircraft, truth) -> CellSpec; the ideal column's
+    environment is None (its truth has none), one cell shared by every environment's row."""
+    specs = {}
+    for revs in grid.revs:                   # the 5-revolution cells first: a partial run has them
+        for sensors in grid.sensors:
+            for aircraft in grid.aircraft:
+                for truth in TRUTHS:
+                    for column in grid.columns:
+                        envs = (None,) if column == 'ideal' else grid.environments
+                        for env in envs:
+                            specs[(column, sensors, env, revs, aircraft, truth)] = column_spec(
+                                column, sensors, env, revs, aircraft, truth, grid.runs, grid.seed,
+                                grid.calibration_runs)
+    return specs
+
+
+def _mean_and_errors(values, ns) -> dict | None:
+    """Mean over the aircraft of rates p_a (n_a runs each), the runs' binomial standard error of
+    that mean, sqrt(sum_a p_a (1 - p_a) / n_a) / A, and the standard error over the aircraft,
+    std_a(p_a) / sqrt(A) (None for one aircraft)."""
+    pairs = [(float(v), int(n)) for v, n in zip(values, ns) if v is not None]
+    if not pairs:
+        return None
+    p = np.array([v for v, _ in pairs])
+    n = np.array([k for _, k in pairs])
+    a = len(p)
+    return {'mean': float(p.mean()),
+            'se_runs': float(np.sqrt(np.sum(p * (1 - p) / np.maximum(n, 1))) / a),
+            'se_aircraft': float(p.std(ddof=1) / np.sqrt(a)) if a >= 2 else None,
+            'aircraft': a, 'runs': int(n.sum())}
+
+
+def summarize(results: dict, grid: Grid) -> dict:
+    """sensors -> environment -> revs -> column -> metric -> {mean, se_runs, se_aircraft,
+    per_aircraft} (METRICS: p_fa, p_i per fault, the smallest p_d over the faults)."""
+    out: dict = {}
+    for sensors in grid.sensors:
+        for env in grid.environments:
+            for revs in grid.revs:
+                row = out.setdefault(sensors, {}).setdefault(env, {}).setdefault(str(revs), {})
+                for column in grid.columns:
+                    cell_env = None if column == 'ideal' else env
+                    per: dict = {m: {} for m in METRICS}
+                    ns: dict = {m: {} for m in METRICS}
+                    for ac in grid.aircraft:
+                        got = {t: results.get((column, sensors, cell_env, revs, ac, t)) for t in TRUTHS}
+                        if got['none'] is not None:
+                            per['p_fa'][ac], ns['p_fa'][ac] = got['none']['p_fa'], got['none']['n_runs']
+                        for f in FAULTS:
+                            if got[f] is not None:
+                                per[f'p_i {f}'][ac], ns[f'p_i {f}'][ac] = got[f]['p_i'], got[f]['n_runs']
+                        damaged = [got[f] for f in FAULTS if got[f] is not None]
+                        if len(damaged) == len(FAULTS):
+                            worst = min(damaged, key=lambda r: r['p_d'])
+                            per['smallest p_d'][ac] = worst['p_d']
+                            ns['smallest p_d'][ac] = worst['n_runs']
+                    metrics = {}
+                    for m in METRICS:
+                        stats = _mean_and_errors(list(per[m].values()), list(ns[m].values()))
+                        if stats is not None:
+                            stats['per_aircraft'] = {str(a): v for a, v in per[m].items()}
+                        metrics[m] = stats
+                    row[column] = metrics
+    return out
+
+
+def cell_timing(results: dict) -> dict:
+    """Mean seconds per cell (the cell's own run, its calibration apart) by run length and
+    column, over the cells run now (not those read from the cache)."""
+    times: dict = {}
+    for (column, _, _, revs, _, _), r in results.items():
+        if r is None or r.get('cached'):
+            continue
+        t = r.get('timing_s', {})
+        times.setdefault(str(revs), {}).setdefault(column, []).append(
+            (t.get('cell_total', 0.0) + t.get('models', 0.0), r.get('calibration_time_s', 0.0)))
+    return {revs: {c: {'cells': len(v), 'cell_s': float(np.mean([a for a, _ in v])),
+                       'calibration_s': float(np.sum([b for _, b in v]))}
+                   for c, v in cols.items()} for revs, cols in times.items()}
+
+
+def disturbance_study(out_dir, grid: Grid | None = None, scheduler=None, log=print) -> dict:
+    """Run (or read back) every cell of the grid, then the table: out/case10.json, case10.md."""
+    from hums_mmae.study.report import case10_md
+    from hums_mmae.study.runner import run_cells
+    grid = grid or Grid()
+    t0 = time.perf_counter()
+    specs = grid_specs(grid)
+    keys = list(specs)
+    log(f'case 10: {len(keys)} cells ({grid.runs} runs each)')
+    results = dict(zip(keys, run_cells([specs[k] for k in keys], scheduler)))
+    summary = {'grid': dataclasses.asdict(grid), 'calibration_runs': grid.calibration_runs,
+               'columns': {c: COLUMNS[c] for c in grid.columns},
+               'table': summarize(results, grid), 'cell_timing_s': cell_timing(results),
+               'cells': {'total': len(keys),
+                         'cached': sum(1 for r in results.values() if r.get('cached'))}}
+    summary['timing_s'] = time.perf_counter() - t0
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'case10.json').write_text(json.dumps(summary, indent=1, default=float))
+    (out / 'case10.md').write_text('\n'.join(case10_md(summary)) + '\n')
+    summary['report'] = str(out / 'case10.md')
+    return summary

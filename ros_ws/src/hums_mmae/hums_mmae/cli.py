@@ -386,6 +386,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "station's design figures for `hums fly --calibration`)")
     p.add_argument('--no-noise-fit', action='store_true',
                    help='keep the nominal Q and R (only the periodic baseline)')
+    p.add_argument('--regimes', default='none', choices=('none', 'flight_state'),
+                   help="with --simulate: 'flight_state' learns one baseline per flight regime, "
+                        "the healthy runs grouped by their measured airspeed and gross weight "
+                        "(one file of several regimes, docs/calibration.md); 'none' (default): "
+                        'one baseline for every flight state')
     p.add_argument('--json', action='store_true', help='print the calibration summary as JSON')
     p.set_defaults(command='cmd_calibrate')
 

@@ -343,6 +343,8 @@ def cmd_calibrate(args):
     if args.min_runs < 1:
         raise ValueError('--min-runs must be >= 1')
     setup = _setup(args)
+    if args.regimes == 'flight_state':
+        return _calibrate_regimes(args, setup, harmonics)
     cal = calibrate_command(setup, args.bags, simulate=args.simulate, truth=args.truth,
                             aircraft=args.aircraft, runs=args.runs, seed=args.seed,
                             harmonics=harmonics, min_runs=args.min_runs,
@@ -372,6 +374,38 @@ def cmd_calibrate(args):
                      f"step {s['step']} Q x{s['process_noise_scale']:g} "
                      f"R x{s['measurement_noise_scale']:.3g}" for s in w['skipped'])))
     _print(summary, args.json, text)
+    return 0
+
+
+def _calibrate_regimes(args, setup, harmonics):
+    """`hums calibrate --simulate --regimes flight_state`: one baseline per flight regime."""
+    from hums_mmae.core.calibration import CalibrationError
+    from hums_mmae.tools.calibrate import calibrate_by_flight_state, write_calibration
+    if not args.simulate or args.bags:
+        # recorded flights would need the bags' flight-state topic per run: not built yet
+        raise CalibrationError('--regimes flight_state: only with --simulate (recorded flights '
+                               'are calibrated as one regime)')
+    if args.monte_carlo:
+        raise CalibrationError('--monte-carlo with --regimes flight_state: not supported (the '
+                               "ground station's design figures are per regime)")
+    cal_set = calibrate_by_flight_state(setup, truth=args.truth, aircraft=args.aircraft,
+                                        runs=args.runs, seed=args.seed, harmonics=harmonics,
+                                        min_runs=args.min_runs, revs_per_run=args.revs,
+                                        fit_noise=not args.no_noise_fit)
+    path = write_calibration(cal_set, args.out)
+    summary = {'calibration': str(path), 'regimes': [
+        {'regime': c.regime.to_dict(), **c.summary(), 'provenance': c.provenance}
+        for c in cal_set.calibrations]}
+    lines = [f"calibration {path}: {len(cal_set.calibrations)} flight regime(s)"]
+    for c in cal_set.calibrations:
+        s = c.summary()
+        lines.append(f"  {c.regime.describe()}: {c.provenance['runs_used']} of "
+                     f"{c.provenance['runs_in']} runs (truth flight conditions "
+                     f"{c.provenance['truth_flight_conditions']}), correction rms "
+                     f"{s['correction_rms_over_sigma']:.3g} sigma, noise scales "
+                     f"Q x{c.process_noise_scale:g}, R x{c.measurement_noise_scale:.3g}, NIS "
+                     f"{c.whiteness['calibrated']['nis_mean']:.3g}")
+    _print(summary, args.json, '\n'.join(lines))
     return 0
 
 

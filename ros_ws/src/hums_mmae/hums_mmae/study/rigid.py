@@ -118,6 +118,13 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     params = setup.params()
     fidelity = truth if isinstance(truth, Fidelity) else truth_spec(truth, setup.params_path)
     fault = true_fault(fault_name, setup.level if severity is None else None, severity)
+    from hums_mmae.study.regime_cell import needs_regimes, regime_study_cell
+    cal_set = setup.calibration_set(params) if setup.regime is None else None
+    if needs_regimes(cal_set):   # a baseline per flight regime: each run its regime's bank
+        return regime_study_cell(setup, cal_set, fault, fidelity, params, runs=runs, seed=seed,
+                                 batch=batch, tol=tol, min_runs=min_runs, scatter=scatter,
+                                 aircraft=aircraft, flights=flights, revs=revs,
+                                 simulate_truth=simulate_truth)
     t0 = time.perf_counter()
     bank = setup.bank()
     t_models = time.perf_counter() - t0

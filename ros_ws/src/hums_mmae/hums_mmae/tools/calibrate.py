@@ -178,3 +178,52 @@ def write_calibration(cal, out) -> Path:
     if not out.parent.is_dir():
         raise CalibrationError(f'--out {out}: directory {out.parent} does not exist')
     return cal.save(out)
+
+
+def calibrate_by_flight_state(setup, *, truth: str, aircraft: int, runs: int, seed: int,
+                              harmonics, min_runs: int, revs_per_run: int = 5,
+                              fit_noise: bool = True, airspeed_gap_kt: float | None = None,
+                              weight_gap_fraction: float | None = None):
+    """`hums calibrate --simulate --regimes flight_state`: a CalibrationSet with one baseline
+    per flight regime of the aircraft's healthy runs (core/regimes.py). The runs are grouped
+    by their *measured* flight state (the record's indicated airspeed and gross-weight
+    estimate, never the truth's flight index), each group's bin learnt from its runs, and each
+    group calibrated alone (core.calibration.calibrate). A group with fewer than `min_runs`
+    runs is a CalibrationError naming it: fly more runs."""
+    import dataclasses
+
+    from hums_mmae.core import regimes as R
+    from hums_mmae.core.calibration import CalibrationSet
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.rigid.truth import simulate_truth
+    if runs < 1:
+        raise CalibrationError(f'--runs {runs}: at least 1 simulated run')
+    gaps = {'airspeed_gap_kt': R.DEFAULT_AIRSPEED_GAP_KT if airspeed_gap_kt is None else airspeed_gap_kt,
+            'weight_gap_fraction': (R.DEFAULT_WEIGHT_GAP_FRACTION if weight_gap_fraction is None
+                                    else weight_gap_fraction)}
+    fidelity = truth_spec(truth, setup.params_path)
+    rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=runs, n_revs=revs_per_run,
+                         samples_per_rev=setup.samples_per_rev, seed=seed, fidelity=fidelity,
+                         aircraft=aircraft)
+    u = setup.inputs_from_record(rec)
+    regimes, labels = R.regimes_from_groups(
+        rec.airspeed_kt, rec.gross_weight_kg,
+        R.group_flight_states(rec.airspeed_kt, rec.gross_weight_kg, **gaps), **gaps)
+    cals = []
+    for k, regime in enumerate(regimes):
+        sel = np.flatnonzero(labels == k)
+        if sel.size < min_runs:
+            raise CalibrationError(f'regime {regime.describe()}: {sel.size} healthy runs, at least '
+                                   f'{min_runs} needed (--min-runs; fly more --runs)')
+        provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
+                      'fidelity': fidelity.as_dict() if not fidelity.ideal else None,
+                      'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs),
+                      'regime_runs': sel.tolist(), 'regime_grouping': gaps,
+                      # what the truth flew in them (the grouping never saw it)
+                      'truth_flight_conditions': sorted(set(rec.flight_condition[sel].tolist())),
+                      'measured_airspeed_kt_mean': float(rec.airspeed_kt[sel].mean()),
+                      'measured_gross_weight_kg_mean': float(rec.gross_weight_kg[sel].mean())}
+        cal = calibrate_runs(setup, rec.z[sel], provenance, harmonics, min_runs, fit_noise,
+                             None if u is None else u[sel])
+        cals.append(dataclasses.replace(cal, regime=regime))
+    return CalibrationSet(tuple(cals))

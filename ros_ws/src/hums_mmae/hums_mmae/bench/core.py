@@ -5,6 +5,9 @@ with s = 0, and filterpy's filters carry an augmented constant state (x, 1): F =
 [0, 1]], H = [h, y0], zero noise and covariance on the constant, which reproduces c and y0
 exactly. filterpy is time-varying: F, H, Q, R are set per sample from the periodic arrays,
 then ``update(z)`` (its likelihood is that of the predicted residual) and ``predict()``.
+Known inputs (E16): filterpy's ``predict(u)`` adds B u, with B = [b; 0] on the augmented state;
+its ``update`` has no feed-through, so it takes z - d u (the same residual
+z - y0 - H x - d u, E6 with E16's d u). The bank runs the same models with ``run(z, u=u)``.
 Timings use time.perf_counter, the min and median of ``repeats``; memory uses tracemalloc.
 """
 
@@ -44,32 +47,79 @@ def filterpy_bank(models, log_prior=None):
 
 
 def _augmented_arrays(model, n_aug):
-    """Per-phase F, Q, H, R of the augmented filterpy filter."""
+    """Per-phase F, Q, H, R of the augmented filterpy filter, and B (N, n_aug, p) of its
+    known inputs (E16: [b; 0] on the constant state; p = 0 without)."""
     n_phases, n, m = model.n_phases, model.n_states, model.n_channels
+    b = np.zeros((n_phases, n_aug, len(model.inputs)))
+    b[:, :n] = model.b
     f = np.zeros((n_phases, n_aug, n_aug))
     f[:, :n, :n], f[:, :n, -1], f[:, -1, -1] = model.phi, model.c, 1.0
     q = np.zeros((n_phases, n_aug, n_aug))
     q[:, :n, :n] = model.qd
     h = np.zeros((n_phases, m, n_aug))
     h[:, :, :n], h[:, :, -1] = model.h, model.y0
-    return f, q, h, np.array(model.r)
+    return f, q, h, np.array(model.r), b
 
 
-def run_filterpy(models, z, phase0=0, log_prior=None):
-    """Probabilities (samples, J) of filterpy's bank on one run z (samples, m)."""
+def run_filterpy(models, z, phase0=0, log_prior=None, u=None):
+    """Probabilities (samples, J) of filterpy's bank on one run z (samples, m); u (samples, p)
+    the known inputs of models that take them (E16, module docstring)."""
     bank = filterpy_bank(models, log_prior)
     n_aug = bank.dim_x
     arrays = [_augmented_arrays(model, n_aug) for model in models]
     n_phases = models[0].n_phases
     prob = np.empty((len(z), len(models)))
+    if u is None:
+        for i, z_k in enumerate(z):
+            k = (phase0 + i) % n_phases
+            for kf, (f, q, h, r, _) in zip(bank.filters, arrays):
+                kf.F, kf.Q, kf.H, kf.R = f[k], q[k], h[k], r[k]
+            bank.update(z_k.reshape(-1, 1))  # likelihood of the predicted residual (E6-E9)
+            prob[i] = bank.p
+            bank.predict()
+        return prob
+    u = np.asarray(u, dtype=float)
+    d = [np.asarray(model.d) for model in models]
     for i, z_k in enumerate(z):
         k = (phase0 + i) % n_phases
-        for kf, (f, q, h, r) in zip(bank.filters, arrays):
-            kf.F, kf.Q, kf.H, kf.R = f[k], q[k], h[k], r[k]
-        bank.update(z_k.reshape(-1, 1))  # likelihood of the predicted residual (E6-E9)
+        u_k = u[i].reshape(-1, 1)
+        for kf, (f, q, h, r, b) in zip(bank.filters, arrays):
+            kf.F, kf.Q, kf.H, kf.R, kf.B = f[k], q[k], h[k], r[k], b[k]
+        # MMAEFilterBank.update(z) updates every filter on the same z: each hypothesis's own
+        # d u is taken out filter by filter instead (its update and likelihood, E6-E9); the
+        # bank's mixture state, which the probabilities do not use, is not formed (so this
+        # side's time is, if anything, filterpy's lower bound)
+        for kf, d_j in zip(bank.filters, d):
+            kf.update((z_k - d_j[k] @ u[i]).reshape(-1, 1))
+        lik = np.array([kf.likelihood for kf in bank.filters])
+        bank.p = bank.p * lik
+        bank.p /= bank.p.sum()
         prob[i] = bank.p
-        bank.predict()
+        bank.predict(u=u_k)  # every filter: x <- F x + B u (E16)
     return prob
+
+
+def input_response(model, u, phase0=0):
+    """The noise-free output response (samples, m) of one model to known inputs u (samples, p)
+    from x = 0 (E16: x_{k+1} = phi_k x_k + b_k u_k, y_k = h_k x_k + d_k u_k): added to data,
+    the known inputs of a bank whose models take them."""
+    x = np.zeros(model.n_states)
+    y = np.empty((len(u), model.n_channels))
+    for i, u_k in enumerate(np.asarray(u, dtype=float)):
+        k = (phase0 + i) % model.n_phases
+        y[i] = model.h[k] @ x + model.d[k] @ u_k
+        x = model.phi[k] @ x + model.b[k] @ u_k
+    return y
+
+
+def governor_inputs(n_samples, samples_per_rev, rotor_speed, amplitude=0.005, hz=0.5):
+    """E16's u (samples, 2) of the governor's oscillation on the nominal sample grid: the speed
+    deviation amplitude * Omega * sin(2 pi hz t) [rad/s] and its rate [rad/s^2] (the realistic
+    truth's +-0.5 % at 0.5 Hz, docs/rotor.md)."""
+    t = np.arange(n_samples) * 2 * np.pi / (rotor_speed * samples_per_rev)
+    w = 2 * np.pi * hz
+    return np.stack([amplitude * rotor_speed * np.sin(w * t),
+                     amplitude * rotor_speed * w * np.cos(w * t)], axis=-1)
 
 
 def _timed(fn, repeats):
@@ -81,10 +131,13 @@ def _timed(fn, repeats):
     return min(times), statistics.median(times)
 
 
-def bench_single_run(models, z, p_min=5e-4, repeats=5):
-    """(a) Per-sample cost of one run (z[0]) with this bank (both paths) and with filterpy."""
+def bench_single_run(models, z, p_min=5e-4, repeats=5, u=None):
+    """(a) Per-sample cost of one run (z[0]) with this bank (both paths) and with filterpy;
+    u (runs, samples, p): the known inputs of models that take them (E16), run 0's used."""
     models = without_cross_covariance(models)
     one = np.asarray(z[:1], dtype=float)
+    u1 = None if u is None else np.asarray(u[:1], dtype=float)
+    u0 = None if u1 is None else u1[0]
     n_samples = one.shape[1]
     riccati.clear_cache()
     start = time.perf_counter()
@@ -93,9 +146,9 @@ def bench_single_run(models, z, p_min=5e-4, repeats=5):
     reference = FilterBank(models, p_min=p_min, gains="riccati")
     out = {"samples": n_samples, "hypotheses": len(models), "riccati_solve_s": solve_s,
            "riccati_periods": [s.periods for s in periodic.solutions]}
-    runs = {"mmae_periodic": lambda: periodic.run(one, store_residuals=False),
-            "mmae_riccati": lambda: reference.run(one, store_residuals=False),
-            "filterpy": lambda: run_filterpy(models, one[0])}
+    runs = {"mmae_periodic": lambda: periodic.run(one, store_residuals=False, u=u1),
+            "mmae_riccati": lambda: reference.run(one, store_residuals=False, u=u1),
+            "filterpy": lambda: run_filterpy(models, one[0], u=u0)}
     for name, fn in runs.items():
         best, median = _timed(fn, repeats)
         out[f"{name}_us_per_sample_min"] = 1e6 * best / n_samples
@@ -103,9 +156,10 @@ def bench_single_run(models, z, p_min=5e-4, repeats=5):
     for name in ("mmae_periodic", "mmae_riccati"):
         out[f"filterpy_over_{name}"] = (out["filterpy_us_per_sample_min"]
                                         / out[f"{name}_us_per_sample_min"])
-    exact = FilterBank(models, p_min=0.0, gains="riccati").run(one, store_residuals=False)
-    theirs = run_filterpy(models, one[0])
+    exact = FilterBank(models, p_min=0.0, gains="riccati").run(one, store_residuals=False, u=u1)
+    theirs = run_filterpy(models, one[0], u=u0)
     out["max_abs_prob_diff_vs_filterpy"] = float(np.abs(exact.prob[0] - theirs).max())
+    out["known_inputs"] = list(models[0].inputs)
     return out
 
 

@@ -3,6 +3,7 @@ with filterpy's MMAEFilterBank on the same models and data (J = 5, tip sensors, 
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import time
@@ -29,6 +30,13 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
     rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=DEFAULT_RUN_REVS, seed=0)
     t_truth = time.perf_counter() - t0
     single = bench_single_run(models, rec.z[:1])
+    # the same bank with known inputs (E16), filterpy on the same input models: the truth's
+    # run plus the baseline model's response to the governor's oscillation (bench.core)
+    from hums_mmae.bench.core import governor_inputs, input_response
+    models_u = dataclasses.replace(setup, known_inputs='rotor_speed').models()
+    u = governor_inputs(rec.z.shape[1], setup.samples_per_rev, params.rotor_speed)
+    single_u = bench_single_run(models_u, rec.z[:1] + input_response(models_u[0], u)[None],
+                                u=u[None])
     cell = bench_monte_carlo(models, rec.z)
     memory = bench_memory(models, rec.z)
     t0 = time.perf_counter()
@@ -47,6 +55,7 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
         'truth_s': t_truth,
         'truth_peak_memory_MB': truth_peak / 2 ** 20,
         'single_run': single,
+        'single_run_known_inputs': single_u,
         'monte_carlo_bank_only': cell,
         'memory': memory,
         'cell_total_s_including_truth': t_cell,

@@ -1,0 +1,77 @@
+"""Study case 10 (`hums study disturbance`, study/disturbance.py): the grid's cells, their keys,
+and a tiny run's table (its structure and that every entry is a finite probability; not its
+values). Seeds: the case's own aircraft (case_names.CASE10_AIRCRAFT)."""
+import json
+import math
+
+import pytest
+
+from hums_mmae.cli import build_parser
+from hums_mmae.study import disturbance
+from hums_mmae.study.case_names import CASE10_AIRCRAFT
+from hums_mmae.study.cells import CellSpec
+
+
+def test_the_disturbance_aware_bank_is_made_in_one_place():
+    spec = disturbance.column_spec('disturbance_aware', 'hub', 'calm', 5, 71, 'none', 2)
+    standard = CellSpec(**{**spec.as_dict(), 'bank': 'standard'})
+    assert spec.bank_setup() == disturbance.disturbance_aware_setup(standard.bank_setup())
+    assert spec.bank_setup().known_inputs == 'rotor_speed'
+    assert standard.bank_setup().known_inputs == 'none'
+
+
+def test_columns_fly_the_same_truth_runs_and_have_their_own_cells():
+    args = ('hub', 'light_100ft', 50, 72, 'moisture', 60)
+    specs = {c: disturbance.column_spec(c, *args) for c in disturbance.COLUMNS}
+    realistic = [specs[c] for c in ('calibrated', 'disturbance_aware', 'classical')]
+    assert len({s.truth_seed for s in realistic}) == 1          # common random numbers
+    assert len({s.key for s in specs.values()}) == len(specs)
+    assert specs['ideal'].truth_model == 'ideal' and specs['ideal'].calibration_runs == 0
+    assert all(s.revs == 50 and s.min_runs == s.runs == 60 for s in specs.values())
+
+
+def test_the_grid_lists_every_cell_once():
+    grid = disturbance.Grid(sensors=('hub',), environments=('calm', 'light_1000ft'), revs=(5,),
+                            aircraft=(71, 72), runs=3)
+    specs = disturbance.grid_specs(grid)
+    # per aircraft and truth: one ideal cell, three realistic columns per environment
+    assert len(specs) == 2 * len(disturbance.TRUTHS) * (1 + 3 * 2)
+    assert len({s.key for s in specs.values()}) == len(specs)
+    with pytest.raises(ValueError, match='environments'):
+        disturbance.Grid(environments=('windy',))
+    with pytest.raises(ValueError, match='revs'):
+        disturbance.Grid(revs=(0,))
+
+
+def test_the_cli_parses_the_subset_options():
+    args = build_parser().parse_args(['study', 'disturbance', '--sensors', 'hub', '--revs', '5,50',
+                                      '--aircraft', '71', '--runs', '2', '--scheduler', 'local'])
+    assert (args.sensors, args.revs, args.aircraft, args.runs) == ('hub', '5,50', '71', 2)
+    default = build_parser().parse_args(['study', 'disturbance'])
+    assert default.aircraft == ','.join(map(str, CASE10_AIRCRAFT))
+
+
+def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypatch):
+    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'cells'))
+    grid = disturbance.Grid(sensors=('hub',), environments=('calm',), revs=(5,),
+                            aircraft=(CASE10_AIRCRAFT[0],), runs=2, calibration_runs=5)
+    summary = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
+                                            log=lambda *a: None)
+    table = summary['table']['hub']['calm']['5']
+    assert set(table) == set(disturbance.COLUMNS)
+    for column, metrics in table.items():
+        assert list(metrics) == list(disturbance.METRICS), column
+        for metric, stats in metrics.items():
+            for key in ('mean', 'se_runs'):
+                assert math.isfinite(stats[key]) and 0.0 <= stats[key] <= 1.0, (column, metric)
+            assert stats['se_aircraft'] is None and stats['aircraft'] == 1 and stats['runs'] == 2
+    saved = json.loads((tmp_path / 'out' / 'case10.json').read_text())
+    assert disturbance.Grid(**{k: tuple(v) if isinstance(v, list) else v
+                               for k, v in saved['grid'].items()}) == grid
+    report = (tmp_path / 'out' / 'case10.md').read_text()
+    assert '### hub' in report and report.count('| calm | 5 |') == len(disturbance.METRICS)
+    assert all(label in report for label in disturbance.COLUMNS.values())
+    # a repeated run reads every cell back from the cache
+    again = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
+                                          log=lambda *a: None)
+    assert again['cells']['cached'] == again['cells']['total'] and again['table'] == summary['table']

@@ -20,7 +20,7 @@ def test_errors_have_their_documented_size_and_are_the_aircrafts_own():
     out = {a: FS.measured_flight_states([params] * runs, fid, aircraft=a,
                                         run_seed=aircraft_run_seed(0, a), first_run=0)
            for a in (0, 1)}
-    for a, o in out.items():
+    for o in out.values():
         err_v = o['airspeed_kt'] - o['true_airspeed_kt']
         err_w = o['gross_weight_kg'] / o['true_gross_weight_kg'] - 1.0
         # the per-run scatter, and the aircraft's bias within its half-width

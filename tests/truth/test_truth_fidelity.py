@@ -147,7 +147,8 @@ def test_each_run_has_its_own_governor_phase_and_tacho_history(params):
     assert same_flight[0] == same_flight[3]
     assert not np.allclose(np.diff(times[0]), np.diff(times[3]), rtol=1e-6)
     pulses = rec.tacho_pulses()
-    assert pulses.shape[1] == realistic.TACHO_HISTORY_REVS + 2 + rec.tacho_times().shape[1]
+    assert pulses.shape[1] == (realistic.TACHO_HISTORY_REVS + realistic.SETTLE_REVS_VARYING_SPEED
+                               + rec.tacho_times().shape[1])
     periods = np.diff(pulses, axis=1)
     assert (periods > 0).all()
     # continuous speed: successive revolutions within the governor's +-0.5 % of each other

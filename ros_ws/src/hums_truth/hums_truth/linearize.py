@@ -30,6 +30,10 @@ V / (Omega R) (airspeed held) and the induced velocity held (the inflow ratio ~ 
 fixed controls: the governor's speed changes are faster than the pilot's retrim.
 b_k[:, 1], d_k[:, 1]: the Euler moment Omega' (e S + I) of each blade on its lag hinge, a held
 load like the unmodelled ones, so it enters through their Gamma and D columns.
+
+Gust inputs (E17, `inflow_inputs`): a gust's inflow-ratio change lambda_0 + lambda_c r cos(psi)
+held over sample k enters the same way, through b_k, d_k of central differences in lambda_0 and
+lambda_c; the filters' gust shaping states drive them (hums_mmae core/gust.py).
 """
 from __future__ import annotations
 
@@ -190,6 +194,51 @@ def rotor_speed_inputs(rotor, trim, sensors, lin: LinearRotorModel, euler_loads:
     b = np.stack([(x_plus - x_minus) / (2.0 * step), lin.gamma @ euler], axis=-1)
     d = np.stack([(y_plus - y_minus) / (2.0 * step), lin.d @ euler], axis=-1)
     return b, d
+
+
+# the inflow-ratio step of the gust inputs' central differences: the gusts' inflow ratios are
+# ~3e-3 rms (light turbulence), the trim's 0.02-0.05
+_INFLOW_STEP = 1e-4
+GUST_INPUT_NAMES = ('inflow_mean', 'inflow_fore_aft')
+
+
+def inflow_inputs(rotor, trim, sensors):
+    """(b (N, n, 2), d (N, m, 2)) of a gust's inflow inputs (E17) along the orbit.
+
+    A gust changes the disk's inflow ratio by lambda_0 + lambda_c r cos(psi) (the disk's linear fit
+    of the field, fidelity.disk_inflow_weights) on top of the trim's Drees inflow, held over each
+    sample like the truth's (rigid/realistic.py). Column 0 is the one-sample map's and the
+    sensors' central difference in lambda_0 (the trim's fore-aft and lateral inflow ratios held
+    in absolute terms), column 1 in lambda_c; the design rotor speed, controls fixed."""
+    params = rotor.params
+    n_ph = trim.samples_per_rev
+    d_psi = 2.0 * np.pi / n_ph
+    dt = d_psi / params.rotor_speed
+    x_orbit = trim.orbit[:n_ph]
+    controls = np.repeat(trim.controls[None], n_ph, axis=0)
+    alpha_s = controls[:, 3].copy()
+    lam_i, kx, ky = (np.broadcast_to(v, (n_ph,)).astype(float)
+                     for v in aero.momentum_inflow(params, rotor.thrust_coefficient, alpha_s))
+    lam_c, lam_s = kx * lam_i, ky * lam_i
+    substeps = default_substeps(n_ph)
+    t = np.arange(n_ph) * dt
+
+    def response(lam_0, lam_fore_aft):
+        shifted = copy.copy(rotor)
+        # the rotor's inflow is lam_0 (1 + kx r cos psi + ky r sin psi): the ratios of the
+        # absolute fore-aft and lateral terms to the mean
+        shifted._inflow_cache = (alpha_s, lam_0, lam_fore_aft / lam_0, lam_s / lam_0)
+        x_next = rk4_interval(shifted, x_orbit, t, dt, controls, substeps=substeps)
+        y = sensors.measure(shifted.evaluate(x_orbit, t, controls, snapshot=True)[1])
+        return x_next, y
+
+    columns = []
+    for d_mean, d_fore_aft in ((_INFLOW_STEP, 0.0), (0.0, _INFLOW_STEP)):
+        x_plus, y_plus = response(lam_i + d_mean, lam_c + d_fore_aft)
+        x_minus, y_minus = response(lam_i - d_mean, lam_c - d_fore_aft)
+        columns.append(((x_plus - x_minus) / (2.0 * _INFLOW_STEP),
+                        (y_plus - y_minus) / (2.0 * _INFLOW_STEP)))
+    return (np.stack([c[0] for c in columns], axis=-1), np.stack([c[1] for c in columns], axis=-1))
 
 
 def second_order(rotor, trim, lin: LinearRotorModel, phase: int):

@@ -225,6 +225,12 @@ class BankSetup:
                 f'calibration {self.calibration_path} was made for a bank with known inputs '
                 f'{made_for!r}, this bank has {self.known_inputs!r}: its noise scales whiten '
                 f'that bank\'s innovations, not this one\'s (--known-inputs)')
+        made_for = cal.provenance.get('gust_model', 'none')
+        if made_for != self.gust_model:
+            raise CalibrationMismatchError(
+                f'calibration {self.calibration_path} was made for a bank with gust model '
+                f'{made_for!r}, this bank has {self.gust_model!r}: its noise scales whiten that '
+                'bank\'s innovations, not this one\'s (--gust-model)')
         return cal
 
     def noise_scales(self, cal: Calibration | None = None) -> tuple:

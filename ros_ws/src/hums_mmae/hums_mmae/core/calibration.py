@@ -93,6 +93,9 @@ class Calibration:
     # the bin of the measured flight state this baseline was learnt in (core/regimes.py);
     # EVERY_FLIGHT_STATE: one baseline for every flight (a version-1 file)
     regime: Regime = EVERY_FLIGHT_STATE
+    # the gust the filters' shaping states model (E18, core/gust.py): its intensity and scale
+    # learnt from these healthy runs, with the search; None for a bank without gust states
+    gust: dict | None = None
 
     # ------------------------------------------------------------------ file
     def to_dict(self) -> dict:
@@ -161,7 +164,7 @@ class Calibration:
 
 # ---------------------------------------------------------------------------------- file of regimes
 _REGIME_KEYS = ('harmonics', 'process_noise_scale', 'measurement_noise_scale', 'whiteness',
-                'outliers', 'outlier_distance', 'provenance', 'monte_carlo')
+                'outliers', 'outlier_distance', 'provenance', 'monte_carlo', 'gust')
 _BANK_KEYS = ('channels', 'sensors', 'sensor_sigma', 'samples_per_rev', 'rotor_params_hash')
 
 
@@ -191,7 +194,8 @@ def _one_regime(bank: dict, entry: dict, source: str, version: int) -> Calibrati
                        whiteness=entry['whiteness'], outliers=list(entry['outliers']),
                        outlier_distance=entry['outlier_distance'], provenance=entry['provenance'],
                        monte_carlo=entry.get('monte_carlo'), version=version,
-                       regime=Regime.from_dict(entry.get('regime')), **arrays)
+                       regime=Regime.from_dict(entry.get('regime')), gust=entry.get('gust'),
+                       **arrays)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -519,9 +523,12 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int, u=None):
 def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sensors,
               sensor_sigma, rotor_params_hash: str, provenance: dict,
               harmonics: int | None = DEFAULT_HARMONICS, fit_noise: bool = True,
-              min_runs: int = MIN_RUNS, u=None) -> Calibration:
+              min_runs: int = MIN_RUNS, u=None, fit_gust: bool = False) -> Calibration:
     """A Calibration from healthy tacho-aligned runs z (runs, samples, m) at phases `phase`;
-    u (runs, samples, p): the runs' known inputs (E16) for models that take them.
+    u (runs, samples, p): the runs' known inputs (E16) for models that take them. With
+    fit_gust, model_for(q, r, gust) takes a core.gust.GustModel too: the gust of the largest
+    healthy likelihood (E18, gust.fit_gust) is learnt first, at nominal noise, and the noise
+    scales are then fitted for the filters with it.
 
     nominal_model: the nominal baseline DiscreteModel (its y0 is y*_0, its channels the bank's);
     model_for(q_scale, r_scale) -> the baseline DiscreteModel with those noise scales (its y0 is
@@ -555,12 +562,21 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
     if harmonics is not None:   # a projection on 2H+1 of N coefficients cuts the error variance
         se = se * np.sqrt(min(2 * harmonics + 1, n) / n)
 
-    def calibrated_model(q, r):
-        return dataclasses.replace(model_for(q, r), y0=baseline)
-
     z_keep = revs[keep].reshape(keep.size, -1, revs.shape[3])
     u_keep = None if u is None else np.asarray(u, dtype=float)[keep, :z_keep.shape[1]]
     skip = n   # the first revolution: the filter's state settles from its trim start
+    learnt_gust = None
+    if fit_gust:
+        from hums_mmae.core import gust as gusts
+        best, search = gusts.fit_gust(
+            lambda g: dataclasses.replace(model_for(1.0, 1.0, g), y0=baseline), z_keep, skip,
+            u_keep, SEARCH_RICCATI_RTOL)
+        learnt_gust = {**best.to_dict(), 'search': search}
+
+    def calibrated_model(q, r):
+        if learnt_gust is not None:
+            return dataclasses.replace(model_for(q, r, best), y0=baseline)
+        return dataclasses.replace(model_for(q, r), y0=baseline)
     if fit_noise:
         q, r, before, after, tried, skipped = fit_noise_scales(calibrated_model, z_keep, skip,
                                                                u_keep)
@@ -584,4 +600,5 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
                        process_noise_scale=float(q), measurement_noise_scale=float(r),
                        whiteness={'nominal_noise': before, 'calibrated': after, 'search': tried,
                                   'skipped': skipped, 'white': _is_white(after)},
-                       outliers=outliers, outlier_distance=distances, provenance=prov)
+                       outliers=outliers, outlier_distance=distances, provenance=prov,
+                       gust=learnt_gust)

@@ -6,6 +6,8 @@ Per phase k = (sample index) mod N (E3, E2 of docs/method.md, with E16's known i
     z_k     = h[k] x_k + y0[k] + d[k] u_k + v_k          cov(v_k) = r[k],  cov(w_k, v_k) = s[k]
 
 ``x0``/``p0`` are the predicted state mean/covariance before the first measurement.
+The last ``augmented_states`` of x are not the rotor's deviation but states augmented to it
+(E18's gust shaping states); they are named so a user of the estimate can tell them apart.
 ``u_k`` (p,) are known inputs measured with the data (the tacho's rotor-speed deviation and
 its rate, E16), named by ``inputs``; ``b`` (N, n, p) and ``d`` (N, m, p) are their input and
 feed-through matrices. A model without inputs has p = 0 (``b``, ``d`` of zero width); the
@@ -48,6 +50,9 @@ class DiscreteModel:
     inputs: tuple = ()  # names of the p known inputs u (E16)
     b: np.ndarray | None = None  # (N, n, p) known-input matrix of the state; None: p = 0
     d: np.ndarray | None = None  # (N, m, p) known-input feed-through of the output
+    # names of the trailing states that are not the rotor's (the gust shaping states of E18):
+    # x = [rotor deviation (n - a), augmented (a)]
+    augmented_states: tuple = ()
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self):
@@ -55,6 +60,7 @@ class DiscreteModel:
             raise ParameterError(f"name must be a str, got {type(self.name).__name__}")
         arrays = {f: _as_float_array(f, getattr(self, f)) for f in _ARRAY_FIELDS}
         inputs = _validate_names("inputs", self.inputs)
+        augmented = _validate_names("augmented_states", self.augmented_states)
         phi, h = arrays["phi"], arrays["h"]
         if phi.ndim != 3 or phi.shape[1] != phi.shape[2] or phi.shape[0] < 1 or phi.shape[1] < 1:
             raise DimensionError(f"phi must have shape (N, n, n) with N, n >= 1, got {phi.shape}")
@@ -79,6 +85,9 @@ class DiscreteModel:
                 raise DimensionError(
                     f"{field} must have shape {shape} (N={n_phases}, n={n}, m={m}, p={p} "
                     f"known inputs), got {arrays[field].shape}")
+        if len(augmented) >= n:
+            raise DimensionError(f"augmented_states names {len(augmented)} states {augmented}, the "
+                                 f"model has n={n}: at least one state must be the rotor's")
         channels = _validate_channels(self.channels, m)
         for field in ("qd", "r", "p0"):
             arrays[field] = _symmetrised(field, arrays[field])
@@ -91,6 +100,7 @@ class DiscreteModel:
                    0.5 * (schur + np.swapaxes(schur, 1, 2)), scale=arrays["qd"])
         object.__setattr__(self, "channels", channels)
         object.__setattr__(self, "inputs", inputs)
+        object.__setattr__(self, "augmented_states", augmented)
         for field, value in arrays.items():
             value.flags.writeable = False
             object.__setattr__(self, field, value)
@@ -113,6 +123,11 @@ class DiscreteModel:
     def n_inputs(self) -> int:
         """p, the number of known inputs (E16); 0 for a model without."""
         return len(self.inputs)
+
+    @property
+    def n_augmented(self) -> int:
+        """The number of augmented (non-rotor) trailing states, e.g. E18's gust states."""
+        return len(self.augmented_states)
 
     @property
     def fingerprint(self) -> str:

@@ -43,7 +43,7 @@ from hums_truth.rigid.hypotheses import _source_hash
 # 6: the realistic truth's governor oscillation has each run's own phase (runs of a flight
 #    no longer share one rotor-speed profile)
 # 7: the realistic truth's gust is the disk's linear fit of the frozen field (E17), not the
-#    local gradient at the hub
+#    local gradient at the hub; a varying rotor speed settles 10 revolutions, not 2
 STUDY_VERSION = 7
 
 # the settings that define a rigid cell's truth runs (everything else is the filters' or sensors')

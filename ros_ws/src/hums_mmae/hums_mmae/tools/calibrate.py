@@ -95,10 +95,14 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
     provenance['process_noise_scale_base'] = setup.process_noise_scale
     provenance['measurement_noise_scale_base'] = setup.measurement_noise_scale
     provenance['known_inputs'] = setup.known_inputs   # its noise scales are for such a bank
+    provenance['gust_model'] = setup.gust_model        # and for its gust states (E18)
+    # the gust's intensity and scale are learnt unless the set-up gives them
+    learn_gust = setup.gust_model != 'none' and setup.gust_sigma_w is None
     return calibrate(z, np.arange(z.shape[1]) % setup.samples_per_rev, nominal, model_for,
                      sensors=setup.sensors.names, sensor_sigma=setup.sensors.sigma,
                      rotor_params_hash=rotor_params_hash(params), provenance=provenance,
-                     harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs, u=u)
+                     harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs, u=u,
+                     fit_gust=learn_gust)
 
 
 def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: int, runs: int,

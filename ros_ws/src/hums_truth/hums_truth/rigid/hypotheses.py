@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cache import cache_dir, cache_key, cached_linear_model, source_hash
-from ..linearize import LinearRotorModel, linearize, rotor_speed_inputs
+from ..linearize import LinearRotorModel, inflow_inputs, linearize, rotor_speed_inputs
 from ..orbit_deviation import OrbitDeviationMaps, cached_maps, maps_source_hash
 from ..params import RotorParams
 from . import deviation
@@ -116,6 +116,28 @@ def rotor_speed_input_matrices(params: RotorParams, fault: Fault | None, sensors
         euler = np.zeros(len(rotor.noise_sigma))
         euler[list(LAG_MOMENT_INPUTS)] = lag_euler_inertia(params, rotor.blade['mass_per_length'])
         out = rotor_speed_inputs(rotor, trim, sensors, lin, euler)
+        tmp = path.with_suffix('.tmp.npz')
+        np.savez(tmp, b=out[0], d=out[1])
+        tmp.replace(path)
+    _MEMORY[key] = out
+    return out
+
+
+def inflow_input_matrices(params: RotorParams, fault: Fault | None, sensors,
+                          samples_per_rev: int):
+    """(b (N, n, 2), d (N, m, 2)) of the hypothesis's gust inflow inputs (E17,
+    linearize.inflow_inputs), cached like its linear model."""
+    fault_key = None if fault is None else dataclasses.asdict(fault)
+    key = _key('inflow', _params_dict(params), fault_key, samples_per_rev, sensors.names)
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f'inflow-{key}.npz'
+    if path.exists():
+        data = np.load(path, allow_pickle=False)
+        out = (data['b'], data['d'])
+    else:
+        rotor, trim = trimmed_rotor(params, fault, samples_per_rev)
+        out = inflow_inputs(rotor, trim, sensors)
         tmp = path.with_suffix('.tmp.npz')
         np.savez(tmp, b=out[0], d=out[1])
         tmp.replace(path)

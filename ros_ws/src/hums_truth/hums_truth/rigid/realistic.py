@@ -412,11 +412,26 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         params, fidelity, aircraft, run_seed, first_run)
 
 
+# Revolutions flown before each run where an effect leaves the trim (the run starts on the
+# trimmed orbit, not on the off-trim rotor's own response). 2 settle the flap and pitch modes.
+# A rotor speed off the trim's and changing leaves the lightly damped lag mode ringing: its
+# transient decays by about 0.7 per revolution and, after 2 settle revolutions, put 1.1-1.5
+# sensor sigmas of error per revolution on hub_mz through the whole 5-revolution run (measured:
+# the noise-free rotor-speed truth against the filter's linear response to the exact speed,
+# aircraft 61). After 10 it is 0.15 of that, which a rotor that has been flying does not have
+# either; the filter's own start then dominates.
+SETTLE_REVS = 2
+SETTLE_REVS_VARYING_SPEED = 10
+
+
 def _settle_samples(fidelity, settle_revs, n) -> int:
-    """Samples flown before each run: 2 revolutions (default) where an effect leaves the trim."""
+    """Samples flown before each run (SETTLE_REVS, or settle_revs) where an effect leaves the
+    trim."""
     off_trim = any(fidelity.on(e) for e in ('tolerances', 'damper_temperature', 'severity_spread',
                                             'dynamic_inflow', 'turbulence', 'rotor_speed'))
-    return (2 if settle_revs is None else settle_revs) * n if off_trim else 0
+    if settle_revs is None:
+        settle_revs = SETTLE_REVS_VARYING_SPEED if fidelity.on('rotor_speed') else SETTLE_REVS
+    return settle_revs * n if off_trim else 0
 
 
 def _flight_of_runs(fidelity, first_run, n_runs) -> np.ndarray:

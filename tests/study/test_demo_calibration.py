@@ -3,11 +3,9 @@ found through the ament index, fits the demo's bank, sizes a feasible N-of-n_D t
 command in calibrations/README.md regenerates it (same baseline, noise scales and Monte-Carlo
 figures)."""
 
-import json
 import shlex
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -63,17 +61,19 @@ def test_the_readme_command_regenerates_the_shipped_calibration(tmp_path):
     r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", *cmd[1:]], capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    new, old = (json.loads(Path(p).read_text()) for p in (tmp_path / "cal.json", _shipped()))
+    # compared as calibrations: the shipped file may be of an older file version (1: one
+    # baseline at the top level) than the one the command writes (2: a list of regimes)
+    new, old = (Calibration.load(p) for p in (tmp_path / "cal.json", _shipped()))
     hint = f"out of step with the code: regenerate it with\n    {' '.join(_regenerate_command())}"
     for key in ("channels", "sensors", "samples_per_rev", "rotor_params_hash", "harmonics",
-                "outliers"):
-        assert new[key] == old[key], f"{key}: {hint}"
+                "outliers", "regime"):
+        assert getattr(new, key) == getattr(old, key), f"{key}: {hint}"
     for key in ("baseline", "baseline_se", "nominal_baseline"):
-        np.testing.assert_allclose(np.asarray(new[key]), np.asarray(old[key]), rtol=1e-7,
-                                   atol=1e-9 * np.abs(np.asarray(old[key])).max(),
+        np.testing.assert_allclose(getattr(new, key), getattr(old, key), rtol=1e-7,
+                                   atol=1e-9 * np.abs(getattr(old, key)).max(),
                                    err_msg=f"{key}: {hint}")
     for key in ("process_noise_scale", "measurement_noise_scale"):
-        assert new[key] == pytest.approx(old[key], rel=1e-7), f"{key}: {hint}"
+        assert getattr(new, key) == pytest.approx(getattr(old, key), rel=1e-7), f"{key}: {hint}"
     cells = lambda d: {k: (v.get("p_fa"), v.get("p_d"), v.get("p_i"))  # noqa: E731
-                       for k, v in d["monte_carlo"]["cells"].items()}
+                       for k, v in d.monte_carlo["cells"].items()}
     assert cells(new) == cells(old), hint

@@ -17,6 +17,7 @@ def test_the_disturbance_aware_bank_is_made_in_one_place():
     standard = CellSpec(**{**spec.as_dict(), 'bank': 'standard'})
     assert spec.bank_setup() == disturbance.disturbance_aware_setup(standard.bank_setup())
     assert spec.bank_setup().known_inputs == 'rotor_speed'
+    assert spec.bank_setup().gust_model == 'dryden'
     assert standard.bank_setup().known_inputs == 'none'
 
 

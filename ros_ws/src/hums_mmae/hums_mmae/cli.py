@@ -63,6 +63,17 @@ def _add_bank_options(p, sensors_default='tip'):
                    help="rotor_speed: the filters take the tacho-measured rotor-speed deviation "
                         "and its rate as known inputs (E16, docs/method.md); none: they assume "
                         "the design speed (default %(default)s)")
+    p.add_argument('--gust-model', choices=('none', 'dryden'), default='none',
+                   help="dryden: every filter is augmented with the gust's shaping states "
+                        "(E18, docs/method.md 2.2), their intensity and scale learnt by "
+                        "hums calibrate or given by --gust-sigma and --gust-length; none: gusts "
+                        "are white held loads (default %(default)s)")
+    p.add_argument('--gust-sigma', type=float, default=None,
+                   help="with --gust-model dryden: the gust's vertical intensity sigma_w [m/s] "
+                        "(default: the calibration's)")
+    p.add_argument('--gust-length', type=float, default=None,
+                   help="with --gust-model dryden: the gust's Dryden scale L_w [m] (default: "
+                        "the calibration's)")
     p.add_argument('--params', default=None,
                    help='rotor parameter YAML (default: packaged data/articulated.yaml; with '
                         '--blade elastic an edited copy of data/elastic.yaml)')

@@ -37,7 +37,10 @@ def _setup(args):
                      measurement_noise_scale=args.measurement_noise_scale,
                      params_path=args.params,
                      calibration_path=getattr(args, 'calibration', None) or None,
-                     known_inputs=getattr(args, 'known_inputs', 'none'))
+                     known_inputs=getattr(args, 'known_inputs', 'none'),
+                     gust_model=getattr(args, 'gust_model', 'none'),
+                     gust_sigma_w=getattr(args, 'gust_sigma', None),
+                     gust_length_m=getattr(args, 'gust_length', None))
 
 
 def cmd_model_check(args):

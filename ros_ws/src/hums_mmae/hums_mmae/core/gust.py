@@ -9,14 +9,20 @@ eta unit-intensity white, whose state-space form is xi' = A xi + b sigma_w eta, 
 rotor feels it as the disk's linear fit of the field (E17): a mean inflow ratio
 lambda_0 = -w_g / (Omega R) and a fore-aft slope lambda_c, which follows the local gradient
 w_g' R / V for gusts long against the disk and averages out the short ones (8 J2(a) / a against a,
-a = omega R / V). A first-order lag of time constant T_d = R / (sqrt(6) V) on w_g' has the same
-roll-off to second order in a ((1 - a^2 / 12)^2 = 1 - a^2 / 6 + ...), so a third state
+a = omega R / V). Two first-order lags of time constant T_d = R / (sqrt(12) V) on w_g' have the
+same roll-off to second order in a ((1 - a^2 / 12)^2 = 1 - a^2 / 6 + ... = 1 - 2 (omega T_d)^2),
+so two more states
 
-    zeta' = (w_g' - zeta) / T_d,   w_g' = c A xi + c b sigma_w eta,   lambda_c = zeta R / (V Omega R)
+    zeta_1' = (w_g' - zeta_1) / T_d,   zeta_2' = (zeta_1 - zeta_2) / T_d,
+    w_g' = c A xi + c b sigma_w eta,   lambda_c = zeta_2 R / (V Omega R)
 
-completes a 3-state linear shaping filter of the gust inputs. It is discretized exactly at the
-sample interval (Van Loan 1978) and started from its stationary covariance. Augmenting a
-hypothesis's periodic model (E3, E2) with the gust state g = [xi, zeta] and the hypothesis's own
+complete a 4-state linear shaping filter of the gust inputs. Below 1/rev, where 97 % of the
+disk's slope variance lies, its power is the disk's to 0-16 %; above, where the disk's slope
+all but vanishes, it keeps more (its rms over all frequencies is 18 % above the disk's at 100 ft,
+15 % at 1000 ft). One lag (T_d = R / (sqrt(6) V)) kept 25 % too much below 1/rev and 44 % in
+rms. It is discretized exactly at the sample interval (Van Loan 1978) and started from its
+stationary covariance. Augmenting a hypothesis's periodic model (E3, E2) with the gust state
+g = [xi, zeta_1, zeta_2] and the hypothesis's own
 inflow input matrices (b_g, d_g) of E17 (hums_truth linearize.inflow_inputs):
 
     [x; g]_{k+1} = [[Phi_k, b_g,k M], [0, Phi_g]] [x; g]_k + ...,   cov = blockdiag(qd_k, Q_g)
@@ -37,7 +43,8 @@ from scipy.linalg import expm, solve_continuous_lyapunov
 from hums_mmae.core.errors import DimensionError, ParameterError
 from hums_mmae.core.model import DiscreteModel
 
-GUST_STATES = ('gust_dryden_position', 'gust_dryden_rate', 'gust_disk_slope')
+GUST_STATES = ('gust_dryden_position', 'gust_dryden_rate', 'gust_disk_slope_lag',
+               'gust_disk_slope')
 GUST_MODELS = ('none', 'dryden')
 # the ranges a calibration searches and a user may set: MIL-F-8785C's light to severe
 # turbulence at 20 ft to 1000 ft (sigma_w 0.1 W20 of W20 = 15-45 kt, L_w = h)
@@ -72,44 +79,46 @@ class GustModel:
 class GustShaping:
     """The discrete shaping filter of one gust at one sample interval (module docstring)."""
 
-    phi: np.ndarray      # (3, 3) one-sample transition of g = [xi, zeta]
-    qd: np.ndarray       # (3, 3) its process noise covariance over a sample
-    p_stationary: np.ndarray  # (3, 3) the stationary covariance of g
-    to_inflow: np.ndarray  # (2, 3) M: g -> (lambda_0, lambda_c)
+    phi: np.ndarray      # (4, 4) one-sample transition of g = [xi, zeta_1, zeta_2]
+    qd: np.ndarray       # (4, 4) its process noise covariance over a sample
+    p_stationary: np.ndarray  # (4, 4) the stationary covariance of g
+    to_inflow: np.ndarray  # (2, 4) M: g -> (lambda_0, lambda_c)
 
 
 def shaping(gust: GustModel, flight_speed: float, radius: float, tip_speed: float,
             dt: float) -> GustShaping:
-    """The gust's discrete 3-state shaping filter (E18) at sample interval dt."""
+    """The gust's discrete 4-state shaping filter (E18) at sample interval dt."""
     for name, value in (('flight_speed', flight_speed), ('radius', radius),
                         ('tip_speed', tip_speed), ('dt', dt)):
         if not (np.isfinite(value) and value > 0):
             raise ParameterError(f'{name} must be > 0, got {value!r}')
     tau = gust.length_m / flight_speed
-    t_disk = radius / (np.sqrt(6.0) * flight_speed)
+    t_disk = radius / (np.sqrt(12.0) * flight_speed)
     a_dryden = np.array([[0.0, 1.0], [-1.0 / tau ** 2, -2.0 / tau]])
     b_dryden = np.array([0.0, 1.0])
     c_dryden = np.array([1.0 / tau ** 2, np.sqrt(3.0) / tau])
     # the unit-intensity filter's output variance c P c^T sets the input's scale to sigma_w
     p_unit = solve_continuous_lyapunov(a_dryden, -np.outer(b_dryden, b_dryden))
     gain = gust.sigma_w / np.sqrt(c_dryden @ p_unit @ c_dryden)
-    a = np.zeros((3, 3))
+    g = len(GUST_STATES)
+    a = np.zeros((g, g))
     a[:2, :2] = a_dryden
-    a[2, :2] = c_dryden @ a_dryden / t_disk
+    a[2, :2] = c_dryden @ a_dryden / t_disk        # zeta_1' = (w_g' - zeta_1) / T_d
     a[2, 2] = -1.0 / t_disk
-    b = gain * np.array([0.0, 1.0, c_dryden @ b_dryden / t_disk])
+    a[3, 2], a[3, 3] = 1.0 / t_disk, -1.0 / t_disk  # zeta_2' = (zeta_1 - zeta_2) / T_d
+    b = gain * np.array([0.0, 1.0, c_dryden @ b_dryden / t_disk, 0.0])
     # Van Loan: exp([[-A, B B^T], [0, A^T]] dt) gives Phi and the sample's noise covariance
-    van_loan = np.zeros((6, 6))
-    van_loan[:3, :3] = -a
-    van_loan[:3, 3:] = np.outer(b, b)
-    van_loan[3:, 3:] = a.T
+    van_loan = np.zeros((2 * g, 2 * g))
+    van_loan[:g, :g] = -a
+    van_loan[:g, g:] = np.outer(b, b)
+    van_loan[g:, g:] = a.T
     e = expm(van_loan * dt)
-    phi = e[3:, 3:].T
-    qd = phi @ e[:3, 3:]
+    phi = e[g:, g:].T
+    qd = phi @ e[:g, g:]
     p_stationary = solve_continuous_lyapunov(a, -np.outer(b, b))
-    to_inflow = np.zeros((2, 3))
+    to_inflow = np.zeros((2, g))
     to_inflow[0, :2] = -c_dryden / tip_speed
-    to_inflow[1, 2] = radius / (flight_speed * tip_speed)
+    to_inflow[1, 3] = radius / (flight_speed * tip_speed)
     sym = lambda m: 0.5 * (m + m.T)  # noqa: E731
     return GustShaping(phi, sym(qd), sym(p_stationary), to_inflow)
 

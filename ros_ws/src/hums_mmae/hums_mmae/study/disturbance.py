@@ -56,12 +56,14 @@ def disturbance_aware_setup(setup, **options):
     """The disturbance-aware bank built from a standard BankSetup (study case 10's column, the
     CellSpec bank 'disturbance_aware'): the one place that says what that bank is.
 
-    Today: the filters take the tacho-measured rotor speed and its rate as known inputs (E16,
-    docs/method.md 2.1). `options`: further BankSetup fields (e.g. the gust shaping states'
-    model, when BankSetup has it) given as field=value. The cells' cache keys hold every
-    BankSetup field of the set-up returned here (cells.setup_key), so a change of this function
-    that changes the set-up makes new cells, never reuses the old ones."""
-    return dataclasses.replace(setup, known_inputs='rotor_speed', **options)
+    The filters take the tacho-measured rotor speed and its rate as known inputs (E16,
+    docs/method.md 2.1) and are augmented with the gust's shaping states (E18, 2.2), whose
+    intensity and scale their calibration learns from the aircraft's healthy runs. `options`:
+    further BankSetup fields given as field=value. The cells' cache keys hold every BankSetup
+    field of the set-up returned here (cells.setup_key), so a change of this function that
+    changes the set-up makes new cells, never reuses the old ones."""
+    fields = {'known_inputs': 'rotor_speed', 'gust_model': 'dryden', **options}
+    return dataclasses.replace(setup, **fields)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -59,10 +59,12 @@ unset _ROS_WHEELS_BOOTSTRAP_COMPLETE || true
   make install > "$build/install.log" 2>&1 || { tail -40 "$build/install.log" >&2; exit 1; }
 )
 "$py" -c "
-from hums_interfaces.msg import Tacho, HypothesisProbabilities, RevolutionDecision, GroundStationVerdict
+from hums_interfaces.msg import Tacho, HypothesisProbabilities, RevolutionDecision, GroundStationVerdict, FlightState
 from rclpy.serialization import serialize_message, deserialize_message
 m = HypothesisProbabilities(hypothesis_names=['a'], probabilities=[1.0])
 assert deserialize_message(serialize_message(m), HypothesisProbabilities).probabilities[0] == 1.0
+f = FlightState(run=3, indicated_airspeed_kt=140.5, gross_weight_kg=4170.0, valid=True)
+assert deserialize_message(serialize_message(f), FlightState).gross_weight_kg == 4170.0
 " || { echo "[interfaces] hums_interfaces built but does not import/serialize" >&2; exit 1; }
 rm -f "$venv"/.hums-interfaces-*
 touch "$stamp"

@@ -40,6 +40,7 @@ set(msg_files
   "msg/HypothesisProbabilities.msg"
   "msg/RevolutionDecision.msg"
   "msg/GroundStationVerdict.msg"
+  "msg/FlightState.msg"
 )
 rosidl_generate_interfaces(${PROJECT_NAME}
   ${msg_files}

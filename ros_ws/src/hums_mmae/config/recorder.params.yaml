@@ -5,7 +5,7 @@ hums_recorder:
   ros__parameters:
     # rosbag2 directory to create (must not exist); empty: recording_<date>_<time> in $HUMS_DATA_DIR (default ./bags)
     bag_path: ""
-    # topics to record; [''] = every topic of the HUMS system (sensors, tacho, configs, probabilities, decisions, verdicts, /diagnostics)
+    # topics to record; [''] = every topic of the HUMS system (sensors, tacho, flight state, configs, probabilities, decisions, verdicts, /diagnostics)
     topics: [""]
     # MCAP chunk size in bytes: a chunk is closed and flushed when it reaches this size [1 KiB .. 64 MiB]
     chunk_bytes: 262144

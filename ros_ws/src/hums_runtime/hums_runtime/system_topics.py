@@ -11,6 +11,9 @@ VERDICT_TOPIC = "/hums/ground_station/verdict"
 DIAG_TOPIC = "/diagnostics"
 TRUTH_CONFIG_TOPIC = "/hums/truth/config"  # std_msgs/String, JSON of the flown case (latched)
 MMAE_CONFIG_TOPIC = "/hums/mmae/config"  # std_msgs/String, JSON of the bank set-up (latched)
+# hums_interfaces/FlightState, once per run before its first sample (latched: a late or restarted
+# MMAE node still gets the runs' states); selects the run's flight-regime baseline
+FLIGHT_STATE_TOPIC = "/hums/flight_state"
 
 # topic -> ROS type name, for the complete system (recorder, replay, monitor use it)
 SENSOR_TOPIC_TYPES = {
@@ -23,6 +26,7 @@ SENSOR_TOPIC_TYPES = {
 SYSTEM_TOPIC_TYPES = {
     **SENSOR_TOPIC_TYPES,
     TACHO_TOPIC: "hums_interfaces/msg/Tacho",
+    FLIGHT_STATE_TOPIC: "hums_interfaces/msg/FlightState",
     TRUTH_CONFIG_TOPIC: "std_msgs/msg/String",
     MMAE_CONFIG_TOPIC: "std_msgs/msg/String",
     PROB_TOPIC: "hums_interfaces/msg/HypothesisProbabilities",
@@ -31,10 +35,11 @@ SYSTEM_TOPIC_TYPES = {
     DIAG_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 # transient-local: late joiners (a restarted ground station, a monitor) get the history
-LATCHED_TOPICS = (DECISION_TOPIC, VERDICT_TOPIC, TRUTH_CONFIG_TOPIC, MMAE_CONFIG_TOPIC)
+LATCHED_TOPICS = (DECISION_TOPIC, VERDICT_TOPIC, TRUTH_CONFIG_TOPIC, MMAE_CONFIG_TOPIC,
+                  FLIGHT_STATE_TOPIC)
 
 CUSTOM_MSG_NAMES = ("Tacho", "HypothesisProbabilities", "RevolutionDecision",
-                    "GroundStationVerdict")
+                    "GroundStationVerdict", "FlightState")
 
 
 def qos(kind: str):

@@ -48,7 +48,7 @@ hums_truth:
     discovery_timeout_s: 30.0
     # after the subscribers are matched, wait this long before the first sample: Fast DDS matches the two ends of a topic separately, and samples sent before a reader has matched the writer arrive only by the reliability repair (0.27-0.36 s late with the default discovery timing; with the loopback profile's fast announcements 0.2 s was clean in 4 of 4 flights, docs/ros.md) [0..10]
     discovery_settle_s: 0.2
-    # fault injection: streams never published (a silent sensor), e.g. ['hub'] one of ['', 'tip', 'hub', 'accel_pilot_seat', 'accel_wing_tip', 'accel_hub', 'tacho']
+    # fault injection: streams never published (a silent sensor), e.g. ['hub'] one of ['', 'tip', 'hub', 'accel_pilot_seat', 'accel_wing_tip', 'accel_hub', 'tacho', 'flight_state']
     mute_streams: [""]
     # fault injection: the muting starts at this run [>= 0]
     mute_from_run: 0

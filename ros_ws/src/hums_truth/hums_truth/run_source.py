@@ -35,6 +35,8 @@ import queue
 import threading
 import time
 
+import numpy as np
+
 from hums_runtime.scheduling import run_as_batch_job, run_as_idle_job
 
 PRIORITIES = ("auto", "idle", "batch")
@@ -43,11 +45,15 @@ IDLE_MAX_CPU_FRACTION = 0.1  # "auto": SCHED_IDLE when the simulation needs at m
 
 
 def simulate_batch(params, fault, sensors, p, r0, fidelity=None):
-    """Runs r0 .. r0 + batch_runs - 1 (fewer at the end of a finite flight) -> (r0, z, t, dt_s).
+    """Runs r0 .. r0 + batch_runs - 1 (fewer at the end of a finite flight) ->
+    (r0, z, t, dt_s, states).
 
     t: (runs, samples) each run's sample times from its first tacho pulse [s] when they differ
-    from the nominal grid k dt (a realistic truth's varying rotor speed), else None. fidelity:
-    the truth's (hums_truth.fidelity; None = ideal), flown on aircraft ``p["aircraft"]``."""
+    from the nominal grid k dt (a realistic truth's varying rotor speed), else None. states:
+    (runs, 2) each run's flight state as the HUMS measures it (indicated airspeed [kt], gross-
+    weight estimate [kg]: the record's, hums_truth/flight_state.py), NaN where not measured.
+    fidelity: the truth's (hums_truth.fidelity; None = ideal), flown on aircraft
+    ``p["aircraft"]``."""
     from hums_truth.rigid.truth import simulate_truth
 
     n = p["batch_runs"]
@@ -56,10 +62,16 @@ def simulate_batch(params, fault, sensors, p, r0, fidelity=None):
     rec = simulate_truth(params, fault, sensors, n_runs=n, n_revs=p["revs_per_run"],
                          samples_per_rev=p["samples_per_rev"], seed=p["seed"], first_run=r0,
                          scatter=p["scatter"], fidelity=fidelity, aircraft=p.get("aircraft", 0))
+    states = np.full((rec.z.shape[0], 2), np.nan)
+    if rec.airspeed_kt is not None:
+        states[:, 0] = rec.airspeed_kt
+    if rec.gross_weight_kg is not None:
+        states[:, 1] = rec.gross_weight_kg
     if rec.t_run_s is None:
-        return r0, rec.z, None, float(rec.t_s[1] - rec.t_s[0])
+        return r0, rec.z, None, float(rec.t_s[1] - rec.t_s[0]), states
     # the nominal sample interval 2 pi / (Omega N): the runs' own intervals vary about it
-    return r0, rec.z, rec.t_run_s, 2 * math.pi / (params.rotor_speed * p["samples_per_rev"])
+    return (r0, rec.z, rec.t_run_s, 2 * math.pi / (params.rotor_speed * p["samples_per_rev"]),
+            states)
 
 
 def warm_up(params, fault, sensors, p, fidelity=None) -> None:
@@ -122,7 +134,7 @@ def _worker(params, fault, sensors, p, r0, q, stop, priority, fidelity):
         while not stop.is_set() and not orphaned():  # all runs simulated: exit with the flight
             stop.wait(0.5)
     except Exception as e:  # noqa: BLE001 - reported by the publisher
-        q.put(("error", repr(e), None, 0.0))
+        q.put(("error", repr(e), None, 0.0, None))
     if orphaned() or stop.is_set():
         q.cancel_join_thread()  # nobody reads any more: do not block at exit on the pipe
 
@@ -155,9 +167,10 @@ class RunSource:
                                           p["simulation_priority"], fidelity))
             self.proc.start()
         t = time.perf_counter()
-        r0, z, times, self.dt_s = simulate_batch(params, fault, sensors, p, 0, fidelity)
+        self._states: dict[int, tuple] = {}  # run -> measured flight state (flight_state)
+        r0, z, times, self.dt_s, states = simulate_batch(params, fault, sensors, p, 0, fidelity)
         self.sim_s = time.perf_counter() - t
-        self._store(r0, z, times)
+        self._store(r0, z, times, states)
         self._rx = None
         if self.proc is not None:
             self._rx = threading.Thread(target=self._receive, daemon=True, name="truth-sim-rx")
@@ -187,7 +200,7 @@ class RunSource:
                 while len(self._cache) > ahead and not self.stop.is_set():
                     self._cond.wait(0.1)
             try:
-                r0, z, times, _ = self.q.get(timeout=0.1)
+                r0, z, times, _, states = self.q.get(timeout=0.1)
             except queue.Empty:
                 if self.proc.is_alive():
                     continue
@@ -203,14 +216,16 @@ class RunSource:
                 if r0 == "error":
                     self._error = z
                 else:
-                    self._store(r0, z, times)
+                    self._store(r0, z, times, states)
                 self._cond.notify_all()
             if r0 == "error" or (n_runs and r0 + z.shape[0] >= n_runs):
                 return  # failed, or the flight's last batch is in
 
-    def _store(self, r0, z, times) -> None:
+    def _store(self, r0, z, times, states) -> None:
         self._cache.update({r0 + i: (z[i], None if times is None else times[i])
                             for i in range(z.shape[0])})
+        self._states.update({r0 + i: (float(states[i, 0]), float(states[i, 1]))
+                             for i in range(z.shape[0])})
 
     @property
     def runs_ready(self) -> int:
@@ -231,6 +246,12 @@ class RunSource:
             run = self._cache.pop(r)
             self._cond.notify_all()  # room for the receiver's next batch
             return run
+
+    def flight_state(self, r) -> tuple:
+        """(indicated airspeed [kt], gross-weight estimate [kg]) of run r as the HUMS measures
+        it (NaN: not measured); once per run, after ``get(r)``."""
+        with self._cond:
+            return self._states.pop(r, (math.nan, math.nan))
 
     def close(self):
         self.stop.set()

@@ -15,7 +15,10 @@ from it (nodes/align.py). Runs are simulated in batches ahead of the publishing 
 
 Topics: /hums/sensors/tip (JointState), /hums/sensors/hub (WrenchStamped),
 /hums/sensors/accel/<location> (Imu), /hums/tacho (hums_interfaces/Tacho),
-/hums/truth/config (std_msgs/String JSON, latched), /diagnostics ('hums_truth: ...').
+/hums/flight_state (hums_interfaces/FlightState: each run's measured indicated airspeed and
+gross-weight estimate, hums_truth/flight_state.py, once per run just before its first pulse,
+stamped with its first sample's stamp; transient-local), /hums/truth/config (std_msgs/String
+JSON, latched), /diagnostics ('hums_truth: ...').
 Parameters: see ``PARAMS`` and config/truth.params.yaml. The flight starts when every sensor and
 tacho publisher has ``min_subscribers`` matched subscriptions (discovery) and exits 0 when all
 runs are published (``n_runs`` = 0: until SIGINT/SIGTERM).
@@ -33,7 +36,7 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from hums_interfaces.msg import Tacho
+from hums_interfaces.msg import FlightState, Tacho
 from hums_runtime import diagnostics, discovery, jsonio, node_main, parameters, system_topics
 from hums_sensors import messages as sm
 from hums_sensors.sensors import sensor_set_from_params
@@ -118,8 +121,11 @@ class TruthNode(Node):
         self.tacho_pub = self.create_publisher(Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
         self.config_pub = self.create_publisher(String, system_topics.TRUTH_CONFIG_TOPIC,
                                                 system_topics.qos("latched"))
+        self.state_pub = self.create_publisher(FlightState, system_topics.FLIGHT_STATE_TOPIC,
+                                               system_topics.qos("latched"))
         self.counts = {s.topic: 0 for s in self.codec.streams}
         self.counts[system_topics.TACHO_TOPIC] = 0
+        self.counts[system_topics.FLIGHT_STATE_TOPIC] = 0
 
     def _wait_for_subscribers(self, executor) -> None:
         """No sample before the MMAE node and the recorder can receive it (then a settle time
@@ -180,7 +186,8 @@ class TruthNode(Node):
                 if run is None:
                     break
                 z, t = run
-                if not self._fly_run(r, z, t, self.muted if r >= p["mute_from_run"] else set()):
+                if not self._fly_run(r, z, t, self.muted if r >= p["mute_from_run"] else set(),
+                                     self.source.flight_state(r)):
                     self.partial_run = True  # stopped mid-run: not counted as a run flown
                     break
                 self.run = r = r + 1  # runs flown completely
@@ -190,8 +197,9 @@ class TruthNode(Node):
             self.source.stop.set()
             self.done.set()
 
-    def _fly_run(self, r: int, z, t, muted: set) -> bool:
-        """One single run: every sample paced to its due wall time, the tacho at phase 0.
+    def _fly_run(self, r: int, z, t, muted: set, state=(math.nan, math.nan)) -> bool:
+        """One single run: every sample paced to its due wall time, the tacho at phase 0, the
+        run's measured flight state (airspeed [kt], gross weight [kg]) before its first pulse.
         t: the run's sample times from its first pulse [s], None on the nominal grid.
         False if the flight was stopped before the run's last sample."""
         n_rev, rtf = self.p["samples_per_rev"], self.p["real_time_factor"]
@@ -215,6 +223,8 @@ class TruthNode(Node):
                     self.late += 1
                 self.late_max_s = max(self.late_max_s, lag)
             stamp = self.t0_ns + round(t_i * 1e9)
+            if k == 0 and "flight_state" not in muted:
+                self._publish_flight_state(stamp, r, state)
             if k % n_rev == 0 and "tacho" not in muted:
                 self._publish_tacho(stamp, r, k // n_rev, i,
                                     self.omega if t is None else float(speeds[k // n_rev]))
@@ -241,6 +251,16 @@ class TruthNode(Node):
             sample_index=sample_index, samples_per_rev=self.p["samples_per_rev"],
             revs_per_run=revs_per_run, rotor_speed_rad_s=rotor_speed)))
         self.counts[system_topics.TACHO_TOPIC] += 1
+
+    def _publish_flight_state(self, stamp: int, run: int, state) -> None:
+        m = FlightState()
+        sm.ns_to_time(stamp, m.header.stamp)
+        m.header.frame_id = "aircraft"
+        m.run = run
+        m.indicated_airspeed_kt, m.gross_weight_kg = float(state[0]), float(state[1])
+        m.valid = bool(math.isfinite(m.indicated_airspeed_kt) and math.isfinite(m.gross_weight_kg))
+        self.state_pub.publish(m)
+        self.counts[system_topics.FLIGHT_STATE_TOPIC] += 1
 
     def _values(self):
         # flown time over the wall time up to the latest sample (not up to now: the flight
@@ -281,7 +301,7 @@ class TruthNode(Node):
             cut = " (stopped during the next)" if self.partial_run else ""
             self.diag.set("flight", diagnostics.OK, f"flight complete: {self.run} runs{cut}",
                           self._values(), can_go_stale=False)
-        self.diag.publish_final([self.tacho_pub, *self.pubs.values()])
+        self.diag.publish_final([self.tacho_pub, self.state_pub, *self.pubs.values()])
         published = {**self.counts, system_topics.TRUTH_CONFIG_TOPIC: 1, system_topics.DIAG_TOPIC: self.diag.published}
         summary = {"node": NODE_NAME, "published": published, "runs": self.run,
                    "partial_run": self.partial_run,
@@ -293,7 +313,8 @@ class TruthNode(Node):
         if self.timing is not None:
             self.timing.save(self.p["timing_path"])
         # reliable delivery of the last samples before the publishers go away
-        discovery.wait_all_acked([*self.pubs.values(), self.tacho_pub], timeout_s=5.0)
+        discovery.wait_all_acked([*self.pubs.values(), self.tacho_pub, self.state_pub],
+                                 timeout_s=5.0)
 
 
 

@@ -14,7 +14,8 @@ from hums_truth.run_source import PRIORITIES
 NODE_NAME = "hums_truth"
 FAULT_CHOICES = ("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture")
 SENSOR_CHOICES = ("tip", "hub", "accel")
-STREAM_CHOICES = ("", "tip", "hub", "accel_pilot_seat", "accel_wing_tip", "accel_hub", "tacho")
+STREAM_CHOICES = ("", "tip", "hub", "accel_pilot_seat", "accel_wing_tip", "accel_hub", "tacho",
+                  "flight_state")
 
 PARAMS = (
     Param("fault", "none", "true fault flown", choices=FAULT_CHOICES),

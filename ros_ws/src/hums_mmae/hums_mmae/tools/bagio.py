@@ -28,7 +28,8 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 OP_DATA_END = 0x0F
 
-CUSTOM_MSGS = ("Tacho", "HypothesisProbabilities", "RevolutionDecision", "GroundStationVerdict")
+CUSTOM_MSGS = ("Tacho", "HypothesisProbabilities", "RevolutionDecision", "GroundStationVerdict",
+               "FlightState")
 
 
 class BagError(RuntimeError):
@@ -57,6 +58,8 @@ def typestore():
     d = interface_msg_dir()
     types = {}
     for name in CUSTOM_MSGS:
+        if not (d / f"{name}.msg").exists():  # an interfaces install older than the type
+            continue
         types.update(get_types_from_msg((d / f"{name}.msg").read_text(),
                                         f"hums_interfaces/msg/{name}"))
     store.register(types)
@@ -343,6 +346,21 @@ def recover_bag(path, out=None) -> Path:
             writer.write(m.topic, m.log_time_ns, m.raw)
     finally:
         writer.close()
+    return out
+
+
+def flight_states(path) -> dict:
+    """run -> {stamp_ns, airspeed_kt, gross_weight_kg, valid} of a recorded flight's
+    /hums/flight_state (the truth's measured flight state per run; {} for a bag without it)."""
+    from hums_runtime import system_topics
+
+    out = {}
+    for m in read_bag(path, [system_topics.FLIGHT_STATE_TOPIC]):
+        msg = deserialize(m.raw, m.type_name)
+        stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        out[int(msg.run)] = {"stamp_ns": stamp, "airspeed_kt": float(msg.indicated_airspeed_kt),
+                             "gross_weight_kg": float(msg.gross_weight_kg),
+                             "valid": bool(msg.valid)}
     return out
 
 

@@ -12,7 +12,8 @@ PARAMS = (
     Param("bag_path", "", "rosbag2 directory to create (must not exist); empty: "
           "recording_<date>_<time> in $HUMS_DATA_DIR (default ./bags)"),
     Param("topics", [""], "topics to record; [''] = every topic of the HUMS system "
-          "(sensors, tacho, configs, probabilities, decisions, verdicts, /diagnostics)"),
+          "(sensors, tacho, flight state, configs, probabilities, decisions, verdicts, "
+          "/diagnostics)"),
     Param("chunk_bytes", 262144, "MCAP chunk size in bytes: a chunk is closed and flushed when "
           "it reaches this size", lambda v: 1024 <= v <= 64 * 2**20, "1 KiB .. 64 MiB"),
     Param("flush_period_s", 0.25, "close and flush the open chunk at least this often (s): "

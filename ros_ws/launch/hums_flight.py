@@ -108,6 +108,11 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "known_inputs": getattr(o, "known_inputs", "none"),
         **({} if getattr(o, "speed_source", None) is None
            else {"speed_source": o.speed_source}),
+        # E17/E18: the gust's shaping states in every filter (--gust-model); their intensity
+        # and scale the calibration's unless --gust-sigma / --gust-length give them (0: not)
+        "gust_model": getattr(o, "gust_model", "none"),
+        **({} if getattr(o, "gust_sigma", None) is None
+           else {"gust_sigma_w": o.gust_sigma, "gust_length_m": o.gust_length or 0.0}),
         "publish_probabilities": o.publish_probabilities,
         "probabilities_every": o.probabilities_every,
         **({} if getattr(o, "intake_period", None) is None
@@ -215,18 +220,29 @@ def check_parameters(nodes: dict) -> None:
 
 def check_calibration(spec) -> None:
     """A calibration for another bank (channels, sensors, samples per rev, rotor) fails here,
-    naming what differs, before any node starts."""
-    if not spec.params.get("calibration_path"):
-        return
+    naming what differs, before any node starts; so does a gust model (E18) with neither its
+    figures nor a calibration that learnt them."""
     from hums_mmae.nodes import mmae_params
 
     values = parameters.load_params_yaml(spec.params_file, mmae_params.NODE_NAME) \
         if spec.params_file else {}
     values.update(spec.params)
+    gust = values.get("gust_model", "none") != "none"
+    if not spec.params.get("calibration_path") and not gust:
+        return
     try:
-        mmae_params.bank_setup(parameters.validate_params(mmae_params.PARAMS, values)).calibration()
+        setup = mmae_params.bank_setup(parameters.validate_params(mmae_params.PARAMS, values))
+    except ValueError as e:
+        raise LaunchError(f"node 'mmae': {e}") from None
+    try:
+        cal = setup.calibration()
     except ValueError as e:
         raise LaunchError(f"--calibration: {e}") from None
+    if gust:
+        try:
+            setup.gust(cal)
+        except ValueError as e:
+            raise LaunchError(f"--gust-model {values['gust_model']}: {e}") from None
 
 
 def _design_runs(o) -> tuple[int, int]:
@@ -279,6 +295,7 @@ def fly(o, log=print) -> dict:
               "design": {"N": n_design, "n_D": nd}, "status": "starting",
               "bank_calibration": nodes["mmae"].params["calibration_path"] or None,
               "bank_known_inputs": nodes["mmae"].params["known_inputs"],
+              "bank_gust_model": nodes["mmae"].params["gust_model"],
               "truth": {"fidelity": o.truth, "aircraft": o.aircraft}}
     watcher = None
     t0 = time.monotonic()
@@ -489,8 +506,13 @@ def print_result(r: dict, out=sys.stdout) -> None:
     t = r.get("truth") or {}
     if t.get("fidelity", "ideal") != "ideal":
         print(f"truth: {t['fidelity']}, aircraft {t['aircraft']} (not the filters' model)", file=out)
-    if r.get("bank_calibration"):
-        print(f"bank: calibrated baseline {r['bank_calibration']}", file=out)
+    bank = [x for x, on in (("known inputs: the tacho-measured rotor speed (E16)",
+                             r.get("bank_known_inputs", "none") != "none"),
+                            ("gust shaping states: Dryden (E18)",
+                             r.get("bank_gust_model", "none") != "none")) if on]
+    if r.get("bank_calibration") or bank:
+        print("bank: " + "; ".join(([f"calibrated baseline {r['bank_calibration']}"]
+                                    if r.get("bank_calibration") else []) + bank), file=out)
     if r.get("bag"):
         print(f"bag: {r['bag']}", file=out)
     lost = r.get("lost_messages") or {}

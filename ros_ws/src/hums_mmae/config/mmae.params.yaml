@@ -54,6 +54,12 @@ hums_mmae:
     speed_source: "sample_clock"
     # with known_inputs rotor_speed: time constant of the flight's regime speed, the exponential average of the revolution speeds the input is the deviation from (s) [0.5..3600]
     regime_time_constant_s: 10.0
+    # E17/E18: 'dryden' = every filter is augmented with the gust's shaping states (the Dryden vertical gust and the disk's fore-aft slope, docs/method.md 2.2), of intensity gust_sigma_w and scale gust_length_m; 'none' = gusts are white held loads (the paper's filters) one of ['none', 'dryden']
+    gust_model: "none"
+    # with gust_model dryden: the gust's vertical intensity sigma_w (m/s); 0 = the one the calibration learnt (calibration_path, made with --gust-model dryden); set together with gust_length_m [0 or 0.001..5]
+    gust_sigma_w: 0.0
+    # with gust_model dryden: the gust's Dryden scale L_w (m); 0 = the calibration's; set together with gust_sigma_w [0 or 3..600]
+    gust_length_m: 0.0
     # calibrated baseline JSON from `hums calibrate` (the aircraft's own healthy output and noise scales, docs/calibration.md); empty = the nominal model [empty or an existing calibration file]
     calibration_path: ""
     # period of the /diagnostics status (s) [0.05..60]

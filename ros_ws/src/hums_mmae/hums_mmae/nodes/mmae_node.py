@@ -111,13 +111,24 @@ class MMAENode(Node):
         from hums_truth.cache import cache_dir
 
         riccati.set_disk_cache(cache_dir())
-        self.setup = bank_setup(p)
+        from hums_mmae.core.errors import ParameterError as BankParameterError
+
         try:
+            self.setup = bank_setup(p)
             self.bank = self.setup.bank(p["gains"])
         except CalibrationMismatchError as e:  # a file for another bank: one line, exit 2
             which = "'calibration_path'" + (" / 'known_inputs'" if "known inputs" in str(e)
-                                             else "")
+                                             else "") + (" / 'gust_model'" if "gust model"
+                                                         in str(e) else "")
             raise parameters.ParameterError(f"parameter {which}: {e}") from None
+        except BankParameterError as e:  # e.g. E18's gust with neither its figures nor a
+            if "gust" not in str(e):     # calibration that learnt them: one line, exit 2
+                raise
+            raise parameters.ParameterError(
+                f"parameter 'gust_model' / 'gust_sigma_w' / 'gust_length_m': {e}") from None
+        # E18: the gust the filters' shaping states carry (the set-up's or the calibration's)
+        self.gust = self.setup.gust(self.setup.calibration()) \
+            if self.setup.gust_model != "none" else None
         self.bank.prepare_live()  # the compiled single-run step, ready before the first sample
         self.build_s = time.perf_counter() - t
         self.bank_fingerprint = self.bank.fingerprint()
@@ -227,6 +238,8 @@ class MMAENode(Node):
                 "calibration_sha256": file_sha256(p["calibration_path"]),
                 "known_inputs": p["known_inputs"], "speed_source": p["speed_source"],
                 "regime_time_constant_s": p["regime_time_constant_s"],
+                "gust_model": p["gust_model"],
+                "gust": None if self.gust is None else self.gust.to_dict(),
                 "bank_fingerprint": self.bank_fingerprint, "params": dict(p)}
 
     # ------------------------------------------------------------------ inputs

@@ -14,6 +14,11 @@ from hums_runtime.parameters import Param
 from hums_sensors.sensors import sensor_set_from_params
 
 NODE_NAME = "hums_mmae"
+# core/gust.py's SIGMA_RANGE_M_S and LENGTH_RANGE_M, written out: the launcher validates the
+# parameters without importing the estimator core (docs/architecture.md, start-up);
+# tests/ros/test_params.py checks they are the same
+GUST_SIGMA_RANGE = (1e-3, 5.0)
+GUST_LENGTH_RANGE = (3.0, 600.0)
 
 PARAMS = (
     Param("sensors", ["tip"], "sensor groups the bank uses", choices=("tip", "hub", "accel")),
@@ -82,6 +87,19 @@ PARAMS = (
     Param("regime_time_constant_s", 10.0, "with known_inputs rotor_speed: time constant of the "
           "flight's regime speed, the exponential average of the revolution speeds the input is "
           "the deviation from (s)", lambda v: 0.5 <= v <= 3600, "0.5..3600"),
+    Param("gust_model", "none", "E17/E18: 'dryden' = every filter is augmented with the gust's "
+          "shaping states (the Dryden vertical gust and the disk's fore-aft slope, docs/method.md "
+          "2.2), of intensity gust_sigma_w and scale gust_length_m; 'none' = gusts are white "
+          "held loads (the paper's filters)", choices=("none", "dryden")),
+    Param("gust_sigma_w", 0.0, "with gust_model dryden: the gust's vertical intensity sigma_w "
+          "(m/s); 0 = the one the calibration learnt (calibration_path, made with --gust-model "
+          "dryden); set together with gust_length_m",
+          lambda v: v == 0 or GUST_SIGMA_RANGE[0] <= v <= GUST_SIGMA_RANGE[1],
+          f"0 or {GUST_SIGMA_RANGE[0]:g}..{GUST_SIGMA_RANGE[1]:g}"),
+    Param("gust_length_m", 0.0, "with gust_model dryden: the gust's Dryden scale L_w (m); 0 = "
+          "the calibration's; set together with gust_sigma_w",
+          lambda v: v == 0 or GUST_LENGTH_RANGE[0] <= v <= GUST_LENGTH_RANGE[1],
+          f"0 or {GUST_LENGTH_RANGE[0]:g}..{GUST_LENGTH_RANGE[1]:g}"),
     Param("calibration_path", "", "calibrated baseline JSON from `hums calibrate` (the "
           "aircraft's own healthy output and noise scales, docs/calibration.md); empty = the "
           "nominal model", lambda v: v == "" or os.path.isfile(v),
@@ -116,7 +134,12 @@ def bank_setup(p):
           calibration_path=p.get("calibration_path") or None,
           known_inputs=p.get("known_inputs", "none"),
           speed_source=p.get("speed_source", "sample_clock"),
-          regime_time_constant_s=float(p.get("regime_time_constant_s", 10.0)))
+          regime_time_constant_s=float(p.get("regime_time_constant_s", 10.0)),
+          # E18: the gust's shaping states; 0 (or absent: a bag recorded before) = the
+          # calibration's learnt intensity and scale
+          gust_model=p.get("gust_model", "none"),
+          gust_sigma_w=float(p["gust_sigma_w"]) if p.get("gust_sigma_w") else None,
+          gust_length_m=float(p["gust_length_m"]) if p.get("gust_length_m") else None)
 
 
 def file_sha256(path: str) -> str:

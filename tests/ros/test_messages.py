@@ -302,3 +302,30 @@ def test_probabilities_encoder_joined_pieces_equal_the_field_by_field_bytes(fram
     raw = enc.encode(5 * 10**9, 0, 0, 0, 0, *longer, 1, False, "")
     assert raw == enc._encode_general(5, 0, 0, 0, 0, 0, longer, 1, False, "")
     assert len(raw) > len(fast)  # the longer arrays are in it
+
+
+def test_flight_state_round_trip_rclpy_and_bag_typestore():
+    """hums_interfaces/FlightState (issue 27.3): rclpy's CDR and the bag typestore's agree, the
+    values (NaN = not measured included) come back, the stamp is integer ns."""
+    import math
+
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from hums_interfaces.msg import FlightState
+    from hums_mmae.tools import bagio
+
+    stamp = 1_700_000_000_123_456_789
+    for speed, weight in ((141.37, 4188.25), (math.nan, 4170.0)):
+        m = FlightState()
+        sm.ns_to_time(stamp, m.header.stamp)
+        m.header.frame_id = "aircraft"
+        m.run, m.indicated_airspeed_kt, m.gross_weight_kg = 7, speed, weight
+        m.valid = math.isfinite(speed) and math.isfinite(weight)
+        raw = serialize_message(m)
+        for back in (deserialize_message(raw, FlightState),
+                     bagio.deserialize(raw, "hums_interfaces/msg/FlightState")):
+            assert sm.time_to_ns(back.header.stamp) == stamp
+            assert back.header.frame_id == "aircraft" and back.run == 7
+            np.testing.assert_array_equal([back.indicated_airspeed_kt, back.gross_weight_kg],
+                                          [speed, weight])
+            assert bool(back.valid) == m.valid

@@ -539,6 +539,9 @@ class DecisionOutput:
     final: bool
     samples_used: int
     samples_rejected: int
+    # no baseline for the run's flight regime (core/regimes.py NO_BASELINE): not decided,
+    # identified = -1, detected False, fitness NaN
+    flagged: bool = False
 
 
 class KnownInputs:
@@ -593,10 +596,17 @@ class KnownInputs:
 
 class OnlineMMAE:
     """Bank + per-revolution decisions for a live stream of complete samples; with
-    ``inputs`` (a KnownInputs) the bank's known inputs of every sample (E16)."""
+    ``inputs`` (a KnownInputs) the bank's known inputs of every sample (E16).
+
+    With ``select`` (run -> the bank of the run's flight regime, or None: no baseline for it),
+    called at the start of every run, each run is filtered by its regime's bank (banks of the
+    same hypotheses and channels, built beforehand); a run without one is not filtered: its
+    samples come out rejected ``no_baseline_for_regime`` (no probabilities) and its revolutions
+    as flagged decisions (identified -1, not detected), never decided against another
+    condition's baseline (docs/method.md 4.1, core/regime_decisions.py offline)."""
 
     def __init__(self, bank, samples_per_rev: int, revs_per_run: int, baseline: int = 0,
-                 inputs: KnownInputs | None = None):
+                 inputs: KnownInputs | None = None, select=None):
         from hums_mmae.core.bank import REJECT_REASONS
         from hums_mmae.core.decisions import RevolutionDecider
 
@@ -621,12 +631,33 @@ class OnlineMMAE:
         self.rev_rejected = 0
         self.counts = collections.Counter()
         self.runs_started = 0
+        self.select = select
+        self.flagged_run = False   # the current run has no baseline (select gave None)
+        self.flagged_runs = 0
+        self.flagged_samples = 0
+        self._nan_j = np.full(len(self.names), np.nan)
+        self._nan_j.setflags(write=False)
+
+    def use_bank(self, bank) -> None:
+        """Filter with another bank of the same hypotheses, channels and inputs (a regime's)."""
+        if tuple(bank.names) != self.names or len(bank.channels) != self.m \
+                or bank.n_phases != self.N:
+            raise ValueError("a regime's bank must have the same hypotheses, channels, phases")
+        self.bank = bank
+        self._complete = getattr(bank, "_single_missing", None)
 
     def process(self, rs: ReadySample, dt_ns: float) -> tuple[list, list]:
         """-> ([SampleOutput ...], [DecisionOutput ...]) for one released sample (plus any
         predict-only samples that fill a gap before it)."""
         samples, decisions = [], []
         if rs.revolution == 0 and rs.phase == 0:
+            if self.select is not None:
+                bank = self.select(rs.run)
+                self.flagged_run = bank is None
+                if bank is None:
+                    self.flagged_runs += 1
+                elif bank is not self.bank:
+                    self.use_bank(bank)
             self.bank.reset(1, 0)
             self.decider = self._decider_cls(self.N, self.baseline, self.R)
             self.run, self.expected = rs.run, rs.flight_index
@@ -651,6 +682,9 @@ class OnlineMMAE:
 
     def _step(self, z, stamp, run, k, samples, decisions, forced_reason, flight_index):
         phase, rev = k % self.N, k // self.N
+        if self.flagged_run:
+            self._flagged_step(stamp, run, k, phase, rev, samples, decisions, flight_index)
+            return
         u, lost = None, False
         if self.inputs is not None:  # E16: b u and d u in every filter; u unknown: predict only
             u = self.inputs.at(stamp, flight_index)
@@ -690,4 +724,20 @@ class OnlineMMAE:
             decisions.append(DecisionOutput(stamp, run, rev, np.asarray(d.fitness, float).copy(),
                                             int(d.identified), bool(d.detected),
                                             rev == self.R - 1, self.rev_used, self.rev_rejected))
+            self.rev_used = self.rev_rejected = 0
+
+    def _flagged_step(self, stamp, run, k, phase, rev, samples, decisions, flight_index):
+        """A sample of a run with no baseline: no filter step, a flagged decision per revolution."""
+        from hums_mmae.core.regimes import NO_BASELINE
+
+        if self.inputs is not None:  # its causal speed estimate still follows the flight
+            self.inputs.at(stamp, flight_index)
+        samples.append(SampleOutput(stamp, run, rev, k, phase, self._nan_j, self._nan_j,
+                                    self._nan_j, 0, True, NO_BASELINE))
+        self.flagged_samples += 1
+        self.rev_rejected += 1
+        self.expected = (self.expected or 0) + 1
+        if phase == self.N - 1:
+            decisions.append(DecisionOutput(stamp, run, rev, self._nan_j.copy(), -1, False,
+                                            rev == self.R - 1, 0, self.rev_rejected, True))
             self.rev_used = self.rev_rejected = 0

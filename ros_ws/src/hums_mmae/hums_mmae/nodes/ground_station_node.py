@@ -8,6 +8,9 @@ active sensor set and noise, or the parameters) for the required P_FA / P_D, or 
 Publishes /hums/ground_station/verdict (hums_interfaces/GroundStationVerdict, transient-local)
 after every counted run and at start-up, and 'hums_ground_station: verdict' on /diagnostics
 (OK while pending or no damage, ERROR when damage is declared).
+A final decision flagged by the MMAE node as having no baseline for its run's flight regime
+(identified_index -1, identified_name 'no_baseline_for_regime': docs/method.md 4.1) was not made:
+it is neither stored nor counted, only counted apart ('no baseline for regime', WARN).
 Parameters: ``PARAMS`` / config/ground_station.params.yaml.
 """
 
@@ -20,6 +23,7 @@ from pathlib import Path
 from rclpy.node import Node
 
 from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
+from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes import ground_station_store
 from hums_mmae.nodes.ground_station_params import NODE_NAME, PARAMS  # noqa: F401
 from hums_runtime import diagnostics, discovery, environment, fastlog, jsonio, node_main, parameters, system_topics
@@ -76,7 +80,8 @@ class GroundStationNode(Node):
             raise parameters.ParameterError(f"parameter 'db_path': {e}") from None
         self.counts = {"final decisions [count]": 0, "counted [count]": 0,
                        "duplicates ignored [count]": 0, "after completion [count]": 0,
-                       "malformed [count]": 0, "other run length [count]": 0}
+                       "malformed [count]": 0, "other run length [count]": 0,
+                       "no baseline for regime [count]": 0}
         self.published = {system_topics.VERDICT_TOPIC: 0}
         self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_ground_station",
                                    period_s=p["diagnostics_period_s"], stale_after_s=1e9)
@@ -109,6 +114,13 @@ class GroundStationNode(Node):
         if not msg.final:
             return
         self.counts["final decisions [count]"] += 1
+        if msg.identified_index == -1 and msg.identified_name == NO_BASELINE:
+            # the MMAE node had no baseline for the run's flight regime (docs/method.md 4.1):
+            # no decision was made, so the run is neither a detection nor a healthy run of the
+            # N-of-n_D experiment; counted apart (WARN), never stored
+            self.counts["no baseline for regime [count]"] += 1
+            self.log.warning(f"run {msg.run}: no baseline for its flight regime, not counted")
+            return
         try:
             names = list(msg.hypothesis_names)
             ok = (0 <= msg.identified_index < len(names)
@@ -167,8 +179,8 @@ class GroundStationNode(Node):
     def _status(self, v=None):
         v = v or self.store.verdict()
         level = diagnostics.ERROR if v.decision == ground_station_store.DAMAGE else diagnostics.OK
-        if (self.counts["malformed [count]"] or self.counts["other run length [count]"]) \
-                and level == diagnostics.OK:
+        if (self.counts["malformed [count]"] or self.counts["other run length [count]"]
+                or self.counts["no baseline for regime [count]"]) and level == diagnostics.OK:
             level = diagnostics.WARN
         text = (f"{v.decision_name.upper()}: {v.detections} of {v.runs_counted} runs detected "
                 f"damage (N={v.design.n_required}, n_D={v.design.n_threshold})"

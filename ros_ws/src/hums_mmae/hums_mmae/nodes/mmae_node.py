@@ -9,7 +9,16 @@ publishes
                                                                       final=True on the last
                                                                       revolution of a single run
   /hums/mmae/config         std_msgs/String (JSON of the bank set-up, latched)
-  /diagnostics              'hums_mmae: ...' statuses (bank, inputs per stream, validation)
+  /diagnostics              'hums_mmae: ...' statuses (bank, inputs per stream, validation,
+                                                     flight regime)
+With a calibration of several flight regimes (docs/method.md 4.1) it also takes
+/hums/flight_state (hums_interfaces/FlightState, the truth's measured airspeed and gross weight
+per run) and filters each run with the bank of the run's regime (one bank per regime, built at
+start-up); a run whose state lies in no regime, or whose state did not arrive within
+sensor_timeout_s of its first sample, is not decided: its decisions are flagged (identified_index
+-1, identified_name 'no_baseline_for_regime', fitness NaN, not detected), it publishes no
+probabilities, and 'flight regime' on /diagnostics is ERROR with the reason. A calibration of one
+baseline for every flight state (the shipped demo file) changes nothing.
 Bad input (NaN/Inf, wrong lengths, unknown channel names, wrong frames, out-of-order or duplicate
 stamps, a silent sensor, a lost tacho) is counted per reason and reported on /diagnostics; it
 never reaches the bank as numbers (non-finite channels are missing channels).
@@ -42,6 +51,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
+from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
@@ -115,7 +125,7 @@ class MMAENode(Node):
 
         try:
             self.setup = bank_setup(p)
-            self.bank = self.setup.bank(p["gains"])
+            self.bank = self._regime_banks_or_bank(p["gains"])
         except CalibrationMismatchError as e:  # a file for another bank: one line, exit 2
             which = "'calibration_path'" + (" / 'known_inputs'" if "known inputs" in str(e)
                                              else "") + (" / 'gust_model'" if "gust model"
@@ -161,6 +171,30 @@ class MMAENode(Node):
         # sample interval until the first tacho pulse gives the measured one: the rotor's own
         # speed (read from the filters' rotor parameters, not typed again here)
         self.dt_ns = 2e9 * math.pi / (self.setup.params().rotor_speed * p["samples_per_rev"])
+
+    def _regime_banks_or_bank(self, gains):
+        """The bank; with a calibration of several flight regimes (or of one bounded regime)
+        one bank per regime, each ready for the live step, the first returned (docs/method.md
+        4.1; study/regime_cell.py offline). self.setup becomes the first regime's."""
+        import dataclasses
+
+        self.regimes = None
+        cal_set = self.setup.calibration_set()
+        if cal_set is None or (len(cal_set.calibrations) == 1
+                               and cal_set.regimes[0].every_flight_state):
+            return self.setup.bank(gains)
+        self.regimes = tuple(cal_set.regimes)
+        setups = [dataclasses.replace(self.setup, regime=r.name) for r in self.regimes]
+        self.regime_banks = [s.bank(gains) for s in setups]
+        for b in self.regime_banks[1:]:
+            b.prepare_live()
+        self.setup = setups[0]
+        self.flight_states: dict = {}   # run -> (airspeed [kt], gross weight [kg]) received
+        self._state_wait: dict = {}     # run -> node clock when its first sample waited for it
+        self._held = collections.deque()  # released samples waiting for their run's state
+        self.run_regimes: list = []     # per run started: its state, regime or reason
+        self._regime_diag = (diagnostics.OK, "waiting for the first run's flight state", {})
+        return self.regime_banks[0]
 
     def _make_outputs(self) -> None:
         self.prob_pub = self.create_publisher(HypothesisProbabilities, system_topics.PROB_TOPIC,
@@ -220,6 +254,13 @@ class MMAENode(Node):
                                                       system_topics.qos("sensor"), raw=True))
         self.subs.append(self.create_subscription(Tacho, system_topics.TACHO_TOPIC, self._tacho_cb,
                                                   system_topics.qos("sensor")))
+        if self.regimes is not None:  # taken at each run's start (_state_here), never executed
+            from hums_interfaces.msg import FlightState
+
+            self.state_sub = self.inputs.create_subscription(
+                FlightState, system_topics.FLIGHT_STATE_TOPIC, queues.not_executed,
+                system_topics.qos("latched"), raw=True)
+            self.mmae.select = self._select_bank
 
     def config(self) -> dict:
         from hums_mmae.core.bank_setup import rotor_params_hash
@@ -240,7 +281,9 @@ class MMAENode(Node):
                 "regime_time_constant_s": p["regime_time_constant_s"],
                 "gust_model": p["gust_model"],
                 "gust": None if self.gust is None else self.gust.to_dict(),
-                "bank_fingerprint": self.bank_fingerprint, "params": dict(p)}
+                "bank_fingerprint": self.bank_fingerprint,
+                "regimes": None if self.regimes is None else [r.to_dict() for r in self.regimes],
+                "params": dict(p)}
 
     # ------------------------------------------------------------------ inputs
     def _take_inputs(self) -> None:
@@ -373,7 +416,11 @@ class MMAENode(Node):
         """Process the released samples (``ready``, else what the aligner releases now).
         ``received_at``: stamp -> when DDS received the sample's last message (the batched
         intake's latency reference), else the time its message was handled."""
-        for rs in self.aligner.poll(now) if ready is None else ready:
+        if ready is None:
+            ready = self.aligner.poll(now)
+        if self.regimes is not None:  # a run's first sample waits for the run's flight state
+            ready = self._regime_gate(ready, now)
+        for rs in ready:
             t = time.perf_counter()
             samples, decisions = self.mmae.process(rs, self.dt_ns)
             self.step_time.add(time.perf_counter() - t)
@@ -394,6 +441,8 @@ class MMAENode(Node):
                     self.timing.add(rs.stamp_ns, wall - round((mono - arrival) * 1e9), wall)
 
     def _publish_sample(self, so):
+        if so.channels_used == 0 and so.reason == NO_BASELINE:  # not filtered: nothing to say
+            return
         self.last_prob = so
         if not self.p["publish_probabilities"] or so.sample % self.p["probabilities_every"]:
             return
@@ -411,15 +460,91 @@ class MMAENode(Node):
         m.hypothesis_names = self.names
         m.fitness = _farray(do.fitness)
         m.identified_index = do.identified
-        m.identified_name = self.names[do.identified]
+        m.identified_name = NO_BASELINE if do.flagged else self.names[do.identified]
         m.detected, m.final = do.detected, do.final
         m.samples_used, m.samples_rejected = do.samples_used, do.samples_rejected
         self.dec_pub.publish(m)
         self.published[system_topics.DECISION_TOPIC] += 1
+        if do.flagged:
+            if do.final:
+                self.log.warning(f"run {do.run}: not decided, no baseline for its flight regime")
+            return
         self.last_decision = do
         self.log.info(  # FastLog: rclpy's logger takes ~5 ms per line (hums_runtime.fastlog)
             f"run {do.run} rev {do.revolution + 1}: {self.names[do.identified]} "
             f"(q={do.fitness[do.identified]:.3f}){' FINAL' if do.final else ''}")
+
+    # ------------------------------------------------------------------ flight regimes
+    def _take_flight_states(self) -> None:
+        from rclpy.serialization import deserialize_message
+
+        from hums_interfaces.msg import FlightState
+
+        for raw, _ in queues.take_raw(self.state_sub):
+            try:
+                m = deserialize_message(raw, FlightState)
+            except Exception:  # noqa: BLE001 - counted, that run then has no state
+                self.aligner.reject("flight_state_malformed")
+                continue
+            self.flight_states[int(m.run)] = (float(m.indicated_airspeed_kt),
+                                              float(m.gross_weight_kg))
+
+    def _state_here(self, run: int, now: float) -> bool:
+        """The run's flight state has arrived, or its first sample waited sensor_timeout_s."""
+        if run not in self.flight_states:
+            self._take_flight_states()
+        if run in self.flight_states:
+            return True
+        waited = now - self._state_wait.setdefault(run, time.monotonic())
+        return waited >= self.p["sensor_timeout_s"]
+
+    def _regime_gate(self, ready, now: float) -> list:
+        """The released samples in order, held from a run's first sample on until that run's
+        flight state is here (the truth publishes it first, on another topic: no order)."""
+        held = self._held
+        held.extend(ready)
+        out = []
+        while held:
+            rs = held[0]
+            if rs.revolution == 0 and rs.phase == 0 and not self._state_here(rs.run, now):
+                break
+            out.append(held.popleft())
+        return out
+
+    def _select_bank(self, run: int):
+        """OnlineMMAE's select: the bank of the run's flight regime, None = no baseline."""
+        from hums_mmae.core.regimes import FlightState, select_regime
+
+        got = self.flight_states.pop(run, None)
+        for r in [r for r in self.flight_states if r < run]:  # runs never started
+            del self.flight_states[r]
+        self._state_wait.pop(run, None)
+        state = None if got is None else FlightState(*got)
+        sel = select_regime(self.regimes, state)
+        reason = sel.reason if got is not None else \
+            f"no flight state received for run {run} ({sel.reason})"
+        entry = {"run": run, "airspeed_kt": None if got is None else got[0],
+                 "gross_weight_kg": None if got is None else got[1],
+                 "regime": sel.regime.name if sel.found else None,
+                 "flags": [] if sel.found else [NO_BASELINE], "reason": "" if sel.found else reason}
+        self.run_regimes.append(entry)
+        del self.run_regimes[:-1000]
+        flagged = sum(1 for e in self.run_regimes if e["flags"])
+        vals = {"run [index]": run, "regimes [count]": len(self.regimes),
+                "regime": entry["regime"] or "none",
+                "airspeed [kt]": math.nan if got is None else got[0],
+                "gross weight [kg]": math.nan if got is None else got[1],
+                "runs without baseline [count]": flagged}
+        if sel.found:
+            self._regime_diag = (diagnostics.OK, f"run {run}: regime {sel.regime.describe()}",
+                                 vals)
+        else:
+            self._regime_diag = (diagnostics.ERROR, f"run {run} not decided: {reason}", vals)
+            self.log.warning(f"run {run}: {NO_BASELINE}: {reason}")
+        self.diag.set("flight regime", *self._regime_diag)
+        if not sel.found:  # every such run on /diagnostics, not only the one a period shows
+            self.diag.publish()
+        return self.regime_banks[sel.index] if sel.found else None
 
     # ------------------------------------------------------------------ status
     def _bank_values(self):
@@ -488,6 +613,8 @@ class MMAENode(Node):
             msg = (f"receiving sensor data but no sample processed for {idle:.1f} s"
                    + (f" (rejected: {top})" if top else ""))
         self.diag.set("filter bank", level, msg, self._bank_values())
+        if self.regimes is not None:
+            self.diag.set("flight regime", *self._regime_diag)
 
     def _inputs_status(self, window: float) -> None:
         """'known inputs' (E16): ERROR while the latest sample's rotor speed is unknown (its
@@ -560,7 +687,11 @@ class MMAENode(Node):
                             "max": self.step_time.q(100) * 1e3},
                 "stamp_age_ms": {"p50": self.stamp_age.q(50) / 1e6,
                                  "p99": self.stamp_age.q(99) / 1e6},
-                "bank_build_s": self.build_s, "config": self.config()}
+                "bank_build_s": self.build_s,
+                "flight_regimes": None if self.regimes is None else {
+                    "regimes": [r.name for r in self.regimes], "runs": self.run_regimes,
+                    "flagged_runs": self.mmae.flagged_runs},
+                "config": self.config()}
 
     def finish(self):
         queues.drain(self.executor, lambda: sum(self.aligner.received.values()))  # queued input

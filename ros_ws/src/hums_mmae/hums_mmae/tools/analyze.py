@@ -7,6 +7,11 @@
    recorded probabilities to rounding; (b) the batch path ``FilterBank.run`` on every complete
    run (E6-E9) with ``decisions.fitness_per_revolution`` (E10, E11).
 3. Compares both with the recorded probabilities and decisions (max |dp|, agreeing verdicts).
+   With a bank of known inputs (E16) both paths take u from the bag's own tacho pulses and
+   sample stamps, as the node did (BankSetup.inputs_from_stamps): nothing is asked for.
+3b. Sets the flown bank's verdicts beside another bank's on the same runs (``BANKS``: the
+   paper's blind bank, the disturbance-aware bank with E16's inputs and E18's gust states; by
+   default the other of the two, ``--compare-bank``, with its own ``--compare-calibration``).
 4. Writes plots: probabilities.png (p_j(t), revolutions marked), fitness.png (q_j per
    revolution), channels.png (measured vs the identified model's one-step prediction over the
    last analysed run), and report.md / report.json.
@@ -56,15 +61,28 @@ def rebuild_bank(cfg: dict):
 
 
 def stream_offline(flight, setup, bank) -> dict:
-    """The MMAE node's path, fed with the recorded messages in recorded order."""
-    from hums_mmae.nodes.align import OnlineMMAE, SampleAligner
+    """The MMAE node's path, fed with the recorded messages in recorded order. With a bank of
+    known inputs (E16) each sample's u comes from the recorded tacho pulses and sample stamps,
+    as in the node (nodes/align.KnownInputs, every sample waiting for its revolution's pulse).
+    Returns also the pulses the aligner accepted (``pulses_ns``, what the node's known inputs
+    are made of: ``flight_inputs``)."""
+    from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
     from hums_sensors import messages as sm
 
     p = flight["mmae"]["params"]
     codec = sm.SensorCodec.from_sensor_set(setup.sensors)
+    inputs = None
+    if setup.known_inputs != "none":
+        from hums_mmae.core.tacho import TachoSpeed
+
+        inputs = KnownInputs(TachoSpeed(setup.params().rotor_speed, setup.regime_time_constant_s,
+                                        setup.speed_source, p["samples_per_rev"]),
+                             p["samples_per_rev"])
     aligner = SampleAligner(len(codec.channels), [s.key for s in codec.streams],
-                            p["samples_per_rev"], p["revs_per_run"], 1e9, 10**9)
-    mmae = OnlineMMAE(bank, p["samples_per_rev"], p["revs_per_run"])
+                            p["samples_per_rev"], p["revs_per_run"], 1e9, 10**9,
+                            bool(p.get("wait_for_tacho")) or inputs is not None)
+    mmae = OnlineMMAE(bank, p["samples_per_rev"], p["revs_per_run"], inputs=inputs)
+    pulses_ns, last_index = [], -1
     events = []
     for s in codec.streams:
         for t, m in flight["msgs"].get(s.topic, []):
@@ -92,6 +110,12 @@ def stream_offline(flight, setup, bank) -> dict:
                 continue
             if aligner.add_tacho(pulse):
                 dt_ns = pulse.dt_ns
+                for q in aligner.pulses:   # the node's _add_pulse: what the aligner took
+                    if q.sample_index > last_index:
+                        pulses_ns.append(int(q.stamp_ns))
+                        last_index = q.sample_index
+                        if inputs is not None:
+                            inputs.add_pulse(q.stamp_ns, q.sample_index)
         else:
             try:
                 stamp, idx, v = s.from_msg(m)
@@ -107,7 +131,18 @@ def stream_offline(flight, setup, bank) -> dict:
     for k, v in mmae.counts.items():
         rejected[k] = rejected.get(k, 0) + v
     return {"samples": samples, "decisions": decisions, "z": zs,
-            "rejected": {k: v for k, v in rejected.items() if v}}
+            "rejected": {k: v for k, v in rejected.items() if v},
+            "pulses_ns": np.asarray(pulses_ns, dtype=np.int64)}
+
+
+def flight_inputs(off, setup, stamps_ns) -> np.ndarray | None:
+    """u (runs, samples, 2) of a bank with known inputs (E16) on runs of the recorded flight,
+    from its accepted tacho pulses and the runs' sample stamps (integer ns), exactly as the MMAE
+    node computes them (BankSetup.inputs_from_stamps); NaN where the node has none (the flight's
+    first revolution). None for a bank without known inputs: nothing is asked of the user."""
+    if setup.known_inputs == "none":
+        return None
+    return setup.inputs_from_stamps(off["pulses_ns"], np.asarray(stamps_ns, dtype=np.int64))
 
 
 def recorded_outputs(flight) -> tuple[dict, list]:
@@ -136,27 +171,38 @@ def batch_runs(off, setup, bank, n_per_run) -> dict:
         if len(ss) != n_per_run or [s.sample for s in ss] != list(range(n_per_run)):
             continue
         z = np.stack([off["z"].get(s.stamp_ns, np.full(len(bank.channels), np.nan)) for s in ss])
-        hist = bank.run(z[None], phase0=0, store_residuals=False)
+        stamps = [s.stamp_ns for s in ss]
+        u = flight_inputs(off, setup, [stamps])
+        if u is None:
+            hist = bank.run(z[None], phase0=0, store_residuals=False)
+        else:   # E16; the node's rule: a sample without its inputs is predict-only
+            zu = np.where(np.isfinite(u[0]).all(axis=-1)[:, None], z, np.nan)
+            hist = bank.run(zu[None], phase0=0, store_residuals=False, u=u)
         q = fitness_per_revolution(hist.prob, n_rev)[0]
-        out[run] = {"prob": hist.prob[0], "fitness": q, "stamps": [s.stamp_ns for s in ss],
-                    "z": z}
+        out[run] = {"prob": hist.prob[0], "fitness": q, "stamps": stamps, "z": z,
+                    "u": None if u is None else u[0]}
     return out
 
 
-def one_step_predictions(bank, j: int, z: np.ndarray) -> np.ndarray:
-    """Predicted measurements h x^- + y0 of hypothesis j over z (samples, m) from phase 0, with
-    the bank's periodic steady-state predictor gain (missing channels: no correction)."""
+def one_step_predictions(bank, j: int, z: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
+    """Predicted measurements h x^- + y0 (+ d u, E16) of hypothesis j over z (samples, m) from
+    phase 0, with the bank's periodic steady-state predictor gain (missing channels or inputs:
+    no correction; a missing input counts as zero, the regime speed, as in the bank)."""
     model = bank.models[j]
     sol = bank.solutions[j] if getattr(bank, "solutions", None) is not None else None
     x = np.array(model.x0, dtype=float)
     n_ph = model.n_phases
     pred = np.empty_like(z)
+    with_u = u is not None and len(model.inputs) > 0
     for i in range(z.shape[0]):
         k = i % n_ph
-        yk = model.h[k] @ x + model.y0[k]
+        uk = np.nan_to_num(u[i], nan=0.0) if with_u else None
+        yk = model.h[k] @ x + model.y0[k] + (model.d[k] @ uk if with_u else 0.0)
         pred[i] = yk
-        r = np.where(np.isfinite(z[i]), z[i] - yk, 0.0)
-        x = model.phi[k] @ x + model.c[k] + (sol.gain[k] @ r if sol is not None else 0.0)
+        seen = np.isfinite(z[i]) & (not with_u or bool(np.isfinite(u[i]).all()))
+        r = np.where(seen, z[i] - yk, 0.0)
+        x = (model.phi[k] @ x + model.c[k] + (model.b[k] @ uk if with_u else 0.0)
+             + (sol.gain[k] @ r if sol is not None else 0.0))
     return pred
 
 
@@ -186,6 +232,10 @@ def calibration_effect(off, setup, batch, names, n_per_run, n_runrev, true_name,
     import dataclasses
 
     setup2 = dataclasses.replace(setup, calibration_path=other or None)
+    if not other and setup.gust_model != "none" and setup.gust_sigma_w is None:
+        # E18 without a calibration: the gust the flown calibration learnt, held
+        g = setup.gust(setup.calibration())
+        setup2 = dataclasses.replace(setup2, gust_sigma_w=g.sigma_w, gust_length_m=g.length_m)
     bank2 = setup2.bank()
     batch2 = batch_runs(off, setup2, bank2, n_per_run)
 
@@ -209,7 +259,87 @@ def calibration_effect(off, setup, batch, names, n_per_run, n_runrev, true_name,
             "verdicts_changed": sum(flown[r] != alt[r] for r in runs)}
 
 
-def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None) -> dict:
+# The two banks `hums analyze` sets side by side (docs/method.md 2.1, 2.2): the paper's filters,
+# blind to the rotor speed and with white gusts, and the disturbance-aware bank (study case 10,
+# study/disturbance.disturbance_aware_setup): the tacho-measured rotor speed as known inputs
+# (E16) and the gust's shaping states (E17, E18).
+BANKS = {"blind": {"known_inputs": "none", "gust_model": "none"},
+         "disturbance_aware": {"known_inputs": "rotor_speed", "gust_model": "dryden"}}
+
+
+def bank_kind(setup) -> str:
+    """'blind', 'disturbance_aware' or 'other' (e.g. known inputs without gust states)."""
+    for kind, fields in BANKS.items():
+        if all(getattr(setup, k) == v for k, v in fields.items()):
+            return kind
+    return "other"
+
+
+def describe_bank(setup) -> dict:
+    """What a bank is, for the report: its kind, inputs, gust and calibration."""
+    gust = None
+    if setup.gust_model != "none":
+        try:
+            gust = setup.gust(setup.calibration()).to_dict()
+        except ValueError:
+            pass
+    return {"kind": bank_kind(setup), "known_inputs": setup.known_inputs,
+            "speed_source": setup.speed_source if setup.known_inputs != "none" else None,
+            "gust_model": setup.gust_model, "gust": gust,
+            "calibration": setup.calibration_path or "none"}
+
+
+def bank_comparison(off, setup, batch, names, n_per_run, n_runrev, true_name, kind: str,
+                    calibration: str, explicit: bool) -> dict:
+    """The flown bank's verdicts beside another bank's (BANKS[kind]) on the same recorded runs,
+    by the batch path. The compared bank's known inputs (E16) come from the bag's own tacho
+    pulses and sample stamps (flight_inputs), whatever the flight's bank took. `calibration`
+    ('' = none) is the compared bank's: a calibration is made for one bank, so the flown one
+    is not reused. A compared bank that cannot be built (e.g. gust states with no calibration
+    that learnt them) is an AnalysisError when asked for (`explicit`), else skipped and said
+    why."""
+    import dataclasses
+
+    setup2 = dataclasses.replace(setup, calibration_path=calibration or None, gust_sigma_w=None,
+                                 gust_length_m=None, regime=None, **BANKS[kind])
+    try:
+        bank2 = setup2.bank()
+    except ValueError as e:   # ParameterError, CalibrationMismatchError
+        if explicit:
+            raise AnalysisError(f"--compare-bank {kind}: {e}") from None
+        return {"flown_bank": describe_bank(setup), "compared_bank": {"kind": kind},
+                "skipped": f"{e} (--compare-calibration: a calibration made for the "
+                           f"{kind.replace('_', '-')} bank)"}
+    if list(bank2.names) != list(names):
+        raise AnalysisError(f"--compare-bank {kind}: hypotheses {list(bank2.names)} against the "
+                            f"flown {list(names)}")
+    batch2 = batch_runs(off, setup2, bank2, n_per_run)
+
+    def final(b):
+        return {run: x["fitness"][n_runrev - 1] for run, x in b.items()
+                if x["fitness"].shape[0] >= n_runrev}
+
+    flown, alt = final(batch), final(batch2)
+    runs = sorted(set(flown) & set(alt))
+    v_flown = {r: names[int(np.argmax(flown[r]))] for r in runs}
+    v_alt = {r: names[int(np.argmax(alt[r]))] for r in runs}
+
+    def rates(v):
+        if not runs:
+            return {"identification_rate": None, "detection_rate": None}
+        return {"identification_rate": sum(v[r] == true_name for r in runs) / len(runs),
+                "detection_rate": sum(v[r] != "baseline" for r in runs) / len(runs)}
+
+    return {"flown_bank": describe_bank(setup), "compared_bank": describe_bank(setup2),
+            "runs": [{"run": r, "flown": v_flown[r], "compared": v_alt[r],
+                      "flown_fitness": float(np.max(flown[r])),
+                      "compared_fitness": float(np.max(alt[r]))} for r in runs],
+            "flown": rates(v_flown), "compared": rates(v_alt),
+            "verdicts_changed": sum(v_flown[r] != v_alt[r] for r in runs)}
+
+
+def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
+            compare_bank: str | None = None, compare_calibration: str | None = None) -> dict:
     flight = load_flight(bag)
     info = flight["info"]
     flown_cal = _flown_calibration(flight["mmae"])
@@ -295,6 +425,14 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None) ->
     if other is not None and other != flown_cal:
         result["calibration_effect"] = calibration_effect(
             off, setup, batch, names, n_rev * n_runrev, n_runrev, true_name, other)
+    # the new bank's decisions beside the old (issue 27): by default the other of BANKS
+    if compare_bank != "none":
+        kind = compare_bank or ("disturbance_aware" if bank_kind(setup) == "blind" else "blind")
+        cal2 = "" if compare_calibration in (None, "none") else compare_calibration
+        result["bank_comparison"] = bank_comparison(
+            off, setup, batch, names, n_rev * n_runrev, n_runrev, true_name, kind, cal2,
+            explicit=compare_bank is not None or compare_calibration is not None)
+    result["bank"] = describe_bank(setup)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if plots:
@@ -360,7 +498,7 @@ def make_plots(out: Path, off, batch, bank, names, n_rev, n_runrev, truth) -> di
         b = batch[run]
         j = int(np.argmax(b["fitness"][-1]))
         z = b["z"]
-        pred = one_step_predictions(bank, j, z)
+        pred = one_step_predictions(bank, j, z, b.get("u"))
         chans = list(bank.channels)
         m = len(chans)
         cols = 3 if m > 6 else 2
@@ -424,6 +562,34 @@ def report_md(r: dict) -> str:
                   f"{f(ce['flown']['detection_rate'])} -> {f(ce['compared']['detection_rate'])}.",
                   "", "| run | flown bank | compared bank |", "|---|---|---|",
                   *[f"| {x['run']} | {x['flown']} | {x['compared']} |" for x in ce["runs"]], ""]
+    bc = r.get("bank_comparison")
+    if bc:
+        def bank(d):
+            if "known_inputs" not in d:
+                return d["kind"].replace("_", "-")
+            parts = [d["kind"].replace("_", "-") + " bank"]
+            parts.append("rotor speed known (E16)" if d["known_inputs"] != "none"
+                         else "rotor speed blind")
+            g = d.get("gust")
+            parts.append("gust states (E18" + (f": sigma_w {g['sigma_w_m_s']:.3g} m/s, L_w "
+                                                f"{g['length_m']:.3g} m)" if g else ")")
+                         if d["gust_model"] != "none" else "white gusts")
+            parts.append(f"calibration `{d['calibration']}`")
+            return ", ".join(parts)
+
+        lines += [f"Bank comparison: flown: {bank(bc['flown_bank'])}; compared: "
+                  f"{bank(bc['compared_bank'])}."]
+        if "skipped" in bc:
+            lines += [f"Not compared: {bc['skipped']}", ""]
+        else:
+            lines += [f"{bc['verdicts_changed']} of {len(bc['runs'])} verdicts change; "
+                      f"identification rate {f(bc['flown']['identification_rate'])} (flown) vs "
+                      f"{f(bc['compared']['identification_rate'])} (compared), detection rate "
+                      f"{f(bc['flown']['detection_rate'])} vs {f(bc['compared']['detection_rate'])}.",
+                      "", "| run | flown bank (q) | compared bank (q) |", "|---|---|---|",
+                      *[f"| {x['run']} | {x['flown']} ({x['flown_fitness']:.3f}) | "
+                        f"{x['compared']} ({x['compared_fitness']:.3f}) |" for x in bc["runs"]],
+                      ""]
     lines += ["| run | recorded | re-run (stream) | re-run (batch) |", "|---|---|---|---|"]
     for x in r["runs"]:
         lines.append(f"| {x['run']} | {x['recorded']} | {x['offline_stream']} | "
@@ -441,7 +607,9 @@ def run(args) -> int:
         return 2
     try:
         r = analyze(args.bag, args.out, plots=not args.no_plots,
-                    calibration=getattr(args, "calibration", None))
+                    calibration=getattr(args, "calibration", None),
+                    compare_bank=getattr(args, "compare_bank", None),
+                    compare_calibration=getattr(args, "compare_calibration", None))
     except (AnalysisError, bagio.BagError, ValueError) as e:
         print(f"hums analyze: {e}", file=sys.stderr)
         return 2

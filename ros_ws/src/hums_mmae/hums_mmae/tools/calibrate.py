@@ -4,6 +4,9 @@ Sources of the healthy runs:
 - recorded flights (`hums calibrate BAG_OR_FLIGHT_DIR... --out cal.json`): each bag's sensor
   streams and tacho go through the MMAE node's own aligner (tools/analyze.stream_offline), and
   every complete single run (all samples, every channel, from a tacho pulse) is a healthy run;
+  a bank with known inputs (E16) takes each run's u from the bag's tacho pulses and sample
+  stamps as the node does (BankSetup.inputs_from_stamps), and with gust states (E18) the
+  calibration learns their intensity and scale from those runs as from simulated ones;
 - simulated flights (`--simulate --truth realistic --aircraft SEED --runs K`): the truth of
   hums_truth, undamaged.
 The bank the calibration is for comes from the same options as `hums run` (sensors, noise,
@@ -21,8 +24,12 @@ from hums_mmae.core.calibration import CalibrationError, calibrate
 from hums_truth.acquisition import DEFAULT_RUN_REVS
 
 
-def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str) -> tuple[np.ndarray, dict]:
-    """(runs, samples, m) complete healthy runs of one recorded flight, and its provenance."""
+def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
+    """(z, u, provenance) of one recorded flight: z (runs, samples, m) its complete healthy
+    runs; u (runs, samples, 2) their known inputs for a bank with them (E16), else None. u is
+    what the MMAE node computes from the flight's tacho pulses and sample stamps
+    (BankSetup.inputs_from_stamps through analyze.flight_inputs); a run with a sample without
+    its inputs (the flight's first revolution, a lost pulse) is not complete for such a bank."""
     from hums_mmae.tools import analyze, bagio
     from hums_runtime import system_topics
 
@@ -56,13 +63,26 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str) -> tuple[np.ndarra
     bank = FilterBank([nominal], p_min=0.0)
     off = analyze.stream_offline(flight, setup, bank)
     runs = analyze.batch_runs(off, setup, bank, n * revs_per_run)
-    complete = [r['z'] for r in runs.values() if np.all(np.isfinite(r['z']))]
+    complete = [r for r in runs.values() if np.all(np.isfinite(r['z']))]
+    u, without_inputs = None, 0
+    if setup.known_inputs != 'none':
+        # E16: u of each run from the bag's own tacho and stamps, exactly as the node had it
+        u_all = analyze.flight_inputs(off, setup, [r['stamps'] for r in complete]) \
+            if complete else np.empty((0, n * revs_per_run, 2))
+        have = np.isfinite(u_all).all(axis=(1, 2))
+        without_inputs = int(np.count_nonzero(~have))
+        complete = [r for r, ok in zip(complete, have) if ok]
+        u = u_all[have]
     prov = {'bag': str(info.path), 'runs_complete': len(complete),
             'runs_incomplete': len(runs) - len(complete),
             'truth': {k: truth.get(k) for k in ('fault', 'seed', 'truth_fidelity', 'aircraft')
                       if k in truth}}
+    if setup.known_inputs != 'none':
+        prov['runs_without_inputs'] = without_inputs   # counted in runs_incomplete
+        prov['known_inputs_from'] = 'the bag\'s tacho pulses and sample stamps'
     m = len(setup.sensors.channels)
-    return (np.stack(complete) if complete else np.empty((0, n * revs_per_run, m))), prov
+    z = np.stack([r['z'] for r in complete]) if complete else np.empty((0, n * revs_per_run, m))
+    return z, u, prov
 
 
 def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int,
@@ -121,21 +141,17 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
         z, u, provenance = simulated_runs(setup, truth_spec(truth, setup.params_path), aircraft,
                                           runs, seed, revs_per_run, with_inputs=True)
     else:
-        if setup.known_inputs != 'none':
-            # the recorded path would need the bags' tacho and sample stamps per run through
-            # the offline aligner: not built yet
-            raise CalibrationError('--known-inputs rotor_speed: calibrating from recorded '
-                                   'flights is not supported yet; use --simulate or a bank '
-                                   'without known inputs')
-        u = None
         if not sources:
             raise CalibrationError('no healthy flights: give bags / flight directories or --simulate')
-        parts, bags = [], []
+        parts, inputs, bags = [], [], []
         for bag in sources:
-            z_bag, prov = _bag_runs(bag, setup, revs_per_run, rotor_hash)
+            z_bag, u_bag, prov = _bag_runs(bag, setup, revs_per_run, rotor_hash)
             parts.append(z_bag)
+            inputs.append(u_bag)
             bags.append(prov)
         z = np.concatenate(parts)
+        # E16: each bag's runs with the inputs the node had on them (None: a bank without)
+        u = None if setup.known_inputs == 'none' else np.concatenate(inputs)
         provenance = {'source': 'recorded', 'bags': bags, 'revs_per_run': int(revs_per_run)}
     if z.shape[0] < min_runs:
         raise CalibrationError(f'{z.shape[0]} complete healthy runs, at least {min_runs} needed '

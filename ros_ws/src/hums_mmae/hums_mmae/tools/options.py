@@ -77,6 +77,7 @@ FLY_DEFAULTS = {
     "hypotheses": "level", "rtf": 1.0, "runs": 0, "seed": 0, "p_fa": 0.05, "p_d": 0.9,
     "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
     "truth": "ideal", "aircraft": 0, "design_fault": "", "known_inputs": "none",
+    "gust_model": "none",
 }
 # The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
 # (docs/rotor.md, truth fidelity: not the filters' model) flown with the calibration made for
@@ -164,6 +165,18 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed-source", default=None, choices=("sample_clock", "tacho"),
                    help="with --known-inputs rotor_speed: the MMAE node's speed_source "
                         "(default: the node's params file, sample_clock)")
+    p.add_argument("--gust-model", default=d["gust_model"], choices=("none", "dryden"),
+                   help="the MMAE node's gust_model: dryden = every filter is augmented with the "
+                        "gust's shaping states (E17, E18, docs/method.md 2.2), their intensity and "
+                        "scale learnt by the --calibration (hums calibrate --gust-model dryden) "
+                        "unless --gust-sigma and --gust-length give them; none = gusts are white "
+                        "held loads (default %(default)s)")
+    p.add_argument("--gust-sigma", type=number(float, 1e-3, 5.0), default=None, metavar="M_S",
+                   help="with --gust-model dryden: the filters' gust intensity sigma_w [m/s], "
+                        "with --gust-length (default: the calibration's)")
+    p.add_argument("--gust-length", type=number(float, 3.0, 600.0), default=None, metavar="M",
+                   help="with --gust-model dryden: the filters' Dryden scale L_w [m], with "
+                        "--gust-sigma (default: the calibration's)")
     p.add_argument("--design-fault", default=d["design_fault"],
                    choices=("", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
                    help="with a --calibration carrying Monte-Carlo figures: the damaged cell whose "
@@ -242,4 +255,15 @@ def add_analyze_arguments(p: argparse.ArgumentParser) -> None:
                    help="also re-run the bank with this `hums calibrate` file (or, with "
                         "'none', without the calibration the flight was flown with) and report "
                         "the calibration's effect on every run's verdict")
+    p.add_argument("--compare-bank", default=None,
+                   choices=("blind", "disturbance_aware", "none"),
+                   help="also re-run the recorded runs with this bank and set its verdicts beside "
+                        "the flown bank's: blind = the paper's filters (design rotor speed, white "
+                        "gusts), disturbance_aware = the tacho-measured rotor speed as known inputs "
+                        "(E16, from the bag's tacho and stamps) and the gust's shaping states "
+                        "(E18); default: the other of the two (a compared bank that cannot be "
+                        "built is skipped and said why); none: no comparison")
+    p.add_argument("--compare-calibration", default=None, metavar="CAL.json",
+                   help="the compared bank's `hums calibrate` file, made for that bank (its "
+                        "gust states need one that learnt them); default / 'none': uncalibrated")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

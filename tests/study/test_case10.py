@@ -58,8 +58,16 @@ def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypa
                             aircraft=(CASE10_AIRCRAFT[0],), runs=2, calibration_runs=5)
     summary = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
                                             log=lambda *a: None)
-    table = summary['table']['hub']['calm']['5']
+    table = dict(summary['table']['hub']['calm']['5'])
+    bound = table.pop(disturbance.BOUND_COLUMN[0])
     assert set(table) == set(disturbance.COLUMNS)
+    # the separability bound: from the classical cell's d' of every fault, p_FA >= max Phi(-d'/2)
+    from scipy.stats import norm
+    d_prime = {f: bound[f"d' {f}"]['mean'] for f in disturbance.FAULTS}
+    assert all(d > 0 for d in d_prime.values())
+    assert bound['p_fa']['mean'] == pytest.approx(max(norm.cdf(-d / 2) for d in d_prime.values()))
+    assert bound['p_i pitch_link']['mean'] == pytest.approx(norm.cdf(d_prime['pitch_link'] / 2))
+    assert bound['smallest p_d'] is None
     for column, metrics in table.items():
         assert list(metrics) == list(disturbance.METRICS), column
         for metric, stats in metrics.items():
@@ -70,7 +78,8 @@ def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypa
     assert disturbance.Grid(**{k: tuple(v) if isinstance(v, list) else v
                                for k, v in saved['grid'].items()}) == grid
     report = (tmp_path / 'out' / 'case10.md').read_text()
-    assert '### hub' in report and report.count('| calm | 5 |') == len(disturbance.METRICS)
+    assert '### hub' in report and report.count('| calm | 5 |') == (
+        len(disturbance.METRICS) + len(disturbance.SEPARABILITY_METRICS))
     assert all(label in report for label in disturbance.COLUMNS.values())
     # a repeated run reads every cell back from the cache
     again = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',

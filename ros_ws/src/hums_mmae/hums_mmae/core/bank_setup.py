@@ -270,6 +270,14 @@ class BankSetup:
         return [inflow_input_matrices(params, f, self.sensors, self.samples_per_rev)
                 for f in self.hypotheses()]
 
+    def linearize(self, params=None) -> None:
+        """Trim and linearize every hypothesis with its input matrices (the model cache),
+        without the filters, which may need a calibration (a learnt gust)."""
+        params = self.params() if params is None else params
+        self.linear_models(params)
+        self.speed_inputs(params)
+        self.gust_inputs(params)
+
     def models(self):
         params = self.params()
         cal = self.calibration(params)

@@ -372,5 +372,5 @@ def build_models(setup_dict: dict) -> str:
     if spec.blade == 'elastic':
         _elastic_setup(spec).models()
     else:
-        spec.bank_setup().models()
+        spec.bank_setup().linearize()
     return spec.key

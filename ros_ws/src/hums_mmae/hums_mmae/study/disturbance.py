@@ -18,6 +18,14 @@ truth), p_I per case-3 fault and the smallest p_D over the faults; each the mean
 aircraft with two errors: the runs' binomial standard error of that mean and the standard
 error over the aircraft (their spread / sqrt(A)), which also carries the aircraft-to-aircraft
 variation (issue 27: the noise seed alone moved a calibrated hub cell's p_FA by 0.17-0.20).
+Beside them, `bound`: the separability of the cell, what the sensors allow. d'_j =
+sqrt(s_j^T C^-1 s_j) of each fault (core/classical.py: the features are harmonics 0-2 of each
+channel over the run, C their healthy covariance learnt from the same calibration runs, with
+the rotor speed regressed out), and what an equal-prior minimum-error decision on those
+features can reach at best: a healthy run is taken for fault j with probability at least
+Phi(-d'_j / 2) whatever the other faults (a pair's error is a lower bound of the J-way one),
+so p_FA >= max_j Phi(-d'_j / 2) and p_I_j <= Phi(d'_j / 2). A threshold detector (the classical
+one) trades p_FA for p_D instead and can sit below the bound's p_FA with a smaller p_D.
 Cells are study cells (study/cells.py: cached by their settings, run on Dask by
 study/runner.py); the calibrations are cached beside them (cells.cell_calibration).
 """
@@ -50,6 +58,18 @@ COLUMNS = {
     'classical': 'classical detector',
 }
 METRICS = ('p_fa',) + tuple(f'p_i {f}' for f in FAULTS) + ('smallest p_d',)
+# the bound column (module docstring): computed from the classical cells' d', not a cell
+BOUND_COLUMN = ('bound', "separability bound (d', equal priors)")
+SEPARABILITY_METRICS = tuple(f"d' {f}" for f in FAULTS)
+
+
+def separability_bound(d_prime: dict) -> dict:
+    """{metric: value} of the bound column from {fault: d'} (module docstring)."""
+    from scipy.stats import norm
+    out = {f"d' {f}": float(d) for f, d in d_prime.items()}
+    out['p_fa'] = float(max(norm.cdf(-d / 2.0) for d in d_prime.values()))
+    out.update({f'p_i {f}': float(norm.cdf(d / 2.0)) for f, d in d_prime.items()})
+    return out
 
 
 def disturbance_aware_setup(setup, **options):
@@ -183,7 +203,32 @@ def summarize(results: dict, grid: Grid) -> dict:
                             stats['per_aircraft'] = {str(a): v for a, v in per[m].items()}
                         metrics[m] = stats
                     row[column] = metrics
+                if 'classical' in grid.columns:
+                    row[BOUND_COLUMN[0]] = _bound_metrics(results, sensors, env, revs, grid)
     return out
+
+
+def _bound_metrics(results, sensors, env, revs, grid) -> dict:
+    """The bound column of a row: per aircraft from the d' of its classical cell's fit (every
+    fault's cell is fitted on the same healthy runs: the undamaged one's is taken)."""
+    per: dict = {}
+    for ac in grid.aircraft:
+        r = results.get(('classical', sensors, env, revs, ac, 'none'))
+        d_prime = ((r or {}).get('classical') or {}).get('separability')
+        if d_prime:
+            per[ac] = separability_bound(d_prime)
+    metrics = {}
+    for m in METRICS + SEPARABILITY_METRICS:
+        values = [v[m] for v in per.values() if m in v]
+        if not values:
+            metrics[m] = None
+            continue
+        a = len(values)
+        metrics[m] = {'mean': float(np.mean(values)), 'se_runs': None,
+                      'se_aircraft': float(np.std(values, ddof=1) / np.sqrt(a)) if a >= 2 else None,
+                      'aircraft': a, 'runs': None,
+                      'per_aircraft': {str(ac): v[m] for ac, v in per.items() if m in v}}
+    return metrics
 
 
 def cell_timing(results: dict) -> dict:
@@ -212,7 +257,8 @@ def disturbance_study(out_dir, grid: Grid | None = None, scheduler=None, log=pri
     log(f'case 10: {len(keys)} cells ({grid.runs} runs each)')
     results = dict(zip(keys, run_cells([specs[k] for k in keys], scheduler)))
     summary = {'grid': dataclasses.asdict(grid), 'calibration_runs': grid.calibration_runs,
-               'columns': {c: COLUMNS[c] for c in grid.columns},
+               'columns': {**{c: COLUMNS[c] for c in grid.columns},
+                           **(dict([BOUND_COLUMN]) if 'classical' in grid.columns else {})},
                'table': summarize(results, grid), 'cell_timing_s': cell_timing(results),
                'cells': {'total': len(keys),
                          'cached': sum(1 for r in results.values() if r.get('cached'))}}

@@ -292,6 +292,8 @@ def _mean_errors(stats) -> str:
     if stats is None:
         return 'not run'
     spread = '-' if stats['se_aircraft'] is None else f"{stats['se_aircraft']:.2f}"
+    if stats['se_runs'] is None:    # the bound column: no runs of its own, the aircraft's spread
+        return f"{stats['mean']:.2f} / ± {spread}"
     return f"{stats['mean']:.2f} ± {stats['se_runs']:.2f} / ± {spread}"
 
 
@@ -319,10 +321,13 @@ def case10_md(summary: dict) -> list[str]:
                   '|---' * (3 + len(head)) + '|']
         for env, by_revs in envs.items():
             for revs, by_column in by_revs.items():
-                metrics = next(iter(by_column.values()))
+                metrics = list(next(iter(by_column.values())))
+                for column in by_column.values():   # the bound column adds the d' rows
+                    metrics += [m for m in column if m not in metrics]
                 for metric in metrics:
                     lines.append(f'| {env} | {revs} | {metric} | '
-                                 + ' | '.join(_mean_errors(by_column[c].get(metric)) for c in columns)
+                                 + ' | '.join(_mean_errors(by_column.get(c, {}).get(metric))
+                                              for c in columns)
                                  + ' |')
         lines.append('')
     timing = summary.get('cell_timing_s') or {}

@@ -17,7 +17,9 @@ from hums_mmae.core.regime_decisions import FLAGGED, decide_by_regime, monte_car
 
 N = 16
 REVS = 5
-DEMO = Path(__file__).resolve().parents[2] / 'ros_ws/src/hums_mmae/calibrations/demo_aircraft1_hub.json'
+# a version-1 file: the demo calibration as shipped before the demo flew the disturbance-aware
+# bank (its file, written again, is version 2)
+DEMO = Path(__file__).resolve().parent / 'data' / 'calibration_v1.json'
 SLOW = R.Regime('slow', airspeed_kt=(100.0, 120.0), gross_weight_kg=(3900.0, 4300.0))
 FAST = R.Regime('fast', airspeed_kt=(120.0, 140.0), gross_weight_kg=(3900.0, 4300.0))
 
@@ -123,7 +125,7 @@ def test_one_file_holds_several_regimes(random_model, simulate, rng, tmp_path):
 
 
 def test_version_1_files_still_load(random_model, simulate, rng):
-    cal = C.Calibration.load(DEMO)                   # the shipped demo calibration
+    cal = C.Calibration.load(DEMO)                   # the demo calibration of version 1
     assert cal.version == 1 and cal.regime == R.EVERY_FLIGHT_STATE
     assert cal.monte_carlo is not None and cal.baseline.shape == (cal.samples_per_rev, len(cal.channels))
     cal_set = C.CalibrationSet.load(DEMO)

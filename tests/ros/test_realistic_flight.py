@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from hums_mmae.core.bank_setup import BankSetup
+from hums_mmae.core.calibration import Calibration
 from hums_mmae.tools import bagio, fly
 from hums_runtime import environment, system_topics
 from hums_sensors import SensorSet
@@ -109,6 +110,9 @@ def test_the_demo_flies_the_realistic_aircraft_with_its_shipped_calibration(tmp_
     assert res["truth"] == {"fidelity": DEMO["truth"], "aircraft": DEMO["aircraft"]}
     shipped = environment.resolve_package_uri(DEMO["calibration"])
     assert res["bank_calibration"] == shipped
+    # the disturbance-aware bank (E16 known inputs, E18 gust states) that the file was made for
+    assert (res["bank_known_inputs"], res["bank_gust_model"]) == (DEMO["known_inputs"],
+                                                                  DEMO["gust_model"])
     v = res["verdict"]
     assert v["complete"] and v["decision"] == "damage" and v["last_identified"] == DEMO["fault"]
     assert shipped in v["calibration"] and "Monte Carlo of the calibrated bank" in v["calibration"]
@@ -142,10 +146,10 @@ def test_calibrating_from_a_recorded_realistic_flight_equals_the_simulated_calib
                             "--sensors", "hub", "--out", str(out)], env=env,
                            capture_output=True, text=True, timeout=600)
         assert c.returncode == 0, c.stderr[-3000:]
-        cals[name] = json.loads(out.read_text())
-    assert cals["bag"]["provenance"]["runs_used"] == 5
-    scale = np.abs(np.asarray(cals["sim"]["baseline"])).max()
-    np.testing.assert_allclose(cals["bag"]["baseline"], cals["sim"]["baseline"], rtol=0,
+        cals[name] = Calibration.load(out)    # file version 2: the figures per regime
+    assert cals["bag"].provenance["runs_used"] == 5
+    scale = np.abs(cals["sim"].baseline).max()
+    np.testing.assert_allclose(cals["bag"].baseline, cals["sim"].baseline, rtol=0,
                                atol=1e-12 * scale)
-    assert cals["bag"]["measurement_noise_scale"] == pytest.approx(
-        cals["sim"]["measurement_noise_scale"], rel=1e-9)
+    assert cals["bag"].measurement_noise_scale == pytest.approx(
+        cals["sim"].measurement_noise_scale, rel=1e-9)

@@ -1,7 +1,7 @@
 """The calibration shipped for `make demo` (hums fly --demo) stays in step with the code: it is
-found through the ament index, fits the demo's bank, sizes a feasible N-of-n_D test, and the
-command in calibrations/README.md regenerates it (same baseline, noise scales and Monte-Carlo
-figures)."""
+found through the ament index, fits the demo's bank (the disturbance-aware one: known inputs and
+gust states), sizes a feasible N-of-n_D test, and the command in calibrations/README.md
+regenerates it (same baseline, noise scales, gust and Monte-Carlo figures)."""
 
 import shlex
 import subprocess
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from hums_mmae.core.bank_setup import BankSetup
-from hums_mmae.core.calibration import Calibration
+from hums_mmae.core.calibration import Calibration, CalibrationMismatchError
 from hums_mmae.nodes import ground_station_store
 from hums_mmae.study.rigid import sensor_set
 from hums_mmae.tools.options import DEMO
@@ -36,8 +36,15 @@ def test_the_shipped_calibration_fits_the_demo_bank_and_sizes_a_test():
     prov = cal.provenance
     assert (prov["truth_fidelity"], prov["aircraft"]) == (DEMO["truth"], DEMO["aircraft"])
     assert list(cal.sensors) == DEMO["sensors"]
-    BankSetup(sensor_set(",".join(DEMO["sensors"]), None), level=3,
-              calibration_path=path).calibration()   # raises if it is another bank's
+    # the demo's bank is the disturbance-aware one (E16 inputs, E18 gust states): the file is
+    # made for it, with the gust learnt, and refused by the blind bank
+    assert (prov["known_inputs"], prov["gust_model"]) == (DEMO["known_inputs"], DEMO["gust_model"])
+    demo_bank = BankSetup(sensor_set(",".join(DEMO["sensors"]), None), level=3,
+                          calibration_path=path, known_inputs=DEMO["known_inputs"],
+                          gust_model=DEMO["gust_model"])
+    demo_bank.gust(demo_bank.calibration())   # raises if it is another bank's or has no gust
+    with pytest.raises(CalibrationMismatchError, match="known inputs"):
+        BankSetup(demo_bank.sensors, level=3, calibration_path=path).calibration()
     p_fa, p_d, source = ground_station_store.read_calibration(path, DEMO["design_fault"])
     assert "Monte Carlo of the calibrated bank" in source
     d = ground_station_store.make_design(p_fa, p_d)
@@ -74,6 +81,8 @@ def test_the_readme_command_regenerates_the_shipped_calibration(tmp_path):
                                    err_msg=f"{key}: {hint}")
     for key in ("process_noise_scale", "measurement_noise_scale"):
         assert getattr(new, key) == pytest.approx(getattr(old, key), rel=1e-7), f"{key}: {hint}"
+    for key in ("sigma_w_m_s", "length_m"):   # the gust learnt (E18)
+        assert new.gust[key] == pytest.approx(old.gust[key], rel=1e-9), f"gust {key}: {hint}"
     cells = lambda d: {k: (v.get("p_fa"), v.get("p_d"), v.get("p_i"))  # noqa: E731
                        for k, v in d.monte_carlo["cells"].items()}
     assert cells(new) == cells(old), hint

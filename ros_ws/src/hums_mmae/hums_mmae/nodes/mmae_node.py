@@ -136,9 +136,9 @@ class MMAENode(Node):
                 raise
             raise parameters.ParameterError(
                 f"parameter 'gust_model' / 'gust_sigma_w' / 'gust_length_m': {e}") from None
-        # E18: the gust the filters' shaping states carry (the set-up's or the calibration's)
-        self.gust = self.setup.gust(self.setup.calibration()) \
-            if self.setup.gust_model != "none" else None
+        # E18: the gust the filters' shaping states carry (the set-up's or the calibration's;
+        # of a file of several regimes, each regime's: {regime: gust})
+        self.gust = self._flown_gust()
         self.bank.prepare_live()  # the compiled single-run step, ready before the first sample
         self.build_s = time.perf_counter() - t
         self.bank_fingerprint = self.bank.fingerprint()
@@ -171,6 +171,15 @@ class MMAENode(Node):
         # sample interval until the first tacho pulse gives the measured one: the rotor's own
         # speed (read from the filters' rotor parameters, not typed again here)
         self.dt_ns = 2e9 * math.pi / (self.setup.params().rotor_speed * p["samples_per_rev"])
+
+    def _flown_gust(self):
+        """The gust (E18) of the filters as a dict for the config, or None without gust states."""
+        if self.setup.gust_model == "none":
+            return None
+        cal_set = self.setup.calibration_set()
+        if cal_set is None or len(cal_set.calibrations) == 1:
+            return self.setup.gust(None if cal_set is None else cal_set.calibrations[0]).to_dict()
+        return {c.regime.name: self.setup.gust(c).to_dict() for c in cal_set.calibrations}
 
     def _regime_banks_or_bank(self, gains):
         """The bank; with a calibration of several flight regimes (or of one bounded regime)
@@ -280,7 +289,7 @@ class MMAENode(Node):
                 "known_inputs": p["known_inputs"], "speed_source": p["speed_source"],
                 "regime_time_constant_s": p["regime_time_constant_s"],
                 "gust_model": p["gust_model"],
-                "gust": None if self.gust is None else self.gust.to_dict(),
+                "gust": self.gust,
                 "bank_fingerprint": self.bank_fingerprint,
                 "regimes": None if self.regimes is None else [r.to_dict() for r in self.regimes],
                 "params": dict(p)}

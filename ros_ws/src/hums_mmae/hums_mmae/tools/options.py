@@ -80,16 +80,17 @@ FLY_DEFAULTS = {
     "gust_model": "none",
 }
 # The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
-# (docs/rotor.md, truth fidelity: not the filters' model) flown with the calibration made for
-# that very aircraft from 30 of its healthy flights, which also carries the calibrated bank's
-# Monte-Carlo p_FA / p_D on it. The ground station sizes its N-of-n_D test for moisture: on this
-# aircraft the calibrated bank's healthy runs raise a false alarm in most runs, and moisture is
-# the one case-3 fault whose signature stands clear of that model error (docs/calibration.md).
-# The calibration is shipped (calibrations/README.md has the command that regenerates it;
-# tests/study/test_demo_calibration.py keeps it in step with the code).
+# (docs/rotor.md, truth fidelity: not the filters' model) flown by the disturbance-aware bank
+# (the tacho-measured rotor speed as known inputs, E16, and the gust's shaping states, E17/E18:
+# docs/method.md 2.1, 2.2) with the calibration made for that bank and that very aircraft from
+# 30 of its healthy flights (the gust's intensity and scale learnt with it), which also carries
+# the calibrated bank's Monte-Carlo p_FA / p_D on it. The ground station sizes its N-of-n_D test
+# for moisture, the fault whose signature stands clearest of the model error that is left
+# (docs/calibration.md). The calibration is shipped (calibrations/README.md has the command that
+# regenerates it; tests/study/test_demo_calibration.py keeps it in step with the code).
 DEMO = {"sensors": ["hub"], "fault": "moisture", "truth": "realistic", "aircraft": 1,
         "calibration": "package://hums_mmae/calibrations/demo_aircraft1_hub.json",
-        "design_fault": "moisture"}
+        "design_fault": "moisture", "known_inputs": "rotor_speed", "gust_model": "dryden"}
 
 
 def with_demo(o):
@@ -110,8 +111,9 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--demo", action="store_true",
                    help="the README's main job (make demo): a realistic aircraft "
                         f"({DEMO['truth']}, aircraft {DEMO['aircraft']}) flown with {DEMO['fault']} "
-                        f"on the {'+'.join(DEMO['sensors'])} sensors and the calibration shipped "
-                        "for that aircraft; options given explicitly still apply")
+                        f"on the {'+'.join(DEMO['sensors'])} sensors, the disturbance-aware bank "
+                        "(--known-inputs rotor_speed --gust-model dryden) and the calibration "
+                        "shipped for it and that aircraft; options given explicitly still apply")
     p.add_argument("--fault", default=d["fault"],
                    choices=("none", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
                    help="true fault flown (default: %(default)s)")

@@ -122,7 +122,15 @@ def test_the_node_flies_the_disturbance_aware_bank_and_analyze_sets_the_blind_on
     assert r["final_decisions_agree"]
     assert r["bank"]["kind"] == "disturbance_aware"
     bc = r["bank_comparison"]
-    assert bc["compared_bank"]["kind"] == "blind" and bc["compared_bank"]["calibration"] == "none"
+    # the blind bank calibrated as the flown one was: from the same healthy bag
+    assert bc["compared_bank"]["kind"] == "blind"
+    assert "recorded flights" in bc["compared_bank"]["calibration_made"]
+    remade = Calibration.load(bc["compared_bank"]["calibration"])
+    assert (remade.provenance["known_inputs"], remade.provenance["gust_model"]) == ("none", "none")
+    assert remade.provenance["bags"][0]["runs_complete"] == RUNS   # no inputs to wait for
+    uncal = analyze.analyze(res["bag"], tmp / "analysis_uncal", plots=False,
+                            compare_calibration="none")["bank_comparison"]
+    assert uncal["compared_bank"]["calibration"] == "none"
     assert [x["run"] for x in bc["runs"]] == [0, 1]
     assert [x["flown"] for x in bc["runs"]] == [x["offline_batch"] for x in r["runs"]]
     report = json.loads((tmp / "analysis" / "report.json").read_text())

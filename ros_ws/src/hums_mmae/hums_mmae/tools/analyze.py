@@ -11,7 +11,8 @@
    sample stamps, as the node did (BankSetup.inputs_from_stamps): nothing is asked for.
 3b. Sets the flown bank's verdicts beside another bank's on the same runs (``BANKS``: the
    paper's blind bank, the disturbance-aware bank with E16's inputs and E18's gust states; by
-   default the other of the two, ``--compare-bank``, with its own ``--compare-calibration``).
+   default the other of the two, ``--compare-bank``, with its own ``--compare-calibration``:
+   by default one made for it as the flown calibration was, from the same healthy runs).
 4. Writes plots: probabilities.png (p_j(t), revolutions marked), fitness.png (q_j per
    revolution), channels.png (measured vs the identified model's one-step prediction over the
    last analysed run), and report.md / report.json.
@@ -289,22 +290,71 @@ def describe_bank(setup) -> dict:
             "calibration": setup.calibration_path or "none"}
 
 
+SAME_RUNS = "same_runs"   # --compare-calibration: re-made for the compared bank (below)
+
+
+def comparison_setup(setup, kind: str, calibration: str | None = None):
+    """The flown set-up as the compared bank BANKS[kind] (its own calibration, or none)."""
+    import dataclasses
+
+    return dataclasses.replace(setup, calibration_path=calibration or None, gust_sigma_w=None,
+                               gust_length_m=None, regime=None, **BANKS[kind])
+
+
+def same_runs_calibration(setup2, flown_cal, out: Path) -> tuple[str, str]:
+    """(path, what it was made from): a calibration for the compared bank made as the flown
+    one was, from the same healthy runs (its provenance: the simulated truth, aircraft, seed and
+    runs, or the recorded bags), so both banks stand on the same footing; written to
+    out/compared_calibration.json. AnalysisError when those runs cannot be had again."""
+    from hums_mmae.tools import calibrate as cal_tool
+
+    prov = flown_cal.provenance
+    revs = int(prov.get("revs_per_run", 5))
+    if prov.get("source") == "simulated":
+        from hums_truth.fidelity import truth_spec
+
+        fidelity = truth_spec(prov["truth_fidelity"], setup2.params_path)
+        if not fidelity.ideal and fidelity.as_dict() != prov.get("fidelity"):
+            raise AnalysisError(f"the flown calibration's truth {prov['truth_fidelity']!r} is "
+                                "not this code's any more: its runs cannot be simulated again")
+        z, u, made = cal_tool.simulated_runs(setup2, fidelity, prov["aircraft"], prov["runs"],
+                                             prov["seed"], revs, with_inputs=True)
+        cal = cal_tool.calibrate_runs(setup2, z, made, flown_cal.harmonics, u=u)
+        what = (f"simulated truth {prov['truth_fidelity']}, aircraft {prov['aircraft']}, "
+                f"{prov['runs']} healthy runs, seed {prov['seed']}")
+    elif prov.get("source") == "recorded":
+        bags = [b["bag"] for b in prov.get("bags", [])]
+        missing = [b for b in bags if not Path(b).exists()]
+        if missing or not bags:
+            raise AnalysisError(f"the flown calibration's bags {missing or bags} are not here")
+        cal = cal_tool.calibrate_command(setup2, bags, simulate=False, truth="", aircraft=0,
+                                         runs=0, seed=0, harmonics=flown_cal.harmonics,
+                                         min_runs=1, revs_per_run=revs)
+        what = "recorded flights " + ", ".join(bags)
+    else:
+        raise AnalysisError(f"the flown calibration's source {prov.get('source')!r} is unknown")
+    path = out / "compared_calibration.json"
+    cal.save(path)
+    return str(path), f"re-made for this bank from the flown calibration's runs ({what})"
+
+
 def bank_comparison(off, setup, batch, names, n_per_run, n_runrev, true_name, kind: str,
-                    calibration: str, explicit: bool) -> dict:
+                    calibration: str, explicit: bool, out: Path | None = None) -> dict:
     """The flown bank's verdicts beside another bank's (BANKS[kind]) on the same recorded runs,
     by the batch path. The compared bank's known inputs (E16) come from the bag's own tacho
     pulses and sample stamps (flight_inputs), whatever the flight's bank took. `calibration`
-    ('' = none) is the compared bank's: a calibration is made for one bank, so the flown one
-    is not reused. A compared bank that cannot be built (e.g. gust states with no calibration
-    that learnt them) is an AnalysisError when asked for (`explicit`), else skipped and said
-    why."""
-    import dataclasses
-
-    setup2 = dataclasses.replace(setup, calibration_path=calibration or None, gust_sigma_w=None,
-                                 gust_length_m=None, regime=None, **BANKS[kind])
+    ('' = none, SAME_RUNS = same_runs_calibration into `out`) is the compared bank's: a
+    calibration is made for one bank, so the flown one is not reused. A compared bank that
+    cannot be built (e.g. gust states with no calibration that learnt them) is an AnalysisError
+    when asked for (`explicit`), else skipped and said why."""
+    made_from = None
     try:
+        if calibration == SAME_RUNS:
+            calibration, made_from = same_runs_calibration(
+                comparison_setup(setup, kind), setup.calibration(), out)
+        setup2 = comparison_setup(setup, kind, calibration)
         bank2 = setup2.bank()
-    except ValueError as e:   # ParameterError, CalibrationMismatchError
+    except (ValueError, AnalysisError) as e:   # ParameterError, CalibrationMismatchError
         if explicit:
             raise AnalysisError(f"--compare-bank {kind}: {e}") from None
         return {"flown_bank": describe_bank(setup), "compared_bank": {"kind": kind},
@@ -330,7 +380,10 @@ def bank_comparison(off, setup, batch, names, n_per_run, n_runrev, true_name, ki
         return {"identification_rate": sum(v[r] == true_name for r in runs) / len(runs),
                 "detection_rate": sum(v[r] != "baseline" for r in runs) / len(runs)}
 
-    return {"flown_bank": describe_bank(setup), "compared_bank": describe_bank(setup2),
+    compared = describe_bank(setup2)
+    if made_from:
+        compared["calibration_made"] = made_from
+    return {"flown_bank": describe_bank(setup), "compared_bank": compared,
             "runs": [{"run": r, "flown": v_flown[r], "compared": v_alt[r],
                       "flown_fitness": float(np.max(flown[r])),
                       "compared_fitness": float(np.max(alt[r]))} for r in runs],
@@ -425,16 +478,23 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
     if other is not None and other != flown_cal:
         result["calibration_effect"] = calibration_effect(
             off, setup, batch, names, n_rev * n_runrev, n_runrev, true_name, other)
-    # the new bank's decisions beside the old (issue 27): by default the other of BANKS
-    if compare_bank != "none":
-        kind = compare_bank or ("disturbance_aware" if bank_kind(setup) == "blind" else "blind")
-        cal2 = "" if compare_calibration in (None, "none") else compare_calibration
-        result["bank_comparison"] = bank_comparison(
-            off, setup, batch, names, n_rev * n_runrev, n_runrev, true_name, kind, cal2,
-            explicit=compare_bank is not None or compare_calibration is not None)
-    result["bank"] = describe_bank(setup)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # the new bank's decisions beside the old (issue 27): by default the other of BANKS, made
+    # from the flown calibration's healthy runs when the flight was flown calibrated
+    if compare_bank != "none":
+        kind = compare_bank or ("disturbance_aware" if bank_kind(setup) == "blind" else "blind")
+        if compare_calibration is None:
+            cal2 = SAME_RUNS if flown_cal else ""
+        else:
+            cal2 = "" if compare_calibration == "none" else compare_calibration
+        if cal2 == SAME_RUNS and not flown_cal:
+            raise AnalysisError(f"--compare-calibration {SAME_RUNS}: the flight was flown "
+                                "without a calibration")
+        result["bank_comparison"] = bank_comparison(
+            off, setup, batch, names, n_rev * n_runrev, n_runrev, true_name, kind, cal2,
+            explicit=compare_bank is not None or compare_calibration is not None, out=out)
+    result["bank"] = describe_bank(setup)
     if plots:
         result["plots"] = make_plots(out, off, batch, bank, names, n_rev, n_runrev, truth)
     (out / "report.json").write_text(json.dumps(result, indent=1, default=str))
@@ -574,7 +634,8 @@ def report_md(r: dict) -> str:
             parts.append("gust states (E18" + (f": sigma_w {g['sigma_w_m_s']:.3g} m/s, L_w "
                                                 f"{g['length_m']:.3g} m)" if g else ")")
                          if d["gust_model"] != "none" else "white gusts")
-            parts.append(f"calibration `{d['calibration']}`")
+            parts.append(f"calibration `{d['calibration']}`"
+                         + (f" ({d['calibration_made']})" if d.get("calibration_made") else ""))
             return ", ".join(parts)
 
         lines += [f"Bank comparison: flown: {bank(bc['flown_bank'])}; compared: "

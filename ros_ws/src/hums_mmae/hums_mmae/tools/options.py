@@ -267,5 +267,8 @@ def add_analyze_arguments(p: argparse.ArgumentParser) -> None:
                         "built is skipped and said why); none: no comparison")
     p.add_argument("--compare-calibration", default=None, metavar="CAL.json",
                    help="the compared bank's `hums calibrate` file, made for that bank (its "
-                        "gust states need one that learnt them); default / 'none': uncalibrated")
+                        "gust states need one that learnt them); 'same_runs': one made for it "
+                        "from the flown calibration's healthy runs (simulated again, or its "
+                        "bags), as the flown one was; 'none': uncalibrated; default: same_runs "
+                        "when the flight was flown calibrated, else none")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

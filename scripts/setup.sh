@@ -37,7 +37,9 @@ done
 # `hums` itself: pip's console script finds its entry point through importlib.metadata (every
 # installed distribution scanned) in a python that the ROS wheels' .pth bootstrapper re-executes
 # once to set LD_LIBRARY_PATH; this wrapper sets that environment (what the bootstrapper would)
-# and starts the CLI once: `hums --help` in half the time (docs/architecture.md, "Start-up")
+# and starts the CLI once: `hums --help` in half the time (docs/architecture.md, "Start-up");
+# `python -P`: the current directory is not put on sys.path (a numpy.py where the operator runs
+# `hums` is never imported; issue 28.2)
 cat > "$venv/bin/hums" <<'HUMS'
 #!/bin/sh
 # hums: the HUMS command line (written by scripts/setup.sh; see there)
@@ -51,7 +53,7 @@ if [ -z "$_ROS_WHEELS_BOOTSTRAP_COMPLETE" ]; then
   _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
   export LD_LIBRARY_PATH _ROS_WHEELS_BOOTSTRAP_COMPLETE
 fi
-exec "$venv/bin/python" -c 'import sys; from hums_mmae.cli import main; sys.argv[0] = "hums"; sys.exit(main())' "$@"
+exec "$venv/bin/python" -P -c 'import sys; from hums_mmae.cli import main; sys.argv[0] = "hums"; sys.exit(main())' "$@"
 HUMS
 chmod +x "$venv/bin/hums"
 quiet test -x "$venv/bin/hums"

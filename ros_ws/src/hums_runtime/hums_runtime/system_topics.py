@@ -3,6 +3,8 @@ every node read them here, so a topic is named once)."""
 
 from __future__ import annotations
 
+import re
+
 TACHO_TOPIC = "/hums/tacho"
 SENSOR_PREFIX = "/hums/sensors"
 PROB_TOPIC = "/hums/mmae/probabilities"
@@ -81,9 +83,29 @@ def topic_qos(topic: str):
     return qos("stream")
 
 
+# the only packages a message type may come from (issue 28.1): a type name read from a file
+# (a bag's schema, --topics of a foreign bag) never names a module to import
+KNOWN_MSG_PACKAGES = ("hums_interfaces", "std_msgs", "sensor_msgs", "geometry_msgs",
+                      "diagnostic_msgs", "builtin_interfaces")
+_TYPE_NAME = re.compile(r"([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)")
+
+
+class UnknownMessageType(ValueError):
+    """A type name outside the known message packages, or not a message of one."""
+
+
 def msg_class(type_name: str):
-    """'pkg/msg/Name' -> message class."""
+    """'pkg/msg/Name' -> message class, for the known message packages only
+    (KNOWN_MSG_PACKAGES); any other name is an UnknownMessageType, nothing imported."""
     import importlib
 
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    m = _TYPE_NAME.fullmatch(str(type_name))
+    if m is None or m.group(1) not in KNOWN_MSG_PACKAGES:
+        raise UnknownMessageType(
+            f"message type {str(type_name)[:80]!r} is not one of the known message packages "
+            f"({', '.join(KNOWN_MSG_PACKAGES)}); refused, nothing imported")
+    pkg, name = m.groups()
+    cls = getattr(importlib.import_module(f"{pkg}.msg"), name, None)
+    if not isinstance(cls, type) or not hasattr(cls, "_TYPE_SUPPORT"):
+        raise UnknownMessageType(f"message type {type_name!r}: {pkg} has no message {name}")
+    return cls

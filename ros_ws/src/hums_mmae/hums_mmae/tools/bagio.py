@@ -66,9 +66,28 @@ def typestore():
     return store
 
 
-def deserialize(raw: bytes, type_name: str):
-    """CDR bytes -> rosbags message object (attribute access like the rclpy classes)."""
-    return typestore().deserialize_cdr(raw, type_name)
+def deserialize(raw: bytes, type_name: str, store=None):
+    """CDR bytes -> rosbags message object (attribute access like the rclpy classes); a type the
+    typestore does not know is a BagError (one line, issue 28.4), never a module to import."""
+    store = typestore() if store is None else store
+    if type_name not in store.fielddefs:
+        raise BagError(f"unknown message type {str(type_name)[:80]!r} (not a ROS 2 Jazzy or "
+                       "hums_interfaces message)")
+    try:
+        return store.deserialize_cdr(raw, type_name)
+    except Exception as e:  # noqa: BLE001 - bytes that are not this type: one line
+        raise BagError(f"a {type_name} message that does not deserialize "
+                       f"({type(e).__name__}: {(str(e).splitlines() or [''])[0][:120]})") from None
+
+
+def check_system_type(topic: str, type_name: str) -> None:
+    """A system topic recorded under another type than the system's is refused (BagError)."""
+    from hums_runtime import system_topics
+
+    want = system_topics.SYSTEM_TOPIC_TYPES.get(topic)
+    if want is not None and type_name != want:
+        raise BagError(f"recorded as {str(type_name)[:80]!r}, the system type is {want}; "
+                       "refused")
 
 
 def serialize(msg, type_name: str) -> bytes:
@@ -355,8 +374,13 @@ def flight_states(path) -> dict:
     from hums_runtime import system_topics
 
     out = {}
+    store = typestore()
     for m in read_bag(path, [system_topics.FLIGHT_STATE_TOPIC]):
-        msg = deserialize(m.raw, m.type_name)
+        try:
+            check_system_type(m.topic, m.type_name)
+            msg = deserialize(m.raw, m.type_name, store)
+        except BagError as e:
+            raise BagError(f"{resolve_bag(path)}: {m.topic}: {e}") from None
         stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
         out[int(msg.run)] = {"stamp_ns": stamp, "airspeed_kt": float(msg.indicated_airspeed_kt),
                              "gross_weight_kg": float(msg.gross_weight_kg),
@@ -367,7 +391,14 @@ def flight_states(path) -> dict:
 def load_messages(path, topics=None) -> dict:
     """topic -> list of (log_time_ns, deserialized message), offline."""
     out: dict = {}
+    store = typestore()
+    bag = resolve_bag(path)
     for m in read_bag(path, topics):
-        out.setdefault(m.topic, []).append((m.log_time_ns, deserialize(m.raw, m.type_name)))
+        try:
+            check_system_type(m.topic, m.type_name)
+            msg = deserialize(m.raw, m.type_name, store)
+        except BagError as e:
+            raise BagError(f"{bag}: {m.topic}: {e}") from None
+        out.setdefault(m.topic, []).append((m.log_time_ns, msg))
     return out
 

@@ -134,11 +134,18 @@ def cpu_tree_s(pid: int) -> float | None:
         return None
 
 
+def python_module_cmd(module: str) -> list:
+    """``python -P -m module``: -P keeps the current directory off sys.path, so a node never
+    imports a ``numpy.py`` (or any module) lying in the directory the flight was started from
+    (issue 28.2)."""
+    return [sys.executable, "-P", "-m", module]
+
+
 class Proc:
     def __init__(self, spec: NodeSpec, env: dict, log_dir: Path):
         self.spec = spec
         self.name = spec.name
-        args = [sys.executable, "-m", spec.module, *spec.args, "--ros-args"]
+        args = [*python_module_cmd(spec.module), *spec.args, "--ros-args"]
         if spec.params_file:
             args += ["--params-file", str(spec.params_file)]
         if spec.params:

@@ -42,6 +42,7 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
         raise bagio.BagError(f"{info.path}: no complete message to replay (empty, or cut off "
                              "before its first complete chunk)")
     environment.ensure_ros_env()
+    classes = {t: replay_class(info, t) for t in chosen}  # before rclpy: nothing imported
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -59,8 +60,7 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
     pubs = {}
     try:
         for t in chosen:
-            cls = system_topics.msg_class(info.topics[t])
-            pubs[t] = node.create_publisher(cls, t, system_topics.topic_qos(t))
+            pubs[t] = node.create_publisher(classes[t], t, system_topics.topic_qos(t))
         matched = True
         if wait_subscribers > 0:
             if progress is not None:
@@ -105,6 +105,21 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
         node.destroy_node()
         if own and rclpy.ok():
             rclpy.shutdown()
+
+
+def replay_class(info, topic: str):
+    """The message class to republish ``topic`` with: the bag's type name resolved only among the
+    known message packages (system_topics.msg_class; a bag's schema never names a module to
+    import), and a system topic only with its system type."""
+    typ = info.topics[topic]
+    want = system_topics.SYSTEM_TOPIC_TYPES.get(topic)
+    if want is not None and typ != want:
+        raise ValueError(f"{info.path}: {topic} is recorded as {str(typ)[:80]!r}, the system "
+                         f"type is {want}; refused")
+    try:
+        return system_topics.msg_class(typ)
+    except system_topics.UnknownMessageType as e:
+        raise ValueError(f"{info.path}: {topic}: {e}") from None
 
 
 def system_topics_of(info) -> list:

@@ -1,0 +1,166 @@
+"""Issue 28: code from a bag or the current directory, paths a bag names, malformed bags.
+
+Each test crafts what an attacker (or a damaged recording) would hand an operator and checks that
+nothing outside the project is imported or opened, and that the answer is one line (exit 2)."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hums_runtime import environment
+
+REPO = Path(__file__).resolve().parents[2]
+SAMPLE = REPO / "bags" / "sample_flight"
+HUMS = REPO / ".venv" / "bin" / "hums"
+
+
+def _copy_bag(src, out, retype=None, extra=None, config=None):
+    """The bag ``src`` rewritten at ``out``: ``retype`` {topic: type name} recorded under other
+    schemas, ``extra`` [(topic, type, msg-def, raw)] added, ``config`` a function that rewrites the
+    recorded MMAE configuration (a dict)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_types_from_msg
+
+    from hums_mmae.tools import bagio
+    from hums_runtime import system_topics
+
+    retype = retype or {}
+    info = bagio.bag_info(src)
+    store = bagio.typestore()
+    d = bagio.interface_msg_dir()
+    for topic, typ in retype.items():
+        base = info.topics[topic].rsplit("/", 1)[1]
+        store.register(get_types_from_msg((d / f"{base}.msg").read_text(), typ))
+    for _, typ, msgdef, _ in extra or ():
+        store.register(get_types_from_msg(msgdef, typ))
+    w = Writer(Path(out), version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    conns = {t: w.add_connection(t, retype.get(t, ty), typestore=store)
+             for t, ty in info.topics.items()}
+    last = 0
+    for m in bagio.read_bag(src):
+        raw = m.raw
+        if config is not None and m.topic == system_topics.MMAE_CONFIG_TOPIC:
+            msg = bagio.deserialize(raw, m.type_name)
+            cfg = config(json.loads(msg.data))
+            raw = bagio.serialize(type(msg)(data=json.dumps(cfg)), m.type_name)
+        w.write(conns[m.topic], m.log_time_ns, raw)
+        last = m.log_time_ns
+    for topic, typ, _, raw in extra or ():
+        w.write(w.add_connection(topic, typ, typestore=store), last, raw)
+    w.close()
+    return Path(out)
+
+
+def _evil_package(where: Path, name: str, marker: Path) -> None:
+    """A package ``name`` (with a ``msg`` subpackage) whose import writes ``marker``."""
+    (where / name / "msg").mkdir(parents=True)
+    (where / name / "__init__.py").write_text(f"open({str(marker)!r}, 'w').write('imported')\n")
+    (where / name / "msg" / "__init__.py").write_text(
+        f"open({str(marker)!r}, 'w').write('imported')\n")
+
+
+def _hums(argv, cwd, domain_id, timeout=300):
+    env = environment.localhost_env(domain_id)
+    return subprocess.run([str(HUMS), *argv], cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def _one_line_exit_2(r):
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert r.returncode == 2, (r.returncode, r.stderr[-3000:])
+    assert "Traceback" not in r.stderr and len(lines) == 1, r.stderr[-3000:]
+    return lines[0]
+
+
+# ------------------------------------------------------------------------- 28.1: schema imports
+def test_msg_class_resolves_only_known_packages(tmp_path, monkeypatch):
+    from hums_runtime import system_topics
+
+    marker = tmp_path / "IMPORTED"
+    _evil_package(tmp_path, "evilpkg", marker)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for bad in ("evilpkg/msg/Tacho", "this/msg/Tacho", "os/msg/path", "std_msgs/msg/__class__",
+                "std_msgs/msg/NoSuchMessage", "std_msgs/Tacho", "a/b/c/d"):
+        with pytest.raises(system_topics.UnknownMessageType):
+            system_topics.msg_class(bad)
+    assert not marker.exists()
+    assert "evilpkg" not in sys.modules
+    for typ in ("hums_interfaces/msg/Tacho", "std_msgs/msg/String", "sensor_msgs/msg/Imu",
+                "geometry_msgs/msg/WrenchStamped", "diagnostic_msgs/msg/DiagnosticArray"):
+        assert system_topics.msg_class(typ).__name__ == typ.rsplit("/", 1)[1]
+
+
+def test_replay_and_analyze_of_a_bag_naming_a_module_import_nothing(tmp_path, domain_id):
+    marker = tmp_path / "IMPORTED"
+    _evil_package(tmp_path, "evilpkg", marker)  # next to the bag, in the current directory
+    evil = _copy_bag(SAMPLE / "bag", tmp_path / "evil",
+                     retype={"/hums/tacho": "evilpkg/msg/Tacho"})
+    r = _hums(["replay", "evil", "--wait-subscribers", "0"], tmp_path, domain_id)
+    assert "evilpkg/msg/Tacho" in _one_line_exit_2(r)
+    r = _hums(["replay", "evil", "--topics", "/hums/tacho", "--wait-subscribers", "0"],
+              tmp_path, domain_id)
+    assert "evilpkg/msg/Tacho" in _one_line_exit_2(r)
+    r = _hums(["analyze", "evil", "--out", "o", "--no-plots"], tmp_path, domain_id)
+    assert "evilpkg/msg/Tacho" in _one_line_exit_2(r)
+    assert not marker.exists()
+
+
+def test_replay_of_a_foreign_topic_in_an_unknown_package_is_refused(tmp_path, domain_id):
+    marker = tmp_path / "IMPORTED"
+    _evil_package(tmp_path, "foo_msgs", marker)
+    bag = _copy_bag(SAMPLE / "bag", tmp_path / "foreign",
+                    extra=[("/foo", "foo_msgs/msg/Bar", "int32 x\n",
+                            bytes([0, 1, 0, 0, 5, 0, 0, 0]))])
+    r = _hums(["replay", "foreign", "--topics", "/foo", "--wait-subscribers", "0"], tmp_path,
+              domain_id)
+    assert "foo_msgs/msg/Bar" in _one_line_exit_2(r)
+    assert not marker.exists()
+
+
+# ------------------------------------------------------------------- 28.4: unknown message type
+def test_analyze_of_an_unknown_message_type_is_one_line(tmp_path, domain_id):
+    _copy_bag(SAMPLE / "bag", tmp_path / "unknown",
+              extra=[("/foo", "foo_msgs/msg/Bar", "int32 x\n", bytes([0, 1, 0, 0, 5, 0, 0, 0]))])
+    r = _hums(["analyze", "unknown", "--out", "o", "--no-plots"], tmp_path, domain_id)
+    line = _one_line_exit_2(r)
+    assert "unknown message type" in line and "foo_msgs/msg/Bar" in line
+
+
+def test_deserialize_unknown_type_is_a_bag_error():
+    from hums_mmae.tools import bagio
+
+    with pytest.raises(bagio.BagError, match="unknown message type"):
+        bagio.deserialize(b"\x00\x01\x00\x00", "nopkg_msgs/msg/Nothing")
+    with pytest.raises(bagio.BagError, match="does not deserialize"):
+        bagio.deserialize(b"\x00\x01", "hums_interfaces/msg/Tacho")
+
+
+# ------------------------------------------------------------- 28.2: the current directory
+def test_hums_entry_points_do_not_import_from_the_current_directory(tmp_path):
+    from hums_mmae.tools import launcher
+
+    marker = tmp_path / "NUMPY_IMPORTED"
+    (tmp_path / "numpy.py").write_text(
+        f"open({str(marker)!r}, 'w').write('x')\nraise SystemExit('the cwd numpy.py ran')\n")
+    env = environment.localhost_env(0)
+    r = subprocess.run([str(HUMS), "experiment", "--pfa", "0.1", "--pd", "0.8", "--json"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert not marker.exists()
+    # the node processes a flight starts (launcher) and the wrapper setup.sh writes
+    r = subprocess.run([*launcher.python_module_cmd("hums_mmae.cli"), "experiment", "--pfa",
+                        "0.1", "--pd", "0.8"], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert not marker.exists()
+    setup = (REPO / "scripts" / "setup.sh").read_text()
+    wrapper = re.search(r"<<'HUMS'\n(.*?)\nHUMS\n", setup, re.S).group(1)
+    assert " -P -c " in wrapper
+    assert HUMS.read_text().strip() == wrapper.strip(), "re-run scripts/setup.sh"

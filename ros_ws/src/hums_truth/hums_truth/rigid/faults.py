@@ -75,6 +75,20 @@ class Fault:
         return f'{self.name} {text}'
 
 
+def fault_change(fault: Fault) -> float:
+    """The fault's change c: the amount of a fault that reduces or increases its parameter (a
+    loss or a gain of c * 100 %), amount - 1 of the one that multiplies it (the factor 1 + c):
+    0 is the undamaged blade for every fault, and the severity spread scales c (realistic.py)."""
+    return fault.amount - 1.0 if FAULTS[fault.name][1] == 'multiply' else fault.amount
+
+
+def change_factor(name: str, change) -> np.ndarray | float:
+    """The multiplier on the faulty blade's parameter of a change c (fault_change)."""
+    c = np.asarray(change, dtype=float)
+    out = 1.0 - c if FAULTS[name][1] == 'reduce' else 1.0 + c
+    return float(out) if out.ndim == 0 else out
+
+
 def blade_parameters(params: RotorParams, fault: Fault | None) -> dict[str, np.ndarray]:
     """Per-blade values (shape (2,)) of the parameters a fault can change."""
     values = {name: np.full(params.blades, float(getattr(params, name))) for name in BLADE_PARAMETERS}

@@ -42,6 +42,7 @@ from ..flight_state import measured_flight_states
 from ..flights import ALL_GROUPS, channel_index
 from ..integrate import INTEGRATION_METHODS, default_substeps, rk4_interval
 from ..record import TACHO_HISTORY_REVS, TruthRecord, run_generators
+from .faults import change_factor, fault_change
 from .hypotheses import trimmed_rotor
 from .rotor import LAG_MOMENT_INPUTS, lag_euler_inertia
 
@@ -311,9 +312,25 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
     return clean, t
 
 
+def run_fault_changes(fault, fidelity: Fidelity, aircraft, seed, first_run, n_runs,
+                      run_changes=None) -> np.ndarray:
+    """(runs,) the fault change c (faults.fault_change) each run's blade has: the fault's own
+    (or run_changes, a fault growing between flights: campaign.py), times 1 + spread U(-1, 1)
+    per run with the `severity_spread` effect on, from the aircraft's run streams."""
+    c = np.full(n_runs, fault_change(fault)) if run_changes is None else \
+        np.asarray(run_changes, dtype=float).reshape(n_runs)
+    if fidelity.on('severity_spread'):
+        run_seed = aircraft_run_seed(seed, aircraft)
+        gs = run_effect_generators(run_seed, n_runs, first_run, _RUN_SEVERITY)
+        u = np.array([g.uniform(-1.0, 1.0) for g in gs])
+        c = c * (1.0 + fidelity['severity_spread']['spread'] * u)
+    return c
+
+
 def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0, n_runs=1,
                        n_revs=5, samples_per_rev=128, seed=0, first_run=0, settle_revs=None,
-                       process_noise=True, method=None, flights=None) -> TruthRecord:
+                       process_noise=True, method=None, flights=None,
+                       run_changes=None) -> TruthRecord:
     """simulate_truth with the effects of `fidelity` on (see the module docstring).
     method: _fly_flight's ('kernel', 'loop' or None); flights: simulate_truth's FlightCache
     (the flights of every sensor group; the sensors' own errors are applied per call)."""
@@ -333,7 +350,8 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
     if flights is not None:
         key = flights.key('rigid-realistic', dataclasses.asdict(params),
                           None if fault is None else dataclasses.asdict(fault), fidelity.as_dict(),
-                          aircraft, n_runs, n_revs, n, seed, first_run, settle_revs, process_noise)
+                          aircraft, n_runs, n_revs, n, seed, first_run, settle_revs, process_noise,
+                          None if run_changes is None else np.asarray(run_changes, float).tolist())
         hit = flights.get(key)
         if hit is not None:
             return _with_flight_states(
@@ -363,12 +381,10 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
                   + np.array([g.uniform(-1.0, 1.0) for g in gt]) * dt_cfg['temperature_range_c'])
         blade['lag_damping'] = blade['lag_damping'] * np.maximum(
             1.0 - dt_cfg['damping_per_degree'] * d_temp, 0.05)[:, None]
-    if fidelity.on('severity_spread') and fault is not None:
-        gs = run_effect_generators(run_seed, n_runs, first_run, _RUN_SEVERITY)
-        u = np.array([g.uniform(-1.0, 1.0) for g in gs])
-        f = fault.factor()
-        f_run = 1.0 + (f - 1.0) * (1.0 + fidelity['severity_spread']['spread'] * u)
-        blade[fault.parameter][:, fault.blade] *= f_run / f
+    if fault is not None and (fidelity.on('severity_spread') or run_changes is not None):
+        f_run = change_factor(fault.name, run_fault_changes(fault, fidelity, aircraft, seed,
+                                                            first_run, n_runs, run_changes))
+        blade[fault.parameter][:, fault.blade] *= f_run / fault.factor()
 
     w_full = np.zeros((n_runs, total, sigma_w.size))
     w_full[:, n_settle:] = w

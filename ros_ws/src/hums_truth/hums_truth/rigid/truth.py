@@ -26,7 +26,8 @@ from .hypotheses import deviation_maps, trimmed_rotor
 
 def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_rev=128, seed=0,
                    first_run=0, scatter=0.0, settle_revs=None, process_noise=True,
-                   fidelity=None, aircraft=0, method=None, flights=None) -> TruthRecord:
+                   fidelity=None, aircraft=0, method=None, flights=None,
+                   run_changes=None) -> TruthRecord:
     """Fly `n_runs` independent single runs of the truth (fault may be None) and measure them.
 
     fidelity: a hums_truth.fidelity.Fidelity; with any effect on, the run is rigid/realistic.py's
@@ -36,6 +37,8 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
     evaluation per sample, deviation.py), or integrate.integrate's RK4 ('kernel': whole flights
     in one numba call, the default with scatter; 'loop': the Python loop over samples, the same
     data bit for bit). The deviation agrees with RK4 to ~1e-4 sensor sigma (deviation.py).
+    run_changes: (runs,) the fault's change per run (faults.fault_change; a fault growing over
+    flight hours, campaign.py) about the fault's trim; realistic truths only.
     flights: a hums_truth.flights.FlightCache: the flight is integrated once for every sensor
     group and later calls with other sensors (or the same) read it back; the record is bit for
     bit the one without the cache.
@@ -54,7 +57,11 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
         return simulate_realistic(params, fault, sensors, fidelity, aircraft=aircraft,
                                   n_runs=n_runs, n_revs=n_revs, samples_per_rev=n, seed=seed,
                                   first_run=first_run, settle_revs=settle_revs,
-                                  process_noise=process_noise, method=method, flights=flights)
+                                  process_noise=process_noise, method=method, flights=flights,
+                                  run_changes=run_changes)
+    if run_changes is not None:
+        raise ValueError('run_changes (a fault change per run, rigid/realistic.py) needs a '
+                         'realistic truth: the ideal truth flies its fault\'s own trim')
     rotor, trim = trimmed_rotor(params, fault, n)
     method = _method(method, scatter, rotor)
     n_samples = n_revs * n

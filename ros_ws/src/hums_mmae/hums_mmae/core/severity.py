@@ -1,0 +1,246 @@
+"""The identified fault's severity with a 90 % interval (issue 31; docs/method.md 4.2, E21-E23).
+
+After a run is identified (E11), a severity sub-bank of the identified fault runs on the same
+data: one filter per severity of a grid (hums_truth rigid/hypotheses.py, each grid point its own
+trimmed and linearized hypothesis, built by the same BankSetup as the bank itself: inputs, gust
+states, calibration), the baseline at the grid's zero change. Each filter's log-likelihood
+summed over the run (E8, no prior, no floor) is the likelihood profile of the severity on the
+grid (E21); a cubic spline carries it between the grid points and, with a uniform prior over the
+grid's range, gives the posterior (E22), whose median is the estimate and whose 5 % and 95 %
+quantiles the 90 % interval (E23).
+
+Units are the truth's own (hums_truth.rigid.faults.FAULTS): the **change** c of a fault is
+`amount` for the faults that reduce or increase a blade parameter (a loss or a gain of c * 100 %)
+and `amount - 1` for the one that multiplies it (the friction factor is 1 + c), so c = 0 is the
+undamaged blade for every fault and the realistic truth's severity spread (the parameter change
+times 1 + 0.25 U(-1, 1)) scales c. `physical(name, c)` gives the value a maintainer reads.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from hums_mmae.core.bank import FilterBank
+from hums_mmae.core.bank_setup import BankSetup
+from hums_mmae.core.errors import ParameterError
+from hums_truth.rigid.faults import FAULTS, Fault, fault_change
+
+DEFAULT_POINTS = 9           # grid points, the baseline (c = 0) included
+DEFAULT_LEVEL = 0.90         # the interval's probability
+FINE_POINTS = 801            # the posterior's evaluation grid over the grid's range
+REDUCE_MAX = 0.95            # a reduction's largest change (the parameter must stay > 0)
+
+
+def kind(name: str) -> str:
+    if name not in FAULTS:
+        raise ParameterError(f'unknown fault {name!r}; known: {", ".join(FAULTS)}')
+    return FAULTS[name][1]
+
+
+def change_of(fault: Fault) -> float:
+    """The fault's change c (module docstring; hums_truth faults.fault_change): 0 = undamaged."""
+    return fault_change(fault)
+
+
+def fault_of_change(name: str, change: float, blade: int = 0) -> Fault | None:
+    """The hypothesis of change c (None at c = 0: the baseline)."""
+    if change == 0.0:
+        return None
+    amount = 1.0 + change if kind(name) == 'multiply' else change
+    return Fault(name, severity=float(amount), blade=blade)
+
+
+def quantity(name: str) -> dict:
+    """What a change of this fault is, in the truth's words: {'parameter', 'quantity', 'unit'}."""
+    parameter, how = FAULTS[name][0], kind(name)
+    text = parameter.replace('_', ' ')
+    return {'parameter': parameter,
+            'quantity': {'reduce': f'{text} loss', 'multiply': f'{text} factor',
+                         'increase': f'{text} increase'}[how],
+            'unit': {'reduce': '%', 'multiply': 'x', 'increase': '%'}[how]}
+
+
+def physical(name: str, change):
+    """The maintainer's number of a change: loss or increase in %, or the factor (1 + c)."""
+    c = np.asarray(change, dtype=float)
+    out = 1.0 + c if kind(name) == 'multiply' else 100.0 * c
+    return float(out) if out.ndim == 0 else out
+
+
+def format_value(name: str, change: float) -> str:
+    value, unit = physical(name, change), quantity(name)['unit']
+    if unit == 'x':
+        return f'x{value:.2f}'
+    return f'{value:.1f} %' if abs(value) >= 10 else f'{value:.2f} %'
+
+
+def change_grid(name: str, reference: float, points: int = DEFAULT_POINTS,
+                span: float = 2.0) -> tuple:
+    """points changes from 0 (the baseline) to span x the reference change, evenly spaced;
+    a reduction's at most REDUCE_MAX."""
+    if not (reference > 0 and np.isfinite(reference)):
+        raise ParameterError(f'severity grid of {name}: reference change {reference!r} must be > 0')
+    if not (isinstance(points, (int, np.integer)) and points >= 3):
+        raise ParameterError(f'severity grid: points = {points!r}, >= 3')
+    top = span * reference
+    if kind(name) == 'reduce':
+        top = min(top, REDUCE_MAX)
+    return tuple(float(c) for c in np.linspace(0.0, top, int(points)))
+
+
+@dataclass(frozen=True)
+class SeveritySetup(BankSetup):
+    """A BankSetup whose hypotheses are one fault at a grid of changes (the baseline at c = 0):
+    everything else (sensors, known inputs, gust states, calibration, noise scales) is the
+    bank's own, through BankSetup's own model build."""
+
+    fault_name: str = 'pitch_link'
+    changes: tuple = ()
+    blade: int = 0
+
+    def __post_init__(self):
+        super().__post_init__()
+        kind(self.fault_name)
+        c = np.asarray(self.changes, dtype=float)
+        if c.size < 3 or c[0] != 0.0 or not np.all(np.diff(c) > 0):
+            raise ParameterError(f'severity changes {self.changes!r}: >= 3 increasing, from 0')
+
+    @classmethod
+    def of(cls, setup: BankSetup, fault_name: str, changes) -> 'SeveritySetup':
+        fields = {f.name: getattr(setup, f.name) for f in dataclasses.fields(BankSetup)}
+        return cls(**fields, fault_name=fault_name, changes=tuple(float(c) for c in changes))
+
+    def hypotheses(self):
+        return [fault_of_change(self.fault_name, c, self.blade) for c in self.changes]
+
+    def bank(self, gains: str = 'periodic') -> FilterBank:
+        return FilterBank(self.models(), p_min=0.0, gains=gains)
+
+
+def profile(bank: FilterBank, z, u=None, skip_samples: int = 0) -> np.ndarray:
+    """(runs, G) each grid filter's log-likelihood summed over the run (E21), samples from
+    skip_samples on."""
+    z = np.asarray(z, dtype=float)
+    if z.ndim == 2:
+        z = z[None]
+    bank.reset(z.shape[0])
+    hist = bank.run(z, u=u, store_residuals=False)
+    return hist.log_lik[:, skip_samples:].sum(axis=1)
+
+
+@dataclass
+class SeverityEstimate:
+    """One run's severity (changes c, module docstring) with its interval."""
+    fault: str
+    change: float            # the posterior median (E23)
+    low: float               # the interval's quantiles (E23)
+    high: float
+    level: float
+    mode: float              # the posterior's mode on the fine grid
+    sd: float                # the posterior's standard deviation
+    grid_max: float          # the grid's largest change (the prior's range)
+    at_bound: bool           # the profile's maximum at the grid's top: the severity may lie above
+
+    def to_dict(self) -> dict:
+        out = dataclasses.asdict(self)
+        q = quantity(self.fault)
+        out.update({'value': physical(self.fault, self.change),
+                    'value_low': physical(self.fault, self.low),
+                    'value_high': physical(self.fault, self.high), **q})
+        return out
+
+    def text(self) -> str:
+        return (f'{self.fault}: {quantity(self.fault)["quantity"]} '
+                f'{format_value(self.fault, self.change)} '
+                f'({format_value(self.fault, self.low)} to {format_value(self.fault, self.high)}, '
+                f'{self.level:.0%})')
+
+
+def posterior(log_lik, changes, temperature: float = 1.0, fine_points: int = FINE_POINTS):
+    """(fine grid (F,), posterior density (runs, F)) of E22 from the profiles (runs, G) on the
+    grid: a not-a-knot cubic spline (exact for a quadratic profile) of log L / temperature, a uniform prior over [0, c_max]."""
+    from scipy.interpolate import CubicSpline
+    ll = np.atleast_2d(np.asarray(log_lik, dtype=float)) / float(temperature)
+    c = np.asarray(changes, dtype=float)
+    if ll.shape[-1] != c.size:
+        raise ParameterError(f'profile of {ll.shape[-1]} points for a grid of {c.size}')
+    fine = np.linspace(c[0], c[-1], int(fine_points))
+    ll = ll - ll.max(axis=1, keepdims=True)
+    spline = CubicSpline(c, ll.T, bc_type='not-a-knot')
+    log_post = spline(fine).T
+    log_post -= log_post.max(axis=1, keepdims=True)
+    dens = np.exp(log_post)
+    dens /= np.trapezoid(dens, fine, axis=1)[:, None]
+    return fine, dens
+
+
+def _quantile(fine, cdf, q):
+    return float(np.interp(q, cdf, fine))
+
+
+def estimate(fault_name: str, log_lik, changes, level: float = DEFAULT_LEVEL,
+             temperature: float = 1.0) -> list:
+    """SeverityEstimate per run of its profile (runs, G) on the grid `changes` (E22, E23)."""
+    if not (0.0 < level < 1.0):
+        raise ParameterError(f'interval level {level!r}: in (0, 1)')
+    if not (temperature > 0 and np.isfinite(temperature)):
+        raise ParameterError(f'temperature {temperature!r}: > 0')
+    fine, dens = posterior(log_lik, changes, temperature)
+    ll = np.atleast_2d(np.asarray(log_lik, dtype=float))
+    out = []
+    tail = (1.0 - level) / 2.0
+    for row, d in zip(ll, dens):
+        cdf = np.concatenate([[0.0], np.cumsum(0.5 * (d[1:] + d[:-1]) * np.diff(fine))])
+        cdf /= cdf[-1]
+        cdf = np.maximum.accumulate(cdf)
+        mean = float(np.trapezoid(d * fine, fine))
+        var = float(np.trapezoid(d * (fine - mean) ** 2, fine))
+        out.append(SeverityEstimate(
+            fault=fault_name, change=_quantile(fine, cdf, 0.5), low=_quantile(fine, cdf, tail),
+            high=_quantile(fine, cdf, 1.0 - tail), level=level, mode=float(fine[np.argmax(d)]),
+            sd=float(np.sqrt(max(var, 0.0))), grid_max=float(fine[-1]),
+            at_bound=bool(np.argmax(row) == row.size - 1)))
+    return out
+
+
+class SeverityEstimator:
+    """Severity sub-banks of a bank's faults (built on first use, kept): estimate(fault, z, u)."""
+
+    def __init__(self, setup: BankSetup, references: dict, points: int = DEFAULT_POINTS,
+                 span: float = 2.0, level: float = DEFAULT_LEVEL, temperature: float = 1.0,
+                 grids: dict | None = None):
+        self.setup, self.level, self.temperature = setup, level, temperature
+        self.grids = {name: (tuple(grids[name]) if grids and name in grids
+                             else change_grid(name, ref, points, span))
+                      for name, ref in references.items()}
+        self._banks: dict = {}
+
+    def sub_setup(self, fault_name: str) -> SeveritySetup:
+        if fault_name not in self.grids:
+            raise ParameterError(f'no severity grid for {fault_name!r}: {", ".join(self.grids)}')
+        return SeveritySetup.of(self.setup, fault_name, self.grids[fault_name])
+
+    def bank(self, fault_name: str) -> FilterBank:
+        if fault_name not in self._banks:
+            self._banks[fault_name] = self.sub_setup(fault_name).bank()
+        return self._banks[fault_name]
+
+    def profile(self, fault_name: str, z, u=None) -> np.ndarray:
+        return profile(self.bank(fault_name), z, u)
+
+    def estimate(self, fault_name: str, z, u=None) -> list:
+        return estimate(fault_name, self.profile(fault_name, z, u), self.grids[fault_name],
+                        self.level, self.temperature)
+
+
+def case3_references() -> dict:
+    """{fault: change} of study case 3's one-level bank (hums_truth CASE3_SEVERITY)."""
+    from hums_truth.rigid.faults import CASE3_SEVERITY
+    return {name: change_of(Fault(name, severity=s)) for name, s in CASE3_SEVERITY.items()}
+
+
+def bank_references(setup: BankSetup) -> dict:
+    """{fault: change} of the bank's own damaged hypotheses (its level or severities)."""
+    return {f.name: change_of(f) for f in setup.hypotheses() if f is not None}

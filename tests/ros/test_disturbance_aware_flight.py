@@ -117,7 +117,8 @@ def test_the_node_flies_the_disturbance_aware_bank_and_analyze_sets_the_blind_on
     assert cfg["gust_model"] == "dryden"
     assert (cfg["gust"]["sigma_w_m_s"], cfg["gust"]["length_m"]) == (
         cal.gust["sigma_w_m_s"], cal.gust["length_m"])
-    r = analyze.analyze(res["bag"], tmp / "analysis", plots=False)
+    r = analyze.analyze(res["bag"], tmp / "analysis", plots=False,
+                        flown_calibration=str(cal_path))  # outside the flight's directory
     assert r["max_abs_prob_diff_stream"] <= 1e-9 and r["max_abs_prob_diff_batch"] <= 1e-9
     assert r["final_decisions_agree"]
     assert r["bank"]["kind"] == "disturbance_aware"
@@ -129,7 +130,8 @@ def test_the_node_flies_the_disturbance_aware_bank_and_analyze_sets_the_blind_on
     assert (remade.provenance["known_inputs"], remade.provenance["gust_model"]) == ("none", "none")
     assert remade.provenance["bags"][0]["runs_complete"] == RUNS   # no inputs to wait for
     uncal = analyze.analyze(res["bag"], tmp / "analysis_uncal", plots=False,
-                            compare_calibration="none")["bank_comparison"]
+                            compare_calibration="none",
+                            flown_calibration=str(cal_path))["bank_comparison"]
     assert uncal["compared_bank"]["calibration"] == "none"
     assert [x["run"] for x in bc["runs"]] == [0, 1]
     assert [x["flown"] for x in bc["runs"]] == [x["offline_batch"] for x in r["runs"]]

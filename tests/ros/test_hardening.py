@@ -164,3 +164,72 @@ def test_hums_entry_points_do_not_import_from_the_current_directory(tmp_path):
     wrapper = re.search(r"<<'HUMS'\n(.*?)\nHUMS\n", setup, re.S).group(1)
     assert " -P -c " in wrapper
     assert HUMS.read_text().strip() == wrapper.strip(), "re-run scripts/setup.sh"
+
+
+# ------------------------------------------------------------- 28.3: paths a bag's config names
+def _config_paths(calibration=None, rotor=None):
+    def edit(cfg):
+        if calibration is not None:
+            cfg["params"]["calibration_path"] = calibration
+        if rotor is not None:
+            cfg["params"]["rotor_params_path"] = rotor
+            cfg["rotor_params_path"] = rotor
+        return cfg
+    return edit
+
+
+@pytest.mark.parametrize("recorded", ["../../../../etc/passwd", "/etc/passwd",
+                                      "package://hums_mmae/../../../../../etc/passwd",
+                                      "secret.yaml"])
+def test_analyze_never_opens_a_path_the_bag_names(tmp_path, domain_id, recorded):
+    """A crafted bag naming a file relative to the current directory, an absolute system file,
+    a package URI that climbs out, or a file in the current directory: one line naming the
+    recorded path and the option, the file never read (strace-free: a file of that name in the
+    current directory that would parse is left untouched and the analysis does not use it)."""
+    work = tmp_path / "work" / "a" / "b" / "c"
+    work.mkdir(parents=True)
+    (work / "secret.yaml").write_text("not: a rotor\n")
+    _copy_bag(SAMPLE / "bag", tmp_path / "crafted", config=_config_paths(rotor=recorded))
+    r = _hums(["analyze", str(tmp_path / "crafted"), "--out", "o", "--no-plots"], work,
+              domain_id)
+    line = _one_line_exit_2(r)
+    assert "--rotor-params" in line and recorded[:40] in line
+    _copy_bag(SAMPLE / "bag", tmp_path / "crafted_cal", config=_config_paths(calibration=recorded))
+    r = _hums(["analyze", str(tmp_path / "crafted_cal"), "--out", "o", "--no-plots"], work,
+              domain_id)
+    line = _one_line_exit_2(r)
+    assert "--flown-calibration" in line and recorded[:40] in line
+
+
+def test_recorded_paths_resolve_only_packaged_or_in_the_flight_directory(tmp_path):
+    from hums_mmae.tools import recorded_paths as rp
+    from hums_runtime import environment
+
+    flight = tmp_path / "flight"
+    (flight / "bag").mkdir(parents=True)
+    (flight / "cal.json").write_text("{}")
+    outside = tmp_path / "outside.json"
+    outside.write_text("{}")
+    (flight / "link.json").symlink_to(outside)
+    demo = "package://hums_mmae/calibrations/demo_aircraft1_hub.json"
+    assert rp.resolve(demo, flight, "calibration", "--x") == environment.resolve_package_uri(demo)
+    shipped = environment.resolve_package_uri(demo)
+    assert rp.resolve(shipped, flight, "calibration", "--x") == shipped   # absolute, packaged
+    # recorded elsewhere (the machine it was flown on): the copy in the flight directory
+    assert rp.resolve("/home/op/cals/cal.json", flight, "c", "--x") == str(flight / "cal.json")
+    with pytest.raises(rp.RecordedPathError):  # nothing above the directory the operator gave
+        rp.resolve("cal.json", flight / "bag", "c", "--x")
+    for bad in (str(outside), "link.json", "/etc/passwd", "../outside.json",
+                "package://hums_mmae/../../../../../../etc/passwd", "package://os/x"):
+        with pytest.raises(rp.RecordedPathError, match="--x"):
+            rp.resolve(bad, flight, "c", "--x")
+    assert rp.resolve(str(outside), flight, "c", "--x", override=str(outside)) == str(outside)
+    assert rp.resolve("", flight, "c", "--x") == ""
+
+
+def test_analyze_of_the_sample_flight_with_its_packaged_paths_still_works(tmp_path):
+    """The shipped sample flight (no calibration, no rotor file) analyses as before."""
+    from hums_mmae.tools import analyze
+
+    r = analyze.analyze(SAMPLE, tmp_path / "o", plots=False)
+    assert r["final_decisions_agree"]

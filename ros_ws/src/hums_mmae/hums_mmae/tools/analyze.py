@@ -53,6 +53,24 @@ def load_flight(bag) -> dict:
     return {"info": info, "msgs": msgs, "mmae": mmae_cfg, "truth": truth_cfg}
 
 
+def resolve_recorded_paths(flight, bag, flown_calibration=None, rotor_params=None) -> None:
+    """The files the recorded configuration names, resolved by tools/recorded_paths (issue 28.3:
+    the operator's file, a packaged one, or the same name in the flight's own directory; never
+    the recorded path as it is), in place; AnalysisError otherwise."""
+    from hums_mmae.tools import recorded_paths
+
+    p = flight["mmae"].setdefault("params", {})
+    try:
+        p["calibration_path"] = recorded_paths.resolve(
+            p.get("calibration_path") or "", bag, "calibration", "--flown-calibration",
+            flown_calibration)
+        p["rotor_params_path"] = recorded_paths.resolve(
+            p.get("rotor_params_path") or "", bag, "rotor parameters", "--rotor-params",
+            rotor_params)
+    except recorded_paths.RecordedPathError as e:
+        raise AnalysisError(str(e)) from None
+
+
 def rebuild_bank(cfg: dict):
     from hums_mmae.nodes.mmae_params import bank_setup
 
@@ -392,9 +410,11 @@ def bank_comparison(off, setup, batch, names, n_per_run, n_runrev, true_name, ki
 
 
 def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
-            compare_bank: str | None = None, compare_calibration: str | None = None) -> dict:
+            compare_bank: str | None = None, compare_calibration: str | None = None,
+            flown_calibration: str | None = None, rotor_params: str | None = None) -> dict:
     flight = load_flight(bag)
     info = flight["info"]
+    resolve_recorded_paths(flight, bag, flown_calibration, rotor_params)
     flown_cal = _flown_calibration(flight["mmae"])
     setup, bank = rebuild_bank(flight["mmae"])
     names = list(bank.names)
@@ -670,7 +690,9 @@ def run(args) -> int:
         r = analyze(args.bag, args.out, plots=not args.no_plots,
                     calibration=getattr(args, "calibration", None),
                     compare_bank=getattr(args, "compare_bank", None),
-                    compare_calibration=getattr(args, "compare_calibration", None))
+                    compare_calibration=getattr(args, "compare_calibration", None),
+                    flown_calibration=getattr(args, "flown_calibration", None),
+                    rotor_params=getattr(args, "rotor_params", None))
     except (AnalysisError, bagio.BagError, ValueError) as e:
         print(f"hums analyze: {e}", file=sys.stderr)
         return 2

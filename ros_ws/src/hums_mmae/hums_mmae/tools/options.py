@@ -257,6 +257,13 @@ def add_analyze_arguments(p: argparse.ArgumentParser) -> None:
                    help="also re-run the bank with this `hums calibrate` file (or, with "
                         "'none', without the calibration the flight was flown with) and report "
                         "the calibration's effect on every run's verdict")
+    p.add_argument("--flown-calibration", default=None, metavar="CAL.json",
+                   help="the calibration the flight was flown with, when it is neither a packaged "
+                        "file nor in the flight's directory (a path recorded in the bag is shown, "
+                        "never opened as it is; its sha256 is checked)")
+    p.add_argument("--rotor-params", default=None, metavar="ROTOR.yaml",
+                   help="the rotor parameters file the flight's bank was built from, when the "
+                        "bag names one that is neither packaged nor in the flight's directory")
     p.add_argument("--compare-bank", default=None,
                    choices=("blind", "disturbance_aware", "none"),
                    help="also re-run the recorded runs with this bank and set its verdicts beside "

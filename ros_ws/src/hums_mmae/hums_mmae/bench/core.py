@@ -163,19 +163,20 @@ def bench_single_run(models, z, p_min=5e-4, repeats=5, u=None):
     return out
 
 
-def bench_monte_carlo(models, z, p_min=5e-4, repeats=3, filterpy_runs=5):
+def bench_monte_carlo(models, z, p_min=5e-4, repeats=3, filterpy_runs=5, u=None):
     """(b) One Monte-Carlo cell of R = len(z) runs: this bank batched vs filterpy run by run.
-    filterpy is timed on ``filterpy_runs`` runs and scaled linearly to R (it is a plain loop)."""
+    filterpy is timed on ``filterpy_runs`` runs and scaled linearly to R (it is a plain loop);
+    u (runs, samples, p): the known inputs of models that take them (E16)."""
     models = without_cross_covariance(models)
     z = np.asarray(z, dtype=float)
     n_runs = z.shape[0]
     bank = FilterBank(models, p_min=p_min)
-    best, median = _timed(lambda: bank.run(z, store_residuals=False), repeats)
+    best, median = _timed(lambda: bank.run(z, store_residuals=False, u=u), repeats)
     timed_runs = max(1, min(int(filterpy_runs), n_runs))
 
     def filterpy_loop():
-        for run in z[:timed_runs]:
-            run_filterpy(models, run)
+        for i, run in enumerate(z[:timed_runs]):
+            run_filterpy(models, run, u=None if u is None else u[i])
 
     fp_best, fp_median = _timed(filterpy_loop, max(1, repeats // 2))
     scale = n_runs / timed_runs

@@ -37,6 +37,17 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
     u = governor_inputs(rec.z.shape[1], setup.samples_per_rev, params.rotor_speed)
     single_u = bench_single_run(models_u, rec.z[:1] + input_response(models_u[0], u)[None],
                                 u=u[None])
+    # the disturbance-aware bank (E16 inputs + E18 gust states, study/disturbance.py) on
+    # filterpy too: its gust given (light turbulence at 100 ft, MIL-F-8785C: sigma_w 0.77 m/s,
+    # L_w 30.5 m), not learnt: a benchmark times the filters, it calibrates nothing
+    from hums_mmae.study.disturbance import disturbance_aware_setup
+    models_d = disturbance_aware_setup(setup, gust_sigma_w=0.77, gust_length_m=30.48).models()
+    z_d = rec.z + input_response(models_d[0], u)[None]
+    u_d = np.broadcast_to(u, (rec.z.shape[0],) + u.shape)
+    disturbance_aware = {'states': int(models_d[0].n_states),
+                         'augmented_states': list(models_d[0].augmented_states),
+                         'single_run': bench_single_run(models_d, z_d[:1], u=u_d[:1]),
+                         'monte_carlo_bank_only': bench_monte_carlo(models_d, z_d, u=u_d)}
     cell = bench_monte_carlo(models, rec.z)
     memory = bench_memory(models, rec.z)
     t0 = time.perf_counter()
@@ -56,6 +67,7 @@ def bench(runs: int = 150, noise: float = 1e-3) -> dict:
         'truth_peak_memory_MB': truth_peak / 2 ** 20,
         'single_run': single,
         'single_run_known_inputs': single_u,
+        'disturbance_aware': disturbance_aware,
         'monte_carlo_bank_only': cell,
         'memory': memory,
         'cell_total_s_including_truth': t_cell,

@@ -312,6 +312,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_disturbance')
 
+    p = study.add_parser('severity', help='the severity estimate per run (E21-E23, a severity '
+                         'sub-bank of the fault over a grid): bias, rms error and 90 %% interval '
+                         'coverage per fault and sensor set at 0.5, 1 and 1.5 x the case-3 '
+                         "bank's change, on the ideal truth and on the realistic truth (the "
+                         'disturbance-aware bank calibrated on 30 healthy runs)')
+    p.add_argument('--out', default='out/severity', help='output directory (severity.json, '
+                   'severity.md, severity_cells.jsonl: finished cells, kept; default %(default)s)')
+    p.add_argument('--runs', type=options.number(int, 1), default=40,
+                   help='runs per cell (default %(default)s)')
+    p.add_argument('--sensors', default='hub,accel', help='sensor sets (default %(default)s)')
+    p.add_argument('--faults', default='pitch_link,lag_damper,pitch_bearing,moisture',
+                   help='faults (default %(default)s)')
+    p.add_argument('--truths', default='ideal,realistic', help='truths (default %(default)s)')
+    p.add_argument('--factors', default='0.5,1,1.5', help="true changes as multiples of the "
+                   "bank's (default %(default)s)")
+    p.add_argument('--aircraft', type=int, default=1, help='realistic aircraft (default 1)')
+    p.add_argument('--seed', type=int, default=0, help='seed of the noise')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(command='cmd_study_severity')
+
     p = study.add_parser('detectability', help='crack detectability map, information bound: the '
                          'smallest physical crack a/h detected and localised per true location '
                          '(ideal matched-filter classifier on the hub-load signatures)')
@@ -404,6 +424,32 @@ def build_parser() -> argparse.ArgumentParser:
                         'one baseline for every flight state')
     p.add_argument('--json', action='store_true', help='print the calibration summary as JSON')
     p.set_defaults(command='cmd_calibrate')
+
+    p = sub.add_parser('campaign', help="a simulated campaign (issue 31): the demo aircraft's "
+                       'flights with a fault growing over flight hours (a linear or exponential '
+                       'law from an onset), each flight\'s severity (E21-E23), the trend (E24-E26) '
+                       'and the maintenance advisory, with a plot; --campaigns K: the advisory '
+                       'timing over K campaigns')
+    p.add_argument('--fault', default='pitch_link', choices=FAULT_CHOICES,
+                   help="the growing fault ('none': a healthy campaign; default %(default)s)")
+    p.add_argument('--law', default='linear', choices=('linear', 'exponential'),
+                   help='growth law (default %(default)s)')
+    p.add_argument('--onset', type=float, default=20.0, help='onset [flight hours] (default 20)')
+    p.add_argument('--limit-hours', type=float, default=120.0,
+                   help='the law reaches the limit at these flight hours (default 120)')
+    p.add_argument('--flight-hours', type=float, default=2.0,
+                   help='flight hours between flights (default 2)')
+    p.add_argument('--runs-per-flight', type=options.number(int, 1), default=2,
+                   help='single runs per flight (default 2)')
+    p.add_argument('--campaigns', type=options.number(int, 1), default=1,
+                   help='campaigns, seeds seed.. (default 1)')
+    p.add_argument('--budget-s', type=float, default=None,
+                   help='stop starting campaigns after this many seconds')
+    p.add_argument('--seed', type=int, default=0, help='seed of the first campaign')
+    p.add_argument('--out', default='out/campaign', help='output directory (campaign.json, '
+                   'campaign.png; default %(default)s)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(command='cmd_campaign')
 
     p = sub.add_parser('experiment', help='N-of-n_D statistical experiment (E12, E13): smallest N '
                        'and n_D meeting the target P_FA / P_D from single-run p_FA / p_D')

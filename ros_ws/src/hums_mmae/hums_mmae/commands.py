@@ -278,6 +278,36 @@ def cmd_study_disturbance(args):
     return 0
 
 
+def cmd_study_severity(args):
+    from hums_mmae.study.severity import severity_study
+
+    def names(text):
+        return tuple(v.strip() for v in text.split(',') if v.strip())
+    summary = severity_study(sensors=names(args.sensors), faults=names(args.faults),
+                             factors=tuple(float(v) for v in names(args.factors)),
+                             truths=names(args.truths), runs=args.runs, aircraft=args.aircraft,
+                             seed=args.seed, out=args.out,
+                             log=(lambda *a: None) if args.json else print)
+    text = f"severity: {len(summary['rows'])} cells in {summary['timing_s']:.0f} s; report {summary.get('report')}"
+    _print(summary, args.json, text)
+    return 0
+
+
+def cmd_campaign(args):
+    from hums_mmae.study.campaign import CampaignSpec, run_campaigns
+    spec = CampaignSpec(fault=args.fault, law=args.law, onset_h=args.onset,
+                        limit_hours=args.limit_hours, flight_hours=args.flight_hours,
+                        runs_per_flight=args.runs_per_flight)
+    summary = run_campaigns(spec, args.campaigns, args.seed, args.out,
+                            log=(lambda *a: None) if args.json else print, budget_s=args.budget_s)
+    if args.json:
+        summary = {k: v for k, v in summary.items() if k != 'first'}
+    text = '\n'.join(summary['advisory_lines'] + [json.dumps(summary['stats']),
+                                                   f"figure {summary.get('figure')}"])
+    _print(summary, args.json, text)
+    return 0
+
+
 def cmd_study_detectability(args):
     from hums_mmae.study.detectability import detectability_bound
     if args.samples_per_rev < 16 or args.draws < 100:

@@ -1,0 +1,250 @@
+"""`hums campaign` (issue 31 items 3-5): an aircraft's series of flights with a fault growing
+over flight hours (hums_truth rigid/growth.py), each flight's severity estimate (core/
+severity.py, E21-E23), its trend and the maintenance advisory (core/trend.py, E24-E26), through
+the Monte-Carlo path: the truth flies every flight's runs in one batch (realistic truth,
+simulate_truth's run_changes: the law's change at the flight's hours, about one reference trim of
+the fault, the severity spread on top per run), the severity sub-banks filter them all at once.
+
+The bank is the demo's (tools/options.py DEMO: hub loads, the disturbance-aware bank, the
+calibration shipped for aircraft 1). A flight's estimate sums the log-likelihood profiles of its
+runs (E21 over the flight). A damaged campaign tracks its fault; a healthy one tracks all four
+(an advisory on any of them counts). The advisory's lead is judged against the law: the limit is
+reached at t_L = law.hours_to(limit); the advisory at t_a is in time when
+t_L - t_a >= 0.2 (t_L - t_onset), i.e. with at least 20 % of the fault's life from its onset to
+the limit left (issue 31's goal, in these words).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hums_mmae.core import severity as sv
+from hums_mmae.core import trend as tr
+
+LEAD_FRACTION = 0.2
+GRID_POINTS = 11
+GRID_SPAN = 1.25                  # the grid reaches 1.25 x the limit
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignSpec:
+    fault: str = 'pitch_link'       # or 'none': a healthy campaign
+    law: str = 'linear'
+    onset_h: float = 20.0
+    limit_hours: float = 120.0      # the law reaches the limit then (its rate follows)
+    flight_hours: float = 2.0       # hours between flights
+    runs_per_flight: int = 2
+    aircraft: int = 1
+    truth: str = 'realistic'
+    extra_hours: float = 0.0        # fly on past the limit (0: stop at the limit's flight)
+
+    def growth(self, limit: float):
+        from hums_truth.rigid.growth import FaultGrowth
+        span = self.limit_hours - self.onset_h
+        if self.law == 'linear':
+            return FaultGrowth(self.fault, 'linear', self.onset_h, rate_per_h=limit / span)
+        # exponential: from 10 % of the limit at the onset to the limit at limit_hours
+        return FaultGrowth(self.fault, 'exponential', self.onset_h, initial=0.1 * limit,
+                           time_constant_h=span / np.log(10.0))
+
+    def flight_times(self) -> np.ndarray:
+        end = self.limit_hours + self.extra_hours
+        return np.arange(self.flight_hours, end + 1e-9, self.flight_hours)
+
+
+def demo_setup():
+    """The demo's bank (tools/options.py DEMO) as a BankSetup."""
+    from hums_mmae.core.bank_setup import BankSetup
+    from hums_mmae.study.disturbance import disturbance_aware_setup
+    from hums_mmae.study.rigid import sensor_set
+    from hums_mmae.tools.options import DEMO
+    from hums_runtime.environment import resolve_package_uri
+    setup = BankSetup(sensor_set(DEMO['sensors'], None), level=3,
+                      calibration_path=resolve_package_uri(DEMO['calibration']))
+    return disturbance_aware_setup(setup, known_inputs=DEMO['known_inputs'],
+                                   gust_model=DEMO['gust_model'])
+
+
+class Campaigns:
+    """The bank and severity sub-banks, built once for many campaigns."""
+
+    def __init__(self, setup=None, limits: dict | None = None,
+                 settings: tr.TrendSettings = tr.TrendSettings()):
+        self.setup = demo_setup() if setup is None else setup
+        self.limits = tr.default_limits() if limits is None else dict(limits)
+        self.settings = settings
+        grids = {f: sv.change_grid(f, GRID_SPAN * lim / 2.0, GRID_POINTS, 2.0)
+                 for f, lim in self.limits.items()}
+        self.estimator = sv.SeverityEstimator(self.setup, self.limits, grids=grids)
+
+    def reference_fault(self, name: str):
+        """The truth's reference trim: the grid point nearest half the limit (its trim cached
+        with the sub-bank's)."""
+        grid = np.asarray(self.estimator.grids[name])
+        return sv.fault_of_change(name, float(grid[np.argmin(np.abs(grid - 0.5 * self.limits[name]))]))
+
+    def fly(self, spec: CampaignSpec, seed: int = 0) -> dict:
+        """One campaign: per flight its estimates, the trend after it, the advisory."""
+        from hums_truth.fidelity import truth_spec
+        from hums_truth.rigid.truth import simulate_truth
+        t0 = time.perf_counter()
+        setup, params = self.setup, self.setup.params()
+        hours = spec.flight_times()
+        n_f, k = hours.size, spec.runs_per_flight
+        run_hours = np.repeat(hours, k)
+        healthy = spec.fault in (None, 'none')
+        if healthy:
+            fault, changes, growth, t_limit = None, None, None, None
+        else:
+            growth = spec.growth(self.limits[spec.fault])
+            fault = self.reference_fault(spec.fault)
+            changes = growth.change(run_hours)
+            t_limit = float(growth.hours_to(self.limits[spec.fault]))
+        rec = simulate_truth(params, fault, setup.sensors, n_runs=n_f * k, n_revs=5,
+                             samples_per_rev=setup.samples_per_rev, seed=seed,
+                             fidelity=truth_spec(spec.truth, setup.params_path),
+                             aircraft=spec.aircraft, run_changes=changes)
+        u = setup.inputs_from_record(rec, params)
+        t_truth = time.perf_counter() - t0
+        tracked = list(self.limits) if healthy else [spec.fault]
+        out = {'spec': dataclasses.asdict(spec), 'seed': seed, 'hours': hours.tolist(),
+               'faults': {}}
+        for name in tracked:
+            ll = self.estimator.profile(name, rec.z, u)
+            ll = ll.reshape(n_f, k, -1).sum(axis=1)              # E21 over the flight's runs
+            est = sv.estimate(name, ll, self.estimator.grids[name])
+            states = tr.track(name, self.limits[name], hours, [e.change for e in est],
+                              [max(e.sd, 1e-6 * self.limits[name]) for e in est], self.settings)
+            final = states[-1]
+            entry = {'estimates': [e.to_dict() for e in est],
+                     'trend': [s.to_dict() for s in states],
+                     'advisory': final.advisory, 'advisory_hours': final.advisory_hours,
+                     'limit': self.limits[name], 'limit_value': sv.physical(name, self.limits[name])}
+            if final.advisory:
+                at = [s for s in states if s.hours == final.advisory_hours][0]
+                entry['advisory_text'] = at.text()
+            if not healthy and name == spec.fault:
+                entry['true_change'] = growth.change(hours).tolist()
+                entry['limit_hours'] = t_limit
+                if final.advisory:
+                    lead = (t_limit - final.advisory_hours) / (t_limit - spec.onset_h)
+                    entry['lead_fraction'] = float(lead)
+                    entry['in_time'] = bool(lead >= LEAD_FRACTION)
+                else:
+                    entry['lead_fraction'], entry['in_time'] = None, False
+            out['faults'][name] = entry
+        out['advisory'] = any(e['advisory'] for e in out['faults'].values())
+        out['timing_s'] = {'truth': t_truth, 'total': time.perf_counter() - t0}
+        return out
+
+
+def campaign_stats(results: list, fault: str) -> dict:
+    """Advisory timing over campaigns of one fault (or healthy ones)."""
+    n = len(results)
+    if fault in (None, 'none'):
+        k = sum(r['advisory'] for r in results)
+        return {'fault': 'none', 'campaigns': n, 'advisory_rate': k / n if n else None,
+                'advisories': k,
+                'by_fault': {f: sum(r['faults'][f]['advisory'] for r in results)
+                             for f in results[0]['faults']} if n else {}}
+    entries = [r['faults'][fault] for r in results]
+    leads = np.array([e['lead_fraction'] for e in entries if e['lead_fraction'] is not None])
+    in_time = sum(e['in_time'] for e in entries)
+    return {'fault': fault, 'campaigns': n, 'advised': int(leads.size),
+            'in_time_rate': in_time / n if n else None, 'in_time': int(in_time),
+            'lead_fraction': {'mean': float(leads.mean()), 'min': float(leads.min()),
+                              'p10': float(np.quantile(leads, 0.1)),
+                              'max': float(leads.max())} if leads.size else None,
+            'advisory_hours': [e['advisory_hours'] for e in entries]}
+
+
+def plot_campaign(result: dict, fault: str, path) -> None:
+    """Severity against flight hours: the flights' estimates with their 90 % intervals, the
+    trend's level with its 90 % band, the true law, the limit and the advisory's time."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    entry = result['faults'][fault]
+    hours = np.asarray(result['hours'])
+    q = sv.quantity(fault)
+    est = entry['estimates']
+    v = np.array([e['value'] for e in est])
+    lo = np.array([e['value_low'] for e in est])
+    hi = np.array([e['value_high'] for e in est])
+    scale = 100.0 if q['unit'] == '%' else 1.0
+    level = np.array([s['level_value'] for s in entry['trend']])
+    sd = np.array([np.sqrt(s['cov'][0][0]) for s in entry['trend']]) * scale
+    fig, ax = plt.subplots(figsize=(10, 5.5))
+    ax.errorbar(hours, v, yerr=[v - lo, hi - v], fmt='o', ms=3, color='0.45', lw=0.8,
+                label='flight estimate, 90 % interval')
+    ax.plot(hours, level, color='C0', lw=2, label='trend level (E24-E25)')
+    ax.fill_between(hours, level - tr.Z90 * sd, level + tr.Z90 * sd, color='C0', alpha=0.2,
+                    label='trend 90 % band')
+    if 'true_change' in entry:
+        ax.plot(hours, sv.physical(fault, np.asarray(entry['true_change'])), 'k--', lw=1.2,
+                label='true severity (growth law)')
+    ax.axhline(entry['limit_value'], color='C3', lw=1.5, label=f"limit {entry['limit_value']:.3g}")
+    if entry['advisory']:
+        ax.axvline(entry['advisory_hours'], color='C1', lw=2,
+                   label=f"advisory at {entry['advisory_hours']:.0f} h")
+        ax.text(0.01, 0.98, entry['advisory_text'], transform=ax.transAxes, va='top', fontsize=8,
+                bbox=dict(facecolor='white', alpha=0.8, edgecolor='0.7'))
+    if entry.get('limit_hours'):
+        ax.axvline(entry['limit_hours'], color='C3', lw=1, ls=':', label='limit reached (truth)')
+    ax.set_xlabel('flight hours')
+    ax.set_ylabel(f"{q['quantity']} [{q['unit']}]")
+    spec = result['spec']
+    ax.set_title(f"campaign: {fault}, {spec['law']} growth from {spec['onset_h']:g} h, "
+                 f"{spec['truth']} aircraft {spec['aircraft']}, {spec['runs_per_flight']} runs "
+                 f"per flight every {spec['flight_hours']:g} h", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc='lower right')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_campaigns(spec: CampaignSpec, campaigns: int = 1, seed: int = 0, out=None,
+                  log=print, budget_s: float | None = None) -> dict:
+    """`hums campaign`: `campaigns` campaigns of one spec (seeds seed, seed + 1, ...); with
+    out, DIR/campaign.json, the first campaign's plot DIR/campaign.png."""
+    t0 = time.perf_counter()
+    c = Campaigns()
+    t_build = time.perf_counter() - t0
+    results = []
+    for i in range(campaigns):
+        if budget_s is not None and time.perf_counter() - t0 > budget_s:
+            log(f'budget of {budget_s:.0f} s reached after {i} campaigns')
+            break
+        results.append(c.fly(spec, seed + i))
+    fault = spec.fault
+    summary = {'spec': dataclasses.asdict(spec), 'stats': campaign_stats(results, fault),
+               'limits': {f: {'change': lim, 'value': sv.physical(f, lim), **sv.quantity(f)}
+                          for f, lim in c.limits.items()},
+               'trend_settings': dataclasses.asdict(c.settings),
+               'first': results[0] if results else None,
+               'timing_s': {'build': t_build, 'total': time.perf_counter() - t0,
+                            'per_campaign': (time.perf_counter() - t0 - t_build) / max(len(results), 1)}}
+    advice = []
+    for r in results[:1]:
+        for f, e in r['faults'].items():
+            advice.append(e.get('advisory_text') or f"{f}: no advisory; "
+                          + tr_text(e))
+    summary['advisory_lines'] = advice
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / 'campaign.json').write_text(json.dumps(summary, indent=1))
+        if results:
+            name = fault if fault not in (None, 'none') else list(c.limits)[0]
+            plot_campaign(results[0], name, out / 'campaign.png')
+            summary['figure'] = str(out / 'campaign.png')
+    return summary
+
+
+def tr_text(entry: dict) -> str:
+    return entry['trend'][-1]['text'] if entry['trend'] else ''

@@ -207,11 +207,16 @@ def test_stream_behind_is_waited_for_skipped_one_is_not():
     assert [r.flight_index for r in out] == [1]  # 2 and 3: b is behind, not lost: wait
     al.add("b", int(3 * DT), [2], [3.25], 0.65)  # b moves past sample 2: it skipped it
     out = al.poll(0.65)
-    assert [r.flight_index for r in out] == [2, 3] and np.isnan(out[0].z[2])
-    assert out[1].z[2] == 3.25 and al.counts["incomplete_sample"] == 1
+    # 3 is a jump of b's timeline (issue 28.5a): held until b's next message confirms it
+    assert [r.flight_index for r in out] == [2] and np.isnan(out[0].z[2])
+    assert al.counts["incomplete_sample"] == 1
     feed(al, 4, streams=("a",), now=1.0)
     al.add("b", int(3 * DT), [2], [3.25], 1.0)  # keeps b alive (a duplicate), still behind
     assert al.poll(1.4) == []
+    al.add("b", int(4 * DT), [2], [4.25], 1.45)  # b goes on from 3: the jump was real
+    out = al.poll(1.45)
+    assert [r.flight_index for r in out] == [3, 4] and out[0].z[2] == 3.25
+    assert al.counts["incomplete_sample"] == 1 and al.counts["implausible_stamp"] == 0
 
 
 def test_a_backlog_beyond_max_pending_is_waited_for_while_its_stream_is_behind():

@@ -43,7 +43,10 @@ Alignment rules (documented in docs/ros.md):
   sample "out_of_order". A message too far ahead is held until its stream's next message:
   if that one continues from it, the jump was real (messages lost in an overflowing queue, a new
   timeline) and both go in; if it continues the old timeline, the held one is dropped. Pulses
-  likewise.
+  likewise. A message inside the window but ahead of its stream's own timeline (more than a
+  sample, more than the node's clock explains) is pending but never released until a later
+  message of the stream confirms it, or the stream's message for that stamp replaces it (the
+  outlier, "implausible_stamp"): one copy stamped ahead, or a NaN ahead, costs no real sample.
 """
 
 from __future__ import annotations
@@ -78,7 +81,7 @@ _DROPPED = object()  # SampleAligner._ready: the sample was counted and dropped
 
 
 class _Pending:
-    __slots__ = ("z", "have", "first", "last", "checked")
+    __slots__ = ("z", "have", "first", "last", "checked", "jumped")
 
     def __init__(self, m, now):
         self.z = np.full(m, np.nan)
@@ -86,6 +89,7 @@ class _Pending:
         self.first = now
         self.last = now
         self.checked = False
+        self.jumped: set = set()  # streams whose message here jumped ahead of their timeline
 
 
 class SampleAligner:
@@ -104,6 +108,9 @@ class SampleAligner:
         self._rate_marks = collections.deque(maxlen=64)  # (stamp, node clock) of releases
         self._held: dict = {}  # stream -> (stamp, idx, values, now) of a message too far ahead,
         #                        "tacho" -> (pulse, now)
+        self._jumps: dict = {}  # stream -> pending stamps its message reached by a jump (not
+        #                         yet confirmed by a later message of the stream, issue 28.5a)
+        self._prev_seen: dict = {}  # stream -> node clock of its message before the last
         self.completed = False  # the last add() completed its sample
         self.pending: dict[int, _Pending] = {}
         self._order: list[int] = []  # sorted pending stamps
@@ -229,6 +236,7 @@ class SampleAligner:
         self.completed = False
         self.received[stream] += 1
         prev_seen, self.last_seen[stream] = self.last_seen.get(stream), now
+        self._prev_seen[stream] = prev_seen
         self.silent.discard(stream)
         verdict = self._stream_check(stream, stamp, now, prev_seen)  # before it can become
         held = self._held.pop(stream, None)                           # the newest stamp
@@ -249,19 +257,41 @@ class SampleAligner:
 
     def _admit(self, stream: str, stamp: int, idx, values, now: float) -> bool:
         self.completed = False
-        if stamp > self.last_stamp.get(stream, -1):
+        prev = self.last_stamp.get(stream, -1)
+        if stamp > prev:
             self.last_stamp[stream] = stamp
         if self.last_released is not None and stamp <= self.last_released:
             self.reject("duplicate_stamp" if stamp in self._recent_set else "out_of_order")
             return False
+        jumps = self._jumps.get(stream)
+        if jumps:  # a later message of the stream: the jumps it passed were real (a gap)
+            for j in [j for j in jumps if j < stamp]:
+                jumps.discard(j)
+                if j in self.pending:
+                    self.pending[j].jumped.discard(stream)
         e = self.pending.get(stamp)
         if e is None:
             e = self.pending[stamp] = _Pending(self.m, now)
             e.checked = bool(self.pulses)  # else: checked against the present before release
             bisect.insort(self._order, stamp)
         elif stream in e.have:
-            self.reject("duplicate_stamp")
-            return False
+            if stream not in e.jumped or np.array_equal(e.z[idx], np.asarray(values, float),
+                                                        equal_nan=True):
+                self.reject("duplicate_stamp")  # (a copy of the jumped one confirms nothing)
+                return False
+            # the stream's timeline caught up with a message that had jumped ahead of it: that
+            # one was the outlier (a copy stamped ahead, a NaN ahead), this is the real one
+            self.reject("implausible_stamp")
+            e.jumped.discard(stream)
+            self._jumps[stream].discard(stamp)
+            e.first = now
+        if self.pulses and prev >= 0 and stream in self.streams and self._jump(
+                stream, stamp - prev, now):
+            # ahead of the stream's own timeline by more than a sample: held pending (never
+            # released) until a later message of the stream confirms it, or the stream's
+            # message for this stamp replaces it; the real samples before it go on meanwhile
+            e.jumped.add(stream)
+            self._jumps.setdefault(stream, set()).add(stamp)
         v = np.asarray(values, dtype=float)
         if not math.isfinite(v.sum()) and (bad := ~np.isfinite(v)).any():  # one call usually
             self.reject("nonfinite_value", int(bad.sum()))
@@ -355,9 +385,13 @@ class SampleAligner:
                     overdue = False
             if not (complete or overdue):
                 break
+            if e.jumped and not all(s in self.silent for s in e.jumped) \
+                    and len(self._order) <= self.max_pending:
+                break  # ahead of its stream's timeline, unconfirmed: the real samples first
             if not e.checked and not self.plausible(stamp, now):  # queued before any pulse
                 self.reject("implausible_stamp")
                 self._order.pop(0)
+                self._forget_jumps(stamp, e)
                 del self.pending[stamp]  # moves nothing: last_released stays
                 continue
             missing = () if len(e.have) == len(self.streams) else \
@@ -366,10 +400,26 @@ class SampleAligner:
             if rs is None:
                 break  # waits (for the first pulse, or with wait_for_tacho its own)
             self._order.pop(0)
+            self._forget_jumps(stamp, e)
             del self.pending[stamp]
             if rs is not _DROPPED:
                 out.append(rs)
         return out
+
+    def _jump(self, stream: str, ahead_ns: int, now) -> bool:
+        """Is a message ``ahead_ns`` past its stream's newest one a jump ahead of the stream's
+        timeline: more than a sample and more than the node's clock explains since the stream's
+        previous message (a silence of the whole flight moves the stamps on with the clock)?"""
+        dt = self.pulses[-1].dt_ns
+        if ahead_ns <= 1.5 * dt:
+            return False
+        rate, seen = self.stamp_rate(), self._prev_seen.get(stream)
+        explained = rate * (now - seen) if rate and seen is not None and now is not None else 0.0
+        return ahead_ns > 1.5 * dt + 1.5 * max(explained, 0.0)
+
+    def _forget_jumps(self, stamp, e) -> None:
+        for s in e.jumped:
+            self._jumps.get(s, set()).discard(stamp)
 
     def _ready(self, stamp: int, z, missing: tuple, arrival: float, overdue: bool):
         """The oldest waiting sample -> its ReadySample (released: last_released, the rate
@@ -489,14 +539,16 @@ class SampleAligner:
             return None
         # the smallest window _stream_check can allow (no node-clock allowance): inside it,
         # every message of the block is "ok" there too
-        window = self.max_ahead_runs * self.R * self.N * self.pulses[-1].dt_ns
+        # and a step of more than a sample (a gap, a stamp ahead) is what _admit holds as a
+        # jump until confirmed: message by message too
+        step = 1.5 * self.pulses[-1].dt_ns
         if len(stamps) > 1:
             steps = np.diff(stamps)
-            if steps.min() <= 0 or steps.max() > window:
+            if steps.min() <= 0 or steps.max() > step:
                 return None
         for s in self.streams:
             prev = self.last_stamp[s]
-            if prev < 0 or not 0 < first - prev <= window:
+            if prev < 0 or not 0 < first - prev <= step:
                 return None  # a stream's first message, or a jump: checked message by message
         return stamps
 

@@ -404,14 +404,48 @@ def fly(o, log=print) -> dict:
         result["elapsed_s"] = time.monotonic() - t0
     result["topics"] = topic_counts(flight, "recorder" in nodes)
     result["lost_messages"], result["recorded_not_published"] = lost_messages(result["topics"])
+    result["degraded_samples"] = degraded = degraded_samples(flight)
+    why = degraded_error(degraded, getattr(o, "mute", None))
+    if error is None and why:  # the bank ran on part of its channels: said, and exit 3
+        result["status"], result["error"] = "degraded", why
     jsonio.write_json_atomic(flight / "flight.json", result)
     if isinstance(error, Interrupted):
         result["exit_code"] = 128 + error.signum  # the shell's convention (130, 143)
     elif error is not None:
         result["exit_code"] = 2 if "not ready" in str(error) else 1
     else:
-        result["exit_code"] = 0
+        result["exit_code"] = 3 if result["status"] == "degraded" else 0
     return result
+
+
+# issue 28.5c: more than this share of the processed samples incomplete (a stream released
+# without, sensor_timeout_s late) or missing (predict-only gaps) is a degraded flight (exit 3)
+DEGRADED_FRACTION = 0.01
+
+
+def degraded_error(degraded: dict | None, mute=None) -> str | None:
+    """The error of a degraded flight (more than DEGRADED_FRACTION of its samples incomplete
+    or missing), None otherwise or when streams were muted on purpose (--mute)."""
+    if not degraded or degraded["fraction"] <= DEGRADED_FRACTION or [m for m in mute or [] if m]:
+        return None
+    return (f"the bank was degraded: {degraded['incomplete']} of {degraded['processed']} "
+            f"samples incomplete and {degraded['missing']} missing "
+            f"({100 * degraded['fraction']:.1f} %, limit {100 * DEGRADED_FRACTION:g} %; overload "
+            "or a late stream); the verdict stands on them")
+
+
+def degraded_samples(flight: Path) -> dict | None:
+    """{'processed', 'incomplete', 'missing', 'fraction'} from the MMAE node's summary (None
+    without one)."""
+    try:
+        s = json.loads((flight / "summaries" / "mmae.json").read_text())
+    except (OSError, ValueError):
+        return None
+    rej = s.get("rejected") or {}
+    processed = int(s.get("samples_processed") or 0)
+    inc, miss = int(rej.get("incomplete_sample", 0)), int(rej.get("missing_sample", 0))
+    return {"processed": processed, "incomplete": inc, "missing": miss,
+            "fraction": (inc + miss) / processed if processed else 0.0}
 
 
 def lost_messages(topics: dict) -> tuple[dict, dict]:
@@ -493,7 +527,8 @@ def print_result(r: dict, out=sys.stdout) -> None:
     v = r.get("verdict") or {}
     print("", file=out)
     if r["exit_code"]:
-        print(f"FLIGHT FAILED: {r.get('error')}", file=out)
+        print(f"FLIGHT {'DEGRADED' if r.get('status') == 'degraded' else 'FAILED'}: "
+              f"{r.get('error')}", file=out)
     if v:
         print(f"VERDICT: {v['decision'].upper()} - {v['detections']} of {v['runs_counted']} runs "
               f"detected damage (N={v['N']}, n_D={v['n_D']}; design P_FA={v['design_P_FA']:.3g}, "
@@ -518,6 +553,11 @@ def print_result(r: dict, out=sys.stdout) -> None:
     lost = r.get("lost_messages") or {}
     print("lost messages: " + (", ".join(f"{t}: {n}" for t, n in lost.items()) if lost
                                else "none"), file=out)
+    d = r.get("degraded_samples")
+    if d and (d["incomplete"] or d["missing"]):
+        print(f"degraded samples: {d['incomplete']} of {d['processed']} incomplete, "
+              f"{d['missing']} missing ({100 * d['fraction']:.1f} %)"
+              + (" DEGRADED" if r.get("status") == "degraded" else ""), file=out)
     for t, e in (r.get("recorded_not_published") or {}).items():
         print(f"recorded but not published by this flight: {t}: {e['count']} ({e['why']})",
               file=out)

@@ -233,3 +233,56 @@ def test_analyze_of_the_sample_flight_with_its_packaged_paths_still_works(tmp_pa
 
     r = analyze.analyze(SAMPLE, tmp_path / "o", plots=False)
     assert r["final_decisions_agree"]
+
+
+# ------------------------------------------------------------- 28.5c: overload is reported
+def _launch_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "hums_flight_for_hardening", REPO / "ros_ws" / "launch" / "hums_flight.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_an_overloaded_flight_is_reported_degraded(tmp_path):
+    """The overload of issue 28.5c (19507 of 25600 samples incomplete) printed "lost messages:
+    none" and exited 0: the flight's summary now counts the incomplete and missing samples, the
+    printed result says DEGRADED and the status is "degraded" (exit 3); --mute is on purpose."""
+    import io
+
+    mod = _launch_module()
+    (tmp_path / "summaries").mkdir()
+    (tmp_path / "summaries" / "mmae.json").write_text(json.dumps(
+        {"samples_processed": 25600, "rejected": {"incomplete_sample": 19507,
+                                                  "missing_sample": 12}}))
+    d = mod.degraded_samples(tmp_path)
+    assert (d["processed"], d["incomplete"], d["missing"]) == (25600, 19507, 12)
+    why = mod.degraded_error(d)
+    assert "19507 of 25600 samples incomplete" in why and "12 missing" in why
+    assert mod.degraded_error(d, mute=["tip"]) is None
+    assert mod.degraded_error({**d, "incomplete": 100, "missing": 0,
+                               "fraction": 100 / 25600}) is None      # 0.4 %: not degraded
+    out = io.StringIO()
+    mod.print_result({"status": "degraded", "degraded_samples": d, "lost_messages": {},
+                      "verdict": None, "decisions": [], "exit_code": 3, "error": why}, out=out)
+    assert "degraded samples: 19507 of 25600 incomplete, 12 missing" in out.getvalue()
+    assert "FLIGHT DEGRADED: the bank was degraded" in out.getvalue()
+    assert mod.degraded_samples(tmp_path / "nothing") is None
+
+
+# ------------------------------------------------------------- 28.5d: the soak's domain
+def test_soak_flies_on_ros_domain_id(monkeypatch):
+    from hums_mmae.bench import soak
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", "77")
+    assert soak.soak_domain_id() == 77
+    assert soak.soak_domain_id(12) == 12
+    monkeypatch.delenv("ROS_DOMAIN_ID")
+    assert soak.soak_domain_id() == 57
+    monkeypatch.setenv("ROS_DOMAIN_ID", "abc")
+    from hums_runtime.parameters import ParameterError
+
+    with pytest.raises(ParameterError):
+        soak.soak_domain_id()

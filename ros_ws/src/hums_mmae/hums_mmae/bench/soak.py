@@ -116,12 +116,26 @@ def watch_flight(cmd, env, sample_period_s: float = 2.0):
     return "".join(out_chunks), "".join(err_lines), p.returncode, series
 
 
-def soak(minutes: float, out: Path | None = None, domain_id: int = 57,
+def soak_domain_id(domain_id: int | None = None) -> int:
+    """The soak's ROS domain: the one given, else $ROS_DOMAIN_ID (validated as every command
+    does), else 57 (issue 28.5d: it was always 57)."""
+    if domain_id is not None:
+        return int(domain_id)
+    if os.environ.get("ROS_DOMAIN_ID", "") == "":
+        return 57
+    from hums_runtime import environment
+
+    environment.ensure_ros_env()  # ParameterError (one line) for a bad ROS_DOMAIN_ID
+    return int(os.environ["ROS_DOMAIN_ID"])
+
+
+def soak(minutes: float, out: Path | None = None, domain_id: int | None = None,
          sample_period_s: float = 2.0) -> dict:
+    domain_id = soak_domain_id(domain_id)
     runs = max(1, int(math.ceil(minutes * 60 / run_duration_s())))
     work = Path(out) if out else Path(tempfile.mkdtemp(prefix="hums_soak_"))
     flight = work / "flight"
-    cmd = [sys.executable, "-m", "hums_mmae.cli", "fly", "--sensors", "tip", "hub", "accel",
+    cmd = [sys.executable, "-P", "-m", "hums_mmae.cli", "fly", "--sensors", "tip", "hub", "accel",
            "--rtf", "1", "--runs", str(runs), "--fly-all", "--quiet", "--json", "--out",
            str(flight), "--domain-id", str(domain_id),
            "--timeout", str(minutes * 60 * 2 + 600)]
@@ -158,6 +172,7 @@ def soak(minutes: float, out: Path | None = None, domain_id: int = 57,
                      "slope_mib_per_min": slope_per_min(t, v), "samples": len(v)}
     return {
         "minutes_asked": minutes, "runs": runs, "exit_code": returncode,
+        "domain_id": domain_id,
         "status": res.get("status"), "flight_s": flight_s, "flight_dir": str(flight),
         "sensors": ["tip", "hub", "accel"], "real_time_factor": 1.0,
         "messages_lost_per_topic": res.get("lost_messages"),

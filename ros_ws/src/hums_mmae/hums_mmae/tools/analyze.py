@@ -411,7 +411,8 @@ def bank_comparison(off, setup, batch, names, n_per_run, n_runrev, true_name, ki
 
 def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
             compare_bank: str | None = None, compare_calibration: str | None = None,
-            flown_calibration: str | None = None, rotor_params: str | None = None) -> dict:
+            flown_calibration: str | None = None, rotor_params: str | None = None,
+            severity: bool = False) -> dict:
     flight = load_flight(bag)
     info = flight["info"]
     resolve_recorded_paths(flight, bag, flown_calibration, rotor_params)
@@ -515,6 +516,8 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
             off, setup, batch, names, n_rev * n_runrev, n_runrev, true_name, kind, cal2,
             explicit=compare_bank is not None or compare_calibration is not None, out=out)
     result["bank"] = describe_bank(setup)
+    if severity:
+        result["severity"] = run_severities(setup, batch, batch_final)
     if plots:
         result["plots"] = make_plots(out, off, batch, bank, names, n_rev, n_runrev, truth)
     (out / "report.json").write_text(json.dumps(result, indent=1, default=str))
@@ -607,6 +610,26 @@ def make_plots(out: Path, off, batch, bank, names, n_rev, n_runrev, truth) -> di
     return files
 
 
+def run_severities(setup, batch, batch_final) -> list:
+    """Per detected run the severity of its identified fault (E21-E23) from the batch re-run's
+    data (the node's rule: a sample without its inputs is left out), core/severity.py's
+    sub-bank of the flown bank's set-up over 0 .. 2 x the bank's change of the fault."""
+    from hums_mmae.core import severity as sv
+    estimator = sv.SeverityEstimator(setup, sv.bank_references(setup))
+    out = []
+    for run, b in sorted(batch.items()):
+        name = batch_final.get(run)
+        if name in (None, "baseline") or name not in estimator.grids:
+            continue
+        z, u = b["z"], b["u"]
+        if u is not None:
+            z = np.where(np.isfinite(u).all(axis=-1)[:, None], z, np.nan)
+            u = u[None]
+        e = estimator.estimate(name, z[None], u)[0]
+        out.append({"run": int(run), **e.to_dict(), "text": e.text()})
+    return out
+
+
 def report_md(r: dict) -> str:
     def f(x):
         return "n/a" if x is None else f"{x:.3g}"
@@ -671,6 +694,12 @@ def report_md(r: dict) -> str:
                       *[f"| {x['run']} | {x['flown']} ({x['flown_fitness']:.3f}) | "
                         f"{x['compared']} ({x['compared_fitness']:.3f}) |" for x in bc["runs"]],
                       ""]
+    if r.get("severity") is not None:
+        lines += ["Severity of each detected run's identified fault (E21-E23, posterior median "
+                  "and 90 % interval):", "", "| run | fault | severity |", "|---|---|---|",
+                  *[f"| {x['run']} | {x['fault']} | {x['text'].split(': ', 1)[1]}"
+                    + (" (at the grid's top)" if x["at_bound"] else "") + " |"
+                    for x in r["severity"]], ""]
     lines += ["| run | recorded | re-run (stream) | re-run (batch) |", "|---|---|---|---|"]
     for x in r["runs"]:
         lines.append(f"| {x['run']} | {x['recorded']} | {x['offline_stream']} | "
@@ -692,7 +721,8 @@ def run(args) -> int:
                     compare_bank=getattr(args, "compare_bank", None),
                     compare_calibration=getattr(args, "compare_calibration", None),
                     flown_calibration=getattr(args, "flown_calibration", None),
-                    rotor_params=getattr(args, "rotor_params", None))
+                    rotor_params=getattr(args, "rotor_params", None),
+                    severity=getattr(args, "severity", False))
     except (AnalysisError, bagio.BagError, ValueError) as e:
         print(f"hums analyze: {e}", file=sys.stderr)
         return 2

@@ -278,4 +278,9 @@ def add_analyze_arguments(p: argparse.ArgumentParser) -> None:
                         "from the flown calibration's healthy runs (simulated again, or its "
                         "bags), as the flown one was; 'none': uncalibrated; default: same_runs "
                         "when the flight was flown calibrated, else none")
+    p.add_argument("--severity", action="store_true",
+                   help="each detected run's severity of its identified fault with a 90 %% "
+                        "interval (docs/method.md 4.2, E21-E23: the fault's severity sub-bank, "
+                        "built like the flown bank, over 0 .. 2 x the bank's change), computed "
+                        "here from the bag's data (the first use builds the grid's models)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

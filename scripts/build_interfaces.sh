@@ -59,7 +59,7 @@ unset _ROS_WHEELS_BOOTSTRAP_COMPLETE || true
   make install > "$build/install.log" 2>&1 || { tail -40 "$build/install.log" >&2; exit 1; }
 )
 "$py" -c "
-from hums_interfaces.msg import Tacho, HypothesisProbabilities, RevolutionDecision, GroundStationVerdict, FlightState
+from hums_interfaces.msg import Tacho, HypothesisProbabilities, RevolutionDecision, GroundStationVerdict, FlightState, RunEvidence
 from rclpy.serialization import serialize_message, deserialize_message
 m = HypothesisProbabilities(hypothesis_names=['a'], probabilities=[1.0])
 assert deserialize_message(serialize_message(m), HypothesisProbabilities).probabilities[0] == 1.0

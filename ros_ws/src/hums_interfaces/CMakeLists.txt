@@ -41,6 +41,7 @@ set(msg_files
   "msg/RevolutionDecision.msg"
   "msg/GroundStationVerdict.msg"
   "msg/FlightState.msg"
+  "msg/RunEvidence.msg"
 )
 rosidl_generate_interfaces(${PROJECT_NAME}
   ${msg_files}

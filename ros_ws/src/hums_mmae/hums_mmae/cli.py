@@ -312,6 +312,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_disturbance')
 
+    p = study.add_parser('sequential', help="the ground station's verdict modes measured "
+                         '(docs/method.md 6.3): per truth class a cell of single runs with their '
+                         'evidence (E19); the design (E20) learnt on half the runs, the OC and the '
+                         'ASN of the sequential, identity and n_of_nd modes from run sequences '
+                         'resampled from the other half')
+    p.add_argument('--banks', default='ideal,demo', help="banks: 'ideal' (ideal truth, hub, "
+                   "the paper's filters) and 'demo' (realistic aircraft 1, the demo's "
+                   'calibrated disturbance-aware bank); default %(default)s')
+    p.add_argument('--runs', type=options.number(int, 4), default=200,
+                   help='single runs per truth class (default %(default)s)')
+    p.add_argument('--sequences', type=options.number(int, 1), default=1000,
+                   help='resampled run sequences per truth class and mode (default %(default)s)')
+    p.add_argument('--alpha', type=float, default=0.01, help='design false-verdict rate')
+    p.add_argument('--beta', type=float, default=0.01, help='design missed-verdict rate')
+    p.add_argument('--seed', type=int, default=3000, help='seed of the runs and the resampling')
+    p.add_argument('--out', default='out/sequential', help='output directory (sequential.json, '
+                   'sequential.md, design_<bank>.json: the design learnt on all runs, the ground '
+                   "station's design_file; default %(default)s)")
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(command='cmd_study_sequential')
+
     p = study.add_parser('severity', help='the severity estimate per run (E21-E23, a severity '
                          'sub-bank of the fault over a grid): bias, rms error and 90 %% interval '
                          'coverage per fault and sensor set at 0.5, 1 and 1.5 x the case-3 '

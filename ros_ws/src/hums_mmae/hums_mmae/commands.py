@@ -278,6 +278,28 @@ def cmd_study_disturbance(args):
     return 0
 
 
+def cmd_study_sequential(args):
+    from pathlib import Path
+
+    from hums_mmae.study.sequential import run_study, summary_lines
+    from hums_runtime import jsonio
+
+    banks = tuple(v.strip() for v in args.banks.split(',') if v.strip())
+    bad = [b for b in banks if b not in ('ideal', 'demo')]
+    if bad or not banks:
+        raise ValueError(f"--banks {args.banks!r}: 'ideal' and / or 'demo'")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = run_study(banks, runs=args.runs, sequences=args.sequences, alpha=args.alpha,
+                       beta=args.beta, seed=args.seed,
+                       design_out={b: out / f'design_{b}.json' for b in banks},
+                       log=(lambda *a: None) if args.json else print)
+    jsonio.write_json_atomic(out / 'sequential.json', result)
+    (out / 'sequential.md').write_text('\n'.join(summary_lines(result)) + '\n')
+    _print(result, args.json, '\n'.join(summary_lines(result)))
+    return 0
+
+
 def cmd_study_severity(args):
     from hums_mmae.study.severity import severity_study
 

@@ -9,6 +9,8 @@ TACHO_TOPIC = "/hums/tacho"
 SENSOR_PREFIX = "/hums/sensors"
 PROB_TOPIC = "/hums/mmae/probabilities"
 DECISION_TOPIC = "/hums/mmae/decision"
+# hums_interfaces/RunEvidence, once per single run with its final decision (latched, E19)
+EVIDENCE_TOPIC = "/hums/mmae/run_evidence"
 VERDICT_TOPIC = "/hums/ground_station/verdict"
 DIAG_TOPIC = "/diagnostics"
 TRUTH_CONFIG_TOPIC = "/hums/truth/config"  # std_msgs/String, JSON of the flown case (latched)
@@ -33,15 +35,16 @@ SYSTEM_TOPIC_TYPES = {
     MMAE_CONFIG_TOPIC: "std_msgs/msg/String",
     PROB_TOPIC: "hums_interfaces/msg/HypothesisProbabilities",
     DECISION_TOPIC: "hums_interfaces/msg/RevolutionDecision",
+    EVIDENCE_TOPIC: "hums_interfaces/msg/RunEvidence",
     VERDICT_TOPIC: "hums_interfaces/msg/GroundStationVerdict",
     DIAG_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 # transient-local: late joiners (a restarted ground station, a monitor) get the history
-LATCHED_TOPICS = (DECISION_TOPIC, VERDICT_TOPIC, TRUTH_CONFIG_TOPIC, MMAE_CONFIG_TOPIC,
-                  FLIGHT_STATE_TOPIC)
+LATCHED_TOPICS = (DECISION_TOPIC, EVIDENCE_TOPIC, VERDICT_TOPIC, TRUTH_CONFIG_TOPIC,
+                  MMAE_CONFIG_TOPIC, FLIGHT_STATE_TOPIC)
 
 CUSTOM_MSG_NAMES = ("Tacho", "HypothesisProbabilities", "RevolutionDecision",
-                    "GroundStationVerdict", "FlightState")
+                    "GroundStationVerdict", "FlightState", "RunEvidence")
 
 
 def qos(kind: str):

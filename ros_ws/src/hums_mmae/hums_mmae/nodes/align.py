@@ -594,6 +594,11 @@ class DecisionOutput:
     # no baseline for the run's flight regime (core/regimes.py NO_BASELINE): not decided,
     # identified = -1, detected False, fitness NaN
     flagged: bool = False
+    # the final decision's run evidence (E19): L_j summed over the run's accepted samples
+    # (NaN for a flagged run), and the run's samples used / rejected; None before the last rev
+    log_lik_sum: np.ndarray | None = None
+    run_samples_used: int = 0
+    run_samples_rejected: int = 0
 
 
 class KnownInputs:
@@ -714,6 +719,8 @@ class OnlineMMAE:
             self.decider = self._decider_cls(self.N, self.baseline, self.R)
             self.run, self.expected = rs.run, rs.flight_index
             self.rev_used = self.rev_rejected = 0
+            self.run_ll = np.zeros(len(self.names))   # E19: the run's summed ln f_j
+            self.run_used = self.run_rejected = 0
             self.runs_started += 1
             if self.inputs is not None:
                 self.inputs.start_run()
@@ -767,15 +774,21 @@ class OnlineMMAE:
                                     nres, used, rejected, reason, lost))
         if rejected:
             self.rev_rejected += 1
+            self.run_rejected += 1
             self.counts[reason] += 1
         else:
             self.rev_used += 1
+            self.run_used += 1
+            self.run_ll += res.log_lik[0]   # E19: accepted samples only, as run_evidence offline
         self.expected = (self.expected or 0) + 1
         d = self.decider.push(res.prob[0], phase)
         if d is not None:
+            final = rev == self.R - 1
             decisions.append(DecisionOutput(stamp, run, rev, np.asarray(d.fitness, float).copy(),
                                             int(d.identified), bool(d.detected),
-                                            rev == self.R - 1, self.rev_used, self.rev_rejected))
+                                            final, self.rev_used, self.rev_rejected, False,
+                                            self.run_ll.copy() if final else None,
+                                            self.run_used, self.run_rejected))
             self.rev_used = self.rev_rejected = 0
 
     def _flagged_step(self, stamp, run, k, phase, rev, samples, decisions, flight_index):
@@ -790,6 +803,9 @@ class OnlineMMAE:
         self.rev_rejected += 1
         self.expected = (self.expected or 0) + 1
         if phase == self.N - 1:
+            final = rev == self.R - 1
             decisions.append(DecisionOutput(stamp, run, rev, self._nan_j.copy(), -1, False,
-                                            rev == self.R - 1, 0, self.rev_rejected, True))
+                                            final, 0, self.rev_rejected, True,
+                                            self._nan_j.copy() if final else None,
+                                            0, (rev + 1) * self.N))
             self.rev_used = self.rev_rejected = 0

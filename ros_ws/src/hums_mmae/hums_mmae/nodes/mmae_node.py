@@ -8,6 +8,11 @@ publishes
   /hums/mmae/decision       hums_interfaces/RevolutionDecision       every revolution (E10, E11),
                                                                       final=True on the last
                                                                       revolution of a single run
+  /hums/mmae/run_evidence   hums_interfaces/RunEvidence              every single run, with its
+                                                                      final decision: each
+                                                                      hypothesis's summed ln f_j
+                                                                      and its ratio to the
+                                                                      baseline (E19, latched)
   /hums/mmae/config         std_msgs/String (JSON of the bank set-up, latched)
   /diagnostics              'hums_mmae: ...' statuses (bank, inputs per stream, validation,
                                                      flight regime)
@@ -50,7 +55,7 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, Tacho
+from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, RunEvidence, Tacho
 from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
@@ -210,13 +215,16 @@ class MMAENode(Node):
                                               system_topics.qos("stream"))
         self.dec_pub = self.create_publisher(RevolutionDecision, system_topics.DECISION_TOPIC,
                                              system_topics.qos("latched"))
+        self.evidence_pub = self.create_publisher(RunEvidence, system_topics.EVIDENCE_TOPIC,
+                                                  system_topics.qos("latched"))
         self.cfg_pub = self.create_publisher(String, system_topics.MMAE_CONFIG_TOPIC, system_topics.qos("latched"))
         self.log = fastlog.FastLog(self)
         self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_mmae_bank",
                                             period_s=self.p["diagnostics_period_s"])
 
     def _reset_counters(self) -> None:
-        self.published = {system_topics.PROB_TOPIC: 0, system_topics.DECISION_TOPIC: 0}
+        self.published = {system_topics.PROB_TOPIC: 0, system_topics.DECISION_TOPIC: 0,
+                          system_topics.EVIDENCE_TOPIC: 0}
         self.latency = Percentiles()
         self.step_time = Percentiles()
         self.stamp_age = Percentiles()
@@ -237,7 +245,7 @@ class MMAENode(Node):
         n, timeout = self.p["min_subscribers"], self.p["discovery_timeout_s"]
         if n <= 0:
             return
-        pubs = [(self.prob_pub, n), (self.dec_pub, n), (self.diag.pub, n)]
+        pubs = [(self.prob_pub, n), (self.dec_pub, n), (self.evidence_pub, n), (self.diag.pub, n)]
         if not discovery.wait_for_matched(self, executor, pubs, timeout, "MMAE output subscribers",
                                           stop=self._stop):
             raise RuntimeError(f"discovery: the MMAE outputs did not reach {n} subscribers within "
@@ -474,6 +482,8 @@ class MMAENode(Node):
         m.samples_used, m.samples_rejected = do.samples_used, do.samples_rejected
         self.dec_pub.publish(m)
         self.published[system_topics.DECISION_TOPIC] += 1
+        if do.final and do.log_lik_sum is not None:
+            self._publish_evidence(do, m.identified_name)
         if do.flagged:
             if do.final:
                 self.log.warning(f"run {do.run}: not decided, no baseline for its flight regime")
@@ -482,6 +492,24 @@ class MMAENode(Node):
         self.log.info(  # FastLog: rclpy's logger takes ~5 ms per line (hums_runtime.fastlog)
             f"run {do.run} rev {do.revolution + 1}: {self.names[do.identified]} "
             f"(q={do.fitness[do.identified]:.3f}){' FINAL' if do.final else ''}")
+
+    def _publish_evidence(self, do, identified_name: str) -> None:
+        """The run's evidence with its final decision (E19): what the ground station's
+        sequential test reads (core/sequential.py, E20)."""
+        e = RunEvidence()
+        sm.ns_to_time(do.stamp_ns, e.header.stamp)
+        e.header.frame_id = sm.TACHO_FRAME
+        e.run = do.run
+        e.hypothesis_names = self.names
+        L = np.asarray(do.log_lik_sum, dtype=np.float64)
+        e.log_likelihood_sums = _farray(L)
+        e.log_likelihood_ratios = _farray(L - L[self.mmae.baseline])
+        e.samples_used, e.samples_rejected = do.run_samples_used, do.run_samples_rejected
+        e.identified_index = do.identified
+        e.identified_name = identified_name
+        e.detected = do.detected
+        self.evidence_pub.publish(e)
+        self.published[system_topics.EVIDENCE_TOPIC] += 1
 
     # ------------------------------------------------------------------ flight regimes
     def _take_flight_states(self) -> None:
@@ -715,7 +743,7 @@ class MMAENode(Node):
         self._take_block() if self.p["intake_period_s"] else self._take_inputs()
         self._drain(time.monotonic() + 1e6)  # release what is still pending
         self._status()
-        self.diag.publish_final([self.prob_pub, self.dec_pub])
+        self.diag.publish_final([self.prob_pub, self.dec_pub, self.evidence_pub])
         if self.p["summary_path"]:
             jsonio.write_json_atomic(self.p["summary_path"], self.summary())
         if self.timing is not None:

@@ -29,7 +29,7 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 
 OP_DATA_END = 0x0F
 
 CUSTOM_MSGS = ("Tacho", "HypothesisProbabilities", "RevolutionDecision", "GroundStationVerdict",
-               "FlightState")
+               "FlightState", "RunEvidence")
 
 
 class BagError(RuntimeError):

@@ -1,0 +1,138 @@
+"""core/sequential.py (docs/method.md 6.1-6.3, E19, E20): per-run evidence, the learnt
+Gaussian classes, Wald's thresholds, the multiple SPRT, the count tests and the measured OC/ASN,
+on synthetic per-run evidence with seeded RNGs (no rotor, no ROS)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hums_mmae.core import sequential as sq
+from hums_mmae.core.errors import ParameterError
+
+NAMES = ["baseline", "f1", "f2"]
+
+
+def _classes(rng, n=400, d1=2.0, d2=2.0):
+    """Evidence l (runs, 3) of three truth classes: unit Gaussians, f1 shifts l_1 by d1, f2
+    shifts l_2 by d2 (l_0 = 0, the baseline's own ratio)."""
+    def draw(mu):
+        x = rng.normal(size=(n, 2)) + mu
+        return np.column_stack([np.zeros(n), x])
+    ev = {"baseline": draw([0, 0]), "f1": draw([d1, 0]), "f2": draw([0, d2])}
+    ident = {k: np.where(v[:, 1:].max(axis=1) > 1.0, 1 + v[:, 1:].argmax(axis=1), 0)
+             for k, v in ev.items()}
+    return ev, ident
+
+
+def test_run_evidence_sums_accepted_samples_and_takes_the_baseline_out():
+    ll = np.array([[[-1.0, -2.0], [np.nan, np.nan], [-3.0, -1.0]]])
+    used = np.array([[True, False, True]])
+    L, lr, n = sq.run_evidence(ll, used)
+    np.testing.assert_allclose(L, [[-4.0, -3.0]])
+    np.testing.assert_allclose(lr, [[0.0, 1.0]])
+    assert n.tolist() == [2]
+    L2, _, n2 = sq.run_evidence(ll)   # default: the finite samples
+    np.testing.assert_allclose(L2, L) and n2.tolist() == [2]
+
+
+def test_wald_thresholds_and_asn():
+    a, b = sq.wald_thresholds(0.01, 0.01)
+    assert a == pytest.approx(math.log(99)) and b == pytest.approx(-math.log(99))
+    with pytest.raises(ParameterError):
+        sq.wald_thresholds(0.6, 0.5)
+    h0, h1 = sq.wald_asn(0.05, 0.05, 1.0)
+    assert h1 == pytest.approx(0.9 * math.log(19) / 0.5) and h0 == pytest.approx(h1)
+
+
+def test_gaussian_class_fit_and_logpdf_match_scipy():
+    from scipy.stats import multivariate_normal
+    rng = np.random.default_rng(1)
+    x = rng.multivariate_normal([1.0, -2.0], [[2.0, 0.5], [0.5, 1.0]], size=500)
+    g = sq.GaussianClass.fit(x, ridge=0.0)
+    np.testing.assert_allclose(g.logpdf(x[:5]),
+                               multivariate_normal(g.mean, g.cov).logpdf(x[:5]), rtol=1e-10)
+    g2 = sq.GaussianClass.from_dict(g.to_dict())
+    np.testing.assert_array_equal(g2.cov, g.cov)
+    with pytest.raises(ParameterError):
+        sq.GaussianClass.fit(x[:1])
+
+
+def test_design_round_trips_through_its_file(tmp_path):
+    rng = np.random.default_rng(2)
+    ev, ident = _classes(rng)
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5, "synthetic")
+    p = d.save(tmp_path / "design.json")
+    e = sq.VerdictDesign.load(p)
+    assert e.faults == ["f1", "f2"] and e.revs_per_run == 5
+    np.testing.assert_allclose(e.log_ratios(ev["f1"][:3]), d.log_ratios(ev["f1"][:3]))
+    (tmp_path / "bad.json").write_text('{"format": "other"}')
+    with pytest.raises(ParameterError, match="not a verdict design"):
+        sq.VerdictDesign.load(tmp_path / "bad.json")
+
+
+def test_sequential_test_names_the_fault_and_accepts_healthy():
+    rng = np.random.default_rng(3)
+    ev, ident = _classes(rng)
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5)
+    t = sq.SequentialTest(d, 0.01, 0.01)
+    s = t.state()
+    while not s.complete:
+        s = t.update(np.array([0.0, 2.5, 0.0]))
+    assert s.outcome == "f1" and 1 <= s.runs <= 5
+    t = sq.SequentialTest(d, 0.01, 0.01)
+    s = t.state()
+    while not s.complete:
+        s = t.update(np.array([0.0, -0.5, -0.5]))
+    assert s.outcome == sq.HEALTHY
+    assert s.detail["alpha_per_fault"] == pytest.approx(0.005)   # Bonferroni over 2 faults
+    t = sq.SequentialTest(d, 0.01, 0.01, max_runs=2)   # the budget: undecided
+    for _ in range(2):
+        s = t.update(np.array([0.0, 1.0, 1.0]))
+    assert s.outcome == sq.UNDECIDED
+
+
+def test_measured_oc_within_design_error_rates():
+    """Sequences resampled from held-out synthetic runs: false verdicts of healthy sequences
+    <= alpha + 2 s.e., every fault named correctly at >= 1 - beta - 2 s.e., Wald's ASN
+    approximation about right for d' = 2 (a single fault's test)."""
+    rng = np.random.default_rng(4)
+    fit_ev, fit_id = _classes(rng)
+    test_ev, test_id = _classes(rng)
+    d = sq.VerdictDesign.learn(NAMES, fit_ev, fit_id, 5)
+    oc = sq.operating_characteristic(d, test_ev, test_id, "sequential", 0.05, 0.05, 1000, seed=5)
+    h = oc["baseline"]
+    assert h["wrong"] <= 0.05 + 2 * h["wrong_se"]
+    for f in ("f1", "f2"):
+        assert oc[f]["correct"] >= 0.95 - 2 * math.sqrt(0.95 * 0.05 / 1000)
+        assert oc[f]["asn"] < 6
+    assert oc["baseline"]["sequences"] == 1000
+
+
+def test_count_tests_identity_and_n_of_nd():
+    rng = np.random.default_rng(6)
+    ev, ident = _classes(rng, d1=3.0, d2=3.0)
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5)
+    t = sq.CountTest(d, "identity", 0.01, 0.01)
+    assert set(t.tests) == {"f1", "f2"} and all(v is not None for v in t.tests.values())
+    s = t.state()
+    while not s.complete:
+        s = t.update(identified=2)
+    assert s.outcome == "f2" and s.runs == t.tests["f2"][1]
+    t = sq.CountTest(d, "n_of_nd", 0.01, 0.01)
+    s = t.state()
+    while not s.complete:
+        s = t.update(identified=0)
+    assert s.outcome == sq.HEALTHY
+    oc = sq.operating_characteristic(d, ev, ident, "identity", 0.01, 0.01, 200, seed=1)
+    assert oc["f1"]["correct"] > 0.9
+    with pytest.raises(ParameterError):
+        sq.make_test(d, "vote", 0.01, 0.01)
+
+
+def test_rate_smoothing_never_takes_zero_for_impossible():
+    rng = np.random.default_rng(7)
+    ev, ident = _classes(rng, n=100)
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5)
+    d.confusion["baseline"] = [100, 0, 0]
+    assert d.rate("baseline", "f1") == pytest.approx(0.5 / 101)

@@ -71,7 +71,13 @@ def calibration_files(path: str) -> tuple[str, str]:
         path = environment.resolve_package_uri(path)
     except FileNotFoundError as e:
         raise LaunchError(f"--calibration: {e}") from None
-    if not ground_station_store.is_baseline_calibration(path):
+    from hums_mmae.tools import flight_checks
+
+    try:  # a baseline calibration or a Monte-Carlo result; anything else refused (issue 28.5)
+        kind = flight_checks.classify(path)
+    except flight_checks.CheckError as e:
+        raise LaunchError(str(e)) from None
+    if kind != "baseline":
         return "", path
     return path, path if ground_station_store.has_monte_carlo(path) else ""
 
@@ -228,12 +234,12 @@ def check_calibration(spec) -> None:
         if spec.params_file else {}
     values.update(spec.params)
     gust = values.get("gust_model", "none") != "none"
-    if not spec.params.get("calibration_path") and not gust:
-        return
     try:
         setup = mmae_params.bank_setup(parameters.validate_params(mmae_params.PARAMS, values))
     except ValueError as e:
         raise LaunchError(f"node 'mmae': {e}") from None
+    if not spec.params.get("calibration_path") and not gust:
+        return setup
     try:
         cal = setup.calibration()
     except ValueError as e:
@@ -243,6 +249,35 @@ def check_calibration(spec) -> None:
             setup.gust(cal)
         except ValueError as e:
             raise LaunchError(f"--gust-model {values['gust_model']}: {e}") from None
+    return setup
+
+
+def check_flight_calibration(o, setup, log) -> list:
+    """Before any node starts (issue 28.5, 28.7): the ground station's Monte-Carlo figures read
+    and its design made; a Monte-Carlo result given to --calibration said (the bank flies
+    uncalibrated); the calibration's aircraft, truth and hypotheses against the flight's,
+    refused unless --accept-calibration-mismatch (then printed, and returned for flight.json)."""
+    from hums_mmae.tools import flight_checks
+
+    bank_cal, gs_cal = calibration_files(o.calibration)
+    if o.calibration and not bank_cal:
+        log(f"[fly] --calibration {o.calibration}: a Monte-Carlo result, not a baseline "
+            "calibration: it designs the ground station's test only, the bank flies "
+            "uncalibrated")
+    try:
+        if gs_cal:
+            flight_checks.check_design(gs_cal, o.design_fault, o.target_p_fa, o.target_p_d)
+        found = flight_checks.mismatches(bank_cal, setup.names, o.truth, o.aircraft) \
+            if bank_cal else []
+    except (flight_checks.CheckError, ValueError) as e:
+        raise LaunchError(str(e)) from None
+    if found and not getattr(o, "accept_calibration_mismatch", False):
+        raise LaunchError(f"--calibration {o.calibration}: {'; '.join(found)}: refused "
+                          "(--accept-calibration-mismatch flies it anyway, flagged)")
+    for m in found:
+        log(f"[fly] WARNING: --calibration {o.calibration}: {m} (flown anyway: "
+            "--accept-calibration-mismatch)")
+    return found
 
 
 def _design_runs(o) -> tuple[int, int]:
@@ -286,8 +321,9 @@ def fly(o, log=print) -> dict:
         except ValueError as e:
             raise LaunchError(f"--cpu-latency-us: {e}") from None
     nodes = system(o, flight, n_runs)
-    check_parameters(nodes)  # a bad option fails here, in a second, not after the bank build
-    check_calibration(nodes["mmae"])
+    # the calibration (its kind, design, provenance) and a bad option fail here, in a second
+    mismatch = check_flight_calibration(o, check_calibration(nodes["mmae"]), log)
+    check_parameters(nodes)
     flight.mkdir(parents=True, exist_ok=True)
     launcher = Launcher(flight, o.domain_id)
     result = {"flight_dir": str(flight), "bag": str(flight / "bag") if "recorder" in nodes else None,
@@ -296,6 +332,7 @@ def fly(o, log=print) -> dict:
               "bank_calibration": nodes["mmae"].params["calibration_path"] or None,
               "bank_known_inputs": nodes["mmae"].params["known_inputs"],
               "bank_gust_model": nodes["mmae"].params["gust_model"],
+              "calibration_mismatch": mismatch or None,
               "truth": {"fidelity": o.truth, "aircraft": o.aircraft}}
     watcher = None
     t0 = time.monotonic()

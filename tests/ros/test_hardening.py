@@ -286,3 +286,81 @@ def test_soak_flies_on_ros_domain_id(monkeypatch):
 
     with pytest.raises(ParameterError):
         soak.soak_domain_id()
+
+
+# ------------------------------------------- 28.5 / 28.7: the flight's calibration, before launch
+DEMO_CAL = "package://hums_mmae/calibrations/demo_aircraft1_hub.json"
+
+
+def test_a_file_that_is_neither_calibration_nor_design_is_refused(tmp_path):
+    from hums_mmae.tools import flight_checks as fc
+    from hums_runtime import environment as env
+
+    demo = json.loads(Path(env.resolve_package_uri(DEMO_CAL)).read_text())
+    misspelt = tmp_path / "misspelt.json"
+    misspelt.write_text(json.dumps({**demo, "format": "hums-calibraton", "p_fa": 0.05,
+                                    "p_d": 0.9}))
+    with pytest.raises(fc.CheckError, match="hums-calibraton"):
+        fc.classify(str(misspelt))
+    assert fc.classify(env.resolve_package_uri(DEMO_CAL)) == "baseline"
+    plain = tmp_path / "mc.json"
+    plain.write_text(json.dumps({"p_fa": 0.02, "p_d": 0.9}))
+    assert fc.classify(str(plain)) == "design"
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(fc.CheckError, match="not JSON"):
+        fc.classify(str(tmp_path / "bad.json"))
+    (tmp_path / "list.json").write_text("[1, 2]")
+    with pytest.raises(fc.CheckError, match="neither"):
+        fc.classify(str(tmp_path / "list.json"))
+
+
+def test_the_design_is_checked_before_launch(tmp_path):
+    from hums_mmae.tools import flight_checks as fc
+
+    nan = tmp_path / "nan.json"
+    nan.write_text('{"p_fa": NaN, "p_d": 0.9}')
+    with pytest.raises(fc.CheckError, match="not a probability"):
+        fc.check_design(str(nan), "", 0.05, 0.95)
+    hopeless = tmp_path / "hopeless.json"
+    hopeless.write_text(json.dumps({"p_fa": 0.6, "p_d": 0.62}))
+    with pytest.raises(fc.CheckError, match="no N-of-n_D design"):
+        fc.check_design(str(hopeless), "", 0.05, 0.95)
+    ok = tmp_path / "ok.json"
+    ok.write_text(json.dumps({"p_fa": 0.05, "p_d": 0.9}))
+    assert fc.check_design(str(ok), "", 0.05, 0.95)[3:] == (3, 2)
+
+
+def test_calibration_provenance_against_the_flight():
+    from hums_mmae.core.bank_setup import BankSetup
+    from hums_mmae.tools import flight_checks as fc
+    from hums_runtime import environment as env
+
+    path = env.resolve_package_uri(DEMO_CAL)   # aircraft 1, realistic truth, level bank
+    names = BankSetup(("hub",), level=3).names
+    assert fc.mismatches(path, names, "realistic", 1) == []
+    (m,) = fc.mismatches(path, names, "realistic", 7)
+    assert "made for aircraft 1, flown on aircraft 7" in m
+    (m,) = fc.mismatches(path, names, "ideal", 0)
+    assert "ideal truth" in m
+    (m,) = fc.mismatches(path, names[:3], "realistic", 1)
+    assert "Monte-Carlo figures are of a bank of the hypotheses" in m
+
+
+@pytest.mark.parametrize("extra,named", [
+    (["--demo", "--aircraft", "7"], "made for aircraft 1, flown on aircraft 7"),
+    (["--sensors", "hub", "--calibration", DEMO_CAL, "--known-inputs", "rotor_speed",
+      "--gust-model", "dryden"], "flown on the ideal truth"),
+    (["--demo", "--calibration", "{tmp}/misspelt.json"], "hums-calibraton"),
+    (["--calibration", "{tmp}/nan.json"], "not a probability"),
+])
+def test_hums_fly_refuses_before_any_node_starts(tmp_path, domain_id, extra, named):
+    from hums_runtime import environment as env
+
+    demo = json.loads(Path(env.resolve_package_uri(DEMO_CAL)).read_text())
+    (tmp_path / "misspelt.json").write_text(json.dumps({**demo, "format": "hums-calibraton"}))
+    (tmp_path / "nan.json").write_text('{"p_fa": NaN, "p_d": 0.9}')
+    argv = ["fly", "--runs", "1", "--out", str(tmp_path / "flight"),
+            "--domain-id", str(domain_id), *[a.format(tmp=tmp_path) for a in extra]]
+    r = _hums(argv, tmp_path, domain_id, timeout=120)
+    assert named in _one_line_exit_2(r)
+    assert not (tmp_path / "flight").exists()        # nothing launched

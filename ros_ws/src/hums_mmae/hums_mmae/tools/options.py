@@ -77,7 +77,7 @@ FLY_DEFAULTS = {
     "hypotheses": "level", "rtf": 1.0, "runs": 0, "seed": 0, "p_fa": 0.05, "p_d": 0.9,
     "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
     "truth": "ideal", "aircraft": 0, "design_fault": "", "known_inputs": "none",
-    "gust_model": "none",
+    "gust_model": "none", "accept_calibration_mismatch": False,
 }
 # The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
 # (docs/rotor.md, truth fidelity: not the filters' model) flown by the disturbance-aware bank
@@ -184,6 +184,10 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="with a --calibration carrying Monte-Carlo figures: the damaged cell whose "
                         "p_D designs the experiment, i.e. the damage the N-of-n_D test is sized "
                         "to detect (default: the smallest p_D of all damaged cells, conservative)")
+    p.add_argument("--accept-calibration-mismatch", action="store_true",
+                   help="fly a --calibration made for another aircraft, truth or hypothesis set "
+                        "(its provenance, its Monte-Carlo cells) with a printed warning and "
+                        "flight.json calibration_mismatch; without it such a flight is refused")
     p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
     p.add_argument("--db", default="", help="ground-station SQLite store (default: in the flight "
                                             "directory, i.e. a fresh count per flight)")

@@ -364,3 +364,21 @@ def test_hums_fly_refuses_before_any_node_starts(tmp_path, domain_id, extra, nam
     r = _hums(argv, tmp_path, domain_id, timeout=120)
     assert named in _one_line_exit_2(r)
     assert not (tmp_path / "flight").exists()        # nothing launched
+
+
+# ------------------------------------------------------------- 28.10: a Foxglove port taken
+def test_monitor_on_a_taken_port_is_one_line(tmp_path, domain_id):
+    import socket
+
+    pytest.importorskip("foxglove")
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    s.listen()
+    try:
+        port = s.getsockname()[1]
+        r = _hums(["monitor", "--foxglove", "--port", str(port), "--duration", "1"], tmp_path,
+                  domain_id, timeout=120)
+        line = _one_line_exit_2(r)
+        assert f"--port {port}" in line and "--port 0" in line
+    finally:
+        s.close()

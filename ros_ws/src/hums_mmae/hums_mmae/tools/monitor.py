@@ -193,7 +193,13 @@ class FoxgloveBridge:
         from hums_mmae.tools import bagio
 
         self.foxglove = foxglove
-        self.server = foxglove.start_server(name="hums", host="127.0.0.1", port=port)
+        try:
+            self.server = foxglove.start_server(name="hums", host="127.0.0.1", port=port)
+        except Exception as e:  # noqa: BLE001 - FoxgloveError: one line (issue 28.10)
+            detail = (str(e).strip().splitlines() or [type(e).__name__])[0]
+            raise RuntimeError(f"--port {port}: cannot serve Foxglove on 127.0.0.1:{port} "
+                               f"({detail}); give another --port, or --port 0 for a free "
+                               "one") from None
         self.port = self.server.port if hasattr(self.server, "port") else port
         store = bagio.typestore()
         self.channels = {}
@@ -214,6 +220,8 @@ class FoxgloveBridge:
 def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = False,
             port: int = 8765, refresh_hz: float = 4.0, out=sys.stdout, domain_id=None) -> dict:
     environment.ensure_ros_env()
+    # the Foxglove server first: a port taken is one line before any ROS state exists
+    bridge = FoxgloveBridge(system_topics.SYSTEM_TOPIC_TYPES, port) if foxglove else None
     import rclpy
     from rclpy.serialization import deserialize_message
     from rclpy.signals import SignalHandlerOptions
@@ -233,7 +241,6 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
         executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     state = MonitorState()
-    bridge = FoxgloveBridge(system_topics.SYSTEM_TOPIC_TYPES, port) if foxglove else None
     classes = {t: system_topics.msg_class(typ) for t, typ in system_topics.SYSTEM_TOPIC_TYPES.items()}
 
     def raw_cb(topic):
@@ -291,8 +298,12 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
 
 
 def run(args) -> int:
-    res = monitor(args.duration, args.json, args.foxglove, args.port, args.refresh,
-                  domain_id=args.domain_id)
+    try:
+        res = monitor(args.duration, args.json, args.foxglove, args.port, args.refresh,
+                      domain_id=args.domain_id)
+    except RuntimeError as e:  # --foxglove: the package missing, the port taken
+        print(f"hums monitor: {e}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(res, indent=1))
     return 0

@@ -382,3 +382,32 @@ def test_monitor_on_a_taken_port_is_one_line(tmp_path, domain_id):
         assert f"--port {port}" in line and "--port 0" in line
     finally:
         s.close()
+
+
+# ------------------------------------------------------------- 28.11: one --sensors syntax
+@pytest.mark.parametrize("argv,want", [
+    (["fly", "--sensors", "tip", "hub"], ["tip", "hub"]),
+    (["fly", "--sensors", "tip,hub"], ["tip", "hub"]),
+    (["fly", "--sensors", "tip,hub", "accel"], ["tip", "hub", "accel"]),
+    (["run", "--sensors", "tip", "hub"], "tip,hub"),
+    (["run", "--sensors", "tip,hub"], "tip,hub"),
+    (["study", "cell", "--sensors", "tip", "accel"], "tip,accel"),
+    (["calibrate", "--simulate", "--sensors", "tip", "hub", "--out", "c.json"], "tip,hub"),
+    (["calibrate", "b1", "--sensors", "hub", "accel", "--out", "c.json"], "hub,accel"),
+    (["signatures", "--sensors", "tip", "hub", "--out", "d"], "tip,hub"),
+])
+def test_sensors_are_accepted_both_ways_everywhere(argv, want):
+    from hums_mmae import cli
+
+    a = cli.build_parser().parse_args(argv)
+    assert a.sensors == want
+    if argv[0] == "calibrate":
+        assert a.bags == ([] if "--simulate" in argv else ["b1"])
+
+
+def test_a_bag_after_sensors_is_named(capsys):
+    from hums_mmae import cli
+
+    with pytest.raises(SystemExit) as e:
+        cli.build_parser().parse_args(["calibrate", "--sensors", "hub", "bags/x", "--out", "c"])
+    assert e.value.code == 2 and "give the bags before --sensors" in capsys.readouterr().err

@@ -46,8 +46,10 @@ def _case_numbers(text: str) -> tuple:
 
 
 def _add_bank_options(p, sensors_default='tip'):
-    p.add_argument('--sensors', default=sensors_default,
-                   help='sensor groups, comma separated: tip, hub, accel (default %(default)s)')
+    p.add_argument('--sensors', action=options.SensorsAction, default=sensors_default,
+                   valid=('tip', 'hub', 'accel'),
+                   help='sensor groups: tip hub accel, as tip hub or tip,hub (default '
+                        '%(default)s)')
     p.add_argument('--noise', type=float, default=None,
                    help='noise sigma of the tip group [m, rad] (or of the single group given); '
                         'default: the nominal sigma of each group')
@@ -199,7 +201,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = model.add_parser('mismatch', help="model error: rms of (noise-free truth - each filter's "
                          'prediction) per channel over the noise sigma and over each fault '
                          'signature, and a PNG per sensor set')
-    p.add_argument('--sensors', default='tip,hub,accel', help='sensor sets, comma separated')
+    p.add_argument('--sensors', action=options.SensorsAction, default='tip,hub,accel',
+                   help='sensor sets, as tip hub accel or tip,hub,accel')
     _add_truth_options(p)
     p.add_argument('--runs', type=int, default=4, help='truth runs (default 4)')
     p.add_argument('--healthy-runs', type=int, default=30,
@@ -213,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser('signatures', help='noise-free fault signatures (faulty - baseline over one '
                        'revolution): a PNG and a JSON of peak differences per sensor set')
-    p.add_argument('--sensors', default='tip,hub,accel',
+    p.add_argument('--sensors', action=options.SensorsAction, default='tip,hub,accel',
                    help='sensor groups, comma separated: tip, hub, accel')
     p.add_argument('--blade', default='rigid', choices=('rigid', 'elastic'),
                    help='elastic: crack signatures of the hingeless blade (hub loads)')
@@ -272,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--out', default='out/study', help='output directory (case9.json, PNG)')
     p.add_argument('--runs', type=int, default=CASE9_RUNS,
                    help='runs per cell (default %(default)s)')
-    p.add_argument('--sensors', default=','.join(CASE9_SENSORS),
+    p.add_argument('--sensors', action=options.SensorsAction, default=','.join(CASE9_SENSORS),
                    help='sensor sets, comma separated (default %(default)s)')
     p.add_argument('--aircraft', default=','.join(map(str, CASE9_AIRCRAFT)),
                    help='aircraft seeds, comma separated (default %(default)s)')
@@ -294,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
                    'without Dask; default: a local Dask cluster sized to the machine')
     p.add_argument('--runs', type=options.number(int, 1), default=CASE10_RUNS,
                    help='runs per cell (default %(default)s; every run kept)')
-    p.add_argument('--sensors', default=','.join(CASE10_SENSORS),
+    p.add_argument('--sensors', action=options.SensorsAction, default=','.join(CASE10_SENSORS),
                    help='sensor sets, comma separated (default %(default)s)')
     p.add_argument('--environments', default=','.join(CASE10_ENVIRONMENTS),
                    help='acquisition environments, comma separated (default %(default)s)')
@@ -342,7 +345,8 @@ def build_parser() -> argparse.ArgumentParser:
                    'severity.md, severity_cells.jsonl: finished cells, kept; default %(default)s)')
     p.add_argument('--runs', type=options.number(int, 1), default=40,
                    help='runs per cell (default %(default)s)')
-    p.add_argument('--sensors', default='hub,accel', help='sensor sets (default %(default)s)')
+    p.add_argument('--sensors', action=options.SensorsAction, default='hub,accel',
+                   help='sensor sets (default %(default)s)')
     p.add_argument('--faults', default='pitch_link,lag_damper,pitch_bearing,moisture',
                    help='faults (default %(default)s)')
     p.add_argument('--truths', default='ideal,realistic', help='truths (default %(default)s)')

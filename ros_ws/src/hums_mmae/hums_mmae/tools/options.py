@@ -70,6 +70,29 @@ NON_NEGATIVE = number(float, 0.0)
 DOMAIN_ID = number(int, 0, 232, what=" (ROS domain ids are 0..232)")
 PORT = number(int, 0, 65535)  # 0: a free port, reported
 
+
+class SensorsAction(argparse.Action):
+    """``--sensors tip hub`` or ``--sensors tip,hub``: both accepted by every command (issue
+    28.11). Stored as a list (``as_list``, hums fly) or comma-joined (the study commands);
+    ``valid``: the names allowed (else the command checks them)."""
+
+    def __init__(self, option_strings, dest, as_list=False, valid=None, **kw):
+        kw.setdefault("nargs", "+")
+        kw.setdefault("metavar", "SENSORS")
+        self.as_list, self.valid = as_list, valid
+        super().__init__(option_strings, dest, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        names = [x.strip() for v in values for x in str(v).split(",") if x.strip()]
+        bad = [n for n in names if self.valid and n not in self.valid]
+        if bad or not names:
+            what = bad[0] if bad else ""
+            hint = " (a bag? give the bags before --sensors)" if "/" in what or "." in what \
+                else ""
+            parser.error(f"argument {option_string}: invalid choice {what!r}{hint} (choose "
+                         f"from {', '.join(self.valid or ())}; as tip hub or tip,hub)")
+        setattr(namespace, self.dest, names if self.as_list else ",".join(names))
+
 # What a plain `hums fly` flies: a clearly detectable fault on the tip sensors.
 FLY_DEFAULTS = {
     "fault": "lag_damper", "level": 3, "blade": 0, "sensors": ["tip"], "tip_sigma": 1e-3,
@@ -120,8 +143,10 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--level", type=number(int, 1, 5), default=d["level"],
                    help="true damage level 1..5")
     p.add_argument("--blade", type=int, default=d["blade"], choices=(0, 1), help="faulty blade")
-    p.add_argument("--sensors", nargs="+", default=d["sensors"], choices=("tip", "hub", "accel"),
-                   help="sensor groups flown and used by the bank")
+    p.add_argument("--sensors", action=SensorsAction, as_list=True,
+                   valid=("tip", "hub", "accel"), default=d["sensors"],
+                   help="sensor groups flown and used by the bank: tip hub accel, as tip hub or "
+                        "tip,hub")
     p.add_argument("--tip-sigma", type=POSITIVE, default=d["tip_sigma"], help="tip noise (m, rad)")
     p.add_argument("--hub-sigma", type=POSITIVE, default=d["hub_sigma"], help="hub noise (N, N m)")
     p.add_argument("--accel-sigma-g", type=POSITIVE, default=d["accel_sigma_g"],

@@ -97,6 +97,24 @@ def linear_model(params: RotorParams, fault: Fault | None, sensors, samples_per_
     return dataclasses.replace(lin, sensor_sigma=sensors.sigma.copy())
 
 
+def _cached_input_matrices(tag: str, key: str, build):
+    """(b, d) input matrices of a hypothesis, from memory, the disk cache (<tag>-<key>.npz,
+    written atomically) or build()."""
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f'{tag}-{key}.npz'
+    if path.exists():
+        data = np.load(path, allow_pickle=False)
+        out = (data['b'], data['d'])
+    else:
+        out = build()
+        tmp = path.with_suffix('.tmp.npz')
+        np.savez(tmp, b=out[0], d=out[1])
+        tmp.replace(path)
+    _MEMORY[key] = out
+    return out
+
+
 def rotor_speed_input_matrices(params: RotorParams, fault: Fault | None, sensors,
                                samples_per_rev: int, discretization: str = 'zoh'):
     """(b (N, n, 2), d (N, m, 2)) of the hypothesis's rotor-speed inputs (E16,
@@ -104,23 +122,15 @@ def rotor_speed_input_matrices(params: RotorParams, fault: Fault | None, sensors
     fault_key = None if fault is None else dataclasses.asdict(fault)
     key = _key('speed', _params_dict(params), fault_key, samples_per_rev, sensors.names,
                discretization)
-    if key in _MEMORY:
-        return _MEMORY[key]
-    path = cache_dir() / f'speed-{key}.npz'
-    if path.exists():
-        data = np.load(path, allow_pickle=False)
-        out = (data['b'], data['d'])
-    else:
+
+    def build():
         rotor, trim = trimmed_rotor(params, fault, samples_per_rev)
         lin = linear_model(params, fault, sensors, samples_per_rev, discretization)
         euler = np.zeros(len(rotor.noise_sigma))
         euler[list(LAG_MOMENT_INPUTS)] = lag_euler_inertia(params, rotor.blade['mass_per_length'])
-        out = rotor_speed_inputs(rotor, trim, sensors, lin, euler)
-        tmp = path.with_suffix('.tmp.npz')
-        np.savez(tmp, b=out[0], d=out[1])
-        tmp.replace(path)
-    _MEMORY[key] = out
-    return out
+        return rotor_speed_inputs(rotor, trim, sensors, lin, euler)
+
+    return _cached_input_matrices('speed', key, build)
 
 
 def inflow_input_matrices(params: RotorParams, fault: Fault | None, sensors,
@@ -129,20 +139,12 @@ def inflow_input_matrices(params: RotorParams, fault: Fault | None, sensors,
     linearize.inflow_inputs), cached like its linear model."""
     fault_key = None if fault is None else dataclasses.asdict(fault)
     key = _key('inflow', _params_dict(params), fault_key, samples_per_rev, sensors.names)
-    if key in _MEMORY:
-        return _MEMORY[key]
-    path = cache_dir() / f'inflow-{key}.npz'
-    if path.exists():
-        data = np.load(path, allow_pickle=False)
-        out = (data['b'], data['d'])
-    else:
+
+    def build():
         rotor, trim = trimmed_rotor(params, fault, samples_per_rev)
-        out = inflow_inputs(rotor, trim, sensors)
-        tmp = path.with_suffix('.tmp.npz')
-        np.savez(tmp, b=out[0], d=out[1])
-        tmp.replace(path)
-    _MEMORY[key] = out
-    return out
+        return inflow_inputs(rotor, trim, sensors)
+
+    return _cached_input_matrices('inflow', key, build)
 
 
 def bank_hypotheses(level: int | None = 3, severities: dict | None = None):

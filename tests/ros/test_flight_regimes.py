@@ -79,7 +79,8 @@ def _fly(ros, spawn, tmp_path, calibration, truth_extra=None, ground_station=Fal
     if ground_station:
         gs = spawn("hums_mmae.nodes.ground_station_node", {
             "db_path": str(tmp_path / "gs.sqlite"), "summary_path": str(tmp_path / "gs.json"),
-            "n_runs": RUNS, "n_detect": RUNS, "stop_early": False}).wait_ready(30)
+            "n_runs": RUNS, "n_detect": RUNS, "stop_early": False,
+            "verdict_mode": "n_of_nd"}).wait_ready(30)
     mm = spawn("hums_mmae.nodes.mmae_node", {
         **NODE, "calibration_path": calibration, "diagnostics_period_s": 0.2,
         "summary_path": str(tmp_path / "mmae.json")}).wait_ready(180)

@@ -12,7 +12,7 @@ from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
 
 
 def _params(**kw):
-    return parameters.validate_params(PARAMS, kw)
+    return parameters.validate_params(PARAMS, {"verdict_mode": "n_of_nd", **kw})
 
 
 def test_revs_per_run_is_declared_with_its_range():
@@ -43,12 +43,12 @@ def test_a_calibration_of_another_run_length_is_refused(tmp_path):
     old = _cells(tmp_path / 'old.json', None)           # made before the length was recorded
     assert ground_station_store.calibration_run_revs(fifty) == 50
     assert ground_station_store.calibration_run_revs(old) == DEFAULT_RUN_REVS
-    design = ground_station_node.design_from_params(_params(calibration_file=fifty, revs_per_run=50))
+    design = ground_station_node.design_from_params(_params(design_file=fifty, revs_per_run=50))
     assert (design.p_fa, design.p_d) == (0.1, 0.9)
     with pytest.raises(parameters.ParameterError, match='50-revolution runs.*5-revolution runs'):
-        ground_station_node.design_from_params(_params(calibration_file=fifty))
+        ground_station_node.design_from_params(_params(design_file=fifty))
     with pytest.raises(parameters.ParameterError, match="'revs_per_run'"):
-        ground_station_node.design_from_params(_params(calibration_file=old, revs_per_run=50))
+        ground_station_node.design_from_params(_params(design_file=old, revs_per_run=50))
     cal = tmp_path / 'cal.json'    # a `hums calibrate --monte-carlo` file records it once
     cal.write_text(json.dumps({'format': 'hums-calibration',
                                'monte_carlo': {'revs_per_run': 50, 'cells': {}}}))

@@ -24,7 +24,8 @@ def test_background_node_runs_sched_batch_niced(tmp_path, domain_id):
     threads it starts (DDS); a normal node keeps the launcher's policy."""
     launcher = Launcher(tmp_path, domain_id)
     try:
-        params = {"db_path": str(tmp_path / "gs.sqlite"), "p_fa": 0.05, "p_d": 0.9}
+        params = {"db_path": str(tmp_path / "gs.sqlite"), "p_fa": 0.05, "p_d": 0.9,
+                  "verdict_mode": "n_of_nd"}
         bg = launcher.start(NodeSpec("gs_bg", "hums_mmae.nodes.ground_station_node", params,
                                      cpu_policy="background"))
         fg = launcher.start(NodeSpec("gs_fg", "hums_mmae.nodes.ground_station_node",
@@ -54,7 +55,8 @@ def test_any_path_reaches_the_node_as_it_is(tmp_path, domain_id, dirname):
     launcher = Launcher(tmp_path / "launch", domain_id)
     try:
         params = {"db_path": str(where / "gs.sqlite"), "summary_path": str(where / "gs.json"),
-                  "experiment": dirname, "p_fa": 0.05, "p_d": 0.9, "target_p_d": 0.95}
+                  "experiment": dirname, "p_fa": 0.05, "p_d": 0.9, "target_p_d": 0.95,
+                  "verdict_mode": "n_of_nd"}
         launcher.start(NodeSpec("gs", "hums_mmae.nodes.ground_station_node", params))
         launcher.wait_ready("gs", timeout=60)
         assert launcher.stop() == {"gs": 0}

@@ -244,7 +244,7 @@ def test_ground_station_restart_no_loss_no_double_count(ros, spawn, tmp_path):
         return m
 
     params = {"db_path": str(tmp_path / "gs.sqlite"), "experiment": "t", "n_runs": 4,
-              "n_detect": 3, "summary_path": str(tmp_path / "gs.json")}
+              "n_detect": 3, "summary_path": str(tmp_path / "gs.json"), "verdict_mode": "n_of_nd"}
     gs1 = spawn("hums_mmae.nodes.ground_station_node", params, name="gs1").wait_ready(60)
     assert discovery.wait_for_matched(ros.node, ros.executor, [(dec_pub, 1)], 20)
     dec_pub.publish(final(0, True))

@@ -1,5 +1,5 @@
-# Ground-station node (hums_mmae.ground_station_node): final single-run decisions -> N-of-n_D verdict
-# (E12, E13), runs kept in an SQLite store. Every parameter is declared with this default and
+# Ground-station node (hums_mmae.ground_station_node): final single-run decisions or per-run evidence -> the verdict (sequential / identity / N-of-n_D)
+# (E12, E13, E19, E20), runs kept in an SQLite store. Every parameter is declared with this default and
 # validated once at start-up.
 # Regenerate after changing PARAMS: see docs/ros.md (tests/ros/test_params.py checks it).
 hums_ground_station:
@@ -10,15 +10,23 @@ hums_ground_station:
     db_path: ""
     # db_path may be an existing empty file: start a new store in it (else an empty or foreign file is an error naming it)
     new_store: false
-    # Monte-Carlo result JSON giving single-run p_fa / p_d for the active sensor set and noise; empty = use the p_fa / p_d parameters
-    calibration_file: ""
-    # damaged cell of the calibration whose p_d is used; empty = the smallest p_d of all damaged cells
-    calibration_fault: ""
-    # revolutions of the single runs whose final decisions are counted (the MMAE node's revs_per_run); a final decision of another revolution, or a calibration file of runs of another length, is refused [1..100]
+    # how runs become a verdict (docs/method.md 6): sequential = Wald's test per fault on each run's evidence (E19, E20) with the learnt distributions of a verdict design (design_file); identity = an N-of-n_D count per fault of the runs naming it (the design's confusion matrix); n_of_nd = the paper's count of detections (E12, E13) one of ['sequential', 'identity', 'n_of_nd']
+    verdict_mode: "sequential"
+    # the verdict's design: for sequential / identity a verdict design (hums study sequential: design_<bank>.json); for n_of_nd a Monte-Carlo result JSON (or a hums calibrate file with its Monte Carlo) giving single-run p_fa / p_d; empty = the p_fa / p_d parameters (n_of_nd only)
+    design_file: ""
+    # n_of_nd: damaged cell of the design file whose p_d is used; empty = the smallest p_d of all damaged cells
+    design_fault: ""
+    # sequential / identity: design probability of a false verdict (a healthy aircraft declared faulty; alpha / (J - 1) per fault) [0 < alpha < 0.5]
+    alpha: 0.01
+    # sequential / identity: design probability of missing a fault [0 < beta < 0.5]
+    beta: 0.01
+    # sequential: runs after which an undecided test stops (undecided) [>= 1]
+    max_runs: 100
+    # revolutions of the single runs whose final decisions are counted (the MMAE node's revs_per_run); a final decision of another revolution, or a design file of runs of another length, is refused [1..100]
     revs_per_run: 5
-    # single-run false-alarm probability (when no calibration file) [0..1]
+    # n_of_nd: single-run false-alarm probability (when no design file) [0..1]
     p_fa: 0.05
-    # single-run detection probability (when no calibration file) [0..1]
+    # n_of_nd: single-run detection probability (when no design file) [0..1]
     p_d: 0.9
     # required experiment false-alarm probability P_FA (E12) [0 < P_FA < 1]
     target_p_fa: 0.05

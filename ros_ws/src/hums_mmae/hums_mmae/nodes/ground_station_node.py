@@ -11,38 +11,81 @@ after every counted run and at start-up, and 'hums_ground_station: verdict' on /
 A final decision flagged by the MMAE node as having no baseline for its run's flight regime
 (identified_index -1, identified_name 'no_baseline_for_regime': docs/method.md 4.1) was not made:
 it is neither stored nor counted, only counted apart ('no baseline for regime', WARN).
-Parameters: ``PARAMS`` / config/ground_station.params.yaml.
+Verdict modes (parameter verdict_mode; docs/method.md 6.1-6.3, issue 30): ``n_of_nd`` is the
+above. ``sequential`` (the default) and ``identity`` read /hums/mmae/run_evidence instead (each
+run's summed log-likelihood ratios against the baseline, E19, and its identified model), keep it
+in the store's evidence table (same no-double-counting rule) and decide with a verdict design
+(design_file, `hums study sequential`): Wald's test per fault on the learnt per-run densities
+(E20), or an N-of-n_D count per fault. The verdict names the fault, the runs used, the error
+rates and what the N-of-n_D test would have needed at the same rates.
+Parameters: ``PARAMS`` / config/ground_station.params.yaml; the old names calibration_file /
+calibration_fault are an error naming design_file / design_fault.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
 
 from rclpy.node import Node
 
-from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
+from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision, RunEvidence
 from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes import ground_station_store
-from hums_mmae.nodes.ground_station_params import NODE_NAME, PARAMS  # noqa: F401
+from hums_mmae.nodes.ground_station_params import NODE_NAME, PARAMS, check_renamed  # noqa: F401
 from hums_runtime import diagnostics, discovery, environment, fastlog, jsonio, node_main, parameters, system_topics
 from hums_sensors import messages as sm
 
 
+def verdict_design_from_params(p):
+    """The verdict design of the sequential / identity modes (core/sequential.py)."""
+    from hums_mmae.core.errors import ParameterError as CoreParameterError
+    from hums_mmae.core.sequential import VerdictDesign
+
+    if not p["design_file"]:
+        raise parameters.ParameterError(
+            f"verdict_mode {p['verdict_mode']!r} needs a verdict design: parameter 'design_file' "
+            "(hums study sequential writes design_<bank>.json), or verdict_mode 'n_of_nd'")
+    try:
+        d = VerdictDesign.load(p["design_file"])
+    except CoreParameterError as e:
+        raise parameters.ParameterError(f"parameter 'design_file': {e}") from None
+    if d.revs_per_run != p["revs_per_run"]:
+        raise parameters.ParameterError(
+            f"parameter 'design_file': {p['design_file']} was learnt on {d.revs_per_run}-"
+            f"revolution runs, the runs decided are of {p['revs_per_run']} (parameter "
+            "'revs_per_run')")
+    return d
+
+
+def store_design_for(p, vdesign, test) -> ground_station_store.Design:
+    """The store's experiment row of a sequential / identity verdict: N the run budget, the
+    error rates as P_FA = alpha, P_D = 1 - beta, the source naming mode and file."""
+    n = p["max_runs"] if p["verdict_mode"] == "sequential" else (test.n_required or 1)
+    return ground_station_store.Design(
+        int(n), 0, vdesign.rate("baseline"), min(vdesign.rate(f) for f in vdesign.faults),
+        p["alpha"], 1.0 - p["beta"], f"{p['verdict_mode']}: {p['design_file']}", p["alpha"],
+        1.0 - p["beta"], True)
+
+
 def design_from_params(p) -> ground_station_store.Design:
-    if p["calibration_file"]:
+    if p["design_file"]:
         try:
-            revs = ground_station_store.calibration_run_revs(p["calibration_file"])
+            revs = ground_station_store.calibration_run_revs(p["design_file"])
         except ValueError as e:
-            raise parameters.ParameterError(f"parameter 'calibration_file': {e}") from None
+            raise parameters.ParameterError(f"parameter 'design_file': {e}") from None
         if revs != p["revs_per_run"]:   # p_FA / p_D of one run length do not size another's test
             raise parameters.ParameterError(
-                f"parameter 'calibration_file': {p['calibration_file']} has the single-run p_FA / "
+                f"parameter 'design_file': {p['design_file']} has the single-run p_FA / "
                 f"p_D of {revs}-revolution runs, the decisions counted are of "
                 f"{p['revs_per_run']}-revolution runs (parameter 'revs_per_run')")
-        p_fa, p_d, source = ground_station_store.read_calibration(p["calibration_file"],
-                                                      p["calibration_fault"])
+        try:
+            p_fa, p_d, source = ground_station_store.read_calibration(p["design_file"],
+                                                                      p["design_fault"])
+        except ValueError as e:
+            raise parameters.ParameterError(f"parameter 'design_file': {e}") from None
     else:
         p_fa, p_d, source = p["p_fa"], p["p_d"], "parameters"
     if (p["n_runs"] > 0) != (p["n_detect"] > 0):
@@ -53,6 +96,12 @@ def design_from_params(p) -> ground_station_store.Design:
                                     p["n_detect"], source, p["stop_early"])
     except ValueError as e:
         raise parameters.ParameterError(f"ground-station design: {e}") from None
+
+
+def np_array(x):
+    import numpy as np
+
+    return np.asarray(x, dtype=float)
 
 
 def is_final_of_run(revolution: int, revs_per_run: int) -> bool:
@@ -71,8 +120,21 @@ class GroundStationNode(Node):
     def __init__(self, shutdown=None, executor=None):
         super().__init__(NODE_NAME)
         self._stop = shutdown.requested.is_set if shutdown is not None else None
+        check_renamed(getattr(self, "_parameter_overrides", {}) or {})
         p = self.p = parameters.declare_params(self, PARAMS)
-        design = design_from_params(p)
+        self.mode = p["verdict_mode"]
+        self.vdesign = self.seq_proto = None
+        if self.mode == "n_of_nd":
+            design = design_from_params(p)
+        else:
+            from hums_mmae.core import sequential
+
+            self.vdesign = verdict_design_from_params(p)
+            self.seq_proto = sequential.make_test(self.vdesign, self.mode, p["alpha"], p["beta"],
+                                                  p["max_runs"])
+            nd = sequential.CountTest(self.vdesign, "n_of_nd", p["alpha"], p["beta"])
+            self.n_of_nd_needs = nd.tests["damage"]   # (N, n_D, P_FA, P_D) or None
+            design = store_design_for(p, self.vdesign, self.seq_proto)
         try:
             self.store = ground_station_store.GroundStationStore(
                 p["db_path"] or default_db(), p["experiment"], design, new_store=p["new_store"])
@@ -81,7 +143,7 @@ class GroundStationNode(Node):
         self.counts = {"final decisions [count]": 0, "counted [count]": 0,
                        "duplicates ignored [count]": 0, "after completion [count]": 0,
                        "malformed [count]": 0, "other run length [count]": 0,
-                       "no baseline for regime [count]": 0}
+                       "no baseline for regime [count]": 0, "evidence [count]": 0}
         self.published = {system_topics.VERDICT_TOPIC: 0}
         self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_ground_station",
                                    period_s=p["diagnostics_period_s"], stale_after_s=1e9)
@@ -94,18 +156,30 @@ class GroundStationNode(Node):
             raise RuntimeError(f"discovery: the verdict topic did not reach "
                                f"{p['min_subscribers']} subscribers within "
                                f"{p['discovery_timeout_s']} s")
-        self.sub = self.create_subscription(RevolutionDecision, system_topics.DECISION_TOPIC,
-                                            self._on_decision, system_topics.qos("latched"))
+        self.log = fastlog.FastLog(self)  # per run, while data flows (see ros_common)
+        if self.mode == "n_of_nd":
+            self.sub = self.create_subscription(RevolutionDecision, system_topics.DECISION_TOPIC,
+                                                self._on_decision, system_topics.qos("latched"))
+        else:
+            self.sub = self.create_subscription(RunEvidence, system_topics.EVIDENCE_TOPIC,
+                                                self._on_evidence, system_topics.qos("latched"))
         v = self.store.verdict()
         d = self.store.design
-        self.log = fastlog.FastLog(self)  # per run, while data flows (see ros_common)
-        self.get_logger().info(
-            f"experiment {p['experiment']!r}: N={d.n_required}, n_D={d.n_threshold} "
-            f"(P_FA={d.design_p_fa:.4g}, P_D={d.design_p_d:.4g} from p_fa={d.p_fa:.4g}, "
-            f"p_d={d.p_d:.4g}, {d.source}); "
-            + (f"resumed with {v.runs_counted} runs, {v.detections} detections"
-               if self.store.resumed else "new")
-            + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
+        if self.mode == "n_of_nd":
+            self.get_logger().info(
+                f"experiment {p['experiment']!r}: N={d.n_required}, n_D={d.n_threshold} "
+                f"(P_FA={d.design_p_fa:.4g}, P_D={d.design_p_d:.4g} from p_fa={d.p_fa:.4g}, "
+                f"p_d={d.p_d:.4g}, {d.source}); "
+                + (f"resumed with {v.runs_counted} runs, {v.detections} detections"
+                   if self.store.resumed else "new")
+                + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
+        else:
+            v = self.seq_verdict()
+            self.get_logger().info(
+                f"experiment {p['experiment']!r}: {self.mode} verdict, alpha={p['alpha']:g}, "
+                f"beta={p['beta']:g}, faults {self.vdesign.faults} (design {p['design_file']}); "
+                + (f"resumed with {v['runs_counted']} runs" if self.store.resumed else "new")
+                + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
         self._publish(v)
         self.create_timer(p["diagnostics_period_s"], self._status)
         print(f"HUMS_READY {NODE_NAME}", flush=True)
@@ -157,7 +231,88 @@ class GroundStationNode(Node):
             f"(n_D={v.design.n_threshold}): {v.decision_name}"
             + (" COMPLETE" if v.complete and not was_complete else ""))
 
+    def _on_evidence(self, msg):
+        """sequential / identity: one run's evidence (E19) -> the store -> the verdict (E20)."""
+        self.counts["evidence [count]"] += 1
+        if msg.identified_index == -1 and msg.identified_name == NO_BASELINE:
+            self.counts["no baseline for regime [count]"] += 1
+            self.log.warning(f"run {msg.run}: no baseline for its flight regime, not counted")
+            return
+        try:
+            names = list(msg.hypothesis_names)
+            ratios = [float(x) for x in msg.log_likelihood_ratios]
+            ok = (names == list(self.vdesign.names) and len(ratios) == len(names)
+                  and all(math.isfinite(x) for x in ratios)
+                  and 0 <= msg.identified_index < len(names)
+                  and names[msg.identified_index] == msg.identified_name)
+        except Exception:  # noqa: BLE001
+            ok = False
+        if not ok:
+            self.counts["malformed [count]"] += 1
+            self.log.warning(f"malformed (or another bank's) evidence of run {msg.run} ignored")
+            return
+        before = self.seq_verdict()
+        if not self.store.add_evidence(sm.time_to_ns(msg.header.stamp), msg.run,
+                                       msg.identified_index, msg.identified_name, ratios):
+            self.counts["duplicates ignored [count]"] += 1
+            return
+        if before["complete"]:
+            self.counts["after completion [count]"] += 1
+            return
+        self.counts["counted [count]"] += 1
+        v = self.seq_verdict()
+        self._publish(v)
+        self.log.info(f"run {msg.run}: {msg.identified_name} -> {v['text']}")
+
+    def seq_verdict(self) -> dict:
+        """The sequential / identity verdict of the stored evidence, replayed in flight order
+        through a fresh test (restart-safe, the same every time)."""
+        from hums_mmae.core import sequential
+
+        p = self.p
+        rows = self.store.evidence()
+        test = sequential.make_test(self.vdesign, self.mode, p["alpha"], p["beta"],
+                                    p["max_runs"])
+        if self.mode == "identity":
+            test = sequential.CountTest(self.vdesign, "identity", p["alpha"], p["beta"],
+                                        self.seq_proto.tests)
+        s = test.state()
+        named = 0
+        last = ("", 0)
+        for stamp, _run, idx, name, ratios in rows:
+            if s.complete:
+                break
+            s = test.update(np_array(ratios), idx)
+            named += int(idx != 0)
+            last = (name, stamp)
+        fault = s.outcome if s.outcome in self.vdesign.faults else ""
+        decision = (ground_station_store.DAMAGE if fault else ground_station_store.NO_DAMAGE
+                    if s.outcome == sequential.HEALTHY else ground_station_store.PENDING)
+        name = {sequential.HEALTHY: "no_damage", sequential.UNDECIDED: "undecided",
+                sequential.CONTINUE: "pending"}.get(s.outcome, "damage")
+        nd = self.n_of_nd_needs
+        rates = f"alpha={p['alpha']:g}, beta={p['beta']:g}"
+        would = (f"N-of-n_D at the same rates would need N={nd[0]} runs (n_D={nd[1]})"
+                 if nd else "N-of-n_D cannot reach these rates (single-run p_D <= p_FA)")
+        if fault:
+            text = f"{fault.upper()} after {s.runs} runs ({self.mode} test, {rates}); {would}"
+        elif s.outcome == sequential.HEALTHY:
+            text = f"HEALTHY after {s.runs} runs ({self.mode} test, {rates}); {would}"
+        elif s.outcome == sequential.UNDECIDED:
+            text = f"UNDECIDED after {s.runs} runs ({self.mode} test, {rates}): no fault named"
+        else:
+            text = f"pending after {s.runs} runs ({self.mode} test, {rates})"
+        return {"mode": self.mode, "decision": decision, "decision_name": name,
+                "complete": s.complete, "fault": fault, "runs_used": s.runs,
+                "runs_counted": len(rows), "detections": named, "alpha": p["alpha"],
+                "beta": p["beta"], "n_of_nd_N": nd[0] if nd else 0,
+                "n_of_nd_n_D": nd[1] if nd else 0, "text": text, "state": s.as_dict(),
+                "last_identified": last[0], "last_stamp_ns": last[1],
+                "design_file": p["design_file"]}
+
     def _publish(self, v):
+        if isinstance(v, dict):
+            return self._publish_seq(v)
         m = GroundStationVerdict()
         if v.last_stamp_ns:
             sm.ns_to_time(v.last_stamp_ns, m.header.stamp)
@@ -172,11 +327,41 @@ class GroundStationNode(Node):
         m.single_run_p_fa, m.single_run_p_d = float(d.p_fa), float(d.p_d)
         m.calibration_source = d.source
         m.last_identified_name = v.last_identified
+        m.verdict_mode = "n_of_nd"
+        m.runs_used = v.runs_counted
+        m.n_of_nd_runs_required, m.n_of_nd_threshold = d.n_required, d.n_threshold
+        m.verdict_text = (f"{v.decision_name.upper()}: {v.detections} of {v.runs_counted} runs "
+                          f"detected damage (N={d.n_required}, n_D={d.n_threshold})")
+        self.pub.publish(m)
+        self.published[system_topics.VERDICT_TOPIC] += 1
+        self._status(v)
+
+    def _publish_seq(self, v: dict):
+        m = GroundStationVerdict()
+        if v["last_stamp_ns"]:
+            sm.ns_to_time(v["last_stamp_ns"], m.header.stamp)
+        else:
+            m.header.stamp = self.get_clock().now().to_msg()
+        m.header.frame_id = "ground_station"
+        d = self.store.design
+        m.n_runs_required, m.n_detect_threshold = d.n_required, 0
+        m.runs_counted, m.detections = v["runs_counted"], v["detections"]
+        m.decision, m.decision_name, m.complete = v["decision"], v["decision_name"], v["complete"]
+        m.design_p_fa, m.design_p_d = float(v["alpha"]), 1.0 - float(v["beta"])
+        m.single_run_p_fa, m.single_run_p_d = float(d.p_fa), float(d.p_d)
+        m.calibration_source = v["design_file"]
+        m.last_identified_name = v["last_identified"]
+        m.verdict_mode, m.fault_name, m.runs_used = v["mode"], v["fault"], v["runs_used"]
+        m.alpha, m.beta = float(v["alpha"]), float(v["beta"])
+        m.n_of_nd_runs_required, m.n_of_nd_threshold = v["n_of_nd_N"], v["n_of_nd_n_D"]
+        m.verdict_text = v["text"]
         self.pub.publish(m)
         self.published[system_topics.VERDICT_TOPIC] += 1
         self._status(v)
 
     def _status(self, v=None):
+        if self.mode != "n_of_nd":
+            return self._status_seq(v if isinstance(v, dict) else self.seq_verdict())
         v = v or self.store.verdict()
         level = diagnostics.ERROR if v.decision == ground_station_store.DAMAGE else diagnostics.OK
         if (self.counts["malformed [count]"] or self.counts["other run length [count]"]
@@ -193,11 +378,23 @@ class GroundStationNode(Node):
                 **self.counts}
         self.diag.set("verdict", level, text, vals)
 
+    def _status_seq(self, v: dict):
+        level = diagnostics.ERROR if v["fault"] else diagnostics.OK
+        if (self.counts["malformed [count]"] or self.counts["no baseline for regime [count]"]
+                or v["decision_name"] == "undecided") and level == diagnostics.OK:
+            level = diagnostics.WARN
+        vals = {"runs counted [count]": v["runs_counted"], "runs used [count]": v["runs_used"],
+                "alpha [-]": v["alpha"], "beta [-]": v["beta"],
+                "N-of-n_D runs needed [count]": v["n_of_nd_N"], **self.counts}
+        self.diag.set("verdict", level, v["text"], vals)
+
     def finish(self):
-        v = self.store.verdict()
+        v = self.store.verdict() if self.mode == "n_of_nd" else self.seq_verdict()
         self._status(v)
         self.diag.publish_final([self.pub])
-        summary = {"node": NODE_NAME, "verdict": v.as_dict(), "counts": dict(self.counts),
+        summary = {"node": NODE_NAME, "verdict": v.as_dict() if self.mode == "n_of_nd" else v,
+                   "verdict_mode": self.mode, "evidence": self.store.evidence(),
+                   "counts": dict(self.counts),
                    "published": {**self.published, system_topics.DIAG_TOPIC: self.diag.published},
                    "runs": self.store.runs(),
                    "db": str(self.store.path), "experiment": self.p["experiment"],

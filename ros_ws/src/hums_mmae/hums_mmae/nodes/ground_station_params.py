@@ -9,6 +9,21 @@ from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
 
 NODE_NAME = "hums_ground_station"
 
+# old parameter names -> new ones (issue 30.6): "calibration" is the MMAE node's healthy
+# baseline (calibration_path); the ground station's file designs its verdict
+RENAMED = {"calibration_file": "design_file", "calibration_fault": "design_fault"}
+
+
+def check_renamed(names) -> None:
+    """A ParameterError naming the new name for any old one in ``names``."""
+    from hums_runtime.parameters import ParameterError
+
+    old = [n for n in names if n in RENAMED]
+    if old:
+        raise ParameterError("; ".join(
+            f"parameter {n!r} of the ground station is now {RENAMED[n]!r} (the file designs "
+            "the verdict; 'calibration' is the MMAE node's healthy baseline)" for n in old))
+
 PARAMS = (
     Param("experiment", "default", "experiment name: runs are counted per experiment in the "
           "store; a new name starts a new count", lambda v: bool(v.strip()), "non-empty"),
@@ -16,17 +31,31 @@ PARAMS = (
           "(default ./bags)"),
     Param("new_store", False, "db_path may be an existing empty file: start a new store in it "
           "(else an empty or foreign file is an error naming it)"),
-    Param("calibration_file", "", "Monte-Carlo result JSON giving single-run p_fa / p_d for the "
-          "active sensor set and noise; empty = use the p_fa / p_d parameters"),
-    Param("calibration_fault", "", "damaged cell of the calibration whose p_d is used; empty = "
-          "the smallest p_d of all damaged cells"),
+    Param("verdict_mode", "sequential", "how runs become a verdict (docs/method.md 6): "
+          "sequential = Wald's test per fault on each run's evidence (E19, E20) with the learnt "
+          "distributions of a verdict design (design_file); identity = an N-of-n_D count per "
+          "fault of the runs naming it (the design's confusion matrix); n_of_nd = the paper's "
+          "count of detections (E12, E13)", choices=("sequential", "identity", "n_of_nd")),
+    Param("design_file", "", "the verdict's design: for sequential / identity a verdict design "
+          "(hums study sequential: design_<bank>.json); for n_of_nd a Monte-Carlo result JSON "
+          "(or a hums calibrate file with its Monte Carlo) giving single-run p_fa / p_d; empty = "
+          "the p_fa / p_d parameters (n_of_nd only)"),
+    Param("design_fault", "", "n_of_nd: damaged cell of the design file whose p_d is used; "
+          "empty = the smallest p_d of all damaged cells"),
+    Param("alpha", 0.01, "sequential / identity: design probability of a false verdict (a "
+          "healthy aircraft declared faulty; alpha / (J - 1) per fault)",
+          lambda v: 0 < v < 0.5, "0 < alpha < 0.5"),
+    Param("beta", 0.01, "sequential / identity: design probability of missing a fault",
+          lambda v: 0 < v < 0.5, "0 < beta < 0.5"),
+    Param("max_runs", 100, "sequential: runs after which an undecided test stops (undecided)",
+          lambda v: v >= 1, ">= 1"),
     Param("revs_per_run", DEFAULT_RUN_REVS, "revolutions of the single runs whose final decisions "
           "are counted (the MMAE node's revs_per_run); a final decision of another revolution, or "
-          "a calibration file of runs of another length, is refused",
+          "a design file of runs of another length, is refused",
           lambda v: 1 <= v <= MAX_RUN_REVS, f"1..{MAX_RUN_REVS}"),
-    Param("p_fa", 0.05, "single-run false-alarm probability (when no calibration file)",
+    Param("p_fa", 0.05, "n_of_nd: single-run false-alarm probability (when no design file)",
           lambda v: 0 <= v <= 1, "0..1"),
-    Param("p_d", 0.9, "single-run detection probability (when no calibration file)",
+    Param("p_d", 0.9, "n_of_nd: single-run detection probability (when no design file)",
           lambda v: 0 <= v <= 1, "0..1"),
     Param("target_p_fa", 0.05, "required experiment false-alarm probability P_FA (E12)",
           lambda v: 0 < v < 1, "0 < P_FA < 1"),

@@ -64,7 +64,20 @@ CREATE TABLE IF NOT EXISTS runs (
     received_ns INTEGER NOT NULL,
     PRIMARY KEY (experiment, stamp_ns, run)
 );
+CREATE TABLE IF NOT EXISTS evidence (
+    experiment TEXT NOT NULL REFERENCES experiments(name),
+    stamp_ns INTEGER NOT NULL,
+    run INTEGER NOT NULL,
+    identified_index INTEGER NOT NULL,
+    identified_name TEXT NOT NULL,
+    log_likelihood_ratios TEXT NOT NULL,
+    received_ns INTEGER NOT NULL,
+    PRIMARY KEY (experiment, stamp_ns, run)
+);
 """
+# the per-run evidence of the sequential and identity verdicts (E19; issue 30): a table added to
+# schema 2 (created in an older store of schema 2 when opened; older code ignores it)
+EVIDENCE_TABLE = SCHEMA[SCHEMA.index("CREATE TABLE IF NOT EXISTS evidence"):]
 
 
 class StoreError(RuntimeError):
@@ -338,6 +351,8 @@ class GroundStationStore:
         elif "store_meta" not in tables:
             self.db.executescript(SCHEMA)
             self._write_meta()
+        if "evidence" not in tables:
+            self.db.executescript(EVIDENCE_TABLE)
         meta = dict(self.db.execute("SELECT key, value FROM store_meta"))
         version = int(meta.get("schema_version", 0))
         if version != SCHEMA_VERSION:
@@ -362,6 +377,25 @@ class GroundStationStore:
              time.time_ns()))
         new = cur.rowcount == 1
         return new, new and counted
+
+    def add_evidence(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
+                     log_likelihood_ratios) -> bool:
+        """One run's evidence (E19); -> new. A run already stored is ignored (no double
+        counting, as add_run)."""
+        cur = self.db.execute(
+            "INSERT OR IGNORE INTO evidence VALUES (?,?,?,?,?,?,?)",
+            (self.experiment, int(stamp_ns), int(run), int(identified_index),
+             str(identified_name), json.dumps([float(x) for x in log_likelihood_ratios]),
+             time.time_ns()))
+        return cur.rowcount == 1
+
+    def evidence(self) -> list:
+        """The experiment's runs of evidence in flight order: (stamp_ns, run, identified_index,
+        identified_name, log-likelihood ratios)."""
+        rows = self.db.execute("SELECT stamp_ns, run, identified_index, identified_name, "
+                               "log_likelihood_ratios FROM evidence WHERE experiment = ? ORDER BY "
+                               "stamp_ns, run", (self.experiment,)).fetchall()
+        return [(r[0], r[1], r[2], r[3], json.loads(r[4])) for r in rows]
 
     def verdict(self) -> Verdict:
         runs, det = self.db.execute(

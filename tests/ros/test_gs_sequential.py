@@ -1,0 +1,131 @@
+"""The ground station's verdict modes (issue 30, docs/method.md 6.1-6.3) over real rclpy topics.
+
+verdict_mode sequential (the default) reads /hums/mmae/run_evidence with a verdict design
+(core/sequential.py VerdictDesign, here learnt from seeded synthetic evidence): the verdict names
+the fault after the runs Wald's test needs, with alpha, beta and what N-of-n_D would have needed;
+a restart mid-flight (SIGKILL) resumes from the store's evidence table without loss or double
+counting; identity names the fault by counts; the old parameter name calibration_file is an
+error naming design_file; sequential without a design is an error naming design_file."""
+
+import json
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hums_mmae.core.sequential import VerdictDesign
+from hums_runtime import discovery, system_topics
+from hums_sensors import messages as sm
+
+pytestmark = pytest.mark.ros
+NAMES = ["baseline", "pitch_link", "lag_damper", "pitch_bearing", "moisture"]
+
+
+def _design(path):
+    """Evidence of five unit-Gaussian classes: fault j shifts l_j by +3 (d' = 3)."""
+    rng = np.random.default_rng(11)
+    ev, ident = {}, {}
+    for j, name in enumerate(NAMES):
+        x = rng.normal(size=(200, 4))
+        if j:
+            x[:, j - 1] += 3.0
+        ev[name] = np.column_stack([np.zeros(200), x])
+        ident[name] = np.where(ev[name][:, 1:].max(axis=1) > 1.5,
+                               1 + ev[name][:, 1:].argmax(axis=1), 0)
+    VerdictDesign.learn(NAMES, ev, ident, 5, "synthetic d'=3").save(path)
+    return str(path)
+
+
+def _collect(ros, typ, topic, qos):
+    got = []
+    ros.node.create_subscription(typ, topic, got.append, qos)
+    return got
+
+
+def _evidence(run, fault_index):
+    from hums_interfaces.msg import RunEvidence
+    lr = [0.0, 0.0, 0.0, 0.0, 0.0]
+    if fault_index:
+        lr[fault_index] = 3.0
+    m = RunEvidence(run=run, hypothesis_names=NAMES, log_likelihood_sums=[-1e3 + x for x in lr],
+                    log_likelihood_ratios=lr, samples_used=640, samples_rejected=0,
+                    identified_index=fault_index, identified_name=NAMES[fault_index],
+                    detected=bool(fault_index))
+    sm.ns_to_time(10**9 * (run + 1), m.header.stamp)
+    m.header.frame_id = "rotor_shaft"
+    return m
+
+
+def test_sequential_verdict_names_the_fault_and_survives_a_restart(ros, spawn, tmp_path):
+    from hums_interfaces.msg import GroundStationVerdict, RunEvidence
+
+    design = _design(tmp_path / "design.json")
+    verdicts = _collect(ros, GroundStationVerdict, system_topics.VERDICT_TOPIC,
+                        system_topics.qos("verdict"))
+    pub = ros.node.create_publisher(RunEvidence, system_topics.EVIDENCE_TOPIC,
+                                    system_topics.qos("latched"))
+    params = {"db_path": str(tmp_path / "gs.sqlite"), "experiment": "t", "design_file": design,
+              "summary_path": str(tmp_path / "gs.json")}
+    gs1 = spawn("hums_mmae.nodes.ground_station_node", params, name="gs1").wait_ready(60)
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 1)], 20)
+    ros.spin_until(lambda: verdicts and verdicts[-1].verdict_mode == "sequential", 20, "verdict")
+    assert verdicts[-1].decision_name == "pending" and verdicts[-1].runs_counted == 0
+    pub.publish(_evidence(0, 2))
+    ros.spin_until(lambda: verdicts[-1].runs_counted == 1, 20, "1 run counted")
+    first = verdicts[-1]
+    gs1.stop(signal.SIGKILL)   # crash mid-flight
+    pub.publish(_evidence(1, 2))   # while the ground station is down
+    gs2 = spawn("hums_mmae.nodes.ground_station_node", params, name="gs2").wait_ready(60)
+    ros.spin_until(lambda: verdicts[-1].runs_counted >= 2, 20, "resumed")
+    k = 2
+    while not verdicts[-1].complete and k < 10:
+        pub.publish(_evidence(k, 2))
+        k += 1
+        ros.spin_until(lambda k=k: verdicts[-1].runs_counted == k, 20, f"{k} runs")
+    v = verdicts[-1]
+    assert v.complete and v.fault_name == "lag_damper" and v.decision_name == "damage"
+    assert v.decision == GroundStationVerdict.DECISION_DAMAGE
+    assert (v.alpha, v.beta) == (0.01, 0.01) and v.runs_used == v.runs_counted
+    assert v.n_of_nd_runs_required >= 1 and "N-of-n_D at the same rates" in v.verdict_text
+    assert v.verdict_text.startswith(f"LAG_DAMPER after {v.runs_used} runs (sequential test")
+    assert first.decision_name == "pending" or first.complete
+    assert gs2.stop() == 0
+    s = json.loads((tmp_path / "gs.json").read_text())
+    assert [r[1] for r in s["evidence"]] == list(range(v.runs_counted))   # each run once
+    assert s["counts"]["duplicates ignored [count]"] >= 1   # the history re-delivered
+    assert s["verdict"]["fault"] == "lag_damper"
+
+
+def test_identity_mode_and_a_healthy_sequence(ros, spawn, tmp_path):
+    from hums_interfaces.msg import GroundStationVerdict, RunEvidence
+
+    design = _design(tmp_path / "design.json")
+    verdicts = _collect(ros, GroundStationVerdict, system_topics.VERDICT_TOPIC,
+                        system_topics.qos("verdict"))
+    pub = ros.node.create_publisher(RunEvidence, system_topics.EVIDENCE_TOPIC,
+                                    system_topics.qos("latched"))
+    gs = spawn("hums_mmae.nodes.ground_station_node", {
+        "db_path": str(tmp_path / "gs.sqlite"), "design_file": design,
+        "verdict_mode": "identity"}).wait_ready(60)
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 1)], 20)
+    k = 0
+    while not (verdicts and verdicts[-1].complete) and k < 20:
+        pub.publish(_evidence(k, 4))
+        k += 1
+        ros.spin_until(lambda k=k: verdicts and verdicts[-1].runs_counted == k, 20, f"{k} runs")
+    assert verdicts[-1].fault_name == "moisture" and verdicts[-1].verdict_mode == "identity"
+    assert gs.stop() == 0
+
+
+def test_old_parameter_name_and_missing_design_are_clear_errors(ros_env, tmp_path):
+    gs = [sys.executable, "-m", "hums_mmae.nodes.ground_station_node", "--ros-args", "-p",
+          f"db_path:={tmp_path / 'x.sqlite'}"]
+    r = subprocess.run(gs + ["-p", "calibration_file:=x.json"], env=ros_env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "'calibration_file' of the ground station is now " \
+        "'design_file'" in r.stderr, r.stderr
+    r = subprocess.run(gs, env=ros_env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "needs a verdict design: parameter 'design_file'" in r.stderr, \
+        r.stderr

@@ -411,3 +411,36 @@ def test_a_bag_after_sensors_is_named(capsys):
     with pytest.raises(SystemExit) as e:
         cli.build_parser().parse_args(["calibrate", "--sensors", "hub", "bags/x", "--out", "c"])
     assert e.value.code == 2 and "give the bags before --sensors" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------- 28.12: messages
+def test_a_nan_baseline_says_so(tmp_path):
+    from hums_mmae.core.calibration import CalibrationSet
+    from hums_runtime import environment as env
+
+    demo = json.loads(Path(env.resolve_package_uri(DEMO_CAL)).read_text())
+    demo["regimes"][0]["baseline"][3][2] = float("nan")
+    bad = tmp_path / "nan_baseline.json"
+    bad.write_text(json.dumps(demo))
+    with pytest.raises(ValueError) as e:
+        CalibrationSet.load(bad)
+    msg = str(e.value)
+    assert "not finite" in msg and "phase 3" in msg and "expected" not in msg
+
+
+@pytest.mark.parametrize("argv,named", [
+    (["study", "cell", "--runs", "-2"], "argument --runs: must be >= 1, got -2"),
+    (["calibrate", "--simulate", "--runs", "0", "--out", "c.json"], "argument --runs"),
+    (["calibrate", "--simulate", "--runs", "5", "--out", "/proc/hums_test/c.json"],
+     "does not exist"),
+    (["calibrate", "--simulate", "--runs", "5", "--out", "/sys/hums_test.json"],
+     "cannot write in /sys"),
+    (["analyze", str(SAMPLE), "--out", "/sys/hums_test_out"], "cannot write there"),
+])
+def test_bad_input_and_unwritable_outputs_fail_before_the_work(tmp_path, domain_id, argv, named):
+    import time
+
+    t0 = time.monotonic()
+    r = _hums(argv, tmp_path, domain_id, timeout=120)
+    assert named in _one_line_exit_2(r)
+    assert time.monotonic() - t0 < 30          # before the work, not after it

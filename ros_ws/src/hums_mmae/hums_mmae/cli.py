@@ -204,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--sensors', action=options.SensorsAction, default='tip,hub,accel',
                    help='sensor sets, as tip hub accel or tip,hub,accel')
     _add_truth_options(p)
-    p.add_argument('--runs', type=int, default=4, help='truth runs (default 4)')
+    p.add_argument('--runs', type=options.number(int, 1), default=4, help='truth runs (default 4)')
     p.add_argument('--healthy-runs', type=int, default=30,
                    help="healthy runs K (with noise) of the ideal truth and of the truth examined "
                         "that give the disturbance covariance of the separability d' (default 30)")
@@ -255,7 +255,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='elastic: crack localisation on the hingeless blade (with --crack)')
     p.add_argument('--crack', default='none', help="elastic blade: true crack location x/R in (0, 1), "
                    "or 'none'")
-    p.add_argument('--runs', type=int, default=150, help='maximum runs (default 150)')
+    p.add_argument('--runs', type=options.number(int, 1), default=150,
+                   help='maximum runs (default 150)')
     p.add_argument('--batch', type=int, default=50, help='runs per batch (default 50)')
     p.add_argument('--tol', type=float, default=0.03, help='standard-error tolerance (default 0.03)')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise')
@@ -273,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
                          'on K = 1, 3, 10, 30 healthy runs, on another aircraft, at another damper '
                          'temperature, against the ideal truth; table, figure')
     p.add_argument('--out', default='out/study', help='output directory (case9.json, PNG)')
-    p.add_argument('--runs', type=int, default=CASE9_RUNS,
+    p.add_argument('--runs', type=options.number(int, 1), default=CASE9_RUNS,
                    help='runs per cell (default %(default)s)')
     p.add_argument('--sensors', action=options.SensorsAction, default=','.join(CASE9_SENSORS),
                    help='sensor sets, comma separated (default %(default)s)')
@@ -370,7 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--samples-per-rev', type=int, default=64, help='signature sampling')
     p.add_argument('--draws', type=int, default=20000, help='noise draws of the classifier')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise draws')
-    p.add_argument('--runs', type=int, default=50, help="the bank's Monte-Carlo map: runs per cell "
+    p.add_argument('--runs', type=options.number(int, 1), default=50,
+                   help="the bank's Monte-Carlo map: runs per cell "
                    '(cells cached; 0 = the information bound only; default %(default)s)')
     p.add_argument('--map-sensors', default='hub,tip', help='sensor sets of the Monte-Carlo map, '
                    'comma-separated, from hub, tip (default %(default)s)')
@@ -395,7 +397,8 @@ def build_parser() -> argparse.ArgumentParser:
                        'default %(default)s)')
         p.add_argument('--scheduler', default=None, help="Dask scheduler address; 'local' runs "
                        'without Dask; default: a local Dask cluster sized to the machine')
-        p.add_argument('--runs', type=int, default=150, help='maximum runs per cell')
+        p.add_argument('--runs', type=options.number(int, 1), default=150,
+                       help='maximum runs per cell')
         p.add_argument('--case8-runs', type=int, default=None,
                        help='runs of every realistic-truth cell (case 8 and the realistic column '
                             'of the case 3, 4, 5 tables; default: --runs)')
@@ -423,7 +426,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--simulate', action='store_true',
                    help='calibrate on simulated healthy runs instead of bags')
     _add_truth_options(p)
-    p.add_argument('--runs', type=int, default=30, help='with --simulate: healthy runs K')
+    p.add_argument('--runs', type=options.number(int, 1), default=30,
+                   help='with --simulate: healthy runs K')
     p.add_argument('--seed', type=int, default=0, help='with --simulate: seed of the runs')
     _add_bank_options(p, sensors_default='hub')
     p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
@@ -489,7 +493,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(command='cmd_experiment')
 
     p = sub.add_parser('bench', help='benchmarks (JSON): truth, bank vs filterpy, Monte-Carlo cell')
-    p.add_argument('--runs', type=int, default=150, help='runs of the core benchmarks')
+    p.add_argument('--runs', type=options.number(int, 1), default=150,
+                   help='runs of the core benchmarks')
     p.add_argument('--ros', action='store_true', help='benchmark the ROS pipeline instead')
     p.add_argument('--truth', action='store_true', help='instead: the rigid truth (ideal and '
                    'realistic), the Python loop over samples against the flight kernel')

@@ -387,7 +387,8 @@ def cmd_study_detectability(args):
 
 
 def cmd_calibrate(args):
-    from hums_mmae.tools.calibrate import calibrate_command, write_calibration
+    from hums_mmae.tools.calibrate import calibrate_command, check_out_file, write_calibration
+    check_out_file(args.out)  # before the work
     if args.harmonics == 'all':
         harmonics = None
     else:

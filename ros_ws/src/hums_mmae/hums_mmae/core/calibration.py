@@ -182,9 +182,14 @@ def _one_regime(bank: dict, entry: dict, source: str, version: int) -> Calibrati
     arrays = {k: np.asarray(entry[k] if k in entry else bank[k], dtype=float)
               for k in ('baseline', 'baseline_se', 'nominal_baseline')}
     for k, a in arrays.items():
-        if a.shape != (n, len(channels)) or not np.all(np.isfinite(a)):
+        if a.shape != (n, len(channels)):
             raise CalibrationMismatchError(
-                f'{source}: {k} has shape {a.shape}, expected ({n}, {len(channels)}) finite')
+                f'{source}: {k} has shape {a.shape}, expected ({n}, {len(channels)})')
+        if not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))
+            raise CalibrationMismatchError(
+                f'{source}: {k} has {len(bad)} values that are not finite (NaN or inf; the '
+                f'first at phase {bad[0][0]}, channel {channels[bad[0][1]]})')
     return Calibration(channels=channels, sensors=tuple(bank['sensors']),
                        sensor_sigma=np.asarray(bank['sensor_sigma'], dtype=float),
                        samples_per_rev=n, rotor_params_hash=str(bank['rotor_params_hash']),

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -713,6 +714,16 @@ def report_md(r: dict) -> str:
 def run(args) -> int:
     if Path(args.out).exists() and not Path(args.out).is_dir():
         print(f"hums analyze: --out {args.out} is an existing file, not a directory",
+              file=sys.stderr)
+        return 2
+    try:  # before the work (issue 28.12): the report could not be written after it
+        import tempfile
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".hums-write-probe-", dir=args.out)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        print(f"hums analyze: --out {args.out}: cannot write there ({e.strerror or e})",
               file=sys.stderr)
         return 2
     try:

@@ -190,14 +190,29 @@ def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int
                                                  'revs_per_run': int(revs_per_run)})
 
 
-def write_calibration(cal, out) -> Path:
-    """Write the calibration to `out` (atomically); a bad --out is a CalibrationError."""
+def check_out_file(out) -> Path:
+    """A --out the calibration can be written to, checked before the work (issue 28.12: a
+    read-only folder failed after the calibration was made); CalibrationError otherwise."""
+    import os
+    import tempfile
     out = Path(out)
     if out.is_dir():
         raise CalibrationError(f'--out {out} is a directory: give the calibration file name')
     if not out.parent.is_dir():
         raise CalibrationError(f'--out {out}: directory {out.parent} does not exist')
-    return cal.save(out)
+    try:  # a real probe: permissions, a read-only file system, a full disk
+        fd, probe = tempfile.mkstemp(prefix='.hums-write-probe-', dir=out.parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise CalibrationError(f'--out {out}: cannot write in {out.parent} '
+                               f'({e.strerror or e})') from None
+    return out
+
+
+def write_calibration(cal, out) -> Path:
+    """Write the calibration to `out` (atomically); a bad --out is a CalibrationError."""
+    return cal.save(check_out_file(out))
 
 
 def calibrate_by_flight_state(setup, *, truth: str, aircraft: int, runs: int, seed: int,

@@ -82,6 +82,36 @@ def calibration_files(path: str) -> tuple[str, str]:
     return path, path if ground_station_store.has_monte_carlo(path) else ""
 
 
+VERDICT_MAX_RUNS = 20   # runs a sequential / identity flight flies at most (without --runs)
+
+
+def verdict_settings(o) -> tuple[str, str]:
+    """(verdict mode, verdict design file) of the flight (issue 30, docs/method.md 6.1-6.3):
+    --verdict-mode auto is sequential when there is a verdict design (--verdict-design, the
+    demo's shipped one), else the paper's n_of_nd; sequential / identity need the design."""
+    mode = getattr(o, "verdict_mode", "auto")
+    path = getattr(o, "verdict_design", "") or ""
+    if path:
+        try:
+            path = str(environment.resolve_package_uri(path))
+        except FileNotFoundError as e:
+            raise LaunchError(f"--verdict-design: {e}") from None
+    if mode == "auto":
+        mode = "sequential" if path else "n_of_nd"
+    if mode != "n_of_nd" and not path:
+        raise LaunchError(f"--verdict-mode {mode} needs --verdict-design FILE (hums study "
+                          "sequential writes design_<bank>.json)")
+    return mode, path
+
+
+def verdict_params(o, gs_calibration: str, n_runs: int) -> dict:
+    mode, path = verdict_settings(o)
+    if mode == "n_of_nd":
+        return {"verdict_mode": mode, "design_file": gs_calibration}
+    return {"verdict_mode": mode, "design_file": path, "max_runs": int(n_runs),
+            "alpha": float(getattr(o, "alpha", 0.01)), "beta": float(getattr(o, "beta", 0.01))}
+
+
 def system(o, flight: Path, n_runs: int) -> dict:
     """The four nodes of the system with their parameters (edit here for your own set-up)."""
     bank_calibration, gs_calibration = calibration_files(o.calibration)
@@ -99,8 +129,9 @@ def system(o, flight: Path, n_runs: int) -> dict:
     nodes["ground_station"] = NodeSpec("ground_station", "hums_mmae.nodes.ground_station_node", {
         "experiment": o.experiment, "db_path": o.db or str(flight / "ground_station.sqlite"),
         "new_store": bool(getattr(o, "new_store", False)),
-        "calibration_file": gs_calibration,
-        "calibration_fault": o.design_fault, "p_fa": o.p_fa, "p_d": o.p_d,
+        # issue 30: the verdict mode and its design (verdict_settings)
+        **verdict_params(o, gs_calibration, n_runs),
+        "design_fault": o.design_fault, "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
         "min_subscribers": 1 if rec_on else 0,
         "summary_path": str(summaries / "ground_station.json")},
@@ -186,8 +217,15 @@ class Watcher:
                         "design_P_FA": m.design_p_fa, "design_P_D": m.design_p_d,
                         "single_run_p_fa": m.single_run_p_fa, "single_run_p_d": m.single_run_p_d,
                         "calibration": m.calibration_source,
-                        "last_identified": m.last_identified_name}
-        if not self.quiet and m.runs_counted:
+                        "last_identified": m.last_identified_name,
+                        "verdict_mode": m.verdict_mode, "fault": m.fault_name,
+                        "runs_used": m.runs_used, "alpha": m.alpha, "beta": m.beta,
+                        "n_of_nd_N": m.n_of_nd_runs_required,
+                        "n_of_nd_n_D": m.n_of_nd_threshold, "text": m.verdict_text}
+        if not self.quiet and m.runs_counted and m.verdict_mode not in ("", "n_of_nd"):
+            print(f"ground station: {m.verdict_text}"
+                  f"{' (complete)' if m.complete else ''}", file=self.out, flush=True)
+        elif not self.quiet and m.runs_counted:
             print(f"ground station: {m.detections}/{m.runs_counted} runs detected damage "
                   f"(N={m.n_runs_required}, n_D={m.n_detect_threshold}) -> "
                   f"{m.decision_name.upper()}{' (complete)' if m.complete else ''}",
@@ -312,7 +350,8 @@ def fly(o, log=print) -> dict:
     # the nodes start, it held up the truth: 1 s on the 2 cores the four start-ups share)
     n_design = nd = None
     if not o.runs:
-        n_design, nd = _design(o)
+        n_design, nd = _design(o) if verdict_settings(o)[0] == "n_of_nd" else \
+            (VERDICT_MAX_RUNS, 0)   # sequential / identity: until the verdict, at most this
     n_runs = o.runs or n_design
     cpu_latency = None
     if getattr(o, "cpu_latency_us", None) is not None:
@@ -406,7 +445,7 @@ def fly(o, log=print) -> dict:
         for name, p in launcher.procs.items():
             if p.code not in (0,):
                 raise NodeDied(name, p.code, p.tail())
-        if n_design is None:  # --runs: the ground station's design, for the report
+        if n_design is None and verdict_settings(o)[0] == "n_of_nd":  # --runs: for the report
             n_design, nd = _design(o)
             result["design"] = {"N": n_design, "n_D": nd}
         undecided = undecided_runs(flight, watcher.decisions, watcher.verdict)
@@ -566,7 +605,11 @@ def print_result(r: dict, out=sys.stdout) -> None:
     if r["exit_code"]:
         print(f"FLIGHT {'DEGRADED' if r.get('status') == 'degraded' else 'FAILED'}: "
               f"{r.get('error')}", file=out)
-    if v:
+    if v and v.get("verdict_mode") not in (None, "", "n_of_nd"):
+        print(f"VERDICT: {v['text']}", file=out)
+        print(f"verdict: {v['verdict_mode']} test on each run's evidence (E19, E20), alpha="
+              f"{v['alpha']:g}, beta={v['beta']:g}, design {v.get('calibration')}", file=out)
+    elif v:
         print(f"VERDICT: {v['decision'].upper()} - {v['detections']} of {v['runs_counted']} runs "
               f"detected damage (N={v['N']}, n_D={v['n_D']}; design P_FA={v['design_P_FA']:.3g}, "
               f"P_D={v['design_P_D']:.3g})"

@@ -97,8 +97,8 @@ def test_the_mmae_node_keeps_its_phase_from_the_tacho(realistic_flight):
 def test_the_demo_flies_the_realistic_aircraft_with_its_shipped_calibration(tmp_path, warm_models,
                                                                            domain_id):
     """`make demo` is `hums fly --demo` (here at 4x): the realistic aircraft, its calibration
-    from the ament index, the ground station sized from that calibration's Monte Carlo, and a
-    complete verdict with nothing lost."""
+    from the ament index, the ground station's sequential verdict from the shipped verdict
+    design (issue 30), and a complete, named verdict with nothing lost."""
     from hums_mmae.tools.options import DEMO
 
     r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "fly", "--demo", "--rtf", "4",
@@ -115,7 +115,12 @@ def test_the_demo_flies_the_realistic_aircraft_with_its_shipped_calibration(tmp_
                                                                   DEMO["gust_model"])
     v = res["verdict"]
     assert v["complete"] and v["decision"] == "damage" and v["last_identified"] == DEMO["fault"]
-    assert shipped in v["calibration"] and "Monte Carlo of the calibrated bank" in v["calibration"]
+    # issue 30: the sequential verdict names the fault within 3 runs at alpha = beta = 0.01,
+    # with what the N-of-n_D test would have needed
+    assert v["verdict_mode"] == "sequential" and v["fault"] == DEMO["fault"]
+    assert 1 <= v["runs_used"] <= 3 and (v["alpha"], v["beta"]) == (0.01, 0.01)
+    assert v["n_of_nd_N"] > v["runs_used"] and "N-of-n_D at the same rates" in v["text"]
+    assert v["calibration"] == environment.resolve_package_uri(DEMO["verdict_design"])
     assert res["lost_messages"] == {}
     cfg = json.loads(bagio.load_messages(res["bag"], [system_topics.TRUTH_CONFIG_TOPIC])[
         system_topics.TRUTH_CONFIG_TOPIC][0][1].data)

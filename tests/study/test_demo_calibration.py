@@ -86,3 +86,22 @@ def test_the_readme_command_regenerates_the_shipped_calibration(tmp_path):
     cells = lambda d: {k: (v.get("p_fa"), v.get("p_d"), v.get("p_i"))  # noqa: E731
                        for k, v in d.monte_carlo["cells"].items()}
     assert cells(new) == cells(old), hint
+
+
+def test_the_shipped_verdict_design_is_the_demo_banks():
+    """The demo's sequential verdict (issue 30) reads calibrations/demo_aircraft1_hub.verdict.json:
+    learnt by `hums study sequential --banks demo` (the README's command) on the demo's bank, one
+    Gaussian class per hypothesis (E20), for the ground station's 5-revolution runs, and it names
+    a moisture run of its own classes' means at once."""
+    from hums_mmae.core.sequential import SequentialTest, VerdictDesign
+
+    d = VerdictDesign.load(environment.resolve_package_uri(DEMO["verdict_design"]))
+    setup = BankSetup(sensor_set(",".join(DEMO["sensors"]), None), level=3)
+    assert d.names == list(setup.names) and d.revs_per_run == 5
+    assert set(d.classes) == set(setup.names) and "aircraft 1" in d.source
+    assert all(c.n_runs >= 100 for c in d.classes.values())
+    mean = np.concatenate([[0.0], d.classes[DEMO["fault"]].mean])
+    assert SequentialTest(d, 0.01, 0.01).update(mean).outcome == DEMO["fault"]
+    cmd = next(x.strip() for x in README.read_text().splitlines()
+               if x.strip().startswith(".venv/bin/hums study sequential"))
+    assert "--banks demo" in cmd

@@ -292,16 +292,17 @@ class GroundStationNode(Node):
                 sequential.CONTINUE: "pending"}.get(s.outcome, "damage")
         nd = self.n_of_nd_needs
         rates = f"alpha={p['alpha']:g}, beta={p['beta']:g}"
+        runs = f"{s.runs} run{'' if s.runs == 1 else 's'}"
         would = (f"N-of-n_D at the same rates would need N={nd[0]} runs (n_D={nd[1]})"
                  if nd else "N-of-n_D cannot reach these rates (single-run p_D <= p_FA)")
         if fault:
-            text = f"{fault.upper()} after {s.runs} runs ({self.mode} test, {rates}); {would}"
+            text = f"{fault.upper()} after {runs} ({self.mode} test, {rates}); {would}"
         elif s.outcome == sequential.HEALTHY:
-            text = f"HEALTHY after {s.runs} runs ({self.mode} test, {rates}); {would}"
+            text = f"HEALTHY after {runs} ({self.mode} test, {rates}); {would}"
         elif s.outcome == sequential.UNDECIDED:
-            text = f"UNDECIDED after {s.runs} runs ({self.mode} test, {rates}): no fault named"
+            text = f"UNDECIDED after {runs} ({self.mode} test, {rates}): no fault named"
         else:
-            text = f"pending after {s.runs} runs ({self.mode} test, {rates})"
+            text = f"pending after {runs} ({self.mode} test, {rates})"
         return {"mode": self.mode, "decision": decision, "decision_name": name,
                 "complete": s.complete, "fault": fault, "runs_used": s.runs,
                 "runs_counted": len(rows), "detections": named, "alpha": p["alpha"],

@@ -101,6 +101,7 @@ FLY_DEFAULTS = {
     "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
     "truth": "ideal", "aircraft": 0, "design_fault": "", "known_inputs": "none",
     "gust_model": "none", "accept_calibration_mismatch": False,
+    "verdict_mode": "auto", "verdict_design": "", "alpha": 0.01, "beta": 0.01,
 }
 # The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
 # (docs/rotor.md, truth fidelity: not the filters' model) flown by the disturbance-aware bank
@@ -113,7 +114,10 @@ FLY_DEFAULTS = {
 # regenerates it; tests/study/test_demo_calibration.py keeps it in step with the code).
 DEMO = {"sensors": ["hub"], "fault": "moisture", "truth": "realistic", "aircraft": 1,
         "calibration": "package://hums_mmae/calibrations/demo_aircraft1_hub.json",
-        "design_fault": "moisture", "known_inputs": "rotor_speed", "gust_model": "dryden"}
+        "design_fault": "moisture", "known_inputs": "rotor_speed", "gust_model": "dryden",
+        # issue 30: the sequential verdict on the runs' evidence, its design learnt by
+        # hums study sequential on the same aircraft and bank (calibrations/README.md)
+        "verdict_design": "package://hums_mmae/calibrations/demo_aircraft1_hub.verdict.json"}
 
 
 def with_demo(o):
@@ -213,6 +217,19 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="fly a --calibration made for another aircraft, truth or hypothesis set "
                         "(its provenance, its Monte-Carlo cells) with a printed warning and "
                         "flight.json calibration_mismatch; without it such a flight is refused")
+    p.add_argument("--verdict-mode", default=d["verdict_mode"],
+                   choices=("auto", "sequential", "identity", "n_of_nd"),
+                   help="the ground station's verdict (docs/method.md 6): sequential = Wald's test "
+                        "per fault on each run's evidence, identity = N-of-n_D per fault, n_of_nd "
+                        "= the paper's count of detections; auto (default): sequential with a "
+                        "--verdict-design, else n_of_nd")
+    p.add_argument("--verdict-design", default=d["verdict_design"],
+                   help="verdict design of the sequential / identity modes (hums study "
+                        "sequential: design_<bank>.json; package:// URIs allowed)")
+    p.add_argument("--alpha", type=float, default=d["alpha"],
+                   help="sequential / identity: design false-verdict rate (default %(default)s)")
+    p.add_argument("--beta", type=float, default=d["beta"],
+                   help="sequential / identity: design missed-fault rate (default %(default)s)")
     p.add_argument("--experiment", default=d["experiment"], help="ground-station experiment name")
     p.add_argument("--db", default="", help="ground-station SQLite store (default: in the flight "
                                             "directory, i.e. a fresh count per flight)")

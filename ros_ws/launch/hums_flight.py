@@ -478,6 +478,11 @@ def fly(o, log=print) -> dict:
             cpu_latency.release()
         result["nodes"] = launcher.report()
         result["elapsed_s"] = time.monotonic() - t0
+    v = result.get("verdict") or {}
+    if result["design"].get("N") is None and v.get("N"):
+        # interrupted before the report's design: the N and n_D the ground station flew with
+        # (issue 28.13: null in flight.json after SIGINT, though the console printed them)
+        result["design"] = {"N": v["N"], "n_D": v.get("n_D")}
     result["topics"] = topic_counts(flight, "recorder" in nodes)
     result["lost_messages"], result["recorded_not_published"] = lost_messages(result["topics"])
     result["degraded_samples"] = degraded = degraded_samples(flight)

@@ -444,3 +444,49 @@ def test_bad_input_and_unwritable_outputs_fail_before_the_work(tmp_path, domain_
     r = _hums(argv, tmp_path, domain_id, timeout=120)
     assert named in _one_line_exit_2(r)
     assert time.monotonic() - t0 < 30          # before the work, not after it
+
+
+# ------------------------------------------------------------- 28.13: rough edges
+def test_monitor_wraps_diagnostics_at_words():
+    from hums_mmae.tools import monitor
+    from hums_runtime import diagnostics
+
+    st = monitor.MonitorState()
+    now = 1000.0
+    st.t_start = now - 5
+    msg = ("receiving sensor data but no sample processed for 12.5 s (rejected: "
+           "incomplete_sample 19507, out_of_order 5000, tacho_extrapolated 12288)")
+    st.diagnostics = {"hums_mmae: filter bank": (diagnostics.ERROR, msg, {})}
+    st.diag_seen = {"hums_mmae: filter bank": now}
+    text = monitor.render(st, now, color=False, width=60)
+    diag = text.split("diagnostics\n", 1)[1].splitlines()
+    assert len(diag) > 1 and all(len(x) <= 60 for x in diag)
+    words = " ".join(x.strip() for x in diag).split()
+    assert words[1:] == f"hums_mmae: filter bank: {msg}".split()   # every word whole
+
+
+def test_flight_json_after_sigint_records_the_design(tmp_path, domain_id):
+    """Issue 28.13: a flight interrupted by SIGINT wrote N and n_D as null in flight.json,
+    though the ground station flew (and the console printed) them."""
+    import signal
+    import time
+
+    out = tmp_path / "flight"
+    p = subprocess.Popen([str(HUMS), "fly", "--runs", "30", "--no-recorder", "--out", str(out),
+                          "--domain-id", str(domain_id)], cwd=tmp_path,
+                         env=environment.localhost_env(domain_id), stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)
+    try:
+        t0 = time.monotonic()
+        for line in p.stdout:
+            if line.startswith("ground station:") or time.monotonic() - t0 > 240:
+                break
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130
+    res = json.loads((out / "flight.json").read_text())
+    assert res["status"] == "interrupted"
+    assert res["design"]["N"] == 3 and res["design"]["n_D"] == 2

@@ -176,8 +176,15 @@ def render(state: MonitorState, now: float, color: bool = True, width: int = 100
         lines.append(f"  {t:40s} {hz:9.1f}   total {s['totals'][t]}")
     lines.append("")
     lines.append("diagnostics")
+    import textwrap
+
     for name, (lv, msg) in state.statuses(now).items():
-        lines.append(f"  {c(lv)}{LEVEL_TEXT.get(lv, lv):5s}{r} {name}: {msg}"[:width + 12])
+        # wrapped at words, continued under the text (issue 28.13: lines were cut mid-word)
+        indent = " " * 8
+        body = textwrap.wrap(f"{name}: {msg}", width=max(20, width - len(indent)),
+                             break_long_words=False, break_on_hyphens=False) or [""]
+        lines.append(f"  {c(lv)}{LEVEL_TEXT.get(lv, lv):5s}{r} {body[0]}")
+        lines.extend(indent + b for b in body[1:])
     return "\n".join(lines)
 
 

@@ -322,8 +322,12 @@ def build_parser() -> argparse.ArgumentParser:
                          'ASN of the sequential, identity and n_of_nd modes from run sequences '
                          'resampled from the other half')
     p.add_argument('--banks', default='ideal,demo', help="banks: 'ideal' (ideal truth, hub, "
-                   "the paper's filters) and 'demo' (realistic aircraft 1, the demo's "
-                   'calibrated disturbance-aware bank); default %(default)s')
+                   "the paper's filters), 'demo' (realistic aircraft 1, the demo's "
+                   "calibrated disturbance-aware bank), 'blind' (realistic aircraft 1, the "
+                   'paper\'s filters calibrated by --blind-calibration); default %(default)s')
+    p.add_argument('--blind-calibration', default='', help="bank 'blind': its calibration "
+                   '(hums calibrate --simulate --truth realistic --aircraft 1 --runs 30 '
+                   '--sensors hub --hypotheses level)')
     p.add_argument('--runs', type=options.number(int, 4), default=200,
                    help='single runs per truth class (default %(default)s)')
     p.add_argument('--sequences', type=options.number(int, 1), default=1000,

@@ -285,15 +285,16 @@ def cmd_study_sequential(args):
     from hums_runtime import jsonio
 
     banks = tuple(v.strip() for v in args.banks.split(',') if v.strip())
-    bad = [b for b in banks if b not in ('ideal', 'demo')]
+    bad = [b for b in banks if b not in ('ideal', 'demo', 'blind')]
     if bad or not banks:
-        raise ValueError(f"--banks {args.banks!r}: 'ideal' and / or 'demo'")
+        raise ValueError(f"--banks {args.banks!r}: 'ideal', 'demo' and / or 'blind'")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     result = run_study(banks, runs=args.runs, sequences=args.sequences, alpha=args.alpha,
                        beta=args.beta, seed=args.seed,
                        design_out={b: out / f'design_{b}.json' for b in banks},
-                       log=(lambda *a: None) if args.json else print)
+                       log=(lambda *a: None) if args.json else print,
+                       blind_calibration=args.blind_calibration or None)
     jsonio.write_json_atomic(out / 'sequential.json', result)
     (out / 'sequential.md').write_text('\n'.join(summary_lines(result)) + '\n')
     _print(result, args.json, '\n'.join(summary_lines(result)))

@@ -97,8 +97,11 @@ def verdict_study(cells: dict, *, alpha: float, beta: float, sequences: int, see
             'd_prime_own_statistic': sep, 'modes': modes}
 
 
-def study_setups(which: str):
-    """(setup, truth, aircraft, label) of the study's banks."""
+def study_setups(which: str, blind_calibration: str | None = None):
+    """(setup, truth, aircraft, label) of the study's banks: 'ideal', 'demo', and 'blind' (the
+    paper's filters, blind to the rotor speed and the gust, calibrated on healthy runs of the
+    demo's aircraft: ``blind_calibration``, a `hums calibrate --simulate --truth realistic
+    --aircraft 1 --runs 30 --sensors hub --hypotheses level` file)."""
     from hums_mmae.core.bank_setup import BankSetup
     from hums_mmae.study.rigid import sensor_set
     from hums_runtime import environment
@@ -112,15 +115,22 @@ def study_setups(which: str):
                           known_inputs='rotor_speed', gust_model='dryden'), 'realistic', 1,
                 'realistic aircraft 1, hub loads, the demo\'s disturbance-aware bank calibrated '
                 'by the shipped demo_aircraft1_hub.json')
+    if which == 'blind':
+        if not blind_calibration:
+            raise ValueError("bank 'blind' needs its calibration (--blind-calibration FILE)")
+        return (BankSetup(sensor_set(['hub'], None), level=3, calibration_path=blind_calibration),
+                'realistic', 1, 'realistic aircraft 1, hub loads, the blind bank (no known '
+                f'inputs, no gust states) calibrated by {blind_calibration}')
     raise ValueError(which)
 
 
 def run_study(which=('ideal', 'demo'), *, runs: int = 200, sequences: int = 1000,
               alpha: float = 0.01, beta: float = 0.01, seed: int = 3000, revs: int = 5,
-              design_out: dict | None = None, log=print) -> dict:
+              design_out: dict | None = None, log=print,
+              blind_calibration: str | None = None) -> dict:
     out = {}
     for w in which:
-        setup, truth, aircraft, label = study_setups(w)
+        setup, truth, aircraft, label = study_setups(w, blind_calibration)
         bank = setup.bank()
         cells = {}
         for name in setup.names:

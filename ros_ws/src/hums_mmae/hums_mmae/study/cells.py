@@ -185,7 +185,7 @@ class CellSpec:
                           measurement_noise_scale=self.measurement_noise_scale,
                           params_path=self.params_path)
         if self.bank == 'disturbance_aware':
-            from hums_mmae.study.disturbance import disturbance_aware_setup
+            from hums_mmae.study.bank_variants import disturbance_aware_setup
             setup = disturbance_aware_setup(setup)
         return setup
 
@@ -194,7 +194,7 @@ class CellSpec:
         """The rotor parameter file of this cell: the packaged one, or its edited copy."""
         if not self.rotor_overrides:
             return None
-        from hums_mmae.study.sensitivity import rotor_params_path
+        from hums_mmae.study.bank_variants import rotor_params_path
         return rotor_params_path(self.rotor_overrides)
 
 

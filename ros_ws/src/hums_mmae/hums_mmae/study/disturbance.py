@@ -45,6 +45,7 @@ from hums_mmae.study.case_names import (
     CASE10_RUNS,
     CASE10_SENSORS,
 )
+from hums_mmae.study.bank_variants import disturbance_aware_setup  # noqa: F401 - defined there
 from hums_mmae.study.cells import CellSpec
 from hums_truth.rigid.faults import CASE3_SEVERITY
 
@@ -70,20 +71,6 @@ def separability_bound(d_prime: dict) -> dict:
     out['p_fa'] = float(max(norm.cdf(-d / 2.0) for d in d_prime.values()))
     out.update({f'p_i {f}': float(norm.cdf(d / 2.0)) for f, d in d_prime.items()})
     return out
-
-
-def disturbance_aware_setup(setup, **options):
-    """The disturbance-aware bank built from a standard BankSetup (study case 10's column, the
-    CellSpec bank 'disturbance_aware'): the one place that says what that bank is.
-
-    The filters take the tacho-measured rotor speed and its rate as known inputs (E16,
-    docs/method.md 2.1) and are augmented with the gust's shaping states (E18, 2.2), whose
-    intensity and scale their calibration learns from the aircraft's healthy runs. `options`:
-    further BankSetup fields given as field=value. The cells' cache keys hold every BankSetup
-    field of the set-up returned here (cells.setup_key), so a change of this function that
-    changes the set-up makes new cells, never reuses the old ones."""
-    fields = {'known_inputs': 'rotor_speed', 'gust_model': 'dryden', **options}
-    return dataclasses.replace(setup, **fields)
 
 
 @dataclasses.dataclass(frozen=True)

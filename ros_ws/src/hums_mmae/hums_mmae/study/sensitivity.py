@@ -21,15 +21,10 @@ the model cache and the truth all key on the edited parameters.
 """
 from __future__ import annotations
 
-import hashlib
 import json
-from importlib import resources
 from pathlib import Path
 
-import yaml
-
-from hums_truth.cache import cache_dir
-from hums_truth.params import RotorParams
+from hums_mmae.study.bank_variants import rotor_params_path  # noqa: F401 - defined there
 
 SENSORS = ('hub', 'accel')
 CASE_OF_SENSORS = {'hub': 'case3', 'accel': 'case4'}
@@ -39,32 +34,6 @@ HOLD_LABELS = {'split': 'split hold: position/heading 0.1 Hz, attitude 0.5 Hz',
                'former': 'former hold: every loop 0.5 Hz'}
 PITCH_DAMPER_TRUTHS = ('none', 'pitch_bearing')
 HOLD_TRUTHS = ('none', 'lag_damper')
-
-
-def rotor_params_path(overrides) -> str:
-    """Path of data/articulated.yaml with `overrides` ((section, key, value), ...) applied,
-    validated by RotorParams.load (ParameterError names a bad key or value)."""
-    overrides = tuple(tuple(item) for item in overrides)
-    doc = yaml.safe_load(resources.files('hums_truth').joinpath('data/articulated.yaml').read_text())
-    for item in overrides:
-        if len(item) != 3:
-            raise ValueError(f'rotor override {item!r}: (section, key, value)')
-        section, key, value = item
-        if section not in doc or key not in doc[section]:
-            raise ValueError(f'rotor override {section}.{key}: no such parameter in articulated.yaml')
-        doc[section][key] = value
-    digest = hashlib.sha256(json.dumps(overrides, sort_keys=True).encode()).hexdigest()[:16]
-    folder = cache_dir() / 'params'
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f'articulated-{digest}.yaml'
-    if not path.exists():
-        text = ('# data/articulated.yaml with the edits ' + json.dumps(overrides)
-                + ' (hums_mmae.study.sensitivity)\n' + yaml.safe_dump(doc, sort_keys=False))
-        tmp = path.with_suffix('.tmp')
-        tmp.write_text(text)
-        RotorParams.load(tmp)
-        tmp.replace(path)
-    return str(path)
 
 
 def _specs(s, variants: dict, truths, table: str) -> dict:

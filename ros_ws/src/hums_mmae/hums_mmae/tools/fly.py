@@ -54,10 +54,14 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    """`python -m hums_mmae.tools.fly ...` is `hums fly ...` (one parser: hums_mmae.cli)."""
-    from hums_mmae import cli
+    """`python -m hums_mmae.tools.fly ...` is `hums fly ...`: the same options
+    (options.add_fly_arguments), without importing hums_mmae.cli (issue 28.14: cli -> commands ->
+    tools.fly -> cli was an import circle)."""
+    from hums_mmae.tools import options
 
-    return cli.main(["fly", *(sys.argv[1:] if argv is None else argv)])
+    p = options.HumsParser(prog="hums fly", description=__doc__.split("\n\n")[0])
+    options.add_fly_arguments(p)
+    return run(p.parse_args(sys.argv[1:] if argv is None else argv))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,57 @@
+"""The study's bank and rotor variants that a cell's set-up is built from: a leaf module (only
+the standard library, yaml and hums_truth), so that study/cells.py needs neither case 10's
+module nor the sensitivity tables' (issue 28.14: cells -> sensitivity -> runner -> cells and
+cells -> disturbance -> cells were import circles). disturbance.py and sensitivity.py re-export
+what they used to define here."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from importlib import resources
+
+import yaml
+
+from hums_truth.cache import cache_dir
+from hums_truth.params import RotorParams
+
+
+def disturbance_aware_setup(setup, **options):
+    """The disturbance-aware bank built from a standard BankSetup (study case 10's column, the
+    CellSpec bank 'disturbance_aware'): the one place that says what that bank is.
+
+    The filters take the tacho-measured rotor speed and its rate as known inputs (E16,
+    docs/method.md 2.1) and are augmented with the gust's shaping states (E18, 2.2), whose
+    intensity and scale their calibration learns from the aircraft's healthy runs. `options`:
+    further BankSetup fields given as field=value. The cells' cache keys hold every BankSetup
+    field of the set-up returned here (cells.setup_key), so a change of this function that
+    changes the set-up makes new cells, never reuses the old ones."""
+    fields = {'known_inputs': 'rotor_speed', 'gust_model': 'dryden', **options}
+    return dataclasses.replace(setup, **fields)
+
+
+def rotor_params_path(overrides) -> str:
+    """Path of data/articulated.yaml with `overrides` ((section, key, value), ...) applied,
+    validated by RotorParams.load (ParameterError names a bad key or value)."""
+    overrides = tuple(tuple(item) for item in overrides)
+    doc = yaml.safe_load(resources.files('hums_truth').joinpath('data/articulated.yaml').read_text())
+    for item in overrides:
+        if len(item) != 3:
+            raise ValueError(f'rotor override {item!r}: (section, key, value)')
+        section, key, value = item
+        if section not in doc or key not in doc[section]:
+            raise ValueError(f'rotor override {section}.{key}: no such parameter in articulated.yaml')
+        doc[section][key] = value
+    digest = hashlib.sha256(json.dumps(overrides, sort_keys=True).encode()).hexdigest()[:16]
+    folder = cache_dir() / 'params'
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f'articulated-{digest}.yaml'
+    if not path.exists():
+        text = ('# data/articulated.yaml with the edits ' + json.dumps(overrides)
+                + ' (hums_mmae.study.sensitivity)\n' + yaml.safe_dump(doc, sort_keys=False))
+        tmp = path.with_suffix('.tmp')
+        tmp.write_text(text)
+        RotorParams.load(tmp)
+        tmp.replace(path)
+    return str(path)

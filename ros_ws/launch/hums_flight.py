@@ -305,7 +305,8 @@ def check_flight_calibration(o, setup, log) -> list:
     try:
         if gs_cal:
             flight_checks.check_design(gs_cal, o.design_fault, o.target_p_fa, o.target_p_d)
-        found = flight_checks.mismatches(bank_cal, setup.names, o.truth, o.aircraft) \
+        found = flight_checks.mismatches(bank_cal, setup.names, o.truth, o.aircraft,
+                                         flight_checks.hypothesis_labels(setup)) \
             if bank_cal else []
     except (flight_checks.CheckError, ValueError) as e:
         raise LaunchError(str(e)) from None

@@ -490,3 +490,26 @@ def test_flight_json_after_sigint_records_the_design(tmp_path, domain_id):
     res = json.loads((out / "flight.json").read_text())
     assert res["status"] == "interrupted"
     assert res["design"]["N"] == 3 and res["design"]["n_D"] == 2
+
+
+def test_a_calibration_records_its_hypotheses_and_another_bank_is_named(tmp_path):
+    """A calibration made with the case-3 bank, flown by a level bank: its provenance names
+    the hypotheses it was made with (issue 28.7), and the flight's check names the difference."""
+    from hums_mmae import cli
+    from hums_mmae.core.bank_setup import BankSetup
+    from hums_mmae.core.calibration import CalibrationSet
+    from hums_mmae.tools import flight_checks as fc
+    from hums_truth.rigid.faults import CASE3_SEVERITY
+
+    out = tmp_path / "case3.json"
+    assert cli.main(["calibrate", "--simulate", "--sensors", "hub", "--hypotheses", "case3",
+                     "--runs", "6", "--min-runs", "5", "--no-noise-fit", "--out",
+                     str(out)]) == 0
+    (cal,) = CalibrationSet.load(out).calibrations
+    case3 = BankSetup(("hub",), level=None, severities=CASE3_SEVERITY)
+    assert cal.provenance["hypotheses"] == fc.hypothesis_labels(case3)
+    assert "lag_damper severity 0.68" in cal.provenance["hypotheses"]
+    assert fc.mismatches(str(out), case3.names, "ideal", 0, fc.hypothesis_labels(case3)) == []
+    level = BankSetup(("hub",), level=3)
+    (m,) = fc.mismatches(str(out), level.names, "ideal", 0, fc.hypothesis_labels(level))
+    assert "made for the hypotheses" in m and "lag_damper level 3" in m

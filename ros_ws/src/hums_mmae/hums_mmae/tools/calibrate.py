@@ -116,6 +116,8 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
     provenance['measurement_noise_scale_base'] = setup.measurement_noise_scale
     provenance['known_inputs'] = setup.known_inputs   # its noise scales are for such a bank
     provenance['gust_model'] = setup.gust_model        # and for its gust states (E18)
+    from hums_mmae.tools.flight_checks import hypothesis_labels
+    provenance['hypotheses'] = hypothesis_labels(setup)  # the bank it was made with (28.7)
     # the gust's intensity and scale are learnt unless the set-up gives them
     learn_gust = setup.gust_model != 'none' and setup.gust_sigma_w is None
     return calibrate(z, np.arange(z.shape[1]) % setup.samples_per_rev, nominal, model_for,

@@ -75,8 +75,16 @@ def check_design(path: str, fault: str, target_p_fa: float, target_p_d: float):
     return p_fa, p_d, source, d.n_required, d.n_threshold
 
 
-def mismatches(cal_path: str, names, truth: str, aircraft) -> list:
-    """What the calibration at ``cal_path`` was made for that this flight is not (lines)."""
+def hypothesis_labels(setup) -> list:
+    """The bank's hypotheses with their damage: 'pitch_link level 3' (a level bank) or
+    'pitch_link severity 0.05' (case 3's): what a calibration's provenance records."""
+    return ["baseline" if f is None else f"{f.name} level {f.level}" if f.level is not None
+            else f"{f.name} severity {f.severity:g}" for f in setup.hypotheses()]
+
+
+def mismatches(cal_path: str, names, truth: str, aircraft, labels=None) -> list:
+    """What the calibration at ``cal_path`` was made for that this flight is not (lines);
+    ``labels``: the bank's hypothesis_labels, checked against the provenance's."""
     from hums_mmae.core.calibration import CalibrationSet
 
     out = []
@@ -91,9 +99,9 @@ def mismatches(cal_path: str, names, truth: str, aircraft) -> list:
                     and int(made_on) != int(aircraft):
                 out.append(f"made for aircraft {made_on}, flown on aircraft {aircraft}")
         made_for = prov.get("hypotheses")
-        if made_for and tuple(made_for) != tuple(names):
+        if made_for and labels is not None and tuple(made_for) != tuple(labels):
             out.append(f"made for the hypotheses {', '.join(made_for)}, the bank has "
-                       f"{', '.join(names)}")
+                       f"{', '.join(labels)}")
         cells = (cal.monte_carlo or {}).get("cells") or {}
         for cell in cells.values() if isinstance(cells, dict) else ():
             cn = cell.get("names") if isinstance(cell, dict) else None

@@ -129,3 +129,39 @@ def test_old_parameter_name_and_missing_design_are_clear_errors(ros_env, tmp_pat
     r = subprocess.run(gs, env=ros_env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "needs a verdict design: parameter 'design_file'" in r.stderr, \
         r.stderr
+
+
+def test_two_aircraft_share_one_store(ros, spawn, tmp_path):
+    """Issue 30.3 (SQLite): two ground stations, tail numbers A1 and B2, writing one store file
+    at once (both receive every run here: each keys its runs by its aircraft), each with its own
+    count and verdict, nothing lost or doubled; `hums fleet` lists both."""
+    from hums_interfaces.msg import RunEvidence
+
+    design = _design(tmp_path / "design.json")
+    pub = ros.node.create_publisher(RunEvidence, system_topics.EVIDENCE_TOPIC,
+                                    system_topics.qos("latched"))
+    db = tmp_path / "fleet.sqlite"
+    # one after the other: a store file that a first process has created but not yet written
+    # is 0 bytes, which a second one refuses as a truncated store (check_store_file)
+    gs = [spawn("hums_mmae.nodes.ground_station_node", {
+        "db_path": str(db), "design_file": design, "aircraft": tail, "experiment": "e",
+        "summary_path": str(tmp_path / f"{tail}.json")}, name=tail).wait_ready(90)
+        for tail in ("A1", "B2")]
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 2)], 20)
+    for k in range(6):
+        pub.publish(_evidence(k, 4))
+    ros.spin_for(3.0)
+    for g in gs:
+        assert g.stop() == 0
+    for tail in ("A1", "B2"):
+        s = json.loads((tmp_path / f"{tail}.json").read_text())
+        assert s["aircraft"] == tail and s["verdict"]["fault"] == "moisture"
+        runs = [r[1] for r in s["evidence"]]
+        assert runs == sorted(set(runs)) and len(runs) >= s["verdict"]["runs_used"]
+    r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "fleet", str(db), "--json"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)
+    assert [(x["aircraft"], x["experiment"]) for x in rows] == [("A1", "e"), ("B2", "e")]
+    assert all(x["last_verdict"].startswith("MOISTURE after") for x in rows)
+    assert all(x["evidence_runs"] == 6 for x in rows)

@@ -6,6 +6,8 @@ hums_ground_station:
   ros__parameters:
     # experiment name: runs are counted per experiment in the store; a new name starts a new count [non-empty]
     experiment: "default"
+    # tail number of the aircraft whose runs these are: several aircraft share one store, each keyed apart (empty: the store's unnamed aircraft) [no '/']
+    aircraft: ""
     # SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR (default ./bags)
     db_path: ""
     # db_path may be an existing empty file: start a new store in it (else an empty or foreign file is an error naming it)

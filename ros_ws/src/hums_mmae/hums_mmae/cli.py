@@ -418,6 +418,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--json', action='store_true', help='print the result as JSON')
         p.set_defaults(command='cmd_study_cases')
 
+    p = sub.add_parser('fleet', help="every aircraft's verdicts in a ground-station store "
+                       '(issue 30: several aircraft share one store, parameter aircraft)')
+    p.add_argument('store', help='the ground-station SQLite store')
+    p.add_argument('--json', action='store_true', help='print the report as JSON')
+    p.set_defaults(command='cmd_fleet')
+
     p = sub.add_parser('calibrate', help="calibrated baseline from healthy flights: the "
                        "aircraft's periodic output per phase (TSA), Q/R scales that whiten the "
                        'healthy innovations, outlier runs; a versioned JSON (docs/calibration.md)',

@@ -278,6 +278,21 @@ def cmd_study_disturbance(args):
     return 0
 
 
+def cmd_fleet(args):
+    from hums_mmae.nodes import ground_station_store
+
+    try:
+        rows = ground_station_store.fleet_report(args.store)
+    except ground_station_store.StoreError as e:
+        raise ValueError(str(e)) from None
+    text = "\n".join(f"{r['aircraft'] or '(unnamed)'} / {r['experiment']}: "
+                     f"{r['last_verdict'] or 'no verdict yet'} ({r['evidence_runs']} runs of "
+                     f"evidence, {r['final_decisions']} final decisions; {r['design']})"
+                     for r in rows) or "no experiments"
+    _print(rows, args.json, text)
+    return 0
+
+
 def cmd_study_sequential(args):
     from pathlib import Path
 

@@ -137,7 +137,8 @@ class GroundStationNode(Node):
             design = store_design_for(p, self.vdesign, self.seq_proto)
         try:
             self.store = ground_station_store.GroundStationStore(
-                p["db_path"] or default_db(), p["experiment"], design, new_store=p["new_store"])
+                p["db_path"] or default_db(), p["experiment"], design, new_store=p["new_store"],
+                aircraft=p["aircraft"])
         except ground_station_store.StoreError as e:  # exit 2, one line naming the file
             raise parameters.ParameterError(f"parameter 'db_path': {e}") from None
         self.counts = {"final decisions [count]": 0, "counted [count]": 0,
@@ -333,6 +334,7 @@ class GroundStationNode(Node):
         m.n_of_nd_runs_required, m.n_of_nd_threshold = d.n_required, d.n_threshold
         m.verdict_text = (f"{v.decision_name.upper()}: {v.detections} of {v.runs_counted} runs "
                           f"detected damage (N={d.n_required}, n_D={d.n_threshold})")
+        self.store.set_last_verdict(m.verdict_text)
         self.pub.publish(m)
         self.published[system_topics.VERDICT_TOPIC] += 1
         self._status(v)
@@ -356,6 +358,7 @@ class GroundStationNode(Node):
         m.alpha, m.beta = float(v["alpha"]), float(v["beta"])
         m.n_of_nd_runs_required, m.n_of_nd_threshold = v["n_of_nd_N"], v["n_of_nd_n_D"]
         m.verdict_text = v["text"]
+        self.store.set_last_verdict(v["text"])
         self.pub.publish(m)
         self.published[system_topics.VERDICT_TOPIC] += 1
         self._status(v)
@@ -399,6 +402,7 @@ class GroundStationNode(Node):
                    "published": {**self.published, system_topics.DIAG_TOPIC: self.diag.published},
                    "runs": self.store.runs(),
                    "db": str(self.store.path), "experiment": self.p["experiment"],
+                   "aircraft": self.p["aircraft"],
                    "experiment_id": self.store.experiment_id, "store_id": self.store.store_id,
                    "store_schema_version": ground_station_store.SCHEMA_VERSION}
         if self.p["summary_path"]:

@@ -27,6 +27,9 @@ def check_renamed(names) -> None:
 PARAMS = (
     Param("experiment", "default", "experiment name: runs are counted per experiment in the "
           "store; a new name starts a new count", lambda v: bool(v.strip()), "non-empty"),
+    Param("aircraft", "", "tail number of the aircraft whose runs these are: several aircraft "
+          "share one store, each keyed apart (empty: the store's unnamed aircraft)",
+          lambda v: "/" not in v, "no '/'"),
     Param("db_path", "", "SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR "
           "(default ./bags)"),
     Param("new_store", False, "db_path may be an existing empty file: start a new store in it "

@@ -292,7 +292,16 @@ def check_store_file(path: Path, new_store: bool = False) -> str:
 
 
 class GroundStationStore:
-    def __init__(self, path, experiment: str, design: Design, new_store: bool = False):
+    def __init__(self, path, experiment: str, design: Design, new_store: bool = False,
+                 aircraft: str = ""):
+        """``aircraft``: the tail number whose runs these are (issue 30.3): several aircraft's
+        experiments live in one store, each under the key "TAIL/experiment" (the experiment
+        alone for ""), its tail in the experiments' ``aircraft`` column; every run and evidence
+        row is keyed by that experiment key, so two aircraft never share a count."""
+        self.aircraft = str(aircraft)
+        if "/" in self.aircraft:
+            raise StoreError(f"aircraft {self.aircraft!r}: a tail number without '/'")
+        experiment = f"{self.aircraft}/{experiment}" if self.aircraft else experiment
         self.path = Path(path)
         state = check_store_file(self.path, new_store)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -317,6 +326,8 @@ class GroundStationStore:
                              design.n_threshold, design.p_fa, design.p_d, design.design_p_fa,
                              design.design_p_d, design.target_p_fa, design.target_p_d,
                              design.source, int(design.stop_early)))
+            self.db.execute("UPDATE experiments SET aircraft = ? WHERE name = ?",
+                            (self.aircraft, experiment))
             self.design = design
             self.resumed = False
         else:
@@ -353,6 +364,10 @@ class GroundStationStore:
             self._write_meta()
         if "evidence" not in tables:
             self.db.executescript(EVIDENCE_TABLE)
+        columns = {r[1] for r in self.db.execute("PRAGMA table_info(experiments)")}
+        for col in ("aircraft", "last_verdict"):   # issue 30: added to schema 2, nullable
+            if col not in columns:
+                self.db.execute(f"ALTER TABLE experiments ADD COLUMN {col} TEXT")
         meta = dict(self.db.execute("SELECT key, value FROM store_meta"))
         version = int(meta.get("schema_version", 0))
         if version != SCHEMA_VERSION:
@@ -397,6 +412,11 @@ class GroundStationStore:
                                "stamp_ns, run", (self.experiment,)).fetchall()
         return [(r[0], r[1], r[2], r[3], json.loads(r[4])) for r in rows]
 
+    def set_last_verdict(self, text: str) -> None:
+        """The verdict as last published, for the fleet report (fleet_report)."""
+        self.db.execute("UPDATE experiments SET last_verdict = ? WHERE name = ?",
+                        (str(text), self.experiment))
+
     def verdict(self) -> Verdict:
         runs, det = self.db.execute(
             "SELECT COUNT(*), COALESCE(SUM(detected), 0) FROM runs WHERE experiment = ? AND "
@@ -417,3 +437,33 @@ class GroundStationStore:
 
     def close(self):
         self.db.close()
+
+
+def fleet_report(path) -> list:
+    """Every aircraft's experiments in a store (``hums fleet STORE``): aircraft, experiment, the
+    design's source, runs and evidence stored, the last verdict published. Read-only."""
+    path = Path(path)
+    if check_store_file(path) != "sqlite":
+        raise StoreError(f"ground-station store {path} does not exist")
+    db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    try:
+        cols = {r[1] for r in db.execute("PRAGMA table_info(experiments)")}
+        if not cols:
+            raise StoreError(f"ground-station store {path} has no experiments table")
+        has_ev = db.execute("SELECT 1 FROM sqlite_master WHERE name = 'evidence'").fetchone()
+        out = []
+        for name, source in db.execute("SELECT name, source FROM experiments ORDER BY name"):
+            row = dict(zip(("aircraft", "last_verdict"), db.execute(
+                "SELECT " + ", ".join(c if c in cols else "NULL" for c in
+                                      ("aircraft", "last_verdict"))
+                + " FROM experiments WHERE name = ?", (name,)).fetchone()))
+            tail = row["aircraft"] or ""
+            runs = db.execute("SELECT COUNT(*) FROM runs WHERE experiment = ?", (name,)).fetchone()[0]
+            ev = db.execute("SELECT COUNT(*) FROM evidence WHERE experiment = ?",
+                            (name,)).fetchone()[0] if has_ev else 0
+            out.append({"aircraft": tail, "experiment": name[len(tail) + 1:] if tail else name,
+                        "design": source, "final_decisions": int(runs), "evidence_runs": int(ev),
+                        "last_verdict": row["last_verdict"] or ""})
+        return out
+    finally:
+        db.close()

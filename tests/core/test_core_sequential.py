@@ -136,3 +136,18 @@ def test_rate_smoothing_never_takes_zero_for_impossible():
     d = sq.VerdictDesign.learn(NAMES, ev, ident, 5)
     d.confusion["baseline"] = [100, 0, 0]
     assert d.rate("baseline", "f1") == pytest.approx(0.5 / 101)
+
+
+def test_identity_leaves_an_untestable_fault_out():
+    """A fault that healthy runs name as often as its own runs do has no N-of-n_D design: the
+    identity test counts the others and names it untestable (it used to stay undecided)."""
+    rng = np.random.default_rng(8)
+    ev, ident = _classes(rng, d1=3.0, d2=3.0)
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5)
+    d.confusion["baseline"] = [300, 0, 100]
+    d.confusion["f2"] = [300, 0, 100]
+    t = sq.CountTest(d, "identity", 0.01, 0.01)
+    s = t.state()
+    while not s.complete:
+        s = t.update(identified=1)
+    assert s.outcome == "f1" and s.detail["untestable"] == ["f2"]

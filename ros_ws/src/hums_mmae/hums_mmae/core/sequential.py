@@ -319,22 +319,25 @@ class CountTest:
         return self.state()
 
     def _decide(self) -> str:
-        if any(t is None for t in self.tests.values()):
-            return UNDECIDED   # some fault cannot be told from healthy by counts
-        for key, (_n, nd, _, _) in self.tests.items():
+        # a fault whose identification rate under healthy is not below its own (no design)
+        # cannot be counted: it is left out, and named in state().detail as untestable
+        tests = {k: t for k, t in self.tests.items() if t is not None}
+        if not tests:
+            return UNDECIDED
+        for key, (_n, nd, _, _) in tests.items():
             if self.counts[key] >= nd:
                 if self.mode == "identity":
                     return key
                 names = self.detected_names
                 return max(set(names), key=names.count) if names else "damage"
-        if all(self.counts[k] + max(0, n - self.runs) < nd
-               for k, (n, nd, _, _) in self.tests.items()):
+        if all(self.counts[k] + max(0, n - self.runs) < nd for k, (n, nd, _, _) in tests.items()):
             return HEALTHY
         return CONTINUE
 
     def state(self) -> VerdictState:
         return VerdictState(self.mode, self.outcome, self.runs, self.alpha, self.beta, {
             "counts": dict(self.counts),
+            "untestable": [k for k, t in self.tests.items() if t is None],
             "designs": {k: (None if t is None else {"N": t[0], "n_D": t[1], "P_FA": t[2],
                                                     "P_D": t[3]})
                         for k, t in self.tests.items()}})

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -140,6 +141,10 @@ def run_study(which=('ideal', 'demo'), *, runs: int = 200, sequences: int = 1000
             cells[name] = c
             log(f"[sequential] {w} {name}: {runs} runs in {c['seconds']:.1f} s, detect "
                 f"{np.mean(c['identified'] != 0):.2f}")
+        if design_out and w in design_out:   # every run's evidence kept beside the design
+            np.savez_compressed(Path(design_out[w]).with_name(f'cells_{w}.npz'), **{
+                f'{k}__{f}': np.asarray(c[f]) for k, c in cells.items()
+                for f in ('l', 'L', 'identified', 'samples_used')})
         res = verdict_study(cells, alpha=alpha, beta=beta, sequences=sequences, seed=seed,
                             revs=revs, source=label)
         res['label'] = label

@@ -8,7 +8,7 @@ hums_ground_station:
     experiment: "default"
     # tail number of the aircraft whose runs these are: several aircraft share one store, each keyed apart (empty: the store's unnamed aircraft) [no '/']
     aircraft: ""
-    # SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR (default ./bags)
+    # SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR (default ./bags); a postgresql:// URL: a PostgreSQL store (a fleet server, psycopg)
     db_path: ""
     # db_path may be an existing empty file: start a new store in it (else an empty or foreign file is an error naming it)
     new_store: false

@@ -279,10 +279,11 @@ def cmd_study_disturbance(args):
 
 
 def cmd_fleet(args):
-    from hums_mmae.nodes import ground_station_store
+    from hums_mmae.nodes import ground_station_pg, ground_station_store
 
     try:
-        rows = ground_station_store.fleet_report(args.store)
+        rows = ground_station_pg.fleet_report(args.store) if ground_station_pg.is_url(args.store) \
+            else ground_station_store.fleet_report(args.store)
     except ground_station_store.StoreError as e:
         raise ValueError(str(e)) from None
     text = "\n".join(f"{r['aircraft'] or '(unnamed)'} / {r['experiment']}: "

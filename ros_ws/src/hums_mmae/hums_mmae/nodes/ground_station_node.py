@@ -135,8 +135,12 @@ class GroundStationNode(Node):
             nd = sequential.CountTest(self.vdesign, "n_of_nd", p["alpha"], p["beta"])
             self.n_of_nd_needs = nd.tests["damage"]   # (N, n_D, P_FA, P_D) or None
             design = store_design_for(p, self.vdesign, self.seq_proto)
+        from hums_mmae.nodes import ground_station_pg
+
+        store_cls = ground_station_pg.PostgresStore if ground_station_pg.is_url(p["db_path"]) \
+            else ground_station_store.GroundStationStore   # a fleet server, or embedded SQLite
         try:
-            self.store = ground_station_store.GroundStationStore(
+            self.store = store_cls(
                 p["db_path"] or default_db(), p["experiment"], design, new_store=p["new_store"],
                 aircraft=p["aircraft"])
         except ground_station_store.StoreError as e:  # exit 2, one line naming the file

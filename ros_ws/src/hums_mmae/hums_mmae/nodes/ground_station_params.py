@@ -31,7 +31,7 @@ PARAMS = (
           "share one store, each keyed apart (empty: the store's unnamed aircraft)",
           lambda v: "/" not in v, "no '/'"),
     Param("db_path", "", "SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR "
-          "(default ./bags)"),
+          "(default ./bags); a postgresql:// URL: a PostgreSQL store (a fleet server, psycopg)"),
     Param("new_store", False, "db_path may be an existing empty file: start a new store in it "
           "(else an empty or foreign file is an error naming it)"),
     Param("verdict_mode", "sequential", "how runs become a verdict (docs/method.md 6): "

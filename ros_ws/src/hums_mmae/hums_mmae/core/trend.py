@@ -6,8 +6,11 @@ posterior sd) at their flight hours t_i feed a Kalman level-and-slope tracker:
 
     x = [c, c'],  x_i = [[1, dt], [0, 1]] x_{i-1} + w,
     cov(w) = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]                        (E24)
-    y_i = c_hat_i = [1, 0] x_i + e_i,   var(e_i) = sd_i^2              (E25)
+    y_i = c_hat_i = [1, 0] x_i + e_i,   var(e_i) = k sd_i^2            (E25)
 
+(k >= 1: the mean normalised innovation square of the flights so far when above 1, covariance
+matching: the realistic truth's estimates scatter more than their posteriors say, docs/method.md
+4.2.)
 (q the rate's random-walk intensity, change^2 / h^3). The time to a limit L from the state's
 Gaussian N(x, P) is T = (L - c) / c' for c' > 0 (never otherwise), and its interval the
 quantiles of T over draws of the state (seeded, fixed count):
@@ -42,6 +45,9 @@ class TrendSettings:
     growth_probability: float = 0.99  # ... and P(rate > 0) at least this
     min_flights: int = 5              # no advisory before this many flights
     seed: int = 0                     # the draws of E26
+    # covariance matching (E25): the flights' variances scaled by the mean normalised
+    # innovation square so far when it exceeds 1 (the estimates scatter more than their sds say)
+    adaptive_noise: bool = True
 
     def __post_init__(self):
         for name in ('rate_intensity', 'initial_level_sd', 'initial_rate_sd', 'horizon_h'):
@@ -118,6 +124,11 @@ class TrendTracker:
         self.flights = 0
         self.advisory_hours = None
         self._rng_seed = settings.seed
+        self._nis: list = []
+
+    def noise_scale(self) -> float:
+        """max(1, mean normalised innovation square so far): E25's covariance matching."""
+        return max(1.0, float(np.mean(self._nis))) if self._nis else 1.0
 
     def update(self, hours: float, change: float, sd: float) -> TrendState:
         s = self.settings
@@ -135,11 +146,15 @@ class TrendTracker:
             self.x = F @ self.x                                          # E24
             self.P = F @ self.P @ F.T + Q
         H = np.array([1.0, 0.0])
-        a = float(H @ self.P @ H) + sd ** 2                              # E25
+        if self.flights >= 2:       # the innovation's normalised square (a diffuse start left out)
+            a0 = float(H @ self.P @ H) + sd ** 2
+            self._nis.append((change - self.x[0]) ** 2 / a0)
+        var = sd ** 2 * (self.noise_scale() if s.adaptive_noise else 1.0)
+        a = float(H @ self.P @ H) + var                                  # E25
         k = self.P @ H / a
         self.x = self.x + k * (change - self.x[0])
         joseph = np.eye(2) - np.outer(k, H)
-        self.P = joseph @ self.P @ joseph.T + np.outer(k, k) * sd ** 2
+        self.P = joseph @ self.P @ joseph.T + np.outer(k, k) * var
         self.P = 0.5 * (self.P + self.P.T)
         self.hours = float(hours)
         self.flights += 1

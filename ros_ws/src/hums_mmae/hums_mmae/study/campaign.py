@@ -136,6 +136,7 @@ class Campaigns:
                     entry['in_time'] = bool(lead >= LEAD_FRACTION)
                 else:
                     entry['lead_fraction'], entry['in_time'] = None, False
+            entry['series'] = {'change': [e.change for e in est], 'sd': [e.sd for e in est]}
             out['faults'][name] = entry
         out['advisory'] = any(e['advisory'] for e in out['faults'].values())
         out['timing_s'] = {'truth': t_truth, 'total': time.perf_counter() - t0}
@@ -235,6 +236,10 @@ def run_campaigns(spec: CampaignSpec, campaigns: int = 1, seed: int = 0, out=Non
             advice.append(e.get('advisory_text') or f"{f}: no advisory; "
                           + tr_text(e))
     summary['advisory_lines'] = advice
+    # every campaign's per-flight estimates: the trend can be re-run on them (retrack)
+    summary['series'] = [{'seed': r['seed'], 'hours': r['hours'],
+                          'faults': {f: {**e['series'], 'limit_hours': e.get('limit_hours')}
+                                     for f, e in r['faults'].items()}} for r in results]
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -244,6 +249,28 @@ def run_campaigns(spec: CampaignSpec, campaigns: int = 1, seed: int = 0, out=Non
             plot_campaign(results[0], name, out / 'campaign.png')
             summary['figure'] = str(out / 'campaign.png')
     return summary
+
+
+def retrack(summary: dict, settings: tr.TrendSettings) -> dict:
+    """The advisory statistics of a campaign.json's series under other trend settings."""
+    spec = summary['spec']
+    limits = {f: v['change'] for f, v in summary['limits'].items()}
+    results = []
+    for s in summary['series']:
+        faults = {}
+        for f, e in s['faults'].items():
+            sds = [max(v, 1e-6 * limits[f]) for v in e['sd']]
+            final = tr.track(f, limits[f], s['hours'], e['change'], sds, settings)[-1]
+            entry = {'advisory': final.advisory, 'advisory_hours': final.advisory_hours}
+            if e.get('limit_hours') is not None:
+                t_l = e['limit_hours']
+                lead = None if not final.advisory else \
+                    (t_l - final.advisory_hours) / (t_l - spec['onset_h'])
+                entry.update(lead_fraction=lead, in_time=bool(lead is not None
+                                                              and lead >= LEAD_FRACTION))
+            faults[f] = entry
+        results.append({'faults': faults, 'advisory': any(x['advisory'] for x in faults.values())})
+    return campaign_stats(results, spec['fault'])
 
 
 def tr_text(entry: dict) -> str:

@@ -96,6 +96,14 @@ def verdict_settings(o) -> tuple[str, str]:
             path = str(environment.resolve_package_uri(path))
         except FileNotFoundError as e:
             raise LaunchError(f"--verdict-design: {e}") from None
+    if path:   # read before any node starts: a bad file fails in a second, not at the end
+        from hums_mmae.core.errors import ParameterError as DesignError
+        from hums_mmae.core.sequential import VerdictDesign
+
+        try:
+            VerdictDesign.load(path)
+        except DesignError as e:
+            raise LaunchError(f"--verdict-design: {e}") from None
     if mode == "auto":
         mode = "sequential" if path else "n_of_nd"
     if mode != "n_of_nd" and not path:

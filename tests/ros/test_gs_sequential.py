@@ -165,3 +165,17 @@ def test_two_aircraft_share_one_store(ros, spawn, tmp_path):
     assert [(x["aircraft"], x["experiment"]) for x in rows] == [("A1", "e"), ("B2", "e")]
     assert all(x["last_verdict"].startswith("MOISTURE after") for x in rows)
     assert all(x["evidence_runs"] == 6 for x in rows)
+
+
+def test_fly_refuses_a_sequential_flight_without_a_readable_design(ros_env, tmp_path):
+    """hums fly: --verdict-mode sequential needs --verdict-design; an unreadable design is one
+    line, exit 2, before any node starts."""
+    fly = [sys.executable, "-m", "hums_mmae.cli", "fly", "--runs", "1", "--out",
+           str(tmp_path / "f")]
+    r = subprocess.run(fly + ["--verdict-mode", "sequential"], env=ros_env, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2 and "needs --verdict-design FILE" in r.stderr, r.stderr
+    r = subprocess.run(fly + ["--verdict-design", str(tmp_path / "none.json")], env=ros_env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--verdict-design: verdict design" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "f").exists()

@@ -4,7 +4,6 @@ sub-bank run on that run's data, in the report and its JSON."""
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from hums_mmae.core import severity as sv

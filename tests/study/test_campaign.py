@@ -4,7 +4,7 @@ the true severity lies in most flights' 90 % intervals and the trend's level fol
 
 import numpy as np
 
-from hums_mmae.study.campaign import CampaignSpec, Campaigns, campaign_stats, plot_campaign
+from hums_mmae.study.campaign import Campaigns, CampaignSpec, campaign_stats, plot_campaign
 
 
 def test_short_campaign(tmp_path):

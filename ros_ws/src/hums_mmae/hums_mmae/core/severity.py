@@ -108,7 +108,7 @@ class SeveritySetup(BankSetup):
             raise ParameterError(f'severity changes {self.changes!r}: >= 3 increasing, from 0')
 
     @classmethod
-    def of(cls, setup: BankSetup, fault_name: str, changes) -> 'SeveritySetup':
+    def of(cls, setup: BankSetup, fault_name: str, changes) -> SeveritySetup:
         fields = {f.name: getattr(setup, f.name) for f in dataclasses.fields(BankSetup)}
         return cls(**fields, fault_name=fault_name, changes=tuple(float(c) for c in changes))
 
@@ -160,7 +160,8 @@ class SeverityEstimate:
 
 def posterior(log_lik, changes, temperature: float = 1.0, fine_points: int = FINE_POINTS):
     """(fine grid (F,), posterior density (runs, F)) of E22 from the profiles (runs, G) on the
-    grid: a not-a-knot cubic spline (exact for a quadratic profile) of log L / temperature, a uniform prior over [0, c_max]."""
+    grid: a not-a-knot cubic spline (exact for a quadratic profile) of log L / temperature, a
+    uniform prior over [0, c_max]."""
     from scipy.interpolate import CubicSpline
     ll = np.atleast_2d(np.asarray(log_lik, dtype=float)) / float(temperature)
     c = np.asarray(changes, dtype=float)

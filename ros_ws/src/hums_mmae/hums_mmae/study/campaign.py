@@ -73,10 +73,10 @@ class Campaigns:
     """The bank and severity sub-banks, built once for many campaigns."""
 
     def __init__(self, setup=None, limits: dict | None = None,
-                 settings: tr.TrendSettings = tr.TrendSettings()):
+                 settings: tr.TrendSettings | None = None):
         self.setup = demo_setup() if setup is None else setup
         self.limits = tr.default_limits() if limits is None else dict(limits)
-        self.settings = settings
+        self.settings = tr.TrendSettings() if settings is None else settings
         grids = {f: sv.change_grid(f, GRID_SPAN * lim / 2.0, GRID_POINTS, 2.0)
                  for f, lim in self.limits.items()}
         self.estimator = sv.SeverityEstimator(self.setup, self.limits, grids=grids)

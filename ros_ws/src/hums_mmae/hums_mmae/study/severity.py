@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from hums_mmae.core import severity as sv
-from hums_truth.rigid.faults import CASE3_SEVERITY, Fault
+from hums_truth.rigid.faults import CASE3_SEVERITY
 
 FAULTS = tuple(CASE3_SEVERITY)
 FACTORS = (0.5, 1.0, 1.5)         # below, at and above the bank's change

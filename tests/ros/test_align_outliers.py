@@ -30,7 +30,7 @@ def _value(i, s):
     return np.full(len(IDX[s]), float(i) + {"tip": 0.0, "hub": 0.5, "accel": 0.25}[s])
 
 
-def _events(n, streams, bad_after, ahead, nan=False, stream="hub"):
+def _events(n, streams, bad_after, ahead, nan=False, stream="hub", off_ns=0):
     """A clean flight of n samples (a pulse each revolution, each stream's message of each
     sample, 0.1 ms of node clock a message) with one extra message of ``stream`` right after
     sample ``bad_after``: a copy of it stamped ``ahead`` samples later (NaN values with nan)."""
@@ -43,7 +43,7 @@ def _events(n, streams, bad_after, ahead, nan=False, stream="hub"):
             ev.append(("msg", s, int(i * DT), _value(i, s), t))
             if i == bad_after and s == stream:
                 v = np.full(len(IDX[s]), np.nan) if nan else _value(i, s)
-                ev.append(("msg", s, int((i + ahead) * DT), v, t))
+                ev.append(("msg", s, int((i + ahead) * DT) + off_ns, v, t))
     return ev
 
 
@@ -78,16 +78,17 @@ def _feed(al, ev, blocks=False, idx=IDX):
     return out + take(1e6)
 
 
+@pytest.mark.parametrize("off_ns", [0, -380, 380])   # a copy's stamp a few ns off the grid
 @pytest.mark.parametrize("blocks", [False, True])
 @pytest.mark.parametrize("streams", [("hub",), STREAMS])
 @pytest.mark.parametrize("ahead,nan", [(1000, False), (300, False), (20, True), (3, False)])
-def test_one_message_ahead_costs_no_real_sample(ahead, nan, streams, blocks):
+def test_one_message_ahead_costs_no_real_sample(ahead, nan, streams, blocks, off_ns):
     n = 4 * N * R                        # 4 runs
     bad_after = N * R // 2               # mid run 0
     idx = {"hub": np.array([0])} if streams == ("hub",) else IDX
     al = SampleAligner(1 if streams == ("hub",) else 4, list(streams), N, R,
                        sensor_timeout_s=0.5, max_pending=4096)
-    out = _feed(al, _events(n, streams, bad_after, ahead, nan), blocks, idx)
+    out = _feed(al, _events(n, streams, bad_after, ahead, nan, off_ns=off_ns), blocks, idx)
     col = int(idx["hub"][0])
     assert [r.flight_index for r in out] == list(range(n))   # every real sample, in order
     assert al.counts["out_of_order"] == 0 and al.counts["missing_sample"] == 0

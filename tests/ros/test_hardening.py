@@ -32,7 +32,7 @@ def _copy_bag(src, out, retype=None, extra=None, config=None):
 
     retype = retype or {}
     info = bagio.bag_info(src)
-    store = bagio.typestore()
+    store = bagio.bag_typestore(src)  # the definitions the source was recorded with
     d = bagio.interface_msg_dir()
     for topic, typ in retype.items():
         base = info.topics[topic].rsplit("/", 1)[1]
@@ -47,9 +47,9 @@ def _copy_bag(src, out, retype=None, extra=None, config=None):
     for m in bagio.read_bag(src):
         raw = m.raw
         if config is not None and m.topic == system_topics.MMAE_CONFIG_TOPIC:
-            msg = bagio.deserialize(raw, m.type_name)
+            msg = bagio.deserialize(raw, m.type_name, store)
             cfg = config(json.loads(msg.data))
-            raw = bagio.serialize(type(msg)(data=json.dumps(cfg)), m.type_name)
+            raw = bytes(store.serialize_cdr(type(msg)(data=json.dumps(cfg)), m.type_name))
         w.write(conns[m.topic], m.log_time_ns, raw)
         last = m.log_time_ns
     for topic, typ, _, raw in extra or ():
@@ -125,12 +125,42 @@ def test_replay_of_a_foreign_topic_in_an_unknown_package_is_refused(tmp_path, do
 
 
 # ------------------------------------------------------------------- 28.4: unknown message type
-def test_analyze_of_an_unknown_message_type_is_one_line(tmp_path, domain_id):
+def test_analyze_reads_a_foreign_type_by_the_bags_own_definition(tmp_path, domain_id):
+    """A type outside the project's, its definition embedded in the bag (rosbags' typestore of
+    the bag: data, nothing imported): analyze reads it and goes on (it was a KeyError
+    traceback). A type the bag does not define is one line (test_deserialize_unknown_type)."""
     _copy_bag(SAMPLE / "bag", tmp_path / "unknown",
               extra=[("/foo", "foo_msgs/msg/Bar", "int32 x\n", bytes([0, 1, 0, 0, 5, 0, 0, 0]))])
-    r = _hums(["analyze", "unknown", "--out", "o", "--no-plots"], tmp_path, domain_id)
-    line = _one_line_exit_2(r)
-    assert "unknown message type" in line and "foo_msgs/msg/Bar" in line
+    r = _hums(["analyze", "unknown", "--out", "o", "--no-plots", "--compare-bank", "none"],
+              tmp_path, domain_id)
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
+
+
+def test_a_bag_recorded_with_older_message_definitions_reads_with_them(tmp_path):
+    """hums_interfaces changed (a field added to a message): a bag recorded before reads by its
+    own embedded definitions, not today's (bags/sample_flight after GroundStationVerdict grew)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+
+    from hums_mmae.tools import bagio
+
+    old = get_typestore(Stores.ROS2_JAZZY)
+    old.register(get_types_from_msg("std_msgs/Header header\nuint32 run\n",
+                                    "hums_interfaces/msg/FlightState"))
+    msg = old.types["hums_interfaces/msg/FlightState"](
+        header=old.types["std_msgs/msg/Header"](
+            stamp=old.types["builtin_interfaces/msg/Time"](sec=1, nanosec=2), frame_id="x"),
+        run=7)
+    w = Writer(tmp_path / "old", version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    c = w.add_connection("/old", "hums_interfaces/msg/FlightState", typestore=old)
+    w.write(c, 5, bytes(old.serialize_cdr(msg, "hums_interfaces/msg/FlightState")))
+    w.close()
+    ((t, back),) = bagio.load_messages(tmp_path / "old")["/old"]
+    assert t == 5 and back.run == 7 and not hasattr(back, "indicated_airspeed_kt")
+    with pytest.raises(bagio.BagError, match="does not deserialize"):  # today's definition
+        bagio.deserialize(bytes(old.serialize_cdr(msg, "hums_interfaces/msg/FlightState")),
+                          "hums_interfaces/msg/FlightState")
 
 
 def test_deserialize_unknown_type_is_a_bag_error():
@@ -513,3 +543,54 @@ def test_a_calibration_records_its_hypotheses_and_another_bank_is_named(tmp_path
     level = BankSetup(("hub",), level=3)
     (m,) = fc.mismatches(str(out), level.names, "ideal", 0, fc.hypothesis_labels(level))
     assert "made for the hypotheses" in m and "lag_damper level 3" in m
+
+
+# ---------------------------------------- 28.5a end to end: hums analyze re-runs the node's path
+def _inject_ahead(src, out, ahead_samples, after=700, nan=False):
+    """The sample flight with one extra copy of its tip message ``after`` (stamped
+    ``ahead_samples`` later; NaN values with ``nan``), recorded right after the original."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from hums_mmae.tools import bagio
+
+    info = bagio.bag_info(src)
+    store = bagio.bag_typestore(src)
+    w = Writer(Path(out), version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    conns = {t: w.add_connection(t, ty, typestore=store) for t, ty in info.topics.items()}
+    msgs = [m for m in bagio.read_bag(src)]
+    tip = [m for m in msgs if m.topic == "/hums/sensors/tip"]
+    dt = (int(bagio.deserialize(tip[1].raw, tip[1].type_name, store).header.stamp.nanosec)
+          - int(bagio.deserialize(tip[0].raw, tip[0].type_name, store).header.stamp.nanosec)
+          ) % 10**9
+    target = tip[after]
+    for m in msgs:
+        w.write(conns[m.topic], m.log_time_ns, m.raw)
+        if m is target:
+            import dataclasses
+
+            import numpy as np
+
+            msg = bagio.deserialize(m.raw, m.type_name, store)
+            ns = int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
+            ns += ahead_samples * dt
+            stamp = dataclasses.replace(msg.header.stamp, sec=ns // 10**9, nanosec=ns % 10**9)
+            msg = dataclasses.replace(msg, header=dataclasses.replace(msg.header, stamp=stamp))
+            if nan:
+                msg = dataclasses.replace(msg, position=np.full_like(msg.position, np.nan))
+            w.write(conns[m.topic], m.log_time_ns,
+                    bytes(store.serialize_cdr(msg, m.type_name)))
+    w.close()
+    return Path(out)
+
+
+@pytest.mark.parametrize("ahead,nan", [(1000, False), (300, False), (20, True)])
+def test_analyze_of_a_flight_with_one_message_ahead_loses_no_sample(tmp_path, ahead, nan):
+    from hums_mmae.tools import analyze
+
+    bag = _inject_ahead(SAMPLE / "bag", tmp_path / "ahead", ahead, nan=nan)
+    r = analyze.analyze(bag, tmp_path / "o", plots=False, compare_bank="none")
+    assert r["final_decisions_agree"]
+    assert r["max_abs_prob_diff_stream"] <= analyze.REPLAY_TOLERANCE  # every real sample
+    assert r["rejected_inputs"].get("implausible_stamp") == 1   # the copy, counted
+    assert not {"out_of_order", "missing_sample"} & set(r["rejected_inputs"])

@@ -264,11 +264,27 @@ class SampleAligner:
             self.reject("duplicate_stamp" if stamp in self._recent_set else "out_of_order")
             return False
         jumps = self._jumps.get(stream)
-        if jumps:  # a later message of the stream: the jumps it passed were real (a gap)
-            for j in [j for j in jumps if j < stamp]:
-                jumps.discard(j)
-                if j in self.pending:
-                    self.pending[j].jumped.discard(stream)
+        if jumps:
+            half = self.pulses[-1].dt_ns / 2 if self.pulses else 0.0
+            for j in sorted(jumps):
+                if j == stamp:
+                    continue  # the same stamp: replaced below
+                ej = self.pending.get(j)
+                if abs(stamp - j) <= half and ej is not None and stream in ej.jumped:
+                    # the stream's own message for the sample the jumped one claimed (its stamp
+                    # a few ns apart): that one was the outlier, dropped
+                    jumps.discard(j)
+                    ej.jumped.discard(stream)
+                    ej.have.discard(stream)
+                    ej.z[idx] = np.nan
+                    if not ej.have:
+                        self._order.remove(j)
+                        del self.pending[j]
+                    self.reject("implausible_stamp")
+                elif j < stamp:  # a later message of the stream: the jump was real (a gap)
+                    jumps.discard(j)
+                    if ej is not None:
+                        ej.jumped.discard(stream)
         e = self.pending.get(stamp)
         if e is None:
             e = self.pending[stamp] = _Pending(self.m, now)

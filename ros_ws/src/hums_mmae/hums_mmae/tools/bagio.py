@@ -80,6 +80,24 @@ def deserialize(raw: bytes, type_name: str, store=None):
                        f"({type(e).__name__}: {(str(e).splitlines() or [''])[0][:120]})") from None
 
 
+def bag_typestore(path):
+    """The typestore to read a bag with: its own embedded definitions of its types (what rosbags'
+    AnyReader reads from the bag: a bag recorded by an older hums_interfaces reads with the
+    definitions it was recorded with, never with today's), else (a cut-off bag, a bag without
+    definitions) ROS 2 Jazzy + today's hums_interfaces. Definitions are data: nothing is
+    imported."""
+    bag = resolve_bag(path)
+    if not _is_complete(bag):
+        return typestore()
+
+    def read():
+        from rosbags.highlevel import AnyReader
+
+        with AnyReader([bag], default_typestore=typestore()) as reader:
+            return reader.typestore
+    return _readable(bag, read)
+
+
 def check_system_type(topic: str, type_name: str) -> None:
     """A system topic recorded under another type than the system's is refused (BagError)."""
     from hums_runtime import system_topics
@@ -338,6 +356,8 @@ def _read_bag(bag: Path, topics=None) -> Iterator[BagMessage]:
 
         with AnyReader([bag], default_typestore=typestore()) as reader:
             conns = [c for c in reader.connections if want is None or c.topic in want]
+            if not conns:  # rosbags reads every connection for an empty list
+                return
             for conn, t, raw in reader.messages(connections=conns):
                 yield BagMessage(conn.topic, conn.msgtype, int(t), bytes(raw))
         return
@@ -374,7 +394,7 @@ def flight_states(path) -> dict:
     from hums_runtime import system_topics
 
     out = {}
-    store = typestore()
+    store = bag_typestore(path)
     for m in read_bag(path, [system_topics.FLIGHT_STATE_TOPIC]):
         try:
             check_system_type(m.topic, m.type_name)
@@ -391,8 +411,8 @@ def flight_states(path) -> dict:
 def load_messages(path, topics=None) -> dict:
     """topic -> list of (log_time_ns, deserialized message), offline."""
     out: dict = {}
-    store = typestore()
     bag = resolve_bag(path)
+    store = bag_typestore(bag)
     for m in read_bag(path, topics):
         try:
             check_system_type(m.topic, m.type_name)

@@ -199,7 +199,9 @@ def plot_campaign(result: dict, fault: str, path) -> None:
     ax.set_xlabel('flight hours')
     ax.set_ylabel(f"{q['quantity']} [{q['unit']}]")
     spec = result['spec']
-    ax.set_title(f"campaign: {fault}, {spec['law']} growth from {spec['onset_h']:g} h, "
+    growth = ('healthy aircraft, tracked' if spec['fault'] in (None, 'none')
+              else f"{spec['law']} growth from {spec['onset_h']:g} h")
+    ax.set_title(f"campaign: {fault}, {growth}, "
                  f"{spec['truth']} aircraft {spec['aircraft']}, {spec['runs_per_flight']} runs "
                  f"per flight every {spec['flight_hours']:g} h", fontsize=10)
     ax.grid(alpha=0.3)

@@ -52,7 +52,7 @@ def test_analyze_warns_loudly_on_a_bag_of_another_bank(tmp_path, warm_models):
     bag = tmp_path / "other"
     shutil.copytree(SAMPLE / "bag", bag)
     info = bagio.bag_info(bag)
-    w = bagio.BagWriter(tmp_path / "edited")
+    w = bagio.BagWriter(tmp_path / "edited", store=bagio.bag_typestore(bag))  # its definitions
     for t, typ in info.topics.items():
         w.add_topic(t, typ)
     for m in bagio.read_bag(bag):

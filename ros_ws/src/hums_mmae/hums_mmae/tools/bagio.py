@@ -136,7 +136,10 @@ def mcap_files(bag: Path) -> list:
 class BagWriter:
     """rosbag2 MCAP writer with crash-safe small chunks (thread-safe ``write``)."""
 
-    def __init__(self, path, chunk_bytes: int = 256 * 1024, flush_period_s: float = 0.25):
+    def __init__(self, path, chunk_bytes: int = 256 * 1024, flush_period_s: float = 0.25,
+                 store=None):
+        """``store``: the typestore whose definitions the bag records (default today's: ROS 2
+        Jazzy + hums_interfaces; a copy of another bag: that bag's, bag_typestore)."""
         import threading
 
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -153,13 +156,15 @@ class BagWriter:
         self._last_flush = time.monotonic()
         self._lock = threading.Lock()
         self.closed = False
+        self.store = store
 
     def add_topic(self, topic: str, type_name: str, qos_profiles=()) -> None:
         with self._lock:
             if topic in self.connections:
                 return
             self.connections[topic] = self.writer.add_connection(
-                topic, type_name, typestore=typestore(), offered_qos_profiles=list(qos_profiles))
+                topic, type_name, typestore=self.store or typestore(),
+                offered_qos_profiles=list(qos_profiles))
             self.counts[topic] = 0
 
     def write(self, topic: str, t_ns: int, raw) -> None:
@@ -377,7 +382,7 @@ def recover_bag(path, out=None) -> Path:
     bag = resolve_bag(path)
     out = Path(out) if out is not None else bag.with_name(bag.name + "_recovered")
     info = bag_info(bag)
-    writer = BagWriter(out)
+    writer = BagWriter(out, store=bag_typestore(bag))  # its own definitions (a complete bag)
     try:
         for topic, typ in info.topics.items():
             writer.add_topic(topic, typ)

@@ -41,7 +41,7 @@ class TrendSettings:
     rate_intensity: float = 1e-9      # q of E24 [change^2 / h^3]
     initial_level_sd: float = 1.0     # diffuse start [change]
     initial_rate_sd: float = 0.01     # [change / h]
-    horizon_h: float = 50.0           # advisory when the median time to the limit is within it
+    horizon_h: float = 70.0           # advisory when the median time to the limit is within it
     growth_probability: float = 0.99  # ... and P(rate > 0) at least this
     min_flights: int = 5              # no advisory before this many flights
     seed: int = 0                     # the draws of E26

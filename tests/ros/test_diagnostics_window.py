@@ -71,3 +71,25 @@ def test_monitor_final_screen_says_the_bars_are_the_last_sample():
     assert "LAST sample received, 5 s ago" in text and "not flown to its end" in text
     st.last_prob_at = now - 0.1
     assert "LAST sample" not in monitor.render(st, now, color=False)
+
+
+def test_monitor_counts_a_message_of_another_definition_instead_of_crashing():
+    """A replayed older bag's verdict does not fit this build's GroundStationVerdict: the
+    dashboard keeps its last verdict, counts the message per topic and says so."""
+    from hums_mmae.tools import monitor
+    from hums_runtime import system_topics
+
+    now = 1000.0
+    st = _state_with(now)
+
+    def deserialize(raw, topic):
+        raise RuntimeError("Fast CDR exception deserializing message")
+
+    st.latest_raw[system_topics.VERDICT_TOPIC] = b"\x00\x01"
+    st.pending_diag.append(b"\x00\x01")
+    st.decode(deserialize)
+    assert st.verdict is None
+    assert st.undecodable == {system_topics.VERDICT_TOPIC: 1, system_topics.DIAG_TOPIC: 1}
+    text = monitor.render(st, now, color=False)
+    assert "another definition of its type" in text
+    assert st.as_dict(now)["undecodable"][system_topics.VERDICT_TOPIC] == 1

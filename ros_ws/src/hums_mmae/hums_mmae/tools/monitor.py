@@ -44,6 +44,9 @@ class MonitorState:
         self.last_prob_at: float | None = None
         self.verdict = None
         self.probabilities = None
+        # messages that did not decode with this build's definition (an older bag replayed):
+        # counted per topic and shown, never a crash of the dashboard
+        self.undecodable: collections.Counter = collections.Counter()
         self.t_start = time.monotonic()
 
     def on_raw(self, topic: str, raw: bytes, now: float) -> None:
@@ -71,18 +74,30 @@ class MonitorState:
         """Decode the latest message of the topics the dashboard shows."""
         raw = self.latest_raw.pop(system_topics.PROB_TOPIC, None)
         if raw is not None:
-            self.probabilities = deserialize(raw, system_topics.PROB_TOPIC)
+            self.probabilities = self._decoded(deserialize, raw, system_topics.PROB_TOPIC,
+                                               self.probabilities)
         raw = self.latest_raw.pop(system_topics.VERDICT_TOPIC, None)
         if raw is not None:
-            self.verdict = deserialize(raw, system_topics.VERDICT_TOPIC)
+            self.verdict = self._decoded(deserialize, raw, system_topics.VERDICT_TOPIC, self.verdict)
         pending, self.pending_diag = self.pending_diag, []
         for raw in pending:
-            arr = deserialize(raw, system_topics.DIAG_TOPIC)
+            arr = self._decoded(deserialize, raw, system_topics.DIAG_TOPIC, None)
+            if arr is None:
+                continue
             now = time.monotonic()
             for st in arr.status:
                 self.diagnostics[st.name] = (diagnostics.level_of(st), st.message,
                                              {kv.key: kv.value for kv in st.values})
                 self.diag_seen[st.name] = now
+
+    def _decoded(self, deserialize, raw, topic, previous):
+        """The message, or `previous` (and one more undecodable on the topic) when its bytes do
+        not fit this build's definition of the type."""
+        try:
+            return deserialize(raw, topic)
+        except Exception:  # noqa: BLE001 - rclpy raises a bare RuntimeError (Fast CDR)
+            self.undecodable[topic] += 1
+            return previous
 
     def on_decision(self, msg) -> None:
         self.last_decision = msg
@@ -119,6 +134,7 @@ class MonitorState:
                         if v is not None else None),
             "rates_hz": {t: self.rate(t, now) for t in sorted(self.totals)},
             "totals": dict(self.totals),
+            "undecodable": dict(self.undecodable),
             "diagnostics": {n: {"level": LEVEL_TEXT.get(lv, str(lv)), "message": m}
                             for n, (lv, m) in self.statuses(now).items()},
             "probabilities_age_s": (now - self.last_prob_at) if self.last_prob_at else None,
@@ -174,6 +190,9 @@ def render(state: MonitorState, now: float, color: bool = True, width: int = 100
     lines.append("topic rates [Hz]")
     for t, hz in s["rates_hz"].items():
         lines.append(f"  {t:40s} {hz:9.1f}   total {s['totals'][t]}")
+    for t, n in s["undecodable"].items():
+        lines.append(f"  {t}: {n} message(s) of another definition of its type, not shown "
+                     "(a bag recorded with older messages)")
     lines.append("")
     lines.append("diagnostics")
     import textwrap

@@ -3,20 +3,20 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 62999396281
+    nanoseconds: 4903924135
   files:
   - duration:
-      nanoseconds: 62999396281
-    message_count: 4014
+      nanoseconds: 4903924135
+    message_count: 3902
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797441172647049551
-  message_count: 4014
+      nanoseconds_since_epoch: 1798065939798867813
+  message_count: 3902
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797441172647049551
+    nanoseconds_since_epoch: 1798065939798867813
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1920
@@ -67,6 +67,14 @@ rosbag2_bagfile_information:
       type: hums_interfaces/msg/Tacho
       type_description_hash: 
         RIHS01_e25eda611dc0b889ebbc31f4ad5ae4303b20bbe48ce289dce64cfefdd0fbc941
+  - message_count: 3
+    topic_metadata:
+      name: /hums/flight_state
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: hums_interfaces/msg/FlightState
+      type_description_hash: 
+        RIHS01_236e6c1cb1bb4ed45d015298b251c89b8dca5935837e3419676f5843565dd379
   - message_count: 1
     topic_metadata:
       name: /hums/truth/config
@@ -101,13 +109,21 @@ rosbag2_bagfile_information:
         RIHS01_c98df3022c7ae8a05cbead6b125c6e560f8eb92d0aa14ee6bc91e76f470139d2
   - message_count: 3
     topic_metadata:
+      name: /hums/mmae/run_evidence
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: hums_interfaces/msg/RunEvidence
+      type_description_hash: 
+        RIHS01_af050a6aff3f851ffc25df5aff7209f52a9bb3b56b5acdfc31dc0a034b1e272c
+  - message_count: 3
+    topic_metadata:
       name: /hums/ground_station/verdict
       offered_qos_profiles: []
       serialization_format: cdr
       type: hums_interfaces/msg/GroundStationVerdict
       type_description_hash: 
-        RIHS01_962c3fc505b807b7307f366b94b2c7973aa79113f8c5ce70083a860fb5e0c7ce
-  - message_count: 139
+        RIHS01_19341d2c3435a302145ab51e39cc0749d29c205fdc9e8432d95fd751d0571db3
+  - message_count: 21
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles: []

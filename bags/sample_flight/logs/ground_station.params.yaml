@@ -4,7 +4,9 @@
     experiment: "flight"
     db_path: "bags/sample_flight/ground_station.sqlite"
     new_store: false
-    calibration_file: ""
+    verdict_mode: "n_of_nd"
+    design_file: ""
+    design_fault: ""
     p_fa: 0.05
     p_d: 0.9
     target_p_fa: 0.05

@@ -9,7 +9,11 @@
     hypotheses: "level"
     samples_per_rev: 128
     min_subscribers: 1
+    calibration_path: ""
+    known_inputs: "none"
+    gust_model: "none"
     publish_probabilities: true
+    probabilities_every: 1
     sensor_timeout_s: 1.0
     summary_path: "bags/sample_flight/summaries/mmae.json"
     timing_path: ""

@@ -11,6 +11,8 @@
     samples_per_rev: 128
     n_runs: 3
     seed: 0
+    truth: "ideal"
+    aircraft: 0
     real_time_factor: 1.0
     min_subscribers: 2
     mute_streams: [""]

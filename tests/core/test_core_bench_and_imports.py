@@ -88,13 +88,16 @@ def test_cli_fault_choices_are_the_rotor_faults():
 
 def test_cli_parser_imports_nothing_heavy():
     """`hums --help` builds every subcommand's parser without numpy, rclpy or matplotlib (that
-    keeps it fast; the time itself is not a unit test)."""
+    keeps it fast; the time itself is not a unit test). Of hums_truth it reads only the run
+    length's limits (hums_truth.acquisition, a module that imports nothing)."""
     import subprocess
     import sys
 
     code = ("import sys; from hums_mmae import cli; p = cli.build_parser(); "
             "p.parse_args(['fly', '--fault', 'moisture']); p.parse_args(['study', 'cell']); "
             "heavy = sorted({m.split('.')[0] for m in sys.modules} & "
-            "{'numpy', 'scipy', 'rclpy', 'matplotlib', 'numba', 'hums_truth'}); "
-            "assert not heavy, heavy")
+            "{'numpy', 'scipy', 'rclpy', 'matplotlib', 'numba'}); "
+            "truth = sorted(m for m in sys.modules if m.startswith('hums_truth')); "
+            "assert not heavy, heavy; "
+            "assert set(truth) <= {'hums_truth', 'hums_truth.acquisition'}, truth")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)

@@ -549,7 +549,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:   # --help (0) or a bad option (2, its one line already printed)
+        return int(exc.code or 0)
     from hums_mmae import commands
 
     try:

@@ -118,3 +118,11 @@ def test_gust_parameters_are_range_checked():
     with pytest.raises(ParameterError, match='length_m'):
         gust.GustModel(0.5, 1e5)
     assert gust.GustModel.from_dict(gust.GustModel(0.5, 30.0).to_dict()) == gust.GustModel(0.5, 30.0)
+
+
+def test_a_gust_at_the_edge_of_the_search_is_flagged():
+    """The tip sensors' model error drove the likelihood to sigma_w 4.5 m/s, L_w 5.8 m: past the
+    grid's light-to-severe turbulence, which says the states absorb something else."""
+    assert gust.on_search_edge(gust.GustModel(4.5, 5.8))
+    assert gust.on_search_edge(gust.GustModel(0.5, 300.0))
+    assert not gust.on_search_edge(gust.GustModel(0.57, 30.0))   # the demo aircraft's

@@ -441,6 +441,13 @@ def cmd_calibrate(args):
             f"innovations: NIS {before['nis_mean']:.3g} -> "
             f"{w['calibrated']['nis_mean']:.3g}, |lag-1| {before['lag1_max_abs']:.3g}"
             f" -> {w['calibrated']['lag1_max_abs']:.3g}")
+    if cal.gust is not None:
+        text += (f"\ngust (E18): sigma_w {cal.gust['sigma_w_m_s']:.3g} m/s, L_w "
+                 f"{cal.gust['length_m']:.3g} m")
+        if cal.gust.get('at_search_edge'):
+            text += ("; WARNING: at the edge of the search's light-to-severe turbulence: the "
+                     "gust states absorb a model error that is not turbulence (they may absorb "
+                     "fault signatures too; consider --gust-model none for these sensors)")
     if w.get('skipped'):
         text += ("\nnoise search: skipped {} candidate(s) whose filter did not converge "
                  "(periodic Riccati solution): {}".format(len(w['skipped']), '; '.join(

@@ -156,6 +156,10 @@ class Calibration:
                 'process_noise_scale': self.process_noise_scale,
                 'measurement_noise_scale': self.measurement_noise_scale,
                 'whiteness': self.whiteness,
+                # E18: the learnt gust; at_search_edge: the gust states absorb a model error
+                # that is not turbulence (gust.on_search_edge)
+                'gust': (None if self.gust is None
+                         else {k: v for k, v in self.gust.items() if k != 'search'}),
                 'correction_rms_over_sigma': float(np.sqrt(np.mean(
                     ((self.baseline - self.nominal_baseline) / self.sensor_sigma) ** 2))),
                 'baseline_se_rms_over_sigma': float(np.sqrt(np.mean(
@@ -576,7 +580,8 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
         best, search = gusts.fit_gust(
             lambda g: dataclasses.replace(model_for(1.0, 1.0, g), y0=baseline), z_keep, skip,
             u_keep, SEARCH_RICCATI_RTOL)
-        learnt_gust = {**best.to_dict(), 'search': search}
+        learnt_gust = {**best.to_dict(), 'at_search_edge': gusts.on_search_edge(best),
+                       'search': search}
 
     def calibrated_model(q, r):
         if learnt_gust is not None:

@@ -160,6 +160,15 @@ SIGMA_GRID_M_S = (0.1, 0.2, 0.4, 0.8, 1.6, 3.2)
 LENGTH_GRID_M = (10.0, 30.0, 100.0, 300.0)
 
 
+def on_search_edge(gust: GustModel) -> bool:
+    """Whether a learnt gust lies on or beyond the edge of the first pass's grid: the
+    likelihood would go on past the light-to-severe turbulence the grid spans, so the gust
+    states are absorbing a model error that is not turbulence (measured on the tip sensors,
+    whose realistic model error is 10-50 sigma: sigma_w 4.5 m/s, L_w 5.8 m)."""
+    return (gust.sigma_w >= max(SIGMA_GRID_M_S) or gust.sigma_w <= min(SIGMA_GRID_M_S)
+            or gust.length_m >= max(LENGTH_GRID_M) or gust.length_m <= min(LENGTH_GRID_M))
+
+
 def fit_gust(model_for_gust, z: np.ndarray, skip_samples: int, u=None,
              riccati_rtol: float = 1e-6):
     """The gust (sigma_w, L_w) of the largest healthy log-likelihood (E8 summed over the runs'

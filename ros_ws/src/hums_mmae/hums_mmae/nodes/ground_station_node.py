@@ -189,16 +189,21 @@ class GroundStationNode(Node):
         self.create_timer(p["diagnostics_period_s"], self._status)
         print(f"HUMS_READY {NODE_NAME}", flush=True)
 
+    def _without_baseline(self, msg) -> bool:
+        """A run the MMAE node had no baseline for (its flight regime, docs/method.md 4.1): no
+        decision was made, so it is neither a detection nor a healthy run of any verdict;
+        counted apart (WARN), never stored."""
+        if msg.identified_index == -1 and msg.identified_name == NO_BASELINE:
+            self.counts["no baseline for regime [count]"] += 1
+            self.log.warning(f"run {msg.run}: no baseline for its flight regime, not counted")
+            return True
+        return False
+
     def _on_decision(self, msg):
         if not msg.final:
             return
         self.counts["final decisions [count]"] += 1
-        if msg.identified_index == -1 and msg.identified_name == NO_BASELINE:
-            # the MMAE node had no baseline for the run's flight regime (docs/method.md 4.1):
-            # no decision was made, so the run is neither a detection nor a healthy run of the
-            # N-of-n_D experiment; counted apart (WARN), never stored
-            self.counts["no baseline for regime [count]"] += 1
-            self.log.warning(f"run {msg.run}: no baseline for its flight regime, not counted")
+        if self._without_baseline(msg):
             return
         try:
             names = list(msg.hypothesis_names)
@@ -239,9 +244,7 @@ class GroundStationNode(Node):
     def _on_evidence(self, msg):
         """sequential / identity: one run's evidence (E19) -> the store -> the verdict (E20)."""
         self.counts["evidence [count]"] += 1
-        if msg.identified_index == -1 and msg.identified_name == NO_BASELINE:
-            self.counts["no baseline for regime [count]"] += 1
-            self.log.warning(f"run {msg.run}: no baseline for its flight regime, not counted")
+        if self._without_baseline(msg):
             return
         try:
             names = list(msg.hypothesis_names)

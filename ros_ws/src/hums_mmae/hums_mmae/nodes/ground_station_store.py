@@ -165,21 +165,25 @@ def calibration_run_revs(path) -> int:
             and "revs_per_run" in data["monte_carlo"]:
         return int(data["monte_carlo"]["revs_per_run"])
     found = set()
-
-    def walk(x):
-        if isinstance(x, dict):
-            if isinstance(x.get("revs_per_run"), int) and ("p_fa" in x or "p_d" in x):
-                found.add(int(x["revs_per_run"]))
-            for v in x.values():
-                walk(v)
-        elif isinstance(x, list):
-            for v in x:
-                walk(v)
-    walk(data)
+    found.update(int(c["revs_per_run"]) for c in _cells(data)
+                 if isinstance(c.get("revs_per_run"), int))
     if len(found) > 1:
         raise ValueError(f"calibration {path}: cells of runs of {sorted(found)} revolutions: "
                          "the single-run p_FA / p_D of one run length are needed")
     return found.pop() if found else DEFAULT_RUN_REVS
+
+
+def _cells(x):
+    """Every dict with a "p_fa" or "p_d" entry in a nesting of dicts and lists (Monte-Carlo
+    cell results), depth first."""
+    if isinstance(x, dict):
+        if "p_fa" in x or "p_d" in x:
+            yield x
+        for v in x.values():
+            yield from _cells(v)
+    elif isinstance(x, list):
+        for v in x:
+            yield from _cells(v)
 
 
 def read_calibration(path, fault: str = "") -> tuple[float, float, str]:
@@ -205,18 +209,7 @@ def read_calibration(path, fault: str = "") -> tuple[float, float, str]:
     if isinstance(data, dict) and isinstance(data.get("p_fa"), (int, float)) and isinstance(
             data.get("p_d"), (int, float)):
         return float(data["p_fa"]), float(data["p_d"]), source
-    cells = []
-
-    def walk(x):
-        if isinstance(x, dict):
-            if "p_fa" in x or "p_d" in x:
-                cells.append(x)
-            for v in x.values():
-                walk(v)
-        elif isinstance(x, list):
-            for v in x:
-                walk(v)
-    walk(data)
+    cells = list(_cells(data))
     pfa = [c["p_fa"] for c in cells if isinstance(c.get("p_fa"), (int, float))]
     pd_cells = [c for c in cells if isinstance(c.get("p_d"), (int, float))]
     if fault:

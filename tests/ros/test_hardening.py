@@ -100,8 +100,8 @@ def test_msg_class_resolves_only_known_packages(tmp_path, monkeypatch):
 def test_replay_and_analyze_of_a_bag_naming_a_module_import_nothing(tmp_path, domain_id):
     marker = tmp_path / "IMPORTED"
     _evil_package(tmp_path, "evilpkg", marker)  # next to the bag, in the current directory
-    evil = _copy_bag(SAMPLE / "bag", tmp_path / "evil",
-                     retype={"/hums/tacho": "evilpkg/msg/Tacho"})
+    _copy_bag(SAMPLE / "bag", tmp_path / "evil",
+              retype={"/hums/tacho": "evilpkg/msg/Tacho"})
     r = _hums(["replay", "evil", "--wait-subscribers", "0"], tmp_path, domain_id)
     assert "evilpkg/msg/Tacho" in _one_line_exit_2(r)
     r = _hums(["replay", "evil", "--topics", "/hums/tacho", "--wait-subscribers", "0"],
@@ -115,9 +115,8 @@ def test_replay_and_analyze_of_a_bag_naming_a_module_import_nothing(tmp_path, do
 def test_replay_of_a_foreign_topic_in_an_unknown_package_is_refused(tmp_path, domain_id):
     marker = tmp_path / "IMPORTED"
     _evil_package(tmp_path, "foo_msgs", marker)
-    bag = _copy_bag(SAMPLE / "bag", tmp_path / "foreign",
-                    extra=[("/foo", "foo_msgs/msg/Bar", "int32 x\n",
-                            bytes([0, 1, 0, 0, 5, 0, 0, 0]))])
+    _copy_bag(SAMPLE / "bag", tmp_path / "foreign",
+              extra=[("/foo", "foo_msgs/msg/Bar", "int32 x\n", bytes([0, 1, 0, 0, 5, 0, 0, 0]))])
     r = _hums(["replay", "foreign", "--topics", "/foo", "--wait-subscribers", "0"], tmp_path,
               domain_id)
     assert "foo_msgs/msg/Bar" in _one_line_exit_2(r)
@@ -140,7 +139,7 @@ def test_a_bag_recorded_with_older_message_definitions_reads_with_them(tmp_path)
     """hums_interfaces changed (a field added to a message): a bag recorded before reads by its
     own embedded definitions, not today's (bags/sample_flight after GroundStationVerdict grew)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     from hums_mmae.tools import bagio
 

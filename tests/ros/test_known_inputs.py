@@ -30,7 +30,6 @@ from hums_mmae.core.bank_setup import BankSetup
 from hums_mmae.tools import bagio, fly
 from hums_runtime import diagnostics, environment, system_topics
 from hums_sensors import SensorSet
-from hums_sensors import messages as sm
 from hums_truth.fidelity import truth_spec
 from hums_truth.params import RotorParams
 from hums_truth.rigid.faults import Fault

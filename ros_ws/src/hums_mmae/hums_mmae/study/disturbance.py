@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hums_mmae.study.bank_variants import disturbance_aware_setup  # noqa: F401 - defined there
 from hums_mmae.study.case_names import (
     CASE10_AIRCRAFT,
     CASE10_ENVIRONMENTS,
@@ -45,7 +46,6 @@ from hums_mmae.study.case_names import (
     CASE10_RUNS,
     CASE10_SENSORS,
 )
-from hums_mmae.study.bank_variants import disturbance_aware_setup  # noqa: F401 - defined there
 from hums_mmae.study.cells import CellSpec
 from hums_truth.rigid.faults import CASE3_SEVERITY
 

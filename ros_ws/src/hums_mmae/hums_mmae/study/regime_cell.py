@@ -59,14 +59,9 @@ def regime_study_cell(setup, cal_set, fault, fidelity, params, *, runs, seed, ba
                                      min_runs=min(min_runs, runs), seed=seed)
     total = time.perf_counter() - t0
     counts = np.asarray(out['identified_counts'])
+    from hums_mmae.study.rigid import cell_settings
+    out.update(cell_settings(setup, fault, fidelity, aircraft, revs))
     out.update({
-        'sensors': setup.sensors.label, 'noise': setup.sensors.noise, 'level': setup.level,
-        'true': 'baseline' if fault is None else fault.label(),
-        'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
-        'process_noise_scale': setup.process_noise_scale,
-        'measurement_noise_scale': setup.measurement_noise_scale,
-        'calibration': setup.calibration_path, 'known_inputs': setup.known_inputs,
-        'revs_per_run': revs,
         'identified_model': names[int(np.argmax(counts))] if counts.sum() else None,
         'timing_s': {'truth': timing['truth_s'], 'cell_total': total,
                      'bank_and_decisions': total - timing['truth_s']},

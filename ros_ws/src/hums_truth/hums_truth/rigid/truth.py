@@ -15,9 +15,9 @@ import dataclasses
 
 import numpy as np
 
+from ..flight_state import measured_flight_states
 from ..flights import ALL_GROUPS, channel_index
 from ..integrate import INTEGRATION_METHODS, check_samples_per_rev, held_noise_sigma, integrate, sample_interval
-from ..flight_state import measured_flight_states
 from ..record import TruthRecord, run_generators
 from . import deviation
 from .faults import BLADE_PARAMETERS

@@ -17,6 +17,18 @@ from hums_mmae.core.regime_decisions import monte_carlo_cell_by_regime
 from hums_mmae.core.regimes import FlightState, select_regime
 
 
+def cell_settings(setup, fault, fidelity, aircraft, revs) -> dict:
+    """What a cell's result says of the bank and the truth it was run with (the rigid cell's,
+    study/rigid.py, and the per-regime cell's alike)."""
+    return {'sensors': setup.sensors.label, 'noise': setup.sensors.noise, 'level': setup.level,
+            'true': 'baseline' if fault is None else fault.label(),
+            'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
+            'process_noise_scale': setup.process_noise_scale,
+            'measurement_noise_scale': setup.measurement_noise_scale,
+            'calibration': setup.calibration_path, 'known_inputs': setup.known_inputs,
+            'gust_model': setup.gust_model, 'revs_per_run': revs}
+
+
 def needs_regimes(cal_set) -> bool:
     """A calibration whose baseline depends on the flight state (not one for every state)."""
     return cal_set is not None and not (len(cal_set.calibrations) == 1
@@ -59,7 +71,6 @@ def regime_study_cell(setup, cal_set, fault, fidelity, params, *, runs, seed, ba
                                      min_runs=min(min_runs, runs), seed=seed)
     total = time.perf_counter() - t0
     counts = np.asarray(out['identified_counts'])
-    from hums_mmae.study.rigid import cell_settings
     out.update(cell_settings(setup, fault, fidelity, aircraft, revs))
     out.update({
         'identified_model': names[int(np.argmax(counts))] if counts.sum() else None,

@@ -101,18 +101,6 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
     plt.close(fig)
 
 
-def cell_settings(setup, fault, fidelity, aircraft, revs) -> dict:
-    """What a cell's result says of the bank and the truth it was run with (the rigid cell's
-    and the per-regime cell's alike)."""
-    return {'sensors': setup.sensors.label, 'noise': setup.sensors.noise, 'level': setup.level,
-            'true': 'baseline' if fault is None else fault.label(),
-            'truth_fidelity': fidelity.label, 'aircraft': int(aircraft),
-            'process_noise_scale': setup.process_noise_scale,
-            'measurement_noise_scale': setup.measurement_noise_scale,
-            'calibration': setup.calibration_path, 'known_inputs': setup.known_inputs,
-            'gust_model': setup.gust_model, 'revs_per_run': revs}
-
-
 def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50, tol=0.03,
                min_runs=50, severity=None, scatter=0.0, truth='ideal', aircraft=0,
                flights=None, revs=DEFAULT_RUN_REVS) -> dict:
@@ -160,6 +148,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
                             min_runs=min(min_runs, runs), seed=seed)
     total = time.perf_counter() - t1
     out = cell.to_dict()
+    from hums_mmae.study.regime_cell import cell_settings
     out.update(cell_settings(setup, fault, fidelity, aircraft, revs))
     out.update({
         'identified_model': names[int(np.argmax(cell.identified_counts))],

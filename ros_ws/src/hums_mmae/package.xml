@@ -7,12 +7,18 @@
   <maintainer email="hums@example.invalid">HUMS team</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- Every import of the package has a dependency here (rosdep keys); the Python packages that
-       only come from pip are named here and pinned in the repository's requirements.txt:
-       rosbags and zstandard (bag I/O, tools/bagio.py), dask + distributed (the study's
-       scheduler, study/runner.py), filterpy (the benchmark's peer, bench/core.py), numba (the
-       live single-run step, core/live_step.py; also hums_truth's); and in
-       requirements-build.txt: foxglove-sdk (optional: the Foxglove bridge of `hums monitor`). -->
+  <!-- Every import of the package has a dependency here: a rosdep key where one exists, else
+       (below, one "pip:" line each, read by tests/workspace/test_package_deps.py) the pip name,
+       pinned in the repository's requirements.txt or requirements-build.txt. -->
+  <!-- pip-only Python packages (no rosdep key):
+       pip: rosbags              bag I/O (tools/bagio.py)
+       pip: zstandard            compressed bag chunks (tools/bagio.py)
+       pip: distributed          the study's Dask scheduler (study/runner.py, bench/main.py; dask with it)
+       pip: filterpy             the benchmark's peer filter (bench/core.py)
+       pip: numba                the live single-run step (core/live_step.py; llvmlite with it)
+       pip: psycopg              the ground station's PostgreSQL store (nodes/ground_station_pg.py)
+       pip: foxglove-sdk         optional Foxglove bridge of `hums monitor` (import foxglove)
+  -->
   <exec_depend>hums_truth</exec_depend>
   <exec_depend>hums_sensors</exec_depend>
   <exec_depend>hums_runtime</exec_depend>
@@ -22,11 +28,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
-  <!-- tests/ros (hums_mmae's tier) also imports ament_index_python, yaml and the message packages;
+  <!-- tests/ros (hums_mmae's tier) also imports ament_index_python and the message packages;
        mcap and mcap-ros2-support (pip, requirements.txt) read the bags independently. -->
   <test_depend>ament_index_python</test_depend>
-  <test_depend>python3-yaml</test_depend>
   <test_depend>sensor_msgs</test_depend>
   <test_depend>geometry_msgs</test_depend>
   <test_depend>diagnostic_msgs</test_depend>

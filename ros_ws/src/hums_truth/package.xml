@@ -7,9 +7,12 @@
   <maintainer email="hums@example.invalid">HUMS team</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- Every import of the package has a dependency here (rosdep keys); a Python package that
-       only comes from pip is named in a comment and pinned in the repository's requirements.txt:
-       numba (+ llvmlite), the compiled truth equations (fast_eom.py). -->
+  <!-- Every import of the package has a dependency here: a rosdep key where one exists, else
+       (below, one "pip:" line each, read by tests/workspace/test_package_deps.py) the pip name,
+       pinned in the repository's requirements.txt. -->
+  <!-- pip-only Python packages (no rosdep key):
+       pip: numba                the compiled truth equations (rigid/fast_eom.py; llvmlite with it)
+  -->
   <exec_depend>hums_runtime</exec_depend>
   <exec_depend>hums_sensors</exec_depend>
   <exec_depend>hums_interfaces</exec_depend>

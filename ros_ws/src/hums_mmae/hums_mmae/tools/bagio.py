@@ -125,6 +125,97 @@ def resolve_bag(path) -> Path:
     raise BagError(f"no bag at {p}")
 
 
+# ----------------------------------------------------------------------------- QoS (issue 29.4)
+# rosbag2 (Jazzy, metadata version 9) records every topic's offered QoS profiles: in
+# metadata.yaml as a list of maps, in the MCAP channel's metadata as the key
+# ``offered_qos_profiles`` whose value is that list as a YAML string (rosbag2_storage
+# serialize_rclcpp_qos_vector: yaml-cpp's block style, the keys in the order below, policies by
+# name, durations as {sec, nsec}). ``rosbag2 play`` offers the recorded profile again: a
+# TRANSIENT_LOCAL topic replays latched.
+ROS_DISTRO = "jazzy"
+_QOS_KEYS = ("history", "depth", "reliability", "durability", "deadline", "lifespan",
+             "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions")
+
+
+def offered_qos(profile):
+    """An rclpy QoSProfile (read by attribute, nothing imported from rclpy) -> the rosbags Qos
+    a bag records: each policy by its name, each duration as {sec, nsec} (0 = rmw's
+    'unspecified', the profile's own value: replayed as it was offered)."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    def policy(enum, value):
+        return enum.__members__.get(getattr(value, "name", str(value)).upper(), enum.UNKNOWN)
+
+    def duration(d):
+        ns = int(getattr(d, "nanoseconds", 0))
+        return QosTime(*divmod(ns, 1_000_000_000))
+
+    return Qos(policy(QosHistory, profile.history), int(profile.depth),
+               policy(QosReliability, profile.reliability),
+               policy(QosDurability, profile.durability), duration(profile.deadline),
+               duration(profile.lifespan), policy(QosLiveliness, profile.liveliness),
+               duration(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+def qos_yaml(profiles) -> str:
+    """rosbags Qos profiles -> the MCAP channel's ``offered_qos_profiles`` string exactly as
+    rosbag2 Jazzy writes it (YAML::Dump of the sequence: '[]' when empty, no final newline)."""
+    if not profiles:
+        return "[]"
+    lines = []
+    for q in profiles:
+        values = {"history": q.history.name.lower(), "depth": q.depth,
+                  "reliability": q.reliability.name.lower(),
+                  "durability": q.durability.name.lower(), "deadline": q.deadline,
+                  "lifespan": q.lifespan, "liveliness": q.liveliness.name.lower(),
+                  "liveliness_lease_duration": q.liveliness_lease_duration,
+                  "avoid_ros_namespace_conventions": q.avoid_ros_namespace_conventions}
+        for i, key in enumerate(_QOS_KEYS):
+            v, lead = values[key], "- " if i == 0 else "  "
+            if isinstance(v, tuple):  # QosTime
+                lines += [f"{lead}{key}:", f"    sec: {v.sec}", f"    nsec: {v.nsec}"]
+            else:
+                lines.append(f"{lead}{key}: {str(v).lower() if isinstance(v, bool) else v}")
+    return "\n".join(lines)
+
+
+def recorded_qos(path) -> dict:
+    """topic -> the offered QoS profiles the bag records (rosbags Qos; [] for a topic recorded
+    without them: a bag of an older recorder), for a complete or a cut-off bag."""
+    bag = resolve_bag(path)
+
+    def read():
+        if _is_complete(bag):
+            from rosbags.highlevel import AnyReader
+
+            out: dict = {}
+            with AnyReader([bag], default_typestore=typestore()) as reader:
+                for c in reader.connections:
+                    out.setdefault(c.topic, []).extend(
+                        getattr(c.ext, "offered_qos_profiles", None) or [])
+            return out
+        from rosbags.rosbag2.metadata import parse_qos
+
+        out = {}
+        for f in mcap_files(bag):
+            meta: dict = {}
+            channels, _, _ = scan_mcap(f, channel_metadata=meta)
+            for cid, (topic, _typ) in channels.items():
+                out.setdefault(topic, []).extend(
+                    parse_qos(meta.get(cid, {}).get("offered_qos_profiles", "")))
+        return out
+    return _readable(bag, read)
+
+
+def _as_jazzy(text: str) -> str:
+    """rosbags writes ``ros_distro: rosbags`` (metadata.yaml and the MCAP's rosbag2 metadata
+    record); rosbag2 writes the distribution the bag was recorded with."""
+    import re
+
+    return re.sub(r"(?m)^(\s*ros_distro:) rosbags$", rf"\1 {ROS_DISTRO}", text)
+
+
 def mcap_files(bag: Path) -> list:
     files = sorted(Path(bag).glob("*.mcap"))
     if not files:
@@ -148,6 +239,13 @@ class BagWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
+        # the bag as rosbag2 Jazzy writes it (issue 29.4): each channel's offered QoS in its
+        # key order (rosbags sorts the keys), ros_distro jazzy in the MCAP's metadata record
+        storage = self.writer.storage
+        add_connection, close_storage = storage.add_connection, storage.close
+        storage.add_connection = lambda conn, _dumped: add_connection(
+            conn, qos_yaml(conn.ext.offered_qos_profiles))
+        storage.close = lambda version, metadata: close_storage(version, _as_jazzy(metadata))
         self.chunk_bytes = int(chunk_bytes)
         self.flush_period_s = float(flush_period_s)
         self.connections: dict[str, object] = {}
@@ -159,6 +257,8 @@ class BagWriter:
         self.store = store
 
     def add_topic(self, topic: str, type_name: str, qos_profiles=()) -> None:
+        """``qos_profiles``: the topic's offered QoS (rosbags Qos, offered_qos of an rclpy
+        profile), recorded as rosbag2 does."""
         with self._lock:
             if topic in self.connections:
                 return
@@ -205,6 +305,10 @@ class BagWriter:
                 return
             self.closed = True
             self.writer.close()
+            meta = self.path / "metadata.yaml"
+            tmp = meta.with_suffix(".yaml.tmp")
+            tmp.write_text(_as_jazzy(meta.read_text()))
+            tmp.replace(meta)
 
 
 # ----------------------------------------------------------------------------- reading
@@ -247,11 +351,12 @@ def _is_complete(bag: Path) -> bool:
     return True
 
 
-def scan_mcap(path) -> tuple[dict, list, int]:
+def scan_mcap(path, channel_metadata: dict | None = None) -> tuple[dict, list, int]:
     """Tolerant MCAP scan: every complete record up to the first cut-off one.
 
     Returns (channels {id: (topic, type)}, messages [(log_time, channel_id, raw)], bytes left
-    over after the last complete record).
+    over after the last complete record); ``channel_metadata``, if given, is filled with
+    {channel id: the channel's metadata map} (offered_qos_profiles).
     """
     data = Path(path).read_bytes()
     if not data.startswith(MCAP_MAGIC):
@@ -277,6 +382,8 @@ def scan_mcap(path) -> tuple[dict, list, int]:
                 n, = struct.unpack_from("<I", buf, body_start + 4)
                 topic = buf[body_start + 8:body_start + 8 + n].decode()
                 channels[cid] = (topic, schemas.get(sid, ""))
+                if channel_metadata is not None:
+                    channel_metadata[cid] = _channel_metadata(buf, body_start + 8 + n)
             elif op == OP_MESSAGE:
                 cid, _seq, log_time, _pub = struct.unpack_from("<HIQQ", buf, body_start)
                 msgs.append((log_time, cid, bytes(buf[body_start + 22:body_end])))
@@ -303,6 +410,22 @@ def scan_mcap(path) -> tuple[dict, list, int]:
     # the header record follows the magic
     last = parse(data, len(MCAP_MAGIC), len(data), True)
     return channels, msgs, max(len(data) - last, 0)
+
+
+def _channel_metadata(buf: bytes, p: int) -> dict:
+    """The metadata map of an MCAP channel record whose message_encoding starts at ``p``."""
+    n, = struct.unpack_from("<I", buf, p)  # message_encoding
+    p += 4 + n
+    size, = struct.unpack_from("<I", buf, p)  # the map's bytes
+    p, end, out = p + 4, p + 4 + size, {}
+    while p < end:
+        k, = struct.unpack_from("<I", buf, p)
+        key = buf[p + 4:p + 4 + k].decode()
+        p += 4 + k
+        v, = struct.unpack_from("<I", buf, p)
+        out[key] = buf[p + 4:p + 4 + v].decode()
+        p += 4 + v
+    return out
 
 
 def _readable(bag: Path, what):
@@ -382,10 +505,11 @@ def recover_bag(path, out=None) -> Path:
     bag = resolve_bag(path)
     out = Path(out) if out is not None else bag.with_name(bag.name + "_recovered")
     info = bag_info(bag)
+    qos = recorded_qos(bag)
     writer = BagWriter(out, store=bag_typestore(bag))  # its own definitions (a complete bag)
     try:
         for topic, typ in info.topics.items():
-            writer.add_topic(topic, typ)
+            writer.add_topic(topic, typ, qos.get(topic, ()))
         for m in read_bag(bag):
             writer.write(m.topic, m.log_time_ns, m.raw)
     finally:

@@ -279,6 +279,10 @@ def add_replay_arguments(p: argparse.ArgumentParser) -> None:
                    help="wait until every replayed topic has this many subscribers (0 = do not)")
     p.add_argument("--discovery-timeout", type=NON_NEGATIVE, default=10.0,
                    help="seconds to wait for the subscribers before replaying anyway")
+    p.add_argument("--clock", type=POSITIVE, nargs="?", const=40.0, default=None, metavar="HZ",
+                   help="publish /clock from the bag's time at HZ per wall second (default 40, "
+                        "as ros2 bag play --clock): nodes run with use_sim_time:=true follow "
+                        "the bag's time")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 
 

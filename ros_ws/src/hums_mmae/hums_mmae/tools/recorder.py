@@ -54,7 +54,10 @@ class RecorderNode(Node):
         self.subs = []
         for topic in topics:
             typ = system_topics.SYSTEM_TOPIC_TYPES[topic]
-            self.writer.add_topic(topic, typ)
+            # with its offered QoS in rosbag2's format (issue 29.4): the system's contract,
+            # which the subscription requests, so every publisher recorded offered at least
+            # this reliability and durability; a replay offers it again (latched topics latched)
+            self.writer.add_topic(topic, typ, [bagio.offered_qos(system_topics.topic_qos(topic))])
             cls = system_topics.msg_class(typ)
             self.subs.append((topic, self.readers.create_subscription(
                 cls, topic, queues.not_executed, system_topics.topic_qos(topic), raw=True)))

@@ -60,6 +60,7 @@ unset _ROS_WHEELS_BOOTSTRAP_COMPLETE || true
 )
 "$py" -c "
 from hums_interfaces.msg import Tacho, HypothesisProbabilities, RevolutionDecision, GroundStationVerdict, FlightState, RunEvidence
+from hums_interfaces.msg import SeverityEstimate, MaintenanceAdvisory, OnsetEstimate
 from rclpy.serialization import serialize_message, deserialize_message
 m = HypothesisProbabilities(hypothesis_names=['a'], probabilities=[1.0])
 assert deserialize_message(serialize_message(m), HypothesisProbabilities).probabilities[0] == 1.0

@@ -42,6 +42,9 @@ set(msg_files
   "msg/GroundStationVerdict.msg"
   "msg/FlightState.msg"
   "msg/RunEvidence.msg"
+  "msg/SeverityEstimate.msg"
+  "msg/MaintenanceAdvisory.msg"
+  "msg/OnsetEstimate.msg"
 )
 rosidl_generate_interfaces(${PROJECT_NAME}
   ${msg_files}

@@ -44,8 +44,86 @@ def make_executor(kind: str = "events"):
     return SingleThreadedExecutor()
 
 
+HELP_FLAGS = ("-h", "--help")
+EXIT_WATCHDOG_S = 5.0  # the most the interpreter's own exit may take after run_node returns
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """-h / --help among the process's own arguments (those before --ros-args)."""
+    args = list(argv[1:])
+    if "--ros-args" in args:
+        args = args[:args.index("--ros-args")]
+    return any(a in HELP_FLAGS for a in args)
+
+
+def help_text(node_type, prog: str) -> str:
+    """Usage of a node executable: what it is (its module's docstring, first paragraph), its
+    parameters with their defaults and ranges (the module's ``PARAMS``), the exit codes."""
+    import json
+    import textwrap
+
+    mod = sys.modules.get(node_type.__module__)
+    doc = (getattr(mod, "__doc__", None) or node_type.__doc__ or "").strip()
+    lines = [f"usage: {prog} [-h] [--ros-args [-p NAME:=VALUE ...] [--params-file FILE] "
+             "[-r FROM:=TO ...]]", ""]
+    if doc:
+        lines += [textwrap.fill(" ".join(doc.split("\n\n")[0].split()), 96), ""]
+    spec = getattr(mod, "PARAMS", ())
+    if spec:
+        lines.append(f"parameters of node {getattr(node_type, 'node_name', prog)!r} (NAME: "
+                     "default, the rule):")
+        for p in spec:
+            rule = f" [{p.rule}]" if p.rule else ""
+            if p.choices:
+                rule += f" one of {list(p.choices)}"
+            lines.append(f"  {p.name}: {json.dumps(p.default)}{rule}")
+            lines += textwrap.wrap(p.description, 92, initial_indent="      ",
+                                   subsequent_indent="      ")
+        lines.append("")
+    lines += ["exit codes: 0 done or stopped by SIGINT / SIGTERM, 1 failed while running, 2 bad "
+              "parameter, 3 failed to start", ""]
+    return "\n".join(lines)
+
+
+def _exit_watchdog(code: int, after_s: float = EXIT_WATCHDOG_S) -> None:
+    """A daemon thread that ends the process with ``code`` if the interpreter's exit (joining
+    threads, atexit handlers such as multiprocessing's, which joins child processes without a
+    timeout) has not ended it ``after_s`` after run_node returned: a node that has finished or
+    failed never hangs."""
+    import os
+
+    def _force():
+        import time
+
+        time.sleep(after_s)
+        try:
+            print(f"[node_main] process exit took over {after_s:g} s: forced (code {code})",
+                  file=sys.stderr, flush=True)
+        finally:
+            os._exit(code)
+
+    threading.Thread(target=_force, daemon=True, name="exit-watchdog").start()
+
+
 def run_node(node_type: Callable[..., Any], argv: Sequence[str] | None = None,
              executor_kind: str = "events") -> int:
+    """See _run_node; ``-h`` / ``--help`` prints the usage and returns 0 without starting
+    anything (no rclpy, no node); after any return the process exits within
+    EXIT_WATCHDOG_S (_exit_watchdog)."""
+    import os
+
+    argv = list(sys.argv if argv is None else argv)
+    if wants_help(argv):
+        prog = os.path.basename(argv[0]) if argv else node_type.__name__
+        print(help_text(node_type, prog[:-3] if prog.endswith(".py") else prog), end="")
+        return 0
+    code = _run_node(node_type, argv, executor_kind)
+    _exit_watchdog(code)
+    return code
+
+
+def _run_node(node_type: Callable[..., Any], argv: Sequence[str],
+              executor_kind: str = "events") -> int:
     """Standard main of a HUMS node process.
 
     ``node_type(shutdown, executor)`` builds the node (a ``Node`` subclass: it declares and
@@ -60,7 +138,6 @@ def run_node(node_type: Callable[..., Any], argv: Sequence[str] | None = None,
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    argv = list(sys.argv if argv is None else argv)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     shutdown = Shutdown().install()
     executor = make_executor(executor_kind)

@@ -11,7 +11,15 @@ PROB_TOPIC = "/hums/mmae/probabilities"
 DECISION_TOPIC = "/hums/mmae/decision"
 # hums_interfaces/RunEvidence, once per single run with its final decision (latched, E19)
 EVIDENCE_TOPIC = "/hums/mmae/run_evidence"
+# hums_interfaces/SeverityEstimate, per single run after its final decision: a fault's severity
+# with its 90 % interval (E21-E23; latched like the run evidence)
+SEVERITY_TOPIC = "/hums/mmae/severity"
+# hums_interfaces/OnsetEstimate, a fault's onset within a run (issue 32; latched)
+ONSET_TOPIC = "/hums/mmae/onset"
 VERDICT_TOPIC = "/hums/ground_station/verdict"
+# hums_interfaces/MaintenanceAdvisory, per aircraft and fault once its trend raises an advisory
+# (E24-E26; transient-local)
+ADVISORY_TOPIC = "/hums/ground_station/advisory"
 DIAG_TOPIC = "/diagnostics"
 TRUTH_CONFIG_TOPIC = "/hums/truth/config"  # std_msgs/String, JSON of the flown case (latched)
 MMAE_CONFIG_TOPIC = "/hums/mmae/config"  # std_msgs/String, JSON of the bank set-up (latched)
@@ -36,15 +44,20 @@ SYSTEM_TOPIC_TYPES = {
     PROB_TOPIC: "hums_interfaces/msg/HypothesisProbabilities",
     DECISION_TOPIC: "hums_interfaces/msg/RevolutionDecision",
     EVIDENCE_TOPIC: "hums_interfaces/msg/RunEvidence",
+    SEVERITY_TOPIC: "hums_interfaces/msg/SeverityEstimate",
+    ONSET_TOPIC: "hums_interfaces/msg/OnsetEstimate",
     VERDICT_TOPIC: "hums_interfaces/msg/GroundStationVerdict",
+    ADVISORY_TOPIC: "hums_interfaces/msg/MaintenanceAdvisory",
     DIAG_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 # transient-local: late joiners (a restarted ground station, a monitor) get the history
 LATCHED_TOPICS = (DECISION_TOPIC, EVIDENCE_TOPIC, VERDICT_TOPIC, TRUTH_CONFIG_TOPIC,
-                  MMAE_CONFIG_TOPIC, FLIGHT_STATE_TOPIC)
+                  MMAE_CONFIG_TOPIC, FLIGHT_STATE_TOPIC, SEVERITY_TOPIC, ONSET_TOPIC,
+                  ADVISORY_TOPIC)
 
 CUSTOM_MSG_NAMES = ("Tacho", "HypothesisProbabilities", "RevolutionDecision",
-                    "GroundStationVerdict", "FlightState", "RunEvidence")
+                    "GroundStationVerdict", "FlightState", "RunEvidence", "SeverityEstimate",
+                    "OnsetEstimate", "MaintenanceAdvisory")
 
 
 def qos(kind: str):

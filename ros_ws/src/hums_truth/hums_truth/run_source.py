@@ -42,6 +42,7 @@ from hums_runtime.scheduling import run_as_batch_job, run_as_idle_job
 PRIORITIES = ("auto", "idle", "batch")
 READ_AHEAD_BYTES = 64 * 2**20  # runs held in memory ahead of publishing (~700 runs, every sensor)
 IDLE_MAX_CPU_FRACTION = 0.1  # "auto": SCHED_IDLE when the simulation needs at most this much CPU
+WORKER_GONE_S = 2.0  # a worker dead this long has handed over everything it will (pipe drained)
 
 
 def simulate_batch(params, fault, sensors, p, r0, fidelity=None):
@@ -161,6 +162,7 @@ class RunSource:
         self._cond = threading.Condition()
         self._error = None
         self._worker_gone = False
+        self._dead_since = None  # when the worker was first seen dead (_worker_dead)
         if not (p["n_runs"] and n_batch >= p["n_runs"]):  # started first: its start-up overlaps
             self.proc = ctx.Process(target=_worker, daemon=True, name="truth-sim",  # batch 0
                                     args=(params, fault, sensors, p, n_batch, self.q, self.stop,
@@ -181,12 +183,33 @@ class RunSource:
             fits = n_runs and n_runs * z[0].nbytes <= READ_AHEAD_BYTES
             want = n_runs if fits else min(2 * n_batch, n_runs or 2 * n_batch)
             with self._cond:
-                while len(self._cache) < want and not (self._error or self._worker_gone):
+                while len(self._cache) < want and not (self._error or self._worker_gone
+                                                       or self._worker_dead()):
                     self._cond.wait(0.1)
-            if self._error or self._worker_gone:
+            if self._error or self._worker_gone or self._worker_dead():
                 self.close()
                 raise RuntimeError(f"truth simulation worker failed before the flight: "
-                                   f"{self._error or 'it exited'}")
+                                   f"{self._error or self._exit_cause()}")
+
+    def _worker_dead(self, grace_s: float = WORKER_GONE_S) -> bool:
+        """The worker process has been dead for ``grace_s``, whatever the receiver thread is
+        doing (it can be blocked for good in the middle of reading a batch the worker died
+        while writing: the pipe's write end is also open here, so that read never ends)."""
+        if self.proc is None or self.proc.is_alive():
+            return False
+        self._dead_since = self._dead_since or time.monotonic()
+        return time.monotonic() - self._dead_since >= grace_s
+
+    def _exit_cause(self) -> str:
+        code = None if self.proc is None else self.proc.exitcode
+        if code is not None and code < 0:
+            import signal as _signal
+
+            try:
+                return f"it was killed by {_signal.Signals(-code).name}"
+            except ValueError:
+                return f"it was killed by signal {-code}"
+        return "it exited" + (f" with code {code}" if code is not None else "")
 
     def _receive(self):
         """Receiver thread: batches from the pipe into memory, at most ``READ_AHEAD_BYTES`` (and
@@ -201,12 +224,14 @@ class RunSource:
                     self._cond.wait(0.1)
             try:
                 r0, z, times, _, states = self.q.get(timeout=0.1)
+            except (OSError, EOFError, ValueError):  # the queue closed under us (close())
+                return
             except queue.Empty:
                 if self.proc.is_alive():
                     continue
                 # it may have exited right after handing over a batch still in the pipe
                 gone_since = gone_since or time.monotonic()
-                if time.monotonic() - gone_since < 2.0:
+                if time.monotonic() - gone_since < WORKER_GONE_S:
                     continue
                 with self._cond:
                     self._worker_gone = True
@@ -240,8 +265,9 @@ class RunSource:
                     raise RuntimeError(f"truth simulation failed: {self._error}")
                 if self.stop.is_set():
                     return None
-                if self._worker_gone or self.proc is None:
-                    raise RuntimeError(f"truth simulation worker exited without run {r}")
+                if self._worker_gone or self.proc is None or self._worker_dead():
+                    raise RuntimeError(f"truth simulation worker exited without run {r} "
+                                       f"({self._exit_cause()})")
                 self._cond.wait(0.1)
             run = self._cache.pop(r)
             self._cond.notify_all()  # room for the receiver's next batch
@@ -262,3 +288,9 @@ class RunSource:
             if self.proc.is_alive():
                 self.proc.terminate()
                 self.proc.join(2)
+            if self.proc.is_alive():
+                self.proc.kill()
+                self.proc.join(2)
+        # nothing more is read from the pipe: the queue's threads must not wait for it at exit
+        self.q.cancel_join_thread()
+        self.q.close()

@@ -29,7 +29,8 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 
 OP_DATA_END = 0x0F
 
 CUSTOM_MSGS = ("Tacho", "HypothesisProbabilities", "RevolutionDecision", "GroundStationVerdict",
-               "FlightState", "RunEvidence")
+               "FlightState", "RunEvidence", "SeverityEstimate", "OnsetEstimate",
+               "MaintenanceAdvisory")
 
 
 class BagError(RuntimeError):

@@ -24,6 +24,7 @@
   <exec_depend>hums_runtime</exec_depend>
   <exec_depend>hums_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

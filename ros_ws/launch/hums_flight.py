@@ -184,7 +184,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
 class Watcher:
     """The launcher's own rclpy node: decisions and verdicts as they arrive."""
 
-    def __init__(self, domain_id: int, quiet: bool, out=sys.stdout):
+    def __init__(self, domain_id: int, quiet: bool, out=sys.stdout, namespace: str = ""):
         import rclpy
 
         from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision
@@ -194,17 +194,21 @@ class Watcher:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain_id,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("hums_launcher", context=self.ctx)
+        # in the aircraft's namespace: its decisions and verdict (issue 29.2)
+        self.node = rclpy.create_node("hums_launcher", context=self.ctx,
+                                      namespace=namespace or None)
         from rclpy.executors import SingleThreadedExecutor
 
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self.decisions, self.verdict = [], None
         self.quiet, self.out = quiet, out
-        self.node.create_subscription(RevolutionDecision, system_topics.DECISION_TOPIC, self._dec,
-                                      system_topics.qos("latched"))
-        self.node.create_subscription(GroundStationVerdict, system_topics.VERDICT_TOPIC, self._ver,
-                                      system_topics.qos("verdict"))
+        self.node.create_subscription(RevolutionDecision,
+                                      system_topics.ros_name(system_topics.DECISION_TOPIC),
+                                      self._dec, system_topics.qos("latched"))
+        self.node.create_subscription(GroundStationVerdict,
+                                      system_topics.ros_name(system_topics.VERDICT_TOPIC),
+                                      self._ver, system_topics.qos("verdict"))
 
     def _dec(self, m):
         q = list(m.fitness)
@@ -369,13 +373,16 @@ def fly(o, log=print) -> dict:
         except ValueError as e:
             raise LaunchError(f"--cpu-latency-us: {e}") from None
     nodes = system(o, flight, n_runs)
+    for spec in nodes.values():  # --namespace, --ros-args: every node (issue 29.2, 29.9)
+        spec.namespace, spec.ros_args = o.namespace, tuple(o.ros_args)
     # the calibration (its kind, design, provenance) and a bad option fail here, in a second
     mismatch = check_flight_calibration(o, check_calibration(nodes["mmae"]), log)
     check_parameters(nodes)
     flight.mkdir(parents=True, exist_ok=True)
     launcher = Launcher(flight, o.domain_id)
     result = {"flight_dir": str(flight), "bag": str(flight / "bag") if "recorder" in nodes else None,
-              "domain_id": launcher.domain_id, "runs_planned": n_runs,
+              "domain_id": launcher.domain_id, "namespace": o.namespace or "/",
+              "runs_planned": n_runs,
               "design": {"N": n_design, "n_D": nd}, "status": "starting",
               "bank_calibration": nodes["mmae"].params["calibration_path"] or None,
               "bank_known_inputs": nodes["mmae"].params["known_inputs"],
@@ -403,10 +410,13 @@ def fly(o, log=print) -> dict:
                 launcher.start(nodes[name])
         flown = "the ideal truth (the filters' own model)" if o.truth == "ideal" else \
             f"the {o.truth} truth of aircraft {o.aircraft}"
+        log(f"[fly] nodes started as {started_as(launcher)}"
+            + (f", in namespace {o.namespace}" if o.namespace else ""))
+        result["started_as"] = {n: p.how for n, p in launcher.procs.items()}
         log(f"[fly] flight directory {flight} (ROS_DOMAIN_ID={launcher.domain_id}); "
             f"true case {o.fault} level {o.level} on {'+'.join(o.sensors)}, {flown}, "
             f"{n_runs} runs at {o.rtf:g}x")
-        watcher = Watcher(launcher.domain_id, o.quiet)
+        watcher = Watcher(launcher.domain_id, o.quiet, namespace=o.namespace)
         if "recorder" in nodes:
             launcher.wait_ready("recorder")
         launcher.wait_ready("ground_station")
@@ -524,6 +534,18 @@ def degraded_error(degraded: dict | None, mute=None) -> str | None:
             "or a late stream); the verdict stands on them")
 
 
+def started_as(launcher) -> str:
+    """How the nodes were started, for the log: the overlay's installed executables or the
+    venv's python -m (launcher.node_command)."""
+    hows = {p.how.split(" ", 2)[0] for p in launcher.procs.values()}
+    if hows == {"installed"}:
+        return (f"the installed executables of the sourced overlay "
+                f"({', '.join(p.how.split(' ', 2)[2] for p in launcher.procs.values())})")
+    if hows == {"python"}:
+        return f"python -m modules of {sys.executable} (no colcon overlay sourced)"
+    return "; ".join(f"{n}: {p.how}" for n, p in launcher.procs.items())
+
+
 def degraded_samples(flight: Path) -> dict | None:
     """{'processed', 'incomplete', 'missing', 'fraction'} from the MMAE node's summary (None
     without one)."""
@@ -603,7 +625,10 @@ def topic_counts(flight: Path, recorded: bool) -> dict:
     rec = {}
     if recorded and (flight / "bag").exists():
         try:
-            rec = bagio.bag_info(flight / "bag").counts
+            # a flight in a namespace records /NS/hums/...: counted under the contract names
+            # the nodes' summaries use (issue 29.2)
+            rec = {system_topics.contract_name(t): n
+                   for t, n in bagio.bag_info(flight / "bag").counts.items()}
         except Exception as e:  # noqa: BLE001 - report, the flight result still stands
             rec = {"_error": str(e)}
     out = {}

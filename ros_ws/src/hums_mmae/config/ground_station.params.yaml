@@ -8,6 +8,8 @@ hums_ground_station:
     experiment: "default"
     # tail number of the aircraft whose runs these are: several aircraft share one store, each keyed apart (empty: the store's unnamed aircraft) [no '/']
     aircraft: ""
+    # namespaces of the aircraft this ground station serves, e.g. ['heli1', 'heli2']: each one's decisions or evidence read from /<ns>/hums/mmae/..., its verdict published on /<ns>/hums/ground_station/verdict, its runs keyed by the namespace in the store (aircraft must then be empty); [''] = the one aircraft of the node's own namespace ['' alone, or distinct ROS namespaces]
+    fleet: [""]
     # SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR (default ./bags); a postgresql:// URL: a PostgreSQL store (a fleet server, psycopg)
     db_path: ""
     # db_path may be an existing empty file: start a new store in it (else an empty or foreign file is an error naming it)

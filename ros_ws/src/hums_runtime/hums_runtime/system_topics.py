@@ -90,6 +90,7 @@ def qos(kind: str):
 
 
 def topic_qos(topic: str):
+    topic = contract_name(topic)  # /heli1/hums/mmae/decision: the QoS of /hums/mmae/decision
     if topic == VERDICT_TOPIC:
         return qos("verdict")
     if topic in LATCHED_TOPICS:
@@ -97,6 +98,58 @@ def topic_qos(topic: str):
     if topic == DIAG_TOPIC:
         return qos("diagnostics")
     return qos("stream")
+
+
+# Namespaces (issue 29.2, docs/ros.md "Namespaces, remaps, a fleet"). The names above are the
+# contract names: what every topic resolves to in the root namespace, and the keys of every
+# summary, bag and test. A node creates its publishers and subscriptions with ros_name(topic),
+# the relative form (hums/tacho), so `-r __ns:=/heli1` moves every topic of the aircraft to
+# /heli1/hums/...; /diagnostics stays absolute (one aggregated topic per ROS domain, as
+# diagnostic_aggregator and rqt_robot_monitor expect; the status names carry the node's
+# namespace). Everything else, /tf_static included (every aircraft has frames named rotor_hub,
+# hub_fixed, ...), follows the namespace.
+ABSOLUTE_TOPICS = (DIAG_TOPIC,)
+
+
+def ros_name(topic: str) -> str:
+    """The name a node creates its publisher or subscription with: the contract name made
+    relative to the node's namespace, except the ABSOLUTE_TOPICS."""
+    return topic if topic in ABSOLUTE_TOPICS else topic.lstrip("/")
+
+
+def namespace_of(ns: str) -> str:
+    """A namespace as rcl writes it: '' or '/' -> '/', 'heli1' -> '/heli1', no trailing '/'."""
+    ns = "/" + str(ns).strip().strip("/")
+    return ns
+
+
+def in_namespace(topic: str, ns: str) -> str:
+    """The name a contract topic resolves to for a node in namespace ``ns``
+    (in_namespace('/hums/tacho', 'heli1') = '/heli1/hums/tacho'; '/diagnostics' stays)."""
+    ns = namespace_of(ns)
+    if topic in ABSOLUTE_TOPICS or ns == "/":
+        return topic
+    return ns + "/" + topic.lstrip("/")
+
+
+def split_namespace(name: str) -> tuple[str, str]:
+    """A resolved topic name -> (namespace, contract name) when it is a HUMS topic under some
+    namespace ('/heli1/hums/tacho' -> ('/heli1', '/hums/tacho'); '/hums/tacho' -> ('/',
+    '/hums/tacho')), else ('/', name) (/diagnostics, a foreign topic)."""
+    if name in ABSOLUTE_TOPICS or name in SYSTEM_TOPIC_TYPES:
+        return "/", name
+    for topic in SYSTEM_TOPIC_TYPES:  # a contract topic outside /hums/ (e.g. /tf_static)
+        if name.endswith(topic) and name[:-len(topic)].startswith("/"):
+            return name[:-len(topic)], topic
+    i = name.find("/hums/")
+    if i <= 0:
+        return "/", name
+    return name[:i], name[i:]
+
+
+def contract_name(name: str) -> str:
+    """The contract name of a resolved topic name (split_namespace's second part)."""
+    return split_namespace(name)[1]
 
 
 # the only packages a message type may come from (issue 28.1): a type name read from a file

@@ -37,7 +37,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from hums_interfaces.msg import FlightState, Tacho
-from hums_runtime import diagnostics, discovery, jsonio, node_main, parameters, system_topics
+from hums_runtime import diagnostics, discovery, jsonio, naming, node_main, parameters, system_topics
 from hums_sensors import messages as sm
 from hums_sensors.sensors import sensor_set_from_params
 from hums_sensors.timing import SampleTimes
@@ -114,14 +114,17 @@ class TruthNode(Node):
         self.thread = threading.Thread(target=self._fly, daemon=True, name="truth-publish")
 
     def _make_publishers(self) -> None:
-        self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_truth_sim",
+        self.diag = diagnostics.Diagnostics(self, naming.status_prefix(self),
+                                            hardware_id="hums_truth_sim",
                                             period_s=self.p["diagnostics_period_s"])
-        self.pubs = {s.key: self.create_publisher(s.msg_type, s.topic, system_topics.qos("sensor"))
+        rel = system_topics.ros_name  # relative: the aircraft's namespace (issue 29.2)
+        self.pubs = {s.key: self.create_publisher(s.msg_type, rel(s.topic), system_topics.qos("sensor"))
                      for s in self.codec.streams}
-        self.tacho_pub = self.create_publisher(Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
-        self.config_pub = self.create_publisher(String, system_topics.TRUTH_CONFIG_TOPIC,
+        self.tacho_pub = self.create_publisher(Tacho, rel(system_topics.TACHO_TOPIC),
+                                               system_topics.qos("sensor"))
+        self.config_pub = self.create_publisher(String, rel(system_topics.TRUTH_CONFIG_TOPIC),
                                                 system_topics.qos("latched"))
-        self.state_pub = self.create_publisher(FlightState, system_topics.FLIGHT_STATE_TOPIC,
+        self.state_pub = self.create_publisher(FlightState, rel(system_topics.FLIGHT_STATE_TOPIC),
                                                system_topics.qos("latched"))
         self.counts = {s.topic: 0 for s in self.codec.streams}
         self.counts[system_topics.TACHO_TOPIC] = 0

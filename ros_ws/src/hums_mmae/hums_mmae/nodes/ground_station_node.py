@@ -36,6 +36,7 @@ from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes import ground_station_store
 from hums_mmae.nodes.ground_station_params import NODE_NAME, PARAMS, check_renamed  # noqa: F401
 from hums_runtime import diagnostics, discovery, environment, fastlog, jsonio, node_main, parameters, system_topics
+from hums_runtime.naming import status_prefix
 from hums_sensors import messages as sm
 
 
@@ -137,42 +138,138 @@ class GroundStationNode(Node):
             design = store_design_for(p, self.vdesign, self.seq_proto)
         from hums_mmae.nodes import ground_station_pg
 
-        store_cls = ground_station_pg.PostgresStore if ground_station_pg.is_url(p["db_path"]) \
+        self.store_cls = ground_station_pg.PostgresStore if ground_station_pg.is_url(p["db_path"]) \
             else ground_station_store.GroundStationStore   # a fleet server, or embedded SQLite
+        self.design = design
+        fleet = [ns for ns in p["fleet"] if ns]
+        if fleet and p["aircraft"]:
+            raise parameters.ParameterError(
+                "parameters 'fleet' and 'aircraft': a fleet's runs are keyed by each aircraft's "
+                "namespace; leave 'aircraft' empty")
+        self.diag = diagnostics.Diagnostics(self, status_prefix(self),
+                                            hardware_id="hums_ground_station",
+                                            period_s=p["diagnostics_period_s"], stale_after_s=1e9)
+        # one station per aircraft (issue 29.3): [''] = this node's own namespace
+        self.stations = []
         try:
-            self.store = store_cls(
-                p["db_path"] or default_db(), p["experiment"], design, new_store=p["new_store"],
-                aircraft=p["aircraft"])
+            for ns in fleet or [""]:
+                self.stations.append(AircraftStation(self, ns))
+        except BaseException:
+            for s in self.stations:
+                s.store.close()
+            raise
+        n = p["min_subscribers"]
+        if n > 0 and not discovery.wait_for_matched(
+                self, executor, [*((s.pub, n) for s in self.stations), (self.diag.pub, n)],
+                p["discovery_timeout_s"], "verdict subscribers", stop=self._stop):
+            raise RuntimeError(f"discovery: the verdict topic did not reach "
+                               f"{p['min_subscribers']} subscribers within "
+                               f"{p['discovery_timeout_s']} s")
+        self.log = fastlog.FastLog(self)  # per run, while data flows (see ros_common)
+        for s in self.stations:
+            s.start()
+        self.create_timer(p["diagnostics_period_s"], self._status)
+        print(f"HUMS_READY {NODE_NAME}", flush=True)
+
+    def _status(self):
+        for s in self.stations:
+            s._status()
+
+    def finish(self):
+        for s in self.stations:
+            s._status(s.verdict())
+        self.diag.publish_final([s.pub for s in self.stations])
+        stations = [s.summary() for s in self.stations]
+        published = {k: n for st in stations for k, n in st.pop("published").items()}
+        published[system_topics.DIAG_TOPIC] = self.diag.published
+        if len(self.stations) == 1 and not self.stations[0].namespace:
+            summary = {"node": NODE_NAME, **stations[0], "published": published}
+        else:  # a fleet: one entry per aircraft, keyed by its namespace
+            summary = {"node": NODE_NAME, "verdict_mode": self.mode,
+                       "fleet": {st["namespace"]: st for st in stations}, "published": published,
+                       "db": stations[0]["db"], "experiment": self.p["experiment"],
+                       "store_schema_version": ground_station_store.SCHEMA_VERSION}
+        if self.p["summary_path"]:
+            jsonio.write_json_atomic(self.p["summary_path"], summary)
+        for s in self.stations:
+            s.store.close()
+        time.sleep(0.1)
+
+
+class _TaggedLog:
+    """A FastLog whose lines name the aircraft (a fleet's ground station logs for several)."""
+
+    def __init__(self, log, tag: str):
+        self._log, self._tag = log, tag
+
+    def info(self, message: str) -> None:
+        self._log.info(f"{self._tag}: {message}")
+
+    def warning(self, message: str) -> None:
+        self._log.warning(f"{self._tag}: {message}")
+
+
+class AircraftStation:
+    """One aircraft's verdict (issue 29.3): its runs under its own key in the store, its final
+    decisions or run evidence subscribed from its namespace, its verdict published there and
+    its own 'verdict' status on /diagnostics. The ground station has one per entry of its
+    'fleet' parameter, or one for its own namespace; nothing of one aircraft reaches another's
+    count (each has its own subscription, store key and test)."""
+
+    def __init__(self, node, namespace: str = ""):
+        p = self.p = node.p
+        self.node, self.namespace = node, namespace
+        self.mode, self.vdesign, self.seq_proto = node.mode, node.vdesign, node.seq_proto
+        self.n_of_nd_needs = getattr(node, "n_of_nd_needs", None)
+        self.diag = node.diag
+        if namespace:  # a fleet's aircraft: absolute names under its namespace
+            ns = system_topics.namespace_of(namespace)
+            self.namespace = ns
+            self.aircraft = ns.strip("/").replace("/", ".")
+            self.topic = lambda t: system_topics.in_namespace(t, ns)
+            self.verdict_key = self.topic(system_topics.VERDICT_TOPIC)
+            self.status_name = f"verdict {ns}"
+        else:  # the aircraft of the node's namespace: relative names, as every node has them
+            self.aircraft = p["aircraft"] or node.get_namespace().strip("/").replace("/", ".")
+            self.topic = system_topics.ros_name
+            self.verdict_key = system_topics.VERDICT_TOPIC
+            self.status_name = "verdict"
+        try:
+            self.store = node.store_cls(
+                p["db_path"] or default_db(), p["experiment"], node.design,
+                new_store=p["new_store"], aircraft=self.aircraft)
         except ground_station_store.StoreError as e:  # exit 2, one line naming the file
             raise parameters.ParameterError(f"parameter 'db_path': {e}") from None
         self.counts = {"final decisions [count]": 0, "counted [count]": 0,
                        "duplicates ignored [count]": 0, "after completion [count]": 0,
                        "malformed [count]": 0, "other run length [count]": 0,
                        "no baseline for regime [count]": 0, "evidence [count]": 0}
-        self.published = {system_topics.VERDICT_TOPIC: 0}
-        self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_ground_station",
-                                   period_s=p["diagnostics_period_s"], stale_after_s=1e9)
-        self.pub = self.create_publisher(GroundStationVerdict, system_topics.VERDICT_TOPIC,
+        self.published = {self.verdict_key: 0}
+        self.pub = node.create_publisher(GroundStationVerdict,
+                                         self.topic(system_topics.VERDICT_TOPIC),
                                          system_topics.qos("verdict"))
-        if p["min_subscribers"] > 0 and not discovery.wait_for_matched(
-                self, executor, [(self.pub, p["min_subscribers"]),
-                                 (self.diag.pub, p["min_subscribers"])],
-                p["discovery_timeout_s"], "verdict subscribers", stop=self._stop):
-            raise RuntimeError(f"discovery: the verdict topic did not reach "
-                               f"{p['min_subscribers']} subscribers within "
-                               f"{p['discovery_timeout_s']} s")
-        self.log = fastlog.FastLog(self)  # per run, while data flows (see ros_common)
+
+    @property
+    def log(self):
+        return _TaggedLog(self.node.log, self.namespace) if self.namespace else self.node.log
+
+    def start(self) -> None:
+        """Subscribe (after the verdict's subscribers are there) and publish the verdict."""
+        node, p = self.node, self.p
         if self.mode == "n_of_nd":
-            self.sub = self.create_subscription(RevolutionDecision, system_topics.DECISION_TOPIC,
-                                                self._on_decision, system_topics.qos("latched"))
+            self.sub = node.create_subscription(
+                RevolutionDecision, self.topic(system_topics.DECISION_TOPIC), self._on_decision,
+                system_topics.qos("latched"))
         else:
-            self.sub = self.create_subscription(RunEvidence, system_topics.EVIDENCE_TOPIC,
-                                                self._on_evidence, system_topics.qos("latched"))
+            self.sub = node.create_subscription(
+                RunEvidence, self.topic(system_topics.EVIDENCE_TOPIC), self._on_evidence,
+                system_topics.qos("latched"))
         v = self.store.verdict()
         d = self.store.design
+        who = f"aircraft {self.namespace}, " if self.namespace else ""
         if self.mode == "n_of_nd":
-            self.get_logger().info(
-                f"experiment {p['experiment']!r}: N={d.n_required}, n_D={d.n_threshold} "
+            node.get_logger().info(
+                f"{who}experiment {p['experiment']!r}: N={d.n_required}, n_D={d.n_threshold} "
                 f"(P_FA={d.design_p_fa:.4g}, P_D={d.design_p_d:.4g} from p_fa={d.p_fa:.4g}, "
                 f"p_d={d.p_d:.4g}, {d.source}); "
                 + (f"resumed with {v.runs_counted} runs, {v.detections} detections"
@@ -180,14 +277,27 @@ class GroundStationNode(Node):
                 + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
         else:
             v = self.seq_verdict()
-            self.get_logger().info(
-                f"experiment {p['experiment']!r}: {self.mode} verdict, alpha={p['alpha']:g}, "
+            node.get_logger().info(
+                f"{who}experiment {p['experiment']!r}: {self.mode} verdict, alpha={p['alpha']:g}, "
                 f"beta={p['beta']:g}, faults {self.vdesign.faults} (design {p['design_file']}); "
                 + (f"resumed with {v['runs_counted']} runs" if self.store.resumed else "new")
                 + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
         self._publish(v)
-        self.create_timer(p["diagnostics_period_s"], self._status)
-        print(f"HUMS_READY {NODE_NAME}", flush=True)
+
+    def verdict(self):
+        return self.store.verdict() if self.mode == "n_of_nd" else self.seq_verdict()
+
+    def summary(self) -> dict:
+        v = self.verdict()
+        return {"namespace": self.namespace,
+                "verdict": v.as_dict() if self.mode == "n_of_nd" else v,
+                "verdict_mode": self.mode, "evidence": self.store.evidence(),
+                "counts": dict(self.counts), "published": dict(self.published),
+                "runs": self.store.runs(),
+                "db": str(self.store.path), "experiment": self.p["experiment"],
+                "aircraft": self.aircraft,
+                "experiment_id": self.store.experiment_id, "store_id": self.store.store_id,
+                "store_schema_version": ground_station_store.SCHEMA_VERSION}
 
     def _without_baseline(self, msg) -> bool:
         """A run the MMAE node had no baseline for (its flight regime, docs/method.md 4.1): no
@@ -326,7 +436,7 @@ class GroundStationNode(Node):
         if v.last_stamp_ns:
             sm.ns_to_time(v.last_stamp_ns, m.header.stamp)
         else:
-            m.header.stamp = self.get_clock().now().to_msg()
+            m.header.stamp = self.node.get_clock().now().to_msg()
         m.header.frame_id = "ground_station"
         d = v.design
         m.n_runs_required, m.n_detect_threshold = d.n_required, d.n_threshold
@@ -343,7 +453,7 @@ class GroundStationNode(Node):
                           f"detected damage (N={d.n_required}, n_D={d.n_threshold})")
         self.store.set_last_verdict(m.verdict_text)
         self.pub.publish(m)
-        self.published[system_topics.VERDICT_TOPIC] += 1
+        self.published[self.verdict_key] += 1
         self._status(v)
 
     def _publish_seq(self, v: dict):
@@ -351,7 +461,7 @@ class GroundStationNode(Node):
         if v["last_stamp_ns"]:
             sm.ns_to_time(v["last_stamp_ns"], m.header.stamp)
         else:
-            m.header.stamp = self.get_clock().now().to_msg()
+            m.header.stamp = self.node.get_clock().now().to_msg()
         m.header.frame_id = "ground_station"
         d = self.store.design
         m.n_runs_required, m.n_detect_threshold = d.n_required, 0
@@ -367,7 +477,7 @@ class GroundStationNode(Node):
         m.verdict_text = v["text"]
         self.store.set_last_verdict(v["text"])
         self.pub.publish(m)
-        self.published[system_topics.VERDICT_TOPIC] += 1
+        self.published[self.verdict_key] += 1
         self._status(v)
 
     def _status(self, v=None):
@@ -387,7 +497,7 @@ class GroundStationNode(Node):
                 "design P_FA [-]": v.design.design_p_fa, "design P_D [-]": v.design.design_p_d,
                 "single-run p_FA [-]": v.design.p_fa, "single-run p_D [-]": v.design.p_d,
                 **self.counts}
-        self.diag.set("verdict", level, text, vals)
+        self.diag.set(self.status_name, level, text, vals)
 
     def _status_seq(self, v: dict):
         level = diagnostics.ERROR if v["fault"] else diagnostics.OK
@@ -397,25 +507,7 @@ class GroundStationNode(Node):
         vals = {"runs counted [count]": v["runs_counted"], "runs used [count]": v["runs_used"],
                 "alpha [-]": v["alpha"], "beta [-]": v["beta"],
                 "N-of-n_D runs needed [count]": v["n_of_nd_N"], **self.counts}
-        self.diag.set("verdict", level, v["text"], vals)
-
-    def finish(self):
-        v = self.store.verdict() if self.mode == "n_of_nd" else self.seq_verdict()
-        self._status(v)
-        self.diag.publish_final([self.pub])
-        summary = {"node": NODE_NAME, "verdict": v.as_dict() if self.mode == "n_of_nd" else v,
-                   "verdict_mode": self.mode, "evidence": self.store.evidence(),
-                   "counts": dict(self.counts),
-                   "published": {**self.published, system_topics.DIAG_TOPIC: self.diag.published},
-                   "runs": self.store.runs(),
-                   "db": str(self.store.path), "experiment": self.p["experiment"],
-                   "aircraft": self.p["aircraft"],
-                   "experiment_id": self.store.experiment_id, "store_id": self.store.store_id,
-                   "store_schema_version": ground_station_store.SCHEMA_VERSION}
-        if self.p["summary_path"]:
-            jsonio.write_json_atomic(self.p["summary_path"], summary)
-        self.store.close()
-        time.sleep(0.1)
+        self.diag.set(self.status_name, level, v["text"], vals)
 
 
 

@@ -4,6 +4,8 @@ their defaults, in config/ground_station.params.yaml (checked against ``PARAMS``
 
 from __future__ import annotations
 
+import re
+
 from hums_runtime.parameters import Param
 from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
 
@@ -24,12 +26,30 @@ def check_renamed(names) -> None:
             f"parameter {n!r} of the ground station is now {RENAMED[n]!r} (the file designs "
             "the verdict; 'calibration' is the MMAE node's healthy baseline)" for n in old))
 
+_NAMESPACE = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*/?")
+
+
+def valid_fleet(v) -> bool:
+    """[''] (the node's own aircraft), or distinct namespaces ('heli1', '/fleet/heli2')."""
+    if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) for x in v):
+        return False
+    if list(v) == [""]:
+        return True
+    names = [x.strip("/") for x in v]
+    return all(_NAMESPACE.fullmatch(x) for x in v) and len(set(names)) == len(names)
+
+
 PARAMS = (
     Param("experiment", "default", "experiment name: runs are counted per experiment in the "
           "store; a new name starts a new count", lambda v: bool(v.strip()), "non-empty"),
     Param("aircraft", "", "tail number of the aircraft whose runs these are: several aircraft "
           "share one store, each keyed apart (empty: the store's unnamed aircraft)",
           lambda v: "/" not in v, "no '/'"),
+    Param("fleet", [""], "namespaces of the aircraft this ground station serves, e.g. ['heli1', "
+          "'heli2']: each one's decisions or evidence read from /<ns>/hums/mmae/..., its "
+          "verdict published on /<ns>/hums/ground_station/verdict, its runs keyed by the "
+          "namespace in the store (aircraft must then be empty); [''] = the one aircraft of the "
+          "node's own namespace", valid_fleet, "'' alone, or distinct ROS namespaces"),
     Param("db_path", "", "SQLite store; empty = ground_station.sqlite in $HUMS_DATA_DIR "
           "(default ./bags); a postgresql:// URL: a PostgreSQL store (a fleet server, psycopg)"),
     Param("new_store", False, "db_path may be an existing empty file: start a new store in it "

@@ -60,7 +60,7 @@ from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
-from hums_runtime import diagnostics, discovery, fastlog, jsonio, node_main, parameters, queues, system_topics
+from hums_runtime import diagnostics, discovery, fastlog, jsonio, naming, node_main, parameters, queues, system_topics
 from hums_runtime.diagnostics import Percentiles
 from hums_sensors import messages as sm
 from hums_sensors.timing import SampleTimes
@@ -211,15 +211,18 @@ class MMAENode(Node):
         return self.regime_banks[0]
 
     def _make_outputs(self) -> None:
-        self.prob_pub = self.create_publisher(HypothesisProbabilities, system_topics.PROB_TOPIC,
+        rel = system_topics.ros_name  # relative: the aircraft's namespace (issue 29.2)
+        self.prob_pub = self.create_publisher(HypothesisProbabilities, rel(system_topics.PROB_TOPIC),
                                               system_topics.qos("stream"))
-        self.dec_pub = self.create_publisher(RevolutionDecision, system_topics.DECISION_TOPIC,
+        self.dec_pub = self.create_publisher(RevolutionDecision, rel(system_topics.DECISION_TOPIC),
                                              system_topics.qos("latched"))
-        self.evidence_pub = self.create_publisher(RunEvidence, system_topics.EVIDENCE_TOPIC,
+        self.evidence_pub = self.create_publisher(RunEvidence, rel(system_topics.EVIDENCE_TOPIC),
                                                   system_topics.qos("latched"))
-        self.cfg_pub = self.create_publisher(String, system_topics.MMAE_CONFIG_TOPIC, system_topics.qos("latched"))
+        self.cfg_pub = self.create_publisher(String, rel(system_topics.MMAE_CONFIG_TOPIC),
+                                             system_topics.qos("latched"))
         self.log = fastlog.FastLog(self)
-        self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_mmae_bank",
+        self.diag = diagnostics.Diagnostics(self, naming.status_prefix(self),
+                                            hardware_id="hums_mmae_bank",
                                             period_s=self.p["diagnostics_period_s"])
 
     def _reset_counters(self) -> None:
@@ -255,27 +258,31 @@ class MMAENode(Node):
         """The last stream of a sample is executed and the others taken, or, with
         intake_period_s, every stream taken by the poll timer (module docstring)."""
         self.subs = []
-        self.inputs = Node(NODE_NAME + "_inputs")
+        self.inputs = naming.child_node(self, "_inputs")  # issue 29.1: remappable
         self.taken = []  # (subscription, handler) of the streams taken
         self.taken_streams = []  # (subscription, stream) of the same
         streams = list(self.codec.streams)
         last = None if self.p["intake_period_s"] else streams.pop()
         for s in streams:
-            sub = self.inputs.create_subscription(s.msg_type, s.topic, queues.not_executed,
+            sub = self.inputs.create_subscription(s.msg_type, system_topics.ros_name(s.topic),
+                                                  queues.not_executed,
                                                   system_topics.qos("sensor"), raw=True)
             self.taken.append((sub, self._sensor_cb(s, trigger=False)))
             self.taken_streams.append((sub, s))
         if last is not None:
-            self.subs.append(self.create_subscription(last.msg_type, last.topic,
+            self.subs.append(self.create_subscription(last.msg_type,
+                                                      system_topics.ros_name(last.topic),
                                                       self._sensor_cb(last),
                                                       system_topics.qos("sensor"), raw=True))
-        self.subs.append(self.create_subscription(Tacho, system_topics.TACHO_TOPIC, self._tacho_cb,
+        self.subs.append(self.create_subscription(Tacho, system_topics.ros_name(
+            system_topics.TACHO_TOPIC), self._tacho_cb,
                                                   system_topics.qos("sensor")))
         if self.regimes is not None:  # taken at each run's start (_state_here), never executed
             from hums_interfaces.msg import FlightState
 
             self.state_sub = self.inputs.create_subscription(
-                FlightState, system_topics.FLIGHT_STATE_TOPIC, queues.not_executed,
+                FlightState, system_topics.ros_name(system_topics.FLIGHT_STATE_TOPIC),
+                queues.not_executed,
                 system_topics.qos("latched"), raw=True)
             self.mmae.select = self._select_bank
 

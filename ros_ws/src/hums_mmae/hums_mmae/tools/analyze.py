@@ -45,7 +45,9 @@ def _cfg(msgs, topic):
 def load_flight(bag) -> dict:
     info = bagio.bag_info(bag)
     topics = [t for t in info.topics if t != system_topics.DIAG_TOPIC]
-    msgs = bagio.load_messages(bag, topics)
+    # one aircraft's bag under the contract names, whatever its namespace (issue 29.2:
+    # /heli1/hums/mmae/config is /hums/mmae/config)
+    msgs = {system_topics.contract_name(t): m for t, m in bagio.load_messages(bag, topics).items()}
     mmae_cfg = _cfg(msgs, system_topics.MMAE_CONFIG_TOPIC)
     truth_cfg = _cfg(msgs, system_topics.TRUTH_CONFIG_TOPIC)
     if mmae_cfg is None:

@@ -103,7 +103,7 @@ def check_system_type(topic: str, type_name: str) -> None:
     """A system topic recorded under another type than the system's is refused (BagError)."""
     from hums_runtime import system_topics
 
-    want = system_topics.SYSTEM_TOPIC_TYPES.get(topic)
+    want = system_topics.SYSTEM_TOPIC_TYPES.get(system_topics.contract_name(topic))  # any ns
     if want is not None and type_name != want:
         raise BagError(f"recorded as {str(type_name)[:80]!r}, the system type is {want}; "
                        "refused")

@@ -68,6 +68,10 @@ class NodeSpec:
     # the module with the node's PARAMS (and NODE_NAME) when it is not ``module`` itself: the
     # launcher validates the parameters from it without importing the whole node (start-up)
     params_module: str = ""
+    # issue 29.2 / 29.9: the node's ROS namespace ('' = the root: -r __ns:=NAMESPACE), and
+    # ROS arguments of the user's appended after the params files (remaps, -p, --log-level)
+    namespace: str = ""
+    ros_args: tuple = ()
 
 
 CPU_POLICIES = ("normal", "background")
@@ -134,6 +138,42 @@ def cpu_tree_s(pid: int) -> float | None:
         return None
 
 
+# the node modules' executables (setup.py console_scripts), installed by colcon in
+# <prefix>/lib/<package>/, where `ros2 run` and launch_ros look for them
+EXECUTABLES = {
+    "hums_truth.truth_node": ("hums_truth", "truth_node"),
+    "hums_mmae.nodes.mmae_node": ("hums_mmae", "mmae_node"),
+    "hums_mmae.nodes.ground_station_node": ("hums_mmae", "ground_station_node"),
+    "hums_mmae.tools.recorder": ("hums_mmae", "recorder"),
+}
+
+
+def installed_executable(module: str, env: dict | None = None) -> Path | None:
+    """The module's executable lib/<package>/<name> in the first prefix of $AMENT_PREFIX_PATH
+    (of env, default this process's) that has it: a sourced colcon overlay. None without one
+    (the project venv has its scripts in .venv/bin, not in lib/<package>)."""
+    found = EXECUTABLES.get(module)
+    if found is None:
+        return None
+    env = os.environ if env is None else env
+    for prefix in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        exe = Path(prefix) / "lib" / found[0] / found[1] if prefix else None
+        if exe is not None and exe.is_file() and os.access(exe, os.X_OK):
+            return exe
+    return None
+
+
+def node_command(spec: NodeSpec, env: dict | None = None) -> tuple[list, str]:
+    """(the command that starts the node, how it is started): the installed executable where
+    an overlay is sourced (what `ros2 run <package> <name>` runs), else ``python -P -m module``
+    with this interpreter (the venv); then ``--ros-args``, the params files, the namespace and
+    the user's ROS arguments (Proc)."""
+    exe = installed_executable(spec.module, env)
+    if exe is not None:
+        return [str(exe)], f"installed executable {exe}"
+    return python_module_cmd(spec.module), f"python -m {spec.module} ({sys.executable})"
+
+
 def python_module_cmd(module: str) -> list:
     """``python -P -m module``: -P keeps the current directory off sys.path, so a node never
     imports a ``numpy.py`` (or any module) lying in the directory the flight was started from
@@ -145,12 +185,17 @@ class Proc:
     def __init__(self, spec: NodeSpec, env: dict, log_dir: Path):
         self.spec = spec
         self.name = spec.name
-        args = [*python_module_cmd(spec.module), *spec.args, "--ros-args"]
+        cmd, self.how = node_command(spec, env)
+        args = [*cmd, *spec.args, "--ros-args"]
         if spec.params_file:
             args += ["--params-file", str(spec.params_file)]
         if spec.params:
             overrides = write_params_file(log_dir / f"{spec.name}.params.yaml", spec.params)
             args += ["--params-file", str(overrides)]
+        if spec.namespace:
+            args += ["-r", f"__ns:={spec.namespace}"]
+        if spec.ros_args:  # the user's last: a -p of theirs overrides the params files
+            args += ["--ros-args", *spec.ros_args]
         self.cmd = args
         self.log_path = log_dir / f"{spec.name}.log"
         self.log = open(self.log_path, "w", buffering=1)

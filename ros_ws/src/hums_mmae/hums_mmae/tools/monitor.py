@@ -244,10 +244,13 @@ class FoxgloveBridge:
 
 
 def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = False,
-            port: int = 8765, refresh_hz: float = 4.0, out=sys.stdout, domain_id=None) -> dict:
+            port: int = 8765, refresh_hz: float = 4.0, out=sys.stdout, domain_id=None,
+            namespace: str = "") -> dict:
+    """``namespace``: the aircraft watched (its /NS/hums/... topics; /diagnostics is shared)."""
     environment.ensure_ros_env()
     # the Foxglove server first: a port taken is one line before any ROS state exists
-    bridge = FoxgloveBridge(system_topics.SYSTEM_TOPIC_TYPES, port) if foxglove else None
+    bridge = FoxgloveBridge({system_topics.in_namespace(t, namespace): typ for t, typ in
+                             system_topics.SYSTEM_TOPIC_TYPES.items()}, port) if foxglove else None
     import rclpy
     from rclpy.serialization import deserialize_message
     from rclpy.signals import SignalHandlerOptions
@@ -256,7 +259,7 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("hums_monitor", context=ctx)
+    node = rclpy.create_node("hums_monitor", context=ctx, namespace=namespace or None)
     try:  # the EventsExecutor keeps up with every topic of the system (thousands of msg/s)
         from rclpy.experimental import EventsExecutor
 
@@ -273,12 +276,14 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
         def cb(raw):
             state.on_raw(topic, raw, time.monotonic())
             if bridge is not None:
-                bridge.log(topic, raw, time.time_ns())
+                bridge.log(system_topics.in_namespace(topic, namespace), raw, time.time_ns())
         return cb
 
     for topic, cls in classes.items():
-        node.create_subscription(cls, topic, raw_cb(topic), system_topics.topic_qos(topic), raw=True)
-    node.create_subscription(RevolutionDecision, system_topics.DECISION_TOPIC, state.on_decision,
+        node.create_subscription(cls, system_topics.ros_name(topic), raw_cb(topic),
+                                 system_topics.topic_qos(topic), raw=True)
+    node.create_subscription(RevolutionDecision, system_topics.ros_name(system_topics.DECISION_TOPIC),
+                             state.on_decision,
                              system_topics.qos("latched"))
 
     def deser(raw, topic):
@@ -326,7 +331,7 @@ def monitor(duration_s: float = 0.0, json_out: bool = False, foxglove: bool = Fa
 def run(args) -> int:
     try:
         res = monitor(args.duration, args.json, args.foxglove, args.port, args.refresh,
-                      domain_id=args.domain_id)
+                      domain_id=args.domain_id, namespace=args.namespace)
     except RuntimeError as e:  # --foxglove: the package missing, the port taken
         print(f"hums monitor: {e}", file=sys.stderr)
         return 2

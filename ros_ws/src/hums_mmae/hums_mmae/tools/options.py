@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 
 
 def number(kind=float, low=None, high=None, low_open=False, what=""):
@@ -71,6 +72,23 @@ DOMAIN_ID = number(int, 0, 232, what=" (ROS domain ids are 0..232)")
 PORT = number(int, 0, 65535)  # 0: a free port, reported
 
 
+def ros_namespace(text: str) -> str:
+    """--namespace: a ROS namespace ('heli1', '/heli1', '/fleet/heli1'), returned absolute; ''
+    = the root namespace (issue 29.2)."""
+    ns = "/" + text.strip().strip("/")
+    if ns == "/":
+        return ""
+    if not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", ns):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a ROS namespace (names of letters, digits and '_', not starting "
+            "with a digit, separated by '/': heli1, /fleet/heli1)")
+    return ns
+
+
+NAMESPACE_HELP = ("ROS namespace of the aircraft (e.g. heli1): every HUMS topic under it "
+                  "(/heli1/hums/...), /diagnostics stays absolute")
+
+
 class SensorsAction(argparse.Action):
     """``--sensors tip hub`` or ``--sensors tip,hub``: both accepted by every command (issue
     28.11). Stored as a list (``as_list``, hums fly) or comma-joined (the study commands);
@@ -102,6 +120,7 @@ FLY_DEFAULTS = {
     "truth": "ideal", "aircraft": 0, "design_fault": "", "known_inputs": "none",
     "gust_model": "none", "accept_calibration_mismatch": False,
     "verdict_mode": "auto", "verdict_design": "", "alpha": 0.01, "beta": 0.01,
+    "namespace": "", "ros_args": (),
 }
 # The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
 # (docs/rotor.md, truth fidelity: not the filters' model) flown by the disturbance-aware bank
@@ -240,6 +259,12 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="flight directory (default flight_<time> in $HUMS_DATA_DIR, else ./bags)")
     p.add_argument("--domain-id", type=DOMAIN_ID, default=None,
                    help="ROS_DOMAIN_ID 0..232 (default: $ROS_DOMAIN_ID or 0)")
+    p.add_argument("--namespace", type=ros_namespace, default="",
+                   help=NAMESPACE_HELP + "; every node started with -r __ns:=NS")
+    p.add_argument("--ros-args", nargs=argparse.REMAINDER, default=[], dest="ros_args",
+                   metavar="ARGS", help="the rest of the command line, after --ros-args, passed "
+                   "to every node after its params files (e.g. --ros-args -p use_sim_time:=true; "
+                   "one node's: -r hums_mmae:__node:=eco_mmae); must come last")
     p.add_argument("--no-recorder", action="store_true", help="do not record a bag")
     p.add_argument("--mute", nargs="*", default=[], help="fault injection: silent streams "
                                                          "(e.g. hub accel_wing_tip tacho)")
@@ -279,6 +304,9 @@ def add_replay_arguments(p: argparse.ArgumentParser) -> None:
                    help="wait until every replayed topic has this many subscribers (0 = do not)")
     p.add_argument("--discovery-timeout", type=NON_NEGATIVE, default=10.0,
                    help="seconds to wait for the subscribers before replaying anyway")
+    p.add_argument("--namespace", type=ros_namespace, default="",
+                   help="republish every HUMS topic under this namespace (/NS/hums/...), "
+                        "whatever namespace the bag was recorded in (default: as recorded)")
     p.add_argument("--clock", type=POSITIVE, nargs="?", const=40.0, default=None, metavar="HZ",
                    help="publish /clock from the bag's time at HZ per wall second (default 40, "
                         "as ros2 bag play --clock): nodes run with use_sim_time:=true follow "
@@ -295,6 +323,8 @@ def add_monitor_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--refresh", type=POSITIVE, default=4.0, help="screen refresh rate (Hz)")
     p.add_argument("--domain-id", type=DOMAIN_ID, default=None,
                    help="ROS_DOMAIN_ID to watch, 0..232 (default: $ROS_DOMAIN_ID or 0)")
+    p.add_argument("--namespace", type=ros_namespace, default="",
+                   help="the aircraft to watch: " + NAMESPACE_HELP)
     p.add_argument("--json", action="store_true",
                    help="no drawing: print the final state as JSON (with --duration)")
 

@@ -25,7 +25,7 @@ from rclpy.node import Node
 
 from hums_mmae.tools import bagio
 from hums_mmae.tools.recorder_params import NODE_NAME, PARAMS  # noqa: F401
-from hums_runtime import diagnostics, environment, jsonio, node_main, parameters, queues, system_topics
+from hums_runtime import diagnostics, environment, jsonio, naming, node_main, parameters, queues, system_topics
 
 
 def default_bag_path() -> Path:
@@ -50,20 +50,24 @@ class RecorderNode(Node):
         self.writer = bagio.BagWriter(self.bag_path, p["chunk_bytes"], p["flush_period_s"])
         self.t_start = time.monotonic()
         # the readers' node is never spun: its messages wait in DDS until _take
-        self.readers = Node(NODE_NAME + "_readers")
+        self.readers = naming.child_node(self, "_readers")  # issue 29.1: remappable
         self.subs = []
         for topic in topics:
             typ = system_topics.SYSTEM_TOPIC_TYPES[topic]
-            # with its offered QoS in rosbag2's format (issue 29.4): the system's contract,
-            # which the subscription requests, so every publisher recorded offered at least
-            # this reliability and durability; a replay offers it again (latched topics latched)
-            self.writer.add_topic(topic, typ, [bagio.offered_qos(system_topics.topic_qos(topic))])
             cls = system_topics.msg_class(typ)
-            self.subs.append((topic, self.readers.create_subscription(
-                cls, topic, queues.not_executed, system_topics.topic_qos(topic), raw=True)))
+            sub = self.readers.create_subscription(cls, system_topics.ros_name(topic),
+                                                   queues.not_executed,
+                                                   system_topics.topic_qos(topic), raw=True)
+            # the bag names the topic as resolved: /heli1/hums/... for a recorder in /heli1
+            # (issue 29.2), the contract name in the root namespace, a remap's target if remapped
+            # with its offered QoS in rosbag2's format (issue 29.4): the system's contract,
+            # which this subscription requests, so every publisher recorded offered at least
+            # this reliability and durability; a replay offers it again (latched topics latched)
+            self.writer.add_topic(sub.topic_name, typ, [bagio.offered_qos(sub.qos_profile)])
+            self.subs.append((sub.topic_name, sub))
         self.pending = []  # taken, received after the last take's cut: the next take
         self.create_timer(p["take_period_s"], self._take)
-        self.diag = diagnostics.Diagnostics(self, NODE_NAME, hardware_id="hums_recorder",
+        self.diag = diagnostics.Diagnostics(self, naming.status_prefix(self), hardware_id="hums_recorder",
                                    period_s=p["diagnostics_period_s"], stale_after_s=1e9)
         self.create_timer(p["flush_period_s"] / 4, self._flush)  # BagWriter.flush: the bound
         self.status_timer = self.create_timer(p["diagnostics_period_s"], self._status)

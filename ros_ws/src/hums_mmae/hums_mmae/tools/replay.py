@@ -30,9 +30,11 @@ DEFAULT_CLOCK_HZ = 40.0  # ros2 bag play --clock's default rate
 
 def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
            discovery_timeout_s: float = 10.0, node_name: str = "hums_replay",
-           linger_s: float = 0.2, progress=None, clock_hz: float = 0.0) -> dict:
+           linger_s: float = 0.2, progress=None, clock_hz: float = 0.0,
+           namespace: str | None = None) -> dict:
     """Publish the bag; returns {'published': {topic: n}, 'duration_s', 'late_max_ms', ...}.
-    ``clock_hz`` > 0: publish /clock from the bag's time at that rate (module docstring)."""
+    ``clock_hz`` > 0: publish /clock from the bag's time at that rate (module docstring).
+    ``namespace``: republish every HUMS topic under it (replayed_name), else as recorded."""
     if rate < 0:
         raise ValueError(f"rate must be >= 0 (0 = as fast as possible), got {rate}")
     if clock_hz < 0 or (clock_hz > 0 and rate == 0):
@@ -67,14 +69,14 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
 
     if threading.current_thread() is threading.main_thread():
         shutdown.install()  # SIGINT / SIGTERM: stop publishing, exit 0
-    node = rclpy.create_node(node_name)
+    node = rclpy.create_node(node_name, namespace=namespace or None)
     executor = node_main.make_executor("single")
     executor.add_node(node)
     pubs, qos_from = {}, {}
     try:
         for t in chosen:
             profile, qos_from[t] = replay_qos(recorded.get(t, ()), system_topics.topic_qos(t))
-            pubs[t] = node.create_publisher(classes[t], t, profile)
+            pubs[t] = node.create_publisher(classes[t], replayed_name(t, namespace), profile)
         clock = _Clock(node, msgs[0].log_time_ns, rate, clock_hz) if clock_hz > 0 else None
         matched = True
         if wait_subscribers > 0:
@@ -119,6 +121,8 @@ def replay(bag, rate: float = 1.0, topics=None, wait_subscribers: int = 1,
         if clock is not None:
             clock.stop()
         return {"bag": str(info.path), "published": counts, "messages": sum(counts.values()),
+                "namespace": namespace or None,
+                "published_as": {t: p.topic_name for t, p in pubs.items()},
                 "qos": qos_from, "clock_hz": clock_hz,
                 "clock_published": 0 if clock is None else clock.published,
                 "interrupted": shutdown.requested.is_set(), "all_acked": acked,
@@ -224,7 +228,7 @@ def replay_class(info, topic: str):
     known message packages (system_topics.msg_class; a bag's schema never names a module to
     import), and a system topic only with its system type."""
     typ = info.topics[topic]
-    want = system_topics.SYSTEM_TOPIC_TYPES.get(topic)
+    want = system_topics.SYSTEM_TOPIC_TYPES.get(system_topics.contract_name(topic))
     if want is not None and typ != want:
         raise ValueError(f"{info.path}: {topic} is recorded as {str(typ)[:80]!r}, the system "
                          f"type is {want}; refused")
@@ -237,8 +241,17 @@ def replay_class(info, topic: str):
 def system_topics_of(info) -> list:
     """The bag's topics that belong to the HUMS system (a foreign bag's other topics are not
     republished onto the domain unless asked for with --topics)."""
-    return [t for t in info.topics if t in system_topics.SYSTEM_TOPIC_TYPES
-            or t.startswith(system_topics.SENSOR_PREFIX + "/")]
+    return [t for t in info.topics if system_topics.contract_name(t) in system_topics.SYSTEM_TOPIC_TYPES
+            or system_topics.contract_name(t).startswith(system_topics.SENSOR_PREFIX + "/")]
+
+
+def replayed_name(topic: str, namespace: str | None) -> str:
+    """The name a bag's topic is republished on: as recorded without a namespace; with one, its
+    contract name under that namespace, whatever namespace it was recorded in (issue 29.2:
+    /hums/tacho or /heli1/hums/tacho -> /heli2/hums/tacho; /diagnostics stays)."""
+    if not namespace:
+        return topic
+    return system_topics.in_namespace(system_topics.contract_name(topic), namespace)
 
 
 def run(args) -> int:
@@ -246,8 +259,9 @@ def run(args) -> int:
     try:
         if args.sensors_only:
             info = bagio.bag_info(args.bag)
-            topics = [t for t in info.topics if t.startswith(system_topics.SENSOR_PREFIX)
-                      or t == system_topics.TACHO_TOPIC]
+            topics = [t for t in info.topics
+                      if system_topics.contract_name(t).startswith(system_topics.SENSOR_PREFIX)
+                      or system_topics.contract_name(t) == system_topics.TACHO_TOPIC]
             if not topics:
                 raise ValueError(f"{info.path} has no sensor or tacho topic")
 
@@ -261,7 +275,7 @@ def run(args) -> int:
         res = replay(args.bag, rate=args.rate, topics=topics,
                      wait_subscribers=args.wait_subscribers,
                      discovery_timeout_s=args.discovery_timeout, progress=waiting,
-                     clock_hz=args.clock or 0.0)
+                     clock_hz=args.clock or 0.0, namespace=args.namespace)
     except (bagio.BagError, ValueError) as e:
         print(f"hums replay: {e}", file=sys.stderr)
         return 2

@@ -1,13 +1,14 @@
 """Issue 28.14: no import circles among the hums_mmae modules (every import counted, the ones
-inside functions too). cli -> commands -> tools.fly -> cli and study cases -> cells ->
-sensitivity -> runner -> cells were two; tools.analyze <-> tools.calibrate is the one left
-(KNOWN), named so that a new circle fails here."""
+inside functions too). cli -> commands -> tools.fly -> cli, study cases -> cells ->
+sensitivity -> runner -> cells and tools.analyze <-> tools.calibrate were three (the last: the
+offline re-run of a recorded flight both use is tools/offline.py, a leaf); none is allowed
+(KNOWN is empty: a circle fails here)."""
 
 import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "hums_mmae" / "hums_mmae"
-KNOWN = [{"hums_mmae.tools.analyze", "hums_mmae.tools.calibrate"}]
+KNOWN: list = []
 
 
 def _graph():
@@ -74,7 +75,7 @@ def _circles(graph):
     return out
 
 
-def test_no_import_circles_but_the_known_one():
+def test_no_import_circles():
     graph = _graph()
     assert "hums_mmae.cli" in graph and "hums_mmae.study.cells" in graph
     circles = _circles(graph)

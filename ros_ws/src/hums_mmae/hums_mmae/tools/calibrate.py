@@ -2,7 +2,7 @@
 
 Sources of the healthy runs:
 - recorded flights (`hums calibrate BAG_OR_FLIGHT_DIR... --out cal.json`): each bag's sensor
-  streams and tacho go through the MMAE node's own aligner (tools/analyze.stream_offline), and
+  streams and tacho go through the MMAE node's own aligner (tools/offline.stream_offline), and
   every complete single run (all samples, every channel, from a tacho pulse) is a healthy run;
   a bank with known inputs (E16) takes each run's u from the bag's tacho pulses and sample
   stamps as the node does (BankSetup.inputs_from_stamps), and with gust states (E18) the
@@ -28,9 +28,9 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
     """(z, u, provenance) of one recorded flight: z (runs, samples, m) its complete healthy
     runs; u (runs, samples, 2) their known inputs for a bank with them (E16), else None. u is
     what the MMAE node computes from the flight's tacho pulses and sample stamps
-    (BankSetup.inputs_from_stamps through analyze.flight_inputs); a run with a sample without
+    (BankSetup.inputs_from_stamps through offline.flight_inputs); a run with a sample without
     its inputs (the flight's first revolution, a lost pulse) is not complete for such a bank."""
-    from hums_mmae.tools import analyze, bagio
+    from hums_mmae.tools import bagio, offline
     from hums_runtime import system_topics
 
     try:
@@ -42,11 +42,11 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
         raise CalibrationError(f'{info.path}: no tacho ({system_topics.TACHO_TOPIC}): the runs '
                                'cannot be aligned to the rotor phase')
     msgs = bagio.load_messages(bag, topics)
-    truth = analyze._cfg(msgs, system_topics.TRUTH_CONFIG_TOPIC) or {}
+    truth = offline.recorded_config(msgs, system_topics.TRUTH_CONFIG_TOPIC) or {}
     if truth.get('fault') not in (None, 'none'):
         raise CalibrationError(f'{info.path}: flown with fault {truth.get("fault_label") or truth["fault"]}: '
                                'a calibration needs healthy flights')
-    mmae = analyze._cfg(msgs, system_topics.MMAE_CONFIG_TOPIC) or {}
+    mmae = offline.recorded_config(msgs, system_topics.MMAE_CONFIG_TOPIC) or {}
     recorded_hash = mmae.get('rotor_params_hash')
     if recorded_hash is not None and recorded_hash != rotor_hash:
         raise CalibrationError(f'{info.path}: recorded with rotor parameters {recorded_hash}, the '
@@ -61,13 +61,13 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
     from hums_mmae.core.bank import FilterBank
     nominal, _ = setup.baseline_model_factory()
     bank = FilterBank([nominal], p_min=0.0)
-    off = analyze.stream_offline(flight, setup, bank)
-    runs = analyze.batch_runs(off, setup, bank, n * revs_per_run)
+    off = offline.stream_offline(flight, setup, bank)
+    runs = offline.batch_runs(off, setup, bank, n * revs_per_run)
     complete = [r for r in runs.values() if np.all(np.isfinite(r['z']))]
     u, without_inputs = None, 0
     if setup.known_inputs != 'none':
         # E16: u of each run from the bag's own tacho and stamps, exactly as the node had it
-        u_all = analyze.flight_inputs(off, setup, [r['stamps'] for r in complete]) \
+        u_all = offline.flight_inputs(off, setup, [r['stamps'] for r in complete]) \
             if complete else np.empty((0, n * revs_per_run, 2))
         have = np.isfinite(u_all).all(axis=(1, 2))
         without_inputs = int(np.count_nonzero(~have))

@@ -1,5 +1,6 @@
 """Ground-station store and N-of-n_D rule: design, early verdicts, no double counting, resume."""
 
+import dataclasses
 import json
 
 import pytest
@@ -149,3 +150,63 @@ def test_schema_1_store_is_upgraded_in_place(tmp_path):
     d = gs.make_design(0.05, 0.9, n_required=3, n_threshold=2)
     st = gs.GroundStationStore(db, "exp", d)
     assert st.resumed and st.verdict().runs_counted == 1 and st.experiment_id
+
+
+def _open_at_once(path, tail, barrier, out):
+    d = gs.make_design(0.05, 0.9, n_required=10, n_threshold=3)
+    barrier.wait()
+    try:
+        s = gs.GroundStationStore(path, "exp", d, aircraft=tail)
+        out.put(("ok", tail, s.store_id, s.resumed))
+        s.close()
+    except Exception as e:  # noqa: BLE001 - what the race gave, reported by the test
+        out.put(("error", tail, f"{type(e).__name__}: {e}", None))
+
+
+def test_ground_stations_opening_a_new_store_file_at_once(tmp_path):
+    """Three ground stations (three aircraft, or the same one twice) start together on one store
+    file that does not exist yet: each opens the one store (one store_id), none sees the file
+    half-made (before the fix one of them failed with "empty (0 bytes)" in 30 of 30 tries)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    for i in range(12):
+        path = tmp_path / f"s{i}.sqlite"
+        tails = ("A1", "B2", "C3") if i % 2 else ("A1", "A1", "B2")
+        barrier, out = ctx.Barrier(len(tails)), ctx.Queue()
+        procs = [ctx.Process(target=_open_at_once, args=(path, t, barrier, out)) for t in tails]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(60)
+        got = [out.get(timeout=10) for _ in procs]
+        assert all(g[0] == "ok" for g in got), got
+        assert len({g[2] for g in got}) == 1, got            # one store
+        if i % 2 == 0:                                       # A1 twice: one made it
+            assert sorted(g[3] for g in got if g[1] == "A1") == [False, True], got
+        left = sorted(x.name for x in tmp_path.iterdir() if x.name.startswith(f".s{i}."))
+        assert not left, left                                # no temporary file left behind
+        d = gs.make_design(0.05, 0.9, n_required=10, n_threshold=3)
+        st = gs.GroundStationStore(path, "exp", d, aircraft="B2")
+        assert st.resumed
+        st.close()
+
+
+def test_severity_and_onset_rows_are_kept_once(tmp_path):
+    d = gs.make_design(0.05, 0.9, n_required=3, n_threshold=2)
+    st = gs.GroundStationStore(tmp_path / "s.sqlite", "exp", d, aircraft="A1")
+    row = gs.SeverityRow(10, 0, "pitch_link", "f1", None, 4.5, True, 0.12, 0.02,
+                         (0.0, 0.1, 0.2), (-3.0, -0.5, -1.0), 0, 640)
+    assert st.add_severity(row) and not st.add_severity(row)
+    assert st.add_severity(dataclasses.replace(row, fault="moisture", flight_hours=12.5))
+    got = {r.fault: r for r in st.severity()}
+    assert got["pitch_link"] == row and got["moisture"].flight_hours == 12.5 and len(got) == 2
+    assert st.add_onset(10, 0, "pitch_link", 2, 9, 3, [0.0, 4.0], 384)
+    assert not st.add_onset(10, 0, "pitch_link", 2, 9, 3, [0.0, 4.0], 384)
+    on = st.onsets()[(10, 0)]
+    assert (on.hypothesis, on.onset_revolution, on.log_likelihood_ratios) == \
+        ("pitch_link", 2, (0.0, 4.0))
+    st.close()
+    other = gs.GroundStationStore(tmp_path / "s.sqlite", "exp", d, aircraft="B2")
+    assert other.severity() == [] and other.onsets() == {}     # keyed by aircraft
+    other.close()

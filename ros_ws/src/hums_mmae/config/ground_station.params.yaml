@@ -50,3 +50,17 @@ hums_ground_station:
     diagnostics_period_s: 1.0
     # JSON written at exit: verdict and counted runs
     summary_path: ""
+    # pitch-link stiffness loss (%) at which the pitch link must be replaced: the advisory's limit [0 < loss < 95]
+    limit_pitch_link: 30.0
+    # lag-damping loss (%) at which the lag damper must be replaced [0 < loss < 95]
+    limit_lag_damper: 68.0
+    # pitch-bearing friction (pitch damping) factor at which the bearing must be replaced [> 1]
+    limit_pitch_bearing: 8.0
+    # blade mass increase by moisture (%) at which the blade must be dried or replaced [0 < increase < 100]
+    limit_moisture: 4.0
+    # an advisory is raised when the median predicted flight hours to a fault's limit are within this many hours (E26) [0..1e5]
+    trend_horizon_h: 70.0
+    # ... and the trend's probability that the fault grows is at least this (E26) [0.5 <= p < 1]
+    trend_growth_probability: 0.99
+    # no advisory before a fault has this many flights' estimates [1..1000]
+    trend_min_flights: 5

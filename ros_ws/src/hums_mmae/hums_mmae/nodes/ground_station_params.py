@@ -95,4 +95,21 @@ PARAMS = (
     Param("diagnostics_period_s", 1.0, "period of the /diagnostics status (s)",
           lambda v: 0.05 <= v <= 60, "0.05..60"),
     Param("summary_path", "", "JSON written at exit: verdict and counted runs"),
+    # the severity trend and the maintenance advisory (issue 31; docs/method.md 4.3, E24-E26):
+    # each fault's limit in the maintainer's unit (the spec's largest damage level by default)
+    Param("limit_pitch_link", 30.0, "pitch-link stiffness loss (%) at which the pitch link must "
+          "be replaced: the advisory's limit", lambda v: 0 < v < 95, "0 < loss < 95"),
+    Param("limit_lag_damper", 68.0, "lag-damping loss (%) at which the lag damper must be "
+          "replaced", lambda v: 0 < v < 95, "0 < loss < 95"),
+    Param("limit_pitch_bearing", 8.0, "pitch-bearing friction (pitch damping) factor at which "
+          "the bearing must be replaced", lambda v: v > 1, "> 1"),
+    Param("limit_moisture", 4.0, "blade mass increase by moisture (%) at which the blade must "
+          "be dried or replaced", lambda v: 0 < v < 100, "0 < increase < 100"),
+    Param("trend_horizon_h", 70.0, "an advisory is raised when the median predicted flight "
+          "hours to a fault's limit are within this many hours (E26)",
+          lambda v: 0 < v <= 1e5, "0..1e5"),
+    Param("trend_growth_probability", 0.99, "... and the trend's probability that the fault "
+          "grows is at least this (E26)", lambda v: 0.5 <= v < 1, "0.5 <= p < 1"),
+    Param("trend_min_flights", 5, "no advisory before a fault has this many flights' estimates",
+          lambda v: 1 <= v <= 1000, "1..1000"),
 )

@@ -16,7 +16,17 @@ import json
 import time
 import uuid
 
-from hums_mmae.nodes.ground_station_store import SCHEMA_VERSION, Design, StoreError, Verdict, evaluate
+from hums_mmae.nodes.ground_station_store import (
+    ONSET_COLUMNS,
+    SCHEMA_VERSION,
+    SEVERITY_COLUMNS,
+    Design,
+    Onset,
+    SeverityRow,
+    StoreError,
+    Verdict,
+    evaluate,
+)
 
 SCHEMA_LOCK = 30_0303   # pg_advisory_xact_lock key of the schema creation
 
@@ -39,6 +49,21 @@ CREATE TABLE IF NOT EXISTS evidence (
     run INTEGER NOT NULL, identified_index INTEGER NOT NULL, identified_name TEXT NOT NULL,
     log_likelihood_ratios TEXT NOT NULL, received_ns BIGINT NOT NULL,
     PRIMARY KEY (experiment, stamp_ns, run));
+CREATE TABLE IF NOT EXISTS severity (
+    experiment TEXT NOT NULL REFERENCES experiments(name), stamp_ns BIGINT NOT NULL,
+    run INTEGER NOT NULL, fault TEXT NOT NULL, flight_id TEXT NOT NULL,
+    flight_hours DOUBLE PRECISION, flight_elapsed_s DOUBLE PRECISION NOT NULL,
+    identified INTEGER NOT NULL, change DOUBLE PRECISION NOT NULL,
+    change_sd DOUBLE PRECISION NOT NULL, grid_changes TEXT NOT NULL,
+    log_likelihood_profile TEXT NOT NULL, first_sample INTEGER NOT NULL,
+    samples_used INTEGER NOT NULL, received_ns BIGINT NOT NULL,
+    PRIMARY KEY (experiment, stamp_ns, run, fault));
+CREATE TABLE IF NOT EXISTS onsets (
+    experiment TEXT NOT NULL REFERENCES experiments(name), stamp_ns BIGINT NOT NULL,
+    run INTEGER NOT NULL, hypothesis TEXT NOT NULL, onset_revolution INTEGER NOT NULL,
+    onset_stamp_ns BIGINT NOT NULL, alarm_revolution INTEGER NOT NULL,
+    log_likelihood_ratios TEXT NOT NULL, samples_used INTEGER NOT NULL,
+    received_ns BIGINT NOT NULL, PRIMARY KEY (experiment, stamp_ns, run));
 """
 
 
@@ -132,6 +157,33 @@ class PostgresStore:
                                "log_likelihood_ratios FROM evidence WHERE experiment = %s ORDER BY "
                                "stamp_ns, run", (self.experiment,)).fetchall()
         return [(r[0], r[1], r[2], r[3], json.loads(r[4])) for r in rows]
+
+    def add_severity(self, row: SeverityRow) -> bool:
+        cur = self.db.execute(
+            "INSERT INTO severity VALUES (%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s) "
+            "ON CONFLICT DO NOTHING", (self.experiment, *row.values(), time.time_ns()))
+        return cur.rowcount == 1
+
+    def severity(self) -> list:
+        rows = self.db.execute(f"SELECT {', '.join(SEVERITY_COLUMNS)} FROM severity WHERE "
+                               "experiment = %s ORDER BY stamp_ns, run, fault",
+                               (self.experiment,)).fetchall()
+        return [SeverityRow.of(r) for r in rows]
+
+    def add_onset(self, stamp_ns, run, hypothesis, onset_revolution, onset_stamp_ns,
+                  alarm_revolution, log_likelihood_ratios, samples_used) -> bool:
+        cur = self.db.execute(
+            "INSERT INTO onsets VALUES (%s,%s,%s,%s,%s,%s,%s,%s,%s,%s) ON CONFLICT DO NOTHING",
+            (self.experiment, int(stamp_ns), int(run), str(hypothesis), int(onset_revolution),
+             int(onset_stamp_ns), int(alarm_revolution),
+             json.dumps([float(x) for x in log_likelihood_ratios]), int(samples_used),
+             time.time_ns()))
+        return cur.rowcount == 1
+
+    def onsets(self) -> dict:
+        rows = self.db.execute(f"SELECT {', '.join(ONSET_COLUMNS)} FROM onsets WHERE "
+                               "experiment = %s", (self.experiment,)).fetchall()
+        return {(r[0], r[1]): Onset.of(r) for r in rows}
 
     def set_last_verdict(self, text: str) -> None:
         self.db.execute("UPDATE experiments SET last_verdict = %s WHERE name = %s",

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import sqlite3
 import time
 import uuid
@@ -78,6 +79,92 @@ CREATE TABLE IF NOT EXISTS evidence (
 # the per-run evidence of the sequential and identity verdicts (E19; issue 30): a table added to
 # schema 2 (created in an older store of schema 2 when opened; older code ignores it)
 EVIDENCE_TABLE = SCHEMA[SCHEMA.index("CREATE TABLE IF NOT EXISTS evidence"):]
+# per run and fault its severity estimate (E21-E23; issue 31: the trend's input, E24-E26) and
+# per run a fault's onset within it (issue 32): tables added to schema 2 the same way
+SEVERITY_TABLE = """
+CREATE TABLE IF NOT EXISTS severity (
+    experiment TEXT NOT NULL REFERENCES experiments(name),
+    stamp_ns INTEGER NOT NULL,
+    run INTEGER NOT NULL,
+    fault TEXT NOT NULL,
+    flight_id TEXT NOT NULL,
+    flight_hours REAL,
+    flight_elapsed_s REAL NOT NULL,
+    identified INTEGER NOT NULL,
+    change REAL NOT NULL,
+    change_sd REAL NOT NULL,
+    grid_changes TEXT NOT NULL,
+    log_likelihood_profile TEXT NOT NULL,
+    first_sample INTEGER NOT NULL,
+    samples_used INTEGER NOT NULL,
+    received_ns INTEGER NOT NULL,
+    PRIMARY KEY (experiment, stamp_ns, run, fault)
+);
+"""
+ONSET_TABLE = """
+CREATE TABLE IF NOT EXISTS onsets (
+    experiment TEXT NOT NULL REFERENCES experiments(name),
+    stamp_ns INTEGER NOT NULL,
+    run INTEGER NOT NULL,
+    hypothesis TEXT NOT NULL,
+    onset_revolution INTEGER NOT NULL,
+    onset_stamp_ns INTEGER NOT NULL,
+    alarm_revolution INTEGER NOT NULL,
+    log_likelihood_ratios TEXT NOT NULL,
+    samples_used INTEGER NOT NULL,
+    received_ns INTEGER NOT NULL,
+    PRIMARY KEY (experiment, stamp_ns, run)
+);
+"""
+ADDED_TABLES = {"evidence": EVIDENCE_TABLE, "severity": SEVERITY_TABLE, "onsets": ONSET_TABLE}
+ADDED_COLUMNS = ("aircraft", "last_verdict")   # of experiments (issue 30), nullable
+BUSY_TIMEOUT_S = 30.0   # another station's write transaction is waited for this long
+
+
+def _execute_script(db, script: str) -> None:
+    """The statements of a script one by one (sqlite3's executescript commits first: it
+    would end the write transaction a schema change runs in)."""
+    for statement in script.split(";"):
+        if statement.strip():
+            db.execute(statement)
+
+
+def _meta_rows(**extra) -> dict:
+    return {"schema_version": str(SCHEMA_VERSION), "store_id": str(uuid.uuid4()),
+            "created_ns": str(time.time_ns()), "format": "hums ground-station store", **extra}
+
+
+def _create_store_file(path: Path) -> str:
+    """A new store at ``path``, made whole under a temporary name and hard-linked in: another
+    station opening the same new file at once (two aircraft's ground stations starting together)
+    sees either no file or a complete store, never the empty or table-less file of a store being
+    made (which it would refuse as "empty" or "another program's database"); the station whose
+    link loses opens the winner's store. -> "sqlite"."""
+    tmp = path.with_name(f".{path.name}.new-{uuid.uuid4().hex}")
+    db = sqlite3.connect(str(tmp), isolation_level=None)
+    try:
+        db.execute("PRAGMA journal_mode=WAL")
+        db.execute("BEGIN IMMEDIATE")
+        _execute_script(db, SCHEMA)
+        for script in ADDED_TABLES.values():
+            _execute_script(db, script)
+        for col in ADDED_COLUMNS:
+            db.execute(f"ALTER TABLE experiments ADD COLUMN {col} TEXT")
+        db.executemany("INSERT OR REPLACE INTO store_meta VALUES (?, ?)", _meta_rows().items())
+        db.execute("COMMIT")
+    finally:
+        db.close()
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        pass               # another station made it first: its store is the one
+    except OSError:        # a file system without hard links: the file as it is
+        if not path.exists():
+            os.replace(tmp, path)
+    finally:
+        for leftover in (tmp, Path(f"{tmp}-wal"), Path(f"{tmp}-shm")):
+            leftover.unlink(missing_ok=True)
+    return "sqlite"
 
 
 class StoreError(RuntimeError):
@@ -253,6 +340,67 @@ class Verdict:
                 "design": d}
 
 
+SEVERITY_COLUMNS = ("stamp_ns", "run", "fault", "flight_id", "flight_hours", "flight_elapsed_s",
+                    "identified", "change", "change_sd", "grid_changes",
+                    "log_likelihood_profile", "first_sample", "samples_used")
+
+
+@dataclasses.dataclass(frozen=True)
+class SeverityRow:
+    """One run's severity estimate of one fault as the store keeps it (SeverityEstimate.msg):
+    the profile on its grid (E21) is what a flight's estimate sums."""
+    stamp_ns: int
+    run: int
+    fault: str
+    flight_id: str
+    flight_hours: float | None     # None: not given onboard (the recorded flight time counts)
+    flight_elapsed_s: float
+    identified: bool
+    change: float
+    change_sd: float
+    grid_changes: tuple
+    log_likelihood_profile: tuple
+    first_sample: int = 0
+    samples_used: int = 0
+
+    def values(self) -> tuple:
+        """The row's columns in SEVERITY_COLUMNS order, as stored (lists as JSON)."""
+        return (int(self.stamp_ns), int(self.run), str(self.fault), str(self.flight_id),
+                None if self.flight_hours is None else float(self.flight_hours),
+                float(self.flight_elapsed_s), int(bool(self.identified)), float(self.change),
+                float(self.change_sd), json.dumps([float(x) for x in self.grid_changes]),
+                json.dumps([float(x) for x in self.log_likelihood_profile]),
+                int(self.first_sample), int(self.samples_used))
+
+    @classmethod
+    def of(cls, r) -> SeverityRow:
+        return cls(int(r[0]), int(r[1]), r[2], r[3], None if r[4] is None else float(r[4]),
+                   float(r[5]), bool(r[6]), float(r[7]), float(r[8]), tuple(json.loads(r[9])),
+                   tuple(json.loads(r[10])), int(r[11]), int(r[12]))
+
+
+ONSET_COLUMNS = ("stamp_ns", "run", "hypothesis", "onset_revolution", "onset_stamp_ns",
+                 "alarm_revolution", "log_likelihood_ratios", "samples_used")
+
+
+@dataclasses.dataclass(frozen=True)
+class Onset:
+    """A run's fault onset as the store keeps it (OnsetEstimate.msg, final)."""
+    stamp_ns: int
+    run: int
+    hypothesis: str
+    onset_revolution: int
+    onset_stamp_ns: int
+    alarm_revolution: int
+    log_likelihood_ratios: tuple
+    samples_used: int
+
+    @classmethod
+    def of(cls, r) -> Onset:
+        return cls(int(r[0]), int(r[1]), r[2], int(r[3]), int(r[4]), int(r[5]),
+                   tuple(json.loads(r[6])), int(r[7]))
+
+
 def evaluate(design: Design, runs: int, detections: int) -> tuple[int, bool]:
     """(decision, complete) of the N-of-n_D rule after ``runs`` counted runs."""
     n, nd = design.n_required, design.n_threshold
@@ -298,7 +446,10 @@ class GroundStationStore:
         self.path = Path(path)
         state = check_store_file(self.path, new_store)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(str(self.path), isolation_level=None, check_same_thread=False)
+        if state == "absent":   # made whole elsewhere, then linked in: never seen half-made
+            state = _create_store_file(self.path)
+        self.db = sqlite3.connect(str(self.path), isolation_level=None, check_same_thread=False,
+                                  timeout=BUSY_TIMEOUT_S)
         try:
             self._open_schema(state)
         except (StoreError, sqlite3.DatabaseError) as e:
@@ -310,17 +461,24 @@ class GroundStationStore:
         row = self.db.execute("SELECT n_required, n_threshold, p_fa, p_d, design_p_fa, design_p_d,"
                               " source, target_p_fa, target_p_d, stop_early, experiment_id FROM "
                               "experiments WHERE name = ?", (experiment,)).fetchone()
-        if row is None:
+        created = False
+        if row is None:   # INSERT OR IGNORE: a station starting the same experiment at once wins
             self.experiment_id = str(uuid.uuid4())
-            self.db.execute("INSERT INTO experiments (name, experiment_id, created_ns, n_required,"
-                            " n_threshold, p_fa, p_d, design_p_fa, design_p_d, target_p_fa, "
-                            "target_p_d, source, stop_early) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
-                            (experiment, self.experiment_id, time.time_ns(), design.n_required,
-                             design.n_threshold, design.p_fa, design.p_d, design.design_p_fa,
-                             design.design_p_d, design.target_p_fa, design.target_p_d,
-                             design.source, int(design.stop_early)))
-            self.db.execute("UPDATE experiments SET aircraft = ? WHERE name = ?",
-                            (self.aircraft, experiment))
+            cur = self.db.execute(
+                "INSERT OR IGNORE INTO experiments (name, experiment_id, created_ns, n_required,"
+                " n_threshold, p_fa, p_d, design_p_fa, design_p_d, target_p_fa, "
+                "target_p_d, source, stop_early, aircraft) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                (experiment, self.experiment_id, time.time_ns(), design.n_required,
+                 design.n_threshold, design.p_fa, design.p_d, design.design_p_fa,
+                 design.design_p_d, design.target_p_fa, design.target_p_d,
+                 design.source, int(design.stop_early), self.aircraft))
+            created = cur.rowcount == 1
+            if not created:
+                row = self.db.execute(
+                    "SELECT n_required, n_threshold, p_fa, p_d, design_p_fa, design_p_d, source, "
+                    "target_p_fa, target_p_d, stop_early, experiment_id FROM experiments WHERE "
+                    "name = ?", (experiment,)).fetchone()
+        if created:
             self.design = design
             self.resumed = False
         else:
@@ -343,24 +501,15 @@ class GroundStationStore:
                              f"database (tables {sorted(tables)}): not touching it")
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=FULL")
-        if "store_meta" not in tables and "experiments" in tables:  # schema 1: upgrade
-            self.db.execute("BEGIN")
-            self.db.execute("CREATE TABLE store_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
-            self.db.execute("ALTER TABLE experiments ADD COLUMN experiment_id TEXT")
-            for (name,) in self.db.execute("SELECT name FROM experiments").fetchall():
-                self.db.execute("UPDATE experiments SET experiment_id = ? WHERE name = ?",
-                                (str(uuid.uuid4()), name))
-            self._write_meta(upgraded_from="1")
+        # every change of the schema in one write transaction, the tables read again inside it:
+        # two stations opening one file at once upgrade it once, in turn (the other waits)
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            self._upgrade_schema()
             self.db.execute("COMMIT")
-        elif "store_meta" not in tables:
-            self.db.executescript(SCHEMA)
-            self._write_meta()
-        if "evidence" not in tables:
-            self.db.executescript(EVIDENCE_TABLE)
-        columns = {r[1] for r in self.db.execute("PRAGMA table_info(experiments)")}
-        for col in ("aircraft", "last_verdict"):   # issue 30: added to schema 2, nullable
-            if col not in columns:
-                self.db.execute(f"ALTER TABLE experiments ADD COLUMN {col} TEXT")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
         meta = dict(self.db.execute("SELECT key, value FROM store_meta"))
         version = int(meta.get("schema_version", 0))
         if version != SCHEMA_VERSION:
@@ -368,10 +517,32 @@ class GroundStationStore:
                              f"this version reads {SCHEMA_VERSION}")
         self.store_id = meta["store_id"]
 
+    def _upgrade_schema(self) -> None:
+        """Inside a write transaction: a schema 1 store upgraded, the tables and columns added
+        to schema 2 since created."""
+        tables = {r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type = "
+                                                "'table'")}
+        if "store_meta" not in tables and "experiments" in tables:  # schema 1: upgrade
+            self.db.execute("CREATE TABLE store_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            self.db.execute("ALTER TABLE experiments ADD COLUMN experiment_id TEXT")
+            for (name,) in self.db.execute("SELECT name FROM experiments").fetchall():
+                self.db.execute("UPDATE experiments SET experiment_id = ? WHERE name = ?",
+                                (str(uuid.uuid4()), name))
+            self._write_meta(upgraded_from="1")
+        elif "store_meta" not in tables:
+            _execute_script(self.db, SCHEMA)
+            self._write_meta()
+        for table, script in ADDED_TABLES.items():   # added to schema 2 since
+            if table not in tables:
+                _execute_script(self.db, script)
+        columns = {r[1] for r in self.db.execute("PRAGMA table_info(experiments)")}
+        for col in ADDED_COLUMNS:
+            if col not in columns:
+                self.db.execute(f"ALTER TABLE experiments ADD COLUMN {col} TEXT")
+
     def _write_meta(self, **extra) -> None:
-        meta = {"schema_version": str(SCHEMA_VERSION), "store_id": str(uuid.uuid4()),
-                "created_ns": str(time.time_ns()), "format": "hums ground-station store", **extra}
-        self.db.executemany("INSERT OR REPLACE INTO store_meta VALUES (?, ?)", meta.items())
+        self.db.executemany("INSERT OR REPLACE INTO store_meta VALUES (?, ?)",
+                            _meta_rows(**extra).items())
 
     def add_run(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
                 detected: bool, fitness) -> tuple[bool, bool]:
@@ -404,6 +575,39 @@ class GroundStationStore:
                                "log_likelihood_ratios FROM evidence WHERE experiment = ? ORDER BY "
                                "stamp_ns, run", (self.experiment,)).fetchall()
         return [(r[0], r[1], r[2], r[3], json.loads(r[4])) for r in rows]
+
+    def add_severity(self, row: SeverityRow) -> bool:
+        """One run's severity estimate of one fault (E21-E23); -> new (a run's fault stored once,
+        as add_run)."""
+        cur = self.db.execute(
+            "INSERT OR IGNORE INTO severity VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+            (self.experiment, *row.values(), time.time_ns()))
+        return cur.rowcount == 1
+
+    def severity(self) -> list:
+        """The experiment's severity estimates (SeverityRow) in flight order."""
+        rows = self.db.execute(f"SELECT {', '.join(SEVERITY_COLUMNS)} FROM severity WHERE "
+                               "experiment = ? ORDER BY stamp_ns, run, fault",
+                               (self.experiment,)).fetchall()
+        return [SeverityRow.of(r) for r in rows]
+
+    def add_onset(self, stamp_ns: int, run: int, hypothesis: str, onset_revolution: int,
+                  onset_stamp_ns: int, alarm_revolution: int, log_likelihood_ratios,
+                  samples_used: int) -> bool:
+        """A run's fault onset (issue 32) with its evidence from the onset on; -> new."""
+        cur = self.db.execute(
+            "INSERT OR IGNORE INTO onsets VALUES (?,?,?,?,?,?,?,?,?,?)",
+            (self.experiment, int(stamp_ns), int(run), str(hypothesis), int(onset_revolution),
+             int(onset_stamp_ns), int(alarm_revolution),
+             json.dumps([float(x) for x in log_likelihood_ratios]), int(samples_used),
+             time.time_ns()))
+        return cur.rowcount == 1
+
+    def onsets(self) -> dict:
+        """(stamp_ns, run) of the run's final decision -> Onset."""
+        rows = self.db.execute(f"SELECT {', '.join(ONSET_COLUMNS)} FROM onsets WHERE "
+                               "experiment = ?", (self.experiment,)).fetchall()
+        return {(r[0], r[1]): Onset.of(r) for r in rows}
 
     def set_last_verdict(self, text: str) -> None:
         """The verdict as last published, for the fleet report (fleet_report)."""

@@ -1,0 +1,124 @@
+"""The ground station's severity trend and maintenance advisory (issue 31 item 3; docs/method.md
+4.3, E21, E24-E26), rclpy-free: the node, its tests and `hums analyze` use it on the store's rows.
+
+Per aircraft (the store's experiment key) and fault, the runs' severity estimates (SeverityRow:
+each run's log-likelihood profile on its sub-bank's grid, E21) are grouped by flight (the MMAE
+node's flight_id); a flight's estimate sums its runs' profiles (E21 over the flight, as the
+Monte-Carlo campaign does, study/campaign.py) and takes the posterior's median and sd (E22,
+E23). The flights' estimates at their flight hours feed core/trend.py's level-and-slope tracker
+(E24, E25) against the fault's limit (E26).
+
+Flight hours of a flight: the airframe hours the aircraft reported (the MMAE node's parameter
+flight_hours, carried by every SeverityEstimate as the hours at the run's end; the flight's
+latest run counts); a flight that reported none is put at the previous flight's hours plus its
+own recorded duration (its latest run's end after its first sample: the stamps' time). So a
+fleet's real flights need no setting beyond the hour meter, and simulated flights (seconds
+long) are spread in hours only when the hours are given (`hums fly --flight-hours H`).
+
+Limits are the ground station's parameters, in the maintainer's units (a loss or an increase
+in %, the friction factor), changed here into the core's changes c (core/severity.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hums_mmae.core import severity as sv
+from hums_mmae.core import trend as tr
+
+# fault -> the ground-station parameter of its limit (ground_station_params.py)
+LIMIT_PARAMS = {"pitch_link": "limit_pitch_link", "lag_damper": "limit_lag_damper",
+                "pitch_bearing": "limit_pitch_bearing", "moisture": "limit_moisture"}
+SD_FLOOR = 1e-6      # of the limit: a posterior sd of 0 (a profile of one point) is not a weight
+
+
+def limit_change(fault: str, value: float) -> float:
+    """A limit in the maintainer's unit (sv.quantity: % or the factor) -> its change c."""
+    return float(value) - 1.0 if sv.kind(fault) == "multiply" else float(value) / 100.0
+
+
+def limits_from_params(p) -> dict:
+    """{fault: limit change} of the ground station's limit parameters."""
+    return {fault: limit_change(fault, p[name]) for fault, name in LIMIT_PARAMS.items()}
+
+
+def settings_from_params(p) -> tr.TrendSettings:
+    return tr.TrendSettings(horizon_h=float(p["trend_horizon_h"]),
+                            growth_probability=float(p["trend_growth_probability"]),
+                            min_flights=int(p["trend_min_flights"]))
+
+
+@dataclasses.dataclass
+class FlightEstimate:
+    """One flight's severity of one fault: its runs' profiles summed (E21), E22-E23."""
+    flight_id: str
+    hours: float
+    first_stamp_ns: int
+    last_stamp_ns: int
+    runs: int
+    estimate: sv.SeverityEstimate
+
+
+def flights_of(rows, fault: str) -> list:
+    """The flights' estimates of ``fault`` (FlightEstimate), in flight order, from the store's
+    SeverityRows; a run whose grid is not its flight's first run's is left out (another
+    bank: its profile cannot be summed with the others)."""
+    flights: dict = {}
+    for r in sorted((r for r in rows if r.fault == fault), key=lambda r: (r.stamp_ns, r.run)):
+        flights.setdefault(r.flight_id, []).append(r)
+    out, previous_hours = [], 0.0
+    for flight_id, runs in sorted(flights.items(), key=lambda kv: kv[1][0].stamp_ns):
+        grid = runs[0].grid_changes
+        same = [r for r in runs if r.grid_changes == grid]
+        profile = np.sum([r.log_likelihood_profile for r in same], axis=0)
+        known = [r.flight_hours for r in same if r.flight_hours is not None]
+        if known:
+            hours = max(known)
+        else:   # the previous flight's hours + this flight's recorded time
+            hours = previous_hours + max(r.flight_elapsed_s for r in same) / 3600.0
+        previous_hours = hours
+        est = sv.estimate(fault, profile, grid)[0]
+        out.append(FlightEstimate(flight_id, float(hours), same[0].stamp_ns, same[-1].stamp_ns,
+                                  len(same), est))
+    return out
+
+
+def track(rows, limits: dict, settings: tr.TrendSettings) -> dict:
+    """{fault: (flights, states)} for every fault of the rows that has a limit: the flights'
+    estimates and the trend's state after each (core/trend.py TrendState, E24-E26), in flight
+    hours order."""
+    out = {}
+    for fault in sorted({r.fault for r in rows}):
+        if fault not in limits:
+            continue
+        flights = sorted(flights_of(rows, fault), key=lambda f: (f.hours, f.first_stamp_ns))
+        if not flights:
+            continue
+        floor = SD_FLOOR * limits[fault]
+        states = tr.track(fault, limits[fault], [f.hours for f in flights],
+                          [f.estimate.change for f in flights],
+                          [max(f.estimate.sd, floor) for f in flights], settings)
+        out[fault] = (flights, states)
+    return out
+
+
+def advisory_fields(state: tr.TrendState) -> dict:
+    """The MaintenanceAdvisory fields of a trend state, in the maintainer's units."""
+    q = sv.quantity(state.fault)
+    scale = 100.0 if q["unit"] == "%" else 1.0
+    return {"fault": state.fault, "quantity": q["quantity"], "unit": q["unit"],
+            "flights": int(state.flights), "flight_hours": float(state.hours),
+            "severity": float(sv.physical(state.fault, state.level)),
+            "severity_pm": float(tr.Z90 * state.level_sd * scale),
+            "rate_per_10h": float(state.rate * 10.0 * scale),
+            "rate_per_10h_sd": float(state.rate_sd * 10.0 * scale),
+            "limit": float(sv.physical(state.fault, state.limit)),
+            "hours_to_limit": float(state.time_to_limit_h),
+            "hours_to_limit_lower": float(state.time_to_limit_low_h),
+            "hours_to_limit_upper": float(state.time_to_limit_high_h),
+            "p_growing": float(state.p_growing),
+            "advisory_flight_hours": (float(state.advisory_hours)
+                                      if state.advisory_hours is not None else float("nan")),
+            "text": state.text()}

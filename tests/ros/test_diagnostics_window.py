@@ -7,14 +7,14 @@ from types import SimpleNamespace
 from hums_runtime import diagnostics
 
 
-def test_mmae_validation_warn_describes_the_recent_window(monkeypatch):
+def test_mmae_validation_warn_describes_the_recent_window():
     """One bad input latched "input validation" at WARN for the rest of the flight; now it is
     WARN while rejections happened within diagnostics_window_s."""
     from hums_mmae.nodes import mmae_node
 
-    clock = [100.0]
-    monkeypatch.setattr(mmae_node.time, "monotonic", lambda: clock[0])
-    node = SimpleNamespace(_window_marks={}, _t_start=100.0, p={"diagnostics_window_s": 10.0})
+    clock = [100.0]  # the node's time (hums_runtime.sim_time.clock_s: /clock under use_sim_time)
+    node = SimpleNamespace(_window_marks={}, _window_start=100.0, _clock_s=lambda: clock[0],
+                           p={"diagnostics_window_s": 10.0})
     recent = lambda total: mmae_node.MMAENode._recent(node, "validation", total)  # noqa: E731
     clock[0] = 101.0
     assert recent(1) == 1  # the bad input: within the window

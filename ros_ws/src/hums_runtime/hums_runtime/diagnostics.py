@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 
 import numpy as np
 
+from .sim_time import clock_s
 from .system_topics import DIAG_TOPIC, qos
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -33,6 +33,8 @@ class Diagnostics:
 
     ``set`` records a status; ``publish`` sends every status as one DiagnosticArray; a status not
     refreshed for ``stale_after_s`` is published as STALE (a silent sensor shows up by itself).
+    The period, the stamps and the staleness are in the node's time (its ROS clock: /clock under
+    use_sim_time, hums_runtime.sim_time).
     """
 
     def __init__(self, node, prefix: str, hardware_id: str, period_s: float = 1.0,
@@ -45,12 +47,13 @@ class Diagnostics:
         self._status: dict[str, tuple] = {}  # name -> (level, message, values, t_mono, stale_ok)
         self._lock = threading.Lock()
         self.published = 0
+        self._now = clock_s(node)
         self.timer = node.create_timer(period_s, self.publish) if period_s > 0 else None
 
     def set(self, name: str, level: int, message: str, values: dict | None = None,
             can_go_stale: bool = True) -> None:
         with self._lock:
-            self._status[name] = (int(level), str(message), dict(values or {}), time.monotonic(),
+            self._status[name] = (int(level), str(message), dict(values or {}), self._now(),
                                   can_go_stale)
 
     def level(self, name: str) -> int | None:
@@ -62,7 +65,7 @@ class Diagnostics:
 
         arr = DiagnosticArray()
         arr.header.stamp = self.node.get_clock().now().to_msg()
-        now = time.monotonic()
+        now = self._now()
         with self._lock:
             items = list(self._status.items())
         for name, (level, message, values, t, can_stale) in items:

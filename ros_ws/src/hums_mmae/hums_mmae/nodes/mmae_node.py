@@ -62,6 +62,7 @@ from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha2
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 from hums_runtime import diagnostics, discovery, fastlog, jsonio, naming, node_main, parameters, queues, system_topics
 from hums_runtime.diagnostics import Percentiles
+from hums_runtime.sim_time import clock_ns, clock_s, steady_clock
 from hums_sensors import messages as sm
 from hums_sensors.timing import SampleTimes
 
@@ -108,7 +109,10 @@ class MMAENode(Node):
         # sensors' timeout and well beyond its own poll period, so a long intake period with a
         # short timeout never forgives a real silence
         self._stall_s = max(self.p["sensor_timeout_s"], 10 * poll_s)
-        self.create_timer(poll_s, self._poll)
+        # the intake polls on the steady clock (a paused /clock must not stop the intake); the
+        # statuses on the node's clock: /clock under use_sim_time (issue 29.3), so a replayed
+        # bag's diagnostics come at the bag's rate, their rates and windows in its seconds
+        self.create_timer(poll_s, self._poll, clock=steady_clock())
         self.create_timer(self.p["diagnostics_period_s"], self._status)
         self.get_logger().info(f"bank {self.names} on {list(self.sensors.channels)} ready "
                                f"({self.build_s:.2f} s)")
@@ -242,7 +246,9 @@ class MMAENode(Node):
         self._window_marks: dict = {}  # name -> deque of (time, running total), _recent
         self._t_start = time.monotonic()
         self._loop_mono = self._t_start  # the node's clock at its latest callback (_awake)
-        self._rate_mark = (time.monotonic(), {})
+        self._clock_s, self._clock_ns = clock_s(self), clock_ns(self)  # the node's time
+        self._window_start = self._clock_s()  # _recent's first mark
+        self._rate_mark = (self._clock_s(), {})
 
     def _wait_for_subscribers(self, executor) -> None:
         n, timeout = self.p["min_subscribers"], self.p["discovery_timeout_s"]
@@ -460,7 +466,7 @@ class MMAENode(Node):
                 arrival = rs.arrival if received_at is None else \
                     received_at.get(rs.stamp_ns, rs.arrival)
                 self.latency.add(mono - arrival)
-                self.stamp_age.add(wall - rs.stamp_ns)
+                self.stamp_age.add(self._clock_ns() - rs.stamp_ns)  # the node's time
                 if self.timing is not None:
                     self.timing.add(rs.stamp_ns, wall - round((mono - arrival) * 1e9), wall)
 
@@ -607,10 +613,12 @@ class MMAENode(Node):
         return v
 
     def _input_rates(self) -> dict:
-        a, now = self.aligner, time.monotonic()
+        a, now = self.aligner, self._clock_s()  # per second of the node's time
         t0, prev = self._rate_mark
         self._rate_mark = (now, dict(a.received))
-        return {k: (a.received[k] - prev.get(k, 0)) / max(now - t0, 1e-9)
+        if t0 <= 0 or now <= t0:  # use_sim_time: no /clock yet at the last mark, or it went back
+            return {k: math.nan for k in [*a.streams, "tacho"]}
+        return {k: (a.received[k] - prev.get(k, 0)) / (now - t0)
                 for k in [*a.streams, "tacho"]}
 
     def _status(self):
@@ -696,9 +704,10 @@ class MMAENode(Node):
 
     def _recent(self, name: str, total: int) -> int:
         """How much of the running ``total`` was added in the last diagnostics_window_s: the
-        statuses describe a recent window (one bad input long ago is no WARN now)."""
-        now = time.monotonic()
-        marks = self._window_marks.setdefault(name, collections.deque([(self._t_start, 0)]))
+        statuses describe a recent window (one bad input long ago is no WARN now), in the
+        node's time."""
+        now = self._clock_s()
+        marks = self._window_marks.setdefault(name, collections.deque([(self._window_start, 0)]))
         marks.append((now, total))
         while len(marks) > 1 and now - marks[1][0] >= self.p["diagnostics_window_s"]:
             marks.popleft()  # marks[0]: the latest mark at least a window old

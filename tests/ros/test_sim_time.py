@@ -1,0 +1,114 @@
+"""Simulated time end to end (issue 29.3): `hums replay --clock` of the shipped sample flight into
+an MMAE node started with use_sim_time:=true. Its diagnostics come at the bag's rate (one per
+diagnostics period of the bag's time, at a quarter of real time one per period / 0.25 of wall
+time), stamped with the bag's time; its input rates are per second of the bag; its decisions
+come at the bag's revolution rate and carry the bag's stamps."""
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hums_mmae.tools import bagio
+from hums_runtime import diagnostics, system_topics
+from hums_sensors import messages as sm
+
+pytestmark = pytest.mark.ros
+
+SAMPLE = Path(__file__).resolve().parents[2] / "bags" / "sample_flight"
+TIP = "/hums/sensors/tip"
+RATE = 0.25  # the replay's time scale: the bag's time runs at a quarter of the wall's
+PERIOD = 0.25  # the MMAE node's diagnostics period, s of its (the bag's) time
+
+
+def _timed(ros, cls, topic, qos):
+    got = []
+    ros.node.create_subscription(cls, topic, lambda m: got.append((time.time_ns(), m)), qos)
+    return got
+
+
+def _sample_params() -> dict:
+    """The flown bank of the sample flight, from its own /hums/mmae/config."""
+    (_, cfg), = bagio.load_messages(SAMPLE, [system_topics.MMAE_CONFIG_TOPIC])[
+        system_topics.MMAE_CONFIG_TOPIC]
+    p = json.loads(cfg.data)["params"]
+    return {k: p[k] for k in ("sensors", "tip_sigma", "hypotheses", "level", "samples_per_rev",
+                              "revs_per_run", "p_min", "gains", "sensor_timeout_s")}
+
+
+def test_mmae_node_runs_on_the_replayed_bags_clock(ros, spawn, tmp_path, warm_models):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from hums_interfaces.msg import RevolutionDecision
+
+    stamps = sorted(sm.time_to_ns(m.header.stamp) for _, m in
+                    bagio.load_messages(SAMPLE, [TIP])[TIP])
+    decs = _timed(ros, RevolutionDecision, system_topics.DECISION_TOPIC,
+                  system_topics.qos("latched"))
+    diags = _timed(ros, DiagnosticArray, system_topics.DIAG_TOPIC, system_topics.qos("diagnostics"))
+    clock = _timed(ros, Clock, "/clock", QoSProfile(depth=1,
+                                                    reliability=ReliabilityPolicy.BEST_EFFORT))
+    node = spawn("hums_mmae.nodes.mmae_node", {**_sample_params(), "use_sim_time": True,
+                                               "diagnostics_period_s": PERIOD,
+                                               "diagnostics_window_s": 1.0})
+    node.wait_ready(300)
+    ros.spin_for(2.0)
+    # no /clock yet: the node's time stands at 0 and its diagnostics timer does not fire (the
+    # ROS convention; a wall-clock timer would have published 8 statuses by now)
+    assert not [m for _, m in diags if m.status and m.status[0].name.startswith("hums_mmae")]
+    rp = spawn("hums_mmae.tools.replay", extra_args=[
+        str(SAMPLE), "--topics", TIP, system_topics.TACHO_TOPIC, "--rate", str(RATE),
+        "--clock", "40", "--json"], name="replay")
+    ros.spin_until(lambda: rp.proc.poll() is not None, 60, "the replay's end")
+    assert rp.proc.returncode == 0, rp.output()
+    ros.spin_until(lambda: len(decs) >= 15, 10, "the flight's 15 decisions")
+    ros.spin_for(0.5)
+    res = json.loads(rp.output()[rp.output().index("{"):])
+    assert res["clock_published"] > 0 and res["published"][TIP] == len(stamps)
+    assert node.stop(signal.SIGINT) == 0, node.output()
+
+    # /clock: the bag's log time, advancing at RATE of the wall's
+    log0 = next(bagio.read_bag(SAMPLE, [TIP, system_topics.TACHO_TOPIC])).log_time_ns
+    wall0 = res["start_wall_ns"]
+    clk = [(w, sm.time_to_ns(m.clock)) for w, m in clock if w >= wall0]
+    slope = np.polyfit([w / 1e9 for w, _ in clk], [c / 1e9 for _, c in clk], 1)[0]
+    assert abs(slope - RATE) < 0.02, slope
+    assert clk[0][1] >= log0
+
+    # the MMAE node's statuses during the replay: at the bag's rate, stamped with its time
+    mine = [(w, m) for w, m in diags if m.status
+            and m.status[0].name.startswith("hums_mmae") and wall0 <= w <= res["end_wall_ns"]]
+    wall_span = (res["end_wall_ns"] - wall0) / 1e9
+    expected = wall_span * RATE / PERIOD  # statuses in the bag's seconds replayed
+    assert 0.6 * expected <= len(mine) <= 1.3 * expected + 1, (len(mine), expected)
+    st = np.array([sm.time_to_ns(m.header.stamp) for _, m in mine])
+    assert np.all(np.diff(st) >= 0)  # (a status published on an event shares a clock tick)
+    assert np.median(np.diff(st)) == pytest.approx(PERIOD * 1e9, rel=0.15)  # bag-time period
+    # each stamp is the bag's time at its wall time (the clock's lag: a /clock period, 25 ms
+    # of wall = 6 ms of the bag's, plus delivery)
+    for w, s in zip([w for w, _ in mine], st):
+        assert abs((s - log0) - (w - wall0) * RATE) < 0.08e9, (s - log0, (w - wall0) * RATE)
+    assert st[0] >= log0 and st[-1] <= stamps[-1] + 1e9
+    # the input rate is per second of the bag: the sample rate of the flight
+    sample_hz = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1e9)
+    rates = []
+    for _, m in mine:
+        for s in m.status:
+            if s.name.endswith("input tip") and diagnostics.level_of(s) == diagnostics.OK:
+                kv = {k.key: k.value for k in s.values}
+                if float(kv["received [count]"]) > 0:
+                    rates.append(float(kv["rate [Hz]"]))
+    assert rates and np.median(rates) == pytest.approx(sample_hz, rel=0.15), (rates, sample_hz)
+
+    # decisions: every revolution of the bag, at its revolution rate, with the bag's stamps
+    assert len(decs) == 15
+    dstamps = [sm.time_to_ns(m.header.stamp) for _, m in decs]
+    assert all(stamps[0] <= s <= stamps[-1] for s in dstamps)
+    rev_s = (stamps[-1] - stamps[0]) / 1e9 / 15
+    wall_gaps = np.diff([w for w, _ in decs]) / 1e9
+    assert np.median(wall_gaps) == pytest.approx(rev_s / RATE, rel=0.2), (wall_gaps, rev_s)

@@ -40,6 +40,7 @@ import numpy as np
 from scipy import special
 
 from hums_mmae.core import live_step, posterior, riccati
+from hums_mmae.core import switching as switching_module
 from hums_mmae.core.errors import DimensionError, ParameterError
 from hums_mmae.core.model import DiscreteModel
 
@@ -155,11 +156,13 @@ class FilterBank:
         h.update(repr((self.p_min, self.gains, self.start, self.gate,
                        None if self.log_prior is None else np.asarray(self.log_prior).tolist())
                       ).encode())
+        if self.switching is not None:  # a bank without one keeps the fingerprint it had
+            h.update(repr(sorted(self.switching.as_dict().items())).encode())
         return h.hexdigest()[:16]
 
     def __init__(self, models, p_min=5e-4, gains="periodic", log_prior=None, *, start=None,
                  gate=None, rejoin_rtol=1e-9, riccati_rtol=riccati.RICCATI_RTOL,
-                 max_periods=riccati.MAX_PERIODS):
+                 max_periods=riccati.MAX_PERIODS, switching=None):
         self.models = tuple(models)
         if not self.models or not all(isinstance(m, DiscreteModel) for m in self.models):
             raise ParameterError("models must be a non-empty sequence of DiscreteModel")
@@ -188,6 +191,14 @@ class FilterBank:
             raise ParameterError(f"rejoin_rtol must be > 0, got {rejoin_rtol}")
         self.rejoin_rtol = float(rejoin_rtol)
         self.log_prior = self._validated_prior(log_prior, n_hyp)
+        # the transition model between hypotheses (E27, core/switching.py); None: none
+        if switching is not None and not isinstance(switching, switching_module.Switching):
+            raise ParameterError(f"switching must be a core.switching.Switching or None, got "
+                                 f"{type(switching).__name__}")
+        self.switching = switching
+        if switching is not None:
+            self._log_t = switching.log_matrix(n_hyp, first.n_phases)
+            self._mix_at = switching.mixes_at(first.n_phases)
         self._m = len(first.channels)
         self._p = first.n_inputs
         self._single_x = None  # the state a single-run fast step left (see _fast_step_single)
@@ -486,8 +497,13 @@ class FilterBank:
             return 0, None, None, None
         log_lik = log_lik[:done].transpose(2, 0, 1)  # (runs, done, J)
         log_post = np.empty((n_runs, done, n_hyp))
-        posterior.posterior_block(self._log_p, log_lik, self._kept_mass_vec, self.p_min,
-                                  self._log_floor, log_post)  # E9 with the floor, compiled
+        if self.switching is None:
+            posterior.posterior_block(self._log_p, log_lik, self._kept_mass_vec, self.p_min,
+                                      self._log_floor, log_post)  # E9 with the floor, compiled
+        else:  # E27 before the flagged phases' samples, then E9 with the floor
+            switching_module.posterior_block(
+                self._log_p, log_lik, self._mix_at[phases[:done]], self._log_t,
+                self._kept_mass_vec, self.p_min, self._log_floor, log_post)
         self._x = np.swapaxes(buf[done, :, m:m + n], 1, 2).copy()
         self._log_p = log_post[:, -1].copy()
         self._phase = (k0 + done) % self.n_phases
@@ -552,8 +568,12 @@ class FilterBank:
         n = self._x.shape[-1]
         out = np.empty((self.n_hypotheses, n + m + 4))
         u_k = self._no_inputs if u is None else u[0]
+        log_p = self._log_p[0]
+        if self.switching is not None and self._mix_at[k]:  # E27 before the sample
+            log_p = np.empty(self.n_hypotheses)
+            switching_module.mix(self._log_p[0], self._log_t, log_p)
         if live_step.single_step(self._live_maps[k], self._y0[k], self._ll_const[k], z[0], u_k,
-                                 self._x[:, 0], self._log_p[0], self._kept_mass_vec, self.p_min,
+                                 self._x[:, 0], log_p, self._kept_mass_vec, self.p_min,
                                  self._log_floor, out) != live_step.ACCEPTED:
             return None  # a non-finite likelihood
         if self.gate is not None and chi2_tail(out[:, n + m].min(), m) < self.gate:
@@ -582,9 +602,14 @@ class FilterBank:
             self._leave_cache(rejected > 0, k)
             ev = self._evaluate(k, z, present, inputs)
         self._update_states(k, ev, inputs)
-        log_post = normalise(self._log_p + ev["log_lik"])  # E9 in the log domain
+        prior = self._log_p
+        if self.switching is not None and self._mix_at[k]:  # E27 before the sample
+            prior = switching_module.mix_runs(prior, self._log_t)
+        log_post = normalise(prior + ev["log_lik"])  # E9 in the log domain
         measured = present.any(axis=1)[:, None]  # predict-only runs keep their probabilities
-        self._log_p = np.where(measured, apply_floor(log_post, self.p_min), self._log_p)
+        if prior is not self._log_p:  # (with E27: the mixed ones, floored)
+            prior = apply_floor(prior, self.p_min)
+        self._log_p = np.where(measured, apply_floor(log_post, self.p_min), prior)
         self._phase = (k + 1) % self.n_phases
         self._rejoin_cache(self._phase)
         return k, ev["log_lik"], ev["w"], rejected, ~present

@@ -252,7 +252,7 @@ def test_two_aircraft_fly_at_once_with_one_ground_station(ros, spawn, tmp_path, 
     for p in (*mmae.values(), gs):
         assert p.stop() == 0, p.output()[-2000:]
     finals = {ns: [d for d in decisions[ns] if d.final] for ns in fleet}
-    assert [d.identified_name for d in finals["heli1"]] == ["lag_damper_3"] * runs, \
+    assert [d.identified_name for d in finals["heli1"]] == ["lag_damper"] * runs, \
         [d.identified_name for d in finals["heli1"]]
     assert [d.identified_name for d in finals["heli2"]] == ["baseline"] * runs
     assert verdicts["heli1"][-1].decision_name == "damage"
@@ -260,7 +260,9 @@ def test_two_aircraft_fly_at_once_with_one_ground_station(ros, spawn, tmp_path, 
     s = json.loads((tmp_path / "gs.json").read_text())
     for ns in fleet:
         a = s["fleet"][f"/{ns}"]
-        assert a["counts"]["counted [count]"] == runs
+        # every final decision of its own runs, none of the other's (after a complete verdict
+        # a run is stored, not counted: stop_early)
+        assert a["counts"]["final decisions [count]"] == runs
         assert [r["identified_name"] for r in a["runs"]] == [d.identified_name
                                                              for d in finals[ns]]
     for ns in fleet:  # each truth's topics under its own namespace
@@ -334,6 +336,10 @@ def test_fly_in_a_namespace(tmp_path, domain_id, warm_models):
     info = bagio.bag_info(out / "bag")
     hums = sorted(t for t in info.topics if t != "/diagnostics")
     assert hums and all(t.startswith("/heli1/hums/") for t in hums), hums
-    assert res["lost_messages"] == {} and res["topics"]["/hums/mmae/decision"]["recorded"] == 5
+    # every /heli1/hums/ topic recorded as published (under its contract name; /diagnostics,
+    # shared by the domain, is test_e2e's)
+    lost = {t: n for t, n in res["lost_messages"].items() if t.startswith("/hums/")}
+    assert lost == {} and res["topics"]["/hums/mmae/decision"]["recorded"] == 5
+    assert res["topics"]["/hums/sensors/tip"]["recorded"] == 5 * 128
     truth_cmd = (out / "logs" / "truth.log").read_text().splitlines()[0]
     assert truth_cmd.endswith("-r __ns:=/heli1 --ros-args --log-level warn")

@@ -310,8 +310,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--calibration-runs', type=options.number(int, 3), default=30,
                    help='healthy runs K of each calibration and of the classical training '
                         '(default %(default)s)')
-    p.add_argument('--columns', default='ideal,calibrated,disturbance_aware,classical',
-                   help='columns to run, comma separated (default %(default)s)')
+    p.add_argument('--columns',
+                   default='ideal,calibrated,disturbance_aware,disturbance_aware_e31,classical',
+                   help='columns to run, comma separated (default %(default)s; '
+                        'disturbance_aware_e31: the disturbance-aware bank with the warm start, '
+                        'E30, and the evidence decision, E31)')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_disturbance')

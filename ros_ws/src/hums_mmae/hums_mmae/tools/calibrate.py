@@ -87,7 +87,7 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
 
 def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int,
                    revs_per_run: int = DEFAULT_RUN_REVS,
-                   with_inputs: bool = False):
+                   with_inputs: bool = False, with_history: bool = False):
     """(runs, samples, m) healthy simulated runs of an aircraft and their provenance; with
     with_inputs, (z, u, provenance) with u their tacho-measured known inputs (E16, None for a
     bank without)."""
@@ -99,14 +99,19 @@ def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int,
                    'fidelity': fidelity.as_dict() if not fidelity.ideal else None,
                    'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs),
                    'revs_per_run': int(revs_per_run)}
+    if with_history:   # and the inputs before each run, for the warm start (E30)
+        return rec.z, setup.inputs_from_record(rec), setup.history_from_record(rec), provenance
     if with_inputs:
         return rec.z, setup.inputs_from_record(rec), provenance
     return rec.z, provenance
 
 
 def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise: bool = True,
-                   u=None):
-    """core.calibration.calibrate for the bank of `setup` on healthy runs z (known inputs u)."""
+                   u=None, u_history=None):
+    """core.calibration.calibrate for the bank of `setup` on healthy runs z (known inputs u;
+    u_history their inputs before each run, for a bank with the warm start E30); for a bank
+    with E31's evidence decision, its healthy statistics learnt on the same runs by the
+    calibrated bank itself."""
     from hums_mmae.core.bank_setup import rotor_params_hash
     params = setup.params()
     nominal, model_for = setup.baseline_model_factory(params)
@@ -116,15 +121,33 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
     provenance['measurement_noise_scale_base'] = setup.measurement_noise_scale
     provenance['known_inputs'] = setup.known_inputs   # its noise scales are for such a bank
     provenance['gust_model'] = setup.gust_model        # and for its gust states (E18)
+    if setup.warm_start_revs:                           # and its start (E30)
+        if u_history is None:
+            raise CalibrationError('a bank with the warm start (E30) is calibrated with the '
+                                   'inputs before each run: simulated runs only, for now')
+        provenance['warm_start_revs'] = setup.warm_start_revs
     from hums_mmae.tools.flight_checks import hypothesis_labels
     provenance['hypotheses'] = hypothesis_labels(setup)  # the bank it was made with (28.7)
     # the gust's intensity and scale are learnt unless the set-up gives them
     learn_gust = setup.gust_model != 'none' and setup.gust_sigma_w is None
-    return calibrate(z, np.arange(z.shape[1]) % setup.samples_per_rev, nominal, model_for,
-                     sensors=setup.sensors.names, sensor_sigma=setup.sensors.sigma,
-                     rotor_params_hash=rotor_params_hash(params), provenance=provenance,
-                     harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs, u=u,
-                     fit_gust=learn_gust)
+    cal = calibrate(z, np.arange(z.shape[1]) % setup.samples_per_rev, nominal, model_for,
+                    sensors=setup.sensors.names, sensor_sigma=setup.sensors.sigma,
+                    rotor_params_hash=rotor_params_hash(params), provenance=provenance,
+                    harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs, u=u,
+                    fit_gust=learn_gust, u_history=u_history)
+    if setup.decision != 'evidence':
+        return cal
+    # E31: the calibrated bank on the runs it was calibrated on (the outliers left out)
+    import dataclasses as _dc
+
+    from hums_mmae.core.bank import FilterBank
+    from hums_mmae.core.decisions import EvidenceDecision
+    keep = np.setdiff1d(np.arange(z.shape[0]), cal.outliers)
+    hist = FilterBank(setup.models(calibration=cal), p_min=setup.p_min).run(
+        z[keep], store_residuals=False, u=None if u is None else u[keep],
+        u_history=None if u_history is None else u_history[keep])
+    learnt = EvidenceDecision.learn(hist.log_lik, setup.design_p_fa, 0, hist.rejected == 0)
+    return _dc.replace(cal, evidence_decision=learnt.to_dict())
 
 
 def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: int, runs: int,

@@ -1,6 +1,7 @@
 """Study case 10 (`hums study disturbance`, study/disturbance.py): the grid's cells, their keys,
 and a tiny run's table (its structure and that every entry is a finite probability; not its
 values). Seeds: the case's own aircraft (case_names.CASE10_AIRCRAFT)."""
+import dataclasses
 import json
 import math
 
@@ -9,7 +10,7 @@ import pytest
 from hums_mmae.cli import build_parser
 from hums_mmae.study import disturbance
 from hums_mmae.study.case_names import CASE10_AIRCRAFT
-from hums_mmae.study.cells import CellSpec
+from hums_mmae.study.cells import CellSpec, setup_key
 
 
 def test_the_disturbance_aware_bank_is_made_in_one_place():
@@ -19,12 +20,20 @@ def test_the_disturbance_aware_bank_is_made_in_one_place():
     assert spec.bank_setup().known_inputs == 'rotor_speed'
     assert spec.bank_setup().gust_model == 'dryden'
     assert standard.bank_setup().known_inputs == 'none'
+    # the variant with the warm start (E30) and the evidence decision (E31): the same bank and
+    # those options; the options at their defaults leave a set-up's key as it was (cached cells)
+    e31 = disturbance.column_spec('disturbance_aware_e31', 'hub', 'calm', 5, 71, 'none', 2)
+    setup = e31.bank_setup()
+    assert (setup.warm_start_revs, setup.decision, setup.design_p_fa) == (20, 'evidence', 0.05)
+    assert dataclasses.replace(setup, warm_start_revs=0, decision='argmax') == spec.bank_setup()
+    assert 'warm_start_revs' not in setup_key(spec.bank_setup())
+    assert setup_key(setup)['warm_start_revs'] == 20 and e31.key != spec.key
 
 
 def test_columns_fly_the_same_truth_runs_and_have_their_own_cells():
     args = ('hub', 'light_100ft', 50, 72, 'moisture', 60)
     specs = {c: disturbance.column_spec(c, *args) for c in disturbance.COLUMNS}
-    realistic = [specs[c] for c in ('calibrated', 'disturbance_aware', 'classical')]
+    realistic = [specs[c] for c in disturbance.COLUMNS if c != 'ideal']
     assert len({s.truth_seed for s in realistic}) == 1          # common random numbers
     assert len({s.key for s in specs.values()}) == len(specs)
     assert specs['ideal'].truth_model == 'ideal' and specs['ideal'].calibration_runs == 0
@@ -35,8 +44,9 @@ def test_the_grid_lists_every_cell_once():
     grid = disturbance.Grid(sensors=('hub',), environments=('calm', 'light_1000ft'), revs=(5,),
                             aircraft=(71, 72), runs=3)
     specs = disturbance.grid_specs(grid)
-    # per aircraft and truth: one ideal cell, three realistic columns per environment
-    assert len(specs) == 2 * len(disturbance.TRUTHS) * (1 + 3 * 2)
+    # per aircraft and truth: one ideal cell, the realistic columns per environment
+    realistic = len(disturbance.COLUMNS) - 1
+    assert len(specs) == 2 * len(disturbance.TRUTHS) * (1 + realistic * 2)
     assert len({s.key for s in specs.values()}) == len(specs)
     with pytest.raises(ValueError, match='environments'):
         disturbance.Grid(environments=('windy',))

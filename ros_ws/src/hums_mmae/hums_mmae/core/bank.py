@@ -390,10 +390,14 @@ class FilterBank:
                           log_lik=out[1], norm_residual=np.swapaxes(out[2], 0, 1),
                           rejected=out[3], missing=out[4])
 
-    def run(self, z, phase0: int = 0, store_residuals: bool = True, u=None) -> BankHistory:
+    def run(self, z, phase0: int = 0, store_residuals: bool = True, u=None,
+            x0=None, u_history=None) -> BankHistory:
         """Filter z (runs, samples, m) from a reset at phase0; NaN/Inf = missing channel.
         u (runs, samples, p): the known inputs of every sample (E16), for a bank whose models
-        take them."""
+        take them. x0 (runs, J, n_max): each run's predicted state of every hypothesis before its
+        first sample (e.g. the warm start of core/warm_start.py, E30), instead of the models'
+        x0; the covariances start as without it. u_history (runs, H N, p): the known inputs of
+        the H revolutions before each run, whose forced response (E30) is that x0 instead."""
         z = np.asarray(z, dtype=float)
         if z.ndim != 3 or z.shape[2] != len(self.channels):
             raise DimensionError(f"z must have shape (runs, samples, m={len(self.channels)}), "
@@ -402,6 +406,19 @@ class FilterBank:
         u, input_missing = self._known_inputs(u, (n_runs, n_samples))
         self.reset(n_runs, phase0)
         n_hyp = self.n_hypotheses
+        if u_history is not None:
+            if x0 is not None:
+                raise ParameterError("x0 or u_history, not both")
+            from hums_mmae.core.warm_start import input_response
+            x0 = input_response(self.models, u_history)
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=float)
+            if x0.shape != (n_runs,) + self._x.shape[::2]:
+                raise DimensionError(f"x0 must have shape (runs, J, n) = "
+                                     f"{(n_runs,) + self._x.shape[::2]}, got {x0.shape}")
+            if not np.isfinite(x0).all():
+                raise ParameterError("x0 has values that are not finite")
+            self._x = np.ascontiguousarray(np.swapaxes(x0, 0, 1))
         log_prob = np.empty((n_runs, n_samples, n_hyp))
         log_lik = np.empty_like(log_prob)
         norm_res = np.empty((n_runs, n_samples, n_hyp, m)) if store_residuals else None

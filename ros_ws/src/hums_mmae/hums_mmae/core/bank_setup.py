@@ -109,8 +109,31 @@ class BankSetup:
     gust_model: str = 'none'
     gust_sigma_w: float | None = None
     gust_length_m: float | None = None
+    # E30 (core/warm_start.py): each run's filters start from their forced response to the
+    # known inputs of the warm_start_revs revolutions before it (0: from x0 = 0, the paper's);
+    # needs known_inputs. A calibration records it: its noise scales whiten that start's bank
+    warm_start_revs: int = 0
+    # the single run's verdict (core/decisions.py): 'argmax' (E10, E11 on the last revolution,
+    # the paper's) or 'evidence' (E31: the run's log-likelihood ratios standardised by their
+    # healthy statistics, learnt by the calibration, thresholded at design_p_fa)
+    decision: str = 'argmax'
+    design_p_fa: float = 0.05
+
+    # fields added later: left out of study/cells.setup_key at these defaults, so the cells and
+    # calibrations cached before keep their keys
+    LATER_FIELDS = {'warm_start_revs': 0, 'decision': 'argmax', 'design_p_fa': 0.05}
 
     def __post_init__(self):
+        from hums_mmae.core.decisions import DECISIONS
+        if not (isinstance(self.warm_start_revs, int) and self.warm_start_revs >= 0):
+            raise ParameterError(f'warm_start_revs {self.warm_start_revs!r}: an integer >= 0')
+        if self.warm_start_revs and self.known_inputs == 'none':
+            raise ParameterError('warm_start_revs needs known inputs (the start is the forced '
+                                 'response to them, E30): known_inputs rotor_speed')
+        if self.decision not in DECISIONS:
+            raise ParameterError(f'decision {self.decision!r}: use one of {DECISIONS}')
+        if not 0.0 < self.design_p_fa < 1.0:
+            raise ParameterError(f'design_p_fa {self.design_p_fa!r}: in (0, 1)')
         if self.known_inputs not in KNOWN_INPUTS:
             raise ParameterError(f'known_inputs {self.known_inputs!r}: use one of {KNOWN_INPUTS}')
         if self.gust_model not in gusts.GUST_MODELS:
@@ -158,6 +181,31 @@ class BankSetup:
         return np.stack([tacho.tacho_inputs(p, t, design, self.regime_time_constant_s,
                                             self.speed_source, self.samples_per_rev)
                          for p, t in zip(pulses_ns, samples_ns)])
+
+    def history_from_record(self, rec, params=None):
+        """u_history (runs, H N, 2) of a truth record: the known inputs of the warm_start_revs
+        revolutions before each run, from its tacho pulses alone (E30); None without."""
+        if not self.warm_start_revs:
+            return None
+        from hums_mmae.core import warm_start
+        design = (self.params() if params is None else params).rotor_speed
+        return np.stack([warm_start.history_inputs(p, self.warm_start_revs, self.samples_per_rev,
+                                                   design, self.regime_time_constant_s,
+                                                   self.speed_source)
+                         for p in rec.tacho_pulses()])
+
+    def evidence_decision(self, cal: Calibration | None = None):
+        """E31's learnt decision of this bank (core/decisions.EvidenceDecision), None for the
+        argmax one; ParameterError when the calibration did not learn it."""
+        if self.decision != 'evidence':
+            return None
+        from hums_mmae.core.decisions import EvidenceDecision
+        learnt = None if cal is None else cal.evidence_decision
+        if learnt is None:
+            raise ParameterError("decision 'evidence' needs a calibration that learnt its healthy "
+                                 "statistics (E31: hums calibrate with --decision evidence)")
+        return dataclasses.replace(EvidenceDecision.from_dict(learnt),
+                                   design_p_fa=self.design_p_fa)
 
     def calibration_set(self, params=None) -> CalibrationSet | None:
         """Every regime's calibration of `calibration_path`, checked against this bank (None
@@ -225,6 +273,12 @@ class BankSetup:
                 f'calibration {self.calibration_path} was made for a bank with known inputs '
                 f'{made_for!r}, this bank has {self.known_inputs!r}: its noise scales whiten '
                 f'that bank\'s innovations, not this one\'s (--known-inputs)')
+        made_for = cal.provenance.get('warm_start_revs', 0)
+        if made_for != self.warm_start_revs:
+            raise CalibrationMismatchError(
+                f'calibration {self.calibration_path} was made for a bank with warm_start_revs '
+                f'{made_for!r}, this bank has {self.warm_start_revs!r}: its noise scales whiten '
+                'that start\'s innovations (E30)')
         made_for = cal.provenance.get('gust_model', 'none')
         if made_for != self.gust_model:
             raise CalibrationMismatchError(
@@ -278,9 +332,11 @@ class BankSetup:
         self.speed_inputs(params)
         self.gust_inputs(params)
 
-    def models(self):
+    def models(self, calibration: Calibration | None = None):
+        """Every hypothesis's DiscreteModel; calibration: that one instead of calibration_path's
+        (the calibration learning E31's statistics with its own bank)."""
         params = self.params()
-        cal = self.calibration(params)
+        cal = self.calibration(params) if calibration is None else calibration
         q_scale, r_scale = self.noise_scales(cal)
         lins = self.linear_models(params)
         shaping = self.gust_shaping(self.gust(cal), params)

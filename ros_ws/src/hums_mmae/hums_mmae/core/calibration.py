@@ -96,6 +96,9 @@ class Calibration:
     # the gust the filters' shaping states model (E18, core/gust.py): its intensity and scale
     # learnt from these healthy runs, with the search; None for a bank without gust states
     gust: dict | None = None
+    # the evidence decision's healthy statistics (E31, core/decisions.EvidenceDecision): each
+    # fault's run log-likelihood ratio's mean and sd over these healthy runs; None without
+    evidence_decision: dict | None = None
 
     # ------------------------------------------------------------------ file
     def to_dict(self) -> dict:
@@ -168,7 +171,8 @@ class Calibration:
 
 # ---------------------------------------------------------------------------------- file of regimes
 _REGIME_KEYS = ('harmonics', 'process_noise_scale', 'measurement_noise_scale', 'whiteness',
-                'outliers', 'outlier_distance', 'provenance', 'monte_carlo', 'gust')
+                'outliers', 'outlier_distance', 'provenance', 'monte_carlo', 'gust',
+                'evidence_decision')
 _BANK_KEYS = ('channels', 'sensors', 'sensor_sigma', 'samples_per_rev', 'rotor_params_hash')
 
 
@@ -204,7 +208,7 @@ def _one_regime(bank: dict, entry: dict, source: str, version: int) -> Calibrati
                        outlier_distance=entry['outlier_distance'], provenance=entry['provenance'],
                        monte_carlo=entry.get('monte_carlo'), version=version,
                        regime=Regime.from_dict(entry.get('regime')), gust=entry.get('gust'),
-                       **arrays)
+                       evidence_decision=entry.get('evidence_decision'), **arrays)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -403,12 +407,13 @@ def outlier_distances(revs: np.ndarray, sigma: np.ndarray, harmonics: int | None
     return d, float(threshold)
 
 
-def whiteness(models, z: np.ndarray, skip_samples: int, u=None) -> list:
+def whiteness(models, z: np.ndarray, skip_samples: int, u=None, u_history=None) -> list:
     """Whiteness of the innovations of each filter on healthy runs (E6, E7): per channel the mean
     normalised innovation squared (1 if A_j is right) and the lag-1 autocorrelation of the
     whitened innovations L^-1 r (0 if white); the first skip_samples are left out (start).
     All models run as one bank: their periodic Riccati solutions are solved as one batch."""
-    hist = FilterBank(list(models), p_min=0.0, riccati_rtol=SEARCH_RICCATI_RTOL).run(z, u=u)
+    hist = FilterBank(list(models), p_min=0.0, riccati_rtol=SEARCH_RICCATI_RTOL).run(
+        z, u=u, u_history=u_history)
     out = []
     for j in range(len(models)):
         w = hist.norm_residual[:, skip_samples:, j, :]             # (runs, samples, m)
@@ -432,7 +437,7 @@ def _is_white(stats: dict) -> bool:
 
 
 def candidate_whiteness(model_for, candidates, z: np.ndarray, skip_samples: int, step: int,
-                        skipped: list, u=None) -> list:
+                        skipped: list, u=None, u_history=None) -> list:
     """whiteness() of the search's (Q scale, R scale) candidates, None for a candidate whose
     filter cannot be built: its model or its periodic Riccati solution does not converge
     (ConvergenceError, e.g. a solve that stalls just above the search's 1e-6 tolerance). Such a
@@ -454,18 +459,18 @@ def candidate_whiteness(model_for, candidates, z: np.ndarray, skip_samples: int,
     if not models:
         return out
     try:
-        for i, stats in zip(models, whiteness(list(models.values()), z, skip_samples, u)):
+        for i, stats in zip(models, whiteness(list(models.values()), z, skip_samples, u, u_history)):
             out[i] = stats
     except ConvergenceError:
         for i, model in models.items():
             try:
-                out[i] = whiteness([model], z, skip_samples, u)[0]
+                out[i] = whiteness([model], z, skip_samples, u, u_history)[0]
             except ConvergenceError as exc:
                 skip(i, exc)
     return out
 
 
-def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int, u=None):
+def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int, u=None, u_history=None):
     """The (Q_w sigma scale, R sigma scale) that make the healthy innovations white with unit
     variance. The nominal (1, 1) is kept when its innovations already pass (NIS within 5 % or
     its 3-sigma band, |lag-1| within 0.05 or its band): with the ideal truth the calibrated bank
@@ -483,14 +488,14 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int, u=None):
     low, high = NOISE_SCALE_BOUNDS
     skipped = []
     first = candidate_whiteness(model_for, [(q, 1.0) for q in NOISE_SCALE_GRID], z,
-                                skip_samples, 1, skipped, u)
+                                skip_samples, 1, skipped, u, u_history)
     nominal = first[0]
     if nominal is not None and _is_white(nominal):
         return 1.0, 1.0, nominal, nominal, [], skipped
     alive = [i for i, st in enumerate(first) if st is not None]
     r_one = {i: float(np.clip(np.sqrt(first[i]['nis_mean']), low, high)) for i in alive}
     second = candidate_whiteness(model_for, [(NOISE_SCALE_GRID[i], r_one[i]) for i in alive], z,
-                                 skip_samples, 2, skipped, u)
+                                 skip_samples, 2, skipped, u, u_history)
     # secant in log-log: NIS ~ c r^-alpha through (1, NIS_1) and (r_one, NIS_2), then checked
     r_star = {}
     for i, b in zip(alive, second):
@@ -505,7 +510,7 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int, u=None):
         r_star[i] = float(np.clip(np.exp(np.log(a['nis_mean']) / alpha), low, high))
     alive = list(r_star)
     third = candidate_whiteness(model_for, [(NOISE_SCALE_GRID[i], r_star[i]) for i in alive], z,
-                                skip_samples, 3, skipped, u)
+                                skip_samples, 3, skipped, u, u_history)
     found = [(NOISE_SCALE_GRID[i], r_star[i], st) for i, st in zip(alive, third) if st is not None]
     if not found:
         raise CalibrationError(
@@ -532,9 +537,12 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int, u=None):
 def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sensors,
               sensor_sigma, rotor_params_hash: str, provenance: dict,
               harmonics: int | None = DEFAULT_HARMONICS, fit_noise: bool = True,
-              min_runs: int = MIN_RUNS, u=None, fit_gust: bool = False) -> Calibration:
+              min_runs: int = MIN_RUNS, u=None, fit_gust: bool = False,
+              u_history=None) -> Calibration:
     """A Calibration from healthy tacho-aligned runs z (runs, samples, m) at phases `phase`;
-    u (runs, samples, p): the runs' known inputs (E16) for models that take them. With
+    u (runs, samples, p): the runs' known inputs (E16) for models that take them; u_history
+    (runs, H N, p): their inputs over the H revolutions before each run, for filters that start
+    from the warm start (E30, core/warm_start.py; None: from x0). With
     fit_gust, model_for(q, r, gust) takes a core.gust.GustModel too: the gust of the largest
     healthy likelihood (E18, gust.fit_gust) is learnt first, at nominal noise, and the noise
     scales are then fitted for the filters with it.
@@ -573,13 +581,14 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
 
     z_keep = revs[keep].reshape(keep.size, -1, revs.shape[3])
     u_keep = None if u is None else np.asarray(u, dtype=float)[keep, :z_keep.shape[1]]
+    uh_keep = None if u_history is None else np.asarray(u_history, dtype=float)[keep]
     skip = n   # the first revolution: the filter's state settles from its trim start
     learnt_gust = None
     if fit_gust:
         from hums_mmae.core import gust as gusts
         best, search = gusts.fit_gust(
             lambda g: dataclasses.replace(model_for(1.0, 1.0, g), y0=baseline), z_keep, skip,
-            u_keep, SEARCH_RICCATI_RTOL)
+            u_keep, SEARCH_RICCATI_RTOL, uh_keep)
         learnt_gust = {**best.to_dict(), 'at_search_edge': gusts.on_search_edge(best),
                        'search': search}
 
@@ -589,11 +598,11 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
         return dataclasses.replace(model_for(q, r), y0=baseline)
     if fit_noise:
         q, r, before, after, tried, skipped = fit_noise_scales(calibrated_model, z_keep, skip,
-                                                               u_keep)
+                                                               u_keep, uh_keep)
     else:
         q, r, tried, skipped = 1.0, 1.0, [], []
         before = after = candidate_whiteness(calibrated_model, [(1.0, 1.0)], z_keep, skip, 1,
-                                             skipped, u_keep)[0]
+                                             skipped, u_keep, uh_keep)[0]
         if after is None:
             raise CalibrationError(f'the nominal-noise filter does not converge: '
                                    f'{skipped[0]["reason"]}')

@@ -123,3 +123,83 @@ class RevolutionDecider:
         if self.revolutions == self.verdict_revolution:
             self.verdict = decision
         return decision
+
+
+# ------------------------------------------------------------------ the evidence decision (E31)
+DECISIONS = ('argmax', 'evidence')   # E11 on the last revolution, or E31 on the run's evidence
+DEFAULT_DESIGN_P_FA = 0.05           # as the classical detector's (core/classical.py)
+
+
+@dataclasses.dataclass(frozen=True)
+class EvidenceDecision:
+    """E31: a threshold on the run's evidence, learnt from healthy runs at a design p_FA.
+
+    E11 decides by the argmax of the hypotheses' probabilities, with no threshold: wherever the
+    healthy runs' evidence is not centred where the filters' model says (a model error left
+    after the calibration, which over a run of 50 revolutions adds up), its p_FA is whatever
+    that error makes it. The classical detector instead thresholds its statistic where healthy
+    runs put it. E31 does the same with the bank's own evidence: with l_j the run's summed
+    log-likelihood ratio of fault j to the baseline (E19) and mu_j, s_j its mean and standard
+    deviation over K healthy calibration runs,
+
+        t_j = (l_j - mu_j) / s_j,   detected if max_j t_j > c,   j* = argmax_j t_j      (E31)
+
+    c = Phi^-1((1 - p_FA)^(1 / (J - 1))) (Sidak: the J - 1 standardised ratios taken as
+    independent Gaussians, conservative for correlated ones). Identification by the largest
+    standardised ratio: for a linear Gaussian model t_j is the projection of the run's
+    whitened residual on fault j's signature direction (the matched filter with a free
+    amplitude, as the classical detector's GLRT identification), robust to a severity that is
+    not the modelled one. The statistics are learnt on the calibration's own healthy runs
+    (in-sample: their baseline was averaged from them, 1/K of each run's own deviation)."""
+
+    mean: np.ndarray       # (J - 1,) mu_j over the healthy runs, faults in bank order
+    sd: np.ndarray         # (J - 1,) s_j
+    design_p_fa: float
+    runs: int
+    baseline: int = 0
+
+    @property
+    def threshold(self) -> float:
+        from scipy.stats import norm
+        k = len(self.mean)
+        return float(norm.ppf((1.0 - self.design_p_fa) ** (1.0 / k)))
+
+    @classmethod
+    def learn(cls, log_lik, design_p_fa: float = DEFAULT_DESIGN_P_FA, baseline: int = 0,
+              used=None) -> EvidenceDecision:
+        """From the bank's per-sample log-likelihoods (runs, samples, J) on healthy runs."""
+        from hums_mmae.core.sequential import run_evidence
+        if not 0.0 < design_p_fa < 1.0:
+            raise ParameterError(f'design_p_fa = {design_p_fa!r}: in (0, 1)')
+        _, ratio, _ = run_evidence(log_lik, used, baseline)
+        faults = np.delete(ratio, baseline, axis=-1)
+        if faults.shape[0] < 3:
+            raise ParameterError(f'{faults.shape[0]} healthy runs cannot set an evidence '
+                                 'threshold: at least 3')
+        sd = faults.std(axis=0, ddof=1)
+        sd = np.maximum(sd, 1e-9 * np.maximum(1.0, np.abs(faults.mean(axis=0))))
+        return cls(faults.mean(axis=0), sd, float(design_p_fa), int(faults.shape[0]),
+                   int(baseline))
+
+    def standardised(self, log_lik, used=None) -> np.ndarray:
+        """(runs, J - 1) t_j of runs from their per-sample log-likelihoods."""
+        from hums_mmae.core.sequential import run_evidence
+        _, ratio, _ = run_evidence(log_lik, used, self.baseline)
+        return (np.delete(ratio, self.baseline, axis=-1) - self.mean) / self.sd
+
+    def decide(self, log_lik, used=None) -> np.ndarray:
+        """(runs,) the identified hypothesis index (the baseline when not detected)."""
+        t = self.standardised(log_lik, used)
+        best = np.argmax(t, axis=-1)
+        faults = np.delete(np.arange(t.shape[-1] + 1), self.baseline)
+        return np.where(t.max(axis=-1) > self.threshold, faults[best], self.baseline)
+
+    def to_dict(self) -> dict:
+        return {'rule': 'E31', 'mean': self.mean.tolist(), 'sd': self.sd.tolist(),
+                'design_p_fa': self.design_p_fa, 'runs': self.runs, 'baseline': self.baseline,
+                'threshold': self.threshold}
+
+    @classmethod
+    def from_dict(cls, doc: dict) -> EvidenceDecision:
+        return cls(np.asarray(doc['mean'], float), np.asarray(doc['sd'], float),
+                   float(doc['design_p_fa']), int(doc['runs']), int(doc.get('baseline', 0)))

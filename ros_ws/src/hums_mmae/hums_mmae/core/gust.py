@@ -170,10 +170,11 @@ def on_search_edge(gust: GustModel) -> bool:
 
 
 def fit_gust(model_for_gust, z: np.ndarray, skip_samples: int, u=None,
-             riccati_rtol: float = 1e-6):
+             riccati_rtol: float = 1e-6, u_history=None):
     """The gust (sigma_w, L_w) of the largest healthy log-likelihood (E8 summed over the runs'
     samples after skip_samples) of the filter model_for_gust(GustModel) on healthy runs z (known
-    inputs u). The candidates of each pass are solved as one bank; a candidate whose filter
+    inputs u; u_history: their history before each run, for the warm start E30). The
+    candidates of each pass are solved as one bank; a candidate whose filter
     does not converge is skipped and named. Returns (GustModel, search): search lists every
     candidate's mean log-likelihood per sample, or its reason for being skipped."""
     from hums_mmae.core.bank import FilterBank
@@ -193,7 +194,7 @@ def fit_gust(model_for_gust, z: np.ndarray, skip_samples: int, u=None,
             group = groups.pop()
             try:
                 hist = FilterBank([models[c] for c in group], p_min=0.0,
-                                  riccati_rtol=riccati_rtol).run(z, u=u)
+                                  riccati_rtol=riccati_rtol).run(z, u=u, u_history=u_history)
             except ConvergenceError as exc:
                 if len(group) == 1:
                     search.append({'sigma_w_m_s': group[0][0], 'length_m': group[0][1],

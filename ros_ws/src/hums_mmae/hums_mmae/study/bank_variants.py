@@ -16,6 +16,16 @@ import yaml
 from hums_truth.cache import cache_dir
 from hums_truth.params import RotorParams
 
+# The disturbance-aware bank's options beyond E16 and E18, measured in case 10 (docs/method.md
+# section 8): the warm start from the rotor-speed history (E30) and the evidence decision at
+# the classical detector's design p_FA (E31). CellSpec bank name -> BankSetup fields.
+WARM_START_REVS = 20          # core/warm_start.WARM_START_REVS (not imported: a leaf module)
+BANK_VARIANTS = {
+    'disturbance_aware': {},
+    'disturbance_aware_e31': {'warm_start_revs': WARM_START_REVS, 'decision': 'evidence',
+                              'design_p_fa': 0.05},
+}
+
 
 def disturbance_aware_setup(setup, **options):
     """The disturbance-aware bank built from a standard BankSetup (study case 10's column, the

@@ -58,7 +58,7 @@ LATER_TRUTH_FIELDS = {'revs': DEFAULT_RUN_REVS}
 ELASTIC_TRUTH_FIELDS = tuple(f for f in TRUTH_FIELDS if f not in ('truth_model', 'aircraft'))
 # the banks a rigid cell can run (study case 10): today's, or the disturbance-aware one
 # (study/disturbance.disturbance_aware_setup of today's); and the detectors
-BANKS = ('standard', 'disturbance_aware')
+BANKS = ('standard', 'disturbance_aware', 'disturbance_aware_e31')
 DETECTORS = ('bank', 'classical')
 
 
@@ -184,9 +184,9 @@ class CellSpec:
                           process_noise_scale=self.process_noise_scale,
                           measurement_noise_scale=self.measurement_noise_scale,
                           params_path=self.params_path)
-        if self.bank == 'disturbance_aware':
-            from hums_mmae.study.bank_variants import disturbance_aware_setup
-            setup = disturbance_aware_setup(setup)
+        if self.bank != 'standard':
+            from hums_mmae.study.bank_variants import BANK_VARIANTS, disturbance_aware_setup
+            setup = disturbance_aware_setup(setup, **BANK_VARIANTS[self.bank])
         return setup
 
     @property
@@ -212,8 +212,11 @@ def setup_key(setup) -> dict:
     """A bank set-up as JSON-able settings (every BankSetup field; the sensors by their channels
     and noise; not a calibration file's path): a field added to BankSetup enters it by itself."""
     out = {}
+    later = getattr(setup, 'LATER_FIELDS', {})
     for f in dataclasses.fields(setup):
         value = getattr(setup, f.name)
+        if f.name in later and value == later[f.name]:
+            continue
         if f.name == 'sensors':
             out[f.name] = {'channels': list(value.channels), 'noise': value.noise}
         elif f.name != 'calibration_path':
@@ -268,11 +271,13 @@ def cell_calibration(spec: CellSpec, setup) -> Path:
     path = folder / f'cell-{key}.json'
     with _file_lock(path):
         if not path.exists():
-            z, u, provenance = simulated_runs(
+            z, u, u_history, provenance = simulated_runs(
                 setup, truth_spec(spec.truth_model, setup.params_path), spec.aircraft,
-                spec.calibration_runs, CALIBRATION_SEED + spec.aircraft, spec.revs, with_inputs=True)
+                spec.calibration_runs, CALIBRATION_SEED + spec.aircraft, spec.revs,
+                with_inputs=True, with_history=True)
             tmp = path.with_suffix('.tmp')
-            calibrate_runs(setup, z, provenance, DEFAULT_HARMONICS, u=u).save(tmp)
+            calibrate_runs(setup, z, provenance, DEFAULT_HARMONICS, u=u,
+                           u_history=u_history).save(tmp)
             tmp.replace(path)
     return path
 

@@ -11,6 +11,9 @@ calm air, light turbulence at 1000 ft and at 100 ft), with single runs of 5 and 
   same aircraft in the same environment, of the same length (`hums calibrate --simulate`:
   y*_j,cal = y_cal + (y*_j - y*_0), Q/R scales that whiten its innovations; docs/calibration.md);
 - `disturbance_aware`: disturbance_aware_setup's bank, calibrated the same way;
+- `disturbance_aware_e31`: the same bank started from its forced response to the measured rotor
+  speed before the run (E30, core/warm_start.py) and deciding by its run evidence thresholded
+  at the design p_FA 0.05 learnt from the same calibration runs (E31, core/decisions.py);
 - `classical`: the classical detector (docs/method.md 5.1) trained on the same healthy runs.
 Every column of an aircraft, environment and length flies the same truth runs (common random
 numbers: CellSpec.truth_seed), so the columns' differences are paired. Rows: p_FA (undamaged
@@ -56,6 +59,8 @@ COLUMNS = {
     'ideal': 'ideal bank, ideal truth',
     'calibrated': "today's bank, calibrated",
     'disturbance_aware': 'disturbance-aware bank, calibrated',
+    # the same with the warm start (E30) and the evidence decision (E31), bank_variants
+    'disturbance_aware_e31': 'disturbance-aware bank + warm start (E30) + evidence decision (E31), calibrated',
     'classical': 'classical detector',
 }
 METRICS = ('p_fa',) + tuple(f'p_i {f}' for f in FAULTS) + ('smallest p_d',)
@@ -119,8 +124,8 @@ def column_spec(column: str, sensors: str, environment: str, revs: int, aircraft
     realistic = dict(base, truth_model=environment, calibration_runs=calibration_runs)
     if column == 'calibrated':
         return CellSpec(**realistic)
-    if column == 'disturbance_aware':
-        return CellSpec(**realistic, bank='disturbance_aware')
+    if column in ('disturbance_aware', 'disturbance_aware_e31'):
+        return CellSpec(**realistic, bank=column)
     if column == 'classical':
         return CellSpec(**realistic, detector='classical')
     raise ValueError(f'column {column!r}: one of {", ".join(COLUMNS)}')

@@ -138,14 +138,20 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
         timing['truth_s'] += time.perf_counter() - t
         if setup.known_inputs == 'none':
             return rec.z
+        if setup.warm_start_revs:     # E30: the filters start from the pre-run speed's response
+            return (rec.z, setup.inputs_from_record(rec, params),
+                    setup.history_from_record(rec, params))
         return rec.z, setup.inputs_from_record(rec, params)
 
     names = setup.names
     true_index = names.index('baseline' if fault is None else fault.name)
     t1 = time.perf_counter()
+    evidence = setup.evidence_decision(setup.calibration(params))    # E31, or None: E11
+    decide = None if evidence is None else (
+        lambda hist: evidence.decide(hist.log_lik, hist.rejected == 0))
     cell = monte_carlo_cell(simulate, bank, true_index, 0, max_runs=runs, batch=min(batch, runs),
                             n_revs=revs, samples_per_rev=setup.samples_per_rev, tol=tol,
-                            min_runs=min(min_runs, runs), seed=seed)
+                            min_runs=min(min_runs, runs), seed=seed, decide=decide)
     total = time.perf_counter() - t1
     out = cell.to_dict()
     from hums_mmae.study.regime_cell import cell_settings

@@ -1,0 +1,95 @@
+"""The filters' warm start from the measured rotor-speed history (E30, docs/method.md 2.1).
+
+A filter that starts a run at x = 0 assumes the rotor on its trimmed orbit. A rotor whose
+speed varies is not: its lightly damped lag mode (0.28/rev, its transient decaying by about
+0.7 per revolution) is in its forced response to the governor's oscillation, through the speed
+dependence of the loads and the Euler moment of the shaft's acceleration on the lag hinges
+(E16's b u). With the periodic gains, which trust x = 0 as much as a state the filter has
+tracked for ever, the filter takes ~7 revolutions to learn that response: on the
+rotor-speed-only truth hub_mz's innovations had NIS 2.1 and lag-1 autocorrelation 0.35 in the
+first revolution of a run, 1.2 / 0.1 in the third, 1.0 / 0.0 from the eighth (aircraft 81,
+20 runs, tacho or exact speed alike). A single run of 5 revolutions is all transient.
+
+A HUMS measures the rotor speed before the run as well (the tacho pulses it aligns on), and each
+hypothesis's model says how the rotor responds to it. The warm start is that response: each
+hypothesis's response to the known inputs u of the H revolutions before the run, propagated
+without measurements from rest, added to the model's own prior mean x_j,0,
+
+    xi_j(t_0 - H T) = 0,   xi_j(k + 1) = Phi_j,k xi_j(k) + b_j,k u_k   (k over the history)
+    x_j(t_0^-) = x_j,0 + xi_j(t_0)                                                         (E30)
+
+and the run starts from x_j(t_0^-) with its usual covariance (the filter is linear: the
+input's part of the state adds to the rest). It is the deterministic part of
+the filter's own prediction (E3, E16): nothing of the truth. The gust's shaping states (E18)
+have no deterministic response and stay at zero. H: WARM_START_REVS (the response forgets its
+start by 0.7^H: 1e-3 after 20 revolutions).
+
+u over the history comes from the pulses alone: the sample times of the history are the tacho's
+azimuth, a cubic spline of the pulse times over the revolution count, read at N per revolution
+(a HUMS that samples continuously has those stamps itself), and then core/tacho.py's estimate,
+as for the run's own samples.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hums_mmae.core import tacho
+from hums_mmae.core.errors import DimensionError, ParameterError
+
+WARM_START_REVS = 20
+
+
+def history_sample_times(pulses_s, revs: int, samples_per_rev: int) -> np.ndarray:
+    """(revs N,) the sample times of the `revs` revolutions before a run [s, run start 0]: the
+    pulse times (P,) (increasing, one of them the run's first sample at 0) as a cubic spline over
+    the revolution count, read at N per revolution (module docstring)."""
+    from scipy.interpolate import CubicSpline
+    pulses = np.asarray(pulses_s, dtype=float)
+    start = int(np.argmin(np.abs(pulses)))
+    if abs(pulses[start]) > 1e-9 or start < revs:
+        raise ParameterError(f'the tacho history holds {start} revolutions before the run: the '
+                             f'warm start needs {revs} and a pulse at the run start')
+    lo = max(0, start - revs - 3)
+    hi = min(pulses.size, start + 4)
+    spline = CubicSpline(np.arange(lo, hi) - start, pulses[lo:hi])
+    return spline(-revs + np.arange(revs * samples_per_rev) / samples_per_rev)
+
+
+def history_inputs(pulses_s, revs: int, samples_per_rev: int, design_speed: float,
+                   regime_time_constant_s, speed_source: str) -> np.ndarray:
+    """(revs N, 2) the known inputs (E16) of the revolutions before a run, from the pulses
+    before it (history_sample_times, core/tacho.tacho_inputs on them)."""
+    pulses = np.asarray(pulses_s, dtype=float)
+    before = pulses[pulses <= 0.0]
+    t = history_sample_times(before, revs, samples_per_rev)
+    u = tacho.tacho_inputs(np.round(before * 1e9).astype(np.int64),
+                           np.round(t * 1e9).astype(np.int64), design_speed,
+                           regime_time_constant_s, speed_source, samples_per_rev)
+    return np.where(np.isfinite(u), u, 0.0)
+
+
+def input_response(models, u_history) -> np.ndarray:
+    """E30: (runs, J, n_max) every model's x0 plus its response to the history u_history
+    (runs, H N, p) from rest at phase 0 (a whole number of revolutions: the run then starts at
+    phase 0);
+    models of fewer states than the largest are padded with zeros (as the bank pads them)."""
+    models = list(models)
+    u = np.asarray(u_history, dtype=float)
+    n_ph = models[0].n_phases
+    p = models[0].n_inputs
+    if p == 0:
+        raise ParameterError('the warm start needs models that take known inputs (E16)')
+    if u.ndim != 3 or u.shape[2] != p or u.shape[1] % n_ph:
+        raise DimensionError(f'u_history must have shape (runs, whole revolutions x {n_ph}, {p}), '
+                             f'got {u.shape}')
+    n_max = max(m.n_states for m in models)
+    out = np.zeros((u.shape[0], len(models), n_max))
+    for j, m in enumerate(models):
+        x = np.zeros((u.shape[0], m.n_states))
+        phi_t = np.swapaxes(m.phi, 1, 2)
+        b_t = np.swapaxes(m.b, 1, 2)
+        for k in range(u.shape[1]):
+            ph = k % n_ph
+            x = x @ phi_t[ph] + u[:, k] @ b_t[ph]
+        out[:, j, :m.n_states] = m.x0 + x
+    return out

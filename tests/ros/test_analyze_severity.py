@@ -32,4 +32,4 @@ def test_analyze_severity_of_the_sample_flight(tmp_path):
     first = rows[0]
     e = est.estimate("lag_damper", batch[first["run"]]["z"][None])[0]
     assert e.change == pytest.approx(first["change"], abs=1e-12)
-    assert "Severity of each detected run" in (tmp_path / "report.md").read_text()
+    assert "Severity of each run's fault" in (tmp_path / "report.md").read_text()

@@ -70,3 +70,9 @@ hums_mmae:
     summary_path: ""
     # latency audit: .npy written at exit with, per sample, its stamp and the wall times (ns) it was complete here and its probabilities were published; empty: none
     timing_path: ""
+    # after each run's final decision, the severity with a 90 % interval of: the identified fault ('identified'; none for a healthy run), every fault of the bank ('all': the ground station's trend of every fault) or none ('none'); computed on a background thread (docs/method.md 4.2) one of ['identified', 'all', 'none']
+    severity_estimates: "identified"
+    # tail number written into every severity estimate (empty: unnamed; the ground station keys its trends by it) [no '/']
+    aircraft: ""
+    # the aircraft's airframe hours at this flight's start (its hour meter): each severity estimate carries it plus the flight's elapsed time, the trend's time axis; < 0 = not known (the ground station counts the flights' recorded time instead) [< 0 or 0..1e6]
+    flight_hours: -1.0

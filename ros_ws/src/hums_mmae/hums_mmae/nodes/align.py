@@ -679,7 +679,7 @@ class OnlineMMAE:
     condition's baseline (docs/method.md 4.1, core/regime_decisions.py offline)."""
 
     def __init__(self, bank, samples_per_rev: int, revs_per_run: int, baseline: int = 0,
-                 inputs: KnownInputs | None = None, select=None):
+                 inputs: KnownInputs | None = None, select=None, keep_run_data: bool = False):
         from hums_mmae.core.bank import REJECT_REASONS
         from hums_mmae.core.decisions import RevolutionDecider
 
@@ -710,6 +710,13 @@ class OnlineMMAE:
         self.flagged_samples = 0
         self._nan_j = np.full(len(self.names), np.nan)
         self._nan_j.setflags(write=False)
+        # keep_run_data: every step's z (as the bank got it: NaN where missing or its inputs
+        # lost) and u of the current run, for what runs on a run after its final decision (the
+        # severity sub-bank, E21)
+        self.keep_run_data = bool(keep_run_data)
+        self._run_z: list = []
+        self._run_u: list = []
+        self.first_stamp_ns = None
 
     def use_bank(self, bank) -> None:
         """Filter with another bank of the same hypotheses, channels and inputs (a regime's)."""
@@ -738,6 +745,9 @@ class OnlineMMAE:
             self.run_ll = np.zeros(len(self.names))   # E19: the run's summed ln f_j
             self.run_used = self.run_rejected = 0
             self.runs_started += 1
+            self._run_z, self._run_u = [], []
+            if self.first_stamp_ns is None:   # the flight's first run's start
+                self.first_stamp_ns = rs.stamp_ns
             if self.inputs is not None:
                 self.inputs.start_run()
         elif self.run is None or rs.run != self.run or rs.flight_index < self.expected:
@@ -770,6 +780,10 @@ class OnlineMMAE:
             u = u[None, :]
         res = self.bank.step(z[None, :], phase) if u is None else \
             self.bank.step(z[None, :], phase, u=u)
+        if self.keep_run_data:
+            self._run_z.append(np.array(z, dtype=float))  # rs.z may be a reused buffer
+            if u is not None:
+                self._run_u.append(u[0])
         if res.missing is self._complete:  # the bank's shared "nothing missing, accepted"
             code, used = 0, self.m
         else:
@@ -806,6 +820,13 @@ class OnlineMMAE:
                                             self.run_ll.copy() if final else None,
                                             self.run_used, self.run_rejected))
             self.rev_used = self.rev_rejected = 0
+
+    def run_data(self):
+        """(z (K, m), u (K, n_u) or None) of the current run's steps so far (keep_run_data)."""
+        if not self._run_z:
+            return np.empty((0, self.m)), None
+        z = np.array(self._run_z, dtype=float)
+        return z, (np.array(self._run_u, dtype=float) if self._run_u else None)
 
     def _flagged_step(self, stamp, run, k, phase, rev, samples, decisions, flight_index):
         """A sample of a run with no baseline: no filter step, a flagged decision per revolution."""

@@ -13,6 +13,11 @@ publishes
                                                                       hypothesis's summed ln f_j
                                                                       and its ratio to the
                                                                       baseline (E19, latched)
+  /hums/mmae/severity       hums_interfaces/SeverityEstimate         after a run's final decision,
+                                                                      its fault's severity with a
+                                                                      90 % interval (E21-E23,
+                                                                      latched; parameter
+                                                                      severity_estimates)
   /hums/mmae/config         std_msgs/String (JSON of the bank set-up, latched)
   /diagnostics              'hums_mmae: ...' statuses (bank, inputs per stream, validation,
                                                      flight regime)
@@ -55,7 +60,7 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, RunEvidence, Tacho
+from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, RunEvidence, SeverityEstimate, Tacho
 from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
@@ -67,6 +72,8 @@ from hums_sensors import messages as sm
 from hums_sensors.timing import SampleTimes
 
 RECENT = 2048  # samples in the diagnostics' percentiles: ~3 s at 1x with 128 samples/rev
+SEVERITY_SHUTDOWN_S = 15.0  # the severity estimates still running waited for at shutdown (the
+                            # launcher's stop allows a node 25 s)
 
 
 _REASONS = ((sm.UnknownChannelError, "unknown_channel"), (sm.ChannelCountError, "wrong_length"),
@@ -176,7 +183,9 @@ class MMAENode(Node):
                                      p["wait_for_tacho"] or self.known_inputs is not None,
                                      p["max_stamp_ahead_runs"])
         self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"],
-                               inputs=self.known_inputs)
+                               inputs=self.known_inputs,
+                               keep_run_data=p["severity_estimates"] != "none")
+        self._start_severity()
         # sample interval until the first tacho pulse gives the measured one: the rotor's own
         # speed (read from the filters' rotor parameters, not typed again here)
         self.dt_ns = 2e9 * math.pi / (self.setup.params().rotor_speed * p["samples_per_rev"])
@@ -231,9 +240,12 @@ class MMAENode(Node):
 
     def _reset_counters(self) -> None:
         self.published = {system_topics.PROB_TOPIC: 0, system_topics.DECISION_TOPIC: 0,
-                          system_topics.EVIDENCE_TOPIC: 0}
+                          system_topics.EVIDENCE_TOPIC: 0, system_topics.SEVERITY_TOPIC: 0}
         self.latency = Percentiles()
         self.step_time = Percentiles()
+        self.severity_pub = self.create_publisher(SeverityEstimate,
+                                                  rel(system_topics.SEVERITY_TOPIC),
+                                                  system_topics.qos("latched"))
         self.stamp_age = Percentiles()
         self.timing = SampleTimes(("complete_wall_ns", "published_wall_ns")) \
             if self.p["timing_path"] else None
@@ -388,6 +400,8 @@ class MMAENode(Node):
         self._intake_block([[(raw, info.get("received_timestamp") or 0)
                              for raw, info in queues.take_raw(sub)]
                             for sub, _ in self.taken_streams], time.monotonic(), time.time_ns())
+        if self.severity is not None and self.severity.pending():
+            self._publish_severities(self.severity.done())
 
     def _intake_block(self, queued, now: float, wall_ns: int) -> None:
         """``queued``: per taken stream, [(CDR bytes, received wall ns)] -> the aligner's block
@@ -509,6 +523,8 @@ class MMAENode(Node):
     def _publish_evidence(self, do, identified_name: str) -> None:
         """The run's evidence with its final decision (E19): what the ground station's
         sequential test reads (core/sequential.py, E20)."""
+        if do.final and not do.flagged and self.severity is not None:
+            self._submit_severity(do, m.identified_name)
         e = RunEvidence()
         sm.ns_to_time(do.stamp_ns, e.header.stamp)
         e.header.frame_id = sm.TACHO_FRAME
@@ -536,6 +552,90 @@ class MMAENode(Node):
             except Exception:  # noqa: BLE001 - counted, that run then has no state
                 self.aligner.reject("flight_state_malformed")
                 continue
+    # ------------------------------------------------------------------ severity (issue 31)
+    def _start_severity(self) -> None:
+        """The severity sub-banks (nodes/severity_worker.py), built and warmed on their own
+        thread while the node waits for data; one set-up per flight regime."""
+        import dataclasses
+        import uuid
+
+        from hums_mmae.nodes.severity_worker import SeverityWorker
+
+        self.severity = None
+        self.flight_id = uuid.uuid4().hex   # this flight's identity in every estimate
+        self.severity_counts = {"estimated": 0, "not_estimated": 0, "failed": 0}
+        if self.p["severity_estimates"] == "none":
+            return
+        setups = {None: self.setup} if self.regimes is None else {
+            r.name: dataclasses.replace(self.setup, regime=r.name) for r in self.regimes}
+        faults = [n for n in self.names if n != self.names[self.mmae.baseline]]
+        # 'all' needs every fault's sub-bank from the first run on: built at once
+        self.severity = SeverityWorker(
+            setups, warm=faults if self.p["severity_estimates"] == "all" else ())
+
+    def _submit_severity(self, do, identified_name: str) -> None:
+        from hums_mmae.nodes.severity_worker import SeverityJob, faults_for
+
+        faults = faults_for(self.p["severity_estimates"], identified_name,
+                            [n for n in self.names if n != self.names[self.mmae.baseline]])
+        if not faults:
+            return
+        z, u = self.mmae.run_data()
+        key = None if self.regimes is None else self.run_regimes[-1]["regime"]
+        self.severity.submit(SeverityJob(do.run, do.stamp_ns, identified_name, faults, z, u,
+                                         key))
+
+    def _publish_severities(self, results) -> None:
+        from hums_mmae.core import severity as sv
+
+        p, nan = self.p, math.nan
+        t0 = self.mmae.first_stamp_ns
+        for r in results:
+            j, e = r.job, r.estimate
+            m = SeverityEstimate()
+            sm.ns_to_time(j.stamp_ns, m.header.stamp)
+            m.header.frame_id = sm.TACHO_FRAME
+            m.run, m.aircraft, m.flight_id = j.run, p["aircraft"], self.flight_id
+            m.flight_elapsed_s = (j.stamp_ns - t0) / 1e9 if t0 is not None else 0.0
+            m.flight_hours = (p["flight_hours"] + m.flight_elapsed_s / 3600.0
+                              if p["flight_hours"] >= 0 else nan)
+            q = sv.quantity(r.fault)
+            m.fault, m.identified = r.fault, r.fault == j.identified
+            m.parameter, m.quantity, m.unit = q["parameter"], q["quantity"], q["unit"]
+            m.first_sample, m.samples_used = j.first_sample, r.samples_used
+            m.level = sv.DEFAULT_LEVEL
+            if e is None:
+                m.flagged, m.reason = True, r.reason
+                m.estimate = m.lower = m.upper = m.change = m.change_lower = nan
+                m.change_upper = m.change_sd = nan
+                m.text = f"{r.fault}: not estimated ({r.reason})"
+                self.severity_counts["not_estimated"] += 1
+            else:
+                m.estimate = sv.physical(r.fault, e.change)
+                m.lower, m.upper = sv.physical(r.fault, e.low), sv.physical(r.fault, e.high)
+                m.change, m.change_lower, m.change_upper = e.change, e.low, e.high
+                m.change_sd, m.at_bound, m.level = e.sd, e.at_bound, e.level
+                m.grid_changes = _farray(r.grid)
+                m.log_likelihood_profile = _farray(r.profile)
+                m.text = e.text()
+                self.severity_counts["estimated"] += 1
+                if m.identified:
+                    self.log.info(f"run {j.run}: {m.text}")
+            self.severity_pub.publish(m)
+            self.published[system_topics.SEVERITY_TOPIC] += 1
+        self.severity_counts["failed"] = self.severity.failures
+        if self.severity.failures:
+            self.diag.set("severity", diagnostics.WARN, f"{self.severity.failures} runs' "
+                          f"severity not computed: {self.severity.last_error}", {})
+
+    def _finish_severity(self) -> None:
+        """At shutdown: the estimates still running, published (their runs were decided)."""
+        if getattr(self, "severity", None) is None:
+            return
+        self._publish_severities(self.severity.wait(SEVERITY_SHUTDOWN_S))
+        self.severity_counts["unfinished"] = self.severity.pending()
+        self.severity.close()
+
             self.flight_states[int(m.run)] = (float(m.indicated_airspeed_kt),
                                               float(m.gross_weight_kg))
 
@@ -759,8 +859,13 @@ class MMAENode(Node):
         self._take_block() if self.p["intake_period_s"] else self._take_inputs()
         self._drain(time.monotonic() + 1e6)  # release what is still pending
         self._status()
-        self.diag.publish_final([self.prob_pub, self.dec_pub, self.evidence_pub])
+        self._finish_severity()
+        self.diag.publish_final([self.prob_pub, self.dec_pub, self.evidence_pub,
+                                 self.severity_pub])
         if self.p["summary_path"]:
+                "severity": {"mode": self.p["severity_estimates"],
+                             **getattr(self, "severity_counts", {}),
+                             "flight_id": getattr(self, "flight_id", "")},
             jsonio.write_json_atomic(self.p["summary_path"], self.summary())
         if self.timing is not None:
             self.timing.save(self.p["timing_path"])

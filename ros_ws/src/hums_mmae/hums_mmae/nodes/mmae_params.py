@@ -113,6 +113,19 @@ PARAMS = (
     Param("timing_path", "", "latency audit: .npy written at exit with, per sample, its stamp "
           "and the wall times (ns) it was complete here and its probabilities were "
           "published; empty: none"),
+    # issue 31: the severity of a run's fault with its 90 % interval (E21-E23) on
+    # /hums/mmae/severity, the ground station's trend input (nodes/severity_worker.py)
+    Param("severity_estimates", "identified", "after each run's final decision, the severity "
+          "with a 90 % interval of: the identified fault ('identified'; none for a healthy "
+          "run), every fault of the bank ('all': the ground station's trend of every fault) or "
+          "none ('none'); computed on a background thread (docs/method.md 4.2)",
+          choices=("identified", "all", "none")),
+    Param("aircraft", "", "tail number written into every severity estimate (empty: unnamed; "
+          "the ground station keys its trends by it)", lambda v: "/" not in v, "no '/'"),
+    Param("flight_hours", -1.0, "the aircraft's airframe hours at this flight's start (its hour "
+          "meter): each severity estimate carries it plus the flight's elapsed time, the "
+          "trend's time axis; < 0 = not known (the ground station counts the flights' recorded "
+          "time instead)", lambda v: v < 0 or v <= 1e6, "< 0 or 0..1e6"),
 )
 
 

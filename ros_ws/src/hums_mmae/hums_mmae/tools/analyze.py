@@ -408,6 +408,9 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
             off, setup, batch, names, n_rev * n_runrev, n_runrev, true_name, kind, cal2,
             explicit=compare_bank is not None or compare_calibration is not None, out=out)
     result["bank"] = describe_bank(setup)
+    recorded_sev = recorded_severities(flight)
+    if recorded_sev:
+        result["severity_recorded"] = recorded_sev
     if severity:
         result["severity"] = run_severities(setup, batch, batch_final)
     if plots:
@@ -522,6 +525,44 @@ def run_severities(setup, batch, batch_final) -> list:
     return out
 
 
+def recorded_severities(flight) -> list:
+    """The MMAE node's recorded severity estimates (/hums/mmae/severity, SeverityEstimate:
+    E21-E23 per run after its final decision), one dict per message in the bag's order."""
+    out = []
+    for _, m in flight["msgs"].get(system_topics.SEVERITY_TOPIC, []):
+        out.append({"run": int(m.run), "fault": str(m.fault), "identified": bool(m.identified),
+                    "value": float(m.estimate), "value_low": float(m.lower),
+                    "value_high": float(m.upper), "unit": str(m.unit),
+                    "quantity": str(m.quantity), "change": float(m.change),
+                    "at_bound": bool(m.at_bound), "flagged": bool(m.flagged),
+                    "reason": str(m.reason), "flight_hours": float(m.flight_hours),
+                    "first_sample": int(m.first_sample), "text": str(m.text)})
+    return out
+
+
+def severity_md(recorded: list, offline) -> list:
+    """The severity table of the report: per run and fault the recorded estimate (the node's,
+    in flight) beside the offline recomputation (--severity) where there is one."""
+    def cell(x):
+        if x is None:
+            return "-"
+        if x.get("flagged"):
+            return f"not estimated ({x['reason']})"
+        return x["text"].split(": ", 1)[1] + (" (at the grid's top)" if x["at_bound"] else "")
+
+    rec = {(x["run"], x["fault"]): x for x in recorded}
+    off = {(x["run"], x["fault"]): x for x in (offline or [])}
+    keys = sorted(set(rec) | set(off))
+    head = ("Severity of each run's fault (E21-E23, posterior median and 90 % interval): "
+            "recorded by the MMAE node in flight"
+            + (", and recomputed offline (--severity)" if offline is not None else "") + ":")
+    cols = "| run | fault | recorded |" + (" offline |" if offline is not None else "")
+    rule = "|---|---|---|" + ("---|" if offline is not None else "")
+    rows = [f"| {r} | {f} | {cell(rec.get((r, f)))} |"
+            + (f" {cell(off.get((r, f)))} |" if offline is not None else "") for r, f in keys]
+    return [head, "", cols, rule, *rows, ""]
+
+
 def report_md(r: dict) -> str:
     def f(x):
         return "n/a" if x is None else f"{x:.3g}"
@@ -586,12 +627,8 @@ def report_md(r: dict) -> str:
                       *[f"| {x['run']} | {x['flown']} ({x['flown_fitness']:.3f}) | "
                         f"{x['compared']} ({x['compared_fitness']:.3f}) |" for x in bc["runs"]],
                       ""]
-    if r.get("severity") is not None:
-        lines += ["Severity of each detected run's identified fault (E21-E23, posterior median "
-                  "and 90 % interval):", "", "| run | fault | severity |", "|---|---|---|",
-                  *[f"| {x['run']} | {x['fault']} | {x['text'].split(': ', 1)[1]}"
-                    + (" (at the grid's top)" if x["at_bound"] else "") + " |"
-                    for x in r["severity"]], ""]
+    if r.get("severity_recorded") or r.get("severity") is not None:
+        lines += severity_md(r.get("severity_recorded") or [], r.get("severity"))
     lines += ["| run | recorded | re-run (stream) | re-run (batch) |", "|---|---|---|---|"]
     for x in r["runs"]:
         lines.append(f"| {x['run']} | {x['recorded']} | {x['offline_stream']} | "

@@ -231,6 +231,9 @@ class MMAENode(Node):
                                              system_topics.qos("latched"))
         self.evidence_pub = self.create_publisher(RunEvidence, rel(system_topics.EVIDENCE_TOPIC),
                                                   system_topics.qos("latched"))
+        self.severity_pub = self.create_publisher(SeverityEstimate,
+                                                  rel(system_topics.SEVERITY_TOPIC),
+                                                  system_topics.qos("latched"))
         self.cfg_pub = self.create_publisher(String, rel(system_topics.MMAE_CONFIG_TOPIC),
                                              system_topics.qos("latched"))
         self.log = fastlog.FastLog(self)
@@ -243,9 +246,6 @@ class MMAENode(Node):
                           system_topics.EVIDENCE_TOPIC: 0, system_topics.SEVERITY_TOPIC: 0}
         self.latency = Percentiles()
         self.step_time = Percentiles()
-        self.severity_pub = self.create_publisher(SeverityEstimate,
-                                                  rel(system_topics.SEVERITY_TOPIC),
-                                                  system_topics.qos("latched"))
         self.stamp_age = Percentiles()
         self.timing = SampleTimes(("complete_wall_ns", "published_wall_ns")) \
             if self.p["timing_path"] else None
@@ -388,6 +388,8 @@ class MMAENode(Node):
 
     def _poll(self):
         self._awake()
+        if self.severity is not None and self.severity.pending():
+            self._publish_severities(self.severity.done())
         if self.p["intake_period_s"]:
             self._take_block()
             return
@@ -400,8 +402,6 @@ class MMAENode(Node):
         self._intake_block([[(raw, info.get("received_timestamp") or 0)
                              for raw, info in queues.take_raw(sub)]
                             for sub, _ in self.taken_streams], time.monotonic(), time.time_ns())
-        if self.severity is not None and self.severity.pending():
-            self._publish_severities(self.severity.done())
 
     def _intake_block(self, queued, now: float, wall_ns: int) -> None:
         """``queued``: per taken stream, [(CDR bytes, received wall ns)] -> the aligner's block
@@ -511,6 +511,8 @@ class MMAENode(Node):
         self.published[system_topics.DECISION_TOPIC] += 1
         if do.final and do.log_lik_sum is not None:
             self._publish_evidence(do, m.identified_name)
+        if do.final and not do.flagged and self.severity is not None:
+            self._submit_severity(do, m.identified_name)
         if do.flagged:
             if do.final:
                 self.log.warning(f"run {do.run}: not decided, no baseline for its flight regime")
@@ -523,8 +525,6 @@ class MMAENode(Node):
     def _publish_evidence(self, do, identified_name: str) -> None:
         """The run's evidence with its final decision (E19): what the ground station's
         sequential test reads (core/sequential.py, E20)."""
-        if do.final and not do.flagged and self.severity is not None:
-            self._submit_severity(do, m.identified_name)
         e = RunEvidence()
         sm.ns_to_time(do.stamp_ns, e.header.stamp)
         e.header.frame_id = sm.TACHO_FRAME
@@ -540,18 +540,6 @@ class MMAENode(Node):
         self.evidence_pub.publish(e)
         self.published[system_topics.EVIDENCE_TOPIC] += 1
 
-    # ------------------------------------------------------------------ flight regimes
-    def _take_flight_states(self) -> None:
-        from rclpy.serialization import deserialize_message
-
-        from hums_interfaces.msg import FlightState
-
-        for raw, _ in queues.take_raw(self.state_sub):
-            try:
-                m = deserialize_message(raw, FlightState)
-            except Exception:  # noqa: BLE001 - counted, that run then has no state
-                self.aligner.reject("flight_state_malformed")
-                continue
     # ------------------------------------------------------------------ severity (issue 31)
     def _start_severity(self) -> None:
         """The severity sub-banks (nodes/severity_worker.py), built and warmed on their own
@@ -636,6 +624,18 @@ class MMAENode(Node):
         self.severity_counts["unfinished"] = self.severity.pending()
         self.severity.close()
 
+    # ------------------------------------------------------------------ flight regimes
+    def _take_flight_states(self) -> None:
+        from rclpy.serialization import deserialize_message
+
+        from hums_interfaces.msg import FlightState
+
+        for raw, _ in queues.take_raw(self.state_sub):
+            try:
+                m = deserialize_message(raw, FlightState)
+            except Exception:  # noqa: BLE001 - counted, that run then has no state
+                self.aligner.reject("flight_state_malformed")
+                continue
             self.flight_states[int(m.run)] = (float(m.indicated_airspeed_kt),
                                               float(m.gross_weight_kg))
 
@@ -849,6 +849,9 @@ class MMAENode(Node):
                 "stamp_age_ms": {"p50": self.stamp_age.q(50) / 1e6,
                                  "p99": self.stamp_age.q(99) / 1e6},
                 "bank_build_s": self.build_s,
+                "severity": {"mode": self.p["severity_estimates"],
+                             **getattr(self, "severity_counts", {}),
+                             "flight_id": getattr(self, "flight_id", "")},
                 "flight_regimes": None if self.regimes is None else {
                     "regimes": [r.name for r in self.regimes], "runs": self.run_regimes,
                     "flagged_runs": self.mmae.flagged_runs},
@@ -863,9 +866,6 @@ class MMAENode(Node):
         self.diag.publish_final([self.prob_pub, self.dec_pub, self.evidence_pub,
                                  self.severity_pub])
         if self.p["summary_path"]:
-                "severity": {"mode": self.p["severity_estimates"],
-                             **getattr(self, "severity_counts", {}),
-                             "flight_id": getattr(self, "flight_id", "")},
             jsonio.write_json_atomic(self.p["summary_path"], self.summary())
         if self.timing is not None:
             self.timing.save(self.p["timing_path"])

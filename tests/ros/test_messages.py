@@ -48,10 +48,48 @@ def test_serialized_round_trip_and_fields(codec):
     imu = dict((s.key, m) for s, m in codec.to_msgs(z, 5))["accel_pilot_seat"]
     # pilot seat measures z (vertical) and y (lateral); x is not measured
     assert imu.linear_acceleration.z == z[12] and imu.linear_acceleration.y == z[13]
-    assert np.isnan(imu.linear_acceleration.x) and imu.linear_acceleration_covariance[0] == -1.0
+    # sensor_msgs/Imu: -1 only as covariance[0] of a field with no estimate at all; the
+    # unmeasured axis is 0 with a variance that says "no information", the field stays valid
+    assert imu.linear_acceleration.x == 0.0
+    cov = np.asarray(imu.linear_acceleration_covariance).reshape(3, 3)
     sigma = codec.stream("accel_pilot_seat").sigma[0]
-    assert imu.linear_acceleration_covariance[8] == pytest.approx(sigma ** 2)
-    assert imu.orientation_covariance[0] == -1.0
+    assert cov[0, 0] == sm.UNMEASURED_VARIANCE and cov[2, 2] == pytest.approx(sigma ** 2)
+    assert cov[1, 1] == pytest.approx(sigma ** 2) and not cov[~np.eye(3, dtype=bool)].any()
+    assert -1.0 not in list(imu.linear_acceleration_covariance)
+    for f in ("orientation_covariance", "angular_velocity_covariance"):
+        c = list(getattr(imu, f))
+        assert c[0] == -1.0 and c[1:] == [0.0] * 8, f
+    assert all(np.isfinite([imu.linear_acceleration.x, imu.linear_acceleration.y,
+                            imu.linear_acceleration.z]))
+
+
+def test_imu_axes_the_message_marks_unmeasured(codec):
+    """Decoding in step with the convention: the stream's channels, NaN where a message marks
+    the axis unmeasured (the large variance, a per-axis -1 of bags recorded before this
+    convention, or covariance[0] = -1 alone: no estimate), on the fast and the full paths."""
+    from rclpy.serialization import serialize_message
+
+    z = np.arange(18, dtype=float) + 0.5
+    s = codec.stream("accel_pilot_seat")  # z (slot 2) and y (slot 1)
+    m = dict((k.key, v) for k, v in codec.to_msgs(z, 5))["accel_pilot_seat"]
+    _, idx, v = s.from_cdr(s.to_cdr(z[s.indices], 5))
+    np.testing.assert_array_equal(v, z[idx])
+    legacy = list(m.linear_acceleration_covariance)
+    legacy[0] = -1.0  # x: the old per-axis "not measured"
+    m.linear_acceleration.x = float("nan")
+    m.linear_acceleration_covariance = legacy
+    for raw_or_msg in (m, serialize_message(m)):
+        read = s.from_msg if not isinstance(raw_or_msg, bytes) else s.from_cdr
+        np.testing.assert_array_equal(read(raw_or_msg)[2], z[idx])  # x is not one of ours
+    marked = list(m.linear_acceleration_covariance)
+    marked[8] = sm.UNMEASURED_VARIANCE  # z says: not measured
+    m.linear_acceleration_covariance = marked
+    for read, arg in ((s.from_msg, m), (s.from_cdr, serialize_message(m))):
+        v = read(arg)[2]
+        assert np.isnan(v[0]) and v[1] == z[idx][1]
+        assert s.from_cdr_block([serialize_message(m)] * 2) is None  # not the fast layout
+    m.linear_acceleration_covariance = [-1.0] + [0.0] * 8  # no estimate of the field
+    assert np.isnan(s.from_cdr(serialize_message(m))[2]).all()
 
 
 def test_partial_and_reordered_joint_state(codec):

@@ -24,8 +24,14 @@ tacho                       /hums/tacho                     hums_interfaces/Tach
   ``<location>_accel`` with the body axes (x longitudinal/forward, y lateral/left, z vertical/up).
   ``linear_acceleration`` in m/s^2 (channels in g are converted with g0 = 9.80665 m/s^2);
   ``linear_acceleration_covariance`` is diagonal with sigma^2 per measured axis. An axis the
-  accelerometer does not measure carries NaN with variance -1 ("not measured"). Orientation and
-  angular velocity are not provided (covariance[0] = -1, REP-145).
+  accelerometer does not measure carries 0 with the variance ``UNMEASURED_VARIANCE`` (1e12
+  (m/s^2)^2: no information), so the field stays a valid covariance (sensor_msgs/Imu:
+  covariance[0] = -1 means "no estimate of this whole field", a per-element -1 is not the
+  convention). Orientation and angular velocity are not provided (their covariance[0] = -1).
+  Decoding: a stream's own channels are read; a message that marks one of them unmeasured
+  (variance >= UNMEASURED_VARIANCE, the per-axis -1 of bags recorded before, or
+  covariance[0] = -1 with no positive variance after it: no estimate at all) gives NaN there
+  (a missing channel).
 * tacho: once per revolution at phase 0 (see ``tacho_to_msg``).
 
 Validation: a message whose channel names are unknown, duplicated or whose arrays have the wrong
@@ -53,6 +59,9 @@ TACHO_TOPIC = "/hums/tacho"
 TACHO_FRAME = "rotor_shaft"
 TIP_FRAME = "rotor_hub"
 HUB_FRAME = "hub_fixed"
+
+# variance of an Imu axis the accelerometer does not measure ((m/s^2)^2; sigma 1e6 m/s^2)
+UNMEASURED_VARIANCE = 1e12
 
 SENSOR_KINDS = ("tip", "hub", "accel")
 ACCEL_LOCATIONS = ("pilot_seat", "wing_tip", "hub")
@@ -271,16 +280,12 @@ class Stream:
             f, t = msg.wrench.force, msg.wrench.torque
             f.x, f.y, f.z, t.x, t.y, t.z = w
         else:
-            a = [float("nan")] * 3
-            cov = [0.0] * 9
-            for ax in range(3):
-                cov[4 * ax] = -1.0
-            for s, x, sg in zip(self.slots.tolist(), v.tolist(), (self.sigma * self.scale).tolist()):
+            a = [0.0] * 3
+            for s, x in zip(self.slots.tolist(), v.tolist()):
                 a[s] = x
-                cov[4 * s] = sg * sg
             la = msg.linear_acceleration
             la.x, la.y, la.z = a
-            msg.linear_acceleration_covariance = cov
+            msg.linear_acceleration_covariance = self._accel_covariance.tolist()
             oc = [0.0] * 9
             oc[0] = -1.0
             msg.orientation_covariance = oc
@@ -306,7 +311,7 @@ class Stream:
             w[self.slots] = v
             body = w.tobytes()
         else:
-            a = np.full(3, np.nan)
+            a = np.zeros(3)
             a[self.slots] = v
             body = a.tobytes()
         return b"".join((_ENCAP, struct.pack("<iI", sec, nsec), head, body, tail))
@@ -331,16 +336,33 @@ class Stream:
             return head, tail, "tip"
         if self.kind == "hub":
             return _pad(head, 8), b"", "hub"
-        cov_a = np.zeros(9)
-        for ax in range(3):
-            cov_a[4 * ax] = -1.0
-        for s, sg in zip(self.slots.tolist(), (self.sigma * self.scale).tolist()):
-            cov_a[4 * s] = sg * sg
+        cov_a = self._accel_covariance
         not_given = np.zeros(9)
         not_given[0] = -1.0
         head = _pad(head, 8) + np.array([0.0, 0.0, 0.0, 1.0]).tobytes() + not_given.tobytes() \
             + np.zeros(3).tobytes() + not_given.tobytes()
         return head, cov_a.tobytes(), "accel"
+
+    @functools.cached_property
+    def _accel_covariance(self) -> np.ndarray:
+        """(9,) linear_acceleration_covariance: sigma^2 on a measured axis, UNMEASURED_VARIANCE
+        on the others, 0 off the diagonal."""
+        cov = np.zeros(9)
+        cov[[0, 4, 8]] = UNMEASURED_VARIANCE
+        for s, sg in zip(self.slots.tolist(), (self.sigma * self.scale).tolist()):
+            cov[4 * s] = sg * sg
+        return cov
+
+    def _accel_values(self, a, cov) -> np.ndarray:
+        """The stream's channels from an Imu's acceleration (3,) and its covariance (9,): NaN
+        where the message says the axis is not measured (module docstring, decoding)."""
+        cov = np.asarray(cov, dtype=float)
+        diag = cov[[0, 4, 8]]
+        v = np.asarray(a, dtype=float)[self.slots] / self.scale
+        if cov[0] == -1.0 and not (diag[1:] > 0).any():  # no estimate of the field at all
+            return np.full(len(self.slots), np.nan)
+        unmeasured = (diag >= UNMEASURED_VARIANCE) | (diag == -1.0)
+        return np.where(unmeasured[self.slots], np.nan, v)
 
     # -- from message
     def from_msg(self, msg, check_frame: bool = True) -> tuple[int, np.ndarray, np.ndarray]:
@@ -375,8 +397,8 @@ class Stream:
             w = np.array((f.x, f.y, f.z, t.x, t.y, t.z))
             return stamp, self.indices, w[self.slots] / self.scale
         la = msg.linear_acceleration
-        a = np.array((la.x, la.y, la.z))
-        return stamp, self.indices, a[self.slots] / self.scale
+        return stamp, self.indices, self._accel_values((la.x, la.y, la.z),
+                                                       msg.linear_acceleration_covariance)
 
     @property
     def _name_lookup(self) -> dict:
@@ -396,6 +418,15 @@ class Stream:
             skip, count, size = (0, 6, 6) if kind == "hub" else (25, 3, 37)
         start = 12 + len(fixed)
         return start, fixed, start + 8 * skip, count, start + 8 * size
+
+    @functools.cached_property
+    def _cdr_cov(self):
+        """accel: (offset, bytes) of the linear_acceleration_covariance ``to_cdr`` writes (the
+        fast paths take a message that has it; any other is decoded whole, _accel_values
+        reading which axes it marks unmeasured); else None."""
+        if self.kind != "accel":
+            return None
+        return self._cdr_fast[2] + 24, self._accel_covariance.tobytes()
 
     # -- from serialized bytes (the MMAE node's hot path: no message objects are built)
     def from_cdr_block(self, raws) -> tuple[np.ndarray, np.ndarray] | None:
@@ -417,6 +448,9 @@ class Stream:
         if not ((rec["enc"] == _ENCAP_LE).all() and (rec["head"] == head).all()) \
                 or (rec["sec"] < 0).any():
             return None
+        if self._cdr_cov is not None and not (
+                rec["cov"] == np.frombuffer(self._cdr_cov[1], dtype="V72")[0]).all():
+            return None  # another covariance: decoded one by one (_accel_values)
         stamps = rec["sec"].astype(np.int64) * 1_000_000_000 + rec["nsec"]
         v = rec["values"] if self.kind == "tip" else rec["values"][:, self.slots]
         return stamps, v / self.scale
@@ -433,6 +467,10 @@ class Stream:
         fields = {"names": ["enc", "sec", "nsec", "head", "values"],
                   "formats": ["V2", "<i4", "<u4", f"V{end - 12}", ("<f8", (count,))],
                   "offsets": [0, _CDR_BASE, _CDR_BASE + 4, 12, at], "itemsize": length}
+        if self._cdr_cov is not None:  # accel: the covariance after the values
+            fields["names"].append("cov")
+            fields["formats"].append("V72")
+            fields["offsets"].append(self._cdr_cov[0])
         return np.dtype(fields), np.frombuffer(fixed, dtype=f"V{end - 12}")[0]
 
     def from_cdr(self, raw, check_frame: bool = True) -> tuple[int, np.ndarray, np.ndarray]:
@@ -444,7 +482,9 @@ class Stream:
         frame, for tip the channel names in order) is read at the known offsets without
         decoding its strings; any other goes through the full decoding."""
         end, fixed, at, count, size = self._cdr_fast
-        if raw[12:end] == fixed and len(raw) >= size and raw[:2] == b"\x00\x01":
+        cov = self._cdr_cov
+        if raw[12:end] == fixed and len(raw) >= size and raw[:2] == b"\x00\x01" and (
+                cov is None or raw[cov[0]:cov[0] + 72] == cov[1]):
             sec, nsec = _STAMP.unpack_from(raw, _CDR_BASE)
             if sec >= 0:
                 v = np.frombuffer(raw, dtype="<f8", count=count, offset=at)
@@ -476,8 +516,8 @@ class Stream:
                 w = _cdr_fixed(raw, pos, 6)
                 return stamp, self.indices, w[self.slots] / self.scale
             # Imu: orientation (4) + cov (9) + angular velocity (3) + cov (9), then the acceleration
-            a = _cdr_fixed(raw, pos, 37)[25:28]  # (+ its covariance: the whole message)
-            return stamp, self.indices, a[self.slots] / self.scale
+            imu = _cdr_fixed(raw, pos, 37)  # (+ its covariance: the whole message)
+            return stamp, self.indices, self._accel_values(imu[25:28], imu[28:37])
         except (struct.error, UnicodeDecodeError, ValueError) as e:
             if isinstance(e, SensorMessageError):
                 raise

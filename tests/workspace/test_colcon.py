@@ -193,6 +193,11 @@ def test_a_short_flight_from_the_overlay(overlay, tmp_path):
     assert all(n["exit_code"] == 0 for n in result["nodes"].values()), result["nodes"]
     truth_cmd = (flight / "logs" / "truth.log").read_text().splitlines()[0]
     assert str(ws / "install" / "hums_truth" / "share" / "hums_truth" / "config") in truth_cmd
+    # the overlay's installed executables, not python -m (issue 29.9), and the launcher says so
+    exe = ws / "install" / "hums_truth" / "lib" / "hums_truth" / "truth_node"
+    assert truth_cmd.startswith(f"$ {exe} --ros-args"), truth_cmd
+    assert result["started_as"]["truth"] == f"installed executable {exe}"
+    assert "[fly] nodes started as the installed executables of the sourced overlay" in r.stderr
     assert (flight / "bag" / "metadata.yaml").is_file()
 
 

@@ -1,7 +1,9 @@
 """Minimal process launcher for the HUMS nodes (there is no ros2 launch on this machine).
 
-``Launcher`` starts each node as ``python -m <module> --ros-args --params-file F --params-file
-<out>/logs/<name>.params.yaml`` (the node's params file, then its overrides written as a
+``Launcher`` starts each node as ``<node> --ros-args --params-file F --params-file
+<out>/logs/<name>.params.yaml [-r __ns:=NS] [--ros-args ARGS]``, ``<node>`` the installed
+executable of a sourced colcon overlay (lib/<package>/<name>) or else ``python -P -m <module>``
+(node_command; the params file first, then the node's overrides written as a
 generated params file with every string quoted: ``-p key:=value`` values are parsed as YAML by
 rcl, so a path with ``#`` or ``:`` would not arrive as it was) with the loopback-only ROS
 environment and one domain id, tees its output into

@@ -31,6 +31,40 @@ class Shutdown:
         self.requested.set()
 
 
+class BuildThread:
+    """A node's ``build()`` (the slow, ROS-free part of its start-up: the MMAE node's filter
+    bank, the truth's first simulated runs) on a daemon thread while the main thread spins the
+    executor: the node answers parameter requests meanwhile and a SIGINT / SIGTERM is acted on
+    at once, not when the build is done."""
+
+    def __init__(self, build: Callable[[], Any]):
+        self.error: BaseException | None = None
+        self._build = build
+        self.thread = threading.Thread(target=self._run, daemon=True, name="node-build")
+        self.thread.start()
+
+    def _run(self):
+        try:
+            self._build()
+        except BaseException as e:  # noqa: BLE001 - raised again on the main thread
+            self.error = e
+
+    def is_alive(self) -> bool:
+        return self.thread.is_alive()
+
+    def wait(self, executor, shutdown: Shutdown) -> bool:
+        """Spin until the build is done (True; its exception raised here) or a stop is asked
+        (False)."""
+        while self.thread.is_alive():
+            if shutdown.requested.is_set():
+                return False
+            executor.spin_once(timeout_sec=0.05)
+            self.thread.join(0.0)
+        if self.error is not None:
+            raise self.error
+        return not shutdown.requested.is_set()
+
+
 def make_executor(kind: str = "events"):
     if kind == "events":
         try:
@@ -108,8 +142,8 @@ def _exit_watchdog(code: int, after_s: float = EXIT_WATCHDOG_S) -> None:
 def run_node(node_type: Callable[..., Any], argv: Sequence[str] | None = None,
              executor_kind: str = "events") -> int:
     """See _run_node; ``-h`` / ``--help`` prints the usage and returns 0 without starting
-    anything (no rclpy, no node); after any return the process exits within
-    EXIT_WATCHDOG_S (_exit_watchdog)."""
+    anything (no rclpy, no node). Otherwise the process ends here with the node's exit code
+    (_exit_now; within EXIT_WATCHDOG_S whatever an atexit handler does: _exit_watchdog)."""
     import os
 
     argv = list(sys.argv if argv is None else argv)
@@ -119,7 +153,28 @@ def run_node(node_type: Callable[..., Any], argv: Sequence[str] | None = None,
         return 0
     code = _run_node(node_type, argv, executor_kind)
     _exit_watchdog(code)
-    return code
+    _exit_now(code)
+
+
+def _exit_now(code: int) -> None:
+    """End the node process: the atexit handlers (multiprocessing's, logging's), the standard
+    streams flushed, then os._exit. The interpreter's module teardown is skipped: it took
+    0.8-1.1 s of the MMAE node's exit after everything was closed (its bank, numba, scipy), so
+    a SIGTERM could not end the process within a second; and a build thread stopped midway
+    (BuildThread) is not torn down under its feet. Every node closes what it wrote in
+    finish()."""
+    import atexit
+    import os
+
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:  # noqa: BLE001 - a closed pipe: nothing more to say
+                pass
+        os._exit(code)
 
 
 def _run_node(node_type: Callable[..., Any], argv: Sequence[str],
@@ -127,9 +182,13 @@ def _run_node(node_type: Callable[..., Any], argv: Sequence[str],
     """Standard main of a HUMS node process.
 
     ``node_type(shutdown, executor)`` builds the node (a ``Node`` subclass: it declares and
-    validates its parameters, and may wait for discovery on ``executor``); the node may
-    define ``start()`` (called once the start-up garbage is collected and frozen: a stream that
-    starts in the constructor would have its first samples held up by that full collection),
+    validates its parameters, and may wait for discovery on ``executor``) and is added to the
+    executor at once (its parameter services answer from then on); the node may define
+    ``build()`` (the slow ROS-free part of its start-up, run on a BuildThread while the executor
+    spins: a SIGINT / SIGTERM meanwhile exits 0 at once), ``ready()`` (after the build, on the
+    main thread: e.g. the waits for peers, its subscriptions), ``start()`` (called once the
+    start-up garbage is collected and frozen: a stream that starts in the constructor would
+    have its first samples held up by that full collection),
     ``step()`` (called every loop turn, returns False when finished), ``finish()``
     (called once on the way out), and ``exit_code``. Parameter errors exit with code 2 and one
     clear line on stderr.
@@ -143,10 +202,22 @@ def _run_node(node_type: Callable[..., Any], argv: Sequence[str],
     executor = make_executor(executor_kind)
     node = None
     code = 0
+    started = False  # finish() only for a node whose start-up completed
+    builder = None
     try:
         name = getattr(node_type, "node_name", node_type.__name__)
         try:
             node = node_type(shutdown, executor)
+            # in the executor from here on: its parameter services answer during the build
+            # and the waits for peers (which spin this executor), its timers run
+            executor.add_node(node)
+            if getattr(node, "build", None) is not None:
+                builder = BuildThread(node.build)
+                if not builder.wait(executor, shutdown):
+                    return 0  # SIGINT / SIGTERM during the build: stopped at once
+            ready = getattr(node, "ready", None)  # after the build, on this thread
+            if ready is not None:
+                ready()
         except StartupInterrupted:  # SIGINT / SIGTERM during start-up: an orderly stop
             return 0
         except (ParameterError, ValueError) as e:
@@ -155,7 +226,7 @@ def _run_node(node_type: Callable[..., Any], argv: Sequence[str],
         except Exception as e:  # noqa: BLE001 - start-up failure: one clear line, exit 3
             print(f"[{name}] failed to start: {e}", file=sys.stderr, flush=True)
             return 3
-        executor.add_node(node)
+        started = True
         # everything built at start-up (modules, models, caches) goes to the permanent generation:
         # later full collections then only walk the few objects of the running loop (no 10-100 ms
         # pauses in the middle of the sample stream)
@@ -175,7 +246,7 @@ def _run_node(node_type: Callable[..., Any], argv: Sequence[str],
     except KeyboardInterrupt:
         code = 0
     finally:
-        if node is not None:
+        if node is not None and started:
             fin = getattr(node, "finish", None)
             if fin is not None:
                 try:

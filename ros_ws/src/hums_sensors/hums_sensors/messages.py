@@ -59,6 +59,7 @@ TACHO_TOPIC = "/hums/tacho"
 TACHO_FRAME = "rotor_shaft"
 TIP_FRAME = "rotor_hub"
 HUB_FRAME = "hub_fixed"
+AIRCRAFT_FRAME = "aircraft"  # the fuselage CG, body axes: the root of the frames (hums_truth.frames)
 
 # variance of an Imu axis the accelerometer does not measure ((m/s^2)^2; sigma 1e6 m/s^2)
 UNMEASURED_VARIANCE = 1e12
@@ -81,6 +82,11 @@ class ChannelCountError(SensorMessageError):
 
 class FrameIdError(SensorMessageError):
     """A message whose header.frame_id is not the stream's frame."""
+
+
+def accel_frame(location: str) -> str:
+    """frame_id of the accelerometer at ``location`` (one of ACCEL_LOCATIONS)."""
+    return f"{location}_accel"
 
 
 # ----------------------------------------------------------------------------- time
@@ -575,7 +581,7 @@ class SensorCodec:
                     sl = [a for _, a in by_loc[loc]]
                     self._check_unique(sl, ii, f"accelerometer {loc}")
                     streams.append(self._stream(f"accel_{loc}", k, f"{TOPIC_PREFIX}/accel/{loc}",
-                                                f"{loc}_accel", ii, sl))
+                                                accel_frame(loc), ii, sl))
         self.streams = tuple(streams)
         self._by_key = {s.key: s for s in self.streams}
         self._by_topic = {s.topic: s for s in self.streams}

@@ -56,13 +56,16 @@ def simulate_batch(params, fault, sensors, p, r0, fidelity=None):
     fidelity: the truth's (hums_truth.fidelity; None = ideal), flown on aircraft
     ``p["aircraft"]``."""
     from hums_truth.rigid.truth import simulate_truth
+    from hums_truth.truth_params import fault_onset
 
     n = p["batch_runs"]
     if p["n_runs"]:
         n = min(n, p["n_runs"] - r0)
+    onset = fault_onset(p, params.rotor_speed) if "onset_s" in p else None
     rec = simulate_truth(params, fault, sensors, n_runs=n, n_revs=p["revs_per_run"],
                          samples_per_rev=p["samples_per_rev"], seed=p["seed"], first_run=r0,
-                         scatter=p["scatter"], fidelity=fidelity, aircraft=p.get("aircraft", 0))
+                         scatter=p["scatter"], fidelity=fidelity, aircraft=p.get("aircraft", 0),
+                         onset=onset)
     states = np.full((rec.z.shape[0], 2), np.nan)
     if rec.airspeed_kt is not None:
         states[:, 0] = rec.airspeed_kt
@@ -149,7 +152,10 @@ class RunSource:
     that fits in the read-ahead (see the module docstring); ``sim_s`` is the time batch 0 took
     here."""
 
-    def __init__(self, params, fault, sensors, p, fidelity=None):
+    def __init__(self, params, fault, sensors, p, fidelity=None, fill: bool = True):
+        """``fill`` False: only the worker is started here, ``fill()`` simulates and waits
+        (the truth node calls it on its build thread; the worker must be started by the main
+        thread: its parent-death signal fires when the thread that started it ends)."""
         import multiprocessing as mp
 
         self.p = p
@@ -168,12 +174,20 @@ class RunSource:
                                     args=(params, fault, sensors, p, n_batch, self.q, self.stop,
                                           p["simulation_priority"], fidelity))
             self.proc.start()
-        t = time.perf_counter()
         self._states: dict[int, tuple] = {}  # run -> measured flight state (flight_state)
+        self._rx = None
+        self._batch0 = (params, fault, sensors, fidelity)
+        if fill:
+            self.fill()
+
+    def fill(self) -> None:
+        """Batch 0 here, then the worker's first batch (or the whole flight) in memory."""
+        params, fault, sensors, fidelity = self._batch0
+        p, n_batch = self.p, self.p["batch_runs"]
+        t = time.perf_counter()
         r0, z, times, self.dt_s, states = simulate_batch(params, fault, sensors, p, 0, fidelity)
         self.sim_s = time.perf_counter() - t
         self._store(r0, z, times, states)
-        self._rx = None
         if self.proc is not None:
             self._rx = threading.Thread(target=self._receive, daemon=True, name="truth-sim-rx")
             self._rx.start()

@@ -74,6 +74,8 @@ from hums_sensors.timing import SampleTimes
 RECENT = 2048  # samples in the diagnostics' percentiles: ~3 s at 1x with 128 samples/rev
 SEVERITY_SHUTDOWN_S = 15.0  # the severity estimates still running waited for at shutdown (the
                             # launcher's stop allows a node 25 s)
+# parameters a running node honours (set_parameters); every other one is read-only
+RUNTIME_PARAMS = ("publish_probabilities", "probabilities_every", "diagnostics_window_s")
 
 
 _REASONS = ((sm.UnknownChannelError, "unknown_channel"), (sm.ChannelCountError, "wrong_length"),
@@ -99,16 +101,26 @@ class MMAENode(Node):
     def __init__(self, shutdown=None, executor=None):
         super().__init__(NODE_NAME)
         self._stop = shutdown.requested.is_set if shutdown is not None else None
-        self.p = parameters.declare_params(self, PARAMS)
+        # the ones read at every use, so a runtime set_parameters is honoured (the rest build
+        # the bank and its intake: read-only, a change refused by rclpy with its reason)
+        self.p = parameters.declare_params(self, PARAMS, dynamic=RUNTIME_PARAMS)
         # the publishers before the bank: their subscribers (the recorder) are discovered while
         # the estimator core is imported and the bank is built (~1 s), not after it
         self._make_outputs()
+        self.diag.set("filter bank", diagnostics.OK, "building the filter bank", {})
+
+    def build(self) -> None:
+        """The bank (seconds, minutes on a cold model cache): node_main runs this on a thread
+        while the node spins, so its parameters are served and a SIGTERM stops it at once."""
         self._build_bank()
         self.prob_encoder = ProbabilitiesEncoder(sm.TACHO_FRAME, self.names)
         self._reset_counters()
+
+    def ready(self) -> None:
+        """After the build, on the main thread: the outputs' subscribers, then the inputs."""
         self.diag.set("filter bank", diagnostics.OK, f"bank built in {self.build_s:.2f} s, "
                       "waiting for data", self._bank_values())
-        self._wait_for_subscribers(executor)
+        self._wait_for_subscribers(self.executor)
         self.cfg_pub.publish(String(data=json.dumps(self.config())))
         self._subscribe_inputs()
         poll_s = self.p["intake_period_s"] or 0.02

@@ -41,16 +41,10 @@ from hums_runtime import diagnostics, discovery, jsonio, naming, node_main, para
 from hums_sensors import messages as sm
 from hums_sensors.sensors import sensor_set_from_params
 from hums_sensors.timing import SampleTimes
+from hums_truth import frames
 from hums_truth.params import RotorParams
 from hums_truth.run_source import RunSource
-from hums_truth.truth_params import (  # noqa: F401
-    FAULT_CHOICES,
-    NODE_NAME,
-    PARAMS,
-    SENSOR_CHOICES,
-    STREAM_CHOICES,
-    fault_onset,
-)
+from hums_truth.truth_params import FAULT_CHOICES, NODE_NAME, PARAMS, SENSOR_CHOICES, STREAM_CHOICES  # noqa: F401
 
 sensor_set = sensor_set_from_params   # shared by the truth and MMAE nodes
 
@@ -92,7 +86,6 @@ class TruthNode(Node):
         self.fault = true_fault(p)
         self.rotor_params = RotorParams.load(p["rotor_params_path"] or None)
         self.fidelity = truth_fidelity(p)
-        self.onset = fault_onset(p, self.rotor_params.rotor_speed)  # checked before any flight
         self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
         self.muted = {s for s in p["mute_streams"] if s}
         self.exit_code = 0
@@ -108,18 +101,28 @@ class TruthNode(Node):
         self.partial_run = False  # the flight was stopped during a run
         self.done = threading.Event()
         self.failed = None
-        t = time.perf_counter()
+        # the simulation worker started here, on the main thread (its parent-death signal is
+        # that thread's); its first runs are simulated by build()
         self.source = RunSource(self.rotor_params, self.fault, self.sensors, p,
-                                None if self.fidelity.ideal else self.fidelity)
+                                None if self.fidelity.ideal else self.fidelity, fill=False)
+        self.n_per_run = p["revs_per_run"] * p["samples_per_rev"]
+        self.t0_ns = p["t0_ns"]
+        self.thread = threading.Thread(target=self._fly, daemon=True, name="truth-publish")
+        self.diag.set("flight", diagnostics.OK, "simulating the first runs", {})
+
+    def build(self) -> None:
+        """The runs simulated before the flight (seconds; a trim on a cold cache): node_main
+        runs this on a thread while the node spins (parameters served, a SIGTERM acted on)."""
+        t = time.perf_counter()
+        self.source.fill()
         self.get_logger().info(f"{self.source.runs_ready} runs simulated before the flight in "
                                f"{time.perf_counter() - t:.2f} s")
         self.dt_s = self.source.dt_s
-        self.n_per_run = p["revs_per_run"] * p["samples_per_rev"]
-        self.omega = 2 * math.pi / (p["samples_per_rev"] * self.dt_s)
+        self.omega = 2 * math.pi / (self.p["samples_per_rev"] * self.dt_s)
+
+    def ready(self) -> None:
         self.diag.set("flight", diagnostics.OK, "waiting for subscribers", self._values())
-        self._wait_for_subscribers(executor)
-        self.t0_ns = p["t0_ns"]
-        self.thread = threading.Thread(target=self._fly, daemon=True, name="truth-publish")
+        self._wait_for_subscribers(self.executor)
 
     def _make_publishers(self) -> None:
         self.diag = diagnostics.Diagnostics(self, naming.status_prefix(self),
@@ -137,6 +140,27 @@ class TruthNode(Node):
         self.counts = {s.topic: 0 for s in self.codec.streams}
         self.counts[system_topics.TACHO_TOPIC] = 0
         self.counts[system_topics.FLIGHT_STATE_TOPIC] = 0
+        self._publish_static_frames()
+
+    def _publish_static_frames(self) -> None:
+        """tf_static (transient local, once) with the frames the messages name
+        (hums_truth.frames: positions from the rotor parameters and the sensor models), where
+        tf2_msgs is installed; the same transforms are in /hums/truth/config either way."""
+        self.frames = frames.static_transforms(self.rotor_params)
+        self.tf_pub = None
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            self.get_logger().info("tf2_msgs is not installed (the PyPI ROS 2 wheels have none): "
+                                   "no tf_static; the frames are in /hums/truth/config")
+            return
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        # tf2_ros's static broadcaster QoS: one latched message holds every transform
+        self.tf_pub = self.create_publisher(TFMessage, "tf_static", QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.tf_pub.publish(frames.tf_message(self.frames, self.get_clock().now().nanoseconds))
 
     def _wait_for_subscribers(self, executor) -> None:
         """No sample before the MMAE node and the recorder can receive it (then a settle time
@@ -176,9 +200,7 @@ class TruthNode(Node):
         return {"node": NODE_NAME, "fault": p["fault"], "level": p["level"],
                 "severity": p["severity"] if p["severity"] > 0 else None,
                 "fault_label": self.fault.label() if self.fault else "baseline",
-                "faulty_blade": p["faulty_blade"],
-                "onset": None if self.onset is None else self.onset.as_dict(),
-                "sensors": list(self.sensors.names),
+                "faulty_blade": p["faulty_blade"], "sensors": list(self.sensors.names),
                 "noise": dict(self.sensors.noise), "channels": list(self.sensors.channels),
                 "units": list(self.sensors.units),
                 "samples_per_rev": p["samples_per_rev"], "revs_per_run": p["revs_per_run"],
@@ -187,7 +209,8 @@ class TruthNode(Node):
                 "fidelity": None if self.fidelity.ideal else self.fidelity.as_dict(),
                 "real_time_factor": p["real_time_factor"], "t0_ns": self.t0_ns,
                 "dt_s": self.dt_s, "rotor_speed_rad_s": self.omega,
-                "mute_streams": sorted(self.muted), "mute_from_run": p["mute_from_run"]}
+                "mute_streams": sorted(self.muted), "mute_from_run": p["mute_from_run"],
+                "frames": [f.to_dict() for f in self.frames]}
 
     # -------------------------------------------------------------- publishing thread
     def _fly(self):
@@ -268,7 +291,7 @@ class TruthNode(Node):
     def _publish_flight_state(self, stamp: int, run: int, state) -> None:
         m = FlightState()
         sm.ns_to_time(stamp, m.header.stamp)
-        m.header.frame_id = "aircraft"
+        m.header.frame_id = sm.AIRCRAFT_FRAME
         m.run = run
         m.indicated_airspeed_kt, m.gross_weight_kg = float(state[0]), float(state[1])
         m.valid = bool(math.isfinite(m.indicated_airspeed_kt) and math.isfinite(m.gross_weight_kg))

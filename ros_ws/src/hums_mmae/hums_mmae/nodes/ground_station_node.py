@@ -248,6 +248,7 @@ class AircraftStation:
         self.pub = node.create_publisher(GroundStationVerdict,
                                          self.topic(system_topics.VERDICT_TOPIC),
                                          system_topics.qos("verdict"))
+        self._init_trend()
 
     @property
     def log(self):
@@ -283,6 +284,7 @@ class AircraftStation:
                 + (f"resumed with {v['runs_counted']} runs" if self.store.resumed else "new")
                 + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
         self._publish(v)
+        self._start_trend()
 
     def verdict(self):
         return self.store.verdict() if self.mode == "n_of_nd" else self.seq_verdict()
@@ -297,7 +299,145 @@ class AircraftStation:
                 "db": str(self.store.path), "experiment": self.p["experiment"],
                 "aircraft": self.aircraft,
                 "experiment_id": self.store.experiment_id, "store_id": self.store.store_id,
-                "store_schema_version": ground_station_store.SCHEMA_VERSION}
+                "store_schema_version": ground_station_store.SCHEMA_VERSION,
+                **self._trend_summary()}
+
+    # ------------------------------------------------------------ severity trend (issue 31)
+    def _init_trend(self) -> None:
+        """The fault limits and trend settings (parameters), the advisory's publisher."""
+        from hums_interfaces.msg import MaintenanceAdvisory
+        from hums_mmae.nodes import ground_station_trend as gt
+
+        self.limits = gt.limits_from_params(self.p)
+        self.trend_settings = gt.settings_from_params(self.p)
+        self.trend: dict = {}          # fault -> (flights, states), ground_station_trend.track
+        self.advised: dict = {}        # fault -> (flights, hours) of the advisory last published
+        self.trend_counts = {"severity estimates [count]": 0, "severity stored [count]": 0,
+                             "severity duplicates [count]": 0,
+                             "severity not estimated [count]": 0,
+                             "severity malformed [count]": 0,
+                             "severity of another aircraft [count]": 0}
+        self.advisory_key = self.topic(system_topics.ADVISORY_TOPIC) if self.namespace \
+            else system_topics.ADVISORY_TOPIC
+        self.published[self.advisory_key] = 0
+        self.adv_pub = self.node.create_publisher(
+            MaintenanceAdvisory, self.topic(system_topics.ADVISORY_TOPIC),
+            system_topics.qos("verdict"))
+
+    def _start_trend(self) -> None:
+        """Subscribe to the runs' severity estimates; the stored flights' trends (a restart
+        publishes the advisories already raised again)."""
+        from hums_interfaces.msg import SeverityEstimate
+
+        self.sev_sub = self.node.create_subscription(
+            SeverityEstimate, self.topic(system_topics.SEVERITY_TOPIC), self._on_severity,
+            system_topics.qos("latched"))
+        self._update_trend(None)
+
+    def _on_severity(self, msg) -> None:
+        """One run's severity estimate of one fault -> the store -> that fault's trend."""
+        from hums_mmae.nodes.ground_station_store import SeverityRow
+
+        c = self.trend_counts
+        c["severity estimates [count]"] += 1
+        if msg.flagged:
+            c["severity not estimated [count]"] += 1
+            return
+        if msg.aircraft and self.aircraft and msg.aircraft != self.aircraft:
+            c["severity of another aircraft [count]"] += 1
+            self.log.warning(f"severity of aircraft {msg.aircraft!r} on {self.aircraft!r}'s "
+                             "topic ignored")
+            return
+        try:
+            grid = tuple(float(x) for x in msg.grid_changes)
+            profile = tuple(float(x) for x in msg.log_likelihood_profile)
+            hours = float(msg.flight_hours)
+            ok = (msg.fault in self.limits and len(grid) >= 3 and len(grid) == len(profile)
+                  and grid[0] == 0.0 and all(b > a for a, b in zip(grid, grid[1:]))
+                  and all(math.isfinite(x) for x in profile)
+                  and math.isfinite(msg.change) and math.isfinite(msg.change_sd)
+                  and math.isfinite(msg.flight_elapsed_s) and not hours < 0)
+        except Exception:  # noqa: BLE001
+            ok = False
+        if not ok:
+            c["severity malformed [count]"] += 1
+            self.log.warning(f"malformed severity estimate of run {msg.run} ignored")
+            return
+        row = SeverityRow(sm.time_to_ns(msg.header.stamp), int(msg.run), str(msg.fault),
+                          str(msg.flight_id), hours if math.isfinite(hours) else None,
+                          float(msg.flight_elapsed_s), bool(msg.identified), float(msg.change),
+                          float(msg.change_sd), grid, profile, int(msg.first_sample),
+                          int(msg.samples_used))
+        if not self.store.add_severity(row):
+            c["severity duplicates [count]"] += 1
+            return
+        c["severity stored [count]"] += 1
+        self._update_trend(msg.fault)
+
+    def _update_trend(self, fault) -> None:
+        """The trend of ``fault`` (None: every stored fault) from the store (restart-safe, the
+        same every time); an advisory published when raised and after every later flight."""
+        from hums_mmae.nodes import ground_station_trend as gt
+
+        rows = self.store.severity()
+        if fault is not None:
+            rows = [r for r in rows if r.fault == fault]
+        self.trend.update(gt.track(rows, self.limits, self.trend_settings))
+        for name in ([fault] if fault is not None else list(self.trend)):
+            if name not in self.trend:
+                continue
+            flights, states = self.trend[name]
+            last = states[-1]
+            key = (last.flights, last.hours)
+            if last.advisory and self.advised.get(name) != key:
+                self._publish_advisory(last, flights[-1].last_stamp_ns)
+                self.advised[name] = key
+        self._trend_status()
+
+    def _publish_advisory(self, state, stamp_ns: int) -> None:
+        from hums_interfaces.msg import MaintenanceAdvisory
+        from hums_mmae.nodes import ground_station_trend as gt
+
+        m = MaintenanceAdvisory()
+        sm.ns_to_time(stamp_ns, m.header.stamp)
+        m.header.frame_id = "ground_station"
+        m.aircraft = self.aircraft
+        for k, v in gt.advisory_fields(state).items():
+            setattr(m, k, v)
+        self.adv_pub.publish(m)
+        self.published[self.advisory_key] += 1
+        self.log.warning(f"MAINTENANCE ADVISORY: {m.text}")
+
+    def _trend_lines(self) -> dict:
+        """fault -> the report's line of its latest trend state (E24-E26)."""
+        return {f: states[-1].text() for f, (_, states) in sorted(self.trend.items())}
+
+    def _trend_status(self) -> None:
+        raised = [f for f, (_, st) in sorted(self.trend.items()) if st[-1].advisory]
+        lines = self._trend_lines()
+        if raised:
+            level, text = diagnostics.WARN, "advisory: " + "; ".join(lines[f] for f in raised)
+        else:
+            level = diagnostics.OK
+            text = ("no advisory; " + "; ".join(lines.values())) if lines else \
+                "no severity estimates yet"
+        vals = {**self.trend_counts, "faults tracked [count]": len(self.trend),
+                "advisories [count]": len(raised)}
+        name = "trend" if not self.namespace else f"trend {self.namespace}"
+        self.diag.set(name, level, text, vals)
+
+    def _trend_summary(self) -> dict:
+        """The summary's trend: per fault its flights and latest state, the advisories' lines
+        (the report's), and the counts."""
+        out = {}
+        for f, (flights, states) in sorted(self.trend.items()):
+            out[f] = {"flights": [{"flight_id": fl.flight_id, "hours": fl.hours,
+                                   "runs": fl.runs, **fl.estimate.to_dict()} for fl in flights],
+                      "state": states[-1].to_dict(), "text": states[-1].text()}
+        return {"trend": out, "trend_counts": dict(self.trend_counts),
+                "advisories": [v["text"] for v in out.values() if v["state"]["advisory"]],
+                "limits": {f: {"change": c, "value": gt_physical(f, c)}
+                           for f, c in self.limits.items()}}
 
     def _without_baseline(self, msg) -> bool:
         """A run the MMAE node had no baseline for (its flight regime, docs/method.md 4.1): no
@@ -509,6 +649,12 @@ class AircraftStation:
                 "N-of-n_D runs needed [count]": v["n_of_nd_N"], **self.counts}
         self.diag.set(self.status_name, level, v["text"], vals)
 
+
+
+def gt_physical(fault: str, change: float) -> float:
+    from hums_mmae.core import severity as sv
+
+    return float(sv.physical(fault, change))
 
 
 def main(args=None) -> int:

@@ -1,0 +1,156 @@
+"""The ground station's severity trend and maintenance advisory (issue 31 items 3, 5; docs/method.md
+4.3, E21, E24-E26) over real rclpy topics.
+
+A short campaign of flights (two runs each, flight hours on every estimate) is published as the
+MMAE node publishes them (hums_interfaces/SeverityEstimate: each run's log-likelihood profile on
+its sub-bank's grid, here the Gaussian profile of a run whose estimate scatters by sd about the
+growth law's change): a pitch link losing stiffness linearly from 20 h to the 30 % limit at 120 h
+raises one advisory (hums_interfaces/MaintenanceAdvisory, in the report's words) well before the
+limit, its predicted time to the limit bracketing the truth; a healthy aircraft's campaign raises
+none. The flights' estimates sum their runs' profiles (E21 over the flight); a flight without an
+hour meter is put at the previous flight's hours plus its recorded duration."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hums_mmae.core import severity as sv
+from hums_mmae.core import trend as tr
+from hums_mmae.nodes import ground_station_params as gsp
+from hums_mmae.nodes import ground_station_store as gs
+from hums_mmae.nodes import ground_station_trend as gt
+from hums_runtime import discovery, parameters, system_topics
+from hums_sensors import messages as sm
+
+GRID = sv.change_grid("pitch_link", 0.20)      # the level-3 bank's grid: 0 .. 40 % in 9 points
+SD = 0.01                                      # each run's posterior sd (1 % stiffness)
+ONSET_H, LIMIT_H, LIMIT = 20.0, 120.0, 0.30
+
+
+def _profile(c_hat):
+    return [-0.5 * ((c - c_hat) / SD) ** 2 for c in GRID]
+
+
+def _campaign(growing: bool, hours, seed: int = 3):
+    """(flight_id, hours, run, change estimate) of two runs per flight."""
+    rng = np.random.default_rng(seed)
+    rate = LIMIT / (LIMIT_H - ONSET_H)
+    out = []
+    for i, h in enumerate(hours):
+        true = rate * max(h - ONSET_H, 0.0) if growing else 0.0
+        for run in range(2):
+            out.append((f"flight{i:03d}", float(h), run, true + SD * rng.normal()))
+    return out
+
+
+def _message(flight_id, hours, run, c_hat, k):
+    from hums_interfaces.msg import SeverityEstimate
+
+    m = SeverityEstimate(run=run, aircraft="", flight_id=flight_id, flight_hours=hours,
+                         flight_elapsed_s=60.0 * (run + 1), fault="pitch_link", identified=True,
+                         parameter="pitch_link_stiffness", quantity="pitch link stiffness loss",
+                         unit="%", estimate=100 * c_hat, lower=100 * (c_hat - 1.64 * SD),
+                         upper=100 * (c_hat + 1.64 * SD), level=0.9, change=c_hat,
+                         change_lower=c_hat - 1.64 * SD, change_upper=c_hat + 1.64 * SD,
+                         change_sd=SD, grid_changes=list(GRID),
+                         log_likelihood_profile=_profile(c_hat), samples_used=640)
+    sm.ns_to_time(10**9 * (k + 1), m.header.stamp)
+    m.header.frame_id = "rotor_shaft"
+    return m
+
+
+def _fly_campaign(ros, spawn, tmp_path, growing):
+    from hums_interfaces.msg import MaintenanceAdvisory, SeverityEstimate
+
+    advisories = []
+    ros.node.create_subscription(MaintenanceAdvisory, system_topics.ADVISORY_TOPIC,
+                                 advisories.append, system_topics.qos("verdict"))
+    pub = ros.node.create_publisher(SeverityEstimate, system_topics.SEVERITY_TOPIC,
+                                    system_topics.qos("latched"))
+    gs_node = spawn("hums_mmae.nodes.ground_station_node", {
+        "db_path": str(tmp_path / "gs.sqlite"), "verdict_mode": "n_of_nd",
+        "summary_path": str(tmp_path / "gs.json")}).wait_ready(60)
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 1)], 20)
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    stored = []
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name.endswith(": trend"):
+                vals = {kv.key: kv.value for kv in st.values}
+                stored.append(int(vals.get("severity stored [count]", "0")))
+    ros.node.create_subscription(DiagnosticArray, system_topics.DIAG_TOPIC, on_diag,
+                                 system_topics.qos("diagnostics"))
+    campaign = _campaign(growing, np.arange(2.0, 92.0, 3.0))
+    for k, row in enumerate(campaign):
+        pub.publish(_message(*row, k))
+        ros.spin_for(0.02)
+    # each estimate is tracked as it arrives (~0.15 s each here): wait until all are
+    ros.spin_until(lambda: stored and stored[-1] == len(campaign), 120, "every estimate stored")
+    ros.spin_for(1.0)
+    assert gs_node.stop() == 0
+    return advisories, json.loads((tmp_path / "gs.json").read_text()), campaign
+
+
+def test_a_growing_fault_raises_an_advisory_before_its_limit(ros, spawn, tmp_path):
+    advisories, summary, campaign = _fly_campaign(ros, spawn, tmp_path, growing=True)
+    assert summary["trend_counts"]["severity stored [count]"] == len(campaign)
+    state = summary["trend"]["pitch_link"]["state"]
+    assert state["flights"] == len(campaign) // 2 and state["advisory"]
+    assert advisories, "no advisory published"
+    first = advisories[0]
+    assert (first.fault, first.unit, first.limit) == ("pitch_link", "%", pytest.approx(30.0))
+    t_a = first.advisory_flight_hours
+    assert first.flight_hours == t_a and t_a < LIMIT_H - 0.2 * (LIMIT_H - ONSET_H)   # in time
+    assert first.hours_to_limit_lower <= first.hours_to_limit <= first.hours_to_limit_upper
+    assert first.hours_to_limit <= 70.0 and first.p_growing >= 0.99
+    # the near-straight-line trend (E24, q = 1e-9) through the flat flights before the onset
+    # lags the law after it (measured: 15.1 % for 19.8 %, 2.2 % per 10 h for 3, so 67 h
+    # predicted where 34 h are left): the advisory still comes with a third of the life left
+    rate = 10 * 100 * LIMIT / (LIMIT_H - ONSET_H)                    # 3 % per 10 h
+    assert 0.5 * rate < first.rate_per_10h < 1.2 * rate
+    true_now = 100 * LIMIT * (t_a - ONSET_H) / (LIMIT_H - ONSET_H)
+    assert 0.6 * true_now < first.severity < 1.1 * true_now
+    assert first.text.startswith("pitch_link: pitch link stiffness loss ")
+    assert "% per 10 h; reaches the 30.0 % limit in " in first.text and " h (" in first.text
+    # published again after every later flight, the prediction updated; the report's line
+    assert len(advisories) == state["flights"] - int((t_a - 2.0) / 3.0)
+    assert summary["advisories"] == [summary["trend"]["pitch_link"]["text"]]
+
+
+def test_a_healthy_aircraft_raises_none(ros, spawn, tmp_path):
+    advisories, summary, campaign = _fly_campaign(ros, spawn, tmp_path, growing=False)
+    assert summary["trend_counts"]["severity stored [count]"] == len(campaign)
+    assert not advisories and summary["advisories"] == []
+    assert not summary["trend"]["pitch_link"]["state"]["advisory"]
+
+
+def _row(flight, run, stamp, c_hat, hours=None, elapsed=60.0):
+    return gs.SeverityRow(stamp, run, "pitch_link", flight, hours, elapsed, True, c_hat, SD,
+                          tuple(GRID), tuple(_profile(c_hat)), 0, 640)
+
+
+def test_a_flights_estimate_sums_its_runs_profiles_and_hours_default_to_recorded_time():
+    rows = [_row("a", 0, 1, 0.10, elapsed=1800.0), _row("a", 1, 2, 0.12, elapsed=3600.0),
+            _row("b", 0, 3, 0.11, hours=None, elapsed=5400.0),
+            _row("c", 0, 4, 0.13, hours=50.0)]
+    flights = gt.flights_of(rows, "pitch_link")
+    assert [f.flight_id for f in flights] == ["a", "b", "c"] and flights[0].runs == 2
+    # no hour meter: 1 h (flight a's recorded time), then + 1.5 h; the hour meter wins
+    assert [f.hours for f in flights] == pytest.approx([1.0, 2.5, 50.0])
+    both = sv.estimate("pitch_link", np.add(_profile(0.10), _profile(0.12)), GRID)[0]
+    assert flights[0].estimate.change == pytest.approx(both.change)
+    assert flights[0].estimate.change == pytest.approx(0.11, abs=2e-3)
+    assert flights[0].estimate.sd == pytest.approx(SD / math.sqrt(2), rel=0.05)
+
+
+def test_limits_are_validated_parameters_whose_defaults_are_the_cores():
+    p = parameters.validate_params(gsp.PARAMS, {})
+    assert gt.limits_from_params(p) == pytest.approx(tr.default_limits())
+    for name, bad in (("limit_pitch_link", 120.0), ("limit_pitch_bearing", 0.5),
+                      ("trend_growth_probability", 1.0), ("trend_min_flights", 0)):
+        with pytest.raises(parameters.ParameterError, match=f"'{name}'"):
+            parameters.validate_params(gsp.PARAMS, {name: bad})

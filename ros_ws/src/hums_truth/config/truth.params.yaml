@@ -12,6 +12,10 @@ hums_truth:
     severity: -1.0
     # blade with the fault (0 = blade 1) [0 or 1]
     faulty_blade: 0
+    # the fault starts this long after each run's first sample (s; before it the blade is undamaged, rigid/onset.py); < 0: damaged from the first sample [finite (< 0: none)]
+    onset_s: -1.0
+    # the fault's change rises over this long from the onset, in one-revolution steps; 0: a step [>= 0]
+    onset_ramp_s: 0.0
     # sensor groups published one of ['tip', 'hub', 'accel']
     sensors: ["tip"]
     # tip response noise sigma (m and rad) [0 < sigma < 1]

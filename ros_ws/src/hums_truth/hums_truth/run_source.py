@@ -56,13 +56,16 @@ def simulate_batch(params, fault, sensors, p, r0, fidelity=None):
     fidelity: the truth's (hums_truth.fidelity; None = ideal), flown on aircraft
     ``p["aircraft"]``."""
     from hums_truth.rigid.truth import simulate_truth
+    from hums_truth.truth_params import fault_onset
 
     n = p["batch_runs"]
     if p["n_runs"]:
         n = min(n, p["n_runs"] - r0)
+    onset = fault_onset(p, params.rotor_speed) if "onset_s" in p else None
     rec = simulate_truth(params, fault, sensors, n_runs=n, n_revs=p["revs_per_run"],
                          samples_per_rev=p["samples_per_rev"], seed=p["seed"], first_run=r0,
-                         scatter=p["scatter"], fidelity=fidelity, aircraft=p.get("aircraft", 0))
+                         scatter=p["scatter"], fidelity=fidelity, aircraft=p.get("aircraft", 0),
+                         onset=onset)
     states = np.full((rec.z.shape[0], 2), np.nan)
     if rec.airspeed_kt is not None:
         states[:, 0] = rec.airspeed_kt

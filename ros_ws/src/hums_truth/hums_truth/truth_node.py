@@ -44,7 +44,14 @@ from hums_sensors.timing import SampleTimes
 from hums_truth import frames
 from hums_truth.params import RotorParams
 from hums_truth.run_source import RunSource
-from hums_truth.truth_params import FAULT_CHOICES, NODE_NAME, PARAMS, SENSOR_CHOICES, STREAM_CHOICES  # noqa: F401
+from hums_truth.truth_params import (  # noqa: F401
+    FAULT_CHOICES,
+    NODE_NAME,
+    PARAMS,
+    SENSOR_CHOICES,
+    STREAM_CHOICES,
+    fault_onset,
+)
 
 sensor_set = sensor_set_from_params   # shared by the truth and MMAE nodes
 
@@ -86,6 +93,7 @@ class TruthNode(Node):
         self.fault = true_fault(p)
         self.rotor_params = RotorParams.load(p["rotor_params_path"] or None)
         self.fidelity = truth_fidelity(p)
+        self.onset = fault_onset(p, self.rotor_params.rotor_speed)  # checked before any flight
         self.codec = sm.SensorCodec.from_sensor_set(self.sensors)
         self.muted = {s for s in p["mute_streams"] if s}
         self.exit_code = 0
@@ -200,7 +208,9 @@ class TruthNode(Node):
         return {"node": NODE_NAME, "fault": p["fault"], "level": p["level"],
                 "severity": p["severity"] if p["severity"] > 0 else None,
                 "fault_label": self.fault.label() if self.fault else "baseline",
-                "faulty_blade": p["faulty_blade"], "sensors": list(self.sensors.names),
+                "faulty_blade": p["faulty_blade"],
+                "onset": None if self.onset is None else self.onset.as_dict(),
+                "sensors": list(self.sensors.names),
                 "noise": dict(self.sensors.noise), "channels": list(self.sensors.channels),
                 "units": list(self.sensors.units),
                 "samples_per_rev": p["samples_per_rev"], "revs_per_run": p["revs_per_run"],

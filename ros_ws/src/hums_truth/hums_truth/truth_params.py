@@ -24,6 +24,11 @@ PARAMS = (
     Param("severity", -1.0, "fault severity given directly (fraction or factor); < 0: use "
           "level", lambda v: v < 0 or (math.isfinite(v) and v > 0), "< 0 or > 0"),
     Param("faulty_blade", 0, "blade with the fault (0 = blade 1)", lambda v: v in (0, 1), "0 or 1"),
+    Param("onset_s", -1.0, "the fault starts this long after each run's first sample (s; "
+          "before it the blade is undamaged, rigid/onset.py); < 0: damaged from the first "
+          "sample", lambda v: math.isfinite(v), "finite (< 0: none)"),
+    Param("onset_ramp_s", 0.0, "the fault's change rises over this long from the onset, in "
+          "one-revolution steps; 0: a step", lambda v: math.isfinite(v) and v >= 0, ">= 0"),
     Param("sensors", ["tip"], "sensor groups published", choices=SENSOR_CHOICES),
     Param("tip_sigma", 1e-3, "tip response noise sigma (m and rad)",
           lambda v: 0 < v < 1, "0 < sigma < 1"),
@@ -76,3 +81,22 @@ PARAMS = (
           "and the wall times (ns) it was due and its last message was published; empty: "
           "none"),
 )
+
+
+def fault_onset(p, rotor_speed: float):
+    """The FaultOnset of parameters p (hums_truth.rigid.onset), or None (onset_s < 0); checks it
+    against the run's length and the fault (ParameterError naming the parameters)."""
+    from hums_runtime.parameters import ParameterError
+    from hums_truth.rigid.onset import FaultOnset
+
+    if p["onset_s"] < 0:
+        if p["onset_ramp_s"] > 0:
+            raise ParameterError("parameter 'onset_ramp_s': a ramp needs an onset (onset_s >= 0)")
+        return None
+    if p["fault"] == "none":
+        raise ParameterError("parameters 'onset_s' and 'fault': an onset needs a fault")
+    run_s = p["revs_per_run"] * 2.0 * math.pi / rotor_speed
+    if p["onset_s"] >= run_s:
+        raise ParameterError(f"parameter 'onset_s': {p['onset_s']:g} s is not before the run's "
+                             f"end ({run_s:g} s, revs_per_run {p['revs_per_run']})")
+    return FaultOnset(float(p["onset_s"]), float(p["onset_ramp_s"]))

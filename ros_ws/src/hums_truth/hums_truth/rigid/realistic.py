@@ -194,13 +194,17 @@ def aircraft_blades(params, fidelity: Fidelity, aircraft: int):
 
 
 def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_samples, n,
-                phase_rad, method=None):
+                phase_rad, method=None, segments=None):
     """Integrate one flight's runs (B): returns clean (B, n_samples, m), t (n_samples,).
 
     method: 'kernel' (fast_eom.fly: every run flown to its end in one numba call, the effects'
     per-sample inputs prepared here as arrays) or 'loop' (the Python loop over samples, the
     reference); both compute the same, the kernel to rounding (bit for bit with the effects
-    off or without dynamic inflow). None: the kernel where the rotor has one."""
+    off or without dynamic inflow). None: the kernel where the rotor has one.
+    segments: a fault that starts during the run (rigid/onset.py): [(first run sample, the
+    segment's Fault or None, its blade dict)], flown one after the other by the kernel, each
+    with its own trim's controls and inflow from where the last one ended (the dynamic-inflow
+    perturbation restarts from 0 at a segment's start: the kernel does not carry it over)."""
     rotor, trim = trimmed_rotor(params_f, fault, n)
     rotor = copy.copy(rotor)
     nb = w.shape[0]
@@ -264,6 +268,12 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
         if inject:
             injection = {'base': base, 'gust': gust, 'ratio': omega_f / omega_k, 'dynamic': (
                 (e_step, g_step, mean, q_force, p.radius) if fidelity.on('dynamic_inflow') else None)}
+        if segments is not None:
+            clean = _fly_segments(params_f, segments, sensors, fidelity, x, t_eff, dt_k, w_eff,
+                                  par_s, gust, omega_f / omega_k, n_settle, n_samples, n,
+                                  substeps, inject)
+            t = t_start[n_settle:] - t_start[n_settle] if n_settle else t_start
+            return clean, t
         _, snap = rotor.fly(x, t_eff, dt_k, controls, substeps=substeps, noise=w_eff,
                             blade=blade, keep_from=n_settle, store_states=False,
                             par_per_sample=par_s, injection=injection)
@@ -271,6 +281,8 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
         clean = clean.reshape((nb, n_samples) + clean.shape[1:])
         t = t_start[n_settle:] - t_start[n_settle] if n_settle else t_start
         return clean, t
+    if segments is not None:
+        raise ValueError("a fault onset is flown by the kernel (method 'kernel'), not 'loop'")
     clean = None
     for k in range(total):
         if varying_speed:
@@ -312,6 +324,46 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
     return clean, t
 
 
+def _fly_segments(params_f, segments, sensors, fidelity, x, t_eff, dt_k, w_eff, par_s, gust,
+                  ratio, n_settle, n_samples, n, substeps, inject):
+    """_fly_flight's kernel flight of a fault that starts during the run: the segments of
+    constant blade one after the other (see _fly_flight), clean (B, n_samples, m)."""
+    nb = x.shape[0]
+    starts = [0] + [n_settle + k0 for k0, _, _ in segments[1:]]
+    stops = starts[1:] + [n_settle + n_samples]
+    pieces = []
+    for (_, seg_fault, seg_blade), a, b in zip(segments, starts, stops):
+        rotor, trim = trimmed_rotor(params_f, seg_fault, n)
+        controls = np.repeat(trim.controls[None], nb, axis=0)
+        injection = None
+        if inject:
+            alpha_s = controls[:, 3].copy()
+            lam0, kx, ky = (np.broadcast_to(v, (nb,)).astype(float) for v in
+                            aero.momentum_inflow(params_f, rotor.thrust_coefficient, alpha_s))
+            dynamic = None
+            if fidelity.on('dynamic_inflow'):
+                mu = params_f.advance_ratio * float(np.cos(trim.controls[3]))
+                lam_i = float(lam0[0])
+                lam_total = params_f.advance_ratio * float(np.sin(trim.controls[3])) + lam_i
+                e_step, g_step = inflow_step(*pitt_peters_matrices(mu, lam_total, lam_i),
+                                             2.0 * np.pi / n)
+                g_step = fidelity['dynamic_inflow']['load_gain'] * g_step
+                p = params_f
+                q_force = p.air_density * np.pi * p.radius ** 2 * p.tip_speed ** 2
+                dynamic = (e_step, g_step, trim.mean_wrench, q_force, p.radius)
+            injection = {'base': np.stack([lam0, lam0 * ky, lam0 * kx], axis=1),
+                         'gust': None if gust is None else gust[:, a:b],
+                         'ratio': ratio[a:b], 'dynamic': dynamic}
+        x, snap = rotor.fly(x, t_eff[a:b], dt_k[a:b], controls, substeps=substeps,
+                            noise=w_eff[:, a:b], blade=seg_blade,
+                            keep_from=max(n_settle - a, 0), store_states=False,
+                            par_per_sample=None if par_s is None else par_s[a:b],
+                            injection=injection)
+        value = sensors.measure(snap)
+        pieces.append(value.reshape((nb, b - max(a, n_settle)) + value.shape[1:]))
+    return np.concatenate(pieces, axis=1)
+
+
 def run_fault_changes(fault, fidelity: Fidelity, aircraft, seed, first_run, n_runs,
                       run_changes=None) -> np.ndarray:
     """(runs,) the fault change c (faults.fault_change) each run's blade has: the fault's own
@@ -330,10 +382,12 @@ def run_fault_changes(fault, fidelity: Fidelity, aircraft, seed, first_run, n_ru
 def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0, n_runs=1,
                        n_revs=5, samples_per_rev=128, seed=0, first_run=0, settle_revs=None,
                        process_noise=True, method=None, flights=None,
-                       run_changes=None) -> TruthRecord:
+                       run_changes=None, onset=None) -> TruthRecord:
     """simulate_truth with the effects of `fidelity` on (see the module docstring).
     method: _fly_flight's ('kernel', 'loop' or None); flights: simulate_truth's FlightCache
-    (the flights of every sensor group; the sensors' own errors are applied per call)."""
+    (the flights of every sensor group; the sensors' own errors are applied per call).
+    onset: a rigid/onset.FaultOnset, the fault starting during the run (its blade, with every
+    per-run effect, is the undamaged one's before it)."""
     n = samples_per_rev
     n_samples = n_revs * n
     # every run-to-run draw (noise, gusts, damper temperatures, severities, outliers, jitter) is
@@ -351,7 +405,8 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
         key = flights.key('rigid-realistic', dataclasses.asdict(params),
                           None if fault is None else dataclasses.asdict(fault), fidelity.as_dict(),
                           aircraft, n_runs, n_revs, n, seed, first_run, settle_revs, process_noise,
-                          None if run_changes is None else np.asarray(run_changes, float).tolist())
+                          None if run_changes is None else np.asarray(run_changes, float).tolist(),
+                          *(() if onset is None else (onset.as_dict(),)))
         hit = flights.get(key)
         if hit is not None:
             return _with_flight_states(
@@ -381,17 +436,40 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
                   + np.array([g.uniform(-1.0, 1.0) for g in gt]) * dt_cfg['temperature_range_c'])
         blade['lag_damping'] = blade['lag_damping'] * np.maximum(
             1.0 - dt_cfg['damping_per_degree'] * d_temp, 0.05)[:, None]
+    c_run = None
     if fault is not None and (fidelity.on('severity_spread') or run_changes is not None):
-        f_run = change_factor(fault.name, run_fault_changes(fault, fidelity, aircraft, seed,
-                                                            first_run, n_runs, run_changes))
+        c_run = run_fault_changes(fault, fidelity, aircraft, seed, first_run, n_runs,
+                                  run_changes)
+        f_run = change_factor(fault.name, c_run)
         blade[fault.parameter][:, fault.blade] *= f_run / fault.factor()
 
     w_full = np.zeros((n_runs, total, sigma_w.size))
     w_full[:, n_settle:] = w
+    # a fault that starts during the run: [(first sample, the segment's fault, (runs,) its
+    # blade's factor on the run's full fault)]: the segment's change is its fraction of the
+    # run's own (the severity spread's included); the first segment's fault is the one
+    # _fly_flight starts from
+    onset_segments = None
+    if onset is not None:
+        dt_nominal = 2.0 * np.pi / (n * params.rotor_speed)
+        onset.check_run(n_samples * dt_nominal, fault)
+        full = np.full(n_runs, fault_change(fault)) if c_run is None else c_run
+        onset_segments = []
+        for k0, f in onset.segments(fault, n_samples, dt_nominal, n):
+            fraction = 0.0 if f is None else fault_change(f) / fault_change(fault)
+            onset_segments.append((k0, f, change_factor(fault.name, fraction * full)
+                                   / change_factor(fault.name, full)))
     if fidelity.on('tolerances'):
         k_pitch = blade['pitch_link_stiffness'] * params.pitch_horn_arm ** 2
-        w_full[:, :, 2] += (k_pitch[:, 0] * track[0])[:, None]
-        w_full[:, :, 5] += (k_pitch[:, 1] * track[1])[:, None]
+        # the link's preload moment follows its stiffness: the segment's with an onset
+        link = None
+        if onset_segments is not None and fault.parameter == 'pitch_link_stiffness':
+            link = np.ones((n_runs, total))
+            for k0, _, ratio in onset_segments:
+                link[:, (n_settle + k0) if k0 else 0:] = ratio[:, None]
+        for blade_i, column in ((0, 2), (1, 5)):
+            load = (k_pitch[:, blade_i] * track[blade_i])[:, None]
+            w_full[:, :, column] += load if link is None or fault.blade != blade_i else load * link
 
     flight_of_run = _flight_of_runs(fidelity, first_run, n_runs)
     n_flights = int(flight_of_run.max()) + 1 if n_runs else 1
@@ -412,8 +490,18 @@ def simulate_realistic(params, fault, sensors, fidelity: Fidelity, *, aircraft=0
             phase = governor_phase(run_seed, first_run + int(group[0]))
             sub_blade = {k: val[group] for k, val in blade.items()}
             sub_gust = None if gust is None else gust[np.searchsorted(runs, group)]
-            c, t = _fly_flight(params_f, fault, measured, fidelity, sub_blade, w_full[group],
-                               sub_gust, n_settle, n_samples, n, phase, method)
+            segments = None
+            if onset_segments is not None:
+                segments = []
+                for k0, seg_fault, ratio in onset_segments:
+                    seg_blade = {k: val.copy() for k, val in sub_blade.items()}
+                    seg_blade[fault.parameter][:, fault.blade] *= ratio[group]
+                    segments.append((k0, seg_fault, seg_blade))
+                # the settle revolutions and the Euler lag loads: the first segment's blade
+                sub_blade = segments[0][2]
+            c, t = _fly_flight(params_f, fault if segments is None else segments[0][1],
+                               measured, fidelity, sub_blade, w_full[group], sub_gust, n_settle,
+                               n_samples, n, phase, method, segments)
             clean[group] = c
             t_run[group] = t[None, :]
 

@@ -27,7 +27,7 @@ from .hypotheses import deviation_maps, trimmed_rotor
 def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_rev=128, seed=0,
                    first_run=0, scatter=0.0, settle_revs=None, process_noise=True,
                    fidelity=None, aircraft=0, method=None, flights=None,
-                   run_changes=None) -> TruthRecord:
+                   run_changes=None, onset=None) -> TruthRecord:
     """Fly `n_runs` independent single runs of the truth (fault may be None) and measure them.
 
     fidelity: a hums_truth.fidelity.Fidelity; with any effect on, the run is rigid/realistic.py's
@@ -42,6 +42,9 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
     flights: a hums_truth.flights.FlightCache: the flight is integrated once for every sensor
     group and later calls with other sensors (or the same) read it back; the record is bit for
     bit the one without the cache.
+    onset: a rigid/onset.FaultOnset: the fault starts during the run (a step or a ramp at a
+    chosen time; before it the run is the undamaged one of the same seed); ideal truths fly it
+    by the deviation method, realistic ones by the kernel.
     """
     n = check_samples_per_rev(samples_per_rev)
     if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
@@ -58,13 +61,18 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
                                   n_runs=n_runs, n_revs=n_revs, samples_per_rev=n, seed=seed,
                                   first_run=first_run, settle_revs=settle_revs,
                                   process_noise=process_noise, method=method, flights=flights,
-                                  run_changes=run_changes)
+                                  run_changes=run_changes, onset=onset)
     if run_changes is not None:
         raise ValueError('run_changes (a fault change per run, rigid/realistic.py) needs a '
                          'realistic truth: the ideal truth flies its fault\'s own trim')
     rotor, trim = trimmed_rotor(params, fault, n)
     method = _method(method, scatter, rotor)
     n_samples = n_revs * n
+    if onset is not None:
+        onset.check_run(n_samples * sample_interval(rotor, n), fault)
+        if method != 'deviation':
+            raise ValueError(f"a fault onset in the ideal truth is flown by the deviation "
+                             f"method, not {method!r} (nor with blade scatter)")
     gens = run_generators(seed, n_runs, first_run)
     sigma_w = held_noise_sigma(rotor.noise_sigma, n) if process_noise else np.zeros_like(rotor.noise_sigma)
     w = np.stack([g.standard_normal((n_samples, sigma_w.size)) for g in gens]) * sigma_w
@@ -73,13 +81,19 @@ def simulate_truth(params, fault, sensors, *, n_runs=1, n_revs=5, samples_per_re
     if flights is not None:
         key = flights.key('rigid-ideal', dataclasses.asdict(params),
                           None if fault is None else dataclasses.asdict(fault), n_runs, n_revs, n,
-                          seed, first_run, scatter, settle_revs, process_noise, method)
+                          seed, first_run, scatter, settle_revs, process_noise, method,
+                          *(() if onset is None else (onset.as_dict(),)))
         hit = flights.get(key)
         if hit is not None:
             clean = hit[0][..., channel_index(sensors)]
     if clean is None:
-        clean = _fly(params, fault, rotor, trim, gens, w, n, n_samples, scatter, settle_revs,
-                     method, sensors if flights is None else ALL_GROUPS)
+        measured = sensors if flights is None else ALL_GROUPS
+        if onset is None:
+            clean = _fly(params, fault, rotor, trim, gens, w, n, n_samples, scatter, settle_revs,
+                         method, measured)
+        else:
+            clean = _fly_onset(params, fault, onset, w, n, n_samples,
+                               sample_interval(rotor, n), measured)
         if flights is not None:
             flights.put(key, clean, np.zeros(0))
             clean = clean[..., channel_index(sensors)]
@@ -105,6 +119,26 @@ def _method(method, scatter, rotor):
         raise ValueError("method 'deviation' flies the trimmed rotor's own blades with the numba "
                          "backend: not with blade scatter (use 'kernel')")
     return method
+
+
+def _fly_onset(params, fault, onset, w, n, n_samples, dt, measured):
+    """Noise-free channels of a fault that starts during the run (rigid/onset.py): the
+    segments of constant blade by the deviation method, each about its own trimmed orbit with
+    its own controls, from the state where the last one ended, the same noise draws."""
+    segments = onset.segments(fault, n_samples, dt, n)
+    stops = [k0 for k0, _ in segments[1:]] + [n_samples]
+    n_runs = w.shape[0]
+    x, pieces = None, []
+    for (k0, seg_fault), k1 in zip(segments, stops):
+        rotor, trim = trimmed_rotor(params, seg_fault, n)
+        maps = deviation_maps(params, seg_fault, n)
+        x0 = np.repeat(trim.orbit[:1], n_runs, axis=0) if x is None else x
+        x, snap = deviation.fly(rotor, maps, x0, k1 - k0,
+                                np.broadcast_to(trim.controls, (n_runs, 4)), first_phase=k0 % n,
+                                noise=w[:, k0:k1], keep_from=0, store_states=False)
+        value = measured.measure(snap)
+        pieces.append(value.reshape((n_runs, k1 - k0) + value.shape[1:]))
+    return np.concatenate(pieces, axis=1)
 
 
 def _fly(params, fault, rotor, trim, gens, w, n, n_samples, scatter, settle_revs, method, measured):

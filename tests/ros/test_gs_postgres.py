@@ -109,3 +109,27 @@ def test_two_aircraft_write_one_postgres_store(ros, spawn, tmp_path, pg_url):
     assert [(x["aircraft"], x["evidence_runs"]) for x in rows] == [("A1", 6), ("B2", 6)]
     assert all(x["last_verdict"].startswith("MOISTURE after") for x in rows)
     time.sleep(0)
+
+
+def test_severity_and_onset_rows_on_postgres(pg_url):
+    """The trend's and the onset's tables (issues 31, 32) on PostgreSQL: the same rows and
+    no-double-counting rule as SQLite's, keyed by aircraft."""
+    from hums_mmae.nodes import ground_station_store as gs
+    from hums_mmae.nodes.ground_station_pg import PostgresStore
+
+    d = gs.make_design(0.05, 0.9, n_required=3, n_threshold=2)
+    st = PostgresStore(pg_url, "trend", d, aircraft="A1")
+    row = gs.SeverityRow(10, 0, "pitch_link", "f1", None, 4.5, True, 0.12, 0.02,
+                         (0.0, 0.1, 0.2), (-3.0, -0.5, -1.0), 0, 640)
+    assert st.add_severity(row) and not st.add_severity(row)
+    assert st.add_severity(gs.SeverityRow(11, 1, "pitch_link", "f1", 7.25, 9.0, True, 0.1,
+                                          0.02, (0.0, 0.1, 0.2), (-1.0, 0.0, -2.0), 128, 512))
+    got = st.severity()
+    assert got[0] == row and got[1].flight_hours == 7.25 and got[1].first_sample == 128
+    assert st.add_onset(11, 1, "pitch_link", 1, 5, 2, [0.0, 3.5], 512)
+    assert not st.add_onset(11, 1, "pitch_link", 1, 5, 2, [0.0, 3.5], 512)
+    assert st.onsets()[(11, 1)].log_likelihood_ratios == (0.0, 3.5)
+    st.close()
+    other = PostgresStore(pg_url, "trend", d, aircraft="B2")
+    assert other.severity() == [] and other.onsets() == {}
+    other.close()

@@ -76,3 +76,7 @@ hums_mmae:
     aircraft: ""
     # the aircraft's airframe hours at this flight's start (its hour meter): each severity estimate carries it plus the flight's elapsed time, the trend's time axis; < 0 = not known (the ground station counts the flights' recorded time instead) [< 0 or 0..1e6]
     flight_hours: -1.0
+    # threshold h (nats) of the per-run CUSUM of each fault's revolution log-likelihood ratio against the baseline (E28); an alarm publishes the fault's estimated onset revolution (E29) with the decision, the run's severity is estimated from the onset on and the ground station counts the run as damaged from it; design h for a false-alarm rate per flight hour with core/onset.py design_threshold; 0 = no onset detection [0 or 0.5..1e4]
+    onset_threshold: 0.0
+    # drift delta (nats per revolution) of the onset CUSUM (E28); 0: the plain likelihood-ratio CUSUM [0..1e4]
+    onset_drift: 0.0

@@ -748,6 +748,9 @@ class OnlineMMAE:
             self._run_z, self._run_u = [], []
             if self.first_stamp_ns is None:   # the flight's first run's start
                 self.first_stamp_ns = rs.stamp_ns
+            self.rev_ll = np.zeros(len(self.names))   # the revolution's summed ln f_j (E28)
+            self.rev_stamp_ns = rs.stamp_ns
+            self.run_revolutions = []   # per decided revolution (first stamp, ln f_j sums, used)
             if self.inputs is not None:
                 self.inputs.start_run()
         elif self.run is None or rs.run != self.run or rs.flight_index < self.expected:
@@ -810,10 +813,15 @@ class OnlineMMAE:
             self.rev_used += 1
             self.run_used += 1
             self.run_ll += res.log_lik[0]   # E19: accepted samples only, as run_evidence offline
+            self.rev_ll += res.log_lik[0]   # E28's revolution sums, the same samples
         self.expected = (self.expected or 0) + 1
+        if phase == 0:
+            self.rev_stamp_ns = stamp
         d = self.decider.push(res.prob[0], phase)
         if d is not None:
             final = rev == self.R - 1
+            self.run_revolutions.append((self.rev_stamp_ns, self.rev_ll, self.rev_used))
+            self.rev_ll = np.zeros(len(self.names))
             decisions.append(DecisionOutput(stamp, run, rev, np.asarray(d.fitness, float).copy(),
                                             int(d.identified), bool(d.detected),
                                             final, self.rev_used, self.rev_rejected, False,

@@ -24,6 +24,7 @@ calibration_fault are an error naming design_file / design_fault.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -261,7 +262,12 @@ class AircraftStation:
             self.sub = node.create_subscription(
                 RevolutionDecision, self.topic(system_topics.DECISION_TOPIC), self._on_decision,
                 system_topics.qos("latched"))
-        else:
+        else:   # the onsets first: a run's onset is published before its evidence
+            from hums_interfaces.msg import OnsetEstimate
+
+            self.onset_sub = node.create_subscription(
+                OnsetEstimate, self.topic(system_topics.ONSET_TOPIC), self._on_onset,
+                system_topics.qos("latched"))
             self.sub = node.create_subscription(
                 RunEvidence, self.topic(system_topics.EVIDENCE_TOPIC), self._on_evidence,
                 system_topics.qos("latched"))
@@ -515,12 +521,44 @@ class AircraftStation:
             self.counts["duplicates ignored [count]"] += 1
             return
         if before["complete"]:
-            self.counts["after completion [count]"] += 1
-            return
+            v = self.seq_verdict()
+            if v["text"] == before["text"]:   # a fault's onset may reopen it (issue 32)
+                self.counts["after completion [count]"] += 1
+                return
         self.counts["counted [count]"] += 1
         v = self.seq_verdict()
         self._publish(v)
         self.log.info(f"run {msg.run}: {msg.identified_name} -> {v['text']}")
+
+    def _on_onset(self, msg):
+        """sequential / identity: a run's fault onset (issue 32; OnsetEstimate, final) -> the
+        store; the verdict again when it changes it (the onset may come after its run's
+        evidence: the verdict is replayed from the store, so the order does not matter)."""
+        if not msg.final:   # the alarm as it happened: the run's final one carries the evidence
+            return
+        self.counts["onsets [count]"] = self.counts.get("onsets [count]", 0) + 1
+        try:
+            ratios = [float(x) for x in msg.log_likelihood_ratios]
+            ok = (list(msg.hypothesis_names) == list(self.vdesign.names)
+                  and len(ratios) == len(self.vdesign.names)
+                  and all(math.isfinite(x) for x in ratios)
+                  and msg.hypothesis in self.vdesign.faults)
+        except Exception:  # noqa: BLE001
+            ok = False
+        if not ok:
+            self.counts["malformed [count]"] += 1
+            self.log.warning(f"malformed (or another bank's) onset of run {msg.run} ignored")
+            return
+        before = self.seq_verdict()
+        if not self.store.add_onset(sm.time_to_ns(msg.header.stamp), msg.run, msg.hypothesis,
+                                    msg.onset_revolution, sm.time_to_ns(msg.onset_stamp),
+                                    msg.alarm_revolution, ratios, msg.samples_used):
+            return
+        self.log.info(f"run {msg.run}: onset of {msg.hypothesis} at revolution "
+                      f"{msg.onset_revolution + 1}")
+        v = self.seq_verdict()
+        if v["text"] != before["text"]:
+            self._publish(v)
 
     def seq_verdict(self) -> dict:
         """The sequential / identity verdict of the stored evidence, replayed in flight order
@@ -529,17 +567,34 @@ class AircraftStation:
 
         p = self.p
         rows = self.store.evidence()
-        test = sequential.make_test(self.vdesign, self.mode, p["alpha"], p["beta"],
-                                    p["max_runs"])
-        if self.mode == "identity":
-            test = sequential.CountTest(self.vdesign, "identity", p["alpha"], p["beta"],
-                                        self.seq_proto.tests)
+
+        def fresh_test():
+            if self.mode == "identity":
+                return sequential.CountTest(self.vdesign, "identity", p["alpha"], p["beta"],
+                                            self.seq_proto.tests)
+            return sequential.make_test(self.vdesign, self.mode, p["alpha"], p["beta"],
+                                        p["max_runs"])
+        test = fresh_test()
         s = test.state()
         named = 0
         last = ("", 0)
-        for stamp, _run, idx, name, ratios in rows:
+        # issue 32: a fault's onset (a run with an alarm after one without) starts the test
+        # again at its run, with that run's evidence from the onset on (the damaged part):
+        # the healthy runs before it, and the run's own healthy revolutions, are not the
+        # fault's; a verdict that already named a fault stands
+        onsets, onset_from, alarmed = self.store.onsets(), None, False
+        for stamp, run, idx, name, ratios in rows:
+            onset = onsets.get((stamp, run))
+            new_fault = (onset is not None and not alarmed
+                         and onset.hypothesis in self.vdesign.faults)
+            alarmed = onset is not None
+            if new_fault and not (s.complete and s.outcome in self.vdesign.faults):
+                test, onset_from = fresh_test(), onset
+                s = test.state()
+                if len(onset.log_likelihood_ratios) == len(ratios):
+                    ratios = list(onset.log_likelihood_ratios)
             if s.complete:
-                break
+                continue
             s = test.update(np_array(ratios), idx)
             named += int(idx != 0)
             last = (name, stamp)
@@ -561,13 +616,17 @@ class AircraftStation:
             text = f"UNDECIDED after {runs} ({self.mode} test, {rates}): no fault named"
         else:
             text = f"pending after {runs} ({self.mode} test, {rates})"
+        if onset_from is not None:
+            text += (f"; counted from the onset of {onset_from.hypothesis} in run "
+                     f"{onset_from.run}, revolution {onset_from.onset_revolution + 1}")
         return {"mode": self.mode, "decision": decision, "decision_name": name,
                 "complete": s.complete, "fault": fault, "runs_used": s.runs,
                 "runs_counted": len(rows), "detections": named, "alpha": p["alpha"],
                 "beta": p["beta"], "n_of_nd_N": nd[0] if nd else 0,
                 "n_of_nd_n_D": nd[1] if nd else 0, "text": text, "state": s.as_dict(),
                 "last_identified": last[0], "last_stamp_ns": last[1],
-                "design_file": p["design_file"]}
+                "design_file": p["design_file"],
+                "onset": None if onset_from is None else dataclasses.asdict(onset_from)}
 
     def _publish(self, v):
         if isinstance(v, dict):

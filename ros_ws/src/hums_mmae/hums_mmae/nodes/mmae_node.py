@@ -18,6 +18,9 @@ publishes
                                                                       90 % interval (E21-E23,
                                                                       latched; parameter
                                                                       severity_estimates)
+  /hums/mmae/onset          hums_interfaces/OnsetEstimate            a fault's onset within a run
+                                                                      (CUSUM, E28, E29; latched;
+                                                                      parameter onset_threshold)
   /hums/mmae/config         std_msgs/String (JSON of the bank set-up, latched)
   /diagnostics              'hums_mmae: ...' statuses (bank, inputs per stream, validation,
                                                      flight regime)
@@ -60,7 +63,14 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from hums_interfaces.msg import HypothesisProbabilities, RevolutionDecision, RunEvidence, SeverityEstimate, Tacho
+from hums_interfaces.msg import (
+    HypothesisProbabilities,
+    OnsetEstimate,
+    RevolutionDecision,
+    RunEvidence,
+    SeverityEstimate,
+    Tacho,
+)
 from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
@@ -198,6 +208,7 @@ class MMAENode(Node):
                                inputs=self.known_inputs,
                                keep_run_data=p["severity_estimates"] != "none")
         self._start_severity()
+        self._start_onset()
         # sample interval until the first tacho pulse gives the measured one: the rotor's own
         # speed (read from the filters' rotor parameters, not typed again here)
         self.dt_ns = 2e9 * math.pi / (self.setup.params().rotor_speed * p["samples_per_rev"])
@@ -246,6 +257,8 @@ class MMAENode(Node):
         self.severity_pub = self.create_publisher(SeverityEstimate,
                                                   rel(system_topics.SEVERITY_TOPIC),
                                                   system_topics.qos("latched"))
+        self.onset_pub = self.create_publisher(OnsetEstimate, rel(system_topics.ONSET_TOPIC),
+                                               system_topics.qos("latched"))
         self.cfg_pub = self.create_publisher(String, rel(system_topics.MMAE_CONFIG_TOPIC),
                                              system_topics.qos("latched"))
         self.log = fastlog.FastLog(self)
@@ -255,7 +268,8 @@ class MMAENode(Node):
 
     def _reset_counters(self) -> None:
         self.published = {system_topics.PROB_TOPIC: 0, system_topics.DECISION_TOPIC: 0,
-                          system_topics.EVIDENCE_TOPIC: 0, system_topics.SEVERITY_TOPIC: 0}
+                          system_topics.EVIDENCE_TOPIC: 0, system_topics.SEVERITY_TOPIC: 0,
+                          system_topics.ONSET_TOPIC: 0}
         self.latency = Percentiles()
         self.step_time = Percentiles()
         self.stamp_age = Percentiles()
@@ -521,10 +535,11 @@ class MMAENode(Node):
         m.samples_used, m.samples_rejected = do.samples_used, do.samples_rejected
         self.dec_pub.publish(m)
         self.published[system_topics.DECISION_TOPIC] += 1
+        onset = self._onset_update(do) if not do.flagged and self.onset is not None else None
         if do.final and do.log_lik_sum is not None:
             self._publish_evidence(do, m.identified_name)
         if do.final and not do.flagged and self.severity is not None:
-            self._submit_severity(do, m.identified_name)
+            self._submit_severity(do, m.identified_name, onset)
         if do.flagged:
             if do.final:
                 self.log.warning(f"run {do.run}: not decided, no baseline for its flight regime")
@@ -573,7 +588,7 @@ class MMAENode(Node):
         self.severity = SeverityWorker(
             setups, warm=faults if self.p["severity_estimates"] == "all" else ())
 
-    def _submit_severity(self, do, identified_name: str) -> None:
+    def _submit_severity(self, do, identified_name: str, onset=None) -> None:
         from hums_mmae.nodes.severity_worker import SeverityJob, faults_for
 
         faults = faults_for(self.p["severity_estimates"], identified_name,
@@ -582,8 +597,10 @@ class MMAENode(Node):
             return
         z, u = self.mmae.run_data()
         key = None if self.regimes is None else self.run_regimes[-1]["regime"]
+        # a fault that began within the run (issue 32): its severity from the onset on
+        first = 0 if onset is None else onset.onset_revolution * self.p["samples_per_rev"]
         self.severity.submit(SeverityJob(do.run, do.stamp_ns, identified_name, faults, z, u,
-                                         key))
+                                         key, first))
 
     def _publish_severities(self, results) -> None:
         from hums_mmae.core import severity as sv
@@ -635,6 +652,63 @@ class MMAENode(Node):
         self._publish_severities(self.severity.wait(SEVERITY_SHUTDOWN_S))
         self.severity_counts["unfinished"] = self.severity.pending()
         self.severity.close()
+
+    # ------------------------------------------------------------------ onset (issue 32)
+    def _start_onset(self) -> None:
+        """The per-run CUSUM of each fault against the baseline (core/onset.py, E28, E29)."""
+        self.onset = None
+        self.onset_counts = {"alarms": 0, "runs_with_onset": 0}
+        if self.p["onset_threshold"] > 0:
+            from hums_mmae.core.onset import OnsetDetector
+
+            self.onset = OnsetDetector(self.names, self.names[self.mmae.baseline],
+                                       self.p["onset_threshold"], self.p["onset_drift"])
+
+    def _onset_update(self, do):
+        """The decided revolution into the CUSUM; its alarm published with the decision (at the
+        alarm's revolution) and again with the run's final decision, then with the evidence
+        from the onset on. -> the run's estimate (None: no alarm)."""
+        if do.revolution == 0:
+            self.onset.reset()
+        from hums_mmae.core.errors import DimensionError, ParameterError
+
+        stamp0, rev_ll, _ = self.mmae.run_revolutions[-1]
+        before = self.onset.estimate
+        try:
+            est = self.onset.update(do.revolution, stamp0, rev_ll)
+        except (ParameterError, DimensionError) as e:   # e.g. a revolution out of order
+            self.onset_counts["not_updated"] = self.onset_counts.get("not_updated", 0) + 1
+            self.log.warning(f"run {do.run} rev {do.revolution + 1}: onset CUSUM not updated "
+                             f"({e})")
+            return before
+        if est is not None and before is None:
+            self.onset_counts["alarms"] += 1
+            self._publish_onset(do, est, final=False)
+            self.log.warning(f"run {do.run}: onset of {est.hypothesis} at revolution "
+                             f"{est.onset_revolution + 1} (alarm at {est.alarm_revolution + 1}, "
+                             f"CUSUM {est.statistic:.1f})")
+        if do.final and est is not None:
+            self.onset_counts["runs_with_onset"] += 1
+            self._publish_onset(do, est, final=True)
+        return est
+
+    def _publish_onset(self, do, est, final: bool) -> None:
+        m = OnsetEstimate()
+        sm.ns_to_time(do.stamp_ns, m.header.stamp)
+        m.header.frame_id = sm.TACHO_FRAME
+        m.run, m.final, m.hypothesis = do.run, final, est.hypothesis
+        m.onset_revolution, m.alarm_revolution = est.onset_revolution, est.alarm_revolution
+        sm.ns_to_time(est.onset_stamp_ns, m.onset_stamp)
+        sm.ns_to_time(est.alarm_stamp_ns, m.alarm_stamp)
+        m.statistic, m.threshold = float(est.statistic), float(self.p["onset_threshold"])
+        if final:   # E19 from the onset revolution to the run's end
+            revs = self.mmae.run_revolutions[est.onset_revolution:]
+            L = np.sum([r[1] for r in revs], axis=0)
+            m.hypothesis_names = self.names
+            m.log_likelihood_ratios = _farray(L - L[self.mmae.baseline])
+            m.samples_used = int(sum(r[2] for r in revs))
+        self.onset_pub.publish(m)
+        self.published[system_topics.ONSET_TOPIC] += 1
 
     # ------------------------------------------------------------------ flight regimes
     def _take_flight_states(self) -> None:
@@ -861,6 +935,7 @@ class MMAENode(Node):
                 "stamp_age_ms": {"p50": self.stamp_age.q(50) / 1e6,
                                  "p99": self.stamp_age.q(99) / 1e6},
                 "bank_build_s": self.build_s,
+                "onset": getattr(self, "onset_counts", {}),
                 "severity": {"mode": self.p["severity_estimates"],
                              **getattr(self, "severity_counts", {}),
                              "flight_id": getattr(self, "flight_id", "")},
@@ -876,7 +951,7 @@ class MMAENode(Node):
         self._status()
         self._finish_severity()
         self.diag.publish_final([self.prob_pub, self.dec_pub, self.evidence_pub,
-                                 self.severity_pub])
+                                 self.severity_pub, self.onset_pub])
         if self.p["summary_path"]:
             jsonio.write_json_atomic(self.p["summary_path"], self.summary())
         if self.timing is not None:

@@ -126,6 +126,16 @@ PARAMS = (
           "meter): each severity estimate carries it plus the flight's elapsed time, the "
           "trend's time axis; < 0 = not known (the ground station counts the flights' recorded "
           "time instead)", lambda v: v < 0 or v <= 1e6, "< 0 or 0..1e6"),
+    # issue 32: a fault's onset within a run (core/onset.py, E28, E29), on /hums/mmae/onset
+    Param("onset_threshold", 0.0, "threshold h (nats) of the per-run CUSUM of each fault's "
+          "revolution log-likelihood ratio against the baseline (E28); an alarm publishes the "
+          "fault's estimated onset revolution (E29) with the decision, the run's severity is "
+          "estimated from the onset on and the ground station counts the run as damaged from "
+          "it; design h for a false-alarm rate per flight hour with core/onset.py "
+          "design_threshold; 0 = no onset detection", lambda v: v == 0 or 0.5 <= v <= 1e4,
+          "0 or 0.5..1e4"),
+    Param("onset_drift", 0.0, "drift delta (nats per revolution) of the onset CUSUM (E28); 0: "
+          "the plain likelihood-ratio CUSUM", lambda v: 0 <= v <= 1e4, "0..1e4"),
 )
 
 

@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hums_mmae.core.onset import OnsetDetector
 from hums_mmae.tools import bagio
 from hums_runtime import discovery, system_topics
 from hums_sensors import messages as sm
@@ -119,7 +118,9 @@ def test_mmae_node_publishes_the_onset_and_the_severity_from_it(ros, spawn, tmp_
     mm = spawn("hums_mmae.nodes.mmae_node", {
         "sensors": ["tip"], "onset_threshold": H, "summary_path": str(tmp_path / "mmae.json")}
                ).wait_ready(180)
-    period = 2 * np.pi / 34.0           # the design rotor speed's revolution (rotor params)
+    from hums_truth.params import RotorParams
+
+    period = 2 * np.pi / RotorParams.load(None).rotor_speed    # one revolution [s]
     t = spawn("hums_truth.truth_node", {
         "sensors": ["tip"], "n_runs": RUNS, "fault": "pitch_link", "level": 3, "seed": 4,
         "onset_s": ONSET_REV * period, "real_time_factor": 4.0, "min_subscribers": 2})
@@ -143,8 +144,28 @@ def test_mmae_node_publishes_the_onset_and_the_severity_from_it(ros, spawn, tmp_
     decs = {(d.run, d.revolution): d for d in got["decision"]}
     for a in alarms:
         assert a.header.stamp == decs[(a.run, a.alarm_revolution)].header.stamp
-    # the CUSUM is core/onset.py's on the node's own revolution sums: replayed offline from
-    # the final decisions' run data it gives the same onset (checked on the statistic's sign)
+    # the node's CUSUM is core/onset.py's on its bank's revolution sums: the batch form on the
+    # offline bank's run of the same truth gives the same alarm and onset in every run
+    from hums_mmae.core.bank_setup import BankSetup
+    from hums_mmae.core.onset import cusum_path, revolution_log_likelihoods
+    from hums_sensors import SensorSet
+    from hums_truth.params import RotorParams
+    from hums_truth.rigid.faults import Fault
+    from hums_truth.rigid.onset import FaultOnset
+    from hums_truth.rigid.truth import simulate_truth
+
+    sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
+    params = RotorParams.load(None)
+    period = 2 * np.pi / params.rotor_speed
+    rec = simulate_truth(params, Fault("pitch_link", level=3, blade=0), sensors, n_runs=RUNS,
+                         n_revs=5, seed=4, onset=FaultOnset(ONSET_REV * period))
+    bank = BankSetup(sensors, level=3).bank()
+    bank.reset(RUNS)
+    hist = bank.run(rec.z)
+    ll = np.where((hist.rejected == 0)[..., None], hist.log_lik, 0.0)
+    path = cusum_path(revolution_log_likelihoods(ll, N), 0, H)
+    assert [m.onset_revolution for m in finals] == path.onset_revolution.tolist()
+    assert [m.alarm_revolution for m in finals] == path.alarm_revolution.tolist()
     sev = {m.run: m for m in got["severity"]}
     for m in finals:
         s = sev[m.run]
@@ -155,4 +176,3 @@ def test_mmae_node_publishes_the_onset_and_the_severity_from_it(ros, spawn, tmp_
     assert summary["onset"]["runs_with_onset"] == RUNS
     msgs = bagio.load_messages(bag, [system_topics.ONSET_TOPIC])
     assert len(msgs[system_topics.ONSET_TOPIC]) == 2 * RUNS           # recorded
-    assert OnsetDetector(NAMES, "baseline", H).threshold == H

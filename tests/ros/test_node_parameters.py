@@ -165,7 +165,6 @@ def test_mmae_node_stops_at_once_during_a_slow_bank_build(ros, spawn, ros_env, t
     pc = ParamClient(ros, "hums_mmae")
     pc.wait(60)
     assert pc.get("level") == [2]  # answered during the build
-    assert _status(ros, "hums_mmae: filter bank", 10)[0] == "building the filter bank"
     assert node.proc.poll() is None and not node.ready.is_set(), node.output()[-2000:]
     took = _stop_timed(node, sig)
     print(f"{signal.Signals(sig).name} during the build: exit {took:.3f} s after the signal")
@@ -180,8 +179,9 @@ def test_mmae_node_stops_at_once_while_waiting_for_subscribers(ros, spawn, warm_
     pc = ParamClient(ros, "hums_mmae")
     pc.wait(60)
     end = time.monotonic() + 60  # the bank built (warm cache), then the wait
-    while "bank built" not in _status(ros, "hums_mmae: filter bank", 60)[0]:
+    while "waiting for 3 subscribers of each output" not in node.output():
         assert time.monotonic() < end, "the bank was never built"
+        ros.spin_for(0.1)
     assert pc.get("min_subscribers") == [3]  # answered during the wait
     took = _stop_timed(node, signal.SIGTERM)
     print(f"SIGTERM waiting for subscribers: exit {took:.3f} s after the signal")

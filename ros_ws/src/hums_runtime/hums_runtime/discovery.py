@@ -20,8 +20,6 @@ def wait_for_matched(node, executor, checks: Sequence[tuple], timeout_s: float,
     raises StartupInterrupted as soon as ``stop()`` is true (a shutdown was asked).
     """
     deadline = time.monotonic() + timeout_s
-    if node.executor is None:  # waiting in its constructor: its parameter services answer
-        executor.add_node(node)  # meanwhile (node_main adds it anyway once constructed)
     while True:
         if stop is not None and stop():
             raise StartupInterrupted(f"stop requested while waiting for {what or 'endpoints'}")

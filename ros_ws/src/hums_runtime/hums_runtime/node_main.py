@@ -211,6 +211,11 @@ def _run_node(node_type: Callable[..., Any], argv: Sequence[str],
             # in the executor from here on: its parameter services answer during the build
             # and the waits for peers (which spin this executor), its timers run
             executor.add_node(node)
+            # its periodic /diagnostics held until it is ready: a status published before the
+            # recorder has matched would be a message published and never recorded
+            held = getattr(getattr(node, "diag", None), "timer", None)
+            if held is not None:
+                held.cancel()
             if getattr(node, "build", None) is not None:
                 builder = BuildThread(node.build)
                 if not builder.wait(executor, shutdown):
@@ -218,6 +223,8 @@ def _run_node(node_type: Callable[..., Any], argv: Sequence[str],
             ready = getattr(node, "ready", None)  # after the build, on this thread
             if ready is not None:
                 ready()
+            if held is not None:
+                held.reset()
         except StartupInterrupted:  # SIGINT / SIGTERM during start-up: an orderly stop
             return 0
         except (ParameterError, ValueError) as e:

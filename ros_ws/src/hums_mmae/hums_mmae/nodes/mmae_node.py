@@ -130,6 +130,9 @@ class MMAENode(Node):
         """After the build, on the main thread: the outputs' subscribers, then the inputs."""
         self.diag.set("filter bank", diagnostics.OK, f"bank built in {self.build_s:.2f} s, "
                       "waiting for data", self._bank_values())
+        if self.p["min_subscribers"] > 0:
+            self.get_logger().info(f"bank built in {self.build_s:.2f} s; waiting for "
+                                   f"{self.p['min_subscribers']} subscribers of each output")
         self._wait_for_subscribers(self.executor)
         self.cfg_pub.publish(String(data=json.dumps(self.config())))
         self._subscribe_inputs()

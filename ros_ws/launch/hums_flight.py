@@ -96,20 +96,41 @@ def verdict_settings(o) -> tuple[str, str]:
             path = str(environment.resolve_package_uri(path))
         except FileNotFoundError as e:
             raise LaunchError(f"--verdict-design: {e}") from None
+    elif getattr(o, "calibration", ""):   # a calibration carrying its healthy statistics'
+        path = calibration_design(o.calibration)   # verdict design (hums calibrate BAGS)
     if path:   # read before any node starts: a bad file fails in a second, not at the end
         from hums_mmae.core.errors import ParameterError as DesignError
         from hums_mmae.core.sequential import VerdictDesign
 
         try:
-            VerdictDesign.load(path)
+            design = VerdictDesign.load(path)
         except DesignError as e:
             raise LaunchError(f"--verdict-design: {e}") from None
+        revs = getattr(o, "revs", design.revs_per_run)
+        if design.revs_per_run != revs:
+            raise LaunchError(f"--verdict-design {path}: learnt on {design.revs_per_run}-"
+                              f"revolution runs, this flight's are of {revs} (--revs)")
     if mode == "auto":
         mode = "sequential" if path else "n_of_nd"
     if mode != "n_of_nd" and not path:
         raise LaunchError(f"--verdict-mode {mode} needs --verdict-design FILE (hums study "
                           "sequential writes design_<bank>.json)")
     return mode, path
+
+
+def calibration_design(calibration: str) -> str:
+    """The calibration's path when it carries a verdict design (its healthy statistics, learnt
+    from the recorded runs by hums calibrate BAGS: core/sequential.embedded_design), else ""."""
+    from hums_mmae.core.sequential import embedded_design
+
+    bank_cal = calibration_files(calibration)[0]
+    if not bank_cal:
+        return ""
+    try:
+        data = json.loads(Path(bank_cal).read_text())
+    except (OSError, ValueError):
+        return ""   # calibration_files read it already: not reached
+    return bank_cal if embedded_design(data) is not None else ""
 
 
 def verdict_params(o, gs_calibration: str, n_runs: int) -> dict:
@@ -141,6 +162,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
         **verdict_params(o, gs_calibration, n_runs),
         "design_fault": o.design_fault, "p_fa": o.p_fa, "p_d": o.p_d,
         "target_p_fa": o.target_p_fa, "target_p_d": o.target_p_d,
+        "revs_per_run": o.revs,   # --revs: the single run's length, the same in every node
         "min_subscribers": 1 if rec_on else 0,
         "summary_path": str(summaries / "ground_station.json")},
         _params_file("hums_mmae", "ground_station.params.yaml"), 60, cpu_policy="background",
@@ -148,7 +170,7 @@ def system(o, flight: Path, n_runs: int) -> dict:
     nodes["mmae"] = NodeSpec("mmae", "hums_mmae.nodes.mmae_node", {
         "sensors": sensors, **noise, "level": o.bank_level, "hypotheses": o.hypotheses,
         "samples_per_rev": o.samples_per_rev, "min_subscribers": 1 if rec_on else 0,
-        "calibration_path": bank_calibration,
+        "revs_per_run": o.revs, "calibration_path": bank_calibration,
         # E16: the measured rotor speed as the filters' known inputs (--known-inputs)
         "known_inputs": getattr(o, "known_inputs", "none"),
         **({} if getattr(o, "speed_source", None) is None
@@ -170,8 +192,8 @@ def system(o, flight: Path, n_runs: int) -> dict:
         params_module="hums_mmae.nodes.mmae_params")
     nodes["truth"] = NodeSpec("truth", "hums_truth.truth_node", {
         "fault": o.fault, "level": o.level, "faulty_blade": o.blade, "sensors": sensors, **noise,
-        "samples_per_rev": o.samples_per_rev, "n_runs": n_runs, "seed": o.seed,
-        "truth": o.truth, "aircraft": o.aircraft,
+        "samples_per_rev": o.samples_per_rev, "revs_per_run": o.revs, "n_runs": n_runs,
+        "seed": o.seed, "truth": o.truth, "aircraft": o.aircraft,
         "real_time_factor": o.rtf, "min_subscribers": 2 if rec_on else 1,
         "mute_streams": list(o.mute) or [""],
         "summary_path": str(summaries / "truth.json"),
@@ -331,6 +353,41 @@ def check_flight_calibration(o, setup, log) -> list:
     return found
 
 
+def check_design_source(o, log) -> bool:
+    """Issue 28.9: what the ground station designs its test from, said, never a silent default.
+    A calibrated bank whose calibration carries no healthy statistics (no Monte-Carlo figures,
+    no verdict design) with the default --p-fa / --p-d is refused: the defaults' healthy p_FA
+    is not the calibrated bank's (0.84 on the realistic aircraft 7: a healthy aircraft got
+    DAMAGE). --design-from-defaults flies it anyway, said loudly (returns True, flight.json
+    design_from_defaults). --design-fault with nothing it could choose from is refused; with a
+    sequential / identity verdict, which tests every fault, it is said to be unused."""
+    from hums_mmae.tools.options import DEMO, FLY_DEFAULTS
+
+    bank_cal, gs_cal = calibration_files(o.calibration)
+    mode = verdict_settings(o)[0]
+    if o.design_fault and mode != "n_of_nd" \
+            and not (getattr(o, "demo", False) and o.design_fault == DEMO["design_fault"]):
+        log(f"[fly] WARNING: --design-fault {o.design_fault}: not used: the {mode} verdict "
+            "tests every fault of its design (it sizes the n_of_nd verdict only)")
+    if mode != "n_of_nd" or gs_cal:
+        return False
+    if o.design_fault:
+        raise LaunchError(f"--design-fault {o.design_fault}: the ground station designs from "
+                          "--p-fa / --p-d here, which name no fault (it needs a --calibration "
+                          "with damaged Monte-Carlo cells or healthy statistics)")
+    defaults = (o.p_fa, o.p_d) == (FLY_DEFAULTS["p_fa"], FLY_DEFAULTS["p_d"])
+    if not (bank_cal and defaults):
+        return False
+    why = (f"--calibration {o.calibration} carries no healthy statistics (hums calibrate BAGS "
+           "learns them from the recorded runs; --simulate with --monte-carlo RUNS), so the "
+           f"ground station would design from the defaults p_FA {o.p_fa:g} / p_D {o.p_d:g}, "
+           "which are not this calibrated bank's")
+    if not o.design_from_defaults:
+        raise LaunchError(f"{why}: refused (give --p-fa / --p-d, or --design-from-defaults)")
+    log(f"[fly] WARNING: {why}: designing from them anyway (--design-from-defaults)")
+    return True
+
+
 def _design_runs(o) -> tuple[int, int]:
     from hums_mmae.nodes import ground_station_store
 
@@ -377,17 +434,20 @@ def fly(o, log=print) -> dict:
         spec.namespace, spec.ros_args = o.namespace, tuple(o.ros_args)
     # the calibration (its kind, design, provenance) and a bad option fail here, in a second
     mismatch = check_flight_calibration(o, check_calibration(nodes["mmae"]), log)
+    from_defaults = check_design_source(o, log)
     check_parameters(nodes)
     flight.mkdir(parents=True, exist_ok=True)
     launcher = Launcher(flight, o.domain_id)
     result = {"flight_dir": str(flight), "bag": str(flight / "bag") if "recorder" in nodes else None,
               "domain_id": launcher.domain_id, "namespace": o.namespace or "/",
-              "runs_planned": n_runs,
+              "runs_planned": n_runs, "revs_per_run": o.revs,
+              "recording": bool(o.fly_all),   # --ignore-verdict: every run, whatever the verdict
               "design": {"N": n_design, "n_D": nd}, "status": "starting",
               "bank_calibration": nodes["mmae"].params["calibration_path"] or None,
               "bank_known_inputs": nodes["mmae"].params["known_inputs"],
               "bank_gust_model": nodes["mmae"].params["gust_model"],
               "calibration_mismatch": mismatch or None,
+              "design_from_defaults": from_defaults,   # --design-from-defaults (issue 28.9)
               "truth": {"fidelity": o.truth, "aircraft": o.aircraft}}
     watcher = None
     t0 = time.monotonic()
@@ -428,13 +488,22 @@ def fly(o, log=print) -> dict:
         t_fly = time.monotonic()
         cpu0 = launcher.cpu_snapshot()
         done_at = None
+        verdict_seen = False
         while True:
             watcher.spin(0.05)
             launcher.check_interrupt()
             v = watcher.verdict
-            if v and v["complete"] and not getattr(o, "fly_all", False):
+            if v and v["complete"] and not o.fly_all:
                 result["status"] = "verdict complete"
+                if o.runs and v["runs_counted"] < o.runs:  # --runs asked for more: say why not
+                    log(f"[fly] the verdict is complete after {v['runs_counted']} of the "
+                        f"{o.runs} runs: the flight ends here (--ignore-verdict flies them all, "
+                        "e.g. a healthy recording for hums calibrate)")
                 break
+            if v and v["complete"] and o.fly_all and not verdict_seen:
+                verdict_seen = True   # a recording: the verdict ends nothing
+                log(f"[fly] verdict complete after {v['runs_counted']} runs; flying on "
+                    f"(--ignore-verdict: all {n_runs} runs are recorded)")
             if truth.poll() is not None:
                 if truth.code != 0:
                     raise_died = NodeDied("truth", truth.code, truth.tail())

@@ -45,7 +45,10 @@ def _case_numbers(text: str) -> tuple:
     return tuple(by_number[n] for n in sorted(numbers))
 
 
-def _add_bank_options(p, sensors_default='tip'):
+SENSORS_DEFAULT = 'tip'   # of every one-bank command; hums fly's: options.FLY_DEFAULTS (the same)
+
+
+def _add_bank_options(p, sensors_default=SENSORS_DEFAULT):
     p.add_argument('--sensors', action=options.SensorsAction, default=sensors_default,
                    valid=('tip', 'hub', 'accel'),
                    help='sensor groups: tip hub accel, as tip hub or tip,hub (default '
@@ -442,7 +445,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--runs', type=options.number(int, 1), default=30,
                    help='with --simulate: healthy runs K')
     p.add_argument('--seed', type=int, default=0, help='with --simulate: seed of the runs')
-    _add_bank_options(p, sensors_default='hub')
+    # the default of every one-bank command (fly, run, study cell): a calibration is for the
+    # bank that flies it (issue 28.11: calibrate's was hub, fly's tip)
+    _add_bank_options(p)
     p.add_argument('--hypotheses', default='level', choices=('level', 'case3'),
                    help='bank the calibration is for (only its baseline is used)')
     p.add_argument('--harmonics', default='8', help='harmonics H of the rotor speed kept in the '
@@ -457,6 +462,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help='with --simulate: also fly the calibrated bank RUNS runs per true case '
                         'on the same truth and store its single-run p_FA / p_D (the ground '
                         "station's design figures for `hums fly --calibration`)")
+    p.add_argument('--folds', type=options.number(int, 0), default=5, metavar='K',
+                   help="from recorded flights: the healthy statistics the ground station "
+                        "designs its test from (each run's evidence and decision against a "
+                        "baseline learnt without it: K-fold cross-validation of the runs; the "
+                        "single-run p_FA and the sequential verdict's design, written into the "
+                        "calibration; docs/calibration.md); 0: none (hums fly then refuses to "
+                        "design from the defaults without --design-from-defaults)")
     p.add_argument('--no-noise-fit', action='store_true',
                    help='keep the nominal Q and R (only the periodic baseline)')
     p.add_argument('--regimes', default='none', choices=('none', 'flight_state'),

@@ -421,7 +421,8 @@ def cmd_calibrate(args):
     cal = calibrate_command(setup, args.bags, simulate=args.simulate, truth=args.truth,
                             aircraft=args.aircraft, runs=args.runs, seed=args.seed,
                             harmonics=harmonics, min_runs=args.min_runs,
-                            revs_per_run=args.revs, fit_noise=not args.no_noise_fit)
+                            revs_per_run=args.revs, fit_noise=not args.no_noise_fit,
+                            folds=0 if args.simulate else args.folds, out=args.out)
     if args.monte_carlo:
         if not args.simulate or args.monte_carlo < 1:
             raise ValueError('--monte-carlo RUNS needs --simulate and RUNS >= 1')
@@ -448,6 +449,19 @@ def cmd_calibrate(args):
             text += ("; WARNING: at the edge of the search's light-to-severe turbulence: the "
                      "gust states absorb a model error that is not turbulence (they may absorb "
                      "fault signatures too; consider --gust-model none for these sensors)")
+    mc = cal.monte_carlo or {}
+    if mc.get('method') == 'cross_validated_recorded_runs':   # issue 28.9: the ground station's
+        cells = mc['cells']                                     # design, from the runs themselves
+        text += (f"\nhealthy statistics ({mc['folds']}-fold cross-validation, each run against a "
+                 f"baseline learnt without it): single-run p_FA {cells['none']['p_fa']:.2f} of "
+                 f"{cells['none']['n_runs']} runs; p_D (fault signatures added to the held-out "
+                 "runs) " + ", ".join(f"{f} {c['p_d']:.2f}" for f, c in cells.items()
+                                      if f != 'none')
+                 + "; the sequential verdict's design is in the file (hums fly --calibration)")
+    elif args.bags and args.folds:
+        text += ("\nWARNING: too few complete runs (fewer than 4) for the healthy statistics: "
+                 "none written (hums fly refuses to design the ground station's test from the "
+                 "defaults without --design-from-defaults); record more healthy runs")
     if w.get('skipped'):
         text += ("\nnoise search: skipped {} candidate(s) whose filter did not converge "
                  "(periodic Riccati solution): {}".format(len(w['skipped']), '; '.join(

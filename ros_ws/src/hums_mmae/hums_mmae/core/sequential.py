@@ -33,6 +33,7 @@ import numpy as np
 from hums_mmae.core.errors import ParameterError
 
 DESIGN_FORMAT = "hums-verdict-design"
+CALIBRATION_FORMAT = "hums-calibration"   # core/calibration.py's files
 DESIGN_VERSION = 1
 MODES = ("sequential", "identity", "n_of_nd")
 HEALTHY = "healthy"
@@ -189,14 +190,32 @@ class VerdictDesign:
 
     @classmethod
     def load(cls, path) -> VerdictDesign:
+        """A verdict design file, or a `hums calibrate BAGS` calibration carrying one (its
+        healthy statistics, learnt from the recorded runs: ``embedded_design``)."""
         try:
             data = json.loads(Path(path).read_text())
         except (OSError, json.JSONDecodeError) as e:
             raise ParameterError(f"verdict design {path}: cannot be read ({e})") from None
+        if isinstance(data, dict) and data.get("format") == CALIBRATION_FORMAT:
+            data = embedded_design(data)
+            if data is None:
+                raise ParameterError(
+                    f"verdict design {path}: a calibration without healthy statistics (hums "
+                    "calibrate BAGS learns them from the recorded runs; or give hums study "
+                    "sequential's design_<bank>.json)")
         try:
             return cls.from_dict(data)
         except ParameterError as e:
             raise ParameterError(f"verdict design {path}: {e}") from None
+
+
+def embedded_design(calibration: dict) -> dict | None:
+    """The verdict design (a ``VerdictDesign.to_dict``) a calibration file carries with its
+    healthy statistics (``monte_carlo.verdict_design``, written by `hums calibrate BAGS`), or
+    None."""
+    mc = calibration.get("monte_carlo") if isinstance(calibration, dict) else None
+    design = mc.get("verdict_design") if isinstance(mc, dict) else None
+    return design if isinstance(design, dict) else None
 
 
 # ------------------------------------------------------------------ the tests, run by run

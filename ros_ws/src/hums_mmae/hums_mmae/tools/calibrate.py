@@ -152,8 +152,10 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
 
 def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: int, runs: int,
                       seed: int, harmonics, min_runs: int, revs_per_run: int = DEFAULT_RUN_REVS,
-                      fit_noise: bool = True):
-    """The Calibration of `hums calibrate` (not written: the caller writes it)."""
+                      fit_noise: bool = True, folds: int = 0, out=None):
+    """The Calibration of `hums calibrate` (not written: the caller writes it); from recorded
+    flights with ``folds`` >= 2, with the healthy statistics of its runs, cross-validated
+    (``healthy_statistics``: the ground station's design)."""
     from hums_mmae.core.bank_setup import rotor_params_hash
     params = setup.params()
     rotor_hash = rotor_params_hash(params)
@@ -181,7 +183,11 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
     if z.shape[0] < min_runs:
         raise CalibrationError(f'{z.shape[0]} complete healthy runs, at least {min_runs} needed '
                                '(--min-runs)')
-    return calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise, u)
+    cal = calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise, u)
+    if simulate or not folds:   # simulated: --monte-carlo gives the ground station's figures
+        return cal
+    return healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs, fit_noise,
+                              folds, revs_per_run, out)
 
 
 def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int, seed: int,
@@ -287,3 +293,92 @@ def calibrate_by_flight_state(setup, *, truth: str, aircraft: int, runs: int, se
                              None if u is None else u[sel])
         cals.append(dataclasses.replace(cal, regime=regime))
     return CalibrationSet(tuple(cals))
+
+
+DEFAULT_FOLDS = 5   # hums calibrate BAGS --folds: k of the cross-validation of the healthy statistics
+
+
+def fold_labels(n_runs: int, folds: int, seed: int = 0) -> np.ndarray:
+    """The fold (0..k-1) of each run: a seeded permutation dealt round-robin, so every fold has
+    n/k runs (+-1) and no fold is one flight's runs in a row."""
+    perm = np.random.default_rng([int(seed), 28]).permutation(n_runs)
+    labels = np.empty(n_runs, dtype=int)
+    labels[perm] = np.arange(n_runs) % folds
+    return labels
+
+
+def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, fit_noise: bool,
+                       folds: int = DEFAULT_FOLDS, revs_per_run: int = DEFAULT_RUN_REVS,
+                       out=None, seed: int = 0):
+    """The healthy per-run statistics the ground station designs its test from, learnt from
+    the recorded runs themselves, each run held out of the baseline that scores it (issue 28.9).
+
+    k-fold cross-validation: the runs are dealt into k folds; for each fold a calibration is
+    made as ``cal`` was (same options) from the other folds' runs, and the bank it calibrates
+    decides the fold's runs. So every run is scored as a future flight will be, against a
+    baseline learnt without it (scored by the final calibration itself, learnt on all runs,
+    the healthy p_FA would be optimistic). Per held-out run: its evidence l (E19) and its
+    identified hypothesis (E11). The fault classes cannot be flown by an operator: each
+    held-out run is scored once more with each damaged hypothesis's model change added,
+    z + (y*_j,cal - y*_0,cal) per phase (the calibrated bank's own prediction of what fault j
+    changes; its dynamics and known-input response are the healthy run's: an approximation).
+
+    Returns ``cal`` with ``monte_carlo``: the single-run cells (the healthy cell's p_FA, each
+    fault cell's p_D and p_I: what the n_of_nd / identity designs read) and ``verdict_design``
+    (core/sequential.VerdictDesign: the Gaussian per truth class of E20 and the confusion
+    matrix), which the ground station's sequential test reads from the calibration file."""
+    import dataclasses
+    import os
+    import tempfile
+
+    from hums_mmae.core.decisions import single_run_decision
+    from hums_mmae.core.sequential import VerdictDesign, run_evidence
+    n = int(z.shape[0])
+    if int(folds) < 2:
+        raise CalibrationError(f'--folds {folds}: at least 2 (0: no healthy statistics)')
+    k = min(int(folds), n // 2)   # at least 2 runs a fold: a class's Gaussian needs 2 runs
+    if k < 2:   # none written: hums fly then refuses to design from the defaults (said there)
+        return cal
+    labels = fold_labels(n, k, seed)
+    names = list(setup.names)
+    N = setup.samples_per_rev
+    evidence = {name: np.full((n, len(names)), np.nan) for name in names}
+    identified = {name: np.zeros(n, dtype=int) for name in names}
+    tmp_dir = Path(out).parent if out is not None else None
+    for f in range(k):
+        test, train = np.flatnonzero(labels == f), np.flatnonzero(labels != f)
+        cal_f = calibrate_runs(setup, z[train], provenance, harmonics, min(min_runs, len(train)),
+                               fit_noise, None if u is None else u[train])
+        fd, tmp = tempfile.mkstemp(prefix='.hums-fold-', suffix='.json', dir=tmp_dir)
+        os.close(fd)
+        try:
+            cal_f.save(tmp)
+            bank = dataclasses.replace(setup, calibration_path=tmp).bank()
+        finally:
+            Path(tmp).unlink(missing_ok=True)
+        y0 = np.stack([m.y0 for m in bank.models])       # (J, N, m): y*_j,cal per phase
+        phase = np.arange(z.shape[1]) % N
+        for j, name in enumerate(names):
+            zj = z[test] + (y0[j] - y0[0])[phase][None]   # NaN (missing) stays missing
+            hist = bank.run(zj, phase0=0, store_residuals=False,
+                            u=None if u is None else u[test])
+            ok = (hist.rejected == 0) & ~hist.missing.all(axis=-1)
+            _, lr, _ = run_evidence(hist.log_lik, ok)
+            evidence[name][test] = lr
+            identified[name][test] = single_run_decision(hist.prob, N, 0, revs_per_run).identified
+    source = (f'hums calibrate BAGS: {k}-fold cross-validation on {n} recorded healthy runs '
+              '(each scored by a baseline learnt without its fold); fault classes: the held-out '
+              'runs plus each hypothesis\'s calibrated model change')
+    design = VerdictDesign.learn(names, evidence, identified, revs_per_run, source)
+    cells = {}
+    for j, name in enumerate(names):
+        ident = identified[name]
+        cell = {'names': names, 'true_index': j, 'n_runs': n, 'revs_per_run': int(revs_per_run),
+                'identified_counts': np.bincount(ident, minlength=len(names)).tolist(),
+                'p_i': float(np.mean(ident == j))}
+        cell['p_fa' if j == 0 else 'p_d'] = float(np.mean(ident != 0))
+        cells['none' if j == 0 else name] = cell
+    mc = {'description': source, 'method': 'cross_validated_recorded_runs', 'folds': k,
+          'cells': cells, 'revs_per_run': int(revs_per_run),
+          'verdict_design': design.to_dict()}
+    return dataclasses.replace(cal, monte_carlo=mc)

@@ -11,6 +11,8 @@ import argparse
 import math
 import re
 
+from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
+
 
 def number(kind=float, low=None, high=None, low_open=False, what=""):
     """An argparse ``type`` that checks a range: a bad value is one line naming the flag
@@ -120,6 +122,7 @@ FLY_DEFAULTS = {
     "truth": "ideal", "aircraft": 0, "design_fault": "", "known_inputs": "none",
     "gust_model": "none", "accept_calibration_mismatch": False,
     "verdict_mode": "auto", "verdict_design": "", "alpha": 0.01, "beta": 0.01,
+    "revs": DEFAULT_RUN_REVS, "fly_all": False, "design_from_defaults": False,
     "namespace": "", "ros_args": (),
 }
 # The README's main job (`make demo` = `hums fly --demo`): the honest case. A realistic aircraft
@@ -184,7 +187,12 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rtf", type=POSITIVE, default=d["rtf"],
                    help="real-time factor: 1 = wall-clock pace, larger = faster")
     p.add_argument("--runs", type=number(int, 0), default=d["runs"],
-                   help="single runs to fly (0 = the N of the ground-station design)")
+                   help="single runs to fly (0 = the N of the ground-station design); the flight "
+                        "ends at the verdict unless --ignore-verdict")
+    p.add_argument("--revs", type=number(int, 1, MAX_RUN_REVS), default=d["revs"],
+                   help=f"revolutions of a single run, 1..{MAX_RUN_REVS} (the truth's, the MMAE "
+                        "node's and the ground station's revs_per_run; a --calibration or "
+                        "--verdict-design must be made on runs of this length)")
     p.add_argument("--seed", type=number(int, 0), default=d["seed"],
                    help="seed of the truth's noise (run r uses its own stream)")
     p.add_argument("--truth", default=d["truth"],
@@ -196,6 +204,12 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="seed of the as-built aircraft a non-ideal truth flies")
     p.add_argument("--p-fa", type=number(float, 0, 1), default=d["p_fa"], help="single-run p_FA for the design")
     p.add_argument("--p-d", type=number(float, 0, 1), default=d["p_d"], help="single-run p_D for the design")
+    p.add_argument("--design-from-defaults", action="store_true",
+                   help="with a --calibration that carries no healthy statistics (hums calibrate "
+                        "--simulate without --monte-carlo): let the ground station design its "
+                        "test from --p-fa / --p-d anyway, with a printed WARNING and flight.json "
+                        "design_from_defaults (without it such a flight is refused: a calibrated "
+                        "bank's healthy p_FA is not the default's)")
     p.add_argument("--target-p-fa", type=number(float, 0, 1, low_open=True),
                    default=d["target_p_fa"], help="required experiment P_FA (E12)")
     p.add_argument("--target-p-d", type=number(float, 0, 1, low_open=True),
@@ -277,8 +291,12 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                    help="the MMAE node's intake_period_s: read the sensor queues every S "
                         "seconds instead of a wake-up per sample (0: per sample; default: the "
                         "node's params file)")
-    p.add_argument("--fly-all", action="store_true",
-                   help="fly every planned run even after the verdict is complete (benchmarks)")
+    p.add_argument("--ignore-verdict", "--fly-all", dest="fly_all", action="store_true",
+                   help="a recording flight: fly every run of --runs whatever the ground "
+                        "station's verdict (still made and recorded, it ends nothing). The "
+                        "healthy recording that hums calibrate BAGS learns from "
+                        "(docs/calibration.md), and benchmarks; without it a flight ends at the "
+                        "verdict (--fly-all: the old name)")
     p.add_argument("--timing", action="store_true", help="latency audit: the truth and MMAE "
                    "nodes write per-sample wall times under summaries/ (hums bench --ros)")
     p.add_argument("--quiet", action="store_true", help="no per-revolution lines")

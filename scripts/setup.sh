@@ -11,6 +11,8 @@ inputs=$(shopt -s nullglob; cat requirements.txt requirements-build.txt scripts/
   scripts/venv_develop.cfg \
   ros_ws/src/*/setup.py ros_ws/src/*/setup.cfg ros_ws/src/*/package.xml \
   ros_ws/src/hums_interfaces/CMakeLists.txt ros_ws/src/hums_interfaces/msg/*.msg \
+  scripts/build_vendor_msgs.sh ros_ws/vendor/*/package.xml ros_ws/vendor/*/CMakeLists.txt \
+  ros_ws/vendor/*/msg/*.msg \
   2>/dev/null | sha256sum | cut -c1-16) || true
 stamp="$venv/.hums-setup-$inputs"
 if [ -f "$stamp" ]; then exit 0; fi
@@ -28,6 +30,8 @@ quiet() {   # run a step, keep its output in .venv/setup.log, show it only if th
 quiet "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt
 quiet "$venv/bin/python" -c "import rclpy, numpy, scipy, numba, dask, rosbags, mcap"
 quiet bash scripts/build_interfaces.sh "$venv"
+# the message packages the PyPI wheels lack (tf2_msgs: tf_static), each only if the venv has none
+quiet bash scripts/build_vendor_msgs.sh "$venv"
 # editable installs; their console scripts into .venv/bin (scripts/venv_develop.cfg overrides
 # the packages' setup.cfg, which puts them in lib/<package> for colcon overlays)
 for pkg in hums_runtime hums_sensors hums_truth hums_mmae; do

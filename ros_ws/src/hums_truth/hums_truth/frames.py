@@ -18,7 +18,8 @@ Tree (REP-103 axes: x forward, y left, z up; metres):
 
 Positions come from the rotor parameters and the sensor models, never typed here. The truth
 node publishes them on tf_static (tf2_msgs/TFMessage, transient local) where tf2_msgs is
-installed, and always in its /hums/truth/config ("frames").
+installed (the project venv builds it from ros_ws/vendor/tf2_msgs: the PyPI wheels have none),
+and always in its /hums/truth/config ("frames").
 """
 
 from __future__ import annotations

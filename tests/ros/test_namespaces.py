@@ -129,10 +129,17 @@ def test_recorder_and_replay_follow_the_namespace(ros, ros_env, spawn, tmp_path)
     rec = spawn("hums_mmae.tools.recorder", {"bag_path": str(tmp_path / "bag"),
                                              "topics": ["/hums/tacho", "/hums/flight_state"]},
                 name="rec", extra_args=("--ros-args", "-r", "__ns:=/heli2")).wait_ready(60)
+    mon = subprocess.Popen([sys.executable, "-m", "hums_mmae.tools.monitor", "--duration", "15",
+                            "--json", "--namespace", "heli2"], env=ros_env,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     r = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "replay", str(sample), "--rate", "0",
-                        "--topics", "/hums/tacho", "--namespace", "heli2", "--json"],
+                        "--topics", "/hums/tacho", "--namespace", "heli2", "--json",
+                        "--wait-subscribers", "2", "--discovery-timeout", "30"],  # + the monitor
                        env=ros_env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+    out, err = mon.communicate(timeout=60)
+    assert mon.returncode == 0, err
+    assert json.loads(out)["totals"].get("/hums/tacho") == n_tacho  # the monitor in /heli2
     res = json.loads(r.stdout)
     assert res["published_as"] == {"/hums/tacho": "/heli2/hums/tacho"}
     assert res["published"]["/hums/tacho"] == n_tacho

@@ -598,3 +598,60 @@ def test_add_block_takes_the_common_path_on_a_clean_stream():
     out = _feed_blocks(al, events, polls)
     assert len(out) == 8 * N * R and not al.counts
     assert calls["fast"] > calls["fallback"] > 0
+
+
+# ---------------------------------------------------------------- one whole sample (add_sample)
+def _feed_samples(al, events, whole=True):
+    """The node's wake-up on a sample's last stream (c): the messages of a and b queued since
+    the previous wake-up are taken, then c's; the tacho as it comes. ``whole``: through
+    ``add_sample`` when each of a and b has exactly one (its fallback, and every other case,
+    message by message), else always message by message, then ``poll``; every message of a
+    wake-up at its time. Returns (released, add_sample calls that took the common path)."""
+    out, queued, common = [], {"a": [], "b": []}, 0
+    for kind, s, stamp, v, t in events:
+        if kind == "tacho":
+            al.add_tacho(stamp, t)
+            out += al.poll(t)
+        elif s != "c":
+            queued[s].append((stamp, v))
+        else:
+            msgs = [(q, st, IDX3[q], val) for q in ("a", "b") for st, val in queued[q]]
+            msgs.append(("c", stamp, IDX3["c"], v))
+            for q in queued.values():
+                q.clear()
+            ready = al.add_sample(msgs, t) if whole and len(msgs) == 3 else None
+            if ready is None:
+                for q, st, idx, val in msgs:
+                    al.add(q, st, idx, val, t)
+                ready = al.poll(t)
+            else:
+                common += 1
+            out += ready
+    return out + al.poll(1e3), common
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("faults", [False, True])
+@pytest.mark.parametrize("wait_for_tacho", [False, True])
+def test_add_sample_releases_what_add_and_poll_release(seed, faults, wait_for_tacho):
+    """Property: the node's one-sample path (add_sample) and message-by-message add + poll of
+    the same messages at the same wake-ups release the same samples (stamps, phases, values,
+    missing streams, arrival) and leave the same state (counts, received, newest stamps,
+    pending), on clean flights and on flights with lost, duplicated, swapped, non-finite and
+    far-future messages and lost pulses; on a clean flight the common path is the usual one."""
+    rng = np.random.default_rng(seed)
+    events = _random_flight(rng, 6 * N * R, faults)
+    als = [SampleAligner(4, STREAMS3, N, R, sensor_timeout_s=0.5, max_pending=64,
+                         wait_for_tacho=wait_for_tacho) for _ in range(2)]
+    whole, common = _feed_samples(als[0], events)
+    each, none = _feed_samples(als[1], events, whole=False)
+    assert none == 0
+    _same_release(whole, each)
+    a, b = als
+    assert a.counts == b.counts and a.received == b.received
+    assert (a.last_stamp, a.last_released, a._order, a.silent, a._anchor) == \
+        (b.last_stamp, b.last_released, b._order, b.silent, b._anchor)
+    assert (a.last_seen, a._prev_seen) == (b.last_seen, b._prev_seen)
+    assert len(whole) > (0.8 if faults else 1.0) * 6 * N * R - 1
+    if not faults:
+        assert common > 0.9 * 6 * N * R

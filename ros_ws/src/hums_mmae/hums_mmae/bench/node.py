@@ -145,15 +145,24 @@ def _feed_batched(node, messages, samples_per_intake: int) -> tuple:
 
 
 def _feed(node, messages) -> tuple:
-    """Every message through the node's own callbacks; returns (wall, CPU) seconds taken."""
-    cbs = [node._sensor_cb(s, trigger=(j == len(node.codec.streams) - 1))
-           for j, s in enumerate(node.codec.streams)]
+    """Every message through the node's own callbacks as its executor has them: the tacho's,
+    and per sample the last stream's (``_on_last_stream``) with the messages its wake-up takes
+    from the other streams' queues (here from lists: the rmw takes are not in the figure);
+    returns (wall, CPU) seconds taken."""
+    last = len(node.codec.streams) - 1
+    handle = node._sensor_cb(node.codec.streams[last], trigger=False)
+    on_last = node._on_last_stream
+    queued = [[] for _ in range(last)]
     start = _clocks()
     for key, m in messages:
         if key == "tacho":
             node._add_pulse(m, time.monotonic())
+        elif key == last:
+            node._awake()
+            on_last(queued, m, handle)
+            queued = [[] for _ in range(last)]
         else:
-            cbs[key](m)
+            queued[key].append(m)
     return _since(start)
 
 

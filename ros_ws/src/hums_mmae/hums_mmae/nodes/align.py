@@ -124,6 +124,9 @@ class SampleAligner:
         self.silent: set = set()
         self.counts = collections.Counter()
         self.received = collections.Counter()
+        # add_sample's common path needs every step it takes (<= 1.5 samples) inside the
+        # smallest window _stream_check allows (max_ahead_runs single runs)
+        self._sample_path = self.max_ahead_runs * self.R * self.N >= 1.5 and self.max_pending >= 1
 
     # ------------------------------------------------------------------ inputs
     def reject(self, reason: str, n: int = 1) -> None:
@@ -467,6 +470,61 @@ class SampleAligner:
             self._rate_marks.append((stamp, arrival))  # about one mark a revolution
         self._anchor = (stamp, rs.flight_index)
         return rs
+
+    # ------------------------------------------------------------------ one whole sample
+    def add_sample(self, messages, now: float):
+        """Every stream's message of one sample at once (the MMAE node's wake-up on a sample's
+        last stream: docs/mmae.md "The MMAE node's cost"): ``messages`` = [(stream, stamp, idx,
+        values)] in stream order. Returns the samples that can be processed now, exactly what
+        ``add`` of each message followed by ``poll(now)`` returns (the same counts, the same
+        state after; tests/ros/test_align.py checks both), or None, having changed nothing,
+        when the sample is not the common case: the caller then adds the messages one by one.
+
+        The common case is ``_block_ok``'s for one sample: every stream once, in order, with
+        one stamp; nothing pending, held, jumped or silent; a tacho pulse; the stamp past the
+        last released and each stream's newest by at most 1.5 samples (no jump to hold, inside
+        every plausibility window). Its messages then need none of ``add``'s checks: one z,
+        one release (``_ready``), a few dict updates; ~1/4 of the per-message path's CPU."""
+        streams = self.streams
+        if self.pending or self._held or self.silent or not self.pulses \
+                or not self._sample_path or len(messages) != len(streams):
+            return None
+        stamp = messages[0][1]
+        if self.last_released is not None and stamp <= self.last_released:
+            return None
+        step = 1.5 * self.pulses[-1].dt_ns
+        last_stamp = self.last_stamp
+        for (stream, st, _, _), s in zip(messages, streams):
+            if stream != s or st != stamp or self._jumps.get(s):
+                return None
+            prev = last_stamp[s]
+            if prev < 0 or not 0 < stamp - prev <= step:
+                return None
+        z = np.full(self.m, np.nan)
+        last_seen, prev_seen, received = self.last_seen, self._prev_seen, self.received
+        for stream, _, idx, values in messages:   # what add / _admit do to an "ok" message
+            received[stream] += 1
+            prev_seen[stream] = last_seen[stream]
+            last_seen[stream] = now
+            last_stamp[stream] = stamp
+            z[idx] = values
+        if not math.isfinite(z.sum()):   # a non-finite value, or channels no stream carries:
+            z[:] = np.nan                # _admit's count, message by message
+            for _, _, idx, values in messages:
+                v = np.asarray(values, dtype=float)
+                if not math.isfinite(v.sum()) and (bad := ~np.isfinite(v)).any():
+                    self.reject("nonfinite_value", int(bad.sum()))
+                    v = np.where(bad, np.nan, v)
+                z[idx] = v
+        self.completed = True
+        rs = self._ready(stamp, z, (), now, False)   # poll's release of the complete sample
+        if rs is None:   # it waits (for a tacho pulse): pending and complete, as add leaves it
+            e = self.pending[stamp] = _Pending(self.m, now)
+            e.z, e.checked = z, True
+            e.have.update(streams)
+            self._order.append(stamp)
+            return []
+        return [] if rs is _DROPPED else [rs]
 
     # ------------------------------------------------------------------ batched intake
     def add_block(self, blocks, now: float) -> list:

@@ -310,6 +310,7 @@ class MMAENode(Node):
         self.taken_streams = []  # (subscription, stream) of the same
         streams = list(self.codec.streams)
         last = None if self.p["intake_period_s"] else streams.pop()
+        self._last_stream = last
         for s in streams:
             sub = self.inputs.create_subscription(s.msg_type, system_topics.ros_name(s.topic),
                                                   queues.not_executed,
@@ -367,14 +368,17 @@ class MMAENode(Node):
         key = stream.key
         from_cdr = stream.from_cdr  # raw subscription: no message objects on the hot path
         aligner = self.aligner
-        take_inputs = self._take_inputs
+        if trigger:  # the sample's other streams were published before this one
+            handle = self._sensor_cb(stream, trigger=False)
+            taken, awake = self.taken, self._awake
+            on_last = self._on_last_stream
 
-        awake = self._awake
+            def last_cb(raw):
+                awake()
+                on_last([[r for r, _ in queues.take_raw(sub)] for sub, _ in taken], raw, handle)
+            return last_cb
 
         def cb(raw):
-            if trigger:  # the sample's other streams were published before this one
-                awake()
-                take_inputs()
             now = time.monotonic()
             try:
                 stamp, idx, values = from_cdr(raw)
@@ -385,6 +389,33 @@ class MMAENode(Node):
             if aligner.add(key, stamp, idx, values, now) and aligner.completed:
                 self._drain(now)  # incomplete: nothing new to release (the timer polls)
         return cb
+
+    def _on_last_stream(self, queued, raw, handle) -> None:
+        """A sample's last stream arrived (``raw``, its handler ``handle``); ``queued``: what
+        was taken from every other stream's queue meanwhile, per taken stream. The usual case,
+        one message of each stream for the same sample, goes in as one sample (the aligner's
+        ``add_sample``: the same releases as message by message, about a third less CPU a
+        sample: docs/mmae.md "The MMAE node's cost"); anything else message by message through
+        the streams' handlers, in stream order, as before."""
+        if all(len(q) == 1 for q in queued):
+            msgs = []
+            try:
+                for (_, stream), q in zip(self.taken_streams, queued):
+                    msgs.append((stream.key, *stream.from_cdr(q[0])))
+                msgs.append((self._last_stream.key, *self._last_stream.from_cdr(raw)))
+            except Exception:  # noqa: BLE001 - one of them is malformed: counted one by one below
+                msgs = None
+            if msgs is not None:
+                now = time.monotonic()
+                ready = self.aligner.add_sample(msgs, now)
+                if ready is not None:
+                    if ready:
+                        self._drain(now, ready)
+                    return
+        for (_, h), q in zip(self.taken, queued):
+            for r in q:
+                h(r)
+        handle(raw)
 
     def _tacho_cb(self, msg):
         try:

@@ -10,6 +10,7 @@ limit, its predicted time to the limit bracketing the truth; a healthy aircraft'
 none. The flights' estimates sum their runs' profiles (E21 over the flight); a flight without an
 hour meter is put at the previous flight's hours plus its recorded duration."""
 
+import dataclasses
 import json
 import math
 
@@ -154,3 +155,64 @@ def test_limits_are_validated_parameters_whose_defaults_are_the_cores():
                       ("trend_growth_probability", 1.0), ("trend_min_flights", 0)):
         with pytest.raises(parameters.ParameterError, match=f"'{name}'"):
             parameters.validate_params(gsp.PARAMS, {name: bad})
+
+
+def test_a_campaign_of_real_flights_raises_the_advisory(ros, spawn, tmp_path, warm_models):
+    """The same through every node: five flights of the ideal truth, 10 flight hours apart, the
+    pitch link's stiffness loss growing 5 % per 10 h (5 % at 10 h .. 25 % at 50 h, the 30 %
+    limit at 60 h); each flight a new MMAE node (its hour meter in flight_hours) and truth
+    node, one ground station for all. The MMAE node's estimates reach the ground station, whose
+    trend raises the advisory at the fifth flight with the limit 10 h ahead."""
+    from hums_interfaces.msg import MaintenanceAdvisory, SeverityEstimate
+
+    advisories, estimates = [], []
+    ros.node.create_subscription(MaintenanceAdvisory, system_topics.ADVISORY_TOPIC,
+                                 advisories.append, system_topics.qos("verdict"))
+    ros.node.create_subscription(SeverityEstimate, system_topics.SEVERITY_TOPIC,
+                                 estimates.append, system_topics.qos("latched"))
+    g = spawn("hums_mmae.nodes.ground_station_node", {
+        "db_path": str(tmp_path / "gs.sqlite"), "verdict_mode": "n_of_nd",
+        "summary_path": str(tmp_path / "gs.json")}, name="gs").wait_ready(60)
+    for k, hours in enumerate((10.0, 20.0, 30.0, 40.0, 50.0)):
+        # 'all': the early flights' small loss is decided healthy by the level-3 bank, and
+        # the trend needs their estimates too
+        mm = spawn("hums_mmae.nodes.mmae_node", {"sensors": ["tip"], "flight_hours": hours,
+                                                 "severity_estimates": "all"},
+                   name=f"mmae{k}").wait_ready(180)
+        t = spawn("hums_truth.truth_node", {
+            "sensors": ["tip"], "n_runs": 1, "fault": "pitch_link", "severity": hours / 200.0,
+            "seed": 20 + k, "real_time_factor": 4.0, "min_subscribers": 1}, name=f"truth{k}")
+        ros.spin_until(lambda: t.proc.poll() is not None, 240, f"flight {k}")
+        assert t.proc.returncode == 0, t.output()
+        ros.spin_until(lambda k=k: len(estimates) >= 4 * (k + 1), 240,
+                       f"flight {k}'s severities")
+        assert mm.stop() == 0, mm.output()
+    ros.spin_until(lambda: advisories, 30, "the advisory")
+    assert g.stop() == 0
+    pitch = [m for m in estimates if m.fault == "pitch_link"]
+    assert [round(m.flight_hours) for m in pitch] == [10, 20, 30, 40, 50]
+    for m, hours in zip(pitch, (10.0, 20.0, 30.0, 40.0, 50.0)):
+        assert abs(m.estimate - hours / 2.0) < 1.5, m.text
+    assert {m.fault for m in estimates} == set(tr.default_limits())
+    a = advisories[-1]
+    assert a.flights == 5 and a.advisory_flight_hours == pytest.approx(50.0, abs=0.1)
+    assert a.hours_to_limit_lower <= 10.0 + 3.0 and a.hours_to_limit < 20.0, a.text
+    assert a.rate_per_10h == pytest.approx(5.0, abs=1.0), a.text
+    s = json.loads((tmp_path / "gs.json").read_text())
+    assert s["advisories"] == [a.text] and len(s["trend"]["pitch_link"]["flights"]) == 5
+    assert {m.fault for m in advisories} == {"pitch_link"}     # the healthy three: none
+
+
+def test_only_a_fault_the_bank_names_raises_the_advisory():
+    """A growing trend of a fault no run identified (another fault's data explained by this
+    fault's sub-bank, severity_estimates 'all') is tracked but raises nothing."""
+    hours = np.arange(2.0, 92.0, 3.0)
+    rows = [dataclasses.replace(_row(f, run, k, c), flight_hours=h, identified=named)
+            for named in (False, True)
+            for k, (f, h, run, c) in enumerate(_campaign(True, hours))][:2 * len(hours)]
+    named = [dataclasses.replace(r, identified=True) for r in rows]
+    limits, settings = tr.default_limits(), tr.TrendSettings()
+    flights, states = gt.track(rows, limits, settings)["pitch_link"]
+    assert states[-1].advisory and not gt.advisory_raised(flights, states)
+    flights, states = gt.track(named, limits, settings)["pitch_link"]
+    assert gt.advisory_raised(flights, states)

@@ -395,7 +395,7 @@ class AircraftStation:
             flights, states = self.trend[name]
             last = states[-1]
             key = (last.flights, last.hours)
-            if last.advisory and self.advised.get(name) != key:
+            if gt.advisory_raised(flights, states) and self.advised.get(name) != key:
                 self._publish_advisory(last, flights[-1].last_stamp_ns)
                 self.advised[name] = key
         self._trend_status()
@@ -419,7 +419,9 @@ class AircraftStation:
         return {f: states[-1].text() for f, (_, states) in sorted(self.trend.items())}
 
     def _trend_status(self) -> None:
-        raised = [f for f, (_, st) in sorted(self.trend.items()) if st[-1].advisory]
+        from hums_mmae.nodes import ground_station_trend as gt
+
+        raised = [f for f, (fl, st) in sorted(self.trend.items()) if gt.advisory_raised(fl, st)]
         lines = self._trend_lines()
         if raised:
             level, text = diagnostics.WARN, "advisory: " + "; ".join(lines[f] for f in raised)
@@ -435,13 +437,17 @@ class AircraftStation:
     def _trend_summary(self) -> dict:
         """The summary's trend: per fault its flights and latest state, the advisories' lines
         (the report's), and the counts."""
+        from hums_mmae.nodes import ground_station_trend as gt
+
         out = {}
         for f, (flights, states) in sorted(self.trend.items()):
             out[f] = {"flights": [{"flight_id": fl.flight_id, "hours": fl.hours,
-                                   "runs": fl.runs, **fl.estimate.to_dict()} for fl in flights],
-                      "state": states[-1].to_dict(), "text": states[-1].text()}
+                                   "runs": fl.runs, "identified_runs": fl.identified_runs,
+                                   **fl.estimate.to_dict()} for fl in flights],
+                      "state": states[-1].to_dict(), "text": states[-1].text(),
+                      "advisory": gt.advisory_raised(flights, states)}
         return {"trend": out, "trend_counts": dict(self.trend_counts),
-                "advisories": [v["text"] for v in out.values() if v["state"]["advisory"]],
+                "advisories": [v["text"] for v in out.values() if v["advisory"]],
                 "limits": {f: {"change": c, "value": gt_physical(f, c)}
                            for f, c in self.limits.items()}}
 

@@ -59,6 +59,7 @@ class FlightEstimate:
     last_stamp_ns: int
     runs: int
     estimate: sv.SeverityEstimate
+    identified_runs: int = 0     # runs whose final decision named this fault
 
 
 def flights_of(rows, fault: str) -> list:
@@ -81,8 +82,18 @@ def flights_of(rows, fault: str) -> list:
         previous_hours = hours
         est = sv.estimate(fault, profile, grid)[0]
         out.append(FlightEstimate(flight_id, float(hours), same[0].stamp_ns, same[-1].stamp_ns,
-                                  len(same), est))
+                                  len(same), est, sum(r.identified for r in same)))
     return out
+
+
+def advisory_raised(flights, states) -> bool:
+    """The trend's advisory (E26) counts for a fault the bank names: its latest flight's runs
+    identified it in at least half of them. A severity sub-bank explains any fault's data as
+    best it can (4.2: the estimate is conditional on the fault), so with every fault estimated
+    (severity_estimates 'all') a growing pitch link also grows the pitch bearing's estimate
+    (measured: x4.5 and rising at 50 h, tests/ros/test_gs_trend.py); only the named fault's
+    trend raises the advisory, every fault's is kept and shown."""
+    return bool(states[-1].advisory and 2 * flights[-1].identified_runs >= flights[-1].runs)
 
 
 def track(rows, limits: dict, settings: tr.TrendSettings) -> dict:

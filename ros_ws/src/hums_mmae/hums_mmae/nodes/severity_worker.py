@@ -165,9 +165,11 @@ class SeverityWorker:
         return self.done()
 
     def close(self) -> None:
-        """Stop the worker process now (a build or job still running is abandoned)."""
+        """Stop the worker process: at once when idle (a clean exit), else killed (a build or
+        job still running is abandoned)."""
+        busy = any(not f.done() for f in self._futures + self._warm)
         procs = list(getattr(self._pool, "_processes", {}).values())  # no public terminate
-        self._pool.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
+        self._pool.shutdown(wait=not busy, cancel_futures=True)
+        for p in procs if busy else ():
             if p.is_alive():
                 p.kill()

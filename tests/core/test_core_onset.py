@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 
 from hums_mmae.core.errors import DimensionError, MMAEError, ParameterError
 from hums_mmae.core.onset import (
-    REVOLUTIONS_PER_HOUR,
     OnsetDetector,
     OnsetEstimate,
     cusum_arl,
@@ -19,6 +18,7 @@ from hums_mmae.core.onset import (
     design_threshold,
     false_alarms_per_hour,
     revolution_log_likelihoods,
+    revolutions_per_hour,
 )
 
 NAMES = ("baseline", "pitch_link", "lag_damper")
@@ -199,4 +199,15 @@ def test_threshold_design_meets_its_rate():
     assert design_threshold(means, sds, 0.01) > h
     # one hypothesis is one CUSUM: rate = revolutions per hour / ARL
     rate = false_alarms_per_hour(h, means[:1], sds[:1])
-    assert math.isclose(rate, REVOLUTIONS_PER_HOUR / cusum_arl(h, means[0], sds[0]))
+    assert math.isclose(rate, revolutions_per_hour() / cusum_arl(h, means[0], sds[0]))
+    assert math.isclose(revolutions_per_hour(34.0), 3600 * 34 / (2 * math.pi))
+    assert math.isclose(false_alarms_per_hour(h, means[:1], sds[:1], revs_per_hour=1000.0),
+                        1000.0 / cusum_arl(h, means[0], sds[0]))
+
+
+def test_threshold_design_of_far_separated_hypotheses_is_small_and_quick():
+    """Increments ~ -300 +- 20 nats (an ideal truth's tip sensors): any h > 0 meets the rate, and
+    the design returns one of the order of its resolution (it used to bisect towards 0)."""
+    h = design_threshold([-300.0, -250.0], [20.0, 25.0], 0.1)
+    assert 0 < h <= 2e-3
+    assert false_alarms_per_hour(h, [-300.0, -250.0], [20.0, 25.0]) <= 0.1

@@ -368,6 +368,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_severity')
 
+    p = study.add_parser('onset', help='faults that start during a flight (E27-E29): the '
+                         "bank's detection delay in revolutions (median, 95th percentile) per "
+                         'fault and sensor set after a step onset, against its false alarms per '
+                         'flight hour on long healthy flights, for the transition-model settings '
+                         'and the CUSUM, on the ideal and the realistic truth; the trade-off plot')
+    p.add_argument('--out', default='out/onset', help='output directory (onset.json, onset.md, '
+                   'onset_tradeoff.png; default %(default)s)')
+    p.add_argument('--sensors', action=options.SensorsAction, default='tip,hub',
+                   help='sensor sets (default %(default)s)')
+    p.add_argument('--faults', default='pitch_link,lag_damper,pitch_bearing,moisture',
+                   help='faults (default %(default)s)')
+    p.add_argument('--truths', default='ideal,realistic', help='truths (default %(default)s)')
+    p.add_argument('--aircraft', type=options.number(int, 0), default=91,
+                   help='realistic aircraft (default %(default)s: no other case flies it)')
+    p.add_argument('--onset-runs', type=options.number(int, 1), default=24,
+                   help='onset runs per fault (default %(default)s)')
+    p.add_argument('--onset-revs', type=options.number(int, 3), default=12,
+                   help='revolutions per onset run (default %(default)s)')
+    p.add_argument('--onset-rev', type=options.number(int, 1), default=4,
+                   help='the revolution the fault starts at (default %(default)s)')
+    p.add_argument('--healthy-runs', type=options.number(int, 2), default=16,
+                   help='long healthy flights (default %(default)s)')
+    p.add_argument('--healthy-revs', type=options.number(int, 3), default=100,
+                   help='revolutions per healthy flight (default %(default)s)')
+    p.add_argument('--design-rate', type=float, default=0.1, help="the CUSUM's design false "
+                   'alarms per flight hour (default %(default)s)')
+    p.add_argument('--seed', type=int, default=9200, help='seed of the runs (default %(default)s)')
+    p.add_argument('--json', action='store_true', help='print the result as JSON')
+    p.set_defaults(command='cmd_study_onset')
+
     p = study.add_parser('detectability', help='crack detectability map, information bound: the '
                          'smallest physical crack a/h detected and localised per true location '
                          '(ideal matched-filter classifier on the hub-load signatures)')

@@ -332,6 +332,21 @@ def cmd_study_severity(args):
     return 0
 
 
+def cmd_study_onset(args):
+    from hums_mmae.study.onset import OnsetStudy, run_study, summary_lines
+
+    def names(text):
+        return tuple(v.strip() for v in text.split(',') if v.strip())
+    study = OnsetStudy(sensors=names(args.sensors), faults=names(args.faults),
+                       truths=names(args.truths), aircraft=args.aircraft, seed=args.seed,
+                       onset_runs=args.onset_runs, onset_revs=args.onset_revs,
+                       onset_rev=args.onset_rev, healthy_runs=args.healthy_runs,
+                       healthy_revs=args.healthy_revs, design_rate=args.design_rate)
+    result = run_study(study, out_dir=args.out, log=(lambda *a: None) if args.json else print)
+    _print(result, args.json, '\n'.join(summary_lines(result)))
+    return 0
+
+
 def cmd_campaign(args):
     from hums_mmae.study.campaign import CampaignSpec, run_campaigns
     spec = CampaignSpec(fault=args.fault, law=args.law, onset_h=args.onset,

@@ -32,9 +32,17 @@ from scipy import special
 
 from hums_mmae.core.errors import DimensionError, ParameterError
 
-# revolutions per flight hour at the design rotor speed (docs/method.md 7.1: Omega = 34 rad/s)
-DESIGN_OMEGA = 34.0
-REVOLUTIONS_PER_HOUR = 3600.0 * DESIGN_OMEGA / (2.0 * math.pi)
+
+def revolutions_per_hour(rotor_speed_rad_s: float | None = None) -> float:
+    """Rotor revolutions per flight hour at rotor_speed (rad/s); None: the rotor parameters'
+    design speed (hums_truth RotorParams, 34 rad/s: 19 480 per hour)."""
+    if rotor_speed_rad_s is None:
+        from hums_truth.params import RotorParams
+        rotor_speed_rad_s = RotorParams.load().rotor_speed
+    omega = _finite_scalar("rotor_speed_rad_s", rotor_speed_rad_s, 0.0, low_open=True)
+    return 3600.0 * omega / (2.0 * math.pi)
+
+H_RESOLUTION = 1e-3  # nats: design_threshold's absolute resolution
 
 
 @dataclasses.dataclass(frozen=True)
@@ -263,31 +271,36 @@ def cusum_arl(threshold: float, mean: float, sd: float, drift: float = 0.0,
 
 
 def false_alarms_per_hour(threshold: float, means, sds, drift: float = 0.0,
-                          revolutions_per_hour: float = REVOLUTIONS_PER_HOUR) -> float:
+                          revs_per_hour: float | None = None) -> float:
     """The design false-alarm rate of ``design_threshold``: sum over the faults' CUSUMs of
-    revolutions_per_hour / ARL_j(h) (a union bound: a false alarm of any fault is one)."""
+    revs_per_hour / ARL_j(h) (a union bound: a false alarm of any fault is one);
+    revs_per_hour None: ``revolutions_per_hour()`` at the design rotor speed."""
+    if revs_per_hour is None:
+        revs_per_hour = revolutions_per_hour()
     means, sds = np.atleast_1d(np.asarray(means, float)), np.atleast_1d(np.asarray(sds, float))
     if means.shape != sds.shape or means.ndim != 1:
         raise DimensionError(f"means and sds must be 1-D of one size, got {means.shape}, "
                              f"{sds.shape}")
     rate = 0.0
     for mean, sd in zip(means, sds):
-        rate += revolutions_per_hour / cusum_arl(threshold, mean, sd, drift)
+        rate += revs_per_hour / cusum_arl(threshold, mean, sd, drift)
     return rate
 
 
 def design_threshold(means, sds, rate_per_hour: float, drift: float = 0.0,
-                     revolutions_per_hour: float = REVOLUTIONS_PER_HOUR,
-                     h_max: float = 1e4) -> float:
+                     revs_per_hour: float | None = None, h_max: float = 1e4) -> float:
     """The smallest h whose design false-alarm rate (``false_alarms_per_hour``: Brook-Evans
     ARL of each fault's CUSUM on a Gaussian fit N(mean_j, sd_j^2) of its healthy increments,
-    summed over the faults) is at most ``rate_per_hour`` (bisection to 1e-3 relative).
+    summed over the faults) is at most ``rate_per_hour`` (bisection to 1e-3 relative, or to
+    H_RESOLUTION nats: increments so far below 0 that any h > 0 meets the rate give h of
+    that order, an alarm at the first revolution whose ratio favours a fault).
 
     The Gaussian fit is a model of the healthy increments' tail, which sets a long flight's
     rate; a study checks it against flights long enough to count false alarms at a lower h
     (docs/method.md 8, case 11)."""
     rate = _finite_scalar("rate_per_hour", rate_per_hour, 0.0, low_open=True)
-    rph = _finite_scalar("revolutions_per_hour", revolutions_per_hour, 0.0, low_open=True)
+    rph = _finite_scalar("revs_per_hour", revolutions_per_hour() if revs_per_hour is None
+                         else revs_per_hour, 0.0, low_open=True)
     h_max = _finite_scalar("h_max", h_max, 0.0, low_open=True)
 
     def fa(h):
@@ -299,7 +312,7 @@ def design_threshold(means, sds, rate_per_hour: float, drift: float = 0.0,
         if hi > h_max:
             raise ParameterError(f"no threshold below h_max = {h_max} reaches {rate} false "
                                  f"alarms per hour (the increments' mean is not below 0?)")
-    while hi - lo > 1e-3 * hi:
+    while hi - lo > max(1e-3 * hi, H_RESOLUTION):  # an increment mean far below 0: h -> 0
         mid = 0.5 * (lo + hi)
         if fa(mid) > rate:
             lo = mid

@@ -1,0 +1,489 @@
+"""`hums study onset` (issue 32 item 4, docs/method.md 4.4 and 8 case 11): how soon the bank
+notices a fault that starts during a flight, and what that costs in false alarms per flight
+hour, for settings of the transition model (E27) and for the CUSUM (E28, E29).
+
+Per truth (ideal; realistic of a fresh aircraft) and sensor set, the case-3 bank (on the
+realistic truth calibrated on 30 healthy runs of the aircraft: ``cell_setup``) runs
+continuously (no reset between revolutions) with each setting:
+
+- onset runs: per fault, runs of ``onset_revs`` revolutions whose fault (the bank's own
+  change) starts as a step at the start of revolution ``onset_rev`` (hums_truth
+  rigid/onset.py). The bank's detection delay is n - onset_rev + 1 for the first revolution
+  n >= onset_rev whose decision (E10, E11) names a fault (1: the onset revolution's own
+  decision); the identification delay the same for the true fault. A run that is not
+  detected within the run is censored (its delay > the revolutions left; a percentile that
+  lands on one is reported as None, "not reached"). A decision naming a fault before the onset
+  is counted apart (early alarms).
+- long healthy flights: ``healthy_runs`` runs of ``healthy_revs`` revolutions. A false alarm
+  is a revolution whose decision names a fault after one that did not (an episode); per flight
+  hour at the design rotor speed. The first ``skip_revs`` revolutions of every run (the filters'
+  start from x = 0) are left out of both.
+- the CUSUM of E28 on the revolutions' log-likelihood ratios (the bank's E8 sums: the same
+  for every setting): its threshold designed for ``design_rate`` false alarms per flight hour
+  (core/onset.design_threshold: Brook-Evans on a Gaussian fit of the healthy increments) on
+  half the healthy runs (even indices); its false alarms counted on the other half (restarted
+  after each alarm), and the design's extrapolation checked there: at lower thresholds, where
+  alarms occur within the simulated hours, the predicted count against the counted one.
+
+Every run-to-run draw is seeded: the onset cells by SeedSequence([seed, truth, fault]), the
+healthy flights by SeedSequence([seed, truth, 99]); the realistic truth's draws are the
+aircraft's own (hums_truth fidelity.aircraft_run_seed).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hums_mmae.core import onset as onset_core
+from hums_mmae.core.decisions import fitness_per_revolution
+from hums_mmae.core.switching import Switching
+
+FAULTS = ('pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
+SENSORS = ('tip', 'hub')
+TRUTHS = ('ideal', 'realistic')
+AIRCRAFT = 91          # fresh: no other case, test or doc flies it
+SEED = 9200
+# name -> (p_min of E9, the transition model of E27): today's floor alone, and two Markov
+# priors whose per-revolution onset probability sets the switch's threshold (about log 1/pi
+# nats of evidence, 4.6 and 11.5), the per-sample floor lowered out of their way
+SETTINGS = {
+    'floor': (5e-4, None),
+    'markov_1e-2': (1e-9, Switching(1e-2)),
+    'markov_1e-5': (1e-9, Switching(1e-5)),
+}
+BATCH = 8
+BOOTSTRAP = 400
+
+
+@dataclasses.dataclass(frozen=True)
+class OnsetStudy:
+    sensors: tuple = SENSORS
+    faults: tuple = FAULTS
+    truths: tuple = TRUTHS
+    settings: tuple = tuple(SETTINGS)
+    aircraft: int = AIRCRAFT
+    seed: int = SEED
+    onset_runs: int = 24
+    onset_revs: int = 12
+    onset_rev: int = 4
+    healthy_runs: int = 16
+    healthy_revs: int = 100
+    skip_revs: int = 2
+    design_rate: float = 0.1      # CUSUM design false alarms per flight hour (1 per 10 h)
+    calibration_runs: int = 30    # the realistic truth's bank: its calibration's healthy runs
+
+    def __post_init__(self):
+        if not 0 <= self.skip_revs < self.onset_rev < self.onset_revs:
+            raise ValueError('need 0 <= skip_revs < onset_rev < onset_revs')
+        if self.healthy_runs < 2 or self.healthy_revs <= self.skip_revs:
+            raise ValueError('need >= 2 healthy runs longer than skip_revs')
+        bad = [s for s in self.settings if s not in SETTINGS]
+        if bad:
+            raise ValueError(f'unknown settings {bad}: {list(SETTINGS)}')
+
+
+def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int):
+    """The case-3 bank; on a realistic truth today's bank calibrated on calibration_runs
+    healthy runs of the aircraft (study/cells.cell_calibration, case 10's second column: the
+    calibrated baseline, no known inputs, no gust states)."""
+    from hums_mmae.study.cells import CellSpec, cell_calibration
+    if truth == 'ideal':
+        return CellSpec(sensors=sensors, severities='case3', level=None).bank_setup()
+    spec = CellSpec(sensors=sensors, severities='case3', level=None, truth_model=truth,
+                    aircraft=aircraft, calibration_runs=calibration_runs)
+    setup = spec.bank_setup()
+    return dataclasses.replace(setup, calibration_path=str(cell_calibration(spec, setup)))
+
+
+def _cell_seed(seed: int, *parts) -> int:
+    return int(np.random.SeedSequence([int(seed), *[int(p) for p in parts]]).generate_state(1)[0])
+
+
+def alarm_episodes(alarm: np.ndarray) -> np.ndarray:
+    """(runs,) rising edges of alarm (runs, revs) bool (an alarm at the first revolution is one)."""
+    prev = np.concatenate([np.zeros((alarm.shape[0], 1), bool), alarm[:, :-1]], axis=1)
+    return (alarm & ~prev).sum(axis=1)
+
+
+def cusum_alarms(increments: np.ndarray, threshold: float) -> int:
+    """Alarms of E28 over increments (runs, revs, faults), the statistics restarted at 0 after
+    each alarm (a false alarm is acknowledged and the monitor goes on)."""
+    g = np.zeros(increments.shape[::2])
+    count = 0
+    for n in range(increments.shape[1]):
+        g = np.maximum(0.0, g + increments[:, n])
+        hit = (g >= threshold).any(axis=1)
+        count += int(hit.sum())
+        g[hit] = 0.0
+    return count
+
+
+def delay_stats(delays: np.ndarray, left: int, rng) -> dict:
+    """Median and 95th percentile of delays (inf = censored: not within the `left` revolutions
+    after the onset), each with its bootstrap standard error; a percentile on a censored run is
+    None."""
+    d = np.asarray(delays, float)
+    n = d.size
+
+    def pct(x, q):
+        v = np.quantile(x, q, method='inverted_cdf')
+        return float(v) if np.isfinite(v) else None
+
+    out = {'runs': int(n), 'detected': float(np.isfinite(d).mean()), 'left_revs': int(left)}
+    for name, q in (('median', 0.5), ('p95', 0.95)):
+        out[name] = pct(d, q)
+        boot = np.quantile(d[rng.integers(0, n, (BOOTSTRAP, n))], q, axis=1,
+                           method='inverted_cdf')
+        finite = boot[np.isfinite(boot)]
+        out[f'{name}_se'] = float(finite.std()) if finite.size == BOOTSTRAP else None
+    out['mean_finite'] = float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else None
+    return out
+
+
+def _first_at_or_after(flags: np.ndarray, start: int) -> np.ndarray:
+    """(runs,) first revolution >= start where flags (runs, revs) holds, else inf."""
+    sub = flags[:, start:]
+    return np.where(sub.any(axis=1), start + np.argmax(sub, axis=1), np.inf)
+
+
+def _banks(setup, settings):
+    from hums_mmae.core.bank import FilterBank
+    models = setup.models()
+    return {s: FilterBank(models, p_min=SETTINGS[s][0], switching=SETTINGS[s][1])
+            for s in settings}
+
+
+def _run_banks(banks, setup, rec, params):
+    """Per setting (runs, revs) identified index per revolution; and the revolutions' summed
+    log-likelihoods (runs, revs, J) (the first bank's: E8 does not depend on the setting)."""
+    u = None if setup.known_inputs == 'none' else setup.inputs_from_record(rec, params)
+    ident, rev_ll = {}, None
+    for name, bank in banks.items():
+        hist = bank.run(rec.z, u=u, store_residuals=False)
+        q = fitness_per_revolution(hist.prob, setup.samples_per_rev)
+        ident[name] = np.argmax(q, axis=-1)
+        if rev_ll is None:
+            rev_ll = onset_core.revolution_log_likelihoods(hist.log_lik, setup.samples_per_rev)
+    return ident, rev_ll
+
+
+def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
+    """Every sensor set and fault of one truth (module docstring)."""
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.flights import FlightCache
+    from hums_truth.rigid.faults import CASE3_SEVERITY, Fault
+    from hums_truth.rigid.onset import FaultOnset
+    from hums_truth.rigid.truth import simulate_truth
+
+    t_start = time.perf_counter()
+    aircraft = study.aircraft if truth != 'ideal' else 0
+    setups = {}
+    for s in study.sensors:
+        t = time.perf_counter()
+        setups[s] = cell_setup(s, truth, aircraft, study.calibration_runs)
+        log(f'[onset] {truth} {s}: bank set up in {time.perf_counter() - t:.0f} s')
+    first = setups[study.sensors[0]]
+    params = first.params()
+    fidelity = truth_spec(truth, first.params_path)
+    n = first.samples_per_rev
+    banks = {s: _banks(setups[s], study.settings) for s in study.sensors}
+    names = first.names
+    t_i = TRUTHS.index(truth) if truth in TRUTHS else 9
+    timing = {'truth': 0.0, 'filters': 0.0}
+
+    def fly(fault, runs, revs, seed, onset=None):
+        """Per sensor set (identified per setting, rev_ll), the flights shared by the sets."""
+        flights = FlightCache()
+        ident = {s: {k: [] for k in study.settings} for s in study.sensors}
+        rll = {s: [] for s in study.sensors}
+        for r0 in range(0, runs, BATCH):
+            size = min(BATCH, runs - r0)
+            for s in study.sensors:
+                t = time.perf_counter()
+                rec = simulate_truth(params, fault, setups[s].sensors, n_runs=size, n_revs=revs,
+                                     samples_per_rev=n, seed=seed, first_run=r0,
+                                     fidelity=fidelity, aircraft=aircraft, flights=flights,
+                                     onset=onset)
+                timing['truth'] += time.perf_counter() - t
+                t = time.perf_counter()
+                got, ll = _run_banks(banks[s], setups[s], rec, params)
+                timing['filters'] += time.perf_counter() - t
+                for k in study.settings:
+                    ident[s][k].append(got[k])
+                rll[s].append(ll)
+        return ({s: {k: np.concatenate(v) for k, v in ident[s].items()} for s in study.sensors},
+                {s: np.concatenate(v) for s, v in rll.items()})
+
+    rev_s = 2 * math.pi / params.rotor_speed
+    hours_per_rev = rev_s / 3600.0
+    rph = 1.0 / hours_per_rev
+    rng = np.random.default_rng(_cell_seed(study.seed, t_i, 7))
+    out = {'truth': truth, 'aircraft': aircraft if truth != 'ideal' else None, 'sensors': {}}
+
+    # long healthy flights
+    h_ident, h_ll = fly(None, study.healthy_runs, study.healthy_revs,
+                        _cell_seed(study.seed, t_i, 99))
+    log(f"[onset] {truth}: healthy flights {study.healthy_runs} x {study.healthy_revs} revs "
+        f"({time.perf_counter() - t_start:.0f} s)")
+    for s in study.sensors:
+        skip = study.skip_revs
+        revs_used = study.healthy_revs - skip
+        hours = study.healthy_runs * revs_used * hours_per_rev
+        healthy = {}
+        for k in study.settings:
+            alarm = h_ident[s][k][:, skip:] != 0
+            episodes = int(alarm_episodes(alarm).sum())
+            healthy[k] = {'false_alarms': episodes, 'hours': hours,
+                          'per_hour': episodes / hours,
+                          'per_hour_upper95': (3.0 if episodes == 0 else
+                                               _poisson_upper(episodes)) / hours,
+                          'alarmed_revolutions': float(alarm.mean())}
+        inc = h_ll[s][:, skip:, 1:] - h_ll[s][:, skip:, :1]   # faults - baseline (E28)
+        design, check = inc[0::2], inc[1::2]
+        flat = design.reshape(-1, inc.shape[-1])
+        means, sds = flat.mean(axis=0), flat.std(axis=0, ddof=1)
+        try:
+            h = onset_core.design_threshold(means, sds, study.design_rate, revs_per_hour=rph)
+        except Exception as exc:   # noqa: BLE001  (reported, not hidden)
+            h, design_error = None, str(exc)
+        else:
+            design_error = None
+        check_hours = check.shape[0] * check.shape[1] * hours_per_rev
+        cusum = {'threshold': h, 'design_error': design_error, 'design_rate_per_hour':
+                 study.design_rate, 'increment_mean': dict(zip(names[1:], means.tolist())),
+                 'increment_sd': dict(zip(names[1:], sds.tolist())),
+                 'lag1_autocorrelation': dict(zip(names[1:], _lag1(design).tolist())),
+                 'check_hours': check_hours}
+        if h is not None:
+            count = cusum_alarms(check, h)
+            cusum.update(false_alarms=count, per_hour=count / check_hours,
+                         per_hour_upper95=(3.0 if count == 0 else _poisson_upper(count))
+                         / check_hours)
+            cusum['extrapolation_check'] = _extrapolation_check(check, means, sds, check_hours,
+                                                                rph)
+        out['sensors'][s] = {'label': setups[s].sensors.label, 'healthy': healthy,
+                             'cusum': cusum, 'faults': {}}
+
+    # onset runs
+    for f_i, fault_name in enumerate(study.faults):
+        fault = Fault(fault_name, severity=CASE3_SEVERITY[fault_name])
+        onset = FaultOnset(study.onset_rev * rev_s)
+        o_ident, o_ll = fly(fault, study.onset_runs, study.onset_revs,
+                            _cell_seed(study.seed, t_i, f_i), onset)
+        left = study.onset_revs - study.onset_rev
+        for s in study.sensors:
+            j_true = names.index(fault_name)
+            row = {}
+            for k in study.settings:
+                ident = o_ident[s][k]
+                detect = _first_at_or_after(ident != 0, study.onset_rev) - study.onset_rev + 1
+                identify = _first_at_or_after(ident == j_true, study.onset_rev) \
+                    - study.onset_rev + 1
+                early = (ident[:, study.skip_revs:study.onset_rev] != 0).any(axis=1)
+                row[k] = {'detection': delay_stats(detect, left, rng),
+                          'identification': delay_stats(identify, left, rng),
+                          'early_alarm_runs': float(early.mean())}
+            h = out['sensors'][s]['cusum']['threshold']
+            if h is not None:
+                path = onset_core.cusum_path(o_ll[s][:, study.skip_revs:], 0, h)
+                alarm = np.where(path.alarm_revolution >= 0,
+                                 path.alarm_revolution + study.skip_revs, -1)
+                onset_rev = np.where(path.onset_revolution >= 0,
+                                     path.onset_revolution + study.skip_revs, -1)
+                valid = alarm >= study.onset_rev
+                delay = np.where(valid, alarm - study.onset_rev + 1, np.inf)
+                hyp = np.where(path.hypothesis >= 0, path.hypothesis + 1, -1)
+                row['cusum'] = {
+                    'detection': delay_stats(delay, left, rng),
+                    'early_alarm_runs': float(((alarm >= 0) & ~valid).mean()),
+                    'identified_true': float(np.mean(hyp[valid] == j_true)) if valid.any()
+                    else None,
+                    'onset_error_revs': _counts(onset_rev[valid] - study.onset_rev)}
+            out['sensors'][s]['faults'][fault_name] = row
+            pl = row[study.settings[0]]['detection']
+            log(f"[onset] {truth} {s} {fault_name}: {study.settings[0]} median "
+                f"{pl['median']} p95 {pl['p95']} ({time.perf_counter() - t_start:.0f} s)")
+    out['timing_s'] = {**timing, 'total': time.perf_counter() - t_start}
+    return out
+
+
+def _lag1(inc):
+    """Lag-1 autocorrelation of the increments over revolutions, per fault (pooled runs)."""
+    x = inc - inc.mean(axis=(0, 1))
+    num = (x[:, 1:] * x[:, :-1]).sum(axis=(0, 1))
+    den = (x * x).sum(axis=(0, 1))
+    return num / np.where(den > 0, den, np.inf)
+
+
+def _counts(values) -> dict:
+    v, c = np.unique(np.asarray(values, int), return_counts=True)
+    return {str(int(a)): int(b) for a, b in zip(v, c)}
+
+
+def _poisson_upper(k: int, level: float = 0.95) -> float:
+    """The exact (Garwood) upper confidence bound of a Poisson count k."""
+    from scipy import stats
+    return float(stats.chi2.ppf(level, 2 * (k + 1)) / 2.0)
+
+
+def _extrapolation_check(check, means, sds, hours, rph) -> list:
+    """The design's model against counted alarms at lower thresholds: for thresholds whose
+    predicted count over the check hours is 1-30, (h, predicted, counted)."""
+    rows = []
+    for target in (30.0, 10.0, 3.0, 1.0):
+        try:
+            h = onset_core.design_threshold(means, sds, target / hours, revs_per_hour=rph)
+        except Exception:   # noqa: BLE001
+            continue
+        predicted = onset_core.false_alarms_per_hour(h, means, sds, revs_per_hour=rph) * hours
+        rows.append({'threshold': h, 'predicted': predicted,
+                     'counted': cusum_alarms(check, h)})
+    return rows
+
+
+def run_study(study: OnsetStudy, out_dir=None, log=print) -> dict:
+    t0 = time.perf_counter()
+    result = {'study': dataclasses.asdict(study), 'settings': {
+        k: {'p_min': SETTINGS[k][0], 'switching': None if SETTINGS[k][1] is None
+            else SETTINGS[k][1].as_dict()} for k in study.settings},
+        'revolutions_per_hour': onset_core.revolutions_per_hour(), 'truths': {}}
+    for truth in study.truths:
+        result['truths'][truth] = truth_study(study, truth, log)
+        if out_dir is not None:
+            _write(result, out_dir)
+    result['timing_s'] = time.perf_counter() - t0
+    result['goal'] = goal_check(result)
+    if out_dir is not None:
+        _write(result, out_dir)
+        result['figure'] = str(plot(result, Path(out_dir) / 'onset_tradeoff.png'))
+        _write(result, out_dir)
+    return result
+
+
+def _write(result, out_dir):
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'onset.json').write_text(json.dumps(result, indent=1, default=float))
+    (out / 'onset.md').write_text('\n'.join(summary_lines(result)) + '\n')
+
+
+def goal_check(result) -> dict:
+    """The issue's goal: ideal truth, tip sensors, pitch link, at the bank's level: median delay
+    <= 2 revolutions, 95th percentile <= 5, <= 1 false alarm per 10 flight hours; per setting
+    (the false alarms counted, with their 95 % upper bound)."""
+    try:
+        cell = result['truths']['ideal']['sensors']['tip']
+    except KeyError:
+        return {}
+    out = {}
+    for k, row in cell['faults'].get('pitch_link', {}).items():
+        d = row['detection']
+        fa = cell['healthy'][k] if k in cell['healthy'] else cell['cusum']
+        out[k] = {'median': d['median'], 'p95': d['p95'],
+                  'false_alarms_per_hour': fa.get('per_hour'),
+                  'false_alarms_per_hour_upper95': fa.get('per_hour_upper95'),
+                  'delay_met': d['median'] is not None and d['median'] <= 2
+                  and d['p95'] is not None and d['p95'] <= 5,
+                  'false_alarms_shown': fa.get('per_hour_upper95') is not None
+                  and fa['per_hour_upper95'] <= 0.1}
+    return out
+
+
+def _fmt(v, nd=1):
+    return '-' if v is None else (f'{v:.{nd}f}' if isinstance(v, float) else str(v))
+
+
+def summary_lines(result) -> list:
+    lines = ['Onset study (E27-E29): detection delay in revolutions from the onset (1 = the '
+             'onset revolution\'s own decision), median / 95th percentile (bootstrap s.e.), '
+             'false alarms per flight hour on long healthy flights', '']
+    for truth, tr in result['truths'].items():
+        for cell in tr['sensors'].values():
+            lines.append(f"## {truth} truth, {cell['label']}")
+            lines.append('')
+            lines.append('| setting | false alarms / h (counted, 95 % upper) | ' + ' | '.join(
+                cell['faults']) + ' |')
+            lines.append('|---|---|' + '---|' * len(cell['faults']))
+            for k in list(result['settings']) + ['cusum']:
+                if k == 'cusum':
+                    fa = cell['cusum']
+                    if fa.get('threshold') is None:
+                        continue
+                    label = f"cusum h={fa['threshold']:.3g}"
+                else:
+                    fa, label = cell['healthy'][k], k
+                parts = []
+                for row in cell['faults'].values():
+                    if k not in row:
+                        parts.append('-')
+                        continue
+                    d = row[k]['detection']
+                    parts.append(f"{_fmt(d['median'], 0)} ({_fmt(d['median_se'])}) / "
+                                 f"{_fmt(d['p95'], 0)} ({_fmt(d['p95_se'])}), det "
+                                 f"{d['detected']:.2f}, early {row[k]['early_alarm_runs']:.2f}")
+                lines.append(f"| {label} | {fa.get('per_hour', 0):.3g} ({fa.get('false_alarms')}, "
+                             f"{fa.get('per_hour_upper95', float('nan')):.3g}) | "
+                             + ' | '.join(parts) + ' |')
+            lines.append('')
+    if result.get('goal'):
+        lines.append('Goal (ideal, tip, pitch link): ' + json.dumps(result['goal']))
+    return lines
+
+
+def plot(result, path) -> Path:
+    """The trade-off: median delay (bar: to the 95th percentile) against false alarms per
+    flight hour (counted; an open marker at the 95 % upper bound where none was counted), per
+    truth (rows) and fault (columns), sensor sets in colour, settings by marker."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    truths = list(result['truths'])
+    faults = list(result['study']['faults'])
+    fig, axes = plt.subplots(len(truths), len(faults), figsize=(3.6 * len(faults),
+                                                                 3.2 * len(truths)),
+                             squeeze=False, sharey=True)
+    colors = {'tip': 'tab:blue', 'hub': 'tab:orange', 'accel': 'tab:green'}
+    markers = {'floor': 'o', 'markov_1e-2': 's', 'markov_1e-5': '^', 'cusum': 'D'}
+    left = result['study']['onset_revs'] - result['study']['onset_rev']
+    for i, truth in enumerate(truths):
+        for j, fault in enumerate(faults):
+            ax = axes[i][j]
+            for s, cell in result['truths'][truth]['sensors'].items():
+                row = cell['faults'].get(fault, {})
+                for k in list(result['settings']) + ['cusum']:
+                    if k not in row:
+                        continue
+                    fa = cell['cusum'] if k == 'cusum' else cell['healthy'][k]
+                    d = row[k]['detection']
+                    med = left + 1.5 if d['median'] is None else d['median']
+                    p95 = left + 1.5 if d['p95'] is None else d['p95']
+                    counted = fa.get('false_alarms', 0) > 0
+                    x = fa['per_hour'] if counted else fa['per_hour_upper95']
+                    ax.errorbar([x], [med], yerr=[[0], [max(p95 - med, 0)]],
+                                fmt=markers[k], color=colors.get(s, 'k'), capsize=3,
+                                mfc=colors.get(s, 'k') if counted else 'none',
+                                label=f'{s} {k}' if (i, j) == (0, 0) else None)
+            ax.axvline(0.1, color='grey', ls=':', lw=1)
+            ax.axhline(2, color='grey', ls='--', lw=0.8)
+            ax.set_xscale('log')
+            ax.set_ylim(0, left + 2.5)
+            ax.set_title(f'{truth}: {fault}', fontsize=9)
+            if i == len(truths) - 1:
+                ax.set_xlabel('false alarms per flight hour')
+            if j == 0:
+                ax.set_ylabel('detection delay [rev]\n(median, bar to p95)')
+    fig.legend(loc='lower center', ncol=4, fontsize=7, frameon=False)
+    fig.suptitle('Onset detection: delay against false alarms (open: none counted, at the '
+                 '95 % upper bound; dotted: 1 per 10 h; above the dashed top: not reached)',
+                 fontsize=9)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,51 @@
+"""study/onset.py's counting (no simulation): false-alarm episodes, the CUSUM's alarms with
+restarts, censored delay percentiles with their bootstrap errors, the CLI wiring."""
+
+import numpy as np
+import pytest
+
+from hums_mmae.study import onset as st
+
+
+def test_alarm_episodes_count_rising_edges():
+    alarm = np.array([[0, 1, 1, 0, 1, 0], [1, 1, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]], bool)
+    np.testing.assert_array_equal(st.alarm_episodes(alarm), [2, 1, 0])
+
+
+def test_cusum_alarms_restart_after_each_alarm():
+    inc = np.zeros((1, 10, 2))
+    inc[0, [1, 2], 0] = 3.0     # 3, 6: an alarm at h = 5 (at revolution 2)
+    inc[0, 3, 0] = 3.0          # restarted: 3 < 5, no second alarm
+    inc[0, 6:9, 1] = 2.0        # 2, 4, 6: the other fault's alarm
+    assert st.cusum_alarms(inc, 5.0) == 2
+    assert st.cusum_alarms(inc, 100.0) == 0
+    assert st.cusum_alarms(inc, 2.0) == 6   # every increment alarms (each resets)
+
+
+def test_delay_stats_with_censored_runs():
+    rng = np.random.default_rng(9201)
+    d = np.array([1.0] * 90 + [2.0] * 8 + [np.inf] * 2)
+    out = st.delay_stats(d, 8, rng)
+    assert out['median'] == 1.0 and out['p95'] == 2.0
+    assert out['detected'] == pytest.approx(0.98)
+    assert out['median_se'] == pytest.approx(0.0)
+    late = st.delay_stats(np.array([1.0] * 90 + [np.inf] * 10), 8, rng)
+    assert late['p95'] is None and late['p95_se'] is None    # not reached within the run
+    assert st._first_at_or_after(np.array([[0, 1, 0, 1], [0, 0, 0, 0]], bool), 2).tolist() \
+        == [3, np.inf]
+
+
+def test_poisson_upper_bound():
+    assert st._poisson_upper(0) == pytest.approx(2.9957, abs=1e-3)
+    assert st._poisson_upper(5) == pytest.approx(10.513, abs=1e-2)
+
+
+def test_study_options_and_cli():
+    from hums_mmae.cli import build_parser
+    with pytest.raises(ValueError):
+        st.OnsetStudy(onset_rev=1, skip_revs=2)
+    with pytest.raises(ValueError):
+        st.OnsetStudy(settings=('nope',))
+    args = build_parser().parse_args(['study', 'onset', '--sensors', 'tip', '--truths', 'ideal',
+                                      '--onset-runs', '3', '--json'])
+    assert args.command == 'cmd_study_onset' and args.onset_runs == 3 and args.json

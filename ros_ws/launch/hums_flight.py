@@ -186,6 +186,10 @@ def system(o, flight: Path, n_runs: int) -> dict:
            else {"intake_period_s": o.intake_period}),
         # at high real-time factors a late stream is still in the DDS queue, not lost
         "sensor_timeout_s": max(0.5, 1.0 / max(o.rtf, 1e-3)),
+        # issues 31, 32: the severity per run, the trend's hour meter, the onset CUSUM
+        "severity_estimates": getattr(o, "severity_estimates", "identified"),
+        "flight_hours": float(getattr(o, "flight_hours", -1.0)),
+        "onset_threshold": float(getattr(o, "onset_threshold", 0.0)),
         "summary_path": str(summaries / "mmae.json"),
         "timing_path": str(summaries / "mmae_timing.npy") if o.timing else ""},
         _params_file("hums_mmae", "mmae.params.yaml"), 900,
@@ -649,16 +653,21 @@ def lost_messages(topics: dict) -> tuple[dict, dict]:
 
 
 def stop_in_order(launcher, watcher) -> None:
-    """Truth first, then the MMAE node and the ground station (they drain their queues and
+    """Truth first, then the MMAE node, then the ground station (they drain their queues and
     write their summaries), the recorder last (it finalizes the bag)."""
     if "truth" in launcher.procs:
         launcher.procs["truth"].expected_exit = True
         launcher.stop("truth")
     if watcher is not None:
         watcher.spin(0.3)
-    middle = [n for n in ("mmae", "ground_station") if n in launcher.procs]
-    if middle:
-        launcher.stop(*middle)
+    # the MMAE node before the ground station: what it publishes while it stops (the runs'
+    # severity estimates still being computed, docs/method.md 4.2) reaches the ground station
+    if "mmae" in launcher.procs:
+        launcher.stop("mmae")
+        if watcher is not None:
+            watcher.spin(0.3)
+    if "ground_station" in launcher.procs:
+        launcher.stop("ground_station")
     if "recorder" in launcher.procs:
         time.sleep(0.3)  # the last diagnostics and verdicts reach the bag
         launcher.stop("recorder")

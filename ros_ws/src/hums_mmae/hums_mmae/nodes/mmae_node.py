@@ -618,9 +618,10 @@ class MMAENode(Node):
         setups = {None: self.setup} if self.regimes is None else {
             r.name: dataclasses.replace(self.setup, regime=r.name) for r in self.regimes}
         faults = [n for n in self.names if n != self.names[self.mmae.baseline]]
-        # 'all' needs every fault's sub-bank from the first run on: built at once
-        self.severity = SeverityWorker(
-            setups, warm=faults if self.p["severity_estimates"] == "all" else ())
+        # every fault's sub-bank built at once in the worker (seconds on a cold model cache,
+        # and the worker's start, imports and compilation): a run's estimate then follows its
+        # decision by ~10 ms, not by the build (a flight's first estimates came 6.7 s late)
+        self.severity = SeverityWorker(setups, warm=faults)
 
     def _submit_severity(self, do, identified_name: str, onset=None) -> None:
         from hums_mmae.nodes.severity_worker import SeverityJob, faults_for

@@ -269,6 +269,19 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--new-store", action="store_true",
                    help="--db may be an existing empty file: start a new store in it (without "
                         "this, an empty or foreign file is an error)")
+    p.add_argument("--flight-hours", type=float, default=-1.0,
+                   help="the aircraft's airframe hours at this flight's start (the MMAE node's "
+                        "flight_hours): the time axis of the ground station's severity trend "
+                        "across the flights of one --db store (docs/method.md 4.3); default: "
+                        "not known (the flights' recorded time counts)")
+    p.add_argument("--severity-estimates", choices=("identified", "all", "none"),
+                   default="identified",
+                   help="each run's severity with a 90 %% interval (docs/method.md 4.2): of the "
+                        "identified fault (default), of every fault (the trend of every fault) "
+                        "or none")
+    p.add_argument("--onset-threshold", type=float, default=0.0,
+                   help="the MMAE node's onset CUSUM threshold h in nats (docs/method.md 4.4, "
+                        "E28); 0 (default): no onset detection")
     p.add_argument("--out", default="",
                    help="flight directory (default flight_<time> in $HUMS_DATA_DIR, else ./bags)")
     p.add_argument("--domain-id", type=DOMAIN_ID, default=None,

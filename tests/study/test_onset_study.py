@@ -49,3 +49,24 @@ def test_study_options_and_cli():
     args = build_parser().parse_args(['study', 'onset', '--sensors', 'tip', '--truths', 'ideal',
                                       '--onset-runs', '3', '--json'])
     assert args.command == 'cmd_study_onset' and args.onset_runs == 3 and args.json
+
+
+def test_a_cell_with_an_onset():
+    """CellSpec.onset_s (a step in each run) reaches the cell's truth: the verdict of a run whose
+    pitch link fails in its 2nd revolution names it; the default keeps the cells' keys."""
+    import math
+
+    from hums_mmae.study.cells import CellSpec
+    from hums_mmae.study.rigid import study_cell
+    from hums_truth.rigid.onset import FaultOnset
+
+    plain = CellSpec(sensors='tip', severities='case3', level=None, truth='pitch_link')
+    assert 'onset_s' not in plain.as_dict()
+    with pytest.raises(ValueError):
+        CellSpec(truth='none', onset_s=0.1)
+    setup = plain.bank_setup()
+    rev_s = 2 * math.pi / setup.params().rotor_speed
+    cell = study_cell(setup, 'pitch_link', runs=6, seed=9202, min_runs=6,
+                      severity=setup.severities['pitch_link'], onset=FaultOnset(1.5 * rev_s))
+    assert cell['onset'] == {'onset_s': 1.5 * rev_s, 'ramp_s': 0.0}
+    assert cell['p_i'] == 1.0

@@ -94,12 +94,15 @@ class CellSpec:
     bank: str = 'standard'
     calibration_runs: int = 0
     detector: str = 'bank'
+    # issue 32: the true fault starts this long after each run's first sample (s; a step,
+    # hums_truth rigid/onset.py); < 0: damaged from the first sample
+    onset_s: float = -1.0
 
     # fields added after cells were cached: left out of the key (and seed) at their defaults,
     # so the cells of the ideal truth keep their cached results
     _LATER = {'truth_model': 'ideal', 'aircraft': 0, 'measurement_noise_scale': 1.0,
               'rotor_overrides': (), 'revs': DEFAULT_RUN_REVS, 'bank': 'standard',
-              'calibration_runs': 0, 'detector': 'bank'}
+              'calibration_runs': 0, 'detector': 'bank', 'onset_s': -1.0}
 
     def __post_init__(self):   # lists from JSON or Dask -> the hashable tuples of the key
         object.__setattr__(self, 'rotor_overrides',
@@ -113,6 +116,9 @@ class CellSpec:
         if self.blade == 'elastic' and (self.bank, self.calibration_runs, self.detector) != \
                 ('standard', 0, 'bank'):
             raise ValueError('an elastic cell has the standard, uncalibrated bank only')
+        if self.onset_s >= 0 and (self.blade != 'rigid' or self.detector != 'bank'
+                                  or self.truth == 'none'):
+            raise ValueError('CellSpec.onset_s: a fault onset is a rigid bank cell of a fault')
 
     def as_dict(self) -> dict:
         out = dataclasses.asdict(self)
@@ -350,7 +356,11 @@ def run_cell(spec_dict: dict, flights=None) -> dict:
             if spec.calibration_runs:   # made once per bank, aircraft, truth and run length
                 setup = dataclasses.replace(setup, calibration_path=str(cell_calibration(spec, setup)))
             t_cal = time.perf_counter() - t_cal
-            result = study_cell(setup, spec.truth, **common)
+            onset = None
+            if spec.onset_s >= 0:
+                from hums_truth.rigid.onset import FaultOnset
+                onset = FaultOnset(float(spec.onset_s))
+            result = study_cell(setup, spec.truth, **common, onset=onset)
             result['calibration_time_s'] = t_cal
     result['spec'] = spec.as_dict()
     result['key'] = spec.key

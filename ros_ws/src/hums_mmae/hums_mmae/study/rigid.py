@@ -103,8 +103,11 @@ def plot_single_run(result: dict, path, setup: BankSetup) -> None:
 
 def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50, tol=0.03,
                min_runs=50, severity=None, scatter=0.0, truth='ideal', aircraft=0,
-               flights=None, revs=DEFAULT_RUN_REVS) -> dict:
+               flights=None, revs=DEFAULT_RUN_REVS, onset=None) -> dict:
     """Monte-Carlo cell (docs/method.md section 5) with timing of its parts.
+
+    onset: a hums_truth rigid/onset.FaultOnset: the fault starts during each run (issue 32);
+    the verdict is still the last revolution's decision.
 
     revs: the single run's length in revolutions (default the paper's 5); the verdict is the
     decision of its last revolution (E10, E11).
@@ -121,6 +124,8 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     from hums_mmae.study.regime_cell import needs_regimes, regime_study_cell
     cal_set = setup.calibration_set(params) if setup.regime is None else None
     if needs_regimes(cal_set):   # a baseline per flight regime: each run its regime's bank
+        if onset is not None:
+            raise ValueError('a fault onset in a cell of flight regimes is not built')
         return regime_study_cell(setup, cal_set, fault, fidelity, params, runs=runs, seed=seed,
                                  batch=batch, tol=tol, min_runs=min_runs, scatter=scatter,
                                  aircraft=aircraft, flights=flights, revs=revs,
@@ -134,7 +139,8 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
         t = time.perf_counter()
         rec = simulate_truth(params, fault, setup.sensors, n_runs=n_runs, n_revs=revs,
                              samples_per_rev=setup.samples_per_rev, seed=batch_seed, scatter=scatter,
-                             fidelity=fidelity, aircraft=aircraft, flights=flights)
+                             fidelity=fidelity, aircraft=aircraft, flights=flights,
+                             onset=onset)
         timing['truth_s'] += time.perf_counter() - t
         if setup.known_inputs == 'none':
             return rec.z
@@ -156,6 +162,8 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     out = cell.to_dict()
     from hums_mmae.study.regime_cell import cell_settings
     out.update(cell_settings(setup, fault, fidelity, aircraft, revs))
+    if onset is not None:
+        out['onset'] = onset.as_dict()
     out.update({
         'identified_model': names[int(np.argmax(cell.identified_counts))],
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],

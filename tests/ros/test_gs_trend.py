@@ -216,3 +216,24 @@ def test_only_a_fault_the_bank_names_raises_the_advisory():
     assert states[-1].advisory and not gt.advisory_raised(flights, states)
     flights, states = gt.track(named, limits, settings)["pitch_link"]
     assert gt.advisory_raised(flights, states)
+
+
+def test_the_monitor_shows_the_latest_severity_and_the_advisory():
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from hums_interfaces.msg import MaintenanceAdvisory
+    from hums_mmae.tools import monitor
+
+    st = monitor.MonitorState()
+    est = _message("f1", 12.0, 1, 0.12, 0)
+    est.text = "pitch_link: pitch link stiffness loss 12.0 % (10.4 % to 13.6 %, 90%)"
+    adv = MaintenanceAdvisory(fault="pitch_link", text="pitch_link: pitch link stiffness loss "
+                              "12.0 % +- 3 %, growing +1.5 % per 10 h; reaches the 30.0 % limit "
+                              "in 120 h (80-170 h)")
+    for topic, m in ((system_topics.SEVERITY_TOPIC, est), (system_topics.ADVISORY_TOPIC, adv)):
+        st.on_raw(topic, serialize_message(m), 1.0)
+    classes = {t: system_topics.msg_class(typ) for t, typ in system_topics.SYSTEM_TOPIC_TYPES.items()}
+    st.decode(lambda raw, topic: deserialize_message(raw, classes[topic]))
+    text = monitor.render(st, 2.0, color=False, width=200)
+    assert f"latest severity: run 1: {est.text}" in text
+    assert f"MAINTENANCE ADVISORY: {adv.text}" in text

@@ -44,6 +44,8 @@ class MonitorState:
         self.last_prob_at: float | None = None
         self.verdict = None
         self.probabilities = None
+        self.severity = None     # the latest SeverityEstimate (issue 31)
+        self.advisories: dict = {}   # fault -> the latest MaintenanceAdvisory's text
         # messages that did not decode with this build's definition (an older bag replayed):
         # counted per topic and shown, never a crash of the dashboard
         self.undecodable: collections.Counter = collections.Counter()
@@ -79,6 +81,15 @@ class MonitorState:
         raw = self.latest_raw.pop(system_topics.VERDICT_TOPIC, None)
         if raw is not None:
             self.verdict = self._decoded(deserialize, raw, system_topics.VERDICT_TOPIC, self.verdict)
+        raw = self.latest_raw.pop(system_topics.SEVERITY_TOPIC, None)
+        if raw is not None:
+            self.severity = self._decoded(deserialize, raw, system_topics.SEVERITY_TOPIC,
+                                          self.severity)
+        raw = self.latest_raw.pop(system_topics.ADVISORY_TOPIC, None)
+        if raw is not None:
+            a = self._decoded(deserialize, raw, system_topics.ADVISORY_TOPIC, None)
+            if a is not None:
+                self.advisories[a.fault] = a.text
         pending, self.pending_diag = self.pending_diag, []
         for raw in pending:
             arr = self._decoded(deserialize, raw, system_topics.DIAG_TOPIC, None)
@@ -138,6 +149,9 @@ class MonitorState:
             "diagnostics": {n: {"level": LEVEL_TEXT.get(lv, str(lv)), "message": m}
                             for n, (lv, m) in self.statuses(now).items()},
             "probabilities_age_s": (now - self.last_prob_at) if self.last_prob_at else None,
+            "severity": (f"run {self.severity.run}: {self.severity.text}"
+                         if self.severity is not None else None),
+            "advisories": dict(self.advisories),
         }
 
 
@@ -186,6 +200,10 @@ def render(state: MonitorState, now: float, color: bool = True, width: int = 100
         lines.append(f"ground station: {v['runs_counted']}/{v['N']} runs, {v['detections']}/"
                      f"{v['n_D']} detections -> {v['decision'].upper()}"
                      + (" (complete)" if v["complete"] else ""))
+    if s["severity"]:
+        lines.append(f"latest severity: {s['severity']}")
+    for text in s["advisories"].values():
+        lines.append(f"MAINTENANCE ADVISORY: {text}")
     lines.append("")
     lines.append("topic rates [Hz]")
     for t, hz in s["rates_hz"].items():

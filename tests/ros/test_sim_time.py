@@ -1,8 +1,10 @@
 """Simulated time end to end (issue 29.3): `hums replay --clock` of the shipped sample flight into
-an MMAE node started with use_sim_time:=true. Its diagnostics come at the bag's rate (one per
-diagnostics period of the bag's time, at a quarter of real time one per period / 0.25 of wall
-time), stamped with the bag's time; its input rates are per second of the bag; its decisions
-come at the bag's revolution rate and carry the bag's stamps."""
+an MMAE node, a ground station and a recorder, all started with use_sim_time:=true. The MMAE
+node's diagnostics come at the bag's rate (one per diagnostics period of the bag's time, at a
+quarter of real time one per period / 0.25 of wall time), stamped with the bag's time; its input
+rates are per second of the bag; its decisions come at the bag's revolution rate and carry the
+bag's stamps; the ground station's statuses are stamped with the bag's time too, and the
+recorder's log times are the bag's."""
 
 import json
 import signal
@@ -56,7 +58,17 @@ def test_mmae_node_runs_on_the_replayed_bags_clock(ros, spawn, tmp_path, warm_mo
     node = spawn("hums_mmae.nodes.mmae_node", {**_sample_params(), "use_sim_time": True,
                                                "diagnostics_period_s": PERIOD,
                                                "diagnostics_window_s": 1.0})
+    gs = spawn("hums_mmae.nodes.ground_station_node", {
+        "use_sim_time": True, "db_path": str(tmp_path / "gs.sqlite"), "experiment": "sim",
+        "verdict_mode": "n_of_nd", "n_runs": 3, "n_detect": 2,
+        "diagnostics_period_s": PERIOD}, name="gs")
+    bag = tmp_path / "rerecorded"
+    rec = spawn("hums_mmae.tools.recorder", {
+        "use_sim_time": True, "bag_path": str(bag), "flush_period_s": 0.1,
+        "topics": [system_topics.DECISION_TOPIC, system_topics.VERDICT_TOPIC]}, name="recorder")
     node.wait_ready(300)
+    gs.wait_ready(60)
+    rec.wait_ready(30)
     ros.spin_for(2.0)
     # no /clock yet: the node's time stands at 0 and its diagnostics timer does not fire (the
     # ROS convention; a wall-clock timer would have published 8 statuses by now)
@@ -71,6 +83,8 @@ def test_mmae_node_runs_on_the_replayed_bags_clock(ros, spawn, tmp_path, warm_mo
     res = json.loads(rp.output()[rp.output().index("{"):])
     assert res["clock_published"] > 0 and res["published"][TIP] == len(stamps)
     assert node.stop(signal.SIGINT) == 0, node.output()
+    assert gs.stop(signal.SIGINT) == 0, gs.output()
+    assert rec.stop(signal.SIGINT) == 0, rec.output()
 
     # /clock: the bag's log time, advancing at RATE of the wall's
     log0 = next(bagio.read_bag(SAMPLE, [TIP, system_topics.TACHO_TOPIC])).log_time_ns
@@ -81,8 +95,11 @@ def test_mmae_node_runs_on_the_replayed_bags_clock(ros, spawn, tmp_path, warm_mo
     assert clk[0][1] >= log0
 
     # the MMAE node's statuses during the replay: at the bag's rate, stamped with its time
-    mine = [(w, m) for w, m in diags if m.status
-            and m.status[0].name.startswith("hums_mmae") and wall0 <= w <= res["end_wall_ns"]]
+    def statuses(prefix):
+        return [(w, m) for w, m in diags if m.status and m.status[0].name.startswith(prefix)
+                and wall0 <= w <= res["end_wall_ns"]]
+
+    mine = statuses("hums_mmae")
     wall_span = (res["end_wall_ns"] - wall0) / 1e9
     expected = wall_span * RATE / PERIOD  # statuses in the bag's seconds replayed
     assert 0.6 * expected <= len(mine) <= 1.3 * expected + 1, (len(mine), expected)
@@ -94,6 +111,11 @@ def test_mmae_node_runs_on_the_replayed_bags_clock(ros, spawn, tmp_path, warm_mo
     for w, s in zip([w for w, _ in mine], st):
         assert abs((s - log0) - (w - wall0) * RATE) < 0.08e9, (s - log0, (w - wall0) * RATE)
     assert st[0] >= log0 and st[-1] <= stamps[-1] + 1e9
+    ground = statuses("hums_ground_station")  # the ground station's, on the same clock
+    assert len(ground) >= 0.6 * expected, (len(ground), expected)
+    for w, m in ground:
+        s = sm.time_to_ns(m.header.stamp)
+        assert abs((s - log0) - (w - wall0) * RATE) < 0.08e9, (s - log0, (w - wall0) * RATE)
     # the input rate is per second of the bag: the sample rate of the flight
     sample_hz = (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1e9)
     rates = []
@@ -101,8 +123,8 @@ def test_mmae_node_runs_on_the_replayed_bags_clock(ros, spawn, tmp_path, warm_mo
         for s in m.status:
             if s.name.endswith("input tip") and diagnostics.level_of(s) == diagnostics.OK:
                 kv = {k.key: k.value for k in s.values}
-                if float(kv["received [count]"]) > 0:
-                    rates.append(float(kv["rate [Hz]"]))
+                if float(kv["received [count]"]) > 0 and kv["rate [Hz]"] != "nan":
+                    rates.append(float(kv["rate [Hz]"]))  # (nan: the first after /clock began)
     assert rates and np.median(rates) == pytest.approx(sample_hz, rel=0.15), (rates, sample_hz)
 
     # decisions: every revolution of the bag, at its revolution rate, with the bag's stamps
@@ -112,3 +134,14 @@ def test_mmae_node_runs_on_the_replayed_bags_clock(ros, spawn, tmp_path, warm_mo
     rev_s = (stamps[-1] - stamps[0]) / 1e9 / 15
     wall_gaps = np.diff([w for w, _ in decs]) / 1e9
     assert np.median(wall_gaps) == pytest.approx(rev_s / RATE, rel=0.2), (wall_gaps, rev_s)
+
+    # the recorder on the same clock: each decision logged at the bag's time when it was taken,
+    # after its stamp (less the clock's lag, a 25 ms wall period: 6 ms of the bag's) and within
+    # the clock's range, not at the wall time of the replay (hours, or at least minutes, after
+    # the bag's)
+    logged = bagio.load_messages(bag, [system_topics.DECISION_TOPIC])[system_topics.DECISION_TOPIC]
+    assert len(logged) == 15
+    last_clock = max(c for _, c in clk)
+    for t_log, m in logged:
+        stamp = sm.time_to_ns(m.header.stamp)
+        assert stamp - 0.05e9 <= t_log <= last_clock, (t_log - stamp, last_clock - t_log)

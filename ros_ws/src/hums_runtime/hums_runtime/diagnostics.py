@@ -8,7 +8,7 @@ import threading
 
 import numpy as np
 
-from .sim_time import clock_s
+from .sim_time import clock_s, periodic
 from .system_topics import DIAG_TOPIC, qos
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -48,7 +48,7 @@ class Diagnostics:
         self._lock = threading.Lock()
         self.published = 0
         self._now = clock_s(node)
-        self.timer = node.create_timer(period_s, self.publish) if period_s > 0 else None
+        self.timer = periodic(node, period_s, self.publish) if period_s > 0 else None
 
     def set(self, name: str, level: int, message: str, values: dict | None = None,
             can_go_stale: bool = True) -> None:

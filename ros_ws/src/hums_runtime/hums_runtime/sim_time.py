@@ -43,6 +43,38 @@ def clock_ns(node):
     return lambda: clock.now().nanoseconds
 
 
+CHECK_S = 0.01  # how often periodic() reads the node's clock under use_sim_time (steady s)
+
+
+def periodic(node, period_s: float, callback):
+    """A timer calling ``callback`` every ``period_s`` of the node's time: ``create_timer``
+    without use_sim_time; with it, a steady timer that reads the node's clock every CHECK_S and
+    calls ``callback`` once each time it has passed the next period (periods the clock jumped
+    over are not made up; nothing before the first /clock; a clock that went back starts the
+    periods again). rclpy's own ROS-time timers under its EventsExecutor (the nodes' executor,
+    node_main) were not usable on /clock: measured here, a 0.25 s timer ran 45 times in 3 s of
+    the clock, 6 ms apart, with a subscription callback busy 30 ms every 25 ms; in
+    tests/ros/test_sim_time.py on the loaded 2-core machine the MMAE node's statuses came in
+    pairs and, with those dropped, 5 or 6 of 11 were left (the single-threaded executor, right,
+    is too slow for the sensor streams there). Returns the Timer (``cancel()`` stops it)."""
+    if not uses_sim_time(node):
+        return node.create_timer(period_s, callback)
+    now = clock_s(node)
+    due = [None]
+
+    def check():
+        t = now()
+        if t <= 0:
+            return  # no /clock yet
+        if due[0] is None or t < due[0] - 2 * period_s:  # the first reading, or it went back
+            due[0] = t + period_s
+            return
+        if t >= due[0]:
+            due[0] += period_s * (1 + int((t - due[0]) // period_s))
+            callback()
+    return node.create_timer(min(period_s, CHECK_S), check, clock=steady_clock())
+
+
 def steady_clock():
     """A steady clock for the timers that must not follow /clock (``create_timer(...,
     clock=steady_clock())``): intake polling, a recorder's takes and flushes."""

@@ -191,6 +191,8 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
         for rep in range(repeats + (1 if profile else 0)):
             with contextlib.redirect_stdout(io.StringIO()):  # its HUMS_READY line: not our JSON
                 node = MMAENode()
+                node.build()   # what node_main does: the bank, then the outputs and inputs
+                node.ready()
             try:
                 if profile and rep == repeats:
                     prof = cProfile.Profile()

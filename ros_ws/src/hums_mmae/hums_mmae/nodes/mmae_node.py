@@ -77,7 +77,7 @@ from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha2
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 from hums_runtime import diagnostics, discovery, fastlog, jsonio, naming, node_main, parameters, queues, system_topics
 from hums_runtime.diagnostics import Percentiles
-from hums_runtime.sim_time import clock_ns, clock_s, steady_clock
+from hums_runtime.sim_time import clock_ns, clock_s, periodic, steady_clock
 from hums_sensors import messages as sm
 from hums_sensors.timing import SampleTimes
 
@@ -145,7 +145,7 @@ class MMAENode(Node):
         # statuses on the node's clock: /clock under use_sim_time (issue 29.3), so a replayed
         # bag's diagnostics come at the bag's rate, their rates and windows in its seconds
         self.create_timer(poll_s, self._poll, clock=steady_clock())
-        self.create_timer(self.p["diagnostics_period_s"], self._status)
+        periodic(self, self.p["diagnostics_period_s"], self._status)
         self.get_logger().info(f"bank {self.names} on {list(self.sensors.channels)} ready "
                                f"({self.build_s:.2f} s)")
         print(f"HUMS_READY {NODE_NAME}", flush=True)

@@ -4,7 +4,10 @@ Subscriptions are raw (serialized CDR, never deserialized). They belong to a rea
 executor spins: a timer takes everything queued for them every ``take_period_s`` (one wake-up per
 period instead of one per message: at 1x with every sensor that is ~4000 messages/s, and the
 recorder shares 2 cores with the nodes it records), and each message is written with the time
-DDS received it (rmw ``received_timestamp``, realtime clock, ns) as log time, in log-time order.
+DDS received it (rmw ``received_timestamp``, realtime clock, ns) as log time, in log-time order;
+with ``use_sim_time:=true`` the log time is the node's clock (/clock, e.g. a replay's) at the
+take, as ``ros2 bag record --use-sim-time`` writes it (the order within a take by reception).
+The takes and flushes run on the steady clock (a paused /clock must not stop a recording).
 The bag has ros2msg schemas for every type, the hums_interfaces types registered from their .msg
 text. Chunks are small and flushed to disk every ``flush_period_s``,
 so a bag cut off by a crash (kill -9) is readable up to its last complete chunk
@@ -26,6 +29,7 @@ from rclpy.node import Node
 from hums_mmae.tools import bagio
 from hums_mmae.tools.recorder_params import NODE_NAME, PARAMS  # noqa: F401
 from hums_runtime import diagnostics, environment, jsonio, naming, node_main, parameters, queues, system_topics
+from hums_runtime.sim_time import clock_ns, periodic, steady_clock, uses_sim_time
 
 
 def default_bag_path() -> Path:
@@ -66,11 +70,14 @@ class RecorderNode(Node):
             self.writer.add_topic(sub.topic_name, typ, [bagio.offered_qos(sub.qos_profile)])
             self.subs.append((sub.topic_name, sub))
         self.pending = []  # taken, received after the last take's cut: the next take
-        self.create_timer(p["take_period_s"], self._take)
+        # log times on /clock under use_sim_time (issue 29.3), else DDS's reception times
+        self._sim_ns = clock_ns(self) if uses_sim_time(self) else None
+        self.create_timer(p["take_period_s"], self._take, clock=steady_clock())
         self.diag = diagnostics.Diagnostics(self, naming.status_prefix(self), hardware_id="hums_recorder",
                                    period_s=p["diagnostics_period_s"], stale_after_s=1e9)
-        self.create_timer(p["flush_period_s"] / 4, self._flush)  # BagWriter.flush: the bound
-        self.status_timer = self.create_timer(p["diagnostics_period_s"], self._status)
+        self.create_timer(p["flush_period_s"] / 4, self._flush,  # BagWriter.flush: the bound
+                          clock=steady_clock())
+        self.status_timer = periodic(self, p["diagnostics_period_s"], self._status)
         self._last = (time.monotonic(), 0)
         self.get_logger().info(f"recording {len(topics)} topics into {self.bag_path}")
         print(f"HUMS_READY {NODE_NAME} {self.bag_path}", flush=True)
@@ -89,6 +96,9 @@ class RecorderNode(Node):
             batch = [m for m in batch if m[0] <= cut]
         batch.sort(key=_log_time)
         write = self.writer.write
+        if self._sim_ns is not None:  # the take's time on the node's clock (the class docstring)
+            t_sim = self._sim_ns()
+            batch = [(t_sim, topic, raw) for _, topic, raw in batch]
         for t, topic, raw in batch:
             write(topic, t, raw)
         return len(batch)

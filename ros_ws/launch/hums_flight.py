@@ -578,6 +578,7 @@ def fly(o, log=print) -> dict:
     result["topics"] = topic_counts(flight, "recorder" in nodes)
     result["lost_messages"], result["recorded_not_published"] = lost_messages(result["topics"])
     result["degraded_samples"] = degraded = degraded_samples(flight)
+    result["severity_trend"] = severity_trend(flight)
     why = degraded_error(degraded, getattr(o, "mute", None))
     if error is None and why:  # the bank ran on part of its channels: said, and exit 3
         result["status"], result["error"] = "degraded", why
@@ -617,6 +618,21 @@ def started_as(launcher) -> str:
     if hows == {"python"}:
         return f"python -m modules of {sys.executable} (no colcon overlay sourced)"
     return "; ".join(f"{n}: {p.how}" for n, p in launcher.procs.items())
+
+
+def severity_trend(flight: Path) -> dict | None:
+    """The ground station's trend lines per fault and its maintenance advisories (docs/method.md
+    4.3: its summary's report lines), None without its summary."""
+    try:
+        s = json.loads((flight / "summaries" / "ground_station.json").read_text())
+    except (OSError, ValueError):
+        return None
+    trend = s.get("trend")
+    if trend is None and isinstance(s.get("fleet"), dict):   # a fleet's: per aircraft
+        return {ns: {"trend": {f: t["text"] for f, t in (st.get("trend") or {}).items()},
+                     "advisories": st.get("advisories", [])} for ns, st in s["fleet"].items()}
+    return {"trend": {f: t["text"] for f, t in (trend or {}).items()},
+            "advisories": s.get("advisories", [])}
 
 
 def degraded_samples(flight: Path) -> dict | None:
@@ -735,6 +751,12 @@ def print_result(r: dict, out=sys.stdout) -> None:
         print(f"design figures: single-run p_FA={v['single_run_p_fa']:.3g}, "
               f"p_D={v['single_run_p_d']:.3g} from {v.get('calibration') or 'the --p-fa / --p-d options'}",
               file=out)
+    tr = r.get("severity_trend") or {}   # one aircraft's (a fleet's is per namespace)
+    for text in tr.get("advisories", []):
+        print(f"MAINTENANCE ADVISORY: {text}", file=out)
+    for text in (tr.get("trend") or {}).values():   # docs/method.md 4.3
+        if text not in tr.get("advisories", []):
+            print(f"severity trend: {text}", file=out)
     t = r.get("truth") or {}
     if t.get("fidelity", "ideal") != "ideal":
         print(f"truth: {t['fidelity']}, aircraft {t['aircraft']} (not the filters' model)", file=out)

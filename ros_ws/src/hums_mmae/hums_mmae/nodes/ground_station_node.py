@@ -38,6 +38,7 @@ from hums_mmae.nodes import ground_station_store
 from hums_mmae.nodes.ground_station_params import NODE_NAME, PARAMS, check_renamed  # noqa: F401
 from hums_runtime import diagnostics, discovery, environment, fastlog, jsonio, node_main, parameters, system_topics
 from hums_runtime.naming import status_prefix
+from hums_runtime.sim_time import periodic
 from hums_sensors import messages as sm
 
 
@@ -169,7 +170,7 @@ class GroundStationNode(Node):
         self.log = fastlog.FastLog(self)  # per run, while data flows (see ros_common)
         for s in self.stations:
             s.start()
-        self.create_timer(p["diagnostics_period_s"], self._status)
+        periodic(self, p["diagnostics_period_s"], self._status)  # the node's clock (issue 29.3)
         print(f"HUMS_READY {NODE_NAME}", flush=True)
 
     def _status(self):

@@ -149,3 +149,41 @@ def test_mmae_node_runs_on_the_replayed_bags_clock(ros, spawn, tmp_path, warm_mo
     for t_log, m in logged:
         stamp = sm.time_to_ns(m.header.stamp)
         assert stamp - 0.05e9 <= t_log <= last_clock, (t_log - stamp, last_clock - t_log)
+
+
+def test_truth_node_stamps_its_flight_on_the_clock(ros, spawn, tmp_path, warm_models):
+    """A truth node with use_sim_time waits for /clock, then stamps its flight from the node's
+    time (the clock here: 1000 s after the epoch, advancing at a tenth of the wall's), and its
+    statuses carry that time; without /clock it publishes nothing."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from hums_interfaces.msg import Tacho
+
+    tip = _timed(ros, JointState, TIP, system_topics.qos("sensor"))
+    _timed(ros, Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
+    diags = _timed(ros, DiagnosticArray, system_topics.DIAG_TOPIC, system_topics.qos("diagnostics"))
+    t = spawn("hums_truth.truth_node", {"use_sim_time": True, "sensors": ["tip"], "n_runs": 1,
+                                        "real_time_factor": 5.0,
+                                        "min_subscribers": 1, "diagnostics_period_s": 0.2})
+    ros.spin_for(3.0)
+    assert not tip and t.proc.poll() is None  # no clock, no flight
+    pub = ros.node.create_publisher(Clock, "/clock", QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    c0, w0, msg = 1000 * 10**9, time.monotonic(), Clock()
+
+    def tick():
+        msg.clock.sec, msg.clock.nanosec = divmod(c0 + round((time.monotonic() - w0) * 0.1e9),
+                                                  10**9)
+        pub.publish(msg)
+    ros.node.create_timer(0.025, tick)
+    ros.spin_until(lambda: t.proc.poll() is not None and len(tip) >= 5 * 128, 90,
+                   "the truth's flight")
+    assert t.stop() == 0, t.output()
+    assert len(tip) == 5 * 128
+    first = sm.time_to_ns(tip[0][1].header.stamp)
+    assert c0 <= first <= c0 + 5 * 10**9, first  # the clock's time, not the wall's (1.8e18 ns)
+    mine = [m for _, m in diags if m.status and m.status[0].name.startswith("hums_truth")]
+    assert mine and all(c0 <= sm.time_to_ns(m.header.stamp) <= c0 + 60 * 10**9 for m in mine)

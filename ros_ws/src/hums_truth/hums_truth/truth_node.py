@@ -38,6 +38,7 @@ from std_msgs.msg import String
 
 from hums_interfaces.msg import FlightState, Tacho
 from hums_runtime import diagnostics, discovery, jsonio, naming, node_main, parameters, system_topics
+from hums_runtime.sim_time import uses_sim_time
 from hums_sensors import messages as sm
 from hums_sensors.sensors import sensor_set_from_params
 from hums_sensors.timing import SampleTimes
@@ -196,12 +197,26 @@ class TruthNode(Node):
         # sample 0 is due 20 ms from now (the config goes out first); at 1x its stamp is that
         # wall time, so stamp - due is exactly the pacing error
         lead_s = 0.02
+        sim_ns = self._sim_time_now_ns()  # None without use_sim_time
         self.wall0 = time.perf_counter() + lead_s
         self.wall0_ns = time.time_ns() + round(lead_s * 1e9)  # the same instant, realtime clock
-        self.t0_ns = self.p["t0_ns"] or self.wall0_ns
+        self.t0_ns = self.p["t0_ns"] or (self.wall0_ns if sim_ns is None
+                                         else sim_ns + round(lead_s * 1e9))
         self.config_pub.publish(String(data=json.dumps(self.config())))
         self.thread.start()
         print(f"HUMS_READY {NODE_NAME}", flush=True)
+
+    def _sim_time_now_ns(self):
+        """Under use_sim_time (issue 29.3) the node's clock (/clock), once it runs: the flight's
+        stamps start there (the pacing stays the wall's, at real_time_factor); None without."""
+        if not uses_sim_time(self):
+            return None
+        clock = self.get_clock()
+        if clock.now().nanoseconds <= 0:
+            self.get_logger().info("use_sim_time: waiting for /clock")
+        while clock.now().nanoseconds <= 0 and not self.shutdown.requested.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+        return clock.now().nanoseconds
 
     def config(self) -> dict:
         p = self.p

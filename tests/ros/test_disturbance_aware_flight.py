@@ -110,7 +110,10 @@ def test_the_node_flies_the_disturbance_aware_bank_and_analyze_sets_the_blind_on
     cal = Calibration.load(cal_path)
     res = _fly(tmp / "da", domain_picker("disturbance-aware-flight"), "--fault", "moisture",
                "--runs", "2", "--known-inputs", "rotor_speed", "--gust-model", "dryden",
-               "--calibration", str(cal_path))
+               "--calibration", str(cal_path),
+               # 3 complete runs (the first has no inputs): too few for the healthy
+               # statistics (issue 28.9), and the verdict is not what this test checks
+               "--design-from-defaults")
     assert (res["bank_known_inputs"], res["bank_gust_model"]) == ("rotor_speed", "dryden")
     cfg = json.loads(bagio.load_messages(res["bag"], [system_topics.MMAE_CONFIG_TOPIC])[
         system_topics.MMAE_CONFIG_TOPIC][0][1].data)

@@ -3,13 +3,18 @@
 Every process that starts rclpy (this pytest process and the node processes it spawns) runs with
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the loopback-only Fast DDS profile; each test gets
 its own domain id from the range 120..219, derived from the test id and the pytest process, so
-tests (and two pytest runs on one machine) do not see each other's traffic.
+tests do not see each other's traffic. A domain is also claimed machine-wide for the life of the
+pytest process (an flock on a file in the temp directory): two pytest runs on one machine (two
+engineers, or a CI job beside a developer's run) never share a domain either; a hash alone let
+one run read another's ground-station verdict.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
+import tempfile
 import subprocess
 import sys
 import threading
@@ -26,12 +31,35 @@ environment.ensure_ros_env()  # before any rclpy import in this process
 PY = sys.executable
 DOMAIN_BASE, DOMAIN_SPAN = 120, 100
 _used_domains: set = set()
+_domain_locks: dict = {}  # domain -> its open lock file, held until this process exits
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "hums-test-ros-domains"
+
+
+def _claim_machine_wide(domain: int) -> bool:
+    """An exclusive, non-blocking flock on the domain's file: False if another live pytest
+    process holds it (the kernel drops a dead process's lock, so nothing goes stale)."""
+    DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    f = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "w")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        return False
+    _domain_locks[domain] = f
+    return True
 
 
 def pick_domain(nodeid: str) -> int:
     d = DOMAIN_BASE + (zlib.crc32(f"{nodeid}:{os.getpid()}".encode()) % DOMAIN_SPAN)
-    while d in _used_domains:  # unique within this pytest run
+    for _ in range(DOMAIN_SPAN):  # unique within this run, and free machine-wide if one is
+        if d not in _used_domains and _claim_machine_wide(d):
+            break
         d = DOMAIN_BASE + (d - DOMAIN_BASE + 1) % DOMAIN_SPAN
+    else:
+        # every domain of the range is used by this run or held by other runs: reuse within the
+        # range rather than fail (a long session uses each domain for one test at a time)
+        while d in _used_domains and len(_used_domains) < DOMAIN_SPAN:
+            d = DOMAIN_BASE + (d - DOMAIN_BASE + 1) % DOMAIN_SPAN
     _used_domains.add(d)
     return d
 

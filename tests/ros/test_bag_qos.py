@@ -176,3 +176,20 @@ def test_replay_qos_rules():
     q, how = replay_qos([discovered, other], contract)
     assert q is contract and how.startswith("contract:")
     assert replay_qos([], contract) == (contract, "contract")
+
+
+def test_a_cut_off_bag_keeps_its_qos_and_recover_writes_it(tmp_path):
+    """The QoS of a bag cut off by a crash (no metadata.yaml, no summary) is read from its MCAP
+    channel records, and `hums bag recover` writes it into the complete copy."""
+    bag = tmp_path / "bag"
+    _qos_bag(bag, with_qos=True)
+    want = bagio.recorded_qos(bag)
+    assert want[STREAM][0].depth == 7
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    data = bagio.mcap_files(bag)[0].read_bytes()
+    (cut / "cut.mcap").write_bytes(data[:len(data) * 2 // 3])  # no summary, no footer
+    assert not bagio.bag_info(cut).complete
+    assert bagio.recorded_qos(cut) == want
+    out = bagio.recover_bag(cut, tmp_path / "recovered")
+    assert bagio.bag_info(out).complete and bagio.recorded_qos(out) == want

@@ -298,7 +298,10 @@ class RunSource:
         if self._rx is not None and self._rx is not threading.current_thread():
             self._rx.join(2)
         if self.proc is not None:
-            self.proc.join(2)
+            # a worker in the middle of a batch (about a second of CPU, at idle priority)
+            # would see the stop only after it: nothing of it is wanted any more, so it is
+            # terminated at once (the node's stop within a second of its SIGTERM)
+            self.proc.join(0.1)
             if self.proc.is_alive():
                 self.proc.terminate()
                 self.proc.join(2)

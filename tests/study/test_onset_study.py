@@ -10,6 +10,13 @@ from hums_mmae.study import onset as st
 def test_alarm_episodes_count_rising_edges():
     alarm = np.array([[0, 1, 1, 0, 1, 0], [1, 1, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]], bool)
     np.testing.assert_array_equal(st.alarm_episodes(alarm), [2, 1, 0])
+    # the start's alarm still on at the skip is not one, nor its flicker before the first
+    # revolution without an alarm
+    np.testing.assert_array_equal(st.alarm_episodes(alarm, skip=1), [1, 0, 0])
+    np.testing.assert_array_equal(st.alarm_episodes(alarm, skip=4), [0, 0, 0])
+    flicker = np.array([[1, 1, 0, 1, 1, 0, 0, 1]], bool)
+    np.testing.assert_array_equal(st.alarm_episodes(flicker, skip=2), [2])
+    np.testing.assert_array_equal(st.alarm_episodes(np.array([[1, 1, 1, 0, 1]], bool), 1), [1])
 
 
 def test_cusum_alarms_restart_after_each_alarm():
@@ -70,3 +77,19 @@ def test_a_cell_with_an_onset():
                       severity=setup.severities['pitch_link'], onset=FaultOnset(1.5 * rev_s))
     assert cell['onset'] == {'onset_s': 1.5 * rev_s, 'ramp_s': 0.0}
     assert cell['p_i'] == 1.0
+
+
+def test_scan_fit_recovers_an_exponential_tail_and_checks_it():
+    """Counts drawn from rate(h) = 2000 exp(-1.2 h) per hour over 0.2 h: the local fit's slope
+    and its extrapolation to a setting's threshold, the held-out point's prediction near its
+    count; too few counted points give no fit (an error, not a number)."""
+    rng = np.random.default_rng(9203)
+    hs = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    counts = rng.poisson(0.2 * 2000 * np.exp(-1.2 * hs))
+    fit = st.scan_fit([(h, int(c), 0.2) for h, c in zip(hs, counts)], {'x': 8.0})
+    assert abs(fit['slope'] - 1.2) < 0.3
+    assert fit['rates_per_hour']['x'] == pytest.approx(2000 * np.exp(-9.6), rel=1.5)
+    assert abs(fit['check']['predicted'] - fit['check']['counted']) < \
+        4 * np.sqrt(fit['check']['counted']) + 2
+    assert 'error' in st.scan_fit([(1.0, 5, 0.2), (2.0, 1, 0.2)], {'x': 8.0})
+    assert st.effective_threshold('floor', 5) == pytest.approx(np.log((1 - 4 * 5e-4) / 5e-4))

@@ -17,7 +17,9 @@ continuously (no reset between revolutions) with each setting:
 - long healthy flights: ``healthy_runs`` runs of ``healthy_revs`` revolutions. A false alarm
   is a revolution whose decision names a fault after one that did not (an episode); per flight
   hour at the design rotor speed. The first ``skip_revs`` revolutions of every run (the filters'
-  start from x = 0) are left out of both.
+  start from x = 0) are left out of both, and a flight's false alarms are counted from its
+  first revolution after them without an alarm (alarm_episodes: a wrong belief left by the
+  start is not a false alarm of the flight).
 - the CUSUM of E28 on the revolutions' log-likelihood ratios (the bank's E8 sums: the same
   for every setting): its threshold designed for ``design_rate`` false alarms per flight hour
   (core/onset.design_threshold: Brook-Evans on a Gaussian fit of the healthy increments) on
@@ -58,6 +60,16 @@ SETTINGS = {
 }
 BATCH = 8
 BOOTSTRAP = 400
+# The bank's false alarms at its own settings are too rare to count in the flights a study can
+# fly; the scan flies the same healthy flights through banks whose threshold is lower, the
+# floor's family (p_min, no transition) and the transition model's (pi per revolution, p_min
+# 1e-9), counts their false alarms, fits log(rate) linear in the effective threshold (the
+# CUSUM-like exponential tail, core/onset.py) on the points with counts, checks the fit on the
+# held-out point nearest to the settings, and extrapolates to the settings.
+SCAN = {'floor': (0.15, 0.1, 0.05, 0.02, 0.01, 0.005),
+        'markov': (0.15, 0.1, 0.05, 0.02, 0.01, 0.003)}
+SCAN_MIN_COUNT = 3
+SCAN_TAIL = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,10 +116,21 @@ def _cell_seed(seed: int, *parts) -> int:
     return int(np.random.SeedSequence([int(seed), *[int(p) for p in parts]]).generate_state(1)[0])
 
 
-def alarm_episodes(alarm: np.ndarray) -> np.ndarray:
-    """(runs,) rising edges of alarm (runs, revs) bool (an alarm at the first revolution is one)."""
+def alarm_episodes(alarm: np.ndarray, skip: int = 0) -> np.ndarray:
+    """(runs,) false-alarm episodes of alarm (runs, revs) bool: the rising edges at revolutions
+    n >= skip after the run's first revolution >= skip without an alarm (an alarm at
+    revolution 0 is one when skip is 0). A wrong belief the filters' start left (an alarm still
+    on at `skip`) is not a false alarm of the flight, nor its flicker on and off before the bank
+    has once decided for the baseline: with p_min 1e-9 a weakly separated fault needs tens of
+    revolutions to lose what it gained in the start."""
     prev = np.concatenate([np.zeros((alarm.shape[0], 1), bool), alarm[:, :-1]], axis=1)
-    return (alarm & ~prev).sum(axis=1)
+    edges = (alarm & ~prev)[:, skip:]
+    if skip == 0:
+        return edges.sum(axis=1)
+    quiet = ~alarm[:, skip:]
+    first_quiet = np.where(quiet.any(axis=1), np.argmax(quiet, axis=1), quiet.shape[1])
+    after = np.arange(edges.shape[1])[None, :] > first_quiet[:, None]
+    return (edges & after).sum(axis=1)
 
 
 def cusum_alarms(increments: np.ndarray, threshold: float) -> int:
@@ -151,11 +174,75 @@ def _first_at_or_after(flags: np.ndarray, start: int) -> np.ndarray:
     return np.where(sub.any(axis=1), start + np.argmax(sub, axis=1), np.inf)
 
 
-def _banks(setup, settings):
+def _banks(setup, settings, scan=False):
     from hums_mmae.core.bank import FilterBank
     models = setup.models()
-    return {s: FilterBank(models, p_min=SETTINGS[s][0], switching=SETTINGS[s][1])
-            for s in settings}
+    banks = {s: FilterBank(models, p_min=SETTINGS[s][0], switching=SETTINGS[s][1])
+             for s in settings}
+    if scan:
+        for p in SCAN['floor']:
+            banks[('floor', p)] = FilterBank(models, p_min=p)
+        for p in SCAN['markov']:
+            banks[('markov', p)] = FilterBank(models, p_min=1e-9, switching=Switching(p))
+    return banks
+
+
+def scan_threshold(family: str, p: float, n_hypotheses: int) -> float:
+    """effective_threshold of a scan bank: log((1 - (J - 1) p) / p)."""
+    return float(math.log((1.0 - (n_hypotheses - 1) * p) / p))
+
+
+def scan_fit(points: list, targets: dict) -> dict:
+    """points [(h, count, hours)]; the tail of log(rate) against h, fitted locally: the scan
+    point of largest h with >= SCAN_MIN_COUNT false alarms is held out, log(count / hours) =
+    a - b h is fitted (Poisson maximum likelihood) on the SCAN_TAIL usable points below it
+    and checked on it (its predicted count against its counted one); the rates at the target
+    thresholds come from the same fit on the SCAN_TAIL largest usable points, the held-out one
+    included. Where log(rate) is concave in h (a tail that falls faster than exponentially,
+    as a Gaussian's), the extrapolation over-predicts: it is conservative."""
+    from scipy import optimize
+    usable = sorted([p for p in points if p[1] >= SCAN_MIN_COUNT], key=lambda p: p[0])
+    out = {'points': [{'threshold': h, 'false_alarms': c, 'hours': t} for h, c, t in points],
+           'tail_points': SCAN_TAIL}
+    if len(usable) < 3:
+        out['error'] = f'{len(usable)} scan points with >= {SCAN_MIN_COUNT} false alarms: no fit'
+        return out
+
+    def nll(ab, pts):
+        a, b = ab
+        return sum(t * math.exp(a - b * h) - c * (a - b * h) for h, c, t in pts)
+
+    def fit(pts):
+        h0, c0, t0 = pts[-1]
+        res = optimize.minimize(nll, [math.log(c0 / t0) + h0, 1.0], args=(pts,),
+                                method='Nelder-Mead',
+                                options={'xatol': 1e-8, 'fatol': 1e-10, 'maxiter': 4000})
+        return res.x
+    held = usable[-1]
+    a, b = fit(usable[:-1][-SCAN_TAIL:])
+    h, c, t = held
+    out['check'] = {'threshold': h, 'counted': c, 'predicted': float(t * math.exp(a - b * h)),
+                    'slope': float(b)}
+    a, b = fit(usable[-SCAN_TAIL:])
+    out.update(intercept=float(a), slope=float(b), rates_per_hour={
+        k: float(math.exp(a - b * v)) for k, v in targets.items()})
+    return out
+
+
+def refit_scans(result) -> dict:
+    """scan_fit again on a result's saved scan points (the settings' extrapolated rates)."""
+    for tr in result['truths'].values():
+        for cell in tr['sensors'].values():
+            n_hyp = len(cell['cusum']['increment_mean']) + 1
+            for fam, sc in cell.get('scan', {}).items():
+                targets = {k: effective_threshold(k, n_hyp) for k in cell['healthy']
+                           if (fam == 'floor') == (SETTINGS[k][1] is None)}
+                pts = [(p['threshold'], p['false_alarms'], p['hours']) for p in sc['points']]
+                cell['scan'][fam] = scan_fit(pts, targets)
+                for k in targets:
+                    cell['healthy'][k]['scan_per_hour'] = \
+                        cell['scan'][fam].get('rates_per_hour', {}).get(k)
+    return result
 
 
 def _run_banks(banks, setup, rec, params):
@@ -192,14 +279,15 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
     fidelity = truth_spec(truth, first.params_path)
     n = first.samples_per_rev
     banks = {s: _banks(setups[s], study.settings) for s in study.sensors}
+    scan_banks = {s: _banks(setups[s], study.settings, scan=True) for s in study.sensors}
     names = first.names
     t_i = TRUTHS.index(truth) if truth in TRUTHS else 9
     timing = {'truth': 0.0, 'filters': 0.0}
 
-    def fly(fault, runs, revs, seed, onset=None):
+    def fly(fault, runs, revs, seed, onset=None, bank_sets=banks):
         """Per sensor set (identified per setting, rev_ll), the flights shared by the sets."""
         flights = FlightCache()
-        ident = {s: {k: [] for k in study.settings} for s in study.sensors}
+        ident = {s: {k: [] for k in bank_sets[s]} for s in study.sensors}
         rll = {s: [] for s in study.sensors}
         for r0 in range(0, runs, BATCH):
             size = min(BATCH, runs - r0)
@@ -211,9 +299,9 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
                                      onset=onset)
                 timing['truth'] += time.perf_counter() - t
                 t = time.perf_counter()
-                got, ll = _run_banks(banks[s], setups[s], rec, params)
+                got, ll = _run_banks(bank_sets[s], setups[s], rec, params)
                 timing['filters'] += time.perf_counter() - t
-                for k in study.settings:
+                for k in bank_sets[s]:
                     ident[s][k].append(got[k])
                 rll[s].append(ll)
         return ({s: {k: np.concatenate(v) for k, v in ident[s].items()} for s in study.sensors},
@@ -227,7 +315,7 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
 
     # long healthy flights
     h_ident, h_ll = fly(None, study.healthy_runs, study.healthy_revs,
-                        _cell_seed(study.seed, t_i, 99))
+                        _cell_seed(study.seed, t_i, 99), bank_sets=scan_banks)
     log(f"[onset] {truth}: healthy flights {study.healthy_runs} x {study.healthy_revs} revs "
         f"({time.perf_counter() - t_start:.0f} s)")
     for s in study.sensors:
@@ -237,12 +325,26 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
         healthy = {}
         for k in study.settings:
             alarm = h_ident[s][k][:, skip:] != 0
-            episodes = int(alarm_episodes(alarm).sum())
+            episodes = int(alarm_episodes(h_ident[s][k] != 0, skip).sum())
             healthy[k] = {'false_alarms': episodes, 'hours': hours,
                           'per_hour': episodes / hours,
                           'per_hour_upper95': (3.0 if episodes == 0 else
                                                _poisson_upper(episodes)) / hours,
                           'alarmed_revolutions': float(alarm.mean())}
+        n_hyp = len(names)
+        points = {fam: [] for fam in SCAN}
+        for key, got in h_ident[s].items():
+            if isinstance(key, tuple):
+                fam, p = key
+                count = int(alarm_episodes(got != 0, skip).sum())
+                points[fam].append((scan_threshold(fam, p, n_hyp), count, hours))
+        targets = {k: effective_threshold(k, n_hyp) for k in study.settings}
+        scan = {fam: scan_fit(points[fam], {k: v for k, v in targets.items()
+                                            if (fam == 'floor') == (SETTINGS[k][1] is None)})
+                for fam in SCAN}
+        for k in study.settings:
+            fam = 'floor' if SETTINGS[k][1] is None else 'markov'
+            healthy[k]['scan_per_hour'] = scan[fam].get('rates_per_hour', {}).get(k)
         inc = h_ll[s][:, skip:, 1:] - h_ll[s][:, skip:, :1]   # faults - baseline (E28)
         design, check = inc[0::2], inc[1::2]
         flat = design.reshape(-1, inc.shape[-1])
@@ -267,7 +369,7 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
             cusum['extrapolation_check'] = _extrapolation_check(check, means, sds, check_hours,
                                                                 rph)
         out['sensors'][s] = {'label': setups[s].sensors.label, 'healthy': healthy,
-                             'cusum': cusum, 'faults': {}}
+                             'cusum': cusum, 'scan': scan, 'faults': {}}
 
     # onset runs
     for f_i, fault_name in enumerate(study.faults):
@@ -284,7 +386,7 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
                 detect = _first_at_or_after(ident != 0, study.onset_rev) - study.onset_rev + 1
                 identify = _first_at_or_after(ident == j_true, study.onset_rev) \
                     - study.onset_rev + 1
-                early = (ident[:, study.skip_revs:study.onset_rev] != 0).any(axis=1)
+                early = alarm_episodes(ident[:, :study.onset_rev] != 0, study.skip_revs) > 0
                 row[k] = {'detection': delay_stats(detect, left, rng),
                           'identification': delay_stats(identify, left, rng),
                           'early_alarm_runs': float(early.mean())}
@@ -357,11 +459,42 @@ def run_study(study: OnsetStudy, out_dir=None, log=print) -> dict:
         if out_dir is not None:
             _write(result, out_dir)
     result['timing_s'] = time.perf_counter() - t0
+    add_model_rates(result)
     result['goal'] = goal_check(result)
     if out_dir is not None:
         _write(result, out_dir)
         result['figure'] = str(plot(result, Path(out_dir) / 'onset_tradeoff.png'))
         _write(result, out_dir)
+    return result
+
+
+def effective_threshold(setting: str, n_hypotheses: int) -> float:
+    """The evidence (nats) a fault needs against the baseline to win E11 from where the
+    setting holds it: log((1 - (J - 1) p) / p), p the larger of the floor p_min (per sample)
+    and the transition model's pi (per revolution)."""
+    p_min, sw = SETTINGS[setting]
+    p = max(p_min, 0.0 if sw is None else sw.p_onset)
+    return float(math.log((1.0 - (n_hypotheses - 1) * p) / p))
+
+
+def add_model_rates(result) -> dict:
+    """Beside each setting's counted false alarms, the rate the CUSUM model extrapolates to:
+    in log-odds the bank's recursion is a CUSUM of the revolutions' ratios whose lower barrier
+    is where the setting holds a fault (E9's floor, E27's pi) and whose alarm is E11's switch,
+    so its rate is that of E28 at h = effective_threshold, from the Gaussian fit of the healthy
+    increments (core/onset.false_alarms_per_hour). An approximation (the floor acts per sample,
+    the decision on a revolution's mean probability), checked where false alarms are counted."""
+    rph = result['revolutions_per_hour']
+    for tr in result['truths'].values():
+        for cell in tr['sensors'].values():
+            cu = cell['cusum']
+            means = np.array(list(cu['increment_mean'].values()))
+            sds = np.array(list(cu['increment_sd'].values()))
+            for k, fa in cell['healthy'].items():
+                h = effective_threshold(k, len(means) + 1)
+                fa['model_threshold'] = h
+                fa['model_per_hour'] = onset_core.false_alarms_per_hour(h, means, sds,
+                                                                        revs_per_hour=rph)
     return result
 
 
@@ -387,10 +520,16 @@ def goal_check(result) -> dict:
         out[k] = {'median': d['median'], 'p95': d['p95'],
                   'false_alarms_per_hour': fa.get('per_hour'),
                   'false_alarms_per_hour_upper95': fa.get('per_hour_upper95'),
+                  'false_alarms_per_hour_model': fa.get('model_per_hour'),
+                  'false_alarms_per_hour_scan': fa.get('scan_per_hour'),
                   'delay_met': d['median'] is not None and d['median'] <= 2
                   and d['p95'] is not None and d['p95'] <= 5,
                   'false_alarms_shown': fa.get('per_hour_upper95') is not None
-                  and fa['per_hour_upper95'] <= 0.1}
+                  and fa['per_hour_upper95'] <= 0.1,
+                  'false_alarms_extrapolated_met': (fa.get('scan_per_hour') if k != 'cusum'
+                                                    else fa.get('design_rate_per_hour'))
+                  is not None and (fa.get('scan_per_hour') if k != 'cusum'
+                                   else fa['design_rate_per_hour']) <= 0.1}
     return out
 
 
@@ -406,7 +545,7 @@ def summary_lines(result) -> list:
         for cell in tr['sensors'].values():
             lines.append(f"## {truth} truth, {cell['label']}")
             lines.append('')
-            lines.append('| setting | false alarms / h (counted, 95 % upper) | ' + ' | '.join(
+            lines.append('| setting | false alarms / h (counted, 95 % upper; scan fit; model) | ' + ' | '.join(
                 cell['faults']) + ' |')
             lines.append('|---|---|' + '---|' * len(cell['faults']))
             for k in list(result['settings']) + ['cusum']:
@@ -426,8 +565,13 @@ def summary_lines(result) -> list:
                     parts.append(f"{_fmt(d['median'], 0)} ({_fmt(d['median_se'])}) / "
                                  f"{_fmt(d['p95'], 0)} ({_fmt(d['p95_se'])}), det "
                                  f"{d['detected']:.2f}, early {row[k]['early_alarm_runs']:.2f}")
+                model, scan = fa.get('model_per_hour'), fa.get('scan_per_hour')
+                if k == 'cusum':
+                    scan = fa.get('design_rate_per_hour')
                 lines.append(f"| {label} | {fa.get('per_hour', 0):.3g} ({fa.get('false_alarms')}, "
-                             f"{fa.get('per_hour_upper95', float('nan')):.3g}) | "
+                             f"{fa.get('per_hour_upper95', float('nan')):.3g}; "
+                             f"{'-' if scan is None else f'{scan:.2g}'}; "
+                             f"{'-' if model is None else f'{model:.2g}'}) | "
                              + ' | '.join(parts) + ' |')
             lines.append('')
     if result.get('goal'):
@@ -464,13 +608,30 @@ def plot(result, path) -> Path:
                     med = left + 1.5 if d['median'] is None else d['median']
                     p95 = left + 1.5 if d['p95'] is None else d['p95']
                     counted = fa.get('false_alarms', 0) > 0
-                    x = fa['per_hour'] if counted else fa['per_hour_upper95']
+                    # none counted: the extrapolated rate (the scan's fit; the CUSUM's design),
+                    # a thin bar to the count's 95 % upper bound
+                    guess = fa.get('design_rate_per_hour') if k == 'cusum' \
+                        else fa.get('scan_per_hour')
+                    x = fa['per_hour'] if counted else (guess or fa['per_hour_upper95'])
+                    if not counted:
+                        ax.plot([x, fa['per_hour_upper95']], [med, med], lw=0.6,
+                                color=colors.get(s, 'k'), alpha=0.5)
                     ax.errorbar([x], [med], yerr=[[0], [max(p95 - med, 0)]],
                                 fmt=markers[k], color=colors.get(s, 'k'), capsize=3,
                                 mfc=colors.get(s, 'k') if counted else 'none',
                                 label=f'{s} {k}' if (i, j) == (0, 0) else None)
+            notes = []   # a bank in alarm on most healthy revolutions: few episodes to count
+            for s, cell in result['truths'][truth]['sensors'].items():
+                frac = [f.get('alarmed_revolutions', 0.0) for f in cell['healthy'].values()]
+                if max(frac) > 0.5:
+                    notes.append(f'{s}: {100 * min(frac):.0f}-{100 * max(frac):.0f} % of healthy '
+                                 'revolutions in alarm')
+            if notes:
+                ax.text(0.03, 0.62, '\n'.join(notes), transform=ax.transAxes, fontsize=7,
+                        color='dimgrey')
             ax.axvline(0.1, color='grey', ls=':', lw=1)
             ax.axhline(2, color='grey', ls='--', lw=0.8)
+            ax.axhline(5, color='grey', ls='-.', lw=0.6)
             ax.set_xscale('log')
             ax.set_ylim(0, left + 2.5)
             ax.set_title(f'{truth}: {fault}', fontsize=9)
@@ -479,10 +640,12 @@ def plot(result, path) -> Path:
             if j == 0:
                 ax.set_ylabel('detection delay [rev]\n(median, bar to p95)')
     fig.legend(loc='lower center', ncol=4, fontsize=7, frameon=False)
-    fig.suptitle('Onset detection: delay against false alarms (open: none counted, at the '
-                 '95 % upper bound; dotted: 1 per 10 h; above the dashed top: not reached)',
-                 fontsize=9)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    fig.suptitle('Onset detection: delay after a step onset against false alarms per flight '
+                 'hour (filled: counted on the healthy flights; open: none counted, at the '
+                 'extrapolated rate,\nthin line to the count\'s 95 % upper bound); dotted: 1 per '
+                 f'10 h; dashed / dash-dot: the goal\'s median 2 / p95 5; at {left + 1.5:g}: '
+                 'not reached within the run', fontsize=9)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.93))
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)

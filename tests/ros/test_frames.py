@@ -91,7 +91,7 @@ def test_positions_from_the_parameters():
 @pytest.mark.skipif(not HAVE_TF2_MSGS, reason="tf2_msgs is not installed (PyPI ROS 2 wheels)")
 def test_tf_message():
     tr = frames.static_transforms(RotorParams.load())
-    m = frames.tf_message(tr, 5_000_000_007)
+    m = sm.tf_message(tr, 5_000_000_007)
     assert [t.child_frame_id for t in m.transforms] == [t.child for t in tr]
     assert m.transforms[0].header.stamp.nanosec == 7
 

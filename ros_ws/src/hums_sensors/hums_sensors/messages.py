@@ -708,3 +708,24 @@ def tacho_from_msg(msg) -> TachoPulse:
         raise SensorMessageError(f"tacho: rotor speed must be finite and > 0, got "
                                  f"{p.rotor_speed_rad_s}")
     return p
+
+
+def tf_message(transforms, stamp_ns: int):
+    """tf2_msgs/TFMessage of static ``transforms`` (objects with ``parent``, ``child``,
+    ``translation`` (x, y, z) [m] and ``rotation`` (x, y, z, w): hums_truth.frames'
+    StaticTransform) stamped ``stamp_ns``. ImportError without tf2_msgs (the PyPI ROS 2 wheels
+    have none; make setup builds it into the project venv). Message conversion lives here, so
+    the frames' model (hums_truth.frames) stays free of ROS."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    msgs = []
+    for tr in transforms:
+        m = TransformStamped()
+        ns_to_time(stamp_ns, m.header.stamp)
+        m.header.frame_id, m.child_frame_id = tr.parent, tr.child
+        t, q = m.transform.translation, m.transform.rotation
+        t.x, t.y, t.z = tr.translation
+        q.x, q.y, q.z, q.w = tr.rotation
+        msgs.append(m)
+    return TFMessage(transforms=msgs)

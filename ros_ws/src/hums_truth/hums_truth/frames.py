@@ -17,9 +17,9 @@ Tree (REP-103 axes: x forward, y left, z up; metres):
                         (hums_sensors.sensors.ACCELEROMETER_POSITIONS), body axes
 
 Positions come from the rotor parameters and the sensor models, never typed here. The truth
-node publishes them on tf_static (tf2_msgs/TFMessage, transient local) where tf2_msgs is
-installed (the project venv builds it from ros_ws/vendor/tf2_msgs: the PyPI wheels have none),
-and always in its /hums/truth/config ("frames").
+node publishes them on tf_static (tf2_msgs/TFMessage built by hums_sensors.messages.tf_message,
+transient local) where tf2_msgs is installed (the project venv builds it from
+ros_ws/vendor/tf2_msgs: the PyPI wheels have none), and always in its /hums/truth/config ("frames").
 """
 
 from __future__ import annotations
@@ -62,21 +62,3 @@ def static_transforms(rotor_params) -> list[StaticTransform]:
                                    tuple(float(v) for v in ACCELEROMETER_POSITIONS[loc]),
                                    IDENTITY))
     return out
-
-
-def tf_message(transforms, stamp_ns: int):
-    """tf2_msgs/TFMessage of ``transforms`` stamped ``stamp_ns`` (ImportError without
-    tf2_msgs: the PyPI ROS 2 wheels have none)."""
-    from geometry_msgs.msg import TransformStamped
-    from tf2_msgs.msg import TFMessage
-
-    msgs = []
-    for tr in transforms:
-        m = TransformStamped()
-        sm.ns_to_time(stamp_ns, m.header.stamp)
-        m.header.frame_id, m.child_frame_id = tr.parent, tr.child
-        t, q = m.transform.translation, m.transform.rotation
-        t.x, t.y, t.z = tr.translation
-        q.x, q.y, q.z, q.w = tr.rotation
-        msgs.append(m)
-    return TFMessage(transforms=msgs)

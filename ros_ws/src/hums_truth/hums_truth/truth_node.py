@@ -169,7 +169,7 @@ class TruthNode(Node):
         self.tf_pub = self.create_publisher(TFMessage, "tf_static", QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.tf_pub.publish(frames.tf_message(self.frames, self.get_clock().now().nanoseconds))
+        self.tf_pub.publish(sm.tf_message(self.frames, self.get_clock().now().nanoseconds))
 
     def _wait_for_subscribers(self, executor) -> None:
         """No sample before the MMAE node and the recorder can receive it (then a settle time

@@ -56,6 +56,34 @@ def test_study_options_and_cli():
     args = build_parser().parse_args(['study', 'onset', '--sensors', 'tip', '--truths', 'ideal',
                                       '--onset-runs', '3', '--json'])
     assert args.command == 'cmd_study_onset' and args.onset_runs == 3 and args.json
+    with pytest.raises(ValueError):
+        st.OnsetStudy(realistic_banks=('nope',))
+    with pytest.raises(ValueError):
+        st.OnsetStudy(drift_sd_fraction=float('nan'))
+    args = build_parser().parse_args(['study', 'onset', '--banks', 'disturbance_aware',
+                                      '--drift-sd-fraction', '1'])
+    assert args.banks == 'disturbance_aware' and args.drift_sd_fraction == 1.0
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(['study', 'onset', '--drift-sd-fraction', '-1'])
+
+
+def test_cusum_drift_puts_the_healthy_mean_below_zero():
+    rng = np.random.default_rng(9301)
+    # fault 0: healthy mean +0.1 (a model error that favours it); fault 1: far below 0
+    inc = np.stack([rng.normal(0.1, 0.5, (6, 200)), rng.normal(-5.0, 1.0, (6, 200))], axis=-1)
+    drift = st.cusum_drift(inc, 0.5)
+    m, sd = inc[..., 0].mean(), inc[..., 0].std(ddof=1)
+    assert drift[0] == pytest.approx(m + 0.5 * sd)
+    assert drift[1] == 0.0                      # already -k sd below 0: the plain LR CUSUM
+    shifted = inc - drift
+    assert shifted[..., 0].mean() == pytest.approx(-0.5 * sd)
+    # the threshold designed on the drifted fit exists; on the raw one (mean > 0) it does not
+    from hums_mmae.core import onset as core
+    sds = inc.reshape(-1, 2).std(axis=0, ddof=1)
+    h = core.design_threshold(inc.reshape(-1, 2).mean(axis=0) - drift, sds, 0.1)
+    assert 0 < h < 100
+    with pytest.raises(core.ParameterError):
+        core.design_threshold(inc.reshape(-1, 2).mean(axis=0), sds, 0.1, h_max=100.0)
 
 
 def test_a_cell_with_an_onset():

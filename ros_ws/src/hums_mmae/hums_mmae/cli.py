@@ -380,8 +380,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--faults', default='pitch_link,lag_damper,pitch_bearing,moisture',
                    help='faults (default %(default)s)')
     p.add_argument('--truths', default='ideal,realistic', help='truths (default %(default)s)')
-    p.add_argument('--aircraft', type=options.number(int, 0), default=91,
+    p.add_argument('--aircraft', type=options.number(int, 0), default=93,
                    help='realistic aircraft (default %(default)s: no other case flies it)')
+    p.add_argument('--banks', default='calibrated,disturbance_aware',
+                   help="the realistic truth's banks (default %(default)s)")
+    p.add_argument('--drift-sd-fraction', type=options.number(float, 0.0), default=0.5,
+                   help="E32's k: the CUSUM's drift max(0, healthy mean + k sd) per fault "
+                   '(default %(default)s)')
     p.add_argument('--onset-runs', type=options.number(int, 1), default=24,
                    help='onset runs per fault (default %(default)s)')
     p.add_argument('--onset-revs', type=options.number(int, 3), default=12,
@@ -394,7 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='revolutions per healthy flight (default %(default)s)')
     p.add_argument('--design-rate', type=float, default=0.1, help="the CUSUM's design false "
                    'alarms per flight hour (default %(default)s)')
-    p.add_argument('--seed', type=int, default=9200, help='seed of the runs (default %(default)s)')
+    p.add_argument('--seed', type=int, default=9300, help='seed of the runs (default %(default)s)')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_onset')
 

@@ -341,7 +341,9 @@ def cmd_study_onset(args):
                        truths=names(args.truths), aircraft=args.aircraft, seed=args.seed,
                        onset_runs=args.onset_runs, onset_revs=args.onset_revs,
                        onset_rev=args.onset_rev, healthy_runs=args.healthy_runs,
-                       healthy_revs=args.healthy_revs, design_rate=args.design_rate)
+                       healthy_revs=args.healthy_revs, design_rate=args.design_rate,
+                       realistic_banks=names(args.banks),
+                       drift_sd_fraction=args.drift_sd_fraction)
     result = run_study(study, out_dir=args.out, log=(lambda *a: None) if args.json else print)
     _print(result, args.json, '\n'.join(summary_lines(result)))
     return 0

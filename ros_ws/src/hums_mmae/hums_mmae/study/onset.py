@@ -3,7 +3,8 @@ notices a fault that starts during a flight, and what that costs in false alarms
 hour, for settings of the transition model (E27) and for the CUSUM (E28, E29).
 
 Per truth (ideal; realistic of a fresh aircraft) and sensor set, the case-3 bank (on the
-realistic truth calibrated on 30 healthy runs of the aircraft: ``cell_setup``) runs
+realistic truth calibrated on 30 healthy runs of the aircraft, once as today's bank and once as
+the disturbance-aware bank the project ships, on the same flights: ``cell_setup``) runs
 continuously (no reset between revolutions) with each setting:
 
 - onset runs: per fault, runs of ``onset_revs`` revolutions whose fault (the bank's own
@@ -21,9 +22,11 @@ continuously (no reset between revolutions) with each setting:
   first revolution after them without an alarm (alarm_episodes: a wrong belief left by the
   start is not a false alarm of the flight).
 - the CUSUM of E28 on the revolutions' log-likelihood ratios (the bank's E8 sums: the same
-  for every setting): its threshold designed for ``design_rate`` false alarms per flight hour
-  (core/onset.design_threshold: Brook-Evans on a Gaussian fit of the healthy increments) on
-  half the healthy runs (even indices); its false alarms counted on the other half (restarted
+  for every setting): its per-fault drift (E32, ``cusum_drift``: max(0, mean + k sd) of the
+  healthy increments) and its threshold designed for ``design_rate`` false alarms per flight
+  hour (core/onset.design_threshold: Brook-Evans on a Gaussian fit of the drifted healthy
+  increments) on half the healthy runs (even indices); its false alarms counted on the other
+  half (restarted
   after each alarm), and the design's extrapolation checked there: at lower thresholds, where
   alarms occur within the simulated hours, the predicted count against the counted one.
 
@@ -48,8 +51,8 @@ from hums_mmae.core.switching import Switching
 FAULTS = ('pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
 SENSORS = ('tip', 'hub')
 TRUTHS = ('ideal', 'realistic')
-AIRCRAFT = 91          # fresh: no other case, test or doc flies it
-SEED = 9200
+AIRCRAFT = 93          # fresh: no other case, test or doc flies it (case 11's first: 91)
+SEED = 9300
 # name -> (p_min of E9, the transition model of E27): today's floor alone, and two Markov
 # priors whose per-revolution onset probability sets the switch's threshold (about log 1/pi
 # nats of evidence, 4.6 and 11.5), the per-sample floor lowered out of their way
@@ -70,6 +73,9 @@ SCAN = {'floor': (0.15, 0.1, 0.05, 0.02, 0.01, 0.005),
         'markov': (0.15, 0.1, 0.05, 0.02, 0.01, 0.003)}
 SCAN_MIN_COUNT = 3
 SCAN_TAIL = 3
+# the realistic truth's banks (cell_setup): today's calibrated bank and the disturbance-aware one
+REALISTIC_BANKS = ('calibrated', 'disturbance_aware')
+DRIFT_SD_FRACTION = 0.5   # E32's k: the drifted healthy increments' mean at most -k sd
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,6 +94,8 @@ class OnsetStudy:
     skip_revs: int = 2
     design_rate: float = 0.1      # CUSUM design false alarms per flight hour (1 per 10 h)
     calibration_runs: int = 30    # the realistic truth's bank: its calibration's healthy runs
+    realistic_banks: tuple = REALISTIC_BANKS   # the realistic truth flown with each
+    drift_sd_fraction: float = DRIFT_SD_FRACTION   # E32's k (cusum_drift)
 
     def __post_init__(self):
         if not 0 <= self.skip_revs < self.onset_rev < self.onset_revs:
@@ -97,19 +105,43 @@ class OnsetStudy:
         bad = [s for s in self.settings if s not in SETTINGS]
         if bad:
             raise ValueError(f'unknown settings {bad}: {list(SETTINGS)}')
+        bad = [b for b in self.realistic_banks if b not in REALISTIC_BANKS]
+        if bad or not self.realistic_banks:
+            raise ValueError(f'realistic banks {list(self.realistic_banks)}: from '
+                             f'{", ".join(REALISTIC_BANKS)}')
+        if not (math.isfinite(self.drift_sd_fraction) and self.drift_sd_fraction >= 0):
+            raise ValueError(f'drift_sd_fraction = {self.drift_sd_fraction!r}: finite, >= 0')
 
 
-def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int):
-    """The case-3 bank; on a realistic truth today's bank calibrated on calibration_runs
-    healthy runs of the aircraft (study/cells.cell_calibration, case 10's second column: the
-    calibrated baseline, no known inputs, no gust states)."""
+def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int,
+               bank: str = 'calibrated'):
+    """The case-3 bank; on a realistic truth calibrated on calibration_runs healthy runs of the
+    aircraft by case 10's calibration path (study/cells.cell_calibration): `bank` 'calibrated'
+    is case 10's second column (today's bank: no known inputs, no gust states),
+    'disturbance_aware' its third (study/bank_variants.disturbance_aware_setup: the tacho's
+    rotor speed a known input, E16; the gust's shaping states, E18), the bank the project
+    ships."""
     from hums_mmae.study.cells import CellSpec, cell_calibration
     if truth == 'ideal':
         return CellSpec(sensors=sensors, severities='case3', level=None).bank_setup()
+    if bank not in REALISTIC_BANKS:
+        raise ValueError(f'bank {bank!r}: one of {", ".join(REALISTIC_BANKS)}')
     spec = CellSpec(sensors=sensors, severities='case3', level=None, truth_model=truth,
-                    aircraft=aircraft, calibration_runs=calibration_runs)
+                    aircraft=aircraft, calibration_runs=calibration_runs,
+                    bank='standard' if bank == 'calibrated' else bank)
     setup = spec.bank_setup()
     return dataclasses.replace(setup, calibration_path=str(cell_calibration(spec, setup)))
+
+
+def cusum_drift(increments: np.ndarray, sd_fraction: float) -> np.ndarray:
+    """(faults,) the drift delta_j of E28 designed from healthy increments (runs, revs, faults)
+    (E32): delta_j = max(0, m_j + k s_j), m_j and s_j their mean and standard deviation, k =
+    sd_fraction. Page's CUSUM needs the healthy mean of lambda_j - delta_j below 0; the drift
+    puts it at -k s_j at most, and is 0 where the healthy mean is already that far below 0
+    (the plain likelihood-ratio CUSUM, the ideal truth's strong faults)."""
+    flat = np.asarray(increments, float).reshape(-1, np.shape(increments)[-1])
+    means, sds = flat.mean(axis=0), flat.std(axis=0, ddof=1)
+    return np.maximum(0.0, means + float(sd_fraction) * sds)
 
 
 def _cell_seed(seed: int, *parts) -> int:
@@ -259,8 +291,9 @@ def _run_banks(banks, setup, rec, params):
     return ident, rev_ll
 
 
-def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
-    """Every sensor set and fault of one truth (module docstring)."""
+def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrated') -> dict:
+    """Every sensor set and fault of one truth (module docstring); a realistic truth with the
+    bank `bank` (cell_setup; the flights are the same for every bank)."""
     from hums_truth.fidelity import truth_spec
     from hums_truth.flights import FlightCache
     from hums_truth.rigid.faults import CASE3_SEVERITY, Fault
@@ -272,8 +305,8 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
     setups = {}
     for s in study.sensors:
         t = time.perf_counter()
-        setups[s] = cell_setup(s, truth, aircraft, study.calibration_runs)
-        log(f'[onset] {truth} {s}: bank set up in {time.perf_counter() - t:.0f} s')
+        setups[s] = cell_setup(s, truth, aircraft, study.calibration_runs, bank)
+        log(f'[onset] {truth} {bank} {s}: bank set up in {time.perf_counter() - t:.0f} s')
     first = setups[study.sensors[0]]
     params = first.params()
     fidelity = truth_spec(truth, first.params_path)
@@ -311,7 +344,8 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
     hours_per_rev = rev_s / 3600.0
     rph = 1.0 / hours_per_rev
     rng = np.random.default_rng(_cell_seed(study.seed, t_i, 7))
-    out = {'truth': truth, 'aircraft': aircraft if truth != 'ideal' else None, 'sensors': {}}
+    out = {'truth': truth, 'aircraft': aircraft if truth != 'ideal' else None,
+           'bank': 'standard' if truth == 'ideal' else bank, 'sensors': {}}
 
     # long healthy flights
     h_ident, h_ll = fly(None, study.healthy_runs, study.healthy_revs,
@@ -349,8 +383,13 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
         design, check = inc[0::2], inc[1::2]
         flat = design.reshape(-1, inc.shape[-1])
         means, sds = flat.mean(axis=0), flat.std(axis=0, ddof=1)
+        # E32: the per-fault drift and the threshold from the design half alone; the check
+        # half (odd flights) counts the false alarms of the drifted statistic
+        drift = cusum_drift(design, study.drift_sd_fraction)
+        check = check - drift
         try:
-            h = onset_core.design_threshold(means, sds, study.design_rate, revs_per_hour=rph)
+            h = onset_core.design_threshold(means - drift, sds, study.design_rate,
+                                            revs_per_hour=rph)
         except Exception as exc:   # noqa: BLE001  (reported, not hidden)
             h, design_error = None, str(exc)
         else:
@@ -359,6 +398,8 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
         cusum = {'threshold': h, 'design_error': design_error, 'design_rate_per_hour':
                  study.design_rate, 'increment_mean': dict(zip(names[1:], means.tolist())),
                  'increment_sd': dict(zip(names[1:], sds.tolist())),
+                 'drift_sd_fraction': study.drift_sd_fraction,
+                 'drift': dict(zip(names[1:], drift.tolist())),
                  'lag1_autocorrelation': dict(zip(names[1:], _lag1(design).tolist())),
                  'check_hours': check_hours}
         if h is not None:
@@ -366,8 +407,8 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
             cusum.update(false_alarms=count, per_hour=count / check_hours,
                          per_hour_upper95=(3.0 if count == 0 else _poisson_upper(count))
                          / check_hours)
-            cusum['extrapolation_check'] = _extrapolation_check(check, means, sds, check_hours,
-                                                                rph)
+            cusum['extrapolation_check'] = _extrapolation_check(check, means - drift, sds,
+                                                                check_hours, rph)
         out['sensors'][s] = {'label': setups[s].sensors.label, 'healthy': healthy,
                              'cusum': cusum, 'scan': scan, 'faults': {}}
 
@@ -392,7 +433,10 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
                           'early_alarm_runs': float(early.mean())}
             h = out['sensors'][s]['cusum']['threshold']
             if h is not None:
-                path = onset_core.cusum_path(o_ll[s][:, study.skip_revs:], 0, h)
+                drift = np.array(list(out['sensors'][s]['cusum']['drift'].values()))
+                shifted = o_ll[s][:, study.skip_revs:].copy()
+                shifted[:, :, 1:] -= drift        # E32's per-fault drift, E28 with delta 0
+                path = onset_core.cusum_path(shifted, 0, h)
                 alarm = np.where(path.alarm_revolution >= 0,
                                  path.alarm_revolution + study.skip_revs, -1)
                 onset_rev = np.where(path.onset_revolution >= 0,
@@ -408,7 +452,7 @@ def truth_study(study: OnsetStudy, truth: str, log=print) -> dict:
                     'onset_error_revs': _counts(onset_rev[valid] - study.onset_rev)}
             out['sensors'][s]['faults'][fault_name] = row
             pl = row[study.settings[0]]['detection']
-            log(f"[onset] {truth} {s} {fault_name}: {study.settings[0]} median "
+            log(f"[onset] {truth} {out['bank']} {s} {fault_name}: {study.settings[0]} median "
                 f"{pl['median']} p95 {pl['p95']} ({time.perf_counter() - t_start:.0f} s)")
     out['timing_s'] = {**timing, 'total': time.perf_counter() - t_start}
     return out
@@ -455,9 +499,11 @@ def run_study(study: OnsetStudy, out_dir=None, log=print) -> dict:
             else SETTINGS[k][1].as_dict()} for k in study.settings},
         'revolutions_per_hour': onset_core.revolutions_per_hour(), 'truths': {}}
     for truth in study.truths:
-        result['truths'][truth] = truth_study(study, truth, log)
-        if out_dir is not None:
-            _write(result, out_dir)
+        for bank in (('standard',) if truth == 'ideal' else study.realistic_banks):
+            key = truth if truth == 'ideal' else f'{truth}/{bank}'
+            result['truths'][key] = truth_study(study, truth, log, bank)
+            if out_dir is not None:
+                _write(result, out_dir)
     result['timing_s'] = time.perf_counter() - t0
     add_model_rates(result)
     result['goal'] = goal_check(result)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -20,6 +21,7 @@ class Shutdown:
     def __init__(self):
         self.requested = threading.Event()
         self.signal = None
+        self.at_ns = None  # wall clock (time.time_ns) at the signal: what was sent before it
 
     def install(self):
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -27,6 +29,8 @@ class Shutdown:
         return self
 
     def _handler(self, signum, frame):  # noqa: ARG002
+        if self.at_ns is None:
+            self.at_ns = time.time_ns()
         self.signal = signum
         self.requested.set()
 

@@ -160,13 +160,28 @@ class GroundStationNode(Node):
             for s in self.stations:
                 s.store.close()
             raise
+
+    def ready(self) -> None:
+        """After the constructor, with the node in node_main's executor (its parameters served,
+        its periodic /diagnostics held until this returns: a status published before the
+        recorder matched would be published and never recorded): the verdict's subscribers,
+        then the subscriptions, the first verdict and the node's statuses."""
+        p = self.p
         n = p["min_subscribers"]
-        if n > 0 and not discovery.wait_for_matched(
-                self, executor, [*((s.pub, n) for s in self.stations), (self.diag.pub, n)],
-                p["discovery_timeout_s"], "verdict subscribers", stop=self._stop):
-            raise RuntimeError(f"discovery: the verdict topic did not reach "
-                               f"{p['min_subscribers']} subscribers within "
-                               f"{p['discovery_timeout_s']} s")
+        try:
+            if n > 0:
+                self.get_logger().info(f"waiting for {n} subscribers of the verdict")
+            if n > 0 and not discovery.wait_for_matched(
+                    self, self.executor,
+                    [*((s.pub, n) for s in self.stations), (self.diag.pub, n)],
+                    p["discovery_timeout_s"], "verdict subscribers", stop=self._stop):
+                raise RuntimeError(f"discovery: the verdict topic did not reach "
+                                   f"{p['min_subscribers']} subscribers within "
+                                   f"{p['discovery_timeout_s']} s")
+        except BaseException:  # stopped or failed before the start: finish() will not run
+            for s in self.stations:
+                s.store.close()
+            raise
         self.log = fastlog.FastLog(self)  # per run, while data flows (see ros_common)
         for s in self.stations:
             s.start()

@@ -111,6 +111,8 @@ class MMAENode(Node):
     def __init__(self, shutdown=None, executor=None):
         super().__init__(NODE_NAME)
         self._stop = shutdown.requested.is_set if shutdown is not None else None
+        self._shutdown = shutdown
+        self.stop_intake: dict = {}  # finish(): what was queued at the stop (summary "stop")
         # the ones read at every use, so a runtime set_parameters is honoured (the rest build
         # the bank and its intake: read-only, a change refused by rclpy with its reason)
         self.p = parameters.declare_params(self, PARAMS, dynamic=RUNTIME_PARAMS)
@@ -325,6 +327,8 @@ class MMAENode(Node):
         self.subs.append(self.create_subscription(Tacho, system_topics.ros_name(
             system_topics.TACHO_TOPIC), self._tacho_cb,
                                                   system_topics.qos("sensor")))
+        self.tacho_sub = self.subs[-1]
+        self.last_sub = self.subs[0] if last is not None else None
         if self.regimes is not None:  # taken at each run's start (_state_here), never executed
             from hums_interfaces.msg import FlightState
 
@@ -960,7 +964,7 @@ class MMAENode(Node):
         published = {**self.published, system_topics.MMAE_CONFIG_TOPIC: 1,
                      system_topics.DIAG_TOPIC: self.diag.published}
         return {"node": NODE_NAME, "published": published, "received": dict(self.aligner.received),
-                "samples_processed": self.processed,
+                "samples_processed": self.processed, "stop": self.stop_intake,
                 "last_sample_wall_ns": self.last_sample_wall_ns,
                 "runs_started": self.mmae.runs_started, "rejected": self.rejections(),
                 "silent_streams": sorted(self.aligner.silent),
@@ -979,9 +983,40 @@ class MMAENode(Node):
                     "flagged_runs": self.mmae.flagged_runs},
                 "config": self.config()}
 
+    def _take_queued(self) -> None:
+        """At the stop: the inputs sent before the signal (queued, or still in flight from a
+        publisher that stopped) through the streams' handlers in the order DDS received them;
+        what the truth keeps sending after the signal is left (counted): a node stopped while
+        its inputs still flow exits at once, and a launched flight's node, whose truth was
+        stopped first, still processes all of its backlog (queues.take_sent_before)."""
+        t = time.monotonic()
+        sig = getattr(self._shutdown, "signal", None)
+        at_ns = getattr(self._shutdown, "at_ns", None) or time.time_ns()
+        streams = [s for _, s in self.taken_streams]
+        subs = [(sub, True) for sub, _ in self.taken_streams]
+        if self.last_sub is not None:
+            streams.append(self._last_stream)
+            subs.append((self.last_sub, True))
+        handlers = [self._sensor_cb(s, trigger=False) for s in streams]
+        tacho = len(subs)
+        subs.append((self.tacho_sub, False))
+        # the sensor streams say when everything sent before the signal is in; the tacho
+        # (one pulse a revolution) is taken along and in the last pass
+        queued, left = queues.take_sent_before(subs, at_ns, caught_up_by=range(tacho))
+        for i, msg, _ in queued:
+            if i == tacho:
+                self._tacho_cb(msg)
+            else:
+                handlers[i](msg)
+        self.stop_intake = {"signal": signal_name(sig), "queued_processed": len(queued),
+                            "left_after_signal": left, "intake_s": time.monotonic() - t}
+        self.get_logger().info(
+            f"stopping ({self.stop_intake['signal']}): {len(queued)} queued input messages "
+            f"(sent before the stop) processed, {left} sent after it left, in "
+            f"{self.stop_intake['intake_s']:.3f} s")
+
     def finish(self):
-        queues.drain(self.executor, lambda: sum(self.aligner.received.values()))  # queued input
-        self._take_block() if self.p["intake_period_s"] else self._take_inputs()
+        self._take_queued()
         self._drain(time.monotonic() + 1e6)  # release what is still pending
         self._status()
         self._finish_severity()
@@ -993,6 +1028,13 @@ class MMAENode(Node):
             self.timing.save(self.p["timing_path"])
         time.sleep(0.1)
         self.inputs.destroy_node()
+
+
+def signal_name(signum) -> str:
+    """'SIGTERM' / 'SIGINT' for a stop by signal, 'end' for a node that finished by itself."""
+    import signal
+
+    return signal.Signals(signum).name if signum is not None else "end"
 
 
 def main(args=None) -> int:

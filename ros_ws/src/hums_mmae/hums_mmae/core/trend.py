@@ -17,6 +17,23 @@ quantiles of T over draws of the state (seeded, fixed count):
 
     T_q = quantile_q{ (L - c_s) / c'_s : (c_s, c'_s) ~ N(x, P) }, T = inf where c'_s <= 0   (E26)
 
+**The hinge (E32-E33, the default model).** A fault grows from an onset after flat flights; one
+straight line through both lags the growth. HingeTracker keeps one hypothesis per onset (flat;
+growing from before the first flight, i.e. the line; growing from between two flights: flat up
+to the earlier, then E24 with the rate's covariance restarted), each scored by its prequential
+likelihood
+
+    l_tau = sum_i log N(c_hat_i - c^-_i; 0, P^-_cc,i + k_i sd_i^2)          (E32)
+
+(k_i E25's covariance matching from the flights before i, per hypothesis), weighted by a prior
+of a constant onset rate lambda per flight hour,
+
+    w_tau ~ pi(tau) exp(l_tau),  pi(onset in (t_{j-1}, t_j]) = S(t_{j-1}) (1 - e^{-lambda dt_j}),
+    pi(flat) = S(t_n),  S(t) = (1 - p_0) e^{-lambda (t - t_1)}                (E33)
+
+and E26 is taken over the mixture (the draws shared out by w_tau; the flat hypothesis never
+reaches the limit).
+
 **Advisory.** Raised at a flight when the fault is growing beyond doubt (P(c' > 0) >=
 `growth_probability`) and the median time to the limit is within `horizon_h`; once raised it
 stays raised (the maintainer acts on it). Its text says the level with its 90 % interval, the
@@ -28,6 +45,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import norm
 
 from hums_mmae.core import severity as sv
 from hums_mmae.core.errors import ParameterError
@@ -48,6 +66,11 @@ class TrendSettings:
     # covariance matching (E25): the flights' variances scaled by the mean normalised
     # innovation square so far when it exceeds 1 (the estimates scatter more than their sds say)
     adaptive_noise: bool = True
+    # 'hinge' (E32-E33: flat flights, then growth from an estimated onset; the default, measured
+    # better after a fault's onset, docs/method.md 4.3) or 'line' (E24 alone from the first flight)
+    model: str = 'hinge'
+    onset_rate_per_h: float = 0.005   # E33's prior: onsets per flight hour
+    initial_growing_probability: float = 0.05   # E33: growing already before the first flight
 
     def __post_init__(self):
         for name in ('rate_intensity', 'initial_level_sd', 'initial_rate_sd', 'horizon_h'):
@@ -57,6 +80,13 @@ class TrendSettings:
         if not (0.5 <= self.growth_probability < 1.0):
             raise ParameterError(f'trend growth_probability = {self.growth_probability!r}: '
                                  'in [0.5, 1)')
+        if self.model not in ('hinge', 'line'):
+            raise ParameterError(f"trend model = {self.model!r}: 'hinge' or 'line'")
+        if not (np.isfinite(self.onset_rate_per_h) and self.onset_rate_per_h > 0):
+            raise ParameterError(f'trend onset_rate_per_h = {self.onset_rate_per_h!r}: > 0')
+        if not (0.0 < self.initial_growing_probability < 1.0):
+            raise ParameterError('trend initial_growing_probability = '
+                                 f'{self.initial_growing_probability!r}: in (0, 1)')
 
 
 @dataclass
@@ -74,6 +104,9 @@ class TrendState:
     p_growing: float
     advisory: bool
     advisory_hours: float | None      # flight hours at which it was first raised
+    onset_hours: float | None = None  # E33: the most probable onset (None: flat most probable,
+    #                                   or the 'line' model)
+    p_onset: float | None = None      # E33: P(an onset before these hours)
 
     @property
     def level_sd(self) -> float:
@@ -182,10 +215,198 @@ class TrendTracker:
                           self.advisory_hours is not None, self.advisory_hours)
 
 
+class _Segment:
+    """One onset hypothesis of E32: its Kalman state (level c, rate r) and covariance (scalars:
+    2 x 2 arithmetic by hand, a flight costs O(hypotheses)), covariance-matching record (E25)
+    and prequential log-likelihood."""
+    __slots__ = ('c', 'r', 'pcc', 'pcr', 'prr', 'nis_sum', 'nis_n', 'loglik', 'log_prior',
+                 'onset_hours', 'flat')
+
+    def __init__(self, level_var, rate_var, log_prior, onset_hours, flat):
+        self.c = self.r = self.pcr = 0.0
+        self.pcc, self.prr = float(level_var), float(rate_var)
+        self.nis_sum, self.nis_n, self.loglik = 0.0, 0, 0.0
+        self.log_prior, self.onset_hours, self.flat = log_prior, onset_hours, flat
+
+    def copy(self):
+        other = _Segment.__new__(_Segment)
+        for name in _Segment.__slots__:
+            setattr(other, name, getattr(self, name))
+        return other
+
+    @property
+    def x(self):
+        return np.array([self.c, self.r])
+
+    @property
+    def P(self):
+        return np.array([[self.pcc, self.pcr], [self.pcr, self.prr]])
+
+    def noise_scale(self, adaptive: bool) -> float:
+        return max(1.0, self.nis_sum / self.nis_n) if (adaptive and self.nis_n) else 1.0
+
+
+class HingeTracker:
+    """E32-E33 for one aircraft and fault: a fault grows from an onset after flat flights.
+
+    One hypothesis per onset: flat (the rate held at 0, no process noise: the level of a fault
+    that has not started), growing from before the first flight (E24 from the start, the 'line'
+    model), or growing from between flights j-1 and j (flat up to flight j-1, then E24 with the
+    rate's covariance restarted at initial_rate_sd^2, the level carried on: the hinge). Each is
+    scored by its prequential likelihood (every innovation against its own prediction from the
+    flights before, E25's covariance matching per hypothesis), weighted by a prior with a
+    constant onset rate per flight hour (E33); E26 is taken over the mixture. The number of
+    hypotheses grows by one per flight (O(flights) per update)."""
+
+    def __init__(self, fault: str, limit: float, settings: TrendSettings = TrendSettings()):
+        sv.kind(fault)
+        if not (np.isfinite(limit) and limit > 0):
+            raise ParameterError(f'trend limit of {fault}: change {limit!r} must be > 0')
+        self.fault, self.limit, self.settings = fault, float(limit), settings
+        self.segments: list = []
+        self.hours = None
+        self.flights = 0
+        self.advisory_hours = None
+
+    def _step(self, g: _Segment, dt: float, change: float, sd: float) -> None:
+        if g.flat:                                      # the rate is 0, no process noise
+            self._measure(g, change, sd)
+            return
+        q = self.settings.rate_intensity                # E24: F P F^T + Q
+        g.c += dt * g.r
+        pcc = g.pcc + 2 * dt * g.pcr + dt * dt * g.prr + q * dt ** 3 / 3
+        g.pcr = g.pcr + dt * g.prr + q * dt ** 2 / 2
+        g.prr = g.prr + q * dt
+        g.pcc = pcc
+        self._measure(g, change, sd)
+
+    def _measure(self, g: _Segment, change: float, sd: float) -> None:
+        adaptive = self.settings.adaptive_noise
+        nu = change - g.c
+        sd2 = sd * sd
+        a_pred = g.pcc + g.noise_scale(adaptive) * sd2               # E32's prequential term
+        g.loglik += -0.5 * (np.log(2 * np.pi * a_pred) + nu * nu / a_pred)
+        if self.flights >= 2:
+            g.nis_sum += nu * nu / (g.pcc + sd2)
+            g.nis_n += 1
+        var = g.noise_scale(adaptive) * sd2                          # E25
+        a = g.pcc + var
+        kc, kr = g.pcc / a, g.pcr / a
+        g.c += kc * nu
+        g.r += kr * nu
+        # (I - k H) P (I - k H)^T + k k^T var, H = [1, 0] (Joseph form)
+        pcc, pcr, prr = g.pcc, g.pcr, g.prr
+        g.pcc = (1 - kc) ** 2 * pcc + kc * kc * var
+        g.pcr = (1 - kc) * (pcr - kr * pcc) + kc * kr * var
+        g.prr = prr - 2 * kr * pcr + kr * kr * pcc + kr * kr * var
+        if g.flat:
+            g.r = g.pcr = g.prr = 0.0
+
+    def update(self, hours: float, change: float, sd: float) -> TrendState:
+        s = self.settings
+        if not (np.isfinite(change) and np.isfinite(sd) and sd > 0):
+            raise ParameterError(f'trend update: change {change!r}, sd {sd!r}')
+        if not np.isfinite(hours):
+            raise ParameterError(f'trend update at {hours!r} h')
+        if not self.segments:
+            p0 = s.initial_growing_probability
+            flat = _Segment(s.initial_level_sd ** 2, 0.0, float(np.log1p(-p0)), None, True)
+            line = _Segment(s.initial_level_sd ** 2, s.initial_rate_sd ** 2, float(np.log(p0)),
+                            float(hours), False)
+            self.segments = [flat, line]
+            for seg in self.segments:
+                self._measure(seg, change, sd)
+        else:
+            dt = float(hours) - self.hours
+            if dt < 0:
+                raise ParameterError(f'trend update at {hours} h before the last, {self.hours} h')
+            flat = self.segments[0]
+            # E33: an onset in (t_{j-1}, t_j] with the rate lam: P = S(t_{j-1}) (1 - e^{-lam dt})
+            born = flat.copy()
+            born.flat, born.onset_hours = False, self.hours
+            born.prr = s.initial_rate_sd ** 2
+            born.log_prior = flat.log_prior + float(np.log(-np.expm1(-s.onset_rate_per_h
+                                                                      * max(dt, 1e-9))))
+            flat.log_prior -= s.onset_rate_per_h * dt
+            self.segments.append(born)
+            for seg in self.segments:
+                self._step(seg, dt, change, sd)
+        self.hours = float(hours)
+        self.flights += 1
+        return self.state()
+
+    def weights(self) -> np.ndarray:
+        """E33: the onset hypotheses' posterior weights (flat first)."""
+        lw = np.array([g.log_prior + g.loglik for g in self.segments])
+        w = np.exp(lw - lw.max())
+        return w / w.sum()
+
+    def _arrays(self):
+        g = self.segments
+        return (np.array([x.c for x in g]), np.array([x.r for x in g]),
+                np.array([x.pcc for x in g]), np.array([x.pcr for x in g]),
+                np.array([x.prr for x in g]), np.array([x.flat for x in g]))
+
+    def moments(self):
+        """The mixture's mean and covariance of (level, rate)."""
+        w = self.weights()
+        c, r, pcc, pcr, prr, _ = self._arrays()
+        mc, mr = float(w @ c), float(w @ r)
+        cov = np.array([[w @ (pcc + (c - mc) ** 2), w @ (pcr + (c - mc) * (r - mr))],
+                        [0.0, w @ (prr + (r - mr) ** 2)]])
+        cov[1, 0] = cov[0, 1]
+        return np.array([mc, mr]), cov
+
+    def time_to_limit(self):
+        """(median, 5 %, 95 %) of E26 over E33's mixture [h], inf where not growing;
+        P(rate > 0)."""
+        rng = np.random.default_rng(self.settings.seed)
+        w = self.weights()
+        c, r, pcc, pcr, prr, flat = self._arrays()
+        # P(rate > 0) from each hypothesis' Gaussian, exact (the flat one's rate is 0)
+        grow = ~flat
+        ups = float(np.sum(w[grow] * norm.sf(0.0, loc=r[grow],
+                                             scale=np.sqrt(np.maximum(prr[grow], 1e-300)))))
+        # the draws: a hypothesis by its weight, then (c, r) from its Gaussian (Cholesky by hand)
+        idx = np.repeat(np.arange(w.size), rng.multinomial(DRAWS, w))
+        z = rng.standard_normal((2, idx.size))
+        l11 = np.sqrt(np.maximum(pcc[idx], 0.0))
+        l21 = np.where(l11 > 0, pcr[idx] / np.where(l11 > 0, l11, 1.0), 0.0)
+        l22 = np.sqrt(np.maximum(prr[idx] - l21 ** 2, 0.0))
+        cs = c[idx] + l11 * z[0]
+        rs = r[idx] + l21 * z[0] + l22 * z[1]
+        never = 1e300
+        up = (rs > 0) & ~flat[idx]
+        t = np.where(up, np.maximum(self.limit - cs, 0.0) / np.where(up, rs, 1.0), never)
+        q = np.quantile(np.minimum(t, never), [0.5, 0.05, 0.95])
+        mid, lo, hi = (float(v) if v < 0.5 * never else np.inf for v in q)
+        return mid, lo, hi, float(min(ups, 1.0))
+
+    def state(self) -> TrendState:
+        mid, lo, hi, p_up = self.time_to_limit()
+        s = self.settings
+        if (self.advisory_hours is None and self.flights >= s.min_flights
+                and p_up >= s.growth_probability and mid <= s.horizon_h):
+            self.advisory_hours = self.hours
+        w = self.weights()
+        mean, cov = self.moments()
+        best = int(np.argmax(w))
+        onset = self.segments[best].onset_hours
+        return TrendState(self.fault, self.limit, self.hours, float(mean[0]), float(mean[1]),
+                          cov.tolist(), self.flights, mid, lo, hi, p_up,
+                          self.advisory_hours is not None, self.advisory_hours,
+                          onset_hours=onset, p_onset=float(1.0 - w[0]))
+
+
+def make_tracker(fault: str, limit: float, settings: TrendSettings = TrendSettings()):
+    """The settings' model: HingeTracker (E32-E33, the default) or TrendTracker (E24 alone)."""
+    return (HingeTracker if settings.model == 'hinge' else TrendTracker)(fault, limit, settings)
+
+
 def track(fault: str, limit: float, hours, changes, sds,
           settings: TrendSettings = TrendSettings()) -> list:
-    """TrendState after each flight of a series."""
-    tracker = TrendTracker(fault, limit, settings)
+    """TrendState after each flight of a series (the settings' model)."""
+    tracker = make_tracker(fault, limit, settings)
     return [tracker.update(h, c, s) for h, c, s in zip(hours, changes, sds)]
 
 

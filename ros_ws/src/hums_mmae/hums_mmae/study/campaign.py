@@ -182,7 +182,7 @@ def plot_campaign(result: dict, fault: str, path) -> None:
     fig, ax = plt.subplots(figsize=(10, 5.5))
     ax.errorbar(hours, v, yerr=[v - lo, hi - v], fmt='o', ms=3, color='0.45', lw=0.8,
                 label='flight estimate, 90 % interval')
-    ax.plot(hours, level, color='C0', lw=2, label='trend level (E24-E25)')
+    ax.plot(hours, level, color='C0', lw=2, label='trend level (E24-E25; E32-E33 hinge)')
     ax.fill_between(hours, level - tr.Z90 * sd, level + tr.Z90 * sd, color='C0', alpha=0.2,
                     label='trend 90 % band')
     if 'true_change' in entry:
@@ -273,6 +273,68 @@ def retrack(summary: dict, settings: tr.TrendSettings) -> dict:
             faults[f] = entry
         results.append({'faults': faults, 'advisory': any(x['advisory'] for x in faults.values())})
     return campaign_stats(results, spec['fault'])
+
+
+PREDICTION_WINDOW_H = (40.0, 110.0)   # flight hours whose time-to-limit predictions are scored
+
+
+def prediction_stats(summary: dict, settings: tr.TrendSettings,
+                     window_h=PREDICTION_WINDOW_H) -> dict:
+    """How E26's time to the limit compares with the law's, over a campaign.json's series
+    re-tracked under ``settings``: per campaign, of its flights within ``window_h`` (after the
+    onset, before the limit), the fraction whose 90 % interval holds the true time left
+    (coverage) and the median of the median's relative error (T_0.5 - T) / T (> 0: optimistic,
+    the dangerous side); the same at the advisory's flight; the advisory's lead (as retrack).
+    A healthy series counts its advisories per fault. The spread is over campaigns (a
+    campaign's flights are correlated: one count per campaign)."""
+    spec = summary['spec']
+    limits = {f: v['change'] for f, v in summary['limits'].items()}
+    per: dict = {}
+    for s in summary['series']:
+        for f, e in s['faults'].items():
+            sds = [max(v, 1e-6 * limits[f]) for v in e['sd']]
+            states = tr.track(f, limits[f], s['hours'], e['change'], sds, settings)
+            final = states[-1]
+            d = per.setdefault(f, {'advisories': 0, 'campaigns': 0, 'coverage': [],
+                                   'relative_error': [], 'covered_at_advisory': [],
+                                   'relative_error_at_advisory': [], 'lead_fraction': []})
+            d['campaigns'] += 1
+            d['advisories'] += int(final.advisory)
+            t_l = e.get('limit_hours')
+            if t_l is None:
+                continue
+            if final.advisory:
+                d['lead_fraction'].append((t_l - final.advisory_hours) / (t_l - spec['onset_h']))
+            covered, rel = [], []
+            for x in states:
+                left = t_l - x.hours
+                inside = bool(x.time_to_limit_low_h <= left <= x.time_to_limit_high_h)
+                err = (min(x.time_to_limit_h, 1e4) - left) / left if left > 0 else None
+                if window_h[0] <= x.hours <= window_h[1]:
+                    covered.append(inside)
+                    rel.append(err)
+                if final.advisory and x.hours == final.advisory_hours and err is not None:
+                    d['covered_at_advisory'].append(inside)
+                    d['relative_error_at_advisory'].append(err)
+            if covered:
+                d['coverage'].append(float(np.mean(covered)))
+                d['relative_error'].append(float(np.median(rel)))
+
+    def spread(v):
+        v = np.asarray(v, float)
+        return None if not v.size else {'mean': float(v.mean()), 'min': float(v.min()),
+                                        'max': float(v.max()), 'n': int(v.size)}
+    out = {}
+    for f, d in per.items():
+        out[f] = {'campaigns': d['campaigns'], 'advisories': d['advisories']}
+        if d['coverage']:
+            out[f].update({'coverage': spread(d['coverage']),
+                           'relative_error': spread(d['relative_error']),
+                           'covered_at_advisory': int(sum(d['covered_at_advisory'])),
+                           'relative_error_at_advisory': spread(d['relative_error_at_advisory']),
+                           'lead_fraction': spread(d['lead_fraction']),
+                           'in_time': int(sum(x >= LEAD_FRACTION for x in d['lead_fraction']))})
+    return out
 
 
 def tr_text(entry: dict) -> str:

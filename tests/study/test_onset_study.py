@@ -121,3 +121,21 @@ def test_scan_fit_recovers_an_exponential_tail_and_checks_it():
         4 * np.sqrt(fit['check']['counted']) + 2
     assert 'error' in st.scan_fit([(1.0, 5, 0.2), (2.0, 1, 0.2)], {'x': 8.0})
     assert st.effective_threshold('floor', 5) == pytest.approx(np.log((1 - 4 * 5e-4) / 5e-4))
+
+
+def test_onset_diagnosis_increment_stats():
+    from hums_mmae.study.onset_diagnosis import increment_stats
+    rng = np.random.default_rng(9302)
+    airspeed = np.array([130.0, 135.0, 140.0, 145.0, 150.0, 155.0])
+    # a per-flight bias that follows the airspeed, and a swing of period 10 revolutions
+    bias = -0.1 * (airspeed - 140.0)
+    swing = np.sin(2 * np.pi * np.arange(60) / 10.0)
+    inc = bias[:, None] + swing[None, :] + rng.normal(0.0, 0.1, (6, 60))
+    st = increment_stats(inc, airspeed=airspeed, gross_weight=np.full(6, 4200.0))
+    assert st['corr_flight_mean_airspeed'] < -0.99
+    assert st['corr_flight_mean_gross_weight'] is None      # a constant: no correlation
+    assert st['autocorrelation'][4] < -0.8                   # half the swing's period
+    assert st['flights_positive'] == pytest.approx(0.5)
+    assert st['mean'] == pytest.approx(inc.mean())
+    with pytest.raises(ValueError):
+        increment_stats(inc[:1])

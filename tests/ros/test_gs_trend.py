@@ -108,13 +108,22 @@ def test_a_growing_fault_raises_an_advisory_before_its_limit(ros, spawn, tmp_pat
     assert first.flight_hours == t_a and t_a < LIMIT_H - 0.2 * (LIMIT_H - ONSET_H)   # in time
     assert first.hours_to_limit_lower <= first.hours_to_limit <= first.hours_to_limit_upper
     assert first.hours_to_limit <= 70.0 and first.p_growing >= 0.99
-    # the near-straight-line trend (E24, q = 1e-9) through the flat flights before the onset
-    # lags the law after it (measured: 15.1 % for 19.8 %, 2.2 % per 10 h for 3, so 67 h
-    # predicted where 34 h are left): the advisory still comes with a third of the life left
+    # the hinge (E32-E33: flat flights, then growth from an estimated onset) advises soon after
+    # the onset, its rate still uncertain (measured: +3.8 % per 10 h for 3 at 3.9 %), the true
+    # time left inside its 90 % interval; the straight line of E24 alone lagged the law (at
+    # 86 h: 15.1 % for 19.8 %, 67 h (53-88 h) predicted where 34 h were left)
     rate = 10 * 100 * LIMIT / (LIMIT_H - ONSET_H)                    # 3 % per 10 h
-    assert 0.5 * rate < first.rate_per_10h < 1.2 * rate
-    true_now = 100 * LIMIT * (t_a - ONSET_H) / (LIMIT_H - ONSET_H)
-    assert 0.6 * true_now < first.severity < 1.1 * true_now
+    assert 0.5 * rate < first.rate_per_10h < 2.0 * rate
+    assert first.hours_to_limit_lower <= LIMIT_H - t_a <= first.hours_to_limit_upper
+    # the latest flight's prediction follows the law (replicated offline: 20.6 % for 20.7 %,
+    # 3.0 % per 10 h, 32 h (28-37 h) where 31 h are left)
+    last = advisories[-1]
+    true_now = 100 * LIMIT * (last.flight_hours - ONSET_H) / (LIMIT_H - ONSET_H)
+    left = LIMIT_H - last.flight_hours
+    assert 0.85 * true_now < last.severity < 1.15 * true_now
+    assert 0.8 * rate < last.rate_per_10h < 1.25 * rate
+    assert last.hours_to_limit_lower <= left <= last.hours_to_limit_upper
+    assert abs(last.hours_to_limit - left) < 0.25 * left
     assert first.text.startswith("pitch_link: pitch link stiffness loss ")
     assert "% per 10 h; reaches the 30.0 % limit in " in first.text and " h (" in first.text
     # published again after every later flight, the prediction updated; the report's line

@@ -385,7 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--banks', default='calibrated,disturbance_aware',
                    help="the realistic truth's banks (default %(default)s)")
     p.add_argument('--drift-sd-fraction', type=options.number(float, 0.0), default=0.5,
-                   help="E32's k: the CUSUM's drift max(0, healthy mean + k sd) per fault "
+                   help="the drift's k: the CUSUM's (E28) drift max(0, healthy mean + k sd) per fault "
                    '(default %(default)s)')
     p.add_argument('--onset-runs', type=options.number(int, 1), default=24,
                    help='onset runs per fault (default %(default)s)')

@@ -22,7 +22,7 @@ continuously (no reset between revolutions) with each setting:
   first revolution after them without an alarm (alarm_episodes: a wrong belief left by the
   start is not a false alarm of the flight).
 - the CUSUM of E28 on the revolutions' log-likelihood ratios (the bank's E8 sums: the same
-  for every setting): its per-fault drift (E32, ``cusum_drift``: max(0, mean + k sd) of the
+  for every setting): its per-fault drift (E28's delta_j, ``cusum_drift``: max(0, mean + k sd) of the
   healthy increments) and its threshold designed for ``design_rate`` false alarms per flight
   hour (core/onset.design_threshold: Brook-Evans on a Gaussian fit of the drifted healthy
   increments) on half the healthy runs (even indices); its false alarms counted on the other
@@ -75,7 +75,7 @@ SCAN_MIN_COUNT = 3
 SCAN_TAIL = 3
 # the realistic truth's banks (cell_setup): today's calibrated bank and the disturbance-aware one
 REALISTIC_BANKS = ('calibrated', 'disturbance_aware')
-DRIFT_SD_FRACTION = 0.5   # E32's k: the drifted healthy increments' mean at most -k sd
+DRIFT_SD_FRACTION = 0.5   # the drift's k (E28): the drifted healthy increments' mean at most -k sd
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,7 +95,7 @@ class OnsetStudy:
     design_rate: float = 0.1      # CUSUM design false alarms per flight hour (1 per 10 h)
     calibration_runs: int = 30    # the realistic truth's bank: its calibration's healthy runs
     realistic_banks: tuple = REALISTIC_BANKS   # the realistic truth flown with each
-    drift_sd_fraction: float = DRIFT_SD_FRACTION   # E32's k (cusum_drift)
+    drift_sd_fraction: float = DRIFT_SD_FRACTION   # the drift's k (E28, cusum_drift)
 
     def __post_init__(self):
         if not 0 <= self.skip_revs < self.onset_rev < self.onset_revs:
@@ -135,10 +135,11 @@ def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int,
 
 def cusum_drift(increments: np.ndarray, sd_fraction: float) -> np.ndarray:
     """(faults,) the drift delta_j of E28 designed from healthy increments (runs, revs, faults)
-    (E32): delta_j = max(0, m_j + k s_j), m_j and s_j their mean and standard deviation, k =
-    sd_fraction. Page's CUSUM needs the healthy mean of lambda_j - delta_j below 0; the drift
-    puts it at -k s_j at most, and is 0 where the healthy mean is already that far below 0
-    (the plain likelihood-ratio CUSUM, the ideal truth's strong faults)."""
+    (docs/method.md 4.4, the drift of E28): delta_j = max(0, m_j + k s_j), m_j and s_j their
+    mean and standard deviation, k = sd_fraction. Page's CUSUM needs the healthy mean of
+    lambda_j - delta_j below 0; the drift puts it at -k s_j at most, and is 0 where the healthy
+    mean is already that far below 0 (the plain likelihood-ratio CUSUM, the ideal truth's
+    strong faults)."""
     flat = np.asarray(increments, float).reshape(-1, np.shape(increments)[-1])
     means, sds = flat.mean(axis=0), flat.std(axis=0, ddof=1)
     return np.maximum(0.0, means + float(sd_fraction) * sds)
@@ -383,7 +384,7 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
         design, check = inc[0::2], inc[1::2]
         flat = design.reshape(-1, inc.shape[-1])
         means, sds = flat.mean(axis=0), flat.std(axis=0, ddof=1)
-        # E32: the per-fault drift and the threshold from the design half alone; the check
+        # E28's per-fault drift and the threshold from the design half alone; the check
         # half (odd flights) counts the false alarms of the drifted statistic
         drift = cusum_drift(design, study.drift_sd_fraction)
         check = check - drift
@@ -435,7 +436,7 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
             if h is not None:
                 drift = np.array(list(out['sensors'][s]['cusum']['drift'].values()))
                 shifted = o_ll[s][:, study.skip_revs:].copy()
-                shifted[:, :, 1:] -= drift        # E32's per-fault drift, E28 with delta 0
+                shifted[:, :, 1:] -= drift        # E28's per-fault drift, then delta 0
                 path = onset_core.cusum_path(shifted, 0, h)
                 alarm = np.where(path.alarm_revolution >= 0,
                                  path.alarm_revolution + study.skip_revs, -1)

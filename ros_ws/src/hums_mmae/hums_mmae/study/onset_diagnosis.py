@@ -1,5 +1,5 @@
 """The diagnosis beside case 11 (docs/method.md section 8): why the realistic truth's CUSUM
-(E28, E32) finds no fault but moisture within the runs. Per truth, bank and sensor set:
+(E28 with its drift) finds no fault but moisture within the runs. Per truth, bank and sensor set:
 
 - healthy flights: each fault's per-revolution log-likelihood ratio to the baseline (E28's
   increment), its mean and sd, its autocorrelation over revolutions, the per-flight means and

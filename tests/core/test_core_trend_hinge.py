@@ -111,3 +111,13 @@ def test_prediction_stats_of_a_campaign_summary():
     assert damaged['lead_fraction']['min'] >= 0.2
     healthy = prediction_stats(summary('none', False), tr.TrendSettings())['pitch_link']
     assert healthy == {'campaigns': 3, 'advisories': 0}
+
+
+def test_ground_station_parameters_choose_the_model():
+    from hums_mmae.nodes import ground_station_trend as gt
+    p = {'trend_horizon_h': 70.0, 'trend_growth_probability': 0.99, 'trend_min_flights': 5,
+         'trend_model': 'line', 'trend_onset_rate_per_h': 0.01}
+    s = gt.settings_from_params(p)
+    assert (s.model, s.onset_rate_per_h) == ('line', 0.01)
+    with pytest.raises(ParameterError):
+        gt.settings_from_params({**p, 'trend_model': 'spline'})

@@ -64,3 +64,7 @@ hums_ground_station:
     trend_growth_probability: 0.99
     # no advisory before a fault has this many flights' estimates [1..1000]
     trend_min_flights: 5
+    # the trend's model: hinge (flat flights, then growth from an estimated onset, E32-E33) or line (one level-and-slope line from the first flight, E24 alone; it lags a fault's growth after its onset) one of ['hinge', 'line']
+    trend_model: "hinge"
+    # the hinge's prior onset rate per flight hour (E33) [0 < rate <= 1]
+    trend_onset_rate_per_h: 0.005

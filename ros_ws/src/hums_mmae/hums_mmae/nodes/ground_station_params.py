@@ -112,4 +112,9 @@ PARAMS = (
           "grows is at least this (E26)", lambda v: 0.5 <= v < 1, "0.5 <= p < 1"),
     Param("trend_min_flights", 5, "no advisory before a fault has this many flights' estimates",
           lambda v: 1 <= v <= 1000, "1..1000"),
+    Param("trend_model", "hinge", "the trend's model: hinge (flat flights, then growth from an "
+          "estimated onset, E32-E33) or line (one level-and-slope line from the first flight, "
+          "E24 alone; it lags a fault's growth after its onset)", choices=("hinge", "line")),
+    Param("trend_onset_rate_per_h", 0.005, "the hinge's prior onset rate per flight hour (E33)",
+          lambda v: 0 < v <= 1, "0 < rate <= 1"),
 )

@@ -6,7 +6,8 @@ each run's log-likelihood profile on its sub-bank's grid, E21) are grouped by fl
 node's flight_id); a flight's estimate sums its runs' profiles (E21 over the flight, as the
 Monte-Carlo campaign does, study/campaign.py) and takes the posterior's median and sd (E22,
 E23). The flights' estimates at their flight hours feed core/trend.py's level-and-slope tracker
-(E24, E25) against the fault's limit (E26).
+(E24, E25; by default its hinge over an estimated onset, E32-E33, parameter trend_model) against
+the fault's limit (E26).
 
 Flight hours of a flight: the airframe hours the aircraft reported (the MMAE node's parameter
 flight_hours, carried by every SeverityEstimate as the hours at the run's end; the flight's
@@ -47,7 +48,9 @@ def limits_from_params(p) -> dict:
 def settings_from_params(p) -> tr.TrendSettings:
     return tr.TrendSettings(horizon_h=float(p["trend_horizon_h"]),
                             growth_probability=float(p["trend_growth_probability"]),
-                            min_flights=int(p["trend_min_flights"]))
+                            min_flights=int(p["trend_min_flights"]),
+                            model=str(p["trend_model"]),
+                            onset_rate_per_h=float(p["trend_onset_rate_per_h"]))
 
 
 @dataclasses.dataclass

@@ -242,6 +242,8 @@ def run_campaigns(spec: CampaignSpec, campaigns: int = 1, seed: int = 0, out=Non
     summary['series'] = [{'seed': r['seed'], 'hours': r['hours'],
                           'faults': {f: {**e['series'], 'limit_hours': e.get('limit_hours')}
                                      for f, e in r['faults'].items()}} for r in results]
+    # E26's time to the limit against the law's (coverage, bias, lead; prediction_stats)
+    summary['prediction'] = prediction_stats(summary, c.settings) if results else {}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)

@@ -14,9 +14,9 @@ from __future__ import annotations
 import fcntl
 import os
 import signal
-import tempfile
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import zlib

@@ -143,6 +143,23 @@ class TrendState:
                 f"{self.time_to_limit_h:.0f} h ({self.time_to_limit_low_h:.0f}-{high})")
 
 
+def _time_quantiles(limit: float, level, rate, growing) -> tuple:
+    """E26's (median, 5 %, 95 %) of T = (L - c) / c' over draws (c, c') [h]; a draw that does not
+    grow never reaches the limit (inf, so a quantile among them is inf)."""
+    never = 1e300
+    t = np.where(growing, np.maximum(limit - level, 0.0) / np.where(growing, rate, 1.0), never)
+    q = np.quantile(np.minimum(t, never), [0.5, 0.05, 0.95])
+    return tuple(float(v) if v < 0.5 * never else np.inf for v in q)
+
+
+def _advisory_due(tracker, median_h: float, p_growing: float) -> bool:
+    """E26's advisory rule (4.3): after min_flights, growing beyond doubt and the median time to
+    the limit within the horizon; once raised it stays raised."""
+    s = tracker.settings
+    return (tracker.advisory_hours is None and tracker.flights >= s.min_flights
+            and p_growing >= s.growth_probability and median_h <= s.horizon_h)
+
+
 class TrendTracker:
     """E24-E26 for one aircraft and fault: update(hours, change, sd) per flight."""
 
@@ -198,17 +215,12 @@ class TrendTracker:
         rng = np.random.default_rng(self._rng_seed)
         draws = rng.multivariate_normal(self.x, self.P, size=DRAWS, method='cholesky')
         c, r = draws[:, 0], draws[:, 1]
-        never = 1e300
-        t = np.where(r > 0, np.maximum(self.limit - c, 0.0) / np.where(r > 0, r, 1.0), never)
-        q = np.quantile(np.minimum(t, never), [0.5, 0.05, 0.95])
-        mid, lo, hi = (float(v) if v < 0.5 * never else np.inf for v in q)
+        mid, lo, hi = _time_quantiles(self.limit, c, r, r > 0)
         return mid, lo, hi, float(np.mean(r > 0))
 
     def state(self) -> TrendState:
         mid, lo, hi, p_up = self.time_to_limit()
-        s = self.settings
-        if (self.advisory_hours is None and self.flights >= s.min_flights
-                and p_up >= s.growth_probability and mid <= s.horizon_h):
+        if _advisory_due(self, mid, p_up):
             self.advisory_hours = self.hours
         return TrendState(self.fault, self.limit, self.hours, float(self.x[0]), float(self.x[1]),
                           self.P.tolist(), self.flights, mid, lo, hi, p_up,
@@ -375,18 +387,12 @@ class HingeTracker:
         l22 = np.sqrt(np.maximum(prr[idx] - l21 ** 2, 0.0))
         cs = c[idx] + l11 * z[0]
         rs = r[idx] + l21 * z[0] + l22 * z[1]
-        never = 1e300
-        up = (rs > 0) & ~flat[idx]
-        t = np.where(up, np.maximum(self.limit - cs, 0.0) / np.where(up, rs, 1.0), never)
-        q = np.quantile(np.minimum(t, never), [0.5, 0.05, 0.95])
-        mid, lo, hi = (float(v) if v < 0.5 * never else np.inf for v in q)
+        mid, lo, hi = _time_quantiles(self.limit, cs, rs, (rs > 0) & ~flat[idx])
         return mid, lo, hi, float(min(ups, 1.0))
 
     def state(self) -> TrendState:
         mid, lo, hi, p_up = self.time_to_limit()
-        s = self.settings
-        if (self.advisory_hours is None and self.flights >= s.min_flights
-                and p_up >= s.growth_probability and mid <= s.horizon_h):
+        if _advisory_due(self, mid, p_up):
             self.advisory_hours = self.hours
         w = self.weights()
         mean, cov = self.moments()

@@ -13,6 +13,9 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <!-- tf2_msgs: messages.tf_message, the static frames' TFMessage (imported only when called;
+       the project venv builds it from ros_ws/vendor/tf2_msgs) -->
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -17,9 +17,9 @@
   <exec_depend>hums_sensors</exec_depend>
   <exec_depend>hums_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <!-- tf2_msgs: the truth node's tf_static (frames.py); not in the PyPI ROS 2 wheels, where the
-       node publishes no tf_static (the frames are in /hums/truth/config) -->
+  <!-- tf2_msgs: the truth node's tf_static (the frames of frames.py, converted by
+       hums_sensors.messages); not in the PyPI ROS 2 wheels: make setup builds it into the venv
+       from ros_ws/vendor/tf2_msgs -->
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

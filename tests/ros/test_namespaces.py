@@ -19,48 +19,15 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
+from test_gs_sequential import _design, _evidence  # the same synthetic design and runs
 
-from hums_mmae.core.sequential import VerdictDesign
 from hums_mmae.tools import bagio, launcher
 from hums_runtime import discovery, system_topics
-from hums_sensors import messages as sm
 
 pytestmark = pytest.mark.ros
-NAMES = ["baseline", "pitch_link", "lag_damper", "pitch_bearing", "moisture"]
 REPO = Path(__file__).resolve().parents[2]
 GS = "hums_mmae.nodes.ground_station_node"
-
-
-def _design(path):
-    """Evidence of five unit-Gaussian classes: fault j shifts l_j by +3 (d' = 3)."""
-    rng = np.random.default_rng(11)
-    ev, ident = {}, {}
-    for j, name in enumerate(NAMES):
-        x = rng.normal(size=(200, 4))
-        if j:
-            x[:, j - 1] += 3.0
-        ev[name] = np.column_stack([np.zeros(200), x])
-        ident[name] = np.where(ev[name][:, 1:].max(axis=1) > 1.5,
-                               1 + ev[name][:, 1:].argmax(axis=1), 0)
-    VerdictDesign.learn(NAMES, ev, ident, 5, "synthetic d'=3").save(path)
-    return str(path)
-
-
-def _evidence(run, fault_index):
-    from hums_interfaces.msg import RunEvidence
-
-    lr = [0.0] * 5
-    if fault_index:
-        lr[fault_index] = 3.0
-    m = RunEvidence(run=run, hypothesis_names=NAMES, log_likelihood_sums=[-1e3 + x for x in lr],
-                    log_likelihood_ratios=lr, samples_used=640, samples_rejected=0,
-                    identified_index=fault_index, identified_name=NAMES[fault_index],
-                    detected=bool(fault_index))
-    sm.ns_to_time(10**9 * (run + 1), m.header.stamp)
-    m.header.frame_id = "rotor_shaft"
-    return m
 
 
 def _collect(ros, cls, topic, qos):
@@ -251,8 +218,11 @@ def test_two_aircraft_fly_at_once_with_one_ground_station(ros, spawn, tmp_path, 
             "n_runs": runs, "fault": fault, "level": 3, "real_time_factor": 2.0,
             "min_subscribers": 1, "seed": k, "summary_path": str(tmp_path / f"truth_{ns}.json")},
             name=f"truth_{ns}", extra_args=("--ros-args", "-r", f"__ns:=/{ns}"))
-    ros.spin_until(lambda: all(v and v[-1].complete for v in verdicts.values()), 300,
-                   "both aircraft's verdicts")
+    # heli1's n_of_nd verdict completes at its first detected run (stop-early): wait for every
+    # run's final decision too, or a truth stopped after the verdict leaves a run unflown
+    ros.spin_until(lambda: all(v and v[-1].complete for v in verdicts.values())
+                   and all(sum(d.final for d in decisions[ns]) >= runs for ns in fleet), 300,
+                   "both aircraft's verdicts and every run's final decision")
     for ns in fleet:
         assert truth[ns].stop() == 0, truth[ns].output()[-2000:]
     ros.spin_for(0.5)

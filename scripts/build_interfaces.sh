@@ -10,6 +10,8 @@ venv="$(cd "${1:-$top/.venv}" && pwd)"
 py="$venv/bin/python"
 pkg="$top/ros_ws/src/hums_interfaces"
 [ -x "$py" ] || { echo "[interfaces] no python in $venv (run scripts/setup.sh)" >&2; exit 1; }
+# shellcheck source=cmake_into_venv.sh
+source "$top/scripts/cmake_into_venv.sh"
 
 # 1. ament share files of the ament_python packages.  `pip install -e` installs no data_files,
 #    so package.xml, the ament index marker and config/ (and hums_mmae's launch/ and shipped
@@ -28,7 +30,7 @@ for p in hums_runtime hums_sensors hums_truth hums_mmae; do
 done
 
 # 2. hums_interfaces, built with cmake into the venv.
-hash=$(cat "$top/requirements-build.txt" "${BASH_SOURCE[0]}" "$pkg/package.xml" \
+hash=$(cat "$top/requirements-build.txt" "${BASH_SOURCE[0]}" "$top/scripts/cmake_into_venv.sh" "$pkg/package.xml" \
   "$pkg/CMakeLists.txt" "$pkg"/msg/*.msg | sha256sum | cut -c1-16)
 stamp="$venv/.hums-interfaces-$hash"
 if [ -f "$stamp" ] && [ -z "${HUMS_REBUILD_INTERFACES:-}" ] \
@@ -40,24 +42,7 @@ echo "[interfaces] building hums_interfaces into $venv" >&2
   | grep -v -E "^WARNING: (Location|The directory)" >&2 || true
 "$py" -c "import ament_package, catkin_pkg" # fail loudly if the build packages did not install
 
-build="$venv/build/hums_interfaces"
-mkdir -p "$build"
-# cmake and the rosidl generators run from the venv: its bin first, the bootstrap hook's
-# LD_LIBRARY_PATH for the generator libraries, the venv prefix as the only ament prefix.
-export VIRTUAL_ENV="$venv"
-export PATH="$venv/bin:$PATH"
-export AMENT_PREFIX_PATH="$venv"
-export CMAKE_PREFIX_PATH="$venv"
-export LD_LIBRARY_PATH="$venv/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
-unset _ROS_WHEELS_BOOTSTRAP_COMPLETE || true
-(
-  cd "$build"
-  cmake "$pkg" -DCMAKE_INSTALL_PREFIX="$venv" -DCMAKE_BUILD_TYPE=Release \
-    -DPython3_EXECUTABLE="$py" -DPYTHON_EXECUTABLE="$py" -DBUILD_TESTING=OFF \
-    -Wno-dev > "$build/cmake.log" 2>&1 || { tail -40 "$build/cmake.log" >&2; exit 1; }
-  make -j"$(nproc)" > "$build/make.log" 2>&1 || { tail -40 "$build/make.log" >&2; exit 1; }
-  make install > "$build/install.log" 2>&1 || { tail -40 "$build/install.log" >&2; exit 1; }
-)
+cmake_into_venv "$pkg" "$venv" "$venv/build/hums_interfaces"
 "$py" -c "
 from hums_interfaces.msg import Tacho, HypothesisProbabilities, RevolutionDecision, GroundStationVerdict, FlightState, RunEvidence
 from hums_interfaces.msg import SeverityEstimate, MaintenanceAdvisory, OnsetEstimate

@@ -10,11 +10,13 @@ top="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$(cd "${1:-$top/.venv}" && pwd)"
 py="$venv/bin/python"
 [ -x "$py" ] || { echo "[vendor] no python in $venv (run scripts/setup.sh)" >&2; exit 1; }
+# shellcheck source=cmake_into_venv.sh
+source "$top/scripts/cmake_into_venv.sh"
 
 build_one() {  # NAME: ros_ws/vendor/NAME into the venv, unless the venv has it
   local name="$1" pkg="$top/ros_ws/vendor/$1"
-  local hash stamp build
-  hash=$(cat "${BASH_SOURCE[0]}" "$pkg/package.xml" "$pkg/CMakeLists.txt" "$pkg"/msg/*.msg \
+  local hash stamp
+  hash=$(cat "${BASH_SOURCE[0]}" "$top/scripts/cmake_into_venv.sh" "$pkg/package.xml" "$pkg/CMakeLists.txt" "$pkg"/msg/*.msg \
     | sha256sum | cut -c1-16)
   stamp="$venv/.hums-vendor-$name-$hash"
   if "$py" -c "import $name.msg" 2>/dev/null && { [ -f "$stamp" ] || \
@@ -22,20 +24,7 @@ build_one() {  # NAME: ros_ws/vendor/NAME into the venv, unless the venv has it
     return 0  # the venv has it: ours (this version) or another's (then never ours)
   fi
   echo "[vendor] building $name into $venv (the PyPI ROS 2 wheels have none)" >&2
-  build="$venv/build/vendor_$name"
-  mkdir -p "$build"
-  (
-    # as build_interfaces.sh: cmake and the rosidl generators from the venv
-    export VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" AMENT_PREFIX_PATH="$venv" \
-      CMAKE_PREFIX_PATH="$venv" LD_LIBRARY_PATH="$venv/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
-    unset _ROS_WHEELS_BOOTSTRAP_COMPLETE || true
-    cd "$build"
-    cmake "$pkg" -DCMAKE_INSTALL_PREFIX="$venv" -DCMAKE_BUILD_TYPE=Release \
-      -DPython3_EXECUTABLE="$py" -DPYTHON_EXECUTABLE="$py" -DBUILD_TESTING=OFF \
-      -Wno-dev > "$build/cmake.log" 2>&1 || { tail -40 "$build/cmake.log" >&2; exit 1; }
-    make -j"$(nproc)" > "$build/make.log" 2>&1 || { tail -40 "$build/make.log" >&2; exit 1; }
-    make install > "$build/install.log" 2>&1 || { tail -40 "$build/install.log" >&2; exit 1; }
-  )
+  cmake_into_venv "$pkg" "$venv" "$venv/build/vendor_$name"
   rm -f "$venv"/.hums-vendor-"$name"-*
   touch "$stamp"
 }

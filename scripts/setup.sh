@@ -8,7 +8,7 @@ top="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$top"
 venv="$top/.venv"
 inputs=$(shopt -s nullglob; cat requirements.txt requirements-build.txt scripts/setup.sh scripts/build_interfaces.sh \
-  scripts/venv_develop.cfg \
+  scripts/cmake_into_venv.sh scripts/venv_develop.cfg \
   ros_ws/src/*/setup.py ros_ws/src/*/setup.cfg ros_ws/src/*/package.xml \
   ros_ws/src/hums_interfaces/CMakeLists.txt ros_ws/src/hums_interfaces/msg/*.msg \
   scripts/build_vendor_msgs.sh ros_ws/vendor/*/package.xml ros_ws/vendor/*/CMakeLists.txt \

@@ -12,20 +12,14 @@ committed before the verdict that counts it is published.
 
 from __future__ import annotations
 
-import json
 import time
 import uuid
 
 from hums_mmae.nodes.ground_station_store import (
-    ONSET_COLUMNS,
     SCHEMA_VERSION,
-    SEVERITY_COLUMNS,
     Design,
-    Onset,
-    SeverityRow,
     StoreError,
-    Verdict,
-    evaluate,
+    StoreRows,
 )
 
 SCHEMA_LOCK = 30_0303   # pg_advisory_xact_lock key of the schema creation
@@ -71,7 +65,13 @@ def is_url(path) -> bool:
     return str(path).startswith(("postgresql://", "postgres://"))
 
 
-class PostgresStore:
+class PostgresStore(StoreRows):
+    """The fleet server's store (module docstring); its rows: StoreRows, in PostgreSQL's
+    dialect."""
+
+    PLACEHOLDER = "%s"
+    INSERT_NEW = "INSERT INTO {table} VALUES ({values}) ON CONFLICT DO NOTHING"
+
     def __init__(self, url: str, experiment: str, design: Design, new_store: bool = False,
                  aircraft: str = ""):
         try:
@@ -132,83 +132,6 @@ class PostgresStore:
                         "experiment name")
                 self.design, self.resumed = stored, True
                 self.experiment_id = row[10]
-
-    def add_run(self, stamp_ns, run, identified_index, identified_name, detected, fitness):
-        counted = not self.verdict().complete
-        cur = self.db.execute(
-            "INSERT INTO runs VALUES (%s,%s,%s,%s,%s,%s,%s,%s,%s) ON CONFLICT DO NOTHING",
-            (self.experiment, int(stamp_ns), int(run), int(identified_index),
-             str(identified_name), int(bool(detected)), json.dumps([float(x) for x in fitness]),
-             int(counted), time.time_ns()))
-        new = cur.rowcount == 1
-        return new, new and counted
-
-    def add_evidence(self, stamp_ns, run, identified_index, identified_name,
-                     log_likelihood_ratios) -> bool:
-        cur = self.db.execute(
-            "INSERT INTO evidence VALUES (%s,%s,%s,%s,%s,%s,%s) ON CONFLICT DO NOTHING",
-            (self.experiment, int(stamp_ns), int(run), int(identified_index),
-             str(identified_name), json.dumps([float(x) for x in log_likelihood_ratios]),
-             time.time_ns()))
-        return cur.rowcount == 1
-
-    def evidence(self) -> list:
-        rows = self.db.execute("SELECT stamp_ns, run, identified_index, identified_name, "
-                               "log_likelihood_ratios FROM evidence WHERE experiment = %s ORDER BY "
-                               "stamp_ns, run", (self.experiment,)).fetchall()
-        return [(r[0], r[1], r[2], r[3], json.loads(r[4])) for r in rows]
-
-    def add_severity(self, row: SeverityRow) -> bool:
-        cur = self.db.execute(
-            "INSERT INTO severity VALUES (%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s,%s) "
-            "ON CONFLICT DO NOTHING", (self.experiment, *row.values(), time.time_ns()))
-        return cur.rowcount == 1
-
-    def severity(self) -> list:
-        rows = self.db.execute(f"SELECT {', '.join(SEVERITY_COLUMNS)} FROM severity WHERE "
-                               "experiment = %s ORDER BY stamp_ns, run, fault",
-                               (self.experiment,)).fetchall()
-        return [SeverityRow.of(r) for r in rows]
-
-    def add_onset(self, stamp_ns, run, hypothesis, onset_revolution, onset_stamp_ns,
-                  alarm_revolution, log_likelihood_ratios, samples_used) -> bool:
-        cur = self.db.execute(
-            "INSERT INTO onsets VALUES (%s,%s,%s,%s,%s,%s,%s,%s,%s,%s) ON CONFLICT DO NOTHING",
-            (self.experiment, int(stamp_ns), int(run), str(hypothesis), int(onset_revolution),
-             int(onset_stamp_ns), int(alarm_revolution),
-             json.dumps([float(x) for x in log_likelihood_ratios]), int(samples_used),
-             time.time_ns()))
-        return cur.rowcount == 1
-
-    def onsets(self) -> dict:
-        rows = self.db.execute(f"SELECT {', '.join(ONSET_COLUMNS)} FROM onsets WHERE "
-                               "experiment = %s", (self.experiment,)).fetchall()
-        return {(r[0], r[1]): Onset.of(r) for r in rows}
-
-    def set_last_verdict(self, text: str) -> None:
-        self.db.execute("UPDATE experiments SET last_verdict = %s WHERE name = %s",
-                        (str(text), self.experiment))
-
-    def verdict(self) -> Verdict:
-        runs, det = self.db.execute(
-            "SELECT COUNT(*), COALESCE(SUM(detected), 0) FROM runs WHERE experiment = %s AND "
-            "counted = 1", (self.experiment,)).fetchone()
-        last = self.db.execute("SELECT identified_name, stamp_ns FROM runs WHERE experiment = %s "
-                               "AND counted = 1 ORDER BY received_ns DESC, stamp_ns DESC LIMIT 1",
-                               (self.experiment,)).fetchone()
-        decision, complete = evaluate(self.design, int(runs), int(det))
-        return Verdict(self.design, int(runs), int(det), decision, complete,
-                       last[0] if last else "", int(last[1]) if last else 0)
-
-    def runs(self) -> list:
-        cols = ("stamp_ns", "run", "identified_index", "identified_name", "detected", "fitness",
-                "counted", "received_ns")
-        rows = self.db.execute(f"SELECT {', '.join(cols)} FROM runs WHERE experiment = %s ORDER "
-                               "BY stamp_ns, run", (self.experiment,)).fetchall()
-        return [dict(zip(cols, r)) for r in rows]
-
-    def close(self):
-        self.db.close()
 
 
 def fleet_report(url: str) -> list:

@@ -432,7 +432,111 @@ def check_store_file(path: Path, new_store: bool = False) -> str:
     return "sqlite"
 
 
-class GroundStationStore:
+class StoreRows:
+    """The rows of an experiment, read and written the same way in every store dialect: the
+    SQLite file (GroundStationStore) and the PostgreSQL server (ground_station_pg.PostgresStore).
+    A subclass sets ``db`` (a DB-API connection in autocommit), ``experiment``, ``design`` and
+    its dialect: ``PLACEHOLDER`` and ``INSERT_NEW`` (an insert that keeps an existing row: the
+    key (experiment, stamp_ns, run) makes a run stored twice a no-op, no double counting)."""
+
+    PLACEHOLDER = "?"
+    INSERT_NEW = "INSERT OR IGNORE INTO {table} VALUES ({values})"
+
+    def _query(self, sql: str, args=()):
+        """``sql`` written with ``?`` placeholders, run in this store's dialect."""
+        return self.db.execute(sql.replace("?", self.PLACEHOLDER), args)
+
+    def _insert_new(self, table: str, values: tuple) -> bool:
+        """One row into ``table`` unless its key is stored; -> new."""
+        sql = self.INSERT_NEW.format(table=table,
+                                     values=",".join([self.PLACEHOLDER] * len(values)))
+        return self.db.execute(sql, values).rowcount == 1
+
+    def add_run(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
+                detected: bool, fitness) -> tuple[bool, bool]:
+        """-> (new, counted). A run already stored is ignored (no double counting)."""
+        counted = not self.verdict().complete
+        new = self._insert_new("runs", (
+            self.experiment, int(stamp_ns), int(run), int(identified_index), str(identified_name),
+            int(bool(detected)), json.dumps([float(x) for x in fitness]), int(counted),
+            time.time_ns()))
+        return new, new and counted
+
+    def add_evidence(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
+                     log_likelihood_ratios) -> bool:
+        """One run's evidence (E19); -> new. A run already stored is ignored (no double
+        counting, as add_run)."""
+        return self._insert_new("evidence", (
+            self.experiment, int(stamp_ns), int(run), int(identified_index),
+            str(identified_name), json.dumps([float(x) for x in log_likelihood_ratios]),
+            time.time_ns()))
+
+    def evidence(self) -> list:
+        """The experiment's runs of evidence in flight order: (stamp_ns, run, identified_index,
+        identified_name, log-likelihood ratios)."""
+        rows = self._query("SELECT stamp_ns, run, identified_index, identified_name, "
+                           "log_likelihood_ratios FROM evidence WHERE experiment = ? ORDER BY "
+                           "stamp_ns, run", (self.experiment,)).fetchall()
+        return [(r[0], r[1], r[2], r[3], json.loads(r[4])) for r in rows]
+
+    def add_severity(self, row: SeverityRow) -> bool:
+        """One run's severity estimate of one fault (E21-E23); -> new (a run's fault stored once,
+        as add_run)."""
+        return self._insert_new("severity", (self.experiment, *row.values(), time.time_ns()))
+
+    def severity(self) -> list:
+        """The experiment's severity estimates (SeverityRow) in flight order."""
+        rows = self._query(f"SELECT {', '.join(SEVERITY_COLUMNS)} FROM severity WHERE "
+                           "experiment = ? ORDER BY stamp_ns, run, fault",
+                           (self.experiment,)).fetchall()
+        return [SeverityRow.of(r) for r in rows]
+
+    def add_onset(self, stamp_ns: int, run: int, hypothesis: str, onset_revolution: int,
+                  onset_stamp_ns: int, alarm_revolution: int, log_likelihood_ratios,
+                  samples_used: int) -> bool:
+        """A run's fault onset (issue 32) with its evidence from the onset on; -> new."""
+        return self._insert_new("onsets", (
+            self.experiment, int(stamp_ns), int(run), str(hypothesis), int(onset_revolution),
+            int(onset_stamp_ns), int(alarm_revolution),
+            json.dumps([float(x) for x in log_likelihood_ratios]), int(samples_used),
+            time.time_ns()))
+
+    def onsets(self) -> dict:
+        """(stamp_ns, run) of the run's final decision -> Onset."""
+        rows = self._query(f"SELECT {', '.join(ONSET_COLUMNS)} FROM onsets WHERE "
+                           "experiment = ?", (self.experiment,)).fetchall()
+        return {(r[0], r[1]): Onset.of(r) for r in rows}
+
+    def set_last_verdict(self, text: str) -> None:
+        """The verdict as last published, for the fleet report (fleet_report)."""
+        self._query("UPDATE experiments SET last_verdict = ? WHERE name = ?",
+                    (str(text), self.experiment))
+
+    def verdict(self) -> Verdict:
+        runs, det = self._query(
+            "SELECT COUNT(*), COALESCE(SUM(detected), 0) FROM runs WHERE experiment = ? AND "
+            "counted = 1", (self.experiment,)).fetchone()
+        last = self._query("SELECT identified_name, stamp_ns FROM runs WHERE experiment = ? "
+                           "AND counted = 1 ORDER BY received_ns DESC, stamp_ns DESC LIMIT 1",
+                           (self.experiment,)).fetchone()
+        decision, complete = evaluate(self.design, int(runs), int(det))
+        return Verdict(self.design, int(runs), int(det), decision, complete,
+                       last[0] if last else "", int(last[1]) if last else 0)
+
+    def runs(self) -> list:
+        cols = ("stamp_ns", "run", "identified_index", "identified_name", "detected", "fitness",
+                "counted", "received_ns")
+        rows = self._query(f"SELECT {', '.join(cols)} FROM runs WHERE experiment = ? ORDER BY "
+                           "stamp_ns, run", (self.experiment,)).fetchall()
+        return [dict(zip(cols, r)) for r in rows]
+
+    def close(self):
+        self.db.close()
+
+
+class GroundStationStore(StoreRows):
+    """The embedded store: one SQLite file (module docstring); its rows: StoreRows."""
+
     def __init__(self, path, experiment: str, design: Design, new_store: bool = False,
                  aircraft: str = ""):
         """``aircraft``: the tail number whose runs these are (issue 30.3): several aircraft's
@@ -543,97 +647,6 @@ class GroundStationStore:
     def _write_meta(self, **extra) -> None:
         self.db.executemany("INSERT OR REPLACE INTO store_meta VALUES (?, ?)",
                             _meta_rows(**extra).items())
-
-    def add_run(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
-                detected: bool, fitness) -> tuple[bool, bool]:
-        """-> (new, counted). A run already stored is ignored (no double counting)."""
-        v = self.verdict()
-        counted = not v.complete
-        cur = self.db.execute(
-            "INSERT OR IGNORE INTO runs VALUES (?,?,?,?,?,?,?,?,?)",
-            (self.experiment, int(stamp_ns), int(run), int(identified_index), str(identified_name),
-             int(bool(detected)), json.dumps([float(x) for x in fitness]), int(counted),
-             time.time_ns()))
-        new = cur.rowcount == 1
-        return new, new and counted
-
-    def add_evidence(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
-                     log_likelihood_ratios) -> bool:
-        """One run's evidence (E19); -> new. A run already stored is ignored (no double
-        counting, as add_run)."""
-        cur = self.db.execute(
-            "INSERT OR IGNORE INTO evidence VALUES (?,?,?,?,?,?,?)",
-            (self.experiment, int(stamp_ns), int(run), int(identified_index),
-             str(identified_name), json.dumps([float(x) for x in log_likelihood_ratios]),
-             time.time_ns()))
-        return cur.rowcount == 1
-
-    def evidence(self) -> list:
-        """The experiment's runs of evidence in flight order: (stamp_ns, run, identified_index,
-        identified_name, log-likelihood ratios)."""
-        rows = self.db.execute("SELECT stamp_ns, run, identified_index, identified_name, "
-                               "log_likelihood_ratios FROM evidence WHERE experiment = ? ORDER BY "
-                               "stamp_ns, run", (self.experiment,)).fetchall()
-        return [(r[0], r[1], r[2], r[3], json.loads(r[4])) for r in rows]
-
-    def add_severity(self, row: SeverityRow) -> bool:
-        """One run's severity estimate of one fault (E21-E23); -> new (a run's fault stored once,
-        as add_run)."""
-        cur = self.db.execute(
-            "INSERT OR IGNORE INTO severity VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
-            (self.experiment, *row.values(), time.time_ns()))
-        return cur.rowcount == 1
-
-    def severity(self) -> list:
-        """The experiment's severity estimates (SeverityRow) in flight order."""
-        rows = self.db.execute(f"SELECT {', '.join(SEVERITY_COLUMNS)} FROM severity WHERE "
-                               "experiment = ? ORDER BY stamp_ns, run, fault",
-                               (self.experiment,)).fetchall()
-        return [SeverityRow.of(r) for r in rows]
-
-    def add_onset(self, stamp_ns: int, run: int, hypothesis: str, onset_revolution: int,
-                  onset_stamp_ns: int, alarm_revolution: int, log_likelihood_ratios,
-                  samples_used: int) -> bool:
-        """A run's fault onset (issue 32) with its evidence from the onset on; -> new."""
-        cur = self.db.execute(
-            "INSERT OR IGNORE INTO onsets VALUES (?,?,?,?,?,?,?,?,?,?)",
-            (self.experiment, int(stamp_ns), int(run), str(hypothesis), int(onset_revolution),
-             int(onset_stamp_ns), int(alarm_revolution),
-             json.dumps([float(x) for x in log_likelihood_ratios]), int(samples_used),
-             time.time_ns()))
-        return cur.rowcount == 1
-
-    def onsets(self) -> dict:
-        """(stamp_ns, run) of the run's final decision -> Onset."""
-        rows = self.db.execute(f"SELECT {', '.join(ONSET_COLUMNS)} FROM onsets WHERE "
-                               "experiment = ?", (self.experiment,)).fetchall()
-        return {(r[0], r[1]): Onset.of(r) for r in rows}
-
-    def set_last_verdict(self, text: str) -> None:
-        """The verdict as last published, for the fleet report (fleet_report)."""
-        self.db.execute("UPDATE experiments SET last_verdict = ? WHERE name = ?",
-                        (str(text), self.experiment))
-
-    def verdict(self) -> Verdict:
-        runs, det = self.db.execute(
-            "SELECT COUNT(*), COALESCE(SUM(detected), 0) FROM runs WHERE experiment = ? AND "
-            "counted = 1", (self.experiment,)).fetchone()
-        last = self.db.execute("SELECT identified_name, stamp_ns FROM runs WHERE experiment = ? "
-                               "AND counted = 1 ORDER BY received_ns DESC, stamp_ns DESC LIMIT 1",
-                               (self.experiment,)).fetchone()
-        decision, complete = evaluate(self.design, runs, det)
-        return Verdict(self.design, int(runs), int(det), decision, complete,
-                       last[0] if last else "", int(last[1]) if last else 0)
-
-    def runs(self) -> list:
-        cols = ("stamp_ns", "run", "identified_index", "identified_name", "detected", "fitness",
-                "counted", "received_ns")
-        rows = self.db.execute(f"SELECT {', '.join(cols)} FROM runs WHERE experiment = ? ORDER BY "
-                               "stamp_ns, run", (self.experiment,)).fetchall()
-        return [dict(zip(cols, r)) for r in rows]
-
-    def close(self):
-        self.db.close()
 
 
 def fleet_report(path) -> list:

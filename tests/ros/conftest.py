@@ -12,6 +12,7 @@ one run read another's ground-station verdict.
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 import signal
 import subprocess
@@ -230,3 +231,46 @@ def warm_models():
     r = subprocess.run([PY, "-c", WARM_CODE], capture_output=True, text=True, timeout=1200)
     assert r.returncode == 0, r.stderr[-3000:]
     return r.stdout.strip()
+
+
+# One flight that several modules read back (tests/ros/test_run_evidence.py, the per-run
+# evidence; tests/ros/test_severity_node.py, the per-run severity): the ideal truth with a
+# level-3 pitch link (a 20 % stiffness loss) on the tip sensors, through every node, every run
+# flown. Flown once per pytest process: each module asked for the same flight before.
+PITCH_LINK_FLIGHT = {"fault": "pitch_link", "level": 3, "sensors": "tip", "seed": 5, "runs": 3,
+                     "revs": 5}
+
+
+@pytest.fixture(scope="session")
+def pitch_link_flight(tmp_path_factory, warm_models, domain_picker):
+    """(output folder, `hums fly --json` result) of PITCH_LINK_FLIGHT."""
+    from hums_mmae.tools import fly
+
+    f = PITCH_LINK_FLIGHT
+    out = tmp_path_factory.mktemp("pitch-link-flight") / "flight"
+    dom = domain_picker("pitch-link-flight")
+    r = subprocess.run([PY, str(fly.launch_script_path()), "--fault", f["fault"], "--level",
+                        str(f["level"]), "--sensors", f["sensors"], "--seed", str(f["seed"]),
+                        "--rtf", "4", "--runs", str(f["runs"]), "--revs", str(f["revs"]),
+                        "--ignore-verdict", "--quiet", "--out", str(out), "--domain-id",
+                        str(dom), "--json"],
+                       env=environment.localhost_env(dom), capture_output=True, text=True,
+                       timeout=900)
+    assert r.returncode == 0, r.stderr[-4000:]
+    return out, json.loads(r.stdout)
+
+
+@pytest.fixture(scope="session")
+def pitch_link_flight_truth():
+    """The truth record of PITCH_LINK_FLIGHT computed offline (the same seed: the same runs the
+    truth node flew), with its sensor set."""
+    from hums_sensors import SensorSet
+    from hums_truth.params import RotorParams
+    from hums_truth.rigid.faults import Fault
+    from hums_truth.rigid.truth import simulate_truth
+
+    f = PITCH_LINK_FLIGHT
+    sensors = SensorSet.from_names([f["sensors"]], noise={"tip": 1e-3})
+    rec = simulate_truth(RotorParams.load(None), Fault(f["fault"], level=f["level"], blade=0),
+                         sensors, n_runs=f["runs"], n_revs=f["revs"], seed=f["seed"])
+    return rec, sensors

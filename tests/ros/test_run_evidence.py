@@ -5,51 +5,32 @@ recorder keeps it. A flight of the ideal truth through every node: one message p
 core.sequential.run_evidence of the offline bank on the same runs (to rounding), the identified
 model that of the run's final decision."""
 
-import json
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
 from hums_mmae.core.bank_setup import BankSetup
 from hums_mmae.core.sequential import run_evidence
-from hums_mmae.tools import bagio, fly
-from hums_runtime import environment, system_topics
-from hums_sensors import SensorSet
-from hums_truth.params import RotorParams
-from hums_truth.rigid.faults import Fault
-from hums_truth.rigid.truth import simulate_truth
+from hums_mmae.tools import bagio
+from hums_runtime import system_topics
 
 pytestmark = pytest.mark.ros
-LAUNCH = fly.launch_script_path()
-RUNS, SEED, N, REVS = 3, 5, 128, 5
+RUNS, N, REVS = 3, 128, 5   # conftest.PITCH_LINK_FLIGHT's, at the default samples per revolution
 
 
 @pytest.fixture(scope="module")
-def flight(tmp_path_factory, warm_models, domain_picker):
-    out = tmp_path_factory.mktemp("evidence") / "flight"
-    dom = domain_picker("run-evidence-flight")
-    r = subprocess.run([sys.executable, str(LAUNCH), "--fault", "pitch_link", "--level", "3",
-                        "--sensors", "tip", "--seed", str(SEED), "--rtf", "4", "--runs",
-                        str(RUNS), "--fly-all", "--quiet", "--out", str(out),
-                        "--domain-id", str(dom), "--json"],
-                       env=environment.localhost_env(dom), capture_output=True, text=True,
-                       timeout=600)
-    assert r.returncode == 0, r.stderr[-4000:]
-    res = json.loads(r.stdout)
+def flight(pitch_link_flight):
+    _, res = pitch_link_flight
     msgs = bagio.load_messages(res["bag"], [system_topics.EVIDENCE_TOPIC,
                                             system_topics.DECISION_TOPIC])
     return res, msgs
 
 
-def test_run_evidence_is_the_offline_banks_summed_log_likelihoods(flight):
+def test_run_evidence_is_the_offline_banks_summed_log_likelihoods(flight,
+                                                                 pitch_link_flight_truth):
     res, msgs = flight
     ev = [m for _, m in msgs[system_topics.EVIDENCE_TOPIC]]
     assert [m.run for m in ev] == list(range(RUNS))
-    sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
-    rec = simulate_truth(RotorParams.load(None), Fault("pitch_link", level=3, blade=0), sensors,
-                         n_runs=RUNS, n_revs=REVS, seed=SEED)
+    rec, sensors = pitch_link_flight_truth
     bank = BankSetup(sensors, level=3).bank()
     bank.reset(RUNS)
     hist = bank.run(rec.z)

@@ -5,50 +5,32 @@ ideal truth (pitch link, level 3: a 20 % stiffness loss) through every node: one
 the same numbers as core/severity.py's sub-bank on the same runs offline, and `hums analyze`
 shows the recorded estimates beside its own recomputation."""
 
-import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from hums_mmae.core import severity as sv
 from hums_mmae.core.bank_setup import BankSetup
-from hums_mmae.tools import analyze, bagio, fly
-from hums_runtime import environment, system_topics
-from hums_sensors import SensorSet
-from hums_truth.params import RotorParams
-from hums_truth.rigid.faults import Fault
-from hums_truth.rigid.truth import simulate_truth
+from hums_mmae.tools import analyze, bagio
+from hums_runtime import system_topics
 
 pytestmark = pytest.mark.ros
-LAUNCH = fly.launch_script_path()
-RUNS, SEED = 3, 5
+RUNS = 3   # conftest.PITCH_LINK_FLIGHT's
 
 
 @pytest.fixture(scope="module")
-def flight(tmp_path_factory, warm_models, domain_picker):
-    out = tmp_path_factory.mktemp("severity") / "flight"
-    dom = domain_picker("severity-flight")
-    r = subprocess.run([sys.executable, str(LAUNCH), "--fault", "pitch_link", "--level", "3",
-                        "--sensors", "tip", "--seed", str(SEED), "--rtf", "4", "--runs",
-                        str(RUNS), "--fly-all", "--quiet", "--out", str(out),
-                        "--domain-id", str(dom), "--json"],
-                       env=environment.localhost_env(dom), capture_output=True, text=True,
-                       timeout=900)
-    assert r.returncode == 0, r.stderr[-4000:]
-    res = json.loads(r.stdout)
+def flight(pitch_link_flight):
+    out, res = pitch_link_flight
     msgs = bagio.load_messages(res["bag"], [system_topics.SEVERITY_TOPIC])
     return out, res, [m for _, m in msgs[system_topics.SEVERITY_TOPIC]]
 
 
-def test_each_run_gets_its_faults_severity_as_the_offline_sub_bank_gives(flight):
+def test_each_run_gets_its_faults_severity_as_the_offline_sub_bank_gives(
+        flight, pitch_link_flight_truth):
     _, res, msgs = flight
     assert [m.run for m in msgs] == list(range(RUNS))
-    sensors = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
-    rec = simulate_truth(RotorParams.load(None), Fault("pitch_link", level=3, blade=0), sensors,
-                         n_runs=RUNS, n_revs=5, seed=SEED)
+    rec, sensors = pitch_link_flight_truth
     setup = BankSetup(sensors, level=3)
     est = sv.SeverityEstimator(setup, sv.bank_references(setup))
     offline = est.estimate("pitch_link", rec.z)

@@ -25,6 +25,16 @@ def random_model(rng, n_phases=4, n=3, m=2, name="model", correlated=True, stabi
         x0=0.1 * rng.standard_normal(n), p0=np.eye(n) * 0.5, name=name, channels=channels)
 
 
+def offset_models(offsets, r=1.0, n_phases=16, phi=0.5, qd=0.01):
+    """Scalar-state models that differ only in their periodic output y0 (the fault signature):
+    one per offset d, y0 = d (cos, sin) of the phase on two channels."""
+    phase = np.arange(n_phases) * 2 * np.pi / n_phases
+    return [DiscreteModel.create(
+        phi=[[phi]], h=[[1.0], [0.5]], qd=[[qd]], r=r * np.eye(2), n_phases=n_phases,
+        y0=np.stack([d * np.cos(phase), d * np.sin(phase)], axis=1), name=f"y0_{d:g}",
+        channels=("a", "b")) for d in offsets]
+
+
 def psd_sqrt(cov):
     """S with S S^T = cov for a symmetric PSD cov (eigen-decomposition, no jitter)."""
     eig, vec = np.linalg.eigh(cov)
@@ -64,3 +74,8 @@ def _random_model_fixture():
 @pytest.fixture(name="simulate")
 def _simulate_fixture():
     return simulate
+
+
+@pytest.fixture(name="offset_models")
+def _offset_models_fixture():
+    return offset_models

@@ -11,15 +11,6 @@ from hums_mmae.core.errors import DimensionError, ParameterError
 from hums_mmae.core.model import DiscreteModel
 
 
-def _offset_models(offsets, r=1.0, n_phases=16, phi=0.5, qd=0.01):
-    """Scalar-state models that differ only in their periodic output y0 (the fault signature)."""
-    phase = np.arange(n_phases) * 2 * np.pi / n_phases
-    return [DiscreteModel.create(
-        phi=[[phi]], h=[[1.0], [0.5]], qd=[[qd]], r=r * np.eye(2), n_phases=n_phases,
-        y0=np.stack([d * np.cos(phase), d * np.sin(phase)], axis=1), name=f"y0_{d:g}",
-        channels=("a", "b")) for d in offsets]
-
-
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_same_probabilities_as_filterpy(random_model, simulate, seed):
     rng = np.random.default_rng(seed)
@@ -32,10 +23,10 @@ def test_same_probabilities_as_filterpy(random_model, simulate, seed):
     np.testing.assert_allclose(ours.prob[0], theirs, rtol=1e-9, atol=1e-14)
 
 
-def test_filterpy_underflows_where_the_log_domain_bank_does_not(simulate):
+def test_filterpy_underflows_where_the_log_domain_bank_does_not(offset_models, simulate):
     """40-sigma signature: filterpy's linear likelihoods underflow, the wrong hypothesis gets
     probability exactly 0 and can never come back when the truth switches to it."""
-    models = _offset_models([0.0, 40.0])
+    models = offset_models([0.0, 40.0])
     rng = np.random.default_rng(3)
     z = np.concatenate([simulate(models[0], 1, 32, rng), simulate(models[1], 1, 32, rng)], axis=1)
     theirs = run_filterpy(models, z[0])
@@ -155,8 +146,8 @@ def test_optional_outlier_gate(random_model, simulate, rng):
     assert gated.rejected[0, 9] == REJECT_GATE and (gated.rejected > 0).sum() == 1
 
 
-def test_floor_lets_a_hypothesis_recover_after_a_switch(simulate):
-    models = _offset_models([0.0, 3.0])
+def test_floor_lets_a_hypothesis_recover_after_a_switch(offset_models, simulate):
+    models = offset_models([0.0, 3.0])
     rng = np.random.default_rng(7)
     n = models[0].n_phases
     z = np.concatenate([simulate(models[0], 20, 3 * n, rng), simulate(models[1], 20, 2 * n, rng)], axis=1)
@@ -167,15 +158,15 @@ def test_floor_lets_a_hypothesis_recover_after_a_switch(simulate):
     assert plain[:, 4, 1].max() < 0.05  # without it, it is still buried
 
 
-def test_identifies_a_clearly_separated_hypothesis(simulate):
-    models = _offset_models([0.0, 2.0, 4.0, 6.0])
+def test_identifies_a_clearly_separated_hypothesis(offset_models, simulate):
+    models = offset_models([0.0, 2.0, 4.0, 6.0])
     z = simulate(models[2], 10, 5 * 16, np.random.default_rng(11))
     q = fitness_per_revolution(FilterBank(models).run(z).prob, 16)[:, 4]
     assert np.all(np.argmax(q, axis=1) == 2) and np.median(q[:, 2]) > 0.99
 
 
-def test_probabilities_stay_equal_when_noise_swamps_differences(simulate):
-    models = _offset_models([0.0, 1e-3, 2e-3], r=100.0)
+def test_probabilities_stay_equal_when_noise_swamps_differences(offset_models, simulate):
+    models = offset_models([0.0, 1e-3, 2e-3], r=100.0)
     z = simulate(models[1], 10, 5 * 16, np.random.default_rng(5))
     prob = FilterBank(models).run(z).prob
     assert np.abs(prob - 1 / 3).max() < 0.01

@@ -8,7 +8,6 @@ import pytest
 
 from hums_mmae.core import bank as bank_module
 from hums_mmae.core.bank import REJECT_GATE, REJECT_NONFINITE, FilterBank
-from hums_mmae.core.model import DiscreteModel
 
 FIELDS = ("log_prob", "prob", "log_lik", "norm_residual", "rejected", "missing", "phase")
 
@@ -52,15 +51,6 @@ def _assert_same(fast, general, atol=1e-12):
         np.testing.assert_array_equal(getattr(fast, name), getattr(general, name))
 
 
-def _offset_models(offsets, n_phases=16):
-    """Scalar-state models that differ only in their output offset (strongly separated)."""
-    phase = np.arange(n_phases) * 2 * np.pi / n_phases
-    return [DiscreteModel.create(
-        phi=[[0.5]], h=[[1.0], [0.5]], qd=[[0.01]], r=np.eye(2), n_phases=n_phases,
-        y0=np.stack([d * np.cos(phase), d * np.sin(phase)], axis=1), name=f"y0_{d:g}",
-        channels=("a", "b")) for d in offsets]
-
-
 @pytest.mark.parametrize("n_runs", [1, 3, 7])
 @pytest.mark.parametrize("floor_fraction", [0.0, 0.05, 0.5, 0.99])
 def test_fast_path_equals_general_path(random_model, simulate, rng, general_path, count_general,
@@ -80,12 +70,13 @@ def test_fast_path_equals_general_path(random_model, simulate, rng, general_path
 
 
 @pytest.mark.parametrize("n_runs", [1, 6])
-def test_fast_path_with_a_huge_common_log_likelihood(simulate, general_path, n_runs):
+def test_fast_path_with_a_huge_common_log_likelihood(offset_models, simulate, general_path,
+                                                     n_runs):
     """Every hypothesis is 1000 sigma off (log f ~ -5e5 per sample) and they differ by ~0.1:
     the posterior still sums to one to rounding (b - max b is formed before renormalising).
     Both paths carry rounding errors ~ eps |log f| ~ 1e-10 in log f here, hence the tolerance."""
-    truth = _offset_models([0.0])[0]
-    models = _offset_models([1000.0, 1000.0001, 1000.0002])
+    truth = offset_models([0.0])[0]
+    models = offset_models([1000.0, 1000.0001, 1000.0002])
     z = simulate(truth, n_runs, 40, np.random.default_rng(1))
     for p_min in (0.0, 0.01, 0.3):
         bank = FilterBank(models, p_min=p_min)
@@ -98,10 +89,11 @@ def test_fast_path_with_a_huge_common_log_likelihood(simulate, general_path, n_r
 
 
 @pytest.mark.parametrize("n_runs", [1, 6])
-def test_fast_path_floor_and_log_domain_on_separated_models(simulate, general_path, n_runs):
+def test_fast_path_floor_and_log_domain_on_separated_models(offset_models, simulate, general_path,
+                                                           n_runs):
     """40-sigma signatures and a switch of the truth: floor active at every sample (p_min > 0),
     log-probabilities down to about -1e4 (p_min = 0); both paths agree."""
-    models = _offset_models([0.0, 40.0, 6.0])
+    models = offset_models([0.0, 40.0, 6.0])
     rng = np.random.default_rng(3)
     z = np.concatenate([simulate(models[0], n_runs, 32, rng), simulate(models[1], n_runs, 32, rng),
                         simulate(models[2], n_runs, 48, rng)], axis=1)

@@ -10,7 +10,6 @@ from hypothesis import strategies as st
 
 from hums_mmae.core.bank import FilterBank
 from hums_mmae.core.errors import ParameterError
-from hums_mmae.core.model import DiscreteModel
 from hums_mmae.core.switching import Switching, mix, mix_runs
 
 SETTINGS = settings(max_examples=40, deadline=None, database=None)
@@ -19,14 +18,6 @@ SETTINGS = settings(max_examples=40, deadline=None, database=None)
 def _models(random_model, rng, dims=(3, 5, 4, 5), m=3, n_phases=8):
     return [random_model(rng, n_phases=n_phases, n=n, m=m, name=f"m{j}", stability=0.95)
             for j, n in enumerate(dims)]
-
-
-def _offset_models(offsets, n_phases=16):
-    phase = np.arange(n_phases) * 2 * np.pi / n_phases
-    return [DiscreteModel.create(
-        phi=[[0.5]], h=[[1.0], [0.5]], qd=[[0.01]], r=np.eye(2), n_phases=n_phases,
-        y0=np.stack([d * np.cos(phase), d * np.sin(phase)], axis=1), name=f"y0_{d:g}",
-        channels=("a", "b")) for d in offsets]
 
 
 @SETTINGS
@@ -118,11 +109,11 @@ def test_off_is_the_bank_it_was(random_model, simulate, rng):
     np.testing.assert_allclose(zero.run(z).prob, plain.run(z).prob, rtol=0, atol=1e-13)
 
 
-def test_transition_model_speeds_up_a_mid_run_switch(simulate):
+def test_transition_model_speeds_up_a_mid_run_switch(offset_models, simulate):
     """The truth switches from the baseline to a fault at sample 160 (revolution 10) with
     p_min = 0: without E27 the fault's probability has to climb from where the healthy
     revolutions drove it; with it, it climbs from pi every revolution."""
-    models = _offset_models([0.0, 0.6])
+    models = offset_models([0.0, 0.6])
     rng = np.random.default_rng(9103)
     z = np.concatenate([simulate(models[0], 20, 160, rng), simulate(models[1], 20, 64, rng)],
                        axis=1)

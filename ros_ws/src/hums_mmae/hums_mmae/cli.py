@@ -535,6 +535,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--budget-s', type=float, default=None,
                    help='stop starting campaigns after this many seconds')
     p.add_argument('--seed', type=int, default=0, help='seed of the first campaign')
+    p.add_argument('--trend-model', default='hinge', choices=('hinge', 'line'),
+                   help="the trend: 'hinge' (E32-E33: flat flights, then growth from an "
+                   "estimated onset; the default) or 'line' (E24-E25 from the first flight)")
+    p.add_argument('--path', default='full', choices=('full', 'resampled'),
+                   help="'full': every run of every flight through the truth (minutes a "
+                   "campaign); 'resampled' (E35, docs/method.md 4.3): each aircraft's runs "
+                   'flown once as a pool, every flight resampled from it (about a second a '
+                   'campaign; default %(default)s)')
+    p.add_argument('--aircraft', default='1', help='realistic aircraft seeds, comma separated '
+                   '(more than one: --path resampled; aircraft 1 flies the shipped demo '
+                   'calibration, any other its own from 30 simulated healthy runs; default 1)')
+    p.add_argument('--pool-runs', default='240,160', help='with --path resampled: the pool\'s '
+                   'healthy runs and runs per fault (default %(default)s)')
+    p.add_argument('--pool-seed', type=int, default=9100,
+                   help='with --path resampled: seed of the pools\' runs (default %(default)s)')
+    p.add_argument('--pool-dir', default=None, help='with --path resampled: where the pools '
+                   'and the aircraft calibrations are kept (default OUT/pools)')
     p.add_argument('--out', default='out/campaign', help='output directory (campaign.json, '
                    'campaign.png; default %(default)s)')
     p.add_argument('--json', action='store_true', help='print the result as JSON')

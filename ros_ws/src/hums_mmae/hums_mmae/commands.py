@@ -354,8 +354,28 @@ def cmd_campaign(args):
     spec = CampaignSpec(fault=args.fault, law=args.law, onset_h=args.onset,
                         limit_hours=args.limit_hours, flight_hours=args.flight_hours,
                         runs_per_flight=args.runs_per_flight)
-    summary = run_campaigns(spec, args.campaigns, args.seed, args.out,
-                            log=(lambda *a: None) if args.json else print, budget_s=args.budget_s)
+    from hums_mmae.core.trend import TrendSettings
+    settings = TrendSettings(model=args.trend_model)
+    seeds = _number_list(args.aircraft, '--aircraft')
+    if not seeds or min(seeds) < 0 or any(a != int(a) for a in seeds):
+        raise ValueError(f'--aircraft = {args.aircraft!r}: comma-separated integer seeds >= 0')
+    aircraft = [int(a) for a in seeds]
+    log = (lambda *a: None) if args.json else print
+    if args.path == 'resampled':
+        from hums_mmae.study.campaign_pool import run_resampled
+        pool_runs = _number_list(args.pool_runs, '--pool-runs')
+        if len(pool_runs) != 2 or min(pool_runs) < 2 or any(v != int(v) for v in pool_runs):
+            raise ValueError(f'--pool-runs = {args.pool_runs!r}: HEALTHY,PER_FAULT, each >= 2')
+        summary = run_resampled(spec, aircraft, args.campaigns, args.seed, args.out, log=log,
+                                settings=settings, healthy_runs=int(pool_runs[0]),
+                                runs_per_fault=int(pool_runs[1]), pool_seed=args.pool_seed,
+                                pool_dir=args.pool_dir)
+    else:
+        if aircraft != [1]:
+            raise ValueError('--path full flies the demo aircraft 1 only; other aircraft '
+                             '(their own calibrations): --path resampled')
+        summary = run_campaigns(spec, args.campaigns, args.seed, args.out, log=log,
+                                budget_s=args.budget_s, settings=settings)
     if args.json:
         summary = {k: v for k, v in summary.items() if k != 'first'}
     text = '\n'.join(summary['advisory_lines'] + [json.dumps(summary['stats']),

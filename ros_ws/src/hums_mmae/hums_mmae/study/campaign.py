@@ -87,6 +87,36 @@ class Campaigns:
         grid = np.asarray(self.estimator.grids[name])
         return sv.fault_of_change(name, float(grid[np.argmin(np.abs(grid - 0.5 * self.limits[name]))]))
 
+    def track_fault(self, name: str, flight_profiles, hours, spec: CampaignSpec,
+                    growth=None) -> dict:
+        """One fault's entry of a campaign from its flights' profiles (flights, G) (E21 summed
+        over each flight's runs): the flights' estimates (E22-E23), the trend after each
+        (E24-E26, E32-E33), the advisory and, for the growing fault (growth given), its lead
+        against the law. The full path (fly) and the resampled one (campaign_pool) share it."""
+        est = sv.estimate(name, flight_profiles, self.estimator.grids[name])
+        states = tr.track(name, self.limits[name], hours, [e.change for e in est],
+                          [max(e.sd, 1e-6 * self.limits[name]) for e in est], self.settings)
+        final = states[-1]
+        entry = {'estimates': [e.to_dict() for e in est],
+                 'trend': [s.to_dict() for s in states],
+                 'advisory': final.advisory, 'advisory_hours': final.advisory_hours,
+                 'limit': self.limits[name], 'limit_value': sv.physical(name, self.limits[name])}
+        if final.advisory:
+            at = [s for s in states if s.hours == final.advisory_hours][0]
+            entry['advisory_text'] = at.text()
+        if growth is not None and name == spec.fault:
+            t_limit = float(growth.hours_to(self.limits[name]))
+            entry['true_change'] = growth.change(hours).tolist()
+            entry['limit_hours'] = t_limit
+            if final.advisory:
+                lead = (t_limit - final.advisory_hours) / (t_limit - spec.onset_h)
+                entry['lead_fraction'] = float(lead)
+                entry['in_time'] = bool(lead >= LEAD_FRACTION)
+            else:
+                entry['lead_fraction'], entry['in_time'] = None, False
+        entry['series'] = {'change': [e.change for e in est], 'sd': [e.sd for e in est]}
+        return entry
+
     def fly(self, spec: CampaignSpec, seed: int = 0) -> dict:
         """One campaign: per flight its estimates, the trend after it, the advisory."""
         from hums_truth.fidelity import truth_spec
@@ -98,12 +128,11 @@ class Campaigns:
         run_hours = np.repeat(hours, k)
         healthy = spec.fault in (None, 'none')
         if healthy:
-            fault, changes, growth, t_limit = None, None, None, None
+            fault, changes, growth = None, None, None
         else:
             growth = spec.growth(self.limits[spec.fault])
             fault = self.reference_fault(spec.fault)
             changes = growth.change(run_hours)
-            t_limit = float(growth.hours_to(self.limits[spec.fault]))
         rec = simulate_truth(params, fault, setup.sensors, n_runs=n_f * k, n_revs=5,
                              samples_per_rev=setup.samples_per_rev, seed=seed,
                              fidelity=truth_spec(spec.truth, setup.params_path),
@@ -116,28 +145,7 @@ class Campaigns:
         for name in tracked:
             ll = self.estimator.profile(name, rec.z, u)
             ll = ll.reshape(n_f, k, -1).sum(axis=1)              # E21 over the flight's runs
-            est = sv.estimate(name, ll, self.estimator.grids[name])
-            states = tr.track(name, self.limits[name], hours, [e.change for e in est],
-                              [max(e.sd, 1e-6 * self.limits[name]) for e in est], self.settings)
-            final = states[-1]
-            entry = {'estimates': [e.to_dict() for e in est],
-                     'trend': [s.to_dict() for s in states],
-                     'advisory': final.advisory, 'advisory_hours': final.advisory_hours,
-                     'limit': self.limits[name], 'limit_value': sv.physical(name, self.limits[name])}
-            if final.advisory:
-                at = [s for s in states if s.hours == final.advisory_hours][0]
-                entry['advisory_text'] = at.text()
-            if not healthy and name == spec.fault:
-                entry['true_change'] = growth.change(hours).tolist()
-                entry['limit_hours'] = t_limit
-                if final.advisory:
-                    lead = (t_limit - final.advisory_hours) / (t_limit - spec.onset_h)
-                    entry['lead_fraction'] = float(lead)
-                    entry['in_time'] = bool(lead >= LEAD_FRACTION)
-                else:
-                    entry['lead_fraction'], entry['in_time'] = None, False
-            entry['series'] = {'change': [e.change for e in est], 'sd': [e.sd for e in est]}
-            out['faults'][name] = entry
+            out['faults'][name] = self.track_fault(name, ll, hours, spec, growth)
         out['advisory'] = any(e['advisory'] for e in out['faults'].values())
         out['timing_s'] = {'truth': t_truth, 'total': time.perf_counter() - t0}
         return out
@@ -212,11 +220,13 @@ def plot_campaign(result: dict, fault: str, path) -> None:
 
 
 def run_campaigns(spec: CampaignSpec, campaigns: int = 1, seed: int = 0, out=None,
-                  log=print, budget_s: float | None = None) -> dict:
-    """`hums campaign`: `campaigns` campaigns of one spec (seeds seed, seed + 1, ...); with
-    out, DIR/campaign.json, the first campaign's plot DIR/campaign.png."""
+                  log=print, budget_s: float | None = None,
+                  settings: tr.TrendSettings | None = None) -> dict:
+    """`hums campaign`: `campaigns` campaigns of one spec (seeds seed, seed + 1, ...) under the
+    trend settings (default TrendSettings(): the hinge); with out, DIR/campaign.json, the first
+    campaign's plot DIR/campaign.png."""
     t0 = time.perf_counter()
-    c = Campaigns()
+    c = Campaigns(settings=settings)
     t_build = time.perf_counter() - t0
     results = []
     for i in range(campaigns):
@@ -224,14 +234,23 @@ def run_campaigns(spec: CampaignSpec, campaigns: int = 1, seed: int = 0, out=Non
             log(f'budget of {budget_s:.0f} s reached after {i} campaigns')
             break
         results.append(c.fly(spec, seed + i))
+    timing = {'build': t_build, 'total': time.perf_counter() - t0,
+              'per_campaign': (time.perf_counter() - t0 - t_build) / max(len(results), 1)}
+    return summarize(spec, results, c, campaign_stats(results, spec.fault), timing, out)
+
+
+def summarize(spec: CampaignSpec, results: list, c: Campaigns, stats: dict, timing: dict,
+              out=None, prediction: bool = True) -> dict:
+    """campaign.json of campaigns flown (either path): the statistics, the first campaign, the
+    advisory lines, every campaign's per-flight series (retrack), E26's prediction against the
+    law (prediction_stats, when asked: it re-tracks every series) and, with out, the files."""
     fault = spec.fault
-    summary = {'spec': dataclasses.asdict(spec), 'stats': campaign_stats(results, fault),
+    summary = {'spec': dataclasses.asdict(spec), 'stats': stats,
                'limits': {f: {'change': lim, 'value': sv.physical(f, lim), **sv.quantity(f)}
                           for f, lim in c.limits.items()},
                'trend_settings': dataclasses.asdict(c.settings),
                'first': results[0] if results else None,
-               'timing_s': {'build': t_build, 'total': time.perf_counter() - t0,
-                            'per_campaign': (time.perf_counter() - t0 - t_build) / max(len(results), 1)}}
+               'timing_s': timing}
     advice = []
     for r in results[:1]:
         for f, e in r['faults'].items():
@@ -240,10 +259,12 @@ def run_campaigns(spec: CampaignSpec, campaigns: int = 1, seed: int = 0, out=Non
     summary['advisory_lines'] = advice
     # every campaign's per-flight estimates: the trend can be re-run on them (retrack)
     summary['series'] = [{'seed': r['seed'], 'hours': r['hours'],
+                          'aircraft': r['spec']['aircraft'],
                           'faults': {f: {**e['series'], 'limit_hours': e.get('limit_hours')}
                                      for f, e in r['faults'].items()}} for r in results]
     # E26's time to the limit against the law's (coverage, bias, lead; prediction_stats)
-    summary['prediction'] = prediction_stats(summary, c.settings) if results else {}
+    summary['prediction'] = prediction_stats(summary, c.settings) if results and prediction \
+        else {}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,135 @@
+"""The resampled campaign (E35, study/campaign_pool.py): a flight's run is the pool run nearest
+the law's change times the truth's spread (a healthy run at c = 0), the flight's estimate and
+trend are the full path's own code, pools survive a save and load, and a pool that does not fit
+is refused with one line. Synthetic pools (a quadratic likelihood profile about each run's
+change) keep the truth out of the fast tests; test_pool_of_the_truth builds a small real one."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hums_mmae.study import campaign_pool as cp
+from hums_mmae.study.campaign import Campaigns, CampaignSpec
+
+
+@pytest.fixture(scope='module')
+def campaigns():
+    return Campaigns()
+
+
+def synthetic_pool(c: Campaigns, runs: int = 400, healthy: int = 300, sd_over_limit=0.05,
+                   spread: float = 0.25, seed: int = 0) -> dict:
+    """Each run's profile a quadratic log-likelihood about its own change (plus a Gaussian
+    error of sd_over_limit x the limit): what a sub-bank gives for a signature linear in c."""
+    rng = np.random.default_rng(seed)
+    pool = {'aircraft': 1, 'truth': 'realistic', 'seed': seed, 'limits': dict(c.limits),
+            'grids': {f: list(g) for f, g in c.estimator.grids.items()}, 'spread': spread,
+            'healthy': {}, 'faults': {}}
+
+    def profiles(name, changes):
+        grid = np.asarray(c.estimator.grids[name])
+        sd = sd_over_limit * c.limits[name]
+        centre = changes + sd * rng.standard_normal(changes.size)
+        return -0.5 * ((grid[None, :] - centre[:, None]) / sd) ** 2
+
+    for name, lim in c.limits.items():
+        pool['healthy'][name] = profiles(name, np.zeros(healthy))
+        change = np.sort(rng.uniform(0.0, 1.5 * lim, runs))
+        pool['faults'][name] = {'change': change, 'profile': profiles(name, change)}
+    return pool
+
+
+def test_draw_runs_nearest_change(campaigns):
+    pool = synthetic_pool(campaigns, spread=0.0)
+    # the profiles carry the run's index, so the draw can be read back
+    e = pool['faults']['pitch_link']
+    order = np.random.default_rng(1).permutation(e['change'].size)
+    e['change'] = e['change'][order]
+    e['profile'] = np.arange(e['change'].size, dtype=float)[:, None] * np.ones((1, 11))
+    pool['healthy']['pitch_link'] = -1.0 - np.arange(300.0)[:, None] * np.ones((1, 11))
+    flyer = cp.ResampledCampaigns(pool, campaigns)
+    want = np.array([0.0, 0.0, 0.01, 0.1, 0.2, 0.29])
+    got = flyer.draw_runs('pitch_link', want, np.random.default_rng(2))[:, 0]
+    assert np.all(got[:2] < 0)                         # c = 0: healthy runs
+    for c, i in zip(want[2:], got[2:].astype(int)):
+        assert i >= 0
+        assert np.abs(e['change'][i] - c) == pytest.approx(np.min(np.abs(e['change'] - c)))
+
+
+def test_draw_runs_follow_the_spread(campaigns):
+    """With the truth's spread s, the drawn runs' changes are c (1 + s U(-1, 1))."""
+    pool = synthetic_pool(campaigns, runs=3000, spread=0.25)
+    e = pool['faults']['moisture']
+    e['profile'] = e['change'][:, None] * np.ones((1, 11))
+    flyer = cp.ResampledCampaigns(pool, campaigns)
+    c = 0.5 * campaigns.limits['moisture']
+    got = flyer.draw_runs('moisture', np.full(4000, c), np.random.default_rng(3))[:, 0] / c
+    assert got.min() > 0.74 and got.max() < 1.26
+    assert np.mean(got) == pytest.approx(1.0, abs=0.01)
+    assert np.std(got) == pytest.approx(0.25 / np.sqrt(3.0), rel=0.05)   # U(-1, 1) times s
+
+
+def test_resampled_campaign_advises_a_growing_fault_not_a_healthy_one(campaigns):
+    flyer = cp.ResampledCampaigns(synthetic_pool(campaigns), campaigns)
+    r = flyer.fly(CampaignSpec(fault='pitch_link'), seed=4)
+    e = r['faults']['pitch_link']
+    assert len(e['estimates']) == len(r['hours'])
+    assert e['advisory'] and e['in_time']
+    assert 0.2 <= e['lead_fraction'] < 1.0
+    # the estimates follow the law (the synthetic profiles' sd: 5 % of the limit, 2 runs)
+    err = np.array([x['change'] for x in e['estimates']]) - np.asarray(e['true_change'])
+    assert abs(np.mean(err[np.asarray(e['true_change']) > 0.2 * campaigns.limits['pitch_link']])) \
+        < 0.03 * campaigns.limits['pitch_link']
+    h = flyer.fly(CampaignSpec(fault='none'), seed=4)
+    assert set(h['faults']) == set(campaigns.limits) and not h['advisory']
+    x = flyer.fly(CampaignSpec(fault='moisture', law='exponential'), seed=4)
+    assert x['faults']['moisture']['advisory']
+
+
+def test_resampled_stats_binomial():
+    b = cp.binomial(0, 200)
+    assert b['rate'] == 0.0 and b['ci95'][0] == 0.0
+    assert b['ci95'][1] == pytest.approx(1.0 - 0.025 ** (1 / 200), rel=1e-6)
+    b = cp.binomial(180, 200)
+    assert b['se'] == pytest.approx(np.sqrt(0.9 * 0.1 / 200))
+    assert b['ci95'][0] < 0.9 < b['ci95'][1]
+
+
+def test_pool_save_load_and_refusals(campaigns, tmp_path):
+    pool = synthetic_pool(campaigns, runs=20, healthy=10)
+    path = cp.save_pool(pool, tmp_path / 'p.npz')
+    back = cp.load_pool(path)
+    assert back['grids'] == pool['grids'] and back['spread'] == pool['spread']
+    for f in pool['limits']:
+        np.testing.assert_array_equal(back['healthy'][f], pool['healthy'][f])
+        np.testing.assert_array_equal(back['faults'][f]['change'], pool['faults'][f]['change'])
+    bad = tmp_path / 'bad.npz'
+    bad.write_bytes(b'not a pool')
+    with pytest.raises(cp.PoolError, match='not a readable campaign pool'):
+        cp.load_pool(bad)
+    flyer = cp.ResampledCampaigns(back, campaigns)
+    with pytest.raises(cp.PoolError, match='aircraft 2'):
+        flyer.fly(dataclasses.replace(CampaignSpec(), aircraft=2))
+    other = dict(back, grids={**back['grids'], 'pitch_link': [0.0, 0.1, 0.2]})
+    with pytest.raises(cp.PoolError, match='other severity grids'):
+        cp.ResampledCampaigns(other, campaigns)
+
+
+def test_pool_of_the_truth(campaigns):
+    """A small real pool: its runs' changes are the truth's (designed change times 1 + s U,
+    s = 0.25) and its profiles peak near them."""
+    pool = cp.build_pool(campaigns, 1, healthy_runs=2, runs_per_fault=4, seed=77,
+                         log=lambda *a: None)
+    assert pool['spread'] == pytest.approx(0.25)
+    for name, lim in campaigns.limits.items():
+        e = pool['faults'][name]
+        designed = np.linspace(0.0, cp.CHANGE_SPAN * lim, 5)[1:]
+        ratio = e['change'] / designed
+        assert np.all((ratio >= 0.75) & (ratio <= 1.25)) and np.ptp(ratio) > 0
+        assert e['profile'].shape == (4, len(campaigns.estimator.grids[name]))
+        assert pool['healthy'][name].shape == (2, len(campaigns.estimator.grids[name]))
+    # the pitch link's profile (the hub's clearest signature) peaks at the largest run's end
+    grid = np.asarray(campaigns.estimator.grids['pitch_link'])
+    e = pool['faults']['pitch_link']
+    assert grid[np.argmax(e['profile'][-1])] > grid[np.argmax(e['profile'][0])]

@@ -180,6 +180,12 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "gust_model": getattr(o, "gust_model", "none"),
         **({} if getattr(o, "gust_sigma", None) is None
            else {"gust_sigma_w": o.gust_sigma, "gust_length_m": o.gust_length or 0.0}),
+        # E30: each run's filters start from their response to the tacho history before it;
+        # E31: the run's verdict by its evidence at a design p_FA (--warm-start-revs,
+        # --decision, --design-p-fa; the calibration must have been made for them)
+        "warm_start_revs": int(getattr(o, "warm_start_revs", 0)),
+        "decision": getattr(o, "decision", "argmax"),
+        "design_p_fa": float(getattr(o, "design_p_fa", 0.05)),
         "publish_probabilities": o.publish_probabilities,
         "probabilities_every": o.probabilities_every,
         **({} if getattr(o, "intake_period", None) is None
@@ -310,16 +316,24 @@ def check_calibration(spec) -> None:
         if spec.params_file else {}
     values.update(spec.params)
     gust = values.get("gust_model", "none") != "none"
+    evidence = values.get("decision", "argmax") == "evidence"
     try:
         setup = mmae_params.bank_setup(parameters.validate_params(mmae_params.PARAMS, values))
     except ValueError as e:
         raise LaunchError(f"node 'mmae': {e}") from None
-    if not spec.params.get("calibration_path") and not gust:
+    if not spec.params.get("calibration_path") and not gust and not evidence:
         return setup
     try:
         cal = setup.calibration()
     except ValueError as e:
         raise LaunchError(f"--calibration: {e}") from None
+    if evidence:   # E31 reads the healthy statistics the calibration learnt
+        try:
+            cal_set = setup.calibration_set()
+            for c in [None] if cal_set is None else cal_set.calibrations:
+                setup.evidence_decision(c)
+        except ValueError as e:
+            raise LaunchError(f"--decision evidence: {e}") from None
     if gust:
         try:
             setup.gust(cal)
@@ -450,6 +464,9 @@ def fly(o, log=print) -> dict:
               "bank_calibration": nodes["mmae"].params["calibration_path"] or None,
               "bank_known_inputs": nodes["mmae"].params["known_inputs"],
               "bank_gust_model": nodes["mmae"].params["gust_model"],
+              "bank_warm_start_revs": nodes["mmae"].params["warm_start_revs"],     # E30
+              "bank_decision": nodes["mmae"].params["decision"],                   # E31
+              "bank_design_p_fa": nodes["mmae"].params["design_p_fa"],
               "calibration_mismatch": mismatch or None,
               "design_from_defaults": from_defaults,   # --design-from-defaults (issue 28.9)
               "truth": {"fidelity": o.truth, "aircraft": o.aircraft}}
@@ -763,7 +780,11 @@ def print_result(r: dict, out=sys.stdout) -> None:
     bank = [x for x, on in (("known inputs: the tacho-measured rotor speed (E16)",
                              r.get("bank_known_inputs", "none") != "none"),
                             ("gust shaping states: Dryden (E18)",
-                             r.get("bank_gust_model", "none") != "none")) if on]
+                             r.get("bank_gust_model", "none") != "none"),
+                            (f"warm start from {r.get('bank_warm_start_revs')} revolutions of "
+                             "tacho (E30)", bool(r.get("bank_warm_start_revs"))),
+                            (f"evidence decision at design p_FA {r.get('bank_design_p_fa')} (E31)",
+                             r.get("bank_decision", "argmax") == "evidence")) if on]
     if r.get("bank_calibration") or bank:
         print("bank: " + "; ".join(([f"calibrated baseline {r['bank_calibration']}"]
                                     if r.get("bank_calibration") else []) + bank), file=out)

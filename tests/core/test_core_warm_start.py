@@ -117,3 +117,68 @@ def test_evidence_decision_holds_its_design_p_fa_and_names_the_fault(rng):
         EvidenceDecision.learn(runs(2))
     with pytest.raises(ParameterError, match="design_p_fa"):
         EvidenceDecision.learn(runs(10), 1.5)
+
+
+# ------------------------------------------------------------ a live flight's history (E30)
+def _flight_pulses(n_revs, period=0.2, wobble=0.01):
+    """Pulse stamps [ns] of a flight whose revolution period oscillates by +-wobble."""
+    periods = period * (1.0 + wobble * np.sin(0.7 * np.arange(n_revs)))
+    return np.round(np.concatenate([[0.0], np.cumsum(periods)]) * 1e9).astype(np.int64) + 10**12
+
+
+def test_flight_history_is_the_record_history_when_the_flight_has_enough_of_it():
+    """With H or more revolutions before the run, a flight's history is history_inputs on the
+    pulses up to the run start (the latest FLIGHT_HISTORY_PULSES of them), taken relative to
+    the run's first pulse."""
+    n, revs = 16, 5
+    pulses = _flight_pulses(40)
+    start = pulses[30]
+    u, have = warm_start.flight_history_inputs(pulses, start, revs, n, 31.4, 10.0,
+                                               'sample_clock')
+    assert have == revs and u.shape == (revs * n, 2)
+    ref = warm_start.history_inputs((pulses[:31] - start) * 1e-9, revs, n, 31.4, 10.0,
+                                    'sample_clock')
+    np.testing.assert_array_equal(u, ref)
+    assert np.abs(u[:, 0]).max() > 1e-3       # the oscillation is in it
+    # pulses after the run start are not read (causal)
+    u_more, _ = warm_start.flight_history_inputs(pulses[:31], start, revs, n, 31.4, 10.0,
+                                                 'sample_clock')
+    np.testing.assert_array_equal(u_more, u)
+
+
+def test_a_short_history_is_zero_padded_and_is_the_response_from_rest_at_the_flights_start(
+        models, rng):
+    """Fewer than H revolutions before the run: the h there are, the earlier inputs zero, which
+    (E30 is linear from rest) is the response from rest h revolutions before the run; no
+    revolution before it (the flight's first run): h = 0, every input zero, x0 the models'."""
+    n, revs = 8, 6
+    pulses = _flight_pulses(12)
+    u, have = warm_start.flight_history_inputs(pulses, pulses[3], revs, n, 31.4, 10.0, 'tacho')
+    assert have == 3
+    assert not u[:(revs - have) * n].any() and np.isfinite(u).all()
+    padded = warm_start.input_response(models, u[None])
+    short = warm_start.input_response(models, u[None, (revs - have) * n:])
+    np.testing.assert_allclose(padded, short, rtol=1e-12, atol=1e-14)
+    u0, have0 = warm_start.flight_history_inputs(pulses, pulses[0], revs, n, 31.4, 10.0, 'tacho')
+    assert have0 == 0 and not u0.any()
+    with pytest.raises(ParameterError, match="no tacho pulse at the run start"):
+        warm_start.flight_history_inputs(pulses, pulses[3] + 1, revs, n, 31.4, 10.0, 'tacho')
+
+
+def test_evidence_decision_on_run_sums_and_from_ratios_are_the_per_sample_forms(rng):
+    """decide_sums on the runs' summed log-likelihoods (the MMAE node's run evidence, E19) is
+    decide on the per-sample ones; from_ratios on the runs' ratios is learn."""
+    ll = rng.standard_normal((40, 12, 5))
+    used = rng.random((40, 12)) > 0.1
+    learnt = EvidenceDecision.learn(ll, 0.1, 0, used)
+    sums = np.where(used[..., None], ll, 0.0).sum(axis=1)
+    again = EvidenceDecision.from_ratios(sums - sums[:, :1], 0.1)
+    np.testing.assert_allclose(again.mean, learnt.mean, rtol=1e-12)
+    np.testing.assert_allclose(again.sd, learnt.sd, rtol=1e-12)
+    fresh = rng.standard_normal((200, 12, 5)) * 1.5
+    np.testing.assert_array_equal(learnt.decide_sums(fresh.sum(axis=1)), learnt.decide(fresh))
+    assert (learnt.decide(fresh) != 0).any() and (learnt.decide(fresh) == 0).any()
+    with pytest.raises(DimensionError, match="log_lik_sums"):
+        learnt.decide_sums(sums[:, :4])
+    with pytest.raises(ParameterError, match="not finite"):
+        EvidenceDecision.from_ratios(np.full((5, 5), np.nan))

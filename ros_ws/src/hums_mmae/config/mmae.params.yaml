@@ -60,6 +60,12 @@ hums_mmae:
     gust_sigma_w: 0.0
     # with gust_model dryden: the gust's Dryden scale L_w (m); 0 = the calibration's; set together with gust_sigma_w [0 or 3..600]
     gust_length_m: 0.0
+    # E30 (needs known_inputs rotor_speed and a calibration made with the same value): each run's filters start from their model's forced response to the tacho-measured rotor speed of this many revolutions before the run; the flight's first run has no history and starts from x0 (a 'warm start' diagnostic), a run with less history than this from rest at the flight's first pulse; 0 = every run from x0, the paper's start; at most the 160 revolutions of tacho history the node keeps [0..160]
+    warm_start_revs: 0
+    # the single run's verdict (the final decision): 'argmax' = E11 on the last revolution's fitness (the paper's); 'evidence' = E31, the run's evidence ratios standardised by the healthy statistics the calibration learnt (hums calibrate --decision evidence) and thresholded at design_p_fa; the other revolutions' decisions stay E11 one of ['argmax', 'evidence']
+    decision: "argmax"
+    # with decision evidence: the single run's design false-alarm probability of E31's threshold [0 < p < 1]
+    design_p_fa: 0.05
     # calibrated baseline JSON from `hums calibrate` (the aircraft's own healthy output and noise scales, docs/calibration.md); empty = the nominal model [empty or an existing calibration file]
     calibration_path: ""
     # period of the /diagnostics status (s) [0.05..60]

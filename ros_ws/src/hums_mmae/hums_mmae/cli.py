@@ -506,6 +506,21 @@ def build_parser() -> argparse.ArgumentParser:
                         "design from the defaults without --design-from-defaults)")
     p.add_argument('--no-noise-fit', action='store_true',
                    help='keep the nominal Q and R (only the periodic baseline)')
+    p.add_argument('--warm-start-revs', type=options.number(int, 0, 160), default=0, metavar='H',
+                   help="a bank with E30's warm start (docs/method.md 2.1; needs --known-inputs "
+                        "rotor_speed): each run's filters start from their response to the "
+                        'tacho-measured rotor speed of the H revolutions before it, from the '
+                        "recording's own tacho (its first run from x0, as the MMAE node) or the "
+                        "simulated runs' pre-run tacho; 0: from x0 (default %(default)s)")
+    p.add_argument('--decision', default='argmax', choices=('argmax', 'evidence'),
+                   help="evidence: a bank deciding by E31, whose healthy statistics are learnt "
+                        'into the calibration (from recordings on the --folds held-out runs, '
+                        'else on the calibration runs themselves); argmax: E11 (default '
+                        '%(default)s)')
+    p.add_argument('--design-p-fa', type=options.number(float, 0.0, 1.0, low_open=True),
+                   default=0.05, metavar='P',
+                   help="with --decision evidence: E31's design single-run p_FA (default "
+                        '%(default)s)')
     p.add_argument('--regimes', default='none', choices=('none', 'flight_state'),
                    help="with --simulate: 'flight_state' learns one baseline per flight regime, "
                         "the healthy runs grouped by their measured airspeed and gross weight "

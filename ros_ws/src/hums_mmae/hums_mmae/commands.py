@@ -40,7 +40,11 @@ def _setup(args):
                      known_inputs=getattr(args, 'known_inputs', 'none'),
                      gust_model=getattr(args, 'gust_model', 'none'),
                      gust_sigma_w=getattr(args, 'gust_sigma', None),
-                     gust_length_m=getattr(args, 'gust_length', None))
+                     gust_length_m=getattr(args, 'gust_length', None),
+                     # E30, E31: options of `hums calibrate` (the bank's warm start, decision)
+                     warm_start_revs=getattr(args, 'warm_start_revs', 0),
+                     decision=getattr(args, 'decision', 'argmax'),
+                     design_p_fa=getattr(args, 'design_p_fa', 0.05))
 
 
 def cmd_model_check(args):

@@ -319,8 +319,11 @@ class FilterBank:
         self._single_accepted = _read_only(np.zeros(1, dtype=np.uint8))
         self._single_missing = _read_only(np.zeros((1, m), dtype=bool))
 
-    def reset(self, n_runs: int, phase: int = 0) -> None:
-        """Start n_runs independent runs at the given phase (prior probabilities, x0)."""
+    def reset(self, n_runs: int, phase: int = 0, x0=None) -> None:
+        """Start n_runs independent runs at the given phase (prior probabilities, x0). x0
+        (runs, J, n_max): each run's predicted state of every hypothesis before its first
+        sample instead of the models' x0 (the warm start, E30: core/warm_start.py); the
+        covariances start as without it."""
         n_runs, phase = int(n_runs), int(phase)
         if n_runs < 1:
             raise ParameterError(f"n_runs must be >= 1, got {n_runs}")
@@ -328,6 +331,14 @@ class FilterBank:
             raise ParameterError(f"phase must be in [0, {self.n_phases}), got {phase}")
         self._phase = phase
         self._x = np.repeat(self._x0[:, None, :], n_runs, axis=1)  # (J, runs, n)
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=float)
+            if x0.shape != (n_runs,) + self._x.shape[::2]:
+                raise DimensionError(f"x0 must have shape (runs, J, n) = "
+                                     f"{(n_runs,) + self._x.shape[::2]}, got {x0.shape}")
+            if not np.isfinite(x0).all():
+                raise ParameterError("x0 has values that are not finite")
+            self._x = np.ascontiguousarray(np.swapaxes(x0, 0, 1))
         self._log_p = np.repeat(apply_floor(self.log_prior, self.p_min)[None], n_runs, axis=0)
         off_from_start = self.gains == "riccati" or self.start == "p0"
         self._off = np.full(n_runs, off_from_start)
@@ -404,21 +415,13 @@ class FilterBank:
                                  f"got {z.shape}")
         n_runs, n_samples, m = z.shape
         u, input_missing = self._known_inputs(u, (n_runs, n_samples))
-        self.reset(n_runs, phase0)
         n_hyp = self.n_hypotheses
         if u_history is not None:
             if x0 is not None:
                 raise ParameterError("x0 or u_history, not both")
             from hums_mmae.core.warm_start import input_response
             x0 = input_response(self.models, u_history)
-        if x0 is not None:
-            x0 = np.asarray(x0, dtype=float)
-            if x0.shape != (n_runs,) + self._x.shape[::2]:
-                raise DimensionError(f"x0 must have shape (runs, J, n) = "
-                                     f"{(n_runs,) + self._x.shape[::2]}, got {x0.shape}")
-            if not np.isfinite(x0).all():
-                raise ParameterError("x0 has values that are not finite")
-            self._x = np.ascontiguousarray(np.swapaxes(x0, 0, 1))
+        self.reset(n_runs, phase0, x0)
         log_prob = np.empty((n_runs, n_samples, n_hyp))
         log_lik = np.empty_like(log_prob)
         norm_res = np.empty((n_runs, n_samples, n_hyp, m)) if store_residuals else None

@@ -194,6 +194,25 @@ class BankSetup:
                                                    self.speed_source)
                          for p in rec.tacho_pulses()])
 
+    def history_from_stamps(self, pulses_ns, run_starts_ns, params=None):
+        """(u_history (runs, H N, 2), h (runs,)) of runs of a live flight, as the MMAE node
+        computes them (E30, core/warm_start.flight_history_inputs): from every tacho pulse the
+        flight published (P,) and each run's first sample stamp (= its first pulse), integer
+        ns; h the revolutions of history each run had (the flight's first run: 0, it starts
+        from x0). None without the warm start."""
+        if not self.warm_start_revs:
+            return None
+        from hums_mmae.core import warm_start
+        design = (self.params() if params is None else params).rotor_speed
+        got = [warm_start.flight_history_inputs(pulses_ns, t, self.warm_start_revs,
+                                                self.samples_per_rev, design,
+                                                self.regime_time_constant_s, self.speed_source)
+               for t in np.asarray(run_starts_ns, dtype=np.int64).ravel()]
+        n = self.warm_start_revs * self.samples_per_rev
+        if not got:
+            return np.empty((0, n, 2)), np.empty(0, dtype=int)
+        return np.stack([u for u, _ in got]), np.array([h for _, h in got])
+
     def evidence_decision(self, cal: Calibration | None = None):
         """E31's learnt decision of this bank (core/decisions.EvidenceDecision), None for the
         argmax one; ParameterError when the calibration did not learn it."""

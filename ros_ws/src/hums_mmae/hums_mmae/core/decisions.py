@@ -169,10 +169,23 @@ class EvidenceDecision:
               used=None) -> EvidenceDecision:
         """From the bank's per-sample log-likelihoods (runs, samples, J) on healthy runs."""
         from hums_mmae.core.sequential import run_evidence
+        _, ratio, _ = run_evidence(log_lik, used, baseline)
+        return cls.from_ratios(ratio, design_p_fa, baseline)
+
+    @classmethod
+    def from_ratios(cls, ratio, design_p_fa: float = DEFAULT_DESIGN_P_FA,
+                    baseline: int = 0) -> EvidenceDecision:
+        """From the healthy runs' evidence ratios l (runs, J) (E19; l_baseline = 0): e.g. runs
+        held out of the calibration that scored them (tools/calibrate.healthy_statistics)."""
         if not 0.0 < design_p_fa < 1.0:
             raise ParameterError(f'design_p_fa = {design_p_fa!r}: in (0, 1)')
-        _, ratio, _ = run_evidence(log_lik, used, baseline)
+        ratio = np.asarray(ratio, dtype=float)
+        if ratio.ndim != 2 or not 0 <= baseline < ratio.shape[1]:
+            raise DimensionError(f'ratio must have shape (runs, J) with the baseline {baseline} '
+                                 f'in it, got {ratio.shape}')
         faults = np.delete(ratio, baseline, axis=-1)
+        if not np.isfinite(faults).all():
+            raise ParameterError('the healthy runs\' evidence has values that are not finite')
         if faults.shape[0] < 3:
             raise ParameterError(f'{faults.shape[0]} healthy runs cannot set an evidence '
                                  'threshold: at least 3')
@@ -189,7 +202,18 @@ class EvidenceDecision:
 
     def decide(self, log_lik, used=None) -> np.ndarray:
         """(runs,) the identified hypothesis index (the baseline when not detected)."""
-        t = self.standardised(log_lik, used)
+        from hums_mmae.core.sequential import run_evidence
+        return self.decide_sums(run_evidence(log_lik, used, self.baseline)[0])
+
+    def decide_sums(self, log_lik_sums) -> np.ndarray:
+        """(runs,) E31 on each run's summed log-likelihoods L (runs, J) (E19: the MMAE node's
+        run evidence); the identified index, the baseline when not detected."""
+        L = np.asarray(log_lik_sums, dtype=float)
+        if L.ndim != 2 or L.shape[1] != len(self.mean) + 1:
+            raise DimensionError(f'log_lik_sums must have shape (runs, J={len(self.mean) + 1}), '
+                                 f'got {L.shape}')
+        ratio = L - L[:, self.baseline:self.baseline + 1]
+        t = (np.delete(ratio, self.baseline, axis=-1) - self.mean) / self.sd
         best = np.argmax(t, axis=-1)
         faults = np.delete(np.arange(t.shape[-1] + 1), self.baseline)
         return np.where(t.max(axis=-1) > self.threshold, faults[best], self.baseline)

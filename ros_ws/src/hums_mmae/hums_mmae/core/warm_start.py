@@ -28,6 +28,15 @@ u over the history comes from the pulses alone: the sample times of the history 
 azimuth, a cubic spline of the pulse times over the revolution count, read at N per revolution
 (a HUMS that samples continuously has those stamps itself), and then core/tacho.py's estimate,
 as for the run's own samples.
+
+A live flight (the MMAE node, and `hums calibrate` on its recordings) has the pulses the HUMS saw
+since the flight's start, not a record's pre-run history: before its first run none, before run
+r the flight's earlier runs. ``flight_history_inputs`` takes the latest FLIGHT_HISTORY_PULSES
+pulses up to the run's start pulse (the record's TACHO_HISTORY_REVS: the regime speed, a 10 s
+average, forgets what came before) and, with fewer than H revolutions, the h there are: the
+inputs of the H - h revolutions before them zero, which is the response from rest h
+revolutions before the run (E30 is linear from rest: zero input keeps xi at zero). The flight's
+first run (h = 0) starts from x_j,0, the paper's start; the node says so on /diagnostics.
 """
 from __future__ import annotations
 
@@ -37,6 +46,9 @@ from hums_mmae.core import tacho
 from hums_mmae.core.errors import DimensionError, ParameterError
 
 WARM_START_REVS = 20
+# pulses before a run a live flight's warm start reads (hums_truth.record.TACHO_HISTORY_REVS,
+# written out: the record's pre-run history, ~30 s at the design speed, 3 regime time constants)
+FLIGHT_HISTORY_PULSES = 160
 
 
 def history_sample_times(pulses_s, revs: int, samples_per_rev: int) -> np.ndarray:
@@ -66,6 +78,31 @@ def history_inputs(pulses_s, revs: int, samples_per_rev: int, design_speed: floa
                            np.round(t * 1e9).astype(np.int64), design_speed,
                            regime_time_constant_s, speed_source, samples_per_rev)
     return np.where(np.isfinite(u), u, 0.0)
+
+
+def flight_history_inputs(pulses_ns, run_start_ns: int, revs: int, samples_per_rev: int,
+                          design_speed: float, regime_time_constant_s,
+                          speed_source: str) -> tuple[np.ndarray, int]:
+    """(u (revs N, 2), h): the known inputs of the `revs` revolutions before a run of a live
+    flight from the flight's tacho pulses (P,) integer ns (every pulse seen, any after the run
+    start ignored), the run starting at its pulse run_start_ns; h the revolutions of history
+    the flight had (< revs: the earlier inputs zero, module docstring). ParameterError when
+    no pulse is at the run start."""
+    pulses = np.asarray(pulses_ns, dtype=np.int64).ravel()
+    start = int(run_start_ns)
+    before = pulses[pulses <= start][-(FLIGHT_HISTORY_PULSES + 1):]
+    if before.size == 0 or before[-1] != start:
+        raise ParameterError(f'no tacho pulse at the run start ({start} ns): the warm start '
+                             '(E30) reads the history from the run\'s first pulse back')
+    if np.any(np.diff(before) <= 0):
+        raise ParameterError('the tacho pulses before the run are not strictly increasing')
+    revs, n = int(revs), int(samples_per_rev)
+    have = min(revs, before.size - 1)
+    u = np.zeros((revs * n, 2))
+    if have:
+        u[(revs - have) * n:] = history_inputs((before - start) * 1e-9, have, n, design_speed,
+                                               regime_time_constant_s, speed_source)
+    return u, have
 
 
 def input_response(models, u_history) -> np.ndarray:

@@ -698,6 +698,10 @@ class KnownInputs:
         self._last_index: int | None = None  # sample index of the latest pulse fed
         self.missing = 0  # samples whose inputs were missing
         self.last_missing = False  # the latest sample's
+        # the latest pulses taken, for the warm start's history (E30, WarmStart): the
+        # history's pulses plus room for pulses taken ahead of the run's start
+        from hums_mmae.core.warm_start import FLIGHT_HISTORY_PULSES
+        self.recent: collections.deque = collections.deque(maxlen=FLIGHT_HISTORY_PULSES + 1024)
 
     def add_pulse(self, stamp_ns: int, sample_index: int) -> bool:
         """A pulse the aligner accepted; False (ignored) if not after the newest one."""
@@ -706,6 +710,7 @@ class KnownInputs:
             return False
         self._last_stamp = stamp_ns
         self._queue.append((stamp_ns, int(sample_index)))
+        self.recent.append(stamp_ns)
         return True
 
     def start_run(self) -> None:
@@ -725,6 +730,47 @@ class KnownInputs:
         return u
 
 
+class WarmStart:
+    """E30 for the live runs (docs/method.md 2.1, core/warm_start.py): at each run's start its
+    filters' x0, each model's forced response to the known inputs of the ``revs`` revolutions
+    before the run, from the tacho pulses the flight's KnownInputs took. The flight's history
+    is what it is: the first run has none (x0 of the models, the paper's start; ``cold_runs``
+    counts such runs), a run with fewer than ``revs`` revolutions before it gets the response
+    from rest at the flight's first pulse (``short_runs``); offline the same x0 is
+    BankSetup.history_from_stamps on the flight's pulses."""
+
+    def __init__(self, inputs: KnownInputs, revs: int, samples_per_rev: int,
+                 design_speed: float, regime_time_constant_s, speed_source: str):
+        self.inputs, self.revs, self.N = inputs, int(revs), int(samples_per_rev)
+        self._speed = (design_speed, regime_time_constant_s, speed_source)
+        self.last_revs = None      # revolutions of history of the latest run started
+        self.last_reason = ""      # why it had fewer than revs
+        self.runs = self.cold_runs = self.short_runs = 0
+
+    def start(self, run_start_ns: int, models) -> np.ndarray | None:
+        """(J, n_max) the run's x0 (None: the models' own, no history)."""
+        from hums_mmae.core.errors import ParameterError
+        from hums_mmae.core.warm_start import flight_history_inputs, input_response
+
+        self.runs += 1
+        try:
+            u, have = flight_history_inputs(np.fromiter(self.inputs.recent, np.int64),
+                                            run_start_ns, self.revs, self.N, *self._speed)
+        except ParameterError as e:   # the run's first pulse lost: nothing to start from
+            u, have, self.last_reason = None, 0, str(e)
+        else:
+            self.last_reason = "" if have == self.revs else (
+                "no tacho history before the flight's first run: x0 of the models"
+                if have == 0 else f"{have} of {self.revs} revolutions of tacho history "
+                "(the flight's start): the response from rest there")
+        self.last_revs = have
+        if have == 0:
+            self.cold_runs += 1
+            return None
+        self.short_runs += have < self.revs
+        return input_response(models, u[None])[0]
+
+
 class OnlineMMAE:
     """Bank + per-revolution decisions for a live stream of complete samples; with
     ``inputs`` (a KnownInputs) the bank's known inputs of every sample (E16).
@@ -737,7 +783,8 @@ class OnlineMMAE:
     condition's baseline (docs/method.md 4.1, core/regime_decisions.py offline)."""
 
     def __init__(self, bank, samples_per_rev: int, revs_per_run: int, baseline: int = 0,
-                 inputs: KnownInputs | None = None, select=None, keep_run_data: bool = False):
+                 inputs: KnownInputs | None = None, select=None, keep_run_data: bool = False,
+                 warm_start: WarmStart | None = None, evidence=None):
         from hums_mmae.core.bank import REJECT_REASONS
         from hums_mmae.core.decisions import RevolutionDecider
 
@@ -775,6 +822,11 @@ class OnlineMMAE:
         self._run_z: list = []
         self._run_u: list = []
         self.first_stamp_ns = None
+        # E30: each run's x0 from the tacho history before it (WarmStart); E31: the final
+        # decision by the run's evidence (core/decisions.EvidenceDecision; a regime's bank
+        # brings its own: the node's select sets it), else E11 on the last revolution
+        self.warm_start = warm_start
+        self.evidence = evidence
 
     def use_bank(self, bank) -> None:
         """Filter with another bank of the same hypotheses, channels and inputs (a regime's)."""
@@ -796,7 +848,13 @@ class OnlineMMAE:
                     self.flagged_runs += 1
                 elif bank is not self.bank:
                     self.use_bank(bank)
-            self.bank.reset(1, 0)
+            x0 = None
+            if self.warm_start is not None and not self.flagged_run:
+                x0 = self.warm_start.start(rs.stamp_ns, self.bank.models)
+            if x0 is None:
+                self.bank.reset(1, 0)
+            else:
+                self.bank.reset(1, 0, x0[None])
             self.decider = self._decider_cls(self.N, self.baseline, self.R)
             self.run, self.expected = rs.run, rs.flight_index
             self.rev_used = self.rev_rejected = 0
@@ -880,8 +938,11 @@ class OnlineMMAE:
             final = rev == self.R - 1
             self.run_revolutions.append((self.rev_stamp_ns, self.rev_ll, self.rev_used))
             self.rev_ll = np.zeros(len(self.names))
+            identified = int(d.identified)
+            if final and self.evidence is not None:   # E31 on the run's evidence (E19)
+                identified = int(self.evidence.decide_sums(self.run_ll[None])[0])
             decisions.append(DecisionOutput(stamp, run, rev, np.asarray(d.fitness, float).copy(),
-                                            int(d.identified), bool(d.detected),
+                                            identified, identified != self.baseline,
                                             final, self.rev_used, self.rev_rejected, False,
                                             self.run_ll.copy() if final else None,
                                             self.run_used, self.run_rejected))

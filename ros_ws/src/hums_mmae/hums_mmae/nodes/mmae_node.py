@@ -72,8 +72,8 @@ from hums_interfaces.msg import (
     Tacho,
 )
 from hums_mmae.core.regimes import NO_BASELINE
-from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
+from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner, WarmStart
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 from hums_runtime import diagnostics, discovery, fastlog, jsonio, naming, node_main, parameters, queues, system_topics
 from hums_runtime.diagnostics import Percentiles
@@ -169,16 +169,23 @@ class MMAENode(Node):
         try:
             self.setup = bank_setup(p)
             self.bank = self._regime_banks_or_bank(p["gains"])
+            self.evidence = self._evidence_decisions()
         except CalibrationMismatchError as e:  # a file for another bank: one line, exit 2
             which = "'calibration_path'" + (" / 'known_inputs'" if "known inputs" in str(e)
                                              else "") + (" / 'gust_model'" if "gust model"
-                                                         in str(e) else "")
+                                                         in str(e) else "") + (
+                " / 'warm_start_revs'" if "warm_start_revs" in str(e) else "")
             raise parameters.ParameterError(f"parameter {which}: {e}") from None
-        except BankParameterError as e:  # e.g. E18's gust with neither its figures nor a
-            if "gust" not in str(e):     # calibration that learnt them: one line, exit 2
+        except BankParameterError as e:  # one line, exit 2: E18's gust with neither its
+            # figures nor a calibration that learnt them; E30 without known inputs; E31 without
+            # the learnt healthy statistics
+            which = next((w for key, w in (
+                ("gust", "'gust_model' / 'gust_sigma_w' / 'gust_length_m'"),
+                ("warm_start_revs", "'warm_start_revs' / 'known_inputs'"),
+                ("decision", "'decision' / 'calibration_path'")) if key in str(e)), None)
+            if which is None:
                 raise
-            raise parameters.ParameterError(
-                f"parameter 'gust_model' / 'gust_sigma_w' / 'gust_length_m': {e}") from None
+            raise parameters.ParameterError(f"parameter {which}: {e}") from None
         # E18: the gust the filters' shaping states carry (the set-up's or the calibration's;
         # of a file of several regimes, each regime's: {regime: gust})
         self.gust = self._flown_gust()
@@ -209,9 +216,18 @@ class MMAENode(Node):
                                      p["max_pending"],
                                      p["wait_for_tacho"] or self.known_inputs is not None,
                                      p["max_stamp_ahead_runs"])
+        # E30: each run's filters start from their forced response to the tacho history
+        self.warm_start = None
+        if self.setup.warm_start_revs:
+            self.warm_start = WarmStart(self.known_inputs, self.setup.warm_start_revs,
+                                        p["samples_per_rev"], self.setup.params().rotor_speed,
+                                        self.setup.regime_time_constant_s,
+                                        self.setup.speed_source)
         self.mmae = OnlineMMAE(self.bank, p["samples_per_rev"], p["revs_per_run"],
                                inputs=self.known_inputs,
-                               keep_run_data=p["severity_estimates"] != "none")
+                               keep_run_data=p["severity_estimates"] != "none",
+                               warm_start=self.warm_start,
+                               evidence=None if self.evidence is None else self.evidence[0])
         self._start_severity()
         self._start_onset()
         # sample interval until the first tacho pulse gives the measured one: the rotor's own
@@ -226,6 +242,22 @@ class MMAENode(Node):
         if cal_set is None or len(cal_set.calibrations) == 1:
             return self.setup.gust(None if cal_set is None else cal_set.calibrations[0]).to_dict()
         return {c.regime.name: self.setup.gust(c).to_dict() for c in cal_set.calibrations}
+
+    def _evidence_decisions(self):
+        """E31 (decision 'evidence'): the learnt decision of each bank, in the order of the
+        regime banks (one for a single bank), from its calibration; None for E11."""
+        if self.setup.decision != "evidence":
+            return None
+        cal_set = self.setup.calibration_set()
+        cals = [None] if cal_set is None else cal_set.calibrations
+        out = [self.setup.evidence_decision(c) for c in cals]
+        n_faults = len(self.bank.names) - 1
+        for d in out:
+            if len(d.mean) != n_faults:
+                from hums_mmae.core.errors import ParameterError
+                raise ParameterError(f"decision 'evidence': the calibration's E31 statistics are "
+                                     f"for {len(d.mean)} faults, the bank has {n_faults}")
+        return out
 
     def _regime_banks_or_bank(self, gains):
         """The bank; with a calibration of several flight regimes (or of one bounded regime)
@@ -357,6 +389,11 @@ class MMAENode(Node):
                 "regime_time_constant_s": p["regime_time_constant_s"],
                 "gust_model": p["gust_model"],
                 "gust": self.gust,
+                "warm_start_revs": p["warm_start_revs"], "decision": p["decision"],
+                "design_p_fa": p["design_p_fa"],
+                # E31's learnt statistics and threshold (per regime bank; None for E11)
+                "evidence_decision": None if self.evidence is None else
+                [d.to_dict() for d in self.evidence],
                 "bank_fingerprint": self.bank_fingerprint,
                 "regimes": None if self.regimes is None else [r.to_dict() for r in self.regimes],
                 "params": dict(p)}
@@ -817,6 +854,8 @@ class MMAENode(Node):
             self._regime_diag = (diagnostics.ERROR, f"run {run} not decided: {reason}", vals)
             self.log.warning(f"run {run}: {NO_BASELINE}: {reason}")
         self.diag.set("flight regime", *self._regime_diag)
+        if sel.found and self.evidence is not None:   # E31: the regime's own statistics
+            self.mmae.evidence = self.evidence[sel.index]
         if not sel.found:  # every such run on /diagnostics, not only the one a period shows
             self.diag.publish()
         return self.regime_banks[sel.index] if sel.found else None
@@ -871,6 +910,8 @@ class MMAENode(Node):
                        f"extrapolated in the last {window:g} s [count]": recent_x})
         if self.known_inputs is not None:
             self._inputs_status(window)
+        if self.warm_start is not None:
+            self._warm_start_status()
         rej = self.rejections()
         total = sum(rej.values())
         recent = self._recent("validation", total)
@@ -900,6 +941,23 @@ class MMAENode(Node):
         self.diag.set("filter bank", level, msg, self._bank_values())
         if self.regimes is not None:
             self.diag.set("flight regime", *self._regime_diag)
+
+    def _warm_start_status(self) -> None:
+        """'warm start' (E30): WARN while the latest run started with less tacho history than
+        warm_start_revs (the flight's first run: from x0; or a lost run-start pulse), OK with it."""
+        w = self.warm_start
+        vals = {"warm start revolutions [count]": w.revs,
+                "latest run's history [revolutions]": -1 if w.last_revs is None else w.last_revs,
+                "runs started [count]": w.runs, "runs from x0 [count]": w.cold_runs,
+                "runs with a short history [count]": w.short_runs}
+        if w.last_revs is None:
+            level, msg = diagnostics.OK, "waiting for the first run"
+        elif w.last_reason:
+            level, msg = diagnostics.WARN, f"latest run: {w.last_reason}"
+        else:
+            level, msg = diagnostics.OK, (f"each run starts from its filters' response to the "
+                                          f"{w.revs} revolutions of tacho before it")
+        self.diag.set("warm start", level, msg, vals)
 
     def _inputs_status(self, window: float) -> None:
         """'known inputs' (E16): ERROR while the latest sample's rotor speed is unknown (its
@@ -974,6 +1032,10 @@ class MMAENode(Node):
                 "stamp_age_ms": {"p50": self.stamp_age.q(50) / 1e6,
                                  "p99": self.stamp_age.q(99) / 1e6},
                 "bank_build_s": self.build_s,
+                "warm_start": None if self.warm_start is None else {
+                    "revs": self.warm_start.revs, "runs": self.warm_start.runs,
+                    "runs_from_x0": self.warm_start.cold_runs,
+                    "runs_with_short_history": self.warm_start.short_runs},
                 "onset": getattr(self, "onset_counts", {}),
                 "severity": {"mode": self.p["severity_estimates"],
                              **getattr(self, "severity_counts", {}),

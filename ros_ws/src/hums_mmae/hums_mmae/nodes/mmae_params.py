@@ -100,6 +100,20 @@ PARAMS = (
           "the calibration's; set together with gust_sigma_w",
           lambda v: v == 0 or GUST_LENGTH_RANGE[0] <= v <= GUST_LENGTH_RANGE[1],
           f"0 or {GUST_LENGTH_RANGE[0]:g}..{GUST_LENGTH_RANGE[1]:g}"),
+    Param("warm_start_revs", 0, "E30 (needs known_inputs rotor_speed and a calibration made "
+          "with the same value): each run's filters start from their model's forced response "
+          "to the tacho-measured rotor speed of this many revolutions before the run; the "
+          "flight's first run has no history and starts from x0 (a 'warm start' diagnostic), "
+          "a run with less history than this from rest at the flight's first pulse; 0 = every "
+          "run from x0, the paper's start; at most the 160 revolutions of tacho history the "
+          "node keeps", lambda v: 0 <= v <= 160, "0..160"),
+    Param("decision", "argmax", "the single run's verdict (the final decision): 'argmax' = "
+          "E11 on the last revolution's fitness (the paper's); 'evidence' = E31, the run's "
+          "evidence ratios standardised by the healthy statistics the calibration learnt "
+          "(hums calibrate --decision evidence) and thresholded at design_p_fa; the other "
+          "revolutions' decisions stay E11", choices=("argmax", "evidence")),
+    Param("design_p_fa", 0.05, "with decision evidence: the single run's design false-alarm "
+          "probability of E31's threshold", lambda v: 0 < v < 1, "0 < p < 1"),
     Param("calibration_path", "", "calibrated baseline JSON from `hums calibrate` (the "
           "aircraft's own healthy output and noise scales, docs/calibration.md); empty = the "
           "nominal model", lambda v: v == "" or os.path.isfile(v),
@@ -162,7 +176,11 @@ def bank_setup(p):
           # calibration's learnt intensity and scale
           gust_model=p.get("gust_model", "none"),
           gust_sigma_w=float(p["gust_sigma_w"]) if p.get("gust_sigma_w") else None,
-          gust_length_m=float(p["gust_length_m"]) if p.get("gust_length_m") else None)
+          gust_length_m=float(p["gust_length_m"]) if p.get("gust_length_m") else None,
+          # E30, E31 (absent: a bag recorded before them, the paper's start and E11)
+          warm_start_revs=int(p.get("warm_start_revs", 0)),
+          decision=p.get("decision", "argmax"),
+          design_p_fa=float(p.get("design_p_fa", 0.05)))
 
 
 def file_sha256(path: str) -> str:

@@ -6,7 +6,12 @@ Sources of the healthy runs:
   every complete single run (all samples, every channel, from a tacho pulse) is a healthy run;
   a bank with known inputs (E16) takes each run's u from the bag's tacho pulses and sample
   stamps as the node does (BankSetup.inputs_from_stamps), and with gust states (E18) the
-  calibration learns their intensity and scale from those runs as from simulated ones;
+  calibration learns their intensity and scale from those runs as from simulated ones; a bank
+  with the warm start (E30) takes each run's history from the bag's tacho before the run, as
+  the node does (BankSetup.history_from_stamps: a recording's first run has none and starts
+  from x0, a run with less than H revolutions before it from rest at the recording's first
+  pulse); a bank with the evidence decision (E31) gets its healthy statistics from the runs
+  held out of the cross-validation's calibrations (``healthy_statistics``, --folds);
 - simulated flights (`--simulate --truth realistic --aircraft SEED --runs K`): the truth of
   hums_truth, undamaged.
 The bank the calibration is for comes from the same options as `hums run` (sensors, noise,
@@ -25,8 +30,10 @@ from hums_truth.acquisition import DEFAULT_RUN_REVS
 
 
 def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
-    """(z, u, provenance) of one recorded flight: z (runs, samples, m) its complete healthy
-    runs; u (runs, samples, 2) their known inputs for a bank with them (E16), else None. u is
+    """(z, u, u_history, provenance) of one recorded flight: z (runs, samples, m) its complete
+    healthy runs; u (runs, samples, 2) their known inputs for a bank with them (E16), else None;
+    u_history (runs, H N, 2) their inputs before each run for a bank with the warm start (E30,
+    the node's: BankSetup.history_from_stamps), else None. u is
     what the MMAE node computes from the flight's tacho pulses and sample stamps
     (BankSetup.inputs_from_stamps through offline.flight_inputs); a run with a sample without
     its inputs (the flight's first revolution, a lost pulse) is not complete for such a bank."""
@@ -73,6 +80,10 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
         without_inputs = int(np.count_nonzero(~have))
         complete = [r for r, ok in zip(complete, have) if ok]
         u = u_all[have]
+    u_history, history_revs = None, None
+    if setup.warm_start_revs:   # E30: each run's history from the bag's tacho before it
+        u_history, history_revs = setup.history_from_stamps(
+            off['pulses_ns'], [r['stamps'][0] for r in complete])
     prov = {'bag': str(info.path), 'runs_complete': len(complete),
             'runs_incomplete': len(runs) - len(complete),
             'truth': {k: truth.get(k) for k in ('fault', 'seed', 'truth_fidelity', 'aircraft')
@@ -80,9 +91,11 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
     if setup.known_inputs != 'none':
         prov['runs_without_inputs'] = without_inputs   # counted in runs_incomplete
         prov['known_inputs_from'] = 'the bag\'s tacho pulses and sample stamps'
+    if history_revs is not None:   # runs short of H revolutions of tacho before them
+        prov['warm_start_history_revs'] = history_revs.tolist()
     m = len(setup.sensors.channels)
     z = np.stack([r['z'] for r in complete]) if complete else np.empty((0, n * revs_per_run, m))
-    return z, u, prov
+    return z, u, u_history, prov
 
 
 def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int,
@@ -107,11 +120,12 @@ def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int,
 
 
 def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise: bool = True,
-                   u=None, u_history=None):
+                   u=None, u_history=None, learn_evidence: bool = True):
     """core.calibration.calibrate for the bank of `setup` on healthy runs z (known inputs u;
     u_history their inputs before each run, for a bank with the warm start E30); for a bank
-    with E31's evidence decision, its healthy statistics learnt on the same runs by the
-    calibrated bank itself."""
+    with E31's evidence decision (and learn_evidence), its healthy statistics learnt on the
+    same runs by the calibrated bank itself (in-sample; healthy_statistics learns them on
+    held-out runs instead)."""
     from hums_mmae.core.bank_setup import rotor_params_hash
     params = setup.params()
     nominal, model_for = setup.baseline_model_factory(params)
@@ -124,7 +138,7 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
     if setup.warm_start_revs:                           # and its start (E30)
         if u_history is None:
             raise CalibrationError('a bank with the warm start (E30) is calibrated with the '
-                                   'inputs before each run: simulated runs only, for now')
+                                   'inputs before each run: none were given')
         provenance['warm_start_revs'] = setup.warm_start_revs
     from hums_mmae.tools.flight_checks import hypothesis_labels
     provenance['hypotheses'] = hypothesis_labels(setup)  # the bank it was made with (28.7)
@@ -135,7 +149,7 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
                     rotor_params_hash=rotor_params_hash(params), provenance=provenance,
                     harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs, u=u,
                     fit_gust=learn_gust, u_history=u_history)
-    if setup.decision != 'evidence':
+    if setup.decision != 'evidence' or not learn_evidence:
         return cal
     # E31: the calibrated bank on the runs it was calibrated on (the outliers left out)
     import dataclasses as _dc
@@ -165,29 +179,45 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
         if runs < 1:
             raise CalibrationError(f'--runs {runs}: at least 1 simulated run')
         from hums_truth.fidelity import truth_spec
-        z, u, provenance = simulated_runs(setup, truth_spec(truth, setup.params_path), aircraft,
-                                          runs, seed, revs_per_run, with_inputs=True)
+        fidelity = truth_spec(truth, setup.params_path)
+        u_history = None
+        if setup.warm_start_revs:   # E30: the inputs of each run's pre-run tacho too
+            z, u, u_history, provenance = simulated_runs(setup, fidelity, aircraft, runs, seed,
+                                                         revs_per_run, with_history=True)
+        else:
+            z, u, provenance = simulated_runs(setup, fidelity, aircraft, runs, seed,
+                                              revs_per_run, with_inputs=True)
     else:
         if not sources:
             raise CalibrationError('no healthy flights: give bags / flight directories or --simulate')
-        parts, inputs, bags = [], [], []
+        parts, inputs, histories, bags = [], [], [], []
         for bag in sources:
-            z_bag, u_bag, prov = _bag_runs(bag, setup, revs_per_run, rotor_hash)
+            z_bag, u_bag, h_bag, prov = _bag_runs(bag, setup, revs_per_run, rotor_hash)
             parts.append(z_bag)
             inputs.append(u_bag)
+            histories.append(h_bag)
             bags.append(prov)
         z = np.concatenate(parts)
         # E16: each bag's runs with the inputs the node had on them (None: a bank without)
         u = None if setup.known_inputs == 'none' else np.concatenate(inputs)
+        # E30: and the inputs before each run, as the node had them (None: no warm start)
+        u_history = np.concatenate(histories) if setup.warm_start_revs else None
         provenance = {'source': 'recorded', 'bags': bags, 'revs_per_run': int(revs_per_run)}
     if z.shape[0] < min_runs:
         raise CalibrationError(f'{z.shape[0]} complete healthy runs, at least {min_runs} needed '
                                '(--min-runs)')
-    cal = calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise, u)
-    if simulate or not folds:   # simulated: --monte-carlo gives the ground station's figures
+    held_out = not simulate and folds >= 2   # E31's statistics then from the held-out runs
+    cal = calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise, u, u_history,
+                         learn_evidence=not held_out)
+    if not held_out:   # simulated: --monte-carlo gives the ground station's figures
         return cal
-    return healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs, fit_noise,
-                              folds, revs_per_run, out)
+    cal = healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs, fit_noise,
+                             folds, revs_per_run, out, u_history=u_history)
+    if setup.decision == 'evidence' and cal.evidence_decision is None:
+        raise CalibrationError(f'--decision evidence: {z.shape[0]} complete healthy runs, the '
+                               'held-out statistics of E31 need at least 4 (two folds of 2; '
+                               'record more healthy runs, or --folds 0 for in-sample ones)')
+    return cal
 
 
 def monte_carlo_figures(cal, setup, out, *, truth: str, aircraft: int, runs: int, seed: int,
@@ -309,7 +339,7 @@ def fold_labels(n_runs: int, folds: int, seed: int = 0) -> np.ndarray:
 
 def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, fit_noise: bool,
                        folds: int = DEFAULT_FOLDS, revs_per_run: int = DEFAULT_RUN_REVS,
-                       out=None, seed: int = 0):
+                       out=None, seed: int = 0, u_history=None):
     """The healthy per-run statistics the ground station designs its test from, learnt from
     the recorded runs themselves, each run held out of the baseline that scores it (issue 28.9).
 
@@ -322,6 +352,12 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
     held-out run is scored once more with each damaged hypothesis's model change added,
     z + (y*_j,cal - y*_0,cal) per phase (the calibrated bank's own prediction of what fault j
     changes; its dynamics and known-input response are the healthy run's: an approximation).
+
+    A bank with the evidence decision (E31) takes its healthy statistics mu, s from the
+    held-out healthy runs' evidence (the calibration's in-sample ones understate the spread,
+    docs/method.md section 8, case 10), and every held-out run of every class is identified
+    by that decision (its statistics include the healthy run being scored: 1/n of them).
+    u_history: the runs' inputs before them, for a bank with the warm start (E30).
 
     Returns ``cal`` with ``monte_carlo``: the single-run cells (the healthy cell's p_FA, each
     fault cell's p_D and p_I: what the n_of_nd / identity designs read) and ``verdict_design``
@@ -348,7 +384,9 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
     for f in range(k):
         test, train = np.flatnonzero(labels == f), np.flatnonzero(labels != f)
         cal_f = calibrate_runs(setup, z[train], provenance, harmonics, min(min_runs, len(train)),
-                               fit_noise, None if u is None else u[train])
+                               fit_noise, None if u is None else u[train],
+                               None if u_history is None else u_history[train],
+                               learn_evidence=False)   # E31: from the held-out runs below
         fd, tmp = tempfile.mkstemp(prefix='.hums-fold-', suffix='.json', dir=tmp_dir)
         os.close(fd)
         try:
@@ -361,7 +399,8 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
         for j, name in enumerate(names):
             zj = z[test] + (y0[j] - y0[0])[phase][None]   # NaN (missing) stays missing
             hist = bank.run(zj, phase0=0, store_residuals=False,
-                            u=None if u is None else u[test])
+                            u=None if u is None else u[test],
+                            u_history=None if u_history is None else u_history[test])
             ok = (hist.rejected == 0) & ~hist.missing.all(axis=-1)
             _, lr, _ = run_evidence(hist.log_lik, ok)
             evidence[name][test] = lr
@@ -369,6 +408,15 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
     source = (f'hums calibrate BAGS: {k}-fold cross-validation on {n} recorded healthy runs '
               '(each scored by a baseline learnt without its fold); fault classes: the held-out '
               'runs plus each hypothesis\'s calibrated model change')
+    if setup.decision == 'evidence':   # E31 from the held-out healthy runs' evidence
+        from hums_mmae.core.decisions import EvidenceDecision
+        learnt = EvidenceDecision.from_ratios(evidence[names[0]], setup.design_p_fa, 0)
+        for name in names:
+            identified[name] = learnt.decide_sums(evidence[name])
+        cal = dataclasses.replace(cal, evidence_decision={
+            **learnt.to_dict(), 'learnt_on': f'{n} healthy runs held out of {k}-fold '
+                                             'cross-validated calibrations'})
+        source += f'; decisions: E31 at design p_FA {setup.design_p_fa:g}'
     design = VerdictDesign.learn(names, evidence, identified, revs_per_run, source)
     cells = {}
     for j, name in enumerate(names):

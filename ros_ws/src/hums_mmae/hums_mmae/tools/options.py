@@ -121,6 +121,7 @@ FLY_DEFAULTS = {
     "target_p_fa": 0.05, "target_p_d": 0.95, "calibration": "", "experiment": "flight",
     "truth": "ideal", "aircraft": 0, "design_fault": "", "known_inputs": "none",
     "gust_model": "none", "accept_calibration_mismatch": False,
+    "warm_start_revs": 0, "decision": "argmax", "design_p_fa": 0.05,
     "verdict_mode": "auto", "verdict_design": "", "alpha": 0.01, "beta": 0.01,
     "revs": DEFAULT_RUN_REVS, "fly_all": False, "design_from_defaults": False,
     "namespace": "", "ros_args": (),
@@ -241,6 +242,23 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gust-length", type=number(float, 3.0, 600.0), default=None, metavar="M",
                    help="with --gust-model dryden: the filters' Dryden scale L_w [m], with "
                         "--gust-sigma (default: the calibration's)")
+    p.add_argument("--warm-start-revs", type=number(int, 0, 160), default=d["warm_start_revs"],
+                   metavar="H",
+                   help="the MMAE node's warm_start_revs (E30, docs/method.md 2.1; needs "
+                        "--known-inputs rotor_speed and a --calibration made with the same H, "
+                        "hums calibrate --warm-start-revs): each run's filters start from their "
+                        "model's response to the tacho-measured rotor speed of the H revolutions "
+                        "before it (the flight's first run from x0); 0 = from x0 (default "
+                        "%(default)s)")
+    p.add_argument("--decision", default=d["decision"], choices=("argmax", "evidence"),
+                   help="the MMAE node's single-run verdict: argmax = E11 on the last "
+                        "revolution (the paper's); evidence = E31, the run's evidence thresholded "
+                        "at --design-p-fa on the healthy statistics of the --calibration (hums "
+                        "calibrate --decision evidence) (default %(default)s)")
+    p.add_argument("--design-p-fa", type=number(float, 0.0, 1.0, low_open=True),
+                   default=d["design_p_fa"], metavar="P",
+                   help="with --decision evidence: E31's single-run design p_FA (default "
+                        "%(default)s)")
     p.add_argument("--design-fault", default=d["design_fault"],
                    choices=("", "pitch_link", "lag_damper", "pitch_bearing", "moisture"),
                    help="with a --calibration carrying Monte-Carlo figures: the damaged cell whose "

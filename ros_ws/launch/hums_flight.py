@@ -452,6 +452,14 @@ def fly(o, log=print) -> dict:
         spec.namespace, spec.ros_args = o.namespace, tuple(o.ros_args)
     # the calibration (its kind, design, provenance) and a bad option fail here, in a second
     mismatch = check_flight_calibration(o, check_calibration(nodes["mmae"]), log)
+    if nodes["mmae"].params["warm_start_revs"] and o.truth != "ideal":
+        # E30 reads the tacho before each run; the truth node's runs are independent
+        # acquisitions laid end to end (each its own governor phase and pre-run history), so
+        # that tacho is the previous run's (docs/method.md 2.1, measured there)
+        log("[fly] note: --warm-start-revs on the simulated truth: its runs are independent "
+            "acquisitions laid end to end, so the tacho before a run is the previous run's, not "
+            "that run's own history; the filters start from the wrong forced response "
+            "(docs/method.md 2.1)")
     from_defaults = check_design_source(o, log)
     check_parameters(nodes)
     flight.mkdir(parents=True, exist_ok=True)

@@ -51,10 +51,15 @@ def test_draw_runs_nearest_change(campaigns):
     flyer = cp.ResampledCampaigns(pool, campaigns)
     want = np.array([0.0, 0.0, 0.01, 0.1, 0.2, 0.29])
     got = flyer.draw_runs('pitch_link', want, np.random.default_rng(2))[:, 0]
+    # the truth flies an aircraft's 3 flight conditions in turn: run r (of the campaign, of the
+    # pool) flies condition r mod 3, and a run is drawn among the pool runs of its condition
+    n = np.arange(e['change'].size)
     assert np.all(got[:2] < 0)                         # c = 0: healthy runs
-    for c, i in zip(want[2:], got[2:].astype(int)):
-        assert i >= 0
-        assert np.abs(e['change'][i] - c) == pytest.approx(np.min(np.abs(e['change'] - c)))
+    assert np.all((-1 - got[:2]).astype(int) % 3 == np.arange(2) % 3)
+    for r, (c, i) in enumerate(zip(want[2:], got[2:].astype(int)), start=2):
+        assert i >= 0 and i % 3 == r % 3
+        same = e['change'][n % 3 == r % 3]
+        assert np.abs(e['change'][i] - c) == pytest.approx(np.min(np.abs(same - c)))
 
 
 def test_draw_runs_follow_the_spread(campaigns):

@@ -14,14 +14,17 @@ are flown once, as a **pool**:
 
 A resampled campaign then builds each flight from pool runs: a run at the law's change c(t) > 0
 draws its change as the truth does, c* = c(t) (1 + s U(-1, 1)) (s the truth's severity spread,
-read from its fidelity), and takes the pool run of the fault whose actual change is nearest c*;
-a run at c = 0 (before the onset, or a healthy campaign) is a healthy pool run drawn at random.
+read from its fidelity), and takes the pool run of the fault whose actual change is nearest c*
+among the pool runs of the run's own flight condition (the truth assigns an aircraft's
+conditions to runs in turn, in a full campaign as in the pool: run r flies condition r mod 3;
+the healthy estimates' means differ by condition, the lag damper's by 0.2 of its limit); a run
+at c = 0 (before the onset, or a healthy campaign) is a healthy pool run of its condition drawn
+at random.
 The flight's estimate sums its runs' profiles and takes E22-E23, and the trend and advisory are
 the full campaign's own code (`Campaigns.track_fault`), so only the runs are resampled. The
 approximation (E35, stated in docs/method.md 4.3): the runs of a campaign are independent given
-their changes (the realistic truth draws each run's noise, gust, damper temperature, severity
-spread and flight condition from the run's own stream, so this holds for the truth, except that
-the full path assigns flight conditions to runs in turn and the pool at random), the change is
+their changes and flight conditions (the realistic truth draws each run's noise, gust, damper
+temperature and severity spread from the run's own stream), the change is
 the nearest pool run's (the pool's spacing, a few thousandths of the limit, against the runs'
 +-25 % spread), and campaigns of one aircraft reuse its pool's runs (they are not independent
 draws of the aircraft's runs: the spread over aircraft, each with its own pool, shows how much
@@ -170,24 +173,62 @@ class ResampledCampaigns:
     returns what Campaigns.fly does (per flight its estimate, the trend, the advisory)."""
 
     def __init__(self, pool: dict, campaigns: Campaigns):
+        from hums_truth.fidelity import truth_spec
+        from hums_truth.rigid.realistic import _flight_of_runs
         if {f: list(g) for f, g in campaigns.estimator.grids.items()} != pool['grids']:
             raise PoolError('the pool was built on other severity grids than these campaigns')
         self.pool, self.campaigns = pool, campaigns
-        self._order = {f: np.argsort(e['change']) for f, e in pool['faults'].items()}
+        fidelity = truth_spec(pool['truth'], campaigns.setup.params_path)
+        # the flight condition of every run as the truth assigns them (in turn, from run 0):
+        # a campaign's run r is drawn among the pool runs of its own condition (E35)
+        self.conditions = lambda n: _flight_of_runs(fidelity, 0, n)
+        some = next(iter(pool['healthy'].values()))
+        self._healthy = self._by_condition(self.conditions(some.shape[0]))
+        self._faults = {}
+        for f, e in pool['faults'].items():
+            cond = self.conditions(e['change'].size)
+            self._faults[f] = {k: idx[np.argsort(e['change'][idx])]
+                               for k, idx in self._by_condition(cond).items()}
 
-    def draw_runs(self, name: str, changes: np.ndarray, rng) -> np.ndarray:
-        """(runs, G) profiles of fault `name`'s sub-bank for runs at the law's changes: E35's
-        nearest pool run to c (1 + s U), or a random healthy run at c = 0. Returns the profiles
-        and each run's index (>= 0: the fault's pool; < 0: -1 - the healthy run)."""
+    @staticmethod
+    def _by_condition(cond) -> dict:
+        return {int(k): np.flatnonzero(cond == k) for k in np.unique(cond)}
+
+    def _healthy_runs(self, conditions, rng) -> np.ndarray:
+        """A random healthy pool run of each run's flight condition (indices)."""
+        draw = rng.random(conditions.size)
+        idx = np.empty(conditions.size, dtype=int)
+        for k, runs in self._by_condition(conditions).items():
+            if k not in self._healthy:
+                raise PoolError(f'flight condition {k} has no healthy runs in the pool')
+            hk = self._healthy[k]
+            idx[runs] = hk[np.minimum((draw[runs] * hk.size).astype(int), hk.size - 1)]
+        return idx
+
+    def draw_runs(self, name: str, changes, rng, conditions=None) -> np.ndarray:
+        """(runs, G) profiles of fault `name`'s sub-bank for runs at the law's changes and
+        flight conditions (default: the truth's, in turn from run 0): E35's pool run of the
+        same condition nearest to c (1 + s U), or a random healthy run of it at c = 0."""
         e, healthy = self.pool['faults'][name], self.pool['healthy'][name]
-        order = self._order[name]
-        pool_c = e['change'][order]
+        changes = np.asarray(changes, dtype=float)
+        conditions = self.conditions(changes.size) if conditions is None else \
+            np.asarray(conditions)
         target = changes * (1.0 + self.pool['spread'] * rng.uniform(-1.0, 1.0, changes.size))
-        pos = np.clip(np.searchsorted(pool_c, target), 1, pool_c.size - 1)
-        left_nearer = (target - pool_c[pos - 1]) <= (pool_c[pos] - target)
-        nearest = order[np.where(left_nearer, pos - 1, pos)]
-        h = rng.integers(0, healthy.shape[0], changes.size)
-        return np.where((changes > 0)[:, None], e['profile'][nearest], healthy[h])
+        out = healthy[self._healthy_runs(conditions, rng)]
+        for k, runs in self._by_condition(conditions).items():
+            runs = runs[changes[runs] > 0]
+            if not runs.size:
+                continue
+            order = self._faults[name].get(k)
+            if order is None or not order.size:
+                raise PoolError(f'flight condition {k} has no {name} runs in the pool')
+            pool_c = e['change'][order]
+            t = target[runs]
+            right = np.minimum(np.searchsorted(pool_c, t), pool_c.size - 1)
+            left = np.maximum(right - 1, 0)
+            nearest = np.where(np.abs(t - pool_c[left]) <= np.abs(pool_c[right] - t), left, right)
+            out[runs] = e['profile'][order[nearest]]
+        return out
 
     def fly(self, spec: CampaignSpec, seed: int = 0) -> dict:
         if spec.aircraft != self.pool['aircraft'] or spec.truth != self.pool['truth']:
@@ -202,8 +243,9 @@ class ResampledCampaigns:
         out = {'spec': dataclasses.asdict(spec), 'seed': seed, 'hours': hours.tolist(),
                'faults': {}, 'path': 'resampled'}
         if healthy:
-            idx = rng.integers(0, self.pool['healthy'][next(iter(c.limits))].shape[0], n_f * k)
-            for name in c.limits:               # the same healthy runs for every fault's sub-bank
+            # each run a healthy pool run of its flight condition, the same for every sub-bank
+            idx = self._healthy_runs(self.conditions(n_f * k), rng)
+            for name in c.limits:
                 ll = self.pool['healthy'][name][idx].reshape(n_f, k, -1).sum(axis=1)
                 out['faults'][name] = c.track_fault(name, ll, hours, spec, None)
         else:

@@ -105,10 +105,25 @@ def flight_history_inputs(pulses_ns, run_start_ns: int, revs: int, samples_per_r
     return u, have
 
 
-def input_response(models, u_history) -> np.ndarray:
+def revolution_maps(models) -> list:
+    """Per model (Psi, M): the revolution's state map Psi = Phi_N-1 ... Phi_0 and its input
+    gains M_k = Phi_N-1 ... Phi_k+1 b_k (N, n, p), what input_response sums a revolution at a
+    time with (computed once per bank: the MMAE node's WarmStart keeps them)."""
+    maps = []
+    for m in models:
+        carry = np.eye(m.n_states)
+        gain = np.empty((m.n_phases, m.n_states, m.n_inputs))
+        for k in range(m.n_phases - 1, -1, -1):
+            gain[k] = carry @ m.b[k]
+            carry = carry @ m.phi[k]
+        maps.append((carry, gain))
+    return maps
+
+
+def input_response(models, u_history, maps=None) -> np.ndarray:
     """E30: (runs, J, n_max) every model's x0 plus its response to the history u_history
     (runs, H N, p) from rest at phase 0 (a whole number of revolutions: the run then starts at
-    phase 0);
+    phase 0); maps: revolution_maps(models), if kept;
     models of fewer states than the largest are padded with zeros (as the bank pads them)."""
     models = list(models)
     u = np.asarray(u_history, dtype=float)
@@ -121,12 +136,13 @@ def input_response(models, u_history) -> np.ndarray:
                              f'got {u.shape}')
     n_max = max(m.n_states for m in models)
     out = np.zeros((u.shape[0], len(models), n_max))
-    for j, m in enumerate(models):
+    u_revs = u.reshape(u.shape[0], -1, n_ph, p)          # (runs, H, N, p)
+    # a revolution at a time (the MMAE node computes this at every run's start, within its
+    # sample budget): xi(r + 1) = Psi xi(r) + sum_k M_k u_r,k (revolution_maps), the same sum
+    # as sample by sample
+    for j, (m, (carry, gain)) in enumerate(zip(models, maps or revolution_maps(models))):
         x = np.zeros((u.shape[0], m.n_states))
-        phi_t = np.swapaxes(m.phi, 1, 2)
-        b_t = np.swapaxes(m.b, 1, 2)
-        for k in range(u.shape[1]):
-            ph = k % n_ph
-            x = x @ phi_t[ph] + u[:, k] @ b_t[ph]
+        for r in range(u_revs.shape[1]):
+            x = x @ carry.T + np.tensordot(u_revs[:, r], gain, axes=([1, 2], [0, 2]))
         out[:, j, :m.n_states] = m.x0 + x
     return out

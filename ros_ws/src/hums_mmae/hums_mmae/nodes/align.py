@@ -741,8 +741,12 @@ class WarmStart:
 
     def __init__(self, inputs: KnownInputs, revs: int, samples_per_rev: int,
                  design_speed: float, regime_time_constant_s, speed_source: str):
+        import scipy.interpolate  # noqa: F401  (the history's spline: imported at the build,
+                                  # not at the first warm-started run, ~0.5 s)
+
         self.inputs, self.revs, self.N = inputs, int(revs), int(samples_per_rev)
         self._speed = (design_speed, regime_time_constant_s, speed_source)
+        self._maps: dict = {}      # id(models) -> core/warm_start.revolution_maps, per bank
         self.last_revs = None      # revolutions of history of the latest run started
         self.last_reason = ""      # why it had fewer than revs
         self.runs = self.cold_runs = self.short_runs = 0
@@ -750,7 +754,7 @@ class WarmStart:
     def start(self, run_start_ns: int, models) -> np.ndarray | None:
         """(J, n_max) the run's x0 (None: the models' own, no history)."""
         from hums_mmae.core.errors import ParameterError
-        from hums_mmae.core.warm_start import flight_history_inputs, input_response
+        from hums_mmae.core.warm_start import flight_history_inputs, input_response, revolution_maps
 
         self.runs += 1
         try:
@@ -768,7 +772,10 @@ class WarmStart:
             self.cold_runs += 1
             return None
         self.short_runs += have < self.revs
-        return input_response(models, u[None])[0]
+        key = id(models)
+        if key not in self._maps:   # the bank's models live as long as the node: id is stable
+            self._maps[key] = (models, revolution_maps(models))
+        return input_response(models, u[None], self._maps[key][1])[0]
 
 
 class OnlineMMAE:

@@ -151,3 +151,79 @@ def test_identity_leaves_an_untestable_fault_out():
     while not s.complete:
         s = t.update(identified=1)
     assert s.outcome == "f1" and s.detail["untestable"] == ["f2"]
+
+
+def _tailed_classes(rng, n, frac=0.025):
+    """As _classes with d' = 3, but a fraction of the healthy runs lies in a tail toward f1
+    (l_1 ~ N(4.5, 0.3)) that the Gaussian fit of the healthy class does not follow: one such
+    run is taken for strong evidence of f1 (lambda_1 about 8, above Wald's A = 5.3)."""
+    ev, ident = _classes(rng, n=n, d1=3.0, d2=3.0)
+    tail = rng.random(n) < frac
+    ev["baseline"][tail, 1] = rng.normal(4.5, 0.3, tail.sum())
+    return ev, ident
+
+
+def test_resampled_thresholds_hold_the_false_verdict_rate_where_walds_do_not():
+    """E34: the same Gaussian classes, learnt on one set of runs and measured on another of the
+    same truths; Wald's thresholds give healthy sequences false verdicts above alpha + 2 s.e.,
+    the thresholds set on the design runs' cross-fitted log ratios do not, and every fault is
+    still named."""
+    for seed in (1, 2):
+        rng = np.random.default_rng(seed)
+        fit_ev, fit_id = _tailed_classes(rng, 600)
+        test_ev, test_id = _tailed_classes(rng, 600)
+        for folds, holds in ((0, False), (5, True)):
+            d = sq.VerdictDesign.learn(NAMES, fit_ev, fit_id, 5, threshold_folds=folds, seed=1)
+            oc = sq.operating_characteristic(d, test_ev, test_id, "sequential", 0.01, 0.01, 1000,
+                                             seed=2)
+            h = oc["baseline"]
+            assert (h["wrong"] <= 0.01 + 2 * h["wrong_se"]) is holds, (seed, folds, h["wrong"])
+            for f in ("f1", "f2"):
+                assert oc[f]["correct"] >= 0.99 - 2 * math.sqrt(0.99 * 0.01 / 1000)
+
+
+def test_resampled_thresholds_are_never_laxer_than_walds():
+    """E34 only tightens Wald's thresholds (A up, B down); a design without cross-fitted log
+    ratios keeps Wald's, and the test says which it runs."""
+    rng = np.random.default_rng(9)
+    ev, ident = _tailed_classes(rng, 300)
+    wald_a, wald_b = sq.wald_thresholds(0.01 / 2, 0.01)
+    plain = sq.VerdictDesign.learn(NAMES, ev, ident, 5)
+    assert plain.thresholds(0.01, 0.01, 100) == (wald_a, wald_b, "wald")
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5, threshold_folds=5, seed=3)
+    a, b, how = d.thresholds(0.01, 0.01, 100)
+    assert a > wald_a and b <= wald_b and "E34" in how   # this tail raises A
+    assert {k: v.shape for k, v in d.cross_fitted.items()} == {k: (300, 2) for k in NAMES}
+    s = sq.SequentialTest(d, 0.01, 0.01).state()
+    assert s.detail["accept_fault_above"] == a and s.detail["thresholds"] == how
+    for folds in (1, 200):   # 1 fold is no cross-fitting; 200 folds leave 1 run a fold
+        with pytest.raises(ParameterError, match="threshold_folds"):
+            sq.VerdictDesign.learn(NAMES, ev, ident, 5, threshold_folds=folds)
+
+
+def test_design_files_of_both_versions_load(tmp_path):
+    """Version 2 keeps the cross-fitted log ratios (E34's thresholds come back the same);
+    a version-1 file (no such ratios) still loads and runs Wald's thresholds; an unknown
+    version or malformed ratios are one clear error."""
+    import json
+
+    rng = np.random.default_rng(10)
+    ev, ident = _tailed_classes(rng, 100)
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5, threshold_folds=5, seed=3)
+    e = sq.VerdictDesign.load(d.save(tmp_path / "v2.json"))
+    assert e.threshold_folds == 5 and e.thresholds(0.01, 0.01, 50) == d.thresholds(0.01, 0.01, 50)
+    old = d.to_dict()
+    old["version"] = 1
+    del old["cross_fitted_log_ratios"], old["threshold_folds"]
+    (tmp_path / "v1.json").write_text(json.dumps(old))
+    v1 = sq.VerdictDesign.load(tmp_path / "v1.json")
+    assert v1.cross_fitted is None and v1.thresholds(0.01, 0.01, 100)[2] == "wald"
+    np.testing.assert_allclose(v1.log_ratios(ev["f1"][:3]), d.log_ratios(ev["f1"][:3]))
+    (tmp_path / "v9.json").write_text(json.dumps(dict(old, version=9)))
+    with pytest.raises(ParameterError, match="version 9; this reads 1, 2"):
+        sq.VerdictDesign.load(tmp_path / "v9.json")
+    bad = d.to_dict()
+    bad["cross_fitted_log_ratios"]["f1"] = [[1.0, 2.0, 3.0]]
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    with pytest.raises(ParameterError, match="cross-fitted log ratios of f1"):
+        sq.VerdictDesign.load(tmp_path / "bad.json")

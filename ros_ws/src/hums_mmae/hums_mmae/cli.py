@@ -341,6 +341,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--alpha', type=float, default=0.01, help='design false-verdict rate')
     p.add_argument('--beta', type=float, default=0.01, help='design missed-verdict rate')
     p.add_argument('--seed', type=int, default=3000, help='seed of the runs and the resampling')
+    p.add_argument('--threshold-folds', type=options.number(int, 0), default=5,
+                   help="the sequential test's thresholds from the design runs' log ratios "
+                   'cross-fitted in this many folds (E34; default %(default)s); 0: Wald\'s '
+                   'thresholds (E20)')
     p.add_argument('--out', default='out/sequential', help='output directory (sequential.json, '
                    'sequential.md, design_<bank>.json: the design learnt on all runs, the ground '
                    "station's design_file; default %(default)s)")

@@ -11,7 +11,12 @@ ROS-free. Three verdict rules over the same stream of single runs:
   Armitage's multiple SPRT: fault j is named when its cumulative log ratio against healthy and
   against every other fault exceeds log((1 - beta) / alpha_j); healthy when every fault's
   ratio against healthy is below log(beta / (1 - alpha_j)); alpha_j = alpha / (J - 1)
-  (Bonferroni: the false-verdict rate of a healthy aircraft stays below alpha).
+  (Bonferroni: the false-verdict rate of a healthy aircraft stays below alpha). Wald's
+  thresholds hold only if the learnt densities are right; a design learnt with
+  ``threshold_folds`` also keeps each run's log ratios under densities fitted without that run
+  (cross-fitted on the design's own runs), and the test's thresholds are those that give
+  sequences resampled from them at most alpha false and beta missed verdicts, never laxer than
+  Wald's (E34).
 - ``identity``: an N-of-n_D count per fault of the runs that identified that fault (E11),
   designed by E12/E13 from the bank's confusion matrix on the same aircraft:
   p(identify j | healthy) and p(identify j | j), at the error rates alpha / (J - 1) and beta.
@@ -34,7 +39,11 @@ from hums_mmae.core.errors import ParameterError
 
 DESIGN_FORMAT = "hums-verdict-design"
 CALIBRATION_FORMAT = "hums-calibration"   # core/calibration.py's files
-DESIGN_VERSION = 1
+DESIGN_VERSION = 2
+READABLE_VERSIONS = (1, 2)   # version 1: no cross-fitted log ratios, Wald's thresholds (E20)
+RESAMPLED_SEQUENCES = 4000   # run sequences per class that set E34's thresholds
+RESAMPLING_SEED = 34         # fixed: one design and (alpha, beta) give one pair of thresholds
+RESAMPLED_MAX_RUNS = 200     # E34's sequences are followed this far at most (max_runs beyond)
 MODES = ("sequential", "identity", "n_of_nd")
 HEALTHY = "healthy"
 CONTINUE = "continue"
@@ -106,6 +115,64 @@ def wald_thresholds(alpha: float, beta: float) -> tuple[float, float]:
     return math.log((1 - beta) / alpha), math.log(beta / (1 - alpha))
 
 
+def _resampled_paths(lam, rng, sequences: int, runs: int):
+    """(margin, top), each (sequences, runs): along run sequences drawn with replacement from
+    the per-run log ratios lam (runs, F), the best fault's cumulative Lambda over healthy and
+    every other fault (E20's naming margin) and the largest Lambda (E20's healthy test)."""
+    cum = np.cumsum(lam[rng.integers(len(lam), size=(sequences, runs))], axis=1)
+    ordered = np.sort(cum, axis=-1)
+    top = ordered[..., -1]
+    second = ordered[..., -2] if cum.shape[-1] > 1 else np.zeros_like(top)
+    return top - np.maximum(0.0, second), top
+
+
+def _not_stopped_before(stop):
+    """(S, R) bool: the runs of each sequence at which no earlier run met ``stop``."""
+    return (np.cumsum(stop, axis=1) - stop) == 0
+
+
+def resampled_thresholds(pool: dict, faults: list, alpha: float, beta: float, max_runs: int,
+                         sequences: int = RESAMPLED_SEQUENCES, seed: int = RESAMPLING_SEED):
+    """E34: (A, B) of the multiple SPRT set on resampled sequences of cross-fitted log ratios.
+
+    pool: truth ('baseline' and each of ``faults``) -> (runs, F) log ratios lambda (E20) of that
+    class's design runs, each under densities fitted without it. A is the smallest threshold
+    at which at most alpha of the healthy sequences name a fault, B the largest at which at
+    most beta of each fault's sequences are accepted healthy, both never laxer than Wald's
+    (A >= ln((1 - beta) / alpha_j), B <= ln(beta / (1 - alpha_j))): Wald's bounds hold when
+    the densities are right, and the resampling tightens them where the design's own runs show
+    they are not. A and B depend on each other (a lower B prolongs healthy sequences, a higher
+    A fault ones); both only move away from Wald's, so alternating converges."""
+    missing = [t for t in ["baseline", *faults] if t not in pool]
+    if missing:
+        raise ParameterError(f"E34's thresholds need the cross-fitted log ratios of every class; "
+                             f"missing {', '.join(missing)}")
+    a_wald, b_wald = wald_thresholds(alpha / len(faults), beta)
+    rng = np.random.default_rng(seed)
+    runs = int(min(max_runs, RESAMPLED_MAX_RUNS))
+    paths = {t: _resampled_paths(np.asarray(pool[t], float), rng, int(sequences), runs)
+             for t in ["baseline", *faults]}
+    k_false, k_miss = int(math.floor(alpha * sequences)), int(math.floor(beta * sequences))
+    upper, lower = a_wald, b_wald
+    for _ in range(50):
+        margin, top = paths["baseline"]   # a fault named before healthy is accepted at B
+        best = np.where(_not_stopped_before(top <= lower), margin, -np.inf).max(axis=1)
+        kth = np.sort(best)[::-1][k_false]   # at most k_false sequences may reach A
+        new_upper = max(a_wald, float(np.nextafter(kth, np.inf))) if np.isfinite(kth) \
+            else a_wald
+        new_lower = b_wald
+        for f in faults:   # healthy accepted before the fault is named at A
+            margin, top = paths[f]
+            low = np.where(_not_stopped_before(margin >= new_upper), top, np.inf).min(axis=1)
+            kth = np.sort(low)[k_miss]
+            if np.isfinite(kth):
+                new_lower = min(new_lower, float(np.nextafter(kth, -np.inf)))
+        if new_upper == upper and new_lower == lower:
+            break
+        upper, lower = new_upper, new_lower
+    return upper, lower
+
+
 def wald_asn(alpha: float, beta: float, d_prime: float) -> tuple[float, float]:
     """Wald's approximate average sample numbers (under H0, under H1) of a test between two
     unit-variance Gaussians d' apart (a run's log ratio has mean -+d'^2/2)."""
@@ -125,6 +192,11 @@ class VerdictDesign:
     confusion: dict            # truth name -> identified counts (J,) of its runs (E11)
     revs_per_run: int
     source: str = ""
+    # truth -> (runs, F) log ratios lambda (E20) of its design runs, each under classes fitted
+    # without its fold (E34); None: Wald's thresholds (a version-1 file, or learnt without)
+    cross_fitted: dict | None = None
+    threshold_folds: int = 0
+    _thresholds: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @property
     def faults(self) -> list:
@@ -133,19 +205,55 @@ class VerdictDesign:
     # -- learning
     @classmethod
     def learn(cls, names, evidence: dict, identified: dict, revs_per_run: int,
-              source: str = "") -> VerdictDesign:
+              source: str = "", threshold_folds: int = 0, seed: int = 0) -> VerdictDesign:
         """evidence: truth -> (runs, J) ratios l (E19) of its runs; identified: truth -> (runs,)
-        identified indices (E11). 'baseline' (healthy runs) is required."""
+        identified indices (E11). 'baseline' (healthy runs) is required.
+
+        threshold_folds >= 2: each class's runs are also split in that many folds (seeded), and
+        every run's log ratios are kept under classes fitted without its fold, from which the
+        sequential test sets its thresholds (E34); 0: Wald's thresholds (E20)."""
         names = list(names)
         if "baseline" not in evidence:
             raise ParameterError("a verdict design needs the healthy ('baseline') runs")
-        classes, confusion = {}, {}
-        for truth, ratios in evidence.items():
-            lr = np.asarray(ratios, float)
-            classes[truth] = GaussianClass.fit(lr[:, 1:])
-            confusion[truth] = np.bincount(np.asarray(identified[truth], int),
-                                           minlength=len(names)).tolist()
-        return cls(names, classes, confusion, int(revs_per_run), source)
+        ratios = {t: np.asarray(v, float) for t, v in evidence.items()}
+        classes = {t: GaussianClass.fit(lr[:, 1:]) for t, lr in ratios.items()}
+        confusion = {t: np.bincount(np.asarray(identified[t], int), minlength=len(names)).tolist()
+                     for t in ratios}
+        design = cls(names, classes, confusion, int(revs_per_run), source)
+        k = int(threshold_folds)
+        if k == 0:
+            return design
+        few = {t: len(lr) for t, lr in ratios.items() if len(lr) < 2 * k}
+        if k < 2 or few:
+            raise ParameterError(
+                f"threshold_folds {k}: 0 (Wald's thresholds) or >= 2 with >= 2 runs per fold "
+                f"in every class" + (f"; runs: {few}" if few else ""))
+        rng = np.random.default_rng([int(seed), 34])
+        folds = {t: rng.permutation(np.arange(len(lr)) % k) for t, lr in sorted(ratios.items())}
+        crossed = {t: np.zeros((len(lr), len(design.faults))) for t, lr in ratios.items()}
+        for f in range(k):
+            part = cls(names, {t: GaussianClass.fit(lr[folds[t] != f, 1:])
+                               for t, lr in ratios.items()}, confusion, int(revs_per_run))
+            for t, lr in ratios.items():
+                crossed[t][folds[t] == f] = part.log_ratios(lr[folds[t] == f])
+        design.cross_fitted, design.threshold_folds = crossed, k
+        return design
+
+    def thresholds(self, alpha: float, beta: float, max_runs: int) -> tuple[float, float, str]:
+        """(A, B, how) of the sequential test at these error rates: E34's resampled thresholds
+        when the design kept cross-fitted log ratios, else Wald's (E20); computed once per
+        (alpha, beta, max_runs)."""
+        key = (float(alpha), float(beta), int(max_runs))
+        if key not in self._thresholds:
+            if self.cross_fitted is None:
+                a, b = wald_thresholds(alpha / len(self.faults), beta)
+                self._thresholds[key] = (a, b, "wald")
+            else:
+                a, b = resampled_thresholds(self.cross_fitted, self.faults, alpha, beta,
+                                            max_runs)
+                self._thresholds[key] = (a, b, f"resampled ({self.threshold_folds}-fold "
+                                                 "cross-fitted, E34)")
+        return self._thresholds[key]
 
     # -- the sequential test's per-run log ratios (E20)
     def log_ratios(self, lr) -> np.ndarray:
@@ -165,21 +273,43 @@ class VerdictDesign:
         return float((k + 0.5) / (n + 1.0))
 
     def to_dict(self) -> dict:
-        return {"format": DESIGN_FORMAT, "version": DESIGN_VERSION, "names": list(self.names),
-                "revs_per_run": self.revs_per_run, "source": self.source,
-                "classes": {k: v.to_dict() for k, v in self.classes.items()},
-                "confusion": {k: list(map(int, v)) for k, v in self.confusion.items()}}
+        d = {"format": DESIGN_FORMAT, "version": DESIGN_VERSION, "names": list(self.names),
+             "revs_per_run": self.revs_per_run, "source": self.source,
+             "classes": {k: v.to_dict() for k, v in self.classes.items()},
+             "confusion": {k: list(map(int, v)) for k, v in self.confusion.items()},
+             "threshold_folds": self.threshold_folds}
+        if self.cross_fitted is not None:
+            d["cross_fitted_log_ratios"] = {k: np.asarray(v).tolist()
+                                            for k, v in self.cross_fitted.items()}
+        return d
 
     @classmethod
     def from_dict(cls, d) -> VerdictDesign:
         if not isinstance(d, dict) or d.get("format") != DESIGN_FORMAT:
             raise ParameterError(f"not a verdict design (format {DESIGN_FORMAT!r})")
-        if int(d.get("version", 0)) != DESIGN_VERSION:
-            raise ParameterError(f"verdict design version {d.get('version')}; this reads "
-                                 f"{DESIGN_VERSION}")
-        return cls(list(d["names"]), {k: GaussianClass.from_dict(v) for k, v in d["classes"].items()},
-                   {k: list(v) for k, v in d["confusion"].items()}, int(d["revs_per_run"]),
-                   str(d.get("source", "")))
+        version = d.get("version", 0)
+        if version not in READABLE_VERSIONS:
+            raise ParameterError(f"verdict design version {version}; this reads "
+                                 f"{', '.join(map(str, READABLE_VERSIONS))} (hums study "
+                                 "sequential writes a current one)")
+        try:
+            design = cls(list(d["names"]),
+                         {k: GaussianClass.from_dict(v) for k, v in d["classes"].items()},
+                         {k: list(v) for k, v in d["confusion"].items()}, int(d["revs_per_run"]),
+                         str(d.get("source", "")))
+            crossed = d.get("cross_fitted_log_ratios")   # absent in version 1: Wald's (E20)
+            if crossed is not None:
+                design.cross_fitted = {k: np.asarray(v, float).reshape(len(v), -1)
+                                       for k, v in crossed.items()}
+                design.threshold_folds = int(d.get("threshold_folds", 0))
+        except (KeyError, TypeError, ValueError) as e:
+            raise ParameterError(f"verdict design version {version}: malformed ({e!r})") from None
+        bad = [k for k, v in (design.cross_fitted or {}).items()
+               if v.shape[1] != len(design.faults) or not np.isfinite(v).all()]
+        if bad:
+            raise ParameterError(f"verdict design: cross-fitted log ratios of {', '.join(bad)} "
+                                 f"are not finite rows of {len(design.faults)} faults")
+        return design
 
     def save(self, path) -> Path:
         path = Path(path)
@@ -251,7 +381,9 @@ class SequentialTest:
         if not self.faults:
             raise ParameterError("the verdict design has no fault class")
         self.alpha_j = alpha / len(self.faults)
-        self.upper, self.lower = wald_thresholds(self.alpha_j, beta)
+        # Wald's (E20), or E34's when the design kept its cross-fitted log ratios
+        self.upper, self.lower, self.threshold_method = design.thresholds(alpha, beta,
+                                                                          self.max_runs)
         self.Lambda = np.zeros(len(self.faults))
         self.runs = 0
         self.outcome = CONTINUE
@@ -280,7 +412,8 @@ class SequentialTest:
         return VerdictState(self.mode, self.outcome, self.runs, self.alpha, self.beta, {
             "log_ratio_sums": dict(zip(self.faults, map(float, self.Lambda))),
             "accept_fault_above": self.upper, "accept_healthy_below": self.lower,
-            "alpha_per_fault": self.alpha_j, "max_runs": self.max_runs})
+            "thresholds": self.threshold_method, "alpha_per_fault": self.alpha_j,
+            "max_runs": self.max_runs})
 
 
 def _nd_design(p0: float, p1: float, alpha: float, beta: float):

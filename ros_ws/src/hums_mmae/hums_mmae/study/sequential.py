@@ -4,9 +4,10 @@ on the same Monte-Carlo single runs.
 
 Per truth class (healthy and each fault of the bank) one cell of single runs, each run's
 evidence l (E19) and identified model (E11) kept. The runs are split in two halves by a seeded
-permutation: the design (the Gaussian classes of E20, the confusion matrix) is learnt on the
-first, and >= 1000 run sequences per class are resampled from the second (held out), so the
-measured error rates are not those of the runs the test was fitted to.
+permutation: the design (the Gaussian classes of E20, the confusion matrix, the cross-fitted
+log ratios that set the sequential test's thresholds, E34) is learnt on the first, and >= 1000
+run sequences per class are resampled from the second (held out), so the measured error rates
+are not those of the runs the test was fitted to.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from hums_mmae.core.sequential import MODES, VerdictDesign, operating_characteristic, run_evidence
+
+THRESHOLD_FOLDS = 5   # E34: the design half's runs cross-fitted in 5 folds (80 % fits each)
 
 
 def evidence_cell(setup, fault_name: str, *, runs: int, seed: int, truth='ideal', aircraft=0,
@@ -59,13 +62,21 @@ def evidence_cell(setup, fault_name: str, *, runs: int, seed: int, truth='ideal'
             'identified': np.concatenate(ident), 'seconds': time.perf_counter() - t0}
 
 
+def usable_folds(runs: int, folds: int) -> int:
+    """E34's folds for classes of ``runs`` runs: at most ``folds``, each fold >= 2 runs (a
+    class's Gaussian needs 2 runs), 0 (Wald's thresholds) when fewer than 2 folds fit."""
+    k = min(int(folds), int(runs) // 2)
+    return k if k >= 2 else 0
+
+
 def split(n: int, seed: int):
     perm = np.random.default_rng([seed, 17]).permutation(n)
     return perm[: n // 2], perm[n // 2:]
 
 
 def verdict_study(cells: dict, *, alpha: float, beta: float, sequences: int, seed: int,
-                  revs: int, source: str, max_runs: int = 100) -> dict:
+                  revs: int, source: str, max_runs: int = 100,
+                  threshold_folds: int = THRESHOLD_FOLDS) -> dict:
     """cells: truth -> evidence_cell(...). The design learnt on one half of each cell's runs,
     the OC and ASN of every mode measured on sequences resampled from the other half."""
     names = next(iter(cells.values()))['names']
@@ -74,7 +85,9 @@ def verdict_study(cells: dict, *, alpha: float, beta: float, sequences: int, see
         a, b = split(len(c['l']), seed)
         fit_l[truth], fit_i[truth] = c['l'][a], c['identified'][a]
         test_l[truth], test_i[truth] = c['l'][b], c['identified'][b]
-    design = VerdictDesign.learn(names, fit_l, fit_i, revs, source)
+    folds = usable_folds(min(len(v) for v in fit_l.values()), threshold_folds)
+    design = VerdictDesign.learn(names, fit_l, fit_i, revs, source, folds, seed)
+    upper, lower, how = design.thresholds(alpha, beta, max_runs)
     modes = {}
     for mode in MODES:
         modes[mode] = operating_characteristic(design, test_l, test_i, mode, alpha, beta,
@@ -95,6 +108,8 @@ def verdict_study(cells: dict, *, alpha: float, beta: float, sequences: int, see
         sep[t] = float(abs(f.mean() - h.mean()) / np.sqrt(0.5 * (f.var(ddof=1) + h.var(ddof=1))))
     return {'alpha': alpha, 'beta': beta, 'sequences_per_class': sequences, 'seed': seed,
             'max_runs': max_runs, 'design': design.to_dict(), 'single_run': single,
+            'sequential_thresholds': {'accept_fault_above': upper, 'accept_healthy_below': lower,
+                                      'method': how},
             'd_prime_own_statistic': sep, 'modes': modes}
 
 
@@ -128,7 +143,8 @@ def study_setups(which: str, blind_calibration: str | None = None):
 def run_study(which=('ideal', 'demo'), *, runs: int = 200, sequences: int = 1000,
               alpha: float = 0.01, beta: float = 0.01, seed: int = 3000, revs: int = 5,
               design_out: dict | None = None, log=print,
-              blind_calibration: str | None = None) -> dict:
+              blind_calibration: str | None = None,
+              threshold_folds: int = THRESHOLD_FOLDS) -> dict:
     out = {}
     for w in which:
         setup, truth, aircraft, label = study_setups(w, blind_calibration)
@@ -146,14 +162,15 @@ def run_study(which=('ideal', 'demo'), *, runs: int = 200, sequences: int = 1000
                 f'{k}__{f}': np.asarray(c[f]) for k, c in cells.items()
                 for f in ('l', 'L', 'identified', 'samples_used')})
         res = verdict_study(cells, alpha=alpha, beta=beta, sequences=sequences, seed=seed,
-                            revs=revs, source=label)
+                            revs=revs, source=label, threshold_folds=threshold_folds)
         res['label'] = label
         res['runs_per_cell'] = runs
         out[w] = res
         if design_out and w in design_out:   # the design learnt on ALL runs, for the station
             design = VerdictDesign.learn(setup.names, {k: c['l'] for k, c in cells.items()},
                                          {k: c['identified'] for k, c in cells.items()}, revs,
-                                         f"{label}; {runs} runs per truth, seed {seed}")
+                                         f"{label}; {runs} runs per truth, seed {seed}",
+                                         usable_folds(runs, threshold_folds), seed)
             design.save(design_out[w])
             res['design_file'] = str(design_out[w])
     return out
@@ -165,6 +182,10 @@ def summary_lines(result: dict) -> list:
         lines.append(f"## {r['label']} (alpha = {r['alpha']}, beta = {r['beta']}, "
                      f"{r['sequences_per_class']} sequences per class, held-out half of "
                      f"{r['runs_per_cell']} runs per cell)")
+        th = r.get('sequential_thresholds')
+        if th:
+            lines.append(f"sequential thresholds: name a fault at {th['accept_fault_above']:.2f}, "
+                         f"healthy at {th['accept_healthy_below']:.2f} ({th['method']})")
         lines.append("| truth | mode | correct | wrong (se) | undecided | ASN (sd) | p95 runs |")
         lines.append("|---|---|---|---|---|---|---|")
         for mode, m in r['modes'].items():

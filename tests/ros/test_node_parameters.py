@@ -56,6 +56,23 @@ def test_descriptor_fields():
     assert not parameters.descriptor(by["sensors"]).floating_point_range
 
 
+def test_intake_period_must_fit_several_times_in_the_silence_timeout():
+    """With the batched intake (the default) a stream's messages arrive at the intake's ticks
+    only: a period near sensor_timeout_s would read as the stream's silence (STALE, samples
+    released without it), so the node refuses such a pair with one line (exit 2)."""
+    defaults = {p.name: p.default for p in mmae_params.PARAMS}
+    assert defaults["intake_period_s"] > 0  # the default: batched (issue 28.15)
+    assert mmae_params.intake_error(defaults) is None
+    assert mmae_params.intake_error({**defaults, "intake_period_s": 0.0,
+                                     "sensor_timeout_s": 0.01}) is None  # per-sample wake-up
+    k = mmae_params.INTAKE_PERIODS_PER_TIMEOUT
+    assert mmae_params.intake_error({**defaults, "intake_period_s": 0.1,
+                                     "sensor_timeout_s": 0.1 * k}) is None
+    why = mmae_params.intake_error({**defaults, "intake_period_s": 0.1,
+                                    "sensor_timeout_s": 0.1 * k - 0.01})
+    assert why.startswith("parameter 'intake_period_s' = 0.1 s must be at most") and "\n" not in why
+
+
 class ParamClient:
     """rclpy's AsyncParameterClient on the test harness, each call waited for."""
 

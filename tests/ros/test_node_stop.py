@@ -43,8 +43,10 @@ def test_mmae_node_stops_at_once_while_its_inputs_flow(ros, spawn, tmp_path, war
     assert "queued input messages (sent before the stop) processed" in out
     # every decision the node published reached its subscriber, the last one included
     assert s["published"][system_topics.DECISION_TOPIC] == len(decs) >= 3
-    revs = [d.revolution for d in decs]
-    assert revs == sorted(revs)
+    # in order; a node behind its inputs (a loaded machine) decides past a run's end before the
+    # stop, so the order is (run, revolution), not the revolution alone
+    order = [(d.run, d.revolution) for d in decs]
+    assert order == sorted(order)
     assert took < 2.0, f"{took:.2f} s from the signal to the exit"
 
 

@@ -20,7 +20,10 @@ script and measures, from the bag and the node summaries:
   full, the p99 of each: the goal is on their median, ``p99_below_5ms_every_flight`` says whether
   every one was below. Latency = the recorder's receive time of each probability message minus
   the sample's stamp (at 1x the truth stamps a sample with its scheduled wall-clock publish time),
-  plus the MMAE node's internal latency, ``latency_legs`` (``--timing`` records of the truth and
+  plus the MMAE node's internal latency. These flights fly the MMAE node's per-sample wake-up
+  (``intake_period_s`` 0, ``latency_flights_intake_period_s``): the goal is the pipeline's
+  transport latency; the node's default batched intake adds a designed wait of up to a
+  period, measured by `hums bench --node`; ``latency_legs`` (``--timing`` records of the truth and
   MMAE nodes: where the time goes) and ``machine_stalls`` (``stall_probe``: how often and how long
   the CPUs themselves went missing during the flight, and how many of the samples later than
   5 ms overlap such a stall);
@@ -56,6 +59,7 @@ from hums_mmae.tools import bagio
 from hums_runtime import system_topics
 
 ALL = ["tip", "hub", "accel"]
+LATENCY_INTAKE_S = 0.0  # the latency flights' intake_period_s: a wake-up per sample
 
 
 def _ladder(args, attr, env, default):
@@ -110,6 +114,17 @@ def latency_from_bag(bag, t0_ns: int, rtf: float, recv: dict | None = None) -> d
         p99s = [float(np.percentile(lat[window == w], 99)) for w in np.unique(window)]
         res.update({"windows_10s": len(p99s), "worst_window_p99_ms": max(p99s)})
     return res
+
+
+def decision_latency_from_bag(bag, t0_ns: int, rtf: float) -> dict:
+    """Recorder receive time of each revolution decision minus the publish time of the
+    revolution's last sample (the decision's stamp): what the ground station waits for."""
+    lat = []
+    for m in bagio.read_bag(bag, [system_topics.DECISION_TOPIC]):
+        msg = bagio.deserialize(m.raw, m.type_name)
+        s = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        lat.append((m.log_time_ns - (t0_ns + (s - t0_ns) / rtf)) / 1e6)
+    return _pct(lat)
 
 
 def latency_legs(bag, summaries: Path, recv: dict | None = None) -> dict:
@@ -221,6 +236,7 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
         t0 = (truth_sum.get("config") or {}).get("t0_ns", 0)
         recv = _prob_receive_times(r["bag"])  # read once for both
         res["latency_sample_to_probability"] = latency_from_bag(r["bag"], t0, rtf, recv)
+        res["latency_sample_to_decision"] = decision_latency_from_bag(r["bag"], t0, rtf)
         res["latency_legs"] = latency_legs(r["bag"], out / "summaries", recv)
         res["machine_stalls"] = stall_probe.summarize(stalls or [])
         res["machine_stalls"]["gaps_wall_ns_ms"] = sorted(  # when (end, ns) and how long (ms)
@@ -410,13 +426,19 @@ def ros_bench(args=None) -> dict:
             if pinned:
                 result["machine_wakeups_idle"]["cpu_latency_0us"] = machine_wakeups(
                     probe_s, cpu_latency_us=0)
+        # the goal (p99 < 5 ms) is the pipeline's transport latency: flown with the MMAE
+        # node's per-sample wake-up, not its default batched intake, whose designed wait of up
+        # to a period (docs/mmae.md "The MMAE node's cost") `hums bench --node` measures
+        result["latency_flights_intake_period_s"] = LATENCY_INTAKE_S
+        per_sample = {"intake_period": LATENCY_INTAKE_S}
         for k in range(repeats if result["all_sensors_max_rtf"] else 0):
-            tr = trial(ALL, 1.0, runs_latency, work, domain, latency=True, tag=f"_latency{k}")
+            tr = trial(ALL, 1.0, runs_latency, work, domain, latency=True, tag=f"_latency{k}",
+                       options=per_sample)
             tr["latency_flight"] = k
             result["trials"].append(tr)
             if pinned:
                 tr = trial(ALL, 1.0, runs_latency, work, domain, latency=True,
-                           tag=f"_latency{k}_cpu0us", cpu_latency_us=0)
+                           tag=f"_latency{k}_cpu0us", cpu_latency_us=0, options=per_sample)
                 tr["latency_flight"] = k
                 result["trials"].append(tr)
                 if not (tr.get("cpu_latency_request") or {}).get("held"):

@@ -10,28 +10,31 @@ Each as ``cpu_us_per_sample`` (this process's CPU time: the figure on a loaded m
 * ``live_step``: ``FilterBank.step`` sample by sample on the same run (the node's
   bank call, compiled: core/live_step.py; its results are the batch's to rounding,
   ``live_step_max_abs_log_prob_diff_from_batch`` over the run, tests/core/test_core_live_step.py);
-* ``node_callbacks``: the MMAE node itself (an rclpy node in this process), its
-  stream callbacks called with the serialized CDR bytes the truth publishes (tacho pulses
-  included): decoding, alignment, the bank, decisions, diagnostics bookkeeping and the
-  serialized probability publish, everything the node does per sample except the executor's
-  wake-up and the rmw take of the sensor messages (those are in the flights' CPU figures);
-* ``node_callbacks_without_probabilities``: the same with ``publish_probabilities`` off: what
-  the per-sample probability message costs (the gain of publishing them every k samples, a
-  topic-contract change proposed in docs/mmae.md "The MMAE node's cost");
-* ``node_callbacks_batched_intake``: the same node with ``intake_period_s`` = 10 ms, fed
-  through its batched intake (``_intake_block``: the streams' messages of 10 ms of samples at a
-  time, the aligner's block path), with its own cProfile; and its ratio to the per-sample
-  callbacks; ``node_callbacks_batched_intake_2_5ms`` the same at 2.5 ms;
+* ``node_callbacks``: the MMAE node itself (an rclpy node in this process) at its defaults
+  (the batched intake, ``intake_period_s`` = DEFAULT_INTAKE_S), fed the serialized CDR bytes
+  the truth publishes (tacho pulses included) as its intake takes them (``_intake_block``: a
+  period's messages of every stream at a time, the aligner's block path): decoding,
+  alignment, the bank, decisions, diagnostics bookkeeping and the serialized probability
+  publish, everything the node does per sample except the executor's wake-ups and the rmw
+  takes of the sensor messages (those are in the flights' CPU figures), with a cProfile;
+* ``node_callbacks_per_sample_wakeup``: the same node with ``intake_period_s`` = 0, the old
+  default (the sample's last stream executed, the others taken with it: ``_on_last_stream``),
+  with its own cProfile; ``batched_intake_over_per_sample_callbacks_median`` their ratio;
+* ``node_callbacks_without_probabilities``: the defaults with ``publish_probabilities`` off:
+  what the per-sample probability message costs (docs/mmae.md "The MMAE node's cost");
+* ``node_callbacks_intake_<P>ms``: the batched intake at the other periods of
+  TRADE_OFF_PERIODS_S;
 * ``profile``: the top functions of a cProfile of the node callbacks.
 
 With ``flights`` > 0 it also flies the real system (bench/flights.trial) that many times at 1x
-with every sensor for each of FLIGHT_VARIANTS, interleaved: the node's defaults (the topic
-contract, a wake-up per sample), the batched intake at 10 ms and at 2.5 ms, probabilities of
-every 16th sample only, and the 10 ms intake with them: the MMAE node's CPU (kernel rusage /
-flight wall time, % of one core), every message recorded, the sample-to-probability latency
-p50 / p99 of each flight with their spread, and each variant's CPU ratio to the contract's
-flight flown just before it. The machine's load
-(os.getloadavg) is stated next to every absolute figure.
+with every sensor for each of FLIGHT_VARIANTS, interleaved (flight 1 of each, then flight 2
+of each, ...): the node's defaults, the old default (a wake-up per sample), the batched intake
+at the other periods of TRADE_OFF_PERIODS_S and probabilities of every 16th sample only: the
+MMAE node's CPU (kernel rusage / flight wall time, % of one core), every message recorded,
+the sample-to-probability and sample-to-decision latency p50 / p99 of each flight with their
+spread, and each variant's CPU ratio to the per-sample wake-up's flight of the same round.
+``summary`` (first in the JSON) states the defaults' CPU and p99 latencies and the goal.
+The machine's load (os.getloadavg) is stated next to every absolute figure.
 """
 
 from __future__ import annotations
@@ -46,6 +49,13 @@ import time
 import numpy as np
 
 ALL = ("tip", "hub", "accel")
+
+
+def _default(name: str):
+    """A node parameter's default, read from PARAMS (never typed twice)."""
+    from hums_mmae.nodes.mmae_params import PARAMS
+
+    return next(q.default for q in PARAMS if q.name == name)
 
 
 def _params(**over) -> dict:
@@ -168,8 +178,9 @@ def _feed(node, messages) -> tuple:
 
 def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
     """The MMAE node (parameters: every sensor plus ``over``) fed ``messages`` ``repeats``
-    times, a fresh node each time (and once more under cProfile); with ``intake_period_s``
-    in ``over`` through its batched intake, that period's samples at a time at 1x."""
+    times, a fresh node each time (and once more under cProfile); with an ``intake_period_s``
+    > 0 (``over``'s or the default) through its batched intake, that period's samples at a
+    time at 1x, else through the per-sample wake-up's callbacks."""
     import contextlib
 
     import rclpy
@@ -180,7 +191,7 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
     ensure_ros_env()
     times, prof = [], None
     rclpy.init(args=_ros_args({"sensors": list(ALL), **over}))
-    period = over.get("intake_period_s", 0.0)
+    period = over.get("intake_period_s", _default("intake_period_s"))
 
     def feed(node):
         if not period:
@@ -255,63 +266,97 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
            "live_step_max_abs_log_prob_diff_from_batch": diff}
     res["live_over_batch_min"] = (res["live_step"]["cpu_us_per_sample"]["min"]
                                   / res["batch"]["cpu_us_per_sample"]["min"])
+    default_s = _default("intake_period_s")
     res["node_callbacks"] = _node_callbacks(messages, total, repeats, {}, profile=True)
+    res["node_callbacks_per_sample_wakeup"] = _node_callbacks(
+        messages, total, repeats, {"intake_period_s": 0.0}, profile=True)
     res["node_callbacks_without_probabilities"] = _node_callbacks(
         messages, total, repeats, {"publish_probabilities": False})
-    res["node_callbacks_batched_intake"] = _node_callbacks(
-        messages, total, repeats, {"intake_period_s": BATCHED_INTAKE_S}, profile=True)
-    res["node_callbacks_batched_intake_2_5ms"] = _node_callbacks(
-        messages, total, repeats, {"intake_period_s": SHORT_INTAKE_S})
+    for period in TRADE_OFF_PERIODS_S:
+        if period != default_s:
+            res[f"node_callbacks_intake_{1e3 * period:g}ms"] = _node_callbacks(
+                messages, total, repeats, {"intake_period_s": period})
     res["node_callbacks_over_batch_min"] = (res["node_callbacks"]["cpu_us_per_sample"]["min"]
                                             / res["batch"]["cpu_us_per_sample"]["min"])
     res["batched_intake_over_per_sample_callbacks_median"] = (
-        res["node_callbacks_batched_intake"]["cpu_us_per_sample"]["median"]
-        / res["node_callbacks"]["cpu_us_per_sample"]["median"])
+        res["node_callbacks"]["cpu_us_per_sample"]["median"]
+        / res["node_callbacks_per_sample_wakeup"]["cpu_us_per_sample"]["median"])
     res["load_average_1_5_15_min"] = [load0, _load()]
     res["goals"] = {"live_step_within_3x_of_batch": res["live_over_batch_min"] <= 3.0}
+    summary = {"intake_period_s": default_s}
     if flights:
-        figures = flight_figures(flights, flight_runs)
-        res["flights_1x_all_sensors"] = figures["contract"]
-        for name in FLIGHT_VARIANTS:
-            if name != "contract":
+        variants = flight_variants()
+        figures = flight_figures(flights, flight_runs, variants)
+        res["flights_1x_all_sensors"] = figures["defaults"]
+        for name in variants:
+            if name != "defaults":
                 res[f"flights_1x_all_sensors_{name}"] = figures[name]
-        cpu = figures["contract"]["mmae_cpu_percent_per_flight"]
+        cpu = figures["defaults"]["mmae_cpu_percent_per_flight"]
         res["goals"]["mmae_cpu_at_most_25_percent_median"] = bool(
-            cpu and statistics.median(cpu) <= 25.0)
-        for name in FLIGHT_VARIANTS:  # side by side in one run: the variants' CPU ratio
+            cpu and statistics.median(cpu) <= GOAL_CPU_PERCENT)
+        for name in variants:  # side by side in one run: each variant's CPU over the old default's
             alt = figures[name]["mmae_cpu_percent_per_flight"]
-            if name != "contract" and cpu and alt:
-                res[f"{name}_cpu_ratio_median"] = statistics.median(
-                    a / c for a, c in zip(alt, cpu))
+            if name != "per_sample_wakeup":
+                res[f"{name}_cpu_ratio_to_per_sample_wakeup"] = _ratios(
+                    figures[name]["flights"], figures["per_sample_wakeup"]["flights"])
+            if name != "defaults":
                 res["goals"][f"mmae_cpu_at_most_25_percent_median_{name}"] = bool(
-                    statistics.median(alt) <= 25.0)
-    return res
+                    alt and statistics.median(alt) <= GOAL_CPU_PERCENT)
+        d = figures["defaults"]
+        summary.update({
+            "flights": flights, "runs_per_flight": flight_runs,
+            "mmae_cpu_percent": d["mmae_cpu_percent"],
+            "mmae_cpu_us_per_sample": d["mmae_cpu_us_per_sample"],
+            "mmae_cpu_percent_per_sample_wakeup": figures["per_sample_wakeup"][
+                "mmae_cpu_percent"],
+            "cpu_ratio_to_per_sample_wakeup": res.get(
+                "defaults_cpu_ratio_to_per_sample_wakeup"),
+            "probability_latency_p99_ms": d["latency_p99_ms"],
+            "decision_latency_p99_ms": d["decision_latency_p99_ms"],
+            "goal_cpu_percent": GOAL_CPU_PERCENT,
+            "goal_met": res["goals"]["mmae_cpu_at_most_25_percent_median"],
+            "load_average_before_each_flight": [f["load_before"] for f in d["flights"]]})
+    return {"summary": summary, **res}
 
 
-# The batched intake flown beside the contract's per-sample wake-up (intake_period_s), and the
-# topic change proposed in docs/mmae.md (probabilities of every 16th sample only).
-BATCHED_INTAKE_S = 0.01
-SHORT_INTAKE_S = 0.0025  # short enough for the latency goal (p99 < 5 ms, bench/flights.py)
-PROPOSAL_EVERY = 16
-FLIGHT_VARIANTS = {
-    "contract": {},  # the node's defaults: a wake-up per sample, every probability
-    "batched_intake": {"intake_period": BATCHED_INTAKE_S},
-    "batched_intake_2_5ms": {"intake_period": SHORT_INTAKE_S},
-    f"probabilities_every_{PROPOSAL_EVERY}": {"probabilities_every": PROPOSAL_EVERY},
-    f"batched_intake_probabilities_every_{PROPOSAL_EVERY}": {
-        "intake_period": BATCHED_INTAKE_S, "probabilities_every": PROPOSAL_EVERY},
-}
+# The issue-28.15 goal: the MMAE node's CPU at its defaults, 1x, every sensor (% of one core).
+GOAL_CPU_PERCENT = 25.0
+# The intake periods whose CPU / latency trade-off chose the default (docs/mmae.md "The MMAE
+# node's cost"); the default is flown as "defaults", the others beside it.
+TRADE_OFF_PERIODS_S = (0.005, 0.01, 0.02)
+PROPOSAL_EVERY = 16  # probabilities of every 16th sample only (probabilities_every)
+
+
+def _ratios(alt: list, old: list) -> dict | None:
+    """Per round (the two flights flown one after the other): the variant's MMAE CPU per
+    processed sample over the per-sample wake-up's, with their spread."""
+    r = [a["mmae_cpu_us_per_sample"] / b["mmae_cpu_us_per_sample"] for a, b in zip(alt, old)
+         if a.get("mmae_cpu_us_per_sample") and b.get("mmae_cpu_us_per_sample")]
+    return {"per_round": r, "min": min(r), "median": statistics.median(r),
+            "max": max(r)} if r else None
+
+
+def flight_variants() -> dict:
+    """name -> `hums fly` options of the flights side by side: the node's defaults, the old
+    default (a wake-up per sample, intake_period_s 0), the trade-off's other periods, and
+    probabilities of every 16th sample at the defaults."""
+    default_s = _default("intake_period_s")
+    out = {"defaults": {}, "per_sample_wakeup": {"intake_period": 0.0}}
+    for period in TRADE_OFF_PERIODS_S:
+        if period != default_s:
+            out[f"intake_{1e3 * period:g}ms"] = {"intake_period": period}
+    out[f"probabilities_every_{PROPOSAL_EVERY}"] = {"probabilities_every": PROPOSAL_EVERY}
+    return out
 
 
 def flight_figures(flights: int, runs: int, variants=None) -> dict:
     """``flights`` real flights at 1x with every sensor for each of ``variants`` (name ->
-    `hums fly` options; default FLIGHT_VARIANTS), interleaved (flight 1 of each, then flight 2
-    of each, ...): MMAE CPU, losses, latency per variant; "contract" is the topic contract
-    with the node's defaults."""
+    `hums fly` options; default flight_variants()), interleaved (flight 1 of each, then
+    flight 2 of each, ...): MMAE CPU, losses, latency per variant."""
     import tempfile
     from pathlib import Path
 
-    variants = FLIGHT_VARIANTS if variants is None else variants
+    variants = flight_variants() if variants is None else variants
     domain = int(os.environ.get("HUMS_BENCH_DOMAIN", 150 + os.getpid() % 50))
     per = {k: [] for k in variants}
     with tempfile.TemporaryDirectory(prefix="hums_bench_node_") as tmp:
@@ -327,11 +372,20 @@ def _flight(runs, tmp, domain, tag, options) -> dict:
     load = _load()
     tr = fl.trial(list(ALL), 1.0, runs, tmp, domain, latency=True, tag=tag, options=options)
     lat = tr.get("latency_sample_to_probability") or {}
+    dec = tr.get("latency_sample_to_decision") or {}
+    cpu = tr["cpu_percent_of_one_core_during_flight"]
+    # the node's CPU per sample it processed: on a loaded machine a node that fell behind
+    # stretches the flight, so its % of a core understates what it needs; this does not
+    per_sample = (cpu["mmae"] * 1e4 * tr["flight_s"] / tr["mmae_processed"]
+                  if cpu.get("mmae") is not None and tr["mmae_processed"] else None)
     return {"ok": tr["ok"], "load_before": load, "options": options,
-            "cpu_percent": tr["cpu_percent_of_one_core_during_flight"],
+            "cpu_percent": cpu, "mmae_cpu_us_per_sample": per_sample,
             "lost_messages": tr["lost_messages"], "samples": tr["samples"],
             "mmae_processed": tr["mmae_processed"], "rejected": tr.get("rejected"),
             "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"),
+            "decision_latency_p50_ms": dec.get("p50_ms"),
+            "decision_latency_p99_ms": dec.get("p99_ms"),
+            "decision_latency_max_ms": dec.get("max_ms"), "decisions": dec.get("n"),
             "mmae_internal_latency_ms": tr.get("mmae_internal_latency_ms"),
             "bank_and_publish_ms": (tr.get("latency_legs") or {}).get("bank_and_publish")}
 
@@ -340,11 +394,16 @@ def _flight_summary(per: list, runs: int) -> dict:
     cpu = [f["cpu_percent"].get("mmae") for f in per if f["cpu_percent"].get("mmae") is not None]
     p50 = [f["latency_p50_ms"] for f in per if f["latency_p50_ms"] is not None]
     p99 = [f["latency_p99_ms"] for f in per if f["latency_p99_ms"] is not None]
+    d99 = [f["decision_latency_p99_ms"] for f in per if f.get("decision_latency_p99_ms")
+           is not None]
 
     def spread(v):
         return {"min": min(v), "median": statistics.median(v), "max": max(v)} if v else None
 
+    us = [f["mmae_cpu_us_per_sample"] for f in per if f.get("mmae_cpu_us_per_sample")]
     return {"flights": per, "runs_per_flight": runs,
             "mmae_cpu_percent_per_flight": cpu, "mmae_cpu_percent": spread(cpu),
+            "mmae_cpu_us_per_sample_per_flight": us, "mmae_cpu_us_per_sample": spread(us),
             "latency_p50_ms": spread(p50), "latency_p99_ms": spread(p99),
+            "decision_latency_p99_ms": spread(d99),
             "no_loss_every_flight": all(f["ok"] and not f["lost_messages"] for f in per)}

@@ -36,15 +36,18 @@ Bad input (NaN/Inf, wrong lengths, unknown channel names, wrong frames, out-of-o
 stamps, a silent sensor, a lost tacho) is counted per reason and reported on /diagnostics; it
 never reaches the bank as numbers (non-finite channels are missing channels).
 
-Wake-ups: the truth publishes a sample's streams back to back in the configured order (the
-launcher gives both nodes the same ``sensors``), so only the last stream's subscription is
-executed; the other streams belong to an unspun reader node and their queued messages are taken
-when the last stream's message arrives (and by the 20 ms poll timer). One wake-up per sample
-instead of one per stream: the executor's dispatch cost ~55 us a message here. A message that
-arrives after its sample's last stream (another order) is taken one sample later or by the poll:
-later, never lost. With ``intake_period_s`` > 0 no sensor subscription is executed: the poll
-timer takes every stream's queue at that period (a wake-up per period instead of per sample:
-less CPU, up to a period more latency; docs/mmae.md "The MMAE node's cost").
+Wake-ups: by default (``intake_period_s`` > 0, the batched intake) no sensor subscription is
+executed: the sensor streams belong to an unspun reader node and the poll timer takes every
+stream's queue at that period (a wake-up per period instead of per sample: the rmw takes,
+executor dispatch and DDS receive work of five messages a sample paid per period; a sample
+waits up to a period, negligible against a revolution; docs/mmae.md "The MMAE node's cost").
+With ``intake_period_s`` = 0 (a wake-up per sample, the lowest latency): the truth publishes a
+sample's streams back to back in the configured order (the launcher gives both nodes the same
+``sensors``), so only the last stream's subscription is executed and the other streams' queued
+messages are taken when its message arrives (and by the 20 ms poll timer). One wake-up per
+sample instead of one per stream: the executor's dispatch cost ~55 us a message here. A message
+that arrives after its sample's last stream (another order) is taken one sample later or by the
+poll: later, never lost.
 
 The bank is reset at the start (revolution 0, phase 0) of every single run.
 Parameters: ``mmae_params.PARAMS`` / config/mmae.params.yaml.
@@ -72,8 +75,8 @@ from hums_interfaces.msg import (
     Tacho,
 )
 from hums_mmae.core.regimes import NO_BASELINE
-from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256
 from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner, WarmStart
+from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256, intake_error
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 from hums_runtime import diagnostics, discovery, fastlog, jsonio, naming, node_main, parameters, queues, system_topics
 from hums_runtime.diagnostics import Percentiles
@@ -116,6 +119,9 @@ class MMAENode(Node):
         # the ones read at every use, so a runtime set_parameters is honoured (the rest build
         # the bank and its intake: read-only, a change refused by rclpy with its reason)
         self.p = parameters.declare_params(self, PARAMS, dynamic=RUNTIME_PARAMS)
+        why = intake_error(self.p)
+        if why:
+            raise parameters.ParameterError(why)
         # the publishers before the bank: their subscribers (the recorder) are discovered while
         # the estimator core is imported and the bank is built (~1 s), not after it
         self._make_outputs()

@@ -48,10 +48,12 @@ PARAMS = (
     Param("sensor_timeout_s", 0.5, "a stream silent this long is treated as missing; an "
           "incomplete sample is processed after this long (wall clock s)",
           lambda v: 0.01 <= v <= 60, "0.01..60"),
-    Param("intake_period_s", 0.0, "how the sensor streams are read: 0 = a wake-up per sample "
-          "(the sample's last stream is executed, the others taken with it); > 0 = every "
-          "stream's queue taken every this many seconds (fewer wake-ups, less CPU; a sample "
-          "waits up to one period longer: docs/mmae.md 'The MMAE node's cost')",
+    Param("intake_period_s", 0.01, "how the sensor streams are read: > 0 = every stream's "
+          "queue taken every this many seconds (the default: a wake-up per period, not per "
+          "sample; a sample waits up to one period, negligible against a "
+          "revolution's duration; docs/mmae.md 'The MMAE node's cost'); 0 = a wake-up per "
+          "sample (the sample's last stream executed, the others taken with it: the lowest "
+          "latency, more CPU); at most sensor_timeout_s / 5",
           lambda v: v == 0 or 0.0005 <= v <= 0.1, "0 or 0.0005..0.1"),
     Param("wait_for_tacho", False, "hold each revolution's samples until its own tacho pulse "
           "arrives (else the phase is extrapolated from the last pulse and checked when the "
@@ -152,6 +154,23 @@ PARAMS = (
           "the plain likelihood-ratio CUSUM", lambda v: 0 <= v <= 1e4, "0..1e4"),
 )
 
+
+# the batched intake's period against the silence timeout: a stream is silent after
+# sensor_timeout_s without a message, and with the batched intake its messages arrive only at
+# the intake's ticks, so the timeout must hold several periods for a sample waiting up to a
+# period (plus a late tick on a loaded machine) never to read as a silent, STALE stream
+INTAKE_PERIODS_PER_TIMEOUT = 5
+
+
+def intake_error(p) -> str | None:
+    """Why intake_period_s and sensor_timeout_s do not go together, or None."""
+    period, timeout = p["intake_period_s"], p["sensor_timeout_s"]
+    if period * INTAKE_PERIODS_PER_TIMEOUT > timeout:
+        return (f"parameter 'intake_period_s' = {period:g} s must be at most sensor_timeout_s / "
+                f"{INTAKE_PERIODS_PER_TIMEOUT} = {timeout / INTAKE_PERIODS_PER_TIMEOUT:g} s (a "
+                "stream's messages arrive only at the intake's ticks; a longer period would "
+                "read as the stream's silence)")
+    return None
 
 
 def bank_setup(p):

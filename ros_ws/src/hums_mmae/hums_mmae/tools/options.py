@@ -320,8 +320,8 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                         "node's probabilities_every; default 1: every sample)")
     p.add_argument("--intake-period", type=number(float, 0, 0.1), default=None, metavar="S",
                    help="the MMAE node's intake_period_s: read the sensor queues every S "
-                        "seconds instead of a wake-up per sample (0: per sample; default: the "
-                        "node's params file)")
+                        "seconds (default: the node's params file, a batched intake; 0: a "
+                        "wake-up per sample, the lowest latency, more CPU)")
     p.add_argument("--ignore-verdict", "--fly-all", dest="fly_all", action="store_true",
                    help="a recording flight: fly every run of --runs whatever the ground "
                         "station's verdict (still made and recorded, it ends nothing). The "

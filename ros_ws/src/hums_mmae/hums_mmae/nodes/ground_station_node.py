@@ -300,9 +300,13 @@ class AircraftStation:
                 + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
         else:
             v = self.seq_verdict()
+            t = self.seq_proto   # the sequential test's thresholds: Wald's (E20) or E34's
+            limits = (f", name a fault at {t.upper:.2f}, healthy at {t.lower:.2f} "
+                      f"({t.threshold_method})" if self.mode == "sequential" else "")
             node.get_logger().info(
                 f"{who}experiment {p['experiment']!r}: {self.mode} verdict, alpha={p['alpha']:g}, "
-                f"beta={p['beta']:g}, faults {self.vdesign.faults} (design {p['design_file']}); "
+                f"beta={p['beta']:g}{limits}, faults {self.vdesign.faults} (design "
+                f"{p['design_file']}); "
                 + (f"resumed with {v['runs_counted']} runs" if self.store.resumed else "new")
                 + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
         self._publish(v)

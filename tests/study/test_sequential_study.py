@@ -16,7 +16,7 @@ def test_split_halves_are_disjoint_and_seeded():
 
 
 def test_tiny_ideal_study(tmp_path):
-    res = study.run_study(('ideal',), runs=8, sequences=20, seed=5,
+    res = study.run_study(('ideal',), runs=8, sequences=20, seed=5, splits=2,
                           design_out={'ideal': tmp_path / 'design.json'}, log=lambda *a: None)
     r = res['ideal']
     assert set(r['modes']) == set(MODES)
@@ -31,4 +31,11 @@ def test_tiny_ideal_study(tmp_path):
     d = VerdictDesign.load(tmp_path / 'design.json')
     assert all(c.n_runs == 8 for c in d.classes.values()) and d.revs_per_run == 5
     assert r['single_run']['moisture']['p_identify_true'] == 1.0
-    assert "\n".join(study.summary_lines(res)).count("| moisture |") == 3
+    assert "\n".join(study.summary_lines(res)).count("| moisture |") == 4
+    # the spread over 2 splits (seeds 5, 6): the first is the split above
+    spread = r['split_spread']['classes']
+    assert set(spread) == set(names) and all(x['splits'] == 2 for x in spread.values())
+    for truth, x in r['modes']['sequential'].items():
+        assert x['wrong'] <= spread[truth]['wrong_max']
+        assert spread[truth]['asn_min'] <= x['asn'] <= spread[truth]['asn_max']
+    assert "over 2 splits" in "\n".join(study.summary_lines(res))

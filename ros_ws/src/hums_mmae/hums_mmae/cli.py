@@ -345,6 +345,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the sequential test's thresholds from the design runs' log ratios "
                    'cross-fitted in this many folds (E34; default %(default)s); 0: Wald\'s '
                    'thresholds (E20)')
+    p.add_argument('--splits', type=options.number(int, 1), default=1,
+                   help='also the sequential mode over this many design / held-out splits of '
+                   "the same runs (seeds --seed, --seed + 1, ...): its error rates' and ASN's "
+                   'spread (default %(default)s: the one split)')
     p.add_argument('--out', default='out/sequential', help='output directory (sequential.json, '
                    'sequential.md, design_<bank>.json: the design learnt on all runs, the ground '
                    "station's design_file; default %(default)s)")

@@ -315,7 +315,7 @@ def cmd_study_sequential(args):
                        design_out={b: out / f'design_{b}.json' for b in banks},
                        log=(lambda *a: None) if args.json else print,
                        blind_calibration=args.blind_calibration or None,
-                       threshold_folds=args.threshold_folds)
+                       threshold_folds=args.threshold_folds, splits=args.splits)
     jsonio.write_json_atomic(out / 'sequential.json', result)
     (out / 'sequential.md').write_text('\n'.join(summary_lines(result)) + '\n')
     _print(result, args.json, '\n'.join(summary_lines(result)))

@@ -76,7 +76,7 @@ def split(n: int, seed: int):
 
 def verdict_study(cells: dict, *, alpha: float, beta: float, sequences: int, seed: int,
                   revs: int, source: str, max_runs: int = 100,
-                  threshold_folds: int = THRESHOLD_FOLDS) -> dict:
+                  threshold_folds: int = THRESHOLD_FOLDS, modes=MODES) -> dict:
     """cells: truth -> evidence_cell(...). The design learnt on one half of each cell's runs,
     the OC and ASN of every mode measured on sequences resampled from the other half."""
     names = next(iter(cells.values()))['names']
@@ -88,10 +88,10 @@ def verdict_study(cells: dict, *, alpha: float, beta: float, sequences: int, see
     folds = usable_folds(min(len(v) for v in fit_l.values()), threshold_folds)
     design = VerdictDesign.learn(names, fit_l, fit_i, revs, source, folds, seed)
     upper, lower, how = design.thresholds(alpha, beta, max_runs)
-    modes = {}
-    for mode in MODES:
-        modes[mode] = operating_characteristic(design, test_l, test_i, mode, alpha, beta,
-                                               sequences, seed, max_runs)
+    oc = {}
+    for mode in modes:
+        oc[mode] = operating_characteristic(design, test_l, test_i, mode, alpha, beta,
+                                            sequences, seed, max_runs)
     single = {t: {'p_detect': float(np.mean(c['identified'] != 0)),
                   'p_identify_true': float(np.mean(np.asarray(c['names'])[c['identified']]
                                                    == c['true'])),
@@ -110,7 +110,32 @@ def verdict_study(cells: dict, *, alpha: float, beta: float, sequences: int, see
             'max_runs': max_runs, 'design': design.to_dict(), 'single_run': single,
             'sequential_thresholds': {'accept_fault_above': upper, 'accept_healthy_below': lower,
                                       'method': how},
-            'd_prime_own_statistic': sep, 'modes': modes}
+            'd_prime_own_statistic': sep, 'modes': oc}
+
+
+def split_spread(cells: dict, *, splits: int, seed: int, **kw) -> dict:
+    """The sequential mode over ``splits`` design / held-out splits of the same runs (seeds
+    seed, seed + 1, ...: other halves, other resampled sequences): per truth the wrong
+    verdicts' mean and largest value and the ASN's range, so that one split's figure can be
+    read against the spread of the design learnt from a half."""
+    rows = [verdict_study(cells, seed=seed + k, modes=('sequential',), **kw)
+            for k in range(int(splits))]
+    out = {}
+    for truth in rows[0]['modes']['sequential']:
+        x = [r['modes']['sequential'][truth] for r in rows]
+        wrong = np.array([v['wrong'] for v in x])
+        asn = np.array([v['asn'] for v in x])
+        out[truth] = {'splits': len(x), 'wrong_mean': float(wrong.mean()),
+                      'wrong_max': float(wrong.max()),
+                      'splits_over_alpha_2se': int(sum(
+                          v['wrong'] > (kw['alpha'] if truth == 'baseline' else kw['beta'])
+                          + 2 * v['wrong_se'] for v in x)),
+                      'asn_mean': float(asn.mean()), 'asn_min': float(asn.min()),
+                      'asn_max': float(asn.max())}
+    th = np.array([[r['sequential_thresholds']['accept_fault_above'],
+                    r['sequential_thresholds']['accept_healthy_below']] for r in rows])
+    return {'classes': out, 'accept_fault_above': [float(th[:, 0].min()), float(th[:, 0].max())],
+            'accept_healthy_below': [float(th[:, 1].min()), float(th[:, 1].max())]}
 
 
 def study_setups(which: str, blind_calibration: str | None = None):
@@ -144,7 +169,7 @@ def run_study(which=('ideal', 'demo'), *, runs: int = 200, sequences: int = 1000
               alpha: float = 0.01, beta: float = 0.01, seed: int = 3000, revs: int = 5,
               design_out: dict | None = None, log=print,
               blind_calibration: str | None = None,
-              threshold_folds: int = THRESHOLD_FOLDS) -> dict:
+              threshold_folds: int = THRESHOLD_FOLDS, splits: int = 1) -> dict:
     out = {}
     for w in which:
         setup, truth, aircraft, label = study_setups(w, blind_calibration)
@@ -165,6 +190,10 @@ def run_study(which=('ideal', 'demo'), *, runs: int = 200, sequences: int = 1000
                             revs=revs, source=label, threshold_folds=threshold_folds)
         res['label'] = label
         res['runs_per_cell'] = runs
+        if splits > 1:
+            res['split_spread'] = split_spread(
+                cells, splits=splits, seed=seed, alpha=alpha, beta=beta, sequences=sequences,
+                revs=revs, source=label, threshold_folds=threshold_folds)
         out[w] = res
         if design_out and w in design_out:   # the design learnt on ALL runs, for the station
             design = VerdictDesign.learn(setup.names, {k: c['l'] for k, c in cells.items()},
@@ -193,6 +222,19 @@ def summary_lines(result: dict) -> list:
                 lines.append(f"| {truth} | {mode} | {x['correct']:.3f} | {x['wrong']:.3f} "
                              f"({x['wrong_se']:.3f}) | {x['undecided']:.3f} | {x['asn']:.2f} "
                              f"({x['asn_sd']:.2f}) | {x['runs_p95']:.0f} |")
+        spread = r.get('split_spread')
+        if spread:
+            a, b = spread['accept_fault_above'], spread['accept_healthy_below']
+            lines.append(f"sequential mode over {next(iter(spread['classes'].values()))['splits']}"
+                         f" splits (seeds {r['seed']}-): thresholds A {a[0]:.2f}-{a[1]:.2f}, "
+                         f"B {b[0]:.2f}-{b[1]:.2f}")
+            lines.append("| truth | wrong mean | wrong max | splits over rate + 2 s.e. | ASN "
+                         "mean [min, max] |")
+            lines.append("|---|---|---|---|---|")
+            for truth, x in spread['classes'].items():
+                lines.append(f"| {truth} | {x['wrong_mean']:.4f} | {x['wrong_max']:.3f} | "
+                             f"{x['splits_over_alpha_2se']} | {x['asn_mean']:.2f} "
+                             f"[{x['asn_min']:.2f}, {x['asn_max']:.2f}] |")
     return lines
 
 

@@ -102,6 +102,9 @@ def test_the_shipped_verdict_design_is_the_demo_banks():
     assert all(c.n_runs >= 100 for c in d.classes.values())
     mean = np.concatenate([[0.0], d.classes[DEMO["fault"]].mean])
     assert SequentialTest(d, 0.01, 0.01).update(mean).outcome == DEMO["fault"]
+    # the current design format: the cross-fitted log ratios of E34 for every class
+    assert d.threshold_folds == 5 and set(d.cross_fitted) == set(setup.names)
+    assert "E34" in d.thresholds(0.01, 0.01, 100)[2]
     cmd = next(x.strip() for x in README.read_text().splitlines()
                if x.strip().startswith(".venv/bin/hums study sequential"))
     assert "--banks demo" in cmd

@@ -36,7 +36,8 @@ def synthetic_pool(c: Campaigns, runs: int = 400, healthy: int = 300, sd_over_li
     for name, lim in c.limits.items():
         pool['healthy'][name] = profiles(name, np.zeros(healthy))
         change = np.sort(rng.uniform(0.0, 1.5 * lim, runs))
-        pool['faults'][name] = {'change': change, 'profile': profiles(name, change)}
+        pool['faults'][name] = {'change': change, 'profile': profiles(name, change),
+                                'zero': profiles(name, np.zeros(healthy // 2))}
     return pool
 
 
@@ -47,14 +48,14 @@ def test_draw_runs_nearest_change(campaigns):
     order = np.random.default_rng(1).permutation(e['change'].size)
     e['change'] = e['change'][order]
     e['profile'] = np.arange(e['change'].size, dtype=float)[:, None] * np.ones((1, 11))
-    pool['healthy']['pitch_link'] = -1.0 - np.arange(300.0)[:, None] * np.ones((1, 11))
+    e['zero'] = -1.0 - np.arange(150.0)[:, None] * np.ones((1, 11))
     flyer = cp.ResampledCampaigns(pool, campaigns)
     want = np.array([0.0, 0.0, 0.01, 0.1, 0.2, 0.29])
     got = flyer.draw_runs('pitch_link', want, np.random.default_rng(2))[:, 0]
     # the truth flies an aircraft's 3 flight conditions in turn: run r (of the campaign, of the
     # pool) flies condition r mod 3, and a run is drawn among the pool runs of its condition
     n = np.arange(e['change'].size)
-    assert np.all(got[:2] < 0)                         # c = 0: healthy runs
+    assert np.all(got[:2] < 0)                         # c = 0: the fault's runs at change 0
     assert np.all((-1 - got[:2]).astype(int) % 3 == np.arange(2) % 3)
     for r, (c, i) in enumerate(zip(want[2:], got[2:].astype(int)), start=2):
         assert i >= 0 and i % 3 == r % 3
@@ -116,6 +117,12 @@ def test_pool_save_load_and_refusals(campaigns, tmp_path):
     flyer = cp.ResampledCampaigns(back, campaigns)
     with pytest.raises(cp.PoolError, match='aircraft 2'):
         flyer.fly(dataclasses.replace(CampaignSpec(), aircraft=2))
+    np.testing.assert_array_equal(back['faults']['moisture']['zero'],
+                                  pool['faults']['moisture']['zero'])
+    old = dict(back, faults={f: {k: v for k, v in e.items() if k != 'zero'}
+                             for f, e in back['faults'].items()})
+    with pytest.raises(cp.PoolError, match='no runs of pitch_link at change 0'):
+        cp.ResampledCampaigns(old, campaigns)
     other = dict(back, grids={**back['grids'], 'pitch_link': [0.0, 0.1, 0.2]})
     with pytest.raises(cp.PoolError, match='other severity grids'):
         cp.ResampledCampaigns(other, campaigns)
@@ -125,8 +132,8 @@ def test_pool_of_the_truth(campaigns):
     """A small real pool: its runs' changes are the truth's (designed change times 1 + s U,
     s = 0.25) and its profiles peak near them."""
     pool = cp.build_pool(campaigns, 1, healthy_runs=2, runs_per_fault=4, seed=77,
-                         log=lambda *a: None)
-    assert pool['spread'] == pytest.approx(0.25)
+                         log=lambda *a: None, zero_runs=3)
+    assert pool['spread'] == pytest.approx(0.25) and pool['zero_runs'] == 3
     for name, lim in campaigns.limits.items():
         e = pool['faults'][name]
         designed = np.linspace(0.0, cp.CHANGE_SPAN * lim, 5)[1:]
@@ -134,6 +141,7 @@ def test_pool_of_the_truth(campaigns):
         assert np.all((ratio >= 0.75) & (ratio <= 1.25)) and np.ptp(ratio) > 0
         assert e['profile'].shape == (4, len(campaigns.estimator.grids[name]))
         assert pool['healthy'][name].shape == (2, len(campaigns.estimator.grids[name]))
+        assert e['zero'].shape == (3, len(campaigns.estimator.grids[name]))
     # the pitch link's profile (the hub's clearest signature) peaks at the largest run's end
     grid = np.asarray(campaigns.estimator.grids['pitch_link'])
     e = pool['faults']['pitch_link']

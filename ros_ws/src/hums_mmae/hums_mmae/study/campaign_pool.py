@@ -10,7 +10,7 @@ are flown once, as a **pool**:
   fault's severity sub-bank on it;
 - per fault, runs whose change is spread evenly over the campaign's range (the designed change
   times the truth's own severity spread, `run_fault_changes`), each with the actual change its
-  blade had and its fault's profile.
+  blade had and its fault's profile, and runs at change 0 about the same reference trim.
 
 A resampled campaign then builds each flight from pool runs: a run at the law's change c(t) > 0
 draws its change as the truth does, c* = c(t) (1 + s U(-1, 1)) (s the truth's severity spread,
@@ -18,8 +18,9 @@ read from its fidelity), and takes the pool run of the fault whose actual change
 among the pool runs of the run's own flight condition (the truth assigns an aircraft's
 conditions to runs in turn, in a full campaign as in the pool: run r flies condition r mod 3;
 the healthy estimates' means differ by condition, the lag damper's by 0.2 of its limit); a run
-at c = 0 (before the onset, or a healthy campaign) is a healthy pool run of its condition drawn
-at random.
+at c = 0 is a run of its condition drawn at random: before a damaged campaign's onset from the
+fault's runs at change 0 about its reference trim (as a full campaign flies them), in a healthy
+campaign from the healthy runs.
 The flight's estimate sums its runs' profiles and takes E22-E23, and the trend and advisory are
 the full campaign's own code (`Campaigns.track_fault`), so only the runs are resampled. The
 approximation (E35, stated in docs/method.md 4.3): the runs of a campaign are independent given
@@ -87,10 +88,12 @@ def calibrate_aircraft(aircraft: int, out, runs: int = CALIBRATION_RUNS,
 
 
 def build_pool(campaigns: Campaigns, aircraft: int, healthy_runs: int, runs_per_fault: int,
-               seed: int, truth: str = 'realistic', log=print) -> dict:
+               seed: int, truth: str = 'realistic', log=print, zero_runs: int = 60) -> dict:
     """The aircraft's pool (module docstring): healthy runs with every fault's profile, and per
     fault `runs_per_fault` runs at designed changes evenly over [0, CHANGE_SPAN x limit] with
-    their actual changes and profiles. Seeds: healthy `seed`, fault k `seed + 1 + k`."""
+    their actual changes and profiles, and `zero_runs` at change 0 about its reference trim
+    (add_zero_runs). Seeds: healthy `seed`, fault k `seed + 1 + k`, its zero runs
+    `seed + 11 + k`."""
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.realistic import run_fault_changes
     from hums_truth.rigid.truth import simulate_truth
@@ -124,7 +127,34 @@ def build_pool(campaigns: Campaigns, aircraft: int, healthy_runs: int, runs_per_
         pool['faults'][name] = {'change': np.asarray(actual, float),
                                 'profile': campaigns.estimator.profile(name, rec.z, u)}
         log(f'aircraft {aircraft}: {name} {runs_per_fault} runs, {time.perf_counter() - t0:.0f} s')
+    add_zero_runs(pool, campaigns, zero_runs, seed, log)
     pool['build_s'] = time.perf_counter() - t0
+    return pool
+
+
+def add_zero_runs(pool: dict, campaigns: Campaigns, runs: int, seed: int, log=print) -> dict:
+    """Per fault, `runs` runs at change 0 flown as a full campaign flies its flights before the
+    onset: about the fault's reference trim with the blade's change 0 (simulate_truth's
+    run_changes), seeds seed + 11 + k. A damaged campaign's run at c = 0 is drawn from these,
+    not from the healthy runs (flown about the healthy trim): the two differ (aircraft 1, 90
+    runs: the pitch link's 2-run flight estimate 0.114 +- 0.068 of its limit against
+    0.099 +- 0.058), and mixing them put a step into the estimates at the onset that the full
+    path does not have."""
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.rigid.truth import simulate_truth
+    setup, params = campaigns.setup, campaigns.setup.params()
+    fidelity = truth_spec(pool['truth'], setup.params_path)
+    t0 = time.perf_counter()
+    for k, name in enumerate(campaigns.limits):
+        rec = simulate_truth(params, campaigns.reference_fault(name), setup.sensors,
+                             n_runs=runs, n_revs=5, samples_per_rev=setup.samples_per_rev,
+                             seed=seed + 11 + k, fidelity=fidelity, aircraft=pool['aircraft'],
+                             run_changes=np.zeros(runs))
+        u = setup.inputs_from_record(rec, params)
+        pool['faults'][name]['zero'] = campaigns.estimator.profile(name, rec.z, u)
+        log(f"aircraft {pool['aircraft']}: {name} {runs} runs at change 0, "
+            f'{time.perf_counter() - t0:.0f} s')
+    pool['zero_runs'] = int(runs)
     return pool
 
 
@@ -140,6 +170,8 @@ def save_pool(pool: dict, path) -> Path:
     for f, e in pool['faults'].items():
         arrays[f'change__{f}'] = e['change']
         arrays[f'profile__{f}'] = e['profile']
+        if 'zero' in e:
+            arrays[f'zero__{f}'] = e['zero']
     meta = {k: v for k, v in pool.items() if k not in ('healthy', 'faults')}
     meta.update(format=POOL_FORMAT, version=POOL_VERSION)
     tmp = path.with_name(path.name + '.tmp.npz')
@@ -159,7 +191,7 @@ def load_pool(path) -> dict:
                 kind, _, name = key.partition('__')
                 if kind == 'healthy':
                     pool['healthy'][name] = data[key]
-                elif kind in ('change', 'profile'):
+                elif kind in ('change', 'profile', 'zero'):
                     pool['faults'].setdefault(name, {})[kind] = data[key]
     except (OSError, ValueError, KeyError) as exc:
         if isinstance(exc, PoolError):
@@ -184,37 +216,43 @@ class ResampledCampaigns:
         self.conditions = lambda n: _flight_of_runs(fidelity, 0, n)
         some = next(iter(pool['healthy'].values()))
         self._healthy = self._by_condition(self.conditions(some.shape[0]))
-        self._faults = {}
+        self._faults, self._zero = {}, {}
         for f, e in pool['faults'].items():
             cond = self.conditions(e['change'].size)
             self._faults[f] = {k: idx[np.argsort(e['change'][idx])]
                                for k, idx in self._by_condition(cond).items()}
+            if 'zero' not in e:
+                raise PoolError(f'the pool has no runs of {f} at change 0 (add_zero_runs)')
+            self._zero[f] = self._by_condition(self.conditions(e['zero'].shape[0]))
 
     @staticmethod
     def _by_condition(cond) -> dict:
         return {int(k): np.flatnonzero(cond == k) for k in np.unique(cond)}
 
-    def _healthy_runs(self, conditions, rng) -> np.ndarray:
-        """A random healthy pool run of each run's flight condition (indices)."""
+    def _healthy_runs(self, conditions, rng, sets=None) -> np.ndarray:
+        """A random run of each run's flight condition (indices) among `sets` (by condition;
+        default the healthy runs)."""
+        sets = self._healthy if sets is None else sets
         draw = rng.random(conditions.size)
         idx = np.empty(conditions.size, dtype=int)
         for k, runs in self._by_condition(conditions).items():
-            if k not in self._healthy:
-                raise PoolError(f'flight condition {k} has no healthy runs in the pool')
-            hk = self._healthy[k]
+            if k not in sets:
+                raise PoolError(f'flight condition {k} has no runs at change 0 in the pool')
+            hk = sets[k]
             idx[runs] = hk[np.minimum((draw[runs] * hk.size).astype(int), hk.size - 1)]
         return idx
 
     def draw_runs(self, name: str, changes, rng, conditions=None) -> np.ndarray:
         """(runs, G) profiles of fault `name`'s sub-bank for runs at the law's changes and
         flight conditions (default: the truth's, in turn from run 0): E35's pool run of the
-        same condition nearest to c (1 + s U), or a random healthy run of it at c = 0."""
-        e, healthy = self.pool['faults'][name], self.pool['healthy'][name]
+        same condition nearest to c (1 + s U), or at c = 0 a random run of it at change 0
+        about the fault's reference trim (add_zero_runs: as the full path flies them)."""
+        e = self.pool['faults'][name]
         changes = np.asarray(changes, dtype=float)
         conditions = self.conditions(changes.size) if conditions is None else \
             np.asarray(conditions)
         target = changes * (1.0 + self.pool['spread'] * rng.uniform(-1.0, 1.0, changes.size))
-        out = healthy[self._healthy_runs(conditions, rng)]
+        out = e['zero'][self._healthy_runs(conditions, rng, self._zero[name])]
         for k, runs in self._by_condition(conditions).items():
             runs = runs[changes[runs] > 0]
             if not runs.size:

@@ -4,6 +4,7 @@ the three modes measured on sequences from the other, held-out half; the design 
 runs is written as a verdict design the ground station reads."""
 
 import numpy as np
+import pytest
 
 from hums_mmae.core.sequential import MODES, VerdictDesign
 from hums_mmae.study import sequential as study
@@ -13,6 +14,15 @@ def test_split_halves_are_disjoint_and_seeded():
     a, b = study.split(10, 3)
     assert len(a) == len(b) == 5 and not set(a) & set(b)
     np.testing.assert_array_equal(study.split(10, 3)[0], a)
+
+
+def test_threshold_folds_fit_the_runs():
+    """E34's folds: at most the asked number, each of >= 2 runs, else Wald's (0); 1 fold is
+    no cross-fitting and refused."""
+    assert study.usable_folds(100, 5) == 5 and study.usable_folds(6, 5) == 3
+    assert study.usable_folds(3, 5) == 0 and study.usable_folds(100, 0) == 0
+    with pytest.raises(ValueError, match="threshold folds 1"):
+        study.usable_folds(100, 1)
 
 
 def test_tiny_ideal_study(tmp_path):

@@ -301,9 +301,10 @@ def cmd_fleet(args):
 def cmd_study_sequential(args):
     from pathlib import Path
 
-    from hums_mmae.study.sequential import run_study, summary_lines
+    from hums_mmae.study.sequential import run_study, summary_lines, usable_folds
     from hums_runtime import jsonio
 
+    usable_folds(args.runs, args.threshold_folds)   # a bad --threshold-folds before any run
     banks = tuple(v.strip() for v in args.banks.split(',') if v.strip())
     bad = [b for b in banks if b not in ('ideal', 'demo', 'blind')]
     if bad or not banks:

@@ -65,6 +65,8 @@ def evidence_cell(setup, fault_name: str, *, runs: int, seed: int, truth='ideal'
 def usable_folds(runs: int, folds: int) -> int:
     """E34's folds for classes of ``runs`` runs: at most ``folds``, each fold >= 2 runs (a
     class's Gaussian needs 2 runs), 0 (Wald's thresholds) when fewer than 2 folds fit."""
+    if int(folds) == 1:
+        raise ValueError("threshold folds 1: 0 (Wald's thresholds, E20) or >= 2 (E34)")
     k = min(int(folds), int(runs) // 2)
     return k if k >= 2 else 0
 

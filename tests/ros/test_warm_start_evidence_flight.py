@@ -25,7 +25,7 @@ from hums_mmae.core.calibration import Calibration
 from hums_mmae.core.decisions import EvidenceDecision
 from hums_mmae.core.sequential import run_evidence
 from hums_mmae.tools import bagio, fly
-from hums_runtime import diagnostics, environment, system_topics
+from hums_runtime import environment, system_topics
 from hums_sensors import SensorSet
 from hums_truth.fidelity import truth_spec
 from hums_truth.params import RotorParams
@@ -48,10 +48,15 @@ def _stamp(m) -> int:
 
 
 def _fly(out, dom, *extra, check=True):
+    # the per-sample wake-up (--intake-period 0): with the batched intake on this loaded
+    # machine the node fell seconds behind at 4x (latency p50 1.8 and 6.7 s in two flights,
+    # 0.7 and 0.2 ms without) and its samples outran their tacho pulses (input_missing in whole
+    # runs); what is tested here is E30 and E31, not the intake
     r = subprocess.run([sys.executable, str(LAUNCH), "--sensors", "tip", "--truth", TRUTH,
                         "--aircraft", str(AIRCRAFT), "--seed", str(SEED), "--rtf", "4",
-                        "--fly-all", "--known-inputs", "rotor_speed", "--quiet", "--out",
-                        str(out), "--domain-id", str(dom), "--json", *extra],
+                        "--fly-all", "--known-inputs", "rotor_speed", "--intake-period", "0",
+                        "--quiet", "--out", str(out), "--domain-id", str(dom), "--json",
+                        *extra],
                        env=environment.localhost_env(dom), capture_output=True, text=True,
                        timeout=600)
     if not check:
@@ -186,3 +191,34 @@ def test_bad_combinations_are_one_line_before_any_node_starts(flights, tmp_path,
     lines = [x for x in r.stderr.strip().splitlines() if x.strip()]
     assert says in lines[-1] and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert not (tmp_path / "f").exists()
+
+
+@pytest.mark.parametrize("params, says", [
+    ({"decision": "evidence"}, "parameter 'decision' / 'calibration_path'"),
+    ({"warm_start_revs": 20}, "parameter 'warm_start_revs' / 'known_inputs'"),
+    ({"known_inputs": "rotor_speed", "warm_start_revs": 10, "calibration_path": "CAL"},
+     "'warm_start_revs'"),
+], ids=["evidence-without-statistics", "warm-start-without-known-inputs",
+        "calibration-of-another-warm-start"])
+def test_the_node_refuses_bad_combinations_with_one_line(flights, params, says, ros_env):
+    """The MMAE node alone (not through hums fly's checks): exit 2, one line naming the
+    parameters, before any topic."""
+    cal = flights[1]
+    argv = [x for k, v in params.items()
+            for x in ("-p", f"{k}:={str(cal) if v == 'CAL' else v}")]
+    r = subprocess.run([sys.executable, "-m", "hums_mmae.nodes.mmae_node", "--ros-args", *argv],
+                       env=ros_env, capture_output=True, text=True, timeout=300)
+    lines = [x for x in r.stderr.strip().splitlines() if x.strip()]
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr and says in lines[-1], r.stderr[-2000:]
+
+
+def test_analyze_reruns_the_flight_with_its_warm_start_and_evidence_decision(flights):
+    """hums analyze's streaming and batch re-runs of the bag start and decide as the node did."""
+    from hums_mmae.tools import analyze
+    res, tmp = flights[2], flights[-1]
+    r = analyze.analyze(res["bag"], tmp / "analysis", plots=False,
+                        flown_calibration=str(flights[1]))
+    assert r["max_abs_prob_diff_stream"] < 1e-9 and r["max_abs_prob_diff_batch"] < 1e-9, r
+    assert r["final_decisions_agree"]
+    assert all(x["offline_batch"] == x["recorded"] for x in r["runs"]), r["runs"]

@@ -32,6 +32,7 @@ from hums_mmae.tools import bagio, options
 from hums_mmae.tools.offline import (  # noqa: F401 - the node's code offline, shared with calibrate
     batch_runs,
     flight_inputs,
+    flown_evidence_decision,
     stream_offline,
 )
 from hums_mmae.tools.offline import recorded_config as _cfg
@@ -313,7 +314,7 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
     names = list(bank.names)
     p = flight["mmae"]["params"]
     n_rev, n_runrev = p["samples_per_rev"], p["revs_per_run"]
-    off = stream_offline(flight, setup, bank)
+    off = stream_offline(flight, setup, bank, as_flown=True)   # E30, E31 as the node flew
     rec_probs, rec_decs = recorded_outputs(flight)
 
     # (a) streaming re-run vs recorded
@@ -338,6 +339,10 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
     off_final = {d.run: names[d.identified] for d in off["decisions"] if d.final}
     batch_final = {run: names[int(np.argmax(b["fitness"][n_runrev - 1]))]
                    for run, b in batch.items() if b["fitness"].shape[0] >= n_runrev}
+    if setup.decision == "evidence":   # E31: the node's final decision by the run's evidence
+        rule = flown_evidence_decision(setup)
+        batch_final = {run: names[int(rule.decide(b["log_lik"][None], b["used"][None])[0])]
+                       for run, b in batch.items() if run in batch_final}
     runs = sorted(set(rec_final) | set(off_final))
     per_run = [{"run": r, "recorded": rec_final.get(r), "offline_stream": off_final.get(r),
                 "offline_batch": batch_final.get(r)} for r in runs]

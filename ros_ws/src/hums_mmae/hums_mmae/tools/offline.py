@@ -23,13 +23,15 @@ def recorded_config(msgs, topic):
     return json.loads(msgs[topic][-1][1].data)
 
 
-def stream_offline(flight, setup, bank) -> dict:
+def stream_offline(flight, setup, bank, as_flown: bool = False) -> dict:
     """The MMAE node's path, fed with the recorded messages in recorded order. With a bank of
     known inputs (E16) each sample's u comes from the recorded tacho pulses and sample stamps,
     as in the node (nodes/align.KnownInputs, every sample waiting for its revolution's pulse).
+    as_flown (`bank` is the set-up's own): also the node's warm start (E30, from the recorded
+    tacho before each run) and its evidence decision (E31) when the set-up has them.
     Returns also the pulses the aligner accepted (``pulses_ns``, what the node's known inputs
     are made of: ``flight_inputs``)."""
-    from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner
+    from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner, WarmStart
     from hums_sensors import messages as sm
 
     p = flight["mmae"]["params"]
@@ -44,7 +46,15 @@ def stream_offline(flight, setup, bank) -> dict:
     aligner = SampleAligner(len(codec.channels), [s.key for s in codec.streams],
                             p["samples_per_rev"], p["revs_per_run"], 1e9, 10**9,
                             bool(p.get("wait_for_tacho")) or inputs is not None)
-    mmae = OnlineMMAE(bank, p["samples_per_rev"], p["revs_per_run"], inputs=inputs)
+    warm = evidence = None
+    if as_flown and setup.warm_start_revs:
+        warm = WarmStart(inputs, setup.warm_start_revs, p["samples_per_rev"],
+                         setup.params().rotor_speed, setup.regime_time_constant_s,
+                         setup.speed_source)
+    if as_flown:
+        evidence = flown_evidence_decision(setup)
+    mmae = OnlineMMAE(bank, p["samples_per_rev"], p["revs_per_run"], inputs=inputs,
+                      warm_start=warm, evidence=evidence)
     pulses_ns, last_index = [], -1
     events = []
     for s in codec.streams:
@@ -108,6 +118,15 @@ def flight_inputs(off, setup, stamps_ns) -> np.ndarray | None:
     return setup.inputs_from_stamps(off["pulses_ns"], np.asarray(stamps_ns, dtype=np.int64))
 
 
+def flown_evidence_decision(setup):
+    """E31's decision the node flew (core/decisions.EvidenceDecision, its calibration's
+    statistics; of a file of several regimes the first's), None for E11."""
+    if setup.decision != "evidence":
+        return None
+    cal_set = setup.calibration_set()
+    return setup.evidence_decision(None if cal_set is None else cal_set.calibrations[0])
+
+
 def batch_runs(off, setup, bank, n_per_run) -> dict:
     """FilterBank.run on every complete run of the offline stream."""
     from hums_mmae.core.decisions import fitness_per_revolution
@@ -123,12 +142,16 @@ def batch_runs(off, setup, bank, n_per_run) -> dict:
         z = np.stack([off["z"].get(s.stamp_ns, np.full(len(bank.channels), np.nan)) for s in ss])
         stamps = [s.stamp_ns for s in ss]
         u = flight_inputs(off, setup, [stamps])
+        # E30: the node's start from the recorded tacho before the run (None without)
+        u_hist = None if not setup.warm_start_revs else \
+            setup.history_from_stamps(off["pulses_ns"], stamps[:1])[0]
         if u is None:
             hist = bank.run(z[None], phase0=0, store_residuals=False)
         else:   # E16; the node's rule: a sample without its inputs is predict-only
             zu = np.where(np.isfinite(u[0]).all(axis=-1)[:, None], z, np.nan)
-            hist = bank.run(zu[None], phase0=0, store_residuals=False, u=u)
+            hist = bank.run(zu[None], phase0=0, store_residuals=False, u=u, u_history=u_hist)
         q = fitness_per_revolution(hist.prob, n_rev)[0]
         out[run] = {"prob": hist.prob[0], "fitness": q, "stamps": stamps, "z": z,
-                    "u": None if u is None else u[0]}
+                    "u": None if u is None else u[0],
+                    "log_lik": hist.log_lik[0], "used": hist.rejected[0] == 0}
     return out

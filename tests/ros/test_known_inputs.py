@@ -22,6 +22,7 @@ agree from the second revolution on.
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -104,6 +105,13 @@ def test_node_with_known_inputs_is_the_offline_bank_on_the_flights_tacho(flight)
     assert lost[0, :N].all() and not lost[0, N:].any() and not lost[1:].any()
     assert (reasons[lost] == "input_missing").all() and (reasons[~lost] == "").all()
     assert np.abs(node - hist.prob).max() < 1e-9
+    # every pulse agreed with the phase of the samples before it: with the batched intake (the
+    # default) a pulse taken ahead of its revolution's last queued samples did not, 5-6 of the
+    # flight's 10 under this truth's varying rotor speed (and in 1 of 4 flights a revolution's
+    # first 7 samples went without known inputs); the intake now adds it in stamp order
+    summary = json.loads((Path(res["bag"]).parent / "summaries" / "mmae.json").read_text())
+    assert cfg["params"]["intake_period_s"] > 0  # the default, batched
+    assert "tacho_mismatch" not in summary["rejected"], summary["rejected"]
     # the input-blind bank gives other probabilities on this truth: the inputs were used
     blind = BankSetup(_setup().sensors, level=3).bank()
     blind.reset(RUNS)

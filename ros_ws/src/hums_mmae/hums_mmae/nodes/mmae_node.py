@@ -59,6 +59,7 @@ import array
 import collections
 import json
 import math
+import struct
 import sys
 import time
 
@@ -100,6 +101,20 @@ def _reject_reason(error: Exception) -> str:
     return next((r for t, r in _REASONS if isinstance(error, t)), "bad_message")
 
 
+def _count_before(queued, stamp_ns: int) -> int:
+    """How many of a stream's queued (CDR bytes, received) messages come before ``stamp_ns``:
+    the header stamp read straight from the little-endian CDR (encapsulation, then sec, nsec);
+    a message too short for it counts as before (its decoding rejects it)."""
+    for j, (raw, _) in enumerate(queued):
+        try:
+            sec, nsec = struct.unpack_from("<iI", raw, 4)
+        except struct.error:
+            continue
+        if sec * 1_000_000_000 + nsec >= stamp_ns:
+            return j
+    return len(queued)
+
+
 def _farray(x) -> array.array:
     a = array.array("d")
     a.frombytes(np.ascontiguousarray(x, dtype=np.float64).tobytes())
@@ -116,6 +131,7 @@ class MMAENode(Node):
         self._stop = shutdown.requested.is_set if shutdown is not None else None
         self._shutdown = shutdown
         self.stop_intake: dict = {}  # finish(): what was queued at the stop (summary "stop")
+        self._defer_pulses = True  # batched intake: pulses wait for the tick (_take_block)
         # the ones read at every use, so a runtime set_parameters is honoured (the rest build
         # the bank and its intake: read-only, a change refused by rclpy with its reason)
         self.p = parameters.declare_params(self, PARAMS, dynamic=RUNTIME_PARAMS)
@@ -214,6 +230,9 @@ class MMAENode(Node):
                 self.setup.params().rotor_speed, self.setup.regime_time_constant_s,
                 self.setup.speed_source, p["samples_per_rev"]), p["samples_per_rev"])
         self._inputs_pulse_index = -1  # sample index of the latest pulse given to known_inputs
+        # the batched intake's tacho pulses received since its last tick, added at the tick in
+        # stamp order with the sensor messages (_take_block)
+        self._waiting_pulses: list = []
         # with known inputs a sample waits for its own revolution's pulse (up to
         # sensor_timeout_s): its u then never depends on whether the pulse or the sample was
         # taken first (the truth publishes the pulse just before its phase-0 sample)
@@ -470,6 +489,9 @@ class MMAENode(Node):
         except sm.SensorMessageError:
             self.aligner.reject("tacho_inconsistent")
             return
+        if self.p["intake_period_s"] and self._defer_pulses:
+            self._waiting_pulses.append(pulse)  # added at the next tick (_take_block)
+            return
         self._add_pulse(pulse, time.monotonic())
 
     def _add_pulse(self, pulse, now: float) -> None:
@@ -505,10 +527,24 @@ class MMAENode(Node):
 
     def _take_block(self) -> None:
         """Batched intake (intake_period_s): every stream's queue at once, with the wall time
-        DDS received each message (rmw received_timestamp)."""
-        self._intake_block([[(raw, info.get("received_timestamp") or 0)
-                             for raw, info in queues.take_raw(sub)]
-                            for sub, _ in self.taken_streams], time.monotonic(), time.time_ns())
+        DDS received each message (rmw received_timestamp). The tacho pulses received since
+        the last tick go in at their place among the sensor messages, by stamp: the truth
+        publishes a pulse after the previous revolution's last sample, and the pulse added
+        before that sample, still queued, would be checked against a phase extrapolated from a
+        sample up to a period older (tacho_mismatch under a varying rotor speed, and with
+        known inputs a revolution's first samples released before their pulse), which a
+        wake-up per sample never saw."""
+        queued = [[(raw, info.get("received_timestamp") or 0) for raw, info in queues.take_raw(sub)]
+                  for sub, _ in self.taken_streams]
+        now, wall_ns = time.monotonic(), time.time_ns()
+        pulses, self._waiting_pulses = self._waiting_pulses, []
+        for pulse in pulses:
+            cut = [_count_before(q, pulse.stamp_ns) for q in queued]
+            if any(cut):
+                self._intake_block([q[:c] for q, c in zip(queued, cut)], now, wall_ns)
+                queued = [q[c:] for q, c in zip(queued, cut)]
+            self._add_pulse(pulse, now)
+        self._intake_block(queued, now, wall_ns)
 
     def _intake_block(self, queued, now: float, wall_ns: int) -> None:
         """``queued``: per taken stream, [(CDR bytes, received wall ns)] -> the aligner's block
@@ -1084,6 +1120,10 @@ class MMAENode(Node):
             f"{self.stop_intake['intake_s']:.3f} s")
 
     def finish(self):
+        self._defer_pulses = False  # the stop takes its inputs message by message, in order
+        for pulse in self._waiting_pulses:
+            self._add_pulse(pulse, time.monotonic())
+        self._waiting_pulses = []
         self._take_queued()
         self._drain(time.monotonic() + 1e6)  # release what is still pending
         self._status()

@@ -505,6 +505,18 @@ def cmd_calibrate(args):
         text += ("\nWARNING: too few complete runs (fewer than 4) for the healthy statistics: "
                  "none written (hums fly refuses to design the ground station's test from the "
                  "defaults without --design-from-defaults); record more healthy runs")
+    if cal.provenance.get('warm_start_revs'):   # E30: how much history each recorded run had
+        short = [h for b in cal.provenance.get('bags', [])
+                 for h in b.get('warm_start_history_revs', []) if h < setup.warm_start_revs]
+        text += (f"\nwarm start (E30): {setup.warm_start_revs} revolutions of tacho before each "
+                 "run" + (f"; {len(short)} recorded run(s) had less (the recording's start)"
+                          if short else ""))
+    if cal.evidence_decision is not None:   # E31's learnt healthy statistics
+        e = cal.evidence_decision
+        text += (f"\nevidence decision (E31): threshold {e['threshold']:.3g} at design p_FA "
+                 f"{e['design_p_fa']:g}, healthy statistics from "
+                 + (e['learnt_on'] if 'learnt_on' in e else f"the {e['runs']} calibration runs "
+                    "(in-sample)"))
     if w.get('skipped'):
         text += ("\nnoise search: skipped {} candidate(s) whose filter did not converge "
                  "(periodic Riccati solution): {}".format(len(w['skipped']), '; '.join(

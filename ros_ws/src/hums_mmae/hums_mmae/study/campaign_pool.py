@@ -25,11 +25,12 @@ The flight's estimate sums its runs' profiles and takes E22-E23, and the trend a
 the full campaign's own code (`Campaigns.track_fault`), so only the runs are resampled. The
 approximation (E35, stated in docs/method.md 4.3): the runs of a campaign are independent given
 their changes and flight conditions (the realistic truth draws each run's noise, gust, damper
-temperature and severity spread from the run's own stream), the change is
-the nearest pool run's (the pool's spacing, a few thousandths of the limit, against the runs'
-+-25 % spread), and campaigns of one aircraft reuse its pool's runs (they are not independent
-draws of the aircraft's runs: the spread over aircraft, each with its own pool, shows how much
-that matters).
+temperature and severity spread from the run's own stream), the change is the nearest pool
+run's of its condition (aircraft 1's pool: the largest gap between them 0.07-0.12 of the
+limit, so at most half that off, against the runs' +-25 % spread), and campaigns of one
+aircraft reuse its pool's runs (they are not independent draws of the aircraft's runs: the
+pool's own sampling error is shared by all of them; the check against the full path and the
+spread over aircraft, each with its own pool, show how much that matters, docs/method.md 4.3).
 """
 from __future__ import annotations
 

@@ -146,3 +146,41 @@ def test_pool_of_the_truth(campaigns):
     grid = np.asarray(campaigns.estimator.grids['pitch_link'])
     e = pool['faults']['pitch_link']
     assert grid[np.argmax(e['profile'][-1])] > grid[np.argmax(e['profile'][0])]
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--aircraft', '2.5', '--path', 'resampled'], "--aircraft = '2.5'"),
+    (['--aircraft', '501'], '--path full flies the demo aircraft 1 only'),
+    (['--path', 'resampled', '--pool-runs', '3'], "--pool-runs = '3'"),
+])
+def test_campaign_cli_refuses_bad_options(argv, message, capsys, tmp_path):
+    """hums campaign: bad options are one line and exit 2, before any run is flown."""
+    from hums_mmae.cli import main
+    assert main(['campaign', '--out', str(tmp_path / 'c'), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / 'c').exists()
+
+
+def test_campaign_cli_trend_model_choices():
+    from hums_mmae.cli import build_parser
+    args = build_parser().parse_args(['campaign'])
+    assert args.trend_model == 'hinge' and args.path == 'full' and args.aircraft == '1'
+    assert build_parser().parse_args(['campaign', '--trend-model', 'line']).trend_model == 'line'
+
+
+def test_campaign_cli_passes_the_trend_model(monkeypatch, tmp_path):
+    """--trend-model reaches the campaigns' TrendSettings on either path."""
+    from hums_mmae import cli
+    from hums_mmae.study import campaign
+    seen = {}
+
+    def fake(spec, *a, settings=None, **k):
+        seen['model'] = settings.model
+        return {'advisory_lines': [], 'stats': {}}
+    monkeypatch.setattr(campaign, 'run_campaigns', fake)
+    monkeypatch.setattr(cp, 'run_resampled', fake)
+    assert cli.main(['campaign', '--trend-model', 'line', '--out', str(tmp_path)]) == 0
+    assert seen['model'] == 'line'
+    assert cli.main(['campaign', '--path', 'resampled', '--out', str(tmp_path)]) == 0
+    assert seen['model'] == 'hinge'

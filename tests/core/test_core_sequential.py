@@ -227,3 +227,57 @@ def test_design_files_of_both_versions_load(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps(bad))
     with pytest.raises(ParameterError, match="cross-fitted log ratios of f1"):
         sq.VerdictDesign.load(tmp_path / "bad.json")
+
+
+def test_design_keeps_its_samples_per_revolution(tmp_path):
+    """The design runs' length in samples (revs_per_run x samples_per_rev) round-trips through
+    the file; a file written before it was kept reads as 0 (not kept); a negative one is an
+    error."""
+    ev, ident = _classes(np.random.default_rng(5))
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5, "synthetic", samples_per_rev=128)
+    assert d.samples_per_run == 640
+    e = sq.VerdictDesign.load(d.save(tmp_path / "d.json"))
+    assert e.samples_per_rev == 128 and e.samples_per_run == 640
+    old = d.to_dict()
+    del old["samples_per_rev"]
+    assert sq.VerdictDesign.from_dict(old).samples_per_run is None
+    with pytest.raises(ParameterError, match="samples_per_rev -1"):
+        sq.VerdictDesign.from_dict({**old, "samples_per_rev": -1})
+
+
+def test_a_run_counts_only_when_its_evidence_covers_a_design_run():
+    """run_coverage (docs/method.md 6.2): all the design run's samples, else not counted; a
+    design without its samples per revolution takes the run's own length (used + rejected)."""
+    ev, ident = _classes(np.random.default_rng(6))
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5, samples_per_rev=128)
+    assert sq.run_coverage(d, 640, 0).counted
+    partial = sq.run_coverage(d, 512, 128)
+    assert not partial.counted and partial.samples_expected == 640
+    assert partial.text(0) == "run 0: evidence over 512 of 640 samples: not counted"
+    assert not sq.run_coverage(d, 639, 1).counted     # one rejected sample is enough
+    assert not sq.run_coverage(d, 512, 0).counted     # samples never stepped: still short
+    assert not sq.run_coverage(d, 768, 0).counted     # runs of another length
+    blind = sq.VerdictDesign.learn(NAMES, ev, ident, 5)   # samples per revolution not kept
+    assert sq.run_coverage(blind, 640, 0).counted and sq.run_coverage(blind, 512, 0).counted
+    assert not sq.run_coverage(blind, 512, 128).counted
+
+
+def test_a_partial_healthy_sum_reads_as_a_fault_under_full_length_classes():
+    """Why the rule: l_1 has a negative mean per sample under healthy (f1's likelihood lower
+    per sample) and f1 lowers it less; the classes learnt on 640-sample sums; the same healthy
+    run summed over its last 512 samples lies on f1's side and the test names f1 on that one
+    run, its complete sum is not named."""
+    rng = np.random.default_rng(7)
+    n, samples = 200, 640
+    # mean per-sample l_1, l_2 of each class: f1 lowers l_1's cost by a fifth, f2 raises l_2
+    mu = {"baseline": [-1.0, 0.0], "f1": [-0.8, 0.0], "f2": [-1.0, 0.1]}
+    ev = {t: np.column_stack([np.zeros(n), m[0] * samples + 10 * rng.normal(size=n),
+                              m[1] * samples + 10 * rng.normal(size=n)]) for t, m in mu.items()}
+    ident = {t: np.zeros(n, int) for t in ev}
+    d = sq.VerdictDesign.learn(NAMES, ev, ident, 5, samples_per_rev=128)
+    per_sample = np.array(mu["baseline"]) + 0.3 * rng.normal(size=(samples, 2))
+    full = np.concatenate([[0.0], per_sample.sum(axis=0)])
+    part = np.concatenate([[0.0], per_sample[128:].sum(axis=0)])
+    assert sq.SequentialTest(d).update(part).outcome == "f1"
+    assert sq.SequentialTest(d).update(full).outcome in (sq.CONTINUE, sq.HEALTHY)
+    assert not sq.run_coverage(d, 512, 128).counted and sq.run_coverage(d, 640, 0).counted

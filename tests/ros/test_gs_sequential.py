@@ -23,8 +23,9 @@ pytestmark = pytest.mark.ros
 NAMES = ["baseline", "pitch_link", "lag_damper", "pitch_bearing", "moisture"]
 
 
-def _design(path):
-    """Evidence of five unit-Gaussian classes: fault j shifts l_j by +3 (d' = 3)."""
+def _design(path, samples_per_rev=0):
+    """Evidence of five unit-Gaussian classes: fault j shifts l_j by +3 (d' = 3); learnt on
+    runs of 5 x ``samples_per_rev`` samples (0: not kept)."""
     rng = np.random.default_rng(11)
     ev, ident = {}, {}
     for j, name in enumerate(NAMES):
@@ -34,7 +35,8 @@ def _design(path):
         ev[name] = np.column_stack([np.zeros(200), x])
         ident[name] = np.where(ev[name][:, 1:].max(axis=1) > 1.5,
                                1 + ev[name][:, 1:].argmax(axis=1), 0)
-    VerdictDesign.learn(NAMES, ev, ident, 5, "synthetic d'=3").save(path)
+    VerdictDesign.learn(NAMES, ev, ident, 5, "synthetic d'=3",
+                        samples_per_rev=samples_per_rev).save(path)
     return str(path)
 
 
@@ -44,13 +46,13 @@ def _collect(ros, typ, topic, qos):
     return got
 
 
-def _evidence(run, fault_index):
+def _evidence(run, fault_index, value=3.0, used=640, rejected=0):
     from hums_interfaces.msg import RunEvidence
     lr = [0.0, 0.0, 0.0, 0.0, 0.0]
     if fault_index:
-        lr[fault_index] = 3.0
+        lr[fault_index] = value
     m = RunEvidence(run=run, hypothesis_names=NAMES, log_likelihood_sums=[-1e3 + x for x in lr],
-                    log_likelihood_ratios=lr, samples_used=640, samples_rejected=0,
+                    log_likelihood_ratios=lr, samples_used=used, samples_rejected=rejected,
                     identified_index=fault_index, identified_name=NAMES[fault_index],
                     detected=bool(fault_index))
     sm.ns_to_time(10**9 * (run + 1), m.header.stamp)
@@ -96,6 +98,66 @@ def test_sequential_verdict_names_the_fault_and_survives_a_restart(ros, spawn, t
     assert [r[1] for r in s["evidence"]] == list(range(v.runs_counted))   # each run once
     assert s["counts"]["duplicates ignored [count]"] >= 1   # the history re-delivered
     assert s["verdict"]["fault"] == "lag_damper"
+
+
+def test_a_partial_run_is_kept_not_counted_and_the_verdict_decides_on_the_complete_ones(
+        ros, spawn, tmp_path):
+    """Issue 30 (docs/method.md 6.2): run 0's evidence over 512 of the design's 640 samples (a
+    flight's first revolution without rotor speed), overwhelming moisture evidence on its face
+    (l_moisture 8: Lambda 19.5 against A 5.98, named at once if counted), is stored and not
+    counted: a WARN line, the 'evidence' status WARN naming it, the verdict pending after 0 runs
+    saying 1 run flown, 0 counted; the two complete healthy runs after it decide HEALTHY; a
+    restart replays the store to the same verdict, each run once."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from hums_interfaces.msg import GroundStationVerdict, RunEvidence
+
+    design = _design(tmp_path / "design.json", samples_per_rev=128)
+    verdicts = _collect(ros, GroundStationVerdict, system_topics.VERDICT_TOPIC,
+                        system_topics.qos("verdict"))
+    statuses = []
+    ros.node.create_subscription(
+        DiagnosticArray, system_topics.DIAG_TOPIC,
+        lambda m: statuses.extend(st for st in m.status if st.name.endswith(": evidence")),
+        system_topics.qos("diagnostics"))
+    pub = ros.node.create_publisher(RunEvidence, system_topics.EVIDENCE_TOPIC,
+                                    system_topics.qos("latched"))
+    params = {"db_path": str(tmp_path / "gs.sqlite"), "experiment": "t", "design_file": design,
+              "summary_path": str(tmp_path / "gs.json"), "diagnostics_period_s": 0.2}
+    gs = spawn("hums_mmae.nodes.ground_station_node", params, name="gs1").wait_ready(60)
+    assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 1)], 20)
+    pub.publish(_evidence(0, 4, value=8.0, used=512, rejected=128))
+    ros.spin_until(lambda: verdicts and "1 run flown" in verdicts[-1].verdict_text, 20,
+                   "run 0 received")
+    v = verdicts[-1]
+    assert not v.complete and v.decision_name == "pending" and v.fault_name == ""
+    assert v.runs_counted == 0 and v.runs_used == 0
+    assert v.verdict_text.startswith("pending after 0 runs (sequential test")
+    assert "1 run flown, 0 counted" in v.verdict_text and "run 0 512 of 640" in v.verdict_text
+    warn = "run 0: evidence over 512 of 640 samples: not counted"
+    ros.spin_until(lambda: any(st.message == warn for st in statuses), 20, "the WARN status")
+    assert next(st for st in statuses if st.message == warn).level == b"\x01"   # WARN
+    for k in (1, 2):   # complete healthy runs: l = 0, Lambda -4.5 per fault each
+        pub.publish(_evidence(k, 0))
+        ros.spin_until(lambda k=k: verdicts[-1].runs_counted == k, 20, f"run {k} counted")
+    v = verdicts[-1]
+    assert v.complete and v.decision_name == "no_damage" and v.runs_used == 2
+    assert v.verdict_text.startswith("HEALTHY after 2 runs (sequential test")
+    assert "3 runs flown, 2 counted" in v.verdict_text
+    ros.spin_until(lambda: statuses[-1].message.startswith("latest run counted; 1 of 3"), 20,
+                   "the status OK again")
+    assert statuses[-1].level == b"\x00"
+    assert gs.stop() == 0
+    assert warn in gs.output()   # the WARN line in the log
+    gs2 = spawn("hums_mmae.nodes.ground_station_node", params, name="gs2").wait_ready(60)
+    ros.spin_for(2.0)   # the transient-local history re-delivered: duplicates
+    assert gs2.stop() == 0
+    s = json.loads((tmp_path / "gs.json").read_text())
+    assert [r[1] for r in s["evidence"]] == [0, 1, 2]   # every run kept, once
+    assert [r[5:] for r in s["evidence"]] == [[512, 128], [640, 0], [640, 0]]
+    assert s["verdict"]["text"] == v.verdict_text and s["verdict"]["runs_flown"] == 3
+    assert [r["run"] for r in s["verdict"]["not_counted"]] == [0]
+    assert s["counts"]["duplicates ignored [count]"] == 3
 
 
 def test_identity_mode_and_a_healthy_sequence(ros, spawn, tmp_path):

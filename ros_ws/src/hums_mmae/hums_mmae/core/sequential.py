@@ -196,16 +196,25 @@ class VerdictDesign:
     # without its fold (E34); None: Wald's thresholds (a version-1 file, or learnt without)
     cross_fitted: dict | None = None
     threshold_folds: int = 0
+    # samples per revolution of the design runs (their length: revs_per_run x this); 0: not
+    # kept (a file written before it was), a run then counts when none of its samples was lost
+    samples_per_rev: int = 0
     _thresholds: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @property
     def faults(self) -> list:
         return [n for n in self.names[1:] if n in self.classes]
 
+    @property
+    def samples_per_run(self) -> int | None:
+        """Samples of a design run (every one in its evidence sums), None when not kept."""
+        return self.revs_per_run * self.samples_per_rev if self.samples_per_rev > 0 else None
+
     # -- learning
     @classmethod
     def learn(cls, names, evidence: dict, identified: dict, revs_per_run: int,
-              source: str = "", threshold_folds: int = 0, seed: int = 0) -> VerdictDesign:
+              source: str = "", threshold_folds: int = 0, seed: int = 0,
+              samples_per_rev: int = 0) -> VerdictDesign:
         """evidence: truth -> (runs, J) ratios l (E19) of its runs; identified: truth -> (runs,)
         identified indices (E11). 'baseline' (healthy runs) is required.
 
@@ -219,7 +228,8 @@ class VerdictDesign:
         classes = {t: GaussianClass.fit(lr[:, 1:]) for t, lr in ratios.items()}
         confusion = {t: np.bincount(np.asarray(identified[t], int), minlength=len(names)).tolist()
                      for t in ratios}
-        design = cls(names, classes, confusion, int(revs_per_run), source)
+        design = cls(names, classes, confusion, int(revs_per_run), source,
+                     samples_per_rev=int(samples_per_rev))
         k = int(threshold_folds)
         if k == 0:
             return design
@@ -278,6 +288,8 @@ class VerdictDesign:
              "classes": {k: v.to_dict() for k, v in self.classes.items()},
              "confusion": {k: list(map(int, v)) for k, v in self.confusion.items()},
              "threshold_folds": self.threshold_folds}
+        if self.samples_per_rev > 0:   # absent: not kept (read back as 0)
+            d["samples_per_rev"] = self.samples_per_rev
         if self.cross_fitted is not None:
             d["cross_fitted_log_ratios"] = {k: np.asarray(v).tolist()
                                             for k, v in self.cross_fitted.items()}
@@ -302,8 +314,12 @@ class VerdictDesign:
                 design.cross_fitted = {k: np.asarray(v, float).reshape(len(v), -1)
                                        for k, v in crossed.items()}
                 design.threshold_folds = int(d.get("threshold_folds", 0))
+            design.samples_per_rev = int(d.get("samples_per_rev", 0))   # absent: not kept
         except (KeyError, TypeError, ValueError) as e:
             raise ParameterError(f"verdict design version {version}: malformed ({e!r})") from None
+        if design.samples_per_rev < 0:
+            raise ParameterError(f"verdict design: samples_per_rev {design.samples_per_rev} "
+                                 "(>= 1, or absent)")
         bad = [k for k, v in (design.cross_fitted or {}).items()
                if v.shape[1] != len(design.faults) or not np.isfinite(v).all()]
         if bad:
@@ -346,6 +362,33 @@ def embedded_design(calibration: dict) -> dict | None:
     mc = calibration.get("monte_carlo") if isinstance(calibration, dict) else None
     design = mc.get("verdict_design") if isinstance(mc, dict) else None
     return design if isinstance(design, dict) else None
+
+
+# ------------------------------------------------------------------ which runs count
+
+@dataclasses.dataclass(frozen=True)
+class RunCoverage:
+    """Whether a run's evidence covers the run length its design was learnt on."""
+
+    samples_used: int       # samples in the run's sums (E19)
+    samples_expected: int   # the design runs' samples (or, not kept, the run's own)
+    counted: bool
+
+    def text(self, run: int) -> str:
+        return (f"run {run}: evidence over {self.samples_used} of {self.samples_expected} "
+                "samples: " + ("counted" if self.counted else "not counted"))
+
+
+def run_coverage(design: VerdictDesign, samples_used: int,
+                 samples_rejected: int = 0) -> RunCoverage:
+    """A run's evidence counts in the sequential and identity verdicts only when it sums all
+    the samples of a design run (docs/method.md 6.2): the classes of E20 are densities of
+    full-length sums, and a sum over fewer samples has another mean and spread (a healthy run
+    without its first revolution reads as moisture on the demo's bank). Without the design's
+    samples per revolution, the run's own length (used + rejected) stands in for it."""
+    used, rejected = int(samples_used), int(samples_rejected)
+    expected = design.samples_per_run or used + rejected
+    return RunCoverage(used, expected, used == expected)
 
 
 # ------------------------------------------------------------------ the tests, run by run

@@ -260,7 +260,8 @@ class AircraftStation:
         self.counts = {"final decisions [count]": 0, "counted [count]": 0,
                        "duplicates ignored [count]": 0, "after completion [count]": 0,
                        "malformed [count]": 0, "other run length [count]": 0,
-                       "no baseline for regime [count]": 0, "evidence [count]": 0}
+                       "no baseline for regime [count]": 0, "evidence [count]": 0,
+                       "partial evidence [count]": 0}
         self.published = {self.verdict_key: 0}
         self.pub = node.create_publisher(GroundStationVerdict,
                                          self.topic(system_topics.VERDICT_TOPIC),
@@ -306,7 +307,10 @@ class AircraftStation:
             node.get_logger().info(
                 f"{who}experiment {p['experiment']!r}: {self.mode} verdict, alpha={p['alpha']:g}, "
                 f"beta={p['beta']:g}{limits}, faults {self.vdesign.faults} (design "
-                f"{p['design_file']}); "
+                f"{p['design_file']}); a run counts when its evidence sums "
+                + (f"all {self.vdesign.samples_per_run} samples of a design run"
+                   if self.vdesign.samples_per_run else "all its samples (the design does not "
+                   "keep its samples per revolution)") + "; "
                 + (f"resumed with {v['runs_counted']} runs" if self.store.resumed else "new")
                 + f"; store {self.store.path} (experiment id {self.store.experiment_id})")
         self._publish(v)
@@ -541,17 +545,26 @@ class AircraftStation:
             self.counts["malformed [count]"] += 1
             self.log.warning(f"malformed (or another bank's) evidence of run {msg.run} ignored")
             return
+        from hums_mmae.core.sequential import run_coverage
+
         before = self.seq_verdict()
         if not self.store.add_evidence(sm.time_to_ns(msg.header.stamp), msg.run,
-                                       msg.identified_index, msg.identified_name, ratios):
+                                       msg.identified_index, msg.identified_name, ratios,
+                                       msg.samples_used, msg.samples_rejected):
             self.counts["duplicates ignored [count]"] += 1
             return
+        # kept in the store, counted only when it covers a design run (docs/method.md 6.2)
+        cover = run_coverage(self.vdesign, msg.samples_used, msg.samples_rejected)
+        if not cover.counted:
+            self.counts["partial evidence [count]"] += 1
+            self.log.warning(cover.text(msg.run))
         if before["complete"]:
             v = self.seq_verdict()
             if v["text"] == before["text"]:   # a fault's onset may reopen it (issue 32)
                 self.counts["after completion [count]"] += 1
                 return
-        self.counts["counted [count]"] += 1
+        if cover.counted:
+            self.counts["counted [count]"] += 1
         v = self.seq_verdict()
         self._publish(v)
         self.log.info(f"run {msg.run}: {msg.identified_name} -> {v['text']}")
@@ -609,7 +622,17 @@ class AircraftStation:
         # the healthy runs before it, and the run's own healthy revolutions, are not the
         # fault's; a verdict that already named a fault stands
         onsets, onset_from, alarmed = self.store.onsets(), None, False
-        for stamp, run, idx, name, ratios in rows:
+        not_counted, last_counted = [], True
+        for stamp, run, idx, name, ratios, used, rejected in rows:
+            # a run whose evidence misses samples of a design run is kept, never counted
+            # (docs/method.md 6.2); rows stored without the counts count as they did
+            cover = None if used is None else \
+                sequential.run_coverage(self.vdesign, used, rejected or 0)
+            last_counted = cover is None or cover.counted
+            if not last_counted:
+                not_counted.append({"run": run, "stamp_ns": stamp, "samples_used": used,
+                                    "samples_expected": cover.samples_expected,
+                                    "text": cover.text(run)})
             onset = onsets.get((stamp, run))
             new_fault = (onset is not None and not alarmed
                          and onset.hypothesis in self.vdesign.faults)
@@ -619,7 +642,7 @@ class AircraftStation:
                 s = test.state()
                 if len(onset.log_likelihood_ratios) == len(ratios):
                     ratios = list(onset.log_likelihood_ratios)
-            if s.complete:
+            if s.complete or not last_counted:
                 continue
             s = test.update(np_array(ratios), idx)
             named += int(idx != 0)
@@ -642,12 +665,21 @@ class AircraftStation:
             text = f"UNDECIDED after {runs} ({self.mode} test, {rates}): no fault named"
         else:
             text = f"pending after {runs} ({self.mode} test, {rates})"
+        if not_counted:   # how many runs were flown, how many counted, and why not
+            shown = ", ".join(f"run {r['run']} {r['samples_used']} of {r['samples_expected']}"
+                              for r in not_counted[:3]) + (", ..." if len(not_counted) > 3
+                                                           else "")
+            text += (f"; {len(rows)} run{'' if len(rows) == 1 else 's'} flown, "
+                     f"{len(rows) - len(not_counted)} counted (not counted, evidence over "
+                     f"fewer samples than a design run: {shown})")
         if onset_from is not None:
             text += (f"; counted from the onset of {onset_from.hypothesis} in run "
                      f"{onset_from.run}, revolution {onset_from.onset_revolution + 1}")
         return {"mode": self.mode, "decision": decision, "decision_name": name,
                 "complete": s.complete, "fault": fault, "runs_used": s.runs,
-                "runs_counted": len(rows), "detections": named, "alpha": p["alpha"],
+                "runs_counted": len(rows) - len(not_counted), "runs_flown": len(rows),
+                "not_counted": not_counted, "last_run_counted": last_counted,
+                "detections": named, "alpha": p["alpha"],
                 "beta": p["beta"], "n_of_nd_N": nd[0] if nd else 0,
                 "n_of_nd_n_D": nd[1] if nd else 0, "text": text, "state": s.as_dict(),
                 "last_identified": last[0], "last_stamp_ns": last[1],
@@ -733,6 +765,20 @@ class AircraftStation:
                 "alpha [-]": v["alpha"], "beta [-]": v["beta"],
                 "N-of-n_D runs needed [count]": v["n_of_nd_N"], **self.counts}
         self.diag.set(self.status_name, level, v["text"], vals)
+        # the runs not counted (partial evidence): WARN while the latest run is one of them
+        missed = v["not_counted"]
+        if not v["last_run_counted"]:
+            level, text = diagnostics.WARN, missed[-1]["text"]
+        elif missed:
+            level, text = diagnostics.OK, (f"latest run counted; {len(missed)} of "
+                                           f"{v['runs_flown']} not counted, the last: "
+                                           f"{missed[-1]['text']}")
+        else:
+            level, text = diagnostics.OK, f"every run's evidence counted ({v['runs_flown']})"
+        self.diag.set("evidence" if not self.namespace else f"evidence {self.namespace}", level,
+                      text, {"runs flown [count]": v["runs_flown"],
+                             "runs counted [count]": v["runs_counted"],
+                             "runs not counted [count]": len(missed)})
 
 
 

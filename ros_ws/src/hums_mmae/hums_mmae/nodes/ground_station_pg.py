@@ -42,7 +42,10 @@ CREATE TABLE IF NOT EXISTS evidence (
     experiment TEXT NOT NULL REFERENCES experiments(name), stamp_ns BIGINT NOT NULL,
     run INTEGER NOT NULL, identified_index INTEGER NOT NULL, identified_name TEXT NOT NULL,
     log_likelihood_ratios TEXT NOT NULL, received_ns BIGINT NOT NULL,
+    samples_used INTEGER, samples_rejected INTEGER,
     PRIMARY KEY (experiment, stamp_ns, run));
+ALTER TABLE evidence ADD COLUMN IF NOT EXISTS samples_used INTEGER;
+ALTER TABLE evidence ADD COLUMN IF NOT EXISTS samples_rejected INTEGER;
 CREATE TABLE IF NOT EXISTS severity (
     experiment TEXT NOT NULL REFERENCES experiments(name), stamp_ns BIGINT NOT NULL,
     run INTEGER NOT NULL, fault TEXT NOT NULL, flight_id TEXT NOT NULL,

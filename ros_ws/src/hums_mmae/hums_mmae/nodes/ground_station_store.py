@@ -73,6 +73,8 @@ CREATE TABLE IF NOT EXISTS evidence (
     identified_name TEXT NOT NULL,
     log_likelihood_ratios TEXT NOT NULL,
     received_ns INTEGER NOT NULL,
+    samples_used INTEGER,
+    samples_rejected INTEGER,
     PRIMARY KEY (experiment, stamp_ns, run)
 );
 """
@@ -118,6 +120,9 @@ CREATE TABLE IF NOT EXISTS onsets (
 """
 ADDED_TABLES = {"evidence": EVIDENCE_TABLE, "severity": SEVERITY_TABLE, "onsets": ONSET_TABLE}
 ADDED_COLUMNS = ("aircraft", "last_verdict")   # of experiments (issue 30), nullable
+# of evidence: the run's sample counts, whether its sums cover a design run (core/sequential
+# run_coverage); NULL in rows stored before them (counted, as they were)
+ADDED_EVIDENCE_COLUMNS = ("samples_used", "samples_rejected")
 BUSY_TIMEOUT_S = 30.0   # another station's write transaction is waited for this long
 
 
@@ -463,21 +468,26 @@ class StoreRows:
         return new, new and counted
 
     def add_evidence(self, stamp_ns: int, run: int, identified_index: int, identified_name: str,
-                     log_likelihood_ratios) -> bool:
-        """One run's evidence (E19); -> new. A run already stored is ignored (no double
-        counting, as add_run)."""
+                     log_likelihood_ratios, samples_used: int | None = None,
+                     samples_rejected: int | None = None) -> bool:
+        """One run's evidence (E19) and its sample counts; -> new. A run already stored is
+        ignored (no double counting, as add_run). Every run is kept, also one whose evidence
+        is partial: whether it counts is decided when the verdict is replayed."""
         return self._insert_new("evidence", (
             self.experiment, int(stamp_ns), int(run), int(identified_index),
             str(identified_name), json.dumps([float(x) for x in log_likelihood_ratios]),
-            time.time_ns()))
+            time.time_ns(), None if samples_used is None else int(samples_used),
+            None if samples_rejected is None else int(samples_rejected)))
 
     def evidence(self) -> list:
         """The experiment's runs of evidence in flight order: (stamp_ns, run, identified_index,
-        identified_name, log-likelihood ratios)."""
+        identified_name, log-likelihood ratios, samples_used, samples_rejected); the counts
+        None in rows stored before they were kept."""
         rows = self._query("SELECT stamp_ns, run, identified_index, identified_name, "
-                           "log_likelihood_ratios FROM evidence WHERE experiment = ? ORDER BY "
-                           "stamp_ns, run", (self.experiment,)).fetchall()
-        return [(r[0], r[1], r[2], r[3], json.loads(r[4])) for r in rows]
+                           "log_likelihood_ratios, samples_used, samples_rejected FROM evidence "
+                           "WHERE experiment = ? ORDER BY stamp_ns, run",
+                           (self.experiment,)).fetchall()
+        return [(r[0], r[1], r[2], r[3], json.loads(r[4]), r[5], r[6]) for r in rows]
 
     def add_severity(self, row: SeverityRow) -> bool:
         """One run's severity estimate of one fault (E21-E23); -> new (a run's fault stored once,
@@ -643,6 +653,10 @@ class GroundStationStore(StoreRows):
         for col in ADDED_COLUMNS:
             if col not in columns:
                 self.db.execute(f"ALTER TABLE experiments ADD COLUMN {col} TEXT")
+        columns = {r[1] for r in self.db.execute("PRAGMA table_info(evidence)")}
+        for col in ADDED_EVIDENCE_COLUMNS:   # appended: after received_ns, as in SCHEMA
+            if col not in columns:
+                self.db.execute(f"ALTER TABLE evidence ADD COLUMN {col} INTEGER")
 
     def _write_meta(self, **extra) -> None:
         self.db.executemany("INSERT OR REPLACE INTO store_meta VALUES (?, ?)",

@@ -201,7 +201,8 @@ def run_study(which=('ideal', 'demo'), *, runs: int = 200, sequences: int = 1000
             design = VerdictDesign.learn(setup.names, {k: c['l'] for k, c in cells.items()},
                                          {k: c['identified'] for k, c in cells.items()}, revs,
                                          f"{label}; {runs} runs per truth, seed {seed}",
-                                         usable_folds(runs, threshold_folds), seed)
+                                         usable_folds(runs, threshold_folds), seed,
+                                         samples_per_rev=setup.samples_per_rev)
             design.save(design_out[w])
             res['design_file'] = str(design_out[w])
     return out

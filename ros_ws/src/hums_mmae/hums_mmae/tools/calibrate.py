@@ -417,7 +417,8 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
             **learnt.to_dict(), 'learnt_on': f'{n} healthy runs held out of {k}-fold '
                                              'cross-validated calibrations'})
         source += f'; decisions: E31 at design p_FA {setup.design_p_fa:g}'
-    design = VerdictDesign.learn(names, evidence, identified, revs_per_run, source)
+    design = VerdictDesign.learn(names, evidence, identified, revs_per_run, source,
+                                 samples_per_rev=N)
     cells = {}
     for j, name in enumerate(names):
         ident = identified[name]

@@ -37,6 +37,12 @@ def test_truth_node_publishes_a_run(ros, spawn, tmp_path, warm_models):
     ros.spin_until(lambda: t.proc.poll() is not None and len(tip) >= 5 * N, 60, "truth flight")
     assert t.stop() == 0, t.output()
     ros.spin_for(0.2)
+    # the pre-roll (pre_roll_tacho_revs): the tacho's history first, stamped before the first
+    # sample, as many revolutions as t0_ns (1 s) leaves room for; then the run's own pulses
+    history = [p for p in tacho if p.run == sm.TACHO_HISTORY_RUN]
+    assert history and tacho[:len(history)] == history
+    assert all(0 < sm.time_to_ns(p.header.stamp) < 1_000_000_000 for p in history)
+    tacho = tacho[len(history):]
     assert len(tip) == 5 * N and len(tacho) == 5
     stamps = np.array([sm.time_to_ns(m.header.stamp) for m in tip])
     c = json.loads(cfg[0].data)

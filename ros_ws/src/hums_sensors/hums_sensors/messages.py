@@ -57,6 +57,11 @@ G0 = 9.80665  # standard gravity, m/s^2 per g
 TOPIC_PREFIX = "/hums/sensors"
 TACHO_TOPIC = "/hums/tacho"
 TACHO_FRAME = "rotor_shaft"
+# Tacho.run of a pulse from before the flight's first run (the tacho's history, the truth's
+# pre-roll: docs/ros.md): uint32's -1. Its revolution_count is the revolutions from it to the
+# flight's first sample (1 = the last pulse before it), revolution and sample_index are 0: it
+# gives the rotor speed (E16) and its history (E30), never a phase.
+TACHO_HISTORY_RUN = 2**32 - 1
 TIP_FRAME = "rotor_hub"
 HUB_FRAME = "hub_fixed"
 AIRCRAFT_FRAME = "aircraft"  # the fuselage CG, body axes: the root of the frames (hums_truth.frames)
@@ -672,6 +677,11 @@ class TachoPulse:
     samples_per_rev: int
     revs_per_run: int
     rotor_speed_rad_s: float
+
+    @property
+    def before_flight(self) -> bool:
+        """A pulse of the tacho's history before the flight's first run (TACHO_HISTORY_RUN)."""
+        return self.run == TACHO_HISTORY_RUN
 
     @property
     def dt_ns(self) -> float:

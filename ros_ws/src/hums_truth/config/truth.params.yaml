@@ -46,6 +46,8 @@ hums_truth:
     simulation_priority: "auto"
     # stamp of the first sample (ns); 0 = the wall clock at the start [>= 0]
     t0_ns: 0
+    # tacho pulses published before the flight's first sample: the last revolutions of the rotor's history before run 0 (a HUMS's tacho runs before any acquisition), so the MMAE node has the measured rotor speed (E16) from sample 0 and its warm start (E30) a history; the Monte Carlo's record has the same history (TACHO_HISTORY_REVS); 0: the flight's tacho starts with run 0 (its first revolution without a rotor speed) [0..160]
+    pre_roll_tacho_revs: 160
     # wait until every sensor and tacho topic has this many subscribers before flying (e.g. MMAE node + recorder = 2) [>= 0]
     min_subscribers: 0
     # give up (exit 3) when the subscribers are not there after this long [> 0]

@@ -38,6 +38,7 @@ import time
 import numpy as np
 
 from hums_runtime.scheduling import run_as_batch_job, run_as_idle_job
+from hums_truth.record import TACHO_HISTORY_REVS
 
 PRIORITIES = ("auto", "idle", "batch")
 READ_AHEAD_BYTES = 64 * 2**20  # runs held in memory ahead of publishing (~700 runs, every sensor)
@@ -47,12 +48,15 @@ WORKER_GONE_S = 2.0  # a worker dead this long has handed over everything it wil
 
 def simulate_batch(params, fault, sensors, p, r0, fidelity=None):
     """Runs r0 .. r0 + batch_runs - 1 (fewer at the end of a finite flight) ->
-    (r0, z, t, dt_s, states).
+    (r0, z, t, dt_s, states, before).
 
     t: (runs, samples) each run's sample times from its first tacho pulse [s] when they differ
     from the nominal grid k dt (a realistic truth's varying rotor speed), else None. states:
     (runs, 2) each run's flight state as the HUMS measures it (indicated airspeed [kt], gross-
     weight estimate [kg]: the record's, hums_truth/flight_state.py), NaN where not measured.
+    before: (runs, P) the tacho pulses a HUMS saw before each run [s from its first sample,
+    negative, increasing]: the record's (TruthRecord.tacho_pulses: a varying speed's own
+    history, else TACHO_HISTORY_REVS revolutions at the run's first revolution's speed).
     fidelity: the truth's (hums_truth.fidelity; None = ideal), flown on aircraft
     ``p["aircraft"]``."""
     from hums_truth.rigid.truth import simulate_truth
@@ -71,11 +75,44 @@ def simulate_batch(params, fault, sensors, p, r0, fidelity=None):
         states[:, 0] = rec.airspeed_kt
     if rec.gross_weight_kg is not None:
         states[:, 1] = rec.gross_weight_kg
+    if rec.tacho_before_s is not None or rec.z.shape[1] > p["samples_per_rev"]:
+        pulses = rec.tacho_pulses()
+        before = pulses[:, :pulses.shape[1] - rec.tacho_times().shape[1]]
+    else:  # one-revolution runs of a constant speed: N sample intervals a revolution
+        t = rec.sample_times()
+        before = -(p["samples_per_rev"] * (t[:, 1:2] - t[:, :1])) * np.arange(
+            TACHO_HISTORY_REVS, 0, -1)[None]
     if rec.t_run_s is None:
-        return r0, rec.z, None, float(rec.t_s[1] - rec.t_s[0]), states
+        return r0, rec.z, None, float(rec.t_s[1] - rec.t_s[0]), states, before
     # the nominal sample interval 2 pi / (Omega N): the runs' own intervals vary about it
     return (r0, rec.z, rec.t_run_s, 2 * math.pi / (params.rotor_speed * p["samples_per_rev"]),
-            states)
+            states, before)
+
+
+def pre_roll_pulses(before_s, revs: int, first_stamp_ns: int):
+    """The tacho pulses the truth node publishes before the flight's first sample (its
+    pre-roll, docs/ros.md): the last ``revs`` of run 0's pulses before it (before_s (P,) [s
+    from its first sample, negative, increasing], simulate_batch's ``before``), stamped
+    ``first_stamp_ns`` plus their (negative) times, integer ns, in stamp order -> (stamps_ns
+    (revs,) int64, rotor speeds (revs,) [rad/s]: each pulse's revolution's mean speed, the last
+    one's up to the run's first pulse, as a flight pulse carries). Pulses that would be stamped
+    at or before 0 ns (a t0_ns too early for the whole pre-roll) are left out: the caller says
+    so. ValueError if the record has fewer than ``revs`` pulses before the run."""
+    before = np.asarray(before_s, dtype=float).ravel()
+    revs = int(revs)
+    if revs < 0 or revs > before.size:
+        raise ValueError(f"pre-roll of {revs} revolutions: the truth has {before.size} tacho "
+                         "pulses before the flight's first run")
+    if revs == 0:
+        return np.empty(0, np.int64), np.empty(0)
+    t = before[before.size - revs:]
+    if not (np.all(np.diff(t) > 0) and t[-1] < 0):
+        raise ValueError("the tacho pulses before the flight's first run must be increasing "
+                         "and before its first sample")
+    speeds = 2 * math.pi / np.diff(np.append(t, 0.0))
+    stamps = int(first_stamp_ns) + np.round(t * 1e9).astype(np.int64)
+    keep = stamps > 0
+    return stamps[keep], speeds[keep]
 
 
 def warm_up(params, fault, sensors, p, fidelity=None) -> None:
@@ -138,7 +175,7 @@ def _worker(params, fault, sensors, p, r0, q, stop, priority, fidelity):
         while not stop.is_set() and not orphaned():  # all runs simulated: exit with the flight
             stop.wait(0.5)
     except Exception as e:  # noqa: BLE001 - reported by the publisher
-        q.put(("error", repr(e), None, 0.0, None))
+        q.put(("error", repr(e), None, 0.0, None, None))
     if orphaned() or stop.is_set():
         q.cancel_join_thread()  # nobody reads any more: do not block at exit on the pipe
 
@@ -185,7 +222,9 @@ class RunSource:
         params, fault, sensors, fidelity = self._batch0
         p, n_batch = self.p, self.p["batch_runs"]
         t = time.perf_counter()
-        r0, z, times, self.dt_s, states = simulate_batch(params, fault, sensors, p, 0, fidelity)
+        r0, z, times, self.dt_s, states, before = simulate_batch(params, fault, sensors, p, 0,
+                                                                 fidelity)
+        self.pre_run_pulses_s = before[0]  # run 0's: the truth node's pre-roll
         self.sim_s = time.perf_counter() - t
         self._store(r0, z, times, states)
         if self.proc is not None:
@@ -237,7 +276,7 @@ class RunSource:
                 while len(self._cache) > ahead and not self.stop.is_set():
                     self._cond.wait(0.1)
             try:
-                r0, z, times, _, states = self.q.get(timeout=0.1)
+                r0, z, times, _, states, _ = self.q.get(timeout=0.1)
             except (OSError, EOFError, ValueError):  # the queue closed under us (close())
                 return
             except queue.Empty:

@@ -10,7 +10,11 @@ fixed azimuths, so their times are the run's own: run r starts where run r - 1's
 revolution ends, and sample k is at that start plus its time from the run's first pulse. Either
 way the tacho pulse of every revolution goes out just before its phase-0 sample, stamped with the
 real pulse time and carrying that revolution's mean rotor speed; the MMAE node takes its phase
-from it (nodes/align.py). Runs are simulated in batches ahead of the publishing thread
+from it (nodes/align.py). Before the first sample go the ``pre_roll_tacho_revs`` pulses of the
+rotor's history before run 0 (a HUMS's tacho runs before any acquisition), at once, stamped
+the first sample's stamp plus their (negative) record times and marked before the flight
+(hums_sensors.messages.TACHO_HISTORY_RUN): the MMAE node's rotor speed from sample 0.
+Runs are simulated in batches ahead of the publishing thread
 (``run_source.RunSource``: batch 0 here, the rest in a worker process).
 
 Topics: /hums/sensors/tip (JointState), /hums/sensors/hub (WrenchStamped),
@@ -108,6 +112,7 @@ class TruthNode(Node):
         self.run = 0
         self.run_start_s = 0.0  # flight time of the current run's first pulse (varying speed)
         self.partial_run = False  # the flight was stopped during a run
+        self.pre_roll_published = 0  # tacho pulses published before the first sample
         self.done = threading.Event()
         self.failed = None
         # the simulation worker started here, on the main thread (its parent-death signal is
@@ -233,6 +238,7 @@ class TruthNode(Node):
                 "truth_fidelity": self.fidelity.label, "aircraft": p["aircraft"],
                 "fidelity": None if self.fidelity.ideal else self.fidelity.as_dict(),
                 "real_time_factor": p["real_time_factor"], "t0_ns": self.t0_ns,
+                "pre_roll_tacho_revs": p["pre_roll_tacho_revs"],
                 "dt_s": self.dt_s, "rotor_speed_rad_s": self.omega,
                 "mute_streams": sorted(self.muted), "mute_from_run": p["mute_from_run"],
                 "frames": [f.to_dict() for f in self.frames]}
@@ -241,6 +247,8 @@ class TruthNode(Node):
     def _fly(self):
         p = self.p
         try:
+            if "tacho" not in (self.muted if p["mute_from_run"] == 0 else set()):
+                self._publish_pre_roll()
             r = 0
             while not self.shutdown.requested.is_set() and (p["n_runs"] == 0 or r < p["n_runs"]):
                 run = self.source.get(r)
@@ -304,6 +312,30 @@ class TruthNode(Node):
             self.run_start_s += float(t_end)
         return not self.shutdown.requested.is_set() or self.sample == (r + 1) * self.n_per_run
 
+    def _publish_pre_roll(self) -> None:
+        """The tacho's history before the flight's first sample (pre_roll_tacho_revs): run 0's
+        pulses before it from the truth's record (run_source.pre_roll_pulses), at once and in
+        stamp order, before the first sample is due: they are history, not paced. Marked
+        before the flight (TACHO_HISTORY_RUN), they give the MMAE node its rotor speed (E16)
+        from sample 0 and its warm start's (E30) history, never a phase."""
+        from hums_truth.run_source import pre_roll_pulses
+
+        want = self.p["pre_roll_tacho_revs"]
+        stamps, speeds = pre_roll_pulses(self.source.pre_run_pulses_s, want, self.t0_ns)
+        if stamps.size < want:
+            self.get_logger().warning(
+                f"pre-roll: {stamps.size} of {want} tacho revolutions before the first sample "
+                f"(t0_ns {self.t0_ns} leaves no room for earlier stamps)")
+        n = stamps.size
+        for j, (stamp, speed) in enumerate(zip(stamps.tolist(), speeds.tolist())):
+            self.tacho_pub.publish(sm.tacho_to_msg(sm.TachoPulse(
+                stamp_ns=stamp, run=sm.TACHO_HISTORY_RUN, revolution=0,
+                revolution_count=n - j, sample_index=0,
+                samples_per_rev=self.p["samples_per_rev"], revs_per_run=self.p["revs_per_run"],
+                rotor_speed_rad_s=speed)))
+        self.counts[system_topics.TACHO_TOPIC] += n
+        self.pre_roll_published = n
+
     def _publish_tacho(self, stamp: int, run: int, rev: int, sample_index: int,
                        rotor_speed: float) -> None:
         revs_per_run = self.p["revs_per_run"]
@@ -366,6 +398,7 @@ class TruthNode(Node):
         published = {**self.counts, system_topics.TRUTH_CONFIG_TOPIC: 1, system_topics.DIAG_TOPIC: self.diag.published}
         summary = {"node": NODE_NAME, "published": published, "runs": self.run,
                    "partial_run": self.partial_run,
+                   "pre_roll_tacho_pulses": self.pre_roll_published,
                    "samples": self.sample, **{k.split(" [")[0]: v for k, v in
                                               self._values().items()},
                    "config": self.config()}

@@ -9,6 +9,7 @@ import math
 from hums_runtime.parameters import Param
 from hums_truth.acquisition import DEFAULT_RUN_REVS, MAX_RUN_REVS
 from hums_truth.fidelity import EFFECTS, PRESETS, is_truth_spec
+from hums_truth.record import TACHO_HISTORY_REVS
 from hums_truth.run_source import PRIORITIES
 
 NODE_NAME = "hums_truth"
@@ -59,6 +60,13 @@ PARAMS = (
           "core at the flight's real-time factor, else batch", choices=PRIORITIES),
     Param("t0_ns", 0, "stamp of the first sample (ns); 0 = the wall clock at the start",
           lambda v: v >= 0, ">= 0"),
+    Param("pre_roll_tacho_revs", TACHO_HISTORY_REVS, "tacho pulses published before the "
+          "flight's first sample: the last revolutions of the rotor's history before run 0 (a "
+          "HUMS's tacho runs before any acquisition), so the MMAE node has the measured rotor "
+          "speed (E16) from sample 0 and its warm start (E30) a history; the Monte Carlo's "
+          "record has the same history (TACHO_HISTORY_REVS); 0: the flight's tacho starts with "
+          "run 0 (its first revolution without a rotor speed)",
+          lambda v: 0 <= v <= TACHO_HISTORY_REVS, f"0..{TACHO_HISTORY_REVS}"),
     Param("min_subscribers", 0, "wait until every sensor and tacho topic has this many "
           "subscribers before flying (e.g. MMAE node + recorder = 2)", lambda v: v >= 0, ">= 0"),
     Param("discovery_timeout_s", 30.0, "give up (exit 3) when the subscribers are not there "

@@ -730,6 +730,22 @@ class KnownInputs:
         return u
 
 
+def add_history_pulse(aligner: SampleAligner, inputs, pulse) -> bool:
+    """A tacho pulse from before the flight's first run (pulse.before_flight: the truth's
+    pre-roll, docs/ros.md): the tacho's history, for the rotor speed (E16) from the flight's
+    first sample and the warm start's history (E30), so it goes to ``inputs`` (a KnownInputs,
+    None without known inputs: only counted) at sample index -revolution_count N, never to the
+    aligner (the phase starts with the flight's own pulses). Once the flight's pulses have
+    begun, or not after the previous history pulse, it is "tacho_out_of_order". The node and
+    the offline stream (tools/offline.py) both take it here."""
+    if aligner.pulses or (inputs is not None and not inputs.add_pulse(
+            pulse.stamp_ns, -int(pulse.revolution_count) * aligner.N)):
+        aligner.reject("tacho_out_of_order")
+        return False
+    aligner.received["tacho_history"] += 1
+    return True
+
+
 class WarmStart:
     """E30 for the live runs (docs/method.md 2.1, core/warm_start.py): at each run's start its
     filters' x0, each model's forced response to the known inputs of the ``revs`` revolutions

@@ -76,7 +76,13 @@ from hums_interfaces.msg import (
     Tacho,
 )
 from hums_mmae.core.regimes import NO_BASELINE
-from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner, WarmStart
+from hums_mmae.nodes.align import (
+    KnownInputs,
+    OnlineMMAE,
+    SampleAligner,
+    WarmStart,
+    add_history_pulse,
+)
 from hums_mmae.nodes.mmae_params import NODE_NAME, PARAMS, bank_setup, file_sha256, intake_error
 from hums_mmae.nodes.probabilities_encoder import ProbabilitiesEncoder
 from hums_runtime import diagnostics, discovery, fastlog, jsonio, naming, node_main, parameters, queues, system_topics
@@ -496,6 +502,9 @@ class MMAENode(Node):
 
     def _add_pulse(self, pulse, now: float) -> None:
         """A tacho pulse into the aligner: the measured sample interval, and what it releases."""
+        if pulse.before_flight:
+            add_history_pulse(self.aligner, self.known_inputs, pulse)
+            return
         if self.aligner.add_tacho(pulse, now):
             self.dt_ns = pulse.dt_ns
             if self.known_inputs is not None:  # what the aligner took (a held pulse confirmed

@@ -31,7 +31,13 @@ def stream_offline(flight, setup, bank, as_flown: bool = False) -> dict:
     tacho before each run) and its evidence decision (E31) when the set-up has them.
     Returns also the pulses the aligner accepted (``pulses_ns``, what the node's known inputs
     are made of: ``flight_inputs``)."""
-    from hums_mmae.nodes.align import KnownInputs, OnlineMMAE, SampleAligner, WarmStart
+    from hums_mmae.nodes.align import (
+        KnownInputs,
+        OnlineMMAE,
+        SampleAligner,
+        WarmStart,
+        add_history_pulse,
+    )
     from hums_sensors import messages as sm
 
     p = flight["mmae"]["params"]
@@ -80,6 +86,10 @@ def stream_offline(flight, setup, bank, as_flown: bool = False) -> dict:
                 pulse = sm.tacho_from_msg(m)
             except sm.SensorMessageError:
                 aligner.reject("tacho_inconsistent")
+                continue
+            if pulse.before_flight:   # the tacho's history before run 0 (the node's too)
+                if add_history_pulse(aligner, inputs, pulse):
+                    pulses_ns.append(int(pulse.stamp_ns))
                 continue
             if aligner.add_tacho(pulse):
                 dt_ns = pulse.dt_ns

@@ -8,11 +8,13 @@ core/tacho.py's batch form), to rounding. A lost tacho: samples rejected ``input
 'known inputs' diagnostic, no crash.
 
 Why not ``inputs_from_record`` (the Monte Carlo's inputs) sample for sample: a record's run is
-an acquisition with its own pre-run tacho history (160 revolutions at its own governor phase,
-TruthRecord.tacho_before_s), while the live flight's tacho starts with run 0 and its runs follow
-one another, each at its own governor phase. So the node's regime speed R (the 10 s average)
-starts cold, and the first revolution of a run extrapolates the previous run's last
-revolutions. Past the first N / 4 samples of a run (the sample clock takes over) the two u
+an acquisition with its own pre-run tacho history (160 revolutions and the settle revolutions at
+its own governor phase, TruthRecord.tacho_before_s), while the live flight's tacho has run 0's
+last 160 of them (the truth node's pre-roll, pre_roll_tacho_revs) and then its runs, which follow
+one another, each at its own governor phase. So run 0 is the record's with the pre-roll's
+history (tested below: the offline bank on it, to 1e-9); from run 1 on the node's regime speed
+R (the 10 s average) has the flight's history, and the first revolution of a run extrapolates
+the previous run's last revolutions. Past the first N / 4 samples of a run (the sample clock takes over) the two u
 differ only by the regime speed: the same rate, and a speed deviation offset that is constant
 within each revolution (it changes at the pulses). Tested below; the probabilities then differ
 (the MMAE's probabilities swing on small input offsets) though the decisions of this flight
@@ -31,8 +33,10 @@ from hums_mmae.core.bank_setup import BankSetup
 from hums_mmae.tools import bagio, fly
 from hums_runtime import diagnostics, environment, system_topics
 from hums_sensors import SensorSet
+from hums_sensors.messages import TACHO_HISTORY_RUN
 from hums_truth.fidelity import truth_spec
 from hums_truth.params import RotorParams
+from hums_truth.record import TACHO_HISTORY_REVS
 from hums_truth.rigid.faults import Fault
 from hums_truth.rigid.truth import simulate_truth
 
@@ -100,10 +104,11 @@ def test_node_with_known_inputs_is_the_offline_bank_on_the_flights_tacho(flight)
     reasons = np.array([[got[(r, k)].reject_reason for k in range(REVS * N)]
                         for r in range(RUNS)])
     u, hist = _offline(_setup(), rec, msgs)
-    # only the flight's first revolution has no rotor speed (one pulse seen): rejected
-    lost = ~np.isfinite(u).all(axis=-1)
-    assert lost[0, :N].all() and not lost[0, N:].any() and not lost[1:].any()
-    assert (reasons[lost] == "input_missing").all() and (reasons[~lost] == "").all()
+    # the truth's pre-roll (160 pulses before the first sample): every sample has its rotor
+    # speed, run 0's first revolution too (without it those 128 were rejected input_missing)
+    pulses = [m for _, m in msgs[system_topics.TACHO_TOPIC]]
+    assert sum(m.run == TACHO_HISTORY_RUN for m in pulses) == TACHO_HISTORY_REVS
+    assert np.isfinite(u).all() and (reasons == "").all()
     assert np.abs(node - hist.prob).max() < 1e-9
     # every pulse agreed with the phase of the samples before it: with the batched intake (the
     # default) a pulse taken ahead of its revolution's last queued samples did not, 5-6 of the
@@ -116,6 +121,32 @@ def test_node_with_known_inputs_is_the_offline_bank_on_the_flights_tacho(flight)
     blind = BankSetup(_setup().sensors, level=3).bank()
     blind.reset(RUNS)
     assert np.abs(node - blind.run(rec.z).prob).max() > 1e-3
+
+
+def test_run_0_is_the_offline_bank_on_the_truth_record_with_the_pre_rolls_history(flight):
+    """Run 0, its first revolution included: the node's probabilities are the offline bank's on
+    the record's run 0 with the inputs from the record's own pulse times (its last 160 pre-run
+    pulses, what the truth published, and the run's), not from the bag."""
+    _, rec, msgs = flight
+    got = {(m.run, m.sample): m for _, m in msgs[system_topics.PROB_TOPIC]}
+    node = np.stack([np.asarray(got[(0, k)].probabilities) for k in range(REVS * N)])
+    setup = _setup()
+    pulses = rec.tacho_pulses()[0]
+    published = pulses[pulses.size - REVS - TACHO_HISTORY_REVS:]
+    u = setup.inputs_from_stamps(np.round(published * 1e9).astype(np.int64),
+                                 np.round(rec.sample_times()[:1] * 1e9).astype(np.int64))
+    assert np.isfinite(u).all()
+    bank = setup.bank()
+    bank.reset(1)
+    assert np.abs(node - bank.run(rec.z[:1], u=u).prob[0]).max() < 1e-9
+    # the Monte Carlo's inputs (the record's whole history: 10 settle revolutions before those
+    # 160 too) differ by the regime speed's start alone: the same rate, the speed deviation
+    # offset by the 10 s average's memory of those 10 revolutions (3.5e-3 rad/s measured at
+    # run 0's start, 3.2e-3 at its end, on this flight)
+    u_mc = setup.inputs_from_record(rec)[0]
+    assert np.abs(u_mc[:, 1] - u[0, :, 1]).max() < 1e-9
+    offset = np.abs(u_mc[:, 0] - u[0, :, 0])
+    assert 1e-4 < offset.max() < 1e-2 and np.ptp(offset) < 0.2 * offset.max()
 
 
 def test_the_flights_inputs_differ_from_the_records_by_the_regime_speed_only(flight):
@@ -174,4 +205,5 @@ def test_lost_tacho_rejects_input_missing_with_a_diagnostic(ros, spawn, tmp_path
     assert any(lv == bytes([diagnostics.ERROR]) and "rotor speed unknown" in msg
                for lv, msg in statuses), statuses
     summary = json.loads((tmp_path / "mmae.json").read_text())
-    assert summary["rejected"]["input_missing"] == N + REVS * N   # run 0's first revolution too
+    # run 1 only: run 0's first revolution has its rotor speed from the truth's pre-roll
+    assert summary["rejected"]["input_missing"] == REVS * N

@@ -16,8 +16,10 @@ from hums_mmae.core.calibration import Calibration
 from hums_mmae.tools import bagio, fly
 from hums_runtime import environment, system_topics
 from hums_sensors import SensorSet
+from hums_sensors.messages import TACHO_HISTORY_RUN
 from hums_truth.fidelity import truth_spec
 from hums_truth.params import RotorParams
+from hums_truth.record import TACHO_HISTORY_REVS
 from hums_truth.rigid.faults import Fault
 from hums_truth.rigid.truth import simulate_truth
 
@@ -63,6 +65,11 @@ def test_samples_and_tacho_carry_the_real_rotor_times(realistic_flight):
     t_flight = (np.concatenate([[0.0], np.cumsum(ends)[:-1]])[:, None] + t).ravel()
     stamps = np.array([_stamp(m) for _, m in tip])
     assert np.abs((stamps - stamps[0]) - np.round(t_flight * 1e9)).max() <= 1   # ns rounding
+    # the truth's pre-roll first (pre_roll_tacho_revs: the tacho's history before run 0,
+    # tests/ros/test_tacho_pre_roll.py), then the runs' own pulses, tested here
+    history = [m for _, m in tacho if m.run == TACHO_HISTORY_RUN]
+    assert len(history) == TACHO_HISTORY_REVS and _stamp(history[-1]) < stamps[0]
+    tacho = tacho[len(history):]
     pulses = np.array([_stamp(m) for _, m in tacho])
     assert len(pulses) == RUNS * 5
     np.testing.assert_array_equal(pulses, stamps[::rec.samples_per_rev])

@@ -59,7 +59,10 @@ def healthy(tmp_path_factory, warm_models, domain_picker):
     cal = tmp / "cal.json"
     c = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "calibrate", str(tmp / "healthy"),
                         "--sensors", "hub", "--known-inputs", "rotor_speed", "--gust-model",
-                        "dryden", "--out", str(cal)], env=environment.localhost_env(dom),
+                        # --folds 0: no healthy statistics (cross-validated on these 4 runs
+                        # they gave p_FA = p_D = 0.75: no design); the verdict is not tested
+                        "dryden", "--folds", "0", "--out", str(cal)],
+                       env=environment.localhost_env(dom),
                        capture_output=True, text=True, timeout=600)
     assert c.returncode == 0, c.stderr[-3000:]
     return res, cal, tmp
@@ -76,8 +79,9 @@ def test_recorded_calibration_with_known_inputs_is_the_simulated_one_on_the_flig
     prov = cal.provenance
     assert (prov["known_inputs"], prov["gust_model"]) == ("rotor_speed", "dryden")
     bag = prov["bags"][0]
-    # run 0's first revolution has no rotor speed (one pulse seen): that run is left out
-    assert (bag["runs_complete"], bag["runs_without_inputs"]) == (RUNS - 1, 1)
+    # every run has its rotor speed, run 0's first revolution too: the truth's tacho pre-roll
+    # (before it, that revolution had one pulse and the run was left out)
+    assert (bag["runs_complete"], bag["runs_without_inputs"]) == (RUNS, 0)
     assert cal.gust is not None and cal.gust["search"]        # learnt from the bag's runs
     msgs = bagio.load_messages(res["bag"], ["/hums/sensors/hub", system_topics.TACHO_TOPIC])
     stamps = np.array([_stamp(m) for _, m in msgs["/hums/sensors/hub"]]).reshape(RUNS, -1)
@@ -86,8 +90,8 @@ def test_recorded_calibration_with_known_inputs_is_the_simulated_one_on_the_flig
                          seed=0, fidelity=truth_spec("realistic"), aircraft=AIRCRAFT)
     setup = _setup()
     u = setup.inputs_from_stamps(pulses, stamps)
-    assert not np.isfinite(u[0, :N]).all() and np.isfinite(u[1:]).all()
-    same = calibrate_runs(setup, rec.z[1:], {}, 8, u=u[1:])
+    assert np.isfinite(u).all()
+    same = calibrate_runs(setup, rec.z, {}, 8, u=u)
     np.testing.assert_allclose(cal.baseline, same.baseline, rtol=0,
                                atol=1e-12 * np.abs(same.baseline).max())
     assert (cal.gust["sigma_w_m_s"], cal.gust["length_m"]) == pytest.approx(
@@ -95,7 +99,7 @@ def test_recorded_calibration_with_known_inputs_is_the_simulated_one_on_the_flig
     assert (cal.process_noise_scale, cal.measurement_noise_scale) == pytest.approx(
         (same.process_noise_scale, same.measurement_noise_scale), rel=1e-9)
     # the Monte Carlo's inputs on the same runs: the same baseline, the noise nearly the same
-    mc = calibrate_runs(setup, rec.z[1:], {}, 8, u=setup.inputs_from_record(rec)[1:])
+    mc = calibrate_runs(setup, rec.z, {}, 8, u=setup.inputs_from_record(rec))
     np.testing.assert_allclose(cal.baseline, mc.baseline, rtol=0,
                                atol=1e-12 * np.abs(mc.baseline).max())
     assert cal.measurement_noise_scale == pytest.approx(mc.measurement_noise_scale, rel=0.1)
@@ -111,8 +115,8 @@ def test_the_node_flies_the_disturbance_aware_bank_and_analyze_sets_the_blind_on
     res = _fly(tmp / "da", domain_picker("disturbance-aware-flight"), "--fault", "moisture",
                "--runs", "2", "--known-inputs", "rotor_speed", "--gust-model", "dryden",
                "--calibration", str(cal_path),
-               # 3 complete runs (the first has no inputs): too few for the healthy
-               # statistics (issue 28.9), and the verdict is not what this test checks
+               # a calibration without healthy statistics (--folds 0, issue 28.9): the
+               # verdict is not what this test checks
                "--design-from-defaults")
     assert (res["bank_known_inputs"], res["bank_gust_model"]) == ("rotor_speed", "dryden")
     cfg = json.loads(bagio.load_messages(res["bag"], [system_topics.MMAE_CONFIG_TOPIC])[

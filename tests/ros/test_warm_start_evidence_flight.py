@@ -7,7 +7,8 @@ history from the bag's tacho before it, as the node does (BankSetup.history_from
 E31's healthy statistics from the runs held out of the cross-validation. A damaged flight is
 then flown with that calibration and `--warm-start-revs 20 --decision evidence`: the node's
 probabilities are the offline bank's on the flight's own u and history (the flight's first run
-has no history: it starts from x0, said on /diagnostics), its final decisions and its run
+has the truth's tacho pre-roll, its own pre-run history: no run starts from x0, and
+/diagnostics says so), its final decisions and its run
 evidence are E31's on the offline bank's evidence, and flight.json records the options. Bad
 combinations are one line before any node starts.
 """
@@ -98,12 +99,13 @@ def test_recorded_calibration_takes_each_runs_history_from_the_bags_tacho(flight
     prov = cal.provenance
     assert prov["warm_start_revs"] == H and prov["known_inputs"] == "rotor_speed"
     bag = prov["bags"][0]
-    # run 0 has no inputs over its first revolution (left out); runs 1-4 have 5, 10, 15, 20
-    # revolutions of the flight's tacho before them: the histories the node has
-    assert bag["runs_complete"] == HEALTHY_RUNS - 1
-    assert bag["warm_start_history_revs"] == [5, 10, 15, 20]
+    # the truth's tacho pre-roll (160 revolutions before run 0): every run has its inputs from
+    # its first sample and H revolutions of the flight's tacho before it (without the pre-roll
+    # run 0 was left out and runs 1-4 had 5, 10, 15, 20): the histories the node has
+    assert bag["runs_complete"] == HEALTHY_RUNS
+    assert bag["warm_start_history_revs"] == [H] * HEALTHY_RUNS
     learnt = cal.evidence_decision
-    assert learnt["rule"] == "E31" and learnt["runs"] == HEALTHY_RUNS - 1
+    assert learnt["rule"] == "E31" and learnt["runs"] == HEALTHY_RUNS
     assert "held out" in learnt["learnt_on"] and np.all(np.asarray(learnt["sd"]) > 0)
     # the held-out statistics are the cross-validation's healthy evidence, the design's too
     design = cal.monte_carlo["verdict_design"]
@@ -125,7 +127,7 @@ def test_node_with_warm_start_and_evidence_is_the_offline_bank(flights):
     setup = _setup(cal)
     u = setup.inputs_from_stamps(pulses, stamps)
     u_hist, have = setup.history_from_stamps(pulses, stamps[:, 0])
-    assert have.tolist() == [0, 5, 10]        # the flight's first run: no history, x0
+    assert have.tolist() == [H] * FAULT_RUNS   # the first run too: the truth's pre-roll
     z = rec.z.copy()
     z[~np.isfinite(u).all(axis=-1)] = np.nan
     hist = setup.bank().run(z, u=u, u_history=u_hist)
@@ -135,8 +137,7 @@ def test_node_with_warm_start_and_evidence_is_the_offline_bank(flights):
     assert np.abs(node - hist.prob).max() < 1e-9
     # the warm start was used: the same bank from x0 gives other probabilities
     cold = setup.bank().run(z, u=u)
-    assert np.abs(cold.prob[1:] - hist.prob[1:]).max() > 1e-3
-    np.testing.assert_allclose(cold.prob[0], hist.prob[0], rtol=0, atol=1e-12)
+    assert all(np.abs(cold.prob[r] - hist.prob[r]).max() > 1e-3 for r in range(FAULT_RUNS))
     # E31 on the offline evidence is the node's final decision and its run evidence's
     rule = setup.evidence_decision(setup.calibration())
     used = hist.rejected == 0
@@ -152,16 +153,17 @@ def test_node_with_warm_start_and_evidence_is_the_offline_bank(flights):
     assert isinstance(rule, EvidenceDecision) and rule.design_p_fa == 0.05
 
 
-def test_the_first_runs_cold_start_is_on_diagnostics_and_in_the_summary(flights):
+def test_the_warm_starts_history_is_on_diagnostics_and_in_the_summary(flights):
     res, msgs = flights[2], flights[3]
     statuses = [s for _, a in msgs[system_topics.DIAG_TOPIC] for s in a.status
                 if s.name == "hums_mmae: warm start"]
     values = [{kv.key: kv.value for kv in st.values} for st in statuses]
-    # the flight's first run: from x0 (every status once it started says so)
-    assert any(int(float(v["runs from x0 [count]"])) == 1 for v in values), values
+    # the truth's pre-roll: the flight's first run has its history too, none from x0 (without
+    # it: 1 from x0, 2 with a short history)
+    assert values and all(int(float(v["runs from x0 [count]"])) == 0 for v in values), values
     summary = json.loads((Path(res["flight_dir"]) / "summaries" / "mmae.json").read_text())
-    assert summary["warm_start"] == {"revs": H, "runs": FAULT_RUNS, "runs_from_x0": 1,
-                                     "runs_with_short_history": 2}
+    assert summary["warm_start"] == {"revs": H, "runs": FAULT_RUNS, "runs_from_x0": 0,
+                                     "runs_with_short_history": 0}
 
 
 @pytest.mark.parametrize("extra, says", [

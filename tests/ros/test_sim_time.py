@@ -163,7 +163,7 @@ def test_truth_node_stamps_its_flight_on_the_clock(ros, spawn, tmp_path, warm_mo
     from hums_interfaces.msg import Tacho
 
     tip = _timed(ros, JointState, TIP, system_topics.qos("sensor"))
-    _timed(ros, Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
+    tacho = _timed(ros, Tacho, system_topics.TACHO_TOPIC, system_topics.qos("sensor"))
     diags = _timed(ros, DiagnosticArray, system_topics.DIAG_TOPIC, system_topics.qos("diagnostics"))
     t = spawn("hums_truth.truth_node", {"use_sim_time": True, "sensors": ["tip"], "n_runs": 1,
                                         "real_time_factor": 5.0,
@@ -185,5 +185,8 @@ def test_truth_node_stamps_its_flight_on_the_clock(ros, spawn, tmp_path, warm_mo
     assert len(tip) == 5 * 128
     first = sm.time_to_ns(tip[0][1].header.stamp)
     assert c0 <= first <= c0 + 5 * 10**9, first  # the clock's time, not the wall's (1.8e18 ns)
+    # the tacho's pre-roll (160 revolutions, ~37 s, docs/ros.md) from that first sample back
+    history = [sm.time_to_ns(m.header.stamp) for _, m in tacho if m.run == sm.TACHO_HISTORY_RUN]
+    assert len(history) == 160 and first - 60 * 10**9 < history[0] < history[-1] < first
     mine = [m for _, m in diags if m.status and m.status[0].name.startswith("hums_truth")]
     assert mine and all(c0 <= sm.time_to_ns(m.header.stamp) <= c0 + 60 * 10**9 for m in mine)

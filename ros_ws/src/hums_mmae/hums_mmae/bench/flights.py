@@ -299,7 +299,9 @@ def mmae_replay_trial(bag, rate: float, work: Path, domain: int) -> dict:
     info = bagio.bag_info(bag)
     span = max(info.end_ns - info.start_ns, 1) / 1e9
     tip_sent = sum(n for t, n in rep["published"].items() if t.startswith(system_topics.SENSOR_PREFIX))
-    received = sum(n for k, n in s["received"].items() if k != "tacho")
+    # the sensor messages only: the node counts the tacho's pulses and its pre-roll history
+    # pulses (tacho, tacho_history) apart
+    received = sum(n for k, n in s["received"].items() if not k.startswith("tacho"))
     n_samples = info.counts.get(system_topics.PROB_TOPIC, 0)
     t_end = rep.get("end_wall_ns", t_end)  # the replay's last publish
     lag_ms = (s.get("last_sample_wall_ns", 0) - t_end) / 1e6

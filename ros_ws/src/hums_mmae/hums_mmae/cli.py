@@ -518,7 +518,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a bank with E30's warm start (docs/method.md 2.1; needs --known-inputs "
                         "rotor_speed): each run's filters start from their response to the "
                         'tacho-measured rotor speed of the H revolutions before it, from the '
-                        "recording's own tacho (its first run from x0, as the MMAE node) or the "
+                        "recording's own tacho (its first run from the truth's tacho pre-roll, "
+                        "or from x0 without one, as the MMAE node) or the "
                         "simulated runs' pre-run tacho; 0: from x0 (default %(default)s)")
     p.add_argument('--decision', default='argmax', choices=('argmax', 'evidence'),
                    help="evidence: a bank deciding by E31, whose healthy statistics are learnt "

@@ -248,7 +248,8 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                         "--known-inputs rotor_speed and a --calibration made with the same H, "
                         "hums calibrate --warm-start-revs): each run's filters start from their "
                         "model's response to the tacho-measured rotor speed of the H revolutions "
-                        "before it (the flight's first run from x0); 0 = from x0 (default "
+                        "before it (the flight's first run from the truth's tacho pre-roll, "
+                        "from x0 without one); 0 = from x0 (default "
                         "%(default)s)")
     p.add_argument("--decision", default=d["decision"], choices=("argmax", "evidence"),
                    help="the MMAE node's single-run verdict: argmax = E11 on the last "

@@ -104,3 +104,17 @@ def test_bench_startup_parts():
     assert bad["exit_code"] == 2 and "first_sample_s" not in bad and bad["error"]
     s = startup._spread([1.0, None, 3.0])
     assert s["n"] == 2 and s["median"] == 2.0 and startup._spread([None])["n"] == 0
+
+
+def test_bench_startup_times_each_node_stopping_from_its_wait(domain_id, tmp_path, warm_models):
+    """stop_s (issue 29's stop within a second, a benchmark figure): each node is started alone,
+    left waiting for subscribers that never come, SIGTERMed; the record holds the time to its
+    exit and its exit status 0, the node gone."""
+    from hums_mmae.bench import startup
+
+    for module in startup.WAITING_LINES:
+        r = startup.time_stop(module, domain_id, tmp_path / module.rsplit(".", 1)[-1])
+        assert r.get("exit_code") == 0, r
+        assert 0 < r["stop_s"] < 30
+    bad = startup.time_stop("hums_mmae.nodes.mmae_node", 999, tmp_path / "bad", timeout_s=60)
+    assert "error" in bad and "stop_s" not in bad     # never waited (no such domain): said

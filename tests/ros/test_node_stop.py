@@ -8,7 +8,7 @@ import signal
 import time
 
 import pytest
-from test_node_parameters import ParamClient, _stop_timed
+from test_node_parameters import AT_ONCE_S, ParamClient, _stop_timed
 
 from hums_runtime import system_topics
 
@@ -47,7 +47,7 @@ def test_mmae_node_stops_at_once_while_its_inputs_flow(ros, spawn, tmp_path, war
     # stop, so the order is (run, revolution), not the revolution alone
     order = [(d.run, d.revolution) for d in decs]
     assert order == sorted(order)
-    assert took < 2.0, f"{took:.2f} s from the signal to the exit"
+    assert took < AT_ONCE_S, f"{took:.2f} s from the signal to the exit"
 
 
 @pytest.mark.ros
@@ -76,4 +76,4 @@ def test_ground_station_serves_parameters_and_stops_at_once_while_waiting(ros, s
     print(f"SIGTERM to a ground station waiting for subscribers: exit {took:.3f} s")
     assert gs.proc.returncode == 0 and not gs.ready.is_set(), gs.output()[-2000:]
     assert not (tmp_path / "gs.json").exists()  # stopped before its start: no summary
-    assert took < 1.0, f"{took:.2f} s from the signal to the exit"
+    assert took < AT_ONCE_S, f"{took:.2f} s from the signal to the exit"

@@ -139,3 +139,116 @@ def test_onset_diagnosis_increment_stats():
     assert st['mean'] == pytest.approx(inc.mean())
     with pytest.raises(ValueError):
         increment_stats(inc[:1])
+
+
+def test_onset_shape_and_realistic_options():
+    """The ramp and the realistic bank's options (issue 32 / case 11): checked before a study
+    flies, one line each; the truth's onset is a ramp of ramp_revs revolutions from onset_rev."""
+    from hums_mmae.cli import build_parser
+    from hums_truth.rigid.faults import Fault
+    from hums_truth.rigid.onset import FaultOnset
+    step = st.OnsetStudy()
+    assert step.onset(0.2) == FaultOnset(step.onset_rev * 0.2, 0.0)
+    ramp = st.OnsetStudy(onset_shape='ramp', ramp_revs=3)
+    assert ramp.onset(0.2) == FaultOnset(ramp.onset_rev * 0.2, 3 * 0.2)
+    # the truth's ramp over exactly ramp_revs one-revolution steps at the revolution's period
+    dt = 0.2 / 128
+    segments = ramp.onset(0.2).segments(Fault('pitch_link', severity=0.8), 128 * 12, dt, 128)
+    assert [k for k, _ in segments] == [0, 512, 640, 768]
+    for bad in ({'onset_shape': 'spike'}, {'ramp_revs': 0}, {'ramp_revs': 2.0},
+                {'warm_start_revs': -1}, {'calibration_revs': 0}, {'calibration_revs': 101},
+                {'regimes': 'airspeed'},
+                # E30 needs the rotor speed as a known input: not today's calibrated bank
+                {'warm_start_revs': 20}):
+        with pytest.raises(ValueError):
+            st.OnsetStudy(**bad)
+    st.OnsetStudy(warm_start_revs=20, realistic_banks=('disturbance_aware',))
+    st.OnsetStudy(warm_start_revs=20, truths=('ideal',))      # no realistic bank to start
+    args = build_parser().parse_args([
+        'study', 'onset', '--onset-shape', 'ramp', '--ramp-revs', '5', '--settings',
+        'markov_1e-5', '--warm-start-revs', '20', '--calibration-runs', '15',
+        '--calibration-revs', '100', '--regimes', 'flight_state', '--banks', 'disturbance_aware'])
+    assert (args.onset_shape, args.ramp_revs, args.settings, args.warm_start_revs,
+            args.calibration_runs, args.calibration_revs, args.regimes) == \
+        ('ramp', 5, 'markov_1e-5', 20, 15, 100, 'flight_state')
+    for bad in (['--onset-shape', 'spike'], ['--ramp-revs', '0'], ['--calibration-revs', '101'],
+                ['--regimes', 'x'], ['--warm-start-revs', '-1']):
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(['study', 'onset', *bad])
+
+
+def test_a_ramp_is_found_later_than_a_step():
+    """The same seeded onset runs (ideal truth, tip, pitch link) with a step and with a ramp of
+    3 revolutions: the step is found in its onset revolution, the ramp (a third of the change
+    in its first revolution) only when its change has grown, and the delay is counted from the
+    ramp's start."""
+    kw = dict(sensors=('tip',), faults=('pitch_link',), truths=('ideal',), settings=('floor',),
+              onset_runs=3, onset_revs=10, onset_rev=4, healthy_runs=2, healthy_revs=12,
+              seed=9411)
+    got = {}
+    for shape in ('step', 'ramp'):
+        res = st.run_study(st.OnsetStudy(onset_shape=shape, ramp_revs=3, **kw), log=lambda *a: None)
+        tr = res['truths']['ideal']
+        got[shape] = tr['sensors']['tip']['faults']['pitch_link']['floor']['detection']
+        assert tr['onset']['shape'] == shape
+    assert got['step']['median'] == 1.0
+    assert got['ramp']['detected'] == 1.0 and got['ramp']['median'] > got['step']['median']
+    assert got['ramp']['median'] <= 3.0      # found by the ramp's full change at the latest
+
+
+def test_regime_of_runs():
+    from hums_mmae.core.regimes import Regime
+    regimes = [Regime('r0', (130.0, 138.0), (4000.0, 4300.0)),
+               Regime('r1', (138.0, 146.0), (4000.0, 4300.0))]
+    got = st.regime_of_runs(regimes, np.array([131.0, 145.0, 150.0, np.nan]),
+                            np.array([4100.0, 4100.0, 4100.0, 4100.0]))
+    assert got.tolist() == [0, 1, -1, -1]     # outside every bin, or not measured: none
+    assert st.regime_of_runs([None], np.array([np.nan, 1.0]), None).tolist() == [0, 0]
+
+
+def test_run_banks_per_regime_and_with_the_warm_start():
+    """_run_banks filters each run with the banks of its measured flight state's regime and
+    leaves a run in none out; with E30 the filters start from the rotor-speed history's
+    response (FilterBank.run's u_history), not from x0."""
+    import dataclasses
+
+    from hums_mmae.core.bank import FilterBank
+    from hums_mmae.core.regimes import Regime
+    from hums_mmae.study.cells import CellSpec
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.rigid.truth import simulate_truth
+    setup = dataclasses.replace(
+        CellSpec(sensors='tip', severities='case3', level=None).bank_setup(),
+        known_inputs='rotor_speed', warm_start_revs=4)
+    params = setup.params()
+    rec = simulate_truth(params, None, setup.sensors, n_runs=3, n_revs=2,
+                         samples_per_rev=setup.samples_per_rev, seed=9412,
+                         fidelity=truth_spec('rotor_speed', setup.params_path), aircraft=94)
+    rec = dataclasses.replace(rec, airspeed_kt=np.array([120.0, 145.0, 160.0]),
+                              gross_weight_kg=np.full(3, 4100.0))
+    bank = FilterBank(setup.models(), p_min=5e-4)
+    regimes = [Regime('r0', (100.0, 140.0), (None, None)),
+               Regime('r1', (140.0, 150.0), (None, None))]
+    ident, rev_ll, kept = st._run_banks([(r, {'floor': bank}) for r in regimes], setup, rec,
+                                        params)
+    assert kept.tolist() == [True, True, False]
+    assert ident['floor'].shape == (2, 2) and rev_ll.shape == (2, 2, len(setup.names))
+    u = setup.inputs_from_record(rec, params)[:2]
+    hist = setup.history_from_record(rec, params)[:2]
+    ref = bank.run(rec.z[:2], u=u, u_history=hist, store_residuals=False)
+    from hums_mmae.core import onset as onset_core
+    np.testing.assert_allclose(
+        rev_ll, onset_core.revolution_log_likelihoods(ref.log_lik, setup.samples_per_rev))
+    cold = bank.run(rec.z[:2], u=u, store_residuals=False)
+    assert not np.allclose(ref.log_lik[:, :8], cold.log_lik[:, :8])   # the start differs
+
+
+def test_flight_mean_stats_follow_the_airspeed():
+    rng = np.random.default_rng(9413)
+    airspeed = np.array([136.0, 140.0, 144.0] * 4)
+    inc = (-0.5 * (airspeed - 140.0))[:, None, None] + rng.normal(0.0, 1.0, (12, 100, 1))
+    got = st.flight_mean_stats(inc, airspeed, ['pitch_link'])['pitch_link']
+    assert got['corr_airspeed'] < -0.95
+    assert got['sd_between_flights'] > 10 * got['sd_from_within']
+    assert got['sd_from_within'] == pytest.approx(0.1, rel=0.15)
+    assert st.flight_mean_stats(inc, np.full(12, 140.0), ['p'])['p']['corr_airspeed'] is None

@@ -407,6 +407,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help='revolutions per healthy flight (default %(default)s)')
     p.add_argument('--design-rate', type=float, default=0.1, help="the CUSUM's design false "
                    'alarms per flight hour (default %(default)s)')
+    p.add_argument('--settings', default='floor,markov_1e-2,markov_1e-5',
+                   help="the bank's transition-model settings (default %(default)s)")
+    p.add_argument('--onset-shape', choices=('step', 'ramp'), default='step',
+                   help="the fault's onset: a step, or a ramp over --ramp-revs revolutions; the "
+                   "delay is counted from the ramp's start (default %(default)s)")
+    p.add_argument('--ramp-revs', type=options.number(int, 1), default=4,
+                   help="a ramp's revolutions (default %(default)s)")
+    p.add_argument('--warm-start-revs', type=options.number(int, 0), default=0,
+                   help="the realistic disturbance-aware bank's warm start (E30) from the rotor "
+                   'speed of this many revolutions before the run (default %(default)s: off)')
+    p.add_argument('--calibration-runs', type=options.number(int, 2), default=30,
+                   help="the realistic banks' calibration: healthy runs (default %(default)s)")
+    p.add_argument('--calibration-revs', type=options.number(int, 1, MAX_RUN_REVS),
+                   default=DEFAULT_RUN_REVS,
+                   help="the realistic banks' calibration: revolutions per healthy run "
+                   '(default %(default)s)')
+    p.add_argument('--regimes', choices=('none', 'flight_state'), default='none',
+                   help="the realistic banks' baselines: one for every flight state, or one per "
+                   'regime of the measured flight state (default %(default)s)')
     p.add_argument('--seed', type=int, default=9300, help='seed of the runs (default %(default)s)')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_onset')

@@ -349,7 +349,11 @@ def cmd_study_onset(args):
                        onset_rev=args.onset_rev, healthy_runs=args.healthy_runs,
                        healthy_revs=args.healthy_revs, design_rate=args.design_rate,
                        realistic_banks=names(args.banks),
-                       drift_sd_fraction=args.drift_sd_fraction)
+                       drift_sd_fraction=args.drift_sd_fraction,
+                       settings=names(args.settings), onset_shape=args.onset_shape,
+                       ramp_revs=args.ramp_revs, warm_start_revs=args.warm_start_revs,
+                       calibration_runs=args.calibration_runs,
+                       calibration_revs=args.calibration_revs, regimes=args.regimes)
     result = run_study(study, out_dir=args.out, log=(lambda *a: None) if args.json else print)
     _print(result, args.json, '\n'.join(summary_lines(result)))
     return 0

@@ -47,6 +47,7 @@ import numpy as np
 from hums_mmae.core import onset as onset_core
 from hums_mmae.core.decisions import fitness_per_revolution
 from hums_mmae.core.switching import Switching
+from hums_truth.acquisition import DEFAULT_RUN_REVS
 
 FAULTS = ('pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
 SENSORS = ('tip', 'hub')
@@ -76,6 +77,13 @@ SCAN_TAIL = 3
 # the realistic truth's banks (cell_setup): today's calibrated bank and the disturbance-aware one
 REALISTIC_BANKS = ('calibrated', 'disturbance_aware')
 DRIFT_SD_FRACTION = 0.5   # the drift's k (E28): the drifted healthy increments' mean at most -k sd
+# the onset's shape (hums_truth rigid/onset.py): a step, or a ramp of ramp_revs one-revolution
+# steps c (i + 1) / M from the onset revolution on (the delay is counted from the ramp's start)
+ONSET_SHAPES = ('step', 'ramp')
+# the realistic bank's baselines: one for every flight state (the calibration's single regime),
+# or one per regime of the measured flight state (docs/method.md 4.1, core/regimes.py)
+REGIME_MODES = ('none', 'flight_state')
+CALIBRATION_REVS = DEFAULT_RUN_REVS   # the calibration's run length by default (the paper's)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,6 +104,14 @@ class OnsetStudy:
     calibration_runs: int = 30    # the realistic truth's bank: its calibration's healthy runs
     realistic_banks: tuple = REALISTIC_BANKS   # the realistic truth flown with each
     drift_sd_fraction: float = DRIFT_SD_FRACTION   # the drift's k (E28, cusum_drift)
+    onset_shape: str = 'step'     # ONSET_SHAPES
+    ramp_revs: int = 4            # a ramp's one-revolution steps M
+    # the realistic bank against causes (1)-(2) of case 11: its filters' warm start (E30, the
+    # disturbance-aware bank only: it takes the rotor speed as a known input), the length of
+    # its calibration's healthy runs, and its baselines per flight regime (REGIME_MODES)
+    warm_start_revs: int = 0
+    calibration_revs: int = CALIBRATION_REVS
+    regimes: str = 'none'
 
     def __post_init__(self):
         if not 0 <= self.skip_revs < self.onset_rev < self.onset_revs:
@@ -111,16 +127,46 @@ class OnsetStudy:
                              f'{", ".join(REALISTIC_BANKS)}')
         if not (math.isfinite(self.drift_sd_fraction) and self.drift_sd_fraction >= 0):
             raise ValueError(f'drift_sd_fraction = {self.drift_sd_fraction!r}: finite, >= 0')
+        if self.onset_shape not in ONSET_SHAPES:
+            raise ValueError(f'onset_shape {self.onset_shape!r}: one of {", ".join(ONSET_SHAPES)}')
+        if not _whole(self.ramp_revs, 1):
+            raise ValueError(f'ramp_revs = {self.ramp_revs!r}: a whole number of revolutions >= 1')
+        if not _whole(self.warm_start_revs, 0):
+            raise ValueError(f'warm_start_revs = {self.warm_start_revs!r}: a whole number >= 0')
+        if self.warm_start_revs and 'realistic' in self.truths \
+                and 'calibrated' in self.realistic_banks:
+            raise ValueError('warm_start_revs (E30) needs the rotor speed as a known input: the '
+                             'disturbance_aware bank only (realistic_banks disturbance_aware)')
+        from hums_truth.acquisition import check_run_revs
+        check_run_revs(self.calibration_revs, 'calibration_revs')
+        if self.regimes not in REGIME_MODES:
+            raise ValueError(f'regimes {self.regimes!r}: one of {", ".join(REGIME_MODES)}')
+
+    def onset(self, rev_s: float):
+        """The truth's FaultOnset at the start of revolution onset_rev (rev_s the revolution's
+        period): a step, or a ramp of ramp_revs revolutions."""
+        from hums_truth.rigid.onset import FaultOnset
+        ramp_s = self.ramp_revs * rev_s if self.onset_shape == 'ramp' else 0.0
+        return FaultOnset(self.onset_rev * rev_s, ramp_s)
+
+
+def _whole(value, low: int) -> bool:
+    return not isinstance(value, (bool, float)) and hasattr(value, '__index__') \
+        and int(value) >= low
 
 
 def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int,
-               bank: str = 'calibrated'):
+               bank: str = 'calibrated', warm_start_revs: int = 0,
+               calibration_revs: int = CALIBRATION_REVS, regimes: str = 'none'):
     """The case-3 bank; on a realistic truth calibrated on calibration_runs healthy runs of the
     aircraft by case 10's calibration path (study/cells.cell_calibration): `bank` 'calibrated'
     is case 10's second column (today's bank: no known inputs, no gust states),
     'disturbance_aware' its third (study/bank_variants.disturbance_aware_setup: the tacho's
     rotor speed a known input, E16; the gust's shaping states, E18), the bank the project
-    ships."""
+    ships. warm_start_revs: its filters start from their response to the rotor speed of that
+    many revolutions before the run (E30; the calibration learns with the same start);
+    calibration_revs: the calibration runs' length; regimes 'flight_state': a baseline per
+    regime of the runs' measured flight state (regime_calibration)."""
     from hums_mmae.study.cells import CellSpec, cell_calibration
     if truth == 'ideal':
         return CellSpec(sensors=sensors, severities='case3', level=None).bank_setup()
@@ -128,9 +174,76 @@ def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int,
         raise ValueError(f'bank {bank!r}: one of {", ".join(REALISTIC_BANKS)}')
     spec = CellSpec(sensors=sensors, severities='case3', level=None, truth_model=truth,
                     aircraft=aircraft, calibration_runs=calibration_runs,
-                    bank='standard' if bank == 'calibrated' else bank)
+                    bank='standard' if bank == 'calibrated' else bank, revs=calibration_revs)
     setup = spec.bank_setup()
-    return dataclasses.replace(setup, calibration_path=str(cell_calibration(spec, setup)))
+    if warm_start_revs:     # a field of the set-up: its calibration has its own cache key
+        setup = dataclasses.replace(setup, warm_start_revs=int(warm_start_revs))
+    path = regime_calibration(spec, setup) if regimes == 'flight_state' \
+        else cell_calibration(spec, setup)
+    return dataclasses.replace(setup, calibration_path=str(path))
+
+
+def regime_calibration(spec, setup) -> Path:
+    """cell_calibration with a baseline per flight regime (docs/method.md 4.1): the same healthy
+    runs (case 9's seed stream, the cell's run length) grouped by their *measured* flight state
+    (core/regimes.py group_flight_states and regimes_from_groups at the default gaps; the
+    truth's flight index is never read), each group calibrated alone with its runs' known
+    inputs and pre-run histories (E16, E30) as `hums calibrate --simulate --regimes
+    flight_state` does for a bank without the warm start. Cached under <cache>/calibrations; a
+    group of fewer than 2 runs is a CalibrationError naming it (fly more calibration runs)."""
+    import hashlib
+
+    from hums_mmae.core import regimes as R
+    from hums_mmae.core.calibration import DEFAULT_HARMONICS, CalibrationError, CalibrationSet
+    from hums_mmae.study import cells
+    from hums_mmae.study.calibrated import CALIBRATION_SEED
+    from hums_mmae.tools.calibrate import calibrate_runs
+    from hums_truth.cache import cache_dir
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.rigid.truth import simulate_truth
+    gaps = {'airspeed_gap_kt': R.DEFAULT_AIRSPEED_GAP_KT,
+            'weight_gap_fraction': R.DEFAULT_WEIGHT_GAP_FRACTION}
+    parts = [cells.STUDY_VERSION, cells._source_hash(), cells.setup_key(setup), spec.truth_model,
+             spec.aircraft, spec.calibration_runs, spec.revs, cells.calibration_rule_key(),
+             cells.fidelity_key(), 'regimes', gaps]
+    key = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:20]
+    folder = cache_dir() / 'calibrations'
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f'onset-regimes-{key}.json'
+    with cells._file_lock(path):
+        if path.exists():
+            return path
+        fidelity = truth_spec(spec.truth_model, setup.params_path)
+        seed = CALIBRATION_SEED + spec.aircraft
+        rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=spec.calibration_runs,
+                             n_revs=spec.revs, samples_per_rev=setup.samples_per_rev, seed=seed,
+                             fidelity=fidelity, aircraft=spec.aircraft)
+        u, u_history = setup.inputs_from_record(rec), setup.history_from_record(rec)
+        regimes, labels = R.regimes_from_groups(
+            rec.airspeed_kt, rec.gross_weight_kg,
+            R.group_flight_states(rec.airspeed_kt, rec.gross_weight_kg, **gaps), **gaps)
+        cals = []
+        for k, regime in enumerate(regimes):
+            sel = np.flatnonzero(labels == k)
+            if sel.size < 2:
+                raise CalibrationError(f'regime {regime.describe()}: {sel.size} healthy run of '
+                                       f'{spec.calibration_runs}; fly more calibration runs')
+            provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
+                          'fidelity': fidelity.as_dict(), 'aircraft': int(spec.aircraft),
+                          'seed': int(seed), 'runs': int(spec.calibration_runs),
+                          'revs_per_run': int(spec.revs), 'regime_runs': sel.tolist(),
+                          'regime_grouping': gaps,
+                          'truth_flight_conditions': sorted(set(rec.flight_condition[sel].tolist())),
+                          'measured_airspeed_kt_mean': float(rec.airspeed_kt[sel].mean()),
+                          'measured_gross_weight_kg_mean': float(rec.gross_weight_kg[sel].mean())}
+            cal = calibrate_runs(setup, rec.z[sel], provenance, DEFAULT_HARMONICS,
+                                 u=None if u is None else u[sel],
+                                 u_history=None if u_history is None else u_history[sel])
+            cals.append(dataclasses.replace(cal, regime=regime))
+        tmp = path.with_suffix('.tmp')
+        CalibrationSet(tuple(cals)).save(tmp)
+        tmp.replace(path)
+    return path
 
 
 def cusum_drift(increments: np.ndarray, sd_fraction: float) -> np.ndarray:
@@ -278,18 +391,56 @@ def refit_scans(result) -> dict:
     return result
 
 
-def _run_banks(banks, setup, rec, params):
-    """Per setting (runs, revs) identified index per revolution; and the revolutions' summed
-    log-likelihoods (runs, revs, J) (the first bank's: E8 does not depend on the setting)."""
+def _regime_setups(setup, params) -> list:
+    """[(Regime or None, set-up)]: a set-up per flight regime of the bank's calibration
+    (docs/method.md 4.1), or [(None, setup)] for one baseline for every flight state."""
+    from hums_mmae.study.regime_cell import needs_regimes
+    cal_set = setup.calibration_set(params)
+    if not needs_regimes(cal_set):
+        return [(None, setup)]
+    return [(r, dataclasses.replace(setup, regime=r.name)) for r in cal_set.regimes]
+
+
+def regime_of_runs(regimes, airspeed_kt, gross_weight_kg) -> np.ndarray:
+    """(runs,) the index of the regime each run's measured flight state falls in, -1 in none
+    (core/regimes.select_regimes); all 0 for regimes [None] (one baseline for every state)."""
+    if regimes[0] is None:
+        return np.zeros(len(airspeed_kt), dtype=int)
+    from hums_mmae.core.regimes import select_regimes
+    return np.array([-1 if sel.index is None else sel.index
+                     for sel in select_regimes(regimes, airspeed_kt, gross_weight_kg)], dtype=int)
+
+
+def _run_banks(regime_banks, setup, rec, params):
+    """regime_banks [(Regime or None, {setting: bank})]. Per setting (runs, revs) identified
+    index per revolution, and the revolutions' summed log-likelihoods (runs, revs, J) (the
+    first bank's: E8 does not depend on the setting), of the runs that have a baseline; and the
+    (runs,) mask of the runs kept. A run is filtered by its measured flight state's regime's
+    banks (regime_of_runs); one in no regime is left out (4.1: not decided), never decided
+    against another condition's baseline. The filters start from the warm start (E30) when the
+    set-up has one."""
     u = None if setup.known_inputs == 'none' else setup.inputs_from_record(rec, params)
-    ident, rev_ll = {}, None
-    for name, bank in banks.items():
-        hist = bank.run(rec.z, u=u, store_residuals=False)
-        q = fitness_per_revolution(hist.prob, setup.samples_per_rev)
-        ident[name] = np.argmax(q, axis=-1)
-        if rev_ll is None:
-            rev_ll = onset_core.revolution_log_likelihoods(hist.log_lik, setup.samples_per_rev)
-    return ident, rev_ll
+    u_history = setup.history_from_record(rec, params)     # None without the warm start
+    n_runs, n_samples = rec.z.shape[:2]
+    n = setup.samples_per_rev
+    which = regime_of_runs([r for r, _ in regime_banks], rec.airspeed_kt, rec.gross_weight_kg)
+    ident = {k: np.full((n_runs, n_samples // n), -1) for k in regime_banks[0][1]}
+    rev_ll = np.full((n_runs, n_samples // n, len(setup.names)), np.nan)
+    for r, (_, banks) in enumerate(regime_banks):
+        runs = np.flatnonzero(which == r)
+        if runs.size == 0:
+            continue
+        first = True
+        for name, bank in banks.items():
+            hist = bank.run(rec.z[runs], u=None if u is None else u[runs],
+                            u_history=None if u_history is None else u_history[runs],
+                            store_residuals=False)
+            ident[name][runs] = np.argmax(fitness_per_revolution(hist.prob, n), axis=-1)
+            if first:
+                rev_ll[runs] = onset_core.revolution_log_likelihoods(hist.log_lik, n)
+                first = False
+    keep = which >= 0
+    return {k: v[keep] for k, v in ident.items()}, rev_ll[keep], keep
 
 
 def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrated') -> dict:
@@ -298,31 +449,40 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
     from hums_truth.fidelity import truth_spec
     from hums_truth.flights import FlightCache
     from hums_truth.rigid.faults import CASE3_SEVERITY, Fault
-    from hums_truth.rigid.onset import FaultOnset
     from hums_truth.rigid.truth import simulate_truth
 
     t_start = time.perf_counter()
     aircraft = study.aircraft if truth != 'ideal' else 0
     setups = {}
+    realistic = {} if truth == 'ideal' else {
+        'warm_start_revs': study.warm_start_revs, 'calibration_revs': study.calibration_revs,
+        'regimes': study.regimes}
     for s in study.sensors:
         t = time.perf_counter()
-        setups[s] = cell_setup(s, truth, aircraft, study.calibration_runs, bank)
+        setups[s] = cell_setup(s, truth, aircraft, study.calibration_runs, bank, **realistic)
         log(f'[onset] {truth} {bank} {s}: bank set up in {time.perf_counter() - t:.0f} s')
     first = setups[study.sensors[0]]
     params = first.params()
     fidelity = truth_spec(truth, first.params_path)
     n = first.samples_per_rev
-    banks = {s: _banks(setups[s], study.settings) for s in study.sensors}
-    scan_banks = {s: _banks(setups[s], study.settings, scan=True) for s in study.sensors}
+    regime_setups = {s: _regime_setups(setups[s], params) for s in study.sensors}
+    banks = {s: [(r, _banks(rs, study.settings)) for r, rs in regime_setups[s]]
+             for s in study.sensors}
+    scan_banks = {s: [(r, _banks(rs, study.settings, scan=True)) for r, rs in regime_setups[s]]
+                  for s in study.sensors}
     names = first.names
     t_i = TRUTHS.index(truth) if truth in TRUTHS else 9
     timing = {'truth': 0.0, 'filters': 0.0}
 
     def fly(fault, runs, revs, seed, onset=None, bank_sets=banks):
-        """Per sensor set (identified per setting, rev_ll), the flights shared by the sets."""
+        """Per sensor set (identified per setting, rev_ll), the flights shared by the sets; per
+        sensor set the runs left out for want of their regime's baseline, and the kept runs'
+        true airspeed (the truth's flight condition, for the diagnosis alone)."""
         flights = FlightCache()
-        ident = {s: {k: [] for k in bank_sets[s]} for s in study.sensors}
+        ident = {s: {k: [] for k in bank_sets[s][0][1]} for s in study.sensors}
         rll = {s: [] for s in study.sensors}
+        flagged = {s: 0 for s in study.sensors}
+        airspeed = {s: [] for s in study.sensors}    # the kept runs' true airspeed [kt]
         for r0 in range(0, runs, BATCH):
             size = min(BATCH, runs - r0)
             for s in study.sensors:
@@ -333,13 +493,18 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                                      onset=onset)
                 timing['truth'] += time.perf_counter() - t
                 t = time.perf_counter()
-                got, ll = _run_banks(bank_sets[s], setups[s], rec, params)
+                got, ll, kept = _run_banks(bank_sets[s], setups[s], rec, params)
                 timing['filters'] += time.perf_counter() - t
-                for k in bank_sets[s]:
+                for k in got:
                     ident[s][k].append(got[k])
                 rll[s].append(ll)
+                flagged[s] += int((~kept).sum())
+                airspeed[s].append(np.full(int(kept.sum()), np.nan)
+                                   if rec.true_airspeed_kt is None
+                                   else np.asarray(rec.true_airspeed_kt, float)[kept])
         return ({s: {k: np.concatenate(v) for k, v in ident[s].items()} for s in study.sensors},
-                {s: np.concatenate(v) for s, v in rll.items()})
+                {s: np.concatenate(v) for s, v in rll.items()}, flagged,
+                {s: np.concatenate(v) for s, v in airspeed.items()})
 
     rev_s = 2 * math.pi / params.rotor_speed
     hours_per_rev = rev_s / 3600.0
@@ -349,14 +514,18 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
            'bank': 'standard' if truth == 'ideal' else bank, 'sensors': {}}
 
     # long healthy flights
-    h_ident, h_ll = fly(None, study.healthy_runs, study.healthy_revs,
-                        _cell_seed(study.seed, t_i, 99), bank_sets=scan_banks)
+    h_ident, h_ll, h_flagged, h_airspeed = fly(None, study.healthy_runs, study.healthy_revs,
+                                               _cell_seed(study.seed, t_i, 99),
+                                               bank_sets=scan_banks)
     log(f"[onset] {truth}: healthy flights {study.healthy_runs} x {study.healthy_revs} revs "
         f"({time.perf_counter() - t_start:.0f} s)")
     for s in study.sensors:
+        if h_ll[s].shape[0] < 2:
+            raise ValueError(f'{truth} {bank} {s}: {h_flagged[s]} of {study.healthy_runs} '
+                             'healthy flights in no calibrated flight regime: fewer than 2 left')
         skip = study.skip_revs
         revs_used = study.healthy_revs - skip
-        hours = study.healthy_runs * revs_used * hours_per_rev
+        hours = h_ll[s].shape[0] * revs_used * hours_per_rev
         healthy = {}
         for k in study.settings:
             alarm = h_ident[s][k][:, skip:] != 0
@@ -402,7 +571,9 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                  'drift_sd_fraction': study.drift_sd_fraction,
                  'drift': dict(zip(names[1:], drift.tolist())),
                  'lag1_autocorrelation': dict(zip(names[1:], _lag1(design).tolist())),
-                 'check_hours': check_hours}
+                 'check_hours': check_hours,
+                 # cause (2) of case 11: a flight's mean increment against its airspeed
+                 'flight_means': flight_mean_stats(inc, h_airspeed[s], names[1:])}
         if h is not None:
             count = cusum_alarms(check, h)
             cusum.update(false_alarms=count, per_hour=count / check_hours,
@@ -411,16 +582,26 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
             cusum['extrapolation_check'] = _extrapolation_check(check, means - drift, sds,
                                                                 check_hours, rph)
         out['sensors'][s] = {'label': setups[s].sensors.label, 'healthy': healthy,
-                             'cusum': cusum, 'scan': scan, 'faults': {}}
+                             'cusum': cusum, 'scan': scan, 'faults': {},
+                             'regimes': [None if r is None else r.to_dict()
+                                         for r, _ in regime_setups[s]],
+                             'healthy_runs_without_regime': h_flagged[s],
+                             'onset_runs_without_regime': {}}
 
     # onset runs
     for f_i, fault_name in enumerate(study.faults):
         fault = Fault(fault_name, severity=CASE3_SEVERITY[fault_name])
-        onset = FaultOnset(study.onset_rev * rev_s)
-        o_ident, o_ll = fly(fault, study.onset_runs, study.onset_revs,
-                            _cell_seed(study.seed, t_i, f_i), onset)
+        onset = study.onset(rev_s)
+        o_ident, o_ll, o_flagged, _ = fly(fault, study.onset_runs, study.onset_revs,
+                                          _cell_seed(study.seed, t_i, f_i), onset)
         left = study.onset_revs - study.onset_rev
+        out['onset'] = {**onset.as_dict(), 'shape': study.onset_shape,
+                        'onset_rev': study.onset_rev,
+                        'ramp_revs': study.ramp_revs if study.onset_shape == 'ramp' else 0}
         for s in study.sensors:
+            if o_ll[s].shape[0] == 0:
+                raise ValueError(f'{truth} {bank} {s} {fault_name}: every onset run in no '
+                                 'calibrated flight regime')
             j_true = names.index(fault_name)
             row = {}
             for k in study.settings:
@@ -452,10 +633,32 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                     else None,
                     'onset_error_revs': _counts(onset_rev[valid] - study.onset_rev)}
             out['sensors'][s]['faults'][fault_name] = row
+            out['sensors'][s]['onset_runs_without_regime'][fault_name] = o_flagged[s]
             pl = row[study.settings[0]]['detection']
             log(f"[onset] {truth} {out['bank']} {s} {fault_name}: {study.settings[0]} median "
                 f"{pl['median']} p95 {pl['p95']} ({time.perf_counter() - t_start:.0f} s)")
     out['timing_s'] = {**timing, 'total': time.perf_counter() - t_start}
+    return out
+
+
+def flight_mean_stats(increments, airspeed_kt, faults) -> dict:
+    """Per fault, the healthy flights' mean increments (E28's lambda_j over each flight) against
+    the flights' true airspeed (runs,): their correlation (None for a constant airspeed, the
+    ideal truth's one condition), their spread between flights and the spread the within-flight
+    scatter alone would give (sd / sqrt(revolutions), independent revolutions): a flight
+    condition the bank does not know shows as flight means spread far beyond it and following
+    the airspeed (docs/method.md case 11, cause 2)."""
+    x = np.asarray(increments, float)
+    a = np.asarray(airspeed_kt, float)
+    means = x.mean(axis=1)                                       # (runs, faults)
+    out = {}
+    for j, f in enumerate(faults):
+        m = means[:, j]
+        corr = None if not np.all(np.isfinite(a)) or a.std() == 0 or m.std() == 0 \
+            else float(np.corrcoef(m, a)[0, 1])
+        out[f] = {'corr_airspeed': corr, 'sd_between_flights': float(m.std(ddof=1)),
+                  'sd_from_within': float(x[:, :, j].std(axis=1, ddof=1).mean()
+                                          / math.sqrt(x.shape[1]))}
     return out
 
 

@@ -157,7 +157,8 @@ def test_onset_shape_and_realistic_options():
     assert [k for k, _ in segments] == [0, 512, 640, 768]
     for bad in ({'onset_shape': 'spike'}, {'ramp_revs': 0}, {'ramp_revs': 2.0},
                 {'warm_start_revs': -1}, {'calibration_revs': 0}, {'calibration_revs': 101},
-                {'regimes': 'airspeed'},
+                {'regimes': 'airspeed'}, {'regime_airspeed_gap_kt': 0.0},
+                {'regime_airspeed_gap_kt': float('nan')},
                 # E30 needs the rotor speed as a known input: not today's calibrated bank
                 {'warm_start_revs': 20}):
         with pytest.raises(ValueError):
@@ -167,12 +168,15 @@ def test_onset_shape_and_realistic_options():
     args = build_parser().parse_args([
         'study', 'onset', '--onset-shape', 'ramp', '--ramp-revs', '5', '--settings',
         'markov_1e-5', '--warm-start-revs', '20', '--calibration-runs', '15',
-        '--calibration-revs', '100', '--regimes', 'flight_state', '--banks', 'disturbance_aware'])
+        '--calibration-revs', '100', '--regimes', 'flight_state', '--banks', 'disturbance_aware',
+        '--regime-airspeed-gap-kt', '1.0'])
     assert (args.onset_shape, args.ramp_revs, args.settings, args.warm_start_revs,
-            args.calibration_runs, args.calibration_revs, args.regimes) == \
-        ('ramp', 5, 'markov_1e-5', 20, 15, 100, 'flight_state')
+            args.calibration_runs, args.calibration_revs, args.regimes,
+            args.regime_airspeed_gap_kt) == \
+        ('ramp', 5, 'markov_1e-5', 20, 15, 100, 'flight_state', 1.0)
     for bad in (['--onset-shape', 'spike'], ['--ramp-revs', '0'], ['--calibration-revs', '101'],
-                ['--regimes', 'x'], ['--warm-start-revs', '-1']):
+                ['--regimes', 'x'], ['--warm-start-revs', '-1'],
+                ['--regime-airspeed-gap-kt', '0']):
         with pytest.raises(SystemExit):
             build_parser().parse_args(['study', 'onset', *bad])
 
@@ -252,3 +256,28 @@ def test_flight_mean_stats_follow_the_airspeed():
     assert got['sd_between_flights'] > 10 * got['sd_from_within']
     assert got['sd_from_within'] == pytest.approx(0.1, rel=0.15)
     assert st.flight_mean_stats(inc, np.full(12, 140.0), ['p'])['p']['corr_airspeed'] is None
+
+
+def test_calibration_summary_reads_what_the_calibration_learnt(tmp_path):
+    """The study's record of cause (1) of case 11: per regime, the noise scales and the gust the
+    bank's calibration learnt, and the runs it learnt them from."""
+    import dataclasses
+
+    from hums_mmae.core.calibration import Calibration
+    from hums_mmae.study.cells import CellSpec
+    from hums_mmae.tools.calibrate import calibrate_runs
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.rigid.truth import simulate_truth
+    setup = CellSpec(sensors='tip', severities='case3', level=None).bank_setup()
+    params = setup.params()
+    rec = simulate_truth(params, None, setup.sensors, n_runs=3, n_revs=2,
+                         samples_per_rev=setup.samples_per_rev, seed=9414,
+                         fidelity=truth_spec('ideal', setup.params_path))
+    cal = calibrate_runs(setup, rec.z, {'runs': 3, 'revs_per_run': 2}, 2)
+    path = cal.save(tmp_path / 'cal.json')
+    got = st.calibration_summary(dataclasses.replace(setup, calibration_path=str(path)), params)
+    back = Calibration.load(path)
+    assert got == [{'regime': back.regime.name, 'process_noise_scale': back.process_noise_scale,
+                    'measurement_noise_scale': back.measurement_noise_scale,
+                    'gust_sigma_w_m_s': None, 'gust_length_m': None, 'gust_at_search_edge': None,
+                    'runs': 3, 'revs_per_run': 2, 'regime_runs': None}]

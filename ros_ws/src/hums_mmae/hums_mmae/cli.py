@@ -426,6 +426,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--regimes', choices=('none', 'flight_state'), default='none',
                    help="the realistic banks' baselines: one for every flight state, or one per "
                    'regime of the measured flight state (default %(default)s)')
+    p.add_argument('--regime-airspeed-gap-kt', type=options.number(float, 0.0, low_open=True),
+                   default=3.0,
+                   help='--regimes flight_state: runs whose measured airspeeds are within this '
+                   'gap [kt] are one regime (default %(default)s, docs/method.md 4.1)')
     p.add_argument('--seed', type=int, default=9300, help='seed of the runs (default %(default)s)')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_onset')

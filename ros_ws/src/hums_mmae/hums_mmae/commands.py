@@ -353,7 +353,8 @@ def cmd_study_onset(args):
                        settings=names(args.settings), onset_shape=args.onset_shape,
                        ramp_revs=args.ramp_revs, warm_start_revs=args.warm_start_revs,
                        calibration_runs=args.calibration_runs,
-                       calibration_revs=args.calibration_revs, regimes=args.regimes)
+                       calibration_revs=args.calibration_revs, regimes=args.regimes,
+                       regime_airspeed_gap_kt=args.regime_airspeed_gap_kt)
     result = run_study(study, out_dir=args.out, log=(lambda *a: None) if args.json else print)
     _print(result, args.json, '\n'.join(summary_lines(result)))
     return 0

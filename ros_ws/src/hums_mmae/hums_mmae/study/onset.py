@@ -83,6 +83,10 @@ ONSET_SHAPES = ('step', 'ramp')
 # the realistic bank's baselines: one for every flight state (the calibration's single regime),
 # or one per regime of the measured flight state (docs/method.md 4.1, core/regimes.py)
 REGIME_MODES = ('none', 'flight_state')
+# the grouping's airspeed gap (core/regimes.py group_flight_states): 4.1's default links runs
+# whose measured airspeeds are within 3 kt, which merges the realistic aircraft's flight
+# conditions (3 flights, +-3 % airspeed: 1.4-3 kt apart measured) into one regime
+REGIME_AIRSPEED_GAP_KT = 3.0
 CALIBRATION_REVS = DEFAULT_RUN_REVS   # the calibration's run length by default (the paper's)
 
 
@@ -112,6 +116,7 @@ class OnsetStudy:
     warm_start_revs: int = 0
     calibration_revs: int = CALIBRATION_REVS
     regimes: str = 'none'
+    regime_airspeed_gap_kt: float = REGIME_AIRSPEED_GAP_KT   # the grouping's airspeed gap
 
     def __post_init__(self):
         if not 0 <= self.skip_revs < self.onset_rev < self.onset_revs:
@@ -141,6 +146,10 @@ class OnsetStudy:
         check_run_revs(self.calibration_revs, 'calibration_revs')
         if self.regimes not in REGIME_MODES:
             raise ValueError(f'regimes {self.regimes!r}: one of {", ".join(REGIME_MODES)}')
+        if not (isinstance(self.regime_airspeed_gap_kt, (int, float))
+                and math.isfinite(self.regime_airspeed_gap_kt) and self.regime_airspeed_gap_kt > 0):
+            raise ValueError(f'regime_airspeed_gap_kt = {self.regime_airspeed_gap_kt!r}: a finite '
+                             'airspeed gap > 0 kt')
 
     def onset(self, rev_s: float):
         """The truth's FaultOnset at the start of revolution onset_rev (rev_s the revolution's
@@ -157,7 +166,8 @@ def _whole(value, low: int) -> bool:
 
 def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int,
                bank: str = 'calibrated', warm_start_revs: int = 0,
-               calibration_revs: int = CALIBRATION_REVS, regimes: str = 'none'):
+               calibration_revs: int = CALIBRATION_REVS, regimes: str = 'none',
+               regime_airspeed_gap_kt: float = REGIME_AIRSPEED_GAP_KT):
     """The case-3 bank; on a realistic truth calibrated on calibration_runs healthy runs of the
     aircraft by case 10's calibration path (study/cells.cell_calibration): `bank` 'calibrated'
     is case 10's second column (today's bank: no known inputs, no gust states),
@@ -166,7 +176,8 @@ def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int,
     ships. warm_start_revs: its filters start from their response to the rotor speed of that
     many revolutions before the run (E30; the calibration learns with the same start);
     calibration_revs: the calibration runs' length; regimes 'flight_state': a baseline per
-    regime of the runs' measured flight state (regime_calibration)."""
+    regime of the runs' measured flight state (regime_calibration, runs linked within
+    regime_airspeed_gap_kt)."""
     from hums_mmae.study.cells import CellSpec, cell_calibration
     if truth == 'ideal':
         return CellSpec(sensors=sensors, severities='case3', level=None).bank_setup()
@@ -178,15 +189,16 @@ def cell_setup(sensors: str, truth: str, aircraft: int, calibration_runs: int,
     setup = spec.bank_setup()
     if warm_start_revs:     # a field of the set-up: its calibration has its own cache key
         setup = dataclasses.replace(setup, warm_start_revs=int(warm_start_revs))
-    path = regime_calibration(spec, setup) if regimes == 'flight_state' \
-        else cell_calibration(spec, setup)
+    path = regime_calibration(spec, setup, regime_airspeed_gap_kt) \
+        if regimes == 'flight_state' else cell_calibration(spec, setup)
     return dataclasses.replace(setup, calibration_path=str(path))
 
 
-def regime_calibration(spec, setup) -> Path:
+def regime_calibration(spec, setup, airspeed_gap_kt: float = REGIME_AIRSPEED_GAP_KT) -> Path:
     """cell_calibration with a baseline per flight regime (docs/method.md 4.1): the same healthy
     runs (case 9's seed stream, the cell's run length) grouped by their *measured* flight state
-    (core/regimes.py group_flight_states and regimes_from_groups at the default gaps; the
+    (core/regimes.py group_flight_states and regimes_from_groups: runs linked within
+    airspeed_gap_kt and 4.1's default weight gap, each bin widened by half a gap; the
     truth's flight index is never read), each group calibrated alone with its runs' known
     inputs and pre-run histories (E16, E30) as `hums calibrate --simulate --regimes
     flight_state` does for a bank without the warm start. Cached under <cache>/calibrations; a
@@ -201,7 +213,7 @@ def regime_calibration(spec, setup) -> Path:
     from hums_truth.cache import cache_dir
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.truth import simulate_truth
-    gaps = {'airspeed_gap_kt': R.DEFAULT_AIRSPEED_GAP_KT,
+    gaps = {'airspeed_gap_kt': float(airspeed_gap_kt),
             'weight_gap_fraction': R.DEFAULT_WEIGHT_GAP_FRACTION}
     parts = [cells.STUDY_VERSION, cells._source_hash(), cells.setup_key(setup), spec.truth_model,
              spec.aircraft, spec.calibration_runs, spec.revs, cells.calibration_rule_key(),
@@ -401,6 +413,27 @@ def _regime_setups(setup, params) -> list:
     return [(r, dataclasses.replace(setup, regime=r.name)) for r in cal_set.regimes]
 
 
+def calibration_summary(setup, params) -> list:
+    """Per regime of the bank's calibration (one for a single baseline), what it learnt to
+    whiten the model error (case 11's cause 1): the noise scales (Q, R: times the set-up's
+    base), the gust's intensity and scale (E18; at_search_edge when it is at its search's
+    bound) and the runs it learnt from."""
+    out = []
+    for cal in setup.calibration_set(params).calibrations:
+        gust = cal.gust or {}
+        pv = cal.provenance or {}
+        out.append({'regime': None if cal.regime is None else cal.regime.name,
+                    'process_noise_scale': float(cal.process_noise_scale),
+                    'measurement_noise_scale': float(cal.measurement_noise_scale),
+                    'gust_sigma_w_m_s': gust.get('sigma_w_m_s'),
+                    'gust_length_m': gust.get('length_m'),
+                    'gust_at_search_edge': gust.get('at_search_edge'),
+                    'runs': pv.get('runs'), 'revs_per_run': pv.get('revs_per_run'),
+                    'regime_runs': None if pv.get('regime_runs') is None
+                    else len(pv['regime_runs'])})
+    return out
+
+
 def regime_of_runs(regimes, airspeed_kt, gross_weight_kg) -> np.ndarray:
     """(runs,) the index of the regime each run's measured flight state falls in, -1 in none
     (core/regimes.select_regimes); all 0 for regimes [None] (one baseline for every state)."""
@@ -456,7 +489,7 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
     setups = {}
     realistic = {} if truth == 'ideal' else {
         'warm_start_revs': study.warm_start_revs, 'calibration_revs': study.calibration_revs,
-        'regimes': study.regimes}
+        'regimes': study.regimes, 'regime_airspeed_gap_kt': study.regime_airspeed_gap_kt}
     for s in study.sensors:
         t = time.perf_counter()
         setups[s] = cell_setup(s, truth, aircraft, study.calibration_runs, bank, **realistic)
@@ -585,6 +618,8 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                              'cusum': cusum, 'scan': scan, 'faults': {},
                              'regimes': [None if r is None else r.to_dict()
                                          for r, _ in regime_setups[s]],
+                             'calibration': None if truth == 'ideal'
+                             else calibration_summary(setups[s], params),
                              'healthy_runs_without_regime': h_flagged[s],
                              'onset_runs_without_regime': {}}
 

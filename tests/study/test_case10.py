@@ -30,6 +30,16 @@ def test_the_disturbance_aware_bank_is_made_in_one_place():
     assert setup_key(setup)['warm_start_revs'] == 20 and e31.key != spec.key
 
 
+def test_the_e37_column_is_the_e31_bank_deciding_on_its_innovations():
+    e31 = disturbance.column_spec('disturbance_aware_e31', 'accel', 'calm', 50, 71, 'none', 2)
+    e37 = disturbance.column_spec('disturbance_aware_e37', 'accel', 'calm', 50, 71, 'none', 2)
+    assert e37.bank_setup() == dataclasses.replace(e31.bank_setup(), decision='innovation_tsa')
+    assert e37.truth_seed == e31.truth_seed and e37.key != e31.key
+    assert 'disturbance_aware_e37' not in disturbance.Grid().columns    # asked for by name
+    with pytest.raises(ValueError, match='calibration_runs >= 19'):
+        disturbance.Grid(columns=('disturbance_aware_e37',), calibration_runs=5)
+
+
 def test_columns_fly_the_same_truth_runs_and_have_their_own_cells():
     args = ('hub', 'light_100ft', 50, 72, 'moisture', 60)
     specs = {c: disturbance.column_spec(c, *args) for c in disturbance.COLUMNS}
@@ -45,7 +55,7 @@ def test_the_grid_lists_every_cell_once():
                             aircraft=(71, 72), runs=3)
     specs = disturbance.grid_specs(grid)
     # per aircraft and truth: one ideal cell, the realistic columns per environment
-    realistic = len(disturbance.COLUMNS) - 1
+    realistic = len(grid.columns) - 1
     assert len(specs) == 2 * len(disturbance.TRUTHS) * (1 + realistic * 2)
     assert len({s.key for s in specs.values()}) == len(specs)
     with pytest.raises(ValueError, match='environments'):
@@ -70,7 +80,7 @@ def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypa
                                             log=lambda *a: None)
     table = dict(summary['table']['hub']['calm']['5'])
     bound = table.pop(disturbance.BOUND_COLUMN[0])
-    assert set(table) == set(disturbance.COLUMNS)
+    assert set(table) == set(disturbance.DEFAULT_COLUMNS) == set(grid.columns)
     # the separability bound: from the classical cell's d' of every fault, p_FA >= max Phi(-d'/2)
     from scipy.stats import norm
     d_prime = {f: bound[f"d' {f}"]['mean'] for f in disturbance.FAULTS}
@@ -90,7 +100,7 @@ def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypa
     report = (tmp_path / 'out' / 'case10.md').read_text()
     assert '### hub' in report and report.count('| calm | 5 |') == (
         len(disturbance.METRICS) + len(disturbance.SEPARABILITY_METRICS))
-    assert all(label in report for label in disturbance.COLUMNS.values())
+    assert all(disturbance.COLUMNS[c] in report for c in grid.columns)
     # a repeated run reads every cell back from the cache
     again = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
                                           log=lambda *a: None)

@@ -317,7 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
                    default='ideal,calibrated,disturbance_aware,disturbance_aware_e31,classical',
                    help='columns to run, comma separated (default %(default)s; '
                         'disturbance_aware_e31: the disturbance-aware bank with the warm start, '
-                        'E30, and the evidence decision, E31)')
+                        'E30, and the evidence decision, E31; disturbance_aware_e37, by name '
+                        'only: the same bank deciding on the synchronous average of its '
+                        'innovations, E36, E37, with --calibration-runs >= 19)')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_disturbance')

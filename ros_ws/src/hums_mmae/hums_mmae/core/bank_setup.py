@@ -115,7 +115,9 @@ class BankSetup:
     warm_start_revs: int = 0
     # the single run's verdict (core/decisions.py): 'argmax' (E10, E11 on the last revolution,
     # the paper's) or 'evidence' (E31: the run's log-likelihood ratios standardised by their
-    # healthy statistics, learnt by the calibration, thresholded at design_p_fa)
+    # healthy statistics, learnt by the calibration, thresholded at design_p_fa) or
+    # 'innovation_tsa' (E36, E37: detection on the TSA of the baseline's innovations, the
+    # identification E31's; core/innovation_decision.py; the study's cells, not the node)
     decision: str = 'argmax'
     design_p_fa: float = 0.05
 
@@ -215,14 +217,19 @@ class BankSetup:
 
     def evidence_decision(self, cal: Calibration | None = None):
         """E31's learnt decision of this bank (core/decisions.EvidenceDecision), None for the
-        argmax one; ParameterError when the calibration did not learn it."""
-        if self.decision != 'evidence':
+        argmax one; ParameterError when the calibration did not learn it. With decision
+        'innovation_tsa', E37's (core/innovation_decision.InnovationTSADecision)."""
+        if self.decision == 'argmax':
             return None
         from hums_mmae.core.decisions import EvidenceDecision
         learnt = None if cal is None else cal.evidence_decision
         if learnt is None:
-            raise ParameterError("decision 'evidence' needs a calibration that learnt its healthy "
-                                 "statistics (E31: hums calibrate with --decision evidence)")
+            raise ParameterError(f"decision {self.decision!r} needs a calibration that learnt its "
+                                 "healthy statistics (E31: hums calibrate with --decision "
+                                 "evidence; E37: the study's cell calibrations)")
+        if self.decision == 'innovation_tsa':
+            from hums_mmae.core.innovation_decision import InnovationTSADecision
+            return InnovationTSADecision.from_dict(learnt)
         return dataclasses.replace(EvidenceDecision.from_dict(learnt),
                                    design_p_fa=self.design_p_fa)
 

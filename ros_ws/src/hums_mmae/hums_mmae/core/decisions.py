@@ -126,7 +126,9 @@ class RevolutionDecider:
 
 
 # ------------------------------------------------------------------ the evidence decision (E31)
-DECISIONS = ('argmax', 'evidence')   # E11 on the last revolution, or E31 on the run's evidence
+# E11 on the last revolution, E31 on the run's evidence, or E36/E37 on the run's innovations'
+# synchronous average (core/innovation_decision.py; study cells only, not the MMAE node)
+DECISIONS = ('argmax', 'evidence', 'innovation_tsa')
 DEFAULT_DESIGN_P_FA = 0.05           # as the classical detector's (core/classical.py)
 
 

@@ -63,7 +63,8 @@ def agresti_coull_se(count_max: int, n: int) -> float:
 
 def monte_carlo_cell(simulate, bank, true_index, baseline_index=0, max_runs=150, batch=50,
                      n_revs=DEFAULT_RUN_REVS, samples_per_rev=None, tol=0.03, min_runs=50, seed=0,
-                     decision_revolution=None, decide=None) -> CellResult:
+                     decision_revolution=None, decide=None,
+                     store_residuals: bool = False) -> CellResult:
     """Repeat single runs of one true case until the identification probability converges.
 
     simulate(n_runs, seed) -> z (n_runs, n_revs * N, m), starting at phase 0; for a bank
@@ -71,7 +72,9 @@ def monte_carlo_cell(simulate, bank, true_index, baseline_index=0, max_runs=150,
     u_history) for filters that start from the warm start (E30, FilterBank.run).
     The verdict of a run is the decision of revolution ``decision_revolution`` (default: the
     last, n_revs, i.e. the 5th for the paper's single run), or decide(hist) -> (n_runs,)
-    identified indices (e.g. E31's core.decisions.EvidenceDecision on the run's evidence).
+    identified indices (e.g. E31's core.decisions.EvidenceDecision on the run's evidence);
+    store_residuals: the bank keeps its whitened innovations for decide (E37's, which
+    averages the baseline's: core/innovation_decision.py).
     """
     n_hyp = bank.n_hypotheses
     samples_per_rev = bank.n_phases if samples_per_rev is None else int(samples_per_rev)
@@ -99,7 +102,7 @@ def monte_carlo_cell(simulate, bank, true_index, baseline_index=0, max_runs=150,
         expected = (size, n_revs * samples_per_rev, len(bank.channels))
         if z.shape != expected:
             raise DimensionError(f"simulate returned shape {z.shape}, expected {expected}")
-        hist = bank.run(z, phase0=0, store_residuals=False, u=u, u_history=u_history)
+        hist = bank.run(z, phase0=0, store_residuals=store_residuals, u=u, u_history=u_history)
         verdict = single_run_decision(hist.prob, samples_per_rev, baseline_index, decision_revolution)
         identified = verdict.identified if decide is None else np.asarray(decide(hist))
         counts += np.bincount(identified, minlength=n_hyp)

@@ -24,6 +24,9 @@ BANK_VARIANTS = {
     'disturbance_aware': {},
     'disturbance_aware_e31': {'warm_start_revs': WARM_START_REVS, 'decision': 'evidence',
                               'design_p_fa': 0.05},
+    # the same with E36/E37's decision: detection on the TSA of the baseline's innovations
+    'disturbance_aware_e37': {'warm_start_revs': WARM_START_REVS, 'decision': 'innovation_tsa',
+                              'design_p_fa': 0.05},
 }
 
 

@@ -58,7 +58,7 @@ LATER_TRUTH_FIELDS = {'revs': DEFAULT_RUN_REVS}
 ELASTIC_TRUTH_FIELDS = tuple(f for f in TRUTH_FIELDS if f not in ('truth_model', 'aircraft'))
 # the banks a rigid cell can run (study case 10): today's, or the disturbance-aware one
 # (study/disturbance.disturbance_aware_setup of today's); and the detectors
-BANKS = ('standard', 'disturbance_aware', 'disturbance_aware_e31')
+BANKS = ('standard', 'disturbance_aware', 'disturbance_aware_e31', 'disturbance_aware_e37')
 DETECTORS = ('bank', 'classical')
 
 
@@ -142,6 +142,8 @@ class CellSpec:
             parts.append(calibration_rule_key())
         if self.detector == 'classical':
             parts.append(classical_key())
+        if self.bank == 'disturbance_aware_e37':
+            parts.append(innovation_decision_key())
         text = json.dumps(parts, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -238,6 +240,13 @@ def calibration_rule_key() -> list:
     return ['calibration', CALIBRATION_RULE, DEFAULT_HARMONICS, CALIBRATION_SEED]
 
 
+def innovation_decision_key() -> list:
+    """E36/E37's source (core/innovation_decision.py): what its calibrations learn and its
+    cells decide."""
+    from hums_mmae.core import innovation_decision
+    return ['innovation_decision', source_hash([Path(innovation_decision.__file__)])]
+
+
 def classical_key() -> list:
     """The classical detector's sources (core/classical.py, study/classical.py): its cell is its
     code."""
@@ -269,6 +278,8 @@ def cell_calibration(spec: CellSpec, setup) -> Path:
     from hums_truth.fidelity import truth_spec
     parts = [STUDY_VERSION, _source_hash(), setup_key(setup), spec.truth_model, spec.aircraft,
              spec.calibration_runs, spec.revs, calibration_rule_key()]
+    if setup.decision == 'innovation_tsa':
+        parts.append(innovation_decision_key())
     if spec.truth_model != 'ideal':
         parts.append(fidelity_key())
     key = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:20]

@@ -14,6 +14,10 @@ calm air, light turbulence at 1000 ft and at 100 ft), with single runs of 5 and 
 - `disturbance_aware_e31`: the same bank started from its forced response to the measured rotor
   speed before the run (E30, core/warm_start.py) and deciding by its run evidence thresholded
   at the design p_FA 0.05 learnt from the same calibration runs (E31, core/decisions.py);
+- `disturbance_aware_e37`: the same bank (and start) detecting on the time-synchronous average
+  of its baseline filter's innovations (E36) at the design p_FA 0.05, its threshold the
+  calibration runs' leave-one-out quantile, the detected run named by E31's ratios (E37,
+  core/innovation_decision.py);
 - `classical`: the classical detector (docs/method.md 5.1) trained on the same healthy runs.
 Every column of an aircraft, environment and length flies the same truth runs (common random
 numbers: CellSpec.truth_seed), so the columns' differences are paired. Rows: p_FA (undamaged
@@ -61,8 +65,14 @@ COLUMNS = {
     'disturbance_aware': 'disturbance-aware bank, calibrated',
     # the same with the warm start (E30) and the evidence decision (E31), bank_variants
     'disturbance_aware_e31': 'disturbance-aware bank + warm start (E30) + evidence decision (E31), calibrated',
+    # the same bank deciding by E36/E37 (core/innovation_decision.py)
+    'disturbance_aware_e37': 'disturbance-aware bank + E30 + innovation-average decision (E36, E37), calibrated',
     'classical': 'classical detector',
 }
+# the grid's default: every column but E37's, which is asked for by name (its threshold, the
+# calibration runs' leave-one-out quantile, needs K >= 1 / p_FA - 1 = 19 of them)
+DEFAULT_COLUMNS = tuple(c for c in COLUMNS if c != 'disturbance_aware_e37')
+E37_MIN_CALIBRATION_RUNS = 19
 METRICS = ('p_fa',) + tuple(f'p_i {f}' for f in FAULTS) + ('smallest p_d',)
 # the bound column (module docstring): computed from the classical cells' d', not a cell
 BOUND_COLUMN = ('bound', "separability bound (d', equal priors)")
@@ -87,7 +97,7 @@ class Grid:
     aircraft: tuple = CASE10_AIRCRAFT
     runs: int = CASE10_RUNS
     seed: int = 0
-    columns: tuple = tuple(COLUMNS)
+    columns: tuple = DEFAULT_COLUMNS
     calibration_runs: int = CALIBRATION_RUNS   # K of the calibrations and the classical training
 
     def __post_init__(self):
@@ -110,6 +120,10 @@ class Grid:
         bad = [c for c in self.columns if c not in COLUMNS]
         if bad or not self.columns:
             raise ValueError(f'columns {list(self.columns)}: from {", ".join(COLUMNS)}')
+        if 'disturbance_aware_e37' in self.columns and \
+                self.calibration_runs < E37_MIN_CALIBRATION_RUNS:
+            raise ValueError(f'column disturbance_aware_e37: its threshold needs calibration_runs '
+                             f'>= {E37_MIN_CALIBRATION_RUNS} (got {self.calibration_runs})')
 
 
 def column_spec(column: str, sensors: str, environment: str, revs: int, aircraft: int,
@@ -124,7 +138,7 @@ def column_spec(column: str, sensors: str, environment: str, revs: int, aircraft
     realistic = dict(base, truth_model=environment, calibration_runs=calibration_runs)
     if column == 'calibrated':
         return CellSpec(**realistic)
-    if column in ('disturbance_aware', 'disturbance_aware_e31'):
+    if column in ('disturbance_aware', 'disturbance_aware_e31', 'disturbance_aware_e37'):
         return CellSpec(**realistic, bank=column)
     if column == 'classical':
         return CellSpec(**realistic, detector='classical')

@@ -152,18 +152,35 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     names = setup.names
     true_index = names.index('baseline' if fault is None else fault.name)
     t1 = time.perf_counter()
-    evidence = setup.evidence_decision(setup.calibration(params))    # E31, or None: E11
-    decide = None if evidence is None else (
-        lambda hist: evidence.decide(hist.log_lik, hist.rejected == 0))
+    evidence = setup.evidence_decision(setup.calibration(params))    # E31 or E37, None: E11
+    innovations = setup.decision == 'innovation_tsa'   # E37 averages the baseline's innovations
+    e31_counts = np.zeros(len(setup.names), dtype=np.int64)
+    if evidence is None:
+        decide = None
+    elif innovations:
+        def decide(hist):   # and E31's decision of the same runs, paired (its statistics in E37's)
+            used = hist.rejected == 0
+            e31_counts[:] += np.bincount(evidence.evidence.decide(hist.log_lik, used),
+                                         minlength=len(e31_counts))
+            return evidence.decide(hist.log_lik, hist.norm_residual[:, :, 0, :], hist.phase, used)
+    else:
+        def decide(hist):
+            return evidence.decide(hist.log_lik, hist.rejected == 0)
     cell = monte_carlo_cell(simulate, bank, true_index, 0, max_runs=runs, batch=min(batch, runs),
                             n_revs=revs, samples_per_rev=setup.samples_per_rev, tol=tol,
-                            min_runs=min(min_runs, runs), seed=seed, decide=decide)
+                            min_runs=min(min_runs, runs), seed=seed, decide=decide,
+                            store_residuals=innovations)
     total = time.perf_counter() - t1
     out = cell.to_dict()
     from hums_mmae.study.regime_cell import cell_settings
     out.update(cell_settings(setup, fault, fidelity, aircraft, revs))
     if onset is not None:
         out['onset'] = onset.as_dict()
+    if innovations:
+        out['e31_identified_counts'] = e31_counts.tolist()
+        out['innovation_decision'] = {'threshold': evidence.threshold,
+                                      'separability': evidence.separability.tolist(),
+                                      'shrinkage': evidence.shrinkage}
     out.update({
         'identified_model': names[int(np.argmax(cell.identified_counts))],
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],

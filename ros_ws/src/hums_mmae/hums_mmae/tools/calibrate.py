@@ -149,7 +149,7 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
                     rotor_params_hash=rotor_params_hash(params), provenance=provenance,
                     harmonics=harmonics, fit_noise=fit_noise, min_runs=min_runs, u=u,
                     fit_gust=learn_gust, u_history=u_history)
-    if setup.decision != 'evidence' or not learn_evidence:
+    if setup.decision == 'argmax' or not learn_evidence:
         return cal
     # E31: the calibrated bank on the runs it was calibrated on (the outliers left out)
     import dataclasses as _dc
@@ -157,9 +157,19 @@ def calibrate_runs(setup, z, provenance, harmonics, min_runs: int = 1, fit_noise
     from hums_mmae.core.bank import FilterBank
     from hums_mmae.core.decisions import EvidenceDecision
     keep = np.setdiff1d(np.arange(z.shape[0]), cal.outliers)
-    hist = FilterBank(setup.models(calibration=cal), p_min=setup.p_min).run(
-        z[keep], store_residuals=False, u=None if u is None else u[keep],
-        u_history=None if u_history is None else u_history[keep])
+    innovations = setup.decision == 'innovation_tsa'   # E36 averages the baseline's innovations
+    bank = FilterBank(setup.models(calibration=cal), p_min=setup.p_min)
+    hist = bank.run(z[keep], store_residuals=innovations, u=None if u is None else u[keep],
+                    u_history=None if u_history is None else u_history[keep])
+    if innovations:   # E36, E37: on the same runs, in-sample (the threshold leave-one-out)
+        from hums_mmae.core.innovation_decision import InnovationTSADecision, innovation_signatures
+        signatures = innovation_signatures(bank, setup.samples_per_rev,
+                                           z.shape[1] // setup.samples_per_rev,
+                                           warm_start_revs=setup.warm_start_revs)
+        learnt = InnovationTSADecision.learn(hist.log_lik, hist.norm_residual[:, :, 0, :],
+                                             hist.phase, setup.samples_per_rev, signatures,
+                                             setup.design_p_fa, hist.rejected == 0)
+        return _dc.replace(cal, evidence_decision=learnt.to_dict())
     learnt = EvidenceDecision.learn(hist.log_lik, setup.design_p_fa, 0, hist.rejected == 0)
     return _dc.replace(cal, evidence_decision=learnt.to_dict())
 

@@ -1,0 +1,261 @@
+"""The innovation-average decision of a long run (docs/method.md section 4, E36, E37).
+
+E31 (core/decisions.EvidenceDecision) thresholds each fault's summed log-likelihood ratio
+l_j at its healthy spread. Over a run of 50 revolutions that spread is not the samples' noise
+summed: each healthy run's ratio carries a run-constant offset (the flight condition's
+periodic misfit about the one calibrated baseline), so its spread grows with the run like the
+fault's own shift and the standardised ratio of a fault whose signature shares that direction
+(the lag damper on the accelerometers) stays below the threshold (measured in case 10).
+
+E36 works on the baseline filter's whitened innovations nu_t (the bank's own output) the way the
+classical detector (5.1) works on the raw signals: per channel, the harmonics 0..H of their
+time-synchronous average over the run's complete revolutions, f, against the calibration runs'
+mean mu and shrunk covariance C_s (C_s = (1 - lam) C + lam diag(C), lam the Schaefer-Strimmer
+estimate, as 5.1's), projected on each fault's signature in the same features, s_j: the
+features of the baseline's innovations when its input is hypothesis j's periodic output
+instead of its own (y*_j - y*_0 through the baseline filter: the filter is linear, so that is
+the mean shift fault j gives a run's f, the part its states absorb taken out),
+
+    f = harmonics_0..H( TSA_r nu_r[k] ),   T_j = s_j^T C_s^-1 (f - mu) / d'_j,
+    d'_j = sqrt(s_j^T C_s^-1 s_j)                                                           (E36)
+
+The TSA averages the innovations' non-periodic misfit out (it falls as 1 / revolutions), and
+C_s learns the directions of the healthy runs' periodic spread (the flight conditions), which
+the projection discounts, where a fault's periodic signature off those directions stands out.
+T_j is the matched filter of fault j with a free amplitude (the classical detector's GLRT with
+one degree of freedom per fault, not its 30-feature distance).
+
+E37 decides: detected when max_j T_j exceeds the design p_FA's empirical quantile of the
+calibration runs' leave-one-out maxima (the ceil((1 - p_FA)(K + 1))-th smallest of K: each run's
+max_j T_j under the fit of mu, C_s without it; distribution-free for exchangeable healthy runs,
+where the estimated C_s makes a held-out T_j spread wider than N(0, 1)); a detected run is
+named by the nearest signature at its modelled amplitude, the bank's own hypotheses (whose
+likelihoods take each fault at its modelled severity; the free amplitude of T_j cannot tell two
+faults apart whose signatures are near parallel, as the hub's bearing and pitch link):
+
+    detected if max_j T_j > c_LOO,   j* = argmin_j (f - mu - s_j)^T C_s^-1 (f - mu - s_j),
+    else the baseline                                                                       (E37)
+
+A run whose average misses a phase (rejected samples) is decided by E31 instead.
+
+ROS-free (numpy, scipy).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hums_mmae.core.classical import harmonic_coefficients
+from hums_mmae.core.decisions import EvidenceDecision, revolution_layout
+from hums_mmae.core.errors import DimensionError, ParameterError
+
+INNOVATION_HARMONICS = 2    # mean, 1/rev, 2/rev: the classical detector's (core/classical.py)
+
+
+def innovation_features(norm_residual, phase, samples_per_rev: int,
+                        harmonics: int = INNOVATION_HARMONICS, used=None) -> np.ndarray:
+    """E36's f: (runs, samples, m) whitened innovations of the baseline filter -> (runs,
+    m (2H + 1)) harmonics 0..H per channel (channel major) of their TSA over the run's complete
+    revolutions. phase (samples,): each sample's tacho phase (BankHistory.phase); used (runs,
+    samples) bool: the samples that updated the bank (the others are left out of the average).
+    A phase that no used sample covers makes the run's features NaN."""
+    nu = np.asarray(norm_residual, dtype=float)
+    if nu.ndim != 3:
+        raise DimensionError(f'norm_residual must be (runs, samples, m), got shape {nu.shape}')
+    n = int(samples_per_rev)
+    if not (isinstance(harmonics, (int, np.integer)) and 0 <= harmonics < n / 2):
+        raise ParameterError(f'harmonics = {harmonics!r}: an integer in 0..{(n - 1) // 2}')
+    phase = np.asarray(phase)
+    if phase.shape != (nu.shape[1],):
+        raise DimensionError(f'phase must be (samples,) = ({nu.shape[1]},), got {phase.shape}')
+    layout = revolution_layout(nu.shape[1], n, int(phase[0]) if phase.size else 0)
+    if layout.n_revs < 1:
+        raise ParameterError(f'{nu.shape[1]} samples hold no complete revolution of {n}')
+    stop = layout.first_sample + layout.n_revs * n
+    if not np.array_equal(phase[layout.first_sample:stop], np.arange(stop - layout.first_sample) % n):
+        raise ParameterError('the samples are not tacho-aligned: the phases must count 0..N-1 '
+                             'per revolution')
+    part = nu[:, layout.first_sample:stop]
+    if used is not None:
+        used = np.asarray(used, bool)
+        if used.shape != nu.shape[:2]:
+            raise DimensionError(f'used must be (runs, samples) = {nu.shape[:2]}, got {used.shape}')
+        part = np.where(used[:, layout.first_sample:stop, None], part, np.nan)
+    revs = part.reshape(nu.shape[0], layout.n_revs, n, nu.shape[2])
+    counts = np.isfinite(revs).sum(axis=1)
+    tsa = np.where(counts > 0, np.nansum(revs, axis=1) / np.maximum(counts, 1), np.nan)
+    coef = harmonic_coefficients(np.nan_to_num(tsa), int(harmonics))      # (runs, m, 2H+1)
+    complete = (counts > 0).all(axis=(1, 2))
+    return np.where(complete[:, None], coef.reshape(nu.shape[0], -1), np.nan)
+
+
+def _shrunk_fit(f: np.ndarray) -> tuple:
+    """(mu, sd, Cholesky factor of the shrunk correlation, lam) of healthy features f (K, p):
+    the classical detector's covariance (5.1): the correlation shrunk toward the identity by
+    the Schaefer-Strimmer (2005) lam = sum_{i!=j} Var(r_ij) / sum_{i!=j} r_ij^2."""
+    k, p = f.shape
+    mu = f.mean(axis=0)
+    e = f - mu
+    sd = np.sqrt(np.sum(e ** 2, axis=0) / (k - 1))
+    if np.any(sd <= 0.0):
+        raise ParameterError(f'{int(np.sum(sd <= 0.0))} innovation features have no healthy '
+                             'spread: their covariance cannot be inverted')
+    x = e / sd
+    corr = x.T @ x / (k - 1)
+    np.fill_diagonal(corr, 1.0)
+    w = x[:, :, None] * x[:, None, :]
+    var_r = k * np.sum((w - w.mean(axis=0)) ** 2, axis=0) / ((k - 1) * (k - 1) ** 2)
+    off = ~np.eye(p, dtype=bool)
+    denom = np.sum(corr[off] ** 2)
+    lam = float(np.clip(np.sum(var_r[off]) / denom, 0.0, 1.0)) if denom > 0 else 1.0
+    return mu, sd, np.linalg.cholesky((1.0 - lam) * corr + lam * np.eye(p)), lam
+
+
+def innovation_signatures(bank, samples_per_rev: int, revs: int, harmonics: int = INNOVATION_HARMONICS,
+                          warm_start_revs: int = 0) -> np.ndarray:
+    """(J - 1, m (2H + 1)) E36's s_j: the features of the baseline filter's innovations over a
+    run of `revs` revolutions whose data are hypothesis j's periodic output y*_j, less those of
+    its own y*_0 (the filter is linear: the difference is its response to y*_j - y*_0 alone,
+    from the start a real run has: zero inputs and, with the warm start, a zero history).
+    bank: a core.bank.FilterBank, index 0 the baseline."""
+    n = int(samples_per_rev)
+    y = np.stack([np.asarray(model.y0, dtype=float) for model in bank.models])   # (J, N, m)
+    if y.shape[1] != n:
+        raise DimensionError(f'the models\' periodic outputs have {y.shape[1]} phases, not {n}')
+    z = np.tile(y, (1, int(revs), 1))
+    p = len(bank.inputs)
+    u = np.zeros(z.shape[:2] + (p,)) if p else None
+    history = np.zeros((len(y), int(warm_start_revs) * n, p)) if p and warm_start_revs else None
+    hist = bank.run(z, store_residuals=True, u=u, u_history=history)
+    f = innovation_features(hist.norm_residual[:, :, 0, :], hist.phase, n, harmonics,
+                            hist.rejected == 0)
+    if not np.isfinite(f).all():
+        raise ParameterError('the bank rejected samples of its own periodic outputs: no '
+                             'innovation signatures')
+    return f[1:] - f[0]
+
+
+def _whiten(v, sd, chol) -> np.ndarray:
+    """L^-1 (v / sd) for rows v: |L^-1 (v / sd)|^2 = (v / sd)^T R_s^-1 (v / sd)."""
+    import scipy.linalg
+    return scipy.linalg.solve_triangular(chol, (np.atleast_2d(v) / sd).T, lower=True).T
+
+
+def _projections(f, signatures, mu, sd, chol) -> np.ndarray:
+    """(runs, J - 1) T_j of E36."""
+    s = _whiten(signatures, sd, chol)
+    norm = np.sqrt(np.sum(s ** 2, axis=1))
+    if np.any(norm <= 0.0):
+        raise ParameterError('a fault signature is zero in the innovation features: it cannot '
+                             'be detected there')
+    return (_whiten(f - mu, sd, chol) @ s.T) / norm
+
+
+@dataclasses.dataclass(frozen=True)
+class InnovationTSADecision:
+    """E36 and E37 (module docstring), learnt from healthy calibration runs."""
+
+    evidence: EvidenceDecision   # E31's mu_j, s_j of the ratios: the runs E36 cannot average
+    signatures: np.ndarray       # (J - 1, p) s_j of E36
+    mean: np.ndarray             # (p,) mu of E36's features over the healthy runs
+    scale: np.ndarray            # (p,) their standard deviations
+    chol: np.ndarray             # (p, p) Cholesky factor of their shrunk correlation
+    shrinkage: float             # lam
+    threshold: float             # c_LOO of E37
+    harmonics: int
+    samples_per_rev: int
+
+    @property
+    def design_p_fa(self) -> float:
+        return self.evidence.design_p_fa
+
+    @property
+    def separability(self) -> np.ndarray:
+        """(J - 1,) d'_j of E36: each fault's mean shift of T_j in healthy (in-sample) units."""
+        return np.sqrt(np.sum(_whiten(self.signatures, self.scale, self.chol) ** 2, axis=1))
+
+    @classmethod
+    def learn(cls, log_lik, norm_residual, phase, samples_per_rev: int, signatures,
+              design_p_fa: float = 0.05, used=None,
+              harmonics: int = INNOVATION_HARMONICS) -> InnovationTSADecision:
+        """From K healthy runs: the bank's per-sample log-likelihoods (K, samples, J), the
+        baseline filter's whitened innovations (K, samples, m), the samples' phases and the
+        faults' signatures (J - 1, p) (innovation_signatures)."""
+        evidence = EvidenceDecision.learn(log_lik, design_p_fa, 0, used)
+        signatures = np.asarray(signatures, dtype=float)
+        f = innovation_features(norm_residual, phase, samples_per_rev, harmonics, used)
+        if signatures.shape != (len(evidence.mean), f.shape[1]):
+            raise DimensionError(f'signatures must be (J - 1, p) = ({len(evidence.mean)}, '
+                                 f'{f.shape[1]}), got {signatures.shape}')
+        f = f[np.isfinite(f).all(axis=1)]
+        k = f.shape[0]
+        rank = int(np.ceil((1.0 - design_p_fa) * (k + 1)))
+        if rank > k or k < 4:
+            raise ParameterError(f'{k} complete healthy runs cannot set the innovation '
+                                 f'threshold at p_FA {design_p_fa:g}: at least '
+                                 f'{max(4, int(np.ceil(1.0 / design_p_fa)) - 1)}')
+        mu, sd, chol, lam = _shrunk_fit(f)
+        loo = np.empty(k)
+        for i in range(k):   # each run's largest projection under the fit without it
+            m_i, s_i, c_i, _ = _shrunk_fit(np.delete(f, i, axis=0))
+            loo[i] = _projections(f[i:i + 1], signatures, m_i, s_i, c_i).max()
+        return cls(evidence, signatures, mu, sd, chol, lam, float(np.sort(loo)[rank - 1]),
+                   int(harmonics), int(samples_per_rev))
+
+    def projections(self, norm_residual, phase, used=None) -> np.ndarray:
+        """(runs, J - 1) E36's T_j (NaN rows for a run whose average misses a phase)."""
+        f = innovation_features(norm_residual, phase, self.samples_per_rev, self.harmonics, used)
+        if f.shape[1] != self.mean.size:
+            raise DimensionError(f'{f.shape[1]} innovation features, the decision was learnt '
+                                 f'on {self.mean.size}')
+        out = np.full((f.shape[0], self.signatures.shape[0]), np.nan)
+        ok = np.isfinite(f).all(axis=1)
+        if ok.any():
+            out[ok] = _projections(f[ok], self.signatures, self.mean, self.scale, self.chol)
+        return out
+
+    def decide(self, log_lik, norm_residual, phase, used=None) -> np.ndarray:
+        """(runs,) E37: the identified hypothesis index, the baseline when not detected; E31's
+        decision for a run whose innovation average misses a phase."""
+        from hums_mmae.core.sequential import run_evidence
+        f = innovation_features(norm_residual, phase, self.samples_per_rev, self.harmonics, used)
+        if f.shape[1] != self.mean.size:
+            raise DimensionError(f'{f.shape[1]} innovation features, the decision was learnt '
+                                 f'on {self.mean.size}')
+        ok = np.isfinite(f).all(axis=1)
+        f = np.where(ok[:, None], f, self.mean)
+        t = _projections(f, self.signatures, self.mean, self.scale, self.chol)
+        e = _whiten(f - self.mean, self.scale, self.chol)
+        s = _whiten(self.signatures, self.scale, self.chol)
+        nearest = 1 + np.argmin(np.sum((e[:, None, :] - s[None]) ** 2, axis=-1), axis=1)
+        named = np.where(t.max(axis=1) > self.threshold, nearest, 0)
+        if ok.all():
+            return named
+        fallback = self.evidence.decide_sums(run_evidence(log_lik, used, 0)[0])
+        return np.where(ok, named, fallback)
+
+    def decide_sums(self, log_lik_sums):
+        raise ParameterError('the innovation-average decision (E37) needs the run\'s innovations, '
+                             'not only its summed log-likelihoods: decide(log_lik, innovations, '
+                             'phase)')
+
+    def to_dict(self) -> dict:
+        return {'rule': 'E37', 'evidence': self.evidence.to_dict(),
+                'signatures': self.signatures.tolist(), 'mean': self.mean.tolist(),
+                'scale': self.scale.tolist(), 'chol': self.chol.tolist(),
+                'shrinkage': self.shrinkage, 'threshold': self.threshold,
+                'harmonics': self.harmonics, 'samples_per_rev': self.samples_per_rev,
+                'design_p_fa': self.design_p_fa, 'separability': self.separability.tolist()}
+
+    @classmethod
+    def from_dict(cls, doc: dict) -> InnovationTSADecision:
+        if doc.get('rule') != 'E37':
+            raise ParameterError(f"not an innovation-average decision (rule {doc.get('rule')!r}, "
+                                 "expected 'E37')")
+        return cls(EvidenceDecision.from_dict(doc['evidence']),
+                   np.asarray(doc['signatures'], float), np.asarray(doc['mean'], float),
+                   np.asarray(doc['scale'], float), np.asarray(doc['chol'], float),
+                   float(doc['shrinkage']), float(doc['threshold']), int(doc['harmonics']),
+                   int(doc['samples_per_rev']))

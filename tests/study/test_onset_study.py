@@ -281,3 +281,14 @@ def test_calibration_summary_reads_what_the_calibration_learnt(tmp_path):
                     'measurement_noise_scale': back.measurement_noise_scale,
                     'gust_sigma_w_m_s': None, 'gust_length_m': None, 'gust_at_search_edge': None,
                     'runs': 3, 'revs_per_run': 2, 'regime_runs': None}]
+
+
+def test_alarmed_by_revolution_bands():
+    """The healthy flights' alarm fraction per band of revolutions since the flight's start: a
+    bank that learnt from 5-revolution runs and drifts into alarm later shows it there."""
+    alarm = np.zeros((2, 150), dtype=bool)
+    alarm[:, 50:] = True
+    alarm[0, 3] = True
+    assert st.alarmed_by_revolution(alarm, 2) == {'2-4': pytest.approx(1 / 6), '5-19': 0.0,
+                                                  '20-49': 0.0, '50-149': 1.0}
+    assert list(st.alarmed_by_revolution(alarm[:, :12], 2)) == ['2-4', '5-11']

@@ -567,7 +567,9 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                           'per_hour': episodes / hours,
                           'per_hour_upper95': (3.0 if episodes == 0 else
                                                _poisson_upper(episodes)) / hours,
-                          'alarmed_revolutions': float(alarm.mean())}
+                          'alarmed_revolutions': float(alarm.mean()),
+                          'alarmed_by_revolution': alarmed_by_revolution(h_ident[s][k] != 0,
+                                                                         skip)}
         n_hyp = len(names)
         points = {fam: [] for fam in SCAN}
         for key, got in h_ident[s].items():
@@ -674,6 +676,20 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                 f"{pl['median']} p95 {pl['p95']} ({time.perf_counter() - t_start:.0f} s)")
     out['timing_s'] = {**timing, 'total': time.perf_counter() - t_start}
     return out
+
+
+# revolution bands of a healthy flight: the first 5 (the calibration runs' length by default)
+# against later ones, where a model error that the calibration never saw grows
+ALARM_BANDS = (5, 20, 50)
+
+
+def alarmed_by_revolution(alarm: np.ndarray, skip: int) -> dict:
+    """The fraction of the healthy flights' revolutions in alarm (runs, revs) per band of
+    revolutions since the flight's start ('2-4', '5-19', '20-49', '50-149' for skip 2 and 150
+    revolutions; bands past the flight's end left out)."""
+    n = alarm.shape[1]
+    edges = [skip] + [b for b in ALARM_BANDS if skip < b < n] + [n]
+    return {f'{a}-{b - 1}': float(alarm[:, a:b].mean()) for a, b in zip(edges[:-1], edges[1:])}
 
 
 def flight_mean_stats(increments, airspeed_kt, faults) -> dict:
@@ -925,7 +941,10 @@ def plot(result, path) -> Path:
             if j == 0:
                 ax.set_ylabel('detection delay [rev]\n(median, bar to p95)')
     fig.legend(loc='lower center', ncol=4, fontsize=7, frameon=False)
-    fig.suptitle('Onset detection: delay after a step onset against false alarms per flight '
+    study = result['study']
+    shape = f"an onset ramped over {study['ramp_revs']} revolutions (from its start)" \
+        if study.get('onset_shape') == 'ramp' else 'a step onset'
+    fig.suptitle(f'Onset detection: delay after {shape} against false alarms per flight '
                  'hour (filled: counted on the healthy flights; open: none counted, at the '
                  'extrapolated rate,\nthin line to the count\'s 95 % upper bound); dotted: 1 per '
                  f'10 h; dashed / dash-dot: the goal\'s median 2 / p95 5; at {left + 1.5:g}: '

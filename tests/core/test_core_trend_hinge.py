@@ -28,7 +28,9 @@ def _scores(model, campaigns=16, seed=31):
     """Per campaign: the fraction of the window's flights whose 90 % interval of E26 holds the
     true time left, and the median relative error of the median (> 0: optimistic)."""
     rng = np.random.default_rng(seed)
-    settings = tr.TrendSettings(model=model)
+    # the straight hinge of E32-E33 (E39's exponential laws off: tests/core/
+    # test_core_trend_measurement.py compares them on these series)
+    settings = tr.TrendSettings(model=model, growth_time_constants_h=())
     coverage, error, advised = [], [], []
     for _ in range(campaigns):
         states = tr.track('pitch_link', LIMIT, HOURS, _series(rng),
@@ -58,8 +60,11 @@ def test_the_hinge_predicts_the_time_to_the_limit_the_line_lags():
 
 
 def test_the_hinge_finds_the_onset():
+    # the straight hinge (E32-E33): with E39's laws an exponential from the first flight also
+    # bends like a hinge, and the most probable onset is no longer the hinge's (2 h on this seed)
     rng = np.random.default_rng(5)
-    state = tr.track('pitch_link', LIMIT, HOURS, _series(rng), np.full(HOURS.size, POSTERIOR_SD))[-1]
+    state = tr.track('pitch_link', LIMIT, HOURS, _series(rng), np.full(HOURS.size, POSTERIOR_SD),
+                     tr.TrendSettings(growth_time_constants_h=()))[-1]
     assert state.p_onset > 0.99 and abs(state.onset_hours - ONSET_H) <= 12.0
     assert state.rate == pytest.approx(LIMIT / (LIMIT_H - ONSET_H), rel=0.25)
 
@@ -116,8 +121,16 @@ def test_prediction_stats_of_a_campaign_summary():
 def test_ground_station_parameters_choose_the_model():
     from hums_mmae.nodes import ground_station_trend as gt
     p = {'trend_horizon_h': 70.0, 'trend_growth_probability': 0.99, 'trend_min_flights': 5,
-         'trend_model': 'line', 'trend_onset_rate_per_h': 0.01}
+         'trend_model': 'line', 'trend_onset_rate_per_h': 0.01, 'trend_measurement': 'likelihood',
+         'trend_growth_time_constants_h': [30, 60.0], 'trend_exponential_probability': 0.3}
     s = gt.settings_from_params(p)
     assert (s.model, s.onset_rate_per_h) == ('line', 0.01)
+    assert (s.measurement, s.growth_time_constants_h, s.exponential_probability) == \
+        ('likelihood', (30.0, 60.0), 0.3)
+    # [0.0]: no exponential law (an empty list has no type among ROS parameters)
+    s = gt.settings_from_params({**p, 'trend_model': 'hinge', 'trend_growth_time_constants_h': [0.0]})
+    assert s.growth_time_constants_h == ()
+    with pytest.raises(ParameterError):
+        gt.settings_from_params({**p, 'trend_measurement': 'median'})
     with pytest.raises(ParameterError):
         gt.settings_from_params({**p, 'trend_model': 'spline'})

@@ -152,6 +152,9 @@ def test_pool_of_the_truth(campaigns):
     (['--aircraft', '2.5', '--path', 'resampled'], "--aircraft = '2.5'"),
     (['--aircraft', '501'], '--path full flies the demo aircraft 1 only'),
     (['--path', 'resampled', '--pool-runs', '3'], "--pool-runs = '3'"),
+    (['--growth-time-constants', '50,-1'], 'growth_time_constants_h'),
+    (['--growth-time-constants', '50,x'], '--growth-time-constants'),
+    (['--exponential-probability', '1.5'], 'exponential_probability'),
 ])
 def test_campaign_cli_refuses_bad_options(argv, message, capsys, tmp_path):
     """hums campaign: bad options are one line and exit 2, before any run is flown."""
@@ -184,3 +187,28 @@ def test_campaign_cli_passes_the_trend_model(monkeypatch, tmp_path):
     assert seen['model'] == 'line'
     assert cli.main(['campaign', '--path', 'resampled', '--out', str(tmp_path)]) == 0
     assert seen['model'] == 'hinge'
+
+
+def test_campaign_cli_passes_the_measurement_and_the_exponential_laws(monkeypatch, tmp_path):
+    """--trend-measurement, --growth-time-constants ('none': the straight line only) and
+    --exponential-probability reach the TrendSettings; without them the trend's defaults."""
+    from hums_mmae import cli
+    from hums_mmae.core.trend import TrendSettings
+    from hums_mmae.study import campaign
+    seen = {}
+
+    def fake(spec, *a, settings=None, **k):
+        seen['settings'] = settings
+        return {'advisory_lines': [], 'stats': {}}
+    monkeypatch.setattr(campaign, 'run_campaigns', fake)
+    monkeypatch.setattr(cp, 'run_resampled', fake)
+    assert cli.main(['campaign', '--out', str(tmp_path)]) == 0
+    assert seen['settings'] == TrendSettings()
+    assert cli.main(['campaign', '--path', 'resampled', '--trend-measurement', 'likelihood',
+                     '--growth-time-constants', '30, 90', '--exponential-probability', '0.2',
+                     '--out', str(tmp_path)]) == 0
+    s = seen['settings']
+    assert (s.measurement, s.growth_time_constants_h, s.exponential_probability) == \
+        ('likelihood', (30.0, 90.0), 0.2)
+    assert cli.main(['campaign', '--growth-time-constants', 'none', '--out', str(tmp_path)]) == 0
+    assert seen['settings'].growth_time_constants_h == ()

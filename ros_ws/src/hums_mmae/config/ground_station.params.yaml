@@ -68,3 +68,9 @@ hums_ground_station:
     trend_model: "hinge"
     # the hinge's prior onset rate per flight hour (E33) [0 < rate <= 1]
     trend_onset_rate_per_h: 0.005
+    # each flight's measurement for the trend (E25): posterior (E23's median and the posterior's sd) or likelihood (the flight profile's own Gaussian fit, E38) one of ['posterior', 'likelihood']
+    trend_measurement: "posterior"
+    # the hinge's exponential growth laws beside its straight line (E39): their time constants in flight hours; [0.0] for the straight line only [each 0 < tau <= 1e5, or [0.0]]
+    trend_growth_time_constants_h: [25.0, 50.0, 100.0, 200.0]
+    # a growing fault's prior probability of an exponential law, split evenly over the time constants (E39) [0 < p < 1]
+    trend_exponential_probability: 0.5

@@ -587,6 +587,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--trend-model', default='hinge', choices=('hinge', 'line'),
                    help="the trend: 'hinge' (E32-E33: flat flights, then growth from an "
                    "estimated onset; the default) or 'line' (E24-E25 from the first flight)")
+    p.add_argument('--trend-measurement', default=None, choices=('likelihood', 'posterior'),
+                   help="each flight's measurement for the trend (E25): 'likelihood', its "
+                   "profile's own Gaussian fit (E38), or 'posterior', E23's median and the "
+                   "posterior's sd (default: the trend's, core/trend.py TrendSettings)")
+    p.add_argument('--growth-time-constants', default=None, metavar='HOURS',
+                   help="the hinge's exponential growth laws (E39) beside its straight line: "
+                   "time constants in flight hours, comma separated, or 'none' for the "
+                   "straight line only (default: the trend's, core/trend.py TrendSettings)")
+    p.add_argument('--exponential-probability', type=float, default=None,
+                   help="with --growth-time-constants: a growing hypothesis' prior probability "
+                   "of being exponential, split evenly over the laws (E39; default: the "
+                   "trend's)")
     p.add_argument('--path', default='full', choices=('full', 'resampled'),
                    help="'full': every run of every flight through the truth (minutes a "
                    "campaign); 'resampled' (E35, docs/method.md 4.3): each aircraft's runs "

@@ -366,7 +366,16 @@ def cmd_campaign(args):
                         limit_hours=args.limit_hours, flight_hours=args.flight_hours,
                         runs_per_flight=args.runs_per_flight)
     from hums_mmae.core.trend import TrendSettings
-    settings = TrendSettings(model=args.trend_model)
+    trend = {'model': args.trend_model}
+    if args.trend_measurement is not None:
+        trend['measurement'] = args.trend_measurement
+    if args.growth_time_constants is not None:
+        text = args.growth_time_constants.strip()
+        trend['growth_time_constants_h'] = () if text.lower() == 'none' else \
+            tuple(_number_list(text, '--growth-time-constants'))
+    if args.exponential_probability is not None:
+        trend['exponential_probability'] = args.exponential_probability
+    settings = TrendSettings(**trend)       # a ParameterError names a bad value
     seeds = _number_list(args.aircraft, '--aircraft')
     if not seeds or min(seeds) < 0 or any(a != int(a) for a in seeds):
         raise ValueError(f'--aircraft = {args.aircraft!r}: comma-separated integer seeds >= 0')

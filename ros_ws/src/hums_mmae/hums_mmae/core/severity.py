@@ -206,6 +206,59 @@ def estimate(fault_name: str, log_lik, changes, level: float = DEFAULT_LEVEL,
     return out
 
 
+FIT_WINDOW = 6.0             # E38: grid points within this many log-likelihood units of the
+#                              profile's maximum enter its Gaussian fit (about 3.5 sd either side)
+
+
+@dataclass(frozen=True)
+class LikelihoodFit:
+    """A profile's own Gaussian (E38): the change where it peaks and its sd, unbounded by the
+    grid (the trend's measurement, docs/method.md 4.3); `curved` False when the profile does not
+    curve down (no peak: `change` is the grid point of its maximum, `sd` the grid's range)."""
+    change: float
+    sd: float
+    curved: bool
+
+
+def likelihood_fit(log_lik, changes, window: float = FIT_WINDOW) -> list:
+    """LikelihoodFit per profile (runs, G) on the grid `changes` (E38): the least-squares
+    quadratic a + b c + d c^2 through the grid points within `window` of the profile's maximum
+    (at least the 3 nearest it), read as -(c - m)^2 / (2 s^2): m = -b / (2 d), s = (-2 d)^-1/2.
+
+    Why beside E23's median for a trend: with a wide profile the posterior of E22 is the
+    likelihood cut to the prior's [0, c_G], and its median is pulled toward the grid's middle (a
+    weak likelihood's estimate rises slower than the truth and sits above 0 at 0). The fit is the
+    likelihood alone, so a flight whose profile is wide says so by its sd, not by an estimate
+    moved toward the centre. Measured (docs/method.md 4.3, the hub's lag damper): it follows the
+    truth (slope 1.2 for E23's 0.6) but scatters twice as much (0.53 of the limit for 0.28): the
+    same signal to noise, and the trend's advisory came later; E23 stays the trend's default."""
+    if not (np.isfinite(window) and window > 0):
+        raise ParameterError(f'likelihood fit window {window!r}: > 0')
+    ll = np.atleast_2d(np.asarray(log_lik, dtype=float))
+    c = np.asarray(changes, dtype=float)
+    if ll.shape[-1] != c.size or c.size < 3:
+        raise ParameterError(f'profile of {ll.shape[-1]} points for a grid of {c.size} (>= 3)')
+    if not np.all(np.isfinite(ll)):
+        raise ParameterError('likelihood fit: a profile with NaN or infinite values')
+    span = float(c[-1] - c[0])
+    out = []
+    for row in ll:
+        r = row - row.max()
+        use = r >= -window
+        if use.sum() < 3:       # a sharp profile: its maximum and the two grid points nearest
+            use = np.zeros(c.size, dtype=bool)
+            use[np.argsort(np.abs(c - c[np.argmax(r)]))[:3]] = True
+        x = (c[use] - c[0]) / span          # scaled: a well-conditioned 3 x 3 fit
+        A = np.vstack([np.ones_like(x), x, x * x]).T
+        _, b, d = np.linalg.lstsq(A, r[use], rcond=None)[0]
+        if d < 0:
+            out.append(LikelihoodFit(change=float(c[0] + span * (-b / (2.0 * d))),
+                                     sd=float(span / np.sqrt(-2.0 * d)), curved=True))
+        else:
+            out.append(LikelihoodFit(change=float(c[np.argmax(r)]), sd=span, curved=False))
+    return out
+
+
 class SeverityEstimator:
     """Severity sub-banks of a bank's faults (built on first use, kept): estimate(fault, z, u)."""
 

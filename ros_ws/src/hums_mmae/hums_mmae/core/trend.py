@@ -34,6 +34,17 @@ of a constant onset rate lambda per flight hour,
 and E26 is taken over the mixture (the draws shared out by w_tau; the flat hypothesis never
 reaches the limit).
 
+**The measurement (E38) and exponential laws (E39).** A flight's c_hat_i, sd_i of E25 are E23's
+median and the posterior's sd (`measurement='posterior'`, the default) or the flight profile's
+own Gaussian fit (`'likelihood'`, core/severity.py `likelihood_fit`, E38; trend_measurements).
+Beside the straight growth of E24 every growing hypothesis of the hinge comes in exponential
+laws c' = r, r' = r / tau, one per time constant tau of `growth_time_constants_h`:
+
+    x_i = [[1, tau (e^{dt/tau} - 1)], [0, e^{dt/tau}]] x_{i-1} + w_i,
+    T = tau ln(1 + (L - c) / (c' tau))                                          (E39)
+
+(w_i as E24's; E33's prior of a growing hypothesis split: 1 - p_e the line, p_e / n each law).
+
 **Advisory.** Raised at a flight when the fault is growing beyond doubt (P(c' > 0) >=
 `growth_probability`) and the median time to the limit is within `horizon_h`; once raised it
 stays raised (the maintainer acts on it). Its text says the level with its 90 % interval, the
@@ -42,6 +53,7 @@ rate per 10 h and the time to the limit with its 90 % interval.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +64,8 @@ from hums_mmae.core.errors import ParameterError
 
 Z90 = 1.6448536269514722          # the 95 % normal quantile: a 90 % two-sided interval
 DRAWS = 4000
+MEASUREMENTS = ('posterior', 'likelihood')
+SD_FLOOR = 1e-6                   # of the limit: a measurement's sd of 0 is not a weight
 
 
 @dataclass(frozen=True)
@@ -71,6 +85,19 @@ class TrendSettings:
     model: str = 'hinge'
     onset_rate_per_h: float = 0.005   # E33's prior: onsets per flight hour
     initial_growing_probability: float = 0.05   # E33: growing already before the first flight
+    # the per-flight measurement c_hat_i, sd_i of E25 (trend_measurements): 'posterior', E23's
+    # median and the posterior's sd (the default), or 'likelihood', the flight profile's own
+    # Gaussian (E38: unbounded by the grid, it follows the truth where E23's median is pulled
+    # to the grid's middle, but on the hub's lag damper it scatters twice as much, and the
+    # advisory came later on the development aircraft: docs/method.md 4.3)
+    measurement: str = 'posterior'
+    # E39: exponential growth laws beside the hinge's straight one, c' = r, r' = r / tau per
+    # time constant tau [h] (empty: the straight line only); a growing hypothesis is
+    # exponential with exponential_probability, split evenly over the taus (E33's prior).
+    # The default chosen on development aircraft 501 (docs/method.md 4.3); the line model
+    # (E24 alone) has no laws and ignores them
+    growth_time_constants_h: tuple = (25.0, 50.0, 100.0, 200.0)
+    exponential_probability: float = 0.5
 
     def __post_init__(self):
         for name in ('rate_intensity', 'initial_level_sd', 'initial_rate_sd', 'horizon_h'):
@@ -87,6 +114,15 @@ class TrendSettings:
         if not (0.0 < self.initial_growing_probability < 1.0):
             raise ParameterError('trend initial_growing_probability = '
                                  f'{self.initial_growing_probability!r}: in (0, 1)')
+        taus = tuple(self.growth_time_constants_h)
+        if not all(isinstance(t, (int, float)) and np.isfinite(t) and t > 0 for t in taus):
+            raise ParameterError(f'trend growth_time_constants_h = {taus!r}: each > 0 [h]')
+        if not (0.0 < self.exponential_probability < 1.0):
+            raise ParameterError('trend exponential_probability = '
+                                 f'{self.exponential_probability!r}: in (0, 1)')
+        if self.measurement not in MEASUREMENTS:
+            raise ParameterError(f'trend measurement = {self.measurement!r}: '
+                                 f"{' or '.join(repr(m) for m in MEASUREMENTS)}")
 
 
 @dataclass
@@ -143,11 +179,19 @@ class TrendState:
                 f"{self.time_to_limit_h:.0f} h ({self.time_to_limit_low_h:.0f}-{high})")
 
 
-def _time_quantiles(limit: float, level, rate, growing) -> tuple:
-    """E26's (median, 5 %, 95 %) of T = (L - c) / c' over draws (c, c') [h]; a draw that does not
-    grow never reaches the limit (inf, so a quantile among them is inf)."""
+def _time_quantiles(limit: float, level, rate, growing, tau=None) -> tuple:
+    """E26's (median, 5 %, 95 %) of T = (L - c) / c' over draws (c, c') [h] (E39's
+    T = tau ln(1 + (L - c) / (c' tau)) for a draw of an exponential law, tau finite); a draw that
+    does not grow never reaches the limit (inf, so a quantile among them is inf)."""
     never = 1e300
-    t = np.where(growing, np.maximum(limit - level, 0.0) / np.where(growing, rate, 1.0), never)
+    left = np.maximum(limit - level, 0.0)
+    r = np.where(growing, rate, 1.0)
+    t = left / r
+    if tau is not None:
+        exp_law = np.isfinite(tau)
+        tt = np.where(exp_law, tau, 1.0)
+        t = np.where(exp_law, tt * np.log1p(left / (r * tt)), t)
+    t = np.where(growing, t, never)
     q = np.quantile(np.minimum(t, never), [0.5, 0.05, 0.95])
     return tuple(float(v) if v < 0.5 * never else np.inf for v in q)
 
@@ -232,13 +276,14 @@ class _Segment:
     2 x 2 arithmetic by hand, a flight costs O(hypotheses)), covariance-matching record (E25)
     and prequential log-likelihood."""
     __slots__ = ('c', 'r', 'pcc', 'pcr', 'prr', 'nis_sum', 'nis_n', 'loglik', 'log_prior',
-                 'onset_hours', 'flat')
+                 'onset_hours', 'flat', 'tau')
 
-    def __init__(self, level_var, rate_var, log_prior, onset_hours, flat):
+    def __init__(self, level_var, rate_var, log_prior, onset_hours, flat, tau=np.inf):
         self.c = self.r = self.pcr = 0.0
         self.pcc, self.prr = float(level_var), float(rate_var)
         self.nis_sum, self.nis_n, self.loglik = 0.0, 0, 0.0
         self.log_prior, self.onset_hours, self.flat = log_prior, onset_hours, flat
+        self.tau = float(tau)       # E39's time constant (inf: the straight line of E24)
 
     def copy(self):
         other = _Segment.__new__(_Segment)
@@ -284,11 +329,17 @@ class HingeTracker:
         if g.flat:                                      # the rate is 0, no process noise
             self._measure(g, change, sd)
             return
-        q = self.settings.rate_intensity                # E24: F P F^T + Q
-        g.c += dt * g.r
-        pcc = g.pcc + 2 * dt * g.pcr + dt * dt * g.prr + q * dt ** 3 / 3
-        g.pcr = g.pcr + dt * g.prr + q * dt ** 2 / 2
-        g.prr = g.prr + q * dt
+        q = self.settings.rate_intensity                # E24 / E39: F P F^T + Q
+        if g.tau != math.inf:       # E39: r' = r / tau, F = [[1, tau (e - 1)], [0, e]]
+            f22 = math.exp(dt / g.tau)
+            f12 = g.tau * (f22 - 1.0)
+        else:
+            f12, f22 = dt, 1.0
+        g.c += f12 * g.r
+        g.r *= f22
+        pcc = g.pcc + 2 * f12 * g.pcr + f12 * f12 * g.prr + q * dt ** 3 / 3
+        g.pcr = f22 * (g.pcr + f12 * g.prr) + q * dt ** 2 / 2
+        g.prr = f22 * f22 * g.prr + q * dt
         g.pcc = pcc
         self._measure(g, change, sd)
 
@@ -297,7 +348,7 @@ class HingeTracker:
         nu = change - g.c
         sd2 = sd * sd
         a_pred = g.pcc + g.noise_scale(adaptive) * sd2               # E32's prequential term
-        g.loglik += -0.5 * (np.log(2 * np.pi * a_pred) + nu * nu / a_pred)
+        g.loglik += -0.5 * (math.log(2 * math.pi * a_pred) + nu * nu / a_pred)
         if self.flights >= 2:
             g.nis_sum += nu * nu / (g.pcc + sd2)
             g.nis_n += 1
@@ -323,9 +374,10 @@ class HingeTracker:
         if not self.segments:
             p0 = s.initial_growing_probability
             flat = _Segment(s.initial_level_sd ** 2, 0.0, float(np.log1p(-p0)), None, True)
-            line = _Segment(s.initial_level_sd ** 2, s.initial_rate_sd ** 2, float(np.log(p0)),
-                            float(hours), False)
-            self.segments = [flat, line]
+            self.segments = [flat] + [
+                _Segment(s.initial_level_sd ** 2, s.initial_rate_sd ** 2,
+                         float(np.log(p0)) + log_law, float(hours), False, tau)
+                for tau, log_law in self._laws()]
             for seg in self.segments:
                 self._measure(seg, change, sd)
         else:
@@ -334,18 +386,31 @@ class HingeTracker:
                 raise ParameterError(f'trend update at {hours} h before the last, {self.hours} h')
             flat = self.segments[0]
             # E33: an onset in (t_{j-1}, t_j] with the rate lam: P = S(t_{j-1}) (1 - e^{-lam dt})
-            born = flat.copy()
-            born.flat, born.onset_hours = False, self.hours
-            born.prr = s.initial_rate_sd ** 2
-            born.log_prior = flat.log_prior + float(np.log(-np.expm1(-s.onset_rate_per_h
-                                                                      * max(dt, 1e-9))))
+            log_onset = flat.log_prior + float(np.log(-np.expm1(-s.onset_rate_per_h
+                                                                 * max(dt, 1e-9))))
+            for tau, log_law in self._laws():
+                born = flat.copy()
+                born.flat, born.onset_hours, born.tau = False, self.hours, tau
+                born.prr = s.initial_rate_sd ** 2
+                born.log_prior = log_onset + log_law
+                self.segments.append(born)
             flat.log_prior -= s.onset_rate_per_h * dt
-            self.segments.append(born)
             for seg in self.segments:
                 self._step(seg, dt, change, sd)
         self.hours = float(hours)
         self.flights += 1
         return self.state()
+
+    def _laws(self) -> list:
+        """[(tau, log prior of the law)] of a growing hypothesis: the straight line (tau inf)
+        and E39's exponential laws, exponential_probability split evenly over their taus."""
+        s = self.settings
+        taus = tuple(float(t) for t in s.growth_time_constants_h)
+        if not taus:
+            return [(np.inf, 0.0)]
+        pe = s.exponential_probability
+        return [(np.inf, float(np.log1p(-pe)))] + [(t, float(np.log(pe / len(taus))))
+                                                   for t in taus]
 
     def weights(self) -> np.ndarray:
         """E33: the onset hypotheses' posterior weights (flat first)."""
@@ -357,12 +422,13 @@ class HingeTracker:
         g = self.segments
         return (np.array([x.c for x in g]), np.array([x.r for x in g]),
                 np.array([x.pcc for x in g]), np.array([x.pcr for x in g]),
-                np.array([x.prr for x in g]), np.array([x.flat for x in g]))
+                np.array([x.prr for x in g]), np.array([x.flat for x in g]),
+                np.array([x.tau for x in g]))
 
     def moments(self):
         """The mixture's mean and covariance of (level, rate)."""
         w = self.weights()
-        c, r, pcc, pcr, prr, _ = self._arrays()
+        c, r, pcc, pcr, prr, _, _ = self._arrays()
         mc, mr = float(w @ c), float(w @ r)
         cov = np.array([[w @ (pcc + (c - mc) ** 2), w @ (pcr + (c - mc) * (r - mr))],
                         [0.0, w @ (prr + (r - mr) ** 2)]])
@@ -374,7 +440,7 @@ class HingeTracker:
         P(rate > 0)."""
         rng = np.random.default_rng(self.settings.seed)
         w = self.weights()
-        c, r, pcc, pcr, prr, flat = self._arrays()
+        c, r, pcc, pcr, prr, flat, tau = self._arrays()
         # P(rate > 0) from each hypothesis' Gaussian, exact (the flat one's rate is 0)
         grow = ~flat
         ups = float(np.sum(w[grow] * norm.sf(0.0, loc=r[grow],
@@ -387,7 +453,7 @@ class HingeTracker:
         l22 = np.sqrt(np.maximum(prr[idx] - l21 ** 2, 0.0))
         cs = c[idx] + l11 * z[0]
         rs = r[idx] + l21 * z[0] + l22 * z[1]
-        mid, lo, hi = _time_quantiles(self.limit, cs, rs, (rs > 0) & ~flat[idx])
+        mid, lo, hi = _time_quantiles(self.limit, cs, rs, (rs > 0) & ~flat[idx], tau[idx])
         return mid, lo, hi, float(min(ups, 1.0))
 
     def state(self) -> TrendState:
@@ -402,6 +468,20 @@ class HingeTracker:
                           cov.tolist(), self.flights, mid, lo, hi, p_up,
                           self.advisory_hours is not None, self.advisory_hours,
                           onset_hours=onset, p_onset=float(1.0 - w[0]))
+
+
+def trend_measurements(fault: str, flight_profiles, grid, limit: float,
+                       settings: TrendSettings = TrendSettings()) -> tuple:
+    """(changes, sds): each flight's measurement for E25 from its profile (flights, G), E21
+    summed over the flight's runs: the profile's own Gaussian (E38, settings.measurement
+    'likelihood') or E23's median and the posterior's sd ('posterior'); sds floored at SD_FLOOR
+    of the limit. The Monte-Carlo campaign and the ground station both take it (one code)."""
+    floor = SD_FLOOR * float(limit)
+    if settings.measurement == 'posterior':
+        est = sv.estimate(fault, flight_profiles, grid)
+        return [e.change for e in est], [max(e.sd, floor) for e in est]
+    fits = sv.likelihood_fit(flight_profiles, grid)
+    return [f.change for f in fits], [max(f.sd, floor) for f in fits]
 
 
 def make_tracker(fault: str, limit: float, settings: TrendSettings = TrendSettings()):

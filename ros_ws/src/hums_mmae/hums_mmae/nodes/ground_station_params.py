@@ -26,6 +26,17 @@ def check_renamed(names) -> None:
             f"parameter {n!r} of the ground station is now {RENAMED[n]!r} (the file designs "
             "the verdict; 'calibration' is the MMAE node's healthy baseline)" for n in old))
 
+
+def valid_time_constants(v) -> bool:
+    """[0.0] (none: the hinge's straight line only), or time constants 0 < tau <= 1e5 h (E39)."""
+    if not isinstance(v, (list, tuple)) or not v:
+        return False
+    if list(v) == [0.0]:
+        return True
+    return all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x <= 1e5
+               for x in v)
+
+
 _NAMESPACE = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*/?")
 
 
@@ -117,4 +128,14 @@ PARAMS = (
           "E24 alone; it lags a fault's growth after its onset)", choices=("hinge", "line")),
     Param("trend_onset_rate_per_h", 0.005, "the hinge's prior onset rate per flight hour (E33)",
           lambda v: 0 < v <= 1, "0 < rate <= 1"),
+    Param("trend_measurement", "posterior", "each flight's measurement for the trend (E25): "
+          "posterior (E23's median and the posterior's sd) or likelihood (the flight profile's "
+          "own Gaussian fit, E38)", choices=("posterior", "likelihood")),
+    Param("trend_growth_time_constants_h", [25.0, 50.0, 100.0, 200.0], "the hinge's exponential "
+          "growth laws beside its straight line (E39): their time constants in flight hours; "
+          "[0.0] for the straight line only", valid_time_constants,
+          "each 0 < tau <= 1e5, or [0.0]"),
+    Param("trend_exponential_probability", 0.5, "a growing fault's prior probability of an "
+          "exponential law, split evenly over the time constants (E39)",
+          lambda v: 0 < v < 1, "0 < p < 1"),
 )

@@ -32,7 +32,7 @@ from hums_mmae.core import trend as tr
 # fault -> the ground-station parameter of its limit (ground_station_params.py)
 LIMIT_PARAMS = {"pitch_link": "limit_pitch_link", "lag_damper": "limit_lag_damper",
                 "pitch_bearing": "limit_pitch_bearing", "moisture": "limit_moisture"}
-SD_FLOOR = 1e-6      # of the limit: a posterior sd of 0 (a profile of one point) is not a weight
+SD_FLOOR = tr.SD_FLOOR   # of the limit: an sd of 0 (a profile of one point) is not a weight
 
 
 def limit_change(fault: str, value: float) -> float:
@@ -46,11 +46,16 @@ def limits_from_params(p) -> dict:
 
 
 def settings_from_params(p) -> tr.TrendSettings:
+    taus = [float(t) for t in p["trend_growth_time_constants_h"]]
     return tr.TrendSettings(horizon_h=float(p["trend_horizon_h"]),
                             growth_probability=float(p["trend_growth_probability"]),
                             min_flights=int(p["trend_min_flights"]),
                             model=str(p["trend_model"]),
-                            onset_rate_per_h=float(p["trend_onset_rate_per_h"]))
+                            onset_rate_per_h=float(p["trend_onset_rate_per_h"]),
+                            measurement=str(p["trend_measurement"]),
+                            # [0.0]: no exponential law, the hinge's straight line only (E39)
+                            growth_time_constants_h=() if taus == [0.0] else tuple(taus),
+                            exponential_probability=float(p["trend_exponential_probability"]))
 
 
 @dataclasses.dataclass
@@ -63,6 +68,8 @@ class FlightEstimate:
     runs: int
     estimate: sv.SeverityEstimate
     identified_runs: int = 0     # runs whose final decision named this fault
+    profile: tuple = ()          # the flight's profile (E21 summed over its runs) on ...
+    grid: tuple = ()             # ... its grid: the trend's measurement is taken from it (E38)
 
 
 def flights_of(rows, fault: str) -> list:
@@ -85,7 +92,8 @@ def flights_of(rows, fault: str) -> list:
         previous_hours = hours
         est = sv.estimate(fault, profile, grid)[0]
         out.append(FlightEstimate(flight_id, float(hours), same[0].stamp_ns, same[-1].stamp_ns,
-                                  len(same), est, sum(r.identified for r in same)))
+                                  len(same), est, sum(r.identified for r in same),
+                                  tuple(float(v) for v in profile), tuple(grid)))
     return out
 
 
@@ -110,10 +118,16 @@ def track(rows, limits: dict, settings: tr.TrendSettings) -> dict:
         flights = sorted(flights_of(rows, fault), key=lambda f: (f.hours, f.first_stamp_ns))
         if not flights:
             continue
-        floor = SD_FLOOR * limits[fault]
-        states = tr.track(fault, limits[fault], [f.hours for f in flights],
-                          [f.estimate.change for f in flights],
-                          [max(f.estimate.sd, floor) for f in flights], settings)
+        # the trend's measurement per flight from its profile (E38 by default), as the
+        # Monte-Carlo campaign takes it (core/trend.py trend_measurements); a flight's own
+        # grid (flights of other banks may differ)
+        measured, sds = [], []
+        for f in flights:
+            m, s = tr.trend_measurements(fault, [f.profile], f.grid, limits[fault], settings)
+            measured.append(m[0])
+            sds.append(s[0])
+        states = tr.track(fault, limits[fault], [f.hours for f in flights], measured, sds,
+                          settings)
         out[fault] = (flights, states)
     return out
 

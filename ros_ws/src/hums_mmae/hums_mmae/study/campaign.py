@@ -93,9 +93,11 @@ class Campaigns:
         over each flight's runs): the flights' estimates (E22-E23), the trend after each
         (E24-E26, E32-E33), the advisory and, for the growing fault (growth given), its lead
         against the law. The full path (fly) and the resampled one (campaign_pool) share it."""
-        est = sv.estimate(name, flight_profiles, self.estimator.grids[name])
-        states = tr.track(name, self.limits[name], hours, [e.change for e in est],
-                          [max(e.sd, 1e-6 * self.limits[name]) for e in est], self.settings)
+        grid = self.estimator.grids[name]
+        est = sv.estimate(name, flight_profiles, grid)       # the flight's report (E23)
+        measured, sds = tr.trend_measurements(name, flight_profiles, grid, self.limits[name],
+                                              self.settings)  # the trend's input (E38)
+        states = tr.track(name, self.limits[name], hours, measured, sds, self.settings)
         final = states[-1]
         entry = {'estimates': [e.to_dict() for e in est],
                  'trend': [s.to_dict() for s in states],
@@ -114,7 +116,9 @@ class Campaigns:
                 entry['in_time'] = bool(lead >= LEAD_FRACTION)
             else:
                 entry['lead_fraction'], entry['in_time'] = None, False
-        entry['series'] = {'change': [e.change for e in est], 'sd': [e.sd for e in est]}
+        # what the trend took (retrack re-tracks it): E38's fit, or E23's with 'posterior'
+        entry['series'] = {'change': list(measured), 'sd': list(sds),
+                           'measurement': self.settings.measurement}
         return entry
 
     def fly(self, spec: CampaignSpec, seed: int = 0) -> dict:

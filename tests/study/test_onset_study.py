@@ -292,3 +292,25 @@ def test_alarmed_by_revolution_bands():
     assert st.alarmed_by_revolution(alarm, 2) == {'2-4': pytest.approx(1 / 6), '5-19': 0.0,
                                                   '20-49': 0.0, '50-149': 1.0}
     assert list(st.alarmed_by_revolution(alarm[:, :12], 2)) == ['2-4', '5-11']
+
+
+def test_expected_cusum_delay_of_a_ramp():
+    """E40's mean path: with the truth at a fraction a_n of the hypothesis' change a
+    revolution's log-likelihood ratio has mean (2 a_n - 1) D, so a ramp's first half is
+    evidence against the fault and the CUSUM waits for a_n > 1/2."""
+    np.testing.assert_allclose(st.ramp_fractions(4, 6), [0.25, 0.5, 0.75, 1.0, 1.0, 1.0])
+    np.testing.assert_allclose(st.ramp_fractions(1, 2), [1.0, 1.0])      # a step
+    # D = 4, h = 11: step 4, 8, 12 -> 3; ramp -2, 0, 2, 4, 4, 4 -> g 0, 0, 2, 6, 10, 14 -> 6
+    assert st.expected_cusum_delay(4.0, 0.0, 11.0, 1, 8) == 3
+    assert st.expected_cusum_delay(4.0, 0.0, 11.0, 4, 8) == 6
+    assert st.expected_cusum_delay(4.0, 1.0, 11.0, 1, 8) == 4          # the drift: 3 a revolution
+    assert st.expected_cusum_delay(4.0, 0.0, 11.0, 4, 5) is None        # beyond the run
+    # the mean path against Gaussian increments of that mean: the simulated median delay
+    rng = np.random.default_rng(9415)
+    a = st.ramp_fractions(4, 8)
+    inc = (2 * a - 1) * 36.0 + rng.normal(0.0, 8.0, (2000, 8))
+    g, first = np.zeros(2000), np.full(2000, 99)
+    for n in range(8):
+        g = np.maximum(0.0, g + inc[:, n])
+        first = np.where((g >= 11.0) & (first == 99), n + 1, first)
+    assert np.median(first) == st.expected_cusum_delay(36.0, 0.0, 11.0, 4, 8) == 3

@@ -270,6 +270,30 @@ def cusum_drift(increments: np.ndarray, sd_fraction: float) -> np.ndarray:
     return np.maximum(0.0, means + float(sd_fraction) * sds)
 
 
+def ramp_fractions(ramp_revs: int, revs: int) -> np.ndarray:
+    """(revs,) a_n, the fraction of the fault's change the truth carries in revolution n from
+    the onset (hums_truth rigid/onset.py: c (n + 1) / M over M = ramp_revs revolutions, then c;
+    a step is M = 1)."""
+    return np.minimum(1.0, (np.arange(revs) + 1.0) / max(1, int(ramp_revs)))
+
+
+def expected_cusum_delay(divergence: float, drift: float, threshold: float, ramp_revs: int,
+                         revs: int):
+    """The CUSUM's (E28) delay in revolutions from the onset (1: the onset revolution) on the
+    mean path of E40, E[lambda_n] = (2 a_n - 1) D: the bank's own linear model, whose fault
+    hypothesis is the full change while the truth carries a fraction a_n of it (ramp_fractions);
+    D the revolution's divergence of the fault from the baseline (minus the healthy increments'
+    mean on the ideal truth). None if the mean path does not reach the threshold within revs.
+    A ramp's revolutions below half the change are evidence against the fault (g stays at 0):
+    the alarm waits for a_n > 1/2."""
+    g = 0.0
+    for n, a in enumerate(ramp_fractions(ramp_revs, revs)):
+        g = max(0.0, g + (2.0 * a - 1.0) * divergence - drift)                   # E40, E28
+        if g >= threshold:
+            return n + 1
+    return None
+
+
 def _cell_seed(seed: int, *parts) -> int:
     return int(np.random.SeedSequence([int(seed), *[int(p) for p in parts]]).generate_state(1)[0])
 
@@ -663,8 +687,15 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                 valid = alarm >= study.onset_rev
                 delay = np.where(valid, alarm - study.onset_rev + 1, np.inf)
                 hyp = np.where(path.hypothesis >= 0, path.hypothesis + 1, -1)
+                m_j = out['sensors'][s]['cusum']['increment_mean'][fault_name]
+                # the mean path of E40 on the ideal truth, the bank's own model (D = -m_j)
+                expected = expected_cusum_delay(
+                    -m_j, float(drift[j_true - 1]), h,
+                    study.ramp_revs if study.onset_shape == 'ramp' else 1, left) \
+                    if truth == 'ideal' and m_j < 0 else None
                 row['cusum'] = {
                     'detection': delay_stats(delay, left, rng),
+                    'expected_delay_e40': expected,
                     'early_alarm_runs': float(((alarm >= 0) & ~valid).mean()),
                     'identified_true': float(np.mean(hyp[valid] == j_true)) if valid.any()
                     else None,

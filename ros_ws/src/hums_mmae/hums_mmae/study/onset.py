@@ -593,7 +593,10 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                                                _poisson_upper(episodes)) / hours,
                           'alarmed_revolutions': float(alarm.mean()),
                           'alarmed_by_revolution': alarmed_by_revolution(h_ident[s][k] != 0,
-                                                                         skip)}
+                                                                         skip),
+                          # which fault the healthy revolutions' decisions name
+                          'named': {f: float(np.mean(h_ident[s][k][:, skip:] == j))
+                                    for j, f in enumerate(names) if j}}
         n_hyp = len(names)
         points = {fam: [] for fam in SCAN}
         for key, got in h_ident[s].items():

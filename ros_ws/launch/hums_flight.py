@@ -515,7 +515,7 @@ def fly(o, log=print) -> dict:
         log("[fly] flying")
         truth = launcher.procs["truth"]
         t_fly = time.monotonic()
-        cpu0 = launcher.cpu_snapshot()
+        cpu0, own0 = launcher.cpu_snapshot(), launcher.cpu_snapshot(own=True)
         done_at = None
         verdict_seen = False
         while True:
@@ -550,7 +550,7 @@ def fly(o, log=print) -> dict:
             if time.monotonic() - t0 > o.timeout:
                 raise LaunchError(f"flight did not finish within {o.timeout:.0f} s")
         result["flight_s"] = time.monotonic() - t_fly
-        cpu1 = launcher.cpu_snapshot()
+        cpu1, own1 = launcher.cpu_snapshot(), launcher.cpu_snapshot(own=True)
         # CPU per node while the flight ran, in % of one core (truth: until it finished)
         for n, p in launcher.procs.items():  # a node that already exited: its final rusage
             if n not in cpu1 and p.poll() is not None and p.cpu_s is not None:
@@ -558,6 +558,11 @@ def fly(o, log=print) -> dict:
         result["cpu_percent_during_flight"] = {
             n: 100.0 * (cpu1[n] - cpu0[n]) / result["flight_s"]
             for n in cpu0 if n in cpu1 and cpu0[n] is not None and cpu1[n] is not None}
+        # the node's own process alone (its tree above): the MMAE node's severity worker
+        # (nodes/severity_worker.py) is the difference
+        result["cpu_percent_during_flight_own_process"] = {
+            n: 100.0 * (own1[n] - own0[n]) / result["flight_s"]
+            for n in own0 if n in own1 and own0[n] is not None and own1[n] is not None}
         stop_in_order(launcher, watcher)
         for name, p in launcher.procs.items():
             if p.code not in (0,):

@@ -45,6 +45,14 @@ def _case_numbers(text: str) -> tuple:
     return tuple(by_number[n] for n in sorted(numbers))
 
 
+def _names(text: str) -> tuple:
+    """'a,b' -> ('a', 'b'); the names are checked where they are used."""
+    names = tuple(x.strip() for x in text.split(',') if x.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f'{text!r}: NAME,NAME,...')
+    return names
+
+
 SENSORS_DEFAULT = 'tip'   # of every one-bank command; hums fly's: options.FLY_DEFAULTS (the same)
 
 
@@ -659,6 +667,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='with --node: flights (0: none)')
     p.add_argument('--flight-runs', type=options.number(int, 1), default=20,
                    help='with --node: single runs per flight')
+    p.add_argument('--flight-variants', type=_names, default=None, metavar='NAME,NAME,...',
+                   help='with --node: fly only these variants beside the defaults, e.g. '
+                   'severity_estimates_none (bench/node.py flight_variants; an unknown name '
+                   'lists them; default: all)')
     p.add_argument('--startup', action='store_true', help='instead: `hums --help` and `hums fly '
                    '--runs 1` from the command to the first published sample (warm model cache), '
                    'each several times')

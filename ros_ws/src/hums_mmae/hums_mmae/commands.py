@@ -588,7 +588,8 @@ def cmd_bench(args):
         result = ros_bench(args)
     elif getattr(args, 'node', False):
         from hums_mmae.bench.node import bench_node
-        result = bench_node(flights=args.flights, flight_runs=args.flight_runs)
+        result = bench_node(flights=args.flights, flight_runs=args.flight_runs,
+                            variants=getattr(args, 'flight_variants', None))
     elif getattr(args, 'startup', False):
         from hums_mmae.bench.startup import bench_startup
         result = bench_startup()

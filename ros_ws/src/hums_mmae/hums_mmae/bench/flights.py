@@ -220,6 +220,8 @@ def trial(sensors, rtf, runs, work: Path, domain: int, latency: bool = False,
            "achieved_rtf": truth_sum.get("achieved real-time factor"),
            "late_samples": truth_sum.get("late samples"),
            "flight_s": flight_s, "cpu_percent_of_one_core_during_flight": cpu,
+           "cpu_percent_of_one_core_own_process": r.get("cpu_percent_during_flight_own_process",
+                                                         {}),
            "cpu_s": {n: v.get("cpu_s") for n, v in nodes.items()},
            "mmae_internal_latency_ms": mmae_sum.get("latency_ms"),
            "messages_recorded": sum((v.get("recorded") or 0) for v in topics.values())}

@@ -27,10 +27,13 @@ Each as ``cpu_us_per_sample`` (this process's CPU time: the figure on a loaded m
 * ``profile``: the top functions of a cProfile of the node callbacks.
 
 With ``flights`` > 0 it also flies the real system (bench/flights.trial) that many times at 1x
-with every sensor for each of FLIGHT_VARIANTS, interleaved (flight 1 of each, then flight 2
-of each, ...): the node's defaults, the old default (a wake-up per sample), the batched intake
-at the other periods of TRADE_OFF_PERIODS_S and probabilities of every 16th sample only: the
-MMAE node's CPU (kernel rusage / flight wall time, % of one core), every message recorded,
+with every sensor for each of flight_variants() (``hums bench --node --flight-variants``: some
+of them), interleaved (flight 1 of each, then flight 2 of each, ...): the node's defaults, the
+old default (a wake-up per sample), the batched intake at the other periods of
+TRADE_OFF_PERIODS_S, probabilities of every 16th sample only and the defaults without the
+severity estimates: the MMAE node's CPU (kernel rusage of its process tree / flight wall time,
+% of one core; split into the node's own process and its severity worker), every message
+recorded,
 the sample-to-probability and sample-to-decision latency p50 / p99 of each flight with their
 spread, and each variant's CPU ratio to the per-sample wake-up's flight of the same round.
 ``summary`` (first in the JSON) states the defaults' CPU and p99 latencies and the goal.
@@ -228,10 +231,15 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
     return out
 
 
-def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: int = 20) -> dict:
+def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: int = 20,
+               variants=None) -> dict:
+    """The layers, and with ``flights`` the flights of ``variants`` (names of flight_variants;
+    None: all of them)."""
     from hums_mmae.nodes.mmae_params import bank_setup
     from hums_sensors import messages as sm
 
+    if flights:
+        variants = flight_variants(variants)  # an unknown name: refused before any layer
     load0 = _load()
     p = _params()
     setup = bank_setup(p)
@@ -285,7 +293,6 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
     res["goals"] = {"live_step_within_3x_of_batch": res["live_over_batch_min"] <= 3.0}
     summary = {"intake_period_s": default_s}
     if flights:
-        variants = flight_variants()
         figures = flight_figures(flights, flight_runs, variants)
         res["flights_1x_all_sensors"] = figures["defaults"]
         for name in variants:
@@ -296,7 +303,7 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
             cpu and statistics.median(cpu) <= GOAL_CPU_PERCENT)
         for name in variants:  # side by side in one run: each variant's CPU over the old default's
             alt = figures[name]["mmae_cpu_percent_per_flight"]
-            if name != "per_sample_wakeup":
+            if name != "per_sample_wakeup" and "per_sample_wakeup" in figures:
                 res[f"{name}_cpu_ratio_to_per_sample_wakeup"] = _ratios(
                     figures[name]["flights"], figures["per_sample_wakeup"]["flights"])
             if name != "defaults":
@@ -307,8 +314,12 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
             "flights": flights, "runs_per_flight": flight_runs,
             "mmae_cpu_percent": d["mmae_cpu_percent"],
             "mmae_cpu_us_per_sample": d["mmae_cpu_us_per_sample"],
-            "mmae_cpu_percent_per_sample_wakeup": figures["per_sample_wakeup"][
-                "mmae_cpu_percent"],
+            "mmae_cpu_percent_per_sample_wakeup": (figures.get("per_sample_wakeup") or {}).get(
+                "mmae_cpu_percent"),
+            "mmae_own_process_cpu_percent": d["mmae_own_process_cpu_percent"],
+            "mmae_severity_worker_cpu_percent": d["mmae_severity_worker_cpu_percent"],
+            "mmae_cpu_percent_severity_estimates_none": (
+                figures.get("severity_estimates_none") or {}).get("mmae_cpu_percent"),
             "cpu_ratio_to_per_sample_wakeup": res.get(
                 "defaults_cpu_ratio_to_per_sample_wakeup"),
             "probability_latency_p99_ms": d["latency_p99_ms"],
@@ -336,17 +347,27 @@ def _ratios(alt: list, old: list) -> dict | None:
             "max": max(r)} if r else None
 
 
-def flight_variants() -> dict:
+def flight_variants(names=None) -> dict:
     """name -> `hums fly` options of the flights side by side: the node's defaults, the old
-    default (a wake-up per sample, intake_period_s 0), the trade-off's other periods, and
-    probabilities of every 16th sample at the defaults."""
+    default (a wake-up per sample, intake_period_s 0), the trade-off's other periods,
+    probabilities of every 16th sample at the defaults, and the defaults without the severity
+    estimates (severity_estimates none: the node without its severity worker, E21-E23).
+    ``names``: only these (the defaults always, first); an unknown name is a ParameterError."""
+    from hums_mmae.core.errors import ParameterError
+
     default_s = _default("intake_period_s")
     out = {"defaults": {}, "per_sample_wakeup": {"intake_period": 0.0}}
     for period in TRADE_OFF_PERIODS_S:
         if period != default_s:
             out[f"intake_{1e3 * period:g}ms"] = {"intake_period": period}
     out[f"probabilities_every_{PROPOSAL_EVERY}"] = {"probabilities_every": PROPOSAL_EVERY}
-    return out
+    out["severity_estimates_none"] = {"severity_estimates": "none"}
+    if names is None:
+        return out
+    unknown = [n for n in names if n not in out]
+    if unknown:
+        raise ParameterError(f"flight variant(s) {', '.join(unknown)}: known {', '.join(out)}")
+    return {n: out[n] for n in ["defaults", *[n for n in names if n != "defaults"]]}
 
 
 def flight_figures(flights: int, runs: int, variants=None) -> dict:
@@ -374,12 +395,17 @@ def _flight(runs, tmp, domain, tag, options) -> dict:
     lat = tr.get("latency_sample_to_probability") or {}
     dec = tr.get("latency_sample_to_decision") or {}
     cpu = tr["cpu_percent_of_one_core_during_flight"]
+    own = (tr.get("cpu_percent_of_one_core_own_process") or {}).get("mmae")
     # the node's CPU per sample it processed: on a loaded machine a node that fell behind
     # stretches the flight, so its % of a core understates what it needs; this does not
     per_sample = (cpu["mmae"] * 1e4 * tr["flight_s"] / tr["mmae_processed"]
                   if cpu.get("mmae") is not None and tr["mmae_processed"] else None)
     return {"ok": tr["ok"], "load_before": load, "options": options,
             "cpu_percent": cpu, "mmae_cpu_us_per_sample": per_sample,
+            # the node's process alone, and its descendants: the severity worker (E21-E23)
+            "mmae_own_process_cpu_percent": own,
+            "mmae_severity_worker_cpu_percent": (cpu["mmae"] - own if own is not None
+                                                 and cpu.get("mmae") is not None else None),
             "lost_messages": tr["lost_messages"], "samples": tr["samples"],
             "mmae_processed": tr["mmae_processed"], "rejected": tr.get("rejected"),
             "latency_p50_ms": lat.get("p50_ms"), "latency_p99_ms": lat.get("p99_ms"),
@@ -401,9 +427,15 @@ def _flight_summary(per: list, runs: int) -> dict:
         return {"min": min(v), "median": statistics.median(v), "max": max(v)} if v else None
 
     us = [f["mmae_cpu_us_per_sample"] for f in per if f.get("mmae_cpu_us_per_sample")]
+    own = [f["mmae_own_process_cpu_percent"] for f in per
+           if f.get("mmae_own_process_cpu_percent") is not None]
+    worker = [f["mmae_severity_worker_cpu_percent"] for f in per
+              if f.get("mmae_severity_worker_cpu_percent") is not None]
     return {"flights": per, "runs_per_flight": runs,
             "mmae_cpu_percent_per_flight": cpu, "mmae_cpu_percent": spread(cpu),
             "mmae_cpu_us_per_sample_per_flight": us, "mmae_cpu_us_per_sample": spread(us),
+            "mmae_own_process_cpu_percent": spread(own),
+            "mmae_severity_worker_cpu_percent": spread(worker),
             "latency_p50_ms": spread(p50), "latency_p99_ms": spread(p99),
             "decision_latency_p99_ms": spread(d99),
             "no_loss_every_flight": all(f["ok"] and not f["lost_messages"] for f in per)}

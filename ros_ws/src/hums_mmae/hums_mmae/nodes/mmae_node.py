@@ -710,10 +710,14 @@ class MMAENode(Node):
         setups = {None: self.setup} if self.regimes is None else {
             r.name: dataclasses.replace(self.setup, regime=r.name) for r in self.regimes}
         faults = [n for n in self.names if n != self.names[self.mmae.baseline]]
-        # every fault's sub-bank built at once in the worker (seconds on a cold model cache,
-        # and the worker's start, imports and compilation): a run's estimate then follows its
-        # decision by ~10 ms, not by the build (a flight's first estimates came 6.7 s late)
-        self.severity = SeverityWorker(setups, warm=faults)
+        # the worker started at once (its process and imports: a flight's first estimates came
+        # 6.7 s late without); with 'all' every fault's sub-bank is built at once too, since
+        # every run needs each. With 'identified' a fault's sub-bank is built on its first
+        # estimate (~0.3 s CPU a fault on a warm model cache): an aircraft whose runs name one
+        # fault, or none, never builds the others (the warm-up of all four was 1.3 s of the
+        # worker's ~3 s CPU in a 20-run flight; docs/mmae.md "The MMAE node's cost")
+        self.severity = SeverityWorker(
+            setups, warm=faults if self.p["severity_estimates"] == "all" else ())
 
     def _submit_severity(self, do, identified_name: str, onset=None) -> None:
         from hums_mmae.nodes.severity_worker import SeverityJob, faults_for

@@ -63,9 +63,18 @@ _ESTIMATORS: dict = {}
 
 
 def _init_worker(setups: dict, niceness: int) -> None:
-    """In the worker process: its set-ups, and below the live nodes' CPU priority."""
+    """In the worker process: its set-ups, below the live nodes' CPU priority, and the node's
+    on-disk cache of periodic Riccati solutions (core/riccati.set_disk_cache): without it the
+    worker solved every grid filter's anew at each start (33 distinct models for the 4 faults'
+    sub-banks of the every-sensor bank: 2.7-3.1 s of the warm-up's CPU against 1.9 s read from
+    the files, docs/mmae.md "The MMAE node's cost"); the files hold the arrays solved, bit for
+    bit."""
     import os
 
+    from hums_mmae.core import riccati
+    from hums_truth.cache import cache_dir
+
+    riccati.set_disk_cache(cache_dir())
     _SETUPS.update(setups)
     if niceness:
         try:
@@ -85,6 +94,14 @@ def _estimator(key):
 
 def _faults_of(key) -> tuple:
     return tuple(_estimator(key).grids)
+
+
+def _start() -> None:
+    """The worker's imports (the core, the posterior's spline) at its start, not in the first
+    run's estimate."""
+    import scipy.interpolate  # noqa: F401 - E22's spline: imported here once
+
+    from hums_mmae.core import severity  # noqa: F401
 
 
 def _warm_up(key, fault) -> float:
@@ -122,8 +139,9 @@ def _estimate(job: SeverityJob) -> list:
 class SeverityWorker:
     """Severity sub-banks per set-up (``setups``: key -> BankSetup) in one worker process
     (spawned: no fork of the node's DDS threads; its own interpreter, so the sub-banks' builds
-    never hold the live bank's GIL; niced below the nodes). ``warm``: faults whose sub-banks
-    are built at once (the first set-up's)."""
+    never hold the live bank's GIL; niced below the nodes), started at once. ``warm``: faults
+    whose sub-banks are built at once (the first set-up's); any other is built on its first
+    estimate."""
 
     def __init__(self, setups: dict, warm=(), niceness: int = 10):
         import multiprocessing
@@ -135,7 +153,8 @@ class SeverityWorker:
         self.failures = 0
         self.last_error = ""
         first = next(iter(setups))
-        self._warm = [self._pool.submit(_warm_up, first, f) for f in warm]
+        self._warm = [self._pool.submit(_start)] + [self._pool.submit(_warm_up, first, f)
+                                                     for f in warm]
 
     def submit(self, job: SeverityJob) -> None:
         self._futures.append(self._pool.submit(_estimate, job))

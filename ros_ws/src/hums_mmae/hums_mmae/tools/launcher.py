@@ -122,12 +122,22 @@ def write_params_file(path: Path, params: dict) -> Path:
 _TICK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
 
-def cpu_tree_s(pid: int) -> float | None:
-    """utime + stime (s) of a live process and all its live descendants (/proc)."""
+def cpu_own_s(pid: int) -> float | None:
+    """utime + stime (s) of a live process itself, without its descendants (/proc)."""
     try:
         with open(f"/proc/{pid}/stat") as f:
             fields = f.read().rsplit(")", 1)[1].split()
-        total = (int(fields[11]) + int(fields[12])) / _TICK
+        return (int(fields[11]) + int(fields[12])) / _TICK
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def cpu_tree_s(pid: int) -> float | None:
+    """utime + stime (s) of a live process and all its live descendants (/proc)."""
+    try:
+        total = cpu_own_s(pid)
+        if total is None:
+            return None
         try:
             with open(f"/proc/{pid}/task/{pid}/children") as f:
                 kids = [int(x) for x in f.read().split()]
@@ -380,9 +390,11 @@ class Launcher:
                 p.wait(5)
             p.close()
 
-    def cpu_snapshot(self) -> dict:
-        """name -> CPU seconds so far (process tree), for CPU over an interval."""
-        return {n: cpu_tree_s(p.pid) for n, p in self.procs.items() if p.alive()}
+    def cpu_snapshot(self, own: bool = False) -> dict:
+        """name -> CPU seconds so far (process tree; ``own``: the node's process alone, without
+        its descendants such as the MMAE node's severity worker), for CPU over an interval."""
+        cpu = cpu_own_s if own else cpu_tree_s
+        return {n: cpu(p.pid) for n, p in self.procs.items() if p.alive()}
 
     def report(self) -> dict:
         return {n: {"exit_code": p.code, "cpu_s": p.cpu_s, "max_rss_mib":

@@ -1,0 +1,44 @@
+"""`hums bench --node`'s parts (issue 28.15, docs/mmae.md "The MMAE node's cost"): the flight
+variants it can fly side by side, and the split of a node's CPU into its own process and its
+descendants (the MMAE node's severity worker)."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from hums_mmae.bench.node import flight_variants
+from hums_mmae.core.errors import ParameterError
+from hums_mmae.tools.launcher import cpu_own_s, cpu_tree_s
+
+BURN_S = 0.3   # the child's own CPU before it reports
+
+
+def test_flight_variants_the_defaults_first_and_only_those_asked_for():
+    every = flight_variants()
+    assert next(iter(every)) == "defaults" and every["defaults"] == {}
+    assert every["severity_estimates_none"] == {"severity_estimates": "none"}
+    some = flight_variants(("severity_estimates_none", "per_sample_wakeup"))
+    assert list(some) == ["defaults", "severity_estimates_none", "per_sample_wakeup"]
+    assert some["per_sample_wakeup"] == every["per_sample_wakeup"]
+    with pytest.raises(ParameterError, match="bogus"):
+        flight_variants(("bogus",))
+
+
+def test_a_process_trees_cpu_counts_its_child_and_its_own_does_not():
+    child = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\n"
+         f"while time.process_time() < {BURN_S}: pass\n"
+         "print('burnt', flush=True)\nsys.stdin.read()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "burnt"
+        own, tree = cpu_own_s(os.getpid()), cpu_tree_s(os.getpid())
+        child_s = cpu_own_s(child.pid)
+        assert child_s >= BURN_S - 0.02          # clock ticks of 10 ms
+        assert tree - own == pytest.approx(child_s, abs=0.05)
+    finally:
+        child.stdin.close()
+        child.wait(10)
+    assert cpu_own_s(child.pid) is None          # gone: nothing to count

@@ -82,3 +82,15 @@ def test_a_fault_is_built_on_its_first_estimate_when_not_warmed(worker_state):
     out = sw._estimate(_job(setup, seed=4))
     assert [r.fault for r in out] == ["pitch_link"] and list(est._banks) == ["pitch_link"]
     assert out[0].estimate is not None and 0.0 <= out[0].estimate.change <= GRID[-1]
+
+
+def test_the_worker_process_starts_at_once_without_building_a_sub_bank():
+    """The node's worker with nothing to warm ('identified'): its process started and its imports
+    done (wait_started), nothing pending, and stopped at once when idle."""
+    setup = BankSetup(SensorSet(["tip"]), level=3)
+    worker = sw.SeverityWorker({None: setup}, warm=())
+    try:
+        assert worker.wait_started(120.0)
+        assert worker.pending() == 0 and worker.done() == [] and worker.failures == 0
+    finally:
+        worker.close()

@@ -207,6 +207,10 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
                 node = MMAENode()
                 node.build()   # what node_main does: the bank, then the outputs and inputs
                 node.ready()
+            if getattr(node, "severity", None) is not None:
+                # the per-sample cost, not the severity worker's start-up beside it (a process
+                # starting and importing for ~1 s, counted by the flights)
+                node.severity.wait_started(60.0)
             try:
                 if profile and rep == repeats:
                     prof = cProfile.Profile()
@@ -218,6 +222,11 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
                 processed = node.processed
                 published = node.published
             finally:
+                if getattr(node, "severity", None) is not None:
+                    # its severity worker stopped with it: left running, each repeat's worker
+                    # (a process building its sub-bank on the first estimate) burnt the
+                    # cores beside the next repeats' timings
+                    node.severity.close()
                 node.inputs.destroy_node()
                 node.destroy_node()
     finally:

@@ -175,6 +175,11 @@ class SeverityWorker:
         self._futures = keep
         return out
 
+    def wait_started(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for the worker's start and warm-up; True when done."""
+        done, _ = concurrent.futures.wait(self._warm, timeout)
+        return len(done) == len(self._warm)
+
     def pending(self) -> int:
         return len(self._futures)
 

@@ -101,13 +101,21 @@ def test_trend_finds_a_linear_growth_and_its_time_to_the_limit():
     rate, limit, sd = 0.002, 0.30, 0.01                     # 0.2 % per hour, 30 % limit
     true = rate * hours
     y = true + sd * rng.standard_normal(hours.size)
-    states = tr.track('pitch_link', limit, hours, y, np.full(hours.size, sd))
-    last = states[-1]
-    assert last.rate == pytest.approx(rate, rel=0.15)
+    # the straight line's rate (E24; E39's exponential laws off): their mixture's rate is the
+    # laws' grown one as well (measured +16 % on this series, its interval 30-53 h still
+    # holding the truth's 50 h, its advisory at 76 h for the line's 80 h)
     t_true = (limit - true[-1]) / rate
-    assert last.time_to_limit_low_h <= t_true <= last.time_to_limit_high_h
-    assert last.advisory and last.advisory_hours < 100
-    assert 'reaches the 30.0 % limit in' in last.text()
+    advised = {}
+    for name, settings in (('line', tr.TrendSettings(growth_time_constants_h=())),
+                           ('default', tr.TrendSettings())):
+        last = tr.track('pitch_link', limit, hours, y, np.full(hours.size, sd), settings)[-1]
+        if name == 'line':
+            assert last.rate == pytest.approx(rate, rel=0.15)
+        assert last.time_to_limit_low_h <= t_true <= last.time_to_limit_high_h
+        assert last.advisory and last.advisory_hours < 100
+        assert 'reaches the 30.0 % limit in' in last.text()
+        advised[name] = last.advisory_hours
+    assert advised['default'] <= advised['line']
 
 
 def test_constant_severity_raises_no_advisory():

@@ -105,3 +105,16 @@ def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypa
     again = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
                                           log=lambda *a: None)
     assert again['cells']['cached'] == again['cells']['total'] and again['table'] == summary['table']
+
+
+def test_an_e37_cell_decides_on_its_innovations_and_counts_e31_on_the_same_runs(tmp_path,
+                                                                                monkeypatch):
+    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'cells'))
+    from hums_mmae.study.cells import run_cell
+    spec = disturbance.column_spec('disturbance_aware_e37', 'hub', 'calm', 5, CASE10_AIRCRAFT[0],
+                                   'none', 3, calibration_runs=disturbance.E37_MIN_CALIBRATION_RUNS)
+    result = run_cell(spec.as_dict())
+    assert sum(result['identified_counts']) == sum(result['e31_identified_counts']) == 3
+    d_prime = result['innovation_decision']['separability']
+    assert len(d_prime) == len(disturbance.FAULTS) and all(d > 0 for d in d_prime)
+    assert result['innovation_decision']['threshold'] > 0

@@ -8,8 +8,9 @@ the disturbance-aware bank the project ships, on the same flights: ``cell_setup`
 continuously (no reset between revolutions) with each setting:
 
 - onset runs: per fault, runs of ``onset_revs`` revolutions whose fault (the bank's own
-  change) starts as a step at the start of revolution ``onset_rev`` (hums_truth
-  rigid/onset.py). The bank's detection delay is n - onset_rev + 1 for the first revolution
+  change) starts at the start of revolution ``onset_rev`` (hums_truth rigid/onset.py), as a
+  step or a ramp of ``ramp_revs`` revolutions (``onset_shape``; E40 its CUSUM's expected
+  delay, ``expected_cusum_delay``). The bank's detection delay is n - onset_rev + 1 for the first revolution
   n >= onset_rev whose decision (E10, E11) names a fault (1: the onset revolution's own
   decision); the identification delay the same for the true fault. A run that is not
   detected within the run is censored (its delay > the revolutions left; a percentile that

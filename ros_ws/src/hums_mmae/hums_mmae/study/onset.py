@@ -88,6 +88,7 @@ REGIME_MODES = ('none', 'flight_state')
 # whose measured airspeeds are within 3 kt, which merges the realistic aircraft's flight
 # conditions (3 flights, +-3 % airspeed: 1.4-3 kt apart measured) into one regime
 REGIME_AIRSPEED_GAP_KT = 3.0
+MIN_REGIME_RUNS = 2          # healthy runs a regime's baseline is learnt from, at least
 CALIBRATION_REVS = DEFAULT_RUN_REVS   # the calibration's run length by default (the paper's)
 
 
@@ -201,16 +202,17 @@ def regime_calibration(spec, setup, airspeed_gap_kt: float = REGIME_AIRSPEED_GAP
     (core/regimes.py group_flight_states and regimes_from_groups: runs linked within
     airspeed_gap_kt and 4.1's default weight gap, each bin widened by half a gap; the
     truth's flight index is never read), each group calibrated alone with its runs' known
-    inputs and pre-run histories (E16, E30) as `hums calibrate --simulate --regimes
-    flight_state` does for a bank without the warm start. Cached under <cache>/calibrations; a
-    group of fewer than 2 runs is a CalibrationError naming it (fly more calibration runs)."""
+    inputs and pre-run histories (E16, E30), by the code of `hums calibrate --simulate --regimes
+    flight_state` (tools/calibrate.calibrate_record_by_flight_state). Cached under
+    <cache>/calibrations; a group of fewer than MIN_REGIME_RUNS runs is a CalibrationError
+    naming it (fly more calibration runs)."""
     import hashlib
 
     from hums_mmae.core import regimes as R
-    from hums_mmae.core.calibration import DEFAULT_HARMONICS, CalibrationError, CalibrationSet
+    from hums_mmae.core.calibration import DEFAULT_HARMONICS
     from hums_mmae.study import cells
     from hums_mmae.study.calibrated import CALIBRATION_SEED
-    from hums_mmae.tools.calibrate import calibrate_runs
+    from hums_mmae.tools.calibrate import calibrate_record_by_flight_state
     from hums_truth.cache import cache_dir
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.truth import simulate_truth
@@ -231,30 +233,14 @@ def regime_calibration(spec, setup, airspeed_gap_kt: float = REGIME_AIRSPEED_GAP
         rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=spec.calibration_runs,
                              n_revs=spec.revs, samples_per_rev=setup.samples_per_rev, seed=seed,
                              fidelity=fidelity, aircraft=spec.aircraft)
-        u, u_history = setup.inputs_from_record(rec), setup.history_from_record(rec)
-        regimes, labels = R.regimes_from_groups(
-            rec.airspeed_kt, rec.gross_weight_kg,
-            R.group_flight_states(rec.airspeed_kt, rec.gross_weight_kg, **gaps), **gaps)
-        cals = []
-        for k, regime in enumerate(regimes):
-            sel = np.flatnonzero(labels == k)
-            if sel.size < 2:
-                raise CalibrationError(f'regime {regime.describe()}: {sel.size} healthy run of '
-                                       f'{spec.calibration_runs}; fly more calibration runs')
-            provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
-                          'fidelity': fidelity.as_dict(), 'aircraft': int(spec.aircraft),
-                          'seed': int(seed), 'runs': int(spec.calibration_runs),
-                          'revs_per_run': int(spec.revs), 'regime_runs': sel.tolist(),
-                          'regime_grouping': gaps,
-                          'truth_flight_conditions': sorted(set(rec.flight_condition[sel].tolist())),
-                          'measured_airspeed_kt_mean': float(rec.airspeed_kt[sel].mean()),
-                          'measured_gross_weight_kg_mean': float(rec.gross_weight_kg[sel].mean())}
-            cal = calibrate_runs(setup, rec.z[sel], provenance, DEFAULT_HARMONICS,
-                                 u=None if u is None else u[sel],
-                                 u_history=None if u_history is None else u_history[sel])
-            cals.append(dataclasses.replace(cal, regime=regime))
+        provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
+                      'fidelity': fidelity.as_dict(), 'aircraft': int(spec.aircraft),
+                      'seed': int(seed), 'runs': int(spec.calibration_runs),
+                      'revs_per_run': int(spec.revs)}
+        cal_set = calibrate_record_by_flight_state(setup, rec, provenance, DEFAULT_HARMONICS,
+                                                   MIN_REGIME_RUNS, gaps)
         tmp = path.with_suffix('.tmp')
-        CalibrationSet(tuple(cals)).save(tmp)
+        cal_set.save(tmp)
         tmp.replace(path)
     return path
 

@@ -296,10 +296,7 @@ def calibrate_by_flight_state(setup, *, truth: str, aircraft: int, runs: int, se
     estimate, never the truth's flight index), each group's bin learnt from its runs, and each
     group calibrated alone (core.calibration.calibrate). A group with fewer than `min_runs`
     runs is a CalibrationError naming it: fly more runs."""
-    import dataclasses
-
     from hums_mmae.core import regimes as R
-    from hums_mmae.core.calibration import CalibrationSet
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.truth import simulate_truth
     if runs < 1:
@@ -311,7 +308,27 @@ def calibrate_by_flight_state(setup, *, truth: str, aircraft: int, runs: int, se
     rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=runs, n_revs=revs_per_run,
                          samples_per_rev=setup.samples_per_rev, seed=seed, fidelity=fidelity,
                          aircraft=aircraft)
-    u = setup.inputs_from_record(rec)
+    provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
+                  'fidelity': fidelity.as_dict() if not fidelity.ideal else None,
+                  'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs)}
+    return calibrate_record_by_flight_state(setup, rec, provenance, harmonics, min_runs, gaps,
+                                            fit_noise)
+
+
+def calibrate_record_by_flight_state(setup, rec, provenance: dict, harmonics, min_runs: int,
+                                     gaps: dict, fit_noise: bool = True):
+    """A CalibrationSet with one baseline per flight regime of a truth record's healthy runs
+    (docs/method.md 4.1): the runs grouped by their *measured* flight state (core/regimes.py
+    group_flight_states at `gaps`; the truth's flight index is never read, only recorded in the
+    provenance), each group calibrated alone with its runs' known inputs and, for a bank with
+    the warm start, their pre-run histories (E16, E30). A group of fewer than `min_runs` runs
+    is a CalibrationError naming it. `hums calibrate --simulate --regimes flight_state` and the
+    onset study's regime cells (study/onset.regime_calibration) both take it."""
+    import dataclasses
+
+    from hums_mmae.core import regimes as R
+    from hums_mmae.core.calibration import CalibrationSet
+    u, u_history = setup.inputs_from_record(rec), setup.history_from_record(rec)
     regimes, labels = R.regimes_from_groups(
         rec.airspeed_kt, rec.gross_weight_kg,
         R.group_flight_states(rec.airspeed_kt, rec.gross_weight_kg, **gaps), **gaps)
@@ -320,17 +337,17 @@ def calibrate_by_flight_state(setup, *, truth: str, aircraft: int, runs: int, se
         sel = np.flatnonzero(labels == k)
         if sel.size < min_runs:
             raise CalibrationError(f'regime {regime.describe()}: {sel.size} healthy runs, at least '
-                                   f'{min_runs} needed (--min-runs; fly more --runs)')
-        provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
-                      'fidelity': fidelity.as_dict() if not fidelity.ideal else None,
-                      'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs),
-                      'regime_runs': sel.tolist(), 'regime_grouping': gaps,
-                      # what the truth flew in them (the grouping never saw it)
-                      'truth_flight_conditions': sorted(set(rec.flight_condition[sel].tolist())),
-                      'measured_airspeed_kt_mean': float(rec.airspeed_kt[sel].mean()),
-                      'measured_gross_weight_kg_mean': float(rec.gross_weight_kg[sel].mean())}
-        cal = calibrate_runs(setup, rec.z[sel], provenance, harmonics, min_runs, fit_noise,
-                             None if u is None else u[sel])
+                                   f'{min_runs} needed (fly more runs)')
+        regime_provenance = {**provenance, 'regime_runs': sel.tolist(), 'regime_grouping': gaps,
+                             # what the truth flew in them (the grouping never saw it)
+                             'truth_flight_conditions':
+                                 sorted(set(rec.flight_condition[sel].tolist())),
+                             'measured_airspeed_kt_mean': float(rec.airspeed_kt[sel].mean()),
+                             'measured_gross_weight_kg_mean':
+                                 float(rec.gross_weight_kg[sel].mean())}
+        cal = calibrate_runs(setup, rec.z[sel], regime_provenance, harmonics, min_runs, fit_noise,
+                             None if u is None else u[sel],
+                             None if u_history is None else u_history[sel])
         cals.append(dataclasses.replace(cal, regime=regime))
     return CalibrationSet(tuple(cals))
 

@@ -95,3 +95,17 @@ def test_cli_writes_a_file_of_regimes(tmp_path, capsys):
                      'flight_state', '--out', str(tmp_path / 'rec.json')])
     assert code == 2 and not (tmp_path / 'rec.json').exists()
     assert 'only with --simulate' in capsys.readouterr().err
+
+
+def test_a_warm_start_bank_is_calibrated_per_regime_with_its_runs_histories(hub_setup):
+    """A bank with the warm start (E30, the rotor speed a known input) gets each regime's runs'
+    pre-run histories (tools/calibrate.calibrate_record_by_flight_state): its regime calibration
+    is made (without them it was a CalibrationError) and records the start it was learnt with."""
+    setup = dataclasses.replace(hub_setup, known_inputs='rotor_speed', warm_start_revs=2)
+    cal_set = calibrate_by_flight_state(setup, truth='flight_condition,sensors,rotor_speed',
+                                        aircraft=AIRCRAFT, runs=12, seed=78, harmonics=8,
+                                        min_runs=2, fit_noise=False)
+    assert len(cal_set.calibrations) >= 2
+    for cal in cal_set.calibrations:
+        assert cal.provenance['warm_start_revs'] == 2
+        assert cal.provenance['runs_used'] == len(cal.provenance['regime_runs'])

@@ -161,6 +161,26 @@ def run_features(z: np.ndarray, samples_per_rev: int, harmonics: int = DEFAULT_H
     return harmonic_coefficients(tsa, harmonics).reshape(z.shape[0], z.shape[2] * (2 * harmonics + 1))
 
 
+def shrunk_correlation(x: np.ndarray, dof: int, shrinkage: float | str = 'auto') -> tuple:
+    """(C_s, lam): the correlation of standardised healthy residuals x (K, p) on dof degrees of
+    freedom, shrunk toward the identity, C_s = (1 - lam) R + lam I; lam 'auto' is Schaefer &
+    Strimmer's (2005, target D) lam = sum Var(r_ij) / sum r_ij^2 over i != j, Var(r_ij) from the
+    spread of the products w_kij = x_ki x_kj over the runs. The classical detector's (5.1) and
+    E36's innovation features' (core/innovation_decision.py) covariance."""
+    k, p = x.shape
+    corr = x.T @ x / dof
+    np.fill_diagonal(corr, 1.0)
+    if shrinkage == 'auto':
+        w = x[:, :, None] * x[:, None, :]
+        var_r = k * np.sum((w - w.mean(axis=0)) ** 2, axis=0) / ((k - 1) * dof ** 2)
+        off = ~np.eye(p, dtype=bool)
+        denom = np.sum(corr[off] ** 2)
+        lam = float(np.clip(np.sum(var_r[off]) / denom, 0.0, 1.0)) if denom > 0 else 1.0
+    else:
+        lam = float(shrinkage)
+    return (1.0 - lam) * corr + lam * np.eye(p), lam
+
+
 class ClassicalDetector:
     """TSA harmonics, Mahalanobis detection and nearest-signature identification (module doc).
 
@@ -299,20 +319,7 @@ class ClassicalDetector:
             bad = [self.feature_names[i] for i in np.flatnonzero(sd <= 0.0)[:5]]
             raise NotPositiveDefiniteError(f'features without healthy spread (zero variance): '
                                            f'{", ".join(bad)}: C cannot be inverted')
-        x = e / sd
-        corr = x.T @ x / dof
-        np.fill_diagonal(corr, 1.0)
-        if self.shrinkage_rule == 'auto':
-            # Schaefer & Strimmer (2005) target D: lam = sum Var(r_ij) / sum r_ij^2 over i != j,
-            # Var(r_ij) from the spread of the products w_kij = x_ki x_kj over the runs
-            w = x[:, :, None] * x[:, None, :]
-            var_r = k * np.sum((w - w.mean(axis=0)) ** 2, axis=0) / ((k - 1) * dof ** 2)
-            off = ~np.eye(p, dtype=bool)
-            denom = np.sum(corr[off] ** 2)
-            lam = float(np.clip(np.sum(var_r[off]) / denom, 0.0, 1.0)) if denom > 0 else 1.0
-        else:
-            lam = float(self.shrinkage_rule)
-        shrunk = (1.0 - lam) * corr + lam * np.eye(p)
+        shrunk, lam = shrunk_correlation(e / sd, dof, self.shrinkage_rule)
         try:
             chol = np.linalg.cholesky(shrunk)
         except np.linalg.LinAlgError:

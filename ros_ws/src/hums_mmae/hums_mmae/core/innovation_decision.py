@@ -47,7 +47,7 @@ import dataclasses
 
 import numpy as np
 
-from hums_mmae.core.classical import harmonic_coefficients
+from hums_mmae.core.classical import harmonic_coefficients, shrunk_correlation
 from hums_mmae.core.decisions import EvidenceDecision, revolution_layout
 from hums_mmae.core.errors import DimensionError, ParameterError
 
@@ -93,24 +93,17 @@ def innovation_features(norm_residual, phase, samples_per_rev: int,
 
 def _shrunk_fit(f: np.ndarray) -> tuple:
     """(mu, sd, Cholesky factor of the shrunk correlation, lam) of healthy features f (K, p):
-    the classical detector's covariance (5.1): the correlation shrunk toward the identity by
-    the Schaefer-Strimmer (2005) lam = sum_{i!=j} Var(r_ij) / sum_{i!=j} r_ij^2."""
-    k, p = f.shape
+    the classical detector's covariance (5.1, core/classical.shrunk_correlation: the
+    correlation shrunk toward the identity by Schaefer-Strimmer's lam)."""
+    k = f.shape[0]
     mu = f.mean(axis=0)
     e = f - mu
     sd = np.sqrt(np.sum(e ** 2, axis=0) / (k - 1))
     if np.any(sd <= 0.0):
         raise ParameterError(f'{int(np.sum(sd <= 0.0))} innovation features have no healthy '
                              'spread: their covariance cannot be inverted')
-    x = e / sd
-    corr = x.T @ x / (k - 1)
-    np.fill_diagonal(corr, 1.0)
-    w = x[:, :, None] * x[:, None, :]
-    var_r = k * np.sum((w - w.mean(axis=0)) ** 2, axis=0) / ((k - 1) * (k - 1) ** 2)
-    off = ~np.eye(p, dtype=bool)
-    denom = np.sum(corr[off] ** 2)
-    lam = float(np.clip(np.sum(var_r[off]) / denom, 0.0, 1.0)) if denom > 0 else 1.0
-    return mu, sd, np.linalg.cholesky((1.0 - lam) * corr + lam * np.eye(p)), lam
+    shrunk, lam = shrunk_correlation(e / sd, k - 1)
+    return mu, sd, np.linalg.cholesky(shrunk), lam
 
 
 def innovation_signatures(bank, samples_per_rev: int, revs: int, harmonics: int = INNOVATION_HARMONICS,

@@ -148,3 +148,36 @@ def test_lost_messages_are_never_negative():
     assert lost == {"/hums/sensors/tip": 1}
     assert extra["/diagnostics"]["count"] == 12 and "not a node of this flight" in \
         extra["/diagnostics"]["why"]
+
+
+def test_a_node_done_right_after_its_ready_line_is_not_dead(tmp_path):
+    """CI at 99e3728 (tests/ros/test_namespaces.py): the truth node flew its one short run and
+    exited 0 before the launcher's reader thread reached its HUMS_READY line, and wait_ready
+    called that a death ("node 'truth' died (exit code 0)"). A reader slowed to 10 ms a line
+    makes the race certain: the node has exited long before its ready line is read; wait_ready
+    reads the output to the end first. A node that exits without the line is still dead."""
+    import time
+
+    from hums_mmae.tools.launcher import NodeDied
+
+    (tmp_path / "quick_node.py").write_text(
+        "import sys\nfor i in range(60):\n    print('log line', i)\n"
+        "print('HUMS_READY quick_node')\nsys.exit(0)\n")
+    (tmp_path / "mute_node.py").write_text(
+        "import sys\nfor i in range(60):\n    print('log line', i)\nsys.exit(0)\n")
+    launcher = Launcher(tmp_path / "launch", 0, env={**os.environ, "PYTHONPATH": str(tmp_path)})
+    try:
+        slow = lambda name, line: time.sleep(0.01)  # noqa: E731 - the reader's pace
+        quick = launcher.start(NodeSpec("quick", "quick_node"))
+        quick.listeners.append(slow)
+        mute = launcher.start(NodeSpec("mute", "mute_node"))
+        mute.listeners.append(slow)
+        while quick.alive() or mute.alive():
+            time.sleep(0.01)
+        assert not quick.ready.is_set()  # the race: exited, its ready line not read yet
+        launcher.wait_ready("quick", timeout=10)
+        assert quick.ready.is_set() and quick.code == 0
+        with pytest.raises(NodeDied, match="'mute' died"):
+            launcher.wait_ready("mute", timeout=10)
+    finally:
+        launcher.close()

@@ -275,6 +275,10 @@ class Proc:
             time.sleep(0.02)
         return self.code
 
+    def drain(self, timeout: float = 5.0) -> None:
+        """Wait for the reader thread to reach the end of the exited process's output."""
+        self._reader.join(timeout)
+
     def tail(self, n: int = 15) -> str:
         return "".join(self.lines[-n:])
 
@@ -340,6 +344,12 @@ class Launcher:
             while not p.ready.wait(0.05):
                 self.check_interrupt()
                 if not p.alive():
+                    # a node may print HUMS_READY and be done (the truth flying one short run)
+                    # before the reader thread got to that line: read its output to the end
+                    # first, then an exit is a death only if the line was never there
+                    p.drain()
+                    if p.ready.is_set():
+                        break
                     raise NodeDied(n, p.code, p.tail())
                 self.check()
                 if time.monotonic() > end:

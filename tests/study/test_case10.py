@@ -89,17 +89,21 @@ def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypa
     assert bound['p_i pitch_link']['mean'] == pytest.approx(norm.cdf(d_prime['pitch_link'] / 2))
     assert bound['smallest p_d'] is None
     for column, metrics in table.items():
-        assert list(metrics) == list(disturbance.METRICS), column
+        # the classical cells keep their runs' statistics: read at an equal p_FA as well
+        extra = disturbance.EQUAL_P_FA_METRICS if column == 'classical' else ()
+        assert list(metrics) == list(disturbance.METRICS) + list(extra), column
         for metric, stats in metrics.items():
             for key in ('mean', 'se_runs'):
                 assert math.isfinite(stats[key]) and 0.0 <= stats[key] <= 1.0, (column, metric)
-            assert stats['se_aircraft'] is None and stats['aircraft'] == 1 and stats['runs'] == 2
+            assert stats['se_aircraft'] is None and stats['aircraft'] == 1
+            assert stats['runs'] == (8 if metric == 'equal mean p_i' else 2), (column, metric)
     saved = json.loads((tmp_path / 'out' / 'case10.json').read_text())
     assert disturbance.Grid(**{k: tuple(v) if isinstance(v, list) else v
                                for k, v in saved['grid'].items()}) == grid
     report = (tmp_path / 'out' / 'case10.md').read_text()
     assert '### hub' in report and report.count('| calm | 5 |') == (
-        len(disturbance.METRICS) + len(disturbance.SEPARABILITY_METRICS))
+        len(disturbance.METRICS) + len(disturbance.EQUAL_P_FA_METRICS)
+        + len(disturbance.SEPARABILITY_METRICS))
     assert all(disturbance.COLUMNS[c] in report for c in grid.columns)
     # a repeated run reads every cell back from the cache
     again = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
@@ -118,3 +122,38 @@ def test_an_e37_cell_decides_on_its_innovations_and_counts_e31_on_the_same_runs(
     d_prime = result['innovation_decision']['separability']
     assert len(d_prime) == len(disturbance.FAULTS) and all(d > 0 for d in d_prime)
     assert result['innovation_decision']['threshold'] > 0
+    # its runs' statistics, kept for the equal-p_FA reading: a run is detected when above
+    stats = result['run_statistics']
+    assert len(stats['statistic']) == len(stats['nearest']) == 3
+    above = sum(t is not None and t > result['innovation_decision']['threshold']
+                for t in stats['statistic'])
+    assert above == sum(result['identified_counts'][1:])
+    assert all(1 <= j <= len(disturbance.FAULTS) for j in stats['nearest'])
+
+
+def _cell(statistics, nearest, names=('baseline',) + disturbance.FAULTS):
+    return {'run_statistics': {'statistic': list(statistics), 'nearest': list(nearest)},
+            'names': list(names)}
+
+
+def test_equal_p_fa_sets_the_threshold_on_the_healthy_runs_and_names_by_the_nearest():
+    """At p_FA 0.05 of 40 healthy runs at most 2 lie above the threshold, ties and missing
+    statistics (never detected) included; a fault's p_I counts its runs above the threshold
+    whose nearest signature is its own."""
+    healthy = list(range(40))                 # 38 and 39 above the threshold 37
+    cells = {'none': _cell(healthy, [1] * 40)}
+    for j, f in enumerate(disturbance.FAULTS, start=1):
+        # 10 runs: 6 above with the right name, 2 above named wrongly, 1 below, 1 missing
+        stats = [50.0] * 8 + [10.0, None]
+        nearest = [j] * 6 + [j % 4 + 1] * 2 + [j, j]
+        cells[f] = _cell(stats, nearest)
+    point = disturbance.equal_p_fa_point(cells)
+    assert point['equal p_fa'] == (0.05, 40)
+    for f in disturbance.FAULTS:
+        assert point[f'equal p_i {f}'] == (0.6, 10)
+    assert point['equal mean p_i'] == (pytest.approx(0.6), 40)
+    # ties at the threshold are not above it: never more than p_FA n healthy runs detected
+    tied = dict(cells, none=_cell([5.0] * 40, [1] * 40))
+    assert disturbance.equal_p_fa_point(tied)['equal p_fa'] == (0.0, 40)
+    # a column without its runs' statistics (the bank's argmax cells) has no such point
+    assert disturbance.equal_p_fa_point({**cells, 'moisture': {'names': []}}) is None

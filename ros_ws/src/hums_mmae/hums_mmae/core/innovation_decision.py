@@ -209,21 +209,30 @@ class InnovationTSADecision:
             out[ok] = _projections(f[ok], self.signatures, self.mean, self.scale, self.chol)
         return out
 
-    def decide(self, log_lik, norm_residual, phase, used=None) -> np.ndarray:
-        """(runs,) E37: the identified hypothesis index, the baseline when not detected; E31's
-        decision for a run whose innovation average misses a phase."""
-        from hums_mmae.core.sequential import run_evidence
+    def statistics(self, norm_residual, phase, used=None) -> tuple:
+        """(T, nearest, ok) per run: E37's detection statistic max_j T_j, the nearest modelled
+        signature's hypothesis index (1..J-1) and whether the run's average has every phase
+        (T is NaN where it has not). A run is detected when T > threshold; a study sets its own
+        thresholds on them to compare detectors at an equal p_FA (study/disturbance.py)."""
         f = innovation_features(norm_residual, phase, self.samples_per_rev, self.harmonics, used)
         if f.shape[1] != self.mean.size:
             raise DimensionError(f'{f.shape[1]} innovation features, the decision was learnt '
                                  f'on {self.mean.size}')
         ok = np.isfinite(f).all(axis=1)
         f = np.where(ok[:, None], f, self.mean)
-        t = _projections(f, self.signatures, self.mean, self.scale, self.chol)
+        t = _projections(f, self.signatures, self.mean, self.scale, self.chol).max(axis=1)
         e = _whiten(f - self.mean, self.scale, self.chol)
         s = _whiten(self.signatures, self.scale, self.chol)
         nearest = 1 + np.argmin(np.sum((e[:, None, :] - s[None]) ** 2, axis=-1), axis=1)
-        named = np.where(t.max(axis=1) > self.threshold, nearest, 0)
+        return np.where(ok, t, np.nan), nearest, ok
+
+    def decide(self, log_lik, norm_residual, phase, used=None, statistics=None) -> np.ndarray:
+        """(runs,) E37: the identified hypothesis index, the baseline when not detected; E31's
+        decision for a run whose innovation average misses a phase. ``statistics``: this
+        run set's ``statistics()``, when the caller has them already."""
+        from hums_mmae.core.sequential import run_evidence
+        t, nearest, ok = statistics or self.statistics(norm_residual, phase, used)
+        named = np.where(ok & (t > self.threshold), nearest, 0)
         if ok.all():
             return named
         fallback = self.evidence.decide_sums(run_evidence(log_lik, used, 0)[0])

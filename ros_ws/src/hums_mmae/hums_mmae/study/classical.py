@@ -134,6 +134,7 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
     counts = np.zeros(n_hyp, dtype=np.int64)
     d2_sum, dist_sum = 0.0, np.zeros(n_hyp)
     seeds, n_flown, n_decided, incomplete, se = [], 0, 0, 0, np.inf
+    run_statistics = {'statistic': [], 'nearest': []}
     t2 = time.perf_counter()
     while n_flown < runs:   # montecarlo.monte_carlo_cell's batches and stopping rule
         size = min(batch, int(runs) - n_flown)
@@ -145,6 +146,9 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
         incomplete += int(np.count_nonzero(~keep))
         dec = detector.decide(z[keep], speed[keep])
         counts += np.bincount(dec.identified, minlength=n_hyp)
+        # per run the detection statistic and the nearest signature (equal-p_FA comparisons)
+        run_statistics['statistic'] += dec.d2.tolist()
+        run_statistics['nearest'] += (1 + np.argmin(dec.distances[:, 1:], axis=1)).tolist()
         d2_sum += float(dec.d2.sum())
         dist_sum += dec.distances.sum(axis=0)
         n_flown += size
@@ -178,7 +182,7 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
         'true': 'baseline' if fault is None else fault.label(),
         'truth_fidelity': fidelity.label, 'aircraft': int(aircraft), 'revs_per_run': revs,
         'identified_model': names[int(np.argmax(counts))],
-        'classical': summary,
+        'classical': summary, 'run_statistics': run_statistics,
         'timing_s': {'models': t_models, 'fit': t_fit, 'truth': timing['truth_s'],
                      'detector_and_decisions': t_fit + total - timing['truth_s'],
                      'cell_total': t_fit + total},

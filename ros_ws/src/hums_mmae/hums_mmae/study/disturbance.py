@@ -77,6 +77,14 @@ METRICS = ('p_fa',) + tuple(f'p_i {f}' for f in FAULTS) + ('smallest p_d',)
 # the bound column (module docstring): computed from the classical cells' d', not a cell
 BOUND_COLUMN = ('bound', "separability bound (d', equal priors)")
 SEPARABILITY_METRICS = tuple(f"d' {f}" for f in FAULTS)
+# Detectors at an equal p_FA: a column whose cells keep each run's detection statistic and
+# nearest signature (the classical detector's d^2, E37's max_j T_j) is also read with its
+# threshold set on the cell's own healthy test runs, so that at most EQUAL_P_FA of them are
+# detected: the detectors then compare at one operating point, each statistic's separability
+# apart from how well its own threshold was learnt (an oracle threshold: not a deployable rule)
+EQUAL_P_FA = 0.05
+EQUAL_P_FA_METRICS = ('equal p_fa',) + tuple(f'equal p_i {f}' for f in FAULTS) + \
+    ('equal mean p_i',)
 
 
 def separability_bound(d_prime: dict) -> dict:
@@ -202,8 +210,14 @@ def summarize(results: dict, grid: Grid) -> dict:
                             worst = min(damaged, key=lambda r: r['p_d'])
                             per['smallest p_d'][ac] = worst['p_d']
                             ns['smallest p_d'][ac] = worst['n_runs']
+                    equal = {ac: equal_p_fa_point(
+                        {t: results.get((column, sensors, cell_env, revs, ac, t)) for t in TRUTHS})
+                        for ac in grid.aircraft}
+                    for ac, point in equal.items():
+                        for m, (v, n) in (point or {}).items():
+                            per.setdefault(m, {})[ac], ns.setdefault(m, {})[ac] = v, n
                     metrics = {}
-                    for m in METRICS:
+                    for m in per:
                         stats = _mean_and_errors(list(per[m].values()), list(ns[m].values()))
                         if stats is not None:
                             stats['per_aircraft'] = {str(a): v for a, v in per[m].items()}
@@ -211,6 +225,36 @@ def summarize(results: dict, grid: Grid) -> dict:
                     row[column] = metrics
                 if 'classical' in grid.columns:
                     row[BOUND_COLUMN[0]] = _bound_metrics(results, sensors, env, revs, grid)
+    return out
+
+
+def equal_p_fa_point(cells: dict, p_fa: float = EQUAL_P_FA) -> dict | None:
+    """{metric: (value, runs)} of EQUAL_P_FA_METRICS for one aircraft's cells of a column
+    ({true case: cell result}), None unless each keeps its runs' statistics. The threshold is
+    the healthy runs' statistic ranked floor(p_fa n) + 1 from the top: at most p_fa n of them
+    lie above it; a run whose statistic is missing (None: E37's average without every phase)
+    is never detected. p_I of fault j: its runs above the threshold whose nearest signature is
+    j's."""
+    if any(c is None or 'run_statistics' not in c for c in cells.values()):
+        return None
+
+    def stats(cell):
+        r = cell['run_statistics']
+        t = np.array([-np.inf if v is None else v for v in r['statistic']], dtype=float)
+        return t, np.asarray(r['nearest'], dtype=int)
+
+    healthy, _ = stats(cells['none'])
+    n = healthy.size
+    if n == 0:
+        return None
+    threshold = np.sort(healthy)[::-1][min(int(np.floor(p_fa * n)), n - 1)]
+    out = {'equal p_fa': (float(np.mean(healthy > threshold)), n)}
+    for f in FAULTS:
+        t, nearest = stats(cells[f])
+        true_index = cells[f]['names'].index(f)
+        out[f'equal p_i {f}'] = (float(np.mean((t > threshold) & (nearest == true_index))), t.size)
+    out['equal mean p_i'] = (float(np.mean([out[f'equal p_i {f}'][0] for f in FAULTS])),
+                             sum(out[f'equal p_i {f}'][1] for f in FAULTS))
     return out
 
 

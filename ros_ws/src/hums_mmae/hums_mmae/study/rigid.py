@@ -155,6 +155,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
     evidence = setup.evidence_decision(setup.calibration(params))    # E31 or E37, None: E11
     innovations = setup.decision == 'innovation_tsa'   # E37 averages the baseline's innovations
     e31_counts = np.zeros(len(setup.names), dtype=np.int64)
+    run_statistics = {'statistic': [], 'nearest': []}   # E37's per run: equal-p_FA comparisons
     if evidence is None:
         decide = None
     elif innovations:
@@ -162,7 +163,12 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
             used = hist.rejected == 0
             e31_counts[:] += np.bincount(evidence.evidence.decide(hist.log_lik, used),
                                          minlength=len(e31_counts))
-            return evidence.decide(hist.log_lik, hist.norm_residual[:, :, 0, :], hist.phase, used)
+            innovations_0 = hist.norm_residual[:, :, 0, :]   # the baseline filter's
+            stats = evidence.statistics(innovations_0, hist.phase, used)
+            run_statistics['statistic'] += [None if not np.isfinite(t) else float(t)
+                                            for t in stats[0]]
+            run_statistics['nearest'] += [int(j) for j in stats[1]]
+            return evidence.decide(hist.log_lik, innovations_0, hist.phase, used, stats)
     else:
         def decide(hist):
             return evidence.decide(hist.log_lik, hist.rejected == 0)
@@ -181,6 +187,7 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
         out['innovation_decision'] = {'threshold': evidence.threshold,
                                       'separability': evidence.separability.tolist(),
                                       'shrinkage': evidence.shrinkage}
+        out['run_statistics'] = run_statistics
     out.update({
         'identified_model': names[int(np.argmax(cell.identified_counts))],
         'timing_s': {'models': t_models, 'truth': timing['truth_s'],

@@ -19,7 +19,7 @@ def campaigns():
 
 
 def synthetic_pool(c: Campaigns, runs: int = 400, healthy: int = 300, sd_over_limit=0.05,
-                   spread: float = 0.25, seed: int = 0) -> dict:
+                   spread: float = 0.25, seed: int = 0, classical: bool = False) -> dict:
     """Each run's profile a quadratic log-likelihood about its own change (plus a Gaussian
     error of sd_over_limit x the limit): what a sub-bank gives for a signature linear in c."""
     rng = np.random.default_rng(seed)
@@ -38,7 +38,44 @@ def synthetic_pool(c: Campaigns, runs: int = 400, healthy: int = 300, sd_over_li
         change = np.sort(rng.uniform(0.0, 1.5 * lim, runs))
         pool['faults'][name] = {'change': change, 'profile': profiles(name, change),
                                 'zero': profiles(name, np.zeros(healthy // 2))}
+    if classical:
+        add_synthetic_features(pool, c, rng)
     return pool
+
+
+def add_synthetic_features(pool: dict, c: Campaigns, rng) -> None:
+    """A classical section (E43's input) of Gaussian features: a run at change x of fault j is
+    mu + (x / c_j) s_j + N(0, diag(sigma^2)), s_j the bank's signature features at its change
+    c_j; sigma 5 % of the pitch link's signature at its limit in each feature (plus a floor)."""
+    from hums_mmae.core.classical import ClassicalDetector
+    from hums_mmae.core.severity import bank_references
+    from hums_mmae.study.classical import model_signatures
+    setup = c.setup
+    det = ClassicalDetector(model_signatures(setup.models()), setup.samples_per_rev,
+                            baseline_name=setup.names[0])
+    sig = dict(zip(det.names[1:], det.signatures))
+    bank = bank_references(setup)
+    pl = np.abs(sig['pitch_link']) * c.limits['pitch_link'] / bank['pitch_link']
+    sigma = 0.05 * (pl + 0.1 * pl.mean())
+    mu = rng.standard_normal(sigma.size)
+
+    def runs(name, changes):
+        shift = 0.0 if name is None else (np.asarray(changes)[:, None] / bank[name]) * sig[name]
+        n = len(changes)
+        return mu + shift + sigma * rng.standard_normal((n, sigma.size)), \
+            1e-3 * rng.standard_normal((n, 1))
+
+    cl = {'harmonics': det.harmonics, 'window_revs': None,
+          'calibration': {'aircraft': pool['aircraft'], 'seed': 0, 'runs': 60},
+          'features': {}, 'speed': {}}
+    cl['features']['calibration'], cl['speed']['calibration'] = runs(None, np.zeros(60))
+    cl['features']['healthy'], cl['speed']['healthy'] = runs(
+        None, np.zeros(next(iter(pool['healthy'].values())).shape[0]))
+    for name, e in pool['faults'].items():
+        cl['features'][f'fault.{name}'], cl['speed'][f'fault.{name}'] = runs(name, e['change'])
+        cl['features'][f'zero.{name}'], cl['speed'][f'zero.{name}'] = runs(
+            name, np.zeros(e['zero'].shape[0]))
+    pool['classical'] = cl
 
 
 def test_draw_runs_nearest_change(campaigns):
@@ -93,6 +130,33 @@ def test_resampled_campaign_advises_a_growing_fault_not_a_healthy_one(campaigns)
     assert x['faults']['moisture']['advisory']
 
 
+def test_resampled_campaign_columns_on_the_same_runs(campaigns):
+    """The classical (E43) and bound (E44) columns of a resampled campaign: the same runs as
+    the bank's (the bank's figures do not change with them), the same tracker; on Gaussian
+    features along the signatures both advise a growing pitch link in time."""
+    pool = synthetic_pool(campaigns, classical=True)
+    flyer = cp.ResampledCampaigns(pool, campaigns)
+    bare = cp.ResampledCampaigns({k: v for k, v in pool.items() if k != 'classical'}, campaigns)
+    spec = CampaignSpec(fault='pitch_link')
+    r, b = flyer.fly(spec, seed=4), bare.fly(spec, seed=4)
+    assert 'columns' not in b
+    assert r['faults']['pitch_link']['series'] == b['faults']['pitch_link']['series']
+    for col in ('classical', 'bound'):
+        e = r['columns'][col]['faults']['pitch_link']
+        assert e['advisory'] and e['in_time'] and len(e['series']['change']) == len(r['hours'])
+        err = np.array(e['series']['change']) - np.asarray(e['true_change'])
+        # the estimates follow the law within a few of their sds (2 runs a flight)
+        assert abs(err.mean()) < 3 * np.mean(e['series']['sd']) / np.sqrt(err.size) + \
+            0.3 * campaigns.limits['pitch_link'] * 0.25 / np.sqrt(3)
+    # the bound's sd: a flight of 2 runs' Cramer-Rao sd, from d' at the bank's change
+    fisher = flyer.classical.fisher_per_run()['pitch_link']
+    assert r['columns']['bound']['faults']['pitch_link']['series']['sd'][0] == \
+        pytest.approx(1 / np.sqrt(2 * fisher))
+    h = flyer.fly(CampaignSpec(fault='none'), seed=4)
+    assert set(h['columns']['classical']['faults']) == set(campaigns.limits)
+    assert not h['columns']['bound']['advisory']
+
+
 def test_resampled_stats_binomial():
     b = cp.binomial(0, 200)
     assert b['rate'] == 0.0 and b['ci95'][0] == 0.0
@@ -128,11 +192,17 @@ def test_pool_save_load_and_refusals(campaigns, tmp_path):
         cp.ResampledCampaigns(other, campaigns)
 
 
-def test_pool_of_the_truth(campaigns):
+@pytest.fixture(scope='module')
+def truth_pool(campaigns):
+    """A small real pool of aircraft 1 (2 healthy runs, 4 per fault, 3 at change 0)."""
+    return cp.build_pool(campaigns, 1, healthy_runs=2, runs_per_fault=4, seed=77,
+                         log=lambda *a: None, zero_runs=3)
+
+
+def test_pool_of_the_truth(campaigns, truth_pool):
     """A small real pool: its runs' changes are the truth's (designed change times 1 + s U,
     s = 0.25) and its profiles peak near them."""
-    pool = cp.build_pool(campaigns, 1, healthy_runs=2, runs_per_fault=4, seed=77,
-                         log=lambda *a: None, zero_runs=3)
+    pool = truth_pool
     assert pool['spread'] == pytest.approx(0.25) and pool['zero_runs'] == 3
     for name, lim in campaigns.limits.items():
         e = pool['faults'][name]
@@ -146,6 +216,55 @@ def test_pool_of_the_truth(campaigns):
     grid = np.asarray(campaigns.estimator.grids['pitch_link'])
     e = pool['faults']['pitch_link']
     assert grid[np.argmax(e['profile'][-1])] > grid[np.argmax(e['profile'][0])]
+    # every run's classical features (30: 6 hub channels x harmonics 0-2) and the bank's
+    # calibration runs' (the shipped calibration's 30 simulated runs, seed 0)
+    cl = pool['classical']
+    assert cl['calibration']['runs'] == 30 and cl['calibration']['seed'] == 0
+    assert cl['features']['calibration'].shape == (30, 30)
+    assert cl['features']['healthy'].shape == (2, 30) and cl['speed']['healthy'].shape == (2, 1)
+    assert cl['features']['fault.moisture'].shape == (4, 30)
+    assert cl['features']['zero.lag_damper'].shape == (3, 30)
+    # E43 on the pitch link's runs rises with their changes
+    sev = cp.classical_severity(pool, campaigns)
+    j = sev.faults.index('pitch_link')
+    a = sev.run_estimates(cl['features']['fault.pitch_link'], cl['speed']['fault.pitch_link'])[0]
+    assert np.corrcoef(a[:, j], e['change'])[0, 1] > 0.9
+
+
+def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_path):
+    """The classical section survives a save and load; an older pool without it is given it
+    by flying its truth runs again with its seeds (the same features, checked against its
+    stored profiles); run_resampled reports the three columns on the same campaigns."""
+    pool = truth_pool
+    back = cp.load_pool(cp.save_pool(pool, tmp_path / 'p.npz'))
+    for key, v in pool['classical']['features'].items():
+        np.testing.assert_array_equal(back['classical']['features'][key], v)
+        np.testing.assert_array_equal(back['classical']['speed'][key],
+                                      pool['classical']['speed'][key])
+    old = {k: v for k, v in back.items() if k != 'classical'}
+    again = cp.add_classical_features(old, campaigns, log=lambda *a: None)
+    for key, v in pool['classical']['features'].items():
+        np.testing.assert_allclose(again['classical']['features'][key], v, rtol=1e-12)
+    wrong = dict(old, seed=78)
+    with pytest.raises(cp.PoolError, match="not the pool's runs"):
+        cp.add_classical_features(wrong, campaigns, log=lambda *a: None)
+    cp.save_pool(pool, cp.pool_path(tmp_path / 'pools', 1, 2, 4, 77))
+    summary = cp.run_resampled(CampaignSpec(fault='pitch_link'), [1], 2, out=tmp_path / 'c',
+                               log=lambda *a: None, healthy_runs=2, runs_per_fault=4,
+                               pool_seed=77, pool_dir=tmp_path / 'pools', prediction=False)
+    assert set(summary['columns']) == {'bank', 'classical', 'bound'}
+    assert summary['columns']['bank'] == summary['stats']
+    for col in ('classical', 'bound'):
+        assert summary['columns'][col]['in_time']['n'] == 2
+        assert len(summary['column_series'][col]) == 2
+    info = summary['classical'][1]
+    assert info['fit']['training_runs'] == 30
+    assert set(info['linearity']) == set(campaigns.limits)
+    lin = info['linearity']['moisture']
+    assert lin['expected_estimate'][0] == 0.0 and len(lin['grid']) == 11
+    assert summary['columns_table'][0].startswith('pitch_link, linear')
+    assert [line.split()[0] for line in summary['columns_table'][2:]] == \
+        ['bank', 'classical', 'bound']
 
 
 @pytest.mark.parametrize('argv, message', [

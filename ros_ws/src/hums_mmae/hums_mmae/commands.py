@@ -389,7 +389,8 @@ def cmd_campaign(args):
         summary = run_resampled(spec, aircraft, args.campaigns, args.seed, args.out, log=log,
                                 settings=settings, healthy_runs=int(pool_runs[0]),
                                 runs_per_fault=int(pool_runs[1]), pool_seed=args.pool_seed,
-                                pool_dir=args.pool_dir)
+                                pool_dir=args.pool_dir,
+                                classical_columns=not args.no_classical_columns)
     else:
         if aircraft != [1]:
             raise ValueError('--path full flies the demo aircraft 1 only; other aircraft '
@@ -398,8 +399,8 @@ def cmd_campaign(args):
                                 budget_s=args.budget_s, settings=settings)
     if args.json:
         summary = {k: v for k, v in summary.items() if k != 'first'}
-    text = '\n'.join(summary['advisory_lines'] + [json.dumps(summary['stats']),
-                                                   f"figure {summary.get('figure')}"])
+    text = '\n'.join(summary['advisory_lines'] + [json.dumps(summary['stats'])]
+                     + summary.get('columns_table', []) + [f"figure {summary.get('figure')}"])
     _print(summary, args.json, text)
     return 0
 

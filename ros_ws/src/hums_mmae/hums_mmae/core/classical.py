@@ -269,18 +269,31 @@ class ClassicalDetector:
         runs with a missing (NaN) sample in the window are dropped (self.n_incomplete_dropped).
         threshold: 'chi2' (the design p_FA's chi-square quantile) or 'leave_one_out' (the
         empirical quantile of each training run's d^2 under the fit without it)."""
-        if threshold not in THRESHOLD_RULES:
-            raise ParameterError(f'threshold = {threshold!r}: one of {", ".join(THRESHOLD_RULES)} '
-                                 '(or calibrate_threshold with held-out runs)')
         z = np.asarray(z, dtype=float)
         if z.ndim != 3 or z.shape[2] != self.n_channels:
             raise DimensionError(f'healthy runs must be (runs, samples, {self.n_channels}), got '
                                  f'shape {z.shape}')
         r_all = self._regressors(regressors, z.shape[0], None)
         keep = complete_runs(z, self.samples_per_rev, self.window_revs)
-        self.n_incomplete_dropped = int(np.count_nonzero(~keep))
-        f = self.features(z[keep])
-        r = r_all[keep]
+        return self.fit_features(self.features(z[keep]), r_all[keep], threshold,
+                                 incomplete_dropped=int(np.count_nonzero(~keep)))
+
+    def fit_features(self, f, regressors=None, threshold: str = 'chi2',
+                     incomplete_dropped: int = 0) -> ClassicalDetector:
+        """fit() on the healthy runs' features (runs, p) (self.features of complete runs) and
+        their regressors: the same mu, regression, C_s and threshold, for a caller that kept
+        the features of its runs and not the runs (study/campaign_pool.py)."""
+        if threshold not in THRESHOLD_RULES:
+            raise ParameterError(f'threshold = {threshold!r}: one of {", ".join(THRESHOLD_RULES)} '
+                                 '(or calibrate_threshold with held-out runs)')
+        f = np.asarray(f, dtype=float)
+        if f.ndim != 2 or f.shape[1] != self.n_features:
+            raise DimensionError(f'healthy features must be (runs, {self.n_features}), got shape '
+                                 f'{f.shape}')
+        if not np.all(np.isfinite(f)):
+            raise ParameterError('healthy features must be finite (features of complete runs)')
+        r = self._regressors(regressors, f.shape[0], None)
+        self.n_incomplete_dropped = int(incomplete_dropped)
         spread = r.std(axis=0) if r.shape[0] else np.zeros(r.shape[1])
         scale = np.maximum(np.abs(r).max(axis=0, initial=0.0), 1e-300)
         self.n_regressors_given = r.shape[1]
@@ -398,6 +411,27 @@ class ClassicalDetector:
             distances=np.concatenate([d2[:, None], dist], axis=1),
             amplitudes=np.concatenate([np.zeros((d2.size, 1)), amp], axis=1),
             threshold=self.threshold)
+
+    def signature_amplitudes(self, f, regressors=None) -> tuple:
+        """(a, sd): per run and fault the generalised-least-squares amplitude of the run's
+        features along the fault's signature, unconstrained (E43, docs/method.md 4.3),
+        a_j = s_j^T C_s^-1 e / (s_j^T C_s^-1 s_j), e = f - mu with the regressors taken out,
+        (runs, J-1), in units of the modelled signature (a_j = 1 at the hypothesis' own
+        change), and its sd 1 / d'_j (J-1,): unbiased with that sd when e ~ N(a s_j, C_s).
+        f: features (runs, p) (self.features of complete runs)."""
+        self._check_fitted()
+        f = np.asarray(f, dtype=float)
+        if f.ndim != 2 or f.shape[1] != self.n_features:
+            raise DimensionError(f'features must be (runs, {self.n_features}), got shape {f.shape}')
+        r = self._regressors(regressors, f.shape[0], self.n_regressors_given or None)
+        r = r[:, self.regressors_used]
+        e = self._whiten(self._stats, self._residual(self._stats, f, r))
+        s = self._whiten(self._stats, self.signatures)
+        norm = np.sum(s ** 2, axis=1)                                    # d'_j^2
+        if np.any(norm <= 0.0):
+            blind = [self.names[1 + i] for i in np.flatnonzero(norm <= 0.0)]
+            raise ClassicalDetectorError(f'no amplitude along a zero signature: {", ".join(blind)}')
+        return e @ s.T / norm, 1.0 / np.sqrt(norm)
 
     def separability(self) -> dict:
         """{fault name: d'_j = sqrt(s_j^T C_s^-1 s_j)} in hypothesis order."""

@@ -97,15 +97,27 @@ class Campaigns:
         est = sv.estimate(name, flight_profiles, grid)       # the flight's report (E23)
         measured, sds = tr.trend_measurements(name, flight_profiles, grid, self.limits[name],
                                               self.settings)  # the trend's input (E38)
+        entry, states = self.track_series(name, measured, sds, hours, spec, growth)
+        entry['estimates'] = [e.to_dict() for e in est]
+        entry['trend'] = [s.to_dict() for s in states]
+        if entry['advisory']:
+            at = [s for s in states if s.hours == entry['advisory_hours']][0]
+            entry['advisory_text'] = at.text()
+        entry['limit_value'] = sv.physical(name, self.limits[name])
+        # what the trend took (retrack re-tracks it): E38's fit, or E23's with 'posterior'
+        entry['series']['measurement'] = self.settings.measurement
+        return entry
+
+    def track_series(self, name: str, measured, sds, hours, spec: CampaignSpec,
+                     growth=None) -> tuple:
+        """(entry, states): the trend (the settings' tracker) over per-flight measurements and
+        their sds, the advisory and, for the growing fault, its lead against the law: the
+        bank's column (track_fault) and the classical and bound columns of a resampled
+        campaign (E43, E44; campaign_pool) take the same tracker, limit and advisory rule."""
         states = tr.track(name, self.limits[name], hours, measured, sds, self.settings)
         final = states[-1]
-        entry = {'estimates': [e.to_dict() for e in est],
-                 'trend': [s.to_dict() for s in states],
-                 'advisory': final.advisory, 'advisory_hours': final.advisory_hours,
-                 'limit': self.limits[name], 'limit_value': sv.physical(name, self.limits[name])}
-        if final.advisory:
-            at = [s for s in states if s.hours == final.advisory_hours][0]
-            entry['advisory_text'] = at.text()
+        entry = {'advisory': final.advisory, 'advisory_hours': final.advisory_hours,
+                 'limit': self.limits[name]}
         if growth is not None and name == spec.fault:
             t_limit = float(growth.hours_to(self.limits[name]))
             entry['true_change'] = growth.change(hours).tolist()
@@ -116,10 +128,8 @@ class Campaigns:
                 entry['in_time'] = bool(lead >= LEAD_FRACTION)
             else:
                 entry['lead_fraction'], entry['in_time'] = None, False
-        # what the trend took (retrack re-tracks it): E38's fit, or E23's with 'posterior'
-        entry['series'] = {'change': list(measured), 'sd': list(sds),
-                           'measurement': self.settings.measurement}
-        return entry
+        entry['series'] = {'change': [float(v) for v in measured], 'sd': [float(v) for v in sds]}
+        return entry, states
 
     def fly(self, spec: CampaignSpec, seed: int = 0) -> dict:
         """One campaign: per flight its estimates, the trend after it, the advisory."""

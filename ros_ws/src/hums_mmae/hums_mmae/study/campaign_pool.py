@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hums_mmae.core import severity as sv
 from hums_mmae.core.errors import ParameterError
 from hums_mmae.study.campaign import Campaigns, CampaignSpec
 
@@ -93,70 +94,226 @@ def build_pool(campaigns: Campaigns, aircraft: int, healthy_runs: int, runs_per_
     """The aircraft's pool (module docstring): healthy runs with every fault's profile, and per
     fault `runs_per_fault` runs at designed changes evenly over [0, CHANGE_SPAN x limit] with
     their actual changes and profiles, and `zero_runs` at change 0 about its reference trim
-    (add_zero_runs). Seeds: healthy `seed`, fault k `seed + 1 + k`, its zero runs
-    `seed + 11 + k`."""
+    (add_zero_runs); every run's classical features (E43) beside, and the bank's calibration
+    runs' (new_classical_section). Seeds: pool_flights."""
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.realistic import run_fault_changes
-    from hums_truth.rigid.truth import simulate_truth
     if healthy_runs < 2 or runs_per_fault < 2:
         raise ParameterError(f'pool of {healthy_runs} healthy and {runs_per_fault} runs per '
                              'fault: at least 2 each')
-    setup, params = campaigns.setup, campaigns.setup.params()
-    fidelity = truth_spec(truth, setup.params_path)
+    fidelity = truth_spec(truth, campaigns.setup.params_path)
     t0 = time.perf_counter()
-
-    def fly(fault, n, s, changes=None):
-        rec = simulate_truth(params, fault, setup.sensors, n_runs=n, n_revs=5,
-                             samples_per_rev=setup.samples_per_rev, seed=s, fidelity=fidelity,
-                             aircraft=aircraft, run_changes=changes)
-        return rec, setup.inputs_from_record(rec, params)
-
-    rec, u = fly(None, healthy_runs, seed)
     pool = {'aircraft': int(aircraft), 'truth': truth, 'seed': int(seed),
             'limits': dict(campaigns.limits),
             'grids': {f: list(g) for f, g in campaigns.estimator.grids.items()},
-            'spread': severity_spread(fidelity),
-            'healthy': {f: campaigns.estimator.profile(f, rec.z, u) for f in campaigns.limits},
-            'faults': {}}
-    log(f'aircraft {aircraft}: {healthy_runs} healthy runs, {time.perf_counter() - t0:.0f} s')
-    for k, name in enumerate(campaigns.limits):
-        fault = campaigns.reference_fault(name)
-        designed = np.linspace(0.0, CHANGE_SPAN * campaigns.limits[name], runs_per_fault + 1)[1:]
-        rec, u = fly(fault, runs_per_fault, seed + 1 + k, designed)
-        actual = run_fault_changes(fault, fidelity, aircraft, seed + 1 + k, 0, runs_per_fault,
-                                   designed)
-        pool['faults'][name] = {'change': np.asarray(actual, float),
-                                'profile': campaigns.estimator.profile(name, rec.z, u)}
-        log(f'aircraft {aircraft}: {name} {runs_per_fault} runs, {time.perf_counter() - t0:.0f} s')
-    add_zero_runs(pool, campaigns, zero_runs, seed, log)
+            'spread': severity_spread(fidelity), 'healthy': {}, 'faults': {}}
+    classical = new_classical_section(campaigns, log)
+    for key, name, fault, n, s, designed in pool_flights(campaigns, healthy_runs,
+                                                         runs_per_fault, seed):
+        rec, u = _fly(campaigns, pool, fault, n, s, designed)
+        classical['features'][key], classical['speed'][key] = run_classical_features(
+            campaigns, rec)
+        if name is None:
+            pool['healthy'] = {f: campaigns.estimator.profile(f, rec.z, u)
+                               for f in campaigns.limits}
+        else:
+            actual = run_fault_changes(fault, fidelity, aircraft, s, 0, n, designed)
+            pool['faults'][name] = {'change': np.asarray(actual, float),
+                                    'profile': campaigns.estimator.profile(name, rec.z, u)}
+        log(f'aircraft {aircraft}: {key} {n} runs, {time.perf_counter() - t0:.0f} s')
+    add_zero_runs(pool, campaigns, zero_runs, seed, log, classical)
+    pool['classical'] = classical
     pool['build_s'] = time.perf_counter() - t0
     return pool
 
 
-def add_zero_runs(pool: dict, campaigns: Campaigns, runs: int, seed: int, log=print) -> dict:
+def pool_flights(campaigns: Campaigns, healthy_runs: int, runs_per_fault: int, seed: int,
+                 zero_runs: int | None = None) -> list:
+    """The truth calls of a pool, in flying order: (key, fault name or None, the truth's fault,
+    runs, seed, run changes): the healthy runs (`seed`), each fault's runs at designed changes
+    evenly over (0, CHANGE_SPAN x limit] (seed + 1 + k) and, with zero_runs, its runs at
+    change 0 about its reference trim (zero_flights). build_pool flies them, and
+    add_classical_features again for an older pool (a truth run is its seed's)."""
+    out = [('healthy', None, None, int(healthy_runs), int(seed), None)]
+    for k, name in enumerate(campaigns.limits):
+        designed = np.linspace(0.0, CHANGE_SPAN * campaigns.limits[name], runs_per_fault + 1)[1:]
+        out.append((f'fault.{name}', name, campaigns.reference_fault(name), int(runs_per_fault),
+                    int(seed) + 1 + k, designed))
+    return out + (zero_flights(campaigns, zero_runs, seed) if zero_runs is not None else [])
+
+
+def zero_flights(campaigns: Campaigns, runs: int, seed: int) -> list:
+    """pool_flights' runs at change 0 (add_zero_runs): fault k's at seed + 11 + k."""
+    return [(f'zero.{name}', name, campaigns.reference_fault(name), int(runs),
+             int(seed) + 11 + k, np.zeros(int(runs))) for k, name in enumerate(campaigns.limits)]
+
+
+def _fly(campaigns: Campaigns, pool: dict, fault, runs: int, seed: int, changes=None) -> tuple:
+    """(record, known inputs) of one truth call of the pool's aircraft and truth."""
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.rigid.truth import simulate_truth
+    setup, params = campaigns.setup, campaigns.setup.params()
+    rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=5,
+                         samples_per_rev=setup.samples_per_rev, seed=seed,
+                         fidelity=truth_spec(pool['truth'], setup.params_path),
+                         aircraft=pool['aircraft'], run_changes=changes)
+    return rec, setup.inputs_from_record(rec, params)
+
+
+def add_zero_runs(pool: dict, campaigns: Campaigns, runs: int, seed: int, log=print,
+                  classical: dict | None = None) -> dict:
     """Per fault, `runs` runs at change 0 flown as a full campaign flies its flights before the
     onset: about the fault's reference trim with the blade's change 0 (simulate_truth's
     run_changes), seeds seed + 11 + k. A damaged campaign's run at c = 0 is drawn from these,
     not from the healthy runs (flown about the healthy trim): the two differ (aircraft 1, 90
     runs: the pitch link's 2-run flight estimate 0.114 +- 0.068 of its limit against
     0.099 +- 0.058), and mixing them put a step into the estimates at the onset that the full
-    path does not have."""
-    from hums_truth.fidelity import truth_spec
-    from hums_truth.rigid.truth import simulate_truth
-    setup, params = campaigns.setup, campaigns.setup.params()
-    fidelity = truth_spec(pool['truth'], setup.params_path)
+    path does not have. With `classical` (a pool's classical section), their features too."""
     t0 = time.perf_counter()
-    for k, name in enumerate(campaigns.limits):
-        rec = simulate_truth(params, campaigns.reference_fault(name), setup.sensors,
-                             n_runs=runs, n_revs=5, samples_per_rev=setup.samples_per_rev,
-                             seed=seed + 11 + k, fidelity=fidelity, aircraft=pool['aircraft'],
-                             run_changes=np.zeros(runs))
-        u = setup.inputs_from_record(rec, params)
+    for key, name, fault, n, s, changes in zero_flights(campaigns, runs, seed):
+        rec, u = _fly(campaigns, pool, fault, n, s, changes)
         pool['faults'][name]['zero'] = campaigns.estimator.profile(name, rec.z, u)
+        if classical is not None:
+            classical['features'][key], classical['speed'][key] = run_classical_features(
+                campaigns, rec)
         log(f"aircraft {pool['aircraft']}: {name} {runs} runs at change 0, "
             f'{time.perf_counter() - t0:.0f} s')
     pool['zero_runs'] = int(runs)
     return pool
+
+
+def add_classical_features(pool: dict, campaigns: Campaigns, log=print,
+                           check_runs: int = 2) -> dict:
+    """An older pool (without the classical section) given it: its truth runs flown again
+    with the pool's own seeds (pool_flights: the truth draws a run from its seed, so these are
+    the pool's runs) for their features alone, the calibration runs' beside. The cost is the
+    pool's truth runs again, nearly all of a pool's cost (the sub-banks' filtering is about
+    1 % of it), and the campaigns stay paired with the bank's figures already measured on the
+    pool. That they are the same runs is checked: the first `check_runs` runs of every call
+    are filtered again and must give the stored profiles (to 1e-6 of their range), or
+    PoolError."""
+    t0 = time.perf_counter()
+    classical = new_classical_section(campaigns, log)
+    calls = pool_flights(campaigns, next(iter(pool['healthy'].values())).shape[0],
+                         next(iter(pool['faults'].values()))['change'].size, pool['seed'],
+                         pool.get('zero_runs'))
+    for key, name, fault, n, s, changes in calls:
+        rec, u = _fly(campaigns, pool, fault, n, s, changes)
+        classical['features'][key], classical['speed'][key] = run_classical_features(
+            campaigns, rec)
+        kind, _, fname = key.partition('.')
+        check = name or next(iter(campaigns.limits))
+        stored = (pool['healthy'][check] if kind == 'healthy' else
+                  pool['faults'][fname]['profile' if kind == 'fault' else 'zero'])[:check_runs]
+        k = stored.shape[0]
+        again = campaigns.estimator.profile(check, rec.z[:k], None if u is None else u[:k])
+        if not np.allclose(again, stored, rtol=0.0, atol=1e-6 * max(np.ptp(stored), 1.0)):
+            raise PoolError(f"{key}: the truth flown again with the pool's seed {s} is not the "
+                            "pool's runs (its profiles differ): rebuild the pool")
+        log(f"aircraft {pool['aircraft']}: {key} {n} runs flown again for their features, "
+            f'{time.perf_counter() - t0:.0f} s')
+    pool['classical'] = classical
+    return pool
+
+
+def run_classical_features(campaigns: Campaigns, rec) -> tuple:
+    """(features (runs, p), speed (runs, 1)) of a truth record's runs for the classical
+    trend (E43): the classical detector's features (core/classical.py run_features, its
+    default harmonics and window; NaN for a run with a missing sample in the window) and its
+    regressor, the tacho's mean rotor speed deviation (study/classical.py)."""
+    from hums_mmae.core.classical import DEFAULT_HARMONICS, complete_runs, run_features
+    from hums_mmae.study.classical import tacho_speed_deviation
+    setup = campaigns.setup
+    f = run_features(rec.z, setup.samples_per_rev, DEFAULT_HARMONICS)
+    f[~complete_runs(rec.z, setup.samples_per_rev)] = np.nan
+    return f, tacho_speed_deviation(rec, setup.params().rotor_speed)
+
+
+def calibration_provenance(campaigns: Campaigns) -> dict:
+    """The simulated healthy runs the campaigns' bank was calibrated on (its calibration
+    file's provenance: aircraft, seed, runs, revolutions, truth), so that the classical trend
+    learns mu and C_s from the very runs the bank's calibration learnt from (E43)."""
+    path = campaigns.setup.calibration_path
+    if not path:
+        raise PoolError("the classical trend learns from the bank's calibration runs: the bank "
+                        'has no calibration')
+    cal = json.loads(Path(path).read_text())
+    provs = [r.get('provenance') or {} for r in cal.get('regimes', [])]
+    keys = ('source', 'aircraft', 'seed', 'runs', 'revs_per_run', 'truth_fidelity')
+    picked = {tuple(p.get(k) for k in keys) for p in provs}
+    if len(picked) != 1 or provs[0].get('source') != 'simulated':
+        raise PoolError(f"{path}: the classical trend re-flies the calibration's simulated "
+                        'runs; this calibration was not learnt from one set of simulated runs')
+    return {k: provs[0][k] for k in keys[1:]} | {'fidelity': provs[0].get('fidelity'),
+                                                'path': str(path)}
+
+
+def new_classical_section(campaigns: Campaigns, log=print) -> dict:
+    """A pool's classical section (E43, E44) with the features of the bank's calibration runs,
+    re-flown (calibration_provenance; their truth checked against the calibration's)."""
+    from hums_mmae.core.classical import DEFAULT_HARMONICS
+    from hums_truth.fidelity import truth_spec
+    from hums_truth.rigid.truth import simulate_truth
+    prov = calibration_provenance(campaigns)
+    setup = campaigns.setup
+    fidelity = truth_spec(prov['truth_fidelity'], setup.params_path)
+    if prov['fidelity'] is not None and fidelity.as_dict() != prov['fidelity']:
+        raise PoolError(f"{prov['path']}: calibrated on another {prov['truth_fidelity']} truth "
+                        'than this one: its runs cannot be re-flown')
+    t0 = time.perf_counter()
+    rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=int(prov['runs']),
+                         n_revs=int(prov['revs_per_run']),
+                         samples_per_rev=setup.samples_per_rev, seed=int(prov['seed']),
+                         fidelity=fidelity, aircraft=int(prov['aircraft']))
+    f, speed = run_classical_features(campaigns, rec)
+    log(f"aircraft {prov['aircraft']}: the calibration's {prov['runs']} healthy runs (seed "
+        f"{prov['seed']}) re-flown for the classical trend, {time.perf_counter() - t0:.0f} s")
+    return {'harmonics': DEFAULT_HARMONICS, 'window_revs': None,
+            'calibration': {k: v for k, v in prov.items() if k != 'fidelity'},
+            'features': {'calibration': f}, 'speed': {'calibration': speed}}
+
+
+def classical_severity(pool: dict, campaigns: Campaigns):
+    """E43's estimator of the pool's aircraft (core/classical_trend.ClassicalSeverity): the
+    classical detector's fit (mu, the tacho speed regressed out, the shrunk C_s) on the
+    features of the bank's calibration runs kept in the pool, the signatures the bank's
+    hypotheses' (study/classical.model_signatures), scaled to their changes."""
+    from hums_mmae.core.classical import ClassicalDetector
+    from hums_mmae.core.classical_trend import ClassicalSeverity
+    from hums_mmae.study.classical import model_signatures
+    setup, cl = campaigns.setup, pool['classical']
+    detector = ClassicalDetector(model_signatures(setup.models()), setup.samples_per_rev,
+                                 channels=setup.sensors.channels, harmonics=cl['harmonics'],
+                                 window_revs=cl['window_revs'], baseline_name=setup.names[0])
+    f, speed = cl['features']['calibration'], cl['speed']['calibration']
+    keep = np.all(np.isfinite(f), axis=1)
+    detector.fit_features(f[keep], speed[keep], incomplete_dropped=int(np.sum(~keep)))
+    missing = set(campaigns.limits) - set(detector.names[1:])
+    if missing:
+        raise PoolError(f'the bank has no hypothesis of {", ".join(sorted(missing))}: no '
+                        'classical signature')
+    return ClassicalSeverity(detector, sv.bank_references(setup))
+
+
+def signature_linearity(campaigns: Campaigns, severity) -> dict:
+    """E43's expected change at each grid change of every fault's severity sub-bank, its
+    signature the sub-bank's own model there (y*(c) - y*(0), the truth's change in the model
+    family): where the signature is not linear in the change, E43 (the signature at the bank's
+    change) is biased; per fault the grid, E43's mean there and the bias over the limit."""
+    from hums_mmae.core.classical import harmonic_coefficients
+    out = {}
+    for name, lim in campaigns.limits.items():
+        models = campaigns.estimator.sub_setup(name).models()
+        base = np.asarray(models[0].y0)
+        shifts = np.stack([harmonic_coefficients(np.asarray(m.y0) - base,
+                                                 severity.detector.harmonics).ravel()
+                           for m in models])
+        grid = np.asarray(campaigns.estimator.grids[name])
+        mean = severity.mean_estimate(shifts)[:, severity.faults.index(name)]
+        out[name] = {'grid': grid.tolist(), 'expected_estimate': mean.tolist(),
+                     'bias_over_limit': ((mean - grid) / lim).tolist(),
+                     'bank_change': severity.bank_changes[name]}
+    return out
 
 
 def severity_spread(fidelity) -> float:
@@ -173,7 +330,12 @@ def save_pool(pool: dict, path) -> Path:
         arrays[f'profile__{f}'] = e['profile']
         if 'zero' in e:
             arrays[f'zero__{f}'] = e['zero']
-    meta = {k: v for k, v in pool.items() if k not in ('healthy', 'faults')}
+    meta = {k: v for k, v in pool.items() if k not in ('healthy', 'faults', 'classical')}
+    if 'classical' in pool:   # the runs' classical features (E43), an optional section
+        cl = pool['classical']
+        meta['classical'] = {k: v for k, v in cl.items() if k not in ('features', 'speed')}
+        for group in ('features', 'speed'):
+            arrays.update({f'classical_{group}__{key}': v for key, v in cl[group].items()})
     meta.update(format=POOL_FORMAT, version=POOL_VERSION)
     tmp = path.with_name(path.name + '.tmp.npz')
     np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
@@ -188,17 +350,29 @@ def load_pool(path) -> dict:
             if meta.get('format') != POOL_FORMAT or meta.get('version') != POOL_VERSION:
                 raise PoolError(f'{path}: not a {POOL_FORMAT} v{POOL_VERSION} file')
             pool = dict(meta, healthy={}, faults={})
+            if 'classical' in meta:
+                pool['classical'] = dict(meta['classical'], features={}, speed={})
             for key in data.files:
                 kind, _, name = key.partition('__')
                 if kind == 'healthy':
                     pool['healthy'][name] = data[key]
                 elif kind in ('change', 'profile', 'zero'):
                     pool['faults'].setdefault(name, {})[kind] = data[key]
+                elif kind in ('classical_features', 'classical_speed') and 'classical' in pool:
+                    pool['classical'][kind.partition('_')[2]][name] = data[key]
     except (OSError, ValueError, KeyError) as exc:
         if isinstance(exc, PoolError):
             raise
         raise PoolError(f'{path}: not a readable campaign pool ({exc})') from None
     return pool
+
+
+def _select(damaged, idx, fault_rows, zero_rows) -> np.ndarray:
+    """Rows of a campaign's drawn runs (ResampledCampaigns.draw_run_indices): fault_rows[idx]
+    where damaged, zero_rows[idx] (the runs at change 0) elsewhere."""
+    fault_rows, zero_rows = np.asarray(fault_rows), np.asarray(zero_rows)
+    return np.where(damaged.reshape((-1,) + (1,) * (fault_rows.ndim - 1)),
+                    fault_rows[np.where(damaged, idx, 0)], zero_rows[np.where(damaged, 0, idx)])
 
 
 class ResampledCampaigns:
@@ -225,6 +399,8 @@ class ResampledCampaigns:
             if 'zero' not in e:
                 raise PoolError(f'the pool has no runs of {f} at change 0 (add_zero_runs)')
             self._zero[f] = self._by_condition(self.conditions(e['zero'].shape[0]))
+        self.classical = classical_severity(pool, campaigns) if 'classical' in pool else None
+        self.fisher = None if self.classical is None else self.classical.fisher_per_run()
 
     @staticmethod
     def _by_condition(cond) -> dict:
@@ -248,12 +424,20 @@ class ResampledCampaigns:
         flight conditions (default: the truth's, in turn from run 0): E35's pool run of the
         same condition nearest to c (1 + s U), or at c = 0 a random run of it at change 0
         about the fault's reference trim (add_zero_runs: as the full path flies them)."""
+        damaged, idx = self.draw_run_indices(name, changes, rng, conditions)
+        e = self.pool['faults'][name]
+        return _select(damaged, idx, e['profile'], e['zero'])
+
+    def draw_run_indices(self, name: str, changes, rng, conditions=None) -> tuple:
+        """(damaged, index) of draw_runs' pool runs: damaged[r] True for a run of the fault's
+        pool runs (index into them), False for one of its runs at change 0 (index into those)."""
         e = self.pool['faults'][name]
         changes = np.asarray(changes, dtype=float)
         conditions = self.conditions(changes.size) if conditions is None else \
             np.asarray(conditions)
         target = changes * (1.0 + self.pool['spread'] * rng.uniform(-1.0, 1.0, changes.size))
-        out = e['zero'][self._healthy_runs(conditions, rng, self._zero[name])]
+        idx = self._healthy_runs(conditions, rng, self._zero[name])
+        damaged = np.zeros(changes.size, dtype=bool)
         for k, runs in self._by_condition(conditions).items():
             runs = runs[changes[runs] > 0]
             if not runs.size:
@@ -266,7 +450,28 @@ class ResampledCampaigns:
             right = np.minimum(np.searchsorted(pool_c, t), pool_c.size - 1)
             left = np.maximum(right - 1, 0)
             nearest = np.where(np.abs(t - pool_c[left]) <= np.abs(pool_c[right] - t), left, right)
-            out[runs] = e['profile'][order[nearest]]
+            idx[runs], damaged[runs] = order[nearest], True
+        return damaged, idx
+
+    def columns(self, spec: CampaignSpec, seed: int, hours, growth, runs: dict) -> dict:
+        """The classical (E43) and bound (E44) columns of a campaign whose runs are `runs`
+        ({fault: (features, speed, true changes)} per run, flights of spec.runs_per_flight):
+        each fault's per-flight estimate through the bank's own tracker, limit and advisory
+        rule (Campaigns.track_series), so that only the per-flight estimate differs. The
+        bound's noise is the campaign's own (seeded [seed, aircraft, 44])."""
+        from hums_mmae.core.classical_trend import cramer_rao_measurements, flight_means
+        c, k = self.campaigns, spec.runs_per_flight
+        rng = np.random.default_rng([seed, spec.aircraft, 44])
+        out = {'classical': {'faults': {}}, 'bound': {'faults': {}}}
+        for name, (f, speed, truth) in runs.items():
+            j = self.classical.faults.index(name)
+            est, sd = self.classical.run_estimates(f, speed)
+            m, s = flight_means(est[:, j], sd[j], k)
+            out['classical']['faults'][name] = c.track_series(name, m, s, hours, spec, growth)[0]
+            m, s = cramer_rao_measurements(truth, self.fisher[name], k, rng)
+            out['bound']['faults'][name] = c.track_series(name, m, s, hours, spec, growth)[0]
+        for col in out.values():
+            col['advisory'] = any(e['advisory'] for e in col['faults'].values())
         return out
 
     def fly(self, spec: CampaignSpec, seed: int = 0) -> dict:
@@ -281,18 +486,32 @@ class ResampledCampaigns:
         healthy = spec.fault in (None, 'none')
         out = {'spec': dataclasses.asdict(spec), 'seed': seed, 'hours': hours.tolist(),
                'faults': {}, 'path': 'resampled'}
+        cl = self.pool.get('classical')
         if healthy:
             # each run a healthy pool run of its flight condition, the same for every sub-bank
-            idx = self._healthy_runs(self.conditions(n_f * k), rng)
+            growth, idx = None, self._healthy_runs(self.conditions(n_f * k), rng)
             for name in c.limits:
                 ll = self.pool['healthy'][name][idx].reshape(n_f, k, -1).sum(axis=1)
                 out['faults'][name] = c.track_fault(name, ll, hours, spec, None)
+            runs = {} if cl is None else {
+                name: (cl['features']['healthy'][idx], cl['speed']['healthy'][idx],
+                       np.zeros(idx.size)) for name in c.limits}
         else:
             growth = spec.growth(c.limits[spec.fault])
             changes = growth.change(np.repeat(hours, k))
-            ll = self.draw_runs(spec.fault, changes, rng).reshape(n_f, k, -1).sum(axis=1)
+            damaged, idx = self.draw_run_indices(spec.fault, changes, rng)
+            e = self.pool['faults'][spec.fault]
+            ll = _select(damaged, idx, e['profile'], e['zero']).reshape(n_f, k, -1).sum(axis=1)
             out['faults'][spec.fault] = c.track_fault(spec.fault, ll, hours, spec, growth)
+            if cl is not None:   # the same runs' features and actual changes
+                f, z = f'fault.{spec.fault}', f'zero.{spec.fault}'
+                runs = {spec.fault: (
+                    _select(damaged, idx, cl['features'][f], cl['features'][z]),
+                    _select(damaged, idx, cl['speed'][f], cl['speed'][z]),
+                    _select(damaged, idx, e['change'], np.zeros(e['zero'].shape[0])))}
         out['advisory'] = any(e['advisory'] for e in out['faults'].values())
+        if cl is not None:
+            out['columns'] = self.columns(spec, seed, hours, growth, runs)
         out['timing_s'] = {'total': time.perf_counter() - t0}
         return out
 
@@ -329,18 +548,76 @@ def aircraft_campaigns(aircraft: int, pool_dir, settings=None, log=print) -> Cam
 
 
 def aircraft_pool(aircraft: int, pool_dir, healthy_runs: int, runs_per_fault: int, seed: int,
-                  settings=None, log=print) -> ResampledCampaigns:
-    """The aircraft's resampled campaigns: its pool from pool_dir, built (and kept) when absent."""
+                  settings=None, log=print, classical: bool = True) -> ResampledCampaigns:
+    """The aircraft's resampled campaigns: its pool from pool_dir, built (and kept) when absent;
+    with `classical`, an older pool without its runs' classical features is given them
+    (add_classical_features: its truth runs flown again, about a pool's cost) and kept."""
     c = aircraft_campaigns(aircraft, pool_dir, settings, log)
     path = pool_path(pool_dir, aircraft, healthy_runs, runs_per_fault, seed)
     if path.is_file():
         pool = load_pool(path)
+        if classical and 'classical' not in pool:
+            log(f'aircraft {aircraft}: {path} has no classical features (an older pool): its '
+                f"truth runs flown again for them (the pool's build took "
+                f"{pool.get('build_s', float('nan')):.0f} s)")
+            save_pool(add_classical_features(pool, c, log), path)
+        elif not classical:
+            pool.pop('classical', None)
     else:
         log(f'aircraft {aircraft}: flying its pool ({healthy_runs} healthy runs, '
             f'{runs_per_fault} per fault, seed {seed}) -> {path}')
         pool = build_pool(c, aircraft, healthy_runs, runs_per_fault, seed, log=log)
         save_pool(pool, path)
     return ResampledCampaigns(pool, c)
+
+
+COLUMNS = ('bank', 'classical', 'bound')
+
+
+def classical_summary(flyer: ResampledCampaigns) -> dict:
+    """An aircraft's classical trend (E43) and bound (E44): the fit's runs and shrinkage, d'
+    and a run's Fisher information per fault, and E43's bias from the signatures'
+    nonlinearity (signature_linearity)."""
+    cl, det = flyer.classical, flyer.classical.detector
+    fit = det.summary()
+    return {'calibration_runs': flyer.pool['classical']['calibration'],
+            'fit': {k: fit[k] for k in ('training_runs', 'training_incomplete_dropped',
+                                        'features', 'shrinkage', 'regressors_used')},
+            'separability': fit['separability'], 'bank_changes': cl.bank_changes,
+            'fisher_per_run': flyer.fisher,
+            'run_sd_over_limit': {f: 1.0 / np.sqrt(i) / flyer.campaigns.limits[f]
+                                  for f, i in flyer.fisher.items()},
+            'linearity': signature_linearity(flyer.campaigns, cl)}
+
+
+def columns_table(summary: dict) -> list:
+    """The printed table of a resampled run's three columns: in time (or, healthy, campaigns
+    with an advisory) with its binomial s.e., per aircraft, the lead's median and 10-90 %."""
+    spec, cols = summary['spec'], summary['columns']
+    healthy = spec['fault'] in (None, 'none')
+    head = (f"{'column':<10} {'advisories':>16} {'per aircraft':>24}  by fault" if healthy else
+            f"{'column':<10} {'in time':>16} {'per aircraft':>24}  {'lead median (10-90 %)':>22} "
+            "never")
+    lines = [f"{spec['fault']}, {spec['law']}: bank / classical trend (E43) / bound (E44), "
+             'the same campaigns', head]
+    for col in COLUMNS:
+        st = cols[col]
+        if healthy:
+            b, per = st['advisory'], st['advisory_rate_per_aircraft']
+            by = ', '.join(f"{f} {v['k']}" for f, v in st['by_fault'].items())
+        else:
+            b, per = st['in_time'], st['in_time_rate_per_aircraft']
+        rate = f"{b['k']}/{b['n']} = {b['rate']:.2f}+-{b['se']:.2f}"
+        per_text = ' / '.join(f'{v:.2f}' for v in per.values())
+        if healthy:
+            lines.append(f'{col:<10} {rate:>16} {per_text:>24}  {by}')
+            continue
+        lead = st.get('lead_fraction')
+        lead_text = (f"{lead['median']:.2f} ({lead['p10']:.2f}-{lead['p90']:.2f})"
+                     if lead else '-')
+        lines.append(f"{col:<10} {rate:>16} {per_text:>24}  {lead_text:>22} "
+                     f"{st['never_advised']}")
+    return lines
 
 
 def binomial(k: int, n: int, level: float = 0.95) -> dict:
@@ -378,7 +655,8 @@ def resampled_stats(by_aircraft: dict, fault: str) -> dict:
                                 if leads.size > 1 else 0.0,
                                 'min': float(leads.min()), 'p05': float(np.quantile(leads, 0.05)),
                                 'p10': float(np.quantile(leads, 0.1)),
-                                'median': float(np.median(leads)), 'max': float(leads.max())}
+                                'median': float(np.median(leads)),
+                                'p90': float(np.quantile(leads, 0.9)), 'max': float(leads.max())}
     hours = np.array([e['advisory_hours'] for e in entries if e['advisory_hours'] is not None])
     if hours.size:
         out['advisory_hours'] = {'mean': float(hours.mean()), 'sd': float(hours.std(ddof=1))
@@ -389,23 +667,29 @@ def resampled_stats(by_aircraft: dict, fault: str) -> dict:
 
 def run_resampled(spec: CampaignSpec, aircraft, campaigns: int, seed: int = 0, out=None,
                   log=print, settings=None, healthy_runs: int = 240, runs_per_fault: int = 160,
-                  pool_seed: int = 9100, pool_dir=None, prediction: bool = True) -> dict:
+                  pool_seed: int = 9100, pool_dir=None, prediction: bool = True,
+                  classical_columns: bool = True) -> dict:
     """`hums campaign --path resampled`: `campaigns` resampled campaigns per aircraft (seeds
     seed, seed + 1, ...), each aircraft's pool built once (kept in pool_dir, default
     OUT/pools); campaign.json as the full path's with the goal's figures over the aircraft
-    (resampled_stats)."""
+    (resampled_stats) and, with classical_columns, beside the bank's the classical trend's
+    (E43) and the bound's (E44) on the same campaigns (`columns`, `columns_table`; per
+    aircraft the classical fit, d' and E43's bias from the signatures' nonlinearity under
+    `classical`)."""
     from hums_mmae.study.campaign import summarize
     t0 = time.perf_counter()
     pool_dir = Path(pool_dir if pool_dir is not None
                     else (Path(out) / 'pools' if out is not None else 'pools'))
-    by_aircraft, first_c = {}, None
+    by_aircraft, first_c, classical = {}, None, {}
     for a in aircraft:
         flyer = aircraft_pool(int(a), pool_dir, healthy_runs, runs_per_fault, pool_seed,
-                              settings, log)
+                              settings, log, classical_columns)
         first_c = first_c or flyer.campaigns
         s = dataclasses.replace(spec, aircraft=int(a))
         by_aircraft[int(a)] = [flyer.fly(s, seed + i) for i in range(campaigns)]
         log(f'aircraft {a}: {campaigns} campaigns, {time.perf_counter() - t0:.0f} s')
+        if flyer.classical is not None:
+            classical[int(a)] = classical_summary(flyer)
     results = [r for rs in by_aircraft.values() for r in rs]
     stats = resampled_stats(by_aircraft, spec.fault)
     timing = {'total': time.perf_counter() - t0,
@@ -414,6 +698,20 @@ def run_resampled(spec: CampaignSpec, aircraft, campaigns: int, seed: int = 0, o
     summary['path'] = {'name': 'resampled', 'equation': 'E35', 'healthy_runs': healthy_runs,
                        'runs_per_fault': runs_per_fault, 'pool_seed': pool_seed,
                        'pool_dir': str(pool_dir)}
+    if classical:   # the classical trend (E43) and the bound (E44) on the same campaigns
+        summary['columns'] = {'bank': stats}
+        summary['column_series'] = {}
+        for col in COLUMNS[1:]:
+            of = {a: [{'spec': r['spec'], 'seed': r['seed'], 'faults': r['columns'][col]['faults'],
+                       'advisory': r['columns'][col]['advisory']} for r in rs]
+                  for a, rs in by_aircraft.items()}
+            summary['columns'][col] = resampled_stats(of, spec.fault)
+            summary['column_series'][col] = [
+                {'seed': r['seed'], 'aircraft': r['spec']['aircraft'],
+                 'faults': {f: e['series'] for f, e in r['faults'].items()}}
+                for rs in of.values() for r in rs]
+        summary['classical'] = classical
+        summary['columns_table'] = columns_table(summary)
     if out is not None:
         (Path(out) / 'campaign.json').write_text(json.dumps(summary, indent=1))
     return summary

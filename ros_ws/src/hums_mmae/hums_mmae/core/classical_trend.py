@@ -1,0 +1,105 @@
+"""The classical HUMS trend and the trend's bound beside the bank's (issue 31; docs/method.md
+4.3, E43 and E44).
+
+The bank's trend takes each flight's severity from the sub-bank's likelihood profile (E21-E23).
+Two other per-flight measurements of the same runs feed the SAME tracker (core/trend.py, E24-E26,
+E32-E33, E39), so that only the per-flight estimate differs between the three columns of a
+campaign:
+
+- **classical** (E43): a fielded HUMS's condition indicator as a severity. The run's features
+  are the classical detector's (core/classical.py, 5.1: harmonics 0..H of each channel's
+  synchronous average, the tacho's mean rotor speed regressed out, mu and the shrunk covariance
+  C_s learnt from healthy runs); a fault's indicator is the generalised-least-squares amplitude
+  of e = f - mu along the fault's signature s_j (the filters' own, y*_j - y*_0 at the bank's
+  change c_j), scaled to the fault's change,
+
+      c_hat = c_j s_j^T C_s^-1 e / (s_j^T C_s^-1 s_j),   sd = c_j / sqrt(s_j^T C_s^-1 s_j)   (E43)
+
+  unbiased with that sd when e ~ N((c / c_j) s_j, C_s), i.e. when the signature is linear in
+  the change and C_s is the runs' covariance; a flight's estimate is the precision-weighted
+  mean of its runs' (`flight_means`).
+- **bound** (E44): the best unbiased per-flight estimate those features allow. A run's Fisher
+  information about c is (d'_j / c_j)^2 (d'_j = sqrt(s_j^T C_s^-1 s_j), the signature linear in
+  c), a flight's the sum over its runs, so the Cramer-Rao sd of a flight of k runs is
+  c_j / (d'_j sqrt(k)), and the bound's measurement is the flight's true change (the mean of its
+  runs' changes) plus Gaussian noise of that sd (`cramer_rao_measurements`): what an efficient
+  estimator on the features gives, with no model error and no flight-condition bias.
+
+ROS-free (numpy).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hums_mmae.core.classical import ClassicalDetector
+from hums_mmae.core.errors import DimensionError, ParameterError
+
+
+class ClassicalSeverity:
+    """E43 on a fitted ClassicalDetector whose signatures are the bank's hypotheses at the
+    changes `bank_changes` ({fault: c_j > 0}; every fault of the detector)."""
+
+    def __init__(self, detector: ClassicalDetector, bank_changes: dict):
+        self.detector = detector
+        self.faults = tuple(detector.names[1:])
+        missing = [f for f in self.faults if f not in bank_changes]
+        if missing:
+            raise ParameterError(f'no bank change for {", ".join(missing)}: the signatures are '
+                                 'scaled to it (E43)')
+        self.bank_changes = {f: float(bank_changes[f]) for f in self.faults}
+        bad = [f for f, c in self.bank_changes.items() if not (np.isfinite(c) and c > 0)]
+        if bad:
+            raise ParameterError(f'bank change of {", ".join(bad)} must be > 0 (E43 scales to it)')
+        self._scale = np.array([self.bank_changes[f] for f in self.faults])
+
+    def run_estimates(self, features, regressors=None) -> tuple:
+        """(changes (runs, J-1), sds (J-1,)) of E43 in the faults' changes, columns in
+        self.faults order."""
+        a, sd = self.detector.signature_amplitudes(features, regressors)
+        return a * self._scale, sd * self._scale
+
+    def fisher_per_run(self) -> dict:
+        """{fault: (d'_j / c_j)^2}, a run's Fisher information about the change (E44)."""
+        d = self.detector.separability()
+        return {f: float((d[f] / self.bank_changes[f]) ** 2) for f in self.faults}
+
+    def mean_estimate(self, shifts) -> np.ndarray:
+        """E43's expected change (per fault) for runs whose features' mean is mu + shift
+        (shifts (n, p)): E43 is linear in the features, so the mean is E43 of the shift
+        (its value at mu removed). With the shifts of a fault's signature at other changes it
+        measures E43's bias where the signature is not linear in the change."""
+        shifts = np.atleast_2d(np.asarray(shifts, dtype=float))
+        r = np.zeros((shifts.shape[0], self.detector.n_regressors_given))
+        zero = np.zeros_like(shifts)
+        return self.run_estimates(shifts, r)[0] - self.run_estimates(zero, r)[0]
+
+
+def flight_means(values, sds, runs_per_flight: int) -> tuple:
+    """(means, sds) per flight of consecutive runs: the precision-weighted mean of the runs'
+    estimates, sum(v / sd^2) / sum(1 / sd^2), and its sd 1 / sqrt(sum(1 / sd^2))."""
+    v = np.asarray(values, dtype=float)
+    k = int(runs_per_flight)
+    if v.ndim != 1 or k < 1 or v.size % k:
+        raise DimensionError(f'{v.size} run estimates are not whole flights of {runs_per_flight}')
+    s = np.broadcast_to(np.asarray(sds, dtype=float), v.shape)
+    if not np.all(np.isfinite(s) & (s > 0)):
+        raise ParameterError('run estimates\' sds must be finite and > 0')
+    w = (1.0 / s ** 2).reshape(-1, k)
+    return (np.sum(w * v.reshape(-1, k), axis=1) / w.sum(axis=1),
+            1.0 / np.sqrt(w.sum(axis=1)))
+
+
+def cramer_rao_measurements(run_changes, fisher_per_run: float, runs_per_flight: int,
+                            rng) -> tuple:
+    """(measured, sds) per flight of E44: the flight's true change (the mean of its runs'
+    changes) plus N(0, sd^2), sd = 1 / sqrt(k I) the Cramer-Rao sd of k runs of information I
+    each."""
+    c = np.asarray(run_changes, dtype=float)
+    k = int(runs_per_flight)
+    if c.ndim != 1 or k < 1 or c.size % k:
+        raise DimensionError(f'{c.size} run changes are not whole flights of {runs_per_flight}')
+    if not (np.isfinite(fisher_per_run) and fisher_per_run > 0):
+        raise ParameterError(f'Fisher information per run {fisher_per_run!r}: > 0')
+    truth = c.reshape(-1, k).mean(axis=1)
+    sd = 1.0 / np.sqrt(k * float(fisher_per_run))
+    return truth + sd * rng.standard_normal(truth.size), np.full(truth.size, sd)

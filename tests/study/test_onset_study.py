@@ -181,23 +181,44 @@ def test_onset_shape_and_realistic_options():
             build_parser().parse_args(['study', 'onset', *bad])
 
 
-def test_a_ramp_is_found_later_than_a_step():
+def test_a_ramp_is_found_later_than_a_step(tmp_path):
     """The same seeded onset runs (ideal truth, tip, pitch link) with a step and with a ramp of
     3 revolutions: the step is found in its onset revolution, the ramp (a third of the change
     in its first revolution) only when its change has grown, and the delay is counted from the
-    ramp's start."""
+    ramp's start. Beside the bank's columns, the classical detector's CUSUM on the same runs
+    and E41's bound, in the JSON, the summary and the plot."""
     kw = dict(sensors=('tip',), faults=('pitch_link',), truths=('ideal',), settings=('floor',),
               onset_runs=3, onset_revs=10, onset_rev=4, healthy_runs=2, healthy_revs=12,
-              seed=9411)
-    got = {}
+              seed=9411, calibration_runs=8)
+    got, res = {}, {}
     for shape in ('step', 'ramp'):
-        res = st.run_study(st.OnsetStudy(onset_shape=shape, ramp_revs=3, **kw), log=lambda *a: None)
-        tr = res['truths']['ideal']
-        got[shape] = tr['sensors']['tip']['faults']['pitch_link']['floor']['detection']
+        res[shape] = st.run_study(st.OnsetStudy(onset_shape=shape, ramp_revs=3, **kw),
+                                  out_dir=tmp_path / shape if shape == 'step' else None,
+                                  log=lambda *a: None)
+        tr = res[shape]['truths']['ideal']
+        got[shape] = tr['sensors']['tip']['faults']['pitch_link']
         assert tr['onset']['shape'] == shape
-    assert got['step']['median'] == 1.0
-    assert got['ramp']['detected'] == 1.0 and got['ramp']['median'] > got['step']['median']
-    assert got['ramp']['median'] <= 3.0      # found by the ramp's full change at the latest
+    assert got['step']['floor']['detection']['median'] == 1.0
+    ramp = got['ramp']['floor']['detection']
+    assert ramp['detected'] == 1.0 and ramp['median'] > 1.0
+    assert ramp['median'] <= 3.0      # found by the ramp's full change at the latest
+    # the classical detector (8 calibration runs of the ideal truth, one revolution at a time)
+    cell = res['step']['truths']['ideal']['sensors']['tip']
+    assert cell['classical']['detector']['training_revolutions'] == 8 * 5
+    assert cell['classical']['cusum']['threshold'] > 0
+    assert got['step']['classical']['detection']['runs'] == 3
+    assert got['step']['classical']['detection']['median'] <= 2.0
+    # E41: the pitch link's d' per revolution is large on the tip (a step found in its onset
+    # revolution); the ramp's first third is evidence against it, found in its second
+    bound = cell['bound']
+    assert bound['threshold'] == pytest.approx(np.log(res['step']['revolutions_per_hour'] / 0.1))
+    assert bound['d_prime']['pitch_link'] > 5.0
+    assert got['step']['bound']['delay'] == 1 and got['ramp']['bound']['delay'] == 2
+    assert set(bound['lag1_autocorrelation']) == set(st.FAULTS)
+    lines = '\n'.join(st.summary_lines(res['step']))
+    assert 'classical cusum h=' in lines and 'bound E41' in lines
+    assert (tmp_path / 'step' / 'onset_tradeoff.png').stat().st_size > 0
+    assert res['step']['goal']['bound']['delay'] == 1
 
 
 def test_regime_of_runs():

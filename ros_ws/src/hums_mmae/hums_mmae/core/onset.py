@@ -225,6 +225,29 @@ def cusum_path(rev_log_lik, healthy: int, threshold: float, drift: float = 0.0) 
     return CusumPath(statistic=g, alarm_revolution=alarm, hypothesis=hyp, onset_revolution=onset)
 
 
+# ------------------------------------------------------------------- a ramp's mean path (E40)
+def ramp_fractions(ramp_revs: int, revs: int) -> np.ndarray:
+    """(revs,) a_n, the fraction of the fault's change the truth carries in revolution n from
+    the onset (hums_truth rigid/onset.py: c (n + 1) / M over M = ramp_revs revolutions, then c;
+    a step is M = 1)."""
+    return np.minimum(1.0, (np.arange(revs) + 1.0) / max(1, int(ramp_revs)))
+
+
+def expected_cusum_delay(divergence: float, drift: float, threshold: float, ramp_revs: int,
+                         revs: int):
+    """The CUSUM's (E28) delay in revolutions from the onset (1: the onset revolution) on the
+    mean path of E40, E[lambda_n] = (2 a_n - 1) D: the bank's own linear model, whose fault
+    hypothesis is the full change while the truth carries a fraction a_n of it (ramp_fractions);
+    D the revolution's divergence of the fault from the baseline (minus the healthy increments'
+    mean on the ideal truth). None if the mean path does not reach the threshold within revs.
+    A ramp's revolutions below half the change are evidence against the fault (g stays at 0):
+    the alarm waits for a_n > 1/2. The mean increments do not decrease with n (a_n does not),
+    so once positive they stay so and g_n is the running sum of their positive parts."""
+    increments = (2.0 * ramp_fractions(ramp_revs, revs) - 1.0) * divergence - drift  # E40, E28
+    reached = np.flatnonzero(np.cumsum(np.maximum(0.0, increments)) >= threshold)
+    return int(reached[0]) + 1 if reached.size else None
+
+
 # ---------------------------------------------------------------------- threshold design (E29)
 def _validated_gaussian(mean, sd):
     mean = _finite_scalar("mean", mean, -math.inf)

@@ -46,7 +46,16 @@ from pathlib import Path
 import numpy as np
 
 from hums_mmae.core import onset as onset_core
+from hums_mmae.core.classical_onset import (
+    ClassicalOnsetDetector,
+    arl_threshold,
+    lag1_autocorrelation,
+    onset_delay_bound,
+    revolution_features,
+    revolution_rotor_speeds,
+)
 from hums_mmae.core.decisions import fitness_per_revolution
+from hums_mmae.core.onset import expected_cusum_delay, ramp_fractions  # noqa: F401  (E40)
 from hums_mmae.core.switching import Switching
 from hums_truth.acquisition import DEFAULT_RUN_REVS
 
@@ -257,30 +266,6 @@ def cusum_drift(increments: np.ndarray, sd_fraction: float) -> np.ndarray:
     return np.maximum(0.0, means + float(sd_fraction) * sds)
 
 
-def ramp_fractions(ramp_revs: int, revs: int) -> np.ndarray:
-    """(revs,) a_n, the fraction of the fault's change the truth carries in revolution n from
-    the onset (hums_truth rigid/onset.py: c (n + 1) / M over M = ramp_revs revolutions, then c;
-    a step is M = 1)."""
-    return np.minimum(1.0, (np.arange(revs) + 1.0) / max(1, int(ramp_revs)))
-
-
-def expected_cusum_delay(divergence: float, drift: float, threshold: float, ramp_revs: int,
-                         revs: int):
-    """The CUSUM's (E28) delay in revolutions from the onset (1: the onset revolution) on the
-    mean path of E40, E[lambda_n] = (2 a_n - 1) D: the bank's own linear model, whose fault
-    hypothesis is the full change while the truth carries a fraction a_n of it (ramp_fractions);
-    D the revolution's divergence of the fault from the baseline (minus the healthy increments'
-    mean on the ideal truth). None if the mean path does not reach the threshold within revs.
-    A ramp's revolutions below half the change are evidence against the fault (g stays at 0):
-    the alarm waits for a_n > 1/2."""
-    g = 0.0
-    for n, a in enumerate(ramp_fractions(ramp_revs, revs)):
-        g = max(0.0, g + (2.0 * a - 1.0) * divergence - drift)                   # E40, E28
-        if g >= threshold:
-            return n + 1
-    return None
-
-
 def _cell_seed(seed: int, *parts) -> int:
     return int(np.random.SeedSequence([int(seed), *[int(p) for p in parts]]).generate_state(1)[0])
 
@@ -487,6 +472,92 @@ def _run_banks(regime_banks, setup, rec, params):
     return {k: v[keep] for k, v in ident.items()}, rev_ll[keep], keep
 
 
+def classical_onset_detector(setup, params, fidelity, aircraft: int,
+                             study: OnsetStudy) -> ClassicalOnsetDetector:
+    """The classical detector of a cell, one revolution at a time (core/classical_onset.py,
+    docs/method.md 5.1 and 4.4): the filters' own signatures at the bank's level
+    (study/classical.model_signatures, as case 10's classical cells), mu and C learnt from the
+    revolutions of the healthy runs the bank's calibration learns from (cell_setup: case 9's
+    seed stream CALIBRATION_SEED + aircraft, calibration_runs runs of calibration_revs
+    revolutions, every revolution one observation; on the ideal truth the same stream of the
+    ideal truth), each revolution's tacho-measured rotor speed regressed out."""
+    from hums_mmae.study.calibrated import CALIBRATION_SEED
+    from hums_mmae.study.classical import model_signatures
+    from hums_truth.rigid.truth import simulate_truth
+    n = setup.samples_per_rev
+    rec = simulate_truth(params, None, setup.sensors, n_runs=study.calibration_runs,
+                         n_revs=study.calibration_revs, samples_per_rev=n,
+                         seed=CALIBRATION_SEED + int(aircraft), fidelity=fidelity,
+                         aircraft=aircraft)
+    detector = ClassicalOnsetDetector(model_signatures(setup.models()), n,
+                                      channels=setup.sensors.channels,
+                                      baseline_name=setup.names[0])
+    return detector.fit(rec.z, revolution_rotor_speeds(rec.sample_times(), n))
+
+
+def design_cusum(inc, study: OnsetStudy, rph: float, hours_per_rev: float, faults,
+                 airspeed_kt) -> dict:
+    """E28 on healthy increments inc (runs, revs, faults), the bank's or the classical
+    detector's: the per-fault drift (cusum_drift) and the threshold for study.design_rate
+    (core/onset.design_threshold on the Gaussian fit of the drifted increments) from the design
+    half (even flights), the false alarms of the drifted statistic counted on the check half
+    (odd flights, restarted after each alarm) and the design's extrapolation checked there."""
+    design, check = inc[0::2], inc[1::2]
+    flat = design.reshape(-1, inc.shape[-1])
+    means, sds = flat.mean(axis=0), flat.std(axis=0, ddof=1)
+    drift = cusum_drift(design, study.drift_sd_fraction)
+    check = check - drift
+    try:
+        h = onset_core.design_threshold(means - drift, sds, study.design_rate,
+                                        revs_per_hour=rph)
+    except Exception as exc:   # noqa: BLE001  (reported, not hidden)
+        h, design_error = None, str(exc)
+    else:
+        design_error = None
+    faults = list(faults)
+    check_hours = check.shape[0] * check.shape[1] * hours_per_rev
+    cusum = {'threshold': h, 'design_error': design_error, 'design_rate_per_hour':
+             study.design_rate, 'increment_mean': dict(zip(faults, means.tolist())),
+             'increment_sd': dict(zip(faults, sds.tolist())),
+             'drift_sd_fraction': study.drift_sd_fraction,
+             'drift': dict(zip(faults, drift.tolist())),
+             'lag1_autocorrelation': dict(zip(faults, _lag1(design).tolist())),
+             'check_hours': check_hours,
+             # cause (2) of case 11: a flight's mean increment against its airspeed
+             'flight_means': flight_mean_stats(inc, airspeed_kt, faults)}
+    if h is not None:
+        count = cusum_alarms(check, h)
+        cusum.update(false_alarms=count, per_hour=count / check_hours,
+                     per_hour_upper95=(3.0 if count == 0 else _poisson_upper(count))
+                     / check_hours)
+        cusum['extrapolation_check'] = _extrapolation_check(check, means - drift, sds,
+                                                            check_hours, rph)
+    return cusum
+
+
+def cusum_onset_row(rev_ll, cusum: dict, study: OnsetStudy, j_true: int, rng) -> dict:
+    """E28 at a designed cusum (design_cusum) on onset runs' per-revolution log-likelihoods
+    rev_ll (runs, revs, J; index 0 healthy) from revolution skip_revs on: the delay n - onset_rev
+    + 1 of the first alarm n >= onset_rev (censored without one), the runs alarmed before the
+    onset, the fraction of the alarms after it naming the true fault j_true (the first alarming
+    fault) and E29's onset error."""
+    left = study.onset_revs - study.onset_rev
+    drift = np.array(list(cusum['drift'].values()))
+    shifted = rev_ll[:, study.skip_revs:].copy()
+    shifted[:, :, 1:] -= drift        # E28's per-fault drift, then delta 0
+    path = onset_core.cusum_path(shifted, 0, cusum['threshold'])
+    alarm = np.where(path.alarm_revolution >= 0, path.alarm_revolution + study.skip_revs, -1)
+    onset_rev = np.where(path.onset_revolution >= 0,
+                         path.onset_revolution + study.skip_revs, -1)
+    valid = alarm >= study.onset_rev
+    delay = np.where(valid, alarm - study.onset_rev + 1, np.inf)
+    hyp = np.where(path.hypothesis >= 0, path.hypothesis + 1, -1)
+    return {'detection': delay_stats(delay, left, rng),
+            'early_alarm_runs': float(((alarm >= 0) & ~valid).mean()),
+            'identified_true': float(np.mean(hyp[valid] == j_true)) if valid.any() else None,
+            'onset_error_revs': _counts(onset_rev[valid] - study.onset_rev)}
+
+
 def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrated') -> dict:
     """Every sensor set and fault of one truth (module docstring); a realistic truth with the
     bank `bank` (cell_setup; the flights are the same for every bank)."""
@@ -516,15 +587,23 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                   for s in study.sensors}
     names = first.names
     t_i = TRUTHS.index(truth) if truth in TRUTHS else 9
-    timing = {'truth': 0.0, 'filters': 0.0}
+    timing = {'truth': 0.0, 'filters': 0.0, 'classical': 0.0}
+    t = time.perf_counter()
+    classical = {s: classical_onset_detector(setups[s], params, fidelity, aircraft, study)
+                 for s in study.sensors}
+    timing['classical'] += time.perf_counter() - t
 
-    def fly(fault, runs, revs, seed, onset=None, bank_sets=banks):
+    def fly(fault, runs, revs, seed, onset=None, bank_sets=banks, features=False):
         """Per sensor set (identified per setting, rev_ll), the flights shared by the sets; per
-        sensor set the runs left out for want of their regime's baseline, and the kept runs'
-        true airspeed (the truth's flight condition, for the diagnosis alone)."""
+        sensor set the runs left out for want of their regime's baseline, the kept runs'
+        true airspeed (the truth's flight condition, for the diagnosis alone), the classical
+        detector's ratios l_j,n of the same kept runs (runs, revs, faults) and, with
+        `features`, their per-revolution features (else None)."""
         flights = FlightCache()
         ident = {s: {k: [] for k in bank_sets[s][0][1]} for s in study.sensors}
         rll = {s: [] for s in study.sensors}
+        cll = {s: [] for s in study.sensors}
+        feats = {s: [] for s in study.sensors}
         flagged = {s: 0 for s in study.sensors}
         airspeed = {s: [] for s in study.sensors}    # the kept runs' true airspeed [kt]
         for r0 in range(0, runs, BATCH):
@@ -542,25 +621,34 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                 for k in got:
                     ident[s][k].append(got[k])
                 rll[s].append(ll)
+                t = time.perf_counter()
+                speeds = revolution_rotor_speeds(rec.sample_times(), n)
+                cll[s].append(classical[s].log_likelihood_ratios(rec.z, speeds)[kept])
+                if features:
+                    feats[s].append(revolution_features(rec.z[kept], n))
+                timing['classical'] += time.perf_counter() - t
                 flagged[s] += int((~kept).sum())
                 airspeed[s].append(np.full(int(kept.sum()), np.nan)
                                    if rec.true_airspeed_kt is None
                                    else np.asarray(rec.true_airspeed_kt, float)[kept])
         return ({s: {k: np.concatenate(v) for k, v in ident[s].items()} for s in study.sensors},
                 {s: np.concatenate(v) for s, v in rll.items()}, flagged,
-                {s: np.concatenate(v) for s, v in airspeed.items()})
+                {s: np.concatenate(v) for s, v in airspeed.items()},
+                {s: np.concatenate(v) for s, v in cll.items()},
+                {s: np.concatenate(v) if features else None for s, v in feats.items()})
 
     rev_s = 2 * math.pi / params.rotor_speed
     hours_per_rev = rev_s / 3600.0
     rph = 1.0 / hours_per_rev
     rng = np.random.default_rng(_cell_seed(study.seed, t_i, 7))
+    rng_classical = np.random.default_rng(_cell_seed(study.seed, t_i, 8))  # the bank's unchanged
     out = {'truth': truth, 'aircraft': aircraft if truth != 'ideal' else None,
            'bank': 'standard' if truth == 'ideal' else bank, 'sensors': {}}
 
     # long healthy flights
-    h_ident, h_ll, h_flagged, h_airspeed = fly(None, study.healthy_runs, study.healthy_revs,
-                                               _cell_seed(study.seed, t_i, 99),
-                                               bank_sets=scan_banks)
+    h_ident, h_ll, h_flagged, h_airspeed, h_cll, h_feats = fly(
+        None, study.healthy_runs, study.healthy_revs, _cell_seed(study.seed, t_i, 99),
+        bank_sets=scan_banks, features=True)
     log(f"[onset] {truth}: healthy flights {study.healthy_runs} x {study.healthy_revs} revs "
         f"({time.perf_counter() - t_start:.0f} s)")
     for s in study.sensors:
@@ -599,39 +687,35 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
             fam = 'floor' if SETTINGS[k][1] is None else 'markov'
             healthy[k]['scan_per_hour'] = scan[fam].get('rates_per_hour', {}).get(k)
         inc = h_ll[s][:, skip:, 1:] - h_ll[s][:, skip:, :1]   # faults - baseline (E28)
-        design, check = inc[0::2], inc[1::2]
-        flat = design.reshape(-1, inc.shape[-1])
-        means, sds = flat.mean(axis=0), flat.std(axis=0, ddof=1)
-        # E28's per-fault drift and the threshold from the design half alone; the check
-        # half (odd flights) counts the false alarms of the drifted statistic
-        drift = cusum_drift(design, study.drift_sd_fraction)
-        check = check - drift
-        try:
-            h = onset_core.design_threshold(means - drift, sds, study.design_rate,
-                                            revs_per_hour=rph)
-        except Exception as exc:   # noqa: BLE001  (reported, not hidden)
-            h, design_error = None, str(exc)
-        else:
-            design_error = None
-        check_hours = check.shape[0] * check.shape[1] * hours_per_rev
-        cusum = {'threshold': h, 'design_error': design_error, 'design_rate_per_hour':
-                 study.design_rate, 'increment_mean': dict(zip(names[1:], means.tolist())),
-                 'increment_sd': dict(zip(names[1:], sds.tolist())),
-                 'drift_sd_fraction': study.drift_sd_fraction,
-                 'drift': dict(zip(names[1:], drift.tolist())),
-                 'lag1_autocorrelation': dict(zip(names[1:], _lag1(design).tolist())),
-                 'check_hours': check_hours,
-                 # cause (2) of case 11: a flight's mean increment against its airspeed
-                 'flight_means': flight_mean_stats(inc, h_airspeed[s], names[1:])}
-        if h is not None:
-            count = cusum_alarms(check, h)
-            cusum.update(false_alarms=count, per_hour=count / check_hours,
-                         per_hour_upper95=(3.0 if count == 0 else _poisson_upper(count))
-                         / check_hours)
-            cusum['extrapolation_check'] = _extrapolation_check(check, means - drift, sds,
-                                                                check_hours, rph)
+        cusum = design_cusum(inc, study, rph, hours_per_rev, names[1:], h_airspeed[s])
+        c_inc = h_cll[s][:, skip:]                # the classical detector's l_j,n (E28)
+        c_cusum = design_cusum(c_inc, study, rph, hours_per_rev, names[1:], h_airspeed[s])
+        d_prime = classical[s].separability()
+        feature_lag1 = lag1_autocorrelation(h_feats[s][:, skip:])
+        feature_lag1_within = lag1_autocorrelation(h_feats[s][:, skip:], within_runs=True)
+        bound = {'rate_per_hour': study.design_rate,
+                 'threshold': arl_threshold(study.design_rate, rph),
+                 'd_prime': d_prime,
+                 'divergence': {f: 0.5 * d ** 2 for f, d in d_prime.items()},
+                 'assumption': 'independent revolutions',
+                 # the assumption measured on the healthy flights (all of them, after skip)
+                 'lag1_autocorrelation': dict(zip(names[1:], _lag1(c_inc).tolist())),
+                 # each flight about its own mean: without the flight-constant offsets
+                 'lag1_autocorrelation_within_flights': dict(zip(names[1:], lag1_autocorrelation(
+                     c_inc, within_runs=True).tolist())),
+                 'feature_lag1': {'median': float(np.median(feature_lag1)),
+                                  'min': float(feature_lag1.min()),
+                                  'max': float(feature_lag1.max()),
+                                  'features': int(feature_lag1.size)},
+                 'feature_lag1_within_flights': {
+                     'median': float(np.median(feature_lag1_within)),
+                     'min': float(feature_lag1_within.min()),
+                     'max': float(feature_lag1_within.max())}}
         out['sensors'][s] = {'label': setups[s].sensors.label, 'healthy': healthy,
                              'cusum': cusum, 'scan': scan, 'faults': {},
+                             'classical': {'detector': classical[s].summary(),
+                                           'cusum': c_cusum},
+                             'bound': bound,
                              'regimes': [None if r is None else r.to_dict()
                                          for r, _ in regime_setups[s]],
                              'calibration': None if truth == 'ideal'
@@ -643,8 +727,8 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
     for f_i, fault_name in enumerate(study.faults):
         fault = Fault(fault_name, severity=CASE3_SEVERITY[fault_name])
         onset = study.onset(rev_s)
-        o_ident, o_ll, o_flagged, _ = fly(fault, study.onset_runs, study.onset_revs,
-                                          _cell_seed(study.seed, t_i, f_i), onset)
+        o_ident, o_ll, o_flagged, _, o_cll, _ = fly(fault, study.onset_runs, study.onset_revs,
+                                                    _cell_seed(study.seed, t_i, f_i), onset)
         left = study.onset_revs - study.onset_rev
         out['onset'] = {**onset.as_dict(), 'shape': study.onset_shape,
                         'onset_rev': study.onset_rev,
@@ -664,32 +748,24 @@ def truth_study(study: OnsetStudy, truth: str, log=print, bank: str = 'calibrate
                 row[k] = {'detection': delay_stats(detect, left, rng),
                           'identification': delay_stats(identify, left, rng),
                           'early_alarm_runs': float(early.mean())}
-            h = out['sensors'][s]['cusum']['threshold']
-            if h is not None:
-                drift = np.array(list(out['sensors'][s]['cusum']['drift'].values()))
-                shifted = o_ll[s][:, study.skip_revs:].copy()
-                shifted[:, :, 1:] -= drift        # E28's per-fault drift, then delta 0
-                path = onset_core.cusum_path(shifted, 0, h)
-                alarm = np.where(path.alarm_revolution >= 0,
-                                 path.alarm_revolution + study.skip_revs, -1)
-                onset_rev = np.where(path.onset_revolution >= 0,
-                                     path.onset_revolution + study.skip_revs, -1)
-                valid = alarm >= study.onset_rev
-                delay = np.where(valid, alarm - study.onset_rev + 1, np.inf)
-                hyp = np.where(path.hypothesis >= 0, path.hypothesis + 1, -1)
-                m_j = out['sensors'][s]['cusum']['increment_mean'][fault_name]
+            ramp = study.ramp_revs if study.onset_shape == 'ramp' else 1
+            cusum = out['sensors'][s]['cusum']
+            if cusum['threshold'] is not None:
+                row['cusum'] = cusum_onset_row(o_ll[s], cusum, study, j_true, rng)
+                m_j = cusum['increment_mean'][fault_name]
                 # the mean path of E40 on the ideal truth, the bank's own model (D = -m_j)
-                expected = expected_cusum_delay(
-                    -m_j, float(drift[j_true - 1]), h,
-                    study.ramp_revs if study.onset_shape == 'ramp' else 1, left) \
+                row['cusum']['expected_delay_e40'] = expected_cusum_delay(
+                    -m_j, cusum['drift'][fault_name], cusum['threshold'], ramp, left) \
                     if truth == 'ideal' and m_j < 0 else None
-                row['cusum'] = {
-                    'detection': delay_stats(delay, left, rng),
-                    'expected_delay_e40': expected,
-                    'early_alarm_runs': float(((alarm >= 0) & ~valid).mean()),
-                    'identified_true': float(np.mean(hyp[valid] == j_true)) if valid.any()
-                    else None,
-                    'onset_error_revs': _counts(onset_rev[valid] - study.onset_rev)}
+            c_cusum = out['sensors'][s]['classical']['cusum']
+            if c_cusum['threshold'] is not None:    # the same runs' classical l_j,n, healthy 0
+                c_ll = np.concatenate([np.zeros(o_cll[s].shape[:2] + (1,)), o_cll[s]], axis=2)
+                row['classical'] = cusum_onset_row(c_ll, c_cusum, study, j_true, rng_classical)
+            d_j = out['sensors'][s]['bound']['d_prime'][fault_name]
+            row['bound'] = {                                                         # E41
+                'delay': onset_delay_bound(d_j, study.design_rate, rph, ramp, left),
+                'delay_uncensored': onset_delay_bound(d_j, study.design_rate, rph, ramp, None),
+                'd_prime': d_j}
             out['sensors'][s]['faults'][fault_name] = row
             out['sensors'][s]['onset_runs_without_regime'][fault_name] = o_flagged[s]
             pl = row[study.settings[0]]['detection']
@@ -736,10 +812,7 @@ def flight_mean_stats(increments, airspeed_kt, faults) -> dict:
 
 def _lag1(inc):
     """Lag-1 autocorrelation of the increments over revolutions, per fault (pooled runs)."""
-    x = inc - inc.mean(axis=(0, 1))
-    num = (x[:, 1:] * x[:, :-1]).sum(axis=(0, 1))
-    den = (x * x).sum(axis=(0, 1))
-    return num / np.where(den > 0, den, np.inf)
+    return lag1_autocorrelation(inc)
 
 
 def _counts(values) -> dict:
@@ -830,15 +903,22 @@ def _write(result, out_dir):
 def goal_check(result) -> dict:
     """The issue's goal: ideal truth, tip sensors, pitch link, at the bank's level: median delay
     <= 2 revolutions, 95th percentile <= 5, <= 1 false alarm per 10 flight hours; per setting
-    (the false alarms counted, with their 95 % upper bound)."""
+    (the false alarms counted, with their 95 % upper bound); the bank's CUSUM, the classical
+    detector's and, beside them, E41's bound (its delay alone: it is at the design rate)."""
     try:
         cell = result['truths']['ideal']['sensors']['tip']
     except KeyError:
         return {}
     out = {}
     for k, row in cell['faults'].get('pitch_link', {}).items():
+        if k == 'bound':
+            out[k] = {'delay': row['delay'], 'delay_uncensored': row['delay_uncensored'],
+                      'd_prime': row['d_prime']}
+            continue
         d = row['detection']
-        fa = cell['healthy'][k] if k in cell['healthy'] else cell['cusum']
+        fa = cell['healthy'][k] if k in cell['healthy'] else \
+            cell['classical']['cusum'] if k == 'classical' else cell['cusum']
+        designed = k in ('cusum', 'classical')
         out[k] = {'median': d['median'], 'p95': d['p95'],
                   'false_alarms_per_hour': fa.get('per_hour'),
                   'false_alarms_per_hour_upper95': fa.get('per_hour_upper95'),
@@ -848,9 +928,9 @@ def goal_check(result) -> dict:
                   and d['p95'] is not None and d['p95'] <= 5,
                   'false_alarms_shown': fa.get('per_hour_upper95') is not None
                   and fa['per_hour_upper95'] <= 0.1,
-                  'false_alarms_extrapolated_met': (fa.get('scan_per_hour') if k != 'cusum'
+                  'false_alarms_extrapolated_met': (fa.get('scan_per_hour') if not designed
                                                     else fa.get('design_rate_per_hour'))
-                  is not None and (fa.get('scan_per_hour') if k != 'cusum'
+                  is not None and (fa.get('scan_per_hour') if not designed
                                    else fa['design_rate_per_hour']) <= 0.1}
     return out
 
@@ -870,12 +950,17 @@ def summary_lines(result) -> list:
             lines.append('| setting | false alarms / h (counted, 95 % upper; scan fit; model) | ' + ' | '.join(
                 cell['faults']) + ' |')
             lines.append('|---|---|' + '---|' * len(cell['faults']))
-            for k in list(result['settings']) + ['cusum']:
-                if k == 'cusum':
-                    fa = cell['cusum']
-                    if fa.get('threshold') is None:
+            for k in list(result['settings']) + ['cusum', 'classical', 'bound']:
+                if k == 'bound':
+                    if 'bound' in cell:
+                        lines.append(bound_line(cell))
+                    continue
+                if k in ('cusum', 'classical'):
+                    fa = cell['cusum'] if k == 'cusum' else cell.get('classical', {}).get('cusum')
+                    if fa is None or fa.get('threshold') is None:
                         continue
-                    label = f"cusum h={fa['threshold']:.3g}"
+                    label = f"{'cusum' if k == 'cusum' else 'classical cusum'} " \
+                            f"h={fa['threshold']:.3g}"
                 else:
                     fa, label = cell['healthy'][k], k
                 parts = []
@@ -888,7 +973,7 @@ def summary_lines(result) -> list:
                                  f"{_fmt(d['p95'], 0)} ({_fmt(d['p95_se'])}), det "
                                  f"{d['detected']:.2f}, early {row[k]['early_alarm_runs']:.2f}")
                 model, scan = fa.get('model_per_hour'), fa.get('scan_per_hour')
-                if k == 'cusum':
+                if k in ('cusum', 'classical'):
                     scan = fa.get('design_rate_per_hour')
                 lines.append(f"| {label} | {fa.get('per_hour', 0):.3g} ({fa.get('false_alarms')}, "
                              f"{fa.get('per_hour_upper95', float('nan')):.3g}; "
@@ -901,10 +986,31 @@ def summary_lines(result) -> list:
     return lines
 
 
+def bound_line(cell) -> str:
+    """The summary table's row of E41: per fault the bound's delay (median = 95th percentile:
+    one number; '>L' beyond the run, its uncensored value after it) and d' per revolution; the
+    design rate, log(ARL) and the healthy l_j's lag-1 autocorrelation (the assumption)."""
+    b = cell['bound']
+    parts = []
+    for f, row in cell['faults'].items():
+        r = row.get('bound')
+        if r is None:
+            parts.append('-')
+            continue
+        left = row[next(iter(row))]['detection']['left_revs']
+        delay = f"{r['delay']}" if r['delay'] is not None else f">{left} ({_fmt(r['delay_uncensored'])})"
+        parts.append(f"{delay} / {delay}, d' {r['d_prime']:.3g}, lag-1 "
+                     f"{b['lag1_autocorrelation'][f]:.2f}")
+    return (f"| bound E41 h=log(ARL)={b['threshold']:.3g} | {b['rate_per_hour']:.3g} (design; "
+            f"independent revolutions; features' lag-1 median {b['feature_lag1']['median']:.2f}) | "
+            + ' | '.join(parts) + ' |')
+
+
 def plot(result, path) -> Path:
     """The trade-off: median delay (bar: to the 95th percentile) against false alarms per
     flight hour (counted; an open marker at the 95 % upper bound where none was counted), per
-    truth (rows) and fault (columns), sensor sets in colour, settings by marker."""
+    truth (rows) and fault (columns), sensor sets in colour, settings by marker; beside the
+    bank's the classical detector's CUSUM and E41's bound (at the design rate: one delay)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -915,25 +1021,36 @@ def plot(result, path) -> Path:
                                                                  3.2 * len(truths)),
                              squeeze=False, sharey=True)
     colors = {'tip': 'tab:blue', 'hub': 'tab:orange', 'accel': 'tab:green'}
-    markers = {'floor': 'o', 'markov_1e-2': 's', 'markov_1e-5': '^', 'cusum': 'D'}
+    markers = {'floor': 'o', 'markov_1e-2': 's', 'markov_1e-5': '^', 'cusum': 'D',
+               'classical': 'v', 'bound': '*'}
+    # the points at the design rate (none counted) drawn apart in x, so that none hides another
+    design_offset = {'cusum': 1.0, 'classical': 1.35, 'bound': 0.74}
     left = result['study']['onset_revs'] - result['study']['onset_rev']
     for i, truth in enumerate(truths):
         for j, fault in enumerate(faults):
             ax = axes[i][j]
             for s, cell in result['truths'][truth]['sensors'].items():
                 row = cell['faults'].get(fault, {})
-                for k in list(result['settings']) + ['cusum']:
+                for k in list(result['settings']) + ['cusum', 'classical', 'bound']:
                     if k not in row:
                         continue
-                    fa = cell['cusum'] if k == 'cusum' else cell['healthy'][k]
+                    if k == 'bound':       # E41: one delay at the design rate, no spread
+                        b = row[k]['delay']
+                        ax.plot([cell['bound']['rate_per_hour'] * design_offset[k]],
+                                [left + 1.5 if b is None else b], markers[k], ms=9,
+                                color=colors.get(s, 'k'), zorder=5,
+                                label=f'{s} bound (E41)' if (i, j) == (0, 0) else None)
+                        continue
+                    fa = cell['classical']['cusum'] if k == 'classical' else \
+                        cell['cusum'] if k == 'cusum' else cell['healthy'][k]
                     d = row[k]['detection']
                     med = left + 1.5 if d['median'] is None else d['median']
                     p95 = left + 1.5 if d['p95'] is None else d['p95']
                     counted = fa.get('false_alarms', 0) > 0
                     # none counted: the extrapolated rate (the scan's fit; the CUSUM's design),
                     # a thin bar to the count's 95 % upper bound
-                    guess = fa.get('design_rate_per_hour') if k == 'cusum' \
-                        else fa.get('scan_per_hour')
+                    guess = fa.get('design_rate_per_hour') * design_offset[k] \
+                        if k in design_offset else fa.get('scan_per_hour')
                     x = fa['per_hour'] if counted else (guess or fa['per_hour_upper95'])
                     if not counted:
                         ax.plot([x, fa['per_hour_upper95']], [med, med], lw=0.6,
@@ -941,7 +1058,8 @@ def plot(result, path) -> Path:
                     ax.errorbar([x], [med], yerr=[[0], [max(p95 - med, 0)]],
                                 fmt=markers[k], color=colors.get(s, 'k'), capsize=3,
                                 mfc=colors.get(s, 'k') if counted else 'none',
-                                label=f'{s} {k}' if (i, j) == (0, 0) else None)
+                                label=(f'{s} classical cusum' if k == 'classical' else f'{s} {k}')
+                                if (i, j) == (0, 0) else None)
             notes = []   # a bank in alarm on most healthy revolutions: few episodes to count
             for s, cell in result['truths'][truth]['sensors'].items():
                 frac = [f.get('alarmed_revolutions', 0.0) for f in cell['healthy'].values()]
@@ -961,7 +1079,7 @@ def plot(result, path) -> Path:
                 ax.set_xlabel('false alarms per flight hour')
             if j == 0:
                 ax.set_ylabel('detection delay [rev]\n(median, bar to p95)')
-    fig.legend(loc='lower center', ncol=4, fontsize=7, frameon=False)
+    fig.legend(loc='lower center', ncol=7, fontsize=7, frameon=False)
     study = result['study']
     shape = f"an onset ramped over {study['ramp_revs']} revolutions (from its start)" \
         if study.get('onset_shape') == 'ramp' else 'a step onset'
@@ -969,7 +1087,8 @@ def plot(result, path) -> Path:
                  'hour (filled: counted on the healthy flights; open: none counted, at the '
                  'extrapolated rate,\nthin line to the count\'s 95 % upper bound); dotted: 1 per '
                  f'10 h; dashed / dash-dot: the goal\'s median 2 / p95 5; at {left + 1.5:g}: '
-                 'not reached within the run', fontsize=9)
+                 'not reached within the run; the CUSUMs (D: bank, v: classical) and the bound '
+                 '(*, E41) at the design rate\ndrawn x1, x1.35, x0.74 apart', fontsize=9)
     fig.tight_layout(rect=(0, 0.08, 1, 0.93))
     path = Path(path)
     fig.savefig(path, dpi=110)

@@ -390,7 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "bank's detection delay in revolutions (median, 95th percentile) per "
                          'fault and sensor set after a step onset, against its false alarms per '
                          'flight hour on long healthy flights, for the transition-model settings '
-                         'and the CUSUM, on the ideal and the realistic truth; the trade-off plot')
+                         "and the CUSUM, beside the classical HUMS detector's CUSUM and the "
+                         "separability bound (E41) on the same runs, on the ideal and the "
+                         'realistic truth; the trade-off plot')
     p.add_argument('--out', default='out/onset', help='output directory (onset.json, onset.md, '
                    'onset_tradeoff.png; default %(default)s)')
     p.add_argument('--sensors', action=options.SensorsAction, default='tip,hub',

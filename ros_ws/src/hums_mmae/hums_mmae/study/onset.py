@@ -30,6 +30,14 @@ continuously (no reset between revolutions) with each setting:
   half (restarted
   after each alarm), and the design's extrapolation checked there: at lower thresholds, where
   alarms occur within the simulated hours, the predicted count against the counted one.
+- beside them (docs/method.md 4.4, E41), on the same runs and flights: the classical HUMS
+  detector one revolution at a time (core/classical_onset.py; 5.1's harmonics 0-2 of each
+  revolution, fitted on the revolutions of the bank's own calibration runs,
+  ``classical_onset_detector``), its CUSUM on the revolutions' Gaussian log-likelihood ratios
+  with the bank's CUSUM's drift and threshold design (``design_cusum``, ``cusum_onset_row``),
+  and E41's separability bound per fault, the optimal CUSUM's delay with the known shift on
+  independent revolutions at the design rate, with the healthy ratios' and features' lag-1
+  autocorrelation beside it.
 
 Every run-to-run draw is seeded: the onset cells by SeedSequence([seed, truth, fault]), the
 healthy flights by SeedSequence([seed, truth, 99]); the realistic truth's draws are the

@@ -87,7 +87,7 @@ def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypa
     assert all(d > 0 for d in d_prime.values())
     assert bound['p_fa']['mean'] == pytest.approx(max(norm.cdf(-d / 2) for d in d_prime.values()))
     assert bound['p_i pitch_link']['mean'] == pytest.approx(norm.cdf(d_prime['pitch_link'] / 2))
-    assert bound['smallest p_d'] is None
+    assert 'smallest p_d' not in bound   # not a rate of the bound: '-' in case10.md
     for column, metrics in table.items():
         # the classical cells keep their runs' statistics: read at an equal p_FA as well
         extra = disturbance.EQUAL_P_FA_METRICS if column == 'classical' else ()

@@ -271,8 +271,9 @@ def _bound_metrics(results, sensors, env, revs, grid) -> dict:
     for m in METRICS + SEPARABILITY_METRICS:
         values = [v[m] for v in per.values() if m in v]
         if not values:
-            metrics[m] = None
-            continue
+            if not per:   # no classical cell run: every rate 'not run'
+                metrics[m] = None
+            continue      # else a rate the bound does not have (the smallest p_D): '-'
         a = len(values)
         metrics[m] = {'mean': float(np.mean(values)), 'se_runs': None,
                       'se_aircraft': float(np.std(values, ddof=1) / np.sqrt(a)) if a >= 2 else None,

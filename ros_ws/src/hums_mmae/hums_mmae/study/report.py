@@ -325,8 +325,11 @@ def case10_md(summary: dict) -> list[str]:
                 for column in by_column.values():   # the bound column adds the d' rows
                     metrics += [m for m in column if m not in metrics]
                 for metric in metrics:
+                    # '-': a rate the column does not have (a bank's d', the bound's equal-p_FA
+                    # rows); 'not run': one it has, with no cell run for it
                     lines.append(f'| {env} | {revs} | {metric} | '
-                                 + ' | '.join(_mean_errors(by_column.get(c, {}).get(metric))
+                                 + ' | '.join(_mean_errors(by_column[c][metric])
+                                              if metric in by_column.get(c, {}) else '-'
                                               for c in columns)
                                  + ' |')
         lines.append('')

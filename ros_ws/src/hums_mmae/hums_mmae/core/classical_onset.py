@@ -34,7 +34,8 @@ mean path of E40 with divergence D_j = d'^2/2 and no drift,
 
 (a step: ceil(2 log(R / F) / d'_j^2), at least 1). Its assumption: the revolutions'
 features are independent (the healthy l_j's lag-1 autocorrelation is measured beside it:
-``lag1_autocorrelation``); correlated revolutions carry less information than E41 counts.
+``lag1_autocorrelation``); positively correlated revolutions carry less information than E41
+counts.
 """
 from __future__ import annotations
 
@@ -139,7 +140,11 @@ class ClassicalOnsetDetector:
         return self.detector.separability()
 
     def summary(self) -> dict:
-        out = self.detector.summary()
+        """The fit (ClassicalDetector.summary) without the run detector's chi-square threshold
+        and identification rule, which the onset detector does not use (its CUSUM's
+        threshold is designed by the caller)."""
+        out = {k: v for k, v in self.detector.summary().items()
+               if k not in ('threshold', 'threshold_rule', 'design_p_fa', 'identification')}
         out.update(training_revolutions=self.training_revolutions,
                    regressors=[SPEED_REGRESSOR])
         return out

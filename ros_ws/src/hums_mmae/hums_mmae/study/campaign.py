@@ -210,6 +210,16 @@ def plot_campaign(result: dict, fault: str, path) -> None:
     if 'true_change' in entry:
         ax.plot(hours, sv.physical(fault, np.asarray(entry['true_change'])), 'k--', lw=1.2,
                 label='true severity (growth law)')
+    # a resampled campaign's other columns: the same runs' classical estimate (E43) and the
+    # bound's measurement (E44), each flight's
+    for col, style, text in (('classical', dict(marker='v', color='C2'), 'classical trend (E43)'),
+                             ('bound', dict(marker='x', color='C4'), 'bound (E44)')):
+        other = result.get('columns', {}).get(col, {}).get('faults', {}).get(fault)
+        if other is not None:
+            ax.plot(hours, sv.physical(fault, np.asarray(other['series']['change'])), ls='none',
+                    ms=4, **style, label=f'flight estimate, {text}' + (
+                        f", advisory at {other['advisory_hours']:.0f} h" if other['advisory']
+                        else ', no advisory'))
     ax.axhline(entry['limit_value'], color='C3', lw=1.5, label=f"limit {entry['limit_value']:.3g}")
     if entry['advisory']:
         ax.axvline(entry['advisory_hours'], color='C1', lw=2,

@@ -33,6 +33,12 @@ features can reach at best: a healthy run is taken for fault j with probability 
 Phi(-d'_j / 2) whatever the other faults (a pair's error is a lower bound of the J-way one),
 so p_FA >= max_j Phi(-d'_j / 2) and p_I_j <= Phi(d'_j / 2). A threshold detector (the classical
 one) trades p_FA for p_D instead and can sit below the bound's p_FA with a smaller p_D.
+Its d' are of the classical features (the raw synchronous averages): a detector on other
+features, the filters' innovations of E36 with the gust states' model of the disturbance, can
+exceed it (measured on the tip sensors in turbulence, docs/method.md case 10).
+The columns whose cells keep their runs' statistics (the classical detector, E37) are also read
+at an equal p_FA (EQUAL_P_FA: each threshold set on its own healthy test runs, the rows
+'equal ...'): the two statistics compared at one operating point.
 Cells are study cells (study/cells.py: cached by their settings, run on Dask by
 study/runner.py); the calibrations are cached beside them (cells.cell_calibration).
 """

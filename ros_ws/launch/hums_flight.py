@@ -209,7 +209,10 @@ def system(o, flight: Path, n_runs: int) -> dict:
         "summary_path": str(summaries / "truth.json"),
         "timing_path": str(summaries / "truth_timing.npy") if o.timing else ""},
         _params_file("hums_truth", "truth.params.yaml"), 900,
-        params_module="hums_truth.truth_params")
+        params_module="hums_truth.truth_params",
+        # its n_runs flown, it exits 0: a short flight can end while the launcher still waits
+        # for another node's ready line (CI, 3 runs at 4x: "node 'truth' died (exit code 0)")
+        exits_when_done=n_runs > 0)
     return nodes
 
 

@@ -181,3 +181,38 @@ def test_a_node_done_right_after_its_ready_line_is_not_dead(tmp_path):
             launcher.wait_ready("mute", timeout=10)
     finally:
         launcher.close()
+
+
+def test_a_node_that_exits_when_done_may_finish_while_another_is_awaited(tmp_path):
+    """CI at 1d92b3c (tests/ros/conftest.py's pitch-link flight, 3 runs at 4x): the truth flew
+    its runs and exited 0 while the launcher still waited for the MMAE node's ready line, and
+    wait_ready's check of every node called that a death. A node that ``exits_when_done`` (the
+    truth with its n_runs) has finished when it exits 0 after its ready line; any other node
+    that exits on its own is still dead, and so is one that exits when done without the line."""
+    import time
+
+    from hums_mmae.tools.launcher import NodeDied
+
+    (tmp_path / "done_node.py").write_text("print('HUMS_READY done_node')\n")
+    (tmp_path / "mute_done_node.py").write_text("print('no ready line')\n")
+    (tmp_path / "slow_node.py").write_text(
+        "import time\ntime.sleep(1.5)\nprint('HUMS_READY slow_node', flush=True)\n"
+        "time.sleep(30)\n")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+
+    def run(done_spec):
+        launcher = Launcher(tmp_path / f"launch_{done_spec.name}", 0, env=env)
+        try:
+            done = launcher.start(done_spec)
+            launcher.start(NodeSpec("slow", "slow_node"))
+            while done.alive():
+                time.sleep(0.01)
+            launcher.wait_ready("slow", timeout=30)   # check()s the finished node meanwhile
+        finally:
+            launcher.close()
+
+    run(NodeSpec("truth", "done_node", exits_when_done=True))
+    with pytest.raises(NodeDied, match="'gs' died"):
+        run(NodeSpec("gs", "done_node"))
+    with pytest.raises(NodeDied, match="'truth2' died"):
+        run(NodeSpec("truth2", "mute_done_node", exits_when_done=True))

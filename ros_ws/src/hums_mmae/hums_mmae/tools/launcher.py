@@ -74,6 +74,9 @@ class NodeSpec:
     # ROS arguments of the user's appended after the params files (remaps, -p, --log-level)
     namespace: str = ""
     ros_args: tuple = ()
+    # a node whose work has an end (the truth node flying its n_runs): exit code 0 after its
+    # ready line is its finish, not a death (Launcher.check); the others run until stopped
+    exits_when_done: bool = False
 
 
 CPU_POLICIES = ("normal", "background")
@@ -358,12 +361,17 @@ class Launcher:
                                       f"lines:\n{p.tail()}")
 
     def check(self) -> None:
-        """Raise NodeDied for a node that exited without being asked to (or failed)."""
+        """Raise NodeDied for a node that exited without being asked to (or failed); a node
+        that ``exits_when_done`` and exited 0 after its ready line has finished."""
         for p in self.procs.values():
             code = p.poll()
             if code is not None and (not p.expected_exit or code != 0):
                 if p.expected_exit and code in (0, -signal.SIGINT):
                     continue
+                if code == 0 and p.spec.exits_when_done:
+                    p.drain()   # its ready line may still be in the pipe (wait_ready)
+                    if p.ready.is_set():
+                        continue
                 raise NodeDied(p.name, code, p.tail())
 
     def stop(self, *names, timeout: float = 25.0) -> dict:

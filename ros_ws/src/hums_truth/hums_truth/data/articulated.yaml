@@ -1,5 +1,5 @@
 # Rigid articulated two-bladed rotor on a rigid fuselage: the truth model's parameters.
-# SI units throughout (m, kg, s, rad, N). "given" = ../shared/spec/method.md Table 5.1;
+# SI units throughout (m, kg, s, rad, N). "given" = the source's rotor data (its Table 5.1; docs/rotor.md "Model");
 # every other value is a documented choice, with its reference, representative of a
 # 4.3 t two-bladed utility helicopter (UH-1H class: R = 7.3 m, Omega = 33.9 rad/s).
 # Edit a copy and pass it with --params; every value is validated at load time.

@@ -1,5 +1,5 @@
 # Hingeless two-bladed rotor with elastic blades on a fixed shaft: the crack-study truth model
-# (../shared/spec/method.md 5.3 and study case 5). SI units (m, kg, s, rad, N).
+# (the source's section 5.3 and study case 5: docs/elastic.md). SI units (m, kg, s, rad, N).
 # "given" = the spec; every other value is a documented choice (see docs/elastic.md).
 # Edit a copy and pass its path to hums_truth.elastic.ElasticParams.load(path); values are
 # validated at load time.

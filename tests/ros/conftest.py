@@ -50,17 +50,18 @@ def _claim_machine_wide(domain: int) -> bool:
     return True
 
 
-def pick_domain(nodeid: str) -> int:
-    d = DOMAIN_BASE + (zlib.crc32(f"{nodeid}:{os.getpid()}".encode()) % DOMAIN_SPAN)
-    for _ in range(DOMAIN_SPAN):  # unique within this run, and free machine-wide if one is
+def pick_domain(nodeid: str, base: int = DOMAIN_BASE, span: int = DOMAIN_SPAN) -> int:
+    d = base + (zlib.crc32(f"{nodeid}:{os.getpid()}".encode()) % span)
+    for _ in range(span):  # unique within this run, and free machine-wide if one is
         if d not in _used_domains and _claim_machine_wide(d):
             break
-        d = DOMAIN_BASE + (d - DOMAIN_BASE + 1) % DOMAIN_SPAN
+        d = base + (d - base + 1) % span
     else:
         # every domain of the range is used by this run or held by other runs: reuse within the
         # range rather than fail (a long session uses each domain for one test at a time)
-        while d in _used_domains and len(_used_domains) < DOMAIN_SPAN:
-            d = DOMAIN_BASE + (d - DOMAIN_BASE + 1) % DOMAIN_SPAN
+        used = sum(base <= u < base + span for u in _used_domains)
+        while d in _used_domains and used < span:
+            d = base + (d - base + 1) % span
     _used_domains.add(d)
     return d
 
@@ -85,6 +86,17 @@ def domain_picker():
 @pytest.fixture
 def domain_id(request) -> int:
     return pick_domain(request.node.nodeid)
+
+
+# Domains whose RTPS ports (7400 + 250 d .. +249) lie below Linux's ephemeral range (32768 up by
+# default): a test that tells a socket's role from its port needs one, since in 120..219 a send
+# socket's ephemeral port can land on the domain's own range (CI: 192.0.2.2:58691 in domain 205).
+LOW_DOMAIN_BASE, LOW_DOMAIN_SPAN = 20, 80
+
+
+@pytest.fixture
+def domain_id_below_ephemeral(request) -> int:
+    return pick_domain(request.node.nodeid, LOW_DOMAIN_BASE, LOW_DOMAIN_SPAN)
 
 
 @pytest.fixture

@@ -3,7 +3,11 @@ no datagram goes to an address that is not loopback. Fast DDS 2.14's UDPv4 trans
 rmw_fastrtps adds for ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, next to the loopback profile's)
 also opens send sockets on 0.0.0.0 and on each interface's address (ephemeral ports); no profile
 setting removes them (docs/ros.md), so the test checks what matters: what binds a port to
-receive, and where every datagram is sent (strace)."""
+receive, and where every datagram is sent (strace).
+
+A socket's role is told two ways: by its port in /proc (the test's domain is one whose RTPS ports
+lie below the ephemeral range, so a send socket can never sit on one of them), and by the bind()
+call strace sees (a receiving socket binds a port of its own; a send socket binds port 0)."""
 
 import os
 import re
@@ -59,7 +63,16 @@ def udp_sockets(pid: int) -> list[tuple[str, int]]:
     return sorted(out)
 
 
-def test_dds_receives_on_loopback_only(domain_id):
+def ephemeral_low() -> int:
+    with open("/proc/sys/net/ipv4/ip_local_port_range") as f:
+        return int(f.read().split()[0])
+
+
+def test_dds_receives_on_loopback_only(domain_id_below_ephemeral):
+    domain_id = domain_id_below_ephemeral
+    dds_ports = range(7400 + 250 * domain_id, 7400 + 250 * (domain_id + 1))
+    # else an ephemeral send socket could sit on the domain's ports and read as receiving
+    assert dds_ports.stop <= ephemeral_low(), (domain_id, ephemeral_low())
     env = environment.localhost_env(domain_id)
     p = subprocess.Popen([sys.executable, "-c", PROBE, str(domain_id)], env=env,
                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -69,25 +82,55 @@ def test_dds_receives_on_loopback_only(domain_id):
         socks = udp_sockets(p.pid)
     finally:
         p.communicate("\n", timeout=30)
-    dds_ports = range(7400 + 250 * domain_id, 7400 + 250 * (domain_id + 1))
     receiving = [(a, port) for a, port in socks if port in dds_ports]
     assert receiving and all(a == "127.0.0.1" for a, _ in receiving), socks
     others = [(a, port) for a, port in socks if a != "127.0.0.1"]
     # what is left on other addresses: the transport's send sockets, ephemeral ports only
-    assert all(port >= 32768 for _, port in others), socks
+    assert all(port >= ephemeral_low() for _, port in others), socks
+
+
+BIND = re.compile(r'^(\d+)\s+bind\(\d+, \{sa_family=AF_INET6?, sin6?_port=htons\((\d+)\), '
+                  r'(?:sin_addr=inet_addr\("([0-9.]+)"\)|.*?inet_pton\(AF_INET6, "([^"]+)")')
+
+
+def binds(lines: list[str]) -> list[tuple[str, int, bool]]:
+    """(address, port, succeeded) of each IP bind() in an `strace -f` trace; a call that strace
+    splits (`<unfinished ...>`, later `<... bind resumed>`) takes its thread's resumed result."""
+    out, pending = [], {}
+    for ln in lines:
+        m = BIND.match(ln)
+        if m:
+            pid, port, addr = m.group(1), int(m.group(2)), m.group(3) or m.group(4)
+            if ln.rstrip().endswith("<unfinished ...>"):
+                pending[pid] = (addr, port)
+            else:
+                out.append((addr, port, ln.rstrip().endswith("= 0")))
+        elif "<... bind resumed>" in ln:
+            pid = ln.split()[0]
+            if pid in pending:
+                addr, port = pending.pop(pid)
+                out.append((addr, port, ln.rstrip().endswith("= 0")))
+    return out
 
 
 @pytest.mark.skipif(shutil.which("strace") is None, reason="needs strace")
 def test_no_datagram_leaves_loopback(domain_id, tmp_path):
     env = environment.localhost_env(domain_id)
     trace = tmp_path / "trace.txt"
-    p = subprocess.Popen(["strace", "-f", "-qq", "-e", "trace=sendto,sendmsg,sendmmsg,connect",
+    p = subprocess.Popen(["strace", "-f", "-qq", "-e",
+                          "trace=sendto,sendmsg,sendmmsg,connect,bind",
                           "-o", str(trace), sys.executable, "-c", PROBE, str(domain_id)],
                          env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     line = p.stdout.readline()
     assert line.startswith("READY"), line
     p.communicate("\n", timeout=60)
-    text = trace.read_text()
+    lines = trace.read_text().splitlines()
+    text = "\n".join(ln for ln in lines if "bind(" not in ln and "bind resumed" not in ln)
+    receiving = {(a, port) for a, port, ok in binds(lines) if ok and port != 0}
+    # every socket bound to a port of its own (to receive) is on loopback; the send sockets
+    # bind port 0 (the kernel picks an ephemeral one) on 0.0.0.0 and on each interface, and
+    # Fast DDS's probes of whether a port is free (0.0.0.0, that port) fail with EADDRINUSE
+    assert receiving and {a for a, _ in receiving} == {"127.0.0.1"}, sorted(receiving)
     dests = re.findall(r'sin_addr=inet_addr\("([0-9.]+)"\)', text)
     assert dests, "no datagram traced"  # the probe did talk (discovery, data)
     assert set(dests) == {"127.0.0.1"}, sorted(set(dests))

@@ -62,9 +62,9 @@ hums_mmae:
     gust_length_m: 0.0
     # E30 (needs known_inputs rotor_speed and a calibration made with the same value): each run's filters start from their model's forced response to the tacho-measured rotor speed of this many revolutions before the run; the flight's first run has no history and starts from x0 (a 'warm start' diagnostic), a run with less history than this from rest at the flight's first pulse; 0 = every run from x0, the paper's start; at most the 160 revolutions of tacho history the node keeps [0..160]
     warm_start_revs: 0
-    # the single run's verdict (the final decision): 'argmax' = E11 on the last revolution's fitness (the paper's); 'evidence' = E31, the run's evidence ratios standardised by the healthy statistics the calibration learnt (hums calibrate --decision evidence) and thresholded at design_p_fa; the other revolutions' decisions stay E11 one of ['argmax', 'evidence']
+    # the single run's verdict (the final decision): 'argmax' = E11 on the last revolution's fitness (the paper's); 'evidence' = E31, the run's evidence ratios standardised by the healthy statistics the calibration learnt (hums calibrate --decision evidence) and thresholded at design_p_fa; 'innovation_tsa' = E37, the largest projection of the time-synchronous average of the baseline filter's whitened innovations over the run (E36, kept as a running sum per phase and channel) on the faults' signatures, against the threshold the calibration learnt (hums calibrate --decision innovation_tsa), the nearest signature named; a run whose average misses a phase (a sensor lost for the run) is decided by E31 and counted on /diagnostics ('innovation average'); the other revolutions' decisions stay E11 one of ['argmax', 'evidence', 'innovation_tsa']
     decision: "argmax"
-    # with decision evidence: the single run's design false-alarm probability of E31's threshold [0 < p < 1]
+    # with decision evidence: the single run's design false-alarm probability of E31's threshold; with innovation_tsa: must be the p_FA the calibration learnt E37's threshold at [0 < p < 1]
     design_p_fa: 0.05
     # calibrated baseline JSON from `hums calibrate` (the aircraft's own healthy output and noise scales, docs/calibration.md); empty = the nominal model [empty or an existing calibration file]
     calibration_path: ""

@@ -556,15 +556,17 @@ def build_parser() -> argparse.ArgumentParser:
                         "recording's own tacho (its first run from the truth's tacho pre-roll, "
                         "or from x0 without one, as the MMAE node) or the "
                         "simulated runs' pre-run tacho; 0: from x0 (default %(default)s)")
-    p.add_argument('--decision', default='argmax', choices=('argmax', 'evidence'),
+    p.add_argument('--decision', default='argmax', choices=('argmax', 'evidence', 'innovation_tsa'),
                    help="evidence: a bank deciding by E31, whose healthy statistics are learnt "
                         'into the calibration (from recordings on the --folds held-out runs, '
-                        'else on the calibration runs themselves); argmax: E11 (default '
-                        '%(default)s)')
+                        'else on the calibration runs themselves); innovation_tsa: by E37, the '
+                        "average of the baseline filter's innovations (E36): its signatures, "
+                        'shrunk covariance and leave-one-out threshold learnt on the calibration '
+                        'runs (at least 19 at p_FA 0.05); argmax: E11 (default %(default)s)')
     p.add_argument('--design-p-fa', type=options.number(float, 0.0, 1.0, low_open=True),
                    default=0.05, metavar='P',
-                   help="with --decision evidence: E31's design single-run p_FA (default "
-                        '%(default)s)')
+                   help="with --decision evidence / innovation_tsa: E31's / E37's design "
+                        'single-run p_FA (default %(default)s)')
     p.add_argument('--regimes', default='none', choices=('none', 'flight_state'),
                    help="with --simulate: 'flight_state' learns one baseline per flight regime, "
                         "the healthy runs grouped by their measured airspeed and gross weight "

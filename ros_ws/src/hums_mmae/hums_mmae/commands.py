@@ -526,7 +526,13 @@ def cmd_calibrate(args):
         text += (f"\nwarm start (E30): {setup.warm_start_revs} revolutions of tacho before each "
                  "run" + (f"; {len(short)} recorded run(s) had less (the recording's start)"
                           if short else ""))
-    if cal.evidence_decision is not None:   # E31's learnt healthy statistics
+    if cal.evidence_decision is not None and cal.evidence_decision.get('rule') == 'E37':
+        e = cal.evidence_decision   # E36/E37's signatures, covariance and threshold
+        text += (f"\ninnovation-average decision (E37): threshold {e['threshold']:.3g} at design "
+                 f"p_FA {e['design_p_fa']:g} (leave-one-out over the {e['evidence']['runs']} "
+                 f"calibration runs), d' per fault "
+                 + ", ".join(f"{n} {d:.3g}" for n, d in zip(setup.names[1:], e['separability'])))
+    elif cal.evidence_decision is not None:   # E31's learnt healthy statistics
         e = cal.evidence_decision
         text += (f"\nevidence decision (E31): threshold {e['threshold']:.3g} at design p_FA "
                  f"{e['design_p_fa']:g}, healthy statistics from "

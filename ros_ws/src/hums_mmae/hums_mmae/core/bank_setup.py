@@ -117,7 +117,8 @@ class BankSetup:
     # the paper's) or 'evidence' (E31: the run's log-likelihood ratios standardised by their
     # healthy statistics, learnt by the calibration, thresholded at design_p_fa) or
     # 'innovation_tsa' (E36, E37: detection on the TSA of the baseline's innovations, the
-    # identification E31's; core/innovation_decision.py; the study's cells, not the node)
+    # nearest signature named; core/innovation_decision.py; the study's cells and the MMAE node,
+    # its run average kept as a running sum: core/innovation_average.py)
     decision: str = 'argmax'
     design_p_fa: float = 0.05
 
@@ -226,7 +227,7 @@ class BankSetup:
         if learnt is None:
             raise ParameterError(f"decision {self.decision!r} needs a calibration that learnt its "
                                  "healthy statistics (E31: hums calibrate with --decision "
-                                 "evidence; E37: the study's cell calibrations)")
+                                 "evidence; E37: hums calibrate --decision innovation_tsa)")
         if self.decision == 'innovation_tsa':
             from hums_mmae.core.innovation_decision import InnovationTSADecision
             return InnovationTSADecision.from_dict(learnt)

@@ -846,10 +846,21 @@ class OnlineMMAE:
         self._run_u: list = []
         self.first_stamp_ns = None
         # E30: each run's x0 from the tacho history before it (WarmStart); E31: the final
-        # decision by the run's evidence (core/decisions.EvidenceDecision; a regime's bank
+        # decision by the run's evidence (core/decisions.EvidenceDecision), E37 by its
+        # innovation average (core/innovation_decision.InnovationTSADecision; a regime's bank
         # brings its own: the node's select sets it), else E11 on the last revolution
         self.warm_start = warm_start
         self.evidence = evidence
+        # E37 (decision 'innovation_tsa'): the run's E36 average of the baseline filter's
+        # whitened innovations, a running sum per phase and channel (core/innovation_average)
+        self.innovation_average = None
+        self.last_average = None   # the latest run's AverageDecision (E37)
+        self.e31_fallback_runs = 0  # runs whose average missed a phase: E31 decided them
+        if evidence is not None:
+            from hums_mmae.core.innovation_decision import InnovationTSADecision
+            if isinstance(evidence, InnovationTSADecision):
+                from hums_mmae.core.innovation_average import RunInnovationAverage
+                self.innovation_average = RunInnovationAverage(self.N, self.m)
 
     def use_bank(self, bank) -> None:
         """Filter with another bank of the same hypotheses, channels and inputs (a regime's)."""
@@ -890,6 +901,8 @@ class OnlineMMAE:
             self.rev_ll = np.zeros(len(self.names))   # the revolution's summed ln f_j (E28)
             self.rev_stamp_ns = rs.stamp_ns
             self.run_revolutions = []   # per decided revolution (first stamp, ln f_j sums, used)
+            if self.innovation_average is not None:
+                self.innovation_average.reset()
             if self.inputs is not None:
                 self.inputs.start_run()
         elif self.run is None or rs.run != self.run or rs.flight_index < self.expected:
@@ -953,6 +966,9 @@ class OnlineMMAE:
             self.run_used += 1
             self.run_ll += res.log_lik[0]   # E19: accepted samples only, as run_evidence offline
             self.rev_ll += res.log_lik[0]   # E28's revolution sums, the same samples
+            if self.innovation_average is not None and used == self.m:
+                # E36: the baseline filter's whitened innovation of a sample with every channel
+                self.innovation_average.add(phase, res.norm_residual[0, 0])
         self.expected = (self.expected or 0) + 1
         if phase == 0:
             self.rev_stamp_ns = stamp
@@ -962,7 +978,11 @@ class OnlineMMAE:
             self.run_revolutions.append((self.rev_stamp_ns, self.rev_ll, self.rev_used))
             self.rev_ll = np.zeros(len(self.names))
             identified = int(d.identified)
-            if final and self.evidence is not None:   # E31 on the run's evidence (E19)
+            if final and self.innovation_average is not None:   # E37 on the run's average
+                self.last_average = self.innovation_average.decide(self.evidence, self.run_ll)
+                identified = self.last_average.identified
+                self.e31_fallback_runs += not self.last_average.complete
+            elif final and self.evidence is not None:   # E31 on the run's evidence (E19)
                 identified = int(self.evidence.decide_sums(self.run_ll[None])[0])
             decisions.append(DecisionOutput(stamp, run, rev, np.asarray(d.fitness, float).copy(),
                                             identified, identified != self.baseline,

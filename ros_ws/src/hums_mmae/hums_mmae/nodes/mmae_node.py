@@ -275,19 +275,35 @@ class MMAENode(Node):
         return {c.regime.name: self.setup.gust(c).to_dict() for c in cal_set.calibrations}
 
     def _evidence_decisions(self):
-        """E31 (decision 'evidence'): the learnt decision of each bank, in the order of the
-        regime banks (one for a single bank), from its calibration; None for E11."""
-        if self.setup.decision != "evidence":
+        """E31 (decision 'evidence') or E37 ('innovation_tsa'): the learnt decision of each
+        bank, in the order of the regime banks (one for a single bank), from its calibration;
+        None for E11."""
+        if self.setup.decision == "argmax":
             return None
+        from hums_mmae.core.errors import ParameterError
         cal_set = self.setup.calibration_set()
         cals = [None] if cal_set is None else cal_set.calibrations
         out = [self.setup.evidence_decision(c) for c in cals]
         n_faults = len(self.bank.names) - 1
+        decision = self.setup.decision
         for d in out:
-            if len(d.mean) != n_faults:
-                from hums_mmae.core.errors import ParameterError
-                raise ParameterError(f"decision 'evidence': the calibration's E31 statistics are "
-                                     f"for {len(d.mean)} faults, the bank has {n_faults}")
+            e31 = d if decision == "evidence" else d.evidence
+            if len(e31.mean) != n_faults:
+                raise ParameterError(f"decision {decision!r}: the calibration's statistics are "
+                                     f"for {len(e31.mean)} faults, the bank has {n_faults}")
+            if decision == "innovation_tsa":   # E36's features: (2H + 1) per channel, N phases
+                m, n = len(self.bank.channels), self.p["samples_per_rev"]
+                if d.samples_per_rev != n or d.mean.size != m * (2 * d.harmonics + 1):
+                    raise ParameterError(
+                        f"decision 'innovation_tsa': the calibration's E37 statistics are for "
+                        f"{d.mean.size} features at {d.samples_per_rev} samples per rev, the "
+                        f"bank has {m} channels x {2 * d.harmonics + 1} harmonics at {n}")
+                if not math.isclose(d.design_p_fa, self.p["design_p_fa"]):   # its threshold's
+                    raise ParameterError(
+                        f"decision 'innovation_tsa': the calibration's E37 threshold is for "
+                        f"design p_FA {d.design_p_fa:g}, design_p_fa is {self.p['design_p_fa']:g} "
+                        "(E37's threshold is the calibration runs' quantile: calibrate at that "
+                        "p_FA, hums calibrate --design-p-fa)")
         return out
 
     def _regime_banks_or_bank(self, gains):
@@ -422,7 +438,7 @@ class MMAENode(Node):
                 "gust": self.gust,
                 "warm_start_revs": p["warm_start_revs"], "decision": p["decision"],
                 "design_p_fa": p["design_p_fa"],
-                # E31's learnt statistics and threshold (per regime bank; None for E11)
+                # E31's or E37's learnt statistics and threshold (per regime bank; None: E11)
                 "evidence_decision": None if self.evidence is None else
                 [d.to_dict() for d in self.evidence],
                 "bank_fingerprint": self.bank_fingerprint,
@@ -967,6 +983,8 @@ class MMAENode(Node):
             self._inputs_status(window)
         if self.warm_start is not None:
             self._warm_start_status()
+        if self.mmae.innovation_average is not None:
+            self._innovation_average_status()
         rej = self.rejections()
         total = sum(rej.values())
         recent = self._recent("validation", total)
@@ -1013,6 +1031,30 @@ class MMAENode(Node):
             level, msg = diagnostics.OK, (f"each run starts from its filters' response to the "
                                           f"{w.revs} revolutions of tacho before it")
         self.diag.set("warm start", level, msg, vals)
+
+    def _innovation_average_status(self) -> None:
+        """'innovation average' (E37, decision 'innovation_tsa'): the latest run's statistic
+        against the threshold; WARN when a run's average missed a phase (a sensor lost for the
+        run, a phase dropped in every revolution) and E31 decided it instead."""
+        o, d = self.mmae, self.mmae.last_average
+        vals = {"threshold": self.mmae.evidence.threshold,
+                "latest run's statistic": math.nan if d is None else d.statistic,
+                "latest run's phases without a complete sample [count]":
+                    -1 if d is None else d.missing_phases,
+                "runs decided by E31 instead [count]": o.e31_fallback_runs}
+        if d is None:
+            level, msg = diagnostics.OK, "waiting for the first run's end"
+        elif not d.complete:
+            level, msg = diagnostics.WARN, (
+                f"latest run: {d.missing_phases} of {o.N} phases had no sample with every "
+                "channel: decided by E31 on its evidence instead of E37")
+        else:
+            level, msg = diagnostics.OK, (
+                f"latest run: max T_j {d.statistic:.3g} against {o.evidence.threshold:.3g}")
+        if o.e31_fallback_runs and (d is None or d.complete):
+            level = diagnostics.WARN
+            msg += f" ({o.e31_fallback_runs} earlier run(s) decided by E31 instead)"
+        self.diag.set("innovation average", level, msg, vals)
 
     def _inputs_status(self, window: float) -> None:
         """'known inputs' (E16): ERROR while the latest sample's rotor speed is unknown (its
@@ -1091,6 +1133,9 @@ class MMAENode(Node):
                     "revs": self.warm_start.revs, "runs": self.warm_start.runs,
                     "runs_from_x0": self.warm_start.cold_runs,
                     "runs_with_short_history": self.warm_start.short_runs},
+                "innovation_average": None if self.mmae.innovation_average is None else {
+                    "runs_decided_by_e31": self.mmae.e31_fallback_runs,
+                    "threshold": self.mmae.evidence.threshold},
                 "onset": getattr(self, "onset_counts", {}),
                 "severity": {"mode": self.p["severity_estimates"],
                              **getattr(self, "severity_counts", {}),

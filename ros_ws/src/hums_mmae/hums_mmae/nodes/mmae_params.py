@@ -112,10 +112,17 @@ PARAMS = (
     Param("decision", "argmax", "the single run's verdict (the final decision): 'argmax' = "
           "E11 on the last revolution's fitness (the paper's); 'evidence' = E31, the run's "
           "evidence ratios standardised by the healthy statistics the calibration learnt "
-          "(hums calibrate --decision evidence) and thresholded at design_p_fa; the other "
-          "revolutions' decisions stay E11", choices=("argmax", "evidence")),
+          "(hums calibrate --decision evidence) and thresholded at design_p_fa; "
+          "'innovation_tsa' = E37, the largest projection of the time-synchronous average of "
+          "the baseline filter's whitened innovations over the run (E36, kept as a running sum "
+          "per phase and channel) on the faults' signatures, against the threshold the "
+          "calibration learnt (hums calibrate --decision innovation_tsa), the nearest signature "
+          "named; a run whose average misses a phase (a sensor lost for the run) is decided by "
+          "E31 and counted on /diagnostics ('innovation average'); the other revolutions' "
+          "decisions stay E11", choices=("argmax", "evidence", "innovation_tsa")),
     Param("design_p_fa", 0.05, "with decision evidence: the single run's design false-alarm "
-          "probability of E31's threshold", lambda v: 0 < v < 1, "0 < p < 1"),
+          "probability of E31's threshold; with innovation_tsa: must be the p_FA the "
+          "calibration learnt E37's threshold at", lambda v: 0 < v < 1, "0 < p < 1"),
     Param("calibration_path", "", "calibrated baseline JSON from `hums calibrate` (the "
           "aircraft's own healthy output and noise scales, docs/calibration.md); empty = the "
           "nominal model", lambda v: v == "" or os.path.isfile(v),

@@ -217,8 +217,10 @@ def calibrate_command(setup, sources, *, simulate: bool, truth: str, aircraft: i
         raise CalibrationError(f'{z.shape[0]} complete healthy runs, at least {min_runs} needed '
                                '(--min-runs)')
     held_out = not simulate and folds >= 2   # E31's statistics then from the held-out runs
+    # E37's are learnt on every run (its threshold is already each run's leave-one-out
+    # projection), the held-out runs then decided by it for the ground station's design
     cal = calibrate_runs(setup, z, provenance, harmonics, min_runs, fit_noise, u, u_history,
-                         learn_evidence=not held_out)
+                         learn_evidence=not held_out or setup.decision == 'innovation_tsa')
     if not held_out:   # simulated: --monte-carlo gives the ground station's figures
         return cal
     cal = healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs, fit_noise,
@@ -383,7 +385,10 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
     A bank with the evidence decision (E31) takes its healthy statistics mu, s from the
     held-out healthy runs' evidence (the calibration's in-sample ones understate the spread,
     docs/method.md section 8, case 10), and every held-out run of every class is identified
-    by that decision (its statistics include the healthy run being scored: 1/n of them).
+    by that decision (its statistics include the healthy run being scored: 1/n of them). A
+    bank with the innovation-average decision (E37) keeps the one ``cal`` learnt on every run
+    (its threshold the runs' leave-one-out projections) and identifies each held-out run by it
+    on the innovations of the fold's bank.
     u_history: the runs' inputs before them, for a bank with the warm start (E30).
 
     Returns ``cal`` with ``monte_carlo``: the single-run cells (the healthy cell's p_FA, each
@@ -408,6 +413,9 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
     evidence = {name: np.full((n, len(names)), np.nan) for name in names}
     identified = {name: np.zeros(n, dtype=int) for name in names}
     tmp_dir = Path(out).parent if out is not None else None
+    innovation_rule = None
+    if setup.decision == 'innovation_tsa':   # E37, learnt on every run by calibrate_runs
+        innovation_rule = setup.evidence_decision(cal)
     for f in range(k):
         test, train = np.flatnonzero(labels == f), np.flatnonzero(labels != f)
         cal_f = calibrate_runs(setup, z[train], provenance, harmonics, min(min_runs, len(train)),
@@ -425,13 +433,19 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
         phase = np.arange(z.shape[1]) % N
         for j, name in enumerate(names):
             zj = z[test] + (y0[j] - y0[0])[phase][None]   # NaN (missing) stays missing
-            hist = bank.run(zj, phase0=0, store_residuals=False,
+            hist = bank.run(zj, phase0=0, store_residuals=innovation_rule is not None,
                             u=None if u is None else u[test],
                             u_history=None if u_history is None else u_history[test])
             ok = (hist.rejected == 0) & ~hist.missing.all(axis=-1)
             _, lr, _ = run_evidence(hist.log_lik, ok)
             evidence[name][test] = lr
-            identified[name][test] = single_run_decision(hist.prob, N, 0, revs_per_run).identified
+            if innovation_rule is not None:   # E37: as the node decides the run (every channel)
+                identified[name][test] = innovation_rule.decide(
+                    hist.log_lik, hist.norm_residual[:, :, 0, :], hist.phase,
+                    ok & ~hist.missing.any(axis=-1))
+            else:
+                identified[name][test] = single_run_decision(hist.prob, N, 0,
+                                                             revs_per_run).identified
     source = (f'hums calibrate BAGS: {k}-fold cross-validation on {n} recorded healthy runs '
               '(each scored by a baseline learnt without its fold); fault classes: the held-out '
               'runs plus each hypothesis\'s calibrated model change')
@@ -444,6 +458,9 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
             **learnt.to_dict(), 'learnt_on': f'{n} healthy runs held out of {k}-fold '
                                              'cross-validated calibrations'})
         source += f'; decisions: E31 at design p_FA {setup.design_p_fa:g}'
+    elif innovation_rule is not None:
+        source += (f'; decisions: E37 at design p_FA {innovation_rule.design_p_fa:g} (learnt on '
+                   'every run, its threshold their leave-one-out projections)')
     design = VerdictDesign.learn(names, evidence, identified, revs_per_run, source,
                                  samples_per_rev=N)
     cells = {}

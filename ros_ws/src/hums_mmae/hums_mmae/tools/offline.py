@@ -129,9 +129,10 @@ def flight_inputs(off, setup, stamps_ns) -> np.ndarray | None:
 
 
 def flown_evidence_decision(setup):
-    """E31's decision the node flew (core/decisions.EvidenceDecision, its calibration's
-    statistics; of a file of several regimes the first's), None for E11."""
-    if setup.decision != "evidence":
+    """E31's or E37's decision the node flew (core/decisions.EvidenceDecision or
+    core/innovation_decision.InnovationTSADecision, its calibration's statistics; of a file of
+    several regimes the first's), None for E11."""
+    if setup.decision == "argmax":
         return None
     cal_set = setup.calibration_set()
     return setup.evidence_decision(None if cal_set is None else cal_set.calibrations[0])

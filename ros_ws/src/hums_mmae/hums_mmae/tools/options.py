@@ -251,11 +251,15 @@ def add_fly_arguments(p: argparse.ArgumentParser) -> None:
                         "before it (the flight's first run from the truth's tacho pre-roll, "
                         "from x0 without one); 0 = from x0 (default "
                         "%(default)s)")
-    p.add_argument("--decision", default=d["decision"], choices=("argmax", "evidence"),
+    p.add_argument("--decision", default=d["decision"],
+                   choices=("argmax", "evidence", "innovation_tsa"),
                    help="the MMAE node's single-run verdict: argmax = E11 on the last "
                         "revolution (the paper's); evidence = E31, the run's evidence thresholded "
                         "at --design-p-fa on the healthy statistics of the --calibration (hums "
-                        "calibrate --decision evidence) (default %(default)s)")
+                        "calibrate --decision evidence); innovation_tsa = E37 on the run's "
+                        "average of the baseline filter's innovations (E36), its threshold the "
+                        "--calibration's (hums calibrate --decision innovation_tsa, at the same "
+                        "--design-p-fa) (default %(default)s)")
     p.add_argument("--design-p-fa", type=number(float, 0.0, 1.0, low_open=True),
                    default=d["design_p_fa"], metavar="P",
                    help="with --decision evidence: E31's single-run design p_FA (default "

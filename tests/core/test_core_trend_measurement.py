@@ -229,3 +229,75 @@ def test_the_ground_stations_trend_defaults_are_the_cores():
     from hums_mmae.nodes import ground_station_params as gsp
     from hums_mmae.nodes import ground_station_trend as gt
     assert gt.settings_from_params({p.name: p.default for p in gsp.PARAMS}) == tr.TrendSettings()
+
+
+# E45: a flight's sd from its profile's curvature at a fixed change, not at its estimate
+def test_e45_is_a_quadratic_profiles_own_sd_whatever_its_peak():
+    limit = 0.68
+    for s in (0.05, 0.2, 0.4):
+        for m in (-0.3, 0.0, 0.1, 0.34, 0.8, 1.4):
+            sd = sv.curvature_sd(_quadratic(m, s), GRID, 0.5 * limit)
+            assert sd == pytest.approx([s], rel=1e-9)
+    # E23's posterior sd on the same wide profiles follows the peak: the cause E45 removes
+    post = [sv.estimate('lag_damper', _quadratic(m, 0.2), GRID)[0] for m in (0.0, 0.34, 0.8)]
+    assert post[0].sd < 0.7 * post[1].sd
+    assert post[0].change < post[1].change < post[2].change
+
+
+def test_e45_is_the_second_derivative_at_the_design_change_on_a_cubic_profile():
+    # on an even grid the three points about c_d give a cubic's second derivative there
+    # exactly: l(c) = -a (c - 0.2)^2 + b (c - 0.2)^3, l'' = -2 a + 6 b (c - 0.2)
+    a, b = 20.0, 6.0
+    prof = -a * (GRID - 0.2) ** 2 + b * (GRID - 0.2) ** 3
+    for k in (2, 4, 7):
+        cd = GRID[k]
+        assert sv.curvature_sd(prof, GRID, cd) == \
+            pytest.approx([(2 * a - 6 * b * (cd - 0.2)) ** -0.5], rel=1e-9)
+    # a flight's profile is its runs' sum: the curvature adds, the sd falls as 1/sqrt(runs)
+    one = sv.curvature_sd(_quadratic(0.3, 0.2), GRID, 0.34)[0]
+    two = sv.curvature_sd(_quadratic(0.3, 0.2) + _quadratic(0.5, 0.2), GRID, 0.34)[0]
+    assert two == pytest.approx(one / np.sqrt(2), rel=1e-9)
+
+
+def test_e45_on_noisy_profiles_does_not_follow_the_estimate():
+    # seeded runs: quadratic profiles of sd 0.2 about a scattered peak with a small
+    # non-quadratic error per grid point; E45 barely varies and is uncorrelated with the
+    # estimate, E23's posterior sd correlates with it
+    rng = np.random.default_rng(45)
+    peaks = 0.25 * rng.standard_normal(300) + 0.2
+    profiles = np.array([_quadratic(m, 0.2) + 0.05 * rng.standard_normal(GRID.size)
+                         for m in peaks])
+    est = sv.estimate('lag_damper', profiles, GRID)
+    c = np.array([e.change for e in est])
+    e45 = sv.curvature_sd(profiles, GRID, 0.34)
+    assert abs(np.corrcoef(c, e45)[0, 1]) < 0.15
+    assert np.corrcoef(c, [e.sd for e in est])[0, 1] > 0.5
+    assert np.median(e45) == pytest.approx(0.2, rel=0.05)
+
+
+def test_trend_measurements_with_e45_keep_the_estimate_and_change_the_sd():
+    profiles = np.array([_quadratic(0.05, 0.2), _quadratic(0.6, 0.2)])
+    m0, s0 = tr.trend_measurements('lag_damper', profiles, GRID, 0.68)
+    m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
+                                 tr.TrendSettings(flight_sd='curvature'))
+    assert m == m0 and s == pytest.approx([0.2, 0.2], rel=1e-9)
+    assert s0[0] < s0[1]                  # the posterior's sds, one-sided near 0
+    m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
+                                 tr.TrendSettings(measurement='likelihood', flight_sd='curvature'))
+    assert m == pytest.approx([0.05, 0.6]) and s == pytest.approx([0.2, 0.2], rel=1e-9)
+    # a profile that does not curve down at c_d says nothing there: the grid's range
+    flat = 0.5 * ((GRID - 0.4) / 0.2) ** 2
+    assert sv.curvature_sd(flat, GRID, 0.34) == pytest.approx([GRID[-1]])
+
+
+def test_e45_bad_settings_are_named_errors():
+    with pytest.raises(ParameterError, match='flight_sd'):
+        tr.TrendSettings(flight_sd='median')
+    with pytest.raises(ParameterError, match='flight_sd_at'):
+        tr.TrendSettings(flight_sd_at=1.5)
+    with pytest.raises(ParameterError, match='within the grid'):
+        sv.curvature_sd(_quadratic(0.3, 0.1), GRID, 2.0)
+    with pytest.raises(ParameterError, match='curvature points'):
+        sv.curvature_sd(_quadratic(0.3, 0.1), GRID, 0.3, points=2)
+    with pytest.raises(ParameterError, match='NaN'):
+        sv.curvature_sd(np.full(GRID.size, np.nan), GRID, 0.3)

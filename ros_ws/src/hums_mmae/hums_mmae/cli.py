@@ -603,6 +603,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="each flight's measurement for the trend (E25): 'likelihood', its "
                    "profile's own Gaussian fit (E38), or 'posterior', E23's median and the "
                    "posterior's sd (default: the trend's, core/trend.py TrendSettings)")
+    p.add_argument('--flight-sd', default=None, choices=('measurement', 'curvature'),
+                   help="each flight's sd for the trend (E25), the estimate unchanged: "
+                   "'measurement', the measurement's own (E23's posterior sd, which follows "
+                   "its estimate), or 'curvature', E45: the flight profile's curvature at half "
+                   "the limit, independent of the estimate (default: the trend's, core/trend.py "
+                   "TrendSettings); with --path resampled the bank's column with the other sd "
+                   "is shown beside it on the same campaigns (bank_sd_*)")
     p.add_argument('--growth-time-constants', default=None, metavar='HOURS',
                    help="the hinge's exponential growth laws (E39) beside its straight line: "
                    "time constants in flight hours, comma separated, or 'none' for the "

@@ -369,6 +369,8 @@ def cmd_campaign(args):
     trend = {'model': args.trend_model}
     if args.trend_measurement is not None:
         trend['measurement'] = args.trend_measurement
+    if args.flight_sd is not None:
+        trend['flight_sd'] = args.flight_sd
     if args.growth_time_constants is not None:
         text = args.growth_time_constants.strip()
         trend['growth_time_constants_h'] = () if text.lower() == 'none' else \

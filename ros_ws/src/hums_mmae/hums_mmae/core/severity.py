@@ -259,6 +259,46 @@ def likelihood_fit(log_lik, changes, window: float = FIT_WINDOW) -> list:
     return out
 
 
+CURVATURE_POINTS = 3         # E45: the grid points nearest the design change in its quadratic
+
+
+def curvature_sd(log_lik, changes, at_change: float, points: int = CURVATURE_POINTS) -> np.ndarray:
+    """(runs,) E45's sd of each profile (runs, G) on the grid `changes`: the profile's curvature
+    at the fixed change `at_change`, not at its peak,
+
+        sd = (-l''(c_d))^(-1/2),   l'' the second derivative at c_d of the least-squares
+        quadratic through the `points` grid points nearest c_d                         (E45)
+
+    (the observed Fisher information about c at c_d; a flight's profile is the sum of its runs',
+    so its curvature is theirs summed). Why, for the trend (docs/method.md 4.3): E23's posterior
+    sd follows its own estimate (a flight near the grid's lower end has a one-sided, narrow
+    posterior, a high one a wide one), so a healthy aircraft's high flights carry little weight
+    and its low ones much, and chance clusters turn into onsets; where the profile is a
+    quadratic (a signature linear in c, Gaussian innovations) its curvature is the same at every
+    c and for every run, whatever the run's estimate. A profile that does not curve down at c_d
+    says nothing there: its sd is the grid's range (as E38's uncurved fit)."""
+    ll = np.atleast_2d(np.asarray(log_lik, dtype=float))
+    c = np.asarray(changes, dtype=float)
+    if ll.shape[-1] != c.size or c.size < 3:
+        raise ParameterError(f'profile of {ll.shape[-1]} points for a grid of {c.size} (>= 3)')
+    if not (isinstance(points, (int, np.integer)) and 3 <= points <= c.size):
+        raise ParameterError(f'curvature points = {points!r}: 3..{c.size}')
+    if not (np.isfinite(at_change) and c[0] <= at_change <= c[-1]):
+        raise ParameterError(f'curvature at change {at_change!r}: within the grid '
+                             f'[{c[0]:g}, {c[-1]:g}]')
+    if not np.all(np.isfinite(ll)):
+        raise ParameterError('curvature sd: a profile with NaN or infinite values')
+    use = np.sort(np.argsort(np.abs(c - at_change), kind='stable')[:points])
+    span = float(c[-1] - c[0])
+    x = (c[use] - at_change) / span                  # scaled: a well-conditioned fit
+    A = np.vstack([np.ones_like(x), x, x * x]).T
+    second = 2.0 * np.linalg.lstsq(A, ll[:, use].T, rcond=None)[0][2] / span ** 2
+    out = np.full(ll.shape[0], span)
+    curved = second < 0
+    out[curved] = 1.0 / np.sqrt(-second[curved])
+    return out
+
+
 class SeverityEstimator:
     """Severity sub-banks of a bank's faults (built on first use, kept): estimate(fault, z, u)."""
 

@@ -36,7 +36,9 @@ reaches the limit).
 
 **The measurement (E38) and exponential laws (E39).** A flight's c_hat_i, sd_i of E25 are E23's
 median and the posterior's sd (`measurement='posterior'`, the default) or the flight profile's
-own Gaussian fit (`'likelihood'`, core/severity.py `likelihood_fit`, E38; trend_measurements).
+own Gaussian fit (`'likelihood'`, core/severity.py `likelihood_fit`, E38; trend_measurements);
+with `flight_sd='curvature'` sd_i is E45's instead, the flight profile's curvature at a fixed
+change (core/severity.py `curvature_sd`), which does not follow the estimate.
 Beside the straight growth of E24 every growing hypothesis of the hinge comes in exponential
 laws c' = r, r' = r / tau, one per time constant tau of `growth_time_constants_h`:
 
@@ -65,6 +67,7 @@ from hums_mmae.core.errors import ParameterError
 Z90 = 1.6448536269514722          # the 95 % normal quantile: a 90 % two-sided interval
 DRAWS = 4000
 MEASUREMENTS = ('posterior', 'likelihood')
+FLIGHT_SDS = ('measurement', 'curvature')   # TrendSettings.flight_sd (E45)
 SD_FLOOR = 1e-6                   # of the limit: a measurement's sd of 0 is not a weight
 
 
@@ -98,6 +101,13 @@ class TrendSettings:
     # (E24 alone) has no laws and ignores them
     growth_time_constants_h: tuple = (25.0, 50.0, 100.0, 200.0)
     exponential_probability: float = 0.5
+    # the per-flight sd_i of E25 (trend_measurements; the estimate c_hat_i stays the
+    # measurement's): 'measurement', the measurement's own sd (E23's posterior sd, or E38's);
+    # 'curvature', E45: the flight profile's curvature at the fixed change flight_sd_at x the
+    # limit, which does not follow the estimate (E23's sd does: a healthy aircraft's low flights
+    # narrow, its high ones wide, and chance clusters became onsets; docs/method.md 4.3)
+    flight_sd: str = 'measurement'
+    flight_sd_at: float = 0.5         # E45's change c_d as a fraction of the limit
 
     def __post_init__(self):
         for name in ('rate_intensity', 'initial_level_sd', 'initial_rate_sd', 'horizon_h'):
@@ -123,6 +133,12 @@ class TrendSettings:
         if self.measurement not in MEASUREMENTS:
             raise ParameterError(f'trend measurement = {self.measurement!r}: '
                                  f"{' or '.join(repr(m) for m in MEASUREMENTS)}")
+        if self.flight_sd not in FLIGHT_SDS:
+            raise ParameterError(f'trend flight_sd = {self.flight_sd!r}: '
+                                 f"{' or '.join(repr(m) for m in FLIGHT_SDS)}")
+        if not (np.isfinite(self.flight_sd_at) and 0.0 <= self.flight_sd_at <= 1.0):
+            raise ParameterError(f'trend flight_sd_at = {self.flight_sd_at!r}: in [0, 1] (a '
+                                 'fraction of the limit)')
 
 
 @dataclass
@@ -474,14 +490,20 @@ def trend_measurements(fault: str, flight_profiles, grid, limit: float,
                        settings: TrendSettings = TrendSettings()) -> tuple:
     """(changes, sds): each flight's measurement for E25 from its profile (flights, G), E21
     summed over the flight's runs: the profile's own Gaussian (E38, settings.measurement
-    'likelihood') or E23's median and the posterior's sd ('posterior'); sds floored at SD_FLOOR
-    of the limit. The Monte-Carlo campaign and the ground station both take it (one code)."""
+    'likelihood') or E23's median and the posterior's sd ('posterior'); with settings.flight_sd
+    'curvature' the sds are E45's instead (the profile's curvature at flight_sd_at x the limit,
+    independent of the estimate), the estimates unchanged; sds floored at SD_FLOOR of the
+    limit. The Monte-Carlo campaign and the ground station both take it (one code)."""
     floor = SD_FLOOR * float(limit)
     if settings.measurement == 'posterior':
         est = sv.estimate(fault, flight_profiles, grid)
-        return [e.change for e in est], [max(e.sd, floor) for e in est]
-    fits = sv.likelihood_fit(flight_profiles, grid)
-    return [f.change for f in fits], [max(f.sd, floor) for f in fits]
+        changes, sds = [e.change for e in est], [e.sd for e in est]
+    else:
+        fits = sv.likelihood_fit(flight_profiles, grid)
+        changes, sds = [f.change for f in fits], [f.sd for f in fits]
+    if settings.flight_sd == 'curvature':
+        sds = sv.curvature_sd(flight_profiles, grid, settings.flight_sd_at * float(limit)).tolist()
+    return changes, [max(float(v), floor) for v in sds]
 
 
 def make_tracker(fault: str, limit: float, settings: TrendSettings = TrendSettings()):

@@ -106,6 +106,7 @@ class Campaigns:
         entry['limit_value'] = sv.physical(name, self.limits[name])
         # what the trend took (retrack re-tracks it): E38's fit, or E23's with 'posterior'
         entry['series']['measurement'] = self.settings.measurement
+        entry['series']['flight_sd'] = self.settings.flight_sd      # E45 or the measurement's
         return entry
 
     def track_series(self, name: str, measured, sds, hours, spec: CampaignSpec,

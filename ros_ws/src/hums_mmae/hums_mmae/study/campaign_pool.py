@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from hums_mmae.core import severity as sv
+from hums_mmae.core import trend as tr
 from hums_mmae.core.errors import ParameterError
 from hums_mmae.study.campaign import Campaigns, CampaignSpec
 
@@ -474,6 +475,21 @@ class ResampledCampaigns:
             col['advisory'] = any(e['advisory'] for e in col['faults'].values())
         return out
 
+    def other_sd_column(self, spec: CampaignSpec, hours, growth, profiles: dict) -> dict:
+        """{bank_sd_column(settings): column}: the bank's column again with the other per-flight
+        sd of E25 (TrendSettings.flight_sd: the measurement's own or E45's curvature), the same
+        flights' profiles, estimates, tracker, limit and advisory rule, so the two sds are
+        compared on the same campaigns."""
+        c = self.campaigns
+        other = dataclasses.replace(c.settings, flight_sd=other_flight_sd(c.settings))
+        col = {'faults': {}}
+        for name, ll in profiles.items():
+            m, s = tr.trend_measurements(name, ll, c.estimator.grids[name], c.limits[name],
+                                         other)
+            col['faults'][name] = c.track_series(name, m, s, hours, spec, growth)[0]
+        col['advisory'] = any(e['advisory'] for e in col['faults'].values())
+        return {bank_sd_column(c.settings): col}
+
     def fly(self, spec: CampaignSpec, seed: int = 0) -> dict:
         if spec.aircraft != self.pool['aircraft'] or spec.truth != self.pool['truth']:
             raise PoolError(f"campaign of aircraft {spec.aircraft} ({spec.truth}) from the pool "
@@ -487,12 +503,14 @@ class ResampledCampaigns:
         out = {'spec': dataclasses.asdict(spec), 'seed': seed, 'hours': hours.tolist(),
                'faults': {}, 'path': 'resampled'}
         cl = self.pool.get('classical')
+        profiles = {}                # the flights' profiles (flights, G) per tracked fault
         if healthy:
             # each run a healthy pool run of its flight condition, the same for every sub-bank
             growth, idx = None, self._healthy_runs(self.conditions(n_f * k), rng)
             for name in c.limits:
                 ll = self.pool['healthy'][name][idx].reshape(n_f, k, -1).sum(axis=1)
                 out['faults'][name] = c.track_fault(name, ll, hours, spec, None)
+                profiles[name] = ll
             runs = {} if cl is None else {
                 name: (cl['features']['healthy'][idx], cl['speed']['healthy'][idx],
                        np.zeros(idx.size)) for name in c.limits}
@@ -503,6 +521,7 @@ class ResampledCampaigns:
             e = self.pool['faults'][spec.fault]
             ll = _select(damaged, idx, e['profile'], e['zero']).reshape(n_f, k, -1).sum(axis=1)
             out['faults'][spec.fault] = c.track_fault(spec.fault, ll, hours, spec, growth)
+            profiles[spec.fault] = ll
             if cl is not None:   # the same runs' features and actual changes
                 f, z = f'fault.{spec.fault}', f'zero.{spec.fault}'
                 runs = {spec.fault: (
@@ -510,8 +529,9 @@ class ResampledCampaigns:
                     _select(damaged, idx, cl['speed'][f], cl['speed'][z]),
                     _select(damaged, idx, e['change'], np.zeros(e['zero'].shape[0])))}
         out['advisory'] = any(e['advisory'] for e in out['faults'].values())
+        out['columns'] = self.other_sd_column(spec, hours, growth, profiles)
         if cl is not None:
-            out['columns'] = self.columns(spec, seed, hours, growth, runs)
+            out['columns'].update(self.columns(spec, seed, hours, growth, runs))
         out['timing_s'] = {'total': time.perf_counter() - t0}
         return out
 
@@ -574,6 +594,25 @@ def aircraft_pool(aircraft: int, pool_dir, healthy_runs: int, runs_per_fault: in
 COLUMNS = ('bank', 'classical', 'bound')
 
 
+def other_flight_sd(settings) -> str:
+    """The per-flight sd of E25 that the settings' bank does not take (TrendSettings.flight_sd:
+    'measurement' or 'curvature', E45): the paired bank column's."""
+    return next(v for v in tr.FLIGHT_SDS if v != settings.flight_sd)
+
+
+def bank_sd_column(settings) -> str:
+    """The paired bank column's name: 'bank_sd_' and its flight sd (other_flight_sd)."""
+    return f'bank_sd_{other_flight_sd(settings)}'
+
+
+def column_names(summary: dict) -> list:
+    """A resampled summary's columns in the table's order: the bank, the bank with the other
+    flight sd (E45 or the measurement's), then the classical trend and the bound if there."""
+    cols = summary['columns']
+    return ['bank'] + [c for c in cols if c.startswith('bank_sd_')] + \
+        [c for c in COLUMNS[1:] if c in cols]
+
+
 def classical_summary(flyer: ResampledCampaigns) -> dict:
     """An aircraft's classical trend (E43) and bound (E44): the fit's runs and shrinkage, d'
     and a run's Fisher information per fault, and E43's bias from the signatures'
@@ -595,12 +634,15 @@ def columns_table(summary: dict) -> list:
     with an advisory) with its binomial s.e., per aircraft, the lead's median and 10-90 %."""
     spec, cols = summary['spec'], summary['columns']
     healthy = spec['fault'] in (None, 'none')
-    head = (f"{'column':<10} {'advisories':>16} {'per aircraft':>24}  by fault" if healthy else
-            f"{'column':<10} {'in time':>16} {'per aircraft':>24}  {'lead median (10-90 %)':>22} "
+    head = (f"{'column':<21} {'advisories':>16} {'per aircraft':>24}  by fault" if healthy else
+            f"{'column':<21} {'in time':>16} {'per aircraft':>24}  {'lead median (10-90 %)':>22} "
             "never")
-    lines = [f"{spec['fault']}, {spec['law']}: bank / classical trend (E43) / bound (E44), "
-             'the same campaigns', head]
-    for col in COLUMNS:
+    names = column_names(summary)
+    sd = summary.get('trend_settings', {}).get('flight_sd', 'measurement')
+    lines = [f"{spec['fault']}, {spec['law']}: {' / '.join(names)}, the same campaigns (bank: "
+             f"flight sd {sd}; bank_sd_*: the other flight sd, E45 or the measurement's; "
+             'classical: E43; bound: E44)', head]
+    for col in names:
         st = cols[col]
         if healthy:
             b, per = st['advisory'], st['advisory_rate_per_aircraft']
@@ -610,12 +652,12 @@ def columns_table(summary: dict) -> list:
         rate = f"{b['k']}/{b['n']} = {b['rate']:.2f}+-{b['se']:.2f}"
         per_text = ' / '.join(f'{v:.2f}' for v in per.values())
         if healthy:
-            lines.append(f'{col:<10} {rate:>16} {per_text:>24}  {by}')
+            lines.append(f'{col:<21} {rate:>16} {per_text:>24}  {by}')
             continue
         lead = st.get('lead_fraction')
         lead_text = (f"{lead['median']:.2f} ({lead['p10']:.2f}-{lead['p90']:.2f})"
                      if lead else '-')
-        lines.append(f"{col:<10} {rate:>16} {per_text:>24}  {lead_text:>22} "
+        lines.append(f"{col:<21} {rate:>16} {per_text:>24}  {lead_text:>22} "
                      f"{st['never_advised']}")
     return lines
 
@@ -672,10 +714,11 @@ def run_resampled(spec: CampaignSpec, aircraft, campaigns: int, seed: int = 0, o
     """`hums campaign --path resampled`: `campaigns` resampled campaigns per aircraft (seeds
     seed, seed + 1, ...), each aircraft's pool built once (kept in pool_dir, default
     OUT/pools); campaign.json as the full path's with the goal's figures over the aircraft
-    (resampled_stats) and, with classical_columns, beside the bank's the classical trend's
-    (E43) and the bound's (E44) on the same campaigns (`columns`, `columns_table`; per
-    aircraft the classical fit, d' and E43's bias from the signatures' nonlinearity under
-    `classical`)."""
+    (resampled_stats) and, beside the bank's, the bank with the other per-flight sd (E45's
+    curvature or the measurement's own: `bank_sd_*`) and, with classical_columns, the classical
+    trend's (E43) and the bound's (E44), all on the same campaigns (`columns`,
+    `columns_table`; per aircraft the classical fit, d' and E43's bias from the signatures'
+    nonlinearity under `classical`)."""
     from hums_mmae.study.campaign import summarize
     t0 = time.perf_counter()
     pool_dir = Path(pool_dir if pool_dir is not None
@@ -698,19 +741,24 @@ def run_resampled(spec: CampaignSpec, aircraft, campaigns: int, seed: int = 0, o
     summary['path'] = {'name': 'resampled', 'equation': 'E35', 'healthy_runs': healthy_runs,
                        'runs_per_fault': runs_per_fault, 'pool_seed': pool_seed,
                        'pool_dir': str(pool_dir)}
-    if classical:   # the classical trend (E43) and the bound (E44) on the same campaigns
-        summary['columns'] = {'bank': stats}
-        summary['column_series'] = {}
-        for col in COLUMNS[1:]:
-            of = {a: [{'spec': r['spec'], 'seed': r['seed'], 'faults': r['columns'][col]['faults'],
-                       'advisory': r['columns'][col]['advisory']} for r in rs]
-                  for a, rs in by_aircraft.items()}
-            summary['columns'][col] = resampled_stats(of, spec.fault)
-            summary['column_series'][col] = [
-                {'seed': r['seed'], 'aircraft': r['spec']['aircraft'],
-                 'faults': {f: e['series'] for f, e in r['faults'].items()}}
-                for rs in of.values() for r in rs]
+    # the bank with the other flight sd (E45 or the measurement's) and, with the pools'
+    # features, the classical trend (E43) and the bound (E44), on the same campaigns
+    summary['columns'] = {'bank': stats}
+    summary['column_series'] = {}
+    shared = [col for col in (results[0]['columns'] if results else {})
+              if all(col in r['columns'] for r in results)]   # every aircraft's pool has it
+    for col in shared:
+        of = {a: [{'spec': r['spec'], 'seed': r['seed'], 'faults': r['columns'][col]['faults'],
+                   'advisory': r['columns'][col]['advisory']} for r in rs]
+              for a, rs in by_aircraft.items()}
+        summary['columns'][col] = resampled_stats(of, spec.fault)
+        summary['column_series'][col] = [
+            {'seed': r['seed'], 'aircraft': r['spec']['aircraft'],
+             'faults': {f: e['series'] for f, e in r['faults'].items()}}
+            for rs in of.values() for r in rs]
+    if classical:
         summary['classical'] = classical
+    if results:
         summary['columns_table'] = columns_table(summary)
     if out is not None:
         (Path(out) / 'campaign.json').write_text(json.dumps(summary, indent=1))

@@ -1,0 +1,131 @@
+"""The MMAE node with the innovation-average decision (E37), from a calibration made on a
+recording (issue 27; docs/method.md section 4, "E37 in the MMAE node").
+
+A healthy flight of 5 runs is recorded; `hums calibrate BAG --decision innovation_tsa
+--design-p-fa 0.25 --folds 2` learns E36's signatures, shrunk covariance and E37's leave-one-out
+threshold on its runs (5 runs set the threshold at p_FA 0.25: the 5th of 5; 0.05 needs 19). A
+pitch-link flight of 3 runs is then flown with that calibration and `--decision innovation_tsa`:
+the node's final decisions are InnovationTSADecision.decide of the offline bank on the flight's
+own samples, its other revolutions' decisions E11's, and /diagnostics reports the runs' E37
+statistic against the threshold. Kept short: 5-revolution runs, the tip sensors, 4x.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hums_mmae.core.bank_setup import BankSetup
+from hums_mmae.core.calibration import Calibration
+from hums_mmae.core.decisions import single_run_decision
+from hums_mmae.core.innovation_decision import InnovationTSADecision
+from hums_mmae.tools import bagio, fly
+from hums_runtime import environment, system_topics
+from hums_sensors import SensorSet
+
+pytestmark = pytest.mark.ros
+LAUNCH = fly.launch_script_path()
+SEED, N, REVS, P_FA = 5, 128, 5, 0.25
+HEALTHY_RUNS, FAULT_RUNS = 5, 3
+SENSORS = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
+TOPICS = ["/hums/sensors/tip", system_topics.DECISION_TOPIC, system_topics.EVIDENCE_TOPIC,
+          system_topics.MMAE_CONFIG_TOPIC, system_topics.DIAG_TOPIC]
+
+
+def _fly(out, dom, *extra):
+    # the per-sample wake-up (--intake-period 0), as test_warm_start_evidence_flight.py: what
+    # is tested is E37's final decision, not the intake
+    r = subprocess.run([sys.executable, str(LAUNCH), "--sensors", "tip", "--seed", str(SEED),
+                        "--rtf", "4", "--fly-all", "--intake-period", "0", "--quiet",
+                        "--out", str(out), "--domain-id", str(dom), "--json", *extra],
+                       env=environment.localhost_env(dom), capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-4000:]
+    return json.loads(r.stdout)
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory, warm_models, domain_picker):
+    tmp = tmp_path_factory.mktemp("innovation_tsa")
+    dom = domain_picker("innovation-tsa")
+    _fly(tmp / "healthy", dom, "--fault", "none", "--runs", str(HEALTHY_RUNS))
+    cal = tmp / "cal.json"
+    c = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "calibrate", str(tmp / "healthy"),
+                        "--sensors", "tip", "--decision", "innovation_tsa", "--design-p-fa",
+                        str(P_FA), "--folds", "2", "--out", str(cal)],
+                       env=environment.localhost_env(dom), capture_output=True, text=True,
+                       timeout=900)
+    assert c.returncode == 0, c.stderr[-3000:]
+    res = _fly(tmp / "damaged", dom, "--fault", "pitch_link", "--level", "3", "--runs",
+               str(FAULT_RUNS), "--calibration", str(cal), "--decision", "innovation_tsa",
+               "--design-p-fa", str(P_FA), "--design-fault", "pitch_link")
+    return cal, res, bagio.load_messages(res["bag"], TOPICS), c.stdout
+
+
+def test_recorded_calibration_holds_e37(flights):
+    cal_path, _, _, text = flights
+    learnt = Calibration.load(cal_path).evidence_decision
+    assert learnt["rule"] == "E37" and learnt["design_p_fa"] == P_FA
+    rule = InnovationTSADecision.from_dict(learnt)
+    # 6 channels x harmonics 0..2; the threshold the 5th of the 5 runs' held-out maxima
+    assert rule.mean.size == 6 * 5 and rule.signatures.shape == (4, 30)
+    assert np.isfinite(rule.threshold) and (rule.separability > 0).all()
+    assert "innovation-average decision (E37): threshold" in text
+    design = Calibration.load(cal_path).monte_carlo
+    assert "E37" in design["description"] and design["cells"]["none"]["n_runs"] == HEALTHY_RUNS
+
+
+def test_node_final_decisions_are_the_offline_e37(flights):
+    cal, res, msgs, _ = flights
+    assert res["bank_decision"] == "innovation_tsa"
+    cfg = json.loads(msgs[system_topics.MMAE_CONFIG_TOPIC][0][1].data)
+    assert cfg["decision"] == "innovation_tsa" and cfg["evidence_decision"][0]["rule"] == "E37"
+    tip = np.array([[*m.position, *m.velocity] for _, m in msgs["/hums/sensors/tip"]])
+    z = tip.reshape(FAULT_RUNS, REVS * N, -1)
+    setup = BankSetup(SENSORS, level=3, decision="innovation_tsa", design_p_fa=P_FA,
+                      calibration_path=str(cal))
+    hist = setup.bank().run(z, store_residuals=True)
+    rule = setup.evidence_decision(setup.calibration())
+    used = (hist.rejected == 0) & ~hist.missing.any(axis=-1)
+    offline = rule.decide(hist.log_lik, hist.norm_residual[:, :, 0, :], hist.phase, used)
+    decisions = [m for _, m in msgs[system_topics.DECISION_TOPIC]]
+    finals = {m.run: m for m in decisions if m.final}
+    evidence = {m.run: m for _, m in msgs[system_topics.EVIDENCE_TOPIC]}
+    assert sorted(finals) == sorted(evidence) == list(range(FAULT_RUNS))
+    assert offline.tolist() == [1] * FAULT_RUNS    # the pitch link, named by E37
+    for r in range(FAULT_RUNS):
+        assert finals[r].identified_index == evidence[r].identified_index == offline[r]
+        assert finals[r].detected
+    # the other revolutions' decisions stay E11's
+    for rev in range(REVS - 1):
+        e11 = single_run_decision(hist.prob, N, 0, rev + 1).identified
+        node = {m.run: m.identified_index for m in decisions if m.revolution == rev}
+        assert [node[r] for r in range(FAULT_RUNS)] == e11.tolist()
+    statuses = [s for _, a in msgs[system_topics.DIAG_TOPIC] for s in a.status
+                if s.name == "hums_mmae: innovation average"]
+    values = [{kv.key: kv.value for kv in st.values} for st in statuses]
+    assert values and int(float(values[-1]["runs decided by E31 instead [count]"])) == 0
+    assert float(values[-1]["threshold"]) == pytest.approx(rule.threshold, rel=1e-5)
+    # the live average's statistic is the offline one (E11 names the pitch link here too: the
+    # statistic is what shows the final decision was E37's, on the node's own innovations)
+    t, _, _ = rule.statistics(hist.norm_residual[:, :, 0, :], hist.phase, used)
+    assert t[-1] > rule.threshold
+    # (diagnostics print 6 significant digits)
+    assert float(values[-1]["latest run's statistic"]) == pytest.approx(t[-1], rel=1e-5)
+    summary = json.loads((Path(res["flight_dir"]) / "summaries" / "mmae.json").read_text())
+    assert summary["innovation_average"]["runs_decided_by_e31"] == 0
+
+
+def test_the_node_refuses_an_e37_calibration_of_another_p_fa(flights, ros_env):
+    """The MMAE node alone: exit 2, one line naming the parameters, before any topic."""
+    cal = flights[0]
+    r = subprocess.run([sys.executable, "-m", "hums_mmae.nodes.mmae_node", "--ros-args",
+                        "-p", f"calibration_path:={cal}", "-p", "decision:=innovation_tsa"],
+                       env=ros_env, capture_output=True, text=True, timeout=300)
+    lines = [x for x in r.stderr.strip().splitlines() if x.strip()]
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr and "design p_FA 0.25" in lines[-1], r.stderr[-2000:]
+    assert "'decision' / 'calibration_path'" in lines[-1], r.stderr[-2000:]

@@ -25,6 +25,20 @@ Each as ``cpu_us_per_sample`` (this process's CPU time: the figure on a loaded m
 * ``node_callbacks_intake_<P>ms``: the batched intake at the other periods of
   TRADE_OFF_PERIODS_S;
 * ``profile``: the top functions of a cProfile of the node callbacks.
+* E37 (decision 'innovation_tsa', docs/method.md section 4): the same bank calibrated on
+  E37_CALIBRATION_RUNS healthy runs of the truth (core Q / R kept, the periodic baseline and
+  E37's statistics learnt), fed the same messages with decision 'argmax' and
+  'innovation_tsa' on that one calibration, interleaved repeat by repeat
+  (``node_callbacks_calibrated_argmax``, ``node_callbacks_innovation_tsa``,
+  ``innovation_tsa_over_argmax_median``: what keeping the run's innovation average and
+  deciding by it costs the node per sample); and the node's OnlineMMAE alone on the same
+  samples with both decisions (``online_mmae_calibrated_argmax``,
+  ``online_mmae_innovation_tsa``, ``online_mmae_innovation_tsa_over_argmax_median``). E37's
+  decision at a run's end (E36's whitening, a few triangular solves of the features' order,
+  m (2H + 1)) is BLAS: the flown node has one BLAS thread (hums_runtime.environment); this
+  process has whatever its environment gives (measured 2026-12-24 on the loaded 2-core
+  machine, load 6-7: OnlineMMAE 25.1 -> 30.3 us a sample with OPENBLAS_NUM_THREADS=1, 28.8 ->
+  70.0 with OpenBLAS's threads).
 
 With ``flights`` > 0 it also flies the real system (bench/flights.trial) that many times at 1x
 with every sensor for each of flight_variants() (``hums bench --node --flight-variants``: some
@@ -240,6 +254,99 @@ def _node_callbacks(messages, n_samples, repeats, over, profile=False) -> dict:
     return out
 
 
+E37_CALIBRATION_RUNS = 19   # the fewest that set E37's threshold at the default p_FA 0.05
+
+
+def _e37_calibration(setup, path) -> None:
+    """A calibration of the bench's bank with E37's statistics (hums calibrate --decision
+    innovation_tsa on E37_CALIBRATION_RUNS healthy runs of the ideal truth, without the noise
+    search: the bench times the decision, not the calibration), written to ``path``."""
+    import dataclasses
+
+    from hums_mmae.core.calibration import DEFAULT_HARMONICS
+    from hums_mmae.tools.calibrate import calibrate_runs
+    from hums_truth.rigid.truth import simulate_truth
+
+    setup = dataclasses.replace(setup, decision="innovation_tsa")
+    rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=E37_CALIBRATION_RUNS,
+                         n_revs=_default("revs_per_run"), samples_per_rev=setup.samples_per_rev,
+                         seed=37)
+    cal = calibrate_runs(setup, rec.z, {"source": "simulated", "bench": "hums bench --node"},
+                         DEFAULT_HARMONICS, fit_noise=False)
+    cal.save(path)
+
+
+def _online_mmae(setup, z, gains, evidence, repeats) -> list:
+    """(wall, CPU) seconds of OnlineMMAE.process over the runs z (runs, samples, m), the node's
+    bank and per-sample bookkeeping without ROS, ``repeats`` times."""
+    from hums_mmae.nodes.align import OnlineMMAE, ReadySample
+
+    bank = setup.bank(gains)
+    bank.prepare_live()
+    n_runs, n, _ = z.shape
+    revs = _default("revs_per_run")
+    per_rev = n // revs
+    samples = [ReadySample(int(i * 1e6), i, i // n, (i % n) // per_rev, i % per_rev,
+                           z[i // n, i % n], (), 0.0) for i in range(n_runs * n)]
+    out = []
+    for _ in range(repeats):
+        online = OnlineMMAE(bank, per_rev, revs, evidence=evidence)
+        start = _clocks()
+        for rs in samples:
+            online.process(rs, 1e6)
+        out.append(_since(start))
+    return out
+
+
+def _e37_layers(setup, p, rec, messages, total, repeats) -> dict:
+    """The E37 layers (module docstring), argmax and innovation_tsa on one calibration."""
+    import dataclasses
+    import tempfile
+    from pathlib import Path
+
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="hums-bench-e37-") as tmp:
+        cal = str(Path(tmp) / "e37.json")
+        t = time.perf_counter()
+        _e37_calibration(setup, cal)
+        out["e37_calibration_s"] = time.perf_counter() - t
+        calibrated = dataclasses.replace(setup, calibration_path=cal)
+        e37 = dataclasses.replace(calibrated, decision="innovation_tsa")
+        rule = e37.evidence_decision(e37.calibration())
+        argmax, tsa = [], []
+        for _ in range(repeats):   # interleaved: the machine's drift hits both alike
+            argmax += _online_mmae(calibrated, rec.z, p["gains"], None, 1)
+            tsa += _online_mmae(e37, rec.z, p["gains"], rule, 1)
+        out["online_mmae_calibrated_argmax"] = _timings(argmax, total)
+        out["online_mmae_innovation_tsa"] = _timings(tsa, total)
+        out["online_mmae_innovation_tsa_over_argmax_median"] = (
+            out["online_mmae_innovation_tsa"]["cpu_us_per_sample"]["median"]
+            / out["online_mmae_calibrated_argmax"]["cpu_us_per_sample"]["median"])
+        runs_a, runs_t = [], []
+        for _ in range(repeats):
+            runs_a.append(_node_callbacks(messages, total, 1, {"calibration_path": cal}))
+            runs_t.append(_node_callbacks(messages, total, 1, {
+                "calibration_path": cal, "decision": "innovation_tsa"}))
+
+        def merged(parts):
+            cpu = [x["cpu_us_per_sample"]["median"] for x in parts]
+            wall = [x["wall_us_per_sample"]["median"] for x in parts]
+            return {"cpu_us_per_sample": {"min": min(cpu), "median": statistics.median(cpu),
+                                          "max": max(cpu)},
+                    "wall_us_per_sample": {"min": min(wall), "median": statistics.median(wall),
+                                           "max": max(wall)},
+                    "samples_processed": parts[-1]["samples_processed"], "samples": total}
+        out["node_callbacks_calibrated_argmax"] = merged(runs_a)
+        out["node_callbacks_innovation_tsa"] = merged(runs_t)
+        out["innovation_tsa_over_argmax_median"] = (
+            out["node_callbacks_innovation_tsa"]["cpu_us_per_sample"]["median"]
+            / out["node_callbacks_calibrated_argmax"]["cpu_us_per_sample"]["median"])
+        out["innovation_tsa_over_argmax_per_repeat"] = [
+            t["cpu_us_per_sample"]["median"] / a["cpu_us_per_sample"]["median"]
+            for a, t in zip(runs_a, runs_t)]
+    return out
+
+
 def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: int = 20,
                variants=None) -> dict:
     """The layers, and with ``flights`` the flights of ``variants`` (names of flight_variants;
@@ -293,13 +400,17 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
         if period != default_s:
             res[f"node_callbacks_intake_{1e3 * period:g}ms"] = _node_callbacks(
                 messages, total, repeats, {"intake_period_s": period})
+    res.update(_e37_layers(setup, p, rec, messages, total, repeats))
     res["node_callbacks_over_batch_min"] = (res["node_callbacks"]["cpu_us_per_sample"]["min"]
                                             / res["batch"]["cpu_us_per_sample"]["min"])
     res["batched_intake_over_per_sample_callbacks_median"] = (
         res["node_callbacks"]["cpu_us_per_sample"]["median"]
         / res["node_callbacks_per_sample_wakeup"]["cpu_us_per_sample"]["median"])
     res["load_average_1_5_15_min"] = [load0, _load()]
-    res["goals"] = {"live_step_within_3x_of_batch": res["live_over_batch_min"] <= 3.0}
+    res["goals"] = {"live_step_within_3x_of_batch": res["live_over_batch_min"] <= 3.0,
+                    # issue 27: the node's per-sample step at most 2x today's, E37 included
+                    "innovation_tsa_within_2x_of_argmax":
+                        res["innovation_tsa_over_argmax_median"] <= 2.0}
     summary = {"intake_period_s": default_s}
     if flights:
         figures = flight_figures(flights, flight_runs, variants)

@@ -129,3 +129,15 @@ def test_the_node_refuses_an_e37_calibration_of_another_p_fa(flights, ros_env):
     assert r.returncode == 2, r.stderr[-2000:]
     assert "Traceback" not in r.stderr and "design p_FA 0.25" in lines[-1], r.stderr[-2000:]
     assert "'decision' / 'calibration_path'" in lines[-1], r.stderr[-2000:]
+
+
+def test_analyze_reruns_the_flight_with_its_e37_decision(flights, tmp_path):
+    """hums analyze's streaming and batch re-runs of the bag decide each run as the node did."""
+    from hums_mmae.tools import analyze
+    cal, res = flights[0], flights[1]
+    r = analyze.analyze(res["bag"], tmp_path / "analysis", plots=False,
+                        flown_calibration=str(cal))
+    assert r["max_abs_prob_diff_stream"] < 1e-9 and r["max_abs_prob_diff_batch"] < 1e-9, r
+    assert r["final_decisions_agree"]
+    assert [x["offline_batch"] for x in r["runs"]] == [x["recorded"] for x in r["runs"]] \
+        == ["pitch_link"] * FAULT_RUNS

@@ -343,6 +343,11 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
         rule = flown_evidence_decision(setup)
         batch_final = {run: names[int(rule.decide(b["log_lik"][None], b["used"][None])[0])]
                        for run, b in batch.items() if run in batch_final}
+    elif setup.decision == "innovation_tsa":   # E37: by the run's innovation average
+        rule = flown_evidence_decision(setup)
+        batch_final = {run: names[int(rule.decide(b["log_lik"][None], b["innovations"][None],
+                                                  b["phase"], b["complete"][None])[0])]
+                       for run, b in batch.items() if run in batch_final}
     runs = sorted(set(rec_final) | set(off_final))
     per_run = [{"run": r, "recorded": rec_final.get(r), "offline_stream": off_final.get(r),
                 "offline_batch": batch_final.get(r)} for r in runs]

@@ -147,6 +147,7 @@ def batch_runs(off, setup, bank, n_per_run) -> dict:
         by_run.setdefault(so.run, []).append(so)
     out = {}
     n_rev = setup.samples_per_rev
+    innovations = setup.decision == "innovation_tsa"   # E37 averages the baseline's innovations
     for run, ss in sorted(by_run.items()):
         if len(ss) != n_per_run or [s.sample for s in ss] != list(range(n_per_run)):
             continue
@@ -157,12 +158,15 @@ def batch_runs(off, setup, bank, n_per_run) -> dict:
         u_hist = None if not setup.warm_start_revs else \
             setup.history_from_stamps(off["pulses_ns"], stamps[:1])[0]
         if u is None:
-            hist = bank.run(z[None], phase0=0, store_residuals=False)
+            hist = bank.run(z[None], phase0=0, store_residuals=innovations)
         else:   # E16; the node's rule: a sample without its inputs is predict-only
             zu = np.where(np.isfinite(u[0]).all(axis=-1)[:, None], z, np.nan)
-            hist = bank.run(zu[None], phase0=0, store_residuals=False, u=u, u_history=u_hist)
+            hist = bank.run(zu[None], phase0=0, store_residuals=innovations, u=u, u_history=u_hist)
         q = fitness_per_revolution(hist.prob, n_rev)[0]
         out[run] = {"prob": hist.prob[0], "fitness": q, "stamps": stamps, "z": z,
                     "u": None if u is None else u[0],
                     "log_lik": hist.log_lik[0], "used": hist.rejected[0] == 0}
+        if innovations:   # E36's samples: accepted with every channel, as the node averages
+            out[run].update({"innovations": hist.norm_residual[0, :, 0, :], "phase": hist.phase,
+                             "complete": (hist.rejected[0] == 0) & ~hist.missing[0].any(axis=-1)})
     return out

@@ -80,11 +80,11 @@ def test_bad_profiles_are_named_errors():
 def test_trend_measurements_are_the_fit_or_the_posterior():
     profiles = np.array([_quadratic(0.1, 0.3), _quadratic(0.5, 0.05)])
     m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
-                                 tr.TrendSettings(measurement='likelihood'))
+                                 tr.TrendSettings(measurement='likelihood', flight_sd='measurement'))
     assert m == pytest.approx([0.1, 0.5]) and s == pytest.approx([0.3, 0.05])
     post = sv.estimate('lag_damper', profiles, GRID)
     m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
-                                 tr.TrendSettings(measurement='posterior'))
+                                 tr.TrendSettings(measurement='posterior', flight_sd='measurement'))
     assert m == pytest.approx([e.change for e in post]) and s == pytest.approx([e.sd for e in post])
     # the sd floor (SD_FLOOR of the limit): a profile of one sharp point is still a weight
     m, s = tr.trend_measurements('lag_damper', [_quadratic(0.4, 1e-9)], GRID, 0.68,
@@ -277,13 +277,17 @@ def test_e45_on_noisy_profiles_does_not_follow_the_estimate():
 
 def test_trend_measurements_with_e45_keep_the_estimate_and_change_the_sd():
     profiles = np.array([_quadratic(0.05, 0.2), _quadratic(0.6, 0.2)])
-    m0, s0 = tr.trend_measurements('lag_damper', profiles, GRID, 0.68)
+    m0, s0 = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
+                                   tr.TrendSettings(flight_sd='measurement'))
     m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
-                                 tr.TrendSettings(flight_sd='curvature'))
+                                 tr.TrendSettings(flight_sd='curvature', flight_sd_scale=1.0))
     assert m == m0 and s == pytest.approx([0.2, 0.2], rel=1e-9)
+    m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68)    # the default: x 0.65
+    assert m == m0 and s == pytest.approx([0.2 * tr.TrendSettings().flight_sd_scale] * 2, rel=1e-9)
     assert s0[0] < s0[1]                  # the posterior's sds, one-sided near 0
     m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
-                                 tr.TrendSettings(measurement='likelihood', flight_sd='curvature'))
+                                 tr.TrendSettings(measurement='likelihood', flight_sd='curvature',
+                                                  flight_sd_scale=1.0))
     assert m == pytest.approx([0.05, 0.6]) and s == pytest.approx([0.2, 0.2], rel=1e-9)
     # a profile that does not curve down at c_d says nothing there: the grid's range
     flat = 0.5 * ((GRID - 0.4) / 0.2) ** 2
@@ -293,6 +297,8 @@ def test_trend_measurements_with_e45_keep_the_estimate_and_change_the_sd():
 def test_e45_bad_settings_are_named_errors():
     with pytest.raises(ParameterError, match='flight_sd'):
         tr.TrendSettings(flight_sd='median')
+    with pytest.raises(ParameterError, match='flight_sd_scale'):
+        tr.TrendSettings(flight_sd_scale=0.0)
     with pytest.raises(ParameterError, match='flight_sd_at'):
         tr.TrendSettings(flight_sd_at=1.5)
     with pytest.raises(ParameterError, match='within the grid'):

@@ -139,7 +139,7 @@ def test_resampled_campaign_columns_on_the_same_runs(campaigns):
     bare = cp.ResampledCampaigns({k: v for k, v in pool.items() if k != 'classical'}, campaigns)
     spec = CampaignSpec(fault='pitch_link')
     r, b = flyer.fly(spec, seed=4), bare.fly(spec, seed=4)
-    assert set(b['columns']) == {'bank_sd_curvature'}      # no features: the bank's two sds
+    assert set(b['columns']) == {'bank_sd_measurement'}    # no features: the bank's two sds
     assert r['faults']['pitch_link']['series'] == b['faults']['pitch_link']['series']
     for col in ('classical', 'bound'):
         e = r['columns'][col]['faults']['pitch_link']
@@ -160,29 +160,30 @@ def test_resampled_campaign_columns_on_the_same_runs(campaigns):
 def test_the_bank_with_e45s_flight_sd_beside_the_measurements_on_the_same_flights(campaigns):
     """The paired bank column (E45, docs/method.md 4.3): the same flights' estimates (E23's
     medians, unchanged), only the sd fed to the tracker differs: E45's curvature at half the
-    limit, a quadratic profile's own sd whatever its peak (the synthetic runs' 5 % of the
-    limit, over the flight's 2 runs), where E23's posterior sd follows the estimate; with
-    flight_sd 'curvature' the bank's column and the paired one swap."""
+    limit (the default, times its scale), a quadratic profile's own sd whatever its peak (the
+    synthetic runs' 5 % of the limit, over the flight's 2 runs), where E23's posterior sd (flight_sd
+    'measurement', today's before E45) follows the estimate; the two settings' columns swap."""
     from hums_mmae.core import severity as sv
     from hums_mmae.core.trend import TrendSettings
+    assert campaigns.settings.flight_sd == 'curvature'
     pool = synthetic_pool(campaigns)
     lim = campaigns.limits['pitch_link']
     spec = CampaignSpec(fault='pitch_link')
     r = cp.ResampledCampaigns(pool, campaigns).fly(spec, seed=5)
-    bank, e45 = r['faults']['pitch_link'], r['columns']['bank_sd_curvature']['faults']['pitch_link']
-    assert e45['series']['change'] == bank['series']['change']
-    np.testing.assert_allclose(e45['series']['sd'], 0.05 * lim / np.sqrt(2), rtol=1e-9)
-    est = np.array(bank['series']['change'])
-    post_sd = np.array(bank['series']['sd'])
-    assert np.corrcoef(est, post_sd)[0, 1] > 0.3            # E23's sd follows its estimate
-    assert e45['advisory'] and e45['in_time']
-    other = Campaigns(setup=campaigns.setup, settings=TrendSettings(flight_sd='curvature'))
+    e45 = r['faults']['pitch_link']
+    post = r['columns']['bank_sd_measurement']['faults']['pitch_link']
+    assert post['series']['change'] == e45['series']['change']
+    scale = campaigns.settings.flight_sd_scale              # E45 times 0.65, the default
+    np.testing.assert_allclose(e45['series']['sd'], scale * 0.05 * lim / np.sqrt(2), rtol=1e-9)
+    est = np.array(post['series']['change'])
+    assert np.corrcoef(est, post['series']['sd'])[0, 1] > 0.3   # E23's sd follows its estimate
+    assert e45['advisory'] and e45['in_time'] and e45['series']['flight_sd'] == 'curvature'
+    other = Campaigns(setup=campaigns.setup, settings=TrendSettings(flight_sd='measurement'))
     swapped = cp.ResampledCampaigns(pool, other).fly(spec, seed=5)
-    assert set(swapped['columns']) == {'bank_sd_measurement'}
-    assert swapped['faults']['pitch_link']['series']['sd'] == e45['series']['sd']
-    paired = swapped['columns']['bank_sd_measurement']['faults']['pitch_link']['series']
-    assert (paired['change'], paired['sd']) == (bank['series']['change'], bank['series']['sd'])
-    assert swapped['faults']['pitch_link']['series']['flight_sd'] == 'curvature'
+    assert set(swapped['columns']) == {'bank_sd_curvature'}
+    assert swapped['faults']['pitch_link']['series']['sd'] == post['series']['sd']
+    paired = swapped['columns']['bank_sd_curvature']['faults']['pitch_link']['series']
+    assert (paired['change'], paired['sd']) == (e45['series']['change'], e45['series']['sd'])
     grid = campaigns.estimator.grids['pitch_link']
     assert sv.curvature_sd(pool['healthy']['pitch_link'][:3], grid, 0.5 * lim) == \
         pytest.approx(0.05 * lim, rel=1e-9)
@@ -283,9 +284,9 @@ def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_pa
     summary = cp.run_resampled(CampaignSpec(fault='pitch_link'), [1], 2, out=tmp_path / 'c',
                                log=lambda *a: None, healthy_runs=2, runs_per_fault=4,
                                pool_seed=77, pool_dir=tmp_path / 'pools', prediction=False)
-    assert set(summary['columns']) == {'bank', 'bank_sd_curvature', 'classical', 'bound'}
+    assert set(summary['columns']) == {'bank', 'bank_sd_measurement', 'classical', 'bound'}
     assert summary['columns']['bank'] == summary['stats']
-    for col in ('bank_sd_curvature', 'classical', 'bound'):
+    for col in ('bank_sd_measurement', 'classical', 'bound'):
         assert summary['columns'][col]['in_time']['n'] == 2
         assert len(summary['column_series'][col]) == 2
     info = summary['classical'][1]
@@ -295,7 +296,7 @@ def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_pa
     assert lin['expected_estimate'][0] == 0.0 and len(lin['grid']) == 11
     assert summary['columns_table'][0].startswith('pitch_link, linear')
     assert [line.split()[0] for line in summary['columns_table'][2:]] == \
-        ['bank', 'bank_sd_curvature', 'classical', 'bound']
+        ['bank', 'bank_sd_measurement', 'classical', 'bound']
 
 
 @pytest.mark.parametrize('argv, message', [

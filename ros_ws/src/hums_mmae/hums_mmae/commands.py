@@ -371,6 +371,8 @@ def cmd_campaign(args):
         trend['measurement'] = args.trend_measurement
     if args.flight_sd is not None:
         trend['flight_sd'] = args.flight_sd
+    if args.flight_sd_scale is not None:
+        trend['flight_sd_scale'] = args.flight_sd_scale
     if args.growth_time_constants is not None:
         text = args.growth_time_constants.strip()
         trend['growth_time_constants_h'] = () if text.lower() == 'none' else \

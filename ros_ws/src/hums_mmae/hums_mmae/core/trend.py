@@ -106,8 +106,15 @@ class TrendSettings:
     # 'curvature', E45: the flight profile's curvature at the fixed change flight_sd_at x the
     # limit, which does not follow the estimate (E23's sd does: a healthy aircraft's low flights
     # narrow, its high ones wide, and chance clusters became onsets; docs/method.md 4.3)
-    flight_sd: str = 'measurement'
+    flight_sd: str = 'curvature'
     flight_sd_at: float = 0.5         # E45's change c_d as a fraction of the limit
+    # E45's sd times this (the tracker's caution: E25's covariance matching inflates a stated
+    # sd below the flights' scatter but never deflates one above it). E45 alone (1.0) matches
+    # the lag damper's scatter (0.28 L for 0.27 L) and was in time in 0.51-0.60 of the
+    # development campaigns; 0.65 the largest in-time (0.67-0.91 linear) with healthy
+    # advisories <= 0.05 on each development aircraft 505-509 (0.5: 0.06 on 509;
+    # docs/method.md 4.3)
+    flight_sd_scale: float = 0.65
 
     def __post_init__(self):
         for name in ('rate_intensity', 'initial_level_sd', 'initial_rate_sd', 'horizon_h'):
@@ -136,6 +143,8 @@ class TrendSettings:
         if self.flight_sd not in FLIGHT_SDS:
             raise ParameterError(f'trend flight_sd = {self.flight_sd!r}: '
                                  f"{' or '.join(repr(m) for m in FLIGHT_SDS)}")
+        if not (np.isfinite(self.flight_sd_scale) and 0.0 < self.flight_sd_scale <= 100.0):
+            raise ParameterError(f'trend flight_sd_scale = {self.flight_sd_scale!r}: in (0, 100]')
         if not (np.isfinite(self.flight_sd_at) and 0.0 <= self.flight_sd_at <= 1.0):
             raise ParameterError(f'trend flight_sd_at = {self.flight_sd_at!r}: in [0, 1] (a '
                                  'fraction of the limit)')
@@ -492,7 +501,7 @@ def trend_measurements(fault: str, flight_profiles, grid, limit: float,
     summed over the flight's runs: the profile's own Gaussian (E38, settings.measurement
     'likelihood') or E23's median and the posterior's sd ('posterior'); with settings.flight_sd
     'curvature' the sds are E45's instead (the profile's curvature at flight_sd_at x the limit,
-    independent of the estimate), the estimates unchanged; sds floored at SD_FLOOR of the
+    independent of the estimate, times flight_sd_scale), the estimates unchanged; sds floored at SD_FLOOR of the
     limit. The Monte-Carlo campaign and the ground station both take it (one code)."""
     floor = SD_FLOOR * float(limit)
     if settings.measurement == 'posterior':
@@ -502,7 +511,8 @@ def trend_measurements(fault: str, flight_profiles, grid, limit: float,
         fits = sv.likelihood_fit(flight_profiles, grid)
         changes, sds = [f.change for f in fits], [f.sd for f in fits]
     if settings.flight_sd == 'curvature':
-        sds = sv.curvature_sd(flight_profiles, grid, settings.flight_sd_at * float(limit)).tolist()
+        sds = (settings.flight_sd_scale * sv.curvature_sd(
+            flight_profiles, grid, settings.flight_sd_at * float(limit))).tolist()
     return changes, [max(float(v), floor) for v in sds]
 
 

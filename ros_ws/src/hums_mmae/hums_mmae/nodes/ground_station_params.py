@@ -131,6 +131,13 @@ PARAMS = (
     Param("trend_measurement", "posterior", "each flight's measurement for the trend (E25): "
           "posterior (E23's median and the posterior's sd) or likelihood (the flight profile's "
           "own Gaussian fit, E38)", choices=("posterior", "likelihood")),
+    Param("trend_flight_sd", "curvature", "each flight's sd for the trend (E25), its estimate "
+          "unchanged: curvature (E45, the flight profile's curvature at half the limit, "
+          "independent of the estimate) or measurement (the measurement's own: E23's posterior "
+          "sd, which follows its estimate)", choices=("curvature", "measurement")),
+    Param("trend_flight_sd_scale", 0.65, "with trend_flight_sd curvature: E45's sd times this "
+          "(chosen on development aircraft; 1 is E45 alone)", lambda v: 0 < v <= 100,
+          "0 < scale <= 100"),
     Param("trend_growth_time_constants_h", [25.0, 50.0, 100.0, 200.0], "the hinge's exponential "
           "growth laws beside its straight line (E39): their time constants in flight hours; "
           "[0.0] for the straight line only", valid_time_constants,

@@ -53,6 +53,8 @@ def settings_from_params(p) -> tr.TrendSettings:
                             model=str(p["trend_model"]),
                             onset_rate_per_h=float(p["trend_onset_rate_per_h"]),
                             measurement=str(p["trend_measurement"]),
+                            flight_sd=str(p["trend_flight_sd"]),        # E45 or E23's
+                            flight_sd_scale=float(p["trend_flight_sd_scale"]),
                             # [0.0]: no exponential law, the hinge's straight line only (E39)
                             growth_time_constants_h=() if taus == [0.0] else tuple(taus),
                             exponential_probability=float(p["trend_exponential_probability"]))

@@ -634,7 +634,7 @@ def columns_table(summary: dict) -> list:
     with an advisory) with its binomial s.e., per aircraft, the lead's median and 10-90 %."""
     spec, cols = summary['spec'], summary['columns']
     healthy = spec['fault'] in (None, 'none')
-    head = (f"{'column':<21} {'advisories':>16} {'per aircraft':>24}  by fault" if healthy else
+    head = (f"{'column':<21} {'advisories':>18} {'per aircraft':>24}  by fault" if healthy else
             f"{'column':<21} {'in time':>16} {'per aircraft':>24}  {'lead median (10-90 %)':>22} "
             "never")
     names = column_names(summary)
@@ -649,10 +649,11 @@ def columns_table(summary: dict) -> list:
             by = ', '.join(f"{f} {v['k']}" for f, v in st['by_fault'].items())
         else:
             b, per = st['in_time'], st['in_time_rate_per_aircraft']
-        rate = f"{b['k']}/{b['n']} = {b['rate']:.2f}+-{b['se']:.2f}"
+        digits = 3 if healthy else 2      # a healthy rate near the goal's 0.05
+        rate = f"{b['k']}/{b['n']} = {b['rate']:.{digits}f}+-{b['se']:.{digits}f}"
         per_text = ' / '.join(f'{v:.2f}' for v in per.values())
         if healthy:
-            lines.append(f'{col:<21} {rate:>16} {per_text:>24}  {by}')
+            lines.append(f'{col:<21} {rate:>18} {per_text:>24}  {by}')
             continue
         lead = st.get('lead_fraction')
         lead_text = (f"{lead['median']:.2f} ({lead['p10']:.2f}-{lead['p90']:.2f})"

@@ -1,7 +1,8 @@
 """E36's average kept as a run streams (core/innovation_average.py): the running per-phase sum
 of the baseline filter's whitened innovations gives the offline E36 features and E37 decision
 of the same samples (InnovationTSADecision.statistics / decide), samples with a missing channel
-are left out, and a run whose average misses a phase is E31's, said so."""
+are left out, a run whose average misses a phase for dropped samples is E31's and one that
+misses it for a lost sensor is not decided, said so."""
 
 import numpy as np
 import pytest
@@ -40,11 +41,14 @@ def learnt():
 
 
 def stream(average, nu, accepted, complete):
-    """Feed one run as the node does: an accepted sample with every channel enters."""
+    """Feed one run as the node does: an accepted sample with every channel enters, one with
+    a missing channel is counted (skip)."""
     average.reset()
     for k in range(nu.shape[0]):
         if accepted[k] and complete[k]:
             average.add(PHASE[k], nu[k])
+        elif accepted[k]:
+            average.skip()
 
 
 def test_streamed_average_is_the_offline_decision(learnt):
@@ -96,6 +100,23 @@ def test_a_run_missing_a_phase_is_decided_by_e31_and_says_so(learnt):
     assert not d.complete and d.missing_phases == 1 and np.isnan(d.statistic)
     assert d.identified == learnt.decide(log_lik, nu, PHASE, accepted[None])[0] \
         == learnt.evidence.decide_sums(sums[None])[0]
+
+
+def test_a_run_whose_sensor_is_lost_is_not_decided(learnt):
+    """A phase missing for a missing channel: E31's evidence is of fewer channels than the runs
+    its statistics were learnt from, so the run is flagged, not decided (nor is a run without
+    an accepted sample)."""
+    rng = np.random.default_rng(4605)
+    log_lik, nu = runs(rng, 1)
+    accepted = np.ones(REVS * N, bool)
+    average = RunInnovationAverage(N, M)
+    stream(average, nu[0], accepted, np.zeros(REVS * N, bool))     # a stream lost all run
+    d = average.decide(learnt, log_lik[0].sum(axis=0))
+    assert d.flagged and d.identified == -1 and not d.complete and d.missing_phases == N
+    assert f'{REVS * N} of {REVS * N} accepted samples lacked one' in d.reason
+    stream(average, nu[0], np.zeros(REVS * N, bool), accepted)     # nothing accepted
+    d = average.decide(learnt, np.zeros(3))
+    assert d.flagged and d.identified == -1 and d.reason == 'no sample accepted'
 
 
 def test_bad_inputs_are_named_errors(learnt):

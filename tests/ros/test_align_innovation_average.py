@@ -1,7 +1,8 @@
 """E37 in the node's live path without ROS (nodes/align.OnlineMMAE with an InnovationTSADecision):
 a real bank's live steps fed sample by sample, with a lost sample and a stream lost for part of
 a run, give the final decisions and statistics of the offline decide on the offline bank's runs
-(docs/method.md section 4, "E37 in the MMAE node"); a run that loses a phase is E31's, counted."""
+(docs/method.md section 4, "E37 in the MMAE node"); a run that loses a phase is E31's, counted;
+one that loses a sensor is flagged, not decided."""
 
 import numpy as np
 import pytest
@@ -80,6 +81,23 @@ def test_live_final_decisions_are_the_offline_e37(learnt):
         np.testing.assert_allclose(d.log_lik_sum, sums[r], rtol=1e-9, atol=1e-6)
     assert online.last_average.statistic == pytest.approx(t[3], rel=1e-9)
     assert online.last_average.nearest == nearest[3] and online.e31_fallback_runs == 0
+
+
+def test_a_run_that_loses_a_sensor_is_flagged_not_decided(learnt):
+    """The tip position stream lost for a whole run: every accepted sample lacks its channels,
+    E36 has no sample and E31's evidence is of the other channels only: the final decision is
+    flagged (identified -1, not detected), the other revolutions stay E11's, it is counted."""
+    from hums_mmae.core.innovation_average import NO_INNOVATION_AVERAGE
+    setup, rule = learnt
+    z = _flight(RotorParams.load(None))[:2]
+    z[1, :, :3] = np.nan
+    online = OnlineMMAE(setup.bank(), N, REVS, evidence=rule)
+    finals = _stream(online, z)
+    assert not finals[0].flagged and finals[0].identified == 0
+    f = finals[1]
+    assert f.flagged and f.flag == NO_INNOVATION_AVERAGE and f.identified == -1 and not f.detected
+    assert "640 of 640 accepted samples lacked one" in f.flag_reason
+    assert online.undecided_runs == 1 and online.e31_fallback_runs == 0
 
 
 def test_a_run_that_loses_a_phase_is_decided_by_e31_and_counted(learnt):

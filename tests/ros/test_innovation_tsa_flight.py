@@ -7,7 +7,10 @@ threshold on its runs (5 runs set the threshold at p_FA 0.25: the 5th of 5; 0.05
 pitch-link flight of 3 runs is then flown with that calibration and `--decision innovation_tsa`:
 the node's final decisions are InnovationTSADecision.decide of the offline bank on the flight's
 own samples, its other revolutions' decisions E11's, and /diagnostics reports the runs' E37
-statistic against the threshold. Kept short: 5-revolution runs, the tip sensors, 4x.
+statistic against the threshold. A healthy flight of 2 runs whose hub stream is muted from its
+second run: that run's final decision is flagged (not decided: its average has no sample with
+every channel), and the ground station counts it apart. Kept short: 5-revolution runs, the tip
+and hub sensors, 4x.
 """
 
 import json
@@ -18,27 +21,27 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hums_mmae.core.bank_setup import BankSetup
 from hums_mmae.core.calibration import Calibration
 from hums_mmae.core.decisions import single_run_decision
+from hums_mmae.core.innovation_average import NO_INNOVATION_AVERAGE
 from hums_mmae.core.innovation_decision import InnovationTSADecision
+from hums_mmae.nodes.mmae_params import bank_setup
 from hums_mmae.tools import bagio, fly
 from hums_runtime import environment, system_topics
-from hums_sensors import SensorSet
+from hums_sensors import messages as sm
 
 pytestmark = pytest.mark.ros
 LAUNCH = fly.launch_script_path()
 SEED, N, REVS, P_FA = 5, 128, 5, 0.25
 HEALTHY_RUNS, FAULT_RUNS = 5, 3
-SENSORS = SensorSet.from_names(["tip"], noise={"tip": 1e-3})
-TOPICS = ["/hums/sensors/tip", system_topics.DECISION_TOPIC, system_topics.EVIDENCE_TOPIC,
-          system_topics.MMAE_CONFIG_TOPIC, system_topics.DIAG_TOPIC]
+TOPICS = ["/hums/sensors/tip", "/hums/sensors/hub", system_topics.DECISION_TOPIC,
+          system_topics.EVIDENCE_TOPIC, system_topics.MMAE_CONFIG_TOPIC, system_topics.DIAG_TOPIC]
 
 
 def _fly(out, dom, *extra):
     # the per-sample wake-up (--intake-period 0), as test_warm_start_evidence_flight.py: what
     # is tested is E37's final decision, not the intake
-    r = subprocess.run([sys.executable, str(LAUNCH), "--sensors", "tip", "--seed", str(SEED),
+    r = subprocess.run([sys.executable, str(LAUNCH), "--sensors", "tip,hub", "--seed", str(SEED),
                         "--rtf", "4", "--fly-all", "--intake-period", "0", "--quiet",
                         "--out", str(out), "--domain-id", str(dom), "--json", *extra],
                        env=environment.localhost_env(dom), capture_output=True, text=True,
@@ -54,7 +57,7 @@ def flights(tmp_path_factory, warm_models, domain_picker):
     _fly(tmp / "healthy", dom, "--fault", "none", "--runs", str(HEALTHY_RUNS))
     cal = tmp / "cal.json"
     c = subprocess.run([sys.executable, "-m", "hums_mmae.cli", "calibrate", str(tmp / "healthy"),
-                        "--sensors", "tip", "--decision", "innovation_tsa", "--design-p-fa",
+                        "--sensors", "tip,hub", "--decision", "innovation_tsa", "--design-p-fa",
                         str(P_FA), "--folds", "2", "--out", str(cal)],
                        env=environment.localhost_env(dom), capture_output=True, text=True,
                        timeout=900)
@@ -62,16 +65,31 @@ def flights(tmp_path_factory, warm_models, domain_picker):
     res = _fly(tmp / "damaged", dom, "--fault", "pitch_link", "--level", "3", "--runs",
                str(FAULT_RUNS), "--calibration", str(cal), "--decision", "innovation_tsa",
                "--design-p-fa", str(P_FA), "--design-fault", "pitch_link")
-    return cal, res, bagio.load_messages(res["bag"], TOPICS), c.stdout
+    muted = _fly(tmp / "muted", dom, "--fault", "none", "--runs", "2", "--calibration", str(cal),
+                 "--decision", "innovation_tsa", "--design-p-fa", str(P_FA), "--mute", "hub",
+                 "--ros-args", "-p", "hums_truth:mute_from_run:=1")
+    return cal, res, bagio.load_messages(res["bag"], TOPICS), c.stdout, muted
+
+
+def _samples(msgs, setup):
+    """(runs, samples, m) the flight's sensor samples, every stream decoded by the node's codec."""
+    codec = sm.SensorCodec.from_sensor_set(setup.sensors)
+    by_stamp = {}
+    for s in codec.streams:
+        for _, m in msgs[s.topic]:
+            stamp, idx, v = s.from_msg(m)
+            by_stamp.setdefault(stamp, np.full(len(codec.channels), np.nan))[idx] = v
+    z = np.stack([by_stamp[t] for t in sorted(by_stamp)])
+    return z.reshape(FAULT_RUNS, REVS * N, -1)
 
 
 def test_recorded_calibration_holds_e37(flights):
-    cal_path, _, _, text = flights
+    cal_path, _, _, text, _ = flights
     learnt = Calibration.load(cal_path).evidence_decision
     assert learnt["rule"] == "E37" and learnt["design_p_fa"] == P_FA
     rule = InnovationTSADecision.from_dict(learnt)
-    # 6 channels x harmonics 0..2; the threshold the 5th of the 5 runs' held-out maxima
-    assert rule.mean.size == 6 * 5 and rule.signatures.shape == (4, 30)
+    # 12 channels x harmonics 0..2; the threshold the 5th of the 5 runs' held-out maxima
+    assert rule.mean.size == 12 * 5 and rule.signatures.shape == (4, 60)
     assert np.isfinite(rule.threshold) and (rule.separability > 0).all()
     assert "innovation-average decision (E37): threshold" in text
     design = Calibration.load(cal_path).monte_carlo
@@ -79,14 +97,14 @@ def test_recorded_calibration_holds_e37(flights):
 
 
 def test_node_final_decisions_are_the_offline_e37(flights):
-    cal, res, msgs, _ = flights
+    cal, res, msgs = flights[:3]
     assert res["bank_decision"] == "innovation_tsa"
     cfg = json.loads(msgs[system_topics.MMAE_CONFIG_TOPIC][0][1].data)
     assert cfg["decision"] == "innovation_tsa" and cfg["evidence_decision"][0]["rule"] == "E37"
-    tip = np.array([[*m.position, *m.velocity] for _, m in msgs["/hums/sensors/tip"]])
-    z = tip.reshape(FAULT_RUNS, REVS * N, -1)
-    setup = BankSetup(SENSORS, level=3, decision="innovation_tsa", design_p_fa=P_FA,
-                      calibration_path=str(cal))
+    setup = bank_setup(cfg["params"])   # the node's own bank set-up
+    assert setup.calibration_path == str(cal) and setup.decision == "innovation_tsa"
+    z = _samples(msgs, setup)
+    assert np.isfinite(z).all()
     hist = setup.bank().run(z, store_residuals=True)
     rule = setup.evidence_decision(setup.calibration())
     used = (hist.rejected == 0) & ~hist.missing.any(axis=-1)
@@ -123,7 +141,8 @@ def test_the_node_refuses_an_e37_calibration_of_another_p_fa(flights, ros_env):
     """The MMAE node alone: exit 2, one line naming the parameters, before any topic."""
     cal = flights[0]
     r = subprocess.run([sys.executable, "-m", "hums_mmae.nodes.mmae_node", "--ros-args",
-                        "-p", f"calibration_path:={cal}", "-p", "decision:=innovation_tsa"],
+                        "-p", f"calibration_path:={cal}", "-p", "decision:=innovation_tsa",
+                        "-p", "sensors:=[tip,hub]"],
                        env=ros_env, capture_output=True, text=True, timeout=300)
     lines = [x for x in r.stderr.strip().splitlines() if x.strip()]
     assert r.returncode == 2, r.stderr[-2000:]
@@ -141,3 +160,26 @@ def test_analyze_reruns_the_flight_with_its_e37_decision(flights, tmp_path):
     assert r["final_decisions_agree"]
     assert [x["offline_batch"] for x in r["runs"]] == [x["recorded"] for x in r["runs"]] \
         == ["pitch_link"] * FAULT_RUNS
+
+
+def test_a_run_whose_sensor_is_lost_is_flagged_and_not_counted(flights):
+    """The hub muted from run 1: run 0 decided by E37, run 1 flagged (not decided: no sample of
+    its average has every channel; E31 on the tip's evidence alone would not be the decision
+    its statistics were learnt for), on /diagnostics and apart in the ground station."""
+    muted = flights[4]
+    msgs = bagio.load_messages(muted["bag"], [system_topics.DECISION_TOPIC,
+                                              system_topics.DIAG_TOPIC])
+    finals = {m.run: m for _, m in msgs[system_topics.DECISION_TOPIC] if m.final}
+    assert finals[0].identified_name == "baseline" and finals[0].identified_index == 0
+    assert finals[1].identified_index == -1 and not finals[1].detected
+    assert finals[1].identified_name == NO_INNOVATION_AVERAGE
+    statuses = [s for _, a in msgs[system_topics.DIAG_TOPIC] for s in a.status
+                if s.name == "hums_mmae: innovation average"]
+    assert any("not decided" in s.message for s in statuses), [s.message for s in statuses]
+    flight = Path(muted["flight_dir"])
+    mmae = json.loads((flight / "summaries" / "mmae.json").read_text())
+    assert mmae["innovation_average"]["runs_not_decided"] == 1
+    gs = json.loads((flight / "summaries" / "ground_station.json").read_text())
+    counts = gs["counts"]
+    assert counts["not decided, incomplete innovation average [count]"] == 1, counts
+    assert counts["malformed [count]"] == 0, counts

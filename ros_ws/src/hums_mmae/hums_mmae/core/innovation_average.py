@@ -14,10 +14,14 @@ offline TSA (numpy's sum over the revolutions' axis) adds them.
 Which samples enter: those the bank accepted with every channel (E36 offline takes the
 accepted samples, ``used``; a sample with a missing channel is accepted on the channels
 present, but its whitened innovation is then L_s^-1 r_s of that subset, another statistic
-whose missing entries are zeros: left out of the average). A phase that no sample entered (a
-sensor lost for the whole run, a phase dropped in every revolution) leaves E36 undefined: the
-run is decided by E31 on its evidence, as the offline decide does, and ``decide`` says so (the
-node counts such runs on /diagnostics).
+whose missing entries are zeros: left out of the average). A phase that no sample entered
+leaves E36 undefined. When every accepted sample had every channel (samples dropped, a phase
+lost in every revolution) the run is decided by E31 on its evidence, as the offline decide
+does. When the phase is missing because samples lacked a channel (a sensor lost) or no sample
+was accepted at all, E31's evidence is not of the runs its statistics were learnt from either
+(fewer channels; measured: a flight of aircraft 531 with its wing-tip accelerometer muted had
+E31 name moisture on both of its runs): the run is not decided, its decision flagged NO_INNOVATION_AVERAGE (the node
+publishes it as the regimes' flagged decisions, the ground station counts it apart).
 
 ROS-free (numpy).
 """
@@ -30,16 +34,21 @@ import numpy as np
 
 from hums_mmae.core.errors import DimensionError, ParameterError
 
+# the flag of a run E37 could not decide (its average misses a phase for a missing channel)
+NO_INNOVATION_AVERAGE = 'incomplete_innovation_average'
+
 
 @dataclasses.dataclass(frozen=True)
 class AverageDecision:
     """E37's final decision of one run from its streamed average."""
 
-    identified: int          # the hypothesis index (0: the baseline)
+    identified: int          # the hypothesis index (0: the baseline; -1: not decided)
     statistic: float         # max_j T_j of E36 (NaN when the average misses a phase)
     nearest: int             # the nearest modelled signature's index (1..J-1)
     complete: bool           # every phase averaged: E37 decided; else E31 on the evidence
     missing_phases: int      # phases no sample entered
+    flagged: bool = False    # not decided (NO_INNOVATION_AVERAGE)
+    reason: str = ''         # why E37 did not decide it
 
 
 class RunInnovationAverage:
@@ -54,17 +63,26 @@ class RunInnovationAverage:
         self.samples_per_rev, self.channels = n, m
         self.sums = np.zeros((n, m))
         self.counts = np.zeros(n, dtype=np.int64)
+        self.without_channels = 0   # accepted samples left out for a missing channel
+        self.accepted = 0           # samples the bank accepted (with every channel or not)
 
     def reset(self) -> None:
         """At a run's start."""
         self.sums.fill(0.0)
         self.counts.fill(0)
+        self.without_channels = self.accepted = 0
+
+    def skip(self) -> None:
+        """One accepted sample with a missing channel (left out of the average)."""
+        self.without_channels += 1
+        self.accepted += 1
 
     def add(self, phase: int, innovation) -> None:
         """One accepted sample with every channel: the baseline filter's whitened innovation
         (m,) at its tacho phase."""
         self.sums[phase] += innovation
         self.counts[phase] += 1
+        self.accepted += 1
 
     @property
     def missing_phases(self) -> int:
@@ -78,15 +96,23 @@ class RunInnovationAverage:
     def decide(self, decision, log_lik_sums) -> AverageDecision:
         """E37 (core/innovation_decision.InnovationTSADecision) on the run's average; E31 on
         log_lik_sums (J,), the run's summed ln f_j over its accepted samples (E19), when the
-        average misses a phase (InnovationTSADecision.decide's rule offline)."""
+        average misses a phase though every accepted sample had every channel
+        (InnovationTSADecision.decide's rule offline); flagged, not decided, when it misses one
+        for a missing channel or no sample was accepted (module docstring)."""
         if decision.samples_per_rev != self.samples_per_rev:
             raise DimensionError(f'the decision was learnt at {decision.samples_per_rev} samples '
                                  f'per rev, the run has {self.samples_per_rev}')
         t, nearest, ok = decision.statistics(self.tsa()[None], np.arange(self.samples_per_rev))
         t, nearest, ok = float(t[0]), int(nearest[0]), bool(ok[0])
+        missing = self.missing_phases
         if ok:
-            identified = nearest if t > decision.threshold else 0
-        else:
-            sums = np.asarray(log_lik_sums, dtype=float)[None]
-            identified = int(decision.evidence.decide_sums(sums)[0])
-        return AverageDecision(identified, t, nearest, ok, self.missing_phases)
+            return AverageDecision(nearest if t > decision.threshold else 0, t, nearest, True, 0)
+        if self.without_channels or not self.accepted:
+            why = (f'{missing} of {self.samples_per_rev} phases without a sample of every channel '
+                   f'({self.without_channels} of {self.accepted} accepted samples lacked one)'
+                   if self.accepted else 'no sample accepted')
+            return AverageDecision(-1, t, nearest, False, missing, True, why)
+        sums = np.asarray(log_lik_sums, dtype=float)[None]
+        return AverageDecision(int(decision.evidence.decide_sums(sums)[0]), t, nearest, False,
+                               missing, False, f'{missing} of {self.samples_per_rev} phases '
+                               'without a sample (samples dropped): E31 on its evidence')

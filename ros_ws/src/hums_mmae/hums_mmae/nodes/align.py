@@ -673,6 +673,11 @@ class DecisionOutput:
     log_lik_sum: np.ndarray | None = None
     run_samples_used: int = 0
     run_samples_rejected: int = 0
+    # the flag of a flagged decision ('' = NO_BASELINE) and why: a final decision E37 could
+    # not make (core/innovation_average.NO_INNOVATION_AVERAGE: the run's average misses a
+    # phase for a missing channel)
+    flag: str = ""
+    flag_reason: str = ""
 
 
 class KnownInputs:
@@ -856,6 +861,7 @@ class OnlineMMAE:
         self.innovation_average = None
         self.last_average = None   # the latest run's AverageDecision (E37)
         self.e31_fallback_runs = 0  # runs whose average missed a phase: E31 decided them
+        self.undecided_runs = 0     # runs it missed one for a missing channel: not decided
         if evidence is not None:
             from hums_mmae.core.innovation_decision import InnovationTSADecision
             if isinstance(evidence, InnovationTSADecision):
@@ -966,9 +972,11 @@ class OnlineMMAE:
             self.run_used += 1
             self.run_ll += res.log_lik[0]   # E19: accepted samples only, as run_evidence offline
             self.rev_ll += res.log_lik[0]   # E28's revolution sums, the same samples
-            if self.innovation_average is not None and used == self.m:
-                # E36: the baseline filter's whitened innovation of a sample with every channel
-                self.innovation_average.add(phase, res.norm_residual[0, 0])
+            if self.innovation_average is not None:
+                if used == self.m:   # E36: the baseline filter's whitened innovation
+                    self.innovation_average.add(phase, res.norm_residual[0, 0])
+                else:                # whitened over the channels present: another statistic
+                    self.innovation_average.skip()
         self.expected = (self.expected or 0) + 1
         if phase == 0:
             self.rev_stamp_ns = stamp
@@ -977,18 +985,22 @@ class OnlineMMAE:
             final = rev == self.R - 1
             self.run_revolutions.append((self.rev_stamp_ns, self.rev_ll, self.rev_used))
             self.rev_ll = np.zeros(len(self.names))
-            identified = int(d.identified)
+            identified, flag, why = int(d.identified), "", ""
             if final and self.innovation_average is not None:   # E37 on the run's average
-                self.last_average = self.innovation_average.decide(self.evidence, self.run_ll)
-                identified = self.last_average.identified
-                self.e31_fallback_runs += not self.last_average.complete
+                a = self.last_average = self.innovation_average.decide(self.evidence, self.run_ll)
+                identified = a.identified
+                self.e31_fallback_runs += not a.complete and not a.flagged
+                self.undecided_runs += a.flagged
+                if a.flagged:
+                    from hums_mmae.core.innovation_average import NO_INNOVATION_AVERAGE
+                    flag, why = NO_INNOVATION_AVERAGE, a.reason
             elif final and self.evidence is not None:   # E31 on the run's evidence (E19)
                 identified = int(self.evidence.decide_sums(self.run_ll[None])[0])
             decisions.append(DecisionOutput(stamp, run, rev, np.asarray(d.fitness, float).copy(),
-                                            identified, identified != self.baseline,
-                                            final, self.rev_used, self.rev_rejected, False,
+                                            identified, identified not in (self.baseline, -1),
+                                            final, self.rev_used, self.rev_rejected, bool(flag),
                                             self.run_ll.copy() if final else None,
-                                            self.run_used, self.run_rejected))
+                                            self.run_used, self.run_rejected, flag, why))
             self.rev_used = self.rev_rejected = 0
 
     def run_data(self):

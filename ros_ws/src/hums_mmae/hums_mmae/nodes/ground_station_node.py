@@ -33,6 +33,7 @@ from pathlib import Path
 from rclpy.node import Node
 
 from hums_interfaces.msg import GroundStationVerdict, RevolutionDecision, RunEvidence
+from hums_mmae.core.innovation_average import NO_INNOVATION_AVERAGE
 from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.nodes import ground_station_store
 from hums_mmae.nodes.ground_station_params import NODE_NAME, PARAMS, check_renamed  # noqa: F401
@@ -261,7 +262,8 @@ class AircraftStation:
                        "duplicates ignored [count]": 0, "after completion [count]": 0,
                        "malformed [count]": 0, "other run length [count]": 0,
                        "no baseline for regime [count]": 0, "evidence [count]": 0,
-                       "partial evidence [count]": 0}
+                       "partial evidence [count]": 0,
+                       "not decided, incomplete innovation average [count]": 0}
         self.published = {self.verdict_key: 0}
         self.pub = node.create_publisher(GroundStationVerdict,
                                          self.topic(system_topics.VERDICT_TOPIC),
@@ -476,12 +478,18 @@ class AircraftStation:
                            for f, c in self.limits.items()}}
 
     def _without_baseline(self, msg) -> bool:
-        """A run the MMAE node had no baseline for (its flight regime, docs/method.md 4.1): no
-        decision was made, so it is neither a detection nor a healthy run of any verdict;
+        """A run the MMAE node had no baseline for (its flight regime, docs/method.md 4.1), or
+        whose E37 average missed a phase for a missing channel (core/innovation_average.py):
+        no decision was made, so it is neither a detection nor a healthy run of any verdict;
         counted apart (WARN), never stored."""
         if msg.identified_index == -1 and msg.identified_name == NO_BASELINE:
             self.counts["no baseline for regime [count]"] += 1
             self.log.warning(f"run {msg.run}: no baseline for its flight regime, not counted")
+            return True
+        if msg.identified_index == -1 and msg.identified_name == NO_INNOVATION_AVERAGE:
+            self.counts["not decided, incomplete innovation average [count]"] += 1
+            self.log.warning(f"run {msg.run}: not decided by the MMAE node (E37's average "
+                             "missed a phase for a missing channel), not counted")
             return True
         return False
 
@@ -743,7 +751,9 @@ class AircraftStation:
         v = v or self.store.verdict()
         level = diagnostics.ERROR if v.decision == ground_station_store.DAMAGE else diagnostics.OK
         if (self.counts["malformed [count]"] or self.counts["other run length [count]"]
-                or self.counts["no baseline for regime [count]"]) and level == diagnostics.OK:
+                or self.counts["no baseline for regime [count]"]
+                or self.counts["not decided, incomplete innovation average [count]"]) \
+                and level == diagnostics.OK:
             level = diagnostics.WARN
         text = (f"{v.decision_name.upper()}: {v.detections} of {v.runs_counted} runs detected "
                 f"damage (N={v.design.n_required}, n_D={v.design.n_threshold})"
@@ -759,6 +769,7 @@ class AircraftStation:
     def _status_seq(self, v: dict):
         level = diagnostics.ERROR if v["fault"] else diagnostics.OK
         if (self.counts["malformed [count]"] or self.counts["no baseline for regime [count]"]
+                or self.counts["not decided, incomplete innovation average [count]"]
                 or v["decision_name"] == "undecided") and level == diagnostics.OK:
             level = diagnostics.WARN
         vals = {"runs counted [count]": v["runs_counted"], "runs used [count]": v["runs_used"],

@@ -672,7 +672,7 @@ class MMAENode(Node):
         m.hypothesis_names = self.names
         m.fitness = _farray(do.fitness)
         m.identified_index = do.identified
-        m.identified_name = NO_BASELINE if do.flagged else self.names[do.identified]
+        m.identified_name = (do.flag or NO_BASELINE) if do.flagged else self.names[do.identified]
         m.detected, m.final = do.detected, do.final
         m.samples_used, m.samples_rejected = do.samples_used, do.samples_rejected
         self.dec_pub.publish(m)
@@ -684,7 +684,8 @@ class MMAENode(Node):
             self._submit_severity(do, m.identified_name, onset)
         if do.flagged:
             if do.final:
-                self.log.warning(f"run {do.run}: not decided, no baseline for its flight regime")
+                self.log.warning(f"run {do.run}: not decided, " + (
+                    f"E37: {do.flag_reason}" if do.flag else "no baseline for its flight regime"))
             return
         self.last_decision = do
         self.log.info(  # FastLog: rclpy's logger takes ~5 ms per line (hums_runtime.fastlog)
@@ -1034,26 +1035,30 @@ class MMAENode(Node):
 
     def _innovation_average_status(self) -> None:
         """'innovation average' (E37, decision 'innovation_tsa'): the latest run's statistic
-        against the threshold; WARN when a run's average missed a phase (a sensor lost for the
-        run, a phase dropped in every revolution) and E31 decided it instead."""
+        against the threshold; WARN when a run's average missed a phase: E31 decided it (a
+        phase dropped in every revolution) or it was not decided (a sensor lost: its final
+        decision flagged core/innovation_average.NO_INNOVATION_AVERAGE)."""
         o, d = self.mmae, self.mmae.last_average
         vals = {"threshold": self.mmae.evidence.threshold,
                 "latest run's statistic": math.nan if d is None else d.statistic,
                 "latest run's phases without a complete sample [count]":
                     -1 if d is None else d.missing_phases,
-                "runs decided by E31 instead [count]": o.e31_fallback_runs}
+                "runs decided by E31 instead [count]": o.e31_fallback_runs,
+                "runs not decided [count]": o.undecided_runs}
         if d is None:
             level, msg = diagnostics.OK, "waiting for the first run's end"
+        elif d.flagged:
+            level, msg = diagnostics.WARN, f"latest run not decided: {d.reason}"
         elif not d.complete:
-            level, msg = diagnostics.WARN, (
-                f"latest run: {d.missing_phases} of {o.N} phases had no sample with every "
-                "channel: decided by E31 on its evidence instead of E37")
+            level, msg = diagnostics.WARN, f"latest run: {d.reason} instead of E37"
         else:
             level, msg = diagnostics.OK, (
                 f"latest run: max T_j {d.statistic:.3g} against {o.evidence.threshold:.3g}")
-        if o.e31_fallback_runs and (d is None or d.complete):
+        earlier = o.e31_fallback_runs + o.undecided_runs
+        if earlier and (d is None or d.complete):
             level = diagnostics.WARN
-            msg += f" ({o.e31_fallback_runs} earlier run(s) decided by E31 instead)"
+            msg += (f" ({o.e31_fallback_runs} earlier run(s) decided by E31 instead, "
+                    f"{o.undecided_runs} not decided)")
         self.diag.set("innovation average", level, msg, vals)
 
     def _inputs_status(self, window: float) -> None:
@@ -1135,6 +1140,7 @@ class MMAENode(Node):
                     "runs_with_short_history": self.warm_start.short_runs},
                 "innovation_average": None if self.mmae.innovation_average is None else {
                     "runs_decided_by_e31": self.mmae.e31_fallback_runs,
+                    "runs_not_decided": self.mmae.undecided_runs,
                     "threshold": self.mmae.evidence.threshold},
                 "onset": getattr(self, "onset_counts", {}),
                 "severity": {"mode": self.p["severity_estimates"],

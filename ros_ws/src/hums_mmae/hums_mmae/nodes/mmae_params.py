@@ -48,10 +48,10 @@ PARAMS = (
     Param("sensor_timeout_s", 0.5, "a stream silent this long is treated as missing; an "
           "incomplete sample is processed after this long (wall clock s)",
           lambda v: 0.01 <= v <= 60, "0.01..60"),
-    Param("intake_period_s", 0.01, "how the sensor streams are read: > 0 = every stream's "
+    Param("intake_period_s", 0.02, "how the sensor streams are read: > 0 = every stream's "
           "queue taken every this many seconds (the default: a wake-up per period, not per "
-          "sample; a sample waits up to one period, negligible against a "
-          "revolution's duration; docs/mmae.md 'The MMAE node's cost'); 0 = a wake-up per "
+          "sample; a sample waits up to one period, a ninth of a revolution at 1x; 20 ms: "
+          "0.79-0.90 of the 10 ms intake's CPU; docs/mmae.md 'The MMAE node's cost'); 0 = a wake-up per "
           "sample (the sample's last stream executed, the others taken with it: the lowest "
           "latency, more CPU); at most sensor_timeout_s / 5",
           lambda v: v == 0 or 0.0005 <= v <= 0.1, "0 or 0.0005..0.1"),
@@ -117,9 +117,10 @@ PARAMS = (
           "the baseline filter's whitened innovations over the run (E36, kept as a running sum "
           "per phase and channel) on the faults' signatures, against the threshold the "
           "calibration learnt (hums calibrate --decision innovation_tsa), the nearest signature "
-          "named; a run whose average misses a phase (a sensor lost for the run) is decided by "
-          "E31 and counted on /diagnostics ('innovation average'); the other revolutions' "
-          "decisions stay E11", choices=("argmax", "evidence", "innovation_tsa")),
+          "named; a run whose average misses a phase is decided by E31 when every accepted sample "
+          "had every channel, else (a sensor lost for the run) not decided: its final decision "
+          "flagged 'incomplete_innovation_average'; both counted on /diagnostics ('innovation "
+          "average'); the other revolutions' decisions stay E11", choices=("argmax", "evidence", "innovation_tsa")),
     Param("design_p_fa", 0.05, "with decision evidence: the single run's design false-alarm "
           "probability of E31's threshold; with innovation_tsa: must be the p_FA the "
           "calibration learnt E37's threshold at", lambda v: 0 < v < 1, "0 < p < 1"),

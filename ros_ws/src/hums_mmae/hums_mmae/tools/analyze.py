@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hums_mmae.core.innovation_average import NO_INNOVATION_AVERAGE
+from hums_mmae.core.regimes import NO_BASELINE
 from hums_mmae.tools import bagio, options
 from hums_mmae.tools.offline import (  # noqa: F401 - the node's code offline, shared with calibrate
     batch_runs,
@@ -336,7 +338,8 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
     batch_max = max(bdiffs) if bdiffs else None
 
     rec_final = {int(d.run): str(d.identified_name) for d in rec_decs if d.final}
-    off_final = {d.run: names[d.identified] for d in off["decisions"] if d.final}
+    off_final = {d.run: (d.flag or NO_BASELINE) if d.flagged else names[d.identified]
+                 for d in off["decisions"] if d.final}
     batch_final = {run: names[int(np.argmax(b["fitness"][n_runrev - 1]))]
                    for run, b in batch.items() if b["fitness"].shape[0] >= n_runrev}
     if setup.decision == "evidence":   # E31: the node's final decision by the run's evidence
@@ -345,9 +348,14 @@ def analyze(bag, out_dir, plots: bool = True, calibration: str | None = None,
                        for run, b in batch.items() if run in batch_final}
     elif setup.decision == "innovation_tsa":   # E37: by the run's innovation average
         rule = flown_evidence_decision(setup)
-        batch_final = {run: names[int(rule.decide(b["log_lik"][None], b["innovations"][None],
-                                                  b["phase"], b["complete"][None])[0])]
-                       for run, b in batch.items() if run in batch_final}
+
+        def e37(b):   # the node's rule: a phase missing for a missing channel is not decided
+            ok = rule.statistics(b["innovations"][None], b["phase"], b["complete"][None])[2][0]
+            if (not ok and (b["used"] & ~b["complete"]).any()) or not b["used"].any():
+                return NO_INNOVATION_AVERAGE
+            return names[int(rule.decide(b["log_lik"][None], b["innovations"][None],
+                                         b["phase"], b["complete"][None])[0])]
+        batch_final = {run: e37(b) for run, b in batch.items() if run in batch_final}
     runs = sorted(set(rec_final) | set(off_final))
     per_run = [{"run": r, "recorded": rec_final.get(r), "offline_stream": off_final.get(r),
                 "offline_batch": batch_final.get(r)} for r in runs]

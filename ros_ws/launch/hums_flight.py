@@ -319,7 +319,8 @@ def check_calibration(spec) -> None:
         if spec.params_file else {}
     values.update(spec.params)
     gust = values.get("gust_model", "none") != "none"
-    evidence = values.get("decision", "argmax") == "evidence"
+    decision = values.get("decision", "argmax")
+    evidence = decision in ("evidence", "innovation_tsa")   # E31's or E37's learnt statistics
     try:
         setup = mmae_params.bank_setup(parameters.validate_params(mmae_params.PARAMS, values))
     except ValueError as e:
@@ -330,13 +331,18 @@ def check_calibration(spec) -> None:
         cal = setup.calibration()
     except ValueError as e:
         raise LaunchError(f"--calibration: {e}") from None
-    if evidence:   # E31 reads the healthy statistics the calibration learnt
+    if evidence:   # E31 / E37 read the healthy statistics the calibration learnt
         try:
             cal_set = setup.calibration_set()
             for c in [None] if cal_set is None else cal_set.calibrations:
-                setup.evidence_decision(c)
+                rule = setup.evidence_decision(c)
+                if decision == "innovation_tsa" and \
+                        abs(rule.design_p_fa - setup.design_p_fa) > 1e-12:
+                    raise ValueError(f"the calibration's E37 threshold is for design p_FA "
+                                     f"{rule.design_p_fa:g}, --design-p-fa is "
+                                     f"{setup.design_p_fa:g}")
         except ValueError as e:
-            raise LaunchError(f"--decision evidence: {e}") from None
+            raise LaunchError(f"--decision {decision}: {e}") from None
     if gust:
         try:
             setup.gust(cal)

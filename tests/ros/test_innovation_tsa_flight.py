@@ -183,3 +183,18 @@ def test_a_run_whose_sensor_is_lost_is_flagged_and_not_counted(flights):
     counts = gs["counts"]
     assert counts["not decided, incomplete innovation average [count]"] == 1, counts
     assert counts["malformed [count]"] == 0, counts
+
+
+def test_hums_fly_refuses_an_e37_calibration_of_another_p_fa_with_one_line(flights, tmp_path):
+    """Before any node starts: exit 2, one line naming both p_FA, no flight directory."""
+    says = "--decision innovation_tsa: the calibration's E37 threshold is for design p_FA 0.25"
+    r = subprocess.run([sys.executable, str(LAUNCH), "--sensors", "tip,hub", "--runs", "1",
+                        "--decision", "innovation_tsa", "--calibration", str(flights[0]),
+                        "--design-from-defaults", "--design-p-fa", "0.05",
+                        "--out", str(tmp_path / "f"), "--domain-id", "0"],
+                       env=environment.localhost_env(0), capture_output=True, text=True,
+                       timeout=120)
+    lines = [x for x in r.stderr.strip().splitlines() if x.strip()]
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert says in lines[-1], r.stderr[-2000:]
+    assert not (tmp_path / "f").exists()

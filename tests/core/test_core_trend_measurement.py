@@ -280,14 +280,16 @@ def test_trend_measurements_with_e45_keep_the_estimate_and_change_the_sd():
     m0, s0 = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
                                    tr.TrendSettings(flight_sd='measurement'))
     m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
-                                 tr.TrendSettings(flight_sd='curvature', flight_sd_scale=1.0))
+                                 tr.TrendSettings(flight_sd='curvature', flight_sd_scales=()))
     assert m == m0 and s == pytest.approx([0.2, 0.2], rel=1e-9)
     m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68)    # the default: x 0.65
-    assert m == m0 and s == pytest.approx([0.2 * tr.TrendSettings().flight_sd_scale] * 2, rel=1e-9)
+    assert m == m0 and s == pytest.approx([0.2 * 0.65] * 2, rel=1e-9)
+    m, s = tr.trend_measurements('pitch_link', profiles, GRID, 0.3)     # the pitch link: E45
+    assert s == pytest.approx([0.2, 0.2], rel=1e-9)
     assert s0[0] < s0[1]                  # the posterior's sds, one-sided near 0
     m, s = tr.trend_measurements('lag_damper', profiles, GRID, 0.68,
                                  tr.TrendSettings(measurement='likelihood', flight_sd='curvature',
-                                                  flight_sd_scale=1.0))
+                                                  flight_sd_scales=()))
     assert m == pytest.approx([0.05, 0.6]) and s == pytest.approx([0.2, 0.2], rel=1e-9)
     # a profile that does not curve down at c_d says nothing there: the grid's range
     flat = 0.5 * ((GRID - 0.4) / 0.2) ** 2
@@ -297,8 +299,12 @@ def test_trend_measurements_with_e45_keep_the_estimate_and_change_the_sd():
 def test_e45_bad_settings_are_named_errors():
     with pytest.raises(ParameterError, match='flight_sd'):
         tr.TrendSettings(flight_sd='median')
-    with pytest.raises(ParameterError, match='flight_sd_scale'):
-        tr.TrendSettings(flight_sd_scale=0.0)
+    with pytest.raises(ParameterError, match='flight_sd_scales of lag_damper'):
+        tr.TrendSettings(flight_sd_scales=(('lag_damper', 0.0),))
+    with pytest.raises(ParameterError, match='unknown fault'):
+        tr.TrendSettings(flight_sd_scales=(('tail_rotor', 1.0),))
+    with pytest.raises(ParameterError, match='pairs'):
+        tr.TrendSettings(flight_sd_scales=(0.65,))
     with pytest.raises(ParameterError, match='flight_sd_at'):
         tr.TrendSettings(flight_sd_at=1.5)
     with pytest.raises(ParameterError, match='within the grid'):

@@ -173,7 +173,7 @@ def test_the_bank_with_e45s_flight_sd_beside_the_measurements_on_the_same_flight
     e45 = r['faults']['pitch_link']
     post = r['columns']['bank_sd_measurement']['faults']['pitch_link']
     assert post['series']['change'] == e45['series']['change']
-    scale = campaigns.settings.flight_sd_scale              # E45 times 0.65, the default
+    scale = campaigns.settings.flight_sd_scale('pitch_link')   # 1: the pitch link's E45 alone
     np.testing.assert_allclose(e45['series']['sd'], scale * 0.05 * lim / np.sqrt(2), rtol=1e-9)
     est = np.array(post['series']['change'])
     assert np.corrcoef(est, post['series']['sd'])[0, 1] > 0.3   # E23's sd follows its estimate

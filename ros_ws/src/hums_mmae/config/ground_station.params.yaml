@@ -72,8 +72,8 @@ hums_ground_station:
     trend_measurement: "posterior"
     # each flight's sd for the trend (E25), its estimate unchanged: curvature (E45, the flight profile's curvature at half the limit, independent of the estimate) or measurement (the measurement's own: E23's posterior sd, which follows its estimate) one of ['curvature', 'measurement']
     trend_flight_sd: "curvature"
-    # with trend_flight_sd curvature: E45's sd times this (chosen on development aircraft; 1 is E45 alone) [0 < scale <= 100]
-    trend_flight_sd_scale: 0.65
+    # with trend_flight_sd curvature: E45's sd times a scale per fault, in the order pitch_link, lag_damper, pitch_bearing, moisture (chosen on development aircraft; 1 is E45 alone) [four scales, each 0 < scale <= 100]
+    trend_flight_sd_scales: [1.0, 0.65, 1.0, 1.0]
     # the hinge's exponential growth laws beside its straight line (E39): their time constants in flight hours; [0.0] for the straight line only [each 0 < tau <= 1e5, or [0.0]]
     trend_growth_time_constants_h: [25.0, 50.0, 100.0, 200.0]
     # a growing fault's prior probability of an exponential law, split evenly over the time constants (E39) [0 < p < 1]

@@ -610,9 +610,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "the limit, independent of the estimate (default: the trend's, core/trend.py "
                    "TrendSettings); with --path resampled the bank's column with the other sd "
                    "is shown beside it on the same campaigns (bank_sd_*)")
-    p.add_argument('--flight-sd-scale', type=float, default=None,
-                   help="with --flight-sd curvature: E45's sd times this (default: the trend's, "
-                   "0.65, chosen on development aircraft; 1 is E45 alone)")
+    p.add_argument('--flight-sd-scales', default=None, metavar='FAULT=SCALE,...',
+                   help="with --flight-sd curvature: E45's sd times a scale per fault, e.g. "
+                   "'lag_damper=0.65' (a fault not named: 1, E45 alone; 'none': 1 for every "
+                   "fault; default: the trend's, lag_damper=0.65, chosen on development "
+                   "aircraft)")
     p.add_argument('--growth-time-constants', default=None, metavar='HOURS',
                    help="the hinge's exponential growth laws (E39) beside its straight line: "
                    "time constants in flight hours, comma separated, or 'none' for the "

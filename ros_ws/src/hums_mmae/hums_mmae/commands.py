@@ -360,6 +360,22 @@ def cmd_study_onset(args):
     return 0
 
 
+def _fault_scales(text: str) -> tuple:
+    """--flight-sd-scales 'fault=scale,...' (or 'none') as TrendSettings.flight_sd_scales."""
+    if text.strip().lower() == 'none':
+        return ()
+    out = []
+    for item in text.split(','):
+        fault, sep, value = item.partition('=')
+        try:
+            out.append((fault.strip(), float(value)))
+        except ValueError:
+            sep = ''
+        if not sep:
+            raise ValueError(f"--flight-sd-scales = {text!r}: FAULT=SCALE, comma separated")
+    return tuple(out)
+
+
 def cmd_campaign(args):
     from hums_mmae.study.campaign import CampaignSpec, run_campaigns
     spec = CampaignSpec(fault=args.fault, law=args.law, onset_h=args.onset,
@@ -371,8 +387,8 @@ def cmd_campaign(args):
         trend['measurement'] = args.trend_measurement
     if args.flight_sd is not None:
         trend['flight_sd'] = args.flight_sd
-    if args.flight_sd_scale is not None:
-        trend['flight_sd_scale'] = args.flight_sd_scale
+    if args.flight_sd_scales is not None:
+        trend['flight_sd_scales'] = _fault_scales(args.flight_sd_scales)
     if args.growth_time_constants is not None:
         text = args.growth_time_constants.strip()
         trend['growth_time_constants_h'] = () if text.lower() == 'none' else \

@@ -108,13 +108,14 @@ class TrendSettings:
     # narrow, its high ones wide, and chance clusters became onsets; docs/method.md 4.3)
     flight_sd: str = 'curvature'
     flight_sd_at: float = 0.5         # E45's change c_d as a fraction of the limit
-    # E45's sd times this (the tracker's caution: E25's covariance matching inflates a stated
-    # sd below the flights' scatter but never deflates one above it). E45 alone (1.0) matches
-    # the lag damper's scatter (0.28 L for 0.27 L) and was in time in 0.51-0.60 of the
-    # development campaigns; 0.65 the largest in-time (0.67-0.91 linear) with healthy
-    # advisories <= 0.05 on each development aircraft 505-509 (0.5: 0.06 on 509;
-    # docs/method.md 4.3)
-    flight_sd_scale: float = 0.65
+    # E45's sd times a scale per fault ((fault, scale) pairs; 1 for a fault not named): the
+    # tracker's caution (E25's covariance matching inflates a stated sd below the flights'
+    # scatter but never deflates one above it). E45 alone matches the lag damper's scatter
+    # (0.28 L for 0.27 L) and was in time in 0.51-0.60 of its development campaigns; x 0.65
+    # the largest in-time (0.67-0.90 linear) with its healthy advisories <= 0.05 on each
+    # development aircraft 505-509 (x 0.5: 0.06 on 509). The pitch link keeps 1: x 0.65 raised
+    # its healthy advisories to 0.05-0.075 there (1: 0-0.005; docs/method.md 4.3)
+    flight_sd_scales: tuple = (('lag_damper', 0.65),)
 
     def __post_init__(self):
         for name in ('rate_intensity', 'initial_level_sd', 'initial_rate_sd', 'horizon_h'):
@@ -143,11 +144,22 @@ class TrendSettings:
         if self.flight_sd not in FLIGHT_SDS:
             raise ParameterError(f'trend flight_sd = {self.flight_sd!r}: '
                                  f"{' or '.join(repr(m) for m in FLIGHT_SDS)}")
-        if not (np.isfinite(self.flight_sd_scale) and 0.0 < self.flight_sd_scale <= 100.0):
-            raise ParameterError(f'trend flight_sd_scale = {self.flight_sd_scale!r}: in (0, 100]')
+        try:
+            scales = dict(self.flight_sd_scales)
+        except (TypeError, ValueError):
+            raise ParameterError(f'trend flight_sd_scales = {self.flight_sd_scales!r}: (fault, '
+                                 'scale) pairs') from None
+        for fault, scale in scales.items():
+            sv.kind(fault)                              # a ParameterError names an unknown one
+            if not (isinstance(scale, (int, float)) and np.isfinite(scale) and 0 < scale <= 100):
+                raise ParameterError(f'trend flight_sd_scales of {fault}: {scale!r}, in (0, 100]')
         if not (np.isfinite(self.flight_sd_at) and 0.0 <= self.flight_sd_at <= 1.0):
             raise ParameterError(f'trend flight_sd_at = {self.flight_sd_at!r}: in [0, 1] (a '
                                  'fraction of the limit)')
+
+    def flight_sd_scale(self, fault: str) -> float:
+        """E45's scale for this fault (flight_sd_scales; 1 when not named)."""
+        return float(dict(self.flight_sd_scales).get(fault, 1.0))
 
 
 @dataclass
@@ -501,8 +513,8 @@ def trend_measurements(fault: str, flight_profiles, grid, limit: float,
     summed over the flight's runs: the profile's own Gaussian (E38, settings.measurement
     'likelihood') or E23's median and the posterior's sd ('posterior'); with settings.flight_sd
     'curvature' the sds are E45's instead (the profile's curvature at flight_sd_at x the limit,
-    independent of the estimate, times flight_sd_scale), the estimates unchanged; sds floored at SD_FLOOR of the
-    limit. The Monte-Carlo campaign and the ground station both take it (one code)."""
+    independent of the estimate, times the fault's flight_sd_scales), the estimates unchanged;
+    sds floored at SD_FLOOR of the limit. The Monte-Carlo campaign and the ground station both take it (one code)."""
     floor = SD_FLOOR * float(limit)
     if settings.measurement == 'posterior':
         est = sv.estimate(fault, flight_profiles, grid)
@@ -511,7 +523,7 @@ def trend_measurements(fault: str, flight_profiles, grid, limit: float,
         fits = sv.likelihood_fit(flight_profiles, grid)
         changes, sds = [f.change for f in fits], [f.sd for f in fits]
     if settings.flight_sd == 'curvature':
-        sds = (settings.flight_sd_scale * sv.curvature_sd(
+        sds = (settings.flight_sd_scale(fault) * sv.curvature_sd(
             flight_profiles, grid, settings.flight_sd_at * float(limit))).tolist()
     return changes, [max(float(v), floor) for v in sds]
 

@@ -135,9 +135,12 @@ PARAMS = (
           "unchanged: curvature (E45, the flight profile's curvature at half the limit, "
           "independent of the estimate) or measurement (the measurement's own: E23's posterior "
           "sd, which follows its estimate)", choices=("curvature", "measurement")),
-    Param("trend_flight_sd_scale", 0.65, "with trend_flight_sd curvature: E45's sd times this "
-          "(chosen on development aircraft; 1 is E45 alone)", lambda v: 0 < v <= 100,
-          "0 < scale <= 100"),
+    Param("trend_flight_sd_scales", [1.0, 0.65, 1.0, 1.0], "with trend_flight_sd curvature: "
+          "E45's sd times a scale per fault, in the order pitch_link, lag_damper, pitch_bearing, "
+          "moisture (chosen on development aircraft; 1 is E45 alone)",
+          lambda v: isinstance(v, (list, tuple)) and len(v) == 4 and all(
+              isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x <= 100
+              for x in v), "four scales, each 0 < scale <= 100"),
     Param("trend_growth_time_constants_h", [25.0, 50.0, 100.0, 200.0], "the hinge's exponential "
           "growth laws beside its straight line (E39): their time constants in flight hours; "
           "[0.0] for the straight line only", valid_time_constants,

@@ -54,7 +54,10 @@ def settings_from_params(p) -> tr.TrendSettings:
                             onset_rate_per_h=float(p["trend_onset_rate_per_h"]),
                             measurement=str(p["trend_measurement"]),
                             flight_sd=str(p["trend_flight_sd"]),        # E45 or E23's
-                            flight_sd_scale=float(p["trend_flight_sd_scale"]),
+                            flight_sd_scales=tuple(
+                                (fault, float(v)) for fault, v in
+                                zip(LIMIT_PARAMS, p["trend_flight_sd_scales"])
+                                if float(v) != 1.0),
                             # [0.0]: no exponential law, the hinge's straight line only (E39)
                             growth_time_constants_h=() if taus == [0.0] else tuple(taus),
                             exponential_probability=float(p["trend_exponential_probability"]))

@@ -42,3 +42,33 @@ def test_a_process_trees_cpu_counts_its_child_and_its_own_does_not():
         child.stdin.close()
         child.wait(10)
     assert cpu_own_s(child.pid) is None          # gone: nothing to count
+
+
+BLAS_PROBE = """
+import os, sys, types
+from hums_runtime.environment import BLAS_THREAD_VARS
+for v in BLAS_THREAD_VARS:
+    os.environ.pop(v, None)
+if len(sys.argv) > 1:
+    os.environ["OPENBLAS_NUM_THREADS"] = sys.argv[1]
+import hums_mmae.cli as cli
+seen = {}
+def cmd_bench(args):   # instead of the bench: what the command would start with
+    seen.update(env={v: os.environ.get(v) for v in BLAS_THREAD_VARS},
+                numpy_before="numpy" in sys.modules)
+    return 0
+sys.modules["hums_mmae.commands"] = types.SimpleNamespace(cmd_bench=cmd_bench)
+assert "numpy" not in sys.modules
+cli.main(["bench", "--node", "--flights", "0"])
+print(seen)
+"""
+
+
+@pytest.mark.parametrize("given", [None, "2"], ids=["unset", "set_by_the_user"])
+def test_bench_node_times_the_layers_with_the_flown_nodes_one_blas_thread(given):
+    out = subprocess.run([sys.executable, "-c", BLAS_PROBE, *([given] if given else [])],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    seen = eval(out.strip().splitlines()[-1])  # noqa: S307 - the probe's own dict
+    assert seen["numpy_before"] is False    # set before numpy's import, so it takes effect
+    assert seen["env"]["OPENBLAS_NUM_THREADS"] == (given or "1")
+    assert seen["env"]["OMP_NUM_THREADS"] == "1" and seen["env"]["MKL_NUM_THREADS"] == "1"

@@ -30,7 +30,7 @@ hums_mmae:
     discretization: "zoh"
     # a stream silent this long is treated as missing; an incomplete sample is processed after this long (wall clock s) [0.01..60]
     sensor_timeout_s: 0.5
-    # how the sensor streams are read: > 0 = every stream's queue taken every this many seconds (the default: a wake-up per period, not per sample; a sample waits up to one period, a ninth of a revolution at 1x; 20 ms: 0.79-0.90 of the 10 ms intake's CPU; docs/mmae.md 'The MMAE node's cost'); 0 = a wake-up per sample (the sample's last stream executed, the others taken with it: the lowest latency, more CPU); at most sensor_timeout_s / 5 [0 or 0.0005..0.1]
+    # how the sensor streams are read: > 0 = every stream's queue taken every this many seconds (the default: a wake-up per period, not per sample; a sample waits up to one period, a ninth of a revolution at 1x; 20 ms: 0.79-0.91 of the 10 ms intake's CPU; docs/mmae.md 'The MMAE node's cost'); 0 = a wake-up per sample (the sample's last stream executed, the others taken with it: the lowest latency, more CPU); at most sensor_timeout_s / 5 [0 or 0.0005..0.1]
     intake_period_s: 0.02
     # hold each revolution's samples until its own tacho pulse arrives (else the phase is extrapolated from the last pulse and checked when the pulse comes: no latency from a late pulse)
     wait_for_tacho: false

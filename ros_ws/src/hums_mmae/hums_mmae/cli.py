@@ -714,6 +714,14 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:   # --help (0) or a bad option (2, its one line already printed)
         return int(exc.code or 0)
+    if getattr(args, 'node', False) and 'numpy' not in sys.modules:
+        # `hums bench --node` times the node's layers in this process as the flown node runs
+        # them, with one BLAS thread (before numpy's import: E37's end-of-run solves took
+        # 4.0-4.6 ms with OpenBLAS's threads on the loaded machine, 0.43 ms with one)
+        import os
+
+        from hums_runtime.environment import single_thread_blas
+        single_thread_blas(os.environ)
     from hums_mmae import commands
 
     try:

@@ -102,9 +102,19 @@ def localhost_env(domain_id: int | None = None, base: dict | None = None,
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
     env.setdefault("PYTHONUNBUFFERED", "1")
-    # the nodes' matrices are small: BLAS threads only fight over the 2 cores (measured: the
-    # MMAE node took ~190 % CPU with threaded OpenBLAS for what one thread does faster)
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    single_thread_blas(env)
+    return env
+
+
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def single_thread_blas(env: dict) -> dict:
+    """One BLAS thread unless ``env`` says otherwise: the nodes' matrices are small, and BLAS
+    threads only fight over the 2 cores (measured: the MMAE node took ~190 % CPU with threaded
+    OpenBLAS for what one thread does faster). Takes effect in a process only before numpy is
+    imported there (`hums bench --node` times the node's layers in process: cli.main)."""
+    for var in BLAS_THREAD_VARS:
         env.setdefault(var, "1")
     return env
 

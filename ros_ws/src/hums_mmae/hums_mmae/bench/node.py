@@ -35,10 +35,11 @@ Each as ``cpu_us_per_sample`` (this process's CPU time: the figure on a loaded m
   samples with both decisions (``online_mmae_calibrated_argmax``,
   ``online_mmae_innovation_tsa``, ``online_mmae_innovation_tsa_over_argmax_median``). E37's
   decision at a run's end (E36's whitening, a few triangular solves of the features' order,
-  m (2H + 1)) is BLAS: the flown node has one BLAS thread (hums_runtime.environment); this
-  process has whatever its environment gives (measured 2026-12-24 on the loaded 2-core
-  machine, load 6-7: OnlineMMAE 25.1 -> 30.3 us a sample with OPENBLAS_NUM_THREADS=1, 28.8 ->
-  70.0 with OpenBLAS's threads).
+  m (2H + 1)) is BLAS: the flown node has one BLAS thread (hums_runtime.environment), and so
+  has this process under `hums bench --node` (cli.main sets it before numpy's import; an
+  environment that sets the variables keeps its own; ``setup.blas_thread_env`` records them).
+  Measured 2026-12-24 on the loaded 2-core machine, load 6-7: OnlineMMAE 25.1 -> 30.3 us a
+  sample with OPENBLAS_NUM_THREADS=1, 28.8 -> 70.0 with OpenBLAS's threads.
 
 With ``flights`` > 0 it also flies the real system (bench/flights.trial) that many times at 1x
 with every sensor for each of flight_variants() (``hums bench --node --flight-variants``: some
@@ -64,6 +65,8 @@ import statistics
 import time
 
 import numpy as np
+
+from hums_runtime.environment import BLAS_THREAD_VARS
 
 ALL = ("tip", "hub", "accel")
 
@@ -385,7 +388,9 @@ def bench_node(runs: int = 4, repeats: int = 3, flights: int = 0, flight_runs: i
     res = {"setup": {"sensors": list(ALL), "streams": len(codec.streams),
                      "channels": int(z1.shape[2]), "hypotheses": len(bank.names),
                      "states": int(bank._x.shape[-1]), "samples_per_run": n,
-                     "runs_fed_to_the_node": int(rec.z.shape[0]), "repeats": repeats},
+                     "runs_fed_to_the_node": int(rec.z.shape[0]), "repeats": repeats,
+                     # the in-process layers' BLAS threads (the flown node's: 1; cli.main)
+                     "blas_thread_env": {v: os.environ.get(v) for v in BLAS_THREAD_VARS}},
            "batch": _timings(batch, n), "live_step": _timings(live, n),
            "live_step_max_abs_log_prob_diff_from_batch": diff}
     res["live_over_batch_min"] = (res["live_step"]["cpu_us_per_sample"]["min"]

@@ -51,7 +51,7 @@ PARAMS = (
     Param("intake_period_s", 0.02, "how the sensor streams are read: > 0 = every stream's "
           "queue taken every this many seconds (the default: a wake-up per period, not per "
           "sample; a sample waits up to one period, a ninth of a revolution at 1x; 20 ms: "
-          "0.79-0.90 of the 10 ms intake's CPU; docs/mmae.md 'The MMAE node's cost'); 0 = a wake-up per "
+          "0.79-0.91 of the 10 ms intake's CPU; docs/mmae.md 'The MMAE node's cost'); 0 = a wake-up per "
           "sample (the sample's last stream executed, the others taken with it: the lowest "
           "latency, more CPU); at most sensor_timeout_s / 5",
           lambda v: v == 0 or 0.0005 <= v <= 0.1, "0 or 0.0005..0.1"),

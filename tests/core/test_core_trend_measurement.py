@@ -313,3 +313,14 @@ def test_e45_bad_settings_are_named_errors():
         sv.curvature_sd(_quadratic(0.3, 0.1), GRID, 0.3, points=2)
     with pytest.raises(ParameterError, match='NaN'):
         sv.curvature_sd(np.full(GRID.size, np.nan), GRID, 0.3)
+
+
+def test_e45_on_a_grid_that_ends_below_half_the_limit_takes_the_grids_end():
+    # the MMAE node's severity grids end at twice the bank's change: the pitch link's
+    # [0, 0.1] for its 30 % limit (c_d 0.15), which crashed the ground station (ParameterError
+    # 'curvature at change 0.15: within the grid [0, 0.1]'); the curvature at the grid's end
+    grid = np.linspace(0.0, 0.1, 9)
+    profiles = np.array([-0.5 * ((grid - m) / 0.02) ** 2 for m in (0.01, 0.07)])
+    m, s = tr.trend_measurements('pitch_link', profiles, grid, 0.3)
+    assert s == pytest.approx([0.02, 0.02], rel=1e-9)
+    assert s == pytest.approx(sv.curvature_sd(profiles, grid, 0.1).tolist(), rel=1e-12)

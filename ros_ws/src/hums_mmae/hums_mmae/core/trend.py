@@ -523,8 +523,13 @@ def trend_measurements(fault: str, flight_profiles, grid, limit: float,
         fits = sv.likelihood_fit(flight_profiles, grid)
         changes, sds = [f.change for f in fits], [f.sd for f in fits]
     if settings.flight_sd == 'curvature':
-        sds = (settings.flight_sd_scale(fault) * sv.curvature_sd(
-            flight_profiles, grid, settings.flight_sd_at * float(limit))).tolist()
+        # E45's c_d, within the grid: the MMAE node's severity grids end at twice the bank's
+        # change (severity.bank_references), below half of a limit such as the pitch link's
+        # 30 % (grid [0, 0.1]); beyond its end the profile is not known, so the curvature is
+        # taken at the end (the same curvature where the profile is a quadratic, E45)
+        at = min(settings.flight_sd_at * float(limit), float(np.max(grid)))
+        sds = (settings.flight_sd_scale(fault) * sv.curvature_sd(flight_profiles, grid,
+                                                                 at)).tolist()
     return changes, [max(float(v), floor) for v in sds]
 
 

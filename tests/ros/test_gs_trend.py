@@ -22,7 +22,7 @@ from hums_mmae.core import trend as tr
 from hums_mmae.nodes import ground_station_params as gsp
 from hums_mmae.nodes import ground_station_store as gs
 from hums_mmae.nodes import ground_station_trend as gt
-from hums_runtime import discovery, parameters, system_topics
+from hums_runtime import diagnostics, discovery, parameters, system_topics
 from hums_sensors import messages as sm
 
 GRID = sv.change_grid("pitch_link", 0.20)      # the level-3 bank's grid: 0 .. 40 % in 9 points
@@ -246,3 +246,41 @@ def test_the_monitor_shows_the_latest_severity_and_the_advisory():
     text = monitor.render(st, 2.0, color=False, width=200)
     assert f"latest severity: run 1: {est.text}" in text
     assert f"MAINTENANCE ADVISORY: {adv.text}" in text
+
+
+def test_a_trend_the_core_refuses_is_a_diagnostic_and_the_other_faults_go_on(monkeypatch):
+    # a fault's trend that raises in the core (here: made to) must not take the ground station
+    # down with it (a ParameterError from E45 once did, at every restart too: the store's rows
+    # are re-tracked at start-up); the other faults are tracked, the rows kept, the status ERROR
+    import types
+
+    from hums_mmae.nodes.ground_station_node import AircraftStation
+
+    real_track = gt.track
+
+    def track(rows, limits, settings):
+        if any(r.fault == "moisture" for r in rows):
+            raise sv.ParameterError("curvature at change 0.02: within the grid [0, 0.01]")
+        return real_track(rows, limits, settings)
+
+    monkeypatch.setattr(gt, "track", track)
+    rows = [_row(f"f{i}", run, 10 * i + run, 0.01) for i in range(3) for run in range(2)]
+    rows += [dataclasses.replace(r, fault="moisture") for r in rows]
+    warnings, statuses = [], []
+    station = types.SimpleNamespace(
+        store=types.SimpleNamespace(severity=lambda: rows), limits=tr.default_limits(),
+        trend_settings=tr.TrendSettings(), trend={}, advised={}, trend_errors={},
+        trend_counts={"trend not computed [count]": 0}, namespace="",
+        log=types.SimpleNamespace(warning=warnings.append),
+        _publish_advisory=lambda *a: None, _trend_lines=lambda: {},
+        diag=types.SimpleNamespace(set=lambda *a: statuses.append(a)))
+    station._trend_status = lambda: AircraftStation._trend_status(station)
+    AircraftStation._update_trend(station, None)
+    assert set(station.trend) == {"pitch_link"}                 # tracked despite moisture's
+    assert "moisture" in station.trend_errors and "within the grid" in warnings[0]
+    assert station.trend_counts["trend not computed [count]"] == 1
+    name, level, text, _ = statuses[-1]
+    assert name == "trend" and level == diagnostics.ERROR and text.startswith("trend not computed")
+    monkeypatch.setattr(gt, "track", real_track)                # the core accepts it again
+    AircraftStation._update_trend(station, "moisture")
+    assert not station.trend_errors and set(station.trend) == {"pitch_link", "moisture"}

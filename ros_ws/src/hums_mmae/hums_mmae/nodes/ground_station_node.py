@@ -348,7 +348,9 @@ class AircraftStation:
                              "severity duplicates [count]": 0,
                              "severity not estimated [count]": 0,
                              "severity malformed [count]": 0,
-                             "severity of another aircraft [count]": 0}
+                             "severity of another aircraft [count]": 0,
+                             "trend not computed [count]": 0}
+        self.trend_errors: dict = {}   # fault -> why its trend could not be computed (latest)
         self.advisory_key = self.topic(system_topics.ADVISORY_TOPIC) if self.namespace \
             else system_topics.ADVISORY_TOPIC
         self.published[self.advisory_key] = 0
@@ -412,9 +414,18 @@ class AircraftStation:
         from hums_mmae.nodes import ground_station_trend as gt
 
         rows = self.store.severity()
-        if fault is not None:
-            rows = [r for r in rows if r.fault == fault]
-        self.trend.update(gt.track(rows, self.limits, self.trend_settings))
+        for name in sorted({r.fault for r in rows} if fault is None else {fault}):
+            # one fault at a time: a fault whose trend the core refuses (a profile it cannot
+            # read, a setting it rejects) is reported on /diagnostics and in the summary, its
+            # rows kept in the store, and the other faults' trends and the verdicts go on
+            try:
+                self.trend.update(gt.track([r for r in rows if r.fault == name], self.limits,
+                                           self.trend_settings))
+                self.trend_errors.pop(name, None)
+            except (ValueError, ArithmeticError) as e:   # ParameterError, LinAlgError too
+                self.trend_counts["trend not computed [count]"] += 1
+                self.trend_errors[name] = f"{type(e).__name__}: {e}"
+                self.log.warning(f"trend of {name} not computed: {e}")
         for name in ([fault] if fault is not None else list(self.trend)):
             if name not in self.trend:
                 continue
@@ -455,6 +466,10 @@ class AircraftStation:
             level = diagnostics.OK
             text = ("no advisory; " + "; ".join(lines.values())) if lines else \
                 "no severity estimates yet"
+        if self.trend_errors:
+            level = diagnostics.ERROR
+            text = "trend not computed: " + "; ".join(
+                f"{f}: {why}" for f, why in sorted(self.trend_errors.items())) + "; " + text
         vals = {**self.trend_counts, "faults tracked [count]": len(self.trend),
                 "advisories [count]": len(raised)}
         name = "trend" if not self.namespace else f"trend {self.namespace}"
@@ -473,6 +488,7 @@ class AircraftStation:
                       "state": states[-1].to_dict(), "text": states[-1].text(),
                       "advisory": gt.advisory_raised(flights, states)}
         return {"trend": out, "trend_counts": dict(self.trend_counts),
+                "trend_errors": dict(self.trend_errors),
                 "advisories": [v["text"] for v in out.values() if v["advisory"]],
                 "limits": {f: {"change": c, "value": gt_physical(f, c)}
                            for f, c in self.limits.items()}}

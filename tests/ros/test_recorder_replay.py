@@ -148,7 +148,7 @@ def test_recorder_kill9_loses_at_most_the_flush_period(ros, spawn, tmp_path):
          lambda m: int(m.sample)),
         (system_topics.TACHO_TOPIC, lambda i: Tacho(sample_index=i), lambda m: int(m.sample_index)),
     ]
-    losses = []
+    losses, flushes = [], []
     for trial, (topic, make, index) in enumerate(trials):
         bag = tmp_path / f"bag{trial}"
         rec = spawn("hums_mmae.tools.recorder", {"bag_path": str(bag), "topics": [topic]},
@@ -156,16 +156,28 @@ def test_recorder_kill9_loses_at_most_the_flush_period(ros, spawn, tmp_path):
         os.sched_setscheduler(rec.proc.pid, os.SCHED_BATCH, os.sched_param(0))
         pub = ros.node.create_publisher(type(make(0)), topic, system_topics.topic_qos(topic))
         assert discovery.wait_for_matched(ros.node, ros.executor, [(pub, 1)], 10)
-        # s into the stream (steady state: past the recorder's first match and first chunk,
-        # which took over 1 s on a loaded 2-core host), each at another phase of the flush cycle
-        kill_at = 3.0 + 0.07 * trial
+        # the kill comes in the steady state: 1 s after the recorder's first flush reached the
+        # disk (its first match and chunk took over 1 s on a loaded 2-core host, and once
+        # more than 3 s: a kill at a fixed 3 s then found nothing recorded), at least 3 s into
+        # the stream, each trial at another phase of the flush cycle; at most 20 s
+        # the file's first bytes are its header (written when the bag opens, which may be at
+        # the first message): a flush of messages is the growth beyond them
+        kill_at, flushed_at, header = None, None, (_bytes_on_disk(bag) or None)
         sent, t0, i, t_kill = [], time.perf_counter(), 0, None
         while True:
             now = time.perf_counter() - t0
-            if now >= kill_at and t_kill is None:
+            if flushed_at is None and i % 50 == 0:
+                size = _bytes_on_disk(bag)
+                if header is None and size:
+                    header = size
+                elif (header is not None and size > header) or now > 20.0:
+                    flushed_at = now
+                    kill_at = max(3.0, flushed_at + 1.0) + 0.07 * trial
+                    flushes.append(round(flushed_at, 2))
+            if kill_at is not None and now >= kill_at and t_kill is None:
                 rec.proc.kill()
                 t_kill = time.perf_counter() - t0
-            if now > kill_at + 0.1:
+            if kill_at is not None and now > kill_at + 0.1:
                 break
             pub.publish(make(i))
             sent.append(now)
@@ -176,8 +188,17 @@ def test_recorder_kill9_loses_at_most_the_flush_period(ros, spawn, tmp_path):
         got = bagio.load_messages(bag, [topic]).get(topic, [])
         assert got, f"trial {trial}: nothing recorded"
         losses.append(t_kill - sent[max(index(m) for _, m in got)])
-    print("kill -9 losses [s]:", [round(x, 3) for x in losses])
-    assert max(losses) <= period, losses
+    print("kill -9 losses [s]:", [round(x, 3) for x in losses], "first flush [s]:", flushes)
+    assert max(losses) <= period, (losses, flushes)
+
+
+def _bytes_on_disk(bag) -> int:
+    """Bytes the recorder's bag holds on disk so far (its MCAP files' sizes)."""
+    from pathlib import Path
+
+    path = Path(bag)
+    files = [path] if path.is_file() else (list(path.glob("*.mcap")) if path.is_dir() else [])
+    return sum(f.stat().st_size for f in files if f.exists())
 
 
 def test_replay_republishes_raw_with_timing(ros, ros_env, spawn, tmp_path):

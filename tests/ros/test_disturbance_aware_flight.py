@@ -18,6 +18,7 @@ import sys
 
 import numpy as np
 import pytest
+from launched import fly_json
 
 from hums_mmae.core.bank_setup import BankSetup
 from hums_mmae.core.calibration import Calibration
@@ -40,13 +41,8 @@ def _stamp(m) -> int:
 
 
 def _fly(out, dom, *extra):
-    r = subprocess.run([sys.executable, str(LAUNCH), "--sensors", "hub", "--truth", "realistic",
-                        "--aircraft", str(AIRCRAFT), "--rtf", "5", "--fly-all", "--quiet",
-                        "--out", str(out), "--domain-id", str(dom), "--json", *extra],
-                       env=environment.localhost_env(dom), capture_output=True, text=True,
-                       timeout=600)
-    assert r.returncode == 0, r.stderr[-4000:]
-    return json.loads(r.stdout)
+    return fly_json(out, dom, "--sensors", "hub", "--truth", "realistic", "--aircraft",
+                    str(AIRCRAFT), "--rtf", "5", *extra)
 
 
 @pytest.fixture(scope="module")

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from launched import fly_json
 
 from hums_mmae.core.calibration import Calibration
 from hums_mmae.core.decisions import single_run_decision
@@ -41,13 +42,8 @@ TOPICS = ["/hums/sensors/tip", "/hums/sensors/hub", system_topics.DECISION_TOPIC
 def _fly(out, dom, *extra):
     # the per-sample wake-up (--intake-period 0), as test_warm_start_evidence_flight.py: what
     # is tested is E37's final decision, not the intake
-    r = subprocess.run([sys.executable, str(LAUNCH), "--sensors", "tip,hub", "--seed", str(SEED),
-                        "--rtf", "4", "--fly-all", "--intake-period", "0", "--quiet",
-                        "--out", str(out), "--domain-id", str(dom), "--json", *extra],
-                       env=environment.localhost_env(dom), capture_output=True, text=True,
-                       timeout=600)
-    assert r.returncode == 0, r.stderr[-4000:]
-    return json.loads(r.stdout)
+    return fly_json(out, dom, "--sensors", "tip,hub", "--seed", str(SEED), "--rtf", "4",
+                    "--intake-period", "0", *extra)
 
 
 @pytest.fixture(scope="module")

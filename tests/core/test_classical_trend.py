@@ -1,13 +1,14 @@
-"""The classical trend's per-run severity (E43) and the bound's per-flight measurement (E44),
-core/classical_trend.py, on synthetic Gaussian features: E43 is unbiased with its stated sd,
-scaled to the bank's change; a flight's estimate is the precision-weighted mean of its runs';
-the bound's noise has the Cramer-Rao sd of the flight's runs."""
+"""The classical trend's per-run severity (E43), the bound's per-flight measurement (E44) and
+the innovation trend's per-run severity (E46), core/classical_trend.py, on synthetic Gaussian
+features: E43 and E46 are unbiased with their stated sds, scaled to the bank's change; a
+flight's estimate is the precision-weighted mean of its runs'; the bound's noise has the
+Cramer-Rao sd of the flight's runs."""
 
 import numpy as np
 import pytest
 
 from hums_mmae.core.classical import ClassicalDetector
-from hums_mmae.core.classical_trend import ClassicalSeverity, cramer_rao_measurements, flight_means
+from hums_mmae.core.classical_trend import ClassicalSeverity, InnovationSeverity, cramer_rao_measurements, flight_means
 from hums_mmae.core.errors import DimensionError, ParameterError
 
 N, M = 16, 3        # samples per revolution, channels: 3 x 5 = 15 features (H = 2)
@@ -122,3 +123,74 @@ def test_classical_severity_refuses_missing_or_bad_changes(fitted):
         ClassicalSeverity(fitted[0], {'f1': 0.2})
     with pytest.raises(ParameterError, match='must be > 0'):
         ClassicalSeverity(fitted[0], {'f1': 0.2, 'f2': 0.0})
+
+
+# E46: E43's GLS amplitude on E36's innovation features, with E37's mu and shrunk covariance
+P46 = 15                                     # 3 channels x harmonics 0..2, as E36's with H = 2
+
+
+@pytest.fixture(scope='module')
+def innovation_runs():
+    rng = np.random.default_rng(461)
+    mixing = np.eye(P46) + 0.4 * rng.standard_normal((P46, P46)) / np.sqrt(P46)
+    scales = np.linspace(0.5, 2.0, P46)                  # features of unequal spread
+    chol = np.linalg.cholesky(np.diag(scales) @ (0.05 * mixing @ mixing.T) @ np.diag(scales))
+    mu = rng.standard_normal(P46)
+    signatures = np.stack([0.3 * np.cos(np.arange(P46)), 0.2 * np.sin(0.7 * np.arange(P46))])
+    return rng, chol, mu, signatures
+
+
+def test_e46_is_unbiased_with_its_stated_sd(innovation_runs):
+    rng, chol, mu, signatures = innovation_runs
+    # many healthy runs: C_s the features' covariance (the test is E46's, not C's estimate)
+    sev = InnovationSeverity.learn(healthy_features(rng, 20000, chol, mu), signatures,
+                                   ('f1', 'f2'), {'f1': 0.2, 'f2': 0.5})
+    white = np.linalg.solve(chol, signatures.T).T        # d'_j = |chol^-1 s_j|
+    d = np.sqrt(np.sum(white ** 2, axis=1))
+    assert [sev.separability['f1'], sev.separability['f2']] == pytest.approx(d, rel=0.02)
+    assert sev.fisher_per_run()['f1'] == pytest.approx((sev.separability['f1'] / 0.2) ** 2)
+    n = 20000
+    for j, (name, true_change) in enumerate([('f1', 0.13), ('f2', 0.8)]):
+        shift = (true_change / sev.bank_changes[name]) * signatures[j]
+        est, sd = sev.run_estimates(healthy_features(rng, n, chol, mu + shift))
+        assert est.shape == (n, 2) and sd.shape == (2,)
+        # E46's stated sd: c_j / d'_j, the measured scatter within 3 % (n = 20000: se 0.5 %)
+        assert sd[j] == pytest.approx(sev.bank_changes[name] / sev.separability[name])
+        assert np.std(est[:, j]) == pytest.approx(sd[j], rel=0.03)
+        assert abs(np.mean(est[:, j]) - true_change) < 4 * sd[j] / np.sqrt(n)
+    est, sd = sev.run_estimates(healthy_features(rng, n, chol, mu))
+    assert np.all(np.abs(est.mean(axis=0)) < 4 * sd / np.sqrt(n))
+
+
+def test_e46_from_e37_and_refusals(innovation_runs):
+    from hums_mmae.core.innovation_decision import InnovationTSADecision, _projections, _shrunk_fit
+    rng, chol, mu, signatures = innovation_runs
+    healthy = healthy_features(rng, 30, chol, mu)        # a calibration's 30 runs: shrunk
+    sev = InnovationSeverity.learn(np.vstack([healthy, np.full(P46, np.nan)]), signatures,
+                                   ('f1', 'f2'), {'f1': 0.2, 'f2': 0.5})   # the NaN run left out
+    m, s, c, lam = _shrunk_fit(healthy)
+    assert 0.0 < lam < 1.0
+    learnt = InnovationTSADecision(None, signatures, m, s, c, lam, 0.0, 2, 16)
+    again = InnovationSeverity.from_decision(learnt, ('f1', 'f2'), {'f1': 0.2, 'f2': 0.5})
+    # E46 is E37's projection T_j rescaled: c_j T_j / d'_j, and E36's d'
+    runs = np.vstack([healthy_features(rng, 4, chol, mu + signatures[0]), np.full(P46, np.nan)])
+    est, sd = sev.run_estimates(runs)
+    proj = _projections(runs[:4], signatures, m, s, c)
+    np.testing.assert_allclose(est[:4], proj * sd)       # c_j T_j / d'_j, sd = c_j / d'_j
+    np.testing.assert_allclose(est[:4], again.run_estimates(runs)[0][:4])
+    assert np.all(np.isnan(est[4]))                      # a run whose average misses a phase
+    assert [sev.separability[f] for f in ('f1', 'f2')] == pytest.approx(learnt.separability)
+    with pytest.raises(ParameterError, match='no bank change for f2'):
+        InnovationSeverity.learn(healthy, signatures, ('f1', 'f2'), {'f1': 0.2})
+    with pytest.raises(ParameterError, match='must be > 0'):
+        InnovationSeverity.learn(healthy, signatures, ('f1', 'f2'), {'f1': 0.2, 'f2': -1.0})
+    with pytest.raises(ParameterError, match='at least 3'):
+        InnovationSeverity.learn(healthy[:2], signatures, ('f1', 'f2'), {'f1': 0.2, 'f2': 0.5})
+    with pytest.raises(DimensionError, match='signatures'):
+        InnovationSeverity.learn(healthy, signatures[:, :10], ('f1', 'f2'),
+                                 {'f1': 0.2, 'f2': 0.5})
+    with pytest.raises(DimensionError, match='learnt on 15'):
+        sev.run_estimates(np.zeros((2, 14)))
+    with pytest.raises(ParameterError, match='signature is zero'):
+        InnovationSeverity.learn(healthy, np.zeros_like(signatures), ('f1', 'f2'),
+                                 {'f1': 0.2, 'f2': 0.5})

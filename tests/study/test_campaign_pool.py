@@ -44,10 +44,12 @@ def synthetic_pool(c: Campaigns, runs: int = 400, healthy: int = 300, sd_over_li
 
 
 def add_synthetic_features(pool: dict, c: Campaigns, rng) -> None:
-    """A classical section (E43's input) of Gaussian features: a run at change x of fault j is
-    mu + (x / c_j) s_j + N(0, diag(sigma^2)), s_j the bank's signature features at its change
-    c_j; sigma 5 % of the pitch link's signature at its limit in each feature (plus a floor)."""
+    """A classical section (E43's and E46's input) of Gaussian features: a run at change x of
+    fault j is mu + (x / c_j) s_j + N(0, diag(sigma^2)), s_j the bank's signature features at
+    its change c_j (E43: the raw signals'; E46: E36's innovation signature); sigma 5 % of the
+    pitch link's signature at its limit in each feature (plus a floor)."""
     from hums_mmae.core.classical import ClassicalDetector
+    from hums_mmae.core.innovation_decision import innovation_signatures
     from hums_mmae.core.severity import bank_references
     from hums_mmae.study.classical import model_signatures
     setup = c.setup
@@ -65,16 +67,29 @@ def add_synthetic_features(pool: dict, c: Campaigns, rng) -> None:
         return mu + shift + sigma * rng.standard_normal((n, sigma.size)), \
             1e-3 * rng.standard_normal((n, 1))
 
-    cl = {'harmonics': det.harmonics, 'window_revs': None,
-          'calibration': {'aircraft': pool['aircraft'], 'seed': 0, 'runs': 60},
-          'features': {}, 'speed': {}}
-    cl['features']['calibration'], cl['speed']['calibration'] = runs(None, np.zeros(60))
-    cl['features']['healthy'], cl['speed']['healthy'] = runs(
-        None, np.zeros(next(iter(pool['healthy'].values())).shape[0]))
+    # E46's innovation features alike, along the bank's innovation signatures (E36)
+    inn = dict(zip(setup.names[1:], innovation_signatures(setup.bank(), setup.samples_per_rev,
+                                                          cp.POOL_REVS)))
+    inn_sigma = 0.05 * (np.abs(inn['pitch_link']) * c.limits['pitch_link'] / bank['pitch_link']
+                        + 0.1 * np.abs(inn['pitch_link']).mean())
+    inn_mu = rng.standard_normal(inn_sigma.size)
+
+    def innovation_runs(name, changes):
+        shift = 0.0 if name is None else (np.asarray(changes)[:, None] / bank[name]) * inn[name]
+        return inn_mu + shift + inn_sigma * rng.standard_normal((len(changes), inn_sigma.size))
+
+    cl = {'harmonics': det.harmonics, 'window_revs': None, 'innovation_harmonics': 2,
+          'calibration': {'aircraft': pool['aircraft'], 'seed': 0, 'runs': 60,
+                          'revs_per_run': cp.POOL_REVS},
+          'features': {}, 'speed': {}, 'innovation': {}}
+    sets = [('calibration', None, np.zeros(60)),
+            ('healthy', None, np.zeros(next(iter(pool['healthy'].values())).shape[0]))]
     for name, e in pool['faults'].items():
-        cl['features'][f'fault.{name}'], cl['speed'][f'fault.{name}'] = runs(name, e['change'])
-        cl['features'][f'zero.{name}'], cl['speed'][f'zero.{name}'] = runs(
-            name, np.zeros(e['zero'].shape[0]))
+        sets += [(f'fault.{name}', name, e['change']),
+                 (f'zero.{name}', name, np.zeros(e['zero'].shape[0]))]
+    for key, name, changes in sets:
+        cl['features'][key], cl['speed'][key] = runs(name, changes)
+        cl['innovation'][key] = innovation_runs(name, changes)
     pool['classical'] = cl
 
 
@@ -131,9 +146,10 @@ def test_resampled_campaign_advises_a_growing_fault_not_a_healthy_one(campaigns)
 
 
 def test_resampled_campaign_columns_on_the_same_runs(campaigns):
-    """The classical (E43) and bound (E44) columns of a resampled campaign: the same runs as
-    the bank's (the bank's figures do not change with them), the same tracker; on Gaussian
-    features along the signatures both advise a growing pitch link in time."""
+    """The classical (E43), innovation (E46) and bound (E44) columns of a resampled campaign:
+    the same runs as the bank's (the bank's figures do not change with them), the same
+    tracker; on Gaussian features along the signatures all three advise a growing pitch link
+    in time."""
     pool = synthetic_pool(campaigns, classical=True)
     flyer = cp.ResampledCampaigns(pool, campaigns)
     bare = cp.ResampledCampaigns({k: v for k, v in pool.items() if k != 'classical'}, campaigns)
@@ -141,7 +157,7 @@ def test_resampled_campaign_columns_on_the_same_runs(campaigns):
     r, b = flyer.fly(spec, seed=4), bare.fly(spec, seed=4)
     assert set(b['columns']) == {'bank_sd_measurement'}    # no features: the bank's two sds
     assert r['faults']['pitch_link']['series'] == b['faults']['pitch_link']['series']
-    for col in ('classical', 'bound'):
+    for col in ('classical', 'innovation', 'bound'):
         e = r['columns'][col]['faults']['pitch_link']
         assert e['advisory'] and e['in_time'] and len(e['series']['change']) == len(r['hours'])
         err = np.array(e['series']['change']) - np.asarray(e['true_change'])
@@ -152,9 +168,20 @@ def test_resampled_campaign_columns_on_the_same_runs(campaigns):
     fisher = flyer.classical.fisher_per_run()['pitch_link']
     assert r['columns']['bound']['faults']['pitch_link']['series']['sd'][0] == \
         pytest.approx(1 / np.sqrt(2 * fisher))
+    # E46's stated sd: a flight of 2 runs' precision-weighted mean, c_j / (d'_j sqrt(2))
+    d = flyer.innovation.separability['pitch_link']
+    assert r['columns']['innovation']['faults']['pitch_link']['series']['sd'][0] == \
+        pytest.approx(flyer.innovation.bank_changes['pitch_link'] / (d * np.sqrt(2)))
     h = flyer.fly(CampaignSpec(fault='none'), seed=4)
     assert set(h['columns']['classical']['faults']) == set(campaigns.limits)
-    assert not h['columns']['bound']['advisory']
+    assert set(h['columns']['innovation']['faults']) == set(campaigns.limits)
+    assert not h['columns']['bound']['advisory'] and not h['columns']['innovation']['advisory']
+    # a pool with E43's features but not E46's: no innovation column, the others unchanged
+    older = dict(pool, classical={k: v for k, v in pool['classical'].items()
+                                  if k not in ('innovation', 'innovation_harmonics')})
+    o = cp.ResampledCampaigns(older, campaigns).fly(spec, seed=4)
+    assert 'innovation' not in o['columns']
+    assert o['columns']['classical'] == r['columns']['classical']
 
 
 def test_the_bank_with_e45s_flight_sd_beside_the_measurements_on_the_same_flights(campaigns):
@@ -261,6 +288,15 @@ def test_pool_of_the_truth(campaigns, truth_pool):
     j = sev.faults.index('pitch_link')
     a = sev.run_estimates(cl['features']['fault.pitch_link'], cl['speed']['fault.pitch_link'])[0]
     assert np.corrcoef(a[:, j], e['change'])[0, 1] > 0.9
+    # E36's innovation features of every run (30: 6 channels x harmonics 0-2) and E46 on the
+    # pitch link's runs rising with their changes too
+    assert cl['innovation']['calibration'].shape == (30, 30)
+    assert cl['innovation']['healthy'].shape == (2, 30)
+    assert cl['innovation']['zero.lag_damper'].shape == (3, 30)
+    assert all(np.isfinite(v).all() for v in cl['innovation'].values())
+    inn = cp.innovation_severity(pool, campaigns)
+    a = inn.run_estimates(cl['innovation']['fault.pitch_link'])[0][:, j]
+    assert np.corrcoef(a, e['change'])[0, 1] > 0.9
 
 
 def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_path):
@@ -273,10 +309,25 @@ def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_pa
         np.testing.assert_array_equal(back['classical']['features'][key], v)
         np.testing.assert_array_equal(back['classical']['speed'][key],
                                       pool['classical']['speed'][key])
+    for key, v in pool['classical']['innovation'].items():
+        np.testing.assert_array_equal(back['classical']['innovation'][key], v)
     old = {k: v for k, v in back.items() if k != 'classical'}
     again = cp.add_classical_features(old, campaigns, log=lambda *a: None)
     for key, v in pool['classical']['features'].items():
         np.testing.assert_allclose(again['classical']['features'][key], v, rtol=1e-12)
+        np.testing.assert_allclose(again['classical']['innovation'][key],
+                                   pool['classical']['innovation'][key], rtol=1e-12)
+    # a pool with E43's features but not E46's (saved before E46) reads back without them,
+    # and is given them with its classical features checked: other features are refused
+    e43 = dict(back, classical={k: v for k, v in back['classical'].items()
+                                if k not in ('innovation', 'innovation_harmonics')})
+    e43_back = cp.load_pool(cp.save_pool(e43, tmp_path / 'e43.npz'))
+    assert 'innovation' not in e43_back['classical']
+    tampered = dict(e43_back, classical=dict(e43_back['classical'], features=dict(
+        e43_back['classical']['features'], healthy=e43_back['classical']['features']['healthy']
+        + 1.0)))
+    with pytest.raises(cp.PoolError, match='other classical features'):
+        cp.add_classical_features(tampered, campaigns, log=lambda *a: None)
     wrong = dict(old, seed=78)
     with pytest.raises(cp.PoolError, match="not the pool's runs"):
         cp.add_classical_features(wrong, campaigns, log=lambda *a: None)
@@ -284,9 +335,10 @@ def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_pa
     summary = cp.run_resampled(CampaignSpec(fault='pitch_link'), [1], 2, out=tmp_path / 'c',
                                log=lambda *a: None, healthy_runs=2, runs_per_fault=4,
                                pool_seed=77, pool_dir=tmp_path / 'pools', prediction=False)
-    assert set(summary['columns']) == {'bank', 'bank_sd_measurement', 'classical', 'bound'}
+    assert set(summary['columns']) == {'bank', 'bank_sd_measurement', 'classical', 'innovation',
+                                       'bound'}
     assert summary['columns']['bank'] == summary['stats']
-    for col in ('bank_sd_measurement', 'classical', 'bound'):
+    for col in ('bank_sd_measurement', 'classical', 'innovation', 'bound'):
         assert summary['columns'][col]['in_time']['n'] == 2
         assert len(summary['column_series'][col]) == 2
     info = summary['classical'][1]
@@ -296,7 +348,15 @@ def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_pa
     assert lin['expected_estimate'][0] == 0.0 and len(lin['grid']) == 11
     assert summary['columns_table'][0].startswith('pitch_link, linear')
     assert [line.split()[0] for line in summary['columns_table'][2:]] == \
-        ['bank', 'bank_sd_measurement', 'classical', 'bound']
+        ['bank', 'bank_sd_measurement', 'classical', 'innovation', 'bound']
+    e46 = info['innovation']
+    assert set(e46['separability']) == set(campaigns.limits)
+    # the moisture signature is linear in its change through the baseline filter: E46's mean
+    # at the sub-bank's grid changes is the change itself
+    lin = e46['linearity']['moisture']
+    assert lin['expected_estimate'][0] == 0.0
+    np.testing.assert_allclose(lin['expected_estimate'], lin['grid'],
+                               atol=0.05 * campaigns.limits['moisture'])
 
 
 @pytest.mark.parametrize('argv, message', [

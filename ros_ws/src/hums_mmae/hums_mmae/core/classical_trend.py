@@ -24,6 +24,15 @@ campaign:
   c_j / (d'_j sqrt(k)), and the bound's measurement is the flight's true change (the mean of its
   runs' changes) plus Gaussian noise of that sd (`cramer_rao_measurements`): what an efficient
   estimator on the features gives, with no model error and no flight-condition bias.
+- **innovation** (E46): E43's GLS amplitude on E36's features instead of the raw signals' (the
+  harmonics 0..H of the TSA of the baseline filter's whitened innovations, the filters' known
+  inputs and gust states applied: core/innovation_decision.py), with E37's mu and shrunk
+  covariance C_s learnt from the same healthy calibration runs and the fault's innovation
+  signature s_j at the bank's change c_j (innovation_signatures),
+
+      c_hat = c_j s_j^T C_s^-1 e / (s_j^T C_s^-1 s_j),   sd = c_j / d'_j,   e = f - mu   (E46)
+
+  d'_j E36's separability; a flight's estimate again the precision-weighted mean of its runs'.
 
 ROS-free (numpy).
 """
@@ -33,6 +42,7 @@ import numpy as np
 
 from hums_mmae.core.classical import ClassicalDetector
 from hums_mmae.core.errors import DimensionError, ParameterError
+from hums_mmae.core.innovation_decision import _shrunk_fit, _whiten
 
 
 class ClassicalSeverity:
@@ -72,6 +82,85 @@ class ClassicalSeverity:
         r = np.zeros((shifts.shape[0], self.detector.n_regressors_given))
         zero = np.zeros_like(shifts)
         return self.run_estimates(shifts, r)[0] - self.run_estimates(zero, r)[0]
+
+
+class InnovationSeverity:
+    """E46: the GLS amplitude of E36's innovation features along each fault's innovation
+    signature, scaled to the bank's change. mu, the features' scales and the Cholesky factor of
+    their shrunk correlation are E37's (innovation_decision._shrunk_fit, learn)."""
+
+    def __init__(self, mean, scale, chol, signatures, faults, bank_changes: dict):
+        self.mean, self.scale, self.chol = (np.asarray(a, dtype=float) for a in (mean, scale, chol))
+        self.signatures = np.atleast_2d(np.asarray(signatures, dtype=float))
+        self.faults = tuple(faults)
+        p = self.mean.size
+        if self.signatures.shape != (len(self.faults), p) or self.scale.shape != (p,) or \
+                self.chol.shape != (p, p):
+            raise DimensionError(f'E46: {len(self.faults)} faults and {p} features need '
+                                 f'signatures ({len(self.faults)}, {p}), scale ({p},), chol '
+                                 f'({p}, {p}); got {self.signatures.shape}, {self.scale.shape}, '
+                                 f'{self.chol.shape}')
+        missing = [f for f in self.faults if f not in bank_changes]
+        if missing:
+            raise ParameterError(f'no bank change for {", ".join(missing)}: the signatures are '
+                                 'scaled to it (E46)')
+        self.bank_changes = {f: float(bank_changes[f]) for f in self.faults}
+        bad = [f for f, c in self.bank_changes.items() if not (np.isfinite(c) and c > 0)]
+        if bad:
+            raise ParameterError(f'bank change of {", ".join(bad)} must be > 0 (E46 scales to it)')
+        self._scale = np.array([self.bank_changes[f] for f in self.faults])
+        self._white_sig = _whiten(self.signatures, self.scale, self.chol)   # L^-1 D^-1 s_j
+        norm2 = np.sum(self._white_sig ** 2, axis=1)                          # s_j^T C_s^-1 s_j
+        if np.any(norm2 <= 0.0):
+            raise ParameterError('a fault signature is zero in the innovation features: E46 '
+                                 'cannot measure it')
+        self._norm2 = norm2
+
+    @classmethod
+    def learn(cls, healthy_features, signatures, faults, bank_changes: dict) -> InnovationSeverity:
+        """From healthy runs' E36 features (K, p) (incomplete runs, NaN rows, left out): E37's
+        mu and shrunk covariance (innovation_decision._shrunk_fit)."""
+        f = np.asarray(healthy_features, dtype=float)
+        if f.ndim != 2:
+            raise DimensionError(f'healthy features must be (runs, p), got shape {f.shape}')
+        f = f[np.isfinite(f).all(axis=1)]
+        if f.shape[0] < 3:
+            raise ParameterError(f'{f.shape[0]} complete healthy runs: E46 needs at least 3 for '
+                                 'its covariance')
+        mu, sd, chol, _ = _shrunk_fit(f)
+        return cls(mu, sd, chol, signatures, faults, bank_changes)
+
+    @classmethod
+    def from_decision(cls, decision, faults, bank_changes: dict) -> InnovationSeverity:
+        """E46 on a learnt E37 (core/innovation_decision.InnovationTSADecision): its mu, shrunk
+        covariance and signatures (faults: its hypotheses 1..J-1 in order)."""
+        return cls(decision.mean, decision.scale, decision.chol, decision.signatures, faults,
+                   bank_changes)
+
+    @property
+    def separability(self) -> dict:
+        """{fault: d'_j} of E36 in this fit."""
+        return {f: float(np.sqrt(v)) for f, v in zip(self.faults, self._norm2)}
+
+    def fisher_per_run(self) -> dict:
+        """{fault: (d'_j / c_j)^2}, a run's Fisher information about the change in E36's
+        features (E44's, of these features)."""
+        return {f: float(v / self.bank_changes[f] ** 2) for f, v in zip(self.faults, self._norm2)}
+
+    def run_estimates(self, features) -> tuple:
+        """(changes (runs, J-1), sds (J-1,)) of E46 in the faults' changes, columns in
+        self.faults order; a run whose features are not finite (its average misses a phase)
+        a NaN row."""
+        f = np.atleast_2d(np.asarray(features, dtype=float))
+        if f.shape[1] != self.mean.size:
+            raise DimensionError(f'{f.shape[1]} innovation features, E46 was learnt on '
+                                 f'{self.mean.size}')
+        out = np.full((f.shape[0], len(self.faults)), np.nan)
+        ok = np.isfinite(f).all(axis=1)
+        if ok.any():
+            e = _whiten(f[ok] - self.mean, self.scale, self.chol)
+            out[ok] = (e @ self._white_sig.T) / self._norm2 * self._scale
+        return out, self._scale / np.sqrt(self._norm2)
 
 
 def flight_means(values, sds, runs_per_flight: int) -> tuple:

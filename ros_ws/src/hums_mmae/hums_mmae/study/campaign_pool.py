@@ -52,6 +52,7 @@ CHANGE_SPAN = 1.25          # pool runs' designed changes up to 1.25 x the limit
 #                             limit draws up to 1.25 x it with the +-25 % spread)
 CALIBRATION_RUNS = 30       # an aircraft's own healthy runs for its calibration (the demo's 30)
 CALIBRATION_SEED = 0        # `hums calibrate --simulate`'s default seed
+POOL_REVS = 5               # revolutions of a pool run (a campaign's run, study/campaign.py)
 
 
 class PoolError(ValueError):
@@ -95,8 +96,8 @@ def build_pool(campaigns: Campaigns, aircraft: int, healthy_runs: int, runs_per_
     """The aircraft's pool (module docstring): healthy runs with every fault's profile, and per
     fault `runs_per_fault` runs at designed changes evenly over [0, CHANGE_SPAN x limit] with
     their actual changes and profiles, and `zero_runs` at change 0 about its reference trim
-    (add_zero_runs); every run's classical features (E43) beside, and the bank's calibration
-    runs' (new_classical_section). Seeds: pool_flights."""
+    (add_zero_runs); every run's classical features (E43) and E36's innovation features (E46)
+    beside, and the bank's calibration runs' (new_classical_section). Seeds: pool_flights."""
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.realistic import run_fault_changes
     if healthy_runs < 2 or runs_per_fault < 2:
@@ -112,8 +113,7 @@ def build_pool(campaigns: Campaigns, aircraft: int, healthy_runs: int, runs_per_
     for key, name, fault, n, s, designed in pool_flights(campaigns, healthy_runs,
                                                          runs_per_fault, seed):
         rec, u = _fly(campaigns, pool, fault, n, s, designed)
-        classical['features'][key], classical['speed'][key] = run_classical_features(
-            campaigns, rec)
+        _add_run_features(classical, key, campaigns, rec, u)
         if name is None:
             pool['healthy'] = {f: campaigns.estimator.profile(f, rec.z, u)
                                for f in campaigns.limits}
@@ -154,7 +154,7 @@ def _fly(campaigns: Campaigns, pool: dict, fault, runs: int, seed: int, changes=
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.truth import simulate_truth
     setup, params = campaigns.setup, campaigns.setup.params()
-    rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=5,
+    rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=POOL_REVS,
                          samples_per_rev=setup.samples_per_rev, seed=seed,
                          fidelity=truth_spec(pool['truth'], setup.params_path),
                          aircraft=pool['aircraft'], run_changes=changes)
@@ -175,8 +175,7 @@ def add_zero_runs(pool: dict, campaigns: Campaigns, runs: int, seed: int, log=pr
         rec, u = _fly(campaigns, pool, fault, n, s, changes)
         pool['faults'][name]['zero'] = campaigns.estimator.profile(name, rec.z, u)
         if classical is not None:
-            classical['features'][key], classical['speed'][key] = run_classical_features(
-                campaigns, rec)
+            _add_run_features(classical, key, campaigns, rec, u)
         log(f"aircraft {pool['aircraft']}: {name} {runs} runs at change 0, "
             f'{time.perf_counter() - t0:.0f} s')
     pool['zero_runs'] = int(runs)
@@ -185,23 +184,25 @@ def add_zero_runs(pool: dict, campaigns: Campaigns, runs: int, seed: int, log=pr
 
 def add_classical_features(pool: dict, campaigns: Campaigns, log=print,
                            check_runs: int = 2) -> dict:
-    """An older pool (without the classical section) given it: its truth runs flown again
-    with the pool's own seeds (pool_flights: the truth draws a run from its seed, so these are
-    the pool's runs) for their features alone, the calibration runs' beside. The cost is the
+    """An older pool (without the classical section, or with one without E46's innovation
+    features) given it: its truth runs flown again with the pool's own seeds (pool_flights: the
+    truth draws a run from its seed, so these are the pool's runs) for their features alone
+    (classical and innovation), the calibration runs' beside. The cost is the
     pool's truth runs again, nearly all of a pool's cost (the sub-banks' filtering is about
     1 % of it), and the campaigns stay paired with the bank's figures already measured on the
     pool. That they are the same runs is checked: the first `check_runs` runs of every call
-    are filtered again and must give the stored profiles (to 1e-6 of their range), or
+    are filtered again and must give the stored profiles (to 1e-6 of their range), and the
+    classical features already stored (a pool given E43's before E46) must be given again, or
     PoolError."""
     t0 = time.perf_counter()
+    stored_classical = pool.get('classical', {}).get('features', {})
     classical = new_classical_section(campaigns, log)
     calls = pool_flights(campaigns, next(iter(pool['healthy'].values())).shape[0],
                          next(iter(pool['faults'].values()))['change'].size, pool['seed'],
                          pool.get('zero_runs'))
     for key, name, fault, n, s, changes in calls:
         rec, u = _fly(campaigns, pool, fault, n, s, changes)
-        classical['features'][key], classical['speed'][key] = run_classical_features(
-            campaigns, rec)
+        _add_run_features(classical, key, campaigns, rec, u)
         kind, _, fname = key.partition('.')
         check = name or next(iter(campaigns.limits))
         stored = (pool['healthy'][check] if kind == 'healthy' else
@@ -211,6 +212,11 @@ def add_classical_features(pool: dict, campaigns: Campaigns, log=print,
         if not np.allclose(again, stored, rtol=0.0, atol=1e-6 * max(np.ptp(stored), 1.0)):
             raise PoolError(f"{key}: the truth flown again with the pool's seed {s} is not the "
                             "pool's runs (its profiles differ): rebuild the pool")
+        if key in stored_classical and not np.allclose(
+                classical['features'][key], stored_classical[key], rtol=1e-9, atol=0.0,
+                equal_nan=True):
+            raise PoolError(f"{key}: the truth flown again with the pool's seed {s} gives other "
+                            'classical features than the pool keeps: rebuild the pool')
         log(f"aircraft {pool['aircraft']}: {key} {n} runs flown again for their features, "
             f'{time.perf_counter() - t0:.0f} s')
     pool['classical'] = classical
@@ -228,6 +234,26 @@ def run_classical_features(campaigns: Campaigns, rec) -> tuple:
     f = run_features(rec.z, setup.samples_per_rev, DEFAULT_HARMONICS)
     f[~complete_runs(rec.z, setup.samples_per_rev)] = np.nan
     return f, tacho_speed_deviation(rec, setup.params().rotor_speed)
+
+
+def run_innovation_features(campaigns: Campaigns, rec, u) -> np.ndarray:
+    """(runs, p) E36's features of a truth record's runs for E46: the harmonics 0..H of the
+    TSA of the bank's baseline filter's whitened innovations (its known inputs u and gust
+    states applied, the bank's own start), over the samples the bank accepted; NaN for a run
+    whose average misses a phase (core/innovation_decision.innovation_features)."""
+    from hums_mmae.core.innovation_decision import innovation_features
+    setup = campaigns.setup
+    hist = setup.bank().run(rec.z, store_residuals=True, u=u,
+                            u_history=setup.history_from_record(rec))
+    return innovation_features(hist.norm_residual[:, :, 0, :], hist.phase, setup.samples_per_rev,
+                               used=hist.rejected == 0)
+
+
+def _add_run_features(classical: dict, key: str, campaigns: Campaigns, rec, u) -> None:
+    """A truth call's runs' classical features and speed (E43) and innovation features (E46)
+    into a pool's classical section under `key`."""
+    classical['features'][key], classical['speed'][key] = run_classical_features(campaigns, rec)
+    classical['innovation'][key] = run_innovation_features(campaigns, rec, u)
 
 
 def calibration_provenance(campaigns: Campaigns) -> dict:
@@ -250,9 +276,11 @@ def calibration_provenance(campaigns: Campaigns) -> dict:
 
 
 def new_classical_section(campaigns: Campaigns, log=print) -> dict:
-    """A pool's classical section (E43, E44) with the features of the bank's calibration runs,
-    re-flown (calibration_provenance; their truth checked against the calibration's)."""
+    """A pool's classical section (E43, E44, E46) with the classical and innovation features of
+    the bank's calibration runs, re-flown (calibration_provenance; their truth checked against
+    the calibration's)."""
     from hums_mmae.core.classical import DEFAULT_HARMONICS
+    from hums_mmae.core.innovation_decision import INNOVATION_HARMONICS
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.truth import simulate_truth
     prov = calibration_provenance(campaigns)
@@ -266,12 +294,16 @@ def new_classical_section(campaigns: Campaigns, log=print) -> dict:
                          n_revs=int(prov['revs_per_run']),
                          samples_per_rev=setup.samples_per_rev, seed=int(prov['seed']),
                          fidelity=fidelity, aircraft=int(prov['aircraft']))
-    f, speed = run_classical_features(campaigns, rec)
+    section = {'harmonics': DEFAULT_HARMONICS, 'window_revs': None,
+               'innovation_harmonics': INNOVATION_HARMONICS,
+               'calibration': {k: v for k, v in prov.items() if k != 'fidelity'},
+               'features': {}, 'speed': {}, 'innovation': {}}
+    _add_run_features(section, 'calibration', campaigns, rec,
+                      setup.inputs_from_record(rec, setup.params()))
     log(f"aircraft {prov['aircraft']}: the calibration's {prov['runs']} healthy runs (seed "
-        f"{prov['seed']}) re-flown for the classical trend, {time.perf_counter() - t0:.0f} s")
-    return {'harmonics': DEFAULT_HARMONICS, 'window_revs': None,
-            'calibration': {k: v for k, v in prov.items() if k != 'fidelity'},
-            'features': {'calibration': f}, 'speed': {'calibration': speed}}
+        f"{prov['seed']}) re-flown for the classical and innovation trends, "
+        f'{time.perf_counter() - t0:.0f} s')
+    return section
 
 
 def classical_severity(pool: dict, campaigns: Campaigns):
@@ -296,6 +328,26 @@ def classical_severity(pool: dict, campaigns: Campaigns):
     return ClassicalSeverity(detector, sv.bank_references(setup))
 
 
+def innovation_severity(pool: dict, campaigns: Campaigns):
+    """E46's estimator of the pool's aircraft (core/classical_trend.InnovationSeverity): E37's
+    mu and shrunk covariance learnt on the innovation features of the bank's calibration runs
+    kept in the pool (the runs the bank and E43 learn from), the signatures E36's of the bank's
+    hypotheses through its baseline filter over a run of the pool's revolutions
+    (innovation_signatures), scaled to their changes."""
+    from hums_mmae.core.classical_trend import InnovationSeverity
+    from hums_mmae.core.innovation_decision import innovation_signatures
+    setup, cl = campaigns.setup, pool['classical']
+    f = cl['innovation']['calibration']
+    revs = int(cl['calibration'].get('revs_per_run') or POOL_REVS)
+    if revs != POOL_REVS:
+        raise PoolError(f'the calibration runs have {revs} revolutions, the pool runs '
+                        f'{POOL_REVS}: E46\'s features of the two are not alike')
+    signatures = innovation_signatures(setup.bank(), setup.samples_per_rev, POOL_REVS,
+                                       cl.get('innovation_harmonics', 2),
+                                       warm_start_revs=setup.warm_start_revs)
+    return InnovationSeverity.learn(f, signatures, setup.names[1:], sv.bank_references(setup))
+
+
 def signature_linearity(campaigns: Campaigns, severity) -> dict:
     """E43's expected change at each grid change of every fault's severity sub-bank, its
     signature the sub-bank's own model there (y*(c) - y*(0), the truth's change in the model
@@ -311,6 +363,29 @@ def signature_linearity(campaigns: Campaigns, severity) -> dict:
                            for m in models])
         grid = np.asarray(campaigns.estimator.grids[name])
         mean = severity.mean_estimate(shifts)[:, severity.faults.index(name)]
+        out[name] = {'grid': grid.tolist(), 'expected_estimate': mean.tolist(),
+                     'bias_over_limit': ((mean - grid) / lim).tolist(),
+                     'bank_change': severity.bank_changes[name]}
+    return out
+
+
+def innovation_linearity(campaigns: Campaigns, severity) -> dict:
+    """E46's expected change at each grid change of every fault's severity sub-bank: the
+    sub-bank's own models' innovation signatures through its baseline filter (grid point 0,
+    the bank's baseline) as the runs' mean shift (E46 is linear in the features, so its mean
+    is E46 of the shift); where the signature is not linear in the change E46 is biased. Per
+    fault the grid, E46's mean there and the bias over the limit."""
+    from hums_mmae.core.innovation_decision import innovation_signatures
+    out = {}
+    for name, lim in campaigns.limits.items():
+        sub = campaigns.estimator.sub_setup(name)
+        shifts = innovation_signatures(campaigns.estimator.bank(name), sub.samples_per_rev,
+                                       POOL_REVS, warm_start_revs=sub.warm_start_revs)
+        shifts = np.vstack([np.zeros(shifts.shape[1]), shifts])       # grid point 0 itself
+        j = severity.faults.index(name)
+        mean = (severity.run_estimates(severity.mean + shifts)[0] -
+                severity.run_estimates(severity.mean[None])[0])[:, j]
+        grid = np.asarray(campaigns.estimator.grids[name])
         out[name] = {'grid': grid.tolist(), 'expected_estimate': mean.tolist(),
                      'bias_over_limit': ((mean - grid) / lim).tolist(),
                      'bank_change': severity.bank_changes[name]}
@@ -334,9 +409,11 @@ def save_pool(pool: dict, path) -> Path:
     meta = {k: v for k, v in pool.items() if k not in ('healthy', 'faults', 'classical')}
     if 'classical' in pool:   # the runs' classical features (E43), an optional section
         cl = pool['classical']
-        meta['classical'] = {k: v for k, v in cl.items() if k not in ('features', 'speed')}
-        for group in ('features', 'speed'):
-            arrays.update({f'classical_{group}__{key}': v for key, v in cl[group].items()})
+        meta['classical'] = {k: v for k, v in cl.items()
+                             if k not in ('features', 'speed', 'innovation')}
+        for group in ('features', 'speed', 'innovation'):
+            arrays.update({f'classical_{group}__{key}': v
+                           for key, v in cl.get(group, {}).items()})
     meta.update(format=POOL_FORMAT, version=POOL_VERSION)
     tmp = path.with_name(path.name + '.tmp.npz')
     np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
@@ -353,13 +430,16 @@ def load_pool(path) -> dict:
             pool = dict(meta, healthy={}, faults={})
             if 'classical' in meta:
                 pool['classical'] = dict(meta['classical'], features={}, speed={})
+                if 'innovation_harmonics' in meta['classical']:   # E46's features kept too
+                    pool['classical']['innovation'] = {}
             for key in data.files:
                 kind, _, name = key.partition('__')
                 if kind == 'healthy':
                     pool['healthy'][name] = data[key]
                 elif kind in ('change', 'profile', 'zero'):
                     pool['faults'].setdefault(name, {})[kind] = data[key]
-                elif kind in ('classical_features', 'classical_speed') and 'classical' in pool:
+                elif kind in ('classical_features', 'classical_speed',
+                              'classical_innovation') and 'classical' in pool:
                     pool['classical'][kind.partition('_')[2]][name] = data[key]
     except (OSError, ValueError, KeyError) as exc:
         if isinstance(exc, PoolError):
@@ -402,6 +482,8 @@ class ResampledCampaigns:
             self._zero[f] = self._by_condition(self.conditions(e['zero'].shape[0]))
         self.classical = classical_severity(pool, campaigns) if 'classical' in pool else None
         self.fisher = None if self.classical is None else self.classical.fisher_per_run()
+        self.innovation = innovation_severity(pool, campaigns) \
+            if 'innovation' in pool.get('classical', {}) else None
 
     @staticmethod
     def _by_condition(cond) -> dict:
@@ -455,8 +537,9 @@ class ResampledCampaigns:
         return damaged, idx
 
     def columns(self, spec: CampaignSpec, seed: int, hours, growth, runs: dict) -> dict:
-        """The classical (E43) and bound (E44) columns of a campaign whose runs are `runs`
-        ({fault: (features, speed, true changes)} per run, flights of spec.runs_per_flight):
+        """The classical (E43), bound (E44) and, with the pool's innovation features, innovation
+        (E46) columns of a campaign whose runs are `runs` ({fault: (features, speed, true
+        changes, innovation features or None)} per run, flights of spec.runs_per_flight):
         each fault's per-flight estimate through the bank's own tracker, limit and advisory
         rule (Campaigns.track_series), so that only the per-flight estimate differs. The
         bound's noise is the campaign's own (seeded [seed, aircraft, 44])."""
@@ -464,13 +547,21 @@ class ResampledCampaigns:
         c, k = self.campaigns, spec.runs_per_flight
         rng = np.random.default_rng([seed, spec.aircraft, 44])
         out = {'classical': {'faults': {}}, 'bound': {'faults': {}}}
-        for name, (f, speed, truth) in runs.items():
+        if self.innovation is not None:
+            out['innovation'] = {'faults': {}}
+        for name, (f, speed, truth, innovation) in runs.items():
             j = self.classical.faults.index(name)
             est, sd = self.classical.run_estimates(f, speed)
             m, s = flight_means(est[:, j], sd[j], k)
             out['classical']['faults'][name] = c.track_series(name, m, s, hours, spec, growth)[0]
             m, s = cramer_rao_measurements(truth, self.fisher[name], k, rng)
             out['bound']['faults'][name] = c.track_series(name, m, s, hours, spec, growth)[0]
+            if self.innovation is not None:   # E46 on the same runs
+                j = self.innovation.faults.index(name)
+                est, sd = self.innovation.run_estimates(innovation)
+                m, s = flight_means(est[:, j], sd[j], k)
+                out['innovation']['faults'][name] = c.track_series(name, m, s, hours, spec,
+                                                                   growth)[0]
         for col in out.values():
             col['advisory'] = any(e['advisory'] for e in col['faults'].values())
         return out
@@ -511,9 +602,11 @@ class ResampledCampaigns:
                 ll = self.pool['healthy'][name][idx].reshape(n_f, k, -1).sum(axis=1)
                 out['faults'][name] = c.track_fault(name, ll, hours, spec, None)
                 profiles[name] = ll
+            inn = cl.get('innovation') if cl is not None else None
             runs = {} if cl is None else {
                 name: (cl['features']['healthy'][idx], cl['speed']['healthy'][idx],
-                       np.zeros(idx.size)) for name in c.limits}
+                       np.zeros(idx.size), None if inn is None else inn['healthy'][idx])
+                for name in c.limits}
         else:
             growth = spec.growth(c.limits[spec.fault])
             changes = growth.change(np.repeat(hours, k))
@@ -524,10 +617,12 @@ class ResampledCampaigns:
             profiles[spec.fault] = ll
             if cl is not None:   # the same runs' features and actual changes
                 f, z = f'fault.{spec.fault}', f'zero.{spec.fault}'
+                inn = cl.get('innovation')
                 runs = {spec.fault: (
                     _select(damaged, idx, cl['features'][f], cl['features'][z]),
                     _select(damaged, idx, cl['speed'][f], cl['speed'][z]),
-                    _select(damaged, idx, e['change'], np.zeros(e['zero'].shape[0])))}
+                    _select(damaged, idx, e['change'], np.zeros(e['zero'].shape[0])),
+                    None if inn is None else _select(damaged, idx, inn[f], inn[z]))}
         out['advisory'] = any(e['advisory'] for e in out['faults'].values())
         out['columns'] = self.other_sd_column(spec, hours, growth, profiles)
         if cl is not None:
@@ -576,9 +671,9 @@ def aircraft_pool(aircraft: int, pool_dir, healthy_runs: int, runs_per_fault: in
     path = pool_path(pool_dir, aircraft, healthy_runs, runs_per_fault, seed)
     if path.is_file():
         pool = load_pool(path)
-        if classical and 'classical' not in pool:
-            log(f'aircraft {aircraft}: {path} has no classical features (an older pool): its '
-                f"truth runs flown again for them (the pool's build took "
+        if classical and 'innovation' not in pool.get('classical', {}):
+            log(f'aircraft {aircraft}: {path} has no classical or innovation features (an older '
+                f"pool): its truth runs flown again for them (the pool's build took "
                 f"{pool.get('build_s', float('nan')):.0f} s)")
             save_pool(add_classical_features(pool, c, log), path)
         elif not classical:
@@ -591,7 +686,7 @@ def aircraft_pool(aircraft: int, pool_dir, healthy_runs: int, runs_per_fault: in
     return ResampledCampaigns(pool, c)
 
 
-COLUMNS = ('bank', 'classical', 'bound')
+COLUMNS = ('bank', 'classical', 'innovation', 'bound')
 
 
 def other_flight_sd(settings) -> str:
@@ -607,7 +702,8 @@ def bank_sd_column(settings) -> str:
 
 def column_names(summary: dict) -> list:
     """A resampled summary's columns in the table's order: the bank, the bank with the other
-    flight sd (E45 or the measurement's), then the classical trend and the bound if there."""
+    flight sd (E45 or the measurement's), then the classical trend, the innovation trend (E46)
+    and the bound if there."""
     cols = summary['columns']
     return ['bank'] + [c for c in cols if c.startswith('bank_sd_')] + \
         [c for c in COLUMNS[1:] if c in cols]
@@ -616,10 +712,18 @@ def column_names(summary: dict) -> list:
 def classical_summary(flyer: ResampledCampaigns) -> dict:
     """An aircraft's classical trend (E43) and bound (E44): the fit's runs and shrinkage, d'
     and a run's Fisher information per fault, and E43's bias from the signatures'
-    nonlinearity (signature_linearity)."""
+    nonlinearity (signature_linearity); with the pool's innovation features, E46's (under
+    'innovation': d', a run's Fisher information and sd, innovation_linearity)."""
     cl, det = flyer.classical, flyer.classical.detector
     fit = det.summary()
-    return {'calibration_runs': flyer.pool['classical']['calibration'],
+    inn = flyer.innovation
+    extra = {} if inn is None else {'innovation': {
+        'separability': inn.separability, 'bank_changes': inn.bank_changes,
+        'fisher_per_run': inn.fisher_per_run(),
+        'run_sd_over_limit': {f: 1.0 / np.sqrt(i) / flyer.campaigns.limits[f]
+                              for f, i in inn.fisher_per_run().items()},
+        'linearity': innovation_linearity(flyer.campaigns, inn)}}
+    return extra | {'calibration_runs': flyer.pool['classical']['calibration'],
             'fit': {k: fit[k] for k in ('training_runs', 'training_incomplete_dropped',
                                         'features', 'shrinkage', 'regressors_used')},
             'separability': fit['separability'], 'bank_changes': cl.bank_changes,
@@ -641,7 +745,7 @@ def columns_table(summary: dict) -> list:
     sd = summary.get('trend_settings', {}).get('flight_sd', 'measurement')
     lines = [f"{spec['fault']}, {spec['law']}: {' / '.join(names)}, the same campaigns (bank: "
              f"flight sd {sd}; bank_sd_*: the other flight sd, E45 or the measurement's; "
-             'classical: E43; bound: E44)', head]
+             'classical: E43; innovation: E46; bound: E44)', head]
     for col in names:
         st = cols[col]
         if healthy:

@@ -639,9 +639,10 @@ def build_parser() -> argparse.ArgumentParser:
                    'and the aircraft calibrations are kept (default OUT/pools)')
     p.add_argument('--no-classical-columns', action='store_true',
                    help="with --path resampled: the bank's column only; by default the "
-                   'classical trend (E43) and the bound (E44) beside it on the same campaigns '
-                   "(an older pool without its runs' classical features then flies its truth "
-                   'runs again for them, about its build time, and keeps them)')
+                   'classical trend (E43), the innovation trend (E46) and the bound (E44) '
+                   "beside it on the same campaigns (an older pool without its runs' classical "
+                   'or innovation features then flies its truth runs again for them, about its '
+                   'build time, and keeps them)')
     p.add_argument('--out', default='out/campaign', help='output directory (campaign.json, '
                    'campaign.png; default %(default)s)')
     p.add_argument('--json', action='store_true', help='print the result as JSON')

@@ -20,6 +20,7 @@ saw before each run (TruthRecord.tacho_before_s): the filters' measured rotor sp
 """
 from __future__ import annotations
 
+import collections
 import copy
 import dataclasses
 import functools
@@ -552,8 +553,73 @@ def _tacho_before_runs(params, fidelity, aircraft, seed, first_run, n_runs, sett
     run_seed = seed if fidelity.ideal else aircraft_run_seed(seed, aircraft)
     speed = {f: flight_params(params, fidelity, aircraft, f).rotor_speed
              for f in np.unique(flight_of_run).tolist()}
-    return np.stack([pre_run_pulses(speed[f], fidelity, governor_phase(run_seed, first_run + i),
-                                    n_settle, n) for i, f in enumerate(flight_of_run.tolist())])
+    omega = [speed[f] for f in flight_of_run.tolist()]
+    phases = [governor_phase(run_seed, first_run + i) for i in range(n_runs)]
+    if not fidelity.on('rotor_speed'):
+        return np.stack([pre_run_pulses(w, fidelity, p, n_settle, n) for w, p in zip(omega, phases)])
+    return governed_pre_run_pulses(omega, fidelity, phases, n_settle, n)
+
+
+# pre-run pulses of governed runs already computed, (omega_f, oscillation, oscillation_hz,
+# phase, settle samples, N) -> pulses: every cell of a truth group (sensor sets, banks, the
+# classical detector and the calibrations) asks for the same runs' pulses again
+_PRE_RUN_PULSES: collections.OrderedDict = collections.OrderedDict()
+_PRE_RUN_PULSES_MAX = 8192      # runs (~1.4 kB each at 160 + 10 revolutions)
+
+
+def governed_pre_run_pulses(omega_f, fidelity: Fidelity, phases, n_settle: int, n: int) -> np.ndarray:
+    """(runs, TACHO_HISTORY_REVS + settle revolutions) pre_run_pulses of runs with the
+    governor's oscillation (the `rotor_speed` effect), run i at flight speed omega_f[i] and
+    phase phases[i]: bit for bit each run's pre_run_pulses (the same operations, in the same
+    order, on arrays of runs instead of one run's scalars: 160 revolutions of 2 N sequential
+    steps a run were 60 % of a study cell's time), and runs asked for before are read back."""
+    rs = fidelity['rotor_speed']
+    keys = [(float(w), float(rs['oscillation']), float(rs['oscillation_hz']), float(p),
+             int(n_settle), int(n)) for w, p in zip(omega_f, phases)]
+    out = np.empty((len(keys), TACHO_HISTORY_REVS + len(range(0, int(n_settle), int(n)))))
+    missing = []
+    for i, k in enumerate(keys):
+        if k in _PRE_RUN_PULSES:
+            out[i] = _PRE_RUN_PULSES[k]
+            _PRE_RUN_PULSES.move_to_end(k)
+        else:
+            missing.append(i)
+    if missing:
+        omega = np.array([keys[i][0] for i in missing])
+        phase = np.array([keys[i][3] for i in missing])
+        out[missing] = _governed_pre_run_pulses(omega, fidelity, phase, n_settle, n)
+        for i in missing:
+            row = out[i].copy()
+            row.flags.writeable = False
+            _PRE_RUN_PULSES[keys[i]] = row
+            while len(_PRE_RUN_PULSES) > _PRE_RUN_PULSES_MAX:
+                _PRE_RUN_PULSES.popitem(last=False)
+    return out
+
+
+def _governed_pre_run_pulses(omega_f, fidelity, phase_rad, n_settle, n) -> np.ndarray:
+    """pre_run_pulses of arrays of runs (omega_f, phase_rad: (runs,)), the governor on: the
+    loops of _speed_over_flight and _governed_history, each step on every run at once."""
+    rs = fidelity['rotor_speed']
+    d_psi = 2.0 * np.pi / n
+    # _speed_over_flight's sample start times of the settle revolutions and the run's first
+    t = np.zeros(omega_f.size)
+    t_start = np.empty((omega_f.size, n_settle + 1))
+    for k in range(n_settle + 1):
+        t_start[:, k] = t
+        t = t + d_psi / governor_speed(omega_f, rs, t, phase_rad)
+    # _governed_history's pulses before the flight's start, integrated back in time
+    history_rs = {'oscillation': float(rs['oscillation']),
+                  'oscillation_hz': float(rs['oscillation_hz'])}
+    t = np.zeros(omega_f.size)
+    history = np.empty((omega_f.size, TACHO_HISTORY_REVS))
+    for r in range(TACHO_HISTORY_REVS):
+        for _ in range(n):
+            guess = t - d_psi / governor_speed(omega_f, history_rs, t, phase_rad)
+            t = t - d_psi / governor_speed(omega_f, history_rs, guess, phase_rad)
+        history[:, TACHO_HISTORY_REVS - 1 - r] = t
+    run_start = t_start[:, n_settle]
+    return np.concatenate([history, t_start[:, :n_settle:n]], axis=1) - run_start[:, None]
 
 
 def _with_flight_states(rec, params, fidelity, aircraft, run_seed, first_run) -> TruthRecord:

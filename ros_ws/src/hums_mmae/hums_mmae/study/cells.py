@@ -267,11 +267,12 @@ def _file_lock(path: Path):
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def cell_calibration(spec: CellSpec, setup) -> Path:
+def cell_calibration(spec: CellSpec, setup, flights=None) -> Path:
     """The calibration of a cell's bank (cached under <cache>/calibrations): `hums calibrate
     --simulate` on spec.calibration_runs healthy runs of the cell's own aircraft and truth, of
     the cell's run length, with case 9's seed stream (CALIBRATION_SEED + aircraft: the flights
-    the classical detector of the same cell trains on), known inputs as the bank takes them."""
+    the classical detector of the same cell trains on), known inputs as the bank takes them.
+    flights: the FlightCache those runs are flown through (training_flights)."""
     from hums_mmae.core.calibration import DEFAULT_HARMONICS
     from hums_mmae.study.calibrated import CALIBRATION_SEED
     from hums_mmae.tools.calibrate import calibrate_runs, simulated_runs
@@ -291,7 +292,7 @@ def cell_calibration(spec: CellSpec, setup) -> Path:
             z, u, u_history, provenance = simulated_runs(
                 setup, truth_spec(spec.truth_model, setup.params_path), spec.aircraft,
                 spec.calibration_runs, CALIBRATION_SEED + spec.aircraft, spec.revs,
-                with_inputs=True, with_history=True)
+                with_inputs=True, with_history=True, flights=flights)
             tmp = path.with_suffix('.tmp')
             calibrate_runs(setup, z, provenance, DEFAULT_HARMONICS, u=u,
                            u_history=u_history).save(tmp)
@@ -325,6 +326,26 @@ def _elastic_setup(spec: CellSpec):
     from hums_mmae.study.elastic import ElasticBankSetup
     return ElasticBankSetup(samples_per_rev=spec.samples_per_rev, p_min=spec.p_min,
                             process_noise_scale=spec.process_noise_scale)
+
+
+# The healthy runs of the calibrations and of the classical detector's training (CALIBRATION_SEED
+# + aircraft): the same runs for every sensor set, bank and true case of an aircraft, truth and
+# run length, i.e. for cells of several truth groups (each with its own FlightCache). Kept per
+# process (a Dask worker keeps its own): each set is integrated once per process instead of once
+# per calibration and per truth group (case 10: 9 calibrations and 5 truth groups' classical
+# cells of each aircraft, environment and length flew the same 30 runs 14 times). A 50-revolution
+# set of 30 runs is 28 MB (ALL_GROUPS' 18 channels).
+TRAINING_FLIGHTS_BYTES = 256 * 2 ** 20
+_TRAINING_FLIGHTS = None
+
+
+def training_flights():
+    """This process's FlightCache of calibration and training runs (above)."""
+    global _TRAINING_FLIGHTS
+    if _TRAINING_FLIGHTS is None:
+        from hums_truth.flights import FlightCache
+        _TRAINING_FLIGHTS = FlightCache(TRAINING_FLIGHTS_BYTES)
+    return _TRAINING_FLIGHTS
 
 
 def run_cell_group(spec_dicts: list) -> list:
@@ -361,11 +382,13 @@ def run_cell(spec_dict: dict, flights=None) -> dict:
         if spec.detector == 'classical':
             from hums_mmae.study.classical import TRAINING_RUNS, classical_study_cell
             result = classical_study_cell(setup, spec.truth, **common,
-                                          training_runs=spec.calibration_runs or TRAINING_RUNS)
+                                          training_runs=spec.calibration_runs or TRAINING_RUNS,
+                                          training_flights=training_flights())
         else:
             t_cal = time.perf_counter()
             if spec.calibration_runs:   # made once per bank, aircraft, truth and run length
-                setup = dataclasses.replace(setup, calibration_path=str(cell_calibration(spec, setup)))
+                setup = dataclasses.replace(setup, calibration_path=str(
+                    cell_calibration(spec, setup, training_flights())))
             t_cal = time.perf_counter() - t_cal
             onset = None
             if spec.onset_s >= 0:

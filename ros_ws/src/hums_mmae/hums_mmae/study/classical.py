@@ -51,7 +51,8 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
                          flights=None, training_runs=TRAINING_RUNS, training_seed=None,
                          harmonics=DEFAULT_HARMONICS, window_revs=None, p_fa=DEFAULT_P_FA,
                          threshold='chi2', identification='glrt', shrinkage='auto',
-                         speed_regressor=True, training_sessions=1, revs=DEFAULT_RUN_REVS) -> dict:
+                         speed_regressor=True, training_sessions=1, revs=DEFAULT_RUN_REVS,
+                         training_flights=None) -> dict:
     """Monte-Carlo cell of the classical detector on study_cell's truth runs (module doc).
 
     threshold: 'chi2' (the design p_FA's chi-square quantile), 'leave_one_out' (over the
@@ -64,7 +65,9 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
     sessions show the detector more of the between-flight variation. revs: the single run's
     length in revolutions (default the paper's 5), the training runs' as well: the synchronous
     average of a longer run has a smaller spread, so the detector learns from runs of the length
-    it decides."""
+    it decides. training_flights: the FlightCache of the training (and held-out) runs, default
+    `flights` (the cells of one aircraft, truth and length in every true case train on the
+    same healthy runs: study/cells.training_flights keeps them across truth groups)."""
     from hums_mmae.core.bank_setup import true_fault
     from hums_mmae.study.calibrated import CALIBRATION_SEED
     from hums_truth.fidelity import Fidelity, truth_spec
@@ -82,11 +85,13 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
     training_seed = CALIBRATION_SEED + int(aircraft) if training_seed is None else int(training_seed)
     timing = {'truth_s': 0.0}
 
-    def fly(f, n_runs, run_seed):
+    training_flights = flights if training_flights is None else training_flights
+
+    def fly(f, n_runs, run_seed, cache=flights):
         t = time.perf_counter()
         rec = simulate_truth(params, f, setup.sensors, n_runs=n_runs, n_revs=revs,
                              samples_per_rev=n, seed=run_seed,
-                             scatter=scatter, fidelity=fidelity, aircraft=aircraft, flights=flights)
+                             scatter=scatter, fidelity=fidelity, aircraft=aircraft, flights=cache)
         timing['truth_s'] += time.perf_counter() - t
         speed = (tacho_speed_deviation(rec, params.rotor_speed) if speed_regressor
                  else np.zeros((n_runs, 0)))
@@ -115,7 +120,7 @@ def classical_study_cell(setup, fault_name: str, *, runs=150, seed=0, batch=50, 
 
     def healthy(seeds):
         sizes = np.diff(np.linspace(0, int(training_runs), len(seeds) + 1).round().astype(int))
-        parts = [fly(None, int(k), s_seed) for k, s_seed in zip(sizes, seeds)]
+        parts = [fly(None, int(k), s_seed, training_flights) for k, s_seed in zip(sizes, seeds)]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
     detector.fit(*healthy(session_seeds), threshold='chi2' if threshold == 'held_out' else threshold)

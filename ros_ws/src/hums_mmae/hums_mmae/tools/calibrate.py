@@ -100,14 +100,15 @@ def _bag_runs(bag, setup, revs_per_run: int, rotor_hash: str):
 
 def simulated_runs(setup, fidelity, aircraft: int, runs: int, seed: int,
                    revs_per_run: int = DEFAULT_RUN_REVS,
-                   with_inputs: bool = False, with_history: bool = False):
+                   with_inputs: bool = False, with_history: bool = False, flights=None):
     """(runs, samples, m) healthy simulated runs of an aircraft and their provenance; with
     with_inputs, (z, u, provenance) with u their tacho-measured known inputs (E16, None for a
-    bank without)."""
+    bank without). flights: a hums_truth.flights.FlightCache the runs are flown through (the
+    same runs for every sensor set and bank: integrated once, bit for bit)."""
     from hums_truth.rigid.truth import simulate_truth
     rec = simulate_truth(setup.params(), None, setup.sensors, n_runs=runs, n_revs=revs_per_run,
                          samples_per_rev=setup.samples_per_rev, seed=seed, fidelity=fidelity,
-                         aircraft=aircraft)
+                         aircraft=aircraft, flights=flights)
     provenance = {'source': 'simulated', 'truth_fidelity': fidelity.label,
                    'fidelity': fidelity.as_dict() if not fidelity.ideal else None,
                    'aircraft': int(aircraft), 'seed': int(seed), 'runs': int(runs),

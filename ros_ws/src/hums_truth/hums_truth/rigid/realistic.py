@@ -250,17 +250,16 @@ def _fly_flight(params_f, fault, sensors, fidelity, blade, w, gust, n_settle, n_
             for blade_i, lag_input in enumerate(LAG_MOMENT_INPUTS):
                 w_eff[:, :, lag_input] += omega_dot[None, :] * euler[:, blade_i, None]
             # the loop's params_f.replace(rotor_speed=Omega_k, advance_ratio=V / (Omega_k R))
-            # per sample gives these three entries (RotorParams' properties); its validation per
-            # sample was half the realistic truth's time: a copy is set field by field instead
+            # per sample gives these three entries (RotorParams' properties: tip_speed =
+            # Omega R, flight_speed = advance_ratio tip_speed), computed here as those
+            # properties compute them, on every sample at once (a per-sample loop setting a
+            # copy's fields was 13 % of a 50-revolution cell's truth)
             par_s = np.repeat(fast_eom.pack_parameters(rotor)[None], total, axis=0)
-            p_k = copy.copy(params_f)
-            for k in range(total):
-                object.__setattr__(p_k, 'rotor_speed', omega_k[k])
-                object.__setattr__(p_k, 'advance_ratio',
-                                   params_f.flight_speed / (omega_k[k] * params_f.radius))
-                par_s[k, fast_eom.P_OMEGA] = p_k.rotor_speed
-                par_s[k, fast_eom.P_TIP_SPEED] = p_k.tip_speed
-                par_s[k, fast_eom.P_FLIGHT_SPEED] = p_k.flight_speed
+            tip_speed_k = omega_k * params_f.radius
+            advance_ratio_k = params_f.flight_speed / (omega_k * params_f.radius)
+            par_s[:, fast_eom.P_OMEGA] = omega_k
+            par_s[:, fast_eom.P_TIP_SPEED] = tip_speed_k
+            par_s[:, fast_eom.P_FLIGHT_SPEED] = advance_ratio_k * tip_speed_k
             t_eff = (np.arange(total) % n) * d_psi / omega_k
         else:
             k_az = np.arange(total)

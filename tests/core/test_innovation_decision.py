@@ -9,6 +9,7 @@ from hums_mmae.core.decisions import EvidenceDecision
 from hums_mmae.core.errors import ParameterError
 from hums_mmae.core.innovation_decision import (
     InnovationTSADecision,
+    conformal_threshold,
     innovation_features,
     innovation_signatures,
 )
@@ -95,6 +96,29 @@ def test_round_trip_and_rejected_samples(learnt):
         np.where(used[..., None], log_lik, 0).sum(axis=1))[0]
     used[1, 100:110] = False                 # a gap that every phase survives: still E37's
     assert np.isfinite(learnt.projections(nu, phase, used)[1]).all()
+
+
+def test_conformal_threshold_puts_the_expected_p_fa_at_the_design():
+    """E47: with K = 30 held-out healthy scores the integer rank ceil(0.95 x 31) = 30 is their
+    largest, an expected p_FA of 1 / 31; the interpolated rank 29.45 puts it at 0.05 for uniform
+    scores exactly (E[U_(r)] = r / (K + 1)) and near it for smooth ones, never above."""
+    rng = np.random.default_rng(4701)
+    u = rng.random((20000, 30))
+    thr = np.array([conformal_threshold(row, 0.05) for row in u])
+    assert abs(np.mean(1.0 - thr) - 0.05) < 0.002
+    from scipy.stats import norm
+    z = rng.standard_normal((20000, 30))
+    p_fa = np.mean(norm.sf([conformal_threshold(row, 0.05) for row in z]))
+    old = np.mean(norm.sf(np.sort(z, axis=1)[:, 29]))
+    assert 0.040 < p_fa < 0.052 and abs(old - 1 / 31) < 0.003
+    # an integer rank (K = 19 and 39 at 0.05) is that order statistic itself, as before
+    for k in (19, 39):
+        row = rng.standard_normal(k)
+        assert conformal_threshold(row, 0.05) == np.sort(row)[k - 1 if k == 19 else 37]
+    with pytest.raises(ParameterError, match='cannot set a threshold'):
+        conformal_threshold(rng.standard_normal(10), 0.05)
+    with pytest.raises(ParameterError, match='finite'):
+        conformal_threshold([1.0, np.nan, 2.0], 0.05)
 
 
 def test_features_are_the_tsa_harmonics():

@@ -26,9 +26,18 @@ T_j is the matched filter of fault j with a free amplitude (the classical detect
 one degree of freedom per fault, not its 30-feature distance).
 
 E37 decides: detected when max_j T_j exceeds the design p_FA's empirical quantile of the
-calibration runs' leave-one-out maxima (the ceil((1 - p_FA)(K + 1))-th smallest of K: each run's
-max_j T_j under the fit of mu, C_s without it; distribution-free for exchangeable healthy runs,
-where the estimated C_s makes a held-out T_j spread wider than N(0, 1)); a detected run is
+calibration runs' leave-one-out maxima (each run's max_j T_j under the fit of mu, C_s without it:
+the estimated C_s makes a held-out T_j spread wider than N(0, 1)) at the fractional rank
+r* = (1 - p_FA)(K + 1) of the K sorted maxima m_(1) <= ... <= m_(K), interpolated between its
+neighbours,
+
+    c_LOO = m_(floor r*) + (r* - floor r*) (m_(floor r*  + 1) - m_(floor r*))             (E47)
+
+(a new healthy run is above m_(r) with probability (K + 1 - r) / (K + 1) when the runs are
+exchangeable, whatever their distribution, so the interpolated rank puts the expected p_FA at
+the design where the maxima's density is smooth between the two; the integer rank
+ceil(r*) alone, E37's rule before, is the largest of K = 30 maxima at p_FA 0.05: an expected
+p_FA of 1 / 31 = 0.032, measured 0.00-0.033 in case 10, paid in p_I); a detected run is
 named by the nearest signature at its modelled amplitude, the bank's own hypotheses (whose
 likelihoods take each fault at its modelled severity; the free amplitude of T_j cannot tell two
 faults apart whose signatures are near parallel, as the hub's bearing and pitch link):
@@ -130,6 +139,25 @@ def innovation_signatures(bank, samples_per_rev: int, revs: int, harmonics: int 
     return f[1:] - f[0]
 
 
+def conformal_threshold(scores, p_fa: float) -> float:
+    """E47: the K held-out healthy scores' order statistic at the fractional rank
+    r* = (1 - p_fa)(K + 1), interpolated linearly between its two neighbours (an integer r* is
+    that order statistic itself). r* must lie in [1, K]."""
+    m = np.sort(np.asarray(scores, dtype=float).ravel())
+    if m.size == 0 or not np.all(np.isfinite(m)):
+        raise ParameterError('conformal threshold: the held-out scores must be finite and not empty')
+    if not (0.0 < p_fa < 1.0):
+        raise ParameterError(f'conformal threshold: p_FA {p_fa!r} must lie in (0, 1)')
+    rank = (1.0 - p_fa) * (m.size + 1)
+    if not (1.0 <= rank <= m.size + 1e-9):
+        raise ParameterError(f'{m.size} held-out scores cannot set a threshold at p_FA {p_fa:g} '
+                             f'(rank {rank:.3g} outside 1..{m.size})')
+    low = min(int(np.floor(rank + 1e-9)), m.size)     # 1-based; an integer rank is itself
+    frac = min(max(rank - low, 0.0), 1.0)
+    high = min(low + 1, m.size)
+    return float(m[low - 1] + frac * (m[high - 1] - m[low - 1]))
+
+
 def _whiten(v, sd, chol) -> np.ndarray:
     """L^-1 (v / sd) for rows v: |L^-1 (v / sd)|^2 = (v / sd)^T R_s^-1 (v / sd)."""
     import scipy.linalg
@@ -184,8 +212,7 @@ class InnovationTSADecision:
                                  f'{f.shape[1]}), got {signatures.shape}')
         f = f[np.isfinite(f).all(axis=1)]
         k = f.shape[0]
-        rank = int(np.ceil((1.0 - design_p_fa) * (k + 1)))
-        if rank > k or k < 4:
+        if (1.0 - design_p_fa) * (k + 1) > k or k < 4:
             raise ParameterError(f'{k} complete healthy runs cannot set the innovation '
                                  f'threshold at p_FA {design_p_fa:g}: at least '
                                  f'{max(4, int(np.ceil(1.0 / design_p_fa)) - 1)}')
@@ -194,7 +221,7 @@ class InnovationTSADecision:
         for i in range(k):   # each run's largest projection under the fit without it
             m_i, s_i, c_i, _ = _shrunk_fit(np.delete(f, i, axis=0))
             loo[i] = _projections(f[i:i + 1], signatures, m_i, s_i, c_i).max()
-        return cls(evidence, signatures, mu, sd, chol, lam, float(np.sort(loo)[rank - 1]),
+        return cls(evidence, signatures, mu, sd, chol, lam, conformal_threshold(loo, design_p_fa),
                    int(harmonics), int(samples_per_rev))
 
     def projections(self, norm_residual, phase, used=None) -> np.ndarray:

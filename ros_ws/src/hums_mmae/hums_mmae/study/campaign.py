@@ -211,9 +211,11 @@ def plot_campaign(result: dict, fault: str, path) -> None:
     if 'true_change' in entry:
         ax.plot(hours, sv.physical(fault, np.asarray(entry['true_change'])), 'k--', lw=1.2,
                 label='true severity (growth law)')
-    # a resampled campaign's other columns: the same runs' classical estimate (E43) and the
-    # bound's measurement (E44), each flight's
+    # a resampled campaign's other columns: the same runs' classical estimate (E43), innovation
+    # estimate (E46) and the bound's measurement (E44), each flight's
     for col, style, text in (('classical', dict(marker='v', color='C2'), 'classical trend (E43)'),
+                             ('innovation', dict(marker='^', color='C9'),
+                              'innovation trend (E46)'),
                              ('bound', dict(marker='x', color='C4'), 'bound (E44)')):
         other = result.get('columns', {}).get(col, {}).get('faults', {}).get(fault)
         if other is not None:

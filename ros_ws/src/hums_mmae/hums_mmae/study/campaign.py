@@ -24,6 +24,9 @@ import numpy as np
 
 from hums_mmae.core import severity as sv
 from hums_mmae.core import trend as tr
+from hums_truth.acquisition import DEFAULT_RUN_REVS
+
+RUN_REVS = DEFAULT_RUN_REVS   # a campaign's runs: the paper's 5-revolution acquisitions
 
 LEAD_FRACTION = 0.2
 GRID_POINTS = 11
@@ -148,7 +151,7 @@ class Campaigns:
             growth = spec.growth(self.limits[spec.fault])
             fault = self.reference_fault(spec.fault)
             changes = growth.change(run_hours)
-        rec = simulate_truth(params, fault, setup.sensors, n_runs=n_f * k, n_revs=5,
+        rec = simulate_truth(params, fault, setup.sensors, n_runs=n_f * k, n_revs=RUN_REVS,
                              samples_per_rev=setup.samples_per_rev, seed=seed,
                              fidelity=truth_spec(spec.truth, setup.params_path),
                              aircraft=spec.aircraft, run_changes=changes)

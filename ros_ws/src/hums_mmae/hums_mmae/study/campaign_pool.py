@@ -44,7 +44,7 @@ import numpy as np
 from hums_mmae.core import severity as sv
 from hums_mmae.core import trend as tr
 from hums_mmae.core.errors import ParameterError
-from hums_mmae.study.campaign import Campaigns, CampaignSpec
+from hums_mmae.study.campaign import RUN_REVS, Campaigns, CampaignSpec
 
 POOL_FORMAT = 'hums-campaign-pool'
 POOL_VERSION = 1
@@ -52,7 +52,7 @@ CHANGE_SPAN = 1.25          # pool runs' designed changes up to 1.25 x the limit
 #                             limit draws up to 1.25 x it with the +-25 % spread)
 CALIBRATION_RUNS = 30       # an aircraft's own healthy runs for its calibration (the demo's 30)
 CALIBRATION_SEED = 0        # `hums calibrate --simulate`'s default seed
-POOL_REVS = 5               # revolutions of a pool run (a campaign's run, study/campaign.py)
+POOL_REVS = RUN_REVS        # revolutions of a pool run: a campaign's run (study/campaign.py)
 
 
 class PoolError(ValueError):

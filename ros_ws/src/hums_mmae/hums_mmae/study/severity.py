@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from hums_mmae.core import severity as sv
+from hums_truth.acquisition import DEFAULT_RUN_REVS
 from hums_truth.rigid.faults import CASE3_SEVERITY
 
 FAULTS = tuple(CASE3_SEVERITY)
@@ -88,7 +89,7 @@ def severity_cell(setup, estimator: sv.SeverityEstimator, fault_name: str, facto
     while done < runs:
         n = min(BATCH, runs - done)
         t = time.perf_counter()
-        rec = simulate_truth(params, fault, setup.sensors, n_runs=n, n_revs=5,
+        rec = simulate_truth(params, fault, setup.sensors, n_runs=n, n_revs=DEFAULT_RUN_REVS,
                              samples_per_rev=setup.samples_per_rev, seed=cell_seed,
                              first_run=done, fidelity=fidelity, aircraft=aircraft)
         t_truth += time.perf_counter() - t

@@ -45,6 +45,21 @@ from hums_mmae.core.errors import DimensionError, ParameterError
 from hums_mmae.core.innovation_decision import _shrunk_fit, _whiten
 
 
+def _bank_changes(faults, bank_changes: dict, equation: str) -> tuple:
+    """({fault: c_j}, (J-1,) c_j in faults' order): the bank's change of every fault, > 0 (the
+    signatures of E43 and E46 are scaled to it)."""
+    missing = [f for f in faults if f not in bank_changes]
+    if missing:
+        raise ParameterError(f'no bank change for {", ".join(missing)}: the signatures are '
+                             f'scaled to it ({equation})')
+    changes = {f: float(bank_changes[f]) for f in faults}
+    bad = [f for f, c in changes.items() if not (np.isfinite(c) and c > 0)]
+    if bad:
+        raise ParameterError(f'bank change of {", ".join(bad)} must be > 0 ({equation} scales '
+                             'to it)')
+    return changes, np.array([changes[f] for f in faults])
+
+
 class ClassicalSeverity:
     """E43 on a fitted ClassicalDetector whose signatures are the bank's hypotheses at the
     changes `bank_changes` ({fault: c_j > 0}; every fault of the detector)."""
@@ -52,15 +67,7 @@ class ClassicalSeverity:
     def __init__(self, detector: ClassicalDetector, bank_changes: dict):
         self.detector = detector
         self.faults = tuple(detector.names[1:])
-        missing = [f for f in self.faults if f not in bank_changes]
-        if missing:
-            raise ParameterError(f'no bank change for {", ".join(missing)}: the signatures are '
-                                 'scaled to it (E43)')
-        self.bank_changes = {f: float(bank_changes[f]) for f in self.faults}
-        bad = [f for f, c in self.bank_changes.items() if not (np.isfinite(c) and c > 0)]
-        if bad:
-            raise ParameterError(f'bank change of {", ".join(bad)} must be > 0 (E43 scales to it)')
-        self._scale = np.array([self.bank_changes[f] for f in self.faults])
+        self.bank_changes, self._scale = _bank_changes(self.faults, bank_changes, 'E43')
 
     def run_estimates(self, features, regressors=None) -> tuple:
         """(changes (runs, J-1), sds (J-1,)) of E43 in the faults' changes, columns in
@@ -100,15 +107,7 @@ class InnovationSeverity:
                                  f'signatures ({len(self.faults)}, {p}), scale ({p},), chol '
                                  f'({p}, {p}); got {self.signatures.shape}, {self.scale.shape}, '
                                  f'{self.chol.shape}')
-        missing = [f for f in self.faults if f not in bank_changes]
-        if missing:
-            raise ParameterError(f'no bank change for {", ".join(missing)}: the signatures are '
-                                 'scaled to it (E46)')
-        self.bank_changes = {f: float(bank_changes[f]) for f in self.faults}
-        bad = [f for f, c in self.bank_changes.items() if not (np.isfinite(c) and c > 0)]
-        if bad:
-            raise ParameterError(f'bank change of {", ".join(bad)} must be > 0 (E46 scales to it)')
-        self._scale = np.array([self.bank_changes[f] for f in self.faults])
+        self.bank_changes, self._scale = _bank_changes(self.faults, bank_changes, 'E46')
         self._white_sig = _whiten(self.signatures, self.scale, self.chol)   # L^-1 D^-1 s_j
         norm2 = np.sum(self._white_sig ** 2, axis=1)                          # s_j^T C_s^-1 s_j
         if np.any(norm2 <= 0.0):

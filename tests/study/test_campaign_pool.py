@@ -69,7 +69,7 @@ def add_synthetic_features(pool: dict, c: Campaigns, rng) -> None:
 
     # E46's innovation features alike, along the bank's innovation signatures (E36)
     inn = dict(zip(setup.names[1:], innovation_signatures(setup.bank(), setup.samples_per_rev,
-                                                          cp.POOL_REVS)))
+                                                          cp.RUN_REVS)))
     inn_sigma = 0.05 * (np.abs(inn['pitch_link']) * c.limits['pitch_link'] / bank['pitch_link']
                         + 0.1 * np.abs(inn['pitch_link']).mean())
     inn_mu = rng.standard_normal(inn_sigma.size)
@@ -80,7 +80,7 @@ def add_synthetic_features(pool: dict, c: Campaigns, rng) -> None:
 
     cl = {'harmonics': det.harmonics, 'window_revs': None, 'innovation_harmonics': 2,
           'calibration': {'aircraft': pool['aircraft'], 'seed': 0, 'runs': 60,
-                          'revs_per_run': cp.POOL_REVS},
+                          'revs_per_run': cp.RUN_REVS},
           'features': {}, 'speed': {}, 'innovation': {}}
     sets = [('calibration', None, np.zeros(60)),
             ('healthy', None, np.zeros(next(iter(pool['healthy'].values())).shape[0]))]

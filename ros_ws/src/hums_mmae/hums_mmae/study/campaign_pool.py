@@ -52,7 +52,6 @@ CHANGE_SPAN = 1.25          # pool runs' designed changes up to 1.25 x the limit
 #                             limit draws up to 1.25 x it with the +-25 % spread)
 CALIBRATION_RUNS = 30       # an aircraft's own healthy runs for its calibration (the demo's 30)
 CALIBRATION_SEED = 0        # `hums calibrate --simulate`'s default seed
-POOL_REVS = RUN_REVS        # revolutions of a pool run: a campaign's run (study/campaign.py)
 
 
 class PoolError(ValueError):
@@ -154,7 +153,7 @@ def _fly(campaigns: Campaigns, pool: dict, fault, runs: int, seed: int, changes=
     from hums_truth.fidelity import truth_spec
     from hums_truth.rigid.truth import simulate_truth
     setup, params = campaigns.setup, campaigns.setup.params()
-    rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=POOL_REVS,
+    rec = simulate_truth(params, fault, setup.sensors, n_runs=runs, n_revs=RUN_REVS,
                          samples_per_rev=setup.samples_per_rev, seed=seed,
                          fidelity=truth_spec(pool['truth'], setup.params_path),
                          aircraft=pool['aircraft'], run_changes=changes)
@@ -338,11 +337,11 @@ def innovation_severity(pool: dict, campaigns: Campaigns):
     from hums_mmae.core.innovation_decision import innovation_signatures
     setup, cl = campaigns.setup, pool['classical']
     f = cl['innovation']['calibration']
-    revs = int(cl['calibration'].get('revs_per_run') or POOL_REVS)
-    if revs != POOL_REVS:
+    revs = int(cl['calibration'].get('revs_per_run') or RUN_REVS)
+    if revs != RUN_REVS:
         raise PoolError(f'the calibration runs have {revs} revolutions, the pool runs '
-                        f'{POOL_REVS}: E46\'s features of the two are not alike')
-    signatures = innovation_signatures(setup.bank(), setup.samples_per_rev, POOL_REVS,
+                        f'{RUN_REVS}: E46\'s features of the two are not alike')
+    signatures = innovation_signatures(setup.bank(), setup.samples_per_rev, RUN_REVS,
                                        cl.get('innovation_harmonics', 2),
                                        warm_start_revs=setup.warm_start_revs)
     return InnovationSeverity.learn(f, signatures, setup.names[1:], sv.bank_references(setup))
@@ -380,7 +379,7 @@ def innovation_linearity(campaigns: Campaigns, severity) -> dict:
     for name, lim in campaigns.limits.items():
         sub = campaigns.estimator.sub_setup(name)
         shifts = innovation_signatures(campaigns.estimator.bank(name), sub.samples_per_rev,
-                                       POOL_REVS, warm_start_revs=sub.warm_start_revs)
+                                       RUN_REVS, warm_start_revs=sub.warm_start_revs)
         shifts = np.vstack([np.zeros(shifts.shape[1]), shifts])       # grid point 0 itself
         j = severity.faults.index(name)
         mean = (severity.run_estimates(severity.mean + shifts)[0] -

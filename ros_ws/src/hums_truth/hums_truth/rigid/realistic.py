@@ -23,7 +23,6 @@ from __future__ import annotations
 import collections
 import copy
 import dataclasses
-import functools
 
 import numpy as np
 from scipy.linalg import expm
@@ -91,54 +90,73 @@ def _uniform(gen, half_width, size):
 
 def governor_speed(omega_f: float, rotor_speed_effect: dict, t_s, phase_rad: float):
     """The flight's rotor speed at times t_s from the flight's start [rad/s]: its (trimmed)
-    speed with the governor's oscillation."""
+    speed with the governor's oscillation (docs/method.md 2.1, the speed E16's tacho measures).
+    omega_f, phase_rad: one run's floats or (runs,) arrays, as t_s."""
     rs = rotor_speed_effect
     return omega_f * (1.0 + rs['oscillation'] * np.sin(2 * np.pi * rs['oscillation_hz'] * t_s
                                                         + phase_rad))
 
 
+# The governed rotor's azimuth in time, forward over a flight's samples and back over its
+# history, written once: one run's floats (a flight's integration, a single run's pulses) and a
+# call's runs as (runs,) arrays (governed_pre_run_pulses) step through the same operations. One
+# run's t and speeds stay numpy scalars, so its loop costs what a scalar loop does ((1,) arrays
+# cost ~6x: each step's array overhead).
+
+def governed_sample_times(omega_f, rotor_speed_effect: dict, phase_rad, total: int, n: int):
+    """(Omega_k, dt_k, t_k) of a flight's first `total` samples from its start, each (total,)
+    for one run's floats or (runs, total) for (runs,) arrays: the samples are phase-locked to
+    the tacho, a fixed azimuth step 2 pi / N, so sample interval k is dt_k = 2 pi / (N Omega_k),
+    Omega_k the governor's speed at the interval's start, held over it (E16's sample clock)."""
+    d_psi = 2.0 * np.pi / n
+    omega_k = np.empty((total,) + np.shape(omega_f))   # sample-major: a step's store is [k]
+    t = np.zeros(np.shape(omega_f))[()]                # one run: a numpy scalar
+    for k in range(total):
+        omega_k[k] = governor_speed(omega_f, rotor_speed_effect, t, phase_rad)
+        t = t + d_psi / omega_k[k]
+    dt_k = d_psi / omega_k
+    # the loop's t at each sample's start: cumsum adds the intervals in the loop's order
+    t_k = np.concatenate([np.zeros((1,) + np.shape(omega_f)), np.cumsum(dt_k, axis=0)[:-1]])
+    return omega_k.T, dt_k.T, t_k.T
+
+
+def governed_tacho_history(omega_f, rotor_speed_effect: dict, phase_rad, n: int,
+                           revs: int) -> np.ndarray:
+    """The `revs` tacho pulse times before the flight's start t = 0 (a pulse), increasing,
+    negative [s], (revs,) for one run's floats or (runs, revs) for (runs,) arrays: the azimuth
+    integrated back in time at the governor's speed, N steps a revolution, each step's speed at
+    its start (found by one fixed-point iteration from the speed at its end)."""
+    d_psi = 2.0 * np.pi / n
+    pulses = np.empty(np.shape(omega_f) + (revs,))
+    t = np.zeros(np.shape(omega_f))[()]
+    for r in range(revs):
+        for _ in range(n):
+            guess = t - d_psi / governor_speed(omega_f, rotor_speed_effect, t, phase_rad)
+            t = t - d_psi / governor_speed(omega_f, rotor_speed_effect, guess, phase_rad)
+        pulses[..., revs - 1 - r] = t
+    return pulses
+
+
 def tacho_history(omega_f: float, fidelity: Fidelity, phase_rad: float, n: int,
                   revs: int = TACHO_HISTORY_REVS) -> np.ndarray:
-    """The `revs` tacho pulse times before the flight's start t = 0 (a pulse), increasing,
-    negative [s]: the azimuth integrated back in time at the governor's speed, N steps a
-    revolution (each step's speed at its start, found by one fixed-point iteration)."""
+    """The `revs` tacho pulse times before a flight's start t = 0 (a pulse), increasing,
+    negative [s], of one run: governed_tacho_history's with the governor on."""
     if not fidelity.on('rotor_speed'):
         return -(2.0 * np.pi / omega_f) * np.arange(revs, 0, -1)
-    rs = fidelity['rotor_speed']
-    return _governed_history(float(omega_f), float(rs['oscillation']), float(rs['oscillation_hz']),
-                             float(phase_rad), int(n), int(revs))
-
-
-@functools.lru_cache(maxsize=64)   # per flight: every batch of a cell asks again
-def _governed_history(omega_f, oscillation, oscillation_hz, phase_rad, n, revs):
-    rs = {'oscillation': oscillation, 'oscillation_hz': oscillation_hz}
-    d_psi = 2.0 * np.pi / n
-    t, pulses = 0.0, []
-    for _ in range(revs):
-        for _ in range(n):
-            guess = t - d_psi / governor_speed(omega_f, rs, t, phase_rad)
-            t = t - d_psi / governor_speed(omega_f, rs, guess, phase_rad)
-        pulses.append(t)
-    out = np.array(pulses[::-1])
-    out.flags.writeable = False
-    return out
+    return governed_tacho_history(float(omega_f), fidelity['rotor_speed'], float(phase_rad),
+                                  int(n), int(revs))
 
 
 def _speed_over_flight(omega_f, fidelity, phase_rad, total, n):
     """(Omega_k, dt_k, t_start_k) of a flight's samples from its start: Omega_k held over
-    sample interval k, dt_k = 2 pi / (N Omega_k), t_start_k the sample times."""
+    sample interval k, dt_k = 2 pi / (N Omega_k), t_start_k the sample times (one run:
+    governed_sample_times' with the governor on)."""
     d_psi = 2.0 * np.pi / n
     if not fidelity.on('rotor_speed'):
         dt = d_psi / omega_f
         return np.full(total, omega_f), np.full(total, dt), np.arange(total) * dt   # as integrate()
-    rs = fidelity['rotor_speed']
-    omega_k = np.empty(total)
-    t = 0.0
-    for k in range(total):   # the oscillation in time; the azimuth step is fixed
-        omega_k[k] = governor_speed(omega_f, rs, t, phase_rad)
-        t += d_psi / omega_k[k]
-    dt_k = d_psi / omega_k
-    return omega_k, dt_k, np.concatenate([[0.0], np.cumsum(dt_k)[:-1]])
+    return governed_sample_times(float(omega_f), fidelity['rotor_speed'], float(phase_rad),
+                                 int(total), int(n))
 
 
 def governor_phase(run_seed, run) -> float:
@@ -151,12 +169,18 @@ def governor_phase(run_seed, run) -> float:
 
 
 def pre_run_pulses(omega_f, fidelity, phase_rad, n_settle, n) -> np.ndarray:
-    """The tacho pulses before a run, relative to its first sample [s], increasing: the
+    """The tacho pulses before one run, relative to its first sample [s], increasing: the
     rotor's history before the flight (tacho_history) and the settle revolutions'."""
     _, _, t_start = _speed_over_flight(omega_f, fidelity, phase_rad, n_settle + 1, n)
-    run_start = t_start[n_settle]
-    return np.concatenate([tacho_history(omega_f, fidelity, phase_rad, n),
-                           t_start[:n_settle:n]]) - run_start
+    return _relative_to_run(tacho_history(omega_f, fidelity, phase_rad, n), t_start, n_settle, n)
+
+
+def _relative_to_run(history, t_start, n_settle, n):
+    """The pulses before a run (or runs) from the flight's history pulses (..., revs) and its
+    first sample times t_start (..., n_settle + 1): the history, then a pulse every N settle
+    samples, all relative to the run's first sample, t_start[..., n_settle]."""
+    return (np.concatenate([history, t_start[..., :n_settle:n]], axis=-1)
+            - t_start[..., n_settle, None])
 
 
 def flight_params(params, fidelity: Fidelity, aircraft: int, flight: int):
@@ -569,9 +593,9 @@ _PRE_RUN_PULSES_MAX = 8192      # runs (~1.4 kB each at 160 + 10 revolutions)
 def governed_pre_run_pulses(omega_f, fidelity: Fidelity, phases, n_settle: int, n: int) -> np.ndarray:
     """(runs, TACHO_HISTORY_REVS + settle revolutions) pre_run_pulses of runs with the
     governor's oscillation (the `rotor_speed` effect), run i at flight speed omega_f[i] and
-    phase phases[i]: bit for bit each run's pre_run_pulses (the same operations, in the same
-    order, on arrays of runs instead of one run's scalars: 160 revolutions of 2 N sequential
-    steps a run were 60 % of a study cell's time), and runs asked for before are read back."""
+    phase phases[i]: bit for bit each run's pre_run_pulses (the same functions, on arrays of
+    runs instead of one run's scalars: 160 revolutions of 2 N sequential steps a run were 60 %
+    of a study cell's time), and runs asked for before are read back."""
     rs = fidelity['rotor_speed']
     keys = [(float(w), float(rs['oscillation']), float(rs['oscillation_hz']), float(p),
              int(n_settle), int(n)) for w, p in zip(omega_f, phases)]
@@ -597,28 +621,12 @@ def governed_pre_run_pulses(omega_f, fidelity: Fidelity, phases, n_settle: int, 
 
 
 def _governed_pre_run_pulses(omega_f, fidelity, phase_rad, n_settle, n) -> np.ndarray:
-    """pre_run_pulses of arrays of runs (omega_f, phase_rad: (runs,)), the governor on: the
-    loops of _speed_over_flight and _governed_history, each step on every run at once."""
+    """pre_run_pulses of (runs,) arrays of runs (omega_f, phase_rad), the governor on: one
+    run's law (governed_sample_times, governed_tacho_history), each step on every run at once."""
     rs = fidelity['rotor_speed']
-    d_psi = 2.0 * np.pi / n
-    # _speed_over_flight's sample start times of the settle revolutions and the run's first
-    t = np.zeros(omega_f.size)
-    t_start = np.empty((omega_f.size, n_settle + 1))
-    for k in range(n_settle + 1):
-        t_start[:, k] = t
-        t = t + d_psi / governor_speed(omega_f, rs, t, phase_rad)
-    # _governed_history's pulses before the flight's start, integrated back in time
-    history_rs = {'oscillation': float(rs['oscillation']),
-                  'oscillation_hz': float(rs['oscillation_hz'])}
-    t = np.zeros(omega_f.size)
-    history = np.empty((omega_f.size, TACHO_HISTORY_REVS))
-    for r in range(TACHO_HISTORY_REVS):
-        for _ in range(n):
-            guess = t - d_psi / governor_speed(omega_f, history_rs, t, phase_rad)
-            t = t - d_psi / governor_speed(omega_f, history_rs, guess, phase_rad)
-        history[:, TACHO_HISTORY_REVS - 1 - r] = t
-    run_start = t_start[:, n_settle]
-    return np.concatenate([history, t_start[:, :n_settle:n]], axis=1) - run_start[:, None]
+    _, _, t_start = governed_sample_times(omega_f, rs, phase_rad, n_settle + 1, n)
+    history = governed_tacho_history(omega_f, rs, phase_rad, n, TACHO_HISTORY_REVS)
+    return _relative_to_run(history, t_start, n_settle, n)
 
 
 def _with_flight_states(rec, params, fidelity, aircraft, run_seed, first_run) -> TruthRecord:

@@ -12,6 +12,8 @@ from hums_mmae.core.innovation_decision import (
     conformal_threshold,
     innovation_features,
     innovation_signatures,
+    realized_pfa_cdf,
+    realized_pfa_interval,
 )
 
 N, REVS, M = 16, 20, 3
@@ -119,6 +121,47 @@ def test_conformal_threshold_puts_the_expected_p_fa_at_the_design():
         conformal_threshold(rng.standard_normal(10), 0.05)
     with pytest.raises(ParameterError, match='finite'):
         conformal_threshold([1.0, np.nan, 2.0], 0.05)
+
+
+def test_realized_pfa_of_one_calibration_follows_e48():
+    """E48: one calibration's realized p_FA q = 1 - F(c_LOO) over 20 000 calibrations of K
+    uniform scores (E47's threshold, exactly E48's case) has E48's distribution; smooth
+    (Gaussian) scores come close; an integer rank is the order statistic's Beta."""
+    from scipy.stats import beta, norm
+    rng = np.random.default_rng(4801)
+    for k_runs in (30, 60):
+        u = rng.random((20000, k_runs))
+        q = 1.0 - np.array([conformal_threshold(row, 0.05) for row in u])
+        for x in (0.01, 0.03, 0.05, 0.08, 0.12):
+            assert abs(np.mean(q <= x) - realized_pfa_cdf(x, k_runs, 0.05)) < 0.012
+        low, high = realized_pfa_interval(k_runs, 0.05)
+        assert abs(np.mean((q >= low) & (q <= high)) - 0.90) < 0.01
+        z = rng.standard_normal((20000, k_runs))
+        qz = norm.sf([conformal_threshold(row, 0.05) for row in z])
+        assert abs(np.mean((qz >= low) & (qz <= high)) - 0.90) < 0.03
+    # K = 30 at 0.05: 0.009-0.118 (the docs' figures); K = 100 narrows it to 0.020-0.090;
+    # K = 19 (rank 19, an integer) is Beta(1, 19)
+    assert realized_pfa_interval(30, 0.05) == pytest.approx((0.0089, 0.1183), abs=5e-4)
+    assert realized_pfa_interval(100, 0.05) == pytest.approx((0.0204, 0.0897), abs=5e-4)
+    assert realized_pfa_interval(19, 0.05) == pytest.approx(
+        (beta(1, 19).ppf(0.05), beta(1, 19).ppf(0.95)), abs=1e-6)
+    with pytest.raises(ParameterError, match='cannot set a threshold'):
+        realized_pfa_cdf(0.05, 10, 0.05)
+    with pytest.raises(ParameterError, match='level'):
+        realized_pfa_interval(30, 0.05, level=1.0)
+
+
+def test_the_decision_reports_its_calibrations_spread(learnt):
+    """The learnt decision keeps its K; its E48 interval round-trips; a decision stored before
+    E48 (no K) has none rather than a made-up one."""
+    k_runs = learnt.calibration_runs
+    assert k_runs is not None and k_runs >= 19
+    doc = learnt.to_dict()
+    assert doc['realized_p_fa_90'] == pytest.approx(list(realized_pfa_interval(k_runs, 0.05)))
+    assert InnovationTSADecision.from_dict(doc).realized_p_fa_interval() == pytest.approx(
+        realized_pfa_interval(k_runs, 0.05))
+    old = {key: v for key, v in doc.items() if key not in ('calibration_runs', 'realized_p_fa_90')}
+    assert InnovationTSADecision.from_dict(old).realized_p_fa_interval() is None
 
 
 def test_features_are_the_tsa_harmonics():

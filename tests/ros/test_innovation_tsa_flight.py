@@ -25,7 +25,7 @@ from launched import fly_json
 from hums_mmae.core.calibration import Calibration
 from hums_mmae.core.decisions import single_run_decision
 from hums_mmae.core.innovation_average import NO_INNOVATION_AVERAGE
-from hums_mmae.core.innovation_decision import InnovationTSADecision
+from hums_mmae.core.innovation_decision import InnovationTSADecision, realized_pfa_interval
 from hums_mmae.nodes.mmae_params import bank_setup
 from hums_mmae.tools import bagio, fly
 from hums_runtime import environment, system_topics
@@ -88,6 +88,11 @@ def test_recorded_calibration_holds_e37(flights):
     assert rule.mean.size == 12 * 5 and rule.signatures.shape == (4, 60)
     assert np.isfinite(rule.threshold) and (rule.separability > 0).all()
     assert "innovation-average decision (E37): threshold" in text
+    # E48: the calibration's own p_FA spread, from its K runs
+    assert rule.calibration_runs == HEALTHY_RUNS
+    low, high = realized_pfa_interval(HEALTHY_RUNS, P_FA)
+    assert learnt["realized_p_fa_90"] == pytest.approx([low, high])
+    assert f"this aircraft's own p_FA lies in {low:.3f}-{high:.3f}" in text
     design = Calibration.load(cal_path).monte_carlo
     assert "E37" in design["description"] and design["cells"]["none"]["n_runs"] == HEALTHY_RUNS
 
@@ -123,6 +128,9 @@ def test_node_final_decisions_are_the_offline_e37(flights):
     values = [{kv.key: kv.value for kv in st.values} for st in statuses]
     assert values and int(float(values[-1]["runs decided by E31 instead [count]"])) == 0
     assert float(values[-1]["threshold"]) == pytest.approx(rule.threshold, rel=1e-5)
+    assert int(values[-1]["calibration's healthy runs K [count]"]) == HEALTHY_RUNS
+    assert float(values[-1]["this calibration's p_FA, 90 % high (E48)"]) == pytest.approx(
+        realized_pfa_interval(HEALTHY_RUNS, P_FA)[1], rel=1e-5)
     # the live average's statistic is the offline one (E11 names the pitch link here too: the
     # statistic is what shows the final decision was E37's, on the node's own innovations)
     t, _, _ = rule.statistics(hist.norm_residual[:, :, 0, :], hist.phase, used)

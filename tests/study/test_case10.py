@@ -122,6 +122,11 @@ def test_an_e37_cell_decides_on_its_innovations_and_counts_e31_on_the_same_runs(
     d_prime = result['innovation_decision']['separability']
     assert len(d_prime) == len(disturbance.FAULTS) and all(d > 0 for d in d_prime)
     assert result['innovation_decision']['threshold'] > 0
+    # E48: the calibration's K and the spread of one aircraft's p_FA it leaves
+    from hums_mmae.core.innovation_decision import realized_pfa_interval
+    assert result['innovation_decision']['calibration_runs'] == disturbance.E37_MIN_CALIBRATION_RUNS
+    assert result['innovation_decision']['realized_p_fa_90'] == pytest.approx(
+        list(realized_pfa_interval(disturbance.E37_MIN_CALIBRATION_RUNS, 0.05)))
     # its runs' statistics, kept for the equal-p_FA reading: a run is detected when above
     stats = result['run_statistics']
     assert len(stats['statistic']) == len(stats['nearest']) == 3
@@ -129,6 +134,28 @@ def test_an_e37_cell_decides_on_its_innovations_and_counts_e31_on_the_same_runs(
                 for t in stats['statistic'])
     assert above == sum(result['identified_counts'][1:])
     assert all(1 <= j <= len(disturbance.FAULTS) for j in stats['nearest'])
+
+
+def test_the_report_states_e37s_per_aircraft_p_fa_spread(tmp_path, monkeypatch):
+    """A grid with the E37 column carries E48's interval for its K into case10.json and says
+    it in case10.md; one without does not."""
+    from hums_mmae.core.innovation_decision import realized_pfa_interval
+    from hums_mmae.study.report import case10_md
+    monkeypatch.setattr(disturbance, 'summarize', lambda results, grid: {})
+    monkeypatch.setattr('hums_mmae.study.runner.run_cells', lambda specs, scheduler: [{}] * len(specs))
+    for columns, k_runs in ((('disturbance_aware_e37',), 30), (('classical',), 30)):
+        grid = disturbance.Grid(sensors=('hub',), environments=('calm',), revs=(5,),
+                                aircraft=(CASE10_AIRCRAFT[0],), runs=2, columns=columns,
+                                calibration_runs=k_runs)
+        summary = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
+                                                log=lambda *a: None)
+        report = '\n'.join(case10_md(summary))
+        if columns == ('classical',):
+            assert 'e37_realized_p_fa_90' not in summary and 'E48' not in report
+            continue
+        low, high = realized_pfa_interval(30, 0.05)
+        assert summary['e37_realized_p_fa_90'] == {'design_p_fa': 0.05, 'interval': [low, high]}
+        assert f"one aircraft's own p_FA lies in {low:.3f}-{high:.3f} (90 %, E48)" in report
 
 
 def _cell(statistics, nearest, names=('baseline',) + disturbance.FAULTS):

@@ -552,6 +552,11 @@ def cmd_calibrate(args):
                  f"p_FA {e['design_p_fa']:g} (leave-one-out over the {e['evidence']['runs']} "
                  f"calibration runs), d' per fault "
                  + ", ".join(f"{n} {d:.3g}" for n, d in zip(setup.names[1:], e['separability'])))
+        if e.get('realized_p_fa_90') is not None:   # E48: what K runs leave of the design
+            low, high = e['realized_p_fa_90']
+            text += (f"\n  with K = {e['calibration_runs']} calibration runs this aircraft's own "
+                     f"p_FA lies in {low:.3f}-{high:.3f} (90 %, E48: the design is their mean; "
+                     "more healthy runs narrow it)")
     elif cal.evidence_decision is not None:   # E31's learnt healthy statistics
         e = cal.evidence_decision
         text += (f"\nevidence decision (E31): threshold {e['threshold']:.3g} at design p_FA "

@@ -45,6 +45,22 @@ faults apart whose signatures are near parallel, as the hub's bearing and pitch 
     detected if max_j T_j > c_LOO,   j* = argmin_j (f - mu - s_j)^T C_s^-1 (f - mu - s_j),
     else the baseline                                                                       (E37)
 
+The design p_FA is the mean over calibrations. One aircraft's realized p_FA, the probability
+q = P(m > c_LOO | its K calibration runs) that one of its new healthy runs is detected, is a
+random variable of its calibration: with the integer rank k, 1 - F(m_(k)) of K exchangeable
+continuous maxima is the Beta(K + 1 - k, k) variable of an order statistic's coverage, whatever
+F; with E47's interpolation between m_(k) and m_(k+1) (r* = k + g), and F linear between them
+(exact for uniform maxima),
+
+    P(q <= x) = E_u[ P(W >= (1 - x - u) / (g (1 - u))) ],   u ~ Beta(k, K + 1 - k),
+    W ~ Beta(1, K - k), P(W >= w) = (1 - w)^(K - k) on [0, 1]                               (E48)
+
+(given m_(k)'s coverage u, m_(k+1)'s is u + (1 - u) W: the smallest of the K - k maxima above
+it). At p_FA 0.05 the 90 % interval of q is 0.009-0.118 for K = 30 (sd 0.035) and 0.020-0.090
+for K = 100: a calibration of 30 runs sets one aircraft's p_FA anywhere from 0.01 to 0.12, and
+that spread, not a bias, is what a cell of a few aircraft shows (case 10, aircraft 543-545 at
+1000 ft: 0.00 / 0.06 / 0.10 on 240 new runs each, mean 0.05).
+
 A run whose average misses a phase (rejected samples) is decided by E31 instead.
 
 ROS-free (numpy, scipy).
@@ -158,6 +174,55 @@ def conformal_threshold(scores, p_fa: float) -> float:
     return float(m[low - 1] + frac * (m[high - 1] - m[low - 1]))
 
 
+def realized_pfa_cdf(x, n_scores: int, p_fa: float) -> float:
+    """E48: P(q <= x) of one calibration's realized p_FA q under E47's threshold from n_scores
+    exchangeable continuous healthy maxima (exact for a score distribution linear between
+    neighbouring order statistics; the integer rank's Beta for any)."""
+    import scipy.integrate
+    import scipy.stats
+    k_runs = int(n_scores)
+    rank = (1.0 - p_fa) * (k_runs + 1)
+    if not (0.0 < p_fa < 1.0 and 1.0 <= rank <= k_runs + 1e-9):
+        raise ParameterError(f'{k_runs} healthy scores cannot set a threshold at p_FA {p_fa!r}')
+    low = min(int(np.floor(rank + 1e-9)), k_runs)
+    frac = rank - low
+    x = float(x)
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    coverage = scipy.stats.beta(low, k_runs + 1 - low)   # F(m_(k)), 1 - its p_FA
+    if frac < 1e-9 or low == k_runs:                      # an integer rank: the Beta itself
+        return float(coverage.sf(1.0 - x))
+    above = k_runs - low
+
+    def given(u):   # P(u + g (1 - u) W >= 1 - x | u)
+        w = min(max((1.0 - x - u) / (frac * (1.0 - u)), 0.0), 1.0)
+        return (1.0 - w) ** above * coverage.pdf(u)
+
+    # u >= 1 - x: already m_(k) leaves at most x above it; u <= (1 - x - g) / (1 - g): even
+    # m_(k+1) at its largest leaves more than x
+    never = min(max((1.0 - x - frac) / (1.0 - frac), 0.0), 1.0)
+    always = 1.0 - x
+    part, _ = scipy.integrate.quad(given, never, always, limit=200)
+    return float(min(max(part + coverage.sf(always), 0.0), 1.0))
+
+
+def realized_pfa_interval(n_scores: int, p_fa: float, level: float = 0.9) -> tuple:
+    """E48: the central `level` interval of one calibration's realized p_FA under E47 with
+    n_scores healthy maxima: where a single aircraft's p_FA lies (module docstring)."""
+    import scipy.optimize
+    if not (0.0 < level < 1.0):
+        raise ParameterError(f'interval level {level!r} must lie in (0, 1)')
+    tail = 0.5 * (1.0 - level)
+
+    def quantile(prob):
+        return float(scipy.optimize.brentq(
+            lambda x: realized_pfa_cdf(x, n_scores, p_fa) - prob, 1e-12, 1.0 - 1e-12,
+            xtol=1e-7))
+    return quantile(tail), quantile(1.0 - tail)
+
+
 def _whiten(v, sd, chol) -> np.ndarray:
     """L^-1 (v / sd) for rows v: |L^-1 (v / sd)|^2 = (v / sd)^T R_s^-1 (v / sd)."""
     import scipy.linalg
@@ -187,10 +252,18 @@ class InnovationTSADecision:
     threshold: float             # c_LOO of E37
     harmonics: int
     samples_per_rev: int
+    calibration_runs: int | None = None   # K of E47's maxima (None: a decision stored before E48)
 
     @property
     def design_p_fa(self) -> float:
         return self.evidence.design_p_fa
+
+    def realized_p_fa_interval(self, level: float = 0.9) -> tuple | None:
+        """E48: where this calibration's realized p_FA lies (its K's spread about the design),
+        None when K is unknown."""
+        if self.calibration_runs is None:
+            return None
+        return realized_pfa_interval(self.calibration_runs, self.design_p_fa, level)
 
     @property
     def separability(self) -> np.ndarray:
@@ -222,7 +295,7 @@ class InnovationTSADecision:
             m_i, s_i, c_i, _ = _shrunk_fit(np.delete(f, i, axis=0))
             loo[i] = _projections(f[i:i + 1], signatures, m_i, s_i, c_i).max()
         return cls(evidence, signatures, mu, sd, chol, lam, conformal_threshold(loo, design_p_fa),
-                   int(harmonics), int(samples_per_rev))
+                   int(harmonics), int(samples_per_rev), int(k))
 
     def projections(self, norm_residual, phase, used=None) -> np.ndarray:
         """(runs, J - 1) E36's T_j (NaN rows for a run whose average misses a phase)."""
@@ -271,12 +344,15 @@ class InnovationTSADecision:
                              'phase)')
 
     def to_dict(self) -> dict:
+        interval = self.realized_p_fa_interval()   # E48, for the reader (recomputed on load)
         return {'rule': 'E37', 'evidence': self.evidence.to_dict(),
                 'signatures': self.signatures.tolist(), 'mean': self.mean.tolist(),
                 'scale': self.scale.tolist(), 'chol': self.chol.tolist(),
                 'shrinkage': self.shrinkage, 'threshold': self.threshold,
                 'harmonics': self.harmonics, 'samples_per_rev': self.samples_per_rev,
-                'design_p_fa': self.design_p_fa, 'separability': self.separability.tolist()}
+                'design_p_fa': self.design_p_fa, 'separability': self.separability.tolist(),
+                'calibration_runs': self.calibration_runs,
+                'realized_p_fa_90': (None if interval is None else list(interval))}
 
     @classmethod
     def from_dict(cls, doc: dict) -> InnovationTSADecision:
@@ -287,4 +363,5 @@ class InnovationTSADecision:
                    np.asarray(doc['signatures'], float), np.asarray(doc['mean'], float),
                    np.asarray(doc['scale'], float), np.asarray(doc['chol'], float),
                    float(doc['shrinkage']), float(doc['threshold']), int(doc['harmonics']),
-                   int(doc['samples_per_rev']))
+                   int(doc['samples_per_rev']),
+                   None if doc.get('calibration_runs') is None else int(doc['calibration_runs']))

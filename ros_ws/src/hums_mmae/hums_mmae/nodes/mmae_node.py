@@ -1039,7 +1039,13 @@ class MMAENode(Node):
         phase dropped in every revolution) or it was not decided (a sensor lost: its final
         decision flagged core/innovation_average.NO_INNOVATION_AVERAGE)."""
         o, d = self.mmae, self.mmae.last_average
+        spread = o.evidence.realized_p_fa_interval()   # E48: its calibration's K
         vals = {"threshold": self.mmae.evidence.threshold,
+                "calibration's healthy runs K [count]": (
+                    -1 if o.evidence.calibration_runs is None else o.evidence.calibration_runs),
+                "this calibration's p_FA, 90 % low (E48)": math.nan if spread is None else spread[0],
+                "this calibration's p_FA, 90 % high (E48)": (
+                    math.nan if spread is None else spread[1]),
                 "latest run's statistic": math.nan if d is None else d.statistic,
                 "latest run's phases without a complete sample [count]":
                     -1 if d is None else d.missing_phases,

@@ -319,6 +319,13 @@ def disturbance_study(out_dir, grid: Grid | None = None, scheduler=None, log=pri
                'table': summarize(results, grid), 'cell_timing_s': cell_timing(results),
                'cells': {'total': len(keys),
                          'cached': sum(1 for r in results.values() if r.get('cached'))}}
+    if 'disturbance_aware_e37' in grid.columns:   # E48: one aircraft's p_FA about E37's design
+        from hums_mmae.core.innovation_decision import realized_pfa_interval
+        from hums_mmae.study.bank_variants import BANK_VARIANTS
+        design = BANK_VARIANTS['disturbance_aware_e37']['design_p_fa']
+        summary['e37_realized_p_fa_90'] = {
+            'design_p_fa': design,
+            'interval': list(realized_pfa_interval(grid.calibration_runs, design))}
     summary['timing_s'] = time.perf_counter() - t0
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

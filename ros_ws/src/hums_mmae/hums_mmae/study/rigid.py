@@ -184,9 +184,12 @@ def study_cell(setup: BankSetup, fault_name: str, *, runs=150, seed=0, batch=50,
         out['onset'] = onset.as_dict()
     if innovations:
         out['e31_identified_counts'] = e31_counts.tolist()
+        spread = evidence.realized_p_fa_interval()   # E48: the calibration's own p_FA spread
         out['innovation_decision'] = {'threshold': evidence.threshold,
                                       'separability': evidence.separability.tolist(),
-                                      'shrinkage': evidence.shrinkage}
+                                      'shrinkage': evidence.shrinkage,
+                                      'calibration_runs': evidence.calibration_runs,
+                                      'realized_p_fa_90': None if spread is None else list(spread)}
         out['run_statistics'] = run_statistics
     out.update({
         'identified_model': names[int(np.argmax(cell.identified_counts))],

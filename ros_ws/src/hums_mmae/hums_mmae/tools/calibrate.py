@@ -462,6 +462,10 @@ def healthy_statistics(cal, setup, z, u, provenance, harmonics, min_runs: int, f
     elif innovation_rule is not None:
         source += (f'; decisions: E37 at design p_FA {innovation_rule.design_p_fa:g} (learnt on '
                    'every run, its threshold their leave-one-out projections)')
+        spread = innovation_rule.realized_p_fa_interval()
+        if spread is not None:   # E48: what K calibration runs leave of that design
+            source += (f'; with K = {innovation_rule.calibration_runs} this aircraft\'s p_FA '
+                       f'lies in {spread[0]:.3f}-{spread[1]:.3f} (90 %, E48)')
     design = VerdictDesign.learn(names, evidence, identified, revs_per_run, source,
                                  samples_per_rev=N)
     cells = {}

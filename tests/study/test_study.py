@@ -89,6 +89,31 @@ def test_dask_and_local_give_identical_numbers(tmp_path, monkeypatch):
         np.testing.assert_allclose(a['mean_q'], b['mean_q'], rtol=1e-12, atol=1e-15)
 
 
+def test_dask_workers_keep_freed_memory_for_the_next_temporaries(tmp_path, monkeypatch):
+    """The nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536 (glibc then maps and
+    unmaps every array above 128 KiB); the runner's worker callback
+    (hums_runtime.allocator.keep_freed_memory) has them reuse freed memory: counted in page
+    faults of 1 MiB temporaries on a worker."""
+    def worker_temporaries():          # a local function: cloudpickle sends it by value
+        import resource
+        a = np.ones(2 ** 17)
+        faults = []
+        for _ in range(2):              # the first pass may grow the heap, the second must not
+            before = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+            for _ in range(100):
+                b = a * 2.0 + 1.0       # noqa: F841 - two 1 MiB temporaries a pass
+            faults.append(resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - before)
+        return os.environ.get('MALLOC_TRIM_THRESHOLD_'), faults[1]
+
+    monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path))
+    monkeypatch.delenv('NUMBA_NUM_THREADS', raising=False)
+    monkeypatch.delenv('MALLOC_TRIM_THRESHOLD_', raising=False)
+    _, side = run_cells_and([], None, {'temporaries': SideTask(worker_temporaries)})
+    trim, faults = side['temporaries']
+    assert trim == '65536'             # what the nanny gives (Dask's pre-spawn-environ)
+    assert faults < 256                # without the callback: >= 100 passes x 256 pages
+
+
 def test_a_truth_group_shares_its_flights_and_equals_its_cells_run_alone(tmp_path, monkeypatch):
     """Cells on one truth (tip and hub sensors, Q compensation) run as one task with a shared
     FlightCache give exactly what each cell gives alone; the group integrated each batch once."""

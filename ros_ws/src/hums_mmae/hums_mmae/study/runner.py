@@ -9,6 +9,7 @@ import time
 from collections.abc import Callable
 
 from hums_mmae.study.cells import CellSpec, build_models, cached_result, run_cell, run_cell_group, use_shared_gain_cache
+from hums_runtime.allocator import keep_freed_memory
 
 # One core per worker process: numba's threads in the workers only. Set through the nannies,
 # never in this process's os.environ: numba re-reads NUMBA_NUM_THREADS whenever it compiles or
@@ -84,6 +85,8 @@ def run_cells_and(specs: list[CellSpec], scheduler: str | None = None,
     """``run_cells`` and, on the same workers, the side tasks: (cell results, name -> side
     task's result)."""
     side = dict(side or {})
+    if scheduler == 'local':
+        keep_freed_memory()     # this process runs the cells: as the workers below
     todo = [i for i, s in enumerate(specs) if cached_result(s) is None]
     results = [None] * len(specs)
     for i, spec in enumerate(specs):
@@ -120,6 +123,11 @@ def run_cells_and(specs: list[CellSpec], scheduler: str | None = None,
     else:
         client = Client(scheduler)
     try:
+        # every worker, now and any that joins later, keeps its freed memory for the next numpy
+        # temporaries (hums_runtime.allocator): Dask's nanny starts them with
+        # MALLOC_TRIM_THRESHOLD_=65536, with which glibc maps, faults and unmaps every array
+        # above 128 KiB (case 10's workers: a quarter of their CPU in the kernel)
+        client.register_worker_callbacks(keep_freed_memory)
         # Dask runs the ready task of the highest priority first: the long side tasks, then
         # the bank builds and the cells in their order (longest first), then the short side
         # tasks, which fill the workers' tail

@@ -40,6 +40,17 @@ def test_the_e37_column_is_the_e31_bank_deciding_on_its_innovations():
         disturbance.Grid(columns=('disturbance_aware_e37',), calibration_runs=5)
 
 
+def test_the_tacho_aware_e37_column_is_the_e37_bank_without_gust_states():
+    e37 = disturbance.column_spec('disturbance_aware_e37', 'accel', 'light_100ft', 50, 71, 'none', 2)
+    tacho = disturbance.column_spec('tacho_aware_e37', 'accel', 'light_100ft', 50, 71, 'none', 2)
+    assert tacho.bank_setup() == dataclasses.replace(e37.bank_setup(), gust_model='none')
+    assert tacho.bank_setup().known_inputs == 'rotor_speed'   # the tacho's speed stays an input
+    assert tacho.truth_seed == e37.truth_seed and tacho.key != e37.key
+    assert 'tacho_aware_e37' not in disturbance.Grid().columns    # asked for by name
+    with pytest.raises(ValueError, match='tacho_aware_e37: its threshold needs calibration_runs'):
+        disturbance.Grid(columns=('tacho_aware_e37',), calibration_runs=5)
+
+
 def test_columns_fly_the_same_truth_runs_and_have_their_own_cells():
     args = ('hub', 'light_100ft', 50, 72, 'moisture', 60)
     specs = {c: disturbance.column_spec(c, *args) for c in disturbance.COLUMNS}

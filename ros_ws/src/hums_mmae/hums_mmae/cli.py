@@ -327,7 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'disturbance_aware_e31: the disturbance-aware bank with the warm start, '
                         'E30, and the evidence decision, E31; disturbance_aware_e37, by name '
                         'only: the same bank deciding on the synchronous average of its '
-                        'innovations, E36, E37, with --calibration-runs >= 19)')
+                        'innovations, E36, E37, with --calibration-runs >= 19; tacho_aware_e37, '
+                        'by name only: the same decision on the same bank without its gust '
+                        'states)')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_disturbance')

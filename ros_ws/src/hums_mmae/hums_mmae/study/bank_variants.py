@@ -27,7 +27,16 @@ BANK_VARIANTS = {
     # the same with E36/E37's decision: detection on the TSA of the baseline's innovations
     'disturbance_aware_e37': {'warm_start_revs': WARM_START_REVS, 'decision': 'innovation_tsa',
                               'design_p_fa': 0.05},
+    # E37 on the innovations of the tacho-aware filters WITHOUT the gust's shaping states: the
+    # TSA averages the gust's non-periodic response out and C_s learns its periodic remainder,
+    # while the gust states of the filters take up part of the faults' periodic signatures
+    # (measured, case 10: the pitch bearing's d' in E36's features 2.3 -> 4.9 at 100 ft)
+    'tacho_aware_e37': {'warm_start_revs': WARM_START_REVS, 'decision': 'innovation_tsa',
+                        'design_p_fa': 0.05, 'gust_model': 'none'},
 }
+# the variants that decide by E36/E37 (their cells and calibrations keyed on its source)
+INNOVATION_VARIANTS = tuple(name for name, v in BANK_VARIANTS.items()
+                            if v.get('decision') == 'innovation_tsa')
 
 
 def disturbance_aware_setup(setup, **options):
@@ -40,7 +49,8 @@ def disturbance_aware_setup(setup, **options):
     further BankSetup fields given as field=value. The cells' cache keys hold every BankSetup
     field of the set-up returned here (cells.setup_key), so a change of this function that
     changes the set-up makes new cells, never reuses the old ones."""
-    fields = {'known_inputs': 'rotor_speed', 'gust_model': 'dryden', **options}
+    fields = {'known_inputs': 'rotor_speed', 'gust_model': 'dryden', **options}   # a variant may
+    # turn the gust states off (tacho_aware_e37)
     return dataclasses.replace(setup, **fields)
 
 

@@ -58,7 +58,8 @@ LATER_TRUTH_FIELDS = {'revs': DEFAULT_RUN_REVS}
 ELASTIC_TRUTH_FIELDS = tuple(f for f in TRUTH_FIELDS if f not in ('truth_model', 'aircraft'))
 # the banks a rigid cell can run (study case 10): today's, or the disturbance-aware one
 # (study/disturbance.disturbance_aware_setup of today's); and the detectors
-BANKS = ('standard', 'disturbance_aware', 'disturbance_aware_e31', 'disturbance_aware_e37')
+BANKS = ('standard', 'disturbance_aware', 'disturbance_aware_e31', 'disturbance_aware_e37',
+         'tacho_aware_e37')
 DETECTORS = ('bank', 'classical')
 
 
@@ -142,7 +143,8 @@ class CellSpec:
             parts.append(calibration_rule_key())
         if self.detector == 'classical':
             parts.append(classical_key())
-        if self.bank == 'disturbance_aware_e37':
+        from hums_mmae.study.bank_variants import INNOVATION_VARIANTS
+        if self.bank in INNOVATION_VARIANTS:
             parts.append(innovation_decision_key())
         text = json.dumps(parts, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]

@@ -18,6 +18,9 @@ calm air, light turbulence at 1000 ft and at 100 ft), with single runs of 5 and 
   of its baseline filter's innovations (E36) at the design p_FA 0.05, its threshold the
   calibration runs' leave-one-out quantile, the detected run named by E31's ratios (E37,
   core/innovation_decision.py);
+- `tacho_aware_e37`: the same decision on the innovations of the same bank without the gust's
+  shaping states (E16's known inputs and E30 kept): the TSA and C_s take the gust instead, and
+  the filters no longer take up part of the faults' periodic signatures with gust states;
 - `classical`: the classical detector (docs/method.md 5.1) trained on the same healthy runs.
 Every column of an aircraft, environment and length flies the same truth runs (common random
 numbers: CellSpec.truth_seed), so the columns' differences are paired. Rows: p_FA (undamaged
@@ -73,11 +76,13 @@ COLUMNS = {
     'disturbance_aware_e31': 'disturbance-aware bank + warm start (E30) + evidence decision (E31), calibrated',
     # the same bank deciding by E36/E37 (core/innovation_decision.py)
     'disturbance_aware_e37': 'disturbance-aware bank + E30 + innovation-average decision (E36, E37), calibrated',
+    'tacho_aware_e37': 'tacho-aware bank without gust states + E30 + E36, E37, calibrated',
     'classical': 'classical detector',
 }
 # the grid's default: every column but E37's, which is asked for by name (its threshold, the
 # calibration runs' leave-one-out quantile, needs K >= 1 / p_FA - 1 = 19 of them)
-DEFAULT_COLUMNS = tuple(c for c in COLUMNS if c != 'disturbance_aware_e37')
+E37_COLUMNS = ('disturbance_aware_e37', 'tacho_aware_e37')
+DEFAULT_COLUMNS = tuple(c for c in COLUMNS if c not in E37_COLUMNS)
 E37_MIN_CALIBRATION_RUNS = 19
 METRICS = ('p_fa',) + tuple(f'p_i {f}' for f in FAULTS) + ('smallest p_d',)
 # the bound column (module docstring): computed from the classical cells' d', not a cell
@@ -134,9 +139,9 @@ class Grid:
         bad = [c for c in self.columns if c not in COLUMNS]
         if bad or not self.columns:
             raise ValueError(f'columns {list(self.columns)}: from {", ".join(COLUMNS)}')
-        if 'disturbance_aware_e37' in self.columns and \
-                self.calibration_runs < E37_MIN_CALIBRATION_RUNS:
-            raise ValueError(f'column disturbance_aware_e37: its threshold needs calibration_runs '
+        e37 = [c for c in self.columns if c in E37_COLUMNS]
+        if e37 and self.calibration_runs < E37_MIN_CALIBRATION_RUNS:
+            raise ValueError(f'column {e37[0]}: its threshold needs calibration_runs '
                              f'>= {E37_MIN_CALIBRATION_RUNS} (got {self.calibration_runs})')
 
 
@@ -152,7 +157,7 @@ def column_spec(column: str, sensors: str, environment: str, revs: int, aircraft
     realistic = dict(base, truth_model=environment, calibration_runs=calibration_runs)
     if column == 'calibrated':
         return CellSpec(**realistic)
-    if column in ('disturbance_aware', 'disturbance_aware_e31', 'disturbance_aware_e37'):
+    if column in ('disturbance_aware', 'disturbance_aware_e31') + E37_COLUMNS:
         return CellSpec(**realistic, bank=column)
     if column == 'classical':
         return CellSpec(**realistic, detector='classical')
@@ -319,10 +324,11 @@ def disturbance_study(out_dir, grid: Grid | None = None, scheduler=None, log=pri
                'table': summarize(results, grid), 'cell_timing_s': cell_timing(results),
                'cells': {'total': len(keys),
                          'cached': sum(1 for r in results.values() if r.get('cached'))}}
-    if 'disturbance_aware_e37' in grid.columns:   # E48: one aircraft's p_FA about E37's design
+    e37 = [c for c in grid.columns if c in E37_COLUMNS]
+    if e37:   # E48: one aircraft's p_FA about E37's design
         from hums_mmae.core.innovation_decision import realized_pfa_interval
         from hums_mmae.study.bank_variants import BANK_VARIANTS
-        design = BANK_VARIANTS['disturbance_aware_e37']['design_p_fa']
+        design = BANK_VARIANTS[e37[0]]['design_p_fa']
         summary['e37_realized_p_fa_90'] = {
             'design_p_fa': design,
             'interval': list(realized_pfa_interval(grid.calibration_runs, design))}

@@ -6,7 +6,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import random_model, simulate
 
 from hums_mmae.core import gust
 from hums_mmae.core.bank import FilterBank
@@ -61,7 +60,7 @@ def test_the_slope_state_matches_the_disks_fit_of_a_dryden_gust(length):
     assert lam[..., 0].std() == pytest.approx(sigma / TIP, rel=0.10)
 
 
-def test_augment_is_dimension_checked_and_names_its_states():
+def test_augment_is_dimension_checked_and_names_its_states(random_model):
     rng = np.random.default_rng(2)
     model = random_model(rng, n_phases=4, n=3, m=2)
     sh = gust.shaping(gust.GustModel(0.5, 50.0), SPEED, RADIUS, TIP, DT)
@@ -77,7 +76,7 @@ def test_augment_is_dimension_checked_and_names_its_states():
 
 
 @pytest.mark.parametrize('gains', ['periodic', 'riccati'])
-def test_a_gust_that_does_not_reach_the_rotor_changes_nothing(gains):
+def test_a_gust_that_does_not_reach_the_rotor_changes_nothing(gains, random_model, simulate):
     """Zero inflow matrices decouple the gust states: the same likelihoods as without them."""
     rng = np.random.default_rng(3)
     model = random_model(rng, n_phases=4, n=3, m=2)
@@ -89,7 +88,7 @@ def test_a_gust_that_does_not_reach_the_rotor_changes_nothing(gains):
     np.testing.assert_allclose(augmented.log_lik, plain.log_lik, rtol=1e-9, atol=1e-9)
 
 
-def test_the_likelihood_finds_the_gusts_intensity_back():
+def test_the_likelihood_finds_the_gusts_intensity_back(random_model, simulate):
     """Data from an augmented model with sigma_w = 0.8 m/s: fit_gust's best intensity is within
     one grid step (x2) of it; the search lists every candidate."""
     rng = np.random.default_rng(4)

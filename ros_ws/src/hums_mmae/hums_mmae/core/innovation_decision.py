@@ -69,6 +69,7 @@ ROS-free (numpy, scipy).
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -208,6 +209,9 @@ def realized_pfa_cdf(x, n_scores: int, p_fa: float) -> float:
     return float(min(max(part + coverage.sf(always), 0.0), 1.0))
 
 
+# kept: a call is 0.1-0.4 s (root finding on a quadrature), and the MMAE node's diagnostics ask
+# for its calibration's interval at every update
+@functools.lru_cache(maxsize=64)
 def realized_pfa_interval(n_scores: int, p_fa: float, level: float = 0.9) -> tuple:
     """E48: the central `level` interval of one calibration's realized p_FA under E47 with
     n_scores healthy maxima: where a single aircraft's p_FA lies (module docstring)."""

@@ -304,6 +304,7 @@ class MMAENode(Node):
                         f"design p_FA {d.design_p_fa:g}, design_p_fa is {self.p['design_p_fa']:g} "
                         "(E37's threshold is the calibration runs' quantile: calibrate at that "
                         "p_FA, hums calibrate --design-p-fa)")
+                d.realized_p_fa_interval()   # E48 (cached): at start-up, not in a diagnostics tick
         return out
 
     def _regime_banks_or_bank(self, gains):

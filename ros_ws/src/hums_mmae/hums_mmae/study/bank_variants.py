@@ -49,8 +49,8 @@ def disturbance_aware_setup(setup, **options):
     further BankSetup fields given as field=value. The cells' cache keys hold every BankSetup
     field of the set-up returned here (cells.setup_key), so a change of this function that
     changes the set-up makes new cells, never reuses the old ones."""
-    fields = {'known_inputs': 'rotor_speed', 'gust_model': 'dryden', **options}   # a variant may
-    # turn the gust states off (tacho_aware_e37)
+    # a variant's options win: tacho_aware_e37 turns the gust states off
+    fields = {'known_inputs': 'rotor_speed', 'gust_model': 'dryden', **options}
     return dataclasses.replace(setup, **fields)
 
 

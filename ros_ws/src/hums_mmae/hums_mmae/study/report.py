@@ -318,10 +318,10 @@ def case10_md(summary: dict) -> list[str]:
     if spread:   # E48: what the aircraft's p_FA of E37 spread by, from their own calibrations
         low, high = spread['interval']
         lines += [f"E37's threshold is learnt on each aircraft's {summary['calibration_runs']} "
-                        f"calibration runs: at its design p_FA {spread['design_p_fa']:g} (the mean "
-                        f"over calibrations) one aircraft's own p_FA lies in {low:.3f}-{high:.3f} "
-                        '(90 %, E48), so its p_FA row spreads over the aircraft by that much '
-                        'before any run is flown.', '']
+                  f"calibration runs: at its design p_FA {spread['design_p_fa']:g} (the mean "
+                  f"over calibrations) one aircraft's own p_FA lies in {low:.3f}-{high:.3f} "
+                  '(90 %, E48), so its p_FA row spreads over the aircraft by that much '
+                  'before any run is flown.', '']
     head = [columns[c] for c in columns]
     for sensors, envs in summary['table'].items():
         lines += [f'### {sensors}', '',

@@ -2,6 +2,7 @@
 variants it can fly side by side, and the split of a node's CPU into its own process and its
 descendants (the MMAE node's severity worker)."""
 
+import json
 import os
 import subprocess
 import sys
@@ -45,30 +46,40 @@ def test_a_process_trees_cpu_counts_its_child_and_its_own_does_not():
 
 
 BLAS_PROBE = """
-import os, sys, types
+import json, os, sys, types
 from hums_runtime.environment import BLAS_THREAD_VARS
 for v in BLAS_THREAD_VARS:
     os.environ.pop(v, None)
-if len(sys.argv) > 1:
-    os.environ["OPENBLAS_NUM_THREADS"] = sys.argv[1]
+if sys.argv[2]:
+    os.environ["OPENBLAS_NUM_THREADS"] = sys.argv[2]
 import hums_mmae.cli as cli
 seen = {}
-def cmd_bench(args):   # instead of the bench: what the command would start with
-    seen.update(env={v: os.environ.get(v) for v in BLAS_THREAD_VARS},
-                numpy_before="numpy" in sys.modules)
-    return 0
-sys.modules["hums_mmae.commands"] = types.SimpleNamespace(cmd_bench=cmd_bench)
+class Commands(types.ModuleType):
+    def __getattr__(self, name):   # instead of the command: what it would start with
+        def record(args):
+            seen.update(command=name, env={v: os.environ.get(v) for v in BLAS_THREAD_VARS},
+                        numpy_before="numpy" in sys.modules)
+            return 0
+        return record
+sys.modules["hums_mmae.commands"] = Commands("hums_mmae.commands")
 assert "numpy" not in sys.modules
-cli.main(["bench", "--node", "--flights", "0"])
+cli.main(json.loads(sys.argv[1]))
 print(seen)
 """
 
 
+@pytest.mark.parametrize("argv", [["bench", "--node", "--flights", "0"],
+                                  ["study", "disturbance", "--scheduler", "local"]],
+                         ids=["bench_node", "study_in_process"])
 @pytest.mark.parametrize("given", [None, "2"], ids=["unset", "set_by_the_user"])
-def test_bench_node_times_the_layers_with_the_flown_nodes_one_blas_thread(given):
-    out = subprocess.run([sys.executable, "-c", BLAS_PROBE, *([given] if given else [])],
+def test_every_command_runs_one_blas_thread_unless_the_user_sets_it(argv, given):
+    """`hums bench --node` times the node's layers as the flown node runs them, and an
+    in-process study runs its cells as Dask's workers do: with one BLAS thread, set before
+    numpy's import (cli.main)."""
+    out = subprocess.run([sys.executable, "-c", BLAS_PROBE, json.dumps(argv), given or ""],
                          capture_output=True, text=True, timeout=120, check=True).stdout
     seen = eval(out.strip().splitlines()[-1])  # noqa: S307 - the probe's own dict
+    assert seen["command"].startswith("cmd_")    # the command was reached
     assert seen["numpy_before"] is False    # set before numpy's import, so it takes effect
     assert seen["env"]["OPENBLAS_NUM_THREADS"] == (given or "1")
     assert seen["env"]["OMP_NUM_THREADS"] == "1" and seen["env"]["MKL_NUM_THREADS"] == "1"

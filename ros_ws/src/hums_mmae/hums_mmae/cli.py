@@ -717,10 +717,14 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:   # --help (0) or a bad option (2, its one line already printed)
         return int(exc.code or 0)
-    if getattr(args, 'node', False) and 'numpy' not in sys.modules:
-        # `hums bench --node` times the node's layers in this process as the flown node runs
-        # them, with one BLAS thread (before numpy's import: E37's end-of-run solves took
-        # 4.0-4.6 ms with OpenBLAS's threads on the loaded machine, 0.43 ms with one)
+    if 'numpy' not in sys.modules:
+        # One BLAS thread in every command, as the flown nodes and Dask's workers have it
+        # (before numpy's import, or it does not take effect; the user's own setting wins):
+        # the project's matrices are small, and OpenBLAS's second thread only spins against
+        # the work on a 2-core machine. Measured: `hums bench --node`, E37's end-of-run solves
+        # 4.0-4.6 ms with OpenBLAS's threads on the loaded machine, 0.43 ms with one; `hums
+        # study disturbance --scheduler local` (in-process), user CPU 143-191 s -> 121 s on
+        # the same cells (numpy's and scipy's OpenBLAS each kept a spinning thread)
         import os
 
         from hums_runtime.environment import single_thread_blas

@@ -123,8 +123,10 @@ def test_ground_station_parameters_choose_the_model():
     p = {'trend_horizon_h': 70.0, 'trend_growth_probability': 0.99, 'trend_min_flights': 5,
          'trend_model': 'line', 'trend_onset_rate_per_h': 0.01, 'trend_measurement': 'likelihood',
          'trend_growth_time_constants_h': [30, 60.0], 'trend_exponential_probability': 0.3,
-         'trend_flight_sd': 'measurement', 'trend_flight_sd_scales': [1.0, 0.8, 1.0, 1.0]}
+         'trend_flight_sd': 'measurement', 'trend_flight_sd_scales': [1.0, 0.8, 1.0, 1.0],
+         'trend_flight_combination': 'huber', 'trend_huber_threshold': 3.0}
     s = gt.settings_from_params(p)
+    assert (s.flight_combination, s.huber_threshold) == ('huber', 3.0)     # E49
     assert (s.model, s.onset_rate_per_h, s.flight_sd, s.flight_sd_scales) == \
         ('line', 0.01, 'measurement', (('lag_damper', 0.8),))
     assert (s.measurement, s.growth_time_constants_h, s.exponential_probability) == \

@@ -157,6 +157,26 @@ def test_a_flights_estimate_sums_its_runs_profiles_and_hours_default_to_recorded
     assert flights[0].estimate.sd == pytest.approx(SD / math.sqrt(2), rel=0.05)
 
 
+def test_a_flights_outlying_run_is_tempered_with_e49():
+    """trend_flight_combination huber (E49): a flight of five runs at 10 % and one at 30 %
+    stiffness loss reads near 10 % with the outlier tempered (the flight flagged), where E21's
+    sum (the default) is pulled up; a flight of one run is that run."""
+    rows = [_row("a", r, r, 0.10 + 0.2 * SD * (r - 2), hours=2.0) for r in range(5)]
+    rows += [_row("a", 5, 5, 0.30, hours=2.0), _row("b", 0, 6, 0.12, hours=4.0)]
+    p = parameters.validate_params(gsp.PARAMS, {"trend_flight_combination": "huber"})
+    huber = gt.settings_from_params(p)
+    assert huber.flight_combination == "huber" and huber.huber_threshold == 2.0
+    summed, robust = gt.flights_of(rows, "pitch_link"), gt.flights_of(rows, "pitch_link", huber)
+    assert summed[0].down_weighted == 0 and robust[0].down_weighted == 1
+    assert abs(robust[0].estimate.change - 0.10) < 0.5 * abs(summed[0].estimate.change - 0.10)
+    assert robust[1].estimate.change == pytest.approx(summed[1].estimate.change)
+    assert robust[1].down_weighted == 0
+    with pytest.raises(parameters.ParameterError, match="'trend_huber_threshold'"):
+        parameters.validate_params(gsp.PARAMS, {"trend_huber_threshold": 0.5})
+    with pytest.raises(parameters.ParameterError, match="'trend_flight_combination'"):
+        parameters.validate_params(gsp.PARAMS, {"trend_flight_combination": "median"})
+
+
 def test_limits_are_validated_parameters_whose_defaults_are_the_cores():
     p = parameters.validate_params(gsp.PARAMS, {})
     assert gt.limits_from_params(p) == pytest.approx(tr.default_limits())

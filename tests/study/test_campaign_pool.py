@@ -155,7 +155,8 @@ def test_resampled_campaign_columns_on_the_same_runs(campaigns):
     bare = cp.ResampledCampaigns({k: v for k, v in pool.items() if k != 'classical'}, campaigns)
     spec = CampaignSpec(fault='pitch_link')
     r, b = flyer.fly(spec, seed=4), bare.fly(spec, seed=4)
-    assert set(b['columns']) == {'bank_sd_measurement'}    # no features: the bank's two sds
+    # no features: the bank's two sds and its two flight combinations (E21, E49)
+    assert set(b['columns']) == {'bank_sd_measurement', 'bank_runs_huber'}
     assert r['faults']['pitch_link']['series'] == b['faults']['pitch_link']['series']
     for col in ('classical', 'innovation', 'bound'):
         e = r['columns'][col]['faults']['pitch_link']
@@ -207,13 +208,41 @@ def test_the_bank_with_e45s_flight_sd_beside_the_measurements_on_the_same_flight
     assert e45['advisory'] and e45['in_time'] and e45['series']['flight_sd'] == 'curvature'
     other = Campaigns(setup=campaigns.setup, settings=TrendSettings(flight_sd='measurement'))
     swapped = cp.ResampledCampaigns(pool, other).fly(spec, seed=5)
-    assert set(swapped['columns']) == {'bank_sd_curvature'}
+    assert set(swapped['columns']) == {'bank_sd_curvature', 'bank_runs_huber'}
     assert swapped['faults']['pitch_link']['series']['sd'] == post['series']['sd']
     paired = swapped['columns']['bank_sd_curvature']['faults']['pitch_link']['series']
     assert (paired['change'], paired['sd']) == (e45['series']['change'], e45['series']['sd'])
     grid = campaigns.estimator.grids['pitch_link']
     assert sv.curvature_sd(pool['healthy']['pitch_link'][:3], grid, 0.5 * lim) == \
         pytest.approx(0.05 * lim, rel=1e-9)
+
+
+def test_the_bank_with_e49s_flight_combination_beside_the_sum_on_the_same_runs(campaigns):
+    """The paired bank column of E49 (docs/method.md 4.3): the same campaigns' runs, combined
+    per flight by E49 instead of E21's sum, the same sd, tracker and rule. On the synthetic
+    pool's runs (Gaussian about their changes, as stated) E49 tempers few runs and follows the
+    sum; with flight_combination 'huber' the bank is E49 and the paired column the sum, the
+    same series swapped."""
+    from hums_mmae.core.trend import TrendSettings
+    pool = synthetic_pool(campaigns)
+    spec = CampaignSpec(fault='pitch_link', runs_per_flight=6)
+    r = cp.ResampledCampaigns(pool, campaigns).fly(spec, seed=6)
+    summed = r['faults']['pitch_link']['series']
+    robust = r['columns']['bank_runs_huber']['faults']['pitch_link']['series']
+    assert summed['flight_combination'] == 'sum' and set(summed['down_weighted']) == {0}
+    down = np.array(robust['down_weighted'])
+    assert down.size == len(r['hours']) and 0 < down.sum() < 0.1 * 6 * down.size
+    gap = np.abs(np.subtract(robust['change'], summed['change']))
+    assert np.all(gap[down == 0] == 0.0)           # no run tempered: E21's sum exactly
+    assert np.median(gap) < 0.1 * np.median(summed['sd'])
+    other = Campaigns(setup=campaigns.setup, settings=TrendSettings(flight_combination='huber'))
+    swapped = cp.ResampledCampaigns(pool, other).fly(spec, seed=6)
+    assert set(swapped['columns']) == {'bank_sd_measurement', 'bank_runs_sum'}
+    back = swapped['columns']['bank_runs_sum']['faults']['pitch_link']['series']
+    assert (back['change'], back['sd']) == (summed['change'], summed['sd'])
+    mine = swapped['faults']['pitch_link']['series']
+    assert (mine['change'], mine['down_weighted']) == (robust['change'], robust['down_weighted'])
+    assert 'bank_runs_sum' in cp.column_names({'columns': swapped['columns'] | {'bank': {}}})
 
 
 def test_resampled_stats_binomial():
@@ -335,10 +364,10 @@ def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_pa
     summary = cp.run_resampled(CampaignSpec(fault='pitch_link'), [1], 2, out=tmp_path / 'c',
                                log=lambda *a: None, healthy_runs=2, runs_per_fault=4,
                                pool_seed=77, pool_dir=tmp_path / 'pools', prediction=False)
-    assert set(summary['columns']) == {'bank', 'bank_sd_measurement', 'classical', 'innovation',
-                                       'bound'}
+    assert set(summary['columns']) == {'bank', 'bank_sd_measurement', 'bank_runs_huber',
+                                       'classical', 'innovation', 'bound'}
     assert summary['columns']['bank'] == summary['stats']
-    for col in ('bank_sd_measurement', 'classical', 'innovation', 'bound'):
+    for col in ('bank_sd_measurement', 'bank_runs_huber', 'classical', 'innovation', 'bound'):
         assert summary['columns'][col]['in_time']['n'] == 2
         assert len(summary['column_series'][col]) == 2
     info = summary['classical'][1]
@@ -348,7 +377,7 @@ def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_pa
     assert lin['expected_estimate'][0] == 0.0 and len(lin['grid']) == 11
     assert summary['columns_table'][0].startswith('pitch_link, linear')
     assert [line.split()[0] for line in summary['columns_table'][2:]] == \
-        ['bank', 'bank_sd_measurement', 'classical', 'innovation', 'bound']
+        ['bank', 'bank_sd_measurement', 'bank_runs_huber', 'classical', 'innovation', 'bound']
     e46 = info['innovation']
     assert set(e46['separability']) == set(campaigns.limits)
     # the moisture signature is linear in its change through the baseline filter: E46's mean
@@ -423,3 +452,7 @@ def test_campaign_cli_passes_the_measurement_and_the_exponential_laws(monkeypatc
         ('likelihood', (30.0, 90.0), 0.2)
     assert cli.main(['campaign', '--growth-time-constants', 'none', '--out', str(tmp_path)]) == 0
     assert seen['settings'].growth_time_constants_h == ()
+    assert cli.main(['campaign', '--flight-combination', 'huber', '--huber-threshold', '2.5',
+                     '--out', str(tmp_path)]) == 0
+    assert (seen['settings'].flight_combination, seen['settings'].huber_threshold) == \
+        ('huber', 2.5)

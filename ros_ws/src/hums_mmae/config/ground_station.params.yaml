@@ -78,3 +78,7 @@ hums_ground_station:
     trend_growth_time_constants_h: [25.0, 50.0, 100.0, 200.0]
     # a growing fault's prior probability of an exponential law, split evenly over the time constants (E39) [0 < p < 1]
     trend_exponential_probability: 0.5
+    # a flight's profile from its runs' (E21, E49): sum (E21, the runs' profiles summed) or huber (E49: each run tempered by a Huber weight of its leave-one-out residual against the flight's other runs, robust to one outlying run) one of ['sum', 'huber']
+    trend_flight_combination: "sum"
+    # with trend_flight_combination huber: E49's h, the residual (in its robust sd) beyond which a run is tempered [1..10]
+    trend_huber_threshold: 2.0

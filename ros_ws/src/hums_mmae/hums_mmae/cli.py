@@ -625,6 +625,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --growth-time-constants: a growing hypothesis' prior probability "
                    "of being exponential, split evenly over the laws (E39; default: the "
                    "trend's)")
+    p.add_argument('--flight-combination', default=None, choices=('sum', 'huber'),
+                   help="a flight's profile from its runs': 'sum', E21 (the runs' profiles "
+                   "summed), or 'huber', E49 (each run tempered by a Huber weight of its "
+                   "leave-one-out residual against the flight's other runs, robust to one "
+                   "outlying run; default: the trend's, core/trend.py TrendSettings); with "
+                   "--path resampled the bank's column with the other combination is shown "
+                   "beside it on the same campaigns (bank_runs_*)")
+    p.add_argument('--huber-threshold', type=float, default=None, metavar='H',
+                   help="with --flight-combination huber: E49's h, the residual in its robust "
+                   "sd beyond which a run is tempered, 1..10 (default: the trend's)")
     p.add_argument('--path', default='full', choices=('full', 'resampled'),
                    help="'full': every run of every flight through the truth (minutes a "
                    "campaign); 'resampled' (E35, docs/method.md 4.3): each aircraft's runs "

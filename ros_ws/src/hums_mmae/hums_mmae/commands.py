@@ -395,6 +395,10 @@ def cmd_campaign(args):
             tuple(_number_list(text, '--growth-time-constants'))
     if args.exponential_probability is not None:
         trend['exponential_probability'] = args.exponential_probability
+    if args.flight_combination is not None:
+        trend['flight_combination'] = args.flight_combination
+    if args.huber_threshold is not None:
+        trend['huber_threshold'] = args.huber_threshold
     settings = TrendSettings(**trend)       # a ParameterError names a bad value
     seeds = _number_list(args.aircraft, '--aircraft')
     if not seeds or min(seeds) < 0 or any(a != int(a) for a in seeds):

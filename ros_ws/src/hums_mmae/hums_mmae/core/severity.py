@@ -338,3 +338,75 @@ def case3_references() -> dict:
 def bank_references(setup: BankSetup) -> dict:
     """{fault: change} of the bank's own damaged hypotheses (its level or severities)."""
     return {f.name: change_of(f) for f in setup.hypotheses() if f is not None}
+
+
+FLIGHT_COMBINATIONS = ('sum', 'huber')   # E21's sum of a flight's runs, or E49's
+MAD_NORMAL = 1.482602218505602   # 1 / Phi^-1(0.75): a Gaussian's sd over its median |z|
+HUBER_THRESHOLD = 2.0        # E49's h: a run whose leave-one-out residual exceeds h sd is tempered
+ROBUST_PASSES = 2            # E49: the leave-one-out fits, then once more with the others' weights
+HUBER_THRESHOLD_MAX = 10.0   # E49's h at most (beyond it E49 is E21's sum in practice)
+
+
+@dataclass(frozen=True)
+class FlightCombination:
+    """One flight's profile from its runs' (E49): the runs' profiles each tempered by its
+    weight and summed, with each run's leave-one-out standardized residual and weight."""
+    profile: np.ndarray          # (G,) the flight's profile
+    weights: np.ndarray          # (runs,) w_r in (0, 1]
+    residuals: np.ndarray        # (runs,) z_r
+
+    @property
+    def down_weighted(self) -> int:
+        """How many of the flight's runs were tempered (w_r < 1): the flight's flag."""
+        return int(np.sum(self.weights < 1.0))
+
+
+def huber_flight_profile(run_profiles, changes,
+                         threshold: float = HUBER_THRESHOLD) -> FlightCombination:
+    """E49: a flight's profile from its runs' (runs, G) on the grid `changes`, robust to one
+    outlying run. Each run's own Gaussian (E38: change c_r, sd s_r) is compared with the
+    Gaussian of the other runs' summed profile (E38 on sum_{q != r} l_q: c_(-r), s_(-r)),
+
+        z_r = (c_r - c_(-r)) / (b sqrt(s_r^2 + s_(-r)^2)),
+        b = max(1, 1.4826 median_q |z_q|_(b=1)),   w_r = min(1, h / |z_r|),
+        l_flight = sum_r w_r l_r                                                   (E49)
+
+    A Gaussian log-likelihood times w_r is the weighted least squares of Huber's M-estimator,
+    so the flight's estimate moves toward the runs that agree and its curvature (E45's sd)
+    counts a tempered run by its weight. b is the flight's own robust scale of the residuals
+    (their median absolute value as a Gaussian's sd, never below 1): the realistic truth's
+    single runs scatter about 1.7 times their profiles' sd (the hub's lag damper, healthy runs
+    of development aircraft 551: robust sd 0.69 of the limit for a stated 0.40), and with b = 1
+    most flights' runs were tempered (86 % of 6-run flights at h = 2), which flattens every
+    profile and pulls E23's median toward the grid's middle. With 2 runs the two residuals are
+    equal and opposite (each run's leave-one-out fit is the other run's), so the disagreement
+    is its own scale: |z_r| = 0.67 < h and E49 is E21's sum; a 2-run flight cannot name an
+    outlier, and its over-dispersion on average is E25's covariance matching's. Runs that agree
+    within h give E21's sum exactly (docs/method.md 4.3)."""
+    ll = np.asarray(run_profiles, dtype=float)
+    c = np.asarray(changes, dtype=float)
+    if ll.ndim != 2 or ll.shape[1] != c.size:
+        raise ParameterError(f'flight combination: run profiles of shape {ll.shape} for a grid '
+                             f'of {c.size}: (runs, {c.size})')
+    if ll.shape[0] < 2:
+        raise ParameterError(f'flight combination (E49): {ll.shape[0]} run; a run can be '
+                             'weighed against the others only with at least 2')
+    if not np.all(np.isfinite(ll)):
+        raise ParameterError('flight combination: a run profile with NaN or infinite values')
+    if not (np.isfinite(threshold) and 1.0 <= threshold <= HUBER_THRESHOLD_MAX):
+        raise ParameterError(f'flight combination threshold h = {threshold!r}: in '
+                             f'[1, {HUBER_THRESHOLD_MAX:g}] (sd of the residual)')
+    own = likelihood_fit(ll, c)
+    c_r = np.array([f.change for f in own])
+    s_r = np.array([f.sd for f in own])
+    # b: the runs' own robust scatter in their sds (about their median: one outlier moves it
+    # little), never below 1
+    b = max(1.0, MAD_NORMAL * float(np.median(np.abs(c_r - np.median(c_r)) / s_r)))
+    w = np.ones(ll.shape[0])
+    for _ in range(ROBUST_PASSES):        # the other runs' combination with their own weights
+        weighted = w[:, None] * ll
+        others = likelihood_fit(weighted.sum(axis=0)[None] - weighted, c)
+        z = (c_r - np.array([f.change for f in others])) / (
+            b * np.hypot(s_r, np.array([f.sd for f in others])))
+        w = np.minimum(1.0, threshold / np.maximum(np.abs(z), 1e-300))
+    return FlightCombination(profile=(w[:, None] * ll).sum(axis=0), weights=w, residuals=z)

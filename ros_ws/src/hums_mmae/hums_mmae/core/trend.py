@@ -39,6 +39,9 @@ median and the posterior's sd (`measurement='posterior'`, the default) or the fl
 own Gaussian fit (`'likelihood'`, core/severity.py `likelihood_fit`, E38; trend_measurements);
 with `flight_sd='curvature'` sd_i is E45's instead, the flight profile's curvature at a fixed
 change (core/severity.py `curvature_sd`), which does not follow the estimate.
+A flight's profile is its runs' summed (E21, `flight_combination='sum'`, the default) or E49's
+(`'huber'`: each run tempered by a Huber weight of its leave-one-out residual against the
+flight's other runs, core/severity.py `huber_flight_profile`; combine_flight_runs).
 Beside the straight growth of E24 every growing hypothesis of the hinge comes in exponential
 laws c' = r, r' = r / tau, one per time constant tau of `growth_time_constants_h`:
 
@@ -116,6 +119,12 @@ class TrendSettings:
     # development aircraft 505-509 (x 0.5: 0.06 on 509). The pitch link keeps 1: x 0.65 raised
     # its healthy advisories to 0.05-0.075 there (1: 0-0.005; docs/method.md 4.3)
     flight_sd_scales: tuple = (('lag_damper', 0.65),)
+    # a flight's profile from its runs' (combine_flight_runs): 'sum', E21 summed over the runs
+    # (the default), or 'huber', E49: each run tempered by a Huber weight of its leave-one-out
+    # residual against the flight's other runs (huber_threshold its h), robust to one outlying
+    # run (core/severity.py huber_flight_profile; docs/method.md 4.3)
+    flight_combination: str = 'sum'
+    huber_threshold: float = sv.HUBER_THRESHOLD
 
     def __post_init__(self):
         for name in ('rate_intensity', 'initial_level_sd', 'initial_rate_sd', 'horizon_h'):
@@ -153,6 +162,14 @@ class TrendSettings:
             sv.kind(fault)                              # a ParameterError names an unknown one
             if not (isinstance(scale, (int, float)) and np.isfinite(scale) and 0 < scale <= 100):
                 raise ParameterError(f'trend flight_sd_scales of {fault}: {scale!r}, in (0, 100]')
+        if self.flight_combination not in sv.FLIGHT_COMBINATIONS:
+            raise ParameterError(f'trend flight_combination = {self.flight_combination!r}: '
+                                 f"{' or '.join(repr(m) for m in sv.FLIGHT_COMBINATIONS)}")
+        h = self.huber_threshold
+        if not (isinstance(h, (int, float)) and np.isfinite(h)
+                and 1.0 <= h <= sv.HUBER_THRESHOLD_MAX):
+            raise ParameterError(f'trend huber_threshold = {h!r}: in '
+                                 f'[1, {sv.HUBER_THRESHOLD_MAX:g}]')
         if not (np.isfinite(self.flight_sd_at) and 0.0 <= self.flight_sd_at <= 1.0):
             raise ParameterError(f'trend flight_sd_at = {self.flight_sd_at!r}: in [0, 1] (a '
                                  'fraction of the limit)')
@@ -531,6 +548,30 @@ def trend_measurements(fault: str, flight_profiles, grid, limit: float,
         sds = (settings.flight_sd_scale(fault) * sv.curvature_sd(flight_profiles, grid,
                                                                  at)).tolist()
     return changes, [max(float(v), floor) for v in sds]
+
+
+def combine_flight_runs(run_profiles, grid, settings: TrendSettings = TrendSettings()) -> tuple:
+    """(flight profiles (flights, G), down-weighted runs per flight): each flight's profile from
+    its runs' profiles, `run_profiles` an array (flights, runs, G) or a sequence of (runs, G)
+    arrays (a flight's run count may differ), by settings.flight_combination: 'sum' (E21 over
+    the flight's runs) or 'huber' (E49, core/severity.py huber_flight_profile; a flight of one
+    run is that run's profile, nothing to weigh it against). The Monte-Carlo campaign (both
+    paths) and the ground station take it (one code)."""
+    g = np.asarray(grid, dtype=float)
+    flights = [np.asarray(r, dtype=float) for r in run_profiles]
+    out, down = [], []
+    for i, ll in enumerate(flights):
+        if ll.ndim != 2 or ll.shape[1] != g.size or ll.shape[0] < 1:
+            raise ParameterError(f'flight {i}: run profiles of shape {ll.shape} for a grid of '
+                                 f'{g.size}: (runs >= 1, {g.size})')
+        if settings.flight_combination == 'huber' and ll.shape[0] >= 2:
+            fc = sv.huber_flight_profile(ll, g, settings.huber_threshold)
+            out.append(fc.profile)
+            down.append(fc.down_weighted)
+        else:
+            out.append(ll.sum(axis=0))
+            down.append(0)
+    return np.array(out).reshape(len(flights), g.size), down
 
 
 def make_tracker(fault: str, limit: float, settings: TrendSettings = TrendSettings()):

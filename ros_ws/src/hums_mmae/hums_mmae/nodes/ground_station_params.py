@@ -148,4 +148,11 @@ PARAMS = (
     Param("trend_exponential_probability", 0.5, "a growing fault's prior probability of an "
           "exponential law, split evenly over the time constants (E39)",
           lambda v: 0 < v < 1, "0 < p < 1"),
+    Param("trend_flight_combination", "sum", "a flight's profile from its runs' (E21, E49): sum "
+          "(E21, the runs' profiles summed) or huber (E49: each run tempered by a Huber weight "
+          "of its leave-one-out residual against the flight's other runs, robust to one "
+          "outlying run)", choices=("sum", "huber")),
+    Param("trend_huber_threshold", 2.0, "with trend_flight_combination huber: E49's h, the "
+          "residual (in its robust sd) beyond which a run is tempered",
+          lambda v: 1 <= v <= 10, "1..10"),
 )

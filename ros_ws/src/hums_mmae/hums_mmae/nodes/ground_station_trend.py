@@ -4,8 +4,9 @@
 Per aircraft (the store's experiment key) and fault, the runs' severity estimates (SeverityRow:
 each run's log-likelihood profile on its sub-bank's grid, E21) are grouped by flight (the MMAE
 node's flight_id); a flight's estimate sums its runs' profiles (E21 over the flight, as the
-Monte-Carlo campaign does, study/campaign.py) and takes the posterior's median and sd (E22,
-E23). The flights' estimates at their flight hours feed core/trend.py's level-and-slope tracker
+Monte-Carlo campaign does, study/campaign.py; or, with trend_flight_combination huber, E49's
+robust combination, core/trend.py combine_flight_runs) and takes the posterior's median and sd
+(E22, E23). The flights' estimates at their flight hours feed core/trend.py's level-and-slope tracker
 (E24, E25; by default its hinge over an estimated onset, E32-E33, parameter trend_model) against
 the fault's limit (E26).
 
@@ -23,8 +24,6 @@ in %, the friction factor), changed here into the core's changes c (core/severit
 from __future__ import annotations
 
 import dataclasses
-
-import numpy as np
 
 from hums_mmae.core import severity as sv
 from hums_mmae.core import trend as tr
@@ -60,12 +59,16 @@ def settings_from_params(p) -> tr.TrendSettings:
                                 if float(v) != 1.0),
                             # [0.0]: no exponential law, the hinge's straight line only (E39)
                             growth_time_constants_h=() if taus == [0.0] else tuple(taus),
-                            exponential_probability=float(p["trend_exponential_probability"]))
+                            exponential_probability=float(p["trend_exponential_probability"]),
+                            # E21's sum of a flight's runs or E49's robust combination
+                            flight_combination=str(p["trend_flight_combination"]),
+                            huber_threshold=float(p["trend_huber_threshold"]))
 
 
 @dataclasses.dataclass
 class FlightEstimate:
-    """One flight's severity of one fault: its runs' profiles summed (E21), E22-E23."""
+    """One flight's severity of one fault: its runs' profiles combined (E21's sum, or E49),
+    E22-E23."""
     flight_id: str
     hours: float
     first_stamp_ns: int
@@ -75,12 +78,16 @@ class FlightEstimate:
     identified_runs: int = 0     # runs whose final decision named this fault
     profile: tuple = ()          # the flight's profile (E21 summed over its runs) on ...
     grid: tuple = ()             # ... its grid: the trend's measurement is taken from it (E38)
+    down_weighted: int = 0       # runs E49 tempered (0 with E21's sum)
 
 
-def flights_of(rows, fault: str) -> list:
+def flights_of(rows, fault: str, settings: tr.TrendSettings | None = None) -> list:
     """The flights' estimates of ``fault`` (FlightEstimate), in flight order, from the store's
-    SeverityRows; a run whose grid is not its flight's first run's is left out (another
-    bank: its profile cannot be summed with the others)."""
+    SeverityRows, each flight's runs combined by settings.flight_combination (E21's sum or
+    E49, tr.combine_flight_runs); a run whose grid is not its flight's first run's is left out
+    (another bank: its profile cannot be combined with the others); default settings: the
+    trend's (TrendSettings())."""
+    settings = tr.TrendSettings() if settings is None else settings
     flights: dict = {}
     for r in sorted((r for r in rows if r.fault == fault), key=lambda r: (r.stamp_ns, r.run)):
         flights.setdefault(r.flight_id, []).append(r)
@@ -88,7 +95,9 @@ def flights_of(rows, fault: str) -> list:
     for flight_id, runs in sorted(flights.items(), key=lambda kv: kv[1][0].stamp_ns):
         grid = runs[0].grid_changes
         same = [r for r in runs if r.grid_changes == grid]
-        profile = np.sum([r.log_likelihood_profile for r in same], axis=0)
+        combined, down = tr.combine_flight_runs(
+            [[r.log_likelihood_profile for r in same]], grid, settings)
+        profile = combined[0]
         known = [r.flight_hours for r in same if r.flight_hours is not None]
         if known:
             hours = max(known)
@@ -98,7 +107,7 @@ def flights_of(rows, fault: str) -> list:
         est = sv.estimate(fault, profile, grid)[0]
         out.append(FlightEstimate(flight_id, float(hours), same[0].stamp_ns, same[-1].stamp_ns,
                                   len(same), est, sum(r.identified for r in same),
-                                  tuple(float(v) for v in profile), tuple(grid)))
+                                  tuple(float(v) for v in profile), tuple(grid), down[0]))
     return out
 
 
@@ -120,7 +129,7 @@ def track(rows, limits: dict, settings: tr.TrendSettings) -> dict:
     for fault in sorted({r.fault for r in rows}):
         if fault not in limits:
             continue
-        flights = sorted(flights_of(rows, fault), key=lambda f: (f.hours, f.first_stamp_ns))
+        flights = sorted(flights_of(rows, fault, settings), key=lambda f: (f.hours, f.first_stamp_ns))
         if not flights:
             continue
         # the trend's measurement per flight from its profile (E38 by default), as the

@@ -7,8 +7,9 @@ the fault, the severity spread on top per run), the severity sub-banks filter th
 
 The bank is the demo's (tools/options.py DEMO: hub loads, the disturbance-aware bank, the
 calibration shipped for aircraft 1). A flight's estimate sums the log-likelihood profiles of its
-runs (E21 over the flight). A damaged campaign tracks its fault; a healthy one tracks all four
-(an advisory on any of them counts). The advisory's lead is judged against the law: the limit is
+runs (E21 over the flight; or E49's robust combination, TrendSettings.flight_combination). A
+damaged campaign tracks its fault; a healthy one tracks all four (an advisory on any of them
+counts). The advisory's lead is judged against the law: the limit is
 reached at t_L = law.hours_to(limit); the advisory at t_a is in time when
 t_L - t_a >= 0.2 (t_L - t_onset), i.e. with at least 20 % of the fault's life from its onset to
 the limit left (issue 31's goal, in these words).
@@ -91,11 +92,13 @@ class Campaigns:
         return sv.fault_of_change(name, float(grid[np.argmin(np.abs(grid - 0.5 * self.limits[name]))]))
 
     def track_fault(self, name: str, flight_profiles, hours, spec: CampaignSpec,
-                    growth=None) -> dict:
-        """One fault's entry of a campaign from its flights' profiles (flights, G) (E21 summed
-        over each flight's runs): the flights' estimates (E22-E23), the trend after each
-        (E24-E26, E32-E33), the advisory and, for the growing fault (growth given), its lead
-        against the law. The full path (fly) and the resampled one (campaign_pool) share it."""
+                    growth=None, down_weighted=None) -> dict:
+        """One fault's entry of a campaign from its flights' profiles (flights, G) (each
+        flight's runs combined, tr.combine_flight_runs: E21's sum or E49): the flights'
+        estimates (E22-E23), the trend after each (E24-E26, E32-E33), the advisory and, for the
+        growing fault (growth given), its lead against the law; `down_weighted` (per flight, the
+        runs E49 tempered) kept in the entry's series. The full path (fly) and the resampled one
+        (campaign_pool) share it."""
         grid = self.estimator.grids[name]
         est = sv.estimate(name, flight_profiles, grid)       # the flight's report (E23)
         measured, sds = tr.trend_measurements(name, flight_profiles, grid, self.limits[name],
@@ -110,6 +113,9 @@ class Campaigns:
         # what the trend took (retrack re-tracks it): E38's fit, or E23's with 'posterior'
         entry['series']['measurement'] = self.settings.measurement
         entry['series']['flight_sd'] = self.settings.flight_sd      # E45 or the measurement's
+        entry['series']['flight_combination'] = self.settings.flight_combination   # E21 / E49
+        if down_weighted is not None:
+            entry['series']['down_weighted'] = [int(v) for v in down_weighted]
         return entry
 
     def track_series(self, name: str, measured, sds, hours, spec: CampaignSpec,
@@ -162,8 +168,9 @@ class Campaigns:
                'faults': {}}
         for name in tracked:
             ll = self.estimator.profile(name, rec.z, u)
-            ll = ll.reshape(n_f, k, -1).sum(axis=1)              # E21 over the flight's runs
-            out['faults'][name] = self.track_fault(name, ll, hours, spec, growth)
+            ll, down = tr.combine_flight_runs(ll.reshape(n_f, k, -1), self.estimator.grids[name],
+                                              self.settings)     # E21 or E49 over the runs
+            out['faults'][name] = self.track_fault(name, ll, hours, spec, growth, down)
         out['advisory'] = any(e['advisory'] for e in out['faults'].values())
         out['timing_s'] = {'truth': t_truth, 'total': time.perf_counter() - t0}
         return out

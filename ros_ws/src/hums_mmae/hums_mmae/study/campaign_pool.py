@@ -21,7 +21,8 @@ the healthy estimates' means differ by condition, the lag damper's by 0.2 of its
 at c = 0 is a run of its condition drawn at random: before a damaged campaign's onset from the
 fault's runs at change 0 about its reference trim (as a full campaign flies them), in a healthy
 campaign from the healthy runs.
-The flight's estimate sums its runs' profiles and takes E22-E23, and the trend and advisory are
+The flight's estimate combines its runs' profiles (E21's sum, or E49: tr.combine_flight_runs)
+and takes E22-E23, and the trend and advisory are
 the full campaign's own code (`Campaigns.track_fault`), so only the runs are resampled. The
 approximation (E35, stated in docs/method.md 4.3): the runs of a campaign are independent given
 their changes and flight conditions (the realistic truth draws each run's noise, gust, damper
@@ -580,6 +581,26 @@ class ResampledCampaigns:
         col['advisory'] = any(e['advisory'] for e in col['faults'].values())
         return {bank_sd_column(c.settings): col}
 
+    def other_combination_column(self, spec: CampaignSpec, hours, growth,
+                                 run_profiles: dict) -> dict:
+        """{bank_runs_column(settings): column}: the bank's column again with the other flight
+        combination (TrendSettings.flight_combination: E21's sum or E49), the same campaigns'
+        runs' profiles ({fault: (flights, runs, G)}), the same sd, tracker, limit and advisory
+        rule, so the two combinations are compared on the same campaigns."""
+        c = self.campaigns
+        other = dataclasses.replace(c.settings,
+                                    flight_combination=other_combination(c.settings))
+        col = {'faults': {}}
+        for name, runs in run_profiles.items():
+            grid = c.estimator.grids[name]
+            ll, down = tr.combine_flight_runs(runs, grid, other)
+            m, s = tr.trend_measurements(name, ll, grid, c.limits[name], other)
+            entry = c.track_series(name, m, s, hours, spec, growth)[0]
+            entry['series']['down_weighted'] = [int(v) for v in down]
+            col['faults'][name] = entry
+        col['advisory'] = any(e['advisory'] for e in col['faults'].values())
+        return {bank_runs_column(c.settings): col}
+
     def fly(self, spec: CampaignSpec, seed: int = 0) -> dict:
         if spec.aircraft != self.pool['aircraft'] or spec.truth != self.pool['truth']:
             raise PoolError(f"campaign of aircraft {spec.aircraft} ({spec.truth}) from the pool "
@@ -594,13 +615,12 @@ class ResampledCampaigns:
                'faults': {}, 'path': 'resampled'}
         cl = self.pool.get('classical')
         profiles = {}                # the flights' profiles (flights, G) per tracked fault
+        run_profiles = {}            # ... and their runs' (flights, runs, G)
         if healthy:
             # each run a healthy pool run of its flight condition, the same for every sub-bank
             growth, idx = None, self._healthy_runs(self.conditions(n_f * k), rng)
             for name in c.limits:
-                ll = self.pool['healthy'][name][idx].reshape(n_f, k, -1).sum(axis=1)
-                out['faults'][name] = c.track_fault(name, ll, hours, spec, None)
-                profiles[name] = ll
+                run_profiles[name] = self.pool['healthy'][name][idx].reshape(n_f, k, -1)
             inn = cl.get('innovation') if cl is not None else None
             runs = {} if cl is None else {
                 name: (cl['features']['healthy'][idx], cl['speed']['healthy'][idx],
@@ -611,9 +631,8 @@ class ResampledCampaigns:
             changes = growth.change(np.repeat(hours, k))
             damaged, idx = self.draw_run_indices(spec.fault, changes, rng)
             e = self.pool['faults'][spec.fault]
-            ll = _select(damaged, idx, e['profile'], e['zero']).reshape(n_f, k, -1).sum(axis=1)
-            out['faults'][spec.fault] = c.track_fault(spec.fault, ll, hours, spec, growth)
-            profiles[spec.fault] = ll
+            run_profiles[spec.fault] = _select(damaged, idx, e['profile'],
+                                               e['zero']).reshape(n_f, k, -1)
             if cl is not None:   # the same runs' features and actual changes
                 f, z = f'fault.{spec.fault}', f'zero.{spec.fault}'
                 inn = cl.get('innovation')
@@ -622,8 +641,13 @@ class ResampledCampaigns:
                     _select(damaged, idx, cl['speed'][f], cl['speed'][z]),
                     _select(damaged, idx, e['change'], np.zeros(e['zero'].shape[0])),
                     None if inn is None else _select(damaged, idx, inn[f], inn[z]))}
+        for name, flight_runs in run_profiles.items():   # E21's sum or E49 over the runs
+            ll, down = tr.combine_flight_runs(flight_runs, c.estimator.grids[name], c.settings)
+            out['faults'][name] = c.track_fault(name, ll, hours, spec, growth, down)
+            profiles[name] = ll
         out['advisory'] = any(e['advisory'] for e in out['faults'].values())
         out['columns'] = self.other_sd_column(spec, hours, growth, profiles)
+        out['columns'].update(self.other_combination_column(spec, hours, growth, run_profiles))
         if cl is not None:
             out['columns'].update(self.columns(spec, seed, hours, growth, runs))
         out['timing_s'] = {'total': time.perf_counter() - t0}
@@ -694,6 +718,17 @@ def other_flight_sd(settings) -> str:
     return next(v for v in tr.FLIGHT_SDS if v != settings.flight_sd)
 
 
+def other_combination(settings) -> str:
+    """The flight combination that the settings' bank does not take (TrendSettings.
+    flight_combination: 'sum', E21, or 'huber', E49): the paired bank column's."""
+    return next(v for v in sv.FLIGHT_COMBINATIONS if v != settings.flight_combination)
+
+
+def bank_runs_column(settings) -> str:
+    """The paired bank column's name: 'bank_runs_' and its combination (other_combination)."""
+    return f'bank_runs_{other_combination(settings)}'
+
+
 def bank_sd_column(settings) -> str:
     """The paired bank column's name: 'bank_sd_' and its flight sd (other_flight_sd)."""
     return f'bank_sd_{other_flight_sd(settings)}'
@@ -701,10 +736,11 @@ def bank_sd_column(settings) -> str:
 
 def column_names(summary: dict) -> list:
     """A resampled summary's columns in the table's order: the bank, the bank with the other
-    flight sd (E45 or the measurement's), then the classical trend, the innovation trend (E46)
-    and the bound if there."""
+    flight sd (E45 or the measurement's), the bank with the other flight combination (E21's
+    sum or E49), then the classical trend, the innovation trend (E46) and the bound if there."""
     cols = summary['columns']
     return ['bank'] + [c for c in cols if c.startswith('bank_sd_')] + \
+        [c for c in cols if c.startswith('bank_runs_')] + \
         [c for c in COLUMNS[1:] if c in cols]
 
 
@@ -742,8 +778,10 @@ def columns_table(summary: dict) -> list:
             "never")
     names = column_names(summary)
     sd = summary.get('trend_settings', {}).get('flight_sd', 'measurement')
+    runs = summary.get('trend_settings', {}).get('flight_combination', 'sum')
     lines = [f"{spec['fault']}, {spec['law']}: {' / '.join(names)}, the same campaigns (bank: "
-             f"flight sd {sd}; bank_sd_*: the other flight sd, E45 or the measurement's; "
+             f"flight sd {sd}, runs combined by {runs}; bank_sd_*: the other flight sd, E45 or "
+             "the measurement's; bank_runs_*: the other combination, E21's sum or E49; "
              'classical: E43; innovation: E46; bound: E44)', head]
     for col in names:
         st = cols[col]

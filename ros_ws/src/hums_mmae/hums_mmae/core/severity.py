@@ -380,9 +380,10 @@ def huber_flight_profile(run_profiles, changes,
     most flights' runs were tempered (86 % of 6-run flights at h = 2), which flattens every
     profile and pulls E23's median toward the grid's middle. With 2 runs the two residuals are
     equal and opposite (each run's leave-one-out fit is the other run's), so the disagreement
-    is its own scale: |z_r| = 0.67 < h and E49 is E21's sum; a 2-run flight cannot name an
-    outlier, and its over-dispersion on average is E25's covariance matching's. Runs that agree
-    within h give E21's sum exactly (docs/method.md 4.3)."""
+    is its own scale: |z_r| <= 2 / (1.4826 sqrt 2) = 0.95 < h (equal sds; less for unequal)
+    and E49 is E21's sum; a 2-run flight cannot name an outlier, and its over-dispersion on
+    average is E25's covariance matching's. Runs that agree within h give E21's sum exactly
+    (docs/method.md 4.3)."""
     ll = np.asarray(run_profiles, dtype=float)
     c = np.asarray(changes, dtype=float)
     if ll.ndim != 2 or ll.shape[1] != c.size:

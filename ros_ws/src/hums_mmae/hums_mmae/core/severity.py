@@ -368,7 +368,7 @@ def huber_flight_profile(run_profiles, changes,
     Gaussian of the other runs' summed profile (E38 on sum_{q != r} l_q: c_(-r), s_(-r)),
 
         z_r = (c_r - c_(-r)) / (b sqrt(s_r^2 + s_(-r)^2)),
-        b = max(1, 1.4826 median_q |z_q|_(b=1)),   w_r = min(1, h / |z_r|),
+        b = max(1, 1.4826 median_r |c_r - median_q c_q| / s_r),   w_r = min(1, h / |z_r|),
         l_flight = sum_r w_r l_r                                                   (E49)
 
     A Gaussian log-likelihood times w_r is the weighted least squares of Huber's M-estimator,

@@ -212,7 +212,7 @@ def plot_campaign(result: dict, fault: str, path) -> None:
     scale = 100.0 if q['unit'] == '%' else 1.0
     level = np.array([s['level_value'] for s in entry['trend']])
     sd = np.array([np.sqrt(s['cov'][0][0]) for s in entry['trend']]) * scale
-    fig, ax = plt.subplots(figsize=(10, 5.5))
+    fig, ax = plt.subplots(figsize=(13, 5.5))
     ax.errorbar(hours, v, yerr=[v - lo, hi - v], fmt='o', ms=3, color='0.45', lw=0.8,
                 label='flight estimate, 90 % interval')
     ax.plot(hours, level, color='C0', lw=2, label='trend level (E24-E25; E32-E33 hinge)')
@@ -250,7 +250,9 @@ def plot_campaign(result: dict, fault: str, path) -> None:
                  f"{spec['truth']} aircraft {spec['aircraft']}, {spec['runs_per_flight']} runs "
                  f"per flight every {spec['flight_hours']:g} h", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc='lower right')
+    # beside the axes: inside, any corner covers flights (a healthy campaign's lie along the
+    # bottom, a growing fault's reach the top right)
+    ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -76,7 +76,7 @@ class FlightEstimate:
     runs: int
     estimate: sv.SeverityEstimate
     identified_runs: int = 0     # runs whose final decision named this fault
-    profile: tuple = ()          # the flight's profile (E21 summed over its runs) on ...
+    profile: tuple = ()          # the flight's profile (its runs combined: E21 or E49) on ...
     grid: tuple = ()             # ... its grid: the trend's measurement is taken from it (E38)
     down_weighted: int = 0       # runs E49 tempered (0 with E21's sum)
 

@@ -35,7 +35,9 @@ def test_the_e37_column_is_the_e31_bank_deciding_on_its_innovations():
     e37 = disturbance.column_spec('disturbance_aware_e37', 'accel', 'calm', 50, 71, 'none', 2)
     assert e37.bank_setup() == dataclasses.replace(e31.bank_setup(), decision='innovation_tsa')
     assert e37.truth_seed == e31.truth_seed and e37.key != e31.key
-    assert 'disturbance_aware_e37' not in disturbance.Grid().columns    # asked for by name
+    assert 'disturbance_aware_e37' in disturbance.Grid().columns        # a default column
+    assert 'disturbance_aware_e31' not in disturbance.Grid().columns    # asked for by name
+    assert set(disturbance.DEFAULT_COLUMNS) < set(disturbance.COLUMNS)
     with pytest.raises(ValueError, match='calibration_runs >= 19'):
         disturbance.Grid(columns=('disturbance_aware_e37',), calibration_runs=5)
 
@@ -46,9 +48,11 @@ def test_the_tacho_aware_e37_column_is_the_e37_bank_without_gust_states():
     assert tacho.bank_setup() == dataclasses.replace(e37.bank_setup(), gust_model='none')
     assert tacho.bank_setup().known_inputs == 'rotor_speed'   # the tacho's speed stays an input
     assert tacho.truth_seed == e37.truth_seed and tacho.key != e37.key
-    assert 'tacho_aware_e37' not in disturbance.Grid().columns    # asked for by name
+    assert 'tacho_aware_e37' in disturbance.Grid().columns         # a default column
     with pytest.raises(ValueError, match='tacho_aware_e37: its threshold needs calibration_runs'):
         disturbance.Grid(columns=('tacho_aware_e37',), calibration_runs=5)
+    with pytest.raises(ValueError, match='its threshold needs calibration_runs >= 19'):
+        disturbance.Grid(calibration_runs=5)         # the default columns: E37's among them
 
 
 def test_columns_fly_the_same_truth_runs_and_have_their_own_cells():
@@ -81,17 +85,21 @@ def test_the_cli_parses_the_subset_options():
     assert (args.sensors, args.revs, args.aircraft, args.runs) == ('hub', '5,50', '71', 2)
     default = build_parser().parse_args(['study', 'disturbance'])
     assert default.aircraft == ','.join(map(str, CASE10_AIRCRAFT))
+    assert default.columns == ','.join(disturbance.DEFAULT_COLUMNS)
 
 
 def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypatch):
     monkeypatch.setenv('HUMS_CELL_CACHE_DIR', str(tmp_path / 'cells'))
+    # the columns whose calibration K = 5 allows (E37's need 19: their cell is the next test's)
+    columns = ('ideal', 'calibrated', 'disturbance_aware', 'disturbance_aware_e31', 'classical')
     grid = disturbance.Grid(sensors=('hub',), environments=('calm',), revs=(5,),
-                            aircraft=(CASE10_AIRCRAFT[0],), runs=2, calibration_runs=5)
+                            aircraft=(CASE10_AIRCRAFT[0],), runs=2, calibration_runs=5,
+                            columns=columns)
     summary = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
                                             log=lambda *a: None)
     table = dict(summary['table']['hub']['calm']['5'])
     bound = table.pop(disturbance.BOUND_COLUMN[0])
-    assert set(table) == set(disturbance.DEFAULT_COLUMNS) == set(grid.columns)
+    assert set(table) == set(columns)
     # the separability bound: from the classical cell's d' of every fault, p_FA >= max Phi(-d'/2)
     from scipy.stats import norm
     d_prime = {f: bound[f"d' {f}"]['mean'] for f in disturbance.FAULTS}
@@ -112,10 +120,18 @@ def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypa
     assert disturbance.Grid(**{k: tuple(v) if isinstance(v, list) else v
                                for k, v in saved['grid'].items()}) == grid
     report = (tmp_path / 'out' / 'case10.md').read_text()
-    assert '### hub' in report and report.count('| calm | 5 |') == (
+    tables, goals = report.split('### Against the goals (issue 27)')
+    assert '### hub' in tables and tables.count('| calm | 5 |') == (
         len(disturbance.METRICS) + len(disturbance.EQUAL_P_FA_METRICS)
         + len(disturbance.SEPARABILITY_METRICS))
     assert all(disturbance.COLUMNS[c] in report for c in grid.columns)
+    # the hub's calm 5-revolution goals checked on every bank column, each bank beside the
+    # classical detector on the one row
+    assert goals.count('| calm | 5 | hub p_fa') == 1 and goals.count('| calm | 5 | hub or accel') == 3
+    assert [g['goal']['metric'] for g in saved['goals']] == [
+        'p_fa', 'p_i pitch_link', 'p_i moisture', 'p_i lag_damper']
+    assert {r['column'] for r in saved['classical_comparison']} == {
+        'calibrated', 'disturbance_aware', 'disturbance_aware_e31'}
     # a repeated run reads every cell back from the cache
     again = disturbance.disturbance_study(tmp_path / 'out', grid, scheduler='local',
                                           log=lambda *a: None)
@@ -195,3 +211,80 @@ def test_equal_p_fa_sets_the_threshold_on_the_healthy_runs_and_names_by_the_near
     assert disturbance.equal_p_fa_point(tied)['equal p_fa'] == (0.0, 40)
     # a column without its runs' statistics (the bank's argmax cells) has no such point
     assert disturbance.equal_p_fa_point({**cells, 'moisture': {'names': []}}) is None
+
+
+def _entry(mean):
+    return {'mean': mean, 'se_runs': 0.01, 'se_aircraft': 0.02, 'aircraft': 3, 'runs': 180}
+
+
+def _row(p_fa, p_i, equal=None):
+    """A table row's column: p_FA, p_I per fault (one value or one per fault)."""
+    p_i = p_i if isinstance(p_i, (tuple, list)) else (p_i,) * len(disturbance.FAULTS)
+    out = {'p_fa': _entry(p_fa), **{f'p_i {f}': _entry(v) for f, v in zip(disturbance.FAULTS, p_i)}}
+    if equal is not None:
+        out['equal mean p_i'] = _entry(equal)
+    return out
+
+
+def test_the_goals_are_checked_per_column_and_hub_or_accel_is_met_by_either():
+    """calm 5 rev: the hub's p_FA goal (<= 0.25) met at the limit, the accelerometers' (<= 0.05)
+    missed; the lag damper (>= 0.90 on hub or accel) met by the accelerometers alone; a goal
+    whose row was not run is left out; the classical detector and the bound beside."""
+    lag = disturbance.FAULTS.index('lag_damper')
+    hub_p_i = [0.97] * 4
+    hub_p_i[lag] = 0.60
+    table = {'hub': {'calm': {'5': {'disturbance_aware_e37': _row(0.25, hub_p_i),
+                                    'classical': _row(0.30, 0.50), 'bound': _row(0.20, 0.99)}}},
+             'accel': {'calm': {'5': {'disturbance_aware_e37': _row(0.06, 0.96),
+                                      'classical': _row(0.04, 0.70)}}}}
+    columns = ('ideal', 'disturbance_aware_e37', 'classical')
+    checks = {(g['goal']['metric'], g['goal']['sensors']): g['columns']
+              for g in disturbance.goal_checks(table, columns)}
+    assert set(checks) == {(g.metric, g.sensors) for g in disturbance.GOALS
+                           if g.environment == 'calm' and g.revs == 5}
+    assert checks[('p_fa', ('hub',))]['disturbance_aware_e37'] == {'values': {'hub': 0.25},
+                                                                  'met': True}
+    assert checks[('p_fa', ('hub',))]['classical']['met'] is False
+    assert checks[('p_fa', ('hub',))]['bound']['met'] is True
+    assert checks[('p_fa', ('accel',))]['disturbance_aware_e37']['met'] is False
+    assert checks[('p_fa', ('accel',))]['classical']['met'] is True
+    assert 'bound' not in checks[('p_fa', ('accel',))]       # no bound entry on that row
+    lag_goal = checks[('p_i lag_damper', ('hub', 'accel'))]['disturbance_aware_e37']
+    assert lag_goal == {'values': {'hub': 0.60, 'accel': 0.96}, 'met': True}
+    assert checks[('p_i pitch_link', ('hub', 'accel'))]['classical']['met'] is False
+
+
+def test_each_bank_is_compared_with_the_classical_detector_within_the_margin():
+    """Behind by more than 0.05 in p_FA or in mean p_I at the learnt thresholds is 'worse'; a
+    lower p_FA or a higher p_I never is; the equal-p_FA reading is carried beside it."""
+    table = {'hub': {'calm': {'5': {'disturbance_aware_e37': _row(0.10, 0.80, equal=0.85),
+                                    'classical': _row(0.04, 0.80, equal=0.82)},
+                              '50': {'disturbance_aware_e37': _row(0.02, 0.74),
+                                     'classical': _row(0.20, 0.80)}},
+                     'light_100ft': {'50': {'disturbance_aware_e37': _row(0.02, 0.95),
+                                            'classical': _row(0.20, 0.80)}}},
+             'tip': {'calm': {'5': {'disturbance_aware_e37': _row(0.02, 0.9)}}}}   # no classical
+    rows = disturbance.classical_comparison(table, ('disturbance_aware_e37', 'classical'))
+    by_cell = {(r['environment'], r['revs']): r for r in rows}
+    assert set(by_cell) == {('calm', 5), ('calm', 50), ('light_100ft', 50)}
+    assert by_cell[('calm', 5)]['worse'] is True          # p_FA 0.06 above the classical one
+    assert by_cell[('calm', 5)]['worse_at_equal_p_fa'] is False   # ahead at an equal p_FA
+    assert by_cell[('calm', 5)]['equal_mean_p_i'] == 0.85
+    assert by_cell[('calm', 5)]['classical_equal_mean_p_i'] == 0.82
+    assert by_cell[('calm', 50)]['worse'] is True         # mean p_I 0.06 below
+    assert by_cell[('light_100ft', 50)]['worse'] is False
+    assert by_cell[('light_100ft', 50)]['equal_mean_p_i'] is None
+    assert by_cell[('light_100ft', 50)]['worse_at_equal_p_fa'] is None   # not read there
+    # the report says both, plainly
+    from hums_mmae.study.report import case10_md
+    summary = {'grid': {'aircraft': [1, 2, 3], 'runs': 60}, 'calibration_runs': 30,
+               'columns': {c: disturbance.COLUMNS[c] for c in ('disturbance_aware_e37', 'classical')},
+               'table': table, 'goals': disturbance.goal_checks(table, ('disturbance_aware_e37',
+                                                                        'classical')),
+               'classical_comparison': rows}
+    report = '\n'.join(case10_md(summary))
+    assert '### Against the goals (issue 27)' in report
+    assert '| calm | 5 | hub p_fa <= 0.25 | hub 0.100: met | hub 0.040: met |' in report
+    assert 'within 0.05 on 1 of 3 rows at the learnt thresholds: behind on hub calm 5 rev' in report
+    assert 'at an equal p_FA within 0.05 on 1 of 1.' in report
+    assert '| hub | calm | 5 | ' in report and '0.850 / 0.820 | no; yes |' in report

@@ -14,6 +14,7 @@ from hums_mmae.study.case_names import (
     CASE9_RUNS,
     CASE9_SENSORS,
     CASE10_AIRCRAFT,
+    CASE10_COLUMNS,
     CASE10_ENVIRONMENTS,
     CASE10_REVS,
     CASE10_RUNS,
@@ -321,15 +322,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--calibration-runs', type=options.number(int, 3), default=30,
                    help='healthy runs K of each calibration and of the classical training '
                         '(default %(default)s)')
-    p.add_argument('--columns',
-                   default='ideal,calibrated,disturbance_aware,disturbance_aware_e31,classical',
+    p.add_argument('--columns', default=','.join(CASE10_COLUMNS),
                    help='columns to run, comma separated (default %(default)s; '
-                        'disturbance_aware_e31: the disturbance-aware bank with the warm start, '
-                        'E30, and the evidence decision, E31; disturbance_aware_e37, by name '
-                        'only: the same bank deciding on the synchronous average of its '
-                        'innovations, E36, E37, with --calibration-runs >= 19; tacho_aware_e37, '
-                        'by name only: the same decision on the same bank without its gust '
-                        'states)')
+                        'disturbance_aware_e37: the disturbance-aware bank with the warm start, '
+                        'E30, deciding on the synchronous average of its innovations, E36, E37, '
+                        'which needs --calibration-runs >= 19; tacho_aware_e37: the same '
+                        'decision on the same bank without its gust states; '
+                        'disturbance_aware_e31, by name only: the same bank with the evidence '
+                        'decision, E31). The report checks the goals of issue 27 on every '
+                        'column and each bank beside the classical detector')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_disturbance')
@@ -643,6 +644,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--aircraft', default='1', help='realistic aircraft seeds, comma separated '
                    '(more than one: --path resampled; aircraft 1 flies the shipped demo '
                    'calibration, any other its own from 30 simulated healthy runs; default 1)')
+    p.add_argument('--sensors', default=None,
+                   help="with --path resampled: the bank's sensor set, comma separated from tip, "
+                   "hub, accel (default: the demo's, hub); each aircraft is calibrated on it "
+                   '(aircraft 1 too, unless hub) and its pool flown with it')
     p.add_argument('--pool-runs', default='240,160', help='with --path resampled: the pool\'s '
                    'healthy runs and runs per fault (default %(default)s)')
     p.add_argument('--pool-seed', type=int, default=9100,

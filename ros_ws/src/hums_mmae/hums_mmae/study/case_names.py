@@ -23,3 +23,8 @@ CASE10_SENSORS = ('tip', 'hub', 'accel')
 CASE10_ENVIRONMENTS = ('calm', 'light_1000ft', 'light_100ft')
 CASE10_REVS = (DEFAULT_RUN_REVS, 50)
 CASE10_RUNS = 60
+# its default columns (study/disturbance.COLUMNS says what each is): every one but E31's, which
+# is asked for by name (E37's cells count E31's decision of their runs as well; the default grid
+# stays within the case's 20 minutes)
+CASE10_COLUMNS = ('ideal', 'calibrated', 'disturbance_aware', 'disturbance_aware_e37',
+                  'tacho_aware_e37', 'classical')

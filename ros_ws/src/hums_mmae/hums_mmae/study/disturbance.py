@@ -57,6 +57,7 @@ import numpy as np
 from hums_mmae.study.bank_variants import disturbance_aware_setup  # noqa: F401 - defined there
 from hums_mmae.study.case_names import (
     CASE10_AIRCRAFT,
+    CASE10_COLUMNS,
     CASE10_ENVIRONMENTS,
     CASE10_REVS,
     CASE10_RUNS,
@@ -79,11 +80,12 @@ COLUMNS = {
     'tacho_aware_e37': 'tacho-aware bank without gust states + E30 + E36, E37, calibrated',
     'classical': 'classical detector',
 }
-# the grid's default: every column but E37's, which is asked for by name (its threshold, the
-# calibration runs' leave-one-out quantile, needs K >= 1 / p_FA - 1 = 19 of them)
+# E37's columns need K >= 1 / p_FA - 1 = 19 calibration runs (its threshold is the calibration
+# runs' leave-one-out quantile)
 E37_COLUMNS = ('disturbance_aware_e37', 'tacho_aware_e37')
-DEFAULT_COLUMNS = tuple(c for c in COLUMNS if c not in E37_COLUMNS)
 E37_MIN_CALIBRATION_RUNS = 19
+# the grid's default (case_names.CASE10_COLUMNS: E31's column asked for by name)
+DEFAULT_COLUMNS = CASE10_COLUMNS
 METRICS = ('p_fa',) + tuple(f'p_i {f}' for f in FAULTS) + ('smallest p_d',)
 # the bound column (module docstring): computed from the classical cells' d', not a cell
 BOUND_COLUMN = ('bound', "separability bound (d', equal priors)")
@@ -96,6 +98,116 @@ SEPARABILITY_METRICS = tuple(f"d' {f}" for f in FAULTS)
 EQUAL_P_FA = 0.05
 EQUAL_P_FA_METRICS = ('equal p_fa',) + tuple(f'equal p_i {f}' for f in FAULTS) + \
     ('equal mean p_i',)
+
+
+# The goals case 10 is held to (issue 27; docs/method.md section 8, case 10). A p_FA goal is met
+# when the mean over the aircraft is at most its limit, a p_I goal when it is at least; a goal
+# over several sensor sets (the issue's "on hub or accel") is met when one of them meets it.
+PAPER_REVS, LONG_REVS = CASE10_REVS         # 5 (the paper's single run) and 50 revolutions
+CLASSICAL_MARGIN = 0.05   # "on no cell worse than the classical detector by more than 0.05"
+
+
+@dataclasses.dataclass(frozen=True)
+class Goal:
+    """One goal of a case-10 row: `metric` (a METRICS name) of (environment, revs) against
+    `limit`, on any of `sensors`."""
+    environment: str
+    revs: int
+    metric: str
+    limit: float
+    sensors: tuple
+
+    def met(self, value: float) -> bool:
+        # p_FA at most the limit, p_I at least; 1e-9: a rate printed at the limit meets it
+        if self.metric == 'p_fa':
+            return value <= self.limit + 1e-9
+        return value >= self.limit - 1e-9
+
+
+GOALS = (
+    Goal('calm', PAPER_REVS, 'p_fa', 0.25, ('hub',)),
+    Goal('calm', PAPER_REVS, 'p_fa', 0.05, ('accel',)),
+    Goal('calm', PAPER_REVS, 'p_i pitch_link', 0.95, ('hub', 'accel')),
+    Goal('calm', PAPER_REVS, 'p_i moisture', 0.95, ('hub', 'accel')),
+    Goal('calm', PAPER_REVS, 'p_i lag_damper', 0.90, ('hub', 'accel')),
+    Goal('light_1000ft', LONG_REVS, 'p_fa', 0.25, ('hub',)),
+    Goal('light_1000ft', LONG_REVS, 'p_fa', 0.05, ('accel',)),
+    Goal('light_100ft', LONG_REVS, 'p_fa', 0.40, ('hub',)),
+    Goal('light_100ft', LONG_REVS, 'p_fa', 0.18, ('accel',)),
+    Goal('light_100ft', LONG_REVS, 'p_i pitch_link', 0.93, ('hub', 'accel')),
+    Goal('light_100ft', LONG_REVS, 'p_i lag_damper', 0.93, ('hub', 'accel')),
+)
+REFERENCE_COLUMNS = ('ideal', 'classical', BOUND_COLUMN[0])   # not the bank under test
+
+
+def _row_metric(table: dict, sensors: str, env: str, revs, column: str, metric: str):
+    """The mean over the aircraft of one entry of the table, None where it was not run."""
+    stats = (table.get(sensors, {}).get(env, {}).get(str(revs), {}).get(column) or {}).get(metric)
+    return None if stats is None else float(stats['mean'])
+
+
+def goal_checks(table: dict, columns) -> list[dict]:
+    """Every goal of GOALS whose row was run: per column (the banks under test, the classical
+    detector and the bound beside them) the value on each of its sensor sets and whether it
+    meets the goal. The bound is the equal-prior point of the classical features (module
+    docstring): a bound short of a goal says those features' separability is, not that no
+    detector can reach it (E37 exceeded it on the tip sensors)."""
+    banks = [c for c in columns if c not in REFERENCE_COLUMNS]
+    out = []
+    for goal in GOALS:
+        entry = {'goal': dataclasses.asdict(goal), 'columns': {}}
+        for column in banks + ['classical', BOUND_COLUMN[0]]:
+            values = {s: v for s in goal.sensors
+                      if (v := _row_metric(table, s, goal.environment, goal.revs, column,
+                                           goal.metric)) is not None}
+            if values:
+                entry['columns'][column] = {'values': values,
+                                            'met': any(goal.met(v) for v in values.values())}
+        if any(c in entry['columns'] for c in banks):
+            out.append(entry)
+    return out
+
+
+def classical_comparison(table: dict, columns, margin: float = CLASSICAL_MARGIN) -> list[dict]:
+    """Each bank column against the classical detector on every row run with both: p_FA and the
+    mean p_I over the faults at their own learnt thresholds, and the mean p_I at an equal p_FA
+    where both keep their runs' statistics (EQUAL_P_FA). `worse`: behind by more than `margin`
+    in p_FA or in mean p_I at the learnt thresholds (the goal's reading); `worse_at_equal_p_fa`:
+    behind by more than `margin` in mean p_I at the equal p_FA (None where not read), which
+    tells a worse statistic from a threshold at another operating point (a detector whose
+    threshold lets no healthy run through is 'ahead' in p_FA while it names few faults)."""
+    banks = [c for c in columns if c not in REFERENCE_COLUMNS]
+    out = []
+    for sensors, envs in table.items():
+        for env, by_revs in envs.items():
+            for revs, by_column in by_revs.items():
+                if not by_column.get('classical'):
+                    continue
+
+                def rates(column):
+                    p_fa = _row_metric(table, sensors, env, revs, column, 'p_fa')
+                    p_i = [_row_metric(table, sensors, env, revs, column, f'p_i {f}')
+                           for f in FAULTS]
+                    mean_p_i = None if any(v is None for v in p_i) else float(np.mean(p_i))
+                    equal = _row_metric(table, sensors, env, revs, column, 'equal mean p_i')
+                    return p_fa, mean_p_i, equal
+
+                c_fa, c_pi, c_equal = rates('classical')
+                for column in banks:
+                    if not by_column.get(column):
+                        continue
+                    b_fa, b_pi, b_equal = rates(column)
+                    if None in (b_fa, b_pi, c_fa, c_pi):
+                        continue
+                    out.append({'sensors': sensors, 'environment': env, 'revs': int(revs),
+                                'column': column, 'p_fa': b_fa, 'classical_p_fa': c_fa,
+                                'mean_p_i': b_pi, 'classical_mean_p_i': c_pi,
+                                'equal_mean_p_i': b_equal, 'classical_equal_mean_p_i': c_equal,
+                                'worse': bool(b_fa - c_fa > margin + 1e-9
+                                              or c_pi - b_pi > margin + 1e-9),
+                                'worse_at_equal_p_fa': None if None in (b_equal, c_equal)
+                                else bool(c_equal - b_equal > margin + 1e-9)})
+    return out
 
 
 def separability_bound(d_prime: dict) -> dict:
@@ -324,6 +436,8 @@ def disturbance_study(out_dir, grid: Grid | None = None, scheduler=None, log=pri
                'table': summarize(results, grid), 'cell_timing_s': cell_timing(results),
                'cells': {'total': len(keys),
                          'cached': sum(1 for r in results.values() if r.get('cached'))}}
+    summary['goals'] = goal_checks(summary['table'], grid.columns)
+    summary['classical_comparison'] = classical_comparison(summary['table'], grid.columns)
     e37 = [c for c in grid.columns if c in E37_COLUMNS]
     if e37:   # E48: one aircraft's p_FA about E37's design
         from hums_mmae.core.innovation_decision import realized_pfa_interval

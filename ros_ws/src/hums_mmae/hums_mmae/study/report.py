@@ -297,6 +297,81 @@ def _mean_errors(stats) -> str:
     return f"{stats['mean']:.2f} ± {stats['se_runs']:.2f} / ± {spread}"
 
 
+def _case10_goals_md(summary: dict) -> list[str]:
+    """The goals of case 10 met or not per column (disturbance.goal_checks), and each bank beside
+    the classical detector on every row run with both (disturbance.classical_comparison)."""
+    columns = summary['columns']
+    goals, compared = summary.get('goals') or [], summary.get('classical_comparison') or []
+    lines = []
+    if goals:
+        shown = [c for c in columns if c != 'ideal' and any(c in g['columns'] for g in goals)]
+        lines += ['### Against the goals (issue 27)', '',
+                  'Each goal on the mean over the aircraft (the tables above); a goal on '
+                  "'hub or accel' is met when one of them meets it. The bound is the equal-prior "
+                  "point of the classical features' separability: where it falls short of a goal "
+                  'those features cannot reach it, a detector on other features may.', '',
+                  '| environment | revolutions | goal | ' + ' | '.join(columns[c] for c in shown)
+                  + ' |', '|---' * (3 + len(shown)) + '|']
+        for g in goals:
+            goal = g['goal']
+            sign = '<=' if goal['metric'] == 'p_fa' else '>='
+            cells = []
+            for c in shown:
+                entry = g['columns'].get(c)
+                if entry is None:
+                    cells.append('not run')
+                    continue
+                values = ', '.join(f'{s} {v:.3f}' for s, v in entry['values'].items())
+                cells.append(f"{values}: {'met' if entry['met'] else '**not met**'}")
+            lines.append(f"| {goal['environment']} | {goal['revs']} | "
+                         f"{' or '.join(goal['sensors'])} {goal['metric']} {sign} {goal['limit']:g} | "
+                         + ' | '.join(cells) + ' |')
+        lines.append('')
+    if compared:
+        lines += ['### Beside the classical detector', '',
+                  'Each bank against the classical detector on the same runs: p_FA and the mean '
+                  'p_I over the faults at their own learnt thresholds, and the mean p_I with '
+                  'both thresholds set at an equal p_FA (the equal rows above). The goal: on no '
+                  'row behind by more than 0.05 in p_FA or in mean p_I.', '']
+        for column in dict.fromkeys(r['column'] for r in compared):
+            rows = [r for r in compared if r['column'] == column]
+            worse = [r for r in rows if r['worse']]
+            read = [r for r in rows if r['worse_at_equal_p_fa'] is not None]
+            equal_worse = [r for r in read if r['worse_at_equal_p_fa']]
+            line = (f"- {columns.get(column, column)}: within 0.05 on {len(rows) - len(worse)} "
+                    f"of {len(rows)} rows at the learnt thresholds" + (': behind on ' + '; '.join(
+                        f"{r['sensors']} {r['environment']} {r['revs']} rev (p_FA "
+                        f"{r['p_fa']:.3f} against {r['classical_p_fa']:.3f}, mean p_I "
+                        f"{r['mean_p_i']:.3f} against {r['classical_mean_p_i']:.3f})"
+                        for r in worse) if worse else ''))
+            if read:
+                line += (f"; at an equal p_FA within 0.05 on {len(read) - len(equal_worse)} of "
+                         f"{len(read)}" + (': behind on ' + '; '.join(
+                             f"{r['sensors']} {r['environment']} {r['revs']} rev (mean p_I "
+                             f"{r['equal_mean_p_i']:.3f} against "
+                             f"{r['classical_equal_mean_p_i']:.3f})" for r in equal_worse)
+                             if equal_worse else ''))
+            lines.append(line + '.')
+        lines += ['', '| sensors | environment | revolutions | bank | p_FA: bank / classical | '
+                  'mean p_I: bank / classical | at an equal p_FA: bank / classical | within 0.05 '
+                  '(learnt; equal p_FA) |', '|---' * 8 + '|']
+
+        def pair(a, b):
+            return '-' if a is None or b is None else f'{a:.3f} / {b:.3f}'
+
+        def within(worse):
+            return '-' if worse is None else 'no' if worse else 'yes'
+        for r in compared:
+            lines.append(f"| {r['sensors']} | {r['environment']} | {r['revs']} | "
+                         f"{columns.get(r['column'], r['column'])} | "
+                         f"{pair(r['p_fa'], r['classical_p_fa'])} | "
+                         f"{pair(r['mean_p_i'], r['classical_mean_p_i'])} | "
+                         f"{pair(r['equal_mean_p_i'], r['classical_equal_mean_p_i'])} | "
+                         f"{within(r['worse'])}; {within(r['worse_at_equal_p_fa'])} |")
+        lines.append('')
+    return lines
+
+
 def case10_md(summary: dict) -> list[str]:
     """Study case 10 (study/disturbance.py): per sensor set a table, a row per environment, run
     length and rate, a column per bank or detector."""
@@ -341,6 +416,7 @@ def case10_md(summary: dict) -> list[str]:
                                               for c in columns)
                                  + ' |')
         lines.append('')
+    lines += _case10_goals_md(summary)
     timing = summary.get('cell_timing_s') or {}
     if timing:
         lines += ['Seconds per cell run now (the calibrations apart, their sum after the slash): '

@@ -87,7 +87,31 @@ def test_damaged_runs_in_the_set_are_flagged(random_model, simulate, rng):
     ref = _calibrate(model, healthy, harmonics=4, fit_noise=False)
     np.testing.assert_allclose(cal.baseline, ref.baseline, atol=1e-12)
     # a healthy set flags nothing
-    assert ref.outliers == []
+    assert ref.outliers == [] and ref.provenance['outlier_population'] == 0
+
+
+def test_a_population_beyond_the_outlier_threshold_is_kept(random_model, simulate, rng):
+    """A third of the runs with an output of their own (a flight condition the healthy aircraft
+    flies: every third run, as the realistic truth assigns them) is beyond the robust threshold
+    of the other two thirds but no rare run: none is left out, the provenance counts them, and
+    the baseline is the mean of all the runs; a few such runs (at most MAX_OUTLIER_FRACTION)
+    are still outliers."""
+    from hums_mmae.core.calibration import MAX_OUTLIER_FRACTION
+    model = _setup(random_model, rng)
+    t = np.arange(N) / N
+    # the condition's own 1/rev output, well beyond the runs' noise (50 revolutions average it)
+    offset = 20.0 * np.stack([np.cos(2 * np.pi * t), 0.5 * np.sin(2 * np.pi * t)], axis=1)
+    z = simulate(model, 30, REVS * N, np.random.default_rng(5))
+    other = simulate(_true_output(model, offset), 10, REVS * N, np.random.default_rng(6))
+    z[2::3] = other                                      # runs 2, 5, ..., 29
+    cal = _calibrate(model, z, harmonics=4, fit_noise=False)
+    assert cal.outliers == [] and cal.provenance['outlier_population'] == 10
+    assert cal.provenance['runs_used'] == 30
+    # each of the 10 is beyond the threshold: alone among 27 healthy runs it is an outlier
+    few = np.concatenate([z[np.arange(30) % 3 != 2], other[:3]])       # 20 + 3: 13 % of 23
+    assert 3 <= MAX_OUTLIER_FRACTION * len(few)
+    flagged = _calibrate(model, few, harmonics=4, fit_noise=False)
+    assert flagged.outliers == [20, 21, 22] and flagged.provenance['outlier_population'] == 0
 
 
 def test_noise_scales_whiten_the_innovations(random_model, simulate, rng):

@@ -406,7 +406,8 @@ def cmd_campaign(args):
     aircraft = [int(a) for a in seeds]
     log = (lambda *a: None) if args.json else print
     if args.path == 'resampled':
-        from hums_mmae.study.campaign_pool import run_resampled
+        from hums_mmae.study.campaign_pool import check_sensors, run_resampled
+        sensors = None if args.sensors is None else check_sensors(args.sensors)
         pool_runs = _number_list(args.pool_runs, '--pool-runs')
         if len(pool_runs) != 2 or min(pool_runs) < 2 or any(v != int(v) for v in pool_runs):
             raise ValueError(f'--pool-runs = {args.pool_runs!r}: HEALTHY,PER_FAULT, each >= 2')
@@ -414,8 +415,12 @@ def cmd_campaign(args):
                                 settings=settings, healthy_runs=int(pool_runs[0]),
                                 runs_per_fault=int(pool_runs[1]), pool_seed=args.pool_seed,
                                 pool_dir=args.pool_dir,
-                                classical_columns=not args.no_classical_columns)
+                                classical_columns=not args.no_classical_columns,
+                                sensors=sensors)
     else:
+        if args.sensors is not None:
+            raise ValueError("--sensors: with --path resampled (--path full flies the demo's "
+                             'bank and calibration)')
         if aircraft != [1]:
             raise ValueError('--path full flies the demo aircraft 1 only; other aircraft '
                              '(their own calibrations): --path resampled')
@@ -524,6 +529,11 @@ def cmd_calibrate(args):
             f"innovations: NIS {before['nis_mean']:.3g} -> "
             f"{w['calibrated']['nis_mean']:.3g}, |lag-1| {before['lag1_max_abs']:.3g}"
             f" -> {w['calibrated']['lag1_max_abs']:.3g}")
+    if cal.provenance.get('outlier_population'):
+        text += (f"\noutliers: {cal.provenance['outlier_population']} of "
+                 f"{cal.provenance['runs_in']} runs lie beyond the outlier threshold, more than "
+                 'a rare run: a population the healthy aircraft flies (a flight condition of its '
+                 'own), kept')
     if cal.gust is not None:
         text += (f"\ngust (E18): sigma_w {cal.gust['sigma_w_m_s']:.3g} m/s, L_w "
                  f"{cal.gust['length_m']:.3g} m")

@@ -18,7 +18,8 @@ It also fits the scales of the filters' Q_w and R (bank_setup: process_noise_sca
 measurement_noise_scale) that make the healthy innovations of the calibrated baseline filter
 white with unit variance (E6, E7: normalised innovation squared per channel 1, lag-1
 autocorrelation 0), and flags outlier runs by a robust (median / MAD) Mahalanobis distance of
-their own harmonic average to the others'; flagged runs are left out of everything.
+their own harmonic average to the others'; flagged runs are left out of everything, unless
+they are more than MAX_OUTLIER_FRACTION of the runs (a population, not outliers: kept).
 
 ROS-free (numpy). The caller injects the nominal baseline model and a factory of baseline models
 for given noise scales (core/bank_setup.py), so this module knows no rotor.
@@ -52,6 +53,17 @@ DEFAULT_HARMONICS = 8
 MIN_RUNS = 1                  # a calibration needs at least this many complete healthy runs
 MIN_RUNS_FOR_OUTLIERS = 5     # the robust spread (MAD) of fewer runs says nothing
 OUTLIER_Z = 6.0               # a run is an outlier when its distance is this many robust sd out
+# An outlier is a rare run (a damaged or disturbed flight in a healthy set). When more than this
+# share of the runs lies beyond the threshold they are a population the healthy aircraft flies,
+# not outliers: on the realistic truth a whole flight condition of an aircraft (aircraft 72's
+# tip sensors over 50 revolutions in light turbulence: its third condition, 10 of 30 runs;
+# 570's in calm air: its first, 8 of 30), which the robust median and MAD of the other two
+# conditions' runs put beyond 6 robust sd once 50 revolutions average the noise away. Left out,
+# the baseline and the decisions learnt on the kept runs never see that condition, and every
+# later flight in it is a false alarm (E37 at p_FA 0.32 = its third of the runs). Then none is
+# left out (provenance 'outlier_population': how many were beyond the threshold), and the
+# command says so.
+MAX_OUTLIER_FRACTION = 0.15
 _MAD_TO_SD = 1.4826           # MAD of a normal sample -> its standard deviation
 NOISE_SCALE_GRID = (1.0, 1.5, 2.0, 3.0, 5.0, 8.0)   # candidate Q_w sigma scales
 NOISE_SCALE_BOUNDS = (0.5, 50.0)
@@ -562,9 +574,12 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
     revs = revolutions(z, phase, n)
     if revs.shape[0] < min_runs:
         raise CalibrationError(f'{revs.shape[0]} complete healthy runs: at least {min_runs} needed')
+    population = 0   # runs beyond the outlier threshold kept as a population of their own
     if revs.shape[0] >= MIN_RUNS_FOR_OUTLIERS:
         dist, threshold = outlier_distances(revs, sigma, harmonics)
         outliers = [int(i) for i in np.flatnonzero(dist > threshold)]
+        if len(outliers) > MAX_OUTLIER_FRACTION * revs.shape[0]:
+            population, outliers = len(outliers), []
         distances = [float(d) for d in dist]
     else:
         outliers, distances, threshold = [], None, None
@@ -610,7 +625,8 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
     prov.update({'runs_in': int(revs.shape[0]), 'runs_used': int(keep.size),
                  'revolutions_per_run': int(revs.shape[1]), 'samples_per_rev': int(n),
                  'channels': list(nominal_model.channels),
-                 'outlier_threshold': threshold, 'calibration_time_s': time.perf_counter() - t0,
+                 'outlier_threshold': threshold, 'outlier_population': int(population),
+                 'calibration_time_s': time.perf_counter() - t0,
                  'created_utc': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())})
     return Calibration(channels=tuple(nominal_model.channels), sensors=tuple(sensors),
                        sensor_sigma=sigma, samples_per_rev=int(n),

@@ -395,6 +395,8 @@ def test_pool_classical_round_trip_and_older_pools(campaigns, truth_pool, tmp_pa
     (['--growth-time-constants', '50,-1'], 'growth_time_constants_h'),
     (['--growth-time-constants', '50,x'], '--growth-time-constants'),
     (['--exponential-probability', '1.5'], 'exponential_probability'),
+    (['--sensors', 'accel'], '--sensors: with --path resampled'),
+    (['--path', 'resampled', '--sensors', 'rotor'], "unknown sensor 'rotor'"),
 ])
 def test_campaign_cli_refuses_bad_options(argv, message, capsys, tmp_path):
     """hums campaign: bad options are one line and exit 2, before any run is flown."""
@@ -456,3 +458,44 @@ def test_campaign_cli_passes_the_measurement_and_the_exponential_laws(monkeypatc
                      '--out', str(tmp_path)]) == 0
     assert (seen['settings'].flight_combination, seen['settings'].huber_threshold) == \
         ('huber', 2.5)
+
+
+def test_a_campaign_sensor_set_is_checked_and_names_its_files(tmp_path):
+    """--sensors: one canonical set (the sensors' own order), the demo's hub keeps the file
+    names of before; an unknown sensor is refused by name."""
+    assert cp.check_sensors('accel, hub') == cp.check_sensors('hub,accel') == 'hub,accel'
+    assert cp.demo_sensors() == 'hub'
+    with pytest.raises(ValueError, match="unknown sensor 'rotor'"):
+        cp.check_sensors('rotor')
+    with pytest.raises(ValueError, match='comma separated'):
+        cp.check_sensors(' , ')
+    assert cp.pool_path('p', 5, 2, 4, 7).name == cp.pool_path('p', 5, 2, 4, 7, 'hub').name \
+        == 'pool_aircraft5_s7_h2_m4.npz'
+    assert cp.pool_path('p', 5, 2, 4, 7, 'accel,hub').name == 'pool_aircraft5_hub+accel_s7_h2_m4.npz'
+
+
+def test_a_pool_of_other_sensors_is_refused(campaigns, tmp_path):
+    """A pool file whose runs were flown with another sensor set is never resampled for this
+    one: one line naming both."""
+    pool = dict(synthetic_pool(campaigns, runs=20, healthy=10), sensors='accel')
+    cp.save_pool(pool, cp.pool_path(tmp_path, 1, 10, 20, 0))
+    with pytest.raises(cp.PoolError, match='a pool of the accel sensors, not hub'):
+        cp.aircraft_pool(1, tmp_path, 10, 20, 0, log=lambda *a: None, classical=False)
+
+
+def test_an_aircraft_is_calibrated_on_the_campaign_sensors(monkeypatch, tmp_path):
+    """Another sensor set than the demo's calibrates the aircraft on it (aircraft 1 too: the
+    shipped calibration is the hub's), kept beside the pools under its own name."""
+    real = cp.calibrate_aircraft
+    calls = []
+
+    def few_runs(aircraft, out, sensors=None):   # 3 healthy runs: the calibration's minimum
+        calls.append((aircraft, sensors))
+        return real(aircraft, out, runs=3, sensors=sensors)
+    monkeypatch.setattr(cp, 'calibrate_aircraft', few_runs)
+    c = cp.aircraft_campaigns(1, tmp_path, log=lambda *a: None, sensors='accel')
+    assert calls == [(1, 'accel')] and (tmp_path / 'cal_aircraft1_accel.json').is_file()
+    assert c.setup.sensors.names == ('accel',) and c.setup.gust_model == 'dryden'
+    assert c.setup.known_inputs == 'rotor_speed'
+    again = cp.aircraft_campaigns(1, tmp_path, log=lambda *a: None, sensors='accel')
+    assert len(calls) == 1 and again.setup.sensors.names == ('accel',)    # kept, not redone

@@ -59,32 +59,53 @@ class PoolError(ValueError):
     """A pool file that is not one, or does not fit the campaign asked of it."""
 
 
-def aircraft_setup(calibration_path):
-    """The demo's bank (tools/options.py DEMO) with another aircraft's calibration."""
+def demo_sensors() -> str:
+    """The demo's sensor set (tools/options.py DEMO), the campaigns' default: 'hub'."""
+    from hums_mmae.tools.options import DEMO
+    return ','.join(DEMO['sensors'])
+
+
+def check_sensors(sensors: str) -> str:
+    """A campaign's sensor set, comma separated from tip, hub, accel (SensorSet.from_names
+    names a bad one), in the sensors' own order (SENSOR_NAMES): one set, one file name."""
+    from hums_sensors import SensorSet
+    from hums_sensors.sensors import SENSOR_NAMES
+    names = [n.strip() for n in str(sensors).split(',') if n.strip()]
+    if not names:
+        raise ValueError(f'sensors {sensors!r}: comma separated, from {", ".join(SENSOR_NAMES)}')
+    SensorSet.from_names(names)                 # SensorError names an unknown one
+    return ','.join(sorted(set(names), key=SENSOR_NAMES.index))
+
+
+def _demo_bank(sensors: str, calibration_path=None):
+    """The demo's disturbance-aware bank (tools/options.py DEMO: level-3 hypotheses, the tacho's
+    rotor speed a known input, the gust's shaping states) on `sensors`."""
     from hums_mmae.core.bank_setup import BankSetup
     from hums_mmae.study.disturbance import disturbance_aware_setup
     from hums_mmae.study.rigid import sensor_set
     from hums_mmae.tools.options import DEMO
-    setup = BankSetup(sensor_set(DEMO['sensors'], None), level=3,
-                      calibration_path=str(calibration_path))
+    setup = BankSetup(sensor_set(sensors, None), level=3,
+                      calibration_path=None if calibration_path is None else str(calibration_path))
     return disturbance_aware_setup(setup, known_inputs=DEMO['known_inputs'],
                                    gust_model=DEMO['gust_model'])
 
 
+def aircraft_setup(calibration_path, sensors: str | None = None):
+    """The demo's bank (tools/options.py DEMO) with another aircraft's calibration, on the
+    demo's sensors or on `sensors` (the calibration's own: BankSetup refuses another)."""
+    return _demo_bank(demo_sensors() if sensors is None else check_sensors(sensors),
+                      calibration_path)
+
+
 def calibrate_aircraft(aircraft: int, out, runs: int = CALIBRATION_RUNS,
-                       seed: int = CALIBRATION_SEED) -> Path:
+                       seed: int = CALIBRATION_SEED, sensors: str | None = None) -> Path:
     """The aircraft's own calibration for the demo's bank from `runs` simulated healthy runs
     (what `hums calibrate --simulate --truth realistic --aircraft A --runs 30 --sensors hub
-    --hypotheses level --known-inputs rotor_speed --gust-model dryden` writes): a fielded
-    aircraft is calibrated on its own healthy flights, not flown with another's."""
-    from hums_mmae.core.bank_setup import BankSetup
-    from hums_mmae.study.disturbance import disturbance_aware_setup
-    from hums_mmae.study.rigid import sensor_set
+    --hypotheses level --known-inputs rotor_speed --gust-model dryden` writes; `sensors` for
+    another set): a fielded aircraft is calibrated on its own healthy flights, not flown with
+    another's."""
     from hums_mmae.tools.calibrate import calibrate_command, write_calibration
-    from hums_mmae.tools.options import DEMO
-    setup = disturbance_aware_setup(BankSetup(sensor_set(DEMO['sensors'], None), level=3),
-                                    known_inputs=DEMO['known_inputs'],
-                                    gust_model=DEMO['gust_model'])
+    setup = _demo_bank(demo_sensors() if sensors is None else check_sensors(sensors))
     cal = calibrate_command(setup, [], simulate=True, truth='realistic', aircraft=aircraft,
                             runs=runs, seed=seed, harmonics=8, min_runs=3)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
@@ -106,6 +127,7 @@ def build_pool(campaigns: Campaigns, aircraft: int, healthy_runs: int, runs_per_
     fidelity = truth_spec(truth, campaigns.setup.params_path)
     t0 = time.perf_counter()
     pool = {'aircraft': int(aircraft), 'truth': truth, 'seed': int(seed),
+            'sensors': ','.join(campaigns.setup.sensors.names),
             'limits': dict(campaigns.limits),
             'grids': {f: list(g) for f, g in campaigns.estimator.grids.items()},
             'spread': severity_spread(fidelity), 'healthy': {}, 'faults': {}}
@@ -667,33 +689,50 @@ def change_coverage(pool: dict, name: str, limit_fraction: float = CHANGE_SPAN) 
 
 
 
-def pool_path(pool_dir, aircraft: int, healthy_runs: int, runs_per_fault: int, seed: int) -> Path:
-    return Path(pool_dir) / f'pool_aircraft{aircraft}_s{seed}_h{healthy_runs}_m{runs_per_fault}.npz'
+def _sensors_tag(sensors: str | None) -> str:
+    """'' for the demo's sensors (the file names of the pools and calibrations before the
+    option), else '_' and the set ('_accel', '_hub+accel')."""
+    if sensors is None or check_sensors(sensors) == demo_sensors():
+        return ''
+    return '_' + check_sensors(sensors).replace(',', '+')
 
 
-def aircraft_campaigns(aircraft: int, pool_dir, settings=None, log=print) -> Campaigns:
+def pool_path(pool_dir, aircraft: int, healthy_runs: int, runs_per_fault: int, seed: int,
+              sensors: str | None = None) -> Path:
+    return Path(pool_dir) / (f'pool_aircraft{aircraft}{_sensors_tag(sensors)}_s{seed}'
+                             f'_h{healthy_runs}_m{runs_per_fault}.npz')
+
+
+def aircraft_campaigns(aircraft: int, pool_dir, settings=None, log=print,
+                       sensors: str | None = None) -> Campaigns:
     """The campaigns' bank for an aircraft: the demo's, with the shipped calibration for aircraft
-    1 (the demo aircraft) and the aircraft's own for any other (calibrate_aircraft, kept in
-    pool_dir)."""
-    if aircraft == 1:
+    1 (the demo aircraft) on the demo's sensors and the aircraft's own for any other aircraft or
+    sensor set (calibrate_aircraft, kept in pool_dir)."""
+    tag = _sensors_tag(sensors)
+    if aircraft == 1 and not tag:
         return Campaigns(settings=settings)
-    cal = Path(pool_dir) / f'cal_aircraft{aircraft}.json'
+    cal = Path(pool_dir) / f'cal_aircraft{aircraft}{tag}.json'
     if not cal.is_file():
         log(f'aircraft {aircraft}: calibrating on {CALIBRATION_RUNS} simulated healthy runs '
-            f'(seed {CALIBRATION_SEED}) -> {cal}')
-        calibrate_aircraft(aircraft, cal)
-    return Campaigns(setup=aircraft_setup(cal), settings=settings)
+            f'(seed {CALIBRATION_SEED}, sensors {sensors or demo_sensors()}) -> {cal}')
+        calibrate_aircraft(aircraft, cal, sensors=sensors)
+    return Campaigns(setup=aircraft_setup(cal, sensors), settings=settings)
 
 
 def aircraft_pool(aircraft: int, pool_dir, healthy_runs: int, runs_per_fault: int, seed: int,
-                  settings=None, log=print, classical: bool = True) -> ResampledCampaigns:
-    """The aircraft's resampled campaigns: its pool from pool_dir, built (and kept) when absent;
-    with `classical`, an older pool without its runs' classical features is given them
-    (add_classical_features: its truth runs flown again, about a pool's cost) and kept."""
-    c = aircraft_campaigns(aircraft, pool_dir, settings, log)
-    path = pool_path(pool_dir, aircraft, healthy_runs, runs_per_fault, seed)
+                  settings=None, log=print, classical: bool = True,
+                  sensors: str | None = None) -> ResampledCampaigns:
+    """The aircraft's resampled campaigns on `sensors` (default the demo's): its pool from
+    pool_dir, built (and kept) when absent; with `classical`, an older pool without its runs'
+    classical features is given them (add_classical_features: its truth runs flown again, about
+    a pool's cost) and kept."""
+    c = aircraft_campaigns(aircraft, pool_dir, settings, log, sensors)
+    path = pool_path(pool_dir, aircraft, healthy_runs, runs_per_fault, seed, sensors)
+    want = ','.join(c.setup.sensors.names)
     if path.is_file():
         pool = load_pool(path)
+        if pool.get('sensors', demo_sensors()) != want:   # a pool before the option: the demo's
+            raise PoolError(f"{path}: a pool of the {pool.get('sensors')} sensors, not {want}")
         if classical and 'innovation' not in pool.get('classical', {}):
             log(f'aircraft {aircraft}: {path} has no classical or innovation features (an older '
                 f"pool): its truth runs flown again for them (the pool's build took "
@@ -852,7 +891,7 @@ def resampled_stats(by_aircraft: dict, fault: str) -> dict:
 def run_resampled(spec: CampaignSpec, aircraft, campaigns: int, seed: int = 0, out=None,
                   log=print, settings=None, healthy_runs: int = 240, runs_per_fault: int = 160,
                   pool_seed: int = 9100, pool_dir=None, prediction: bool = True,
-                  classical_columns: bool = True) -> dict:
+                  classical_columns: bool = True, sensors: str | None = None) -> dict:
     """`hums campaign --path resampled`: `campaigns` resampled campaigns per aircraft (seeds
     seed, seed + 1, ...), each aircraft's pool built once (kept in pool_dir, default
     OUT/pools); campaign.json as the full path's with the goal's figures over the aircraft
@@ -860,7 +899,8 @@ def run_resampled(spec: CampaignSpec, aircraft, campaigns: int, seed: int = 0, o
     curvature or the measurement's own: `bank_sd_*`) and, with classical_columns, the classical
     trend's (E43) and the bound's (E44), all on the same campaigns (`columns`,
     `columns_table`; per aircraft the classical fit, d' and E43's bias from the signatures'
-    nonlinearity under `classical`)."""
+    nonlinearity under `classical`). `sensors`: the bank's sensor set (default the demo's hub
+    loads), each aircraft calibrated on it and its pool flown with it."""
     from hums_mmae.study.campaign import summarize
     t0 = time.perf_counter()
     pool_dir = Path(pool_dir if pool_dir is not None
@@ -868,7 +908,7 @@ def run_resampled(spec: CampaignSpec, aircraft, campaigns: int, seed: int = 0, o
     by_aircraft, first_c, classical = {}, None, {}
     for a in aircraft:
         flyer = aircraft_pool(int(a), pool_dir, healthy_runs, runs_per_fault, pool_seed,
-                              settings, log, classical_columns)
+                              settings, log, classical_columns, sensors)
         first_c = first_c or flyer.campaigns
         s = dataclasses.replace(spec, aircraft=int(a))
         by_aircraft[int(a)] = [flyer.fly(s, seed + i) for i in range(campaigns)]
@@ -882,7 +922,8 @@ def run_resampled(spec: CampaignSpec, aircraft, campaigns: int, seed: int = 0, o
     summary = summarize(spec, results, first_c, stats, timing, out, prediction)
     summary['path'] = {'name': 'resampled', 'equation': 'E35', 'healthy_runs': healthy_runs,
                        'runs_per_fault': runs_per_fault, 'pool_seed': pool_seed,
-                       'pool_dir': str(pool_dir)}
+                       'pool_dir': str(pool_dir),
+                       'sensors': ','.join(first_c.setup.sensors.names) if first_c else sensors}
     # the bank with the other flight sd (E45 or the measurement's) and, with the pools'
     # features, the classical trend (E43) and the bound (E44), on the same campaigns
     summary['columns'] = {'bank': stats}

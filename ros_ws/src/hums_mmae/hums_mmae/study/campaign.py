@@ -196,9 +196,10 @@ def campaign_stats(results: list, fault: str) -> dict:
             'advisory_hours': [e['advisory_hours'] for e in entries]}
 
 
-def plot_campaign(result: dict, fault: str, path) -> None:
+def plot_campaign(result: dict, fault: str, path, sensors: str | None = None) -> None:
     """Severity against flight hours: the flights' estimates with their 90 % intervals, the
-    trend's level with its 90 % band, the true law, the limit and the advisory's time."""
+    trend's level with its 90 % band, the true law, the limit and the advisory's time;
+    `sensors` (the bank's set) named in the title."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -247,8 +248,10 @@ def plot_campaign(result: dict, fault: str, path) -> None:
     growth = ('healthy aircraft, tracked' if spec['fault'] in (None, 'none')
               else f"{spec['law']} growth from {spec['onset_h']:g} h")
     ax.set_title(f"campaign: {fault}, {growth}, "
-                 f"{spec['truth']} aircraft {spec['aircraft']}, {spec['runs_per_flight']} runs "
-                 f"per flight every {spec['flight_hours']:g} h", fontsize=10)
+                 f"{spec['truth']} aircraft {spec['aircraft']}"
+                 + (f", {sensors} sensors" if sensors else '')
+                 + f", {spec['runs_per_flight']} runs per flight every {spec['flight_hours']:g} h",
+                 fontsize=10)
     ax.grid(alpha=0.3)
     # beside the axes: inside, any corner covers flights (a healthy campaign's lie along the
     # bottom, a growing fault's reach the top right)
@@ -310,7 +313,8 @@ def summarize(spec: CampaignSpec, results: list, c: Campaigns, stats: dict, timi
         (out / 'campaign.json').write_text(json.dumps(summary, indent=1))
         if results:
             name = fault if fault not in (None, 'none') else list(c.limits)[0]
-            plot_campaign(results[0], name, out / 'campaign.png')
+            plot_campaign(results[0], name, out / 'campaign.png',
+                          sensors='+'.join(c.setup.sensors.names))
             summary['figure'] = str(out / 'campaign.png')
     return summary
 

@@ -98,6 +98,13 @@ class RecorderNode(Node):
         write = self.writer.write
         if self._sim_ns is not None:  # the take's time on the node's clock (the class docstring)
             t_sim = self._sim_ns()
+            if t_sim <= 0 and not final:
+                # no /clock received yet (its time is 0 by the ROS convention): a message taken
+                # now (a latched one, or one that came before this node's first /clock) waits for
+                # the clock, so that no record is logged at time 0 of a bag on the flight's time
+                # (measured: a decision logged at 0 in a replay's re-recording, a loaded machine)
+                self.pending = batch + self.pending
+                return 0
             batch = [(t_sim, topic, raw) for _, topic, raw in batch]
         for t, topic, raw in batch:
             write(topic, t, raw)

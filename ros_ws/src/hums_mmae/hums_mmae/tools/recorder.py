@@ -98,11 +98,14 @@ class RecorderNode(Node):
         write = self.writer.write
         if self._sim_ns is not None:  # the take's time on the node's clock (the class docstring)
             t_sim = self._sim_ns()
-            if t_sim <= 0 and not final:
+            if t_sim <= 0 and not final and batch and \
+                    cut - min(m[0] for m in batch) < CLOCK_WAIT_NS:
                 # no /clock received yet (its time is 0 by the ROS convention): a message taken
                 # now (a latched one, or one that came before this node's first /clock) waits for
                 # the clock, so that no record is logged at time 0 of a bag on the flight's time
-                # (measured: a decision logged at 0 in a replay's re-recording, a loaded machine)
+                # (measured: a decision logged at 0 in a replay's re-recording, a loaded machine);
+                # at most CLOCK_WAIT_NS, then written at 0: a clock that never starts must not
+                # hold the recording in memory, where a crash would lose it
                 self.pending = batch + self.pending
                 return 0
             batch = [(t_sim, topic, raw) for _, topic, raw in batch]
@@ -154,6 +157,9 @@ class RecorderNode(Node):
         if self.p["summary_path"]:
             jsonio.write_json_atomic(self.p["summary_path"], summary)
         self.get_logger().info(f"bag closed: {sum(self.writer.counts.values())} messages")
+
+
+CLOCK_WAIT_NS = 5_000_000_000   # how long a message taken before the first /clock waits for it
 
 
 def _log_time(m):

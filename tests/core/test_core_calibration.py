@@ -233,3 +233,38 @@ def test_noise_search_with_every_candidate_failing_is_a_calibration_error(random
         _calibrate(model, z, model_for=lambda q, r: _diverging(_scaled(model, q, r)))
     with pytest.raises(C.CalibrationError, match="nominal-noise filter does not converge"):
         _calibrate(model, z, fit_noise=False, model_for=lambda q, r: _diverging(model))
+
+
+def test_the_noise_search_takes_at_most_noise_fit_runs_evenly_spread():
+    np.testing.assert_array_equal(C.noise_fit_runs(12), np.arange(12))
+    np.testing.assert_array_equal(C.noise_fit_runs(C.NOISE_FIT_RUNS),
+                                  np.arange(C.NOISE_FIT_RUNS))
+    for k in (31, 60, 100, 1000):
+        idx = C.noise_fit_runs(k)
+        assert idx.size == C.NOISE_FIT_RUNS == np.unique(idx).size
+        assert (idx[0], idx[-1]) == (0, k - 1)
+        assert np.diff(idx).max() <= np.ceil((k - 1) / (C.NOISE_FIT_RUNS - 1))
+    # runs flown in three flight conditions in turn keep their shares (100 runs: 10 / 10 / 10)
+    np.testing.assert_array_equal(np.bincount(C.noise_fit_runs(100) % 3), [10, 10, 10])
+
+
+def test_a_search_on_the_spread_runs_finds_the_scale_of_all_of_them(random_model, simulate, rng,
+                                                                    monkeypatch):
+    """40 runs recorded in two blocks of 20, the sensor noise 1.6 times the filters' in the first
+    and 2.4 times in the second: the search on 30 of them, spread over both blocks, finds the R
+    scale that the search on all 40 finds (the first 30 would be three-quarters one block); the
+    baseline and the provenance count every run."""
+    model = _setup(random_model, rng)
+    z = np.concatenate([simulate(_scaled(model, 1.0, 1.6), 20, REVS * N, np.random.default_rng(5)),
+                        simulate(_scaled(model, 1.0, 2.4), 20, REVS * N, np.random.default_rng(6))])
+    spread = _calibrate(model, z)
+    assert spread.provenance["noise_fit_runs"] == C.NOISE_FIT_RUNS
+    assert spread.provenance["runs_used"] == 40
+    monkeypatch.setattr(C, "noise_fit_runs", lambda n: np.arange(n))
+    every = _calibrate(model, z)
+    assert every.provenance["noise_fit_runs"] == 40
+    np.testing.assert_array_equal(spread.baseline, every.baseline)
+    assert spread.measurement_noise_scale == pytest.approx(every.measurement_noise_scale, rel=0.03)
+    monkeypatch.setattr(C, "noise_fit_runs", lambda n: np.arange(min(n, C.NOISE_FIT_RUNS)))
+    first = _calibrate(model, z)      # the first 30: 20 of the quieter block, 10 of the other
+    assert first.measurement_noise_scale < every.measurement_noise_scale - 0.05

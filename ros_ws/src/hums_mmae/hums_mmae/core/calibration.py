@@ -66,6 +66,14 @@ OUTLIER_Z = 6.0               # a run is an outlier when its distance is this ma
 MAX_OUTLIER_FRACTION = 0.15
 _MAD_TO_SD = 1.4826           # MAD of a normal sample -> its standard deviation
 NOISE_SCALE_GRID = (1.0, 1.5, 2.0, 3.0, 5.0, 8.0)   # candidate Q_w sigma scales
+# The gust's search (E18's fit) and the noise search (E6, E7) run the filters over the healthy
+# runs for every candidate: with K = 100 runs of 50 revolutions they were 12 of a calibration's
+# 14 s. They estimate four scalars (sigma_w, L_w, the Q and R scales) from means over every
+# sample of the runs, which 30 runs already give to a small part of what those scalars move
+# (measured in docs/calibration.md step 2), so they take at most this many of the kept runs,
+# evenly spread over them: a calibration of runs flown or recorded condition by condition keeps
+# each condition's share. The baseline, the outliers and the decisions' statistics use every run.
+NOISE_FIT_RUNS = 30
 NOISE_SCALE_BOUNDS = (0.5, 50.0)
 # the search's filters: periodic gains converged to 1e-6 relative (the bank's own are 1e-10):
 # NIS and lag-1 to ~1e-6, at a fraction of the periods of the Riccati recursion
@@ -546,6 +554,14 @@ def fit_noise_scales(model_for, z: np.ndarray, skip_samples: int, u=None, u_hist
 
 
 # ---------------------------------------------------------------------------------- calibrate
+def noise_fit_runs(n_runs: int, at_most: int = NOISE_FIT_RUNS) -> np.ndarray:
+    """Indices of the runs (of n_runs kept ones) the gust and noise searches take: every run up
+    to `at_most`, else `at_most` of them evenly spread from the first to the last."""
+    if n_runs <= at_most:
+        return np.arange(n_runs)
+    return np.round(np.linspace(0, n_runs - 1, at_most)).astype(int)
+
+
 def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sensors,
               sensor_sigma, rotor_params_hash: str, provenance: dict,
               harmonics: int | None = DEFAULT_HARMONICS, fit_noise: bool = True,
@@ -597,13 +613,18 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
     z_keep = revs[keep].reshape(keep.size, -1, revs.shape[3])
     u_keep = None if u is None else np.asarray(u, dtype=float)[keep, :z_keep.shape[1]]
     uh_keep = None if u_history is None else np.asarray(u_history, dtype=float)[keep]
+    # the searches' runs (NOISE_FIT_RUNS): all of them up to that many, else evenly spread
+    fit = noise_fit_runs(keep.size)
+    z_fit = z_keep[fit]
+    u_fit = None if u_keep is None else u_keep[fit]
+    uh_fit = None if uh_keep is None else uh_keep[fit]
     skip = n   # the first revolution: the filter's state settles from its trim start
     learnt_gust = None
     if fit_gust:
         from hums_mmae.core import gust as gusts
         best, search = gusts.fit_gust(
-            lambda g: dataclasses.replace(model_for(1.0, 1.0, g), y0=baseline), z_keep, skip,
-            u_keep, SEARCH_RICCATI_RTOL, uh_keep)
+            lambda g: dataclasses.replace(model_for(1.0, 1.0, g), y0=baseline), z_fit, skip,
+            u_fit, SEARCH_RICCATI_RTOL, uh_fit)
         learnt_gust = {**best.to_dict(), 'at_search_edge': gusts.on_search_edge(best),
                        'search': search}
 
@@ -612,12 +633,12 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
             return dataclasses.replace(model_for(q, r, best), y0=baseline)
         return dataclasses.replace(model_for(q, r), y0=baseline)
     if fit_noise:
-        q, r, before, after, tried, skipped = fit_noise_scales(calibrated_model, z_keep, skip,
-                                                               u_keep, uh_keep)
+        q, r, before, after, tried, skipped = fit_noise_scales(calibrated_model, z_fit, skip,
+                                                               u_fit, uh_fit)
     else:
         q, r, tried, skipped = 1.0, 1.0, [], []
-        before = after = candidate_whiteness(calibrated_model, [(1.0, 1.0)], z_keep, skip, 1,
-                                             skipped, u_keep, uh_keep)[0]
+        before = after = candidate_whiteness(calibrated_model, [(1.0, 1.0)], z_fit, skip, 1,
+                                             skipped, u_fit, uh_fit)[0]
         if after is None:
             raise CalibrationError(f'the nominal-noise filter does not converge: '
                                    f'{skipped[0]["reason"]}')
@@ -626,6 +647,7 @@ def calibrate(z: np.ndarray, phase: np.ndarray, nominal_model, model_for, *, sen
                  'revolutions_per_run': int(revs.shape[1]), 'samples_per_rev': int(n),
                  'channels': list(nominal_model.channels),
                  'outlier_threshold': threshold, 'outlier_population': int(population),
+                 'noise_fit_runs': int(fit.size),
                  'calibration_time_s': time.perf_counter() - t0,
                  'created_utc': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())})
     return Calibration(channels=tuple(nominal_model.channels), sensors=tuple(sensors),

@@ -30,10 +30,11 @@ from hums_truth.rigid.faults import CASE3_SEVERITY
 from hums_truth.rigid.hypotheses import _source_hash
 
 CASE9_VERSION = 2     # 2: the realistic truth's runs drawn per aircraft (fidelity.aircraft_run_seed)
-CALIBRATION_RULE = 3   # in the keys of calibrations and calibrated cells (2: the noise fit keeps
+CALIBRATION_RULE = 4   # in the keys of calibrations and calibrated cells (2: the noise fit keeps
                        # Q nominal when no Q scale whitens the innovations; 3: runs beyond the
                        # outlier threshold are kept when they are a population, not rare:
-                       # core/calibration.MAX_OUTLIER_FRACTION)
+                       # core/calibration.MAX_OUTLIER_FRACTION; 4: the gust and noise searches
+                       # take at most core/calibration.NOISE_FIT_RUNS of the runs)
 TRUTHS = ('none', 'pitch_link', 'lag_damper', 'pitch_bearing', 'moisture')
 CALIBRATION_SEED = 90_000        # + aircraft: the calibration flights' noise
 DRIFT_CAL_C, DRIFT_FLY_C, DRIFT_SPREAD_C = -15.0, 15.0, 5.0

@@ -86,6 +86,8 @@ def test_the_cli_parses_the_subset_options():
     default = build_parser().parse_args(['study', 'disturbance'])
     assert default.aircraft == ','.join(map(str, CASE10_AIRCRAFT))
     assert default.columns == ','.join(disturbance.DEFAULT_COLUMNS)
+    # one K for the parser and the study (case_names), E37's threshold at K = 100 (E48)
+    assert default.calibration_runs == disturbance.Grid().calibration_runs == 100
 
 
 def test_a_tiny_case_10_gives_a_table_of_finite_probabilities(tmp_path, monkeypatch):
@@ -271,7 +273,9 @@ def test_each_bank_is_compared_with_the_classical_detector_within_the_margin():
     assert by_cell[('calm', 5)]['worse_at_equal_p_fa'] is False   # ahead at an equal p_FA
     assert by_cell[('calm', 5)]['equal_mean_p_i'] == 0.85
     assert by_cell[('calm', 5)]['classical_equal_mean_p_i'] == 0.82
+    assert by_cell[('calm', 5)]['cause'] == 'operating point'
     assert by_cell[('calm', 50)]['worse'] is True         # mean p_I 0.06 below
+    assert by_cell[('calm', 50)]['cause'] is None         # no equal-p_FA reading there
     assert by_cell[('light_100ft', 50)]['worse'] is False
     assert by_cell[('light_100ft', 50)]['equal_mean_p_i'] is None
     assert by_cell[('light_100ft', 50)]['worse_at_equal_p_fa'] is None   # not read there
@@ -281,10 +285,70 @@ def test_each_bank_is_compared_with_the_classical_detector_within_the_margin():
                'columns': {c: disturbance.COLUMNS[c] for c in ('disturbance_aware_e37', 'classical')},
                'table': table, 'goals': disturbance.goal_checks(table, ('disturbance_aware_e37',
                                                                         'classical')),
-               'classical_comparison': rows}
+               'classical_comparison': rows, 'classical_margin': disturbance.CLASSICAL_MARGIN}
     report = '\n'.join(case10_md(summary))
     assert '### Against the goals (issue 27)' in report
     assert '| calm | 5 | hub p_fa <= 0.25 | hub 0.100: met | hub 0.040: met |' in report
     assert 'within 0.05 on 1 of 3 rows at the learnt thresholds: behind on hub calm 5 rev' in report
+    assert 'against 0.800), not behind at an equal p_FA: the thresholds sit at other p_FA' in report
     assert 'at an equal p_FA within 0.05 on 1 of 1.' in report
     assert '| hub | calm | 5 | ' in report and '0.850 / 0.820 | no; yes |' in report
+
+
+def test_the_recommended_bank_is_each_sensor_sets_chosen_column_checked_like_a_bank():
+    """RECOMMENDED: E37 with the gust states on the hub, without them on the accelerometers.
+    The derived column is the chosen column's row on each sensor set (not a cell of its own),
+    the goals read it across sensor sets, the comparison counts it, and the report names what it
+    is made of and states the margin it compares at."""
+    assert disturbance.RECOMMENDED == {'tip': 'disturbance_aware_e37',
+                                       'hub': 'disturbance_aware_e37', 'accel': 'tacho_aware_e37'}
+    assert set(disturbance.RECOMMENDED.values()) <= set(disturbance.E37_COLUMNS)
+    table = {'hub': {'calm': {'5': {'disturbance_aware_e37': _row(0.04, (0.97, 0.40, 0.30, 1.0)),
+                                    'tacho_aware_e37': _row(0.30, 0.99),
+                                    'classical': _row(0.10, 0.60)}}},
+             'accel': {'calm': {'5': {'disturbance_aware_e37': _row(0.02, (0.93, 0.85, 0.2, 1.0)),
+                                      'tacho_aware_e37': _row(0.04, (1.0, 0.92, 0.9, 1.0)),
+                                      'classical': _row(0.10, 0.70)}}}}
+    chosen = disturbance.add_recommended(table)
+    assert chosen == {'hub': 'disturbance_aware_e37', 'accel': 'tacho_aware_e37'}
+    assert table['hub']['calm']['5']['recommended'] is table['hub']['calm']['5']['disturbance_aware_e37']
+    assert table['accel']['calm']['5']['recommended'] is table['accel']['calm']['5']['tacho_aware_e37']
+    columns = ('disturbance_aware_e37', 'tacho_aware_e37', 'classical', 'recommended')
+    checks = {(g['goal']['metric'], g['goal']['sensors']): g['columns']
+              for g in disturbance.goal_checks(table, columns)}
+    # the lag damper (>= 0.90 on hub or accel): met by the recommended accelerometer column alone
+    lag = checks[('p_i lag_damper', ('hub', 'accel'))]
+    assert lag['recommended'] == {'values': {'hub': 0.40, 'accel': 0.92}, 'met': True}
+    assert lag['disturbance_aware_e37']['met'] is False
+    assert checks[('p_fa', ('hub',))]['recommended']['met'] is True         # 0.04 <= 0.25
+    assert checks[('p_fa', ('hub',))]['tacho_aware_e37']['met'] is False    # 0.30
+    rows = [r for r in disturbance.classical_comparison(table, columns)
+            if r['column'] == 'recommended']
+    assert {r['sensors']: r['p_fa'] for r in rows} == {'hub': 0.04, 'accel': 0.04}
+    assert disturbance.add_recommended({'tip': {'calm': {'5': {'classical': _row(0.0, 0.5)}}}}) == {}
+    from hums_mmae.study.report import case10_md
+    summary = {'grid': {'aircraft': [1, 2, 3], 'runs': 60}, 'calibration_runs': 100,
+               'columns': {c: disturbance.COLUMNS[c] for c in columns[:3]},
+               'recommended': {'label': disturbance.RECOMMENDED_COLUMN[1], 'columns': chosen},
+               'table': table, 'goals': disturbance.goal_checks(table, columns),
+               'classical_comparison': disturbance.classical_comparison(table, columns, 0.04),
+               'classical_margin': 0.04}
+    report = '\n'.join(case10_md(summary))
+    assert (f"hub {disturbance.COLUMNS['disturbance_aware_e37']}, accel "
+            f"{disturbance.COLUMNS['tacho_aware_e37']}.") in report
+    assert f"| {disturbance.RECOMMENDED_COLUMN[1]} |" in report          # first in the goals
+    assert 'accel 0.920: met' in report
+    assert 'behind by more than 0.04 in p_FA' in report and 'within 0.04 on' in report
+    assert 'within 0.05' not in report
+    # the main tables show the chosen columns once, not the derived one
+    assert report.count(disturbance.RECOMMENDED_COLUMN[1]) == 2
+
+
+def test_a_row_behind_at_an_equal_p_fa_too_is_put_down_to_the_statistic():
+    table = {'hub': {'calm': {'5': {'disturbance_aware_e37': _row(0.10, 0.70, equal=0.70),
+                                    'classical': _row(0.04, 0.80, equal=0.82)}}}}
+    (row,) = disturbance.classical_comparison(table, ('disturbance_aware_e37', 'classical'))
+    assert (row['worse'], row['worse_at_equal_p_fa'], row['cause']) == (True, True, 'statistic')
+    table['hub']['calm']['5']['disturbance_aware_e37'] = _row(0.06, 0.90, equal=0.90)
+    (row,) = disturbance.classical_comparison(table, ('disturbance_aware_e37', 'classical'))
+    assert (row['worse'], row['cause']) == (False, None)

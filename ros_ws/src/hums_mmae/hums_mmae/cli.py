@@ -14,6 +14,7 @@ from hums_mmae.study.case_names import (
     CASE9_RUNS,
     CASE9_SENSORS,
     CASE10_AIRCRAFT,
+    CASE10_CALIBRATION_RUNS,
     CASE10_COLUMNS,
     CASE10_ENVIRONMENTS,
     CASE10_REVS,
@@ -319,7 +320,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--aircraft', default=','.join(map(str, CASE10_AIRCRAFT)),
                    help='aircraft seeds, comma separated (default %(default)s: seeds no other case '
                         'uses)')
-    p.add_argument('--calibration-runs', type=options.number(int, 3), default=30,
+    p.add_argument('--calibration-runs', type=options.number(int, 3),
+                   default=CASE10_CALIBRATION_RUNS,
                    help='healthy runs K of each calibration and of the classical training '
                         '(default %(default)s)')
     p.add_argument('--columns', default=','.join(CASE10_COLUMNS),
@@ -330,7 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'decision on the same bank without its gust states; '
                         'disturbance_aware_e31, by name only: the same bank with the evidence '
                         'decision, E31). The report checks the goals of issue 27 on every '
-                        'column and each bank beside the classical detector')
+                        'column, and on the recommended bank (per sensor set the E37 column '
+                        'chosen for it: tacho_aware_e37 on accel, else disturbance_aware_e37), '
+                        'and each bank beside the classical detector')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise')
     p.add_argument('--json', action='store_true', help='print the result as JSON')
     p.set_defaults(command='cmd_study_disturbance')

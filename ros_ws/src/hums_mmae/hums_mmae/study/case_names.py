@@ -23,6 +23,12 @@ CASE10_SENSORS = ('tip', 'hub', 'accel')
 CASE10_ENVIRONMENTS = ('calm', 'light_1000ft', 'light_100ft')
 CASE10_REVS = (DEFAULT_RUN_REVS, 50)
 CASE10_RUNS = 60
+# healthy runs K of each calibration and of the classical detector's training: 100, so that E37's
+# threshold (the calibration runs' leave-one-out quantile, E47) leaves one aircraft's p_FA in
+# 0.020-0.090 (E48, 90 %) about its design 0.05, against 0.009-0.118 at K = 30 (the K of
+# `hums calibrate --simulate`), whose spread cost one goal on aircraft 568-570 (docs/method.md
+# case 10). The gust and noise searches take 30 of them (core/calibration.NOISE_FIT_RUNS).
+CASE10_CALIBRATION_RUNS = 100
 # its default columns (study/disturbance.COLUMNS says what each is): every one but E31's, which
 # is asked for by name (E37's cells count E31's decision of their runs as well; the default grid
 # stays within the case's 20 minutes)

@@ -7,7 +7,7 @@ calm air, light turbulence at 1000 ft and at 100 ft), with single runs of 5 and 
 (the verdict: E10, E11 over the run's last revolution). Columns, per sensor set:
 - `ideal`: the bank on the ideal truth (its own model): the matched-model reference, the same
   in every environment;
-- `calibrated`: today's bank (input-blind), calibrated on CALIBRATION_RUNS healthy runs of the
+- `calibrated`: today's bank (input-blind), calibrated on CALIBRATION_RUNS (100) healthy runs of the
   same aircraft in the same environment, of the same length (`hums calibrate --simulate`:
   y*_j,cal = y_cal + (y*_j - y*_0), Q/R scales that whiten its innovations; docs/calibration.md);
 - `disturbance_aware`: disturbance_aware_setup's bank, calibrated the same way;
@@ -21,7 +21,9 @@ calm air, light turbulence at 1000 ft and at 100 ft), with single runs of 5 and 
 - `tacho_aware_e37`: the same decision on the innovations of the same bank without the gust's
   shaping states (E16's known inputs and E30 kept): the TSA and C_s take the gust instead, and
   the filters no longer take up part of the faults' periodic signatures with gust states;
-- `classical`: the classical detector (docs/method.md 5.1) trained on the same healthy runs.
+- `classical`: the classical detector (docs/method.md 5.1) trained on the same healthy runs;
+- `recommended` (derived, RECOMMENDED): on each sensor set the row of the E37 column chosen for
+  it, read by the goals and the classical comparison as a bank of its own.
 Every column of an aircraft, environment and length flies the same truth runs (common random
 numbers: CellSpec.truth_seed), so the columns' differences are paired. Rows: p_FA (undamaged
 truth), p_I per case-3 fault and the smallest p_D over the faults; each the mean over the
@@ -57,6 +59,7 @@ import numpy as np
 from hums_mmae.study.bank_variants import disturbance_aware_setup  # noqa: F401 - defined there
 from hums_mmae.study.case_names import (
     CASE10_AIRCRAFT,
+    CASE10_CALIBRATION_RUNS,
     CASE10_COLUMNS,
     CASE10_ENVIRONMENTS,
     CASE10_REVS,
@@ -68,7 +71,7 @@ from hums_truth.rigid.faults import CASE3_SEVERITY
 
 FAULTS = tuple(CASE3_SEVERITY)
 TRUTHS = ('none',) + FAULTS
-CALIBRATION_RUNS = 30      # K healthy runs: hums calibrate --simulate's default, case 9's largest K
+CALIBRATION_RUNS = CASE10_CALIBRATION_RUNS   # K healthy runs (case_names says why 100)
 COLUMNS = {
     'ideal': 'ideal bank, ideal truth',
     'calibrated': "today's bank, calibrated",
@@ -139,6 +142,18 @@ GOALS = (
 )
 REFERENCE_COLUMNS = ('ideal', 'classical', BOUND_COLUMN[0])   # not the bank under test
 
+# The bank case 10 recommends on each sensor set, chosen on aircraft 553-555 before 568-570 and
+# 573-575 were flown (docs/method.md case 10, item 10): E37 on the disturbance-aware bank, and
+# on the accelerometers without the gust's shaping states, which there take up the faults'
+# periodic signatures (E36's d' of the pitch bearing 2.3 with them, 4.9 without, at 100 ft).
+# The report reads it as a column of its own (the row of the chosen column on each sensor set)
+# and checks the goals and the classical comparison on it (docs/method.md case 10 has the
+# `hums calibrate` / `hums fly` options of each).
+RECOMMENDED = {'tip': 'disturbance_aware_e37', 'hub': 'disturbance_aware_e37',
+               'accel': 'tacho_aware_e37'}
+RECOMMENDED_COLUMN = ('recommended', 'recommended bank per sensor set: E37, without the gust '
+                                     'states on the accelerometers')
+
 
 def _row_metric(table: dict, sensors: str, env: str, revs, column: str, metric: str):
     """The mean over the aircraft of one entry of the table, None where it was not run."""
@@ -175,7 +190,10 @@ def classical_comparison(table: dict, columns, margin: float = CLASSICAL_MARGIN)
     in p_FA or in mean p_I at the learnt thresholds (the goal's reading); `worse_at_equal_p_fa`:
     behind by more than `margin` in mean p_I at the equal p_FA (None where not read), which
     tells a worse statistic from a threshold at another operating point (a detector whose
-    threshold lets no healthy run through is 'ahead' in p_FA while it names few faults)."""
+    threshold lets no healthy run through is 'ahead' in p_FA while it names few faults).
+    `cause` of a row that is worse: 'operating point' when it is not behind at the equal p_FA
+    (the two thresholds sit at different p_FA, the statistic is not the weaker), 'statistic'
+    when it is behind there too, None where that was not read or the row is not worse."""
     banks = [c for c in columns if c not in REFERENCE_COLUMNS]
     out = []
     for sensors, envs in table.items():
@@ -199,14 +217,17 @@ def classical_comparison(table: dict, columns, margin: float = CLASSICAL_MARGIN)
                     b_fa, b_pi, b_equal = rates(column)
                     if None in (b_fa, b_pi, c_fa, c_pi):
                         continue
+                    worse = bool(b_fa - c_fa > margin + 1e-9 or c_pi - b_pi > margin + 1e-9)
+                    equal_worse = None if None in (b_equal, c_equal) \
+                        else bool(c_equal - b_equal > margin + 1e-9)
+                    cause = None if not worse or equal_worse is None \
+                        else 'statistic' if equal_worse else 'operating point'
                     out.append({'sensors': sensors, 'environment': env, 'revs': int(revs),
                                 'column': column, 'p_fa': b_fa, 'classical_p_fa': c_fa,
                                 'mean_p_i': b_pi, 'classical_mean_p_i': c_pi,
                                 'equal_mean_p_i': b_equal, 'classical_equal_mean_p_i': c_equal,
-                                'worse': bool(b_fa - c_fa > margin + 1e-9
-                                              or c_pi - b_pi > margin + 1e-9),
-                                'worse_at_equal_p_fa': None if None in (b_equal, c_equal)
-                                else bool(c_equal - b_equal > margin + 1e-9)})
+                                'worse': worse, 'worse_at_equal_p_fa': equal_worse,
+                                'cause': cause})
     return out
 
 
@@ -351,6 +372,21 @@ def summarize(results: dict, grid: Grid) -> dict:
     return out
 
 
+def add_recommended(table: dict) -> dict:
+    """{sensors: RECOMMENDED's column} of the sensor sets whose recommended column the table has;
+    on each of their rows that column's entries also appear as RECOMMENDED_COLUMN's (the same
+    objects: a derived column, never a cell of its own)."""
+    chosen = {}
+    for sensors, envs in table.items():
+        column = RECOMMENDED.get(sensors)
+        for by_revs in envs.values():
+            for row in by_revs.values():
+                if row.get(column) is not None:
+                    row[RECOMMENDED_COLUMN[0]] = row[column]
+                    chosen[sensors] = column
+    return chosen
+
+
 def equal_p_fa_point(cells: dict, p_fa: float = EQUAL_P_FA) -> dict | None:
     """{metric: (value, runs)} of EQUAL_P_FA_METRICS for one aircraft's cells of a column
     ({true case: cell result}), None unless each keeps its runs' statistics. The threshold is
@@ -436,8 +472,14 @@ def disturbance_study(out_dir, grid: Grid | None = None, scheduler=None, log=pri
                'table': summarize(results, grid), 'cell_timing_s': cell_timing(results),
                'cells': {'total': len(keys),
                          'cached': sum(1 for r in results.values() if r.get('cached'))}}
-    summary['goals'] = goal_checks(summary['table'], grid.columns)
-    summary['classical_comparison'] = classical_comparison(summary['table'], grid.columns)
+    checked = tuple(grid.columns)
+    chosen = add_recommended(summary['table'])
+    if chosen:   # a derived column: the goals and the comparison read it too
+        summary['recommended'] = {'label': RECOMMENDED_COLUMN[1], 'columns': chosen}
+        checked += (RECOMMENDED_COLUMN[0],)
+    summary['goals'] = goal_checks(summary['table'], checked)
+    summary['classical_comparison'] = classical_comparison(summary['table'], checked)
+    summary['classical_margin'] = CLASSICAL_MARGIN
     e37 = [c for c in grid.columns if c in E37_COLUMNS]
     if e37:   # E48: one aircraft's p_FA about E37's design
         from hums_mmae.core.innovation_decision import realized_pfa_interval

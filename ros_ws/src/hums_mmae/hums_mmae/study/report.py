@@ -297,12 +297,25 @@ def _mean_errors(stats) -> str:
     return f"{stats['mean']:.2f} ± {stats['se_runs']:.2f} / ± {spread}"
 
 
+# why a bank is behind the classical detector on a row (disturbance.classical_comparison)
+_COMPARISON_CAUSE = {
+    'operating point': ', not behind at an equal p_FA: the thresholds sit at other p_FA',
+    'statistic': ', behind at an equal p_FA too: the weaker statistic there'}
+
+
 def _case10_goals_md(summary: dict) -> list[str]:
     """The goals of case 10 met or not per column (disturbance.goal_checks), and each bank beside
     the classical detector on every row run with both (disturbance.classical_comparison)."""
     columns = summary['columns']
     goals, compared = summary.get('goals') or [], summary.get('classical_comparison') or []
     lines = []
+    recommended = summary.get('recommended')
+    if recommended:   # the derived column first: the bank the case recommends per sensor set
+        columns = {'recommended': recommended['label'], **columns}
+        lines += ['The recommended bank (study/disturbance.RECOMMENDED, chosen before these '
+                  'aircraft were flown) is on each sensor set the row of one column: '
+                  + ', '.join(f'{s} {summary["columns"].get(c, c)}'
+                              for s, c in recommended['columns'].items()) + '.', '']
     if goals:
         shown = [c for c in columns if c != 'ideal' and any(c in g['columns'] for g in goals)]
         lines += ['### Against the goals (issue 27)', '',
@@ -328,24 +341,26 @@ def _case10_goals_md(summary: dict) -> list[str]:
                          + ' | '.join(cells) + ' |')
         lines.append('')
     if compared:
+        margin = summary['classical_margin']   # disturbance.CLASSICAL_MARGIN, as compared
         lines += ['### Beside the classical detector', '',
                   'Each bank against the classical detector on the same runs: p_FA and the mean '
                   'p_I over the faults at their own learnt thresholds, and the mean p_I with '
                   'both thresholds set at an equal p_FA (the equal rows above). The goal: on no '
-                  'row behind by more than 0.05 in p_FA or in mean p_I.', '']
+                  f'row behind by more than {margin:g} in p_FA or in mean p_I.', '']
         for column in dict.fromkeys(r['column'] for r in compared):
             rows = [r for r in compared if r['column'] == column]
             worse = [r for r in rows if r['worse']]
             read = [r for r in rows if r['worse_at_equal_p_fa'] is not None]
             equal_worse = [r for r in read if r['worse_at_equal_p_fa']]
-            line = (f"- {columns.get(column, column)}: within 0.05 on {len(rows) - len(worse)} "
+            line = (f"- {columns.get(column, column)}: within {margin:g} on {len(rows) - len(worse)} "
                     f"of {len(rows)} rows at the learnt thresholds" + (': behind on ' + '; '.join(
                         f"{r['sensors']} {r['environment']} {r['revs']} rev (p_FA "
                         f"{r['p_fa']:.3f} against {r['classical_p_fa']:.3f}, mean p_I "
                         f"{r['mean_p_i']:.3f} against {r['classical_mean_p_i']:.3f})"
+                        + _COMPARISON_CAUSE.get(r.get('cause'), '')
                         for r in worse) if worse else ''))
             if read:
-                line += (f"; at an equal p_FA within 0.05 on {len(read) - len(equal_worse)} of "
+                line += (f"; at an equal p_FA within {margin:g} on {len(read) - len(equal_worse)} of "
                          f"{len(read)}" + (': behind on ' + '; '.join(
                              f"{r['sensors']} {r['environment']} {r['revs']} rev (mean p_I "
                              f"{r['equal_mean_p_i']:.3f} against "
@@ -353,8 +368,8 @@ def _case10_goals_md(summary: dict) -> list[str]:
                              if equal_worse else ''))
             lines.append(line + '.')
         lines += ['', '| sensors | environment | revolutions | bank | p_FA: bank / classical | '
-                  'mean p_I: bank / classical | at an equal p_FA: bank / classical | within 0.05 '
-                  '(learnt; equal p_FA) |', '|---' * 8 + '|']
+                  'mean p_I: bank / classical | at an equal p_FA: bank / classical | within '
+                  f'{margin:g} (learnt; equal p_FA) |', '|---' * 8 + '|']
 
         def pair(a, b):
             return '-' if a is None or b is None else f'{a:.3f} / {b:.3f}'
@@ -362,6 +377,8 @@ def _case10_goals_md(summary: dict) -> list[str]:
         def within(worse):
             return '-' if worse is None else 'no' if worse else 'yes'
         for r in compared:
+            if r['column'] == 'recommended':   # its rows are its chosen columns' above
+                continue
             lines.append(f"| {r['sensors']} | {r['environment']} | {r['revs']} | "
                          f"{columns.get(r['column'], r['column'])} | "
                          f"{pair(r['p_fa'], r['classical_p_fa'])} | "

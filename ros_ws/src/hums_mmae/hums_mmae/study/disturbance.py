@@ -7,8 +7,9 @@ calm air, light turbulence at 1000 ft and at 100 ft), with single runs of 5 and 
 (the verdict: E10, E11 over the run's last revolution). Columns, per sensor set:
 - `ideal`: the bank on the ideal truth (its own model): the matched-model reference, the same
   in every environment;
-- `calibrated`: today's bank (input-blind), calibrated on CALIBRATION_RUNS (100) healthy runs of the
-  same aircraft in the same environment, of the same length (`hums calibrate --simulate`:
+- `calibrated`: today's bank (input-blind), calibrated on CALIBRATION_RUNS healthy runs of the
+  same aircraft in the same environment, of the same length (case_names says why that many;
+  `hums calibrate --simulate`:
   y*_j,cal = y_cal + (y*_j - y*_0), Q/R scales that whiten its innovations; docs/calibration.md);
 - `disturbance_aware`: disturbance_aware_setup's bank, calibrated the same way;
 - `disturbance_aware_e31`: the same bank started from its forced response to the measured rotor
